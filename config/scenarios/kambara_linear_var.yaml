@@ -1,0 +1,27 @@
+# Paper scenario: Kambara, linear trajectory, variable disturbances (65)-(67) (Tables 2/3).
+name: kambara_linear_var
+vessel:
+  file: kambara.yaml
+controller:
+  type: iqv
+  W: 0.2                # nominal model = (1 - W) x true parameters
+  gains: {k_x: 25.0, k_psi: 1.2, lambda_1: 0.1, lambda_2: 0.1, Gamma_1: 0.1, Gamma_2: 0.1, beta_1: 0.2, beta_2: 0.01, gamma: 10.0}   # eq. (70)
+trajectory:
+  type: linear          # eq. (62): p_d = [0.4 t, 0.2 t]
+  start: [0.0, 0.0]     # m
+  velocity: [0.4, 0.2]  # m/s
+start_pose: [-5.0, 2.0, 0.0]   # x (m), y (m), psi (rad), NED
+disturbance:
+  type: sinusoids       # eqs. (65)-(67)
+  f_u:                  # 2 + 1.5 sin(0.3 t) + 0.5 cos(0.2 t) N
+    bias: 2.0
+    terms: [{amplitude: 1.5, omega: 0.3, function: sin}, {amplitude: 0.5, omega: 0.2, function: cos}]
+  f_v:                  # 1 + 0.5 sin(0.1 t) + 0.3 cos(0.3 t) N
+    bias: 1.0
+    terms: [{amplitude: 0.5, omega: 0.1, function: sin}, {amplitude: 0.3, omega: 0.3, function: cos}]
+  f_r:                  # 1 + sin(0.2 t) + 0.2 cos(0.4 t) N m
+    bias: 1.0
+    terms: [{amplitude: 1.0, omega: 0.2, function: sin}, {amplitude: 0.2, omega: 0.4, function: cos}]
+dt: 0.03                # s
+duration: 200.0          # s
+coupling: sampled       # or continuous (the paper's Simulink semantics)

@@ -1,0 +1,275 @@
+"""The IQV trajectory-tracking controller of the paper (Section 4), pure Python.
+
+Kinematic part: virtual velocities (24)-(25) from the tracking errors (17)-(21).
+Dynamic part: adaptive integral sliding-mode laws (40)-(57) in quasi-velocities.
+Choices where the paper is silent follow spec/interpretation.md (nominal model
+(1 - W) times the true one, tanh(gamma S) with gamma = 10, constant Gamma,
+analytic zeta_d_dot, integral states started so that S(0) = 0).
+
+Controller states: (int_zeta1e, int_zeta3e, f_u_hat, f_zeta3_hat).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping, NamedTuple, Sequence
+
+from iqv_trajectory.reference import Reference
+from iqv_vessel_sim.model import VesselParams, damping_coefficients
+from iqv_vessel_sim.quasi_velocity import quasi_forces
+from iqv_vessel_sim.validation import check_keys, require_choice, require_number
+
+GAMMA_MODES = ("constant", "bounds")
+SAMPLED_ORDERS = ("update_then_act", "act_then_update")
+INTEGRAL_INITS = ("zero_surface", "zero")
+
+
+def wrap_angle(a: float) -> float:
+    """Wrap an angle to (-pi, pi] (rad)."""
+    w = math.fmod(a + math.pi, 2.0 * math.pi)
+    if w <= 0.0:
+        w += 2.0 * math.pi
+    return w - math.pi
+
+
+@dataclass(frozen=True)
+class IqvGains:
+    """Gains of eqs. (24)-(25), (40)-(57); defaults are the Kambara set (70)."""
+
+    k_x: float = 25.0  # 1/s
+    k_psi: float = 1.2  # rad/s
+    lambda_1: float = 0.1  # 1/s
+    lambda_2: float = 0.1  # 1/s
+    Gamma_1: float = 0.1  # N (constant mode)
+    Gamma_2: float = 0.1  # N m (constant mode)
+    beta_1: float = 0.2  # m/s per N... adaptation: f_u_hat' = S1/beta_1
+    beta_2: float = 0.01
+    gamma: float = 10.0  # tanh slope, sgn(S) ~ tanh(gamma S)
+    gamma_mode: str = "constant"  # "constant" (69)/(70) or "bounds" (46)/(55)
+    delta_1: float = 0.1  # N, margin of (46) in bounds mode
+    delta_2: float = 0.1  # N m, margin of (55) in bounds mode
+
+
+POSITIVE_GAINS = ("k_x", "k_psi", "lambda_1", "lambda_2", "beta_1", "beta_2", "gamma")
+NONNEGATIVE_GAINS = ("Gamma_1", "Gamma_2", "delta_1", "delta_2")
+
+
+def gains_from_config(cfg: Mapping[str, Any], where: str = "controller.gains") -> IqvGains:
+    if not isinstance(cfg, Mapping):
+        raise ValueError(f"{where}: expected a mapping of gains")
+    check_keys(cfg, optional=POSITIVE_GAINS + NONNEGATIVE_GAINS + ("gamma_mode",), where=where)
+    values: dict[str, Any] = {}
+    for k in POSITIVE_GAINS:
+        if k in cfg:
+            values[k] = require_number(cfg[k], f"{where}.{k}", minimum=0.0, exclusive=True)
+    for k in NONNEGATIVE_GAINS:
+        if k in cfg:
+            values[k] = require_number(cfg[k], f"{where}.{k}", minimum=0.0)
+    if "gamma_mode" in cfg:
+        values["gamma_mode"] = require_choice(cfg["gamma_mode"], f"{where}.gamma_mode", GAMMA_MODES)
+    return IqvGains(**values)
+
+
+class TrackingErrors(NamedTuple):
+    """Kinematic errors and the virtual velocities at one instant."""
+
+    x_E: float  # m, x - x_d (earth)
+    y_E: float  # m
+    psi_e: float  # rad, wrapped to (-pi, pi]
+    x_e: float  # m, body frame, eq. (17)
+    y_e: float  # m, eq. (18)
+    zeta_1d: float  # m/s, v_du, eq. (24)
+    zeta_3d: float  # rad/s, v_dr, eq. (25)
+    zeta_1d_dot: float  # m/s^2
+    zeta_3d_dot: float  # rad/s^2
+    zeta_1e: float  # m/s, u - zeta_1d
+    zeta_3e: float  # rad/s, r - zeta_3d
+
+
+class IqvOutput(NamedTuple):
+    tau_u: float  # N, command (after the controller's own saturation, if enabled)
+    tau_r: float  # N m
+    tau_u_unsat: float  # N, the law's value before any saturation
+    tau_r_unsat: float  # N m
+    S1: float  # m/s, eq. (40)
+    S2: float  # rad/s, eq. (49)
+    zeta: tuple[float, float, float]  # quasi-velocities (7)-(9) with the nominal Y23
+    errors: TrackingErrors
+    states: tuple[float, float, float, float]  # (int zeta1e, int zeta3e, f_u_hat, f_zeta3_hat)
+
+
+def tracking_errors(
+    gains: IqvGains, x: float, y: float, psi: float, u: float, v: float, r: float, ref: Reference
+) -> TrackingErrors:
+    """Errors (17)-(21) and virtual velocities (24)-(25) with analytic derivatives."""
+    x_E = x - ref.x_d
+    y_E = y - ref.y_d
+    psi_e = wrap_angle(psi - ref.psi_d)
+    c, s = math.cos(psi), math.sin(psi)
+    x_e = c * x_E + s * y_E  # (17)
+    y_e = -s * x_E + c * y_E  # (18)
+    cpe, spe = math.cos(psi_e), math.sin(psi_e)
+    u_d, r_d = ref.u_d, ref.r_d
+    x_e_dot = u - u_d * cpe + r * y_e  # (19)
+    y_e_dot = v + u_d * spe - r * x_e  # (20)
+    psi_e_dot = r - r_d  # (21)
+    zeta_1d = u_d * cpe - gains.k_x * x_e  # (24)
+    zeta_3d = r_d - u_d * y_e - gains.k_psi * spe  # (25)
+    zeta_1d_dot = ref.u_d_dot * cpe - u_d * spe * psi_e_dot - gains.k_x * x_e_dot
+    zeta_3d_dot = ref.r_d_dot - ref.u_d_dot * y_e - u_d * y_e_dot - gains.k_psi * cpe * psi_e_dot
+    return TrackingErrors(
+        x_E, y_E, psi_e, x_e, y_e, zeta_1d, zeta_3d, zeta_1d_dot, zeta_3d_dot, u - zeta_1d, r - zeta_3d
+    )
+
+
+class IqvController:
+    """IQV controller with nominal model ``nominal`` (already (1 - W) scaled).
+
+    ``limits`` (tau_u_max, tau_r_max) enables the controller-side saturation
+    with anti-windup (conditional integration: int(zeta_e) and f_hat are frozen
+    while the corresponding command saturates). Off by default (the paper's).
+    """
+
+    def __init__(
+        self,
+        nominal: VesselParams,
+        gains: IqvGains,
+        limits: tuple[float, float] | None = None,
+        sampled_order: str = "update_then_act",
+        integral_init: str = "zero_surface",
+    ) -> None:
+        require_choice(sampled_order, "controller.sampled_order", SAMPLED_ORDERS)
+        require_choice(integral_init, "controller.integral_init", INTEGRAL_INITS)
+        self.nominal = nominal
+        self.gains = gains
+        self.limits = limits
+        self.sampled_order = sampled_order
+        self.integral_init = integral_init
+        self.Y23 = nominal.Y23  # Y23_hat = -m23_hat/m22_hat, eq. (6)
+        self.N1 = nominal.N1  # N1_hat
+        self.N3 = nominal.N3  # N3_hat
+        self._w_ratio: float | None = None
+
+    # -- initial controller states ------------------------------------------------
+    def initial_states(self, errors: TrackingErrors) -> list[float]:
+        """int(zeta_e)(0) = -zeta_e(0)/lambda (S(0) = 0), or 0; f_hat(0) = 0."""
+        if self.integral_init == "zero":
+            return [0.0, 0.0, 0.0, 0.0]
+        g = self.gains
+        return [-errors.zeta_1e / g.lambda_1, -errors.zeta_3e / g.lambda_2, 0.0, 0.0]
+
+    # -- the robust gains -----------------------------------------------------------
+    def set_uncertainty(self, W: float) -> None:
+        """Relative model uncertainty used by the bounds mode of Gamma (46)/(55)."""
+        self._w_ratio = W / (1.0 - W)
+
+    def _robust_gains(self, u: float, v: float, r: float, e: TrackingErrors) -> tuple[float, float]:
+        g = self.gains
+        if g.gamma_mode == "constant" or self._w_ratio is None:
+            return g.Gamma_1, g.Gamma_2
+        # Bounds tilde p = W/(1-W) |p_hat| (= W |p| when p_hat = (1-W) p).
+        k, p = self._w_ratio, self.nominal
+        d11, d22, d23, d32, d33 = damping_coefficients(p, u, v, r)
+        tm11, tm22, tm23 = k * abs(p.m11), k * abs(p.m22), k * abs(p.m23)
+        tN1, tN3 = k * abs(p.N1), k * abs(p.N3)
+        Y23 = abs(self.Y23)
+        G1 = (
+            tm22 * abs(v * r) + tm23 * r * r + k * d11 * abs(u)
+            + tN1 * abs(e.zeta_1d_dot) + g.lambda_1 * tN1 * abs(e.zeta_1e) + g.delta_1
+        )  # (46)
+        # (55) as printed, with N3 (not N2) in the lambda term and zeta_3d_dot by
+        # analogy with (46); abs() keeps the bound non-negative.
+        G2 = (
+            abs(tm22 - tm11) * abs(u * v) + (tm23 + Y23 * tm11) * abs(u * r)
+            + k * (d32 + Y23 * d22) * abs(v) + k * (d33 + Y23 * d23) * abs(r)
+            + tN3 * abs(e.zeta_3d_dot) + g.lambda_2 * tN3 * abs(e.zeta_3e) + g.delta_2
+        )
+        return G1, G2
+
+    # -- the control law ------------------------------------------------------------
+    def law(
+        self, u: float, v: float, r: float, e: TrackingErrors, states: Sequence[float]
+    ) -> tuple[float, float, float, float]:
+        """(tau_u, tau_r, S1, S2) from eqs. (42) and (51) with the given states."""
+        g = self.gains
+        S1 = e.zeta_1e + g.lambda_1 * states[0]  # (40)
+        S2 = e.zeta_3e + g.lambda_2 * states[1]  # (49)
+        F1, _, F3 = quasi_forces(self.nominal, self.Y23, u, v, r)  # F_hat, (13)/(15)
+        G1, G2 = self._robust_gains(u, v, r, e)
+        tau_u = -F1 + self.N1 * e.zeta_1d_dot - self.N1 * g.lambda_1 * e.zeta_1e - states[2] - G1 * math.tanh(
+            g.gamma * S1
+        )  # (42)
+        tau_r = -F3 + self.N3 * e.zeta_3d_dot - self.N3 * g.lambda_2 * e.zeta_3e - states[3] - G2 * math.tanh(
+            g.gamma * S2
+        )  # (51)
+        return tau_u, tau_r, S1, S2
+
+    def _saturate(self, tau_u: float, tau_r: float) -> tuple[float, float, bool, bool]:
+        if self.limits is None:
+            return tau_u, tau_r, False, False
+        um, rm = self.limits
+        su = min(max(tau_u, -um), um)
+        sr = min(max(tau_r, -rm), rm)
+        return su, sr, su != tau_u, sr != tau_r
+
+    def state_derivative(
+        self, e: TrackingErrors, S1: float, S2: float, sat_u: bool = False, sat_r: bool = False
+    ) -> tuple[float, float, float, float]:
+        """d/dt (int zeta1e, int zeta3e, f_u_hat, f_zeta3_hat): (zeta_1e, zeta_3e, S1/beta1, S2/beta2).
+
+        Frozen axis by axis while that command saturates (anti-windup)."""
+        g = self.gains
+        du = 0.0 if sat_u else 1.0
+        dr = 0.0 if sat_r else 1.0
+        return du * e.zeta_1e, dr * e.zeta_3e, du * S1 / g.beta_1, dr * S2 / g.beta_2
+
+    def output(
+        self, x: float, y: float, psi: float, u: float, v: float, r: float, ref: Reference, states: Sequence[float]
+    ) -> tuple[IqvOutput, bool, bool]:
+        """Evaluate the law at a state with given controller states (continuous coupling)."""
+        e = tracking_errors(self.gains, x, y, psi, u, v, r, ref)
+        tau_u, tau_r, S1, S2 = self.law(u, v, r, e, states)
+        su, sr, sat_u, sat_r = self._saturate(tau_u, tau_r)
+        zeta = (u, v - self.Y23 * r, r)
+        out = IqvOutput(su, sr, tau_u, tau_r, S1, S2, zeta, e, tuple(states))  # type: ignore[arg-type]
+        return out, sat_u, sat_r
+
+    def sampled_step(
+        self,
+        x: float, y: float, psi: float, u: float, v: float, r: float,
+        ref: Reference,
+        states: Sequence[float] | None,
+        dt: float,
+    ) -> IqvOutput:
+        """One sample of the digital controller (spec/interpretation.md, 'sampled').
+
+        ``states`` are the controller states before this sample (None at the
+        first sample: they are then initialised from it). Update-then-act
+        (default): the states first take one Euler step with this sample's
+        zeta_e and S (from the states before the update), then tau is computed
+        from the updated states. ``act_then_update`` computes tau first.
+        The returned ``states`` are those after the update.
+        """
+        e = tracking_errors(self.gains, x, y, psi, u, v, r, ref)
+        s = self.initial_states(e) if states is None else list(states)
+        g = self.gains
+        if self.sampled_order == "update_then_act":
+            S1 = e.zeta_1e + g.lambda_1 * s[0]
+            S2 = e.zeta_3e + g.lambda_2 * s[1]
+            if self.limits is not None:
+                # anti-windup: freeze where the command from the current states saturates
+                tu0, tr0, _, _ = self.law(u, v, r, e, s)
+                _, _, sat_u, sat_r = self._saturate(tu0, tr0)
+            else:
+                sat_u = sat_r = False
+            d = self.state_derivative(e, S1, S2, sat_u, sat_r)
+            s = [s[0] + dt * d[0], s[1] + dt * d[1], s[2] + dt * d[2], s[3] + dt * d[3]]
+            tau_u, tau_r, S1, S2 = self.law(u, v, r, e, s)
+            su, sr, _, _ = self._saturate(tau_u, tau_r)
+        else:
+            tau_u, tau_r, S1, S2 = self.law(u, v, r, e, s)
+            su, sr, sat_u, sat_r = self._saturate(tau_u, tau_r)
+            d = self.state_derivative(e, S1, S2, sat_u, sat_r)
+            s = [s[0] + dt * d[0], s[1] + dt * d[1], s[2] + dt * d[2], s[3] + dt * d[3]]
+        zeta = (u, v - self.Y23 * r, r)
+        return IqvOutput(su, sr, tau_u, tau_r, S1, S2, zeta, e, tuple(s))  # type: ignore[arg-type]

@@ -1,0 +1,162 @@
+"""The offline engine: one scenario in-process, in either coupling.
+
+``sampled``: a digital controller. At t_k = k dt the controller reads the
+state, updates its own states and computes tau_k; the plant integrates one
+step with tau_k held (what the ROS node set does, step for step).
+
+``continuous``: plant and controller states integrated together (the paper's
+Simulink semantics), the controller evaluated at every integrator stage.
+
+Both log every sample k = 0..n (n = round(T/dt)) with t_k = k dt.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from iqv_controller.iqv import IqvController, IqvOutput
+from iqv_trajectory.reference import Reference, ReferenceGenerator
+from iqv_vessel_sim.integrators import get_integrator
+from iqv_vessel_sim.plant import Plant, is_state_sane
+
+from .controllers import make_controller
+from .metrics import LimitEntry, compute_metrics, limit_report
+from .scenario import Scenario
+
+#: Signals logged per sample, in this order (units in README.md).
+SIGNALS = (
+    "t", "x", "y", "psi", "u", "v", "r",
+    "x_d", "y_d", "psi_d", "u_d", "r_d",
+    "x_E", "y_E", "psi_e", "x_e", "y_e",
+    "zeta_1", "zeta_2", "zeta_3", "zeta_1d", "zeta_3d", "zeta_1d_dot", "zeta_3d_dot",
+    "S1", "S2", "int_zeta_1e", "int_zeta_3e", "f_u_hat", "f_zeta3_hat",
+    "tau_u", "tau_r", "tau_u_applied", "tau_r_applied",
+)
+
+
+@dataclass
+class RunResult:
+    scenario: Scenario
+    series: dict[str, NDArray[np.float64]]
+    diverged_at: float | None = None
+    metrics: dict[str, float] = field(default_factory=dict)
+    limits: list[LimitEntry] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return self.diverged_at is None
+
+
+def sample_row(t: float, s: Sequence[float], ref: Reference, out: IqvOutput, applied: tuple[float, float]) -> tuple[float, ...]:
+    """One logged row (order of SIGNALS)."""
+    e = out.errors
+    st = out.states
+    return (
+        t, s[0], s[1], s[2], s[3], s[4], s[5],
+        ref.x_d, ref.y_d, ref.psi_d, ref.u_d, ref.r_d,
+        e.x_E, e.y_E, e.psi_e, e.x_e, e.y_e,
+        out.zeta[0], out.zeta[1], out.zeta[2], e.zeta_1d, e.zeta_3d, e.zeta_1d_dot, e.zeta_3d_dot,
+        out.S1, out.S2, st[0], st[1], st[2], st[3],
+        out.tau_u, out.tau_r, applied[0], applied[1],
+    )
+
+
+def plant_input(scenario: Scenario, tau_u: float, tau_r: float) -> tuple[float, float]:
+    """The wrench the plant applies: the command, clipped to the thrust limits if enabled."""
+    if not scenario.plant_saturation:
+        return tau_u, tau_r
+    lim = scenario.vessel.limits
+    return min(max(tau_u, -lim.tau_u_max), lim.tau_u_max), min(max(tau_r, -lim.tau_r_max), lim.tau_r_max)
+
+
+def run(scenario: Scenario) -> RunResult:
+    """Run a scenario and compute its metrics (or report where it diverged)."""
+    controller = make_controller(scenario)
+    if scenario.coupling == "sampled":
+        rows, diverged = _run_sampled(scenario, controller)
+    else:
+        rows, diverged = _run_continuous(scenario, controller)
+    series = {name: np.array(col, dtype=float) for name, col in zip(SIGNALS, zip(*rows))} if rows else {
+        name: np.zeros(0) for name in SIGNALS
+    }
+    result = RunResult(scenario, series, diverged)
+    if diverged is None:
+        result.metrics = compute_metrics(series, scenario.vessel)
+        result.limits = limit_report(series, scenario.vessel.limits)
+    return result
+
+
+def _initial_state(scenario: Scenario) -> list[float]:
+    return list(scenario.start_pose) + list(scenario.start_velocity)
+
+
+def _run_sampled(scenario: Scenario, controller: IqvController) -> tuple[list[tuple[float, ...]], float | None]:
+    plant = Plant(scenario.vessel, scenario.disturbance, scenario.current)
+    refgen = ReferenceGenerator(scenario.trajectory, initial_heading=scenario.start_pose[2])
+    step = get_integrator(scenario.integrator)
+    dt, n = scenario.dt, scenario.steps
+    s = _initial_state(scenario)
+    states = None
+    rows = []
+    for k in range(n + 1):
+        t = k * dt
+        ref = refgen(t)
+        out = controller.sampled_step(s[0], s[1], s[2], s[3], s[4], s[5], ref, states, dt)
+        states = out.states
+        applied = plant_input(scenario, out.tau_u, out.tau_r)
+        rows.append(sample_row(t, s, ref, out, applied))
+        if k == n:
+            break
+        tu, tr = applied
+        s = step(lambda tt, ss: plant.derivative(tt, ss, tu, tr), t, s, dt)
+        if not is_state_sane(s):
+            return rows, (k + 1) * dt
+    return rows, None
+
+
+def _run_continuous(scenario: Scenario, controller: IqvController) -> tuple[list[tuple[float, ...]], float | None]:
+    plant = Plant(scenario.vessel, scenario.disturbance, scenario.current)
+    refgen = ReferenceGenerator(scenario.trajectory, initial_heading=scenario.start_pose[2])
+    step = get_integrator(scenario.integrator)
+    dt, n = scenario.dt, scenario.steps
+
+    def evaluate(t: float, y: Sequence[float]) -> tuple[Reference, IqvOutput, bool, bool]:
+        ref = refgen(t)
+        out, sat_u, sat_r = controller.output(y[0], y[1], y[2], y[3], y[4], y[5], ref, y[6:10])
+        return ref, out, sat_u, sat_r
+
+    def derivative(t: float, y: Sequence[float]) -> list[float]:
+        _, out, sat_u, sat_r = evaluate(t, y)
+        tu, tr = plant_input(scenario, out.tau_u, out.tau_r)
+        d_plant = plant.derivative(t, y, tu, tr)
+        d_ctrl = controller.state_derivative(out.errors, out.S1, out.S2, sat_u, sat_r)
+        return d_plant + list(d_ctrl)
+
+    s0 = _initial_state(scenario)
+    ref0 = refgen(0.0)
+    from iqv_controller.iqv import tracking_errors
+
+    e0 = tracking_errors(controller.gains, *s0, ref0)
+    y = s0 + controller.initial_states(e0)
+    rows = []
+    for k in range(n + 1):
+        t = k * dt
+        ref, out, _, _ = evaluate(t, y)
+        rows.append(sample_row(t, y, ref, out, plant_input(scenario, out.tau_u, out.tau_r)))
+        if k == n:
+            break
+        y = step(derivative, t, y, dt)
+        if not is_state_sane(y):
+            return rows, (k + 1) * dt
+    return rows, None
+
+
+def summary_json(result: RunResult) -> dict[str, Any]:
+    out: dict[str, Any] = {"scenario": result.scenario.name, "coupling": result.scenario.coupling}
+    if result.diverged_at is not None:
+        out["diverged_at"] = result.diverged_at
+    out.update(result.metrics)
+    return out

@@ -1,0 +1,152 @@
+"""Performance indices of eq. (68) and the limit report, on recorded time stamps.
+
+All integrals are trapezoids over the given (possibly uneven) stamps t_0..t_f:
+    MIA(e)  = int |e| dt / (t_f - t_0)
+    MIAC(tau) = int |tau| dt / (t_f - t_0)     (applied torque)
+    RMS     = sqrt(int (x_E^2 + y_E^2) dt / (t_f - t_0))
+    K_m     = int KE dt / (t_f - t_0),  KE = 1/2 nu^T M nu with the true M
+with u_e = u - zeta_1d and r_e = r - zeta_3d (spec/interpretation.md).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+from numpy.typing import NDArray
+
+from iqv_vessel_sim.model import VesselLimits, VesselParams, kinetic_energy
+
+FloatArray = NDArray[np.float64]
+
+#: Metric keys, in the row order of the paper's Tables 2 and 3.
+METRIC_KEYS = (
+    "MIA_xE", "MIA_yE", "MIA_psie", "MIA_xe", "MIA_ye", "MIA_ue", "MIA_re",
+    "MIAC_tu", "MIAC_tr", "RMS_e", "Km",
+)
+METRIC_LABELS = {
+    "MIA_xE": ("MIA", "x_e^E", "m"),
+    "MIA_yE": ("MIA", "y_e^E", "m"),
+    "MIA_psie": ("MIA", "psi_e", "rad"),
+    "MIA_xe": ("MIA", "x_e", "m"),
+    "MIA_ye": ("MIA", "y_e", "m"),
+    "MIA_ue": ("MIA", "u_e", "m/s"),
+    "MIA_re": ("MIA", "r_e", "rad/s"),
+    "MIAC_tu": ("MIAC", "tau_u", "N"),
+    "MIAC_tr": ("MIAC", "tau_r", "N m"),
+    "RMS_e": ("RMS", "||e||", "m"),
+    "Km": ("KE", "K_m", "J"),
+}
+
+#: The signals the metrics need (names used by the engine, the recorder and the evaluator).
+REQUIRED_SIGNALS = (
+    "t", "u", "v", "r", "x_E", "y_E", "psi_e", "x_e", "y_e", "zeta_1d", "zeta_3d",
+    "tau_u_applied", "tau_r_applied",
+)
+
+
+def trapezoid(y: FloatArray, t: FloatArray) -> float:
+    y = np.asarray(y, dtype=float)
+    t = np.asarray(t, dtype=float)
+    if y.shape != t.shape or y.ndim != 1:
+        raise ValueError(f"trapezoid: samples and stamps must be 1-D of equal length, got {y.shape} and {t.shape}")
+    if len(t) < 2:
+        return 0.0
+    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
+
+
+def time_mean(y: FloatArray, t: FloatArray) -> float:
+    """int y dt / (t_f - t_0)."""
+    t = np.asarray(t, dtype=float)
+    if len(t) < 2 or not t[-1] > t[0]:
+        raise ValueError("metrics: need at least two samples spanning a positive time")
+    return trapezoid(y, t) / float(t[-1] - t[0])
+
+
+def mia(e: FloatArray, t: FloatArray) -> float:
+    return time_mean(np.abs(e), t)
+
+
+def kinetic_energy_series(p: VesselParams, u: FloatArray, v: FloatArray, r: FloatArray) -> FloatArray:
+    """KE(t) = 1/2 nu^T M nu (J), the model's formula applied elementwise."""
+    return np.asarray(kinetic_energy(p, u, v, r), dtype=float)
+
+
+def compute_metrics(series: Mapping[str, FloatArray], vessel: VesselParams) -> dict[str, float]:
+    """The indices of eq. (68) from a time series holding REQUIRED_SIGNALS."""
+    missing = [k for k in REQUIRED_SIGNALS if k not in series]
+    if missing:
+        raise ValueError(f"metrics: the time series lacks {', '.join(missing)}")
+    t = np.asarray(series["t"], dtype=float)
+    if np.any(np.diff(t) < 0):
+        raise ValueError("metrics: time stamps must be non-decreasing")
+    u, v, r = (np.asarray(series[k], dtype=float) for k in ("u", "v", "r"))
+    x_E, y_E = np.asarray(series["x_E"]), np.asarray(series["y_E"])
+    return {
+        "MIA_xE": mia(x_E, t),
+        "MIA_yE": mia(y_E, t),
+        "MIA_psie": mia(series["psi_e"], t),
+        "MIA_xe": mia(series["x_e"], t),
+        "MIA_ye": mia(series["y_e"], t),
+        "MIA_ue": mia(u - np.asarray(series["zeta_1d"]), t),
+        "MIA_re": mia(r - np.asarray(series["zeta_3d"]), t),
+        "MIAC_tu": mia(series["tau_u_applied"], t),
+        "MIAC_tr": mia(series["tau_r_applied"], t),
+        "RMS_e": float(np.sqrt(time_mean(x_E * x_E + y_E * y_E, t))),
+        "Km": time_mean(kinetic_energy_series(vessel, u, v, r), t),
+    }
+
+
+@dataclass(frozen=True)
+class LimitEntry:
+    signal: str
+    unit: str
+    limit: float
+    peak: float  # max |signal|
+    time_above: float  # s with |signal| > limit (piecewise-constant on the stamps)
+
+
+def time_above(signal: FloatArray, t: FloatArray, limit: float) -> float:
+    """Total time (s) during which |signal| > limit, each sample holding until the next stamp."""
+    s = np.abs(np.asarray(signal, dtype=float))
+    t = np.asarray(t, dtype=float)
+    if len(t) < 2:
+        return 0.0
+    return float(np.sum(np.diff(t) * (s[:-1] > limit)))
+
+
+def limit_report(series: Mapping[str, FloatArray], limits: VesselLimits) -> list[LimitEntry]:
+    """Peak |u|, |v|, |tau_u|, |tau_r| (commanded) and time above each limit."""
+    t = np.asarray(series["t"], dtype=float)
+    rows = [
+        ("u", "m/s", limits.u_max, series["u"]),
+        ("v", "m/s", limits.v_max, series["v"]),
+        ("tau_u", "N", limits.tau_u_max, series["tau_u"]),
+        ("tau_r", "N m", limits.tau_r_max, series["tau_r"]),
+    ]
+    return [
+        LimitEntry(name, unit, lim, float(np.max(np.abs(sig))) if len(sig) else 0.0, time_above(sig, t, lim))
+        for name, unit, lim, sig in rows
+    ]
+
+
+def format_metrics_table(columns: Mapping[str, Mapping[str, float]]) -> str:
+    """A Table-2-style text table: one row per index, one column per run."""
+    names = list(columns)
+    width = max([12] + [len(n) for n in names])
+    lines = [f"{'Index':<6} {'':<8} {'unit':<6} " + " ".join(f"{n:>{width}}" for n in names)]
+    for key in METRIC_KEYS:
+        group, label, unit = METRIC_LABELS[key]
+        cells = []
+        for n in names:
+            value = columns[n].get(key)
+            cells.append(f"{value:>{width}.6g}" if value is not None else f"{'-':>{width}}")
+        lines.append(f"{group:<6} {label:<8} {unit:<6} " + " ".join(cells))
+    return "\n".join(lines)
+
+
+def format_limit_report(entries: list[LimitEntry]) -> str:
+    lines = [f"{'signal':<7} {'limit':>10} {'peak':>12} {'time above (s)':>15}"]
+    for e in entries:
+        lines.append(f"{e.signal:<7} {e.limit:>6.4g} {e.unit:<3} {e.peak:>12.5g} {e.time_above:>15.3f}")
+    return "\n".join(lines)

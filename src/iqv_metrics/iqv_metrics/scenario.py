@@ -1,0 +1,169 @@
+"""Scenario files: one experiment, fully specified (schema in README.md).
+
+A scenario names the vessel (a file plus optional per-parameter overrides),
+the controller (type, W, gains, options), the trajectory, the start pose,
+the body-frame disturbance, the ocean current, the time step, the duration
+and the plant/controller coupling. Unknown keys are errors; every accepted
+key is honoured by the engine and by the node set.
+"""
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+from iqv_trajectory.trajectories import Trajectory, trajectory_from_config
+from iqv_vessel_sim.config_paths import resolve_config_file
+from iqv_vessel_sim.disturbances import BodyDisturbance, OceanCurrent, current_from_config, disturbance_from_config
+from iqv_vessel_sim.model import VesselParams, load_vessel
+from iqv_vessel_sim.validation import check_keys, load_yaml_mapping, require_choice, require_number, require_vector
+
+COUPLINGS = ("sampled", "continuous")
+CONTROLLER_TYPES = ("iqv",)
+DAMPING_MODELS = ("full", "linear")
+
+TOP_KEYS_REQUIRED = ("vessel", "controller", "trajectory", "start_pose", "dt", "duration")
+TOP_KEYS_OPTIONAL = (
+    "name", "description", "disturbance", "current", "coupling", "integrator",
+    "start_velocity", "plant_saturation",
+)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    raw: dict[str, Any]  # the validated mapping (with defaults filled), the manifest
+    vessel: VesselParams  # true plant parameters
+    controller_type: str
+    W: float
+    controller_cfg: dict[str, Any]
+    trajectory: Trajectory
+    start_pose: tuple[float, float, float]  # x (m), y (m), psi (rad), NED
+    start_velocity: tuple[float, float, float]  # u, v (m/s), r (rad/s)
+    disturbance: BodyDisturbance
+    current: OceanCurrent
+    dt: float  # s
+    duration: float  # s
+    coupling: str
+    integrator: str
+    plant_saturation: bool
+
+    @property
+    def steps(self) -> int:
+        """n = round(T/dt); samples k = 0..n (spec/interpretation.md, Metrics)."""
+        return int(round(self.duration / self.dt))
+
+    @property
+    def nominal_vessel(self) -> VesselParams:
+        """The controller's model: every inertia and damping parameter (1 - W) times the true one."""
+        return self.vessel.scaled(1.0 - self.W)
+
+
+def set_dotted(data: dict[str, Any], dotted: str, value: Any) -> None:
+    """data['a']['b'] = value for 'a.b' (creating mappings on the way)."""
+    parts = dotted.split(".")
+    if not all(parts):
+        raise ValueError(f"--set {dotted}: expected a dotted key such as controller.gains.k_x")
+    node = data
+    for part in parts[:-1]:
+        nxt = node.get(part)
+        if nxt is None:
+            nxt = node[part] = {}
+        if not isinstance(nxt, dict):
+            raise ValueError(f"--set {dotted}: {part} is not a mapping")
+        node = nxt
+    node[parts[-1]] = value
+
+
+def parse_set_option(item: str) -> tuple[str, Any]:
+    """'a.b=value' -> ('a.b', YAML-parsed value)."""
+    if "=" not in item:
+        raise ValueError(f"--set {item}: expected dotted.key=value")
+    key, text = item.split("=", 1)
+    try:
+        value = yaml.safe_load(text) if text.strip() else None
+    except yaml.YAMLError as exc:
+        raise ValueError(f"--set {key}: value is not valid YAML: {exc}") from exc
+    return key.strip(), value
+
+
+def load_scenario_dict(path: str | Path, sets: list[str] | None = None) -> tuple[dict[str, Any], Path]:
+    p = resolve_config_file(path, "scenarios")
+    data = load_yaml_mapping(p)
+    for item in sets or []:
+        key, value = parse_set_option(item)
+        set_dotted(data, key, value)
+    return data, p.parent
+
+
+def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, where: str = "scenario") -> Scenario:
+    data = copy.deepcopy(dict(data))
+    check_keys(data, required=TOP_KEYS_REQUIRED, optional=TOP_KEYS_OPTIONAL, where=where)
+
+    vcfg = data["vessel"]
+    if isinstance(vcfg, str):
+        vcfg = {"file": vcfg}
+    if not isinstance(vcfg, dict):
+        raise ValueError(f"{where}.vessel: expected a mapping with file (and optional overrides, damping_model)")
+    check_keys(vcfg, required=("file",), optional=("overrides", "damping_model"), where=f"{where}.vessel")
+    overrides = vcfg.get("overrides") or {}
+    if not isinstance(overrides, dict):
+        raise ValueError(f"{where}.vessel.overrides: expected a mapping of parameter: value")
+    vessel = load_vessel(resolve_config_file(vcfg["file"], "vessels", base_dir), overrides)
+    damping_model = require_choice(vcfg.get("damping_model", "full"), f"{where}.vessel.damping_model", DAMPING_MODELS)
+    if damping_model == "linear":
+        vessel = vessel.without_nonlinear_damping()
+    vcfg["damping_model"] = damping_model
+
+    ccfg = data["controller"]
+    if not isinstance(ccfg, dict):
+        raise ValueError(f"{where}.controller: expected a mapping with type, W and gains")
+    ctype = require_choice(ccfg.get("type", "iqv"), f"{where}.controller.type", CONTROLLER_TYPES)
+    W = require_number(ccfg.get("W", 0.2), f"{where}.controller.W", minimum=0.0, maximum=0.95)
+
+    start_pose = require_vector(data["start_pose"], f"{where}.start_pose", 3)
+    start_velocity = require_vector(data.get("start_velocity", [0.0, 0.0, 0.0]), f"{where}.start_velocity", 3)
+    dt = require_number(data["dt"], f"{where}.dt", minimum=0.0, exclusive=True, maximum=10.0)
+    duration = require_number(data["duration"], f"{where}.duration", minimum=0.0, exclusive=True)
+    if duration < dt:
+        raise ValueError(f"{where}.duration: expected at least one step (>= dt = {dt}), got {duration}")
+    coupling = require_choice(data.get("coupling", "sampled"), f"{where}.coupling", COUPLINGS)
+    integrator = require_choice(data.get("integrator", "rk3"), f"{where}.integrator", ("rk3", "rk4", "euler"))
+    sat = data.get("plant_saturation", False)
+    if not isinstance(sat, bool):
+        raise ValueError(f"{where}.plant_saturation: expected true or false, got {sat!r}")
+
+    scenario = Scenario(
+        name=str(data.get("name", "scenario")),
+        raw={},
+        vessel=vessel,
+        controller_type=ctype,
+        W=W,
+        controller_cfg=ccfg,
+        trajectory=trajectory_from_config(data["trajectory"], f"{where}.trajectory"),
+        start_pose=start_pose,  # type: ignore[arg-type]
+        start_velocity=start_velocity,  # type: ignore[arg-type]
+        disturbance=disturbance_from_config(data.get("disturbance"), f"{where}.disturbance"),
+        current=current_from_config(data.get("current"), f"{where}.current"),
+        dt=dt,
+        duration=duration,
+        coupling=coupling,
+        integrator=integrator,
+        plant_saturation=sat,
+    )
+    # Validate the controller block now (fail before anything runs).
+    from .controllers import make_controller
+
+    make_controller(scenario)
+    data.setdefault("coupling", coupling)
+    data.setdefault("integrator", integrator)
+    object.__setattr__(scenario, "raw", data)
+    return scenario
+
+
+def load_scenario(path: str | Path, sets: list[str] | None = None) -> Scenario:
+    data, base = load_scenario_dict(path, sets)
+    return scenario_from_dict(data, base, where=str(path))

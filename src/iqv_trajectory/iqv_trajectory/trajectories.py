@@ -1,0 +1,180 @@
+"""Desired planar trajectories p_d(t) = [x_d, y_d] with analytic derivatives.
+
+Every trajectory returns a ``PathSample``: position (m) and its first three
+time derivatives (m/s, m/s^2, m/s^3) in the earth (NED) frame. The controllers
+need the third derivative for r_d_dot (spec/interpretation.md).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Callable, Mapping, NamedTuple, Protocol
+
+from iqv_vessel_sim.validation import check_keys, require_choice, require_number, require_vector
+
+
+class PathSample(NamedTuple):
+    x: float
+    y: float
+    x1: float  # dx/dt
+    y1: float
+    x2: float  # d2x/dt2
+    y2: float
+    x3: float  # d3x/dt3
+    y3: float
+
+
+class Trajectory(Protocol):
+    def sample(self, t: float) -> PathSample: ...
+
+
+@dataclass(frozen=True)
+class Linear:
+    """p_d = start + velocity t, eq. (62) with start (0, 0), velocity (0.4, 0.2)."""
+
+    start: tuple[float, float] = (0.0, 0.0)  # m
+    velocity: tuple[float, float] = (0.4, 0.2)  # m/s
+
+    def sample(self, t: float) -> PathSample:
+        vx, vy = self.velocity
+        return PathSample(self.start[0] + vx * t, self.start[1] + vy * t, vx, vy, 0.0, 0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class Cycloid:
+    """p_d = [x0 + a t - R cos(w t), y0 - R sin(w t)], eq. (63): a=0.6, R=3, w=0.02, y0=10."""
+
+    speed: float = 0.6  # a, m/s
+    radius: float = 3.0  # R, m
+    omega: float = 0.02  # w, rad/s
+    center: tuple[float, float] = (0.0, 10.0)  # (x0, y0), m
+
+    def sample(self, t: float) -> PathSample:
+        a, R, w = self.speed, self.radius, self.omega
+        c, s = math.cos(w * t), math.sin(w * t)
+        Rw, Rw2, Rw3 = R * w, R * w * w, R * w * w * w
+        return PathSample(
+            self.center[0] + a * t - R * c,
+            self.center[1] - R * s,
+            a + Rw * s,
+            -Rw * c,
+            Rw2 * c,
+            Rw2 * s,
+            -Rw3 * s,
+            Rw3 * c,
+        )
+
+
+@dataclass(frozen=True)
+class Circle:
+    """p_d = center + R [cos(w t + phase), sin(w t + phase)]; w > 0 is clockwise seen from above in NED."""
+
+    radius: float = 10.0  # m
+    omega: float = 0.05  # rad/s
+    center: tuple[float, float] = (0.0, 0.0)  # m
+    phase: float = 0.0  # rad
+
+    def sample(self, t: float) -> PathSample:
+        R, w = self.radius, self.omega
+        th = w * t + self.phase
+        c, s = math.cos(th), math.sin(th)
+        return PathSample(
+            self.center[0] + R * c,
+            self.center[1] + R * s,
+            -R * w * s,
+            R * w * c,
+            -R * w * w * c,
+            -R * w * w * s,
+            R * w**3 * s,
+            -R * w**3 * c,
+        )
+
+
+@dataclass(frozen=True)
+class FigureEight:
+    """Lemniscate of Gerono: p_d = center + [A sin(w t), B sin(2 w t) / 2]."""
+
+    amplitude_x: float = 10.0  # A, m
+    amplitude_y: float = 10.0  # B, m
+    omega: float = 0.03  # rad/s
+    center: tuple[float, float] = (0.0, 0.0)  # m
+
+    def sample(self, t: float) -> PathSample:
+        A, B, w = self.amplitude_x, self.amplitude_y, self.omega
+        s1, c1 = math.sin(w * t), math.cos(w * t)
+        s2, c2 = math.sin(2.0 * w * t), math.cos(2.0 * w * t)
+        hb = 0.5 * B
+        return PathSample(
+            self.center[0] + A * s1,
+            self.center[1] + hb * s2,
+            A * w * c1,
+            hb * 2.0 * w * c2,
+            -A * w * w * s1,
+            -hb * 4.0 * w * w * s2,
+            -A * w**3 * c1,
+            -hb * 8.0 * w**3 * c2,
+        )
+
+
+TrajectoryFactory = Callable[[Mapping[str, Any], str], Trajectory]
+
+
+def _linear(cfg: Mapping[str, Any], where: str) -> Trajectory:
+    check_keys(cfg, required=("type",), optional=("start", "velocity"), where=where)
+    return Linear(
+        start=require_vector(cfg.get("start", [0.0, 0.0]), f"{where}.start", 2),  # type: ignore[arg-type]
+        velocity=require_vector(cfg.get("velocity", [0.4, 0.2]), f"{where}.velocity", 2),  # type: ignore[arg-type]
+    )
+
+
+def _cycloid(cfg: Mapping[str, Any], where: str) -> Trajectory:
+    check_keys(cfg, required=("type",), optional=("speed", "radius", "omega", "center"), where=where)
+    return Cycloid(
+        speed=require_number(cfg.get("speed", 0.6), f"{where}.speed"),
+        radius=require_number(cfg.get("radius", 3.0), f"{where}.radius", minimum=0.0),
+        omega=require_number(cfg.get("omega", 0.02), f"{where}.omega"),
+        center=require_vector(cfg.get("center", [0.0, 10.0]), f"{where}.center", 2),  # type: ignore[arg-type]
+    )
+
+
+def _circle(cfg: Mapping[str, Any], where: str) -> Trajectory:
+    check_keys(cfg, required=("type",), optional=("radius", "omega", "center", "phase"), where=where)
+    return Circle(
+        radius=require_number(cfg.get("radius", 10.0), f"{where}.radius", minimum=0.0, exclusive=True),
+        omega=require_number(cfg.get("omega", 0.05), f"{where}.omega"),
+        center=require_vector(cfg.get("center", [0.0, 0.0]), f"{where}.center", 2),  # type: ignore[arg-type]
+        phase=require_number(cfg.get("phase", 0.0), f"{where}.phase"),
+    )
+
+
+def _figure_eight(cfg: Mapping[str, Any], where: str) -> Trajectory:
+    check_keys(cfg, required=("type",), optional=("amplitude_x", "amplitude_y", "omega", "center"), where=where)
+    return FigureEight(
+        amplitude_x=require_number(cfg.get("amplitude_x", 10.0), f"{where}.amplitude_x", minimum=0.0, exclusive=True),
+        amplitude_y=require_number(cfg.get("amplitude_y", 10.0), f"{where}.amplitude_y", minimum=0.0, exclusive=True),
+        omega=require_number(cfg.get("omega", 0.03), f"{where}.omega"),
+        center=require_vector(cfg.get("center", [0.0, 0.0]), f"{where}.center", 2),  # type: ignore[arg-type]
+    )
+
+
+TRAJECTORY_TYPES: dict[str, TrajectoryFactory] = {
+    "linear": _linear,
+    "cycloid": _cycloid,
+    "circle": _circle,
+    "figure_eight": _figure_eight,
+}
+
+
+def register_trajectory(name: str, factory: TrajectoryFactory) -> None:
+    TRAJECTORY_TYPES[name] = factory
+
+
+def trajectory_from_config(cfg: Mapping[str, Any], where: str = "trajectory") -> Trajectory:
+    """Build a trajectory from its configuration block (``type`` plus its parameters)."""
+    if not isinstance(cfg, Mapping):
+        raise ValueError(f"{where}: expected a mapping with a type")
+    # waypoints registers itself on import
+    from . import waypoints  # noqa: F401
+
+    kind = require_choice(cfg.get("type"), f"{where}.type", tuple(TRAJECTORY_TYPES))
+    return TRAJECTORY_TYPES[kind](cfg, where)

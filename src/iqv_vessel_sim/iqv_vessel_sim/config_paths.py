@@ -1,0 +1,46 @@
+"""Where the shipped configuration (vessels, scenarios) lives.
+
+Order: ``$IQV_CONFIG_DIR``; the source tree's ``config/`` (a checkout);
+the installed copy in ``share/iqv_vessel_sim/config`` (colcon / ros2 run).
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+
+def config_dir() -> Path:
+    env = os.environ.get("IQV_CONFIG_DIR")
+    if env:
+        return Path(env)
+    here = Path(__file__).resolve()
+    for parent in here.parents:
+        candidate = parent / "config" / "vessels"
+        if candidate.is_dir() and (parent / "colcon.meta").is_file():
+            return parent / "config"
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        return Path(get_package_share_directory("iqv_vessel_sim")) / "config"
+    except Exception:  # noqa: BLE001 - not installed through colcon
+        pass
+    raise ValueError("configuration directory not found: set IQV_CONFIG_DIR to the project's config/ folder")
+
+
+def resolve_config_file(name: str | os.PathLike[str], kind: str, relative_to: Path | None = None) -> Path:
+    """Resolve a vessel/scenario file name: as given, next to ``relative_to``, or in config/<kind>/."""
+    p = Path(name)
+    if p.is_absolute():
+        return p
+    candidates = []
+    if relative_to is not None:
+        candidates.append(relative_to / p)
+    candidates.append(Path.cwd() / p)
+    try:
+        candidates.append(config_dir() / kind / p)
+    except ValueError:
+        pass
+    for c in candidates:
+        if c.is_file():
+            return c
+    raise ValueError(f"{name}: {kind} file not found (looked in {', '.join(str(c.parent) for c in candidates)})")

@@ -1,0 +1,141 @@
+"""External disturbances: body-frame forces f_E (eq. 2) and a constant ocean current.
+
+Configuration (the ``disturbance`` block of a scenario):
+
+    type: none
+    type: constant            # eq. (64)
+    f_u: 12.0                 # N
+    f_v: -1.5                 # N
+    f_r: 2.0                  # N m
+    type: sinusoids           # eqs. (65)-(67), general form
+    f_u: {bias: 2.0, terms: [{amplitude: 1.5, omega: 0.3, function: sin},
+                             {amplitude: 0.5, omega: 0.2, function: cos}]}
+    ...
+
+Each axis of ``sinusoids`` is bias + sum(amplitude * function(omega t + phase)).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+from .validation import check_keys, require_choice, require_number
+
+AXES = ("f_u", "f_v", "f_r")
+
+
+@dataclass(frozen=True)
+class SinusoidTerm:
+    amplitude: float  # N or N m
+    omega: float  # rad/s
+    phase: float = 0.0  # rad
+    function: str = "sin"  # "sin" or "cos"
+
+    def __call__(self, t: float) -> float:
+        arg = self.omega * t + self.phase
+        return self.amplitude * (math.sin(arg) if self.function == "sin" else math.cos(arg))
+
+
+@dataclass(frozen=True)
+class AxisSignal:
+    bias: float
+    terms: tuple[SinusoidTerm, ...] = ()
+
+    def __call__(self, t: float) -> float:
+        total = self.bias
+        for term in self.terms:
+            total += term(t)
+        return total
+
+
+@dataclass(frozen=True)
+class BodyDisturbance:
+    """f_E(t) = [f_u, f_v, f_r] in the body frame (N, N, N m)."""
+
+    kind: str
+    f_u: AxisSignal
+    f_v: AxisSignal
+    f_r: AxisSignal
+
+    @property
+    def is_constant(self) -> bool:
+        return not (self.f_u.terms or self.f_v.terms or self.f_r.terms)
+
+    def __call__(self, t: float) -> tuple[float, float, float]:
+        return self.f_u(t), self.f_v(t), self.f_r(t)
+
+
+NO_DISTURBANCE = BodyDisturbance("none", AxisSignal(0.0), AxisSignal(0.0), AxisSignal(0.0))
+
+
+def _axis_from_config(value: Any, where: str) -> AxisSignal:
+    if not isinstance(value, Mapping):
+        raise ValueError(f"{where}: expected a mapping with bias and terms")
+    check_keys(value, optional=("bias", "terms"), where=where)
+    bias = require_number(value.get("bias", 0.0), f"{where}.bias")
+    raw_terms = value.get("terms", [])
+    if not isinstance(raw_terms, list):
+        raise ValueError(f"{where}.terms: expected a list of sinusoid terms")
+    terms = []
+    for i, term in enumerate(raw_terms):
+        w = f"{where}.terms[{i}]"
+        if not isinstance(term, Mapping):
+            raise ValueError(f"{w}: expected a mapping with amplitude, omega, phase, function")
+        check_keys(term, required=("amplitude", "omega"), optional=("phase", "function"), where=w)
+        terms.append(
+            SinusoidTerm(
+                amplitude=require_number(term["amplitude"], f"{w}.amplitude"),
+                omega=require_number(term["omega"], f"{w}.omega", minimum=0.0),
+                phase=require_number(term.get("phase", 0.0), f"{w}.phase"),
+                function=require_choice(term.get("function", "sin"), f"{w}.function", ("sin", "cos")),
+            )
+        )
+    return AxisSignal(bias, tuple(terms))
+
+
+def disturbance_from_config(cfg: Mapping[str, Any] | None, where: str = "disturbance") -> BodyDisturbance:
+    """Build a body-frame disturbance from its configuration block."""
+    if cfg is None:
+        return NO_DISTURBANCE
+    if not isinstance(cfg, Mapping):
+        raise ValueError(f"{where}: expected a mapping with a type")
+    kind = require_choice(cfg.get("type"), f"{where}.type", ("none", "constant", "sinusoids"))
+    if kind == "none":
+        check_keys(cfg, required=("type",), where=where)
+        return NO_DISTURBANCE
+    check_keys(cfg, required=("type",), optional=AXES, where=where)
+    if kind == "constant":
+        axes = [AxisSignal(require_number(cfg.get(a, 0.0), f"{where}.{a}")) for a in AXES]
+    else:
+        axes = [_axis_from_config(cfg.get(a, {"bias": 0.0}), f"{where}.{a}") for a in AXES]
+    return BodyDisturbance(kind, *axes)
+
+
+@dataclass(frozen=True)
+class OceanCurrent:
+    """Constant, irrotational current in the earth (NED) frame (m/s)."""
+
+    V_x: float = 0.0
+    V_y: float = 0.0
+
+    @property
+    def is_zero(self) -> bool:
+        return self.V_x == 0.0 and self.V_y == 0.0
+
+    def in_body(self, psi: float) -> tuple[float, float]:
+        """R(psi)^T [V_x, V_y]: the current's (surge, sway) components (m/s)."""
+        c, s = math.cos(psi), math.sin(psi)
+        return c * self.V_x + s * self.V_y, -s * self.V_x + c * self.V_y
+
+
+def current_from_config(cfg: Mapping[str, Any] | None, where: str = "current") -> OceanCurrent:
+    if cfg is None:
+        return OceanCurrent()
+    if not isinstance(cfg, Mapping):
+        raise ValueError(f"{where}: expected a mapping with V_x, V_y (m/s)")
+    check_keys(cfg, optional=("V_x", "V_y"), where=where)
+    return OceanCurrent(
+        require_number(cfg.get("V_x", 0.0), f"{where}.V_x"),
+        require_number(cfg.get("V_y", 0.0), f"{where}.V_y"),
+    )

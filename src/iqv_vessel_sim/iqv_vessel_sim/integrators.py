@@ -1,0 +1,46 @@
+"""Fixed-step explicit Runge-Kutta integrators on plain float sequences.
+
+``rk3`` is Bogacki-Shampine (MATLAB/Simulink ode3): c = (0, 1/2, 3/4),
+b = (2/9, 1/3, 4/9). ``rk4`` is the classical fourth-order method; ``euler``
+is there for convergence tests.
+"""
+from __future__ import annotations
+
+from typing import Callable, Sequence
+
+Derivative = Callable[[float, Sequence[float]], Sequence[float]]
+Integrator = Callable[[Derivative, float, Sequence[float], float], list[float]]
+
+
+def euler_step(f: Derivative, t: float, y: Sequence[float], h: float) -> list[float]:
+    k1 = f(t, y)
+    return [yi + h * a for yi, a in zip(y, k1)]
+
+
+def rk3_step(f: Derivative, t: float, y: Sequence[float], h: float) -> list[float]:
+    """One Bogacki-Shampine step (third order)."""
+    k1 = f(t, y)
+    k2 = f(t + 0.5 * h, [yi + 0.5 * h * a for yi, a in zip(y, k1)])
+    k3 = f(t + 0.75 * h, [yi + 0.75 * h * b for yi, b in zip(y, k2)])
+    return [yi + h * (2.0 / 9.0 * a + 1.0 / 3.0 * b + 4.0 / 9.0 * c) for yi, a, b, c in zip(y, k1, k2, k3)]
+
+
+def rk4_step(f: Derivative, t: float, y: Sequence[float], h: float) -> list[float]:
+    """One classical Runge-Kutta step (fourth order)."""
+    k1 = f(t, y)
+    k2 = f(t + 0.5 * h, [yi + 0.5 * h * a for yi, a in zip(y, k1)])
+    k3 = f(t + 0.5 * h, [yi + 0.5 * h * b for yi, b in zip(y, k2)])
+    k4 = f(t + h, [yi + h * c for yi, c in zip(y, k3)])
+    return [
+        yi + h / 6.0 * (a + 2.0 * b + 2.0 * c + d) for yi, a, b, c, d in zip(y, k1, k2, k3, k4)
+    ]
+
+
+INTEGRATORS: dict[str, Integrator] = {"euler": euler_step, "rk3": rk3_step, "rk4": rk4_step}
+
+
+def get_integrator(name: str) -> Integrator:
+    try:
+        return INTEGRATORS[name]
+    except KeyError:
+        raise ValueError(f"integrator: expected one of {', '.join(INTEGRATORS)}, got {name!r}") from None

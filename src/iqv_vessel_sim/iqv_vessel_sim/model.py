@@ -1,0 +1,254 @@
+"""3-DOF horizontal-plane vessel model of the paper, eqs. (1)-(3).
+
+Conventions: NED earth frame, body FRD frame, eta = [x, y, psi] (m, m, rad),
+nu = [u, v, r] (m/s, m/s, rad/s), tau = [tau_u, 0, tau_r] (N, N m).
+This module is the single home of M, C(nu), D(nu) and the kinetic energy;
+the simulator, the controllers and the metrics all use it.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .validation import check_keys, require_number, load_yaml_mapping
+
+INERTIA_KEYS = ("m11", "m22", "m23", "m33")
+DAMPING_KEYS = (
+    "X_u", "X_abs_u_u",
+    "Y_v", "Y_abs_v_v", "Y_abs_r_v",
+    "Y_r", "Y_abs_v_r", "Y_abs_r_r",
+    "N_v", "N_abs_v_v", "N_abs_r_v",
+    "N_r", "N_abs_v_r", "N_abs_r_r",
+)
+LIMIT_KEYS = ("tau_u_max", "tau_r_max", "u_max", "v_max")
+
+
+@dataclass(frozen=True)
+class VesselLimits:
+    """Actuator and velocity limits (Section 5.1.1 / 5.1.2)."""
+
+    tau_u_max: float  # N
+    tau_r_max: float  # N m
+    u_max: float  # m/s
+    v_max: float  # m/s
+
+
+@dataclass(frozen=True)
+class VesselParams:
+    """Rigid-body + added-mass inertia and damping coefficients, eq. (3).
+
+    Damping coefficients are non-negative and multiply absolute velocities
+    (``X_abs_u_u`` is X_|u|u, ``Y_abs_r_v`` is Y_|r|v, ...).
+    """
+
+    name: str
+    m11: float  # kg
+    m22: float  # kg
+    m23: float  # kg m
+    m33: float  # kg m^2
+    X_u: float  # kg/s
+    X_abs_u_u: float  # kg/m
+    Y_v: float  # kg/s
+    Y_abs_v_v: float  # kg/m
+    Y_abs_r_v: float  # kg
+    Y_r: float  # kg m/s
+    Y_abs_v_r: float  # kg
+    Y_abs_r_r: float  # kg m
+    N_v: float  # kg m/s
+    N_abs_v_v: float  # kg
+    N_abs_r_v: float  # kg m
+    N_r: float  # kg m^2/s
+    N_abs_v_r: float  # kg m
+    N_abs_r_r: float  # kg m^2
+    limits: VesselLimits
+
+    # --- derived quantities (eq. 6) ---
+    @property
+    def delta(self) -> float:
+        """det of the sway-yaw inertia block, m22 m33 - m23^2 (kg^2 m^2)."""
+        return self.m22 * self.m33 - self.m23 * self.m23
+
+    @property
+    def Y23(self) -> float:
+        """Y_23 = -m23/m22 (m), eq. (6)."""
+        return -self.m23 / self.m22
+
+    @property
+    def N1(self) -> float:
+        return self.m11
+
+    @property
+    def N2(self) -> float:
+        return self.m22
+
+    @property
+    def N3(self) -> float:
+        """N3 = m33 - m23^2/m22 (kg m^2), eq. (6)."""
+        return self.m33 - self.m23 * self.m23 / self.m22
+
+    def scaled(self, factor: float) -> "VesselParams":
+        """Every inertia and damping parameter times ``factor`` (limits kept)."""
+        values = {k: getattr(self, k) * factor for k in INERTIA_KEYS + DAMPING_KEYS}
+        return replace(self, **values)
+
+    def without_nonlinear_damping(self) -> "VesselParams":
+        """Linear damping only (X_u, Y_v, Y_r, N_v, N_r kept, the rest zero)."""
+        values = {k: 0.0 for k in DAMPING_KEYS if "abs" in k}
+        return replace(self, **values)
+
+    def with_overrides(self, overrides: Mapping[str, Any], where: str = "overrides") -> "VesselParams":
+        """A copy with some parameters replaced; validated like a file."""
+        data = self.to_dict()
+        for key, value in overrides.items():
+            if key in LIMIT_KEYS:
+                data["limits"][key] = value
+            elif key in INERTIA_KEYS or key in DAMPING_KEYS or key == "name":
+                data[key] = value
+            else:
+                raise ValueError(
+                    f"{where}.{key}: unknown vessel parameter; expected one of "
+                    f"{', '.join(INERTIA_KEYS + DAMPING_KEYS + LIMIT_KEYS)}"
+                )
+        return vessel_from_dict(data, where=where)
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"name": self.name}
+        for k in INERTIA_KEYS + DAMPING_KEYS:
+            out[k] = getattr(self, k)
+        out["limits"] = {k: getattr(self.limits, k) for k in LIMIT_KEYS}
+        return out
+
+
+def vessel_from_dict(data: Mapping[str, Any], where: str = "vessel") -> VesselParams:
+    """Build and validate vessel parameters from a flat mapping.
+
+    Accepted layout: ``name``, the inertia keys, the damping keys and a
+    ``limits`` mapping (all keys required, no unknown keys).
+    """
+    if not isinstance(data, Mapping):
+        raise ValueError(f"{where}: expected a mapping, got {type(data).__name__}")
+    check_keys(data, required=("name",) + INERTIA_KEYS + DAMPING_KEYS + ("limits",), where=where)
+    name = data["name"]
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"{where}.name: expected a non-empty string")
+    values: dict[str, float] = {}
+    for k in ("m11", "m22", "m33"):
+        values[k] = require_number(data[k], f"{where}.{k}", minimum=0.0, exclusive=True)
+    values["m23"] = require_number(data["m23"], f"{where}.m23")
+    for k in DAMPING_KEYS:
+        values[k] = require_number(data[k], f"{where}.{k}", minimum=0.0)
+    lim = data["limits"]
+    if not isinstance(lim, Mapping):
+        raise ValueError(f"{where}.limits: expected a mapping with {', '.join(LIMIT_KEYS)}")
+    check_keys(lim, required=LIMIT_KEYS, where=f"{where}.limits")
+    limits = VesselLimits(
+        **{k: require_number(lim[k], f"{where}.limits.{k}", minimum=0.0, exclusive=True) for k in LIMIT_KEYS}
+    )
+    delta = values["m22"] * values["m33"] - values["m23"] ** 2
+    if not delta > 0.0:
+        raise ValueError(
+            f"{where}.m23: M must be positive definite, need m22*m33 - m23^2 > 0 "
+            f"(got {values['m22']}*{values['m33']} - ({values['m23']})^2 = {delta})"
+        )
+    return VesselParams(name=name, limits=limits, **values)
+
+
+def load_vessel(path: str | Path, overrides: Mapping[str, Any] | None = None) -> VesselParams:
+    """Load a vessel YAML file (see config/vessels) and apply optional overrides."""
+    data = load_yaml_mapping(path)
+    params = vessel_from_dict(data, where=str(path))
+    if overrides:
+        params = params.with_overrides(overrides, where=f"{path} overrides")
+    return params
+
+
+# ---------------------------------------------------------------------------
+# Coefficients of eq. (3). Scalars, so the integrator's hot loop can use them.
+# ---------------------------------------------------------------------------
+def damping_coefficients(p: VesselParams, u: float, v: float, r: float) -> tuple[float, float, float, float, float]:
+    """(d11, d22, d23, d32, d33) of D(nu), eq. (3) with absolute velocities."""
+    au, av, ar = abs(u), abs(v), abs(r)
+    d11 = p.X_u + p.X_abs_u_u * au
+    d22 = p.Y_v + p.Y_abs_v_v * av + p.Y_abs_r_v * ar
+    d23 = p.Y_r + p.Y_abs_v_r * av + p.Y_abs_r_r * ar
+    d32 = p.N_v + p.N_abs_v_v * av + p.N_abs_r_v * ar
+    d33 = p.N_r + p.N_abs_v_r * av + p.N_abs_r_r * ar
+    return d11, d22, d23, d32, d33
+
+
+def coriolis_coefficients(p: VesselParams, u: float, v: float, r: float) -> tuple[float, float]:
+    """(c13, c23) of C(nu), eq. (3): c13 = -m22 v - m23 r, c23 = m11 u."""
+    return -p.m22 * v - p.m23 * r, p.m11 * u
+
+
+def drift_forces(p: VesselParams, u: float, v: float, r: float) -> tuple[float, float, float]:
+    """n = C(nu) nu + D(nu) nu (N, N, N m)."""
+    c13, c23 = coriolis_coefficients(p, u, v, r)
+    d11, d22, d23, d32, d33 = damping_coefficients(p, u, v, r)
+    n1 = c13 * r + d11 * u
+    n2 = c23 * r + d22 * v + d23 * r
+    n3 = -c13 * u - c23 * v + d32 * v + d33 * r
+    return n1, n2, n3
+
+
+def body_acceleration(
+    p: VesselParams, u: float, v: float, r: float, f1: float, f2: float, f3: float
+) -> tuple[float, float, float]:
+    """nu_dot solving M nu_dot = f - C(nu) nu - D(nu) nu, eq. (2).
+
+    ``f`` is the total generalised force (tau + f_E) in the body frame.
+    """
+    n1, n2, n3 = drift_forces(p, u, v, r)
+    b1, b2, b3 = f1 - n1, f2 - n2, f3 - n3
+    inv_delta = 1.0 / p.delta
+    return (
+        b1 / p.m11,
+        (p.m33 * b2 - p.m23 * b3) * inv_delta,
+        (p.m22 * b3 - p.m23 * b2) * inv_delta,
+    )
+
+
+def eta_dot(psi: float, u: float, v: float, r: float) -> tuple[float, float, float]:
+    """eta_dot = R(psi) nu, eq. (1)."""
+    c, s = math.cos(psi), math.sin(psi)
+    return c * u - s * v, s * u + c * v, r
+
+
+# ---------------------------------------------------------------------------
+# Matrix forms (for tests, energy and analysis)
+# ---------------------------------------------------------------------------
+def rotation(psi: float) -> NDArray[np.float64]:
+    """R(psi), eq. (3)."""
+    c, s = math.cos(psi), math.sin(psi)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def mass_matrix(p: VesselParams) -> NDArray[np.float64]:
+    """M, eq. (3)."""
+    return np.array([[p.m11, 0.0, 0.0], [0.0, p.m22, p.m23], [0.0, p.m23, p.m33]])
+
+
+def coriolis_matrix(p: VesselParams, nu: NDArray[np.float64]) -> NDArray[np.float64]:
+    """C(nu), eq. (3) (skew-symmetric)."""
+    c13, c23 = coriolis_coefficients(p, float(nu[0]), float(nu[1]), float(nu[2]))
+    return np.array([[0.0, 0.0, c13], [0.0, 0.0, c23], [-c13, -c23, 0.0]])
+
+
+def damping_matrix(p: VesselParams, nu: NDArray[np.float64]) -> NDArray[np.float64]:
+    """D(nu), eq. (3)."""
+    d11, d22, d23, d32, d33 = damping_coefficients(p, float(nu[0]), float(nu[1]), float(nu[2]))
+    return np.array([[d11, 0.0, 0.0], [0.0, d22, d23], [0.0, d32, d33]])
+
+
+def kinetic_energy(p: VesselParams, u: float, v: float, r: float) -> float:
+    """KE = 1/2 nu^T M nu (J)."""
+    return 0.5 * (p.m11 * u * u + p.m22 * v * v + 2.0 * p.m23 * v * r + p.m33 * r * r)
+
+
+def vessel_field_names() -> tuple[str, ...]:
+    return tuple(f.name for f in fields(VesselParams))
