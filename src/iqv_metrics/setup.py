@@ -1,0 +1,31 @@
+from setuptools import find_packages, setup
+
+package_name = "iqv_metrics"
+
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="IQV maintainers",
+    maintainer_email="maintainers@users.noreply.iqvmarine.example",
+    description="MCAP recorder, offline evaluator, replay and experiment runner",
+    license="Apache-2.0",
+    tests_require=["pytest"],
+    entry_points={
+        "console_scripts": [
+            "recorder_node = iqv_metrics.recorder_node:main",
+            "replay_node = iqv_metrics.replay_node:main",
+            "iqv-offline = iqv_metrics.offline_cli:main",
+            "iqv-reproduce = iqv_metrics.reproduce:main",
+            "iqv-experiment = iqv_metrics.experiment:main",
+            "iqv-metrics = iqv_metrics.evaluate_cli:main",
+        ],
+    },
+)

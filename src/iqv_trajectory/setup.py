@@ -1,0 +1,26 @@
+from setuptools import find_packages, setup
+
+package_name = "iqv_trajectory"
+
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="IQV maintainers",
+    maintainer_email="maintainers@users.noreply.iqvmarine.example",
+    description="Reference trajectories with analytic derivatives and the reference node",
+    license="Apache-2.0",
+    tests_require=["pytest"],
+    entry_points={
+        "console_scripts": [
+            "trajectory_node = iqv_trajectory.trajectory_node:main",
+        ],
+    },
+)

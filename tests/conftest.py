@@ -1,0 +1,19 @@
+"""Make the four packages importable from the source tree.
+
+Under ``tools/ros-env`` the colcon install space is on ``sys.path`` already;
+the source directories go first so that the tests always exercise the files
+in this checkout, and plain ``pytest`` (no ROS environment) works for the
+pure modules too.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("iqv_vessel_sim", "iqv_trajectory", "iqv_controller", "iqv_metrics")
+
+for _pkg in reversed(PACKAGES):
+    _src = str(ROOT / "src" / _pkg)
+    if _src not in sys.path:
+        sys.path.insert(0, _src)

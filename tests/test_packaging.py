@@ -1,0 +1,134 @@
+"""The four ament_python packages: declared correctly, and installed where ``ros2 run`` looks.
+
+The declaration checks read the source tree and run under plain pytest. The
+installation checks need the colcon build and the ROS environment
+(``tools/ros-env``, as ``make test`` does); they are skipped only when
+``ament_index_python`` cannot be imported at all.
+"""
+from __future__ import annotations
+
+import configparser
+import os
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: package -> console scripts it installs to lib/<package>/
+EXECUTABLES: dict[str, dict[str, str]] = {
+    "iqv_vessel_sim": {"vessel_sim_node": "iqv_vessel_sim.sim_node:main"},
+    "iqv_trajectory": {"trajectory_node": "iqv_trajectory.trajectory_node:main"},
+    "iqv_controller": {"controller_node": "iqv_controller.controller_node:main"},
+    "iqv_metrics": {
+        "recorder_node": "iqv_metrics.recorder_node:main",
+        "replay_node": "iqv_metrics.replay_node:main",
+        "iqv-offline": "iqv_metrics.offline_cli:main",
+        "iqv-reproduce": "iqv_metrics.reproduce:main",
+        "iqv-experiment": "iqv_metrics.experiment:main",
+        "iqv-metrics": "iqv_metrics.evaluate_cli:main",
+    },
+}
+PACKAGES = tuple(EXECUTABLES)
+
+#: workspace packages each package must declare
+SIBLINGS = {
+    "iqv_vessel_sim": set(),
+    "iqv_trajectory": {"iqv_vessel_sim"},
+    "iqv_controller": {"iqv_vessel_sim", "iqv_trajectory"},
+    "iqv_metrics": {"iqv_vessel_sim", "iqv_trajectory", "iqv_controller"},
+}
+COMMON_DEPS = {
+    "rclpy", "std_msgs", "geometry_msgs", "nav_msgs", "sensor_msgs", "trajectory_msgs",
+    "rosgraph_msgs", "python3-numpy", "python3-yaml",
+}
+
+
+def _config_files() -> list[Path]:
+    return sorted(p.relative_to(ROOT / "config") for p in (ROOT / "config").rglob("*") if p.is_file())
+
+
+# --- declarations (source tree only) -----------------------------------------
+
+@pytest.mark.parametrize("pkg", PACKAGES)
+def test_package_xml_declares_format3_ament_python(pkg: str) -> None:
+    root = ET.parse(ROOT / "src" / pkg / "package.xml").getroot()
+    assert root.tag == "package" and root.get("format") == "3"
+    assert root.findtext("name") == pkg
+    assert root.findtext("export/build_type") == "ament_python"
+    assert root.findtext("license") and root.find("maintainer").get("email")
+    deps = {e.text for tag in ("depend", "exec_depend") for e in root.iter(tag)}
+    expected = COMMON_DEPS | SIBLINGS[pkg] | ({"python3-matplotlib"} if pkg == "iqv_metrics" else set())
+    assert expected <= deps, f"{pkg}/package.xml lacks {sorted(expected - deps)}"
+    unknown_siblings = {d for d in deps if d.startswith("iqv_")} - SIBLINGS[pkg]
+    assert not unknown_siblings, f"{pkg} must not depend on {sorted(unknown_siblings)} (dependency cycle)"
+
+
+@pytest.mark.parametrize("pkg", PACKAGES)
+def test_setup_cfg_installs_scripts_to_lib_pkg(pkg: str) -> None:
+    cfg = configparser.ConfigParser()
+    cfg.read(ROOT / "src" / pkg / "setup.cfg")
+    assert cfg.get("install", "install_scripts") == f"$base/lib/{pkg}"
+    assert cfg.get("develop", "script_dir") == f"$base/lib/{pkg}"
+    assert (ROOT / "src" / pkg / "resource" / pkg).is_file(), "ament index marker missing"
+
+
+# --- installation (needs the colcon build and the ROS environment) ----------------
+
+@pytest.fixture(scope="module")
+def ament_index():
+    packages = pytest.importorskip(
+        "ament_index_python.packages",
+        reason="ament_index_python not importable: run under tools/ros-env (make test) for the install checks",
+    )
+    if not os.environ.get("AMENT_PREFIX_PATH"):
+        pytest.fail("AMENT_PREFIX_PATH is not set: run the tests through tools/ros-env (make test)")
+    return packages
+
+
+@pytest.mark.parametrize("pkg", PACKAGES)
+def test_package_prefix_resolves_to_this_workspace(ament_index, pkg: str) -> None:
+    prefix = Path(ament_index.get_package_prefix(pkg))
+    assert prefix.resolve() == (ROOT / "install" / pkg).resolve(), (
+        f"{pkg} resolves to {prefix}, not this checkout's install space (stale environment?)")
+
+
+@pytest.mark.parametrize("pkg", PACKAGES)
+def test_executables_installed_where_ros2_run_looks(ament_index, pkg: str) -> None:
+    lib = Path(ament_index.get_package_prefix(pkg)) / "lib" / pkg
+    for exe in EXECUTABLES[pkg]:
+        path = lib / exe
+        assert path.is_file(), f"{path} missing"
+        assert os.access(path, os.X_OK), f"{path} not executable"
+        shebang = path.read_text().splitlines()[0]
+        assert shebang.startswith("#!")
+        interpreter = shebang[2:].split()[0]
+        assert os.access(interpreter, os.X_OK), f"{path}: interpreter {interpreter} does not exist"
+
+
+@pytest.mark.parametrize("pkg", PACKAGES)
+def test_entry_points_map_to_the_named_modules(ament_index, pkg: str) -> None:
+    from importlib.metadata import distribution
+
+    eps = {ep.name: ep.value for ep in distribution(pkg).entry_points if ep.group == "console_scripts"}
+    assert eps == EXECUTABLES[pkg]
+
+
+@pytest.mark.parametrize("pkg", PACKAGES)
+def test_package_xml_installed_and_current(ament_index, pkg: str) -> None:
+    share = Path(ament_index.get_package_share_directory(pkg))
+    installed = share / "package.xml"
+    assert installed.is_file()
+    assert installed.read_bytes() == (ROOT / "src" / pkg / "package.xml").read_bytes(), (
+        f"{installed} differs from the source: rebuild (tools/bootstrap.sh)")
+
+
+def test_config_tree_installed_in_vessel_sim_share(ament_index) -> None:
+    share = Path(ament_index.get_package_share_directory("iqv_vessel_sim")) / "config"
+    vessels = sorted(p.name for p in (share / "vessels").glob("*.yaml"))
+    assert vessels == sorted(p.name for p in (ROOT / "config" / "vessels").glob("*.yaml"))
+    assert vessels, "no vessel files installed"
+    for rel in _config_files():
+        assert (share / rel).is_file(), f"config/{rel} not installed"
+        assert (share / rel).read_bytes() == (ROOT / "config" / rel).read_bytes(), f"config/{rel} stale"
