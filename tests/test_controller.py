@@ -92,8 +92,7 @@ def test_bounds_mode_gamma_is_at_least_the_margin() -> None:
     """Gamma by (46)/(55) is >= delta and grows with the velocities."""
     vessel = load_vessel(ROOT / "config/vessels/kambara.yaml")
     gains = IqvGains(gamma_mode="bounds", delta_1=0.5, delta_2=0.2)
-    ctrl = IqvController(vessel.scaled(0.8), gains)
-    ctrl.set_uncertainty(0.2)
+    ctrl = IqvController(vessel.scaled(0.8), gains, uncertainty=0.2)
     ref = ReferenceGenerator(Cycloid())(10.0)
     e0 = tracking_errors(gains, ref.x_d, ref.y_d, ref.psi_d, 0.0, 0.0, 0.0, ref)
     G1, G2 = ctrl._robust_gains(0.0, 0.0, 0.0, e0)

@@ -203,3 +203,14 @@ def test_missing_and_malformed_files(tmp_path) -> None:
     bad.write_text("m11: [1, 2\n")
     with pytest.raises(ValueError, match="not valid YAML"):
         model.load_vessel(bad)
+
+
+def test_compiled_disturbance_equals_axis_evaluation() -> None:
+    d = disturbance_from_config({
+        "type": "sinusoids",
+        "f_u": {"bias": 0.5, "terms": [{"amplitude": 1.5, "omega": 0.3, "phase": 0.25, "function": "cos"}]},
+        "f_r": {"terms": [{"amplitude": -2.0, "omega": 1.1}, {"amplitude": 0.1, "omega": 0.0, "function": "cos"}]},
+    })
+    for t in (0.0, 0.37, 12.5, 499.99):
+        assert d(t) == (d.f_u(t), d.f_v(t), d.f_r(t))
+    assert d(1.0)[1] == 0.0

@@ -44,7 +44,7 @@ def controller_from_config(vessel: VesselParams, cfg: Mapping[str, Any], where: 
             integral_init=require_choice(
                 cfg.get("integral_init", "zero_surface"), f"{where}.integral_init", INTEGRAL_INITS
             ),
+            uncertainty=W,
         )
-        ctrl.set_uncertainty(W)
         return ctrl
     raise ValueError(f"{where}.type: unsupported controller {kind!r}")  # pragma: no cover

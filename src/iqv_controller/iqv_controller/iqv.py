@@ -125,6 +125,7 @@ def tracking_errors(
 class IqvController:
     """IQV controller with nominal model ``nominal`` (already (1 - W) scaled).
 
+    ``uncertainty`` is W, used only by the bounds mode of Gamma (46)/(55).
     ``limits`` (tau_u_max, tau_r_max) enables the controller-side saturation
     with anti-windup (conditional integration: int(zeta_e) and f_hat are frozen
     while the corresponding command saturates). Off by default (the paper's).
@@ -137,6 +138,7 @@ class IqvController:
         limits: tuple[float, float] | None = None,
         sampled_order: str = "update_then_act",
         integral_init: str = "zero_surface",
+        uncertainty: float | None = None,
     ) -> None:
         require_choice(sampled_order, "controller.sampled_order", SAMPLED_ORDERS)
         require_choice(integral_init, "controller.integral_init", INTEGRAL_INITS)
@@ -148,7 +150,8 @@ class IqvController:
         self.Y23 = nominal.Y23  # Y23_hat = -m23_hat/m22_hat, eq. (6)
         self.N1 = nominal.N1  # N1_hat
         self.N3 = nominal.N3  # N3_hat
-        self._w_ratio: float | None = None
+        # W/(1-W): relative bound of the parameter errors, for Gamma by (46)/(55)
+        self._w_ratio: float | None = None if uncertainty is None else uncertainty / (1.0 - uncertainty)
 
     # -- initial controller states ------------------------------------------------
     def initial_states(self, errors: TrackingErrors) -> list[float]:
@@ -159,14 +162,10 @@ class IqvController:
         return [-errors.zeta_1e / g.lambda_1, -errors.zeta_3e / g.lambda_2, 0.0, 0.0]
 
     # -- the robust gains -----------------------------------------------------------
-    def set_uncertainty(self, W: float) -> None:
-        """Relative model uncertainty used by the bounds mode of Gamma (46)/(55)."""
-        self._w_ratio = W / (1.0 - W)
-
     def _robust_gains(self, u: float, v: float, r: float, e: TrackingErrors) -> tuple[float, float]:
         g = self.gains
-        if g.gamma_mode == "constant" or self._w_ratio is None:
-            return g.Gamma_1, g.Gamma_2
+        if self._w_ratio is None:
+            raise ValueError("controller: gamma_mode 'bounds' needs the model uncertainty W (uncertainty=)")
         # Bounds tilde p = W/(1-W) |p_hat| (= W |p| when p_hat = (1-W) p).
         k, p = self._w_ratio, self.nominal
         d11, d22, d23, d32, d33 = damping_coefficients(p, u, v, r)
@@ -195,7 +194,10 @@ class IqvController:
         S1 = e.zeta_1e + g.lambda_1 * states[0]  # (40)
         S2 = e.zeta_3e + g.lambda_2 * states[1]  # (49)
         F1, _, F3 = quasi_forces(self.nominal, self.Y23, u, v, r)  # F_hat, (13)/(15)
-        G1, G2 = self._robust_gains(u, v, r, e)
+        if g.gamma_mode == "constant":
+            G1, G2 = g.Gamma_1, g.Gamma_2
+        else:
+            G1, G2 = self._robust_gains(u, v, r, e)
         tau_u = -F1 + self.N1 * e.zeta_1d_dot - self.N1 * g.lambda_1 * e.zeta_1e - states[2] - G1 * math.tanh(
             g.gamma * S1
         )  # (42)
@@ -265,7 +267,7 @@ class IqvController:
             d = self.state_derivative(e, S1, S2, sat_u, sat_r)
             s = [s[0] + dt * d[0], s[1] + dt * d[1], s[2] + dt * d[2], s[3] + dt * d[3]]
             tau_u, tau_r, S1, S2 = self.law(u, v, r, e, s)
-            su, sr, _, _ = self._saturate(tau_u, tau_r)
+            su, sr = (tau_u, tau_r) if self.limits is None else self._saturate(tau_u, tau_r)[:2]
         else:
             tau_u, tau_r, S1, S2 = self.law(u, v, r, e, s)
             su, sr, sat_u, sat_r = self._saturate(tau_u, tau_r)

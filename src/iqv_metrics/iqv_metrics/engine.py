@@ -79,9 +79,8 @@ def run(scenario: Scenario) -> RunResult:
         rows, diverged = _run_sampled(scenario, controller)
     else:
         rows, diverged = _run_continuous(scenario, controller)
-    series = {name: np.array(col, dtype=float) for name, col in zip(SIGNALS, zip(*rows))} if rows else {
-        name: np.zeros(0) for name in SIGNALS
-    }
+    table = np.array(rows, dtype=float).reshape(len(rows), len(SIGNALS))
+    series = {name: table[:, i].copy() for i, name in enumerate(SIGNALS)}
     result = RunResult(scenario, series, diverged)
     if diverged is None:
         result.metrics = compute_metrics(series, scenario.vessel)
@@ -110,8 +109,7 @@ def _run_sampled(scenario: Scenario, controller: IqvController) -> tuple[list[tu
         rows.append(sample_row(t, s, ref, out, applied))
         if k == n:
             break
-        tu, tr = applied
-        s = step(lambda tt, ss: plant.derivative(tt, ss, tu, tr), t, s, dt)
+        s = step(plant.derivative, t, s, dt, applied[0], applied[1])
         if not is_state_sane(s):
             return rows, (k + 1) * dt
     return rows, None

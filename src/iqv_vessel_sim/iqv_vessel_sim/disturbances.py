@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 from .validation import check_keys, require_choice, require_number
 
@@ -49,6 +49,7 @@ class AxisSignal:
         return total
 
 
+
 @dataclass(frozen=True)
 class BodyDisturbance:
     """f_E(t) = [f_u, f_v, f_r] in the body frame (N, N, N m)."""
@@ -58,12 +59,34 @@ class BodyDisturbance:
     f_v: AxisSignal
     f_r: AxisSignal
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_evaluate", _compile(self))
+
     @property
     def is_constant(self) -> bool:
         return not (self.f_u.terms or self.f_v.terms or self.f_r.terms)
 
     def __call__(self, t: float) -> tuple[float, float, float]:
-        return self.f_u(t), self.f_v(t), self.f_r(t)
+        return self._evaluate(t)  # type: ignore[attr-defined,no-any-return]
+
+
+def _compile(d: "BodyDisturbance") -> Callable[[float], tuple[float, float, float]]:
+    """f_E(t) as one generated expression (the integrator calls it 3x per step).
+
+    Same arithmetic, term order and values as AxisSignal.__call__ (tested).
+    """
+    parts = []
+    for axis in (d.f_u, d.f_v, d.f_r):
+        expr = repr(axis.bias)
+        for term in axis.terms:
+            fn = "_sin" if term.function == "sin" else "_cos"
+            expr = f"({expr} + {term.amplitude!r} * {fn}({term.omega!r} * t + {term.phase!r}))"
+        parts.append(expr)
+    if not (d.f_u.terms or d.f_v.terms or d.f_r.terms):
+        constant = (d.f_u.bias, d.f_v.bias, d.f_r.bias)
+        return lambda t: constant
+    code = f"lambda t: ({parts[0]}, {parts[1]}, {parts[2]})"
+    return eval(code, {"_sin": math.sin, "_cos": math.cos})  # noqa: S307 - built from validated floats only
 
 
 NO_DISTURBANCE = BodyDisturbance("none", AxisSignal(0.0), AxisSignal(0.0), AxisSignal(0.0))
@@ -119,9 +142,8 @@ class OceanCurrent:
     V_x: float = 0.0
     V_y: float = 0.0
 
-    @property
-    def is_zero(self) -> bool:
-        return self.V_x == 0.0 and self.V_y == 0.0
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "is_zero", self.V_x == 0.0 and self.V_y == 0.0)
 
     def in_body(self, psi: float) -> tuple[float, float]:
         """R(psi)^T [V_x, V_y]: the current's (surge, sway) components (m/s)."""

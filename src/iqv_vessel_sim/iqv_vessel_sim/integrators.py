@@ -6,31 +6,32 @@ is there for convergence tests.
 """
 from __future__ import annotations
 
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
-Derivative = Callable[[float, Sequence[float]], Sequence[float]]
-Integrator = Callable[[Derivative, float, Sequence[float], float], list[float]]
+Derivative = Callable[..., Sequence[float]]  # f(t, y, *args)
+Integrator = Callable[..., list[float]]  # step(f, t, y, h, *args)
 
 
-def euler_step(f: Derivative, t: float, y: Sequence[float], h: float) -> list[float]:
-    k1 = f(t, y)
+def euler_step(f: Derivative, t: float, y: Sequence[float], h: float, *args: Any) -> list[float]:
+    k1 = f(t, y, *args)
     return [yi + h * a for yi, a in zip(y, k1)]
 
 
-def rk3_step(f: Derivative, t: float, y: Sequence[float], h: float) -> list[float]:
-    """One Bogacki-Shampine step (third order)."""
-    k1 = f(t, y)
-    k2 = f(t + 0.5 * h, [yi + 0.5 * h * a for yi, a in zip(y, k1)])
-    k3 = f(t + 0.75 * h, [yi + 0.75 * h * b for yi, b in zip(y, k2)])
+def rk3_step(f: Derivative, t: float, y: Sequence[float], h: float, *args: Any) -> list[float]:
+    """One Bogacki-Shampine step (third order); ``args`` are passed on to f."""
+    k1 = f(t, y, *args)
+    h2, h3 = 0.5 * h, 0.75 * h
+    k2 = f(t + h2, [yi + h2 * a for yi, a in zip(y, k1)], *args)
+    k3 = f(t + h3, [yi + h3 * b for yi, b in zip(y, k2)], *args)
     return [yi + h * (2.0 / 9.0 * a + 1.0 / 3.0 * b + 4.0 / 9.0 * c) for yi, a, b, c in zip(y, k1, k2, k3)]
 
 
-def rk4_step(f: Derivative, t: float, y: Sequence[float], h: float) -> list[float]:
-    """One classical Runge-Kutta step (fourth order)."""
-    k1 = f(t, y)
-    k2 = f(t + 0.5 * h, [yi + 0.5 * h * a for yi, a in zip(y, k1)])
-    k3 = f(t + 0.5 * h, [yi + 0.5 * h * b for yi, b in zip(y, k2)])
-    k4 = f(t + h, [yi + h * c for yi, c in zip(y, k3)])
+def rk4_step(f: Derivative, t: float, y: Sequence[float], h: float, *args: Any) -> list[float]:
+    """One classical Runge-Kutta step (fourth order); ``args`` are passed on to f."""
+    k1 = f(t, y, *args)
+    k2 = f(t + 0.5 * h, [yi + 0.5 * h * a for yi, a in zip(y, k1)], *args)
+    k3 = f(t + 0.5 * h, [yi + 0.5 * h * b for yi, b in zip(y, k2)], *args)
+    k4 = f(t + h, [yi + h * c for yi, c in zip(y, k3)], *args)
     return [
         yi + h / 6.0 * (a + 2.0 * b + 2.0 * c + d) for yi, a, b, c, d in zip(y, k1, k2, k3, k4)
     ]

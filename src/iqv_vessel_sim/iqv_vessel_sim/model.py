@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields, replace
+from functools import cached_property
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -68,12 +69,12 @@ class VesselParams:
     limits: VesselLimits
 
     # --- derived quantities (eq. 6) ---
-    @property
+    @cached_property
     def delta(self) -> float:
         """det of the sway-yaw inertia block, m22 m33 - m23^2 (kg^2 m^2)."""
         return self.m22 * self.m33 - self.m23 * self.m23
 
-    @property
+    @cached_property
     def Y23(self) -> float:
         """Y_23 = -m23/m22 (m), eq. (6)."""
         return -self.m23 / self.m22
@@ -86,7 +87,7 @@ class VesselParams:
     def N2(self) -> float:
         return self.m22
 
-    @property
+    @cached_property
     def N3(self) -> float:
         """N3 = m33 - m23^2/m22 (kg m^2), eq. (6)."""
         return self.m33 - self.m23 * self.m23 / self.m22
@@ -204,12 +205,12 @@ def body_acceleration(
     ``f`` is the total generalised force (tau + f_E) in the body frame.
     """
     n1, n2, n3 = drift_forces(p, u, v, r)
-    b1, b2, b3 = f1 - n1, f2 - n2, f3 - n3
-    inv_delta = 1.0 / p.delta
+    b2, b3 = f2 - n2, f3 - n3
+    delta = p.delta
     return (
-        b1 / p.m11,
-        (p.m33 * b2 - p.m23 * b3) * inv_delta,
-        (p.m22 * b3 - p.m23 * b2) * inv_delta,
+        (f1 - n1) / p.m11,
+        (p.m33 * b2 - p.m23 * b3) / delta,
+        (p.m22 * b3 - p.m23 * b2) / delta,
     )
 
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
+from typing import Sequence
 
 from .disturbances import NO_DISTURBANCE, BodyDisturbance, OceanCurrent
 from .integrators import Integrator, get_integrator
@@ -31,11 +31,11 @@ class Plant:
 
     def derivative(self, t: float, s: Sequence[float], tau_u: float, tau_r: float) -> list[float]:
         """d/dt (x, y, psi, u, v, r) at time t (s) with tau held (N, N m)."""
-        _, _, psi, u, v, r = s[0], s[1], s[2], s[3], s[4], s[5]
+        psi, u, v, r = s[2], s[3], s[4], s[5]
         fu, fv, fr = self.disturbance(t)
         c, sn = math.cos(psi), math.sin(psi)
         V = self.current
-        if V.V_x == 0.0 and V.V_y == 0.0:
+        if V.is_zero:
             du, dv, dr = body_acceleration(self.params, u, v, r, tau_u + fu, fv, tau_r + fr)
         else:
             vc_u = c * V.V_x + sn * V.V_y
@@ -50,8 +50,7 @@ class Plant:
     ) -> list[float]:
         """One integration step of length dt with the command held (zero-order hold)."""
         step_fn = get_integrator(integrator) if isinstance(integrator, str) else integrator
-        f: Callable[[float, Sequence[float]], list[float]] = lambda tt, ss: self.derivative(tt, ss, tau_u, tau_r)
-        return step_fn(f, t, s, dt)
+        return step_fn(self.derivative, t, s, dt, tau_u, tau_r)
 
 
 def is_state_sane(s: Sequence[float], limit: float = 1e6) -> bool:
