@@ -1,0 +1,272 @@
+"""iqv-reproduce: the paper's Tables 2 and 3, paper / ours / ratio, and docs/reproduction.md.
+
+    iqv-reproduce [--out docs/reproduction.md] [--no-write]
+
+Runs the 8 paper scenarios in the continuous coupling (the paper's Simulink
+semantics) and in the sampled coupling (the node set's), then again with the
+real thrust limits applied by the plant, without and with the controller's
+anti-windup.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from .engine import RunResult, run
+from .metrics import METRIC_KEYS, METRIC_LABELS
+from .paper_tables import IQV_TABLES
+from .scenario import load_scenario
+
+VEHICLES = ("sirene", "kambara")
+COLUMNS = ("linear_const", "linear_var", "cycloid_const", "cycloid_var")
+COLUMN_TITLES = {
+    "linear_const": "linear, C. dist.",
+    "linear_var": "linear, V. dist.",
+    "cycloid_const": "cycloid, C. dist.",
+    "cycloid_var": "cycloid, V. dist.",
+}
+#: A cell is called reproduced when ours/paper lies within this band.
+RATIO_BAND = (0.8, 1.25)
+
+
+@dataclass
+class Runs:
+    continuous: dict[str, RunResult]
+    sampled: dict[str, RunResult]
+    saturated: dict[str, RunResult]
+    anti_windup: dict[str, RunResult]
+
+
+def run_all(progress: bool = True) -> Runs:
+    runs = Runs({}, {}, {}, {})
+    variants = {
+        "continuous": ["coupling=continuous"],
+        "sampled": ["coupling=sampled"],
+        "saturated": ["coupling=continuous", "plant_saturation=true"],
+        "anti_windup": ["coupling=continuous", "plant_saturation=true", "controller.anti_windup=true"],
+    }
+    for vehicle in VEHICLES:
+        for col in COLUMNS:
+            name = f"{vehicle}_{col}"
+            for attr, sets in variants.items():
+                if progress:
+                    print(f"  running {name} ({attr})", file=sys.stderr)
+                getattr(runs, attr)[name] = run(load_scenario(f"{name}.yaml", sets))
+    return runs
+
+
+def _md(text: str) -> str:
+    """Escape table-breaking pipes (the label ||e||)."""
+    return text.replace("|", "\\|")
+
+
+def _fmt(x: float | None) -> str:
+    if x is None:
+        return "-"
+    return f"{x:.4g}" if abs(x) < 1e4 else f"{x:.4e}"
+
+
+def _ratio_cell(ours: float, paper: float) -> str:
+    ratio = ours / paper
+    mark = "" if RATIO_BAND[0] <= ratio <= RATIO_BAND[1] else " *"
+    return f"{ratio:.2f}{mark}"
+
+
+def table_markdown(vehicle: str, runs: dict[str, RunResult]) -> str:
+    head = "| index | " + " | ".join(f"{COLUMN_TITLES[c]}: paper / ours / ratio" for c in COLUMNS) + " |"
+    sep = "|---|" + "---|" * len(COLUMNS)
+    lines = [head, sep]
+    for key in METRIC_KEYS:
+        group, label, unit = METRIC_LABELS[key]
+        cells = []
+        for col in COLUMNS:
+            name = f"{vehicle}_{col}"
+            paper = IQV_TABLES[name][key]
+            res = runs[name]
+            if not res.ok:
+                cells.append(f"{_fmt(paper)} / diverged at {res.diverged_at:.1f} s / -")
+                continue
+            ours = res.metrics[key]
+            cells.append(f"{_fmt(paper)} / {_fmt(ours)} / {_ratio_cell(ours, paper)}")
+        lines.append(f"| {group} {_md(label)} ({unit}) | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def limits_markdown(runs: Runs) -> str:
+    keys = ("MIA_xE", "MIA_yE", "MIA_psie", "MIAC_tu", "MIAC_tr", "RMS_e")
+    head = "| scenario | variant | " + " | ".join(f"{METRIC_LABELS[k][0]} {_md(METRIC_LABELS[k][1])}" for k in keys) + " | peak command tau_u / tau_r |"
+    lines = [head, "|---|---|" + "---|" * (len(keys) + 1)]
+    for vehicle in VEHICLES:
+        for col in COLUMNS:
+            name = f"{vehicle}_{col}"
+            for label, res in (
+                ("no limits (paper)", runs.continuous[name]),
+                ("plant saturation", runs.saturated[name]),
+                ("saturation + anti-windup", runs.anti_windup[name]),
+            ):
+                if not res.ok:
+                    lines.append(f"| {name} | {label} | diverged at t = {res.diverged_at:.1f} s |" + " |" * len(keys))
+                    continue
+                peaks = {e.signal: e.peak for e in res.limits}
+                cells = " | ".join(_fmt(res.metrics[k]) for k in keys)
+                lines.append(f"| {name} | {label} | {cells} | {_fmt(peaks['tau_u'])} / {_fmt(peaks['tau_r'])} |")
+    return "\n".join(lines)
+
+
+def coupling_markdown(runs: Runs) -> str:
+    lines = ["| scenario | largest relative difference sampled vs continuous | index |", "|---|---|---|"]
+    for vehicle in VEHICLES:
+        for col in COLUMNS:
+            name = f"{vehicle}_{col}"
+            a, b = runs.sampled[name], runs.continuous[name]
+            if not (a.ok and b.ok):
+                lines.append(f"| {name} | one coupling diverged | - |")
+                continue
+            diffs = {k: abs(a.metrics[k] / b.metrics[k] - 1.0) for k in METRIC_KEYS}
+            worst = max(diffs, key=diffs.__getitem__)
+            lines.append(f"| {name} | {diffs[worst]:.1%} | {METRIC_LABELS[worst][0]} {_md(METRIC_LABELS[worst][1])} |")
+    return "\n".join(lines)
+
+
+def outliers(runs: dict[str, RunResult]) -> list[str]:
+    found = []
+    for name, res in runs.items():
+        if not res.ok:
+            found.append(f"{name}: diverged at t = {res.diverged_at:.1f} s")
+            continue
+        for key in METRIC_KEYS:
+            ratio = res.metrics[key] / IQV_TABLES[name][key]
+            if not RATIO_BAND[0] <= ratio <= RATIO_BAND[1]:
+                group, label, _ = METRIC_LABELS[key]
+                found.append(f"{name} {group} {label}: ours/paper = {ratio:.2f}")
+    return found
+
+
+NOTES = """\
+## Interpretation choices (spec/interpretation.md)
+
+- True parameters: Table 1 plus m23 = -700 kg m (SIRENE) / -35 kg m (Kambara),
+  Y_r = N_v = 10 and the six cross-drag coefficients = 10; damping multiplies
+  absolute velocities.
+- The controller's nominal model is (1 - W) times every inertia and damping
+  parameter, W = 0.2, so Y23_hat equals the true Y23 and the IQV decoupling is exact.
+- psi_d = atan2(y_d', x_d'); r_d and its derivative analytic (third derivative of
+  the trajectory); zeta_1d_dot, zeta_3d_dot analytic from (19)-(21).
+- sgn(S) replaced by tanh(10 S); Gamma_1 = Gamma_2 = 0.1 constant as in (69)/(70);
+  adaptive laws f_hat' = S/beta.
+- **Departure from the text:** the integral states start at
+  int(zeta_e)(0) = -zeta_e(0)/lambda so that S(0) = 0. With the literal
+  int(0) = 0, S1(0) = -k_x x_e(0) (-100 SIRENE, -125 Kambara), the adaptive
+  estimates wind up to ~1e4 N and every Kambara run diverges.
+- Thrust and velocity limits are reported, not applied, in the reproduction
+  (the paper's figures show forces far beyond them at t = 0). The last table
+  applies them in the plant, without and with the controller's anti-windup.
+- Continuous coupling: plant and controller states integrated together by
+  Bogacki-Shampine RK3 (ode3), dt = 0.03 s, the controller evaluated at every
+  stage. Sampled coupling: a digital controller that updates its states by one
+  Euler step and then acts, tau held over each RK3 step.
+- Metrics: samples k = 0..n, n = round(T/dt), trapezoidal means, u_e = u - zeta_1d,
+  r_e = r - zeta_3d, RMS with the squares, K_m with the true M.
+
+## What does not reproduce, and what is known about it
+
+- Kambara reproduces within ~25% on positions and within 1% on MIAC and K_m,
+  except MIA(r_e) on the linear path (about 0.35x the paper's).
+- SIRENE: MIA(x_E) on the linear path, RMS, MIAC tau_u and K_m are within ~25%;
+  the cross-track and yaw indices (y_E, psi_e, y_e, r_e) come out about 2x the
+  paper's, and MIA(x_E) on the cycloid about 0.4x. No reading tried explains
+  this. One structural reason: with Gamma = 0.1 each sliding loop
+  N S' = f_tilde - Gamma tanh(gamma S), f_hat' = S/beta is an almost undamped
+  oscillator (periods ~84 s and ~75 s for SIRENE), so long-run averages are
+  sensitive to details the paper does not give.
+- The paper's SIRENE linear / variable MIA(u_e) = 9.4245 breaks the pattern of
+  the other seven columns (5.39, 1.35, 1.36 ...) and is probably a typo.
+- The paper has MIA(x_E) = MIA(x_e) to within 1% in every column, even where
+  psi reaches ~0.46 rad and (17) must mix x_E and y_E; no reading reproduces that.
+- Applying the real thrust limits in the plant without anti-windup lets the
+  integral and adaptive states wind up while the command saturates; on the
+  Kambara cycloid that ruins tracking or diverges (table above). The
+  controller-side anti-windup (conditional integration) keeps every run bounded.
+- These numbers are not tuned towards the paper: an independent implementation
+  of the same reading gives the same values to 1e-6 (tests/test_engine.py).
+"""
+
+
+def report_markdown(runs: Runs) -> str:
+    parts = [
+        "# Reproduction of the paper's Tables 2 and 3 (IQV controller)",
+        "",
+        "Generated by `iqv-reproduce` (`tools/ros-env iqv-reproduce`); do not edit by hand.",
+        "Ours = the continuous coupling (the paper's Simulink semantics). Ratio = ours / paper;",
+        f"`*` marks a ratio outside [{RATIO_BAND[0]}, {RATIO_BAND[1]}].",
+        "",
+        "## Table 2: SIRENE",
+        "",
+        table_markdown("sirene", runs.continuous),
+        "",
+        "## Table 3: Kambara",
+        "",
+        table_markdown("kambara", runs.continuous),
+        "",
+        "## Sampled coupling (the ROS node set) against the continuous one",
+        "",
+        coupling_markdown(runs),
+        "",
+        "## With the real thrust limits",
+        "",
+        "SIRENE |tau_u| <= 500 N, |tau_r| <= 500 N m; Kambara 140 N / 8 N m, applied by the plant",
+        "(`plant_saturation: true`); anti-windup = the controller knows the limits and freezes",
+        "int(zeta_e) and f_hat while a command saturates (`controller.anti_windup: true`).",
+        "",
+        limits_markdown(runs),
+        "",
+        "## Cells outside the band",
+        "",
+        *[f"- {line}" for line in outliers(runs.continuous)],
+        "",
+        NOTES,
+    ]
+    return "\n".join(parts)
+
+
+def print_tables(runs: Runs) -> None:
+    for vehicle in VEHICLES:
+        print(f"\n{'Table 2: SIRENE' if vehicle == 'sirene' else 'Table 3: Kambara'} (continuous coupling)")
+        header = f"{'index':<14}" + "".join(f"{COLUMN_TITLES[c]:>33}" for c in COLUMNS)
+        print(header)
+        print(f"{'':<14}" + "".join(f"{'paper':>11}{'ours':>11}{'ratio':>11}" for _ in COLUMNS))
+        for key in METRIC_KEYS:
+            group, label, _ = METRIC_LABELS[key]
+            row = f"{group + ' ' + label:<14}"
+            for col in COLUMNS:
+                name = f"{vehicle}_{col}"
+                paper = IQV_TABLES[name][key]
+                res = runs.continuous[name]
+                if res.ok:
+                    ours = res.metrics[key]
+                    row += f"{paper:>11.4g}{ours:>11.4g}{ours / paper:>11.2f}"
+                else:
+                    row += f"{paper:>11.4g}{'diverged':>11}{'-':>11}"
+            print(row)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="iqv-reproduce", description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="docs/reproduction.md", help="report path (default: docs/reproduction.md)")
+    parser.add_argument("--no-write", action="store_true", help="print the tables only")
+    args = parser.parse_args(argv)
+    runs = run_all()
+    print_tables(runs)
+    print("\nwith real thrust limits: see the report" if not args.no_write else "")
+    if not args.no_write:
+        out = Path(args.out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(report_markdown(runs) + "\n")
+        print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
