@@ -1,0 +1,71 @@
+#!/usr/bin/env python3
+"""Benchmarks: prints figures, asserts nothing (run with `make bench`).
+
+    python tools/benchmark.py [SECTION ...]     # sections: offline, nodes, recording
+
+Each section is one function below; it prints its own figures. Timings are
+best-of-N wall-clock on this machine, so compare ratios rather than absolutes
+when the machine is busy.
+"""
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+from typing import Callable
+
+ROOT = Path(__file__).resolve().parents[1]
+for _pkg in ("iqv_vessel_sim", "iqv_trajectory", "iqv_controller", "iqv_metrics"):
+    sys.path.insert(0, str(ROOT / "src" / _pkg))
+sys.path.insert(0, str(ROOT / "tests"))
+
+
+def best_of(fn: Callable[[], object], repeats: int) -> float:
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+# ---------------------------------------------------------------------------
+# Offline engine (issue 2)
+# ---------------------------------------------------------------------------
+def offline_figures() -> None:
+    from iqv_metrics.engine import run
+    from iqv_metrics.scenario import load_scenario, load_scenario_dict
+    from oracle import run_oracle
+
+    print("== offline engine: Kambara cycloid, variable disturbances, T = 500 s, dt = 0.03 s ==")
+    for coupling in ("sampled", "continuous"):
+        scenario = load_scenario(ROOT / "config/scenarios/kambara_cycloid_var.yaml", [f"coupling={coupling}"])
+        steps = scenario.steps
+        seconds = best_of(lambda: run(scenario), 5)
+        print(f"  {coupling:<10} {steps} steps in {seconds:.3f} s  -> {steps / seconds:,.0f} steps/s "
+              f"(run + metrics; target < 0.3 s for the sampled run)")
+    data, _ = load_scenario_dict(ROOT / "config/scenarios/kambara_cycloid_var.yaml", ["duration=50"])
+    engine_s = best_of(lambda: run(load_scenario(ROOT / "config/scenarios/kambara_cycloid_var.yaml",
+                                                 ["duration=50"])), 3)
+    oracle_s = best_of(lambda: run_oracle(data), 1)
+    print(f"  50 s sampled run: engine {engine_s:.3f} s, numpy matrix-form oracle (tests/oracle.py) {oracle_s:.3f} s, "
+          f"ratio oracle/engine = {oracle_s / engine_s:.1f}x")
+
+
+SECTIONS: dict[str, Callable[[], None]] = {"offline": offline_figures}
+
+
+def main(argv: list[str]) -> int:
+    names = argv or list(SECTIONS)
+    unknown = [n for n in names if n not in SECTIONS]
+    if unknown:
+        print(f"benchmark: unknown section {unknown[0]!r}; expected one of {', '.join(SECTIONS)}", file=sys.stderr)
+        return 2
+    for name in names:
+        SECTIONS[name]()
+        print()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
