@@ -42,8 +42,9 @@ def offline_figures() -> None:
         scenario = load_scenario(ROOT / "config/scenarios/kambara_cycloid_var.yaml", [f"coupling={coupling}"])
         steps = scenario.steps
         seconds = best_of(lambda: run(scenario), 5)
-        print(f"  {coupling:<10} {steps} steps in {seconds:.3f} s  -> {steps / seconds:,.0f} steps/s "
-              f"(run + metrics; target < 0.3 s for the sampled run)")
+        note = " (target < 0.3 s)" if coupling == "sampled" else ""
+        print(f"  {coupling:<10} {steps} steps in {seconds:.3f} s  -> {steps / seconds:,.0f} steps/s, "
+              f"run + metrics{note}")
     data, _ = load_scenario_dict(ROOT / "config/scenarios/kambara_cycloid_var.yaml", ["duration=50"])
     engine_s = best_of(lambda: run(load_scenario(ROOT / "config/scenarios/kambara_cycloid_var.yaml",
                                                  ["duration=50"])), 3)
