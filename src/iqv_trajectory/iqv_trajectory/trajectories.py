@@ -173,12 +173,7 @@ def trajectory_from_config(cfg: Mapping[str, Any], where: str = "trajectory") ->
     """Build a trajectory from its configuration block (``type`` plus its parameters)."""
     if not isinstance(cfg, Mapping):
         raise ValueError(f"{where}: expected a mapping with a type")
-    # waypoints registers itself on import (optional: not every tree has it yet)
-    import importlib
-    import importlib.util
-
-    if importlib.util.find_spec(f"{__package__}.waypoints") is not None:
-        importlib.import_module(f"{__package__}.waypoints")
+    from . import waypoints  # noqa: F401 - registers "waypoints" (it imports this module)
 
     kind = require_choice(cfg.get("type"), f"{where}.type", tuple(TRAJECTORY_TYPES))
     return TRAJECTORY_TYPES[kind](cfg, where)
