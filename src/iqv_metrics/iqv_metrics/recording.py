@@ -1,0 +1,449 @@
+"""Reading recordings robustly, and the scenario manifest written into them (pure: no rclpy).
+
+:func:`read_recording` reads every schema, channel, message, metadata record
+and attachment of an MCAP file, whatever state it is in:
+
+- a complete file (summary and footer present) is read with mcap's
+  ``StreamReader`` (chunk CRCs validated);
+- a file without summary, cut short, or whose last chunk is incomplete
+  (a SIGKILLed recorder, a full disk, a partial copy) is read with a tolerant
+  record-by-record scan that checks each record's length against the bytes
+  that are there and stops at the first incomplete or corrupt record, keeping
+  everything before it. ``Recording.truncated`` and ``Recording.problems``
+  say what was dropped.
+
+Messages are kept serialized; :meth:`Recording.decoded` decodes a topic with
+mcap-ros2-support's CDR decoder (attribute access like rclpy messages, no
+ROS installation needed).
+"""
+from __future__ import annotations
+
+import io
+import json
+import os
+import struct
+import subprocess
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterator, Mapping, Sequence
+
+from mcap.data_stream import ReadDataStream
+from mcap.exceptions import McapError
+from mcap.opcode import Opcode
+from mcap.records import (
+    Attachment,
+    Channel,
+    Chunk,
+    DataEnd,
+    Footer,
+    Header,
+    Message,
+    Metadata,
+    Schema,
+    Statistics,
+)
+from mcap.stream_reader import StreamReader, breakup_chunk
+
+from .mcap_writer import MANIFEST_RECORD, SCENARIO_ATTACHMENT
+
+MAGIC = b"\x89MCAP0\r\n"
+
+__all__ = [
+    "MANIFEST_RECORD",
+    "RawMessage",
+    "Recording",
+    "RecordingReadError",
+    "build_manifest",
+    "read_recording",
+    "software_version",
+]
+
+
+class RecordingReadError(RuntimeError):
+    """The file is not a readable MCAP recording (message names the file and the cause)."""
+
+
+@dataclass(frozen=True)
+class RawMessage:
+    channel_id: int
+    topic: str
+    log_time: int  # ns, receive time
+    publish_time: int  # ns
+    sequence: int
+    data: bytes
+
+
+@dataclass
+class Recording:
+    path: Path
+    size_bytes: int
+    profile: str
+    library: str
+    schemas: dict[int, Schema]
+    channels: dict[int, Channel]
+    messages: list[RawMessage]
+    metadata: list[Metadata]
+    attachments: list[Attachment]
+    has_summary: bool  # a footer was reached (the writer finished cleanly)
+    truncated: bool  # data was dropped at the end (incomplete record or chunk)
+    problems: list[str] = field(default_factory=list)
+    reader: str = "stream"  # which path read it: "stream" (mcap StreamReader) or "tolerant"
+
+    # -- topics --------------------------------------------------------------
+    def topic_types(self) -> dict[str, str]:
+        out: dict[str, str] = {}
+        for ch in self.channels.values():
+            schema = self.schemas.get(ch.schema_id)
+            out[ch.topic] = schema.name if schema is not None else ""
+        return out
+
+    def message_counts(self) -> dict[str, int]:
+        counts: dict[str, int] = {ch.topic: 0 for ch in self.channels.values()}
+        for m in self.messages:
+            counts[m.topic] = counts.get(m.topic, 0) + 1
+        return counts
+
+    def find_topic(self, name: str) -> str | None:
+        """The recorded topic called ``name``, or ending in ``/name`` (namespaced runs)."""
+        topics = {ch.topic for ch in self.channels.values()}
+        if name in topics:
+            return name
+        bare = name.lstrip("/")
+        if "/" + bare in topics:
+            return "/" + bare
+        matches = sorted(t for t in topics if t.endswith("/" + bare))
+        return matches[0] if len(matches) == 1 else None
+
+    def messages_on(self, topic: str) -> list[RawMessage]:
+        return [m for m in self.messages if m.topic == topic]
+
+    def decoded(self, topic: str) -> list[tuple[RawMessage, Any]]:
+        """(raw, decoded) for every message on ``topic``, in file order (mcap-ros2 decoder)."""
+        from mcap_ros2.decoder import DecoderFactory
+
+        factory = DecoderFactory()
+        out: list[tuple[RawMessage, Any]] = []
+        decoders: dict[int, Callable[[bytes], Any]] = {}
+        for m in self.messages:
+            if m.topic != topic:
+                continue
+            dec = decoders.get(m.channel_id)
+            if dec is None:
+                ch = self.channels[m.channel_id]
+                schema = self.schemas.get(ch.schema_id)
+                d = factory.decoder_for(ch.message_encoding, schema)
+                if d is None:
+                    raise RecordingReadError(
+                        f"{self.path}: cannot decode topic {topic}: message encoding "
+                        f"{ch.message_encoding!r}, schema encoding {schema.encoding if schema else None!r} "
+                        "(need cdr / ros2msg)"
+                    )
+                dec = decoders[m.channel_id] = d
+            out.append((m, dec(m.data)))
+        return out
+
+    # -- manifest ------------------------------------------------------------
+    def metadata_named(self, name: str) -> list[dict[str, str]]:
+        return [dict(md.metadata) for md in self.metadata if md.name == name]
+
+    def manifest(self) -> dict[str, Any] | None:
+        """The scenario manifest (values JSON-decoded where they are JSON), or None."""
+        records = self.metadata_named(MANIFEST_RECORD)
+        if not records:
+            return None
+        out: dict[str, Any] = {}
+        for k, v in records[-1].items():
+            if k == "scenario_yaml":
+                out[k] = v
+                continue
+            try:
+                out[k] = json.loads(v)
+            except ValueError:
+                out[k] = v
+        return out
+
+    def scenario_yaml(self) -> str | None:
+        for att in reversed(self.attachments):
+            if att.name == SCENARIO_ATTACHMENT:
+                return att.data.decode("utf-8")
+        man = self.manifest()
+        return man.get("scenario_yaml") if man else None
+
+    def bag_metadata(self) -> str | None:
+        """The last ``rosbag2`` serialized_metadata YAML text."""
+        records = self.metadata_named("rosbag2")
+        return records[-1].get("serialized_metadata") if records else None
+
+    def time_span_s(self) -> float:
+        if not self.messages:
+            return 0.0
+        times = [m.log_time for m in self.messages]
+        return (max(times) - min(times)) * 1e-9
+
+
+# ---------------------------------------------------------------------------
+# Reading
+# ---------------------------------------------------------------------------
+def read_recording(path: str | os.PathLike[str], topics: Sequence[str] | None = None) -> Recording:
+    """Read a recording; keep only ``topics`` (exact names) if given.
+
+    Raises :class:`RecordingReadError` if the file is missing, empty or not MCAP.
+    """
+    p = Path(path)
+    try:
+        size = p.stat().st_size
+    except OSError as exc:
+        raise RecordingReadError(f"cannot read recording {p}: {exc.strerror or exc}") from exc
+    if p.is_dir():
+        candidates = sorted(p.glob("*.mcap"))
+        if len(candidates) != 1:
+            raise RecordingReadError(f"{p} is a directory with {len(candidates)} .mcap files; name one")
+        return read_recording(candidates[0], topics)
+    try:
+        f = open(p, "rb")
+    except OSError as exc:
+        raise RecordingReadError(f"cannot read recording {p}: {exc.strerror or exc}") from exc
+    with f:
+        head = f.read(len(MAGIC))
+        if len(head) < len(MAGIC) or head != MAGIC:
+            what = "empty" if size == 0 else "not an MCAP file (bad magic)"
+            raise RecordingReadError(f"recording {p} is {what}")
+        complete = False
+        if size >= 2 * len(MAGIC) + 9 + 20:
+            f.seek(size - len(MAGIC))
+            complete = f.read(len(MAGIC)) == MAGIC
+        want = set(topics) if topics is not None else None
+        problem = None
+        if complete:
+            f.seek(0)
+            try:
+                return _scan_stream(p, size, f, want)
+            except (McapError, struct.error, ValueError, EOFError, KeyError) as exc:
+                problem = f"mcap StreamReader failed ({type(exc).__name__}: {exc}); read tolerantly"
+        f.seek(0)
+        rec = _scan_tolerant(p, size, f, want)
+        if problem:
+            rec.problems.insert(0, problem)
+        return rec
+
+
+class _Collector:
+    def __init__(self, path: Path, size: int, want: set[str] | None) -> None:
+        self.path = path
+        self.size = size
+        self.want = want
+        self.profile = ""
+        self.library = ""
+        self.schemas: dict[int, Schema] = {}
+        self.channels: dict[int, Channel] = {}
+        self.messages: list[RawMessage] = []
+        self.metadata: list[Metadata] = []
+        self.attachments: list[Attachment] = []
+        self.saw_footer = False
+        self.saw_data_end = False
+        self.problems: list[str] = []
+        self._keep: dict[int, bool] = {}
+
+    def add(self, record: Any) -> None:
+        if isinstance(record, Message):
+            ch = self.channels.get(record.channel_id)
+            if ch is None:
+                self.problems.append(f"message on unknown channel {record.channel_id} skipped")
+                return
+            keep = self._keep.get(record.channel_id)
+            if keep is None:
+                keep = self._keep[record.channel_id] = self.want is None or ch.topic in self.want
+            if keep:
+                self.messages.append(
+                    RawMessage(record.channel_id, ch.topic, record.log_time, record.publish_time, record.sequence, record.data)
+                )
+        elif isinstance(record, Channel):
+            self.channels.setdefault(record.id, record)
+        elif isinstance(record, Schema):
+            if record.id != 0:
+                self.schemas.setdefault(record.id, record)
+        elif isinstance(record, Metadata):
+            self.metadata.append(record)
+        elif isinstance(record, Attachment):
+            self.attachments.append(record)
+        elif isinstance(record, Header):
+            self.profile, self.library = record.profile, record.library
+        elif isinstance(record, DataEnd):
+            self.saw_data_end = True
+        elif isinstance(record, Footer):
+            self.saw_footer = True
+
+    def result(self, truncated: bool, reader: str) -> Recording:
+        return Recording(
+            path=self.path,
+            size_bytes=self.size,
+            profile=self.profile,
+            library=self.library,
+            schemas=self.schemas,
+            channels=self.channels,
+            messages=self.messages,
+            metadata=self.metadata,
+            attachments=self.attachments,
+            has_summary=self.saw_footer,
+            truncated=truncated,
+            problems=self.problems,
+            reader=reader,
+        )
+
+
+def _scan_stream(path: Path, size: int, f: io.BufferedReader, want: set[str] | None) -> Recording:
+    col = _Collector(path, size, want)
+    for record in StreamReader(f, validate_crcs=True).records:
+        col.add(record)
+    if not col.saw_footer:
+        raise ValueError("no footer")
+    return col.result(truncated=False, reader="stream")
+
+
+_PARSERS: dict[int, Callable[[ReadDataStream, int], Any]] = {
+    Opcode.HEADER: lambda s, n: Header.read(s),
+    Opcode.SCHEMA: lambda s, n: Schema.read(s),
+    Opcode.CHANNEL: lambda s, n: Channel.read(s),
+    Opcode.MESSAGE: lambda s, n: Message.read(s, n),
+    Opcode.CHUNK: lambda s, n: Chunk.read(s),
+    Opcode.METADATA: lambda s, n: Metadata.read(s),
+    Opcode.ATTACHMENT: lambda s, n: Attachment.read(s),
+    Opcode.DATA_END: lambda s, n: DataEnd.read(s),
+    Opcode.FOOTER: lambda s, n: Footer.read(s),
+    Opcode.STATISTICS: lambda s, n: Statistics.read(s),
+}
+
+
+def _scan_tolerant(path: Path, size: int, f: io.BufferedReader, want: set[str] | None) -> Recording:
+    """Record-by-record scan that never reads past the file and stops at the first bad record."""
+    col = _Collector(path, size, want)
+    f.seek(len(MAGIC))
+    pos = len(MAGIC)
+    truncated = False
+    while True:
+        if col.saw_footer:
+            break
+        head = f.read(9)
+        if len(head) == 0:
+            truncated = not col.saw_data_end
+            if truncated:
+                col.problems.append(f"file ends at byte {pos} without a summary (writer did not finish)")
+            break
+        if len(head) < 9:
+            truncated = True
+            col.problems.append(f"incomplete record header at byte {pos}; {size - pos} trailing bytes dropped")
+            break
+        opcode, length = struct.unpack("<BQ", head)
+        if length > size - pos - 9:
+            truncated = True
+            col.problems.append(
+                f"record (opcode 0x{opcode:02x}) at byte {pos} declares {length} bytes but only "
+                f"{size - pos - 9} remain; dropped from there (incomplete chunk or record)"
+            )
+            break
+        body = f.read(length)
+        parser = _PARSERS.get(opcode)
+        if parser is not None:
+            try:
+                record = parser(ReadDataStream(io.BytesIO(body)), length)
+                if isinstance(record, Chunk):
+                    for inner in breakup_chunk(record, validate_crc=True):
+                        col.add(inner)
+                else:
+                    col.add(record)
+            except (McapError, struct.error, ValueError, UnicodeDecodeError, EOFError) as exc:
+                truncated = True
+                col.problems.append(
+                    f"corrupt record (opcode 0x{opcode:02x}) at byte {pos}: {type(exc).__name__}: {exc}; "
+                    "stopped reading there"
+                )
+                break
+        pos += 9 + length
+    return col.result(truncated=truncated, reader="tolerant")
+
+
+# ---------------------------------------------------------------------------
+# The scenario manifest
+# ---------------------------------------------------------------------------
+def software_version() -> dict[str, str]:
+    """Versions of the packages and, when run from a git checkout, the commit."""
+    out: dict[str, str] = {}
+    try:
+        from importlib.metadata import PackageNotFoundError, version
+    except ImportError:  # pragma: no cover
+        return out
+    for pkg in ("iqv_metrics", "iqv_controller", "iqv_vessel_sim", "iqv_trajectory", "mcap", "mcap-ros2-support"):
+        try:
+            out[pkg] = version(pkg)
+        except PackageNotFoundError:
+            continue
+    for where in (Path(__file__).resolve().parent, Path.cwd()):
+        try:
+            git = subprocess.run(
+                ["git", "-C", str(where), "describe", "--always", "--dirty", "--tags"],
+                capture_output=True, text=True, timeout=5, check=False,
+            )
+        except (OSError, subprocess.SubprocessError):
+            break
+        if git.returncode == 0 and git.stdout.strip():
+            out["git"] = git.stdout.strip()
+            break
+    return out
+
+
+def build_manifest(scenario: Any, scenario_path: str | os.PathLike[str] | None = None,
+                   extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The manifest of a run: everything needed to evaluate it without the config files.
+
+    ``scenario`` is an :class:`iqv_metrics.scenario.Scenario`. Keys: scenario
+    (name), scenario_file, vessel (the true parameters and limits, resolved),
+    controller (type, W, gains and options as configured), W, trajectory,
+    start_pose, start_velocity, disturbance, current, dt, duration, coupling,
+    integrator, plant_saturation, seed (none: the runs are deterministic),
+    software (versions), scenario_config (the validated scenario mapping).
+    """
+    raw = dict(scenario.raw)
+    man: dict[str, Any] = {
+        "format": "iqv_manifest/1",
+        "scenario": scenario.name,
+        "scenario_file": str(scenario_path) if scenario_path is not None else "",
+        "vessel": scenario.vessel.to_dict(),
+        "controller": raw.get("controller", {}),
+        "W": scenario.W,
+        "trajectory": raw.get("trajectory", {}),
+        "start_pose": list(scenario.start_pose),
+        "start_velocity": list(scenario.start_velocity),
+        "disturbance": raw.get("disturbance", {"type": "none"}),
+        "current": raw.get("current", {"type": "none"}),
+        "dt": scenario.dt,
+        "duration": scenario.duration,
+        "coupling": scenario.coupling,
+        "integrator": scenario.integrator,
+        "plant_saturation": scenario.plant_saturation,
+        "seed": None,
+        "software": software_version(),
+        "scenario_config": raw,
+    }
+    if extra:
+        man.update(extra)
+    return man
+
+
+def reference_key(manifest: Mapping[str, Any]) -> str | None:
+    """``coupling/vehicle/trajectory/disturbance`` as in spec/reference_values.json, if derivable."""
+    try:
+        vehicle = str(manifest["vessel"]["name"]).lower()
+        traj = str(manifest["trajectory"].get("type", "")).lower()
+        dist = manifest.get("disturbance") or {}
+        dtype = str(dist.get("type", "none")).lower() if isinstance(dist, Mapping) else "none"
+        coupling = str(manifest.get("coupling", "sampled"))
+    except (KeyError, AttributeError, TypeError):
+        return None
+    short = {"constant": "const", "variable": "var", "time_varying": "var"}.get(dtype, dtype)
+    return f"{coupling}/{vehicle}/{traj}/{short}"
+
+
+def iter_topics(rec: Recording) -> Iterator[tuple[str, str, int]]:
+    counts = rec.message_counts()
+    for topic, type_name in sorted(rec.topic_types().items()):
+        yield topic, type_name, counts.get(topic, 0)
