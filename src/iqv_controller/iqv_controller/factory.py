@@ -7,6 +7,12 @@
       anti_windup: false        # the controller knows the vessel's thrust limits
       sampled_order: update_then_act
       integral_init: zero_surface
+
+    controller:
+      type: cl                  # the comparison controller (spec/cl_controller.md)
+      W: 0.2
+      gains: {k_vx: 20, k_vy: 20, k_px: 2.5, k_py: 2.5, k_Ix: 0.1, k_Iy: 0.1, hand_offset: 1.2}
+      anti_windup: false
 """
 from __future__ import annotations
 
@@ -15,25 +21,38 @@ from typing import Any, Mapping
 from iqv_vessel_sim.model import VesselParams
 from iqv_vessel_sim.validation import check_keys, require_choice, require_number
 
+from .cl import ClController, cl_gains_from_config
 from .iqv import INTEGRAL_INITS, SAMPLED_ORDERS, IqvController, gains_from_config
 
-CONTROLLER_TYPES = ("iqv",)
-IQV_KEYS = ("type", "W", "gains", "anti_windup", "sampled_order", "integral_init")
+CONTROLLER_TYPES = ("iqv", "cl")
+IQV_KEYS = ("type", "W", "gains", "anti_windup", "sampled_order", "integral_init", "measured_velocity")
+CL_KEYS = ("type", "W", "gains", "anti_windup", "measured_velocity")
+#: Which velocity the controller is given: over ground (odometry) or through the
+#: water (a DVL water track; the CL design of ref. [42] assumes this).
+MEASURED_VELOCITIES = ("ground", "water")
+
+Controller = IqvController | ClController
 
 
-def controller_from_config(vessel: VesselParams, cfg: Mapping[str, Any], where: str = "controller") -> IqvController:
+def controller_from_config(vessel: VesselParams, cfg: Mapping[str, Any], where: str = "controller") -> Controller:
     """The controller for a vessel file's parameters and a configuration block."""
     if not isinstance(cfg, Mapping):
         raise ValueError(f"{where}: expected a mapping with type, W and gains")
     kind = require_choice(cfg.get("type", "iqv"), f"{where}.type", CONTROLLER_TYPES)
+    check_keys(cfg, optional=IQV_KEYS if kind == "iqv" else CL_KEYS, where=where)
+    W = require_number(cfg.get("W", 0.2), f"{where}.W", minimum=0.0, maximum=0.95)
+    anti_windup = cfg.get("anti_windup", False)
+    if not isinstance(anti_windup, bool):
+        raise ValueError(f"{where}.anti_windup: expected true or false, got {anti_windup!r}")
+    limits = (vessel.limits.tau_u_max, vessel.limits.tau_r_max) if anti_windup else None
+    measured = require_choice(cfg.get("measured_velocity", "ground"), f"{where}.measured_velocity", MEASURED_VELOCITIES)
+    ctrl: Controller
+    if kind == "cl":
+        ctrl = ClController(vessel.scaled(1.0 - W), cl_gains_from_config(cfg.get("gains", {}), f"{where}.gains"), limits)
+        ctrl.measured_velocity = measured
+        return ctrl
     if kind == "iqv":
-        check_keys(cfg, optional=IQV_KEYS, where=where)
-        W = require_number(cfg.get("W", 0.2), f"{where}.W", minimum=0.0, maximum=0.95)
         gains = gains_from_config(cfg.get("gains", {}), f"{where}.gains")
-        anti_windup = cfg.get("anti_windup", False)
-        if not isinstance(anti_windup, bool):
-            raise ValueError(f"{where}.anti_windup: expected true or false, got {anti_windup!r}")
-        limits = (vessel.limits.tau_u_max, vessel.limits.tau_r_max) if anti_windup else None
         ctrl = IqvController(
             vessel.scaled(1.0 - W),
             gains,
@@ -46,5 +65,6 @@ def controller_from_config(vessel: VesselParams, cfg: Mapping[str, Any], where: 
             ),
             uncertainty=W,
         )
+        ctrl.measured_velocity = measured
         return ctrl
     raise ValueError(f"{where}.type: unsupported controller {kind!r}")  # pragma: no cover

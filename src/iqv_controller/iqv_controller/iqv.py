@@ -15,6 +15,8 @@ from dataclasses import dataclass
 from typing import Any, Mapping, NamedTuple, Sequence
 
 from iqv_trajectory.reference import Reference
+
+from .errors import pose_errors, wrap_angle  # noqa: F401 - wrap_angle re-exported
 from iqv_vessel_sim.model import VesselParams, damping_coefficients
 from iqv_vessel_sim.quasi_velocity import quasi_forces
 from iqv_vessel_sim.validation import check_keys, require_choice, require_number
@@ -22,14 +24,6 @@ from iqv_vessel_sim.validation import check_keys, require_choice, require_number
 GAMMA_MODES = ("constant", "bounds")
 SAMPLED_ORDERS = ("update_then_act", "act_then_update")
 INTEGRAL_INITS = ("zero_surface", "zero")
-
-
-def wrap_angle(a: float) -> float:
-    """Wrap an angle to (-pi, pi] (rad)."""
-    w = math.fmod(a + math.pi, 2.0 * math.pi)
-    if w <= 0.0:
-        w += 2.0 * math.pi
-    return w - math.pi
 
 
 @dataclass(frozen=True)
@@ -86,6 +80,13 @@ class TrackingErrors(NamedTuple):
     zeta_3e: float  # rad/s, r - zeta_3d
 
 
+#: Controller-specific signals of IqvOutput.internals(), in order (SI units).
+IQV_INTERNALS = (
+    "zeta_1", "zeta_2", "zeta_3", "zeta_1d", "zeta_3d", "zeta_1d_dot", "zeta_3d_dot",
+    "S1", "S2", "int_zeta_1e", "int_zeta_3e", "f_u_hat", "f_zeta3_hat", "tau_u_unsat", "tau_r_unsat",
+)
+
+
 class IqvOutput(NamedTuple):
     tau_u: float  # N, command (after the controller's own saturation, if enabled)
     tau_r: float  # N m
@@ -97,17 +98,20 @@ class IqvOutput(NamedTuple):
     errors: TrackingErrors
     states: tuple[float, float, float, float]  # (int zeta1e, int zeta3e, f_u_hat, f_zeta3_hat)
 
+    def internals(self) -> tuple[float, ...]:
+        """Values named by IQV_INTERNALS."""
+        e, st, z = self.errors, self.states, self.zeta
+        return (
+            z[0], z[1], z[2], e.zeta_1d, e.zeta_3d, e.zeta_1d_dot, e.zeta_3d_dot,
+            self.S1, self.S2, st[0], st[1], st[2], st[3], self.tau_u_unsat, self.tau_r_unsat,
+        )
+
 
 def tracking_errors(
     gains: IqvGains, x: float, y: float, psi: float, u: float, v: float, r: float, ref: Reference
 ) -> TrackingErrors:
     """Errors (17)-(21) and virtual velocities (24)-(25) with analytic derivatives."""
-    x_E = x - ref.x_d
-    y_E = y - ref.y_d
-    psi_e = wrap_angle(psi - ref.psi_d)
-    c, s = math.cos(psi), math.sin(psi)
-    x_e = c * x_E + s * y_E  # (17)
-    y_e = -s * x_E + c * y_E  # (18)
+    x_E, y_E, psi_e, x_e, y_e = pose_errors(x, y, psi, ref)  # (17)-(18)
     cpe, spe = math.cos(psi_e), math.sin(psi_e)
     u_d, r_d = ref.u_d, ref.r_d
     x_e_dot = u - u_d * cpe + r * y_e  # (19)
@@ -130,6 +134,10 @@ class IqvController:
     with anti-windup (conditional integration: int(zeta_e) and f_hat are frozen
     while the corresponding command saturates). Off by default (the paper's).
     """
+
+    internal_names = IQV_INTERNALS
+    #: "ground" (odometry twist) or "water" (velocity relative to the water); set by the factory
+    measured_velocity = "ground"
 
     def __init__(
         self,
@@ -160,6 +168,14 @@ class IqvController:
             return [0.0, 0.0, 0.0, 0.0]
         g = self.gains
         return [-errors.zeta_1e / g.lambda_1, -errors.zeta_3e / g.lambda_2, 0.0, 0.0]
+
+    def start_states(self, x: float, y: float, psi: float, u: float, v: float, r: float, ref: Reference) -> list[float]:
+        """Controller states at the first sample (continuous coupling)."""
+        return self.initial_states(tracking_errors(self.gains, x, y, psi, u, v, r, ref))
+
+    def rates(self, out: IqvOutput, sat_u: bool, sat_r: bool) -> tuple[float, float, float, float]:
+        """d/dt of the controller states at an output (continuous coupling)."""
+        return self.state_derivative(out.errors, out.S1, out.S2, sat_u, sat_r)
 
     # -- the robust gains -----------------------------------------------------------
     def _robust_gains(self, u: float, v: float, r: float, e: TrackingErrors) -> tuple[float, float]:

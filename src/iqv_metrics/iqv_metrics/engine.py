@@ -17,8 +17,9 @@ from typing import Any, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from iqv_controller.iqv import IqvController, IqvOutput
+from iqv_controller.factory import Controller
 from iqv_trajectory.reference import Reference, ReferenceGenerator
+from iqv_vessel_sim.disturbances import OceanCurrent
 from iqv_vessel_sim.integrators import get_integrator
 from iqv_vessel_sim.plant import Plant, is_state_sane
 
@@ -26,13 +27,12 @@ from .controllers import make_controller
 from .metrics import LimitEntry, compute_metrics, limit_report
 from .scenario import Scenario
 
-#: Signals logged per sample, in this order (units in README.md).
-SIGNALS = (
+#: Signals every run logs per sample, in this order (units in README.md); the
+#: controller's own signals (``controller.internal_names``) follow them.
+COMMON_SIGNALS = (
     "t", "x", "y", "psi", "u", "v", "r",
     "x_d", "y_d", "psi_d", "u_d", "r_d",
     "x_E", "y_E", "psi_e", "x_e", "y_e",
-    "zeta_1", "zeta_2", "zeta_3", "zeta_1d", "zeta_3d", "zeta_1d_dot", "zeta_3d_dot",
-    "S1", "S2", "int_zeta_1e", "int_zeta_3e", "f_u_hat", "f_zeta3_hat",
     "tau_u", "tau_r", "tau_u_applied", "tau_r_applied",
 )
 
@@ -50,18 +50,19 @@ class RunResult:
         return self.diverged_at is None
 
 
-def sample_row(t: float, s: Sequence[float], ref: Reference, out: IqvOutput, applied: tuple[float, float]) -> tuple[float, ...]:
-    """One logged row (order of SIGNALS)."""
+def signal_names(controller: Controller) -> tuple[str, ...]:
+    return COMMON_SIGNALS + tuple(controller.internal_names)
+
+
+def sample_row(t: float, s: Sequence[float], ref: Reference, out: Any, applied: tuple[float, float]) -> tuple[float, ...]:
+    """One logged row (order of signal_names(controller))."""
     e = out.errors
-    st = out.states
     return (
         t, s[0], s[1], s[2], s[3], s[4], s[5],
         ref.x_d, ref.y_d, ref.psi_d, ref.u_d, ref.r_d,
         e.x_E, e.y_E, e.psi_e, e.x_e, e.y_e,
-        out.zeta[0], out.zeta[1], out.zeta[2], e.zeta_1d, e.zeta_3d, e.zeta_1d_dot, e.zeta_3d_dot,
-        out.S1, out.S2, st[0], st[1], st[2], st[3],
         out.tau_u, out.tau_r, applied[0], applied[1],
-    )
+    ) + out.internals()
 
 
 def plant_input(scenario: Scenario, tau_u: float, tau_r: float) -> tuple[float, float]:
@@ -79,20 +80,29 @@ def run(scenario: Scenario) -> RunResult:
         rows, diverged = _run_sampled(scenario, controller)
     else:
         rows, diverged = _run_continuous(scenario, controller)
-    table = np.array(rows, dtype=float).reshape(len(rows), len(SIGNALS))
-    series = {name: table[:, i].copy() for i, name in enumerate(SIGNALS)}
+    names = signal_names(controller)
+    table = np.array(rows, dtype=float).reshape(len(rows), len(names))
+    series = {name: table[:, i].copy() for i, name in enumerate(names)}
     result = RunResult(scenario, series, diverged)
     if diverged is None:
-        result.metrics = compute_metrics(series, scenario.vessel)
+        result.metrics = compute_metrics(series, scenario.vessel, scenario.current)
         result.limits = limit_report(series, scenario.vessel.limits)
     return result
+
+
+def measured_velocity(controller: Controller, current: OceanCurrent, psi: float, u: float, v: float) -> tuple[float, float]:
+    """(u, v) as the controller's sensor gives them: over ground, or through the water (nu - R^T V)."""
+    if controller.measured_velocity == "water" and not current.is_zero:
+        vc_u, vc_v = current.in_body(psi)
+        return u - vc_u, v - vc_v
+    return u, v
 
 
 def _initial_state(scenario: Scenario) -> list[float]:
     return list(scenario.start_pose) + list(scenario.start_velocity)
 
 
-def _run_sampled(scenario: Scenario, controller: IqvController) -> tuple[list[tuple[float, ...]], float | None]:
+def _run_sampled(scenario: Scenario, controller: Controller) -> tuple[list[tuple[float, ...]], float | None]:
     plant = Plant(scenario.vessel, scenario.disturbance, scenario.current)
     refgen = ReferenceGenerator(scenario.trajectory, initial_heading=scenario.start_pose[2])
     step = get_integrator(scenario.integrator)
@@ -103,7 +113,8 @@ def _run_sampled(scenario: Scenario, controller: IqvController) -> tuple[list[tu
     for k in range(n + 1):
         t = k * dt
         ref = refgen(t)
-        out = controller.sampled_step(s[0], s[1], s[2], s[3], s[4], s[5], ref, states, dt)
+        um, vm = measured_velocity(controller, scenario.current, s[2], s[3], s[4])
+        out = controller.sampled_step(s[0], s[1], s[2], um, vm, s[5], ref, states, dt)
         states = out.states
         applied = plant_input(scenario, out.tau_u, out.tau_r)
         rows.append(sample_row(t, s, ref, out, applied))
@@ -115,30 +126,27 @@ def _run_sampled(scenario: Scenario, controller: IqvController) -> tuple[list[tu
     return rows, None
 
 
-def _run_continuous(scenario: Scenario, controller: IqvController) -> tuple[list[tuple[float, ...]], float | None]:
+def _run_continuous(scenario: Scenario, controller: Controller) -> tuple[list[tuple[float, ...]], float | None]:
     plant = Plant(scenario.vessel, scenario.disturbance, scenario.current)
     refgen = ReferenceGenerator(scenario.trajectory, initial_heading=scenario.start_pose[2])
     step = get_integrator(scenario.integrator)
     dt, n = scenario.dt, scenario.steps
 
-    def evaluate(t: float, y: Sequence[float]) -> tuple[Reference, IqvOutput, bool, bool]:
+    def evaluate(t: float, y: Sequence[float]) -> tuple[Reference, Any, bool, bool]:
         ref = refgen(t)
-        out, sat_u, sat_r = controller.output(y[0], y[1], y[2], y[3], y[4], y[5], ref, y[6:10])
+        um, vm = measured_velocity(controller, scenario.current, y[2], y[3], y[4])
+        out, sat_u, sat_r = controller.output(y[0], y[1], y[2], um, vm, y[5], ref, y[6:])
         return ref, out, sat_u, sat_r
 
     def derivative(t: float, y: Sequence[float]) -> list[float]:
         _, out, sat_u, sat_r = evaluate(t, y)
         tu, tr = plant_input(scenario, out.tau_u, out.tau_r)
         d_plant = plant.derivative(t, y, tu, tr)
-        d_ctrl = controller.state_derivative(out.errors, out.S1, out.S2, sat_u, sat_r)
-        return d_plant + list(d_ctrl)
+        return d_plant + list(controller.rates(out, sat_u, sat_r))
 
     s0 = _initial_state(scenario)
-    ref0 = refgen(0.0)
-    from iqv_controller.iqv import tracking_errors
-
-    e0 = tracking_errors(controller.gains, *s0, ref0)
-    y = s0 + controller.initial_states(e0)
+    um0, vm0 = measured_velocity(controller, scenario.current, s0[2], s0[3], s0[4])
+    y = s0 + controller.start_states(s0[0], s0[1], s0[2], um0, vm0, s0[5], refgen(0.0))
     rows = []
     for k in range(n + 1):
         t = k * dt

@@ -15,6 +15,7 @@ from typing import Mapping
 import numpy as np
 from numpy.typing import NDArray
 
+from iqv_vessel_sim.disturbances import OceanCurrent
 from iqv_vessel_sim.model import VesselLimits, VesselParams, kinetic_energy
 
 FloatArray = NDArray[np.float64]
@@ -36,13 +37,18 @@ METRIC_LABELS = {
     "MIAC_tr": ("MIAC", "tau_r", "N m"),
     "RMS_e": ("RMS", "||e||", "m"),
     "Km": ("KE", "K_m", "J"),
+    "MIAC_tu_norm": ("MIAC", "tau_u/m11", "m/s^2"),
+    "MIAC_tr_norm": ("MIAC", "tau_r/N3", "rad/s^2"),
 }
 
 #: The signals the metrics need (names used by the engine, the recorder and the evaluator).
 REQUIRED_SIGNALS = (
-    "t", "u", "v", "r", "x_E", "y_E", "psi_e", "x_e", "y_e", "zeta_1d", "zeta_3d",
-    "tau_u_applied", "tau_r_applied",
+    "t", "u", "v", "r", "x_E", "y_E", "psi_e", "x_e", "y_e", "tau_u_applied", "tau_r_applied",
 )
+#: Optional signals: the IQV virtual velocities give MIA(u_e), MIA(r_e); the CL
+#: controller's normalised command gives Table 4's MIAC in m/s^2 and rad/s^2.
+VELOCITY_ERROR_SIGNALS = ("zeta_1d", "zeta_3d")
+NORMALISED_COMMAND_SIGNALS = ("tau_u_norm", "tau_r_norm")
 
 
 def trapezoid(y: FloatArray, t: FloatArray) -> float:
@@ -72,8 +78,15 @@ def kinetic_energy_series(p: VesselParams, u: FloatArray, v: FloatArray, r: Floa
     return np.asarray(kinetic_energy(p, u, v, r), dtype=float)
 
 
-def compute_metrics(series: Mapping[str, FloatArray], vessel: VesselParams) -> dict[str, float]:
-    """The indices of eq. (68) from a time series holding REQUIRED_SIGNALS."""
+def compute_metrics(
+    series: Mapping[str, FloatArray], vessel: VesselParams, current: OceanCurrent | None = None
+) -> dict[str, float]:
+    """The indices of eq. (68) from a time series holding REQUIRED_SIGNALS.
+
+    K_m uses the velocity relative to the water (nu - R^T V; the ground velocity
+    when there is no current). MIA_ue/MIA_re need zeta_1d/zeta_3d (IQV);
+    MIAC_tu_norm/MIAC_tr_norm need tau_u_norm/tau_r_norm (CL).
+    """
     missing = [k for k in REQUIRED_SIGNALS if k not in series]
     if missing:
         raise ValueError(f"metrics: the time series lacks {', '.join(missing)}")
@@ -82,19 +95,32 @@ def compute_metrics(series: Mapping[str, FloatArray], vessel: VesselParams) -> d
         raise ValueError("metrics: time stamps must be non-decreasing")
     u, v, r = (np.asarray(series[k], dtype=float) for k in ("u", "v", "r"))
     x_E, y_E = np.asarray(series["x_E"]), np.asarray(series["y_E"])
-    return {
+    u_r, v_r = u, v
+    if current is not None and not current.is_zero:
+        if "psi" not in series:
+            raise ValueError("metrics: with a current, the time series needs psi (for the relative velocity)")
+        psi = np.asarray(series["psi"], dtype=float)
+        c, s = np.cos(psi), np.sin(psi)
+        u_r = u - (c * current.V_x + s * current.V_y)
+        v_r = v - (-s * current.V_x + c * current.V_y)
+    out = {
         "MIA_xE": mia(x_E, t),
         "MIA_yE": mia(y_E, t),
         "MIA_psie": mia(series["psi_e"], t),
         "MIA_xe": mia(series["x_e"], t),
         "MIA_ye": mia(series["y_e"], t),
-        "MIA_ue": mia(u - np.asarray(series["zeta_1d"]), t),
-        "MIA_re": mia(r - np.asarray(series["zeta_3d"]), t),
-        "MIAC_tu": mia(series["tau_u_applied"], t),
-        "MIAC_tr": mia(series["tau_r_applied"], t),
-        "RMS_e": float(np.sqrt(time_mean(x_E * x_E + y_E * y_E, t))),
-        "Km": time_mean(kinetic_energy_series(vessel, u, v, r), t),
     }
+    if all(k in series for k in VELOCITY_ERROR_SIGNALS):
+        out["MIA_ue"] = mia(u - np.asarray(series["zeta_1d"]), t)
+        out["MIA_re"] = mia(r - np.asarray(series["zeta_3d"]), t)
+    out["MIAC_tu"] = mia(series["tau_u_applied"], t)
+    out["MIAC_tr"] = mia(series["tau_r_applied"], t)
+    if all(k in series for k in NORMALISED_COMMAND_SIGNALS):
+        out["MIAC_tu_norm"] = mia(series["tau_u_norm"], t)
+        out["MIAC_tr_norm"] = mia(series["tau_r_norm"], t)
+    out["RMS_e"] = float(np.sqrt(time_mean(x_E * x_E + y_E * y_E, t)))
+    out["Km"] = time_mean(kinetic_energy_series(vessel, u_r, v_r, r), t)
+    return out
 
 
 @dataclass(frozen=True)
@@ -135,7 +161,8 @@ def format_metrics_table(columns: Mapping[str, Mapping[str, float]]) -> str:
     names = list(columns)
     width = max([12] + [len(n) for n in names])
     lines = [f"{'Index':<6} {'':<8} {'unit':<6} " + " ".join(f"{n:>{width}}" for n in names)]
-    for key in METRIC_KEYS:
+    extra = [k for k in METRIC_LABELS if k not in METRIC_KEYS and any(k in c for c in columns.values())]
+    for key in list(METRIC_KEYS) + extra:
         group, label, unit = METRIC_LABELS[key]
         cells = []
         for n in names:

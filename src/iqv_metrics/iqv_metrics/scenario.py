@@ -15,6 +15,7 @@ from typing import Any, Mapping
 
 import yaml
 
+from iqv_controller.factory import CONTROLLER_TYPES
 from iqv_trajectory.trajectories import Trajectory, trajectory_from_config
 from iqv_vessel_sim.config_paths import resolve_config_file
 from iqv_vessel_sim.disturbances import BodyDisturbance, OceanCurrent, current_from_config, disturbance_from_config
@@ -22,7 +23,6 @@ from iqv_vessel_sim.model import VesselParams, load_vessel
 from iqv_vessel_sim.validation import check_keys, load_yaml_mapping, require_choice, require_number, require_vector
 
 COUPLINGS = ("sampled", "continuous")
-CONTROLLER_TYPES = ("iqv",)
 DAMPING_MODELS = ("full", "linear")
 
 TOP_KEYS_REQUIRED = ("vessel", "controller", "trajectory", "start_pose", "dt", "duration")
@@ -121,11 +121,19 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, wh
     ccfg = data["controller"]
     if not isinstance(ccfg, dict):
         raise ValueError(f"{where}.controller: expected a mapping with type, W and gains")
-    ctype = require_choice(ccfg.get("type", "iqv"), f"{where}.controller.type", CONTROLLER_TYPES)
+    ctype = require_choice(ccfg.get("type", "iqv"), f"{where}.controller.type", CONTROLLER_TYPES)  # validated again by the factory
     W = require_number(ccfg.get("W", 0.2), f"{where}.controller.W", minimum=0.0, maximum=0.95)
 
     start_pose = require_vector(data["start_pose"], f"{where}.start_pose", 3)
-    start_velocity = require_vector(data.get("start_velocity", [0.0, 0.0, 0.0]), f"{where}.start_velocity", 3)
+    current = current_from_config(data.get("current"), f"{where}.current")
+    raw_velocity = data.get("start_velocity", [0.0, 0.0, 0.0])
+    if raw_velocity == "water":
+        # at rest relative to the water: nu(0) = R(psi0)^T [V_x, V_y, 0]
+        start_velocity = (*current.in_body(start_pose[2]), 0.0)
+    else:
+        if isinstance(raw_velocity, str):
+            raise ValueError(f"{where}.start_velocity: expected [u, v, r] or 'water', got {raw_velocity!r}")
+        start_velocity = require_vector(raw_velocity, f"{where}.start_velocity", 3)
     dt = require_number(data["dt"], f"{where}.dt", minimum=0.0, exclusive=True, maximum=10.0)
     duration = require_number(data["duration"], f"{where}.duration", minimum=0.0, exclusive=True)
     if duration < dt:
@@ -147,7 +155,7 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, wh
         start_pose=start_pose,  # type: ignore[arg-type]
         start_velocity=start_velocity,  # type: ignore[arg-type]
         disturbance=disturbance_from_config(data.get("disturbance"), f"{where}.disturbance"),
-        current=current_from_config(data.get("current"), f"{where}.current"),
+        current=current,
         dt=dt,
         duration=duration,
         coupling=coupling,

@@ -1,0 +1,22 @@
+# CL comparison controller (spec/cl_controller.md), sirene, linear trajectory,
+# constant ocean current V = (0.4, -0.5) m/s: the extra test of Section 5.1.3.
+# The settings that reproduced Table 4: exact model (W = 0), linear damping only,
+# velocity measured through the water, vessel at rest in the water at t = 0.
+name: cl_sirene_linear_strong_current
+vessel:
+  file: sirene.yaml
+  damping_model: linear   # quadratic and cross terms zero, as in ref. [42]'s model class
+controller:
+  type: cl
+  W: 0.0
+  measured_velocity: water
+  gains: {k_vx: 5.5, k_vy: 5.5, k_px: 1.0, k_py: 1.4, k_Ix: 0.02, k_Iy: 0.02, hand_offset: 1.5}   # eq. (78), l = 1.5 m
+trajectory:
+  type: linear          # eq. (62)
+start_pose: [-5.0, 2.0, 0.0]   # x (m), y (m), psi (rad), NED
+start_velocity: water   # nu_r(0) = 0
+current: {V_x: 0.4, V_y: -0.5}   # m/s, earth frame (NED)
+disturbance: {type: none}
+dt: 0.03                # s
+duration: 200.0          # s
+coupling: continuous

@@ -1,0 +1,208 @@
+"""The comparison controller "CL": input-output linearisation of a hand point, eqs. (71)-(77).
+
+Specification: spec/cl_controller.md (a reconstruction of the paper's ref. [42]).
+The output is a hand point at distance s ahead of the body origin; with the
+pivot point x* = m23/m22 (where tau_r does not drive sway) and l_e = s - x*,
+the hand-point dynamics are feedback-linearised with a PID-like outer law.
+
+    zeta1 = x + s cos psi,   zeta2 = y + s sin psi
+    zeta3 = u cos psi - (v + s r) sin psi,   zeta4 = u sin psi + (v + s r) cos psi
+    [zeta3', zeta4'] = [F_zeta3, F_zeta4] + G(psi) [tau_u/m11, tau_r/N3]      (74)
+    [tau_u/m11, tau_r/N3] = G^-1 (-F + mu)                                   (75)
+    mu = -k_v (zeta_vel - zeta_vel_d) - k_p (zeta_pos - zeta_pos_d) - k_I I + zeta_vel_d'   (76)-(77)
+
+The controller uses its nominal model and the measured velocity; it does not
+know the current V (so its nu_r is the measured nu). Controller states: (I1, I2),
+I' = zeta_pos - zeta_pos_d, I(0) = 0.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping, NamedTuple, Sequence
+
+from iqv_trajectory.reference import Reference
+from iqv_vessel_sim.model import VesselParams, drift_forces
+from iqv_vessel_sim.validation import check_keys, require_number
+
+from .errors import PoseErrors, pose_errors
+
+
+@dataclass(frozen=True)
+class ClGains:
+    """Gains of (76)-(77) and the hand-point offset; defaults are the Kambara set (79)."""
+
+    k_vx: float = 20.0  # 1/s
+    k_vy: float = 20.0  # 1/s
+    k_px: float = 2.5  # 1/s^2
+    k_py: float = 2.5  # 1/s^2
+    k_Ix: float = 0.1  # 1/s^3
+    k_Iy: float = 0.1  # 1/s^3
+    hand_offset: float = 1.2  # s = l (m), hand point ahead of the body origin
+
+
+CL_GAIN_KEYS = ("k_vx", "k_vy", "k_px", "k_py", "k_Ix", "k_Iy", "hand_offset")
+
+
+def cl_gains_from_config(cfg: Mapping[str, Any], where: str = "controller.gains") -> ClGains:
+    if not isinstance(cfg, Mapping):
+        raise ValueError(f"{where}: expected a mapping of gains")
+    check_keys(cfg, optional=CL_GAIN_KEYS, where=where)
+    values = {k: require_number(cfg[k], f"{where}.{k}", minimum=0.0, exclusive=True) for k in CL_GAIN_KEYS if k in cfg}
+    gains = ClGains(**values)
+    for axis in ("x", "y"):
+        kv, kp, ki = (getattr(gains, f"k_{n}{axis}") for n in ("v", "p", "I"))
+        if not kv * kp > ki:
+            raise ValueError(
+                f"{where}.k_I{axis}: the error dynamics e''' + k_v e'' + k_p e' + k_I e = 0 need "
+                f"k_v{axis} k_p{axis} > k_I{axis} (Routh-Hurwitz), got {kv} * {kp} <= {ki}"
+            )
+    return gains
+
+
+def closed_loop_poles(k_v: float, k_p: float, k_I: float) -> list[complex]:
+    """Roots of s^3 + k_v s^2 + k_p s + k_I (the per-axis error dynamics), by numpy."""
+    import numpy as np
+
+    return [complex(z) for z in np.roots([1.0, k_v, k_p, k_I])]
+
+
+class HandPoint(NamedTuple):
+    zeta1: float  # m, hand-point x (NED)
+    zeta2: float  # m
+    zeta3: float  # m/s, hand-point velocity over ground (with the measured velocity)
+    zeta4: float  # m/s
+
+
+def hand_point(x: float, y: float, psi: float, u: float, v: float, r: float, s: float) -> HandPoint:
+    c, sn = math.cos(psi), math.sin(psi)
+    w = v + s * r
+    return HandPoint(x + s * c, y + s * sn, u * c - w * sn, u * sn + w * c)
+
+
+def desired_hand_point(ref: Reference, s: float) -> tuple[float, float, float, float, float, float]:
+    """(zeta1d, zeta2d, zeta3d, zeta4d, zeta3d', zeta4d') from the reference (spec/cl_controller.md)."""
+    p = ref.path
+    c, sn = math.cos(ref.psi_d), math.sin(ref.psi_d)
+    r_d, r_dd = ref.r_d, ref.r_d_dot
+    return (
+        p.x + s * c,
+        p.y + s * sn,
+        p.x1 - s * r_d * sn,
+        p.y1 + s * r_d * c,
+        p.x2 - s * (r_dd * sn + r_d * r_d * c),
+        p.y2 + s * (r_dd * c - r_d * r_d * sn),
+    )
+
+
+CL_INTERNALS = (
+    "zeta1", "zeta2", "zeta3", "zeta4", "zeta1d", "zeta2d", "zeta3d", "zeta4d",
+    "mu1", "mu2", "I1", "I2", "tau_u_norm", "tau_r_norm", "tau_u_unsat", "tau_r_unsat",
+)
+
+
+class ClOutput(NamedTuple):
+    tau_u: float  # N
+    tau_r: float  # N m
+    tau_u_unsat: float
+    tau_r_unsat: float
+    hand: HandPoint
+    desired: tuple[float, float, float, float, float, float]
+    mu: tuple[float, float]  # m/s^2
+    normalised: tuple[float, float]  # (tau_u/m11 m/s^2, tau_r/N3 rad/s^2), the law's output (75)
+    errors: PoseErrors
+    states: tuple[float, float]  # (I1, I2), m s
+
+    def internals(self) -> tuple[float, ...]:
+        """Values named by CL_INTERNALS."""
+        h, d = self.hand, self.desired
+        return (
+            h.zeta1, h.zeta2, h.zeta3, h.zeta4, d[0], d[1], d[2], d[3],
+            self.mu[0], self.mu[1], self.states[0], self.states[1],
+            self.normalised[0], self.normalised[1], self.tau_u_unsat, self.tau_r_unsat,
+        )
+
+
+class ClController:
+    """CL controller with nominal model ``nominal``; optional thrust limits with anti-windup."""
+
+    internal_names = CL_INTERNALS
+    #: "ground" (odometry twist) or "water" (velocity relative to the water); set by the factory
+    measured_velocity = "ground"
+
+    def __init__(self, nominal: VesselParams, gains: ClGains, limits: tuple[float, float] | None = None) -> None:
+        self.nominal = nominal
+        self.gains = gains
+        self.limits = limits
+        self.pivot = nominal.m23 / nominal.m22  # x* (m)
+        self.l_e = gains.hand_offset - self.pivot  # m
+        if abs(self.l_e) < 1e-6:
+            raise ValueError(
+                f"controller.gains.hand_offset: must differ from the pivot point x* = m23/m22 = {self.pivot:.4g} m "
+                "(G(psi) is singular there)"
+            )
+
+    def start_states(self, *_: Any) -> list[float]:
+        return [0.0, 0.0]
+
+    def _law(
+        self, x: float, y: float, psi: float, u: float, v: float, r: float, ref: Reference, states: Sequence[float]
+    ) -> tuple[float, float, float, float, HandPoint, tuple[float, ...], tuple[float, float]]:
+        g, p = self.gains, self.nominal
+        s = g.hand_offset
+        h = hand_point(x, y, psi, u, v, r, s)
+        d = desired_hand_point(ref, s)
+        # drift accelerations from the nominal model, with nu_r = measured nu (V unknown)
+        n1, n2, n3 = drift_forces(p, u, v, r)
+        f_u = -n1 / p.m11
+        f_v = (p.m23 * n3 - p.m33 * n2) / p.delta
+        f_r = (p.m23 * n2 - p.m22 * n3) / p.delta
+        a_u = f_u - r * (v + s * r)
+        a_w = f_v + s * f_r + r * u
+        c, sn = math.cos(psi), math.sin(psi)
+        F3 = c * a_u - sn * a_w
+        F4 = sn * a_u + c * a_w
+        mu1 = -g.k_vx * (h.zeta3 - d[2]) - g.k_px * (h.zeta1 - d[0]) - g.k_Ix * states[0] + d[4]  # (76)
+        mu2 = -g.k_vy * (h.zeta4 - d[3]) - g.k_py * (h.zeta2 - d[1]) - g.k_Iy * states[1] + d[5]  # (77)
+        b1, b2 = mu1 - F3, mu2 - F4
+        acc_u = c * b1 + sn * b2  # tau_u/m11, G^-1 row 1 (75)
+        acc_r = (-sn * b1 + c * b2) / self.l_e  # tau_r/N3, G^-1 row 2
+        return acc_u * p.m11, acc_r * p.N3, acc_u, acc_r, h, d, (mu1, mu2)
+
+    def _saturate(self, tau_u: float, tau_r: float) -> tuple[float, float, bool, bool]:
+        if self.limits is None:
+            return tau_u, tau_r, False, False
+        um, rm = self.limits
+        su, sr = min(max(tau_u, -um), um), min(max(tau_r, -rm), rm)
+        return su, sr, su != tau_u, sr != tau_r
+
+    def output(
+        self, x: float, y: float, psi: float, u: float, v: float, r: float, ref: Reference, states: Sequence[float]
+    ) -> tuple[ClOutput, bool, bool]:
+        tau_u, tau_r, acc_u, acc_r, h, d, mu = self._law(x, y, psi, u, v, r, ref, states)
+        su, sr, sat_u, sat_r = self._saturate(tau_u, tau_r)
+        out = ClOutput(su, sr, tau_u, tau_r, h, d, mu, (acc_u, acc_r), pose_errors(x, y, psi, ref), tuple(states))  # type: ignore[arg-type]
+        return out, sat_u, sat_r
+
+    def rates(self, out: ClOutput, sat_u: bool, sat_r: bool) -> tuple[float, float]:
+        """I' = zeta_pos - zeta_pos_d; both frozen while either command saturates (anti-windup)."""
+        if sat_u or sat_r:
+            return 0.0, 0.0
+        return out.hand.zeta1 - out.desired[0], out.hand.zeta2 - out.desired[1]
+
+    def sampled_step(
+        self, x: float, y: float, psi: float, u: float, v: float, r: float,
+        ref: Reference, states: Sequence[float] | None, dt: float,
+    ) -> ClOutput:
+        """Update-then-act, like the IQV controller: I += dt (zeta_pos - zeta_pos_d), then the law."""
+        st = [0.0, 0.0] if states is None else list(states)
+        h = hand_point(x, y, psi, u, v, r, self.gains.hand_offset)
+        d = desired_hand_point(ref, self.gains.hand_offset)
+        sat_u = sat_r = False
+        if self.limits is not None:
+            tu0, tr0, *_ = self._law(x, y, psi, u, v, r, ref, st)
+            _, _, sat_u, sat_r = self._saturate(tu0, tr0)
+        if not (sat_u or sat_r):
+            st = [st[0] + dt * (h.zeta1 - d[0]), st[1] + dt * (h.zeta2 - d[1])]
+        out, _, _ = self.output(x, y, psi, u, v, r, ref, st)
+        return out
