@@ -55,5 +55,6 @@ def test_reproduce_writes_report(tmp_path, capsys) -> None:
     assert "S(0) = 0" in text  # the documented departure from the text
     # Kambara MIAC tau_u reproduces to 1% (spec/interpretation.md)
     assert "| MIAC tau_u (N) | 64.65 / 64.67 / 1.00 |" in text
+    assert "## Table 4: the CL comparison controller" in text and "## IQV and CL side by side" in text
     printed = capsys.readouterr().out
     assert "Table 3: Kambara" in printed
