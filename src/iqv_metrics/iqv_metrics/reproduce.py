@@ -229,7 +229,7 @@ def comparison_summary(c: Comparison) -> str:
             " disturbances (Tables 2-3) with CL under a current (Table 4); on identical conditions,"
             " as here, it does not hold for the position errors."
         )
-    psi = [r.metrics["MIA_psie"] for (_, cond, _), r in c.runs.items() if r.ok and "current" in cond]
+    psi = [r.metrics["MIA_psie"] for (_, cond, _), r in c.runs.items() if r.ok and cond.startswith("current")]
     if psi:
         text += (
             f" With a current, MIA(psi_e) is {min(psi):.2g} to {max(psi):.2g} rad for both controllers:"
