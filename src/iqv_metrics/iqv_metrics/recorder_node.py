@@ -1,0 +1,425 @@
+"""recorder_node: records topics as serialized messages into MCAP in rosbag2's layout.
+
+    ros2 run iqv_metrics recorder_node --ros-args -p output:=run.mcap \
+        -p scenario_file:=config/scenarios/sirene_linear_const.yaml
+
+Subscribes (raw, no deserialisation) to the configured topics (default: every
+topic of the node set, docs/interfaces.md) and writes each message with
+log_time = the middleware's receive time, publish_time = the publisher's
+source timestamp and sequence = the publication sequence number. The channel
+record of a topic (offered QoS profiles, type hash) is written when its first
+message arrives, from the publishers then discovered, as rosbag2 does.
+
+Exit status: 0 after a clean finish (end of input, SIGINT or SIGTERM);
+1 when the file cannot be created (it exists and ``overwrite`` is false, the
+directory is missing or read-only) or a write fails (disk full): the message
+says which file and why, and what was written so far stays readable.
+"""
+from __future__ import annotations
+
+import importlib
+import signal
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from .mcap_writer import QosProfile, RecordingError, Rosbag2McapWriter, normalize_type_name
+
+#: The node set's topics and types (docs/interfaces.md); relative names resolve in the recorder's namespace.
+NODE_SET_TOPICS: dict[str, str] = {
+    "/clock": "rosgraph_msgs/msg/Clock",
+    "odom": "nav_msgs/msg/Odometry",
+    "wrench_cmd": "geometry_msgs/msg/WrenchStamped",
+    "wrench_applied": "geometry_msgs/msg/WrenchStamped",
+    "reference": "trajectory_msgs/msg/MultiDOFJointTrajectory",
+    "reference_path": "nav_msgs/msg/Path",
+    "controller/internals": "sensor_msgs/msg/JointState",
+    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+}
+#: Never recorded by ``all_topics`` (rosbag2 -a records them; they are noise here).
+EXCLUDED_BY_DEFAULT = ("/rosout", "/parameter_events")
+#: At most this many queued messages are taken per executor callback.
+BATCH_LIMIT = 256
+
+
+def import_message_type(type_name: str) -> Any:
+    """The rclpy message class for ``pkg/msg/Type``."""
+    pkg, ns, name = normalize_type_name(type_name).split("/")
+    try:
+        module = importlib.import_module(f"{pkg}.{ns}")
+        return getattr(module, name)
+    except (ImportError, AttributeError) as exc:
+        raise ValueError(f"message type {type_name} is not installed ({exc})") from exc
+
+
+def qos_profile_from_rclpy(q: Any) -> QosProfile:
+    """The rosbag2 view of an rclpy QoSProfile (policy names as rmw's *_to_str)."""
+    from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSLivelinessPolicy, QoSReliabilityPolicy
+
+    def name(enum: Any, value: Any) -> str:
+        try:
+            return enum(int(value)).name.lower()
+        except ValueError:
+            return "unknown"
+
+    return QosProfile(
+        history=name(QoSHistoryPolicy, q.history),
+        depth=int(q.depth),
+        reliability=name(QoSReliabilityPolicy, q.reliability),
+        durability=name(QoSDurabilityPolicy, q.durability),
+        deadline_ns=int(q.deadline.nanoseconds),
+        lifespan_ns=int(q.lifespan.nanoseconds),
+        liveliness=name(QoSLivelinessPolicy, q.liveliness),
+        liveliness_lease_duration_ns=int(q.liveliness_lease_duration.nanoseconds),
+        avoid_ros_namespace_conventions=bool(q.avoid_ros_namespace_conventions),
+    )
+
+
+@dataclass
+class TopicStats:
+    """Per-topic counters; gaps in publication sequence numbers reveal lost messages."""
+
+    received: int = 0
+    last_seq: int | None = None
+    seq_gaps: int = 0  # messages missing between consecutive sequence numbers
+    seq_resets: int = 0  # sequence went backwards (a second publisher or a restart)
+    first_seq: int | None = None
+
+    def update(self, seq: int | None) -> None:
+        self.received += 1
+        if not seq:
+            return
+        if self.first_seq is None:
+            self.first_seq = seq
+        if self.last_seq is not None:
+            if seq > self.last_seq + 1:
+                self.seq_gaps += seq - self.last_seq - 1
+            elif seq <= self.last_seq:
+                self.seq_resets += 1
+        self.last_seq = seq
+
+
+@dataclass
+class RecorderConfig:
+    output: str
+    topics: list[str]
+    all_topics: bool
+    overwrite: bool
+    chunk_size: int
+    flush_interval: float
+    compression: str
+    fsync: bool
+    qos_depth: int
+    qos_reliability: str
+    qos_durability: str
+    scenario_file: str
+    scenario_set: list[str] = field(default_factory=list)
+    vessel_file: str = ""
+    discovery_period: float = 0.1
+
+
+def default_output_name() -> str:
+    return time.strftime("iqv_%Y_%m_%d-%H_%M_%S.mcap")
+
+
+def manifest_from_config(cfg: RecorderConfig) -> tuple[dict[str, Any] | None, str | None]:
+    """(manifest, scenario YAML text) from the scenario file (with --set overrides) or a vessel file."""
+    if cfg.scenario_file:
+        from .recording import build_manifest
+        from .scenario import load_scenario
+
+        scenario = load_scenario(cfg.scenario_file, cfg.scenario_set)
+        text = (
+            f"# scenario: {cfg.scenario_file}"
+            + (f" with --set {' '.join(cfg.scenario_set)}" if cfg.scenario_set else "")
+            + " (validated, defaults filled)\n"
+            + yaml.safe_dump(scenario.raw, sort_keys=False)
+        )
+        return build_manifest(scenario, cfg.scenario_file, {"scenario_set": list(cfg.scenario_set)}), text
+    if cfg.vessel_file:
+        from iqv_vessel_sim.config_paths import resolve_config_file
+        from iqv_vessel_sim.model import load_vessel
+
+        from .recording import software_version
+
+        vessel = load_vessel(resolve_config_file(cfg.vessel_file, "vessels"))
+        return {"format": "iqv_manifest/1", "vessel": vessel.to_dict(), "software": software_version()}, None
+    return None, None
+
+
+def main(args: list[str] | None = None) -> int:
+    import rclpy
+    from rclpy.clock import Clock, ClockType
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from rclpy.signals import SignalHandlerOptions
+    from rcl_interfaces.msg import ParameterDescriptor
+
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop_reason: list[str] = []
+
+    def on_signal(signum: int, _frame: Any) -> None:
+        stop_reason.append(signal.Signals(signum).name)
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+
+    node = Node("recorder")
+    log = node.get_logger()
+    writer: Rosbag2McapWriter | None = None
+    status = 0
+    try:
+        def declare(name: str, default: Any, description: str, ptype: Any = None) -> Any:
+            d = ParameterDescriptor(description=description)
+            if ptype is not None:
+                return node.declare_parameter(name, Parameter.Type.STRING_ARRAY, d).value or []
+            return node.declare_parameter(name, default, d).value
+
+        cfg = RecorderConfig(
+            output=declare("output", "", "MCAP file to write (default iqv_<date-time>.mcap in the working directory)"),
+            topics=list(declare("topics", None, "topics to record (default: every topic of the node set)", "array")),
+            all_topics=declare("all_topics", False, "also record every other topic discovered (except /rosout, /parameter_events)"),
+            overwrite=declare("overwrite", False, "replace an existing output file (default: refuse)"),
+            chunk_size=declare("chunk_size", 768 * 1024, "MCAP chunk size in bytes (> 0); a chunk is written when full"),
+            flush_interval=declare("flush_interval", 1.0, "s (> 0): at the latest, write the open chunk after this long"),
+            compression=declare("compression", "none", "chunk compression: none | zstd | lz4"),
+            fsync=declare("fsync", False, "also fsync the file at every flush (survives power loss; slower)"),
+            qos_depth=declare("qos_depth", 1000, "subscription queue depth (1..100000)"),
+            qos_reliability=declare("qos_reliability", "auto",
+                                    "subscription reliability: auto (adapt to the publishers, as rosbag2) | reliable | best_effort"),
+            qos_durability=declare("qos_durability", "auto",
+                                   "subscription durability: auto (adapt to the publishers) | volatile | transient_local"),
+            scenario_file=declare("scenario_file", "", "scenario YAML whose manifest goes into the file (optional)"),
+            scenario_set=list(declare("scenario_set", None, "dotted.key=value overrides applied to scenario_file", "array")),
+            vessel_file=declare("vessel_file", "", "vessel YAML for the manifest when there is no scenario (optional)"),
+            discovery_period=declare("discovery_period", 0.1, "s (> 0): how often to look for new publishers"),
+        )
+        if not 1 <= int(cfg.qos_depth) <= 100000:
+            raise ValueError(f"qos_depth: expected 1..100000, got {cfg.qos_depth}")
+        if cfg.qos_reliability not in ("auto", "reliable", "best_effort"):
+            raise ValueError(f"qos_reliability: expected auto, reliable or best_effort, got {cfg.qos_reliability!r}")
+        if cfg.qos_durability not in ("auto", "volatile", "transient_local"):
+            raise ValueError(f"qos_durability: expected auto, volatile or transient_local, got {cfg.qos_durability!r}")
+        if not cfg.discovery_period > 0:
+            raise ValueError(f"discovery_period: expected > 0 s, got {cfg.discovery_period}")
+        manifest, scenario_text = manifest_from_config(cfg)
+        output = cfg.output or default_output_name()
+        writer = Rosbag2McapWriter(
+            output,
+            overwrite=bool(cfg.overwrite),
+            chunk_size=int(cfg.chunk_size),
+            flush_interval=float(cfg.flush_interval),
+            compression=str(cfg.compression),
+            fsync=bool(cfg.fsync),
+            custom_data={"recorded_by": "iqv_metrics/recorder_node"},
+        )
+        if manifest is not None:
+            writer.add_manifest(manifest, scenario_text)
+            writer.flush()
+        recorder = _Recorder(node, writer, cfg)
+        log.info(f"recording to {Path(output).resolve()}; waiting for publishers on "
+                 f"{', '.join(sorted(recorder.wanted)) or 'any topic'}")
+
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        node.create_timer(min(0.25, float(cfg.flush_interval) / 2.0), recorder.on_idle, clock=steady)
+        node.create_timer(float(cfg.discovery_period), recorder.discover, clock=steady)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop_reason and recorder.error is None and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+        if recorder.error is None:
+            recorder.drain()  # what is already queued when the signal came
+        if recorder.error is not None:
+            raise recorder.error
+        writer.finish()
+        log.info(
+            f"finished {output} ({stop_reason[0] if stop_reason else 'shutdown'}): "
+            f"{writer.message_count} messages; {recorder.summary()}"
+        )
+    except (RecordingError, ValueError) as exc:
+        status = 1
+        log.error(str(exc))
+        print(f"recorder_node: error: {exc}", file=sys.stderr)
+        if writer is not None:
+            try:
+                writer.finish()  # closes the file; after a write error nothing more is written
+            except RecordingError as exc2:
+                print(f"recorder_node: error: {exc2}", file=sys.stderr)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+class _Recorder:
+    """Subscriptions and the write path (kept apart from main for readability).
+
+    A topic is subscribed when its publishers are discovered, with the QoS
+    adapted to their offers as rosbag2 does: reliable if every publisher is
+    reliable, transient-local if every publisher is (so a recorder that
+    matches a moment late still gets their history), else best-effort /
+    volatile, which match any publisher. ``qos_reliability`` and
+    ``qos_durability`` can force either policy.
+    """
+
+    def __init__(self, node: Any, writer: Rosbag2McapWriter, cfg: RecorderConfig) -> None:
+        self.node = node
+        self.writer = writer
+        self.cfg = cfg
+        self.error: RecordingError | None = None
+        self.subscriptions: dict[str, Any] = {}
+        self.sub_types: dict[str, str] = {}
+        self.channels: dict[str, int] = {}
+        self.stats: dict[str, TopicStats] = {}
+        #: topics wanted but not yet subscribed: resolved name -> expected type (None: any)
+        self.wanted: dict[str, str | None] = {}
+        for t in cfg.topics or list(NODE_SET_TOPICS):
+            expected = NODE_SET_TOPICS.get(t)
+            self.wanted[self._resolve(t)] = normalize_type_name(expected) if expected else None
+        self.discover()
+
+    def _resolve(self, topic: str) -> str:
+        return self.node.resolve_topic_name(topic)
+
+    def _adapted_qos(self, topic: str) -> Any:
+        from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
+
+        offers = [ep.qos_profile for ep in self.node.get_publishers_info_by_topic(topic)]
+        rel = self.cfg.qos_reliability
+        if rel == "auto":
+            rel = "reliable" if offers and all(
+                q.reliability == QoSReliabilityPolicy.RELIABLE for q in offers) else "best_effort"
+        dur = self.cfg.qos_durability
+        if dur == "auto":
+            dur = "transient_local" if offers and all(
+                q.durability == QoSDurabilityPolicy.TRANSIENT_LOCAL for q in offers) else "volatile"
+        return QoSProfile(
+            history=QoSHistoryPolicy.KEEP_LAST,
+            depth=int(self.cfg.qos_depth),
+            reliability=QoSReliabilityPolicy.RELIABLE if rel == "reliable" else QoSReliabilityPolicy.BEST_EFFORT,
+            durability=(QoSDurabilityPolicy.TRANSIENT_LOCAL if dur == "transient_local"
+                        else QoSDurabilityPolicy.VOLATILE),
+        )
+
+    def _subscribe(self, full: str, type_name: str) -> None:
+        msg_type = import_message_type(type_name)
+        if full in self.subscriptions:
+            return
+        type_name = normalize_type_name(type_name)
+        stats = self.stats.setdefault(full, TopicStats())
+        holder: list[Any] = []
+
+        def callback(data: bytes, info: dict[str, Any], _topic: str = full, _type: str = type_name,
+                     _stats: TopicStats = stats) -> None:
+            self._on_message(_topic, _type, _stats, data, info)
+            # The executor hands over one message per wait; take what else is queued now
+            # (bounded), so that bursts cost one executor round trip, not one each.
+            self._take_queued(holder[0], _topic, _type, _stats, BATCH_LIMIT)
+
+        qos = self._adapted_qos(full)
+        sub = self.node.create_subscription(msg_type, full, callback, qos, raw=True)
+        holder.append(sub)
+        self.subscriptions[full] = sub
+        self.sub_types[full] = type_name
+        self.wanted.pop(full, None)
+        self.node.get_logger().info(
+            f"subscribed to {full} [{type_name}] ({qos.reliability.name.lower()}, "
+            f"{qos.durability.name.lower()}, depth {qos.depth})"
+        )
+
+    def discover(self) -> None:
+        """Subscribe to wanted topics (and, with all_topics, any topic) that now have publishers."""
+        if not self.wanted and not self.cfg.all_topics:
+            return
+        for name, types in self.node.get_topic_names_and_types():
+            if name in self.subscriptions or not types:
+                continue
+            if name in self.wanted:
+                expected = self.wanted[name]
+                actual = normalize_type_name(types[0])
+                if expected is not None and actual != expected:
+                    self.node.get_logger().warn(
+                        f"not recording {name}: its type is {actual}, expected {expected}", throttle_duration_sec=30.0)
+                    continue
+            elif not (self.cfg.all_topics and name not in EXCLUDED_BY_DEFAULT):
+                continue
+            if not self.node.get_publishers_info_by_topic(name):
+                continue  # a subscriber only: wait for a publisher to learn its QoS
+            try:
+                self._subscribe(name, types[0])
+            except ValueError as exc:
+                self.node.get_logger().warn(f"not recording {name}: {exc}", throttle_duration_sec=30.0)
+
+    def _on_message(self, topic: str, type_name: str, stats: TopicStats, data: bytes, info: dict[str, Any]) -> None:
+        if self.error is not None:
+            return
+        try:
+            channel = self.channels.get(topic)
+            if channel is None:
+                channel = self._register(topic, type_name)
+            recv = info.get("received_timestamp") or time.time_ns()
+            seq = info.get("publication_sequence_number")
+            self.writer.write(channel, data, recv, info.get("source_timestamp") or recv, seq or 0)
+            stats.update(seq)
+        except RecordingError as exc:
+            self.error = exc
+
+    def _register(self, topic: str, type_name: str) -> int:
+        qos: list[QosProfile] = []
+        type_hash: str | None = None
+        try:
+            for ep in self.node.get_publishers_info_by_topic(topic):
+                qos.append(qos_profile_from_rclpy(ep.qos_profile))
+                h = str(ep.topic_type_hash)
+                if h.startswith("RIHS01_"):
+                    type_hash = h
+        except Exception as exc:  # graph queries can fail during shutdown
+            self.node.get_logger().warn(f"{topic}: publisher QoS unknown ({exc})")
+        channel = self.writer.add_topic(topic, type_name, offered_qos_profiles=qos, type_hash=type_hash)
+        self.channels[topic] = channel
+        return channel
+
+    def on_idle(self) -> None:
+        if self.error is not None:
+            return
+        try:
+            self.writer.poll()
+        except RecordingError as exc:
+            self.error = exc
+
+    def _take_queued(self, sub: Any, topic: str, type_name: str, stats: TopicStats, limit: int) -> int:
+        n = 0
+        while n < limit and self.error is None:
+            try:
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, True)
+            except Exception:  # the subscription is being destroyed
+                break
+            if taken is None:
+                break
+            self._on_message(topic, type_name, stats, taken[0], taken[1])
+            n += 1
+        return n
+
+    def drain(self) -> None:
+        """Take every message already queued in the subscriptions (after a stop request)."""
+        for topic, sub in self.subscriptions.items():
+            self._take_queued(sub, topic, self.sub_types[topic], self.stats[topic], 10**9)
+
+    def summary(self) -> str:
+        parts = []
+        for topic, s in sorted(self.stats.items()):
+            if not s.received and topic not in self.channels:
+                continue
+            extra = f", {s.seq_gaps} missing by sequence number" if s.seq_gaps else ""
+            parts.append(f"{topic}: {s.received}{extra}")
+        return "; ".join(parts) if parts else "no messages"
+
+
+if __name__ == "__main__":
+    sys.exit(main())
