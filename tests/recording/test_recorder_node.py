@@ -1,0 +1,174 @@
+"""recorder_node over real DDS: round trip, clean finish on SIGINT/SIGTERM, SIGKILL, overwrite, disk errors."""
+from __future__ import annotations
+
+import os
+import random
+import signal
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+pytest.importorskip("rclpy")
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.serialization import deserialize_message  # noqa: E402
+
+from iqv_metrics import mcap_writer as mw  # noqa: E402
+from iqv_metrics.recorder_node import qos_profile_from_rclpy  # noqa: E402
+from iqv_metrics.recording import read_recording  # noqa: E402
+
+from msgutil import NODE_SET_TYPES, assert_same, message_class, random_message  # noqa: E402
+from procs import ROOT, NodeProcess, wait_until  # noqa: E402
+
+RECORDER = "iqv_metrics.recorder_node"
+QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
+                 history=HistoryPolicy.KEEP_LAST)
+
+
+def _spin(node, t: float = 0.02) -> None:
+    node.test_executor.spin_once(timeout_sec=t)
+
+
+def _wait_matched(node, pubs, timeout: float = 15.0) -> None:
+    wait_until(lambda: all(p.get_subscription_count() > 0 for p in pubs), timeout, lambda: _spin(node),
+               "the recorder to subscribe")
+
+
+def test_round_trip_every_node_set_type(ros_node, tmp_path: Path) -> None:
+    """Messages published by rclpy come back equal through mcap-ros2-support's and rclpy's decoders."""
+    out = tmp_path / "rt.mcap"
+    topics = [f"/rt/t{i}" for i in range(len(NODE_SET_TYPES))]
+    scenario = ROOT / "config" / "scenarios" / "sirene_linear_const.yaml"
+    rec = NodeProcess(RECORDER, {"output": str(out), "topics": topics, "scenario_file": str(scenario)})
+    try:
+        pubs = [ros_node.create_publisher(message_class(t), topic, QOS) for t, topic in zip(NODE_SET_TYPES, topics)]
+        _wait_matched(ros_node, pubs)
+        rng = random.Random(11)
+        sent: dict[str, list] = {t: [] for t in topics}
+        for k in range(5):
+            for t, topic, pub in zip(NODE_SET_TYPES, topics, pubs):
+                msg = random_message(t, rng)
+                pub.publish(msg)
+                sent[topic].append(msg)
+            _spin(ros_node, 0.01)
+        expected_qos = {topic: [qos_profile_from_rclpy(e.qos_profile) for e in ros_node.get_publishers_info_by_topic(topic)]
+                        for topic in topics}
+        time.sleep(0.5)
+        assert rec.stop(signal.SIGINT) == 0, rec.output
+    finally:
+        rec.kill()
+    r = read_recording(out)
+    assert r.has_summary and not r.truncated and r.profile == "ros2"
+    decoded = {topic: r.decoded(topic) for topic in topics}
+    for t, topic in zip(NODE_SET_TYPES, topics):
+        got = decoded[topic]
+        assert len(got) == len(sent[topic]), (topic, rec.output)
+        cls = message_class(t)
+        for msg, (raw, dec) in zip(sent[topic], got):
+            assert_same(msg, dec, topic)  # mcap-ros2-support's decoder
+            assert_same(msg, deserialize_message(raw.data, cls), topic)  # rclpy's own deserialisation
+        ch = next(c for c in r.channels.values() if c.topic == topic)
+        schema = r.schemas[ch.schema_id]
+        assert schema.name == t and schema.encoding == "ros2msg"
+        assert schema.data.decode() == mw.message_definition(t)[1]
+        assert ch.metadata["topic_type_hash"] == mw.type_description_hash(t)  # = the publisher's (rclpy endpoint info)
+        assert ch.metadata["offered_qos_profiles"] == mw.serialize_qos_profiles(expected_qos[topic])
+        offered = yaml.safe_load(ch.metadata["offered_qos_profiles"])
+        assert offered[0]["reliability"] == "reliable" and offered[0]["durability"] == "volatile"
+        assert [m.sequence for m, _ in got] == list(range(1, len(got) + 1))  # publication sequence numbers
+        assert all(m.publish_time <= m.log_time for m, _ in got)  # source stamp, then receive time
+    man = r.manifest()
+    assert man["scenario"] == "sirene_linear_const" and man["vessel"]["name"].lower() == "sirene"
+    assert man["W"] == 0.2 and man["dt"] == 0.03 and man["coupling"] == "sampled"
+    assert man["controller"]["gains"]["k_x"] == 20.0 and man["disturbance"]["type"] == "constant"
+    assert "iqv_metrics" in man["software"] or "git" in man["software"]
+    assert "trajectory" in yaml.safe_load(r.scenario_yaml())
+    bag = yaml.safe_load(r.bag_metadata())
+    assert bag["message_count"] == 5 * len(topics)
+
+
+def test_sigterm_finishes_cleanly_and_late_join_gets_latched_history(ros_node, tmp_path: Path) -> None:
+    out = tmp_path / "term.mcap"
+    latched = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+    from rosgraph_msgs.msg import Clock
+
+    pub = ros_node.create_publisher(Clock, "/term/c", latched)
+    for k in range(20):  # published before the recorder exists
+        m = Clock()
+        m.clock.sec = k
+        pub.publish(m)
+    rec = NodeProcess(RECORDER, {"output": str(out), "topics": ["/term/c"]})
+    try:
+        rec.wait_for("subscribed to /term/c")
+        assert "transient_local" in rec.output
+        time.sleep(0.5)
+        assert rec.stop(signal.SIGTERM) == 0, rec.output
+    finally:
+        rec.kill()
+    assert "finished" in rec.output and "SIGTERM" in rec.output
+    r = read_recording(out)
+    assert r.has_summary and not r.truncated
+    assert [deserialize_message(m.data, Clock).clock.sec for m in r.messages] == list(range(20))
+
+
+def test_sigkill_leaves_a_readable_file_up_to_the_last_chunk(ros_node, tmp_path: Path) -> None:
+    out = tmp_path / "killed.mcap"
+    from rosgraph_msgs.msg import Clock
+
+    rec = NodeProcess(RECORDER, {"output": str(out), "topics": ["/kill/c"], "flush_interval": 0.2})
+    try:
+        pub = ros_node.create_publisher(Clock, "/kill/c", QOS)
+        _wait_matched(ros_node, [pub])
+        m = Clock()
+        published = 0
+        start = time.monotonic()
+        while time.monotonic() - start < 1.5:
+            m.clock.sec = published
+            pub.publish(m)
+            published += 1
+            _spin(ros_node, 0.002)
+        sent_before_kill = published
+        os.killpg(rec.proc.pid, signal.SIGKILL)
+        rec.proc.wait(timeout=5.0)
+    finally:
+        rec.kill()
+    assert rec.proc.returncode == -signal.SIGKILL
+    r = read_recording(out)
+    assert r.truncated and not r.has_summary and r.reader == "tolerant"
+    seqs = [m.sequence for m in r.messages]
+    assert seqs == list(range(1, len(seqs) + 1))  # complete chunks only, nothing lost inside them
+    # all but the last flush interval's worth (0.2 s at ~500 msgs/s, plus delivery) made it to disk
+    assert len(seqs) >= sent_before_kill - 300 and len(seqs) > 0, (len(seqs), sent_before_kill)
+
+
+def test_refuses_to_overwrite(tmp_path: Path) -> None:
+    out = tmp_path / "exists.mcap"
+    out.write_bytes(b"keep me")
+    rec = NodeProcess(RECORDER, {"output": str(out)})
+    assert rec.wait() == 1
+    assert "already exists; refusing to overwrite" in rec.output
+    assert out.read_bytes() == b"keep me"
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full")
+def test_disk_full_is_reported_and_exits_nonzero(tmp_path: Path) -> None:
+    scenario = ROOT / "config" / "scenarios" / "sirene_linear_const.yaml"
+    rec = NodeProcess(RECORDER, {"output": "/dev/full", "overwrite": True, "scenario_file": str(scenario)})
+    assert rec.wait() == 1
+    assert "cannot write recording /dev/full" in rec.output and "disk is full" in rec.output
+
+
+def test_missing_directory_is_reported(tmp_path: Path) -> None:
+    rec = NodeProcess(RECORDER, {"output": str(tmp_path / "no" / "dir" / "x.mcap")})
+    assert rec.wait() == 1
+    assert "directory does not exist" in rec.output
+
+
+def test_bad_parameter_is_reported(tmp_path: Path) -> None:
+    rec = NodeProcess(RECORDER, {"output": str(tmp_path / "x.mcap"), "qos_reliability": "sometimes"})
+    assert rec.wait() == 1
+    assert "qos_reliability" in rec.output
+    assert not (tmp_path / "x.mcap").exists()
