@@ -1,0 +1,444 @@
+"""iqv-metrics: evaluate recordings offline (eq. (68) metrics, limit report, energy split, plots).
+
+    iqv-metrics RUN.mcap [MORE.mcap ...] [--json] [--csv FILE] [--plot DIR]
+                [--vessel FILE | --scenario FILE [--set KEY=VALUE ...]]
+
+For each recording: read it (also a truncated one, or one without summary),
+rebuild the time series from the recorded ``odom``, ``controller/internals``
+and ``wrench_applied`` topics (``iqv_metrics.series``), take the vessel
+parameters from the manifest in the file (or from --vessel / --scenario),
+and print the metrics in the layout of the paper's Table 2, the limit report
+and the kinetic-energy split along the quasi-velocities. Several recordings
+give one side-by-side table and overlaid plots.
+
+``--json`` prints, for one recording, one object with the metric keys of
+spec/reference_values.json (MIA_xE ... Km) plus scenario, coupling,
+reference_key, file, samples, t0, tf, limits, energy, recording; for several,
+an object mapping each run's label to such an object.
+
+Exit status: 0 on success (warnings, e.g. a truncated file, go to stderr);
+2 on bad arguments or an unusable recording (not MCAP, no odometry, vessel
+unknown); 3 when a run diverged (reported with its time, no metrics).
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from iqv_vessel_sim.disturbances import OceanCurrent, current_from_config
+from iqv_vessel_sim.model import VesselParams, load_vessel, vessel_from_dict
+
+from .energy import EnergySplit, energy_split, format_energy_table
+from .metrics import LimitEntry, compute_metrics, format_metrics_table, limit_report
+from .recording import Recording, RecordingReadError, read_recording, reference_key
+from .series import SeriesResult, build_series
+
+FloatArray = NDArray[np.float64]
+
+
+class EvaluationError(RuntimeError):
+    """The recording cannot be evaluated (message says why)."""
+
+
+@dataclass
+class Evaluation:
+    label: str
+    path: Path
+    recording: Recording
+    manifest: dict[str, Any] | None
+    vessel: VesselParams
+    current: OceanCurrent | None
+    series: dict[str, FloatArray]
+    series_info: SeriesResult
+    metrics: dict[str, float] = field(default_factory=dict)
+    limits: list[LimitEntry] = field(default_factory=list)
+    energy: EnergySplit | None = None
+    diverged_at: float | None = None
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return self.diverged_at is None
+
+    def summary_json(self) -> dict[str, Any]:
+        man = self.manifest or {}
+        t = self.series.get("t", np.zeros(0))
+        out: dict[str, Any] = {
+            "scenario": man.get("scenario", ""),
+            "coupling": man.get("coupling", ""),
+            "reference_key": reference_key(man) if man else None,
+            "file": str(self.path),
+        }
+        if self.diverged_at is not None:
+            out["diverged_at"] = self.diverged_at
+        out.update(self.metrics)
+        out["samples"] = int(len(t))
+        out["t0"] = float(t[0]) if len(t) else None
+        out["tf"] = float(t[-1]) if len(t) else None
+        out["limits"] = [
+            {"signal": e.signal, "unit": e.unit, "limit": e.limit, "peak": e.peak, "time_above": e.time_above}
+            for e in self.limits
+        ]
+        if self.energy is not None:
+            out["energy"] = self.energy.as_dict()
+        rec = self.recording
+        out["recording"] = {
+            "messages": len(rec.messages),
+            "bytes": rec.size_bytes,
+            "complete": rec.has_summary and not rec.truncated,
+            "truncated": rec.truncated,
+            "problems": list(rec.problems),
+            "warnings": list(self.warnings),
+        }
+        return out
+
+
+# ---------------------------------------------------------------------------
+# Evaluation
+# ---------------------------------------------------------------------------
+def _vessel_from(rec: Recording, manifest: Mapping[str, Any] | None, override: VesselParams | None) -> VesselParams:
+    if override is not None:
+        return override
+    if manifest and isinstance(manifest.get("vessel"), Mapping):
+        try:
+            return vessel_from_dict(manifest["vessel"], where=f"{rec.path} manifest.vessel")
+        except ValueError as exc:
+            raise EvaluationError(str(exc)) from exc
+    raise EvaluationError(
+        f"{rec.path}: no vessel parameters (the file has no iqv_manifest); pass --vessel FILE or --scenario FILE"
+    )
+
+
+def _current_from(manifest: Mapping[str, Any] | None) -> OceanCurrent | None:
+    if not manifest or not isinstance(manifest.get("current"), Mapping):
+        return None
+    cfg = {k: v for k, v in manifest["current"].items() if k in ("V_x", "V_y")}
+    try:
+        return current_from_config(cfg)
+    except ValueError:
+        return None
+
+
+def _first_bad(series: Mapping[str, FloatArray], limit: float = 1e6) -> int | None:
+    """Index of the first sample with a non-finite or absurd state (a diverged run), else None."""
+    bad = np.zeros(len(series["t"]), dtype=bool)
+    for k in ("x", "y", "psi", "u", "v", "r", "tau_u_applied", "tau_r_applied"):
+        if k in series:
+            a = np.asarray(series[k], dtype=float)
+            lim = limit * 1e3 if k.startswith("tau") else limit
+            bad |= ~(np.abs(a) < lim)
+    idx = np.flatnonzero(bad)
+    return int(idx[0]) if len(idx) else None
+
+
+def _first_nonfinite_odometry(odom: Sequence[Any]) -> float | None:
+    """Stamp (s) of the first odometry message with a non-finite pose or twist (a diverged plant)."""
+    for m in odom:
+        p, tw = m.pose.pose, m.twist.twist
+        vals = (p.position.x, p.position.y, p.orientation.z, p.orientation.w,
+                tw.linear.x, tw.linear.y, tw.angular.z)
+        if not all(math.isfinite(x) for x in vals):
+            return int(m.header.stamp.sec) + int(m.header.stamp.nanosec) * 1e-9
+    return None
+
+
+def _diverged_per_diagnostics(rec: Recording) -> float | None:
+    """The simulator's own verdict: a /diagnostics status carrying diverged_at."""
+    topic = rec.find_topic("/diagnostics")
+    if topic is None:
+        return None
+    from iqv_vessel_sim.ros_conversions import decode_diagnostics
+
+    try:
+        msgs = rec.decoded(topic)
+    except Exception:  # diagnostics are advisory: never fail the evaluation on them
+        return None
+    for _, m in msgs:
+        for values in decode_diagnostics(m).values():
+            if "diverged_at" in values:
+                try:
+                    return float(values["diverged_at"])
+                except ValueError:
+                    continue
+    return None
+
+
+def evaluate_recording(
+    path: str | Path,
+    *,
+    label: str | None = None,
+    vessel: VesselParams | None = None,
+    current: OceanCurrent | None = None,
+    manifest_override: Mapping[str, Any] | None = None,
+) -> Evaluation:
+    """Read one recording, rebuild its series and compute everything (raises EvaluationError)."""
+    try:
+        rec = read_recording(path)
+    except RecordingReadError as exc:
+        raise EvaluationError(str(exc)) from exc
+    manifest = dict(manifest_override) if manifest_override is not None else rec.manifest()
+    warnings: list[str] = []
+    if rec.truncated or not rec.has_summary:
+        warnings.append(
+            f"recording is incomplete ({'; '.join(rec.problems) or 'no summary'}): evaluated over the "
+            f"{len(rec.messages)} messages it holds"
+        )
+    elif rec.problems:
+        warnings.extend(rec.problems)
+
+    topics = {}
+    for name in ("odom", "controller/internals", "wrench_applied"):
+        topics[name] = rec.find_topic(name)
+    if topics["odom"] is None:
+        raise EvaluationError(f"{rec.path}: no odometry topic (odom) recorded; topics: {sorted(rec.topic_types())}")
+    if topics["controller/internals"] is None:
+        raise EvaluationError(f"{rec.path}: no controller/internals topic recorded; topics: {sorted(rec.topic_types())}")
+    try:
+        odom = [m for _, m in rec.decoded(topics["odom"])]
+        internals = [m for _, m in rec.decoded(topics["controller/internals"])]
+        applied = [m for _, m in rec.decoded(topics["wrench_applied"])] if topics["wrench_applied"] else None
+    except (RecordingReadError, Exception) as exc:  # a schema mcap-ros2 cannot parse, corrupt CDR
+        raise EvaluationError(f"{rec.path}: cannot decode messages: {type(exc).__name__}: {exc}") from exc
+    info = build_series(odom, internals, applied)
+    series = info.series
+    if applied is None:
+        warnings.append("no wrench_applied recorded: MIAC uses the commanded wrench (exact without saturation)")
+    for stream, stamps in info.missing.items():
+        if stamps:
+            warnings.append(f"{len(stamps)} odometry/internals stamps have no {stream} message (dropped from the series)")
+    if info.rejected:
+        warnings.append(f"{info.rejected} messages rejected by the decoder (non-finite values or unknown frames)")
+    n = len(series.get("t", ()))
+    if n < 2:
+        raise EvaluationError(
+            f"{rec.path}: only {n} aligned odometry+internals samples; need at least 2 to evaluate"
+        )
+    if manifest and "dt" in manifest and "duration" in manifest:
+        dt, duration = float(manifest["dt"]), float(manifest["duration"])
+        steps = int(round(duration / dt))
+        absent = info.check_grid(dt, steps)
+        if absent:
+            tf = float(series["t"][-1])
+            inner = [k for k in absent if k * dt < tf]
+            msg = f"the series covers t = {float(series['t'][0]):.6g} .. {tf:.6g} s of the scenario's 0 .. {steps * dt:.6g} s"
+            if inner:
+                msg += f"; {len(inner)} samples inside that span are missing (first at t = {inner[0] * dt:.6g} s)"
+            warnings.append(msg)
+
+    v = _vessel_from(rec, manifest, vessel)
+    cur = current if current is not None else _current_from(manifest)
+    lab = label or rec.path.stem
+    ev = Evaluation(lab, rec.path, rec, manifest, v, cur, series, info, warnings=warnings)
+    candidates = [float(series["t"][i]) for i in [_first_bad(series)] if i is not None]
+    candidates += [t for t in [_first_nonfinite_odometry(odom), _diverged_per_diagnostics(rec)] if t is not None]
+    if candidates:
+        ev.diverged_at = min(candidates)
+        return ev
+    try:
+        ev.metrics = compute_metrics(series, v, cur)
+    except ValueError as exc:
+        raise EvaluationError(f"{rec.path}: {exc}") from exc
+    if "tau_u" in series and "tau_r" in series:
+        ev.limits = limit_report(series, v.limits)
+    ev.energy = energy_split(series, v, cur)
+    return ev
+
+
+def assign_labels(evals: Sequence[Evaluation]) -> None:
+    """Label runs by their reference key (coupling/vehicle/trajectory/disturbance) when unique, else by file stem."""
+    keys = [reference_key(e.manifest) if e.manifest else None for e in evals]
+    for e, k in zip(evals, keys):
+        e.label = k if k is not None and keys.count(k) == 1 else e.path.stem
+    seen: dict[str, int] = {}
+    for e in evals:
+        if e.label in seen:
+            seen[e.label] += 1
+            e.label = f"{e.label}#{seen[e.label]}"
+        else:
+            seen[e.label] = 1
+
+
+# ---------------------------------------------------------------------------
+# Text output
+# ---------------------------------------------------------------------------
+def format_limits_side_by_side(evals: Sequence[Evaluation]) -> str:
+    names = [e.label for e in evals]
+    width = max([24] + [len(n) for n in names])
+    lines = [f"{'signal':<7} {'limit':>12} " + " ".join(f"{n:>{width}}" for n in names)]
+    lines.append(f"{'':<7} {'':>12} " + " ".join(f"{'peak | time above':>{width}}" for _ in names))
+    signals = [x.signal for x in next((e.limits for e in evals if e.limits), [])]
+    for sig in signals:
+        row = None
+        cells = []
+        for e in evals:
+            entry = next((x for x in e.limits if x.signal == sig), None)
+            if entry is None:
+                cells.append(f"{'-':>{width}}")
+                continue
+            row = row or entry
+            cells.append(f"{entry.peak:>10.4g} | {entry.time_above:>8.2f} s".rjust(width))
+        assert row is not None
+        lines.append(f"{sig:<7} {row.limit:>7.4g} {row.unit:<4} " + " ".join(cells))
+    return "\n".join(lines)
+
+
+def describe(e: Evaluation) -> str:
+    rec = e.recording
+    man = e.manifest or {}
+    t = e.series["t"]
+    state = "complete" if rec.has_summary and not rec.truncated else "INCOMPLETE"
+    parts = [
+        f"{e.label}: {rec.path} ({rec.size_bytes / 1e6:.2f} MB, {len(rec.messages)} messages, {state})",
+    ]
+    if man:
+        parts.append(
+            f"  scenario {man.get('scenario', '?')}: {e.vessel.name}, {man.get('coupling', '?')} coupling, "
+            f"dt = {man.get('dt', '?')} s, T = {man.get('duration', '?')} s"
+        )
+    parts.append(f"  series: {len(t)} samples, t = {t[0]:.6g} .. {t[-1]:.6g} s")
+    return "\n".join(parts)
+
+
+def write_csv(e: Evaluation, path: Path) -> None:
+    cols = dict(e.series)
+    if e.energy is not None:
+        for k, v in e.energy.series.items():
+            if k not in cols:
+                cols[k] = v
+    names = list(cols)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(names)
+        arrays = [np.asarray(cols[k]) for k in names]
+        for i in range(len(arrays[0])):
+            w.writerow([repr(float(a[i])) for a in arrays])
+
+
+def _csv_path(base: Path, e: Evaluation, index: int, many: bool) -> Path:
+    if not many:
+        return base
+    safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in e.label)
+    return base.with_name(f"{base.stem}-{index + 1}-{safe}{base.suffix or '.csv'}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="iqv-metrics",
+        description="Evaluate MCAP recordings: eq. (68) metrics (Table 2 layout), limits, energy split, plots.",
+    )
+    p.add_argument("recordings", nargs="+", help="MCAP files (or rosbag2 directories holding one .mcap)")
+    p.add_argument("--json", action="store_true", help="print JSON (keys of spec/reference_values.json)")
+    p.add_argument("--csv", metavar="FILE", help="write the time series (one row per sample) to FILE "
+                   "(several recordings: FILE-<n>-<label>.csv)")
+    p.add_argument("--plot", metavar="DIR", help="write the figure set (a)-(g) and the energy view as PNG and SVG")
+    p.add_argument("--vessel", metavar="FILE", help="vessel YAML to use instead of the manifest's parameters")
+    p.add_argument("--scenario", metavar="FILE", help="scenario YAML whose manifest replaces the recorded one")
+    p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a key of --scenario (repeatable)")
+    p.add_argument("--quiet", action="store_true", help="no warnings on stderr")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    vessel = None
+    manifest_override = None
+    try:
+        if args.vessel:
+            from iqv_vessel_sim.config_paths import resolve_config_file
+
+            vessel = load_vessel(resolve_config_file(args.vessel, "vessels"))
+        if args.scenario:
+            from .recording import build_manifest
+            from .scenario import load_scenario
+
+            manifest_override = build_manifest(load_scenario(args.scenario, args.sets), args.scenario)
+        elif args.sets:
+            raise ValueError("--set needs --scenario")
+    except (ValueError, OSError) as exc:
+        print(f"iqv-metrics: error: {exc}", file=sys.stderr)
+        return 2
+
+    evals: list[Evaluation] = []
+    start = time.perf_counter()
+    for path in args.recordings:
+        try:
+            evals.append(evaluate_recording(path, vessel=vessel, manifest_override=manifest_override))
+        except EvaluationError as exc:
+            print(f"iqv-metrics: error: {exc}", file=sys.stderr)
+            return 2
+    elapsed = time.perf_counter() - start
+    assign_labels(evals)
+    if not args.quiet:
+        for e in evals:
+            for w in e.warnings:
+                print(f"iqv-metrics: warning: {e.label}: {w}", file=sys.stderr)
+
+    status = 0 if all(e.ok for e in evals) else 3
+    if args.csv:
+        for i, e in enumerate(evals):
+            write_csv(e, _csv_path(Path(args.csv), e, i, len(evals) > 1))
+    plot_files: list[Path] = []
+    if args.plot:
+        from .plots import PlotRun, plot_runs
+
+        runs = [PlotRun(e.label, e.series, e.vessel.limits, e.energy) for e in evals]
+        title = " vs ".join(e.label for e in evals) if len(evals) > 1 else describe(evals[0]).splitlines()[0]
+        plot_files = plot_runs(runs, args.plot, title=title)
+
+    if args.json:
+        if len(evals) == 1:
+            print(json.dumps(_json_clean(evals[0].summary_json())))
+        else:
+            print(json.dumps({e.label: _json_clean(e.summary_json()) for e in evals}))
+        return status
+
+    for e in evals:
+        print(describe(e))
+    print(f"  (read and evaluated in {elapsed:.2f} s)")
+    print()
+    ok = [e for e in evals if e.ok]
+    for e in evals:
+        if not e.ok:
+            print(f"{e.label}: diverged at t = {e.diverged_at:.6g} s (state non-finite or beyond 1e6): no metrics")
+    if ok:
+        print("Performance indices, eq. (68) (layout of the paper's Table 2)")
+        print(format_metrics_table({e.label: e.metrics for e in ok}))
+        print()
+        if any(e.limits for e in ok):
+            print("Limits (commanded wrench; checked and reported, not applied unless plant_saturation is on)")
+            print(format_limits_side_by_side([e for e in ok if e.limits]))
+            print()
+        splits = {e.label: e.energy for e in ok if e.energy is not None}
+        if splits:
+            print("Kinetic energy along the quasi-velocities (time means, and share of K_m)")
+            print(format_energy_table(splits))
+    if plot_files:
+        print()
+        print(f"plots: {len(plot_files)} files in {args.plot} (fig_a..fig_g, fig_energy, overview; PNG and SVG)")
+    return status
+
+
+def _json_clean(obj: Any) -> Any:
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, dict):
+        return {k: _json_clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_clean(v) for v in obj]
+    return obj
+
+
+if __name__ == "__main__":
+    sys.exit(main())
