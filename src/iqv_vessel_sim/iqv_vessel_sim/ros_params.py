@@ -1,0 +1,131 @@
+"""Shared helpers of the node set: parameter declaration with descriptors, the node main loop.
+
+Every parameter is declared with a ``ParameterDescriptor`` whose description
+ends with its unit, with a range where one applies (rclpy then refuses
+out-of-range values, at start-up and at run time) and read-only where it is
+structural. Structured blocks (trajectory, disturbance, vessel overrides) are
+YAML strings, validated by the pure loaders. A parameter file that sets a
+parameter the node does not declare is an error (a typo must not be ignored).
+"""
+from __future__ import annotations
+
+import sys
+from typing import Any, Callable, Sequence
+
+import yaml
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+
+def declare(
+    node: Node,
+    name: str,
+    default: Any,
+    description: str,
+    unit: str = "",
+    *,
+    read_only: bool = False,
+    minimum: float | int | None = None,
+    maximum: float | int | None = None,
+    choices: Sequence[str] | None = None,
+) -> Any:
+    """Declare one parameter and return its value (the override from a params file, or the default).
+
+    ``unit`` is appended to the description ("(s)"); ``minimum``/``maximum``
+    become a floating-point or integer range; ``choices`` are listed in the
+    description and checked here.
+    """
+    text = description
+    if unit:
+        text += f" [{unit}]"
+    if choices:
+        text += f" One of: {', '.join(choices)}."
+    desc = ParameterDescriptor(name=name, description=text, read_only=read_only)
+    if minimum is not None or maximum is not None:
+        lo = minimum if minimum is not None else (-1e308 if isinstance(default, float) else -(2**62))
+        hi = maximum if maximum is not None else (1e308 if isinstance(default, float) else 2**62)
+        if isinstance(default, bool):
+            raise TypeError(f"{name}: a bool parameter has no range")
+        if isinstance(default, int):
+            desc.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=0)]
+        else:
+            desc.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+        desc.additional_constraints = f"{lo} <= {name} <= {hi}"
+    value = node.declare_parameter(name, default, desc).value
+    if choices is not None and value not in choices:
+        raise ValueError(f"parameter '{name}': expected one of {', '.join(choices)}, got {value!r}")
+    return value
+
+
+def yaml_block(name: str, text: str) -> Any:
+    """Parse a YAML-string parameter ('' is None)."""
+    if not text.strip():
+        return None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ValueError(f"parameter '{name}': not valid YAML: {exc}") from exc
+
+
+def check_no_unknown_parameters(node: Node) -> None:
+    """Refuse parameter overrides (params file, -p) that the node did not declare."""
+    overrides = getattr(node, "_parameter_overrides", {}) or {}
+    unknown = sorted(n for n in overrides if not node.has_parameter(n))
+    if unknown:
+        raise ValueError(
+            f"parameter '{unknown[0]}': not a parameter of {node.get_name()} "
+            f"(unknown: {', '.join(unknown)})"
+        )
+
+
+def parameter_error(exc: Exception) -> ValueError:
+    """'name: what' from a pure validator -> "parameter 'name': what" (names the parameter)."""
+    text = str(exc)
+    name, sep, rest = text.partition(": ")
+    if sep and " " not in name:
+        return ValueError(f"parameter '{name}': {rest}")
+    return ValueError(f"parameter error: {text}")
+
+
+def run_node(make_node: Callable[[], Node], logger_name: str, args: Sequence[str] | None = None) -> int:
+    """Init rclpy, build the node, spin a SingleThreadedExecutor until SIGINT; exit code.
+
+    0 on a clean stop (SIGINT or shutdown), 1 when the node cannot start
+    (bad parameter: the message names it), 2 on an unexpected error.
+    """
+    rclpy.init(args=list(args) if args is not None else sys.argv)
+    node = None
+    code = 0
+    try:
+        try:
+            node = make_node()
+            check_no_unknown_parameters(node)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            return 0
+        except Exception as exc:  # noqa: BLE001 - every start-up failure is reported and exits non-zero
+            rclpy.logging.get_logger(logger_name).fatal(f"cannot start: {exc}")
+            return 1
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        try:
+            executor.spin()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        except Exception as exc:  # noqa: BLE001
+            if rclpy.ok():
+                rclpy.logging.get_logger(logger_name).fatal(f"stopped by an unexpected error: {exc!r}")
+                code = 2
+            # else: SIGINT shut the context down while a callback was publishing: a clean stop
+    finally:
+        if node is not None:
+            finish = getattr(node, "finish", None)
+            if finish is not None:
+                try:
+                    finish()
+                except Exception as exc:  # noqa: BLE001
+                    rclpy.logging.get_logger(logger_name).error(f"shutdown: {exc!r}")
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
