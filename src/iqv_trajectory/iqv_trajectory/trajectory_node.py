@@ -1,0 +1,153 @@
+"""trajectory_node: the desired trajectory as a stream of preview windows, on sim time.
+
+Publishes ``reference`` (trajectory_msgs/MultiDOFJointTrajectory, reliable,
+transient-local depth 1, so a controller that joins late gets the newest
+window at once) and ``reference_path`` (nav_msgs/Path, the same window, for
+viewers). Samples are at t_j = j * sample_period (stamp = start_time + t_j,
+integer nanoseconds); each carries x_d, y_d, psi_d, the velocities
+(x_d', y_d', r_d) and the accelerations (x_d'', y_d'', r_d') in the world
+frame of ``frame_convention`` (layout in docs/interfaces.md), evaluated by
+``ReferenceGenerator`` in order, so the held heading at zero speed is the
+offline engine's.
+
+A window holds ``preview_samples`` samples starting ``back_samples`` before
+the current time; a new one is sent when the clock has moved
+``publish_every`` samples past the previous window's start (and at start-up,
+and when time jumps back). The clock is /clock under use_sim_time (read
+directly, every message), else the system clock checked every sample period.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from nav_msgs.msg import Path
+from rosgraph_msgs.msg import Clock as ClockMsg
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from iqv_vessel_sim import ros_conversions as conv
+from iqv_vessel_sim.ros_params import declare, parameter_error, run_node, yaml_block
+from iqv_vessel_sim.sim_node import declare_frame_parameters
+
+from .reference import Reference, ReferenceGenerator
+from .trajectories import trajectory_from_config
+
+LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+CLOCK_SUB_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
+
+
+def point_from_reference(stamp_ns: int, ref: Reference) -> conv.ReferencePoint:
+    p = ref.path
+    return conv.ReferencePoint(stamp_ns, ref.x_d, ref.y_d, p.x1, p.y1, p.x2, p.y2, ref.psi_d, ref.r_d, ref.r_d_dot)
+
+
+class TrajectoryNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("trajectory", **kwargs)
+        text = declare(self, "trajectory", "{type: cycloid}",
+                       "The trajectory as a YAML mapping string, the scenario's 'trajectory' block: type "
+                       "(linear | cycloid | circle | figure_eight) and its parameters, NED, SI units.",
+                       "YAML, m, m/s, rad/s", read_only=True)
+        self.sample_period = declare(self, "sample_period", 0.03,
+                                     "Spacing of the samples, t_j = j sample_period; equal to the simulator's dt.",
+                                     "s", read_only=True, minimum=1e-6, maximum=10.0)
+        self.preview = declare(self, "preview_samples", 200, "Samples per published window.", "samples",
+                               read_only=True, minimum=2, maximum=100000)
+        self.every = declare(self, "publish_every", 150,
+                             "A new window after the clock moved this many samples past the last one's start "
+                             "(at most preview_samples - back_samples - 1).", "samples",
+                             read_only=True, minimum=1, maximum=100000)
+        self.back = declare(self, "back_samples", 2, "Samples before the current time in each window.",
+                            "samples", read_only=True, minimum=0, maximum=100000)
+        heading = declare(self, "initial_heading", 0.0,
+                          "Heading psi_d held while the desired speed is zero before any defined heading (NED; "
+                          "the experiment passes the start heading).", "rad", read_only=True)
+        self.start_ns = conv.seconds_to_ns(declare(
+            self, "start_time", 0.0, "Stamp of the trajectory's t = 0 (sim time starts at 0).", "s",
+            read_only=True, minimum=0.0))
+        self.publish_path = declare(self, "publish_path", True, "Also publish reference_path (nav_msgs/Path).",
+                                    read_only=True)
+        self.convention, self.world_id, _ = declare_frame_parameters(self)
+        if self.every > self.preview - self.back - 1:
+            raise ValueError(
+                f"parameter 'publish_every': {self.every} leaves a gap; expected at most "
+                f"preview_samples - back_samples - 1 = {self.preview - self.back - 1}")
+        cfg = yaml_block("trajectory", text)
+        try:
+            trajectory = trajectory_from_config(cfg, "trajectory")
+        except ValueError as exc:
+            raise parameter_error(exc) from None
+        self.generator = ReferenceGenerator(trajectory, initial_heading=heading)
+        self.dt_ns = conv.seconds_to_ns(self.sample_period)
+        self._cache: dict[int, conv.ReferencePoint] = {}
+        self._next_j = 0  # the generator has produced samples 0.._next_j-1 (in order)
+        self._window_start: int | None = None
+
+        self.pub_ref = self.create_publisher(MultiDOFJointTrajectory, "reference", LATCHED_QOS)
+        self.pub_path = self.create_publisher(Path, "reference_path", LATCHED_QOS) if self.publish_path else None
+        if self.get_parameter("use_sim_time").value:
+            self.sub_clock = self.create_subscription(ClockMsg, "/clock", self._on_clock, CLOCK_SUB_QOS)
+        else:
+            self.timer = self.create_timer(self.sample_period, self._on_timer,
+                                           clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(
+            f"trajectory {cfg.get('type') if isinstance(cfg, dict) else cfg}: windows of {self.preview} samples "
+            f"every {self.every} at {self.sample_period} s, frames {self.convention} ({self.world_id})")
+        self._publish_from(0)
+
+    def _sample(self, j: int) -> conv.ReferencePoint:
+        """Sample j, evaluating the generator in order (its held heading depends on the past)."""
+        while self._next_j <= j:
+            jj = self._next_j
+            self._cache[jj] = point_from_reference(self.start_ns + jj * self.dt_ns, self.generator(jj * self.sample_period))
+            self._next_j += 1
+        return self._cache[j]
+
+    def _publish_from(self, k: int) -> None:
+        j0 = max(0, k - self.back)
+        points = [self._sample(j) for j in range(j0, j0 + self.preview)]
+        for old in [j for j in self._cache if j < j0]:
+            del self._cache[old]
+        self.pub_ref.publish(conv.encode_reference_window(points, self.convention, self.world_id))
+        if self.pub_path is not None:
+            self.pub_path.publish(conv.encode_path(points, self.convention, self.world_id))
+        self._window_start = k
+
+    def _on_time(self, ns: int) -> None:
+        rel = ns - self.start_ns
+        if rel < 0:
+            return
+        k = rel // self.dt_ns
+        if self._window_start is None or k >= self._window_start + self.every or k < self._window_start:
+            if self._window_start is not None and k < self._window_start:
+                self.get_logger().info(f"time went back to {ns * 1e-9:.6f} s: restarting the window")
+                if k < self._next_j - len(self._cache):
+                    self._restart()
+            self._publish_from(k)
+
+    def _restart(self) -> None:
+        self.generator = ReferenceGenerator(self.generator.trajectory,
+                                            initial_heading=self.get_parameter("initial_heading").value)
+        self._cache.clear()
+        self._next_j = 0
+
+    def _on_clock(self, msg: ClockMsg) -> None:
+        self._on_time(conv.stamp_ns(msg.clock))
+
+    def _on_timer(self) -> None:
+        self._on_time(self.get_clock().now().nanoseconds)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console entry point (``ros2 run iqv_trajectory trajectory_node``); returns the exit code."""
+    return run_node(TrajectoryNode, "trajectory", args)
+
+
+if __name__ == "__main__":
+    import sys
+
+    sys.exit(main())
