@@ -1,0 +1,636 @@
+"""iqv-experiment: run a scenario through the ROS 2 node set, as separate processes.
+
+    iqv-experiment SCENARIO.yaml [--set key=value ...] [--pacing lockstep|realtime]
+                   [--real-time-factor F] [--frames enu|ned] [--domain-id N|auto]
+                   [--out DIR] [--compare-offline] [--json]
+
+Writes each node's parameters to ``<out>/params/<node>.yaml`` (ros__parameters
+format), resolves each executable through the ament index exactly as
+``ros2 run`` does (``get_package_prefix(pkg)/lib/<pkg>/<exe>``), starts
+vessel_sim_node, trajectory_node and controller_node with
+``--ros-args --params-file``, records odom, controller/internals,
+wrench_applied and /diagnostics with an in-process subscriber, waits for the
+scenario's last sample t_n, stops every process with SIGINT and reports any
+that misbehaved (exit code != 0, died early, had to be killed), then prints
+the metrics of eq. (68) computed from the recorded series.
+
+Exit code: 0 when the run completed and every node behaved, 1 otherwise,
+2 for a bad scenario or command line.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import random
+import signal
+import struct
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import yaml
+
+from iqv_vessel_sim.config_paths import resolve_config_file
+
+from .metrics import compute_metrics, format_metrics_table
+from .scenario import Scenario, load_scenario_dict, scenario_from_dict
+from .series import SeriesResult, build_series
+
+#: node key -> (package, executable, node name)
+NODES: dict[str, tuple[str, str, str]] = {
+    "sim": ("iqv_vessel_sim", "vessel_sim_node", "vessel_sim"),
+    "trajectory": ("iqv_trajectory", "trajectory_node", "trajectory"),
+    "controller": ("iqv_controller", "controller_node", "iqv_controller"),
+}
+START_ORDER = ("sim", "trajectory", "controller")
+
+
+# ---------------------------------------------------------------------------
+# Executables and processes
+# ---------------------------------------------------------------------------
+def executable_path(package: str, executable: str) -> Path:
+    """``ros2 run PACKAGE EXECUTABLE``'s lookup: <ament prefix of PACKAGE>/lib/PACKAGE/EXECUTABLE."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
+    try:
+        prefix = get_package_prefix(package)
+    except PackageNotFoundError:
+        raise ValueError(
+            f"package {package!r} not found in the ament index (AMENT_PREFIX_PATH); build the workspace and "
+            "source install/setup.bash (here: tools/ros-env)"
+        ) from None
+    path = Path(prefix) / "lib" / package / executable
+    if not (path.is_file() and os.access(path, os.X_OK)):
+        raise ValueError(f"executable {executable!r} of package {package!r} not found at {path}")
+    return path
+
+
+def node_environment(domain_id: int | None, base: Mapping[str, str] | None = None) -> dict[str, str]:
+    """A clean copy of the environment for a node process: own domain, localhost discovery."""
+    env = dict(os.environ if base is None else base)
+    if domain_id is not None:
+        env["ROS_DOMAIN_ID"] = str(domain_id)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.setdefault("PYTHONUNBUFFERED", "1")
+    env.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
+    return env
+
+
+def pick_domain_id() -> int:
+    """A domain id unlikely to collide with other runs on this host (1..100, pid-seeded)."""
+    return random.Random(os.getpid() ^ time.monotonic_ns()).randint(1, 100)
+
+
+@dataclass
+class NodeProcess:
+    key: str
+    command: list[str]
+    log_path: Path
+    popen: subprocess.Popen[bytes]
+    started: float = field(default_factory=time.monotonic)
+    exit_code: int | None = None
+    killed: bool = False
+    died_early: bool = False
+
+    @property
+    def name(self) -> str:
+        return self.key
+
+    def alive(self) -> bool:
+        return self.popen.poll() is None
+
+    def problems(self) -> list[str]:
+        out = []
+        if self.died_early:
+            out.append(f"exited before the run ended (code {self.popen.returncode})")
+        if self.killed:
+            out.append("did not stop on SIGINT: killed")
+        if self.exit_code not in (0, None):
+            out.append(f"exit code {self.exit_code}")
+        return out
+
+
+def start_node(
+    key: str, package: str, executable: str, params_file: Path | None, log_path: Path, env: Mapping[str, str],
+    extra_args: Sequence[str] = (),
+) -> NodeProcess:
+    exe = executable_path(package, executable)
+    cmd = [str(exe)]
+    ros_args = list(extra_args)
+    if params_file is not None:
+        ros_args = ["--params-file", str(params_file)] + ros_args
+    if ros_args:
+        cmd += ["--ros-args"] + ros_args
+    log_path.parent.mkdir(parents=True, exist_ok=True)
+    log = open(log_path, "wb")
+    try:
+        popen = subprocess.Popen(cmd, env=dict(env), stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+    finally:
+        log.close()
+    return NodeProcess(key, cmd, log_path, popen)
+
+
+def stop_process(proc: NodeProcess, timeout: float = 10.0) -> int | None:
+    """SIGINT, wait; SIGTERM, then SIGKILL only if it does not stop (and say so)."""
+    if proc.popen.poll() is None:
+        proc.popen.send_signal(signal.SIGINT)
+        try:
+            proc.popen.wait(timeout)
+        except subprocess.TimeoutExpired:
+            proc.killed = True
+            proc.popen.terminate()
+            try:
+                proc.popen.wait(3.0)
+            except subprocess.TimeoutExpired:
+                proc.popen.kill()
+                proc.popen.wait()
+    proc.exit_code = proc.popen.returncode
+    return proc.exit_code
+
+
+# ---------------------------------------------------------------------------
+# Parameters of each node for a scenario
+# ---------------------------------------------------------------------------
+def _flow(block: Any) -> str:
+    """A YAML block as a one-line YAML string parameter ('' for none)."""
+    if block is None:
+        return ""
+    return yaml.safe_dump(block, default_flow_style=True, sort_keys=False).strip()
+
+
+def _floats(values: Sequence[Any]) -> list[float]:
+    return [float(v) for v in values]
+
+
+def node_parameters(
+    scenario: Scenario,
+    base_dir: Path | None = None,
+    pacing: str = "lockstep",
+    real_time_factor: float = 1.0,
+    convention: str = "enu",
+    command_timeout: float = 1.0,
+    qos_depth: int = 1000,
+) -> dict[str, dict[str, Any]]:
+    """{node key: ros__parameters} for the scenario (every accepted scenario key honoured)."""
+    raw = scenario.raw
+    vcfg = raw["vessel"] if isinstance(raw["vessel"], dict) else {"file": raw["vessel"]}
+    vessel_file = str(resolve_config_file(vcfg["file"], "vessels", base_dir))
+    vessel = {
+        "vessel_file": vessel_file,
+        "vessel_overrides": _flow(vcfg.get("overrides")) if vcfg.get("overrides") else "",
+        "damping_model": str(vcfg.get("damping_model", "full")),
+    }
+    frames = {"frame_convention": convention}
+    current = raw.get("current") or {}
+    sim = {
+        **vessel,
+        "dt": float(scenario.dt),
+        "duration": float(scenario.duration),
+        "start_pose": _floats(scenario.start_pose),
+        "start_velocity": _floats(scenario.start_velocity),
+        "disturbance": _flow(raw.get("disturbance")),
+        "current": [float(current.get("V_x", 0.0)), float(current.get("V_y", 0.0))],
+        "integrator": scenario.integrator,
+        "plant_saturation": bool(scenario.plant_saturation),
+        "pacing": pacing,
+        "real_time_factor": float(real_time_factor),
+        "command_timeout": float(command_timeout),
+        "qos_depth": int(qos_depth),
+        **frames,
+    }
+    trajectory = {
+        "use_sim_time": True,
+        "trajectory": _flow(raw["trajectory"]),
+        "sample_period": float(scenario.dt),
+        "initial_heading": float(scenario.start_pose[2]),
+        "publish_path": False,
+        **frames,
+    }
+    ccfg = scenario.controller_cfg
+    ctype = str(ccfg.get("type", "iqv"))
+    controller: dict[str, Any] = {
+        "use_sim_time": True,
+        **vessel,
+        "controller_type": ctype,
+        "W": float(ccfg.get("W", 0.2)),
+        "anti_windup": bool(ccfg.get("anti_windup", False)),
+        "sample_period": float(scenario.dt),
+        "qos_depth": int(qos_depth),
+        **frames,
+    }
+    for k, v in (ccfg.get("gains") or {}).items():
+        controller[f"gains.{k}"] = v if isinstance(v, str) else float(v)
+    if ctype == "iqv":
+        controller["sampled_order"] = str(ccfg.get("sampled_order", "update_then_act"))
+        controller["integral_init"] = str(ccfg.get("integral_init", "zero_surface"))
+    return {"sim": sim, "trajectory": trajectory, "controller": controller}
+
+
+def _nest(flat: Mapping[str, Any]) -> dict[str, Any]:
+    """{'gains.k_x': 1} -> {'gains': {'k_x': 1}} (the params-file layout of dotted names)."""
+    out: dict[str, Any] = {}
+    for key, value in flat.items():
+        node = out
+        parts = key.split(".")
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+        node[parts[-1]] = value
+    return out
+
+
+def write_params_file(path: Path, node_name: str, params: Mapping[str, Any]) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    doc = {node_name: {"ros__parameters": _nest(params)}}
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return path
+
+
+# ---------------------------------------------------------------------------
+# The in-process recorder
+# ---------------------------------------------------------------------------
+def cdr_stamp_ns(data: bytes) -> int:
+    """header.stamp of a serialised message whose first field is a std_msgs/Header (CDR)."""
+    little = data[1] & 1  # encapsulation id 0x0001 (CDR_LE) / 0x0000 (CDR_BE)
+    sec, nsec = struct.unpack_from("<iI" if little else ">iI", data, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+class Recorder:
+    """Subscribes (raw, so the callbacks are cheap) and keeps every message of the run."""
+
+    def __init__(self, node: Any) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import WrenchStamped
+        from nav_msgs.msg import Odometry
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import JointState
+
+        from iqv_vessel_sim.ros_conversions import decode_diagnostics
+
+        self._decode_diag = decode_diagnostics
+        self.node = node
+        qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+        self.raw: dict[str, list[bytes]] = {"odom": [], "internals": [], "applied": []}
+        self.last_ns: dict[str, int] = {"odom": -1, "internals": -1, "applied": -1}
+        self.types = {"odom": Odometry, "internals": JointState, "applied": WrenchStamped}
+        topics = {"odom": "odom", "internals": "controller/internals", "applied": "wrench_applied"}
+        self.topics = topics
+        self.subs = [
+            node.create_subscription(self.types[k], topics[k], self._cb(k), qos, raw=True) for k in topics
+        ]
+        self.diagnostics: dict[str, dict[str, str]] = {}
+        self.diag_times: dict[str, float] = {}
+        self.sub_diag = node.create_subscription(
+            DiagnosticArray, "/diagnostics", self._on_diag,
+            QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST))
+        self.lock = threading.Lock()
+
+    def _cb(self, key: str):
+        store = self.raw[key]
+        last = self.last_ns
+
+        def callback(data: bytes) -> None:
+            store.append(data)
+            ns = cdr_stamp_ns(data)
+            if ns > last[key]:
+                last[key] = ns
+
+        return callback
+
+    def _on_diag(self, msg: Any) -> None:
+        now = time.monotonic()
+        for name, values in self._decode_diag(msg).items():
+            self.diagnostics[name] = values
+            self.diag_times[name] = now
+
+    def diagnostics_of(self, node_name: str) -> dict[str, str] | None:
+        for name, values in self.diagnostics.items():
+            if name.rstrip("/").endswith("/" + node_name) or name == node_name:
+                return values
+        return None
+
+    def diag_time_of(self, node_name: str) -> float:
+        for name, t in self.diag_times.items():
+            if name.rstrip("/").endswith("/" + node_name) or name == node_name:
+                return t
+        return -1.0
+
+    def messages(self, key: str) -> list[Any]:
+        from rclpy.serialization import deserialize_message
+
+        return [deserialize_message(b, self.types[key]) for b in self.raw[key]]
+
+    def series(self) -> SeriesResult:
+        return build_series(self.messages("odom"), self.messages("internals"), self.messages("applied"))
+
+
+# ---------------------------------------------------------------------------
+# One run
+# ---------------------------------------------------------------------------
+@dataclass
+class ExperimentResult:
+    scenario: Scenario
+    out_dir: Path
+    completed: bool
+    series: SeriesResult | None
+    metrics: dict[str, float]
+    processes: list[NodeProcess]
+    sim_stats: dict[str, str]
+    controller_stats: dict[str, str]
+    missing_samples: list[int]
+    wall_s: float
+    diverged_at: float | None = None
+    error: str | None = None
+
+    @property
+    def problems(self) -> dict[str, list[str]]:
+        return {p.key: p.problems() for p in self.processes if p.problems()}
+
+    @property
+    def ok(self) -> bool:
+        return self.completed and not self.problems and not self.missing_samples and self.error is None
+
+
+class Experiment:
+    """Start the node set for a scenario, record, stop; reusable pieces for tests."""
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        base_dir: Path | None,
+        out_dir: Path,
+        pacing: str = "lockstep",
+        real_time_factor: float = 1.0,
+        convention: str = "enu",
+        domain_id: int | None = None,
+        command_timeout: float = 1.0,
+        stall_timeout: float = 30.0,
+        param_overrides: Mapping[str, Mapping[str, Any]] | None = None,
+    ) -> None:
+        self.scenario = scenario
+        self.out_dir = out_dir
+        self.domain_id = domain_id
+        self.stall_timeout = stall_timeout
+        self.pacing = pacing
+        self.params = node_parameters(scenario, base_dir, pacing, real_time_factor, convention, command_timeout)
+        for key, extra in (param_overrides or {}).items():
+            self.params[key].update(extra)
+        self.env = node_environment(domain_id)
+        self.processes: dict[str, NodeProcess] = {}
+        self.params_files: dict[str, Path] = {}
+        self._ros_node = None
+        self._executor = None
+        self._thread: threading.Thread | None = None
+        self.recorder: Recorder | None = None
+        self._context = None
+
+    # -- ROS side ----------------------------------------------------------------
+    def open(self) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        for key, (_, _, node_name) in NODES.items():
+            self.params_files[key] = write_params_file(
+                self.out_dir / "params" / f"{node_name}.yaml", node_name, self.params[key])
+        from rclpy.signals import SignalHandlerOptions
+
+        os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        self._context = rclpy.Context()
+        rclpy.init(context=self._context, domain_id=self.domain_id, signal_handler_options=SignalHandlerOptions.NO)
+        self._ros_node = rclpy.create_node("iqv_experiment", context=self._context)
+        self.recorder = Recorder(self._ros_node)
+        self._executor = SingleThreadedExecutor(context=self._context)
+        self._executor.add_node(self._ros_node)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        from rclpy.executors import ExternalShutdownException
+
+        try:
+            self._executor.spin()
+        except (ExternalShutdownException, Exception):  # noqa: BLE001 - stopped by close()
+            pass
+
+    def close(self) -> None:
+        for proc in list(self.processes.values()):
+            stop_process(proc)
+        if self._executor is not None:
+            self._executor.shutdown(timeout_sec=2.0)
+        if self._ros_node is not None:
+            self._ros_node.destroy_node()
+        if self._context is not None:
+            self._context.try_shutdown()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+
+    def start(self, key: str, extra_args: Sequence[str] = ()) -> NodeProcess:
+        package, exe, node_name = NODES[key]
+        proc = start_node(key, package, exe, self.params_files[key],
+                          self.out_dir / "logs" / f"{node_name}.log", self.env, extra_args)
+        self.processes[key] = proc
+        return proc
+
+    def wait_for_publishers(self, topic: str, count: int = 1, timeout: float = 30.0) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if self._ros_node.count_publishers(topic) >= count:
+                return True
+            time.sleep(0.02)
+        return False
+
+    # -- the run -------------------------------------------------------------------
+    def run(self) -> ExperimentResult:
+        t_wall = time.monotonic()
+        sc = self.scenario
+        dt_ns = int(round(sc.dt * 1e9))
+        n = sc.steps
+        end_ns = n * dt_ns
+        error = None
+        completed = False
+        diverged = None
+        rec = self.recorder
+        assert rec is not None
+        try:
+            self.start("sim")
+            self.start("trajectory")
+            # the recorder must see the simulator's streams before the controller can start the run
+            if not (self.wait_for_publishers("odom") and self.wait_for_publishers("wrench_applied")):
+                raise RuntimeError("the simulator's topics did not appear within 30 s")
+            self.start("controller")
+            if not self.wait_for_publishers("controller/internals"):
+                raise RuntimeError("the controller's topics did not appear within 30 s")
+            last_progress = (time.monotonic(), -1)
+            while True:
+                time.sleep(0.05)
+                now = time.monotonic()
+                if rec.last_ns["applied"] >= end_ns and rec.last_ns["internals"] >= end_ns:
+                    completed = True
+                    break
+                sim_diag = rec.diagnostics_of(NODES["sim"][2])
+                if sim_diag and "diverged_at" in sim_diag:
+                    diverged = float(sim_diag["diverged_at"])
+                    break
+                for proc in self.processes.values():
+                    if not proc.alive():
+                        proc.died_early = True
+                if any(p.died_early for p in self.processes.values()):
+                    error = "a node exited before the run ended"
+                    break
+                progress = rec.last_ns["odom"]
+                if progress != last_progress[1]:
+                    last_progress = (now, progress)
+                elif now - last_progress[0] > self.stall_timeout:
+                    error = f"no progress for {self.stall_timeout} s at t = {max(progress, 0) * 1e-9:.3f} s"
+                    break
+            # final statistics: the simulator publishes them when done; wait for the controller's next ones
+            t_end = time.monotonic()
+            ctrl_name = NODES["controller"][2]
+            while time.monotonic() - t_end < 3.0 and rec.diag_time_of(ctrl_name) < t_end:
+                time.sleep(0.05)
+        except KeyboardInterrupt:
+            error = "interrupted"
+        except RuntimeError as exc:
+            error = str(exc)
+        sim_stats = dict(rec.diagnostics_of(NODES["sim"][2]) or {})
+        ctrl_stats = dict(rec.diagnostics_of(NODES["controller"][2]) or {})
+        for key in ("controller", "trajectory", "sim"):
+            if key in self.processes:
+                stop_process(self.processes[key])
+        wall = time.monotonic() - t_wall
+        series = None
+        metrics: dict[str, float] = {}
+        missing: list[int] = []
+        if completed or diverged is not None:
+            series = rec.series()
+            if completed:
+                missing = series.check_grid(sc.dt, n)
+                if not missing:
+                    metrics = compute_metrics(series.series, sc.vessel, sc.current)
+        return ExperimentResult(
+            sc, self.out_dir, completed, series, metrics, list(self.processes.values()), sim_stats, ctrl_stats,
+            missing, wall, diverged, error)
+
+
+def run_experiment(
+    scenario_path: str | Path,
+    sets: list[str] | None = None,
+    out_dir: Path | None = None,
+    **kwargs: Any,
+) -> ExperimentResult:
+    data, base = load_scenario_dict(scenario_path, sets)
+    scenario = scenario_from_dict(data, base, where=str(scenario_path))
+    if out_dir is None:
+        out_dir = Path("out") / "experiments" / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    exp = Experiment(scenario, base, out_dir, **kwargs)
+    exp.open()
+    try:
+        return exp.run()
+    finally:
+        exp.close()
+
+
+# ---------------------------------------------------------------------------
+# CLI
+# ---------------------------------------------------------------------------
+def _report(result: ExperimentResult, offline: dict[str, float] | None) -> str:
+    sc = result.scenario
+    lines = [f"scenario {sc.name}: {sc.steps} steps of {sc.dt} s through the node set ({result.out_dir})"]
+    if result.diverged_at is not None:
+        lines.append(f"diverged at t = {result.diverged_at} s")
+    if result.error:
+        lines.append(f"error: {result.error}")
+    if result.missing_samples:
+        lines.append(f"missing samples: {len(result.missing_samples)} (first k = {result.missing_samples[:5]})")
+    s, c = result.sim_stats, result.controller_stats
+    if s:
+        lines.append(
+            "simulator: " + ", ".join(f"{k} {s[k]}" for k in (
+                "steps", "steps_per_s", "real_time_factor", "timeouts", "deadline_misses", "overruns",
+                "rejected_commands", "late_commands") if k in s))
+    if c:
+        lines.append(
+            "controller: " + ", ".join(f"{k} {c[k]}" for k in (
+                "samples", "latency_p50_us", "latency_p99_us", "latency_max_us", "rejected_inputs",
+                "zero_wrenches", "queued", "interpolated") if k in c))
+    for key, probs in result.problems.items():
+        lines.append(f"MISBEHAVED {key}: {'; '.join(probs)} (log: {result.out_dir / 'logs'})")
+    if result.metrics:
+        cols = {"node set": result.metrics}
+        if offline:
+            cols["offline"] = offline
+        lines.append(format_metrics_table(cols))
+        if offline:
+            worst = max(abs(result.metrics[k] - offline[k]) / max(abs(offline[k]), 1e-300)
+                        for k in result.metrics if k in offline)
+            lines.append(f"max relative difference to the offline sampled run: {worst:.3g}")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="iqv-experiment", description=__doc__.split("\n\n")[0])
+    ap.add_argument("scenario", help="scenario YAML (a path or a name in config/scenarios)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a scenario key, e.g. --set duration=20")
+    ap.add_argument("--pacing", choices=("lockstep", "realtime"), default="lockstep")
+    ap.add_argument("--real-time-factor", type=float, default=1.0)
+    ap.add_argument("--frames", choices=("enu", "ned"), default="enu", help="frame convention of the topics")
+    ap.add_argument("--domain-id", default=None, help="ROS_DOMAIN_ID for the run: a number or 'auto'")
+    ap.add_argument("--command-timeout", type=float, default=1.0, help="simulator's command timeout (s)")
+    ap.add_argument("--out", type=Path, default=None, help="output directory (default out/experiments/...)")
+    ap.add_argument("--compare-offline", action="store_true", help="also run the offline sampled engine")
+    ap.add_argument("--json", action="store_true", help="print the result as JSON")
+    args = ap.parse_args(argv)
+    domain: int | None
+    if args.domain_id is None:
+        domain = None
+    elif args.domain_id == "auto":
+        domain = pick_domain_id()
+    else:
+        try:
+            domain = int(args.domain_id)
+        except ValueError:
+            print(f"iqv-experiment: --domain-id: expected a number or 'auto', got {args.domain_id!r}", file=sys.stderr)
+            return 2
+    if not args.real_time_factor > 0:
+        print("iqv-experiment: --real-time-factor: expected a number > 0", file=sys.stderr)
+        return 2
+    try:
+        result = run_experiment(
+            args.scenario, args.set, args.out, pacing=args.pacing, real_time_factor=args.real_time_factor,
+            convention=args.frames, domain_id=domain, command_timeout=args.command_timeout)
+    except ValueError as exc:
+        print(f"iqv-experiment: {exc}", file=sys.stderr)
+        return 2
+    offline = None
+    if args.compare_offline and result.metrics:
+        from . import engine
+
+        sc = result.scenario
+        if sc.coupling != "sampled":
+            from dataclasses import replace
+
+            sc = replace(sc, coupling="sampled")
+        offline = engine.run(sc).metrics
+    out_json = {
+        "scenario": result.scenario.name, "ok": result.ok, "completed": result.completed,
+        "metrics": result.metrics, "simulator": result.sim_stats, "controller": result.controller_stats,
+        "problems": result.problems, "missing_samples": len(result.missing_samples),
+        "diverged_at": result.diverged_at, "error": result.error, "wall_s": result.wall_s,
+    }
+    if offline is not None:
+        out_json["offline"] = offline
+    (result.out_dir / "result.json").write_text(json.dumps(out_json, indent=2))
+    print(json.dumps(out_json, indent=2) if args.json else _report(result, offline))
+    return 0 if result.ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

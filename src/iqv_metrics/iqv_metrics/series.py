@@ -1,0 +1,139 @@
+"""The metric time series from recorded messages (live subscriber or MCAP recording).
+
+``build_series`` aligns, by header stamp, sequences of
+- ``odom`` (nav_msgs/Odometry): t, x, y, psi, u, v, r (converted to NED/FRD by
+  the frame ids; psi unwrapped along the run like the offline state),
+- ``controller/internals`` (sensor_msgs/JointState): every named internal
+  (x_E, y_E, psi_e, ..., tau_u, tau_r, x_d, y_d, psi_d, u_d, r_d),
+- ``wrench_applied`` (geometry_msgs/WrenchStamped, optional): tau_u_applied,
+  tau_r_applied (without it, the commanded tau_u, tau_r are used, which is
+  exact when the plant does not saturate),
+into arrays named as the engine's signals where available (plus any other
+internal). It reads message attributes only (``header.stamp.sec``,
+``pose.pose.position.x``, ``name``, ``position``, ...), so it works on rclpy
+messages and on mcap-ros2-support's decoded messages alike.
+
+Samples are the stamps present in both odometry and internals; a stamp
+received twice (a re-published t_0) is kept once (the first). Gaps are
+reported, never filled.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Iterable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from iqv_vessel_sim.ros_conversions import NS_PER_S, decode_odometry, decode_wrench
+
+from . import engine
+
+#: The engine's logged signal names first (COMMON_SIGNALS then the controller's own).
+SIGNAL_ORDER: tuple[str, ...] = tuple(getattr(engine, "COMMON_SIGNALS", ()) or getattr(engine, "SIGNALS", ()))
+
+
+def _stamp(msg: Any) -> int:
+    s = msg.header.stamp
+    return int(s.sec) * NS_PER_S + int(s.nanosec)
+
+
+@dataclass
+class SeriesResult:
+    series: dict[str, NDArray[np.float64]]
+    stamps_ns: list[int]
+    #: stamps (ns) present in one stream but missing from another: {"internals": [...], ...}
+    missing: dict[str, list[int]] = field(default_factory=dict)
+    duplicates: int = 0
+    rejected: int = 0  # messages that could not be decoded (non-finite, bad frames)
+
+    @property
+    def complete(self) -> bool:
+        return not any(self.missing.values())
+
+    def check_grid(self, dt: float, n: int) -> list[int]:
+        """The sample indices k = 0..n (t_k = k dt) that are absent."""
+        dt_ns = int(round(dt * NS_PER_S))
+        have = set(self.stamps_ns)
+        return [k for k in range(n + 1) if k * dt_ns not in have]
+
+
+def build_series(
+    odometry: Iterable[Any], internals: Iterable[Any], applied: Iterable[Any] | None = None
+) -> SeriesResult:
+    """Align the three streams by stamp and return the named arrays (see module doc)."""
+    odo: dict[int, tuple[float, ...]] = {}
+    dup = 0
+    rejected = 0
+    for msg in odometry:
+        try:
+            o = decode_odometry(msg)
+        except ValueError:
+            rejected += 1
+            continue
+        if o.stamp_ns in odo:
+            dup += 1
+            continue
+        odo[o.stamp_ns] = (o.x, o.y, o.psi, o.u, o.v, o.r)
+    ints: dict[int, dict[str, float]] = {}
+    for msg in internals:
+        ns = _stamp(msg)
+        if ns in ints:
+            dup += 1
+            continue
+        ints[ns] = {str(n): float(v) for n, v in zip(msg.name, msg.position)}
+    app: dict[int, tuple[float, float]] | None = None
+    if applied is not None:
+        app = {}
+        for msg in applied:
+            try:
+                w = decode_wrench(msg)
+            except ValueError:
+                rejected += 1
+                continue
+            if w.stamp_ns in app:
+                dup += 1
+                continue
+            app[w.stamp_ns] = (w.tau_u, w.tau_r)
+        if not app:
+            app = None
+
+    stamps = sorted(set(odo) & set(ints))
+    missing = {
+        "internals": sorted(set(odo) - set(ints)),
+        "odometry": sorted(set(ints) - set(odo)),
+    }
+    if app is not None:
+        missing["wrench_applied"] = [s for s in stamps if s not in app]
+    names: list[str] = []
+    for ns in stamps[:1]:
+        names = list(ints[ns])
+    cols: dict[str, list[float]] = {k: [] for k in ("t", "x", "y", "psi", "u", "v", "r")}
+    for n in names:
+        cols.setdefault(n, [])
+    cols["tau_u_applied"] = []
+    cols["tau_r_applied"] = []
+    for ns in stamps:
+        x, y, psi, u, v, r = odo[ns]
+        cols["t"].append(ns / NS_PER_S)
+        cols["x"].append(x)
+        cols["y"].append(y)
+        cols["psi"].append(psi)
+        cols["u"].append(u)
+        cols["v"].append(v)
+        cols["r"].append(r)
+        row = ints[ns]
+        for n in names:
+            cols[n].append(row.get(n, float("nan")))
+        a = app.get(ns) if app is not None else None
+        if a is None:
+            a = (row.get("tau_u", float("nan")), row.get("tau_r", float("nan")))
+        cols["tau_u_applied"].append(a[0])
+        cols["tau_r_applied"].append(a[1])
+    series = {k: np.asarray(v, dtype=float) for k, v in cols.items()}
+    if len(series["psi"]):
+        series["psi"] = np.unwrap(series["psi"])
+    # engine order first, then any extra internals
+    ordered = {k: series[k] for k in SIGNAL_ORDER if k in series}
+    ordered.update({k: v for k, v in series.items() if k not in ordered})
+    return SeriesResult(ordered, stamps, missing, dup, rejected)
