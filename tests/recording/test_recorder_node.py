@@ -172,3 +172,37 @@ def test_bad_parameter_is_reported(tmp_path: Path) -> None:
     assert rec.wait() == 1
     assert "qos_reliability" in rec.output
     assert not (tmp_path / "x.mcap").exists()
+
+
+def test_node_set_topics_subscribed_at_start_and_qos_fallback(ros_node, tmp_path: Path) -> None:
+    """Node-set topics are subscribed before their publishers exist (transient-local where the node set
+    offers it); a publisher offering something incompatible (volatile odom) makes the recorder re-subscribe."""
+    from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import JointState
+
+    out = tmp_path / "ns.mcap"
+    rec = NodeProcess(RECORDER, {"output": str(out)}, args=["--ros-args", "-r", "__ns:=/ns1"])
+    try:
+        rec.wait_for("topics subscribed")
+        assert "subscribed to /ns1/controller/internals [sensor_msgs/msg/JointState] (reliable, transient_local" in rec.output
+        latched = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+        pub_int = ros_node.create_publisher(JointState, "/ns1/controller/internals", latched)
+        pub_odom = ros_node.create_publisher(Odometry, "/ns1/odom", QOS)  # volatile: incompatible at first
+        for k in range(5):
+            m = JointState()
+            m.header.stamp.sec = k
+            pub_int.publish(m)
+        rec.wait_for("re-subscribing reliable/volatile")
+        wait_until(lambda: pub_odom.get_subscription_count() > 0, 10.0, lambda: _spin(ros_node), "odom match")
+        for k in range(5):
+            m = Odometry()
+            m.header.stamp.sec = k
+            pub_odom.publish(m)
+        time.sleep(0.5)
+        assert rec.stop(signal.SIGINT) == 0, rec.output
+    finally:
+        rec.kill()
+    r = read_recording(out)
+    counts = r.message_counts()
+    assert counts["/ns1/controller/internals"] == 5 and counts["/ns1/odom"] == 5, (counts, rec.output)

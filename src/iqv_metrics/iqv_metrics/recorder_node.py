@@ -29,16 +29,20 @@ import yaml
 
 from .mcap_writer import QosProfile, RecordingError, Rosbag2McapWriter, normalize_type_name
 
-#: The node set's topics and types (docs/interfaces.md); relative names resolve in the recorder's namespace.
-NODE_SET_TOPICS: dict[str, str] = {
-    "/clock": "rosgraph_msgs/msg/Clock",
-    "odom": "nav_msgs/msg/Odometry",
-    "wrench_cmd": "geometry_msgs/msg/WrenchStamped",
-    "wrench_applied": "geometry_msgs/msg/WrenchStamped",
-    "reference": "trajectory_msgs/msg/MultiDOFJointTrajectory",
-    "reference_path": "nav_msgs/msg/Path",
-    "controller/internals": "sensor_msgs/msg/JointState",
-    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+#: The node set's topics (docs/interfaces.md): type and the durability its publisher offers.
+#: Relative names resolve in the recorder's namespace. These are subscribed at start-up
+#: (before the publishers exist), so nothing published after the match is missed and the
+#: transient-local streams deliver their history; a publisher that turns out to offer
+#: something incompatible makes the recorder re-subscribe with the QoS adapted to it.
+NODE_SET_TOPICS: dict[str, tuple[str, str]] = {
+    "/clock": ("rosgraph_msgs/msg/Clock", "volatile"),
+    "odom": ("nav_msgs/msg/Odometry", "transient_local"),
+    "wrench_cmd": ("geometry_msgs/msg/WrenchStamped", "volatile"),
+    "wrench_applied": ("geometry_msgs/msg/WrenchStamped", "transient_local"),
+    "reference": ("trajectory_msgs/msg/MultiDOFJointTrajectory", "transient_local"),
+    "reference_path": ("nav_msgs/msg/Path", "transient_local"),
+    "controller/internals": ("sensor_msgs/msg/JointState", "transient_local"),
+    "/diagnostics": ("diagnostic_msgs/msg/DiagnosticArray", "volatile"),
 }
 #: Never recorded by ``all_topics`` (rosbag2 -a records them; they are noise here).
 EXCLUDED_BY_DEFAULT = ("/rosout", "/parameter_events")
@@ -222,8 +226,9 @@ def main(args: list[str] | None = None) -> int:
             writer.add_manifest(manifest, scenario_text)
             writer.flush()
         recorder = _Recorder(node, writer, cfg)
-        log.info(f"recording to {Path(output).resolve()}; waiting for publishers on "
-                 f"{', '.join(sorted(recorder.wanted)) or 'any topic'}")
+        waiting = ", ".join(sorted(recorder.wanted)) or ("any other topic" if cfg.all_topics else "none")
+        log.info(f"recording to {Path(output).resolve()}: {len(recorder.subscriptions)} topics subscribed; "
+                 f"waiting for publishers on: {waiting}")
 
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         node.create_timer(min(0.25, float(cfg.flush_interval) / 2.0), recorder.on_idle, clock=steady)
@@ -259,12 +264,13 @@ def main(args: list[str] | None = None) -> int:
 class _Recorder:
     """Subscriptions and the write path (kept apart from main for readability).
 
-    A topic is subscribed when its publishers are discovered, with the QoS
-    adapted to their offers as rosbag2 does: reliable if every publisher is
-    reliable, transient-local if every publisher is (so a recorder that
-    matches a moment late still gets their history), else best-effort /
+    Node-set topics are subscribed at once with the QoS their publishers offer
+    (NODE_SET_TOPICS). Any other topic is subscribed when its publishers are
+    discovered, with the QoS adapted to their offers as rosbag2 does: reliable
+    if every publisher is reliable, transient-local if every publisher is (so
+    a recorder that matches late still gets their history), else best-effort /
     volatile, which match any publisher. ``qos_reliability`` and
-    ``qos_durability`` can force either policy.
+    ``qos_durability`` force either policy for every topic.
     """
 
     def __init__(self, node: Any, writer: Rosbag2McapWriter, cfg: RecorderConfig) -> None:
@@ -276,28 +282,27 @@ class _Recorder:
         self.sub_types: dict[str, str] = {}
         self.channels: dict[str, int] = {}
         self.stats: dict[str, TopicStats] = {}
+        self.incompatible: set[str] = set()
         #: topics wanted but not yet subscribed: resolved name -> expected type (None: any)
         self.wanted: dict[str, str | None] = {}
+        known_topics = {self._resolve(k): v for k, v in NODE_SET_TOPICS.items()}
         for t in cfg.topics or list(NODE_SET_TOPICS):
-            expected = NODE_SET_TOPICS.get(t)
-            self.wanted[self._resolve(t)] = normalize_type_name(expected) if expected else None
+            full = self._resolve(t)
+            known = known_topics.get(full)
+            if known is not None:
+                self._subscribe(full, known[0], self._qos("reliable", known[1]))
+            else:
+                self.wanted[full] = None
         self.discover()
 
     def _resolve(self, topic: str) -> str:
         return self.node.resolve_topic_name(topic)
 
-    def _adapted_qos(self, topic: str) -> Any:
+    def _qos(self, reliability: str, durability: str) -> Any:
         from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 
-        offers = [ep.qos_profile for ep in self.node.get_publishers_info_by_topic(topic)]
-        rel = self.cfg.qos_reliability
-        if rel == "auto":
-            rel = "reliable" if offers and all(
-                q.reliability == QoSReliabilityPolicy.RELIABLE for q in offers) else "best_effort"
-        dur = self.cfg.qos_durability
-        if dur == "auto":
-            dur = "transient_local" if offers and all(
-                q.durability == QoSDurabilityPolicy.TRANSIENT_LOCAL for q in offers) else "volatile"
+        rel = reliability if self.cfg.qos_reliability == "auto" else self.cfg.qos_reliability
+        dur = durability if self.cfg.qos_durability == "auto" else self.cfg.qos_durability
         return QoSProfile(
             history=QoSHistoryPolicy.KEEP_LAST,
             depth=int(self.cfg.qos_depth),
@@ -306,10 +311,18 @@ class _Recorder:
                         else QoSDurabilityPolicy.VOLATILE),
         )
 
-    def _subscribe(self, full: str, type_name: str) -> None:
+    def _adapted_qos(self, topic: str) -> Any:
+        from rclpy.qos import QoSDurabilityPolicy, QoSReliabilityPolicy
+
+        offers = [ep.qos_profile for ep in self.node.get_publishers_info_by_topic(topic)]
+        reliable = bool(offers) and all(q.reliability == QoSReliabilityPolicy.RELIABLE for q in offers)
+        latched = bool(offers) and all(q.durability == QoSDurabilityPolicy.TRANSIENT_LOCAL for q in offers)
+        return self._qos("reliable" if reliable else "best_effort", "transient_local" if latched else "volatile")
+
+    def _subscribe(self, full: str, type_name: str, qos: Any) -> None:
+        from rclpy.event_handler import SubscriptionEventCallbacks
+
         msg_type = import_message_type(type_name)
-        if full in self.subscriptions:
-            return
         type_name = normalize_type_name(type_name)
         stats = self.stats.setdefault(full, TopicStats())
         holder: list[Any] = []
@@ -321,8 +334,11 @@ class _Recorder:
             # (bounded), so that bursts cost one executor round trip, not one each.
             self._take_queued(holder[0], _topic, _type, _stats, BATCH_LIMIT)
 
-        qos = self._adapted_qos(full)
-        sub = self.node.create_subscription(msg_type, full, callback, qos, raw=True)
+        def on_incompatible(_status: Any, _topic: str = full) -> None:
+            self.incompatible.add(_topic)
+
+        events = SubscriptionEventCallbacks(incompatible_qos=on_incompatible, use_default_callbacks=False)
+        sub = self.node.create_subscription(msg_type, full, callback, qos, raw=True, event_callbacks=events)
         holder.append(sub)
         self.subscriptions[full] = sub
         self.sub_types[full] = type_name
@@ -333,25 +349,36 @@ class _Recorder:
         )
 
     def discover(self) -> None:
-        """Subscribe to wanted topics (and, with all_topics, any topic) that now have publishers."""
+        """Subscribe to wanted topics (and, with all_topics, any topic) that now have publishers;
+        re-subscribe, adapted to the offers, where a publisher's QoS was incompatible."""
+        for topic in sorted(self.incompatible):
+            self.incompatible.discard(topic)
+            sub = self.subscriptions.get(topic)
+            if sub is None:
+                continue
+            if self.error is None:  # keep what is already queued
+                self._take_queued(sub, topic, self.sub_types[topic], self.stats[topic], 10**9)
+            qos = self._adapted_qos(topic)
+            if (qos.reliability, qos.durability) == (sub.qos_profile.reliability, sub.qos_profile.durability):
+                continue  # adapting would not help (publishers with mixed QoS): keep what matches
+            self.node.get_logger().warn(
+                f"{topic}: a publisher's QoS is incompatible with the subscription; re-subscribing "
+                f"{qos.reliability.name.lower()}/{qos.durability.name.lower()}")
+            type_name = self.sub_types[topic]
+            self.node.destroy_subscription(sub)
+            del self.subscriptions[topic]
+            self._subscribe(topic, type_name, qos)
         if not self.wanted and not self.cfg.all_topics:
             return
         for name, types in self.node.get_topic_names_and_types():
             if name in self.subscriptions or not types:
                 continue
-            if name in self.wanted:
-                expected = self.wanted[name]
-                actual = normalize_type_name(types[0])
-                if expected is not None and actual != expected:
-                    self.node.get_logger().warn(
-                        f"not recording {name}: its type is {actual}, expected {expected}", throttle_duration_sec=30.0)
-                    continue
-            elif not (self.cfg.all_topics and name not in EXCLUDED_BY_DEFAULT):
+            if name not in self.wanted and not (self.cfg.all_topics and name not in EXCLUDED_BY_DEFAULT):
                 continue
             if not self.node.get_publishers_info_by_topic(name):
                 continue  # a subscriber only: wait for a publisher to learn its QoS
             try:
-                self._subscribe(name, types[0])
+                self._subscribe(name, types[0], self._adapted_qos(name))
             except ValueError as exc:
                 self.node.get_logger().warn(f"not recording {name}: {exc}", throttle_duration_sec=30.0)
 
