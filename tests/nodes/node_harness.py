@@ -1,0 +1,130 @@
+"""Helpers for the node-set tests: real DDS, nodes as separate processes.
+
+Executables are the colcon install's, found through ament_index_python exactly
+as ``ros2 run`` does (iqv_metrics.experiment.executable_path); each process
+gets a clean copy of the environment with its own ROS_DOMAIN_ID (1..99, the
+recording tests use 150..230), ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and
+ROS_PYTHON_CHECK_FIELDS=1, and is stopped with SIGINT.
+"""
+from __future__ import annotations
+
+import os
+import random
+import threading
+import time
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+rclpy = pytest.importorskip("rclpy")
+
+from iqv_metrics import experiment  # noqa: E402
+
+_used: set[int] = set()
+
+
+def fresh_domain() -> int:
+    """A domain id for one test (not reused within this test session)."""
+    rng = random.Random(os.getpid() * 7919 + time.monotonic_ns())
+    while True:
+        d = rng.randint(1, 99)
+        if d not in _used:
+            _used.add(d)
+            return d
+
+
+def node_env(domain: int) -> dict[str, str]:
+    env = experiment.node_environment(domain)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["ROS_PYTHON_CHECK_FIELDS"] = "1"
+    return env
+
+
+def start(key: str, params: Mapping[str, Any] | None, tmp: Path, domain: int, tag: str = "",
+          extra_args: tuple[str, ...] = ()) -> experiment.NodeProcess:
+    """Start node ``key`` (sim, trajectory, controller) from the install with a params file."""
+    package, exe, node_name = experiment.NODES[key]
+    pfile = None
+    if params is not None:
+        pfile = experiment.write_params_file(tmp / f"{node_name}{tag}.yaml", node_name, params)
+    return experiment.start_node(key, package, exe, pfile, tmp / f"{node_name}{tag}.log", node_env(domain),
+                                 extra_args)
+
+
+def log_text(proc: experiment.NodeProcess) -> str:
+    try:
+        return proc.log_path.read_text(errors="replace")
+    except FileNotFoundError:
+        return ""
+
+
+def stop(proc: experiment.NodeProcess) -> int | None:
+    return experiment.stop_process(proc)
+
+
+class Probe:
+    """An rclpy node in this test process (own context, executor thread) to publish and listen."""
+
+    def __init__(self, domain: int) -> None:
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node(f"probe_{os.getpid()}", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.received: dict[str, list[Any]] = {}
+        self.lock = threading.Lock()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        try:
+            self.executor.spin()
+        except Exception:  # noqa: BLE001 - stopped by close()
+            pass
+
+    def listen(self, topic: str, msg_type: Any, qos: Any = None) -> list[Any]:
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+        store: list[Any] = []
+        self.received[topic] = store
+        if qos is None:
+            qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        self.node.create_subscription(msg_type, topic, store.append, qos)
+        return store
+
+    def publisher(self, topic: str, msg_type: Any, qos: Any = None) -> Any:
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+        if qos is None:
+            qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        return self.node.create_publisher(msg_type, topic, qos)
+
+    def close(self) -> None:
+        self.executor.shutdown(timeout_sec=2.0)
+        self.node.destroy_node()
+        self.context.try_shutdown()
+        self._thread.join(timeout=5.0)
+
+
+def wait_for(cond: Callable[[], Any], timeout: float, what: str = "condition", poll: float = 0.02) -> Any:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        value = cond()
+        if value:
+            return value
+        time.sleep(poll)
+    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+
+def wait_exit(proc: experiment.NodeProcess, timeout: float) -> int:
+    try:
+        return proc.popen.wait(timeout)
+    except Exception:  # noqa: BLE001
+        stop(proc)
+        raise AssertionError(f"{proc.key} did not exit within {timeout} s:\n{log_text(proc)}") from None
