@@ -128,9 +128,8 @@ def test_reference_rejects_nonfinite_samples():
     _, points = _points(Cycloid(), n=3)
     msg = conv.encode_reference_window(points, "enu", "odom")
     msg.points[1].velocities[0].linear.x = math.nan
-    window = conv.ReferenceWindow(msg)
     with pytest.raises(ValueError, match="non-finite"):
-        window.exact(30_000_000)
+        conv.ReferenceWindow(msg)
 
 
 def test_named_scalars_and_diagnostics():

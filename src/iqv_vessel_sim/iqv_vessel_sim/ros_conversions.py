@@ -248,6 +248,12 @@ class ReferenceWindow:
             stamps.append(t0 + duration_ns(pt.time_from_start))
             if not (pt.transforms and pt.velocities and pt.accelerations):
                 raise ValueError("reference: every point needs transforms, velocities and accelerations")
+            tr, vel, acc = pt.transforms[0], pt.velocities[0], pt.accelerations[0]
+            q = tr.rotation
+            for value in (tr.translation.x, tr.translation.y, vel.linear.x, vel.linear.y, vel.angular.z,
+                          acc.linear.x, acc.linear.y, acc.angular.z, q.x, q.y, q.z, q.w):
+                if not _isfinite(value):
+                    raise ValueError(f"reference: non-finite value {value!r} at t = {stamps[-1]} ns (window rejected)")
         if any(b <= a for a, b in zip(stamps, stamps[1:])):
             raise ValueError("reference: sample times must increase")
         self.stamps = stamps

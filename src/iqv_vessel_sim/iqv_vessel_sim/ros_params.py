@@ -9,6 +9,7 @@ parameter the node does not declare is an error (a typo must not be ignored).
 """
 from __future__ import annotations
 
+import signal
 import sys
 from typing import Any, Callable, Sequence
 
@@ -16,6 +17,7 @@ import yaml
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
@@ -53,7 +55,10 @@ def declare(
         else:
             desc.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
         desc.additional_constraints = f"{lo} <= {name} <= {hi}"
-    value = node.declare_parameter(name, default, desc).value
+    try:
+        value = node.declare_parameter(name, default, desc).value
+    except ParameterException as exc:  # out of range, wrong type (rclpy's message)
+        raise ValueError(f"parameter '{name}': {exc}") from None
     if choices is not None and value not in choices:
         raise ValueError(f"parameter '{name}': expected one of {', '.join(choices)}, got {value!r}")
     return value
@@ -95,6 +100,9 @@ def run_node(make_node: Callable[[], Node], logger_name: str, args: Sequence[str
     0 on a clean stop (SIGINT or shutdown), 1 when the node cannot start
     (bad parameter: the message names it), 2 on an unexpected error.
     """
+    # A process started in the background of a non-interactive shell inherits SIGINT ignored;
+    # the node set is stopped with SIGINT, so take it back before rclpy installs its handler.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     rclpy.init(args=list(args) if args is not None else sys.argv)
     node = None
     code = 0

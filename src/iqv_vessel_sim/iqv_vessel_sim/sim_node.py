@@ -99,9 +99,14 @@ def declare_vessel_parameters(node: Node) -> tuple[Any, str]:
     if overrides is not None and not isinstance(overrides, dict):
         raise ValueError("parameter 'vessel_overrides': expected a YAML mapping of parameter: value")
     try:
-        vessel = load_vessel(path, overrides or None)
+        vessel = load_vessel(path)
     except ValueError as exc:
-        raise ValueError(f"parameter 'vessel_file'/'vessel_overrides': {exc}") from None
+        raise ValueError(f"parameter 'vessel_file': {exc}") from None
+    if overrides:
+        try:
+            vessel = vessel.with_overrides(overrides, where="vessel_overrides")
+        except ValueError as exc:
+            raise ValueError(f"parameter 'vessel_overrides': {exc}") from None
     if damping_model == "linear":
         vessel = vessel.without_nonlinear_damping()
     return vessel, str(path)

@@ -1,0 +1,229 @@
+"""The nodes over real DDS, each in its own process started from the colcon install.
+
+Bad parameter files make each node exit non-zero naming the parameter; the
+controller rejects and counts NaN inputs (never publishes a NaN), refuses bad
+runtime parameter changes with a reason, and answers stale inputs with a zero
+wrench.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import pytest
+
+from node_harness import Probe, fresh_domain, log_text, start, stop, wait_exit, wait_for
+
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from geometry_msgs.msg import WrenchStamped  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
+from rcl_interfaces.srv import SetParameters  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from trajectory_msgs.msg import MultiDOFJointTrajectory  # noqa: E402
+
+from iqv_trajectory.reference import ReferenceGenerator  # noqa: E402
+from iqv_trajectory.trajectories import Cycloid  # noqa: E402
+from iqv_trajectory.trajectory_node import point_from_reference  # noqa: E402
+from iqv_vessel_sim import ros_conversions as conv  # noqa: E402
+
+BAD_PARAMETERS = [
+    ("sim", {"dt": -1.0}, "dt"),
+    ("sim", {"dt": 1}, "dt"),  # an integer for a double
+    ("sim", {"vessel_file": "no_such_vessel.yaml"}, "vessel_file"),
+    ("sim", {"disturbance": "{type: wind}"}, "disturbance.type"),
+    ("sim", {"start_pose": [0.0, 1.0]}, "start_pose"),
+    ("sim", {"pacing": "fast"}, "pacing"),
+    ("sim", {"dtt": 0.03}, "dtt"),  # not a parameter of the node
+    ("controller", {"gains": {"k_x": -1.0}}, "gains.k_x"),
+    ("controller", {"W": 0.99}, "W"),
+    ("controller", {"vessel_overrides": "{m11: -5.0}"}, "vessel_overrides"),
+    ("controller", {"frame_convention": "nwu"}, "frame_convention"),
+    ("trajectory", {"trajectory": "{type: spiral}"}, "trajectory.type"),
+    ("trajectory", {"trajectory": "{type: cycloid, radius: -3.0}"}, "trajectory.radius"),
+    ("trajectory", {"publish_every": 500}, "publish_every"),
+]
+
+
+def test_bad_parameter_files_exit_nonzero_naming_the_parameter(tmp_path):
+    domain = fresh_domain()
+    procs = [
+        (start(key, params, tmp_path, domain, tag=f"_{i}"), name)
+        for i, (key, params, name) in enumerate(BAD_PARAMETERS)
+    ]
+    failures = []
+    for proc, name in procs:
+        code = wait_exit(proc, 60.0)
+        text = log_text(proc)
+        if code == 0 or f"'{name}'" not in text and name not in text:
+            failures.append(f"{proc.key} ({name}): exit {code}\n{text}")
+        if f"'{name}'" not in text:
+            failures.append(f"{proc.key}: the message does not quote '{name}':\n{text}")
+    assert not failures, "\n".join(failures)
+
+
+DT = 0.03
+DT_NS = 30_000_000
+
+
+@pytest.fixture(scope="module")
+def controller(tmp_path_factory):
+    """A controller on wall time (a 'real vessel' set-up), the probe playing driver and trajectory."""
+    tmp = tmp_path_factory.mktemp("ctrl")
+    domain = fresh_domain()
+    params = {
+        "use_sim_time": False, "vessel_file": "kambara.yaml", "sample_period": DT,
+        "odom_timeout": 0.4, "reference_timeout": 0.4, "diagnostics_period": 0.2,
+    }
+    proc = start("controller", params, tmp, domain)
+    probe = Probe(domain)
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    env = {
+        "proc": proc, "probe": probe,
+        "odom": probe.publisher("odom", Odometry),
+        "ref": probe.publisher("reference", MultiDOFJointTrajectory, latched),
+        "wrench": probe.listen("wrench_cmd", WrenchStamped),
+        "internals": probe.listen("controller/internals", JointState),
+        "diag": probe.listen("/diagnostics", DiagnosticArray),
+        "node": probe.node,
+    }
+    wait_for(lambda: probe.node.count_subscribers("odom") >= 1 and probe.node.count_publishers("wrench_cmd") >= 1,
+             30.0, "the controller's topics")
+    time.sleep(0.5)
+    yield env
+    code = stop(proc)
+    probe.close()
+    assert code == 0, log_text(proc)
+
+
+def grid_now() -> int:
+    return (time.time_ns() // DT_NS) * DT_NS
+
+
+def send_reference(env, t0_ns: int, n: int = 400) -> None:
+    gen = ReferenceGenerator(Cycloid())
+    pts = [point_from_reference(t0_ns + j * DT_NS, gen(j * DT)) for j in range(n)]
+    env["ref"].publish(conv.encode_reference_window(pts, "enu", "odom"))
+
+
+def send_odom(env, ns: int, x: float = -5.0, y: float = 12.0, psi: float = 0.0) -> None:
+    msg = conv.fill_odometry(conv.new_odometry("odom", "base_link"), ns, "enu", x, y, psi, 0.1, 0.0, 0.0)
+    env["odom"].publish(msg)
+
+
+def wrench_at(env, ns: int):
+    for w in list(env["wrench"]):
+        if conv.stamp_ns(w.header.stamp) == ns:
+            return w
+    return None
+
+
+def controller_stats(env) -> dict[str, str]:
+    for msg in reversed(list(env["diag"])):
+        for name, values in conv.decode_diagnostics(msg).items():
+            if name.endswith("iqv_controller"):
+                return values
+    return {}
+
+
+def test_controller_answers_and_rejects_nonfinite_inputs(controller):
+    env = controller
+    t0 = grid_now()
+    send_reference(env, t0)
+    time.sleep(0.3)
+    stamps = []
+    for k in range(3):
+        ns = grid_now()
+        if stamps and ns <= stamps[-1]:
+            ns = stamps[-1] + DT_NS
+        stamps.append(ns)
+        send_odom(env, ns)
+        wait_for(lambda: wrench_at(env, ns), 5.0, f"the wrench for {ns}")
+    bad = stamps[-1] + DT_NS
+    send_odom(env, bad, x=math.nan)
+    good = bad + DT_NS
+    send_odom(env, good)
+    wait_for(lambda: wrench_at(env, good), 5.0, "the wrench after the NaN odometry")
+    assert wrench_at(env, bad) is None  # the NaN sample got no answer
+    wait_for(lambda: int(controller_stats(env).get("rejected_inputs", 0)) >= 1, 5.0, "rejected_inputs counted")
+    # a reference window with a NaN sample is rejected as a whole
+    bad_ref = grid_now()
+    gen = ReferenceGenerator(Cycloid())
+    pts = [point_from_reference(bad_ref + j * DT_NS, gen(j * DT)) for j in range(10)]
+    msg = conv.encode_reference_window(pts, "enu", "odom")
+    msg.points[3].accelerations[0].angular.z = math.inf
+    env["ref"].publish(msg)
+    wait_for(lambda: int(controller_stats(env).get("rejected_inputs", 0)) >= 2, 5.0, "the NaN reference rejected")
+    for w in env["wrench"]:
+        assert math.isfinite(w.wrench.force.x) and math.isfinite(w.wrench.torque.z)
+    for m in env["internals"]:
+        assert all(math.isfinite(v) for v in m.position)
+    assert "rejected odometry" in log_text(env["proc"])
+
+
+def _set(env, name: str, value) -> tuple[bool, str]:
+    client = env["node"].create_client(SetParameters, "/iqv_controller/set_parameters")
+    assert client.wait_for_service(10.0)
+    pv = ParameterValue()
+    if isinstance(value, float):
+        pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, value
+    elif isinstance(value, str):
+        pv.type, pv.string_value = ParameterType.PARAMETER_STRING, value
+    fut = client.call_async(SetParameters.Request(parameters=[Parameter(name=name, value=pv)]))
+    wait_for(fut.done, 10.0, "the set_parameters answer")
+    env["node"].destroy_client(client)
+    res = fut.result().results[0]
+    return res.successful, res.reason
+
+
+def test_runtime_parameter_changes_are_validated(controller):
+    ok, reason = _set(controller, "gains.k_x", -2.0)
+    assert not ok and "gains.k_x" in reason, reason
+    ok, reason = _set(controller, "gains.beta_1", 0.0)
+    assert not ok and "beta_1" in reason, reason
+    ok, reason = _set(controller, "W", 0.1)  # structural: read-only
+    assert not ok and "read-only" in reason.lower().replace("read only", "read-only"), reason
+    ok, reason = _set(controller, "odom_timeout", -1.0)
+    assert not ok, reason
+    ok, reason = _set(controller, "gains.k_x", 30.0)
+    assert ok, reason
+    assert "gains changed" in wait_for(lambda: "gains changed" in log_text(controller["proc"]) and
+                                       log_text(controller["proc"]), 5.0, "the change logged")
+    ok, reason = _set(controller, "gains.k_x", 25.0)
+    assert ok, reason
+
+
+def test_stale_odometry_gives_a_zero_wrench(controller):
+    env = controller
+    send_reference(env, grid_now())
+    time.sleep(0.2)
+    ns = grid_now()
+    send_odom(env, ns)
+    w = wait_for(lambda: wrench_at(env, ns), 5.0, "a command")
+    assert w.wrench.force.x != 0.0
+    before = len(env["wrench"])
+    # no more odometry: after odom_timeout (0.4 s) a zero wrench follows
+    zero = wait_for(lambda: [m for m in list(env["wrench"])[before:]
+                             if m.wrench.force.x == 0.0 and m.wrench.torque.z == 0.0], 5.0, "a zero wrench")
+    assert conv.stamp_ns(zero[0].header.stamp) > ns
+    wait_for(lambda: int(controller_stats(env).get("stale_odometry", 0)) >= 1, 5.0, "stale_odometry counted")
+    assert "odom_timeout" in log_text(env["proc"])
+    # odometry that is already older than odom_timeout when it arrives: zero wrench at its stamp
+    old = grid_now() - 40 * DT_NS + 7  # off the grid: no earlier answer has this stamp
+    send_odom(env, old)
+    w = wait_for(lambda: wrench_at(env, old), 5.0, "the answer to old odometry")
+    assert (w.wrench.force.x, w.wrench.torque.z) == (0.0, 0.0)
+
+
+def test_stale_reference_gives_a_zero_wrench(controller):
+    env = controller
+    t0 = grid_now() - 100 * DT_NS  # a window that ended 2 s ago
+    send_reference(env, t0, n=30)
+    time.sleep(0.3)
+    ns = grid_now()
+    send_odom(env, ns)
+    w = wait_for(lambda: wrench_at(env, ns), 5.0, "the answer without a covering reference")
+    assert (w.wrench.force.x, w.wrench.torque.z) == (0.0, 0.0)
+    wait_for(lambda: int(controller_stats(env).get("stale_reference", 0)) >= 1, 5.0, "stale_reference counted")
+    assert "reference_timeout" in log_text(env["proc"])
