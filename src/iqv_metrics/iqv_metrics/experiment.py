@@ -463,6 +463,10 @@ class Experiment:
             # the recorder must see the simulator's streams before the controller can start the run
             if not (self.wait_for_publishers("odom") and self.wait_for_publishers("wrench_applied")):
                 raise RuntimeError("the simulator's topics did not appear within 30 s")
+            # ... and receive t_0 (re-published until the controller answers): then it is matched
+            end = time.monotonic() + 30.0
+            while rec.last_ns["odom"] < 0 and time.monotonic() < end:
+                time.sleep(0.02)
             self.start("controller")
             if not self.wait_for_publishers("controller/internals"):
                 raise RuntimeError("the controller's topics did not appear within 30 s")
@@ -588,6 +592,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--compare-offline", action="store_true", help="also run the offline sampled engine")
     ap.add_argument("--json", action="store_true", help="print the result as JSON")
     args = ap.parse_args(argv)
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # even when started in a shell's background
     domain: int | None
     if args.domain_id is None:
         domain = None
