@@ -121,7 +121,7 @@ def ros_value(v: object) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, (list, tuple)):
-        return "[" + ",".join(ros_value(x) for x in v) + "]"
+        return "[" + ",".join("'" + x + "'" if isinstance(x, str) else ros_value(x) for x in v) + "]"
     if isinstance(v, str):
         return v if v else "''"
     return repr(v)

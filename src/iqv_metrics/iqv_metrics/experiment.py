@@ -14,6 +14,11 @@ scenario's last sample t_n, stops every process with SIGINT and reports any
 that misbehaved (exit code != 0, died early, had to be killed), then prints
 the metrics of eq. (68) computed from the recorded series.
 
+Every run is also recorded by recorder_node (started first, stopped last)
+into ``<out>/run.mcap`` with the scenario manifest; the report adds the
+metrics that iqv-metrics computes from that file (``--no-record`` turns
+this off, ``--record FILE`` chooses the file).
+
 Exit code: 0 when the run completed and every node behaved, 1 otherwise,
 2 for a bad scenario or command line.
 """
@@ -46,6 +51,8 @@ NODES: dict[str, tuple[str, str, str]] = {
     "sim": ("iqv_vessel_sim", "vessel_sim_node", "vessel_sim"),
     "trajectory": ("iqv_trajectory", "trajectory_node", "trajectory"),
     "controller": ("iqv_controller", "controller_node", "iqv_controller"),
+    # --- recording (issue 4): recorder_node writes <out>/run.mcap, started first, stopped last
+    "recorder": ("iqv_metrics", "recorder_node", "recorder"),
 }
 START_ORDER = ("sim", "trajectory", "controller")
 
@@ -347,6 +354,10 @@ class ExperimentResult:
     wall_s: float
     diverged_at: float | None = None
     error: str | None = None
+    # --- recording (issue 4)
+    recording: Path | None = None
+    recording_metrics: dict[str, float] = field(default_factory=dict)
+    recording_error: str | None = None
 
     @property
     def problems(self) -> dict[str, list[str]]:
@@ -354,7 +365,8 @@ class ExperimentResult:
 
     @property
     def ok(self) -> bool:
-        return self.completed and not self.problems and not self.missing_samples and self.error is None
+        return (self.completed and not self.problems and not self.missing_samples and self.error is None
+                and self.recording_error is None)
 
 
 class Experiment:
@@ -372,6 +384,10 @@ class Experiment:
         command_timeout: float = 1.0,
         stall_timeout: float = 30.0,
         param_overrides: Mapping[str, Mapping[str, Any]] | None = None,
+        record: bool = True,
+        recording: Path | None = None,
+        overwrite: bool = False,
+        scenario_file: str = "",
     ) -> None:
         self.scenario = scenario
         self.out_dir = out_dir
@@ -379,6 +395,16 @@ class Experiment:
         self.stall_timeout = stall_timeout
         self.pacing = pacing
         self.params = node_parameters(scenario, base_dir, pacing, real_time_factor, convention, command_timeout)
+        # --- recording (issue 4): every run is recorded unless record=False
+        self.record = record
+        self.recording_path = (recording or out_dir / "run.mcap").resolve()
+        self.params["recorder"] = {
+            "output": str(self.recording_path),
+            "overwrite": bool(overwrite),
+            "manifest_file": str((out_dir / "manifest.json").resolve()),
+        }
+        self._manifest_extra = {"scenario_file": scenario_file, "pacing": pacing, "frame_convention": convention,
+                                "real_time_factor": float(real_time_factor)}
         for key, extra in (param_overrides or {}).items():
             self.params[key].update(extra)
         self.env = node_environment(domain_id)
@@ -398,6 +424,11 @@ class Experiment:
         for key, (_, _, node_name) in NODES.items():
             self.params_files[key] = write_params_file(
                 self.out_dir / "params" / f"{node_name}.yaml", node_name, self.params[key])
+        if self.record:  # --- recording (issue 4)
+            from .recording import write_manifest_file
+
+            write_manifest_file(self.params["recorder"]["manifest_file"], self.scenario,
+                                self._manifest_extra["scenario_file"] or None, self._manifest_extra)
         from rclpy.signals import SignalHandlerOptions
 
         os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -458,6 +489,10 @@ class Experiment:
         rec = self.recorder
         assert rec is not None
         try:
+            if self.record:  # --- recording (issue 4): subscribed before any publisher exists
+                self.start("recorder")
+                if not self.wait_for_subscribers("controller/internals", 2):
+                    raise RuntimeError("recorder_node did not subscribe within 30 s (see logs/recorder.log)")
             self.start("sim")
             self.start("trajectory")
             # the recorder must see the simulator's streams before the controller can start the run
@@ -507,6 +542,7 @@ class Experiment:
         for key in ("controller", "trajectory", "sim"):
             if key in self.processes:
                 stop_process(self.processes[key])
+        rec_metrics, rec_error = self._stop_and_evaluate_recording()  # --- recording (issue 4)
         wall = time.monotonic() - t_wall
         series = None
         metrics: dict[str, float] = {}
@@ -519,7 +555,33 @@ class Experiment:
                     metrics = compute_metrics(series.series, sc.vessel, sc.current)
         return ExperimentResult(
             sc, self.out_dir, completed, series, metrics, list(self.processes.values()), sim_stats, ctrl_stats,
-            missing, wall, diverged, error)
+            missing, wall, diverged, error,
+            self.recording_path if self.record else None, rec_metrics, rec_error)
+
+    # --- recording (issue 4) --------------------------------------------------------
+    def wait_for_subscribers(self, topic: str, count: int = 1, timeout: float = 30.0) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if self._ros_node.count_subscribers(topic) >= count:
+                return True
+            time.sleep(0.02)
+        return False
+
+    def _stop_and_evaluate_recording(self) -> tuple[dict[str, float], str | None]:
+        """Stop recorder_node (it finishes the file) and evaluate the MCAP with iqv-metrics' evaluator."""
+        proc = self.processes.get("recorder")
+        if proc is None:
+            return {}, None
+        stop_process(proc)
+        from .evaluate_cli import EvaluationError, evaluate_recording
+
+        try:
+            ev = evaluate_recording(self.recording_path)
+        except EvaluationError as exc:
+            return {}, str(exc)
+        if ev.diverged_at is not None:
+            return {}, f"the recording diverged at t = {ev.diverged_at:.6g} s"
+        return ev.metrics, None
 
 
 def run_experiment(
@@ -533,6 +595,7 @@ def run_experiment(
     if out_dir is None:
         out_dir = Path("out") / "experiments" / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}"
     out_dir.mkdir(parents=True, exist_ok=True)
+    kwargs.setdefault("scenario_file", str(scenario_path))  # --- recording (issue 4): for the manifest
     exp = Experiment(scenario, base, out_dir, **kwargs)
     exp.open()
     try:
@@ -566,8 +629,13 @@ def _report(result: ExperimentResult, offline: dict[str, float] | None) -> str:
                 "zero_wrenches", "queued", "interpolated") if k in c))
     for key, probs in result.problems.items():
         lines.append(f"MISBEHAVED {key}: {'; '.join(probs)} (log: {result.out_dir / 'logs'})")
+    if result.recording is not None:  # --- recording (issue 4)
+        lines.append(f"recording: {result.recording}" + (f" (not evaluated: {result.recording_error})"
+                                                          if result.recording_error else ""))
     if result.metrics:
         cols = {"node set": result.metrics}
+        if result.recording_metrics:
+            cols["recording"] = result.recording_metrics
         if offline:
             cols["offline"] = offline
         lines.append(format_metrics_table(cols))
@@ -591,6 +659,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=None, help="output directory (default out/experiments/...)")
     ap.add_argument("--compare-offline", action="store_true", help="also run the offline sampled engine")
     ap.add_argument("--json", action="store_true", help="print the result as JSON")
+    ap.add_argument("--no-record", action="store_true", help="do not record the run (default: <out>/run.mcap)")
+    ap.add_argument("--record", type=Path, default=None, metavar="FILE", help="record to FILE instead of <out>/run.mcap")
+    ap.add_argument("--overwrite", action="store_true", help="replace an existing recording file")
     args = ap.parse_args(argv)
     signal.signal(signal.SIGINT, signal.default_int_handler)  # even when started in a shell's background
     domain: int | None
@@ -610,7 +681,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         result = run_experiment(
             args.scenario, args.set, args.out, pacing=args.pacing, real_time_factor=args.real_time_factor,
-            convention=args.frames, domain_id=domain, command_timeout=args.command_timeout)
+            convention=args.frames, domain_id=domain, command_timeout=args.command_timeout,
+            record=not args.no_record, recording=args.record, overwrite=args.overwrite)
     except ValueError as exc:
         print(f"iqv-experiment: {exc}", file=sys.stderr)
         return 2
@@ -629,6 +701,8 @@ def main(argv: list[str] | None = None) -> int:
         "metrics": result.metrics, "simulator": result.sim_stats, "controller": result.controller_stats,
         "problems": result.problems, "missing_samples": len(result.missing_samples),
         "diverged_at": result.diverged_at, "error": result.error, "wall_s": result.wall_s,
+        "recording": str(result.recording) if result.recording else None,
+        "recording_metrics": result.recording_metrics, "recording_error": result.recording_error,
     }
     if offline is not None:
         out_json["offline"] = offline

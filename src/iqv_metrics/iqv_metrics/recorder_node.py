@@ -123,6 +123,7 @@ class RecorderConfig:
     scenario_file: str
     scenario_set: list[str] = field(default_factory=list)
     vessel_file: str = ""
+    manifest_file: str = ""
     discovery_period: float = 0.1
 
 
@@ -131,7 +132,19 @@ def default_output_name() -> str:
 
 
 def manifest_from_config(cfg: RecorderConfig) -> tuple[dict[str, Any] | None, str | None]:
-    """(manifest, scenario YAML text) from the scenario file (with --set overrides) or a vessel file."""
+    """(manifest, scenario YAML text) from a manifest file, the scenario file (with --set overrides)
+    or a vessel file, in this order of preference."""
+    if cfg.manifest_file:
+        import json
+
+        try:
+            doc = json.loads(Path(cfg.manifest_file).read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"manifest_file {cfg.manifest_file}: {exc}") from exc
+        if not isinstance(doc, dict) or not isinstance(doc.get("manifest"), dict):
+            raise ValueError(f"manifest_file {cfg.manifest_file}: expected a JSON object with a 'manifest' object")
+        text = doc.get("scenario_yaml")
+        return doc["manifest"], text if isinstance(text, str) else None
     if cfg.scenario_file:
         from .recording import build_manifest
         from .scenario import load_scenario
@@ -201,6 +214,8 @@ def main(args: list[str] | None = None) -> int:
             scenario_file=declare("scenario_file", "", "scenario YAML whose manifest goes into the file (optional)"),
             scenario_set=list(declare("scenario_set", None, "dotted.key=value overrides applied to scenario_file", "array")),
             vessel_file=declare("vessel_file", "", "vessel YAML for the manifest when there is no scenario (optional)"),
+            manifest_file=declare("manifest_file", "", "JSON {manifest: {...}, scenario_yaml: text} to store "
+                                  "(written by iqv-experiment; takes precedence over scenario_file)"),
             discovery_period=declare("discovery_period", 0.1, "s (> 0): how often to look for new publishers"),
         )
         if not 1 <= int(cfg.qos_depth) <= 100000:
@@ -443,7 +458,10 @@ class _Recorder:
         for topic, s in sorted(self.stats.items()):
             if not s.received and topic not in self.channels:
                 continue
-            extra = f", {s.seq_gaps} missing by sequence number" if s.seq_gaps else ""
+            if s.seq_resets:  # numbers from several publishers interleave: gaps mean nothing
+                extra = ""
+            else:
+                extra = f", {s.seq_gaps} missing by sequence number" if s.seq_gaps else ""
             parts.append(f"{topic}: {s.received}{extra}")
         return "; ".join(parts) if parts else "no messages"
 

@@ -429,6 +429,22 @@ def build_manifest(scenario: Any, scenario_path: str | os.PathLike[str] | None =
     return man
 
 
+def write_manifest_file(path: str | os.PathLike[str], scenario: Any, scenario_path: str | os.PathLike[str] | None = None,
+                        extra: Mapping[str, Any] | None = None) -> Path:
+    """The JSON file recorder_node's ``manifest_file`` reads: {manifest, scenario_yaml}."""
+    import yaml
+
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    doc = {
+        "manifest": build_manifest(scenario, scenario_path, extra),
+        "scenario_yaml": (f"# scenario: {scenario_path or scenario.name} (validated, defaults filled)\n"
+                          + yaml.safe_dump(dict(scenario.raw), sort_keys=False)),
+    }
+    p.write_text(json.dumps(doc, indent=1, sort_keys=True), encoding="utf-8")
+    return p
+
+
 def reference_key(manifest: Mapping[str, Any]) -> str | None:
     """``coupling/vehicle/trajectory/disturbance`` as in spec/reference_values.json, if derivable."""
     try:
@@ -439,7 +455,7 @@ def reference_key(manifest: Mapping[str, Any]) -> str | None:
         coupling = str(manifest.get("coupling", "sampled"))
     except (KeyError, AttributeError, TypeError):
         return None
-    short = {"constant": "const", "variable": "var", "time_varying": "var"}.get(dtype, dtype)
+    short = {"constant": "const", "sinusoids": "var"}.get(dtype, dtype)
     return f"{coupling}/{vehicle}/{traj}/{short}"
 
 

@@ -1,0 +1,120 @@
+"""A lockstep run of the node set, recorded by recorder_node (iqv-experiment records every run):
+
+- iqv-metrics on the recording gives the offline ``sampled`` metrics of the same scenario to 1e-9;
+- the use case of replay: the controller re-run open loop against the recorded odometry (and the
+  recorded reference and /clock) reproduces the recorded commands.
+"""
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("rclpy")
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+
+from iqv_metrics import engine  # noqa: E402
+from iqv_metrics.evaluate_cli import evaluate_recording  # noqa: E402
+from iqv_metrics.metrics import METRIC_KEYS  # noqa: E402
+from iqv_metrics.recording import read_recording  # noqa: E402
+
+from procs import ROOT, NodeProcess, child_env, wait_until  # noqa: E402
+
+SCENARIO = ROOT / "config" / "scenarios" / "kambara_cycloid_var.yaml"
+DURATION = 6.0  # s: 200 steps of 0.03 s
+
+
+@pytest.fixture(scope="module")
+def lockstep_run(tmp_path_factory):
+    from iqv_metrics.experiment import run_experiment
+
+    try:
+        from iqv_metrics.experiment import executable_path
+
+        executable_path("iqv_metrics", "recorder_node")
+    except (ValueError, ImportError) as exc:
+        pytest.skip(f"the workspace is not built (colcon): {exc}")
+    out = tmp_path_factory.mktemp("lockstep")
+    result = run_experiment(SCENARIO, [f"duration={DURATION}"], out, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+    assert result.ok, (result.error, result.problems, result.recording_error)
+    assert result.recording is not None and result.recording.is_file()
+    return result
+
+
+def test_recording_gives_the_offline_sampled_metrics(lockstep_run) -> None:
+    offline = engine.run(lockstep_run.scenario)
+    assert lockstep_run.scenario.coupling == "sampled" and offline.ok
+    ev = evaluate_recording(lockstep_run.recording)
+    assert ev.ok and not ev.warnings, ev.warnings
+    assert len(ev.series["t"]) == lockstep_run.scenario.steps + 1
+    for k in METRIC_KEYS:
+        rel = abs(ev.metrics[k] - offline.metrics[k]) / abs(offline.metrics[k])
+        assert rel < 1e-9, (k, ev.metrics[k], offline.metrics[k])
+    assert lockstep_run.recording_metrics == ev.metrics  # what iqv-experiment reported from the file
+    rec = read_recording(lockstep_run.recording)
+    assert rec.has_summary and not rec.truncated
+    man = rec.manifest()
+    assert man["scenario"] == "kambara_cycloid_var" and man["duration"] == DURATION
+    assert man["pacing"] == "lockstep" and man["scenario_file"].endswith("kambara_cycloid_var.yaml")
+
+
+def test_open_loop_controller_rerun_reproduces_the_recorded_commands(lockstep_run, ros_node) -> None:
+    """Replay odom, reference and /clock into a fresh controller_node (same parameters) and compare
+    the commands it computes, sample by sample, with the recorded ones. The replay goes by the
+    publishers' timestamps and waits for the controller's answer to each odometry sample
+    (lockstep_reply), so no sample is lost however loaded the machine is."""
+    from sensor_msgs.msg import JointState
+
+    from iqv_metrics.experiment import executable_path
+
+    rec = read_recording(lockstep_run.recording)
+    recorded = {}
+    for raw, msg in rec.decoded("/controller/internals"):
+        stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+        recorded.setdefault(stamp, dict(zip(msg.name, msg.position)))
+    got: dict[int, dict[str, float]] = {}
+
+    def on_internals(msg) -> None:
+        stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+        got.setdefault(stamp, dict(zip(msg.name, msg.position)))
+
+    latched = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+    ros_node.create_subscription(JointState, "/controller/internals", on_internals, latched)
+
+    import subprocess
+
+    params = lockstep_run.out_dir / "params" / "iqv_controller.yaml"
+    exe = executable_path("iqv_controller", "controller_node")
+    ctrl = subprocess.Popen([str(exe), "--ros-args", "--params-file", str(params)], env=child_env(),
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    replay = None
+    try:
+        replay = NodeProcess("iqv_metrics.replay_node", {
+            "recording": str(lockstep_run.recording), "rate": 1.0, "timing": "publish_time",
+            "topics": ["/odom", "/reference", "/clock"], "lockstep_reply": "/wrench_cmd",
+            "wait_for_topics": ["/odom", "/reference", "/clock"], "wait_timeout": 20.0,
+        })
+        spin = lambda: ros_node.test_executor.spin_once(timeout_sec=0.02)  # noqa: E731
+        wait_until(lambda: replay.proc.poll() is not None, 60.0, spin, "the replay to finish")
+        assert replay.wait() == 0, replay.output
+        wait_until(lambda: set(recorded) <= set(got), 10.0, spin, "the controller's last commands")
+    finally:
+        if replay is not None:
+            replay.kill()
+        ctrl.send_signal(2)
+        try:
+            out, _ = ctrl.communicate(timeout=10.0)
+        except subprocess.TimeoutExpired:
+            ctrl.kill()
+            out, _ = ctrl.communicate()
+    assert set(recorded) <= set(got), (len(recorded), len(got), out[-2000:])
+    worst = 0.0
+    for stamp, values in recorded.items():
+        for name in ("tau_u", "tau_r", "S1", "S2", "f_u_hat", "f_zeta3_hat"):
+            a, b = got[stamp][name], values[name]
+            worst = max(worst, abs(a - b) / max(abs(b), 1e-12))
+    assert worst < 1e-12, worst
