@@ -117,9 +117,18 @@ class Recording:
     def messages_on(self, topic: str) -> list[RawMessage]:
         return [m for m in self.messages if m.topic == topic]
 
-    def decoded(self, topic: str) -> list[tuple[RawMessage, Any]]:
-        """(raw, decoded) for every message on ``topic``, in file order (mcap-ros2 decoder)."""
+    def decoded(self, topic: str, fast: bool = True) -> list[tuple[RawMessage, Any]]:
+        """(raw, decoded) for every message on ``topic``, in file order.
+
+        mcap-ros2-support's decoder (generic, from the schema in the file); with
+        ``fast`` the node set's hot types (Odometry, WrenchStamped, JointState)
+        go through :mod:`iqv_metrics.cdr_fast` instead, which gives the same
+        values several times faster and falls back to the generic decoder for
+        any message it does not recognise.
+        """
         from mcap_ros2.decoder import DecoderFactory
+
+        from .cdr_fast import fast_decoder
 
         factory = DecoderFactory()
         out: list[tuple[RawMessage, Any]] = []
@@ -138,7 +147,8 @@ class Recording:
                         f"{ch.message_encoding!r}, schema encoding {schema.encoding if schema else None!r} "
                         "(need cdr / ros2msg)"
                     )
-                dec = decoders[m.channel_id] = d
+                f = fast_decoder(schema.name, schema.data) if fast and schema is not None else None
+                dec = decoders[m.channel_id] = f(d) if f is not None else d
             out.append((m, dec(m.data)))
         return out
 
