@@ -111,3 +111,19 @@ def test_start_velocity_water_means_at_rest_in_the_water() -> None:
     sc = load_scenario(SC / "cl_kambara_linear_current.yaml", ["start_pose=[0.0, 0.0, 0.5]"])
     c, s = math.cos(0.5), math.sin(0.5)
     assert sc.start_velocity == pytest.approx((0.1 * c - 0.1 * s, -0.1 * s - 0.1 * c, 0.0))
+
+
+def test_iqv_and_cl_overlay_plots(tmp_path) -> None:
+    from iqv_metrics.comparison import Comparison, plot_comparison
+
+    cond = "current V = (0.1, -0.1) m/s"
+    runs = {
+        ("kambara_linear", cond, "IQV"): run(load_scenario(SC / "kambara_linear_const.yaml",
+                                                            ["duration=5", "current={V_x: 0.1, V_y: -0.1}"])),
+        ("kambara_linear", cond, "CL"): run(load_scenario(SC / "cl_kambara_linear_current.yaml", ["duration=5"])),
+    }
+    folders = plot_comparison(Comparison({}, runs), str(tmp_path), conditions=(cond,))
+    assert len(folders) == 1
+    files = sorted(p.name for p in Path(folders[0]).iterdir())
+    assert "overview.png" in files and "fig_a_path.svg" in files
+    assert Path(folders[0], "fig_g_wrench.png").stat().st_size > 10_000

@@ -115,3 +115,28 @@ def winners(c: Comparison) -> dict[str, int]:
         rb = b.metrics["RMS_e"] if b.ok else float("inf")
         score["IQV" if ra < rb else "CL" if rb < ra else "tie"] += 1
     return score
+
+
+def plot_comparison(c: Comparison, out_dir: str, conditions: tuple[str, ...] | None = None) -> list[str]:
+    """Overlaid IQV/CL figure sets, one folder per (case, condition); returns the folders."""
+    from .energy import energy_split
+    from .plots import PlotRun, plot_runs
+
+    written = []
+    wanted = conditions or tuple(CONDITIONS)
+    for case, _, _ in comparison_cases():
+        for cond in wanted:
+            runs = []
+            for ctrl in ("IQV", "CL"):
+                res = c.runs.get((case, cond, ctrl))
+                if res is None or not res.ok:
+                    continue
+                sc = res.scenario
+                runs.append(PlotRun(ctrl, res.series, sc.vessel.limits, energy_split(res.series, sc.vessel, sc.current)))
+            if not runs:
+                continue
+            slug = cond.split(" V =")[0].replace(" + ", "_").replace(" ", "_").replace(",", "").replace("(", "").replace(")", "")
+            folder = f"{out_dir}/{case}_{slug}"
+            plot_runs(runs, folder, title=f"{case}: {cond}")
+            written.append(folder)
+    return written

@@ -1,6 +1,6 @@
 """iqv-reproduce: the paper's Tables 2, 3 and 4, paper / ours / ratio, IQV vs CL, and docs/reproduction.md.
 
-    iqv-reproduce [--out docs/reproduction.md] [--no-write]
+    iqv-reproduce [--out docs/reproduction.md] [--no-write] [--plots DIR]
 
 Runs the 8 paper scenarios in the continuous coupling (the paper's Simulink
 semantics) and in the sampled coupling (the node set's), then again with the
@@ -14,7 +14,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from .comparison import Comparison, comparison_markdown, run_comparison, table4_markdown, winners
+from .comparison import Comparison, comparison_markdown, plot_comparison, run_comparison, table4_markdown, winners
 from .engine import RunResult, run
 from .metrics import METRIC_KEYS, METRIC_LABELS
 from .paper_tables import IQV_TABLES
@@ -316,6 +316,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="iqv-reproduce", description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="docs/reproduction.md", help="report path (default: docs/reproduction.md)")
     parser.add_argument("--no-write", action="store_true", help="print the tables only")
+    parser.add_argument("--plots", metavar="DIR", help="also draw IQV/CL overlays (the paper's figure set) into DIR")
     args = parser.parse_args(argv)
     runs = run_all()
     comparison = run_comparison()
@@ -330,6 +331,9 @@ def main(argv: list[str] | None = None) -> int:
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(report_markdown(runs, comparison) + "\n")
         print(f"wrote {out}")
+    if args.plots:
+        for folder in plot_comparison(comparison, args.plots):
+            print(f"wrote {folder}/")
     return 0
 
 
