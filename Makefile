@@ -18,7 +18,7 @@ bootstrap:
 	$(BOOTSTRAP)
 
 demo: bootstrap
-	$(ROS_ENV) iqv-offline config/scenarios/kambara_cycloid_var.yaml
+	$(ROS_ENV) iqv-experiment config/scenarios/kambara_cycloid_var.yaml
 
 test: bootstrap
 	$(TEST_ENV) $(ROS_ENV) python -m pytest tests -q

@@ -53,7 +53,42 @@ def offline_figures() -> None:
           f"ratio oracle/engine = {oracle_s / engine_s:.1f}x")
 
 
-SECTIONS: dict[str, Callable[[], None]] = {"offline": offline_figures}
+# ---------------------------------------------------------------------------
+# The node set through separate processes (issue 3)
+# ---------------------------------------------------------------------------
+def node_set_figures() -> None:
+    """Lockstep steps/s and real-time factor of the 500 s Kambara cycloid through three processes,
+    and the controller's latency (odometry callback entry -> wrench published, perf_counter, p50/p99)."""
+    import inspect
+    import tempfile
+
+    try:
+        from iqv_metrics import experiment
+    except ImportError as exc:  # pragma: no cover - outside tools/ros-env
+        print(f"== node set: skipped ({exc}; run inside tools/ros-env) ==")
+        return
+    name = "kambara_cycloid_var"
+    print(f"== node set, lockstep through separate processes: {name}, T = 500 s, dt = 0.03 s ==")
+    kwargs = {"record": False} if "record" in inspect.signature(experiment.Experiment.__init__).parameters else {}
+    with tempfile.TemporaryDirectory(prefix="iqv-bench-") as tmp:
+        t0 = time.perf_counter()
+        res = experiment.run_experiment(ROOT / "config" / "scenarios" / f"{name}.yaml", None, Path(tmp),
+                                        domain_id=experiment.pick_domain_id(), **kwargs)
+        wall = time.perf_counter() - t0
+    s, c = res.sim_stats, res.controller_stats
+    if not res.ok:
+        print(f"  run failed: error={res.error} problems={res.problems} missing={len(res.missing_samples)}")
+        return
+    print(f"  {s['steps']} steps in {float(s['wall_s']):.2f} s (simulator clock, handshake to t_n) -> "
+          f"{float(s['steps_per_s']):,.0f} steps/s (target >= 1,000), real-time factor {float(s['real_time_factor']):.1f} "
+          f"(target >= 30); timeouts {s['timeouts']}")
+    print(f"  whole experiment (start-up, recording, stop, metrics): {wall:.1f} s")
+    print(f"  controller latency, odometry receipt -> wrench publish: p50 {c['latency_p50_us']} us, "
+          f"p99 {c['latency_p99_us']} us (target p99 < 1,000 us), max {c['latency_max_us']} us "
+          f"over {c['latency_count']} samples")
+
+
+SECTIONS: dict[str, Callable[[], None]] = {"offline": offline_figures, "nodes": node_set_figures}
 
 
 def main(argv: list[str]) -> int:

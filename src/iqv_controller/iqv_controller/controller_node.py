@@ -168,6 +168,10 @@ class ControllerNode(Node):
                                          minimum=1e-3, maximum=3600.0)
         depth = declare(self, "qos_depth", 100, "Keep-last depth of wrench_cmd and controller/internals.",
                         "messages", read_only=True, minimum=1, maximum=100000)
+        self.wait_subscribers = declare(self, "wait_for_subscribers", 0,
+                                        "Answer the first odometry only once controller/internals has this many "
+                                        "matched subscriptions (recorders), so that no sample is lost.",
+                                        "subscriptions", read_only=True, minimum=0, maximum=100)
         self.publish_internals = declare(self, "publish_internals", True,
                                          "Publish controller/internals every sample.", read_only=True)
         diag_period = declare(self, "diagnostics_period", 1.0, "Wall period of /diagnostics.", "s",
@@ -318,6 +322,9 @@ class ControllerNode(Node):
             self.stats["queued"] += 1
             self.pending = (odom, -1.0)  # answered late: not a latency sample
             return
+        if self.states is None and self.pub_int.get_subscription_count() < self.wait_subscribers:
+            self._warn("subscribers", f"waiting for {self.wait_subscribers} subscriber(s) of controller/internals")
+            return  # the simulator re-publishes t_0 until answered
         k, rem = divmod(ns, self.dt_ns)
         t = k * self.sample_period if rem == 0 else ns * 1e-9
         dt = self.sample_period

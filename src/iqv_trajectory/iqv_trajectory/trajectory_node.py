@@ -67,8 +67,8 @@ class TrajectoryNode(Node):
                           "Heading psi_d held while the desired speed is zero before any defined heading (NED; "
                           "the experiment passes the start heading).", "rad", read_only=True)
         self.start_ns = conv.seconds_to_ns(declare(
-            self, "start_time", 0.0, "Stamp of the trajectory's t = 0 (sim time starts at 0).", "s",
-            read_only=True, minimum=0.0))
+            self, "start_time", 0.0, "Stamp of the trajectory's t = 0 (sim time starts at 0). Without "
+            "use_sim_time, 0 means the moment the node starts.", "s", read_only=True, minimum=0.0))
         self.publish_path = declare(self, "publish_path", True, "Also publish reference_path (nav_msgs/Path).",
                                     read_only=True)
         self.convention, self.world_id, _ = declare_frame_parameters(self)
@@ -89,7 +89,10 @@ class TrajectoryNode(Node):
 
         self.pub_ref = self.create_publisher(MultiDOFJointTrajectory, "reference", LATCHED_QOS)
         self.pub_path = self.create_publisher(Path, "reference_path", LATCHED_QOS) if self.publish_path else None
-        if self.get_parameter("use_sim_time").value:
+        sim_time = self.get_parameter("use_sim_time").value
+        if not sim_time and self.start_ns == 0:
+            self.start_ns = self.get_clock().now().nanoseconds
+        if sim_time:
             self.sub_clock = self.create_subscription(ClockMsg, "/clock", self._on_clock, CLOCK_SUB_QOS)
         else:
             self.timer = self.create_timer(self.sample_period, self._on_timer,
@@ -97,10 +100,12 @@ class TrajectoryNode(Node):
         self.get_logger().info(
             f"trajectory {cfg.get('type') if isinstance(cfg, dict) else cfg}: windows of {self.preview} samples "
             f"every {self.every} at {self.sample_period} s, frames {self.convention} ({self.world_id})")
-        self._publish_from(0)
+        self._on_time(self.start_ns if sim_time else self.get_clock().now().nanoseconds)
 
     def _sample(self, j: int) -> conv.ReferencePoint:
         """Sample j, evaluating the generator in order (its held heading depends on the past)."""
+        if j - self._next_j > 100_000:
+            self._next_j = j  # a jump far ahead (a late start): evaluate from here on
         while self._next_j <= j:
             jj = self._next_j
             self._cache[jj] = point_from_reference(self.start_ns + jj * self.dt_ns, self.generator(jj * self.sample_period))

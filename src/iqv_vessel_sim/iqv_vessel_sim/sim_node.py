@@ -175,6 +175,10 @@ class VesselSimNode(Node):
         self.wait_for_controller = declare(self, "wait_for_controller", True,
                                            "Start-up handshake: re-publish t_0 until a command answers it.",
                                            read_only=True)
+        self.wait_subscribers = declare(self, "wait_for_subscribers", 0,
+                                        "Start-up handshake: also wait until wrench_applied has this many matched "
+                                        "subscriptions (recorders), so that no sample is lost.", "subscriptions",
+                                        read_only=True, minimum=0, maximum=100)
         self.republish_period = declare(self, "startup_republish_period", 0.2,
                                         "Wall period of re-publishing t_0 during the handshake.", "s",
                                         minimum=1e-3, maximum=60.0)
@@ -282,7 +286,7 @@ class VesselSimNode(Node):
         self._wall_start = time.monotonic()
         self._wait_since = self._wall_start
         if self.rt_timer is not None:
-            self._rt_next = self._wall_start
+            self._rt_next = self._wall_start + self.dt / self.rtf  # when the first tick is due
             self.rt_timer.reset()
 
     def _applied(self, tau_u: float, tau_r: float) -> tuple[float, float]:
@@ -336,6 +340,9 @@ class VesselSimNode(Node):
         if w.stamp_ns == ns:
             if self.have_cmd_k:
                 return  # a duplicate answer (e.g. to a re-published t_0)
+            if not self.started and self.pub_applied.get_subscription_count() < self.wait_subscribers:
+                self._warn("subscribers", f"waiting for {self.wait_subscribers} subscriber(s) of wrench_applied")
+                return  # answered again when t_0 is re-published
             self.cmd = (w.tau_u, w.tau_r)
             self.cmd_stamp = w.stamp_ns
             self.have_cmd_k = True
@@ -380,9 +387,11 @@ class VesselSimNode(Node):
             return
         now = time.monotonic()
         period = self.dt / self.rtf
-        if self._rt_next is not None and now - self._rt_next > period:
-            self.stats["overruns"] += 1
-        self._rt_next = (self._rt_next or now) + period
+        if self._rt_next is None:
+            self._rt_next = now
+        if now - self._rt_next > period:
+            self.stats["overruns"] += 1  # this tick came more than a period late
+        self._rt_next += period
         if not self.have_cmd_k:
             self.stats["deadline_misses"] += 1
             self._warn("deadline", f"no command for t = {self.t:.4f} s by its deadline: holding the last one "

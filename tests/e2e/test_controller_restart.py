@@ -1,0 +1,68 @@
+"""Killing the controller mid-run (SIGKILL, a crash): the simulator times out per design, holds
+the last command and says so; a restarted controller resumes control; nothing crashes."""
+from __future__ import annotations
+
+import inspect
+import shutil
+import signal
+import subprocess
+import time
+
+from node_harness import fresh_domain, log_text, wait_for
+
+from iqv_metrics import experiment
+from iqv_metrics.scenario import load_scenario_dict, scenario_from_dict
+
+from e2e_util import SCENARIOS
+
+
+def test_kill_and_restart_the_controller(tmp_path):
+    data, base = load_scenario_dict(SCENARIOS / "kambara_cycloid_var.yaml", ["duration=60"])
+    sc = scenario_from_dict(data, base)
+    kwargs = {"record": False} if "record" in inspect.signature(experiment.Experiment.__init__).parameters else {}
+    exp = experiment.Experiment(
+        sc, base, tmp_path, domain_id=fresh_domain(), command_timeout=0.25,
+        param_overrides={"sim": {"diagnostics_period": 0.2}, "controller": {"diagnostics_period": 0.2}}, **kwargs)
+    exp.open()
+    rec = exp.recorder
+    dt_ns = 30_000_000
+    try:
+        sim = exp.start("sim")
+        traj = exp.start("trajectory")
+        assert exp.wait_for_publishers("odom") and exp.wait_for_publishers("wrench_applied")
+        wait_for(lambda: rec.last_ns["odom"] >= 0, 30.0, "t_0 at the recorder")
+        first = exp.start("controller")
+        wait_for(lambda: rec.last_ns["odom"] >= 5 * 10**9, 60.0, "t = 5 s")
+        first.popen.send_signal(signal.SIGKILL)
+        first.popen.wait(10.0)
+        killed_at = rec.last_ns["odom"]
+        time.sleep(2.0)
+        stats = exp.recorder.diagnostics_of("vessel_sim")
+        assert int(stats["timeouts"]) >= 3, stats  # ~8 steps at one per 0.25 s
+        assert "no command for t" in log_text(sim) and "holding the last command" in log_text(sim)
+        during = rec.last_ns["odom"]
+        assert during > killed_at, "the simulator must keep advancing on its timeouts"
+        assert during - killed_at < 20 * dt_ns, "... but only one step per timeout"
+        assert sim.alive() and traj.alive()
+        # restart: control resumes, at full lockstep speed again
+        second = exp.start("controller")
+        end_ns = sc.steps * dt_ns
+        wait_for(lambda: rec.last_ns["applied"] >= end_ns, 120.0, "the end of the run after the restart")
+        timeouts_end = int(wait_for(lambda: rec.diagnostics_of("vessel_sim").get("done") == "True"
+                                    and rec.diagnostics_of("vessel_sim"), 10.0, "final statistics")["timeouts"])
+        # the restarted controller answered every step after it joined (a few timeouts while it started)
+        series = rec.series()
+        after = [ns for ns in series.stamps_ns if ns > during]
+        assert len(after) > 1000 and after[-1] == end_ns
+        assert timeouts_end < int(stats["timeouts"]) + 40, (stats, timeouts_end)
+        ctrl_log = log_text(second)
+        assert "IQV controller" in ctrl_log
+    finally:
+        codes = {}
+        for key in ("controller", "trajectory", "sim"):
+            if key in exp.processes:
+                codes[key] = experiment.stop_process(exp.processes[key])
+        exp.close()
+        if shutil.which("fastdds"):  # the killed process left its shared-memory files
+            subprocess.run(["fastdds", "shm", "clean"], capture_output=True, timeout=30)
+    assert codes == {"controller": 0, "trajectory": 0, "sim": 0}, codes
