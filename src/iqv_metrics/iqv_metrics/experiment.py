@@ -208,6 +208,7 @@ def node_parameters(
         "real_time_factor": float(real_time_factor),
         "command_timeout": float(command_timeout),
         "qos_depth": int(qos_depth),
+        "wait_for_subscribers": 1,  # the experiment's recorder
         **frames,
     }
     trajectory = {
@@ -228,6 +229,7 @@ def node_parameters(
         "anti_windup": bool(ccfg.get("anti_windup", False)),
         "sample_period": float(scenario.dt),
         "qos_depth": int(qos_depth),
+        "wait_for_subscribers": 1,  # the experiment's recorder
         **frames,
     }
     for k, v in (ccfg.get("gains") or {}).items():
