@@ -48,6 +48,8 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from iqv_trajectory.reference import Reference, derive_reference
 from iqv_trajectory.trajectories import PathSample
 from iqv_vessel_sim import ros_conversions as conv
+from iqv_vessel_sim.disturbances import OceanCurrent
+from iqv_vessel_sim.validation import require_vector
 from iqv_vessel_sim.ros_params import declare, parameter_error, run_node
 from iqv_vessel_sim.sim_node import DIAGNOSTICS_QOS, data_qos, declare_frame_parameters, declare_vessel_parameters
 
@@ -155,6 +157,19 @@ class ControllerNode(Node):
         self.integral_init = declare(self, "integral_init", "zero_surface",
                                      "IQV: initial integral states, zero_surface (S(0) = 0, the default) or zero.",
                                      read_only=True, choices=INTEGRAL_INITS)
+        self.measured_velocity = declare(self, "measured_velocity", "ground",
+                                         "Velocity the law uses: 'ground' (the odometry's, over ground) or "
+                                         "'water' (through the water, nu - R^T V with the 'current' parameter, as "
+                                         "a DVL tracking the water would measure).", read_only=True,
+                                         choices=("ground", "water"))
+        current = declare(self, "current", [0.0, 0.0],
+                          "Ocean current [V_x, V_y] (NED) the controller assumes with measured_velocity = water.",
+                          "m/s", read_only=True)
+        try:
+            vc = require_vector(list(current), "current", 2)
+        except ValueError as exc:
+            raise parameter_error(exc) from None
+        self.current = OceanCurrent(vc[0], vc[1])
         self.sample_period = declare(self, "sample_period", 0.03,
                                      "Controller sample period dt (the Euler step of its states); equal to the "
                                      "simulator's dt and the trajectory's sample_period.", "s",
@@ -221,6 +236,8 @@ class ControllerNode(Node):
         }
         if self.controller_type == "iqv":
             cfg.update(sampled_order=self.sampled_order, integral_init=self.integral_init)
+        if self.measured_velocity != "ground":
+            cfg["measured_velocity"] = self.measured_velocity
         try:
             return controller_from_config(self.vessel, cfg, "controller")
         except ValueError as exc:
@@ -333,7 +350,11 @@ class ControllerNode(Node):
             if abs(gap - self.dt_ns) > 1 and 0 < gap <= 5 * self.dt_ns:
                 dt = gap * 1e-9  # irregular odometry (a real driver): integrate over the real interval
         ref = reference_from_point(point, t)
-        out = self.controller.sampled_step(odom.x, odom.y, odom.psi, odom.u, odom.v, odom.r, ref, self.states, dt)
+        u, v = odom.u, odom.v
+        if self.measured_velocity == "water" and not self.current.is_zero:
+            vc_u, vc_v = self.current.in_body(odom.psi)
+            u, v = u - vc_u, v - vc_v
+        out = self.controller.sampled_step(odom.x, odom.y, odom.psi, u, v, odom.r, ref, self.states, dt)
         if not (math.isfinite(out.tau_u) and math.isfinite(out.tau_r) and all(map(math.isfinite, out.states))):
             self.stats["nonfinite_outputs"] += 1
             self.states = None

@@ -232,6 +232,9 @@ def node_parameters(
         "wait_for_subscribers": 1,  # the experiment's recorder
         **frames,
     }
+    if ccfg.get("measured_velocity", "ground") != "ground":
+        controller["measured_velocity"] = str(ccfg["measured_velocity"])
+        controller["current"] = [float(current.get("V_x", 0.0)), float(current.get("V_y", 0.0))]
     for k, v in (ccfg.get("gains") or {}).items():
         controller[f"gains.{k}"] = v if isinstance(v, str) else float(v)
     if ctype == "iqv":
