@@ -18,7 +18,8 @@ bootstrap:
 	$(BOOTSTRAP)
 
 demo: bootstrap
-	$(ROS_ENV) iqv-experiment config/scenarios/kambara_cycloid_var.yaml
+	$(ROS_ENV) iqv-experiment config/scenarios/kambara_cycloid_var.yaml --out out/demo --overwrite
+	$(ROS_ENV) iqv-metrics out/demo/run.mcap --plot out/demo/plots
 
 test: bootstrap
 	$(TEST_ENV) $(ROS_ENV) python -m pytest tests -q

@@ -149,8 +149,18 @@ def panel_a(ax: Axes, runs: Sequence[PlotRun]) -> None:
         ax.plot(s["x"][:1], s["y"][:1], "o", color=_color(i), ms=5, label="start" if i == 0 else None)
     ax.set_xlabel("x [m] (north)")
     ax.set_ylabel("y [m] (east)")
-    ax.set_title("(a) desired and realised path")
-    ax.set_aspect("equal", adjustable="datalim")
+    spans = []
+    for r in runs:
+        for kx, ky in (("x", "y"), ("x_d", "y_d")):
+            if kx in r.series and len(r.series[kx]):
+                spans.append((float(np.ptp(r.series[kx])), float(np.ptp(r.series[ky]))))
+    sx = max((a for a, _ in spans), default=1.0)
+    sy = max((b for _, b in spans), default=1.0)
+    if max(sx, sy) <= 4.0 * max(min(sx, sy), 1e-9):
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_title("(a) desired and realised path")
+    else:  # a long, narrow path: true scale would flatten it into a line
+        ax.set_title("(a) desired and realised path (axes not to the same scale)")
     ax.legend(loc="best")
 
 
@@ -204,7 +214,7 @@ def _desired_vs_real(ax: Axes, runs: Sequence[PlotRun], real: str, desired: str,
     ax.set_xlabel("t [s]")
     ax.set_ylabel(f"${sym}$ [{unit}]")
     ax.set_title(title)
-    ax.legend(loc="lower right")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=3, frameon=False)
 
 
 def panel_d(ax: Axes, runs: Sequence[PlotRun]) -> None:
@@ -233,6 +243,9 @@ def panel_f(axes: Sequence[Axes], runs: Sequence[PlotRun]) -> None:
             ax.axhline(-val, **LIMIT_STYLE)
             ax.annotate(f"$\\pm {name}$ = {val:g} m/s", xy=(0.99, val), xycoords=("axes fraction", "data"),
                         fontsize=8, color=LIMIT_STYLE["color"], va="bottom", ha="right")
+    if lim is not None:
+        top = 1.18 * max(lim.u_max, lim.v_max, *(float(np.nanmax(np.abs(a))) for a in arrays if len(a)))
+        ax.set_ylim(-top, top)
     ax.axhline(0.0, color="k", linewidth=0.7)
     ax.set_ylabel("$u$, $v$ [m/s]")
     ax.set_title("(f) realised velocities ($u$ solid, $v$ dashed) and their limits (dotted)")
@@ -286,14 +299,14 @@ def panel_energy(axes: Sequence[Axes], runs: Sequence[PlotRun]) -> None:
         assert e is not None
         suffix = "" if len(have) == 1 else f" ({r.label})"
         ke = e.series["KE"]
-        if len(have) == 1:
-            ax.plot(e.t, ke, color="k", linewidth=1.6, label=r"KE $=\frac{1}{2}\nu^T M \nu$")
         for (k, n), c in zip(comp, comp_colors):
             ax.plot(e.t, e.series[k], color=c if len(have) == 1 else _color(i),
                     linestyle="-" if len(have) == 1 else ("-", "--", ":")[comp.index((k, n))],
                     label=n + suffix)
         ax.plot(e.t, np.abs(e.series["E_coupling_nu"]), color="#c44e52" if len(have) == 1 else _color(i),
-                linewidth=0.9, linestyle="-." , label=r"$|m_{23} v r|$ (cross term in $\nu$)" + suffix)
+                linewidth=0.9, linestyle="-.", label=r"$|m_{23} v r|$ (cross term in $\nu$)" + suffix)
+        if len(have) == 1:  # on top, dashed: the surge share nearly equals it
+            ax.plot(e.t, ke, color="k", linewidth=1.1, linestyle="--", label=r"KE $=\frac{1}{2}\nu^T M \nu$")
         pos = ke[ke > 0]
         if len(pos):
             floor = min(floor, float(np.max(pos)) * 1e-7)
@@ -306,7 +319,7 @@ def panel_energy(axes: Sequence[Axes], runs: Sequence[PlotRun]) -> None:
     ax.set_xlabel("t [s]")
     ax.set_ylabel("energy [J] (log scale)")
     ax.set_title("kinetic energy along the quasi-velocities $\\zeta = [u,\\ v - Y_{23} r,\\ r]$")
-    ax.legend(loc="lower right", ncol=2, fontsize=8)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=5, fontsize=8, frameon=False)
 
     keys = [("E_zeta1", r"$\frac{1}{2}N_1\zeta_1^2$"), ("E_zeta2", r"$\frac{1}{2}N_2\zeta_2^2$"),
             ("E_zeta3", r"$\frac{1}{2}N_3\zeta_3^2$"), ("E_coupling_zeta", r"coupling in $\zeta$"),
