@@ -118,3 +118,48 @@ def test_open_loop_controller_rerun_reproduces_the_recorded_commands(lockstep_ru
             a, b = got[stamp][name], values[name]
             worst = max(worst, abs(a - b) / max(abs(b), 1e-12))
     assert worst < 1e-12, worst
+
+
+def test_sigkilled_recorder_file_is_evaluated_over_what_it_holds(lockstep_run, ros_node, tmp_path) -> None:
+    """Replay the lockstep run into a fresh recorder, SIGKILL the recorder half way, evaluate its file."""
+    import signal
+
+    import numpy as np
+
+    from iqv_metrics.metrics import compute_metrics
+
+    killed = tmp_path / "killed.mcap"
+    recorder = NodeProcess("iqv_metrics.recorder_node", {
+        "output": str(killed), "flush_interval": 0.1,
+        "topics": ["/odom", "/controller/internals", "/wrench_applied"],
+        "manifest_file": str(lockstep_run.out_dir / "manifest.json")})
+    replay = None
+    try:
+        recorder.wait_for("topics subscribed")
+        src = read_recording(lockstep_run.recording)
+        first = min(m.publish_time for m in src.messages)
+        first_odom = min(m.publish_time for m in src.messages if m.topic == "/odom")
+        replay = NodeProcess("iqv_metrics.replay_node", {
+            "recording": str(lockstep_run.recording), "rate": 0.25, "timing": "publish_time",
+            "start_offset": max(0.0, (first_odom - first) * 1e-9 - 0.001), "clock": "none",
+            "topics": ["/odom", "/controller/internals", "/wrench_applied"],
+            "wait_for_topics": ["/odom", "/controller/internals", "/wrench_applied"]})
+        # kill once a few chunks are on disk, long before the replay ends
+        wait_until(lambda: killed.exists() and killed.stat().st_size > 60_000, 30.0, what="chunks on disk")
+        os.killpg(recorder.proc.pid, signal.SIGKILL)
+        recorder.proc.wait(timeout=5.0)
+    finally:
+        recorder.kill()
+        if replay is not None:
+            replay.kill()
+    rec = read_recording(killed)
+    assert rec.truncated and not rec.has_summary
+    ev = evaluate_recording(killed)
+    n = len(ev.series["t"])
+    full = engine.run(lockstep_run.scenario).series
+    assert 2 < n < len(full["t"]), n
+    assert np.allclose(ev.series["t"], full["t"][:n], rtol=0, atol=1e-12)
+    expected = compute_metrics({k: v[:n] for k, v in full.items()}, lockstep_run.scenario.vessel)
+    for k in METRIC_KEYS:
+        assert abs(ev.metrics[k] - expected[k]) <= 1e-9 * abs(expected[k]), k
+    assert any("incomplete" in w for w in ev.warnings)
