@@ -35,6 +35,7 @@ from typing import Any
 from rcl_interfaces.msg import SetParametersResult
 import rclpy.logging
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -209,9 +210,11 @@ class ControllerNode(Node):
         }
         self._last_warn: dict[str, float] = {}
 
-        self.pub_cmd = self.create_publisher(WrenchStamped, "wrench_cmd", data_qos(depth))
-        self.pub_int = self.create_publisher(JointState, "controller/internals", data_qos(depth, transient_local=True))
-        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
+        quiet = PublisherEventCallbacks(use_default_callbacks=False)  # fewer waitables per wake-up
+        self.pub_cmd = self.create_publisher(WrenchStamped, "wrench_cmd", data_qos(depth), event_callbacks=quiet)
+        self.pub_int = self.create_publisher(JointState, "controller/internals", data_qos(depth, transient_local=True),
+                                             event_callbacks=quiet)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS, event_callbacks=quiet)
         ref_qos = QoSProfile(depth=2, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
         self.sub_odom = self.create_subscription(Odometry, "odom", self._on_odom, data_qos(10))

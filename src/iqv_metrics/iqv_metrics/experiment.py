@@ -182,6 +182,7 @@ def node_parameters(
     convention: str = "enu",
     command_timeout: float = 1.0,
     qos_depth: int = 1000,
+    clock_every: int = 1,
 ) -> dict[str, dict[str, Any]]:
     """{node key: ros__parameters} for the scenario (every accepted scenario key honoured)."""
     raw = scenario.raw
@@ -209,6 +210,7 @@ def node_parameters(
         "command_timeout": float(command_timeout),
         "qos_depth": int(qos_depth),
         "wait_for_subscribers": 1,  # the experiment's recorder
+        "clock_every": int(clock_every),
         **frames,
     }
     trajectory = {
@@ -661,6 +663,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--frames", choices=("enu", "ned"), default="enu", help="frame convention of the topics")
     ap.add_argument("--domain-id", default=None, help="ROS_DOMAIN_ID for the run: a number or 'auto'")
     ap.add_argument("--command-timeout", type=float, default=1.0, help="simulator's command timeout (s)")
+    ap.add_argument("--clock-every", type=int, default=1, metavar="N",
+                    help="the simulator publishes /clock every N steps (odometry every step; default 1)")
     ap.add_argument("--out", type=Path, default=None, help="output directory (default out/experiments/...)")
     ap.add_argument("--compare-offline", action="store_true", help="also run the offline sampled engine")
     ap.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -687,6 +691,7 @@ def main(argv: list[str] | None = None) -> int:
         result = run_experiment(
             args.scenario, args.set, args.out, pacing=args.pacing, real_time_factor=args.real_time_factor,
             convention=args.frames, domain_id=domain, command_timeout=args.command_timeout,
+            param_overrides={"sim": {"clock_every": args.clock_every}} if args.clock_every != 1 else None,
             record=not args.no_record, recording=args.record, overwrite=args.overwrite)
     except ValueError as exc:
         print(f"iqv-experiment: {exc}", file=sys.stderr)

@@ -20,7 +20,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from rclpy.clock import Clock, ClockType
+from rclpy.clock import Clock, ClockType, JumpThreshold
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -93,7 +94,11 @@ class TrajectoryNode(Node):
         if not sim_time and self.start_ns == 0:
             self.start_ns = self.get_clock().now().nanoseconds
         if sim_time:
-            self.sub_clock = self.create_subscription(ClockMsg, "/clock", self._on_clock, CLOCK_SUB_QOS)
+            # Every /clock message moves the node's clock (its TimeSource subscribes): a jump
+            # callback on any forward or backward change avoids a second /clock subscription.
+            threshold = JumpThreshold(min_forward=Duration(nanoseconds=1), min_backward=Duration(nanoseconds=-1),
+                                      on_clock_change=True)
+            self._jump = self.get_clock().create_jump_callback(threshold, post_callback=self._on_jump)
         else:
             self.timer = self.create_timer(self.sample_period, self._on_timer,
                                            clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -140,8 +145,8 @@ class TrajectoryNode(Node):
         self._cache.clear()
         self._next_j = 0
 
-    def _on_clock(self, msg: ClockMsg) -> None:
-        self._on_time(conv.stamp_ns(msg.clock))
+    def _on_jump(self, _jump: Any) -> None:
+        self._on_time(self.get_clock().now().nanoseconds)
 
     def _on_timer(self) -> None:
         self._on_time(self.get_clock().now().nanoseconds)

@@ -29,6 +29,7 @@ from typing import Any
 
 import rclpy.logging
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -184,6 +185,10 @@ class VesselSimNode(Node):
                                         minimum=1e-3, maximum=60.0)
         depth = declare(self, "qos_depth", 100, "Keep-last depth of odom and wrench_applied (reliable, transient-local).",
                         "messages", read_only=True, minimum=1, maximum=100000)
+        self.clock_every = declare(self, "clock_every", 1,
+                                   "Publish /clock every this many steps (1: every step; odometry is always "
+                                   "published every step and carries the exact stamp).", "steps",
+                                   read_only=True, minimum=1, maximum=1000)
         self.diag_period = declare(self, "diagnostics_period", 1.0, "Wall period of /diagnostics.", "s",
                                    read_only=True, minimum=0.01, maximum=3600.0)
         self.convention, world_id, body_id = declare_frame_parameters(self)
@@ -230,10 +235,15 @@ class VesselSimNode(Node):
         self._wall_end: float | None = None
 
         # --- interfaces ---
-        self.pub_clock = self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
-        self.pub_odom = self.create_publisher(Odometry, "odom", data_qos(depth, transient_local=True))
-        self.pub_applied = self.create_publisher(WrenchStamped, "wrench_applied", data_qos(depth, transient_local=True))
-        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
+        # Publishers without the default QoS-event handlers: each is a waitable that the executor
+        # re-adds to its wait set on every wake-up (one per step here); subscribers keep theirs.
+        quiet = PublisherEventCallbacks(use_default_callbacks=False)
+        self.pub_clock = self.create_publisher(ClockMsg, "/clock", CLOCK_QOS, event_callbacks=quiet)
+        self.pub_odom = self.create_publisher(Odometry, "odom", data_qos(depth, transient_local=True),
+                                              event_callbacks=quiet)
+        self.pub_applied = self.create_publisher(WrenchStamped, "wrench_applied", data_qos(depth, transient_local=True),
+                                                 event_callbacks=quiet)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS, event_callbacks=quiet)
         self.sub_cmd = self.create_subscription(WrenchStamped, "wrench_cmd", self._on_command, data_qos(10))
         self.odom_msg = conv.new_odometry(world_id, body_id)
         self.applied_msg = conv.new_wrench(body_id)
@@ -279,7 +289,8 @@ class VesselSimNode(Node):
         s = self.s
         conv.fill_odometry(self.odom_msg, ns, self.convention, s[0], s[1], s[2], s[3], s[4], s[5])
         self.pub_odom.publish(self.odom_msg)
-        self.pub_clock.publish(self.clock_msg)
+        if self.k % self.clock_every == 0 or not self.started or self.done:
+            self.pub_clock.publish(self.clock_msg)
 
     def _begin(self) -> None:
         self.started = True
