@@ -617,6 +617,9 @@ def run_experiment(
 def _report(result: ExperimentResult, offline: dict[str, float] | None) -> str:
     sc = result.scenario
     lines = [f"scenario {sc.name}: {sc.steps} steps of {sc.dt} s through the node set ({result.out_dir})"]
+    if sc.coupling != "sampled":
+        lines.append(f"note: the scenario's coupling is {sc.coupling}; the node set is a digital controller "
+                     "(the sampled coupling), so compare with the offline sampled run")
     if result.diverged_at is not None:
         lines.append(f"diverged at t = {result.diverged_at} s")
     if result.error:

@@ -29,6 +29,7 @@ from typing import Any
 
 import rclpy.logging
 from rclpy.clock import Clock, ClockType
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -258,6 +259,7 @@ class VesselSimNode(Node):
                                               autostart=self.started)
             self._rt_next = None
         self.diag_timer = self.create_timer(self.diag_period, self.publish_diagnostics, clock=self._steady)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         self.get_logger().info(
             f"vessel {self.vessel.name} from {self.vessel_path}, dt = {self.dt} s, pacing {self.pacing}"
             + (f" x{self.rtf}" if self.pacing == "realtime" else "")
@@ -411,6 +413,15 @@ class VesselSimNode(Node):
                 self.stats["timeouts"] += 1
                 self._warn("rt_timeout", f"no command for {(self.stamp - self.cmd_stamp) * 1e-9:.3f} s")
         self._advance()
+
+    def _on_set_parameters(self, params: list[Any]) -> SetParametersResult:
+        """Runtime changes: command_timeout and startup_republish_period (ranges checked by rclpy)."""
+        for p in params:
+            if p.name == "command_timeout":
+                self.command_timeout = float(p.value)
+            elif p.name == "startup_republish_period":
+                self.republish_period = float(p.value)
+        return SetParametersResult(successful=True)
 
     # ------------------------------------------------------------- statistics
     def run_stats(self) -> dict[str, Any]:
