@@ -47,7 +47,7 @@ def test_kill_and_restart_the_controller(tmp_path):
         # restart: control resumes, at full lockstep speed again
         second = exp.start("controller")
         end_ns = sc.steps * dt_ns
-        wait_for(lambda: rec.last_ns["applied"] >= end_ns, 120.0, "the end of the run after the restart")
+        wait_for(lambda: rec.last_ns["internals"] >= end_ns, 120.0, "the end of the run after the restart")
         timeouts_end = int(wait_for(lambda: rec.diagnostics_of("vessel_sim").get("done") == "True"
                                     and rec.diagnostics_of("vessel_sim"), 10.0, "final statistics")["timeouts"])
         # the restarted controller answered every step after it joined (a few timeouts while it started)

@@ -209,7 +209,7 @@ def node_parameters(
         "real_time_factor": float(real_time_factor),
         "command_timeout": float(command_timeout),
         "qos_depth": int(qos_depth),
-        "wait_for_subscribers": 1,  # the experiment's recorder
+        "wait_for_subscribers": 2,  # odom: the controller and the experiment's recorder
         "clock_every": int(clock_every),
         **frames,
     }
@@ -277,7 +277,7 @@ def cdr_stamp_ns(data: bytes) -> int:
 class Recorder:
     """Subscribes (raw, so the callbacks are cheap) and keeps every message of the run."""
 
-    def __init__(self, node: Any) -> None:
+    def __init__(self, node: Any, applied: bool = True) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import WrenchStamped
         from nav_msgs.msg import Odometry
@@ -294,6 +294,8 @@ class Recorder:
         self.last_ns: dict[str, int] = {"odom": -1, "internals": -1, "applied": -1}
         self.types = {"odom": Odometry, "internals": JointState, "applied": WrenchStamped}
         topics = {"odom": "odom", "internals": "controller/internals", "applied": "wrench_applied"}
+        if not applied:  # without plant saturation the applied wrench is the commanded one (in internals)
+            del topics["applied"]
         self.topics = topics
         self.subs = [
             node.create_subscription(self.types[k], topics[k], self._cb(k), qos, raw=True) for k in topics
@@ -341,7 +343,8 @@ class Recorder:
         return [deserialize_message(b, self.types[key]) for b in self.raw[key]]
 
     def series(self) -> SeriesResult:
-        return build_series(self.messages("odom"), self.messages("internals"), self.messages("applied"))
+        applied = self.messages("applied") if "applied" in self.topics else None
+        return build_series(self.messages("odom"), self.messages("internals"), applied)
 
 
 # ---------------------------------------------------------------------------
@@ -412,6 +415,9 @@ class Experiment:
         }
         self._manifest_extra = {"scenario_file": scenario_file, "pacing": pacing, "frame_convention": convention,
                                 "real_time_factor": float(real_time_factor)}
+        if getattr(self, "record", False):  # recorder_node listens too: hold the start for both recorders
+            self.params["sim"]["wait_for_subscribers"] = 3
+            self.params["controller"]["wait_for_subscribers"] = 2
         for key, extra in (param_overrides or {}).items():
             self.params[key].update(extra)
         self.env = node_environment(domain_id)
@@ -442,7 +448,8 @@ class Experiment:
         self._context = rclpy.Context()
         rclpy.init(context=self._context, domain_id=self.domain_id, signal_handler_options=SignalHandlerOptions.NO)
         self._ros_node = rclpy.create_node("iqv_experiment", context=self._context)
-        self.recorder = Recorder(self._ros_node)
+        # wrench_applied equals the command unless the plant saturates: one stream less to carry
+        self.recorder = Recorder(self._ros_node, applied=self.scenario.plant_saturation)
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self._ros_node)
         self._thread = threading.Thread(target=self._spin, daemon=True)
@@ -516,7 +523,8 @@ class Experiment:
             while True:
                 time.sleep(0.05)
                 now = time.monotonic()
-                if rec.last_ns["applied"] >= end_ns and rec.last_ns["internals"] >= end_ns:
+                applied_done = rec.last_ns["applied"] >= end_ns or "applied" not in rec.topics
+                if applied_done and rec.last_ns["internals"] >= end_ns and rec.last_ns["odom"] >= end_ns:
                     completed = True
                     break
                 sim_diag = rec.diagnostics_of(NODES["sim"][2])

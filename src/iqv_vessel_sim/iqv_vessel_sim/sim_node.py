@@ -178,9 +178,9 @@ class VesselSimNode(Node):
                                            "Start-up handshake: re-publish t_0 until a command answers it.",
                                            read_only=True)
         self.wait_subscribers = declare(self, "wait_for_subscribers", 0,
-                                        "Start-up handshake: also wait until wrench_applied has this many matched "
-                                        "subscriptions (recorders), so that no sample is lost.", "subscriptions",
-                                        read_only=True, minimum=0, maximum=100)
+                                        "Start-up handshake: also wait until odom has this many matched "
+                                        "subscriptions (the controller and any recorders), so that no sample is "
+                                        "lost.", "subscriptions", read_only=True, minimum=0, maximum=100)
         self.republish_period = declare(self, "startup_republish_period", 0.2,
                                         "Wall period of re-publishing t_0 during the handshake.", "s",
                                         minimum=1e-3, maximum=60.0)
@@ -285,12 +285,16 @@ class VesselSimNode(Node):
             self._last_warn[key] = now
             self.get_logger().warning(text)
 
-    def _publish_state(self) -> None:
+    def _publish_state(self, applied: WrenchStamped | None = None) -> None:
+        """Odometry of t_k first (it starts the controller's work), then the wrench applied over the
+        step just integrated, then /clock."""
         ns = self.stamp
         conv.set_stamp(self.clock_msg.clock, ns)
         s = self.s
         conv.fill_odometry(self.odom_msg, ns, self.convention, s[0], s[1], s[2], s[3], s[4], s[5])
         self.pub_odom.publish(self.odom_msg)
+        if applied is not None:
+            self.pub_applied.publish(applied)
         if self.k % self.clock_every == 0 or not self.started or self.done:
             self.pub_clock.publish(self.clock_msg)
 
@@ -313,8 +317,8 @@ class VesselSimNode(Node):
         tau_u, tau_r = self._applied(*self.cmd)
         ns = self.stamp
         conv.fill_wrench(self.applied_msg, ns, self.convention, tau_u, tau_r)
-        self.pub_applied.publish(self.applied_msg)
         if self.n_steps is not None and self.k >= self.n_steps:
+            self.pub_applied.publish(self.applied_msg)
             self._finish_run()
             return
         self.s = self.plant.step(self.t, self.s, tau_u, tau_r, self.dt, self.step_fn)
@@ -322,11 +326,12 @@ class VesselSimNode(Node):
         self.stats["steps"] = self.k
         self.have_cmd_k = False
         if not is_state_sane(self.s):
+            self.pub_applied.publish(self.applied_msg)
             self.diverged_at = self.t
             self.get_logger().error(f"diverged at t = {self.t:.6g} s (state {self.s}); stopped advancing")
             self._finish_run()
             return
-        self._publish_state()
+        self._publish_state(self.applied_msg)
         self._wait_since = time.monotonic()
 
     def _finish_run(self) -> None:
@@ -353,8 +358,8 @@ class VesselSimNode(Node):
         if w.stamp_ns == ns:
             if self.have_cmd_k:
                 return  # a duplicate answer (e.g. to a re-published t_0)
-            if not self.started and self.pub_applied.get_subscription_count() < self.wait_subscribers:
-                self._warn("subscribers", f"waiting for {self.wait_subscribers} subscriber(s) of wrench_applied")
+            if not self.started and self.pub_odom.get_subscription_count() < self.wait_subscribers:
+                self._warn("subscribers", f"waiting for {self.wait_subscribers} subscriber(s) of odom")
                 return  # answered again when t_0 is re-published
             self.cmd = (w.tau_u, w.tau_r)
             self.cmd_stamp = w.stamp_ns
