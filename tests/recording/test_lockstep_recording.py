@@ -89,7 +89,9 @@ def test_open_loop_controller_rerun_reproduces_the_recorded_commands(lockstep_ru
 
     params = lockstep_run.out_dir / "params" / "iqv_controller.yaml"
     exe = executable_path("iqv_controller", "controller_node")
-    ctrl = subprocess.Popen([str(exe), "--ros-args", "--params-file", str(params)], env=child_env(),
+    # the run's parameters; only the start-up wait for the run's recorders does not apply here
+    ctrl = subprocess.Popen([str(exe), "--ros-args", "--params-file", str(params), "-p", "wait_for_subscribers:=0"],
+                            env=child_env(),
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     replay = None
     try:
@@ -101,7 +103,9 @@ def test_open_loop_controller_rerun_reproduces_the_recorded_commands(lockstep_ru
         spin = lambda: ros_node.test_executor.spin_once(timeout_sec=0.02)  # noqa: E731
         wait_until(lambda: replay.proc.poll() is not None, 60.0, spin, "the replay to finish")
         assert replay.wait() == 0, replay.output
-        wait_until(lambda: set(recorded) <= set(got), 10.0, spin, "the controller's last commands")
+        end = time.monotonic() + 10.0
+        while not set(recorded) <= set(got) and time.monotonic() < end:
+            spin()
     finally:
         if replay is not None:
             replay.kill()
@@ -111,7 +115,9 @@ def test_open_loop_controller_rerun_reproduces_the_recorded_commands(lockstep_ru
         except subprocess.TimeoutExpired:
             ctrl.kill()
             out, _ = ctrl.communicate()
-    assert set(recorded) <= set(got), (len(recorded), len(got), out[-2000:])
+    missing = sorted(set(recorded) - set(got))
+    assert not missing, (f"{len(missing)} of {len(recorded)} samples unanswered, first {missing[:5]}",
+                         out[-3000:], replay.output[-2000:] if replay is not None else "")
     worst = 0.0
     for stamp, values in recorded.items():
         for name in ("tau_u", "tau_r", "S1", "S2", "f_u_hat", "f_zeta3_hat"):
