@@ -35,7 +35,7 @@ import os
 import re
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any, Callable, Iterable, Mapping, Sequence
 
@@ -765,8 +765,3 @@ class Rosbag2McapWriter:
 
     def _fail(self, exc: RecordingError) -> None:
         self._failed = exc
-
-
-def split_time_ns(ns: int) -> tuple[int, int]:
-    """(sec, nanosec) of a non-negative time in ns."""
-    return int(ns) // 1_000_000_000, int(ns) % 1_000_000_000

@@ -25,7 +25,7 @@ import struct
 import subprocess
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterator, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
@@ -467,9 +467,3 @@ def reference_key(manifest: Mapping[str, Any]) -> str | None:
         return None
     short = {"constant": "const", "sinusoids": "var"}.get(dtype, dtype)
     return f"{coupling}/{vehicle}/{traj}/{short}"
-
-
-def iter_topics(rec: Recording) -> Iterator[tuple[str, str, int]]:
-    counts = rec.message_counts()
-    for topic, type_name in sorted(rec.topic_types().items()):
-        yield topic, type_name, counts.get(topic, 0)
