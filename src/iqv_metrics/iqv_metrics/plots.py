@@ -214,7 +214,7 @@ def _desired_vs_real(ax: Axes, runs: Sequence[PlotRun], real: str, desired: str,
     ax.set_xlabel("t [s]")
     ax.set_ylabel(f"${sym}$ [{unit}]")
     ax.set_title(title)
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=3, frameon=False)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.27), ncol=3, frameon=False)
 
 
 def panel_d(ax: Axes, runs: Sequence[PlotRun]) -> None:
@@ -332,9 +332,11 @@ def panel_energy(axes: Sequence[Axes], runs: Sequence[PlotRun]) -> None:
         vals = [100.0 * e.shares[k] for k, _ in keys]
         bars = ax2.bar(x + (i - (len(have) - 1) / 2) * width, vals, width, color=_color(i), label=r.label)
         for b, v in zip(bars, vals):
-            ax2.annotate("0 %" if abs(v) < 1e-6 else f"{v:.3g} %", (b.get_x() + b.get_width() / 2, v), ha="center",
-                         va="bottom" if v >= 0 else "top", fontsize=8)
+            ax2.annotate("0 %" if abs(v) < 1e-6 else f"{v:.3g} %", (b.get_x() + b.get_width() / 2, max(v, 0.0)),
+                         ha="center", va="bottom", fontsize=8 if len(have) == 1 else 7,
+                         rotation=0 if len(have) == 1 else 90)
     ax2.axhline(0.0, color="k", linewidth=0.8)
+    ax2.set_ylim(top=max(ax2.get_ylim()[1], 112.0))  # room for the labels above the bars
     ax2.set_xticks(x, [n for _, n in keys])
     ax2.set_ylabel("share of $K_m$ [%]")
     ax2.set_title(r"time means as a share of $K_m$ (the $\zeta$ shares sum to 100 %)")
