@@ -93,6 +93,139 @@ def node_set_figures() -> None:
           " step wakes 3-4 processes)")
 
 
+# ---------------------------------------------------------------------------
+# Recording and evaluation (issue 4)
+# ---------------------------------------------------------------------------
+def _bench_publisher(topic: str, count: int, rate: float, depth: int) -> None:
+    """Child process of recording_figures: publish ``count`` std_msgs/Header at ``rate`` msgs/s
+    (0 = as fast as possible), reliable keep-last ``depth``, once the recorder has matched."""
+    import rclpy
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Header
+
+    rclpy.init()
+    node = rclpy.create_node("iqv_bench_publisher")
+    pub = node.create_publisher(Header, topic, QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                                                          history=HistoryPolicy.KEEP_LAST))
+    end = time.monotonic() + 30.0
+    while pub.get_subscription_count() == 0 and time.monotonic() < end:
+        time.sleep(0.02)
+    time.sleep(0.5)
+    msg = Header()
+    msg.frame_id = "bench"
+    batch = max(1, int(rate / 500)) if rate > 0 else count
+    t0 = time.perf_counter()
+    k = 0
+    while k < count:
+        for _ in range(min(batch, count - k)):
+            msg.stamp.sec = k
+            pub.publish(msg)
+            k += 1
+        if rate > 0:
+            ahead = t0 + k / rate - time.perf_counter()
+            if ahead > 0:
+                time.sleep(ahead)
+    elapsed = time.perf_counter() - t0
+    print(f"published {count} {elapsed:.6f}", flush=True)
+    time.sleep(1.0)  # let the reliable reader fetch the tail
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def _recorder_run(tmp: Path, rate: float, count: int, depth: int, env: dict[str, str]) -> dict[str, float]:
+    import signal
+    import subprocess
+
+    from iqv_metrics.recording import read_recording
+
+    out = tmp / f"bench-{int(rate)}.mcap"
+    rec = subprocess.Popen(
+        [sys.executable, "-m", "iqv_metrics.recorder_node", "--ros-args", "-p", f"output:={out}",
+         "-p", "topics:=['/iqv_bench']", "-p", f"qos_depth:={depth}"],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        pub = subprocess.run(
+            [sys.executable, "-c", "import sys; sys.path.insert(0, sys.argv[1]); import benchmark; "
+             "benchmark._bench_publisher('/iqv_bench', int(sys.argv[2]), float(sys.argv[3]), int(sys.argv[4]))",
+             str(Path(__file__).resolve().parent), str(count), str(rate), str(depth)],
+            env=env, capture_output=True, text=True, timeout=300)
+        rec.send_signal(signal.SIGINT)
+        log, _ = rec.communicate(timeout=60)
+    finally:
+        if rec.poll() is None:
+            rec.kill()
+    line = next((ln for ln in pub.stdout.splitlines() if ln.startswith("published")), None)
+    if line is None or rec.returncode != 0:
+        raise RuntimeError(f"benchmark run failed:\n{pub.stdout}{pub.stderr}\n{log}")
+    published_s = float(line.split()[2])
+    r = read_recording(out)
+    seqs = sorted({m.sequence for m in r.messages})
+    times = [m.log_time for m in r.messages]
+    span = (max(times) - min(times)) * 1e-9 if len(times) > 1 else float("nan")
+    return {
+        "published": count,
+        "publish_rate": count / published_s,
+        "recorded": len(r.messages),
+        "dropped": count - len(set(seqs) & set(range(1, count + 1))),
+        "recorded_rate": len(r.messages) / span if span > 0 else float("nan"),
+        "mb": out.stat().st_size / 1e6,
+    }
+
+
+def recording_figures() -> None:
+    """Recorder throughput (small messages, drops counted by publication sequence numbers) and the
+    evaluator's MB/s on a large recording."""
+    import os
+    import random
+    import tempfile
+
+    try:
+        import rclpy  # noqa: F401
+    except ImportError as exc:  # pragma: no cover - outside tools/ros-env
+        print(f"== recording: skipped ({exc}; run inside tools/ros-env) ==")
+        return
+    sys.path.insert(0, str(ROOT / "tests" / "recording"))
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src" / p) for p in
+                                         ("iqv_vessel_sim", "iqv_trajectory", "iqv_controller", "iqv_metrics")]
+                                        + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
+    env.setdefault("ROS_DOMAIN_ID", str(random.Random().randint(150, 230)))
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    depth = 10000
+    print("== recorder_node throughput: std_msgs/Header (~20 B) on one topic, reliable, keep-last "
+          f"{depth} on both sides; drops = sequence numbers 1..N missing from the file ==")
+    with tempfile.TemporaryDirectory(prefix="iqv-bench-rec-") as tmp:
+        for rate, count in ((20000.0, 200_000), (40000.0, 200_000), (0.0, 200_000)):
+            try:
+                f = _recorder_run(Path(tmp), rate, count, depth, env)
+            except (RuntimeError, OSError) as exc:
+                print(f"  rate {rate:g}: failed: {exc}")
+                continue
+            target = f"{rate:,.0f} msgs/s paced" if rate > 0 else "as fast as the publisher can"
+            print(f"  {target:<24} published {f['published']:,} at {f['publish_rate']:,.0f} msgs/s; recorded "
+                  f"{f['recorded']:,} ({f['recorded_rate']:,.0f} msgs/s by receive time), dropped {f['dropped']:,}"
+                  + ("  (target: 20,000 msgs/s, no drops)" if rate == 20000.0 else ""))
+
+    from iqv_metrics.evaluate_cli import evaluate_recording
+    from iqv_metrics.recording import read_recording
+    from synth import short_scenario, write_run
+
+    duration = 2000.0
+    print(f"== iqv-metrics on a large recording: Kambara cycloid, T = {duration:g} s, dt = 0.03 s "
+          "(odom, controller/internals, wrench_applied, /clock) ==")
+    with tempfile.TemporaryDirectory(prefix="iqv-bench-eval-") as tmp:
+        path = Path(tmp) / "large.mcap"
+        write_run(path, short_scenario("kambara_cycloid_var", duration=duration), chunk_size=768 * 1024)
+        mb = path.stat().st_size / 1e6
+        n_msgs = len(read_recording(path).messages)
+        read_s = best_of(lambda: read_recording(path), 3)
+        eval_s = best_of(lambda: evaluate_recording(path), 3)
+        samples = int(round(duration / 0.03)) + 1
+        print(f"  {mb:.1f} MB, {n_msgs:,} messages: read {read_s:.2f} s ({mb / read_s:.0f} MB/s); "
+              f"read + decode + series + metrics {eval_s:.2f} s -> {mb / eval_s:.1f} MB/s, "
+              f"{samples / eval_s:,.0f} samples/s")
+
+
 SECTIONS: dict[str, Callable[[], None]] = {"offline": offline_figures, "nodes": node_set_figures,
                                          "recording": recording_figures}
 
