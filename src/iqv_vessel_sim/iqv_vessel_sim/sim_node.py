@@ -255,8 +255,11 @@ class VesselSimNode(Node):
         self.watch_timer = self.create_timer(0.02, self._on_watch, clock=self._steady)
         self.rt_timer = None
         if self.pacing == "realtime":
-            self.rt_timer = self.create_timer(self.dt / self.rtf, self._on_rt_tick, clock=self._steady,
-                                              autostart=self.started)
+            # A fine timer checked against the ideal schedule t_wall = start + k dt / rtf: a periodic
+            # timer of one step's period drifts late by the executor's latency on every tick.
+            period = self.dt / self.rtf
+            self.rt_timer = self.create_timer(max(min(period / 4.0, 0.002), 0.00025), self._on_rt_tick,
+                                              clock=self._steady, autostart=self.started)
             self._rt_next = None
         self.diag_timer = self.create_timer(self.diag_period, self.publish_diagnostics, clock=self._steady)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -407,8 +410,13 @@ class VesselSimNode(Node):
         period = self.dt / self.rtf
         if self._rt_next is None:
             self._rt_next = now
-        if now - self._rt_next > period:
-            self.stats["overruns"] += 1  # this tick came more than a period late
+        late = now - self._rt_next
+        if late < 0.0:
+            return  # not due yet
+        if late > period:
+            self.stats["overruns"] += 1  # this step came more than a period late
+            if late > 5.0 * period:
+                self._rt_next = now  # far behind (a stall): resume the schedule from now, no burst
         self._rt_next += period
         if not self.have_cmd_k:
             self.stats["deadline_misses"] += 1
