@@ -22,7 +22,7 @@ from iqv_vessel_sim.disturbances import OceanCurrent
 from iqv_vessel_sim.model import VesselParams, kinetic_energy
 from iqv_vessel_sim.quasi_velocity import kinetic_energy_split, zeta_from_nu
 
-from .metrics import time_mean
+from .metrics import time_mean, water_relative
 
 FloatArray = NDArray[np.float64]
 
@@ -72,17 +72,6 @@ def energy_split_series(vessel: VesselParams, u: FloatArray, v: FloatArray, r: F
         "E_r": 0.5 * vessel.m33 * r * r,
         "E_coupling_nu": vessel.m23 * v * r,
     }
-
-
-def water_relative(series: Mapping[str, FloatArray], current: OceanCurrent | None) -> tuple[FloatArray, FloatArray]:
-    """(u_r, v_r) = (u, v) - R(psi)^T [V_x, V_y]: the velocity relative to the water, as K_m uses it."""
-    u = np.asarray(series["u"], dtype=float)
-    v = np.asarray(series["v"], dtype=float)
-    if current is None or current.is_zero:
-        return u, v
-    psi = np.asarray(series["psi"], dtype=float)
-    c, s = np.cos(psi), np.sin(psi)
-    return u - (c * current.V_x + s * current.V_y), v - (-s * current.V_x + c * current.V_y)
 
 
 def energy_split(series: Mapping[str, FloatArray], vessel: VesselParams,

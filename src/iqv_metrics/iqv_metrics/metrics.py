@@ -78,6 +78,19 @@ def kinetic_energy_series(p: VesselParams, u: FloatArray, v: FloatArray, r: Floa
     return np.asarray(kinetic_energy(p, u, v, r), dtype=float)
 
 
+def water_relative(series: Mapping[str, FloatArray], current: OceanCurrent | None) -> tuple[FloatArray, FloatArray]:
+    """(u_r, v_r) = (u, v) - R(psi)^T [V_x, V_y]: the velocity relative to the water (m/s)."""
+    u = np.asarray(series["u"], dtype=float)
+    v = np.asarray(series["v"], dtype=float)
+    if current is None or current.is_zero:
+        return u, v
+    if "psi" not in series:
+        raise ValueError("metrics: with a current, the time series needs psi (for the relative velocity)")
+    psi = np.asarray(series["psi"], dtype=float)
+    c, s = np.cos(psi), np.sin(psi)
+    return u - (c * current.V_x + s * current.V_y), v - (-s * current.V_x + c * current.V_y)
+
+
 def compute_metrics(
     series: Mapping[str, FloatArray], vessel: VesselParams, current: OceanCurrent | None = None
 ) -> dict[str, float]:
@@ -93,16 +106,9 @@ def compute_metrics(
     t = np.asarray(series["t"], dtype=float)
     if np.any(np.diff(t) < 0):
         raise ValueError("metrics: time stamps must be non-decreasing")
-    u, v, r = (np.asarray(series[k], dtype=float) for k in ("u", "v", "r"))
+    u, r = np.asarray(series["u"], dtype=float), np.asarray(series["r"], dtype=float)
     x_E, y_E = np.asarray(series["x_E"]), np.asarray(series["y_E"])
-    u_r, v_r = u, v
-    if current is not None and not current.is_zero:
-        if "psi" not in series:
-            raise ValueError("metrics: with a current, the time series needs psi (for the relative velocity)")
-        psi = np.asarray(series["psi"], dtype=float)
-        c, s = np.cos(psi), np.sin(psi)
-        u_r = u - (c * current.V_x + s * current.V_y)
-        v_r = v - (-s * current.V_x + c * current.V_y)
+    u_r, v_r = water_relative(series, current)
     out = {
         "MIA_xE": mia(x_E, t),
         "MIA_yE": mia(y_E, t),

@@ -29,8 +29,8 @@ from iqv_vessel_sim.ros_conversions import NS_PER_S, decode_odometry, decode_wre
 
 from . import engine
 
-#: The engine's logged signal names first (COMMON_SIGNALS then the controller's own).
-SIGNAL_ORDER: tuple[str, ...] = tuple(getattr(engine, "COMMON_SIGNALS", ()) or getattr(engine, "SIGNALS", ()))
+#: The engine's common signal names come first, in its order; the controller's own follow.
+SIGNAL_ORDER: tuple[str, ...] = engine.COMMON_SIGNALS
 
 
 def _stamp(msg: Any) -> int:
