@@ -54,7 +54,7 @@ from iqv_vessel_sim.validation import require_vector
 from iqv_vessel_sim.ros_params import declare, parameter_error, run_node
 from iqv_vessel_sim.sim_node import DIAGNOSTICS_QOS, data_qos, declare_frame_parameters, declare_vessel_parameters
 
-from .factory import CONTROLLER_TYPES, controller_from_config
+from .factory import CONTROLLER_TYPES, controller_from_config, sensed_velocity
 from .iqv import GAMMA_MODES, INTEGRAL_INITS, POSITIVE_GAINS, SAMPLED_ORDERS, IqvGains
 
 WARN_THROTTLE_S = 2.0
@@ -353,10 +353,7 @@ class ControllerNode(Node):
             if abs(gap - self.dt_ns) > 1 and 0 < gap <= 5 * self.dt_ns:
                 dt = gap * 1e-9  # irregular odometry (a real driver): integrate over the real interval
         ref = reference_from_point(point, t)
-        u, v = odom.u, odom.v
-        if self.measured_velocity == "water" and not self.current.is_zero:
-            vc_u, vc_v = self.current.in_body(odom.psi)
-            u, v = u - vc_u, v - vc_v
+        u, v = sensed_velocity(self.measured_velocity, self.current, odom.psi, odom.u, odom.v)
         out = self.controller.sampled_step(odom.x, odom.y, odom.psi, u, v, odom.r, ref, self.states, dt)
         if not (math.isfinite(out.tau_u) and math.isfinite(out.tau_r) and all(map(math.isfinite, out.states))):
             self.stats["nonfinite_outputs"] += 1

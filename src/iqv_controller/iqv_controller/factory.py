@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
+from iqv_vessel_sim.disturbances import OceanCurrent
 from iqv_vessel_sim.model import VesselParams
 from iqv_vessel_sim.validation import check_keys, require_choice, require_number
 
@@ -32,6 +33,16 @@ CL_KEYS = ("type", "W", "gains", "anti_windup", "measured_velocity")
 MEASURED_VELOCITIES = ("ground", "water")
 
 Controller = IqvController | ClController
+
+
+def sensed_velocity(
+    measured_velocity: str, current: OceanCurrent, psi: float, u: float, v: float
+) -> tuple[float, float]:
+    """(u, v) as the controller's sensor gives them: over ground, or through the water (nu - R^T V)."""
+    if measured_velocity == "water" and not current.is_zero:
+        vc_u, vc_v = current.in_body(psi)
+        return u - vc_u, v - vc_v
+    return u, v
 
 
 def controller_from_config(vessel: VesselParams, cfg: Mapping[str, Any], where: str = "controller") -> Controller:

@@ -17,9 +17,8 @@ from typing import Any, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from iqv_controller.factory import Controller
+from iqv_controller.factory import Controller, sensed_velocity
 from iqv_trajectory.reference import Reference, ReferenceGenerator
-from iqv_vessel_sim.disturbances import OceanCurrent
 from iqv_vessel_sim.integrators import get_integrator
 from iqv_vessel_sim.plant import Plant, is_state_sane
 
@@ -90,14 +89,6 @@ def run(scenario: Scenario) -> RunResult:
     return result
 
 
-def measured_velocity(controller: Controller, current: OceanCurrent, psi: float, u: float, v: float) -> tuple[float, float]:
-    """(u, v) as the controller's sensor gives them: over ground, or through the water (nu - R^T V)."""
-    if controller.measured_velocity == "water" and not current.is_zero:
-        vc_u, vc_v = current.in_body(psi)
-        return u - vc_u, v - vc_v
-    return u, v
-
-
 def _initial_state(scenario: Scenario) -> list[float]:
     return list(scenario.start_pose) + list(scenario.start_velocity)
 
@@ -113,7 +104,7 @@ def _run_sampled(scenario: Scenario, controller: Controller) -> tuple[list[tuple
     for k in range(n + 1):
         t = k * dt
         ref = refgen(t)
-        um, vm = measured_velocity(controller, scenario.current, s[2], s[3], s[4])
+        um, vm = sensed_velocity(controller.measured_velocity, scenario.current, s[2], s[3], s[4])
         out = controller.sampled_step(s[0], s[1], s[2], um, vm, s[5], ref, states, dt)
         states = out.states
         applied = plant_input(scenario, out.tau_u, out.tau_r)
@@ -134,7 +125,7 @@ def _run_continuous(scenario: Scenario, controller: Controller) -> tuple[list[tu
 
     def evaluate(t: float, y: Sequence[float]) -> tuple[Reference, Any, bool, bool]:
         ref = refgen(t)
-        um, vm = measured_velocity(controller, scenario.current, y[2], y[3], y[4])
+        um, vm = sensed_velocity(controller.measured_velocity, scenario.current, y[2], y[3], y[4])
         out, sat_u, sat_r = controller.output(y[0], y[1], y[2], um, vm, y[5], ref, y[6:])
         return ref, out, sat_u, sat_r
 
@@ -145,7 +136,7 @@ def _run_continuous(scenario: Scenario, controller: Controller) -> tuple[list[tu
         return d_plant + list(controller.rates(out, sat_u, sat_r))
 
     s0 = _initial_state(scenario)
-    um0, vm0 = measured_velocity(controller, scenario.current, s0[2], s0[3], s0[4])
+    um0, vm0 = sensed_velocity(controller.measured_velocity, scenario.current, s0[2], s0[3], s0[4])
     y = s0 + controller.start_states(s0[0], s0[1], s0[2], um0, vm0, s0[5], refgen(0.0))
     rows = []
     for k in range(n + 1):
