@@ -1,7 +1,6 @@
 """Running scenarios through iqv_metrics.experiment and the offline engine, for comparison."""
 from __future__ import annotations
 
-import inspect
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -21,8 +20,7 @@ PAPER_SCENARIOS = [
 
 def run_nodes(name: str, tmp: Path, sets: list[str] | None = None, **kwargs: Any) -> experiment.ExperimentResult:
     """One run through the node set (no MCAP recording: the in-process series is what is compared)."""
-    if "record" in inspect.signature(experiment.Experiment.__init__).parameters:
-        kwargs.setdefault("record", False)
+    kwargs.setdefault("record", False)
     kwargs.setdefault("domain_id", fresh_domain())
     t = time.monotonic()
     res = experiment.run_experiment(SCENARIOS / f"{name}.yaml", sets, tmp, **kwargs)

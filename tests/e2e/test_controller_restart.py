@@ -2,7 +2,6 @@
 the last command and says so; a restarted controller resumes control; nothing crashes."""
 from __future__ import annotations
 
-import inspect
 import shutil
 import signal
 import subprocess
@@ -19,10 +18,9 @@ from e2e_util import SCENARIOS
 def test_kill_and_restart_the_controller(tmp_path):
     data, base = load_scenario_dict(SCENARIOS / "kambara_cycloid_var.yaml", ["duration=60"])
     sc = scenario_from_dict(data, base)
-    kwargs = {"record": False} if "record" in inspect.signature(experiment.Experiment.__init__).parameters else {}
     exp = experiment.Experiment(
         sc, base, tmp_path, domain_id=fresh_domain(), command_timeout=0.25,
-        param_overrides={"sim": {"diagnostics_period": 0.2}, "controller": {"diagnostics_period": 0.2}}, **kwargs)
+        param_overrides={"sim": {"diagnostics_period": 0.2}, "controller": {"diagnostics_period": 0.2}}, record=False)
     exp.open()
     rec = exp.recorder
     dt_ns = 30_000_000
@@ -36,13 +34,18 @@ def test_kill_and_restart_the_controller(tmp_path):
         first.popen.send_signal(signal.SIGKILL)
         first.popen.wait(10.0)
         killed_at = rec.last_ns["odom"]
-        time.sleep(2.0)
-        stats = exp.recorder.diagnostics_of("vessel_sim")
-        assert int(stats["timeouts"]) >= 3, stats  # ~8 steps at one per 0.25 s
+        killed_wall = time.monotonic()
+        # Wait for the timeouts to show in /diagnostics (published on wall time; on a loaded machine
+        # DDS may take a moment to notice the dead reader, so poll rather than sleep a fixed time).
+        stats = wait_for(
+            lambda: (d := rec.diagnostics_of("vessel_sim")) and int(d.get("timeouts", "0")) >= 3 and d,
+            30.0, "three lockstep timeouts in the simulator's /diagnostics")
         assert "no command for t" in log_text(sim) and "holding the last command" in log_text(sim)
         during = rec.last_ns["odom"]
+        elapsed = time.monotonic() - killed_wall
         assert during > killed_at, "the simulator must keep advancing on its timeouts"
-        assert during - killed_at < 20 * dt_ns, "... but only one step per timeout"
+        # ... but only one step per timeout of 0.25 s (plus the step in flight at the kill)
+        assert during - killed_at <= (elapsed / 0.25 + 2) * dt_ns, (during - killed_at, elapsed)
         assert sim.alive() and traj.alive()
         # restart: control resumes, at full lockstep speed again
         second = exp.start("controller")

@@ -1,0 +1,20 @@
+"""Acceptance (issue 5): the CL controller through the node set, lockstep, equals the offline sampled
+CL run to 1e-9 relative; swapping the controller is only the scenario's controller block."""
+from __future__ import annotations
+
+import pytest
+
+from e2e_util import describe, max_rel_diff, offline_metrics, run_nodes
+
+
+@pytest.mark.parametrize("name", ["cl_kambara_linear_current", "cl_kambara_cycloid_current"])
+def test_cl_lockstep_run_equals_offline_sampled(name, tmp_path):
+    res = run_nodes(name, tmp_path)
+    assert res.ok, describe(res)
+    assert int(res.sim_stats["timeouts"]) == 0, describe(res)
+    assert int(res.sim_stats["steps"]) == res.scenario.steps
+    assert "MIAC_tu_norm" in res.metrics  # the CL internals reached the series
+    offline = offline_metrics(name)
+    worst, key = max_rel_diff(res.metrics, offline)
+    print(f"{name}: max relative difference {worst:.3g} ({key})")
+    assert worst <= 1e-9, f"{key}: node set {res.metrics[key]!r} vs offline {offline[key]!r}"
