@@ -36,8 +36,8 @@ class IqvGains:
     lambda_2: float = 0.1  # 1/s
     Gamma_1: float = 0.1  # N (constant mode)
     Gamma_2: float = 0.1  # N m (constant mode)
-    beta_1: float = 0.2  # m/s per N... adaptation: f_u_hat' = S1/beta_1
-    beta_2: float = 0.01
+    beta_1: float = 0.2  # m/N, adaptation f_u_hat' = S1/beta_1
+    beta_2: float = 0.01  # rad/(N m), adaptation f_zeta3_hat' = S2/beta_2
     gamma: float = 10.0  # tanh slope, sgn(S) ~ tanh(gamma S)
     gamma_mode: str = "constant"  # "constant" (69)/(70) or "bounds" (46)/(55)
     delta_1: float = 0.1  # N, margin of (46) in bounds mode
