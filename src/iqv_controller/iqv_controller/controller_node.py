@@ -51,7 +51,7 @@ from iqv_trajectory.trajectories import PathSample
 from iqv_vessel_sim import ros_conversions as conv
 from iqv_vessel_sim.disturbances import OceanCurrent
 from iqv_vessel_sim.validation import require_vector
-from iqv_vessel_sim.ros_params import declare, parameter_error, run_node
+from iqv_vessel_sim.node_support import declare, parameter_error, run_node
 from iqv_vessel_sim.sim_node import DIAGNOSTICS_QOS, data_qos, declare_frame_parameters, declare_vessel_parameters
 
 from .factory import CONTROLLER_TYPES, controller_from_config, sensed_velocity
@@ -446,10 +446,6 @@ class ControllerNode(Node):
         self.pub_diag.publish(conv.make_diagnostics(
             self._now_ns(), self.get_fully_qualified_name(), self.vessel.name, level,
             "controlling" if s["samples"] else "waiting", self.run_stats()))
-
-    def finish(self) -> None:
-        # After SIGINT the context is shut down: log through a child logger that has no /rosout publisher.
-        rclpy.logging.get_logger(self.get_logger().name + ".shutdown").info("stopping: " + ", ".join(f"{k} {v}" for k, v in self.run_stats().items()))
 
 
 def main(args: list[str] | None = None) -> int:

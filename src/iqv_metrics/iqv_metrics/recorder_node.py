@@ -18,7 +18,6 @@ says which file and why, and what was written so far stays readable.
 from __future__ import annotations
 
 import importlib
-import signal
 import sys
 import time
 from dataclasses import dataclass, field
@@ -174,18 +173,10 @@ def main(args: list[str] | None = None) -> int:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from rclpy.parameter import Parameter
-    from rclpy.signals import SignalHandlerOptions
     from rcl_interfaces.msg import ParameterDescriptor
+    from iqv_vessel_sim.node_support import init_collecting_stop_signals
 
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop_reason: list[str] = []
-
-    def on_signal(signum: int, _frame: Any) -> None:
-        stop_reason.append(signal.Signals(signum).name)
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
-
+    stop_reason = init_collecting_stop_signals(args)
     node = Node("recorder")
     log = node.get_logger()
     writer: Rosbag2McapWriter | None = None

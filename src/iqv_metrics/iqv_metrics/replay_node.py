@@ -41,7 +41,6 @@ is invalid; SIGINT/SIGTERM stop it cleanly.
 """
 from __future__ import annotations
 
-import signal
 import struct
 import sys
 import time
@@ -144,18 +143,11 @@ def main(args: list[str] | None = None) -> int:
     from rclpy.node import Node
     from rclpy.parameter import Parameter
     from rclpy.qos import QoSProfile, QoSReliabilityPolicy
-    from rclpy.signals import SignalHandlerOptions
     from rcl_interfaces.msg import ParameterDescriptor
     from rosgraph_msgs.msg import Clock
+    from iqv_vessel_sim.node_support import init_collecting_stop_signals
 
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop: list[str] = []
-
-    def on_signal(signum: int, _frame: Any) -> None:
-        stop.append(signal.Signals(signum).name)
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    stop = init_collecting_stop_signals(args)
     node = Node("replay")
     log = node.get_logger()
     status = 0

@@ -30,7 +30,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from iqv_vessel_sim import ros_conversions as conv
-from iqv_vessel_sim.ros_params import declare, parameter_error, run_node, yaml_block
+from iqv_vessel_sim.node_support import declare, parameter_error, run_node, yaml_block
 from iqv_vessel_sim.sim_node import declare_frame_parameters
 
 from .reference import Reference, ReferenceGenerator

@@ -46,7 +46,7 @@ from .disturbances import current_from_config, disturbance_from_config
 from .integrators import INTEGRATORS, get_integrator
 from .model import load_vessel
 from .plant import Plant, is_state_sane
-from .ros_params import declare, parameter_error, run_node, yaml_block
+from .node_support import declare, parameter_error, run_node, yaml_block
 from .validation import require_vector
 
 PACING_MODES = ("lockstep", "realtime")
@@ -459,10 +459,6 @@ class VesselSimNode(Node):
             "running" if self.started else "waiting for controller"))
         self.pub_diag.publish(conv.make_diagnostics(
             self.stamp, f"{self.get_fully_qualified_name()}", self.vessel.name, level, msg, self.run_stats()))
-
-    def finish(self) -> None:
-        # After SIGINT the context is shut down: log through a child logger that has no /rosout publisher.
-        rclpy.logging.get_logger(self.get_logger().name + ".shutdown").info("stopping: " + ", ".join(f"{k} {v}" for k, v in self.run_stats().items()))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -94,11 +94,31 @@ def parameter_error(exc: Exception) -> ValueError:
     return ValueError(f"parameter error: {text}")
 
 
+def init_collecting_stop_signals(args: Sequence[str] | None = None) -> list[str]:
+    """rclpy.init without rclpy's signal handlers, for nodes that must finish a file before exiting.
+
+    SIGINT and SIGTERM append their name to the returned list and nothing else:
+    the caller's spin loop watches the list, stops, and closes what it writes.
+    """
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(args=list(args) if args is not None else None, signal_handler_options=SignalHandlerOptions.NO)
+    stop_reasons: list[str] = []
+
+    def on_signal(signum: int, _frame: Any) -> None:
+        stop_reasons.append(signal.Signals(signum).name)
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    return stop_reasons
+
+
 def run_node(make_node: Callable[[], Node], logger_name: str, args: Sequence[str] | None = None) -> int:
     """Init rclpy, build the node, spin a SingleThreadedExecutor until SIGINT; exit code.
 
     0 on a clean stop (SIGINT or shutdown), 1 when the node cannot start
-    (bad parameter: the message names it), 2 on an unexpected error.
+    (bad parameter: the message names it), 2 on an unexpected error. A node
+    with a ``run_stats()`` method (name -> value) has them logged on the way out.
     """
     # A process started in the background of a non-interactive shell inherits SIGINT ignored;
     # the node set is stopped with SIGINT, so take it back before rclpy installs its handler.
@@ -128,12 +148,14 @@ def run_node(make_node: Callable[[], Node], logger_name: str, args: Sequence[str
             # else: SIGINT shut the context down while a callback was publishing: a clean stop
     finally:
         if node is not None:
-            finish = getattr(node, "finish", None)
-            if finish is not None:
+            run_stats = getattr(node, "run_stats", None)
+            if run_stats is not None:
+                # After SIGINT the context is shut down: log through a child logger with no /rosout publisher.
+                shutdown_log = rclpy.logging.get_logger(node.get_logger().name + ".shutdown")
                 try:
-                    finish()
+                    shutdown_log.info("stopping: " + ", ".join(f"{k} {v}" for k, v in run_stats().items()))
                 except Exception as exc:  # noqa: BLE001
-                    rclpy.logging.get_logger(logger_name).error(f"shutdown: {exc!r}")
+                    shutdown_log.error(f"shutdown: {exc!r}")
             node.destroy_node()
         rclpy.try_shutdown()
     return code
