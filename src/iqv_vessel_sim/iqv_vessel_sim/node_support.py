@@ -1,4 +1,5 @@
-"""Shared helpers of the node set: parameter declaration with descriptors, the node main loop.
+"""Shared helpers of the node set: parameter declaration with descriptors, the node main loop
+(run_node) and, for nodes that must close a file first, SIGINT/SIGTERM collection.
 
 Every parameter is declared with a ``ParameterDescriptor`` whose description
 ends with its unit, with a range where one applies (rclpy then refuses
@@ -20,6 +21,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+
 
 def declare(
     node: Node,
