@@ -6,8 +6,10 @@ from pathlib import Path
 
 import pytest
 
-from iqv_metrics import offline_cli, reproduce
-from iqv_metrics.metrics import METRIC_KEYS
+from iqv_metrics.experiments import offline_cli
+
+from iqv_metrics.experiments import reproduce
+from iqv_metrics.evaluation.metrics import METRIC_KEYS
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -6,8 +6,8 @@ import math
 from pathlib import Path
 
 import pytest
-from iqv_metrics.engine import run
-from iqv_metrics.scenario import load_scenario, load_scenario_dict, scenario_from_dict
+from iqv_metrics.experiments.engine import run
+from iqv_metrics.experiments.scenario import load_scenario, load_scenario_dict, scenario_from_dict
 
 from oracle import run_oracle
 

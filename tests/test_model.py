@@ -10,9 +10,10 @@ import pytest
 import yaml
 
 from iqv_vessel_sim import model, quasi_velocity as qv
-from iqv_vessel_sim.integrators import rk3_step, rk4_step, euler_step
-from iqv_vessel_sim.plant import Plant
-from iqv_vessel_sim.disturbances import OceanCurrent, disturbance_from_config
+from iqv_vessel_sim.sim.integrators import rk3_step, rk4_step, euler_step
+from iqv_vessel_sim.sim.plant import Plant
+from iqv_vessel_sim.current import OceanCurrent
+from iqv_vessel_sim.sim.disturbances import disturbance_from_config
 
 VESSELS = Path(__file__).resolve().parents[1] / "config" / "vessels"
 

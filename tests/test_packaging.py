@@ -18,16 +18,16 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: package -> console scripts it installs to lib/<package>/
 EXECUTABLES: dict[str, dict[str, str]] = {
-    "iqv_vessel_sim": {"vessel_sim_node": "iqv_vessel_sim.sim_node:main"},
+    "iqv_vessel_sim": {"vessel_sim_node": "iqv_vessel_sim.sim.sim_node:main"},
     "iqv_trajectory": {"trajectory_node": "iqv_trajectory.trajectory_node:main"},
     "iqv_controller": {"controller_node": "iqv_controller.controller_node:main"},
     "iqv_metrics": {
-        "recorder_node": "iqv_metrics.recorder_node:main",
-        "replay_node": "iqv_metrics.replay_node:main",
-        "iqv-offline": "iqv_metrics.offline_cli:main",
-        "iqv-reproduce": "iqv_metrics.reproduce:main",
-        "iqv-experiment": "iqv_metrics.experiment:main",
-        "iqv-metrics": "iqv_metrics.evaluate_cli:main",
+        "recorder_node": "iqv_metrics.bag.recorder_node:main",
+        "replay_node": "iqv_metrics.bag.replay_node:main",
+        "iqv-offline": "iqv_metrics.experiments.offline_cli:main",
+        "iqv-reproduce": "iqv_metrics.experiments.reproduce:main",
+        "iqv-experiment": "iqv_metrics.experiments.experiment:main",
+        "iqv-metrics": "iqv_metrics.evaluation.evaluate_cli:main",
     },
 }
 PACKAGES = tuple(EXECUTABLES)

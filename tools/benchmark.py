@@ -33,8 +33,8 @@ def best_of(fn: Callable[[], object], repeats: int) -> float:
 # Offline engine (issue 2)
 # ---------------------------------------------------------------------------
 def offline_figures() -> None:
-    from iqv_metrics.engine import run
-    from iqv_metrics.scenario import load_scenario, load_scenario_dict
+    from iqv_metrics.experiments.engine import run
+    from iqv_metrics.experiments.scenario import load_scenario, load_scenario_dict
     from oracle import run_oracle
 
     print("== offline engine: Kambara cycloid, variable disturbances, T = 500 s, dt = 0.03 s ==")
@@ -63,7 +63,7 @@ def node_set_figures() -> None:
     import tempfile
 
     try:
-        from iqv_metrics import experiment
+        from iqv_metrics.experiments import experiment
     except ImportError as exc:  # pragma: no cover - outside tools/ros-env
         print(f"== node set: skipped ({exc}; run inside tools/ros-env) ==")
         return
@@ -136,11 +136,11 @@ def _recorder_run(tmp: Path, rate: float, count: int, depth: int, env: dict[str,
     import signal
     import subprocess
 
-    from iqv_metrics.recording import read_recording
+    from iqv_metrics.bag.reader import read_recording
 
     out = tmp / f"bench-{int(rate)}.mcap"
     rec = subprocess.Popen(
-        [sys.executable, "-m", "iqv_metrics.recorder_node", "--ros-args", "-p", f"output:={out}",
+        [sys.executable, "-m", "iqv_metrics.bag.recorder_node", "--ros-args", "-p", f"output:={out}",
          "-p", "topics:=['/iqv_bench']", "-p", f"qos_depth:={depth}"],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
@@ -206,8 +206,8 @@ def recording_figures() -> None:
                   f"{f['recorded']:,} ({f['recorded_rate']:,.0f} msgs/s by receive time), dropped {f['dropped']:,}"
                   + ("  (target: 20,000 msgs/s, no drops)" if rate == 20000.0 else ""))
 
-    from iqv_metrics.evaluate_cli import evaluate_recording
-    from iqv_metrics.recording import read_recording
+    from iqv_metrics.evaluation.evaluate_cli import evaluate_recording
+    from iqv_metrics.bag.reader import read_recording
     from synth import short_scenario, write_run
 
     duration = 2000.0

@@ -20,12 +20,12 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-            "recorder_node = iqv_metrics.recorder_node:main",
-            "replay_node = iqv_metrics.replay_node:main",
-            "iqv-offline = iqv_metrics.offline_cli:main",
-            "iqv-reproduce = iqv_metrics.reproduce:main",
-            "iqv-experiment = iqv_metrics.experiment:main",
-            "iqv-metrics = iqv_metrics.evaluate_cli:main",
+            "recorder_node = iqv_metrics.bag.recorder_node:main",
+            "replay_node = iqv_metrics.bag.replay_node:main",
+            "iqv-offline = iqv_metrics.experiments.offline_cli:main",
+            "iqv-reproduce = iqv_metrics.experiments.reproduce:main",
+            "iqv-experiment = iqv_metrics.experiments.experiment:main",
+            "iqv-metrics = iqv_metrics.evaluation.evaluate_cli:main",
         ],
     },
 )

@@ -44,7 +44,7 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-            "vessel_sim_node = iqv_vessel_sim.sim_node:main",
+            "vessel_sim_node = iqv_vessel_sim.sim.sim_node:main",
         ],
     },
 )

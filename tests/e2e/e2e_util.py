@@ -1,4 +1,4 @@
-"""Running scenarios through iqv_metrics.experiment and the offline engine, for comparison."""
+"""Running scenarios through iqv_metrics.experiments.experiment and the offline engine, for comparison."""
 from __future__ import annotations
 
 import time
@@ -8,8 +8,10 @@ from typing import Any
 
 from node_harness import fresh_domain
 
-from iqv_metrics import engine, experiment
-from iqv_metrics.scenario import load_scenario
+from iqv_metrics.experiments import engine
+
+from iqv_metrics.experiments import experiment
+from iqv_metrics.experiments.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = ROOT / "config" / "scenarios"

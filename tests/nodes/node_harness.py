@@ -1,7 +1,7 @@
 """Helpers for the node-set tests: real DDS, nodes as separate processes.
 
 Executables are the colcon install's, found through ament_index_python exactly
-as ``ros2 run`` does (iqv_metrics.experiment.executable_path); each process
+as ``ros2 run`` does (iqv_metrics.experiments.experiment.executable_path); each process
 gets a clean copy of the environment with its own ROS_DOMAIN_ID (1..99, the
 recording tests use 150..230), ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and
 ROS_PYTHON_CHECK_FIELDS=1, and is stopped with SIGINT.
@@ -21,7 +21,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 rclpy = pytest.importorskip("rclpy")
 
-from iqv_metrics import experiment  # noqa: E402
+from iqv_metrics.experiments import experiment  # noqa: E402
 
 _used: set[int] = set()
 

@@ -12,7 +12,7 @@ import pytest
 
 from node_harness import ROOT, Probe, fresh_domain, wait_for
 
-from iqv_metrics import experiment  # noqa: E402
+from iqv_metrics.experiments import experiment  # noqa: E402
 
 EXECUTABLES = {
     "sim": ("iqv_vessel_sim", "vessel_sim_node", "kambara_sim.yaml"),

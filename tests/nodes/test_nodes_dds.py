@@ -26,7 +26,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory  # noqa: E402
 from iqv_trajectory.reference import ReferenceGenerator  # noqa: E402
 from iqv_trajectory.trajectories import Cycloid  # noqa: E402
 from iqv_trajectory.trajectory_node import point_from_reference  # noqa: E402
-from iqv_vessel_sim import ros_conversions as conv  # noqa: E402
+from iqv_vessel_sim.ros import conversions as conv  # noqa: E402
 
 BAD_PARAMETERS = [
     ("sim", {"dt": -1.0}, "dt"),

@@ -1,6 +1,6 @@
 """Recordings made without running nodes: an offline engine run encoded as the node set's messages.
 
-The messages are built with ``iqv_vessel_sim.ros_conversions`` (the encoders the
+The messages are built with ``iqv_vessel_sim.ros.conversions`` (the encoders the
 nodes use) and serialized by rclpy, so a file written here has the same
 content as a recording of the node set playing that run in lockstep.
 """
@@ -11,12 +11,12 @@ from typing import Any
 
 from rclpy.serialization import serialize_message
 
-from iqv_metrics.engine import RunResult, run
-from iqv_metrics.mcap_writer import QosProfile, Rosbag2McapWriter
-from iqv_metrics.recording import build_manifest
-from iqv_metrics.scenario import Scenario, load_scenario
+from iqv_metrics.experiments.engine import RunResult, run
+from iqv_metrics.bag.writer import QosProfile, Rosbag2McapWriter
+from iqv_metrics.bag.reader import build_manifest
+from iqv_metrics.experiments.scenario import Scenario, load_scenario
 from iqv_vessel_sim import frames
-from iqv_vessel_sim import ros_conversions as conv
+from iqv_vessel_sim.ros import conversions as conv
 
 from procs import ROOT
 

@@ -10,8 +10,8 @@ pytest.importorskip("rclpy")
 from mcap_ros2._dynamic import generate_dynamic  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
 
-from iqv_metrics import cdr_fast  # noqa: E402
-from iqv_metrics.mcap_writer import message_definition  # noqa: E402
+from iqv_metrics.bag import cdr_fast  # noqa: E402
+from iqv_metrics.bag.writer import message_definition  # noqa: E402
 
 from msgutil import assert_same, random_message  # noqa: E402
 

@@ -11,10 +11,10 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from iqv_metrics import evaluate_cli  # noqa: E402
-from iqv_metrics.energy import energy_split  # noqa: E402
-from iqv_metrics.engine import run  # noqa: E402
-from iqv_metrics.metrics import METRIC_KEYS, compute_metrics  # noqa: E402
+from iqv_metrics.evaluation import evaluate_cli  # noqa: E402
+from iqv_metrics.evaluation.energy import energy_split  # noqa: E402
+from iqv_metrics.experiments.engine import run  # noqa: E402
+from iqv_metrics.evaluation.metrics import METRIC_KEYS, compute_metrics  # noqa: E402
 from iqv_vessel_sim import frames  # noqa: E402
 
 from synth import short_scenario, write_run  # noqa: E402
@@ -139,8 +139,8 @@ def test_errors_and_divergence(tmp_path: Path, capsys) -> None:
 
 
 def test_vessel_from_option_when_the_file_has_no_manifest(tmp_path: Path, capsys) -> None:
-    from iqv_metrics.mcap_writer import Rosbag2McapWriter
-    from iqv_metrics.recording import read_recording
+    from iqv_metrics.bag.writer import Rosbag2McapWriter
+    from iqv_metrics.bag.reader import read_recording
 
     sc = short_scenario(duration=3.0)
     res = write_run(tmp_path / "run.mcap", sc)

@@ -16,10 +16,10 @@ pytest.importorskip("rclpy")
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 
-from iqv_metrics import engine  # noqa: E402
-from iqv_metrics.evaluate_cli import evaluate_recording  # noqa: E402
-from iqv_metrics.metrics import METRIC_KEYS  # noqa: E402
-from iqv_metrics.recording import read_recording  # noqa: E402
+from iqv_metrics.experiments import engine  # noqa: E402
+from iqv_metrics.evaluation.evaluate_cli import evaluate_recording  # noqa: E402
+from iqv_metrics.evaluation.metrics import METRIC_KEYS  # noqa: E402
+from iqv_metrics.bag.reader import read_recording  # noqa: E402
 
 from procs import ROOT, NodeProcess, child_env, wait_until  # noqa: E402
 
@@ -29,10 +29,10 @@ DURATION = 6.0  # s: 200 steps of 0.03 s
 
 @pytest.fixture(scope="module")
 def lockstep_run(tmp_path_factory):
-    from iqv_metrics.experiment import run_experiment
+    from iqv_metrics.experiments.experiment import run_experiment
 
     try:
-        from iqv_metrics.experiment import executable_path
+        from iqv_metrics.experiments.experiment import executable_path
 
         executable_path("iqv_metrics", "recorder_node")
     except (ValueError, ImportError) as exc:
@@ -68,7 +68,7 @@ def test_open_loop_controller_rerun_reproduces_the_recorded_commands(lockstep_ru
     (lockstep_reply), so no sample is lost however loaded the machine is."""
     from sensor_msgs.msg import JointState
 
-    from iqv_metrics.experiment import executable_path
+    from iqv_metrics.experiments.experiment import executable_path
 
     rec = read_recording(lockstep_run.recording)
     recorded = {}
@@ -95,7 +95,7 @@ def test_open_loop_controller_rerun_reproduces_the_recorded_commands(lockstep_ru
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     replay = None
     try:
-        replay = NodeProcess("iqv_metrics.replay_node", {
+        replay = NodeProcess("iqv_metrics.bag.replay_node", {
             "recording": str(lockstep_run.recording), "rate": 1.0, "timing": "publish_time",
             "topics": ["/odom", "/reference", "/clock"], "lockstep_reply": "/wrench_cmd",
             "wait_for_topics": ["/odom", "/reference", "/clock"], "wait_timeout": 20.0,
@@ -132,10 +132,10 @@ def test_sigkilled_recorder_file_is_evaluated_over_what_it_holds(lockstep_run, r
 
     import numpy as np
 
-    from iqv_metrics.metrics import compute_metrics
+    from iqv_metrics.evaluation.metrics import compute_metrics
 
     killed = tmp_path / "killed.mcap"
-    recorder = NodeProcess("iqv_metrics.recorder_node", {
+    recorder = NodeProcess("iqv_metrics.bag.recorder_node", {
         "output": str(killed), "flush_interval": 0.1,
         "topics": ["/odom", "/controller/internals", "/wrench_applied"],
         "manifest_file": str(lockstep_run.out_dir / "manifest.json")})
@@ -145,7 +145,7 @@ def test_sigkilled_recorder_file_is_evaluated_over_what_it_holds(lockstep_run, r
         src = read_recording(lockstep_run.recording)
         first = min(m.publish_time for m in src.messages)
         first_odom = min(m.publish_time for m in src.messages if m.topic == "/odom")
-        replay = NodeProcess("iqv_metrics.replay_node", {
+        replay = NodeProcess("iqv_metrics.bag.replay_node", {
             "recording": str(lockstep_run.recording), "rate": 0.25, "timing": "publish_time",
             "start_offset": max(0.0, (first_odom - first) * 1e-9 - 0.001), "clock": "none",
             "topics": ["/odom", "/controller/internals", "/wrench_applied"],

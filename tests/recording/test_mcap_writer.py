@@ -24,9 +24,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from iqv_metrics import mcap_writer as mw
-from iqv_metrics.mcap_writer import QosProfile, RecordingError, Rosbag2McapWriter
-from iqv_metrics.recording import read_recording
+from iqv_metrics.bag import writer as mw
+from iqv_metrics.bag.writer import QosProfile, RecordingError, Rosbag2McapWriter
+from iqv_metrics.bag.reader import read_recording
 
 from msgutil import NODE_SET_TYPES, assert_same, message_class, random_message
 

@@ -9,8 +9,8 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from iqv_metrics import evaluate_cli  # noqa: E402
-from iqv_metrics.plots import PANELS, robust_limits  # noqa: E402
+from iqv_metrics.evaluation import evaluate_cli  # noqa: E402
+from iqv_metrics.evaluation.plots import PANELS, robust_limits  # noqa: E402
 
 from synth import short_scenario, write_run  # noqa: E402
 

@@ -15,14 +15,14 @@ pytest.importorskip("rclpy")
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from rclpy.serialization import deserialize_message  # noqa: E402
 
-from iqv_metrics import mcap_writer as mw  # noqa: E402
-from iqv_metrics.recorder_node import qos_profile_from_rclpy  # noqa: E402
-from iqv_metrics.recording import read_recording  # noqa: E402
+from iqv_metrics.bag import writer as mw  # noqa: E402
+from iqv_metrics.bag.recorder_node import qos_profile_from_rclpy  # noqa: E402
+from iqv_metrics.bag.reader import read_recording  # noqa: E402
 
 from msgutil import NODE_SET_TYPES, assert_same, message_class, random_message  # noqa: E402
 from procs import ROOT, NodeProcess, wait_until  # noqa: E402
 
-RECORDER = "iqv_metrics.recorder_node"
+RECORDER = "iqv_metrics.bag.recorder_node"
 QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
                  history=HistoryPolicy.KEEP_LAST)
 

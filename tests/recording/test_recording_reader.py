@@ -7,8 +7,8 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
-from iqv_metrics.mcap_writer import Rosbag2McapWriter
-from iqv_metrics.recording import RecordingReadError, _scan_tolerant, read_recording
+from iqv_metrics.bag.writer import Rosbag2McapWriter
+from iqv_metrics.bag.reader import RecordingReadError, _scan_tolerant, read_recording
 
 CLOCK = "rosgraph_msgs/msg/Clock"
 

@@ -10,13 +10,13 @@ pytest.importorskip("rclpy")
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 
-from iqv_metrics.recording import read_recording  # noqa: E402
-from iqv_metrics.replay_node import header_stamp_ns, make_plan, parse_remaps  # noqa: E402
+from iqv_metrics.bag.reader import read_recording  # noqa: E402
+from iqv_metrics.bag.replay_node import header_stamp_ns, make_plan, parse_remaps  # noqa: E402
 
 from procs import NodeProcess, wait_until  # noqa: E402
 from synth import short_scenario, write_run  # noqa: E402
 
-REPLAY = "iqv_metrics.replay_node"
+REPLAY = "iqv_metrics.bag.replay_node"
 RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
                       history=HistoryPolicy.KEEP_LAST)
 LOG_PERIOD_NS = 20_000_000  # one sample every 20 ms of log time

@@ -25,7 +25,7 @@ from iqv_trajectory.reference import Reference
 from iqv_vessel_sim.model import VesselParams, drift_forces
 from iqv_vessel_sim.validation import check_keys, require_number
 
-from .errors import PoseErrors, pose_errors
+from iqv_controller.errors import PoseErrors, pose_errors
 
 
 @dataclass(frozen=True)

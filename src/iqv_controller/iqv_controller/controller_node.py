@@ -48,14 +48,15 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from iqv_trajectory.reference import Reference, derive_reference
 from iqv_trajectory.trajectories import PathSample
-from iqv_vessel_sim import ros_conversions as conv
-from iqv_vessel_sim.disturbances import OceanCurrent
+from iqv_vessel_sim.ros import conversions as conv
+from iqv_vessel_sim.current import OceanCurrent
 from iqv_vessel_sim.validation import require_vector
-from iqv_vessel_sim.node_support import declare, parameter_error, run_node
-from iqv_vessel_sim.sim_node import DIAGNOSTICS_QOS, data_qos, declare_frame_parameters, declare_vessel_parameters
+from iqv_vessel_sim.ros.node_support import (
+    DIAGNOSTICS_QOS, data_qos, declare, declare_frame_parameters, declare_vessel_parameters, parameter_error, run_node,
+)
 
-from .factory import CONTROLLER_TYPES, controller_from_config, sensed_velocity
-from .iqv import GAMMA_MODES, INTEGRAL_INITS, POSITIVE_GAINS, SAMPLED_ORDERS, IqvGains
+from iqv_controller.factory import CONTROLLER_TYPES, controller_from_config, sensed_velocity
+from iqv_controller.iqv import GAMMA_MODES, INTEGRAL_INITS, POSITIVE_GAINS, SAMPLED_ORDERS, IqvGains
 
 WARN_THROTTLE_S = 2.0
 
@@ -88,7 +89,7 @@ GAIN_DOC = {
 def gain_defaults(controller_type: str) -> dict[str, Any]:
     """The gain names and defaults of a controller type (its gains dataclass)."""
     if controller_type == "cl":
-        from .cl import ClGains
+        from iqv_controller.cl import ClGains
 
         return asdict(ClGains())
     return asdict(IqvGains())

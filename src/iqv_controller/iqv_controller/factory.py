@@ -18,12 +18,12 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-from iqv_vessel_sim.disturbances import OceanCurrent
+from iqv_vessel_sim.current import OceanCurrent
 from iqv_vessel_sim.model import VesselParams
 from iqv_vessel_sim.validation import check_keys, require_choice, require_number
 
-from .cl import ClController, cl_gains_from_config
-from .iqv import INTEGRAL_INITS, SAMPLED_ORDERS, IqvController, gains_from_config
+from iqv_controller.cl import ClController, cl_gains_from_config
+from iqv_controller.iqv import INTEGRAL_INITS, SAMPLED_ORDERS, IqvController, gains_from_config
 
 CONTROLLER_TYPES = ("iqv", "cl")
 IQV_KEYS = ("type", "W", "gains", "anti_windup", "sampled_order", "integral_init", "measured_velocity")

@@ -16,7 +16,7 @@ from typing import Any, Mapping, NamedTuple, Sequence
 
 from iqv_trajectory.reference import Reference
 
-from .errors import pose_errors, wrap_angle  # noqa: F401 - wrap_angle re-exported
+from iqv_controller.errors import pose_errors, wrap_angle  # noqa: F401 - wrap_angle re-exported
 from iqv_vessel_sim.model import VesselParams, damping_coefficients
 from iqv_vessel_sim.quasi_velocity import quasi_forces
 from iqv_vessel_sim.validation import check_keys, require_choice, require_number

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from .trajectories import PathSample, Trajectory
+from iqv_trajectory.trajectories import PathSample, Trajectory
 
 #: Below this desired speed (m/s) the heading is held.
 SPEED_EPSILON = 1e-9

@@ -2,30 +2,19 @@
 
 Every trajectory returns a ``PathSample``: position (m) and its first three
 time derivatives (m/s, m/s^2, m/s^3) in the earth (NED) frame. The controllers
-need the third derivative for r_d_dot (spec/interpretation.md).
+need the third derivative for r_d_dot (docs/interpretation.md).
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping, NamedTuple, Protocol
+from typing import Any, Callable, Mapping
 
+from iqv_trajectory.path import PathSample, Trajectory
+from iqv_trajectory.waypoints import waypoints_from_config
 from iqv_vessel_sim.validation import check_keys, require_choice, require_number, require_vector
 
-
-class PathSample(NamedTuple):
-    x: float
-    y: float
-    x1: float  # dx/dt
-    y1: float
-    x2: float  # d2x/dt2
-    y2: float
-    x3: float  # d3x/dt3
-    y3: float
-
-
-class Trajectory(Protocol):
-    def sample(self, t: float) -> PathSample: ...
+__all__ = ["PathSample", "Trajectory", "TRAJECTORY_TYPES", "register_trajectory", "trajectory_from_config"]
 
 
 @dataclass(frozen=True)
@@ -162,6 +151,7 @@ TRAJECTORY_TYPES: dict[str, TrajectoryFactory] = {
     "cycloid": _cycloid,
     "circle": _circle,
     "figure_eight": _figure_eight,
+    "waypoints": waypoints_from_config,
 }
 
 
@@ -173,7 +163,5 @@ def trajectory_from_config(cfg: Mapping[str, Any], where: str = "trajectory") ->
     """Build a trajectory from its configuration block (``type`` plus its parameters)."""
     if not isinstance(cfg, Mapping):
         raise ValueError(f"{where}: expected a mapping with a type")
-    from . import waypoints  # noqa: F401 - registers "waypoints" (it imports this module)
-
     kind = require_choice(cfg.get("type"), f"{where}.type", tuple(TRAJECTORY_TYPES))
     return TRAJECTORY_TYPES[kind](cfg, where)

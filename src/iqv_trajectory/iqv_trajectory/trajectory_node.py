@@ -29,12 +29,11 @@ from nav_msgs.msg import Path
 from rosgraph_msgs.msg import Clock as ClockMsg
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from iqv_vessel_sim import ros_conversions as conv
-from iqv_vessel_sim.node_support import declare, parameter_error, run_node, yaml_block
-from iqv_vessel_sim.sim_node import declare_frame_parameters
+from iqv_vessel_sim.ros import conversions as conv
+from iqv_vessel_sim.ros.node_support import declare, declare_frame_parameters, parameter_error, run_node, yaml_block
 
-from .reference import Reference, ReferenceGenerator
-from .trajectories import trajectory_from_config
+from iqv_trajectory.reference import Reference, ReferenceGenerator
+from iqv_trajectory.trajectories import trajectory_from_config
 
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)

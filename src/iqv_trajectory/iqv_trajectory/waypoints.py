@@ -61,7 +61,7 @@ from typing import Any, Mapping, Sequence
 
 from iqv_vessel_sim.validation import check_keys, require_vector
 
-from .trajectories import PathSample, Trajectory, register_trajectory
+from iqv_trajectory.path import PathSample, Trajectory
 
 #: Inverse of the septic Hermite end-condition matrix: rows give c4..c7 from
 #: the residuals (P, V, A, J) of position, h*velocity, h^2*acceleration and
@@ -191,9 +191,7 @@ class Waypoints:
         return PathSample(x, y, x1 * k1, y1 * k1, x2 * k2, y2 * k2, x3 * k3, y3 * k3)
 
 
-def _waypoints(cfg: Mapping[str, Any], where: str) -> Trajectory:
+def waypoints_from_config(cfg: Mapping[str, Any], where: str) -> Trajectory:
     check_keys(cfg, required=("type", "points"), where=where)
     return Waypoints(cfg["points"], where=f"{where}.points")
 
-
-register_trajectory("waypoints", _waypoints)

@@ -16,7 +16,7 @@ from typing import Any, Mapping
 import numpy as np
 from numpy.typing import NDArray
 
-from .validation import check_keys, require_number, load_yaml_mapping
+from iqv_vessel_sim.validation import check_keys, require_number, load_yaml_mapping
 
 INERTIA_KEYS = ("m11", "m22", "m23", "m33")
 DAMPING_KEYS = (
@@ -26,6 +26,8 @@ DAMPING_KEYS = (
     "N_v", "N_abs_v_v", "N_abs_r_v",
     "N_r", "N_abs_v_r", "N_abs_r_r",
 )
+#: vessel.damping_model: "linear" zeroes every quadratic and cross-drag term.
+DAMPING_MODELS = ("full", "linear")
 LIMIT_KEYS = ("tau_u_max", "tau_r_max", "u_max", "v_max")
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from .model import VesselParams, damping_coefficients, kinetic_energy
+from iqv_vessel_sim.model import VesselParams, damping_coefficients, kinetic_energy
 
 
 def y_matrix(Y23: float) -> NDArray[np.float64]:

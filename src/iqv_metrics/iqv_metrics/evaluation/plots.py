@@ -36,7 +36,7 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from iqv_vessel_sim.model import VesselLimits  # noqa: E402
 
-from .energy import EnergySplit  # noqa: E402
+from iqv_metrics.evaluation.energy import EnergySplit  # noqa: E402
 
 FloatArray = NDArray[np.float64]
 

@@ -39,104 +39,22 @@ from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from . import frames
-from . import ros_conversions as conv
-from .config_paths import resolve_config_file
-from .disturbances import current_from_config, disturbance_from_config
-from .integrators import INTEGRATORS, get_integrator
-from .model import load_vessel
-from .plant import Plant, is_state_sane
-from .node_support import declare, parameter_error, run_node, yaml_block
-from .validation import require_vector
+from iqv_vessel_sim import frames
+from iqv_vessel_sim.ros import conversions as conv
+from iqv_vessel_sim.config_paths import resolve_config_file
+from iqv_vessel_sim.current import current_from_config
+from iqv_vessel_sim.sim.disturbances import disturbance_from_config
+from iqv_vessel_sim.sim.integrators import INTEGRATORS, get_integrator
+from iqv_vessel_sim.model import load_vessel
+from iqv_vessel_sim.sim.plant import Plant, is_state_sane
+from iqv_vessel_sim.ros.node_support import (
+    CLOCK_QOS, DIAGNOSTICS_QOS, data_qos, declare, declare_frame_parameters, declare_vessel_parameters,
+    parameter_error, run_node, yaml_block,
+)
+from iqv_vessel_sim.validation import require_vector
 
 PACING_MODES = ("lockstep", "realtime")
-DAMPING_MODELS = ("full", "linear")
 WARN_THROTTLE_S = 2.0
-
-CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
-
-
-def data_qos(depth: int, transient_local: bool = False) -> QoSProfile:
-    """Reliable, keep-last ``depth``: the per-step streams.
-
-    The recorded streams (odom, wrench_applied, controller/internals) are
-    published transient-local, so a recorder that matches a moment late still
-    gets the first samples; subscribers that ask for volatile get none of the
-    history (a restarted controller never sees old odometry).
-    """
-    return QoSProfile(
-        depth=depth, reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient_local else DurabilityPolicy.VOLATILE,
-        history=HistoryPolicy.KEEP_LAST,
-    )
-
-
-DIAGNOSTICS_QOS = data_qos(10)
-
-
-def declare_vessel_parameters(node: Node) -> tuple[Any, str]:
-    """vessel_file, vessel_overrides, damping_model (shared with the controller node)."""
-    vessel_file = declare(
-        node, "vessel_file", "kambara.yaml",
-        "Vessel parameter file (YAML, see config/vessels): an absolute path, a path relative to the "
-        "working directory, or a file name in the installed config/vessels.",
-        "path", read_only=True,
-    )
-    overrides_text = declare(
-        node, "vessel_overrides", "",
-        "Per-parameter overrides of the vessel file as a YAML mapping string, e.g. '{m11: 180.0}' "
-        "(SI units of the vessel file); empty for none.",
-        "YAML", read_only=True,
-    )
-    damping_model = declare(
-        node, "damping_model", "full",
-        "Damping terms used: 'full' (the vessel file) or 'linear' (quadratic and cross terms zeroed).",
-        read_only=True, choices=DAMPING_MODELS,
-    )
-    try:
-        path = resolve_config_file(vessel_file, "vessels")
-    except ValueError as exc:
-        raise ValueError(f"parameter 'vessel_file': {exc}") from None
-    overrides = yaml_block("vessel_overrides", overrides_text)
-    if overrides is not None and not isinstance(overrides, dict):
-        raise ValueError("parameter 'vessel_overrides': expected a YAML mapping of parameter: value")
-    try:
-        vessel = load_vessel(path)
-    except ValueError as exc:
-        raise ValueError(f"parameter 'vessel_file': {exc}") from None
-    if overrides:
-        try:
-            vessel = vessel.with_overrides(overrides, where="vessel_overrides")
-        except ValueError as exc:
-            raise ValueError(f"parameter 'vessel_overrides': {exc}") from None
-    if damping_model == "linear":
-        vessel = vessel.without_nonlinear_damping()
-    return vessel, str(path)
-
-
-def declare_frame_parameters(node: Node, default_world: str = "", default_body: str = "") -> tuple[str, str, str]:
-    convention = declare(
-        node, "frame_convention", frames.ENU,
-        "Frame convention of the published messages: 'enu' (REP-103/105: odom, base_link) or 'ned' "
-        "(draft REP-156: odom_ned, base_link_frd). Received messages are read by their frame ids.",
-        read_only=True, choices=frames.CONVENTIONS,
-    )
-    world_id = declare(
-        node, "world_frame_id", default_world,
-        "World frame id of published poses; empty for the convention's default (odom / odom_ned). "
-        "An id ending in '_ned' is read as NED.", read_only=True,
-    )
-    body_id = declare(
-        node, "body_frame_id", default_body,
-        "Body frame id; empty for the convention's default (base_link / base_link_frd). An id ending in "
-        "'_frd' is read as FRD.", read_only=True,
-    )
-    try:
-        world, body = frames.resolve_frame_ids(convention, world_id, body_id)
-    except ValueError as exc:
-        raise parameter_error(exc) from None
-    return convention, world, body
-
 
 class VesselSimNode(Node):
     def __init__(self, **kwargs: Any) -> None:

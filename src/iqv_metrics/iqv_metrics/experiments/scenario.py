@@ -15,15 +15,15 @@ from typing import Any, Mapping
 
 import yaml
 
-from iqv_controller.factory import CONTROLLER_TYPES
+from iqv_controller.factory import CONTROLLER_TYPES, Controller, controller_from_config
 from iqv_trajectory.trajectories import Trajectory, trajectory_from_config
 from iqv_vessel_sim.config_paths import resolve_config_file
-from iqv_vessel_sim.disturbances import BodyDisturbance, OceanCurrent, current_from_config, disturbance_from_config
-from iqv_vessel_sim.model import VesselParams, load_vessel
+from iqv_vessel_sim.current import OceanCurrent, current_from_config
+from iqv_vessel_sim.sim.disturbances import BodyDisturbance, disturbance_from_config
+from iqv_vessel_sim.model import DAMPING_MODELS, VesselParams, load_vessel
 from iqv_vessel_sim.validation import check_keys, load_yaml_mapping, require_choice, require_number, require_vector
 
 COUPLINGS = ("sampled", "continuous")
-DAMPING_MODELS = ("full", "linear")
 
 TOP_KEYS_REQUIRED = ("vessel", "controller", "trajectory", "start_pose", "dt", "duration")
 TOP_KEYS_OPTIONAL = (
@@ -50,6 +50,10 @@ class Scenario:
     coupling: str
     integrator: str
     plant_saturation: bool
+
+    def make_controller(self) -> Controller:
+        """A fresh controller for this scenario (the controller package's factory)."""
+        return controller_from_config(self.vessel, self.controller_cfg, "controller")
 
     @property
     def steps(self) -> int:
@@ -162,10 +166,7 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, wh
         integrator=integrator,
         plant_saturation=sat,
     )
-    # Validate the controller block now (fail before anything runs).
-    from .controllers import make_controller
-
-    make_controller(scenario)
+    scenario.make_controller()  # validates the controller block before anything runs
     data.setdefault("coupling", coupling)
     data.setdefault("integrator", integrator)
     object.__setattr__(scenario, "raw", data)

@@ -44,7 +44,7 @@ from mcap.records import (
 )
 from mcap.stream_reader import StreamReader, breakup_chunk
 
-from .mcap_writer import MANIFEST_RECORD, SCENARIO_ATTACHMENT
+from iqv_metrics.bag.writer import MANIFEST_RECORD, SCENARIO_ATTACHMENT
 
 MAGIC = b"\x89MCAP0\r\n"
 
@@ -122,13 +122,13 @@ class Recording:
 
         mcap-ros2-support's decoder (generic, from the schema in the file); with
         ``fast`` the node set's hot types (Odometry, WrenchStamped, JointState)
-        go through :mod:`iqv_metrics.cdr_fast` instead, which gives the same
+        go through :mod:`iqv_metrics.bag.cdr_fast` instead, which gives the same
         values several times faster and falls back to the generic decoder for
         any message it does not recognise.
         """
         from mcap_ros2.decoder import DecoderFactory
 
-        from .cdr_fast import fast_decoder
+        from iqv_metrics.bag.cdr_fast import fast_decoder
 
         factory = DecoderFactory()
         out: list[tuple[RawMessage, Any]] = []
@@ -405,7 +405,7 @@ def build_manifest(scenario: Any, scenario_path: str | os.PathLike[str] | None =
                    extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """The manifest of a run: everything needed to evaluate it without the config files.
 
-    ``scenario`` is an :class:`iqv_metrics.scenario.Scenario`. Keys: scenario
+    ``scenario`` is an :class:`iqv_metrics.experiments.scenario.Scenario`. Keys: scenario
     (name), scenario_file, vessel (the true parameters and limits, resolved),
     controller (type, W, gains and options as configured), W, trajectory,
     start_pose, start_velocity, disturbance, current, dt, duration, coupling,

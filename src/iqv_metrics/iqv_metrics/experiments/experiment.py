@@ -42,9 +42,9 @@ import yaml
 
 from iqv_vessel_sim.config_paths import resolve_config_file
 
-from .metrics import compute_metrics, format_metrics_table
-from .scenario import Scenario, load_scenario_dict, scenario_from_dict
-from .series import SeriesResult, build_series
+from iqv_metrics.evaluation.metrics import compute_metrics, format_metrics_table
+from iqv_metrics.experiments.scenario import Scenario, load_scenario_dict, scenario_from_dict
+from iqv_metrics.evaluation.series import SeriesResult, build_series
 
 #: node key -> (package, executable, node name)
 NODES: dict[str, tuple[str, str, str]] = {
@@ -284,7 +284,7 @@ class Recorder:
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import JointState
 
-        from iqv_vessel_sim.ros_conversions import decode_diagnostics
+        from iqv_vessel_sim.ros.conversions import decode_diagnostics
 
         self._decode_diag = decode_diagnostics
         self.node = node
@@ -438,7 +438,7 @@ class Experiment:
             self.params_files[key] = write_params_file(
                 self.out_dir / "params" / f"{node_name}.yaml", node_name, self.params[key])
         if self.record:  # --- recording (issue 4)
-            from .recording import write_manifest_file
+            from iqv_metrics.bag.reader import write_manifest_file
 
             write_manifest_file(self.params["recorder"]["manifest_file"], self.scenario,
                                 self._manifest_extra["scenario_file"] or None, self._manifest_extra)
@@ -588,7 +588,7 @@ class Experiment:
         if proc is None:
             return {}, None
         stop_process(proc)
-        from .evaluate_cli import EvaluationError, evaluate_recording
+        from iqv_metrics.evaluation.evaluate_cli import EvaluationError, evaluate_recording
 
         try:
             ev = evaluate_recording(self.recording_path)
@@ -709,7 +709,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     offline = None
     if args.compare_offline and result.metrics:
-        from . import engine
+        from iqv_metrics.experiments import engine
 
         sc = result.scenario
         if sc.coupling != "sampled":

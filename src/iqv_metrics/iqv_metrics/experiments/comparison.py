@@ -11,10 +11,10 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass
 
-from .engine import RunResult, run
-from .metrics import METRIC_LABELS
-from .paper_tables import CL_TABLE_4
-from .scenario import load_scenario
+from iqv_metrics.experiments.engine import RunResult, run
+from iqv_metrics.evaluation.metrics import METRIC_LABELS
+from iqv_metrics.experiments.paper_tables import CL_TABLE_4
+from iqv_metrics.experiments.scenario import load_scenario
 
 TABLE_4_SCENARIOS = ("cl_sirene_linear_current", "cl_kambara_linear_current", "cl_kambara_cycloid_current")
 TABLE_4_KEYS = ("MIA_xE", "MIA_yE", "MIA_psie", "MIAC_tu", "MIAC_tr", "RMS_e", "Km")
@@ -119,8 +119,8 @@ def winners(c: Comparison) -> dict[str, int]:
 
 def plot_comparison(c: Comparison, out_dir: str, conditions: tuple[str, ...] | None = None) -> list[str]:
     """Overlaid IQV/CL figure sets, one folder per (case, condition); returns the folders."""
-    from .energy import energy_split
-    from .plots import PlotRun, plot_runs
+    from iqv_metrics.evaluation.energy import energy_split
+    from iqv_metrics.evaluation.plots import PlotRun, plot_runs
 
     written = []
     wanted = conditions or tuple(CONDITIONS)

@@ -1,6 +1,6 @@
 """The paper's published performance tables (Herman, Tables 2, 3 and 4), as printed.
 
-Keys follow iqv_metrics.metrics.METRIC_KEYS; scenario keys are
+Keys follow iqv_metrics.evaluation.metrics.METRIC_KEYS; scenario keys are
 "<vehicle>_<trajectory>_<disturbance>" as in config/scenarios.
 """
 from __future__ import annotations

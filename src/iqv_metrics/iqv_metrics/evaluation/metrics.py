@@ -15,7 +15,7 @@ from typing import Mapping
 import numpy as np
 from numpy.typing import NDArray
 
-from iqv_vessel_sim.disturbances import OceanCurrent
+from iqv_vessel_sim.current import OceanCurrent
 from iqv_vessel_sim.model import VesselLimits, VesselParams, kinetic_energy
 
 FloatArray = NDArray[np.float64]
@@ -87,8 +87,8 @@ def water_relative(series: Mapping[str, FloatArray], current: OceanCurrent | Non
     if "psi" not in series:
         raise ValueError("metrics: with a current, the time series needs psi (for the relative velocity)")
     psi = np.asarray(series["psi"], dtype=float)
-    c, s = np.cos(psi), np.sin(psi)
-    return u - (c * current.V_x + s * current.V_y), v - (-s * current.V_x + c * current.V_y)
+    vc_u, vc_v = current.in_body_cs(np.cos(psi), np.sin(psi))
+    return u - vc_u, v - vc_v
 
 
 def compute_metrics(

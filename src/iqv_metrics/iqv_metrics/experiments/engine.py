@@ -19,22 +19,12 @@ from numpy.typing import NDArray
 
 from iqv_controller.factory import Controller, sensed_velocity
 from iqv_trajectory.reference import Reference, ReferenceGenerator
-from iqv_vessel_sim.integrators import get_integrator
-from iqv_vessel_sim.plant import Plant, is_state_sane
+from iqv_vessel_sim.sim.integrators import get_integrator
+from iqv_vessel_sim.sim.plant import Plant, is_state_sane
 
-from .controllers import make_controller
-from .metrics import LimitEntry, compute_metrics, limit_report
-from .scenario import Scenario
-
-#: Signals every run logs per sample, in this order (units in README.md); the
-#: controller's own signals (``controller.internal_names``) follow them.
-COMMON_SIGNALS = (
-    "t", "x", "y", "psi", "u", "v", "r",
-    "x_d", "y_d", "psi_d", "u_d", "r_d",
-    "x_E", "y_E", "psi_e", "x_e", "y_e",
-    "tau_u", "tau_r", "tau_u_applied", "tau_r_applied",
-)
-
+from iqv_metrics.evaluation.series import COMMON_SIGNALS
+from iqv_metrics.evaluation.metrics import LimitEntry, compute_metrics, limit_report
+from iqv_metrics.experiments.scenario import Scenario
 
 @dataclass
 class RunResult:
@@ -74,7 +64,7 @@ def plant_input(scenario: Scenario, tau_u: float, tau_r: float) -> tuple[float, 
 
 def run(scenario: Scenario) -> RunResult:
     """Run a scenario and compute its metrics (or report where it diverged)."""
-    controller = make_controller(scenario)
+    controller = scenario.make_controller()
     if scenario.coupling == "sampled":
         rows, diverged = _run_sampled(scenario, controller)
     else:

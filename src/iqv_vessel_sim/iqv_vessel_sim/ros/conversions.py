@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from typing import Any, Iterable, Mapping, NamedTuple, Sequence
 
-from . import frames
+from iqv_vessel_sim import frames
 
 try:  # the encoders need the message packages; the decoders only read attributes
     from builtin_interfaces.msg import Duration, Time

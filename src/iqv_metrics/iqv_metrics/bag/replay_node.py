@@ -49,8 +49,8 @@ from typing import Any, Sequence
 
 import yaml
 
-from .recorder_node import import_message_type
-from .recording import RawMessage, Recording, RecordingReadError, read_recording
+from iqv_metrics.bag.recorder_node import import_message_type
+from iqv_metrics.bag.reader import RawMessage, Recording, RecordingReadError, read_recording
 
 CLOCK_TOPIC = "/clock"
 CLOCK_MODES = ("auto", "recorded", "log_time", "none")
@@ -145,7 +145,7 @@ def main(args: list[str] | None = None) -> int:
     from rclpy.qos import QoSProfile, QoSReliabilityPolicy
     from rcl_interfaces.msg import ParameterDescriptor
     from rosgraph_msgs.msg import Clock
-    from iqv_vessel_sim.node_support import init_collecting_stop_signals
+    from iqv_vessel_sim.ros.node_support import init_collecting_stop_signals
 
     stop = init_collecting_stop_signals(args)
     node = Node("replay")

@@ -12,9 +12,9 @@ import json
 import sys
 import time
 
-from .engine import run
-from .metrics import format_limit_report, format_metrics_table
-from .scenario import load_scenario
+from iqv_metrics.experiments.engine import run
+from iqv_metrics.evaluation.metrics import format_limit_report, format_metrics_table
+from iqv_metrics.experiments.scenario import load_scenario
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,4 +1,4 @@
-"""External disturbances: body-frame forces f_E (eq. 2) and a constant ocean current.
+"""External disturbances: the body-frame forces f_E of eq. (2) (the current lives in ``iqv_vessel_sim.current``).
 
 Configuration (the ``disturbance`` block of a scenario):
 
@@ -20,7 +20,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
-from .validation import check_keys, require_choice, require_number
+from ..validation import check_keys, require_choice, require_number
 
 AXES = ("f_u", "f_v", "f_r")
 
@@ -133,31 +133,3 @@ def disturbance_from_config(cfg: Mapping[str, Any] | None, where: str = "disturb
     else:
         axes = [_axis_from_config(cfg.get(a, {"bias": 0.0}), f"{where}.{a}") for a in AXES]
     return BodyDisturbance(kind, *axes)
-
-
-@dataclass(frozen=True)
-class OceanCurrent:
-    """Constant, irrotational current in the earth (NED) frame (m/s)."""
-
-    V_x: float = 0.0
-    V_y: float = 0.0
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "is_zero", self.V_x == 0.0 and self.V_y == 0.0)
-
-    def in_body(self, psi: float) -> tuple[float, float]:
-        """R(psi)^T [V_x, V_y]: the current's (surge, sway) components (m/s)."""
-        c, s = math.cos(psi), math.sin(psi)
-        return c * self.V_x + s * self.V_y, -s * self.V_x + c * self.V_y
-
-
-def current_from_config(cfg: Mapping[str, Any] | None, where: str = "current") -> OceanCurrent:
-    if cfg is None:
-        return OceanCurrent()
-    if not isinstance(cfg, Mapping):
-        raise ValueError(f"{where}: expected a mapping with V_x, V_y (m/s)")
-    check_keys(cfg, optional=("V_x", "V_y"), where=where)
-    return OceanCurrent(
-        require_number(cfg.get("V_x", 0.0), f"{where}.V_x"),
-        require_number(cfg.get("V_y", 0.0), f"{where}.V_y"),
-    )

@@ -5,7 +5,7 @@
 
 For each recording: read it (also a truncated one, or one without summary),
 rebuild the time series from the recorded ``odom``, ``controller/internals``
-and ``wrench_applied`` topics (``iqv_metrics.series``), take the vessel
+and ``wrench_applied`` topics (``iqv_metrics.evaluation.series``), take the vessel
 parameters from the manifest in the file (or from --vessel / --scenario),
 and print the metrics in the layout of the paper's Table 2, the limit report
 and the kinetic-energy split along the quasi-velocities. Several recordings
@@ -35,13 +35,13 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from iqv_vessel_sim.disturbances import OceanCurrent, current_from_config
+from iqv_vessel_sim.current import OceanCurrent, current_from_config
 from iqv_vessel_sim.model import VesselParams, load_vessel, vessel_from_dict
 
-from .energy import EnergySplit, energy_split, format_energy_table
-from .metrics import LimitEntry, compute_metrics, format_metrics_table, limit_report
-from .recording import Recording, RecordingReadError, read_recording, reference_key
-from .series import SeriesResult, build_series
+from iqv_metrics.evaluation.energy import EnergySplit, energy_split, format_energy_table
+from iqv_metrics.evaluation.metrics import LimitEntry, compute_metrics, format_metrics_table, limit_report
+from iqv_metrics.bag.reader import Recording, RecordingReadError, read_recording, reference_key
+from iqv_metrics.evaluation.series import SeriesResult, build_series
 
 FloatArray = NDArray[np.float64]
 
@@ -157,7 +157,7 @@ def _diverged_per_diagnostics(rec: Recording) -> float | None:
     topic = rec.find_topic("/diagnostics")
     if topic is None:
         return None
-    from iqv_vessel_sim.ros_conversions import decode_diagnostics
+    from iqv_vessel_sim.ros.conversions import decode_diagnostics
 
     try:
         msgs = rec.decoded(topic)
@@ -360,8 +360,8 @@ def main(argv: list[str] | None = None) -> int:
 
             vessel = load_vessel(resolve_config_file(args.vessel, "vessels"))
         if args.scenario:
-            from .recording import build_manifest
-            from .scenario import load_scenario
+            from iqv_metrics.bag.reader import build_manifest
+            from iqv_metrics.experiments.scenario import load_scenario
 
             manifest_override = build_manifest(load_scenario(args.scenario, args.sets), args.scenario)
         elif args.sets:
@@ -391,7 +391,7 @@ def main(argv: list[str] | None = None) -> int:
             write_csv(e, _csv_path(Path(args.csv), e, i, len(evals) > 1))
     plot_files: list[Path] = []
     if args.plot:
-        from .plots import PlotRun, plot_runs
+        from iqv_metrics.evaluation.plots import PlotRun, plot_runs
 
         runs = [PlotRun(e.label, e.series, e.vessel.limits, e.energy) for e in evals]
         title = " vs ".join(e.label for e in evals) if len(evals) > 1 else describe(evals[0]).splitlines()[0]

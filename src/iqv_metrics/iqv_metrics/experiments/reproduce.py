@@ -14,11 +14,11 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from .comparison import Comparison, comparison_markdown, plot_comparison, run_comparison, table4_markdown, winners
-from .engine import RunResult, run
-from .metrics import METRIC_KEYS, METRIC_LABELS
-from .paper_tables import IQV_TABLES
-from .scenario import load_scenario
+from iqv_metrics.experiments.comparison import Comparison, comparison_markdown, plot_comparison, run_comparison, table4_markdown, winners
+from iqv_metrics.experiments.engine import RunResult, run
+from iqv_metrics.evaluation.metrics import METRIC_KEYS, METRIC_LABELS
+from iqv_metrics.experiments.paper_tables import IQV_TABLES
+from iqv_metrics.experiments.scenario import load_scenario
 
 VEHICLES = ("sirene", "kambara")
 COLUMNS = ("linear_const", "linear_var", "cycloid_const", "cycloid_var")

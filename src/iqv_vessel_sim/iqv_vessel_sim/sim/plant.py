@@ -16,9 +16,10 @@ import math
 from dataclasses import dataclass, field
 from typing import Sequence
 
-from .disturbances import NO_DISTURBANCE, BodyDisturbance, OceanCurrent
-from .integrators import Integrator, get_integrator
-from .model import VesselParams, body_acceleration
+from ..current import OceanCurrent
+from ..model import VesselParams, body_acceleration
+from iqv_vessel_sim.sim.disturbances import NO_DISTURBANCE, BodyDisturbance
+from iqv_vessel_sim.sim.integrators import Integrator, get_integrator
 
 State = tuple[float, float, float, float, float, float]
 
@@ -38,8 +39,7 @@ class Plant:
         if V.is_zero:
             du, dv, dr = body_acceleration(self.params, u, v, r, tau_u + fu, fv, tau_r + fr)
         else:
-            vc_u = c * V.V_x + sn * V.V_y
-            vc_v = -sn * V.V_x + c * V.V_y
+            vc_u, vc_v = V.in_body_cs(c, sn)
             du, dv, dr = body_acceleration(self.params, u - vc_u, v - vc_v, r, tau_u + fu, fv, tau_r + fr)
             du += r * vc_v
             dv -= r * vc_u

@@ -8,7 +8,7 @@
 - ``wrench_applied`` (geometry_msgs/WrenchStamped, optional): tau_u_applied,
   tau_r_applied (without it, the commanded tau_u, tau_r are used, which is
   exact when the plant does not saturate),
-into arrays named as the engine's signals where available (plus any other
+into arrays named as the common signals where available (plus any other
 internal). It reads message attributes only (``header.stamp.sec``,
 ``pose.pose.position.x``, ``name``, ``position``, ...), so it works on rclpy
 messages and on mcap-ros2-support's decoded messages alike.
@@ -25,12 +25,20 @@ from typing import Any, Iterable
 import numpy as np
 from numpy.typing import NDArray
 
-from iqv_vessel_sim.ros_conversions import NS_PER_S, decode_odometry, decode_wrench
+from iqv_vessel_sim.ros.conversions import NS_PER_S, decode_odometry, decode_wrench
 
-from . import engine
 
-#: The engine's common signal names come first, in its order; the controller's own follow.
-SIGNAL_ORDER: tuple[str, ...] = engine.COMMON_SIGNALS
+#: Signals every run logs per sample, in this order (units in README.md); the
+#: controller's own signals (``controller.internal_names``) follow them.
+COMMON_SIGNALS = (
+    "t", "x", "y", "psi", "u", "v", "r",
+    "x_d", "y_d", "psi_d", "u_d", "r_d",
+    "x_E", "y_E", "psi_e", "x_e", "y_e",
+    "tau_u", "tau_r", "tau_u_applied", "tau_r_applied",
+)
+
+#: The common signal names come first, in this order; the controller's own follow.
+SIGNAL_ORDER: tuple[str, ...] = COMMON_SIGNALS
 
 
 def _stamp(msg: Any) -> int:
@@ -133,7 +141,7 @@ def build_series(
     series = {k: np.asarray(v, dtype=float) for k, v in cols.items()}
     if len(series["psi"]):
         series["psi"] = np.unwrap(series["psi"])
-    # engine order first, then any extra internals
+    # common signals first, then any extra internals
     ordered = {k: series[k] for k in SIGNAL_ORDER if k in series}
     ordered.update({k: v for k, v in series.items() if k not in ordered})
     return SeriesResult(ordered, stamps, missing, dup, rejected)

@@ -18,11 +18,11 @@ from typing import Mapping
 import numpy as np
 from numpy.typing import NDArray
 
-from iqv_vessel_sim.disturbances import OceanCurrent
+from iqv_vessel_sim.current import OceanCurrent
 from iqv_vessel_sim.model import VesselParams, kinetic_energy
 from iqv_vessel_sim.quasi_velocity import kinetic_energy_split, zeta_from_nu
 
-from .metrics import time_mean, water_relative
+from iqv_metrics.evaluation.metrics import time_mean, water_relative
 
 FloatArray = NDArray[np.float64]
 

@@ -26,7 +26,7 @@ from typing import Any
 
 import yaml
 
-from .mcap_writer import QosProfile, RecordingError, Rosbag2McapWriter, normalize_type_name
+from iqv_metrics.bag.writer import QosProfile, RecordingError, Rosbag2McapWriter, normalize_type_name
 
 #: The node set's topics (docs/interfaces.md): type and the durability its publisher offers.
 #: Relative names resolve in the recorder's namespace. These are subscribed at start-up
@@ -145,8 +145,8 @@ def manifest_from_config(cfg: RecorderConfig) -> tuple[dict[str, Any] | None, st
         text = doc.get("scenario_yaml")
         return doc["manifest"], text if isinstance(text, str) else None
     if cfg.scenario_file:
-        from .recording import build_manifest
-        from .scenario import load_scenario
+        from iqv_metrics.bag.reader import build_manifest
+        from iqv_metrics.experiments.scenario import load_scenario
 
         scenario = load_scenario(cfg.scenario_file, cfg.scenario_set)
         text = (
@@ -160,7 +160,7 @@ def manifest_from_config(cfg: RecorderConfig) -> tuple[dict[str, Any] | None, st
         from iqv_vessel_sim.config_paths import resolve_config_file
         from iqv_vessel_sim.model import load_vessel
 
-        from .recording import software_version
+        from iqv_metrics.bag.reader import software_version
 
         vessel = load_vessel(resolve_config_file(cfg.vessel_file, "vessels"))
         return {"format": "iqv_manifest/1", "vessel": vessel.to_dict(), "software": software_version()}, None
@@ -174,7 +174,7 @@ def main(args: list[str] | None = None) -> int:
     from rclpy.node import Node
     from rclpy.parameter import Parameter
     from rcl_interfaces.msg import ParameterDescriptor
-    from iqv_vessel_sim.node_support import init_collecting_stop_signals
+    from iqv_vessel_sim.ros.node_support import init_collecting_stop_signals
 
     stop_reason = init_collecting_stop_signals(args)
     node = Node("recorder")

@@ -1,5 +1,6 @@
-"""Shared helpers of the node set: parameter declaration with descriptors, the node main loop
-(run_node) and, for nodes that must close a file first, SIGINT/SIGTERM collection.
+"""Shared helpers of the node set: QoS profiles, parameter declaration with descriptors (the common
+vessel and frame parameters among them), the node main loop (run_node) and, for nodes that must
+close a file first, SIGINT/SIGTERM collection.
 
 Every parameter is declared with a ``ParameterDescriptor`` whose description
 ends with its unit, with a range where one applies (rclpy then refuses
@@ -21,6 +22,11 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from iqv_vessel_sim import frames
+from iqv_vessel_sim.config_paths import resolve_config_file
+from iqv_vessel_sim.model import DAMPING_MODELS, load_vessel
 
 
 def declare(
@@ -161,3 +167,88 @@ def run_node(make_node: Callable[[], Node], logger_name: str, args: Sequence[str
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+
+
+def data_qos(depth: int, transient_local: bool = False) -> QoSProfile:
+    """Reliable, keep-last ``depth``: the per-step streams.
+
+    The recorded streams (odom, wrench_applied, controller/internals) are
+    published transient-local, so a recorder that matches a moment late still
+    gets the first samples; subscribers that ask for volatile get none of the
+    history (a restarted controller never sees old odometry).
+    """
+    return QoSProfile(
+        depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient_local else DurabilityPolicy.VOLATILE,
+        history=HistoryPolicy.KEEP_LAST,
+    )
+
+
+DIAGNOSTICS_QOS = data_qos(10)
+
+
+def declare_vessel_parameters(node: Node) -> tuple[Any, str]:
+    """vessel_file, vessel_overrides, damping_model (shared with the controller node)."""
+    vessel_file = declare(
+        node, "vessel_file", "kambara.yaml",
+        "Vessel parameter file (YAML, see config/vessels): an absolute path, a path relative to the "
+        "working directory, or a file name in the installed config/vessels.",
+        "path", read_only=True,
+    )
+    overrides_text = declare(
+        node, "vessel_overrides", "",
+        "Per-parameter overrides of the vessel file as a YAML mapping string, e.g. '{m11: 180.0}' "
+        "(SI units of the vessel file); empty for none.",
+        "YAML", read_only=True,
+    )
+    damping_model = declare(
+        node, "damping_model", "full",
+        "Damping terms used: 'full' (the vessel file) or 'linear' (quadratic and cross terms zeroed).",
+        read_only=True, choices=DAMPING_MODELS,
+    )
+    try:
+        path = resolve_config_file(vessel_file, "vessels")
+    except ValueError as exc:
+        raise ValueError(f"parameter 'vessel_file': {exc}") from None
+    overrides = yaml_block("vessel_overrides", overrides_text)
+    if overrides is not None and not isinstance(overrides, dict):
+        raise ValueError("parameter 'vessel_overrides': expected a YAML mapping of parameter: value")
+    try:
+        vessel = load_vessel(path)
+    except ValueError as exc:
+        raise ValueError(f"parameter 'vessel_file': {exc}") from None
+    if overrides:
+        try:
+            vessel = vessel.with_overrides(overrides, where="vessel_overrides")
+        except ValueError as exc:
+            raise ValueError(f"parameter 'vessel_overrides': {exc}") from None
+    if damping_model == "linear":
+        vessel = vessel.without_nonlinear_damping()
+    return vessel, str(path)
+
+
+def declare_frame_parameters(node: Node, default_world: str = "", default_body: str = "") -> tuple[str, str, str]:
+    convention = declare(
+        node, "frame_convention", frames.ENU,
+        "Frame convention of the published messages: 'enu' (REP-103/105: odom, base_link) or 'ned' "
+        "(draft REP-156: odom_ned, base_link_frd). Received messages are read by their frame ids.",
+        read_only=True, choices=frames.CONVENTIONS,
+    )
+    world_id = declare(
+        node, "world_frame_id", default_world,
+        "World frame id of published poses; empty for the convention's default (odom / odom_ned). "
+        "An id ending in '_ned' is read as NED.", read_only=True,
+    )
+    body_id = declare(
+        node, "body_frame_id", default_body,
+        "Body frame id; empty for the convention's default (base_link / base_link_frd). An id ending in "
+        "'_frd' is read as FRD.", read_only=True,
+    )
+    try:
+        world, body = frames.resolve_frame_ids(convention, world_id, body_id)
+    except ValueError as exc:
+        raise parameter_error(exc) from None
+    return convention, world, body

@@ -1,0 +1,48 @@
+"""The ocean current: constant and irrotational in the earth (NED) frame.
+
+Configuration (the ``current`` block of a scenario, both optional, m/s):
+
+    current: {V_x: 0.2, V_y: -0.1}
+
+Its body-frame components R(psi)^T [V_x, V_y] are computed here only: the plant's
+kinetics act on the velocity relative to the water, the controllers may be given
+that velocity, and the metrics' K_m uses it.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+from .validation import check_keys, require_number
+
+
+@dataclass(frozen=True)
+class OceanCurrent:
+    """Constant, irrotational current in the earth (NED) frame (m/s)."""
+
+    V_x: float = 0.0
+    V_y: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "is_zero", self.V_x == 0.0 and self.V_y == 0.0)
+
+    def in_body(self, psi: float) -> tuple[float, float]:
+        """R(psi)^T [V_x, V_y]: the current's (surge, sway) components (m/s)."""
+        return self.in_body_cs(math.cos(psi), math.sin(psi))
+
+    def in_body_cs(self, c: Any, s: Any) -> tuple[Any, Any]:
+        """R(psi)^T [V_x, V_y] from c = cos(psi), s = sin(psi): floats or numpy arrays alike (m/s)."""
+        return c * self.V_x + s * self.V_y, -s * self.V_x + c * self.V_y
+
+
+def current_from_config(cfg: Mapping[str, Any] | None, where: str = "current") -> OceanCurrent:
+    if cfg is None:
+        return OceanCurrent()
+    if not isinstance(cfg, Mapping):
+        raise ValueError(f"{where}: expected a mapping with V_x, V_y (m/s)")
+    check_keys(cfg, optional=("V_x", "V_y"), where=where)
+    return OceanCurrent(
+        require_number(cfg.get("V_x", 0.0), f"{where}.V_x"),
+        require_number(cfg.get("V_y", 0.0), f"{where}.V_y"),
+    )
