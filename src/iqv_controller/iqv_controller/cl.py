@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from typing import Any, Mapping, NamedTuple, Sequence
 
 from iqv_trajectory.reference import Reference
-from iqv_vessel_sim.model import VesselParams, drift_forces
+from iqv_vessel_sim.model import VesselParams, body_acceleration, clamp_wrench
 from iqv_vessel_sim.validation import check_keys, require_number
 
 from iqv_controller.errors import PoseErrors, pose_errors
@@ -152,11 +152,8 @@ class ClController:
         s = g.hand_offset
         h = hand_point(x, y, psi, u, v, r, s)
         d = desired_hand_point(ref, s)
-        # drift accelerations from the nominal model, with nu_r = measured nu (V unknown)
-        n1, n2, n3 = drift_forces(p, u, v, r)
-        f_u = -n1 / p.m11
-        f_v = (p.m23 * n3 - p.m33 * n2) / p.delta
-        f_r = (p.m23 * n2 - p.m22 * n3) / p.delta
+        # drift accelerations -M^-1 (C + D) nu of the nominal model, with nu_r = measured nu (V unknown)
+        f_u, f_v, f_r = body_acceleration(p, u, v, r, 0.0, 0.0, 0.0)
         a_u = f_u - r * (v + s * r)
         a_w = f_v + s * f_r + r * u
         c, sn = math.cos(psi), math.sin(psi)
@@ -172,8 +169,7 @@ class ClController:
     def _saturate(self, tau_u: float, tau_r: float) -> tuple[float, float, bool, bool]:
         if self.limits is None:
             return tau_u, tau_r, False, False
-        um, rm = self.limits
-        su, sr = min(max(tau_u, -um), um), min(max(tau_r, -rm), rm)
+        su, sr = clamp_wrench(tau_u, tau_r, *self.limits)
         return su, sr, su != tau_u, sr != tau_r
 
     def output(

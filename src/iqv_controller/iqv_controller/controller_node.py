@@ -55,7 +55,7 @@ from iqv_vessel_sim.ros.node_support import (
     DIAGNOSTICS_QOS, data_qos, declare, declare_frame_parameters, declare_vessel_parameters, parameter_error, run_node,
 )
 
-from iqv_controller.factory import CONTROLLER_TYPES, controller_from_config, sensed_velocity
+from iqv_controller.factory import CONTROLLER_TYPES, W_DEFAULT, W_RANGE, controller_from_config, sensed_velocity
 from iqv_controller.iqv import GAMMA_MODES, INTEGRAL_INITS, POSITIVE_GAINS, SAMPLED_ORDERS, IqvGains
 
 WARN_THROTTLE_S = 2.0
@@ -71,8 +71,8 @@ GAIN_DOC = {
     "lambda_2": ("Integral weight of the yaw sliding surface S2 (49).", "1/s"),
     "Gamma_1": ("Robust gain of the surge law (42), constant mode.", "N"),
     "Gamma_2": ("Robust gain of the yaw law (51), constant mode.", "N m"),
-    "beta_1": ("Adaptation gain: f_u_hat' = S1/beta_1.", "m/(s N s)"),
-    "beta_2": ("Adaptation gain: f_zeta3_hat' = S2/beta_2.", "rad/(s N m s)"),
+    "beta_1": ("Adaptation gain: f_u_hat' = S1/beta_1 (S1 in m/s, f_u_hat' in N/s).", "m/N"),
+    "beta_2": ("Adaptation gain: f_zeta3_hat' = S2/beta_2 (S2 in rad/s, f_zeta3_hat' in N m/s).", "rad/(N m)"),
     "gamma": ("Slope of tanh(gamma S), the smooth sgn(S).", "s/m"),
     "delta_1": ("Margin of the bounds mode (46).", "N"),
     "delta_2": ("Margin of the bounds mode (55).", "N m"),
@@ -131,8 +131,8 @@ class ControllerNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("iqv_controller", **kwargs)
         self.vessel, self.vessel_path = declare_vessel_parameters(self)
-        self.W = declare(self, "W", 0.2, "Model uncertainty: the nominal model is (1 - W) x the vessel file.",
-                         "1", read_only=True, minimum=0.0, maximum=0.95)
+        self.W = declare(self, "W", W_DEFAULT, "Model uncertainty: the nominal model is (1 - W) x the vessel file.",
+                         "1", read_only=True, minimum=W_RANGE[0], maximum=W_RANGE[1])
         self.controller_type = declare(self, "controller_type", "iqv",
                                        "Control law: 'iqv' (the paper's, Section 4) or 'cl' (the comparison "
                                        "controller, spec/cl_controller.md).", read_only=True,

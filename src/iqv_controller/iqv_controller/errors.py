@@ -5,14 +5,9 @@ import math
 from typing import NamedTuple
 
 from iqv_trajectory.reference import Reference
+from iqv_vessel_sim.frames import wrap_angle
 
-
-def wrap_angle(a: float) -> float:
-    """Wrap an angle to (-pi, pi] (rad)."""
-    w = math.fmod(a + math.pi, 2.0 * math.pi)
-    if w <= 0.0:
-        w += 2.0 * math.pi
-    return w - math.pi
+__all__ = ["PoseErrors", "pose_errors", "wrap_angle"]
 
 
 class PoseErrors(NamedTuple):

@@ -26,6 +26,9 @@ from iqv_controller.cl import ClController, cl_gains_from_config
 from iqv_controller.iqv import INTEGRAL_INITS, SAMPLED_ORDERS, IqvController, gains_from_config
 
 CONTROLLER_TYPES = ("iqv", "cl")
+#: W, the model uncertainty: the nominal model is (1 - W) x the vessel file (dimensionless).
+W_DEFAULT = 0.2
+W_RANGE = (0.0, 0.95)
 IQV_KEYS = ("type", "W", "gains", "anti_windup", "sampled_order", "integral_init", "measured_velocity")
 CL_KEYS = ("type", "W", "gains", "anti_windup", "measured_velocity")
 #: Which velocity the controller is given: over ground (odometry) or through the
@@ -51,7 +54,7 @@ def controller_from_config(vessel: VesselParams, cfg: Mapping[str, Any], where: 
         raise ValueError(f"{where}: expected a mapping with type, W and gains")
     kind = require_choice(cfg.get("type", "iqv"), f"{where}.type", CONTROLLER_TYPES)
     check_keys(cfg, optional=IQV_KEYS if kind == "iqv" else CL_KEYS, where=where)
-    W = require_number(cfg.get("W", 0.2), f"{where}.W", minimum=0.0, maximum=0.95)
+    W = require_number(cfg.get("W", W_DEFAULT), f"{where}.W", minimum=W_RANGE[0], maximum=W_RANGE[1])
     anti_windup = cfg.get("anti_windup", False)
     if not isinstance(anti_windup, bool):
         raise ValueError(f"{where}.anti_windup: expected true or false, got {anti_windup!r}")

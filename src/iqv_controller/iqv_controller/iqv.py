@@ -17,8 +17,8 @@ from typing import Any, Mapping, NamedTuple, Sequence
 from iqv_trajectory.reference import Reference
 
 from iqv_controller.errors import pose_errors, wrap_angle  # noqa: F401 - wrap_angle re-exported
-from iqv_vessel_sim.model import VesselParams, damping_coefficients
-from iqv_vessel_sim.quasi_velocity import quasi_forces
+from iqv_vessel_sim.model import VesselParams, clamp_wrench, damping_coefficients
+from iqv_vessel_sim.quasi_velocity import quasi_forces, zeta_from_nu
 from iqv_vessel_sim.validation import check_keys, require_choice, require_number
 
 GAMMA_MODES = ("constant", "bounds")
@@ -225,9 +225,7 @@ class IqvController:
     def _saturate(self, tau_u: float, tau_r: float) -> tuple[float, float, bool, bool]:
         if self.limits is None:
             return tau_u, tau_r, False, False
-        um, rm = self.limits
-        su = min(max(tau_u, -um), um)
-        sr = min(max(tau_r, -rm), rm)
+        su, sr = clamp_wrench(tau_u, tau_r, *self.limits)
         return su, sr, su != tau_u, sr != tau_r
 
     def state_derivative(
@@ -248,7 +246,7 @@ class IqvController:
         e = tracking_errors(self.gains, x, y, psi, u, v, r, ref)
         tau_u, tau_r, S1, S2 = self.law(u, v, r, e, states)
         su, sr, sat_u, sat_r = self._saturate(tau_u, tau_r)
-        zeta = (u, v - self.Y23 * r, r)
+        zeta = zeta_from_nu(u, v, r, self.Y23)  # (7)-(9)
         out = IqvOutput(su, sr, tau_u, tau_r, S1, S2, zeta, e, tuple(states))  # type: ignore[arg-type]
         return out, sat_u, sat_r
 
@@ -289,5 +287,5 @@ class IqvController:
             su, sr, sat_u, sat_r = self._saturate(tau_u, tau_r)
             d = self.state_derivative(e, S1, S2, sat_u, sat_r)
             s = [s[0] + dt * d[0], s[1] + dt * d[1], s[2] + dt * d[2], s[3] + dt * d[3]]
-        zeta = (u, v - self.Y23 * r, r)
+        zeta = zeta_from_nu(u, v, r, self.Y23)  # (7)-(9)
         return IqvOutput(su, sr, tau_u, tau_r, S1, S2, zeta, e, tuple(s))  # type: ignore[arg-type]

@@ -41,6 +41,11 @@ class VesselLimits:
     v_max: float  # m/s
 
 
+def clamp_wrench(tau_u: float, tau_r: float, tau_u_max: float, tau_r_max: float) -> tuple[float, float]:
+    """The thrust box: tau_u in [-tau_u_max, tau_u_max] (N), tau_r in [-tau_r_max, tau_r_max] (N m)."""
+    return min(max(tau_u, -tau_u_max), tau_u_max), min(max(tau_r, -tau_r_max), tau_r_max)
+
+
 @dataclass(frozen=True)
 class VesselParams:
     """Rigid-body + added-mass inertia and damping coefficients, eq. (3).

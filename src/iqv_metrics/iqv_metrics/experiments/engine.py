@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 from iqv_controller.factory import Controller, sensed_velocity
 from iqv_trajectory.reference import Reference, ReferenceGenerator
+from iqv_vessel_sim.model import clamp_wrench
 from iqv_vessel_sim.sim.integrators import get_integrator
 from iqv_vessel_sim.sim.plant import Plant, is_state_sane
 
@@ -59,7 +60,7 @@ def plant_input(scenario: Scenario, tau_u: float, tau_r: float) -> tuple[float, 
     if not scenario.plant_saturation:
         return tau_u, tau_r
     lim = scenario.vessel.limits
-    return min(max(tau_u, -lim.tau_u_max), lim.tau_u_max), min(max(tau_r, -lim.tau_r_max), lim.tau_r_max)
+    return clamp_wrench(tau_u, tau_r, lim.tau_u_max, lim.tau_r_max)
 
 
 def run(scenario: Scenario) -> RunResult:

@@ -45,7 +45,7 @@ from iqv_vessel_sim.config_paths import resolve_config_file
 from iqv_vessel_sim.current import current_from_config
 from iqv_vessel_sim.sim.disturbances import disturbance_from_config
 from iqv_vessel_sim.sim.integrators import INTEGRATORS, get_integrator
-from iqv_vessel_sim.model import load_vessel
+from iqv_vessel_sim.model import clamp_wrench, load_vessel
 from iqv_vessel_sim.sim.plant import Plant, is_state_sane
 from iqv_vessel_sim.ros.node_support import (
     CLOCK_QOS, DIAGNOSTICS_QOS, data_qos, declare, declare_frame_parameters, declare_vessel_parameters,
@@ -231,7 +231,7 @@ class VesselSimNode(Node):
         if not self.saturation:
             return tau_u, tau_r
         lim = self.vessel.limits
-        return min(max(tau_u, -lim.tau_u_max), lim.tau_u_max), min(max(tau_r, -lim.tau_r_max), lim.tau_r_max)
+        return clamp_wrench(tau_u, tau_r, lim.tau_u_max, lim.tau_r_max)
 
     def _advance(self) -> None:
         """Apply the held command over [t_k, t_k+1), integrate, publish t_k+1."""
