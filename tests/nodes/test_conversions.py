@@ -9,7 +9,7 @@ import pytest
 
 pytest.importorskip("nav_msgs.msg")
 
-from iqv_controller.controller_node import COMMON_INTERNALS, reference_from_point  # noqa: E402
+from iqv_controller.runtime import COMMON_INTERNALS, reference_from_point  # noqa: E402
 from iqv_metrics.evaluation.series import build_series  # noqa: E402
 from iqv_trajectory.reference import ReferenceGenerator  # noqa: E402
 from iqv_trajectory.trajectories import Circle, Cycloid, Linear  # noqa: E402

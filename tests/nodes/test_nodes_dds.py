@@ -101,9 +101,15 @@ def grid_now() -> int:
     return (time.time_ns() // DT_NS) * DT_NS
 
 
+#: The probe's trajectory starts here: every window samples the one trajectory (the controller refuses
+#: a window that disagrees with the current one where they overlap).
+EPOCH_NS = grid_now() - 1000 * DT_NS
+
+
 def send_reference(env, t0_ns: int, n: int = 400) -> None:
     gen = ReferenceGenerator(Cycloid())
-    pts = [point_from_reference(t0_ns + j * DT_NS, gen(j * DT)) for j in range(n)]
+    k0 = (t0_ns - EPOCH_NS) // DT_NS
+    pts = [point_from_reference(t0_ns + j * DT_NS, gen((k0 + j) * DT)) for j in range(n)]
     env["ref"].publish(conv.encode_reference_window(pts, "enu", "odom"))
 
 
@@ -218,9 +224,12 @@ def test_stale_odometry_gives_a_zero_wrench(controller):
 
 def test_stale_reference_gives_a_zero_wrench(controller):
     env = controller
-    t0 = grid_now() - 100 * DT_NS  # a window that ended 2 s ago
-    send_reference(env, t0, n=30)
-    time.sleep(0.3)
+    # two short windows newer than every earlier one (an older-stamped window would be refused)
+    t0 = grid_now() + DT_NS
+    send_reference(env, t0, n=10)
+    time.sleep(0.05)
+    send_reference(env, t0 + 10 * DT_NS, n=10)
+    wait_for(lambda: time.time_ns() > t0 + 20 * DT_NS + int(0.6e9), 5.0, "the windows to end 0.6 s ago")
     ns = grid_now()
     send_odom(env, ns)
     w = wait_for(lambda: wrench_at(env, ns), 5.0, "the answer without a covering reference")

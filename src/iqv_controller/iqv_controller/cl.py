@@ -189,8 +189,12 @@ class ClController:
     def sampled_step(
         self, x: float, y: float, psi: float, u: float, v: float, r: float,
         ref: Reference, states: Sequence[float] | None, dt: float,
+        saturated: tuple[bool, bool] = (False, False),
     ) -> ClOutput:
-        """Update-then-act, like the IQV controller: I += dt (zeta_pos - zeta_pos_d), then the law."""
+        """Update-then-act, like the IQV controller: I += dt (zeta_pos - zeta_pos_d), then the law.
+
+        ``saturated``: the actuators did not achieve the last command (surge, yaw); with anti-windup
+        the integrals freeze then too."""
         st = [0.0, 0.0] if states is None else list(states)
         h = hand_point(x, y, psi, u, v, r, self.gains.hand_offset)
         d = desired_hand_point(ref, self.gains.hand_offset)
@@ -198,6 +202,7 @@ class ClController:
         if self.limits is not None:
             tu0, tr0, *_ = self._law(x, y, psi, u, v, r, ref, st)
             _, _, sat_u, sat_r = self._saturate(tu0, tr0)
+            sat_u, sat_r = sat_u or saturated[0], sat_r or saturated[1]
         if not (sat_u or sat_r):
             st = [st[0] + dt * (h.zeta1 - d[0]), st[1] + dt * (h.zeta2 - d[1])]
         out, _, _ = self.output(x, y, psi, u, v, r, ref, st)

@@ -256,6 +256,7 @@ class IqvController:
         ref: Reference,
         states: Sequence[float] | None,
         dt: float,
+        saturated: tuple[bool, bool] = (False, False),
     ) -> IqvOutput:
         """One sample of the digital controller (spec/interpretation.md, 'sampled').
 
@@ -264,7 +265,9 @@ class IqvController:
         (default): the states first take one Euler step with this sample's
         zeta_e and S (from the states before the update), then tau is computed
         from the updated states. ``act_then_update`` computes tau first.
-        The returned ``states`` are those after the update.
+        The returned ``states`` are those after the update. ``saturated``
+        (surge, yaw): the actuators did not achieve the last command (from the
+        achieved wrench); with anti-windup those axes freeze too.
         """
         e = tracking_errors(self.gains, x, y, psi, u, v, r, ref)
         s = self.initial_states(e) if states is None else list(states)
@@ -276,6 +279,7 @@ class IqvController:
                 # anti-windup: freeze where the command from the current states saturates
                 tu0, tr0, _, _ = self.law(u, v, r, e, s)
                 _, _, sat_u, sat_r = self._saturate(tu0, tr0)
+                sat_u, sat_r = sat_u or saturated[0], sat_r or saturated[1]
             else:
                 sat_u = sat_r = False
             d = self.state_derivative(e, S1, S2, sat_u, sat_r)
@@ -285,6 +289,8 @@ class IqvController:
         else:
             tau_u, tau_r, S1, S2 = self.law(u, v, r, e, s)
             su, sr, sat_u, sat_r = self._saturate(tau_u, tau_r)
+            if self.limits is not None:
+                sat_u, sat_r = sat_u or saturated[0], sat_r or saturated[1]
             d = self.state_derivative(e, S1, S2, sat_u, sat_r)
             s = [s[0] + dt * d[0], s[1] + dt * d[1], s[2] + dt * d[2], s[3] + dt * d[3]]
         zeta = zeta_from_nu(u, v, r, self.Y23)  # (7)-(9)

@@ -169,6 +169,49 @@ def run_node(make_node: Callable[[], Node], logger_name: str, args: Sequence[str
     return code
 
 
+#: Reliability choices of an odometry subscription (odometry_qos).
+ODOMETRY_RELIABILITY = ("reliable", "best_effort")
+
+
+def guard_clock_subscription(node: Node, on_message: Callable[[bool], None] | None = None) -> bool:
+    """Make the node's /clock subscription (use_sim_time) survive a message with a negative time.
+
+    rclpy's TimeSource converts every /clock message with ``Time.from_msg``, which
+    raises on a negative ``sec`` inside the executor and so stops the node; rclpy
+    offers no hook, so the subscription's callback is wrapped: an unusable message
+    is dropped (the clock keeps its time), ``on_message(False)`` is called, a usable
+    one goes on to rclpy and ``on_message(True)``. Returns False when the node has no
+    /clock subscription (use_sim_time off).
+    """
+    time_source = getattr(node, "_time_source", None)
+    sub = getattr(time_source, "_clock_sub", None)
+    if sub is None:
+        return False
+    inner = sub.callback
+
+    def guarded(msg: Any) -> None:
+        if msg.clock.sec < 0 or not 0 <= msg.clock.nanosec < 1_000_000_000:
+            if on_message is not None:
+                on_message(False)
+            return
+        inner(msg)
+        if on_message is not None:
+            on_message(True)
+
+    sub.callback = guarded
+    return True
+
+
+def odometry_qos(reliability: str, depth: int = 10) -> QoSProfile:
+    """The odometry subscription: 'reliable' (the simulator, lockstep) or 'best_effort' (many INS drivers)."""
+    if reliability not in ODOMETRY_RELIABILITY:
+        raise ValueError(f"odom_reliability: expected one of {', '.join(ODOMETRY_RELIABILITY)}, got {reliability!r}")
+    return QoSProfile(
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliability == "reliable" else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST,
+    )
+
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 
 
