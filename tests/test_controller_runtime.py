@@ -305,3 +305,14 @@ def test_config_is_validated():
         config(max_speed=-1.0)
     with pytest.raises(ValueError, match="outlier_reset_samples"):
         config(outlier_reset_samples=0).validate()
+
+
+def test_a_source_resuming_after_a_silence_is_followed_when_the_clock_agrees():
+    rt = runtime(max_stamp_jump=1.0, max_clock_offset=1.0)
+    step(rt, odom(0))
+    late = odom(100)  # 3 s later, and the node clock says so too: not an outlier
+    assert len(step(rt, late, now_ns=late.stamp_ns)) == 1
+    assert rt.stats["outlier_odometry"] == 0
+    ahead = odom(200)  # 3 s later again, but 3 s ahead of the node clock: an outlier
+    assert step(rt, ahead, now_ns=late.stamp_ns) == []
+    assert rt.stats["outlier_odometry"] == 1
