@@ -316,3 +316,17 @@ def test_a_source_resuming_after_a_silence_is_followed_when_the_clock_agrees():
     ahead = odom(200)  # 3 s later again, but 3 s ahead of the node clock: an outlier
     assert step(rt, ahead, now_ns=late.stamp_ns) == []
     assert rt.stats["outlier_odometry"] == 1
+
+
+def test_bumpless_restart_starts_from_zero_thrust_and_stays_continuous():
+    rt = runtime()
+    first_start = step(rt, odom(0, x=-2.0))[0]
+    assert abs(first_start.tau_u) > 100.0  # a first start answers the law's full command
+    rt.restart(bumpless=True)
+    (a0,) = step(rt, odom(1, x=-2.0 + SPEED * DT))
+    assert a0.tau_u == pytest.approx(0.0, abs=1e-9) and a0.tau_r == pytest.approx(0.0, abs=1e-9)
+    taus = [a0.tau_u] + [step(rt, odom(k, x=-2.0 + SPEED * k * DT))[0].tau_u for k in range(2, 6)]
+    steps = np.abs(np.diff(taus))
+    assert steps.max() < 0.2 * abs(first_start.tau_u)  # no jump: the command moves away from zero gradually
+    names = ("x_E", "y_E", "psi_e", "x_e", "y_e", "tau_u", "tau_r")
+    assert dict(zip(names, a0.internals))["tau_u"] == a0.tau_u

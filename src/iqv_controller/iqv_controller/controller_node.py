@@ -1,4 +1,4 @@
-"""controller_node: the IQV tracking controller (Section 4 of the paper) as a ROS 2 node.
+"""controller_node: the IQV tracking controller (Section 4 of the paper) as a ROS 2 lifecycle node.
 
 Subscribes ``odom`` (nav_msgs/Odometry) and ``reference``
 (trajectory_msgs/MultiDOFJointTrajectory preview windows); for each new
@@ -8,6 +8,16 @@ odometry sample it picks the reference sample stamped like the odometry
 (geometry_msgs/WrenchStamped, stamped with the odometry stamp it answers)
 and ``controller/internals`` (sensor_msgs/JointState, named scalars in the
 paper's NED/FRD numerics: COMMON_INTERNALS then the controller's internal_names).
+
+A managed node (rclpy.lifecycle, the standard lifecycle_msgs services): configure
+loads the vessel file, builds the controller from the gains and validates the
+limits; activate starts answering odometry (from the vessel's current state: the
+states start at the first sample; after a managed activation the first command
+is the zero thrust the idle vessel has, see ControllerRuntime.restart); deactivate
+publishes a zero wrench, then stops answering; cleanup drops the subscriptions;
+an unexpected error while active goes to error processing (a zero wrench, then
+unconfigured). ``autostart`` (default true) configures and activates at start-up,
+as the simulator runs need, with the paper's first step.
 
 The node decodes, calls the pure ``ControllerRuntime`` (iqv_controller.runtime:
 every guard, the queueing and the reference lookup, with their rules) and
@@ -32,8 +42,10 @@ from typing import Any
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
+from rclpy.subscription import Subscription
+from rclpy.timer import Timer
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.impl.rcutils_logger import RcutilsLogger
 
@@ -48,7 +60,7 @@ from iqv_vessel_sim.current import OceanCurrent
 from iqv_vessel_sim.validation import require_vector
 from iqv_vessel_sim.ros.node_support import (
     DIAGNOSTICS_QOS, ODOMETRY_RELIABILITY, data_qos, declare, declare_frame_parameters, declare_vessel_parameters,
-    guard_clock_subscription, odometry_qos, parameter_error, run_node,
+    guard_clock_subscription, load_vessel_parameters, odometry_qos, parameter_error, run_node,
 )
 
 from iqv_controller.factory import CONTROLLER_TYPES, W_DEFAULT, W_RANGE, controller_from_config
@@ -116,10 +128,15 @@ def gain_defaults(controller_type: str) -> dict[str, Any]:
     return asdict(IqvGains())
 
 
-class ControllerNode(Node):
+class ControllerNode(LifecycleNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("iqv_controller", **kwargs)
+        # Declared and checked here, so that a bad parameter file stops the start-up naming the parameter;
+        # configure reads the vessel file again and builds everything from these values.
         self.vessel, self.vessel_path = declare_vessel_parameters(self)
+        self.autostart = declare(self, "autostart", True,
+                                 "Configure and activate at start-up (the simulator runs, lockstep); false: wait "
+                                 "for the lifecycle services (change_state configure, activate).", read_only=True)
         self.W = declare(self, "W", W_DEFAULT, "Model uncertainty: the nominal model is (1 - W) x the vessel file.",
                          "1", read_only=True, minimum=W_RANGE[0], maximum=W_RANGE[1])
         self.controller_type = declare(self, "controller_type", "iqv",
@@ -161,6 +178,7 @@ class ControllerNode(Node):
             vc = require_vector(list(current), "current", 2)
         except ValueError as exc:
             raise parameter_error(exc) from None
+        self.current = OceanCurrent(vc[0], vc[1])
         self.sample_period = declare(self, "sample_period", 0.03,
                                      "Controller sample period dt (the Euler step of its states); equal to the "
                                      "simulator's dt and the trajectory's sample_period.", "s",
@@ -168,18 +186,16 @@ class ControllerNode(Node):
         self.margin = declare(self, "plausibility_margin", 3.0,
                               "Factor on the vessel file's speed limits and steady turn rate for the default "
                               "max_speed and max_yaw_rate.", "1", read_only=True, minimum=1.0, maximum=1000.0)
-        limits: dict[str, Any] = {}
         for name, (default, unit, text) in RUNTIME_LIMITS.items():
             if isinstance(default, int):
-                limits[name] = declare(self, name, default, text, unit, minimum=1, maximum=1000)
+                declare(self, name, default, text, unit, minimum=1, maximum=1000)
             else:
-                limits[name] = declare(self, name, default, text, unit,
-                                       minimum=0.0 if default == 0.0 or name == "max_position_jump" else 1e-3,
-                                       maximum=1e12)
-        odom_reliability = declare(self, "odom_reliability", "reliable",
-                                   "Reliability of the odometry subscription: 'reliable' (the simulator; lockstep "
-                                   "needs it) or 'best_effort' (many INS/GNSS drivers publish best effort).",
-                                   read_only=True, choices=ODOMETRY_RELIABILITY)
+                declare(self, name, default, text, unit,
+                        minimum=0.0 if default == 0.0 or name == "max_position_jump" else 1e-3, maximum=1e12)
+        self.odom_reliability = declare(self, "odom_reliability", "reliable",
+                                        "Reliability of the odometry subscription: 'reliable' (the simulator; "
+                                        "lockstep needs it) or 'best_effort' (many INS/GNSS drivers publish best "
+                                        "effort).", read_only=True, choices=ODOMETRY_RELIABILITY)
         depth = declare(self, "qos_depth", 100, "Keep-last depth of wrench_cmd and controller/internals.",
                         "messages", read_only=True, minimum=1, maximum=100000)
         self.wait_subscribers = declare(self, "wait_for_subscribers", 0,
@@ -190,64 +206,157 @@ class ControllerNode(Node):
                                          "Publish controller/internals every sample.", read_only=True)
         diag_period = declare(self, "diagnostics_period", 1.0, "Wall period of /diagnostics.", "s",
                               read_only=True, minimum=0.01, maximum=3600.0)
-        self.convention, _, body_id = declare_frame_parameters(self)
+        self.convention, _, self.body_id = declare_frame_parameters(self)
         self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
-
         try:
-            config = self._runtime_config(limits)
+            self._runtime_config(self._limit_values())
+            self._build(self.gains)
         except ValueError as exc:
             raise parameter_error(exc) from None
-        self.runtime = ControllerRuntime(
-            self._build(self.gains), config, self.measured_velocity, OceanCurrent(vc[0], vc[1]),
-            ready=lambda: self.pub_int.get_subscription_count() >= self.wait_subscribers,
-        )
+
+        self.runtime: ControllerRuntime | None = None
+        self.active = False
+        self._failure = ""  # why the last configure failed
+        self._activations = 0
+        self._deactivate_error = False
         self._loggers: dict[str, RcutilsLogger] = {}
         self._reported_problems: set[str] = set()
+        self._subs: list[Subscription] = []
+        self._watch_timer: Timer | None = None
+        self._clock_rejected = 0
 
         quiet = PublisherEventCallbacks(use_default_callbacks=False)  # fewer waitables per wake-up
         self.pub_cmd = self.create_publisher(WrenchStamped, "wrench_cmd", data_qos(depth), event_callbacks=quiet)
         self.pub_int = self.create_publisher(JointState, "controller/internals", data_qos(depth, transient_local=True),
                                              event_callbacks=quiet)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS, event_callbacks=quiet)
-        ref_qos = QoSProfile(depth=2, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
-        self.sub_odom = self.create_subscription(Odometry, "odom", self._on_odom, odometry_qos(odom_reliability))
-        self.sub_ref = self.create_subscription(MultiDOFJointTrajectory, "reference", self._on_reference, ref_qos)
-        self.sub_applied = None
-        if self.anti_windup:
-            self.sub_applied = self.create_subscription(WrenchStamped, "wrench_applied", self._on_applied,
-                                                        data_qos(10))
-        guard_clock_subscription(self, self._on_clock)
-        self.cmd_msg = conv.new_wrench(body_id)
-        self.internal_names = COMMON_INTERNALS + tuple(self.runtime.controller.internal_names)
+        self.cmd_msg = conv.new_wrench(self.body_id)
+        self.internal_names = COMMON_INTERNALS + tuple(self._build(self.gains).internal_names)
         self.int_msg = conv.new_named_scalars(self.internal_names)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        watch = min(max(min(config.odom_timeout, config.reference_timeout) / 4.0, 0.01), 0.25)
-        self.watch_timer = self.create_timer(watch, self._on_watch, clock=self._steady)
         self.diag_timer = self.create_timer(diag_period, self.publish_diagnostics, clock=self._steady)
+        guard_clock_subscription(self, self._on_clock)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._after_set_parameters)
-        self.get_logger().info(
-            f"{self.controller_type.upper()} controller, nominal model (1 - {self.W}) x {self.vessel.name} "
-            f"({self.vessel_path}), dt = {self.sample_period} s, wrench in {self.convention} ({body_id}), "
-            f"odometry {odom_reliability}, max_speed {config.max_speed:.3g} m/s, max_yaw_rate "
-            f"{config.max_yaw_rate:.3g} rad/s"
+        if self.autostart:
+            if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+                raise ValueError(self._failure or "configure failed")
+            self.trigger_activate()
+
+    # ---------------------------------------------------------------- lifecycle
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Load the vessel file, build the controller, validate the limits, subscribe."""
+        try:
+            self.vessel, self.vessel_path = load_vessel_parameters(self)
+            config = self._runtime_config(self._limit_values())
+            controller = self._build(self.gains)
+        except ValueError as exc:
+            self._failure = f"configure failed: {exc}"
+            self.get_logger().error(self._failure)
+            return TransitionCallbackReturn.FAILURE
+        self._failure = ""
+        self.runtime = ControllerRuntime(
+            controller, config, self.measured_velocity, self.current,
+            ready=lambda: self.pub_int.get_subscription_count() >= self.wait_subscribers,
         )
+        self.runtime.stats["rejected_clock"] = self._clock_rejected
+        ref_qos = QoSProfile(depth=2, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+        self._subs = [
+            self.create_subscription(Odometry, "odom", self._on_odom, odometry_qos(self.odom_reliability)),
+            self.create_subscription(MultiDOFJointTrajectory, "reference", self._on_reference, ref_qos),
+        ]
+        if self.anti_windup:
+            self._subs.append(self.create_subscription(WrenchStamped, "wrench_applied", self._on_applied,
+                                                       data_qos(10)))
+        watch = min(max(min(config.odom_timeout, config.reference_timeout) / 4.0, 0.01), 0.25)
+        self._watch_timer = self.create_timer(watch, self._on_watch, clock=self._steady)
+        self.get_logger().info(
+            f"configured: {self.controller_type.upper()} controller, nominal model (1 - {self.W}) x "
+            f"{self.vessel.name} ({self.vessel_path}), dt = {self.sample_period} s, wrench in {self.convention} "
+            f"({self.body_id}), odometry {self.odom_reliability}, max_speed {config.max_speed:.3g} m/s, "
+            f"max_yaw_rate {config.max_yaw_rate:.3g} rad/s"
+        )
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Start answering, from the vessel's current state (bumpless unless this is the autostart)."""
+        assert self.runtime is not None
+        # the autostart's activation is the paper's first step (lockstep == offline); a managed one is bumpless
+        self.runtime.restart(bumpless=not (self.autostart and self._activations == 0))
+        self._activations += 1
+        self.active = True
+        self.get_logger().info("active: answering odometry")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Publish a zero wrench, then stop answering (ERROR after an unexpected error: to error processing)."""
+        self._stop("deactivated")
+        if self._deactivate_error:
+            self._deactivate_error = False
+            return TransitionCallbackReturn.ERROR
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._release()
+        self.get_logger().info("cleaned up: unconfigured")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._stop("shutting down")
+        self._release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Error processing: zero thrust, drop everything, back to unconfigured."""
+        self.get_logger().error(f"error processing (from {state.label}): zero wrench, unconfigured")
+        self._stop("error")
+        self._release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _stop(self, why: str) -> None:
+        was_active, self.active = self.active, False
+        if was_active:
+            ns = max(self._now_ns(), (self.runtime.last_stamp or 0) if self.runtime else 0)
+            conv.fill_wrench(self.cmd_msg, ns, self.convention, 0.0, 0.0)
+            self.pub_cmd.publish(self.cmd_msg)
+            if self.runtime is not None:
+                self.runtime.stats["zero_wrenches"] += 1
+                self.runtime.last_cmd = (0.0, 0.0)
+            self.get_logger().info(f"{why}: zero wrench published at t = {ns * 1e-9:.6f} s, not answering")
+
+    def _release(self) -> None:
+        for sub in self._subs:
+            self.destroy_subscription(sub)
+        self._subs = []
+        if self._watch_timer is not None:
+            self.destroy_timer(self._watch_timer)
+            self._watch_timer = None
+        if self.runtime is not None:
+            self._clock_rejected = self.runtime.stats["rejected_clock"]
+        self.runtime = None
+
+    def _fail(self, exc: BaseException) -> None:
+        """An unexpected error while active: to error processing (the lifecycle's on_error)."""
+        self.get_logger().error(f"unexpected error: {exc!r}")
+        self._deactivate_error = True
+        self.trigger_deactivate()
 
     # ---------------------------------------------------------------- helpers
+    def _limit_values(self) -> dict[str, Any]:
+        return {name: self.get_parameter(name).value for name in RUNTIME_LIMITS}
+
     def _runtime_config(self, limits: dict[str, Any]) -> RuntimeConfig:
         """The runtime limits from parameter values (0 speed/yaw-rate limits: from the vessel file)."""
         speed, yaw_rate = plausibility_defaults(self.vessel, self.margin)
         values = dict(limits)
         values["max_speed"] = values["max_speed"] or speed
         values["max_yaw_rate"] = values["max_yaw_rate"] or yaw_rate
-        config = RuntimeConfig(
+        return RuntimeConfig(
             sample_period=self.sample_period,
             tau_limits=(self.vessel.limits.tau_u_max, self.vessel.limits.tau_r_max),
             use_sim_time=self.use_sim_time, **values,
         )
-        config.validate()
-        return config
 
     def _build(self, gains: dict[str, Any]):
         cfg: dict[str, Any] = {
@@ -265,57 +374,80 @@ class ControllerNode(Node):
 
     def _log_events(self) -> None:
         """The runtime's warnings, throttled per kind by rclpy (one child logger per kind)."""
-        for key, text in self.runtime.drain_events():
+        rt = self.runtime
+        if rt is None:
+            return
+        for key, text in rt.drain_events():
             logger = self._loggers.get(key)
             if logger is None:
                 logger = self._loggers[key] = self.get_logger().get_child(key)
             logger.warning(text, throttle_duration_sec=WARN_THROTTLE_S)
-        problems = self.runtime.problems
-        for key in problems.keys() - self._reported_problems:
-            self.get_logger().error(f"misconfiguration: {problems[key]}")
-        self._reported_problems = set(problems)
+        for key in rt.problems.keys() - self._reported_problems:
+            self.get_logger().error(f"misconfiguration: {rt.problems[key]}")
+        self._reported_problems = set(rt.problems)
 
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
 
     def _publish(self, answers: list[Answer]) -> None:
+        rt = self.runtime
+        assert rt is not None
         for a in answers:
             conv.fill_wrench(self.cmd_msg, a.stamp_ns, self.convention, a.tau_u, a.tau_r)
             self.pub_cmd.publish(self.cmd_msg)
             if a.internals is not None:
                 if a.t_recv >= 0.0:
-                    self.runtime.latency.add(time.perf_counter() - a.t_recv)
+                    rt.latency.add(time.perf_counter() - a.t_recv)
                 if self.publish_internals:
                     conv.fill_named_scalars(self.int_msg, a.stamp_ns, a.internals)
                     self.pub_int.publish(self.int_msg)
-        if self.runtime.events or self.runtime.problems or self._reported_problems:
+        if rt.events or rt.problems or self._reported_problems:
             self._log_events()
 
     # -------------------------------------------------------------- callbacks
     def _reject(self, key: str, what: str, exc: Exception) -> None:
         rt = self.runtime
+        if rt is None:
+            return
         rt.stats["rejected_inputs"] += 1
         rt.events.append((key, f"rejected {what} ({rt.stats['rejected_inputs']} inputs so far): {exc}"))
         self._log_events()
 
     def _on_reference(self, msg: MultiDOFJointTrajectory) -> None:
+        if self.runtime is None:
+            return
         try:
             window = conv.ReferenceWindow(msg)
         except ValueError as exc:
             self._reject("bad_reference", "reference", exc)
             return
-        self._publish(self.runtime.on_reference(window))
+        answers = self.runtime.on_reference(window)
+        if self.active:
+            self._guarded(self._publish, answers)
 
     def _on_odom(self, msg: Odometry) -> None:
+        if not self.active or self.runtime is None:
+            return  # inactive: the vessel is not commanded
         t_recv = time.perf_counter()
         try:
             odom = conv.decode_odometry(msg)
         except ValueError as exc:
             self._reject("bad_odom", "odometry", exc)
             return
-        self._publish(self.runtime.on_odometry(odom, self._now_ns(), t_recv, time.monotonic()))
+        self._guarded(lambda: self._publish(self.runtime.on_odometry(odom, self._now_ns(), t_recv,
+                                                                     time.monotonic())))
+
+    def _guarded(self, fn: Any, *args: Any) -> None:
+        try:
+            fn(*args)
+        except Exception as exc:  # noqa: BLE001 - a bug must not leave the vessel on the last command
+            if not self.context.ok():
+                raise  # shutting down: run_node's clean stop
+            self._fail(exc)
 
     def _on_applied(self, msg: WrenchStamped) -> None:
+        if self.runtime is None:
+            return
         try:
             w = conv.decode_wrench(msg)
         except ValueError as exc:
@@ -324,19 +456,32 @@ class ControllerNode(Node):
         self.runtime.on_applied(w.stamp_ns, w.tau_u, w.tau_r)
 
     def _on_clock(self, ok: bool) -> None:
-        self.runtime.on_clock(ok)
+        rt = self.runtime
+        if rt is None:
+            if not ok:
+                self._clock_rejected += 1
+                self.get_logger().warning("rejected a /clock message with a negative time",
+                                          throttle_duration_sec=WARN_THROTTLE_S)
+            return
+        rt.on_clock(ok)
         if not ok:
-            self.runtime.events.append(("bad_clock", f"rejected a /clock message with a negative time "
-                                        f"({self.runtime.stats['rejected_clock']} so far)"))
+            rt.events.append(("bad_clock", f"rejected a /clock message with a negative time "
+                              f"({rt.stats['rejected_clock']} so far)"))
             self._log_events()
 
     def _on_watch(self) -> None:
-        self._publish(self.runtime.on_watch(self._now_ns(), time.monotonic()))
+        if self.runtime is None:
+            return
+        answers = self.runtime.on_watch(self._now_ns(), time.monotonic())
+        if self.active:
+            self._guarded(self._publish, answers)
+        elif self.runtime.events:
+            self.runtime.drain_events()  # inactive: nothing is commanded, nothing to warn about
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         """Validate a parameter update (nothing changes here; _after_set_parameters applies it)."""
         gains = dict(self.gains)
-        limits = {name: self.get_parameter(name).value for name in RUNTIME_LIMITS}
+        limits = self._limit_values()
         for p in params:
             if p.name == "use_sim_time":
                 if p.value != self.use_sim_time:
@@ -369,29 +514,42 @@ class ControllerNode(Node):
                 gains[p.name[len("gains."):]] = p.value
         if gains != self.gains:
             changed = {k: v for k, v in gains.items() if self.gains[k] != v}
-            self.runtime.set_controller(self._build(gains))
             self.gains = gains
+            if self.runtime is not None:
+                self.runtime.set_controller(self._build(gains))
             self.get_logger().info(f"gains changed: {changed}")
         if names & RUNTIME_LIMITS.keys():
-            config = self._runtime_config({name: self.get_parameter(name).value for name in RUNTIME_LIMITS})
-            self.runtime.set_config(config)
+            config = self._runtime_config(self._limit_values())
+            if self.runtime is not None:
+                self.runtime.set_config(config)
             self.get_logger().info("runtime limits changed: " + ", ".join(
                 f"{n} {getattr(config, n)}" for n in sorted(names & RUNTIME_LIMITS.keys())))
 
     # ------------------------------------------------------------- statistics
+    def lifecycle_state(self) -> str:
+        return self._state_machine.current_state[1]
+
     def run_stats(self) -> dict[str, Any]:
-        return self.runtime.run_stats()
+        out: dict[str, Any] = {"lifecycle_state": self.lifecycle_state()}
+        if self.runtime is not None:
+            out.update(self.runtime.run_stats())
+        elif self._clock_rejected:
+            out["rejected_clock"] = self._clock_rejected
+        return out
 
     def publish_diagnostics(self) -> None:
         rt = self.runtime
-        s = rt.stats
-        if rt.problems:
+        state = self.lifecycle_state()
+        if rt is None:
+            level, message = (conv.DIAG_WARN, f"{state}: {self._failure}") if self._failure else (conv.DIAG_OK, state)
+        elif rt.problems:
             level, message = conv.DIAG_ERROR, "misconfigured: " + "; ".join(sorted(rt.problems))
-        elif any(s[k] for k in ("rejected_inputs", "zero_wrenches", "implausible_odometry", "outlier_odometry",
-                                "discontinuous_references", "rejected_clock", "absurd_outputs")):
-            level, message = conv.DIAG_WARN, "controlling" if s["samples"] else "waiting"
         else:
-            level, message = conv.DIAG_OK, "controlling" if s["samples"] else "waiting"
+            s = rt.stats
+            doing = ("controlling" if s["samples"] else "waiting") if self.active else state
+            bad = any(s[k] for k in ("rejected_inputs", "zero_wrenches", "implausible_odometry", "outlier_odometry",
+                                     "discontinuous_references", "rejected_clock", "absurd_outputs"))
+            level, message = (conv.DIAG_WARN if bad else conv.DIAG_OK), doing
         self.pub_diag.publish(conv.make_diagnostics(
             self._now_ns(), self.get_fully_qualified_name(), self.vessel.name, level, message, self.run_stats()))
 

@@ -55,6 +55,7 @@ from iqv_vessel_sim.model import VesselParams
 from iqv_vessel_sim.ros.conversions import OdometrySample, ReferencePoint, ReferenceWindow, seconds_to_ns
 
 from iqv_controller.factory import Controller, sensed_velocity
+from iqv_controller.iqv import IqvController
 
 #: controller/internals names every controller publishes; the controller's own
 #: ``internal_names`` (IQV: zeta_1 ... tau_r_unsat; CL: zeta1 ... tau_r_unsat) follow.
@@ -247,6 +248,7 @@ class ControllerRuntime:
         self._first_odom_wall: float | None = None
         self._sent: deque[tuple[int, float, float]] = deque(maxlen=16)  # (stamp, tau_u, tau_r) published
         self._applied_flags: tuple[int, bool, bool] | None = None
+        self._bumpless = False
 
     # ------------------------------------------------------------------ helpers
     def _warn(self, key: str, text: str) -> None:
@@ -269,6 +271,34 @@ class ControllerRuntime:
         self._accepted = odom
         if self.pending is not None and self.pending[0].stamp_ns <= odom.stamp_ns:
             self.pending = None  # superseded: never answered later with an older stamp
+
+    def restart(self, bumpless: bool = False) -> None:
+        """Start again from the vessel's current state (lifecycle activation).
+
+        The controller states are initialised at the next odometry sample as at a
+        first start. ``bumpless``: that first command equals the zero thrust the
+        vessel has while the controller is inactive; for IQV the adaptive terms
+        f_u_hat, f_zeta3_hat absorb the difference (tau is linear in them, eqs.
+        42/51) and the adaptation (f_hat' = S/beta) takes it from there. CL has no
+        such term: it starts as at a first start.
+        """
+        self.states = None
+        self.last_stamp = None
+        self.last_cmd = (0.0, 0.0)
+        self.pending = None
+        self._accepted = None
+        self._outliers = []
+        self._applied_flags = None
+        self._bumpless = bumpless
+
+    def _bumpless_start(self, odom: OdometrySample, u: float, v: float, ref: Reference, out: Any) -> Any:
+        """The first output after a bumpless restart: f_hat shifted so that tau = 0 (IQV), else ``out``."""
+        self._bumpless = False
+        if not isinstance(self.controller, IqvController):
+            return out
+        st = out.states
+        shifted = (st[0], st[1], st[2] + out.tau_u_unsat, st[3] + out.tau_r_unsat)
+        return self.controller.output(odom.x, odom.y, odom.psi, u, v, odom.r, ref, shifted)[0]
 
     def set_config(self, config: RuntimeConfig) -> None:
         config.validate()
@@ -420,6 +450,8 @@ class ControllerRuntime:
         else:
             out = self.controller.sampled_step(odom.x, odom.y, odom.psi, u, v, odom.r, ref, self.states, dt,
                                                saturated=saturated)
+        if self._bumpless and self.states is None:
+            out = self._bumpless_start(odom, u, v, ref, out)
         values = internal_values(out, ref)
         if not (all(map(math.isfinite, values)) and all(map(math.isfinite, out.states))):
             self.stats["nonfinite_outputs"] += 1

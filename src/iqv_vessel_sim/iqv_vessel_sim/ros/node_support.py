@@ -234,24 +234,32 @@ DIAGNOSTICS_QOS = data_qos(10)
 
 
 def declare_vessel_parameters(node: Node) -> tuple[Any, str]:
-    """vessel_file, vessel_overrides, damping_model (shared with the controller node)."""
-    vessel_file = declare(
+    """vessel_file, vessel_overrides, damping_model (shared with the controller node); the loaded vessel."""
+    declare(
         node, "vessel_file", "kambara.yaml",
         "Vessel parameter file (YAML, see config/vessels): an absolute path, a path relative to the "
         "working directory, or a file name in the installed config/vessels.",
         "path", read_only=True,
     )
-    overrides_text = declare(
+    declare(
         node, "vessel_overrides", "",
         "Per-parameter overrides of the vessel file as a YAML mapping string, e.g. '{m11: 180.0}' "
         "(SI units of the vessel file); empty for none.",
         "YAML", read_only=True,
     )
-    damping_model = declare(
+    declare(
         node, "damping_model", "full",
         "Damping terms used: 'full' (the vessel file) or 'linear' (quadratic and cross terms zeroed).",
         read_only=True, choices=DAMPING_MODELS,
     )
+    return load_vessel_parameters(node)
+
+
+def load_vessel_parameters(node: Node) -> tuple[Any, str]:
+    """(vessel, path) from the declared vessel_file, vessel_overrides and damping_model (reads the file now)."""
+    vessel_file = node.get_parameter("vessel_file").value
+    overrides_text = node.get_parameter("vessel_overrides").value
+    damping_model = node.get_parameter("damping_model").value
     try:
         path = resolve_config_file(vessel_file, "vessels")
     except ValueError as exc:
