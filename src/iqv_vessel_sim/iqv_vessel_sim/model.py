@@ -8,6 +8,7 @@ the simulator, the controllers and the metrics all use it.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, fields, replace
 from functools import cached_property
 from pathlib import Path
@@ -16,7 +17,7 @@ from typing import Any, Mapping
 import numpy as np
 from numpy.typing import NDArray
 
-from iqv_vessel_sim.validation import check_keys, require_number, load_yaml_mapping
+from iqv_vessel_sim.validation import check_keys, load_yaml_mapping, require_choice, require_number
 
 INERTIA_KEYS = ("m11", "m22", "m23", "m33")
 DAMPING_KEYS = (
@@ -29,6 +30,11 @@ DAMPING_KEYS = (
 #: vessel.damping_model: "linear" zeroes every quadratic and cross-drag term.
 DAMPING_MODELS = ("full", "linear")
 LIMIT_KEYS = ("tau_u_max", "tau_r_max", "u_max", "v_max")
+#: thrusters[i]: required and optional keys (docs/real-vessel.md, "Thruster layout").
+THRUSTER_REQUIRED = ("name", "x", "y", "max_forward", "max_reverse")
+THRUSTER_OPTIONAL = ("angle", "axis", "time_constant")
+#: thrusters[i].axis: a fixed axis instead of an angle (surge: +x forward; sway: +y starboard).
+THRUSTER_AXES = {"surge": 0.0, "sway": 0.5 * math.pi}
 
 
 @dataclass(frozen=True)
@@ -44,6 +50,29 @@ class VesselLimits:
 def clamp_wrench(tau_u: float, tau_r: float, tau_u_max: float, tau_r_max: float) -> tuple[float, float]:
     """The thrust box: tau_u in [-tau_u_max, tau_u_max] (N), tau_r in [-tau_r_max, tau_r_max] (N m)."""
     return min(max(tau_u, -tau_u_max), tau_u_max), min(max(tau_r, -tau_r_max), tau_r_max)
+
+
+@dataclass(frozen=True)
+class Thruster:
+    """One thruster of the layout, body FRD frame.
+
+    Thrust ``f`` (N) acts along (cos angle, sin angle) at (x, y); ``f`` lies in
+    [-max_reverse, max_forward]. ``time_constant`` is the first-order lag of
+    the delivered thrust (s, 0 for none).
+    """
+
+    name: str
+    x: float  # m, forward of the body origin
+    y: float  # m, to starboard
+    angle: float  # rad, thrust direction from +x towards +y (FRD)
+    max_forward: float  # N
+    max_reverse: float  # N (magnitude)
+    time_constant: float = 0.0  # s
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "x": self.x, "y": self.y, "angle": self.angle,
+                "max_forward": self.max_forward, "max_reverse": self.max_reverse,
+                "time_constant": self.time_constant}
 
 
 @dataclass(frozen=True)
@@ -74,6 +103,8 @@ class VesselParams:
     N_abs_v_r: float  # kg m
     N_abs_r_r: float  # kg m^2
     limits: VesselLimits
+    #: optional thruster layout (empty: only the symmetric limits box describes the actuators)
+    thrusters: tuple[Thruster, ...] = ()
 
     # --- derived quantities (eq. 6) ---
     @cached_property
@@ -129,18 +160,65 @@ class VesselParams:
         for k in INERTIA_KEYS + DAMPING_KEYS:
             out[k] = getattr(self, k)
         out["limits"] = {k: getattr(self.limits, k) for k in LIMIT_KEYS}
+        if self.thrusters:
+            out["thrusters"] = [t.to_dict() for t in self.thrusters]
         return out
+
+
+def thruster_from_dict(data: Any, where: str) -> Thruster:
+    """One thrusters[i] entry, validated; errors name the field (``where.field``)."""
+    if not isinstance(data, Mapping):
+        raise ValueError(f"{where}: expected a mapping with {', '.join(THRUSTER_REQUIRED)} and angle or axis")
+    check_keys(data, required=THRUSTER_REQUIRED, optional=THRUSTER_OPTIONAL, where=where)
+    name = data["name"]
+    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", name):
+        raise ValueError(f"{where}.name: expected a letter then letters, digits or '_' (it becomes a topic "
+                         f"name), got {name!r}")
+    if ("angle" in data) == ("axis" in data):
+        raise ValueError(f"{where}.angle: give exactly one of angle (rad, FRD, 0 = forward) or axis "
+                         f"({' | '.join(THRUSTER_AXES)})")
+    if "axis" in data:
+        axis = require_choice(data["axis"], f"{where}.axis", tuple(THRUSTER_AXES))
+        angle = THRUSTER_AXES[axis]
+    else:
+        angle = require_number(data["angle"], f"{where}.angle", minimum=-2.0 * math.pi, maximum=2.0 * math.pi)
+    max_forward = require_number(data["max_forward"], f"{where}.max_forward", minimum=0.0)
+    max_reverse = require_number(data["max_reverse"], f"{where}.max_reverse", minimum=0.0)
+    if max_forward + max_reverse <= 0.0:
+        raise ValueError(f"{where}.max_forward: max_forward + max_reverse must be > 0 N (a thruster that "
+                         "can give no force)")
+    return Thruster(
+        name=name, x=require_number(data["x"], f"{where}.x"), y=require_number(data["y"], f"{where}.y"),
+        angle=angle, max_forward=max_forward, max_reverse=max_reverse,
+        time_constant=require_number(data.get("time_constant", 0.0), f"{where}.time_constant", minimum=0.0,
+                                     maximum=60.0),
+    )
+
+
+def thrusters_from_list(data: Any, where: str) -> tuple[Thruster, ...]:
+    """The vessel file's ``thrusters`` list (at least one entry, unique names)."""
+    if not isinstance(data, (list, tuple)) or not data:
+        raise ValueError(f"{where}: expected a non-empty list of thrusters")
+    out = tuple(thruster_from_dict(item, f"{where}[{i}]") for i, item in enumerate(data))
+    seen: set[str] = set()
+    for i, t in enumerate(out):
+        if t.name in seen:
+            raise ValueError(f"{where}[{i}].name: duplicate thruster name {t.name!r}")
+        seen.add(t.name)
+    return out
 
 
 def vessel_from_dict(data: Mapping[str, Any], where: str = "vessel") -> VesselParams:
     """Build and validate vessel parameters from a flat mapping.
 
     Accepted layout: ``name``, the inertia keys, the damping keys and a
-    ``limits`` mapping (all keys required, no unknown keys).
+    ``limits`` mapping (all keys required, no unknown keys), and an optional
+    ``thrusters`` list (see ``thruster_from_dict``).
     """
     if not isinstance(data, Mapping):
         raise ValueError(f"{where}: expected a mapping, got {type(data).__name__}")
-    check_keys(data, required=("name",) + INERTIA_KEYS + DAMPING_KEYS + ("limits",), where=where)
+    check_keys(data, required=("name",) + INERTIA_KEYS + DAMPING_KEYS + ("limits",), optional=("thrusters",),
+               where=where)
     name = data["name"]
     if not isinstance(name, str) or not name:
         raise ValueError(f"{where}.name: expected a non-empty string")
@@ -163,7 +241,8 @@ def vessel_from_dict(data: Mapping[str, Any], where: str = "vessel") -> VesselPa
             f"{where}.m23: M must be positive definite, need m22*m33 - m23^2 > 0 "
             f"(got {values['m22']}*{values['m33']} - ({values['m23']})^2 = {delta})"
         )
-    return VesselParams(name=name, limits=limits, **values)
+    thrusters = thrusters_from_list(data["thrusters"], f"{where}.thrusters") if "thrusters" in data else ()
+    return VesselParams(name=name, limits=limits, thrusters=thrusters, **values)
 
 
 def load_vessel(path: str | Path, overrides: Mapping[str, Any] | None = None) -> VesselParams:

@@ -1,0 +1,153 @@
+"""Thrust allocation: a body wrench -> per-thruster forces within each thruster's limits (pure).
+
+Layout (``iqv_vessel_sim.model.Thruster``, body FRD): thruster i at (x_i, y_i)
+pushes f_i (N) along (cos a_i, sin a_i), f_i in [-max_reverse_i, max_forward_i].
+Its wrench contribution is column i of the configuration matrix B:
+
+    X = sum cos(a_i) f_i                          surge force (N)
+    Y = sum sin(a_i) f_i                          sway force (N)
+    N = sum (x_i sin(a_i) - y_i cos(a_i)) f_i     yaw moment about z (down), N m
+
+Allocation solves B f = tau for the degrees of freedom the layout can act on
+(surge and yaw always; sway only when it is independent of them, e.g. with a
+bow tunnel thruster). When tau is feasible the answer is exact (the closed
+form f = B^+ tau, the minimum-norm one for an over-actuated layout); when it is
+not, the bounded weighted least-squares problem
+
+    min_f  (w_X e_X)^2 + (w_Y e_Y)^2 + (w_N e_N)^2 + eps |f|^2,   e = tau - B f,
+    s.t.   -max_reverse_i <= f_i <= max_forward_i
+
+is solved with ``scipy.optimize.lsq_linear``. The weights: w_X = 1 /N, w_Y =
+``sway_weight`` /N and w_N = ``yaw_weight`` / l /(N m), where l is the layout's
+lever arm (the largest yaw moment of one newton of thrust), so that with the
+default weights 1 an error of 1 N in surge costs as much as the moment error of
+1 N at the lever arm. ``yaw_weight`` > 1 prioritises heading (the IQV yaw loop)
+over surge when the demand is infeasible; < 1 prioritises surge.
+eps (1e-9 of the weighted scale) only makes the solution unique.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import linprog, lsq_linear
+
+from iqv_vessel_sim.model import Thruster
+
+#: relative feasibility tolerance of the closed form against the bounds
+BOUND_TOL = 1e-9
+REGULARISATION = 1e-9
+
+
+def configuration_matrix(thrusters: Sequence[Thruster]) -> NDArray[np.float64]:
+    """B (3 x n): rows X, Y, N (body FRD) per newton of each thruster's thrust."""
+    cols = []
+    for t in thrusters:
+        c, s = math.cos(t.angle), math.sin(t.angle)
+        cols.append((c, s, t.x * s - t.y * c))
+    return np.array(cols, dtype=float).T.reshape(3, len(thrusters))
+
+
+@dataclass(frozen=True)
+class Allocation:
+    """One allocation: thruster forces (N, layout order) and the wrench they give."""
+
+    forces: tuple[float, ...]  # N
+    achieved: tuple[float, float, float]  # X (N), Y (N), N (N m), body FRD: B f
+    saturated: tuple[bool, ...]  # thruster i at one of its limits
+    exact: bool  # achieved == demanded (within tolerance) on the allocated DOFs
+
+
+class ThrustAllocator:
+    """Bounded allocation for one thruster layout (see the module docstring)."""
+
+    def __init__(self, thrusters: Sequence[Thruster], yaw_weight: float = 1.0, sway_weight: float = 1.0) -> None:
+        if not thrusters:
+            raise ValueError("thrusters: the vessel file has no thruster layout")
+        for name, w in (("yaw_weight", yaw_weight), ("sway_weight", sway_weight)):
+            if not (isinstance(w, (int, float)) and math.isfinite(w) and w > 0.0):
+                raise ValueError(f"{name}: expected a number > 0, got {w!r}")
+        self.thrusters = tuple(thrusters)
+        self.names = tuple(t.name for t in self.thrusters)
+        self.B = configuration_matrix(self.thrusters)
+        self.lower = np.array([-t.max_reverse for t in self.thrusters])
+        self.upper = np.array([t.max_forward for t in self.thrusters])
+        surge_yaw = self.B[[0, 2]]
+        if np.linalg.matrix_rank(surge_yaw) < 2:
+            raise ValueError("thrusters: the layout cannot give surge force and yaw moment independently "
+                             "(need e.g. two thrusters off the centre line, or one with a yaw lever arm)")
+        # sway is allocated only where it does not take a degree of freedom from surge and yaw
+        self.sway = bool(np.linalg.matrix_rank(self.B) == 3)
+        self.rows = [0, 1, 2] if self.sway else [0, 2]
+        self.lever = float(np.max(np.abs(self.B[2])))
+        self.yaw_weight = float(yaw_weight)
+        self.sway_weight = float(sway_weight)
+        weights = {0: 1.0, 1: self.sway_weight, 2: self.yaw_weight / self.lever}
+        self.w = np.array([weights[i] for i in self.rows])
+        self.Bw = self.w[:, None] * self.B[self.rows]
+        self.pinv = np.linalg.pinv(self.B[self.rows])
+        self.scale = float(np.max(np.abs(self.Bw)))
+        n = len(self.thrusters)
+        self._reg = math.sqrt(REGULARISATION) * self.scale * np.eye(n)
+        self._A = np.vstack([self.Bw, self._reg])
+
+    @property
+    def dofs(self) -> tuple[str, ...]:
+        """The allocated degrees of freedom: ('surge', 'yaw') or ('surge', 'sway', 'yaw')."""
+        return ("surge", "sway", "yaw") if self.sway else ("surge", "yaw")
+
+    def allocate(self, X: float, N: float, Y: float = 0.0) -> Allocation:
+        """Thruster forces for the body wrench (X N, Y N, N N m; FRD). Non-finite input: ValueError."""
+        if not (math.isfinite(X) and math.isfinite(Y) and math.isfinite(N)):
+            raise ValueError(f"wrench: non-finite demand X={X!r} Y={Y!r} N={N!r}")
+        full = np.array([X, Y, N])
+        tau = full[self.rows]
+        f = self.pinv @ tau  # closed form: exact (minimum-norm) where the bounds allow
+        span = self.upper - self.lower
+        if not (np.all(f >= self.lower - BOUND_TOL * span) and np.all(f <= self.upper + BOUND_TOL * span)):
+            b = np.concatenate([self.w * tau, np.zeros(len(self.thrusters))])
+            f = lsq_linear(self._A, b, bounds=(self.lower, self.upper), method="bvls", tol=1e-12).x
+        f = np.clip(f, self.lower, self.upper)
+        achieved = self.B @ f
+        err = np.abs(achieved[self.rows] - tau)
+        tol = 1e-6 * max(1.0, float(np.max(np.abs(tau))))
+        sat_tol = 1e-9 * span
+        saturated = tuple(bool(v) for v in (f >= self.upper - sat_tol) | (f <= self.lower + sat_tol))
+        return Allocation(
+            tuple(float(v) for v in f), (float(achieved[0]), float(achieved[1]), float(achieved[2])),
+            saturated, bool(np.all(err <= tol)),
+        )
+
+    def envelope(self) -> dict[str, float]:
+        """Largest pure surge force ahead and astern (N) and pure yaw moment (N m) of the layout.
+
+        "Pure": the other allocated DOFs zero. Linear programmes (scipy.optimize.linprog).
+        """
+        out: dict[str, float] = {}
+        bounds = list(zip(self.lower, self.upper))
+        for key, row, sign in (("surge_ahead", 0, -1.0), ("surge_astern", 0, 1.0), ("yaw", 2, -1.0)):
+            others = [i for i in self.rows if i != row]
+            res = linprog(sign * self.B[row], A_eq=self.B[others], b_eq=np.zeros(len(others)), bounds=bounds,
+                          method="highs")
+            out[key] = abs(float(res.fun)) if res.status == 0 else 0.0
+        return out
+
+
+class ThrusterLag:
+    """First-order lag of delivered thrust, T f' = f_cmd - f, exact for f_cmd held over dt."""
+
+    def __init__(self, thrusters: Sequence[Thruster]) -> None:
+        self.time_constants = np.array([t.time_constant for t in thrusters])
+        self.forces = np.zeros(len(self.time_constants))
+
+    def step(self, commanded: Sequence[float], dt: float) -> NDArray[np.float64]:
+        """Advance dt (s) with the commands held; returns the delivered forces (N)."""
+        cmd = np.asarray(commanded, dtype=float)
+        with np.errstate(divide="ignore"):
+            alpha = np.where(self.time_constants > 0.0, -np.expm1(-dt / np.maximum(self.time_constants, 1e-300)),
+                             1.0)
+        self.forces = self.forces + alpha * (cmd - self.forces)
+        return self.forces
