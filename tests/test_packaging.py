@@ -20,7 +20,8 @@ ROOT = Path(__file__).resolve().parents[1]
 EXECUTABLES: dict[str, dict[str, str]] = {
     "iqv_vessel_sim": {"vessel_sim_node": "iqv_vessel_sim.sim.sim_node:main"},
     "iqv_trajectory": {"trajectory_node": "iqv_trajectory.trajectory_node:main"},
-    "iqv_controller": {"controller_node": "iqv_controller.controller_node:main"},
+    "iqv_controller": {"controller_node": "iqv_controller.controller_node:main",
+                       "thrust_allocator_node": "iqv_controller.thrust_allocator_node:main"},
     "iqv_metrics": {
         "recorder_node": "iqv_metrics.bag.recorder_node:main",
         "replay_node": "iqv_metrics.bag.replay_node:main",

@@ -21,6 +21,7 @@ setup(
     entry_points={
         "console_scripts": [
             "controller_node = iqv_controller.controller_node:main",
+            "thrust_allocator_node = iqv_controller.thrust_allocator_node:main",
         ],
     },
 )

@@ -1,0 +1,200 @@
+"""thrust_allocator_node: body wrench commands -> per-thruster force commands.
+
+Subscribes ``wrench_cmd`` (geometry_msgs/WrenchStamped in the body frame,
+docs/interfaces.md: force.x = tau_u, torque.z = tau_r, force.y = sway where the
+layout can give it); allocates it over the vessel file's thruster layout
+(``iqv_controller.allocation``); publishes each thruster's force (N,
+std_msgs/Float64, positive along the thruster's direction) on
+``thrusters/<name>/cmd`` and the wrench those forces give on
+``wrench_applied`` (stamped like the command it answers).
+
+Guards:
+- a command with a non-finite component, a negative stamp, an unknown frame
+  or a stamp older than the last accepted one (out of order) is rejected,
+  counted and warned about (throttled); the thrusters keep the last good
+  command until the watchdog;
+- watchdog: no accepted command for ``command_timeout`` (steady wall clock, so
+  a clock offset or a paused /clock cannot keep stale thrust on) -> every
+  thruster commanded to 0 N, logged once; a fresh command resumes, logged.
+"""
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+from std_msgs.msg import Float64
+
+from iqv_vessel_sim import frames
+from iqv_vessel_sim.ros import conversions as conv
+from iqv_vessel_sim.ros.node_support import (
+    DIAGNOSTICS_QOS, data_qos, declare, declare_frame_parameters, declare_vessel_parameters, run_node,
+)
+
+from iqv_controller.allocation import ThrustAllocator
+
+WARN_THROTTLE_S = 2.0
+
+
+def thruster_topic(pattern: str, name: str) -> str:
+    """The command topic of thruster ``name`` from the ``thruster_topic`` pattern."""
+    return pattern.replace("{name}", name)
+
+
+class ThrustAllocatorNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("thrust_allocator", **kwargs)
+        self.vessel, self.vessel_path = declare_vessel_parameters(self)
+        if not self.vessel.thrusters:
+            raise ValueError(f"parameter 'vessel_file': {self.vessel_path} has no 'thrusters' layout "
+                             "(docs/real-vessel.md, Thruster layout)")
+        yaw_weight = declare(self, "yaw_weight", 1.0,
+                             "Priority of the yaw moment over surge when a demand is infeasible: > 1 keeps "
+                             "heading first, < 1 surge first (weight of the yaw error per lever arm).", "1",
+                             read_only=True, minimum=1e-6, maximum=1e6)
+        sway_weight = declare(self, "sway_weight", 1.0,
+                              "Weight of the sway error against surge (layouts with sway authority only); "
+                              "small values let a tunnel thruster help yaw at the cost of sway.", "1",
+                              read_only=True, minimum=1e-6, maximum=1e6)
+        self.command_timeout = declare(self, "command_timeout", 0.5,
+                                       "No accepted wrench_cmd for this long (steady wall clock) -> every "
+                                       "thruster commanded to 0 N until a fresh command arrives.", "s",
+                                       minimum=1e-3, maximum=3600.0)
+        pattern = declare(self, "thruster_topic", "thrusters/{name}/cmd",
+                          "Command topic of each thruster; {name} is the thruster's name in the vessel file.",
+                          read_only=True)
+        depth = declare(self, "qos_depth", 10, "Keep-last depth of the thruster and wrench topics.", "messages",
+                        read_only=True, minimum=1, maximum=100000)
+        diag_period = declare(self, "diagnostics_period", 1.0, "Wall period of /diagnostics.", "s",
+                              read_only=True, minimum=0.01, maximum=3600.0)
+        self.convention, _, body_id = declare_frame_parameters(self)
+        if "{name}" not in pattern:
+            raise ValueError("parameter 'thruster_topic': must contain {name}, e.g. thrusters/{name}/cmd")
+        self.allocator = ThrustAllocator(self.vessel.thrusters, yaw_weight=yaw_weight, sway_weight=sway_weight)
+
+        self.pub_thrust = [self.create_publisher(Float64, thruster_topic(pattern, t.name), data_qos(depth))
+                           for t in self.vessel.thrusters]
+        self.pub_applied = self.create_publisher(WrenchStamped, "wrench_applied", data_qos(depth, transient_local=True))
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
+        self.sub_cmd = self.create_subscription(WrenchStamped, "wrench_cmd", self._on_command, data_qos(depth))
+        self.applied_msg = conv.new_wrench(body_id)
+        self.thrust_msg = Float64()
+
+        self.last_stamp: int | None = None
+        self.last_accept = -math.inf  # time.monotonic() of the last accepted command
+        self.zeroed = True  # thrusters at 0 N by the watchdog (or not yet commanded)
+        n = len(self.vessel.thrusters)
+        self.stats: dict[str, Any] = {
+            "commands": 0, "rejected_commands": 0, "out_of_order": 0, "watchdog_stops": 0, "infeasible": 0,
+        }
+        self.saturated_counts = [0] * n
+        self._last_warn: dict[str, float] = {}
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.watch_timer = self.create_timer(min(max(self.command_timeout / 4.0, 0.005), 0.1), self._on_watch,
+                                             clock=steady)
+        self.diag_timer = self.create_timer(diag_period, self.publish_diagnostics, clock=steady)
+        env = self.allocator.envelope()
+        self.get_logger().info(
+            f"{self.vessel.name}: {n} thrusters ({', '.join(self.allocator.names)}), allocating "
+            f"{'/'.join(self.allocator.dofs)}; pure surge {env['surge_ahead']:.1f} N ahead / "
+            f"{env['surge_astern']:.1f} N astern, pure yaw {env['yaw']:.1f} N m; command_timeout "
+            f"{self.command_timeout} s")
+
+    # ---------------------------------------------------------------- helpers
+    def _warn(self, key: str, text: str) -> None:
+        now = time.monotonic()
+        if now - self._last_warn.get(key, -1e9) >= WARN_THROTTLE_S:
+            self._last_warn[key] = now
+            self.get_logger().warning(text)
+
+    def _reject(self, text: str) -> None:
+        self.stats["rejected_commands"] += 1
+        self._warn("rejected", f"rejected wrench_cmd ({self.stats['rejected_commands']} so far): {text}")
+
+    def _publish(self, ns: int, forces: tuple[float, ...], achieved: tuple[float, float, float]) -> None:
+        for pub, f in zip(self.pub_thrust, forces):
+            self.thrust_msg.data = float(f)
+            pub.publish(self.thrust_msg)
+        conv.fill_wrench(self.applied_msg, ns, self.convention, achieved[0], achieved[2])
+        self.applied_msg.wrench.force.y = float(frames.body_lateral_to_frd(self.convention, achieved[1]))
+        self.pub_applied.publish(self.applied_msg)
+
+    # -------------------------------------------------------------- callbacks
+    def _on_command(self, msg: WrenchStamped) -> None:
+        try:
+            cmd = conv.decode_wrench(msg)
+            fy = msg.wrench.force.y
+            if not math.isfinite(fy):
+                raise ValueError(f"wrench: non-finite force.y={fy!r}")
+            sway = frames.body_lateral_to_frd(frames.body_convention(msg.header.frame_id), fy)
+            if msg.header.stamp.sec < 0:
+                raise ValueError(f"stamp: negative time {msg.header.stamp.sec} s")
+        except ValueError as exc:
+            self._reject(str(exc))
+            return
+        if self.last_stamp is not None and cmd.stamp_ns < self.last_stamp:
+            self.stats["out_of_order"] += 1
+            self._reject(f"stamp {cmd.stamp_ns * 1e-9:.6f} s is older than the last command's "
+                         f"{self.last_stamp * 1e-9:.6f} s (out of order): dropped")
+            return
+        alloc = self.allocator.allocate(cmd.tau_u, cmd.tau_r, sway)
+        self.last_stamp = cmd.stamp_ns
+        self.last_accept = time.monotonic()
+        if self.zeroed and self.stats["commands"]:
+            self.get_logger().info(f"wrench_cmd resumed at t = {cmd.stamp_ns * 1e-9:.6f} s: thrusters active")
+        self.zeroed = False
+        self.stats["commands"] += 1
+        if not alloc.exact:
+            self.stats["infeasible"] += 1
+            self._warn("infeasible", f"wrench ({cmd.tau_u:.1f} N, {cmd.tau_r:.1f} N m) beyond the thrusters' "
+                                     f"envelope: applying ({alloc.achieved[0]:.1f} N, {alloc.achieved[2]:.1f} N m)")
+        for i, s in enumerate(alloc.saturated):
+            self.saturated_counts[i] += int(s)
+        self._publish(cmd.stamp_ns, alloc.forces, alloc.achieved)
+
+    def _on_watch(self) -> None:
+        if self.zeroed:
+            return
+        silent = time.monotonic() - self.last_accept
+        if silent > self.command_timeout:
+            self.zeroed = True
+            self.stats["watchdog_stops"] += 1
+            self.get_logger().warning(
+                f"no wrench_cmd for {silent:.3f} s (> command_timeout {self.command_timeout} s): all thrusters "
+                "commanded to 0 N until a fresh command arrives")
+            self._publish(max(self.get_clock().now().nanoseconds, 0), (0.0,) * len(self.pub_thrust),
+                          (0.0, 0.0, 0.0))
+
+    # ------------------------------------------------------------- statistics
+    def run_stats(self) -> dict[str, Any]:
+        out: dict[str, Any] = dict(self.stats)
+        for name, count in zip(self.allocator.names, self.saturated_counts):
+            out[f"saturated_{name}"] = count
+        if self.last_stamp is not None:
+            out["last_stamp_s"] = f"{self.last_stamp * 1e-9:.9f}"
+        return out
+
+    def publish_diagnostics(self) -> None:
+        s = self.stats
+        level = conv.DIAG_WARN if (s["rejected_commands"] or s["watchdog_stops"]) else conv.DIAG_OK
+        state = "stopped by the watchdog" if (self.zeroed and s["commands"]) else (
+            "waiting for wrench_cmd" if self.zeroed else "allocating")
+        self.pub_diag.publish(conv.make_diagnostics(
+            max(self.get_clock().now().nanoseconds, 0), self.get_fully_qualified_name(), self.vessel.name, level,
+            state, self.run_stats()))
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console entry point (``ros2 run iqv_controller thrust_allocator_node``); returns the exit code."""
+    return run_node(ThrustAllocatorNode, "thrust_allocator", args)
+
+
+if __name__ == "__main__":
+    import sys
+
+    sys.exit(main())
