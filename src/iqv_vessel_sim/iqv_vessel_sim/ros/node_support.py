@@ -102,6 +102,52 @@ def parameter_error(exc: Exception) -> ValueError:
     return ValueError(f"parameter error: {text}")
 
 
+def check_parameter_overrides(args: Sequence[str]) -> None:
+    """Refuse ``-p name:=value`` overrides that rcl cannot parse, naming the parameter (before rclpy.init).
+
+    rcl reads a ``-p`` value as a YAML scalar or a list of scalars; a YAML mapping
+    such as ``-p "trajectory:={type: circle, radius: 5.0}"`` makes rclpy.init fail
+    with "Unknown YAML event". Structured blocks are YAML *strings*: quote the
+    mapping once more, ``-p 'trajectory:="{type: circle, radius: 5.0}"'``, or use
+    ``--params-file``.
+    """
+    args = list(args)
+    in_ros_args = False
+    for i, arg in enumerate(args):
+        if arg == "--ros-args":
+            in_ros_args = True
+        elif arg == "--":
+            in_ros_args = False
+        elif in_ros_args and arg in ("-p", "--param") and i + 1 < len(args):
+            rule = args[i + 1]
+            name, sep, text = rule.partition(":=")
+            if not sep:
+                raise ValueError(f"-p {rule}: expected name:=value")
+            try:
+                value = yaml.safe_load(text)
+            except yaml.YAMLError:
+                continue  # rcl reports it
+            if isinstance(value, dict) or (isinstance(value, list) and any(isinstance(v, (dict, list)) for v in value)):
+                raise ValueError(
+                    f"parameter '{name}': -p {rule}: a -p value must be a YAML scalar or a list of scalars; pass "
+                    f"a YAML block as a string, quoted once more: -p '{name}:=\"{text}\"' (or in --params-file)")
+
+
+def _init(args: Sequence[str] | None, **kwargs: Any) -> None:
+    """rclpy.init after check_parameter_overrides; rcl's own parse errors come back as ValueError."""
+    from rclpy._rclpy_pybind11 import RCLError
+
+    argv = list(args) if args is not None else list(sys.argv)
+    check_parameter_overrides(argv)
+    try:
+        rclpy.init(args=argv, **kwargs)
+    except RCLError as exc:
+        text = str(exc)
+        if "parameter override rule" in text or "parse" in text.lower():
+            raise ValueError(f"command line: {text.splitlines()[0]}") from None
+        raise
+
+
 def init_collecting_stop_signals(args: Sequence[str] | None = None) -> list[str]:
     """rclpy.init without rclpy's signal handlers, for nodes that must finish a file before exiting.
 
@@ -110,7 +156,11 @@ def init_collecting_stop_signals(args: Sequence[str] | None = None) -> list[str]
     """
     from rclpy.signals import SignalHandlerOptions
 
-    rclpy.init(args=list(args) if args is not None else None, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        _init(args, signal_handler_options=SignalHandlerOptions.NO)
+    except ValueError as exc:
+        rclpy.logging.get_logger("iqv").fatal(f"cannot start: {exc}")
+        raise SystemExit(1) from None
     stop_reasons: list[str] = []
 
     def on_signal(signum: int, _frame: Any) -> None:
@@ -131,7 +181,11 @@ def run_node(make_node: Callable[[], Node], logger_name: str, args: Sequence[str
     # A process started in the background of a non-interactive shell inherits SIGINT ignored;
     # the node set is stopped with SIGINT, so take it back before rclpy installs its handler.
     signal.signal(signal.SIGINT, signal.default_int_handler)
-    rclpy.init(args=list(args) if args is not None else sys.argv)
+    try:
+        _init(args)
+    except ValueError as exc:
+        rclpy.logging.get_logger(logger_name).fatal(f"cannot start: {exc}")
+        return 1
     node = None
     code = 0
     try:
