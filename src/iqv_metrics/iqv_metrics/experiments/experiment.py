@@ -19,6 +19,11 @@ into ``<out>/run.mcap`` with the scenario manifest; the report adds the
 metrics that iqv-metrics computes from that file (``--no-record`` turns
 this off, ``--record FILE`` chooses the file).
 
+``--no-sim`` (driver mode, docs/real-vessel.md) starts everything but the
+simulator, on the wall clock, against an external vessel driver that
+publishes ``odom`` (and, for a vessel file with thrusters, reads
+``thrusters/<name>/cmd`` from thrust_allocator_node): see DriverExperiment.
+
 Exit code: 0 when the run completed and every node behaved, 1 otherwise,
 2 for a bad scenario or command line.
 """
@@ -53,6 +58,8 @@ NODES: dict[str, tuple[str, str, str]] = {
     "controller": ("iqv_controller", "controller_node", "iqv_controller"),
     # --- recording (issue 4): recorder_node writes <out>/run.mcap, started first, stopped last
     "recorder": ("iqv_metrics", "recorder_node", "recorder"),
+    # --- driver mode (--no-sim): between the controller and a real vessel's thrusters
+    "allocator": ("iqv_controller", "thrust_allocator_node", "thrust_allocator"),
 }
 START_ORDER = ("sim", "trajectory", "controller")
 
@@ -435,6 +442,8 @@ class Experiment:
         from rclpy.executors import SingleThreadedExecutor
 
         for key, (_, _, node_name) in NODES.items():
+            if key not in self.params:
+                continue  # a node this mode does not start
             self.params_files[key] = write_params_file(
                 self.out_dir / "params" / f"{node_name}.yaml", node_name, self.params[key])
         if self.record:  # --- recording (issue 4)
@@ -599,6 +608,178 @@ class Experiment:
         return ev.metrics, None
 
 
+# ---------------------------------------------------------------------------
+# Driver mode (--no-sim): the node set without the simulator, on the wall clock
+# ---------------------------------------------------------------------------
+def driver_node_parameters(params: Mapping[str, Mapping[str, Any]], scenario: Scenario) -> dict[str, dict[str, Any]]:
+    """The sim-mode parameters turned into driver mode: no simulator, wall clock, the allocator if any."""
+    out = {k: dict(v) for k, v in params.items() if k != "sim"}
+    sim = params["sim"]
+    out["trajectory"].update(use_sim_time=False, start_time=0.0)  # t = 0 when trajectory_node starts
+    out["controller"].update(use_sim_time=False, wait_for_subscribers=0)
+    if scenario.vessel.thrusters:
+        out["allocator"] = {
+            "use_sim_time": False, "vessel_file": sim["vessel_file"], "vessel_overrides": sim["vessel_overrides"],
+            "frame_convention": sim["frame_convention"],
+        }
+    if "recorder" in out:
+        out["recorder"]["all_topics"] = True  # the driver's topics too (thruster commands, its own odometry)
+    return out
+
+
+class DriverExperiment(Experiment):
+    """Driver mode: trajectory, controller (and thrust allocator) on the wall clock, no simulator.
+
+    Start-up (docs/real-vessel.md): wait for the driver's ``odom`` publisher; start
+    the recorder, the allocator, the controller, then the trajectory (its t = 0 is
+    the moment it starts); run ``duration`` s of wall time; stop the trajectory and
+    the controller, let the allocator's watchdog command 0 N to every thruster,
+    stop the allocator and the recorder. The scenario's start_pose, disturbance and
+    current describe a simulation and are not used.
+    """
+
+    def __init__(self, scenario: Scenario, base_dir: Path | None, out_dir: Path, driver_timeout: float = 30.0,
+                 **kwargs: Any) -> None:
+        overrides = kwargs.pop("param_overrides", None)
+        super().__init__(scenario, base_dir, out_dir, **kwargs)
+        self.params = driver_node_parameters(self.params, scenario)
+        for key, extra in (overrides or {}).items():
+            self.params[key].update(extra)
+        self.driver_timeout = driver_timeout
+        self.command_timeout = float(self.params.get("allocator", {}).get("command_timeout", 0.5))
+
+    def open(self) -> None:
+        super().open()
+        rec = self.recorder
+        assert rec is not None and self._ros_node is not None
+        # the driver's odometry need not be transient-local: this process reads controller/internals only
+        for sub in [s for s in rec.subs if s.topic_name.endswith("odom")]:
+            self._ros_node.destroy_subscription(sub)
+            rec.subs.remove(sub)
+
+    def run(self) -> ExperimentResult:  # type: ignore[override]
+        t_wall = time.monotonic()
+        rec = self.recorder
+        assert rec is not None
+        error = None
+        completed = False
+        try:
+            if not self.wait_for_publishers("odom", 1, self.driver_timeout):
+                raise RuntimeError(
+                    f"no vessel driver: nothing published odom within {self.driver_timeout} s (start the driver "
+                    "first, in the same ROS_DOMAIN_ID; docs/real-vessel.md)")
+            if self.record:
+                self.start("recorder")
+                if not self.wait_for_subscribers("controller/internals", 2):  # recorder_node and this process
+                    raise RuntimeError("recorder_node did not subscribe within 30 s (see logs/recorder.log)")
+            if "allocator" in self.params:
+                self.start("allocator")
+                if not self.wait_for_publishers("wrench_applied"):
+                    raise RuntimeError("thrust_allocator_node's topics did not appear within 30 s")
+            self.start("controller")
+            if not self.wait_for_publishers("wrench_cmd"):
+                raise RuntimeError("the controller's topics did not appear within 30 s")
+            self.start("trajectory")
+            if not self.wait_for_publishers("reference"):
+                raise RuntimeError("the trajectory's topics did not appear within 30 s")
+            t_start = time.monotonic()
+            while time.monotonic() - t_start < self.scenario.duration:
+                time.sleep(0.05)
+                for proc in self.processes.values():
+                    if not proc.alive():
+                        proc.died_early = True
+                if any(p.died_early for p in self.processes.values()):
+                    error = "a node exited before the run ended"
+                    break
+            else:
+                completed = True
+        except KeyboardInterrupt:
+            error = "interrupted"
+        except RuntimeError as exc:
+            error = str(exc)
+        ctrl_stats = dict(rec.diagnostics_of(NODES["controller"][2]) or {})
+        alloc_stats = dict(rec.diagnostics_of(NODES["allocator"][2]) or {})
+        for key in ("trajectory", "controller"):
+            if key in self.processes:
+                stop_process(self.processes[key])
+        if "allocator" in self.processes:
+            time.sleep(self.command_timeout + 0.3)  # the watchdog commands 0 N to every thruster first
+            stop_process(self.processes["allocator"])
+        rec_metrics, rec_error = ({}, None)
+        if "recorder" in self.processes:
+            stop_process(self.processes["recorder"])
+        result = ExperimentResult(
+            self.scenario, self.out_dir, completed, None, driver_tracking(rec), list(self.processes.values()),
+            alloc_stats, ctrl_stats, [], time.monotonic() - t_wall, None, error,
+            self.recording_path if self.record else None, rec_metrics, rec_error)
+        return result
+
+
+def driver_tracking(rec: Recorder) -> dict[str, float]:
+    """Tracking figures from controller/internals: the errors as the controller saw them (driver odometry)."""
+    import numpy as np
+
+    from iqv_vessel_sim.ros.conversions import decode_named_scalars, stamp_ns
+
+    msgs = rec.messages("internals")
+    if not msgs:
+        return {}
+    rows = [decode_named_scalars(m) for m in msgs]
+    t = np.array([stamp_ns(m.header.stamp) for m in msgs], dtype=float) * 1e-9
+    e = np.hypot([r["x_E"] for r in rows], [r["y_E"] for r in rows])
+    out = {"samples": float(len(rows)), "duration_s": float(t[-1] - t[0]) if len(t) > 1 else 0.0,
+           "rms_position_error_m": float(np.sqrt(np.mean(e * e))), "max_position_error_m": float(np.max(e))}
+    if len(t) > 2:
+        dt = np.diff(t)
+        out["sample_period_s"] = float(np.median(dt))
+        out["sample_period_jitter_s"] = float(np.std(dt))
+    return out
+
+
+def run_driver_experiment(
+    scenario_path: str | Path, sets: list[str] | None = None, out_dir: Path | None = None, **kwargs: Any,
+) -> ExperimentResult:
+    data, base = load_scenario_dict(scenario_path, sets)
+    scenario = scenario_from_dict(data, base, where=str(scenario_path))
+    if out_dir is None:
+        out_dir = Path("out") / "driver" / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    kwargs.setdefault("scenario_file", str(scenario_path))
+    exp = DriverExperiment(scenario, base, out_dir, **kwargs)
+    exp.open()
+    try:
+        return exp.run()
+    finally:
+        exp.close()
+
+
+def _driver_report(result: ExperimentResult) -> str:
+    sc = result.scenario
+    lines = [f"scenario {sc.name} against an external driver, {sc.duration} s of wall time ({result.out_dir})"]
+    if result.error:
+        lines.append(f"error: {result.error}")
+    c, a = result.controller_stats, result.sim_stats
+    if c:
+        lines.append("controller: " + ", ".join(f"{k} {c[k]}" for k in (
+            "samples", "rejected_inputs", "zero_wrenches", "stale_odometry", "stale_reference", "interpolated",
+            "latency_p50_us", "latency_p99_us") if k in c))
+    if a:
+        lines.append("thrust allocator: " + ", ".join(f"{k} {v}" for k, v in a.items()
+                                                      if k not in ("level", "message")))
+    for key, probs in result.problems.items():
+        lines.append(f"MISBEHAVED {key}: {'; '.join(probs)} (log: {result.out_dir / 'logs'})")
+    m = result.metrics
+    if m:
+        lines.append(
+            f"tracking as the controller saw it (driver odometry, noise included): RMS {m['rms_position_error_m']:.3f} m, "
+            f"max {m['max_position_error_m']:.3f} m over {int(m['samples'])} samples"
+            + (f", period {m['sample_period_s']:.4f} s +- {m['sample_period_jitter_s']:.4f} s"
+               if "sample_period_s" in m else ""))
+    if result.recording is not None:
+        lines.append(f"recording: {result.recording}")
+    return "\n".join(lines)
+
+
 def run_experiment(
     scenario_path: str | Path,
     sets: list[str] | None = None,
@@ -682,6 +863,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-record", action="store_true", help="do not record the run (default: <out>/run.mcap)")
     ap.add_argument("--record", type=Path, default=None, metavar="FILE", help="record to FILE instead of <out>/run.mcap")
     ap.add_argument("--overwrite", action="store_true", help="replace an existing recording file")
+    ap.add_argument("--no-sim", action="store_true",
+                    help="driver mode: start everything but the simulator, on the wall clock, against an external "
+                         "vessel driver publishing odom (docs/real-vessel.md)")
+    ap.add_argument("--driver-timeout", type=float, default=30.0, metavar="S",
+                    help="--no-sim: how long to wait for the driver's odom publisher (s)")
     args = ap.parse_args(argv)
     signal.signal(signal.SIGINT, signal.default_int_handler)  # even when started in a shell's background
     domain: int | None
@@ -698,6 +884,17 @@ def main(argv: list[str] | None = None) -> int:
     if not args.real_time_factor > 0:
         print("iqv-experiment: --real-time-factor: expected a number > 0", file=sys.stderr)
         return 2
+    if args.no_sim:
+        try:
+            result = run_driver_experiment(
+                args.scenario, args.set, args.out, convention=args.frames, domain_id=domain,
+                record=not args.no_record, recording=args.record, overwrite=args.overwrite,
+                driver_timeout=args.driver_timeout)
+        except ValueError as exc:
+            print(f"iqv-experiment: {exc}", file=sys.stderr)
+            return 2
+        print(_driver_report(result))
+        return 0 if (result.completed and not result.problems and result.error is None) else 1
     try:
         result = run_experiment(
             args.scenario, args.set, args.out, pacing=args.pacing, real_time_factor=args.real_time_factor,
