@@ -1,0 +1,146 @@
+"""thrust_allocator_node over real DDS, in its own process, with the example catamaran.
+
+Closed form (body FRD, propellers at y = -+b/2, b = 0.79 m): f_port = X/2 + N/b,
+f_starboard = X/2 - N/b within [-133, 239] N. The probe publishes wrench_cmd in
+ENU/FLU (torque.z = -N) and listens to thrusters/<name>/cmd and wrench_applied.
+"""
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from node_harness import Probe, fresh_domain, log_text, start, stop, wait_exit, wait_for
+
+B = 0.79  # m
+PARAMS = {"vessel_file": "catamaran_usv.yaml", "command_timeout": 0.3, "diagnostics_period": 0.2}
+
+
+def wrench(msg_type, ns: int, X: float, N_frd: float, frame: str = "base_link"):
+    msg = msg_type()
+    msg.header.frame_id = frame
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+    msg.wrench.force.x = float(X)
+    msg.wrench.torque.z = float(-N_frd if frame == "base_link" else N_frd)
+    return msg
+
+
+@pytest.fixture()
+def allocator(tmp_path):
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import WrenchStamped
+    from std_msgs.msg import Float64
+
+    domain = fresh_domain()
+    proc = start("allocator", PARAMS, tmp_path, domain)
+    probe = Probe(domain)
+    port = probe.listen("thrusters/port/cmd", Float64)
+    stbd = probe.listen("thrusters/starboard/cmd", Float64)
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    applied = probe.listen("wrench_applied", WrenchStamped,
+                           QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                                      durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    diag = probe.listen("/diagnostics", DiagnosticArray)
+    pub = probe.publisher("wrench_cmd", WrenchStamped)
+    try:
+        wait_for(lambda: pub.get_subscription_count() > 0 and probe.node.count_publishers("thrusters/port/cmd"),
+                 30.0, f"the allocator's topics\n{log_text(proc)}")
+        yield proc, pub, port, stbd, applied, diag, WrenchStamped
+    finally:
+        probe.close()
+        stop(proc)
+
+
+def test_commands_are_allocated_and_bad_ones_rejected(allocator):
+    from iqv_vessel_sim.ros.conversions import decode_diagnostics, decode_wrench
+
+    proc, pub, port, stbd, applied, diag, W = allocator
+    cases = [(1_000_000_000, 100.0, 20.0), (1_050_000_000, 500.0, 0.0), (1_100_000_000, -80.0, -30.0)]
+    for ns, X, N in cases:
+        n = len(port)
+        pub.publish(wrench(W, ns, X, N))
+        wait_for(lambda: len(port) > n and len(stbd) > n, 10.0, f"thrust for {X}, {N}\n{log_text(proc)}")
+    expected = [(X / 2 + N / B, X / 2 - N / B) for _, X, N in cases]
+    expected[1] = (239.0, 239.0)  # 500 N ahead: both propellers at their forward limit
+    got = list(zip((m.data for m in port), (m.data for m in stbd)))[-3:]
+    for g, e in zip(got, expected):
+        assert g == pytest.approx(e, abs=1e-6)
+    wait_for(lambda: len(applied) >= 3, 10.0, "wrench_applied")
+    achieved = [decode_wrench(m) for m in applied[-3:]]
+    assert [a.stamp_ns for a in achieved] == [c[0] for c in cases]
+    assert (achieved[1].tau_u, achieved[1].tau_r) == pytest.approx((478.0, 0.0), abs=1e-6)
+    assert (achieved[2].tau_u, achieved[2].tau_r) == pytest.approx((-80.0, -30.0), abs=1e-6)
+
+    n = len(port)
+    bad_nan = wrench(W, 1_200_000_000, math.nan, 0.0)
+    bad_stamp = wrench(W, 0, 10.0, 0.0)
+    bad_stamp.header.stamp.sec = -5
+    old = wrench(W, 900_000_000, 10.0, 0.0)  # older than the last accepted command: out of order
+    for msg in (bad_nan, bad_stamp, old):
+        pub.publish(msg)
+    pub.publish(wrench(W, 1_300_000_000, 50.0, 0.0))  # still serving after the bad ones
+    wait_for(lambda: len(port) > n, 10.0, f"thrust after the bad commands\n{log_text(proc)}")
+    assert port[-1].data == pytest.approx(25.0) and len(port) == n + 1
+
+    def stats():
+        for msg in reversed(diag):
+            for name, values in decode_diagnostics(msg).items():
+                if name.endswith("thrust_allocator"):
+                    return values
+        return None
+
+    wait_for(lambda: (stats() or {}).get("rejected_commands") == "3", 10.0, "3 rejected commands in /diagnostics")
+    assert stats()["out_of_order"] == "1"
+    assert proc.alive()
+    assert "rejected wrench_cmd" in log_text(proc)
+
+
+def test_watchdog_zeroes_the_thrusters_and_fresh_commands_resume(allocator):
+    proc, pub, port, stbd, applied, diag, W = allocator
+    pub.publish(wrench(W, 2_000_000_000, 200.0, 10.0))
+    wait_for(lambda: port and port[-1].data > 0.0, 10.0, "thrust")
+    n = len(port)
+    wait_for(lambda: len(port) > n and port[-1].data == 0.0 and stbd[-1].data == 0.0, 10.0,
+             f"the watchdog's zero thrust\n{log_text(proc)}")
+    assert "all thrusters commanded to 0 N" in log_text(proc)
+    n = len(port)
+    pub.publish(wrench(W, 3_000_000_000, 100.0, 0.0))
+    wait_for(lambda: len(port) > n and port[-1].data == pytest.approx(50.0), 10.0, "thrust after resuming")
+    wait_for(lambda: "wrench_cmd resumed" in log_text(proc), 10.0, "the resume message")
+
+
+def test_vessel_without_thrusters_is_refused_naming_the_parameter(tmp_path):
+    proc = start("allocator", {"vessel_file": "kambara.yaml"}, tmp_path, fresh_domain())
+    assert wait_exit(proc, 30.0) == 1
+    assert "parameter 'vessel_file'" in log_text(proc) and "has no 'thrusters' layout" in log_text(proc)
+
+
+def test_p_with_a_yaml_mapping_names_the_parameter_and_the_quoted_form_works(tmp_path):
+    """-p 'trajectory:={...}' made rclpy.init fail with rcl's 'Unknown YAML event'."""
+    domain = fresh_domain()
+    bad = start("trajectory", None, tmp_path, domain, "_bad",
+                ("-p", "trajectory:={type: circle, radius: 5.0, omega: 0.1}"))
+    assert wait_exit(bad, 30.0) == 1
+    text = log_text(bad)
+    assert "parameter 'trajectory'" in text and "Unknown YAML event" not in text
+    assert """-p 'trajectory:="{type: circle, radius: 5.0, omega: 0.1}"'""" in text
+    good = start("trajectory", None, tmp_path, domain, "_good",
+                 ("-p", 'trajectory:="{type: circle, radius: 5.0, omega: 0.1}"', "-p", "use_sim_time:=false"))
+    try:
+        wait_for(lambda: "trajectory circle" in log_text(good), 30.0, f"the quoted form\n{log_text(good)}")
+        assert good.alive()
+    finally:
+        assert stop(good) == 0
+
+
+def test_parameter_override_check_accepts_scalars_lists_and_quoted_blocks():
+    from iqv_vessel_sim.ros.node_support import check_parameter_overrides
+
+    check_parameter_overrides(["prog", "--ros-args", "-p", "dt:=0.05", "-p", "start_pose:=[1.0, 2.0, 0.0]",
+                               "-p", 'trajectory:="{type: circle}"', "--params-file", "x.yaml"])
+    check_parameter_overrides(["prog", "-p", "x:={a: 1}"])  # not a ROS argument: the program's own
+    with pytest.raises(ValueError, match=r"parameter 'disturbance': -p disturbance:=\{type: constant\}"):
+        check_parameter_overrides(["prog", "--ros-args", "--param", "disturbance:={type: constant}"])
+    with pytest.raises(ValueError, match="parameter 'points'"):
+        check_parameter_overrides(["prog", "--ros-args", "-p", "points:=[{x: 1}]"])
