@@ -22,4 +22,6 @@ iqv_controller:
       gamma: 2.0
     odom_timeout: 0.5                  # s: odometry older than this (wall clock) -> zero wrench
     reference_timeout: 1.0             # s
+    odom_reliability: reliable         # best_effort for a driver that publishes odometry best effort
+    autostart: true                    # false: configure and activate through the lifecycle services (docs/controller.md)
     frame_convention: enu

@@ -627,25 +627,32 @@ def driver_node_parameters(params: Mapping[str, Mapping[str, Any]], scenario: Sc
     return out
 
 
+#: s between starting trajectory_node and its t = 0 in driver mode (discovery of the new publisher)
+DRIVER_START_LEAD_S = 3.0
+
+
 class DriverExperiment(Experiment):
     """Driver mode: trajectory, controller (and thrust allocator) on the wall clock, no simulator.
 
     Start-up (docs/real-vessel.md): wait for the driver's ``odom`` publisher; start
-    the recorder, the allocator, the controller, then the trajectory (its t = 0 is
-    the moment it starts); run ``duration`` s of wall time; stop the trajectory and
+    the recorder, the allocator, the controller, then the trajectory with its t = 0
+    ``start_lead`` s after its start (an absolute ``start_time``, so that the
+    controller has matched its publisher by then); run ``duration`` s of wall time
+    from t = 0; stop the trajectory and
     the controller, let the allocator's watchdog command 0 N to every thruster,
     stop the allocator and the recorder. The scenario's start_pose, disturbance and
     current describe a simulation and are not used.
     """
 
     def __init__(self, scenario: Scenario, base_dir: Path | None, out_dir: Path, driver_timeout: float = 30.0,
-                 **kwargs: Any) -> None:
+                 start_lead: float = DRIVER_START_LEAD_S, **kwargs: Any) -> None:
         overrides = kwargs.pop("param_overrides", None)
         super().__init__(scenario, base_dir, out_dir, **kwargs)
         self.params = driver_node_parameters(self.params, scenario)
         for key, extra in (overrides or {}).items():
             self.params[key].update(extra)
         self.driver_timeout = driver_timeout
+        self.start_lead = start_lead
         self.command_timeout = float(self.params.get("allocator", {}).get("command_timeout", 0.5))
 
     def open(self) -> None:
@@ -679,11 +686,15 @@ class DriverExperiment(Experiment):
             self.start("controller")
             if not self.wait_for_publishers("wrench_cmd"):
                 raise RuntimeError("the controller's topics did not appear within 30 s")
+            # t = 0 of the trajectory a little in the future (system clock, as the nodes read it), so that
+            # the controller has matched the trajectory's publisher before the first window is due
+            start_time = time.time() + self.start_lead
+            self.params["trajectory"]["start_time"] = float(start_time)
+            write_params_file(self.params_files["trajectory"], NODES["trajectory"][2], self.params["trajectory"])
             self.start("trajectory")
             if not self.wait_for_publishers("reference"):
                 raise RuntimeError("the trajectory's topics did not appear within 30 s")
-            t_start = time.monotonic()
-            while time.monotonic() - t_start < self.scenario.duration:
+            while time.time() < start_time + self.scenario.duration:
                 time.sleep(0.05)
                 for proc in self.processes.values():
                     if not proc.alive():
