@@ -88,3 +88,12 @@ def test_wall_clock_run_against_a_20_hz_driver_keeps_tracking(tmp_path: Path):
     assert e.max() < 4.0  # bounded: the vessel starts at rest, 1.4 m off a path moving at 1 m/s
     assert np.sqrt(np.mean(last * last)) < 0.6 * e[0]  # and it closes in on the path
     assert int(alloc.get("rejected_commands", "1")) == 0 and int(alloc.get("commands", "0")) > 100
+
+
+def test_no_sim_without_a_driver_says_so(tmp_path: Path, capsys):
+    code = experiment.main(["catamaran_circle.yaml", "--no-sim", "--driver-timeout", "1", "--no-record",
+                            "--domain-id", str(fresh_domain()), "--out", str(tmp_path)])
+    out = capsys.readouterr().out
+    assert code == 1
+    assert "no vessel driver: nothing published odom within 1.0 s" in out
+    assert not list((tmp_path / "logs").glob("*.log"))  # no node was started
