@@ -28,7 +28,12 @@ def config_dir() -> Path:
 
 
 def resolve_config_file(name: str | os.PathLike[str], kind: str, relative_to: Path | None = None) -> Path:
-    """Resolve a vessel/scenario file name: as given, next to ``relative_to``, or in config/<kind>/."""
+    """Resolve a vessel/scenario file name: as given, next to ``relative_to``, or in config/<kind>/.
+
+    A directory where a file is expected is reported as such, not as a missing file.
+    """
+    if isinstance(name, bool) or not isinstance(name, (str, os.PathLike)) or not str(name).strip():
+        raise ValueError(f"{kind} file: expected a file name (a string), got {_describe(name)}")
     p = Path(name)
     if p.is_absolute():
         return p
@@ -43,4 +48,16 @@ def resolve_config_file(name: str | os.PathLike[str], kind: str, relative_to: Pa
     for c in candidates:
         if c.is_file():
             return c
+    for c in candidates:
+        if c.is_dir():
+            raise ValueError(f"{name}: {c} is a directory, expected a {kind} file (YAML)")
     raise ValueError(f"{name}: {kind} file not found (looked in {', '.join(str(c.parent) for c in candidates)})")
+
+
+def _describe(value: object) -> str:
+    if value is None:
+        return "nothing (null)"
+    if isinstance(value, (list, tuple, dict)):
+        return f"a {type(value).__name__}"
+    text = repr(value)
+    return text if len(text) <= 60 else f"a {type(value).__name__}"

@@ -3,18 +3,59 @@
     iqv-offline SCENARIO.yaml [--set dotted.key=value ...] [--json]
 
 Exit status: 0 on success, 2 on a bad scenario (the message names the
-field), 3 when the closed loop diverged (the time is reported).
+field) or one whose run would not fit in the available memory, 3 when the
+closed loop diverged (the time is reported).
 """
 from __future__ import annotations
 
 import argparse
 import json
 import sys
+import os
 import time
 
-from iqv_metrics.experiments.engine import run
+from iqv_metrics.experiments.engine import run, signal_names
 from iqv_metrics.evaluation.metrics import format_limit_report, format_metrics_table
-from iqv_metrics.experiments.scenario import load_scenario
+from iqv_metrics.experiments.scenario import Scenario, load_scenario
+
+#: Bytes one logged sample costs in the engine, per signal: the row tuple's slot (8)
+#: and its float object (24) while running, then the array and its column copies (16).
+BYTES_PER_VALUE = 48
+#: Share of the available memory one run may use.
+MEMORY_SHARE = 0.5
+
+
+def available_memory_bytes() -> int | None:
+    """MemAvailable from /proc/meminfo (bytes), else free physical pages; None if unknown."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
+def run_memory_bytes(scenario: Scenario) -> int:
+    """What logging every sample of the run needs, estimated (bytes)."""
+    signals = len(signal_names(scenario.make_controller()))
+    return (scenario.steps + 1) * signals * BYTES_PER_VALUE
+
+
+def check_memory(scenario: Scenario, available: int | None = None) -> None:
+    """ValueError naming dt and duration when the run's log would not fit in memory."""
+    available = available_memory_bytes() if available is None else available
+    need = run_memory_bytes(scenario)
+    if available is not None and need > MEMORY_SHARE * available:
+        raise ValueError(
+            f"dt: {scenario.steps:,} steps (duration {scenario.duration:g} s / dt {scenario.dt:g} s) need "
+            f"about {need / 2**20:,.0f} MiB to log, more than {MEMORY_SHARE:.0%} of the "
+            f"{available / 2**20:,.0f} MiB available; use a larger dt or a shorter duration"
+        )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -32,6 +73,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         scenario = load_scenario(args.scenario, args.sets)
+        check_memory(scenario)
     except ValueError as exc:
         print(f"iqv-offline: error: {exc}", file=sys.stderr)
         return 2

@@ -13,17 +13,28 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
-import yaml
-
 from iqv_controller.factory import CONTROLLER_TYPES, Controller, controller_from_config
 from iqv_trajectory.trajectories import Trajectory, trajectory_from_config
 from iqv_vessel_sim.config_paths import resolve_config_file
 from iqv_vessel_sim.current import OceanCurrent, current_from_config
 from iqv_vessel_sim.sim.disturbances import BodyDisturbance, disturbance_from_config
 from iqv_vessel_sim.model import DAMPING_MODELS, VesselParams, load_vessel
-from iqv_vessel_sim.validation import check_keys, load_yaml_mapping, require_choice, require_number, require_vector
+from iqv_vessel_sim.validation import (
+    check_keys,
+    load_yaml_mapping,
+    parse_yaml,
+    require_choice,
+    require_number,
+    require_vector,
+)
 
 COUPLINGS = ("sampled", "continuous")
+
+#: Most time steps n = round(duration / dt) a scenario may ask for (e.g. 10,000 s at dt = 0.01 s).
+MAX_STEPS = 1_000_000
+#: Smallest time step (s): stamps are integer nanoseconds, and below a microsecond
+#: the step count limit is reached within a second of simulated time anyway.
+MIN_DT = 1e-6
 
 TOP_KEYS_REQUIRED = ("vessel", "controller", "trajectory", "start_pose", "dt", "duration")
 TOP_KEYS_OPTIONAL = (
@@ -87,10 +98,7 @@ def parse_set_option(item: str) -> tuple[str, Any]:
     if "=" not in item:
         raise ValueError(f"--set {item}: expected dotted.key=value")
     key, text = item.split("=", 1)
-    try:
-        value = yaml.safe_load(text) if text.strip() else None
-    except yaml.YAMLError as exc:
-        raise ValueError(f"--set {key}: value is not valid YAML: {exc}") from exc
+    value = parse_yaml(text, f"--set {key}: value") if text.strip() else None
     return key.strip(), value
 
 
@@ -113,6 +121,11 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, wh
     if not isinstance(vcfg, dict):
         raise ValueError(f"{where}.vessel: expected a mapping with file (and optional overrides, damping_model)")
     check_keys(vcfg, required=("file",), optional=("overrides", "damping_model"), where=f"{where}.vessel")
+    if not isinstance(vcfg["file"], str) or not vcfg["file"].strip():
+        raise ValueError(
+            f"{where}.vessel.file: expected a vessel file name (a string), got {type(vcfg['file']).__name__}"
+            f"{'' if vcfg['file'] is None else ' ' + repr(vcfg['file'])[:60]}"
+        )
     overrides = vcfg.get("overrides") or {}
     if not isinstance(overrides, dict):
         raise ValueError(f"{where}.vessel.overrides: expected a mapping of parameter: value")
@@ -138,10 +151,16 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, wh
         if isinstance(raw_velocity, str):
             raise ValueError(f"{where}.start_velocity: expected [u, v, r] or 'water', got {raw_velocity!r}")
         start_velocity = require_vector(raw_velocity, f"{where}.start_velocity", 3)
-    dt = require_number(data["dt"], f"{where}.dt", minimum=0.0, exclusive=True, maximum=10.0)
+    dt = require_number(data["dt"], f"{where}.dt", minimum=MIN_DT, maximum=10.0)
     duration = require_number(data["duration"], f"{where}.duration", minimum=0.0, exclusive=True)
     if duration < dt:
         raise ValueError(f"{where}.duration: expected at least one step (>= dt = {dt}), got {duration}")
+    steps = duration / dt
+    if steps > MAX_STEPS:
+        raise ValueError(
+            f"{where}.dt: duration / dt = {duration:g} / {dt:g} = {steps:.4g} steps, more than the "
+            f"{MAX_STEPS:,}-step limit; use a larger dt or a shorter duration"
+        )
     coupling = require_choice(data.get("coupling", "sampled"), f"{where}.coupling", COUPLINGS)
     integrator = require_choice(data.get("integrator", "rk3"), f"{where}.integrator", ("rk3", "rk4", "euler"))
     sat = data.get("plant_saturation", False)
