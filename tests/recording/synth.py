@@ -50,7 +50,7 @@ def write_run(path: Path, scenario: Scenario, result: RunResult | None = None, *
     ch_app = w.add_topic("/wrench_applied", "geometry_msgs/msg/WrenchStamped", offered_qos_profiles=qos)
     log = 1_700_000_000_000_000_000
     for k in range(len(s["t"])):
-        ns = k * dt_ns
+        ns = int(round(s["t"][k] / scenario.dt)) * dt_ns  # t_k = k dt, also when rows were left out
         if with_clock:
             w.write(ch_clock, serialize_message(conv.make_clock(ns)), log, log, k + 1)
         conv.fill_odometry(odom, ns, convention, s["x"][k], s["y"][k], s["psi"][k], s["u"][k], s["v"][k], s["r"][k])

@@ -76,8 +76,12 @@ def test_truncated_and_unfinished_recordings_evaluate_over_what_they_hold(tmp_pa
     write_run(unfinished, sc, res, chunk_size=16 * 1024, finish=False)
     for path in (cut, unfinished):
         rc, out = _json(capsys, [str(path), "--json"])
-        assert rc == 0
-        assert not out["recording"]["complete"]
+        assert rc == evaluate_cli.EXIT_PARTIAL
+        assert _json(capsys, [str(path), "--json", "--allow-partial"])[0] == 0
+        assert not out["recording"]["complete"] and not out["complete"]
+        assert out["coverage"]["expected"] == [0.0, pytest.approx(sc.steps * sc.dt)]
+        if path is cut:
+            assert out["coverage"]["tf"] < sc.duration and out["coverage"]["missing_samples"] > 0
         assert any("incomplete" in w for w in out["recording"]["warnings"])
         n = out["samples"]
         assert 2 < n <= sc.steps + 1
@@ -86,9 +90,9 @@ def test_truncated_and_unfinished_recordings_evaluate_over_what_they_hold(tmp_pa
         for k in METRIC_KEYS:
             assert _rel(out[k], expected[k]) < 1e-9, (path.name, k)
     # the text output warns on stderr and still prints the table
-    assert evaluate_cli.main([str(cut)]) == 0
+    assert evaluate_cli.main([str(cut)]) == evaluate_cli.EXIT_PARTIAL
     cap = capsys.readouterr()
-    assert "warning" in cap.err and "incomplete" in cap.err and "MIAC" in cap.out
+    assert "warning" in cap.err and "incomplete" in cap.err and "MIAC" in cap.out and "PARTIAL" in cap.out
 
 
 def test_several_recordings_side_by_side(tmp_path: Path, capsys) -> None:

@@ -67,7 +67,7 @@ def test_truncated_anywhere_reads_every_complete_chunk(tmp_path: Path) -> None:
             assert rec.reader == "tolerant"
 
 
-def test_corrupt_chunk_stops_reading_there(tmp_path: Path) -> None:
+def test_corrupt_chunk_is_skipped_alone(tmp_path: Path) -> None:
     p = tmp_path / "full.mcap"
     _write(p)
     with open(p, "rb") as f:
@@ -78,9 +78,14 @@ def test_corrupt_chunk_stops_reading_there(tmp_path: Path) -> None:
     q = tmp_path / "corrupt.mcap"
     q.write_bytes(bytes(data))
     rec = read_recording(q)
-    assert rec.reader == "tolerant" and rec.truncated
-    assert any("corrupt record" in pr for pr in rec.problems)
-    assert rec.messages and rec.messages[-1].log_time < ci.message_start_time
+    assert rec.reader == "tolerant" and not rec.truncated and not rec.intact
+    assert [r.start for r in rec.skipped] == [ci.chunk_start_offset]
+    assert any("fails its CRC" in pr for pr in rec.problems)
+    times = [m.log_time for m in rec.messages]
+    assert not any(ci.message_start_time <= t <= ci.message_end_time for t in times)
+    assert times[-1] > ci.message_end_time  # the chunks after the damaged one are read
+    assert len(rec.messages) == len(read_recording(p).messages) - sum(
+        1 for m in read_recording(p).messages if ci.message_start_time <= m.log_time <= ci.message_end_time)
 
 
 def test_not_mcap_and_empty(tmp_path: Path) -> None:

@@ -5,12 +5,23 @@ and attachment of an MCAP file, whatever state it is in:
 
 - a complete file (summary and footer present) is read with mcap's
   ``StreamReader`` (chunk CRCs validated);
-- a file without summary, cut short, or whose last chunk is incomplete
-  (a SIGKILLed recorder, a full disk, a partial copy) is read with a tolerant
-  record-by-record scan that checks each record's length against the bytes
-  that are there and stops at the first incomplete or corrupt record, keeping
-  everything before it. ``Recording.truncated`` and ``Recording.problems``
-  say what was dropped.
+- a file without summary, cut short, whose last chunk is incomplete (a
+  SIGKILLed recorder, a full disk, a partial copy), or that fails a CRC is read
+  with a tolerant record-by-record scan that checks each record's length
+  against the bytes that are there. A chunk that fails its CRC is skipped
+  alone and the scan goes on with the next record; a record that cannot be
+  parsed at all is skipped up to the next chunk the summary's chunk index
+  lists (when the file has a readable summary), else the scan stops there,
+  keeping everything before it. ``Recording.truncated``,
+  ``Recording.skipped`` and ``Recording.problems`` say what was dropped.
+
+Integrity rules (docs/recording.md): the data-section CRC in DataEnd covers
+every byte before it; the manifest record carries its own CRC
+(``manifest_crc32``) so that a damaged manifest is recognised even in a file
+without DataEnd. A manifest that fails its CRC, or, in a file whose manifest
+has no CRC of its own, a data-section CRC mismatch that no chunk explains,
+makes :meth:`Recording.manifest` raise :class:`RecordingReadError`: its
+parameters cannot be trusted.
 
 Messages are kept serialized; :meth:`Recording.decoded` decodes a topic with
 mcap-ros2-support's CDR decoder (attribute access like rclpy messages, no
@@ -23,6 +34,7 @@ import json
 import os
 import struct
 import subprocess
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
@@ -34,6 +46,7 @@ from mcap.records import (
     Attachment,
     Channel,
     Chunk,
+    ChunkIndex,
     DataEnd,
     Footer,
     Header,
@@ -44,7 +57,7 @@ from mcap.records import (
 )
 from mcap.stream_reader import StreamReader, breakup_chunk
 
-from iqv_metrics.bag.writer import MANIFEST_RECORD, SCENARIO_ATTACHMENT
+from iqv_metrics.bag.writer import MANIFEST_CRC_KEY, MANIFEST_RECORD, SCENARIO_ATTACHMENT, manifest_crc32
 
 MAGIC = b"\x89MCAP0\r\n"
 
@@ -53,6 +66,7 @@ __all__ = [
     "RawMessage",
     "Recording",
     "RecordingReadError",
+    "SkippedRegion",
     "build_manifest",
     "read_recording",
     "software_version",
@@ -73,6 +87,17 @@ class RawMessage:
     data: bytes
 
 
+@dataclass(frozen=True)
+class SkippedRegion:
+    """Bytes of the file that were not used (a chunk failing its CRC, an unparsable record)."""
+
+    start: int  # byte offset
+    end: int  # byte offset (exclusive)
+    reason: str
+    log_start_ns: int | None = None  # the chunk's message log times, from the chunk index
+    log_end_ns: int | None = None
+
+
 @dataclass
 class Recording:
     path: Path
@@ -88,6 +113,14 @@ class Recording:
     truncated: bool  # data was dropped at the end (incomplete record or chunk)
     problems: list[str] = field(default_factory=list)
     reader: str = "stream"  # which path read it: "stream" (mcap StreamReader) or "tolerant"
+    skipped: list[SkippedRegion] = field(default_factory=list)
+    #: the DataEnd CRC: True matched, False mismatched, None absent (0, no DataEnd, or not computable)
+    data_crc_ok: bool | None = None
+
+    @property
+    def intact(self) -> bool:
+        """Finished by its writer and every byte used: nothing truncated, skipped or failing a CRC."""
+        return self.has_summary and not self.truncated and not self.skipped and self.data_crc_ok is not False
 
     # -- topics --------------------------------------------------------------
     def topic_types(self) -> dict[str, str]:
@@ -156,13 +189,39 @@ class Recording:
     def metadata_named(self, name: str) -> list[dict[str, str]]:
         return [dict(md.metadata) for md in self.metadata if md.name == name]
 
-    def manifest(self) -> dict[str, Any] | None:
-        """The scenario manifest (values JSON-decoded where they are JSON), or None."""
+    def manifest_problem(self) -> str | None:
+        """Why the manifest cannot be trusted (see the module doc), or None."""
         records = self.metadata_named(MANIFEST_RECORD)
         if not records:
             return None
+        record = records[-1]
+        stored = record.get(MANIFEST_CRC_KEY)
+        if stored is not None:
+            if stored != f"{manifest_crc32(record):08x}":
+                return (f"{self.path}: the {MANIFEST_RECORD} record fails its CRC (stored {stored}, computed "
+                        f"{manifest_crc32(record):08x}): the recorded vessel and scenario cannot be trusted")
+            return None
+        if self.data_crc_ok is False and not self.skipped:
+            return (f"{self.path}: the data-section CRC does not match and no chunk explains it, so a record "
+                    f"outside the chunks (the {MANIFEST_RECORD} among them) is damaged: the recorded vessel "
+                    "and scenario cannot be trusted")
+        return None
+
+    def manifest(self) -> dict[str, Any] | None:
+        """The scenario manifest (values JSON-decoded where they are JSON), or None.
+
+        Raises :class:`RecordingReadError` when the manifest is damaged (:meth:`manifest_problem`).
+        """
+        records = self.metadata_named(MANIFEST_RECORD)
+        if not records:
+            return None
+        problem = self.manifest_problem()
+        if problem is not None:
+            raise RecordingReadError(problem)
         out: dict[str, Any] = {}
         for k, v in records[-1].items():
+            if k == MANIFEST_CRC_KEY:
+                continue
             if k == "scenario_yaml":
                 out[k] = v
                 continue
@@ -176,7 +235,10 @@ class Recording:
         for att in reversed(self.attachments):
             if att.name == SCENARIO_ATTACHMENT:
                 return att.data.decode("utf-8")
-        man = self.manifest()
+        try:
+            man = self.manifest()
+        except RecordingReadError:
+            return None
         return man.get("scenario_yaml") if man else None
 
     def bag_metadata(self) -> str | None:
@@ -230,11 +292,41 @@ def read_recording(path: str | os.PathLike[str], topics: Sequence[str] | None = 
                 return _scan_stream(p, size, f, want)
             except (McapError, struct.error, ValueError, EOFError, KeyError) as exc:
                 problem = f"mcap StreamReader failed ({type(exc).__name__}: {exc}); read tolerantly"
+        chunks = _chunk_index(f, size) if complete else []
         f.seek(0)
-        rec = _scan_tolerant(p, size, f, want)
+        rec = _scan_tolerant(p, size, f, want, chunks)
         if problem:
             rec.problems.insert(0, problem)
         return rec
+
+
+def _chunk_index(f: io.BufferedReader, size: int) -> list[ChunkIndex]:
+    """The summary's chunk index records (where every chunk starts), [] if the summary is unreadable."""
+    footer_len = 9 + 20
+    try:
+        f.seek(size - len(MAGIC) - footer_len)
+        raw = f.read(footer_len)
+        opcode, length = struct.unpack("<BQ", raw[:9])
+        if opcode != Opcode.FOOTER or length != 20:
+            return []
+        footer = Footer.read(ReadDataStream(io.BytesIO(raw[9:])))
+        footer_pos = size - len(MAGIC) - footer_len
+        if not len(MAGIC) <= footer.summary_start < footer_pos:
+            return []
+        f.seek(footer.summary_start)
+        summary = f.read(footer_pos - footer.summary_start)
+        if footer.summary_crc and zlib.crc32(raw[:9 + 16], zlib.crc32(summary)) != footer.summary_crc:
+            return []
+        out: list[ChunkIndex] = []
+        pos = 0
+        while pos + 9 <= len(summary):
+            opcode, length = struct.unpack_from("<BQ", summary, pos)
+            if opcode == Opcode.CHUNK_INDEX:
+                out.append(ChunkIndex.read(ReadDataStream(io.BytesIO(summary[pos + 9: pos + 9 + length]))))
+            pos += 9 + length
+        return sorted(out, key=lambda c: c.chunk_start_offset)
+    except (McapError, struct.error, ValueError, EOFError, OSError):
+        return []
 
 
 class _Collector:
@@ -251,6 +343,7 @@ class _Collector:
         self.attachments: list[Attachment] = []
         self.saw_footer = False
         self.saw_data_end = False
+        self.data_section_crc = 0
         self.problems: list[str] = []
         self._keep: dict[int, bool] = {}
 
@@ -280,6 +373,7 @@ class _Collector:
             self.profile, self.library = record.profile, record.library
         elif isinstance(record, DataEnd):
             self.saw_data_end = True
+            self.data_section_crc = record.data_section_crc
         elif isinstance(record, Footer):
             self.saw_footer = True
 
@@ -307,7 +401,9 @@ def _scan_stream(path: Path, size: int, f: io.BufferedReader, want: set[str] | N
         col.add(record)
     if not col.saw_footer:
         raise ValueError("no footer")
-    return col.result(truncated=False, reader="stream")
+    rec = col.result(truncated=False, reader="stream")
+    rec.data_crc_ok = True if col.data_section_crc else None  # StreamReader checked it
+    return rec
 
 
 _PARSERS: dict[int, Callable[[ReadDataStream, int], Any]] = {
@@ -324,15 +420,31 @@ _PARSERS: dict[int, Callable[[ReadDataStream, int], Any]] = {
 }
 
 
-def _scan_tolerant(path: Path, size: int, f: io.BufferedReader, want: set[str] | None) -> Recording:
-    """Record-by-record scan that never reads past the file and stops at the first bad record."""
+def _scan_tolerant(path: Path, size: int, f: io.BufferedReader, want: set[str] | None,
+                   chunks: Sequence[ChunkIndex] = ()) -> Recording:
+    """Record-by-record scan that never reads past the file and skips only what is damaged.
+
+    A chunk failing its CRC (or decompression) is skipped and the scan goes on at the
+    next record. A record that cannot be parsed is skipped up to the next chunk the
+    chunk index lists; without one, the scan stops there. The data-section CRC is
+    computed on the way and compared with DataEnd's.
+    """
     col = _Collector(path, size, want)
+    skipped: list[SkippedRegion] = []
+    by_offset = {c.chunk_start_offset: c for c in chunks}
     f.seek(len(MAGIC))
     pos = len(MAGIC)
     truncated = False
-    while True:
-        if col.saw_footer:
-            break
+    crc: int | None = zlib.crc32(MAGIC)  # None once bytes were skipped by offset (not computable)
+    data_crc_ok: bool | None = None
+
+    def resync(reason: str) -> int | None:
+        """Byte offset of the next chunk after pos (the chunk index), recording the skipped bytes."""
+        nxt = next((c.chunk_start_offset for c in chunks if c.chunk_start_offset > pos), None)
+        skipped.append(SkippedRegion(pos, nxt if nxt is not None else size, reason))
+        return nxt
+
+    while not col.saw_footer:
         head = f.read(9)
         if len(head) == 0:
             truncated = not col.saw_data_end
@@ -344,32 +456,64 @@ def _scan_tolerant(path: Path, size: int, f: io.BufferedReader, want: set[str] |
             col.problems.append(f"incomplete record header at byte {pos}; {size - pos} trailing bytes dropped")
             break
         opcode, length = struct.unpack("<BQ", head)
+        problem = None
         if length > size - pos - 9:
-            truncated = True
-            col.problems.append(
-                f"record (opcode 0x{opcode:02x}) at byte {pos} declares {length} bytes but only "
-                f"{size - pos - 9} remain; dropped from there (incomplete chunk or record)"
-            )
-            break
-        body = f.read(length)
-        parser = _PARSERS.get(opcode)
-        if parser is not None:
+            problem = (f"record (opcode 0x{opcode:02x}) at byte {pos} declares {length} bytes but only "
+                       f"{size - pos - 9} remain")
+        elif opcode not in _KNOWN_OPCODES:
+            problem = f"unknown record opcode 0x{opcode:02x} at byte {pos}"
+        if problem is None:
+            body = f.read(length)
+            parser = _PARSERS.get(opcode)
             try:
-                record = parser(ReadDataStream(io.BytesIO(body)), length)
-                if isinstance(record, Chunk):
-                    for inner in breakup_chunk(record, validate_crc=True):
-                        col.add(inner)
-                else:
-                    col.add(record)
+                record = parser(ReadDataStream(io.BytesIO(body)), length) if parser is not None else None
             except (McapError, struct.error, ValueError, UnicodeDecodeError, EOFError) as exc:
+                problem = f"corrupt record (opcode 0x{opcode:02x}) at byte {pos}: {type(exc).__name__}: {exc}"
+        if problem is not None:
+            nxt = resync(problem)
+            if nxt is None:
                 truncated = True
-                col.problems.append(
-                    f"corrupt record (opcode 0x{opcode:02x}) at byte {pos}: {type(exc).__name__}: {exc}; "
-                    "stopped reading there"
-                )
+                col.problems.append(f"{problem}; dropped from there (no later chunk known)")
                 break
+            col.problems.append(f"{problem}; skipped to the next chunk at byte {nxt}")
+            crc = None
+            pos = nxt
+            f.seek(pos)
+            continue
+        if isinstance(record, DataEnd):
+            if crc is not None and record.data_section_crc != 0:
+                data_crc_ok = record.data_section_crc == crc
+                if not data_crc_ok:
+                    col.problems.append(
+                        f"data-section CRC mismatch (DataEnd says {record.data_section_crc:08x}, the bytes give "
+                        f"{crc:08x})")
+        elif crc is not None:
+            crc = zlib.crc32(body, zlib.crc32(head, crc))
+        if isinstance(record, Chunk):
+            try:
+                inner = breakup_chunk(record, validate_crc=True)
+            except Exception as exc:  # noqa: BLE001 - CRC, decompression or parse error: the chunk is damaged
+                idx = by_offset.get(pos)
+                skipped.append(SkippedRegion(
+                    pos, pos + 9 + length, f"chunk fails its CRC ({type(exc).__name__}: {exc})",
+                    record.message_start_time if idx is None else idx.message_start_time,
+                    record.message_end_time if idx is None else idx.message_end_time))
+                col.problems.append(
+                    f"chunk at byte {pos} ({length} bytes, log time {record.message_start_time} .. "
+                    f"{record.message_end_time} ns) fails its CRC: skipped, the chunks after it are read")
+            else:
+                for r in inner:
+                    col.add(r)
+        elif record is not None:
+            col.add(record)
         pos += 9 + length
-    return col.result(truncated=truncated, reader="tolerant")
+    rec = col.result(truncated=truncated, reader="tolerant")
+    rec.skipped = skipped
+    rec.data_crc_ok = data_crc_ok
+    return rec
+
+
+_KNOWN_OPCODES = frozenset(int(o) for o in Opcode)
 
 
 # ---------------------------------------------------------------------------

@@ -19,8 +19,11 @@ the mcap libraries open it:
   BagMetadata YAML of rosbag2_storage's ``convert<BagMetadata>::encode``), one
   at the start and one at finish, as rosbag2's SequentialWriter does (the last
   one wins for readers);
-- the scenario manifest as a Metadata record named ``iqv_manifest`` and the
-  scenario YAML text as an attachment ``scenario.yaml``.
+- the scenario manifest as a Metadata record named ``iqv_manifest`` (with its
+  own CRC, key ``manifest_crc32``) and the scenario YAML text as an attachment
+  ``scenario.yaml``;
+- CRCs everywhere MCAP has them: each chunk, each attachment, the summary and
+  the data section (DataEnd), so that a damaged byte anywhere is detected.
 
 Data goes into chunks (mcap's Writer) that are closed when they reach
 ``chunk_size`` bytes or when ``flush_interval`` seconds have passed since the
@@ -35,6 +38,7 @@ import os
 import re
 import sys
 import time
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any, Callable, Iterable, Mapping, Sequence
@@ -61,6 +65,8 @@ DEFINITION_SEPARATOR = "=" * 80 + "\n"
 BAG_METADATA_VERSION = 9
 ROS_DISTRO_DEFAULT = "jazzy"
 MANIFEST_RECORD = "iqv_manifest"
+#: Key of the manifest record holding the CRC-32 (8 hex digits) of its other keys and values.
+MANIFEST_CRC_KEY = "manifest_crc32"
 SCENARIO_ATTACHMENT = "scenario.yaml"
 #: RMW_DURATION_INFINITE in nanoseconds (sec 9223372036, nsec 854775807 in YAML).
 DURATION_INFINITE_NS = 9223372036854775807
@@ -68,6 +74,12 @@ DURATION_INFINITE_NS = 9223372036854775807
 # ---------------------------------------------------------------------------
 # Errors
 # ---------------------------------------------------------------------------
+def manifest_crc32(record: Mapping[str, str]) -> int:
+    """CRC-32 of a manifest record's keys and values except ``manifest_crc32`` (sorted, as UTF-8 JSON)."""
+    body = {k: v for k, v in record.items() if k != MANIFEST_CRC_KEY}
+    return zlib.crc32(json.dumps(body, sort_keys=True, ensure_ascii=False).encode("utf-8"))
+
+
 
 
 class RecordingError(RuntimeError):
@@ -562,6 +574,7 @@ class Rosbag2McapWriter:
                 chunk_size=chunk_size,
                 compression=_COMPRESSION[compression],
                 enable_crcs=True,
+                enable_data_crcs=True,  # DataEnd: guards the records outside chunks (the manifest)
             )
             self._writer.start(profile="ros2", library=_library_identifier())
             # rosbag2's SequentialWriter::open writes the (still empty) bag metadata first.
@@ -686,6 +699,7 @@ class Rosbag2McapWriter:
         record = {str(k): v if isinstance(v, str) else json.dumps(v, sort_keys=True) for k, v in manifest.items()}
         if scenario_yaml is not None:
             record["scenario_yaml"] = scenario_yaml
+        record[MANIFEST_CRC_KEY] = f"{manifest_crc32(record):08x}"
         self.add_metadata(MANIFEST_RECORD, record)
         if scenario_yaml is not None:
             self.add_attachment(SCENARIO_ATTACHMENT, "application/yaml", scenario_yaml.encode("utf-8"))

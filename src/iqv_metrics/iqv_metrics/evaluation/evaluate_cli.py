@@ -1,7 +1,7 @@
 """iqv-metrics: evaluate recordings offline (eq. (68) metrics, limit report, energy split, plots).
 
     iqv-metrics RUN.mcap [MORE.mcap ...] [--json] [--csv FILE] [--plot DIR]
-                [--vessel FILE | --scenario FILE [--set KEY=VALUE ...]]
+                [--vessel FILE | --scenario FILE [--set KEY=VALUE ...]] [--allow-partial]
 
 For each recording: read it (also a truncated one, or one without summary),
 rebuild the time series from the recorded ``odom``, ``controller/internals``
@@ -16,9 +16,16 @@ spec/reference_values.json (MIA_xE ... Km) plus scenario, coupling,
 reference_key, file, samples, t0, tf, limits, energy, recording; for several,
 an object mapping each run's label to such an object.
 
-Exit status: 0 on success (warnings, e.g. a truncated file, go to stderr);
-2 on bad arguments or an unusable recording (not MCAP, no odometry, vessel
-unknown); 3 when a run diverged (reported with its time, no metrics).
+A run is *complete* when the file is intact (finished by its writer, no
+truncated or skipped bytes, CRCs matching) and its series has every sample of
+the scenario (t = 0 .. n dt, no gap). Otherwise the metrics are still
+computed, over what the file holds, and the result says ``complete: false``
+with the covered interval and the gaps (``coverage``).
+
+Exit status: 0 on success; 2 on bad arguments or an unusable recording (not
+MCAP, no odometry, vessel unknown, a damaged manifest); 3 when a run diverged
+(reported with its time, no metrics); 4 when a run is incomplete (metrics over
+the part recorded) and ``--allow-partial`` was not given. Warnings go to stderr.
 """
 from __future__ import annotations
 
@@ -41,9 +48,12 @@ from iqv_vessel_sim.model import VesselParams, load_vessel, vessel_from_dict
 from iqv_metrics.evaluation.energy import EnergySplit, energy_split, format_energy_table
 from iqv_metrics.evaluation.metrics import LimitEntry, compute_metrics, format_metrics_table, limit_report
 from iqv_metrics.bag.reader import Recording, RecordingReadError, read_recording, reference_key
-from iqv_metrics.evaluation.series import SeriesResult, build_series
+from iqv_metrics.evaluation.series import Coverage, SeriesResult, build_series, find_coverage
 
 FloatArray = NDArray[np.float64]
+
+#: Exit status of a run that is not complete (without --allow-partial).
+EXIT_PARTIAL = 4
 
 
 class EvaluationError(RuntimeError):
@@ -65,10 +75,16 @@ class Evaluation:
     energy: EnergySplit | None = None
     diverged_at: float | None = None
     warnings: list[str] = field(default_factory=list)
+    coverage: Coverage | None = None
 
     @property
     def ok(self) -> bool:
         return self.diverged_at is None
+
+    @property
+    def complete(self) -> bool:
+        """The file is intact and the series covers the whole run without a gap."""
+        return self.recording.intact and self.coverage is not None and self.coverage.complete
 
     def summary_json(self) -> dict[str, Any]:
         man = self.manifest or {}
@@ -81,6 +97,8 @@ class Evaluation:
         }
         if self.diverged_at is not None:
             out["diverged_at"] = self.diverged_at
+        out["complete"] = self.complete
+        out["coverage"] = self.coverage.as_dict() if self.coverage is not None else None
         out.update(self.metrics)
         out["samples"] = int(len(t))
         out["t0"] = float(t[0]) if len(t) else None
@@ -95,8 +113,14 @@ class Evaluation:
         out["recording"] = {
             "messages": len(rec.messages),
             "bytes": rec.size_bytes,
-            "complete": rec.has_summary and not rec.truncated,
+            "complete": rec.intact,
             "truncated": rec.truncated,
+            "skipped": [
+                {"start": r.start, "end": r.end, "reason": r.reason, "log_start_ns": r.log_start_ns,
+                 "log_end_ns": r.log_end_ns}
+                for r in rec.skipped
+            ],
+            "data_crc_ok": rec.data_crc_ok,
             "problems": list(rec.problems),
             "warnings": list(self.warnings),
         }
@@ -186,14 +210,28 @@ def evaluate_recording(
         rec = read_recording(path)
     except RecordingReadError as exc:
         raise EvaluationError(str(exc)) from exc
-    manifest = dict(manifest_override) if manifest_override is not None else rec.manifest()
     warnings: list[str] = []
+    if manifest_override is not None:
+        manifest: dict[str, Any] | None = dict(manifest_override)
+    else:
+        try:
+            manifest = rec.manifest()
+        except RecordingReadError as exc:
+            if vessel is None:
+                raise EvaluationError(f"{exc}; pass --scenario FILE or --vessel FILE to evaluate it") from exc
+            warnings.append(f"{exc}; evaluated with the vessel given instead")
+            manifest = None
+    if rec.skipped:
+        warnings.append(
+            f"{len(rec.skipped)} damaged region(s) skipped ({'; '.join(r.reason for r in rec.skipped)}): "
+            f"evaluated over the {len(rec.messages)} messages the rest holds"
+        )
     if rec.truncated or not rec.has_summary:
         warnings.append(
             f"recording is incomplete ({'; '.join(rec.problems) or 'no summary'}): evaluated over the "
             f"{len(rec.messages)} messages it holds"
         )
-    elif rec.problems:
+    elif rec.problems and not rec.skipped:
         warnings.extend(rec.problems)
 
     topics = {}
@@ -223,22 +261,22 @@ def evaluate_recording(
         raise EvaluationError(
             f"{rec.path}: only {n} aligned odometry+internals samples; need at least 2 to evaluate"
         )
-    if manifest and "dt" in manifest and "duration" in manifest:
-        dt, duration = float(manifest["dt"]), float(manifest["duration"])
-        steps = int(round(duration / dt))
-        absent = info.check_grid(dt, steps)
-        if absent:
-            tf = float(series["t"][-1])
-            inner = [k for k in absent if k * dt < tf]
-            msg = f"the series covers t = {float(series['t'][0]):.6g} .. {tf:.6g} s of the scenario's 0 .. {steps * dt:.6g} s"
-            if inner:
-                msg += f"; {len(inner)} samples inside that span are missing (first at t = {inner[0] * dt:.6g} s)"
-            warnings.append(msg)
+    grid = _grid(manifest)
+    cov = find_coverage(series["t"], grid, info.stamps_ns)
+    if not cov.complete:
+        msg = f"the series covers t = {cov.t0:.6g} .. {cov.tf:.6g} s"
+        if cov.expected is not None:
+            msg += f" of the scenario's {cov.expected[0]:.6g} .. {cov.expected[1]:.6g} s"
+            msg += f" ({cov.missing_samples} of {grid[1] + 1} samples missing)" if grid else ""
+        if cov.gaps:
+            msg += (f"; {len(cov.gaps)} gap(s), the first from t = {cov.gaps[0][0]:.6g} to "
+                    f"{cov.gaps[0][1]:.6g} s")
+        warnings.append(msg)
 
     v = _vessel_from(rec, manifest, vessel)
     cur = current if current is not None else _current_from(manifest)
     lab = label or rec.path.stem
-    ev = Evaluation(lab, rec.path, rec, manifest, v, cur, series, info, warnings=warnings)
+    ev = Evaluation(lab, rec.path, rec, manifest, v, cur, series, info, warnings=warnings, coverage=cov)
     candidates = [float(series["t"][i]) for i in [_first_bad(series)] if i is not None]
     candidates += [t for t in [_first_nonfinite_odometry(odom), _diverged_per_diagnostics(rec)] if t is not None]
     if candidates:
@@ -252,6 +290,19 @@ def evaluate_recording(
         ev.limits = limit_report(series, v.limits)
     ev.energy = energy_split(series, v, cur)
     return ev
+
+
+def _grid(manifest: Mapping[str, Any] | None) -> tuple[float, int] | None:
+    """(dt, n) of the scenario the manifest describes, or None."""
+    if not manifest:
+        return None
+    try:
+        dt, duration = float(manifest["dt"]), float(manifest["duration"])
+    except (KeyError, TypeError, ValueError):
+        return None
+    if not (math.isfinite(dt) and dt > 0 and math.isfinite(duration) and duration > 0):
+        return None
+    return dt, int(round(duration / dt))
 
 
 def assign_labels(evals: Sequence[Evaluation]) -> None:
@@ -296,7 +347,7 @@ def describe(e: Evaluation) -> str:
     rec = e.recording
     man = e.manifest or {}
     t = e.series["t"]
-    state = "complete" if rec.has_summary and not rec.truncated else "INCOMPLETE"
+    state = "complete" if e.complete else "INCOMPLETE"
     parts = [
         f"{e.label}: {rec.path} ({rec.size_bytes / 1e6:.2f} MB, {len(rec.messages)} messages, {state})",
     ]
@@ -306,6 +357,17 @@ def describe(e: Evaluation) -> str:
             f"dt = {man.get('dt', '?')} s, T = {man.get('duration', '?')} s"
         )
     parts.append(f"  series: {len(t)} samples, t = {t[0]:.6g} .. {t[-1]:.6g} s")
+    cov = e.coverage
+    if cov is not None and not e.complete:
+        line = f"  PARTIAL: covers t = {cov.t0:.6g} .. {cov.tf:.6g} s"
+        if cov.expected is not None:
+            line += f" of {cov.expected[0]:.6g} .. {cov.expected[1]:.6g} s, {cov.missing_samples} samples missing"
+        if cov.gaps:
+            line += "; gaps " + ", ".join(f"{a:.6g}..{b:.6g} s" for a, b in cov.gaps[:5])
+            line += " ..." if len(cov.gaps) > 5 else ""
+        if not rec.intact:
+            line += "; file " + ("damaged" if rec.skipped or rec.data_crc_ok is False else "unfinished")
+        parts.append(line)
     return "\n".join(parts)
 
 
@@ -346,6 +408,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", metavar="FILE", help="scenario YAML whose manifest replaces the recorded one")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                    help="override a key of --scenario (repeatable)")
+    p.add_argument("--allow-partial", action="store_true",
+                   help=f"exit 0 for an incomplete run too (default: exit {EXIT_PARTIAL}; the metrics cover "
+                        "the part recorded either way)")
     p.add_argument("--quiet", action="store_true", help="no warnings on stderr")
     return p
 
@@ -386,6 +451,8 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"iqv-metrics: warning: {e.label}: {w}", file=sys.stderr)
 
     status = 0 if all(e.ok for e in evals) else 3
+    if status == 0 and not args.allow_partial and not all(e.complete for e in evals):
+        status = EXIT_PARTIAL
     if args.csv:
         for i, e in enumerate(evals):
             write_csv(e, _csv_path(Path(args.csv), e, i, len(evals) > 1))
@@ -424,6 +491,10 @@ def main(argv: list[str] | None = None) -> int:
         if splits:
             print("Kinetic energy along the quasi-velocities (time means, and share of K_m)")
             print(format_energy_table(splits))
+    if status == EXIT_PARTIAL:
+        print()
+        print(f"incomplete run(s): {', '.join(e.label for e in evals if not e.complete)} "
+              f"(exit {EXIT_PARTIAL}; --allow-partial accepts them)")
     if plot_files:
         print()
         print(f"plots: {len(plot_files)} files in {args.plot} (fig_a..fig_g, fig_energy, overview; PNG and SVG)")

@@ -66,6 +66,69 @@ class SeriesResult:
         return [k for k in range(n + 1) if k * dt_ns not in have]
 
 
+@dataclass(frozen=True)
+class Coverage:
+    """Which part of the run a series covers (times in s, on the series' own time axis)."""
+
+    t0: float | None  # first sample
+    tf: float | None  # last sample
+    expected: tuple[float, float] | None  # the scenario's [0, n dt] when known
+    #: spans without samples inside [t0, tf]: (last sample before, first sample after)
+    gaps: list[tuple[float, float]]
+    missing_samples: int  # grid samples absent (inside and outside [t0, tf]); 0 without a grid
+    period: float | None  # the scenario's dt, else the median sample spacing (s)
+
+    @property
+    def complete(self) -> bool:
+        """No gap, and (when the scenario is known) every sample from 0 to n dt present."""
+        if self.t0 is None or self.gaps:
+            return False
+        if self.expected is not None:
+            return self.missing_samples == 0
+        return True
+
+    def as_dict(self) -> dict[str, object]:
+        return {
+            "t0": self.t0, "tf": self.tf,
+            "expected": list(self.expected) if self.expected is not None else None,
+            "gaps": [list(g) for g in self.gaps], "missing_samples": self.missing_samples,
+            "period": self.period,
+        }
+
+
+#: Without a scenario grid, a spacing above this many median periods is a gap.
+GAP_FACTOR = 3.0
+
+
+def find_coverage(t: NDArray[np.float64], grid: tuple[float, int] | None = None,
+                  stamps_ns: list[int] | None = None) -> Coverage:
+    """Covered interval and gaps of the sample times ``t`` (s).
+
+    With ``grid = (dt, n)`` (the scenario's), the samples are t_k = k dt, k = 0..n,
+    matched by their nanosecond stamps (``stamps_ns``); every absent k counts, and a
+    run of absent k between two present samples is a gap. Without a grid, a spacing
+    larger than GAP_FACTOR times the median spacing is a gap.
+    """
+    t = np.asarray(t, dtype=float)
+    if len(t) == 0:
+        exp = (0.0, grid[1] * grid[0]) if grid is not None else None
+        return Coverage(None, None, exp, [], grid[1] + 1 if grid is not None else 0, grid[0] if grid else None)
+    t0, tf = float(t[0]), float(t[-1])
+    if grid is not None:
+        dt, n = grid
+        dt_ns = int(round(dt * NS_PER_S))
+        have = sorted(stamps_ns if stamps_ns is not None else (int(round(x * NS_PER_S)) for x in t))
+        present = sorted({ns // dt_ns for ns in have if ns % dt_ns == 0 and 0 <= ns // dt_ns <= n})
+        gaps = [(a * dt, b * dt) for a, b in zip(present, present[1:]) if b - a > 1]
+        return Coverage(t0, tf, (0.0, n * dt), gaps, (n + 1) - len(present), dt)
+    if len(t) < 2:
+        return Coverage(t0, tf, None, [], 0, None)
+    d = np.diff(t)
+    period = float(np.median(d))
+    idx = np.flatnonzero(d > GAP_FACTOR * period) if period > 0 else np.zeros(0, dtype=int)
+    return Coverage(t0, tf, None, [(float(t[i]), float(t[i + 1])) for i in idx], 0, period)
+
+
 def build_series(
     odometry: Iterable[Any], internals: Iterable[Any], applied: Iterable[Any] | None = None
 ) -> SeriesResult:

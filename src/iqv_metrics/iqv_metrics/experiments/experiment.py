@@ -596,6 +596,8 @@ class Experiment:
             return {}, str(exc)
         if ev.diverged_at is not None:
             return {}, f"the recording diverged at t = {ev.diverged_at:.6g} s"
+        if not ev.recording.intact:  # the recorder lost data: the file is truncated, damaged or unfinished
+            return ev.metrics, "the recording is not intact: " + "; ".join(ev.recording.problems or ["no summary"])
         return ev.metrics, None
 
 
