@@ -19,8 +19,13 @@ into ``<out>/run.mcap`` with the scenario manifest; the report adds the
 metrics that iqv-metrics computes from that file (``--no-record`` turns
 this off, ``--record FILE`` chooses the file).
 
+Before anything starts, each node's parameters are checked by the node's own
+constructor (built in-process, discovery off, then destroyed), so a scenario
+a node would refuse is refused with the node's message. A node that exits
+while the run starts is reported at once with the last lines of its log.
+
 Exit code: 0 when the run completed and every node behaved, 1 otherwise,
-2 for a bad scenario or command line.
+2 for a bad scenario (one a node would refuse included) or command line.
 """
 from __future__ import annotations
 
@@ -55,6 +60,14 @@ NODES: dict[str, tuple[str, str, str]] = {
     "recorder": ("iqv_metrics", "recorder_node", "recorder"),
 }
 START_ORDER = ("sim", "trajectory", "controller")
+#: node key -> (module, class) of the node, whose constructor validates its parameters
+NODE_CLASSES: dict[str, tuple[str, str]] = {
+    "sim": ("iqv_vessel_sim.sim.sim_node", "VesselSimNode"),
+    "trajectory": ("iqv_trajectory.trajectory_node", "TrajectoryNode"),
+    "controller": ("iqv_controller.controller_node", "ControllerNode"),
+}
+#: Lines of a node's log quoted when it exits at start-up.
+LOG_TAIL_LINES = 12
 
 
 # ---------------------------------------------------------------------------
@@ -120,6 +133,61 @@ class NodeProcess:
         if self.exit_code not in (0, None):
             out.append(f"exit code {self.exit_code}")
         return out
+
+
+def log_tail(path: Path, lines: int = LOG_TAIL_LINES) -> str:
+    """The last ``lines`` lines of a node's log ('' if there is none)."""
+    try:
+        text = path.read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        return ""
+    return "\n".join(text.rstrip().splitlines()[-lines:])
+
+
+class NodeStartError(RuntimeError):
+    """A node process exited while the run was starting (message: which, its code, its log's last lines)."""
+
+
+def validate_node_parameters(key: str, params_file: Path, domain_id: int | None = None) -> None:
+    """Build the node of ``key`` in-process from ``params_file`` and destroy it again: the node's own
+    start-up validation (parameter ranges, vessel, blocks) without starting anything.
+
+    The node lives in a private context with automatic discovery off, so nothing on the domain
+    sees it. Raises ValueError naming the node and the parameter it refuses.
+    """
+    import importlib
+
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    from iqv_vessel_sim.ros.node_support import check_no_unknown_parameters
+
+    module, cls_name = NODE_CLASSES[key]
+    node_cls = getattr(importlib.import_module(module), cls_name)
+    saved = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE")
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "OFF"  # read by rcl at init: this context discovers nobody
+    context = rclpy.Context()
+    try:
+        rclpy.init(context=context, domain_id=domain_id, args=[],
+                   signal_handler_options=SignalHandlerOptions.NO)
+    finally:
+        if saved is None:
+            os.environ.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
+        else:
+            os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = saved
+    # the node's start-up report belongs to the real start: here only its refusal matters
+    rclpy.logging.set_logger_level(NODES[key][2], rclpy.logging.LoggingSeverity.WARN)
+    node = None
+    try:
+        node = node_cls(context=context, cli_args=["--ros-args", "--params-file", str(params_file)],
+                        use_global_arguments=False, start_parameter_services=False, enable_rosout=False)
+        check_no_unknown_parameters(node)
+    except Exception as exc:  # noqa: BLE001 - whatever stops the node from starting
+        raise ValueError(f"{NODES[key][1]} would refuse the scenario: {exc}") from None
+    finally:
+        if node is not None:
+            node.destroy_node()
+        context.try_shutdown()
 
 
 def start_node(
@@ -430,13 +498,23 @@ class Experiment:
         self._context = None
 
     # -- ROS side ----------------------------------------------------------------
+    def write_params_files(self) -> None:
+        for key, (_, _, node_name) in NODES.items():
+            self.params_files[key] = write_params_file(
+                self.out_dir / "params" / f"{node_name}.yaml", node_name, self.params[key])
+
+    def validate(self) -> None:
+        """Each node's own validation of its parameters, before anything starts (ValueError naming them)."""
+        self.write_params_files()
+        for key in START_ORDER:
+            executable_path(*NODES[key][:2])
+            validate_node_parameters(key, self.params_files[key], self.domain_id)
+
     def open(self) -> None:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
 
-        for key, (_, _, node_name) in NODES.items():
-            self.params_files[key] = write_params_file(
-                self.out_dir / "params" / f"{node_name}.yaml", node_name, self.params[key])
+        self.write_params_files()
         if self.record:  # --- recording (issue 4)
             from iqv_metrics.bag.reader import write_manifest_file
 
@@ -482,11 +560,23 @@ class Experiment:
         self.processes[key] = proc
         return proc
 
+    def check_started(self) -> None:
+        """Raise NodeStartError at once when a started node has exited (with its log's last lines)."""
+        for proc in self.processes.values():
+            if not proc.alive():
+                proc.died_early = True
+                tail = log_tail(proc.log_path)
+                raise NodeStartError(
+                    f"{proc.key} ({NODES[proc.key][1]}) exited at start-up with code {proc.popen.returncode}; "
+                    f"last lines of {proc.log_path}:\n{tail or '(empty log)'}"
+                )
+
     def wait_for_publishers(self, topic: str, count: int = 1, timeout: float = 30.0) -> bool:
         end = time.monotonic() + timeout
         while time.monotonic() < end:
             if self._ros_node.count_publishers(topic) >= count:
                 return True
+            self.check_started()
             time.sleep(0.02)
         return False
 
@@ -515,6 +605,7 @@ class Experiment:
             # ... and receive t_0 (re-published until the controller answers): then it is matched
             end = time.monotonic() + 30.0
             while rec.last_ns["odom"] < 0 and time.monotonic() < end:
+                self.check_started()
                 time.sleep(0.02)
             self.start("controller")
             if not self.wait_for_publishers("controller/internals"):
@@ -534,8 +625,11 @@ class Experiment:
                 for proc in self.processes.values():
                     if not proc.alive():
                         proc.died_early = True
-                if any(p.died_early for p in self.processes.values()):
-                    error = "a node exited before the run ended"
+                dead = [p for p in self.processes.values() if p.died_early]
+                if dead:
+                    error = "a node exited before the run ended: " + "; ".join(
+                        f"{p.key} (code {p.popen.returncode}), last lines of {p.log_path}:\n{log_tail(p.log_path)}"
+                        for p in dead)
                     break
                 progress = rec.last_ns["odom"]
                 if progress != last_progress[1]:
@@ -579,6 +673,7 @@ class Experiment:
         while time.monotonic() < end:
             if self._ros_node.count_subscribers(topic) >= count:
                 return True
+            self.check_started()
             time.sleep(0.02)
         return False
 
@@ -614,6 +709,7 @@ def run_experiment(
     out_dir.mkdir(parents=True, exist_ok=True)
     kwargs.setdefault("scenario_file", str(scenario_path))  # --- recording (issue 4): for the manifest
     exp = Experiment(scenario, base, out_dir, **kwargs)
+    exp.validate()  # the nodes' own checks: a scenario a node would refuse starts nothing
     exp.open()
     try:
         return exp.run()
