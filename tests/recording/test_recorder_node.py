@@ -206,3 +206,56 @@ def test_node_set_topics_subscribed_at_start_and_qos_fallback(ros_node, tmp_path
     r = read_recording(out)
     counts = r.message_counts()
     assert counts["/ns1/controller/internals"] == 5 and counts["/ns1/odom"] == 5, (counts, rec.output)
+
+
+def test_second_command_publisher_is_reported_and_best_effort_odom_recorded(ros_node, tmp_path: Path) -> None:
+    """Two publishers on wrench_cmd: an error in the log and an ERROR status on /diagnostics naming both,
+    cleared when one is gone. With odom_qos_reliability best_effort, a best-effort odometry publisher
+    (an INS driver's offer) is recorded from its first message, with no QoS fallback."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import WrenchStamped
+    from nav_msgs.msg import Odometry
+    from rclpy.node import Node
+
+    from iqv_vessel_sim.ros.conversions import decode_diagnostics
+
+    out = tmp_path / "two.mcap"
+    rec = NodeProcess(RECORDER, {"output": str(out), "odom_qos_reliability": "best_effort"},
+                      args=["--ros-args", "-r", "__ns:=/cmd2"])
+    statuses: list[dict[str, str]] = []
+    ros_node.create_subscription(
+        DiagnosticArray, "/diagnostics",
+        lambda m: statuses.extend(v for k, v in decode_diagnostics(m).items() if k.endswith("/cmd2/recorder")),
+        QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
+    intruder = Node("intruder", namespace="/cmd2", context=ros_node.context)
+    try:
+        rec.wait_for("topics subscribed")
+        assert "subscribed to /cmd2/odom [nav_msgs/msg/Odometry] (best_effort, volatile" in rec.output
+        ins = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE,
+                         history=HistoryPolicy.KEEP_LAST)
+        pub_odom = ros_node.create_publisher(Odometry, "/cmd2/odom", ins)
+        pub_cmd = ros_node.create_publisher(WrenchStamped, "/cmd2/wrench_cmd", QOS)
+        _wait_matched(ros_node, [pub_odom, pub_cmd])
+        for k in range(5):
+            m = Odometry()
+            m.header.stamp.sec = k
+            pub_odom.publish(m)
+            _spin(ros_node, 0.05)
+        second = intruder.create_publisher(WrenchStamped, "/cmd2/wrench_cmd", QOS)
+        rec.wait_for("has 2 publishers")
+        line = next(ln for ln in rec.output.splitlines() if "has 2 publishers" in ln)
+        assert "/cmd2/intruder" in line and "only one commander" in line
+        wait_until(lambda: any(s["level"] == "2" and "2 publishers" in s["message"] for s in statuses), 10.0,
+                   lambda: _spin(ros_node), "an ERROR status from the recorder")
+        intruder.destroy_publisher(second)
+        rec.wait_for("has one commander again")
+        wait_until(lambda: statuses and statuses[-1]["level"] == "0", 10.0, lambda: _spin(ros_node),
+                   "the status back to OK")
+        assert "re-subscribing" not in rec.output
+    finally:
+        intruder.destroy_node()
+        assert rec.stop() == 0
+    r = read_recording(out)
+    odom = [deserialize_message(m.data, Odometry) for m in r.messages if m.topic == "/cmd2/odom"]
+    stamps = [m.header.stamp.sec for m in odom]  # best effort: the first may go before the match settles
+    assert stamps == sorted(set(stamps)) and set(stamps) <= set(range(5)) and len(stamps) >= 3, stamps

@@ -9,6 +9,12 @@ log_time = the middleware's receive time, publish_time = the publisher's
 source timestamp and sequence = the publication sequence number. The channel
 record of a topic (offered QoS profiles, type hash) is written when its first
 message arrives, from the publishers then discovered, as rosbag2 does.
+``odom_qos_reliability: best_effort`` subscribes odom best-effort (an INS
+driver's usual offer) instead of reliable.
+
+While the command topic (``wrench_cmd``) has more than one publisher, the
+recorder logs an error naming them (node and endpoint GID) and publishes an
+ERROR status on /diagnostics; both clear when one commander is left.
 
 Exit status: 0 after a clean finish (end of input, SIGINT or SIGTERM);
 1 when the file cannot be created (it exists and ``overwrite`` is false, the
@@ -25,6 +31,8 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
 
 from iqv_metrics.bag.writer import QosProfile, RecordingError, Rosbag2McapWriter, normalize_type_name
 
@@ -124,6 +132,7 @@ class RecorderConfig:
     vessel_file: str = ""
     manifest_file: str = ""
     discovery_period: float = 0.1
+    odom_qos_reliability: str = "reliable"
 
 
 def default_output_name() -> str:
@@ -167,102 +176,226 @@ def manifest_from_config(cfg: RecorderConfig) -> tuple[dict[str, Any] | None, st
     return None, None
 
 
-def main(args: list[str] | None = None) -> int:
-    import rclpy
-    from rclpy.clock import Clock, ClockType
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
-    from rclpy.parameter import Parameter
-    from rcl_interfaces.msg import ParameterDescriptor
-    from iqv_vessel_sim.ros.node_support import init_collecting_stop_signals
+#: Values of qos_reliability / qos_durability / compression / odom_qos_reliability.
+RELIABILITIES = ("auto", "reliable", "best_effort")
+DURABILITIES = ("auto", "volatile", "transient_local")
+ODOM_RELIABILITIES = ("reliable", "best_effort")
+COMPRESSIONS = ("none", "zstd", "lz4")
+#: The command topic: more than one publisher on it means more than one commander.
+COMMAND_TOPIC = "wrench_cmd"
 
-    stop_reason = init_collecting_stop_signals(args)
-    node = Node("recorder")
-    log = node.get_logger()
-    writer: Rosbag2McapWriter | None = None
-    status = 0
-    try:
-        def declare(name: str, default: Any, description: str, ptype: Any = None) -> Any:
-            d = ParameterDescriptor(description=description)
-            if ptype is not None:
-                return node.declare_parameter(name, Parameter.Type.STRING_ARRAY, d).value or []
-            return node.declare_parameter(name, default, d).value
 
-        cfg = RecorderConfig(
-            output=declare("output", "", "MCAP file to write (default iqv_<date-time>.mcap in the working directory)"),
-            topics=list(declare("topics", None, "topics to record (default: every topic of the node set)", "array")),
-            all_topics=declare("all_topics", False, "also record every other topic discovered (except /rosout, /parameter_events)"),
-            overwrite=declare("overwrite", False, "replace an existing output file (default: refuse)"),
-            chunk_size=declare("chunk_size", 768 * 1024, "MCAP chunk size in bytes (> 0); a chunk is written when full"),
-            flush_interval=declare("flush_interval", 1.0, "s (> 0): at the latest, write the open chunk after this long"),
-            compression=declare("compression", "none", "chunk compression: none | zstd | lz4"),
-            fsync=declare("fsync", False, "also fsync the file at every flush (survives power loss; slower)"),
-            qos_depth=declare("qos_depth", 1000, "subscription queue depth (1..100000)"),
-            qos_reliability=declare("qos_reliability", "auto",
-                                    "subscription reliability: auto (adapt to the publishers, as rosbag2) | reliable | best_effort"),
-            qos_durability=declare("qos_durability", "auto",
-                                   "subscription durability: auto (adapt to the publishers) | volatile | transient_local"),
-            scenario_file=declare("scenario_file", "", "scenario YAML whose manifest goes into the file (optional)"),
-            scenario_set=list(declare("scenario_set", None, "dotted.key=value overrides applied to scenario_file", "array")),
-            vessel_file=declare("vessel_file", "", "vessel YAML for the manifest when there is no scenario (optional)"),
-            manifest_file=declare("manifest_file", "", "JSON {manifest: {...}, scenario_yaml: text} to store "
-                                  "(written by iqv-experiment; takes precedence over scenario_file)"),
-            discovery_period=declare("discovery_period", 0.1, "s (> 0): how often to look for new publishers"),
+class RecorderNode(Node):
+    """Records the configured topics into one MCAP file (see the module doc).
+
+    The node never stops itself: :meth:`spin_until` runs it until a stop
+    signal arrives (or a write fails), :meth:`finish` then writes what is
+    queued, the summary and the footer.
+    """
+
+    def __init__(self, **kwargs: Any) -> None:
+        from rclpy.clock import Clock, ClockType
+        from rclpy.parameter import Parameter
+
+        from iqv_vessel_sim.ros.node_support import DIAGNOSTICS_QOS, declare
+
+        super().__init__("recorder", **kwargs)
+        strings = Parameter.Type.STRING_ARRAY
+
+        def opt(name: str, default: Any, description: str, unit: str = "", **kw: Any) -> Any:
+            return declare(self, name, default, description, unit, read_only=True, **kw)
+
+        self.cfg = RecorderConfig(
+            output=opt("output", "", "MCAP file to write (default iqv_<date-time>.mcap in the working directory).",
+                       "path"),
+            topics=list(opt("topics", strings, "Topics to record (default: every topic of the node set).") or []),
+            all_topics=opt("all_topics", False,
+                           "Also record every other topic discovered (except /rosout, /parameter_events)."),
+            overwrite=opt("overwrite", False, "Replace an existing output file (default: refuse)."),
+            chunk_size=opt("chunk_size", 768 * 1024, "MCAP chunk size; a chunk is written when full.", "bytes",
+                           minimum=1, maximum=2**31),
+            flush_interval=opt("flush_interval", 1.0, "At the latest, write the open chunk after this long.", "s",
+                               minimum=1e-3, maximum=3600.0),
+            compression=opt("compression", "none", "Chunk compression.", choices=COMPRESSIONS),
+            fsync=opt("fsync", False, "Also fsync the file at every flush (survives power loss; slower)."),
+            qos_depth=opt("qos_depth", 1000, "Subscription queue depth.", "messages", minimum=1, maximum=100000),
+            qos_reliability=opt("qos_reliability", "auto",
+                                "Subscription reliability for every topic: auto adapts to the publishers, as "
+                                "rosbag2.", choices=RELIABILITIES),
+            qos_durability=opt("qos_durability", "auto",
+                               "Subscription durability for every topic: auto adapts to the publishers.",
+                               choices=DURABILITIES),
+            scenario_file=opt("scenario_file", "", "Scenario YAML whose manifest goes into the file (optional).",
+                              "path"),
+            scenario_set=list(opt("scenario_set", strings, "dotted.key=value overrides applied to scenario_file.")
+                              or []),
+            vessel_file=opt("vessel_file", "", "Vessel YAML for the manifest when there is no scenario (optional).",
+                            "path"),
+            manifest_file=opt("manifest_file", "", "JSON {manifest: {...}, scenario_yaml: text} to store (written "
+                              "by iqv-experiment; takes precedence over scenario_file).", "path"),
+            discovery_period=opt("discovery_period", 0.1, "How often to look for new publishers.", "s",
+                                 minimum=1e-3, maximum=60.0),
+            odom_qos_reliability=opt("odom_qos_reliability", "reliable",
+                                     "Reliability of the odom subscription: reliable (the node set) or best_effort "
+                                     "(matches any publisher, e.g. an INS driver; volatile durability then). "
+                                     "qos_reliability other than auto takes precedence.", choices=ODOM_RELIABILITIES),
         )
-        if not 1 <= int(cfg.qos_depth) <= 100000:
-            raise ValueError(f"qos_depth: expected 1..100000, got {cfg.qos_depth}")
-        if cfg.qos_reliability not in ("auto", "reliable", "best_effort"):
-            raise ValueError(f"qos_reliability: expected auto, reliable or best_effort, got {cfg.qos_reliability!r}")
-        if cfg.qos_durability not in ("auto", "volatile", "transient_local"):
-            raise ValueError(f"qos_durability: expected auto, volatile or transient_local, got {cfg.qos_durability!r}")
-        if not cfg.discovery_period > 0:
-            raise ValueError(f"discovery_period: expected > 0 s, got {cfg.discovery_period}")
-        manifest, scenario_text = manifest_from_config(cfg)
-        output = cfg.output or default_output_name()
-        writer = Rosbag2McapWriter(
-            output,
-            overwrite=bool(cfg.overwrite),
-            chunk_size=int(cfg.chunk_size),
-            flush_interval=float(cfg.flush_interval),
-            compression=str(cfg.compression),
-            fsync=bool(cfg.fsync),
+        manifest, scenario_text = manifest_from_config(self.cfg)
+        self.output = self.cfg.output or default_output_name()
+        self.writer = Rosbag2McapWriter(
+            self.output,
+            overwrite=bool(self.cfg.overwrite),
+            chunk_size=int(self.cfg.chunk_size),
+            flush_interval=float(self.cfg.flush_interval),
+            compression=str(self.cfg.compression),
+            fsync=bool(self.cfg.fsync),
             custom_data={"recorded_by": "iqv_metrics/recorder_node"},
         )
-        if manifest is not None:
-            writer.add_manifest(manifest, scenario_text)
-            writer.flush()
-        recorder = _Recorder(node, writer, cfg)
-        waiting = ", ".join(sorted(recorder.wanted)) or ("any other topic" if cfg.all_topics else "none")
-        log.info(f"recording to {Path(output).resolve()}: {len(recorder.subscriptions)} topics subscribed; "
-                 f"waiting for publishers on: {waiting}")
-
+        try:
+            if manifest is not None:
+                self.writer.add_manifest(manifest, scenario_text)
+                self.writer.flush()
+            self.recorder = _Recorder(self, self.writer, self.cfg)
+        except Exception:
+            self.writer.finish()
+            raise
+        self.command_topic = self.resolve_topic_name(COMMAND_TOPIC)
+        self.command_publishers: list[str] = []  # "node (gid)" of each publisher, while more than one
+        self.command_conflicts = 0  # times a second commander appeared
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
+        waiting = ", ".join(sorted(self.recorder.wanted)) or ("any other topic" if self.cfg.all_topics else "none")
+        self.get_logger().info(
+            f"recording to {Path(self.output).resolve()}: {len(self.recorder.subscriptions)} topics subscribed; "
+            f"waiting for publishers on: {waiting}")
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        node.create_timer(min(0.25, float(cfg.flush_interval) / 2.0), recorder.on_idle, clock=steady)
-        node.create_timer(float(cfg.discovery_period), recorder.discover, clock=steady)
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while not stop_reason and recorder.error is None and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-        if recorder.error is None:
-            recorder.drain()  # what is already queued when the signal came
-        if recorder.error is not None:
-            raise recorder.error
-        writer.finish()
-        log.info(
-            f"finished {output} ({stop_reason[0] if stop_reason else 'shutdown'}): "
-            f"{writer.message_count} messages; {recorder.summary()}"
-        )
+        self.create_timer(min(0.25, float(self.cfg.flush_interval) / 2.0), self.recorder.on_idle, clock=steady)
+        self.create_timer(float(self.cfg.discovery_period), self._on_discovery, clock=steady)
+        self.create_timer(1.0, self.publish_diagnostics, clock=steady)
+
+    # -- the command topic -----------------------------------------------------
+    def _on_discovery(self) -> None:
+        self.recorder.discover()
+        self.check_command_publishers()
+
+    def check_command_publishers(self) -> None:
+        """Log an error (and report it in /diagnostics) while the command topic has several publishers."""
+        try:
+            infos = self.get_publishers_info_by_topic(self.command_topic)
+        except Exception:  # noqa: BLE001 - graph queries can fail during shutdown
+            return
+        names = [f"{i.node_namespace.rstrip('/')}/{i.node_name} ({_gid(i.endpoint_gid)})" for i in infos]
+        if len(names) > 1 and sorted(names) != sorted(self.command_publishers):
+            self.command_conflicts += 1
+            self.get_logger().error(
+                f"{self.command_topic} has {len(names)} publishers: {', '.join(sorted(names))}; "
+                "only one commander may steer the vessel")
+            self.command_publishers = names
+            self.publish_diagnostics()
+        elif len(names) <= 1 and self.command_publishers:
+            self.get_logger().info(f"{self.command_topic} has one commander again"
+                                   + (f": {names[0]}" if names else " (none now)"))
+            self.command_publishers = []
+            self.publish_diagnostics()
+
+    # -- diagnostics and statistics ----------------------------------------------
+    def run_stats(self) -> dict[str, Any]:
+        stats: dict[str, Any] = {"messages": self.writer.message_count, "file": self.output,
+                                 "command_publishers": len(self._command_infos()),
+                                 "command_conflicts": self.command_conflicts}
+        for topic, st in sorted(self.recorder.stats.items()):
+            stats[f"{topic}.received"] = st.received
+            if st.seq_gaps and not st.seq_resets:
+                stats[f"{topic}.missing"] = st.seq_gaps
+        return stats
+
+    def _command_infos(self) -> list[Any]:
+        try:
+            return list(self.get_publishers_info_by_topic(self.command_topic))
+        except Exception:  # noqa: BLE001
+            return []
+
+    def publish_diagnostics(self) -> None:
+        from iqv_vessel_sim.ros import conversions as conv
+
+        if self.recorder.error is not None:
+            level, message = conv.DIAG_ERROR, f"write failed: {self.recorder.error}"
+        elif self.command_publishers:
+            level = conv.DIAG_ERROR
+            message = (f"{len(self.command_publishers)} publishers on {self.command_topic}: "
+                       + ", ".join(sorted(self.command_publishers)))
+        else:
+            level, message = conv.DIAG_OK, "recording"
+        try:
+            self.pub_diag.publish(conv.make_diagnostics(
+                self.get_clock().now().nanoseconds, self.get_fully_qualified_name(), "recorder", level, message,
+                self.run_stats()))
+        except Exception:  # noqa: BLE001 - the context is shutting down
+            pass
+
+    # -- running and finishing -----------------------------------------------------
+    def spin_until(self, stop_reasons: list[str]) -> None:
+        """Spin until a stop signal is collected, rclpy shuts down or a write fails."""
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        executor = SingleThreadedExecutor(context=self.context)
+        executor.add_node(self)
+        try:
+            while not stop_reasons and self.recorder.error is None and rclpy.ok(context=self.context):
+                executor.spin_once(timeout_sec=0.1)
+        finally:
+            executor.remove_node(self)
+            executor.shutdown(timeout_sec=0.5)
+
+    def finish(self, reason: str) -> None:
+        """Write what is queued, then the summary and the footer (raises the first write error)."""
+        if self.recorder.error is None:
+            self.recorder.drain()  # what is already queued when the signal came
+        if self.recorder.error is not None:
+            raise self.recorder.error
+        self.writer.finish()
+        self.get_logger().info(
+            f"finished {self.output} ({reason}): {self.writer.message_count} messages; {self.recorder.summary()}")
+
+    def abandon(self) -> None:
+        """Close the file after an error (what was written stays readable)."""
+        try:
+            self.writer.finish()
+        except RecordingError as exc:
+            self.get_logger().error(str(exc))
+
+
+def _gid(gid: Any) -> str:
+    """An endpoint GID as short hex (its first 8 bytes identify the participant)."""
+    try:
+        return bytes(gid).hex()[:16]
+    except (TypeError, ValueError):
+        return str(gid)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console entry point (``ros2 run iqv_metrics recorder_node``); returns the exit code."""
+    import rclpy
+
+    from iqv_vessel_sim.ros.node_support import check_no_unknown_parameters, init_collecting_stop_signals
+
+    stop_reasons = init_collecting_stop_signals(args)
+    log = rclpy.logging.get_logger("recorder")
+    node: RecorderNode | None = None
+    status = 0
+    try:
+        node = RecorderNode()
+        check_no_unknown_parameters(node)
+        node.spin_until(stop_reasons)
+        node.finish(stop_reasons[0] if stop_reasons else "shutdown")
     except (RecordingError, ValueError) as exc:
         status = 1
-        log.error(str(exc))
-        print(f"recorder_node: error: {exc}", file=sys.stderr)
-        if writer is not None:
-            try:
-                writer.finish()  # closes the file; after a write error nothing more is written
-            except RecordingError as exc2:
-                print(f"recorder_node: error: {exc2}", file=sys.stderr)
+        log.error(f"cannot record: {exc}" if node is None else str(exc))
+        if node is not None:
+            node.abandon()
     finally:
-        node.destroy_node()
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
     return status
 
@@ -292,10 +425,13 @@ class _Recorder:
         #: topics wanted but not yet subscribed: resolved name -> expected type (None: any)
         self.wanted: dict[str, str | None] = {}
         known_topics = {self._resolve(k): v for k, v in NODE_SET_TOPICS.items()}
+        odom = self._resolve("odom")
         for t in cfg.topics or list(NODE_SET_TOPICS):
             full = self._resolve(t)
             known = known_topics.get(full)
-            if known is not None:
+            if known is not None and full == odom and cfg.odom_qos_reliability == "best_effort":
+                self._subscribe(full, known[0], self._qos("best_effort", "volatile"))
+            elif known is not None:
                 self._subscribe(full, known[0], self._qos("reliable", known[1]))
             else:
                 self.wanted[full] = None
