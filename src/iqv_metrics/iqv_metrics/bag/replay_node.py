@@ -37,7 +37,8 @@ Publishers offer the recorded QoS (reliability and durability of the
 recorded publishers, as rosbag2's adapt_offer_to_recorded_offers) with
 keep-last ``qos_depth``. The node exits (status 0) when the recording has been
 played, unless ``loop``; 1 when the recording cannot be read or a parameter
-is invalid; SIGINT/SIGTERM stop it cleanly.
+is invalid (parameters are declared with ranges and choices, as every node's;
+one the node does not have is refused); SIGINT/SIGTERM stop it cleanly.
 """
 from __future__ import annotations
 
@@ -48,6 +49,7 @@ from dataclasses import dataclass
 from typing import Any, Sequence
 
 import yaml
+from rclpy.node import Node
 
 from iqv_metrics.bag.recorder_node import import_message_type
 from iqv_metrics.bag.reader import RawMessage, Recording, RecordingReadError, read_recording
@@ -138,145 +140,187 @@ def offered_qos(rec: Recording, topic: str, depth: int) -> Any:
     )
 
 
-def main(args: list[str] | None = None) -> int:
-    import rclpy
-    from rclpy.node import Node
-    from rclpy.parameter import Parameter
-    from rclpy.qos import QoSProfile, QoSReliabilityPolicy
-    from rcl_interfaces.msg import ParameterDescriptor
-    from rosgraph_msgs.msg import Clock
-    from iqv_vessel_sim.ros.node_support import init_collecting_stop_signals
+class ReplayNode(Node):
+    """Publishes a recording's messages on their original schedule (see the module doc).
 
-    stop = init_collecting_stop_signals(args)
-    node = Node("replay")
-    log = node.get_logger()
-    status = 0
-    try:
-        def declare(name: str, default: Any, description: str) -> Any:
-            d = ParameterDescriptor(description=description)
-            if default is None:
-                return node.declare_parameter(name, Parameter.Type.STRING_ARRAY, d).value or []
-            return node.declare_parameter(name, default, d).value
+    The constructor reads the recording, plans the replay and creates the
+    publishers (ValueError / RecordingReadError on bad input); :meth:`play`
+    runs it until the end (or each pass, with ``loop``) or a stop signal.
+    """
 
-        path = declare("recording", "", "MCAP file to replay (required)")
-        rate = float(declare("rate", 1.0, "rate factor (> 0): 2.0 plays twice as fast"))
-        start_offset = float(declare("start_offset", 0.0, "s (>= 0) of the recording to skip at the start"))
-        loop = bool(declare("loop", False, "start over when the end is reached"))
-        topics = list(declare("topics", None, "recorded topics to replay (default: all)"))
-        exclude = list(declare("exclude_topics", None, "recorded topics not to replay"))
-        remap = parse_remaps(list(declare("remap", None, "output renames, e.g. ['/odom:=/replay/odom']")))
-        clock = str(declare("clock", "auto", "auto | recorded | log_time | none (see module doc)"))
-        timing = str(declare("timing", "log_time", "log_time (receive times, as rosbag2) | publish_time "
-                             "(the publishers' source timestamps)"))
-        clock_rate = float(declare("clock_rate", 100.0, "Hz (> 0) of /clock when clock is log_time"))
-        qos_depth = int(declare("qos_depth", 1000, "keep-last depth of the publishers (1..100000)"))
-        wait_topics = list(declare("wait_for_topics", None, "output topics that need a subscriber before playing"))
-        wait_timeout = float(declare("wait_timeout", 10.0, "s (> 0) to wait for wait_for_topics"))
-        start_delay = float(declare("start_delay", 0.5, "wall s (>= 0) before the first message (discovery)"))
-        lockstep_reply = str(declare("lockstep_reply", "", "topic whose reply each trigger waits for ('' = off)"))
-        lockstep_trigger = str(declare("lockstep_trigger", "/odom", "output topic whose messages wait for a reply"))
-        lockstep_timeout = float(declare("lockstep_timeout", 2.0, "s (> 0) to wait for a reply"))
-        lockstep_type = str(declare("lockstep_reply_type", "geometry_msgs/msg/WrenchStamped",
-                                    "message type of lockstep_reply when the recording has no such topic"))
-        if not path:
+    def __init__(self, **kwargs: Any) -> None:
+        from rclpy.parameter import Parameter
+        from rclpy.qos import QoSProfile, QoSReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+
+        from iqv_vessel_sim.ros.node_support import declare
+
+        super().__init__("replay", **kwargs)
+        strings = Parameter.Type.STRING_ARRAY
+
+        def opt(name: str, default: Any, description: str, unit: str = "", **kw: Any) -> Any:
+            return declare(self, name, default, description, unit, read_only=True, **kw)
+
+        self.path = str(opt("recording", "", "MCAP file to replay (required).", "path"))
+        self.rate = float(opt("rate", 1.0, "Rate factor: 2.0 plays twice as fast.", "1", minimum=1e-6, maximum=1e6))
+        start_offset = float(opt("start_offset", 0.0, "Seconds of the recording to skip at the start.", "s",
+                                 minimum=0.0))
+        self.loop = bool(opt("loop", False, "Start over when the end is reached."))
+        topics = list(opt("topics", strings, "Recorded topics to replay (default: all).") or [])
+        exclude = list(opt("exclude_topics", strings, "Recorded topics not to replay.") or [])
+        remap = parse_remaps(list(opt("remap", strings, "Output renames, e.g. ['/odom:=/replay/odom'].") or []))
+        clock = str(opt("clock", "auto", "Clock source (see the module doc).", choices=CLOCK_MODES))
+        timing = str(opt("timing", "log_time", "Schedule by receive times (log_time, as rosbag2) or by the "
+                         "publishers' source timestamps (publish_time).", choices=TIMINGS))
+        clock_rate = float(opt("clock_rate", 100.0, "Rate of /clock when clock is log_time.", "Hz",
+                               minimum=1e-3, maximum=1e6))
+        qos_depth = int(opt("qos_depth", 1000, "Keep-last depth of the publishers.", "messages",
+                            minimum=1, maximum=100000))
+        self.wait_topics = list(opt("wait_for_topics", strings,
+                                    "Output topics that need a subscriber before playing.") or [])
+        self.wait_timeout = float(opt("wait_timeout", 10.0, "Time to wait for wait_for_topics.", "s",
+                                      minimum=1e-3, maximum=3600.0))
+        self.start_delay = float(opt("start_delay", 0.5, "Wall time before the first message (discovery).", "s",
+                                     minimum=0.0, maximum=3600.0))
+        self.lockstep_reply = str(opt("lockstep_reply", "", "Topic whose reply each trigger waits for ('' = off)."))
+        self.lockstep_trigger = str(opt("lockstep_trigger", "/odom", "Output topic whose messages wait for a reply."))
+        self.lockstep_timeout = float(opt("lockstep_timeout", 2.0, "Longest wait for a reply.", "s",
+                                          minimum=1e-3, maximum=3600.0))
+        lockstep_type = str(opt("lockstep_reply_type", "geometry_msgs/msg/WrenchStamped",
+                                "Message type of lockstep_reply when the recording has no such topic."))
+        if not self.path:
             raise ValueError("recording: the path of the MCAP file to replay is required")
-        if not clock_rate > 0:
-            raise ValueError(f"clock_rate: expected > 0 Hz, got {clock_rate}")
-        if not 1 <= qos_depth <= 100000:
-            raise ValueError(f"qos_depth: expected 1..100000, got {qos_depth}")
-        if start_delay < 0 or not wait_timeout > 0:
-            raise ValueError("start_delay must be >= 0 s and wait_timeout > 0 s")
-        rec = read_recording(path)
-        for p in rec.problems:
-            log.warn(f"{path}: {p}")
-        plan = make_plan(rec, rate=rate, start_offset=start_offset, topics=topics, exclude=exclude,
-                         remap=remap, clock=clock, timing=timing)
-        pubs: dict[str, Any] = {}
-        for out, (recorded, type_name) in plan.topics.items():
-            pubs[out] = node.create_publisher(import_message_type(type_name), out, offered_qos(rec, recorded, qos_depth))
-        replies: list[int] = [-1]  # newest reply stamp (ns)
-        if lockstep_reply:
-            if not lockstep_timeout > 0:
-                raise ValueError(f"lockstep_timeout: expected > 0 s, got {lockstep_timeout}")
-            if lockstep_trigger not in plan.topics:
-                raise ValueError(f"lockstep_trigger: {lockstep_trigger} is not among the replayed topics")
-            reply_type = rec.topic_types().get(lockstep_reply) or lockstep_type
-
-            def on_reply(data: bytes) -> None:
-                replies[0] = max(replies[0], header_stamp_ns(data))
-
-            node.create_subscription(import_message_type(reply_type), lockstep_reply, on_reply,
+        log = self.get_logger()
+        rec = read_recording(self.path)
+        for problem in rec.problems:
+            log.warn(f"{self.path}: {problem}")
+        self.plan = make_plan(rec, rate=self.rate, start_offset=start_offset, topics=topics, exclude=exclude,
+                              remap=remap, clock=clock, timing=timing)
+        self.pubs: dict[str, Any] = {}
+        for out, (recorded, type_name) in self.plan.topics.items():
+            self.pubs[out] = self.create_publisher(import_message_type(type_name), out,
+                                                   offered_qos(rec, recorded, qos_depth))
+        self.newest_reply = -1  # stamp (ns) of the newest reply
+        if self.lockstep_reply:
+            if self.lockstep_trigger not in self.plan.topics:
+                raise ValueError(f"lockstep_trigger: {self.lockstep_trigger} is not among the replayed topics")
+            reply_type = rec.topic_types().get(self.lockstep_reply) or lockstep_type
+            self.create_subscription(import_message_type(reply_type), self.lockstep_reply, self._on_reply,
                                      QoSProfile(depth=100, reliability=QoSReliabilityPolicy.RELIABLE), raw=True)
-        clock_pub = None
-        if plan.clock_mode == "log_time":
-            clock_pub = node.create_publisher(Clock, CLOCK_TOPIC, QoSProfile(depth=1, reliability=QoSReliabilityPolicy.RELIABLE))
-        log.info(f"replaying {len(plan.events)} messages on {len(pubs)} topics from {path} at rate {rate:g} "
-                 f"(clock: {plan.clock_mode})")
+        self.clock_pub = None
+        if self.plan.clock_mode == "log_time":
+            self.clock_pub = self.create_publisher(Clock, CLOCK_TOPIC,
+                                                   QoSProfile(depth=1, reliability=QoSReliabilityPolicy.RELIABLE))
+        self.clock_msg = Clock()
+        self.clock_period = 1.0 / clock_rate
+        self.published = 0
+        log.info(f"replaying {len(self.plan.events)} messages on {len(self.pubs)} topics from {self.path} at "
+                 f"rate {self.rate:g} (clock: {self.plan.clock_mode})")
 
-        deadline = time.monotonic() + wait_timeout
-        for t in wait_topics:
-            while not stop and node.count_subscribers(t) == 0:
+    def _on_reply(self, data: bytes) -> None:
+        self.newest_reply = max(self.newest_reply, header_stamp_ns(data))
+
+    def _spin_once(self, timeout: float) -> None:
+        import rclpy
+
+        rclpy.spin_once(self, timeout_sec=timeout)
+
+    def wait_for_start(self, stop: list[str]) -> None:
+        """Wait for the subscribers of wait_for_topics (ValueError after wait_timeout), then start_delay."""
+        deadline = time.monotonic() + self.wait_timeout
+        for t in self.wait_topics:
+            while not stop and self.count_subscribers(t) == 0:
                 if time.monotonic() > deadline:
-                    raise ValueError(f"wait_for_topics: no subscriber on {t} after {wait_timeout:g} s")
-                rclpy.spin_once(node, timeout_sec=0.02)
-        end = time.monotonic() + start_delay
+                    raise ValueError(f"wait_for_topics: no subscriber on {t} after {self.wait_timeout:g} s")
+                self._spin_once(0.02)
+        end = time.monotonic() + self.start_delay
         while not stop and time.monotonic() < end:
-            rclpy.spin_once(node, timeout_sec=min(0.05, max(0.0, end - time.monotonic())))
+            self._spin_once(min(0.05, max(0.0, end - time.monotonic())))
 
-        clock_msg = Clock()
-        clock_period = 1.0 / clock_rate
-        published = 0
+    def play(self, stop: list[str]) -> None:
+        """Publish every planned message at its time (again and again with loop) until stopped."""
         while not stop:
-            start = time.monotonic()
-            next_clock = 0.0
-            for offset, topic, m in plan.events:
-                if stop:
-                    break
-                target = start + offset
-                while not stop:
-                    now = time.monotonic()
-                    if clock_pub is not None and now - start >= next_clock and now < target:
-                        _set_clock(clock_msg, plan.log_start_ns + int((now - start) * rate * 1e9))
-                        clock_pub.publish(clock_msg)
-                        next_clock = now - start + clock_period
-                    if now >= target:
-                        break
-                    wait = target - now
-                    if clock_pub is not None:
-                        wait = min(wait, max(0.0, start + next_clock - now))
-                    if wait > 0.002:
-                        rclpy.spin_once(node, timeout_sec=min(wait - 0.001, 0.05))
-                    elif wait > 0:
-                        time.sleep(wait)
-                if stop:
-                    break
-                if clock_pub is not None:
-                    _set_clock(clock_msg, plan.log_start_ns + int(offset * rate * 1e9))
-                    clock_pub.publish(clock_msg)
-                pubs[topic].publish(m.data)
-                published += 1
-                if lockstep_reply and topic == lockstep_trigger and replies[0] >= 0:
-                    stamp = header_stamp_ns(m.data)
-                    t_wait = time.monotonic()
-                    while not stop and replies[0] < stamp and time.monotonic() - t_wait < lockstep_timeout:
-                        rclpy.spin_once(node, timeout_sec=0.01)
-                    if replies[0] < stamp and not stop:
-                        log.warn(f"no reply on {lockstep_reply} to the message stamped {stamp * 1e-9:.6f} s "
-                                 f"within {lockstep_timeout:g} s", throttle_duration_sec=5.0)
-                    start += time.monotonic() - t_wait  # keep the original spacing after the wait
-            if not loop:
+            self._play_once(stop)
+            if not self.loop:
                 break
-        log.info(f"replay {'stopped by ' + stop[0] if stop else 'finished'}: {published} messages published")
+        self.get_logger().info(f"replay {'stopped by ' + stop[0] if stop else 'finished'}: "
+                               f"{self.published} messages published")
         # let reliable subscribers fetch the last samples before the publishers go away
         end = time.monotonic() + 0.3
         while time.monotonic() < end:
-            rclpy.spin_once(node, timeout_sec=0.05)
+            self._spin_once(0.05)
+
+    def _play_once(self, stop: list[str]) -> None:
+        start = time.monotonic()
+        next_clock = 0.0
+        for offset, topic, m in self.plan.events:
+            if stop:
+                return
+            target = start + offset
+            while not stop:
+                now = time.monotonic()
+                if self.clock_pub is not None and now - start >= next_clock and now < target:
+                    self._publish_clock(int((now - start) * self.rate * 1e9))
+                    next_clock = now - start + self.clock_period
+                if now >= target:
+                    break
+                wait = target - now
+                if self.clock_pub is not None:
+                    wait = min(wait, max(0.0, start + next_clock - now))
+                if wait > 0.002:
+                    self._spin_once(min(wait - 0.001, 0.05))
+                elif wait > 0:
+                    time.sleep(wait)
+            if stop:
+                return
+            if self.clock_pub is not None:
+                self._publish_clock(int(offset * self.rate * 1e9))
+            self.pubs[topic].publish(m.data)
+            self.published += 1
+            if self.lockstep_reply and topic == self.lockstep_trigger and self.newest_reply >= 0:
+                start += self._wait_for_reply(header_stamp_ns(m.data), stop)  # keep the original spacing after it
+
+    def _publish_clock(self, offset_ns: int) -> None:
+        _set_clock(self.clock_msg, self.plan.log_start_ns + offset_ns)
+        assert self.clock_pub is not None
+        self.clock_pub.publish(self.clock_msg)
+
+    def _wait_for_reply(self, stamp: int, stop: list[str]) -> float:
+        """Spin until a reply stamped >= ``stamp`` arrives or lockstep_timeout passes; the wall s waited."""
+        t_wait = time.monotonic()
+        while not stop and self.newest_reply < stamp and time.monotonic() - t_wait < self.lockstep_timeout:
+            self._spin_once(0.01)
+        if self.newest_reply < stamp and not stop:
+            self.get_logger().warn(
+                f"no reply on {self.lockstep_reply} to the message stamped {stamp * 1e-9:.6f} s within "
+                f"{self.lockstep_timeout:g} s", throttle_duration_sec=5.0)
+        return time.monotonic() - t_wait
+
+    def run_stats(self) -> dict[str, Any]:
+        return {"published": self.published, "events": len(self.plan.events)}
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console entry point (``ros2 run iqv_metrics replay_node``); returns the exit code."""
+    import rclpy
+
+    from iqv_vessel_sim.ros.node_support import check_no_unknown_parameters, init_collecting_stop_signals
+
+    stop = init_collecting_stop_signals(args)
+    log = rclpy.logging.get_logger("replay")
+    node: ReplayNode | None = None
+    status = 0
+    try:
+        node = ReplayNode()
+        check_no_unknown_parameters(node)
+        node.wait_for_start(stop)
+        node.play(stop)
     except (ValueError, RecordingReadError) as exc:
         status = 1
-        log.error(str(exc))
-        print(f"replay_node: error: {exc}", file=sys.stderr)
+        (node.get_logger() if node is not None else log).error(str(exc))
     finally:
-        node.destroy_node()
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
     return status
 
