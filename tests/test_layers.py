@@ -29,6 +29,9 @@ ALLOWED = {
     # which only the scenario schema (experiments) can do; both import it lazily, on that path only
     ("iqv_metrics.bag.recorder_node", "iqv_metrics.experiments.scenario"),
     ("iqv_metrics.evaluation.evaluate_cli", "iqv_metrics.experiments.scenario"),
+    # iqv-metrics --odom-topic recomputes the tracking errors from another odometry track with the
+    # controllers' own formula (one home); imported lazily, on that path only
+    ("iqv_metrics.evaluation.evaluate_cli", "iqv_controller.errors"),
 }
 
 

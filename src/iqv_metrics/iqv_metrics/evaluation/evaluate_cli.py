@@ -2,6 +2,7 @@
 
     iqv-metrics RUN.mcap [MORE.mcap ...] [--json] [--csv FILE] [--plot DIR]
                 [--vessel FILE | --scenario FILE [--set KEY=VALUE ...]] [--allow-partial]
+                [--odom-topic TOPIC]
 
 For each recording: read it (also a truncated one, or one without summary),
 rebuild the time series from the recorded ``odom``, ``controller/internals``
@@ -15,6 +16,15 @@ give one side-by-side table and overlaid plots.
 spec/reference_values.json (MIA_xE ... Km) plus scenario, coupling,
 reference_key, file, samples, t0, tf, limits, energy, recording; for several,
 an object mapping each run's label to such an object.
+
+Wall-clock recordings (stamps of the system clock, e.g. a real vessel) are
+evaluated on the time since the trajectory's start (the first sample of the
+recorded ``reference`` windows; without them, the first sample), with the
+sample period and its jitter measured from the stamps. ``--odom-topic``
+scores another odometry topic than the controller's ``odom`` (a ground truth,
+a post-processed track): its states are interpolated at the controller's
+sample stamps and the tracking errors recomputed from them and the desired
+pose the controller logged.
 
 A run is *complete* when the file is intact (finished by its writer, no
 truncated or skipped bytes, CRCs matching) and its series has every sample of
@@ -37,7 +47,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping, NamedTuple, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -48,12 +58,23 @@ from iqv_vessel_sim.model import VesselParams, load_vessel, vessel_from_dict
 from iqv_metrics.evaluation.energy import EnergySplit, energy_split, format_energy_table
 from iqv_metrics.evaluation.metrics import LimitEntry, compute_metrics, format_metrics_table, limit_report
 from iqv_metrics.bag.reader import Recording, RecordingReadError, read_recording, reference_key
-from iqv_metrics.evaluation.series import Coverage, SeriesResult, build_series, find_coverage
+from iqv_metrics.evaluation.series import (
+    Coverage,
+    SeriesResult,
+    align_series,
+    build_series,
+    decode_states,
+    find_coverage,
+    internals_stamps,
+    interpolate_states,
+)
 
 FloatArray = NDArray[np.float64]
 
 #: Exit status of a run that is not complete (without --allow-partial).
 EXIT_PARTIAL = 4
+#: Stamps beyond this (s, about three years) are taken as wall-clock time, not sim time.
+WALL_CLOCK_AFTER_S = 1e8
 
 
 class EvaluationError(RuntimeError):
@@ -76,6 +97,8 @@ class Evaluation:
     diverged_at: float | None = None
     warnings: list[str] = field(default_factory=list)
     coverage: Coverage | None = None
+    time_origin_ns: int | None = None  # wall clock: the stamp taken as t = 0 (the trajectory's start)
+    odom_topic: str = "odom"
 
     @property
     def ok(self) -> bool:
@@ -99,6 +122,8 @@ class Evaluation:
             out["diverged_at"] = self.diverged_at
         out["complete"] = self.complete
         out["coverage"] = self.coverage.as_dict() if self.coverage is not None else None
+        out["time_origin"] = self.time_origin_ns * 1e-9 if self.time_origin_ns is not None else None
+        out["odom_topic"] = self.odom_topic
         out.update(self.metrics)
         out["samples"] = int(len(t))
         out["t0"] = float(t[0]) if len(t) else None
@@ -204,6 +229,7 @@ def evaluate_recording(
     vessel: VesselParams | None = None,
     current: OceanCurrent | None = None,
     manifest_override: Mapping[str, Any] | None = None,
+    odom_topic: str = "odom",
 ) -> Evaluation:
     """Read one recording, rebuild its series and compute everything (raises EvaluationError)."""
     try:
@@ -235,20 +261,33 @@ def evaluate_recording(
         warnings.extend(rec.problems)
 
     topics = {}
-    for name in ("odom", "controller/internals", "wrench_applied"):
+    for name in (odom_topic, "controller/internals", "wrench_applied"):
         topics[name] = rec.find_topic(name)
-    if topics["odom"] is None:
-        raise EvaluationError(f"{rec.path}: no odometry topic (odom) recorded; topics: {sorted(rec.topic_types())}")
+    if topics[odom_topic] is None:
+        raise EvaluationError(
+            f"{rec.path}: no odometry topic ({odom_topic}) recorded; topics: {sorted(rec.topic_types())}")
     if topics["controller/internals"] is None:
         raise EvaluationError(f"{rec.path}: no controller/internals topic recorded; topics: {sorted(rec.topic_types())}")
     try:
-        odom = [m for _, m in rec.decoded(topics["odom"])]
+        odom = [m for _, m in rec.decoded(topics[odom_topic])]
         internals = [m for _, m in rec.decoded(topics["controller/internals"])]
         applied = [m for _, m in rec.decoded(topics["wrench_applied"])] if topics["wrench_applied"] else None
     except (RecordingReadError, Exception) as exc:  # a schema mcap-ros2 cannot parse, corrupt CDR
         raise EvaluationError(f"{rec.path}: cannot decode messages: {type(exc).__name__}: {exc}") from exc
-    info = build_series(odom, internals, applied)
+    if odom_topic == "odom":
+        info = build_series(odom, internals, applied)
+    else:  # another track: its states at the controller's sample stamps, the errors recomputed from them
+        states, dup, rejected = decode_states(odom)
+        info = align_series(interpolate_states(states, internals_stamps(internals)), internals, applied,
+                            dup, rejected)
+        recompute_pose_errors(info.series)
     series = info.series
+    time_origin = None
+    if len(series["t"]) and float(series["t"][0]) > WALL_CLOCK_AFTER_S:
+        time_origin = _trajectory_start_ns(rec) or info.stamps_ns[0]
+        series["t"] = (np.asarray(info.stamps_ns, dtype=np.int64) - time_origin) * 1e-9
+        warnings.append(f"wall-clock stamps: t is the time since the trajectory's start "
+                        f"({time_origin * 1e-9:.3f} s since the epoch)")
     if applied is None:
         warnings.append("no wrench_applied recorded: MIAC uses the commanded wrench (exact without saturation)")
     for stream, stamps in info.missing.items():
@@ -261,7 +300,7 @@ def evaluate_recording(
         raise EvaluationError(
             f"{rec.path}: only {n} aligned odometry+internals samples; need at least 2 to evaluate"
         )
-    grid = _grid(manifest)
+    grid = _grid(manifest) if time_origin is None else None  # a wall clock is not on the scenario's grid
     cov = find_coverage(series["t"], grid, info.stamps_ns)
     if not cov.complete:
         msg = f"the series covers t = {cov.t0:.6g} .. {cov.tf:.6g} s"
@@ -276,7 +315,8 @@ def evaluate_recording(
     v = _vessel_from(rec, manifest, vessel)
     cur = current if current is not None else _current_from(manifest)
     lab = label or rec.path.stem
-    ev = Evaluation(lab, rec.path, rec, manifest, v, cur, series, info, warnings=warnings, coverage=cov)
+    ev = Evaluation(lab, rec.path, rec, manifest, v, cur, series, info, warnings=warnings, coverage=cov,
+                    time_origin_ns=time_origin, odom_topic=topics[odom_topic] or odom_topic)
     candidates = [float(series["t"][i]) for i in [_first_bad(series)] if i is not None]
     candidates += [t for t in [_first_nonfinite_odometry(odom), _diverged_per_diagnostics(rec)] if t is not None]
     if candidates:
@@ -290,6 +330,48 @@ def evaluate_recording(
         ev.limits = limit_report(series, v.limits)
     ev.energy = energy_split(series, v, cur)
     return ev
+
+
+def recompute_pose_errors(series: dict[str, FloatArray]) -> None:
+    """x_E, y_E, psi_e, x_e, y_e from the series' pose and the desired pose (the controllers' formula)."""
+    from iqv_controller.errors import pose_errors
+
+    missing = [k for k in ("x_d", "y_d", "psi_d") if k not in series]
+    if missing:
+        raise EvaluationError(f"--odom-topic: the controller's internals lack {', '.join(missing)}")
+    n = len(series["t"])
+    rows = [pose_errors(float(series["x"][i]), float(series["y"][i]), float(series["psi"][i]),
+                        _DesiredPose(float(series["x_d"][i]), float(series["y_d"][i]),  # type: ignore[arg-type]
+                                     float(series["psi_d"][i])))
+            for i in range(n)]
+    for j, name in enumerate(("x_E", "y_E", "psi_e", "x_e", "y_e")):
+        series[name] = np.array([r[j] for r in rows], dtype=float)
+
+
+class _DesiredPose(NamedTuple):
+    """The desired pose of one sample: what pose_errors reads of a Reference."""
+
+    x_d: float  # m, NED
+    y_d: float  # m
+    psi_d: float  # rad
+
+
+def _trajectory_start_ns(rec: Recording) -> int | None:
+    """The earliest sample stamp of the recorded reference windows (the trajectory's t = 0), or None."""
+    topic = rec.find_topic("reference")
+    if topic is None:
+        return None
+    try:
+        msgs = rec.decoded(topic)
+    except Exception:  # noqa: BLE001 - the origin is a convenience: fall back to the first sample
+        return None
+    firsts = []
+    for _, m in msgs:
+        if m.points:
+            d = m.points[0].time_from_start
+            firsts.append(int(m.header.stamp.sec) * 1_000_000_000 + int(m.header.stamp.nanosec)
+                          + int(d.sec) * 1_000_000_000 + int(d.nanosec))
+    return min(firsts) if firsts else None
 
 
 def _grid(manifest: Mapping[str, Any] | None) -> tuple[float, int] | None:
@@ -351,13 +433,25 @@ def describe(e: Evaluation) -> str:
     parts = [
         f"{e.label}: {rec.path} ({rec.size_bytes / 1e6:.2f} MB, {len(rec.messages)} messages, {state})",
     ]
+    cov = e.coverage
+    measured = ""
+    if cov is not None and cov.expected is None and cov.period is not None:
+        measured = f"sample period {cov.period * 1e3:.4g} ms measured"
+        if cov.jitter_rms is not None and cov.jitter_max is not None:
+            measured += f" (jitter {cov.jitter_rms * 1e3:.3g} ms rms, {cov.jitter_max * 1e3:.3g} ms max)"
     if man:
+        dt_text = f"dt = {man['dt']} s" if "dt" in man and not measured else (measured or "dt unknown")
         parts.append(
             f"  scenario {man.get('scenario', '?')}: {e.vessel.name}, {man.get('coupling', '?')} coupling, "
-            f"dt = {man.get('dt', '?')} s, T = {man.get('duration', '?')} s"
+            f"{dt_text}, T = {man.get('duration', '?')} s"
         )
-    parts.append(f"  series: {len(t)} samples, t = {t[0]:.6g} .. {t[-1]:.6g} s")
-    cov = e.coverage
+    elif measured:
+        parts.append(f"  {e.vessel.name}: {measured}")
+    clock = ""
+    if e.time_origin_ns is not None:
+        clock = f" after the trajectory's start ({time.strftime('%Y-%m-%d %H:%M:%S', time.gmtime(e.time_origin_ns * 1e-9))} UTC)"
+    scored = f", odometry from {e.odom_topic}" if e.odom_topic.lstrip("/") != "odom" else ""
+    parts.append(f"  series: {len(t)} samples, t = {t[0]:.6g} .. {t[-1]:.6g} s{clock}{scored}")
     if cov is not None and not e.complete:
         line = f"  PARTIAL: covers t = {cov.t0:.6g} .. {cov.tf:.6g} s"
         if cov.expected is not None:
@@ -408,6 +502,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", metavar="FILE", help="scenario YAML whose manifest replaces the recorded one")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                    help="override a key of --scenario (repeatable)")
+    p.add_argument("--odom-topic", default="odom", metavar="TOPIC",
+                   help="odometry topic to score (default: the controller's odom), e.g. a ground truth; its "
+                        "states are interpolated at the controller's sample stamps")
     p.add_argument("--allow-partial", action="store_true",
                    help=f"exit 0 for an incomplete run too (default: exit {EXIT_PARTIAL}; the metrics cover "
                         "the part recorded either way)")
@@ -439,7 +536,8 @@ def main(argv: list[str] | None = None) -> int:
     start = time.perf_counter()
     for path in args.recordings:
         try:
-            evals.append(evaluate_recording(path, vessel=vessel, manifest_override=manifest_override))
+            evals.append(evaluate_recording(path, vessel=vessel, manifest_override=manifest_override,
+                                            odom_topic=args.odom_topic))
         except EvaluationError as exc:
             print(f"iqv-metrics: error: {exc}", file=sys.stderr)
             return 2

@@ -77,6 +77,8 @@ class Coverage:
     gaps: list[tuple[float, float]]
     missing_samples: int  # grid samples absent (inside and outside [t0, tf]); 0 without a grid
     period: float | None  # the scenario's dt, else the median sample spacing (s)
+    jitter_rms: float | None = None  # rms deviation of the sample spacing from the period (s)
+    jitter_max: float | None = None  # largest such deviation (s), gaps left out
 
     @property
     def complete(self) -> bool:
@@ -92,7 +94,7 @@ class Coverage:
             "t0": self.t0, "tf": self.tf,
             "expected": list(self.expected) if self.expected is not None else None,
             "gaps": [list(g) for g in self.gaps], "missing_samples": self.missing_samples,
-            "period": self.period,
+            "period": self.period, "jitter_rms": self.jitter_rms, "jitter_max": self.jitter_max,
         }
 
 
@@ -125,14 +127,16 @@ def find_coverage(t: NDArray[np.float64], grid: tuple[float, int] | None = None,
         return Coverage(t0, tf, None, [], 0, None)
     d = np.diff(t)
     period = float(np.median(d))
-    idx = np.flatnonzero(d > GAP_FACTOR * period) if period > 0 else np.zeros(0, dtype=int)
-    return Coverage(t0, tf, None, [(float(t[i]), float(t[i + 1])) for i in idx], 0, period)
+    gap = d > GAP_FACTOR * period if period > 0 else np.zeros(len(d), dtype=bool)
+    dev = np.abs(d[~gap] - period)
+    jitter_rms = float(np.sqrt(np.mean(dev**2))) if len(dev) else None
+    jitter_max = float(np.max(dev)) if len(dev) else None
+    return Coverage(t0, tf, None, [(float(t[i]), float(t[i + 1])) for i in np.flatnonzero(gap)], 0, period,
+                    jitter_rms, jitter_max)
 
 
-def build_series(
-    odometry: Iterable[Any], internals: Iterable[Any], applied: Iterable[Any] | None = None
-) -> SeriesResult:
-    """Align the three streams by stamp and return the named arrays (see module doc)."""
+def decode_states(odometry: Iterable[Any]) -> tuple[dict[int, tuple[float, ...]], int, int]:
+    """{stamp ns: (x, y, psi, u, v, r)} (NED/FRD) of odometry messages, duplicates, rejected."""
     odo: dict[int, tuple[float, ...]] = {}
     dup = 0
     rejected = 0
@@ -146,6 +150,58 @@ def build_series(
             dup += 1
             continue
         odo[o.stamp_ns] = (o.x, o.y, o.psi, o.u, o.v, o.r)
+    return odo, dup, rejected
+
+
+def internals_stamps(internals: Iterable[Any]) -> list[int]:
+    """The header stamps (ns) of controller/internals messages."""
+    return [_stamp(m) for m in internals]
+
+
+def interpolate_states(odo: dict[int, tuple[float, ...]], at_ns: Iterable[int],
+                       gap_factor: float = GAP_FACTOR) -> dict[int, tuple[float, ...]]:
+    """States linearly interpolated at the stamps ``at_ns`` (heading unwrapped first).
+
+    A stamp outside the odometry's span, or between two odometry samples further
+    apart than ``gap_factor`` times their median spacing, gets no state (a gap,
+    never filled).
+    """
+    if len(odo) < 2:
+        return {ns: odo[ns] for ns in at_ns if ns in odo}
+    stamps = np.array(sorted(odo), dtype=np.int64)
+    vals = np.array([odo[int(k)] for k in stamps], dtype=float)
+    vals[:, 2] = np.unwrap(vals[:, 2])
+    spacing = np.diff(stamps)
+    limit = gap_factor * float(np.median(spacing))
+    out: dict[int, tuple[float, ...]] = {}
+    for ns in at_ns:
+        i = int(np.searchsorted(stamps, ns, side="right"))
+        if i == 0 or (i == len(stamps) and ns != stamps[-1]):
+            continue
+        if i == len(stamps) or stamps[i - 1] == ns:
+            out[ns] = tuple(vals[i - 1])
+            continue
+        a, b = int(stamps[i - 1]), int(stamps[i])
+        if b - a > limit:
+            continue
+        w = (ns - a) / (b - a)
+        out[ns] = tuple((1.0 - w) * vals[i - 1] + w * vals[i])
+    return out
+
+
+def build_series(
+    odometry: Iterable[Any], internals: Iterable[Any], applied: Iterable[Any] | None = None
+) -> SeriesResult:
+    """Align the three streams by stamp and return the named arrays (see module doc)."""
+    odo, dup, rejected = decode_states(odometry)
+    return align_series(odo, internals, applied, dup, rejected)
+
+
+def align_series(
+    odo: dict[int, tuple[float, ...]], internals: Iterable[Any], applied: Iterable[Any] | None = None,
+    dup: int = 0, rejected: int = 0,
+) -> SeriesResult:
+    """Align states {stamp: (x, y, psi, u, v, r)} with the internals (and applied wrench) by stamp."""
     ints: dict[int, dict[str, float]] = {}
     for msg in internals:
         ns = _stamp(msg)
