@@ -210,7 +210,7 @@ def test_node_set_topics_subscribed_at_start_and_qos_fallback(ros_node, tmp_path
 
 def test_second_command_publisher_is_reported_and_best_effort_odom_recorded(ros_node, tmp_path: Path) -> None:
     """Two publishers on wrench_cmd: an error in the log and an ERROR status on /diagnostics naming both,
-    cleared when one is gone. With odom_qos_reliability best_effort, a best-effort odometry publisher
+    cleared when one is gone. With odom_reliability best_effort, a best-effort odometry publisher
     (an INS driver's offer) is recorded from its first message, with no QoS fallback."""
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import WrenchStamped
@@ -220,7 +220,7 @@ def test_second_command_publisher_is_reported_and_best_effort_odom_recorded(ros_
     from iqv_vessel_sim.ros.conversions import decode_diagnostics
 
     out = tmp_path / "two.mcap"
-    rec = NodeProcess(RECORDER, {"output": str(out), "odom_qos_reliability": "best_effort"},
+    rec = NodeProcess(RECORDER, {"output": str(out), "odom_reliability": "best_effort"},
                       args=["--ros-args", "-r", "__ns:=/cmd2"])
     statuses: list[dict[str, str]] = []
     ros_node.create_subscription(

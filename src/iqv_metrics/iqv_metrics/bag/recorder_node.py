@@ -9,7 +9,7 @@ log_time = the middleware's receive time, publish_time = the publisher's
 source timestamp and sequence = the publication sequence number. The channel
 record of a topic (offered QoS profiles, type hash) is written when its first
 message arrives, from the publishers then discovered, as rosbag2 does.
-``odom_qos_reliability: best_effort`` subscribes odom best-effort (an INS
+``odom_reliability: best_effort`` subscribes odom best-effort (an INS
 driver's usual offer) instead of reliable.
 
 While the command topic (``wrench_cmd``) has more than one publisher, the
@@ -132,7 +132,7 @@ class RecorderConfig:
     vessel_file: str = ""
     manifest_file: str = ""
     discovery_period: float = 0.1
-    odom_qos_reliability: str = "reliable"
+    odom_reliability: str = "reliable"
 
 
 def default_output_name() -> str:
@@ -176,10 +176,9 @@ def manifest_from_config(cfg: RecorderConfig) -> tuple[dict[str, Any] | None, st
     return None, None
 
 
-#: Values of qos_reliability / qos_durability / compression / odom_qos_reliability.
+#: Values of qos_reliability / qos_durability / compression (odom_reliability: node_support's).
 RELIABILITIES = ("auto", "reliable", "best_effort")
 DURABILITIES = ("auto", "volatile", "transient_local")
-ODOM_RELIABILITIES = ("reliable", "best_effort")
 COMPRESSIONS = ("none", "zstd", "lz4")
 #: The command topic: more than one publisher on it means more than one commander.
 COMMAND_TOPIC = "wrench_cmd"
@@ -197,7 +196,7 @@ class RecorderNode(Node):
         from rclpy.clock import Clock, ClockType
         from rclpy.parameter import Parameter
 
-        from iqv_vessel_sim.ros.node_support import DIAGNOSTICS_QOS, declare
+        from iqv_vessel_sim.ros.node_support import DIAGNOSTICS_QOS, ODOMETRY_RELIABILITY, declare
 
         super().__init__("recorder", **kwargs)
         strings = Parameter.Type.STRING_ARRAY
@@ -235,10 +234,11 @@ class RecorderNode(Node):
                               "by iqv-experiment; takes precedence over scenario_file).", "path"),
             discovery_period=opt("discovery_period", 0.1, "How often to look for new publishers.", "s",
                                  minimum=1e-3, maximum=60.0),
-            odom_qos_reliability=opt("odom_qos_reliability", "reliable",
-                                     "Reliability of the odom subscription: reliable (the node set) or best_effort "
-                                     "(matches any publisher, e.g. an INS driver; volatile durability then). "
-                                     "qos_reliability other than auto takes precedence.", choices=ODOM_RELIABILITIES),
+            odom_reliability=opt("odom_reliability", "reliable",
+                                 "Reliability of the odom subscription: reliable (the node set) or best_effort "
+                                 "(matches any publisher, e.g. an INS driver; volatile durability then), as the "
+                                 "controller's. qos_reliability other than auto takes precedence.",
+                                 choices=ODOMETRY_RELIABILITY),
         )
         manifest, scenario_text = manifest_from_config(self.cfg)
         self.output = self.cfg.output or default_output_name()
@@ -429,7 +429,7 @@ class _Recorder:
         for t in cfg.topics or list(NODE_SET_TOPICS):
             full = self._resolve(t)
             known = known_topics.get(full)
-            if known is not None and full == odom and cfg.odom_qos_reliability == "best_effort":
+            if known is not None and full == odom and cfg.odom_reliability == "best_effort":
                 self._subscribe(full, known[0], self._qos("best_effort", "volatile"))
             elif known is not None:
                 self._subscribe(full, known[0], self._qos("reliable", known[1]))
