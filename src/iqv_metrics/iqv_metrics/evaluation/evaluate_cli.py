@@ -1,7 +1,8 @@
 """iqv-metrics: evaluate recordings offline (eq. (68) metrics, limit report, energy split, plots).
 
     iqv-metrics RUN.mcap [MORE.mcap ...] [--json] [--csv FILE] [--plot DIR]
-                [--vessel FILE | --scenario FILE [--set KEY=VALUE ...]]
+                [--vessel FILE | --scenario FILE [--set KEY=VALUE ...]] [--allow-partial]
+                [--odom-topic TOPIC]
 
 For each recording: read it (also a truncated one, or one without summary),
 rebuild the time series from the recorded ``odom``, ``controller/internals``
@@ -16,9 +17,25 @@ spec/reference_values.json (MIA_xE ... Km) plus scenario, coupling,
 reference_key, file, samples, t0, tf, limits, energy, recording; for several,
 an object mapping each run's label to such an object.
 
-Exit status: 0 on success (warnings, e.g. a truncated file, go to stderr);
-2 on bad arguments or an unusable recording (not MCAP, no odometry, vessel
-unknown); 3 when a run diverged (reported with its time, no metrics).
+Wall-clock recordings (stamps of the system clock, e.g. a real vessel) are
+evaluated on the time since the trajectory's start (the first sample of the
+recorded ``reference`` windows; without them, the first sample), with the
+sample period and its jitter measured from the stamps. ``--odom-topic``
+scores another odometry topic than the controller's ``odom`` (a ground truth,
+a post-processed track): its states are interpolated at the controller's
+sample stamps and the tracking errors recomputed from them and the desired
+pose the controller logged.
+
+A run is *complete* when the file is intact (finished by its writer, no
+truncated or skipped bytes, CRCs matching) and its series has every sample of
+the scenario (t = 0 .. n dt, no gap). Otherwise the metrics are still
+computed, over what the file holds, and the result says ``complete: false``
+with the covered interval and the gaps (``coverage``).
+
+Exit status: 0 on success; 2 on bad arguments or an unusable recording (not
+MCAP, no odometry, vessel unknown, a damaged manifest); 3 when a run diverged
+(reported with its time, no metrics); 4 when a run is incomplete (metrics over
+the part recorded) and ``--allow-partial`` was not given. Warnings go to stderr.
 """
 from __future__ import annotations
 
@@ -30,7 +47,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping, NamedTuple, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -41,9 +58,23 @@ from iqv_vessel_sim.model import VesselParams, load_vessel, vessel_from_dict
 from iqv_metrics.evaluation.energy import EnergySplit, energy_split, format_energy_table
 from iqv_metrics.evaluation.metrics import LimitEntry, compute_metrics, format_metrics_table, limit_report
 from iqv_metrics.bag.reader import Recording, RecordingReadError, read_recording, reference_key
-from iqv_metrics.evaluation.series import SeriesResult, build_series
+from iqv_metrics.evaluation.series import (
+    Coverage,
+    SeriesResult,
+    align_series,
+    build_series,
+    decode_states,
+    find_coverage,
+    internals_stamps,
+    interpolate_states,
+)
 
 FloatArray = NDArray[np.float64]
+
+#: Exit status of a run that is not complete (without --allow-partial).
+EXIT_PARTIAL = 4
+#: Stamps beyond this (s, about three years) are taken as wall-clock time, not sim time.
+WALL_CLOCK_AFTER_S = 1e8
 
 
 class EvaluationError(RuntimeError):
@@ -65,10 +96,18 @@ class Evaluation:
     energy: EnergySplit | None = None
     diverged_at: float | None = None
     warnings: list[str] = field(default_factory=list)
+    coverage: Coverage | None = None
+    time_origin_ns: int | None = None  # wall clock: the stamp taken as t = 0 (the trajectory's start)
+    odom_topic: str = "odom"
 
     @property
     def ok(self) -> bool:
         return self.diverged_at is None
+
+    @property
+    def complete(self) -> bool:
+        """The file is intact and the series covers the whole run without a gap."""
+        return self.recording.intact and self.coverage is not None and self.coverage.complete
 
     def summary_json(self) -> dict[str, Any]:
         man = self.manifest or {}
@@ -81,6 +120,10 @@ class Evaluation:
         }
         if self.diverged_at is not None:
             out["diverged_at"] = self.diverged_at
+        out["complete"] = self.complete
+        out["coverage"] = self.coverage.as_dict() if self.coverage is not None else None
+        out["time_origin"] = self.time_origin_ns * 1e-9 if self.time_origin_ns is not None else None
+        out["odom_topic"] = self.odom_topic
         out.update(self.metrics)
         out["samples"] = int(len(t))
         out["t0"] = float(t[0]) if len(t) else None
@@ -95,8 +138,14 @@ class Evaluation:
         out["recording"] = {
             "messages": len(rec.messages),
             "bytes": rec.size_bytes,
-            "complete": rec.has_summary and not rec.truncated,
+            "complete": rec.intact,
             "truncated": rec.truncated,
+            "skipped": [
+                {"start": r.start, "end": r.end, "reason": r.reason, "log_start_ns": r.log_start_ns,
+                 "log_end_ns": r.log_end_ns}
+                for r in rec.skipped
+            ],
+            "data_crc_ok": rec.data_crc_ok,
             "problems": list(rec.problems),
             "warnings": list(self.warnings),
         }
@@ -180,37 +229,65 @@ def evaluate_recording(
     vessel: VesselParams | None = None,
     current: OceanCurrent | None = None,
     manifest_override: Mapping[str, Any] | None = None,
+    odom_topic: str = "odom",
 ) -> Evaluation:
     """Read one recording, rebuild its series and compute everything (raises EvaluationError)."""
     try:
         rec = read_recording(path)
     except RecordingReadError as exc:
         raise EvaluationError(str(exc)) from exc
-    manifest = dict(manifest_override) if manifest_override is not None else rec.manifest()
     warnings: list[str] = []
+    if manifest_override is not None:
+        manifest: dict[str, Any] | None = dict(manifest_override)
+    else:
+        try:
+            manifest = rec.manifest()
+        except RecordingReadError as exc:
+            if vessel is None:
+                raise EvaluationError(f"{exc}; pass --scenario FILE or --vessel FILE to evaluate it") from exc
+            warnings.append(f"{exc}; evaluated with the vessel given instead")
+            manifest = None
+    if rec.skipped:
+        warnings.append(
+            f"{len(rec.skipped)} damaged region(s) skipped ({'; '.join(r.reason for r in rec.skipped)}): "
+            f"evaluated over the {len(rec.messages)} messages the rest holds"
+        )
     if rec.truncated or not rec.has_summary:
         warnings.append(
             f"recording is incomplete ({'; '.join(rec.problems) or 'no summary'}): evaluated over the "
             f"{len(rec.messages)} messages it holds"
         )
-    elif rec.problems:
+    elif rec.problems and not rec.skipped:
         warnings.extend(rec.problems)
 
     topics = {}
-    for name in ("odom", "controller/internals", "wrench_applied"):
+    for name in (odom_topic, "controller/internals", "wrench_applied"):
         topics[name] = rec.find_topic(name)
-    if topics["odom"] is None:
-        raise EvaluationError(f"{rec.path}: no odometry topic (odom) recorded; topics: {sorted(rec.topic_types())}")
+    if topics[odom_topic] is None:
+        raise EvaluationError(
+            f"{rec.path}: no odometry topic ({odom_topic}) recorded; topics: {sorted(rec.topic_types())}")
     if topics["controller/internals"] is None:
         raise EvaluationError(f"{rec.path}: no controller/internals topic recorded; topics: {sorted(rec.topic_types())}")
     try:
-        odom = [m for _, m in rec.decoded(topics["odom"])]
+        odom = [m for _, m in rec.decoded(topics[odom_topic])]
         internals = [m for _, m in rec.decoded(topics["controller/internals"])]
         applied = [m for _, m in rec.decoded(topics["wrench_applied"])] if topics["wrench_applied"] else None
     except (RecordingReadError, Exception) as exc:  # a schema mcap-ros2 cannot parse, corrupt CDR
         raise EvaluationError(f"{rec.path}: cannot decode messages: {type(exc).__name__}: {exc}") from exc
-    info = build_series(odom, internals, applied)
+    if odom_topic == "odom":
+        info = build_series(odom, internals, applied)
+    else:  # another track: its states at the controller's sample stamps, the errors recomputed from them
+        states, dup, rejected = decode_states(odom)
+        info = align_series(interpolate_states(states, internals_stamps(internals)), internals, applied,
+                            dup, rejected)
+        recompute_pose_errors(info.series)
     series = info.series
+    time_origin = None
+    if len(series["t"]) and float(series["t"][0]) > WALL_CLOCK_AFTER_S:
+        time_origin = _trajectory_start_ns(rec) or info.stamps_ns[0]
+        series["t"] = (np.asarray(info.stamps_ns, dtype=np.int64) - time_origin) * 1e-9
+        warnings.append(f"wall-clock stamps: t is the time since the trajectory's start "
+                        f"({time_origin * 1e-9:.3f} s since the epoch)")
     if applied is None:
         warnings.append("no wrench_applied recorded: MIAC uses the commanded wrench (exact without saturation)")
     for stream, stamps in info.missing.items():
@@ -223,22 +300,23 @@ def evaluate_recording(
         raise EvaluationError(
             f"{rec.path}: only {n} aligned odometry+internals samples; need at least 2 to evaluate"
         )
-    if manifest and "dt" in manifest and "duration" in manifest:
-        dt, duration = float(manifest["dt"]), float(manifest["duration"])
-        steps = int(round(duration / dt))
-        absent = info.check_grid(dt, steps)
-        if absent:
-            tf = float(series["t"][-1])
-            inner = [k for k in absent if k * dt < tf]
-            msg = f"the series covers t = {float(series['t'][0]):.6g} .. {tf:.6g} s of the scenario's 0 .. {steps * dt:.6g} s"
-            if inner:
-                msg += f"; {len(inner)} samples inside that span are missing (first at t = {inner[0] * dt:.6g} s)"
-            warnings.append(msg)
+    grid = _grid(manifest) if time_origin is None else None  # a wall clock is not on the scenario's grid
+    cov = find_coverage(series["t"], grid, info.stamps_ns)
+    if not cov.complete:
+        msg = f"the series covers t = {cov.t0:.6g} .. {cov.tf:.6g} s"
+        if cov.expected is not None:
+            msg += f" of the scenario's {cov.expected[0]:.6g} .. {cov.expected[1]:.6g} s"
+            msg += f" ({cov.missing_samples} of {grid[1] + 1} samples missing)" if grid else ""
+        if cov.gaps:
+            msg += (f"; {len(cov.gaps)} gap(s), the first from t = {cov.gaps[0][0]:.6g} to "
+                    f"{cov.gaps[0][1]:.6g} s")
+        warnings.append(msg)
 
     v = _vessel_from(rec, manifest, vessel)
     cur = current if current is not None else _current_from(manifest)
     lab = label or rec.path.stem
-    ev = Evaluation(lab, rec.path, rec, manifest, v, cur, series, info, warnings=warnings)
+    ev = Evaluation(lab, rec.path, rec, manifest, v, cur, series, info, warnings=warnings, coverage=cov,
+                    time_origin_ns=time_origin, odom_topic=topics[odom_topic] or odom_topic)
     candidates = [float(series["t"][i]) for i in [_first_bad(series)] if i is not None]
     candidates += [t for t in [_first_nonfinite_odometry(odom), _diverged_per_diagnostics(rec)] if t is not None]
     if candidates:
@@ -252,6 +330,61 @@ def evaluate_recording(
         ev.limits = limit_report(series, v.limits)
     ev.energy = energy_split(series, v, cur)
     return ev
+
+
+def recompute_pose_errors(series: dict[str, FloatArray]) -> None:
+    """x_E, y_E, psi_e, x_e, y_e from the series' pose and the desired pose (the controllers' formula)."""
+    from iqv_controller.errors import pose_errors
+
+    missing = [k for k in ("x_d", "y_d", "psi_d") if k not in series]
+    if missing:
+        raise EvaluationError(f"--odom-topic: the controller's internals lack {', '.join(missing)}")
+    n = len(series["t"])
+    rows = [pose_errors(float(series["x"][i]), float(series["y"][i]), float(series["psi"][i]),
+                        _DesiredPose(float(series["x_d"][i]), float(series["y_d"][i]),  # type: ignore[arg-type]
+                                     float(series["psi_d"][i])))
+            for i in range(n)]
+    for j, name in enumerate(("x_E", "y_E", "psi_e", "x_e", "y_e")):
+        series[name] = np.array([r[j] for r in rows], dtype=float)
+
+
+class _DesiredPose(NamedTuple):
+    """The desired pose of one sample: what pose_errors reads of a Reference."""
+
+    x_d: float  # m, NED
+    y_d: float  # m
+    psi_d: float  # rad
+
+
+def _trajectory_start_ns(rec: Recording) -> int | None:
+    """The earliest sample stamp of the recorded reference windows (the trajectory's t = 0), or None."""
+    topic = rec.find_topic("reference")
+    if topic is None:
+        return None
+    try:
+        msgs = rec.decoded(topic)
+    except Exception:  # noqa: BLE001 - the origin is a convenience: fall back to the first sample
+        return None
+    firsts = []
+    for _, m in msgs:
+        if m.points:
+            d = m.points[0].time_from_start
+            firsts.append(int(m.header.stamp.sec) * 1_000_000_000 + int(m.header.stamp.nanosec)
+                          + int(d.sec) * 1_000_000_000 + int(d.nanosec))
+    return min(firsts) if firsts else None
+
+
+def _grid(manifest: Mapping[str, Any] | None) -> tuple[float, int] | None:
+    """(dt, n) of the scenario the manifest describes, or None."""
+    if not manifest:
+        return None
+    try:
+        dt, duration = float(manifest["dt"]), float(manifest["duration"])
+    except (KeyError, TypeError, ValueError):
+        return None
+    if not (math.isfinite(dt) and dt > 0 and math.isfinite(duration) and duration > 0):
+        return None
+    return dt, int(round(duration / dt))
 
 
 def assign_labels(evals: Sequence[Evaluation]) -> None:
@@ -296,16 +429,39 @@ def describe(e: Evaluation) -> str:
     rec = e.recording
     man = e.manifest or {}
     t = e.series["t"]
-    state = "complete" if rec.has_summary and not rec.truncated else "INCOMPLETE"
+    state = "complete" if e.complete else "INCOMPLETE"
     parts = [
         f"{e.label}: {rec.path} ({rec.size_bytes / 1e6:.2f} MB, {len(rec.messages)} messages, {state})",
     ]
+    cov = e.coverage
+    measured = ""
+    if cov is not None and cov.expected is None and cov.period is not None:
+        measured = f"sample period {cov.period * 1e3:.4g} ms measured"
+        if cov.jitter_rms is not None and cov.jitter_max is not None:
+            measured += f" (jitter {cov.jitter_rms * 1e3:.3g} ms rms, {cov.jitter_max * 1e3:.3g} ms max)"
     if man:
+        dt_text = f"dt = {man['dt']} s" if "dt" in man and not measured else (measured or "dt unknown")
         parts.append(
             f"  scenario {man.get('scenario', '?')}: {e.vessel.name}, {man.get('coupling', '?')} coupling, "
-            f"dt = {man.get('dt', '?')} s, T = {man.get('duration', '?')} s"
+            f"{dt_text}, T = {man.get('duration', '?')} s"
         )
-    parts.append(f"  series: {len(t)} samples, t = {t[0]:.6g} .. {t[-1]:.6g} s")
+    elif measured:
+        parts.append(f"  {e.vessel.name}: {measured}")
+    clock = ""
+    if e.time_origin_ns is not None:
+        clock = f" after the trajectory's start ({time.strftime('%Y-%m-%d %H:%M:%S', time.gmtime(e.time_origin_ns * 1e-9))} UTC)"
+    scored = f", odometry from {e.odom_topic}" if e.odom_topic.lstrip("/") != "odom" else ""
+    parts.append(f"  series: {len(t)} samples, t = {t[0]:.6g} .. {t[-1]:.6g} s{clock}{scored}")
+    if cov is not None and not e.complete:
+        line = f"  PARTIAL: covers t = {cov.t0:.6g} .. {cov.tf:.6g} s"
+        if cov.expected is not None:
+            line += f" of {cov.expected[0]:.6g} .. {cov.expected[1]:.6g} s, {cov.missing_samples} samples missing"
+        if cov.gaps:
+            line += "; gaps " + ", ".join(f"{a:.6g}..{b:.6g} s" for a, b in cov.gaps[:5])
+            line += " ..." if len(cov.gaps) > 5 else ""
+        if not rec.intact:
+            line += "; file " + ("damaged" if rec.skipped or rec.data_crc_ok is False else "unfinished")
+        parts.append(line)
     return "\n".join(parts)
 
 
@@ -346,6 +502,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", metavar="FILE", help="scenario YAML whose manifest replaces the recorded one")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                    help="override a key of --scenario (repeatable)")
+    p.add_argument("--odom-topic", default="odom", metavar="TOPIC",
+                   help="odometry topic to score (default: the controller's odom), e.g. a ground truth; its "
+                        "states are interpolated at the controller's sample stamps")
+    p.add_argument("--allow-partial", action="store_true",
+                   help=f"exit 0 for an incomplete run too (default: exit {EXIT_PARTIAL}; the metrics cover "
+                        "the part recorded either way)")
     p.add_argument("--quiet", action="store_true", help="no warnings on stderr")
     return p
 
@@ -374,7 +536,8 @@ def main(argv: list[str] | None = None) -> int:
     start = time.perf_counter()
     for path in args.recordings:
         try:
-            evals.append(evaluate_recording(path, vessel=vessel, manifest_override=manifest_override))
+            evals.append(evaluate_recording(path, vessel=vessel, manifest_override=manifest_override,
+                                            odom_topic=args.odom_topic))
         except EvaluationError as exc:
             print(f"iqv-metrics: error: {exc}", file=sys.stderr)
             return 2
@@ -386,6 +549,8 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"iqv-metrics: warning: {e.label}: {w}", file=sys.stderr)
 
     status = 0 if all(e.ok for e in evals) else 3
+    if status == 0 and not args.allow_partial and not all(e.complete for e in evals):
+        status = EXIT_PARTIAL
     if args.csv:
         for i, e in enumerate(evals):
             write_csv(e, _csv_path(Path(args.csv), e, i, len(evals) > 1))
@@ -424,6 +589,10 @@ def main(argv: list[str] | None = None) -> int:
         if splits:
             print("Kinetic energy along the quasi-velocities (time means, and share of K_m)")
             print(format_energy_table(splits))
+    if status == EXIT_PARTIAL:
+        print()
+        print(f"incomplete run(s): {', '.join(e.label for e in evals if not e.complete)} "
+              f"(exit {EXIT_PARTIAL}; --allow-partial accepts them)")
     if plot_files:
         print()
         print(f"plots: {len(plot_files)} files in {args.plot} (fig_a..fig_g, fig_energy, overview; PNG and SVG)")
