@@ -85,7 +85,9 @@ def test_wall_clock_run_against_a_20_hz_driver_keeps_tracking(tmp_path: Path):
           f"controller {result.controller_stats.get('samples')} samples, zero wrenches "
           f"{result.controller_stats.get('zero_wrenches')}; allocator {alloc}")
     assert np.all(np.isfinite(e))
-    assert e.max() < 4.0  # bounded: the vessel starts at rest, 1.4 m off a path moving at 1 m/s
+    # Bounded: the vessel starts at rest, 1.4 m off a path moving at 1 m/s, and more when a loaded machine
+    # delays the controller's first window (the path moves on meanwhile); it never falls far behind that start.
+    assert e.max() < e[0] + 2.0
     assert np.sqrt(np.mean(last * last)) < 0.6 * e[0]  # and it closes in on the path
     assert int(alloc.get("rejected_commands", "1")) == 0 and int(alloc.get("commands", "0")) > 100
 
