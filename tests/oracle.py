@@ -108,6 +108,7 @@ def run_oracle(cfg: dict[str, Any]) -> dict[str, float]:
     dt, T = float(cfg["dt"]), float(cfg["duration"])
     n = int(round(T / dt))
     coupling = cfg.get("coupling", "sampled")
+    degrees = c.get("error_rotation", "heading") == "heading_degrees"
 
     Mh = _M(ph)
     Yh = np.array([[1, 0, 0], [0, 1, -ph["m23"] / ph["m22"]], [0, 0, 1]])
@@ -126,12 +127,21 @@ def run_oracle(cfg: dict[str, Any]) -> dict[str, float]:
         x, y, psi, u, v, r = s
         eE = np.array([x - xd, y - yd])
         pe = _wrap(psi - psid)
-        Rt = np.array([[math.cos(psi), math.sin(psi)], [-math.sin(psi), math.cos(psi)]])
-        xe, ye = Rt @ eE
+        if degrees:
+            # (17)-(18) rotated by theta = wrap(psi) deg-as-rad; e_b' = (R^T)' e_E + R^T e_E'
+            th, thd = _wrap(psi) * math.pi / 180, r * math.pi / 180
+            Rt = np.array([[math.cos(th), math.sin(th)], [-math.sin(th), math.cos(th)]])
+            dRt = thd * np.array([[-math.sin(th), math.cos(th)], [-math.cos(th), -math.sin(th)]])
+            eEd = np.array([[math.cos(psi), -math.sin(psi)], [math.sin(psi), math.cos(psi)]]) @ [u, v] - [x1, y1]
+            xe, ye = Rt @ eE
+            xed, yed = dRt @ eE + Rt @ eEd
+        else:
+            Rt = np.array([[math.cos(psi), math.sin(psi)], [-math.sin(psi), math.cos(psi)]])
+            xe, ye = Rt @ eE
+            xed = u - ud * math.cos(pe) + r * ye
+            yed = v + ud * math.sin(pe) - r * xe
         vdu = ud * math.cos(pe) - kx * xe
         vdr = rd - ud * ye - kpsi * math.sin(pe)
-        xed = u - ud * math.cos(pe) + r * ye
-        yed = v + ud * math.sin(pe) - r * xe
         ped = r - rd
         vdu_dot = udd * math.cos(pe) - ud * math.sin(pe) * ped - kx * xed
         vdr_dot = rdd - udd * ye - ud * yed - kpsi * math.cos(pe) * ped

@@ -33,6 +33,16 @@ def test_offline_bad_value_exit_2_names_field(capsys) -> None:
     assert "controller.gains.k_psi: expected a number > 0" in capsys.readouterr().err
 
 
+def test_bad_error_rotation_exit_2_names_field(capsys) -> None:
+    from iqv_metrics.experiments import experiment
+
+    bad = ["kambara_linear_const.yaml", "--set", "controller.error_rotation=degrees"]
+    assert offline_cli.main(bad) == 2
+    assert "controller.error_rotation: expected one of heading, heading_degrees" in capsys.readouterr().err
+    assert experiment.main(bad) == 2  # refused before any node starts
+    assert "controller.error_rotation: expected one of heading, heading_degrees" in capsys.readouterr().err
+
+
 def test_offline_bad_set_syntax(capsys) -> None:
     assert offline_cli.main(["kambara_linear_const.yaml", "--set", "dt"]) == 2
     assert "expected dotted.key=value" in capsys.readouterr().err

@@ -108,3 +108,100 @@ def test_bounds_mode_runs_and_tracks() -> None:
     ))
     assert result.ok
     assert result.metrics["RMS_e"] < 1.0
+
+
+# -- the rotation of (17)-(18): heading (body frame) or heading in degrees --------------------------------
+ROTATIONS = ("heading", "heading_degrees")
+STATES = [  # (x m, y m, psi rad, u m/s, v m/s, r rad/s, t s): near the paper's headings and further out
+    (-5.0, 12.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+    (3.1, 9.2, 0.46, 0.55, -0.04, 0.03, 7.0),
+    (10.4, 7.9, -0.3, 0.7, 0.1, -0.2, 21.0),
+    (-1.0, 14.0, 2.5, 0.2, 0.3, 0.5, 60.0),
+]
+
+
+def _pose_rate(psi: float, u: float, v: float, r: float) -> tuple[float, float, float]:
+    """eta' = R(psi) nu (NED kinematics)."""
+    return u * math.cos(psi) - v * math.sin(psi), u * math.sin(psi) + v * math.cos(psi), r
+
+
+@pytest.mark.parametrize("rotation", ROTATIONS)
+@pytest.mark.parametrize("state", STATES)
+def test_virtual_velocity_derivatives_match_central_differences_pointwise(rotation: str, state) -> None:
+    """zeta_1d_dot, zeta_3d_dot vs central differences of zeta_1d, zeta_3d along eta' = R nu and the reference.
+
+    Both depend on the pose and the reference only, so moving the pose by +-h eta' and the reference to
+    t +- h gives their total derivative to O(h^2): this checks (19)-(20) and, for heading_degrees, the
+    derivative of the rotation by theta = psi pi/180 (theta' = r pi/180).
+    """
+    x, y, psi, u, v, r, t = state
+    gains = IqvGains(k_x=20.0, k_psi=2.0)
+    refgen = ReferenceGenerator(Cycloid())
+    dx, dy, dpsi = _pose_rate(psi, u, v, r)
+    h = 1e-5
+
+    def at(sign: float):
+        return tracking_errors(gains, x + sign * h * dx, y + sign * h * dy, psi + sign * h * dpsi, u, v, r,
+                               refgen(t + sign * h), rotation)
+
+    e, ep, em = at(0.0), at(1.0), at(-1.0)
+    for name in ("zeta_1d", "zeta_3d"):
+        fd = (getattr(ep, name) - getattr(em, name)) / (2 * h)
+        analytic = getattr(e, name + "_dot")
+        assert analytic == pytest.approx(fd, rel=1e-6, abs=1e-8), name
+
+
+def test_degrees_rotation_by_psi_pi_over_180() -> None:
+    """x_e = cos(theta) x_E + sin(theta) y_E, y_e = -sin(theta) x_E + cos(theta) y_E, theta = psi pi/180."""
+    ref = ReferenceGenerator(Cycloid())(5.0)
+    psi = 0.46
+    e = tracking_errors(IqvGains(), 1.0, 11.0, psi, 0.5, 0.0, 0.0, ref, "heading_degrees")
+    th = math.radians(psi)
+    assert e.x_e == pytest.approx(math.cos(th) * e.x_E + math.sin(th) * e.y_E, rel=1e-15)
+    assert e.y_e == pytest.approx(-math.sin(th) * e.x_E + math.cos(th) * e.y_E, rel=1e-15)
+    body = tracking_errors(IqvGains(), 1.0, 11.0, psi, 0.5, 0.0, 0.0, ref, "heading")
+    assert abs(e.x_e - e.x_E) < 0.02 * abs(e.x_E) < abs(body.x_e - body.x_E)  # x_e ~ x_E, unlike the body frame
+    # psi is wrapped to (-pi, pi] first: a full turn later the rotation is the same
+    e2 = tracking_errors(IqvGains(), 1.0, 11.0, psi + 2 * math.pi, 0.5, 0.0, 0.0, ref, "heading_degrees")
+    assert e2.x_e == pytest.approx(e.x_e, rel=1e-12) and e2.y_e == pytest.approx(e.y_e, rel=1e-12)
+
+
+def test_degrees_rotation_has_no_effect_at_zero_heading() -> None:
+    """At psi = 0 both rotations are the identity; with r = 0 the derivatives agree too."""
+    ref = ReferenceGenerator(Cycloid())(12.0)
+    a = tracking_errors(IqvGains(), -2.0, 13.0, 0.0, 0.6, 0.05, 0.0, ref, "heading")
+    b = tracking_errors(IqvGains(), -2.0, 13.0, 0.0, 0.6, 0.05, 0.0, ref, "heading_degrees")
+    assert a.x_e == b.x_e == a.x_E and a.y_e == b.y_e == a.y_E
+    for name in a._fields:
+        assert getattr(b, name) == pytest.approx(getattr(a, name), rel=1e-12, abs=1e-15), name
+
+
+@pytest.mark.parametrize("coupling", ["sampled", "continuous"])
+def test_degrees_rotation_leaves_a_run_at_zero_heading_unchanged(coupling: str) -> None:
+    """A path along north from a start on it, surge disturbance only: psi, v, r stay 0 and both runs agree."""
+    sets = [f"coupling={coupling}", "duration=30", "trajectory={type: linear, start: [0.0, 0.0], velocity: [0.4, 0.0]}",
+            "start_pose=[-5.0, 0.0, 0.0]", "disturbance={type: constant, f_u: 12.0, f_v: 0.0, f_r: 0.0}"]
+    body = run(load_scenario(ROOT / "config/scenarios/kambara_linear_const.yaml", sets))
+    degrees = run(load_scenario(ROOT / "config/scenarios/kambara_linear_const.yaml",
+                                sets + ["controller.error_rotation=heading_degrees"]))
+    assert body.ok and degrees.ok
+    assert np.all(body.series["psi"] == 0.0)
+    for name, values in body.series.items():
+        np.testing.assert_array_equal(degrees.series[name], values, err_msg=name)
+    assert degrees.scenario.raw["controller"]["error_rotation"] == "heading_degrees"
+
+
+def test_degrees_rotation_changes_a_run_with_heading() -> None:
+    """On the paper's linear path (psi ~ 0.46 rad) MIA(x_e) moves towards MIA(x_E)."""
+    sets = ["coupling=continuous", "duration=60"]
+    body = run(load_scenario(ROOT / "config/scenarios/kambara_linear_const.yaml", sets))
+    degrees = run(load_scenario(ROOT / "config/scenarios/kambara_linear_const.yaml",
+                                sets + ["controller.error_rotation=heading_degrees"]))
+    m_b, m_d = body.metrics, degrees.metrics
+    assert abs(m_d["MIA_xe"] / m_d["MIA_xE"] - 1.0) < 0.01 < abs(m_b["MIA_xe"] / m_b["MIA_xE"] - 1.0)
+
+
+def test_error_rotation_is_validated() -> None:
+    vessel = load_vessel(ROOT / "config/vessels/kambara.yaml")
+    with pytest.raises(ValueError, match=r"controller\.error_rotation: expected one of heading, heading_degrees"):
+        IqvController(vessel.scaled(0.8), IqvGains(), error_rotation="degrees")

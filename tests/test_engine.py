@@ -52,6 +52,10 @@ VARIANTS = [
     ("sirene_cycloid_var", ["trajectory={type: cycloid, speed: 0.5, radius: 4.0, omega: 0.03, center: [1.0, 8.0]}", "duration=30", "coupling=continuous"]),
     ("kambara_linear_const", ["trajectory={type: linear, start: [1.0, -1.0], velocity: [0.3, -0.25]}", "start_velocity=[0.2, 0.0, 0.0]", "duration=30"]),
     ("kambara_cycloid_const", ["vessel.damping_model=linear", "disturbance={type: none}", "duration=30"]),
+    # the paper-compatibility rotation of (17)-(18), in both couplings
+    ("sirene_linear_var", ["controller.error_rotation=heading_degrees", "duration=40"]),
+    ("kambara_linear_const", ["controller.error_rotation=heading_degrees", "coupling=continuous", "duration=40"]),
+    ("kambara_cycloid_var", ["controller.error_rotation=heading_degrees", "start_pose=[-3.0, 9.0, 0.4]", "duration=30"]),
 ]
 
 
@@ -126,6 +130,7 @@ def test_anti_windup_controller_never_commands_beyond_limits() -> None:
         (["bogus=1"], r"bogus: unknown key"),
         (["disturbance.type=gusts"], r"disturbance\.type: expected one of none, constant, sinusoids"),
         (["controller.W=1.5"], r"controller\.W: expected a number <= 0\.95"),
+        (["controller.error_rotation=degrees"], r"controller\.error_rotation: expected one of heading, heading_degrees"),
     ],
 )
 def test_bad_scenarios_raise_value_errors_naming_the_field(sets: list[str], match: str) -> None:
@@ -138,3 +143,23 @@ def test_every_shipped_scenario_loads() -> None:
     assert len(files) >= 8
     for f in files:
         load_scenario(f)
+
+
+def test_error_rotation_is_refused_for_the_cl_controller() -> None:
+    """The CL law does not use (17)-(18): the option would only relabel its x_e, y_e."""
+    with pytest.raises(ValueError, match=r"controller\.error_rotation: applies to the IQV controller only"):
+        load_scenario(SCENARIOS / "cl_kambara_linear_current.yaml", ["controller.error_rotation=heading_degrees"])
+    assert "error_rotation" not in load_scenario(SCENARIOS / "cl_kambara_linear_current.yaml").raw["controller"]
+
+
+def test_manifest_records_the_error_rotation() -> None:
+    """The scenario's mapping (the manifest) records the rotation, default included."""
+    from iqv_metrics.bag.reader import build_manifest
+
+    default = load_scenario(SCENARIOS / "kambara_linear_const.yaml")
+    assert build_manifest(default)["controller"]["error_rotation"] == "heading"
+    degrees = load_scenario(SCENARIOS / "kambara_linear_const.yaml", ["controller.error_rotation=heading_degrees"])
+    assert build_manifest(degrees)["controller"]["error_rotation"] == "heading_degrees"
+    # a manifest's scenario mapping loads again as the same run
+    again = scenario_from_dict(build_manifest(degrees)["scenario_config"], SCENARIOS)
+    assert again.controller_cfg["error_rotation"] == "heading_degrees"

@@ -1,4 +1,13 @@
-"""Tracking errors shared by every controller: earth-frame (x_E, y_E), heading psi_e, body-frame (17)-(18)."""
+"""Tracking errors shared by every controller: earth-frame (x_E, y_E), heading psi_e, body-frame (17)-(18).
+
+The rotation of (17)-(18) is theta = psi (``heading``: the body frame, the
+default and the physically correct reading) or theta = psi pi/180
+(``heading_degrees``: the heading taken in degrees where the model has
+radians, the reading that the paper's Tables 2-3 are consistent with; see
+spec/interpretation.md, addendum). The degrees reading uses psi wrapped to
+(-pi, pi], as odometry carries it, so that the node set and the offline
+engine agree; theta then jumps by 2 pi^2/180 rad where psi crosses +-pi.
+"""
 from __future__ import annotations
 
 import math
@@ -7,19 +16,32 @@ from typing import NamedTuple
 from iqv_trajectory.reference import Reference
 from iqv_vessel_sim.frames import wrap_angle
 
-__all__ = ["PoseErrors", "pose_errors", "wrap_angle"]
+__all__ = ["DEG", "ERROR_ROTATIONS", "PoseErrors", "pose_errors", "rotation_angle", "wrap_angle"]
+
+#: Values of controller.error_rotation (node parameter error_rotation).
+ERROR_ROTATIONS = ("heading", "heading_degrees")
+DEG = math.pi / 180.0  # rad per degree
+
+
+def rotation_angle(psi: float, error_rotation: str = "heading") -> float:
+    """theta of (17)-(18) (rad): psi, or wrap(psi) pi/180 for the degrees reading."""
+    if error_rotation == "heading_degrees":
+        return wrap_angle(psi) * DEG
+    return psi
 
 
 class PoseErrors(NamedTuple):
     x_E: float  # m, x - x_d (earth, NED)
     y_E: float  # m, y - y_d
     psi_e: float  # rad, psi - psi_d wrapped to (-pi, pi]
-    x_e: float  # m, body frame, eq. (17)
+    x_e: float  # m, rotated by theta, eq. (17)
     y_e: float  # m, eq. (18)
 
 
-def pose_errors(x: float, y: float, psi: float, ref: Reference) -> PoseErrors:
+def pose_errors(x: float, y: float, psi: float, ref: Reference, error_rotation: str = "heading") -> PoseErrors:
+    """Errors (17)-(18): x_e = cos(theta) x_E + sin(theta) y_E, y_e = -sin(theta) x_E + cos(theta) y_E."""
     x_E = x - ref.x_d
     y_E = y - ref.y_d
-    c, s = math.cos(psi), math.sin(psi)
+    theta = rotation_angle(psi, error_rotation)
+    c, s = math.cos(theta), math.sin(theta)
     return PoseErrors(x_E, y_E, wrap_angle(psi - ref.psi_d), c * x_E + s * y_E, -s * x_E + c * y_E)

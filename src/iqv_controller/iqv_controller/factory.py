@@ -7,6 +7,7 @@
       anti_windup: false        # the controller knows the vessel's thrust limits
       sampled_order: update_then_act
       integral_init: zero_surface
+      error_rotation: heading   # (17)-(18) by psi; heading_degrees: by psi pi/180 (paper-compatibility)
 
     controller:
       type: cl                  # the comparison controller (spec/cl_controller.md)
@@ -23,13 +24,16 @@ from iqv_vessel_sim.model import VesselParams
 from iqv_vessel_sim.validation import check_keys, require_choice, require_number
 
 from iqv_controller.cl import ClController, cl_gains_from_config
+from iqv_controller.errors import ERROR_ROTATIONS
 from iqv_controller.iqv import INTEGRAL_INITS, SAMPLED_ORDERS, IqvController, gains_from_config
 
 CONTROLLER_TYPES = ("iqv", "cl")
 #: W, the model uncertainty: the nominal model is (1 - W) x the vessel file (dimensionless).
 W_DEFAULT = 0.2
 W_RANGE = (0.0, 0.95)
-IQV_KEYS = ("type", "W", "gains", "anti_windup", "sampled_order", "integral_init", "measured_velocity")
+IQV_KEYS = (
+    "type", "W", "gains", "anti_windup", "sampled_order", "integral_init", "measured_velocity", "error_rotation",
+)
 CL_KEYS = ("type", "W", "gains", "anti_windup", "measured_velocity")
 #: Which velocity the controller is given: over ground (odometry) or through the
 #: water (a DVL water track; the CL design of ref. [42] assumes this).
@@ -53,6 +57,9 @@ def controller_from_config(vessel: VesselParams, cfg: Mapping[str, Any], where: 
     if not isinstance(cfg, Mapping):
         raise ValueError(f"{where}: expected a mapping with type, W and gains")
     kind = require_choice(cfg.get("type", "iqv"), f"{where}.type", CONTROLLER_TYPES)
+    if kind == "cl" and "error_rotation" in cfg:
+        # The CL law (71)-(77) does not use (17)-(18): the option would only relabel its x_e, y_e.
+        raise ValueError(f"{where}.error_rotation: applies to the IQV controller only (type: iqv), not to cl")
     check_keys(cfg, optional=IQV_KEYS if kind == "iqv" else CL_KEYS, where=where)
     W = require_number(cfg.get("W", W_DEFAULT), f"{where}.W", minimum=W_RANGE[0], maximum=W_RANGE[1])
     anti_windup = cfg.get("anti_windup", False)
@@ -78,6 +85,9 @@ def controller_from_config(vessel: VesselParams, cfg: Mapping[str, Any], where: 
                 cfg.get("integral_init", "zero_surface"), f"{where}.integral_init", INTEGRAL_INITS
             ),
             uncertainty=W,
+            error_rotation=require_choice(
+                cfg.get("error_rotation", "heading"), f"{where}.error_rotation", ERROR_ROTATIONS
+            ),
         )
         ctrl.measured_velocity = measured
         return ctrl

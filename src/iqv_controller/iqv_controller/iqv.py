@@ -1,6 +1,8 @@
 """The IQV trajectory-tracking controller of the paper (Section 4), pure Python.
 
-Kinematic part: virtual velocities (24)-(25) from the tracking errors (17)-(21).
+Kinematic part: virtual velocities (24)-(25) from the tracking errors (17)-(21),
+rotated by the heading (default) or, as a paper-compatibility option, by the
+heading read in degrees (``error_rotation``, see errors.py).
 Dynamic part: adaptive integral sliding-mode laws (40)-(57) in quasi-velocities.
 Choices where the paper is silent follow spec/interpretation.md (nominal model
 (1 - W) times the true one, tanh(gamma S) with gamma = 10, constant Gamma,
@@ -16,7 +18,7 @@ from typing import Any, Mapping, NamedTuple, Sequence
 
 from iqv_trajectory.reference import Reference
 
-from iqv_controller.errors import pose_errors, wrap_angle  # noqa: F401 - wrap_angle re-exported
+from iqv_controller.errors import DEG, ERROR_ROTATIONS, pose_errors, wrap_angle  # noqa: F401 - wrap_angle re-exported
 from iqv_vessel_sim.model import VesselParams, clamp_wrench, damping_coefficients
 from iqv_vessel_sim.quasi_velocity import quasi_forces, zeta_from_nu
 from iqv_vessel_sim.validation import check_keys, require_choice, require_number
@@ -70,7 +72,7 @@ class TrackingErrors(NamedTuple):
     x_E: float  # m, x - x_d (earth)
     y_E: float  # m
     psi_e: float  # rad, wrapped to (-pi, pi]
-    x_e: float  # m, body frame, eq. (17)
+    x_e: float  # m, rotated by theta (the heading, or the degrees reading), eq. (17)
     y_e: float  # m, eq. (18)
     zeta_1d: float  # m/s, v_du, eq. (24)
     zeta_3d: float  # rad/s, v_dr, eq. (25)
@@ -108,14 +110,29 @@ class IqvOutput(NamedTuple):
 
 
 def tracking_errors(
-    gains: IqvGains, x: float, y: float, psi: float, u: float, v: float, r: float, ref: Reference
+    gains: IqvGains, x: float, y: float, psi: float, u: float, v: float, r: float, ref: Reference,
+    error_rotation: str = "heading",
 ) -> TrackingErrors:
-    """Errors (17)-(21) and virtual velocities (24)-(25) with analytic derivatives."""
-    x_E, y_E, psi_e, x_e, y_e = pose_errors(x, y, psi, ref)  # (17)-(18)
+    """Errors (17)-(21) and virtual velocities (24)-(25) with analytic derivatives.
+
+    ``error_rotation`` = "heading_degrees" rotates (17)-(18) by theta = psi pi/180
+    (errors.rotation_angle) and differentiates that rotation instead of (19)-(20).
+    """
+    x_E, y_E, psi_e, x_e, y_e = pose_errors(x, y, psi, ref, error_rotation)  # (17)-(18)
     cpe, spe = math.cos(psi_e), math.sin(psi_e)
     u_d, r_d = ref.u_d, ref.r_d
-    x_e_dot = u - u_d * cpe + r * y_e  # (19)
-    y_e_dot = v + u_d * spe - r * x_e  # (20)
+    if error_rotation == "heading_degrees":
+        theta = wrap_angle(psi) * DEG  # rad
+        theta_dot = r * DEG  # rad/s
+        ct, st = math.cos(theta), math.sin(theta)
+        cp, sp = math.cos(psi), math.sin(psi)
+        x_E_dot = u * cp - v * sp - ref.path.x1  # m/s, earth frame
+        y_E_dot = u * sp + v * cp - ref.path.y1
+        x_e_dot = theta_dot * y_e + ct * x_E_dot + st * y_E_dot  # d/dt of (17)
+        y_e_dot = -theta_dot * x_e - st * x_E_dot + ct * y_E_dot  # d/dt of (18)
+    else:
+        x_e_dot = u - u_d * cpe + r * y_e  # (19)
+        y_e_dot = v + u_d * spe - r * x_e  # (20)
     psi_e_dot = r - r_d  # (21)
     zeta_1d = u_d * cpe - gains.k_x * x_e  # (24)
     zeta_3d = r_d - u_d * y_e - gains.k_psi * spe  # (25)
@@ -133,6 +150,8 @@ class IqvController:
     ``limits`` (tau_u_max, tau_r_max) enables the controller-side saturation
     with anti-windup (conditional integration: int(zeta_e) and f_hat are frozen
     while the corresponding command saturates). Off by default (the paper's).
+    ``error_rotation`` is the rotation of (17)-(18): "heading" (the body frame,
+    default) or "heading_degrees" (the paper-compatibility reading).
     """
 
     internal_names = IQV_INTERNALS
@@ -147,14 +166,17 @@ class IqvController:
         sampled_order: str = "update_then_act",
         integral_init: str = "zero_surface",
         uncertainty: float | None = None,
+        error_rotation: str = "heading",
     ) -> None:
         require_choice(sampled_order, "controller.sampled_order", SAMPLED_ORDERS)
         require_choice(integral_init, "controller.integral_init", INTEGRAL_INITS)
+        require_choice(error_rotation, "controller.error_rotation", ERROR_ROTATIONS)
         self.nominal = nominal
         self.gains = gains
         self.limits = limits
         self.sampled_order = sampled_order
         self.integral_init = integral_init
+        self.error_rotation = error_rotation
         self.Y23 = nominal.Y23  # Y23_hat = -m23_hat/m22_hat, eq. (6)
         self.N1 = nominal.N1  # N1_hat
         self.N3 = nominal.N3  # N3_hat
@@ -171,7 +193,7 @@ class IqvController:
 
     def start_states(self, x: float, y: float, psi: float, u: float, v: float, r: float, ref: Reference) -> list[float]:
         """Controller states at the first sample (continuous coupling)."""
-        return self.initial_states(tracking_errors(self.gains, x, y, psi, u, v, r, ref))
+        return self.initial_states(tracking_errors(self.gains, x, y, psi, u, v, r, ref, self.error_rotation))
 
     def rates(self, out: IqvOutput, sat_u: bool, sat_r: bool) -> tuple[float, float, float, float]:
         """d/dt of the controller states at an output (continuous coupling)."""
@@ -243,7 +265,7 @@ class IqvController:
         self, x: float, y: float, psi: float, u: float, v: float, r: float, ref: Reference, states: Sequence[float]
     ) -> tuple[IqvOutput, bool, bool]:
         """Evaluate the law at a state with given controller states (continuous coupling)."""
-        e = tracking_errors(self.gains, x, y, psi, u, v, r, ref)
+        e = tracking_errors(self.gains, x, y, psi, u, v, r, ref, self.error_rotation)
         tau_u, tau_r, S1, S2 = self.law(u, v, r, e, states)
         su, sr, sat_u, sat_r = self._saturate(tau_u, tau_r)
         zeta = zeta_from_nu(u, v, r, self.Y23)  # (7)-(9)
@@ -269,7 +291,7 @@ class IqvController:
         (surge, yaw): the actuators did not achieve the last command (from the
         achieved wrench); with anti-windup those axes freeze too.
         """
-        e = tracking_errors(self.gains, x, y, psi, u, v, r, ref)
+        e = tracking_errors(self.gains, x, y, psi, u, v, r, ref, self.error_rotation)
         s = self.initial_states(e) if states is None else list(states)
         g = self.gains
         if self.sampled_order == "update_then_act":

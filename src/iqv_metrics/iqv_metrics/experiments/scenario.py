@@ -186,6 +186,8 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, wh
         plant_saturation=sat,
     )
     scenario.make_controller()  # validates the controller block before anything runs
+    if ctype == "iqv":
+        ccfg.setdefault("error_rotation", "heading")  # the manifest records the rotation of (17)-(18)
     data.setdefault("coupling", coupling)
     data.setdefault("integrator", integrator)
     object.__setattr__(scenario, "raw", data)
