@@ -152,14 +152,17 @@ def test_error_rotation_is_refused_for_the_cl_controller() -> None:
     assert "error_rotation" not in load_scenario(SCENARIOS / "cl_kambara_linear_current.yaml").raw["controller"]
 
 
-def test_manifest_records_the_error_rotation() -> None:
-    """The scenario's mapping (the manifest) records the rotation, default included."""
+def test_manifest_and_node_parameters_carry_the_error_rotation() -> None:
+    """The scenario's mapping (the manifest) records the rotation, default included; the node set gets it."""
     from iqv_metrics.bag.reader import build_manifest
+    from iqv_metrics.experiments.experiment import node_parameters
 
     default = load_scenario(SCENARIOS / "kambara_linear_const.yaml")
     assert build_manifest(default)["controller"]["error_rotation"] == "heading"
+    assert node_parameters(default)["controller"]["error_rotation"] == "heading"
     degrees = load_scenario(SCENARIOS / "kambara_linear_const.yaml", ["controller.error_rotation=heading_degrees"])
     assert build_manifest(degrees)["controller"]["error_rotation"] == "heading_degrees"
+    assert node_parameters(degrees)["controller"]["error_rotation"] == "heading_degrees"
     # a manifest's scenario mapping loads again as the same run
     again = scenario_from_dict(build_manifest(degrees)["scenario_config"], SCENARIOS)
     assert again.controller_cfg["error_rotation"] == "heading_degrees"

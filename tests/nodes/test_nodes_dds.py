@@ -40,6 +40,8 @@ BAD_PARAMETERS = [
     ("controller", {"W": 0.99}, "W"),
     ("controller", {"vessel_overrides": "{m11: -5.0}"}, "vessel_overrides"),
     ("controller", {"frame_convention": "nwu"}, "frame_convention"),
+    ("controller", {"error_rotation": "degrees"}, "error_rotation"),
+    ("controller", {"controller_type": "cl", "error_rotation": "heading_degrees"}, "error_rotation"),  # IQV only
     ("trajectory", {"trajectory": "{type: spiral}"}, "trajectory.type"),
     ("trajectory", {"trajectory": "{type: cycloid, radius: -3.0}"}, "trajectory.radius"),
     ("trajectory", {"publish_every": 500}, "publish_every"),

@@ -63,6 +63,7 @@ from iqv_vessel_sim.ros.node_support import (
     guard_clock_subscription, load_vessel_parameters, odometry_qos, parameter_error, run_node,
 )
 
+from iqv_controller.errors import ERROR_ROTATIONS
 from iqv_controller.factory import CONTROLLER_TYPES, W_DEFAULT, W_RANGE, controller_from_config
 from iqv_controller.iqv import GAMMA_MODES, INTEGRAL_INITS, POSITIVE_GAINS, SAMPLED_ORDERS, IqvGains
 from iqv_controller.runtime import (  # noqa: F401 - COMMON_INTERNALS, internal_values re-exported
@@ -166,6 +167,11 @@ class ControllerNode(LifecycleNode):
         self.integral_init = declare(self, "integral_init", "zero_surface",
                                      "IQV: initial integral states, zero_surface (S(0) = 0, the default) or zero.",
                                      read_only=True, choices=INTEGRAL_INITS)
+        self.error_rotation = declare(self, "error_rotation", "heading",
+                                      "IQV: rotation of the errors (17)-(18), 'heading' (by psi, the body frame, "
+                                      "the default) or 'heading_degrees' (by psi pi/180 rad, the reading the "
+                                      "paper's tables fit; spec/interpretation.md). The CL law does not use it.",
+                                      read_only=True, choices=ERROR_ROTATIONS)
         self.measured_velocity = declare(self, "measured_velocity", "ground",
                                          "Velocity the law uses: 'ground' (the odometry's, over ground) or "
                                          "'water' (through the water, nu - R^T V with the 'current' parameter, as "
@@ -364,6 +370,8 @@ class ControllerNode(LifecycleNode):
         }
         if self.controller_type == "iqv":
             cfg.update(sampled_order=self.sampled_order, integral_init=self.integral_init)
+        if self.controller_type == "iqv" or self.error_rotation != "heading":
+            cfg["error_rotation"] = self.error_rotation  # refused for cl by the factory
         if self.measured_velocity != "ground":
             cfg["measured_velocity"] = self.measured_velocity
         try:

@@ -317,6 +317,7 @@ def node_parameters(
     if ctype == "iqv":
         controller["sampled_order"] = str(ccfg.get("sampled_order", "update_then_act"))
         controller["integral_init"] = str(ccfg.get("integral_init", "zero_surface"))
+        controller["error_rotation"] = str(ccfg.get("error_rotation", "heading"))
     return {"sim": sim, "trajectory": trajectory, "controller": controller}
 
 
