@@ -205,3 +205,19 @@ def test_error_rotation_is_validated() -> None:
     vessel = load_vessel(ROOT / "config/vessels/kambara.yaml")
     with pytest.raises(ValueError, match=r"controller\.error_rotation: expected one of heading, heading_degrees"):
         IqvController(vessel.scaled(0.8), IqvGains(), error_rotation="degrees")
+
+
+def test_bounds_yaw_mode_takes_gamma_1_constant_and_gamma_2_by_55() -> None:
+    """bounds_yaw: tau_u as in the constant mode, tau_r as in the bounds mode (the yaw loop alone by (55))."""
+    vessel = load_vessel(ROOT / "config/vessels/sirene.yaml")
+    ref = ReferenceGenerator(Cycloid())(10.0)
+    state = (ref.x_d + 0.3, ref.y_d - 0.2, ref.psi_d + 0.1, 0.5, 0.05, 0.02)
+    states = (1.0, -0.5, 2.0, 0.3)
+    taus = {}
+    for mode in ("constant", "bounds", "bounds_yaw"):
+        gains = IqvGains(k_x=20.0, k_psi=2.0, gamma_mode=mode, Gamma_1=0.1, Gamma_2=0.1)
+        ctrl = IqvController(vessel.scaled(0.8), gains, uncertainty=0.2)
+        out, _, _ = ctrl.output(*state, ref, states)
+        taus[mode] = (out.tau_u, out.tau_r)
+    assert taus["bounds_yaw"][0] == taus["constant"][0] != taus["bounds"][0]
+    assert taus["bounds_yaw"][1] == taus["bounds"][1] != taus["constant"][1]

@@ -148,8 +148,9 @@ class ControllerNode(LifecycleNode):
         for name, default in gain_defaults(self.controller_type).items():
             if name == "gamma_mode":
                 self.gains[name] = declare(self, "gains.gamma_mode", default,
-                                           "Robust gains: 'constant' (Gamma_1, Gamma_2, eqs. 69/70) or 'bounds' "
-                                           "(eqs. 46/55).", read_only=True, choices=GAMMA_MODES)
+                                           "Robust gains: 'constant' (Gamma_1, Gamma_2, eqs. 69/70), 'bounds' "
+                                           "(eqs. 46/55) or 'bounds_yaw' (Gamma_1 constant, Gamma_2 by 55).",
+                                           read_only=True, choices=GAMMA_MODES)
                 continue
             text, unit = GAIN_DOC.get(name, (f"Gain {name}.", "SI"))
             positive = self.controller_type == "cl" or name in POSITIVE_GAINS

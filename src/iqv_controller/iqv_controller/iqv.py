@@ -23,7 +23,8 @@ from iqv_vessel_sim.model import VesselParams, clamp_wrench, damping_coefficient
 from iqv_vessel_sim.quasi_velocity import quasi_forces, zeta_from_nu
 from iqv_vessel_sim.validation import check_keys, require_choice, require_number
 
-GAMMA_MODES = ("constant", "bounds")
+#: constant Gamma (69)/(70); both by (46)/(55); or Gamma_1 constant and Gamma_2 by (55)
+GAMMA_MODES = ("constant", "bounds", "bounds_yaw")
 SAMPLED_ORDERS = ("update_then_act", "act_then_update")
 INTEGRAL_INITS = ("zero_surface", "zero")
 
@@ -41,7 +42,7 @@ class IqvGains:
     beta_1: float = 0.2  # m/N, adaptation f_u_hat' = S1/beta_1
     beta_2: float = 0.01  # rad/(N m), adaptation f_zeta3_hat' = S2/beta_2
     gamma: float = 10.0  # tanh slope, sgn(S) ~ tanh(gamma S)
-    gamma_mode: str = "constant"  # "constant" (69)/(70) or "bounds" (46)/(55)
+    gamma_mode: str = "constant"  # "constant" (69)/(70), "bounds" (46)/(55), "bounds_yaw" (Gamma_1, (55))
     delta_1: float = 0.1  # N, margin of (46) in bounds mode
     delta_2: float = 0.1  # N m, margin of (55) in bounds mode
 
@@ -146,7 +147,7 @@ def tracking_errors(
 class IqvController:
     """IQV controller with nominal model ``nominal`` (already (1 - W) scaled).
 
-    ``uncertainty`` is W, used only by the bounds mode of Gamma (46)/(55).
+    ``uncertainty`` is W, used only by the bounds modes of Gamma (46)/(55).
     ``limits`` (tau_u_max, tau_r_max) enables the controller-side saturation
     with anti-windup (conditional integration: int(zeta_e) and f_hat are frozen
     while the corresponding command saturates). Off by default (the paper's).
@@ -236,6 +237,8 @@ class IqvController:
             G1, G2 = g.Gamma_1, g.Gamma_2
         else:
             G1, G2 = self._robust_gains(u, v, r, e)
+            if g.gamma_mode == "bounds_yaw":
+                G1 = g.Gamma_1  # only the yaw loop by (55)
         tau_u = -F1 + self.N1 * e.zeta_1d_dot - self.N1 * g.lambda_1 * e.zeta_1e - states[2] - G1 * math.tanh(
             g.gamma * S1
         )  # (42)
