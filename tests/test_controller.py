@@ -221,3 +221,13 @@ def test_bounds_yaw_mode_takes_gamma_1_constant_and_gamma_2_by_55() -> None:
         taus[mode] = (out.tau_u, out.tau_r)
     assert taus["bounds_yaw"][0] == taus["constant"][0] != taus["bounds"][0]
     assert taus["bounds_yaw"][1] == taus["bounds"][1] != taus["constant"][1]
+
+
+def test_degrees_rotation_far_from_zero_heading_diverges_on_a_circle() -> None:
+    """The degrees reading holds up only near psi = 0 (docs/reproduction.md): on a circle it diverges."""
+    sets = ["trajectory={type: circle, radius: 5.0, omega: 0.1}", "start_pose=[5.0, 0.0, 1.5708]", "duration=25"]
+    body = run(load_scenario(ROOT / "config/scenarios/kambara_linear_const.yaml", sets))
+    degrees = run(load_scenario(ROOT / "config/scenarios/kambara_linear_const.yaml",
+                                sets + ["controller.error_rotation=heading_degrees"]))
+    assert body.ok and body.metrics["RMS_e"] < 1.0
+    assert not degrees.ok and degrees.diverged_at < 3.0

@@ -3,15 +3,19 @@
     iqv-reproduce [--out docs/reproduction.md] [--no-write] [--plots DIR]
 
 Runs the 8 paper scenarios in the continuous coupling (the paper's Simulink
-semantics) and in the sampled coupling (the node set's), then again with the
-real thrust limits applied by the plant, without and with the controller's
-anti-windup; then Table 4 (the CL controller) and IQV vs CL on common scenarios.
+semantics) with (17)-(18) in the body frame (the default) and with the heading
+read in degrees (controller.error_rotation: heading_degrees), scores each
+vessel's cells by the mean |ln(ours/paper)|, adds the SIRENE yaw-loop what-ifs
+of spec/interpretation.md (addendum); then the sampled coupling (the node
+set's), the real thrust limits applied by the plant without and with the
+controller's anti-windup, Table 4 (the CL controller) and IQV vs CL.
 """
 from __future__ import annotations
 
 import argparse
+import math
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from iqv_metrics.experiments.comparison import Comparison, comparison_markdown, plot_comparison, run_comparison, table4_markdown, winners
@@ -30,20 +34,45 @@ COLUMN_TITLES = {
 }
 #: A cell is called reproduced when ours/paper lies within this band.
 RATIO_BAND = (0.8, 1.25)
+VEHICLE_NAMES = {"sirene": "SIRENE", "kambara": "Kambara"}
+
+#: The paper-compatibility reading of (17)-(18): the heading in degrees (spec/interpretation.md, addendum).
+DEGREES = ["controller.error_rotation=heading_degrees"]
+#: SIRENE yaw-loop sensitivity on top of the degrees reading: what-ifs, never the default.
+WHAT_IFS: dict[str, list[str]] = {
+    "Gamma_2 by (55), Gamma_1 = 0.1": DEGREES + ["controller.gains.gamma_mode=bounds_yaw"],
+    "beta_2 = 0.5": DEGREES + ["controller.gains.beta_2=0.5"],
+}
+WHAT_IF_VEHICLE = "sirene"
+#: Cells the score leaves out: (scenario, index) -> why.
+SCORE_LEFT_OUT = {
+    ("sirene_linear_var", "MIA_ue"): "it breaks the pattern of the other seven columns (5.39, 1.35, 1.36, ...); "
+                                     "probably a typo",
+}
+#: The independent implementation's scores in spec/interpretation.md (addendum): SIRENE, Kambara, both.
+ADDENDUM_SCORES = {
+    "body": (0.389, 0.126, 0.256),
+    "degrees": (0.351, 0.113, 0.231),
+    "Gamma_2 by (55), Gamma_1 = 0.1": (0.210, 0.113, 0.161),
+    "beta_2 = 0.5": (0.200, 0.113, 0.156),
+}
 
 
 @dataclass
 class Runs:
-    continuous: dict[str, RunResult]
+    continuous: dict[str, RunResult]  # body frame (the default), the paper's coupling
     sampled: dict[str, RunResult]
     saturated: dict[str, RunResult]
     anti_windup: dict[str, RunResult]
+    degrees: dict[str, RunResult] = field(default_factory=dict)  # continuous, heading in degrees
+    what_if: dict[str, dict[str, RunResult]] = field(default_factory=dict)  # WHAT_IFS label -> SIRENE runs
 
 
 def run_all(progress: bool = True) -> Runs:
     runs = Runs({}, {}, {}, {})
     variants = {
         "continuous": ["coupling=continuous"],
+        "degrees": ["coupling=continuous"] + DEGREES,
         "sampled": ["coupling=sampled"],
         "saturated": ["coupling=continuous", "plant_saturation=true"],
         "anti_windup": ["coupling=continuous", "plant_saturation=true", "controller.anti_windup=true"],
@@ -55,7 +84,61 @@ def run_all(progress: bool = True) -> Runs:
                 if progress:
                     print(f"  running {name} ({attr})", file=sys.stderr)
                 getattr(runs, attr)[name] = run(load_scenario(f"{name}.yaml", sets))
+    for label, sets in WHAT_IFS.items():
+        runs.what_if[label] = {}
+        for col in COLUMNS:
+            name = f"{WHAT_IF_VEHICLE}_{col}"
+            if progress:
+                print(f"  running {name} (what-if: degrees + {label})", file=sys.stderr)
+            runs.what_if[label][name] = run(load_scenario(f"{name}.yaml", ["coupling=continuous"] + sets))
     return runs
+
+
+def score_cells(vehicle: str, runs: dict[str, RunResult]) -> list[float] | None:
+    """|ln(ours/paper)| of each Table 2/3 cell of a vessel, SCORE_LEFT_OUT excluded; None if a run diverged."""
+    cells = []
+    for col in COLUMNS:
+        name = f"{vehicle}_{col}"
+        res = runs[name]
+        if not res.ok:
+            return None
+        for key in METRIC_KEYS:
+            if (name, key) not in SCORE_LEFT_OUT:
+                cells.append(abs(math.log(res.metrics[key] / IQV_TABLES[name][key])))
+    return cells
+
+
+def score(vehicles: tuple[str, ...], runs: dict[str, RunResult]) -> float | None:
+    """The mean |ln(ours/paper)| over the cells of the given vessels (pooled), None if a run diverged."""
+    cells: list[float] = []
+    for vehicle in vehicles:
+        found = score_cells(vehicle, runs)
+        if found is None:
+            return None
+        cells += found
+    return sum(cells) / len(cells)
+
+
+def _score_text(x: float | None) -> str:
+    return "diverged" if x is None else f"{x:.3f}"
+
+
+def left_out_text(vehicle: str) -> str:
+    out = [
+        f"{COLUMN_TITLES[name.removeprefix(vehicle + '_')]} {METRIC_LABELS[key][0]} {METRIC_LABELS[key][1]} = "
+        f"{IQV_TABLES[name][key]:g} ({why})"
+        for (name, key), why in SCORE_LEFT_OUT.items() if name.startswith(vehicle + "_")
+    ]
+    return "; ".join(out) if out else "none"
+
+
+def score_line(vehicle: str, runs: Runs) -> str:
+    n = len(COLUMNS) * len(METRIC_KEYS) - sum(1 for name, _ in SCORE_LEFT_OUT if name.startswith(vehicle + "_"))
+    return (
+        f"Score (mean |ln(ours/paper)| over {n} cells; left out: {left_out_text(vehicle)}): "
+        f"body frame **{_score_text(score((vehicle,), runs.continuous))}**, "
+        f"degrees reading **{_score_text(score((vehicle,), runs.degrees))}**."
+    )
 
 
 def _md(text: str) -> str:
@@ -75,8 +158,17 @@ def _ratio_cell(ours: float, paper: float) -> str:
     return f"{ratio:.2f}{mark}"
 
 
-def table_markdown(vehicle: str, runs: dict[str, RunResult]) -> str:
-    head = "| index | " + " | ".join(f"{COLUMN_TITLES[c]}: paper / ours / ratio" for c in COLUMNS) + " |"
+def _ours_cell(res: RunResult, key: str, paper: float) -> str:
+    if not res.ok:
+        return f"diverged at {res.diverged_at:.1f} s"
+    ours = res.metrics[key]
+    return f"{_fmt(ours)} ({_ratio_cell(ours, paper)})"
+
+
+def table_markdown(vehicle: str, runs: Runs) -> str:
+    """Table 2 or 3: paper / ours, body frame (ratio) / ours, degrees reading (ratio), per column."""
+    head = "| index | " + " | ".join(
+        f"{COLUMN_TITLES[c]}: paper / body (ratio) / degrees (ratio)" for c in COLUMNS) + " |"
     sep = "|---|" + "---|" * len(COLUMNS)
     lines = [head, sep]
     for key in METRIC_KEYS:
@@ -85,13 +177,74 @@ def table_markdown(vehicle: str, runs: dict[str, RunResult]) -> str:
         for col in COLUMNS:
             name = f"{vehicle}_{col}"
             paper = IQV_TABLES[name][key]
-            res = runs[name]
-            if not res.ok:
-                cells.append(f"{_fmt(paper)} / diverged at {res.diverged_at:.1f} s / -")
-                continue
-            ours = res.metrics[key]
-            cells.append(f"{_fmt(paper)} / {_fmt(ours)} / {_ratio_cell(ours, paper)}")
+            mark = " (not scored)" if (name, key) in SCORE_LEFT_OUT else ""
+            cells.append(f"{_fmt(paper)}{mark} / {_ours_cell(runs.continuous[name], key, paper)} / "
+                         f"{_ours_cell(runs.degrees[name], key, paper)}")
         lines.append(f"| {group} {_md(label)} ({unit}) | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def what_if_markdown(runs: Runs) -> str:
+    """SIRENE with the degrees reading and each WHAT_IFS setting: ours (ratio), per column."""
+    vehicle = WHAT_IF_VEHICLE
+    labels = list(WHAT_IFS)
+    head = "| index | " + " | ".join(
+        f"{COLUMN_TITLES[c]}: paper / " + " / ".join(labels) for c in COLUMNS) + " |"
+    lines = [head, "|---|" + "---|" * len(COLUMNS)]
+    for key in METRIC_KEYS:
+        group, label, unit = METRIC_LABELS[key]
+        cells = []
+        for col in COLUMNS:
+            name = f"{vehicle}_{col}"
+            paper = IQV_TABLES[name][key]
+            mark = " (not scored)" if (name, key) in SCORE_LEFT_OUT else ""
+            cells.append(f"{_fmt(paper)}{mark} / "
+                         + " / ".join(_ours_cell(runs.what_if[w][name], key, paper) for w in labels))
+        lines.append(f"| {group} {_md(label)} ({unit}) | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def consistency_markdown(runs: Runs) -> str:
+    """MIA(x_e)/MIA(x_E) - 1 and MIA(y_e)/MIA(y_E) - 1: paper / body frame / degrees reading, per scenario."""
+    lines = [
+        "| scenario | " + " | ".join(f"MIA({c}_e)/MIA({c}_E) - 1: paper / body / degrees" for c in ("x", "y")) + " |",
+        "|---|---|---|",
+    ]
+
+    def rel(m: dict[str, float], a: str, b: str) -> str:
+        return f"{m[a] / m[b] - 1.0:+.1%}"
+
+    for vehicle in VEHICLES:
+        for col in COLUMNS:
+            name = f"{vehicle}_{col}"
+            paper, body, deg = IQV_TABLES[name], runs.continuous[name], runs.degrees[name]
+            if not (body.ok and deg.ok):
+                lines.append(f"| {name} | a run diverged | - |")
+                continue
+            cells = [" / ".join(rel(m, f"MIA_{c}e", f"MIA_{c}E") for m in (paper, body.metrics, deg.metrics))
+                     for c in ("x", "y")]
+            lines.append(f"| {name} | {cells[0]} | {cells[1]} |")
+    return "\n".join(lines)
+
+
+def scores_markdown(runs: Runs) -> str:
+    """Score per reading and vessel (both = pooled cells), beside the addendum's independent figures."""
+    both = tuple(VEHICLES)
+    rows = [
+        ("body frame (the default)", "body", runs.continuous),
+        ("degrees in (17)-(18) (`error_rotation: heading_degrees`)", "degrees", runs.degrees),
+    ]
+    for label in WHAT_IFS:
+        rows.append((f"what-if: degrees + {VEHICLE_NAMES[WHAT_IF_VEHICLE]} {label}", label,
+                     {**runs.degrees, **runs.what_if[label]}))
+    lines = [
+        "| reading | SIRENE | Kambara | both | spec/interpretation.md (SIRENE / Kambara / both) |",
+        "|---|---|---|---|---|",
+    ]
+    for label, key, res in rows:
+        ref = " / ".join(f"{x:.3f}" for x in ADDENDUM_SCORES[key])
+        lines.append(f"| {label} | {_score_text(score(('sirene',), res))} | {_score_text(score(('kambara',), res))} "
+                     f"| {_score_text(score(both, res))} | {ref} |")
     return "\n".join(lines)
 
 
@@ -145,6 +298,55 @@ def outliers(runs: dict[str, RunResult]) -> list[str]:
     return found
 
 
+SCORE_INTRO = """\
+Score = the mean |ln(ours/paper)| over a vessel's cells of Tables 2-3 (11 indices x 4
+columns, continuous coupling): 0 is a perfect match, 0.1 a typical factor of about 1.1 either
+way. Both = the mean over the cells of the two vessels pooled. Left out: SIRENE linear, V. dist.
+MIA(u_e) = 9.4245, probably a typo (below), so SIRENE scores 43 cells and Kambara 44. The last
+column holds the independent implementation's figures quoted in spec/interpretation.md (addendum).
+The what-if rows change SIRENE only; their Kambara cells are the degrees reading's.
+"""
+
+
+def score_notes(runs: Runs) -> str:
+    """The notes under the score table (the what-if figure computed, not copied)."""
+    gamma_55_runs = {**runs.degrees, **runs.what_if["Gamma_2 by (55), Gamma_1 = 0.1"]}
+    gamma_55 = _score_text(score(("sirene",), gamma_55_runs))
+    return f"""\
+- The degrees reading evaluates (17)-(18) with theta = psi pi/180 where the model has radians
+  (psi wrapped to (-pi, pi] first), feeding both the kinematic laws (24)-(25) and the metrics,
+  with the derivatives of that rotation (theta' = r pi/180) in zeta_1d', zeta_3d'. It is a
+  likely defect of the paper's model, not a better controller: the body frame stays the default
+  and the physically correct reading. It only holds up while psi stays small (the paper's
+  paths keep |psi| < 0.5 rad): theta is then tiny, x_e ~ x_E and y_e ~ y_E, which (24)-(25)
+  tolerate there; on a circle the laws act on the wrong components, and the Kambara closed
+  loop on a 5 m circle diverges within 3 s with it (tests/test_controller.py).
+- Both readings give the addendum's scores to the 3 decimals shown.
+- The what-if "Gamma_2 by (55)" gives {gamma_55} for SIRENE here against the addendum's 0.210.
+  The bounds in (55) are not printed: this project's `bounds` modes take the parameter errors
+  as W/(1-W) x the nominal parameters, i.e. W x the true ones, the exact errors of the (1 - W)
+  model. With W x the nominal parameters (bounds 20 % smaller) the SIRENE score is 0.210, the
+  addendum's figure (tests/test_cli.py checks this). The beta_2 = 0.5 row agrees with the addendum.
+"""
+
+
+CONSISTENCY_INTRO = """\
+The paper's MIA(x_e) differs from its MIA(x_E) by 0.0-0.3 % and MIA(y_e) from MIA(y_E) by
+0.2-0.9 % in every column, even on the linear path where psi ~ 0.46 rad and the body-frame
+rotation (17) must mix x_E and y_E. The body frame gives several per cent to tens of per cent;
+the degrees reading gives the paper's sizes, mostly with the paper's sign.
+"""
+
+WHAT_IF_INTRO = """\
+SIRENE's cross-track and yaw cells (y_E, psi_e, y_e, r_e) come out about 2x the paper's with
+either reading. Each sliding loop N S' = f_tilde - Gamma tanh(gamma S), f_hat' = S/beta is a
+lightly damped oscillator, and those cells come down only with more damping of the yaw loop,
+settings the paper does not print. Both columns use the degrees reading and change SIRENE only:
+Gamma_2 by (55) with Gamma_1 = 0.1 constant (`controller.gains.gamma_mode: bounds_yaw`,
+delta_2 = 0.1 N m), and beta_2 = 0.5 instead of the 0.1 of (69). What-ifs, not defaults.
+Each cell: paper / ours (ratio) per what-if.
+"""
+
 NOTES = """\
 ## Interpretation choices (spec/interpretation.md)
 
@@ -155,6 +357,8 @@ NOTES = """\
   parameter, W = 0.2, so Y23_hat equals the true Y23 and the IQV decoupling is exact.
 - psi_d = atan2(y_d', x_d'); r_d and its derivative analytic (third derivative of
   the trajectory); zeta_1d_dot, zeta_3d_dot analytic from (19)-(21).
+- x_e, y_e by (17)-(18) rotated by psi (the body frame, `body`); the heading read in
+  degrees (`degrees`, `controller.error_rotation: heading_degrees`) is reported beside it.
 - sgn(S) replaced by tanh(10 S); Gamma_1 = Gamma_2 = 0.1 constant as in (69)/(70);
   adaptive laws f_hat' = S/beta.
 - **Departure from the text:** the integral states start at
@@ -185,7 +389,11 @@ NOTES = """\
 - The paper's SIRENE linear / variable MIA(u_e) = 9.4245 breaks the pattern of
   the other seven columns (5.39, 1.35, 1.36 ...) and is probably a typo.
 - The paper has MIA(x_E) = MIA(x_e) to within 1% in every column, even where
-  psi reaches ~0.46 rad and (17) must mix x_E and y_E; no reading reproduces that.
+  psi reaches ~0.46 rad and (17) must mix x_E and y_E; the body frame cannot give
+  that, the heading read in degrees in (17)-(18) does (above). With it, still off:
+  SIRENE cycloid MIA(x_E), x_e, u_e (about 0.6x), SIRENE linear MIAC tau_u (about
+  0.8x), SIRENE's cross-track and yaw cells (1.3x to 2.3x), Kambara linear MIA(r_e)
+  (0.35x).
 - Applying the real thrust limits in the plant without anti-windup lets the
   integral and adaptive states wind up while the command saturates; on the
   Kambara cycloid that ruins tracking or diverges (table above). The
@@ -244,16 +452,38 @@ def report_markdown(runs: Runs, comparison: Comparison | None = None) -> str:
         "# Reproduction of the paper's Tables 2, 3 and 4",
         "",
         "Generated by `iqv-reproduce` (`tools/ros-env iqv-reproduce`); do not edit by hand.",
-        "Ours = the continuous coupling (the paper's Simulink semantics). Ratio = ours / paper;",
+        "Ours = the continuous coupling (the paper's Simulink semantics), with (17)-(18) in the body",
+        "frame (`body`, the default) and with the heading read in degrees (`degrees`,",
+        "`controller.error_rotation: heading_degrees`, a paper-compatibility option). Ratio = ours / paper;",
         f"`*` marks a ratio outside [{RATIO_BAND[0]}, {RATIO_BAND[1]}].",
         "",
         "## Table 2: SIRENE",
         "",
-        table_markdown("sirene", runs.continuous),
+        table_markdown("sirene", runs),
+        "",
+        score_line("sirene", runs),
         "",
         "## Table 3: Kambara",
         "",
-        table_markdown("kambara", runs.continuous),
+        table_markdown("kambara", runs),
+        "",
+        score_line("kambara", runs),
+        "",
+        "## Scores",
+        "",
+        SCORE_INTRO,
+        scores_markdown(runs),
+        "",
+        score_notes(runs),
+        "## x_e against x_E: why the degrees reading",
+        "",
+        CONSISTENCY_INTRO,
+        consistency_markdown(runs),
+        "",
+        "## What-if: the SIRENE yaw loop (not the default)",
+        "",
+        WHAT_IF_INTRO,
+        what_if_markdown(runs),
         "",
         "## Sampled coupling (the ROS node set) against the continuous one",
         "",
@@ -267,7 +497,7 @@ def report_markdown(runs: Runs, comparison: Comparison | None = None) -> str:
         "",
         limits_markdown(runs),
         "",
-        "## Cells outside the band",
+        "## Cells outside the band (body frame)",
         "",
         *[f"- {line}" for line in outliers(runs.continuous)],
         "",
@@ -293,23 +523,14 @@ def report_markdown(runs: Runs, comparison: Comparison | None = None) -> str:
 
 def print_tables(runs: Runs) -> None:
     for vehicle in VEHICLES:
-        print(f"\n{'Table 2: SIRENE' if vehicle == 'sirene' else 'Table 3: Kambara'} (continuous coupling)")
-        header = f"{'index':<14}" + "".join(f"{COLUMN_TITLES[c]:>33}" for c in COLUMNS)
-        print(header)
-        print(f"{'':<14}" + "".join(f"{'paper':>11}{'ours':>11}{'ratio':>11}" for _ in COLUMNS))
-        for key in METRIC_KEYS:
-            group, label, _ = METRIC_LABELS[key]
-            row = f"{group + ' ' + label:<14}"
-            for col in COLUMNS:
-                name = f"{vehicle}_{col}"
-                paper = IQV_TABLES[name][key]
-                res = runs.continuous[name]
-                if res.ok:
-                    ours = res.metrics[key]
-                    row += f"{paper:>11.4g}{ours:>11.4g}{ours / paper:>11.2f}"
-                else:
-                    row += f"{paper:>11.4g}{'diverged':>11}{'-':>11}"
-            print(row)
+        title = "Table 2: SIRENE" if vehicle == "sirene" else "Table 3: Kambara"
+        print(f"\n{title} (continuous coupling): paper / body (ratio) / degrees (ratio)")
+        print(table_markdown(vehicle, runs))
+        print(score_line(vehicle, runs))
+    print("\nScores (mean |ln(ours/paper)|)")
+    print(scores_markdown(runs))
+    print(f"\nWhat-if, {VEHICLE_NAMES[WHAT_IF_VEHICLE]} with the degrees reading (not the default)")
+    print(what_if_markdown(runs))
 
 
 def main(argv: list[str] | None = None) -> int:
