@@ -121,7 +121,7 @@ def test_anti_windup_controller_never_commands_beyond_limits() -> None:
     [
         (["controller.gains.k_x=-1"], r"controller\.gains\.k_x: expected a number > 0"),
         (["controller.gains.kx=1"], r"controller\.gains\.kx: unknown key"),
-        (["dt=0"], r"\.dt: expected a number > 0"),
+        (["dt=0"], r"\.dt: expected a number >= 1e-06"),
         (["coupling=simulink"], r"\.coupling: expected one of sampled, continuous"),
         (["trajectory.type=spiral"], r"trajectory\.type: expected one of"),
         (["start_pose=[1, 2]"], r"start_pose: expected a list of 3 numbers"),
