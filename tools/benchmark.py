@@ -226,8 +226,101 @@ def recording_figures() -> None:
               f"{samples / eval_s:,.0f} samples/s")
 
 
+# ---------------------------------------------------------------------------
+# Who commands the vessel: a second process competing on wrench_cmd
+# ---------------------------------------------------------------------------
+INTRUDER_WRENCH = (77.0, -7.0)  # (tau_u N, tau_r N m) FRD: a value the controller never sends exactly
+
+
+def _intruder(mode: str, lead_steps: int, dt: float) -> None:
+    """Child process of intruder_figures: once the run is under way (odometry past t_0), answer every
+    odometry sample with INTRUDER_WRENCH, stamped as the sample (lockstep) or ``lead_steps`` ahead."""
+    import rclpy
+    import rclpy.executors
+    from geometry_msgs.msg import WrenchStamped
+    from nav_msgs.msg import Odometry
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    from iqv_vessel_sim.ros import conversions as conv
+
+    rclpy.init()
+    node = rclpy.create_node("intruder")
+    pubs: list = []  # created once the run is under way: the intruder joins a running node set
+    msg = conv.new_wrench("base_link")
+    lead = lead_steps * conv.seconds_to_ns(dt)
+
+    def on_odom(odom: Odometry) -> None:
+        ns = conv.stamp_ns(odom.header.stamp)
+        if ns <= 0:
+            return
+        if not pubs:
+            pubs.append(node.create_publisher(WrenchStamped, "wrench_cmd",
+                                              QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)))
+        pubs[0].publish(conv.fill_wrench(msg, ns + lead, "enu", *INTRUDER_WRENCH))
+
+    node.create_subscription(Odometry, "odom", on_odom, QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def intruder_figures() -> None:
+    """Steps whose applied wrench was the intruder's, in lockstep (answering each odometry sample) and in
+    real time (stamping 10 steps ahead), Kambara cycloid, 9 s."""
+    import signal
+    import subprocess
+    import tempfile
+
+    import numpy as np
+
+    try:
+        from iqv_metrics.experiments import experiment
+    except ImportError as exc:  # pragma: no cover - outside tools/ros-env
+        print(f"== intruder: skipped ({exc}; run inside tools/ros-env) ==")
+        return
+    name, duration, dt = "kambara_cycloid_var", 9.0, 0.03
+    for pacing, lead in (("lockstep", 0), ("realtime", 10)):
+        domain = experiment.pick_domain_id()
+        env = experiment.node_environment(domain)
+        child = subprocess.Popen(
+            [sys.executable, "-c", "import sys; sys.path.insert(0, sys.argv[1]); import benchmark; "
+             "benchmark._intruder(sys.argv[2], int(sys.argv[3]), float(sys.argv[4]))",
+             str(Path(__file__).resolve().parent), pacing, str(lead), str(dt)], env=env,
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            with tempfile.TemporaryDirectory(prefix="iqv-bench-intruder-") as tmp:
+                res = experiment.run_experiment(
+                    ROOT / "config" / "scenarios" / f"{name}.yaml", [f"duration={duration:g}", "plant_saturation=true"],
+                    Path(tmp), domain_id=domain, pacing=pacing, record=False, command_timeout=dt)
+        finally:
+            child.send_signal(signal.SIGINT)
+            try:
+                child.wait(10.0)
+            except subprocess.TimeoutExpired:
+                child.kill()
+                child.wait()
+        s = res.sim_stats
+        if res.series is None:
+            print(f"  {pacing}: no series (error={res.error}, problems={res.problems})")
+            continue
+        ser = res.series.series
+        tu, tr = np.asarray(ser["tau_u_applied"]), np.asarray(ser["tau_r_applied"])
+        won = int(np.sum((tu == INTRUDER_WRENCH[0]) & (tr == INTRUDER_WRENCH[1])))
+        zero = int(np.sum((tu == 0.0) & (tr == 0.0)))
+        print(f"== intruder on wrench_cmd, {pacing}" + (f", stamping {lead} steps ahead" if lead else
+              ", answering each odometry sample") + f": {name}, {duration:g} s ==")
+        print(f"  intruder won {won} of {len(tu)} steps; zero thrust in {zero}; simulator: "
+              + ", ".join(f"{k} {s[k]}" for k in ("steps", "refused_commands", "timeouts", "deadline_misses",
+                                                   "commander") if k in s)
+              + f"; tracking RMS_e {res.metrics.get('RMS_e', float('nan')):.3f} m")
+
+
 SECTIONS: dict[str, Callable[[], None]] = {"offline": offline_figures, "nodes": node_set_figures,
-                                         "recording": recording_figures}
+                                         "recording": recording_figures, "intruder": intruder_figures}
 
 
 def main(argv: list[str]) -> int:

@@ -10,11 +10,24 @@ step (RK3 by default) with the command held. Pacing:
 
 - ``lockstep``: after publishing t_k the node waits for the command stamped
   t_k, then integrates at once (deterministic, as fast as the loop allows).
-  No command within ``command_timeout`` (wall s): the last command is held,
-  the timeout counted and warned about (throttled).
+  No command within ``command_timeout`` (wall s): the step is integrated with
+  zero thrust (the failsafe), counted and logged; fresh commands resume.
 - ``realtime``: one step every dt / real_time_factor wall seconds; a command
-  stamped t_k (or later) that has arrived by then is applied, else the last
-  one is held and a deadline miss counted.
+  stamped t_k that has arrived by then is applied, else the last one is held
+  and a deadline miss counted; once the last accepted command is older than
+  ``command_timeout`` (sim s) the thrust is zero until a fresh one arrives.
+  A step that comes more than one period late slips the schedule (sim time
+  stays tied to steps, each integrated over dt: no catch-up burst); the
+  achieved factor is measured each diagnostics period and a factor below the
+  requested one by more than ``real_time_tolerance`` is a warning.
+
+Commands: the cheap checks (one commander, valid stamp on the grid) run on
+the serialised message before it is decoded; NaN/inf values are rejected and
+counted. Only one commander may act (``CommanderPolicy``: the graph of
+``wrench_cmd``, the matched-publisher count, the publication sequence
+numbers): while a second publisher or a second stream is seen, every command
+is refused, the thrust is zero and /diagnostics is at ERROR; the node
+recovers when one publisher is left. See docs/simulator.md.
 
 Both start with a handshake (``wait_for_controller``): t_0 is re-published
 until the first command answers it; those waits are not timeouts. With
@@ -23,29 +36,27 @@ once the command for t_n has arrived (and keeps spinning until SIGINT).
 """
 from __future__ import annotations
 
-import math
+import struct
 import time
 from typing import Any
 
-import rclpy.logging
 from rclpy.clock import Clock, ClockType
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from iqv_vessel_sim import frames
 from iqv_vessel_sim.ros import conversions as conv
-from iqv_vessel_sim.config_paths import resolve_config_file
 from iqv_vessel_sim.current import current_from_config
+from iqv_vessel_sim.sim.commander import CommanderPolicy, Endpoint
 from iqv_vessel_sim.sim.disturbances import disturbance_from_config
 from iqv_vessel_sim.sim.integrators import INTEGRATORS, get_integrator
-from iqv_vessel_sim.model import clamp_wrench, load_vessel
+from iqv_vessel_sim.model import clamp_wrench
 from iqv_vessel_sim.sim.plant import Plant, is_state_sane
 from iqv_vessel_sim.ros.node_support import (
     CLOCK_QOS, DIAGNOSTICS_QOS, data_qos, declare, declare_frame_parameters, declare_vessel_parameters,
@@ -55,6 +66,14 @@ from iqv_vessel_sim.validation import require_vector
 
 PACING_MODES = ("lockstep", "realtime")
 WARN_THROTTLE_S = 2.0
+NS_PER_S = 1_000_000_000
+
+def fully_qualified(namespace: str, name: str) -> str:
+    """'/ns/name' from the graph's fields; '' while the graph does not know the node yet."""
+    if name.startswith("_NODE_NAME_UNKNOWN_") or namespace.startswith("_NODE_NAMESPACE_UNKNOWN_"):
+        return ""
+    return ("" if namespace in ("", "/") else namespace.rstrip("/")) + "/" + name
+
 
 class VesselSimNode(Node):
     def __init__(self, **kwargs: Any) -> None:
@@ -89,9 +108,21 @@ class VesselSimNode(Node):
         self.rtf = declare(self, "real_time_factor", 1.0, "Sim seconds per wall second in realtime pacing.",
                            "1", read_only=True, minimum=1e-3, maximum=1e4)
         self.command_timeout = declare(self, "command_timeout", 1.0,
-                                       "Lockstep: wall time to wait for the command of a step before holding "
-                                       "the last one. Realtime: a command older than this (sim time) is "
-                                       "counted as a timeout (and held).", "s", minimum=1e-3, maximum=3600.0)
+                                       "Failsafe. Lockstep: wall time to wait for the command of a step before "
+                                       "integrating it with zero thrust. Realtime: once the last accepted "
+                                       "command is older than this (sim time), zero thrust until a fresh one.",
+                                       "s", minimum=1e-3, maximum=3600.0)
+        commander = declare(self, "commander", "",
+                            "Fully qualified name of the only node allowed to publish wrench_cmd (e.g. "
+                            "/iqv_controller); empty: whichever single publisher is on the topic.", read_only=True)
+        self.graph_period = declare(self, "graph_check_period", 0.1,
+                                    "Wall period of reading the publishers of wrench_cmd from the graph (the "
+                                    "matched-publisher count and sequence numbers are checked per message).",
+                                    "s", read_only=True, minimum=0.005, maximum=60.0)
+        self.rtf_tolerance = declare(self, "real_time_tolerance", 0.05,
+                                     "Realtime: warn (log and /diagnostics) when the factor achieved over a "
+                                     "diagnostics period is below real_time_factor * (1 - this).", "1",
+                                     read_only=True, minimum=0.0, maximum=1.0)
         self.wait_for_controller = declare(self, "wait_for_controller", True,
                                            "Start-up handshake: re-publish t_0 until a command answers it.",
                                            read_only=True)
@@ -147,7 +178,12 @@ class VesselSimNode(Node):
         self.stats = {
             "steps": 0, "timeouts": 0, "deadline_misses": 0, "rejected_commands": 0,
             "late_commands": 0, "unexpected_stamps": 0, "overruns": 0,
+            "refused_commands": 0, "contests": 0, "failsafe_steps": 0, "slipped_s": 0.0,
         }
+        self.failsafe = False  # zero thrust: no fresh command within command_timeout
+        self.policy = CommanderPolicy("wrench_cmd", commander)
+        self._recent_rtf: float | None = None  # factor achieved over the last diagnostics period
+        self._rtf_mark: tuple[float, int] | None = None  # (wall s, k) at the last diagnostics
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._last_warn: dict[str, float] = {}
         self._wall_start: float | None = None
@@ -163,7 +199,9 @@ class VesselSimNode(Node):
         self.pub_applied = self.create_publisher(WrenchStamped, "wrench_applied", data_qos(depth, transient_local=True),
                                                  event_callbacks=quiet)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS, event_callbacks=quiet)
-        self.sub_cmd = self.create_subscription(WrenchStamped, "wrench_cmd", self._on_command, data_qos(10))
+        # Raw: the cheap checks read the serialised stamp; only a command that passes them is decoded.
+        self.sub_cmd = self.create_subscription(WrenchStamped, "wrench_cmd", self._on_command, data_qos(10),
+                                                raw=True)
         self.odom_msg = conv.new_odometry(world_id, body_id)
         self.applied_msg = conv.new_wrench(body_id)
         self.clock_msg = ClockMsg()
@@ -180,6 +218,7 @@ class VesselSimNode(Node):
                                               clock=self._steady, autostart=self.started)
             self._rt_next = None
         self.diag_timer = self.create_timer(self.diag_period, self.publish_diagnostics, clock=self._steady)
+        self.graph_timer = self.create_timer(self.graph_period, self._check_graph, clock=self._steady)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.get_logger().info(
             f"vessel {self.vessel.name} from {self.vessel_path}, dt = {self.dt} s, pacing {self.pacing}"
@@ -200,11 +239,41 @@ class VesselSimNode(Node):
     def stamp(self) -> int:
         return self.k * self.dt_ns
 
-    def _warn(self, key: str, text: str) -> None:
+    def _warn(self, key: str, text: str, error: bool = False) -> None:
         now = time.monotonic()
         if now - self._last_warn.get(key, -1e9) >= WARN_THROTTLE_S:
             self._last_warn[key] = now
-            self.get_logger().warning(text)
+            if error:  # rclpy ties one severity to each logging call site
+                self.get_logger().error(text)
+            else:
+                self.get_logger().warning(text)
+
+    # -------------------------------------------------------------- commander
+    def _check_graph(self) -> None:
+        was = self.policy.contested
+        endpoints = [
+            Endpoint(fully_qualified(i.node_namespace, i.node_name), bytes(i.endpoint_gid))
+            for i in self.get_publishers_info_by_topic(self.sub_cmd.topic_name)
+        ]
+        for event in self.policy.observe_graph(endpoints):
+            if event != self.policy.reason:
+                self.get_logger().info(event)
+        self._after_policy(was)
+
+    def _after_policy(self, was_contested: bool) -> None:
+        if self.policy.contested and not was_contested:
+            self.stats["contests"] = self.policy.contests
+            self.cmd = (0.0, 0.0)  # refuse: zero thrust, as for a lost commander
+            self.have_cmd_k = False
+            self.get_logger().error(f"refusing every command on wrench_cmd, zero thrust: {self.policy.reason}")
+        elif was_contested and not self.policy.contested:
+            self.get_logger().info("one commander again: accepting commands")
+
+    def _engage_failsafe(self, why: str) -> None:
+        if not self.failsafe:
+            self.failsafe = True
+            self.get_logger().warning(f"failsafe: {why}: zero thrust until a fresh command")
+        self.cmd = (0.0, 0.0)
 
     def _publish_state(self, applied: WrenchStamped | None = None) -> None:
         """Odometry of t_k first (it starts the controller's work), then the wrench applied over the
@@ -235,6 +304,9 @@ class VesselSimNode(Node):
 
     def _advance(self) -> None:
         """Apply the held command over [t_k, t_k+1), integrate, publish t_k+1."""
+        if self.failsafe or self.policy.contested:
+            self.cmd = (0.0, 0.0)
+            self.stats["failsafe_steps"] += 1
         tau_u, tau_r = self._applied(*self.cmd)
         ns = self.stamp
         conv.fill_wrench(self.applied_msg, ns, self.convention, tau_u, tau_r)
@@ -263,44 +335,72 @@ class VesselSimNode(Node):
         self.get_logger().info(
             f"run complete at t = {self.t:.6g} s: " + ", ".join(f"{k} {v}" for k, v in self.run_stats().items())
         )
+        wall = self._wall_end - (self._wall_start or self._wall_end)
+        if self.pacing == "realtime" and wall > 0 and self.t / wall < self.rtf * (1.0 - self.rtf_tolerance):
+            self.get_logger().warning(f"real-time factor not kept: x{self.t / wall:.3g} achieved over the run, "
+                                      f"x{self.rtf:g} requested")
         self.publish_diagnostics()
 
     # ---------------------------------------------------------------- callbacks
-    def _on_command(self, msg: WrenchStamped) -> None:
-        try:
-            w = conv.decode_wrench(msg)
-        except ValueError as exc:
-            self.stats["rejected_commands"] += 1
-            self._warn("rejected", f"rejected command ({self.stats['rejected_commands']} so far): {exc}")
-            return
+    def _reject(self, why: str) -> None:
+        self.stats["rejected_commands"] += 1
+        self._warn("rejected", f"rejected command ({self.stats['rejected_commands']} so far): {why}")
+
+    def _on_command(self, data: bytes, info: dict[str, Any]) -> None:
+        """Cheap checks first (commander, stamp), on the serialised message; then decode and apply."""
         if self.done:
             return
+        seq = info.get("publication_sequence_number")
+        was = self.policy.contested
+        ok, _ = self.policy.admit(seq, self.sub_cmd.get_publisher_count())
+        if not ok and self.policy.commander is None and not self.policy.contested:
+            self._check_graph()  # the first command came before the first look at the graph
+            ok, _ = self.policy.admit(seq, self.sub_cmd.get_publisher_count())
+        self._after_policy(was)
+        if not ok:
+            self.stats["refused_commands"] += 1
+            self._warn("refused", f"refused command ({self.stats['refused_commands']} so far): "
+                                  f"{self.policy.reason or 'no commander on wrench_cmd yet'}", error=True)
+            return
+        # header.stamp right after the 4-byte CDR encapsulation header
+        if len(data) < 12:
+            self._reject("truncated message")
+            return
+        sec, nanosec = struct.unpack_from("<iI" if data[1] & 1 else ">iI", data, 4)
+        if sec < 0 or nanosec >= NS_PER_S:
+            self._reject(f"invalid stamp sec = {sec}, nanosec = {nanosec}")
+            return
+        stamp_ns = sec * NS_PER_S + nanosec
         ns = self.stamp
-        if w.stamp_ns == ns:
-            if self.have_cmd_k:
-                return  # a duplicate answer (e.g. to a re-published t_0)
-            if not self.started and self.pub_odom.get_subscription_count() < self.wait_subscribers:
-                self._warn("subscribers", f"waiting for {self.wait_subscribers} subscriber(s) of odom")
-                return  # answered again when t_0 is re-published
-            self.cmd = (w.tau_u, w.tau_r)
-            self.cmd_stamp = w.stamp_ns
-            self.have_cmd_k = True
-            if not self.started:
-                self.get_logger().info("controller answered t_0: starting")
-                self._begin()
-            if self.pacing == "lockstep":
-                self._advance()
-        elif w.stamp_ns < ns:
-            self.stats["late_commands"] += 1
-        else:
-            self.stats["unexpected_stamps"] += 1
-            if self.pacing == "realtime" and self.started:
-                # a controller stamping ahead of the grid: the newest command wins
-                self.cmd = (w.tau_u, w.tau_r)
-                self.cmd_stamp = w.stamp_ns
-                self.have_cmd_k = True
+        if stamp_ns != ns:
+            if stamp_ns < ns:
+                self.stats["late_commands"] += 1
             else:
-                self._warn("unexpected", f"command stamped {w.stamp_ns * 1e-9:.6f} s while at t = {self.t:.6f} s: ignored")
+                self.stats["unexpected_stamps"] += 1
+                self._warn("unexpected", f"command stamped {stamp_ns * 1e-9:.6f} s while at t = {self.t:.6f} s: "
+                                         "ignored (a command answers the odometry stamp)")
+            return
+        if self.have_cmd_k:
+            return  # a duplicate answer (e.g. to a re-published t_0)
+        try:
+            w = conv.decode_wrench(deserialize_message(data, WrenchStamped))
+        except Exception as exc:  # noqa: BLE001 - any undecodable command is rejected, never fatal
+            self._reject(str(exc))
+            return
+        if not self.started and self.pub_odom.get_subscription_count() < self.wait_subscribers:
+            self._warn("subscribers", f"waiting for {self.wait_subscribers} subscriber(s) of odom")
+            return  # answered again when t_0 is re-published
+        self.cmd = (w.tau_u, w.tau_r)
+        self.cmd_stamp = w.stamp_ns
+        self.have_cmd_k = True
+        if self.failsafe:
+            self.failsafe = False
+            self.get_logger().info(f"fresh command at t = {self.t:.4f} s: failsafe off, applying commands")
+        if not self.started:
+            self.get_logger().info("controller answered t_0: starting")
+            self._begin()
+        if self.pacing == "lockstep":
+            self._advance()
 
     def _on_watch(self) -> None:
         if self.done:
@@ -314,11 +414,9 @@ class VesselSimNode(Node):
             return
         if self.pacing == "lockstep" and not self.have_cmd_k and now - self._wait_since > self.command_timeout:
             self.stats["timeouts"] += 1
-            self._warn(
-                "timeout",
-                f"no command for t = {self.t:.4f} s within {self.command_timeout} s: holding the last command "
-                f"(tau_u = {self.cmd[0]:.4g} N, tau_r = {self.cmd[1]:.4g} N m); {self.stats['timeouts']} timeouts so far",
-            )
+            self._engage_failsafe(f"no command for t = {self.t:.4f} s within {self.command_timeout} s")
+            self._warn("timeout", f"no command for t = {self.t:.4f} s within {self.command_timeout} s: zero thrust; "
+                                  f"{self.stats['timeouts']} timeouts so far")
             self._advance()
 
     def _on_rt_tick(self) -> None:
@@ -332,17 +430,23 @@ class VesselSimNode(Node):
         if late < 0.0:
             return  # not due yet
         if late > period:
-            self.stats["overruns"] += 1  # this step came more than a period late
-            if late > 5.0 * period:
-                self._rt_next = now  # far behind (a stall): resume the schedule from now, no burst
+            # More than a period late: slip the schedule instead of catching up with a burst of steps
+            # that no controller could answer. Sim time stays k dt (each step integrates dt); the
+            # achieved factor drops and is reported.
+            self.stats["overruns"] += 1
+            self.stats["slipped_s"] += late
+            self._rt_next = now
         self._rt_next += period
         if not self.have_cmd_k:
             self.stats["deadline_misses"] += 1
-            self._warn("deadline", f"no command for t = {self.t:.4f} s by its deadline: holding the last one "
-                                   f"({self.stats['deadline_misses']} misses so far)")
-            if self.cmd_stamp >= 0 and self.stamp - self.cmd_stamp > conv.seconds_to_ns(self.command_timeout):
+            age_ns = self.stamp - self.cmd_stamp if self.cmd_stamp >= 0 else self.stamp
+            if age_ns > conv.seconds_to_ns(self.command_timeout):
                 self.stats["timeouts"] += 1
-                self._warn("rt_timeout", f"no command for {(self.stamp - self.cmd_stamp) * 1e-9:.3f} s")
+                self._engage_failsafe(f"no fresh command for {age_ns * 1e-9:.3f} s (command_timeout "
+                                      f"{self.command_timeout} s)")
+            else:
+                self._warn("deadline", f"no command for t = {self.t:.4f} s by its deadline: holding the last one "
+                                       f"({self.stats['deadline_misses']} misses so far)")
         self._advance()
 
     def _on_set_parameters(self, params: list[Any]) -> SetParametersResult:
@@ -360,6 +464,12 @@ class VesselSimNode(Node):
         out["t"] = f"{self.t:.9f}"
         out["done"] = self.done
         out["started"] = self.started
+        out["slipped_s"] = f"{self.stats['slipped_s']:.6f}"
+        out["failsafe"] = self.failsafe
+        out["contested"] = self.policy.contested
+        out["commander"] = self.policy.commander.node if self.policy.commander is not None else ""
+        if self._recent_rtf is not None:
+            out["recent_real_time_factor"] = f"{self._recent_rtf:.4f}"
         if self.diverged_at is not None:
             out["diverged_at"] = self.diverged_at
         if self._wall_start is not None:
@@ -370,11 +480,37 @@ class VesselSimNode(Node):
                 out["real_time_factor"] = f"{self.t / wall:.4f}"
         return out
 
+    def _measure_rtf(self) -> None:
+        """The factor achieved since the last diagnostics (realtime pacing), warned about when not kept."""
+        now = time.monotonic()
+        if self.pacing != "realtime" or not self.started:
+            return
+        if self._rtf_mark is not None and not self.done:
+            wall = now - self._rtf_mark[0]
+            if wall > 0:
+                self._recent_rtf = (self.k - self._rtf_mark[1]) * self.dt / wall
+                if self._recent_rtf < self.rtf * (1.0 - self.rtf_tolerance):
+                    self._warn("rtf", f"real-time factor not kept: x{self._recent_rtf:.3g} achieved over the last "
+                                      f"{wall:.2f} s, x{self.rtf:g} requested ({self.stats['deadline_misses']} deadline "
+                                      f"misses, {self.stats['slipped_s']:.3f} s slipped so far)")
+        self._rtf_mark = (now, self.k)
+
+    def _rtf_kept(self) -> bool:
+        return self._recent_rtf is None or self._recent_rtf >= self.rtf * (1.0 - self.rtf_tolerance)
+
     def publish_diagnostics(self) -> None:
-        level = conv.DIAG_ERROR if self.diverged_at is not None else (
-            conv.DIAG_WARN if self.stats["timeouts"] or self.stats["deadline_misses"] else conv.DIAG_OK)
-        msg = "diverged" if self.diverged_at is not None else ("done" if self.done else (
-            "running" if self.started else "waiting for controller"))
+        self._measure_rtf()
+        if self.diverged_at is not None:
+            level, msg = conv.DIAG_ERROR, "diverged"
+        elif self.policy.contested:
+            level, msg = conv.DIAG_ERROR, f"refusing commands: {self.policy.reason}"
+        elif self.failsafe:
+            level, msg = conv.DIAG_WARN, "failsafe: no fresh command, zero thrust"
+        elif self.pacing == "realtime" and self.started and not self.done and not self._rtf_kept():
+            level, msg = conv.DIAG_WARN, f"real-time factor x{self._recent_rtf:.3g} below the requested x{self.rtf:g}"
+        else:
+            level = conv.DIAG_WARN if self.stats["timeouts"] or self.stats["deadline_misses"] else conv.DIAG_OK
+            msg = "done" if self.done else ("running" if self.started else "waiting for controller")
         self.pub_diag.publish(conv.make_diagnostics(
             self.stamp, f"{self.get_fully_qualified_name()}", self.vessel.name, level, msg, self.run_stats()))
 
