@@ -1,5 +1,5 @@
-"""Killing the controller mid-run (SIGKILL, a crash): the simulator times out per design, holds
-the last command and says so; a restarted controller resumes control; nothing crashes."""
+"""Killing the controller mid-run (SIGKILL, a crash): the simulator times out per design, goes to
+zero thrust (its failsafe) and says so; a restarted controller resumes control; nothing crashes."""
 from __future__ import annotations
 
 import shutil
@@ -40,7 +40,7 @@ def test_kill_and_restart_the_controller(tmp_path):
         stats = wait_for(
             lambda: (d := rec.diagnostics_of("vessel_sim")) and int(d.get("timeouts", "0")) >= 3 and d,
             30.0, "three lockstep timeouts in the simulator's /diagnostics")
-        assert "no command for t" in log_text(sim) and "holding the last command" in log_text(sim)
+        assert "no command for t" in log_text(sim) and "zero thrust" in log_text(sim)
         during = rec.last_ns["odom"]
         elapsed = time.monotonic() - killed_wall
         assert during > killed_at, "the simulator must keep advancing on its timeouts"
