@@ -1,5 +1,10 @@
 """Killing the controller mid-run (SIGKILL, a crash): the simulator times out per design, goes to
-zero thrust (its failsafe) and says so; a restarted controller resumes control; nothing crashes."""
+zero thrust (its failsafe) and says so; a restarted controller resumes control; nothing crashes.
+
+Until DDS drops the killed controller's endpoint (its participant lease) the
+restarted one is a second publisher on wrench_cmd, and the simulator refuses
+both (one commander only). The lease is shortened to 2 s here with a Fast DDS
+profile (docs/simulator.md); Fast DDS's default is 20 s."""
 from __future__ import annotations
 
 import shutil
@@ -15,7 +20,22 @@ from iqv_metrics.experiments.scenario import load_scenario_dict, scenario_from_d
 from e2e_util import SCENARIOS
 
 
-def test_kill_and_restart_the_controller(tmp_path):
+LEASE_PROFILE = """<?xml version="1.0" encoding="UTF-8"?>
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <participant profile_name="short_lease" is_default_profile="true">
+    <rtps><builtin><discovery_config>
+      <leaseDuration><sec>2</sec></leaseDuration>
+      <leaseAnnouncement><sec>0</sec><nanosec>500000000</nanosec></leaseAnnouncement>
+    </discovery_config></builtin></rtps>
+  </participant>
+</profiles>
+"""
+
+
+def test_kill_and_restart_the_controller(tmp_path, monkeypatch):
+    profile = tmp_path / "short_lease.xml"
+    profile.write_text(LEASE_PROFILE)
+    monkeypatch.setenv("FASTRTPS_DEFAULT_PROFILES_FILE", str(profile))
     data, base = load_scenario_dict(SCENARIOS / "kambara_cycloid_var.yaml", ["duration=60"])
     sc = scenario_from_dict(data, base)
     exp = experiment.Experiment(
@@ -49,6 +69,10 @@ def test_kill_and_restart_the_controller(tmp_path):
         assert sim.alive() and traj.alive()
         # restart: control resumes, at full lockstep speed again
         second = exp.start("controller")
+        # one commander again once the killed controller's endpoint is gone (lease 2 s)
+        resumed = wait_for(lambda: (d := rec.diagnostics_of("vessel_sim")) and d.get("commander") == "/iqv_controller"
+                           and d.get("contested") == "False" and d.get("failsafe") == "False"
+                           and rec.last_ns["odom"] > during + 10 * dt_ns and d, 60.0, "the restarted commander")
         end_ns = sc.steps * dt_ns
         wait_for(lambda: rec.last_ns["internals"] >= end_ns, 120.0, "the end of the run after the restart")
         timeouts_end = int(wait_for(lambda: rec.diagnostics_of("vessel_sim").get("done") == "True"
@@ -57,7 +81,7 @@ def test_kill_and_restart_the_controller(tmp_path):
         series = rec.series()
         after = [ns for ns in series.stamps_ns if ns > during]
         assert len(after) > 1000 and after[-1] == end_ns
-        assert timeouts_end < int(stats["timeouts"]) + 40, (stats, timeouts_end)
+        assert timeouts_end < int(resumed["timeouts"]) + 40, (resumed, timeouts_end)
         ctrl_log = log_text(second)
         assert "IQV controller" in ctrl_log
     finally:
