@@ -15,6 +15,11 @@ the current time; a new one is sent when the clock has moved
 ``publish_every`` samples past the previous window's start (and at start-up,
 and when time jumps back). The clock is /clock under use_sim_time (read
 directly, every message), else the system clock checked every sample period.
+
+No message stops the node: a /clock message with an invalid stamp (sec < 0,
+nanosec >= 1e9) is rejected by the guarded time source, and a time whose
+window would end past the largest ROS stamp (2^31 - 1 s) is rejected here;
+both are counted (``rejected_clock``) and warned about (throttled).
 """
 from __future__ import annotations
 
@@ -26,10 +31,10 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from nav_msgs.msg import Path
-from rosgraph_msgs.msg import Clock as ClockMsg
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from iqv_vessel_sim.ros import conversions as conv
+from iqv_vessel_sim.ros.clock_guard import install_guarded_time_source
 from iqv_vessel_sim.ros.node_support import declare, declare_frame_parameters, parameter_error, run_node, yaml_block
 
 from iqv_trajectory.reference import Reference, ReferenceGenerator
@@ -38,6 +43,8 @@ from iqv_trajectory.trajectories import trajectory_from_config
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
 CLOCK_SUB_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
+MAX_STAMP_NS = (2**31 - 1) * conv.NS_PER_S  # builtin_interfaces/Time.sec is an int32
+WARN_THROTTLE_S = 2.0
 
 
 def point_from_reference(stamp_ns: int, ref: Reference) -> conv.ReferencePoint:
@@ -48,6 +55,8 @@ def point_from_reference(stamp_ns: int, ref: Reference) -> conv.ReferencePoint:
 class TrajectoryNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("trajectory", **kwargs)
+        self._time_guard = install_guarded_time_source(self)
+        self._rejected_times = 0
         text = declare(self, "trajectory", "{type: cycloid}",
                        "The trajectory as a YAML mapping string, the scenario's 'trajectory' block: type "
                        "(linear | cycloid | circle | figure_eight) and its parameters, NED, SI units.",
@@ -126,11 +135,26 @@ class TrajectoryNode(Node):
             self.pub_path.publish(conv.encode_path(points, self.convention, self.world_id))
         self._window_start = k
 
+    @property
+    def rejected_clock(self) -> int:
+        """/clock messages and times rejected so far."""
+        return self._time_guard.rejected + self._rejected_times
+
+    def run_stats(self) -> dict[str, Any]:
+        """Logged by run_node on the way out."""
+        return {"window_start": self._window_start, "rejected_clock": self.rejected_clock}
+
     def _on_time(self, ns: int) -> None:
         rel = ns - self.start_ns
         if rel < 0:
             return
         k = rel // self.dt_ns
+        if self.start_ns + (k + self.preview) * self.dt_ns > MAX_STAMP_NS:
+            self._rejected_times += 1
+            self.get_logger().warning(
+                f"rejected time {ns * 1e-9:.9g} s: its window would end past the largest ROS stamp; "
+                f"{self.rejected_clock} rejected so far", throttle_duration_sec=WARN_THROTTLE_S)
+            return
         if self._window_start is None or k >= self._window_start + self.every or k < self._window_start:
             if self._window_start is not None and k < self._window_start:
                 self.get_logger().info(f"time went back to {ns * 1e-9:.6f} s: restarting the window")
@@ -145,7 +169,12 @@ class TrajectoryNode(Node):
         self._next_j = 0
 
     def _on_jump(self, _jump: Any) -> None:
-        self._on_time(self.get_clock().now().nanoseconds)
+        try:
+            self._on_time(self.get_clock().now().nanoseconds)
+        except Exception as exc:  # noqa: BLE001 - a bad clock value must not stop the node
+            self._rejected_times += 1
+            self.get_logger().error(
+                f"could not publish the window for the new time: {exc!r}", throttle_duration_sec=WARN_THROTTLE_S)
 
     def _on_timer(self) -> None:
         self._on_time(self.get_clock().now().nanoseconds)

@@ -1,0 +1,52 @@
+"""trajectory_node over real DDS: no /clock message stops it (negative, out-of-range, far-future)."""
+from __future__ import annotations
+
+import time
+
+from node_harness import Probe, fresh_domain, log_text, start, stop, wait_for
+
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from trajectory_msgs.msg import MultiDOFJointTrajectory  # noqa: E402
+
+from iqv_vessel_sim.ros import conversions as conv  # noqa: E402
+
+DT_NS = 30_000_000
+
+
+def test_bad_clock_messages_are_rejected_and_the_node_goes_on(tmp_path):
+    domain = fresh_domain()
+    proc = start("trajectory", {"use_sim_time": True, "sample_period": 0.03, "preview_samples": 20,
+                                "publish_every": 10, "back_samples": 2}, tmp_path, domain)
+    probe = Probe(domain)
+    try:
+        refs = probe.listen("reference", MultiDOFJointTrajectory,
+                            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                                       durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        clock = probe.publisher("/clock", Clock)
+        wait_for(lambda: refs, 30.0, "the first window")
+        wait_for(lambda: probe.node.count_subscribers("/clock") >= 1, 10.0, "the /clock subscription")
+        time.sleep(0.3)
+
+        def send(sec: int, nanosec: int) -> None:
+            msg = Clock()
+            msg.clock.sec, msg.clock.nanosec = sec, nanosec
+            clock.publish(msg)
+            time.sleep(0.15)  # /clock is keep-last 1 at the node: one message at a time
+
+        send(-1, 0)  # killed the node before
+        send(0, 2_000_000_000)
+        send(2**31 - 1, 999_999_999)  # its window would end past the largest stamp
+        assert proc.alive(), log_text(proc)
+        send(1, 0)  # a good time: k = 33, a new window from sample 31
+        w = wait_for(lambda: [m for m in list(refs) if conv.stamp_ns(m.header.stamp) == 31 * DT_NS], 5.0,
+                     "the window for t = 1 s")
+        assert len(w[0].points) == 20
+        text = log_text(proc)
+        assert "rejected /clock message with sec = -1" in text, text  # the next one is throttled, counted
+        assert "past the largest ROS stamp" in text, text
+    finally:
+        probe.close()
+        code = stop(proc)
+    assert code == 0, log_text(proc)
+    assert "rejected_clock 3" in log_text(proc)
