@@ -1,4 +1,5 @@
-"""A real-time-paced run (20 s at factor 1.0) through separate processes.
+"""Real-time-paced runs through separate processes: 20 s at factor 1.0 holding the last command on a
+missed deadline (a real vessel's timing), and x10 waiting for each step's command.
 
 Stated tolerance: with the command held over each step, a step whose command
 arrived in time is exactly the lockstep step, so a run without deadline
@@ -16,7 +17,8 @@ TRACKING = ("MIA_xE", "MIA_yE", "MIA_psie", "MIA_xe", "MIA_ye", "RMS_e")
 
 
 def test_real_time_run_tracks_like_the_offline_run(tmp_path, record_property):
-    res = run_nodes("kambara_cycloid_var", tmp_path, SETS, pacing="realtime", real_time_factor=1.0)
+    res = run_nodes("kambara_cycloid_var", tmp_path, SETS, pacing="realtime", real_time_factor=1.0,
+                    param_overrides={"sim": {"real_time_deadline": "hold"}})
     assert res.ok, describe(res)
     s = res.sim_stats
     misses = int(s["deadline_misses"])
@@ -31,3 +33,19 @@ def test_real_time_run_tracks_like_the_offline_run(tmp_path, record_property):
     assert worst <= 0.02, (key, res.metrics[key], offline[key], misses)
     if misses == 0:
         assert max_rel_diff(res.metrics, offline)[0] <= 1e-9
+
+
+def test_fast_real_time_waits_for_commands_and_equals_the_offline_run(tmp_path):
+    """x10 (a step every 3 ms): a step whose command is late waits for it, so the plant never runs a step
+    without its command; the run equals the offline sampled run and the achieved factor is reported."""
+    sets = ["duration=10"]
+    res = run_nodes("kambara_cycloid_var", tmp_path, sets, pacing="realtime", real_time_factor=10.0,
+                    param_overrides={"sim": {"diagnostics_period": 0.2}})
+    assert res.ok, describe(res)
+    s = res.sim_stats
+    print(f"x10 (wait): factor {s['real_time_factor']}, deadline misses {s['deadline_misses']}, "
+          f"slipped {s['slipped_s']} s")
+    assert 0.0 < float(s["real_time_factor"]) <= 10.0 * 1.01, s
+    assert int(s["timeouts"]) == 0 and int(s["failsafe_steps"]) == 0, s
+    worst, key = max_rel_diff(res.metrics, offline_metrics("kambara_cycloid_var", sets))
+    assert worst <= 1e-9, key

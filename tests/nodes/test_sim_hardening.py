@@ -13,6 +13,8 @@ import math
 import threading
 import time
 
+import pytest
+
 from node_harness import Probe, fresh_domain, log_text, start, stop, wait_for
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
@@ -111,8 +113,9 @@ def test_lockstep_failsafe_zero_thrust_then_resumes(tmp_path):
         stopped(proc)
 
 
-def test_realtime_failsafe_zero_thrust_then_resumes(tmp_path):
-    proc, domain = run_sim(tmp_path, pacing="realtime", command_timeout=0.15)
+@pytest.mark.parametrize("deadline", ["hold", "wait"])
+def test_realtime_failsafe_zero_thrust_then_resumes(tmp_path, deadline):
+    proc, domain = run_sim(tmp_path, pacing="realtime", command_timeout=0.15, real_time_deadline=deadline)
     probe = Probe(domain)
     try:
         c = Commander(probe)

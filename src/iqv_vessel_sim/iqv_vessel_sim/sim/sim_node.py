@@ -12,10 +12,13 @@ step (RK3 by default) with the command held. Pacing:
   t_k, then integrates at once (deterministic, as fast as the loop allows).
   No command within ``command_timeout`` (wall s): the step is integrated with
   zero thrust (the failsafe), counted and logged; fresh commands resume.
-- ``realtime``: one step every dt / real_time_factor wall seconds; a command
-  stamped t_k that has arrived by then is applied, else the last one is held
-  and a deadline miss counted; once the last accepted command is older than
-  ``command_timeout`` (sim s) the thrust is zero until a fresh one arrives.
+- ``realtime``: one step every dt / real_time_factor wall seconds at most; a
+  command stamped t_k that has arrived by then is applied. Else a deadline
+  miss is counted and, with ``real_time_deadline: wait`` (default), the step
+  waits for its command (up to ``command_timeout`` wall s, then zero thrust):
+  the run equals lockstep at a factor <= the requested one; with ``hold`` the
+  step goes on time with the last command, and once the last accepted command
+  is older than ``command_timeout`` (sim s) the thrust is zero.
   A step that comes more than one period late slips the schedule (sim time
   stays tied to steps, each integrated over dt: no catch-up burst); the
   achieved factor is measured each diagnostics period and a factor below the
@@ -107,10 +110,20 @@ class VesselSimNode(Node):
                               read_only=True, choices=PACING_MODES)
         self.rtf = declare(self, "real_time_factor", 1.0, "Sim seconds per wall second in realtime pacing.",
                            "1", read_only=True, minimum=1e-3, maximum=1e4)
+        deadline = declare(self, "real_time_deadline", "wait",
+                           "Realtime: what a step does when its command has not arrived by its deadline. wait: "
+                           "wait for the command (up to command_timeout wall s), slipping the schedule: the run "
+                           "equals lockstep, the factor is at most the requested one and the achieved factor is "
+                           "reported; hold: step on time with the last command (a real vessel's timing: a "
+                           "deadline miss, and a late command is dropped).", read_only=True,
+                           choices=("wait", "hold"))
+        self.rt_wait = deadline == "wait"
+        self._miss_counted = False
         self.command_timeout = declare(self, "command_timeout", 1.0,
-                                       "Failsafe. Lockstep: wall time to wait for the command of a step before "
-                                       "integrating it with zero thrust. Realtime: once the last accepted "
-                                       "command is older than this (sim time), zero thrust until a fresh one.",
+                                       "Failsafe. Lockstep (and realtime with real_time_deadline wait): wall time "
+                                       "to wait for the command of a step before integrating it with zero thrust. "
+                                       "Realtime (hold): once the last accepted command is older than this (sim "
+                                       "time), zero thrust until a fresh one.",
                                        "s", minimum=1e-3, maximum=3600.0)
         commander = declare(self, "commander", "",
                             "Fully qualified name of the only node allowed to publish wrench_cmd (e.g. "
@@ -401,6 +414,10 @@ class VesselSimNode(Node):
             self._begin()
         if self.pacing == "lockstep":
             self._advance()
+        elif self.rt_wait and self._rt_next is not None:
+            now = time.monotonic()
+            if now >= self._rt_next:  # the step was due and waited for this command
+                self._rt_step(now, now - self._rt_next)
 
     def _on_watch(self) -> None:
         if self.done:
@@ -423,12 +440,35 @@ class VesselSimNode(Node):
         if self.done or not self.started:
             return
         now = time.monotonic()
-        period = self.dt / self.rtf
         if self._rt_next is None:
             self._rt_next = now
         late = now - self._rt_next
         if late < 0.0:
             return  # not due yet
+        if not self.have_cmd_k:
+            if not self._miss_counted:
+                self._miss_counted = True
+                self.stats["deadline_misses"] += 1
+            if self.rt_wait:
+                if late <= self.command_timeout:
+                    return  # wait for this step's command: sim time stays with the steps, the factor drops
+                self.stats["timeouts"] += 1
+                self._engage_failsafe(f"no command for t = {self.t:.4f} s within {self.command_timeout} s of its "
+                                      "deadline")
+            else:
+                age_ns = self.stamp - self.cmd_stamp if self.cmd_stamp >= 0 else self.stamp
+                if age_ns > conv.seconds_to_ns(self.command_timeout):
+                    self.stats["timeouts"] += 1
+                    self._engage_failsafe(f"no fresh command for {age_ns * 1e-9:.3f} s (command_timeout "
+                                          f"{self.command_timeout} s)")
+                else:
+                    self._warn("deadline", f"no command for t = {self.t:.4f} s by its deadline: holding the last "
+                                           f"one ({self.stats['deadline_misses']} misses so far)")
+        self._rt_step(now, late)
+
+    def _rt_step(self, now: float, late: float) -> None:
+        """Integrate the due step and schedule the next one."""
+        period = self.dt / self.rtf
         if late > period:
             # More than a period late: slip the schedule instead of catching up with a burst of steps
             # that no controller could answer. Sim time stays k dt (each step integrates dt); the
@@ -437,16 +477,7 @@ class VesselSimNode(Node):
             self.stats["slipped_s"] += late
             self._rt_next = now
         self._rt_next += period
-        if not self.have_cmd_k:
-            self.stats["deadline_misses"] += 1
-            age_ns = self.stamp - self.cmd_stamp if self.cmd_stamp >= 0 else self.stamp
-            if age_ns > conv.seconds_to_ns(self.command_timeout):
-                self.stats["timeouts"] += 1
-                self._engage_failsafe(f"no fresh command for {age_ns * 1e-9:.3f} s (command_timeout "
-                                      f"{self.command_timeout} s)")
-            else:
-                self._warn("deadline", f"no command for t = {self.t:.4f} s by its deadline: holding the last one "
-                                       f"({self.stats['deadline_misses']} misses so far)")
+        self._miss_counted = False
         self._advance()
 
     def _on_set_parameters(self, params: list[Any]) -> SetParametersResult:
