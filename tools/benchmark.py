@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Benchmarks: prints figures, asserts nothing (run with `make bench`).
 
-    python tools/benchmark.py [SECTION ...]     # sections: offline, nodes, recording
+    python tools/benchmark.py [SECTION ...]     # sections: offline, nodes, recording, intruder, flood
 
 Each section is one function below; it prints its own figures. Timings are
 best-of-N wall-clock on this machine, so compare ratios rather than absolutes
@@ -319,8 +319,112 @@ def intruder_figures() -> None:
               + f"; tracking RMS_e {res.metrics.get('RMS_e', float('nan')):.3f} m")
 
 
+# ---------------------------------------------------------------------------
+# Flood: bad messages at ~20 k msg/s on the node set's inputs
+# ---------------------------------------------------------------------------
+def _flooder(topic: str, rate: float, seconds: float) -> None:
+    """Child process of flood_figures: publish bad messages on ``topic`` at ``rate`` msg/s for ``seconds``
+    (odom: NaN, stale and far-future stamps in turn; wrench_cmd: stale and future stamps, NaN; /clock:
+    negative stamps), reliable keep-last 10 (a reliable reader only matches a reliable writer)."""
+    import math
+
+    import rclpy
+    from geometry_msgs.msg import WrenchStamped
+    from nav_msgs.msg import Odometry
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+
+    from iqv_vessel_sim.ros import conversions as conv
+
+    rclpy.init()
+    node = rclpy.create_node("flooder")
+    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    if topic == "odom":
+        msgs = []
+        for x, ns in ((math.nan, 10**9), (0.0, 0), (0.0, 10**18)):
+            m = conv.new_odometry("odom", "base_link")
+            conv.fill_odometry(m, ns, "enu", 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+            m.pose.pose.position.x = x
+            msgs.append(m)
+        pub = node.create_publisher(Odometry, topic, qos)
+    elif topic == "wrench_cmd":
+        msgs = [conv.fill_wrench(conv.new_wrench("base_link"), ns, "enu", tu, 0.0)
+                for ns, tu in ((0, 1.0), (10**18, 1.0), (30_000_000, math.nan))]
+        pub = node.create_publisher(WrenchStamped, topic, qos)
+    else:
+        m = Clock()
+        m.clock.sec = -1
+        msgs = [m]
+        pub = node.create_publisher(Clock, topic, qos)
+    batch = max(1, int(rate / 500))
+    t0 = time.perf_counter()
+    k = 0
+    while time.perf_counter() - t0 < seconds:
+        for _ in range(batch):
+            pub.publish(msgs[k % len(msgs)])
+            k += 1
+        ahead = t0 + k / rate - time.perf_counter()
+        if ahead > 0:
+            time.sleep(ahead)
+    print(f"flooded {k} {time.perf_counter() - t0:.3f}", flush=True)
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def flood_figures() -> None:
+    """Lockstep steps/s of the node set (Kambara cycloid, 30 s = 1,000 steps) with no flood, then with a
+    second process flooding one input at ~20 k msg/s with bad messages; printed, not asserted."""
+    import signal
+    import subprocess
+    import tempfile
+
+    try:
+        from iqv_metrics.experiments import experiment
+    except ImportError as exc:  # pragma: no cover - outside tools/ros-env
+        print(f"== flood: skipped ({exc}; run inside tools/ros-env) ==")
+        return
+    name, rate = "kambara_cycloid_var", 20000.0
+    print(f"== flood: lockstep through separate processes, {name}, 30 s (1,000 steps), a flooder at "
+          f"{rate:,.0f} msg/s ==")
+    for topic in (None, "odom", "/clock", "wrench_cmd"):
+        domain = experiment.pick_domain_id()
+        env = experiment.node_environment(domain)
+        child = None
+        if topic is not None:
+            child = subprocess.Popen(
+                [sys.executable, "-c", "import sys; sys.path.insert(0, sys.argv[1]); import benchmark; "
+                 "benchmark._flooder(sys.argv[2], float(sys.argv[3]), float(sys.argv[4]))",
+                 str(Path(__file__).resolve().parent), topic, str(rate), "120"], env=env,
+                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+            time.sleep(1.0)
+        try:
+            with tempfile.TemporaryDirectory(prefix="iqv-bench-flood-") as tmp:
+                res = experiment.run_experiment(
+                    ROOT / "config" / "scenarios" / f"{name}.yaml", ["duration=30"], Path(tmp), domain_id=domain,
+                    record=False, command_timeout=0.1)
+        finally:
+            sent = ""
+            if child is not None:
+                child.send_signal(signal.SIGINT)
+                try:
+                    out, _ = child.communicate(timeout=10.0)
+                except subprocess.TimeoutExpired:
+                    child.kill()
+                    out, _ = child.communicate()
+                sent = out.strip()
+        s, c = res.sim_stats, res.controller_stats
+        label = "no flood" if topic is None else f"flood on {topic}"
+        print(f"  {label:<20} ok={res.ok}: {s.get('steps_per_s', '?')} steps/s, steps {s.get('steps')}, "
+              f"sim timeouts {s.get('timeouts')}, refused {s.get('refused_commands')}, rejected "
+              f"{s.get('rejected_commands')}; controller rejected_inputs {c.get('rejected_inputs')}, "
+              f"p99 {c.get('latency_p99_us')} us" + (f" ({sent})" if sent else ""))
+    print("  (a flood on wrench_cmd is a second publisher there: the simulator refuses every command and "
+          "steps on its failsafe, one step per command_timeout = 0.1 s)")
+
+
 SECTIONS: dict[str, Callable[[], None]] = {"offline": offline_figures, "nodes": node_set_figures,
-                                         "recording": recording_figures, "intruder": intruder_figures}
+                                         "recording": recording_figures, "intruder": intruder_figures,
+                                         "flood": flood_figures}
 
 
 def main(argv: list[str]) -> int:
