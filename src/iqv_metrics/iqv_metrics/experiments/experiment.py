@@ -2,7 +2,7 @@
 
     iqv-experiment SCENARIO.yaml [--set key=value ...] [--pacing lockstep|realtime]
                    [--real-time-factor F] [--frames enu|ned] [--domain-id N|auto]
-                   [--out DIR] [--compare-offline] [--json]
+                   [--enclave-root /ENCLAVES] [--out DIR] [--compare-offline] [--json]
 
 Writes each node's parameters to ``<out>/params/<node>.yaml`` (ros__parameters
 format), resolves each executable through the ament index exactly as
@@ -28,6 +28,11 @@ Before anything starts, each node's parameters are checked by the node's own
 constructor (built in-process, discovery off, then destroyed), so a scenario
 a node would refuse is refused with the node's message. A node that exits
 while the run starts is reported at once with the last lines of its log.
+
+SROS2: the ROS_SECURITY_* variables of the environment reach every node
+unchanged; ``--enclave-root /iqv`` starts each node with ``--enclave
+/iqv/<node name>`` and the in-process recorder with ``/iqv/iqv_experiment``
+(docs/security.md; config/security/iqv_policy.xml lists the permissions).
 
 Exit code: 0 when the run completed and every node behaved, 1 otherwise,
 2 for a bad scenario (one a node would refuse included) or command line.
@@ -108,6 +113,29 @@ def node_environment(domain_id: int | None, base: Mapping[str, str] | None = Non
     return env
 
 
+SECURITY_VARIABLES = ("ROS_SECURITY_ENABLE", "ROS_SECURITY_STRATEGY", "ROS_SECURITY_KEYSTORE",
+                      "ROS_SECURITY_ENCLAVE_OVERRIDE")
+EXPERIMENT_NODE = "iqv_experiment"  # the in-process node that records the series
+
+
+def enclave_arguments(enclave_root: str | None, node_name: str) -> list[str]:
+    """``--enclave <root>/<node name>`` (ROS arguments) for one node; none without a root."""
+    if not enclave_root:
+        return []
+    return ["--enclave", enclave_root.rstrip("/") + "/" + node_name]
+
+
+def check_security(enclave_root: str | None, env: Mapping[str, str]) -> None:
+    """ValueError naming the setting when the SROS2 settings cannot work."""
+    if enclave_root is not None and not (enclave_root.startswith("/") and len(enclave_root) > 1):
+        raise ValueError(f"--enclave-root: expected an absolute enclave path such as /iqv, got {enclave_root!r}")
+    if env.get("ROS_SECURITY_ENABLE", "").lower() == "true" and not env.get("ROS_SECURITY_KEYSTORE"):
+        raise ValueError("ROS_SECURITY_ENABLE is true but ROS_SECURITY_KEYSTORE is not set (the keystore directory)")
+    strategy = env.get("ROS_SECURITY_STRATEGY", "")
+    if strategy and strategy not in ("Enforce", "Permissive"):
+        raise ValueError(f"ROS_SECURITY_STRATEGY: expected Enforce or Permissive, got {strategy!r}")
+
+
 def pick_domain_id() -> int:
     """A domain id unlikely to collide with other runs on this host (1..100, pid-seeded)."""
     return random.Random(os.getpid() ^ time.monotonic_ns()).randint(1, 100)
@@ -171,17 +199,20 @@ def validate_node_parameters(key: str, params_file: Path, domain_id: int | None 
 
     module, cls_name = NODE_CLASSES[key]
     node_cls = getattr(importlib.import_module(module), cls_name)
-    saved = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE")
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "OFF"  # read by rcl at init: this context discovers nobody
+    # read by rcl at init: this context discovers nobody, so it needs no SROS2 enclave either
+    isolated = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "OFF", "ROS_SECURITY_ENABLE": "false"}
+    saved = {k: os.environ.get(k) for k in isolated}
+    os.environ.update(isolated)
     context = rclpy.Context()
     try:
         rclpy.init(context=context, domain_id=domain_id, args=[],
                    signal_handler_options=SignalHandlerOptions.NO)
     finally:
-        if saved is None:
-            os.environ.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
-        else:
-            os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = saved
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
     # the node's start-up report belongs to the real start: here only its refusal matters
     rclpy.logging.set_logger_level(NODES[key][2], rclpy.logging.LoggingSeverity.WARN)
     node = None
@@ -473,7 +504,9 @@ class Experiment:
         recording: Path | None = None,
         overwrite: bool = False,
         scenario_file: str = "",
+        enclave_root: str | None = None,
     ) -> None:
+        self.enclave_root = enclave_root
         self.scenario = scenario
         self.out_dir = out_dir
         self.domain_id = domain_id
@@ -495,7 +528,8 @@ class Experiment:
             self.params["controller"]["wait_for_subscribers"] = 2
         for key, extra in (param_overrides or {}).items():
             self.params[key].update(extra)
-        self.env = node_environment(domain_id)
+        self.env = node_environment(domain_id)  # ROS_SECURITY_* included, unchanged
+        check_security(enclave_root, self.env)
         self.processes: dict[str, NodeProcess] = {}
         self.params_files: dict[str, Path] = {}
         self._ros_node = None
@@ -535,8 +569,10 @@ class Experiment:
 
         os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         self._context = rclpy.Context()
-        rclpy.init(context=self._context, domain_id=self.domain_id, signal_handler_options=SignalHandlerOptions.NO)
-        self._ros_node = rclpy.create_node("iqv_experiment", context=self._context)
+        rclpy.init(args=["--ros-args", *enclave_arguments(self.enclave_root, EXPERIMENT_NODE)] if self.enclave_root
+                   else None, context=self._context, domain_id=self.domain_id,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self._ros_node = rclpy.create_node(EXPERIMENT_NODE, context=self._context)
         # wrench_applied equals the command unless the plant saturates: one stream less to carry
         self.recorder = Recorder(self._ros_node, applied=self.scenario.plant_saturation)
         self._executor = SingleThreadedExecutor(context=self._context)
@@ -567,7 +603,8 @@ class Experiment:
     def start(self, key: str, extra_args: Sequence[str] = ()) -> NodeProcess:
         package, exe, node_name = NODES[key]
         proc = start_node(key, package, exe, self.params_files[key],
-                          self.out_dir / "logs" / f"{node_name}.log", self.env, extra_args)
+                          self.out_dir / "logs" / f"{node_name}.log", self.env,
+                          [*enclave_arguments(self.enclave_root, node_name), *extra_args])
         self.processes[key] = proc
         return proc
 
@@ -979,6 +1016,9 @@ def main(argv: list[str] | None = None) -> int:
                          "vessel driver publishing odom (docs/real-vessel.md)")
     ap.add_argument("--driver-timeout", type=float, default=30.0, metavar="S",
                     help="--no-sim: how long to wait for the driver's odom publisher (s)")
+    ap.add_argument("--enclave-root", default=None, metavar="/PATH",
+                    help="SROS2: start each node with --enclave PATH/<node name> (see docs/security.md); the "
+                         "ROS_SECURITY_* variables are passed to the nodes as they are")
     args = ap.parse_args(argv)
     signal.signal(signal.SIGINT, signal.default_int_handler)  # even when started in a shell's background
     domain: int | None
@@ -1000,7 +1040,7 @@ def main(argv: list[str] | None = None) -> int:
             result = run_driver_experiment(
                 args.scenario, args.set, args.out, convention=args.frames, domain_id=domain,
                 record=not args.no_record, recording=args.record, overwrite=args.overwrite,
-                driver_timeout=args.driver_timeout)
+                driver_timeout=args.driver_timeout, enclave_root=args.enclave_root)
         except ValueError as exc:
             print(f"iqv-experiment: {exc}", file=sys.stderr)
             return 2
@@ -1011,7 +1051,8 @@ def main(argv: list[str] | None = None) -> int:
             args.scenario, args.set, args.out, pacing=args.pacing, real_time_factor=args.real_time_factor,
             convention=args.frames, domain_id=domain, command_timeout=args.command_timeout,
             param_overrides={"sim": {"clock_every": args.clock_every}} if args.clock_every != 1 else None,
-            record=not args.no_record, recording=args.record, overwrite=args.overwrite)
+            record=not args.no_record, recording=args.record, overwrite=args.overwrite,
+            enclave_root=args.enclave_root)
     except ValueError as exc:
         print(f"iqv-experiment: {exc}", file=sys.stderr)
         return 2
