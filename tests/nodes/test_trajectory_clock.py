@@ -43,7 +43,7 @@ def test_bad_clock_messages_are_rejected_and_the_node_goes_on(tmp_path):
                      "the window for t = 1 s")
         assert len(w[0].points) == 20
         text = log_text(proc)
-        assert "rejected /clock message with sec = -1" in text, text  # the next one is throttled, counted
+        assert "rejected /clock message" in text, text  # the next one is throttled, counted
         assert "past the largest ROS stamp" in text, text
     finally:
         probe.close()

@@ -17,9 +17,10 @@ and when time jumps back). The clock is /clock under use_sim_time (read
 directly, every message), else the system clock checked every sample period.
 
 No message stops the node: a /clock message with an invalid stamp (sec < 0,
-nanosec >= 1e9) is rejected by the guarded time source, and a time whose
-window would end past the largest ROS stamp (2^31 - 1 s) is rejected here;
-both are counted (``rejected_clock``) and warned about (throttled).
+nanosec >= 1e9) is dropped before rclpy's time source sees it (the shared
+guard_clock_subscription), and a time whose window would end past the
+largest ROS stamp (2^31 - 1 s) is rejected here; both are counted
+(``rejected_clock``) and warned about (throttled).
 """
 from __future__ import annotations
 
@@ -34,8 +35,9 @@ from nav_msgs.msg import Path
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from iqv_vessel_sim.ros import conversions as conv
-from iqv_vessel_sim.ros.clock_guard import install_guarded_time_source
-from iqv_vessel_sim.ros.node_support import declare, declare_frame_parameters, parameter_error, run_node, yaml_block
+from iqv_vessel_sim.ros.node_support import (
+    declare, declare_frame_parameters, guard_clock_subscription, parameter_error, run_node, yaml_block,
+)
 
 from iqv_trajectory.reference import Reference, ReferenceGenerator
 from iqv_trajectory.trajectories import trajectory_from_config
@@ -55,7 +57,6 @@ def point_from_reference(stamp_ns: int, ref: Reference) -> conv.ReferencePoint:
 class TrajectoryNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("trajectory", **kwargs)
-        self._time_guard = install_guarded_time_source(self)
         self._rejected_times = 0
         text = declare(self, "trajectory", "{type: cycloid}",
                        "The trajectory as a YAML mapping string, the scenario's 'trajectory' block: type "
@@ -102,6 +103,7 @@ class TrajectoryNode(Node):
         if not sim_time and self.start_ns == 0:
             self.start_ns = self.get_clock().now().nanoseconds
         if sim_time:
+            guard_clock_subscription(self, self._on_clock_message)
             # Every /clock message moves the node's clock (its TimeSource subscribes): a jump
             # callback on any forward or backward change avoids a second /clock subscription.
             threshold = JumpThreshold(min_forward=Duration(nanoseconds=1), min_backward=Duration(nanoseconds=-1),
@@ -138,7 +140,14 @@ class TrajectoryNode(Node):
     @property
     def rejected_clock(self) -> int:
         """/clock messages and times rejected so far."""
-        return self._time_guard.rejected + self._rejected_times
+        return self._rejected_times
+
+    def _on_clock_message(self, ok: bool) -> None:
+        if not ok:
+            self._rejected_times += 1
+            self.get_logger().warning(
+                f"rejected /clock message with a negative or out-of-range stamp (sec < 0 or nanosec >= 1e9); "
+                f"{self._rejected_times} rejected so far", throttle_duration_sec=WARN_THROTTLE_S)
 
     def run_stats(self) -> dict[str, Any]:
         """Logged by run_node on the way out."""
