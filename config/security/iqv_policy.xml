@@ -65,6 +65,7 @@
             <topic>wrench_cmd</topic>
             <topic>controller/internals</topic>
             <topic>diagnostics</topic>
+            <topic>~transition_event</topic>
             <topic>rosout</topic>
             <topic>parameter_events</topic>
           </topics>
@@ -81,6 +82,12 @@
             <service>~list_parameters</service>
             <service>~set_parameters</service>
             <service>~set_parameters_atomically</service>
+            <!-- the lifecycle services (a managed node, docs/controller.md) -->
+            <service>~change_state</service>
+            <service>~get_state</service>
+            <service>~get_available_states</service>
+            <service>~get_available_transitions</service>
+            <service>~get_transition_graph</service>
           </services>
         </profile>
       </profiles>
@@ -90,6 +97,7 @@
       <profiles>
         <profile ns="/" node="recorder">
           <topics publish="ALLOW">
+            <topic>diagnostics</topic>
             <topic>rosout</topic>
             <topic>parameter_events</topic>
           </topics>
