@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Benchmarks: prints figures, asserts nothing (run with `make bench`).
 
-    python tools/benchmark.py [SECTION ...]     # sections: offline, nodes, recording
+    python tools/benchmark.py [SECTION ...]     # sections: offline, nodes, recording, intruder, flood
 
 Each section is one function below; it prints its own figures. Timings are
 best-of-N wall-clock on this machine, so compare ratios rather than absolutes
@@ -226,8 +226,205 @@ def recording_figures() -> None:
               f"{samples / eval_s:,.0f} samples/s")
 
 
+# ---------------------------------------------------------------------------
+# Who commands the vessel: a second process competing on wrench_cmd
+# ---------------------------------------------------------------------------
+INTRUDER_WRENCH = (77.0, -7.0)  # (tau_u N, tau_r N m) FRD: a value the controller never sends exactly
+
+
+def _intruder(mode: str, lead_steps: int, dt: float) -> None:
+    """Child process of intruder_figures: once the run is under way (odometry past t_0), answer every
+    odometry sample with INTRUDER_WRENCH, stamped as the sample (lockstep) or ``lead_steps`` ahead."""
+    import rclpy
+    import rclpy.executors
+    from geometry_msgs.msg import WrenchStamped
+    from nav_msgs.msg import Odometry
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    from iqv_vessel_sim.ros import conversions as conv
+
+    rclpy.init()
+    node = rclpy.create_node("intruder")
+    pubs: list = []  # created once the run is under way: the intruder joins a running node set
+    msg = conv.new_wrench("base_link")
+    lead = lead_steps * conv.seconds_to_ns(dt)
+
+    def on_odom(odom: Odometry) -> None:
+        ns = conv.stamp_ns(odom.header.stamp)
+        if ns <= 0:
+            return
+        if not pubs:
+            pubs.append(node.create_publisher(WrenchStamped, "wrench_cmd",
+                                              QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)))
+        pubs[0].publish(conv.fill_wrench(msg, ns + lead, "enu", *INTRUDER_WRENCH))
+
+    node.create_subscription(Odometry, "odom", on_odom, QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def intruder_figures() -> None:
+    """Steps whose applied wrench was the intruder's, in lockstep (answering each odometry sample) and in
+    real time (stamping 10 steps ahead), Kambara cycloid, 9 s."""
+    import signal
+    import subprocess
+    import tempfile
+
+    import numpy as np
+
+    try:
+        from iqv_metrics.experiments import experiment
+    except ImportError as exc:  # pragma: no cover - outside tools/ros-env
+        print(f"== intruder: skipped ({exc}; run inside tools/ros-env) ==")
+        return
+    name, duration, dt = "kambara_cycloid_var", 9.0, 0.03
+    for pacing, lead in (("lockstep", 0), ("realtime", 10)):
+        domain = experiment.pick_domain_id()
+        env = experiment.node_environment(domain)
+        child = subprocess.Popen(
+            [sys.executable, "-c", "import sys; sys.path.insert(0, sys.argv[1]); import benchmark; "
+             "benchmark._intruder(sys.argv[2], int(sys.argv[3]), float(sys.argv[4]))",
+             str(Path(__file__).resolve().parent), pacing, str(lead), str(dt)], env=env,
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            with tempfile.TemporaryDirectory(prefix="iqv-bench-intruder-") as tmp:
+                res = experiment.run_experiment(
+                    ROOT / "config" / "scenarios" / f"{name}.yaml", [f"duration={duration:g}", "plant_saturation=true"],
+                    Path(tmp), domain_id=domain, pacing=pacing, record=False, command_timeout=dt)
+        finally:
+            child.send_signal(signal.SIGINT)
+            try:
+                child.wait(10.0)
+            except subprocess.TimeoutExpired:
+                child.kill()
+                child.wait()
+        s = res.sim_stats
+        if res.series is None:
+            print(f"  {pacing}: no series (error={res.error}, problems={res.problems})")
+            continue
+        ser = res.series.series
+        tu, tr = np.asarray(ser["tau_u_applied"]), np.asarray(ser["tau_r_applied"])
+        won = int(np.sum((tu == INTRUDER_WRENCH[0]) & (tr == INTRUDER_WRENCH[1])))
+        zero = int(np.sum((tu == 0.0) & (tr == 0.0)))
+        print(f"== intruder on wrench_cmd, {pacing}" + (f", stamping {lead} steps ahead" if lead else
+              ", answering each odometry sample") + f": {name}, {duration:g} s ==")
+        print(f"  intruder won {won} of {len(tu)} steps; zero thrust in {zero}; simulator: "
+              + ", ".join(f"{k} {s[k]}" for k in ("steps", "refused_commands", "timeouts", "deadline_misses",
+                                                   "commander") if k in s)
+              + f"; tracking RMS_e {res.metrics.get('RMS_e', float('nan')):.3f} m")
+
+
+# ---------------------------------------------------------------------------
+# Flood: bad messages at ~20 k msg/s on the node set's inputs
+# ---------------------------------------------------------------------------
+def _flooder(topic: str, rate: float, seconds: float) -> None:
+    """Child process of flood_figures: publish bad messages on ``topic`` at ``rate`` msg/s for ``seconds``
+    (odom: NaN, stale and far-future stamps in turn; wrench_cmd: stale and future stamps, NaN; /clock:
+    negative stamps), reliable keep-last 10 (a reliable reader only matches a reliable writer)."""
+    import math
+
+    import rclpy
+    from geometry_msgs.msg import WrenchStamped
+    from nav_msgs.msg import Odometry
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+
+    from iqv_vessel_sim.ros import conversions as conv
+
+    rclpy.init()
+    node = rclpy.create_node("flooder")
+    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    if topic == "odom":
+        msgs = []
+        for x, ns in ((math.nan, 10**9), (0.0, 0), (0.0, 10**18)):
+            m = conv.new_odometry("odom", "base_link")
+            conv.fill_odometry(m, ns, "enu", 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+            m.pose.pose.position.x = x
+            msgs.append(m)
+        pub = node.create_publisher(Odometry, topic, qos)
+    elif topic == "wrench_cmd":
+        msgs = [conv.fill_wrench(conv.new_wrench("base_link"), ns, "enu", tu, 0.0)
+                for ns, tu in ((0, 1.0), (10**18, 1.0), (30_000_000, math.nan))]
+        pub = node.create_publisher(WrenchStamped, topic, qos)
+    else:
+        m = Clock()
+        m.clock.sec = -1
+        msgs = [m]
+        pub = node.create_publisher(Clock, topic, qos)
+    batch = max(1, int(rate / 500))
+    t0 = time.perf_counter()
+    k = 0
+    while time.perf_counter() - t0 < seconds:
+        for _ in range(batch):
+            pub.publish(msgs[k % len(msgs)])
+            k += 1
+        ahead = t0 + k / rate - time.perf_counter()
+        if ahead > 0:
+            time.sleep(ahead)
+    print(f"flooded {k} {time.perf_counter() - t0:.3f}", flush=True)
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def flood_figures() -> None:
+    """Lockstep steps/s of the node set (Kambara cycloid, 30 s = 1,000 steps) with no flood, then with a
+    second process flooding one input at ~20 k msg/s with bad messages; printed, not asserted."""
+    import signal
+    import subprocess
+    import tempfile
+
+    try:
+        from iqv_metrics.experiments import experiment
+    except ImportError as exc:  # pragma: no cover - outside tools/ros-env
+        print(f"== flood: skipped ({exc}; run inside tools/ros-env) ==")
+        return
+    name, rate = "kambara_cycloid_var", 20000.0
+    print(f"== flood: lockstep through separate processes, {name}, 30 s (1,000 steps), a flooder at "
+          f"{rate:,.0f} msg/s ==")
+    for topic in (None, "odom", "/clock", "wrench_cmd"):
+        domain = experiment.pick_domain_id()
+        env = experiment.node_environment(domain)
+        child = None
+        if topic is not None:
+            child = subprocess.Popen(
+                [sys.executable, "-c", "import sys; sys.path.insert(0, sys.argv[1]); import benchmark; "
+                 "benchmark._flooder(sys.argv[2], float(sys.argv[3]), float(sys.argv[4]))",
+                 str(Path(__file__).resolve().parent), topic, str(rate), "120"], env=env,
+                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+            time.sleep(1.0)
+        try:
+            with tempfile.TemporaryDirectory(prefix="iqv-bench-flood-") as tmp:
+                res = experiment.run_experiment(
+                    ROOT / "config" / "scenarios" / f"{name}.yaml", ["duration=30"], Path(tmp), domain_id=domain,
+                    record=False, command_timeout=0.1)
+        finally:
+            sent = ""
+            if child is not None:
+                child.send_signal(signal.SIGINT)
+                try:
+                    out, _ = child.communicate(timeout=10.0)
+                except subprocess.TimeoutExpired:
+                    child.kill()
+                    out, _ = child.communicate()
+                sent = out.strip()
+        s, c = res.sim_stats, res.controller_stats
+        label = "no flood" if topic is None else f"flood on {topic}"
+        print(f"  {label:<20} ok={res.ok}: {s.get('steps_per_s', '?')} steps/s, steps {s.get('steps')}, "
+              f"sim timeouts {s.get('timeouts')}, refused {s.get('refused_commands')}, rejected "
+              f"{s.get('rejected_commands')}; controller rejected_inputs {c.get('rejected_inputs')}, "
+              f"p99 {c.get('latency_p99_us')} us" + (f" ({sent})" if sent else ""))
+    print("  (a flood on wrench_cmd is a second publisher there: the simulator refuses every command and "
+          "steps on its failsafe, one step per command_timeout = 0.1 s)")
+
+
 SECTIONS: dict[str, Callable[[], None]] = {"offline": offline_figures, "nodes": node_set_figures,
-                                         "recording": recording_figures}
+                                         "recording": recording_figures, "intruder": intruder_figures,
+                                         "flood": flood_figures}
 
 
 def main(argv: list[str]) -> int:
