@@ -23,33 +23,43 @@ from typing import Any, Mapping, NamedTuple, Sequence
 
 from iqv_trajectory.reference import Reference
 from iqv_vessel_sim.model import VesselParams, body_acceleration, clamp_wrench
-from iqv_vessel_sim.validation import check_keys, require_number
+from iqv_vessel_sim.schema import Block, Field
 
 from iqv_controller.errors import PoseErrors, pose_errors
 
 
+def _gain(name: str, default: float, unit: str, text: str) -> Field:
+    return Field(name, default, unit, text, minimum=0.0, exclusive_minimum=True)
+
+
+#: The ``controller.gains`` block of the CL controller (scenario files, the node's ``gains.*``
+#: parameters and the docs tables); defaults are the Kambara set (79).
+CL_GAINS = Block("controller.gains", (
+    _gain("k_vx", 20.0, "1/s", "Velocity gain, x axis (76)."),
+    _gain("k_vy", 20.0, "1/s", "Velocity gain, y axis (77)."),
+    _gain("k_px", 2.5, "1/s^2", "Position gain, x axis (76)."),
+    _gain("k_py", 2.5, "1/s^2", "Position gain, y axis (77)."),
+    _gain("k_Ix", 0.1, "1/s^3", "Integral gain, x axis (76); k_vx k_px > k_Ix."),
+    _gain("k_Iy", 0.1, "1/s^3", "Integral gain, y axis (77); k_vy k_py > k_Iy."),
+    _gain("hand_offset", 1.2, "m", "Hand-point offset s ahead of the body origin."),
+))
+
+
 @dataclass(frozen=True)
 class ClGains:
-    """Gains of (76)-(77) and the hand-point offset; defaults are the Kambara set (79)."""
+    """Gains of (76)-(77) and the hand-point offset; units, ranges and meaning in ``CL_GAINS``."""
 
-    k_vx: float = 20.0  # 1/s
-    k_vy: float = 20.0  # 1/s
-    k_px: float = 2.5  # 1/s^2
-    k_py: float = 2.5  # 1/s^2
-    k_Ix: float = 0.1  # 1/s^3
-    k_Iy: float = 0.1  # 1/s^3
-    hand_offset: float = 1.2  # s = l (m), hand point ahead of the body origin
-
-
-CL_GAIN_KEYS = ("k_vx", "k_vy", "k_px", "k_py", "k_Ix", "k_Iy", "hand_offset")
+    k_vx: float = CL_GAINS["k_vx"].default
+    k_vy: float = CL_GAINS["k_vy"].default
+    k_px: float = CL_GAINS["k_px"].default
+    k_py: float = CL_GAINS["k_py"].default
+    k_Ix: float = CL_GAINS["k_Ix"].default
+    k_Iy: float = CL_GAINS["k_Iy"].default
+    hand_offset: float = CL_GAINS["hand_offset"].default
 
 
 def cl_gains_from_config(cfg: Mapping[str, Any], where: str = "controller.gains") -> ClGains:
-    if not isinstance(cfg, Mapping):
-        raise ValueError(f"{where}: expected a mapping of gains")
-    check_keys(cfg, optional=CL_GAIN_KEYS, where=where)
-    values = {k: require_number(cfg[k], f"{where}.{k}", minimum=0.0, exclusive=True) for k in CL_GAIN_KEYS if k in cfg}
-    gains = ClGains(**values)
+    gains = ClGains(**CL_GAINS.validate(cfg, where))
     for axis in ("x", "y"):
         kv, kp, ki = (getattr(gains, f"k_{n}{axis}") for n in ("v", "p", "I"))
         if not kv * kp > ki:

@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict
 from typing import Any
 
 from rcl_interfaces.msg import SetParametersResult
@@ -59,13 +58,12 @@ from iqv_vessel_sim.ros import conversions as conv
 from iqv_vessel_sim.current import OceanCurrent
 from iqv_vessel_sim.validation import require_vector
 from iqv_vessel_sim.ros.node_support import (
-    DIAGNOSTICS_QOS, ODOMETRY_RELIABILITY, data_qos, declare, declare_frame_parameters, declare_vessel_parameters,
+    DIAGNOSTICS_QOS, ODOMETRY_RELIABILITY, data_qos, declare, declare_field, declare_frame_parameters,
+    declare_vessel_parameters,
     guard_clock_subscription, load_vessel_parameters, odometry_qos, parameter_error, run_node,
 )
 
-from iqv_controller.errors import ERROR_ROTATIONS
-from iqv_controller.factory import CONTROLLER_TYPES, W_DEFAULT, W_RANGE, controller_from_config
-from iqv_controller.iqv import GAMMA_MODES, INTEGRAL_INITS, POSITIVE_GAINS, SAMPLED_ORDERS, IqvGains
+from iqv_controller.factory import CONTROLLER_OPTIONS, controller_from_config, gains_block
 from iqv_controller.runtime import (  # noqa: F401 - COMMON_INTERNALS, internal_values re-exported
     COMMON_INTERNALS, Answer, ControllerRuntime, RuntimeConfig, internal_values, plausibility_defaults,
 )
@@ -98,37 +96,6 @@ RUNTIME_LIMITS: dict[str, tuple[Any, str, str]] = {
                          "clock offset."),
 }
 
-GAIN_DOC = {
-    "k_x": ("Surge position gain of the virtual velocity (24).", "1/s"),
-    "k_psi": ("Heading gain of the virtual velocity (25).", "rad/s"),
-    "lambda_1": ("Integral weight of the surge sliding surface S1 (40).", "1/s"),
-    "lambda_2": ("Integral weight of the yaw sliding surface S2 (49).", "1/s"),
-    "Gamma_1": ("Robust gain of the surge law (42), constant mode.", "N"),
-    "Gamma_2": ("Robust gain of the yaw law (51), constant mode.", "N m"),
-    "beta_1": ("Adaptation gain: f_u_hat' = S1/beta_1 (S1 in m/s, f_u_hat' in N/s).", "m/N"),
-    "beta_2": ("Adaptation gain: f_zeta3_hat' = S2/beta_2 (S2 in rad/s, f_zeta3_hat' in N m/s).", "rad/(N m)"),
-    "gamma": ("Slope of tanh(gamma S), the smooth sgn(S).", "s/m"),
-    "delta_1": ("Margin of the bounds mode (46).", "N"),
-    "delta_2": ("Margin of the bounds mode (55).", "N m"),
-    "k_vx": ("CL velocity gain, x axis (76).", "1/s"),
-    "k_vy": ("CL velocity gain, y axis (77).", "1/s"),
-    "k_px": ("CL position gain, x axis (76).", "1/s^2"),
-    "k_py": ("CL position gain, y axis (77).", "1/s^2"),
-    "k_Ix": ("CL integral gain, x axis (76); k_vx k_px > k_Ix.", "1/s^3"),
-    "k_Iy": ("CL integral gain, y axis (77); k_vy k_py > k_Iy.", "1/s^3"),
-    "hand_offset": ("CL hand-point offset s ahead of the body origin.", "m"),
-}
-
-
-def gain_defaults(controller_type: str) -> dict[str, Any]:
-    """The gain names and defaults of a controller type (its gains dataclass)."""
-    if controller_type == "cl":
-        from iqv_controller.cl import ClGains
-
-        return asdict(ClGains())
-    return asdict(IqvGains())
-
-
 class ControllerNode(LifecycleNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("iqv_controller", **kwargs)
@@ -138,46 +105,19 @@ class ControllerNode(LifecycleNode):
         self.autostart = declare(self, "autostart", True,
                                  "Configure and activate at start-up (the simulator runs, lockstep); false: wait "
                                  "for the lifecycle services (change_state configure, activate).", read_only=True)
-        self.W = declare(self, "W", W_DEFAULT, "Model uncertainty: the nominal model is (1 - W) x the vessel file.",
-                         "1", read_only=True, minimum=W_RANGE[0], maximum=W_RANGE[1])
-        self.controller_type = declare(self, "controller_type", "iqv",
-                                       "Control law: 'iqv' (the paper's, Section 4) or 'cl' (the comparison "
-                                       "controller, docs/cl_controller.md).", read_only=True,
-                                       choices=CONTROLLER_TYPES)
-        self.gains: dict[str, Any] = {}
-        for name, default in gain_defaults(self.controller_type).items():
-            if name == "gamma_mode":
-                self.gains[name] = declare(self, "gains.gamma_mode", default,
-                                           "Robust gains: 'constant' (Gamma_1, Gamma_2, eqs. 69/70), 'bounds' "
-                                           "(eqs. 46/55) or 'bounds_yaw' (Gamma_1 constant, Gamma_2 by 55).",
-                                           read_only=True, choices=GAMMA_MODES)
-                continue
-            text, unit = GAIN_DOC.get(name, (f"Gain {name}.", "SI"))
-            positive = self.controller_type == "cl" or name in POSITIVE_GAINS
-            self.gains[name] = declare(
-                self, f"gains.{name}", float(default), text + (" Must be > 0." if positive else " Must be >= 0."),
-                unit, minimum=1e-12 if positive else 0.0, maximum=1e9,
-            )
-        self.anti_windup = declare(self, "anti_windup", False,
-                                   "Controller-side saturation at the vessel's thrust limits with anti-windup "
-                                   "(conditional integration; also frozen while wrench_applied shows the last "
-                                   "command was not achieved). Off in the paper.", read_only=True)
-        self.sampled_order = declare(self, "sampled_order", "update_then_act",
-                                     "IQV: order of the digital controller's state update "
-                                     "(docs/interpretation.md).", read_only=True, choices=SAMPLED_ORDERS)
-        self.integral_init = declare(self, "integral_init", "zero_surface",
-                                     "IQV: initial integral states, zero_surface (S(0) = 0, the default) or zero.",
-                                     read_only=True, choices=INTEGRAL_INITS)
-        self.error_rotation = declare(self, "error_rotation", "heading",
-                                      "IQV: rotation of the errors (17)-(18), 'heading' (by psi, the body frame, "
-                                      "the default) or 'heading_degrees' (by psi pi/180 rad, the reading the "
-                                      "paper's tables fit; spec/interpretation.md). The CL law does not use it.",
-                                      read_only=True, choices=ERROR_ROTATIONS)
-        self.measured_velocity = declare(self, "measured_velocity", "ground",
-                                         "Velocity the law uses: 'ground' (the odometry's, over ground) or "
-                                         "'water' (through the water, nu - R^T V with the 'current' parameter, as "
-                                         "a DVL tracking the water would measure).", read_only=True,
-                                         choices=("ground", "water"))
+        opts = CONTROLLER_OPTIONS
+        self.W = declare_field(self, opts["W"])
+        self.controller_type = declare_field(self, opts["type"], "controller_type")
+        # the gains may change at run time (validated by the factory in on-set); gamma_mode is structural
+        self.gains: dict[str, Any] = {
+            spec.name: declare_field(self, spec, f"gains.{spec.name}", read_only=spec.kind != "number")
+            for spec in gains_block(self.controller_type).fields
+        }
+        self.anti_windup = declare_field(self, opts["anti_windup"])
+        self.sampled_order = declare_field(self, opts["sampled_order"])
+        self.integral_init = declare_field(self, opts["integral_init"])
+        self.error_rotation = declare_field(self, opts["error_rotation"])
+        self.measured_velocity = declare_field(self, opts["measured_velocity"])
         current = declare(self, "current", [0.0, 0.0],
                           "Ocean current [V_x, V_y] (NED) the controller assumes with measured_velocity = water.",
                           "m/s", read_only=True)

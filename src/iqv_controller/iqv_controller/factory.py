@@ -21,23 +21,50 @@ from typing import Any, Mapping
 
 from iqv_vessel_sim.current import OceanCurrent
 from iqv_vessel_sim.model import VesselParams
-from iqv_vessel_sim.validation import check_keys, require_choice, require_number
+from iqv_vessel_sim.schema import Block, Field
+from iqv_vessel_sim.validation import check_keys
 
-from iqv_controller.cl import ClController, cl_gains_from_config
+from iqv_controller.cl import CL_GAINS, ClController, cl_gains_from_config
 from iqv_controller.errors import ERROR_ROTATIONS
-from iqv_controller.iqv import INTEGRAL_INITS, SAMPLED_ORDERS, IqvController, gains_from_config
+from iqv_controller.iqv import IQV_GAINS, INTEGRAL_INITS, SAMPLED_ORDERS, IqvController, gains_from_config
 
 CONTROLLER_TYPES = ("iqv", "cl")
-#: W, the model uncertainty: the nominal model is (1 - W) x the vessel file (dimensionless).
-W_DEFAULT = 0.2
-W_RANGE = (0.0, 0.95)
-IQV_KEYS = (
-    "type", "W", "gains", "anti_windup", "sampled_order", "integral_init", "measured_velocity", "error_rotation",
-)
-CL_KEYS = ("type", "W", "gains", "anti_windup", "measured_velocity")
 #: Which velocity the controller is given: over ground (odometry) or through the
 #: water (a DVL water track; the CL design of ref. [42] assumes this).
 MEASURED_VELOCITIES = ("ground", "water")
+
+#: The ``controller`` block's own keys (its ``gains`` are IQV_GAINS or CL_GAINS), for the scenario
+#: files, the controller node's parameters and the docs tables.
+CONTROLLER_OPTIONS = Block("controller", (
+    Field("type", "iqv", "", "The control law: iqv (the paper's, Section 4) or cl (the comparison controller, "
+          "docs/cl_controller.md).", kind="choice", choices=CONTROLLER_TYPES),
+    Field("W", 0.2, "1", "Model uncertainty: the controller's nominal model is (1 - W) x every inertia and "
+          "damping parameter of the vessel file.", minimum=0.0, maximum=0.95),
+    Field("anti_windup", False, "", "Controller-side saturation at the vessel's thrust limits with anti-windup "
+          "(conditional integration; also frozen while wrench_applied shows the last command was not achieved). "
+          "Off in the paper.", kind="bool"),
+    Field("measured_velocity", "ground", "", "Velocity the law uses: ground (the odometry's, over ground) or "
+          "water (through the water, nu - R^T V with the assumed current, as a DVL tracking the water would "
+          "measure).", kind="choice", choices=MEASURED_VELOCITIES),
+    Field("sampled_order", "update_then_act", "", "IQV: order of the digital controller's state update "
+          "(docs/interpretation.md).", kind="choice", choices=SAMPLED_ORDERS),
+    Field("integral_init", "zero_surface", "", "IQV: initial integral states, zero_surface (S(0) = 0) or zero.",
+          kind="choice", choices=INTEGRAL_INITS),
+    Field("error_rotation", "heading", "", "IQV: rotation of the errors (17)-(18): heading (the body frame) or "
+          "heading_degrees (psi pi/180, the paper-compatibility reading; only while psi stays small).",
+          kind="choice", choices=ERROR_ROTATIONS),
+))
+#: Keys of CONTROLLER_OPTIONS that only the IQV law has.
+IQV_ONLY_OPTIONS = ("sampled_order", "integral_init", "error_rotation")
+#: W, the model uncertainty (dimensionless): its default and range, from CONTROLLER_OPTIONS.
+W_DEFAULT = CONTROLLER_OPTIONS["W"].default
+W_RANGE = (CONTROLLER_OPTIONS["W"].minimum, CONTROLLER_OPTIONS["W"].maximum)
+
+
+def gains_block(controller_type: str) -> Block:
+    """The ``controller.gains`` block of a controller type."""
+    return CL_GAINS if controller_type == "cl" else IQV_GAINS
+
 
 Controller = IqvController | ClController
 
@@ -56,17 +83,16 @@ def controller_from_config(vessel: VesselParams, cfg: Mapping[str, Any], where: 
     """The controller for a vessel file's parameters and a configuration block."""
     if not isinstance(cfg, Mapping):
         raise ValueError(f"{where}: expected a mapping with type, W and gains")
-    kind = require_choice(cfg.get("type", "iqv"), f"{where}.type", CONTROLLER_TYPES)
-    if kind == "cl" and "error_rotation" in cfg:
-        # The CL law (71)-(77) does not use (17)-(18): the option would only relabel its x_e, y_e.
-        raise ValueError(f"{where}.error_rotation: applies to the IQV controller only (type: iqv), not to cl")
-    check_keys(cfg, optional=IQV_KEYS if kind == "iqv" else CL_KEYS, where=where)
-    W = require_number(cfg.get("W", W_DEFAULT), f"{where}.W", minimum=W_RANGE[0], maximum=W_RANGE[1])
-    anti_windup = cfg.get("anti_windup", False)
-    if not isinstance(anti_windup, bool):
-        raise ValueError(f"{where}.anti_windup: expected true or false, got {anti_windup!r}")
-    limits = (vessel.limits.tau_u_max, vessel.limits.tau_r_max) if anti_windup else None
-    measured = require_choice(cfg.get("measured_velocity", "ground"), f"{where}.measured_velocity", MEASURED_VELOCITIES)
+    kind = CONTROLLER_OPTIONS["type"].validate(cfg.get("type", "iqv"), f"{where}.type")
+    for key in IQV_ONLY_OPTIONS:
+        if kind == "cl" and key in cfg:
+            # e.g. the CL law (71)-(77) does not use (17)-(18): error_rotation would only relabel its x_e, y_e
+            raise ValueError(f"{where}.{key}: applies to the IQV controller only (type: iqv), not to cl")
+    check_keys(cfg, optional=CONTROLLER_OPTIONS.names + ("gains",), where=where)
+    opts = CONTROLLER_OPTIONS.validate({k: v for k, v in cfg.items() if k != "gains"}, where)
+    W = opts["W"]
+    limits = (vessel.limits.tau_u_max, vessel.limits.tau_r_max) if opts["anti_windup"] else None
+    measured = opts["measured_velocity"]
     ctrl: Controller
     if kind == "cl":
         ctrl = ClController(vessel.scaled(1.0 - W), cl_gains_from_config(cfg.get("gains", {}), f"{where}.gains"), limits)
@@ -78,16 +104,10 @@ def controller_from_config(vessel: VesselParams, cfg: Mapping[str, Any], where: 
             vessel.scaled(1.0 - W),
             gains,
             limits=limits,
-            sampled_order=require_choice(
-                cfg.get("sampled_order", "update_then_act"), f"{where}.sampled_order", SAMPLED_ORDERS
-            ),
-            integral_init=require_choice(
-                cfg.get("integral_init", "zero_surface"), f"{where}.integral_init", INTEGRAL_INITS
-            ),
+            sampled_order=opts["sampled_order"],
+            integral_init=opts["integral_init"],
             uncertainty=W,
-            error_rotation=require_choice(
-                cfg.get("error_rotation", "heading"), f"{where}.error_rotation", ERROR_ROTATIONS
-            ),
+            error_rotation=opts["error_rotation"],
         )
         ctrl.measured_velocity = measured
         return ctrl

@@ -21,7 +21,8 @@ from iqv_trajectory.reference import Reference
 from iqv_controller.errors import DEG, ERROR_ROTATIONS, pose_errors, wrap_angle  # noqa: F401 - wrap_angle re-exported
 from iqv_vessel_sim.model import VesselParams, clamp_wrench, damping_coefficients
 from iqv_vessel_sim.quasi_velocity import quasi_forces, zeta_from_nu
-from iqv_vessel_sim.validation import check_keys, require_choice, require_number
+from iqv_vessel_sim.schema import Block, Field
+from iqv_vessel_sim.validation import require_choice
 
 #: constant Gamma (69)/(70); both by (46)/(55); or Gamma_1 constant and Gamma_2 by (55)
 GAMMA_MODES = ("constant", "bounds", "bounds_yaw")
@@ -29,42 +30,54 @@ SAMPLED_ORDERS = ("update_then_act", "act_then_update")
 INTEGRAL_INITS = ("zero_surface", "zero")
 
 
+def _positive(name: str, default: float, unit: str, text: str) -> Field:
+    return Field(name, default, unit, text, minimum=0.0, exclusive_minimum=True)
+
+
+def _nonnegative(name: str, default: float, unit: str, text: str) -> Field:
+    return Field(name, default, unit, text, minimum=0.0)
+
+
+#: The ``controller.gains`` block of an IQV controller (scenario files, the node's ``gains.*``
+#: parameters and the docs tables); defaults are the Kambara set (70).
+IQV_GAINS = Block("controller.gains", (
+    _positive("k_x", 25.0, "1/s", "Surge position gain of the virtual velocity (24)."),
+    _positive("k_psi", 1.2, "rad/s", "Heading gain of the virtual velocity (25)."),
+    _positive("lambda_1", 0.1, "1/s", "Integral weight of the surge sliding surface S1 (40)."),
+    _positive("lambda_2", 0.1, "1/s", "Integral weight of the yaw sliding surface S2 (49)."),
+    _nonnegative("Gamma_1", 0.1, "N", "Robust gain of the surge law (42), constant mode."),
+    _nonnegative("Gamma_2", 0.1, "N m", "Robust gain of the yaw law (51), constant mode."),
+    _positive("beta_1", 0.2, "m/N", "Adaptation gain: f_u_hat' = S1/beta_1 (S1 in m/s, f_u_hat' in N/s)."),
+    _positive("beta_2", 0.01, "rad/(N m)",
+              "Adaptation gain: f_zeta3_hat' = S2/beta_2 (S2 in rad/s, f_zeta3_hat' in N m/s)."),
+    _positive("gamma", 10.0, "s/m", "Slope of tanh(gamma S), the smooth sgn(S)."),
+    Field("gamma_mode", "constant", "", "Robust gains: constant Gamma_1, Gamma_2 (69)/(70); bounds: both by "
+          "(46)/(55); bounds_yaw: Gamma_1 constant, Gamma_2 by (55).", kind="choice", choices=GAMMA_MODES),
+    _nonnegative("delta_1", 0.1, "N", "Margin of the bounds mode (46)."),
+    _nonnegative("delta_2", 0.1, "N m", "Margin of the bounds mode (55)."),
+))
+
+
 @dataclass(frozen=True)
 class IqvGains:
-    """Gains of eqs. (24)-(25), (40)-(57); defaults are the Kambara set (70)."""
+    """Gains of eqs. (24)-(25), (40)-(57); units, ranges and meaning in ``IQV_GAINS``."""
 
-    k_x: float = 25.0  # 1/s
-    k_psi: float = 1.2  # rad/s
-    lambda_1: float = 0.1  # 1/s
-    lambda_2: float = 0.1  # 1/s
-    Gamma_1: float = 0.1  # N (constant mode)
-    Gamma_2: float = 0.1  # N m (constant mode)
-    beta_1: float = 0.2  # m/N, adaptation f_u_hat' = S1/beta_1
-    beta_2: float = 0.01  # rad/(N m), adaptation f_zeta3_hat' = S2/beta_2
-    gamma: float = 10.0  # tanh slope, sgn(S) ~ tanh(gamma S)
-    gamma_mode: str = "constant"  # "constant" (69)/(70), "bounds" (46)/(55), "bounds_yaw" (Gamma_1, (55))
-    delta_1: float = 0.1  # N, margin of (46) in bounds mode
-    delta_2: float = 0.1  # N m, margin of (55) in bounds mode
-
-
-POSITIVE_GAINS = ("k_x", "k_psi", "lambda_1", "lambda_2", "beta_1", "beta_2", "gamma")
-NONNEGATIVE_GAINS = ("Gamma_1", "Gamma_2", "delta_1", "delta_2")
+    k_x: float = IQV_GAINS["k_x"].default
+    k_psi: float = IQV_GAINS["k_psi"].default
+    lambda_1: float = IQV_GAINS["lambda_1"].default
+    lambda_2: float = IQV_GAINS["lambda_2"].default
+    Gamma_1: float = IQV_GAINS["Gamma_1"].default
+    Gamma_2: float = IQV_GAINS["Gamma_2"].default
+    beta_1: float = IQV_GAINS["beta_1"].default
+    beta_2: float = IQV_GAINS["beta_2"].default
+    gamma: float = IQV_GAINS["gamma"].default
+    gamma_mode: str = IQV_GAINS["gamma_mode"].default
+    delta_1: float = IQV_GAINS["delta_1"].default
+    delta_2: float = IQV_GAINS["delta_2"].default
 
 
 def gains_from_config(cfg: Mapping[str, Any], where: str = "controller.gains") -> IqvGains:
-    if not isinstance(cfg, Mapping):
-        raise ValueError(f"{where}: expected a mapping of gains")
-    check_keys(cfg, optional=POSITIVE_GAINS + NONNEGATIVE_GAINS + ("gamma_mode",), where=where)
-    values: dict[str, Any] = {}
-    for k in POSITIVE_GAINS:
-        if k in cfg:
-            values[k] = require_number(cfg[k], f"{where}.{k}", minimum=0.0, exclusive=True)
-    for k in NONNEGATIVE_GAINS:
-        if k in cfg:
-            values[k] = require_number(cfg[k], f"{where}.{k}", minimum=0.0)
-    if "gamma_mode" in cfg:
-        values["gamma_mode"] = require_choice(cfg["gamma_mode"], f"{where}.gamma_mode", GAMMA_MODES)
-    return IqvGains(**values)
+    return IqvGains(**IQV_GAINS.validate(cfg, where))
 
 
 class TrackingErrors(NamedTuple):

@@ -13,10 +13,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
-from iqv_controller.factory import CONTROLLER_TYPES, Controller, controller_from_config
+from iqv_controller.factory import CONTROLLER_OPTIONS, Controller, controller_from_config
 from iqv_trajectory.trajectories import Trajectory, trajectory_from_config
 from iqv_vessel_sim.config_paths import resolve_config_file
 from iqv_vessel_sim.current import OceanCurrent, current_from_config
+from iqv_vessel_sim.sim.integrators import INTEGRATORS
 from iqv_vessel_sim.sim.disturbances import BodyDisturbance, disturbance_from_config
 from iqv_vessel_sim.model import DAMPING_MODELS, VesselParams, load_vessel
 from iqv_vessel_sim.validation import (
@@ -138,8 +139,8 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, wh
     ccfg = data["controller"]
     if not isinstance(ccfg, dict):
         raise ValueError(f"{where}.controller: expected a mapping with type, W and gains")
-    ctype = require_choice(ccfg.get("type", "iqv"), f"{where}.controller.type", CONTROLLER_TYPES)  # validated again by the factory
-    W = require_number(ccfg.get("W", 0.2), f"{where}.controller.W", minimum=0.0, maximum=0.95)
+    ctype = CONTROLLER_OPTIONS["type"].validate(ccfg.get("type", "iqv"), f"{where}.controller.type")
+    W = CONTROLLER_OPTIONS["W"].validate(ccfg.get("W", CONTROLLER_OPTIONS["W"].default), f"{where}.controller.W")
 
     start_pose = require_vector(data["start_pose"], f"{where}.start_pose", 3)
     current = current_from_config(data.get("current"), f"{where}.current")
@@ -162,7 +163,7 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, wh
             f"{MAX_STEPS:,}-step limit; use a larger dt or a shorter duration"
         )
     coupling = require_choice(data.get("coupling", "sampled"), f"{where}.coupling", COUPLINGS)
-    integrator = require_choice(data.get("integrator", "rk3"), f"{where}.integrator", ("rk3", "rk4", "euler"))
+    integrator = require_choice(data.get("integrator", "rk3"), f"{where}.integrator", tuple(INTEGRATORS))
     sat = data.get("plant_saturation", False)
     if not isinstance(sat, bool):
         raise ValueError(f"{where}.plant_saturation: expected true or false, got {sat!r}")

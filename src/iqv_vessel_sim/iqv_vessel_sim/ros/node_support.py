@@ -26,6 +26,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from iqv_vessel_sim import frames
 from iqv_vessel_sim.config_paths import resolve_config_file
+from iqv_vessel_sim.schema import Field
 from iqv_vessel_sim.model import DAMPING_MODELS, load_vessel
 
 
@@ -70,6 +71,29 @@ def declare(
     if choices is not None and value not in choices:
         raise ValueError(f"parameter '{name}': expected one of {', '.join(choices)}, got {value!r}")
     return value
+
+
+def declare_field(node: Node, spec: Field, name: str | None = None, *, read_only: bool = True) -> Any:
+    """Declare one field of a configuration block (iqv_vessel_sim.schema) as a parameter and return its value.
+
+    The descriptor takes the field's description, unit, range and choices; the value is then checked by the
+    field itself, so a parameter file and a scenario file obey one rule (an exclusive minimum included).
+    """
+    name = name or spec.name
+    default = float(spec.default) if spec.kind == "number" else spec.default
+    text = spec.description
+    if spec.exclusive_minimum and spec.minimum is not None:
+        text += f" Must be > {spec.minimum:g}."
+    numeric = spec.kind in ("number", "integer")
+    value = declare(
+        node, name, default, text, spec.unit if spec.unit not in ("", "1") else "", read_only=read_only,
+        minimum=spec.minimum if numeric else None, maximum=spec.maximum if numeric else None,
+        choices=spec.choices or None,
+    )
+    try:
+        return spec.validate(value, name)
+    except ValueError as exc:
+        raise parameter_error(exc) from None
 
 
 def yaml_block(name: str, text: str) -> Any:

@@ -1,0 +1,58 @@
+"""Write the configuration tables of docs/configuration.md from the blocks' declarations.
+
+    tools/ros-env python tools/config_tables.py           # rewrite the tables in place
+    tools/ros-env python tools/config_tables.py --check   # exit 1 if the file is out of date
+
+Each table sits between ``<!-- block: NAME -->`` and ``<!-- end block -->``; the text around the
+tables is the file's own. tests/test_schema.py runs the check.
+"""
+from __future__ import annotations
+
+import re
+import sys
+from pathlib import Path
+
+from iqv_controller.cl import CL_GAINS
+from iqv_controller.factory import CONTROLLER_OPTIONS
+from iqv_controller.iqv import IQV_GAINS
+from iqv_vessel_sim.schema import Block
+
+DOC = Path(__file__).resolve().parents[1] / "docs" / "configuration.md"
+#: marker name -> (block, key prefix shown in the table)
+BLOCKS: dict[str, tuple[Block, str]] = {
+    "controller": (CONTROLLER_OPTIONS, "controller."),
+    "iqv_gains": (IQV_GAINS, "controller.gains."),
+    "cl_gains": (CL_GAINS, "controller.gains."),
+}
+MARKER = re.compile(r"(<!-- block: (\w+) -->\n)(.*?)(<!-- end block -->)", re.S)
+
+
+def render(text: str) -> str:
+    def table(m: re.Match[str]) -> str:
+        name = m.group(2)
+        if name not in BLOCKS:
+            raise SystemExit(f"{DOC}: unknown block {name!r}; known: {', '.join(BLOCKS)}")
+        block, prefix = BLOCKS[name]
+        return f"{m.group(1)}{block.markdown_table(prefix)}\n{m.group(4)}"
+
+    out = MARKER.sub(table, text)
+    missing = set(BLOCKS) - {m[1] for m in MARKER.findall(text)}
+    if missing:
+        raise SystemExit(f"{DOC}: no table for {', '.join(sorted(missing))}")
+    return out
+
+
+def main(argv: list[str]) -> int:
+    text = DOC.read_text(encoding="utf-8")
+    new = render(text)
+    if "--check" in argv:
+        if new != text:
+            print(f"{DOC} is out of date: run tools/ros-env python tools/config_tables.py", file=sys.stderr)
+            return 1
+        return 0
+    DOC.write_text(new, encoding="utf-8")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
