@@ -300,15 +300,6 @@ def body_acceleration(
     )
 
 
-def eta_dot(psi: float, u: float, v: float, r: float) -> tuple[float, float, float]:
-    """eta_dot = R(psi) nu, eq. (1)."""
-    c, s = math.cos(psi), math.sin(psi)
-    return c * u - s * v, s * u + c * v, r
-
-
-# ---------------------------------------------------------------------------
-# Matrix forms (for tests, energy and analysis)
-# ---------------------------------------------------------------------------
 def rotation(psi: float) -> NDArray[np.float64]:
     """R(psi), eq. (3)."""
     c, s = math.cos(psi), math.sin(psi)
