@@ -301,8 +301,12 @@ def node_parameters(
     }
     frames = {"frame_convention": convention}
     current = raw.get("current") or {}
+    # vessel.plant_scale changes the simulated plant only: the simulator gets the scaled values
+    plant_values = {k: float(getattr(scenario.vessel, k)) for k in (vcfg.get("plant_scale") or {})}
+    plant_overrides = {**(vcfg.get("overrides") or {}), **plant_values}
     sim = {
         **vessel,
+        "vessel_overrides": _flow(plant_overrides) if plant_overrides else "",
         "dt": float(scenario.dt),
         "duration": float(scenario.duration),
         "start_pose": _floats(scenario.start_pose),

@@ -5,6 +5,10 @@ the controller (type, W, gains, options), the trajectory, the start pose,
 the body-frame disturbance, the ocean current, the time step, the duration
 and the plant/controller coupling. Unknown keys are errors; every accepted
 key is honoured by the engine and by the node set.
+
+``vessel.plant_scale`` ({parameter: factor}) changes the simulated plant only:
+the controller's nominal model stays (1 - W) times the vessel file (with its
+overrides), so a campaign can perturb the plant independently of W.
 """
 from __future__ import annotations
 
@@ -18,7 +22,7 @@ from iqv_trajectory.trajectories import Trajectory, trajectory_from_config
 from iqv_vessel_sim.config_paths import resolve_config_file
 from iqv_vessel_sim.current import OceanCurrent, current_from_config
 from iqv_vessel_sim.sim.disturbances import BodyDisturbance, disturbance_from_config
-from iqv_vessel_sim.model import DAMPING_MODELS, VesselParams, load_vessel
+from iqv_vessel_sim.model import DAMPING_KEYS, DAMPING_MODELS, INERTIA_KEYS, VesselParams, load_vessel
 from iqv_vessel_sim.validation import (
     check_keys,
     load_yaml_mapping,
@@ -61,10 +65,16 @@ class Scenario:
     coupling: str
     integrator: str
     plant_saturation: bool
+    model_vessel: VesselParams | None = None  # the controller's basis before W (None: the plant)
+
+    @property
+    def design_vessel(self) -> VesselParams:
+        """The vessel the controller is designed for (the file; the plant without plant_scale)."""
+        return self.model_vessel if self.model_vessel is not None else self.vessel
 
     def make_controller(self) -> Controller:
         """A fresh controller for this scenario (the controller package's factory)."""
-        return controller_from_config(self.vessel, self.controller_cfg, "controller")
+        return controller_from_config(self.design_vessel, self.controller_cfg, "controller")
 
     @property
     def steps(self) -> int:
@@ -73,8 +83,8 @@ class Scenario:
 
     @property
     def nominal_vessel(self) -> VesselParams:
-        """The controller's model: every inertia and damping parameter (1 - W) times the true one."""
-        return self.vessel.scaled(1.0 - self.W)
+        """The controller's model: every inertia and damping parameter (1 - W) times the design vessel's."""
+        return self.design_vessel.scaled(1.0 - self.W)
 
 
 def set_dotted(data: dict[str, Any], dotted: str, value: Any) -> None:
@@ -120,7 +130,7 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, wh
         vcfg = {"file": vcfg}
     if not isinstance(vcfg, dict):
         raise ValueError(f"{where}.vessel: expected a mapping with file (and optional overrides, damping_model)")
-    check_keys(vcfg, required=("file",), optional=("overrides", "damping_model"), where=f"{where}.vessel")
+    check_keys(vcfg, required=("file",), optional=("overrides", "damping_model", "plant_scale"), where=f"{where}.vessel")
     if not isinstance(vcfg["file"], str) or not vcfg["file"].strip():
         raise ValueError(
             f"{where}.vessel.file: expected a vessel file name (a string), got {type(vcfg['file']).__name__}"
@@ -134,6 +144,9 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, wh
     if damping_model == "linear":
         vessel = vessel.without_nonlinear_damping()
     vcfg["damping_model"] = damping_model
+    plant = _plant_scaled(vessel, vcfg.get("plant_scale"), f"{where}.vessel.plant_scale")
+    model_vessel = vessel if plant is not vessel else None  # the controller keeps the unscaled vessel
+    vessel = plant
 
     ccfg = data["controller"]
     if not isinstance(ccfg, dict):
@@ -184,6 +197,7 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, wh
         coupling=coupling,
         integrator=integrator,
         plant_saturation=sat,
+        model_vessel=model_vessel,
     )
     scenario.make_controller()  # validates the controller block before anything runs
     if ctype == "iqv":
@@ -192,6 +206,21 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, wh
     data.setdefault("integrator", integrator)
     object.__setattr__(scenario, "raw", data)
     return scenario
+
+
+def _plant_scaled(vessel: VesselParams, scale: Any, where: str) -> VesselParams:
+    """The plant with some inertia/damping parameters multiplied by positive factors (limits kept)."""
+    if scale is None:
+        return vessel
+    if not isinstance(scale, dict):
+        raise ValueError(f"{where}: expected a mapping of parameter: factor (> 0)")
+    values: dict[str, Any] = {}
+    for key, factor in scale.items():
+        if key not in INERTIA_KEYS + DAMPING_KEYS:
+            raise ValueError(f"{where}.{key}: unknown vessel parameter; expected one of {', '.join(INERTIA_KEYS + DAMPING_KEYS)}")
+        f = require_number(factor, f"{where}.{key}", minimum=0.0, exclusive=True)
+        values[key] = getattr(vessel, key) * f
+    return vessel.with_overrides(values, where=where) if values else vessel
 
 
 def load_scenario(path: str | Path, sets: list[str] | None = None) -> Scenario:

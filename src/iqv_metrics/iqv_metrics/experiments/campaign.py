@@ -1,0 +1,446 @@
+"""Campaign files: many runs of one base scenario over grid and random factors.
+
+A campaign file (config/campaigns/*.yaml, schema in docs/campaigns.md):
+
+    name: kambara_plant_20
+    base: kambara_cycloid_var.yaml     # any scenario file (next to this file, or in config/scenarios)
+    set: {duration: 200.0}             # --set-style overrides of the base (dotted keys)
+    seed: 20261216                     # the random factors' root seed
+    runs: 50                           # runs per grid cell
+    paired: true                       # runs differing only in grid factors share every draw
+    grid:                              # the cartesian product of these lists is the set of cells
+      controller.W: [0.0, 0.2]
+      controller: {iqv: {...}, cl: {...}}   # a mapping = labelled values (the label is the column)
+    random:
+      controller.gains.k_x: {dist: loguniform, low: 5, high: 50}
+      plant_scale: {params: all, dist: uniform, low: -0.2, high: 0.2}
+      start_pose: {box: {x: [-2, 2], y: [-2, 2], psi: [-0.3, 0.3]}}
+      disturbance: {scale: {dist: uniform, low: 0, high: 3}, random_phases: true}
+      current: {speed: {dist: uniform, low: 0, high: 0.2}, direction: {dist: uniform, low: -3.1416, high: 3.1416}}
+
+Run ``i`` is fully determined by (file, i): cell ``i // runs`` (grid in file
+order, last factor fastest), replicate ``i % runs``; every random factor draws
+from its own stream ``SeedSequence(seed, spawn_key=(replicate, [unpaired cell
+indices...], factor position))``, so adding a factor does not move the others
+and paired cells see the same draws. ``scenario_dict(i)`` is the scenario the
+run executes; ``iqv-campaign expand FILE --index i`` prints it.
+"""
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from statistics import NormalDist
+from typing import Any, Mapping
+
+import numpy as np
+import yaml
+
+from iqv_vessel_sim.config_paths import resolve_config_file
+from iqv_vessel_sim.model import DAMPING_KEYS, INERTIA_KEYS
+from iqv_vessel_sim.validation import check_keys, load_yaml_mapping, require_number
+
+from iqv_metrics.experiments.scenario import Scenario, load_scenario_dict, scenario_from_dict, set_dotted
+
+TOP_KEYS_REQUIRED = ("name", "base")
+TOP_KEYS_OPTIONAL = ("description", "set", "seed", "runs", "paired", "grid", "random")
+DISTRIBUTIONS = ("uniform", "normal", "truncnormal", "loguniform")
+#: Random factors with a meaning of their own (every other name is a dotted scenario key).
+SPECIAL_FACTORS = ("plant_scale", "start_pose", "disturbance", "current")
+PLANT_PARAMETERS = INERTIA_KEYS + DAMPING_KEYS
+
+
+@dataclass(frozen=True)
+class Distribution:
+    """A scalar distribution: uniform [low, high), normal, normal truncated to [low, high], log-uniform."""
+
+    kind: str
+    low: float = math.nan
+    high: float = math.nan
+    mean: float = math.nan
+    std: float = math.nan
+
+    def draw(self, rng: np.random.Generator) -> float:
+        if self.kind == "uniform":
+            return float(rng.uniform(self.low, self.high))
+        if self.kind == "normal":
+            return float(rng.normal(self.mean, self.std))
+        if self.kind == "loguniform":
+            return float(math.exp(rng.uniform(math.log(self.low), math.log(self.high))))
+        # truncated normal by the inverse CDF (one uniform draw, no rejection loop)
+        nd = NormalDist(self.mean, self.std)
+        lo, hi = nd.cdf(self.low), nd.cdf(self.high)
+        p = lo + (hi - lo) * float(rng.uniform())
+        return float(min(max(nd.inv_cdf(min(max(p, 1e-300), 1.0 - 1e-16)), self.low), self.high))
+
+
+def distribution_from_config(cfg: Any, where: str) -> Distribution:
+    if not isinstance(cfg, Mapping):
+        raise ValueError(f"{where}: expected a mapping with dist ({', '.join(DISTRIBUTIONS)}) and its parameters")
+    kind = cfg.get("dist")
+    if kind not in DISTRIBUTIONS:
+        raise ValueError(f"{where}.dist: expected one of {', '.join(DISTRIBUTIONS)}, got {kind!r}")
+    if kind in ("uniform", "loguniform"):
+        check_keys(cfg, required=("dist", "low", "high"), where=where)
+        positive = kind == "loguniform"
+        low = require_number(cfg["low"], f"{where}.low", minimum=0.0 if positive else None, exclusive=positive)
+        high = require_number(cfg["high"], f"{where}.high")
+        if not high > low:
+            raise ValueError(f"{where}.high: expected > low = {low}, got {high}")
+        return Distribution(kind, low=low, high=high)
+    if kind == "normal":
+        check_keys(cfg, required=("dist", "mean", "std"), where=where)
+        return Distribution(
+            kind, mean=require_number(cfg["mean"], f"{where}.mean"),
+            std=require_number(cfg["std"], f"{where}.std", minimum=0.0, exclusive=True),
+        )
+    check_keys(cfg, required=("dist", "mean", "std", "low", "high"), where=where)
+    d = Distribution(
+        kind, mean=require_number(cfg["mean"], f"{where}.mean"),
+        std=require_number(cfg["std"], f"{where}.std", minimum=0.0, exclusive=True),
+        low=require_number(cfg["low"], f"{where}.low"), high=require_number(cfg["high"], f"{where}.high"),
+    )
+    if not d.high > d.low:
+        raise ValueError(f"{where}.high: expected > low = {d.low}, got {d.high}")
+    return d
+
+
+@dataclass(frozen=True)
+class GridFactor:
+    key: str  # dotted scenario key
+    values: tuple[Any, ...]
+    labels: tuple[Any, ...]  # the column value: the label of a labelled value, else the value itself
+
+
+@dataclass(frozen=True)
+class RandomFactor:
+    """One random factor: draws columns (name -> float) and applies them to a scenario mapping."""
+
+    name: str
+    kind: str  # "value", "plant_scale", "start_pose", "disturbance", "current"
+    spec: dict[str, Any] = field(default_factory=dict)
+
+    def columns(self) -> tuple[str, ...]:
+        if self.kind == "value":
+            return (self.name,)
+        if self.kind == "plant_scale":
+            return tuple(f"plant_scale.{p}" for p in self.spec["params"])
+        if self.kind == "start_pose":
+            return ("start_pose.x", "start_pose.y", "start_pose.psi")
+        if self.kind == "disturbance":
+            return ("disturbance.scale",) if "scale" in self.spec else ()
+        return ("current.speed", "current.direction")
+
+    def draw_and_apply(self, rng: np.random.Generator, data: dict[str, Any]) -> dict[str, float]:
+        """Draw this factor for one run, write it into the scenario mapping, return its columns."""
+        s = self.spec
+        if self.kind == "value":
+            value = s["dist"].draw(rng)
+            if s["relative"]:
+                value = _get_dotted(data, self.name, f"random.{self.name}") * (1.0 + value)
+            set_dotted(data, self.name, value)
+            return {self.name: value}
+        if self.kind == "plant_scale":
+            vessel = data["vessel"] if isinstance(data["vessel"], dict) else {"file": data["vessel"]}
+            data["vessel"] = vessel
+            scale = dict(vessel.get("plant_scale") or {})
+            out = {}
+            for p in s["params"]:
+                factor = 1.0 + s["dist"].draw(rng)  # relative perturbation of the plant only
+                scale[p] = scale.get(p, 1.0) * factor
+                out[f"plant_scale.{p}"] = factor
+            vessel["plant_scale"] = scale
+            return out
+        if self.kind == "start_pose":
+            x0, y0, psi0 = (float(v) for v in data["start_pose"])
+            if "box" in s:
+                (xl, xh), (yl, yh) = s["box"]["x"], s["box"]["y"]
+                dx, dy = float(rng.uniform(xl, xh)), float(rng.uniform(yl, yh))
+            else:  # uniform over the disk: radius sqrt(U) R
+                rho = s["radius"] * math.sqrt(float(rng.uniform()))
+                phi = float(rng.uniform(-math.pi, math.pi))
+                dx, dy = rho * math.cos(phi), rho * math.sin(phi)
+            pl, ph = s["psi"]
+            dpsi = float(rng.uniform(pl, ph)) if ph > pl else 0.0
+            pose = [x0 + dx, y0 + dy, psi0 + dpsi]
+            data["start_pose"] = pose
+            return {"start_pose.x": pose[0], "start_pose.y": pose[1], "start_pose.psi": pose[2]}
+        if self.kind == "disturbance":
+            return _scale_disturbance(data, s, rng)
+        speed = s["speed"].draw(rng)
+        direction = s["direction"].draw(rng)  # rad, NED: 0 = flowing north (x), pi/2 = east (y)
+        data["current"] = {"V_x": speed * math.cos(direction), "V_y": speed * math.sin(direction)}
+        return {"current.speed": speed, "current.direction": direction}
+
+
+def _scale_disturbance(data: dict[str, Any], s: Mapping[str, Any], rng: np.random.Generator) -> dict[str, float]:
+    """Bias and amplitudes of every axis times a drawn scale; optionally a uniform random phase per term."""
+    dist = copy.deepcopy(data.get("disturbance") or {"type": "none"})
+    scale = s["scale"].draw(rng) if "scale" in s else 1.0
+    kind = dist.get("type")
+    if kind == "constant":
+        for axis in ("f_u", "f_v", "f_r"):
+            if axis in dist:
+                dist[axis] = float(dist[axis]) * scale
+    elif kind == "sinusoids":
+        for axis in ("f_u", "f_v", "f_r"):
+            block = dist.get(axis)
+            if not isinstance(block, dict):
+                continue
+            if "bias" in block:
+                block["bias"] = float(block["bias"]) * scale
+            for term in block.get("terms") or []:
+                if isinstance(term, dict):
+                    term["amplitude"] = float(term["amplitude"]) * scale
+                    if s["random_phases"]:
+                        term["phase"] = float(term.get("phase", 0.0)) + float(rng.uniform(0.0, 2.0 * math.pi))
+    data["disturbance"] = dist
+    return {"disturbance.scale": scale} if "scale" in s else {}
+
+
+def _get_dotted(data: Mapping[str, Any], dotted: str, where: str) -> float:
+    node: Any = data
+    for part in dotted.split("."):
+        if not isinstance(node, Mapping) or part not in node:
+            raise ValueError(f"{where}.relative: the base scenario has no {dotted} to perturb")
+        node = node[part]
+    return require_number(node, f"{where}: base value of {dotted}")
+
+
+def _pair(value: Any, where: str) -> tuple[float, float]:
+    if not (isinstance(value, (list, tuple)) and len(value) == 2):
+        raise ValueError(f"{where}: expected [low, high]")
+    lo, hi = require_number(value[0], f"{where}[0]"), require_number(value[1], f"{where}[1]")
+    if hi < lo:
+        raise ValueError(f"{where}: expected low <= high, got [{lo}, {hi}]")
+    return lo, hi
+
+
+def random_factor_from_config(name: str, cfg: Any, where: str) -> RandomFactor:
+    if not isinstance(cfg, Mapping):
+        raise ValueError(f"{where}: expected a mapping")
+    if name == "plant_scale":
+        check_keys(cfg, required=("dist",), optional=("params", "low", "high", "mean", "std"), where=where)
+        params = cfg.get("params", "all")
+        if params == "all":
+            params = list(PLANT_PARAMETERS)
+        if not isinstance(params, list) or not params:
+            raise ValueError(f"{where}.params: expected 'all' or a list of vessel parameters")
+        for p in params:
+            if p not in PLANT_PARAMETERS:
+                raise ValueError(f"{where}.params: unknown vessel parameter {p!r}; expected {', '.join(PLANT_PARAMETERS)}")
+        dist = distribution_from_config({k: v for k, v in cfg.items() if k != "params"}, where)
+        return RandomFactor(name, "plant_scale", {"params": tuple(params), "dist": dist})
+    if name == "start_pose":
+        check_keys(cfg, optional=("box", "disk"), where=where)
+        if ("box" in cfg) == ("disk" in cfg):
+            raise ValueError(f"{where}: expected exactly one of box or disk")
+        if "box" in cfg:
+            box = cfg["box"]
+            if not isinstance(box, Mapping):
+                raise ValueError(f"{where}.box: expected a mapping with x, y, psi offsets [low, high]")
+            check_keys(box, required=("x", "y"), optional=("psi",), where=f"{where}.box")
+            spec: dict[str, Any] = {
+                "box": {"x": _pair(box["x"], f"{where}.box.x"), "y": _pair(box["y"], f"{where}.box.y")},
+                "psi": _pair(box.get("psi", [0.0, 0.0]), f"{where}.box.psi"),
+            }
+        else:
+            disk = cfg["disk"]
+            if not isinstance(disk, Mapping):
+                raise ValueError(f"{where}.disk: expected a mapping with radius (m) and optional psi")
+            check_keys(disk, required=("radius",), optional=("psi",), where=f"{where}.disk")
+            spec = {
+                "radius": require_number(disk["radius"], f"{where}.disk.radius", minimum=0.0, exclusive=True),
+                "psi": _pair(disk.get("psi", [0.0, 0.0]), f"{where}.disk.psi"),
+            }
+        return RandomFactor(name, "start_pose", spec)
+    if name == "disturbance":
+        check_keys(cfg, optional=("scale", "random_phases"), where=where)
+        phases = cfg.get("random_phases", False)
+        if not isinstance(phases, bool):
+            raise ValueError(f"{where}.random_phases: expected true or false, got {phases!r}")
+        spec = {"random_phases": phases}
+        if "scale" in cfg:
+            spec["scale"] = distribution_from_config(cfg["scale"], f"{where}.scale")
+        if not phases and "scale" not in cfg:
+            raise ValueError(f"{where}: expected scale and/or random_phases: true")
+        return RandomFactor(name, "disturbance", spec)
+    if name == "current":
+        check_keys(cfg, required=("speed", "direction"), where=where)
+        return RandomFactor(name, "current", {
+            "speed": distribution_from_config(cfg["speed"], f"{where}.speed"),
+            "direction": distribution_from_config(cfg["direction"], f"{where}.direction"),
+        })
+    relative = cfg.get("relative", False)
+    if not isinstance(relative, bool):
+        raise ValueError(f"{where}.relative: expected true or false, got {relative!r}")
+    dist = distribution_from_config({k: v for k, v in cfg.items() if k != "relative"}, where)
+    return RandomFactor(name, "value", {"dist": dist, "relative": relative})
+
+
+@dataclass(frozen=True)
+class Campaign:
+    name: str
+    path: Path  # the campaign file
+    text: str  # its contents (kept beside the results)
+    base: dict[str, Any]  # the base scenario mapping with `set` applied
+    base_dir: Path  # where the base scenario's relative file names resolve
+    seed: int
+    runs: int
+    paired: tuple[str, ...]  # grid factor keys whose cells share draws
+    grid: tuple[GridFactor, ...]
+    random: tuple[RandomFactor, ...]
+
+    @property
+    def cells(self) -> int:
+        return math.prod(len(g.values) for g in self.grid)
+
+    @property
+    def total(self) -> int:
+        return self.cells * self.runs
+
+    def cell_indices(self, cell: int) -> tuple[int, ...]:
+        """The position of each grid factor's value in cell ``cell`` (last factor fastest)."""
+        out = []
+        for g in reversed(self.grid):
+            cell, j = divmod(cell, len(g.values))
+            out.append(j)
+        return tuple(reversed(out))
+
+    def factor_columns(self) -> tuple[str, ...]:
+        return tuple(g.key for g in self.grid) + tuple(c for f in self.random for c in f.columns())
+
+    def expand(self, index: int) -> tuple[dict[str, Any], dict[str, Any]]:
+        """(scenario mapping, factor columns) of run ``index``."""
+        if not 0 <= index < self.total:
+            raise ValueError(f"--index: expected 0 <= index < {self.total} (runs in {self.path.name}), got {index}")
+        cell, replicate = divmod(index, self.runs)
+        pos = self.cell_indices(cell)
+        data = copy.deepcopy(self.base)
+        columns: dict[str, Any] = {}
+        for g, j in zip(self.grid, pos):
+            set_dotted(data, g.key, copy.deepcopy(g.values[j]))
+            columns[g.key] = g.labels[j]
+        unpaired = tuple(j for g, j in zip(self.grid, pos) if g.key not in self.paired)
+        for position, factor in enumerate(self.random):
+            seq = np.random.SeedSequence(self.seed, spawn_key=(replicate, *unpaired, position))
+            columns.update(factor.draw_and_apply(np.random.default_rng(seq), data))
+        data["name"] = f"{self.name}_{index:05d}"
+        data["description"] = (
+            f"run {index} of campaign {self.name} ({self.path.name}): cell {cell}, replicate {replicate}"
+        )
+        return data, columns
+
+    def scenario(self, index: int) -> tuple[Scenario, dict[str, Any]]:
+        data, columns = self.expand(index)
+        return scenario_from_dict(data, self.base_dir, where=f"run {index}"), columns
+
+    def scenario_yaml(self, index: int) -> str:
+        """Run ``index`` as a standalone scenario file (floats written to round-trip exactly)."""
+        data, _ = self.expand(index)
+        return yaml.safe_dump(_portable(data, self.base_dir), sort_keys=False)
+
+    def reproduce_command(self, index: int) -> str:
+        return (
+            f"iqv-campaign expand {self.path} --index {index} > run_{index:05d}.yaml"
+            f" && iqv-offline run_{index:05d}.yaml"
+        )
+
+
+def _portable(data: dict[str, Any], base_dir: Path) -> dict[str, Any]:
+    """The vessel file as a name when config/vessels finds the same file, else an absolute path."""
+    data = copy.deepcopy(data)
+    vessel = data["vessel"] if isinstance(data["vessel"], dict) else {"file": data["vessel"]}
+    data["vessel"] = vessel
+    here = resolve_config_file(vessel["file"], "vessels", base_dir).resolve()
+    try:
+        by_name = resolve_config_file(vessel["file"], "vessels").resolve()
+    except ValueError:
+        by_name = None
+    if by_name != here:
+        vessel["file"] = str(here)
+    return data
+
+
+def load_campaign(path: str | Path) -> Campaign:
+    """Read and validate a campaign file (every grid cell is checked as a scenario)."""
+    p = resolve_config_file(path, "campaigns")
+    where = str(path)
+    data = load_yaml_mapping(p)
+    check_keys(data, required=TOP_KEYS_REQUIRED, optional=TOP_KEYS_OPTIONAL, where=where)
+    name = data["name"]
+    if not isinstance(name, str) or not name or any(c in name for c in "/\\ "):
+        raise ValueError(f"{where}.name: expected a non-empty name without spaces or slashes, got {name!r}")
+    if not isinstance(data["base"], str):
+        raise ValueError(f"{where}.base: expected a scenario file name")
+    sets = data.get("set") or {}
+    if not isinstance(sets, dict):
+        raise ValueError(f"{where}.set: expected a mapping of dotted.key: value")
+    try:
+        base_path = resolve_config_file(data["base"], "scenarios", p.parent)
+    except ValueError as exc:
+        raise ValueError(f"{where}.base: {exc}") from exc
+    base, base_dir = load_scenario_dict(base_path)
+    for key, value in sets.items():
+        set_dotted(base, str(key), value)
+    seed = data.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"{where}.seed: expected a non-negative integer, got {seed!r}")
+    runs = data.get("runs", 1)
+    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
+        raise ValueError(f"{where}.runs: expected a positive integer (runs per grid cell), got {runs!r}")
+
+    grid_cfg = data.get("grid") or {}
+    if not isinstance(grid_cfg, dict):
+        raise ValueError(f"{where}.grid: expected a mapping of dotted.key: [values] or {{label: value}}")
+    grid = []
+    for key, values in grid_cfg.items():
+        w = f"{where}.grid.{key}"
+        if isinstance(values, dict) and values:
+            labels, vals = tuple(str(k) for k in values), tuple(values.values())
+        elif isinstance(values, list) and values:
+            vals = tuple(values)
+            labels = tuple(v if isinstance(v, (int, float, str, bool)) else yaml.safe_dump(v, default_flow_style=True).strip() for v in vals)
+        else:
+            raise ValueError(f"{w}: expected a non-empty list of values or a mapping label: value")
+        if len(set(map(str, labels))) != len(labels):
+            raise ValueError(f"{w}: values (or labels) must be distinct")
+        grid.append(GridFactor(str(key), vals, labels))
+
+    paired_cfg = data.get("paired", False)
+    if paired_cfg is True:
+        paired = tuple(g.key for g in grid)
+    elif paired_cfg is False:
+        paired = ()
+    elif isinstance(paired_cfg, list) and all(k in grid_cfg for k in paired_cfg):
+        paired = tuple(paired_cfg)
+    else:
+        raise ValueError(f"{where}.paired: expected true, false or a list of grid factor keys ({', '.join(grid_cfg)})")
+
+    random_cfg = data.get("random") or {}
+    if not isinstance(random_cfg, dict):
+        raise ValueError(f"{where}.random: expected a mapping of factor: distribution")
+    random = tuple(random_factor_from_config(str(k), v, f"{where}.random.{k}") for k, v in random_cfg.items())
+    clash = set(grid_cfg) & {k for k in random_cfg if k not in SPECIAL_FACTORS}
+    if clash:
+        raise ValueError(f"{where}.random: {', '.join(sorted(clash))} is also a grid factor")
+
+    campaign = Campaign(
+        name=name, path=p, text=p.read_text(encoding="utf-8"), base=base, base_dir=base_dir, seed=seed,
+        runs=runs, paired=paired, grid=tuple(grid), random=random,
+    )
+    # each grid cell must be a valid scenario (the first replicate's draws)
+    for cell in range(campaign.cells):
+        campaign.scenario(cell * runs)
+    return campaign
+
+
+def grid_values(campaign: Campaign) -> dict[str, list[Any]]:
+    """Grid factor key -> its column values in file order."""
+    return {g.key: list(g.labels) for g in campaign.grid}
+
+
+def cell_label(campaign: Campaign, cell: int) -> str:
+    return ", ".join(f"{g.key}={g.labels[j]}" for g, j in zip(campaign.grid, campaign.cell_indices(cell))) or "all"
+

@@ -1,0 +1,93 @@
+"""iqv-campaign: expand, run and report campaigns (many runs over grid and random factors).
+
+    iqv-campaign expand CAMPAIGN --index I        # run I as a scenario YAML (iqv-offline reproduces it)
+    iqv-campaign list CAMPAIGN                    # how many runs, cells and factor columns
+    iqv-campaign run CAMPAIGN [--out DIR] [--workers N | --scheduler tcp://HOST:PORT]
+                              [--resume] [--keep-series K]
+    iqv-campaign report DIR [--html]
+
+Exit status: 0 on success, 2 on a bad campaign file or option (the message
+names the field). See docs/campaigns.md.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from iqv_metrics.experiments.campaign import cell_label, load_campaign
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="iqv-campaign", description="Robustness campaigns: many offline runs, on Dask.")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    e = sub.add_parser("expand", help="print run I of a campaign as a scenario YAML")
+    e.add_argument("campaign", help="campaign YAML (a path, or a name in config/campaigns)")
+    e.add_argument("--index", type=int, required=True, help="run index, 0 <= I < runs")
+
+    ls = sub.add_parser("list", help="print the campaign's size, cells and columns")
+    ls.add_argument("campaign")
+
+    r = sub.add_parser("run", help="run a campaign into DIR (Parquet)")
+    r.add_argument("campaign")
+    r.add_argument("--out", help="output directory (default out/campaigns/<name>)")
+    r.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                   help="worker processes of the local Dask cluster (0: in this process, no Dask); default: cores")
+    r.add_argument("--scheduler", help="address of an existing Dask scheduler, e.g. tcp://10.0.0.5:8786")
+    r.add_argument("--resume", action="store_true", help="finish an interrupted campaign in DIR")
+    r.add_argument("--keep-series", type=int, default=0, metavar="K",
+                   help="keep the time series of K runs (the worst by RMS and a random sample)")
+
+    rep = sub.add_parser("report", help="Markdown (and HTML) report of a campaign directory")
+    rep.add_argument("dir")
+    rep.add_argument("--html", action="store_true", help="also write a self-contained report.html")
+    rep.add_argument("--out", help="where to write the report (default DIR/report)")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.command == "report":
+            from iqv_metrics.experiments.campaign_report import write_report
+
+            paths = write_report(Path(args.dir), Path(args.out) if args.out else None, html=args.html)
+            for path in paths:
+                print(path)
+            return 0
+        campaign = load_campaign(args.campaign)
+        if args.command == "expand":
+            sys.stdout.write(campaign.scenario_yaml(args.index))
+            return 0
+        if args.command == "list":
+            print(f"{campaign.name}: {campaign.total} runs = {campaign.cells} cells x {campaign.runs} runs"
+                  f" (seed {campaign.seed}, paired over: {', '.join(campaign.paired) or 'none'})")
+            for cell in range(campaign.cells):
+                print(f"  cell {cell}: runs {cell * campaign.runs}..{(cell + 1) * campaign.runs - 1}: {cell_label(campaign, cell)}")
+            print("factor columns: " + ", ".join(campaign.factor_columns()))
+            return 0
+        if args.workers < 0:
+            raise ValueError(f"--workers: expected >= 0, got {args.workers}")
+        if args.keep_series < 0:
+            raise ValueError(f"--keep-series: expected >= 0, got {args.keep_series}")
+        if args.scheduler is not None and not args.scheduler.strip():
+            raise ValueError("--scheduler: expected an address such as tcp://HOST:8786")
+        from iqv_metrics.experiments.campaign_run import run_campaign
+
+        out = Path(args.out) if args.out else Path("out") / "campaigns" / campaign.name
+        summary = run_campaign(
+            campaign, out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+            keep_series=args.keep_series,
+        )
+    except ValueError as exc:
+        print(f"iqv-campaign: error: {exc}", file=sys.stderr)
+        return 2
+    for line in summary.lines():
+        print(line)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

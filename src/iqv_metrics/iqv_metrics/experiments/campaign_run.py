@@ -1,0 +1,358 @@
+"""Running a campaign: one row per run, chunks of runs on Dask, Parquet parts, resume.
+
+Each run is the offline engine's run of the campaign's scenario ``i``
+(``Campaign.scenario``), turned into one row: the index, the grid cell and
+replicate, every factor's value, every metric of eq. (68), the limit report
+(peak and time above each limit), ``diverged_at`` (s, null when it did not
+diverge), the wall time (s), and for a run that raised, the error and the
+command that reproduces it.
+
+Layout of the output directory:
+
+    DIR/campaign.yaml        the campaign file as run
+    DIR/meta.json            project version, run count, chunk size, seed
+    DIR/parts/*.parquet      one file per finished chunk (written to a temporary
+                             name, then renamed: a kill never leaves half a part)
+    DIR/results.parquet      all rows sorted by index (written when every run is done)
+    DIR/series/run_*.npz     time series of the --keep-series runs
+
+``--resume`` reads the parts, skips the runs they hold and runs the rest; the
+consolidated table is sorted by index, so it equals an uninterrupted run's
+(wall times aside). Parallel execution is Dask distributed: a LocalCluster of
+worker processes, or an existing scheduler.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import resource
+import sys
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from iqv_metrics.evaluation.metrics import METRIC_LABELS
+from iqv_metrics.experiments.campaign import Campaign
+from iqv_metrics.experiments.engine import RunResult, run
+
+#: Every metric a run can have (IQV-only and CL-only ones are null for the other controller).
+METRIC_COLUMNS = tuple(METRIC_LABELS)
+LIMIT_SIGNALS = ("u", "v", "tau_u", "tau_r")
+LIMIT_COLUMNS = tuple(f"{kind}_{s}" for s in LIMIT_SIGNALS for kind in ("peak", "time_above"))
+#: Target task length (s): Dask's per-task cost (~1-3 ms measured, tools/benchmark.py) stays < 5 %.
+TARGET_TASK_SECONDS = 1.0
+#: Chunks per worker at least, so that the load balances and a resume loses little.
+MIN_CHUNKS_PER_WORKER = 4
+
+
+def project_version() -> str:
+    try:
+        from importlib.metadata import version
+
+        return f"iqv_metrics {version('iqv_metrics')}"
+    except Exception:  # noqa: BLE001 - not installed as a distribution
+        return "iqv_metrics (version unknown)"
+
+
+def result_schema(campaign: Campaign) -> pa.Schema:
+    fields = [pa.field("index", pa.int64()), pa.field("cell", pa.int64()), pa.field("replicate", pa.int64())]
+    for g in campaign.grid:
+        labels = g.labels
+        if all(isinstance(v, bool) for v in labels):
+            kind = pa.bool_()
+        elif all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in labels):
+            kind = pa.float64()
+        else:
+            kind = pa.string()
+        fields.append(pa.field(g.key, kind))
+    fields += [pa.field(c, pa.float64()) for f in campaign.random for c in f.columns()]
+    fields += [pa.field(c, pa.float64()) for c in METRIC_COLUMNS + LIMIT_COLUMNS]
+    fields += [
+        pa.field("diverged_at", pa.float64()), pa.field("wall_time", pa.float64()),
+        pa.field("error", pa.string()), pa.field("command", pa.string()),
+    ]
+    return pa.schema(fields)
+
+
+def run_one(campaign: Campaign, index: int) -> tuple[dict[str, Any], RunResult | None]:
+    """Run ``index`` of the campaign as one row (never raises: an exception becomes a row)."""
+    cell, replicate = divmod(index, campaign.runs)
+    row: dict[str, Any] = {"index": index, "cell": cell, "replicate": replicate}
+    start = time.perf_counter()
+    result = None
+    try:
+        scenario, columns = campaign.scenario(index)
+        row.update(columns)
+        result = run(scenario)
+        row.update(result.metrics)
+        for entry in result.limits:
+            row[f"peak_{entry.signal}"] = entry.peak
+            row[f"time_above_{entry.signal}"] = entry.time_above
+        row["diverged_at"] = result.diverged_at
+    except Exception as exc:  # noqa: BLE001 - a run that raises is a row, never a crash of the campaign
+        last = traceback.extract_tb(exc.__traceback__)[-1]
+        row["error"] = f"{type(exc).__name__}: {exc} ({Path(last.filename).name}:{last.lineno})"
+        row["command"] = campaign.reproduce_command(index)
+        try:  # the factor columns even when the scenario was rejected
+            row.update(campaign.expand(index)[1])
+        except Exception:  # noqa: BLE001
+            pass
+    row["wall_time"] = time.perf_counter() - start
+    return row, result
+
+
+def run_chunk(campaign: Campaign, indices: Sequence[int]) -> list[dict[str, Any]]:
+    """The rows of a chunk of runs (the unit of work sent to a Dask worker)."""
+    return [run_one(campaign, i)[0] for i in indices]
+
+
+def _cast(value: Any, kind: pa.DataType) -> Any:
+    if value is None:
+        return None
+    if pa.types.is_floating(kind):
+        return float(value)
+    if pa.types.is_integer(kind):
+        return int(value)
+    if pa.types.is_boolean(kind):
+        return bool(value)
+    return str(value)
+
+
+def rows_to_table(rows: list[dict[str, Any]], schema: pa.Schema) -> pa.Table:
+    return pa.Table.from_pylist([{f.name: _cast(r.get(f.name), f.type) for f in schema} for r in rows], schema=schema)
+
+
+def _write_atomic(table: pa.Table, path: Path) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    pq.write_table(table, tmp)
+    os.replace(tmp, path)
+
+
+def read_parts(out_dir: Path, schema: pa.Schema | None = None) -> pa.Table | None:
+    """Every finished part, concatenated, sorted by index, one row per index."""
+    parts = sorted((out_dir / "parts").glob("part-*.parquet"))
+    if not parts:
+        return None
+    tables = [pq.read_table(p, schema=schema) if schema is not None else pq.read_table(p) for p in parts]
+    table = pa.concat_tables(tables).sort_by("index")
+    idx = table.column("index").to_numpy()
+    if len(idx) > 1 and np.any(idx[1:] == idx[:-1]):
+        keep = np.concatenate([[True], idx[1:] != idx[:-1]])
+        table = table.filter(pa.array(keep))
+    return table
+
+
+def load_results(out_dir: str | Path) -> pa.Table:
+    """The campaign's table: results.parquet, or the parts of an unfinished campaign."""
+    d = Path(out_dir)
+    if (d / "results.parquet").is_file():
+        return pq.read_table(d / "results.parquet")
+    table = read_parts(d)
+    if table is None:
+        raise ValueError(f"{d}: no campaign results (expected results.parquet or parts/*.parquet)")
+    return table
+
+
+def chunk_size_for(run_seconds: float, pending: int, workers: int) -> int:
+    """Runs per task: about TARGET_TASK_SECONDS of work, but >= MIN_CHUNKS_PER_WORKER chunks per worker."""
+    by_time = max(1, math.ceil(TARGET_TASK_SECONDS / max(run_seconds, 1e-6)))
+    by_balance = max(1, math.ceil(pending / (MIN_CHUNKS_PER_WORKER * max(workers, 1))))
+    return min(by_time, by_balance)
+
+
+def peak_rss_mb() -> float:
+    """Peak resident set size of this process (MB; ru_maxrss is in kB on Linux)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+@dataclass
+class CampaignSummary:
+    total: int
+    ran: int  # runs executed by this invocation
+    diverged: int
+    errors: int
+    seconds: float
+    chunk_size: int
+    driver_rss_mb: float
+    worker_rss_mb: list[float]
+    out_dir: Path
+
+    def lines(self) -> list[str]:
+        rate = self.ran / self.seconds if self.seconds > 0 else float("nan")
+        out = [
+            f"{self.total} runs in {self.out_dir / 'results.parquet'}: {self.diverged} diverged, {self.errors} raised",
+            f"this invocation: {self.ran} runs in {self.seconds:.1f} s ({rate:.1f} runs/s), {self.chunk_size} runs per task",
+            f"peak RSS: driver {self.driver_rss_mb:.0f} MB"
+            + (f", workers {', '.join(f'{m:.0f}' for m in self.worker_rss_mb)} MB" if self.worker_rss_mb else ""),
+        ]
+        return out
+
+
+def prepare_out_dir(campaign: Campaign, out_dir: Path, resume: bool) -> None:
+    """Create DIR with the campaign file and meta beside the results (or check them on --resume)."""
+    saved = out_dir / "campaign.yaml"
+    has_results = (out_dir / "parts").is_dir() and any((out_dir / "parts").glob("part-*.parquet"))
+    if saved.is_file() and (has_results or resume):
+        if saved.read_text(encoding="utf-8") != campaign.text:
+            raise ValueError(f"--out {out_dir}: holds the results of a different campaign file; choose another --out")
+        if not resume:
+            raise ValueError(f"--out {out_dir}: holds results already; pass --resume to finish them, or choose another --out")
+    elif has_results:
+        raise ValueError(f"--out {out_dir}: holds parts without a campaign.yaml; choose another --out")
+    (out_dir / "parts").mkdir(parents=True, exist_ok=True)
+    saved.write_text(campaign.text, encoding="utf-8")
+    meta = {
+        "campaign": campaign.name, "campaign_file": str(campaign.path), "runs": campaign.total,
+        "cells": campaign.cells, "runs_per_cell": campaign.runs, "seed": campaign.seed,
+        "version": project_version(), "python": sys.version.split()[0], "numpy": np.__version__,
+    }
+    (out_dir / "meta.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+
+
+def _progress(total: int, initial: int) -> Any:
+    from tqdm import tqdm
+
+    # disable=None: quiet when stderr is not a terminal
+    return tqdm(total=total, initial=initial, unit="run", disable=None, dynamic_ncols=True, smoothing=0.1)
+
+
+def _worker_peak_rss() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def run_campaign(
+    campaign: Campaign,
+    out_dir: str | Path,
+    workers: int = 2,
+    scheduler: str | None = None,
+    resume: bool = False,
+    keep_series: int = 0,
+    on_part: Callable[[int], None] | None = None,
+) -> CampaignSummary:
+    """Run every pending run of the campaign into ``out_dir`` (see the module docstring).
+
+    ``workers = 0`` runs in this process without Dask (the serial path);
+    ``scheduler`` connects to an existing Dask cluster instead of starting one.
+    ``on_part(n_parts_written)`` is called after each part is on disk.
+    """
+    out = Path(out_dir)
+    prepare_out_dir(campaign, out, resume)
+    schema = result_schema(campaign)
+    existing = read_parts(out, schema)
+    done = set(existing.column("index").to_pylist()) if existing is not None else set()
+    pending = [i for i in range(campaign.total) if i not in done]
+    start = time.perf_counter()
+    parts_written = 0
+    progress = _progress(campaign.total, len(done))
+
+    def write_rows(rows: list[dict[str, Any]]) -> None:
+        nonlocal parts_written
+        first, last = rows[0]["index"], rows[-1]["index"]
+        _write_atomic(rows_to_table(rows, schema), out / "parts" / f"part-{first:07d}-{last:07d}.parquet")
+        parts_written += 1
+        progress.update(len(rows))
+        if on_part is not None:
+            on_part(parts_written)
+
+    chunk = 1
+    worker_rss: list[float] = []
+    try:
+        if pending:
+            # the first pending run, in this process: its wall time sizes the chunks
+            first_rows = run_chunk(campaign, pending[:1])
+            write_rows(first_rows)
+            rest = pending[1:]
+            n_workers = workers if scheduler is None else max(workers, 1)
+            chunk = chunk_size_for(first_rows[0]["wall_time"], len(rest), n_workers)
+            chunks = [rest[k:k + chunk] for k in range(0, len(rest), chunk)]
+            if scheduler is None and workers == 0:
+                for c in chunks:
+                    write_rows(run_chunk(campaign, c))
+            elif chunks:
+                worker_rss = _run_on_dask(campaign, chunks, workers, scheduler, write_rows)
+    finally:
+        progress.close()
+    elapsed = time.perf_counter() - start
+
+    table = read_parts(out, schema)
+    assert table is not None
+    if table.num_rows == campaign.total:
+        _write_atomic(table, out / "results.parquet")
+    if keep_series > 0:
+        save_series(campaign, table, out / "series", keep_series)
+    div = table.column("diverged_at").to_numpy(zero_copy_only=False)
+    errors = sum(e is not None for e in table.column("error").to_pylist())
+    return CampaignSummary(
+        total=table.num_rows, ran=len(pending), diverged=int(np.sum(~np.isnan(div.astype(float)))),
+        errors=errors, seconds=elapsed, chunk_size=chunk, driver_rss_mb=peak_rss_mb(),
+        worker_rss_mb=worker_rss, out_dir=out,
+    )
+
+
+def _run_on_dask(
+    campaign: Campaign, chunks: list[list[int]], workers: int, scheduler: str | None,
+    write_rows: Callable[[list[dict[str, Any]]], None],
+) -> list[float]:
+    """Submit the chunks to a Dask cluster, write each chunk's rows as it finishes; the workers' peak RSS (MB)."""
+    from distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    if scheduler is None:
+        cluster = LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+            silence_logs=40,  # logging.ERROR
+        )
+        client = Client(cluster)
+    else:
+        client = Client(scheduler, timeout="30s")
+    try:
+        shared = client.scatter(campaign, broadcast=True)
+        futures = [client.submit(run_chunk, shared, c, pure=False, retries=2) for c in chunks]
+        for fut in as_completed(futures):
+            write_rows(fut.result())
+            fut.release()
+        try:
+            rss = client.run(_worker_peak_rss)
+            return [float(v) for v in rss.values()]
+        except Exception:  # noqa: BLE001 - the figure is informative only
+            return []
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def series_selection(table: pa.Table, k: int, seed: int) -> list[int]:
+    """K run indices: the worst half by RMS_e (diverged runs first), the rest a seeded random sample."""
+    idx = np.asarray(table.column("index").to_numpy())
+    rms = np.asarray(table.column("RMS_e").to_numpy(zero_copy_only=False), dtype=float)
+    div = ~np.isnan(np.asarray(table.column("diverged_at").to_numpy(zero_copy_only=False), dtype=float))
+    badness = np.where(div, np.inf, np.nan_to_num(rms, nan=-np.inf))
+    n_worst = min(len(idx), (k + 1) // 2)
+    worst = [int(i) for i in idx[np.argsort(-badness, kind="stable")[:n_worst]]]
+    rest = [int(i) for i in idx if int(i) not in set(worst)]
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2**31 - 1,)))
+    sample = [int(i) for i in rng.choice(rest, size=min(len(rest), k - n_worst), replace=False)] if rest else []
+    return sorted(worst + sample)
+
+
+def save_series(campaign: Campaign, table: pa.Table, series_dir: Path, k: int) -> list[Path]:
+    """Re-run the selected runs (each is deterministic) and save their time series as .npz."""
+    series_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for i in series_selection(table, k, campaign.seed):
+        _, result = run_one(campaign, i)
+        if result is None:
+            continue
+        path = series_dir / f"run_{i:05d}.npz"
+        np.savez_compressed(path, **result.series)
+        paths.append(path)
+    return paths
+
