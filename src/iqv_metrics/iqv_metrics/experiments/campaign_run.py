@@ -269,14 +269,17 @@ def run_campaign(
             first_rows = run_chunk(campaign, pending[:1])
             write_rows(first_rows)
             rest = pending[1:]
-            n_workers = workers if scheduler is None else max(workers, 1)
-            chunk = chunk_size_for(first_rows[0]["wall_time"], len(rest), n_workers)
-            chunks = [rest[k:k + chunk] for k in range(0, len(rest), chunk)]
+
+            def split(n_workers: int) -> list[list[int]]:
+                nonlocal chunk
+                chunk = chunk_size_for(first_rows[0]["wall_time"], len(rest), n_workers)
+                return [rest[k:k + chunk] for k in range(0, len(rest), chunk)]
+
             if scheduler is None and workers == 0:
-                for c in chunks:
+                for c in split(1):
                     write_rows(run_chunk(campaign, c))
-            elif chunks:
-                worker_rss = _run_on_dask(campaign, chunks, workers, scheduler, write_rows)
+            elif rest:
+                worker_rss = _run_on_dask(campaign, split, workers, scheduler, write_rows)
     finally:
         progress.close()
     elapsed = time.perf_counter() - start
@@ -297,7 +300,7 @@ def run_campaign(
 
 
 def _run_on_dask(
-    campaign: Campaign, chunks: list[list[int]], workers: int, scheduler: str | None,
+    campaign: Campaign, split: Callable[[int], list[list[int]]], workers: int, scheduler: str | None,
     write_rows: Callable[[list[dict[str, Any]]], None],
 ) -> list[float]:
     """Submit the chunks to a Dask cluster, write each chunk's rows as it finishes; the workers' peak RSS (MB)."""
@@ -311,10 +314,15 @@ def _run_on_dask(
         )
         client = Client(cluster)
     else:
-        client = Client(scheduler, timeout="30s")
+        try:
+            client = Client(scheduler, timeout="30s")
+        except OSError as exc:
+            raise ValueError(f"--scheduler {scheduler}: cannot connect ({exc})") from exc
     try:
+        n_workers = max(1, sum(client.nthreads().values()))
         shared = client.scatter(campaign, broadcast=True)
-        futures = [client.submit(run_chunk, shared, c, pure=False, retries=2) for c in chunks]
+        # retries: a chunk whose worker died is re-run elsewhere (each run is deterministic)
+        futures = [client.submit(run_chunk, shared, c, pure=False, retries=2) for c in split(n_workers)]
         for fut in as_completed(futures):
             write_rows(fut.result())
             fut.release()

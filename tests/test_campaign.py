@@ -1,0 +1,329 @@
+"""Campaigns: expansion, determinism, real Dask clusters, resume after SIGKILL, error rows.
+
+Small campaigns with short runs; the full ones belong to docs/campaigns and make bench.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+from statistics import NormalDist
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from iqv_metrics.experiments import campaign_cli, offline_cli
+from iqv_metrics.experiments.campaign import Distribution, load_campaign
+from iqv_metrics.experiments.campaign_run import load_results, run_campaign
+from iqv_metrics.experiments.experiment import node_parameters
+from iqv_metrics.experiments.scenario import load_scenario
+from iqv_vessel_sim.config_paths import config_dir
+from iqv_vessel_sim.model import load_vessel
+
+ROOT = Path(__file__).resolve().parents[1]
+
+SMALL = """
+name: small
+base: kambara_cycloid_var.yaml
+set: {{duration: {duration}}}
+seed: 11
+runs: {runs}
+paired: [controller.W]
+grid:
+  controller.W: [0.1, 0.3]
+random:
+  plant_scale: {{params: [m11, m33, X_u], dist: uniform, low: -0.2, high: 0.2}}
+  start_pose: {{box: {{x: [-1, 1], y: [-1, 1], psi: [-0.2, 0.2]}}}}
+  disturbance: {{scale: {{dist: uniform, low: 0, high: 2}}, random_phases: true}}
+  current: {{speed: {{dist: truncnormal, mean: 0.05, std: 0.05, low: 0, high: 0.1}}, direction: {{dist: uniform, low: -3.1416, high: 3.1416}}}}
+"""
+
+
+def write_campaign(tmp_path: Path, runs: int = 4, duration: float = 6.0, extra: str = "", name: str = "c.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(SMALL.format(runs=runs, duration=duration) + extra)
+    return path
+
+
+def without_wall_time(table):  # noqa: ANN001, ANN201 - a pyarrow Table
+    return table.drop(["wall_time"])
+
+
+def venv_env() -> dict[str, str]:
+    """A clean copy of the environment for child processes (see DESIGN.md: the wheels' re-exec mark)."""
+    env = {k: v for k, v in os.environ.items() if k != "_ROS_WHEELS_BOOTSTRAP_COMPLETE"}
+    env["PYTHONPATH"] = os.pathsep.join(
+        [str(ROOT / "src" / p) for p in ("iqv_vessel_sim", "iqv_trajectory", "iqv_controller", "iqv_metrics")]
+        + [env.get("PYTHONPATH", "")]
+    )
+    env["IQV_CONFIG_DIR"] = str(config_dir())
+    return env
+
+
+# --- expansion --------------------------------------------------------------------------------------------
+
+
+def test_expand_is_deterministic_and_paired(tmp_path: Path) -> None:
+    c = load_campaign(write_campaign(tmp_path))
+    assert c.total == 8 and c.cells == 2
+    a, cols_a = c.expand(5)
+    b, cols_b = load_campaign(write_campaign(tmp_path)).expand(5)
+    assert a == b and cols_a == cols_b
+    # paired over W: run 1 (W = 0.1) and run 5 (W = 0.3) share every draw; replicates differ
+    _, cols_1 = c.expand(1)
+    _, cols_2 = c.expand(2)
+    assert {k: v for k, v in cols_1.items() if k != "controller.W"} == {k: v for k, v in cols_b.items() if k != "controller.W"}
+    assert cols_1["controller.W"] == 0.1 and cols_b["controller.W"] == 0.3
+    assert cols_1["plant_scale.m11"] != cols_2["plant_scale.m11"]
+    # unpaired: the cells draw independently
+    unpaired = tmp_path / "u.yaml"
+    unpaired.write_text((tmp_path / "c.yaml").read_text().replace("paired: [controller.W]", "paired: false"))
+    u = load_campaign(unpaired)
+    assert u.expand(1)[1]["plant_scale.m11"] != u.expand(5)[1]["plant_scale.m11"]
+
+
+def test_expanded_run_equals_iqv_offline(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = write_campaign(tmp_path)
+    out = tmp_path / "out"
+    run_campaign(load_campaign(path), out, workers=0)
+    row = load_results(out).to_pylist()[6]
+    assert campaign_cli.main(["expand", str(path), "--index", "6"]) == 0
+    scenario_file = tmp_path / "run6.yaml"
+    scenario_file.write_text(capsys.readouterr().out)
+    rc = offline_cli.main([str(scenario_file), "--json"])
+    got = json.loads(capsys.readouterr().out)
+    if row["diverged_at"] is None:
+        assert rc == 0
+        for key, value in got.items():
+            if key not in ("scenario", "coupling"):
+                assert value == row[key], key  # exactly, not approximately
+    else:
+        assert rc == 3 and got["diverged_at"] == row["diverged_at"]
+
+
+def test_plant_scale_changes_the_plant_only(tmp_path: Path) -> None:
+    vessel = load_vessel(config_dir() / "vessels" / "kambara.yaml")
+    sc = load_scenario("kambara_cycloid_var.yaml", ["vessel.plant_scale={m11: 1.2, N_r: 0.8}", "controller.W=0.25"])
+    assert sc.vessel.m11 == vessel.m11 * 1.2 and sc.vessel.N_r == vessel.N_r * 0.8 and sc.vessel.m22 == vessel.m22
+    ctrl = sc.make_controller()
+    assert ctrl.nominal.m11 == pytest.approx(vessel.m11 * 0.75, rel=1e-15)
+    assert ctrl.nominal.N_r == pytest.approx(vessel.N_r * 0.75, rel=1e-15)
+    params = node_parameters(sc)
+    sim_values = params["sim"]["vessel_overrides"]
+    assert str(vessel.m11 * 1.2) in sim_values and "m11" not in params["controller"]["vessel_overrides"]
+    with pytest.raises(ValueError, match=r"vessel.plant_scale.m99: unknown vessel parameter"):
+        load_scenario("kambara_cycloid_var.yaml", ["vessel.plant_scale={m99: 1.1}"])
+    with pytest.raises(ValueError, match=r"vessel.plant_scale.m11: expected a number > 0"):
+        load_scenario("kambara_cycloid_var.yaml", ["vessel.plant_scale={m11: 0}"])
+
+
+def test_distributions_against_closed_forms() -> None:
+    rng = np.random.default_rng(3)
+    n = 20000
+    mu, sd, lo, hi = 0.05, 0.05, 0.0, 0.1
+    tn = np.array([Distribution("truncnormal", low=lo, high=hi, mean=mu, std=sd).draw(rng) for _ in range(n)])
+    a, b = (lo - mu) / sd, (hi - mu) / sd
+    std_n = NormalDist()
+    mean = mu + sd * (math.exp(-a * a / 2) - math.exp(-b * b / 2)) / math.sqrt(2 * math.pi) / (std_n.cdf(b) - std_n.cdf(a))
+    assert tn.min() >= lo and tn.max() <= hi
+    assert abs(tn.mean() - mean) < 4 * tn.std() / math.sqrt(n)
+    lu = np.array([Distribution("loguniform", low=1.0, high=100.0).draw(rng) for _ in range(n)])
+    assert abs(np.mean(np.log10(lu)) - 1.0) < 0.02 and lu.min() >= 1.0 and lu.max() <= 100.0
+    assert abs(np.mean(lu < 10.0) - 0.5) < 0.02  # half the mass per decade
+
+
+def test_unknown_campaign_key_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert campaign_cli.main(["list", str(write_campaign(tmp_path))]) == 0
+    capsys.readouterr()
+    assert campaign_cli.main(["list", str(write_campaign(tmp_path, extra="colour: red\n"))]) == 2
+    err = capsys.readouterr().err
+    assert "colour" in err and "unknown key" in err
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "field"),
+    [
+        ("controller.W: [0.1, 0.3]", "controller.W: [0.1, 2.0]", "controller.W: expected a number"),
+        ("dist: uniform, low: -0.2", "dist: gaussian, low: -0.2", "random.plant_scale.dist: expected one of"),
+        ("params: [m11, m33, X_u]", "params: [m11, mass]", "random.plant_scale.params: unknown vessel parameter 'mass'"),
+        ("low: 0, high: 2}", "low: 2, high: 1}", "random.disturbance.scale.high: expected > low"),
+        ("runs: 4", "runs: 0", ".runs: expected a positive integer"),
+        ("base: kambara_cycloid_var.yaml", "base: nowhere.yaml", ".base: nowhere.yaml: scenarios file not found"),
+        ("box: {x: [-1, 1], y: [-1, 1]", "box: {x: [1, -1], y: [-1, 1]", "random.start_pose.box.x: expected low <= high"),
+        ("paired: [controller.W]", "paired: [controller.type]", ".paired: expected true, false or a list"),
+    ],
+)
+def test_bad_campaign_fields_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str], old: str, new: str, field: str) -> None:
+    path = write_campaign(tmp_path)
+    text = path.read_text()
+    assert old in text
+    path.write_text(text.replace(old, new))
+    assert campaign_cli.main(["run", str(path), "--out", str(tmp_path / "o"), "--workers", "0"]) == 2
+    assert field in capsys.readouterr().err
+
+
+def test_bad_index_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert campaign_cli.main(["expand", str(write_campaign(tmp_path)), "--index", "8"]) == 2
+    assert "--index: expected 0 <= index < 8" in capsys.readouterr().err
+
+
+# --- running ----------------------------------------------------------------------------------------------
+
+
+def test_a_run_that_raises_is_a_row_with_the_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # a normal draw around a small positive gain is sometimes negative: that run's scenario is rejected
+    path = write_campaign(tmp_path, runs=6, duration=3.0, extra="  controller.gains.k_psi: {dist: normal, mean: 0.3, std: 1.0}\n")
+    out = tmp_path / "out"
+    summary = run_campaign(load_campaign(path), out, workers=0)
+    rows = load_results(out).to_pylist()
+    assert [r["index"] for r in rows] == list(range(12))
+    bad = [r for r in rows if r["error"] is not None]
+    good = [r for r in rows if r["error"] is None]
+    assert bad and good and summary.errors == len(bad)
+    for r in bad:
+        assert r["controller.gains.k_psi"] <= 0.0
+        assert "controller.gains.k_psi: expected a number > 0" in r["error"]
+        assert r["RMS_e"] is None and f"--index {r['index']}" in r["command"]
+    assert all(r["controller.gains.k_psi"] > 0 for r in good)
+    # the command reproduces the failure
+    i = bad[0]["index"]
+    assert campaign_cli.main(["expand", str(path), "--index", str(i)]) == 0
+    (tmp_path / "bad.yaml").write_text(capsys.readouterr().out)
+    assert offline_cli.main([str(tmp_path / "bad.yaml")]) == 2
+
+
+def test_diverging_run_is_a_row(tmp_path: Path) -> None:
+    extra = "  controller.gains.k_x: {dist: loguniform, low: 1000, high: 100000}\n"
+    path = write_campaign(tmp_path, runs=2, duration=20.0, extra=extra)
+    out = tmp_path / "out"
+    summary = run_campaign(load_campaign(path), out, workers=0, keep_series=2)
+    rows = load_results(out).to_pylist()
+    diverged = [r for r in rows if r["diverged_at"] is not None]
+    assert diverged and summary.diverged == len(diverged)
+    assert all(r["RMS_e"] is None and r["error"] is None and 0 < r["diverged_at"] <= 20.0 for r in diverged)
+    kept = sorted(p.name for p in (out / "series").glob("run_*.npz"))
+    assert len(kept) == 2
+    assert f"run_{diverged[0]['index']:05d}.npz" in kept or any(
+        f"run_{r['index']:05d}.npz" in kept for r in diverged
+    )  # the worst runs (diverged first) are kept
+
+
+def test_local_cluster_equals_serial_bit_for_bit(tmp_path: Path) -> None:
+    path = write_campaign(tmp_path, runs=6, duration=10.0)
+    c = load_campaign(path)
+    run_campaign(c, tmp_path / "serial", workers=0)
+    summary = run_campaign(c, tmp_path / "dask", workers=2)
+    serial = without_wall_time(pq.read_table(tmp_path / "serial" / "results.parquet"))
+    dask = without_wall_time(pq.read_table(tmp_path / "dask" / "results.parquet"))
+    assert serial.num_rows == 12 and serial.equals(dask)
+    assert len(summary.worker_rss_mb) == 2
+    assert (tmp_path / "dask" / "campaign.yaml").read_text() == path.read_text()
+    assert "iqv_metrics" in json.loads((tmp_path / "dask" / "meta.json").read_text())["version"]
+
+
+def test_out_dir_with_results_needs_resume(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = write_campaign(tmp_path, runs=1, duration=2.0)
+    out = tmp_path / "o"
+    assert campaign_cli.main(["run", str(path), "--out", str(out), "--workers", "0"]) == 0
+    capsys.readouterr()
+    assert campaign_cli.main(["run", str(path), "--out", str(out), "--workers", "0"]) == 2
+    assert "pass --resume" in capsys.readouterr().err
+    path.write_text(path.read_text().replace("seed: 11", "seed: 12"))
+    assert campaign_cli.main(["run", str(path), "--out", str(out), "--workers", "0", "--resume"]) == 2
+    assert "different campaign file" in capsys.readouterr().err
+
+
+def test_resume_after_sigkill_gives_every_run_once(tmp_path: Path) -> None:
+    path = write_campaign(tmp_path, runs=16, duration=30.0)
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "iqv_metrics.experiments.campaign_cli", "run", str(path), "--out", str(out), "--workers", "0"]
+    proc = subprocess.Popen(cmd, env=venv_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 60.0
+        while len(list((out / "parts").glob("part-*.parquet"))) < 3:
+            assert proc.poll() is None, proc.stderr.read().decode() if proc.stderr else ""
+            assert time.monotonic() < deadline
+            time.sleep(0.01)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert not (out / "results.parquet").exists()
+    partial = load_results(out).num_rows
+    assert 0 < partial < 32
+    c = load_campaign(path)
+    summary = run_campaign(c, out, workers=0, resume=True)
+    assert summary.ran == 32 - partial
+    resumed = pq.read_table(out / "results.parquet")
+    assert resumed.column("index").to_pylist() == list(range(32))
+    run_campaign(c, tmp_path / "whole", workers=0)
+    assert without_wall_time(resumed).equals(without_wall_time(pq.read_table(tmp_path / "whole" / "results.parquet")))
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def test_scheduler_and_workers_survive_a_killed_worker(tmp_path: Path) -> None:
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    env = venv_env()
+    bindir = Path(sys.executable).parent
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    procs: list[subprocess.Popen[bytes]] = []
+
+    def start(name: str, *args: str) -> subprocess.Popen[bytes]:
+        log = open(logs / f"{name}.log", "wb")  # noqa: SIM115 - closed with the process
+        p = subprocess.Popen([str(bindir / "dask"), *args], env=env, stdout=log, stderr=subprocess.STDOUT, cwd=tmp_path)
+        procs.append(p)
+        return p
+
+    try:
+        start("scheduler", "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard")
+        workers = [
+            start(f"worker{k}", "worker", address, "--nthreads", "1", "--no-nanny", "--no-dashboard",
+                  "--host", "127.0.0.1", "--name", f"w{k}")
+            for k in range(2)
+        ]
+        from distributed import Client
+
+        with Client(address, timeout="30s") as client:
+            client.wait_for_workers(2, timeout=30)
+        path = write_campaign(tmp_path, runs=16, duration=40.0)
+        killed_after: list[int] = []
+
+        def kill_one(parts: int) -> None:
+            if parts == 2 and not killed_after:  # the first part from the cluster is on disk
+                workers[1].send_signal(signal.SIGKILL)
+                killed_after.append(parts)
+
+        c = load_campaign(path)
+        summary = run_campaign(c, tmp_path / "out", scheduler=address, on_part=kill_one)
+        assert killed_after and workers[1].wait(10) == -signal.SIGKILL
+        assert summary.ran == 32 and summary.chunk_size < 31  # more than one task went out
+        table = pq.read_table(tmp_path / "out" / "results.parquet")
+        assert table.column("index").to_pylist() == list(range(32))
+        run_campaign(c, tmp_path / "serial", workers=0)
+        assert without_wall_time(table).equals(without_wall_time(pq.read_table(tmp_path / "serial" / "results.parquet")))
+    finally:
+        for p in reversed(procs):
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        for p in reversed(procs):
+            try:
+                p.wait(10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
