@@ -327,3 +327,52 @@ def test_scheduler_and_workers_survive_a_killed_worker(tmp_path: Path) -> None:
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait()
+
+
+# --- report -----------------------------------------------------------------------------------------------
+
+PAIRED = """
+name: paired
+base: kambara_cycloid_var.yaml
+set: {duration: 4.0}
+seed: 5
+runs: 4
+paired: [controller]
+grid:
+  controller:
+    iqv: {type: iqv, W: 0.2, gains: {k_x: 25.0, k_psi: 1.2, lambda_1: 0.1, lambda_2: 0.1, Gamma_1: 0.1, Gamma_2: 0.1, beta_1: 0.2, beta_2: 0.01, gamma: 10.0}}
+    cl: {type: cl, W: 0.2, gains: {k_vx: 20.0, k_vy: 20.0, k_px: 2.5, k_py: 2.5, k_Ix: 0.1, k_Iy: 0.1, hand_offset: 1.2}}
+random:
+  start_pose: {disk: {radius: 1.0, psi: [-0.2, 0.2]}}
+"""
+
+
+def test_report_per_cell_statistics_and_paired_differences(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from iqv_metrics.experiments.campaign_report import bootstrap_median_ci, spearman
+
+    path = tmp_path / "p.yaml"
+    path.write_text(PAIRED)
+    out = tmp_path / "out"
+    run_campaign(load_campaign(path), out, workers=0)
+    assert campaign_cli.main(["report", str(out), "--html", "--factor-plots", "0"]) == 0
+    md = (out / "report" / "report.md").read_text()
+    rows = load_results(out).to_pylist()
+    iqv = np.array([r["RMS_e"] for r in rows[:4]])
+    cl = np.array([r["RMS_e"] for r in rows[4:]])
+    # the per-cell p50 and max of RMS ||e|| as numpy computes them
+    assert f"| controller=iqv | 4 | {float(np.mean(iqv)):.4g} |" in md
+    assert f"{float(np.max(cl)):.4g} |" in md
+    # the paired difference is per replicate (same draws), its median as numpy gives it
+    assert f"| iqv - cl | all runs | RMS_e | 4 / 4 | {float(np.median(iqv - cl)):.4g} |" in md
+    assert "![paired differences" in md and (out / "report" / "paired.png").is_file()
+    assert "data:image/png;base64," in (out / "report" / "report.html").read_text()
+    # helpers against hand-made cases
+    assert spearman(np.arange(10.0), np.exp(np.arange(10.0))) == pytest.approx(1.0)
+    assert spearman(np.array([1.0, 2.0, 2.0, 3.0]), np.array([1.0, 3.0, 2.0, 4.0])) == pytest.approx(0.9486832980505138)
+    lo, hi = bootstrap_median_ci(np.arange(101.0))
+    assert lo < 50.0 < hi and hi - lo < 30.0
+
+
+def test_report_of_missing_dir_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert campaign_cli.main(["report", str(tmp_path / "none")]) == 2
+    assert "not a campaign directory" in capsys.readouterr().err

@@ -44,6 +44,8 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("dir")
     rep.add_argument("--html", action="store_true", help="also write a self-contained report.html")
     rep.add_argument("--out", help="where to write the report (default DIR/report)")
+    rep.add_argument("--factor-plots", type=int, default=6, metavar="N",
+                     help="plot the N random factors most correlated with RMS ||e|| or divergence (default 6)")
     return p
 
 
@@ -53,7 +55,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "report":
             from iqv_metrics.experiments.campaign_report import write_report
 
-            paths = write_report(Path(args.dir), Path(args.out) if args.out else None, html=args.html)
+            paths = write_report(
+                Path(args.dir), Path(args.out) if args.out else None, html=args.html, max_random_plots=args.factor_plots
+            )
             for path in paths:
                 print(path)
             return 0

@@ -53,12 +53,29 @@ MIN_CHUNKS_PER_WORKER = 4
 
 
 def project_version() -> str:
+    """The installed iqv_metrics version, else the source tree's package.xml; with the git commit when known."""
     try:
         from importlib.metadata import version
 
-        return f"iqv_metrics {version('iqv_metrics')}"
-    except Exception:  # noqa: BLE001 - not installed as a distribution
-        return "iqv_metrics (version unknown)"
+        text = f"iqv_metrics {version('iqv_metrics')}"
+    except Exception:  # noqa: BLE001 - not installed as a distribution: read the source tree
+        import re
+
+        xml = Path(__file__).resolve().parents[2] / "package.xml"
+        m = re.search(r"<version>([^<]+)</version>", xml.read_text(encoding="utf-8")) if xml.is_file() else None
+        text = f"iqv_metrics {m.group(1) if m else '(version unknown)'}"
+    try:
+        import subprocess
+
+        commit = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=Path(__file__).resolve().parent,
+            capture_output=True, text=True, timeout=5, check=True,
+        ).stdout.strip()
+        if commit:
+            text += f" (git {commit})"
+    except Exception:  # noqa: BLE001 - not a checkout
+        pass
+    return text
 
 
 def result_schema(campaign: Campaign) -> pa.Schema:
