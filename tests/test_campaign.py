@@ -376,3 +376,23 @@ def test_report_per_cell_statistics_and_paired_differences(tmp_path: Path, capsy
 def test_report_of_missing_dir_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert campaign_cli.main(["report", str(tmp_path / "none")]) == 2
     assert "not a campaign directory" in capsys.readouterr().err
+
+
+def test_scenario_grid_factor_sets_the_base_per_cell(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "s.yaml"
+    path.write_text(
+        "name: s\nset: {duration: 2.0}\ngrid:\n"
+        "  scenario: [kambara_linear_const.yaml, sirene_cycloid_var.yaml]\n  controller.W: [0.0, 0.4]\n"
+    )
+    c = load_campaign(path)
+    assert c.total == 4
+    data, cols = c.expand(3)
+    assert cols == {"scenario": "sirene_cycloid_var", "controller.W": 0.4}
+    expected = load_scenario("sirene_cycloid_var.yaml", ["duration=2.0", "controller.W=0.4"])
+    got, _ = c.scenario(3)
+    assert got.vessel == expected.vessel and got.trajectory == expected.trajectory and got.W == 0.4
+    assert got.disturbance == expected.disturbance and got.start_pose == expected.start_pose
+    assert c.expand(0)[0]["vessel"]["file"] == "kambara.yaml"
+    path.write_text(path.read_text() + "base: kambara_linear_const.yaml\n")
+    assert campaign_cli.main(["list", str(path)]) == 2
+    assert "or a grid factor scenario (not both)" in capsys.readouterr().err

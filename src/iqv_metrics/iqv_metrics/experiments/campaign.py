@@ -9,6 +9,7 @@ A campaign file (config/campaigns/*.yaml, schema in docs/campaigns.md):
     runs: 50                           # runs per grid cell
     paired: true                       # runs differing only in grid factors share every draw
     grid:                              # the cartesian product of these lists is the set of cells
+      scenario: [sirene_cycloid_const.yaml, kambara_cycloid_var.yaml]   # the base itself, per cell
       controller.W: [0.0, 0.2]
       controller: {iqv: {...}, cl: {...}}   # a mapping = labelled values (the label is the column)
     random:
@@ -43,8 +44,10 @@ from iqv_vessel_sim.validation import check_keys, load_yaml_mapping, require_num
 
 from iqv_metrics.experiments.scenario import Scenario, load_scenario_dict, scenario_from_dict, set_dotted
 
-TOP_KEYS_REQUIRED = ("name", "base")
-TOP_KEYS_OPTIONAL = ("description", "set", "seed", "runs", "paired", "grid", "random")
+TOP_KEYS_REQUIRED = ("name",)
+TOP_KEYS_OPTIONAL = ("description", "base", "set", "seed", "runs", "paired", "grid", "random")
+#: The grid factor whose values are base scenario files (it replaces ``base``).
+SCENARIO_FACTOR = "scenario"
 DISTRIBUTIONS = ("uniform", "normal", "truncnormal", "loguniform")
 #: Random factors with a meaning of their own (every other name is a dotted scenario key).
 SPECIAL_FACTORS = ("plant_scale", "start_pose", "disturbance", "current")
@@ -284,8 +287,7 @@ class Campaign:
     name: str
     path: Path  # the campaign file
     text: str  # its contents (kept beside the results)
-    base: dict[str, Any]  # the base scenario mapping with `set` applied
-    base_dir: Path  # where the base scenario's relative file names resolve
+    bases: dict[str, tuple[dict[str, Any], Path]]  # base label -> (scenario mapping with `set` applied, its dir)
     seed: int
     runs: int
     paired: tuple[str, ...]  # grid factor keys whose cells share draws
@@ -317,10 +319,11 @@ class Campaign:
             raise ValueError(f"--index: expected 0 <= index < {self.total} (runs in {self.path.name}), got {index}")
         cell, replicate = divmod(index, self.runs)
         pos = self.cell_indices(cell)
-        data = copy.deepcopy(self.base)
+        data = copy.deepcopy(self.base_of(index)[0])
         columns: dict[str, Any] = {}
         for g, j in zip(self.grid, pos):
-            set_dotted(data, g.key, copy.deepcopy(g.values[j]))
+            if g.key != SCENARIO_FACTOR:
+                set_dotted(data, g.key, copy.deepcopy(g.values[j]))
             columns[g.key] = g.labels[j]
         unpaired = tuple(j for g, j in zip(self.grid, pos) if g.key not in self.paired)
         for position, factor in enumerate(self.random):
@@ -332,14 +335,21 @@ class Campaign:
         )
         return data, columns
 
+    def base_of(self, index: int) -> tuple[dict[str, Any], Path]:
+        """The base scenario (mapping, directory) of run ``index``."""
+        for g, j in zip(self.grid, self.cell_indices(index // self.runs)):
+            if g.key == SCENARIO_FACTOR:
+                return self.bases[str(g.labels[j])]
+        return self.bases[""]
+
     def scenario(self, index: int) -> tuple[Scenario, dict[str, Any]]:
         data, columns = self.expand(index)
-        return scenario_from_dict(data, self.base_dir, where=f"run {index}"), columns
+        return scenario_from_dict(data, self.base_of(index)[1], where=f"run {index}"), columns
 
     def scenario_yaml(self, index: int) -> str:
         """Run ``index`` as a standalone scenario file (floats written to round-trip exactly)."""
         data, _ = self.expand(index)
-        return yaml.safe_dump(_portable(data, self.base_dir), sort_keys=False)
+        return yaml.safe_dump(_portable(data, self.base_of(index)[1]), sort_keys=False)
 
     def reproduce_command(self, index: int) -> str:
         return (
@@ -372,18 +382,30 @@ def load_campaign(path: str | Path) -> Campaign:
     name = data["name"]
     if not isinstance(name, str) or not name or any(c in name for c in "/\\ "):
         raise ValueError(f"{where}.name: expected a non-empty name without spaces or slashes, got {name!r}")
-    if not isinstance(data["base"], str):
-        raise ValueError(f"{where}.base: expected a scenario file name")
     sets = data.get("set") or {}
     if not isinstance(sets, dict):
         raise ValueError(f"{where}.set: expected a mapping of dotted.key: value")
-    try:
-        base_path = resolve_config_file(data["base"], "scenarios", p.parent)
-    except ValueError as exc:
-        raise ValueError(f"{where}.base: {exc}") from exc
-    base, base_dir = load_scenario_dict(base_path)
-    for key, value in sets.items():
-        set_dotted(base, str(key), value)
+    grid_cfg = data.get("grid") or {}
+    if not isinstance(grid_cfg, dict):
+        raise ValueError(f"{where}.grid: expected a mapping of dotted.key: [values] or {{label: value}}")
+    if ("base" in data) == (SCENARIO_FACTOR in grid_cfg):
+        raise ValueError(f"{where}.base: expected a base scenario file, or a grid factor {SCENARIO_FACTOR} (not both)")
+
+    def load_base(name: Any, w: str) -> tuple[dict[str, Any], Path]:
+        if not isinstance(name, str):
+            raise ValueError(f"{w}: expected a scenario file name, got {name!r}")
+        try:
+            base_path = resolve_config_file(name, "scenarios", p.parent)
+        except ValueError as exc:
+            raise ValueError(f"{w}: {exc}") from exc
+        base, base_dir = load_scenario_dict(base_path)
+        for key, value in sets.items():
+            set_dotted(base, str(key), copy.deepcopy(value))
+        return base, base_dir
+
+    bases: dict[str, tuple[dict[str, Any], Path]] = {}
+    if "base" in data:
+        bases[""] = load_base(data["base"], f"{where}.base")
     seed = data.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ValueError(f"{where}.seed: expected a non-negative integer, got {seed!r}")
@@ -391,9 +413,6 @@ def load_campaign(path: str | Path) -> Campaign:
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
         raise ValueError(f"{where}.runs: expected a positive integer (runs per grid cell), got {runs!r}")
 
-    grid_cfg = data.get("grid") or {}
-    if not isinstance(grid_cfg, dict):
-        raise ValueError(f"{where}.grid: expected a mapping of dotted.key: [values] or {{label: value}}")
     grid = []
     for key, values in grid_cfg.items():
         w = f"{where}.grid.{key}"
@@ -406,6 +425,11 @@ def load_campaign(path: str | Path) -> Campaign:
             raise ValueError(f"{w}: expected a non-empty list of values or a mapping label: value")
         if len(set(map(str, labels))) != len(labels):
             raise ValueError(f"{w}: values (or labels) must be distinct")
+        if key == SCENARIO_FACTOR:  # base scenario files; the label is the file's stem unless given
+            if isinstance(values, list):
+                labels = tuple(Path(str(v)).stem for v in vals)
+            for label, v in zip(labels, vals):
+                bases[str(label)] = load_base(v, f"{w}[{label}]")
         grid.append(GridFactor(str(key), vals, labels))
 
     paired_cfg = data.get("paired", False)
@@ -427,7 +451,7 @@ def load_campaign(path: str | Path) -> Campaign:
         raise ValueError(f"{where}.random: {', '.join(sorted(clash))} is also a grid factor")
 
     campaign = Campaign(
-        name=name, path=p, text=p.read_text(encoding="utf-8"), base=base, base_dir=base_dir, seed=seed,
+        name=name, path=p, text=p.read_text(encoding="utf-8"), bases=bases, seed=seed,
         runs=runs, paired=paired, grid=tuple(grid), random=random,
     )
     # each grid cell must be a valid scenario (the first replicate's draws)

@@ -3,7 +3,7 @@
     iqv-campaign expand CAMPAIGN --index I        # run I as a scenario YAML (iqv-offline reproduces it)
     iqv-campaign list CAMPAIGN                    # how many runs, cells and factor columns
     iqv-campaign run CAMPAIGN [--out DIR] [--workers N | --scheduler tcp://HOST:PORT]
-                              [--resume] [--keep-series K]
+                              [--resume] [--keep-series K] [--report REPORT_DIR [--html]]
     iqv-campaign report DIR [--html]
 
 Exit status: 0 on success, 2 on a bad campaign file or option (the message
@@ -39,6 +39,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--resume", action="store_true", help="finish an interrupted campaign in DIR")
     r.add_argument("--keep-series", type=int, default=0, metavar="K",
                    help="keep the time series of K runs (the worst by RMS and a random sample)")
+    r.add_argument("--report", metavar="REPORT_DIR", help="when done, write the report there (as iqv-campaign report)")
+    r.add_argument("--html", action="store_true", help="with --report: also a self-contained report.html")
 
     rep = sub.add_parser("report", help="Markdown (and HTML) report of a campaign directory")
     rep.add_argument("dir")
@@ -90,6 +92,11 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     for line in summary.lines():
         print(line)
+    if args.report:
+        from iqv_metrics.experiments.campaign_report import write_report
+
+        for path in write_report(out, Path(args.report), html=args.html):
+            print(path)
     return 0
 
 
