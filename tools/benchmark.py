@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Benchmarks: prints figures, asserts nothing (run with `make bench`).
 
-    python tools/benchmark.py [SECTION ...]     # sections: offline, nodes, recording, intruder, flood
+    python tools/benchmark.py [SECTION ...]     # sections: offline, nodes, recording, intruder, flood, campaign
 
 Each section is one function below; it prints its own figures. Timings are
 best-of-N wall-clock on this machine, so compare ratios rather than absolutes
@@ -422,9 +422,81 @@ def flood_figures() -> None:
           "steps on its failsafe, one step per command_timeout = 0.1 s)")
 
 
+# ---------------------------------------------------------------------------
+# Campaigns: the engine's rate per run, and how much of it the campaign path keeps
+# ---------------------------------------------------------------------------
+def campaign_figures() -> None:
+    import resource
+    import tempfile
+
+    from distributed import Client, LocalCluster
+
+    from iqv_metrics.experiments.campaign import load_campaign
+    from iqv_metrics.experiments.campaign_run import run_campaign, run_one
+    from iqv_metrics.experiments.engine import run
+    from iqv_metrics.experiments.scenario import load_scenario
+
+    print("== campaign: Kambara cycloid, variable disturbances, dt = 0.03 s (the single-run engine per run) ==")
+    scenario = load_scenario(ROOT / "config/scenarios/kambara_cycloid_var.yaml")
+    one = best_of(lambda: run(scenario), 3)
+    print(f"  one 500 s run: {one * 1e3:.0f} ms ({scenario.steps / one:,.0f} vessel-steps/s in one process); "
+          f"1,000 runs on 2 workers would take ~{1000 * one / 2:.0f} s")
+
+    with tempfile.TemporaryDirectory() as tmp:
+        # Dask's cost per task on a 2-process LocalCluster (no-op tasks)
+        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                          silence_logs=40) as cluster, Client(cluster) as client:
+            client.gather(client.map(abs, range(-20, 0), pure=False))
+            t0 = time.perf_counter()
+            client.gather(client.map(abs, range(-400, 0), pure=False))
+            per_task = (time.perf_counter() - t0) / 400
+        print(f"  Dask LocalCluster (2 processes): {per_task * 1e3:.2f} ms per no-op task "
+              f"= {100 * per_task / one:.2f} % of one 500 s run")
+
+        path = Path(tmp) / "bench.yaml"
+        duration, runs = 100.0, 24
+        path.write_text(
+            "name: bench\nbase: kambara_cycloid_var.yaml\n"
+            f"set: {{duration: {duration}}}\nseed: 1\nruns: {runs}\n"
+            "random:\n  plant_scale: {params: all, dist: uniform, low: -0.1, high: 0.1}\n"
+            "  disturbance: {scale: {dist: uniform, low: 0.5, high: 1.5}, random_phases: true}\n"
+        )
+        c = load_campaign(path)
+        steps = c.scenario(0)[0].steps * runs
+        t0 = time.perf_counter()
+        for i in range(runs):
+            run_one(c, i)
+        kernel_s = time.perf_counter() - t0
+        print(f"  {runs} runs of {duration:.0f} s ({steps:,} vessel-steps), expansion + engine in a loop: "
+              f"{kernel_s:.2f} s -> {steps / kernel_s:,.0f} vessel-steps/s")
+        rates = {}
+        for workers in (0, 1, 2):
+            t0 = time.perf_counter()
+            summary = run_campaign(c, Path(tmp) / f"w{workers}", workers=workers)
+            seconds = time.perf_counter() - t0
+            rates[workers] = steps / seconds
+            what = "serial (no Dask)" if workers == 0 else f"Dask LocalCluster, {workers} worker(s)"
+            print(f"  iqv-campaign run, {what}: {seconds:.2f} s incl. start-up -> {rates[workers]:,.0f} vessel-steps/s, "
+                  f"{summary.chunk_size} runs per task")
+        print(f"  campaign path (serial) keeps {100 * rates[0] * kernel_s / steps:.0f} % of the loop's rate; "
+              f"speed-up 1 -> 2 Dask workers: {rates[2] / rates[1]:.2f}x")
+
+        big = Path(tmp) / "big.yaml"
+        big.write_text(
+            "name: big\nbase: kambara_cycloid_var.yaml\nset: {duration: 0.3}\nseed: 2\nruns: 10000\n"
+            "random:\n  plant_scale: {params: all, dist: uniform, low: -0.2, high: 0.2}\n"
+        )
+        t0 = time.perf_counter()
+        summary = run_campaign(load_campaign(big), Path(tmp) / "big", workers=2)
+        seconds = time.perf_counter() - t0
+        rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        print(f"  10,000-run campaign (0.3 s runs, 2 workers): {seconds:.1f} s, {summary.chunk_size} runs per task; "
+              f"peak RSS driver {rss:.0f} MB, workers {', '.join(f'{m:.0f}' for m in summary.worker_rss_mb)} MB")
+
+
 SECTIONS: dict[str, Callable[[], None]] = {"offline": offline_figures, "nodes": node_set_figures,
                                          "recording": recording_figures, "intruder": intruder_figures,
-                                         "flood": flood_figures}
+                                         "flood": flood_figures, "campaign": campaign_figures}
 
 
 def main(argv: list[str]) -> int:

@@ -153,34 +153,56 @@ def _plt() -> Any:
     return plt
 
 
+def _strata(res: Results, factor: str) -> list[tuple[str, np.ndarray]]:
+    """One curve per value of the other grid factors (when there are at most 8), else one for all runs."""
+    others = [g for g in res.grid if g != factor]
+    if not others:
+        return [("", np.ones(res.n, dtype=bool))]
+    keys = [tuple(res.cols[g][i] for g in others) for i in range(res.n)]
+    combos = list(dict.fromkeys(keys))
+    if len(combos) > 8:
+        return [("all cells", np.ones(res.n, dtype=bool))]
+    return [(", ".join(_label(v) for v in combo), np.array([k == combo for k in keys])) for combo in combos]
+
+
 def plot_metric_vs_factor(res: Results, factor: str, path: Path) -> None:
     plt = _plt()
     metrics = [m for m in PLOT_METRICS if m in res.metrics]
-    fig, axes = plt.subplots(1, len(metrics), figsize=(3.6 * len(metrics), 3.0), squeeze=False)
+    fig, axes = plt.subplots(1, len(metrics), figsize=(3.6 * len(metrics), 3.2), squeeze=False)
     x_all = res.cols[factor]
     ok = ~res.diverged & ~res.raised
+    strata = _strata(res, factor)
     for ax, m in zip(axes[0], metrics):
         y_all = res.cols[m]
-        if _is_numeric(x_all) and factor not in res.grid:
-            edges = np.unique(np.quantile(x_all[np.isfinite(x_all)], np.linspace(0, 1, RANDOM_BINS + 1)))
-            groups = [(0.5 * (lo + hi), ok & (x_all >= lo) & (x_all <= hi)) for lo, hi in zip(edges[:-1], edges[1:])]
-            positions = [g[0] for g in groups]
-        else:
-            values = list(dict.fromkeys(x_all.tolist()))
-            groups = [(v, ok & (x_all == v)) for v in values]
-            positions = [float(v) for v in values] if _is_numeric(x_all) else list(range(len(values)))
-            if not _is_numeric(x_all):
-                ax.set_xticks(positions, [str(v) for v in values])
-        pct = np.array([np.percentile(y_all[mask], [5, 25, 50, 75, 95]) if mask.any() else [np.nan] * 5
-                        for _, mask in groups])
-        if len(pct):
-            ax.fill_between(positions, pct[:, 0], pct[:, 4], alpha=0.2, color="C0", label="p5-p95")
-            ax.fill_between(positions, pct[:, 1], pct[:, 3], alpha=0.35, color="C0", label="p25-p75")
-            ax.plot(positions, pct[:, 2], "o-", color="C0", ms=3, label="median")
+        for k, (name, in_stratum) in enumerate(strata):
+            sel = ok & in_stratum
+            if _is_numeric(x_all) and factor not in res.grid:
+                edges = np.unique(np.quantile(x_all[np.isfinite(x_all)], np.linspace(0, 1, RANDOM_BINS + 1)))
+                groups = [(0.5 * (lo + hi), sel & (x_all >= lo) & (x_all <= hi)) for lo, hi in zip(edges[:-1], edges[1:])]
+                positions = [g[0] for g in groups]
+            else:
+                values = list(dict.fromkeys(x_all.tolist()))
+                groups = [(v, sel & (x_all == v)) for v in values]
+                positions = [float(v) for v in values] if _is_numeric(x_all) else list(range(len(values)))
+                if not _is_numeric(x_all):
+                    ax.set_xticks(positions, [str(v) for v in values], rotation=30, ha="right", fontsize=7)
+            pct = np.array([np.percentile(y_all[mask], [5, 25, 50, 75, 95]) if mask.any() else [np.nan] * 5
+                            for _, mask in groups])
+            if not len(pct):
+                continue
+            color = f"C{k % 10}"
+            if len(strata) == 1:
+                ax.fill_between(positions, pct[:, 0], pct[:, 4], alpha=0.2, color=color, label="p5-p95")
+                ax.fill_between(positions, pct[:, 1], pct[:, 3], alpha=0.35, color=color, label="p25-p75")
+                ax.plot(positions, pct[:, 2], "o-", color=color, ms=3, label="median")
+            else:
+                if np.any(pct[:, 4] > pct[:, 0]):
+                    ax.fill_between(positions, pct[:, 0], pct[:, 4], alpha=0.12, color=color)
+                ax.plot(positions, pct[:, 2], "o-", color=color, ms=3, label=name)
         ax.set_xlabel(factor)
         ax.set_title(_unit(m), fontsize=9)
         ax.grid(alpha=0.3)
-    axes[0][0].legend(fontsize=7)
+    axes[0][0].legend(fontsize=6)
     fig.tight_layout()
     fig.savefig(path, dpi=80)
     plt.close(fig)
@@ -328,8 +350,9 @@ def build_report(out_dir: Path, report_dir: Path, max_random_plots: int = MAX_RA
         blocks.append(Block("p", str(res.spec["description"]).strip()))
     total, div, err = res.n, int(res.diverged.sum()), int(res.raised.sum())
     blocks.append(Block("p", (
-        f"{total} runs ({len(res.cells())} grid cells x {res.spec.get('runs', 1)} runs), base scenario "
-        f"`{res.spec.get('base')}`, seed {res.spec.get('seed', 0)}; {res.meta.get('version', '')}. "
+        f"{total} runs ({len(res.cells())} grid cells x {res.spec.get('runs', 1)} runs), "
+        + (f"base scenario `{res.spec['base']}`, " if res.spec.get("base") else "")
+        + f"seed {res.spec.get('seed', 0)}; {res.meta.get('version', '')}. "
         f"Diverged: {div} ({100 * div / max(total, 1):.1f} %); raised: {err}. "
         f"Grid factors: {', '.join(res.grid) or 'none'}; random factors: {', '.join(res.random) or 'none'}"
         + (f"; paired over {', '.join(res.paired)}." if res.paired else ".")
@@ -345,16 +368,8 @@ def build_report(out_dir: Path, report_dir: Path, max_random_plots: int = MAX_RA
                      str(int(res.raised[mask].sum())), _fmt(s["p50"]), _fmt(s["p95"])])
     blocks.append(Block("table", rows))
 
-    blocks.append(Block("h2", "Metrics per grid cell"))
-    for m in res.metrics:
-        blocks.append(Block("h3", _unit(m) + f" (`{m}`)"))
-        rows = [["cell", "n", *STAT_NAMES]]
-        for _, label, mask in res.cells():
-            ok = mask & ~res.diverged & ~res.raised & np.isfinite(res.cols[m])
-            s = stats(res.cols[m][ok])
-            rows.append([label, str(int(ok.sum()))] + [_fmt(s[k]) for k in STAT_NAMES])
-        blocks.append(Block("table", rows))
-
+    if len(res.grid) == 2:
+        blocks += pivot_tables(res)
     varying = [f for f in res.random if len(np.unique(res.cols[f])) > 1]
     ok = ~res.diverged & ~res.raised
     if varying:
@@ -412,11 +427,47 @@ def build_report(out_dir: Path, report_dir: Path, max_random_plots: int = MAX_RA
         plot_paired(diffs, path)
         blocks.append(Block("image", ("paired differences (red dashed: zero)", path)))
 
+    blocks.append(Block("h2", "Appendix: every metric per grid cell"))
+    for m in res.metrics:
+        blocks.append(Block("h3", _unit(m) + f" (`{m}`)"))
+        rows = [["cell", "n", *STAT_NAMES]]
+        for _, label, mask in res.cells():
+            ok = mask & ~res.diverged & ~res.raised & np.isfinite(res.cols[m])
+            s = stats(res.cols[m][ok])
+            rows.append([label, str(int(ok.sum()))] + [_fmt(s[k]) for k in STAT_NAMES])
+        blocks.append(Block("table", rows))
+
     if err:
         blocks.append(Block("h2", "Runs that raised"))
         rows = [["index", "error", "reproduce"]]
         for i in np.flatnonzero(res.raised)[:20]:
             rows.append([str(int(res.cols["index"][i])), res.cols["error"][i], f"`{res.cols['command'][i]}`"])
+        blocks.append(Block("table", rows))
+    return blocks
+
+
+def pivot_tables(res: Results) -> list[Block]:
+    """Two grid factors: the divergence rate and the median of the main metrics as row x column tables."""
+    fa, fb = res.grid
+    va = list(dict.fromkeys(res.cols[fa].tolist()))
+    vb = list(dict.fromkeys(res.cols[fb].tolist()))
+    ok = ~res.diverged & ~res.raised
+    blocks = [Block("h2", f"{fa} x {fb}"),
+              Block("p", "Median over the cell's finished runs; 'div' marks a cell whose runs all diverged; "
+                         "a percentage is the cell's divergence rate when some runs diverged.")]
+    for m in [m for m in PLOT_METRICS if m in res.metrics]:
+        rows = [[f"{_unit(m)}: {fa} \\ {fb}"] + [_label(v) for v in vb]]
+        for a in va:
+            row = [_label(a)]
+            for b in vb:
+                cell = (res.cols[fa] == a) & (res.cols[fb] == b)
+                vals = res.cols[m][cell & ok]
+                rate = res.diverged[cell].mean() if cell.any() else float("nan")
+                text = _fmt(float(np.median(vals))) if len(vals) else ("div" if rate == 1.0 else "-")
+                if 0.0 < rate < 1.0:
+                    text += f" ({100 * rate:.0f} % div)"
+                row.append(text)
+            rows.append(row)
         blocks.append(Block("table", rows))
     return blocks
 
