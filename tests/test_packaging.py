@@ -29,6 +29,7 @@ EXECUTABLES: dict[str, dict[str, str]] = {
         "iqv-reproduce": "iqv_metrics.experiments.reproduce:main",
         "iqv-experiment": "iqv_metrics.experiments.experiment:main",
         "iqv-metrics": "iqv_metrics.evaluation.evaluate_cli:main",
+        "iqv-campaign": "iqv_metrics.experiments.campaign_cli:main",
     },
 }
 PACKAGES = tuple(EXECUTABLES)
