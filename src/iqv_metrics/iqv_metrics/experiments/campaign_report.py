@@ -199,6 +199,9 @@ def plot_metric_vs_factor(res: Results, factor: str, path: Path) -> None:
                 if np.any(pct[:, 4] > pct[:, 0]):
                     ax.fill_between(positions, pct[:, 0], pct[:, 4], alpha=0.12, color=color)
                 ax.plot(positions, pct[:, 2], "o-", color=color, ms=3, label=name)
+        finite = y_all[ok & np.isfinite(y_all)]
+        if len(finite) and finite.min() > 0 and finite.max() > 100 * finite.min():
+            ax.set_yscale("log")  # spans decades (e.g. a sweep into divergence)
         ax.set_xlabel(factor)
         ax.set_title(_unit(m), fontsize=9)
         ax.grid(alpha=0.3)

@@ -30,6 +30,7 @@ import resource
 import sys
 import time
 import traceback
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -325,6 +326,8 @@ def _run_on_dask(
 
     cluster = None
     if scheduler is None:
+        # the scheduler's HTTP endpoint moves to a free port when 8787 is taken: nothing to report
+        warnings.filterwarnings("ignore", message="Port 8787 is already in use", category=UserWarning)
         cluster = LocalCluster(
             n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
             silence_logs=40,  # logging.ERROR
