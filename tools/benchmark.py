@@ -428,6 +428,7 @@ def flood_figures() -> None:
 def campaign_figures() -> None:
     import resource
     import tempfile
+    import warnings
 
     from distributed import Client, LocalCluster
 
@@ -444,17 +445,20 @@ def campaign_figures() -> None:
 
     with tempfile.TemporaryDirectory() as tmp:
         # Dask's cost per task on a 2-process LocalCluster (no-op tasks)
+        warnings.filterwarnings("ignore", message="Port 8787 is already in use", category=UserWarning)
+        t0 = time.perf_counter()
         with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
                           silence_logs=40) as cluster, Client(cluster) as client:
+            start_up = time.perf_counter() - t0
             client.gather(client.map(abs, range(-20, 0), pure=False))
             t0 = time.perf_counter()
             client.gather(client.map(abs, range(-400, 0), pure=False))
             per_task = (time.perf_counter() - t0) / 400
-        print(f"  Dask LocalCluster (2 processes): {per_task * 1e3:.2f} ms per no-op task "
+        print(f"  Dask LocalCluster (2 processes): start-up {start_up:.1f} s, {per_task * 1e3:.2f} ms per no-op task "
               f"= {100 * per_task / one:.2f} % of one 500 s run")
 
         path = Path(tmp) / "bench.yaml"
-        duration, runs = 100.0, 24
+        duration, runs = 100.0, 48
         path.write_text(
             "name: bench\nbase: kambara_cycloid_var.yaml\n"
             f"set: {{duration: {duration}}}\nseed: 1\nruns: {runs}\n"
@@ -479,7 +483,7 @@ def campaign_figures() -> None:
             print(f"  iqv-campaign run, {what}: {seconds:.2f} s incl. start-up -> {rates[workers]:,.0f} vessel-steps/s, "
                   f"{summary.chunk_size} runs per task")
         print(f"  campaign path (serial) keeps {100 * rates[0] * kernel_s / steps:.0f} % of the loop's rate; "
-              f"speed-up 1 -> 2 Dask workers: {rates[2] / rates[1]:.2f}x")
+              f"speed-up 1 -> 2 Dask workers: {rates[2] / rates[1]:.2f}x (both incl. the cluster's start-up)")
 
         big = Path(tmp) / "big.yaml"
         big.write_text(
