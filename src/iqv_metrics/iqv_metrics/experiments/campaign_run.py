@@ -47,7 +47,7 @@ from iqv_metrics.experiments.engine import RunResult, run
 METRIC_COLUMNS = tuple(METRIC_LABELS)
 LIMIT_SIGNALS = ("u", "v", "tau_u", "tau_r")
 LIMIT_COLUMNS = tuple(f"{kind}_{s}" for s in LIMIT_SIGNALS for kind in ("peak", "time_above"))
-#: Target task length (s): Dask's per-task cost (~1-3 ms measured, tools/benchmark.py) stays < 5 %.
+#: Target task length (s): Dask's per-task cost (3-6 ms measured, tools/benchmark.py) stays < 1 %.
 TARGET_TASK_SECONDS = 1.0
 #: Chunks per worker at least, so that the load balances and a resume loses little.
 MIN_CHUNKS_PER_WORKER = 4
