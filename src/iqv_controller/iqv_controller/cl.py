@@ -1,6 +1,6 @@
 """The comparison controller "CL": input-output linearisation of a hand point, eqs. (71)-(77).
 
-Specification: spec/cl_controller.md (a reconstruction of the paper's ref. [42]).
+Specification: docs/cl_controller.md (a reconstruction of the paper's ref. [42]).
 The output is a hand point at distance s ahead of the body origin; with the
 pivot point x* = m23/m22 (where tau_r does not drive sway) and l_e = s - x*,
 the hand-point dynamics are feedback-linearised with a PID-like outer law.
@@ -91,7 +91,7 @@ def hand_point(x: float, y: float, psi: float, u: float, v: float, r: float, s: 
 
 
 def desired_hand_point(ref: Reference, s: float) -> tuple[float, float, float, float, float, float]:
-    """(zeta1d, zeta2d, zeta3d, zeta4d, zeta3d', zeta4d') from the reference (spec/cl_controller.md)."""
+    """(zeta1d, zeta2d, zeta3d, zeta4d, zeta3d', zeta4d') from the reference (docs/cl_controller.md)."""
     p = ref.path
     c, sn = math.cos(ref.psi_d), math.sin(ref.psi_d)
     r_d, r_dd = ref.r_d, ref.r_d_dot

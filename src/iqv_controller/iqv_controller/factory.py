@@ -10,7 +10,7 @@
       error_rotation: heading   # (17)-(18) by psi; heading_degrees: by psi pi/180 (paper-compatibility)
 
     controller:
-      type: cl                  # the comparison controller (spec/cl_controller.md)
+      type: cl                  # the comparison controller (docs/cl_controller.md)
       W: 0.2
       gains: {k_vx: 20, k_vy: 20, k_px: 2.5, k_py: 2.5, k_Ix: 0.1, k_Iy: 0.1, hand_offset: 1.2}
       anti_windup: false

@@ -4,7 +4,7 @@ Kinematic part: virtual velocities (24)-(25) from the tracking errors (17)-(21),
 rotated by the heading (default) or, as a paper-compatibility option, by the
 heading read in degrees (``error_rotation``, see errors.py).
 Dynamic part: adaptive integral sliding-mode laws (40)-(57) in quasi-velocities.
-Choices where the paper is silent follow spec/interpretation.md (nominal model
+Choices where the paper is silent follow docs/interpretation.md (nominal model
 (1 - W) times the true one, tanh(gamma S) with gamma = 10, constant Gamma,
 analytic zeta_d_dot, integral states started so that S(0) = 0).
 
@@ -296,7 +296,7 @@ class IqvController:
         dt: float,
         saturated: tuple[bool, bool] = (False, False),
     ) -> IqvOutput:
-        """One sample of the digital controller (spec/interpretation.md, 'sampled').
+        """One sample of the digital controller (docs/interpretation.md, 'sampled').
 
         ``states`` are the controller states before this sample (None at the
         first sample: they are then initialised from it). Update-then-act

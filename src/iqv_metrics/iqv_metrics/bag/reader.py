@@ -600,7 +600,7 @@ def write_manifest_file(path: str | os.PathLike[str], scenario: Any, scenario_pa
 
 
 def reference_key(manifest: Mapping[str, Any]) -> str | None:
-    """``coupling/vehicle/trajectory/disturbance`` as in spec/reference_values.json, if derivable."""
+    """``coupling/vehicle/trajectory/disturbance`` as in tests/data/reference_values.json, if derivable."""
     try:
         vehicle = str(manifest["vessel"]["name"]).lower()
         traj = str(manifest["trajectory"].get("type", "")).lower()

@@ -13,7 +13,7 @@ and the kinetic-energy split along the quasi-velocities. Several recordings
 give one side-by-side table and overlaid plots.
 
 ``--json`` prints, for one recording, one object with the metric keys of
-spec/reference_values.json (MIA_xE ... Km) plus scenario, coupling,
+tests/data/reference_values.json (MIA_xE ... Km) plus scenario, coupling,
 reference_key, file, samples, t0, tf, limits, energy, recording; for several,
 an object mapping each run's label to such an object.
 
@@ -494,7 +494,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Evaluate MCAP recordings: eq. (68) metrics (Table 2 layout), limits, energy split, plots.",
     )
     p.add_argument("recordings", nargs="+", help="MCAP files (or rosbag2 directories holding one .mcap)")
-    p.add_argument("--json", action="store_true", help="print JSON (keys of spec/reference_values.json)")
+    p.add_argument("--json", action="store_true", help="print JSON (keys of tests/data/reference_values.json)")
     p.add_argument("--csv", metavar="FILE", help="write the time series (one row per sample) to FILE "
                    "(several recordings: FILE-<n>-<label>.csv)")
     p.add_argument("--plot", metavar="DIR", help="write the figure set (a)-(g) and the energy view as PNG and SVG")

@@ -5,7 +5,7 @@ All integrals are trapezoids over the given (possibly uneven) stamps t_0..t_f:
     MIAC(tau) = int |tau| dt / (t_f - t_0)     (applied torque)
     RMS     = sqrt(int (x_E^2 + y_E^2) dt / (t_f - t_0))
     K_m     = int KE dt / (t_f - t_0),  KE = 1/2 nu^T M nu with the true M
-with u_e = u - zeta_1d and r_e = r - zeta_3d (spec/interpretation.md).
+with u_e = u - zeta_1d and r_e = r - zeta_3d (docs/interpretation.md).
 """
 from __future__ import annotations
 

@@ -14,7 +14,7 @@ One file pair per panel plus an overview with all panels:
 
 Several runs overlay in every panel (one colour per run). Signals whose first
 instants dwarf the rest (the virtual velocities and the thrust at t = 0, see
-spec/interpretation.md) are drawn at a scale that shows the run, with the
+docs/interpretation.md) are drawn at a scale that shows the run, with the
 peak written in the panel: the off-scale part is stated, never hidden.
 """
 from __future__ import annotations

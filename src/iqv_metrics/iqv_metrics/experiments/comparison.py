@@ -1,6 +1,6 @@
 """Table 4 (the CL controller) and an IQV vs CL comparison on common scenarios.
 
-Table 4 uses the settings that reproduce it (spec/cl_controller.md): exact
+Table 4 uses the settings that reproduce it (docs/cl_controller.md): exact
 model, linear damping, velocity through the water, at rest in the water.
 The comparison puts both controllers on the same plant (the paper's full
 damping model, W = 0.2 for both), each given the velocity its design assumes

@@ -65,7 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
         help="override a scenario key, value parsed as YAML (repeatable), e.g. --set controller.gains.k_x=15",
     )
-    p.add_argument("--json", action="store_true", help="print one JSON object (keys of reference_values.json)")
+    p.add_argument("--json", action="store_true", help="print one JSON object (keys of tests/data/reference_values.json)")
     return p
 
 

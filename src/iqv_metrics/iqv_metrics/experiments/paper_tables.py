@@ -47,7 +47,7 @@ def _table(vehicle: str, rows: tuple[tuple[float, ...], ...]) -> dict[str, dict[
 #: IQV results of Tables 2 (SIRENE) and 3 (Kambara).
 IQV_TABLES: dict[str, dict[str, float]] = {**_table("sirene", _TABLE_2), **_table("kambara", _TABLE_3)}
 
-#: CL results of Table 4 (MIAC in the paper's normalised units, see spec/cl_controller.md).
+#: CL results of Table 4 (MIAC in the paper's normalised units, see docs/cl_controller.md).
 CL_TABLE_4: dict[str, dict[str, float]] = {
     "sirene_linear_current": {"MIA_xE": 0.6669, "MIA_yE": 0.6032, "MIA_psie": 0.4111, "MIAC_tu": 0.0117,
                               "MIAC_tr": 0.0196, "RMS_e": 1.2537, "Km": 252.74},

@@ -348,7 +348,7 @@ Each cell: paper / ours (ratio) per what-if.
 """
 
 NOTES = """\
-## Interpretation choices (spec/interpretation.md)
+## Interpretation choices (docs/interpretation.md)
 
 - True parameters: Table 1 plus m23 = -700 kg m (SIRENE) / -35 kg m (Kambara),
   Y_r = N_v = 10 and the six cross-drag coefficients = 10; damping multiplies
@@ -404,7 +404,7 @@ NOTES = """\
 
 
 COMPARISON_NOTES = """\
-Table 4's settings (spec/cl_controller.md): exact model (W = 0), linear damping
+Table 4's settings (docs/cl_controller.md): exact model (W = 0), linear damping
 only, velocity measured through the water (the design of ref. [42]), vessel at
 rest in the water at t = 0, V = (0.1, -0.1) m/s, continuous coupling. MIAC is
 in the normalised units tau_u/m11 (m/s^2) and tau_r/N3 (rad/s^2) the paper's

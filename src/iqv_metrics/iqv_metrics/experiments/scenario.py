@@ -69,7 +69,7 @@ class Scenario:
 
     @property
     def steps(self) -> int:
-        """n = round(T/dt); samples k = 0..n (spec/interpretation.md, Metrics)."""
+        """n = round(T/dt); samples k = 0..n (docs/interpretation.md, Metrics)."""
         return int(round(self.duration / self.dt))
 
     @property

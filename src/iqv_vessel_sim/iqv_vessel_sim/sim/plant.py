@@ -2,7 +2,7 @@
 
 State: (x, y, psi, u, v, r), earth-fixed (NED) pose and body (FRD) velocity over
 ground. With a current V the kinetics act on the relative velocity
-nu_r = nu - R(psi)^T [V_x, V_y, 0] (spec/cl_controller.md):
+nu_r = nu - R(psi)^T [V_x, V_y, 0] (docs/cl_controller.md):
 
     eta_dot = R(psi) nu
     M nu_r_dot + C(nu_r) nu_r + D(nu_r) nu_r = tau + f_E
