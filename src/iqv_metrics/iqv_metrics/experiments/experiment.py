@@ -401,7 +401,7 @@ class Recorder:
         self.last_ns: dict[str, int] = {"odom": -1, "internals": -1, "applied": -1}
         self.types = {"odom": Odometry, "internals": JointState, "applied": WrenchStamped}
         topics = {"odom": "odom", "internals": "controller/internals", "applied": "wrench_applied"}
-        if not applied:  # without plant saturation the applied wrench is the commanded one (in internals)
+        if not applied:  # lockstep without saturation: the applied wrench is the command (in internals)
             del topics["applied"]
         self.topics = topics
         self.subs = [
@@ -575,7 +575,9 @@ class Experiment:
                    signal_handler_options=SignalHandlerOptions.NO)
         self._ros_node = rclpy.create_node(EXPERIMENT_NODE, context=self._context)
         # wrench_applied equals the command unless the plant saturates: one stream less to carry
-        self.recorder = Recorder(self._ros_node, applied=self.scenario.plant_saturation)
+        # The applied wrench differs from the command under saturation, and in real time wherever a
+        # late command made the simulator hold the previous one.
+        self.recorder = Recorder(self._ros_node, applied=self.scenario.plant_saturation or self.pacing == "realtime")
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self._ros_node)
         self._thread = threading.Thread(target=self._spin, daemon=True)
