@@ -1,4 +1,4 @@
-"""Make the four packages importable from the source tree.
+"""Make the four packages importable from the source tree, and load the suite's rules.
 
 Under ``tools/ros-env`` the colcon install space is on ``sys.path`` already;
 the source directories go first so that the tests always exercise the files
@@ -12,6 +12,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("iqv_vessel_sim", "iqv_trajectory", "iqv_controller", "iqv_metrics")
+
+# Markers (full, expected_skip) and "a skip in CI is a failure unless expected": tests/suite_rules.py.
+pytest_plugins = ("suite_rules",)
 
 for _pkg in reversed(PACKAGES):
     _src = str(ROOT / "src" / _pkg)

@@ -186,7 +186,7 @@ def run_oracle(cfg: dict[str, Any]) -> dict[str, float]:
             tu, tr, _, _ = tau(s, k, cs)
             log.append((t, *s, k["xE"], k["yE"], k["pe"], k["xe"], k["ye"], k["z1d"], k["z3d"], tu, tr))
             if i < n:
-                s = rk3(lambda tt, ss: plant_rhs(tt, ss, tu, tr), t, s, dt)
+                s = rk3(lambda tt, ss, tu=tu, tr=tr: plant_rhs(tt, ss, tu, tr), t, s, dt)
     else:
         y = np.concatenate([s, cs])
 
@@ -209,7 +209,7 @@ def run_oracle(cfg: dict[str, Any]) -> dict[str, float]:
     def mean(x):
         return float(np.sum((x[1:] + x[:-1]) * np.diff(t)) / 2 / span)
 
-    u, v, r = a[:, 4], a[:, 5], a[:, 6]
+    u, r = a[:, 4], a[:, 6]
     ke = np.array([0.5 * nu @ Mt @ nu for nu in a[:, 4:7]])
     return {
         "MIA_xE": mean(np.abs(a[:, 7])), "MIA_yE": mean(np.abs(a[:, 8])), "MIA_psie": mean(np.abs(a[:, 9])),

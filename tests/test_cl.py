@@ -1,4 +1,4 @@
-"""The CL comparison controller (spec/cl_controller.md) against independent references."""
+"""The CL comparison controller (docs/cl_controller.md) against independent references."""
 from __future__ import annotations
 
 import math
@@ -43,7 +43,8 @@ def test_hand_point_velocity_matches_finite_differences_of_position() -> None:
     assert (h.zeta1, h.zeta2) == pytest.approx((s["zeta1"][100], s["zeta2"][100]), rel=1e-12)
 
 
-@pytest.mark.parametrize("gains", [ClGains(), ClGains(5.5, 5.5, 1.0, 1.4, 0.02, 0.02, 1.5)], ids=["kambara79", "sirene78"])
+@pytest.mark.parametrize(
+    "gains", [ClGains(), ClGains(5.5, 5.5, 1.0, 1.4, 0.02, 0.02, 1.5)], ids=["kambara79", "sirene78"])
 def test_closed_loop_poles_are_stable_and_match_the_polynomial(gains: ClGains) -> None:
     for kv, kp, ki in ((gains.k_vx, gains.k_px, gains.k_Ix), (gains.k_vy, gains.k_py, gains.k_Iy)):
         poles = closed_loop_poles(kv, kp, ki)
@@ -85,7 +86,7 @@ def test_table_4_kambara_within_ten_percent_of_the_paper() -> None:
     for name, expected in paper.items():
         m = run(load_scenario(SC / f"{name}.yaml")).metrics
         ours = (m["MIA_xE"], m["MIA_yE"], m["MIA_psie"], m["MIAC_tu_norm"], m["RMS_e"])
-        for o, p in zip(ours, expected):
+        for o, p in zip(ours, expected, strict=True):
             assert o == pytest.approx(p, rel=0.10), name
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from iqv_controller.iqv import IqvController, IqvGains, tracking_errors, wrap_angle, gains_from_config
+from iqv_controller.iqv import IqvController, IqvGains, gains_from_config, tracking_errors, wrap_angle
 from iqv_metrics.experiments.engine import run
 from iqv_metrics.experiments.scenario import load_scenario
 from iqv_trajectory.reference import ReferenceGenerator
@@ -29,7 +29,8 @@ def test_wrap_angle_half_open_interval(a: float, expected: float) -> None:
 
 def test_virtual_velocity_derivatives_match_finite_differences() -> None:
     """zeta_1d_dot, zeta_3d_dot (analytic) vs central differences along a continuous run."""
-    result = run(load_scenario(ROOT / "config/scenarios/kambara_cycloid_var.yaml", ["coupling=continuous", "duration=60"]))
+    scenario = ROOT / "config/scenarios/kambara_cycloid_var.yaml"
+    result = run(load_scenario(scenario, ["coupling=continuous", "duration=60"]))
     s = result.series
     t, dt = s["t"], 0.03
     for name in ("zeta_1d", "zeta_3d"):
@@ -56,10 +57,11 @@ def test_adaptive_estimate_converges_to_constant_disturbance() -> None:
     """Kambara, exact model, constant f_u = 12 N: f_u_hat oscillates about f_u with a decaying envelope.
 
     With Gamma = 0.1 the loop N S' = f_tilde - Gamma tanh(gamma S), f_hat' = S/beta is a lightly
-    damped oscillator (spec/interpretation.md), so the estimate circles 12 N rather than settling fast.
+    damped oscillator (docs/interpretation.md), so the estimate circles 12 N rather than settling fast.
     """
     result = run(load_scenario(
-        ROOT / "config/scenarios/kambara_linear_const.yaml", ["coupling=continuous", "controller.W=0.0", "duration=1000"]
+        ROOT / "config/scenarios/kambara_linear_const.yaml",
+        ["coupling=continuous", "controller.W=0.0", "duration=1000"],
     ))
     t, f = result.series["t"], result.series["f_u_hat"]
     late = t > 200.0

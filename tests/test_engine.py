@@ -6,6 +6,7 @@ import math
 from pathlib import Path
 
 import pytest
+
 from iqv_metrics.experiments.engine import run
 from iqv_metrics.experiments.scenario import load_scenario, load_scenario_dict, scenario_from_dict
 
@@ -14,12 +15,9 @@ from oracle import run_oracle
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "config" / "scenarios"
 
-
-def _ref_path() -> Path | None:
-    """shared/spec/reference_values.json lies beside the checkout (as in CI)."""
-    p = ROOT.parent / "shared" / "spec" / "reference_values.json"
-    return p if p.is_file() else None
-
+#: An independent implementation's figures for the 8 paper scenarios in both couplings
+#: (keys coupling/vehicle/trajectory/disturbance; docs/interpretation.md is what it implements).
+REFERENCE_VALUES = Path(__file__).resolve().parent / "data" / "reference_values.json"
 
 PAPER_CELLS = [
     (coupling, vessel, traj, dist)
@@ -30,10 +28,13 @@ PAPER_CELLS = [
 ]
 
 
-@pytest.mark.skipif(_ref_path() is None, reason="shared/spec/reference_values.json not found beside the checkout")
+def test_reference_values_cover_every_paper_cell() -> None:
+    assert sorted(json.loads(REFERENCE_VALUES.read_text())) == sorted("/".join(c) for c in PAPER_CELLS)
+
+
 @pytest.mark.parametrize("coupling,vessel,traj,dist", PAPER_CELLS)
 def test_paper_scenarios_match_reference_values(coupling: str, vessel: str, traj: str, dist: str) -> None:
-    reference = json.loads(_ref_path().read_text())[f"{coupling}/{vessel}/{traj}/{dist}"]
+    reference = json.loads(REFERENCE_VALUES.read_text())[f"{coupling}/{vessel}/{traj}/{dist}"]
     result = run(load_scenario(SCENARIOS / f"{vessel}_{traj}_{dist}.yaml", [f"coupling={coupling}"]))
     assert result.ok
     for key, expected in reference.items():
@@ -44,13 +45,20 @@ def test_paper_scenarios_match_reference_values(coupling: str, vessel: str, traj
 VARIANTS = [
     ("kambara_linear_const", ["start_pose=[-3.0, 4.0, 0.3]", "duration=40"]),
     ("kambara_cycloid_var", ["controller.W=0.1", "duration=40"]),
-    ("kambara_cycloid_const", ["controller.gains.k_x=15", "controller.gains.k_psi=2.0", "controller.gains.beta_2=0.05", "duration=30"]),
+    ("kambara_cycloid_const",
+     ["controller.gains.k_x=15", "controller.gains.k_psi=2.0", "controller.gains.beta_2=0.05", "duration=30"]),
     ("sirene_linear_var", ["dt=0.02", "duration=30"]),
     ("sirene_cycloid_const", ["vessel.overrides={m23: -500.0, N_r: 1200.0, Y_abs_v_v: 500.0}", "duration=30"]),
-    ("kambara_linear_var", ["coupling=continuous", "controller.gains.lambda_1=0.3", "controller.gains.Gamma_2=0.3", "duration=30"]),
-    ("kambara_linear_const", ["disturbance={type: constant, f_u: -5.0, f_v: 3.0, f_r: -1.0}", "controller.gains.gamma=3.0", "duration=30"]),
-    ("sirene_cycloid_var", ["trajectory={type: cycloid, speed: 0.5, radius: 4.0, omega: 0.03, center: [1.0, 8.0]}", "duration=30", "coupling=continuous"]),
-    ("kambara_linear_const", ["trajectory={type: linear, start: [1.0, -1.0], velocity: [0.3, -0.25]}", "start_velocity=[0.2, 0.0, 0.0]", "duration=30"]),
+    ("kambara_linear_var",
+     ["coupling=continuous", "controller.gains.lambda_1=0.3", "controller.gains.Gamma_2=0.3", "duration=30"]),
+    ("kambara_linear_const",
+     ["disturbance={type: constant, f_u: -5.0, f_v: 3.0, f_r: -1.0}", "controller.gains.gamma=3.0", "duration=30"]),
+    ("sirene_cycloid_var",
+     ["trajectory={type: cycloid, speed: 0.5, radius: 4.0, omega: 0.03, center: [1.0, 8.0]}", "duration=30",
+      "coupling=continuous"]),
+    ("kambara_linear_const",
+     ["trajectory={type: linear, start: [1.0, -1.0], velocity: [0.3, -0.25]}", "start_velocity=[0.2, 0.0, 0.0]",
+      "duration=30"]),
     ("kambara_cycloid_const", ["vessel.damping_model=linear", "disturbance={type: none}", "duration=30"]),
     # the paper-compatibility rotation of (17)-(18), in both couplings
     ("sirene_linear_var", ["controller.error_rotation=heading_degrees", "duration=40"]),
@@ -91,7 +99,7 @@ def test_initial_sliding_surfaces_are_zero() -> None:
 
 
 def test_diverging_run_is_reported_not_crashed() -> None:
-    # SIRENE on the linear path from (2, -3, -0.5) diverges in every coupling (interpretation.md).
+    # SIRENE on the linear path from (2, -3, -0.5) diverges in every coupling (docs/interpretation.md).
     result = run(load_scenario(SCENARIOS / "sirene_linear_const.yaml", ["start_pose=[2.0, -3.0, -0.5]"]))
     assert not result.ok
     assert 0.0 < result.diverged_at < 200.01

@@ -8,7 +8,14 @@ import numpy as np
 import pytest
 
 from iqv_metrics.evaluation.metrics import (
-    METRIC_KEYS, compute_metrics, format_metrics_table, limit_report, mia, time_above, time_mean, trapezoid,
+    METRIC_KEYS,
+    compute_metrics,
+    format_metrics_table,
+    limit_report,
+    mia,
+    time_above,
+    time_mean,
+    trapezoid,
 )
 from iqv_vessel_sim.model import load_vessel
 

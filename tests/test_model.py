@@ -9,11 +9,12 @@ import numpy as np
 import pytest
 import yaml
 
-from iqv_vessel_sim import model, quasi_velocity as qv
-from iqv_vessel_sim.sim.integrators import rk3_step, rk4_step, euler_step
-from iqv_vessel_sim.sim.plant import Plant
+from iqv_vessel_sim import model
+from iqv_vessel_sim import quasi_velocity as qv
 from iqv_vessel_sim.current import OceanCurrent
 from iqv_vessel_sim.sim.disturbances import disturbance_from_config
+from iqv_vessel_sim.sim.integrators import euler_step, rk3_step, rk4_step
+from iqv_vessel_sim.sim.plant import Plant
 
 VESSELS = Path(__file__).resolve().parents[1] / "config" / "vessels"
 
@@ -66,8 +67,8 @@ def test_energy_identity_kinetic_power(vessel) -> None:
     tau_u, tau_r = 50.0, 3.0
     h = 1e-5
     d = plant.derivative(0.0, s, tau_u, tau_r)
-    s_plus = [a + h * b for a, b in zip(s, d)]
-    s_minus = [a - h * b for a, b in zip(s, d)]
+    s_plus = [a + h * b for a, b in zip(s, d, strict=True)]
+    s_minus = [a - h * b for a, b in zip(s, d, strict=True)]
     dke = (model.kinetic_energy(vessel, *s_plus[3:]) - model.kinetic_energy(vessel, *s_minus[3:])) / (2 * h)
     nu = np.array(s[3:])
     power = nu @ (np.array([tau_u, 0.0, tau_r]) - model.damping_matrix(vessel, nu) @ nu)
@@ -83,7 +84,7 @@ def test_quasi_velocity_kinetic_energy_identity(vessel) -> None:
     for _ in range(20):
         nu = random_nu(rng)
         zeta = qv.zeta_from_nu(*nu, vessel.Y23)
-        ke_zeta = 0.5 * sum(n * z * z for n, z in zip(qv.n_diagonal(vessel), zeta))
+        ke_zeta = 0.5 * sum(n * z * z for n, z in zip(qv.n_diagonal(vessel), zeta, strict=True))
         assert ke_zeta == pytest.approx(model.kinetic_energy(vessel, *nu), rel=1e-12)
         assert qv.nu_from_zeta(*zeta, vessel.Y23) == pytest.approx(nu, rel=1e-14)
         *_, coupling = qv.kinetic_energy_split(vessel, *nu)
@@ -99,7 +100,8 @@ def test_iqv_equations_agree_with_the_original_dynamics(vessel) -> None:
         fu, fv, fr = rng.uniform(-5, 5), rng.uniform(-5, 5), rng.uniform(-5, 5)
         nu = np.array([u, v, r])
         M = model.mass_matrix(vessel)
-        rhs = np.array([tau_u + fu, fv, tau_r + fr]) - (model.coriolis_matrix(vessel, nu) + model.damping_matrix(vessel, nu)) @ nu
+        C, D = model.coriolis_matrix(vessel, nu), model.damping_matrix(vessel, nu)
+        rhs = np.array([tau_u + fu, fv, tau_r + fr]) - (C + D) @ nu
         nu_dot = np.linalg.solve(M, rhs)
         F1, F2, F3 = qv.quasi_forces(vessel, vessel.Y23, u, v, r)
         N1, N2, N3 = qv.n_diagonal(vessel)

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from itertools import pairwise
 
 import pytest
 import yaml
@@ -10,14 +11,15 @@ from iqv_trajectory.reference import SPEED_EPSILON, ReferenceGenerator, derive_r
 from iqv_trajectory.trajectories import (
     TRAJECTORY_TYPES,
     Circle,
-    Cycloid,
     Linear,
     PathSample,
     trajectory_from_config,
 )
 from iqv_trajectory.waypoints import Waypoints, septic_hermite
 
-WAYPOINTS = [[0.0, 0.0, 0.0], [20.0, 10.0, 0.0], [40.0, 10.0, 10.0], [55.0, 0.0, 12.0], [80.0, -5.0, 0.0], [100.0, 0.0, 0.0]]
+WAYPOINTS = [
+    [0.0, 0.0, 0.0], [20.0, 10.0, 0.0], [40.0, 10.0, 10.0], [55.0, 0.0, 12.0], [80.0, -5.0, 0.0], [100.0, 0.0, 0.0],
+]
 
 CONFIGS = {
     "linear": {"type": "linear", "start": [1.0, -2.0], "velocity": [0.4, -0.3]},
@@ -38,7 +40,7 @@ def _vec(p: PathSample, k: int) -> tuple[float, float]:
 
 
 def _close(analytic: tuple[float, ...], numeric: tuple[float, ...], scale: float, rel: float = REL) -> bool:
-    return all(abs(a - n) <= rel * scale + 1e-12 for a, n in zip(analytic, numeric))
+    return all(abs(a - n) <= rel * scale + 1e-12 for a, n in zip(analytic, numeric, strict=True))
 
 
 @pytest.mark.parametrize("name", sorted(CONFIGS))
@@ -48,7 +50,7 @@ def test_derivative_matches_central_difference(name: str, k: int) -> None:
     checked_nonzero = False
     for t in TIMES:
         lo, hi = _vec(traj.sample(t - STEP), k - 1), _vec(traj.sample(t + STEP), k - 1)
-        fd = tuple((b - a) / (2.0 * STEP) for a, b in zip(lo, hi))
+        fd = tuple((b - a) / (2.0 * STEP) for a, b in zip(lo, hi, strict=True))
         an = _vec(traj.sample(t), k)
         scale = math.hypot(*an)
         checked_nonzero |= scale > 1e-9
@@ -193,7 +195,7 @@ def test_waypoints_rest_at_ends() -> None:
 
 def _knot_and_switch_times() -> list[float]:
     ts = [w[0] for w in WAYPOINTS]
-    return ts + [0.5 * (a + b) for a, b in zip(ts, ts[1:])]  # mid-segment: where evaluation switches ends
+    return ts + [0.5 * (a + b) for a, b in pairwise(ts)]  # mid-segment: where evaluation switches ends
 
 
 def test_waypoints_c3_continuity() -> None:
@@ -220,9 +222,9 @@ def test_waypoints_knot_derivatives_are_the_three_point_rule() -> None:
     p = traj.sample(10.0)
     m0, m1 = (1.0, 0.0), (1.0, 2.0)
     assert (p.x1, p.y1) == pytest.approx(
-        tuple((30.0 * a + 10.0 * b) / 40.0 for a, b in zip(m0, m1)), rel=1e-12
+        tuple((30.0 * a + 10.0 * b) / 40.0 for a, b in zip(m0, m1, strict=True)), rel=1e-12
     )
-    assert (p.x2, p.y2) == pytest.approx(tuple(2.0 * (b - a) / 40.0 for a, b in zip(m0, m1)), abs=1e-15)
+    assert (p.x2, p.y2) == pytest.approx(tuple(2.0 * (b - a) / 40.0 for a, b in zip(m0, m1, strict=True)), abs=1e-15)
 
 
 def test_two_waypoints_are_the_septic_smoothstep() -> None:

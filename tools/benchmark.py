@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 ROOT = Path(__file__).resolve().parents[1]
 for _pkg in ("iqv_vessel_sim", "iqv_trajectory", "iqv_controller", "iqv_metrics"):
@@ -35,13 +35,14 @@ def best_of(fn: Callable[[], object], repeats: int) -> float:
 def offline_figures() -> None:
     from iqv_metrics.experiments.engine import run
     from iqv_metrics.experiments.scenario import load_scenario, load_scenario_dict
+
     from oracle import run_oracle
 
     print("== offline engine: Kambara cycloid, variable disturbances, T = 500 s, dt = 0.03 s ==")
     for coupling in ("sampled", "continuous"):
         scenario = load_scenario(ROOT / "config/scenarios/kambara_cycloid_var.yaml", [f"coupling={coupling}"])
         steps = scenario.steps
-        seconds = best_of(lambda: run(scenario), 5)
+        seconds = best_of(lambda scenario=scenario: run(scenario), 5)
         note = " (target < 0.3 s)" if coupling == "sampled" else ""
         print(f"  {coupling:<10} {steps} steps in {seconds:.3f} s  -> {steps / seconds:,.0f} steps/s, "
               f"run + metrics{note}")
@@ -206,8 +207,9 @@ def recording_figures() -> None:
                   f"{f['recorded']:,} ({f['recorded_rate']:,.0f} msgs/s by receive time), dropped {f['dropped']:,}"
                   + ("  (target: 20,000 msgs/s, no drops)" if rate == 20000.0 else ""))
 
-    from iqv_metrics.evaluation.evaluate_cli import evaluate_recording
     from iqv_metrics.bag.reader import read_recording
+    from iqv_metrics.evaluation.evaluate_cli import evaluate_recording
+
     from synth import short_scenario, write_run
 
     duration = 2000.0

@@ -6,12 +6,10 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from node_harness import fresh_domain
-
-from iqv_metrics.experiments import engine
-
-from iqv_metrics.experiments import experiment
+from iqv_metrics.experiments import engine, experiment
 from iqv_metrics.experiments.scenario import load_scenario
+
+from node_harness import fresh_domain
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = ROOT / "config" / "scenarios"

@@ -12,12 +12,11 @@ import signal
 import subprocess
 import time
 
-from node_harness import fresh_domain, log_text, wait_for
-
 from iqv_metrics.experiments import experiment
 from iqv_metrics.experiments.scenario import load_scenario_dict, scenario_from_dict
 
 from e2e_util import SCENARIOS
+from node_harness import fresh_domain, log_text, wait_for
 
 
 LEASE_PROFILE = """<?xml version="1.0" encoding="UTF-8"?>

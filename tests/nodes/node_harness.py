@@ -12,8 +12,9 @@ import os
 import random
 import threading
 import time
+from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any
 
 import pytest
 
@@ -85,7 +86,7 @@ class Probe:
     def _spin(self) -> None:
         try:
             self.executor.spin()
-        except Exception:  # noqa: BLE001 - stopped by close()
+        except Exception:
             pass
 
     def listen(self, topic: str, msg_type: Any, qos: Any = None) -> list[Any]:
@@ -125,6 +126,6 @@ def wait_for(cond: Callable[[], Any], timeout: float, what: str = "condition", p
 def wait_exit(proc: experiment.NodeProcess, timeout: float) -> int:
     try:
         return proc.popen.wait(timeout)
-    except Exception:  # noqa: BLE001
+    except Exception:
         stop(proc)
         raise AssertionError(f"{proc.key} did not exit within {timeout} s:\n{log_text(proc)}") from None

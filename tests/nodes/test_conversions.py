@@ -9,13 +9,13 @@ import pytest
 
 pytest.importorskip("nav_msgs.msg")
 
-from iqv_controller.runtime import COMMON_INTERNALS, reference_from_point  # noqa: E402
-from iqv_metrics.evaluation.series import build_series  # noqa: E402
-from iqv_trajectory.reference import ReferenceGenerator  # noqa: E402
-from iqv_trajectory.trajectories import Circle, Cycloid, Linear  # noqa: E402
-from iqv_trajectory.trajectory_node import point_from_reference  # noqa: E402
-from iqv_vessel_sim import frames  # noqa: E402
-from iqv_vessel_sim.ros import conversions as conv  # noqa: E402
+from iqv_controller.runtime import COMMON_INTERNALS, reference_from_point
+from iqv_metrics.evaluation.series import build_series
+from iqv_trajectory.reference import ReferenceGenerator
+from iqv_trajectory.trajectories import Circle, Cycloid, Linear
+from iqv_trajectory.trajectory_node import point_from_reference
+from iqv_vessel_sim import frames
+from iqv_vessel_sim.ros import conversions as conv
 
 STATE = (3.5, -12.25, 2.9, 0.61, -0.07, 0.021)  # x, y, psi, u, v, r (NED/FRD)
 

@@ -10,9 +10,9 @@ from pathlib import Path
 
 import pytest
 
-from node_harness import ROOT, Probe, fresh_domain, wait_for
+from iqv_metrics.experiments import experiment
 
-from iqv_metrics.experiments import experiment  # noqa: E402
+from node_harness import ROOT, Probe, fresh_domain, wait_for
 
 EXECUTABLES = {
     "sim": ("iqv_vessel_sim", "vessel_sim_node", "kambara_sim.yaml"),
@@ -66,8 +66,8 @@ def test_build_resolve_start_and_publish(install, tmp_path):
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["ROS_PYTHON_CHECK_FIELDS"] = "1"
     probe = Probe(domain)
-    from nav_msgs.msg import Odometry
     from geometry_msgs.msg import WrenchStamped
+    from nav_msgs.msg import Odometry
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
@@ -93,7 +93,8 @@ def test_build_resolve_start_and_publish(install, tmp_path):
                 env=env, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
             log.close()
         for topic, store in got.items():
-            wait_for(lambda: len(store) >= 3 or (topic == "reference" and store), 60.0, f"messages on {topic}")
+            wait_for(lambda store=store, topic=topic: len(store) >= 3 or (topic == "reference" and store),
+                     60.0, f"messages on {topic}")
         assert got["odom"][-1].header.frame_id == "odom" and got["odom"][-1].child_frame_id == "base_link"
         assert got["wrench_cmd"][-1].header.frame_id == "base_link"
     finally:

@@ -11,22 +11,21 @@ import math
 import time
 
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from iqv_trajectory.reference import ReferenceGenerator
+from iqv_trajectory.trajectories import Cycloid
+from iqv_trajectory.trajectory_node import point_from_reference
+from iqv_vessel_sim.ros import conversions as conv
 
 from node_harness import Probe, fresh_domain, log_text, start, stop, wait_exit, wait_for
-
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from geometry_msgs.msg import WrenchStamped  # noqa: E402
-from nav_msgs.msg import Odometry  # noqa: E402
-from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
-from rcl_interfaces.srv import SetParameters  # noqa: E402
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from trajectory_msgs.msg import MultiDOFJointTrajectory  # noqa: E402
-
-from iqv_trajectory.reference import ReferenceGenerator  # noqa: E402
-from iqv_trajectory.trajectories import Cycloid  # noqa: E402
-from iqv_trajectory.trajectory_node import point_from_reference  # noqa: E402
-from iqv_vessel_sim.ros import conversions as conv  # noqa: E402
 
 BAD_PARAMETERS = [
     ("sim", {"dt": -1.0}, "dt"),
@@ -141,13 +140,13 @@ def test_controller_answers_and_rejects_nonfinite_inputs(controller):
     send_reference(env, t0)
     time.sleep(0.3)
     stamps = []
-    for k in range(3):
+    for _ in range(3):
         ns = grid_now()
         if stamps and ns <= stamps[-1]:
             ns = stamps[-1] + DT_NS
         stamps.append(ns)
         send_odom(env, ns)
-        wait_for(lambda: wrench_at(env, ns), 5.0, f"the wrench for {ns}")
+        wait_for(lambda ns=ns: wrench_at(env, ns), 5.0, f"the wrench for {ns}")
     bad = stamps[-1] + DT_NS
     send_odom(env, bad, x=math.nan)
     good = bad + DT_NS
@@ -265,7 +264,7 @@ def test_simulator_rejects_nonfinite_commands_and_steps_on_a_good_one(tmp_path):
         assert all(conv.stamp_ns(m.header.stamp) == 0 for m in odom), "a NaN command must not advance the plant"
         for k in range(11):  # answer every step: 0.3 s = 10 steps, then done
             ns = k * DT_NS
-            wait_for(lambda: any(conv.stamp_ns(m.header.stamp) == ns for m in list(odom)), 10.0, f"odom {k}")
+            wait_for(lambda ns=ns: any(conv.stamp_ns(m.header.stamp) == ns for m in list(odom)), 10.0, f"odom {k}")
             cmd.publish(conv.fill_wrench(conv.new_wrench("base_link"), ns, "enu", 50.0, 1.0))
         wait_for(lambda: sim_stats().get("done") == "True", 10.0, "the run done")
         s = sim_stats()

@@ -2,14 +2,14 @@
 from __future__ import annotations
 
 import sys
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator
 
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from procs import ensure_ros_env  # noqa: E402
+from procs import ensure_ros_env
 
 ensure_ros_env()
 

@@ -18,7 +18,6 @@ from typing import Any
 import numpy as np
 from rosidl_parser.definition import (
     AbstractNestedType,
-    AbstractSequence,
     AbstractString,
     Array,
     BasicType,
@@ -102,7 +101,7 @@ def _random_value(t: Any, rng: random.Random, depth: int) -> Any:
 def random_message(type_name: str, rng: random.Random, depth: int = 0) -> Any:
     cls = message_class(type_name)
     msg = cls()
-    for field_name, slot in zip(msg.get_fields_and_field_types(), cls.SLOT_TYPES):
+    for field_name, slot in zip(msg.get_fields_and_field_types(), cls.SLOT_TYPES, strict=True):
         value = _random_value(slot, rng, depth)
         if isinstance(slot, AbstractNestedType) and isinstance(slot.value_type, BasicType):
             tn = slot.value_type.typename
@@ -129,7 +128,7 @@ def assert_same(expected: Any, actual: Any, path: str = "msg") -> None:
         exp = list(expected)
         act = list(actual) if not isinstance(actual, (bytes, bytearray)) else list(actual)
         assert len(exp) == len(act), f"{path}: length {len(act)} != {len(exp)}"
-        for i, (e, a) in enumerate(zip(exp, act)):
+        for i, (e, a) in enumerate(zip(exp, act, strict=True)):
             assert_same(e, a, f"{path}[{i}]")
         return
     if isinstance(expected, float) or isinstance(expected, np.floating):

@@ -15,8 +15,8 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Callable, Sequence
 
 ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = ("iqv_vessel_sim", "iqv_trajectory", "iqv_controller", "iqv_metrics")
@@ -81,7 +81,8 @@ class NodeProcess:
                 self._reader.join(timeout=2.0)
                 if text in self.output:
                     return
-                raise AssertionError(f"{self.cmd} exited ({self.proc.returncode}) before printing {text!r}:\n{self.output}")
+                raise AssertionError(
+                    f"{self.cmd} exited ({self.proc.returncode}) before printing {text!r}:\n{self.output}")
             time.sleep(0.02)
         raise AssertionError(f"{self.cmd}: no {text!r} within {timeout} s:\n{self.output}")
 
@@ -93,7 +94,7 @@ class NodeProcess:
         except subprocess.TimeoutExpired:
             self.proc.kill()
             rc = self.proc.wait(timeout=5.0)
-            raise AssertionError(f"{self.cmd} did not stop on {sig} within {timeout} s:\n{self.output}")
+            raise AssertionError(f"{self.cmd} did not stop on {sig} within {timeout} s:\n{self.output}") from None
         self._reader.join(timeout=2.0)
         return rc
 
@@ -103,7 +104,7 @@ class NodeProcess:
         except subprocess.TimeoutExpired:
             self.proc.send_signal(signal.SIGINT)
             self.proc.wait(timeout=5.0)
-            raise AssertionError(f"{self.cmd} still running after {timeout} s:\n{self.output}")
+            raise AssertionError(f"{self.cmd} still running after {timeout} s:\n{self.output}") from None
         self._reader.join(timeout=2.0)
         return rc
 

@@ -7,13 +7,13 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from mcap_ros2._dynamic import generate_dynamic  # noqa: E402
-from rclpy.serialization import serialize_message  # noqa: E402
+from mcap_ros2._dynamic import generate_dynamic
+from rclpy.serialization import serialize_message
 
-from iqv_metrics.bag import cdr_fast  # noqa: E402
-from iqv_metrics.bag.writer import message_definition  # noqa: E402
+from iqv_metrics.bag import cdr_fast
+from iqv_metrics.bag.writer import message_definition
 
-from msgutil import assert_same, random_message  # noqa: E402
+from msgutil import assert_same, random_message
 
 TYPES = tuple(cdr_fast._DECODERS)
 
@@ -45,14 +45,16 @@ def test_big_endian_and_corrupt_input() -> None:
     # a big-endian WrenchStamped written by hand: stamp (1, 2), frame "b", force/torque 1..6
     import struct
 
-    body = struct.pack(">iI", 1, 2) + struct.pack(">I", 2) + b"b\x00" + b"\x00\x00" + struct.pack(">6d", 1, 2, 3, 4, 5, 6)
+    body = (struct.pack(">iI", 1, 2) + struct.pack(">I", 2) + b"b\x00" + b"\x00\x00"
+            + struct.pack(">6d", 1, 2, 3, 4, 5, 6))
     data = b"\x00\x00\x00\x00" + body
     m = cdr_fast.decode_wrench_stamped(data)
     assert (m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id) == (1, 2, "b")
     assert (m.wrench.force.x, m.wrench.torque.z) == (1.0, 6.0)
     with pytest.raises(cdr_fast.LayoutError):
         cdr_fast.decode_wrench_stamped(data + bytes(64))  # far longer than the layout
-    wrap = cdr_fast.fast_decoder("geometry_msgs/msg/WrenchStamped", message_definition("geometry_msgs/msg/WrenchStamped")[1])
+    wrench = "geometry_msgs/msg/WrenchStamped"
+    wrap = cdr_fast.fast_decoder(wrench, message_definition(wrench)[1])
     assert wrap(lambda d: "generic")(data[:20]) == "generic"  # truncated: falls back
 
 

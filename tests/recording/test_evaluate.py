@@ -11,13 +11,13 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from iqv_metrics.evaluation import evaluate_cli  # noqa: E402
-from iqv_metrics.evaluation.energy import energy_split  # noqa: E402
-from iqv_metrics.experiments.engine import run  # noqa: E402
-from iqv_metrics.evaluation.metrics import METRIC_KEYS, compute_metrics  # noqa: E402
-from iqv_vessel_sim import frames  # noqa: E402
+from iqv_metrics.evaluation import evaluate_cli
+from iqv_metrics.evaluation.energy import energy_split
+from iqv_metrics.evaluation.metrics import METRIC_KEYS, compute_metrics
+from iqv_metrics.experiments.engine import run
+from iqv_vessel_sim import frames
 
-from synth import short_scenario, write_run  # noqa: E402
+from synth import short_scenario, write_run
 
 REFERENCE_KEYS = set(METRIC_KEYS)
 
@@ -61,7 +61,8 @@ def test_table_layout(tmp_path: Path, capsys) -> None:
     head = next(i for i, ln in enumerate(lines) if ln.startswith("Index"))
     rows = [ln.split()[:2] for ln in lines[head + 1: head + 12]]
     assert rows == [["MIA", "x_e^E"], ["MIA", "y_e^E"], ["MIA", "psi_e"], ["MIA", "x_e"], ["MIA", "y_e"],
-                    ["MIA", "u_e"], ["MIA", "r_e"], ["MIAC", "tau_u"], ["MIAC", "tau_r"], ["RMS", "||e||"], ["KE", "K_m"]]
+                    ["MIA", "u_e"], ["MIA", "r_e"], ["MIAC", "tau_u"], ["MIAC", "tau_r"], ["RMS", "||e||"],
+                    ["KE", "K_m"]]
     assert "Limits" in text and "tau_u" in text and "1/2 N1 zeta1^2" in text
 
 
@@ -143,8 +144,8 @@ def test_errors_and_divergence(tmp_path: Path, capsys) -> None:
 
 
 def test_vessel_from_option_when_the_file_has_no_manifest(tmp_path: Path, capsys) -> None:
-    from iqv_metrics.bag.writer import Rosbag2McapWriter
     from iqv_metrics.bag.reader import read_recording
+    from iqv_metrics.bag.writer import Rosbag2McapWriter
 
     sc = short_scenario(duration=3.0)
     res = write_run(tmp_path / "run.mcap", sc)

@@ -8,20 +8,19 @@ from __future__ import annotations
 
 import os
 import time
-from pathlib import Path
 
 import pytest
 
 pytest.importorskip("rclpy")
 
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from iqv_metrics.experiments import engine  # noqa: E402
-from iqv_metrics.evaluation.evaluate_cli import evaluate_recording  # noqa: E402
-from iqv_metrics.evaluation.metrics import METRIC_KEYS  # noqa: E402
-from iqv_metrics.bag.reader import read_recording  # noqa: E402
+from iqv_metrics.bag.reader import read_recording
+from iqv_metrics.evaluation.evaluate_cli import evaluate_recording
+from iqv_metrics.evaluation.metrics import METRIC_KEYS
+from iqv_metrics.experiments import engine
 
-from procs import ROOT, NodeProcess, child_env, wait_until  # noqa: E402
+from procs import ROOT, NodeProcess, child_env, wait_until
 
 SCENARIO = ROOT / "config" / "scenarios" / "kambara_cycloid_var.yaml"
 DURATION = 6.0  # s: 200 steps of 0.03 s
@@ -72,14 +71,14 @@ def test_open_loop_controller_rerun_reproduces_the_recorded_commands(lockstep_ru
 
     rec = read_recording(lockstep_run.recording)
     recorded = {}
-    for raw, msg in rec.decoded("/controller/internals"):
+    for _raw, msg in rec.decoded("/controller/internals"):
         stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
-        recorded.setdefault(stamp, dict(zip(msg.name, msg.position)))
+        recorded.setdefault(stamp, dict(zip(msg.name, msg.position, strict=True)))
     got: dict[int, dict[str, float]] = {}
 
     def on_internals(msg) -> None:
         stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
-        got.setdefault(stamp, dict(zip(msg.name, msg.position)))
+        got.setdefault(stamp, dict(zip(msg.name, msg.position, strict=True)))
 
     latched = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)

@@ -25,8 +25,8 @@ import pytest
 import yaml
 
 from iqv_metrics.bag import writer as mw
-from iqv_metrics.bag.writer import QosProfile, RecordingError, Rosbag2McapWriter
 from iqv_metrics.bag.reader import read_recording
+from iqv_metrics.bag.writer import QosProfile, RecordingError, Rosbag2McapWriter
 
 from msgutil import NODE_SET_TYPES, assert_same, message_class, random_message
 
@@ -135,7 +135,8 @@ def test_definition_of_missing_type_and_bad_name() -> None:
 def test_definition_falls_back_to_idl(tmp_path: Path) -> None:
     share = tmp_path / "share" / "demo_pkg" / "msg"
     share.mkdir(parents=True)
-    (share / "A.idl").write_text('#include "demo_pkg/msg/B.idl"\nmodule demo_pkg { module msg { struct A { demo_pkg::msg::B b; }; }; };\n')
+    (share / "A.idl").write_text(
+        '#include "demo_pkg/msg/B.idl"\nmodule demo_pkg { module msg { struct A { demo_pkg::msg::B b; }; }; };\n')
     (share / "B.idl").write_text("module demo_pkg { module msg { struct B { double x; }; }; };\n")
     enc, text = mw.message_definition("demo_pkg/msg/A", [tmp_path / "share"])
     sep = "=" * 80 + "\n"
@@ -209,7 +210,7 @@ def test_round_trip_every_node_set_type(tmp_path: Path) -> None:
         topic = f"/t{i}"
         assert len(got[topic]) == len(sent[topic])
         cls = message_class(t)
-        for msg, (schema, channel, message, decoded) in zip(sent[topic], got[topic]):
+        for msg, (schema, channel, message, decoded) in zip(sent[topic], got[topic], strict=True):
             assert schema.name == t and schema.encoding == "ros2msg"
             assert schema.data.decode() == mw.message_definition(t)[1]
             assert channel.message_encoding == "cdr"

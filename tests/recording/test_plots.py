@@ -9,10 +9,10 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from iqv_metrics.evaluation import evaluate_cli  # noqa: E402
-from iqv_metrics.evaluation.plots import PANELS, robust_limits  # noqa: E402
+from iqv_metrics.evaluation import evaluate_cli
+from iqv_metrics.evaluation.plots import PANELS, robust_limits
 
-from synth import short_scenario, write_run  # noqa: E402
+from synth import short_scenario, write_run
 
 STEMS = [name for name, _, _ in PANELS] + ["overview"]
 

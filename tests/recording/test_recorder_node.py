@@ -12,15 +12,15 @@ import yaml
 
 pytest.importorskip("rclpy")
 
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-from rclpy.serialization import deserialize_message  # noqa: E402
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 
-from iqv_metrics.bag import writer as mw  # noqa: E402
-from iqv_metrics.bag.recorder_node import qos_profile_from_rclpy  # noqa: E402
-from iqv_metrics.bag.reader import read_recording  # noqa: E402
+from iqv_metrics.bag import writer as mw
+from iqv_metrics.bag.reader import read_recording
+from iqv_metrics.bag.recorder_node import qos_profile_from_rclpy
 
-from msgutil import NODE_SET_TYPES, assert_same, message_class, random_message  # noqa: E402
-from procs import ROOT, NodeProcess, wait_until  # noqa: E402
+from msgutil import NODE_SET_TYPES, assert_same, message_class, random_message
+from procs import ROOT, NodeProcess, wait_until
 
 RECORDER = "iqv_metrics.bag.recorder_node"
 QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
@@ -43,17 +43,19 @@ def test_round_trip_every_node_set_type(ros_node, tmp_path: Path) -> None:
     scenario = ROOT / "config" / "scenarios" / "sirene_linear_const.yaml"
     rec = NodeProcess(RECORDER, {"output": str(out), "topics": topics, "scenario_file": str(scenario)})
     try:
-        pubs = [ros_node.create_publisher(message_class(t), topic, QOS) for t, topic in zip(NODE_SET_TYPES, topics)]
+        pubs = [ros_node.create_publisher(message_class(t), topic, QOS)
+                for t, topic in zip(NODE_SET_TYPES, topics, strict=True)]
         _wait_matched(ros_node, pubs)
         rng = random.Random(11)
         sent: dict[str, list] = {t: [] for t in topics}
-        for k in range(5):
-            for t, topic, pub in zip(NODE_SET_TYPES, topics, pubs):
+        for _ in range(5):
+            for t, topic, pub in zip(NODE_SET_TYPES, topics, pubs, strict=True):
                 msg = random_message(t, rng)
                 pub.publish(msg)
                 sent[topic].append(msg)
             _spin(ros_node, 0.01)
-        expected_qos = {topic: [qos_profile_from_rclpy(e.qos_profile) for e in ros_node.get_publishers_info_by_topic(topic)]
+        expected_qos = {topic: [qos_profile_from_rclpy(e.qos_profile)
+                                for e in ros_node.get_publishers_info_by_topic(topic)]
                         for topic in topics}
         time.sleep(0.5)
         assert rec.stop(signal.SIGINT) == 0, rec.output
@@ -62,11 +64,11 @@ def test_round_trip_every_node_set_type(ros_node, tmp_path: Path) -> None:
     r = read_recording(out)
     assert r.has_summary and not r.truncated and r.profile == "ros2"
     decoded = {topic: r.decoded(topic) for topic in topics}
-    for t, topic in zip(NODE_SET_TYPES, topics):
+    for t, topic in zip(NODE_SET_TYPES, topics, strict=True):
         got = decoded[topic]
         assert len(got) == len(sent[topic]), (topic, rec.output)
         cls = message_class(t)
-        for msg, (raw, dec) in zip(sent[topic], got):
+        for msg, (raw, dec) in zip(sent[topic], got, strict=True):
             assert_same(msg, dec, topic)  # mcap-ros2-support's decoder
             assert_same(msg, deserialize_message(raw.data, cls), topic)  # rclpy's own deserialisation
         ch = next(c for c in r.channels.values() if c.topic == topic)
@@ -184,7 +186,8 @@ def test_node_set_topics_subscribed_at_start_and_qos_fallback(ros_node, tmp_path
     rec = NodeProcess(RECORDER, {"output": str(out)}, args=["--ros-args", "-r", "__ns:=/ns1"])
     try:
         rec.wait_for("topics subscribed")
-        assert "subscribed to /ns1/controller/internals [sensor_msgs/msg/JointState] (reliable, transient_local" in rec.output
+        assert ("subscribed to /ns1/controller/internals [sensor_msgs/msg/JointState] (reliable, transient_local"
+                in rec.output)
         latched = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
         pub_int = ros_node.create_publisher(JointState, "/ns1/controller/internals", latched)

@@ -7,8 +7,8 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
-from iqv_metrics.bag.writer import Rosbag2McapWriter
 from iqv_metrics.bag.reader import RecordingReadError, _scan_tolerant, read_recording
+from iqv_metrics.bag.writer import Rosbag2McapWriter
 
 CLOCK = "rosgraph_msgs/msg/Clock"
 
@@ -53,7 +53,8 @@ def test_truncated_anywhere_reads_every_complete_chunk(tmp_path: Path) -> None:
     assert summary is not None and len(summary.chunk_indexes) > 10
     chunk_ends = sorted((ci.chunk_start_offset + ci.chunk_length, ci.message_end_time) for ci in summary.chunk_indexes)
     full = read_recording(p).messages
-    cut_points = list(range(8, len(data), max(1, len(data) // 97))) + [e for e, _ in chunk_ends] + [e - 1 for e, _ in chunk_ends]
+    cut_points = (list(range(8, len(data), max(1, len(data) // 97)))
+                  + [e for e, _ in chunk_ends] + [e - 1 for e, _ in chunk_ends])
     for cut in sorted(set(cut_points)):
         q = tmp_path / "cut.mcap"
         q.write_bytes(data[:cut])

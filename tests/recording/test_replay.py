@@ -8,13 +8,13 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from iqv_metrics.bag.reader import read_recording  # noqa: E402
-from iqv_metrics.bag.replay_node import header_stamp_ns, make_plan, parse_remaps  # noqa: E402
+from iqv_metrics.bag.reader import read_recording
+from iqv_metrics.bag.replay_node import header_stamp_ns, make_plan, parse_remaps
 
-from procs import NodeProcess, wait_until  # noqa: E402
-from synth import short_scenario, write_run  # noqa: E402
+from procs import NodeProcess, wait_until
+from synth import short_scenario, write_run
 
 REPLAY = "iqv_metrics.bag.replay_node"
 RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
@@ -72,8 +72,8 @@ def test_replay_rate_clock_selection_and_remap(ros_node, recording: Path) -> Non
     proc = NodeProcess(REPLAY, {"recording": str(recording), "rate": rate, "topics": ["/odom", "/clock"],
                                 "remap": ["/odom:=/rp/odom"], "wait_for_topics": ["/rp/odom", "/clock"]})
     try:
-        wait_until(lambda: proc.proc.poll() is not None, 30.0, lambda: ros_node.test_executor.spin_once(timeout_sec=0.01),
-                   "the replay to finish")
+        wait_until(lambda: proc.proc.poll() is not None, 30.0,
+                   lambda: ros_node.test_executor.spin_once(timeout_sec=0.01), "the replay to finish")
         end = time.monotonic() + 0.5
         while time.monotonic() < end:
             ros_node.test_executor.spin_once(timeout_sec=0.01)
