@@ -10,7 +10,15 @@ ROS_ENV := tools/ros-env
 ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 100 + 100 )))
 TEST_ENV := ROS_PYTHON_CHECK_FIELDS=1 ROS_DOMAIN_ID=$(ROS_DOMAIN_ID) ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 
-.PHONY: all bootstrap demo test bench clean
+# Lint and type gates (configuration: pyproject.toml). LINT_PATHS are held
+# clean and fail the build; FORMAT_CLEAN are the files already in ruff's
+# format. src/ is reported, not gated, until its clean-up pass lands.
+LINT_PATHS := tests tools
+MYPY_GROUPS := "tests/*.py tools/benchmark.py" tests/e2e tests/nodes tests/recording
+FORMAT_CLEAN := tests/suite_rules.py tests/test_suite_rules.py tests/e2e/test_realtime.py \
+	tests/e2e/test_lockstep_paper.py tests/e2e/test_lockstep_cl.py
+
+.PHONY: all bootstrap demo lint lint-src test test-full bench clean
 
 all: test
 
@@ -21,8 +29,27 @@ demo: bootstrap
 	$(ROS_ENV) iqv-experiment config/scenarios/kambara_cycloid_var.yaml --out out/demo --overwrite
 	$(ROS_ENV) iqv-metrics out/demo/run.mcap --plot out/demo/plots
 
-test: bootstrap
+lint: bootstrap
+	$(ROS_ENV) ruff check $(LINT_PATHS)
+	$(ROS_ENV) ruff format --check $(FORMAT_CLEAN)
+	@# one mypy run per test directory: each has its own conftest module
+	@for group in $(MYPY_GROUPS); do echo "mypy $$group"; $(ROS_ENV) mypy $$group || exit 1; done
+	@$(MAKE) --no-print-directory lint-src
+
+# Report only (never fails): what src/ still has to fix.
+lint-src:
+	@echo "lint-src (report only):"
+	@$(ROS_ENV) ruff check --statistics src || true
+	@$(ROS_ENV) mypy src/iqv_vessel_sim/iqv_vessel_sim src/iqv_trajectory/iqv_trajectory \
+		src/iqv_controller/iqv_controller src/iqv_metrics/iqv_metrics | tail -n 1 || true
+
+# The default tier (CI): every test except those marked `full`.
+test: lint
 	$(TEST_ENV) $(ROS_ENV) python -m pytest tests -q
+
+# Both tiers: adds the full-length scenario runs and the reproduction report.
+test-full: lint
+	$(TEST_ENV) $(ROS_ENV) python -m pytest tests -q -m "full or not full"
 
 bench: bootstrap
 	$(ROS_ENV) python tools/benchmark.py

@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("iqv_vessel_sim", "iqv_trajectory", "iqv_controller", "iqv_metrics")
 
 # Markers (full, expected_skip) and "a skip in CI is a failure unless expected": tests/suite_rules.py.
-pytest_plugins = ("suite_rules",)
+pytest_plugins = ("suite_rules", "pytester")
 
 for _pkg in reversed(PACKAGES):
     _src = str(ROOT / "src" / _pkg)

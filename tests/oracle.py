@@ -203,11 +203,11 @@ def run_oracle(cfg: dict[str, Any]) -> dict[str, float]:
             if i < n:
                 y = rk3(full, t, y, dt)
     a = np.array(log)
-    t = a[:, 0]
-    span = t[-1] - t[0]
+    times = a[:, 0]
+    span = times[-1] - times[0]
 
     def mean(x):
-        return float(np.sum((x[1:] + x[:-1]) * np.diff(t)) / 2 / span)
+        return float(np.sum((x[1:] + x[:-1]) * np.diff(times)) / 2 / span)
 
     u, r = a[:, 4], a[:, 6]
     ke = np.array([0.5 * nu @ Mt @ nu for nu in a[:, 4:7]])

@@ -9,6 +9,7 @@
   skip reason starts with ``EXPECTED_SKIP_PREFIX`` (for module-level skips,
   which no marker reaches).
 """
+
 from __future__ import annotations
 
 import os
@@ -26,9 +27,9 @@ def in_ci() -> bool:
 
 def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line(
-        "markers", "full: a full-length check (minutes); deselected by default, run by make test-full (-m full)")
-    config.addinivalue_line(
-        "markers", "expected_skip(reason): this test may skip in CI for the stated reason")
+        "markers", "full: a full-length check (minutes); deselected by default, run by make test-full (-m full)"
+    )
+    config.addinivalue_line("markers", "expected_skip(reason): this test may skip in CI for the stated reason")
 
 
 def _skip_reason(longrepr: Any) -> str:
@@ -57,8 +58,10 @@ def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]) ->
     reason = _skip_reason(report.longrepr)
     if _unexpected(reason, marker):
         report.outcome = "failed"
-        report.longrepr = (f"skipped in CI: {reason}\n(a test CI cannot run fails it; mark the test "
-                           f"expected_skip('why') if this skip is intended)")
+        report.longrepr = (
+            f"skipped in CI: {reason}\n(a test CI cannot run fails it; mark the test "
+            f"expected_skip('why') if this skip is intended)"
+        )
 
 
 @pytest.hookimpl(hookwrapper=True)

@@ -114,6 +114,7 @@ def test_start_velocity_water_means_at_rest_in_the_water() -> None:
     assert sc.start_velocity == pytest.approx((0.1 * c - 0.1 * s, -0.1 * s - 0.1 * c, 0.0))
 
 
+@pytest.mark.timeout(300)  # a full figure set through matplotlib
 def test_iqv_and_cl_overlay_plots(tmp_path) -> None:
     from iqv_metrics.experiments.comparison import Comparison, plot_comparison
 

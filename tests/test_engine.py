@@ -102,7 +102,7 @@ def test_diverging_run_is_reported_not_crashed() -> None:
     # SIRENE on the linear path from (2, -3, -0.5) diverges in every coupling (docs/interpretation.md).
     result = run(load_scenario(SCENARIOS / "sirene_linear_const.yaml", ["start_pose=[2.0, -3.0, -0.5]"]))
     assert not result.ok
-    assert 0.0 < result.diverged_at < 200.01
+    assert result.diverged_at is not None and 0.0 < result.diverged_at < 200.01
     assert result.metrics == {}
     assert all(math.isfinite(x) for x in result.series["x"])
 

@@ -108,7 +108,7 @@ def test_iqv_equations_agree_with_the_original_dynamics(vessel) -> None:
         z1_dot = (F1 + tau_u + fu) / N1  # (10)
         z2_dot = (F2 + fv) / N2  # (11)
         z3_dot = (F3 + tau_r + vessel.Y23 * fv + fr) / N3  # (12), f_zeta3 = Y23 f_v + f_r
-        expected = qv.zeta_from_nu(*nu_dot, vessel.Y23)  # zeta_dot = Y^-1 nu_dot
+        expected = qv.zeta_from_nu(nu_dot[0], nu_dot[1], nu_dot[2], vessel.Y23)  # zeta_dot = Y^-1 nu_dot
         assert (z1_dot, z2_dot, z3_dot) == pytest.approx(expected, rel=1e-9, abs=1e-12)
         assert model.body_acceleration(vessel, u, v, r, tau_u + fu, fv, tau_r + fr) == pytest.approx(
             tuple(nu_dot), rel=1e-9, abs=1e-12

@@ -58,8 +58,9 @@ def test_package_xml_declares_format3_ament_python(pkg: str) -> None:
     assert root.tag == "package" and root.get("format") == "3"
     assert root.findtext("name") == pkg
     assert root.findtext("export/build_type") == "ament_python"
-    assert root.findtext("license") and root.find("maintainer").get("email")
-    deps = {e.text for tag in ("depend", "exec_depend") for e in root.iter(tag)}
+    maintainer = root.find("maintainer")
+    assert root.findtext("license") and maintainer is not None and maintainer.get("email")
+    deps = {e.text or "" for tag in ("depend", "exec_depend") for e in root.iter(tag)}
     expected = COMMON_DEPS | SIBLINGS[pkg] | ({"python3-matplotlib"} if pkg == "iqv_metrics" else set())
     assert expected <= deps, f"{pkg}/package.xml lacks {sorted(expected - deps)}"
     unknown_siblings = {d for d in deps if d.startswith("iqv_")} - SIBLINGS[pkg]

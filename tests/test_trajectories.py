@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import math
 from itertools import pairwise
+from typing import Any
 
 import pytest
 import yaml
@@ -21,7 +22,7 @@ WAYPOINTS = [
     [0.0, 0.0, 0.0], [20.0, 10.0, 0.0], [40.0, 10.0, 10.0], [55.0, 0.0, 12.0], [80.0, -5.0, 0.0], [100.0, 0.0, 0.0],
 ]
 
-CONFIGS = {
+CONFIGS: dict[str, dict[str, Any]] = {
     "linear": {"type": "linear", "start": [1.0, -2.0], "velocity": [0.4, -0.3]},
     "cycloid": {"type": "cycloid"},
     "circle": {"type": "circle", "radius": 8.0, "omega": -0.07, "center": [1.0, 2.0], "phase": 0.3},
@@ -35,7 +36,7 @@ STEP = 1e-3  # s, central-difference step: truncation ~ (STEP / time scale)^2, r
 REL = 1e-6
 
 
-def _vec(p: PathSample, k: int) -> tuple[float, float]:
+def _vec(p: PathSample, k: int) -> tuple[float, ...]:
     return (p.x, p.y, p.x1, p.y1, p.x2, p.y2, p.x3, p.y3)[2 * k : 2 * k + 2]
 
 
@@ -156,7 +157,7 @@ def test_waypoints_hold_heading_before_start_and_after_end() -> None:
     traj = Waypoints(pts)
     gen = ReferenceGenerator(traj, initial_heading=0.7)
     dt = 0.03
-    last_moving = None
+    last_moving: float | None = None
     for j in range(int(60.0 / dt)):
         t = j * dt
         ref = gen(t)
@@ -171,6 +172,7 @@ def test_waypoints_hold_heading_before_start_and_after_end() -> None:
             last_moving = ref.psi_d
     # the held heading is the direction in which the path arrives, not the initial one
     approach = traj.sample(45.0 - 0.05)
+    assert last_moving is not None
     assert last_moving == pytest.approx(math.atan2(approach.y1, approach.x1), abs=1e-3)
     assert abs(_wrap(last_moving - 0.7)) > 0.1
 

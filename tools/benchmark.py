@@ -9,6 +9,7 @@ when the machine is busy.
 """
 from __future__ import annotations
 
+import functools
 import sys
 import time
 from collections.abc import Callable
@@ -42,7 +43,7 @@ def offline_figures() -> None:
     for coupling in ("sampled", "continuous"):
         scenario = load_scenario(ROOT / "config/scenarios/kambara_cycloid_var.yaml", [f"coupling={coupling}"])
         steps = scenario.steps
-        seconds = best_of(lambda scenario=scenario: run(scenario), 5)
+        seconds = best_of(functools.partial(run, scenario), 5)
         note = " (target < 0.3 s)" if coupling == "sampled" else ""
         print(f"  {coupling:<10} {steps} steps in {seconds:.3f} s  -> {steps / seconds:,.0f} steps/s, "
               f"run + metrics{note}")

@@ -1,7 +1,6 @@
 """Running scenarios through iqv_metrics.experiments.experiment and the offline engine, for comparison."""
 from __future__ import annotations
 
-import time
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -22,10 +21,7 @@ def run_nodes(name: str, tmp: Path, sets: list[str] | None = None, **kwargs: Any
     """One run through the node set (no MCAP recording: the in-process series is what is compared)."""
     kwargs.setdefault("record", False)
     kwargs.setdefault("domain_id", fresh_domain())
-    t = time.monotonic()
-    res = experiment.run_experiment(SCENARIOS / f"{name}.yaml", sets, tmp, **kwargs)
-    res.test_wall_s = time.monotonic() - t  # type: ignore[attr-defined]
-    return res
+    return experiment.run_experiment(SCENARIOS / f"{name}.yaml", sets, tmp, **kwargs)
 
 
 def offline_metrics(name: str, sets: list[str] | None = None) -> dict[str, float]:

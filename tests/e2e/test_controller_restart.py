@@ -12,6 +12,8 @@ import signal
 import subprocess
 import time
 
+import pytest
+
 from iqv_metrics.experiments import experiment
 from iqv_metrics.experiments.scenario import load_scenario_dict, scenario_from_dict
 
@@ -31,6 +33,7 @@ LEASE_PROFILE = """<?xml version="1.0" encoding="UTF-8"?>
 """
 
 
+@pytest.mark.timeout(300)  # its own waits add up to 250 s on a stalled machine
 def test_kill_and_restart_the_controller(tmp_path, monkeypatch):
     profile = tmp_path / "short_lease.xml"
     profile.write_text(LEASE_PROFILE)

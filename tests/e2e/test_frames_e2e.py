@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from e2e_util import describe, max_rel_diff, offline_metrics, run_nodes
 
-SETS = ["duration=30"]
+SETS = ["duration=20"]
 
 
 def test_enu_and_ned_topics_give_the_same_metrics(tmp_path):

@@ -1,25 +1,52 @@
-"""Acceptance: each of the 8 paper scenarios, lockstep through separate processes, equals the
-offline sampled run to 1e-9 relative in every metric (full scenarios: 200 s / 500 s)."""
+"""Acceptance: a lockstep run through separate processes equals the offline sampled run to 1e-9
+relative in every metric.
+
+The default tier runs 20 s of one scenario per family (each vessel on each trajectory, both
+disturbance types among them); the full tier (make test-full) runs all 8 paper scenarios at full
+length (200 s / 500 s).
+"""
+
 from __future__ import annotations
+
+import time
 
 import pytest
 
 from e2e_util import PAPER_SCENARIOS, describe, max_rel_diff, offline_metrics, run_nodes
 
+SHORT = ["duration=20"]
+#: one scenario per vessel x trajectory family; const and var disturbances both appear
+FAMILIES = ["sirene_linear_const", "sirene_cycloid_var", "kambara_linear_var", "kambara_cycloid_const"]
 
-@pytest.mark.parametrize("name", PAPER_SCENARIOS)
-def test_lockstep_run_equals_offline_sampled(name, tmp_path, record_property):
-    res = run_nodes(name, tmp_path)
+
+def _check_lockstep_equals_offline(name, tmp_path, record_property, sets=None) -> None:
+    start = time.monotonic()
+    res = run_nodes(name, tmp_path, sets)
+    wall = time.monotonic() - start
     assert res.ok, describe(res)
     assert int(res.sim_stats["timeouts"]) == 0, describe(res)
     assert int(res.sim_stats["steps"]) == res.scenario.steps
-    offline = offline_metrics(name)
+    offline = offline_metrics(name, sets)
     worst, key = max_rel_diff(res.metrics, offline)
     record_property("max_rel_diff", worst)
     record_property("steps_per_s", res.sim_stats.get("steps_per_s"))
-    print(f"{name}: max relative difference {worst:.3g} ({key}), {res.sim_stats.get('steps_per_s')} steps/s, "
-          f"wall {res.test_wall_s:.1f} s")
+    print(
+        f"{name}: max relative difference {worst:.3g} ({key}), {res.sim_stats.get('steps_per_s')} steps/s, "
+        f"wall {wall:.1f} s"
+    )
     assert worst <= 1e-9, f"{key}: node set {res.metrics[key]!r} vs offline {offline[key]!r}"
+
+
+@pytest.mark.parametrize("name", FAMILIES)
+def test_lockstep_run_equals_offline_sampled(name, tmp_path, record_property):
+    _check_lockstep_equals_offline(name, tmp_path, record_property, SHORT)
+
+
+@pytest.mark.full
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize("name", PAPER_SCENARIOS)
+def test_full_length_lockstep_run_equals_offline_sampled(name, tmp_path, record_property):
+    _check_lockstep_equals_offline(name, tmp_path, record_property)
 
 
 def test_plant_saturation_and_applied_wrench(tmp_path):

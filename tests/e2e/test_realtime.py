@@ -19,6 +19,7 @@ given. So the test checks, step by step and whatever the load:
 The deadline misses and how far the tracking metrics moved are reported, not
 asserted: they measure the machine, not the code.
 """
+
 from __future__ import annotations
 
 import math
@@ -51,9 +52,11 @@ def test_real_time_run_is_the_sampled_loop_with_the_misses_held(tmp_path, record
     misses = int(stats["deadline_misses"])
     rtf = float(stats["real_time_factor"])
     record_property("deadline_misses", misses)
-    print(f"real time: {stats['steps']} steps, factor {rtf:.4f}, deadline misses {misses}, "
-          f"overruns {stats['overruns']}, controller p50/p99 {res.controller_stats.get('latency_p50_us')}/"
-          f"{res.controller_stats.get('latency_p99_us')} us")
+    print(
+        f"real time: {stats['steps']} steps, factor {rtf:.4f}, deadline misses {misses}, "
+        f"overruns {stats['overruns']}, controller p50/p99 {res.controller_stats.get('latency_p50_us')}/"
+        f"{res.controller_stats.get('latency_p99_us')} us"
+    )
     assert int(stats["steps"]) == res.scenario.steps, stats
     assert rtf <= 1.01, stats  # paced at 1.0: load can only make it slower, never faster
 
@@ -98,7 +101,10 @@ def test_real_time_run_is_the_sampled_loop_with_the_misses_held(tmp_path, record
         out = controller.sampled_step(x, y, psi, um, vm, r, refgen(k * sc.dt), ctrl_states, sc.dt)
         ctrl_states = out.states
         assert _close(out.tau_u, cmd[k][0], tau_scale) and _close(out.tau_r, cmd[k][1], tau_scale), (
-            k, (out.tau_u, out.tau_r), tuple(cmd[k]))
+            k,
+            (out.tau_u, out.tau_r),
+            tuple(cmd[k]),
+        )
 
     # 4. reported, not asserted: how far the held steps moved the tracking metrics
     offline = offline_metrics("kambara_cycloid_var", SETS)

@@ -47,6 +47,7 @@ BAD_PARAMETERS = [
 ]
 
 
+@pytest.mark.timeout(300)  # one node start per bad file
 def test_bad_parameter_files_exit_nonzero_naming_the_parameter(tmp_path):
     domain = fresh_domain()
     procs = [

@@ -55,6 +55,7 @@ def test_big_endian_and_corrupt_input() -> None:
         cdr_fast.decode_wrench_stamped(data + bytes(64))  # far longer than the layout
     wrench = "geometry_msgs/msg/WrenchStamped"
     wrap = cdr_fast.fast_decoder(wrench, message_definition(wrench)[1])
+    assert wrap is not None
     assert wrap(lambda d: "generic")(data[:20]) == "generic"  # truncated: falls back
 
 

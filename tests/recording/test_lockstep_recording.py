@@ -56,6 +56,7 @@ def test_recording_gives_the_offline_sampled_metrics(lockstep_run) -> None:
     rec = read_recording(lockstep_run.recording)
     assert rec.has_summary and not rec.truncated
     man = rec.manifest()
+    assert man is not None
     assert man["scenario"] == "kambara_cycloid_var" and man["duration"] == DURATION
     assert man["pacing"] == "lockstep" and man["scenario_file"].endswith("kambara_cycloid_var.yaml")
 
@@ -70,7 +71,7 @@ def test_open_loop_controller_rerun_reproduces_the_recorded_commands(lockstep_ru
     from iqv_metrics.experiments.experiment import executable_path
 
     rec = read_recording(lockstep_run.recording)
-    recorded = {}
+    recorded: dict[int, dict[str, float]] = {}
     for _raw, msg in rec.decoded("/controller/internals"):
         stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
         recorded.setdefault(stamp, dict(zip(msg.name, msg.position, strict=True)))

@@ -250,6 +250,7 @@ def test_manifest_and_attachment(tmp_path: Path) -> None:
         w.add_manifest({"scenario": "demo", "vessel": {"name": "X", "m11": 1.0}, "dt": 0.03}, "name: demo\n")
     rec = read_recording(p)
     man = rec.manifest()
+    assert man is not None
     assert man["scenario"] == "demo" and man["vessel"] == {"name": "X", "m11": 1.0} and man["dt"] == 0.03
     assert rec.scenario_yaml() == "name: demo\n"
 

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -27,9 +28,11 @@ def _check_files(d: Path) -> None:
         assert root.tag.endswith("svg")
 
 
+@pytest.mark.timeout(300)  # 36 figures through matplotlib
 def test_plots_one_and_several_runs(tmp_path: Path, capsys) -> None:
     a = short_scenario(duration=12.0)
-    b = short_scenario(duration=12.0, **{"controller.gains.k_x": 10.0})
+    gains: dict[str, Any] = {"controller.gains.k_x": 10.0}
+    b = short_scenario(duration=12.0, **gains)
     write_run(tmp_path / "a.mcap", a)
     write_run(tmp_path / "b.mcap", b)
     assert evaluate_cli.main([str(tmp_path / "a.mcap"), "--plot", str(tmp_path / "one")]) == 0

@@ -82,12 +82,16 @@ def test_round_trip_every_node_set_type(ros_node, tmp_path: Path) -> None:
         assert [m.sequence for m, _ in got] == list(range(1, len(got) + 1))  # publication sequence numbers
         assert all(m.publish_time <= m.log_time for m, _ in got)  # source stamp, then receive time
     man = r.manifest()
+    assert man is not None
     assert man["scenario"] == "sirene_linear_const" and man["vessel"]["name"].lower() == "sirene"
     assert man["W"] == 0.2 and man["dt"] == 0.03 and man["coupling"] == "sampled"
     assert man["controller"]["gains"]["k_x"] == 20.0 and man["disturbance"]["type"] == "constant"
     assert "iqv_metrics" in man["software"] or "git" in man["software"]
-    assert "trajectory" in yaml.safe_load(r.scenario_yaml())
-    bag = yaml.safe_load(r.bag_metadata())
+    scenario_yaml = r.scenario_yaml()
+    assert scenario_yaml is not None and "trajectory" in yaml.safe_load(scenario_yaml)
+    bag_metadata = r.bag_metadata()
+    assert bag_metadata is not None
+    bag = yaml.safe_load(bag_metadata)
     assert bag["message_count"] == 5 * len(topics)
 
 

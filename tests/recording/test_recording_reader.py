@@ -73,6 +73,7 @@ def test_corrupt_chunk_is_skipped_alone(tmp_path: Path) -> None:
     _write(p)
     with open(p, "rb") as f:
         summary = make_reader(f).get_summary()
+    assert summary is not None
     ci = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)[5]
     data = bytearray(p.read_bytes())
     data[ci.chunk_start_offset + ci.chunk_length - 10] ^= 0xFF  # flip a byte inside chunk 5's records

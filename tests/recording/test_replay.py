@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -41,13 +42,13 @@ def test_plan(recording: Path) -> None:
     assert "/clock" not in plan.topics and plan.clock_mode == "log_time"
     assert min(e[0] for e in plan.events) >= 0.0 and len([e for e in plan.events if e[1] == "/odom"]) == 26
     for bad in ({"rate": 0.0}, {"start_offset": -1.0}, {"clock": "sundial"}, {"topics": ["/nope"]}):
-        kw = dict(rate=1.0, start_offset=0.0, topics=[], exclude=[], remap={}, clock="auto")
+        kw: dict[str, Any] = dict(rate=1.0, start_offset=0.0, topics=[], exclude=[], remap={}, clock="auto")
         kw.update(bad)
         with pytest.raises(ValueError):
             make_plan(rec, **kw)
     assert parse_remaps(["/a:=/b"]) == {"/a": "/b"}
-    odom = next(m for m in rec.messages if m.topic == "/odom" and m.sequence == 3)
-    assert header_stamp_ns(odom.data) == 2 * 30_000_000
+    odom_msg = next(m for m in rec.messages if m.topic == "/odom" and m.sequence == 3)
+    assert header_stamp_ns(odom_msg.data) == 2 * 30_000_000
     by_publish = make_plan(rec, rate=1.0, start_offset=0.0, topics=[], exclude=[], remap={}, clock="auto",
                            timing="publish_time")
     assert [e[2].publish_time for e in by_publish.events] == sorted(m.publish_time for m in rec.messages)
