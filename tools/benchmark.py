@@ -31,7 +31,7 @@ def best_of(fn: Callable[[], object], repeats: int) -> float:
 
 
 # ---------------------------------------------------------------------------
-# Offline engine (issue 2)
+# Offline engine
 # ---------------------------------------------------------------------------
 def offline_figures() -> None:
     from iqv_metrics.experiments.engine import run
@@ -56,7 +56,7 @@ def offline_figures() -> None:
 
 
 # ---------------------------------------------------------------------------
-# The node set through separate processes (issue 3)
+# The node set through separate processes
 # ---------------------------------------------------------------------------
 def node_set_figures() -> None:
     """Lockstep steps/s and real-time factor of the 500 s Kambara cycloid through three processes,
@@ -96,7 +96,7 @@ def node_set_figures() -> None:
 
 
 # ---------------------------------------------------------------------------
-# Recording and evaluation (issue 4)
+# Recording and evaluation
 # ---------------------------------------------------------------------------
 def _bench_publisher(topic: str, count: int, rate: float, depth: int) -> None:
     """Child process of recording_figures: publish ``count`` std_msgs/Header at ``rate`` msgs/s

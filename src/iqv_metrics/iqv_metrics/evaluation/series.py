@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 from iqv_vessel_sim.ros.conversions import NS_PER_S, decode_odometry, decode_wrench
 
 
-#: Signals every run logs per sample, in this order (units in README.md); the
+#: Signals every run logs per sample, in this order (units in docs/nodes.md); the
 #: controller's own signals (``controller.internal_names``) follow them.
 COMMON_SIGNALS = (
     "t", "x", "y", "psi", "u", "v", "r",

@@ -66,7 +66,7 @@ NODES: dict[str, tuple[str, str, str]] = {
     "sim": ("iqv_vessel_sim", "vessel_sim_node", "vessel_sim"),
     "trajectory": ("iqv_trajectory", "trajectory_node", "trajectory"),
     "controller": ("iqv_controller", "controller_node", "iqv_controller"),
-    # --- recording (issue 4): recorder_node writes <out>/run.mcap, started first, stopped last
+    # --- recording: recorder_node writes <out>/run.mcap, started first, stopped last
     "recorder": ("iqv_metrics", "recorder_node", "recorder"),
     # --- driver mode (--no-sim): between the controller and a real vessel's thrusters
     "allocator": ("iqv_controller", "thrust_allocator_node", "thrust_allocator"),
@@ -471,7 +471,7 @@ class ExperimentResult:
     wall_s: float
     diverged_at: float | None = None
     error: str | None = None
-    # --- recording (issue 4)
+    # --- recording
     recording: Path | None = None
     recording_metrics: dict[str, float] = field(default_factory=dict)
     recording_error: str | None = None
@@ -514,7 +514,7 @@ class Experiment:
         self.stall_timeout = stall_timeout
         self.pacing = pacing
         self.params = node_parameters(scenario, base_dir, pacing, real_time_factor, convention, command_timeout)
-        # --- recording (issue 4): every run is recorded unless record=False
+        # --- recording: every run is recorded unless record=False
         self.record = record
         self.recording_path = (recording or out_dir / "run.mcap").resolve()
         self.params["recorder"] = {
@@ -561,7 +561,7 @@ class Experiment:
         from rclpy.executors import SingleThreadedExecutor
 
         self.write_params_files()
-        if self.record:  # --- recording (issue 4)
+        if self.record:  # --- recording
             from iqv_metrics.bag.reader import write_manifest_file
 
             write_manifest_file(self.params["recorder"]["manifest_file"], self.scenario,
@@ -644,7 +644,7 @@ class Experiment:
         rec = self.recorder
         assert rec is not None
         try:
-            if self.record:  # --- recording (issue 4): subscribed before any publisher exists
+            if self.record:  # --- recording: subscribed before any publisher exists
                 self.start("recorder")
                 if not self.wait_for_subscribers("controller/internals", 2):
                     raise RuntimeError("recorder_node did not subscribe within 30 s (see logs/recorder.log)")
@@ -702,7 +702,7 @@ class Experiment:
         for key in ("controller", "trajectory", "sim"):
             if key in self.processes:
                 stop_process(self.processes[key])
-        rec_metrics, rec_error = self._stop_and_evaluate_recording()  # --- recording (issue 4)
+        rec_metrics, rec_error = self._stop_and_evaluate_recording()  # --- recording
         wall = time.monotonic() - t_wall
         series = None
         metrics: dict[str, float] = {}
@@ -718,7 +718,7 @@ class Experiment:
             missing, wall, diverged, error,
             self.recording_path if self.record else None, rec_metrics, rec_error)
 
-    # --- recording (issue 4) --------------------------------------------------------
+    # --- recording --------------------------------------------------------
     def wait_for_subscribers(self, topic: str, count: int = 1, timeout: float = 30.0) -> bool:
         end = time.monotonic() + timeout
         while time.monotonic() < end:
@@ -941,7 +941,7 @@ def run_experiment(
     if out_dir is None:
         out_dir = Path("out") / "experiments" / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}"
     out_dir.mkdir(parents=True, exist_ok=True)
-    kwargs.setdefault("scenario_file", str(scenario_path))  # --- recording (issue 4): for the manifest
+    kwargs.setdefault("scenario_file", str(scenario_path))  # --- recording: for the manifest
     exp = Experiment(scenario, base, out_dir, **kwargs)
     exp.validate()  # the nodes' own checks: a scenario a node would refuse starts nothing
     exp.open()
@@ -979,7 +979,7 @@ def _report(result: ExperimentResult, offline: dict[str, float] | None) -> str:
                 "zero_wrenches", "queued", "interpolated") if k in c))
     for key, probs in result.problems.items():
         lines.append(f"MISBEHAVED {key}: {'; '.join(probs)} (log: {result.out_dir / 'logs'})")
-    if result.recording is not None:  # --- recording (issue 4)
+    if result.recording is not None:  # --- recording
         lines.append(f"recording: {result.recording}" + (f" (not evaluated: {result.recording_error})"
                                                           if result.recording_error else ""))
     if result.metrics:
