@@ -1,11 +1,17 @@
-"""The same run with the topics in ENU/FLU (REP-103/105) and in NED/FRD (draft REP-156)."""
+"""The same run with the topics in ENU/FLU (REP-103/105) and in NED/FRD (draft REP-156).
+
+In the full tier: the default tier's lockstep runs already cover both conventions, each equal to
+the offline run (test_lockstep_paper.py)."""
 from __future__ import annotations
+
+import pytest
 
 from e2e_util import describe, max_rel_diff, offline_metrics, run_nodes
 
 SETS = ["duration=20"]
 
 
+@pytest.mark.full
 def test_enu_and_ned_topics_give_the_same_metrics(tmp_path):
     enu = run_nodes("kambara_cycloid_var", tmp_path / "enu", SETS, convention="enu")
     ned = run_nodes("kambara_cycloid_var", tmp_path / "ned", SETS, convention="ned")

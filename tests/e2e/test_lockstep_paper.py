@@ -2,8 +2,8 @@
 relative in every metric.
 
 The default tier runs 20 s of one scenario per family (each vessel on each trajectory, both
-disturbance types among them); the full tier (make test-full) runs all 8 paper scenarios at full
-length (200 s / 500 s).
+disturbance types among them), half of them with the topics in ENU/FLU and half in NED/FRD; the
+full tier (make test-full) runs all 8 paper scenarios at full length (200 s / 500 s).
 """
 
 from __future__ import annotations
@@ -15,15 +15,30 @@ import pytest
 from e2e_util import PAPER_SCENARIOS, describe, max_rel_diff, offline_metrics, run_nodes
 
 SHORT = ["duration=20"]
-#: one scenario per vessel x trajectory family; const and var disturbances both appear
-FAMILIES = ["sirene_linear_const", "sirene_cycloid_var", "kambara_linear_var", "kambara_cycloid_const"]
+#: one scenario per vessel x trajectory family (const and var disturbances both appear), and the
+#: frame convention of its topics
+FAMILIES = [
+    ("sirene_linear_const", "enu"),
+    ("sirene_cycloid_var", "ned"),
+    ("kambara_linear_var", "ned"),
+    ("kambara_cycloid_const", "enu"),
+]
+#: what the simulator and the controller log at start-up for each convention
+FRAMES_LOGGED = {
+    "enu": ("frames enu (odom/base_link)", "wrench in enu (base_link)"),
+    "ned": ("frames ned (odom_ned/base_link_frd)", "wrench in ned (base_link_frd)"),
+}
 
 
-def _check_lockstep_equals_offline(name, tmp_path, record_property, sets=None) -> None:
+def _check_lockstep_equals_offline(name, tmp_path, record_property, sets=None, convention="enu") -> None:
     start = time.monotonic()
-    res = run_nodes(name, tmp_path, sets)
+    res = run_nodes(name, tmp_path, sets, convention=convention)
     wall = time.monotonic() - start
     assert res.ok, describe(res)
+    # the nodes really published in that convention
+    sim_frames, controller_frames = FRAMES_LOGGED[convention]
+    assert sim_frames in (tmp_path / "logs" / "vessel_sim.log").read_text()
+    assert controller_frames in (tmp_path / "logs" / "iqv_controller.log").read_text()
     assert int(res.sim_stats["timeouts"]) == 0, describe(res)
     assert int(res.sim_stats["steps"]) == res.scenario.steps
     offline = offline_metrics(name, sets)
@@ -37,9 +52,9 @@ def _check_lockstep_equals_offline(name, tmp_path, record_property, sets=None) -
     assert worst <= 1e-9, f"{key}: node set {res.metrics[key]!r} vs offline {offline[key]!r}"
 
 
-@pytest.mark.parametrize("name", FAMILIES)
-def test_lockstep_run_equals_offline_sampled(name, tmp_path, record_property):
-    _check_lockstep_equals_offline(name, tmp_path, record_property, SHORT)
+@pytest.mark.parametrize("name,convention", FAMILIES)
+def test_lockstep_run_equals_offline_sampled(name, convention, tmp_path, record_property):
+    _check_lockstep_equals_offline(name, tmp_path, record_property, SHORT, convention)
 
 
 @pytest.mark.full
