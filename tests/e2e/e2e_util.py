@@ -21,6 +21,9 @@ def run_nodes(name: str, tmp: Path, sets: list[str] | None = None, **kwargs: Any
     """One run through the node set (no MCAP recording: the in-process series is what is compared)."""
     kwargs.setdefault("record", False)
     kwargs.setdefault("domain_id", fresh_domain())
+    # Lockstep waits this long (wall s) for a step's command before holding the last one: long enough
+    # that a loaded machine only slows the run down instead of changing its numbers.
+    kwargs.setdefault("command_timeout", 10.0)
     return experiment.run_experiment(SCENARIOS / f"{name}.yaml", sets, tmp, **kwargs)
 
 

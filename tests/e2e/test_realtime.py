@@ -13,7 +13,8 @@ given. So the test checks, step by step and whatever the load:
   t_k+1 is one integrator step from the recorded state at t_k);
 - the controller computed exactly the sampled law from the odometry it was
   given (re-run open loop on the recorded states, it gives the recorded
-  commands);
+  commands), up to the first odometry sample it skipped (a stalled controller
+  answers the newest sample, as a real-time controller must);
 - with no deadline miss the run equals the offline sampled run (1e-9).
 
 The deadline misses and how far the tracking metrics moved are reported, not
@@ -24,16 +25,19 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import pytest
 
 from iqv_controller.factory import sensed_velocity
+from iqv_metrics.experiments import experiment
+from iqv_metrics.experiments.scenario import load_scenario_dict, scenario_from_dict
 from iqv_trajectory.reference import ReferenceGenerator
 from iqv_vessel_sim.frames import wrap_angle
+from iqv_vessel_sim.ros.conversions import decode_odometry, decode_wrench, stamp_ns
 from iqv_vessel_sim.sim.integrators import get_integrator
 from iqv_vessel_sim.sim.plant import Plant
 
-from e2e_util import describe, max_rel_diff, offline_metrics, run_nodes
+from e2e_util import SCENARIOS, describe, max_rel_diff, offline_metrics
+from node_harness import fresh_domain
 
 SETS = ["duration=20"]
 TRACKING = ("MIA_xE", "MIA_yE", "MIA_psie", "MIA_xe", "MIA_ye", "RMS_e")
@@ -44,10 +48,42 @@ def _close(a: float, b: float, scale: float) -> bool:
     return abs(a - b) <= REL * max(abs(b), scale)
 
 
+Streams = tuple[dict[int, tuple[float, ...]], dict[int, tuple[float, float]], dict[int, tuple[float, float]]]
+
+
+def _run_realtime(tmp_path) -> tuple[experiment.ExperimentResult, Streams]:
+    """The run, and every recorded sample by stamp: odometry, commands (internals), applied wrench."""
+    data, base = load_scenario_dict(SCENARIOS / "kambara_cycloid_var.yaml", SETS)
+    sc = scenario_from_dict(data, base)
+    exp = experiment.Experiment(
+        sc, base, tmp_path, domain_id=fresh_domain(), pacing="realtime", real_time_factor=1.0, record=False
+    )
+    exp.open()
+    try:
+        res = exp.run()
+        rec = exp.recorder
+        assert rec is not None
+        odom: dict[int, tuple[float, ...]] = {}
+        for m in rec.messages("odom"):
+            o = decode_odometry(m)
+            odom.setdefault(o.stamp_ns, (o.x, o.y, o.psi, o.u, o.v, o.r))
+        cmd: dict[int, tuple[float, float]] = {}
+        for m in rec.messages("internals"):
+            row = dict(zip(m.name, m.position, strict=True))
+            cmd.setdefault(stamp_ns(m.header.stamp), (row["tau_u"], row["tau_r"]))
+        applied: dict[int, tuple[float, float]] = {}
+        for m in rec.messages("applied"):
+            w = decode_wrench(m)
+            applied.setdefault(w.stamp_ns, (w.tau_u, w.tau_r))
+    finally:
+        exp.close()
+    return res, (odom, cmd, applied)
+
+
 @pytest.mark.timeout(240)
 def test_real_time_run_is_the_sampled_loop_with_the_misses_held(tmp_path, record_property):
-    res = run_nodes("kambara_cycloid_var", tmp_path, SETS, pacing="realtime", real_time_factor=1.0)
-    assert res.ok, describe(res)
+    res, (odom, cmd, applied) = _run_realtime(tmp_path)
+    assert res.completed and not res.problems and res.error is None, describe(res)
     stats = res.sim_stats
     misses = int(stats["deadline_misses"])
     rtf = float(stats["real_time_factor"])
@@ -57,23 +93,22 @@ def test_real_time_run_is_the_sampled_loop_with_the_misses_held(tmp_path, record
         f"overruns {stats['overruns']}, controller p50/p99 {res.controller_stats.get('latency_p50_us')}/"
         f"{res.controller_stats.get('latency_p99_us')} us"
     )
-    assert int(stats["steps"]) == res.scenario.steps, stats
-    assert rtf <= 1.01, stats  # paced at 1.0: load can only make it slower, never faster
-
     sc = res.scenario
-    s = res.series.series
-    n = len(s["t"])
-    assert n == sc.steps + 1
-    cmd = np.column_stack([s["tau_u"], s["tau_r"]])
-    applied = np.column_stack([s["tau_u_applied"], s["tau_r_applied"]])
-    tau_scale = float(np.max(np.abs(cmd)))
+    n = sc.steps
+    assert int(stats["steps"]) == n, stats
+    assert rtf <= 1.01, stats  # paced at 1.0: load can only make it slower, never faster
+    stamps = [k * round(sc.dt * 1e9) for k in range(n + 1)]
+    assert sorted(odom) == stamps and sorted(applied) == stamps  # every step published and recorded
+    skipped = [k for k, ns in enumerate(stamps) if ns not in cmd]
+    print(f"odometry samples the controller skipped: {len(skipped)}")
 
     # 1. every applied wrench is the step's own answer, or the previous one held
     held = 0
-    for k in range(n - 1):  # the last sample's wrench is never integrated
-        if np.array_equal(applied[k], cmd[k]):
+    for k in range(n):  # the wrench of t_n is never integrated
+        a = applied[stamps[k]]
+        if a == cmd.get(stamps[k]):
             continue
-        assert k > 0 and np.array_equal(applied[k], applied[k - 1]), (k, applied[k], cmd[k], applied[k - 1])
+        assert k > 0 and a == applied[stamps[k - 1]], (k, a, cmd.get(stamps[k]), applied[stamps[k - 1]])
         held += 1
     print(f"held steps {held}, deadline misses {misses}")
     # each held step is a counted miss, and each miss a held step (a miss at t_n holds a wrench never integrated)
@@ -82,35 +117,36 @@ def test_real_time_run_is_the_sampled_loop_with_the_misses_held(tmp_path, record
     # 2. the plant integrated what it applied: one step from each recorded state gives the next
     plant = Plant(sc.vessel, sc.disturbance, sc.current)
     step = get_integrator(sc.integrator)
-    states = np.column_stack([s[k] for k in ("x", "y", "psi", "u", "v", "r")])
-    for k in range(n - 1):
-        t_k = k * sc.dt
-        nxt = step(plant.derivative, t_k, list(states[k]), sc.dt, applied[k][0], applied[k][1])
-        want = states[k + 1]
-        assert abs(wrap_angle(nxt[2] - want[2])) <= 1e-9, (k, "psi", nxt[2], want[2])
+    for k in range(n):
+        now, want = odom[stamps[k]], odom[stamps[k + 1]]
+        nxt = step(plant.derivative, k * sc.dt, list(now), sc.dt, *applied[stamps[k]])
+        assert abs(wrap_angle(nxt[2] - want[2])) <= REL, (k, "psi", nxt[2], want[2])
         for i in (0, 1, 3, 4, 5):
             assert _close(nxt[i], want[i], 1e-3), (k, i, nxt[i], want[i])
 
-    # 3. the controller computed the sampled law from the odometry it was given
+    # 3. the controller computed the sampled law from the odometry it was given (until it skipped one)
     controller = sc.make_controller()
     refgen = ReferenceGenerator(sc.trajectory, initial_heading=sc.start_pose[2])
+    tau_scale = max(abs(v) for c in cmd.values() for v in c)
     ctrl_states = None
-    for k in range(n):
-        x, y, psi, u, v, r = states[k]
+    for k in range(skipped[0] if skipped else n + 1):
+        x, y, psi, u, v, r = odom[stamps[k]]
         um, vm = sensed_velocity(controller.measured_velocity, sc.current, psi, u, v)
         out = controller.sampled_step(x, y, psi, um, vm, r, refgen(k * sc.dt), ctrl_states, sc.dt)
         ctrl_states = out.states
-        assert _close(out.tau_u, cmd[k][0], tau_scale) and _close(out.tau_r, cmd[k][1], tau_scale), (
+        want_u, want_r = cmd[stamps[k]]
+        assert _close(out.tau_u, want_u, tau_scale) and _close(out.tau_r, want_r, tau_scale), (
             k,
             (out.tau_u, out.tau_r),
-            tuple(cmd[k]),
+            (want_u, want_r),
         )
 
     # 4. reported, not asserted: how far the held steps moved the tracking metrics
-    offline = offline_metrics("kambara_cycloid_var", SETS)
-    worst, key = max_rel_diff({k: res.metrics[k] for k in TRACKING}, {k: offline[k] for k in TRACKING})
-    record_property("tracking_rel_diff", worst)
-    print(f"tracking metrics within {worst:.3g} of the offline run ({key}) after {held} held steps")
-    assert all(math.isfinite(v) for v in res.metrics.values())
-    if held == 0:
-        assert max_rel_diff(res.metrics, offline)[0] <= REL
+    if res.metrics:  # computed when the controller answered every sample
+        offline = offline_metrics("kambara_cycloid_var", SETS)
+        worst, key = max_rel_diff({k: res.metrics[k] for k in TRACKING}, {k: offline[k] for k in TRACKING})
+        record_property("tracking_rel_diff", worst)
+        print(f"tracking metrics within {worst:.3g} of the offline run ({key}) after {held} held steps")
+        assert all(math.isfinite(v) for v in res.metrics.values())
+        if held == 0:
+            assert max_rel_diff(res.metrics, offline)[0] <= REL

@@ -2,8 +2,8 @@
 
 Executables are the colcon install's, found through ament_index_python exactly
 as ``ros2 run`` does (iqv_metrics.experiments.experiment.executable_path); each process
-gets a clean copy of the environment with its own ROS_DOMAIN_ID (1..99, the
-recording tests use 150..230), ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and
+gets a clean copy of the environment with the run's ROS_DOMAIN_ID (fresh_domain),
+ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and
 ROS_PYTHON_CHECK_FIELDS=1, and is stopped with SIGINT.
 """
 from __future__ import annotations
@@ -28,7 +28,16 @@ _used: set[int] = set()
 
 
 def fresh_domain() -> int:
-    """A domain id for one test (not reused within this test session)."""
+    """The DDS domain for one test.
+
+    The run's own ``ROS_DOMAIN_ID`` when the caller set one (make test and CI do): that is what
+    isolates this run from any other on the host, and every test stops its nodes before the next
+    starts. Without it, a random id not reused within this session (another run picking the same
+    one at the same time would see this run's topics).
+    """
+    chosen = os.environ.get("ROS_DOMAIN_ID", "")
+    if chosen.isdigit() and 0 <= int(chosen) <= 232:
+        return int(chosen)
     rng = random.Random(os.getpid() * 7919 + time.monotonic_ns())
     while True:
         d = rng.randint(1, 99)

@@ -37,7 +37,8 @@ def lockstep_run(tmp_path_factory):
     except (ValueError, ImportError) as exc:
         pytest.skip(f"the workspace is not built (colcon): {exc}")
     out = tmp_path_factory.mktemp("lockstep")
-    result = run_experiment(SCENARIO, [f"duration={DURATION}"], out, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+    result = run_experiment(SCENARIO, [f"duration={DURATION}"], out, domain_id=int(os.environ["ROS_DOMAIN_ID"]),
+                            command_timeout=10.0)  # a loaded machine slows lockstep down, never changes it
     assert result.ok, (result.error, result.problems, result.recording_error)
     assert result.recording is not None and result.recording.is_file()
     return result
