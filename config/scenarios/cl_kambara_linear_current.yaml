@@ -1,4 +1,4 @@
-# CL comparison controller (spec/cl_controller.md), kambara, linear trajectory,
+# CL comparison controller (docs/cl_controller.md), kambara, linear trajectory,
 # constant ocean current V = (0.1, -0.1) m/s: Table 4.
 # The settings that reproduced Table 4: exact model (W = 0), linear damping only,
 # velocity measured through the water, vessel at rest in the water at t = 0.

@@ -1,4 +1,4 @@
-# CL comparison controller (spec/cl_controller.md), sirene, cycloid trajectory,
+# CL comparison controller (docs/cl_controller.md), sirene, cycloid trajectory,
 # constant ocean current V = (0.4, -0.5) m/s: the extra test of Section 5.1.3.
 # The settings that reproduced Table 4: exact model (W = 0), linear damping only,
 # velocity measured through the water, vessel at rest in the water at t = 0.
