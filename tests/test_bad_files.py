@@ -12,14 +12,14 @@ import os
 import re
 import subprocess
 import sys
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
-from typing import Callable
 
 import pytest
 
-from iqv_vessel_sim.validation import MAX_YAML_DEPTH, load_yaml_mapping, parse_yaml
 from iqv_metrics.experiments.scenario import MAX_STEPS, load_scenario
+from iqv_vessel_sim.validation import MAX_YAML_DEPTH, load_yaml_mapping, parse_yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("iqv_vessel_sim", "iqv_trajectory", "iqv_controller", "iqv_metrics")

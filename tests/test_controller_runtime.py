@@ -7,20 +7,26 @@ percentiles for the latency histogram, closed-form counts for the rules.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
 
 pytest.importorskip("trajectory_msgs")
 
-from iqv_controller.factory import controller_from_config  # noqa: E402
-from iqv_controller.runtime import (  # noqa: E402
-    ControllerRuntime, LatencyHistogram, RuntimeConfig, plausibility_defaults, reference_from_point, steady_yaw_rate,
+from iqv_controller.factory import controller_from_config
+from iqv_controller.runtime import (
+    ControllerRuntime,
+    LatencyHistogram,
+    RuntimeConfig,
+    plausibility_defaults,
+    reference_from_point,
+    steady_yaw_rate,
 )
-from iqv_vessel_sim.config_paths import resolve_config_file  # noqa: E402
-from iqv_vessel_sim.model import load_vessel  # noqa: E402
-from iqv_vessel_sim.ros import conversions as conv  # noqa: E402
-from iqv_vessel_sim.ros.conversions import OdometrySample, ReferencePoint  # noqa: E402
+from iqv_vessel_sim.config_paths import resolve_config_file
+from iqv_vessel_sim.model import load_vessel
+from iqv_vessel_sim.ros import conversions as conv
+from iqv_vessel_sim.ros.conversions import OdometrySample, ReferencePoint
 
 DT = 0.03
 DT_NS = 30_000_000
@@ -50,7 +56,7 @@ def controller(**cfg):
 
 def config(**kw) -> RuntimeConfig:
     speed, yaw_rate = plausibility_defaults(VESSEL, 3.0)
-    values = dict(sample_period=DT, max_speed=speed, max_yaw_rate=yaw_rate,
+    values: dict[str, Any] = dict(sample_period=DT, max_speed=speed, max_yaw_rate=yaw_rate,
                   tau_limits=(VESSEL.limits.tau_u_max, VESSEL.limits.tau_r_max))
     values.update(kw)
     return RuntimeConfig(**values)
@@ -329,4 +335,4 @@ def test_bumpless_restart_starts_from_zero_thrust_and_stays_continuous():
     steps = np.abs(np.diff(taus))
     assert steps.max() < 0.2 * abs(first_start.tau_u)  # no jump: the command moves away from zero gradually
     names = ("x_E", "y_E", "psi_e", "x_e", "y_e", "tau_u", "tau_r")
-    assert dict(zip(names, a0.internals))["tau_u"] == a0.tau_u
+    assert dict(zip(names, a0.internals, strict=False))["tau_u"] == a0.tau_u

@@ -20,11 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
-from node_harness import ROOT, fresh_domain, node_env  # noqa: F401 - ROOT for the driver path
-
 from iqv_metrics.experiments import experiment
 from iqv_metrics.experiments.scenario import load_scenario_dict, scenario_from_dict
 from iqv_vessel_sim.ros.conversions import decode_named_scalars, stamp_ns
+
+from node_harness import ROOT, fresh_domain, node_env
 
 GAINS = ("k_x", "k_psi", "lambda_1", "lambda_2", "Gamma_1", "Gamma_2", "beta_1", "beta_2", "gamma")
 
@@ -58,6 +58,7 @@ def test_wall_clock_run_against_a_20_hz_driver_keeps_tracking(tmp_path: Path):
     try:
         exp.open()
         result = exp.run()
+        assert exp.recorder is not None
         internals = exp.recorder.messages("internals")
     finally:
         exp.close()

@@ -21,8 +21,8 @@ import json
 import signal
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
@@ -60,7 +60,7 @@ class DriverPlant:
         while self.pending and self.pending[0][0] <= t:
             _, i, f = self.pending.popleft()
             self.active[i] = f
-        delivered = self.lag.step(np.clip(self.active, self.lower, self.upper), dt)
+        delivered = self.lag.step(np.clip(self.active, self.lower, self.upper).tolist(), dt)
         X, _, N = self.B @ delivered
         self.state = self.step_fn(self.plant.derivative, t, self.state, dt, float(X), float(N))
         return self.state
@@ -84,10 +84,9 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
 
     import rclpy
+    from nav_msgs.msg import Odometry
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
-
-    from nav_msgs.msg import Odometry
     from std_msgs.msg import Float64
 
     from iqv_vessel_sim import frames
@@ -100,14 +99,16 @@ def main(argv: list[str] | None = None) -> int:
     node = rclpy.create_node("fake_driver")
     qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
     for i, t in enumerate(vessel.thrusters):
-        node.create_subscription(Float64, f"thrusters/{t.name}/cmd",
-                                 lambda msg, i=i: driver.command(time.monotonic(), i, msg.data), qos)
+        def on_command(msg: Float64, i: int = i) -> None:
+            driver.command(time.monotonic(), i, msg.data)
+
+        node.create_subscription(Float64, f"thrusters/{t.name}/cmd", on_command, qos)
     world, body = frames.resolve_frame_ids(frames.ENU)
     pub = node.create_publisher(Odometry, "odom", qos)
     pub_truth = node.create_publisher(Odometry, "odom_truth", qos)
     odom, truth = conv.new_odometry(world, body), conv.new_odometry(world, body)
     dt = 1.0 / args.rate
-    log: list[dict[str, float]] = []
+    log: list[dict[str, float | list[float]]] = []
     t_prev = [time.monotonic()]
 
     def tick() -> None:

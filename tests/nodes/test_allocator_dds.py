@@ -60,11 +60,11 @@ def test_commands_are_allocated_and_bad_ones_rejected(allocator):
     for ns, X, N in cases:
         n = len(port)
         pub.publish(wrench(W, ns, X, N))
-        wait_for(lambda: len(port) > n and len(stbd) > n, 10.0, f"thrust for {X}, {N}\n{log_text(proc)}")
+        wait_for(lambda n=n: len(port) > n and len(stbd) > n, 10.0, f"thrust for {X}, {N}\n{log_text(proc)}")
     expected = [(X / 2 + N / B, X / 2 - N / B) for _, X, N in cases]
     expected[1] = (239.0, 239.0)  # 500 N ahead: both propellers at their forward limit
-    got = list(zip((m.data for m in port), (m.data for m in stbd)))[-3:]
-    for g, e in zip(got, expected):
+    got = list(zip((m.data for m in port), (m.data for m in stbd), strict=False))[-3:]
+    for g, e in zip(got, expected, strict=True):
         assert g == pytest.approx(e, abs=1e-6)
     wait_for(lambda: len(applied) >= 3, 10.0, "wrench_applied")
     achieved = [decode_wrench(m) for m in applied[-3:]]

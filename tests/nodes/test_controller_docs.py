@@ -3,12 +3,12 @@ from __future__ import annotations
 
 import re
 
+import rclpy
+
+from iqv_controller.controller_node import ControllerNode
+from iqv_controller.runtime import COUNTERS
+
 from node_harness import ROOT, fresh_domain
-
-import rclpy  # noqa: E402
-
-from iqv_controller.controller_node import ControllerNode  # noqa: E402
-from iqv_controller.runtime import COUNTERS  # noqa: E402
 
 DOC = ROOT / "docs" / "controller.md"
 NOT_OURS = {"start_type_description_service"}  # rclpy's own

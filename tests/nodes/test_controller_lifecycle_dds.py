@@ -12,16 +12,16 @@ import math
 import shutil
 import time
 
+from geometry_msgs.msg import WrenchStamped
+from lifecycle_msgs.msg import State, Transition
+from lifecycle_msgs.srv import ChangeState, GetState
+from nav_msgs.msg import Odometry
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from iqv_vessel_sim.ros import conversions as conv
+
 from node_harness import ROOT, Probe, fresh_domain, log_text, start, stop, wait_for
-
-from geometry_msgs.msg import WrenchStamped  # noqa: E402
-from lifecycle_msgs.msg import State, Transition  # noqa: E402
-from lifecycle_msgs.srv import ChangeState, GetState  # noqa: E402
-from nav_msgs.msg import Odometry  # noqa: E402
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-from trajectory_msgs.msg import MultiDOFJointTrajectory  # noqa: E402
-
-from iqv_vessel_sim.ros import conversions as conv  # noqa: E402
 
 DT_NS = 30_000_000
 SPEED = 0.5  # m/s, straight north from EPOCH

@@ -43,7 +43,7 @@ def test_node_exiting_at_start_up_is_reported_with_its_log(tmp_path: Path) -> No
         result = exp.run()
     finally:
         exp.close()
-    assert not result.ok and not result.completed
+    assert not result.ok and not result.completed and result.error is not None
     assert result.error.startswith("sim (vessel_sim_node) exited at start-up with code 1")
     assert "did not appear" not in result.error
     assert "cannot start" in result.error and "real_time_factor" in result.error  # the log's last lines

@@ -86,7 +86,7 @@ def test_wall_clock_recording_is_timed_from_the_trajectory_start(tmp_path: Path,
     assert cov["period"] == pytest.approx(float(np.median(d)), abs=1e-12)
     assert cov["jitter_rms"] == pytest.approx(float(np.sqrt(np.mean((d - np.median(d)) ** 2))), rel=1e-9)
     assert cov["jitter_max"] == pytest.approx(float(np.max(np.abs(d - np.median(d)))), rel=1e-9)
-    expected = compute_metrics({**res.series, "t": t}, sc.vessel)
+    expected = compute_metrics({**res.series, "t": np.asarray(t, dtype=np.float64)}, sc.vessel)
     assert all(abs(out[k] - expected[k]) <= 1e-9 * abs(expected[k]) for k in METRIC_KEYS)
     # the text report: time since the start, the measured period, no "dt = ?"
     assert evaluate_cli.main([str(path)]) == 0

@@ -256,7 +256,7 @@ def test_second_command_publisher_is_reported_and_best_effort_odom_recorded(ros_
                    lambda: _spin(ros_node), "an ERROR status from the recorder")
         intruder.destroy_publisher(second)
         rec.wait_for("has one commander again")
-        wait_until(lambda: statuses and statuses[-1]["level"] == "0", 10.0, lambda: _spin(ros_node),
+        wait_until(lambda: bool(statuses) and statuses[-1]["level"] == "0", 10.0, lambda: _spin(ros_node),
                    "the status back to OK")
         assert "re-subscribing" not in rec.output
     finally:
