@@ -1,4 +1,6 @@
-"""iqv-offline and iqv-reproduce as a user runs them (in-process entry points)."""
+"""iqv-offline and iqv-reproduce as a user runs them (in-process entry points); the checks of the
+reproduction report are in the full tier (iqv-reproduce runs every paper scenario in both couplings,
+both readings and Table 4)."""
 from __future__ import annotations
 
 import contextlib
@@ -10,10 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from iqv_metrics.experiments import offline_cli
-
-from iqv_metrics.experiments import reproduce
 from iqv_metrics.evaluation.metrics import METRIC_KEYS, METRIC_LABELS
+from iqv_metrics.experiments import offline_cli, reproduce
 from iqv_metrics.experiments.engine import run
 from iqv_metrics.experiments.paper_tables import IQV_TABLES
 from iqv_metrics.experiments.scenario import load_scenario
@@ -76,16 +76,20 @@ def report(tmp_path_factory) -> tuple[str, str]:
     return out.read_text(), capture.getvalue()
 
 
+@pytest.mark.full  # iqv-reproduce runs every table: the long tier
+@pytest.mark.timeout(900)
 def test_reproduce_writes_report(report) -> None:
     text, printed = report
     assert "## Table 2: SIRENE" in text and "## Table 3: Kambara" in text
     assert "S(0) = 0" in text  # the documented departure from the text
-    # Kambara MIAC tau_u reproduces to 1% in both readings (spec/interpretation.md)
+    # Kambara MIAC tau_u reproduces to 1% in both readings (docs/interpretation.md)
     assert "| MIAC tau_u (N) | 64.65 / 64.67 (1.00) / 64.53 (1.00) |" in text
     assert "## Table 4: the CL comparison controller" in text and "## IQV and CL side by side" in text
     assert "Table 3: Kambara" in printed
 
 
+@pytest.mark.full  # iqv-reproduce runs every table: the long tier
+@pytest.mark.timeout(900)
 def test_committed_report_is_what_iqv_reproduce_writes(report) -> None:
     committed = (ROOT / "docs" / "reproduction.md").read_text()
     assert committed == report[0], "docs/reproduction.md is stale: run tools/ros-env iqv-reproduce"
@@ -114,8 +118,8 @@ def _cell_logs(rows: list[list[str]], vehicle: str, part: int) -> list[float]:
     logs = []
     assert [r[0] for r in rows] == [f"{METRIC_LABELS[k][0]} {METRIC_LABELS[k][1].replace('|', chr(92) + '|')} "
                                     f"({METRIC_LABELS[k][2]})" for k in METRIC_KEYS]
-    for key, row in zip(METRIC_KEYS, rows):
-        for col, cell in zip(reproduce.COLUMNS, row[1:]):
+    for key, row in zip(METRIC_KEYS, rows, strict=True):
+        for col, cell in zip(reproduce.COLUMNS, row[1:], strict=False):
             parts = cell.split(" / ")
             if "(not scored)" in parts[0]:
                 continue
@@ -128,6 +132,8 @@ def _mean(xs: list[float]) -> float:
     return sum(xs) / len(xs)
 
 
+@pytest.mark.full  # iqv-reproduce runs every table: the long tier
+@pytest.mark.timeout(900)
 def test_printed_scores_match_the_table_cells(report) -> None:
     """Each score line and the score table recomputed from the printed cells (4 digits: within 1e-3)."""
     text, printed = report
@@ -152,12 +158,12 @@ def test_printed_scores_match_the_table_cells(report) -> None:
         expected[f"what-if: degrees + SIRENE {label}"] = (_cell_logs(what_if, "sirene", i), logs["kambara", "degrees"])
     rows = _table_rows(_section(text, "## Scores"))
     assert len(rows) == len(expected)
-    for row, (label, (sirene, kambara)) in zip(rows, expected.items()):
+    for row, (label, (sirene, kambara)) in zip(rows, expected.items(), strict=True):
         assert row[0].startswith(label)
         assert float(row[1]) == pytest.approx(_mean(sirene), abs=1e-3), label
         assert float(row[2]) == pytest.approx(_mean(kambara), abs=1e-3), label
         assert float(row[3]) == pytest.approx(_mean(sirene + kambara), abs=1e-3), label
-    # the pinned reading and the degrees reading give the addendum's figures (spec/interpretation.md)
+    # the pinned reading and the degrees reading give the addendum's figures (docs/interpretation.md)
     assert [row[1:4] for row in rows[:2]] == [["0.389", "0.126", "0.256"], ["0.351", "0.113", "0.231"]]
 
 

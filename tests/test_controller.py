@@ -232,4 +232,4 @@ def test_degrees_rotation_far_from_zero_heading_diverges_on_a_circle() -> None:
     degrees = run(load_scenario(ROOT / "config/scenarios/kambara_linear_const.yaml",
                                 sets + ["controller.error_rotation=heading_degrees"]))
     assert body.ok and body.metrics["RMS_e"] < 1.0
-    assert not degrees.ok and degrees.diverged_at < 3.0
+    assert not degrees.ok and degrees.diverged_at is not None and degrees.diverged_at < 3.0

@@ -63,7 +63,8 @@ VARIANTS = [
     # the paper-compatibility rotation of (17)-(18), in both couplings
     ("sirene_linear_var", ["controller.error_rotation=heading_degrees", "duration=40"]),
     ("kambara_linear_const", ["controller.error_rotation=heading_degrees", "coupling=continuous", "duration=40"]),
-    ("kambara_cycloid_var", ["controller.error_rotation=heading_degrees", "start_pose=[-3.0, 9.0, 0.4]", "duration=30"]),
+    ("kambara_cycloid_var",
+     ["controller.error_rotation=heading_degrees", "start_pose=[-3.0, 9.0, 0.4]", "duration=30"]),
 ]
 
 
@@ -138,7 +139,8 @@ def test_anti_windup_controller_never_commands_beyond_limits() -> None:
         (["bogus=1"], r"bogus: unknown key"),
         (["disturbance.type=gusts"], r"disturbance\.type: expected one of none, constant, sinusoids"),
         (["controller.W=1.5"], r"controller\.W: expected a number <= 0\.95"),
-        (["controller.error_rotation=degrees"], r"controller\.error_rotation: expected one of heading, heading_degrees"),
+        (["controller.error_rotation=degrees"],
+         r"controller\.error_rotation: expected one of heading, heading_degrees"),
     ],
 )
 def test_bad_scenarios_raise_value_errors_naming_the_field(sets: list[str], match: str) -> None:

@@ -20,7 +20,6 @@ from iqv_metrics.experiments.scenario import load_scenario_dict, scenario_from_d
 from e2e_util import SCENARIOS
 from node_harness import fresh_domain, log_text, wait_for
 
-
 LEASE_PROFILE = """<?xml version="1.0" encoding="UTF-8"?>
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <participant profile_name="short_lease" is_default_profile="true">
@@ -59,7 +58,7 @@ def test_kill_and_restart_the_controller(tmp_path, monkeypatch):
         killed_wall = time.monotonic()
         # Wait for the timeouts to show in /diagnostics (published on wall time; on a loaded machine
         # DDS may take a moment to notice the dead reader, so poll rather than sleep a fixed time).
-        stats = wait_for(
+        wait_for(
             lambda: (d := rec.diagnostics_of("vessel_sim")) and int(d.get("timeouts", "0")) >= 3 and d,
             30.0, "three lockstep timeouts in the simulator's /diagnostics")
         assert "no command for t" in log_text(sim) and "zero thrust" in log_text(sim)

@@ -1,4 +1,5 @@
-"""A real-time-paced run (20 s at factor 1.0) through separate processes.
+"""Real-time-paced runs through separate processes: 20 s at factor 1.0 holding the last command on a
+missed deadline (a real vessel's timing), and x10 waiting for each step's command.
 
 What a loaded machine can change in real time is *which* command each step
 applies: a command that misses its step's deadline is replaced by the
@@ -6,16 +7,16 @@ previous one. It cannot change what each node computes from what it is
 given. So the test checks, step by step and whatever the load:
 
 - the simulator never runs ahead of real time, and every step it reports as
-  applied is either the controller's answer to that step or the previous
-  step's wrench held, never anything else; each held step is a counted
-  deadline miss;
+  applied is the controller's answer to that step, the previous step's
+  wrench held (a counted deadline miss), or zero thrust (the failsafe, or
+  the controller's own answer to stale inputs), never anything else;
 - the plant integrated exactly the wrench it reports (the recorded state at
   t_k+1 is one integrator step from the recorded state at t_k);
 - the controller computed exactly the sampled law from the odometry it was
   given (re-run open loop on the recorded states, it gives the recorded
   commands), up to the first odometry sample it skipped (a stalled controller
   answers the newest sample, as a real-time controller must);
-- with no deadline miss the run equals the offline sampled run (1e-9).
+- with no held or zero step the run equals the offline sampled run (1e-9).
 
 The deadline misses and how far the tracking metrics moved are reported, not
 asserted: they measure the machine, not the code.
@@ -36,7 +37,7 @@ from iqv_vessel_sim.ros.conversions import decode_odometry, decode_wrench, stamp
 from iqv_vessel_sim.sim.integrators import get_integrator
 from iqv_vessel_sim.sim.plant import Plant
 
-from e2e_util import SCENARIOS, describe, max_rel_diff, offline_metrics
+from e2e_util import SCENARIOS, describe, max_rel_diff, offline_metrics, run_nodes
 from node_harness import fresh_domain
 
 SETS = ["duration=20"]
@@ -56,7 +57,14 @@ def _run_realtime(tmp_path) -> tuple[experiment.ExperimentResult, Streams]:
     data, base = load_scenario_dict(SCENARIOS / "kambara_cycloid_var.yaml", SETS)
     sc = scenario_from_dict(data, base)
     exp = experiment.Experiment(
-        sc, base, tmp_path, domain_id=fresh_domain(), pacing="realtime", real_time_factor=1.0, record=False
+        sc,
+        base,
+        tmp_path,
+        domain_id=fresh_domain(),
+        pacing="realtime",
+        real_time_factor=1.0,
+        record=False,
+        param_overrides={"sim": {"real_time_deadline": "hold"}},  # a real vessel's timing: never wait
     )
     exp.open()
     try:
@@ -102,17 +110,27 @@ def test_real_time_run_is_the_sampled_loop_with_the_misses_held(tmp_path, record
     skipped = [k for k, ns in enumerate(stamps) if ns not in cmd]
     print(f"odometry samples the controller skipped: {len(skipped)}")
 
-    # 1. every applied wrench is the step's own answer, or the previous one held
-    held = 0
+    # 1. every applied wrench is the step's own answer, the previous one held, or zero (the failsafe once
+    #    no fresh command came for command_timeout, or the controller's own zero wrench on stale inputs)
+    held, zero = [], []
     for k in range(n):  # the wrench of t_n is never integrated
         a = applied[stamps[k]]
         if a == cmd.get(stamps[k]):
             continue
+        if a == (0.0, 0.0):
+            zero.append(k)
+            continue
         assert k > 0 and a == applied[stamps[k - 1]], (k, a, cmd.get(stamps[k]), applied[stamps[k - 1]])
-        held += 1
-    print(f"held steps {held}, deadline misses {misses}")
-    # each held step is a counted miss, and each miss a held step (a miss at t_n holds a wrench never integrated)
-    assert held <= misses <= held + 1, (held, misses)
+        held.append(k)
+    failsafe = int(stats.get("failsafe_steps", 0))
+    ctrl_zero = int(res.controller_stats.get("zero_wrenches", 0))
+    print(
+        f"held steps {len(held)}, zero-thrust steps {len(zero)} (failsafe {failsafe}, controller {ctrl_zero}), "
+        f"deadline misses {misses}"
+    )
+    # each held step is a counted miss, and each miss a held or failsafe step (a miss at t_n is never integrated)
+    assert len(held) <= misses <= len(held) + len(zero) + 1, (held, zero, misses)
+    assert len(zero) <= failsafe + ctrl_zero + 1, (zero, failsafe, ctrl_zero)
 
     # 2. the plant integrated what it applied: one step from each recorded state gives the next
     plant = Plant(sc.vessel, sc.disturbance, sc.current)
@@ -124,12 +142,13 @@ def test_real_time_run_is_the_sampled_loop_with_the_misses_held(tmp_path, record
         for i in (0, 1, 3, 4, 5):
             assert _close(nxt[i], want[i], 1e-3), (k, i, nxt[i], want[i])
 
-    # 3. the controller computed the sampled law from the odometry it was given (until it skipped one)
+    # 3. the controller computed the sampled law from the odometry it was given (until it skipped one or
+    #    a zero wrench replaced its answer)
     controller = sc.make_controller()
     refgen = ReferenceGenerator(sc.trajectory, initial_heading=sc.start_pose[2])
     tau_scale = max(abs(v) for c in cmd.values() for v in c)
     ctrl_states = None
-    for k in range(skipped[0] if skipped else n + 1):
+    for k in range(min([*skipped, *zero, n + 1])):
         x, y, psi, u, v, r = odom[stamps[k]]
         um, vm = sensed_velocity(controller.measured_velocity, sc.current, psi, u, v)
         out = controller.sampled_step(x, y, psi, um, vm, r, refgen(k * sc.dt), ctrl_states, sc.dt)
@@ -146,7 +165,31 @@ def test_real_time_run_is_the_sampled_loop_with_the_misses_held(tmp_path, record
         offline = offline_metrics("kambara_cycloid_var", SETS)
         worst, key = max_rel_diff({k: res.metrics[k] for k in TRACKING}, {k: offline[k] for k in TRACKING})
         record_property("tracking_rel_diff", worst)
-        print(f"tracking metrics within {worst:.3g} of the offline run ({key}) after {held} held steps")
+        print(f"tracking metrics within {worst:.3g} of the offline run ({key}) after {len(held)} held steps")
         assert all(math.isfinite(v) for v in res.metrics.values())
-        if held == 0:
+        if not held and not zero:
             assert max_rel_diff(res.metrics, offline)[0] <= REL
+
+
+def test_fast_real_time_waits_for_commands_and_equals_the_offline_run(tmp_path):
+    """x10 (a step every 3 ms): a step whose command is late waits for it, so the plant never runs a step
+    without its command; the run equals the offline sampled run and the achieved factor is reported."""
+    sets = ["duration=10"]
+    res = run_nodes(
+        "kambara_cycloid_var",
+        tmp_path,
+        sets,
+        pacing="realtime",
+        real_time_factor=10.0,
+        param_overrides={"sim": {"diagnostics_period": 0.2}},
+    )
+    assert res.ok, describe(res)
+    s = res.sim_stats
+    print(
+        f"x10 (wait): factor {s['real_time_factor']}, deadline misses {s['deadline_misses']}, "
+        f"slipped {s['slipped_s']} s"
+    )
+    assert 0.0 < float(s["real_time_factor"]) <= 10.0 * 1.01, s
+    assert int(s["timeouts"]) == 0 and int(s["failsafe_steps"]) == 0, s
+    worst, key = max_rel_diff(res.metrics, offline_metrics("kambara_cycloid_var", sets))
+    assert worst <= 1e-9, key

@@ -7,10 +7,10 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
-from node_harness import ROOT, fresh_domain, log_text, node_env, wait_exit, wait_for
+from iqv_metrics.experiments import experiment
+from iqv_metrics.experiments.scenario import load_scenario_dict, scenario_from_dict
 
-from iqv_metrics.experiments import experiment  # noqa: E402
-from iqv_metrics.experiments.scenario import load_scenario_dict, scenario_from_dict  # noqa: E402
+from node_harness import ROOT, fresh_domain, log_text, node_env, wait_exit, wait_for
 
 POLICY = ROOT / "config" / "security" / "iqv_policy.xml"
 ENCLAVE_ROOT = "/iqv"
@@ -31,15 +31,16 @@ def read_policy() -> dict[str, dict[str, set[str]]]:
     for enclave in ET.parse(POLICY).getroot().iter("enclave"):
         for prof in enclave.iter("profile"):
             node, ns = prof.get("node"), prof.get("ns", "/")
+            assert node is not None, prof.attrib
             assert enclave.get("path") == f"{ENCLAVE_ROOT}/{node}", enclave.get("path")
             perms = out.setdefault(node, {"pub": set(), "sub": set(), "srv": set()})
             for group in prof.iter("topics"):
                 key = "pub" if group.get("publish") == "ALLOW" else "sub" if group.get("subscribe") == "ALLOW" else None
                 assert key, group.attrib
-                perms[key] |= {resolve(t.text.strip(), ns, node) for t in group.iter("topic")}
+                perms[key] |= {resolve((t.text or "").strip(), ns, node) for t in group.iter("topic")}
             for group in prof.iter("services"):
                 assert group.get("reply") == "ALLOW", group.attrib
-                perms["srv"] |= {resolve(s.text.strip(), ns, node) for s in group.iter("service")}
+                perms["srv"] |= {resolve((s.text or "").strip(), ns, node) for s in group.iter("service")}
     return out
 
 

@@ -12,17 +12,17 @@ from __future__ import annotations
 import math
 import threading
 import time
+from itertools import pairwise
 
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from iqv_vessel_sim.ros import conversions as conv
 
 from node_harness import Probe, fresh_domain, log_text, start, stop, wait_for
-
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from geometry_msgs.msg import WrenchStamped  # noqa: E402
-from nav_msgs.msg import Odometry  # noqa: E402
-from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
-
-from iqv_vessel_sim.ros import conversions as conv  # noqa: E402
 
 DT = 0.03
 DT_NS = 30_000_000
@@ -221,7 +221,7 @@ def test_a_real_time_factor_the_machine_cannot_keep_is_warned_about(tmp_path):
         # sim time stays tied to steps: every odometry stamp is k * 1 ms, consecutive, no interval skipped
         stamps = sorted({conv.stamp_ns(m.header.stamp) for m in list(c.odom)})
         assert stamps and all(ns % 1_000_000 == 0 for ns in stamps)
-        assert all(b - a == 1_000_000 for a, b in zip(stamps, stamps[1:])), "a step longer than dt"
+        assert all(b - a == 1_000_000 for a, b in pairwise(stamps)), "a step longer than dt"
     finally:
         probe.close()
         stopped(proc)

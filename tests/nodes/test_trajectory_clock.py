@@ -3,13 +3,13 @@ from __future__ import annotations
 
 import time
 
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from iqv_vessel_sim.ros import conversions as conv
+
 from node_harness import Probe, fresh_domain, log_text, start, stop, wait_for
-
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-from rosgraph_msgs.msg import Clock  # noqa: E402
-from trajectory_msgs.msg import MultiDOFJointTrajectory  # noqa: E402
-
-from iqv_vessel_sim.ros import conversions as conv  # noqa: E402
 
 DT_NS = 30_000_000
 

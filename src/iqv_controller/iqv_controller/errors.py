@@ -4,7 +4,7 @@ The rotation of (17)-(18) is theta = psi (``heading``: the body frame, the
 default and the physically correct reading) or theta = psi pi/180
 (``heading_degrees``: the heading taken in degrees where the model has
 radians, the reading that the paper's Tables 2-3 are consistent with; see
-spec/interpretation.md, addendum). The degrees reading uses psi wrapped to
+docs/interpretation.md, addendum). The degrees reading uses psi wrapped to
 (-pi, pi], as odometry carries it, so that the node set and the offline
 engine agree; theta then jumps by 2 pi^2/180 rad where psi crosses +-pi.
 """

@@ -6,7 +6,7 @@ Runs the 8 paper scenarios in the continuous coupling (the paper's Simulink
 semantics) with (17)-(18) in the body frame (the default) and with the heading
 read in degrees (controller.error_rotation: heading_degrees), scores each
 vessel's cells by the mean |ln(ours/paper)|, adds the SIRENE yaw-loop what-ifs
-of spec/interpretation.md (addendum); then the sampled coupling (the node
+of docs/interpretation.md (addendum); then the sampled coupling (the node
 set's), the real thrust limits applied by the plant without and with the
 controller's anti-windup, Table 4 (the CL controller) and IQV vs CL.
 """
@@ -36,7 +36,7 @@ COLUMN_TITLES = {
 RATIO_BAND = (0.8, 1.25)
 VEHICLE_NAMES = {"sirene": "SIRENE", "kambara": "Kambara"}
 
-#: The paper-compatibility reading of (17)-(18): the heading in degrees (spec/interpretation.md, addendum).
+#: The paper-compatibility reading of (17)-(18): the heading in degrees (docs/interpretation.md, addendum).
 DEGREES = ["controller.error_rotation=heading_degrees"]
 #: SIRENE yaw-loop sensitivity on top of the degrees reading: what-ifs, never the default.
 WHAT_IFS: dict[str, list[str]] = {
@@ -49,7 +49,7 @@ SCORE_LEFT_OUT = {
     ("sirene_linear_var", "MIA_ue"): "it breaks the pattern of the other seven columns (5.39, 1.35, 1.36, ...); "
                                      "probably a typo",
 }
-#: The independent implementation's scores in spec/interpretation.md (addendum): SIRENE, Kambara, both.
+#: The independent implementation's scores in docs/interpretation.md (addendum): SIRENE, Kambara, both.
 ADDENDUM_SCORES = {
     "body": (0.389, 0.126, 0.256),
     "degrees": (0.351, 0.113, 0.231),
@@ -238,7 +238,7 @@ def scores_markdown(runs: Runs) -> str:
         rows.append((f"what-if: degrees + {VEHICLE_NAMES[WHAT_IF_VEHICLE]} {label}", label,
                      {**runs.degrees, **runs.what_if[label]}))
     lines = [
-        "| reading | SIRENE | Kambara | both | spec/interpretation.md (SIRENE / Kambara / both) |",
+        "| reading | SIRENE | Kambara | both | docs/interpretation.md (SIRENE / Kambara / both) |",
         "|---|---|---|---|---|",
     ]
     for label, key, res in rows:
@@ -303,7 +303,7 @@ Score = the mean |ln(ours/paper)| over a vessel's cells of Tables 2-3 (11 indice
 columns, continuous coupling): 0 is a perfect match, 0.1 a typical factor of about 1.1 either
 way. Both = the mean over the cells of the two vessels pooled. Left out: SIRENE linear, V. dist.
 MIA(u_e) = 9.4245, probably a typo (below), so SIRENE scores 43 cells and Kambara 44. The last
-column holds the independent implementation's figures quoted in spec/interpretation.md (addendum).
+column holds the independent implementation's figures quoted in docs/interpretation.md (addendum).
 The what-if rows change SIRENE only; their Kambara cells are the degrees reading's.
 """
 
