@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import math
+from itertools import pairwise
+from typing import Any
 
 import pytest
 import yaml
@@ -10,16 +12,17 @@ from iqv_trajectory.reference import SPEED_EPSILON, ReferenceGenerator, derive_r
 from iqv_trajectory.trajectories import (
     TRAJECTORY_TYPES,
     Circle,
-    Cycloid,
     Linear,
     PathSample,
     trajectory_from_config,
 )
 from iqv_trajectory.waypoints import Waypoints, septic_hermite
 
-WAYPOINTS = [[0.0, 0.0, 0.0], [20.0, 10.0, 0.0], [40.0, 10.0, 10.0], [55.0, 0.0, 12.0], [80.0, -5.0, 0.0], [100.0, 0.0, 0.0]]
+WAYPOINTS = [
+    [0.0, 0.0, 0.0], [20.0, 10.0, 0.0], [40.0, 10.0, 10.0], [55.0, 0.0, 12.0], [80.0, -5.0, 0.0], [100.0, 0.0, 0.0],
+]
 
-CONFIGS = {
+CONFIGS: dict[str, dict[str, Any]] = {
     "linear": {"type": "linear", "start": [1.0, -2.0], "velocity": [0.4, -0.3]},
     "cycloid": {"type": "cycloid"},
     "circle": {"type": "circle", "radius": 8.0, "omega": -0.07, "center": [1.0, 2.0], "phase": 0.3},
@@ -33,12 +36,12 @@ STEP = 1e-3  # s, central-difference step: truncation ~ (STEP / time scale)^2, r
 REL = 1e-6
 
 
-def _vec(p: PathSample, k: int) -> tuple[float, float]:
+def _vec(p: PathSample, k: int) -> tuple[float, ...]:
     return (p.x, p.y, p.x1, p.y1, p.x2, p.y2, p.x3, p.y3)[2 * k : 2 * k + 2]
 
 
 def _close(analytic: tuple[float, ...], numeric: tuple[float, ...], scale: float, rel: float = REL) -> bool:
-    return all(abs(a - n) <= rel * scale + 1e-12 for a, n in zip(analytic, numeric))
+    return all(abs(a - n) <= rel * scale + 1e-12 for a, n in zip(analytic, numeric, strict=True))
 
 
 @pytest.mark.parametrize("name", sorted(CONFIGS))
@@ -48,7 +51,7 @@ def test_derivative_matches_central_difference(name: str, k: int) -> None:
     checked_nonzero = False
     for t in TIMES:
         lo, hi = _vec(traj.sample(t - STEP), k - 1), _vec(traj.sample(t + STEP), k - 1)
-        fd = tuple((b - a) / (2.0 * STEP) for a, b in zip(lo, hi))
+        fd = tuple((b - a) / (2.0 * STEP) for a, b in zip(lo, hi, strict=True))
         an = _vec(traj.sample(t), k)
         scale = math.hypot(*an)
         checked_nonzero |= scale > 1e-9
@@ -154,7 +157,7 @@ def test_waypoints_hold_heading_before_start_and_after_end() -> None:
     traj = Waypoints(pts)
     gen = ReferenceGenerator(traj, initial_heading=0.7)
     dt = 0.03
-    last_moving = None
+    last_moving: float | None = None
     for j in range(int(60.0 / dt)):
         t = j * dt
         ref = gen(t)
@@ -169,6 +172,7 @@ def test_waypoints_hold_heading_before_start_and_after_end() -> None:
             last_moving = ref.psi_d
     # the held heading is the direction in which the path arrives, not the initial one
     approach = traj.sample(45.0 - 0.05)
+    assert last_moving is not None
     assert last_moving == pytest.approx(math.atan2(approach.y1, approach.x1), abs=1e-3)
     assert abs(_wrap(last_moving - 0.7)) > 0.1
 
@@ -193,7 +197,7 @@ def test_waypoints_rest_at_ends() -> None:
 
 def _knot_and_switch_times() -> list[float]:
     ts = [w[0] for w in WAYPOINTS]
-    return ts + [0.5 * (a + b) for a, b in zip(ts, ts[1:])]  # mid-segment: where evaluation switches ends
+    return ts + [0.5 * (a + b) for a, b in pairwise(ts)]  # mid-segment: where evaluation switches ends
 
 
 def test_waypoints_c3_continuity() -> None:
@@ -220,9 +224,9 @@ def test_waypoints_knot_derivatives_are_the_three_point_rule() -> None:
     p = traj.sample(10.0)
     m0, m1 = (1.0, 0.0), (1.0, 2.0)
     assert (p.x1, p.y1) == pytest.approx(
-        tuple((30.0 * a + 10.0 * b) / 40.0 for a, b in zip(m0, m1)), rel=1e-12
+        tuple((30.0 * a + 10.0 * b) / 40.0 for a, b in zip(m0, m1, strict=True)), rel=1e-12
     )
-    assert (p.x2, p.y2) == pytest.approx(tuple(2.0 * (b - a) / 40.0 for a, b in zip(m0, m1)), abs=1e-15)
+    assert (p.x2, p.y2) == pytest.approx(tuple(2.0 * (b - a) / 40.0 for a, b in zip(m0, m1, strict=True)), abs=1e-15)
 
 
 def test_two_waypoints_are_the_septic_smoothstep() -> None:

@@ -9,10 +9,11 @@ when the machine is busy.
 """
 from __future__ import annotations
 
+import functools
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 ROOT = Path(__file__).resolve().parents[1]
 for _pkg in ("iqv_vessel_sim", "iqv_trajectory", "iqv_controller", "iqv_metrics"):
@@ -30,18 +31,19 @@ def best_of(fn: Callable[[], object], repeats: int) -> float:
 
 
 # ---------------------------------------------------------------------------
-# Offline engine (issue 2)
+# Offline engine
 # ---------------------------------------------------------------------------
 def offline_figures() -> None:
     from iqv_metrics.experiments.engine import run
     from iqv_metrics.experiments.scenario import load_scenario, load_scenario_dict
+
     from oracle import run_oracle
 
     print("== offline engine: Kambara cycloid, variable disturbances, T = 500 s, dt = 0.03 s ==")
     for coupling in ("sampled", "continuous"):
         scenario = load_scenario(ROOT / "config/scenarios/kambara_cycloid_var.yaml", [f"coupling={coupling}"])
         steps = scenario.steps
-        seconds = best_of(lambda: run(scenario), 5)
+        seconds = best_of(functools.partial(run, scenario), 5)
         note = " (target < 0.3 s)" if coupling == "sampled" else ""
         print(f"  {coupling:<10} {steps} steps in {seconds:.3f} s  -> {steps / seconds:,.0f} steps/s, "
               f"run + metrics{note}")
@@ -54,7 +56,7 @@ def offline_figures() -> None:
 
 
 # ---------------------------------------------------------------------------
-# The node set through separate processes (issue 3)
+# The node set through separate processes
 # ---------------------------------------------------------------------------
 def node_set_figures() -> None:
     """Lockstep steps/s and real-time factor of the 500 s Kambara cycloid through three processes,
@@ -94,7 +96,7 @@ def node_set_figures() -> None:
 
 
 # ---------------------------------------------------------------------------
-# Recording and evaluation (issue 4)
+# Recording and evaluation
 # ---------------------------------------------------------------------------
 def _bench_publisher(topic: str, count: int, rate: float, depth: int) -> None:
     """Child process of recording_figures: publish ``count`` std_msgs/Header at ``rate`` msgs/s
@@ -206,8 +208,9 @@ def recording_figures() -> None:
                   f"{f['recorded']:,} ({f['recorded_rate']:,.0f} msgs/s by receive time), dropped {f['dropped']:,}"
                   + ("  (target: 20,000 msgs/s, no drops)" if rate == 20000.0 else ""))
 
-    from iqv_metrics.evaluation.evaluate_cli import evaluate_recording
     from iqv_metrics.bag.reader import read_recording
+    from iqv_metrics.evaluation.evaluate_cli import evaluate_recording
+
     from synth import short_scenario, write_run
 
     duration = 2000.0

@@ -1,17 +1,14 @@
 """Running scenarios through iqv_metrics.experiments.experiment and the offline engine, for comparison."""
 from __future__ import annotations
 
-import time
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from node_harness import fresh_domain
-
-from iqv_metrics.experiments import engine
-
-from iqv_metrics.experiments import experiment
+from iqv_metrics.experiments import engine, experiment
 from iqv_metrics.experiments.scenario import load_scenario
+
+from node_harness import fresh_domain
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = ROOT / "config" / "scenarios"
@@ -24,10 +21,10 @@ def run_nodes(name: str, tmp: Path, sets: list[str] | None = None, **kwargs: Any
     """One run through the node set (no MCAP recording: the in-process series is what is compared)."""
     kwargs.setdefault("record", False)
     kwargs.setdefault("domain_id", fresh_domain())
-    t = time.monotonic()
-    res = experiment.run_experiment(SCENARIOS / f"{name}.yaml", sets, tmp, **kwargs)
-    res.test_wall_s = time.monotonic() - t  # type: ignore[attr-defined]
-    return res
+    # Lockstep waits this long (wall s) for a step's command before holding the last one: long enough
+    # that a loaded machine only slows the run down instead of changing its numbers.
+    kwargs.setdefault("command_timeout", 10.0)
+    return experiment.run_experiment(SCENARIOS / f"{name}.yaml", sets, tmp, **kwargs)
 
 
 def offline_metrics(name: str, sets: list[str] | None = None) -> dict[str, float]:

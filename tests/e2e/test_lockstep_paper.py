@@ -1,25 +1,67 @@
-"""Acceptance: each of the 8 paper scenarios, lockstep through separate processes, equals the
-offline sampled run to 1e-9 relative in every metric (full scenarios: 200 s / 500 s)."""
+"""Acceptance: a lockstep run through separate processes equals the offline sampled run to 1e-9
+relative in every metric.
+
+The default tier runs 20 s of one scenario per family (each vessel on each trajectory, both
+disturbance types among them), half of them with the topics in ENU/FLU and half in NED/FRD; the
+full tier (make test-full) runs all 8 paper scenarios at full length (200 s / 500 s).
+"""
+
 from __future__ import annotations
+
+import time
 
 import pytest
 
 from e2e_util import PAPER_SCENARIOS, describe, max_rel_diff, offline_metrics, run_nodes
 
+SHORT = ["duration=20"]
+#: one scenario per vessel x trajectory family (const and var disturbances both appear), and the
+#: frame convention of its topics
+FAMILIES = [
+    ("sirene_linear_const", "enu"),
+    ("sirene_cycloid_var", "ned"),
+    ("kambara_linear_var", "ned"),
+    ("kambara_cycloid_const", "enu"),
+]
+#: what the simulator and the controller log at start-up for each convention
+FRAMES_LOGGED = {
+    "enu": ("frames enu (odom/base_link)", "wrench in enu (base_link)"),
+    "ned": ("frames ned (odom_ned/base_link_frd)", "wrench in ned (base_link_frd)"),
+}
 
-@pytest.mark.parametrize("name", PAPER_SCENARIOS)
-def test_lockstep_run_equals_offline_sampled(name, tmp_path, record_property):
-    res = run_nodes(name, tmp_path)
+
+def _check_lockstep_equals_offline(name, tmp_path, record_property, sets=None, convention="enu") -> None:
+    start = time.monotonic()
+    res = run_nodes(name, tmp_path, sets, convention=convention)
+    wall = time.monotonic() - start
     assert res.ok, describe(res)
+    # the nodes really published in that convention
+    sim_frames, controller_frames = FRAMES_LOGGED[convention]
+    assert sim_frames in (tmp_path / "logs" / "vessel_sim.log").read_text()
+    assert controller_frames in (tmp_path / "logs" / "iqv_controller.log").read_text()
     assert int(res.sim_stats["timeouts"]) == 0, describe(res)
     assert int(res.sim_stats["steps"]) == res.scenario.steps
-    offline = offline_metrics(name)
+    offline = offline_metrics(name, sets)
     worst, key = max_rel_diff(res.metrics, offline)
     record_property("max_rel_diff", worst)
     record_property("steps_per_s", res.sim_stats.get("steps_per_s"))
-    print(f"{name}: max relative difference {worst:.3g} ({key}), {res.sim_stats.get('steps_per_s')} steps/s, "
-          f"wall {res.test_wall_s:.1f} s")
+    print(
+        f"{name}: max relative difference {worst:.3g} ({key}), {res.sim_stats.get('steps_per_s')} steps/s, "
+        f"wall {wall:.1f} s"
+    )
     assert worst <= 1e-9, f"{key}: node set {res.metrics[key]!r} vs offline {offline[key]!r}"
+
+
+@pytest.mark.parametrize("name,convention", FAMILIES)
+def test_lockstep_run_equals_offline_sampled(name, convention, tmp_path, record_property):
+    _check_lockstep_equals_offline(name, tmp_path, record_property, SHORT, convention)
+
+
+@pytest.mark.full
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize("name", PAPER_SCENARIOS)
+def test_full_length_lockstep_run_equals_offline_sampled(name, tmp_path, record_property):
+    _check_lockstep_equals_offline(name, tmp_path, record_property)
 
 
 def test_plant_saturation_and_applied_wrench(tmp_path):

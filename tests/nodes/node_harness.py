@@ -2,8 +2,8 @@
 
 Executables are the colcon install's, found through ament_index_python exactly
 as ``ros2 run`` does (iqv_metrics.experiments.experiment.executable_path); each process
-gets a clean copy of the environment with its own ROS_DOMAIN_ID (1..99, the
-recording tests use 150..230), ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and
+gets a clean copy of the environment with the run's ROS_DOMAIN_ID (fresh_domain),
+ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and
 ROS_PYTHON_CHECK_FIELDS=1, and is stopped with SIGINT.
 """
 from __future__ import annotations
@@ -12,8 +12,9 @@ import os
 import random
 import threading
 import time
+from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any
 
 import pytest
 
@@ -27,7 +28,16 @@ _used: set[int] = set()
 
 
 def fresh_domain() -> int:
-    """A domain id for one test (not reused within this test session)."""
+    """The DDS domain for one test.
+
+    The run's own ``ROS_DOMAIN_ID`` when the caller set one (make test and CI do): that is what
+    isolates this run from any other on the host, and every test stops its nodes before the next
+    starts. Without it, a random id not reused within this session (another run picking the same
+    one at the same time would see this run's topics).
+    """
+    chosen = os.environ.get("ROS_DOMAIN_ID", "")
+    if chosen.isdigit() and 0 <= int(chosen) <= 232:
+        return int(chosen)
     rng = random.Random(os.getpid() * 7919 + time.monotonic_ns())
     while True:
         d = rng.randint(1, 99)
@@ -85,7 +95,7 @@ class Probe:
     def _spin(self) -> None:
         try:
             self.executor.spin()
-        except Exception:  # noqa: BLE001 - stopped by close()
+        except Exception:
             pass
 
     def listen(self, topic: str, msg_type: Any, qos: Any = None) -> list[Any]:
@@ -125,6 +135,6 @@ def wait_for(cond: Callable[[], Any], timeout: float, what: str = "condition", p
 def wait_exit(proc: experiment.NodeProcess, timeout: float) -> int:
     try:
         return proc.popen.wait(timeout)
-    except Exception:  # noqa: BLE001
+    except Exception:
         stop(proc)
         raise AssertionError(f"{proc.key} did not exit within {timeout} s:\n{log_text(proc)}") from None

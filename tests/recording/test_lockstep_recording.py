@@ -8,20 +8,19 @@ from __future__ import annotations
 
 import os
 import time
-from pathlib import Path
 
 import pytest
 
 pytest.importorskip("rclpy")
 
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from iqv_metrics.experiments import engine  # noqa: E402
-from iqv_metrics.evaluation.evaluate_cli import evaluate_recording  # noqa: E402
-from iqv_metrics.evaluation.metrics import METRIC_KEYS  # noqa: E402
-from iqv_metrics.bag.reader import read_recording  # noqa: E402
+from iqv_metrics.bag.reader import read_recording
+from iqv_metrics.evaluation.evaluate_cli import evaluate_recording
+from iqv_metrics.evaluation.metrics import METRIC_KEYS
+from iqv_metrics.experiments import engine
 
-from procs import ROOT, NodeProcess, child_env, wait_until  # noqa: E402
+from procs import ROOT, NodeProcess, child_env, wait_until
 
 SCENARIO = ROOT / "config" / "scenarios" / "kambara_cycloid_var.yaml"
 DURATION = 6.0  # s: 200 steps of 0.03 s
@@ -38,7 +37,8 @@ def lockstep_run(tmp_path_factory):
     except (ValueError, ImportError) as exc:
         pytest.skip(f"the workspace is not built (colcon): {exc}")
     out = tmp_path_factory.mktemp("lockstep")
-    result = run_experiment(SCENARIO, [f"duration={DURATION}"], out, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+    result = run_experiment(SCENARIO, [f"duration={DURATION}"], out, domain_id=int(os.environ["ROS_DOMAIN_ID"]),
+                            command_timeout=10.0)  # a loaded machine slows lockstep down, never changes it
     assert result.ok, (result.error, result.problems, result.recording_error)
     assert result.recording is not None and result.recording.is_file()
     return result
@@ -57,6 +57,7 @@ def test_recording_gives_the_offline_sampled_metrics(lockstep_run) -> None:
     rec = read_recording(lockstep_run.recording)
     assert rec.has_summary and not rec.truncated
     man = rec.manifest()
+    assert man is not None
     assert man["scenario"] == "kambara_cycloid_var" and man["duration"] == DURATION
     assert man["pacing"] == "lockstep" and man["scenario_file"].endswith("kambara_cycloid_var.yaml")
 
@@ -71,15 +72,15 @@ def test_open_loop_controller_rerun_reproduces_the_recorded_commands(lockstep_ru
     from iqv_metrics.experiments.experiment import executable_path
 
     rec = read_recording(lockstep_run.recording)
-    recorded = {}
-    for raw, msg in rec.decoded("/controller/internals"):
+    recorded: dict[int, dict[str, float]] = {}
+    for _raw, msg in rec.decoded("/controller/internals"):
         stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
-        recorded.setdefault(stamp, dict(zip(msg.name, msg.position)))
+        recorded.setdefault(stamp, dict(zip(msg.name, msg.position, strict=True)))
     got: dict[int, dict[str, float]] = {}
 
     def on_internals(msg) -> None:
         stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
-        got.setdefault(stamp, dict(zip(msg.name, msg.position)))
+        got.setdefault(stamp, dict(zip(msg.name, msg.position, strict=True)))
 
     latched = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)

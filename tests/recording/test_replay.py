@@ -3,18 +3,19 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 pytest.importorskip("rclpy")
 
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from iqv_metrics.bag.reader import read_recording  # noqa: E402
-from iqv_metrics.bag.replay_node import header_stamp_ns, make_plan, parse_remaps  # noqa: E402
+from iqv_metrics.bag.reader import read_recording
+from iqv_metrics.bag.replay_node import header_stamp_ns, make_plan, parse_remaps
 
-from procs import NodeProcess, wait_until  # noqa: E402
-from synth import short_scenario, write_run  # noqa: E402
+from procs import NodeProcess, wait_until
+from synth import short_scenario, write_run
 
 REPLAY = "iqv_metrics.bag.replay_node"
 RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
@@ -41,13 +42,13 @@ def test_plan(recording: Path) -> None:
     assert "/clock" not in plan.topics and plan.clock_mode == "log_time"
     assert min(e[0] for e in plan.events) >= 0.0 and len([e for e in plan.events if e[1] == "/odom"]) == 26
     for bad in ({"rate": 0.0}, {"start_offset": -1.0}, {"clock": "sundial"}, {"topics": ["/nope"]}):
-        kw = dict(rate=1.0, start_offset=0.0, topics=[], exclude=[], remap={}, clock="auto")
+        kw: dict[str, Any] = dict(rate=1.0, start_offset=0.0, topics=[], exclude=[], remap={}, clock="auto")
         kw.update(bad)
         with pytest.raises(ValueError):
             make_plan(rec, **kw)
     assert parse_remaps(["/a:=/b"]) == {"/a": "/b"}
-    odom = next(m for m in rec.messages if m.topic == "/odom" and m.sequence == 3)
-    assert header_stamp_ns(odom.data) == 2 * 30_000_000
+    odom_msg = next(m for m in rec.messages if m.topic == "/odom" and m.sequence == 3)
+    assert header_stamp_ns(odom_msg.data) == 2 * 30_000_000
     by_publish = make_plan(rec, rate=1.0, start_offset=0.0, topics=[], exclude=[], remap={}, clock="auto",
                            timing="publish_time")
     assert [e[2].publish_time for e in by_publish.events] == sorted(m.publish_time for m in rec.messages)
@@ -72,8 +73,8 @@ def test_replay_rate_clock_selection_and_remap(ros_node, recording: Path) -> Non
     proc = NodeProcess(REPLAY, {"recording": str(recording), "rate": rate, "topics": ["/odom", "/clock"],
                                 "remap": ["/odom:=/rp/odom"], "wait_for_topics": ["/rp/odom", "/clock"]})
     try:
-        wait_until(lambda: proc.proc.poll() is not None, 30.0, lambda: ros_node.test_executor.spin_once(timeout_sec=0.01),
-                   "the replay to finish")
+        wait_until(lambda: proc.proc.poll() is not None, 30.0,
+                   lambda: ros_node.test_executor.spin_once(timeout_sec=0.01), "the replay to finish")
         end = time.monotonic() + 0.5
         while time.monotonic() < end:
             ros_node.test_executor.spin_once(timeout_sec=0.01)

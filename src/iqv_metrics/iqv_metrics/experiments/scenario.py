@@ -1,4 +1,4 @@
-"""Scenario files: one experiment, fully specified (schema in README.md).
+"""Scenario files: one experiment, fully specified (schema in docs/scenarios.md).
 
 A scenario names the vessel (a file plus optional per-parameter overrides),
 the controller (type, W, gains, options), the trajectory, the start pose,
@@ -79,7 +79,7 @@ class Scenario:
 
     @property
     def steps(self) -> int:
-        """n = round(T/dt); samples k = 0..n (spec/interpretation.md, Metrics)."""
+        """n = round(T/dt); samples k = 0..n (docs/interpretation.md, Metrics)."""
         return int(round(self.duration / self.dt))
 
     @property
