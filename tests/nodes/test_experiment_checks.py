@@ -18,16 +18,23 @@ def _domain() -> int:
     return int(os.environ.get("ROS_DOMAIN_ID", "123"))
 
 
-def test_a_gain_the_controller_node_refuses_is_refused_up_front(tmp_path: Path, capsys) -> None:
-    # the scenario schema takes any positive gain; the controller node's parameter range ends at 1e9
-    data, base = load_scenario_dict(SCENARIO, ["controller.gains.k_x=1e12", "duration=3"])
-    scenario_from_dict(data, base)
-    rc = experiment.main([str(SCENARIO), "--set", "controller.gains.k_x=1e12", "--set", "duration=3",
+def test_a_setting_a_node_refuses_is_refused_up_front(tmp_path: Path, capsys) -> None:
+    # the scenario is valid; the simulator node's own range for real_time_factor ends below 1e9
+    rc = experiment.main([str(SCENARIO), "--set", "duration=3", "--pacing", "realtime", "--real-time-factor", "1e9",
                           "--out", str(tmp_path), "--domain-id", str(_domain())])
     err = capsys.readouterr().err
     assert rc == 2
-    assert "controller_node would refuse the scenario" in err and "gains.k_x" in err
+    assert "vessel_sim_node would refuse the scenario" in err and "real_time_factor" in err
     assert not (tmp_path / "logs").exists()  # no node was started
+
+
+def test_an_absurd_gain_is_refused_by_the_scenario_and_the_node_alike(tmp_path: Path, capsys) -> None:
+    # one declaration of the gains serves both: no gain the scenario takes is one the node refuses
+    rc = experiment.main([str(SCENARIO), "--set", "controller.gains.k_x=1e12", "--set", "duration=3",
+                          "--out", str(tmp_path), "--domain-id", str(_domain())])
+    assert rc == 2
+    assert "controller.gains.k_x: expected a number <= 1000000000.0" in capsys.readouterr().err
+    assert not (tmp_path / "logs").exists()
 
 
 def test_node_exiting_at_start_up_is_reported_with_its_log(tmp_path: Path) -> None:

@@ -23,13 +23,13 @@ from typing import Any, Mapping, NamedTuple, Sequence
 
 from iqv_trajectory.reference import Reference
 from iqv_vessel_sim.model import VesselParams, body_acceleration, clamp_wrench
-from iqv_vessel_sim.schema import Block, Field
+from iqv_vessel_sim.schema import GAIN_MAX, Block, Field
 
 from iqv_controller.errors import PoseErrors, pose_errors
 
 
 def _gain(name: str, default: float, unit: str, text: str) -> Field:
-    return Field(name, default, unit, text, minimum=0.0, exclusive_minimum=True)
+    return Field(name, default, unit, text, minimum=0.0, exclusive_minimum=True, maximum=GAIN_MAX)
 
 
 #: The ``controller.gains`` block of the CL controller (scenario files, the node's ``gains.*``

@@ -21,7 +21,7 @@ from iqv_trajectory.reference import Reference
 from iqv_controller.errors import DEG, ERROR_ROTATIONS, pose_errors, wrap_angle  # noqa: F401 - wrap_angle re-exported
 from iqv_vessel_sim.model import VesselParams, clamp_wrench, damping_coefficients
 from iqv_vessel_sim.quasi_velocity import quasi_forces, zeta_from_nu
-from iqv_vessel_sim.schema import Block, Field
+from iqv_vessel_sim.schema import GAIN_MAX, Block, Field
 from iqv_vessel_sim.validation import require_choice
 
 #: constant Gamma (69)/(70); both by (46)/(55); or Gamma_1 constant and Gamma_2 by (55)
@@ -31,11 +31,11 @@ INTEGRAL_INITS = ("zero_surface", "zero")
 
 
 def _positive(name: str, default: float, unit: str, text: str) -> Field:
-    return Field(name, default, unit, text, minimum=0.0, exclusive_minimum=True)
+    return Field(name, default, unit, text, minimum=0.0, exclusive_minimum=True, maximum=GAIN_MAX)
 
 
 def _nonnegative(name: str, default: float, unit: str, text: str) -> Field:
-    return Field(name, default, unit, text, minimum=0.0)
+    return Field(name, default, unit, text, minimum=0.0, maximum=GAIN_MAX)
 
 
 #: The ``controller.gains`` block of an IQV controller (scenario files, the node's ``gains.*``

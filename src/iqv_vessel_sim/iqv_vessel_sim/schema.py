@@ -19,6 +19,8 @@ from typing import Any, Mapping
 from iqv_vessel_sim.validation import check_keys, require_choice, require_number
 
 KINDS = ("number", "integer", "choice", "bool", "string")
+#: The largest controller gain any block accepts: beyond it a value is a typo, not a tuning.
+GAIN_MAX = 1e9
 
 
 @dataclass(frozen=True)
