@@ -27,6 +27,7 @@ setup(
             "iqv-experiment = iqv_metrics.experiments.experiment:main",
             "iqv-metrics = iqv_metrics.evaluation.evaluate_cli:main",
             "iqv-campaign = iqv_metrics.experiments.campaign_cli:main",
+            "iqv-tune = iqv_metrics.experiments.tuning_cli:main",
         ],
     },
 )

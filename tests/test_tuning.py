@@ -1,0 +1,229 @@
+"""iqv-tune: seeded reproducibility (serial and real Dask), resume after SIGKILL, the gains file in
+iqv-offline and in controller_node's own parameter declaration, bad tuning files, diverging trials."""
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from iqv_metrics.experiments import offline_cli, tuning, tuning_cli
+from iqv_metrics.experiments.engine import run
+from iqv_metrics.experiments.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+SRC_PATHS = [str(ROOT / "src" / p) for p in ("iqv_vessel_sim", "iqv_trajectory", "iqv_controller", "iqv_metrics")]
+
+CAMPAIGN = {
+    "name": "tiny_conditions",
+    "base": "kambara_cycloid_var.yaml",
+    "set": {"duration": 12.0},
+    "seed": 11,
+    "runs": 2,
+    "random": {
+        "plant_scale": {"params": "all", "dist": "uniform", "low": -0.2, "high": 0.2},
+        "start_pose": {"box": {"x": [-1.0, 1.0], "y": [-1.0, 1.0], "psi": [-0.3, 0.3]}},
+    },
+}
+TUNING = {
+    "name": "tiny",
+    "controller": {"type": "iqv", "W": 0.2},
+    "gains": {"k_x": {"low": 5.0, "high": 50.0, "log": True}, "k_psi": [0.5, 3.0], "beta_1": {"low": 0.05, "high": 2.0, "log": True}},
+    "fixed": {"gamma": 10.0},
+    "train": "tiny_conditions.yaml",
+    "heldout": {"campaign": "tiny_conditions.yaml", "seed": 12, "runs": 2},
+    "search": {"sampler": "tpe", "seed": 3, "trials": 7, "batch": 3},
+    "scenarios": ["tiny_linear.yaml"],
+}
+
+
+def write_tuning(tmp: Path, **changes) -> Path:
+    (tmp / "tiny_conditions.yaml").write_text(yaml.safe_dump(CAMPAIGN), encoding="utf-8")
+    scenario = yaml.safe_load((ROOT / "config/scenarios/kambara_linear_const.yaml").read_text())
+    (tmp / "tiny_linear.yaml").write_text(yaml.safe_dump({**scenario, "duration": 10.0}), encoding="utf-8")
+    data = json.loads(json.dumps(TUNING))
+    for key, value in changes.items():
+        if value is None:
+            data.pop(key, None)
+        else:
+            data[key] = value
+    path = tmp / f"{data['name']}.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    return path
+
+
+def trial_table(out_dir: Path, name: str = "tiny") -> list[tuple[int, dict, float]]:
+    study = tuning.load_study(out_dir, name)
+    return [(t.number, dict(t.params), t.value) for t in tuning.iter_trials(study)]
+
+
+def test_seeded_study_is_reproducible_serial_and_on_dask(tmp_path: Path) -> None:
+    spec = tuning.load_tuning(write_tuning(tmp_path))
+    with tuning.Evaluator(workers=0) as ev:
+        tuning.optimise(spec, tmp_path / "a", ev)
+        tuning.optimise(spec, tmp_path / "b", ev)
+    with tuning.Evaluator(workers=2) as ev:  # a real LocalCluster of two worker processes
+        tuning.optimise(spec, tmp_path / "c", ev)
+    a, b, c = (trial_table(tmp_path / d) for d in "abc")
+    assert len(a) == 7 and [n for n, _, _ in a] == list(range(7))
+    assert a == b == c  # same params and objective values, bit for bit
+    # trial 0 is the paper's gains (the search starts from them); the rest differ
+    assert a[0][1] == {k: spec.baseline[k] for k in ("k_x", "k_psi", "beta_1")}
+    assert len({json.dumps(p, sort_keys=True) for _, p, _ in a}) == 7
+    # another seed gives another study
+    other = tuning.load_tuning(write_tuning(tmp_path, search={**TUNING["search"], "seed": 4}))
+    with tuning.Evaluator(workers=0) as ev:
+        tuning.optimise(other, tmp_path / "d", ev)
+    assert trial_table(tmp_path / "d")[1:] != a[1:]
+
+
+def _count_complete(journal: Path) -> int:
+    try:
+        text = journal.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        return 0
+    return len(re.findall(r'"op_code":6,[^\n]*"state":1', text))
+
+
+def test_resume_after_sigkill_continues_without_repeating(tmp_path: Path) -> None:
+    path = write_tuning(tmp_path, search={**TUNING["search"], "trials": 10, "batch": 2})
+    out = tmp_path / "killed"
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(SRC_PATHS + [os.environ.get("PYTHONPATH", "")]))
+    cmd = [sys.executable, "-m", "iqv_metrics.experiments.tuning_cli", str(path), "--workers", "0", "--out", str(out)]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 60.0
+        while _count_complete(out / tuning.STUDY_FILE) < 3:
+            assert proc.poll() is None, proc.stderr.read().decode()
+            assert time.monotonic() < deadline, "no trials completed"
+            time.sleep(0.02)
+        proc.send_signal(signal.SIGKILL)
+    finally:
+        proc.wait(timeout=10)
+    before = trial_table(out)
+    assert 3 <= len(before) < 10
+    assert not (out / "gains.yaml").exists()
+
+    rc = tuning_cli.main([str(path), "--workers", "0", "--out", str(out)])
+    assert rc == 2  # a study is there: --resume is required
+    spec = tuning.load_tuning(path)
+    with tuning.Evaluator(workers=0) as ev:
+        tuning.optimise(spec, out, ev, resume=True)
+    after = trial_table(out)
+    assert [n for n, _, _ in after] == list(range(10))  # every trial once
+    assert after[: len(before)] == before  # the trials done before the kill were kept, not repeated
+    with tuning.Evaluator(workers=0) as ev:
+        tuning.optimise(spec, tmp_path / "straight", ev)
+    assert after == trial_table(tmp_path / "straight")  # the same study as an uninterrupted run
+    study = tuning.load_study(out, "tiny")
+    assert all(t.state.name == "COMPLETE" for t in study.get_trials())
+
+
+def test_gains_file_round_trips_into_offline_and_the_controller_node(tmp_path: Path, capsys) -> None:
+    path = write_tuning(tmp_path, search={**TUNING["search"], "trials": 3})
+    out = tmp_path / "run"
+    assert tuning_cli.main([str(path), "--workers", "0", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    tuned = summary["tuned_gains"]
+    text = (out / "gains.yaml").read_text()
+    assert (out / "report.md").is_file() and (out / "plots" / "objective_history.png").is_file()
+
+    # 1. the gains line, exactly as the file's sed one-liner extracts it, as a scenario's controller.gains
+    line = re.search(r"^ *gains: (.*)$", text, re.M).group(1)
+    scenario = tmp_path / "tiny_linear.yaml"
+    capsys.readouterr()
+    assert offline_cli.main([str(scenario), "--set", "controller.type=iqv", "--set", f"controller.gains={line}",
+                             "--json"]) == 0
+    offline = json.loads(capsys.readouterr().out)
+    reference = run(load_scenario(scenario, [f"controller.gains={json.dumps(tuned)}"]))
+    assert offline["RMS_e"] == reference.metrics["RMS_e"]
+    # the report's scenario row is that same run
+    rows = json.loads((out / "scenarios.json").read_text())
+    assert next(r for r in rows if r["gains"] == "tuned")["RMS_e"] == reference.metrics["RMS_e"]
+
+    # 2. the whole file as controller_node's params file, through the node's own parameter declarations
+    import rclpy
+    from iqv_controller.controller_node import ControllerNode
+    from iqv_controller.iqv import IqvGains
+
+    ctx = rclpy.Context()
+    rclpy.init(args=["controller_node", "--ros-args", "--params-file", str(out / "gains.yaml")], context=ctx)
+    try:
+        node = ControllerNode(context=ctx)
+        try:
+            assert node.controller_type == "iqv"
+            assert node.W == 0.2 and node.sample_period == 0.03
+            assert {k: node.gains[k] for k in tuned} == tuned
+            assert node.controller.gains == IqvGains(**tuned)
+            assert node.get_parameter("gains.k_x").value == tuned["k_x"]
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+@pytest.mark.parametrize(
+    "change, field",
+    [
+        ({"gains": {"k_foo": [1.0, 2.0]}}, "gains.k_foo: unknown gain of the iqv controller"),
+        ({"gains": {"k_x": {"low": 10.0, "high": 5.0}}}, "gains.k_x.high: expected > low"),
+        ({"gains": {"k_x": {"low": 0.0, "high": 5.0, "log": True}}}, "gains.k_x.low: expected > 0"),
+        ({"gains": {"Gamma_1": {"low": -1.0, "high": 5.0}}}, "gains.Gamma_1.low: expected >= 0"),
+        ({"gains": {"k_vx": [1.0, 2.0]}}, "gains.k_vx: unknown gain of the iqv controller"),
+        ({"fixed": {"k_x": 3.0}}, "fixed.k_x: also a tuned gain"),
+        ({"heldout": "tiny_conditions.yaml"}, "heldout.seed: expected a seed different"),
+        ({"search": {"sampler": "grid"}}, "search.sampler"),
+        ({"objective": {"statistic": "median"}}, "objective.statistic"),
+        ({"colour": "red"}, "colour: unknown key"),
+    ],
+)
+def test_bad_tuning_file_is_exit_2_naming_the_field(tmp_path: Path, capsys, change: dict, field: str) -> None:
+    path = write_tuning(tmp_path, **change)
+    assert tuning_cli.main([str(path), "--workers", "0", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert field in err, err
+    assert not (tmp_path / "o").exists()
+
+
+def test_diverging_trial_scores_the_penalty(tmp_path: Path) -> None:
+    # k_x in [500, 2000] 1/s with dt = 0.03 s: the sampled loop blows up in the first second
+    path = write_tuning(tmp_path, gains={"k_x": {"low": 500.0, "high": 2000.0, "log": True}},
+                        objective={"diverged_penalty": 7.5}, search={**TUNING["search"], "trials": 3})
+    spec = tuning.load_tuning(path)
+    with tuning.Evaluator(workers=0) as ev:
+        result = tuning.optimise(spec, tmp_path / "o", ev)
+    values = [v for _, _, v in trial_table(tmp_path / "o")]
+    assert values == [7.5, 7.5, 7.5]
+    assert result.best_value == 7.5
+    study = tuning.load_study(tmp_path / "o", "tiny")
+    assert all(t.user_attrs["diverged"] == 2 for t in study.trials)
+    # a single diverged run among finite ones adds penalty / N to the mean
+    rs = tuning.run_set(spec.train)
+    ok = tuning.evaluate_runs(rs, spec.controller_block(spec.baseline), [0, 1], spec.objective)
+    bad = tuning.evaluate_runs(rs, spec.controller_block({**spec.baseline, "k_x": 1000.0}), [0], spec.objective)
+    assert bad[0].diverged and bad[0].cost == 7.5 and not ok[0].diverged
+    assert spec.objective.aggregate([ok[1].cost, bad[0].cost]) == (ok[1].cost + 7.5) / 2
+
+
+def test_cl_gains_outside_routh_hurwitz_cost_the_penalty(tmp_path: Path) -> None:
+    cl = {"k_vx": 20.0, "k_vy": 20.0, "k_px": 2.5, "k_py": 2.5, "k_Ix": 0.1, "k_Iy": 0.1, "hand_offset": 1.2}
+    path = write_tuning(tmp_path, controller={"type": "cl", "W": 0.2},
+                        gains={"k_Ix": {"low": 0.01, "high": 100.0, "log": True}}, fixed={k: v for k, v in cl.items() if k != "k_Ix"},
+                        baseline=cl)
+    spec = tuning.load_tuning(path)
+    rs = tuning.run_set(spec.train)
+    recs = tuning.evaluate_runs(rs, spec.controller_block({**cl, "k_Ix": 80.0}), [0, 1], spec.objective)
+    assert all(r.cost == spec.objective.diverged_penalty and "Routh-Hurwitz" in r.rejected for r in recs)
+
+
+def test_robust_percentile_objective(tmp_path: Path) -> None:
+    spec = tuning.load_tuning(write_tuning(tmp_path, objective={"statistic": "percentile", "percentile": 90}))
+    assert spec.objective.aggregate([1.0, 2.0, 3.0, 4.0, 11.0]) == pytest.approx(8.2)  # linear: 4 + 0.6 (11 - 4)
+    assert "p90" in spec.objective.describe()
