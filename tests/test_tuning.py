@@ -227,3 +227,13 @@ def test_robust_percentile_objective(tmp_path: Path) -> None:
     spec = tuning.load_tuning(write_tuning(tmp_path, objective={"statistic": "percentile", "percentile": 90}))
     assert spec.objective.aggregate([1.0, 2.0, 3.0, 4.0, 11.0]) == pytest.approx(8.2)  # linear: 4 + 0.6 (11 - 4)
     assert "p90" in spec.objective.describe()
+
+
+def test_cmaes_study_is_reproducible(tmp_path: Path) -> None:
+    spec = tuning.load_tuning(write_tuning(tmp_path, search={"sampler": "cmaes", "seed": 5, "trials": 6, "batch": 3}))
+    with tuning.Evaluator(workers=0) as ev:
+        tuning.optimise(spec, tmp_path / "a", ev)
+        tuning.optimise(spec, tmp_path / "b", ev)
+    a, b = trial_table(tmp_path / "a"), trial_table(tmp_path / "b")
+    assert a == b and len(a) == 6
+    assert len({json.dumps(p, sort_keys=True) for _, p, _ in a}) == 6

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Benchmarks: prints figures, asserts nothing (run with `make bench`).
 
-    python tools/benchmark.py [SECTION ...]     # sections: offline, nodes, recording, intruder, flood, campaign
+    python tools/benchmark.py [SECTION ...]     # sections: offline, nodes, recording, intruder, flood, campaign, tuning
 
 Each section is one function below; it prints its own figures. Timings are
 best-of-N wall-clock on this machine, so compare ratios rather than absolutes
@@ -501,9 +501,57 @@ def campaign_figures() -> None:
               f"peak RSS driver {rss:.0f} MB, workers {', '.join(f'{m:.0f}' for m in summary.worker_rss_mb)} MB")
 
 
+# ---------------------------------------------------------------------------
+# Gain tuning (iqv-tune)
+# ---------------------------------------------------------------------------
+def tuning_figures() -> None:
+    """Trials/s of the shipped Kambara IQV tuning, and the search time until its incumbent is 10 % better
+    than the paper's gains (70) on the held-out objective."""
+    import tempfile
+
+    from iqv_metrics.experiments import tuning as tn
+
+    spec = tn.load_tuning(ROOT / "config/tuning/kambara_iqv.yaml")
+    steps = sum(s.steps for s in tn.run_set(spec.train).scenarios)
+    print(f"== tuning: {spec.name}, {spec.train.total} runs of {spec.train.base['duration']:g} s per trial"
+          f" ({steps:,} vessel-steps), batches of {spec.batch} ==")
+    with tempfile.TemporaryDirectory() as tmp:
+        with tn.Evaluator(0) as ev:
+            serial = tn.optimise(spec, Path(tmp) / "serial", ev, trials=2 * spec.batch)
+        print(f"  in-process: {serial.ran} trials in {serial.seconds:.1f} s -> {serial.ran / serial.seconds:.3f} trials/s"
+              f" ({serial.ran * steps / serial.seconds:,.0f} vessel-steps/s)")
+        stamps: dict[int, float] = {}
+        with tn.Evaluator(2) as ev:
+            t0 = time.perf_counter()
+            full = tn.optimise(spec, Path(tmp) / "dask", ev, on_batch=lambda b: stamps.__setitem__(b, time.perf_counter() - t0))
+            print(f"  2 Dask workers: {full.ran} trials in {full.seconds:.1f} s -> {full.ran / full.seconds:.3f} trials/s"
+                  f" ({full.ran * steps / full.seconds:,.0f} vessel-steps/s)")
+            study = tn.load_study(Path(tmp) / "dask", spec.name)
+            paper = spec.objective.aggregate([r["cost"] for r in tn.evaluate_heldout(spec, ev, {"p": spec.baseline})["p"]])
+            best, found = float("inf"), None
+            for trial in tn.iter_trials(study):  # each new incumbent, in the order the search found it
+                if trial.value >= best:
+                    continue
+                best = trial.value
+                gains = spec.gains_of(trial.params)
+                held = spec.objective.aggregate([r["cost"] for r in tn.evaluate_heldout(spec, ev, {"t": gains})["t"]])
+                if held <= 0.9 * paper:
+                    found = (trial.number, held)
+                    break
+        if found is None:
+            print(f"  no incumbent of the {full.trials} trials was 10 % better than the paper's gains on the held-out"
+                  f" objective ({paper:.4g})")
+        else:
+            number, held = found
+            when = stamps[number // spec.batch + 1]
+            print(f"  10 % better than the paper's gains on the held-out objective ({held:.4g} vs {paper:.4g}):"
+                  f" trial {number}, after {when:.1f} s of search")
+
+
 SECTIONS: dict[str, Callable[[], None]] = {"offline": offline_figures, "nodes": node_set_figures,
                                          "recording": recording_figures, "intruder": intruder_figures,
                                          "flood": flood_figures, "campaign": campaign_figures}
+SECTIONS["tuning"] = tuning_figures
 
 
 def main(argv: list[str]) -> int:

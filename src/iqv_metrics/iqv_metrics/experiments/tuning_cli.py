@@ -14,6 +14,7 @@ names the field).
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 from pathlib import Path
@@ -43,7 +44,7 @@ def _command(args: argparse.Namespace, out: Path) -> str:
 
 
 def summarise(spec: tn.TuningSpec, study: Any, run: tn.StudyRun, held: dict[str, list[dict[str, Any]]],
-              workers: str, command: str) -> dict[str, Any]:
+              workers: str, command: str, out_dir: Path) -> dict[str, Any]:
     trials = list(tn.iter_trials(study))
     baseline_value = None
     if spec.start_from_baseline and trials and trials[0].number == 0 and all(
@@ -51,6 +52,15 @@ def summarise(spec: tn.TuningSpec, study: Any, run: tn.StudyRun, held: dict[str,
     ):
         baseline_value = float(trials[0].value)
     best = study.best_trial
+    seconds, ran = run.seconds, run.ran
+    previous = out_dir / "summary.json"
+    if previous.is_file():  # a resumed study: the search time of the earlier invocations counts too
+        try:
+            old = json.loads(previous.read_text(encoding="utf-8"))
+            seconds += float(old["search_seconds"])
+            ran += int(old["trials_ran"])
+        except (ValueError, KeyError):
+            pass
     return {
         "name": spec.name, "description": spec.description, "controller_type": spec.controller_type,
         "vessel": Path(spec.vessel_file).name, "command": command, "sampler": spec.sampler, "seed": spec.seed,
@@ -70,8 +80,8 @@ def summarise(spec: tn.TuningSpec, study: Any, run: tn.StudyRun, held: dict[str,
         "baseline_train_objective": baseline_value,
         "heldout_objective": {k: spec.objective.aggregate([r["cost"] for r in v]) for k, v in held.items()},
         "heldout_diverged": {k: sum(r["diverged"] for r in v) for k, v in held.items()},
-        "search_seconds": run.seconds, "trials_ran": run.ran,
-        "trials_per_second": run.ran / run.seconds if run.seconds > 0 else float("nan"),
+        "search_seconds": seconds, "trials_ran": ran,
+        "trials_per_second": ran / seconds if seconds > 0 else float("nan"),
         "workers": workers,
     }
 
@@ -93,7 +103,7 @@ def tune(args: argparse.Namespace) -> Path:
         held = tn.evaluate_heldout(spec, evaluator, gains)
     scen = tn.evaluate_scenarios(spec, gains)
     study = tn.load_study(out, spec.name)
-    summary = summarise(spec, study, run, held, workers, _command(args, out))
+    summary = summarise(spec, study, run, held, workers, _command(args, out), out)
     header = [
         f"iqv-tune {spec.name}: {spec.controller_type.upper()} gains for {summary['vessel']} (W = {spec.options.get('W')}),"
         f" trial {summary['best_trial']} of {summary['trials']}",
@@ -107,8 +117,8 @@ def tune(args: argparse.Namespace) -> Path:
     from iqv_metrics.experiments.tuning_report import write_report
 
     report = write_report(out)
-    print(f"{spec.name}: {summary['trials']} trials ({run.ran} run now in {run.seconds:.1f} s,"
-          f" {summary['trials_per_second']:.3g} trials/s)")
+    rate = run.ran / run.seconds if run.ran and run.seconds > 0 else float("nan")
+    print(f"{spec.name}: {summary['trials']} trials ({run.ran} run now in {run.seconds:.1f} s, {rate:.3g} trials/s)")
     print(f"held-out objective: paper's gains {summary['heldout_objective']['paper']:.5g},"
           f" tuned {summary['heldout_objective']['tuned']:.5g}"
           f" (diverged {summary['heldout_diverged']['paper']} vs {summary['heldout_diverged']['tuned']}"

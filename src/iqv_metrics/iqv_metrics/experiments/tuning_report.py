@@ -84,6 +84,18 @@ def heldout_table(records: Mapping[str, Sequence[Mapping[str, Any]]], a: str, b:
     return lines
 
 
+def verdict(records: Mapping[str, Sequence[Mapping[str, Any]]], a: str, b: str) -> str:
+    """One sentence: divergences of a and b, and b - a in RMS ||e|| over the runs where both converged."""
+    ra, rb = records[a], records[b]
+    da, db = sum(r["diverged"] for r in ra), sum(r["diverged"] for r in rb)
+    med, lo, hi, better, n = paired_difference(_column(ra, "RMS_e", True), _column(rb, "RMS_e", True))
+    text = f"On the held-out runs {a} diverges in {da} of {len(ra)} runs and {b} in {db} of {len(rb)}."
+    if n:
+        text += (f" Where both converge ({n} runs), {b} minus {a} in RMS ‖e‖ has median {_fmt(med, 3)} m"
+                 f" (95 % interval {_fmt(lo, 3)} to {_fmt(hi, 3)} m); {b} is lower in {better} of them.")
+    return text
+
+
 def _plot_history(trials: list[dict[str, Any]], baseline: float | None, path: Path) -> None:
     import matplotlib
 
@@ -214,7 +226,7 @@ def write_report(out_dir: Path) -> Path:
         "",
         s.get("description", ""),
         "",
-        f"Regenerate: `{s['command']}` (then `iqv-tune` writes this report).",
+        f"Regenerate (search, held-out check and this report): `{s['command']}`.",
         "",
         f"- Search: Optuna {s['sampler'].upper()}, seed {s['seed']}, {s['trials']} trials in batches of {s['batch']}"
         f" ({s['runs_per_trial']} training runs of {s['train_duration']:g} s each per trial).",
@@ -229,6 +241,8 @@ def write_report(out_dir: Path) -> Path:
         f"Held-out objective: paper's gains **{_fmt(hp)}**, tuned **{_fmt(ht)}**"
         f" ({_fmt(100.0 * (hp - ht) / hp, 3)} % lower); training objective: paper's {_fmt(s.get('baseline_train_objective'))},"
         f" tuned {_fmt(s['best_train_objective'])} (trial {s['best_trial']}).",
+        "",
+        verdict(held, "paper", "tuned"),
         "",
         "| gain | range | scale | paper | tuned |",
         "|---|---|---|---:|---:|",
@@ -301,6 +315,8 @@ def compare_heldout(dir_a: Path, dir_b: Path) -> str:
         f"Held-out objective: {la} {_fmt(oa)}, {lb} {_fmt(ob)}; paper's gains: {sa['controller_type']} "
         f"{_fmt(sa['heldout_objective']['paper'])}, {sb['controller_type']} {_fmt(sb['heldout_objective']['paper'])}."
         f" Lower is better: **{winner}**.",
+        "",
+        verdict(records, la, lb),
         "",
         *heldout_table(records, la, lb),
         "",
