@@ -30,6 +30,7 @@ EXECUTABLES: dict[str, dict[str, str]] = {
         "iqv-experiment": "iqv_metrics.experiments.experiment:main",
         "iqv-metrics": "iqv_metrics.evaluation.evaluate_cli:main",
         "iqv-campaign": "iqv_metrics.experiments.campaign_cli:main",
+        "iqv-tune": "iqv_metrics.experiments.tuning_cli:main",
     },
 }
 PACKAGES = tuple(EXECUTABLES)

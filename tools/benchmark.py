@@ -513,7 +513,7 @@ def tuning_figures() -> None:
 
     spec = tn.load_tuning(ROOT / "config/tuning/kambara_iqv.yaml")
     steps = sum(s.steps for s in tn.run_set(spec.train).scenarios)
-    print(f"== tuning: {spec.name}, {spec.train.total} runs of {spec.train.base['duration']:g} s per trial"
+    print(f"== tuning: {spec.name}, {spec.train.total} runs of {spec.base['duration']:g} s per trial"
           f" ({steps:,} vessel-steps), batches of {spec.batch} ==")
     with tempfile.TemporaryDirectory() as tmp:
         with tn.Evaluator(0) as ev:

@@ -162,9 +162,17 @@ class TuningSpec:
         return {k: values[k] for k in sorted(values, key=lambda k: order.index(k) if k in order else len(order))}
 
     @property
+    def base(self) -> dict[str, Any]:
+        """The training campaign's base scenario (of its first run; every base has the same vessel)."""
+        return self.train.base_of(0)[0]
+
+    @property
+    def base_dir(self) -> Path:
+        return self.train.base_of(0)[1]
+
+    @property
     def vessel_file(self) -> str:
-        vessel = self.train.base["vessel"]
-        return vessel if isinstance(vessel, str) else str(vessel["file"])
+        return _vessel_name(self.base)
 
 
 # --------------------------------------------------------------------------- loading
@@ -301,7 +309,12 @@ def load_tuning(path: str | Path) -> TuningSpec:
     if heldout.path == train.path and heldout.seed == train.seed:
         raise ValueError(f"{where}.heldout.seed: expected a seed different from the training campaign's ({train.seed})")
 
-    base_ctrl = train.base.get("controller") or {}
+    train_base = train.base_of(0)[0]
+    vessels = {_vessel_name(b) for b, _ in train.bases.values()} | {_vessel_name(b) for b, _ in heldout.bases.values()}
+    if len(vessels) != 1:
+        raise ValueError(f"{where}.train: the campaigns' base scenarios name several vessels ({', '.join(sorted(vessels))});"
+                         " a tuning is for one vessel")
+    base_ctrl = train_base.get("controller") or {}
     if "baseline" in data:
         baseline = _float_gains(data["baseline"], f"{where}.baseline")
         _check_gain_names(list(baseline), ctype, f"{where}.baseline")
@@ -332,7 +345,7 @@ def load_tuning(path: str | Path) -> TuningSpec:
 
     scen_cfg = data.get("scenarios")
     if scen_cfg is None:
-        vessel_stem = Path(_vessel_name(train.base)).stem
+        vessel_stem = Path(_vessel_name(train_base)).stem
         names = [s for s in PAPER_SCENARIOS if s.startswith(vessel_stem + "_")] or list(PAPER_SCENARIOS)
     elif isinstance(scen_cfg, list) and all(isinstance(s, str) for s in scen_cfg):
         names = list(scen_cfg)
@@ -353,7 +366,7 @@ def load_tuning(path: str | Path) -> TuningSpec:
         scenarios=tuple(scenarios),
     )
     # the controller block must build with the baseline and with the centre of every range
-    vessel = load_vessel(resolve_config_file(spec.vessel_file, "vessels", train.base_dir))
+    vessel = load_vessel(resolve_config_file(spec.vessel_file, "vessels", spec.base_dir))
     centre = {g.name: math.sqrt(g.low * g.high) if g.log else 0.5 * (g.low + g.high) for g in space}
     for label, gains in (("baseline", baseline), ("gains", spec.gains_of(centre))):
         try:
@@ -671,7 +684,7 @@ def _flow(gains: Mapping[str, float]) -> str:
 
 def gains_file_text(spec: TuningSpec, gains: Mapping[str, float], header: Sequence[str] = ()) -> str:
     """DIR/gains.yaml: the controller node's params file, whose gains line is a scenario's controller.gains."""
-    base = spec.train.base
+    base = spec.base
     vessel = base["vessel"] if isinstance(base["vessel"], dict) else {"file": base["vessel"]}
     params: list[tuple[str, Any]] = [("vessel_file", Path(str(vessel["file"])).name), ("controller_type", spec.controller_type)]
     for key in NODE_OPTION_PARAMS:

@@ -65,7 +65,7 @@ def summarise(spec: tn.TuningSpec, study: Any, run: tn.StudyRun, held: dict[str,
         "name": spec.name, "description": spec.description, "controller_type": spec.controller_type,
         "vessel": Path(spec.vessel_file).name, "command": command, "sampler": spec.sampler, "seed": spec.seed,
         "trials": len(trials), "batch": spec.batch, "runs_per_trial": spec.train.total,
-        "train_duration": float(spec.train.base["duration"]), "train_campaign": spec.train.path.name,
+        "train_duration": float(spec.base["duration"]), "train_campaign": spec.train.path.name,
         "train_seed": spec.train.seed, "heldout_campaign_file": spec.heldout.path.name,
         "heldout_seed": spec.heldout.seed, "heldout_runs": spec.heldout.total,
         "objective": {
