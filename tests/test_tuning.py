@@ -151,6 +151,7 @@ def test_gains_file_round_trips_into_offline_and_the_controller_node(tmp_path: P
     # 2. the whole file as controller_node's params file, through the node's own parameter declarations
     import rclpy
     from iqv_controller.controller_node import ControllerNode
+    from iqv_controller.factory import controller_from_config
     from iqv_controller.iqv import IqvGains
 
     ctx = rclpy.Context()
@@ -158,11 +159,13 @@ def test_gains_file_round_trips_into_offline_and_the_controller_node(tmp_path: P
     try:
         node = ControllerNode(context=ctx)
         try:
-            assert node.controller_type == "iqv"
-            assert node.W == 0.2 and node.sample_period == 0.03
-            assert {k: node.gains[k] for k in tuned} == tuned
-            assert node.controller.gains == IqvGains(**tuned)
-            assert node.get_parameter("gains.k_x").value == tuned["k_x"]
+            assert node.get_parameter("controller_type").value == "iqv"
+            assert node.get_parameter("W").value == 0.2
+            assert node.get_parameter("sample_period").value == 0.03
+            assert node.get_parameter("vessel_file").value == "kambara.yaml"
+            assert {k: node.get_parameter(f"gains.{k}").value for k in tuned} == tuned
+            built = controller_from_config(node.vessel, {"type": node.controller_type, "W": node.W, "gains": node.gains})
+            assert built.gains == IqvGains(**tuned)
         finally:
             node.destroy_node()
     finally:

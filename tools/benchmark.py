@@ -523,9 +523,16 @@ def tuning_figures() -> None:
         stamps: dict[int, float] = {}
         with tn.Evaluator(2) as ev:
             t0 = time.perf_counter()
-            full = tn.optimise(spec, Path(tmp) / "dask", ev, on_batch=lambda b: stamps.__setitem__(b, time.perf_counter() - t0))
-            print(f"  2 Dask workers: {full.ran} trials in {full.seconds:.1f} s -> {full.ran / full.seconds:.3f} trials/s"
-                  f" ({full.ran * steps / full.seconds:,.0f} vessel-steps/s)")
+            first = tn.optimise(spec, Path(tmp) / "dask", ev, trials=serial.ran,
+                                on_batch=lambda b: stamps.__setitem__(b, time.perf_counter() - t0))
+            print(f"  2 Dask workers, the same {first.ran} trials: {first.seconds:.1f} s -> {first.ran / first.seconds:.3f}"
+                  f" trials/s, speed-up {serial.seconds / first.seconds:.2f}x over in-process")
+            n0 = len(stamps)
+            full = tn.optimise(spec, Path(tmp) / "dask", ev, resume=True,
+                               on_batch=lambda b: stamps.__setitem__(n0 + b, time.perf_counter() - t0))
+            total = first.seconds + full.seconds
+            print(f"  2 Dask workers, the whole study: {full.trials} trials in {total:.1f} s -> {full.trials / total:.3f}"
+                  f" trials/s ({full.trials * steps / total:,.0f} vessel-steps/s; trials whose runs diverge are shorter)")
             study = tn.load_study(Path(tmp) / "dask", spec.name)
             paper = spec.objective.aggregate([r["cost"] for r in tn.evaluate_heldout(spec, ev, {"p": spec.baseline})["p"]])
             best, found = float("inf"), None

@@ -504,8 +504,9 @@ class Evaluator:
         if id(runs) not in self._shared:  # the run set goes to every worker once
             self._shared[id(runs)] = (runs, self._client.scatter(runs, broadcast=True))
         shared = self._shared[id(runs)][1]
-        # about two tasks per slot over the whole batch: balanced, and few enough that Dask's cost is small
-        per_controller = max(1, math.ceil(2 * self.slots / max(len(controllers), 1)))
+        # about four tasks per slot over the whole batch: balanced when some trials diverge early (short
+        # runs), and each task still holds several runs (~0.1-0.3 s each), so Dask's ~ms per task stays small
+        per_controller = max(1, math.ceil(4 * self.slots / max(len(controllers), 1)))
         tasks = []
         for k, c in enumerate(controllers):
             for chunk in _chunks(n, per_controller):
