@@ -93,7 +93,7 @@ def _count_complete(journal: Path) -> int:
 
 
 def test_resume_after_sigkill_continues_without_repeating(tmp_path: Path) -> None:
-    path = write_tuning(tmp_path, search={**TUNING["search"], "trials": 10, "batch": 2})
+    path = write_tuning(tmp_path, search={**TUNING["search"], "trials": 24, "batch": 2})
     out = tmp_path / "killed"
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(SRC_PATHS + [os.environ.get("PYTHONPATH", "")]))
     cmd = [sys.executable, "-m", "iqv_metrics.experiments.tuning_cli", str(path), "--workers", "0", "--out", str(out)]
@@ -108,8 +108,10 @@ def test_resume_after_sigkill_continues_without_repeating(tmp_path: Path) -> Non
     finally:
         proc.wait(timeout=10)
     before = trial_table(out)
-    assert 3 <= len(before) < 10
+    assert 3 <= len(before) < 24
     assert not (out / "gains.yaml").exists()
+    with open(out / tuning.STUDY_FILE, "ab") as f:  # as if the kill had cut an append short
+        f.write(b'{"op_code":6,"worker_id":"x","trial_id":')
 
     rc = tuning_cli.main([str(path), "--workers", "0", "--out", str(out)])
     assert rc == 2  # a study is there: --resume is required
@@ -117,7 +119,7 @@ def test_resume_after_sigkill_continues_without_repeating(tmp_path: Path) -> Non
     with tuning.Evaluator(workers=0) as ev:
         tuning.optimise(spec, out, ev, resume=True)
     after = trial_table(out)
-    assert [n for n, _, _ in after] == list(range(10))  # every trial once
+    assert [n for n, _, _ in after] == list(range(24))  # every trial once
     assert after[: len(before)] == before  # the trials done before the kill were kept, not repeated
     with tuning.Evaluator(workers=0) as ev:
         tuning.optimise(spec, tmp_path / "straight", ev)

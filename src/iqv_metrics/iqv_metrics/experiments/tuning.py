@@ -31,8 +31,10 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import fcntl
 import json
 import math
+import os
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -539,13 +541,69 @@ def distributions(spec: TuningSpec) -> dict[str, Any]:
     return {g.name: FloatDistribution(g.low, g.high, log=g.log) for g in spec.space}
 
 
-def open_study(spec: TuningSpec, out_dir: Path, resume: bool) -> Any:
-    """The study in DIR/study.journal: new, or (with resume) the one there for the same tuning file."""
-    import optuna
+class _FlockLock:
+    """The journal's write lock as an flock: the kernel drops it when its process dies, so a SIGKILLed
+    iqv-tune leaves no stale lock (Optuna's file locks would make the next start wait out a grace period)."""
+
+    def __init__(self, path: Path) -> None:
+        self._path = path
+        self._fd: int | None = None
+
+    def acquire(self) -> bool:
+        self._fd = os.open(self._path, os.O_RDWR | os.O_CREAT, 0o644)
+        fcntl.flock(self._fd, fcntl.LOCK_EX)
+        return True
+
+    def release(self) -> None:
+        if self._fd is not None:
+            fcntl.flock(self._fd, fcntl.LOCK_UN)
+            os.close(self._fd)
+            self._fd = None
+
+
+#: Open claims on output directories (an flock held for the life of the process).
+_CLAIMS: dict[Path, int] = {}
+
+
+def _claim(out_dir: Path) -> None:
+    """One iqv-tune per DIR: an exclusive, non-blocking flock on DIR/.iqv-tune.lock (released on exit)."""
+    key = out_dir.resolve()
+    if key in _CLAIMS:
+        return
+    fd = os.open(out_dir / ".iqv-tune.lock", os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        raise ValueError(f"--out {out_dir}: another iqv-tune is working in this directory") from None
+    _CLAIMS[key] = fd
+
+
+def _repair_journal(journal: Path) -> None:
+    """Drop a last line cut short by a kill (an operation that never completed), so appends stay valid."""
+    if not journal.is_file() or journal.stat().st_size == 0:
+        return
+    with open(journal, "rb+") as f:
+        data = f.read()
+        if data.endswith(b"\n"):
+            return
+        f.truncate(data.rfind(b"\n") + 1)
+
+
+def _storage(out_dir: Path) -> Any:
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
 
+    journal = out_dir / STUDY_FILE
+    return JournalStorage(JournalFileBackend(str(journal), lock_obj=_FlockLock(out_dir / (STUDY_FILE + ".flock"))))
+
+
+def open_study(spec: TuningSpec, out_dir: Path, resume: bool) -> Any:
+    """The study in DIR/study.journal: new, or (with resume) the one there for the same tuning file."""
+    import optuna
+
     out_dir.mkdir(parents=True, exist_ok=True)
+    _claim(out_dir)
     saved = out_dir / "tuning.yaml"
     journal = out_dir / STUDY_FILE
     if journal.exists() and journal.stat().st_size > 0:
@@ -553,11 +611,11 @@ def open_study(spec: TuningSpec, out_dir: Path, resume: bool) -> Any:
             raise ValueError(f"--out {out_dir}: holds a study already; pass --resume to continue it, or choose another --out")
         if saved.is_file() and saved.read_text(encoding="utf-8") != spec.text:
             raise ValueError(f"--out {out_dir}: holds the study of a different tuning file; choose another --out")
+        _repair_journal(journal)
     saved.write_text(spec.text, encoding="utf-8")
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    storage = JournalStorage(JournalFileBackend(str(journal)))
     return optuna.create_study(
-        study_name=spec.name, storage=storage, direction="minimize", load_if_exists=True,
+        study_name=spec.name, storage=_storage(out_dir), direction="minimize", load_if_exists=True,
         sampler=make_sampler(spec.sampler, trial_seed(spec.seed, 0)),
     )
 
@@ -665,12 +723,9 @@ def optimise(
 
 def load_study(out_dir: Path, name: str) -> Any:
     import optuna
-    from optuna.storages import JournalStorage
-    from optuna.storages.journal import JournalFileBackend
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    storage = JournalStorage(JournalFileBackend(str(out_dir / STUDY_FILE)))
-    return optuna.load_study(study_name=name, storage=storage)
+    return optuna.load_study(study_name=name, storage=_storage(out_dir))
 
 
 # --------------------------------------------------------------------------- the gains file
