@@ -242,3 +242,23 @@ def test_cmaes_study_is_reproducible(tmp_path: Path) -> None:
     a, b = trial_table(tmp_path / "a"), trial_table(tmp_path / "b")
     assert a == b and len(a) == 6
     assert len({json.dumps(p, sort_keys=True) for _, p, _ in a}) == 6
+
+
+@pytest.mark.parametrize("trial, after_params", [(4, 1), (0, 2)])
+def test_resume_after_a_kill_inside_an_ask(tmp_path: Path, trial: int, after_params: int) -> None:
+    """A journal cut between the parameter writes of an ask (trial 0 is the enqueued paper's gains)."""
+    import shutil
+
+    spec = tuning.load_tuning(write_tuning(tmp_path, search={**TUNING["search"], "trials": 8}))
+    with tuning.Evaluator(workers=0) as ev:
+        tuning.optimise(spec, tmp_path / "straight", ev)
+    lines = (tmp_path / "straight" / tuning.STUDY_FILE).read_text().splitlines(keepends=True)
+    params = [k for k, line in enumerate(lines) if json.loads(line).get("trial_id") == trial
+              and json.loads(line)["op_code"] == 5]
+    cut = tmp_path / "cut"
+    cut.mkdir()
+    shutil.copy(tmp_path / "straight" / "tuning.yaml", cut / "tuning.yaml")
+    (cut / tuning.STUDY_FILE).write_text("".join(lines[: params[after_params - 1] + 1]))
+    with tuning.Evaluator(workers=0) as ev:
+        tuning.optimise(spec, cut, ev, resume=True)
+    assert trial_table(cut) == trial_table(tmp_path / "straight")

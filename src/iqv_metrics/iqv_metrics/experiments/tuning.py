@@ -579,15 +579,44 @@ def _claim(out_dir: Path) -> None:
     _CLAIMS[key] = fd
 
 
-def _repair_journal(journal: Path) -> None:
-    """Drop a last line cut short by a kill (an operation that never completed), so appends stay valid."""
+def _repair_journal(journal: Path, n_params: int) -> None:
+    """Undo what a kill left half-written, so that the resumed study is the uninterrupted one.
+
+    Two cases, both at the end of the journal (one writer, asks are sequential): a last line cut
+    short (an operation that never completed), and an ask cut between its parameter writes (a
+    running trial with fewer than ``n_params`` parameters). The ask is dropped whole, so it is asked
+    again, with the same seed and history, and draws the same parameters.
+    """
     if not journal.is_file() or journal.stat().st_size == 0:
         return
     with open(journal, "rb+") as f:
         data = f.read()
-        if data.endswith(b"\n"):
+        if not data.endswith(b"\n"):
+            data = data[: data.rfind(b"\n") + 1]
+            f.seek(0)
+            f.truncate(len(data))
+        lines = data.splitlines(keepends=True)
+        ops = [json.loads(line) for line in lines]
+        created = [k for k, op in enumerate(ops) if op["op_code"] == 4]  # trial id = creation order
+        if not created:
             return
-        f.truncate(data.rfind(b"\n") + 1)
+        last = len(created) - 1
+        ask_start, state, params = created[last], ops[created[last]].get("state", 0), 0
+        for k, op in enumerate(ops):
+            if op.get("trial_id") != last:
+                continue
+            if op["op_code"] == 6:
+                state = op["state"]
+                if state == 0:  # an enqueued trial's ask starts here
+                    ask_start, params = k, 0
+            elif op["op_code"] == 5:
+                params += 1
+        if state != 0 or params >= n_params:
+            return
+        if any(op.get("trial_id", last) != last for op in ops[ask_start + 1:]):
+            raise ValueError(f"{journal}: an unfinished trial is not the last operation; cannot resume this study")
+        f.seek(0)
+        f.truncate(sum(len(line) for line in lines[:ask_start]))
 
 
 def _storage(out_dir: Path) -> Any:
@@ -611,7 +640,7 @@ def open_study(spec: TuningSpec, out_dir: Path, resume: bool) -> Any:
             raise ValueError(f"--out {out_dir}: holds a study already; pass --resume to continue it, or choose another --out")
         if saved.is_file() and saved.read_text(encoding="utf-8") != spec.text:
             raise ValueError(f"--out {out_dir}: holds the study of a different tuning file; choose another --out")
-        _repair_journal(journal)
+        _repair_journal(journal, len(spec.space))
     saved.write_text(spec.text, encoding="utf-8")
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     return optuna.create_study(
