@@ -1,5 +1,6 @@
 """iqv-tune: seeded reproducibility (serial and real Dask), resume after SIGKILL, the gains file in
 iqv-offline and in controller_node's own parameter declaration, bad tuning files, diverging trials."""
+
 from __future__ import annotations
 
 import json
@@ -10,6 +11,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 import yaml
@@ -21,7 +23,7 @@ from iqv_metrics.experiments.scenario import load_scenario
 ROOT = Path(__file__).resolve().parents[1]
 SRC_PATHS = [str(ROOT / "src" / p) for p in ("iqv_vessel_sim", "iqv_trajectory", "iqv_controller", "iqv_metrics")]
 
-CAMPAIGN = {
+CAMPAIGN: dict[str, Any] = {
     "name": "tiny_conditions",
     "base": "kambara_cycloid_var.yaml",
     "set": {"duration": 12.0},
@@ -32,10 +34,14 @@ CAMPAIGN = {
         "start_pose": {"box": {"x": [-1.0, 1.0], "y": [-1.0, 1.0], "psi": [-0.3, 0.3]}},
     },
 }
-TUNING = {
+TUNING: dict[str, Any] = {
     "name": "tiny",
     "controller": {"type": "iqv", "W": 0.2},
-    "gains": {"k_x": {"low": 5.0, "high": 50.0, "log": True}, "k_psi": [0.5, 3.0], "beta_1": {"low": 0.05, "high": 2.0, "log": True}},
+    "gains": {
+        "k_x": {"low": 5.0, "high": 50.0, "log": True},
+        "k_psi": [0.5, 3.0],
+        "beta_1": {"low": 0.05, "high": 2.0, "log": True},
+    },
     "fixed": {"gamma": 10.0},
     "train": "tiny_conditions.yaml",
     "heldout": {"campaign": "tiny_conditions.yaml", "seed": 12, "runs": 2},
@@ -101,7 +107,7 @@ def test_resume_after_sigkill_continues_without_repeating(tmp_path: Path) -> Non
     try:
         deadline = time.monotonic() + 60.0
         while _count_complete(out / tuning.STUDY_FILE) < 3:
-            assert proc.poll() is None, proc.stderr.read().decode()
+            assert proc.poll() is None, proc.stderr.read().decode() if proc.stderr else ""
             assert time.monotonic() < deadline, "no trials completed"
             time.sleep(0.02)
         proc.send_signal(signal.SIGKILL)
@@ -138,11 +144,15 @@ def test_gains_file_round_trips_into_offline_and_the_controller_node(tmp_path: P
     assert (out / "report.md").is_file() and (out / "plots" / "objective_history.png").is_file()
 
     # 1. the gains line, exactly as the file's sed one-liner extracts it, as a scenario's controller.gains
-    line = re.search(r"^ *gains: (.*)$", text, re.M).group(1)
+    found = re.search(r"^ *gains: (.*)$", text, re.M)
+    assert found is not None, text
+    line = found.group(1)
     scenario = tmp_path / "tiny_linear.yaml"
     capsys.readouterr()
-    assert offline_cli.main([str(scenario), "--set", "controller.type=iqv", "--set", f"controller.gains={line}",
-                             "--json"]) == 0
+    assert (
+        offline_cli.main([str(scenario), "--set", "controller.type=iqv", "--set", f"controller.gains={line}", "--json"])
+        == 0
+    )
     offline = json.loads(capsys.readouterr().out)
     reference = run(load_scenario(scenario, [f"controller.gains={json.dumps(tuned)}"]))
     assert offline["RMS_e"] == reference.metrics["RMS_e"]
@@ -152,6 +162,7 @@ def test_gains_file_round_trips_into_offline_and_the_controller_node(tmp_path: P
 
     # 2. the whole file as controller_node's params file, through the node's own parameter declarations
     import rclpy
+
     from iqv_controller.controller_node import ControllerNode
     from iqv_controller.factory import controller_from_config
     from iqv_controller.iqv import IqvGains
@@ -166,7 +177,9 @@ def test_gains_file_round_trips_into_offline_and_the_controller_node(tmp_path: P
             assert node.get_parameter("sample_period").value == 0.03
             assert node.get_parameter("vessel_file").value == "kambara.yaml"
             assert {k: node.get_parameter(f"gains.{k}").value for k in tuned} == tuned
-            built = controller_from_config(node.vessel, {"type": node.controller_type, "W": node.W, "gains": node.gains})
+            built = controller_from_config(
+                node.vessel, {"type": node.controller_type, "W": node.W, "gains": node.gains}
+            )
             assert built.gains == IqvGains(**tuned)
         finally:
             node.destroy_node()
@@ -199,8 +212,12 @@ def test_bad_tuning_file_is_exit_2_naming_the_field(tmp_path: Path, capsys, chan
 
 def test_diverging_trial_scores_the_penalty(tmp_path: Path) -> None:
     # k_x in [500, 2000] 1/s with dt = 0.03 s: the sampled loop blows up in the first second
-    path = write_tuning(tmp_path, gains={"k_x": {"low": 500.0, "high": 2000.0, "log": True}},
-                        objective={"diverged_penalty": 7.5}, search={**TUNING["search"], "trials": 3})
+    path = write_tuning(
+        tmp_path,
+        gains={"k_x": {"low": 500.0, "high": 2000.0, "log": True}},
+        objective={"diverged_penalty": 7.5},
+        search={**TUNING["search"], "trials": 3},
+    )
     spec = tuning.load_tuning(path)
     with tuning.Evaluator(workers=0) as ev:
         result = tuning.optimise(spec, tmp_path / "o", ev)
@@ -219,13 +236,17 @@ def test_diverging_trial_scores_the_penalty(tmp_path: Path) -> None:
 
 def test_cl_gains_outside_routh_hurwitz_cost_the_penalty(tmp_path: Path) -> None:
     cl = {"k_vx": 20.0, "k_vy": 20.0, "k_px": 2.5, "k_py": 2.5, "k_Ix": 0.1, "k_Iy": 0.1, "hand_offset": 1.2}
-    path = write_tuning(tmp_path, controller={"type": "cl", "W": 0.2},
-                        gains={"k_Ix": {"low": 0.01, "high": 100.0, "log": True}}, fixed={k: v for k, v in cl.items() if k != "k_Ix"},
-                        baseline=cl)
+    path = write_tuning(
+        tmp_path,
+        controller={"type": "cl", "W": 0.2},
+        gains={"k_Ix": {"low": 0.01, "high": 100.0, "log": True}},
+        fixed={k: v for k, v in cl.items() if k != "k_Ix"},
+        baseline=cl,
+    )
     spec = tuning.load_tuning(path)
     rs = tuning.run_set(spec.train)
     recs = tuning.evaluate_runs(rs, spec.controller_block({**cl, "k_Ix": 80.0}), [0, 1], spec.objective)
-    assert all(r.cost == spec.objective.diverged_penalty and "Routh-Hurwitz" in r.rejected for r in recs)
+    assert all(r.cost == spec.objective.diverged_penalty and "Routh-Hurwitz" in (r.rejected or "") for r in recs)
 
 
 def test_robust_percentile_objective(tmp_path: Path) -> None:
@@ -253,8 +274,11 @@ def test_resume_after_a_kill_inside_an_ask(tmp_path: Path, trial: int, after_par
     with tuning.Evaluator(workers=0) as ev:
         tuning.optimise(spec, tmp_path / "straight", ev)
     lines = (tmp_path / "straight" / tuning.STUDY_FILE).read_text().splitlines(keepends=True)
-    params = [k for k, line in enumerate(lines) if json.loads(line).get("trial_id") == trial
-              and json.loads(line)["op_code"] == 5]
+    params = [
+        k
+        for k, line in enumerate(lines)
+        if json.loads(line).get("trial_id") == trial and json.loads(line)["op_code"] == 5
+    ]
     cut = tmp_path / "cut"
     cut.mkdir()
     shutil.copy(tmp_path / "straight" / "tuning.yaml", cut / "tuning.yaml")

@@ -518,30 +518,35 @@ def tuning_figures() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         with tn.Evaluator(0) as ev:
             serial = tn.optimise(spec, Path(tmp) / "serial", ev, trials=2 * spec.batch)
-        print(f"  in-process: {serial.ran} trials in {serial.seconds:.1f} s -> {serial.ran / serial.seconds:.3f} trials/s"
-              f" ({serial.ran * steps / serial.seconds:,.0f} vessel-steps/s)")
+        print(f"  in-process: {serial.ran} trials in {serial.seconds:.1f} s -> {serial.ran / serial.seconds:.3f}"
+              f" trials/s ({serial.ran * steps / serial.seconds:,.0f} vessel-steps/s)")
         stamps: dict[int, float] = {}
         with tn.Evaluator(2) as ev:
             t0 = time.perf_counter()
             first = tn.optimise(spec, Path(tmp) / "dask", ev, trials=serial.ran,
                                 on_batch=lambda b: stamps.__setitem__(b, time.perf_counter() - t0))
-            print(f"  2 Dask workers, the same {first.ran} trials: {first.seconds:.1f} s -> {first.ran / first.seconds:.3f}"
-                  f" trials/s, speed-up {serial.seconds / first.seconds:.2f}x over in-process")
+            print(f"  2 Dask workers, the same {first.ran} trials: {first.seconds:.1f} s"
+                  f" -> {first.ran / first.seconds:.3f} trials/s, speed-up {serial.seconds / first.seconds:.2f}x")
             n0 = len(stamps)
             full = tn.optimise(spec, Path(tmp) / "dask", ev, resume=True,
                                on_batch=lambda b: stamps.__setitem__(n0 + b, time.perf_counter() - t0))
             total = first.seconds + full.seconds
-            print(f"  2 Dask workers, the whole study: {full.trials} trials in {total:.1f} s -> {full.trials / total:.3f}"
-                  f" trials/s ({full.trials * steps / total:,.0f} vessel-steps/s; trials whose runs diverge are shorter)")
+            print(f"  2 Dask workers, the whole study: {full.trials} trials in {total:.1f} s"
+                  f" -> {full.trials / total:.3f} trials/s ({full.trials * steps / total:,.0f} vessel-steps/s;"
+                  " trials whose runs diverge are shorter)")
             study = tn.load_study(Path(tmp) / "dask", spec.name)
-            paper = spec.objective.aggregate([r["cost"] for r in tn.evaluate_heldout(spec, ev, {"p": spec.baseline})["p"]])
+
+            def heldout_objective(gains: dict[str, float]) -> float:
+                records = tn.evaluate_heldout(spec, ev, {"g": gains})["g"]
+                return spec.objective.aggregate([r["cost"] for r in records])
+
+            paper = heldout_objective(spec.baseline)
             best, found = float("inf"), None
             for trial in tn.iter_trials(study):  # each new incumbent, in the order the search found it
                 if trial.value >= best:
                     continue
                 best = trial.value
-                gains = spec.gains_of(trial.params)
-                held = spec.objective.aggregate([r["cost"] for r in tn.evaluate_heldout(spec, ev, {"t": gains})["t"]])
+                held = heldout_objective(spec.gains_of(trial.params))
                 if held <= 0.9 * paper:
                     found = (trial.number, held)
                     break

@@ -27,6 +27,7 @@ give the same trials, bit for bit, and a study killed at any point and
 continued with ``--resume`` ends with the same trials as an uninterrupted one
 (the trials of an interrupted batch are finished, never asked again).
 """
+
 from __future__ import annotations
 
 import copy
@@ -37,32 +38,32 @@ import math
 import os
 import time
 import warnings
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterator, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import yaml
 
-from iqv_controller.cl import CL_GAIN_KEYS
-from iqv_controller.factory import CONTROLLER_TYPES, controller_from_config
-from iqv_controller.iqv import NONNEGATIVE_GAINS, POSITIVE_GAINS
+from iqv_controller.factory import CONTROLLER_OPTIONS as FACTORY_OPTIONS
+from iqv_controller.factory import CONTROLLER_TYPES, IQV_ONLY_OPTIONS, controller_from_config, gains_block
+from iqv_metrics.experiments.campaign import Campaign, load_campaign
+from iqv_metrics.experiments.engine import run
+from iqv_metrics.experiments.scenario import Scenario, scenario_from_dict
 from iqv_vessel_sim.config_paths import config_dir, resolve_config_file
 from iqv_vessel_sim.model import load_vessel
 from iqv_vessel_sim.validation import check_keys, load_yaml_mapping, require_choice, require_number
 
-from iqv_metrics.experiments.campaign import Campaign, load_campaign
-from iqv_metrics.experiments.engine import run
-from iqv_metrics.experiments.scenario import Scenario, scenario_from_dict
-
 TOP_KEYS_REQUIRED = ("name", "controller", "gains", "train", "heldout")
 TOP_KEYS_OPTIONAL = ("description", "fixed", "baseline", "objective", "search", "scenarios")
 #: Gains a tuning may search or fix, per controller type (gamma_mode/delta_* stay at their defaults unless fixed).
-TUNABLE_GAINS = {"iqv": POSITIVE_GAINS + NONNEGATIVE_GAINS, "cl": CL_GAIN_KEYS}
+GAIN_BLOCKS = {kind: gains_block(kind) for kind in CONTROLLER_TYPES}
+TUNABLE_GAINS = {kind: tuple(f.name for f in block.fields if f.kind == "number") for kind, block in GAIN_BLOCKS.items()}
 #: Keys of the controller block besides type and gains that a tuning may set.
 CONTROLLER_OPTIONS = {
-    "iqv": ("W", "anti_windup", "sampled_order", "integral_init", "measured_velocity"),
-    "cl": ("W", "anti_windup", "measured_velocity"),
+    "iqv": tuple(f.name for f in FACTORY_OPTIONS.fields if f.name != "type"),
+    "cl": tuple(f.name for f in FACTORY_OPTIONS.fields if f.name != "type" and f.name not in IQV_ONLY_OPTIONS),
 }
 SAMPLERS = ("tpe", "cmaes")
 #: The paper's eight scenarios (Tables 2/3).
@@ -125,7 +126,11 @@ class RunSet:
         ctype = require_choice(cfg.get("type", "iqv"), f"{where}.type", CONTROLLER_TYPES)
         W = require_number(cfg.get("W", 0.2), f"{where}.W", minimum=0.0, maximum=0.95)
         scenario = dataclasses.replace(
-            base, controller_type=ctype, W=W, controller_cfg=cfg, raw={**base.raw, "controller": cfg},
+            base,
+            controller_type=ctype,
+            W=W,
+            controller_cfg=cfg,
+            raw={**base.raw, "controller": cfg},
         )
         controller_from_config(scenario.design_vessel, cfg, where)  # the factory's own validation
         return scenario
@@ -206,7 +211,9 @@ def _check_gain_names(names: Sequence[str], ctype: str, where: str) -> None:
     allowed = TUNABLE_GAINS[ctype]
     for n in names:
         if n not in allowed:
-            raise ValueError(f"{where}.{n}: unknown gain of the {ctype} controller; expected one of {', '.join(allowed)}")
+            raise ValueError(
+                f"{where}.{n}: unknown gain of the {ctype} controller; expected one of {', '.join(allowed)}"
+            )
 
 
 def _float_gains(cfg: Any, where: str) -> dict[str, float]:
@@ -238,7 +245,9 @@ def _campaign_ref(cfg: Any, where: str, tuning_dir: Path) -> tuple[Campaign, dic
         if key in cfg:
             v = cfg[key]
             if isinstance(v, bool) or not isinstance(v, int) or v < (0 if key == "seed" else 1):
-                raise ValueError(f"{where}.{key}: expected a {'non-negative' if key == 'seed' else 'positive'} integer, got {v!r}")
+                raise ValueError(
+                    f"{where}.{key}: expected a {'non-negative' if key == 'seed' else 'positive'} integer, got {v!r}"
+                )
             changes[key] = v
     if changes:
         campaign = dataclasses.replace(campaign, **changes)
@@ -253,8 +262,11 @@ def _objective(cfg: Any, where: str) -> Objective:
         return Objective()
     if not isinstance(cfg, Mapping):
         raise ValueError(f"{where}: expected a mapping")
-    check_keys(cfg, optional=("statistic", "percentile", "rms_weight", "miac_weight", "above_limit_weight",
-                              "diverged_penalty"), where=where)
+    check_keys(
+        cfg,
+        optional=("statistic", "percentile", "rms_weight", "miac_weight", "above_limit_weight", "diverged_penalty"),
+        where=where,
+    )
     stat = require_choice(cfg.get("statistic", "mean"), f"{where}.statistic", ("mean", "percentile"))
     pct = None
     if stat == "percentile":
@@ -265,10 +277,12 @@ def _objective(cfg: Any, where: str) -> Objective:
     return Objective(
         rms_weight=require_number(cfg.get("rms_weight", d.rms_weight), f"{where}.rms_weight", minimum=0.0),
         miac_weight=require_number(cfg.get("miac_weight", d.miac_weight), f"{where}.miac_weight", minimum=0.0),
-        above_limit_weight=require_number(cfg.get("above_limit_weight", d.above_limit_weight),
-                                          f"{where}.above_limit_weight", minimum=0.0),
-        diverged_penalty=require_number(cfg.get("diverged_penalty", d.diverged_penalty), f"{where}.diverged_penalty",
-                                        minimum=0.0, exclusive=True),
+        above_limit_weight=require_number(
+            cfg.get("above_limit_weight", d.above_limit_weight), f"{where}.above_limit_weight", minimum=0.0
+        ),
+        diverged_penalty=require_number(
+            cfg.get("diverged_penalty", d.diverged_penalty), f"{where}.diverged_penalty", minimum=0.0, exclusive=True
+        ),
         percentile=pct,
     )
 
@@ -297,7 +311,7 @@ def load_tuning(path: str | Path) -> TuningSpec:
         raise ValueError(f"{where}.gains: expected a non-empty mapping of gain: {{low, high, log}}")
     _check_gain_names(list(gcfg), ctype, f"{where}.gains")
     space = tuple(
-        _gain_range(str(k), v, f"{where}.gains.{k}", positive=ctype == "cl" or k in POSITIVE_GAINS)
+        _gain_range(str(k), v, f"{where}.gains.{k}", positive=GAIN_BLOCKS[ctype][str(k)].exclusive_minimum)
         for k, v in gcfg.items()
     )
     fixed = _float_gains(data.get("fixed") or {}, f"{where}.fixed")
@@ -314,8 +328,10 @@ def load_tuning(path: str | Path) -> TuningSpec:
     train_base = train.base_of(0)[0]
     vessels = {_vessel_name(b) for b, _ in train.bases.values()} | {_vessel_name(b) for b, _ in heldout.bases.values()}
     if len(vessels) != 1:
-        raise ValueError(f"{where}.train: the campaigns' base scenarios name several vessels ({', '.join(sorted(vessels))});"
-                         " a tuning is for one vessel")
+        raise ValueError(
+            f"{where}.train: the campaigns' base scenarios name several vessels ({', '.join(sorted(vessels))});"
+            " a tuning is for one vessel"
+        )
     base_ctrl = train_base.get("controller") or {}
     if "baseline" in data:
         baseline = _float_gains(data["baseline"], f"{where}.baseline")
@@ -354,17 +370,30 @@ def load_tuning(path: str | Path) -> TuningSpec:
     else:
         raise ValueError(f"{where}.scenarios: expected a list of scenario files")
     scenarios = []
-    for k, s in enumerate(names):
+    for position, scenario_name in enumerate(names):
         try:
-            scenarios.append(resolve_config_file(s, "scenarios", p.parent))
+            scenarios.append(resolve_config_file(scenario_name, "scenarios", p.parent))
         except ValueError as exc:
-            raise ValueError(f"{where}.scenarios[{k}]: {exc}") from None
+            raise ValueError(f"{where}.scenarios[{position}]: {exc}") from None
 
     spec = TuningSpec(
-        name=name, path=p, text=p.read_text(encoding="utf-8"), description=str(data.get("description", "")),
-        controller_type=ctype, options=options, space=space, fixed=fixed, baseline=baseline, train=train,
-        heldout=heldout, objective=_objective(data.get("objective"), f"{where}.objective"), sampler=sampler,
-        seed=ints["seed"], trials=ints["trials"], batch=ints["batch"], start_from_baseline=start,
+        name=name,
+        path=p,
+        text=p.read_text(encoding="utf-8"),
+        description=str(data.get("description", "")),
+        controller_type=ctype,
+        options=options,
+        space=space,
+        fixed=fixed,
+        baseline=baseline,
+        train=train,
+        heldout=heldout,
+        objective=_objective(data.get("objective"), f"{where}.objective"),
+        sampler=sampler,
+        seed=ints["seed"],
+        trials=ints["trials"],
+        batch=ints["batch"],
+        start_from_baseline=start,
         scenarios=tuple(scenarios),
     )
     # the controller block must build with the baseline and with the centre of every range
@@ -400,8 +429,13 @@ class RunRecord:
     metrics: dict[str, float] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:
-        return {"index": self.index, "cost": self.cost, "diverged": self.diverged, "rejected": self.rejected,
-                **self.metrics}
+        return {
+            "index": self.index,
+            "cost": self.cost,
+            "diverged": self.diverged,
+            "rejected": self.rejected,
+            **self.metrics,
+        }
 
 
 def run_cost(result: Any, objective: Objective) -> tuple[float, dict[str, float]]:
@@ -444,7 +478,7 @@ def evaluate_runs(
 def _chunks(n: int, parts: int) -> list[list[int]]:
     parts = max(1, min(parts, n))
     bounds = np.linspace(0, n, parts + 1).round().astype(int)
-    return [list(range(a, b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+    return [list(range(a, b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
 
 
 class Evaluator:
@@ -459,9 +493,9 @@ class Evaluator:
         self.scheduler = scheduler
         self._cluster: Any = None
         self._client: Any = None
-        self._shared: dict[str, Any] = {}
+        self._shared: dict[int, Any] = {}
 
-    def __enter__(self) -> "Evaluator":
+    def __enter__(self) -> Evaluator:
         if self.scheduler is None and self.workers == 0:
             return self
         from distributed import Client, LocalCluster
@@ -470,7 +504,10 @@ class Evaluator:
             with warnings.catch_warnings():  # another cluster on this machine holds the default HTTP port
                 warnings.filterwarnings("ignore", message="Port .* is already in use")
                 self._cluster = LocalCluster(
-                    n_workers=self.workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                    n_workers=self.workers,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
                     silence_logs=40,  # logging.ERROR
                 )
             self._client = Client(self._cluster)
@@ -613,7 +650,7 @@ def _repair_journal(journal: Path, n_params: int) -> None:
                 params += 1
         if state != 0 or params >= n_params:
             return
-        if any(op.get("trial_id", last) != last for op in ops[ask_start + 1:]):
+        if any(op.get("trial_id", last) != last for op in ops[ask_start + 1 :]):
             raise ValueError(f"{journal}: an unfinished trial is not the last operation; cannot resume this study")
         f.seek(0)
         f.truncate(sum(len(line) for line in lines[:ask_start]))
@@ -624,7 +661,8 @@ def _storage(out_dir: Path) -> Any:
     from optuna.storages.journal import JournalFileBackend
 
     journal = out_dir / STUDY_FILE
-    return JournalStorage(JournalFileBackend(str(journal), lock_obj=_FlockLock(out_dir / (STUDY_FILE + ".flock"))))
+    lock = _FlockLock(out_dir / (STUDY_FILE + ".flock"))
+    return JournalStorage(JournalFileBackend(str(journal), lock_obj=lock))  # type: ignore[arg-type]  # duck-typed
 
 
 def open_study(spec: TuningSpec, out_dir: Path, resume: bool) -> Any:
@@ -637,14 +675,19 @@ def open_study(spec: TuningSpec, out_dir: Path, resume: bool) -> Any:
     journal = out_dir / STUDY_FILE
     if journal.exists() and journal.stat().st_size > 0:
         if not resume:
-            raise ValueError(f"--out {out_dir}: holds a study already; pass --resume to continue it, or choose another --out")
+            raise ValueError(
+                f"--out {out_dir}: holds a study already; pass --resume to continue it, or choose another --out"
+            )
         if saved.is_file() and saved.read_text(encoding="utf-8") != spec.text:
             raise ValueError(f"--out {out_dir}: holds the study of a different tuning file; choose another --out")
         _repair_journal(journal, len(spec.space))
     saved.write_text(spec.text, encoding="utf-8")
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     return optuna.create_study(
-        study_name=spec.name, storage=_storage(out_dir), direction="minimize", load_if_exists=True,
+        study_name=spec.name,
+        storage=_storage(out_dir),
+        direction="minimize",
+        load_if_exists=True,
         sampler=make_sampler(spec.sampler, trial_seed(spec.seed, 0)),
     )
 
@@ -679,7 +722,7 @@ def _tell(study: Any, spec: TuningSpec, trial: Any, records: list[RunRecord]) ->
 
 
 def _progress(total: int, initial: int) -> Any:
-    from tqdm import tqdm
+    from tqdm import tqdm  # type: ignore[import-untyped]
 
     # disable=None: quiet when stderr is not a terminal
     return tqdm(total=total, initial=initial, unit="trial", disable=None, dynamic_ncols=True, smoothing=0.1)
@@ -695,7 +738,11 @@ class StudyRun:
 
 
 def optimise(
-    spec: TuningSpec, out_dir: Path, evaluator: Evaluator, trials: int | None = None, resume: bool = False,
+    spec: TuningSpec,
+    out_dir: Path,
+    evaluator: Evaluator,
+    trials: int | None = None,
+    resume: bool = False,
     on_batch: Callable[[int], None] | None = None,
 ) -> StudyRun:
     """Run the study to ``trials`` complete trials (the module docstring gives the batch rule)."""
@@ -731,7 +778,7 @@ def optimise(
                 break
             blocks = [spec.controller_block(spec.gains_of(t.params)) for t in asked]
             results = evaluator.evaluate(train, blocks, spec.objective)
-            for trial, records in sorted(zip(asked, results), key=lambda tr: tr[0].number):
+            for trial, records in sorted(zip(asked, results, strict=True), key=lambda tr: tr[0].number):
                 value = _tell(study, spec, trial, records)
                 best = min(best, value)
                 ran += 1
@@ -744,8 +791,10 @@ def optimise(
         progress.close()
     best_trial = study.best_trial
     return StudyRun(
-        trials=sum(t.state == TrialState.COMPLETE for t in study.get_trials(deepcopy=False)), ran=ran,
-        seconds=time.perf_counter() - start, best_value=float(best_trial.value),
+        trials=sum(t.state == TrialState.COMPLETE for t in study.get_trials(deepcopy=False)),
+        ran=ran,
+        seconds=time.perf_counter() - start,
+        best_value=float(best_trial.value),
         best_gains=spec.gains_of(best_trial.params),
     )
 
@@ -760,7 +809,7 @@ def load_study(out_dir: Path, name: str) -> Any:
 # --------------------------------------------------------------------------- the gains file
 NODE_NAME = "iqv_controller"
 #: Controller-block keys that are controller_node parameters of the same name.
-NODE_OPTION_PARAMS = ("W", "anti_windup", "sampled_order", "integral_init", "measured_velocity")
+NODE_OPTION_PARAMS = ("W", "anti_windup", "sampled_order", "integral_init", "measured_velocity", "error_rotation")
 
 
 def _flow(gains: Mapping[str, float]) -> str:
@@ -771,7 +820,10 @@ def gains_file_text(spec: TuningSpec, gains: Mapping[str, float], header: Sequen
     """DIR/gains.yaml: the controller node's params file, whose gains line is a scenario's controller.gains."""
     base = spec.base
     vessel = base["vessel"] if isinstance(base["vessel"], dict) else {"file": base["vessel"]}
-    params: list[tuple[str, Any]] = [("vessel_file", Path(str(vessel["file"])).name), ("controller_type", spec.controller_type)]
+    params: list[tuple[str, Any]] = [
+        ("vessel_file", Path(str(vessel["file"])).name),
+        ("controller_type", spec.controller_type),
+    ]
     for key in NODE_OPTION_PARAMS:
         if key in spec.options:
             params.append((key, spec.options[key]))
@@ -785,13 +837,16 @@ def gains_file_text(spec: TuningSpec, gains: Mapping[str, float], header: Sequen
         "# As the controller node's parameters:",
         "#   controller_node --ros-args --params-file gains.yaml",
         "# As a scenario's controller.gains: the gains line below, e.g.",
-        "#   iqv-offline SCENARIO.yaml --set controller.type=" + spec.controller_type
+        "#   iqv-offline SCENARIO.yaml --set controller.type="
+        + spec.controller_type
         + " --set \"controller.gains=$(sed -n 's/^ *gains: //p' gains.yaml)\"",
         f"{NODE_NAME}:",
         "  ros__parameters:",
     ]
     for key, value in params:
-        lines.append(f"    {key}: {yaml.safe_dump(value, default_flow_style=True).strip().removesuffix(chr(10) + '...').strip()}")
+        lines.append(
+            f"    {key}: {yaml.safe_dump(value, default_flow_style=True).strip().removesuffix(chr(10) + '...').strip()}"
+        )
     lines.append(f"    gains: {_flow(gains)}")
     return "\n".join(lines) + "\n"
 
@@ -803,16 +858,20 @@ def read_gains_file(path: str | Path) -> tuple[str, dict[str, float]]:
         params = data[NODE_NAME]["ros__parameters"]
         return str(params["controller_type"]), {str(k): float(v) for k, v in params["gains"].items()}
     except (KeyError, TypeError) as exc:
-        raise ValueError(f"{path}: expected {NODE_NAME}.ros__parameters with controller_type and gains ({exc})") from None
+        raise ValueError(
+            f"{path}: expected {NODE_NAME}.ros__parameters with controller_type and gains ({exc})"
+        ) from None
 
 
 # --------------------------------------------------------------------------- after the search
-def evaluate_heldout(spec: TuningSpec, evaluator: Evaluator, gains: Mapping[str, Mapping[str, float]]) -> dict[str, list[dict[str, Any]]]:
+def evaluate_heldout(
+    spec: TuningSpec, evaluator: Evaluator, gains: Mapping[str, Mapping[str, float]]
+) -> dict[str, list[dict[str, Any]]]:
     """Per-run records of each named gain set on the held-out campaign (paired: the same runs)."""
     held = run_set(spec.heldout)
     names = list(gains)
     results = evaluator.evaluate(held, [spec.controller_block(gains[n]) for n in names], spec.objective)
-    return {n: [r.as_dict() for r in recs] for n, recs in zip(names, results)}
+    return {n: [r.as_dict() for r in recs] for n, recs in zip(names, results, strict=True)}
 
 
 def evaluate_scenarios(spec: TuningSpec, gains: Mapping[str, Mapping[str, float]]) -> list[dict[str, Any]]:
@@ -824,8 +883,12 @@ def evaluate_scenarios(spec: TuningSpec, gains: Mapping[str, Mapping[str, float]
         data, base_dir = load_scenario_dict(path)
         options = {k: v for k, v in spec.options.items() if k != "W"}
         for label, g in gains.items():
-            ctrl = {"type": spec.controller_type, "W": data["controller"].get("W", spec.options.get("W", 0.2)),
-                    **options, "gains": dict(g)}
+            ctrl = {
+                "type": spec.controller_type,
+                "W": data["controller"].get("W", spec.options.get("W", 0.2)),
+                **options,
+                "gains": dict(g),
+            }
             rs = RunSet(path.stem, (scenario_from_dict(data, base_dir, where=path.name),))
             rec = evaluate_runs(rs, ctrl, [0], spec.objective)[0]
             rows.append({"scenario": path.stem, "gains": label, **rec.as_dict()})

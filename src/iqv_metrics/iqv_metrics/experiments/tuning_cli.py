@@ -11,6 +11,7 @@ DIR/report.md with DIR/plots/*.png. See docs/tuning-command.md.
 Exit status: 0 on success, 2 on a bad tuning file or option (the message
 names the field).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -27,8 +28,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="iqv-tune", description="Tune controller gains with Optuna over a campaign.")
     p.add_argument("tuning", nargs="?", help="tuning YAML (a path, or a name in config/tuning)")
     p.add_argument("--trials", type=int, help="complete trials to reach (default: the file's search.trials)")
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                   help="worker processes of the local Dask cluster (0: in this process); default: cores")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="worker processes of the local Dask cluster (0: in this process); default: cores",
+    )
     p.add_argument("--scheduler", help="address of an existing Dask scheduler, e.g. tcp://10.0.0.5:8786")
     p.add_argument("--out", help="output directory (default out/tuning/<name>); with --compare, the Markdown file")
     p.add_argument("--resume", action="store_true", help="continue the study in DIR")
@@ -43,12 +48,22 @@ def _command(args: argparse.Namespace, out: Path) -> str:
     return " ".join(parts)
 
 
-def summarise(spec: tn.TuningSpec, study: Any, run: tn.StudyRun, held: dict[str, list[dict[str, Any]]],
-              workers: str, command: str, out_dir: Path) -> dict[str, Any]:
+def summarise(
+    spec: tn.TuningSpec,
+    study: Any,
+    run: tn.StudyRun,
+    held: dict[str, list[dict[str, Any]]],
+    workers: str,
+    command: str,
+    out_dir: Path,
+) -> dict[str, Any]:
     trials = list(tn.iter_trials(study))
     baseline_value = None
-    if spec.start_from_baseline and trials and trials[0].number == 0 and all(
-        trials[0].params.get(g.name) == spec.baseline.get(g.name) for g in spec.space
+    if (
+        spec.start_from_baseline
+        and trials
+        and trials[0].number == 0
+        and all(trials[0].params.get(g.name) == spec.baseline.get(g.name) for g in spec.space)
     ):
         baseline_value = float(trials[0].value)
     best = study.best_trial
@@ -62,25 +77,41 @@ def summarise(spec: tn.TuningSpec, study: Any, run: tn.StudyRun, held: dict[str,
         except (ValueError, KeyError):
             pass
     return {
-        "name": spec.name, "description": spec.description, "controller_type": spec.controller_type,
-        "vessel": Path(spec.vessel_file).name, "command": command, "sampler": spec.sampler, "seed": spec.seed,
-        "trials": len(trials), "batch": spec.batch, "runs_per_trial": spec.train.total,
-        "train_duration": float(spec.base["duration"]), "train_campaign": spec.train.path.name,
-        "train_seed": spec.train.seed, "heldout_campaign_file": spec.heldout.path.name,
-        "heldout_seed": spec.heldout.seed, "heldout_runs": spec.heldout.total,
+        "name": spec.name,
+        "description": spec.description,
+        "controller_type": spec.controller_type,
+        "vessel": Path(spec.vessel_file).name,
+        "command": command,
+        "sampler": spec.sampler,
+        "seed": spec.seed,
+        "trials": len(trials),
+        "batch": spec.batch,
+        "runs_per_trial": spec.train.total,
+        "train_duration": float(spec.base["duration"]),
+        "train_campaign": spec.train.path.name,
+        "train_seed": spec.train.seed,
+        "heldout_campaign_file": spec.heldout.path.name,
+        "heldout_seed": spec.heldout.seed,
+        "heldout_runs": spec.heldout.total,
         "objective": {
-            "rms_weight": spec.objective.rms_weight, "miac_weight": spec.objective.miac_weight,
+            "rms_weight": spec.objective.rms_weight,
+            "miac_weight": spec.objective.miac_weight,
             "above_limit_weight": spec.objective.above_limit_weight,
-            "diverged_penalty": spec.objective.diverged_penalty, "percentile": spec.objective.percentile,
+            "diverged_penalty": spec.objective.diverged_penalty,
+            "percentile": spec.objective.percentile,
         },
         "objective_text": spec.objective.describe(),
         "space": [{"name": g.name, "low": g.low, "high": g.high, "log": g.log} for g in spec.space],
-        "fixed": spec.fixed, "paper_gains": spec.baseline, "tuned_gains": run.best_gains,
-        "best_trial": best.number, "best_train_objective": float(best.value),
+        "fixed": spec.fixed,
+        "paper_gains": spec.baseline,
+        "tuned_gains": run.best_gains,
+        "best_trial": best.number,
+        "best_train_objective": float(best.value),
         "baseline_train_objective": baseline_value,
         "heldout_objective": {k: spec.objective.aggregate([r["cost"] for r in v]) for k, v in held.items()},
         "heldout_diverged": {k: sum(r["diverged"] for r in v) for k, v in held.items()},
-        "search_seconds": seconds, "trials_ran": ran,
+        "search_seconds": seconds,
+        "trials_ran": ran,
         "trials_per_second": ran / seconds if seconds > 0 else float("nan"),
         "workers": workers,
     }
@@ -95,8 +126,13 @@ def tune(args: argparse.Namespace) -> Path:
     if args.scheduler is not None and not args.scheduler.strip():
         raise ValueError("--scheduler: expected an address such as tcp://HOST:8786")
     out = Path(args.out) if args.out else Path("out") / "tuning" / spec.name
-    workers = (f"the Dask scheduler {args.scheduler}" if args.scheduler
-               else "1 process (no Dask)" if args.workers == 0 else f"{args.workers} Dask worker processes")
+    workers = (
+        f"the Dask scheduler {args.scheduler}"
+        if args.scheduler
+        else "1 process (no Dask)"
+        if args.workers == 0
+        else f"{args.workers} Dask worker processes"
+    )
     with tn.Evaluator(args.workers, args.scheduler) as evaluator:
         run = tn.optimise(spec, out, evaluator, trials=args.trials, resume=args.resume)
         gains = {"paper": spec.baseline, "tuned": run.best_gains}
@@ -105,7 +141,8 @@ def tune(args: argparse.Namespace) -> Path:
     study = tn.load_study(out, spec.name)
     summary = summarise(spec, study, run, held, workers, _command(args, out), out)
     header = [
-        f"iqv-tune {spec.name}: {spec.controller_type.upper()} gains for {summary['vessel']} (W = {spec.options.get('W')}),"
+        f"iqv-tune {spec.name}: {spec.controller_type.upper()} gains for {summary['vessel']}"
+        f" (W = {spec.options.get('W')}),"
         f" trial {summary['best_trial']} of {summary['trials']}",
         f"held-out objective {summary['heldout_objective']['tuned']:.6g} (paper's gains "
         f"{summary['heldout_objective']['paper']:.6g}); {spec.objective.describe()}",
@@ -119,10 +156,12 @@ def tune(args: argparse.Namespace) -> Path:
     report = write_report(out)
     rate = run.ran / run.seconds if run.ran and run.seconds > 0 else float("nan")
     print(f"{spec.name}: {summary['trials']} trials ({run.ran} run now in {run.seconds:.1f} s, {rate:.3g} trials/s)")
-    print(f"held-out objective: paper's gains {summary['heldout_objective']['paper']:.5g},"
-          f" tuned {summary['heldout_objective']['tuned']:.5g}"
-          f" (diverged {summary['heldout_diverged']['paper']} vs {summary['heldout_diverged']['tuned']}"
-          f" of {spec.heldout.total})")
+    print(
+        f"held-out objective: paper's gains {summary['heldout_objective']['paper']:.5g},"
+        f" tuned {summary['heldout_objective']['tuned']:.5g}"
+        f" (diverged {summary['heldout_diverged']['paper']} vs {summary['heldout_diverged']['tuned']}"
+        f" of {spec.heldout.total})"
+    )
     print(f"gains: {out / 'gains.yaml'}")
     print(f"report: {report}")
     return out

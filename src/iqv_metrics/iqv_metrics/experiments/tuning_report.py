@@ -8,12 +8,14 @@ paper's gains, and both on the paper's scenarios. ``compare_heldout`` writes
 the paired comparison of two tunings (e.g. tuned IQV vs tuned CL) that share
 a held-out campaign.
 """
+
 from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -62,7 +64,8 @@ def heldout_table(records: Mapping[str, Sequence[Mapping[str, Any]]], a: str, b:
     """Markdown rows: per metric, mean/p95 of a and b and the paired difference b - a."""
     ra, rb = records[a], records[b]
     lines = [
-        f"| metric | unit | {a} mean | {a} p95 | {b} mean | {b} p95 | median paired {b} - {a} [95 % CI] | {b} lower in |",
+        f"| metric | unit | {a} mean | {a} p95 | {b} mean | {b} p95 |"
+        f" median paired {b} - {a} [95 % CI] | {b} lower in |",
         "|---|---|---:|---:|---:|---:|---:|---:|",
     ]
     for key, label, unit in HELDOUT_COLUMNS:
@@ -91,8 +94,10 @@ def verdict(records: Mapping[str, Sequence[Mapping[str, Any]]], a: str, b: str) 
     med, lo, hi, better, n = paired_difference(_column(ra, "RMS_e", True), _column(rb, "RMS_e", True))
     text = f"On the held-out runs {a} diverges in {da} of {len(ra)} runs and {b} in {db} of {len(rb)}."
     if n:
-        text += (f" Where both converge ({n} runs), {b} minus {a} in RMS ‖e‖ has median {_fmt(med, 3)} m"
-                 f" (95 % interval {_fmt(lo, 3)} to {_fmt(hi, 3)} m); {b} is lower in {better} of them.")
+        text += (
+            f" Where both converge ({n} runs), {b} minus {a} in RMS ‖e‖ has median {_fmt(med, 3)} m"
+            f" (95 % interval {_fmt(lo, 3)} to {_fmt(hi, 3)} m); {b} is lower in {better} of them."
+        )
     return text
 
 
@@ -135,7 +140,9 @@ def _plot_importances(imp: Mapping[str, float], path: Path) -> None:
     plt.close(fig)
 
 
-def _plot_paired(records: Mapping[str, Sequence[Mapping[str, Any]]], a: str, b: str, path: Path, penalty: float) -> None:
+def _plot_paired(
+    records: Mapping[str, Sequence[Mapping[str, Any]]], a: str, b: str, path: Path, penalty: float
+) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -174,7 +181,7 @@ def _plot_scenarios(rows: Sequence[Mapping[str, Any]], path: Path) -> None:
     fig, axes = plt.subplots(1, len(keys), figsize=(11, 3.6))
     x = np.arange(len(scenarios))
     w = 0.8 / len(labels)
-    for ax, (key, title) in zip(axes, keys):
+    for ax, (key, title) in zip(axes, keys, strict=True):
         for j, lab in enumerate(labels):
             vals = []
             for s in scenarios:
@@ -195,8 +202,9 @@ def importances(study: Any) -> dict[str, float]:
     import optuna
 
     try:
-        return dict(optuna.importance.get_param_importances(
-            study, evaluator=optuna.importance.PedAnovaImportanceEvaluator()))
+        return dict(
+            optuna.importance.get_param_importances(study, evaluator=optuna.importance.PedAnovaImportanceEvaluator())
+        )
     except (ValueError, RuntimeError):
         return {}
 
@@ -239,7 +247,8 @@ def write_report(out_dir: Path) -> Path:
         "## Result",
         "",
         f"Held-out objective: paper's gains **{_fmt(hp)}**, tuned **{_fmt(ht)}**"
-        f" ({_fmt(100.0 * (hp - ht) / hp, 3)} % lower); training objective: paper's {_fmt(s.get('baseline_train_objective'))},"
+        f" ({_fmt(100.0 * (hp - ht) / hp, 3)} % lower); training objective:"
+        f" paper's {_fmt(s.get('baseline_train_objective'))},"
         f" tuned {_fmt(s['best_train_objective'])} (trial {s['best_trial']}).",
         "",
         verdict(held, "paper", "tuned"),
@@ -248,8 +257,10 @@ def write_report(out_dir: Path) -> Path:
         "|---|---|---|---:|---:|",
     ]
     for g in s["space"]:
-        lines.append(f"| {g['name']} | [{_fmt(g['low'])}, {_fmt(g['high'])}] | {'log' if g['log'] else 'linear'}"
-                     f" | {_fmt(s['paper_gains'].get(g['name']))} | {_fmt(s['tuned_gains'][g['name']])} |")
+        lines.append(
+            f"| {g['name']} | [{_fmt(g['low'])}, {_fmt(g['high'])}] | {'log' if g['log'] else 'linear'}"
+            f" | {_fmt(s['paper_gains'].get(g['name']))} | {_fmt(s['tuned_gains'][g['name']])} |"
+        )
     for k, v in s["fixed"].items():
         lines.append(f"| {k} | fixed | | {_fmt(s['paper_gains'].get(k))} | {_fmt(v)} |")
     lines += [
@@ -273,8 +284,12 @@ def write_report(out_dir: Path) -> Path:
         "",
     ]
     if imp:
-        lines += ["Parameter importances (optuna.importance, PED-ANOVA evaluator):", "",
-                  "| gain | importance |", "|---|---:|"]
+        lines += [
+            "Parameter importances (optuna.importance, PED-ANOVA evaluator):",
+            "",
+            "| gain | importance |",
+            "|---|---:|",
+        ]
         lines += [f"| {k} | {v:.3f} |" for k, v in imp.items()]
         lines += ["", "![importances](plots/importances.png)", ""]
     lines += [
@@ -289,8 +304,10 @@ def write_report(out_dir: Path) -> Path:
             lines.append(f"| {r['scenario']} | {r['gains']} | {what} | | | | {_fmt(r['cost'])} |")
             continue
         t_sat = r.get("time_above_tau_u", 0.0) + r.get("time_above_tau_r", 0.0)
-        lines.append(f"| {r['scenario']} | {r['gains']} | {_fmt(r['RMS_e'])} | {_fmt(r['MIAC_tu'])} |"
-                     f" {_fmt(r['MIAC_tr'])} | {_fmt(t_sat)} | {_fmt(r['cost'])} |")
+        lines.append(
+            f"| {r['scenario']} | {r['gains']} | {_fmt(r['RMS_e'])} | {_fmt(r['MIAC_tu'])} |"
+            f" {_fmt(r['MIAC_tr'])} | {_fmt(t_sat)} | {_fmt(r['cost'])} |"
+        )
     lines += ["", "![paper scenarios](plots/paper_scenarios.png)", ""]
     path = out_dir / "report.md"
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
@@ -302,15 +319,22 @@ def compare_heldout(dir_a: Path, dir_b: Path) -> str:
     sa, sb = _load(dir_a / "summary.json"), _load(dir_b / "summary.json")
     for key in ("heldout_campaign_file", "heldout_seed", "heldout_runs", "objective"):
         if sa[key] != sb[key]:
-            raise ValueError(f"{dir_b}: {key} differs from {dir_a}'s ({sb[key]!r} vs {sa[key]!r}): not a paired comparison")
+            raise ValueError(
+                f"{dir_b}: {key} differs from {dir_a}'s ({sb[key]!r} vs {sa[key]!r}): not a paired comparison"
+            )
     ha, hb = _load(dir_a / "heldout.json"), _load(dir_b / "heldout.json")
     la, lb = f"{sa['controller_type']} tuned", f"{sb['controller_type']} tuned"
-    records = {la: ha["tuned"], lb: hb["tuned"], f"{sa['controller_type']} paper": ha["paper"],
-               f"{sb['controller_type']} paper": hb["paper"]}
+    records = {
+        la: ha["tuned"],
+        lb: hb["tuned"],
+        f"{sa['controller_type']} paper": ha["paper"],
+        f"{sb['controller_type']} paper": hb["paper"],
+    }
     oa, ob = sa["heldout_objective"]["tuned"], sb["heldout_objective"]["tuned"]
     winner = la if oa < ob else lb
     lines = [
-        f"### {sa['vessel']}: {la} ({sa['name']}) vs {lb} ({sb['name']}) on the same {sa['heldout_runs']} held-out runs",
+        f"### {sa['vessel']}: {la} ({sa['name']}) vs {lb} ({sb['name']})"
+        f" on the same {sa['heldout_runs']} held-out runs",
         "",
         f"Held-out objective: {la} {_fmt(oa)}, {lb} {_fmt(ob)}; paper's gains: {sa['controller_type']} "
         f"{_fmt(sa['heldout_objective']['paper'])}, {sb['controller_type']} {_fmt(sb['heldout_objective']['paper'])}."
