@@ -286,3 +286,27 @@ def test_resume_after_a_kill_inside_an_ask(tmp_path: Path, trial: int, after_par
     with tuning.Evaluator(workers=0) as ev:
         tuning.optimise(spec, cut, ev, resume=True)
     assert trial_table(cut) == trial_table(tmp_path / "straight")
+
+
+def test_a_gains_file_is_usable_as_the_scenario_controller_gains(tmp_path):
+    """controller.gains: PATH reads a tuned gains.yaml (a node parameter file) or a plain mapping."""
+    import yaml
+
+    from iqv_metrics.experiments.engine import run
+    from iqv_metrics.experiments.scenario import load_scenario
+
+    gains = {"k_x": 12.0, "k_psi": 1.5}
+    params = tmp_path / "gains.yaml"
+    params.write_text(yaml.safe_dump({"iqv_controller": {"ros__parameters": {
+        "vessel_file": "kambara.yaml", "controller_type": "iqv", "W": 0.2, "gains": gains}}}))
+    plain = tmp_path / "plain.yaml"
+    plain.write_text(yaml.safe_dump(gains))
+    inline = run(load_scenario("kambara_linear_const.yaml", ["duration=3", f"controller.gains={gains}"]))
+    for path in (params, plain):
+        sc = load_scenario("kambara_linear_const.yaml", ["duration=3", f"controller.gains={path}"])
+        assert sc.raw["controller"]["gains"] == gains  # the manifest keeps the values, not the path
+        assert run(sc).metrics == inline.metrics
+    with pytest.raises(ValueError, match=r"controller\.gains: .*controller_type 'iqv', the scenario's controller is 'cl'"):
+        load_scenario("kambara_linear_const.yaml", ["duration=3", "controller.type=cl", f"controller.gains={params}"])
+    with pytest.raises(ValueError, match=r"controller\.gains: .*file not found"):
+        load_scenario("kambara_linear_const.yaml", [f"controller.gains={tmp_path / 'none.yaml'}"])

@@ -2,8 +2,8 @@
 # held-out objective 0.780289 (paper's gains 0.953521); mean over runs of 1 RMS||e|| + 0.1 (MIAC_tu/tau_u_max + MIAC_tr/tau_r_max) + 0.01/s above a thrust limit; a diverged run costs 10
 # As the controller node's parameters:
 #   controller_node --ros-args --params-file gains.yaml
-# As a scenario's controller.gains: the gains line below, e.g.
-#   iqv-offline SCENARIO.yaml --set controller.type=iqv --set "controller.gains=$(sed -n 's/^ *gains: //p' gains.yaml)"
+# As a scenario's controller.gains (the path of this file, or the gains line below), e.g.
+#   iqv-offline SCENARIO.yaml --set controller.type=iqv --set controller.gains=gains.yaml
 iqv_controller:
   ros__parameters:
     vessel_file: sirene.yaml

@@ -122,6 +122,28 @@ def load_scenario_dict(path: str | Path, sets: list[str] | None = None) -> tuple
     return data, p.parent
 
 
+def gains_from_file(name: str, controller_type: str, base_dir: Path | None, where: str) -> dict[str, Any]:
+    """The gains mapping of a file: a plain mapping of gains, or a controller node parameter file
+    (``<node>: {ros__parameters: {controller_type: ..., gains: {...}}}``, what iqv-tune writes)."""
+    try:
+        data = load_yaml_mapping(resolve_config_file(name, "gains", base_dir))
+    except ValueError as exc:
+        raise ValueError(f"{where}: {exc}") from None
+    if len(data) == 1:
+        (node,) = data
+        params = data[node].get("ros__parameters") if isinstance(data[node], dict) else None
+        if isinstance(params, dict):
+            file_type = params.get("controller_type", "iqv")
+            if file_type != controller_type:
+                raise ValueError(f"{where}: {name} holds gains of controller_type {file_type!r}, "
+                                 f"the scenario's controller is {controller_type!r}")
+            gains = params.get("gains")
+            if not isinstance(gains, dict):
+                raise ValueError(f"{where}: {name} has no gains mapping under {node}.ros__parameters")
+            return dict(gains)
+    return data
+
+
 def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, where: str = "scenario") -> Scenario:
     data = copy.deepcopy(dict(data))
     check_keys(data, required=TOP_KEYS_REQUIRED, optional=TOP_KEYS_OPTIONAL, where=where)
@@ -153,6 +175,8 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, wh
     if not isinstance(ccfg, dict):
         raise ValueError(f"{where}.controller: expected a mapping with type, W and gains")
     ctype = CONTROLLER_OPTIONS["type"].validate(ccfg.get("type", "iqv"), f"{where}.controller.type")
+    if isinstance(ccfg.get("gains"), str):  # a gains file, e.g. iqv-tune's gains.yaml
+        ccfg["gains"] = gains_from_file(ccfg["gains"], ctype, base_dir, f"{where}.controller.gains")
     W = CONTROLLER_OPTIONS["W"].validate(ccfg.get("W", CONTROLLER_OPTIONS["W"].default), f"{where}.controller.W")
 
     start_pose = require_vector(data["start_pose"], f"{where}.start_pose", 3)

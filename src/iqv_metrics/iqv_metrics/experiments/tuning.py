@@ -836,10 +836,8 @@ def gains_file_text(spec: TuningSpec, gains: Mapping[str, float], header: Sequen
     lines += [
         "# As the controller node's parameters:",
         "#   controller_node --ros-args --params-file gains.yaml",
-        "# As a scenario's controller.gains: the gains line below, e.g.",
-        "#   iqv-offline SCENARIO.yaml --set controller.type="
-        + spec.controller_type
-        + " --set \"controller.gains=$(sed -n 's/^ *gains: //p' gains.yaml)\"",
+        "# As a scenario's controller.gains (the path of this file, or the gains line below), e.g.",
+        "#   iqv-offline SCENARIO.yaml --set controller.type=" + spec.controller_type + " --set controller.gains=gains.yaml",
         f"{NODE_NAME}:",
         "  ros__parameters:",
     ]
