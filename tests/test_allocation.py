@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from iqv_controller.allocation import ThrustAllocator, ThrusterLag, configuration_matrix
+from iqv_vessel_sim.thrusters import ThrustAllocator, ThrusterLag, configuration_matrix
 from iqv_vessel_sim.config_paths import config_dir
 from iqv_vessel_sim.model import Thruster, load_vessel, vessel_from_dict
 

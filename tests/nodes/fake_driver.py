@@ -5,7 +5,7 @@ layout: it steps at ``--rate`` Hz of the steady clock; each thruster's force
 command (``thrusters/<name>/cmd``, std_msgs/Float64, N) takes effect
 ``--latency`` s after it arrived, is clipped to the thruster's limits and goes
 through the thruster's first-order lag; the delivered forces give the wrench
-(allocation.configuration_matrix) the plant integrates. It publishes ``odom``
+(thrusters.configuration_matrix) the plant integrates. It publishes ``odom``
 (nav_msgs/Odometry, stamped with the wall-clock time of the measurement,
 ENU/FLU) with Gaussian position noise of ``--noise`` m, and the true state on
 ``odom_truth``. Every true state is appended to ``--truth`` (JSON lines) at
@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from iqv_controller.allocation import ThrusterLag, configuration_matrix
+from iqv_vessel_sim.thrusters import ThrusterLag, configuration_matrix
 from iqv_vessel_sim.config_paths import resolve_config_file
 from iqv_vessel_sim.model import VesselParams, load_vessel
 from iqv_vessel_sim.sim.integrators import get_integrator

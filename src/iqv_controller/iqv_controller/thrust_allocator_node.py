@@ -3,7 +3,7 @@
 Subscribes ``wrench_cmd`` (geometry_msgs/WrenchStamped in the body frame,
 docs/interfaces.md: force.x = tau_u, torque.z = tau_r, force.y = sway where the
 layout can give it); allocates it over the vessel file's thruster layout
-(``iqv_controller.allocation``); publishes each thruster's force (N,
+(``iqv_vessel_sim.thrusters``); publishes each thruster's force (N,
 std_msgs/Float64, positive along the thruster's direction) on
 ``thrusters/<name>/cmd`` and the wrench those forces give on
 ``wrench_applied`` (stamped like the command it answers).
@@ -36,7 +36,7 @@ from iqv_vessel_sim.ros.node_support import (
     DIAGNOSTICS_QOS, data_qos, declare, declare_frame_parameters, declare_vessel_parameters, run_node,
 )
 
-from iqv_controller.allocation import ThrustAllocator
+from iqv_vessel_sim.thrusters import ThrustAllocator
 
 WARN_THROTTLE_S = 2.0
 

@@ -1,4 +1,9 @@
-"""Thrust allocation: a body wrench -> per-thruster forces within each thruster's limits (pure).
+"""The thruster layout of a vessel: allocation of a body wrench and the thrusters' lag (pure).
+
+A vessel property, used on both sides of the boundary: thrust_allocator_node
+(``iqv_controller``) allocates the controller's wrench for a real vessel's
+driver, and the simulator (``iqv_vessel_sim.sim.plant.ThrusterPlant``) runs
+the same allocation and lag when ``plant_thrusters`` is on.
 
 Layout (``iqv_vessel_sim.model.Thruster``, body FRD): thruster i at (x_i, y_i)
 pushes f_i (N) along (cos a_i, sin a_i), f_i in [-max_reverse_i, max_forward_i].
@@ -24,6 +29,14 @@ default weights 1 an error of 1 N in surge costs as much as the moment error of
 1 N at the lever arm. ``yaw_weight`` > 1 prioritises heading (the IQV yaw loop)
 over surge when the demand is infeasible; < 1 prioritises surge.
 eps (1e-9 of the weighted scale) only makes the solution unique.
+
+Lag: the delivered force f_i follows the commanded c_i through the first-order
+lag T_i f_i' = c_i - f_i. With c held from t_k (zero-order hold) it is, exactly,
+
+    f_i(t_k + s) = c_i + (f_i(t_k) - c_i) exp(-s / T_i)        (T_i = 0: f_i = c_i)
+
+(``lag_response``), and its mean over the step of length h is
+c_i + (f_i(t_k) - c_i) (T_i / h) (1 - exp(-h / T_i)) (``lag_mean``).
 """
 from __future__ import annotations
 
@@ -40,6 +53,8 @@ from iqv_vessel_sim.model import Thruster
 #: relative feasibility tolerance of the closed form against the bounds
 BOUND_TOL = 1e-9
 REGULARISATION = 1e-9
+#: a force within this fraction of the thruster's range (max_forward + max_reverse) of a limit is at it
+SATURATION_TOL = 1e-9
 
 
 def configuration_matrix(thrusters: Sequence[Thruster]) -> NDArray[np.float64]:
@@ -114,8 +129,8 @@ class ThrustAllocator:
         achieved = self.B @ f
         err = np.abs(achieved[self.rows] - tau)
         tol = 1e-6 * max(1.0, float(np.max(np.abs(tau))))
-        sat_tol = 1e-9 * span
-        saturated = tuple(bool(v) for v in (f >= self.upper - sat_tol) | (f <= self.lower + sat_tol))
+        fwd, rev = saturated_mask(f, self.lower, self.upper)
+        saturated = tuple(bool(v) for v in fwd | rev)
         return Allocation(
             tuple(float(v) for v in f), (float(achieved[0]), float(achieved[1]), float(achieved[2])),
             saturated, bool(np.all(err <= tol)),
@@ -136,18 +151,41 @@ class ThrustAllocator:
         return out
 
 
+def saturated_mask(forces: NDArray[np.float64], lower: NDArray[np.float64],
+                   upper: NDArray[np.float64]) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+    """(at the forward limit, at the reverse limit) per force, within 1e-9 of the thruster's range.
+
+    ``forces`` may be one allocation (n,) or a time series (k, n); ``lower`` = -max_reverse,
+    ``upper`` = max_forward (N). The one definition of "saturated" (allocator, simulator, reports).
+    """
+    f = np.asarray(forces, dtype=float)
+    tol = SATURATION_TOL * (upper - lower)
+    return f >= upper - tol, f <= lower + tol
+
+
+def lag_response(f0: float, commanded: float, time_constant: float, s: float) -> float:
+    """Delivered force (N) s seconds after t_k with the command held, from f0 at t_k (module doc)."""
+    if time_constant <= 0.0:
+        return commanded
+    return commanded + (f0 - commanded) * math.exp(-s / time_constant)
+
+
+def lag_mean(f0: float, commanded: float, time_constant: float, h: float) -> float:
+    """Mean delivered force (N) over a step of h seconds with the command held, from f0 (module doc)."""
+    if time_constant <= 0.0 or h <= 0.0:
+        return commanded
+    return commanded + (f0 - commanded) * (time_constant / h) * -math.expm1(-h / time_constant)
+
+
 class ThrusterLag:
     """First-order lag of delivered thrust, T f' = f_cmd - f, exact for f_cmd held over dt."""
 
     def __init__(self, thrusters: Sequence[Thruster]) -> None:
-        self.time_constants = np.array([t.time_constant for t in thrusters])
+        self.time_constants = tuple(t.time_constant for t in thrusters)
         self.forces = np.zeros(len(self.time_constants))
 
     def step(self, commanded: Sequence[float], dt: float) -> NDArray[np.float64]:
         """Advance dt (s) with the commands held; returns the delivered forces (N)."""
-        cmd = np.asarray(commanded, dtype=float)
-        with np.errstate(divide="ignore"):
-            alpha = np.where(self.time_constants > 0.0, -np.expm1(-dt / np.maximum(self.time_constants, 1e-300)),
-                             1.0)
-        self.forces = self.forces + alpha * (cmd - self.forces)
+        self.forces = np.array([lag_response(f0, c, T, dt)
+                                for f0, c, T in zip(self.forces, commanded, self.time_constants)])
         return self.forces
