@@ -42,13 +42,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import linprog, lsq_linear
 
 from iqv_vessel_sim.model import Thruster
+from iqv_vessel_sim.validation import check_keys, require_number
 
 #: relative feasibility tolerance of the closed form against the bounds
 BOUND_TOL = 1e-9
@@ -64,6 +65,27 @@ def configuration_matrix(thrusters: Sequence[Thruster]) -> NDArray[np.float64]:
         c, s = math.cos(t.angle), math.sin(t.angle)
         cols.append((c, s, t.x * s - t.y * c))
     return np.array(cols, dtype=float).T.reshape(3, len(thrusters))
+
+
+@dataclass(frozen=True)
+class AllocatorWeights:
+    """The priorities of an infeasible demand (module doc): yaw_weight, sway_weight (both > 0)."""
+
+    yaw_weight: float = 1.0
+    sway_weight: float = 1.0
+
+    def to_dict(self) -> dict[str, float]:
+        return {"yaw_weight": self.yaw_weight, "sway_weight": self.sway_weight}
+
+
+def weights_from_config(data: Any, where: str) -> AllocatorWeights:
+    """A ``{yaw_weight, sway_weight}`` mapping (either optional, default 1), validated."""
+    if not isinstance(data, dict):
+        raise ValueError(f"{where}: expected true, false or a mapping with yaw_weight, sway_weight, got {data!r}")
+    check_keys(data, required=(), optional=("yaw_weight", "sway_weight"), where=where)
+    values = {k: require_number(data.get(k, 1.0), f"{where}.{k}", minimum=1e-6, maximum=1e6)
+              for k in ("yaw_weight", "sway_weight")}
+    return AllocatorWeights(**values)
 
 
 @dataclass(frozen=True)

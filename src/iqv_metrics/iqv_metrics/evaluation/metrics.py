@@ -16,7 +16,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from iqv_vessel_sim.current import OceanCurrent
-from iqv_vessel_sim.model import VesselLimits, VesselParams, kinetic_energy
+from iqv_vessel_sim.model import Thruster, VesselLimits, VesselParams, kinetic_energy
+from iqv_vessel_sim.thrusters import saturated_mask
 
 FloatArray = NDArray[np.float64]
 
@@ -160,6 +161,57 @@ def limit_report(series: Mapping[str, FloatArray], limits: VesselLimits) -> list
         LimitEntry(name, unit, lim, float(np.max(np.abs(sig))) if len(sig) else 0.0, time_above(sig, t, lim))
         for name, unit, lim, sig in rows
     ]
+
+
+@dataclass(frozen=True)
+class ThrusterLimitEntry:
+    """One thruster's use of its envelope over a run (the real vessel's limits, not the box)."""
+
+    name: str
+    max_forward: float  # N
+    max_reverse: float  # N (magnitude)
+    peak_forward: float  # N, largest commanded force ahead (0 if never ahead)
+    peak_reverse: float  # N, largest commanded force astern, as a magnitude (0 if never astern)
+    time_forward: float  # s at the forward limit (each sample holding until the next one)
+    time_reverse: float  # s at the reverse limit
+    duration: float  # s, the span the forces cover
+
+
+def thruster_report(t: FloatArray, forces: Mapping[str, FloatArray],
+                    thrusters: tuple[Thruster, ...] | list[Thruster]) -> list[ThrusterLimitEntry]:
+    """Per thruster: peaks and the time at its forward and reverse limits.
+
+    ``forces[name]``: the thruster's commanded force (N) at the times ``t`` (s),
+    each sample holding until the next (a zero-order hold, as the commands are
+    applied); "at a limit" is ``iqv_vessel_sim.thrusters.saturated_mask``.
+    """
+    t = np.asarray(t, dtype=float)
+    out = []
+    for th in thrusters:
+        if th.name not in forces:
+            continue
+        f = np.asarray(forces[th.name], dtype=float)
+        if f.shape != t.shape:
+            raise ValueError(f"thruster {th.name}: {len(f)} forces for {len(t)} times")
+        fwd, rev = saturated_mask(f, np.float64(-th.max_reverse), np.float64(th.max_forward))
+        hold = np.diff(t) if len(t) > 1 else np.zeros(0)
+        out.append(ThrusterLimitEntry(
+            th.name, th.max_forward, th.max_reverse,
+            float(max(np.max(f), 0.0)) if len(f) else 0.0, float(max(-np.min(f), 0.0)) if len(f) else 0.0,
+            float(np.sum(hold * fwd[:-1])), float(np.sum(hold * rev[:-1])),
+            float(t[-1] - t[0]) if len(t) > 1 else 0.0))
+    return out
+
+
+def format_thruster_report(entries: list[ThrusterLimitEntry]) -> str:
+    lines = [f"{'thruster':<10} {'limits ahead/astern (N)':>24} {'peak ahead/astern (N)':>22} "
+             f"{'at limit ahead (s)':>19} {'at limit astern (s)':>20}"]
+    for e in entries:
+        share = (lambda x: f" ({100.0 * x / e.duration:4.1f} %)") if e.duration > 0 else (lambda x: "")
+        lines.append(f"{e.name:<10} {e.max_forward:>11.4g} / {e.max_reverse:<10.4g} "
+                     f"{e.peak_forward:>10.4g} / {e.peak_reverse:<9.4g} "
+                     f"{e.time_forward:>10.3f}{share(e.time_forward)} {e.time_reverse:>11.3f}{share(e.time_reverse)}")
+    return "\n".join(lines)
 
 
 def format_metrics_table(columns: Mapping[str, Mapping[str, float]]) -> str:

@@ -8,6 +8,14 @@ step with tau_k held (what the ROS node set does, step for step).
 Simulink semantics), the controller evaluated at every integrator stage.
 
 Both log every sample k = 0..n (n = round(T/dt)) with t_k = k dt.
+
+With ``plant_thrusters`` the (box-clipped, if ``plant_saturation``) command is
+allocated over the vessel's thrusters and drives the hull through their lag
+(``iqv_vessel_sim.sim.plant.ThrusterPlant``; the delivered forces are plant
+states). The applied wrench logged is the allocation's achieved wrench B c
+(what thrust_allocator_node publishes on ``wrench_applied``), and per thruster
+``thrust_<name>_cmd`` (the allocated command c, N) and ``thrust_<name>`` (the
+force delivered at t_k, N) follow the controller's signals.
 """
 from __future__ import annotations
 
@@ -21,10 +29,12 @@ from iqv_controller.factory import Controller, sensed_velocity
 from iqv_trajectory.reference import Reference, ReferenceGenerator
 from iqv_vessel_sim.model import clamp_wrench
 from iqv_vessel_sim.sim.integrators import get_integrator
-from iqv_vessel_sim.sim.plant import Plant, is_state_sane
+from iqv_vessel_sim.sim.plant import Plant, ThrusterPlant, is_state_sane
 
 from iqv_metrics.evaluation.series import COMMON_SIGNALS
-from iqv_metrics.evaluation.metrics import LimitEntry, compute_metrics, limit_report
+from iqv_metrics.evaluation.metrics import (
+    LimitEntry, ThrusterLimitEntry, compute_metrics, limit_report, thruster_report,
+)
 from iqv_metrics.experiments.scenario import Scenario
 
 @dataclass
@@ -34,14 +44,27 @@ class RunResult:
     diverged_at: float | None = None
     metrics: dict[str, float] = field(default_factory=dict)
     limits: list[LimitEntry] = field(default_factory=list)
+    thruster_limits: list[ThrusterLimitEntry] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
         return self.diverged_at is None
 
 
-def signal_names(controller: Controller) -> tuple[str, ...]:
-    return COMMON_SIGNALS + tuple(controller.internal_names)
+def thruster_signal_names(names: Sequence[str]) -> tuple[str, ...]:
+    """Per thruster: the allocated command and the delivered force (N), in layout order."""
+    return tuple(f"thrust_{n}{suffix}" for suffix in ("_cmd", "") for n in names)
+
+
+def signal_names(controller: Controller, scenario: Scenario | None = None) -> tuple[str, ...]:
+    names = COMMON_SIGNALS + tuple(controller.internal_names)
+    if scenario is not None and scenario.plant_thrusters is not None:
+        names += thruster_signal_names([t.name for t in scenario.vessel.thrusters])
+    return names
+
+
+def make_thruster_plant(scenario: Scenario, plant: Plant) -> ThrusterPlant | None:
+    return ThrusterPlant(plant, scenario.plant_thrusters) if scenario.plant_thrusters is not None else None
 
 
 def sample_row(t: float, s: Sequence[float], ref: Reference, out: Any, applied: tuple[float, float]) -> tuple[float, ...]:
@@ -70,13 +93,17 @@ def run(scenario: Scenario) -> RunResult:
         rows, diverged = _run_sampled(scenario, controller)
     else:
         rows, diverged = _run_continuous(scenario, controller)
-    names = signal_names(controller)
+    names = signal_names(controller, scenario)
     table = np.array(rows, dtype=float).reshape(len(rows), len(names))
     series = {name: table[:, i].copy() for i, name in enumerate(names)}
     result = RunResult(scenario, series, diverged)
     if diverged is None:
         result.metrics = compute_metrics(series, scenario.vessel, scenario.current)
         result.limits = limit_report(series, scenario.vessel.limits)
+        if scenario.plant_thrusters is not None:
+            result.thruster_limits = thruster_report(
+                series["t"], {t.name: series[f"thrust_{t.name}_cmd"] for t in scenario.vessel.thrusters},
+                scenario.vessel.thrusters)
     return result
 
 
@@ -86,10 +113,13 @@ def _initial_state(scenario: Scenario) -> list[float]:
 
 def _run_sampled(scenario: Scenario, controller: Controller) -> tuple[list[tuple[float, ...]], float | None]:
     plant = Plant(scenario.vessel, scenario.disturbance, scenario.current)
+    thrusters = make_thruster_plant(scenario, plant)
     refgen = ReferenceGenerator(scenario.trajectory, initial_heading=scenario.start_pose[2])
     step = get_integrator(scenario.integrator)
     dt, n = scenario.dt, scenario.steps
     s = _initial_state(scenario)
+    if thrusters is not None:
+        s += thrusters.initial_forces()
     states = None
     rows = []
     for k in range(n + 1):
@@ -99,10 +129,18 @@ def _run_sampled(scenario: Scenario, controller: Controller) -> tuple[list[tuple
         out = controller.sampled_step(s[0], s[1], s[2], um, vm, s[5], ref, states, dt)
         states = out.states
         applied = plant_input(scenario, out.tau_u, out.tau_r)
-        rows.append(sample_row(t, s, ref, out, applied))
+        if thrusters is None:
+            rows.append(sample_row(t, s, ref, out, applied))
+        else:
+            alloc = thrusters.command(*applied)
+            applied = (alloc.achieved[0], alloc.achieved[2])
+            rows.append(sample_row(t, s, ref, out, applied) + alloc.forces + tuple(thrusters.delivered(s, alloc.forces)))
         if k == n:
             break
-        s = step(plant.derivative, t, s, dt, applied[0], applied[1])
+        if thrusters is None:
+            s = step(plant.derivative, t, s, dt, applied[0], applied[1])
+        else:
+            s = thrusters.step(t, s, alloc.forces, dt, step)
         if not is_state_sane(s):
             return rows, (k + 1) * dt
     return rows, None
@@ -110,30 +148,43 @@ def _run_sampled(scenario: Scenario, controller: Controller) -> tuple[list[tuple
 
 def _run_continuous(scenario: Scenario, controller: Controller) -> tuple[list[tuple[float, ...]], float | None]:
     plant = Plant(scenario.vessel, scenario.disturbance, scenario.current)
+    thrusters = make_thruster_plant(scenario, plant)
     refgen = ReferenceGenerator(scenario.trajectory, initial_heading=scenario.start_pose[2])
     step = get_integrator(scenario.integrator)
     dt, n = scenario.dt, scenario.steps
+    m = 6 + (thrusters.n if thrusters is not None else 0)  # plant states (hull, delivered thrust), then controller
 
     def evaluate(t: float, y: Sequence[float]) -> tuple[Reference, Any, bool, bool]:
         ref = refgen(t)
         um, vm = sensed_velocity(controller.measured_velocity, scenario.current, y[2], y[3], y[4])
-        out, sat_u, sat_r = controller.output(y[0], y[1], y[2], um, vm, y[5], ref, y[6:])
+        out, sat_u, sat_r = controller.output(y[0], y[1], y[2], um, vm, y[5], ref, y[m:])
         return ref, out, sat_u, sat_r
 
     def derivative(t: float, y: Sequence[float]) -> list[float]:
         _, out, sat_u, sat_r = evaluate(t, y)
         tu, tr = plant_input(scenario, out.tau_u, out.tau_r)
-        d_plant = plant.derivative(t, y, tu, tr)
+        if thrusters is None:
+            d_plant = plant.derivative(t, y, tu, tr)
+        else:
+            d_plant = thrusters.continuous_derivative(t, y[:m], thrusters.command(tu, tr).forces)
         return d_plant + list(controller.rates(out, sat_u, sat_r))
 
     s0 = _initial_state(scenario)
+    if thrusters is not None:
+        s0 += thrusters.initial_forces()
     um0, vm0 = sensed_velocity(controller.measured_velocity, scenario.current, s0[2], s0[3], s0[4])
     y = s0 + controller.start_states(s0[0], s0[1], s0[2], um0, vm0, s0[5], refgen(0.0))
     rows = []
     for k in range(n + 1):
         t = k * dt
         ref, out, _, _ = evaluate(t, y)
-        rows.append(sample_row(t, y, ref, out, plant_input(scenario, out.tau_u, out.tau_r)))
+        applied = plant_input(scenario, out.tau_u, out.tau_r)
+        if thrusters is None:
+            rows.append(sample_row(t, y, ref, out, applied))
+        else:
+            alloc = thrusters.command(*applied)
+            rows.append(sample_row(t, y, ref, out, (alloc.achieved[0], alloc.achieved[2])) + alloc.forces
+                        + tuple(thrusters.delivered(y[:m], alloc.forces)))
         if k == n:
             break
         y = step(derivative, t, y, dt)

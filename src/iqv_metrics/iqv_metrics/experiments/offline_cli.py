@@ -15,7 +15,7 @@ import os
 import time
 
 from iqv_metrics.experiments.engine import run, signal_names
-from iqv_metrics.evaluation.metrics import format_limit_report, format_metrics_table
+from iqv_metrics.evaluation.metrics import format_limit_report, format_metrics_table, format_thruster_report
 from iqv_metrics.experiments.scenario import Scenario, load_scenario
 
 #: Bytes one logged sample costs in the engine, per signal: the row tuple's slot (8)
@@ -42,7 +42,7 @@ def available_memory_bytes() -> int | None:
 
 def run_memory_bytes(scenario: Scenario) -> int:
     """What logging every sample of the run needs, estimated (bytes)."""
-    signals = len(signal_names(scenario.make_controller()))
+    signals = len(signal_names(scenario.make_controller(), scenario))
     return (scenario.steps + 1) * signals * BYTES_PER_VALUE
 
 
@@ -85,6 +85,10 @@ def main(argv: list[str] | None = None) -> int:
         if result.diverged_at is not None:
             out["diverged_at"] = result.diverged_at
         out.update(result.metrics)
+        if result.thruster_limits:
+            out["thrusters"] = {e.name: {"time_forward": e.time_forward, "time_reverse": e.time_reverse,
+                                         "peak_forward": e.peak_forward, "peak_reverse": e.peak_reverse}
+                                for e in result.thruster_limits}
         print(json.dumps(out))
         return 0 if result.ok else 3
     print(f"scenario {scenario.name}: {scenario.vessel.name}, {scenario.coupling} coupling, "
@@ -96,6 +100,10 @@ def main(argv: list[str] | None = None) -> int:
     print()
     print("limits (commanded wrench; reported, not applied unless plant_saturation is on)")
     print(format_limit_report(result.limits))
+    if result.thruster_limits:
+        print()
+        print("thrusters (plant_thrusters: the vessel's real envelope; allocated commands, N)")
+        print(format_thruster_report(result.thruster_limits))
     return 0
 
 

@@ -24,6 +24,7 @@ from iqv_vessel_sim.current import OceanCurrent, current_from_config
 from iqv_vessel_sim.sim.integrators import INTEGRATORS
 from iqv_vessel_sim.sim.disturbances import BodyDisturbance, disturbance_from_config
 from iqv_vessel_sim.model import DAMPING_KEYS, DAMPING_MODELS, INERTIA_KEYS, VesselParams, load_vessel
+from iqv_vessel_sim.thrusters import AllocatorWeights, ThrustAllocator, weights_from_config
 from iqv_vessel_sim.validation import (
     check_keys,
     load_yaml_mapping,
@@ -44,7 +45,7 @@ MIN_DT = 1e-6
 TOP_KEYS_REQUIRED = ("vessel", "controller", "trajectory", "start_pose", "dt", "duration")
 TOP_KEYS_OPTIONAL = (
     "name", "description", "disturbance", "current", "coupling", "integrator",
-    "start_velocity", "plant_saturation",
+    "start_velocity", "plant_saturation", "plant_thrusters",
 )
 
 
@@ -67,6 +68,8 @@ class Scenario:
     integrator: str
     plant_saturation: bool
     model_vessel: VesselParams | None = None  # the controller's basis before W (None: the plant)
+    #: run the wrench through the vessel's thrusters (allocation with these weights, lag); None: off
+    plant_thrusters: AllocatorWeights | None = None
 
     @property
     def design_vessel(self) -> VesselParams:
@@ -205,6 +208,11 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, wh
     if not isinstance(sat, bool):
         raise ValueError(f"{where}.plant_saturation: expected true or false, got {sat!r}")
 
+    plant_thrusters = plant_thrusters_from_config(data.get("plant_thrusters", False), vessel, coupling, dt,
+                                                  f"{where}.plant_thrusters")
+    if plant_thrusters is not None:
+        data["plant_thrusters"] = plant_thrusters.to_dict()  # the manifest records the weights
+
     scenario = Scenario(
         name=str(data.get("name", "scenario")),
         raw={},
@@ -223,6 +231,7 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, wh
         integrator=integrator,
         plant_saturation=sat,
         model_vessel=model_vessel,
+        plant_thrusters=plant_thrusters,
     )
     scenario.make_controller()  # validates the controller block before anything runs
     if ctype == "iqv":
@@ -246,6 +255,36 @@ def _plant_scaled(vessel: VesselParams, scale: Any, where: str) -> VesselParams:
         f = require_number(factor, f"{where}.{key}", minimum=0.0, exclusive=True)
         values[key] = getattr(vessel, key) * f
     return vessel.with_overrides(values, where=where) if values else vessel
+
+
+def plant_thrusters_from_config(value: Any, vessel: VesselParams, coupling: str, dt: float,
+                                where: str) -> AllocatorWeights | None:
+    """The ``plant_thrusters`` key: false (default), true, or {yaw_weight, sway_weight} of the allocation.
+
+    Needs a vessel file with a thruster layout that can give surge and yaw. The
+    continuous coupling integrates the thrusters' lag with the explicit Runge-Kutta
+    step of the hull, which needs dt <= every non-zero time constant (the sampled
+    coupling solves the lag exactly and has no such limit).
+    """
+    if value is False or value is None:
+        return None
+    weights = AllocatorWeights() if value is True else weights_from_config(value, where)
+    if not vessel.thrusters:
+        raise ValueError(f"{where}: the vessel file ({vessel.name}) has no thruster layout "
+                         "(docs/real-vessel.md, The thruster layout in a vessel file)")
+    try:
+        ThrustAllocator(vessel.thrusters, weights.yaw_weight, weights.sway_weight)
+    except ValueError as exc:
+        raise ValueError(f"{where}: {exc}") from None
+    if coupling == "continuous":
+        for t in vessel.thrusters:
+            if 0.0 < t.time_constant < dt:
+                raise ValueError(
+                    f"{where}: the continuous coupling integrates the thruster lag with the hull's explicit "
+                    f"Runge-Kutta step, which needs dt <= each time_constant; thruster {t.name!r} has "
+                    f"{t.time_constant:g} s < dt = {dt:g} s. Use coupling: sampled (the lag solved exactly) "
+                    "or a smaller dt")
+    return weights
 
 
 def load_scenario(path: str | Path, sets: list[str] | None = None) -> Scenario:
