@@ -22,7 +22,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from iqv_vessel_sim.ros import conversions as conv
 
-from node_harness import Probe, fresh_domain, log_text, start, stop, wait_for
+from node_harness import Probe, fresh_domain, log_text, start, stop, wait_exit, wait_for
 
 DT = 0.03
 DT_NS = 30_000_000
@@ -225,3 +225,10 @@ def test_a_real_time_factor_the_machine_cannot_keep_is_warned_about(tmp_path):
     finally:
         probe.close()
         stopped(proc)
+
+
+def test_plant_thrusters_without_a_thruster_layout_is_refused_naming_the_parameter(tmp_path):
+    proc = start("sim", {"vessel_file": "kambara.yaml", "plant_thrusters": True}, tmp_path, fresh_domain())
+    assert wait_exit(proc, 30.0) == 1
+    text = log_text(proc)
+    assert "parameter 'plant_thrusters'" in text and "has no 'thrusters' layout" in text

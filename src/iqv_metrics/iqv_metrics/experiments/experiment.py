@@ -56,6 +56,7 @@ from typing import Any, Mapping, Sequence
 import yaml
 
 from iqv_vessel_sim.config_paths import resolve_config_file
+from iqv_vessel_sim.thrusters import AllocatorWeights
 
 from iqv_metrics.evaluation.metrics import compute_metrics, format_metrics_table
 from iqv_metrics.experiments.scenario import Scenario, load_scenario_dict, scenario_from_dict
@@ -315,6 +316,9 @@ def node_parameters(
         "current": [float(current.get("V_x", 0.0)), float(current.get("V_y", 0.0))],
         "integrator": scenario.integrator,
         "plant_saturation": bool(scenario.plant_saturation),
+        "plant_thrusters": scenario.plant_thrusters is not None,
+        "thruster_yaw_weight": float((scenario.plant_thrusters or AllocatorWeights()).yaw_weight),
+        "thruster_sway_weight": float((scenario.plant_thrusters or AllocatorWeights()).sway_weight),
         "pacing": pacing,
         "real_time_factor": float(real_time_factor),
         "command_timeout": float(command_timeout),
@@ -579,9 +583,10 @@ class Experiment:
                    signal_handler_options=SignalHandlerOptions.NO)
         self._ros_node = rclpy.create_node(EXPERIMENT_NODE, context=self._context)
         # wrench_applied equals the command unless the plant saturates: one stream less to carry
-        # The applied wrench differs from the command under saturation, and in real time wherever a
-        # late command made the simulator hold the previous one.
-        self.recorder = Recorder(self._ros_node, applied=self.scenario.plant_saturation or self.pacing == "realtime")
+        # The applied wrench differs from the command under saturation, through the thrusters, and in real
+        # time wherever a late command made the simulator hold the previous one.
+        self.recorder = Recorder(self._ros_node, applied=self.scenario.plant_saturation or self.pacing == "realtime"
+                                 or self.scenario.plant_thrusters is not None)
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self._ros_node)
         self._thread = threading.Thread(target=self._spin, daemon=True)

@@ -4,6 +4,12 @@ Subscribes ``wrench_cmd`` (geometry_msgs/WrenchStamped, body frame:
 force.x = tau_u, torque.z = tau_r); publishes ``odom`` (nav_msgs/Odometry),
 ``/clock``, ``wrench_applied`` (the wrench integrated over [t_k, t_k+1),
 after the optional thrust saturation) and ``/diagnostics`` (run statistics).
+With ``plant_thrusters`` the command is allocated over the vessel file's
+thrusters and drives the hull through their first-order lag
+(``iqv_vessel_sim.sim.plant.ThrusterPlant``, the allocator of
+thrust_allocator_node; the delivered forces are plant states), and
+``wrench_applied`` carries the allocation's achieved wrench, as the allocator
+node publishes it on a real vessel.
 
 Sim time: t_k = k dt, stamped k * round(dt * 1e9) ns; the plant integrates one
 step (RK3 by default) with the command held. Pacing:
@@ -60,7 +66,9 @@ from iqv_vessel_sim.sim.commander import CommanderPolicy, Endpoint
 from iqv_vessel_sim.sim.disturbances import disturbance_from_config
 from iqv_vessel_sim.sim.integrators import INTEGRATORS, get_integrator
 from iqv_vessel_sim.model import clamp_wrench
-from iqv_vessel_sim.sim.plant import Plant, is_state_sane
+from iqv_vessel_sim.sim.plant import Plant, ThrusterPlant, is_state_sane
+from iqv_vessel_sim.thrusters import AllocatorWeights
+from iqv_vessel_sim import frames
 from iqv_vessel_sim.ros.node_support import (
     CLOCK_QOS, DIAGNOSTICS_QOS, data_qos, declare, declare_frame_parameters, declare_vessel_parameters,
     parameter_error, run_node, yaml_block,
@@ -130,6 +138,17 @@ class VesselSimNode(Node):
         self.saturation = declare(self, "plant_saturation", False,
                                   "Clip the command to the vessel's thrust limits (tau_u_max, tau_r_max) before "
                                   "integrating; wrench_applied then shows the clipped wrench.", read_only=True)
+        plant_thrusters = declare(self, "plant_thrusters", False,
+                                  "Run the command through the vessel file's thrusters: allocation (the allocator of "
+                                  "thrust_allocator_node) and each thruster's first-order lag, after the optional "
+                                  "plant_saturation box; wrench_applied then shows the achieved wrench.",
+                                  read_only=True)
+        yaw_weight = declare(self, "thruster_yaw_weight", 1.0,
+                             "plant_thrusters: the allocator's yaw_weight (priority of the yaw moment over surge "
+                             "when a demand is infeasible).", "1", read_only=True, minimum=1e-6, maximum=1e6)
+        sway_weight = declare(self, "thruster_sway_weight", 1.0,
+                              "plant_thrusters: the allocator's sway_weight.", "1", read_only=True,
+                              minimum=1e-6, maximum=1e6)
         self.pacing = declare(self, "pacing", "lockstep",
                               "lockstep: advance when the command for the current step has arrived; realtime: "
                               "one step every dt / real_time_factor wall seconds.",
@@ -198,6 +217,15 @@ class VesselSimNode(Node):
         except ValueError as exc:
             raise parameter_error(exc) from None
         self.plant = Plant(self.vessel, disturbance, ocean)
+        self.thrusters: ThrusterPlant | None = None
+        if plant_thrusters:
+            if not self.vessel.thrusters:
+                raise ValueError(f"parameter 'plant_thrusters': {self.vessel_path} has no 'thrusters' layout "
+                                 "(docs/real-vessel.md, Thruster layout)")
+            try:
+                self.thrusters = ThrusterPlant(self.plant, AllocatorWeights(yaw_weight, sway_weight))
+            except ValueError as exc:
+                raise ValueError(f"parameter 'plant_thrusters': {exc}") from None
         self.step_fn = get_integrator(integrator)
         self.dt = float(dt)
         self.dt_ns = conv.seconds_to_ns(self.dt)
@@ -207,7 +235,8 @@ class VesselSimNode(Node):
 
         # --- state ---
         self.k = 0
-        self.s = list(sp) + list(sv)
+        self.s = list(sp) + list(sv) + (self.thrusters.initial_forces() if self.thrusters is not None else [])
+        self.saturated_counts = [0] * (self.thrusters.n if self.thrusters is not None else 0)
         self.cmd = (0.0, 0.0)  # last command (tau_u, tau_r), FRD
         self.cmd_stamp = -1  # stamp (ns) of the last accepted command
         self.have_cmd_k = False  # the command for the current step has arrived
@@ -348,12 +377,23 @@ class VesselSimNode(Node):
             self.stats["failsafe_steps"] += 1
         tau_u, tau_r = self._applied(*self.cmd)
         ns = self.stamp
+        forces = None
+        if self.thrusters is not None:
+            alloc = self.thrusters.command(tau_u, tau_r)
+            forces = alloc.forces
+            tau_u, tau_r = alloc.achieved[0], alloc.achieved[2]
+            self.applied_msg.wrench.force.y = float(frames.body_lateral_to_frd(self.convention, alloc.achieved[1]))
+            for i, sat in enumerate(alloc.saturated):
+                self.saturated_counts[i] += int(sat)
         conv.fill_wrench(self.applied_msg, ns, self.convention, tau_u, tau_r)
         if self.n_steps is not None and self.k >= self.n_steps:
             self.pub_applied.publish(self.applied_msg)
             self._finish_run()
             return
-        self.s = self.plant.step(self.t, self.s, tau_u, tau_r, self.dt, self.step_fn)
+        if forces is None:
+            self.s = self.plant.step(self.t, self.s, tau_u, tau_r, self.dt, self.step_fn)
+        else:
+            self.s = self.thrusters.step(self.t, self.s, forces, self.dt, self.step_fn)
         self.k += 1
         self.stats["steps"] = self.k
         self.have_cmd_k = False
@@ -523,6 +563,9 @@ class VesselSimNode(Node):
         out["started"] = self.started
         out["slipped_s"] = f"{self.stats['slipped_s']:.6f}"
         out["failsafe"] = self.failsafe
+        if self.thrusters is not None:
+            for name, count in zip(self.thrusters.names, self.saturated_counts):
+                out[f"saturated_{name}"] = count  # steps with the thruster at a limit
         out["contested"] = self.policy.contested
         out["commander"] = self.policy.commander.node if self.policy.commander is not None else ""
         if self._recent_rtf is not None:
