@@ -7,7 +7,7 @@ content as a recording of the node set playing that run in lockstep.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 from rclpy.serialization import serialize_message
 
@@ -30,12 +30,15 @@ def short_scenario(name: str = "sirene_linear_const", duration: float = 20.0, **
 
 def write_run(path: Path, scenario: Scenario, result: RunResult | None = None, *, convention: str = frames.ENU,
               chunk_size: int = 64 * 1024, log_period_ns: int = 1_000_000, with_clock: bool = True,
-              finish: bool = True) -> RunResult:
-    """Write ``result`` (default: run(scenario)) as odom, controller/internals, wrench_applied, /clock."""
+              finish: bool = True, extra: Callable[[Rosbag2McapWriter], None] | None = None) -> RunResult:
+    """Write ``result`` (default: run(scenario)) as odom, controller/internals, wrench_applied, /clock.
+
+    Per-thruster signals of a plant_thrusters run (``thrust_*``) are not the controller's: left out.
+    ``extra(writer)`` may add more topics before the file is finished."""
     if result is None:
         result = run(scenario)
     s = result.series
-    names = [k for k in s if k not in STATE]
+    names = [k for k in s if k not in STATE and not k.startswith("thrust_")]
     world, body = frames.DEFAULT_WORLD_FRAME[convention], frames.DEFAULT_BODY_FRAME[convention]
     odom = conv.new_odometry(world, body)
     internals = conv.new_named_scalars(names)
@@ -60,6 +63,8 @@ def write_run(path: Path, scenario: Scenario, result: RunResult | None = None, *
         conv.fill_wrench(applied, ns, convention, s["tau_u_applied"][k], s["tau_r_applied"][k])
         w.write(ch_app, serialize_message(applied), log + 3000, log, k + 1)
         log += log_period_ns
+    if extra is not None:
+        extra(w)
     if finish:
         w.finish()
     else:

@@ -9,7 +9,11 @@ rebuild the time series from the recorded ``odom``, ``controller/internals``
 and ``wrench_applied`` topics (``iqv_metrics.evaluation.series``), take the vessel
 parameters from the manifest in the file (or from --vessel / --scenario),
 and print the metrics in the layout of the paper's Table 2, the limit report
-and the kinetic-energy split along the quasi-velocities. Several recordings
+and the kinetic-energy split along the quasi-velocities. For a vessel with a
+thruster layout the limit report adds each thruster's time at its forward and
+reverse limits, from the allocator's recorded ``thrusters/<name>/cmd`` topics
+or, for a simulator run with ``plant_thrusters``, from the recorded command
+allocated again (``iqv_metrics.evaluation.thrusters``). Several recordings
 give one side-by-side table and overlaid plots.
 
 ``--json`` prints, for one recording, one object with the metric keys of
@@ -56,7 +60,10 @@ from iqv_vessel_sim.current import OceanCurrent, current_from_config
 from iqv_vessel_sim.model import VesselParams, load_vessel, vessel_from_dict
 
 from iqv_metrics.evaluation.energy import EnergySplit, energy_split, format_energy_table
-from iqv_metrics.evaluation.metrics import LimitEntry, compute_metrics, format_metrics_table, limit_report
+from iqv_metrics.evaluation.metrics import (
+    LimitEntry, ThrusterLimitEntry, compute_metrics, format_metrics_table, format_thruster_report, limit_report,
+)
+from iqv_metrics.evaluation.thrusters import recorded_thruster_use
 from iqv_metrics.bag.reader import Recording, RecordingReadError, read_recording, reference_key
 from iqv_metrics.evaluation.series import (
     Coverage,
@@ -93,6 +100,9 @@ class Evaluation:
     series_info: SeriesResult
     metrics: dict[str, float] = field(default_factory=dict)
     limits: list[LimitEntry] = field(default_factory=list)
+    #: per thruster, against the vessel's real envelope (empty without a source, see evaluation.thrusters)
+    thruster_limits: list[ThrusterLimitEntry] = field(default_factory=list)
+    thruster_source: str | None = None  # "topics" (the allocator's commands) or "reallocated" (plant_thrusters)
     energy: EnergySplit | None = None
     diverged_at: float | None = None
     warnings: list[str] = field(default_factory=list)
@@ -132,6 +142,14 @@ class Evaluation:
             {"signal": e.signal, "unit": e.unit, "limit": e.limit, "peak": e.peak, "time_above": e.time_above}
             for e in self.limits
         ]
+        if self.thruster_limits:
+            out["thrusters"] = {
+                "source": self.thruster_source,
+                "entries": [{"name": e.name, "max_forward": e.max_forward, "max_reverse": e.max_reverse,
+                             "peak_forward": e.peak_forward, "peak_reverse": e.peak_reverse,
+                             "time_forward": e.time_forward, "time_reverse": e.time_reverse,
+                             "duration": e.duration} for e in self.thruster_limits],
+            }
         if self.energy is not None:
             out["energy"] = self.energy.as_dict()
         rec = self.recording
@@ -328,6 +346,14 @@ def evaluate_recording(
         raise EvaluationError(f"{rec.path}: {exc}") from exc
     if "tau_u" in series and "tau_r" in series:
         ev.limits = limit_report(series, v.limits)
+    try:
+        use = recorded_thruster_use(rec, series, manifest, v)
+    except (ValueError, RecordingReadError) as exc:
+        warnings.append(f"no per-thruster report: {exc}")
+        use = None
+    if use is not None:
+        ev.thruster_limits, ev.thruster_source = use.entries, use.source
+        warnings.extend(use.warnings)
     ev.energy = energy_split(series, v, cur)
     return ev
 
@@ -585,6 +611,13 @@ def main(argv: list[str] | None = None) -> int:
             print("Limits (commanded wrench; checked and reported, not applied unless plant_saturation is on)")
             print(format_limits_side_by_side([e for e in ok if e.limits]))
             print()
+        for e in ok:
+            if e.thruster_limits:
+                source = ("the allocator's thrusters/<name>/cmd, on receive time" if e.thruster_source == "topics"
+                          else "the recorded command allocated again (plant_thrusters)")
+                print(f"Thrusters of {e.label}: the vessel's real envelope ({source})")
+                print(format_thruster_report(e.thruster_limits))
+                print()
         splits = {e.label: e.energy for e in ok if e.energy is not None}
         if splits:
             print("Kinetic energy along the quasi-velocities (time means, and share of K_m)")
