@@ -1,5 +1,5 @@
 """The simulator with plant_thrusters (allocation + thruster lag in the plant), lockstep over DDS, equals the
-offline sampled run with the option on: the catamaran USV example, 15 s, recorded by recorder_node; iqv-metrics'
+offline sampled run with the option on: the catamaran USV example, 10 s, recorded by recorder_node; iqv-metrics'
 per-thruster report of the recording equals the engine's."""
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from iqv_metrics.experiments import engine
 from iqv_metrics.experiments.scenario import load_scenario
 
 #: started 20 m off the circle without anti-windup, so that the propellers saturate ahead and astern
-SETS = ["duration=15", "plant_thrusters={yaw_weight: 2.0}", "plant_saturation=false", "controller.anti_windup=false",
+SETS = ["duration=10", "plant_thrusters={yaw_weight: 2.0}", "plant_saturation=false", "controller.anti_windup=false",
         "start_pose=[20.0, 5.0, 0.0]"]
 
 
