@@ -53,6 +53,14 @@ def offline_figures() -> None:
     oracle_s = best_of(lambda: run_oracle(data), 1)
     print(f"  50 s sampled run: engine {engine_s:.3f} s, numpy matrix-form oracle (tests/oracle.py) {oracle_s:.3f} s, "
           f"ratio oracle/engine = {oracle_s / engine_s:.1f}x")
+    print("== offline engine: catamaran circle, T = 120 s, dt = 0.05 s, the box vs plant_thrusters ==")
+    for label, sets in (("box (plant_saturation)", []),
+                        ("plant_thrusters", ["plant_thrusters={yaw_weight: 2.0}", "plant_saturation=false"])):
+        for coupling in ("sampled", "continuous"):
+            scenario = load_scenario(ROOT / "config/scenarios/catamaran_circle.yaml", sets + [f"coupling={coupling}"])
+            seconds = best_of(lambda: run(scenario), 3)
+            print(f"  {label:<24} {coupling:<10} {scenario.steps} steps in {seconds:.3f} s  -> "
+                  f"{scenario.steps / seconds:,.0f} steps/s")
 
 
 # ---------------------------------------------------------------------------
