@@ -14,9 +14,9 @@ import math
 import numpy as np
 import pytest
 
-from iqv_vessel_sim.thrusters import ThrustAllocator, ThrusterLag, configuration_matrix
 from iqv_vessel_sim.config_paths import config_dir
 from iqv_vessel_sim.model import Thruster, load_vessel, vessel_from_dict
+from iqv_vessel_sim.thrusters import ThrustAllocator, ThrusterLag, configuration_matrix
 
 B = 0.9  # m, propeller spacing
 FWD, REV = 239.0, 133.0  # N

@@ -58,7 +58,7 @@ def offline_figures() -> None:
                         ("plant_thrusters", ["plant_thrusters={yaw_weight: 2.0}", "plant_saturation=false"])):
         for coupling in ("sampled", "continuous"):
             scenario = load_scenario(ROOT / "config/scenarios/catamaran_circle.yaml", sets + [f"coupling={coupling}"])
-            seconds = best_of(lambda: run(scenario), 3)
+            seconds = best_of(functools.partial(run, scenario), 3)
             print(f"  {label:<24} {coupling:<10} {scenario.steps} steps in {seconds:.3f} s  -> "
                   f"{scenario.steps / seconds:,.0f} steps/s")
 

@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from e2e_util import SCENARIOS, describe, max_rel_diff, offline_metrics, run_nodes
-
 from iqv_metrics.evaluation.evaluate_cli import evaluate_recording
 from iqv_metrics.experiments import engine
 from iqv_metrics.experiments.scenario import load_scenario
+
+from e2e_util import SCENARIOS, describe, max_rel_diff, offline_metrics, run_nodes
 
 #: started 20 m off the circle without anti-windup, so that the propellers saturate ahead and astern
 SETS = ["duration=10", "plant_thrusters={yaw_weight: 2.0}", "plant_saturation=false", "controller.anti_windup=false",
@@ -42,7 +42,7 @@ def test_catamaran_with_thrusters_lockstep_equals_offline_sampled(tmp_path):
     assert not [w for w in ev.warnings if "wrench_applied differs" in w], ev.warnings
     assert any(e.time_forward > 0 for e in offline_run.thruster_limits)
     assert any(e.time_reverse > 0 for e in offline_run.thruster_limits)
-    for a, b in zip(ev.thruster_limits, offline_run.thruster_limits):
+    for a, b in zip(ev.thruster_limits, offline_run.thruster_limits, strict=True):
         assert a.name == b.name
         assert abs(a.time_forward - b.time_forward) < 1e-9 and abs(a.time_reverse - b.time_reverse) < 1e-9
     steps_at_limit = sum(int(res.sim_stats[f"saturated_{e.name}"]) for e in offline_run.thruster_limits)

@@ -26,11 +26,11 @@ from pathlib import Path
 
 import numpy as np
 
-from iqv_vessel_sim.thrusters import ThrusterLag, configuration_matrix
 from iqv_vessel_sim.config_paths import resolve_config_file
 from iqv_vessel_sim.model import VesselParams, load_vessel
 from iqv_vessel_sim.sim.integrators import get_integrator
 from iqv_vessel_sim.sim.plant import Plant
+from iqv_vessel_sim.thrusters import ThrusterLag, configuration_matrix
 
 
 class DriverPlant:

@@ -6,8 +6,9 @@ content as a recording of the node set playing that run in lockstep.
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from rclpy.serialization import serialize_message
 

@@ -14,14 +14,14 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from rclpy.serialization import serialize_message  # noqa: E402
-from std_msgs.msg import Float64  # noqa: E402
+from rclpy.serialization import serialize_message
+from std_msgs.msg import Float64
 
-from iqv_metrics.bag.writer import QosProfile  # noqa: E402
-from iqv_metrics.evaluation import evaluate_cli  # noqa: E402
-from iqv_metrics.experiments.engine import run  # noqa: E402
+from iqv_metrics.bag.writer import QosProfile
+from iqv_metrics.evaluation import evaluate_cli
+from iqv_metrics.experiments.engine import run
 
-from synth import short_scenario, write_run  # noqa: E402
+from synth import short_scenario, write_run
 
 DT = 0.05  # s, the catamaran scenario's
 AHEAD = (2.0, 4.5)  # s, X = 600 N: both propellers at 239 N for 2.5 s
@@ -111,6 +111,6 @@ def test_recording_of_a_saturating_engine_run_reports_what_the_engine_counted(tm
     write_run(path, sc, res)
     ev = evaluate_cli.evaluate_recording(path)
     assert ev.thruster_source == "reallocated"
-    for a, b in zip(ev.thruster_limits, res.thruster_limits):
+    for a, b in zip(ev.thruster_limits, res.thruster_limits, strict=True):
         assert (a.name, a.time_forward, a.time_reverse) == (b.name, pytest.approx(b.time_forward, abs=1e-9),
                                                             pytest.approx(b.time_reverse, abs=1e-9))

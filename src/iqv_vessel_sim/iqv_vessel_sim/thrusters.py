@@ -41,8 +41,9 @@ c_i + (f_i(t_k) - c_i) (T_i / h) (1 - exp(-h / T_i)) (``lag_mean``).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -164,7 +165,7 @@ class ThrustAllocator:
         "Pure": the other allocated DOFs zero. Linear programmes (scipy.optimize.linprog).
         """
         out: dict[str, float] = {}
-        bounds = list(zip(self.lower, self.upper))
+        bounds = list(zip(self.lower, self.upper, strict=True))
         for key, row, sign in (("surge_ahead", 0, -1.0), ("surge_astern", 0, 1.0), ("yaw", 2, -1.0)):
             others = [i for i in self.rows if i != row]
             res = linprog(sign * self.B[row], A_eq=self.B[others], b_eq=np.zeros(len(others)), bounds=bounds,
@@ -209,5 +210,5 @@ class ThrusterLag:
     def step(self, commanded: Sequence[float], dt: float) -> NDArray[np.float64]:
         """Advance dt (s) with the commands held; returns the delivered forces (N)."""
         self.forces = np.array([lag_response(f0, c, T, dt)
-                                for f0, c, T in zip(self.forces, commanded, self.time_constants)])
+                                for f0, c, T in zip(self.forces, commanded, self.time_constants, strict=True)])
         return self.forces

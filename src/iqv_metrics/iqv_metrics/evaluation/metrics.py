@@ -207,10 +207,11 @@ def format_thruster_report(entries: list[ThrusterLimitEntry]) -> str:
     lines = [f"{'thruster':<10} {'limits ahead/astern (N)':>24} {'peak ahead/astern (N)':>22} "
              f"{'at limit ahead (s)':>19} {'at limit astern (s)':>20}"]
     for e in entries:
-        share = (lambda x: f" ({100.0 * x / e.duration:4.1f} %)") if e.duration > 0 else (lambda x: "")
+        ahead, astern = (f" ({100.0 * x / e.duration:4.1f} %)" if e.duration > 0 else ""
+                         for x in (e.time_forward, e.time_reverse))
         lines.append(f"{e.name:<10} {e.max_forward:>11.4g} / {e.max_reverse:<10.4g} "
                      f"{e.peak_forward:>10.4g} / {e.peak_reverse:<9.4g} "
-                     f"{e.time_forward:>10.3f}{share(e.time_forward)} {e.time_reverse:>11.3f}{share(e.time_reverse)}")
+                     f"{e.time_forward:>10.3f}{ahead} {e.time_reverse:>11.3f}{astern}")
     return "\n".join(lines)
 
 

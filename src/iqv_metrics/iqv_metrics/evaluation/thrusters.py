@@ -20,17 +20,17 @@ per-thruster report.
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from iqv_vessel_sim.model import VesselParams, clamp_wrench
-from iqv_vessel_sim.thrusters import ThrustAllocator, weights_from_config
-
 from iqv_metrics.bag.reader import Recording
 from iqv_metrics.evaluation.metrics import ThrusterLimitEntry, thruster_report
+from iqv_vessel_sim.model import VesselParams, clamp_wrench
+from iqv_vessel_sim.thrusters import ThrustAllocator, weights_from_config
 
 FloatArray = NDArray[np.float64]
 
@@ -91,7 +91,7 @@ def recorded_thruster_use(rec: Recording, series: Mapping[str, FloatArray], mani
     n = len(series["t"])
     forces = np.zeros((n, len(vessel.thrusters)))
     achieved = np.zeros((n, 2))
-    for k, (tu, tr) in enumerate(zip(series["tau_u"], series["tau_r"])):
+    for k, (tu, tr) in enumerate(zip(series["tau_u"], series["tau_r"], strict=True)):
         if box:
             tu, tr = clamp_wrench(float(tu), float(tr), lim.tau_u_max, lim.tau_r_max)
         a = allocator.allocate(float(tu), float(tr), 0.0)

@@ -26,16 +26,20 @@ import numpy as np
 from numpy.typing import NDArray
 
 from iqv_controller.factory import Controller, sensed_velocity
+from iqv_metrics.evaluation.metrics import (
+    LimitEntry,
+    ThrusterLimitEntry,
+    compute_metrics,
+    limit_report,
+    thruster_report,
+)
+from iqv_metrics.evaluation.series import COMMON_SIGNALS
+from iqv_metrics.experiments.scenario import Scenario
 from iqv_trajectory.reference import Reference, ReferenceGenerator
 from iqv_vessel_sim.model import clamp_wrench
 from iqv_vessel_sim.sim.integrators import get_integrator
 from iqv_vessel_sim.sim.plant import Plant, ThrusterPlant, is_state_sane
 
-from iqv_metrics.evaluation.series import COMMON_SIGNALS
-from iqv_metrics.evaluation.metrics import (
-    LimitEntry, ThrusterLimitEntry, compute_metrics, limit_report, thruster_report,
-)
-from iqv_metrics.experiments.scenario import Scenario
 
 @dataclass
 class RunResult:
@@ -134,7 +138,8 @@ def _run_sampled(scenario: Scenario, controller: Controller) -> tuple[list[tuple
         else:
             alloc = thrusters.command(*applied)
             applied = (alloc.achieved[0], alloc.achieved[2])
-            rows.append(sample_row(t, s, ref, out, applied) + alloc.forces + tuple(thrusters.delivered(s, alloc.forces)))
+            delivered = tuple(thrusters.delivered(s, alloc.forces))
+            rows.append(sample_row(t, s, ref, out, applied) + alloc.forces + delivered)
         if k == n:
             break
         if thrusters is None:

@@ -35,11 +35,12 @@ import math
 from dataclasses import dataclass, field
 from typing import Sequence
 
+from iqv_vessel_sim.sim.disturbances import NO_DISTURBANCE, BodyDisturbance
+from iqv_vessel_sim.sim.integrators import Integrator, get_integrator
+
 from ..current import OceanCurrent
 from ..model import VesselParams, body_acceleration
 from ..thrusters import Allocation, AllocatorWeights, ThrustAllocator, lag_mean, lag_response
-from iqv_vessel_sim.sim.disturbances import NO_DISTURBANCE, BodyDisturbance
-from iqv_vessel_sim.sim.integrators import Integrator, get_integrator
 
 State = tuple[float, float, float, float, float, float]
 
@@ -98,7 +99,7 @@ class ThrusterPlant:
     def wrench(self, forces: Sequence[float]) -> tuple[float, float, float]:
         """(X, Y, N) = B f of the forces (N, N, N m), body FRD."""
         X = Y = N = 0.0
-        for (bx, by, bn), f in zip(self._columns, forces):
+        for (bx, by, bn), f in zip(self._columns, forces, strict=True):
             X += bx * f
             Y += by * f
             N += bn * f
@@ -109,7 +110,7 @@ class ThrusterPlant:
         """One step from t (s) with the thruster commands held: hull by RK, lag exact (module doc)."""
         step_fn = get_integrator(integrator) if isinstance(integrator, str) else integrator
         f0 = tuple(s[6:6 + self.n])
-        lags = tuple(zip(f0, commanded, self.time_constants))
+        lags = tuple(zip(f0, commanded, self.time_constants, strict=True))
         derivative = self.plant.derivative
 
         def hull(ti: float, y: Sequence[float]) -> list[float]:
@@ -120,17 +121,17 @@ class ThrusterPlant:
 
     def mean_forces(self, s: Sequence[float], commanded: Sequence[float], dt: float) -> list[float]:
         """The forces delivered on average over the step from state s (N)."""
-        return [lag_mean(a, c, T, dt) for a, c, T in zip(s[6:6 + self.n], commanded, self.time_constants)]
+        return [lag_mean(a, c, T, dt) for a, c, T in zip(s[6:6 + self.n], commanded, self.time_constants, strict=True)]
 
     def delivered(self, s: Sequence[float], commanded: Sequence[float]) -> list[float]:
         """The delivered forces of state s (N); a thruster without lag delivers its command."""
-        return [c if T <= 0.0 else f for f, c, T in zip(s[6:6 + self.n], commanded, self.time_constants)]
+        return [c if T <= 0.0 else f for f, c, T in zip(s[6:6 + self.n], commanded, self.time_constants, strict=True)]
 
     def continuous_derivative(self, t: float, s: Sequence[float], commanded: Sequence[float]) -> list[float]:
         """d/dt of (hull, f_1..f_n) with the commands of this instant (the continuous coupling)."""
         f = self.delivered(s, commanded)
         X, Y, N = self.wrench(f)
-        d_lag = [0.0 if T <= 0.0 else (c - fi) / T for fi, c, T in zip(f, commanded, self.time_constants)]
+        d_lag = [0.0 if T <= 0.0 else (c - fi) / T for fi, c, T in zip(f, commanded, self.time_constants, strict=True)]
         return self.plant.derivative(t, s, X, N, Y) + d_lag
 
 

@@ -60,6 +60,7 @@ from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock as ClockMsg
 
+from iqv_vessel_sim import frames
 from iqv_vessel_sim.ros import conversions as conv
 from iqv_vessel_sim.current import current_from_config
 from iqv_vessel_sim.sim.commander import CommanderPolicy, Endpoint
@@ -68,7 +69,6 @@ from iqv_vessel_sim.sim.integrators import INTEGRATORS, get_integrator
 from iqv_vessel_sim.model import clamp_wrench
 from iqv_vessel_sim.sim.plant import Plant, ThrusterPlant, is_state_sane
 from iqv_vessel_sim.thrusters import AllocatorWeights
-from iqv_vessel_sim import frames
 from iqv_vessel_sim.ros.node_support import (
     CLOCK_QOS, DIAGNOSTICS_QOS, data_qos, declare, declare_frame_parameters, declare_vessel_parameters,
     parameter_error, run_node, yaml_block,
@@ -564,7 +564,7 @@ class VesselSimNode(Node):
         out["slipped_s"] = f"{self.stats['slipped_s']:.6f}"
         out["failsafe"] = self.failsafe
         if self.thrusters is not None:
-            for name, count in zip(self.thrusters.names, self.saturated_counts):
+            for name, count in zip(self.thrusters.names, self.saturated_counts, strict=True):
                 out[f"saturated_{name}"] = count  # steps with the thruster at a limit
         out["contested"] = self.policy.contested
         out["commander"] = self.policy.commander.node if self.policy.commander is not None else ""
