@@ -4,6 +4,7 @@ A ``PathSample`` holds the desired position (m) and its first three time
 derivatives (m/s, m/s^2, m/s^3) in the earth (NED) frame; the controllers need
 the third derivative for r_d_dot (docs/interpretation.md).
 """
+
 from __future__ import annotations
 
 from typing import NamedTuple, Protocol

@@ -10,6 +10,7 @@ Where the desired speed is (numerically) zero psi_d is undefined: the
 generator then holds the last defined heading (or ``initial_heading`` before
 any) and reports u_d = u_d' = r_d = r_d' = 0.
 """
+
 from __future__ import annotations
 
 import math

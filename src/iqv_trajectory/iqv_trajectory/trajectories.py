@@ -4,11 +4,13 @@ Every trajectory returns a ``PathSample``: position (m) and its first three
 time derivatives (m/s, m/s^2, m/s^3) in the earth (NED) frame. The controllers
 need the third derivative for r_d_dot (docs/interpretation.md).
 """
+
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping
+from typing import Any
 
 from iqv_trajectory.path import PathSample, Trajectory
 from iqv_trajectory.waypoints import waypoints_from_config

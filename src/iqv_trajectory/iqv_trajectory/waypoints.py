@@ -44,7 +44,8 @@ reference generator holds the last defined heading.
 Note on the ends: approaching a rest point the velocity behaves like
 ``b3 tau^3 + b4 tau^4`` (``tau = t_end - t``, b3, b4 constant vectors), so
 psi_d converges (to the direction of ``b3``) but r_d converges to
-``-(b3 x b4) / |b3|^2``, which is generally not zero (likewise at the start); r_d therefore steps to 0 where the speed drops below the reference's
+``-(b3 x b4) / |b3|^2``, which is generally not zero (likewise at the start);
+r_d therefore steps to 0 where the speed drops below the reference's
 threshold. That is inherent to any path that stops without being straight at
 its stop, and is documented rather than hidden.
 
@@ -54,14 +55,15 @@ evaluated about its nearer knot (s on the first half, s - 1 on the second), so
 the knot values are reproduced exactly from both sides and a segment coming to
 rest is evaluated without cancellation.
 """
+
 from __future__ import annotations
 
 from bisect import bisect_right
-from typing import Any, Mapping, Sequence
-
-from iqv_vessel_sim.validation import check_keys, require_vector
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 from iqv_trajectory.path import PathSample, Trajectory
+from iqv_vessel_sim.validation import check_keys, require_vector
 
 #: Inverse of the septic Hermite end-condition matrix: rows give c4..c7 from
 #: the residuals (P, V, A, J) of position, h*velocity, h^2*acceleration and
@@ -76,18 +78,24 @@ _SEPTIC_INV = (
 
 def septic_hermite(
     h: float,
-    p0: float, v0: float, a0: float, j0: float,
-    p1: float, v1: float, a1: float, j1: float,
+    p0: float,
+    v0: float,
+    a0: float,
+    j0: float,
+    p1: float,
+    v1: float,
+    a1: float,
+    j1: float,
 ) -> tuple[float, ...]:
     """Coefficients c0..c7 in s in [0, 1] of the septic matching p, v, a, j (per second) at both ends."""
-    c0, c1, c2, c3 = p0, v0 * h, 0.5 * a0 * h * h, j0 * h ** 3 / 6.0
+    c0, c1, c2, c3 = p0, v0 * h, 0.5 * a0 * h * h, j0 * h**3 / 6.0
     res = (
         p1 - (c0 + c1 + c2 + c3),
         v1 * h - (c1 + 2.0 * c2 + 3.0 * c3),
         a1 * h * h - (2.0 * c2 + 6.0 * c3),
-        j1 * h ** 3 - 6.0 * c3,
+        j1 * h**3 - 6.0 * c3,
     )
-    hi = tuple(sum(k * r for k, r in zip(row, res)) for row in _SEPTIC_INV)
+    hi = tuple(sum(k * r for k, r in zip(row, res, strict=True)) for row in _SEPTIC_INV)
     return (c0, c1, c2, c3) + hi
 
 
@@ -98,10 +106,18 @@ def _about_end(c: tuple[float, ...], h: float, p1: float, v1: float, a1: float, 
     s = 1 does not difference large coefficients down to a small result (which
     would make r_d_dot noisy where a segment comes to rest).
     """
-    binom = ((1,), (1, 1), (1, 2, 1), (1, 3, 3, 1), (1, 4, 6, 4, 1), (1, 5, 10, 10, 5, 1),
-             (1, 6, 15, 20, 15, 6, 1), (1, 7, 21, 35, 35, 21, 7, 1))
+    binom = (
+        (1,),
+        (1, 1),
+        (1, 2, 1),
+        (1, 3, 3, 1),
+        (1, 4, 6, 4, 1),
+        (1, 5, 10, 10, 5, 1),
+        (1, 6, 15, 20, 15, 6, 1),
+        (1, 7, 21, 35, 35, 21, 7, 1),
+    )
     hi = tuple(sum(binom[j][k] * c[j] for j in range(k, 8)) for k in range(4, 8))
-    return (p1, v1 * h, 0.5 * a1 * h * h, j1 * h ** 3 / 6.0) + hi
+    return (p1, v1 * h, 0.5 * a1 * h * h, j1 * h**3 / 6.0) + hi
 
 
 def _knot_derivatives(times: Sequence[float], values: Sequence[float]) -> list[tuple[float, float, float]]:
@@ -154,15 +170,15 @@ class Waypoints:
         dx = _knot_derivatives(self.times, xs)
         dy = _knot_derivatives(self.times, ys)
         self._h = tuple(self.times[i + 1] - self.times[i] for i in range(len(self.times) - 1))
-        self._cx = tuple(
-            septic_hermite(h, xs[i], *dx[i], xs[i + 1], *dx[i + 1]) for i, h in enumerate(self._h)
-        )
-        self._cy = tuple(
-            septic_hermite(h, ys[i], *dy[i], ys[i + 1], *dy[i + 1]) for i, h in enumerate(self._h)
-        )
+        self._cx = tuple(septic_hermite(h, xs[i], *dx[i], xs[i + 1], *dx[i + 1]) for i, h in enumerate(self._h))
+        self._cy = tuple(septic_hermite(h, ys[i], *dy[i], ys[i + 1], *dy[i + 1]) for i, h in enumerate(self._h))
         # expansions about each segment's end, used on its second half
-        self._ex = tuple(_about_end(c, h, xs[i + 1], *dx[i + 1]) for i, (c, h) in enumerate(zip(self._cx, self._h)))
-        self._ey = tuple(_about_end(c, h, ys[i + 1], *dy[i + 1]) for i, (c, h) in enumerate(zip(self._cy, self._h)))
+        self._ex = tuple(
+            _about_end(c, h, xs[i + 1], *dx[i + 1]) for i, (c, h) in enumerate(zip(self._cx, self._h, strict=True))
+        )
+        self._ey = tuple(
+            _about_end(c, h, ys[i + 1], *dy[i + 1]) for i, (c, h) in enumerate(zip(self._cy, self._h, strict=True))
+        )
 
     def __repr__(self) -> str:
         return f"Waypoints({[list(p) for p in self.points]!r})"
@@ -194,4 +210,3 @@ class Waypoints:
 def waypoints_from_config(cfg: Mapping[str, Any], where: str) -> Trajectory:
     check_keys(cfg, required=("type", "points"), where=where)
     return Waypoints(cfg["points"], where=f"{where}.points")
-

@@ -3,6 +3,7 @@
 Order: ``$IQV_CONFIG_DIR``; the source tree's ``config/`` (a checkout);
 the installed copy in ``share/iqv_vessel_sim/config`` (colcon / ros2 run).
 """
+
 from __future__ import annotations
 
 import os
@@ -22,7 +23,7 @@ def config_dir() -> Path:
         from ament_index_python.packages import get_package_share_directory
 
         return Path(get_package_share_directory("iqv_vessel_sim")) / "config"
-    except Exception:  # noqa: BLE001 - not installed through colcon
+    except Exception:  # not installed through colcon
         pass
     raise ValueError("configuration directory not found: set IQV_CONFIG_DIR to the project's config/ folder")
 

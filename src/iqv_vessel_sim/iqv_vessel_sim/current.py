@@ -8,11 +8,13 @@ Its body-frame components R(psi)^T [V_x, V_y] are computed here only: the plant'
 kinetics act on the velocity relative to the water, the controllers may be given
 that velocity, and the metrics' K_m uses it.
 """
+
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 from .validation import check_keys, require_number
 

@@ -21,6 +21,7 @@ A frame id's convention is read from its name: a world frame id ending in
 any other FLU (a tf prefix such as ``boat1/odom_ned`` is fine). The empty id
 counts as the default (ENU/FLU).
 """
+
 from __future__ import annotations
 
 import math

@@ -4,6 +4,7 @@ M = Y^-T N Y^-1 with Y = [[1,0,0],[0,1,Y23],[0,0,1]], Y23 = -m23/m22 and
 N = diag(m11, m22, m33 - m23^2/m22). The quasi-velocities are
 zeta = Y^-1 nu = [u, v - Y23 r, r]  (eqs. 7-9).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -44,11 +45,7 @@ def quasi_forces(p: VesselParams, Y23: float, u: float, v: float, r: float) -> t
     F1 = sway_momentum * r - d11 * u  # (13)
     F2 = -p.m11 * u * r - (d22 * v + d23 * r)  # (14)
     F3 = (
-        -sway_momentum * u
-        + p.m11 * u * v
-        - Y23 * p.m11 * u * r
-        - (Y23 * d22 + d32) * v
-        - (Y23 * d23 + d33) * r
+        -sway_momentum * u + p.m11 * u * v - Y23 * p.m11 * u * r - (Y23 * d22 + d32) * v - (Y23 * d23 + d33) * r
     )  # (15)
     return F1, F2, F3
 

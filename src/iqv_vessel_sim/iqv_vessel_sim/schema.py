@@ -11,10 +11,12 @@ declaration serves
 Errors are ``ValueError`` naming the dotted field and what was expected, like
 every other loader (``iqv_vessel_sim.validation``).
 """
+
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
 
 from iqv_vessel_sim.validation import check_keys, require_choice, require_number
 
@@ -106,7 +108,9 @@ class Block:
     def defaults(self) -> dict[str, Any]:
         return {f.name: f.default for f in self.fields}
 
-    def validate(self, cfg: Mapping[str, Any] | None, where: str | None = None, partial: bool = False) -> dict[str, Any]:
+    def validate(
+        self, cfg: Mapping[str, Any] | None, where: str | None = None, partial: bool = False
+    ) -> dict[str, Any]:
         """Every field of ``cfg`` checked, the defaults filled in (unless ``partial``)."""
         where = where or self.name
         if cfg is None:

@@ -3,12 +3,14 @@
 Every error is a ``ValueError`` whose message starts with the dotted name of
 the offending field and says what was expected.
 """
+
 from __future__ import annotations
 
 import math
 import re
+from collections.abc import Iterable, Mapping
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any
 
 import yaml
 from yaml.composer import ComposerError
@@ -41,7 +43,9 @@ class ConfigLoader(yaml.SafeLoader):
         try:
             if self._depth > MAX_YAML_DEPTH:
                 raise ComposerError(
-                    None, None, f"lists and mappings nested deeper than {MAX_YAML_DEPTH} levels",
+                    None,
+                    None,
+                    f"lists and mappings nested deeper than {MAX_YAML_DEPTH} levels",
                     self.peek_event().start_mark,
                 )
             return super().compose_node(parent, index)
@@ -67,8 +71,10 @@ class ConfigLoader(yaml.SafeLoader):
                     continue
                 if first is not None:
                     raise ConstructorError(
-                        "while constructing a mapping", node.start_mark,
-                        f"duplicate key {key!r} (first given on line {first})", key_node.start_mark,
+                        "while constructing a mapping",
+                        node.start_mark,
+                        f"duplicate key {key!r} (first given on line {first})",
+                        key_node.start_mark,
                     )
                 seen[key] = key_node.start_mark.line + 1
         return super().construct_mapping(node, deep=deep)
@@ -96,7 +102,10 @@ def _check_expanded_size(root: Node) -> None:
             total = 1 + sum(sizes[id(c)] for c in children)
             if total > MAX_YAML_NODES:
                 raise ComposerError(
-                    None, None, f"more than {MAX_YAML_NODES} values once aliases are expanded", node.start_mark,
+                    None,
+                    None,
+                    f"more than {MAX_YAML_NODES} values once aliases are expanded",
+                    node.start_mark,
                 )
             sizes[id(node)] = total
         else:
@@ -107,7 +116,7 @@ def _check_expanded_size(root: Node) -> None:
 def parse_yaml(text: str, where: str) -> Any:
     """YAML text -> Python data with :class:`ConfigLoader`; ValueError naming ``where``."""
     try:
-        return yaml.load(text, Loader=ConfigLoader)  # noqa: S506 - ConfigLoader is a SafeLoader
+        return yaml.load(text, Loader=ConfigLoader)  # ConfigLoader is a SafeLoader
     except yaml.YAMLError as exc:
         raise ValueError(f"{where}: not valid YAML: {exc}") from None
     except RecursionError:
@@ -139,8 +148,7 @@ def read_text_file(path: str | Path, what: str = "file") -> str:
         return raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ValueError(
-            f"{p}: not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset {exc.start}); "
-            f"save the {what} as UTF-8"
+            f"{p}: not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset {exc.start}); save the {what} as UTF-8"
         ) from None
 
 
@@ -164,9 +172,7 @@ def check_keys(
     allowed = set(required) | set(optional)
     unknown = sorted(str(k) for k in data if k not in allowed)
     if unknown:
-        raise ValueError(
-            f"{where}.{unknown[0]}: unknown key; expected one of {', '.join(sorted(allowed))}"
-        )
+        raise ValueError(f"{where}.{unknown[0]}: unknown key; expected one of {', '.join(sorted(allowed))}")
     missing = [k for k in required if k not in data]
     if missing:
         raise ValueError(f"{where}.{missing[0]}: required key is missing")
@@ -184,9 +190,9 @@ def require_number(
         raise ValueError(f"{name}: expected a number, got {_short(value)}")
     try:
         x = float(value)
-    except OverflowError:
+    except OverflowError:  # only an int can be too large for a float
         raise ValueError(
-            f"{name}: expected a finite number, got an integer of {value.bit_length()} bits (beyond float range)"
+            f"{name}: expected a finite number, got an integer of {int(value).bit_length()} bits (beyond float range)"
         ) from None
     if not math.isfinite(x):
         raise ValueError(f"{name}: expected a finite number, got {_short(value)}")

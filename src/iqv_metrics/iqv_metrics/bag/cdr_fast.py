@@ -14,12 +14,14 @@ exactly falls back to the generic decoder: a wrong fast path can only cost
 speed, never values. tests/recording/test_cdr_fast.py checks them against
 mcap-ros2-support on random messages.
 """
+
 from __future__ import annotations
 
 import hashlib
 import struct
+from collections.abc import Callable
 from types import SimpleNamespace
-from typing import Any, Callable
+from typing import Any
 
 __all__ = ["fast_decoder", "schema_signature", "LayoutError"]
 
@@ -50,7 +52,7 @@ def _string(b: bytes, o: int, e: str) -> tuple[str, int]:
     start = 4 + o + 4
     if n == 0 or start + n > len(b):
         raise LayoutError("string")
-    return b[start:start + n - 1].decode("utf-8"), o + 4 + n
+    return b[start : start + n - 1].decode("utf-8"), o + 4 + n
 
 
 def _header(b: bytes, e: str) -> tuple[SimpleNamespace, int]:
@@ -121,11 +123,11 @@ def decode_joint_state(b: bytes) -> SimpleNamespace:
     # controller/internals repeats the same names in every message: reuse them when every
     # count/length/text agrees (the padding between strings is not compared: it is arbitrary)
     start, checks, end, cached_names = _names_cache
-    if start == o and checks and all(b[4 + off:4 + off + len(x)] == x for off, x in checks):
+    if start == o and checks and all(b[4 + off : 4 + off + len(x)] == x for off, x in checks):
         names = list(cached_names)
         o = end
     else:
-        checks = [(o, b[4 + o:4 + o + 4])]
+        checks = [(o, b[4 + o : 4 + o + 4])]
         (count,) = struct.unpack_from(e + "I", b, 4 + o)
         o += 4
         if count > len(b):
@@ -134,7 +136,7 @@ def decode_joint_state(b: bytes) -> SimpleNamespace:
         for _ in range(count):
             at = _align(o, 4)
             s, o = _string(b, o, e)
-            checks.append((at, b[4 + at:4 + o]))
+            checks.append((at, b[4 + at : 4 + o]))
             names.append(s)
         _names_cache[:] = [checks[0][0], checks, o, list(names)]
     arrays = []
@@ -157,16 +159,21 @@ def decode_joint_state(b: bytes) -> SimpleNamespace:
 #: type -> (schema_signature() of the definition rosbag2 writes for the type in Jazzy, decoder).
 #: The tests recompute the signatures from the installed .msg files.
 _DECODERS: dict[str, tuple[str, Callable[[bytes], SimpleNamespace]]] = {
-    "nav_msgs/msg/Odometry": (
-        "87d13e2fd4999f394ef31e9dc73d67b53157deb95022e0f1dfee21f79df9007a", decode_odometry),
+    "nav_msgs/msg/Odometry": ("87d13e2fd4999f394ef31e9dc73d67b53157deb95022e0f1dfee21f79df9007a", decode_odometry),
     "geometry_msgs/msg/WrenchStamped": (
-        "57d15307b10e6a015e2df86b5c87161a89a32c66ef0f5461c4641f66c034f567", decode_wrench_stamped),
+        "57d15307b10e6a015e2df86b5c87161a89a32c66ef0f5461c4641f66c034f567",
+        decode_wrench_stamped,
+    ),
     "sensor_msgs/msg/JointState": (
-        "636b8235447e0327db3ceb8565ed0f3a6fbb24930a378d100473dce7a8f24144", decode_joint_state),
+        "636b8235447e0327db3ceb8565ed0f3a6fbb24930a378d100473dce7a8f24144",
+        decode_joint_state,
+    ),
 }
 
 
-def fast_decoder(schema_name: str, schema_data: bytes | str) -> Callable[[Callable[[bytes], Any]], Callable[[bytes], Any]] | None:
+def fast_decoder(
+    schema_name: str, schema_data: bytes | str
+) -> Callable[[Callable[[bytes], Any]], Callable[[bytes], Any]] | None:
     """For a known type with the known layout: a wrapper(generic) -> decode function; else None."""
     entry = _DECODERS.get(schema_name)
     if entry is None or schema_signature(schema_data) != entry[0]:

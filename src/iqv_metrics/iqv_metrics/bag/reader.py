@@ -27,6 +27,7 @@ Messages are kept serialized; :meth:`Recording.decoded` decodes a topic with
 mcap-ros2-support's CDR decoder (attribute access like rclpy messages, no
 ROS installation needed).
 """
+
 from __future__ import annotations
 
 import io
@@ -35,9 +36,10 @@ import os
 import struct
 import subprocess
 import zlib
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any
 
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
@@ -198,13 +200,17 @@ class Recording:
         stored = record.get(MANIFEST_CRC_KEY)
         if stored is not None:
             if stored != f"{manifest_crc32(record):08x}":
-                return (f"{self.path}: the {MANIFEST_RECORD} record fails its CRC (stored {stored}, computed "
-                        f"{manifest_crc32(record):08x}): the recorded vessel and scenario cannot be trusted")
+                return (
+                    f"{self.path}: the {MANIFEST_RECORD} record fails its CRC (stored {stored}, computed "
+                    f"{manifest_crc32(record):08x}): the recorded vessel and scenario cannot be trusted"
+                )
             return None
         if self.data_crc_ok is False and not self.skipped:
-            return (f"{self.path}: the data-section CRC does not match and no chunk explains it, so a record "
-                    f"outside the chunks (the {MANIFEST_RECORD} among them) is damaged: the recorded vessel "
-                    "and scenario cannot be trusted")
+            return (
+                f"{self.path}: the data-section CRC does not match and no chunk explains it, so a record "
+                f"outside the chunks (the {MANIFEST_RECORD} among them) is damaged: the recorded vessel "
+                "and scenario cannot be trusted"
+            )
         return None
 
     def manifest(self) -> dict[str, Any] | None:
@@ -315,14 +321,14 @@ def _chunk_index(f: io.BufferedReader, size: int) -> list[ChunkIndex]:
             return []
         f.seek(footer.summary_start)
         summary = f.read(footer_pos - footer.summary_start)
-        if footer.summary_crc and zlib.crc32(raw[:9 + 16], zlib.crc32(summary)) != footer.summary_crc:
+        if footer.summary_crc and zlib.crc32(raw[: 9 + 16], zlib.crc32(summary)) != footer.summary_crc:
             return []
         out: list[ChunkIndex] = []
         pos = 0
         while pos + 9 <= len(summary):
             opcode, length = struct.unpack_from("<BQ", summary, pos)
             if opcode == Opcode.CHUNK_INDEX:
-                out.append(ChunkIndex.read(ReadDataStream(io.BytesIO(summary[pos + 9: pos + 9 + length]))))
+                out.append(ChunkIndex.read(ReadDataStream(io.BytesIO(summary[pos + 9 : pos + 9 + length]))))
             pos += 9 + length
         return sorted(out, key=lambda c: c.chunk_start_offset)
     except (McapError, struct.error, ValueError, EOFError, OSError):
@@ -358,7 +364,9 @@ class _Collector:
                 keep = self._keep[record.channel_id] = self.want is None or ch.topic in self.want
             if keep:
                 self.messages.append(
-                    RawMessage(record.channel_id, ch.topic, record.log_time, record.publish_time, record.sequence, record.data)
+                    RawMessage(
+                        record.channel_id, ch.topic, record.log_time, record.publish_time, record.sequence, record.data
+                    )
                 )
         elif isinstance(record, Channel):
             self.channels.setdefault(record.id, record)
@@ -420,8 +428,9 @@ _PARSERS: dict[int, Callable[[ReadDataStream, int], Any]] = {
 }
 
 
-def _scan_tolerant(path: Path, size: int, f: io.BufferedReader, want: set[str] | None,
-                   chunks: Sequence[ChunkIndex] = ()) -> Recording:
+def _scan_tolerant(
+    path: Path, size: int, f: io.BufferedReader, want: set[str] | None, chunks: Sequence[ChunkIndex] = ()
+) -> Recording:
     """Record-by-record scan that never reads past the file and skips only what is damaged.
 
     A chunk failing its CRC (or decompression) is skipped and the scan goes on at the
@@ -458,8 +467,9 @@ def _scan_tolerant(path: Path, size: int, f: io.BufferedReader, want: set[str] |
         opcode, length = struct.unpack("<BQ", head)
         problem = None
         if length > size - pos - 9:
-            problem = (f"record (opcode 0x{opcode:02x}) at byte {pos} declares {length} bytes but only "
-                       f"{size - pos - 9} remain")
+            problem = (
+                f"record (opcode 0x{opcode:02x}) at byte {pos} declares {length} bytes but only {size - pos - 9} remain"
+            )
         elif opcode not in _KNOWN_OPCODES:
             problem = f"unknown record opcode 0x{opcode:02x} at byte {pos}"
         if problem is None:
@@ -486,21 +496,28 @@ def _scan_tolerant(path: Path, size: int, f: io.BufferedReader, want: set[str] |
                 if not data_crc_ok:
                     col.problems.append(
                         f"data-section CRC mismatch (DataEnd says {record.data_section_crc:08x}, the bytes give "
-                        f"{crc:08x})")
+                        f"{crc:08x})"
+                    )
         elif crc is not None:
             crc = zlib.crc32(body, zlib.crc32(head, crc))
         if isinstance(record, Chunk):
             try:
                 inner = breakup_chunk(record, validate_crc=True)
-            except Exception as exc:  # noqa: BLE001 - CRC, decompression or parse error: the chunk is damaged
+            except Exception as exc:  # CRC, decompression or parse error: the chunk is damaged
                 idx = by_offset.get(pos)
-                skipped.append(SkippedRegion(
-                    pos, pos + 9 + length, f"chunk fails its CRC ({type(exc).__name__}: {exc})",
-                    record.message_start_time if idx is None else idx.message_start_time,
-                    record.message_end_time if idx is None else idx.message_end_time))
+                skipped.append(
+                    SkippedRegion(
+                        pos,
+                        pos + 9 + length,
+                        f"chunk fails its CRC ({type(exc).__name__}: {exc})",
+                        record.message_start_time if idx is None else idx.message_start_time,
+                        record.message_end_time if idx is None else idx.message_end_time,
+                    )
+                )
                 col.problems.append(
                     f"chunk at byte {pos} ({length} bytes, log time {record.message_start_time} .. "
-                    f"{record.message_end_time} ns) fails its CRC: skipped, the chunks after it are read")
+                    f"{record.message_end_time} ns) fails its CRC: skipped, the chunks after it are read"
+                )
             else:
                 for r in inner:
                     col.add(r)
@@ -535,7 +552,10 @@ def software_version() -> dict[str, str]:
         try:
             git = subprocess.run(
                 ["git", "-C", str(where), "describe", "--always", "--dirty", "--tags"],
-                capture_output=True, text=True, timeout=5, check=False,
+                capture_output=True,
+                text=True,
+                timeout=5,
+                check=False,
             )
         except (OSError, subprocess.SubprocessError):
             break
@@ -545,8 +565,9 @@ def software_version() -> dict[str, str]:
     return out
 
 
-def build_manifest(scenario: Any, scenario_path: str | os.PathLike[str] | None = None,
-                   extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
+def build_manifest(
+    scenario: Any, scenario_path: str | os.PathLike[str] | None = None, extra: Mapping[str, Any] | None = None
+) -> dict[str, Any]:
     """The manifest of a run: everything needed to evaluate it without the config files.
 
     ``scenario`` is an :class:`iqv_metrics.experiments.scenario.Scenario`. Keys: scenario
@@ -583,8 +604,12 @@ def build_manifest(scenario: Any, scenario_path: str | os.PathLike[str] | None =
     return man
 
 
-def write_manifest_file(path: str | os.PathLike[str], scenario: Any, scenario_path: str | os.PathLike[str] | None = None,
-                        extra: Mapping[str, Any] | None = None) -> Path:
+def write_manifest_file(
+    path: str | os.PathLike[str],
+    scenario: Any,
+    scenario_path: str | os.PathLike[str] | None = None,
+    extra: Mapping[str, Any] | None = None,
+) -> Path:
     """The JSON file recorder_node's ``manifest_file`` reads: {manifest, scenario_yaml}."""
     import yaml
 
@@ -592,8 +617,10 @@ def write_manifest_file(path: str | os.PathLike[str], scenario: Any, scenario_pa
     p.parent.mkdir(parents=True, exist_ok=True)
     doc = {
         "manifest": build_manifest(scenario, scenario_path, extra),
-        "scenario_yaml": (f"# scenario: {scenario_path or scenario.name} (validated, defaults filled)\n"
-                          + yaml.safe_dump(dict(scenario.raw), sort_keys=False)),
+        "scenario_yaml": (
+            f"# scenario: {scenario_path or scenario.name} (validated, defaults filled)\n"
+            + yaml.safe_dump(dict(scenario.raw), sort_keys=False)
+        ),
     }
     p.write_text(json.dumps(doc, indent=1, sort_keys=True), encoding="utf-8")
     return p

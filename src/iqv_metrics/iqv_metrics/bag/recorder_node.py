@@ -21,6 +21,7 @@ Exit status: 0 after a clean finish (end of input, SIGINT or SIGTERM);
 directory is missing or read-only) or a write fails (disk full): the message
 says which file and why, and what was written so far stays readable.
 """
+
 from __future__ import annotations
 
 import importlib
@@ -166,10 +167,9 @@ def manifest_from_config(cfg: RecorderConfig) -> tuple[dict[str, Any] | None, st
         )
         return build_manifest(scenario, cfg.scenario_file, {"scenario_set": list(cfg.scenario_set)}), text
     if cfg.vessel_file:
+        from iqv_metrics.bag.reader import software_version
         from iqv_vessel_sim.config_paths import resolve_config_file
         from iqv_vessel_sim.model import load_vessel
-
-        from iqv_metrics.bag.reader import software_version
 
         vessel = load_vessel(resolve_config_file(cfg.vessel_file, "vessels"))
         return {"format": "iqv_manifest/1", "vessel": vessel.to_dict(), "software": software_version()}, None
@@ -205,40 +205,72 @@ class RecorderNode(Node):
             return declare(self, name, default, description, unit, read_only=True, **kw)
 
         self.cfg = RecorderConfig(
-            output=opt("output", "", "MCAP file to write (default iqv_<date-time>.mcap in the working directory).",
-                       "path"),
+            output=opt(
+                "output", "", "MCAP file to write (default iqv_<date-time>.mcap in the working directory).", "path"
+            ),
             topics=list(opt("topics", strings, "Topics to record (default: every topic of the node set).") or []),
-            all_topics=opt("all_topics", False,
-                           "Also record every other topic discovered (except /rosout, /parameter_events)."),
+            all_topics=opt(
+                "all_topics", False, "Also record every other topic discovered (except /rosout, /parameter_events)."
+            ),
             overwrite=opt("overwrite", False, "Replace an existing output file (default: refuse)."),
-            chunk_size=opt("chunk_size", 768 * 1024, "MCAP chunk size; a chunk is written when full.", "bytes",
-                           minimum=1, maximum=2**31),
-            flush_interval=opt("flush_interval", 1.0, "At the latest, write the open chunk after this long.", "s",
-                               minimum=1e-3, maximum=3600.0),
+            chunk_size=opt(
+                "chunk_size",
+                768 * 1024,
+                "MCAP chunk size; a chunk is written when full.",
+                "bytes",
+                minimum=1,
+                maximum=2**31,
+            ),
+            flush_interval=opt(
+                "flush_interval",
+                1.0,
+                "At the latest, write the open chunk after this long.",
+                "s",
+                minimum=1e-3,
+                maximum=3600.0,
+            ),
             compression=opt("compression", "none", "Chunk compression.", choices=COMPRESSIONS),
             fsync=opt("fsync", False, "Also fsync the file at every flush (survives power loss; slower)."),
             qos_depth=opt("qos_depth", 1000, "Subscription queue depth.", "messages", minimum=1, maximum=100000),
-            qos_reliability=opt("qos_reliability", "auto",
-                                "Subscription reliability for every topic: auto adapts to the publishers, as "
-                                "rosbag2.", choices=RELIABILITIES),
-            qos_durability=opt("qos_durability", "auto",
-                               "Subscription durability for every topic: auto adapts to the publishers.",
-                               choices=DURABILITIES),
-            scenario_file=opt("scenario_file", "", "Scenario YAML whose manifest goes into the file (optional).",
-                              "path"),
-            scenario_set=list(opt("scenario_set", strings, "dotted.key=value overrides applied to scenario_file.")
-                              or []),
-            vessel_file=opt("vessel_file", "", "Vessel YAML for the manifest when there is no scenario (optional).",
-                            "path"),
-            manifest_file=opt("manifest_file", "", "JSON {manifest: {...}, scenario_yaml: text} to store (written "
-                              "by iqv-experiment; takes precedence over scenario_file).", "path"),
-            discovery_period=opt("discovery_period", 0.1, "How often to look for new publishers.", "s",
-                                 minimum=1e-3, maximum=60.0),
-            odom_reliability=opt("odom_reliability", "reliable",
-                                 "Reliability of the odom subscription: reliable (the node set) or best_effort "
-                                 "(matches any publisher, e.g. an INS driver; volatile durability then), as the "
-                                 "controller's. qos_reliability other than auto takes precedence.",
-                                 choices=ODOMETRY_RELIABILITY),
+            qos_reliability=opt(
+                "qos_reliability",
+                "auto",
+                "Subscription reliability for every topic: auto adapts to the publishers, as rosbag2.",
+                choices=RELIABILITIES,
+            ),
+            qos_durability=opt(
+                "qos_durability",
+                "auto",
+                "Subscription durability for every topic: auto adapts to the publishers.",
+                choices=DURABILITIES,
+            ),
+            scenario_file=opt(
+                "scenario_file", "", "Scenario YAML whose manifest goes into the file (optional).", "path"
+            ),
+            scenario_set=list(
+                opt("scenario_set", strings, "dotted.key=value overrides applied to scenario_file.") or []
+            ),
+            vessel_file=opt(
+                "vessel_file", "", "Vessel YAML for the manifest when there is no scenario (optional).", "path"
+            ),
+            manifest_file=opt(
+                "manifest_file",
+                "",
+                "JSON {manifest: {...}, scenario_yaml: text} to store (written "
+                "by iqv-experiment; takes precedence over scenario_file).",
+                "path",
+            ),
+            discovery_period=opt(
+                "discovery_period", 0.1, "How often to look for new publishers.", "s", minimum=1e-3, maximum=60.0
+            ),
+            odom_reliability=opt(
+                "odom_reliability",
+                "reliable",
+                "Reliability of the odom subscription: reliable (the node set) or best_effort "
+                "(matches any publisher, e.g. an INS driver; volatile durability then), as the "
+                "controller's. qos_reliability other than auto takes precedence.",
+                choices=ODOMETRY_RELIABILITY,
+            ),
         )
         manifest, scenario_text = manifest_from_config(self.cfg)
         self.output = self.cfg.output or default_output_name()
@@ -266,7 +298,8 @@ class RecorderNode(Node):
         waiting = ", ".join(sorted(self.recorder.wanted)) or ("any other topic" if self.cfg.all_topics else "none")
         self.get_logger().info(
             f"recording to {Path(self.output).resolve()}: {len(self.recorder.subscriptions)} topics subscribed; "
-            f"waiting for publishers on: {waiting}")
+            f"waiting for publishers on: {waiting}"
+        )
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(min(0.25, float(self.cfg.flush_interval) / 2.0), self.recorder.on_idle, clock=steady)
         self.create_timer(float(self.cfg.discovery_period), self._on_discovery, clock=steady)
@@ -281,27 +314,32 @@ class RecorderNode(Node):
         """Log an error (and report it in /diagnostics) while the command topic has several publishers."""
         try:
             infos = self.get_publishers_info_by_topic(self.command_topic)
-        except Exception:  # noqa: BLE001 - graph queries can fail during shutdown
+        except Exception:  # graph queries can fail during shutdown
             return
         names = [f"{i.node_namespace.rstrip('/')}/{i.node_name} ({_gid(i.endpoint_gid)})" for i in infos]
         if len(names) > 1 and sorted(names) != sorted(self.command_publishers):
             self.command_conflicts += 1
             self.get_logger().error(
                 f"{self.command_topic} has {len(names)} publishers: {', '.join(sorted(names))}; "
-                "only one commander may steer the vessel")
+                "only one commander may steer the vessel"
+            )
             self.command_publishers = names
             self.publish_diagnostics()
         elif len(names) <= 1 and self.command_publishers:
-            self.get_logger().info(f"{self.command_topic} has one commander again"
-                                   + (f": {names[0]}" if names else " (none now)"))
+            self.get_logger().info(
+                f"{self.command_topic} has one commander again" + (f": {names[0]}" if names else " (none now)")
+            )
             self.command_publishers = []
             self.publish_diagnostics()
 
     # -- diagnostics and statistics ----------------------------------------------
     def run_stats(self) -> dict[str, Any]:
-        stats: dict[str, Any] = {"messages": self.writer.message_count, "file": self.output,
-                                 "command_publishers": len(self._command_infos()),
-                                 "command_conflicts": self.command_conflicts}
+        stats: dict[str, Any] = {
+            "messages": self.writer.message_count,
+            "file": self.output,
+            "command_publishers": len(self._command_infos()),
+            "command_conflicts": self.command_conflicts,
+        }
         for topic, st in sorted(self.recorder.stats.items()):
             stats[f"{topic}.received"] = st.received
             if st.seq_gaps and not st.seq_resets:
@@ -311,7 +349,7 @@ class RecorderNode(Node):
     def _command_infos(self) -> list[Any]:
         try:
             return list(self.get_publishers_info_by_topic(self.command_topic))
-        except Exception:  # noqa: BLE001
+        except Exception:
             return []
 
     def publish_diagnostics(self) -> None:
@@ -321,15 +359,23 @@ class RecorderNode(Node):
             level, message = conv.DIAG_ERROR, f"write failed: {self.recorder.error}"
         elif self.command_publishers:
             level = conv.DIAG_ERROR
-            message = (f"{len(self.command_publishers)} publishers on {self.command_topic}: "
-                       + ", ".join(sorted(self.command_publishers)))
+            message = f"{len(self.command_publishers)} publishers on {self.command_topic}: " + ", ".join(
+                sorted(self.command_publishers)
+            )
         else:
             level, message = conv.DIAG_OK, "recording"
         try:
-            self.pub_diag.publish(conv.make_diagnostics(
-                self.get_clock().now().nanoseconds, self.get_fully_qualified_name(), "recorder", level, message,
-                self.run_stats()))
-        except Exception:  # noqa: BLE001 - the context is shutting down
+            self.pub_diag.publish(
+                conv.make_diagnostics(
+                    self.get_clock().now().nanoseconds,
+                    self.get_fully_qualified_name(),
+                    "recorder",
+                    level,
+                    message,
+                    self.run_stats(),
+                )
+            )
+        except Exception:  # the context is shutting down
             pass
 
     # -- running and finishing -----------------------------------------------------
@@ -355,7 +401,8 @@ class RecorderNode(Node):
             raise self.recorder.error
         self.writer.finish()
         self.get_logger().info(
-            f"finished {self.output} ({reason}): {self.writer.message_count} messages; {self.recorder.summary()}")
+            f"finished {self.output} ({reason}): {self.writer.message_count} messages; {self.recorder.summary()}"
+        )
 
     def abandon(self) -> None:
         """Close the file after an error (what was written stays readable)."""
@@ -449,8 +496,9 @@ class _Recorder:
             history=QoSHistoryPolicy.KEEP_LAST,
             depth=int(self.cfg.qos_depth),
             reliability=QoSReliabilityPolicy.RELIABLE if rel == "reliable" else QoSReliabilityPolicy.BEST_EFFORT,
-            durability=(QoSDurabilityPolicy.TRANSIENT_LOCAL if dur == "transient_local"
-                        else QoSDurabilityPolicy.VOLATILE),
+            durability=(
+                QoSDurabilityPolicy.TRANSIENT_LOCAL if dur == "transient_local" else QoSDurabilityPolicy.VOLATILE
+            ),
         )
 
     def _adapted_qos(self, topic: str) -> Any:
@@ -469,8 +517,9 @@ class _Recorder:
         stats = self.stats.setdefault(full, TopicStats())
         holder: list[Any] = []
 
-        def callback(data: bytes, info: dict[str, Any], _topic: str = full, _type: str = type_name,
-                     _stats: TopicStats = stats) -> None:
+        def callback(
+            data: bytes, info: dict[str, Any], _topic: str = full, _type: str = type_name, _stats: TopicStats = stats
+        ) -> None:
             self._on_message(_topic, _type, _stats, data, info)
             # The executor hands over one message per wait; take what else is queued now
             # (bounded), so that bursts cost one executor round trip, not one each.
@@ -505,7 +554,8 @@ class _Recorder:
                 continue  # adapting would not help (publishers with mixed QoS): keep what matches
             self.node.get_logger().warn(
                 f"{topic}: a publisher's QoS is incompatible with the subscription; re-subscribing "
-                f"{qos.reliability.name.lower()}/{qos.durability.name.lower()}")
+                f"{qos.reliability.name.lower()}/{qos.durability.name.lower()}"
+            )
             type_name = self.sub_types[topic]
             self.node.destroy_subscription(sub)
             del self.subscriptions[topic]

@@ -40,19 +40,21 @@ played, unless ``loop``; 1 when the recording cannot be read or a parameter
 is invalid (parameters are declared with ranges and choices, as every node's;
 one the node does not have is refused); SIGINT/SIGTERM stop it cleanly.
 """
+
 from __future__ import annotations
 
 import struct
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import yaml
 from rclpy.node import Node
 
-from iqv_metrics.bag.recorder_node import import_message_type
 from iqv_metrics.bag.reader import RawMessage, Recording, RecordingReadError, read_recording
+from iqv_metrics.bag.recorder_node import import_message_type
 
 CLOCK_TOPIC = "/clock"
 CLOCK_MODES = ("auto", "recorded", "log_time", "none")
@@ -81,8 +83,17 @@ def parse_remaps(items: Sequence[str]) -> dict[str, str]:
     return out
 
 
-def make_plan(rec: Recording, *, rate: float, start_offset: float, topics: Sequence[str],
-              exclude: Sequence[str], remap: dict[str, str], clock: str, timing: str = "log_time") -> ReplayPlan:
+def make_plan(
+    rec: Recording,
+    *,
+    rate: float,
+    start_offset: float,
+    topics: Sequence[str],
+    exclude: Sequence[str],
+    remap: dict[str, str],
+    clock: str,
+    timing: str = "log_time",
+) -> ReplayPlan:
     """The replay schedule of a recording (pure: testable without ROS)."""
     if timing not in TIMINGS:
         raise ValueError(f"timing: expected one of {', '.join(TIMINGS)}, got {timing!r}")
@@ -111,8 +122,9 @@ def make_plan(rec: Recording, *, rate: float, start_offset: float, topics: Seque
         raise ValueError(f"{rec.path}: the recording holds no messages")
     msgs = sorted((m for m in rec.messages if m.topic in set(selected)), key=when)
     log_start = min(when(m) for m in rec.messages) + int(round(start_offset * 1e9))
-    events = [((when(m) - log_start) / 1e9 / rate, remap.get(m.topic, m.topic), m)
-              for m in msgs if when(m) >= log_start]
+    events = [
+        ((when(m) - log_start) / 1e9 / rate, remap.get(m.topic, m.topic), m) for m in msgs if when(m) >= log_start
+    ]
     out_topics = {remap.get(t, t): (t, types[t]) for t in selected}
     return ReplayPlan(events, out_topics, clock, log_start)
 
@@ -163,59 +175,95 @@ class ReplayNode(Node):
 
         self.path = str(opt("recording", "", "MCAP file to replay (required).", "path"))
         self.rate = float(opt("rate", 1.0, "Rate factor: 2.0 plays twice as fast.", "1", minimum=1e-6, maximum=1e6))
-        start_offset = float(opt("start_offset", 0.0, "Seconds of the recording to skip at the start.", "s",
-                                 minimum=0.0))
+        start_offset = float(
+            opt("start_offset", 0.0, "Seconds of the recording to skip at the start.", "s", minimum=0.0)
+        )
         self.loop = bool(opt("loop", False, "Start over when the end is reached."))
         topics = list(opt("topics", strings, "Recorded topics to replay (default: all).") or [])
         exclude = list(opt("exclude_topics", strings, "Recorded topics not to replay.") or [])
         remap = parse_remaps(list(opt("remap", strings, "Output renames, e.g. ['/odom:=/replay/odom'].") or []))
         clock = str(opt("clock", "auto", "Clock source (see the module doc).", choices=CLOCK_MODES))
-        timing = str(opt("timing", "log_time", "Schedule by receive times (log_time, as rosbag2) or by the "
-                         "publishers' source timestamps (publish_time).", choices=TIMINGS))
-        clock_rate = float(opt("clock_rate", 100.0, "Rate of /clock when clock is log_time.", "Hz",
-                               minimum=1e-3, maximum=1e6))
-        qos_depth = int(opt("qos_depth", 1000, "Keep-last depth of the publishers.", "messages",
-                            minimum=1, maximum=100000))
-        self.wait_topics = list(opt("wait_for_topics", strings,
-                                    "Output topics that need a subscriber before playing.") or [])
-        self.wait_timeout = float(opt("wait_timeout", 10.0, "Time to wait for wait_for_topics.", "s",
-                                      minimum=1e-3, maximum=3600.0))
-        self.start_delay = float(opt("start_delay", 0.5, "Wall time before the first message (discovery).", "s",
-                                     minimum=0.0, maximum=3600.0))
+        timing = str(
+            opt(
+                "timing",
+                "log_time",
+                "Schedule by receive times (log_time, as rosbag2) or by the "
+                "publishers' source timestamps (publish_time).",
+                choices=TIMINGS,
+            )
+        )
+        clock_rate = float(
+            opt("clock_rate", 100.0, "Rate of /clock when clock is log_time.", "Hz", minimum=1e-3, maximum=1e6)
+        )
+        qos_depth = int(
+            opt("qos_depth", 1000, "Keep-last depth of the publishers.", "messages", minimum=1, maximum=100000)
+        )
+        self.wait_topics = list(
+            opt("wait_for_topics", strings, "Output topics that need a subscriber before playing.") or []
+        )
+        self.wait_timeout = float(
+            opt("wait_timeout", 10.0, "Time to wait for wait_for_topics.", "s", minimum=1e-3, maximum=3600.0)
+        )
+        self.start_delay = float(
+            opt("start_delay", 0.5, "Wall time before the first message (discovery).", "s", minimum=0.0, maximum=3600.0)
+        )
         self.lockstep_reply = str(opt("lockstep_reply", "", "Topic whose reply each trigger waits for ('' = off)."))
         self.lockstep_trigger = str(opt("lockstep_trigger", "/odom", "Output topic whose messages wait for a reply."))
-        self.lockstep_timeout = float(opt("lockstep_timeout", 2.0, "Longest wait for a reply.", "s",
-                                          minimum=1e-3, maximum=3600.0))
-        lockstep_type = str(opt("lockstep_reply_type", "geometry_msgs/msg/WrenchStamped",
-                                "Message type of lockstep_reply when the recording has no such topic."))
+        self.lockstep_timeout = float(
+            opt("lockstep_timeout", 2.0, "Longest wait for a reply.", "s", minimum=1e-3, maximum=3600.0)
+        )
+        lockstep_type = str(
+            opt(
+                "lockstep_reply_type",
+                "geometry_msgs/msg/WrenchStamped",
+                "Message type of lockstep_reply when the recording has no such topic.",
+            )
+        )
         if not self.path:
             raise ValueError("recording: the path of the MCAP file to replay is required")
         log = self.get_logger()
         rec = read_recording(self.path)
         for problem in rec.problems:
             log.warn(f"{self.path}: {problem}")
-        self.plan = make_plan(rec, rate=self.rate, start_offset=start_offset, topics=topics, exclude=exclude,
-                              remap=remap, clock=clock, timing=timing)
+        self.plan = make_plan(
+            rec,
+            rate=self.rate,
+            start_offset=start_offset,
+            topics=topics,
+            exclude=exclude,
+            remap=remap,
+            clock=clock,
+            timing=timing,
+        )
         self.pubs: dict[str, Any] = {}
         for out, (recorded, type_name) in self.plan.topics.items():
-            self.pubs[out] = self.create_publisher(import_message_type(type_name), out,
-                                                   offered_qos(rec, recorded, qos_depth))
+            self.pubs[out] = self.create_publisher(
+                import_message_type(type_name), out, offered_qos(rec, recorded, qos_depth)
+            )
         self.newest_reply = -1  # stamp (ns) of the newest reply
         if self.lockstep_reply:
             if self.lockstep_trigger not in self.plan.topics:
                 raise ValueError(f"lockstep_trigger: {self.lockstep_trigger} is not among the replayed topics")
             reply_type = rec.topic_types().get(self.lockstep_reply) or lockstep_type
-            self.create_subscription(import_message_type(reply_type), self.lockstep_reply, self._on_reply,
-                                     QoSProfile(depth=100, reliability=QoSReliabilityPolicy.RELIABLE), raw=True)
+            self.create_subscription(
+                import_message_type(reply_type),
+                self.lockstep_reply,
+                self._on_reply,
+                QoSProfile(depth=100, reliability=QoSReliabilityPolicy.RELIABLE),
+                raw=True,
+            )
         self.clock_pub = None
         if self.plan.clock_mode == "log_time":
-            self.clock_pub = self.create_publisher(Clock, CLOCK_TOPIC,
-                                                   QoSProfile(depth=1, reliability=QoSReliabilityPolicy.RELIABLE))
+            self.clock_pub = self.create_publisher(
+                Clock, CLOCK_TOPIC, QoSProfile(depth=1, reliability=QoSReliabilityPolicy.RELIABLE)
+            )
         self.clock_msg = Clock()
         self.clock_period = 1.0 / clock_rate
         self.published = 0
-        log.info(f"replaying {len(self.plan.events)} messages on {len(self.pubs)} topics from {self.path} at "
-                 f"rate {self.rate:g} (clock: {self.plan.clock_mode})")
+        log.info(
+            f"replaying {len(self.plan.events)} messages on {len(self.pubs)} topics from {self.path} at "
+            f"rate {self.rate:g} (clock: {self.plan.clock_mode})"
+        )
 
     def _on_reply(self, data: bytes) -> None:
         self.newest_reply = max(self.newest_reply, header_stamp_ns(data))
@@ -243,8 +291,9 @@ class ReplayNode(Node):
             self._play_once(stop)
             if not self.loop:
                 break
-        self.get_logger().info(f"replay {'stopped by ' + stop[0] if stop else 'finished'}: "
-                               f"{self.published} messages published")
+        self.get_logger().info(
+            f"replay {'stopped by ' + stop[0] if stop else 'finished'}: {self.published} messages published"
+        )
         # let reliable subscribers fetch the last samples before the publishers go away
         end = time.monotonic() + 0.3
         while time.monotonic() < end:
@@ -293,7 +342,9 @@ class ReplayNode(Node):
         if self.newest_reply < stamp and not stop:
             self.get_logger().warn(
                 f"no reply on {self.lockstep_reply} to the message stamped {stamp * 1e-9:.6f} s within "
-                f"{self.lockstep_timeout:g} s", throttle_duration_sec=5.0)
+                f"{self.lockstep_timeout:g} s",
+                throttle_duration_sec=5.0,
+            )
         return time.monotonic() - t_wait
 
     def run_stats(self) -> dict[str, Any]:

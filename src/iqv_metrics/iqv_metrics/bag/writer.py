@@ -30,6 +30,7 @@ Data goes into chunks (mcap's Writer) that are closed when they reach
 last flush, and then written to the OS: a process killed with SIGKILL leaves a
 file that readers can use up to its last complete chunk.
 """
+
 from __future__ import annotations
 
 import errno
@@ -39,11 +40,13 @@ import re
 import sys
 import time
 import zlib
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any, Callable, Iterable, Mapping, Sequence
+from typing import IO, Any
 
-from mcap.writer import CompressionType, Writer as _McapWriter
+from mcap.writer import CompressionType
+from mcap.writer import Writer as _McapWriter
 
 __all__ = [
     "DEFINITION_SEPARATOR",
@@ -71,6 +74,7 @@ SCENARIO_ATTACHMENT = "scenario.yaml"
 #: RMW_DURATION_INFINITE in nanoseconds (sec 9223372036, nsec 854775807 in YAML).
 DURATION_INFINITE_NS = 9223372036854775807
 
+
 # ---------------------------------------------------------------------------
 # Errors
 # ---------------------------------------------------------------------------
@@ -78,8 +82,6 @@ def manifest_crc32(record: Mapping[str, str]) -> int:
     """CRC-32 of a manifest record's keys and values except ``manifest_crc32`` (sorted, as UTF-8 JSON)."""
     body = {k: v for k, v in record.items() if k != MANIFEST_CRC_KEY}
     return zlib.crc32(json.dumps(body, sort_keys=True, ensure_ascii=False).encode("utf-8"))
-
-
 
 
 class RecordingError(RuntimeError):
@@ -102,10 +104,24 @@ class DefinitionNotFoundError(LookupError):
 # back to .idl files with "IDL: " headers and a delimiter before the root too.
 _MSG_FIELD_TYPE = re.compile(r"(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+")
 _IDL_INCLUDE = re.compile(r"(?:^|\n)#include\s+(?:\"|<)([a-zA-Z0-9_/]+)\.idl(?:\"|>)")
-_PRIMITIVE_TYPES = frozenset({
-    "bool", "byte", "char", "float32", "float64", "int8", "uint8",
-    "int16", "uint16", "int32", "uint32", "int64", "uint64", "string",
-})
+_PRIMITIVE_TYPES = frozenset(
+    {
+        "bool",
+        "byte",
+        "char",
+        "float32",
+        "float64",
+        "int8",
+        "uint8",
+        "int16",
+        "uint16",
+        "int32",
+        "uint32",
+        "int64",
+        "uint64",
+        "string",
+    }
+)
 _ROS_NAME = r"[a-zA-Z][a-zA-Z0-9_]*"
 _TYPE_NO_NS = re.compile(rf"^({_ROS_NAME})/({_ROS_NAME})$")
 _TYPE_WITH_NS = re.compile(rf"^({_ROS_NAME})/({_ROS_NAME})/({_ROS_NAME})$")
@@ -123,9 +139,9 @@ def share_directories() -> list[Path]:
     for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
         if p:
             prefixes.append(p)
-    for p in (os.environ.get("VIRTUAL_ENV"), sys.prefix):
-        if p:
-            prefixes.append(p)
+    for env_prefix in (os.environ.get("VIRTUAL_ENV"), sys.prefix):
+        if env_prefix:
+            prefixes.append(env_prefix)
     out: list[Path] = []
     for p in prefixes:
         d = Path(p) / "share"
@@ -431,7 +447,9 @@ def bag_metadata_yaml(
                 "duration": {"nanoseconds": int(duration_ns)},
                 "message_count": int(message_count),
             }
-        ] if files else [],
+        ]
+        if files
+        else [],
         "custom_data": dict(custom_data) if custom_data else None,
         "ros_distro": ros_distro,
     }
@@ -586,7 +604,7 @@ class Rosbag2McapWriter:
         self._last_flush = self._monotonic()
 
     # -- context manager ---------------------------------------------------
-    def __enter__(self) -> "Rosbag2McapWriter":
+    def __enter__(self) -> Rosbag2McapWriter:
         return self
 
     def __exit__(self, *exc_info: object) -> None:

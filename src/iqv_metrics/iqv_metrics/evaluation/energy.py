@@ -10,19 +10,19 @@ in the body velocities nu has a cross term m23 v r that does not vanish:
 
 All arrays are per sample; time means are trapezoids over the stamps, like K_m.
 """
+
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Mapping
 
 import numpy as np
 from numpy.typing import NDArray
 
+from iqv_metrics.evaluation.metrics import time_mean, water_relative
 from iqv_vessel_sim.current import OceanCurrent
 from iqv_vessel_sim.model import VesselParams, kinetic_energy
 from iqv_vessel_sim.quasi_velocity import kinetic_energy_split, zeta_from_nu
-
-from iqv_metrics.evaluation.metrics import time_mean, water_relative
 
 FloatArray = NDArray[np.float64]
 
@@ -55,8 +55,9 @@ class EnergySplit:
 def energy_split_series(vessel: VesselParams, u: FloatArray, v: FloatArray, r: FloatArray) -> dict[str, FloatArray]:
     """KE and its split along zeta and along nu, per sample (J), with the true parameters."""
     u, v, r = (np.asarray(a, dtype=float) for a in (u, v, r))
+    # the formulas are annotated for floats and work elementwise on arrays
     e1, e2, e3, coupling = kinetic_energy_split(vessel, u, v, r)  # type: ignore[arg-type]
-    ke = np.asarray(kinetic_energy(vessel, u, v, r), dtype=float)  # type: ignore[arg-type]
+    ke = np.asarray(kinetic_energy(vessel, u, v, r), dtype=np.float64)  # type: ignore[arg-type]
     z1, z2, z3 = zeta_from_nu(u, v, r, vessel.Y23)  # type: ignore[arg-type]
     return {
         "KE": ke,
@@ -74,8 +75,9 @@ def energy_split_series(vessel: VesselParams, u: FloatArray, v: FloatArray, r: F
     }
 
 
-def energy_split(series: Mapping[str, FloatArray], vessel: VesselParams,
-                 current: OceanCurrent | None = None) -> EnergySplit:
+def energy_split(
+    series: Mapping[str, FloatArray], vessel: VesselParams, current: OceanCurrent | None = None
+) -> EnergySplit:
     """The split of a run's time series (needs t, u, v, r; psi with a current).
 
     With an ocean current the energy is that of the motion relative to the

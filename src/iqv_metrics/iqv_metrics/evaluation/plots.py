@@ -17,32 +17,32 @@ instants dwarf the rest (the virtual velocities and the thrust at t = 0, see
 docs/interpretation.md) are drawn at a scale that shows the run, with the
 peak written in the panel: the off-scale part is stated, never hidden.
 """
+
 from __future__ import annotations
 
 import os
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any
 
+import matplotlib
 import numpy as np
 from numpy.typing import NDArray
 
-import matplotlib
-
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-from matplotlib.axes import Axes  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
+import matplotlib.pyplot as plt
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 
-from iqv_vessel_sim.model import VesselLimits  # noqa: E402
-
-from iqv_metrics.evaluation.energy import EnergySplit  # noqa: E402
+from iqv_metrics.evaluation.energy import EnergySplit
+from iqv_vessel_sim.model import VesselLimits
 
 FloatArray = NDArray[np.float64]
 
 COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf")
-DESIRED_STYLE = dict(color="0.25", linestyle="--", linewidth=1.3)
-LIMIT_STYLE = dict(color="#b22222", linestyle=":", linewidth=1.3)
+DESIRED_STYLE: dict[str, Any] = dict(color="0.25", linestyle="--", linewidth=1.3)
+LIMIT_STYLE: dict[str, Any] = dict(color="#b22222", linestyle=":", linewidth=1.3)
 
 
 @dataclass(frozen=True)
@@ -56,22 +56,25 @@ class PlotRun:
 
 
 def _style() -> None:
-    plt.rcParams.update({
-        "figure.dpi": 110,
-        "savefig.dpi": 130,
-        "font.size": 10,
-        "axes.titlesize": 11,
-        "axes.labelsize": 10,
-        "legend.fontsize": 9,
-        "axes.grid": True,
-        "grid.alpha": 0.35,
-        "lines.linewidth": 1.4,
-        "svg.fonttype": "none",
-    })
+    plt.rcParams.update(
+        {
+            "figure.dpi": 110,
+            "savefig.dpi": 130,
+            "font.size": 10,
+            "axes.titlesize": 11,
+            "axes.labelsize": 10,
+            "legend.fontsize": 9,
+            "axes.grid": True,
+            "grid.alpha": 0.35,
+            "lines.linewidth": 1.4,
+            "svg.fonttype": "none",
+        }
+    )
 
 
-def robust_limits(arrays: Sequence[FloatArray], extra: Sequence[float] = (), skip_fraction: float = 0.2,
-                  factor: float = 3.0) -> tuple[tuple[float, float] | None, float]:
+def robust_limits(
+    arrays: Sequence[FloatArray], extra: Sequence[float] = (), skip_fraction: float = 0.2, factor: float = 3.0
+) -> tuple[tuple[float, float] | None, float]:
     """y-limits that show the bulk of the run when its first phase is much larger.
 
     Returns ((lo, hi) or None for autoscale, the peak |value|). The early
@@ -84,7 +87,7 @@ def robust_limits(arrays: Sequence[FloatArray], extra: Sequence[float] = (), ski
     if not vals:
         return None, 0.0
     peak = max(float(np.nanmax(np.abs(a))) for a in vals)
-    rest = [a[int(len(a) * skip_fraction):] for a in vals]
+    rest = [a[int(len(a) * skip_fraction) :] for a in vals]
     rest = [a for a in rest if len(a)]
     if not rest:
         return None, peak
@@ -100,12 +103,28 @@ def robust_limits(arrays: Sequence[FloatArray], extra: Sequence[float] = (), ski
 
 
 def _note_peak(ax: Axes, text: str) -> None:
-    ax.text(0.99, 0.97, text, transform=ax.transAxes, ha="right", va="top", fontsize=8.5, zorder=5,
-            bbox=dict(boxstyle="round,pad=0.25", fc="white", ec="0.6", alpha=0.95))
+    ax.text(
+        0.99,
+        0.97,
+        text,
+        transform=ax.transAxes,
+        ha="right",
+        va="top",
+        fontsize=8.5,
+        zorder=5,
+        bbox=dict(boxstyle="round,pad=0.25", fc="white", ec="0.6", alpha=0.95),
+    )
 
 
-def _clip(ax: Axes, arrays: Sequence[FloatArray], times: Sequence[FloatArray], name: str, unit: str,
-          keep: Sequence[FloatArray] = (), extra: Sequence[float] = ()) -> None:
+def _clip(
+    ax: Axes,
+    arrays: Sequence[FloatArray],
+    times: Sequence[FloatArray],
+    name: str,
+    unit: str,
+    keep: Sequence[FloatArray] = (),
+    extra: Sequence[float] = (),
+) -> None:
     """Clip the early transient of ``arrays`` (not of ``keep``, shown whole) and say so in the panel."""
     keep_vals = [float(v) for k in keep if len(k) for v in (np.nanmin(k), np.nanmax(k))]
     limits, peak = robust_limits(arrays, list(extra) + keep_vals)
@@ -193,16 +212,23 @@ def panel_c(axes: Sequence[Axes], runs: Sequence[PlotRun]) -> None:
     ax2.legend(loc="best")
 
 
-def _desired_vs_real(ax: Axes, runs: Sequence[PlotRun], real: str, desired: str, traj: str,
-                     unit: str, title: str, sym: str, vsym: str) -> None:
+def _desired_vs_real(
+    ax: Axes, runs: Sequence[PlotRun], real: str, desired: str, traj: str, unit: str, title: str, sym: str, vsym: str
+) -> None:
     clipped: list[FloatArray] = []
     times: list[FloatArray] = []
     kept: list[FloatArray] = []
     for i, r in enumerate(runs):
         s = r.series
         if desired in s:
-            ax.plot(s["t"], s[desired], color=_color(i), linestyle="--", linewidth=1.2,
-                    label=_label(runs, i, f"${sym}_d = {vsym}$ (desired, virtual)"))
+            ax.plot(
+                s["t"],
+                s[desired],
+                color=_color(i),
+                linestyle="--",
+                linewidth=1.2,
+                label=_label(runs, i, f"${sym}_d = {vsym}$ (desired, virtual)"),
+            )
             clipped.append(np.asarray(s[desired]))
             times.append(np.asarray(s["t"]))
         if traj in s and i == 0:
@@ -218,13 +244,13 @@ def _desired_vs_real(ax: Axes, runs: Sequence[PlotRun], real: str, desired: str,
 
 
 def panel_d(ax: Axes, runs: Sequence[PlotRun]) -> None:
-    _desired_vs_real(ax, runs, "u", "zeta_1d", "u_d", "m/s", "(d) desired and realised surge velocity", "u",
-                     r"\zeta_{1d}")
+    _desired_vs_real(
+        ax, runs, "u", "zeta_1d", "u_d", "m/s", "(d) desired and realised surge velocity", "u", r"\zeta_{1d}"
+    )
 
 
 def panel_e(ax: Axes, runs: Sequence[PlotRun]) -> None:
-    _desired_vs_real(ax, runs, "r", "zeta_3d", "r_d", "rad/s", "(e) desired and realised yaw rate", "r",
-                     r"\zeta_{3d}")
+    _desired_vs_real(ax, runs, "r", "zeta_3d", "r_d", "rad/s", "(e) desired and realised yaw rate", "r", r"\zeta_{3d}")
 
 
 def panel_f(axes: Sequence[Axes], runs: Sequence[PlotRun]) -> None:
@@ -241,8 +267,15 @@ def panel_f(axes: Sequence[Axes], runs: Sequence[PlotRun]) -> None:
         for val, name in ((lim.u_max, r"u_{max}"), (lim.v_max, r"v_{max}")):
             ax.axhline(val, **LIMIT_STYLE)
             ax.axhline(-val, **LIMIT_STYLE)
-            ax.annotate(f"$\\pm {name}$ = {val:g} m/s", xy=(0.99, val), xycoords=("axes fraction", "data"),
-                        fontsize=8, color=LIMIT_STYLE["color"], va="bottom", ha="right")
+            ax.annotate(
+                f"$\\pm {name}$ = {val:g} m/s",
+                xy=(0.99, val),
+                xycoords=("axes fraction", "data"),
+                fontsize=8,
+                color=LIMIT_STYLE["color"],
+                va="bottom",
+                ha="right",
+            )
     if lim is not None:
         top = 1.18 * max(lim.u_max, lim.v_max, *(float(np.nanmax(np.abs(a))) for a in arrays if len(a)))
         ax.set_ylim(-top, top)
@@ -289,8 +322,11 @@ def panel_energy(axes: Sequence[Axes], runs: Sequence[PlotRun]) -> None:
         for a in (ax, ax2):
             a.text(0.5, 0.5, "no energy split (vessel parameters unknown)", ha="center", transform=a.transAxes)
         return
-    comp = (("E_zeta1", r"$\frac{1}{2}N_1\zeta_1^2$"), ("E_zeta2", r"$\frac{1}{2}N_2\zeta_2^2$"),
-            ("E_zeta3", r"$\frac{1}{2}N_3\zeta_3^2$"))
+    comp = (
+        ("E_zeta1", r"$\frac{1}{2}N_1\zeta_1^2$"),
+        ("E_zeta2", r"$\frac{1}{2}N_2\zeta_2^2$"),
+        ("E_zeta3", r"$\frac{1}{2}N_3\zeta_3^2$"),
+    )
     comp_colors = ("#4c72b0", "#dd8452", "#55a467")
     floor = np.inf
     worst_zeta_coupling = 0.0
@@ -299,12 +335,22 @@ def panel_energy(axes: Sequence[Axes], runs: Sequence[PlotRun]) -> None:
         assert e is not None
         suffix = "" if len(have) == 1 else f" ({r.label})"
         ke = e.series["KE"]
-        for (k, n), c in zip(comp, comp_colors):
-            ax.plot(e.t, e.series[k], color=c if len(have) == 1 else _color(i),
-                    linestyle="-" if len(have) == 1 else ("-", "--", ":")[comp.index((k, n))],
-                    label=n + suffix)
-        ax.plot(e.t, np.abs(e.series["E_coupling_nu"]), color="#c44e52" if len(have) == 1 else _color(i),
-                linewidth=0.9, linestyle="-.", label=r"$|m_{23} v r|$ (cross term in $\nu$)" + suffix)
+        for (k, n), c in zip(comp, comp_colors, strict=True):
+            ax.plot(
+                e.t,
+                e.series[k],
+                color=c if len(have) == 1 else _color(i),
+                linestyle="-" if len(have) == 1 else ("-", "--", ":")[comp.index((k, n))],
+                label=n + suffix,
+            )
+        ax.plot(
+            e.t,
+            np.abs(e.series["E_coupling_nu"]),
+            color="#c44e52" if len(have) == 1 else _color(i),
+            linewidth=0.9,
+            linestyle="-.",
+            label=r"$|m_{23} v r|$ (cross term in $\nu$)" + suffix,
+        )
         if len(have) == 1:  # on top, dashed: the surge share nearly equals it
             ax.plot(e.t, ke, color="k", linewidth=1.1, linestyle="--", label=r"KE $=\frac{1}{2}\nu^T M \nu$")
         pos = ke[ke > 0]
@@ -314,16 +360,23 @@ def panel_energy(axes: Sequence[Axes], runs: Sequence[PlotRun]) -> None:
     ax.set_yscale("log")
     if np.isfinite(floor):
         ax.set_ylim(bottom=floor)
-    _note_peak(ax, "coupling in $\\zeta$: KE $-\\sum\\frac{1}{2}N_i\\zeta_i^2$, "
-               f"max |.| = {worst_zeta_coupling:.2g} J (rounding)")
+    _note_peak(
+        ax,
+        "coupling in $\\zeta$: KE $-\\sum\\frac{1}{2}N_i\\zeta_i^2$, "
+        f"max |.| = {worst_zeta_coupling:.2g} J (rounding)",
+    )
     ax.set_xlabel("t [s]")
     ax.set_ylabel("energy [J] (log scale)")
     ax.set_title("kinetic energy along the quasi-velocities $\\zeta = [u,\\ v - Y_{23} r,\\ r]$")
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=5, fontsize=8, frameon=False)
 
-    keys = [("E_zeta1", r"$\frac{1}{2}N_1\zeta_1^2$"), ("E_zeta2", r"$\frac{1}{2}N_2\zeta_2^2$"),
-            ("E_zeta3", r"$\frac{1}{2}N_3\zeta_3^2$"), ("E_coupling_zeta", r"coupling in $\zeta$"),
-            ("E_coupling_nu", r"$m_{23} v r$ in $\nu$")]
+    keys = [
+        ("E_zeta1", r"$\frac{1}{2}N_1\zeta_1^2$"),
+        ("E_zeta2", r"$\frac{1}{2}N_2\zeta_2^2$"),
+        ("E_zeta3", r"$\frac{1}{2}N_3\zeta_3^2$"),
+        ("E_coupling_zeta", r"coupling in $\zeta$"),
+        ("E_coupling_nu", r"$m_{23} v r$ in $\nu$"),
+    ]
     width = 0.8 / len(have)
     x = np.arange(len(keys))
     for i, r in enumerate(have):
@@ -331,10 +384,15 @@ def panel_energy(axes: Sequence[Axes], runs: Sequence[PlotRun]) -> None:
         assert e is not None
         vals = [100.0 * e.shares[k] for k, _ in keys]
         bars = ax2.bar(x + (i - (len(have) - 1) / 2) * width, vals, width, color=_color(i), label=r.label)
-        for b, v in zip(bars, vals):
-            ax2.annotate("0 %" if abs(v) < 1e-6 else f"{v:.3g} %", (b.get_x() + b.get_width() / 2, max(v, 0.0)),
-                         ha="center", va="bottom", fontsize=8 if len(have) == 1 else 7,
-                         rotation=0 if len(have) == 1 else 90)
+        for b, v in zip(bars, vals, strict=True):
+            ax2.annotate(
+                "0 %" if abs(v) < 1e-6 else f"{v:.3g} %",
+                (b.get_x() + b.get_width() / 2, max(v, 0.0)),
+                ha="center",
+                va="bottom",
+                fontsize=8 if len(have) == 1 else 7,
+                rotation=0 if len(have) == 1 else 90,
+            )
     ax2.axhline(0.0, color="k", linewidth=0.8)
     ax2.set_ylim(top=max(ax2.get_ylim()[1], 112.0))  # room for the labels above the bars
     ax2.set_xticks(x, [n for _, n in keys])
@@ -369,8 +427,9 @@ def _new_figure(rows: int, name: str) -> tuple[Figure, Any]:
         return fig, ax
     sharex = name != "fig_energy"
     heights = (1.4, 1.0) if name != "fig_energy" else (1.3, 1.0)
-    fig, axes = plt.subplots(2, 1, figsize=(9.0, 6.4), sharex=sharex, layout="constrained",
-                             gridspec_kw={"height_ratios": heights})
+    fig, axes = plt.subplots(
+        2, 1, figsize=(9.0, 6.4), sharex=sharex, layout="constrained", gridspec_kw={"height_ratios": heights}
+    )
     return fig, axes
 
 
@@ -379,8 +438,12 @@ def _suptitle(fig: Figure, title: str | None) -> None:
         fig.suptitle(title, fontsize=10, color="0.3")
 
 
-def plot_runs(runs: Sequence[PlotRun], out_dir: str | os.PathLike[str], title: str | None = None,
-              formats: Sequence[str] = ("png", "svg")) -> list[Path]:
+def plot_runs(
+    runs: Sequence[PlotRun],
+    out_dir: str | os.PathLike[str],
+    title: str | None = None,
+    formats: Sequence[str] = ("png", "svg"),
+) -> list[Path]:
     """Write every panel and the overview as PNG and SVG into ``out_dir``; return the files."""
     if not runs:
         raise ValueError("plot_runs: no runs to plot")

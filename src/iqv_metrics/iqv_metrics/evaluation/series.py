@@ -17,24 +17,43 @@ Samples are the stamps present in both odometry and internals; a stamp
 received twice (a re-published t_0) is kept once (the first). Gaps are
 reported, never filled.
 """
+
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
-from typing import Any, Iterable
+from itertools import pairwise
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from iqv_vessel_sim.ros.conversions import NS_PER_S, decode_odometry, decode_wrench
 
-
 #: Signals every run logs per sample, in this order (units in docs/nodes.md); the
 #: controller's own signals (``controller.internal_names``) follow them.
 COMMON_SIGNALS = (
-    "t", "x", "y", "psi", "u", "v", "r",
-    "x_d", "y_d", "psi_d", "u_d", "r_d",
-    "x_E", "y_E", "psi_e", "x_e", "y_e",
-    "tau_u", "tau_r", "tau_u_applied", "tau_r_applied",
+    "t",
+    "x",
+    "y",
+    "psi",
+    "u",
+    "v",
+    "r",
+    "x_d",
+    "y_d",
+    "psi_d",
+    "u_d",
+    "r_d",
+    "x_E",
+    "y_E",
+    "psi_e",
+    "x_e",
+    "y_e",
+    "tau_u",
+    "tau_r",
+    "tau_u_applied",
+    "tau_r_applied",
 )
 
 #: The common signal names come first, in this order; the controller's own follow.
@@ -91,10 +110,14 @@ class Coverage:
 
     def as_dict(self) -> dict[str, object]:
         return {
-            "t0": self.t0, "tf": self.tf,
+            "t0": self.t0,
+            "tf": self.tf,
             "expected": list(self.expected) if self.expected is not None else None,
-            "gaps": [list(g) for g in self.gaps], "missing_samples": self.missing_samples,
-            "period": self.period, "jitter_rms": self.jitter_rms, "jitter_max": self.jitter_max,
+            "gaps": [list(g) for g in self.gaps],
+            "missing_samples": self.missing_samples,
+            "period": self.period,
+            "jitter_rms": self.jitter_rms,
+            "jitter_max": self.jitter_max,
         }
 
 
@@ -102,8 +125,9 @@ class Coverage:
 GAP_FACTOR = 3.0
 
 
-def find_coverage(t: NDArray[np.float64], grid: tuple[float, int] | None = None,
-                  stamps_ns: list[int] | None = None) -> Coverage:
+def find_coverage(
+    t: NDArray[np.float64], grid: tuple[float, int] | None = None, stamps_ns: list[int] | None = None
+) -> Coverage:
     """Covered interval and gaps of the sample times ``t`` (s).
 
     With ``grid = (dt, n)`` (the scenario's), the samples are t_k = k dt, k = 0..n,
@@ -121,7 +145,7 @@ def find_coverage(t: NDArray[np.float64], grid: tuple[float, int] | None = None,
         dt_ns = int(round(dt * NS_PER_S))
         have = sorted(stamps_ns if stamps_ns is not None else (int(round(x * NS_PER_S)) for x in t))
         present = sorted({ns // dt_ns for ns in have if ns % dt_ns == 0 and 0 <= ns // dt_ns <= n})
-        gaps = [(a * dt, b * dt) for a, b in zip(present, present[1:]) if b - a > 1]
+        gaps = [(a * dt, b * dt) for a, b in pairwise(present) if b - a > 1]
         return Coverage(t0, tf, (0.0, n * dt), gaps, (n + 1) - len(present), dt)
     if len(t) < 2:
         return Coverage(t0, tf, None, [], 0, None)
@@ -131,8 +155,9 @@ def find_coverage(t: NDArray[np.float64], grid: tuple[float, int] | None = None,
     dev = np.abs(d[~gap] - period)
     jitter_rms = float(np.sqrt(np.mean(dev**2))) if len(dev) else None
     jitter_max = float(np.max(dev)) if len(dev) else None
-    return Coverage(t0, tf, None, [(float(t[i]), float(t[i + 1])) for i in np.flatnonzero(gap)], 0, period,
-                    jitter_rms, jitter_max)
+    return Coverage(
+        t0, tf, None, [(float(t[i]), float(t[i + 1])) for i in np.flatnonzero(gap)], 0, period, jitter_rms, jitter_max
+    )
 
 
 def decode_states(odometry: Iterable[Any]) -> tuple[dict[int, tuple[float, ...]], int, int]:
@@ -158,8 +183,9 @@ def internals_stamps(internals: Iterable[Any]) -> list[int]:
     return [_stamp(m) for m in internals]
 
 
-def interpolate_states(odo: dict[int, tuple[float, ...]], at_ns: Iterable[int],
-                       gap_factor: float = GAP_FACTOR) -> dict[int, tuple[float, ...]]:
+def interpolate_states(
+    odo: dict[int, tuple[float, ...]], at_ns: Iterable[int], gap_factor: float = GAP_FACTOR
+) -> dict[int, tuple[float, ...]]:
     """States linearly interpolated at the stamps ``at_ns`` (heading unwrapped first).
 
     A stamp outside the odometry's span, or between two odometry samples further
@@ -198,8 +224,11 @@ def build_series(
 
 
 def align_series(
-    odo: dict[int, tuple[float, ...]], internals: Iterable[Any], applied: Iterable[Any] | None = None,
-    dup: int = 0, rejected: int = 0,
+    odo: dict[int, tuple[float, ...]],
+    internals: Iterable[Any],
+    applied: Iterable[Any] | None = None,
+    dup: int = 0,
+    rejected: int = 0,
 ) -> SeriesResult:
     """Align states {stamp: (x, y, psi, u, v, r)} with the internals (and applied wrench) by stamp."""
     ints: dict[int, dict[str, float]] = {}
@@ -208,7 +237,8 @@ def align_series(
         if ns in ints:
             dup += 1
             continue
-        ints[ns] = {str(n): float(v) for n, v in zip(msg.name, msg.position)}
+        # a malformed message's name and position lists may differ in length: pair what is there
+        ints[ns] = {str(n): float(v) for n, v in zip(msg.name, msg.position, strict=False)}
     app: dict[int, tuple[float, float]] | None = None
     if applied is not None:
         app = {}

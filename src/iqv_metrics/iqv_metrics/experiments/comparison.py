@@ -6,13 +6,14 @@ The comparison puts both controllers on the same plant (the paper's full
 damping model, W = 0.2 for both), each given the velocity its design assumes
 (IQV: over ground from odometry; CL: through the water), under four conditions.
 """
+
 from __future__ import annotations
 
 import sys
 from dataclasses import dataclass
 
-from iqv_metrics.experiments.engine import RunResult, run
 from iqv_metrics.evaluation.metrics import METRIC_LABELS
+from iqv_metrics.experiments.engine import RunResult, run
 from iqv_metrics.experiments.paper_tables import CL_TABLE_4
 from iqv_metrics.experiments.scenario import load_scenario
 
@@ -23,12 +24,20 @@ NORMALISED = {"MIAC_tu": "MIAC_tu_norm", "MIAC_tr": "MIAC_tr_norm"}
 
 CONDITIONS: dict[str, list[str]] = {
     "current V = (0.1, -0.1) m/s": ["current={V_x: 0.1, V_y: -0.1}", "disturbance={type: none}"],
-    "f_E (64), no current": ["current={V_x: 0.0, V_y: 0.0}",
-                             "disturbance={type: constant, f_u: 12.0, f_v: -1.5, f_r: 2.0}"],
-    "current + f_E (64)": ["current={V_x: 0.1, V_y: -0.1}",
-                           "disturbance={type: constant, f_u: 12.0, f_v: -1.5, f_r: 2.0}"],
-    "current + thrust limits": ["current={V_x: 0.1, V_y: -0.1}", "disturbance={type: none}",
-                                "plant_saturation=true", "controller.anti_windup=true"],
+    "f_E (64), no current": [
+        "current={V_x: 0.0, V_y: 0.0}",
+        "disturbance={type: constant, f_u: 12.0, f_v: -1.5, f_r: 2.0}",
+    ],
+    "current + f_E (64)": [
+        "current={V_x: 0.1, V_y: -0.1}",
+        "disturbance={type: constant, f_u: 12.0, f_v: -1.5, f_r: 2.0}",
+    ],
+    "current + thrust limits": [
+        "current={V_x: 0.1, V_y: -0.1}",
+        "disturbance={type: none}",
+        "plant_saturation=true",
+        "controller.anti_windup=true",
+    ],
 }
 COMPARISON_KEYS = ("MIA_xE", "MIA_yE", "MIA_psie", "RMS_e", "MIAC_tu", "MIAC_tr", "Km")
 
@@ -43,7 +52,8 @@ def comparison_cases() -> list[tuple[str, str, str]]:
     """(case label, IQV scenario, CL scenario) for each vehicle and trajectory."""
     return [
         (f"{v}_{tr}", f"{v}_{tr}_const.yaml", f"cl_{v}_{tr}_current.yaml")
-        for v in ("sirene", "kambara") for tr in ("linear", "cycloid")
+        for v in ("sirene", "kambara")
+        for tr in ("linear", "cycloid")
     ]
 
 
@@ -93,13 +103,20 @@ def table4_markdown(c: Comparison) -> str:
 
 def comparison_markdown(c: Comparison) -> str:
     keys = COMPARISON_KEYS
-    head = "| case | condition | controller | " + " | ".join(
-        f"{METRIC_LABELS[k][0]} {METRIC_LABELS[k][1].replace('|', chr(92) + '|')} ({METRIC_LABELS[k][2]})" for k in keys
-    ) + " |"
+    head = (
+        "| case | condition | controller | "
+        + " | ".join(
+            f"{METRIC_LABELS[k][0]} {METRIC_LABELS[k][1].replace('|', chr(92) + '|')} ({METRIC_LABELS[k][2]})"
+            for k in keys
+        )
+        + " |"
+    )
     lines = [head, "|---|---|---|" + "---|" * len(keys)]
     for (case, cond, ctrl), res in c.runs.items():
         if not res.ok:
-            lines.append(f"| {case} | {cond} | {ctrl} | diverged at t = {res.diverged_at:.1f} s |" + " |" * (len(keys) - 1))
+            lines.append(
+                f"| {case} | {cond} | {ctrl} | diverged at t = {res.diverged_at:.1f} s |" + " |" * (len(keys) - 1)
+            )
             continue
         lines.append(f"| {case} | {cond} | {ctrl} | " + " | ".join(_fmt(res.metrics[k]) for k in keys) + " |")
     return "\n".join(lines)
@@ -132,10 +149,19 @@ def plot_comparison(c: Comparison, out_dir: str, conditions: tuple[str, ...] | N
                 if res is None or not res.ok:
                     continue
                 sc = res.scenario
-                runs.append(PlotRun(ctrl, res.series, sc.vessel.limits, energy_split(res.series, sc.vessel, sc.current)))
+                runs.append(
+                    PlotRun(ctrl, res.series, sc.vessel.limits, energy_split(res.series, sc.vessel, sc.current))
+                )
             if not runs:
                 continue
-            slug = cond.split(" V =")[0].replace(" + ", "_").replace(" ", "_").replace(",", "").replace("(", "").replace(")", "")
+            slug = (
+                cond.split(" V =")[0]
+                .replace(" + ", "_")
+                .replace(" ", "_")
+                .replace(",", "")
+                .replace("(", "")
+                .replace(")", "")
+            )
             folder = f"{out_dir}/{case}_{slug}"
             plot_runs(runs, folder, title=f"{case}: {cond}")
             written.append(folder)

@@ -6,16 +6,17 @@ Exit status: 0 on success, 2 on a bad scenario (the message names the
 field) or one whose run would not fit in the available memory, 3 when the
 closed loop diverged (the time is reported).
 """
+
 from __future__ import annotations
 
 import argparse
 import json
-import sys
 import os
+import sys
 import time
 
-from iqv_metrics.experiments.engine import run, signal_names
 from iqv_metrics.evaluation.metrics import format_limit_report, format_metrics_table
+from iqv_metrics.experiments.engine import run, signal_names
 from iqv_metrics.experiments.scenario import Scenario, load_scenario
 
 #: Bytes one logged sample costs in the engine, per signal: the row tuple's slot (8)
@@ -62,10 +63,16 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="iqv-offline", description="Run a scenario in-process and print eq. (68) metrics.")
     p.add_argument("scenario", help="scenario YAML file (a path, or a name in config/scenarios)")
     p.add_argument(
-        "--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+        "--set",
+        dest="sets",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
         help="override a scenario key, value parsed as YAML (repeatable), e.g. --set controller.gains.k_x=15",
     )
-    p.add_argument("--json", action="store_true", help="print one JSON object (keys of tests/data/reference_values.json)")
+    p.add_argument(
+        "--json", action="store_true", help="print one JSON object (keys of tests/data/reference_values.json)"
+    )
     return p
 
 
@@ -87,8 +94,10 @@ def main(argv: list[str] | None = None) -> int:
         out.update(result.metrics)
         print(json.dumps(out))
         return 0 if result.ok else 3
-    print(f"scenario {scenario.name}: {scenario.vessel.name}, {scenario.coupling} coupling, "
-          f"dt = {scenario.dt} s, T = {scenario.duration} s, {scenario.steps} steps ({elapsed:.2f} s)")
+    print(
+        f"scenario {scenario.name}: {scenario.vessel.name}, {scenario.coupling} coupling, "
+        f"dt = {scenario.dt} s, T = {scenario.duration} s, {scenario.steps} steps ({elapsed:.2f} s)"
+    )
     if not result.ok:
         print(f"diverged at t = {result.diverged_at:.2f} s (state non-finite or beyond 1e6): no metrics")
         return 3

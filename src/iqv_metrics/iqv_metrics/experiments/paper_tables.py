@@ -3,9 +3,22 @@
 Keys follow iqv_metrics.evaluation.metrics.METRIC_KEYS; scenario keys are
 "<vehicle>_<trajectory>_<disturbance>" as in config/scenarios.
 """
+
 from __future__ import annotations
 
-_T2_T3_ROWS = ("MIA_xE", "MIA_yE", "MIA_psie", "MIA_xe", "MIA_ye", "MIA_ue", "MIA_re", "MIAC_tu", "MIAC_tr", "RMS_e", "Km")
+_T2_T3_ROWS = (
+    "MIA_xE",
+    "MIA_yE",
+    "MIA_psie",
+    "MIA_xe",
+    "MIA_ye",
+    "MIA_ue",
+    "MIA_re",
+    "MIAC_tu",
+    "MIAC_tr",
+    "RMS_e",
+    "Km",
+)
 _COLUMNS = ("linear_const", "linear_var", "cycloid_const", "cycloid_var")
 
 # Table 2, SIRENE (rows as _T2_T3_ROWS, columns as _COLUMNS)
@@ -49,10 +62,31 @@ IQV_TABLES: dict[str, dict[str, float]] = {**_table("sirene", _TABLE_2), **_tabl
 
 #: CL results of Table 4 (MIAC in the paper's normalised units, see docs/cl_controller.md).
 CL_TABLE_4: dict[str, dict[str, float]] = {
-    "sirene_linear_current": {"MIA_xE": 0.6669, "MIA_yE": 0.6032, "MIA_psie": 0.4111, "MIAC_tu": 0.0117,
-                              "MIAC_tr": 0.0196, "RMS_e": 1.2537, "Km": 252.74},
-    "kambara_linear_current": {"MIA_xE": 0.5464, "MIA_yE": 0.4637, "MIA_psie": 0.3167, "MIAC_tu": 0.3051,
-                               "MIAC_tr": 0.0117, "RMS_e": 0.9804, "Km": 16.377},
-    "kambara_cycloid_current": {"MIA_xE": 0.0953, "MIA_yE": 0.2962, "MIA_psie": 0.1988, "MIAC_tu": 0.3627,
-                                "MIAC_tr": 0.0246, "RMS_e": 0.4147, "Km": 24.452},
+    "sirene_linear_current": {
+        "MIA_xE": 0.6669,
+        "MIA_yE": 0.6032,
+        "MIA_psie": 0.4111,
+        "MIAC_tu": 0.0117,
+        "MIAC_tr": 0.0196,
+        "RMS_e": 1.2537,
+        "Km": 252.74,
+    },
+    "kambara_linear_current": {
+        "MIA_xE": 0.5464,
+        "MIA_yE": 0.4637,
+        "MIA_psie": 0.3167,
+        "MIAC_tu": 0.3051,
+        "MIAC_tr": 0.0117,
+        "RMS_e": 0.9804,
+        "Km": 16.377,
+    },
+    "kambara_cycloid_current": {
+        "MIA_xE": 0.0953,
+        "MIA_yE": 0.2962,
+        "MIA_psie": 0.1988,
+        "MIAC_tu": 0.3627,
+        "MIAC_tr": 0.0246,
+        "RMS_e": 0.4147,
+        "Km": 24.452,
+    },
 }

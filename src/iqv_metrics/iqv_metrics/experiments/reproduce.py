@@ -10,6 +10,7 @@ of docs/interpretation.md (addendum); then the sampled coupling (the node
 set's), the real thrust limits applied by the plant without and with the
 controller's anti-windup, Table 4 (the CL controller) and IQV vs CL.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -18,9 +19,16 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from iqv_metrics.experiments.comparison import Comparison, comparison_markdown, plot_comparison, run_comparison, table4_markdown, winners
-from iqv_metrics.experiments.engine import RunResult, run
 from iqv_metrics.evaluation.metrics import METRIC_KEYS, METRIC_LABELS
+from iqv_metrics.experiments.comparison import (
+    Comparison,
+    comparison_markdown,
+    plot_comparison,
+    run_comparison,
+    table4_markdown,
+    winners,
+)
+from iqv_metrics.experiments.engine import RunResult, run
 from iqv_metrics.experiments.paper_tables import IQV_TABLES
 from iqv_metrics.experiments.scenario import load_scenario
 
@@ -47,7 +55,7 @@ WHAT_IF_VEHICLE = "sirene"
 #: Cells the score leaves out: (scenario, index) -> why.
 SCORE_LEFT_OUT = {
     ("sirene_linear_var", "MIA_ue"): "it breaks the pattern of the other seven columns (5.39, 1.35, 1.36, ...); "
-                                     "probably a typo",
+    "probably a typo",
 }
 #: The independent implementation's scores in docs/interpretation.md (addendum): SIRENE, Kambara, both.
 ADDENDUM_SCORES = {
@@ -127,7 +135,8 @@ def left_out_text(vehicle: str) -> str:
     out = [
         f"{COLUMN_TITLES[name.removeprefix(vehicle + '_')]} {METRIC_LABELS[key][0]} {METRIC_LABELS[key][1]} = "
         f"{IQV_TABLES[name][key]:g} ({why})"
-        for (name, key), why in SCORE_LEFT_OUT.items() if name.startswith(vehicle + "_")
+        for (name, key), why in SCORE_LEFT_OUT.items()
+        if name.startswith(vehicle + "_")
     ]
     return "; ".join(out) if out else "none"
 
@@ -167,8 +176,9 @@ def _ours_cell(res: RunResult, key: str, paper: float) -> str:
 
 def table_markdown(vehicle: str, runs: Runs) -> str:
     """Table 2 or 3: paper / ours, body frame (ratio) / ours, degrees reading (ratio), per column."""
-    head = "| index | " + " | ".join(
-        f"{COLUMN_TITLES[c]}: paper / body (ratio) / degrees (ratio)" for c in COLUMNS) + " |"
+    head = (
+        "| index | " + " | ".join(f"{COLUMN_TITLES[c]}: paper / body (ratio) / degrees (ratio)" for c in COLUMNS) + " |"
+    )
     sep = "|---|" + "---|" * len(COLUMNS)
     lines = [head, sep]
     for key in METRIC_KEYS:
@@ -178,8 +188,10 @@ def table_markdown(vehicle: str, runs: Runs) -> str:
             name = f"{vehicle}_{col}"
             paper = IQV_TABLES[name][key]
             mark = " (not scored)" if (name, key) in SCORE_LEFT_OUT else ""
-            cells.append(f"{_fmt(paper)}{mark} / {_ours_cell(runs.continuous[name], key, paper)} / "
-                         f"{_ours_cell(runs.degrees[name], key, paper)}")
+            cells.append(
+                f"{_fmt(paper)}{mark} / {_ours_cell(runs.continuous[name], key, paper)} / "
+                f"{_ours_cell(runs.degrees[name], key, paper)}"
+            )
         lines.append(f"| {group} {_md(label)} ({unit}) | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -188,8 +200,7 @@ def what_if_markdown(runs: Runs) -> str:
     """SIRENE with the degrees reading and each WHAT_IFS setting: ours (ratio), per column."""
     vehicle = WHAT_IF_VEHICLE
     labels = list(WHAT_IFS)
-    head = "| index | " + " | ".join(
-        f"{COLUMN_TITLES[c]}: paper / " + " / ".join(labels) for c in COLUMNS) + " |"
+    head = "| index | " + " | ".join(f"{COLUMN_TITLES[c]}: paper / " + " / ".join(labels) for c in COLUMNS) + " |"
     lines = [head, "|---|" + "---|" * len(COLUMNS)]
     for key in METRIC_KEYS:
         group, label, unit = METRIC_LABELS[key]
@@ -198,8 +209,9 @@ def what_if_markdown(runs: Runs) -> str:
             name = f"{vehicle}_{col}"
             paper = IQV_TABLES[name][key]
             mark = " (not scored)" if (name, key) in SCORE_LEFT_OUT else ""
-            cells.append(f"{_fmt(paper)}{mark} / "
-                         + " / ".join(_ours_cell(runs.what_if[w][name], key, paper) for w in labels))
+            cells.append(
+                f"{_fmt(paper)}{mark} / " + " / ".join(_ours_cell(runs.what_if[w][name], key, paper) for w in labels)
+            )
         lines.append(f"| {group} {_md(label)} ({unit}) | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -221,8 +233,10 @@ def consistency_markdown(runs: Runs) -> str:
             if not (body.ok and deg.ok):
                 lines.append(f"| {name} | a run diverged | - |")
                 continue
-            cells = [" / ".join(rel(m, f"MIA_{c}e", f"MIA_{c}E") for m in (paper, body.metrics, deg.metrics))
-                     for c in ("x", "y")]
+            cells = [
+                " / ".join(rel(m, f"MIA_{c}e", f"MIA_{c}E") for m in (paper, body.metrics, deg.metrics))
+                for c in ("x", "y")
+            ]
             lines.append(f"| {name} | {cells[0]} | {cells[1]} |")
     return "\n".join(lines)
 
@@ -235,22 +249,33 @@ def scores_markdown(runs: Runs) -> str:
         ("degrees in (17)-(18) (`error_rotation: heading_degrees`)", "degrees", runs.degrees),
     ]
     for label in WHAT_IFS:
-        rows.append((f"what-if: degrees + {VEHICLE_NAMES[WHAT_IF_VEHICLE]} {label}", label,
-                     {**runs.degrees, **runs.what_if[label]}))
+        rows.append(
+            (
+                f"what-if: degrees + {VEHICLE_NAMES[WHAT_IF_VEHICLE]} {label}",
+                label,
+                {**runs.degrees, **runs.what_if[label]},
+            )
+        )
     lines = [
         "| reading | SIRENE | Kambara | both | docs/interpretation.md (SIRENE / Kambara / both) |",
         "|---|---|---|---|---|",
     ]
     for label, key, res in rows:
         ref = " / ".join(f"{x:.3f}" for x in ADDENDUM_SCORES[key])
-        lines.append(f"| {label} | {_score_text(score(('sirene',), res))} | {_score_text(score(('kambara',), res))} "
-                     f"| {_score_text(score(both, res))} | {ref} |")
+        lines.append(
+            f"| {label} | {_score_text(score(('sirene',), res))} | {_score_text(score(('kambara',), res))} "
+            f"| {_score_text(score(both, res))} | {ref} |"
+        )
     return "\n".join(lines)
 
 
 def limits_markdown(runs: Runs) -> str:
     keys = ("MIA_xE", "MIA_yE", "MIA_psie", "MIAC_tu", "MIAC_tr", "RMS_e")
-    head = "| scenario | variant | " + " | ".join(f"{METRIC_LABELS[k][0]} {_md(METRIC_LABELS[k][1])}" for k in keys) + " | peak command tau_u / tau_r |"
+    head = (
+        "| scenario | variant | "
+        + " | ".join(f"{METRIC_LABELS[k][0]} {_md(METRIC_LABELS[k][1])}" for k in keys)
+        + " | peak command tau_u / tau_r |"
+    )
     lines = [head, "|---|---|" + "---|" * (len(keys) + 1)]
     for vehicle in VEHICLES:
         for col in COLUMNS:
