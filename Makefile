@@ -12,11 +12,22 @@ TEST_ENV := ROS_PYTHON_CHECK_FIELDS=1 ROS_DOMAIN_ID=$(ROS_DOMAIN_ID) ROS_AUTOMAT
 
 # Lint and type gates (configuration: pyproject.toml). LINT_PATHS are held
 # clean and fail the build; FORMAT_CLEAN are the files already in ruff's
-# format. src/ is reported, not gated, until its clean-up pass lands.
-LINT_PATHS := tests tools
-MYPY_GROUPS := "tests/*.py tools/benchmark.py" tests/e2e tests/nodes tests/recording
+# format. SRC_CLEAN are the parts of src/ already clean on all three gates (one
+# mypy group); the rest of src/ is reported by lint-src, not gated.
+SRC_CLEAN := src/iqv_metrics/iqv_metrics/bag \
+	src/iqv_metrics/iqv_metrics/evaluation/plots.py src/iqv_metrics/iqv_metrics/evaluation/energy.py \
+	src/iqv_metrics/iqv_metrics/evaluation/series.py \
+	src/iqv_metrics/iqv_metrics/experiments/reproduce.py src/iqv_metrics/iqv_metrics/experiments/comparison.py \
+	src/iqv_metrics/iqv_metrics/experiments/paper_tables.py src/iqv_metrics/iqv_metrics/experiments/offline_cli.py \
+	src/iqv_trajectory/iqv_trajectory/trajectories.py src/iqv_trajectory/iqv_trajectory/waypoints.py \
+	src/iqv_trajectory/iqv_trajectory/reference.py src/iqv_trajectory/iqv_trajectory/path.py \
+	src/iqv_vessel_sim/iqv_vessel_sim/frames.py src/iqv_vessel_sim/iqv_vessel_sim/validation.py \
+	src/iqv_vessel_sim/iqv_vessel_sim/config_paths.py src/iqv_vessel_sim/iqv_vessel_sim/current.py \
+	src/iqv_vessel_sim/iqv_vessel_sim/quasi_velocity.py src/iqv_vessel_sim/iqv_vessel_sim/schema.py
+LINT_PATHS := tests tools $(SRC_CLEAN)
+MYPY_GROUPS := "tests/*.py tools/benchmark.py" tests/e2e tests/nodes tests/recording "$(SRC_CLEAN)"
 FORMAT_CLEAN := tests/suite_rules.py tests/test_suite_rules.py tests/e2e/test_realtime.py \
-	tests/e2e/test_lockstep_paper.py tests/e2e/test_lockstep_cl.py
+	tests/e2e/test_lockstep_paper.py tests/e2e/test_lockstep_cl.py $(SRC_CLEAN)
 
 .PHONY: all bootstrap demo lint lint-src test test-full bench clean
 
@@ -32,7 +43,7 @@ demo: bootstrap
 lint: bootstrap
 	$(ROS_ENV) ruff check $(LINT_PATHS)
 	$(ROS_ENV) ruff format --check $(FORMAT_CLEAN)
-	@# one mypy run per test directory: each has its own conftest module
+	@# one mypy run per test directory (each has its own conftest module) and one for SRC_CLEAN
 	@for group in $(MYPY_GROUPS); do echo "mypy $$group"; $(ROS_ENV) mypy $$group || exit 1; done
 	@$(MAKE) --no-print-directory lint-src
 
