@@ -42,7 +42,9 @@ random:
   plant_scale: {{params: [m11, m33, X_u], dist: uniform, low: -0.2, high: 0.2}}
   start_pose: {{box: {{x: [-1, 1], y: [-1, 1], psi: [-0.2, 0.2]}}}}
   disturbance: {{scale: {{dist: uniform, low: 0, high: 2}}, random_phases: true}}
-  current: {{speed: {{dist: truncnormal, mean: 0.05, std: 0.05, low: 0, high: 0.1}}, direction: {{dist: uniform, low: -3.1416, high: 3.1416}}}}
+  current:
+    speed: {{dist: truncnormal, mean: 0.05, std: 0.05, low: 0, high: 0.1}}
+    direction: {{dist: uniform, low: -3.1416, high: 3.1416}}
 """
 
 
@@ -52,7 +54,7 @@ def write_campaign(tmp_path: Path, runs: int = 4, duration: float = 6.0, extra: 
     return path
 
 
-def without_wall_time(table):  # noqa: ANN001, ANN201 - a pyarrow Table
+def without_wall_time(table):
     return table.drop(["wall_time"])
 
 
@@ -79,7 +81,10 @@ def test_expand_is_deterministic_and_paired(tmp_path: Path) -> None:
     # paired over W: run 1 (W = 0.1) and run 5 (W = 0.3) share every draw; replicates differ
     _, cols_1 = c.expand(1)
     _, cols_2 = c.expand(2)
-    assert {k: v for k, v in cols_1.items() if k != "controller.W"} == {k: v for k, v in cols_b.items() if k != "controller.W"}
+    def but_w(cols: dict) -> dict:
+        return {k: v for k, v in cols.items() if k != "controller.W"}
+
+    assert but_w(cols_1) == but_w(cols_b)
     assert cols_1["controller.W"] == 0.1 and cols_b["controller.W"] == 0.3
     assert cols_1["plant_scale.m11"] != cols_2["plant_scale.m11"]
     # unpaired: the cells draw independently
@@ -131,7 +136,8 @@ def test_distributions_against_closed_forms() -> None:
     tn = np.array([Distribution("truncnormal", low=lo, high=hi, mean=mu, std=sd).draw(rng) for _ in range(n)])
     a, b = (lo - mu) / sd, (hi - mu) / sd
     std_n = NormalDist()
-    mean = mu + sd * (math.exp(-a * a / 2) - math.exp(-b * b / 2)) / math.sqrt(2 * math.pi) / (std_n.cdf(b) - std_n.cdf(a))
+    mass = std_n.cdf(b) - std_n.cdf(a)
+    mean = mu + sd * (math.exp(-a * a / 2) - math.exp(-b * b / 2)) / math.sqrt(2 * math.pi) / mass
     assert tn.min() >= lo and tn.max() <= hi
     assert abs(tn.mean() - mean) < 4 * tn.std() / math.sqrt(n)
     lu = np.array([Distribution("loguniform", low=1.0, high=100.0).draw(rng) for _ in range(n)])
@@ -152,15 +158,19 @@ def test_unknown_campaign_key_exit_2(tmp_path: Path, capsys: pytest.CaptureFixtu
     [
         ("controller.W: [0.1, 0.3]", "controller.W: [0.1, 2.0]", "controller.W: expected a number"),
         ("dist: uniform, low: -0.2", "dist: gaussian, low: -0.2", "random.plant_scale.dist: expected one of"),
-        ("params: [m11, m33, X_u]", "params: [m11, mass]", "random.plant_scale.params: unknown vessel parameter 'mass'"),
+        ("params: [m11, m33, X_u]", "params: [m11, mass]",
+         "random.plant_scale.params: unknown vessel parameter 'mass'"),
         ("low: 0, high: 2}", "low: 2, high: 1}", "random.disturbance.scale.high: expected > low"),
         ("runs: 4", "runs: 0", ".runs: expected a positive integer"),
         ("base: kambara_cycloid_var.yaml", "base: nowhere.yaml", ".base: nowhere.yaml: scenarios file not found"),
-        ("box: {x: [-1, 1], y: [-1, 1]", "box: {x: [1, -1], y: [-1, 1]", "random.start_pose.box.x: expected low <= high"),
+        ("box: {x: [-1, 1], y: [-1, 1]", "box: {x: [1, -1], y: [-1, 1]",
+         "random.start_pose.box.x: expected low <= high"),
         ("paired: [controller.W]", "paired: [controller.type]", ".paired: expected true, false or a list"),
     ],
 )
-def test_bad_campaign_fields_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str], old: str, new: str, field: str) -> None:
+def test_bad_campaign_fields_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], old: str, new: str, field: str
+) -> None:
     path = write_campaign(tmp_path)
     text = path.read_text()
     assert old in text
@@ -179,7 +189,9 @@ def test_bad_index_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) ->
 
 def test_a_run_that_raises_is_a_row_with_the_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     # a normal draw around a small positive gain is sometimes negative: that run's scenario is rejected
-    path = write_campaign(tmp_path, runs=6, duration=3.0, extra="  controller.gains.k_psi: {dist: normal, mean: 0.3, std: 1.0}\n")
+    path = write_campaign(
+        tmp_path, runs=6, duration=3.0, extra="  controller.gains.k_psi: {dist: normal, mean: 0.3, std: 1.0}\n"
+    )
     out = tmp_path / "out"
     summary = run_campaign(load_campaign(path), out, workers=0)
     rows = load_results(out).to_pylist()
@@ -243,7 +255,8 @@ def test_out_dir_with_results_needs_resume(tmp_path: Path, capsys: pytest.Captur
 def test_resume_after_sigkill_gives_every_run_once(tmp_path: Path) -> None:
     path = write_campaign(tmp_path, runs=16, duration=30.0)
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "iqv_metrics.experiments.campaign_cli", "run", str(path), "--out", str(out), "--workers", "0"]
+    cmd = [sys.executable, "-m", "iqv_metrics.experiments.campaign_cli", "run", str(path),
+           "--out", str(out), "--workers", "0"]
     proc = subprocess.Popen(cmd, env=venv_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + 60.0
@@ -285,7 +298,7 @@ def test_scheduler_and_workers_survive_a_killed_worker(tmp_path: Path) -> None:
     procs: list[subprocess.Popen[bytes]] = []
 
     def start(name: str, *args: str) -> subprocess.Popen[bytes]:
-        log = open(logs / f"{name}.log", "wb")  # noqa: SIM115 - closed with the process
+        log = open(logs / f"{name}.log", "wb")
         p = subprocess.Popen([str(bindir / "dask"), *args], env=env, stdout=log, stderr=subprocess.STDOUT, cwd=tmp_path)
         procs.append(p)
         return p
@@ -316,7 +329,8 @@ def test_scheduler_and_workers_survive_a_killed_worker(tmp_path: Path) -> None:
         table = pq.read_table(tmp_path / "out" / "results.parquet")
         assert table.column("index").to_pylist() == list(range(32))
         run_campaign(c, tmp_path / "serial", workers=0)
-        assert without_wall_time(table).equals(without_wall_time(pq.read_table(tmp_path / "serial" / "results.parquet")))
+        serial = pq.read_table(tmp_path / "serial" / "results.parquet")
+        assert without_wall_time(table).equals(without_wall_time(serial))
     finally:
         for p in reversed(procs):
             if p.poll() is None:
@@ -340,8 +354,15 @@ runs: 4
 paired: [controller]
 grid:
   controller:
-    iqv: {type: iqv, W: 0.2, gains: {k_x: 25.0, k_psi: 1.2, lambda_1: 0.1, lambda_2: 0.1, Gamma_1: 0.1, Gamma_2: 0.1, beta_1: 0.2, beta_2: 0.01, gamma: 10.0}}
-    cl: {type: cl, W: 0.2, gains: {k_vx: 20.0, k_vy: 20.0, k_px: 2.5, k_py: 2.5, k_Ix: 0.1, k_Iy: 0.1, hand_offset: 1.2}}
+    iqv:
+      type: iqv
+      W: 0.2
+      gains: {k_x: 25.0, k_psi: 1.2, lambda_1: 0.1, lambda_2: 0.1, Gamma_1: 0.1, Gamma_2: 0.1, beta_1: 0.2,
+              beta_2: 0.01, gamma: 10.0}
+    cl:
+      type: cl
+      W: 0.2
+      gains: {k_vx: 20.0, k_vy: 20.0, k_px: 2.5, k_py: 2.5, k_Ix: 0.1, k_Iy: 0.1, hand_offset: 1.2}
 random:
   start_pose: {disk: {radius: 1.0, psi: [-0.2, 0.2]}}
 """

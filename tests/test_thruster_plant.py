@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp  # type: ignore[import-untyped]
+from scipy.integrate import solve_ivp
 
 from iqv_metrics.evaluation.metrics import thruster_report
 from iqv_metrics.experiments.engine import run

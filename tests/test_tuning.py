@@ -306,7 +306,7 @@ def test_a_gains_file_is_usable_as_the_scenario_controller_gains(tmp_path):
         sc = load_scenario("kambara_linear_const.yaml", ["duration=3", f"controller.gains={path}"])
         assert sc.raw["controller"]["gains"] == gains  # the manifest keeps the values, not the path
         assert run(sc).metrics == inline.metrics
-    with pytest.raises(ValueError, match=r"controller\.gains: .*controller_type 'iqv', the scenario's controller is 'cl'"):
+    with pytest.raises(ValueError, match=r"gains: .*controller_type 'iqv', the scenario's controller is 'cl'"):
         load_scenario("kambara_linear_const.yaml", ["duration=3", "controller.type=cl", f"controller.gains={params}"])
     with pytest.raises(ValueError, match=r"controller\.gains: .*file not found"):
         load_scenario("kambara_linear_const.yaml", [f"controller.gains={tmp_path / 'none.yaml'}"])

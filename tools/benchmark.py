@@ -491,8 +491,8 @@ def campaign_figures() -> None:
             seconds = time.perf_counter() - t0
             rates[workers] = steps / seconds
             what = "serial (no Dask)" if workers == 0 else f"Dask LocalCluster, {workers} worker(s)"
-            print(f"  iqv-campaign run, {what}: {seconds:.2f} s incl. start-up -> {rates[workers]:,.0f} vessel-steps/s, "
-                  f"{summary.chunk_size} runs per task")
+            print(f"  iqv-campaign run, {what}: {seconds:.2f} s incl. start-up -> "
+                  f"{rates[workers]:,.0f} vessel-steps/s, {summary.chunk_size} runs per task")
         print(f"  campaign path (serial) keeps {100 * rates[0] * kernel_s / steps:.0f} % of the loop's rate; "
               f"speed-up 1 -> 2 Dask workers: {rates[2] / rates[1]:.2f}x (both incl. the cluster's start-up)")
 

@@ -574,8 +574,9 @@ def build_manifest(
     (name), scenario_file, vessel (the true parameters and limits, resolved),
     controller (type, W, gains and options as configured), W, trajectory,
     start_pose, start_velocity, disturbance, current, dt, duration, coupling,
-    integrator, plant_saturation, plant_thrusters (the allocator's weights, or false), seed (none: the runs are deterministic),
-    software (versions), scenario_config (the validated scenario mapping).
+    integrator, plant_saturation, plant_thrusters (the allocator's weights, or false),
+    seed (none: the runs are deterministic), software (versions), scenario_config
+    (the validated scenario mapping).
     """
     raw = dict(scenario.raw)
     man: dict[str, Any] = {
@@ -595,8 +596,9 @@ def build_manifest(
         "coupling": scenario.coupling,
         "integrator": scenario.integrator,
         "plant_saturation": scenario.plant_saturation,
-        "plant_thrusters": (scenario.plant_thrusters.to_dict()
-                            if getattr(scenario, "plant_thrusters", None) is not None else False),
+        "plant_thrusters": (
+            scenario.plant_thrusters.to_dict() if getattr(scenario, "plant_thrusters", None) is not None else False
+        ),
         "seed": None,
         "software": software_version(),
         "scenario_config": raw,
