@@ -15,6 +15,7 @@ from typing import NamedTuple
 
 from iqv_trajectory.reference import Reference
 from iqv_vessel_sim.frames import wrap_angle
+from iqv_vessel_sim.scalar import scalar
 
 __all__ = ["DEG", "ERROR_ROTATIONS", "PoseErrors", "pose_errors", "rotation_angle", "wrap_angle"]
 
@@ -25,7 +26,13 @@ DEG = math.pi / 180.0  # rad per degree
 
 def rotation_angle(psi: float, error_rotation: str = "heading") -> float:
     """theta of (17)-(18) (rad): psi, or wrap(psi) pi/180 for the degrees reading."""
-    if error_rotation == "heading_degrees":
+    return rotation_theta(psi, error_rotation == "heading_degrees")
+
+
+@scalar
+def rotation_theta(psi: float, degrees: bool) -> float:
+    """theta of (17)-(18) (rad): psi, or wrap(psi) pi/180 when ``degrees``."""
+    if degrees:
         return wrap_angle(psi) * DEG
     return psi
 
@@ -40,8 +47,16 @@ class PoseErrors(NamedTuple):
 
 def pose_errors(x: float, y: float, psi: float, ref: Reference, error_rotation: str = "heading") -> PoseErrors:
     """Errors (17)-(18): x_e = cos(theta) x_E + sin(theta) y_E, y_e = -sin(theta) x_E + cos(theta) y_E."""
-    x_E = x - ref.x_d
-    y_E = y - ref.y_d
-    theta = rotation_angle(psi, error_rotation)
+    return PoseErrors(*pose_error_values(x, y, psi, ref.x_d, ref.y_d, ref.psi_d, error_rotation == "heading_degrees"))
+
+
+@scalar
+def pose_error_values(
+    x: float, y: float, psi: float, x_d: float, y_d: float, psi_d: float, degrees: bool
+) -> tuple[float, float, float, float, float]:
+    """(x_E, y_E, psi_e, x_e, y_e) of (17)-(18); ``degrees``: rotated by wrap(psi) pi/180."""
+    x_E = x - x_d
+    y_E = y - y_d
+    theta = rotation_theta(psi, degrees)
     c, s = math.cos(theta), math.sin(theta)
-    return PoseErrors(x_E, y_E, wrap_angle(psi - ref.psi_d), c * x_E + s * y_E, -s * x_E + c * y_E)
+    return x_E, y_E, wrap_angle(psi - psi_d), c * x_E + s * y_E, -s * x_E + c * y_E

@@ -9,6 +9,13 @@ Choices where the paper is silent follow docs/interpretation.md (nominal model
 analytic zeta_d_dot, integral states started so that S(0) = 0).
 
 Controller states: (int_zeta1e, int_zeta3e, f_u_hat, f_zeta3_hat).
+
+The equations are ``@scalar`` functions over floats (iqv_vessel_sim.scalar):
+``iqv_errors`` (17)-(25), ``iqv_law`` (40)-(57), ``iqv_state_derivative`` and
+``iqv_sampled`` (one digital sample). ``IqvController`` packs its gains
+(``IqvGains.packed``, order ``IQV_GAIN_ORDER``) and nominal model
+(``VesselParams.packed``) and calls them; the campaigns' batch kernel compiles the
+same functions, so the node, the offline engine and the kernel share one source.
 """
 from __future__ import annotations
 
@@ -18,9 +25,10 @@ from typing import Any, Mapping, NamedTuple, Sequence
 
 from iqv_trajectory.reference import Reference
 
-from iqv_controller.errors import DEG, ERROR_ROTATIONS, pose_errors, wrap_angle  # noqa: F401 - wrap_angle re-exported
-from iqv_vessel_sim.model import VesselParams, clamp_wrench, damping_coefficients
-from iqv_vessel_sim.quasi_velocity import quasi_forces, zeta_from_nu
+from iqv_controller.errors import DEG, ERROR_ROTATIONS, pose_error_values, wrap_angle  # noqa: F401 - re-exported
+from iqv_vessel_sim.model import VesselParams, clamp_wrench, damping_of
+from iqv_vessel_sim.quasi_velocity import quasi_forces_of, zeta_from_nu
+from iqv_vessel_sim.scalar import scalar
 from iqv_vessel_sim.schema import GAIN_MAX, Block, Field
 from iqv_vessel_sim.validation import require_choice
 
@@ -74,6 +82,21 @@ class IqvGains:
     gamma_mode: str = IQV_GAINS["gamma_mode"].default
     delta_1: float = IQV_GAINS["delta_1"].default
     delta_2: float = IQV_GAINS["delta_2"].default
+
+    @property
+    def packed(self) -> tuple[float, ...]:
+        """The numeric gains as one float tuple, in the order IQV_GAIN_ORDER."""
+        return tuple(float(getattr(self, k)) for k in IQV_GAIN_ORDER)
+
+    @property
+    def mode_code(self) -> int:
+        """gamma_mode as its index in GAMMA_MODES (0 constant, 1 bounds, 2 bounds_yaw)."""
+        return GAMMA_MODES.index(self.gamma_mode)
+
+
+#: Order of IqvGains.packed.
+IQV_GAIN_ORDER = ("k_x", "k_psi", "lambda_1", "lambda_2", "Gamma_1", "Gamma_2", "beta_1", "beta_2", "gamma",
+                  "delta_1", "delta_2")
 
 
 def gains_from_config(cfg: Mapping[str, Any], where: str = "controller.gains") -> IqvGains:
@@ -132,29 +155,162 @@ def tracking_errors(
     ``error_rotation`` = "heading_degrees" rotates (17)-(18) by theta = psi pi/180
     (errors.rotation_angle) and differentiates that rotation instead of (19)-(20).
     """
-    x_E, y_E, psi_e, x_e, y_e = pose_errors(x, y, psi, ref, error_rotation)  # (17)-(18)
+    return TrackingErrors(*iqv_errors(
+        gains.k_x, gains.k_psi, error_rotation == "heading_degrees", x, y, psi, u, v, r,
+        ref.x_d, ref.y_d, ref.psi_d, ref.u_d, ref.u_d_dot, ref.r_d, ref.r_d_dot, ref.path.x1, ref.path.y1,
+    ))
+
+
+ErrorValues = tuple[float, float, float, float, float, float, float, float, float, float, float]
+
+
+@scalar
+def iqv_errors(
+    k_x: float, k_psi: float, degrees: bool, x: float, y: float, psi: float, u: float, v: float, r: float,
+    x_d: float, y_d: float, psi_d: float, u_d: float, u_d_dot: float, r_d: float, r_d_dot: float,
+    x1_d: float, y1_d: float,
+) -> ErrorValues:
+    """The fields of TrackingErrors: errors (17)-(21), virtual velocities (24)-(25) and their derivatives.
+
+    (x1_d, y1_d): the path's velocity (m/s), for the degrees reading's rotation rate.
+    """
+    x_E, y_E, psi_e, x_e, y_e = pose_error_values(x, y, psi, x_d, y_d, psi_d, degrees)  # (17)-(18)
     cpe, spe = math.cos(psi_e), math.sin(psi_e)
-    u_d, r_d = ref.u_d, ref.r_d
-    if error_rotation == "heading_degrees":
+    if degrees:
         theta = wrap_angle(psi) * DEG  # rad
         theta_dot = r * DEG  # rad/s
         ct, st = math.cos(theta), math.sin(theta)
         cp, sp = math.cos(psi), math.sin(psi)
-        x_E_dot = u * cp - v * sp - ref.path.x1  # m/s, earth frame
-        y_E_dot = u * sp + v * cp - ref.path.y1
+        x_E_dot = u * cp - v * sp - x1_d  # m/s, earth frame
+        y_E_dot = u * sp + v * cp - y1_d
         x_e_dot = theta_dot * y_e + ct * x_E_dot + st * y_E_dot  # d/dt of (17)
         y_e_dot = -theta_dot * x_e - st * x_E_dot + ct * y_E_dot  # d/dt of (18)
     else:
         x_e_dot = u - u_d * cpe + r * y_e  # (19)
         y_e_dot = v + u_d * spe - r * x_e  # (20)
     psi_e_dot = r - r_d  # (21)
-    zeta_1d = u_d * cpe - gains.k_x * x_e  # (24)
-    zeta_3d = r_d - u_d * y_e - gains.k_psi * spe  # (25)
-    zeta_1d_dot = ref.u_d_dot * cpe - u_d * spe * psi_e_dot - gains.k_x * x_e_dot
-    zeta_3d_dot = ref.r_d_dot - ref.u_d_dot * y_e - u_d * y_e_dot - gains.k_psi * cpe * psi_e_dot
-    return TrackingErrors(
-        x_E, y_E, psi_e, x_e, y_e, zeta_1d, zeta_3d, zeta_1d_dot, zeta_3d_dot, u - zeta_1d, r - zeta_3d
+    zeta_1d = u_d * cpe - k_x * x_e  # (24)
+    zeta_3d = r_d - u_d * y_e - k_psi * spe  # (25)
+    zeta_1d_dot = u_d_dot * cpe - u_d * spe * psi_e_dot - k_x * x_e_dot
+    zeta_3d_dot = r_d_dot - u_d_dot * y_e - u_d * y_e_dot - k_psi * cpe * psi_e_dot
+    return x_E, y_E, psi_e, x_e, y_e, zeta_1d, zeta_3d, zeta_1d_dot, zeta_3d_dot, u - zeta_1d, r - zeta_3d
+
+
+@scalar
+def iqv_robust_gains(
+    G: tuple[float, ...], P: tuple[float, ...], Y23: float, w_ratio: float, u: float, v: float, r: float,
+    zeta_1d_dot: float, zeta_1e: float, zeta_3d_dot: float, zeta_3e: float,
+) -> tuple[float, float]:
+    """(Gamma_1, Gamma_2) by (46)/(55); P the nominal model (packed), w_ratio = W/(1-W)."""
+    # Bounds tilde p = W/(1-W) |p_hat| (= W |p| when p_hat = (1-W) p).
+    k = w_ratio
+    d11, d22, d23, d32, d33 = damping_of(P, u, v, r)
+    tm11, tm22, tm23 = k * abs(P[0]), k * abs(P[1]), k * abs(P[2])
+    tN1, tN3 = k * abs(P[0]), k * abs(P[3] - P[2] * P[2] / P[1])  # N1 = m11, N3 = m33 - m23^2/m22
+    aY23 = abs(Y23)
+    G1 = (
+        tm22 * abs(v * r) + tm23 * r * r + k * d11 * abs(u)
+        + tN1 * abs(zeta_1d_dot) + G[2] * tN1 * abs(zeta_1e) + G[9]
+    )  # (46)
+    # (55) as printed, with N3 (not N2) in the lambda term and zeta_3d_dot by
+    # analogy with (46); abs() keeps the bound non-negative.
+    G2 = (
+        abs(tm22 - tm11) * abs(u * v) + (tm23 + aY23 * tm11) * abs(u * r)
+        + k * (d32 + aY23 * d22) * abs(v) + k * (d33 + aY23 * d23) * abs(r)
+        + tN3 * abs(zeta_3d_dot) + G[3] * tN3 * abs(zeta_3e) + G[10]
     )
+    return G1, G2
+
+
+@scalar
+def iqv_law(
+    G: tuple[float, ...], mode: int, P: tuple[float, ...], Y23: float, N1: float, N3: float, w_ratio: float,
+    u: float, v: float, r: float, zeta_1d_dot: float, zeta_3d_dot: float, zeta_1e: float, zeta_3e: float,
+    s0: float, s1: float, s2: float, s3: float,
+) -> tuple[float, float, float, float]:
+    """(tau_u, tau_r, S1, S2) from eqs. (40), (42), (49), (51) with the states (s0..s3).
+
+    G = IqvGains.packed, mode = IqvGains.mode_code, P/Y23/N1/N3 the nominal model."""
+    S1 = zeta_1e + G[2] * s0  # (40)
+    S2 = zeta_3e + G[3] * s1  # (49)
+    F1, _, F3 = quasi_forces_of(P, Y23, u, v, r)  # F_hat, (13)/(15)
+    if mode == 0:
+        G1, G2 = G[4], G[5]
+    else:
+        G1, G2 = iqv_robust_gains(G, P, Y23, w_ratio, u, v, r, zeta_1d_dot, zeta_1e, zeta_3d_dot, zeta_3e)
+        if mode == 2:
+            G1 = G[4]  # only the yaw loop by (55)
+    tau_u = -F1 + N1 * zeta_1d_dot - N1 * G[2] * zeta_1e - s2 - G1 * math.tanh(G[8] * S1)  # (42)
+    tau_r = -F3 + N3 * zeta_3d_dot - N3 * G[3] * zeta_3e - s3 - G2 * math.tanh(G[8] * S2)  # (51)
+    return tau_u, tau_r, S1, S2
+
+
+@scalar
+def saturate(
+    tau_u: float, tau_r: float, has_limits: bool, tau_u_max: float, tau_r_max: float
+) -> tuple[float, float, bool, bool]:
+    """(tau_u, tau_r) clamped to the thrust box when ``has_limits``, and whether each axis was clamped."""
+    if not has_limits:
+        return tau_u, tau_r, False, False
+    su, sr = clamp_wrench(tau_u, tau_r, tau_u_max, tau_r_max)
+    return su, sr, su != tau_u, sr != tau_r
+
+
+@scalar
+def iqv_state_derivative(
+    G: tuple[float, ...], zeta_1e: float, zeta_3e: float, S1: float, S2: float, sat_u: bool, sat_r: bool
+) -> tuple[float, float, float, float]:
+    """(zeta_1e, zeta_3e, S1/beta1, S2/beta2), each axis frozen while it saturates (anti-windup)."""
+    du = 0.0 if sat_u else 1.0
+    dr = 0.0 if sat_r else 1.0
+    return du * zeta_1e, dr * zeta_3e, du * S1 / G[6], dr * S2 / G[7]
+
+
+@scalar
+def iqv_sampled(
+    G: tuple[float, ...], mode: int, P: tuple[float, ...], Y23: float, N1: float, N3: float, w_ratio: float,
+    has_limits: bool, tau_u_max: float, tau_r_max: float, act_first: bool, zero_init: bool,
+    first: bool, s0: float, s1: float, s2: float, s3: float,
+    x: float, y: float, psi: float, u: float, v: float, r: float,
+    x_d: float, y_d: float, psi_d: float, u_d: float, u_d_dot: float, r_d: float, r_d_dot: float,
+    x1_d: float, y1_d: float, degrees: bool, dt: float, fed_back_u: bool, fed_back_r: bool,
+) -> tuple[ErrorValues, tuple[float, float, float, float, float, float], tuple[float, float, float, float]]:
+    """One sample of the digital controller: (errors, (tau_u, tau_r, unsat u, unsat r, S1, S2), new states).
+
+    ``first``: the states are initialised from this sample (s0..s3 ignored).
+    See IqvController.sampled_step for the order of update and act.
+    """
+    e = iqv_errors(G[0], G[1], degrees, x, y, psi, u, v, r, x_d, y_d, psi_d, u_d, u_d_dot, r_d, r_d_dot, x1_d, y1_d)
+    zeta_1d_dot, zeta_3d_dot, zeta_1e, zeta_3e = e[7], e[8], e[9], e[10]
+    if first:
+        if zero_init:
+            s0, s1, s2, s3 = 0.0, 0.0, 0.0, 0.0
+        else:  # int(zeta_e)(0) = -zeta_e(0)/lambda (S(0) = 0), f_hat(0) = 0
+            s0, s1, s2, s3 = -zeta_1e / G[2], -zeta_3e / G[3], 0.0, 0.0
+    if not act_first:
+        S1 = zeta_1e + G[2] * s0
+        S2 = zeta_3e + G[3] * s1
+        sat_u = sat_r = False
+        if has_limits:
+            # anti-windup: freeze where the command from the current states saturates
+            tu0, tr0, _, _ = iqv_law(G, mode, P, Y23, N1, N3, w_ratio, u, v, r, zeta_1d_dot, zeta_3d_dot,
+                                     zeta_1e, zeta_3e, s0, s1, s2, s3)
+            _, _, sat_u, sat_r = saturate(tu0, tr0, True, tau_u_max, tau_r_max)
+            sat_u, sat_r = sat_u or fed_back_u, sat_r or fed_back_r
+        d = iqv_state_derivative(G, zeta_1e, zeta_3e, S1, S2, sat_u, sat_r)
+        s0, s1, s2, s3 = s0 + dt * d[0], s1 + dt * d[1], s2 + dt * d[2], s3 + dt * d[3]
+        tau_u, tau_r, S1, S2 = iqv_law(G, mode, P, Y23, N1, N3, w_ratio, u, v, r, zeta_1d_dot, zeta_3d_dot,
+                                       zeta_1e, zeta_3e, s0, s1, s2, s3)
+        su, sr, _, _ = saturate(tau_u, tau_r, has_limits, tau_u_max, tau_r_max)
+    else:
+        tau_u, tau_r, S1, S2 = iqv_law(G, mode, P, Y23, N1, N3, w_ratio, u, v, r, zeta_1d_dot, zeta_3d_dot,
+                                       zeta_1e, zeta_3e, s0, s1, s2, s3)
+        su, sr, sat_u, sat_r = saturate(tau_u, tau_r, has_limits, tau_u_max, tau_r_max)
+        if has_limits:
+            sat_u, sat_r = sat_u or fed_back_u, sat_r or fed_back_r
+        d = iqv_state_derivative(G, zeta_1e, zeta_3e, S1, S2, sat_u, sat_r)
+        s0, s1, s2, s3 = s0 + dt * d[0], s1 + dt * d[1], s2 + dt * d[2], s3 + dt * d[3]
+    return e, (su, sr, tau_u, tau_r, S1, S2), (s0, s1, s2, s3)
 
 
 class IqvController:
@@ -196,6 +352,29 @@ class IqvController:
         self.N3 = nominal.N3  # N3_hat
         # W/(1-W): relative bound of the parameter errors, for Gamma by (46)/(55)
         self._w_ratio: float | None = None if uncertainty is None else uncertainty / (1.0 - uncertainty)
+        # the scalar functions' arguments, fixed at construction
+        self._G = gains.packed
+        self._mode = gains.mode_code
+        self._P = nominal.packed
+        self._degrees = error_rotation == "heading_degrees"
+        self._has_limits = limits is not None
+        self._tau_max = (float(limits[0]), float(limits[1])) if limits is not None else (0.0, 0.0)
+
+    def kernel_arguments(self) -> dict[str, Any]:
+        """The leading arguments of ``iqv_sampled`` for this controller (the batch kernel packs them)."""
+        return {
+            "G": self._G, "mode": self._mode, "P": self._P, "Y23": self.Y23, "N1": self.N1, "N3": self.N3,
+            "w_ratio": self._ratio(), "has_limits": self._has_limits, "tau_u_max": self._tau_max[0],
+            "tau_r_max": self._tau_max[1], "act_first": self.sampled_order == "act_then_update",
+            "zero_init": self.integral_init == "zero", "degrees": self._degrees,
+        }
+
+    def _ratio(self) -> float:
+        if self._w_ratio is None:
+            if self._mode != 0:
+                raise ValueError("controller: gamma_mode 'bounds' needs the model uncertainty W (uncertainty=)")
+            return math.nan
+        return self._w_ratio
 
     # -- initial controller states ------------------------------------------------
     def initial_states(self, errors: TrackingErrors) -> list[float]:
@@ -215,56 +394,21 @@ class IqvController:
 
     # -- the robust gains -----------------------------------------------------------
     def _robust_gains(self, u: float, v: float, r: float, e: TrackingErrors) -> tuple[float, float]:
-        g = self.gains
         if self._w_ratio is None:
             raise ValueError("controller: gamma_mode 'bounds' needs the model uncertainty W (uncertainty=)")
-        # Bounds tilde p = W/(1-W) |p_hat| (= W |p| when p_hat = (1-W) p).
-        k, p = self._w_ratio, self.nominal
-        d11, d22, d23, d32, d33 = damping_coefficients(p, u, v, r)
-        tm11, tm22, tm23 = k * abs(p.m11), k * abs(p.m22), k * abs(p.m23)
-        tN1, tN3 = k * abs(p.N1), k * abs(p.N3)
-        Y23 = abs(self.Y23)
-        G1 = (
-            tm22 * abs(v * r) + tm23 * r * r + k * d11 * abs(u)
-            + tN1 * abs(e.zeta_1d_dot) + g.lambda_1 * tN1 * abs(e.zeta_1e) + g.delta_1
-        )  # (46)
-        # (55) as printed, with N3 (not N2) in the lambda term and zeta_3d_dot by
-        # analogy with (46); abs() keeps the bound non-negative.
-        G2 = (
-            abs(tm22 - tm11) * abs(u * v) + (tm23 + Y23 * tm11) * abs(u * r)
-            + k * (d32 + Y23 * d22) * abs(v) + k * (d33 + Y23 * d23) * abs(r)
-            + tN3 * abs(e.zeta_3d_dot) + g.lambda_2 * tN3 * abs(e.zeta_3e) + g.delta_2
-        )
-        return G1, G2
+        return iqv_robust_gains(self._G, self._P, self.Y23, self._w_ratio, u, v, r,
+                                e.zeta_1d_dot, e.zeta_1e, e.zeta_3d_dot, e.zeta_3e)
 
     # -- the control law ------------------------------------------------------------
     def law(
         self, u: float, v: float, r: float, e: TrackingErrors, states: Sequence[float]
     ) -> tuple[float, float, float, float]:
         """(tau_u, tau_r, S1, S2) from eqs. (42) and (51) with the given states."""
-        g = self.gains
-        S1 = e.zeta_1e + g.lambda_1 * states[0]  # (40)
-        S2 = e.zeta_3e + g.lambda_2 * states[1]  # (49)
-        F1, _, F3 = quasi_forces(self.nominal, self.Y23, u, v, r)  # F_hat, (13)/(15)
-        if g.gamma_mode == "constant":
-            G1, G2 = g.Gamma_1, g.Gamma_2
-        else:
-            G1, G2 = self._robust_gains(u, v, r, e)
-            if g.gamma_mode == "bounds_yaw":
-                G1 = g.Gamma_1  # only the yaw loop by (55)
-        tau_u = -F1 + self.N1 * e.zeta_1d_dot - self.N1 * g.lambda_1 * e.zeta_1e - states[2] - G1 * math.tanh(
-            g.gamma * S1
-        )  # (42)
-        tau_r = -F3 + self.N3 * e.zeta_3d_dot - self.N3 * g.lambda_2 * e.zeta_3e - states[3] - G2 * math.tanh(
-            g.gamma * S2
-        )  # (51)
-        return tau_u, tau_r, S1, S2
+        return iqv_law(self._G, self._mode, self._P, self.Y23, self.N1, self.N3, self._ratio(), u, v, r,
+                       e.zeta_1d_dot, e.zeta_3d_dot, e.zeta_1e, e.zeta_3e, states[0], states[1], states[2], states[3])
 
     def _saturate(self, tau_u: float, tau_r: float) -> tuple[float, float, bool, bool]:
-        if self.limits is None:
-            return tau_u, tau_r, False, False
-        su, sr = clamp_wrench(tau_u, tau_r, *self.limits)
-        return su, sr, su != tau_u, sr != tau_r
+        return saturate(tau_u, tau_r, self._has_limits, self._tau_max[0], self._tau_max[1])
 
     def state_derivative(
         self, e: TrackingErrors, S1: float, S2: float, sat_u: bool = False, sat_r: bool = False
@@ -272,10 +416,7 @@ class IqvController:
         """d/dt (int zeta1e, int zeta3e, f_u_hat, f_zeta3_hat): (zeta_1e, zeta_3e, S1/beta1, S2/beta2).
 
         Frozen axis by axis while that command saturates (anti-windup)."""
-        g = self.gains
-        du = 0.0 if sat_u else 1.0
-        dr = 0.0 if sat_r else 1.0
-        return du * e.zeta_1e, dr * e.zeta_3e, du * S1 / g.beta_1, dr * S2 / g.beta_2
+        return iqv_state_derivative(self._G, e.zeta_1e, e.zeta_3e, S1, S2, sat_u, sat_r)
 
     def output(
         self, x: float, y: float, psi: float, u: float, v: float, r: float, ref: Reference, states: Sequence[float]
@@ -296,7 +437,7 @@ class IqvController:
         dt: float,
         saturated: tuple[bool, bool] = (False, False),
     ) -> IqvOutput:
-        """One sample of the digital controller (docs/interpretation.md, 'sampled').
+        """One sample of the digital controller (docs/interpretation.md, 'sampled'; ``iqv_sampled``).
 
         ``states`` are the controller states before this sample (None at the
         first sample: they are then initialised from it). Update-then-act
@@ -307,29 +448,14 @@ class IqvController:
         (surge, yaw): the actuators did not achieve the last command (from the
         achieved wrench); with anti-windup those axes freeze too.
         """
-        e = tracking_errors(self.gains, x, y, psi, u, v, r, ref, self.error_rotation)
-        s = self.initial_states(e) if states is None else list(states)
-        g = self.gains
-        if self.sampled_order == "update_then_act":
-            S1 = e.zeta_1e + g.lambda_1 * s[0]
-            S2 = e.zeta_3e + g.lambda_2 * s[1]
-            if self.limits is not None:
-                # anti-windup: freeze where the command from the current states saturates
-                tu0, tr0, _, _ = self.law(u, v, r, e, s)
-                _, _, sat_u, sat_r = self._saturate(tu0, tr0)
-                sat_u, sat_r = sat_u or saturated[0], sat_r or saturated[1]
-            else:
-                sat_u = sat_r = False
-            d = self.state_derivative(e, S1, S2, sat_u, sat_r)
-            s = [s[0] + dt * d[0], s[1] + dt * d[1], s[2] + dt * d[2], s[3] + dt * d[3]]
-            tau_u, tau_r, S1, S2 = self.law(u, v, r, e, s)
-            su, sr = (tau_u, tau_r) if self.limits is None else self._saturate(tau_u, tau_r)[:2]
-        else:
-            tau_u, tau_r, S1, S2 = self.law(u, v, r, e, s)
-            su, sr, sat_u, sat_r = self._saturate(tau_u, tau_r)
-            if self.limits is not None:
-                sat_u, sat_r = sat_u or saturated[0], sat_r or saturated[1]
-            d = self.state_derivative(e, S1, S2, sat_u, sat_r)
-            s = [s[0] + dt * d[0], s[1] + dt * d[1], s[2] + dt * d[2], s[3] + dt * d[3]]
+        first = states is None
+        s0, s1, s2, s3 = (0.0, 0.0, 0.0, 0.0) if states is None else states
+        e, out, st = iqv_sampled(
+            self._G, self._mode, self._P, self.Y23, self.N1, self.N3, self._ratio(),
+            self._has_limits, self._tau_max[0], self._tau_max[1], self.sampled_order == "act_then_update",
+            self.integral_init == "zero", first, s0, s1, s2, s3, x, y, psi, u, v, r,
+            ref.x_d, ref.y_d, ref.psi_d, ref.u_d, ref.u_d_dot, ref.r_d, ref.r_d_dot, ref.path.x1, ref.path.y1,
+            self._degrees, dt, bool(saturated[0]), bool(saturated[1]),
+        )
         zeta = zeta_from_nu(u, v, r, self.Y23)  # (7)-(9)
-        return IqvOutput(su, sr, tau_u, tau_r, S1, S2, zeta, e, tuple(s))  # type: ignore[arg-type]
+        return IqvOutput(out[0], out[1], out[2], out[3], out[4], out[5], zeta, TrackingErrors(*e), st)

@@ -17,6 +17,7 @@ import math
 from typing import NamedTuple
 
 from iqv_trajectory.trajectories import PathSample, Trajectory
+from iqv_vessel_sim.scalar import scalar
 
 #: Below this desired speed (m/s) the heading is held.
 SPEED_EPSILON = 1e-9
@@ -36,17 +37,26 @@ class Reference(NamedTuple):
 
 def derive_reference(t: float, p: PathSample, held_heading: float = 0.0) -> Reference:
     """The reference at time t from a path sample (pure, no state)."""
-    speed_sq = p.x1 * p.x1 + p.y1 * p.y1
+    psi_d, u_d, u_d_dot, r_d, r_d_dot = reference_values(p.x1, p.y1, p.x2, p.y2, p.x3, p.y3, held_heading)
+    return Reference(t, p.x, p.y, psi_d, u_d, u_d_dot, r_d, r_d_dot, p)
+
+
+@scalar
+def reference_values(
+    x1: float, y1: float, x2: float, y2: float, x3: float, y3: float, held_heading: float
+) -> tuple[float, float, float, float, float]:
+    """(psi_d, u_d, u_d', r_d, r_d') from the path's derivatives (16); held heading and zeros at rest."""
+    speed_sq = x1 * x1 + y1 * y1
     u_d = math.sqrt(speed_sq)
     if u_d < SPEED_EPSILON:
-        return Reference(t, p.x, p.y, held_heading, 0.0, 0.0, 0.0, 0.0, p)
-    psi_d = math.atan2(p.y1, p.x1)
-    cross = p.x1 * p.y2 - p.y1 * p.x2  # x' y'' - y' x''
-    dot = p.x1 * p.x2 + p.y1 * p.y2  # x' x'' + y' y''
-    cross_dot = p.x1 * p.y3 - p.y1 * p.x3
+        return held_heading, 0.0, 0.0, 0.0, 0.0
+    psi_d = math.atan2(y1, x1)
+    cross = x1 * y2 - y1 * x2  # x' y'' - y' x''
+    dot = x1 * x2 + y1 * y2  # x' x'' + y' y''
+    cross_dot = x1 * y3 - y1 * x3
     r_d = cross / speed_sq
     r_d_dot = (cross_dot * speed_sq - 2.0 * cross * dot) / (speed_sq * speed_sq)
-    return Reference(t, p.x, p.y, psi_d, u_d, dot / u_d, r_d, r_d_dot, p)
+    return psi_d, u_d, dot / u_d, r_d, r_d_dot
 
 
 class ReferenceGenerator:

@@ -3,6 +3,10 @@
 Every trajectory returns a ``PathSample``: position (m) and its first three
 time derivatives (m/s, m/s^2, m/s^3) in the earth (NED) frame. The controllers
 need the third derivative for r_d_dot (docs/interpretation.md).
+
+The analytic paths are ``@scalar`` functions of (t, parameters) returning the eight
+floats of a PathSample (iqv_vessel_sim.scalar): the classes below and the batch
+kernel evaluate the same source. ``ANALYTIC_PATHS`` numbers them for the kernel.
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ from typing import Any
 
 from iqv_trajectory.path import PathSample, Trajectory
 from iqv_trajectory.waypoints import waypoints_from_config
+from iqv_vessel_sim.scalar import scalar
 from iqv_vessel_sim.validation import check_keys, require_choice, require_number, require_vector
 
 __all__ = ["PathSample", "Trajectory", "TRAJECTORY_TYPES", "register_trajectory", "trajectory_from_config"]
@@ -27,8 +32,19 @@ class Linear:
     velocity: tuple[float, float] = (0.4, 0.2)  # m/s
 
     def sample(self, t: float) -> PathSample:
-        vx, vy = self.velocity
-        return PathSample(self.start[0] + vx * t, self.start[1] + vy * t, vx, vy, 0.0, 0.0, 0.0, 0.0)
+        return PathSample(*linear_path(t, self.start[0], self.start[1], self.velocity[0], self.velocity[1]))
+
+    def path_parameters(self) -> tuple[float, ...]:
+        return (self.start[0], self.start[1], self.velocity[0], self.velocity[1])
+
+
+PathValues = tuple[float, float, float, float, float, float, float, float]
+
+
+@scalar
+def linear_path(t: float, x0: float, y0: float, vx: float, vy: float) -> PathValues:
+    """Eq. (62): (x0 + vx t, y0 + vy t) and its derivatives."""
+    return x0 + vx * t, y0 + vy * t, vx, vy, 0.0, 0.0, 0.0, 0.0
 
 
 @dataclass(frozen=True)
@@ -41,19 +57,18 @@ class Cycloid:
     center: tuple[float, float] = (0.0, 10.0)  # (x0, y0), m
 
     def sample(self, t: float) -> PathSample:
-        a, R, w = self.speed, self.radius, self.omega
-        c, s = math.cos(w * t), math.sin(w * t)
-        Rw, Rw2, Rw3 = R * w, R * w * w, R * w * w * w
-        return PathSample(
-            self.center[0] + a * t - R * c,
-            self.center[1] - R * s,
-            a + Rw * s,
-            -Rw * c,
-            Rw2 * c,
-            Rw2 * s,
-            -Rw3 * s,
-            Rw3 * c,
-        )
+        return PathSample(*cycloid_path(t, self.speed, self.radius, self.omega, self.center[0], self.center[1]))
+
+    def path_parameters(self) -> tuple[float, ...]:
+        return (self.speed, self.radius, self.omega, self.center[0], self.center[1])
+
+
+@scalar
+def cycloid_path(t: float, a: float, R: float, w: float, x0: float, y0: float) -> PathValues:
+    """Eq. (63): (x0 + a t - R cos(w t), y0 - R sin(w t)) and its derivatives."""
+    c, s = math.cos(w * t), math.sin(w * t)
+    Rw, Rw2, Rw3 = R * w, R * w * w, R * w * w * w
+    return x0 + a * t - R * c, y0 - R * s, a + Rw * s, -Rw * c, Rw2 * c, Rw2 * s, -Rw3 * s, Rw3 * c
 
 
 @dataclass(frozen=True)
@@ -66,19 +81,19 @@ class Circle:
     phase: float = 0.0  # rad
 
     def sample(self, t: float) -> PathSample:
-        R, w = self.radius, self.omega
-        th = w * t + self.phase
-        c, s = math.cos(th), math.sin(th)
-        return PathSample(
-            self.center[0] + R * c,
-            self.center[1] + R * s,
-            -R * w * s,
-            R * w * c,
-            -R * w * w * c,
-            -R * w * w * s,
-            R * w**3 * s,
-            -R * w**3 * c,
-        )
+        return PathSample(*circle_path(t, self.radius, self.omega, self.center[0], self.center[1], self.phase))
+
+    def path_parameters(self) -> tuple[float, ...]:
+        return (self.radius, self.omega, self.center[0], self.center[1], self.phase)
+
+
+@scalar
+def circle_path(t: float, R: float, w: float, x0: float, y0: float, phase: float) -> PathValues:
+    """(x0, y0) + R (cos(w t + phase), sin(w t + phase)) and its derivatives."""
+    th = w * t + phase
+    c, s = math.cos(th), math.sin(th)
+    w3 = w**3
+    return x0 + R * c, y0 + R * s, -R * w * s, R * w * c, -R * w * w * c, -R * w * w * s, R * w3 * s, -R * w3 * c
 
 
 @dataclass(frozen=True)
@@ -91,20 +106,27 @@ class FigureEight:
     center: tuple[float, float] = (0.0, 0.0)  # m
 
     def sample(self, t: float) -> PathSample:
-        A, B, w = self.amplitude_x, self.amplitude_y, self.omega
-        s1, c1 = math.sin(w * t), math.cos(w * t)
-        s2, c2 = math.sin(2.0 * w * t), math.cos(2.0 * w * t)
-        hb = 0.5 * B
-        return PathSample(
-            self.center[0] + A * s1,
-            self.center[1] + hb * s2,
-            A * w * c1,
-            hb * 2.0 * w * c2,
-            -A * w * w * s1,
-            -hb * 4.0 * w * w * s2,
-            -A * w**3 * c1,
-            -hb * 8.0 * w**3 * c2,
-        )
+        return PathSample(*figure_eight_path(t, self.amplitude_x, self.amplitude_y, self.omega,
+                                             self.center[0], self.center[1]))
+
+    def path_parameters(self) -> tuple[float, ...]:
+        return (self.amplitude_x, self.amplitude_y, self.omega, self.center[0], self.center[1])
+
+
+@scalar
+def figure_eight_path(t: float, A: float, B: float, w: float, x0: float, y0: float) -> PathValues:
+    """Lemniscate of Gerono (x0 + A sin(w t), y0 + B sin(2 w t) / 2) and its derivatives."""
+    s1, c1 = math.sin(w * t), math.cos(w * t)
+    s2, c2 = math.sin(2.0 * w * t), math.cos(2.0 * w * t)
+    hb = 0.5 * B
+    w3 = w**3
+    return (x0 + A * s1, y0 + hb * s2, A * w * c1, hb * 2.0 * w * c2, -A * w * w * s1, -hb * 4.0 * w * w * s2,
+            -A * w3 * c1, -hb * 8.0 * w3 * c2)
+
+
+#: The analytic paths by kernel code: (class, scalar function); parameters from ``path_parameters()``.
+ANALYTIC_PATHS = {0: (Linear, linear_path), 1: (Cycloid, cycloid_path), 2: (Circle, circle_path),
+                  3: (FigureEight, figure_eight_path)}
 
 
 TrajectoryFactory = Callable[[Mapping[str, Any], str], Trajectory]

@@ -16,6 +16,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from .scalar import scalar
 from .validation import check_keys, require_number
 
 
@@ -35,7 +36,13 @@ class OceanCurrent:
 
     def in_body_cs(self, c: Any, s: Any) -> tuple[Any, Any]:
         """R(psi)^T [V_x, V_y] from c = cos(psi), s = sin(psi): floats or numpy arrays alike (m/s)."""
-        return c * self.V_x + s * self.V_y, -s * self.V_x + c * self.V_y
+        return current_in_body(c, s, self.V_x, self.V_y)
+
+
+@scalar
+def current_in_body(c: Any, s: Any, V_x: float, V_y: float) -> tuple[Any, Any]:
+    """R(psi)^T [V_x, V_y] (m/s) from c = cos(psi), s = sin(psi)."""
+    return c * V_x + s * V_y, -s * V_x + c * V_y
 
 
 def current_from_config(cfg: Mapping[str, Any] | None, where: str = "current") -> OceanCurrent:

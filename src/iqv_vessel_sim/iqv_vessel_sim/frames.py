@@ -27,6 +27,8 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+from iqv_vessel_sim.scalar import scalar
+
 ENU = "enu"
 NED = "ned"
 CONVENTIONS = (ENU, NED)
@@ -87,6 +89,7 @@ def resolve_frame_ids(convention: str, world_frame_id: str = "", body_frame_id: 
 # ---------------------------------------------------------------------------
 # Angles and quaternions
 # ---------------------------------------------------------------------------
+@scalar
 def wrap_angle(a: float) -> float:
     """Wrap to (-pi, pi] (rad)."""
     w = math.fmod(a + math.pi, 2.0 * math.pi)

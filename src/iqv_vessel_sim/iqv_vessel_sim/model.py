@@ -4,6 +4,11 @@ Conventions: NED earth frame, body FRD frame, eta = [x, y, psi] (m, m, rad),
 nu = [u, v, r] (m/s, m/s, rad/s), tau = [tau_u, 0, tau_r] (N, N m).
 This module is the single home of M, C(nu), D(nu) and the kinetic energy;
 the simulator, the controllers and the metrics all use it.
+
+The per-sample coefficients are ``@scalar`` functions (iqv_vessel_sim.scalar) over
+``VesselParams.packed``, the inertia and damping parameters as one float tuple in
+the order ``PACKED_KEYS``: the Python callers and the compiled batch kernel run the
+same source. The ``VesselParams`` forms below only unpack and call them.
 """
 from __future__ import annotations
 
@@ -17,6 +22,7 @@ from typing import Any, Mapping
 import numpy as np
 from numpy.typing import NDArray
 
+from iqv_vessel_sim.scalar import scalar
 from iqv_vessel_sim.validation import check_keys, load_yaml_mapping, require_choice, require_number
 
 INERTIA_KEYS = ("m11", "m22", "m23", "m33")
@@ -29,6 +35,8 @@ DAMPING_KEYS = (
 )
 #: vessel.damping_model: "linear" zeroes every quadratic and cross-drag term.
 DAMPING_MODELS = ("full", "linear")
+#: Order of ``VesselParams.packed`` (indices 0-3 inertia, 4-17 damping).
+PACKED_KEYS = INERTIA_KEYS + DAMPING_KEYS
 LIMIT_KEYS = ("tau_u_max", "tau_r_max", "u_max", "v_max")
 #: thrusters[i]: required and optional keys (docs/real-vessel.md, "Thruster layout").
 THRUSTER_REQUIRED = ("name", "x", "y", "max_forward", "max_reverse")
@@ -45,11 +53,6 @@ class VesselLimits:
     tau_r_max: float  # N m
     u_max: float  # m/s
     v_max: float  # m/s
-
-
-def clamp_wrench(tau_u: float, tau_r: float, tau_u_max: float, tau_r_max: float) -> tuple[float, float]:
-    """The thrust box: tau_u in [-tau_u_max, tau_u_max] (N), tau_r in [-tau_r_max, tau_r_max] (N m)."""
-    return min(max(tau_u, -tau_u_max), tau_u_max), min(max(tau_r, -tau_r_max), tau_r_max)
 
 
 @dataclass(frozen=True)
@@ -105,6 +108,11 @@ class VesselParams:
     limits: VesselLimits
     #: optional thruster layout (empty: only the symmetric limits box describes the actuators)
     thrusters: tuple[Thruster, ...] = ()
+
+    @cached_property
+    def packed(self) -> tuple[float, ...]:
+        """The inertia and damping parameters as one float tuple, in the order PACKED_KEYS."""
+        return tuple(float(getattr(self, k)) for k in PACKED_KEYS)
 
     # --- derived quantities (eq. 6) ---
     @cached_property
@@ -257,30 +265,75 @@ def load_vessel(path: str | Path, overrides: Mapping[str, Any] | None = None) ->
 # ---------------------------------------------------------------------------
 # Coefficients of eq. (3). Scalars, so the integrator's hot loop can use them.
 # ---------------------------------------------------------------------------
-def damping_coefficients(p: VesselParams, u: float, v: float, r: float) -> tuple[float, float, float, float, float]:
-    """(d11, d22, d23, d32, d33) of D(nu), eq. (3) with absolute velocities."""
+@scalar
+def damping_of(P: tuple[float, ...], u: float, v: float, r: float) -> tuple[float, float, float, float, float]:
+    """(d11, d22, d23, d32, d33) of D(nu), eq. (3) with absolute velocities; P = VesselParams.packed."""
     au, av, ar = abs(u), abs(v), abs(r)
-    d11 = p.X_u + p.X_abs_u_u * au
-    d22 = p.Y_v + p.Y_abs_v_v * av + p.Y_abs_r_v * ar
-    d23 = p.Y_r + p.Y_abs_v_r * av + p.Y_abs_r_r * ar
-    d32 = p.N_v + p.N_abs_v_v * av + p.N_abs_r_v * ar
-    d33 = p.N_r + p.N_abs_v_r * av + p.N_abs_r_r * ar
+    d11 = P[4] + P[5] * au  # X_u + X_|u|u |u|
+    d22 = P[6] + P[7] * av + P[8] * ar  # Y_v, Y_|v|v, Y_|r|v
+    d23 = P[9] + P[10] * av + P[11] * ar  # Y_r, Y_|v|r, Y_|r|r
+    d32 = P[12] + P[13] * av + P[14] * ar  # N_v, N_|v|v, N_|r|v
+    d33 = P[15] + P[16] * av + P[17] * ar  # N_r, N_|v|r, N_|r|r
     return d11, d22, d23, d32, d33
 
 
-def coriolis_coefficients(p: VesselParams, u: float, v: float, r: float) -> tuple[float, float]:
+@scalar
+def coriolis_of(P: tuple[float, ...], u: float, v: float, r: float) -> tuple[float, float]:
     """(c13, c23) of C(nu), eq. (3): c13 = -m22 v - m23 r, c23 = m11 u."""
-    return -p.m22 * v - p.m23 * r, p.m11 * u
+    return -P[1] * v - P[2] * r, P[0] * u
 
 
-def drift_forces(p: VesselParams, u: float, v: float, r: float) -> tuple[float, float, float]:
+@scalar
+def drift_forces_of(P: tuple[float, ...], u: float, v: float, r: float) -> tuple[float, float, float]:
     """n = C(nu) nu + D(nu) nu (N, N, N m)."""
-    c13, c23 = coriolis_coefficients(p, u, v, r)
-    d11, d22, d23, d32, d33 = damping_coefficients(p, u, v, r)
+    c13, c23 = coriolis_of(P, u, v, r)
+    d11, d22, d23, d32, d33 = damping_of(P, u, v, r)
     n1 = c13 * r + d11 * u
     n2 = c23 * r + d22 * v + d23 * r
     n3 = -c13 * u - c23 * v + d32 * v + d33 * r
     return n1, n2, n3
+
+
+@scalar
+def body_acceleration_of(
+    P: tuple[float, ...], u: float, v: float, r: float, f1: float, f2: float, f3: float
+) -> tuple[float, float, float]:
+    """nu_dot solving M nu_dot = f - C(nu) nu - D(nu) nu, eq. (2); f = tau + f_E (body frame)."""
+    n1, n2, n3 = drift_forces_of(P, u, v, r)
+    b2, b3 = f2 - n2, f3 - n3
+    delta = P[1] * P[3] - P[2] * P[2]  # m22 m33 - m23^2
+    return (
+        (f1 - n1) / P[0],
+        (P[3] * b2 - P[2] * b3) / delta,
+        (P[1] * b3 - P[2] * b2) / delta,
+    )
+
+
+@scalar
+def kinetic_energy_of(P: tuple[float, ...], u: float, v: float, r: float) -> float:
+    """KE = 1/2 nu^T M nu (J); floats or numpy arrays alike."""
+    return 0.5 * (P[0] * u * u + P[1] * v * v + 2.0 * P[2] * v * r + P[3] * r * r)
+
+
+@scalar
+def clamp_wrench(tau_u: float, tau_r: float, tau_u_max: float, tau_r_max: float) -> tuple[float, float]:
+    """The thrust box: tau_u in [-tau_u_max, tau_u_max] (N), tau_r in [-tau_r_max, tau_r_max] (N m)."""
+    return min(max(tau_u, -tau_u_max), tau_u_max), min(max(tau_r, -tau_r_max), tau_r_max)
+
+
+def damping_coefficients(p: VesselParams, u: float, v: float, r: float) -> tuple[float, float, float, float, float]:
+    """(d11, d22, d23, d32, d33) of D(nu), eq. (3) with absolute velocities."""
+    return damping_of(p.packed, u, v, r)
+
+
+def coriolis_coefficients(p: VesselParams, u: float, v: float, r: float) -> tuple[float, float]:
+    """(c13, c23) of C(nu), eq. (3): c13 = -m22 v - m23 r, c23 = m11 u."""
+    return coriolis_of(p.packed, u, v, r)
+
+
+def drift_forces(p: VesselParams, u: float, v: float, r: float) -> tuple[float, float, float]:
+    """n = C(nu) nu + D(nu) nu (N, N, N m)."""
+    return drift_forces_of(p.packed, u, v, r)
 
 
 def body_acceleration(
@@ -290,14 +343,7 @@ def body_acceleration(
 
     ``f`` is the total generalised force (tau + f_E) in the body frame.
     """
-    n1, n2, n3 = drift_forces(p, u, v, r)
-    b2, b3 = f2 - n2, f3 - n3
-    delta = p.delta
-    return (
-        (f1 - n1) / p.m11,
-        (p.m33 * b2 - p.m23 * b3) / delta,
-        (p.m22 * b3 - p.m23 * b2) / delta,
-    )
+    return body_acceleration_of(p.packed, u, v, r, f1, f2, f3)
 
 
 def rotation(psi: float) -> NDArray[np.float64]:
@@ -325,7 +371,7 @@ def damping_matrix(p: VesselParams, nu: NDArray[np.float64]) -> NDArray[np.float
 
 def kinetic_energy(p: VesselParams, u: float, v: float, r: float) -> float:
     """KE = 1/2 nu^T M nu (J)."""
-    return 0.5 * (p.m11 * u * u + p.m22 * v * v + 2.0 * p.m23 * v * r + p.m33 * r * r)
+    return kinetic_energy_of(p.packed, u, v, r)
 
 
 def vessel_field_names() -> tuple[str, ...]:

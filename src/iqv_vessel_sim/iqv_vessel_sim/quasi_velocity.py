@@ -10,7 +10,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from iqv_vessel_sim.model import VesselParams, damping_coefficients, kinetic_energy
+from iqv_vessel_sim.model import VesselParams, damping_of, kinetic_energy
+from iqv_vessel_sim.scalar import scalar
 
 
 def y_matrix(Y23: float) -> NDArray[np.float64]:
@@ -23,6 +24,7 @@ def n_diagonal(p: VesselParams) -> tuple[float, float, float]:
     return p.N1, p.N2, p.N3
 
 
+@scalar
 def zeta_from_nu(u: float, v: float, r: float, Y23: float) -> tuple[float, float, float]:
     """zeta = Y^-1 nu, eqs. (7)-(9)."""
     return u, v - Y23 * r, r
@@ -40,12 +42,18 @@ def quasi_forces(p: VesselParams, Y23: float, u: float, v: float, r: float) -> t
     dynamics (10)-(12); with nominal parameters they are the controller's
     F_hat.
     """
-    d11, d22, d23, d32, d33 = damping_coefficients(p, u, v, r)
-    sway_momentum = p.m22 * v + p.m23 * r
+    return quasi_forces_of(p.packed, Y23, u, v, r)
+
+
+@scalar
+def quasi_forces_of(P: tuple[float, ...], Y23: float, u: float, v: float, r: float) -> tuple[float, float, float]:
+    """(F1, F2, F3) of eqs. (13)-(15) over VesselParams.packed (m11 = P[0], m22 = P[1], m23 = P[2])."""
+    d11, d22, d23, d32, d33 = damping_of(P, u, v, r)
+    sway_momentum = P[1] * v + P[2] * r
     F1 = sway_momentum * r - d11 * u  # (13)
-    F2 = -p.m11 * u * r - (d22 * v + d23 * r)  # (14)
+    F2 = -P[0] * u * r - (d22 * v + d23 * r)  # (14)
     F3 = (
-        -sway_momentum * u + p.m11 * u * v - Y23 * p.m11 * u * r - (Y23 * d22 + d32) * v - (Y23 * d23 + d33) * r
+        -sway_momentum * u + P[0] * u * v - Y23 * P[0] * u * r - (Y23 * d22 + d32) * v - (Y23 * d23 + d33) * r
     )  # (15)
     return F1, F2, F3
 

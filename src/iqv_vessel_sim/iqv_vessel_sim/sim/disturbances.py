@@ -20,6 +20,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
+from ..scalar import scalar
 from ..validation import check_keys, require_choice, require_number
 
 AXES = ("f_u", "f_v", "f_r")
@@ -33,8 +34,14 @@ class SinusoidTerm:
     function: str = "sin"  # "sin" or "cos"
 
     def __call__(self, t: float) -> float:
-        arg = self.omega * t + self.phase
-        return self.amplitude * (math.sin(arg) if self.function == "sin" else math.cos(arg))
+        return sinusoid(self.amplitude, self.omega, self.phase, self.function == "sin", t)
+
+
+@scalar
+def sinusoid(amplitude: float, omega: float, phase: float, is_sin: bool, t: float) -> float:
+    """amplitude * sin(omega t + phase), or cos (N or N m)."""
+    arg = omega * t + phase
+    return amplitude * (math.sin(arg) if is_sin else math.cos(arg))
 
 
 @dataclass(frozen=True)

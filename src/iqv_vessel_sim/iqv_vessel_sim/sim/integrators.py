@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from typing import Any, Callable, Sequence
 
+from iqv_vessel_sim.scalar import scalar
+
 Derivative = Callable[..., Sequence[float]]  # f(t, y, *args)
 Integrator = Callable[..., list[float]]  # step(f, t, y, h, *args)
 
@@ -23,7 +25,13 @@ def rk3_step(f: Derivative, t: float, y: Sequence[float], h: float, *args: Any) 
     h2, h3 = 0.5 * h, 0.75 * h
     k2 = f(t + h2, [yi + h2 * a for yi, a in zip(y, k1)], *args)
     k3 = f(t + h3, [yi + h3 * b for yi, b in zip(y, k2)], *args)
-    return [yi + h * (2.0 / 9.0 * a + 1.0 / 3.0 * b + 4.0 / 9.0 * c) for yi, a, b, c in zip(y, k1, k2, k3)]
+    return [bs3_update(yi, h, a, b, c) for yi, a, b, c in zip(y, k1, k2, k3)]
+
+
+@scalar
+def bs3_update(y: float, h: float, k1: float, k2: float, k3: float) -> float:
+    """y + h (2/9 k1 + 1/3 k2 + 4/9 k3): the Bogacki-Shampine update of one component."""
+    return y + h * (2.0 / 9.0 * k1 + 1.0 / 3.0 * k2 + 4.0 / 9.0 * k3)
 
 
 def rk4_step(f: Derivative, t: float, y: Sequence[float], h: float, *args: Any) -> list[float]:

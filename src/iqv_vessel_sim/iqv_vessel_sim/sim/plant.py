@@ -38,8 +38,9 @@ from typing import Sequence
 from iqv_vessel_sim.sim.disturbances import NO_DISTURBANCE, BodyDisturbance
 from iqv_vessel_sim.sim.integrators import Integrator, get_integrator
 
-from ..current import OceanCurrent
-from ..model import VesselParams, body_acceleration
+from ..current import OceanCurrent, current_in_body
+from ..model import VesselParams, body_acceleration_of
+from ..scalar import scalar
 from ..thrusters import Allocation, AllocatorWeights, ThrustAllocator, lag_mean, lag_response
 
 State = tuple[float, float, float, float, float, float]
@@ -53,19 +54,11 @@ class Plant:
 
     def derivative(self, t: float, s: Sequence[float], tau_u: float, tau_r: float, tau_v: float = 0.0) -> list[float]:
         """d/dt (x, y, psi, u, v, r) at time t (s) with tau held (N, N m; tau_v: a sway force, N)."""
-        psi, u, v, r = s[2], s[3], s[4], s[5]
         fu, fv, fr = self.disturbance(t)
         fv += tau_v
-        c, sn = math.cos(psi), math.sin(psi)
         V = self.current
-        if V.is_zero:
-            du, dv, dr = body_acceleration(self.params, u, v, r, tau_u + fu, fv, tau_r + fr)
-        else:
-            vc_u, vc_v = V.in_body_cs(c, sn)
-            du, dv, dr = body_acceleration(self.params, u - vc_u, v - vc_v, r, tau_u + fu, fv, tau_r + fr)
-            du += r * vc_v
-            dv -= r * vc_u
-        return [c * u - sn * v, sn * u + c * v, r, du, dv, dr]
+        return list(plant_derivative(self.params.packed, s[2], s[3], s[4], s[5], tau_u + fu, fv, tau_r + fr,
+                                     V.V_x, V.V_y))
 
     def step(
         self, t: float, s: Sequence[float], tau_u: float, tau_r: float, dt: float, integrator: Integrator | str = "rk3"
@@ -133,6 +126,35 @@ class ThrusterPlant:
         X, Y, N = self.wrench(f)
         d_lag = [0.0 if T <= 0.0 else (c - fi) / T for fi, c, T in zip(f, commanded, self.time_constants, strict=True)]
         return self.plant.derivative(t, s, X, N, Y) + d_lag
+
+
+@scalar
+def plant_derivative(
+    P: tuple[float, ...], psi: float, u: float, v: float, r: float, f1: float, f2: float, f3: float,
+    V_x: float, V_y: float,
+) -> tuple[float, float, float, float, float, float]:
+    """d/dt (x, y, psi, u, v, r) with the body force f = tau + f_E (N, N, N m) and the current (V_x, V_y) m/s.
+
+    P = VesselParams.packed. Kinematics (1); kinetics (2) on nu_r = nu - R^T V, with no current exactly (2).
+    """
+    c, sn = math.cos(psi), math.sin(psi)
+    if V_x == 0.0 and V_y == 0.0:
+        du, dv, dr = body_acceleration_of(P, u, v, r, f1, f2, f3)
+    else:
+        vc_u, vc_v = current_in_body(c, sn, V_x, V_y)
+        du, dv, dr = body_acceleration_of(P, u - vc_u, v - vc_v, r, f1, f2, f3)
+        du += r * vc_v
+        dv -= r * vc_u
+    return c * u - sn * v, sn * u + c * v, r, du, dv, dr
+
+
+@scalar
+def state_sane(x: float, y: float, psi: float, u: float, v: float, r: float, limit: float) -> bool:
+    """False when a state is non-finite or beyond +-limit (a diverged run)."""
+    for value in (x, y, psi, u, v, r):
+        if not (-limit < value < limit):  # also False for NaN
+            return False
+    return True
 
 
 def is_state_sane(s: Sequence[float], limit: float = 1e6) -> bool:
