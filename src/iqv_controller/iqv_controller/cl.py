@@ -14,6 +14,11 @@ the hand-point dynamics are feedback-linearised with a PID-like outer law.
 The controller uses its nominal model and the measured velocity; it does not
 know the current V (so its nu_r is the measured nu). Controller states: (I1, I2),
 I' = zeta_pos - zeta_pos_d, I(0) = 0.
+
+The equations are ``@scalar`` functions over floats (iqv_vessel_sim.scalar):
+``hand_point_values``, ``desired_hand_point_values``, ``cl_law`` (71)-(77) and
+``cl_sampled`` (one digital sample); ``ClController`` calls them, and the campaigns'
+batch kernel compiles the same functions.
 """
 from __future__ import annotations
 
@@ -22,10 +27,12 @@ from dataclasses import dataclass
 from typing import Any, Mapping, NamedTuple, Sequence
 
 from iqv_trajectory.reference import Reference
-from iqv_vessel_sim.model import VesselParams, body_acceleration, clamp_wrench
+from iqv_vessel_sim.model import VesselParams, body_acceleration_of
+from iqv_vessel_sim.scalar import scalar
 from iqv_vessel_sim.schema import GAIN_MAX, Block, Field
 
 from iqv_controller.errors import PoseErrors, pose_errors
+from iqv_controller.iqv import saturate
 
 
 def _gain(name: str, default: float, unit: str, text: str) -> Field:
@@ -57,6 +64,14 @@ class ClGains:
     k_Iy: float = CL_GAINS["k_Iy"].default
     hand_offset: float = CL_GAINS["hand_offset"].default
 
+    @property
+    def packed(self) -> tuple[float, ...]:
+        """(k_vx, k_vy, k_px, k_py, k_Ix, k_Iy, hand_offset) as floats."""
+        return tuple(float(getattr(self, k)) for k in CL_GAIN_ORDER)
+
+
+CL_GAIN_ORDER = ("k_vx", "k_vy", "k_px", "k_py", "k_Ix", "k_Iy", "hand_offset")
+
 
 def cl_gains_from_config(cfg: Mapping[str, Any], where: str = "controller.gains") -> ClGains:
     gains = ClGains(**CL_GAINS.validate(cfg, where))
@@ -85,24 +100,97 @@ class HandPoint(NamedTuple):
 
 
 def hand_point(x: float, y: float, psi: float, u: float, v: float, r: float, s: float) -> HandPoint:
+    return HandPoint(*hand_point_values(x, y, psi, u, v, r, s))
+
+
+@scalar
+def hand_point_values(
+    x: float, y: float, psi: float, u: float, v: float, r: float, s: float
+) -> tuple[float, float, float, float]:
+    """(zeta1, zeta2, zeta3, zeta4): the hand point at s (m) ahead and its velocity over ground."""
     c, sn = math.cos(psi), math.sin(psi)
     w = v + s * r
-    return HandPoint(x + s * c, y + s * sn, u * c - w * sn, u * sn + w * c)
+    return x + s * c, y + s * sn, u * c - w * sn, u * sn + w * c
 
 
 def desired_hand_point(ref: Reference, s: float) -> tuple[float, float, float, float, float, float]:
     """(zeta1d, zeta2d, zeta3d, zeta4d, zeta3d', zeta4d') from the reference (docs/cl_controller.md)."""
     p = ref.path
-    c, sn = math.cos(ref.psi_d), math.sin(ref.psi_d)
-    r_d, r_dd = ref.r_d, ref.r_d_dot
+    return desired_hand_point_values(p.x, p.y, p.x1, p.y1, p.x2, p.y2, ref.psi_d, ref.r_d, ref.r_d_dot, s)
+
+
+@scalar
+def desired_hand_point_values(
+    x: float, y: float, x1: float, y1: float, x2: float, y2: float, psi_d: float, r_d: float, r_dd: float, s: float
+) -> tuple[float, float, float, float, float, float]:
+    """(zeta1d, zeta2d, zeta3d, zeta4d, zeta3d', zeta4d') from the path and the derived heading."""
+    c, sn = math.cos(psi_d), math.sin(psi_d)
     return (
-        p.x + s * c,
-        p.y + s * sn,
-        p.x1 - s * r_d * sn,
-        p.y1 + s * r_d * c,
-        p.x2 - s * (r_dd * sn + r_d * r_d * c),
-        p.y2 + s * (r_dd * c - r_d * r_d * sn),
+        x + s * c,
+        y + s * sn,
+        x1 - s * r_d * sn,
+        y1 + s * r_d * c,
+        x2 - s * (r_dd * sn + r_d * r_d * c),
+        y2 + s * (r_dd * c - r_d * r_d * sn),
     )
+
+
+ClLawValues = tuple[float, float, float, float, tuple[float, float, float, float],
+                    tuple[float, float, float, float, float, float], float, float]
+
+
+@scalar
+def cl_law(
+    G: tuple[float, ...], P: tuple[float, ...], N3: float, l_e: float,
+    x: float, y: float, psi: float, u: float, v: float, r: float,
+    px: float, py: float, px1: float, py1: float, px2: float, py2: float, psi_d: float, r_d: float, r_dd: float,
+    I1: float, I2: float,
+) -> ClLawValues:
+    """(tau_u, tau_r, tau_u/m11, tau_r/N3, hand point, desired hand point, mu1, mu2), eqs. (74)-(77).
+
+    G = ClGains.packed, P the nominal model (packed), N3 its N3, l_e = s - x* (m)."""
+    s = G[6]
+    h = hand_point_values(x, y, psi, u, v, r, s)
+    d = desired_hand_point_values(px, py, px1, py1, px2, py2, psi_d, r_d, r_dd, s)
+    # drift accelerations -M^-1 (C + D) nu of the nominal model, with nu_r = measured nu (V unknown)
+    f_u, f_v, f_r = body_acceleration_of(P, u, v, r, 0.0, 0.0, 0.0)
+    a_u = f_u - r * (v + s * r)
+    a_w = f_v + s * f_r + r * u
+    c, sn = math.cos(psi), math.sin(psi)
+    F3 = c * a_u - sn * a_w
+    F4 = sn * a_u + c * a_w
+    mu1 = -G[0] * (h[2] - d[2]) - G[2] * (h[0] - d[0]) - G[4] * I1 + d[4]  # (76)
+    mu2 = -G[1] * (h[3] - d[3]) - G[3] * (h[1] - d[1]) - G[5] * I2 + d[5]  # (77)
+    b1, b2 = mu1 - F3, mu2 - F4
+    acc_u = c * b1 + sn * b2  # tau_u/m11, G^-1 row 1 (75)
+    acc_r = (-sn * b1 + c * b2) / l_e  # tau_r/N3, G^-1 row 2
+    return acc_u * P[0], acc_r * N3, acc_u, acc_r, h, d, mu1, mu2
+
+
+@scalar
+def cl_sampled(
+    G: tuple[float, ...], P: tuple[float, ...], N3: float, l_e: float,
+    has_limits: bool, tau_u_max: float, tau_r_max: float, I1: float, I2: float,
+    x: float, y: float, psi: float, u: float, v: float, r: float,
+    px: float, py: float, px1: float, py1: float, px2: float, py2: float, psi_d: float, r_d: float, r_dd: float,
+    dt: float, fed_back_u: bool, fed_back_r: bool,
+) -> tuple[ClLawValues, tuple[float, float], tuple[float, float]]:
+    """Update-then-act: I += dt (zeta_pos - zeta_pos_d) unless saturating (anti-windup), then the law.
+
+    Returns (cl_law at the new states, the command after saturation, the new (I1, I2))."""
+    s = G[6]
+    h = hand_point_values(x, y, psi, u, v, r, s)
+    d = desired_hand_point_values(px, py, px1, py1, px2, py2, psi_d, r_d, r_dd, s)
+    sat_u = sat_r = False
+    if has_limits:
+        law0 = cl_law(G, P, N3, l_e, x, y, psi, u, v, r, px, py, px1, py1, px2, py2, psi_d, r_d, r_dd, I1, I2)
+        _, _, sat_u, sat_r = saturate(law0[0], law0[1], True, tau_u_max, tau_r_max)
+        sat_u, sat_r = sat_u or fed_back_u, sat_r or fed_back_r
+    if not (sat_u or sat_r):
+        I1, I2 = I1 + dt * (h[0] - d[0]), I2 + dt * (h[1] - d[1])
+    law = cl_law(G, P, N3, l_e, x, y, psi, u, v, r, px, py, px1, py1, px2, py2, psi_d, r_d, r_dd, I1, I2)
+    su, sr, _, _ = saturate(law[0], law[1], has_limits, tau_u_max, tau_r_max)
+    return law, (su, sr), (I1, I2)
 
 
 CL_INTERNALS = (
@@ -152,35 +240,31 @@ class ClController:
                 "(G(psi) is singular there)"
             )
 
+        self._G = gains.packed
+        self._P = nominal.packed
+        self._has_limits = limits is not None
+        self._tau_max = (float(limits[0]), float(limits[1])) if limits is not None else (0.0, 0.0)
+
+    def kernel_arguments(self) -> dict[str, Any]:
+        """The leading arguments of ``cl_sampled`` for this controller (the batch kernel packs them)."""
+        return {"G": self._G, "P": self._P, "N3": self.nominal.N3, "l_e": self.l_e, "has_limits": self._has_limits,
+                "tau_u_max": self._tau_max[0], "tau_r_max": self._tau_max[1]}
+
     def start_states(self, *_: Any) -> list[float]:
         return [0.0, 0.0]
 
     def _law(
         self, x: float, y: float, psi: float, u: float, v: float, r: float, ref: Reference, states: Sequence[float]
     ) -> tuple[float, float, float, float, HandPoint, tuple[float, ...], tuple[float, float]]:
-        g, p = self.gains, self.nominal
-        s = g.hand_offset
-        h = hand_point(x, y, psi, u, v, r, s)
-        d = desired_hand_point(ref, s)
-        # drift accelerations -M^-1 (C + D) nu of the nominal model, with nu_r = measured nu (V unknown)
-        f_u, f_v, f_r = body_acceleration(p, u, v, r, 0.0, 0.0, 0.0)
-        a_u = f_u - r * (v + s * r)
-        a_w = f_v + s * f_r + r * u
-        c, sn = math.cos(psi), math.sin(psi)
-        F3 = c * a_u - sn * a_w
-        F4 = sn * a_u + c * a_w
-        mu1 = -g.k_vx * (h.zeta3 - d[2]) - g.k_px * (h.zeta1 - d[0]) - g.k_Ix * states[0] + d[4]  # (76)
-        mu2 = -g.k_vy * (h.zeta4 - d[3]) - g.k_py * (h.zeta2 - d[1]) - g.k_Iy * states[1] + d[5]  # (77)
-        b1, b2 = mu1 - F3, mu2 - F4
-        acc_u = c * b1 + sn * b2  # tau_u/m11, G^-1 row 1 (75)
-        acc_r = (-sn * b1 + c * b2) / self.l_e  # tau_r/N3, G^-1 row 2
-        return acc_u * p.m11, acc_r * p.N3, acc_u, acc_r, h, d, (mu1, mu2)
+        p = ref.path
+        tau_u, tau_r, acc_u, acc_r, h, d, mu1, mu2 = cl_law(
+            self._G, self._P, self.nominal.N3, self.l_e, x, y, psi, u, v, r,
+            p.x, p.y, p.x1, p.y1, p.x2, p.y2, ref.psi_d, ref.r_d, ref.r_d_dot, states[0], states[1],
+        )
+        return tau_u, tau_r, acc_u, acc_r, HandPoint(*h), d, (mu1, mu2)
 
     def _saturate(self, tau_u: float, tau_r: float) -> tuple[float, float, bool, bool]:
-        if self.limits is None:
-            return tau_u, tau_r, False, False
-        su, sr = clamp_wrench(tau_u, tau_r, *self.limits)
-        return su, sr, su != tau_u, sr != tau_r
+        return saturate(tau_u, tau_r, self._has_limits, self._tau_max[0], self._tau_max[1])
 
     def output(
         self, x: float, y: float, psi: float, u: float, v: float, r: float, ref: Reference, states: Sequence[float]
@@ -201,19 +285,16 @@ class ClController:
         ref: Reference, states: Sequence[float] | None, dt: float,
         saturated: tuple[bool, bool] = (False, False),
     ) -> ClOutput:
-        """Update-then-act, like the IQV controller: I += dt (zeta_pos - zeta_pos_d), then the law.
+        """Update-then-act, like the IQV controller: I += dt (zeta_pos - zeta_pos_d), then the law (``cl_sampled``).
 
         ``saturated``: the actuators did not achieve the last command (surge, yaw); with anti-windup
         the integrals freeze then too."""
-        st = [0.0, 0.0] if states is None else list(states)
-        h = hand_point(x, y, psi, u, v, r, self.gains.hand_offset)
-        d = desired_hand_point(ref, self.gains.hand_offset)
-        sat_u = sat_r = False
-        if self.limits is not None:
-            tu0, tr0, *_ = self._law(x, y, psi, u, v, r, ref, st)
-            _, _, sat_u, sat_r = self._saturate(tu0, tr0)
-            sat_u, sat_r = sat_u or saturated[0], sat_r or saturated[1]
-        if not (sat_u or sat_r):
-            st = [st[0] + dt * (h.zeta1 - d[0]), st[1] + dt * (h.zeta2 - d[1])]
-        out, _, _ = self.output(x, y, psi, u, v, r, ref, st)
-        return out
+        I1, I2 = (0.0, 0.0) if states is None else states
+        p = ref.path
+        law, cmd, st = cl_sampled(
+            self._G, self._P, self.nominal.N3, self.l_e, self._has_limits, self._tau_max[0], self._tau_max[1],
+            I1, I2, x, y, psi, u, v, r, p.x, p.y, p.x1, p.y1, p.x2, p.y2, ref.psi_d, ref.r_d, ref.r_d_dot,
+            dt, bool(saturated[0]), bool(saturated[1]),
+        )
+        return ClOutput(cmd[0], cmd[1], law[0], law[1], HandPoint(*law[4]), law[5], (law[6], law[7]),
+                        (law[2], law[3]), pose_errors(x, y, psi, ref), st)
