@@ -17,10 +17,14 @@
 """
 from __future__ import annotations
 
+import math
+
 from typing import Any, Mapping
 
 from iqv_vessel_sim.current import OceanCurrent
+from iqv_vessel_sim.current import current_in_body
 from iqv_vessel_sim.model import VesselParams
+from iqv_vessel_sim.scalar import scalar
 from iqv_vessel_sim.schema import Block, Field
 from iqv_vessel_sim.validation import check_keys
 
@@ -73,8 +77,14 @@ def sensed_velocity(
     measured_velocity: str, current: OceanCurrent, psi: float, u: float, v: float
 ) -> tuple[float, float]:
     """(u, v) as the controller's sensor gives them: over ground, or through the water (nu - R^T V)."""
-    if measured_velocity == "water" and not current.is_zero:
-        vc_u, vc_v = current.in_body(psi)
+    return sensed_velocity_values(measured_velocity == "water", current.V_x, current.V_y, psi, u, v)
+
+
+@scalar
+def sensed_velocity_values(water: bool, V_x: float, V_y: float, psi: float, u: float, v: float) -> tuple[float, float]:
+    """(u, v) over ground, or through the water (nu - R^T V) when ``water`` and there is a current (m/s)."""
+    if water and not (V_x == 0.0 and V_y == 0.0):
+        vc_u, vc_v = current_in_body(math.cos(psi), math.sin(psi), V_x, V_y)
         return u - vc_u, v - vc_v
     return u, v
 

@@ -92,7 +92,9 @@ def resolve_frame_ids(convention: str, world_frame_id: str = "", body_frame_id: 
 @scalar
 def wrap_angle(a: float) -> float:
     """Wrap to (-pi, pi] (rad)."""
-    w = math.fmod(a + math.pi, 2.0 * math.pi)
+    # Python's float % is fmod plus the divisor where the signs differ: the same values as
+    # math.fmod followed by the += below, and in numba's nopython subset (math.fmod is not)
+    w = (a + math.pi) % (2.0 * math.pi)
     if w <= 0.0:
         w += 2.0 * math.pi
     return w - math.pi

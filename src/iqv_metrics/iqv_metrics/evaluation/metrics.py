@@ -6,6 +6,10 @@ All integrals are trapezoids over the given (possibly uneven) stamps t_0..t_f:
     RMS     = sqrt(int (x_E^2 + y_E^2) dt / (t_f - t_0))
     K_m     = int KE dt / (t_f - t_0),  KE = 1/2 nu^T M nu with the true M
 with u_e = u - zeta_1d and r_e = r - zeta_3d (docs/interpretation.md).
+
+The integrands are one ``@scalar`` function (iqv_vessel_sim.scalar),
+``metric_integrands``, applied here to whole arrays and by the campaigns' batch
+kernel sample by sample (with running trapezoid sums, ``trapezoid_increment``).
 """
 from __future__ import annotations
 
@@ -18,6 +22,7 @@ from numpy.typing import NDArray
 from iqv_vessel_sim.current import OceanCurrent
 from iqv_vessel_sim.model import Thruster, VesselLimits, VesselParams, kinetic_energy
 from iqv_vessel_sim.thrusters import saturated_mask
+from iqv_vessel_sim.scalar import scalar
 
 FloatArray = NDArray[np.float64]
 
@@ -50,6 +55,24 @@ REQUIRED_SIGNALS = (
 #: controller's normalised command gives Table 4's MIAC in m/s^2 and rad/s^2.
 VELOCITY_ERROR_SIGNALS = ("zeta_1d", "zeta_3d")
 NORMALISED_COMMAND_SIGNALS = ("tau_u_norm", "tau_r_norm")
+
+
+@scalar
+def metric_integrands(
+    x_E: float, y_E: float, psi_e: float, x_e: float, y_e: float, u_e: float, r_e: float,
+    tau_u: float, tau_r: float, ke: float, tau_u_norm: float, tau_r_norm: float,
+) -> tuple[float, float, float, float, float, float, float, float, float, float, float, float, float]:
+    """The integrands of eq. (68) in METRIC_LABELS order (RMS_e: x_E^2 + y_E^2, its time mean's root).
+
+    Floats or numpy arrays alike (abs of an array is np.abs)."""
+    return (abs(x_E), abs(y_E), abs(psi_e), abs(x_e), abs(y_e), abs(u_e), abs(r_e), abs(tau_u), abs(tau_r),
+            x_E * x_E + y_E * y_E, ke, abs(tau_u_norm), abs(tau_r_norm))
+
+
+@scalar
+def trapezoid_increment(y0: float, y1: float, t0: float, t1: float) -> float:
+    """One trapezoid of ``trapezoid``: 1/2 (y1 + y0) (t1 - t0)."""
+    return 0.5 * (y1 + y0) * (t1 - t0)
 
 
 def trapezoid(y: FloatArray, t: FloatArray) -> float:
@@ -108,25 +131,30 @@ def compute_metrics(
     if np.any(np.diff(t) < 0):
         raise ValueError("metrics: time stamps must be non-decreasing")
     u, r = np.asarray(series["u"], dtype=float), np.asarray(series["r"], dtype=float)
-    x_E, y_E = np.asarray(series["x_E"]), np.asarray(series["y_E"])
+    x_E, y_E = np.asarray(series["x_E"], dtype=float), np.asarray(series["y_E"], dtype=float)
     u_r, v_r = water_relative(series, current)
-    out = {
-        "MIA_xE": mia(x_E, t),
-        "MIA_yE": mia(y_E, t),
-        "MIA_psie": mia(series["psi_e"], t),
-        "MIA_xe": mia(series["x_e"], t),
-        "MIA_ye": mia(series["y_e"], t),
-    }
-    if all(k in series for k in VELOCITY_ERROR_SIGNALS):
-        out["MIA_ue"] = mia(u - np.asarray(series["zeta_1d"]), t)
-        out["MIA_re"] = mia(r - np.asarray(series["zeta_3d"]), t)
-    out["MIAC_tu"] = mia(series["tau_u_applied"], t)
-    out["MIAC_tr"] = mia(series["tau_r_applied"], t)
-    if all(k in series for k in NORMALISED_COMMAND_SIGNALS):
-        out["MIAC_tu_norm"] = mia(series["tau_u_norm"], t)
-        out["MIAC_tr_norm"] = mia(series["tau_r_norm"], t)
-    out["RMS_e"] = float(np.sqrt(time_mean(x_E * x_E + y_E * y_E, t)))
-    out["Km"] = time_mean(kinetic_energy_series(vessel, u_r, v_r, r), t)
+    has_ue = all(k in series for k in VELOCITY_ERROR_SIGNALS)
+    has_norm = all(k in series for k in NORMALISED_COMMAND_SIGNALS)
+    zero = np.zeros_like(t)
+
+    def signal(name: str, present: bool = True) -> FloatArray:
+        return np.asarray(series[name], dtype=float) if present else zero
+
+    integrands = metric_integrands(
+        x_E, y_E, signal("psi_e"), signal("x_e"), signal("y_e"),
+        u - signal("zeta_1d", has_ue), r - signal("zeta_3d", has_ue),
+        signal("tau_u_applied"), signal("tau_r_applied"), kinetic_energy_series(vessel, u_r, v_r, r),
+        signal("tau_u_norm", has_norm), signal("tau_r_norm", has_norm),
+    )
+    means = dict(zip(METRIC_LABELS, (time_mean(y, t) for y in integrands)))
+    out = {k: means[k] for k in ("MIA_xE", "MIA_yE", "MIA_psie", "MIA_xe", "MIA_ye")}
+    if has_ue:
+        out["MIA_ue"], out["MIA_re"] = means["MIA_ue"], means["MIA_re"]
+    out["MIAC_tu"], out["MIAC_tr"] = means["MIAC_tu"], means["MIAC_tr"]
+    if has_norm:
+        out["MIAC_tu_norm"], out["MIAC_tr_norm"] = means["MIAC_tu_norm"], means["MIAC_tr_norm"]
+    out["RMS_e"] = float(np.sqrt(means["RMS_e"]))
+    out["Km"] = means["Km"]
     return out
 
 

@@ -14,6 +14,11 @@ Derivative = Callable[..., Sequence[float]]  # f(t, y, *args)
 Integrator = Callable[..., list[float]]  # step(f, t, y, h, *args)
 
 
+#: Bogacki-Shampine nodes c2, c3 (the weights are in bs3_update).
+BS3_C2 = 0.5
+BS3_C3 = 0.75
+
+
 def euler_step(f: Derivative, t: float, y: Sequence[float], h: float, *args: Any) -> list[float]:
     k1 = f(t, y, *args)
     return [yi + h * a for yi, a in zip(y, k1)]
@@ -22,7 +27,7 @@ def euler_step(f: Derivative, t: float, y: Sequence[float], h: float, *args: Any
 def rk3_step(f: Derivative, t: float, y: Sequence[float], h: float, *args: Any) -> list[float]:
     """One Bogacki-Shampine step (third order); ``args`` are passed on to f."""
     k1 = f(t, y, *args)
-    h2, h3 = 0.5 * h, 0.75 * h
+    h2, h3 = BS3_C2 * h, BS3_C3 * h
     k2 = f(t + h2, [yi + h2 * a for yi, a in zip(y, k1)], *args)
     k3 = f(t + h3, [yi + h3 * b for yi, b in zip(y, k2)], *args)
     return [bs3_update(yi, h, a, b, c) for yi, a, b, c in zip(y, k1, k2, k3)]

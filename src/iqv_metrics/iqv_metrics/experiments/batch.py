@@ -1,0 +1,289 @@
+"""The campaigns' batch kernel: many sampled-coupling runs compiled with numba, metrics on the fly.
+
+Each batched run is the offline engine's ``sampled`` run of the same scenario
+(``engine._run_sampled`` then ``compute_metrics`` and ``limit_report``), step for
+step: the reference at t_k, the controller's digital sample, the plant's wrench
+(clipped when ``plant_saturation``), one Bogacki-Shampine step, the divergence
+check. Instead of logging the series it keeps running trapezoid sums of the metric
+integrands, the peaks and the times above the limits, so a run needs no memory.
+
+One home per formula. The loop below holds only the sequencing; every equation is
+an ``@scalar`` function of the package that owns it (iqv_vessel_sim.scalar):
+``plant_derivative`` and ``state_sane`` (plant), ``bs3_update`` and the nodes
+``BS3_C2``/``BS3_C3`` (integrators), ``sinusoid`` (disturbances), the analytic
+paths (``ANALYTIC_PATHS``) and ``reference_values`` (trajectory), ``iqv_sampled`` and
+``cl_sampled`` (controllers), ``sensed_velocity_values`` (factory),
+``clamp_wrench``/``kinetic_energy_of`` (model), ``metric_integrands`` and
+``trapezoid_increment`` (metrics). The nodes and the engine call those same functions
+as plain Python. On first use this module registers every ``@scalar`` function with
+``numba.extending.register_jitable`` and compiles the loop (``cache=True``, in a
+cache directory keyed by a hash of the source files, because numba's own cache does
+not notice edits to called functions in other files). Without numba, or with
+``IQV_BATCH_KERNEL=off``, ``unsupported`` names the reason and campaigns use the
+engine; an unwritable cache directory only costs the compile time.
+
+What the kernel covers (``unsupported`` says why a scenario is left to the engine):
+the sampled coupling, the rk3 integrator, both controllers with every option,
+plant saturation, anti-windup, currents, ground or water velocity, constant and
+sinusoidal disturbances (up to MAX_TERMS terms per axis), the analytic
+trajectories (linear, cycloid, circle, figure-eight). Not: the continuous coupling,
+the euler/rk4 integrators, waypoint paths.
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from iqv_controller.cl import ClController
+from iqv_controller.iqv import IqvController
+from iqv_trajectory.trajectories import ANALYTIC_PATHS
+from iqv_vessel_sim.sim.disturbances import BodyDisturbance
+
+from iqv_metrics.evaluation.metrics import METRIC_LABELS
+from iqv_metrics.experiments.scenario import Scenario
+
+#: Sinusoid terms per disturbance axis the kernel takes (more: the engine runs it).
+MAX_TERMS = 8
+#: Output columns of one run, in order.
+METRIC_COLUMNS = tuple(METRIC_LABELS)
+LIMIT_SIGNALS = ("u", "v", "tau_u", "tau_r")
+LIMIT_COLUMNS = tuple(f"{kind}_{s}" for s in LIMIT_SIGNALS for kind in ("peak", "time_above"))
+OUTPUT_COLUMNS = METRIC_COLUMNS + LIMIT_COLUMNS + ("diverged_at",)
+#: |state| beyond this is a diverged run (plant.is_state_sane's default).
+DIVERGENCE_LIMIT = 1e6
+
+# --- the packed layout of one run: floats -------------------------------------------------
+F_PLANT = 0  # 18: the plant's VesselParams.packed
+F_NOMINAL = 18  # 18: the controller's nominal model, packed
+F_GAINS = 36  # 11: IqvGains.packed, or ClGains.packed (7)
+F_PATH = 47  # 6: the path's parameters
+F_BIAS = 53  # 3: disturbance biases f_u, f_v, f_r
+(F_TAU_U_PLANT, F_TAU_R_PLANT, F_U_MAX, F_V_MAX, F_TAU_U_MAX, F_TAU_R_MAX, F_VX, F_VY, F_DT,
+ F_Y23, F_N1, F_N3, F_W_RATIO, F_CTRL_TU, F_CTRL_TR, F_L_E) = range(56, 72)
+F_START = 72  # 6: x, y, psi, u, v, r
+N_FLOAT = 78
+# --- ints -----------------------------------------------------------------------------------
+(I_CTRL, I_MODE, I_LIMITS, I_ACT_FIRST, I_ZERO_INIT, I_DEGREES, I_PLANT_SAT, I_PATH, I_STEPS, I_WATER,
+ I_TERMS) = range(11)  # I_TERMS: 3 counts
+N_INT = 14
+CTRL_IQV, CTRL_CL = 0, 1
+
+
+def disabled_reason() -> str | None:
+    """Why the kernel cannot run at all here (None: it can)."""
+    if os.environ.get("IQV_BATCH_KERNEL", "").lower() in ("off", "0", "false", "no"):
+        return "IQV_BATCH_KERNEL=off"
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return "numba is not installed"
+    return None
+
+
+def _path_code(trajectory: Any) -> int | None:
+    for code, (cls, _) in ANALYTIC_PATHS.items():
+        if type(trajectory) is cls:
+            return code
+    return None
+
+
+def unsupported(scenario: Scenario) -> str | None:
+    """Why the kernel does not run this scenario (None: it does, equal to the engine)."""
+    reason = disabled_reason()
+    if reason:
+        return reason
+    if scenario.coupling != "sampled":
+        return f"coupling {scenario.coupling} (the kernel has the sampled coupling only)"
+    if scenario.integrator != "rk3":
+        return f"integrator {scenario.integrator} (the kernel has rk3 only)"
+    if _path_code(scenario.trajectory) is None:
+        return f"trajectory {type(scenario.trajectory).__name__} (the kernel has the analytic paths only)"
+    d: BodyDisturbance = scenario.disturbance
+    if max(len(d.f_u.terms), len(d.f_v.terms), len(d.f_r.terms)) > MAX_TERMS:
+        return f"disturbance with more than {MAX_TERMS} terms per axis"
+    return None
+
+
+@dataclass
+class PackedBatch:
+    floats: NDArray[np.float64]  # (n, N_FLOAT)
+    ints: NDArray[np.int64]  # (n, N_INT)
+    terms: NDArray[np.float64]  # (n, 3, MAX_TERMS, 4): amplitude, omega, phase, is_sin
+
+
+def pack(scenarios: Sequence[Scenario]) -> PackedBatch:
+    """The kernel's arrays for scenarios that ``unsupported`` accepts (ValueError otherwise)."""
+    n = len(scenarios)
+    fl = np.zeros((n, N_FLOAT))
+    it = np.zeros((n, N_INT), dtype=np.int64)
+    terms = np.zeros((n, 3, MAX_TERMS, 4))
+    for i, sc in enumerate(scenarios):
+        reason = unsupported(sc)
+        if reason:
+            raise ValueError(f"batch kernel: scenario {sc.name}: {reason}")
+        ctrl = sc.make_controller()
+        args = ctrl.kernel_arguments()
+        f, k = fl[i], it[i]
+        f[F_PLANT:F_PLANT + 18] = sc.vessel.packed
+        f[F_NOMINAL:F_NOMINAL + 18] = args["P"]
+        f[F_GAINS:F_GAINS + len(args["G"])] = args["G"]
+        params = sc.trajectory.path_parameters()  # type: ignore[attr-defined]
+        f[F_PATH:F_PATH + len(params)] = params
+        lim = sc.vessel.limits
+        f[F_TAU_U_PLANT], f[F_TAU_R_PLANT] = lim.tau_u_max, lim.tau_r_max
+        f[F_U_MAX], f[F_V_MAX], f[F_TAU_U_MAX], f[F_TAU_R_MAX] = lim.u_max, lim.v_max, lim.tau_u_max, lim.tau_r_max
+        f[F_VX], f[F_VY] = sc.current.V_x, sc.current.V_y
+        f[F_DT] = sc.dt
+        f[F_CTRL_TU], f[F_CTRL_TR] = args["tau_u_max"], args["tau_r_max"]
+        f[F_START:F_START + 6] = tuple(sc.start_pose) + tuple(sc.start_velocity)
+        k[I_LIMITS] = args["has_limits"]
+        k[I_PLANT_SAT] = sc.plant_saturation
+        k[I_PATH] = _path_code(sc.trajectory)
+        k[I_STEPS] = sc.steps
+        k[I_WATER] = ctrl.measured_velocity == "water"
+        if isinstance(ctrl, IqvController):
+            k[I_CTRL] = CTRL_IQV
+            k[I_MODE], k[I_ACT_FIRST], k[I_ZERO_INIT], k[I_DEGREES] = (
+                args["mode"], args["act_first"], args["zero_init"], args["degrees"])
+            f[F_Y23], f[F_N1], f[F_N3], f[F_W_RATIO] = args["Y23"], args["N1"], args["N3"], args["w_ratio"]
+        elif isinstance(ctrl, ClController):
+            k[I_CTRL] = CTRL_CL
+            f[F_N3], f[F_L_E] = args["N3"], args["l_e"]
+        else:  # pragma: no cover - the factory makes only these two
+            raise ValueError(f"batch kernel: controller {type(ctrl).__name__}")
+        d = sc.disturbance
+        for a, axis in enumerate((d.f_u, d.f_v, d.f_r)):
+            f[F_BIAS + a] = axis.bias
+            k[I_TERMS + a] = len(axis.terms)
+            for j, term in enumerate(axis.terms):
+                terms[i, a, j] = (term.amplitude, term.omega, term.phase, 1.0 if term.function == "sin" else 0.0)
+    return PackedBatch(fl, it, terms)
+
+
+# --- compilation ----------------------------------------------------------------------------
+_KERNELS: dict[str, Any] = {}
+#: compile time (s) of the last compilation in this process, and whether the cache held it
+COMPILE_INFO: dict[str, float] = {}
+
+
+def _source_hash() -> str:
+    from iqv_vessel_sim.scalar import SCALAR_FUNCTIONS
+
+    files = sorted({fn.__code__.co_filename for fn in SCALAR_FUNCTIONS} | {__file__})
+    h = hashlib.sha256()
+    for name in files:
+        h.update(Path(name).read_bytes())
+    return h.hexdigest()[:16]
+
+
+def cache_dir() -> Path | None:
+    """Where the compiled kernel is cached (None: IQV_KERNEL_CACHE=off, or not writable)."""
+    if os.environ.get("IQV_KERNEL_CACHE", "").lower() in ("off", "0", "false", "no"):
+        return None
+    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "iqv_kernel")
+    path = Path(base) / _source_hash()
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / ".probe"
+        probe.write_text("", encoding="utf-8")
+        probe.unlink()
+    except OSError:
+        return None
+    return path
+
+
+def _compile() -> dict[str, Any]:
+    if _KERNELS:
+        return _KERNELS
+    reason = disabled_reason()
+    if reason:
+        raise RuntimeError(f"batch kernel: {reason}")
+    import numba
+    from numba.extending import register_jitable
+
+    from iqv_vessel_sim.scalar import SCALAR_FUNCTIONS
+
+    for fn in SCALAR_FUNCTIONS:
+        register_jitable(fn)
+    where = cache_dir()
+    if where is not None:
+        numba.config.CACHE_DIR = str(where)
+    cache = where is not None
+    from iqv_metrics.experiments import _batch_loop as loop
+
+    for fn in (loop._force, loop._derivative, loop._path, loop.run_one):
+        register_jitable(fn)  # so that run_many's compiled body can call them
+    start = time.perf_counter()
+    one = numba.njit(cache=cache)(loop.run_one)
+    many = numba.njit(cache=cache, parallel=True)(loop.run_many)
+    # compile (or load) now, on a one-sample dummy run, so that the first real call is pure run time
+    dummy = _dummy_batch()
+    out = np.empty((1, len(OUTPUT_COLUMNS)))
+    one(dummy.floats[0], dummy.ints[0], dummy.terms[0], out[0])
+    many(dummy.floats, dummy.ints, dummy.terms, out)
+    COMPILE_INFO["seconds"] = time.perf_counter() - start
+    COMPILE_INFO["cached"] = float(cache)
+    _KERNELS.update(one=one, many=many)
+    return _KERNELS
+
+
+def _dummy_batch() -> PackedBatch:
+    fl = np.zeros((1, N_FLOAT))
+    it = np.zeros((1, N_INT), dtype=np.int64)
+    fl[0, F_PLANT:F_PLANT + 4] = (1.0, 1.0, 0.0, 1.0)
+    fl[0, F_NOMINAL:F_NOMINAL + 4] = (1.0, 1.0, 0.0, 1.0)
+    fl[0, F_GAINS:F_GAINS + 11] = 1.0
+    fl[0, F_N1] = fl[0, F_N3] = fl[0, F_L_E] = fl[0, F_DT] = 1.0
+    it[0, I_STEPS] = 1
+    return PackedBatch(fl, it, np.zeros((1, 3, MAX_TERMS, 4)))
+
+
+def run_packed(batch: PackedBatch, threads: int | None = None) -> NDArray[np.float64]:
+    """One row of OUTPUT_COLUMNS per run (NaN where a metric does not apply or the run diverged).
+
+    ``threads``: numba threads over runs (None: numba's default, all cores; 1: serial)."""
+    k = _compile()
+    n = batch.floats.shape[0]
+    out = np.full((n, len(OUTPUT_COLUMNS)), np.nan)
+    if threads == 1 or n == 1:
+        for i in range(n):
+            k["one"](batch.floats[i], batch.ints[i], batch.terms[i], out[i])
+        return out
+    import numba
+
+    previous = numba.get_num_threads()
+    if threads is not None:
+        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    try:
+        k["many"](batch.floats, batch.ints, batch.terms, out)
+    finally:
+        numba.set_num_threads(previous)
+    return out
+
+
+def run_batch(scenarios: Sequence[Scenario], threads: int | None = None) -> list[dict[str, float | None]]:
+    """The metrics, limit columns and diverged_at of each scenario, as the engine's run gives them.
+
+    Keys absent from a dict (or None) mean what they mean for the engine: the metric does
+    not apply to that controller, or the run diverged (then only ``diverged_at`` is set)."""
+    out = run_packed(pack(scenarios), threads)
+    rows: list[dict[str, float | None]] = []
+    for values in out:
+        row: dict[str, float | None] = {}
+        diverged = values[-1]
+        row["diverged_at"] = None if math.isnan(diverged) else float(diverged)
+        if row["diverged_at"] is None:
+            for name, value in zip(OUTPUT_COLUMNS[:-1], values[:-1]):
+                if not math.isnan(value):
+                    row[name] = float(value)
+        rows.append(row)
+    return rows
