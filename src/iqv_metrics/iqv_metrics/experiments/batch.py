@@ -81,6 +81,8 @@ def disabled_reason() -> str | None:
     """Why the kernel cannot run at all here (None: it can)."""
     if os.environ.get("IQV_BATCH_KERNEL", "").lower() in ("off", "0", "false", "no"):
         return "IQV_BATCH_KERNEL=off"
+    if _FAILED:
+        return _FAILED[0]
     try:
         import numba  # noqa: F401
     except ImportError:
@@ -170,6 +172,7 @@ def pack(scenarios: Sequence[Scenario]) -> PackedBatch:
 
 # --- compilation ----------------------------------------------------------------------------
 _KERNELS: dict[str, Any] = {}
+_FAILED: list[str] = []  # why the compilation failed in this process (then the engine runs everything)
 #: compile time (s) of the last compilation in this process, and whether the cache held it
 COMPILE_INFO: dict[str, float] = {}
 
@@ -210,6 +213,7 @@ def _compile() -> dict[str, Any]:
     import numba
     from numba.extending import register_jitable
 
+    from iqv_metrics.experiments import _batch_loop as loop  # imports every module the loop calls
     from iqv_vessel_sim.scalar import SCALAR_FUNCTIONS
 
     for fn in SCALAR_FUNCTIONS:
@@ -218,7 +222,6 @@ def _compile() -> dict[str, Any]:
     if where is not None:
         numba.config.CACHE_DIR = str(where)
     cache = where is not None
-    from iqv_metrics.experiments import _batch_loop as loop
 
     for fn in (loop._force, loop._derivative, loop._path, loop.run_one):
         register_jitable(fn)  # so that run_many's compiled body can call them
@@ -234,6 +237,18 @@ def _compile() -> dict[str, Any]:
     COMPILE_INFO["cached"] = float(cache)
     _KERNELS.update(one=one, many=many)
     return _KERNELS
+
+
+def warm_up() -> float:
+    """Compile (or load from the cache) the kernel now; the seconds it took (0 when already done)."""
+    if _KERNELS:
+        return 0.0
+    try:
+        _compile()
+    except Exception as exc:  # noqa: BLE001 - a kernel that cannot compile leaves the campaign to the engine
+        _FAILED.append(f"the kernel did not compile ({type(exc).__name__}: {str(exc).splitlines()[0][:200]})")
+        return 0.0
+    return COMPILE_INFO["seconds"]
 
 
 def _dummy_batch() -> PackedBatch:

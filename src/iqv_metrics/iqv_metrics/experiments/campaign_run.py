@@ -1,7 +1,10 @@
 """Running a campaign: one row per run, chunks of runs on Dask, Parquet parts, resume.
 
 Each run is the offline engine's run of the campaign's scenario ``i``
-(``Campaign.scenario``), turned into one row: the index, the grid cell and
+(``Campaign.scenario``), or, where the batch kernel covers the scenario
+(``batch.unsupported`` is None: sampled coupling, rk3, analytic paths; numba
+installed), the kernel's run of it, which equals the engine's to rounding (tested
+to 1e-9 relative on every column). Each run becomes one row: the index, the grid cell and
 replicate, every factor's value, every metric of eq. (68), the limit report
 (peak and time above each limit), ``diverged_at`` (s, null when it did not
 diverge), the wall time (s), and for a run that raised, the error and the
@@ -40,6 +43,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from iqv_metrics.evaluation.metrics import METRIC_LABELS
+from iqv_metrics.experiments import batch
 from iqv_metrics.experiments.campaign import Campaign
 from iqv_metrics.experiments.engine import RunResult, run
 
@@ -126,9 +130,46 @@ def run_one(campaign: Campaign, index: int) -> tuple[dict[str, Any], RunResult |
     return row, result
 
 
-def run_chunk(campaign: Campaign, indices: Sequence[int]) -> list[dict[str, Any]]:
-    """The rows of a chunk of runs (the unit of work sent to a Dask worker)."""
-    return [run_one(campaign, i)[0] for i in indices]
+def run_chunk(campaign: Campaign, indices: Sequence[int], threads: int | None = 1) -> list[dict[str, Any]]:
+    """The rows of a chunk of runs (the unit of work sent to a Dask worker).
+
+    The runs the batch kernel covers go through it together (``threads`` numba threads;
+    1 on a Dask worker, which is one process per core), the others through the engine.
+    A kernel run's wall time is its share of the batch's (the batch's time / its runs).
+    """
+    if batch.disabled_reason() is not None:
+        return [run_one(campaign, i)[0] for i in indices]
+    rows: dict[int, dict[str, Any]] = {}
+    kernel: list[tuple[int, dict[str, Any], Any]] = []
+    for i in indices:
+        start = time.perf_counter()
+        try:
+            scenario, columns = campaign.scenario(i)
+        except Exception:  # noqa: BLE001 - the engine path turns it into an error row
+            scenario = None
+        if scenario is None or batch.unsupported(scenario) is not None:
+            rows[i] = run_one(campaign, i)[0]
+            continue
+        cell, replicate = divmod(i, campaign.runs)
+        row: dict[str, Any] = {"index": i, "cell": cell, "replicate": replicate}
+        row.update(columns)
+        row["wall_time"] = time.perf_counter() - start  # the expansion; the kernel's share is added below
+        kernel.append((i, row, scenario))
+    if kernel:
+        start = time.perf_counter()
+        try:
+            results = batch.run_batch([sc for _, _, sc in kernel], threads=threads)
+        except Exception:  # noqa: BLE001 - should the kernel fail, the engine gives every row (and its error)
+            results = None
+        share = (time.perf_counter() - start) / len(kernel)
+        for k, (i, row, _) in enumerate(kernel):
+            if results is None:
+                rows[i] = run_one(campaign, i)[0]
+                continue
+            row.update(results[k])
+            row["wall_time"] += share
+            rows[i] = row
+    return [rows[i] for i in indices]
 
 
 def _cast(value: Any, kind: pa.DataType) -> Any:
@@ -283,6 +324,8 @@ def run_campaign(
     worker_rss: list[float] = []
     try:
         if pending:
+            if batch.disabled_reason() is None:
+                batch.warm_up()  # compile (or load) the kernel here first: the workers then load it from the cache
             # the first pending run, in this process: its wall time sizes the chunks
             first_rows = run_chunk(campaign, pending[:1])
             write_rows(first_rows)
@@ -295,7 +338,7 @@ def run_campaign(
 
             if scheduler is None and workers == 0:
                 for c in split(1):
-                    write_rows(run_chunk(campaign, c))
+                    write_rows(run_chunk(campaign, c, threads=None))
             elif rest:
                 worker_rss = _run_on_dask(campaign, split, workers, scheduler, write_rows)
     finally:

@@ -1,0 +1,171 @@
+"""The campaigns' batch kernel equals the single-run engine, run by run, on every column.
+
+Random scenarios over both controllers and every option, plant saturation with and
+without anti-windup, currents, both disturbance kinds, the four analytic paths and
+diverging runs; the reference is ``engine.run`` with ``compute_metrics`` and
+``limit_report`` (independent of the kernel's running sums). Scenarios the kernel
+does not cover (continuous coupling, other integrators, waypoints) go through the
+engine in ``campaign_run.run_chunk``, checked here too.
+"""
+from __future__ import annotations
+
+import os
+import random
+import subprocess
+import sys
+
+import pytest
+
+from iqv_metrics.experiments import batch
+from iqv_metrics.experiments.batch import OUTPUT_COLUMNS
+from iqv_metrics.experiments.engine import run
+from iqv_metrics.experiments.scenario import Scenario, load_scenario
+
+pytestmark = pytest.mark.skipif(batch.disabled_reason() is not None, reason=f"batch kernel: {batch.disabled_reason()}")
+
+RELATIVE = 1e-9
+
+BASES = ("kambara_cycloid_var.yaml", "kambara_linear_const.yaml", "sirene_cycloid_var.yaml",
+         "cl_kambara_cycloid_current.yaml", "cl_sirene_linear_strong_current.yaml")
+PATHS = (
+    "trajectory={type: cycloid}",
+    "trajectory={type: linear, velocity: [0.4, 0.2]}",
+    "trajectory={type: circle, radius: 12.0, omega: 0.04, center: [0.0, 0.0]}",
+    "trajectory={type: figure_eight, amplitude_x: 12.0, amplitude_y: 8.0, omega: 0.03}",
+)
+
+
+def random_sets(rng: random.Random, base: str) -> list[str]:
+    """--set overrides for one random run of a base scenario (sampled coupling, short)."""
+    cl = base.startswith("cl_")
+    sets = ["coupling=sampled", f"duration={rng.choice([15.0, 30.0, 45.0])}", f"dt={rng.choice([0.03, 0.05, 0.1])}",
+            rng.choice(PATHS), f"controller.W={rng.choice([0.0, 0.1, 0.2, 0.4])}",
+            f"start_pose=[{rng.uniform(-6, 2):.3f}, {rng.uniform(6, 14):.3f}, {rng.uniform(-3.1, 3.1):.3f}]",
+            f"plant_saturation={rng.random() < 0.5}", f"controller.anti_windup={rng.random() < 0.5}",
+            f"controller.measured_velocity={rng.choice(['ground', 'water'])}"]
+    if rng.random() < 0.6:
+        sets.append(f"current={{V_x: {rng.uniform(-0.3, 0.3):.3f}, V_y: {rng.uniform(-0.3, 0.3):.3f}}}")
+    else:
+        sets.append("current={V_x: 0.0, V_y: 0.0}")
+    kind = rng.choice(["none", "constant", "keep"])
+    if kind == "none":
+        sets.append("disturbance={type: none}")
+    elif kind == "constant":
+        sets.append(f"disturbance={{type: constant, f_u: {rng.uniform(-5, 5):.2f}, f_v: {rng.uniform(-2, 2):.2f}, "
+                    f"f_r: {rng.uniform(-2, 2):.2f}}}")
+    elif "var" not in base:
+        sets.append("disturbance={type: sinusoids, f_u: {bias: 1.0, terms: [{amplitude: 2.0, omega: 0.3, "
+                    "phase: 0.4}]}, f_r: {terms: [{amplitude: 0.5, omega: 0.2, function: cos}]}}")
+    if not cl:
+        sets += [f"controller.gains.gamma_mode={rng.choice(['constant', 'bounds', 'bounds_yaw'])}",
+                 f"controller.error_rotation={rng.choice(['heading', 'heading', 'heading_degrees'])}",
+                 f"controller.sampled_order={rng.choice(['update_then_act', 'act_then_update'])}",
+                 f"controller.integral_init={rng.choice(['zero_surface', 'zero'])}"]
+    return sets
+
+
+def engine_row(scenario: Scenario) -> dict[str, float | None]:
+    result = run(scenario)
+    row: dict[str, float | None] = dict(result.metrics)
+    for entry in result.limits:
+        row[f"peak_{entry.signal}"] = entry.peak
+        row[f"time_above_{entry.signal}"] = entry.time_above
+    row["diverged_at"] = result.diverged_at
+    return row
+
+
+def assert_rows_equal(expected: dict[str, float | None], got: dict[str, float | None], what: str) -> None:
+    for name in OUTPUT_COLUMNS:
+        a, b = expected.get(name), got.get(name)
+        assert (a is None) == (b is None), f"{what}: {name} engine {a} kernel {b}"
+        if a is None or b is None:
+            continue
+        assert abs(a - b) <= RELATIVE * abs(a) or (a == 0.0 and abs(b) < 1e-300), (
+            f"{what}: {name} engine {a!r} kernel {b!r} (relative {abs(a - b) / abs(a) if a else b})")
+
+
+def diverging_scenario() -> Scenario:
+    # a position gain far beyond what the 0.3 s sample can hold: the discrete loop blows up
+    return load_scenario("kambara_linear_const.yaml", ["coupling=sampled", "dt=0.3", "duration=60.0",
+                                                       "controller.gains.k_x=400.0"])
+
+
+@pytest.fixture(scope="module")
+def random_scenarios() -> list[tuple[str, Scenario]]:
+    rng = random.Random(20261216)
+    out = []
+    for i in range(56):
+        base = BASES[i % len(BASES)]
+        sets = random_sets(rng, base)
+        out.append((f"run {i}: {base} {' '.join(sets)}", load_scenario(base, sets)))
+    out.append(("diverging", diverging_scenario()))
+    return out
+
+
+def test_random_runs_equal_the_engine(random_scenarios: list[tuple[str, Scenario]]) -> None:
+    scenarios = [sc for _, sc in random_scenarios]
+    assert all(batch.unsupported(sc) is None for sc in scenarios)
+    rows = batch.run_batch(scenarios, threads=2)  # the parallel loop
+    serial = batch.run_batch(scenarios[:5], threads=1)  # and the serial one
+    diverged = 0
+    cover = {"cl": 0, "iqv": 0, "sat_aw": 0, "sat_no_aw": 0, "current": 0, "sinusoids": 0}
+    for (what, sc), row in zip(random_scenarios, rows):
+        expected = engine_row(sc)
+        assert_rows_equal(expected, row, what)
+        diverged += expected["diverged_at"] is not None
+        aw = bool(sc.controller_cfg.get("anti_windup"))
+        cover[sc.controller_type] += 1
+        cover["sat_aw"] += sc.plant_saturation and aw
+        cover["sat_no_aw"] += sc.plant_saturation and not aw
+        cover["current"] += not sc.current.is_zero
+        cover["sinusoids"] += sc.disturbance.kind == "sinusoids"
+    for (what, _), a, b in zip(random_scenarios, rows, serial):
+        assert a == b, f"{what}: the parallel and the serial loop differ"
+    assert diverged >= 1 and all(n >= 5 for n in cover.values()), (diverged, cover)
+    # the saturation actually bites in some runs (time above the thrust limit > 0)
+    assert any((r.get("time_above_tau_u") or 0.0) > 0.0 for r in rows)
+
+
+def test_diverging_run_reports_where() -> None:
+    sc = diverging_scenario()
+    (row,) = batch.run_batch([sc])
+    expected = run(sc)
+    assert expected.diverged_at is not None and row["diverged_at"] == expected.diverged_at
+    assert set(row) == {"diverged_at"}
+
+
+def test_unsupported_scenarios_are_named_and_left_to_the_engine(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    sampled = load_scenario("kambara_cycloid_var.yaml", ["duration=5.0"])
+    assert "coupling continuous" in (batch.unsupported(load_scenario("cl_kambara_cycloid_current.yaml")) or "")
+    assert "integrator rk4" in (batch.unsupported(load_scenario("kambara_cycloid_var.yaml", ["integrator=rk4"])) or "")
+    assert batch.unsupported(sampled) is None
+    with pytest.raises(ValueError, match="coupling continuous"):
+        batch.pack([load_scenario("cl_kambara_cycloid_current.yaml", ["duration=5.0"])])
+
+
+def test_without_numba_compilation_the_same_source_runs_as_python() -> None:
+    """NUMBA_DISABLE_JIT=1: the loop and every shared function run as plain Python, same numbers."""
+    code = (
+        "from iqv_metrics.experiments import batch\n"
+        "from iqv_metrics.experiments.scenario import load_scenario\n"
+        "sc = load_scenario('kambara_cycloid_var.yaml', ['coupling=sampled', 'duration=6.0', "
+        "'current={V_x: 0.1, V_y: 0.05}', 'plant_saturation=true', 'controller.anti_windup=true'])\n"
+        "print(repr(batch.run_batch([sc])[0]))\n"
+    )
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1", IQV_KERNEL_CACHE="off")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120, check=True)
+    python_row = eval(out.stdout.strip())  # noqa: S307 - our own repr of a dict of floats
+    sc = load_scenario("kambara_cycloid_var.yaml", ["coupling=sampled", "duration=6.0",
+                                                    "current={V_x: 0.1, V_y: 0.05}", "plant_saturation=true",
+                                                    "controller.anti_windup=true"])
+    assert_rows_equal(engine_row(sc), python_row, "pure Python kernel")
+    assert_rows_equal(python_row, batch.run_batch([sc])[0], "compiled vs Python kernel")
+
+
+def test_kernel_off_by_environment() -> None:
+    code = ("from iqv_metrics.experiments import batch\n"
+            "from iqv_metrics.experiments.scenario import load_scenario\n"
+            "print(batch.unsupported(load_scenario('kambara_cycloid_var.yaml', ['coupling=sampled'])))\n")
+    env = dict(os.environ, IQV_BATCH_KERNEL="off")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60, check=True)
+    assert out.stdout.strip() == "IQV_BATCH_KERNEL=off"
