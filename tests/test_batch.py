@@ -23,7 +23,7 @@ from iqv_metrics.experiments.scenario import Scenario, load_scenario
 
 pytestmark = pytest.mark.skipif(batch.disabled_reason() is not None, reason=f"batch kernel: {batch.disabled_reason()}")
 
-RELATIVE = 1e-9
+RELATIVE = 1e-9  # the requirement; the kernel sums in numpy's order, so the rows are in fact equal
 
 BASES = ("kambara_cycloid_var.yaml", "kambara_linear_const.yaml", "sirene_cycloid_var.yaml",
          "cl_kambara_cycloid_current.yaml", "cl_sirene_linear_strong_current.yaml")
@@ -169,3 +169,15 @@ def test_kernel_off_by_environment() -> None:
     env = dict(os.environ, IQV_BATCH_KERNEL="off")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60, check=True)
     assert out.stdout.strip() == "IQV_BATCH_KERNEL=off"
+
+
+def test_pairwise_sum_is_numpys_order() -> None:
+    """The kernel's summation equals np.sum bit for bit (so its metrics are the engine's exactly)."""
+    import numpy as np
+
+    from iqv_metrics.evaluation.metrics import pairwise_sum
+
+    rng = np.random.default_rng(5)
+    for n in list(range(0, 260)) + [1023, 8191, 8192, 8193, 16667, 50001]:
+        a = rng.standard_normal(n) * 10.0 ** rng.uniform(-4, 4, n)
+        assert pairwise_sum(a, n) == float(np.sum(a)), n

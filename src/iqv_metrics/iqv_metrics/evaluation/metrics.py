@@ -75,6 +75,77 @@ def trapezoid_increment(y0: float, y1: float, t0: float, t1: float) -> float:
     return 0.5 * (y1 + y0) * (t1 - t0)
 
 
+#: numpy's pairwise summation: blocks of up to PAIRWISE_BLOCK, 8 partial sums (numpy/_core/src/umath/loops_utils.h.src)
+PAIRWISE_BLOCK = 128
+
+
+@scalar
+def _block_sum(a: FloatArray, lo: int, n: int) -> float:
+    """numpy's sum of one block (n <= PAIRWISE_BLOCK): 8 interleaved partial sums, then the rest."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[lo + i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    while i < n - n % 8:
+        j = lo + i
+        r0 += a[j]
+        r1 += a[j + 1]
+        r2 += a[j + 2]
+        r3 += a[j + 3]
+        r4 += a[j + 4]
+        r5 += a[j + 5]
+        r6 += a[j + 6]
+        r7 += a[j + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@scalar
+def pairwise_sum(a: FloatArray, n: int) -> float:
+    """sum(a[:n]) in numpy's pairwise order, so that a running kernel's sums equal np.sum bit for bit.
+
+    numpy halves a span longer than PAIRWISE_BLOCK at n/2 rounded down to a multiple of 8 and adds
+    the halves' sums; this walks the same tree with an explicit stack (no recursion)."""
+    lo_stack = np.zeros(64, dtype=np.int64)
+    n_stack = np.zeros(64, dtype=np.int64)
+    left = np.zeros(64)
+    phase = np.zeros(64, dtype=np.int64)  # 0: left half pending, 1: right half pending
+    top = 0
+    lo_stack[0], n_stack[0], phase[0] = 0, n, 0
+    while True:
+        m = n_stack[top]
+        if m > PAIRWISE_BLOCK:
+            half = m // 2
+            half -= half % 8
+            # descend into the left half
+            lo_stack[top + 1], n_stack[top + 1], phase[top + 1] = lo_stack[top], half, 0
+            top += 1
+            continue
+        value = _block_sum(a, lo_stack[top], m)
+        # hand the value up until a parent still needs its right half
+        while True:
+            top -= 1
+            if top < 0:
+                return 0.0 + value  # numpy starts the reduction at the identity 0
+            if phase[top] == 0:
+                left[top] = value
+                phase[top] = 1
+                half = n_stack[top] // 2
+                half -= half % 8
+                lo_stack[top + 1], n_stack[top + 1], phase[top + 1] = lo_stack[top] + half, n_stack[top] - half, 0
+                top += 1
+                break
+            value = left[top] + value
+
+
 def trapezoid(y: FloatArray, t: FloatArray) -> float:
     y = np.asarray(y, dtype=float)
     t = np.asarray(t, dtype=float)

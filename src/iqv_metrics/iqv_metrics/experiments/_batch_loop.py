@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import prange
 
 from iqv_controller.cl import cl_sampled
@@ -22,7 +23,7 @@ from iqv_vessel_sim.sim.disturbances import sinusoid
 from iqv_vessel_sim.sim.integrators import BS3_C2, BS3_C3, bs3_update
 from iqv_vessel_sim.sim.plant import plant_derivative, state_sane
 
-from iqv_metrics.evaluation.metrics import metric_integrands, trapezoid_increment
+from iqv_metrics.evaluation.metrics import metric_integrands, pairwise_sum, trapezoid_increment
 from iqv_metrics.experiments.batch import (
     CTRL_IQV, DIVERGENCE_LIMIT, F_BIAS, F_CTRL_TR, F_CTRL_TU, F_DT, F_GAINS, F_L_E, F_N1, F_N3, F_NOMINAL, F_PATH,
     F_PLANT, F_START, F_TAU_R_MAX, F_TAU_R_PLANT, F_TAU_U_MAX, F_TAU_U_PLANT, F_U_MAX, F_V_MAX, F_VX, F_VY,
@@ -77,11 +78,12 @@ def run_one(fl, it, terms, out):  # type: ignore[no-untyped-def]
     first = True
     s0 = s1 = s2 = s3 = 0.0  # IQV states
     I1 = I2 = 0.0  # CL states
-    sums = [0.0] * N_METRICS
+    # the trapezoids of every metric (rows 0-12) and the times above each limit (13-16), summed at
+    # the end in numpy's pairwise order: the kernel's metrics are then the engine's bit for bit
+    parts = np.empty((N_METRICS + 4, max(n, 1)))
     prev = [0.0] * N_METRICS
     limits = (fl[F_U_MAX], fl[F_V_MAX], fl[F_TAU_U_MAX], fl[F_TAU_R_MAX])
     peaks = [0.0, 0.0, 0.0, 0.0]
-    above = [0.0, 0.0, 0.0, 0.0]
     prev_over = [False, False, False, False]
     t_prev = 0.0
     for k in range(n + 1):
@@ -128,12 +130,12 @@ def run_one(fl, it, terms, out):  # type: ignore[no-untyped-def]
         signals = (u, v, tau_u, tau_r)  # the limit report: velocities and the commanded wrench
         for j in range(N_METRICS):
             if k > 0:
-                sums[j] += trapezoid_increment(prev[j], cur[j], t_prev, t)
+                parts[j, k - 1] = trapezoid_increment(prev[j], cur[j], t_prev, t)
             prev[j] = cur[j]
         for j in range(4):
             a = abs(signals[j])
-            if k > 0 and prev_over[j]:
-                above[j] += t - t_prev
+            if k > 0:  # limits.time_above: diff(t) * (|s_k| > limit)
+                parts[N_METRICS + j, k - 1] = (t - t_prev) * (1.0 if prev_over[j] else 0.0)
             prev_over[j] = a > limits[j]
             if a > peaks[j]:
                 peaks[j] = a
@@ -159,7 +161,7 @@ def run_one(fl, it, terms, out):  # type: ignore[no-untyped-def]
             return
     span = n * dt - 0.0  # t_n - t_0
     for j in range(N_METRICS):
-        out[j] = sums[j] / span
+        out[j] = pairwise_sum(parts[j], n) / span
     out[RMS_E] = math.sqrt(out[RMS_E])
     if not iqv:
         out[MIA_UE] = math.nan
@@ -169,7 +171,7 @@ def run_one(fl, it, terms, out):  # type: ignore[no-untyped-def]
         out[MIAC_TR_NORM] = math.nan
     for j in range(4):
         out[N_METRICS + 2 * j] = peaks[j]
-        out[N_METRICS + 2 * j + 1] = above[j]
+        out[N_METRICS + 2 * j + 1] = pairwise_sum(parts[N_METRICS + j], n)
     out[out.shape[0] - 1] = math.nan
 
 
