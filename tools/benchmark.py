@@ -10,6 +10,8 @@ when the machine is busy.
 from __future__ import annotations
 
 import functools
+import os
+import subprocess
 import sys
 import time
 from collections.abc import Callable
@@ -436,7 +438,77 @@ def flood_figures() -> None:
 # ---------------------------------------------------------------------------
 # Campaigns: the engine's rate per run, and how much of it the campaign path keeps
 # ---------------------------------------------------------------------------
+def _kernel_compile_seconds(cache: str | None) -> float:
+    """warm_up() in a fresh process with the kernel cache in ``cache`` (the first call compiles, later ones load).
+
+    The process imports the install space, as Dask workers do (this script imports src/): numba's cache
+    is keyed by the source path, so ``cache=None`` (the default directory) fills the workers' cache."""
+    code = "from iqv_metrics.experiments import batch; print(batch.warm_up())"
+    env = dict(os.environ) if cache is None else dict(os.environ, NUMBA_CACHE_DIR=cache)
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def kernel_figures() -> None:
+    import tempfile
+
+    import numpy as np
+
+    from iqv_metrics.experiments import batch
+    from iqv_metrics.experiments.campaign import load_campaign
+    from iqv_metrics.experiments.engine import run
+    from iqv_metrics.experiments.scenario import load_scenario
+
+    print("== campaign: the batch kernel (numba), 500 s Kambara cycloid, variable disturbances, dt = 0.03 s ==")
+    reason = batch.disabled_reason()
+    if reason:
+        print(f"  batch kernel unavailable here: {reason}")
+        return
+    with tempfile.TemporaryDirectory() as cache:
+        cold = _kernel_compile_seconds(cache)
+        cached = _kernel_compile_seconds(cache)
+    print(f"  compile time in a fresh process: cold (empty cache) {cold:.1f} s, from the cache {cached:.2f} s")
+    _kernel_compile_seconds(None)  # the install space's kernel in the default cache, for the Dask workers below
+    batch.warm_up()
+    scenario = load_scenario(ROOT / "config/scenarios/kambara_cycloid_var.yaml")
+    steps = scenario.steps
+    single = batch.pack([scenario])
+    one = best_of(lambda: batch.run_packed(single, threads=1), 5)
+    plain = best_of(lambda: run(scenario), 2)
+    print(f"  one run after compilation: {one * 1e3:.1f} ms = {steps / one:,.0f} vessel-steps/s "
+          f"(single-run engine, plain Python: {plain * 1e3:.0f} ms = {steps / plain:,.0f}; {plain / one:.0f}x)")
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "kernel.yaml"
+        path.write_text(
+            "name: kernel\nbase: kambara_cycloid_var.yaml\nseed: 3\nruns: 1000\n"
+            "random:\n  plant_scale: {params: all, dist: uniform, low: -0.1, high: 0.1}\n"
+            "  disturbance: {scale: {dist: uniform, low: 0.5, high: 1.5}, random_phases: true}\n"
+        )
+        c = load_campaign(path)
+        t0 = time.perf_counter()
+        scenarios = [c.scenario(i)[0] for i in range(1000)]
+        expand = (time.perf_counter() - t0) / 1000
+        t0 = time.perf_counter()
+        packed = batch.pack(scenarios)
+        pack_s = (time.perf_counter() - t0) / 1000
+    print(f"  per run outside the kernel: campaign expansion {expand * 1e3:.1f} ms, packing {pack_s * 1e3:.2f} ms")
+    for n in (1, 10, 100, 1000, 10000):
+        reps = -(-n // 1000)
+        sub = batch.PackedBatch(np.tile(packed.floats, (reps, 1))[:n], np.tile(packed.ints, (reps, 1))[:n],
+                                np.tile(packed.terms, (reps, 1, 1, 1))[:n])
+        cells = []
+        for threads in (1, 2):
+            if n == 10000 and threads == 1:
+                continue
+            t0 = time.perf_counter()
+            batch.run_packed(sub, threads=threads)
+            seconds = time.perf_counter() - t0
+            cells.append(f"{threads} thread(s) {seconds:.3f} s = {n * steps / seconds / 1e6:.2f} M vessel-steps/s")
+        print(f"  batch of {n:>5} runs: " + "; ".join(cells))
+
+
 def campaign_figures() -> None:
+    kernel_figures()
     import resource
     import tempfile
     import warnings
@@ -448,7 +520,7 @@ def campaign_figures() -> None:
     from iqv_metrics.experiments.engine import run
     from iqv_metrics.experiments.scenario import load_scenario
 
-    print("== campaign: Kambara cycloid, variable disturbances, dt = 0.03 s (the single-run engine per run) ==")
+    print("== campaign: Kambara cycloid, variable disturbances, dt = 0.03 s (the campaign path) ==")
     scenario = load_scenario(ROOT / "config/scenarios/kambara_cycloid_var.yaml")
     one = best_of(lambda: run(scenario), 3)
     print(f"  one 500 s run: {one * 1e3:.0f} ms ({scenario.steps / one:,.0f} vessel-steps/s in one process); "
@@ -493,13 +565,29 @@ def campaign_figures() -> None:
             what = "serial (no Dask)" if workers == 0 else f"Dask LocalCluster, {workers} worker(s)"
             print(f"  iqv-campaign run, {what}: {seconds:.2f} s incl. start-up -> "
                   f"{rates[workers]:,.0f} vessel-steps/s, {summary.chunk_size} runs per task")
-        print(f"  campaign path (serial) keeps {100 * rates[0] * kernel_s / steps:.0f} % of the loop's rate; "
+        print(f"  campaign path (serial, batch kernel where it applies) runs at {rates[0] * kernel_s / steps:.1f}x "
+              "the engine loop's rate; "
               f"speed-up 1 -> 2 Dask workers: {rates[2] / rates[1]:.2f}x (both incl. the cluster's start-up)")
+
+        # the whole campaign path on the kernel: 1,000 runs of 500 s
+        full = Path(tmp) / "full.yaml"
+        full.write_text(
+            "name: full\nbase: kambara_cycloid_var.yaml\nseed: 4\nruns: 1000\n"
+            "random:\n  plant_scale: {params: all, dist: uniform, low: -0.1, high: 0.1}\n"
+        )
+        fc = load_campaign(full)
+        full_steps = fc.scenario(0)[0].steps * 1000
+        for workers in (0, 2):
+            t0 = time.perf_counter()
+            summary = run_campaign(fc, Path(tmp) / f"full{workers}", workers=workers)
+            seconds = time.perf_counter() - t0
+            print(f"  1,000 runs of 500 s, iqv-campaign run --workers {workers}: {seconds:.1f} s incl. start-up = "
+                  f"{full_steps / seconds / 1e6:.2f} M vessel-steps/s, {summary.chunk_size} runs per task")
 
         big = Path(tmp) / "big.yaml"
         big.write_text(
             "name: big\nbase: kambara_cycloid_var.yaml\nset: {duration: 0.3}\nseed: 2\nruns: 10000\n"
-            "random:\n  plant_scale: {params: all, dist: uniform, low: -0.2, high: 0.2}\n"
+            "random:\n  plant_scale: {params: all, dist: uniform, low: -0.1, high: 0.1}\n"
         )
         t0 = time.perf_counter()
         summary = run_campaign(load_campaign(big), Path(tmp) / "big", workers=2)
