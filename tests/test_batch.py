@@ -109,7 +109,7 @@ def test_random_runs_equal_the_engine(random_scenarios: list[tuple[str, Scenario
     serial = batch.run_batch(scenarios[:5], threads=1)  # and the serial one
     diverged = 0
     cover = {"cl": 0, "iqv": 0, "sat_aw": 0, "sat_no_aw": 0, "current": 0, "sinusoids": 0}
-    for (what, sc), row in zip(random_scenarios, rows):
+    for (what, sc), row in zip(random_scenarios, rows, strict=True):
         expected = engine_row(sc)
         assert_rows_equal(expected, row, what)
         diverged += expected["diverged_at"] is not None
@@ -119,7 +119,7 @@ def test_random_runs_equal_the_engine(random_scenarios: list[tuple[str, Scenario
         cover["sat_no_aw"] += sc.plant_saturation and not aw
         cover["current"] += not sc.current.is_zero
         cover["sinusoids"] += sc.disturbance.kind == "sinusoids"
-    for (what, _), a, b in zip(random_scenarios, rows, serial):
+    for (what, _), a, b in zip(random_scenarios[:5], rows[:5], serial, strict=True):
         assert a == b, f"{what}: the parallel and the serial loop differ"
     assert diverged >= 1 and all(n >= 5 for n in cover.values()), (diverged, cover)
     # the saturation actually bites in some runs (time above the thrust limit > 0)
@@ -139,6 +139,8 @@ def test_unsupported_scenarios_are_named_and_left_to_the_engine(tmp_path) -> Non
     assert "coupling continuous" in (batch.unsupported(load_scenario("cl_kambara_cycloid_current.yaml")) or "")
     assert "integrator rk4" in (batch.unsupported(load_scenario("kambara_cycloid_var.yaml", ["integrator=rk4"])) or "")
     assert batch.unsupported(sampled) is None
+    assert "plant_thrusters" in (batch.unsupported(load_scenario("catamaran_circle.yaml", [
+        "coupling=sampled", "plant_thrusters=true"])) or "")
     with pytest.raises(ValueError, match="coupling continuous"):
         batch.pack([load_scenario("cl_kambara_cycloid_current.yaml", ["duration=5.0"])])
 
@@ -154,7 +156,7 @@ def test_without_numba_compilation_the_same_source_runs_as_python() -> None:
     )
     env = dict(os.environ, NUMBA_DISABLE_JIT="1", IQV_KERNEL_CACHE="off")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120, check=True)
-    python_row = eval(out.stdout.strip())  # noqa: S307 - our own repr of a dict of floats
+    python_row = eval(out.stdout.strip())
     sc = load_scenario("kambara_cycloid_var.yaml", ["coupling=sampled", "duration=6.0",
                                                     "current={V_x: 0.1, V_y: 0.05}", "plant_saturation=true",
                                                     "controller.anti_windup=true"])

@@ -21,7 +21,8 @@ here must stay in numba's nopython subset: floats, ints, bools, tuples, ``math``
 """
 from __future__ import annotations
 
-from typing import Callable, TypeVar
+from collections.abc import Callable
+from typing import TypeVar
 
 F = TypeVar("F", bound=Callable[..., object])
 

@@ -21,8 +21,8 @@ from numpy.typing import NDArray
 
 from iqv_vessel_sim.current import OceanCurrent
 from iqv_vessel_sim.model import Thruster, VesselLimits, VesselParams, kinetic_energy
-from iqv_vessel_sim.thrusters import saturated_mask
 from iqv_vessel_sim.scalar import scalar
+from iqv_vessel_sim.thrusters import saturated_mask
 
 FloatArray = NDArray[np.float64]
 
@@ -217,7 +217,7 @@ def compute_metrics(
         signal("tau_u_applied"), signal("tau_r_applied"), kinetic_energy_series(vessel, u_r, v_r, r),
         signal("tau_u_norm", has_norm), signal("tau_r_norm", has_norm),
     )
-    means = dict(zip(METRIC_LABELS, (time_mean(y, t) for y in integrands)))
+    means = dict(zip(METRIC_LABELS, (time_mean(y, t) for y in integrands), strict=True))
     out = {k: means[k] for k in ("MIA_xE", "MIA_yE", "MIA_psie", "MIA_xe", "MIA_ye")}
     if has_ue:
         out["MIA_ue"], out["MIA_re"] = means["MIA_ue"], means["MIA_re"]

@@ -15,6 +15,44 @@ from iqv_controller.cl import cl_sampled
 from iqv_controller.errors import pose_error_values
 from iqv_controller.factory import sensed_velocity_values
 from iqv_controller.iqv import iqv_sampled
+from iqv_metrics.evaluation.metrics import metric_integrands, pairwise_sum, trapezoid_increment
+from iqv_metrics.experiments.batch import (
+    CTRL_IQV,
+    DIVERGENCE_LIMIT,
+    F_BIAS,
+    F_CTRL_TR,
+    F_CTRL_TU,
+    F_DT,
+    F_GAINS,
+    F_L_E,
+    F_N1,
+    F_N3,
+    F_NOMINAL,
+    F_PATH,
+    F_PLANT,
+    F_START,
+    F_TAU_R_MAX,
+    F_TAU_R_PLANT,
+    F_TAU_U_MAX,
+    F_TAU_U_PLANT,
+    F_U_MAX,
+    F_V_MAX,
+    F_VX,
+    F_VY,
+    F_W_RATIO,
+    F_Y23,
+    I_ACT_FIRST,
+    I_CTRL,
+    I_DEGREES,
+    I_LIMITS,
+    I_MODE,
+    I_PATH,
+    I_PLANT_SAT,
+    I_STEPS,
+    I_TERMS,
+    I_WATER,
+    I_ZERO_INIT,
+)
 from iqv_trajectory.reference import reference_values
 from iqv_trajectory.trajectories import circle_path, cycloid_path, figure_eight_path, linear_path
 from iqv_vessel_sim.current import current_in_body
@@ -22,14 +60,6 @@ from iqv_vessel_sim.model import clamp_wrench, kinetic_energy_of
 from iqv_vessel_sim.sim.disturbances import sinusoid
 from iqv_vessel_sim.sim.integrators import BS3_C2, BS3_C3, bs3_update
 from iqv_vessel_sim.sim.plant import plant_derivative, state_sane
-
-from iqv_metrics.evaluation.metrics import metric_integrands, pairwise_sum, trapezoid_increment
-from iqv_metrics.experiments.batch import (
-    CTRL_IQV, DIVERGENCE_LIMIT, F_BIAS, F_CTRL_TR, F_CTRL_TU, F_DT, F_GAINS, F_L_E, F_N1, F_N3, F_NOMINAL, F_PATH,
-    F_PLANT, F_START, F_TAU_R_MAX, F_TAU_R_PLANT, F_TAU_U_MAX, F_TAU_U_PLANT, F_U_MAX, F_V_MAX, F_VX, F_VY,
-    F_W_RATIO, F_Y23, I_ACT_FIRST, I_CTRL, I_DEGREES, I_LIMITS, I_MODE, I_PATH, I_PLANT_SAT, I_STEPS, I_TERMS,
-    I_WATER, I_ZERO_INIT,
-)
 
 N_METRICS = 13  # len(METRIC_LABELS)
 MIA_UE, MIA_RE, MIAC_TU_NORM, MIAC_TR_NORM, RMS_E = 5, 6, 11, 12, 9

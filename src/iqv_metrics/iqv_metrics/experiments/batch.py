@@ -27,7 +27,7 @@ the sampled coupling, the rk3 integrator, both controllers with every option,
 plant saturation, anti-windup, currents, ground or water velocity, constant and
 sinusoidal disturbances (up to MAX_TERMS terms per axis), the analytic
 trajectories (linear, cycloid, circle, figure-eight). Not: the continuous coupling,
-the euler/rk4 integrators, waypoint paths.
+the euler/rk4 integrators, waypoint paths, plant_thrusters.
 """
 from __future__ import annotations
 
@@ -35,20 +35,20 @@ import hashlib
 import math
 import os
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from iqv_controller.cl import ClController
 from iqv_controller.iqv import IqvController
-from iqv_trajectory.trajectories import ANALYTIC_PATHS
-from iqv_vessel_sim.sim.disturbances import BodyDisturbance
-
 from iqv_metrics.evaluation.metrics import METRIC_LABELS
 from iqv_metrics.experiments.scenario import Scenario
+from iqv_trajectory.trajectories import ANALYTIC_PATHS
+from iqv_vessel_sim.sim.disturbances import BodyDisturbance
 
 #: Sinusoid terms per disturbance axis the kernel takes (more: the engine runs it).
 MAX_TERMS = 8
@@ -106,6 +106,8 @@ def unsupported(scenario: Scenario) -> str | None:
         return f"coupling {scenario.coupling} (the kernel has the sampled coupling only)"
     if scenario.integrator != "rk3":
         return f"integrator {scenario.integrator} (the kernel has rk3 only)"
+    if scenario.plant_thrusters is not None:
+        return "plant_thrusters (the kernel drives the hull with the wrench box only)"
     if _path_code(scenario.trajectory) is None:
         return f"trajectory {type(scenario.trajectory).__name__} (the kernel has the analytic paths only)"
     d: BodyDisturbance = scenario.disturbance
@@ -245,7 +247,7 @@ def warm_up() -> float:
         return 0.0
     try:
         _compile()
-    except Exception as exc:  # noqa: BLE001 - a kernel that cannot compile leaves the campaign to the engine
+    except Exception as exc:
         _FAILED.append(f"the kernel did not compile ({type(exc).__name__}: {str(exc).splitlines()[0][:200]})")
         return 0.0
     return COMPILE_INFO["seconds"]
@@ -297,7 +299,7 @@ def run_batch(scenarios: Sequence[Scenario], threads: int | None = None) -> list
         diverged = values[-1]
         row["diverged_at"] = None if math.isnan(diverged) else float(diverged)
         if row["diverged_at"] is None:
-            for name, value in zip(OUTPUT_COLUMNS[:-1], values[:-1]):
+            for name, value in zip(OUTPUT_COLUMNS[:-1], values[:-1], strict=True):
                 if not math.isnan(value):
                     row[name] = float(value)
         rows.append(row)

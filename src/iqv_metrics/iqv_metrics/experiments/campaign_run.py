@@ -145,7 +145,7 @@ def run_chunk(campaign: Campaign, indices: Sequence[int], threads: int | None = 
         start = time.perf_counter()
         try:
             scenario, columns = campaign.scenario(i)
-        except Exception:  # noqa: BLE001 - the engine path turns it into an error row
+        except Exception:  # the engine path turns it into an error row
             scenario = None
         if scenario is None or batch.unsupported(scenario) is not None:
             rows[i] = run_one(campaign, i)[0]
@@ -159,7 +159,7 @@ def run_chunk(campaign: Campaign, indices: Sequence[int], threads: int | None = 
         start = time.perf_counter()
         try:
             results = batch.run_batch([sc for _, _, sc in kernel], threads=threads)
-        except Exception:  # noqa: BLE001 - should the kernel fail, the engine gives every row (and its error)
+        except Exception:  # should the kernel fail, the engine gives every row (and its error)
             results = None
         share = (time.perf_counter() - start) / len(kernel)
         for k, (i, row, _) in enumerate(kernel):
