@@ -183,3 +183,22 @@ def test_pairwise_sum_is_numpys_order() -> None:
     for n in list(range(0, 260)) + [1023, 8191, 8192, 8193, 16667, 50001]:
         a = rng.standard_normal(n) * 10.0 ** rng.uniform(-4, 4, n)
         assert pairwise_sum(a, n) == float(np.sum(a)), n
+
+
+def test_campaign_chunk_mixes_kernel_and_engine_runs(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """run_chunk: sampled runs through the kernel, continuous ones through the engine, rows equal the engine's."""
+    from iqv_metrics.experiments.campaign import load_campaign
+    from iqv_metrics.experiments.campaign_run import run_chunk, run_one
+
+    path = tmp_path / "mixed.yaml"
+    path.write_text("name: mixed\nbase: kambara_cycloid_var.yaml\nset: {duration: 6.0}\nseed: 3\nruns: 2\n"
+                    "grid:\n  coupling: [sampled, continuous]\n"
+                    "random:\n  plant_scale: {params: all, dist: uniform, low: -0.1, high: 0.1}\n")
+    campaign = load_campaign(path)
+    kinds = [batch.unsupported(campaign.scenario(i)[0]) for i in range(campaign.total)]
+    assert kinds.count(None) == 2 and all("continuous" in k for k in kinds if k)
+    rows = run_chunk(campaign, list(range(campaign.total)), threads=1)
+    for i, row in enumerate(rows):
+        expected = run_one(campaign, i)[0]
+        assert {k: v for k, v in row.items() if k != "wall_time"} == \
+            {k: v for k, v in expected.items() if k != "wall_time"}, i
