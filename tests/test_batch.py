@@ -13,6 +13,7 @@ import os
 import random
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -117,7 +118,7 @@ def test_random_runs_equal_the_engine(random_scenarios: list[tuple[str, Scenario
         cover[sc.controller_type] += 1
         cover["sat_aw"] += sc.plant_saturation and aw
         cover["sat_no_aw"] += sc.plant_saturation and not aw
-        cover["current"] += not sc.current.is_zero
+        cover["current"] += (sc.current.V_x, sc.current.V_y) != (0.0, 0.0)
         cover["sinusoids"] += sc.disturbance.kind == "sinusoids"
     for (what, _), a, b in zip(random_scenarios[:5], rows[:5], serial, strict=True):
         assert a == b, f"{what}: the parallel and the serial loop differ"
@@ -134,7 +135,7 @@ def test_diverging_run_reports_where() -> None:
     assert set(row) == {"diverged_at"}
 
 
-def test_unsupported_scenarios_are_named_and_left_to_the_engine(tmp_path) -> None:  # type: ignore[no-untyped-def]
+def test_unsupported_scenarios_are_named_and_left_to_the_engine() -> None:
     sampled = load_scenario("kambara_cycloid_var.yaml", ["duration=5.0"])
     assert "coupling continuous" in (batch.unsupported(load_scenario("cl_kambara_cycloid_current.yaml")) or "")
     assert "integrator rk4" in (batch.unsupported(load_scenario("kambara_cycloid_var.yaml", ["integrator=rk4"])) or "")
@@ -185,7 +186,7 @@ def test_pairwise_sum_is_numpys_order() -> None:
         assert pairwise_sum(a, n) == float(np.sum(a)), n
 
 
-def test_campaign_chunk_mixes_kernel_and_engine_runs(tmp_path) -> None:  # type: ignore[no-untyped-def]
+def test_campaign_chunk_mixes_kernel_and_engine_runs(tmp_path: Path) -> None:
     """run_chunk: sampled runs through the kernel, continuous ones through the engine, rows equal the engine's."""
     from iqv_metrics.experiments.campaign import load_campaign
     from iqv_metrics.experiments.campaign_run import run_chunk, run_one

@@ -106,8 +106,9 @@ class FigureEight:
     center: tuple[float, float] = (0.0, 0.0)  # m
 
     def sample(self, t: float) -> PathSample:
-        return PathSample(*figure_eight_path(t, self.amplitude_x, self.amplitude_y, self.omega,
-                                             self.center[0], self.center[1]))
+        return PathSample(
+            *figure_eight_path(t, self.amplitude_x, self.amplitude_y, self.omega, self.center[0], self.center[1])
+        )
 
     def path_parameters(self) -> tuple[float, ...]:
         return (self.amplitude_x, self.amplitude_y, self.omega, self.center[0], self.center[1])
@@ -120,13 +121,25 @@ def figure_eight_path(t: float, A: float, B: float, w: float, x0: float, y0: flo
     s2, c2 = math.sin(2.0 * w * t), math.cos(2.0 * w * t)
     hb = 0.5 * B
     w3 = w**3
-    return (x0 + A * s1, y0 + hb * s2, A * w * c1, hb * 2.0 * w * c2, -A * w * w * s1, -hb * 4.0 * w * w * s2,
-            -A * w3 * c1, -hb * 8.0 * w3 * c2)
+    return (
+        x0 + A * s1,
+        y0 + hb * s2,
+        A * w * c1,
+        hb * 2.0 * w * c2,
+        -A * w * w * s1,
+        -hb * 4.0 * w * w * s2,
+        -A * w3 * c1,
+        -hb * 8.0 * w3 * c2,
+    )
 
 
 #: The analytic paths by kernel code: (class, scalar function); parameters from ``path_parameters()``.
-ANALYTIC_PATHS = {0: (Linear, linear_path), 1: (Cycloid, cycloid_path), 2: (Circle, circle_path),
-                  3: (FigureEight, figure_eight_path)}
+ANALYTIC_PATHS = {
+    0: (Linear, linear_path),
+    1: (Cycloid, cycloid_path),
+    2: (Circle, circle_path),
+    3: (FigureEight, figure_eight_path),
+}
 
 
 TrajectoryFactory = Callable[[Mapping[str, Any], str], Trajectory]

@@ -52,9 +52,7 @@ def quasi_forces_of(P: tuple[float, ...], Y23: float, u: float, v: float, r: flo
     sway_momentum = P[1] * v + P[2] * r
     F1 = sway_momentum * r - d11 * u  # (13)
     F2 = -P[0] * u * r - (d22 * v + d23 * r)  # (14)
-    F3 = (
-        -sway_momentum * u + P[0] * u * v - Y23 * P[0] * u * r - (Y23 * d22 + d32) * v - (Y23 * d23 + d33) * r
-    )  # (15)
+    F3 = -sway_momentum * u + P[0] * u * v - Y23 * P[0] * u * r - (Y23 * d22 + d32) * v - (Y23 * d23 + d33) * r  # (15)
     return F1, F2, F3
 
 
