@@ -203,3 +203,26 @@ def test_campaign_chunk_mixes_kernel_and_engine_runs(tmp_path: Path) -> None:
         expected = run_one(campaign, i)[0]
         assert {k: v for k, v in row.items() if k != "wall_time"} == \
             {k: v for k, v in expected.items() if k != "wall_time"}, i
+
+
+def test_a_kernel_that_does_not_compile_leaves_the_runs_to_the_engine(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from iqv_metrics.experiments.campaign import load_campaign
+    from iqv_metrics.experiments.campaign_run import run_chunk, run_one
+
+    def broken() -> dict[str, object]:
+        raise RuntimeError("no compiler here")
+
+    monkeypatch.setattr(batch, "_KERNELS", {})
+    monkeypatch.setattr(batch, "_FAILED", [])
+    monkeypatch.setattr(batch, "_compile_now", broken)
+    assert batch.warm_up() == 0.0
+    assert "no compiler here" in (batch.disabled_reason() or "")
+    path = tmp_path / "c.yaml"
+    path.write_text("name: c\nbase: kambara_cycloid_var.yaml\nset: {duration: 3.0, coupling: sampled}\nseed: 1\n"
+                    "runs: 2\n")
+    campaign = load_campaign(path)
+    rows = run_chunk(campaign, [0, 1])
+    assert [r["MIA_xE"] for r in rows] == [run_one(campaign, i)[0]["MIA_xE"] for i in (0, 1)]
+    assert all(r.get("error") is None for r in rows)

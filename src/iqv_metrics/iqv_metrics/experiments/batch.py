@@ -212,6 +212,15 @@ def _compile() -> dict[str, Any]:
     reason = disabled_reason()
     if reason:
         raise RuntimeError(f"batch kernel: {reason}")
+    try:
+        return _compile_now()
+    except Exception as exc:
+        # remembered: this process leaves every later run to the engine instead of compiling again
+        _FAILED.append(f"the kernel did not compile ({type(exc).__name__}: {str(exc).splitlines()[0][:200]})")
+        raise
+
+
+def _compile_now() -> dict[str, Any]:
     import numba
     from numba.extending import register_jitable
 
@@ -222,7 +231,7 @@ def _compile() -> dict[str, Any]:
         register_jitable(fn)
     where = cache_dir()
     if where is not None:
-        numba.config.CACHE_DIR = str(where)
+        numba.config.CACHE_DIR = str(where)  # type: ignore[attr-defined]
     cache = where is not None
 
     for fn in (loop._force, loop._derivative, loop._path, loop.run_one):
@@ -247,8 +256,7 @@ def warm_up() -> float:
         return 0.0
     try:
         _compile()
-    except Exception as exc:
-        _FAILED.append(f"the kernel did not compile ({type(exc).__name__}: {str(exc).splitlines()[0][:200]})")
+    except Exception:  # recorded by _compile: campaigns then use the engine
         return 0.0
     return COMPILE_INFO["seconds"]
 
@@ -279,7 +287,7 @@ def run_packed(batch: PackedBatch, threads: int | None = None) -> NDArray[np.flo
 
     previous = numba.get_num_threads()
     if threads is not None:
-        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
     try:
         k["many"](batch.floats, batch.ints, batch.terms, out)
     finally:
