@@ -497,14 +497,18 @@ def kernel_figures() -> None:
         sub = batch.PackedBatch(np.tile(packed.floats, (reps, 1))[:n], np.tile(packed.ints, (reps, 1))[:n],
                                 np.tile(packed.terms, (reps, 1, 1, 1))[:n])
         cells = []
+        done = n * steps
         for threads in (1, 2):
             if n == 10000 and threads == 1:
                 continue
             t0 = time.perf_counter()
-            batch.run_packed(sub, threads=threads)
+            out = batch.run_packed(sub, threads=threads)
             seconds = time.perf_counter() - t0
-            cells.append(f"{threads} thread(s) {seconds:.3f} s = {n * steps / seconds / 1e6:.2f} M vessel-steps/s")
-        print(f"  batch of {n:>5} runs: " + "; ".join(cells))
+            # a diverged run stops at diverged_at: count the steps actually taken
+            div = out[:, -1]
+            done = int(np.sum(np.where(np.isnan(div), steps, np.round(np.nan_to_num(div) / scenario.dt))))
+            cells.append(f"{threads} thread(s) {seconds:.3f} s = {done / seconds / 1e6:.2f} M vessel-steps/s")
+        print(f"  batch of {n:>5} runs ({done:,} vessel-steps): " + "; ".join(cells))
 
 
 def campaign_figures() -> None:
@@ -576,13 +580,13 @@ def campaign_figures() -> None:
             "random:\n  plant_scale: {params: all, dist: uniform, low: -0.1, high: 0.1}\n"
         )
         fc = load_campaign(full)
-        full_steps = fc.scenario(0)[0].steps * 1000
         for workers in (0, 2):
             t0 = time.perf_counter()
             summary = run_campaign(fc, Path(tmp) / f"full{workers}", workers=workers)
             seconds = time.perf_counter() - t0
             print(f"  1,000 runs of 500 s, iqv-campaign run --workers {workers}: {seconds:.1f} s incl. start-up = "
-                  f"{full_steps / seconds / 1e6:.2f} M vessel-steps/s, {summary.chunk_size} runs per task")
+                  f"{1000 / seconds:.0f} runs/s ({summary.diverged} diverged early), "
+                  f"{summary.chunk_size} runs per task")
 
         big = Path(tmp) / "big.yaml"
         big.write_text(
