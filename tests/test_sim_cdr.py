@@ -1,19 +1,24 @@
-"""The simulator's cheap wrench decoder against rclpy's own serialisation."""
+"""The cheap CDR decoders (iqv_vessel_sim.ros.cdr) against rclpy's own serialisation."""
 from __future__ import annotations
 
 import math
+import random
+import struct
 
 import pytest
 
 serialization = pytest.importorskip("rclpy.serialization")
 
 from geometry_msgs.msg import WrenchStamped  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
 
 from iqv_vessel_sim.ros import conversions as conv  # noqa: E402
-from iqv_vessel_sim.sim.sim_node import wrench_from_cdr  # noqa: E402
+from iqv_vessel_sim.ros.cdr import odometry_fields_from_cdr, stamp_ns_from_cdr, wrench_from_cdr  # noqa: E402
+
+FRAMES = ["", "b", "base_link", "base_link_frd", "x" * 7, "x" * 8, "é"]
 
 
-@pytest.mark.parametrize("frame", ["", "b", "base_link", "base_link_frd", "x" * 7, "x" * 8, "é"])
+@pytest.mark.parametrize("frame", FRAMES)
 def test_decoder_equals_rclpy(frame):
     msg = WrenchStamped()
     msg.header.frame_id = frame
@@ -43,3 +48,79 @@ def test_truncated_messages_are_an_error(cut):
     data = serialization.serialize_message(conv.fill_wrench(conv.new_wrench("base_link"), 0, "enu", 1.0, 1.0))
     with pytest.raises(ValueError):
         wrench_from_cdr(data[:cut])
+
+
+def random_odometry(rng: random.Random, world: str, body: str) -> Odometry:
+    msg = Odometry()
+    msg.header.frame_id, msg.child_frame_id = world, body
+    msg.header.stamp.sec, msg.header.stamp.nanosec = rng.randint(-5, 2**31 - 1), rng.randint(0, 999_999_999)
+    p, tw = msg.pose, msg.twist
+    p.pose.position.x, p.pose.position.y, p.pose.position.z = (rng.uniform(-1e4, 1e4) for _ in range(3))
+    q = [rng.uniform(-1.0, 1.0) for _ in range(4)]
+    n = math.sqrt(sum(v * v for v in q))
+    p.pose.orientation.x, p.pose.orientation.y, p.pose.orientation.z, p.pose.orientation.w = (v / n for v in q)
+    tw.twist.linear.x, tw.twist.linear.y, tw.twist.linear.z = (rng.uniform(-5, 5) for _ in range(3))
+    tw.twist.angular.x, tw.twist.angular.y, tw.twist.angular.z = (rng.uniform(-1, 1) for _ in range(3))
+    p.covariance = [rng.uniform(-1, 1) for _ in range(36)]
+    tw.covariance = [rng.uniform(-1, 1) for _ in range(36)]
+    return msg
+
+
+@pytest.mark.parametrize("world, body", [("odom", "base_link"), ("odom_ned", "base_link_frd"),
+                                         ("map_ned", "x" * 8 + "_frd"), ("o", "base_link"), ("odom", "é"),
+                                         ("odom_ned", "base_link")])
+def test_odometry_from_bytes_equals_decoding_the_deserialised_message(world, body):
+    rng = random.Random(7)
+    for _ in range(50):
+        msg = random_odometry(rng, world, body)
+        data = serialization.serialize_message(msg)
+        ref = serialization.deserialize_message(data, Odometry)
+        assert stamp_ns_from_cdr(data) == conv.stamp_ns(ref.header.stamp)
+        try:
+            expected = conv.decode_odometry(ref)
+        except ValueError as exc:  # frames that mix conventions: the same error from the bytes
+            with pytest.raises(ValueError, match=str(exc)[:30]):
+                conv.decode_odometry_cdr(data)
+            continue
+        assert conv.decode_odometry_cdr(data) == expected  # bit for bit
+
+
+def test_odometry_from_bytes_rejects_nonfinite_and_malformed():
+    msg = conv.fill_odometry(conv.new_odometry("odom", "base_link"), 10**9, "enu", 1.0, 2.0, 0.3, 0.5, 0.1, 0.02)
+    msg.twist.twist.angular.z = math.inf
+    with pytest.raises(ValueError, match="non-finite"):
+        conv.decode_odometry_cdr(serialization.serialize_message(msg))
+    msg.twist.twist.angular.z = 0.0
+    msg.pose.covariance[0] = math.nan  # a field the numerics do not use
+    data = serialization.serialize_message(msg)
+    assert conv.decode_odometry_cdr(data).stamp_ns == 10**9
+    for cut in (0, 11, 30, len(data) - 300, len(data) - 1):
+        with pytest.raises(ValueError):
+            odometry_fields_from_cdr(data[:cut])
+    bad = bytearray(data)
+    bad[4:12] = struct.pack("<iI", 1, 2_000_000_000)  # nanosec >= 1e9
+    with pytest.raises(ValueError, match="nanosec"):
+        stamp_ns_from_cdr(bytes(bad))
+    huge = bytearray(data)
+    huge[12:16] = struct.pack("<I", 10**6)  # frame_id length past the end
+    with pytest.raises(ValueError, match="malformed"):
+        odometry_fields_from_cdr(bytes(huge))
+
+
+def test_big_endian_odometry():
+    """A big-endian message written by hand: stamp (3, 4), frames odom/base_link, pose and twist."""
+    def string(s: bytes, at: int) -> tuple[bytes, int]:
+        pad = b"\x00" * (-at % 4)
+        return pad + struct.pack(">I", len(s) + 1) + s + b"\x00", at + len(pad) + 4 + len(s) + 1
+
+    body = struct.pack(">iI", 3, 4)
+    part, at = string(b"odom", 8)
+    body += part
+    part, at = string(b"base_link", at)
+    body += part
+    body += b"\x00" * (-at % 8)
+    body += struct.pack(">7d", 1.0, 2.0, 0.0, 0.0, 0.0, 0.0, 1.0) + struct.pack(">36d", *[0.0] * 36)
+    body += struct.pack(">6d", 0.5, 0.25, 0.0, 0.0, 0.0, 0.125) + struct.pack(">36d", *[0.0] * 36)
+    stamp, world, child, vals = odometry_fields_from_cdr(b"\x00\x00\x00\x00" + body)
+    assert (stamp, world, child) == (3 * 10**9 + 4, "odom", "base_link")
+    assert vals == (1.0, 2.0, 0.0, 0.0, 0.0, 1.0, 0.5, 0.25, 0.125)

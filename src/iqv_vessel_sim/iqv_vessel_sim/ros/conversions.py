@@ -17,6 +17,7 @@ import math
 from typing import Any, Iterable, Mapping, NamedTuple, Sequence
 
 from iqv_vessel_sim import frames
+from iqv_vessel_sim.ros import cdr
 
 try:  # the encoders need the message packages; the decoders only read attributes
     from builtin_interfaces.msg import Duration, Time
@@ -106,27 +107,40 @@ def fill_odometry(
 
 def decode_odometry(msg: Odometry) -> OdometrySample:
     """Odometry -> NED/FRD numerics. ValueError on non-finite values or mixed frames."""
-    world = frames.world_convention(msg.header.frame_id)
-    body = frames.body_convention(msg.child_frame_id)
-    if world != body:
-        raise ValueError(
-            f"odometry: world frame {msg.header.frame_id!r} and body frame {msg.child_frame_id!r} "
-            "mix conventions (expected odom/base_link or odom_ned/base_link_frd)"
-        )
     p = msg.pose.pose
     tw = msg.twist.twist
-    vals = (
+    return odometry_from_fields(stamp_ns(msg.header.stamp), msg.header.frame_id, msg.child_frame_id, (
         p.position.x, p.position.y,
         p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w,
         tw.linear.x, tw.linear.y, tw.angular.z,
-    )
+    ))
+
+
+def decode_odometry_cdr(data: bytes) -> OdometrySample:
+    """A serialised nav_msgs/Odometry (a raw subscription's bytes) -> NED/FRD numerics, without
+    deserialising the message (cdr.odometry_fields_from_cdr); the same rules as decode_odometry."""
+    return odometry_from_fields(*cdr.odometry_fields_from_cdr(data))
+
+
+def odometry_from_fields(ns: int, world_id: str, body_id: str, vals: Sequence[float]) -> OdometrySample:
+    """The odometry sample from its stamp, frame ids and (x, y, qx, qy, qz, qw, u, v, r) as sent.
+
+    ValueError on a non-finite value or frame ids that mix conventions.
+    """
     for value in vals:
         if not _isfinite(value):
             raise ValueError(f"odometry: non-finite value {value!r}")
+    world = frames.world_convention(world_id)
+    body = frames.body_convention(body_id)
+    if world != body:
+        raise ValueError(
+            f"odometry: world frame {world_id!r} and body frame {body_id!r} "
+            "mix conventions (expected odom/base_link or odom_ned/base_link_frd)"
+        )
     yaw = frames.quaternion_to_yaw(vals[2], vals[3], vals[4], vals[5])
     x, y, psi = frames.pose_to_ned(world, vals[0], vals[1], yaw)
     u, v, r = frames.body_twist_to_frd(body, vals[6], vals[7], vals[8])
-    return OdometrySample(stamp_ns(msg.header.stamp), x, y, psi, u, v, r)
+    return OdometrySample(ns, x, y, psi, u, v, r)
 
 
 # ---------------------------------------------------------------------------

@@ -47,7 +47,6 @@ from __future__ import annotations
 
 import struct
 import time
-from types import SimpleNamespace
 from typing import Any
 
 from rclpy.clock import Clock, ClockType
@@ -62,6 +61,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 
 from iqv_vessel_sim import frames
 from iqv_vessel_sim.ros import conversions as conv
+from iqv_vessel_sim.ros.cdr import wrench_from_cdr
 from iqv_vessel_sim.current import current_from_config
 from iqv_vessel_sim.sim.commander import CommanderPolicy, Endpoint
 from iqv_vessel_sim.sim.disturbances import disturbance_from_config
@@ -78,32 +78,6 @@ from iqv_vessel_sim.validation import require_vector
 PACING_MODES = ("lockstep", "realtime")
 WARN_THROTTLE_S = 2.0
 NS_PER_S = 1_000_000_000
-
-def wrench_from_cdr(data: bytes) -> SimpleNamespace:
-    """The fields of a serialised geometry_msgs/WrenchStamped that the 3-DOF model uses, as attributes
-    (header.stamp.sec/nanosec, header.frame_id, wrench.force.x, wrench.torque.z) for conv.decode_wrench.
-
-    Plain CDR (XCDR1): 4-byte encapsulation header, then Header {Time {int32 sec, uint32 nanosec},
-    string frame_id (uint32 length incl. the NUL, bytes)}, then Wrench {force, torque: 3 float64 each},
-    aligned to 8 from the end of the encapsulation header. ~50x cheaper than rclpy's deserialize_message.
-    ValueError on a truncated or malformed message.
-    """
-    if len(data) < 16:
-        raise ValueError("wrench: truncated message")
-    e = "<" if data[1] & 1 else ">"
-    sec, nanosec, n = struct.unpack_from(e + "iII", data, 4)
-    end = 16 + n
-    if n == 0 or end > len(data):
-        raise ValueError("wrench: malformed frame_id")
-    frame_id = data[16:end - 1].decode("utf-8")
-    o = 4 + ((end - 4 + 7) & ~7)
-    if o + 48 > len(data):
-        raise ValueError("wrench: truncated message")
-    fx, fy, fz, tx, ty, tz = struct.unpack_from(e + "6d", data, o)
-    return SimpleNamespace(header=SimpleNamespace(stamp=SimpleNamespace(sec=sec, nanosec=nanosec), frame_id=frame_id),
-                           wrench=SimpleNamespace(force=SimpleNamespace(x=fx, y=fy, z=fz),
-                                                  torque=SimpleNamespace(x=tx, y=ty, z=tz)))
-
 
 def fully_qualified(namespace: str, name: str) -> str:
     """'/ns/name' from the graph's fields; '' while the graph does not know the node yet."""
