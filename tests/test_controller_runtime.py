@@ -165,7 +165,79 @@ def test_one_far_future_or_backwards_stamp_is_ignored():
             assert step(rt, odom(0, ns=DT_NS // 2), now_ns=o.stamp_ns) == []  # backwards
         got.append(step(rt, o)[0][1:3])
     assert got == by_hand(clean)
-    assert rt.stats["outlier_odometry"] == 2 and rt.stats["resets"] == 0
+    # 1e18 ns is beyond max_future_stamp of the (running) node clock: dropped before the continuity rule
+    assert rt.stats["future_odometry"] == 1
+    assert rt.stats["outlier_odometry"] == 1 and rt.stats["resets"] == 0
+
+
+def test_a_flood_of_bad_odometry_is_dropped_without_answers_or_resets():
+    """NaN-free copies of the three flooded kinds: old, far-future and near-future stamps, many each."""
+    rt = runtime(outlier_reset_samples=3)
+    clean = [odom(k) for k in range(40)]
+    got = []
+    for k, o in enumerate(clean):
+        got.append(step(rt, o)[0][1:3])
+        if k >= 30:  # older than odom_timeout (0.5 s) and than the last answer: no zero wrench each
+            for _ in range(50):
+                assert step(rt, odom(0, x=0.0, y=0.0, ns=0), now_ns=o.stamp_ns) == []
+                assert step(rt, odom(k, ns=10**18), now_ns=o.stamp_ns) == []  # far future
+                # 5 s ahead (within max_future_stamp): an outlier, the same copy again and again
+                assert step(rt, odom(k, x=3.0, ns=o.stamp_ns + 5 * 10**9), now_ns=o.stamp_ns) == []
+    assert got == by_hand(clean)  # the controller never noticed
+    s = rt.stats
+    assert s["late_odometry"] == 500 and s["future_odometry"] == 500 and s["outlier_odometry"] == 500
+    assert s["resets"] == 0 and s["zero_wrenches"] == 0 and s["stale_odometry"] == 0
+
+
+def test_stale_odometry_is_answered_with_a_zero_only_when_newer_than_every_answer():
+    rt = runtime(odom_timeout=0.5)
+    step(rt, odom(10))
+    now = 10 * DT_NS + 10**9  # 1 s later, nothing since
+    (z,) = step(rt, odom(11), now_ns=now)  # newer than the last answer, 0.97 s old: a zero wrench at its stamp
+    assert (z.stamp_ns, z.tau_u, z.tau_r) == (11 * DT_NS, 0.0, 0.0) and rt.stats["stale_odometry"] == 1
+    assert step(rt, odom(11), now_ns=now) == []  # the same stale sample again: already answered
+    assert step(rt, odom(9), now_ns=now) == []  # older than the last answer
+    assert rt.stats["late_odometry"] == 2 and rt.stats["zero_wrenches"] == 1
+
+
+def test_negative_stamp_is_screened_before_decoding():
+    rt = runtime()
+    assert not rt.screen(-1, 0) and rt.stats["rejected_inputs"] == 1
+    assert rt.screen(0, 0)
+    step(rt, odom(50))
+    assert not rt.screen(10 * DT_NS, 50 * DT_NS + 10**9)  # old and before the last answer
+    assert rt.screen(50 * DT_NS, 50 * DT_NS + 10**9)  # the last answer's stamp: the repeat rule decides
+    assert not rt.screen(50 * DT_NS + 61 * 10**9, 50 * DT_NS)  # beyond max_future_stamp (60 s)
+
+
+def test_no_odometry_is_answered_on_sim_time_before_the_first_clock():
+    """use_sim_time without any /clock: the node clock stands at 0, so neither odom_timeout nor the
+    stamp rules could work; nothing is answered until /clock runs (no_clock is named after the grace)."""
+    rt = runtime(use_sim_time=True, no_clock_grace=2.0)
+    assert rt.on_odometry(odom(0), 0, wall_s=100.0) == [] and rt.stats["no_clock_odometry"] == 1
+    rt.on_watch(0, wall_s=102.5)
+    assert "no /clock" in rt.problems["no_clock"]
+    rt.on_clock(True)
+    (a,) = rt.on_odometry(odom(0), 0, wall_s=102.6)
+    assert a.internals is not None and "no_clock" not in rt.problems
+
+
+def test_copies_of_the_last_answered_stamp_get_one_answer_per_interval():
+    rt = runtime()
+    step(rt, odom(0))
+    answers = [rt.on_odometry(odom(0), 0, wall_s=1.0 + i * 1e-4) for i in range(50)]  # 5 ms of copies
+    assert sum(len(a) for a in answers) == 1 and rt.stats["repeated_stamps"] == 50
+    assert len(rt.on_odometry(odom(0), 0, wall_s=1.2)) == 1  # the simulator's next re-send, 0.2 s later
+
+
+def test_restarted_source_resending_t0_resets_the_states():
+    """A simulator restarted under a running controller re-sends t_0 (its clock back at 0) until answered."""
+    rt = runtime(outlier_reset_samples=3)
+    for k in range(100, 110):
+        step(rt, odom(k))
+    assert step(rt, odom(0), now_ns=0) == [] and step(rt, odom(0), now_ns=0) == []
+    (a,) = step(rt, odom(0), now_ns=0)
+    assert rt.stats["resets"] == 1 and (a.tau_u, a.tau_r) == by_hand([odom(0)])[0]
 
 
 def test_consistent_outliers_reset_the_states_after_n_samples():

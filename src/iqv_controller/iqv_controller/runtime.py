@@ -5,14 +5,24 @@ publishes the ``Answer`` values it returns (a wrench, and the internals when
 the controller stepped). Every rule below is unit-tested here without DDS;
 docs/controller.md states them for users.
 
-Odometry, in this order (the cheap checks first):
+Odometry, in this order (the cheap checks first; ``screen`` holds the ones on
+the stamp alone, which the node runs on the serialised message before decoding it):
 0. a negative stamp (or a non-finite value, found by the decoder): rejected
-   (``rejected_inputs``), not answered;
+   (``rejected_inputs``), not answered; older than ``odom_timeout`` on the node
+   clock and stamped before the last answered sample (or not after the last
+   stale one answered): dropped (``late_odometry``), not answered: it carries
+   no news, and a zero wrench for it would override a fresher command;
+   stamped more than ``max_future_stamp`` after the node clock: dropped
+   (``future_odometry``); with use_sim_time on and no /clock received yet,
+   every sample is dropped (``no_clock_odometry``): the node clock does not run,
+   so no timeout could work;
 1. plausibility: |x|, |y| <= max_position, |(u, v)| <= max_speed,
    |r| <= max_yaw_rate; otherwise rejected (``implausible_odometry``), not answered;
 2. the same stamp as the last answered one (the simulator's start-up
-   handshake re-publishes t_0): answered with the same command, no step;
-3. older than ``odom_timeout`` on the node clock: a zero wrench at its stamp;
+   handshake re-publishes t_0): answered with the same command, no step, at
+   most once every ``REPEAT_ANSWER_S`` (wall; more copies are counted only);
+3. older than ``odom_timeout`` on the node clock (and newer than every answer,
+   by rule 0): a zero wrench at its stamp;
 4. continuity with the last accepted sample: the stamp must not go back, nor
    jump ahead by more than ``max_stamp_jump`` (unless it agrees with the node
    clock to ``max_clock_offset``: a source resuming after a silence), and the
@@ -20,7 +30,12 @@ Odometry, in this order (the cheap checks first):
    is an outlier: ignored (``outlier_odometry``, not answered, states kept).
    When ``outlier_reset_samples`` consecutive outliers are consistent with one
    another (a restarted source, a re-acquired position fix), the controller
-   states are reset and the new stream is followed (``resets``);
+   states are reset and the new stream is followed (``resets``); an outlier
+   repeating the last outlier's stamp counts towards the reset only when the
+   node clock agrees with it (within ``max_clock_offset``) and not with the
+   last accepted sample (a restarted simulator re-sending t_0, its clock gone
+   back), else the same sample sent again (replayed, flooded) would reset the
+   states;
 5. the reference at the stamp (the sample with that stamp, else linear
    interpolation): none yet -> queued (newest only; answered when a covering
    window arrives, with a zero wrench after ``reference_timeout``, dropped when
@@ -38,7 +53,8 @@ window that overlaps the current one must agree with it at its first stamp
 to ``max_reference_jump`` in position.
 
 Clock: ``clock_offset`` is reported while odometry stamps differ from the node
-clock by more than ``max_clock_offset``; ``no_clock`` when use_sim_time is on and
+clock by more than ``max_clock_offset`` (judged on the samples that are
+answered: an ignored outlier does not set or clear it); ``no_clock`` when use_sim_time is on and
 no /clock message arrived ``no_clock_grace`` (wall) after the first odometry.
 """
 from __future__ import annotations
@@ -66,8 +82,13 @@ COUNTERS = (
     "samples", "rejected_inputs", "implausible_odometry", "outlier_odometry", "queued", "superseded",
     "stale_odometry", "stale_reference", "zero_wrenches", "repeated_stamps", "resets", "interpolated",
     "nonfinite_outputs", "absurd_outputs", "discontinuous_references", "rejected_clock", "clock_offset_samples",
-    "applied_limited",
+    "applied_limited", "late_odometry", "future_odometry", "no_clock_odometry",
 )
+
+
+#: Wall seconds between two answers to copies of the last answered stamp (a simulator re-sends its t_0
+#: every 0.2 s until answered; a flood of copies must not get one answer each).
+REPEAT_ANSWER_S = 0.01
 
 
 def internal_values(out: Any, ref: Reference) -> tuple[float, ...]:
@@ -133,6 +154,7 @@ class RuntimeConfig:
     max_reference_jump: float = 1.0  # m, disagreement of an overlapping window
     max_command_ratio: float = 1000.0  # |tau_unsat| / thrust limit beyond which an output is absurd
     max_clock_offset: float = 1.0  # s, |odometry stamp - node clock| reported as a clock offset
+    max_future_stamp: float = 60.0  # s, odometry stamped further ahead of the running node clock is dropped
     use_sim_time: bool = False
     no_clock_grace: float = 2.0  # s (wall) after the first odometry without any /clock
 
@@ -142,7 +164,7 @@ class RuntimeConfig:
     def validate(self) -> None:
         for name in ("sample_period", "max_speed", "max_yaw_rate", "odom_timeout", "reference_timeout",
                      "max_position", "max_stamp_jump", "max_reference_jump", "max_command_ratio",
-                     "max_clock_offset", "no_clock_grace"):
+                     "max_clock_offset", "max_future_stamp", "no_clock_grace"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and value > 0.0 and not math.isnan(value)):
                 raise ValueError(f"{name}: expected a number > 0, got {value!r}")
@@ -230,6 +252,8 @@ class ControllerRuntime:
         self.current = current if current is not None else OceanCurrent(0.0, 0.0)
         self.ready = ready  # False: hold the first answer (subscribers of the internals still missing)
         self.dt_ns = seconds_to_ns(config.sample_period)
+        self._odom_timeout_ns = seconds_to_ns(config.odom_timeout)
+        self._future_ns = seconds_to_ns(config.max_future_stamp)
         self.states: tuple[float, ...] | None = None
         self.last_stamp: int | None = None  # last odometry stamp answered
         self.last_cmd = (0.0, 0.0)
@@ -243,6 +267,8 @@ class ControllerRuntime:
         self.problems: dict[str, str] = {}
         self.clock_messages = 0
         self._accepted: OdometrySample | None = None  # last sample that passed the continuity rule
+        self._stale_answered = -1  # stamp (ns) of the last stale sample answered with a zero wrench
+        self._repeat_answered = -math.inf  # wall s of the last answer to a repeated stamp
         self._outliers: list[OdometrySample] = []  # consecutive outliers consistent with one another
         self._candidate_window: ReferenceWindow | None = None
         self._first_odom_wall: float | None = None
@@ -287,6 +313,7 @@ class ControllerRuntime:
         self.last_cmd = (0.0, 0.0)
         self.pending = None
         self._accepted = None
+        self._stale_answered = -1
         self._outliers = []
         self._applied_flags = None
         self._bumpless = bumpless
@@ -303,6 +330,8 @@ class ControllerRuntime:
     def set_config(self, config: RuntimeConfig) -> None:
         config.validate()
         self.config = config
+        self._odom_timeout_ns = seconds_to_ns(config.odom_timeout)
+        self._future_ns = seconds_to_ns(config.max_future_stamp)
 
     def set_controller(self, controller: Controller) -> None:
         """A new controller (changed gains); the states carry over (same layout)."""
@@ -331,6 +360,12 @@ class ControllerRuntime:
             return False
         return math.hypot(b.x - a.x, b.y - a.y) <= c.max_position_jump + c.max_speed * gap
 
+    def _clock_prefers(self, new: OdometrySample, current: OdometrySample, now_ns: int) -> bool:
+        """The node clock agrees with ``new`` (to max_clock_offset) and not with ``current``: the clock went
+        back with a restarted source, e.g. a simulator re-sending its t_0 until it is answered."""
+        limit = seconds_to_ns(self.config.max_clock_offset)
+        return abs(new.stamp_ns - now_ns) <= limit < abs(current.stamp_ns - now_ns)
+
     def _check_clock(self, stamp_ns: int, now_ns: int, wall_s: float) -> None:
         c = self.config
         if self._first_odom_wall is None:
@@ -347,13 +382,43 @@ class ControllerRuntime:
         else:
             self.problems.pop("clock_offset", None)
 
+    def screen(self, stamp_ns: int, now_ns: int, wall_s: float = 0.0) -> bool:
+        """Rule 0 on the stamp alone (no decoding needed); False: dropped and counted, not answered.
+
+        ``now_ns`` is the node clock, ``wall_s`` a monotonic wall time. Costs a few
+        comparisons, so that a flood of bad or replayed odometry is cheap to refuse.
+        """
+        if stamp_ns < 0:
+            self.stats["rejected_inputs"] += 1
+            self._warn("bad_odom", f"rejected odometry ({self.stats['rejected_inputs']} inputs so far): stamp "
+                       f"{stamp_ns * 1e-9:.9f} s is negative")
+            return False
+        if self.config.use_sim_time and self.clock_messages == 0:
+            # the node clock does not run yet: its timeouts could not work (no_clock after the grace)
+            if self._first_odom_wall is None:
+                self._first_odom_wall = wall_s
+            self.stats["no_clock_odometry"] += 1
+            self._warn("no_clock_odom", "odometry not answered: use_sim_time is on and no /clock has arrived "
+                       f"({self.stats['no_clock_odometry']} samples so far)")
+            return False
+        if now_ns - stamp_ns > self._odom_timeout_ns and (
+                (self.last_stamp is not None and stamp_ns < self.last_stamp) or stamp_ns <= self._stale_answered):
+            self.stats["late_odometry"] += 1
+            self._warn("late_odom", f"dropped odometry stamped {stamp_ns * 1e-9:.6f} s: older than odom_timeout "
+                       f"{self.config.odom_timeout} s and than the last answer ({self.stats['late_odometry']} so far)")
+            return False
+        if stamp_ns - now_ns > self._future_ns:
+            self.stats["future_odometry"] += 1
+            self._warn("future_odom", f"dropped odometry stamped {stamp_ns * 1e-9:.6f} s: {(stamp_ns - now_ns) * 1e-9:.6g}"
+                       f" s after the node clock (> max_future_stamp {self.config.max_future_stamp} s; "
+                       f"{self.stats['future_odometry']} so far)")
+            return False
+        return True
+
     def on_odometry(self, odom: OdometrySample, now_ns: int, t_recv: float = -1.0, wall_s: float = 0.0) -> list[Answer]:
         """One decoded odometry sample; ``now_ns`` the node clock, ``t_recv`` its receive time (perf_counter)."""
         c = self.config
-        if odom.stamp_ns < 0:
-            self.stats["rejected_inputs"] += 1
-            self._warn("bad_odom", f"rejected odometry ({self.stats['rejected_inputs']} inputs so far): stamp "
-                       f"{odom.stamp_ns * 1e-9:.9f} s is negative")
+        if not self.screen(odom.stamp_ns, now_ns, wall_s):
             return []
         reason = self._implausible(odom)
         if reason is not None:
@@ -361,22 +426,30 @@ class ControllerRuntime:
             self._warn("implausible_odom", f"rejected odometry at t = {odom.stamp_ns * 1e-9:.6f} s "
                        f"({self.stats['implausible_odometry']} so far): {reason}")
             return []
-        self._check_clock(odom.stamp_ns, now_ns, wall_s)
         ns = odom.stamp_ns
         if self.last_stamp is not None and ns == self.last_stamp:
+            self._check_clock(ns, now_ns, wall_s)
             self.stats["repeated_stamps"] += 1
+            if wall_s - self._repeat_answered < REPEAT_ANSWER_S:
+                return []  # a burst of copies (replayed, flooded): one answer is enough
+            self._repeat_answered = wall_s
             return [Answer(ns, *self.last_cmd)]
         age = (now_ns - ns) * 1e-9
         if age > c.odom_timeout:
+            self._check_clock(ns, now_ns, wall_s)
             self.stats["stale_odometry"] += 1
+            self._stale_answered = ns
             return [self._zero(ns, "stale_odom", f"odometry stamped {ns * 1e-9:.6f} s is {age:.3f} s old "
                                f"(> odom_timeout {c.odom_timeout} s; use_sim_time set as the odometry source needs?)")]
         if self._accepted is not None and not self._consistent(self._accepted, odom, now_ns):
             prev = self._accepted
-            if not (self._outliers and self._consistent(self._outliers[-1], odom, now_ns)):
+            self.stats["outlier_odometry"] += 1
+            last = self._outliers[-1] if self._outliers else None
+            if last is not None and ns == last.stamp_ns and not self._clock_prefers(odom, prev, now_ns):
+                return []  # the same outlier again, the clock not on its side: no step towards a reset
+            if not (last is not None and self._consistent(last, odom, now_ns)):
                 self._outliers = []
             self._outliers.append(odom)
-            self.stats["outlier_odometry"] += 1
             if len(self._outliers) < c.outlier_reset_samples:
                 self._warn("outlier_odom", f"outlier odometry ignored: t = {ns * 1e-9:.6f} s at ({odom.x:.6g}, "
                            f"{odom.y:.6g}) m after t = {prev.stamp_ns * 1e-9:.6f} s at ({prev.x:.6g}, {prev.y:.6g}) m "
@@ -385,6 +458,7 @@ class ControllerRuntime:
             self._reset(f"{len(self._outliers)} consistent odometry samples from t = "
                         f"{self._outliers[0].stamp_ns * 1e-9:.6f} s break with t = {prev.stamp_ns * 1e-9:.6f} s")
         self._outliers = []
+        self._check_clock(ns, now_ns, wall_s)
         return self._process(odom, t_recv)
 
     def _reset(self, why: str) -> None:
@@ -393,6 +467,7 @@ class ControllerRuntime:
         self.states = None
         self.last_stamp = None
         self._accepted = None
+        self._stale_answered = -1
         self._outliers = []
         self.pending = None
         if self._candidate_window is not None:
