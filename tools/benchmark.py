@@ -2,6 +2,8 @@
 """Benchmarks: prints figures, asserts nothing (run with `make bench`).
 
     python tools/benchmark.py [SECTION ...]     # sections: offline, nodes, recording, intruder, flood, campaign, tuning
+    python tools/benchmark.py flood:odom,none   # the flood section for some inputs only
+                                                # (none, odom, /clock, wrench_cmd)
 
 Each section is one function below; it prints its own figures. Timings are
 best-of-N wall-clock on this machine, so compare ratios rather than absolutes
@@ -384,9 +386,14 @@ def _flooder(topic: str, rate: float, seconds: float) -> None:
     rclpy.try_shutdown()
 
 
-def flood_figures() -> None:
+FLOOD_INPUTS = ("none", "odom", "/clock", "wrench_cmd")
+
+
+def flood_figures(inputs: tuple[str, ...] = FLOOD_INPUTS) -> None:
     """Lockstep steps/s of the node set (Kambara cycloid, 30 s = 1,000 steps) with no flood, then with a
-    second process flooding one input at ~20 k msg/s with bad messages; printed, not asserted."""
+    second process flooding one input at ~20 k msg/s with bad messages; printed, not asserted.
+    The domain is ROS_DOMAIN_ID when set (isolation from other runs on the host), else a picked one."""
+    import os
     import signal
     import subprocess
     import tempfile
@@ -399,8 +406,9 @@ def flood_figures() -> None:
     name, rate = "kambara_cycloid_var", 20000.0
     print(f"== flood: lockstep through separate processes, {name}, 30 s (1,000 steps), a flooder at "
           f"{rate:,.0f} msg/s ==")
-    for topic in (None, "odom", "/clock", "wrench_cmd"):
-        domain = experiment.pick_domain_id()
+    for which in inputs:
+        topic = None if which == "none" else which
+        domain = int(os.environ["ROS_DOMAIN_ID"]) if os.environ.get("ROS_DOMAIN_ID") else experiment.pick_domain_id()
         env = experiment.node_environment(domain)
         child = None
         if topic is not None:
@@ -429,8 +437,10 @@ def flood_figures() -> None:
         label = "no flood" if topic is None else f"flood on {topic}"
         print(f"  {label:<20} ok={res.ok}: {s.get('steps_per_s', '?')} steps/s, steps {s.get('steps')}, "
               f"sim timeouts {s.get('timeouts')}, refused {s.get('refused_commands')}, rejected "
-              f"{s.get('rejected_commands')}; controller rejected_inputs {c.get('rejected_inputs')}, "
-              f"p99 {c.get('latency_p99_us')} us" + (f" ({sent})" if sent else ""))
+              f"{s.get('rejected_commands')}; controller " + ", ".join(
+                  f"{k} {c[k]}" for k in ("rejected_inputs", "late_odometry", "future_odometry", "no_clock_odometry",
+                                          "stale_odometry", "outlier_odometry", "resets", "zero_wrenches") if k in c)
+              + f", p99 {c.get('latency_p99_us')} us" + (f" (flooder: sent, seconds: {sent})" if sent else ""))
     print("  (a flood on wrench_cmd is a second publisher there: the simulator refuses every command and "
           "steps on its failsafe, one step per command_timeout = 0.1 s)")
 
@@ -668,12 +678,26 @@ SECTIONS["tuning"] = tuning_figures
 
 def main(argv: list[str]) -> int:
     names = argv or list(SECTIONS)
-    unknown = [n for n in names if n not in SECTIONS]
-    if unknown:
-        print(f"benchmark: unknown section {unknown[0]!r}; expected one of {', '.join(SECTIONS)}", file=sys.stderr)
-        return 2
-    for name in names:
-        SECTIONS[name]()
+    runs: list[Callable[[], None]] = []
+    for arg in names:
+        name, _, options = arg.partition(":")
+        if name not in SECTIONS:
+            print(f"benchmark: unknown section {name!r}; expected one of {', '.join(SECTIONS)}", file=sys.stderr)
+            return 2
+        if not options:
+            runs.append(SECTIONS[name])
+            continue
+        if name != "flood":
+            print(f"benchmark: section {name!r} takes no options ({arg!r})", file=sys.stderr)
+            return 2
+        inputs = tuple(options.split(","))
+        bad = [i for i in inputs if i not in FLOOD_INPUTS]
+        if bad:
+            print(f"benchmark: flood input {bad[0]!r}: expected some of {', '.join(FLOOD_INPUTS)}", file=sys.stderr)
+            return 2
+        runs.append(lambda inputs=inputs: flood_figures(inputs))
+    for run in runs:
+        run()
         print()
     return 0
 

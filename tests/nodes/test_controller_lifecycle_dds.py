@@ -17,6 +17,7 @@ from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from nav_msgs.msg import Odometry
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from iqv_vessel_sim.ros import conversions as conv
@@ -146,8 +147,8 @@ def test_an_unexpected_error_while_active_goes_through_error_processing(tmp_path
             raise RuntimeError("a bug in the step")
 
         node.runtime.on_odometry = broken
-        node._on_odom(conv.fill_odometry(conv.new_odometry("odom", "base_link"), 0, "enu", 0.0, 0.0, 0.0,
-                                         0.0, 0.0, 0.0))
+        node._on_odom(serialize_message(conv.fill_odometry(conv.new_odometry("odom", "base_link"), 0, "enu", 0.0,
+                                                           0.0, 0.0, 0.0, 0.0, 0.0)))  # a raw subscription's bytes
         assert sent == [(0.0, 0.0)]
         assert node.lifecycle_state() == "unconfigured" and node.runtime is None
         node.destroy_node()

@@ -2,8 +2,8 @@
 
 Bad parameter files make each node exit non-zero naming the parameter; the
 controller rejects and counts NaN inputs (never publishes a NaN), refuses bad
-runtime parameter changes with a reason, and answers stale inputs with a zero
-wrench.
+runtime parameter changes with a reason, answers stale inputs with a zero
+wrench and gives a flood of bad odometry no answers.
 """
 from __future__ import annotations
 
@@ -217,11 +217,49 @@ def test_stale_odometry_gives_a_zero_wrench(controller):
     assert conv.stamp_ns(zero[0].header.stamp) > ns
     wait_for(lambda: int(controller_stats(env).get("stale_odometry", 0)) >= 1, 5.0, "stale_odometry counted")
     assert "odom_timeout" in log_text(env["proc"])
-    # odometry that is already older than odom_timeout when it arrives: zero wrench at its stamp
-    old = grid_now() - 40 * DT_NS + 7  # off the grid: no earlier answer has this stamp
+    # odometry already older than odom_timeout when it arrives, newer than the last answer: zero wrench at
+    # its stamp; older than the last answer: dropped, no answer (it would override a fresher command)
+    old = ns + 7  # off the grid: no earlier answer has this stamp
+    wait_for(lambda: time.time_ns() - old > int(0.6e9), 5.0, "the sample to be older than odom_timeout")
     send_odom(env, old)
     w = wait_for(lambda: wrench_at(env, old), 5.0, "the answer to old odometry")
     assert (w.wrench.force.x, w.wrench.torque.z) == (0.0, 0.0)
+    older = ns - 5 * DT_NS + 11
+    send_odom(env, older)
+    wait_for(lambda: int(controller_stats(env).get("late_odometry", 0)) >= 1, 5.0, "late_odometry counted")
+    assert wrench_at(env, older) is None
+
+
+def test_a_flood_of_bad_odometry_gets_no_answers_and_every_real_sample_is_answered(controller):
+    """Between real samples, bursts of NaN, old and far-future odometry (what a flooder sends): each real
+    sample is answered, no bad one is (an old one used to get a zero wrench each), nothing resets."""
+    env = controller
+    send_reference(env, grid_now())
+    time.sleep(0.3)
+    before = controller_stats(env)
+    real: list[int] = []
+    bad: set[int] = set()
+    for k in range(8):
+        ns = max(grid_now(), real[-1] + DT_NS if real else 0)
+        real.append(ns)
+        send_odom(env, ns)
+        for j in range(100):
+            old = ns - 100 * DT_NS + 3 * j + 1  # > odom_timeout ago, before the answers
+            future = ns + 3600 * 10**9 + 3 * j + 2  # beyond max_future_stamp (60 s)
+            nan = ns + 3 * j + 3
+            bad.update((old, future, nan))
+            send_odom(env, old)
+            send_odom(env, future)
+            send_odom(env, nan, x=math.nan)
+        wait_for(lambda: wrench_at(env, ns), 5.0, f"the answer to real sample {k}")
+    wait_for(lambda: int(controller_stats(env).get("future_odometry", 0)) > int(before.get("future_odometry", 0)),
+             5.0, "future_odometry counted")
+    after = controller_stats(env)
+    for key in ("late_odometry", "rejected_inputs"):
+        assert int(after[key]) > int(before.get(key, 0)), (key, before, after)
+    assert after["resets"] == before["resets"] and after["outlier_odometry"] == before["outlier_odometry"]
+    answered = {conv.stamp_ns(w.header.stamp) for w in list(env["wrench"])}
+    assert not answered & bad, sorted(answered & bad)[:5]
 
 
 def test_stale_reference_gives_a_zero_wrench(controller):

@@ -19,12 +19,21 @@ an unexpected error while active goes to error processing (a zero wrench, then
 unconfigured). ``autostart`` (default true) configures and activates at start-up,
 as the simulator runs need, with the paper's first step.
 
+Odometry is taken raw (serialised bytes): the stamp is read first and the
+runtime's stamp rules (``ControllerRuntime.screen``) run before anything is
+decoded; only the fields the numerics use are then read from the bytes
+(iqv_vessel_sim.ros.cdr), never the whole message. The subscription is
+keep-last ``odom_qos_depth`` (bounded), and one callback takes what else is
+queued (up to that depth more), so that a flood of bad odometry costs a few
+microseconds per message instead of one executor round each, and the real
+samples are not pushed out of the queue.
+
 The node decodes, calls the pure ``ControllerRuntime`` (iqv_controller.runtime:
 every guard, the queueing and the reference lookup, with their rules) and
 publishes what it returns. Here only: the parameters (validated in the on-set
 callback, applied in the post-set callback; a change of use_sim_time is refused),
-the QoS, the /clock guard, throttled logging (rclpy's, per warning kind) and
-/diagnostics. With ``anti_windup`` it also subscribes ``wrench_applied`` (the
+the QoS, the /clock guard, throttled logging (per warning kind, checked here before
+rclpy's logger is called: a suppressed rclpy call costs ~0.3 ms) and /diagnostics. With ``anti_windup`` it also subscribes ``wrench_applied`` (the
 wrench the vessel achieved) so that the integrators freeze on the real envelope.
 
 Latency (odometry callback entry -> wrench published, time.perf_counter; samples
@@ -37,6 +46,8 @@ from __future__ import annotations
 import math
 import time
 from typing import Any
+
+from rclpy.exceptions import InvalidHandle
 
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
@@ -55,6 +66,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from iqv_vessel_sim.ros import conversions as conv
+from iqv_vessel_sim.ros.cdr import stamp_ns_from_cdr
 from iqv_vessel_sim.current import OceanCurrent
 from iqv_vessel_sim.validation import require_vector
 from iqv_vessel_sim.ros.node_support import (
@@ -74,7 +86,8 @@ WARN_THROTTLE_S = 2.0
 #: name -> (default, unit, description); 0.0 for max_speed/max_yaw_rate means "from the vessel file".
 RUNTIME_LIMITS: dict[str, tuple[Any, str, str]] = {
     "odom_timeout": (0.5, "s", "Odometry older than this (node clock: sim time with use_sim_time) gives a zero "
-                     "wrench; no odometry for this long after a non-zero command gives a zero wrench."),
+                     "wrench, or is dropped when stamped before the last answer; no odometry for this long "
+                     "after a non-zero command gives a zero wrench."),
     "reference_timeout": (0.5, "s", "An odometry stamp this far past the end of the newest reference window "
                           "(or waiting this long for a first reference) gives a zero wrench."),
     "max_speed": (0.0, "m/s", "Odometry with |(u, v)| above this is rejected; 0: plausibility_margin x "
@@ -92,6 +105,8 @@ RUNTIME_LIMITS: dict[str, tuple[Any, str, str]] = {
                            "this at its first stamp."),
     "max_command_ratio": (1000.0, "1", "An unsaturated command above this x the vessel's thrust limit is absurd: "
                           "zero wrench, states reset."),
+    "max_future_stamp": (60.0, "s", "Odometry stamped this far after the node clock is dropped, once the clock "
+                         "runs (use_sim_time off, or a /clock received); raise it with a large clock_every."),
     "max_clock_offset": (1.0, "s", "Odometry stamps further than this from the node clock are reported as a "
                          "clock offset."),
 }
@@ -143,6 +158,11 @@ class ControllerNode(LifecycleNode):
                                         "Reliability of the odometry subscription: 'reliable' (the simulator; "
                                         "lockstep needs it) or 'best_effort' (many INS/GNSS drivers publish best "
                                         "effort).", read_only=True, choices=ODOMETRY_RELIABILITY)
+        self.odom_depth = declare(self, "odom_qos_depth", 1000,
+                                  "Keep-last depth of the odom subscription: bounded (~0.8 kB a message), and deep "
+                                  "enough that a burst of flooded messages does not push a real sample out before "
+                                  "the node takes them (docs/controller.md, flooded input).",
+                                  "messages", read_only=True, minimum=1, maximum=100000)
         depth = declare(self, "qos_depth", 100, "Keep-last depth of wrench_cmd and controller/internals.",
                         "messages", read_only=True, minimum=1, maximum=100000)
         self.wait_subscribers = declare(self, "wait_for_subscribers", 0,
@@ -167,8 +187,10 @@ class ControllerNode(LifecycleNode):
         self._activations = 0
         self._deactivate_error = False
         self._loggers: dict[str, RcutilsLogger] = {}
+        self._last_warn: dict[str, float] = {}  # warning kind -> monotonic s of its last log line
         self._reported_problems: set[str] = set()
         self._subs: list[Subscription] = []
+        self._odom_sub: Subscription | None = None
         self._watch_timer: Timer | None = None
         self._clock_rejected = 0
 
@@ -209,8 +231,10 @@ class ControllerNode(LifecycleNode):
         self.runtime.stats["rejected_clock"] = self._clock_rejected
         ref_qos = QoSProfile(depth=2, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+        self._odom_sub = self.create_subscription(
+            Odometry, "odom", self._on_odom, odometry_qos(self.odom_reliability, self.odom_depth), raw=True)
         self._subs = [
-            self.create_subscription(Odometry, "odom", self._on_odom, odometry_qos(self.odom_reliability)),
+            self._odom_sub,
             self.create_subscription(MultiDOFJointTrajectory, "reference", self._on_reference, ref_qos),
         ]
         if self.anti_windup:
@@ -276,6 +300,7 @@ class ControllerNode(LifecycleNode):
         for sub in self._subs:
             self.destroy_subscription(sub)
         self._subs = []
+        self._odom_sub = None
         if self._watch_timer is not None:
             self.destroy_timer(self._watch_timer)
             self._watch_timer = None
@@ -322,17 +347,27 @@ class ControllerNode(LifecycleNode):
             raise parameter_error(ValueError(text)) from None
 
     def _log_events(self) -> None:
-        """The runtime's warnings, throttled per kind by rclpy (one child logger per kind)."""
+        """The runtime's warnings, at most one per kind every WARN_THROTTLE_S (one child logger per kind).
+
+        Throttled here: rclpy's throttle_duration_sec decides only after building the caller's
+        context (~0.3 ms even for a suppressed message), too slow for a warning per flooded input.
+        """
         rt = self.runtime
         if rt is None:
             return
+        now = time.monotonic()
         for key, text in rt.drain_events():
+            if now - self._last_warn.get(key, -math.inf) < WARN_THROTTLE_S:
+                continue
+            self._last_warn[key] = now
             logger = self._loggers.get(key)
             if logger is None:
                 logger = self._loggers[key] = self.get_logger().get_child(key)
-            logger.warning(text, throttle_duration_sec=WARN_THROTTLE_S)
+            logger.warning(text)
         for key in rt.problems.keys() - self._reported_problems:
-            self.get_logger().error(f"misconfiguration: {rt.problems[key]}")
+            if now - self._last_warn.get("problem." + key, -math.inf) >= WARN_THROTTLE_S:  # also when it flaps
+                self._last_warn["problem." + key] = now
+                self.get_logger().error(f"misconfiguration: {rt.problems[key]}")
         self._reported_problems = set(rt.problems)
 
     def _now_ns(self) -> int:
@@ -374,17 +409,52 @@ class ControllerNode(LifecycleNode):
         if self.active:
             self._guarded(self._publish, answers)
 
-    def _on_odom(self, msg: Odometry) -> None:
-        if not self.active or self.runtime is None:
+    def _on_odom(self, data: bytes) -> None:
+        """One serialised odometry message, then (bounded) whatever else is queued behind it.
+
+        Taking the queued messages here costs one take each (~3 us); leaving them to the
+        executor costs a whole wait-set round each (~150 us), which a flood turns into the limit.
+        The node clock is read once for the messages the stamp rules drop (it moves only with
+        /clock on sim time, and by microseconds here on wall time), again for each one answered.
+        """
+        sub = self._odom_sub
+        now_ns, wall_s = self._now_ns(), time.monotonic()
+        try:
+            self._odom(data, now_ns, wall_s)
+            for _ in range(self.odom_depth):
+                if sub is None or sub is not self._odom_sub or not self.active:
+                    return  # deactivated or released by what the last message caused
+                try:
+                    with sub.handle:
+                        taken = sub.handle.take_message(sub.msg_type, True)
+                except InvalidHandle:
+                    return
+                if taken is None:
+                    return
+                self._odom(taken[0], now_ns, wall_s)
+        finally:
+            if self.runtime is not None and self.runtime.events:
+                self._log_events()
+
+    def _odom(self, data: bytes, now_ns: int, wall_s: float) -> None:
+        rt = self.runtime
+        if not self.active or rt is None:
             return  # inactive: the vessel is not commanded
         t_recv = time.perf_counter()
         try:
-            odom = conv.decode_odometry(msg)
+            stamp = stamp_ns_from_cdr(data)
         except ValueError as exc:
             self._reject("bad_odom", "odometry", exc)
             return
-        self._guarded(lambda: self._publish(self.runtime.on_odometry(odom, self._now_ns(), t_recv,
-                                                                     time.monotonic())))
+        if not rt.screen(stamp, now_ns, wall_s):  # no clock yet, old, far-future or negative: nothing decoded
+            return
+        try:
+            odom = conv.decode_odometry_cdr(data)
+        except ValueError as exc:
+            self._reject("bad_odom", "odometry", exc)
+            return
+        now_ns = self._now_ns()
+        self._guarded(lambda: self._publish(rt.on_odometry(odom, now_ns, t_recv, time.monotonic())))
 
     def _guarded(self, fn: Any, *args: Any) -> None:
         try:
@@ -497,7 +567,8 @@ class ControllerNode(LifecycleNode):
             s = rt.stats
             doing = ("controlling" if s["samples"] else "waiting") if self.active else state
             bad = any(s[k] for k in ("rejected_inputs", "zero_wrenches", "implausible_odometry", "outlier_odometry",
-                                     "discontinuous_references", "rejected_clock", "absurd_outputs"))
+                                     "discontinuous_references", "rejected_clock", "absurd_outputs",
+                                     "late_odometry", "future_odometry", "no_clock_odometry"))
             level, message = (conv.DIAG_WARN if bad else conv.DIAG_OK), doing
         self.pub_diag.publish(conv.make_diagnostics(
             self._now_ns(), self.get_fully_qualified_name(), self.vessel.name, level, message, self.run_stats()))
