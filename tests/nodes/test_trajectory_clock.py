@@ -1,4 +1,5 @@
-"""trajectory_node over real DDS: no /clock message stops it (negative, out-of-range, far-future)."""
+"""trajectory_node over real DDS: no /clock message stops it (negative, out-of-range, far-future), and its
+time base cannot be changed at run time."""
 from __future__ import annotations
 
 import time
@@ -50,3 +51,48 @@ def test_bad_clock_messages_are_rejected_and_the_node_goes_on(tmp_path):
         code = stop(proc)
     assert code == 0, log_text(proc)
     assert "rejected_clock 3" in log_text(proc)
+
+
+def set_use_sim_time(probe: Probe, value: bool) -> tuple[bool, str]:
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+
+    client = probe.node.create_client(SetParameters, "/trajectory/set_parameters")
+    assert client.wait_for_service(10.0)
+    pv = ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=value)
+    fut = client.call_async(SetParameters.Request(parameters=[Parameter(name="use_sim_time", value=pv)]))
+    wait_for(fut.done, 10.0, "the set_parameters answer")
+    probe.node.destroy_client(client)
+    res = fut.result().results[0]
+    return res.successful, res.reason
+
+
+def test_a_runtime_change_of_use_sim_time_is_refused(tmp_path):
+    """Flipped to the system clock, the node would jump decades ahead of the /clock the others run on."""
+    domain = fresh_domain()
+    proc = start("trajectory", {"use_sim_time": True, "sample_period": 0.03, "preview_samples": 20,
+                                "publish_every": 10, "back_samples": 2}, tmp_path, domain)
+    probe = Probe(domain)
+    try:
+        refs = probe.listen("reference", MultiDOFJointTrajectory,
+                            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                                       durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        clock = probe.publisher("/clock", Clock)
+        wait_for(lambda: refs, 30.0, "the first window")
+        ok, reason = set_use_sim_time(probe, False)
+        assert not ok and "use_sim_time" in reason and "time base" in reason, reason
+        ok, reason = set_use_sim_time(probe, True)  # the value it has: fine
+        assert ok, reason
+        # still on sim time: /clock at t = 1 s gives the window from sample 31
+        wait_for(lambda: probe.node.count_subscribers("/clock") >= 1, 10.0, "the /clock subscription")
+        time.sleep(0.3)
+        msg = Clock()
+        msg.clock.sec = 1
+        clock.publish(msg)
+        wait_for(lambda: [m for m in list(refs) if conv.stamp_ns(m.header.stamp) == 31 * DT_NS], 5.0,
+                 "the window for t = 1 s")
+        assert proc.alive(), log_text(proc)
+    finally:
+        probe.close()
+        code = stop(proc)
+    assert code == 0, log_text(proc)

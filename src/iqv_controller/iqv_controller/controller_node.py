@@ -72,7 +72,7 @@ from iqv_vessel_sim.validation import require_vector
 from iqv_vessel_sim.ros.node_support import (
     DIAGNOSTICS_QOS, ODOMETRY_RELIABILITY, data_qos, declare, declare_field, declare_frame_parameters,
     declare_vessel_parameters,
-    guard_clock_subscription, load_vessel_parameters, odometry_qos, parameter_error, run_node,
+    guard_clock_subscription, load_vessel_parameters, lock_time_base, odometry_qos, parameter_error, run_node,
 )
 
 from iqv_controller.factory import CONTROLLER_OPTIONS, controller_from_config, gains_block
@@ -174,7 +174,7 @@ class ControllerNode(LifecycleNode):
         diag_period = declare(self, "diagnostics_period", 1.0, "Wall period of /diagnostics.", "s",
                               read_only=True, minimum=0.01, maximum=3600.0)
         self.convention, _, self.body_id = declare_frame_parameters(self)
-        self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
+        self.use_sim_time = lock_time_base(self)  # a run-time change of use_sim_time is refused
         try:
             self._runtime_config(self._limit_values())
             self._build(self.gains)
@@ -501,13 +501,8 @@ class ControllerNode(LifecycleNode):
         """Validate a parameter update (nothing changes here; _after_set_parameters applies it)."""
         gains = dict(self.gains)
         limits = self._limit_values()
-        for p in params:
-            if p.name == "use_sim_time":
-                if p.value != self.use_sim_time:
-                    return SetParametersResult(
-                        successful=False, reason="use_sim_time: the node's time base cannot change at run time "
-                        "(restart the node with the other value)")
-            elif p.name.startswith("gains."):
+        for p in params:  # use_sim_time: refused by lock_time_base's callback
+            if p.name.startswith("gains."):
                 key = p.name[len("gains."):]
                 if key not in gains:
                     return SetParametersResult(successful=False, reason=f"{p.name}: not a gain")

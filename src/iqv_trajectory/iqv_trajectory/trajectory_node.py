@@ -16,6 +16,9 @@ the current time; a new one is sent when the clock has moved
 and when time jumps back). The clock is /clock under use_sim_time (read
 directly, every message), else the system clock checked every sample period.
 
+The time base is fixed at start-up: a run-time change of ``use_sim_time`` is
+refused (set_parameters answers with the reason), as the controller does.
+
 No message stops the node: a /clock message with an invalid stamp (sec < 0,
 nanosec >= 1e9) is dropped before rclpy's time source sees it (the shared
 guard_clock_subscription), and a time whose window would end past the
@@ -36,7 +39,8 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from iqv_vessel_sim.ros import conversions as conv
 from iqv_vessel_sim.ros.node_support import (
-    declare, declare_frame_parameters, guard_clock_subscription, parameter_error, run_node, yaml_block,
+    declare, declare_frame_parameters, guard_clock_subscription, lock_time_base, parameter_error, run_node,
+    yaml_block,
 )
 
 from iqv_trajectory.reference import Reference, ReferenceGenerator
@@ -99,7 +103,7 @@ class TrajectoryNode(Node):
 
         self.pub_ref = self.create_publisher(MultiDOFJointTrajectory, "reference", LATCHED_QOS)
         self.pub_path = self.create_publisher(Path, "reference_path", LATCHED_QOS) if self.publish_path else None
-        sim_time = self.get_parameter("use_sim_time").value
+        sim_time = lock_time_base(self)  # a run-time change of use_sim_time is refused
         if not sim_time and self.start_ns == 0:
             self.start_ns = self.get_clock().now().nanoseconds
         if sim_time:

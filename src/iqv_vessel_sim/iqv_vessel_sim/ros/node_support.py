@@ -18,7 +18,7 @@ from typing import Any, Callable, Sequence
 import yaml
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -245,6 +245,31 @@ def run_node(make_node: Callable[[], Node], logger_name: str, args: Sequence[str
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+#: The reason a run-time change of use_sim_time is refused (lock_time_base).
+TIME_BASE_REFUSAL = ("use_sim_time: the node's time base cannot change at run time (restart the node with the "
+                     "other value)")
+
+
+def lock_time_base(node: Node) -> bool:
+    """Refuse run-time changes of ``use_sim_time`` (set_parameters answers TIME_BASE_REFUSAL); its value.
+
+    Flipping it under a running node swaps the clock its stamps, timeouts and
+    windows are measured on (sim time <-> system time: decades apart), so a node
+    that accepted it would go on with a time base that matches nothing. Setting
+    the value it already has is accepted.
+    """
+    value = bool(node.get_parameter("use_sim_time").value)
+
+    def check(params: list[Any]) -> SetParametersResult:
+        for p in params:
+            if p.name == "use_sim_time" and p.value != value:
+                return SetParametersResult(successful=False, reason=TIME_BASE_REFUSAL)
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(check)
+    return value
 
 
 #: Reliability choices of an odometry subscription (odometry_qos).
