@@ -11,6 +11,7 @@ parameter the node does not declare is an error (a typo must not be ignored).
 """
 from __future__ import annotations
 
+import os
 import signal
 import sys
 from typing import Any, Callable, Sequence
@@ -157,8 +158,33 @@ def check_parameter_overrides(args: Sequence[str]) -> None:
                     f"a YAML block as a string, quoted once more: -p '{name}:=\"{text}\"' (or in --params-file)")
 
 
+def _enclave(argv: Sequence[str]) -> str:
+    """The enclave rcl will look up: ``--enclave``/``-e`` of the ROS arguments, else the override, else '/'."""
+    in_ros_args = False
+    for i, arg in enumerate(argv):
+        if arg == "--ros-args":
+            in_ros_args = True
+        elif arg == "--":
+            in_ros_args = False
+        elif in_ros_args and arg in ("--enclave", "-e") and i + 1 < len(argv):
+            return argv[i + 1]
+    return os.environ.get("ROS_SECURITY_ENCLAVE_OVERRIDE") or "/"
+
+
+def security_settings(argv: Sequence[str]) -> str:
+    """The security environment in one phrase, for error messages."""
+    return (f"ROS_SECURITY_ENABLE={os.environ.get('ROS_SECURITY_ENABLE', '')!r}, ROS_SECURITY_STRATEGY="
+            f"{os.environ.get('ROS_SECURITY_STRATEGY', 'Permissive')!r}, ROS_SECURITY_KEYSTORE="
+            f"{os.environ.get('ROS_SECURITY_KEYSTORE', '')!r}, enclave {_enclave(argv)!r}")
+
+
 def _init(args: Sequence[str] | None, **kwargs: Any) -> None:
-    """rclpy.init after check_parameter_overrides; rcl's own parse errors come back as ValueError."""
+    """rclpy.init after check_parameter_overrides; every rcl error comes back as a one-line ValueError.
+
+    A security set-up that rcl refuses (ROS_SECURITY_ENABLE=true with the Enforce strategy and
+    a keystore or enclave that does not exist, unreadable certificates, ...) is named with the
+    security settings in force, not as rclpy's traceback.
+    """
     from rclpy._rclpy_pybind11 import RCLError
 
     argv = list(args) if args is not None else list(sys.argv)
@@ -166,10 +192,28 @@ def _init(args: Sequence[str] | None, **kwargs: Any) -> None:
     try:
         rclpy.init(args=argv, **kwargs)
     except RCLError as exc:
-        text = str(exc)
+        text = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        text = text.split(", at /", 1)[0].rstrip(".")  # without rcl's source location
         if "parameter override rule" in text or "parse" in text.lower():
-            raise ValueError(f"command line: {text.splitlines()[0]}") from None
-        raise
+            raise ValueError(f"command line: {text}") from None
+        if "security" in text.lower():
+            raise ValueError(f"security: {text} ({security_settings(argv)}; see docs/security.md)") from None
+        raise ValueError(f"rcl: {text}") from None
+    unsecured = _unsecured_enclave(argv)
+    if unsecured:
+        rclpy.logging.get_logger("security").warning(
+            f"ROS_SECURITY_ENABLE is true but {unsecured} does not exist: running WITHOUT security (strategy "
+            "Permissive); set ROS_SECURITY_STRATEGY=Enforce to refuse to start instead")
+
+
+def _unsecured_enclave(argv: Sequence[str]) -> str:
+    """The enclave directory that is missing when security is on with the Permissive strategy (rcl then
+    runs the node without security), else ''."""
+    if os.environ.get("ROS_SECURITY_ENABLE") != "true" or os.environ.get("ROS_SECURITY_STRATEGY") == "Enforce":
+        return ""
+    keystore = os.environ.get("ROS_SECURITY_KEYSTORE", "")
+    path = os.path.join(keystore, "enclaves", _enclave(argv).lstrip("/"))
+    return "" if keystore and os.path.isdir(path) else f"the enclave directory {path!r}"
 
 
 def init_collecting_stop_signals(args: Sequence[str] | None = None) -> list[str]:
@@ -199,7 +243,9 @@ def run_node(make_node: Callable[[], Node], logger_name: str, args: Sequence[str
     """Init rclpy, build the node, spin a SingleThreadedExecutor until SIGINT; exit code.
 
     0 on a clean stop (SIGINT or shutdown), 1 when the node cannot start
-    (bad parameter: the message names it), 2 on an unexpected error. A node
+    (bad parameter: the message names it; rcl refused to initialise, e.g. a
+    security enclave missing from the keystore: one line naming it), 2 on an
+    unexpected error. A node
     with a ``run_stats()`` method (name -> value) has them logged on the way out.
     """
     # A process started in the background of a non-interactive shell inherits SIGINT ignored;
@@ -219,7 +265,11 @@ def run_node(make_node: Callable[[], Node], logger_name: str, args: Sequence[str
         except (KeyboardInterrupt, ExternalShutdownException):
             return 0
         except Exception as exc:  # noqa: BLE001 - every start-up failure is reported and exits non-zero
-            rclpy.logging.get_logger(logger_name).fatal(f"cannot start: {exc}")
+            unsecured = _unsecured_enclave(list(args) if args is not None else sys.argv)
+            hint = (f" (security is on but {unsecured} does not exist: rcl's fallback to running without "
+                    "security can leave an unusable context; create the enclave or use ROS_SECURITY_STRATEGY="
+                    "Enforce)") if unsecured and "context" in str(exc) else ""
+            rclpy.logging.get_logger(logger_name).fatal(f"cannot start: {str(exc).split(', at /', 1)[0]}{hint}")
             return 1
         executor = SingleThreadedExecutor()
         executor.add_node(node)
