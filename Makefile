@@ -6,7 +6,9 @@ BOOTSTRAP := tools/bootstrap.sh
 ROS_ENV := tools/ros-env
 
 # Test isolation: DDS traffic stays on this host, and each run gets its own
-# domain unless the caller chose one (valid ids are 0-232).
+# domain unless the caller chose one (valid ids are 0-232). The tests claim it with
+# a lock in $TMPDIR/iqv-ros-domains and move to a free id when another live run
+# holds it (tests/domain_pool.py), so concurrent runs on one host never share one.
 ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 100 + 100 )))
 TEST_ENV := ROS_PYTHON_CHECK_FIELDS=1 ROS_DOMAIN_ID=$(ROS_DOMAIN_ID) ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 

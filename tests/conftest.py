@@ -20,3 +20,15 @@ for _pkg in reversed(PACKAGES):
     _src = str(ROOT / "src" / _pkg)
     if _src not in sys.path:
         sys.path.insert(0, _src)
+
+# This run's DDS domain, claimed for the whole run before any test reads ROS_DOMAIN_ID (a concurrent
+# run on this host holding it makes this one move to a free id); tests/domain_pool.py.
+import domain_pool  # noqa: E402
+
+domain_pool.run_domain()
+
+
+def pytest_report_header(config: object) -> str:
+    note = domain_pool.moved()
+    text = f"ROS_DOMAIN_ID {domain_pool.run_domain()}, claimed in {domain_pool.LOCK_DIR}"
+    return text + (f" ({note})" if note else "")

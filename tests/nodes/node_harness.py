@@ -2,14 +2,14 @@
 
 Executables are the colcon install's, found through ament_index_python exactly
 as ``ros2 run`` does (iqv_metrics.experiments.experiment.executable_path); each process
-gets a clean copy of the environment with the run's ROS_DOMAIN_ID (fresh_domain),
-ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and
+gets a clean copy of the environment with the run's ROS_DOMAIN_ID (fresh_domain: claimed
+on the host for the run, tests/domain_pool.py), ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and
 ROS_PYTHON_CHECK_FIELDS=1, and is stopped with SIGINT.
 """
 from __future__ import annotations
 
 import os
-import random
+import sys
 import threading
 import time
 from collections.abc import Callable, Mapping
@@ -19,31 +19,24 @@ from typing import Any
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
+if str(ROOT / "tests") not in sys.path:
+    sys.path.insert(0, str(ROOT / "tests"))
+
+import domain_pool  # noqa: E402
 
 rclpy = pytest.importorskip("rclpy")
 
 from iqv_metrics.experiments import experiment  # noqa: E402
 
-_used: set[int] = set()
-
 
 def fresh_domain() -> int:
-    """The DDS domain for one test.
+    """The DDS domain for one test: the run's own, claimed on this host for the run.
 
-    The run's own ``ROS_DOMAIN_ID`` when the caller set one (make test and CI do): that is what
-    isolates this run from any other on the host, and every test stops its nodes before the next
-    starts. Without it, a random id not reused within this session (another run picking the same
-    one at the same time would see this run's topics).
+    Every test stops its nodes before the next starts, so one domain per run is enough; what
+    isolates the run from any other on the host is that no two live runs hold the same id
+    (tests/domain_pool.py: a run whose ROS_DOMAIN_ID another holds moves to a free one).
     """
-    chosen = os.environ.get("ROS_DOMAIN_ID", "")
-    if chosen.isdigit() and 0 <= int(chosen) <= 232:
-        return int(chosen)
-    rng = random.Random(os.getpid() * 7919 + time.monotonic_ns())
-    while True:
-        d = rng.randint(1, 99)
-        if d not in _used:
-            _used.add(d)
-            return d
+    return domain_pool.run_domain()
 
 
 def node_env(domain: int) -> dict[str, str]:
