@@ -59,9 +59,10 @@ def run_domain() -> int:
     else:
         seed = wanted if wanted is not None else os.getpid()
         first = (seed * STRIDE) % POOL
-        domain = next((d for d in (LOWEST + (first + i) % POOL for i in range(POOL)) if claim(d)), None)
-        if domain is None:
+        free = next((d for d in (LOWEST + (first + i) % POOL for i in range(POOL)) if claim(d)), None)
+        if free is None:
             raise RuntimeError(f"no free DDS domain id in {LOWEST}-{HIGHEST}: every one is claimed in {LOCK_DIR}")
+        domain = free
         if wanted is not None:
             why = "held by another run on this host" if LOWEST <= wanted <= HIGHEST else "not a valid id"
             _moved.append(f"ROS_DOMAIN_ID {wanted} {why}: this run uses {domain}")

@@ -34,6 +34,7 @@ def start_run(domain: str | None, lock_dir: Path) -> subprocess.Popen[str]:
 
 
 def report(proc: subprocess.Popen[str]) -> dict:
+    assert proc.stdout is not None
     line = proc.stdout.readline()
     assert line, "the run process failed"
     return json.loads(line)
@@ -41,6 +42,7 @@ def report(proc: subprocess.Popen[str]) -> dict:
 
 def finish(runs: list[subprocess.Popen[str]]) -> None:
     for p in runs:
+        assert p.stdin is not None
         p.stdin.close()
         p.wait(30)
 

@@ -695,7 +695,7 @@ def main(argv: list[str]) -> int:
         if bad:
             print(f"benchmark: flood input {bad[0]!r}: expected some of {', '.join(FLOOD_INPUTS)}", file=sys.stderr)
             return 2
-        runs.append(lambda inputs=inputs: flood_figures(inputs))
+        runs.append(functools.partial(flood_figures, inputs))
     for run in runs:
         run()
         print()

@@ -251,7 +251,7 @@ def test_a_flood_of_bad_odometry_gets_no_answers_and_every_real_sample_is_answer
             send_odom(env, old)
             send_odom(env, future)
             send_odom(env, nan, x=math.nan)
-        wait_for(lambda: wrench_at(env, ns), 5.0, f"the answer to real sample {k}")
+        wait_for(lambda ns=ns: wrench_at(env, ns), 5.0, f"the answer to real sample {k}")
     wait_for(lambda: int(controller_stats(env).get("future_odometry", 0)) > int(before.get("future_odometry", 0)),
              5.0, "future_odometry counted")
     after = controller_stats(env)

@@ -6,9 +6,9 @@ With the Permissive strategy rcl runs the node without security: that is said as
 """
 from __future__ import annotations
 
-from node_harness import fresh_domain, log_text, node_env, stop, wait_exit, wait_for
+from iqv_metrics.experiments import experiment
 
-from iqv_metrics.experiments import experiment  # noqa: E402
+from node_harness import fresh_domain, log_text, node_env, stop, wait_exit, wait_for
 
 
 def start_secured(key: str, tmp_path, strategy: str) -> tuple[experiment.NodeProcess, str]:

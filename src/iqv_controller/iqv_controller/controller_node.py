@@ -33,8 +33,9 @@ every guard, the queueing and the reference lookup, with their rules) and
 publishes what it returns. Here only: the parameters (validated in the on-set
 callback, applied in the post-set callback; a change of use_sim_time is refused),
 the QoS, the /clock guard, throttled logging (per warning kind, checked here before
-rclpy's logger is called: a suppressed rclpy call costs ~0.3 ms) and /diagnostics. With ``anti_windup`` it also subscribes ``wrench_applied`` (the
-wrench the vessel achieved) so that the integrators freeze on the real envelope.
+rclpy's logger is called: a suppressed rclpy call costs ~0.3 ms) and /diagnostics.
+With ``anti_windup`` it also subscribes ``wrench_applied`` (the wrench the vessel
+achieved) so that the integrators freeze on the real envelope.
 
 Latency (odometry callback entry -> wrench published, time.perf_counter; samples
 that had to wait for their reference are counted as ``queued`` instead) is kept

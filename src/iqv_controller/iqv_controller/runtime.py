@@ -409,8 +409,9 @@ class ControllerRuntime:
             return False
         if stamp_ns - now_ns > self._future_ns:
             self.stats["future_odometry"] += 1
-            self._warn("future_odom", f"dropped odometry stamped {stamp_ns * 1e-9:.6f} s: {(stamp_ns - now_ns) * 1e-9:.6g}"
-                       f" s after the node clock (> max_future_stamp {self.config.max_future_stamp} s; "
+            self._warn("future_odom", f"dropped odometry stamped {stamp_ns * 1e-9:.6f} s: "
+                       f"{(stamp_ns - now_ns) * 1e-9:.6g} s after the node clock (> max_future_stamp "
+                       f"{self.config.max_future_stamp} s; "
                        f"{self.stats['future_odometry']} so far)")
             return False
         return True
