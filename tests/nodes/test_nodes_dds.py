@@ -69,6 +69,46 @@ DT = 0.03
 DT_NS = 30_000_000
 
 
+# Before the controller tests: every test of a run shares the run's domain, and the module-scoped
+# controller below, once started, would be a second publisher on wrench_cmd (refused by the simulator).
+def test_simulator_rejects_nonfinite_commands_and_steps_on_a_good_one(tmp_path):
+    domain = fresh_domain()
+    proc = start("sim", {"vessel_file": "kambara.yaml", "dt": DT, "duration": 0.3, "diagnostics_period": 0.1,
+                         "start_pose": [-5.0, 12.0, 0.0]}, tmp_path, domain)
+    probe = Probe(domain)
+    try:
+        odom = probe.listen("odom", Odometry)
+        diag = probe.listen("/diagnostics", DiagnosticArray)
+        cmd = probe.publisher("wrench_cmd", WrenchStamped)
+        wait_for(lambda: odom, 30.0, "t_0 (re-published during the handshake)")
+        wait_for(lambda: probe.node.count_subscribers("wrench_cmd") >= 1, 30.0, "the command subscription")
+        time.sleep(0.3)
+
+        def sim_stats():
+            for msg in reversed(list(diag)):
+                for name, values in conv.decode_diagnostics(msg).items():
+                    if name.endswith("vessel_sim"):
+                        return values
+            return {}
+
+        cmd.publish(conv.fill_wrench(conv.new_wrench("base_link"), 0, "enu", math.nan, 0.0))
+        wait_for(lambda: int(sim_stats().get("rejected_commands", 0)) >= 1, 5.0, "rejected_commands counted")
+        assert all(conv.stamp_ns(m.header.stamp) == 0 for m in odom), "a NaN command must not advance the plant"
+        for k in range(11):  # answer every step: 0.3 s = 10 steps, then done
+            ns = k * DT_NS
+            wait_for(lambda ns=ns: any(conv.stamp_ns(m.header.stamp) == ns for m in list(odom)), 10.0, f"odom {k}")
+            cmd.publish(conv.fill_wrench(conv.new_wrench("base_link"), ns, "enu", 50.0, 1.0))
+        wait_for(lambda: sim_stats().get("done") == "True", 10.0, "the run done")
+        s = sim_stats()
+        assert s["steps"] == "10" and s["timeouts"] == "0", s
+        last = conv.decode_odometry(list(odom)[-1])
+        assert all(math.isfinite(v) for v in last[1:]) and last.u > 0.0  # pushed forward by tau_u = 50 N
+    finally:
+        code = stop(proc)
+        probe.close()
+    assert code == 0, log_text(proc)
+
+
 @pytest.fixture(scope="module")
 def controller(tmp_path_factory):
     """A controller on wall time (a 'real vessel' set-up), the probe playing driver and trajectory."""
@@ -276,41 +316,3 @@ def test_stale_reference_gives_a_zero_wrench(controller):
     assert (w.wrench.force.x, w.wrench.torque.z) == (0.0, 0.0)
     wait_for(lambda: int(controller_stats(env).get("stale_reference", 0)) >= 1, 5.0, "stale_reference counted")
     assert "reference_timeout" in log_text(env["proc"])
-
-
-def test_simulator_rejects_nonfinite_commands_and_steps_on_a_good_one(tmp_path):
-    domain = fresh_domain()
-    proc = start("sim", {"vessel_file": "kambara.yaml", "dt": DT, "duration": 0.3, "diagnostics_period": 0.1,
-                         "start_pose": [-5.0, 12.0, 0.0]}, tmp_path, domain)
-    probe = Probe(domain)
-    try:
-        odom = probe.listen("odom", Odometry)
-        diag = probe.listen("/diagnostics", DiagnosticArray)
-        cmd = probe.publisher("wrench_cmd", WrenchStamped)
-        wait_for(lambda: odom, 30.0, "t_0 (re-published during the handshake)")
-        wait_for(lambda: probe.node.count_subscribers("wrench_cmd") >= 1, 30.0, "the command subscription")
-        time.sleep(0.3)
-
-        def sim_stats():
-            for msg in reversed(list(diag)):
-                for name, values in conv.decode_diagnostics(msg).items():
-                    if name.endswith("vessel_sim"):
-                        return values
-            return {}
-
-        cmd.publish(conv.fill_wrench(conv.new_wrench("base_link"), 0, "enu", math.nan, 0.0))
-        wait_for(lambda: int(sim_stats().get("rejected_commands", 0)) >= 1, 5.0, "rejected_commands counted")
-        assert all(conv.stamp_ns(m.header.stamp) == 0 for m in odom), "a NaN command must not advance the plant"
-        for k in range(11):  # answer every step: 0.3 s = 10 steps, then done
-            ns = k * DT_NS
-            wait_for(lambda ns=ns: any(conv.stamp_ns(m.header.stamp) == ns for m in list(odom)), 10.0, f"odom {k}")
-            cmd.publish(conv.fill_wrench(conv.new_wrench("base_link"), ns, "enu", 50.0, 1.0))
-        wait_for(lambda: sim_stats().get("done") == "True", 10.0, "the run done")
-        s = sim_stats()
-        assert s["steps"] == "10" and s["timeouts"] == "0", s
-        last = conv.decode_odometry(list(odom)[-1])
-        assert all(math.isfinite(v) for v in last[1:]) and last.u > 0.0  # pushed forward by tau_u = 50 N
-    finally:
-        code = stop(proc)
-        probe.close()
-    assert code == 0, log_text(proc)
