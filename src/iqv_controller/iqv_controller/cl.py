@@ -23,16 +23,16 @@ batch kernel compiles the same functions.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Mapping, NamedTuple, Sequence
+from typing import Any, NamedTuple
 
+from iqv_controller.errors import PoseErrors, pose_errors
+from iqv_controller.iqv import saturate
 from iqv_trajectory.reference import Reference
 from iqv_vessel_sim.model import VesselParams, body_acceleration_of
 from iqv_vessel_sim.scalar import scalar
 from iqv_vessel_sim.schema import GAIN_MAX, Block, Field
-
-from iqv_controller.errors import PoseErrors, pose_errors
-from iqv_controller.iqv import saturate
 
 
 def _gain(name: str, default: float, unit: str, text: str) -> Field:

@@ -18,19 +18,17 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from typing import Any
 
-from typing import Any, Mapping
-
-from iqv_vessel_sim.current import OceanCurrent
-from iqv_vessel_sim.current import current_in_body
+from iqv_controller.cl import CL_GAINS, ClController, cl_gains_from_config
+from iqv_controller.errors import ERROR_ROTATIONS
+from iqv_controller.iqv import INTEGRAL_INITS, IQV_GAINS, SAMPLED_ORDERS, IqvController, gains_from_config
+from iqv_vessel_sim.current import OceanCurrent, current_in_body
 from iqv_vessel_sim.model import VesselParams
 from iqv_vessel_sim.scalar import scalar
 from iqv_vessel_sim.schema import Block, Field
 from iqv_vessel_sim.validation import check_keys
-
-from iqv_controller.cl import CL_GAINS, ClController, cl_gains_from_config
-from iqv_controller.errors import ERROR_ROTATIONS
-from iqv_controller.iqv import IQV_GAINS, INTEGRAL_INITS, SAMPLED_ORDERS, IqvController, gains_from_config
 
 CONTROLLER_TYPES = ("iqv", "cl")
 #: Which velocity the controller is given: over ground (odometry) or through the

@@ -20,12 +20,12 @@ same functions, so the node, the offline engine and the kernel share one source.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Mapping, NamedTuple, Sequence
+from typing import Any, NamedTuple
 
+from iqv_controller.errors import DEG, ERROR_ROTATIONS, pose_error_values, wrap_angle
 from iqv_trajectory.reference import Reference
-
-from iqv_controller.errors import DEG, ERROR_ROTATIONS, pose_error_values, wrap_angle  # noqa: F401 - re-exported
 from iqv_vessel_sim.model import VesselParams, clamp_wrench, damping_of
 from iqv_vessel_sim.quasi_velocity import quasi_forces_of, zeta_from_nu
 from iqv_vessel_sim.scalar import scalar

@@ -23,19 +23,22 @@ import math
 import time
 from typing import Any
 
-from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
-
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
 from std_msgs.msg import Float64
 
 from iqv_vessel_sim import frames
 from iqv_vessel_sim.ros import conversions as conv
 from iqv_vessel_sim.ros.node_support import (
-    DIAGNOSTICS_QOS, data_qos, declare, declare_frame_parameters, declare_vessel_parameters, run_node,
+    DIAGNOSTICS_QOS,
+    data_qos,
+    declare,
+    declare_frame_parameters,
+    declare_vessel_parameters,
+    run_node,
 )
-
 from iqv_vessel_sim.thrusters import ThrustAllocator
 
 WARN_THROTTLE_S = 2.0

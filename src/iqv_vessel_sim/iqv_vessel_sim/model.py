@@ -14,10 +14,11 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
 from functools import cached_property
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -138,17 +139,17 @@ class VesselParams:
         """N3 = m33 - m23^2/m22 (kg m^2), eq. (6)."""
         return self.m33 - self.m23 * self.m23 / self.m22
 
-    def scaled(self, factor: float) -> "VesselParams":
+    def scaled(self, factor: float) -> VesselParams:
         """Every inertia and damping parameter times ``factor`` (limits kept)."""
         values = {k: getattr(self, k) * factor for k in INERTIA_KEYS + DAMPING_KEYS}
         return replace(self, **values)
 
-    def without_nonlinear_damping(self) -> "VesselParams":
+    def without_nonlinear_damping(self) -> VesselParams:
         """Linear damping only (X_u, Y_v, Y_r, N_v, N_r kept, the rest zero)."""
         values = {k: 0.0 for k in DAMPING_KEYS if "abs" in k}
         return replace(self, **values)
 
-    def with_overrides(self, overrides: Mapping[str, Any], where: str = "overrides") -> "VesselParams":
+    def with_overrides(self, overrides: Mapping[str, Any], where: str = "overrides") -> VesselParams:
         """A copy with some parameters replaced; validated like a file."""
         data = self.to_dict()
         for key, value in overrides.items():

@@ -49,22 +49,24 @@ import json
 import math
 import sys
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, NamedTuple, Sequence
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
-from iqv_vessel_sim.current import OceanCurrent, current_from_config
-from iqv_vessel_sim.model import VesselParams, load_vessel, vessel_from_dict
-
+from iqv_metrics.bag.reader import Recording, RecordingReadError, read_recording, reference_key
 from iqv_metrics.evaluation.energy import EnergySplit, energy_split, format_energy_table
 from iqv_metrics.evaluation.metrics import (
-    LimitEntry, ThrusterLimitEntry, compute_metrics, format_metrics_table, format_thruster_report, limit_report,
+    LimitEntry,
+    ThrusterLimitEntry,
+    compute_metrics,
+    format_metrics_table,
+    format_thruster_report,
+    limit_report,
 )
-from iqv_metrics.evaluation.thrusters import recorded_thruster_use
-from iqv_metrics.bag.reader import Recording, RecordingReadError, read_recording, reference_key
 from iqv_metrics.evaluation.series import (
     Coverage,
     SeriesResult,
@@ -75,6 +77,9 @@ from iqv_metrics.evaluation.series import (
     internals_stamps,
     interpolate_states,
 )
+from iqv_metrics.evaluation.thrusters import recorded_thruster_use
+from iqv_vessel_sim.current import OceanCurrent, current_from_config
+from iqv_vessel_sim.model import VesselParams, load_vessel, vessel_from_dict
 
 FloatArray = NDArray[np.float64]
 
@@ -389,7 +394,7 @@ def _trajectory_start_ns(rec: Recording) -> int | None:
         return None
     try:
         msgs = rec.decoded(topic)
-    except Exception:  # noqa: BLE001 - the origin is a convenience: fall back to the first sample
+    except Exception:  # the origin is a convenience: fall back to the first sample
         return None
     firsts = []
     for _, m in msgs:

@@ -13,8 +13,8 @@ kernel sample by sample (with running trapezoid sums, ``trapezoid_increment``).
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Mapping
 
 import numpy as np
 from numpy.typing import NDArray

@@ -30,19 +30,19 @@ from __future__ import annotations
 
 import copy
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from statistics import NormalDist
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 import yaml
 
+from iqv_metrics.experiments.scenario import Scenario, load_scenario_dict, scenario_from_dict, set_dotted
 from iqv_vessel_sim.config_paths import resolve_config_file
 from iqv_vessel_sim.model import DAMPING_KEYS, INERTIA_KEYS
 from iqv_vessel_sim.validation import check_keys, load_yaml_mapping, require_number
-
-from iqv_metrics.experiments.scenario import Scenario, load_scenario_dict, scenario_from_dict, set_dotted
 
 TOP_KEYS_REQUIRED = ("name",)
 TOP_KEYS_OPTIONAL = ("description", "base", "set", "seed", "runs", "paired", "grid", "random")

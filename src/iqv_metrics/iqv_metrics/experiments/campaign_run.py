@@ -34,9 +34,10 @@ import sys
 import time
 import traceback
 import warnings
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import numpy as np
 import pyarrow as pa
@@ -63,7 +64,7 @@ def project_version() -> str:
         from importlib.metadata import version
 
         text = f"iqv_metrics {version('iqv_metrics')}"
-    except Exception:  # noqa: BLE001 - not installed as a distribution: read the source tree
+    except Exception:  # not installed as a distribution: read the source tree
         import re
 
         xml = Path(__file__).resolve().parents[2] / "package.xml"
@@ -78,7 +79,7 @@ def project_version() -> str:
         ).stdout.strip()
         if commit:
             text += f" (git {commit})"
-    except Exception:  # noqa: BLE001 - not a checkout
+    except Exception:  # not a checkout
         pass
     return text
 
@@ -118,13 +119,13 @@ def run_one(campaign: Campaign, index: int) -> tuple[dict[str, Any], RunResult |
             row[f"peak_{entry.signal}"] = entry.peak
             row[f"time_above_{entry.signal}"] = entry.time_above
         row["diverged_at"] = result.diverged_at
-    except Exception as exc:  # noqa: BLE001 - a run that raises is a row, never a crash of the campaign
+    except Exception as exc:  # a run that raises is a row, never a crash of the campaign
         last = traceback.extract_tb(exc.__traceback__)[-1]
         row["error"] = f"{type(exc).__name__}: {exc} ({Path(last.filename).name}:{last.lineno})"
         row["command"] = campaign.reproduce_command(index)
         try:  # the factor columns even when the scenario was rejected
             row.update(campaign.expand(index)[1])
-        except Exception:  # noqa: BLE001
+        except Exception:
             pass
     row["wall_time"] = time.perf_counter() - start
     return row, result
@@ -392,7 +393,7 @@ def _run_on_dask(
         try:
             rss = client.run(_worker_peak_rss)
             return [float(v) for v in rss.values()]
-        except Exception:  # noqa: BLE001 - the figure is informative only
+        except Exception:  # the figure is informative only
             return []
     finally:
         client.close()

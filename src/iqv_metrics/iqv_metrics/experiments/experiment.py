@@ -49,18 +49,18 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import yaml
 
+from iqv_metrics.evaluation.metrics import compute_metrics, format_metrics_table
+from iqv_metrics.evaluation.series import SeriesResult, build_series
+from iqv_metrics.experiments.scenario import Scenario, load_scenario_dict, scenario_from_dict
 from iqv_vessel_sim.config_paths import resolve_config_file
 from iqv_vessel_sim.thrusters import AllocatorWeights
-
-from iqv_metrics.evaluation.metrics import compute_metrics, format_metrics_table
-from iqv_metrics.experiments.scenario import Scenario, load_scenario_dict, scenario_from_dict
-from iqv_metrics.evaluation.series import SeriesResult, build_series
 
 #: node key -> (package, executable, node name)
 NODES: dict[str, tuple[str, str, str]] = {
@@ -221,7 +221,7 @@ def validate_node_parameters(key: str, params_file: Path, domain_id: int | None 
         node = node_cls(context=context, cli_args=["--ros-args", "--params-file", str(params_file)],
                         use_global_arguments=False, start_parameter_services=False, enable_rosout=False)
         check_no_unknown_parameters(node)
-    except Exception as exc:  # noqa: BLE001 - whatever stops the node from starting
+    except Exception as exc:  # whatever stops the node from starting
         raise ValueError(f"{NODES[key][1]} would refuse the scenario: {exc}") from None
     finally:
         if node is not None:
@@ -597,7 +597,7 @@ class Experiment:
 
         try:
             self._executor.spin()
-        except (ExternalShutdownException, Exception):  # noqa: BLE001 - stopped by close()
+        except (ExternalShutdownException, Exception):  # stopped by close()
             pass
 
     def close(self) -> None:

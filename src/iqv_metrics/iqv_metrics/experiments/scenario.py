@@ -13,17 +13,18 @@ overrides), so a campaign can perturb the plant independently of W.
 from __future__ import annotations
 
 import copy
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 from iqv_controller.factory import CONTROLLER_OPTIONS, Controller, controller_from_config
 from iqv_trajectory.trajectories import Trajectory, trajectory_from_config
 from iqv_vessel_sim.config_paths import resolve_config_file
 from iqv_vessel_sim.current import OceanCurrent, current_from_config
-from iqv_vessel_sim.sim.integrators import INTEGRATORS
-from iqv_vessel_sim.sim.disturbances import BodyDisturbance, disturbance_from_config
 from iqv_vessel_sim.model import DAMPING_KEYS, DAMPING_MODELS, INERTIA_KEYS, VesselParams, load_vessel
+from iqv_vessel_sim.sim.disturbances import BodyDisturbance, disturbance_from_config
+from iqv_vessel_sim.sim.integrators import INTEGRATORS
 from iqv_vessel_sim.thrusters import AllocatorWeights, ThrustAllocator, weights_from_config
 from iqv_vessel_sim.validation import (
     check_keys,

@@ -24,8 +24,8 @@ Pure: no rclpy; the simulator node feeds it.
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 
 @dataclass(frozen=True)

@@ -17,8 +17,9 @@ Each axis of ``sinusoids`` is bias + sum(amplitude * function(omega t + phase)).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping
+from typing import Any
 
 from ..scalar import scalar
 from ..validation import check_keys, require_choice, require_number
@@ -77,7 +78,7 @@ class BodyDisturbance:
         return self._evaluate(t)  # type: ignore[attr-defined,no-any-return]
 
 
-def _compile(d: "BodyDisturbance") -> Callable[[float], tuple[float, float, float]]:
+def _compile(d: BodyDisturbance) -> Callable[[float], tuple[float, float, float]]:
     """f_E(t) as one generated expression (the integrator calls it 3x per step).
 
     Same arithmetic, term order and values as AxisSignal.__call__ (tested).
@@ -93,7 +94,7 @@ def _compile(d: "BodyDisturbance") -> Callable[[float], tuple[float, float, floa
         constant = (d.f_u.bias, d.f_v.bias, d.f_r.bias)
         return lambda t: constant
     code = f"lambda t: ({parts[0]}, {parts[1]}, {parts[2]})"
-    return eval(code, {"_sin": math.sin, "_cos": math.cos})  # noqa: S307 - built from validated floats only
+    return eval(code, {"_sin": math.sin, "_cos": math.cos})  # built from validated floats only
 
 
 NO_DISTURBANCE = BodyDisturbance("none", AxisSignal(0.0), AxisSignal(0.0), AxisSignal(0.0))

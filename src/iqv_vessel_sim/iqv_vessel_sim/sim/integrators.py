@@ -6,7 +6,8 @@ is there for convergence tests.
 """
 from __future__ import annotations
 
-from typing import Any, Callable, Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 from iqv_vessel_sim.scalar import scalar
 

@@ -32,8 +32,8 @@ needs h <= T_i (checked by the scenario loader).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 from iqv_vessel_sim.sim.disturbances import NO_DISTURBANCE, BodyDisturbance
 from iqv_vessel_sim.sim.integrators import Integrator, get_integrator
