@@ -34,7 +34,8 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
-    ] + _config_data_files(),
+    ]
+    + _config_data_files(),
     install_requires=["setuptools"],
     zip_safe=True,
     maintainer="IQV maintainers",

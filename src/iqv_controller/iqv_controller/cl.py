@@ -20,6 +20,7 @@ The equations are ``@scalar`` functions over floats (iqv_vessel_sim.scalar):
 ``cl_sampled`` (one digital sample); ``ClController`` calls them, and the campaigns'
 batch kernel compiles the same functions.
 """
+
 from __future__ import annotations
 
 import math
@@ -41,15 +42,18 @@ def _gain(name: str, default: float, unit: str, text: str) -> Field:
 
 #: The ``controller.gains`` block of the CL controller (scenario files, the node's ``gains.*``
 #: parameters and the docs tables); defaults are the Kambara set (79).
-CL_GAINS = Block("controller.gains", (
-    _gain("k_vx", 20.0, "1/s", "Velocity gain, x axis (76)."),
-    _gain("k_vy", 20.0, "1/s", "Velocity gain, y axis (77)."),
-    _gain("k_px", 2.5, "1/s^2", "Position gain, x axis (76)."),
-    _gain("k_py", 2.5, "1/s^2", "Position gain, y axis (77)."),
-    _gain("k_Ix", 0.1, "1/s^3", "Integral gain, x axis (76); k_vx k_px > k_Ix."),
-    _gain("k_Iy", 0.1, "1/s^3", "Integral gain, y axis (77); k_vy k_py > k_Iy."),
-    _gain("hand_offset", 1.2, "m", "Hand-point offset s ahead of the body origin."),
-))
+CL_GAINS = Block(
+    "controller.gains",
+    (
+        _gain("k_vx", 20.0, "1/s", "Velocity gain, x axis (76)."),
+        _gain("k_vy", 20.0, "1/s", "Velocity gain, y axis (77)."),
+        _gain("k_px", 2.5, "1/s^2", "Position gain, x axis (76)."),
+        _gain("k_py", 2.5, "1/s^2", "Position gain, y axis (77)."),
+        _gain("k_Ix", 0.1, "1/s^3", "Integral gain, x axis (76); k_vx k_px > k_Ix."),
+        _gain("k_Iy", 0.1, "1/s^3", "Integral gain, y axis (77); k_vy k_py > k_Iy."),
+        _gain("hand_offset", 1.2, "m", "Hand-point offset s ahead of the body origin."),
+    ),
+)
 
 
 @dataclass(frozen=True)
@@ -135,16 +139,41 @@ def desired_hand_point_values(
     )
 
 
-ClLawValues = tuple[float, float, float, float, tuple[float, float, float, float],
-                    tuple[float, float, float, float, float, float], float, float]
+ClLawValues = tuple[
+    float,
+    float,
+    float,
+    float,
+    tuple[float, float, float, float],
+    tuple[float, float, float, float, float, float],
+    float,
+    float,
+]
 
 
 @scalar
 def cl_law(
-    G: tuple[float, ...], P: tuple[float, ...], N3: float, l_e: float,
-    x: float, y: float, psi: float, u: float, v: float, r: float,
-    px: float, py: float, px1: float, py1: float, px2: float, py2: float, psi_d: float, r_d: float, r_dd: float,
-    I1: float, I2: float,
+    G: tuple[float, ...],
+    P: tuple[float, ...],
+    N3: float,
+    l_e: float,
+    x: float,
+    y: float,
+    psi: float,
+    u: float,
+    v: float,
+    r: float,
+    px: float,
+    py: float,
+    px1: float,
+    py1: float,
+    px2: float,
+    py2: float,
+    psi_d: float,
+    r_d: float,
+    r_dd: float,
+    I1: float,
+    I2: float,
 ) -> ClLawValues:
     """(tau_u, tau_r, tau_u/m11, tau_r/N3, hand point, desired hand point, mu1, mu2), eqs. (74)-(77).
 
@@ -169,11 +198,33 @@ def cl_law(
 
 @scalar
 def cl_sampled(
-    G: tuple[float, ...], P: tuple[float, ...], N3: float, l_e: float,
-    has_limits: bool, tau_u_max: float, tau_r_max: float, I1: float, I2: float,
-    x: float, y: float, psi: float, u: float, v: float, r: float,
-    px: float, py: float, px1: float, py1: float, px2: float, py2: float, psi_d: float, r_d: float, r_dd: float,
-    dt: float, fed_back_u: bool, fed_back_r: bool,
+    G: tuple[float, ...],
+    P: tuple[float, ...],
+    N3: float,
+    l_e: float,
+    has_limits: bool,
+    tau_u_max: float,
+    tau_r_max: float,
+    I1: float,
+    I2: float,
+    x: float,
+    y: float,
+    psi: float,
+    u: float,
+    v: float,
+    r: float,
+    px: float,
+    py: float,
+    px1: float,
+    py1: float,
+    px2: float,
+    py2: float,
+    psi_d: float,
+    r_d: float,
+    r_dd: float,
+    dt: float,
+    fed_back_u: bool,
+    fed_back_r: bool,
 ) -> tuple[ClLawValues, tuple[float, float], tuple[float, float]]:
     """Update-then-act: I += dt (zeta_pos - zeta_pos_d) unless saturating (anti-windup), then the law.
 
@@ -194,8 +245,22 @@ def cl_sampled(
 
 
 CL_INTERNALS = (
-    "zeta1", "zeta2", "zeta3", "zeta4", "zeta1d", "zeta2d", "zeta3d", "zeta4d",
-    "mu1", "mu2", "I1", "I2", "tau_u_norm", "tau_r_norm", "tau_u_unsat", "tau_r_unsat",
+    "zeta1",
+    "zeta2",
+    "zeta3",
+    "zeta4",
+    "zeta1d",
+    "zeta2d",
+    "zeta3d",
+    "zeta4d",
+    "mu1",
+    "mu2",
+    "I1",
+    "I2",
+    "tau_u_norm",
+    "tau_r_norm",
+    "tau_u_unsat",
+    "tau_r_unsat",
 )
 
 
@@ -215,9 +280,22 @@ class ClOutput(NamedTuple):
         """Values named by CL_INTERNALS."""
         h, d = self.hand, self.desired
         return (
-            h.zeta1, h.zeta2, h.zeta3, h.zeta4, d[0], d[1], d[2], d[3],
-            self.mu[0], self.mu[1], self.states[0], self.states[1],
-            self.normalised[0], self.normalised[1], self.tau_u_unsat, self.tau_r_unsat,
+            h.zeta1,
+            h.zeta2,
+            h.zeta3,
+            h.zeta4,
+            d[0],
+            d[1],
+            d[2],
+            d[3],
+            self.mu[0],
+            self.mu[1],
+            self.states[0],
+            self.states[1],
+            self.normalised[0],
+            self.normalised[1],
+            self.tau_u_unsat,
+            self.tau_r_unsat,
         )
 
 
@@ -247,8 +325,15 @@ class ClController:
 
     def kernel_arguments(self) -> dict[str, Any]:
         """The leading arguments of ``cl_sampled`` for this controller (the batch kernel packs them)."""
-        return {"G": self._G, "P": self._P, "N3": self.nominal.N3, "l_e": self.l_e, "has_limits": self._has_limits,
-                "tau_u_max": self._tau_max[0], "tau_r_max": self._tau_max[1]}
+        return {
+            "G": self._G,
+            "P": self._P,
+            "N3": self.nominal.N3,
+            "l_e": self.l_e,
+            "has_limits": self._has_limits,
+            "tau_u_max": self._tau_max[0],
+            "tau_r_max": self._tau_max[1],
+        }
 
     def start_states(self, *_: Any) -> list[float]:
         return [0.0, 0.0]
@@ -258,8 +343,27 @@ class ClController:
     ) -> tuple[float, float, float, float, HandPoint, tuple[float, ...], tuple[float, float]]:
         p = ref.path
         tau_u, tau_r, acc_u, acc_r, h, d, mu1, mu2 = cl_law(
-            self._G, self._P, self.nominal.N3, self.l_e, x, y, psi, u, v, r,
-            p.x, p.y, p.x1, p.y1, p.x2, p.y2, ref.psi_d, ref.r_d, ref.r_d_dot, states[0], states[1],
+            self._G,
+            self._P,
+            self.nominal.N3,
+            self.l_e,
+            x,
+            y,
+            psi,
+            u,
+            v,
+            r,
+            p.x,
+            p.y,
+            p.x1,
+            p.y1,
+            p.x2,
+            p.y2,
+            ref.psi_d,
+            ref.r_d,
+            ref.r_d_dot,
+            states[0],
+            states[1],
         )
         return tau_u, tau_r, acc_u, acc_r, HandPoint(*h), d, (mu1, mu2)
 
@@ -281,8 +385,16 @@ class ClController:
         return out.hand.zeta1 - out.desired[0], out.hand.zeta2 - out.desired[1]
 
     def sampled_step(
-        self, x: float, y: float, psi: float, u: float, v: float, r: float,
-        ref: Reference, states: Sequence[float] | None, dt: float,
+        self,
+        x: float,
+        y: float,
+        psi: float,
+        u: float,
+        v: float,
+        r: float,
+        ref: Reference,
+        states: Sequence[float] | None,
+        dt: float,
         saturated: tuple[bool, bool] = (False, False),
     ) -> ClOutput:
         """Update-then-act, like the IQV controller: I += dt (zeta_pos - zeta_pos_d), then the law (``cl_sampled``).
@@ -292,9 +404,43 @@ class ClController:
         I1, I2 = (0.0, 0.0) if states is None else states
         p = ref.path
         law, cmd, st = cl_sampled(
-            self._G, self._P, self.nominal.N3, self.l_e, self._has_limits, self._tau_max[0], self._tau_max[1],
-            I1, I2, x, y, psi, u, v, r, p.x, p.y, p.x1, p.y1, p.x2, p.y2, ref.psi_d, ref.r_d, ref.r_d_dot,
-            dt, bool(saturated[0]), bool(saturated[1]),
+            self._G,
+            self._P,
+            self.nominal.N3,
+            self.l_e,
+            self._has_limits,
+            self._tau_max[0],
+            self._tau_max[1],
+            I1,
+            I2,
+            x,
+            y,
+            psi,
+            u,
+            v,
+            r,
+            p.x,
+            p.y,
+            p.x1,
+            p.y1,
+            p.x2,
+            p.y2,
+            ref.psi_d,
+            ref.r_d,
+            ref.r_d_dot,
+            dt,
+            bool(saturated[0]),
+            bool(saturated[1]),
         )
-        return ClOutput(cmd[0], cmd[1], law[0], law[1], HandPoint(*law[4]), law[5], (law[6], law[7]),
-                        (law[2], law[3]), pose_errors(x, y, psi, ref), st)
+        return ClOutput(
+            cmd[0],
+            cmd[1],
+            law[0],
+            law[1],
+            HandPoint(*law[4]),
+            law[5],
+            (law[6], law[7]),
+            (law[2], law[3]),
+            pose_errors(x, y, psi, ref),
+            st,
+        )

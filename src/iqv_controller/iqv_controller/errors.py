@@ -8,6 +8,7 @@ docs/interpretation.md, addendum). The degrees reading uses psi wrapped to
 (-pi, pi], as odometry carries it, so that the node set and the offline
 engine agree; theta then jumps by 2 pi^2/180 rad where psi crosses +-pi.
 """
+
 from __future__ import annotations
 
 import math

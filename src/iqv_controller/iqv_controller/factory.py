@@ -1,20 +1,21 @@
 """Build a controller from its configuration block (scenario file or node parameters).
 
-    controller:
-      type: iqv                 # the paper's controller (default)
-      W: 0.2                    # nominal model = (1 - W) x the vessel file
-      gains: {k_x: 25, k_psi: 1.2, ...}
-      anti_windup: false        # the controller knows the vessel's thrust limits
-      sampled_order: update_then_act
-      integral_init: zero_surface
-      error_rotation: heading   # (17)-(18) by psi; heading_degrees: by psi pi/180 (paper-compatibility)
+controller:
+  type: iqv                 # the paper's controller (default)
+  W: 0.2                    # nominal model = (1 - W) x the vessel file
+  gains: {k_x: 25, k_psi: 1.2, ...}
+  anti_windup: false        # the controller knows the vessel's thrust limits
+  sampled_order: update_then_act
+  integral_init: zero_surface
+  error_rotation: heading   # (17)-(18) by psi; heading_degrees: by psi pi/180 (paper-compatibility)
 
-    controller:
-      type: cl                  # the comparison controller (docs/cl_controller.md)
-      W: 0.2
-      gains: {k_vx: 20, k_vy: 20, k_px: 2.5, k_py: 2.5, k_Ix: 0.1, k_Iy: 0.1, hand_offset: 1.2}
-      anti_windup: false
+controller:
+  type: cl                  # the comparison controller (docs/cl_controller.md)
+  W: 0.2
+  gains: {k_vx: 20, k_vy: 20, k_px: 2.5, k_py: 2.5, k_Ix: 0.1, k_Iy: 0.1, hand_offset: 1.2}
+  anti_windup: false
 """
+
 from __future__ import annotations
 
 import math
@@ -37,25 +38,72 @@ MEASURED_VELOCITIES = ("ground", "water")
 
 #: The ``controller`` block's own keys (its ``gains`` are IQV_GAINS or CL_GAINS), for the scenario
 #: files, the controller node's parameters and the docs tables.
-CONTROLLER_OPTIONS = Block("controller", (
-    Field("type", "iqv", "", "The control law: iqv (the paper's, Section 4) or cl (the comparison controller, "
-          "docs/cl_controller.md).", kind="choice", choices=CONTROLLER_TYPES),
-    Field("W", 0.2, "1", "Model uncertainty: the controller's nominal model is (1 - W) x every inertia and "
-          "damping parameter of the vessel file.", minimum=0.0, maximum=0.95),
-    Field("anti_windup", False, "", "Controller-side saturation at the vessel's thrust limits with anti-windup "
-          "(conditional integration; also frozen while wrench_applied shows the last command was not achieved). "
-          "Off in the paper.", kind="bool"),
-    Field("measured_velocity", "ground", "", "Velocity the law uses: ground (the odometry's, over ground) or "
-          "water (through the water, nu - R^T V with the assumed current, as a DVL tracking the water would "
-          "measure).", kind="choice", choices=MEASURED_VELOCITIES),
-    Field("sampled_order", "update_then_act", "", "IQV: order of the digital controller's state update "
-          "(docs/interpretation.md).", kind="choice", choices=SAMPLED_ORDERS),
-    Field("integral_init", "zero_surface", "", "IQV: initial integral states, zero_surface (S(0) = 0) or zero.",
-          kind="choice", choices=INTEGRAL_INITS),
-    Field("error_rotation", "heading", "", "IQV: rotation of the errors (17)-(18): heading (the body frame) or "
-          "heading_degrees (psi pi/180, the paper-compatibility reading; only while psi stays small).",
-          kind="choice", choices=ERROR_ROTATIONS),
-))
+CONTROLLER_OPTIONS = Block(
+    "controller",
+    (
+        Field(
+            "type",
+            "iqv",
+            "",
+            "The control law: iqv (the paper's, Section 4) or cl (the comparison controller, docs/cl_controller.md).",
+            kind="choice",
+            choices=CONTROLLER_TYPES,
+        ),
+        Field(
+            "W",
+            0.2,
+            "1",
+            "Model uncertainty: the controller's nominal model is (1 - W) x every inertia and "
+            "damping parameter of the vessel file.",
+            minimum=0.0,
+            maximum=0.95,
+        ),
+        Field(
+            "anti_windup",
+            False,
+            "",
+            "Controller-side saturation at the vessel's thrust limits with anti-windup "
+            "(conditional integration; also frozen while wrench_applied shows the last command was not achieved). "
+            "Off in the paper.",
+            kind="bool",
+        ),
+        Field(
+            "measured_velocity",
+            "ground",
+            "",
+            "Velocity the law uses: ground (the odometry's, over ground) or "
+            "water (through the water, nu - R^T V with the assumed current, as a DVL tracking the water would "
+            "measure).",
+            kind="choice",
+            choices=MEASURED_VELOCITIES,
+        ),
+        Field(
+            "sampled_order",
+            "update_then_act",
+            "",
+            "IQV: order of the digital controller's state update (docs/interpretation.md).",
+            kind="choice",
+            choices=SAMPLED_ORDERS,
+        ),
+        Field(
+            "integral_init",
+            "zero_surface",
+            "",
+            "IQV: initial integral states, zero_surface (S(0) = 0) or zero.",
+            kind="choice",
+            choices=INTEGRAL_INITS,
+        ),
+        Field(
+            "error_rotation",
+            "heading",
+            "",
+            "IQV: rotation of the errors (17)-(18): heading (the body frame) or "
+            "heading_degrees (psi pi/180, the paper-compatibility reading; only while psi stays small).",
+            kind="choice",
+            choices=ERROR_ROTATIONS,
+        ),
+    ),
+)
 #: Keys of CONTROLLER_OPTIONS that only the IQV law has.
 IQV_ONLY_OPTIONS = ("sampled_order", "integral_init", "error_rotation")
 #: W, the model uncertainty (dimensionless): its default and range, from CONTROLLER_OPTIONS.
@@ -103,7 +151,9 @@ def controller_from_config(vessel: VesselParams, cfg: Mapping[str, Any], where: 
     measured = opts["measured_velocity"]
     ctrl: Controller
     if kind == "cl":
-        ctrl = ClController(vessel.scaled(1.0 - W), cl_gains_from_config(cfg.get("gains", {}), f"{where}.gains"), limits)
+        ctrl = ClController(
+            vessel.scaled(1.0 - W), cl_gains_from_config(cfg.get("gains", {}), f"{where}.gains"), limits
+        )
         ctrl.measured_velocity = measured
         return ctrl
     if kind == "iqv":

@@ -17,6 +17,7 @@ The equations are ``@scalar`` functions over floats (iqv_vessel_sim.scalar):
 (``VesselParams.packed``) and calls them; the campaigns' batch kernel compiles the
 same functions, so the node, the offline engine and the kernel share one source.
 """
+
 from __future__ import annotations
 
 import math
@@ -48,22 +49,36 @@ def _nonnegative(name: str, default: float, unit: str, text: str) -> Field:
 
 #: The ``controller.gains`` block of an IQV controller (scenario files, the node's ``gains.*``
 #: parameters and the docs tables); defaults are the Kambara set (70).
-IQV_GAINS = Block("controller.gains", (
-    _positive("k_x", 25.0, "1/s", "Surge position gain of the virtual velocity (24)."),
-    _positive("k_psi", 1.2, "rad/s", "Heading gain of the virtual velocity (25)."),
-    _positive("lambda_1", 0.1, "1/s", "Integral weight of the surge sliding surface S1 (40)."),
-    _positive("lambda_2", 0.1, "1/s", "Integral weight of the yaw sliding surface S2 (49)."),
-    _nonnegative("Gamma_1", 0.1, "N", "Robust gain of the surge law (42), constant mode."),
-    _nonnegative("Gamma_2", 0.1, "N m", "Robust gain of the yaw law (51), constant mode."),
-    _positive("beta_1", 0.2, "m/N", "Adaptation gain: f_u_hat' = S1/beta_1 (S1 in m/s, f_u_hat' in N/s)."),
-    _positive("beta_2", 0.01, "rad/(N m)",
-              "Adaptation gain: f_zeta3_hat' = S2/beta_2 (S2 in rad/s, f_zeta3_hat' in N m/s)."),
-    _positive("gamma", 10.0, "s/m", "Slope of tanh(gamma S), the smooth sgn(S)."),
-    Field("gamma_mode", "constant", "", "Robust gains: constant Gamma_1, Gamma_2 (69)/(70); bounds: both by "
-          "(46)/(55); bounds_yaw: Gamma_1 constant, Gamma_2 by (55).", kind="choice", choices=GAMMA_MODES),
-    _nonnegative("delta_1", 0.1, "N", "Margin of the bounds mode (46)."),
-    _nonnegative("delta_2", 0.1, "N m", "Margin of the bounds mode (55)."),
-))
+IQV_GAINS = Block(
+    "controller.gains",
+    (
+        _positive("k_x", 25.0, "1/s", "Surge position gain of the virtual velocity (24)."),
+        _positive("k_psi", 1.2, "rad/s", "Heading gain of the virtual velocity (25)."),
+        _positive("lambda_1", 0.1, "1/s", "Integral weight of the surge sliding surface S1 (40)."),
+        _positive("lambda_2", 0.1, "1/s", "Integral weight of the yaw sliding surface S2 (49)."),
+        _nonnegative("Gamma_1", 0.1, "N", "Robust gain of the surge law (42), constant mode."),
+        _nonnegative("Gamma_2", 0.1, "N m", "Robust gain of the yaw law (51), constant mode."),
+        _positive("beta_1", 0.2, "m/N", "Adaptation gain: f_u_hat' = S1/beta_1 (S1 in m/s, f_u_hat' in N/s)."),
+        _positive(
+            "beta_2",
+            0.01,
+            "rad/(N m)",
+            "Adaptation gain: f_zeta3_hat' = S2/beta_2 (S2 in rad/s, f_zeta3_hat' in N m/s).",
+        ),
+        _positive("gamma", 10.0, "s/m", "Slope of tanh(gamma S), the smooth sgn(S)."),
+        Field(
+            "gamma_mode",
+            "constant",
+            "",
+            "Robust gains: constant Gamma_1, Gamma_2 (69)/(70); bounds: both by "
+            "(46)/(55); bounds_yaw: Gamma_1 constant, Gamma_2 by (55).",
+            kind="choice",
+            choices=GAMMA_MODES,
+        ),
+        _nonnegative("delta_1", 0.1, "N", "Margin of the bounds mode (46)."),
+        _nonnegative("delta_2", 0.1, "N m", "Margin of the bounds mode (55)."),
+    ),
+)
 
 
 @dataclass(frozen=True)
@@ -95,8 +110,19 @@ class IqvGains:
 
 
 #: Order of IqvGains.packed.
-IQV_GAIN_ORDER = ("k_x", "k_psi", "lambda_1", "lambda_2", "Gamma_1", "Gamma_2", "beta_1", "beta_2", "gamma",
-                  "delta_1", "delta_2")
+IQV_GAIN_ORDER = (
+    "k_x",
+    "k_psi",
+    "lambda_1",
+    "lambda_2",
+    "Gamma_1",
+    "Gamma_2",
+    "beta_1",
+    "beta_2",
+    "gamma",
+    "delta_1",
+    "delta_2",
+)
 
 
 def gains_from_config(cfg: Mapping[str, Any], where: str = "controller.gains") -> IqvGains:
@@ -121,8 +147,21 @@ class TrackingErrors(NamedTuple):
 
 #: Controller-specific signals of IqvOutput.internals(), in order (SI units).
 IQV_INTERNALS = (
-    "zeta_1", "zeta_2", "zeta_3", "zeta_1d", "zeta_3d", "zeta_1d_dot", "zeta_3d_dot",
-    "S1", "S2", "int_zeta_1e", "int_zeta_3e", "f_u_hat", "f_zeta3_hat", "tau_u_unsat", "tau_r_unsat",
+    "zeta_1",
+    "zeta_2",
+    "zeta_3",
+    "zeta_1d",
+    "zeta_3d",
+    "zeta_1d_dot",
+    "zeta_3d_dot",
+    "S1",
+    "S2",
+    "int_zeta_1e",
+    "int_zeta_3e",
+    "f_u_hat",
+    "f_zeta3_hat",
+    "tau_u_unsat",
+    "tau_r_unsat",
 )
 
 
@@ -141,13 +180,33 @@ class IqvOutput(NamedTuple):
         """Values named by IQV_INTERNALS."""
         e, st, z = self.errors, self.states, self.zeta
         return (
-            z[0], z[1], z[2], e.zeta_1d, e.zeta_3d, e.zeta_1d_dot, e.zeta_3d_dot,
-            self.S1, self.S2, st[0], st[1], st[2], st[3], self.tau_u_unsat, self.tau_r_unsat,
+            z[0],
+            z[1],
+            z[2],
+            e.zeta_1d,
+            e.zeta_3d,
+            e.zeta_1d_dot,
+            e.zeta_3d_dot,
+            self.S1,
+            self.S2,
+            st[0],
+            st[1],
+            st[2],
+            st[3],
+            self.tau_u_unsat,
+            self.tau_r_unsat,
         )
 
 
 def tracking_errors(
-    gains: IqvGains, x: float, y: float, psi: float, u: float, v: float, r: float, ref: Reference,
+    gains: IqvGains,
+    x: float,
+    y: float,
+    psi: float,
+    u: float,
+    v: float,
+    r: float,
+    ref: Reference,
     error_rotation: str = "heading",
 ) -> TrackingErrors:
     """Errors (17)-(21) and virtual velocities (24)-(25) with analytic derivatives.
@@ -155,10 +214,28 @@ def tracking_errors(
     ``error_rotation`` = "heading_degrees" rotates (17)-(18) by theta = psi pi/180
     (errors.rotation_angle) and differentiates that rotation instead of (19)-(20).
     """
-    return TrackingErrors(*iqv_errors(
-        gains.k_x, gains.k_psi, error_rotation == "heading_degrees", x, y, psi, u, v, r,
-        ref.x_d, ref.y_d, ref.psi_d, ref.u_d, ref.u_d_dot, ref.r_d, ref.r_d_dot, ref.path.x1, ref.path.y1,
-    ))
+    return TrackingErrors(
+        *iqv_errors(
+            gains.k_x,
+            gains.k_psi,
+            error_rotation == "heading_degrees",
+            x,
+            y,
+            psi,
+            u,
+            v,
+            r,
+            ref.x_d,
+            ref.y_d,
+            ref.psi_d,
+            ref.u_d,
+            ref.u_d_dot,
+            ref.r_d,
+            ref.r_d_dot,
+            ref.path.x1,
+            ref.path.y1,
+        )
+    )
 
 
 ErrorValues = tuple[float, float, float, float, float, float, float, float, float, float, float]
@@ -166,9 +243,24 @@ ErrorValues = tuple[float, float, float, float, float, float, float, float, floa
 
 @scalar
 def iqv_errors(
-    k_x: float, k_psi: float, degrees: bool, x: float, y: float, psi: float, u: float, v: float, r: float,
-    x_d: float, y_d: float, psi_d: float, u_d: float, u_d_dot: float, r_d: float, r_d_dot: float,
-    x1_d: float, y1_d: float,
+    k_x: float,
+    k_psi: float,
+    degrees: bool,
+    x: float,
+    y: float,
+    psi: float,
+    u: float,
+    v: float,
+    r: float,
+    x_d: float,
+    y_d: float,
+    psi_d: float,
+    u_d: float,
+    u_d_dot: float,
+    r_d: float,
+    r_d_dot: float,
+    x1_d: float,
+    y1_d: float,
 ) -> ErrorValues:
     """The fields of TrackingErrors: errors (17)-(21), virtual velocities (24)-(25) and their derivatives.
 
@@ -198,8 +290,17 @@ def iqv_errors(
 
 @scalar
 def iqv_robust_gains(
-    G: tuple[float, ...], P: tuple[float, ...], Y23: float, w_ratio: float, u: float, v: float, r: float,
-    zeta_1d_dot: float, zeta_1e: float, zeta_3d_dot: float, zeta_3e: float,
+    G: tuple[float, ...],
+    P: tuple[float, ...],
+    Y23: float,
+    w_ratio: float,
+    u: float,
+    v: float,
+    r: float,
+    zeta_1d_dot: float,
+    zeta_1e: float,
+    zeta_3d_dot: float,
+    zeta_3e: float,
 ) -> tuple[float, float]:
     """(Gamma_1, Gamma_2) by (46)/(55); P the nominal model (packed), w_ratio = W/(1-W)."""
     # Bounds tilde p = W/(1-W) |p_hat| (= W |p| when p_hat = (1-W) p).
@@ -209,24 +310,42 @@ def iqv_robust_gains(
     tN1, tN3 = k * abs(P[0]), k * abs(P[3] - P[2] * P[2] / P[1])  # N1 = m11, N3 = m33 - m23^2/m22
     aY23 = abs(Y23)
     G1 = (
-        tm22 * abs(v * r) + tm23 * r * r + k * d11 * abs(u)
-        + tN1 * abs(zeta_1d_dot) + G[2] * tN1 * abs(zeta_1e) + G[9]
+        tm22 * abs(v * r) + tm23 * r * r + k * d11 * abs(u) + tN1 * abs(zeta_1d_dot) + G[2] * tN1 * abs(zeta_1e) + G[9]
     )  # (46)
     # (55) as printed, with N3 (not N2) in the lambda term and zeta_3d_dot by
     # analogy with (46); abs() keeps the bound non-negative.
     G2 = (
-        abs(tm22 - tm11) * abs(u * v) + (tm23 + aY23 * tm11) * abs(u * r)
-        + k * (d32 + aY23 * d22) * abs(v) + k * (d33 + aY23 * d23) * abs(r)
-        + tN3 * abs(zeta_3d_dot) + G[3] * tN3 * abs(zeta_3e) + G[10]
+        abs(tm22 - tm11) * abs(u * v)
+        + (tm23 + aY23 * tm11) * abs(u * r)
+        + k * (d32 + aY23 * d22) * abs(v)
+        + k * (d33 + aY23 * d23) * abs(r)
+        + tN3 * abs(zeta_3d_dot)
+        + G[3] * tN3 * abs(zeta_3e)
+        + G[10]
     )
     return G1, G2
 
 
 @scalar
 def iqv_law(
-    G: tuple[float, ...], mode: int, P: tuple[float, ...], Y23: float, N1: float, N3: float, w_ratio: float,
-    u: float, v: float, r: float, zeta_1d_dot: float, zeta_3d_dot: float, zeta_1e: float, zeta_3e: float,
-    s0: float, s1: float, s2: float, s3: float,
+    G: tuple[float, ...],
+    mode: int,
+    P: tuple[float, ...],
+    Y23: float,
+    N1: float,
+    N3: float,
+    w_ratio: float,
+    u: float,
+    v: float,
+    r: float,
+    zeta_1d_dot: float,
+    zeta_3d_dot: float,
+    zeta_1e: float,
+    zeta_3e: float,
+    s0: float,
+    s1: float,
+    s2: float,
+    s3: float,
 ) -> tuple[float, float, float, float]:
     """(tau_u, tau_r, S1, S2) from eqs. (40), (42), (49), (51) with the states (s0..s3).
 
@@ -268,12 +387,42 @@ def iqv_state_derivative(
 
 @scalar
 def iqv_sampled(
-    G: tuple[float, ...], mode: int, P: tuple[float, ...], Y23: float, N1: float, N3: float, w_ratio: float,
-    has_limits: bool, tau_u_max: float, tau_r_max: float, act_first: bool, zero_init: bool,
-    first: bool, s0: float, s1: float, s2: float, s3: float,
-    x: float, y: float, psi: float, u: float, v: float, r: float,
-    x_d: float, y_d: float, psi_d: float, u_d: float, u_d_dot: float, r_d: float, r_d_dot: float,
-    x1_d: float, y1_d: float, degrees: bool, dt: float, fed_back_u: bool, fed_back_r: bool,
+    G: tuple[float, ...],
+    mode: int,
+    P: tuple[float, ...],
+    Y23: float,
+    N1: float,
+    N3: float,
+    w_ratio: float,
+    has_limits: bool,
+    tau_u_max: float,
+    tau_r_max: float,
+    act_first: bool,
+    zero_init: bool,
+    first: bool,
+    s0: float,
+    s1: float,
+    s2: float,
+    s3: float,
+    x: float,
+    y: float,
+    psi: float,
+    u: float,
+    v: float,
+    r: float,
+    x_d: float,
+    y_d: float,
+    psi_d: float,
+    u_d: float,
+    u_d_dot: float,
+    r_d: float,
+    r_d_dot: float,
+    x1_d: float,
+    y1_d: float,
+    degrees: bool,
+    dt: float,
+    fed_back_u: bool,
+    fed_back_r: bool,
 ) -> tuple[ErrorValues, tuple[float, float, float, float, float, float], tuple[float, float, float, float]]:
     """One sample of the digital controller: (errors, (tau_u, tau_r, unsat u, unsat r, S1, S2), new states).
 
@@ -293,18 +442,21 @@ def iqv_sampled(
         sat_u = sat_r = False
         if has_limits:
             # anti-windup: freeze where the command from the current states saturates
-            tu0, tr0, _, _ = iqv_law(G, mode, P, Y23, N1, N3, w_ratio, u, v, r, zeta_1d_dot, zeta_3d_dot,
-                                     zeta_1e, zeta_3e, s0, s1, s2, s3)
+            tu0, tr0, _, _ = iqv_law(
+                G, mode, P, Y23, N1, N3, w_ratio, u, v, r, zeta_1d_dot, zeta_3d_dot, zeta_1e, zeta_3e, s0, s1, s2, s3
+            )
             _, _, sat_u, sat_r = saturate(tu0, tr0, True, tau_u_max, tau_r_max)
             sat_u, sat_r = sat_u or fed_back_u, sat_r or fed_back_r
         d = iqv_state_derivative(G, zeta_1e, zeta_3e, S1, S2, sat_u, sat_r)
         s0, s1, s2, s3 = s0 + dt * d[0], s1 + dt * d[1], s2 + dt * d[2], s3 + dt * d[3]
-        tau_u, tau_r, S1, S2 = iqv_law(G, mode, P, Y23, N1, N3, w_ratio, u, v, r, zeta_1d_dot, zeta_3d_dot,
-                                       zeta_1e, zeta_3e, s0, s1, s2, s3)
+        tau_u, tau_r, S1, S2 = iqv_law(
+            G, mode, P, Y23, N1, N3, w_ratio, u, v, r, zeta_1d_dot, zeta_3d_dot, zeta_1e, zeta_3e, s0, s1, s2, s3
+        )
         su, sr, _, _ = saturate(tau_u, tau_r, has_limits, tau_u_max, tau_r_max)
     else:
-        tau_u, tau_r, S1, S2 = iqv_law(G, mode, P, Y23, N1, N3, w_ratio, u, v, r, zeta_1d_dot, zeta_3d_dot,
-                                       zeta_1e, zeta_3e, s0, s1, s2, s3)
+        tau_u, tau_r, S1, S2 = iqv_law(
+            G, mode, P, Y23, N1, N3, w_ratio, u, v, r, zeta_1d_dot, zeta_3d_dot, zeta_1e, zeta_3e, s0, s1, s2, s3
+        )
         su, sr, sat_u, sat_r = saturate(tau_u, tau_r, has_limits, tau_u_max, tau_r_max)
         if has_limits:
             sat_u, sat_r = sat_u or fed_back_u, sat_r or fed_back_r
@@ -363,10 +515,19 @@ class IqvController:
     def kernel_arguments(self) -> dict[str, Any]:
         """The leading arguments of ``iqv_sampled`` for this controller (the batch kernel packs them)."""
         return {
-            "G": self._G, "mode": self._mode, "P": self._P, "Y23": self.Y23, "N1": self.N1, "N3": self.N3,
-            "w_ratio": self._ratio(), "has_limits": self._has_limits, "tau_u_max": self._tau_max[0],
-            "tau_r_max": self._tau_max[1], "act_first": self.sampled_order == "act_then_update",
-            "zero_init": self.integral_init == "zero", "degrees": self._degrees,
+            "G": self._G,
+            "mode": self._mode,
+            "P": self._P,
+            "Y23": self.Y23,
+            "N1": self.N1,
+            "N3": self.N3,
+            "w_ratio": self._ratio(),
+            "has_limits": self._has_limits,
+            "tau_u_max": self._tau_max[0],
+            "tau_r_max": self._tau_max[1],
+            "act_first": self.sampled_order == "act_then_update",
+            "zero_init": self.integral_init == "zero",
+            "degrees": self._degrees,
         }
 
     def _ratio(self) -> float:
@@ -396,16 +557,35 @@ class IqvController:
     def _robust_gains(self, u: float, v: float, r: float, e: TrackingErrors) -> tuple[float, float]:
         if self._w_ratio is None:
             raise ValueError("controller: gamma_mode 'bounds' needs the model uncertainty W (uncertainty=)")
-        return iqv_robust_gains(self._G, self._P, self.Y23, self._w_ratio, u, v, r,
-                                e.zeta_1d_dot, e.zeta_1e, e.zeta_3d_dot, e.zeta_3e)
+        return iqv_robust_gains(
+            self._G, self._P, self.Y23, self._w_ratio, u, v, r, e.zeta_1d_dot, e.zeta_1e, e.zeta_3d_dot, e.zeta_3e
+        )
 
     # -- the control law ------------------------------------------------------------
     def law(
         self, u: float, v: float, r: float, e: TrackingErrors, states: Sequence[float]
     ) -> tuple[float, float, float, float]:
         """(tau_u, tau_r, S1, S2) from eqs. (42) and (51) with the given states."""
-        return iqv_law(self._G, self._mode, self._P, self.Y23, self.N1, self.N3, self._ratio(), u, v, r,
-                       e.zeta_1d_dot, e.zeta_3d_dot, e.zeta_1e, e.zeta_3e, states[0], states[1], states[2], states[3])
+        return iqv_law(
+            self._G,
+            self._mode,
+            self._P,
+            self.Y23,
+            self.N1,
+            self.N3,
+            self._ratio(),
+            u,
+            v,
+            r,
+            e.zeta_1d_dot,
+            e.zeta_3d_dot,
+            e.zeta_1e,
+            e.zeta_3e,
+            states[0],
+            states[1],
+            states[2],
+            states[3],
+        )
 
     def _saturate(self, tau_u: float, tau_r: float) -> tuple[float, float, bool, bool]:
         return saturate(tau_u, tau_r, self._has_limits, self._tau_max[0], self._tau_max[1])
@@ -431,7 +611,12 @@ class IqvController:
 
     def sampled_step(
         self,
-        x: float, y: float, psi: float, u: float, v: float, r: float,
+        x: float,
+        y: float,
+        psi: float,
+        u: float,
+        v: float,
+        r: float,
         ref: Reference,
         states: Sequence[float] | None,
         dt: float,
@@ -451,11 +636,42 @@ class IqvController:
         first = states is None
         s0, s1, s2, s3 = (0.0, 0.0, 0.0, 0.0) if states is None else states
         e, out, st = iqv_sampled(
-            self._G, self._mode, self._P, self.Y23, self.N1, self.N3, self._ratio(),
-            self._has_limits, self._tau_max[0], self._tau_max[1], self.sampled_order == "act_then_update",
-            self.integral_init == "zero", first, s0, s1, s2, s3, x, y, psi, u, v, r,
-            ref.x_d, ref.y_d, ref.psi_d, ref.u_d, ref.u_d_dot, ref.r_d, ref.r_d_dot, ref.path.x1, ref.path.y1,
-            self._degrees, dt, bool(saturated[0]), bool(saturated[1]),
+            self._G,
+            self._mode,
+            self._P,
+            self.Y23,
+            self.N1,
+            self.N3,
+            self._ratio(),
+            self._has_limits,
+            self._tau_max[0],
+            self._tau_max[1],
+            self.sampled_order == "act_then_update",
+            self.integral_init == "zero",
+            first,
+            s0,
+            s1,
+            s2,
+            s3,
+            x,
+            y,
+            psi,
+            u,
+            v,
+            r,
+            ref.x_d,
+            ref.y_d,
+            ref.psi_d,
+            ref.u_d,
+            ref.u_d_dot,
+            ref.r_d,
+            ref.r_d_dot,
+            ref.path.x1,
+            ref.path.y1,
+            self._degrees,
+            dt,
+            bool(saturated[0]),
+            bool(saturated[1]),
         )
         zeta = zeta_from_nu(u, v, r, self.Y23)  # (7)-(9)
         return IqvOutput(out[0], out[1], out[2], out[3], out[4], out[5], zeta, TrackingErrors(*e), st)

@@ -17,6 +17,7 @@ Guards:
   a clock offset or a paused /clock cannot keep stale thrust on) -> every
   thruster commanded to 0 N, logged once; a fresh command resumes, logged.
 """
+
 from __future__ import annotations
 
 import math
@@ -54,34 +55,78 @@ class ThrustAllocatorNode(Node):
         super().__init__("thrust_allocator", **kwargs)
         self.vessel, self.vessel_path = declare_vessel_parameters(self)
         if not self.vessel.thrusters:
-            raise ValueError(f"parameter 'vessel_file': {self.vessel_path} has no 'thrusters' layout "
-                             "(docs/real-vessel.md, Thruster layout)")
-        yaw_weight = declare(self, "yaw_weight", 1.0,
-                             "Priority of the yaw moment over surge when a demand is infeasible: > 1 keeps "
-                             "heading first, < 1 surge first (weight of the yaw error per lever arm).", "1",
-                             read_only=True, minimum=1e-6, maximum=1e6)
-        sway_weight = declare(self, "sway_weight", 1.0,
-                              "Weight of the sway error against surge (layouts with sway authority only); "
-                              "small values let a tunnel thruster help yaw at the cost of sway.", "1",
-                              read_only=True, minimum=1e-6, maximum=1e6)
-        self.command_timeout = declare(self, "command_timeout", 0.5,
-                                       "No accepted wrench_cmd for this long (steady wall clock) -> every "
-                                       "thruster commanded to 0 N until a fresh command arrives.", "s",
-                                       minimum=1e-3, maximum=3600.0)
-        pattern = declare(self, "thruster_topic", "thrusters/{name}/cmd",
-                          "Command topic of each thruster; {name} is the thruster's name in the vessel file.",
-                          read_only=True)
-        depth = declare(self, "qos_depth", 10, "Keep-last depth of the thruster and wrench topics.", "messages",
-                        read_only=True, minimum=1, maximum=100000)
-        diag_period = declare(self, "diagnostics_period", 1.0, "Wall period of /diagnostics.", "s",
-                              read_only=True, minimum=0.01, maximum=3600.0)
+            raise ValueError(
+                f"parameter 'vessel_file': {self.vessel_path} has no 'thrusters' layout "
+                "(docs/real-vessel.md, Thruster layout)"
+            )
+        yaw_weight = declare(
+            self,
+            "yaw_weight",
+            1.0,
+            "Priority of the yaw moment over surge when a demand is infeasible: > 1 keeps "
+            "heading first, < 1 surge first (weight of the yaw error per lever arm).",
+            "1",
+            read_only=True,
+            minimum=1e-6,
+            maximum=1e6,
+        )
+        sway_weight = declare(
+            self,
+            "sway_weight",
+            1.0,
+            "Weight of the sway error against surge (layouts with sway authority only); "
+            "small values let a tunnel thruster help yaw at the cost of sway.",
+            "1",
+            read_only=True,
+            minimum=1e-6,
+            maximum=1e6,
+        )
+        self.command_timeout = declare(
+            self,
+            "command_timeout",
+            0.5,
+            "No accepted wrench_cmd for this long (steady wall clock) -> every "
+            "thruster commanded to 0 N until a fresh command arrives.",
+            "s",
+            minimum=1e-3,
+            maximum=3600.0,
+        )
+        pattern = declare(
+            self,
+            "thruster_topic",
+            "thrusters/{name}/cmd",
+            "Command topic of each thruster; {name} is the thruster's name in the vessel file.",
+            read_only=True,
+        )
+        depth = declare(
+            self,
+            "qos_depth",
+            10,
+            "Keep-last depth of the thruster and wrench topics.",
+            "messages",
+            read_only=True,
+            minimum=1,
+            maximum=100000,
+        )
+        diag_period = declare(
+            self,
+            "diagnostics_period",
+            1.0,
+            "Wall period of /diagnostics.",
+            "s",
+            read_only=True,
+            minimum=0.01,
+            maximum=3600.0,
+        )
         self.convention, _, body_id = declare_frame_parameters(self)
         if "{name}" not in pattern:
             raise ValueError("parameter 'thruster_topic': must contain {name}, e.g. thrusters/{name}/cmd")
         self.allocator = ThrustAllocator(self.vessel.thrusters, yaw_weight=yaw_weight, sway_weight=sway_weight)
 
-        self.pub_thrust = [self.create_publisher(Float64, thruster_topic(pattern, t.name), data_qos(depth))
-                           for t in self.vessel.thrusters]
+        self.pub_thrust = [
+            self.create_publisher(Float64, thruster_topic(pattern, t.name), data_qos(depth))
+            for t in self.vessel.thrusters
+        ]
         self.pub_applied = self.create_publisher(WrenchStamped, "wrench_applied", data_qos(depth, transient_local=True))
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
         self.sub_cmd = self.create_subscription(WrenchStamped, "wrench_cmd", self._on_command, data_qos(depth))
@@ -93,20 +138,26 @@ class ThrustAllocatorNode(Node):
         self.zeroed = True  # thrusters at 0 N by the watchdog (or not yet commanded)
         n = len(self.vessel.thrusters)
         self.stats: dict[str, Any] = {
-            "commands": 0, "rejected_commands": 0, "out_of_order": 0, "watchdog_stops": 0, "infeasible": 0,
+            "commands": 0,
+            "rejected_commands": 0,
+            "out_of_order": 0,
+            "watchdog_stops": 0,
+            "infeasible": 0,
         }
         self.saturated_counts = [0] * n
         self._last_warn: dict[str, float] = {}
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.watch_timer = self.create_timer(min(max(self.command_timeout / 4.0, 0.005), 0.1), self._on_watch,
-                                             clock=steady)
+        self.watch_timer = self.create_timer(
+            min(max(self.command_timeout / 4.0, 0.005), 0.1), self._on_watch, clock=steady
+        )
         self.diag_timer = self.create_timer(diag_period, self.publish_diagnostics, clock=steady)
         env = self.allocator.envelope()
         self.get_logger().info(
             f"{self.vessel.name}: {n} thrusters ({', '.join(self.allocator.names)}), allocating "
             f"{'/'.join(self.allocator.dofs)}; pure surge {env['surge_ahead']:.1f} N ahead / "
             f"{env['surge_astern']:.1f} N astern, pure yaw {env['yaw']:.1f} N m; command_timeout "
-            f"{self.command_timeout} s")
+            f"{self.command_timeout} s"
+        )
 
     # ---------------------------------------------------------------- helpers
     def _warn(self, key: str, text: str) -> None:
@@ -142,8 +193,10 @@ class ThrustAllocatorNode(Node):
             return
         if self.last_stamp is not None and cmd.stamp_ns < self.last_stamp:
             self.stats["out_of_order"] += 1
-            self._reject(f"stamp {cmd.stamp_ns * 1e-9:.6f} s is older than the last command's "
-                         f"{self.last_stamp * 1e-9:.6f} s (out of order): dropped")
+            self._reject(
+                f"stamp {cmd.stamp_ns * 1e-9:.6f} s is older than the last command's "
+                f"{self.last_stamp * 1e-9:.6f} s (out of order): dropped"
+            )
             return
         alloc = self.allocator.allocate(cmd.tau_u, cmd.tau_r, sway)
         self.last_stamp = cmd.stamp_ns
@@ -154,8 +207,11 @@ class ThrustAllocatorNode(Node):
         self.stats["commands"] += 1
         if not alloc.exact:
             self.stats["infeasible"] += 1
-            self._warn("infeasible", f"wrench ({cmd.tau_u:.1f} N, {cmd.tau_r:.1f} N m) beyond the thrusters' "
-                                     f"envelope: applying ({alloc.achieved[0]:.1f} N, {alloc.achieved[2]:.1f} N m)")
+            self._warn(
+                "infeasible",
+                f"wrench ({cmd.tau_u:.1f} N, {cmd.tau_r:.1f} N m) beyond the thrusters' "
+                f"envelope: applying ({alloc.achieved[0]:.1f} N, {alloc.achieved[2]:.1f} N m)",
+            )
         for i, s in enumerate(alloc.saturated):
             self.saturated_counts[i] += int(s)
         self._publish(cmd.stamp_ns, alloc.forces, alloc.achieved)
@@ -169,9 +225,9 @@ class ThrustAllocatorNode(Node):
             self.stats["watchdog_stops"] += 1
             self.get_logger().warning(
                 f"no wrench_cmd for {silent:.3f} s (> command_timeout {self.command_timeout} s): all thrusters "
-                "commanded to 0 N until a fresh command arrives")
-            self._publish(max(self.get_clock().now().nanoseconds, 0), (0.0,) * len(self.pub_thrust),
-                          (0.0, 0.0, 0.0))
+                "commanded to 0 N until a fresh command arrives"
+            )
+            self._publish(max(self.get_clock().now().nanoseconds, 0), (0.0,) * len(self.pub_thrust), (0.0, 0.0, 0.0))
 
     # ------------------------------------------------------------- statistics
     def run_stats(self) -> dict[str, Any]:
@@ -185,11 +241,21 @@ class ThrustAllocatorNode(Node):
     def publish_diagnostics(self) -> None:
         s = self.stats
         level = conv.DIAG_WARN if (s["rejected_commands"] or s["watchdog_stops"]) else conv.DIAG_OK
-        state = "stopped by the watchdog" if (self.zeroed and s["commands"]) else (
-            "waiting for wrench_cmd" if self.zeroed else "allocating")
-        self.pub_diag.publish(conv.make_diagnostics(
-            max(self.get_clock().now().nanoseconds, 0), self.get_fully_qualified_name(), self.vessel.name, level,
-            state, self.run_stats()))
+        state = (
+            "stopped by the watchdog"
+            if (self.zeroed and s["commands"])
+            else ("waiting for wrench_cmd" if self.zeroed else "allocating")
+        )
+        self.pub_diag.publish(
+            conv.make_diagnostics(
+                max(self.get_clock().now().nanoseconds, 0),
+                self.get_fully_qualified_name(),
+                self.vessel.name,
+                level,
+                state,
+                self.run_stats(),
+            )
+        )
 
 
 def main(args: list[str] | None = None) -> int:

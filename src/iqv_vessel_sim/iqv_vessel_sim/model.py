@@ -10,6 +10,7 @@ The per-sample coefficients are ``@scalar`` functions (iqv_vessel_sim.scalar) ov
 the order ``PACKED_KEYS``: the Python callers and the compiled batch kernel run the
 same source. The ``VesselParams`` forms below only unpack and call them.
 """
+
 from __future__ import annotations
 
 import math
@@ -28,11 +29,20 @@ from iqv_vessel_sim.validation import check_keys, load_yaml_mapping, require_cho
 
 INERTIA_KEYS = ("m11", "m22", "m23", "m33")
 DAMPING_KEYS = (
-    "X_u", "X_abs_u_u",
-    "Y_v", "Y_abs_v_v", "Y_abs_r_v",
-    "Y_r", "Y_abs_v_r", "Y_abs_r_r",
-    "N_v", "N_abs_v_v", "N_abs_r_v",
-    "N_r", "N_abs_v_r", "N_abs_r_r",
+    "X_u",
+    "X_abs_u_u",
+    "Y_v",
+    "Y_abs_v_v",
+    "Y_abs_r_v",
+    "Y_r",
+    "Y_abs_v_r",
+    "Y_abs_r_r",
+    "N_v",
+    "N_abs_v_v",
+    "N_abs_r_v",
+    "N_r",
+    "N_abs_v_r",
+    "N_abs_r_r",
 )
 #: vessel.damping_model: "linear" zeroes every quadratic and cross-drag term.
 DAMPING_MODELS = ("full", "linear")
@@ -74,9 +84,15 @@ class Thruster:
     time_constant: float = 0.0  # s
 
     def to_dict(self) -> dict[str, Any]:
-        return {"name": self.name, "x": self.x, "y": self.y, "angle": self.angle,
-                "max_forward": self.max_forward, "max_reverse": self.max_reverse,
-                "time_constant": self.time_constant}
+        return {
+            "name": self.name,
+            "x": self.x,
+            "y": self.y,
+            "angle": self.angle,
+            "max_forward": self.max_forward,
+            "max_reverse": self.max_reverse,
+            "time_constant": self.time_constant,
+        }
 
 
 @dataclass(frozen=True)
@@ -181,11 +197,13 @@ def thruster_from_dict(data: Any, where: str) -> Thruster:
     check_keys(data, required=THRUSTER_REQUIRED, optional=THRUSTER_OPTIONAL, where=where)
     name = data["name"]
     if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", name):
-        raise ValueError(f"{where}.name: expected a letter then letters, digits or '_' (it becomes a topic "
-                         f"name), got {name!r}")
+        raise ValueError(
+            f"{where}.name: expected a letter then letters, digits or '_' (it becomes a topic name), got {name!r}"
+        )
     if ("angle" in data) == ("axis" in data):
-        raise ValueError(f"{where}.angle: give exactly one of angle (rad, FRD, 0 = forward) or axis "
-                         f"({' | '.join(THRUSTER_AXES)})")
+        raise ValueError(
+            f"{where}.angle: give exactly one of angle (rad, FRD, 0 = forward) or axis ({' | '.join(THRUSTER_AXES)})"
+        )
     if "axis" in data:
         axis = require_choice(data["axis"], f"{where}.axis", tuple(THRUSTER_AXES))
         angle = THRUSTER_AXES[axis]
@@ -194,13 +212,19 @@ def thruster_from_dict(data: Any, where: str) -> Thruster:
     max_forward = require_number(data["max_forward"], f"{where}.max_forward", minimum=0.0)
     max_reverse = require_number(data["max_reverse"], f"{where}.max_reverse", minimum=0.0)
     if max_forward + max_reverse <= 0.0:
-        raise ValueError(f"{where}.max_forward: max_forward + max_reverse must be > 0 N (a thruster that "
-                         "can give no force)")
+        raise ValueError(
+            f"{where}.max_forward: max_forward + max_reverse must be > 0 N (a thruster that can give no force)"
+        )
     return Thruster(
-        name=name, x=require_number(data["x"], f"{where}.x"), y=require_number(data["y"], f"{where}.y"),
-        angle=angle, max_forward=max_forward, max_reverse=max_reverse,
-        time_constant=require_number(data.get("time_constant", 0.0), f"{where}.time_constant", minimum=0.0,
-                                     maximum=60.0),
+        name=name,
+        x=require_number(data["x"], f"{where}.x"),
+        y=require_number(data["y"], f"{where}.y"),
+        angle=angle,
+        max_forward=max_forward,
+        max_reverse=max_reverse,
+        time_constant=require_number(
+            data.get("time_constant", 0.0), f"{where}.time_constant", minimum=0.0, maximum=60.0
+        ),
     )
 
 
@@ -226,8 +250,9 @@ def vessel_from_dict(data: Mapping[str, Any], where: str = "vessel") -> VesselPa
     """
     if not isinstance(data, Mapping):
         raise ValueError(f"{where}: expected a mapping, got {type(data).__name__}")
-    check_keys(data, required=("name",) + INERTIA_KEYS + DAMPING_KEYS + ("limits",), optional=("thrusters",),
-               where=where)
+    check_keys(
+        data, required=("name",) + INERTIA_KEYS + DAMPING_KEYS + ("limits",), optional=("thrusters",), where=where
+    )
     name = data["name"]
     if not isinstance(name, str) or not name:
         raise ValueError(f"{where}.name: expected a non-empty string")

@@ -19,6 +19,7 @@ compiled caller and a Python caller run the same function body. A function marke
 here must stay in numba's nopython subset: floats, ints, bools, tuples, ``math``,
 ``abs``/``min``/``max``, and every function it calls marked ``@scalar`` as well.
 """
+
 from __future__ import annotations
 
 from collections.abc import Callable

@@ -38,6 +38,7 @@ lag T_i f_i' = c_i - f_i. With c held from t_k (zero-order hold) it is, exactly,
 (``lag_response``), and its mean over the step of length h is
 c_i + (f_i(t_k) - c_i) (T_i / h) (1 - exp(-h / T_i)) (``lag_mean``).
 """
+
 from __future__ import annotations
 
 import math
@@ -84,8 +85,10 @@ def weights_from_config(data: Any, where: str) -> AllocatorWeights:
     if not isinstance(data, dict):
         raise ValueError(f"{where}: expected true, false or a mapping with yaw_weight, sway_weight, got {data!r}")
     check_keys(data, required=(), optional=("yaw_weight", "sway_weight"), where=where)
-    values = {k: require_number(data.get(k, 1.0), f"{where}.{k}", minimum=1e-6, maximum=1e6)
-              for k in ("yaw_weight", "sway_weight")}
+    values = {
+        k: require_number(data.get(k, 1.0), f"{where}.{k}", minimum=1e-6, maximum=1e6)
+        for k in ("yaw_weight", "sway_weight")
+    }
     return AllocatorWeights(**values)
 
 
@@ -115,8 +118,10 @@ class ThrustAllocator:
         self.upper = np.array([t.max_forward for t in self.thrusters])
         surge_yaw = self.B[[0, 2]]
         if np.linalg.matrix_rank(surge_yaw) < 2:
-            raise ValueError("thrusters: the layout cannot give surge force and yaw moment independently "
-                             "(need e.g. two thrusters off the centre line, or one with a yaw lever arm)")
+            raise ValueError(
+                "thrusters: the layout cannot give surge force and yaw moment independently "
+                "(need e.g. two thrusters off the centre line, or one with a yaw lever arm)"
+            )
         # sway is allocated only where it does not take a degree of freedom from surge and yaw
         self.sway = bool(np.linalg.matrix_rank(self.B) == 3)
         self.rows = [0, 1, 2] if self.sway else [0, 2]
@@ -155,8 +160,10 @@ class ThrustAllocator:
         fwd, rev = saturated_mask(f, self.lower, self.upper)
         saturated = tuple(bool(v) for v in fwd | rev)
         return Allocation(
-            tuple(float(v) for v in f), (float(achieved[0]), float(achieved[1]), float(achieved[2])),
-            saturated, bool(np.all(err <= tol)),
+            tuple(float(v) for v in f),
+            (float(achieved[0]), float(achieved[1]), float(achieved[2])),
+            saturated,
+            bool(np.all(err <= tol)),
         )
 
     def envelope(self) -> dict[str, float]:
@@ -168,14 +175,16 @@ class ThrustAllocator:
         bounds = list(zip(self.lower, self.upper, strict=True))
         for key, row, sign in (("surge_ahead", 0, -1.0), ("surge_astern", 0, 1.0), ("yaw", 2, -1.0)):
             others = [i for i in self.rows if i != row]
-            res = linprog(sign * self.B[row], A_eq=self.B[others], b_eq=np.zeros(len(others)), bounds=bounds,
-                          method="highs")
+            res = linprog(
+                sign * self.B[row], A_eq=self.B[others], b_eq=np.zeros(len(others)), bounds=bounds, method="highs"
+            )
             out[key] = abs(float(res.fun)) if res.status == 0 else 0.0
         return out
 
 
-def saturated_mask(forces: NDArray[np.float64], lower: NDArray[np.float64],
-                   upper: NDArray[np.float64]) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+def saturated_mask(
+    forces: NDArray[np.float64], lower: NDArray[np.float64], upper: NDArray[np.float64]
+) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
     """(at the forward limit, at the reverse limit) per force, within 1e-9 of the thruster's range.
 
     ``forces`` may be one allocation (n,) or a time series (k, n); ``lower`` = -max_reverse,
@@ -209,6 +218,7 @@ class ThrusterLag:
 
     def step(self, commanded: Sequence[float], dt: float) -> NDArray[np.float64]:
         """Advance dt (s) with the commands held; returns the delivered forces (N)."""
-        self.forces = np.array([lag_response(f0, c, T, dt)
-                                for f0, c, T in zip(self.forces, commanded, self.time_constants, strict=True)])
+        self.forces = np.array(
+            [lag_response(f0, c, T, dt) for f0, c, T in zip(self.forces, commanded, self.time_constants, strict=True)]
+        )
         return self.forces

@@ -41,6 +41,7 @@ MCAP, no odometry, vessel unknown, a damaged manifest); 3 when a run diverged
 (reported with its time, no metrics); 4 when a run is incomplete (metrics over
 the part recorded) and ``--allow-partial`` was not given. Warnings go to stderr.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -150,10 +151,19 @@ class Evaluation:
         if self.thruster_limits:
             out["thrusters"] = {
                 "source": self.thruster_source,
-                "entries": [{"name": e.name, "max_forward": e.max_forward, "max_reverse": e.max_reverse,
-                             "peak_forward": e.peak_forward, "peak_reverse": e.peak_reverse,
-                             "time_forward": e.time_forward, "time_reverse": e.time_reverse,
-                             "duration": e.duration} for e in self.thruster_limits],
+                "entries": [
+                    {
+                        "name": e.name,
+                        "max_forward": e.max_forward,
+                        "max_reverse": e.max_reverse,
+                        "peak_forward": e.peak_forward,
+                        "peak_reverse": e.peak_reverse,
+                        "time_forward": e.time_forward,
+                        "time_reverse": e.time_reverse,
+                        "duration": e.duration,
+                    }
+                    for e in self.thruster_limits
+                ],
             }
         if self.energy is not None:
             out["energy"] = self.energy.as_dict()
@@ -164,8 +174,13 @@ class Evaluation:
             "complete": rec.intact,
             "truncated": rec.truncated,
             "skipped": [
-                {"start": r.start, "end": r.end, "reason": r.reason, "log_start_ns": r.log_start_ns,
-                 "log_end_ns": r.log_end_ns}
+                {
+                    "start": r.start,
+                    "end": r.end,
+                    "reason": r.reason,
+                    "log_start_ns": r.log_start_ns,
+                    "log_end_ns": r.log_end_ns,
+                }
                 for r in rec.skipped
             ],
             "data_crc_ok": rec.data_crc_ok,
@@ -217,8 +232,7 @@ def _first_nonfinite_odometry(odom: Sequence[Any]) -> float | None:
     """Stamp (s) of the first odometry message with a non-finite pose or twist (a diverged plant)."""
     for m in odom:
         p, tw = m.pose.pose, m.twist.twist
-        vals = (p.position.x, p.position.y, p.orientation.z, p.orientation.w,
-                tw.linear.x, tw.linear.y, tw.angular.z)
+        vals = (p.position.x, p.position.y, p.orientation.z, p.orientation.w, tw.linear.x, tw.linear.y, tw.angular.z)
         if not all(math.isfinite(x) for x in vals):
             return int(m.header.stamp.sec) + int(m.header.stamp.nanosec) * 1e-9
     return None
@@ -288,9 +302,12 @@ def evaluate_recording(
         topics[name] = rec.find_topic(name)
     if topics[odom_topic] is None:
         raise EvaluationError(
-            f"{rec.path}: no odometry topic ({odom_topic}) recorded; topics: {sorted(rec.topic_types())}")
+            f"{rec.path}: no odometry topic ({odom_topic}) recorded; topics: {sorted(rec.topic_types())}"
+        )
     if topics["controller/internals"] is None:
-        raise EvaluationError(f"{rec.path}: no controller/internals topic recorded; topics: {sorted(rec.topic_types())}")
+        raise EvaluationError(
+            f"{rec.path}: no controller/internals topic recorded; topics: {sorted(rec.topic_types())}"
+        )
     try:
         odom = [m for _, m in rec.decoded(topics[odom_topic])]
         internals = [m for _, m in rec.decoded(topics["controller/internals"])]
@@ -301,28 +318,29 @@ def evaluate_recording(
         info = build_series(odom, internals, applied)
     else:  # another track: its states at the controller's sample stamps, the errors recomputed from them
         states, dup, rejected = decode_states(odom)
-        info = align_series(interpolate_states(states, internals_stamps(internals)), internals, applied,
-                            dup, rejected)
+        info = align_series(interpolate_states(states, internals_stamps(internals)), internals, applied, dup, rejected)
         recompute_pose_errors(info.series)
     series = info.series
     time_origin = None
     if len(series["t"]) and float(series["t"][0]) > WALL_CLOCK_AFTER_S:
         time_origin = _trajectory_start_ns(rec) or info.stamps_ns[0]
         series["t"] = (np.asarray(info.stamps_ns, dtype=np.int64) - time_origin) * 1e-9
-        warnings.append(f"wall-clock stamps: t is the time since the trajectory's start "
-                        f"({time_origin * 1e-9:.3f} s since the epoch)")
+        warnings.append(
+            f"wall-clock stamps: t is the time since the trajectory's start "
+            f"({time_origin * 1e-9:.3f} s since the epoch)"
+        )
     if applied is None:
         warnings.append("no wrench_applied recorded: MIAC uses the commanded wrench (exact without saturation)")
     for stream, stamps in info.missing.items():
         if stamps:
-            warnings.append(f"{len(stamps)} odometry/internals stamps have no {stream} message (dropped from the series)")
+            warnings.append(
+                f"{len(stamps)} odometry/internals stamps have no {stream} message (dropped from the series)"
+            )
     if info.rejected:
         warnings.append(f"{info.rejected} messages rejected by the decoder (non-finite values or unknown frames)")
     n = len(series.get("t", ()))
     if n < 2:
-        raise EvaluationError(
-            f"{rec.path}: only {n} aligned odometry+internals samples; need at least 2 to evaluate"
-        )
+        raise EvaluationError(f"{rec.path}: only {n} aligned odometry+internals samples; need at least 2 to evaluate")
     grid = _grid(manifest) if time_origin is None else None  # a wall clock is not on the scenario's grid
     cov = find_coverage(series["t"], grid, info.stamps_ns)
     if not cov.complete:
@@ -331,15 +349,26 @@ def evaluate_recording(
             msg += f" of the scenario's {cov.expected[0]:.6g} .. {cov.expected[1]:.6g} s"
             msg += f" ({cov.missing_samples} of {grid[1] + 1} samples missing)" if grid else ""
         if cov.gaps:
-            msg += (f"; {len(cov.gaps)} gap(s), the first from t = {cov.gaps[0][0]:.6g} to "
-                    f"{cov.gaps[0][1]:.6g} s")
+            msg += f"; {len(cov.gaps)} gap(s), the first from t = {cov.gaps[0][0]:.6g} to {cov.gaps[0][1]:.6g} s"
         warnings.append(msg)
 
     v = _vessel_from(rec, manifest, vessel)
     cur = current if current is not None else _current_from(manifest)
     lab = label or rec.path.stem
-    ev = Evaluation(lab, rec.path, rec, manifest, v, cur, series, info, warnings=warnings, coverage=cov,
-                    time_origin_ns=time_origin, odom_topic=topics[odom_topic] or odom_topic)
+    ev = Evaluation(
+        lab,
+        rec.path,
+        rec,
+        manifest,
+        v,
+        cur,
+        series,
+        info,
+        warnings=warnings,
+        coverage=cov,
+        time_origin_ns=time_origin,
+        odom_topic=topics[odom_topic] or odom_topic,
+    )
     candidates = [float(series["t"][i]) for i in [_first_bad(series)] if i is not None]
     candidates += [t for t in [_first_nonfinite_odometry(odom), _diverged_per_diagnostics(rec)] if t is not None]
     if candidates:
@@ -371,10 +400,19 @@ def recompute_pose_errors(series: dict[str, FloatArray]) -> None:
     if missing:
         raise EvaluationError(f"--odom-topic: the controller's internals lack {', '.join(missing)}")
     n = len(series["t"])
-    rows = [pose_errors(float(series["x"][i]), float(series["y"][i]), float(series["psi"][i]),
-                        _DesiredPose(float(series["x_d"][i]), float(series["y_d"][i]),  # type: ignore[arg-type]
-                                     float(series["psi_d"][i])))
-            for i in range(n)]
+    rows = [
+        pose_errors(
+            float(series["x"][i]),
+            float(series["y"][i]),
+            float(series["psi"][i]),
+            _DesiredPose(
+                float(series["x_d"][i]),
+                float(series["y_d"][i]),  # type: ignore[arg-type]
+                float(series["psi_d"][i]),
+            ),
+        )
+        for i in range(n)
+    ]
     for j, name in enumerate(("x_E", "y_E", "psi_e", "x_e", "y_e")):
         series[name] = np.array([r[j] for r in rows], dtype=float)
 
@@ -400,8 +438,12 @@ def _trajectory_start_ns(rec: Recording) -> int | None:
     for _, m in msgs:
         if m.points:
             d = m.points[0].time_from_start
-            firsts.append(int(m.header.stamp.sec) * 1_000_000_000 + int(m.header.stamp.nanosec)
-                          + int(d.sec) * 1_000_000_000 + int(d.nanosec))
+            firsts.append(
+                int(m.header.stamp.sec) * 1_000_000_000
+                + int(m.header.stamp.nanosec)
+                + int(d.sec) * 1_000_000_000
+                + int(d.nanosec)
+            )
     return min(firsts) if firsts else None
 
 
@@ -526,19 +568,35 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("recordings", nargs="+", help="MCAP files (or rosbag2 directories holding one .mcap)")
     p.add_argument("--json", action="store_true", help="print JSON (keys of tests/data/reference_values.json)")
-    p.add_argument("--csv", metavar="FILE", help="write the time series (one row per sample) to FILE "
-                   "(several recordings: FILE-<n>-<label>.csv)")
+    p.add_argument(
+        "--csv",
+        metavar="FILE",
+        help="write the time series (one row per sample) to FILE (several recordings: FILE-<n>-<label>.csv)",
+    )
     p.add_argument("--plot", metavar="DIR", help="write the figure set (a)-(g) and the energy view as PNG and SVG")
     p.add_argument("--vessel", metavar="FILE", help="vessel YAML to use instead of the manifest's parameters")
     p.add_argument("--scenario", metavar="FILE", help="scenario YAML whose manifest replaces the recorded one")
-    p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a key of --scenario (repeatable)")
-    p.add_argument("--odom-topic", default="odom", metavar="TOPIC",
-                   help="odometry topic to score (default: the controller's odom), e.g. a ground truth; its "
-                        "states are interpolated at the controller's sample stamps")
-    p.add_argument("--allow-partial", action="store_true",
-                   help=f"exit 0 for an incomplete run too (default: exit {EXIT_PARTIAL}; the metrics cover "
-                        "the part recorded either way)")
+    p.add_argument(
+        "--set",
+        dest="sets",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a key of --scenario (repeatable)",
+    )
+    p.add_argument(
+        "--odom-topic",
+        default="odom",
+        metavar="TOPIC",
+        help="odometry topic to score (default: the controller's odom), e.g. a ground truth; its "
+        "states are interpolated at the controller's sample stamps",
+    )
+    p.add_argument(
+        "--allow-partial",
+        action="store_true",
+        help=f"exit 0 for an incomplete run too (default: exit {EXIT_PARTIAL}; the metrics cover "
+        "the part recorded either way)",
+    )
     p.add_argument("--quiet", action="store_true", help="no warnings on stderr")
     return p
 
@@ -567,8 +625,9 @@ def main(argv: list[str] | None = None) -> int:
     start = time.perf_counter()
     for path in args.recordings:
         try:
-            evals.append(evaluate_recording(path, vessel=vessel, manifest_override=manifest_override,
-                                            odom_topic=args.odom_topic))
+            evals.append(
+                evaluate_recording(path, vessel=vessel, manifest_override=manifest_override, odom_topic=args.odom_topic)
+            )
         except EvaluationError as exc:
             print(f"iqv-metrics: error: {exc}", file=sys.stderr)
             return 2
@@ -618,8 +677,11 @@ def main(argv: list[str] | None = None) -> int:
             print()
         for e in ok:
             if e.thruster_limits:
-                source = ("the allocator's thrusters/<name>/cmd, on receive time" if e.thruster_source == "topics"
-                          else "the recorded command allocated again (plant_thrusters)")
+                source = (
+                    "the allocator's thrusters/<name>/cmd, on receive time"
+                    if e.thruster_source == "topics"
+                    else "the recorded command allocated again (plant_thrusters)"
+                )
                 print(f"Thrusters of {e.label}: the vessel's real envelope ({source})")
                 print(format_thruster_report(e.thruster_limits))
                 print()
@@ -629,8 +691,10 @@ def main(argv: list[str] | None = None) -> int:
             print(format_energy_table(splits))
     if status == EXIT_PARTIAL:
         print()
-        print(f"incomplete run(s): {', '.join(e.label for e in evals if not e.complete)} "
-              f"(exit {EXIT_PARTIAL}; --allow-partial accepts them)")
+        print(
+            f"incomplete run(s): {', '.join(e.label for e in evals if not e.complete)} "
+            f"(exit {EXIT_PARTIAL}; --allow-partial accepts them)"
+        )
     if plot_files:
         print()
         print(f"plots: {len(plot_files)} files in {args.plot} (fig_a..fig_g, fig_energy, overview; PNG and SVG)")

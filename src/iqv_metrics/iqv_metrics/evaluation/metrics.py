@@ -11,6 +11,7 @@ The integrands are one ``@scalar`` function (iqv_vessel_sim.scalar),
 ``metric_integrands``, applied here to whole arrays and by the campaigns' batch
 kernel sample by sample (with running trapezoid sums, ``trapezoid_increment``).
 """
+
 from __future__ import annotations
 
 from collections.abc import Mapping
@@ -28,8 +29,17 @@ FloatArray = NDArray[np.float64]
 
 #: Metric keys, in the row order of the paper's Tables 2 and 3.
 METRIC_KEYS = (
-    "MIA_xE", "MIA_yE", "MIA_psie", "MIA_xe", "MIA_ye", "MIA_ue", "MIA_re",
-    "MIAC_tu", "MIAC_tr", "RMS_e", "Km",
+    "MIA_xE",
+    "MIA_yE",
+    "MIA_psie",
+    "MIA_xe",
+    "MIA_ye",
+    "MIA_ue",
+    "MIA_re",
+    "MIAC_tu",
+    "MIAC_tr",
+    "RMS_e",
+    "Km",
 )
 METRIC_LABELS = {
     "MIA_xE": ("MIA", "x_e^E", "m"),
@@ -49,7 +59,17 @@ METRIC_LABELS = {
 
 #: The signals the metrics need (names used by the engine, the recorder and the evaluator).
 REQUIRED_SIGNALS = (
-    "t", "u", "v", "r", "x_E", "y_E", "psi_e", "x_e", "y_e", "tau_u_applied", "tau_r_applied",
+    "t",
+    "u",
+    "v",
+    "r",
+    "x_E",
+    "y_E",
+    "psi_e",
+    "x_e",
+    "y_e",
+    "tau_u_applied",
+    "tau_r_applied",
 )
 #: Optional signals: the IQV virtual velocities give MIA(u_e), MIA(r_e); the CL
 #: controller's normalised command gives Table 4's MIAC in m/s^2 and rad/s^2.
@@ -59,14 +79,37 @@ NORMALISED_COMMAND_SIGNALS = ("tau_u_norm", "tau_r_norm")
 
 @scalar
 def metric_integrands(
-    x_E: float, y_E: float, psi_e: float, x_e: float, y_e: float, u_e: float, r_e: float,
-    tau_u: float, tau_r: float, ke: float, tau_u_norm: float, tau_r_norm: float,
+    x_E: float,
+    y_E: float,
+    psi_e: float,
+    x_e: float,
+    y_e: float,
+    u_e: float,
+    r_e: float,
+    tau_u: float,
+    tau_r: float,
+    ke: float,
+    tau_u_norm: float,
+    tau_r_norm: float,
 ) -> tuple[float, float, float, float, float, float, float, float, float, float, float, float, float]:
     """The integrands of eq. (68) in METRIC_LABELS order (RMS_e: x_E^2 + y_E^2, its time mean's root).
 
     Floats or numpy arrays alike (abs of an array is np.abs)."""
-    return (abs(x_E), abs(y_E), abs(psi_e), abs(x_e), abs(y_e), abs(u_e), abs(r_e), abs(tau_u), abs(tau_r),
-            x_E * x_E + y_E * y_E, ke, abs(tau_u_norm), abs(tau_r_norm))
+    return (
+        abs(x_E),
+        abs(y_E),
+        abs(psi_e),
+        abs(x_e),
+        abs(y_e),
+        abs(u_e),
+        abs(r_e),
+        abs(tau_u),
+        abs(tau_r),
+        x_E * x_E + y_E * y_E,
+        ke,
+        abs(tau_u_norm),
+        abs(tau_r_norm),
+    )
 
 
 @scalar
@@ -212,10 +255,18 @@ def compute_metrics(
         return np.asarray(series[name], dtype=float) if present else zero
 
     integrands = metric_integrands(
-        x_E, y_E, signal("psi_e"), signal("x_e"), signal("y_e"),
-        u - signal("zeta_1d", has_ue), r - signal("zeta_3d", has_ue),
-        signal("tau_u_applied"), signal("tau_r_applied"), kinetic_energy_series(vessel, u_r, v_r, r),
-        signal("tau_u_norm", has_norm), signal("tau_r_norm", has_norm),
+        x_E,
+        y_E,
+        signal("psi_e"),
+        signal("x_e"),
+        signal("y_e"),
+        u - signal("zeta_1d", has_ue),
+        r - signal("zeta_3d", has_ue),
+        signal("tau_u_applied"),
+        signal("tau_r_applied"),
+        kinetic_energy_series(vessel, u_r, v_r, r),
+        signal("tau_u_norm", has_norm),
+        signal("tau_r_norm", has_norm),
     )
     means = dict(zip(METRIC_LABELS, (time_mean(y, t) for y in integrands), strict=True))
     out = {k: means[k] for k in ("MIA_xE", "MIA_yE", "MIA_psie", "MIA_xe", "MIA_ye")}
@@ -276,8 +327,9 @@ class ThrusterLimitEntry:
     duration: float  # s, the span the forces cover
 
 
-def thruster_report(t: FloatArray, forces: Mapping[str, FloatArray],
-                    thrusters: tuple[Thruster, ...] | list[Thruster]) -> list[ThrusterLimitEntry]:
+def thruster_report(
+    t: FloatArray, forces: Mapping[str, FloatArray], thrusters: tuple[Thruster, ...] | list[Thruster]
+) -> list[ThrusterLimitEntry]:
     """Per thruster: peaks and the time at its forward and reverse limits.
 
     ``forces[name]``: the thruster's commanded force (N) at the times ``t`` (s),
@@ -294,23 +346,35 @@ def thruster_report(t: FloatArray, forces: Mapping[str, FloatArray],
             raise ValueError(f"thruster {th.name}: {len(f)} forces for {len(t)} times")
         fwd, rev = saturated_mask(f, np.float64(-th.max_reverse), np.float64(th.max_forward))
         hold = np.diff(t) if len(t) > 1 else np.zeros(0)
-        out.append(ThrusterLimitEntry(
-            th.name, th.max_forward, th.max_reverse,
-            float(max(np.max(f), 0.0)) if len(f) else 0.0, float(max(-np.min(f), 0.0)) if len(f) else 0.0,
-            float(np.sum(hold * fwd[:-1])), float(np.sum(hold * rev[:-1])),
-            float(t[-1] - t[0]) if len(t) > 1 else 0.0))
+        out.append(
+            ThrusterLimitEntry(
+                th.name,
+                th.max_forward,
+                th.max_reverse,
+                float(max(np.max(f), 0.0)) if len(f) else 0.0,
+                float(max(-np.min(f), 0.0)) if len(f) else 0.0,
+                float(np.sum(hold * fwd[:-1])),
+                float(np.sum(hold * rev[:-1])),
+                float(t[-1] - t[0]) if len(t) > 1 else 0.0,
+            )
+        )
     return out
 
 
 def format_thruster_report(entries: list[ThrusterLimitEntry]) -> str:
-    lines = [f"{'thruster':<10} {'limits ahead/astern (N)':>24} {'peak ahead/astern (N)':>22} "
-             f"{'at limit ahead (s)':>19} {'at limit astern (s)':>20}"]
+    lines = [
+        f"{'thruster':<10} {'limits ahead/astern (N)':>24} {'peak ahead/astern (N)':>22} "
+        f"{'at limit ahead (s)':>19} {'at limit astern (s)':>20}"
+    ]
     for e in entries:
-        ahead, astern = (f" ({100.0 * x / e.duration:4.1f} %)" if e.duration > 0 else ""
-                         for x in (e.time_forward, e.time_reverse))
-        lines.append(f"{e.name:<10} {e.max_forward:>11.4g} / {e.max_reverse:<10.4g} "
-                     f"{e.peak_forward:>10.4g} / {e.peak_reverse:<9.4g} "
-                     f"{e.time_forward:>10.3f}{ahead} {e.time_reverse:>11.3f}{astern}")
+        ahead, astern = (
+            f" ({100.0 * x / e.duration:4.1f} %)" if e.duration > 0 else "" for x in (e.time_forward, e.time_reverse)
+        )
+        lines.append(
+            f"{e.name:<10} {e.max_forward:>11.4g} / {e.max_reverse:<10.4g} "
+            f"{e.peak_forward:>10.4g} / {e.peak_reverse:<9.4g} "
+            f"{e.time_forward:>10.3f}{ahead} {e.time_reverse:>11.3f}{astern}"
+        )
     return "\n".join(lines)
 
 

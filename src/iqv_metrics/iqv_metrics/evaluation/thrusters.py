@@ -18,6 +18,7 @@ Sources, first found wins:
 Without either (a vessel with thrusters whose run used neither), there is no
 per-thruster report.
 """
+
 from __future__ import annotations
 
 from collections.abc import Mapping
@@ -71,15 +72,19 @@ def _plant_thrusters(manifest: Mapping[str, Any] | None) -> Any:
     return value if value not in (None, False) else None
 
 
-def recorded_thruster_use(rec: Recording, series: Mapping[str, FloatArray], manifest: Mapping[str, Any] | None,
-                          vessel: VesselParams) -> ThrusterUse | None:
+def recorded_thruster_use(
+    rec: Recording, series: Mapping[str, FloatArray], manifest: Mapping[str, Any] | None, vessel: VesselParams
+) -> ThrusterUse | None:
     """The per-thruster report of a recording (module doc), or None without a source."""
     if not vessel.thrusters:
         return None
     topics = _from_topics(rec, vessel)
     if topics is not None:
-        entries = [e for th in vessel.thrusters
-                   for e in thruster_report(topics[th.name][0], {th.name: topics[th.name][1]}, [th])]
+        entries = [
+            e
+            for th in vessel.thrusters
+            for e in thruster_report(topics[th.name][0], {th.name: topics[th.name][1]}, [th])
+        ]
         return ThrusterUse(entries, "topics")
     cfg = _plant_thrusters(manifest)
     if cfg is None or "tau_u" not in series or "tau_r" not in series:
@@ -106,7 +111,8 @@ def recorded_thruster_use(rec: Recording, series: Mapping[str, FloatArray], mani
             warnings.append(
                 f"wrench_applied differs from the re-allocated command at t = {series['t'][k]:.6g} s "
                 f"(recorded ({recorded[k, 0]:.6g} N, {recorded[k, 1]:.6g} N m), allocated ({achieved[k, 0]:.6g} N, "
-                f"{achieved[k, 1]:.6g} N m)): the per-thruster report may not be what the simulator applied")
+                f"{achieved[k, 1]:.6g} N m)): the per-thruster report may not be what the simulator applied"
+            )
     names = [t.name for t in vessel.thrusters]
     entries = thruster_report(series["t"], {name: forces[:, i] for i, name in enumerate(names)}, vessel.thrusters)
     return ThrusterUse(entries, "reallocated", warnings)

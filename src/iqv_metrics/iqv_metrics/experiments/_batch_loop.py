@@ -4,6 +4,7 @@ Only sequencing lives here, in the order of ``engine._run_sampled``; each equati
 is the ``@scalar`` function of the package that owns it. Imported (with numba) only
 when a batch is first run.
 """
+
 from __future__ import annotations
 
 import math
@@ -75,8 +76,18 @@ def _force(fl, it, terms, axis, t):  # type: ignore[no-untyped-def]
 
 def _derivative(fl, it, terms, P, t, psi, u, v, r, tau_u, tau_r):  # type: ignore[no-untyped-def]
     """Plant.derivative: the plant's d/dt (x, y, psi, u, v, r) with tau held."""
-    return plant_derivative(P, psi, u, v, r, tau_u + _force(fl, it, terms, 0, t), _force(fl, it, terms, 1, t),
-                            tau_r + _force(fl, it, terms, 2, t), fl[F_VX], fl[F_VY])
+    return plant_derivative(
+        P,
+        psi,
+        u,
+        v,
+        r,
+        tau_u + _force(fl, it, terms, 0, t),
+        _force(fl, it, terms, 1, t),
+        tau_r + _force(fl, it, terms, 2, t),
+        fl[F_VX],
+        fl[F_VY],
+    )
 
 
 def _path(code, fl, t):  # type: ignore[no-untyped-def]
@@ -92,9 +103,9 @@ def _path(code, fl, t):  # type: ignore[no-untyped-def]
 
 def run_one(fl, it, terms, out):  # type: ignore[no-untyped-def]
     """One run: out[:] = metrics (METRIC_LABELS order), limit columns, diverged_at (NaN: none)."""
-    P = fl[F_PLANT:F_PLANT + 18]
-    Pn = fl[F_NOMINAL:F_NOMINAL + 18]
-    G = fl[F_GAINS:F_GAINS + 11]
+    P = fl[F_PLANT : F_PLANT + 18]
+    Pn = fl[F_NOMINAL : F_NOMINAL + 18]
+    G = fl[F_GAINS : F_GAINS + 11]
     dt = fl[F_DT]
     n = it[I_STEPS]
     iqv = it[I_CTRL] == CTRL_IQV
@@ -124,10 +135,42 @@ def run_one(fl, it, terms, out):  # type: ignore[no-untyped-def]
         um, vm = sensed_velocity_values(water, V_x, V_y, psi, u, v)
         if iqv:
             e, o, st = iqv_sampled(
-                G, it[I_MODE], Pn, fl[F_Y23], fl[F_N1], fl[F_N3], fl[F_W_RATIO], has_limits,
-                fl[F_CTRL_TU], fl[F_CTRL_TR], it[I_ACT_FIRST] != 0, it[I_ZERO_INIT] != 0, first, s0, s1, s2, s3,
-                x, y, psi, um, vm, r, px, py, psi_d, u_d, u_d_dot, r_d, r_d_dot, px1, py1, it[I_DEGREES] != 0,
-                dt, False, False,
+                G,
+                it[I_MODE],
+                Pn,
+                fl[F_Y23],
+                fl[F_N1],
+                fl[F_N3],
+                fl[F_W_RATIO],
+                has_limits,
+                fl[F_CTRL_TU],
+                fl[F_CTRL_TR],
+                it[I_ACT_FIRST] != 0,
+                it[I_ZERO_INIT] != 0,
+                first,
+                s0,
+                s1,
+                s2,
+                s3,
+                x,
+                y,
+                psi,
+                um,
+                vm,
+                r,
+                px,
+                py,
+                psi_d,
+                u_d,
+                u_d_dot,
+                r_d,
+                r_d_dot,
+                px1,
+                py1,
+                it[I_DEGREES] != 0,
+                dt,
+                False,
+                False,
             )
             s0, s1, s2, s3 = st
             x_E, y_E, psi_e, x_e, y_e = e[0], e[1], e[2], e[3], e[4]
@@ -136,8 +179,33 @@ def run_one(fl, it, terms, out):  # type: ignore[no-untyped-def]
             norm_u = norm_r = 0.0
         else:
             law, cmd, ist = cl_sampled(
-                G, Pn, fl[F_N3], fl[F_L_E], has_limits, fl[F_CTRL_TU], fl[F_CTRL_TR], I1, I2,
-                x, y, psi, um, vm, r, px, py, px1, py1, px2, py2, psi_d, r_d, r_d_dot, dt, False, False,
+                G,
+                Pn,
+                fl[F_N3],
+                fl[F_L_E],
+                has_limits,
+                fl[F_CTRL_TU],
+                fl[F_CTRL_TR],
+                I1,
+                I2,
+                x,
+                y,
+                psi,
+                um,
+                vm,
+                r,
+                px,
+                py,
+                px1,
+                py1,
+                px2,
+                py2,
+                psi_d,
+                r_d,
+                r_d_dot,
+                dt,
+                False,
+                False,
             )
             I1, I2 = ist
             x_E, y_E, psi_e, x_e, y_e = pose_error_values(x, y, psi, px, py, psi_d, False)
@@ -155,8 +223,20 @@ def run_one(fl, it, terms, out):  # type: ignore[no-untyped-def]
         else:
             vc_u, vc_v = current_in_body(math.cos(psi), math.sin(psi), V_x, V_y)
             u_r, v_r = u - vc_u, v - vc_v
-        cur = metric_integrands(x_E, y_E, psi_e, x_e, y_e, u - zeta_1d, r - zeta_3d, ap_u, ap_r,
-                                kinetic_energy_of(P, u_r, v_r, r), norm_u, norm_r)
+        cur = metric_integrands(
+            x_E,
+            y_E,
+            psi_e,
+            x_e,
+            y_e,
+            u - zeta_1d,
+            r - zeta_3d,
+            ap_u,
+            ap_r,
+            kinetic_energy_of(P, u_r, v_r, r),
+            norm_u,
+            norm_r,
+        )
         signals = (u, v, tau_u, tau_r)  # the limit report: velocities and the commanded wrench
         for j in range(N_METRICS):
             if k > 0:
@@ -175,10 +255,12 @@ def run_one(fl, it, terms, out):  # type: ignore[no-untyped-def]
         # one Bogacki-Shampine step with the wrench held (integrators.rk3_step)
         h2, h3 = BS3_C2 * dt, BS3_C3 * dt
         a = _derivative(fl, it, terms, P, t, psi, u, v, r, ap_u, ap_r)
-        b = _derivative(fl, it, terms, P, t + h2, psi + h2 * a[2], u + h2 * a[3], v + h2 * a[4], r + h2 * a[5],
-                        ap_u, ap_r)
-        c = _derivative(fl, it, terms, P, t + h3, psi + h3 * b[2], u + h3 * b[3], v + h3 * b[4], r + h3 * b[5],
-                        ap_u, ap_r)
+        b = _derivative(
+            fl, it, terms, P, t + h2, psi + h2 * a[2], u + h2 * a[3], v + h2 * a[4], r + h2 * a[5], ap_u, ap_r
+        )
+        c = _derivative(
+            fl, it, terms, P, t + h3, psi + h3 * b[2], u + h3 * b[3], v + h3 * b[4], r + h3 * b[5], ap_u, ap_r
+        )
         x = bs3_update(x, dt, a[0], b[0], c[0])
         y = bs3_update(y, dt, a[1], b[1], c[1])
         psi = bs3_update(psi, dt, a[2], b[2], c[2])

@@ -29,6 +29,7 @@ sinusoidal disturbances (up to MAX_TERMS terms per axis), the analytic
 trajectories (linear, cycloid, circle, figure-eight). Not: the continuous coupling,
 the euler/rk4 integrators, waypoint paths, plant_thrusters.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -66,13 +67,30 @@ F_NOMINAL = 18  # 18: the controller's nominal model, packed
 F_GAINS = 36  # 11: IqvGains.packed, or ClGains.packed (7)
 F_PATH = 47  # 6: the path's parameters
 F_BIAS = 53  # 3: disturbance biases f_u, f_v, f_r
-(F_TAU_U_PLANT, F_TAU_R_PLANT, F_U_MAX, F_V_MAX, F_TAU_U_MAX, F_TAU_R_MAX, F_VX, F_VY, F_DT,
- F_Y23, F_N1, F_N3, F_W_RATIO, F_CTRL_TU, F_CTRL_TR, F_L_E) = range(56, 72)
+(
+    F_TAU_U_PLANT,
+    F_TAU_R_PLANT,
+    F_U_MAX,
+    F_V_MAX,
+    F_TAU_U_MAX,
+    F_TAU_R_MAX,
+    F_VX,
+    F_VY,
+    F_DT,
+    F_Y23,
+    F_N1,
+    F_N3,
+    F_W_RATIO,
+    F_CTRL_TU,
+    F_CTRL_TR,
+    F_L_E,
+) = range(56, 72)
 F_START = 72  # 6: x, y, psi, u, v, r
 N_FLOAT = 78
 # --- ints -----------------------------------------------------------------------------------
-(I_CTRL, I_MODE, I_LIMITS, I_ACT_FIRST, I_ZERO_INIT, I_DEGREES, I_PLANT_SAT, I_PATH, I_STEPS, I_WATER,
- I_TERMS) = range(11)  # I_TERMS: 3 counts
+(I_CTRL, I_MODE, I_LIMITS, I_ACT_FIRST, I_ZERO_INIT, I_DEGREES, I_PLANT_SAT, I_PATH, I_STEPS, I_WATER, I_TERMS) = range(
+    11
+)  # I_TERMS: 3 counts
 N_INT = 14
 CTRL_IQV, CTRL_CL = 0, 1
 
@@ -136,18 +154,18 @@ def pack(scenarios: Sequence[Scenario]) -> PackedBatch:
         ctrl = sc.make_controller()
         args = ctrl.kernel_arguments()
         f, k = fl[i], it[i]
-        f[F_PLANT:F_PLANT + 18] = sc.vessel.packed
-        f[F_NOMINAL:F_NOMINAL + 18] = args["P"]
-        f[F_GAINS:F_GAINS + len(args["G"])] = args["G"]
+        f[F_PLANT : F_PLANT + 18] = sc.vessel.packed
+        f[F_NOMINAL : F_NOMINAL + 18] = args["P"]
+        f[F_GAINS : F_GAINS + len(args["G"])] = args["G"]
         params = sc.trajectory.path_parameters()  # type: ignore[attr-defined]
-        f[F_PATH:F_PATH + len(params)] = params
+        f[F_PATH : F_PATH + len(params)] = params
         lim = sc.vessel.limits
         f[F_TAU_U_PLANT], f[F_TAU_R_PLANT] = lim.tau_u_max, lim.tau_r_max
         f[F_U_MAX], f[F_V_MAX], f[F_TAU_U_MAX], f[F_TAU_R_MAX] = lim.u_max, lim.v_max, lim.tau_u_max, lim.tau_r_max
         f[F_VX], f[F_VY] = sc.current.V_x, sc.current.V_y
         f[F_DT] = sc.dt
         f[F_CTRL_TU], f[F_CTRL_TR] = args["tau_u_max"], args["tau_r_max"]
-        f[F_START:F_START + 6] = tuple(sc.start_pose) + tuple(sc.start_velocity)
+        f[F_START : F_START + 6] = tuple(sc.start_pose) + tuple(sc.start_velocity)
         k[I_LIMITS] = args["has_limits"]
         k[I_PLANT_SAT] = sc.plant_saturation
         k[I_PATH] = _path_code(sc.trajectory)
@@ -156,7 +174,11 @@ def pack(scenarios: Sequence[Scenario]) -> PackedBatch:
         if isinstance(ctrl, IqvController):
             k[I_CTRL] = CTRL_IQV
             k[I_MODE], k[I_ACT_FIRST], k[I_ZERO_INIT], k[I_DEGREES] = (
-                args["mode"], args["act_first"], args["zero_init"], args["degrees"])
+                args["mode"],
+                args["act_first"],
+                args["zero_init"],
+                args["degrees"],
+            )
             f[F_Y23], f[F_N1], f[F_N3], f[F_W_RATIO] = args["Y23"], args["N1"], args["N3"], args["w_ratio"]
         elif isinstance(ctrl, ClController):
             k[I_CTRL] = CTRL_CL
@@ -194,7 +216,8 @@ def cache_dir() -> Path | None:
     if os.environ.get("IQV_KERNEL_CACHE", "").lower() in ("off", "0", "false", "no"):
         return None
     base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "iqv_kernel")
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "iqv_kernel"
+    )
     path = Path(base) / _source_hash()
     try:
         path.mkdir(parents=True, exist_ok=True)
@@ -264,9 +287,9 @@ def warm_up() -> float:
 def _dummy_batch() -> PackedBatch:
     fl = np.zeros((1, N_FLOAT))
     it = np.zeros((1, N_INT), dtype=np.int64)
-    fl[0, F_PLANT:F_PLANT + 4] = (1.0, 1.0, 0.0, 1.0)
-    fl[0, F_NOMINAL:F_NOMINAL + 4] = (1.0, 1.0, 0.0, 1.0)
-    fl[0, F_GAINS:F_GAINS + 11] = 1.0
+    fl[0, F_PLANT : F_PLANT + 4] = (1.0, 1.0, 0.0, 1.0)
+    fl[0, F_NOMINAL : F_NOMINAL + 4] = (1.0, 1.0, 0.0, 1.0)
+    fl[0, F_GAINS : F_GAINS + 11] = 1.0
     fl[0, F_N1] = fl[0, F_N3] = fl[0, F_L_E] = fl[0, F_DT] = 1.0
     it[0, I_STEPS] = 1
     return PackedBatch(fl, it, np.zeros((1, 3, MAX_TERMS, 4)))

@@ -26,6 +26,7 @@ indices...], factor position))``, so adding a factor does not move the others
 and paired cells see the same draws. ``scenario_dict(i)`` is the scenario the
 run executes; ``iqv-campaign expand FILE --index i`` prints it.
 """
+
 from __future__ import annotations
 
 import copy
@@ -95,14 +96,17 @@ def distribution_from_config(cfg: Any, where: str) -> Distribution:
     if kind == "normal":
         check_keys(cfg, required=("dist", "mean", "std"), where=where)
         return Distribution(
-            kind, mean=require_number(cfg["mean"], f"{where}.mean"),
+            kind,
+            mean=require_number(cfg["mean"], f"{where}.mean"),
             std=require_number(cfg["std"], f"{where}.std", minimum=0.0, exclusive=True),
         )
     check_keys(cfg, required=("dist", "mean", "std", "low", "high"), where=where)
     d = Distribution(
-        kind, mean=require_number(cfg["mean"], f"{where}.mean"),
+        kind,
+        mean=require_number(cfg["mean"], f"{where}.mean"),
         std=require_number(cfg["std"], f"{where}.std", minimum=0.0, exclusive=True),
-        low=require_number(cfg["low"], f"{where}.low"), high=require_number(cfg["high"], f"{where}.high"),
+        low=require_number(cfg["low"], f"{where}.low"),
+        high=require_number(cfg["high"], f"{where}.high"),
     )
     if not d.high > d.low:
         raise ValueError(f"{where}.high: expected > low = {d.low}, got {d.high}")
@@ -232,7 +236,9 @@ def random_factor_from_config(name: str, cfg: Any, where: str) -> RandomFactor:
             raise ValueError(f"{where}.params: expected 'all' or a list of vessel parameters")
         for p in params:
             if p not in PLANT_PARAMETERS:
-                raise ValueError(f"{where}.params: unknown vessel parameter {p!r}; expected {', '.join(PLANT_PARAMETERS)}")
+                raise ValueError(
+                    f"{where}.params: unknown vessel parameter {p!r}; expected {', '.join(PLANT_PARAMETERS)}"
+                )
         dist = distribution_from_config({k: v for k, v in cfg.items() if k != "params"}, where)
         return RandomFactor(name, "plant_scale", {"params": tuple(params), "dist": dist})
     if name == "start_pose":
@@ -271,10 +277,14 @@ def random_factor_from_config(name: str, cfg: Any, where: str) -> RandomFactor:
         return RandomFactor(name, "disturbance", spec)
     if name == "current":
         check_keys(cfg, required=("speed", "direction"), where=where)
-        return RandomFactor(name, "current", {
-            "speed": distribution_from_config(cfg["speed"], f"{where}.speed"),
-            "direction": distribution_from_config(cfg["direction"], f"{where}.direction"),
-        })
+        return RandomFactor(
+            name,
+            "current",
+            {
+                "speed": distribution_from_config(cfg["speed"], f"{where}.speed"),
+                "direction": distribution_from_config(cfg["direction"], f"{where}.direction"),
+            },
+        )
     relative = cfg.get("relative", False)
     if not isinstance(relative, bool):
         raise ValueError(f"{where}.relative: expected true or false, got {relative!r}")
@@ -420,7 +430,10 @@ def load_campaign(path: str | Path) -> Campaign:
             labels, vals = tuple(str(k) for k in values), tuple(values.values())
         elif isinstance(values, list) and values:
             vals = tuple(values)
-            labels = tuple(v if isinstance(v, (int, float, str, bool)) else yaml.safe_dump(v, default_flow_style=True).strip() for v in vals)
+            labels = tuple(
+                v if isinstance(v, (int, float, str, bool)) else yaml.safe_dump(v, default_flow_style=True).strip()
+                for v in vals
+            )
         else:
             raise ValueError(f"{w}: expected a non-empty list of values or a mapping label: value")
         if len(set(map(str, labels))) != len(labels):
@@ -451,8 +464,15 @@ def load_campaign(path: str | Path) -> Campaign:
         raise ValueError(f"{where}.random: {', '.join(sorted(clash))} is also a grid factor")
 
     campaign = Campaign(
-        name=name, path=p, text=p.read_text(encoding="utf-8"), bases=bases, seed=seed,
-        runs=runs, paired=paired, grid=tuple(grid), random=random,
+        name=name,
+        path=p,
+        text=p.read_text(encoding="utf-8"),
+        bases=bases,
+        seed=seed,
+        runs=runs,
+        paired=paired,
+        grid=tuple(grid),
+        random=random,
     )
     # each grid cell must be a valid scenario (the first replicate's draws)
     for cell in range(campaign.cells):
@@ -467,4 +487,3 @@ def grid_values(campaign: Campaign) -> dict[str, list[Any]]:
 
 def cell_label(campaign: Campaign, cell: int) -> str:
     return ", ".join(f"{g.key}={g.labels[j]}" for g, j in zip(campaign.grid, campaign.cell_indices(cell))) or "all"
-

@@ -9,6 +9,7 @@
 Exit status: 0 on success, 2 on a bad campaign file or option (the message
 names the field). See docs/campaigns.md.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -33,12 +34,21 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", help="run a campaign into DIR (Parquet)")
     r.add_argument("campaign")
     r.add_argument("--out", help="output directory (default out/campaigns/<name>)")
-    r.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                   help="worker processes of the local Dask cluster (0: in this process, no Dask); default: cores")
+    r.add_argument(
+        "--workers",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="worker processes of the local Dask cluster (0: in this process, no Dask); default: cores",
+    )
     r.add_argument("--scheduler", help="address of an existing Dask scheduler, e.g. tcp://10.0.0.5:8786")
     r.add_argument("--resume", action="store_true", help="finish an interrupted campaign in DIR")
-    r.add_argument("--keep-series", type=int, default=0, metavar="K",
-                   help="keep the time series of K runs (the worst by RMS and a random sample)")
+    r.add_argument(
+        "--keep-series",
+        type=int,
+        default=0,
+        metavar="K",
+        help="keep the time series of K runs (the worst by RMS and a random sample)",
+    )
     r.add_argument("--report", metavar="REPORT_DIR", help="when done, write the report there (as iqv-campaign report)")
     r.add_argument("--html", action="store_true", help="with --report: also a self-contained report.html")
 
@@ -46,8 +56,13 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("dir")
     rep.add_argument("--html", action="store_true", help="also write a self-contained report.html")
     rep.add_argument("--out", help="where to write the report (default DIR/report)")
-    rep.add_argument("--factor-plots", type=int, default=6, metavar="N",
-                     help="plot the N random factors most correlated with RMS ||e|| or divergence (default 6)")
+    rep.add_argument(
+        "--factor-plots",
+        type=int,
+        default=6,
+        metavar="N",
+        help="plot the N random factors most correlated with RMS ||e|| or divergence (default 6)",
+    )
     return p
 
 
@@ -68,10 +83,14 @@ def main(argv: list[str] | None = None) -> int:
             sys.stdout.write(campaign.scenario_yaml(args.index))
             return 0
         if args.command == "list":
-            print(f"{campaign.name}: {campaign.total} runs = {campaign.cells} cells x {campaign.runs} runs"
-                  f" (seed {campaign.seed}, paired over: {', '.join(campaign.paired) or 'none'})")
+            print(
+                f"{campaign.name}: {campaign.total} runs = {campaign.cells} cells x {campaign.runs} runs"
+                f" (seed {campaign.seed}, paired over: {', '.join(campaign.paired) or 'none'})"
+            )
             for cell in range(campaign.cells):
-                print(f"  cell {cell}: runs {cell * campaign.runs}..{(cell + 1) * campaign.runs - 1}: {cell_label(campaign, cell)}")
+                print(
+                    f"  cell {cell}: runs {cell * campaign.runs}..{(cell + 1) * campaign.runs - 1}: {cell_label(campaign, cell)}"
+                )
             print("factor columns: " + ", ".join(campaign.factor_columns()))
             return 0
         if args.workers < 0:
@@ -84,7 +103,11 @@ def main(argv: list[str] | None = None) -> int:
 
         out = Path(args.out) if args.out else Path("out") / "campaigns" / campaign.name
         summary = run_campaign(
-            campaign, out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+            campaign,
+            out,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            resume=args.resume,
             keep_series=args.keep_series,
         )
     except ValueError as exc:

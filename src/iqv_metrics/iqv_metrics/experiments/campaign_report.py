@@ -11,6 +11,7 @@ The report is built once as blocks (headings, text, tables, images) and
 rendered to Markdown and, with --html, to one self-contained HTML file
 (images embedded). Everything is read from DIR: results, campaign.yaml, meta.json.
 """
+
 from __future__ import annotations
 
 import base64
@@ -67,8 +68,14 @@ def stats(values: np.ndarray) -> dict[str, float]:
     if len(v) == 0:
         return {k: float("nan") for k in STAT_NAMES}
     p5, p50, p95 = np.percentile(v, [5, 50, 95])
-    return {"mean": float(v.mean()), "std": float(v.std(ddof=1)) if len(v) > 1 else 0.0,
-            "p5": float(p5), "p50": float(p50), "p95": float(p95), "max": float(v.max())}
+    return {
+        "mean": float(v.mean()),
+        "std": float(v.std(ddof=1)) if len(v) > 1 else 0.0,
+        "p5": float(p5),
+        "p50": float(p50),
+        "p95": float(p95),
+        "max": float(v.max()),
+    }
 
 
 def _ranks(x: np.ndarray) -> np.ndarray:
@@ -179,7 +186,9 @@ def plot_metric_vs_factor(res: Results, factor: str, path: Path) -> None:
             sel = ok & in_stratum
             if _is_numeric(x_all) and factor not in res.grid:
                 edges = np.unique(np.quantile(x_all[np.isfinite(x_all)], np.linspace(0, 1, RANDOM_BINS + 1)))
-                groups = [(0.5 * (lo + hi), sel & (x_all >= lo) & (x_all <= hi)) for lo, hi in zip(edges[:-1], edges[1:])]
+                groups = [
+                    (0.5 * (lo + hi), sel & (x_all >= lo) & (x_all <= hi)) for lo, hi in zip(edges[:-1], edges[1:])
+                ]
                 positions = [g[0] for g in groups]
             else:
                 values = list(dict.fromkeys(x_all.tolist()))
@@ -187,8 +196,9 @@ def plot_metric_vs_factor(res: Results, factor: str, path: Path) -> None:
                 positions = [float(v) for v in values] if _is_numeric(x_all) else list(range(len(values)))
                 if not _is_numeric(x_all):
                     ax.set_xticks(positions, [str(v) for v in values], rotation=30, ha="right", fontsize=7)
-            pct = np.array([np.percentile(y_all[mask], [5, 25, 50, 75, 95]) if mask.any() else [np.nan] * 5
-                            for _, mask in groups])
+            pct = np.array(
+                [np.percentile(y_all[mask], [5, 25, 50, 75, 95]) if mask.any() else [np.nan] * 5 for _, mask in groups]
+            )
             if not len(pct):
                 continue
             color = f"C{k % 10}"
@@ -217,7 +227,9 @@ def plot_boxes(res: Results, path: Path) -> None:
     metrics = [m for m in PLOT_METRICS if m in res.metrics]
     cells = res.cells()
     ok = ~res.diverged & ~res.raised
-    fig, axes = plt.subplots(len(metrics), 1, figsize=(max(6.0, 0.45 * len(cells) + 2), 2.3 * len(metrics)), squeeze=False)
+    fig, axes = plt.subplots(
+        len(metrics), 1, figsize=(max(6.0, 0.45 * len(cells) + 2), 2.3 * len(metrics)), squeeze=False
+    )
     for ax, m in zip(axes[:, 0], metrics):
         data = [res.cols[m][mask & ok] for _, _, mask in cells]
         ax.boxplot([d if len(d) else [np.nan] for d in data], whis=(5, 95), showfliers=True, flierprops={"ms": 2})
@@ -306,8 +318,11 @@ def paired_differences(res: Results) -> list[PairedDiff]:
         index = {(res.cols[factor][i], keys[i]): i for i in range(res.n)}
         strata = list(dict.fromkeys(k[:-1] for k in keys))
         for stratum in strata:
-            pairs = [(index[(values[0], k)], index[(values[1], k)]) for k in dict.fromkeys(keys)
-                     if k[:-1] == stratum and (values[0], k) in index and (values[1], k) in index]
+            pairs = [
+                (index[(values[0], k)], index[(values[1], k)])
+                for k in dict.fromkeys(keys)
+                if k[:-1] == stratum and (values[0], k) in index and (values[1], k) in index
+            ]
             if not pairs:
                 continue
             ia = np.array([p[0] for p in pairs])
@@ -319,8 +334,19 @@ def paired_differences(res: Results) -> list[PairedDiff]:
                     continue
                 d = res.cols[m][ia] - res.cols[m][ib]
                 keep = ~fa & ~fb & np.isfinite(d)
-                out.append(PairedDiff(factor, _label(values[0]), _label(values[1]), label, m, d[keep], len(pairs),
-                                      int((fa & ~fb).sum()), int((fb & ~fa).sum())))
+                out.append(
+                    PairedDiff(
+                        factor,
+                        _label(values[0]),
+                        _label(values[1]),
+                        label,
+                        m,
+                        d[keep],
+                        len(pairs),
+                        int((fa & ~fb).sum()),
+                        int((fb & ~fa).sum()),
+                    )
+                )
     return out
 
 
@@ -353,23 +379,38 @@ def build_report(out_dir: Path, report_dir: Path, max_random_plots: int = MAX_RA
     if res.spec.get("description"):
         blocks.append(Block("p", str(res.spec["description"]).strip()))
     total, div, err = res.n, int(res.diverged.sum()), int(res.raised.sum())
-    blocks.append(Block("p", (
-        f"{total} runs ({len(res.cells())} grid cells x {res.spec.get('runs', 1)} runs), "
-        + (f"base scenario `{res.spec['base']}`, " if res.spec.get("base") else "")
-        + f"seed {res.spec.get('seed', 0)}; {res.meta.get('version', '')}. "
-        f"Diverged: {div} ({100 * div / max(total, 1):.1f} %); raised: {err}. "
-        f"Grid factors: {', '.join(res.grid) or 'none'}; random factors: {', '.join(res.random) or 'none'}"
-        + (f"; paired over {', '.join(res.paired)}." if res.paired else ".")
-    )))
-    blocks.append(Block("p", "Statistics are over the runs that neither diverged nor raised; p5/p50/p95 are percentiles."))
+    blocks.append(
+        Block(
+            "p",
+            (
+                f"{total} runs ({len(res.cells())} grid cells x {res.spec.get('runs', 1)} runs), "
+                + (f"base scenario `{res.spec['base']}`, " if res.spec.get("base") else "")
+                + f"seed {res.spec.get('seed', 0)}; {res.meta.get('version', '')}. "
+                f"Diverged: {div} ({100 * div / max(total, 1):.1f} %); raised: {err}. "
+                f"Grid factors: {', '.join(res.grid) or 'none'}; random factors: {', '.join(res.random) or 'none'}"
+                + (f"; paired over {', '.join(res.paired)}." if res.paired else ".")
+            ),
+        )
+    )
+    blocks.append(
+        Block("p", "Statistics are over the runs that neither diverged nor raised; p5/p50/p95 are percentiles.")
+    )
 
     blocks.append(Block("h2", "Per grid cell"))
     rows = [["cell", "runs", "diverged", "raised", "RMS ||e|| p50 (m)", "RMS ||e|| p95 (m)"]]
     for cell, label, mask in res.cells():
         ok = mask & ~res.diverged & ~res.raised
         s = stats(res.cols["RMS_e"][ok]) if "RMS_e" in res.cols else stats(np.array([]))
-        rows.append([label, str(int(mask.sum())), f"{100 * res.diverged[mask].mean():.1f} %",
-                     str(int(res.raised[mask].sum())), _fmt(s["p50"]), _fmt(s["p95"])])
+        rows.append(
+            [
+                label,
+                str(int(mask.sum())),
+                f"{100 * res.diverged[mask].mean():.1f} %",
+                str(int(res.raised[mask].sum())),
+                _fmt(s["p50"]),
+                _fmt(s["p95"]),
+            ]
+        )
     blocks.append(Block("table", rows))
 
     if len(res.grid) == 2:
@@ -378,8 +419,13 @@ def build_report(out_dir: Path, report_dir: Path, max_random_plots: int = MAX_RA
     ok = ~res.diverged & ~res.raised
     if varying:
         blocks.append(Block("h2", "Random factors: rank correlation"))
-        blocks.append(Block("p", "Spearman rank correlation of each random factor with the divergence flag (all runs) "
-                                 "and with each metric (finished runs)."))
+        blocks.append(
+            Block(
+                "p",
+                "Spearman rank correlation of each random factor with the divergence flag (all runs) "
+                "and with each metric (finished runs).",
+            )
+        )
         shown = [m for m in PLOT_METRICS if m in res.metrics]
         rows = [["factor", "diverged", *shown]]
         score = {}
@@ -411,21 +457,53 @@ def build_report(out_dir: Path, report_dir: Path, max_random_plots: int = MAX_RA
     diffs = paired_differences(res)
     if diffs:
         blocks.append(Block("h2", "Paired differences"))
-        blocks.append(Block("p", (
-            "Each pair: two runs with identical random draws that differ only in the named grid factor. "
-            f"Median of the difference and a percentile bootstrap 95 % interval of the median ({BOOTSTRAP_SAMPLES} "
-            "resamples); 'a better' counts pairs with a smaller value for a. Pairs where either run diverged "
-            "are left out of the statistics and counted."
-        )))
-        rows = [["difference", "stratum", "metric", "pairs used", "median", "95 % CI of median", "a better", "only a diverged", "only b diverged"]]
+        blocks.append(
+            Block(
+                "p",
+                (
+                    "Each pair: two runs with identical random draws that differ only in the named grid factor. "
+                    f"Median of the difference and a percentile bootstrap 95 % interval of the median ({BOOTSTRAP_SAMPLES} "
+                    "resamples); 'a better' counts pairs with a smaller value for a. Pairs where either run diverged "
+                    "are left out of the statistics and counted."
+                ),
+            )
+        )
+        rows = [
+            [
+                "difference",
+                "stratum",
+                "metric",
+                "pairs used",
+                "median",
+                "95 % CI of median",
+                "a better",
+                "only a diverged",
+                "only b diverged",
+            ]
+        ]
         for k, d in enumerate(diffs):
             if len(d.diffs):
                 lo, hi = bootstrap_median_ci(d.diffs, seed=k)
-                med, ci, better = _fmt(float(np.median(d.diffs))), f"[{_fmt(lo)}, {_fmt(hi)}]", f"{100 * np.mean(d.diffs < 0):.0f} %"
+                med, ci, better = (
+                    _fmt(float(np.median(d.diffs))),
+                    f"[{_fmt(lo)}, {_fmt(hi)}]",
+                    f"{100 * np.mean(d.diffs < 0):.0f} %",
+                )
             else:
                 med, ci, better = "-", "-", "-"
-            rows.append([f"{d.a} - {d.b}", d.stratum, d.metric, f"{len(d.diffs)} / {d.pairs}", med, ci, better,
-                         str(d.a_only_diverged), str(d.b_only_diverged)])
+            rows.append(
+                [
+                    f"{d.a} - {d.b}",
+                    d.stratum,
+                    d.metric,
+                    f"{len(d.diffs)} / {d.pairs}",
+                    med,
+                    ci,
+                    better,
+                    str(d.a_only_diverged),
+                    str(d.b_only_diverged),
+                ]
+            )
         blocks.append(Block("table", rows))
         path = report_dir / "paired.png"
         plot_paired(diffs, path)
@@ -456,9 +534,14 @@ def pivot_tables(res: Results) -> list[Block]:
     va = list(dict.fromkeys(res.cols[fa].tolist()))
     vb = list(dict.fromkeys(res.cols[fb].tolist()))
     ok = ~res.diverged & ~res.raised
-    blocks = [Block("h2", f"{fa} x {fb}"),
-              Block("p", "Median over the cell's finished runs; 'div' marks a cell whose runs all diverged; "
-                         "a percentage is the cell's divergence rate when some runs diverged.")]
+    blocks = [
+        Block("h2", f"{fa} x {fb}"),
+        Block(
+            "p",
+            "Median over the cell's finished runs; 'div' marks a cell whose runs all diverged; "
+            "a percentage is the cell's divergence rate when some runs diverged.",
+        ),
+    ]
     for m in [m for m in PLOT_METRICS if m in res.metrics]:
         rows = [[f"{_unit(m)}: {fa} \\ {fb}"] + [_label(v) for v in vb]]
         for a in va:
@@ -516,10 +599,14 @@ def render_html(blocks: list[Block]) -> str:
         elif b.kind == "image":
             caption, path = b.content
             data = base64.b64encode(Path(path).read_bytes()).decode("ascii")
-            body.append(f'<figure><img src="data:image/png;base64,{data}" alt="{html.escape(caption)}">'
-                        f"<figcaption>{html.escape(caption)}</figcaption></figure>")
-    style = ("body{font-family:sans-serif;max-width:1200px;margin:auto}table{border-collapse:collapse;font-size:12px}"
-             "td,th{border:1px solid #ccc;padding:2px 6px;text-align:right}img{max-width:100%}")
+            body.append(
+                f'<figure><img src="data:image/png;base64,{data}" alt="{html.escape(caption)}">'
+                f"<figcaption>{html.escape(caption)}</figcaption></figure>"
+            )
+    style = (
+        "body{font-family:sans-serif;max-width:1200px;margin:auto}table{border-collapse:collapse;font-size:12px}"
+        "td,th{border:1px solid #ccc;padding:2px 6px;text-align:right}img{max-width:100%}"
+    )
     return f"<!DOCTYPE html><html><head><meta charset='utf-8'><style>{style}</style></head><body>{''.join(body)}</body></html>\n"
 
 

@@ -24,6 +24,7 @@ consolidated table is sorted by index, so it equals an uninterrupted run's
 (wall times aside). Parallel execution is Dask distributed: a LocalCluster of
 worker processes, or an existing scheduler.
 """
+
 from __future__ import annotations
 
 import json
@@ -74,8 +75,12 @@ def project_version() -> str:
         import subprocess
 
         commit = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], cwd=Path(__file__).resolve().parent,
-            capture_output=True, text=True, timeout=5, check=True,
+            ["git", "rev-parse", "--short", "HEAD"],
+            cwd=Path(__file__).resolve().parent,
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=True,
         ).stdout.strip()
         if commit:
             text += f" (git {commit})"
@@ -98,8 +103,10 @@ def result_schema(campaign: Campaign) -> pa.Schema:
     fields += [pa.field(c, pa.float64()) for f in campaign.random for c in f.columns()]
     fields += [pa.field(c, pa.float64()) for c in METRIC_COLUMNS + LIMIT_COLUMNS]
     fields += [
-        pa.field("diverged_at", pa.float64()), pa.field("wall_time", pa.float64()),
-        pa.field("error", pa.string()), pa.field("command", pa.string()),
+        pa.field("diverged_at", pa.float64()),
+        pa.field("wall_time", pa.float64()),
+        pa.field("error", pa.string()),
+        pa.field("command", pa.string()),
     ]
     return pa.schema(fields)
 
@@ -263,15 +270,23 @@ def prepare_out_dir(campaign: Campaign, out_dir: Path, resume: bool) -> None:
         if saved.read_text(encoding="utf-8") != campaign.text:
             raise ValueError(f"--out {out_dir}: holds the results of a different campaign file; choose another --out")
         if not resume:
-            raise ValueError(f"--out {out_dir}: holds results already; pass --resume to finish them, or choose another --out")
+            raise ValueError(
+                f"--out {out_dir}: holds results already; pass --resume to finish them, or choose another --out"
+            )
     elif has_results:
         raise ValueError(f"--out {out_dir}: holds parts without a campaign.yaml; choose another --out")
     (out_dir / "parts").mkdir(parents=True, exist_ok=True)
     saved.write_text(campaign.text, encoding="utf-8")
     meta = {
-        "campaign": campaign.name, "campaign_file": str(campaign.path), "runs": campaign.total,
-        "cells": campaign.cells, "runs_per_cell": campaign.runs, "seed": campaign.seed,
-        "version": project_version(), "python": sys.version.split()[0], "numpy": np.__version__,
+        "campaign": campaign.name,
+        "campaign_file": str(campaign.path),
+        "runs": campaign.total,
+        "cells": campaign.cells,
+        "runs_per_cell": campaign.runs,
+        "seed": campaign.seed,
+        "version": project_version(),
+        "python": sys.version.split()[0],
+        "numpy": np.__version__,
     }
     (out_dir / "meta.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
 
@@ -335,7 +350,7 @@ def run_campaign(
             def split(n_workers: int) -> list[list[int]]:
                 nonlocal chunk
                 chunk = chunk_size_for(first_rows[0]["wall_time"], len(rest), n_workers)
-                return [rest[k:k + chunk] for k in range(0, len(rest), chunk)]
+                return [rest[k : k + chunk] for k in range(0, len(rest), chunk)]
 
             if scheduler is None and workers == 0:
                 for c in split(1):
@@ -355,14 +370,23 @@ def run_campaign(
     div = table.column("diverged_at").to_numpy(zero_copy_only=False)
     errors = sum(e is not None for e in table.column("error").to_pylist())
     return CampaignSummary(
-        total=table.num_rows, ran=len(pending), diverged=int(np.sum(~np.isnan(div.astype(float)))),
-        errors=errors, seconds=elapsed, chunk_size=chunk, driver_rss_mb=peak_rss_mb(),
-        worker_rss_mb=worker_rss, out_dir=out,
+        total=table.num_rows,
+        ran=len(pending),
+        diverged=int(np.sum(~np.isnan(div.astype(float)))),
+        errors=errors,
+        seconds=elapsed,
+        chunk_size=chunk,
+        driver_rss_mb=peak_rss_mb(),
+        worker_rss_mb=worker_rss,
+        out_dir=out,
     )
 
 
 def _run_on_dask(
-    campaign: Campaign, split: Callable[[int], list[list[int]]], workers: int, scheduler: str | None,
+    campaign: Campaign,
+    split: Callable[[int], list[list[int]]],
+    workers: int,
+    scheduler: str | None,
     write_rows: Callable[[list[dict[str, Any]]], None],
 ) -> list[float]:
     """Submit the chunks to a Dask cluster, write each chunk's rows as it finishes; the workers' peak RSS (MB)."""
@@ -373,7 +397,10 @@ def _run_on_dask(
         # the scheduler's HTTP endpoint moves to a free port when 8787 is taken: nothing to report
         warnings.filterwarnings("ignore", message="Port 8787 is already in use", category=UserWarning)
         cluster = LocalCluster(
-            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
             silence_logs=40,  # logging.ERROR
         )
         client = Client(cluster)
@@ -427,4 +454,3 @@ def save_series(campaign: Campaign, table: pa.Table, series_dir: Path, k: int) -
         np.savez_compressed(path, **result.series)
         paths.append(path)
     return paths
-

@@ -17,6 +17,7 @@ states). The applied wrench logged is the allocation's achieved wrench B c
 ``thrust_<name>_cmd`` (the allocated command c, N) and ``thrust_<name>`` (the
 force delivered at t_k, N) follow the controller's signals.
 """
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -72,14 +73,33 @@ def make_thruster_plant(scenario: Scenario, plant: Plant) -> ThrusterPlant | Non
     return ThrusterPlant(plant, scenario.plant_thrusters) if scenario.plant_thrusters is not None else None
 
 
-def sample_row(t: float, s: Sequence[float], ref: Reference, out: Any, applied: tuple[float, float]) -> tuple[float, ...]:
+def sample_row(
+    t: float, s: Sequence[float], ref: Reference, out: Any, applied: tuple[float, float]
+) -> tuple[float, ...]:
     """One logged row (order of signal_names(controller))."""
     e = out.errors
     return (
-        t, s[0], s[1], s[2], s[3], s[4], s[5],
-        ref.x_d, ref.y_d, ref.psi_d, ref.u_d, ref.r_d,
-        e.x_E, e.y_E, e.psi_e, e.x_e, e.y_e,
-        out.tau_u, out.tau_r, applied[0], applied[1],
+        t,
+        s[0],
+        s[1],
+        s[2],
+        s[3],
+        s[4],
+        s[5],
+        ref.x_d,
+        ref.y_d,
+        ref.psi_d,
+        ref.u_d,
+        ref.r_d,
+        e.x_E,
+        e.y_E,
+        e.psi_e,
+        e.x_e,
+        e.y_e,
+        out.tau_u,
+        out.tau_r,
+        applied[0],
+        applied[1],
     ) + out.internals()
 
 
@@ -107,8 +127,10 @@ def run(scenario: Scenario) -> RunResult:
         result.limits = limit_report(series, scenario.vessel.limits)
         if scenario.plant_thrusters is not None:
             result.thruster_limits = thruster_report(
-                series["t"], {t.name: series[f"thrust_{t.name}_cmd"] for t in scenario.vessel.thrusters},
-                scenario.vessel.thrusters)
+                series["t"],
+                {t.name: series[f"thrust_{t.name}_cmd"] for t in scenario.vessel.thrusters},
+                scenario.vessel.thrusters,
+            )
     return result
 
 
@@ -189,8 +211,11 @@ def _run_continuous(scenario: Scenario, controller: Controller) -> tuple[list[tu
             rows.append(sample_row(t, y, ref, out, applied))
         else:
             alloc = thrusters.command(*applied)
-            rows.append(sample_row(t, y, ref, out, (alloc.achieved[0], alloc.achieved[2])) + alloc.forces
-                        + tuple(thrusters.delivered(y[:m], alloc.forces)))
+            rows.append(
+                sample_row(t, y, ref, out, (alloc.achieved[0], alloc.achieved[2]))
+                + alloc.forces
+                + tuple(thrusters.delivered(y[:m], alloc.forces))
+            )
         if k == n:
             break
         y = step(derivative, t, y, dt)

@@ -37,6 +37,7 @@ unchanged; ``--enclave-root /iqv`` starts each node with ``--enclave
 Exit code: 0 when the run completed and every node behaved, 1 otherwise,
 2 for a bad scenario (one a node would refuse included) or command line.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -114,8 +115,12 @@ def node_environment(domain_id: int | None, base: Mapping[str, str] | None = Non
     return env
 
 
-SECURITY_VARIABLES = ("ROS_SECURITY_ENABLE", "ROS_SECURITY_STRATEGY", "ROS_SECURITY_KEYSTORE",
-                      "ROS_SECURITY_ENCLAVE_OVERRIDE")
+SECURITY_VARIABLES = (
+    "ROS_SECURITY_ENABLE",
+    "ROS_SECURITY_STRATEGY",
+    "ROS_SECURITY_KEYSTORE",
+    "ROS_SECURITY_ENCLAVE_OVERRIDE",
+)
 EXPERIMENT_NODE = "iqv_experiment"  # the in-process node that records the series
 
 
@@ -206,8 +211,7 @@ def validate_node_parameters(key: str, params_file: Path, domain_id: int | None 
     os.environ.update(isolated)
     context = rclpy.Context()
     try:
-        rclpy.init(context=context, domain_id=domain_id, args=[],
-                   signal_handler_options=SignalHandlerOptions.NO)
+        rclpy.init(context=context, domain_id=domain_id, args=[], signal_handler_options=SignalHandlerOptions.NO)
     finally:
         for k, v in saved.items():
             if v is None:
@@ -218,8 +222,13 @@ def validate_node_parameters(key: str, params_file: Path, domain_id: int | None 
     rclpy.logging.set_logger_level(NODES[key][2], rclpy.logging.LoggingSeverity.WARN)
     node = None
     try:
-        node = node_cls(context=context, cli_args=["--ros-args", "--params-file", str(params_file)],
-                        use_global_arguments=False, start_parameter_services=False, enable_rosout=False)
+        node = node_cls(
+            context=context,
+            cli_args=["--ros-args", "--params-file", str(params_file)],
+            use_global_arguments=False,
+            start_parameter_services=False,
+            enable_rosout=False,
+        )
         check_no_unknown_parameters(node)
     except Exception as exc:  # whatever stops the node from starting
         raise ValueError(f"{NODES[key][1]} would refuse the scenario: {exc}") from None
@@ -230,7 +239,12 @@ def validate_node_parameters(key: str, params_file: Path, domain_id: int | None 
 
 
 def start_node(
-    key: str, package: str, executable: str, params_file: Path | None, log_path: Path, env: Mapping[str, str],
+    key: str,
+    package: str,
+    executable: str,
+    params_file: Path | None,
+    log_path: Path,
+    env: Mapping[str, str],
     extra_args: Sequence[str] = (),
 ) -> NodeProcess:
     exe = executable_path(package, executable)
@@ -403,8 +417,12 @@ class Recorder:
 
         self._decode_diag = decode_diagnostics
         self.node = node
-        qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+        qos = QoSProfile(
+            depth=5000,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+            history=HistoryPolicy.KEEP_LAST,
+        )
         self.raw: dict[str, list[bytes]] = {"odom": [], "internals": [], "applied": []}
         self.last_ns: dict[str, int] = {"odom": -1, "internals": -1, "applied": -1}
         self.types = {"odom": Odometry, "internals": JointState, "applied": WrenchStamped}
@@ -412,14 +430,15 @@ class Recorder:
         if not applied:  # lockstep without saturation: the applied wrench is the command (in internals)
             del topics["applied"]
         self.topics = topics
-        self.subs = [
-            node.create_subscription(self.types[k], topics[k], self._cb(k), qos, raw=True) for k in topics
-        ]
+        self.subs = [node.create_subscription(self.types[k], topics[k], self._cb(k), qos, raw=True) for k in topics]
         self.diagnostics: dict[str, dict[str, str]] = {}
         self.diag_times: dict[str, float] = {}
         self.sub_diag = node.create_subscription(
-            DiagnosticArray, "/diagnostics", self._on_diag,
-            QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST))
+            DiagnosticArray,
+            "/diagnostics",
+            self._on_diag,
+            QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST),
+        )
         self.lock = threading.Lock()
 
     def _cb(self, key: str):
@@ -490,8 +509,13 @@ class ExperimentResult:
 
     @property
     def ok(self) -> bool:
-        return (self.completed and not self.problems and not self.missing_samples and self.error is None
-                and self.recording_error is None)
+        return (
+            self.completed
+            and not self.problems
+            and not self.missing_samples
+            and self.error is None
+            and self.recording_error is None
+        )
 
 
 class Experiment:
@@ -530,8 +554,12 @@ class Experiment:
             "overwrite": bool(overwrite),
             "manifest_file": str((out_dir / "manifest.json").resolve()),
         }
-        self._manifest_extra = {"scenario_file": scenario_file, "pacing": pacing, "frame_convention": convention,
-                                "real_time_factor": float(real_time_factor)}
+        self._manifest_extra = {
+            "scenario_file": scenario_file,
+            "pacing": pacing,
+            "frame_convention": convention,
+            "real_time_factor": float(real_time_factor),
+        }
         if getattr(self, "record", False):  # recorder_node listens too: hold the start for both recorders
             self.params["sim"]["wait_for_subscribers"] = 3
             self.params["controller"]["wait_for_subscribers"] = 2
@@ -553,7 +581,8 @@ class Experiment:
             if key not in self.params:
                 continue  # a node this mode does not start
             self.params_files[key] = write_params_file(
-                self.out_dir / "params" / f"{node_name}.yaml", node_name, self.params[key])
+                self.out_dir / "params" / f"{node_name}.yaml", node_name, self.params[key]
+            )
 
     def validate(self) -> None:
         """Each node's own validation of its parameters, before anything starts (ValueError naming them)."""
@@ -572,21 +601,32 @@ class Experiment:
         if self.record:  # --- recording
             from iqv_metrics.bag.reader import write_manifest_file
 
-            write_manifest_file(self.params["recorder"]["manifest_file"], self.scenario,
-                                self._manifest_extra["scenario_file"] or None, self._manifest_extra)
+            write_manifest_file(
+                self.params["recorder"]["manifest_file"],
+                self.scenario,
+                self._manifest_extra["scenario_file"] or None,
+                self._manifest_extra,
+            )
         from rclpy.signals import SignalHandlerOptions
 
         os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         self._context = rclpy.Context()
-        rclpy.init(args=["--ros-args", *enclave_arguments(self.enclave_root, EXPERIMENT_NODE)] if self.enclave_root
-                   else None, context=self._context, domain_id=self.domain_id,
-                   signal_handler_options=SignalHandlerOptions.NO)
+        rclpy.init(
+            args=["--ros-args", *enclave_arguments(self.enclave_root, EXPERIMENT_NODE)] if self.enclave_root else None,
+            context=self._context,
+            domain_id=self.domain_id,
+            signal_handler_options=SignalHandlerOptions.NO,
+        )
         self._ros_node = rclpy.create_node(EXPERIMENT_NODE, context=self._context)
         # wrench_applied equals the command unless the plant saturates: one stream less to carry
         # The applied wrench differs from the command under saturation, through the thrusters, and in real
         # time wherever a late command made the simulator hold the previous one.
-        self.recorder = Recorder(self._ros_node, applied=self.scenario.plant_saturation or self.pacing == "realtime"
-                                 or self.scenario.plant_thrusters is not None)
+        self.recorder = Recorder(
+            self._ros_node,
+            applied=self.scenario.plant_saturation
+            or self.pacing == "realtime"
+            or self.scenario.plant_thrusters is not None,
+        )
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self._ros_node)
         self._thread = threading.Thread(target=self._spin, daemon=True)
@@ -614,9 +654,15 @@ class Experiment:
 
     def start(self, key: str, extra_args: Sequence[str] = ()) -> NodeProcess:
         package, exe, node_name = NODES[key]
-        proc = start_node(key, package, exe, self.params_files[key],
-                          self.out_dir / "logs" / f"{node_name}.log", self.env,
-                          [*enclave_arguments(self.enclave_root, node_name), *extra_args])
+        proc = start_node(
+            key,
+            package,
+            exe,
+            self.params_files[key],
+            self.out_dir / "logs" / f"{node_name}.log",
+            self.env,
+            [*enclave_arguments(self.enclave_root, node_name), *extra_args],
+        )
         self.processes[key] = proc
         return proc
 
@@ -689,7 +735,8 @@ class Experiment:
                 if dead:
                     error = "a node exited before the run ended: " + "; ".join(
                         f"{p.key} (code {p.popen.returncode}), last lines of {p.log_path}:\n{log_tail(p.log_path)}"
-                        for p in dead)
+                        for p in dead
+                    )
                     break
                 progress = rec.last_ns["odom"]
                 if progress != last_progress[1]:
@@ -723,9 +770,22 @@ class Experiment:
                 if not missing:
                     metrics = compute_metrics(series.series, sc.vessel, sc.current)
         return ExperimentResult(
-            sc, self.out_dir, completed, series, metrics, list(self.processes.values()), sim_stats, ctrl_stats,
-            missing, wall, diverged, error,
-            self.recording_path if self.record else None, rec_metrics, rec_error)
+            sc,
+            self.out_dir,
+            completed,
+            series,
+            metrics,
+            list(self.processes.values()),
+            sim_stats,
+            ctrl_stats,
+            missing,
+            wall,
+            diverged,
+            error,
+            self.recording_path if self.record else None,
+            rec_metrics,
+            rec_error,
+        )
 
     # --- recording --------------------------------------------------------
     def wait_for_subscribers(self, topic: str, count: int = 1, timeout: float = 30.0) -> bool:
@@ -767,7 +827,9 @@ def driver_node_parameters(params: Mapping[str, Mapping[str, Any]], scenario: Sc
     out["controller"].update(use_sim_time=False, wait_for_subscribers=0)
     if scenario.vessel.thrusters:
         out["allocator"] = {
-            "use_sim_time": False, "vessel_file": sim["vessel_file"], "vessel_overrides": sim["vessel_overrides"],
+            "use_sim_time": False,
+            "vessel_file": sim["vessel_file"],
+            "vessel_overrides": sim["vessel_overrides"],
             "frame_convention": sim["frame_convention"],
         }
     if "recorder" in out:
@@ -792,8 +854,15 @@ class DriverExperiment(Experiment):
     current describe a simulation and are not used.
     """
 
-    def __init__(self, scenario: Scenario, base_dir: Path | None, out_dir: Path, driver_timeout: float = 30.0,
-                 start_lead: float = DRIVER_START_LEAD_S, **kwargs: Any) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        base_dir: Path | None,
+        out_dir: Path,
+        driver_timeout: float = 30.0,
+        start_lead: float = DRIVER_START_LEAD_S,
+        **kwargs: Any,
+    ) -> None:
         overrides = kwargs.pop("param_overrides", None)
         super().__init__(scenario, base_dir, out_dir, **kwargs)
         self.params = driver_node_parameters(self.params, scenario)
@@ -822,7 +891,8 @@ class DriverExperiment(Experiment):
             if not self.wait_for_publishers("odom", 1, self.driver_timeout):
                 raise RuntimeError(
                     f"no vessel driver: nothing published odom within {self.driver_timeout} s (start the driver "
-                    "first, in the same ROS_DOMAIN_ID; docs/real-vessel.md)")
+                    "first, in the same ROS_DOMAIN_ID; docs/real-vessel.md)"
+                )
             if self.record:
                 self.start("recorder")
                 if not self.wait_for_subscribers("controller/internals", 2):  # recorder_node and this process
@@ -868,9 +938,22 @@ class DriverExperiment(Experiment):
         if "recorder" in self.processes:
             stop_process(self.processes["recorder"])
         result = ExperimentResult(
-            self.scenario, self.out_dir, completed, None, driver_tracking(rec), list(self.processes.values()),
-            alloc_stats, ctrl_stats, [], time.monotonic() - t_wall, None, error,
-            self.recording_path if self.record else None, rec_metrics, rec_error)
+            self.scenario,
+            self.out_dir,
+            completed,
+            None,
+            driver_tracking(rec),
+            list(self.processes.values()),
+            alloc_stats,
+            ctrl_stats,
+            [],
+            time.monotonic() - t_wall,
+            None,
+            error,
+            self.recording_path if self.record else None,
+            rec_metrics,
+            rec_error,
+        )
         return result
 
 
@@ -886,8 +969,12 @@ def driver_tracking(rec: Recorder) -> dict[str, float]:
     rows = [decode_named_scalars(m) for m in msgs]
     t = np.array([stamp_ns(m.header.stamp) for m in msgs], dtype=float) * 1e-9
     e = np.hypot([r["x_E"] for r in rows], [r["y_E"] for r in rows])
-    out = {"samples": float(len(rows)), "duration_s": float(t[-1] - t[0]) if len(t) > 1 else 0.0,
-           "rms_position_error_m": float(np.sqrt(np.mean(e * e))), "max_position_error_m": float(np.max(e))}
+    out = {
+        "samples": float(len(rows)),
+        "duration_s": float(t[-1] - t[0]) if len(t) > 1 else 0.0,
+        "rms_position_error_m": float(np.sqrt(np.mean(e * e))),
+        "max_position_error_m": float(np.max(e)),
+    }
     if len(t) > 2:
         dt = np.diff(t)
         out["sample_period_s"] = float(np.median(dt))
@@ -896,7 +983,10 @@ def driver_tracking(rec: Recorder) -> dict[str, float]:
 
 
 def run_driver_experiment(
-    scenario_path: str | Path, sets: list[str] | None = None, out_dir: Path | None = None, **kwargs: Any,
+    scenario_path: str | Path,
+    sets: list[str] | None = None,
+    out_dir: Path | None = None,
+    **kwargs: Any,
 ) -> ExperimentResult:
     data, base = load_scenario_dict(scenario_path, sets)
     scenario = scenario_from_dict(data, base, where=str(scenario_path))
@@ -919,12 +1009,27 @@ def _driver_report(result: ExperimentResult) -> str:
         lines.append(f"error: {result.error}")
     c, a = result.controller_stats, result.sim_stats
     if c:
-        lines.append("controller: " + ", ".join(f"{k} {c[k]}" for k in (
-            "samples", "rejected_inputs", "zero_wrenches", "stale_odometry", "stale_reference", "interpolated",
-            "latency_p50_us", "latency_p99_us") if k in c))
+        lines.append(
+            "controller: "
+            + ", ".join(
+                f"{k} {c[k]}"
+                for k in (
+                    "samples",
+                    "rejected_inputs",
+                    "zero_wrenches",
+                    "stale_odometry",
+                    "stale_reference",
+                    "interpolated",
+                    "latency_p50_us",
+                    "latency_p99_us",
+                )
+                if k in c
+            )
+        )
     if a:
-        lines.append("thrust allocator: " + ", ".join(f"{k} {v}" for k, v in a.items()
-                                                      if k not in ("level", "message")))
+        lines.append(
+            "thrust allocator: " + ", ".join(f"{k} {v}" for k, v in a.items() if k not in ("level", "message"))
+        )
     for key, probs in result.problems.items():
         lines.append(f"MISBEHAVED {key}: {'; '.join(probs)} (log: {result.out_dir / 'logs'})")
     m = result.metrics
@@ -932,8 +1037,12 @@ def _driver_report(result: ExperimentResult) -> str:
         lines.append(
             f"tracking as the controller saw it (driver odometry, noise included): RMS {m['rms_position_error_m']:.3f} m, "
             f"max {m['max_position_error_m']:.3f} m over {int(m['samples'])} samples"
-            + (f", period {m['sample_period_s']:.4f} s +- {m['sample_period_jitter_s']:.4f} s"
-               if "sample_period_s" in m else ""))
+            + (
+                f", period {m['sample_period_s']:.4f} s +- {m['sample_period_jitter_s']:.4f} s"
+                if "sample_period_s" in m
+                else ""
+            )
+        )
     if result.recording is not None:
         lines.append(f"recording: {result.recording}")
     return "\n".join(lines)
@@ -967,8 +1076,10 @@ def _report(result: ExperimentResult, offline: dict[str, float] | None) -> str:
     sc = result.scenario
     lines = [f"scenario {sc.name}: {sc.steps} steps of {sc.dt} s through the node set ({result.out_dir})"]
     if sc.coupling != "sampled":
-        lines.append(f"note: the scenario's coupling is {sc.coupling}; the node set is a digital controller "
-                     "(the sampled coupling), so compare with the offline sampled run")
+        lines.append(
+            f"note: the scenario's coupling is {sc.coupling}; the node set is a digital controller "
+            "(the sampled coupling), so compare with the offline sampled run"
+        )
     if result.diverged_at is not None:
         lines.append(f"diverged at t = {result.diverged_at} s")
     if result.error:
@@ -978,19 +1089,47 @@ def _report(result: ExperimentResult, offline: dict[str, float] | None) -> str:
     s, c = result.sim_stats, result.controller_stats
     if s:
         lines.append(
-            "simulator: " + ", ".join(f"{k} {s[k]}" for k in (
-                "steps", "steps_per_s", "real_time_factor", "timeouts", "deadline_misses", "overruns",
-                "rejected_commands", "late_commands") if k in s))
+            "simulator: "
+            + ", ".join(
+                f"{k} {s[k]}"
+                for k in (
+                    "steps",
+                    "steps_per_s",
+                    "real_time_factor",
+                    "timeouts",
+                    "deadline_misses",
+                    "overruns",
+                    "rejected_commands",
+                    "late_commands",
+                )
+                if k in s
+            )
+        )
     if c:
         lines.append(
-            "controller: " + ", ".join(f"{k} {c[k]}" for k in (
-                "samples", "latency_p50_us", "latency_p99_us", "latency_max_us", "rejected_inputs",
-                "zero_wrenches", "queued", "interpolated") if k in c))
+            "controller: "
+            + ", ".join(
+                f"{k} {c[k]}"
+                for k in (
+                    "samples",
+                    "latency_p50_us",
+                    "latency_p99_us",
+                    "latency_max_us",
+                    "rejected_inputs",
+                    "zero_wrenches",
+                    "queued",
+                    "interpolated",
+                )
+                if k in c
+            )
+        )
     for key, probs in result.problems.items():
         lines.append(f"MISBEHAVED {key}: {'; '.join(probs)} (log: {result.out_dir / 'logs'})")
     if result.recording is not None:  # --- recording
-        lines.append(f"recording: {result.recording}" + (f" (not evaluated: {result.recording_error})"
-                                                          if result.recording_error else ""))
+        lines.append(
+            f"recording: {result.recording}"
+            + (f" (not evaluated: {result.recording_error})" if result.recording_error else "")
+        )
     if result.metrics:
         cols = {"node set": result.metrics}
         if result.recording_metrics:
@@ -999,8 +1138,11 @@ def _report(result: ExperimentResult, offline: dict[str, float] | None) -> str:
             cols["offline"] = offline
         lines.append(format_metrics_table(cols))
         if offline:
-            worst = max(abs(result.metrics[k] - offline[k]) / max(abs(offline[k]), 1e-300)
-                        for k in result.metrics if k in offline)
+            worst = max(
+                abs(result.metrics[k] - offline[k]) / max(abs(offline[k]), 1e-300)
+                for k in result.metrics
+                if k in offline
+            )
             lines.append(f"max relative difference to the offline sampled run: {worst:.3g}")
     return "\n".join(lines)
 
@@ -1008,29 +1150,53 @@ def _report(result: ExperimentResult, offline: dict[str, float] | None) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="iqv-experiment", description=__doc__.split("\n\n")[0])
     ap.add_argument("scenario", help="scenario YAML (a path or a name in config/scenarios)")
-    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                    help="override a scenario key, e.g. --set duration=20")
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scenario key, e.g. --set duration=20",
+    )
     ap.add_argument("--pacing", choices=("lockstep", "realtime"), default="lockstep")
     ap.add_argument("--real-time-factor", type=float, default=1.0)
     ap.add_argument("--frames", choices=("enu", "ned"), default="enu", help="frame convention of the topics")
     ap.add_argument("--domain-id", default=None, help="ROS_DOMAIN_ID for the run: a number or 'auto'")
     ap.add_argument("--command-timeout", type=float, default=1.0, help="simulator's command timeout (s)")
-    ap.add_argument("--clock-every", type=int, default=1, metavar="N",
-                    help="the simulator publishes /clock every N steps (odometry every step; default 1)")
+    ap.add_argument(
+        "--clock-every",
+        type=int,
+        default=1,
+        metavar="N",
+        help="the simulator publishes /clock every N steps (odometry every step; default 1)",
+    )
     ap.add_argument("--out", type=Path, default=None, help="output directory (default out/experiments/...)")
     ap.add_argument("--compare-offline", action="store_true", help="also run the offline sampled engine")
     ap.add_argument("--json", action="store_true", help="print the result as JSON")
     ap.add_argument("--no-record", action="store_true", help="do not record the run (default: <out>/run.mcap)")
-    ap.add_argument("--record", type=Path, default=None, metavar="FILE", help="record to FILE instead of <out>/run.mcap")
+    ap.add_argument(
+        "--record", type=Path, default=None, metavar="FILE", help="record to FILE instead of <out>/run.mcap"
+    )
     ap.add_argument("--overwrite", action="store_true", help="replace an existing recording file")
-    ap.add_argument("--no-sim", action="store_true",
-                    help="driver mode: start everything but the simulator, on the wall clock, against an external "
-                         "vessel driver publishing odom (docs/real-vessel.md)")
-    ap.add_argument("--driver-timeout", type=float, default=30.0, metavar="S",
-                    help="--no-sim: how long to wait for the driver's odom publisher (s)")
-    ap.add_argument("--enclave-root", default=None, metavar="/PATH",
-                    help="SROS2: start each node with --enclave PATH/<node name> (see docs/security.md); the "
-                         "ROS_SECURITY_* variables are passed to the nodes as they are")
+    ap.add_argument(
+        "--no-sim",
+        action="store_true",
+        help="driver mode: start everything but the simulator, on the wall clock, against an external "
+        "vessel driver publishing odom (docs/real-vessel.md)",
+    )
+    ap.add_argument(
+        "--driver-timeout",
+        type=float,
+        default=30.0,
+        metavar="S",
+        help="--no-sim: how long to wait for the driver's odom publisher (s)",
+    )
+    ap.add_argument(
+        "--enclave-root",
+        default=None,
+        metavar="/PATH",
+        help="SROS2: start each node with --enclave PATH/<node name> (see docs/security.md); the "
+        "ROS_SECURITY_* variables are passed to the nodes as they are",
+    )
     args = ap.parse_args(argv)
     signal.signal(signal.SIGINT, signal.default_int_handler)  # even when started in a shell's background
     domain: int | None
@@ -1050,9 +1216,17 @@ def main(argv: list[str] | None = None) -> int:
     if args.no_sim:
         try:
             result = run_driver_experiment(
-                args.scenario, args.set, args.out, convention=args.frames, domain_id=domain,
-                record=not args.no_record, recording=args.record, overwrite=args.overwrite,
-                driver_timeout=args.driver_timeout, enclave_root=args.enclave_root)
+                args.scenario,
+                args.set,
+                args.out,
+                convention=args.frames,
+                domain_id=domain,
+                record=not args.no_record,
+                recording=args.record,
+                overwrite=args.overwrite,
+                driver_timeout=args.driver_timeout,
+                enclave_root=args.enclave_root,
+            )
         except ValueError as exc:
             print(f"iqv-experiment: {exc}", file=sys.stderr)
             return 2
@@ -1060,11 +1234,20 @@ def main(argv: list[str] | None = None) -> int:
         return 0 if (result.completed and not result.problems and result.error is None) else 1
     try:
         result = run_experiment(
-            args.scenario, args.set, args.out, pacing=args.pacing, real_time_factor=args.real_time_factor,
-            convention=args.frames, domain_id=domain, command_timeout=args.command_timeout,
+            args.scenario,
+            args.set,
+            args.out,
+            pacing=args.pacing,
+            real_time_factor=args.real_time_factor,
+            convention=args.frames,
+            domain_id=domain,
+            command_timeout=args.command_timeout,
             param_overrides={"sim": {"clock_every": args.clock_every}} if args.clock_every != 1 else None,
-            record=not args.no_record, recording=args.record, overwrite=args.overwrite,
-            enclave_root=args.enclave_root)
+            record=not args.no_record,
+            recording=args.record,
+            overwrite=args.overwrite,
+            enclave_root=args.enclave_root,
+        )
     except ValueError as exc:
         print(f"iqv-experiment: {exc}", file=sys.stderr)
         return 2
@@ -1079,12 +1262,20 @@ def main(argv: list[str] | None = None) -> int:
             sc = replace(sc, coupling="sampled")
         offline = engine.run(sc).metrics
     out_json = {
-        "scenario": result.scenario.name, "ok": result.ok, "completed": result.completed,
-        "metrics": result.metrics, "simulator": result.sim_stats, "controller": result.controller_stats,
-        "problems": result.problems, "missing_samples": len(result.missing_samples),
-        "diverged_at": result.diverged_at, "error": result.error, "wall_s": result.wall_s,
+        "scenario": result.scenario.name,
+        "ok": result.ok,
+        "completed": result.completed,
+        "metrics": result.metrics,
+        "simulator": result.sim_stats,
+        "controller": result.controller_stats,
+        "problems": result.problems,
+        "missing_samples": len(result.missing_samples),
+        "diverged_at": result.diverged_at,
+        "error": result.error,
+        "wall_s": result.wall_s,
         "recording": str(result.recording) if result.recording else None,
-        "recording_metrics": result.recording_metrics, "recording_error": result.recording_error,
+        "recording_metrics": result.recording_metrics,
+        "recording_error": result.recording_error,
     }
     if offline is not None:
         out_json["offline"] = offline

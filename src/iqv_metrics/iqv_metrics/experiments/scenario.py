@@ -10,6 +10,7 @@ key is honoured by the engine and by the node set.
 the controller's nominal model stays (1 - W) times the vessel file (with its
 overrides), so a campaign can perturb the plant independently of W.
 """
+
 from __future__ import annotations
 
 import copy
@@ -45,8 +46,15 @@ MIN_DT = 1e-6
 
 TOP_KEYS_REQUIRED = ("vessel", "controller", "trajectory", "start_pose", "dt", "duration")
 TOP_KEYS_OPTIONAL = (
-    "name", "description", "disturbance", "current", "coupling", "integrator",
-    "start_velocity", "plant_saturation", "plant_thrusters",
+    "name",
+    "description",
+    "disturbance",
+    "current",
+    "coupling",
+    "integrator",
+    "start_velocity",
+    "plant_saturation",
+    "plant_thrusters",
 )
 
 
@@ -139,8 +147,10 @@ def gains_from_file(name: str, controller_type: str, base_dir: Path | None, wher
         if isinstance(params, dict):
             file_type = params.get("controller_type", "iqv")
             if file_type != controller_type:
-                raise ValueError(f"{where}: {name} holds gains of controller_type {file_type!r}, "
-                                 f"the scenario's controller is {controller_type!r}")
+                raise ValueError(
+                    f"{where}: {name} holds gains of controller_type {file_type!r}, "
+                    f"the scenario's controller is {controller_type!r}"
+                )
             gains = params.get("gains")
             if not isinstance(gains, dict):
                 raise ValueError(f"{where}: {name} has no gains mapping under {node}.ros__parameters")
@@ -157,7 +167,9 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, wh
         vcfg = {"file": vcfg}
     if not isinstance(vcfg, dict):
         raise ValueError(f"{where}.vessel: expected a mapping with file (and optional overrides, damping_model)")
-    check_keys(vcfg, required=("file",), optional=("overrides", "damping_model", "plant_scale"), where=f"{where}.vessel")
+    check_keys(
+        vcfg, required=("file",), optional=("overrides", "damping_model", "plant_scale"), where=f"{where}.vessel"
+    )
     if not isinstance(vcfg["file"], str) or not vcfg["file"].strip():
         raise ValueError(
             f"{where}.vessel.file: expected a vessel file name (a string), got {type(vcfg['file']).__name__}"
@@ -209,8 +221,9 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, wh
     if not isinstance(sat, bool):
         raise ValueError(f"{where}.plant_saturation: expected true or false, got {sat!r}")
 
-    plant_thrusters = plant_thrusters_from_config(data.get("plant_thrusters", False), vessel, coupling, dt,
-                                                  f"{where}.plant_thrusters")
+    plant_thrusters = plant_thrusters_from_config(
+        data.get("plant_thrusters", False), vessel, coupling, dt, f"{where}.plant_thrusters"
+    )
     if plant_thrusters is not None:
         data["plant_thrusters"] = plant_thrusters.to_dict()  # the manifest records the weights
 
@@ -252,14 +265,17 @@ def _plant_scaled(vessel: VesselParams, scale: Any, where: str) -> VesselParams:
     values: dict[str, Any] = {}
     for key, factor in scale.items():
         if key not in INERTIA_KEYS + DAMPING_KEYS:
-            raise ValueError(f"{where}.{key}: unknown vessel parameter; expected one of {', '.join(INERTIA_KEYS + DAMPING_KEYS)}")
+            raise ValueError(
+                f"{where}.{key}: unknown vessel parameter; expected one of {', '.join(INERTIA_KEYS + DAMPING_KEYS)}"
+            )
         f = require_number(factor, f"{where}.{key}", minimum=0.0, exclusive=True)
         values[key] = getattr(vessel, key) * f
     return vessel.with_overrides(values, where=where) if values else vessel
 
 
-def plant_thrusters_from_config(value: Any, vessel: VesselParams, coupling: str, dt: float,
-                                where: str) -> AllocatorWeights | None:
+def plant_thrusters_from_config(
+    value: Any, vessel: VesselParams, coupling: str, dt: float, where: str
+) -> AllocatorWeights | None:
     """The ``plant_thrusters`` key: false (default), true, or {yaw_weight, sway_weight} of the allocation.
 
     Needs a vessel file with a thruster layout that can give surge and yaw. The
@@ -271,8 +287,10 @@ def plant_thrusters_from_config(value: Any, vessel: VesselParams, coupling: str,
         return None
     weights = AllocatorWeights() if value is True else weights_from_config(value, where)
     if not vessel.thrusters:
-        raise ValueError(f"{where}: the vessel file ({vessel.name}) has no thruster layout "
-                         "(docs/real-vessel.md, The thruster layout in a vessel file)")
+        raise ValueError(
+            f"{where}: the vessel file ({vessel.name}) has no thruster layout "
+            "(docs/real-vessel.md, The thruster layout in a vessel file)"
+        )
     try:
         ThrustAllocator(vessel.thrusters, weights.yaw_weight, weights.sway_weight)
     except ValueError as exc:
@@ -284,7 +302,8 @@ def plant_thrusters_from_config(value: Any, vessel: VesselParams, coupling: str,
                     f"{where}: the continuous coupling integrates the thruster lag with the hull's explicit "
                     f"Runge-Kutta step, which needs dt <= each time_constant; thruster {t.name!r} has "
                     f"{t.time_constant:g} s < dt = {dt:g} s. Use coupling: sampled (the lag solved exactly) "
-                    "or a smaller dt")
+                    "or a smaller dt"
+                )
     return weights
 
 

@@ -837,7 +837,9 @@ def gains_file_text(spec: TuningSpec, gains: Mapping[str, float], header: Sequen
         "# As the controller node's parameters:",
         "#   controller_node --ros-args --params-file gains.yaml",
         "# As a scenario's controller.gains (the path of this file, or the gains line below), e.g.",
-        "#   iqv-offline SCENARIO.yaml --set controller.type=" + spec.controller_type + " --set controller.gains=gains.yaml",
+        "#   iqv-offline SCENARIO.yaml --set controller.type="
+        + spec.controller_type
+        + " --set controller.gains=gains.yaml",
         f"{NODE_NAME}:",
         "  ros__parameters:",
     ]

@@ -22,6 +22,7 @@ the commander (names are not authenticated: see docs/security.md).
 
 Pure: no rclpy; the simulator node feeds it.
 """
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -87,8 +88,9 @@ class CommanderPolicy:
         if self.expected_node and not sole.node:
             return events  # the graph has the endpoint but not yet its node's name: decide on a later look
         if self.expected_node and sole.node != self.expected_node:
-            entered = self._contest(f"publisher {sole.describe()} on {self.topic} is not the commander "
-                                    f"{self.expected_node}")
+            entered = self._contest(
+                f"publisher {sole.describe()} on {self.topic} is not the commander {self.expected_node}"
+            )
             if entered:
                 events.append(entered)
             return events
@@ -121,6 +123,7 @@ class CommanderPolicy:
             if self._last_seq is not None and sequence_number <= self._last_seq:
                 return False, self._contest(
                     f"publication sequence number went from {self._last_seq} to {sequence_number}: "
-                    f"commands from a second stream on {self.topic}")
+                    f"commands from a second stream on {self.topic}"
+                )
             self._last_seq = sequence_number
         return True, None

@@ -14,6 +14,7 @@ Configuration (the ``disturbance`` block of a scenario):
 
 Each axis of ``sinusoids`` is bias + sum(amplitude * function(omega t + phase)).
 """
+
 from __future__ import annotations
 
 import math
@@ -55,7 +56,6 @@ class AxisSignal:
         for term in self.terms:
             total += term(t)
         return total
-
 
 
 @dataclass(frozen=True)

@@ -4,6 +4,7 @@
 b = (2/9, 1/3, 4/9). ``rk4`` is the classical fourth-order method; ``euler``
 is there for convergence tests.
 """
+
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
@@ -46,9 +47,7 @@ def rk4_step(f: Derivative, t: float, y: Sequence[float], h: float, *args: Any) 
     k2 = f(t + 0.5 * h, [yi + 0.5 * h * a for yi, a in zip(y, k1)], *args)
     k3 = f(t + 0.5 * h, [yi + 0.5 * h * b for yi, b in zip(y, k2)], *args)
     k4 = f(t + h, [yi + h * c for yi, c in zip(y, k3)], *args)
-    return [
-        yi + h / 6.0 * (a + 2.0 * b + 2.0 * c + d) for yi, a, b, c, d in zip(y, k1, k2, k3, k4)
-    ]
+    return [yi + h / 6.0 * (a + 2.0 * b + 2.0 * c + d) for yi, a, b, c, d in zip(y, k1, k2, k3, k4)]
 
 
 INTEGRATORS: dict[str, Integrator] = {"euler": euler_step, "rk3": rk3_step, "rk4": rk4_step}

@@ -29,6 +29,7 @@ coupling the command changes within the step, so there the lag is integrated
 by the same Runge-Kutta method as the hull (``continuous_derivative``), which
 needs h <= T_i (checked by the scenario loader).
 """
+
 from __future__ import annotations
 
 import math
@@ -57,8 +58,9 @@ class Plant:
         fu, fv, fr = self.disturbance(t)
         fv += tau_v
         V = self.current
-        return list(plant_derivative(self.params.packed, s[2], s[3], s[4], s[5], tau_u + fu, fv, tau_r + fr,
-                                     V.V_x, V.V_y))
+        return list(
+            plant_derivative(self.params.packed, s[2], s[3], s[4], s[5], tau_u + fu, fv, tau_r + fr, V.V_x, V.V_y)
+        )
 
     def step(
         self, t: float, s: Sequence[float], tau_u: float, tau_r: float, dt: float, integrator: Integrator | str = "rk3"
@@ -98,11 +100,12 @@ class ThrusterPlant:
             N += bn * f
         return X, Y, N
 
-    def step(self, t: float, s: Sequence[float], commanded: Sequence[float], dt: float,
-             integrator: Integrator | str = "rk3") -> list[float]:
+    def step(
+        self, t: float, s: Sequence[float], commanded: Sequence[float], dt: float, integrator: Integrator | str = "rk3"
+    ) -> list[float]:
         """One step from t (s) with the thruster commands held: hull by RK, lag exact (module doc)."""
         step_fn = get_integrator(integrator) if isinstance(integrator, str) else integrator
-        f0 = tuple(s[6:6 + self.n])
+        f0 = tuple(s[6 : 6 + self.n])
         lags = tuple(zip(f0, commanded, self.time_constants, strict=True))
         derivative = self.plant.derivative
 
@@ -114,11 +117,13 @@ class ThrusterPlant:
 
     def mean_forces(self, s: Sequence[float], commanded: Sequence[float], dt: float) -> list[float]:
         """The forces delivered on average over the step from state s (N)."""
-        return [lag_mean(a, c, T, dt) for a, c, T in zip(s[6:6 + self.n], commanded, self.time_constants, strict=True)]
+        return [
+            lag_mean(a, c, T, dt) for a, c, T in zip(s[6 : 6 + self.n], commanded, self.time_constants, strict=True)
+        ]
 
     def delivered(self, s: Sequence[float], commanded: Sequence[float]) -> list[float]:
         """The delivered forces of state s (N); a thruster without lag delivers its command."""
-        return [c if T <= 0.0 else f for f, c, T in zip(s[6:6 + self.n], commanded, self.time_constants, strict=True)]
+        return [c if T <= 0.0 else f for f, c, T in zip(s[6 : 6 + self.n], commanded, self.time_constants, strict=True)]
 
     def continuous_derivative(self, t: float, s: Sequence[float], commanded: Sequence[float]) -> list[float]:
         """d/dt of (hull, f_1..f_n) with the commands of this instant (the continuous coupling)."""
@@ -130,8 +135,16 @@ class ThrusterPlant:
 
 @scalar
 def plant_derivative(
-    P: tuple[float, ...], psi: float, u: float, v: float, r: float, f1: float, f2: float, f3: float,
-    V_x: float, V_y: float,
+    P: tuple[float, ...],
+    psi: float,
+    u: float,
+    v: float,
+    r: float,
+    f1: float,
+    f2: float,
+    f3: float,
+    V_x: float,
+    V_y: float,
 ) -> tuple[float, float, float, float, float, float]:
     """d/dt (x, y, psi, u, v, r) with the body force f = tau + f_E (N, N, N m) and the current (V_x, V_y) m/s.
 
