@@ -171,7 +171,7 @@ class ThrustAllocatorNode(Node):
         self._warn("rejected", f"rejected wrench_cmd ({self.stats['rejected_commands']} so far): {text}")
 
     def _publish(self, ns: int, forces: tuple[float, ...], achieved: tuple[float, float, float]) -> None:
-        for pub, f in zip(self.pub_thrust, forces):
+        for pub, f in zip(self.pub_thrust, forces, strict=True):
             self.thrust_msg.data = float(f)
             pub.publish(self.thrust_msg)
         conv.fill_wrench(self.applied_msg, ns, self.convention, achieved[0], achieved[2])
@@ -232,7 +232,7 @@ class ThrustAllocatorNode(Node):
     # ------------------------------------------------------------- statistics
     def run_stats(self) -> dict[str, Any]:
         out: dict[str, Any] = dict(self.stats)
-        for name, count in zip(self.allocator.names, self.saturated_counts):
+        for name, count in zip(self.allocator.names, self.saturated_counts, strict=True):
             out[f"saturated_{name}"] = count
         if self.last_stamp is not None:
             out["last_stamp_s"] = f"{self.last_stamp * 1e-9:.9f}"

@@ -463,7 +463,7 @@ def _grid(manifest: Mapping[str, Any] | None) -> tuple[float, int] | None:
 def assign_labels(evals: Sequence[Evaluation]) -> None:
     """Label runs by their reference key (coupling/vehicle/trajectory/disturbance) when unique, else by file stem."""
     keys = [reference_key(e.manifest) if e.manifest else None for e in evals]
-    for e, k in zip(evals, keys):
+    for e, k in zip(evals, keys, strict=True):
         e.label = k if k is not None and keys.count(k) == 1 else e.path.stem
     seen: dict[str, int] = {}
     for e in evals:
@@ -522,7 +522,8 @@ def describe(e: Evaluation) -> str:
         parts.append(f"  {e.vessel.name}: {measured}")
     clock = ""
     if e.time_origin_ns is not None:
-        clock = f" after the trajectory's start ({time.strftime('%Y-%m-%d %H:%M:%S', time.gmtime(e.time_origin_ns * 1e-9))} UTC)"
+        start = time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime(e.time_origin_ns * 1e-9))
+        clock = f" after the trajectory's start ({start} UTC)"
     scored = f", odometry from {e.odom_topic}" if e.odom_topic.lstrip("/") != "odom" else ""
     parts.append(f"  series: {len(t)} samples, t = {t[0]:.6g} .. {t[-1]:.6g} s{clock}{scored}")
     if cov is not None and not e.complete:

@@ -331,11 +331,11 @@ class Campaign:
         pos = self.cell_indices(cell)
         data = copy.deepcopy(self.base_of(index)[0])
         columns: dict[str, Any] = {}
-        for g, j in zip(self.grid, pos):
+        for g, j in zip(self.grid, pos, strict=True):
             if g.key != SCENARIO_FACTOR:
                 set_dotted(data, g.key, copy.deepcopy(g.values[j]))
             columns[g.key] = g.labels[j]
-        unpaired = tuple(j for g, j in zip(self.grid, pos) if g.key not in self.paired)
+        unpaired = tuple(j for g, j in zip(self.grid, pos, strict=True) if g.key not in self.paired)
         for position, factor in enumerate(self.random):
             seq = np.random.SeedSequence(self.seed, spawn_key=(replicate, *unpaired, position))
             columns.update(factor.draw_and_apply(np.random.default_rng(seq), data))
@@ -347,7 +347,7 @@ class Campaign:
 
     def base_of(self, index: int) -> tuple[dict[str, Any], Path]:
         """The base scenario (mapping, directory) of run ``index``."""
-        for g, j in zip(self.grid, self.cell_indices(index // self.runs)):
+        for g, j in zip(self.grid, self.cell_indices(index // self.runs), strict=True):
             if g.key == SCENARIO_FACTOR:
                 return self.bases[str(g.labels[j])]
         return self.bases[""]
@@ -441,7 +441,7 @@ def load_campaign(path: str | Path) -> Campaign:
         if key == SCENARIO_FACTOR:  # base scenario files; the label is the file's stem unless given
             if isinstance(values, list):
                 labels = tuple(Path(str(v)).stem for v in vals)
-            for label, v in zip(labels, vals):
+            for label, v in zip(labels, vals, strict=True):
                 bases[str(label)] = load_base(v, f"{w}[{label}]")
         grid.append(GridFactor(str(key), vals, labels))
 
@@ -486,4 +486,7 @@ def grid_values(campaign: Campaign) -> dict[str, list[Any]]:
 
 
 def cell_label(campaign: Campaign, cell: int) -> str:
-    return ", ".join(f"{g.key}={g.labels[j]}" for g, j in zip(campaign.grid, campaign.cell_indices(cell))) or "all"
+    return (
+        ", ".join(f"{g.key}={g.labels[j]}" for g, j in zip(campaign.grid, campaign.cell_indices(cell), strict=True))
+        or "all"
+    )

@@ -88,9 +88,8 @@ def main(argv: list[str] | None = None) -> int:
                 f" (seed {campaign.seed}, paired over: {', '.join(campaign.paired) or 'none'})"
             )
             for cell in range(campaign.cells):
-                print(
-                    f"  cell {cell}: runs {cell * campaign.runs}..{(cell + 1) * campaign.runs - 1}: {cell_label(campaign, cell)}"
-                )
+                first, last = cell * campaign.runs, (cell + 1) * campaign.runs - 1
+                print(f"  cell {cell}: runs {first}..{last}: {cell_label(campaign, cell)}")
             print("factor columns: " + ", ".join(campaign.factor_columns()))
             return 0
         if args.workers < 0:

@@ -180,14 +180,15 @@ def plot_metric_vs_factor(res: Results, factor: str, path: Path) -> None:
     x_all = res.cols[factor]
     ok = ~res.diverged & ~res.raised
     strata = _strata(res, factor)
-    for ax, m in zip(axes[0], metrics):
+    for ax, m in zip(axes[0], metrics, strict=True):
         y_all = res.cols[m]
         for k, (name, in_stratum) in enumerate(strata):
             sel = ok & in_stratum
             if _is_numeric(x_all) and factor not in res.grid:
                 edges = np.unique(np.quantile(x_all[np.isfinite(x_all)], np.linspace(0, 1, RANDOM_BINS + 1)))
                 groups = [
-                    (0.5 * (lo + hi), sel & (x_all >= lo) & (x_all <= hi)) for lo, hi in zip(edges[:-1], edges[1:])
+                    (0.5 * (lo + hi), sel & (x_all >= lo) & (x_all <= hi))
+                    for lo, hi in zip(edges[:-1], edges[1:], strict=True)
                 ]
                 positions = [g[0] for g in groups]
             else:
@@ -230,7 +231,7 @@ def plot_boxes(res: Results, path: Path) -> None:
     fig, axes = plt.subplots(
         len(metrics), 1, figsize=(max(6.0, 0.45 * len(cells) + 2), 2.3 * len(metrics)), squeeze=False
     )
-    for ax, m in zip(axes[:, 0], metrics):
+    for ax, m in zip(axes[:, 0], metrics, strict=True):
         data = [res.cols[m][mask & ok] for _, _, mask in cells]
         ax.boxplot([d if len(d) else [np.nan] for d in data], whis=(5, 95), showfliers=True, flierprops={"ms": 2})
         ax.set_ylabel(_unit(m), fontsize=8)
@@ -251,7 +252,7 @@ def _bins(res: Results, factor: str) -> tuple[list[str], np.ndarray]:
         return [_label(v) for v in values], np.array([values.index(v) for v in x.tolist()])
     edges = np.unique(np.quantile(x[np.isfinite(x)], np.linspace(0, 1, 7)))
     idx = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, len(edges) - 2)
-    return [f"{_fmt(lo)}..{_fmt(hi)}" for lo, hi in zip(edges[:-1], edges[1:])], idx
+    return [f"{_fmt(lo)}..{_fmt(hi)}" for lo, hi in zip(edges[:-1], edges[1:], strict=True)], idx
 
 
 def divergence_factors(res: Results) -> list[str]:
@@ -328,7 +329,7 @@ def paired_differences(res: Results) -> list[PairedDiff]:
             ia = np.array([p[0] for p in pairs])
             ib = np.array([p[1] for p in pairs])
             fa, fb = res.diverged[ia] | res.raised[ia], res.diverged[ib] | res.raised[ib]
-            label = ", ".join(f"{g}={_label(v)}" for g, v in zip(others, stratum)) or "all runs"
+            label = ", ".join(f"{g}={_label(v)}" for g, v in zip(others, stratum, strict=True)) or "all runs"
             for m in PLOT_METRICS:
                 if m not in res.metrics:
                     continue
@@ -398,7 +399,7 @@ def build_report(out_dir: Path, report_dir: Path, max_random_plots: int = MAX_RA
 
     blocks.append(Block("h2", "Per grid cell"))
     rows = [["cell", "runs", "diverged", "raised", "RMS ||e|| p50 (m)", "RMS ||e|| p95 (m)"]]
-    for cell, label, mask in res.cells():
+    for _cell, label, mask in res.cells():
         ok = mask & ~res.diverged & ~res.raised
         s = stats(res.cols["RMS_e"][ok]) if "RMS_e" in res.cols else stats(np.array([]))
         rows.append(
@@ -462,9 +463,9 @@ def build_report(out_dir: Path, report_dir: Path, max_random_plots: int = MAX_RA
                 "p",
                 (
                     "Each pair: two runs with identical random draws that differ only in the named grid factor. "
-                    f"Median of the difference and a percentile bootstrap 95 % interval of the median ({BOOTSTRAP_SAMPLES} "
-                    "resamples); 'a better' counts pairs with a smaller value for a. Pairs where either run diverged "
-                    "are left out of the statistics and counted."
+                    "Median of the difference and a percentile bootstrap 95 % interval of the median "
+                    f"({BOOTSTRAP_SAMPLES} resamples); 'a better' counts pairs with a smaller value for a. "
+                    "Pairs where either run diverged are left out of the statistics and counted."
                 ),
             )
         )
@@ -607,7 +608,8 @@ def render_html(blocks: list[Block]) -> str:
         "body{font-family:sans-serif;max-width:1200px;margin:auto}table{border-collapse:collapse;font-size:12px}"
         "td,th{border:1px solid #ccc;padding:2px 6px;text-align:right}img{max-width:100%}"
     )
-    return f"<!DOCTYPE html><html><head><meta charset='utf-8'><style>{style}</style></head><body>{''.join(body)}</body></html>\n"
+    head = f"<head><meta charset='utf-8'><style>{style}</style></head>"
+    return f"<!DOCTYPE html><html>{head}<body>{''.join(body)}</body></html>\n"
 
 
 def write_report(

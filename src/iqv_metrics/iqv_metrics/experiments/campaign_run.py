@@ -255,7 +255,8 @@ class CampaignSummary:
         rate = self.ran / self.seconds if self.seconds > 0 else float("nan")
         out = [
             f"{self.total} runs in {self.out_dir / 'results.parquet'}: {self.diverged} diverged, {self.errors} raised",
-            f"this invocation: {self.ran} runs in {self.seconds:.1f} s ({rate:.1f} runs/s), {self.chunk_size} runs per task",
+            f"this invocation: {self.ran} runs in {self.seconds:.1f} s ({rate:.1f} runs/s), "
+            f"{self.chunk_size} runs per task",
             f"peak RSS: driver {self.driver_rss_mb:.0f} MB"
             + (f", workers {', '.join(f'{m:.0f}' for m in self.worker_rss_mb)} MB" if self.worker_rss_mb else ""),
         ]

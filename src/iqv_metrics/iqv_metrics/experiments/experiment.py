@@ -1035,7 +1035,8 @@ def _driver_report(result: ExperimentResult) -> str:
     m = result.metrics
     if m:
         lines.append(
-            f"tracking as the controller saw it (driver odometry, noise included): RMS {m['rms_position_error_m']:.3f} m, "
+            "tracking as the controller saw it (driver odometry, noise included): "
+            f"RMS {m['rms_position_error_m']:.3f} m, "
             f"max {m['max_position_error_m']:.3f} m over {int(m['samples'])} samples"
             + (
                 f", period {m['sample_period_s']:.4f} s +- {m['sample_period_jitter_s']:.4f} s"

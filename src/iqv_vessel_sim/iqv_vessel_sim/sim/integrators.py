@@ -23,16 +23,16 @@ BS3_C3 = 0.75
 
 def euler_step(f: Derivative, t: float, y: Sequence[float], h: float, *args: Any) -> list[float]:
     k1 = f(t, y, *args)
-    return [yi + h * a for yi, a in zip(y, k1)]
+    return [yi + h * a for yi, a in zip(y, k1, strict=True)]
 
 
 def rk3_step(f: Derivative, t: float, y: Sequence[float], h: float, *args: Any) -> list[float]:
     """One Bogacki-Shampine step (third order); ``args`` are passed on to f."""
     k1 = f(t, y, *args)
     h2, h3 = BS3_C2 * h, BS3_C3 * h
-    k2 = f(t + h2, [yi + h2 * a for yi, a in zip(y, k1)], *args)
-    k3 = f(t + h3, [yi + h3 * b for yi, b in zip(y, k2)], *args)
-    return [bs3_update(yi, h, a, b, c) for yi, a, b, c in zip(y, k1, k2, k3)]
+    k2 = f(t + h2, [yi + h2 * a for yi, a in zip(y, k1, strict=True)], *args)
+    k3 = f(t + h3, [yi + h3 * b for yi, b in zip(y, k2, strict=True)], *args)
+    return [bs3_update(yi, h, a, b, c) for yi, a, b, c in zip(y, k1, k2, k3, strict=True)]
 
 
 @scalar
@@ -44,10 +44,10 @@ def bs3_update(y: float, h: float, k1: float, k2: float, k3: float) -> float:
 def rk4_step(f: Derivative, t: float, y: Sequence[float], h: float, *args: Any) -> list[float]:
     """One classical Runge-Kutta step (fourth order); ``args`` are passed on to f."""
     k1 = f(t, y, *args)
-    k2 = f(t + 0.5 * h, [yi + 0.5 * h * a for yi, a in zip(y, k1)], *args)
-    k3 = f(t + 0.5 * h, [yi + 0.5 * h * b for yi, b in zip(y, k2)], *args)
-    k4 = f(t + h, [yi + h * c for yi, c in zip(y, k3)], *args)
-    return [yi + h / 6.0 * (a + 2.0 * b + 2.0 * c + d) for yi, a, b, c, d in zip(y, k1, k2, k3, k4)]
+    k2 = f(t + 0.5 * h, [yi + 0.5 * h * a for yi, a in zip(y, k1, strict=True)], *args)
+    k3 = f(t + 0.5 * h, [yi + 0.5 * h * b for yi, b in zip(y, k2, strict=True)], *args)
+    k4 = f(t + h, [yi + h * c for yi, c in zip(y, k3, strict=True)], *args)
+    return [yi + h / 6.0 * (a + 2.0 * b + 2.0 * c + d) for yi, a, b, c, d in zip(y, k1, k2, k3, k4, strict=True)]
 
 
 INTEGRATORS: dict[str, Integrator] = {"euler": euler_step, "rk3": rk3_step, "rk4": rk4_step}
