@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from .scalar import scalar
@@ -26,6 +26,7 @@ class OceanCurrent:
 
     V_x: float = 0.0
     V_y: float = 0.0
+    is_zero: bool = field(init=False, repr=False, compare=False)  # V_x == V_y == 0, set once
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "is_zero", self.V_x == 0.0 and self.V_y == 0.0)

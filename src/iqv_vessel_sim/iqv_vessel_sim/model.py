@@ -19,13 +19,16 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
 from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
 
 from iqv_vessel_sim.scalar import scalar
 from iqv_vessel_sim.validation import check_keys, load_yaml_mapping, require_choice, require_number
+
+#: A float, or a float64 array that the same formula evaluates elementwise (one type per call).
+FloatOrArray = TypeVar("FloatOrArray", float, NDArray[np.float64])
 
 INERTIA_KEYS = ("m11", "m22", "m23", "m33")
 DAMPING_KEYS = (
@@ -162,7 +165,7 @@ class VesselParams:
 
     def without_nonlinear_damping(self) -> VesselParams:
         """Linear damping only (X_u, Y_v, Y_r, N_v, N_r kept, the rest zero)."""
-        values = {k: 0.0 for k in DAMPING_KEYS if "abs" in k}
+        values: dict[str, Any] = {k: 0.0 for k in DAMPING_KEYS if "abs" in k}
         return replace(self, **values)
 
     def with_overrides(self, overrides: Mapping[str, Any], where: str = "overrides") -> VesselParams:
@@ -336,7 +339,7 @@ def body_acceleration_of(
 
 
 @scalar
-def kinetic_energy_of(P: tuple[float, ...], u: float, v: float, r: float) -> float:
+def kinetic_energy_of(P: tuple[float, ...], u: FloatOrArray, v: FloatOrArray, r: FloatOrArray) -> FloatOrArray:
     """KE = 1/2 nu^T M nu (J); floats or numpy arrays alike."""
     return 0.5 * (P[0] * u * u + P[1] * v * v + 2.0 * P[2] * v * r + P[3] * r * r)
 
@@ -395,8 +398,8 @@ def damping_matrix(p: VesselParams, nu: NDArray[np.float64]) -> NDArray[np.float
     return np.array([[d11, 0.0, 0.0], [0.0, d22, d23], [0.0, d32, d33]])
 
 
-def kinetic_energy(p: VesselParams, u: float, v: float, r: float) -> float:
-    """KE = 1/2 nu^T M nu (J)."""
+def kinetic_energy(p: VesselParams, u: FloatOrArray, v: FloatOrArray, r: FloatOrArray) -> FloatOrArray:
+    """KE = 1/2 nu^T M nu (J); floats or numpy arrays alike."""
     return kinetic_energy_of(p.packed, u, v, r)
 
 

@@ -183,12 +183,15 @@ class ThrustAllocator:
 
 
 def saturated_mask(
-    forces: NDArray[np.float64], lower: NDArray[np.float64], upper: NDArray[np.float64]
+    forces: NDArray[np.float64],
+    lower: NDArray[np.float64] | np.float64,
+    upper: NDArray[np.float64] | np.float64,
 ) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
     """(at the forward limit, at the reverse limit) per force, within 1e-9 of the thruster's range.
 
     ``forces`` may be one allocation (n,) or a time series (k, n); ``lower`` = -max_reverse,
-    ``upper`` = max_forward (N). The one definition of "saturated" (allocator, simulator, reports).
+    ``upper`` = max_forward (N), per thruster or one thruster's scalars. The one definition of
+    "saturated" (allocator, simulator, reports).
     """
     f = np.asarray(forces, dtype=float)
     tol = SATURATION_TOL * (upper - lower)

@@ -57,7 +57,7 @@ def energy_split_series(vessel: VesselParams, u: FloatArray, v: FloatArray, r: F
     u, v, r = (np.asarray(a, dtype=float) for a in (u, v, r))
     # the formulas are annotated for floats and work elementwise on arrays
     e1, e2, e3, coupling = kinetic_energy_split(vessel, u, v, r)  # type: ignore[arg-type]
-    ke = np.asarray(kinetic_energy(vessel, u, v, r), dtype=np.float64)  # type: ignore[arg-type]
+    ke = np.asarray(kinetic_energy(vessel, u, v, r), dtype=np.float64)
     z1, z2, z3 = zeta_from_nu(u, v, r, vessel.Y23)  # type: ignore[arg-type]
     return {
         "KE": ke,

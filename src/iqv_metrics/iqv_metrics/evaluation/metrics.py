@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from iqv_vessel_sim.current import OceanCurrent
-from iqv_vessel_sim.model import Thruster, VesselLimits, VesselParams, kinetic_energy
+from iqv_vessel_sim.model import FloatOrArray, Thruster, VesselLimits, VesselParams, kinetic_energy
 from iqv_vessel_sim.scalar import scalar
 from iqv_vessel_sim.thrusters import saturated_mask
 
@@ -79,19 +79,19 @@ NORMALISED_COMMAND_SIGNALS = ("tau_u_norm", "tau_r_norm")
 
 @scalar
 def metric_integrands(
-    x_E: float,
-    y_E: float,
-    psi_e: float,
-    x_e: float,
-    y_e: float,
-    u_e: float,
-    r_e: float,
-    tau_u: float,
-    tau_r: float,
-    ke: float,
-    tau_u_norm: float,
-    tau_r_norm: float,
-) -> tuple[float, float, float, float, float, float, float, float, float, float, float, float, float]:
+    x_E: FloatOrArray,
+    y_E: FloatOrArray,
+    psi_e: FloatOrArray,
+    x_e: FloatOrArray,
+    y_e: FloatOrArray,
+    u_e: FloatOrArray,
+    r_e: FloatOrArray,
+    tau_u: FloatOrArray,
+    tau_r: FloatOrArray,
+    ke: FloatOrArray,
+    tau_u_norm: FloatOrArray,
+    tau_r_norm: FloatOrArray,
+) -> tuple[FloatOrArray, ...]:  # 13 integrands
     """The integrands of eq. (68) in METRIC_LABELS order (RMS_e: x_E^2 + y_E^2, its time mean's root).
 
     Floats or numpy arrays alike (abs of an array is np.abs)."""
@@ -213,7 +213,7 @@ def mia(e: FloatArray, t: FloatArray) -> float:
 
 def kinetic_energy_series(p: VesselParams, u: FloatArray, v: FloatArray, r: FloatArray) -> FloatArray:
     """KE(t) = 1/2 nu^T M nu (J), the model's formula applied elementwise."""
-    return np.asarray(kinetic_energy(p, u, v, r), dtype=float)
+    return np.asarray(kinetic_energy(p, u, v, r), dtype=np.float64)
 
 
 def water_relative(series: Mapping[str, FloatArray], current: OceanCurrent | None) -> tuple[FloatArray, FloatArray]:
