@@ -300,17 +300,18 @@ def evaluate_recording(
     topics = {}
     for name in (odom_topic, "controller/internals", "wrench_applied"):
         topics[name] = rec.find_topic(name)
-    if topics[odom_topic] is None:
+    odom_name, internals_name = topics[odom_topic], topics["controller/internals"]
+    if odom_name is None:
         raise EvaluationError(
             f"{rec.path}: no odometry topic ({odom_topic}) recorded; topics: {sorted(rec.topic_types())}"
         )
-    if topics["controller/internals"] is None:
+    if internals_name is None:
         raise EvaluationError(
             f"{rec.path}: no controller/internals topic recorded; topics: {sorted(rec.topic_types())}"
         )
     try:
-        odom = [m for _, m in rec.decoded(topics[odom_topic])]
-        internals = [m for _, m in rec.decoded(topics["controller/internals"])]
+        odom = [m for _, m in rec.decoded(odom_name)]
+        internals = [m for _, m in rec.decoded(internals_name)]
         applied = [m for _, m in rec.decoded(topics["wrench_applied"])] if topics["wrench_applied"] else None
     except (RecordingReadError, Exception) as exc:  # a schema mcap-ros2 cannot parse, corrupt CDR
         raise EvaluationError(f"{rec.path}: cannot decode messages: {type(exc).__name__}: {exc}") from exc
@@ -324,7 +325,7 @@ def evaluate_recording(
     time_origin = None
     if len(series["t"]) and float(series["t"][0]) > WALL_CLOCK_AFTER_S:
         time_origin = _trajectory_start_ns(rec) or info.stamps_ns[0]
-        series["t"] = (np.asarray(info.stamps_ns, dtype=np.int64) - time_origin) * 1e-9
+        series["t"] = np.asarray((np.asarray(info.stamps_ns, dtype=np.int64) - time_origin) * 1e-9, dtype=np.float64)
         warnings.append(
             f"wall-clock stamps: t is the time since the trajectory's start "
             f"({time_origin * 1e-9:.3f} s since the epoch)"

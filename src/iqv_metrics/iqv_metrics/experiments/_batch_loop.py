@@ -66,7 +66,7 @@ N_METRICS = 13  # len(METRIC_LABELS)
 MIA_UE, MIA_RE, MIAC_TU_NORM, MIAC_TR_NORM, RMS_E = 5, 6, 11, 12, 9
 
 
-def _force(fl, it, terms, axis, t):  # type: ignore[no-untyped-def]
+def _force(fl, it, terms, axis, t):
     """f_E on one axis at t: bias + the sinusoid terms, in the order of BodyDisturbance."""
     total = fl[F_BIAS + axis]
     for j in range(it[I_TERMS + axis]):
@@ -74,7 +74,7 @@ def _force(fl, it, terms, axis, t):  # type: ignore[no-untyped-def]
     return total
 
 
-def _derivative(fl, it, terms, P, t, psi, u, v, r, tau_u, tau_r):  # type: ignore[no-untyped-def]
+def _derivative(fl, it, terms, P, t, psi, u, v, r, tau_u, tau_r):
     """Plant.derivative: the plant's d/dt (x, y, psi, u, v, r) with tau held."""
     return plant_derivative(
         P,
@@ -90,7 +90,7 @@ def _derivative(fl, it, terms, P, t, psi, u, v, r, tau_u, tau_r):  # type: ignor
     )
 
 
-def _path(code, fl, t):  # type: ignore[no-untyped-def]
+def _path(code, fl, t):
     p = F_PATH
     if code == 0:
         return linear_path(t, fl[p], fl[p + 1], fl[p + 2], fl[p + 3])
@@ -101,7 +101,7 @@ def _path(code, fl, t):  # type: ignore[no-untyped-def]
     return figure_eight_path(t, fl[p], fl[p + 1], fl[p + 2], fl[p + 3], fl[p + 4])
 
 
-def run_one(fl, it, terms, out):  # type: ignore[no-untyped-def]
+def run_one(fl, it, terms, out):
     """One run: out[:] = metrics (METRIC_LABELS order), limit columns, diverged_at (NaN: none)."""
     P = fl[F_PLANT : F_PLANT + 18]
     Pn = fl[F_NOMINAL : F_NOMINAL + 18]
@@ -287,7 +287,7 @@ def run_one(fl, it, terms, out):  # type: ignore[no-untyped-def]
     out[out.shape[0] - 1] = math.nan
 
 
-def run_many(fl, it, terms, out):  # type: ignore[no-untyped-def]
+def run_many(fl, it, terms, out):
     """run_one over the rows, in parallel (numba.prange)."""
     for i in prange(fl.shape[0]):
         run_one(fl[i], it[i], terms[i], out[i])

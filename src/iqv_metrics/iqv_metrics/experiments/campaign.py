@@ -426,6 +426,7 @@ def load_campaign(path: str | Path) -> Campaign:
     grid = []
     for key, values in grid_cfg.items():
         w = f"{where}.grid.{key}"
+        labels: tuple[Any, ...]  # strings for a mapping, else the values themselves (GridFactor.labels)
         if isinstance(values, dict) and values:
             labels, vals = tuple(str(k) for k in values), tuple(values.values())
         elif isinstance(values, list) and values:

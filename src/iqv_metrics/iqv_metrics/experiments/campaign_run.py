@@ -452,6 +452,7 @@ def save_series(campaign: Campaign, table: pa.Table, series_dir: Path, k: int) -
         if result is None:
             continue
         path = series_dir / f"run_{i:05d}.npz"
-        np.savez_compressed(path, **result.series)
+        # allow_pickle spelled out (numpy's default): the stub otherwise matches **series against it
+        np.savez_compressed(path, allow_pickle=True, **result.series)
         paths.append(path)
     return paths

@@ -53,7 +53,7 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
@@ -62,6 +62,11 @@ from iqv_metrics.evaluation.series import SeriesResult, build_series
 from iqv_metrics.experiments.scenario import Scenario, load_scenario_dict, scenario_from_dict
 from iqv_vessel_sim.config_paths import resolve_config_file
 from iqv_vessel_sim.thrusters import AllocatorWeights
+
+if TYPE_CHECKING:  # rclpy is imported where the nodes start (open), not with the module
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
 
 #: node key -> (package, executable, node name)
 NODES: dict[str, tuple[str, str, str]] = {
@@ -554,7 +559,7 @@ class Experiment:
             "overwrite": bool(overwrite),
             "manifest_file": str((out_dir / "manifest.json").resolve()),
         }
-        self._manifest_extra = {
+        self._manifest_extra: dict[str, Any] = {
             "scenario_file": scenario_file,
             "pacing": pacing,
             "frame_convention": convention,
@@ -569,11 +574,11 @@ class Experiment:
         check_security(enclave_root, self.env)
         self.processes: dict[str, NodeProcess] = {}
         self.params_files: dict[str, Path] = {}
-        self._ros_node = None
-        self._executor = None
+        self._ros_node: Node | None = None
+        self._executor: SingleThreadedExecutor | None = None
         self._thread: threading.Thread | None = None
         self.recorder: Recorder | None = None
-        self._context = None
+        self._context: Context | None = None
 
     # -- ROS side ----------------------------------------------------------------
     def write_params_files(self) -> None:
@@ -635,6 +640,8 @@ class Experiment:
     def _spin(self) -> None:
         from rclpy.executors import ExternalShutdownException
 
+        if self._executor is None:
+            return  # not opened
         try:
             self._executor.spin()
         except (ExternalShutdownException, Exception):  # stopped by close()
@@ -677,10 +684,15 @@ class Experiment:
                     f"last lines of {proc.log_path}:\n{tail or '(empty log)'}"
                 )
 
+    def _opened_node(self) -> Node:
+        if self._ros_node is None:
+            raise RuntimeError("the experiment's ROS node does not exist before open()")
+        return self._ros_node
+
     def wait_for_publishers(self, topic: str, count: int = 1, timeout: float = 30.0) -> bool:
         end = time.monotonic() + timeout
         while time.monotonic() < end:
-            if self._ros_node.count_publishers(topic) >= count:
+            if self._opened_node().count_publishers(topic) >= count:
                 return True
             self.check_started()
             time.sleep(0.02)
@@ -791,7 +803,7 @@ class Experiment:
     def wait_for_subscribers(self, topic: str, count: int = 1, timeout: float = 30.0) -> bool:
         end = time.monotonic() + timeout
         while time.monotonic() < end:
-            if self._ros_node.count_subscribers(topic) >= count:
+            if self._opened_node().count_subscribers(topic) >= count:
                 return True
             self.check_started()
             time.sleep(0.02)
@@ -881,7 +893,7 @@ class DriverExperiment(Experiment):
             self._ros_node.destroy_subscription(sub)
             rec.subs.remove(sub)
 
-    def run(self) -> ExperimentResult:  # type: ignore[override]
+    def run(self) -> ExperimentResult:
         t_wall = time.monotonic()
         rec = self.recorder
         assert rec is not None
@@ -934,7 +946,8 @@ class DriverExperiment(Experiment):
         if "allocator" in self.processes:
             time.sleep(self.command_timeout + 0.3)  # the watchdog commands 0 N to every thruster first
             stop_process(self.processes["allocator"])
-        rec_metrics, rec_error = ({}, None)
+        rec_metrics: dict[str, float] = {}
+        rec_error: str | None = None
         if "recorder" in self.processes:
             stop_process(self.processes["recorder"])
         result = ExperimentResult(

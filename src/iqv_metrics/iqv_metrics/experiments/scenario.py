@@ -159,10 +159,10 @@ def gains_from_file(name: str, controller_type: str, base_dir: Path | None, wher
 
 
 def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, where: str = "scenario") -> Scenario:
-    data = copy.deepcopy(dict(data))
-    check_keys(data, required=TOP_KEYS_REQUIRED, optional=TOP_KEYS_OPTIONAL, where=where)
+    cfg: dict[str, Any] = copy.deepcopy(dict(data))  # a copy: defaults are filled in below
+    check_keys(cfg, required=TOP_KEYS_REQUIRED, optional=TOP_KEYS_OPTIONAL, where=where)
 
-    vcfg = data["vessel"]
+    vcfg = cfg["vessel"]
     if isinstance(vcfg, str):
         vcfg = {"file": vcfg}
     if not isinstance(vcfg, dict):
@@ -187,7 +187,7 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, wh
     model_vessel = vessel if plant is not vessel else None  # the controller keeps the unscaled vessel
     vessel = plant
 
-    ccfg = data["controller"]
+    ccfg = cfg["controller"]
     if not isinstance(ccfg, dict):
         raise ValueError(f"{where}.controller: expected a mapping with type, W and gains")
     ctype = CONTROLLER_OPTIONS["type"].validate(ccfg.get("type", "iqv"), f"{where}.controller.type")
@@ -195,18 +195,20 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, wh
         ccfg["gains"] = gains_from_file(ccfg["gains"], ctype, base_dir, f"{where}.controller.gains")
     W = CONTROLLER_OPTIONS["W"].validate(ccfg.get("W", CONTROLLER_OPTIONS["W"].default), f"{where}.controller.W")
 
-    start_pose = require_vector(data["start_pose"], f"{where}.start_pose", 3)
-    current = current_from_config(data.get("current"), f"{where}.current")
-    raw_velocity = data.get("start_velocity", [0.0, 0.0, 0.0])
+    x0, y0, psi0 = require_vector(cfg["start_pose"], f"{where}.start_pose", 3)
+    start_pose = (x0, y0, psi0)
+    current = current_from_config(cfg.get("current"), f"{where}.current")
+    raw_velocity = cfg.get("start_velocity", [0.0, 0.0, 0.0])
     if raw_velocity == "water":
         # at rest relative to the water: nu(0) = R(psi0)^T [V_x, V_y, 0]
         start_velocity = (*current.in_body(start_pose[2]), 0.0)
     else:
         if isinstance(raw_velocity, str):
             raise ValueError(f"{where}.start_velocity: expected [u, v, r] or 'water', got {raw_velocity!r}")
-        start_velocity = require_vector(raw_velocity, f"{where}.start_velocity", 3)
-    dt = require_number(data["dt"], f"{where}.dt", minimum=MIN_DT, maximum=10.0)
-    duration = require_number(data["duration"], f"{where}.duration", minimum=0.0, exclusive=True)
+        u0, v0, r0 = require_vector(raw_velocity, f"{where}.start_velocity", 3)
+        start_velocity = (u0, v0, r0)
+    dt = require_number(cfg["dt"], f"{where}.dt", minimum=MIN_DT, maximum=10.0)
+    duration = require_number(cfg["duration"], f"{where}.duration", minimum=0.0, exclusive=True)
     if duration < dt:
         raise ValueError(f"{where}.duration: expected at least one step (>= dt = {dt}), got {duration}")
     steps = duration / dt
@@ -215,29 +217,29 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, wh
             f"{where}.dt: duration / dt = {duration:g} / {dt:g} = {steps:.4g} steps, more than the "
             f"{MAX_STEPS:,}-step limit; use a larger dt or a shorter duration"
         )
-    coupling = require_choice(data.get("coupling", "sampled"), f"{where}.coupling", COUPLINGS)
-    integrator = require_choice(data.get("integrator", "rk3"), f"{where}.integrator", tuple(INTEGRATORS))
-    sat = data.get("plant_saturation", False)
+    coupling = require_choice(cfg.get("coupling", "sampled"), f"{where}.coupling", COUPLINGS)
+    integrator = require_choice(cfg.get("integrator", "rk3"), f"{where}.integrator", tuple(INTEGRATORS))
+    sat = cfg.get("plant_saturation", False)
     if not isinstance(sat, bool):
         raise ValueError(f"{where}.plant_saturation: expected true or false, got {sat!r}")
 
     plant_thrusters = plant_thrusters_from_config(
-        data.get("plant_thrusters", False), vessel, coupling, dt, f"{where}.plant_thrusters"
+        cfg.get("plant_thrusters", False), vessel, coupling, dt, f"{where}.plant_thrusters"
     )
     if plant_thrusters is not None:
-        data["plant_thrusters"] = plant_thrusters.to_dict()  # the manifest records the weights
+        cfg["plant_thrusters"] = plant_thrusters.to_dict()  # the manifest records the weights
 
     scenario = Scenario(
-        name=str(data.get("name", "scenario")),
+        name=str(cfg.get("name", "scenario")),
         raw={},
         vessel=vessel,
         controller_type=ctype,
         W=W,
         controller_cfg=ccfg,
-        trajectory=trajectory_from_config(data["trajectory"], f"{where}.trajectory"),
-        start_pose=start_pose,  # type: ignore[arg-type]
-        start_velocity=start_velocity,  # type: ignore[arg-type]
-        disturbance=disturbance_from_config(data.get("disturbance"), f"{where}.disturbance"),
+        trajectory=trajectory_from_config(cfg["trajectory"], f"{where}.trajectory"),
+        start_pose=start_pose,
+        start_velocity=start_velocity,
+        disturbance=disturbance_from_config(cfg.get("disturbance"), f"{where}.disturbance"),
         current=current,
         dt=dt,
         duration=duration,
@@ -250,9 +252,9 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, wh
     scenario.make_controller()  # validates the controller block before anything runs
     if ctype == "iqv":
         ccfg.setdefault("error_rotation", "heading")  # the manifest records the rotation of (17)-(18)
-    data.setdefault("coupling", coupling)
-    data.setdefault("integrator", integrator)
-    object.__setattr__(scenario, "raw", data)
+    cfg.setdefault("coupling", coupling)
+    cfg.setdefault("integrator", integrator)
+    object.__setattr__(scenario, "raw", cfg)
     return scenario
 
 

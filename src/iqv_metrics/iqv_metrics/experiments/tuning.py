@@ -722,7 +722,7 @@ def _tell(study: Any, spec: TuningSpec, trial: Any, records: list[RunRecord]) ->
 
 
 def _progress(total: int, initial: int) -> Any:
-    from tqdm import tqdm  # type: ignore[import-untyped]
+    from tqdm import tqdm
 
     # disable=None: quiet when stderr is not a terminal
     return tqdm(total=total, initial=initial, unit="trial", disable=None, dynamic_ncols=True, smoothing=0.1)

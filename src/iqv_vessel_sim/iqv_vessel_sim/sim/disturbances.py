@@ -75,7 +75,7 @@ class BodyDisturbance:
         return not (self.f_u.terms or self.f_v.terms or self.f_r.terms)
 
     def __call__(self, t: float) -> tuple[float, float, float]:
-        return self._evaluate(t)  # type: ignore[attr-defined,no-any-return]
+        return self._evaluate(t)  # type: ignore[attr-defined]
 
 
 def _compile(d: BodyDisturbance) -> Callable[[float], tuple[float, float, float]]:
