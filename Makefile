@@ -14,22 +14,21 @@ TEST_ENV := ROS_PYTHON_CHECK_FIELDS=1 ROS_DOMAIN_ID=$(ROS_DOMAIN_ID) ROS_AUTOMAT
 
 # Lint and type gates (configuration: pyproject.toml). LINT_PATHS are held
 # clean and fail the build; FORMAT_CLEAN are the files already in ruff's
-# format. SRC_CLEAN are the parts of src/ already clean on all three gates (one
-# mypy group); the rest of src/ is reported by lint-src, not gated.
-SRC_CLEAN := src/iqv_metrics/iqv_metrics/bag \
-	src/iqv_metrics/iqv_metrics/evaluation/plots.py src/iqv_metrics/iqv_metrics/evaluation/energy.py \
-	src/iqv_metrics/iqv_metrics/evaluation/series.py \
-	src/iqv_metrics/iqv_metrics/experiments/reproduce.py src/iqv_metrics/iqv_metrics/experiments/comparison.py \
-	src/iqv_metrics/iqv_metrics/experiments/paper_tables.py src/iqv_metrics/iqv_metrics/experiments/offline_cli.py \
-	src/iqv_trajectory/iqv_trajectory/trajectories.py src/iqv_trajectory/iqv_trajectory/waypoints.py \
-	src/iqv_trajectory/iqv_trajectory/reference.py src/iqv_trajectory/iqv_trajectory/path.py \
-	src/iqv_vessel_sim/iqv_vessel_sim/frames.py src/iqv_vessel_sim/iqv_vessel_sim/validation.py \
-	src/iqv_vessel_sim/iqv_vessel_sim/config_paths.py src/iqv_vessel_sim/iqv_vessel_sim/current.py \
-	src/iqv_vessel_sim/iqv_vessel_sim/quasi_velocity.py src/iqv_vessel_sim/iqv_vessel_sim/schema.py
-LINT_PATHS := tests tools $(SRC_CLEAN)
+# format. SRC_CLEAN are the parts of src/ clean on all three gates (one mypy
+# group); the rest of src/ (controller_node, runtime, trajectory_node, ros/
+# conversions and node_support, sim_node) is reported by lint-src, not gated.
+# The packages' setup.py files are gated by ruff only (four modules named setup).
+SRC_CLEAN := src/iqv_metrics/iqv_metrics \
+	$(addprefix src/iqv_vessel_sim/iqv_vessel_sim/, __init__.py config_paths.py current.py frames.py model.py \
+		quasi_velocity.py scalar.py schema.py thrusters.py validation.py ros/__init__.py \
+		sim/__init__.py sim/commander.py sim/disturbances.py sim/integrators.py sim/plant.py) \
+	$(addprefix src/iqv_trajectory/iqv_trajectory/, __init__.py path.py reference.py trajectories.py waypoints.py) \
+	$(addprefix src/iqv_controller/iqv_controller/, __init__.py cl.py errors.py factory.py iqv.py thrust_allocator_node.py)
+SRC_SETUP := $(wildcard src/*/setup.py)
+LINT_PATHS := tests tools $(SRC_CLEAN) $(SRC_SETUP)
 MYPY_GROUPS := "tests/*.py tools/benchmark.py" tests/e2e tests/nodes tests/recording "$(SRC_CLEAN)"
 FORMAT_CLEAN := tests/suite_rules.py tests/test_suite_rules.py tests/e2e/test_realtime.py \
-	tests/e2e/test_lockstep_paper.py tests/e2e/test_lockstep_cl.py $(SRC_CLEAN)
+	tests/e2e/test_lockstep_paper.py tests/e2e/test_lockstep_cl.py $(SRC_CLEAN) $(SRC_SETUP)
 
 .PHONY: all bootstrap demo lint lint-src test test-full bench clean
 
