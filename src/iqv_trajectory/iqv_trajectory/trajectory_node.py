@@ -19,6 +19,16 @@ directly, every message), else the system clock checked every sample period.
 The time base is fixed at start-up: a run-time change of ``use_sim_time`` is
 refused (set_parameters answers with the reason), as the controller does.
 
+Anchoring (``anchor_to_vessel: true``, docs/trajectory.md "Anchoring at
+activation"): the node subscribes ``odom`` and publishes nothing until the
+first usable odometry message; from then on it publishes the
+``AnchoredTrajectory`` that joins the path C^3 from that message's position and
+earth-frame velocity at its stamp, over ``join_duration`` seconds, with the
+vessel's heading as the held heading. Later odometry is not read (the
+subscription is dropped); odometry with a non-finite value or mixed frames is
+ignored and counted (``rejected_odometry``). With ``anchor_to_vessel: false``
+(the default) nothing subscribes to ``odom`` and the windows are the path's.
+
 No message stops the node: a /clock message with an invalid stamp (sec < 0,
 nanosec >= 1e9) is dropped before rclpy's time source sees it (the shared
 guard_clock_subscription), and a time whose window would end past the
@@ -29,22 +39,30 @@ from __future__ import annotations
 
 from typing import Any
 
+from nav_msgs.msg import Odometry, Path
 from rclpy.clock import Clock, ClockType, JumpThreshold
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-from nav_msgs.msg import Path
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from iqv_vessel_sim.ros import conversions as conv
-from iqv_vessel_sim.ros.node_support import (
-    declare, declare_frame_parameters, guard_clock_subscription, lock_time_base, parameter_error, run_node,
-    yaml_block,
-)
-
+from iqv_trajectory.anchor import AnchoredTrajectory
+from iqv_trajectory.path import Trajectory
 from iqv_trajectory.reference import Reference, ReferenceGenerator
 from iqv_trajectory.trajectories import trajectory_from_config
+from iqv_vessel_sim.model import rotation
+from iqv_vessel_sim.ros import conversions as conv
+from iqv_vessel_sim.ros.node_support import (
+    ODOMETRY_RELIABILITY,
+    declare,
+    declare_frame_parameters,
+    guard_clock_subscription,
+    lock_time_base,
+    odometry_qos,
+    parameter_error,
+    run_node,
+    yaml_block,
+)
 
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
@@ -62,6 +80,7 @@ class TrajectoryNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("trajectory", **kwargs)
         self._rejected_times = 0
+        self._rejected_odometry = 0
         text = declare(self, "trajectory", "{type: cycloid}",
                        "The trajectory as a YAML mapping string, the scenario's 'trajectory' block: type "
                        "(linear | cycloid | circle | figure_eight) and its parameters, NED, SI units.",
@@ -85,6 +104,19 @@ class TrajectoryNode(Node):
             "use_sim_time, 0 means the moment the node starts.", "s", read_only=True, minimum=0.0))
         self.publish_path = declare(self, "publish_path", True, "Also publish reference_path (nav_msgs/Path).",
                                     read_only=True)
+        self.anchor_to_vessel = declare(
+            self, "anchor_to_vessel", False,
+            "Start the trajectory where the vessel is: wait for the first odometry on 'odom' and join the path "
+            "from its position and velocity at its stamp with a C^3 septic over join_duration (publishes "
+            "nothing until then). False: the path from t = 0, odometry not read.", read_only=True)
+        self.join_duration = declare(
+            self, "join_duration", 10.0,
+            "Duration of the join from the vessel's state into the path (anchor_to_vessel); long enough for the "
+            "vessel to cover the gap at a speed it can reach.", "s", read_only=True, minimum=1e-6, maximum=1e6)
+        odom_reliability = declare(
+            self, "odom_reliability", "reliable",
+            "Reliability of the odom subscription used by anchor_to_vessel: 'reliable' (the simulator) or "
+            "'best_effort' (many INS/GNSS drivers).", read_only=True, choices=ODOMETRY_RELIABILITY)
         self.convention, self.world_id, _ = declare_frame_parameters(self)
         if self.every > self.preview - self.back - 1:
             raise ValueError(
@@ -95,7 +127,12 @@ class TrajectoryNode(Node):
             trajectory = trajectory_from_config(cfg, "trajectory")
         except ValueError as exc:
             raise parameter_error(exc) from None
-        self.generator = ReferenceGenerator(trajectory, initial_heading=heading)
+        self.path: Trajectory = trajectory
+        self._initial_heading = heading
+        # None while anchor_to_vessel waits for the vessel's first odometry
+        self.generator: ReferenceGenerator | None = (
+            None if self.anchor_to_vessel else ReferenceGenerator(trajectory, initial_heading=heading))
+        self.anchor: AnchoredTrajectory | None = None
         self.dt_ns = conv.seconds_to_ns(self.sample_period)
         self._cache: dict[int, conv.ReferencePoint] = {}
         self._next_j = 0  # the generator has produced samples 0.._next_j-1 (in order)
@@ -103,6 +140,8 @@ class TrajectoryNode(Node):
 
         self.pub_ref = self.create_publisher(MultiDOFJointTrajectory, "reference", LATCHED_QOS)
         self.pub_path = self.create_publisher(Path, "reference_path", LATCHED_QOS) if self.publish_path else None
+        self._odom_sub = (self.create_subscription(Odometry, "odom", self._on_odometry, odometry_qos(odom_reliability))
+                          if self.anchor_to_vessel else None)
         sim_time = lock_time_base(self)  # a run-time change of use_sim_time is refused
         if not sim_time and self.start_ns == 0:
             self.start_ns = self.get_clock().now().nanoseconds
@@ -118,16 +157,48 @@ class TrajectoryNode(Node):
                                            clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f"trajectory {cfg.get('type') if isinstance(cfg, dict) else cfg}: windows of {self.preview} samples "
-            f"every {self.every} at {self.sample_period} s, frames {self.convention} ({self.world_id})")
+            f"every {self.every} at {self.sample_period} s, frames {self.convention} ({self.world_id})"
+            + (f"; anchored to the vessel's first odometry, joining the path over {self.join_duration} s"
+               if self.anchor_to_vessel else ""))
         self._on_time(self.start_ns if sim_time else self.get_clock().now().nanoseconds)
+
+    def _on_odometry(self, msg: Odometry) -> None:
+        """The first usable odometry anchors the trajectory (anchor_to_vessel); bad ones are counted."""
+        if self.anchor is not None:
+            return  # a message already queued when the subscription was dropped
+        try:
+            odom = conv.decode_odometry(msg)
+            # earth-frame velocity [x', y'] = R(psi) [u, v] (eq. (3))
+            vx, vy = (float(c) for c in rotation(odom.psi)[:2, :2] @ (odom.u, odom.v))
+            t_start = (odom.stamp_ns - self.start_ns) / conv.NS_PER_S
+            anchor = AnchoredTrajectory(self.path, t_start, (odom.x, odom.y, odom.psi), (vx, vy), self.join_duration)
+        except ValueError as exc:
+            self._rejected_odometry += 1
+            self.get_logger().warning(
+                f"ignored odometry for anchoring: {exc}; {self._rejected_odometry} rejected so far",
+                throttle_duration_sec=WARN_THROTTLE_S)
+            return
+        self.anchor = anchor
+        self._initial_heading = odom.psi
+        self.generator = ReferenceGenerator(anchor, initial_heading=odom.psi)
+        if self._odom_sub is not None:
+            self.destroy_subscription(self._odom_sub)
+            self._odom_sub = None
+        self.get_logger().info(
+            f"anchored at t = {odom.stamp_ns * 1e-9:.6f} s to the vessel at x = {odom.x:.3f} m, y = {odom.y:.3f} m "
+            f"(NED), psi = {odom.psi:.4f} rad, moving at ({vx:.3f}, {vy:.3f}) m/s; on the path from "
+            f"t = {(self.start_ns * 1e-9 + anchor.t_end):.6f} s")
+        self._on_time(odom.stamp_ns)
 
     def _sample(self, j: int) -> conv.ReferencePoint:
         """Sample j, evaluating the generator in order (its held heading depends on the past)."""
+        assert self.generator is not None  # _on_time publishes only once there is one
         if j - self._next_j > 100_000:
             self._next_j = j  # a jump far ahead (a late start): evaluate from here on
         while self._next_j <= j:
             jj = self._next_j
-            self._cache[jj] = point_from_reference(self.start_ns + jj * self.dt_ns, self.generator(jj * self.sample_period))
+            ref = self.generator(jj * self.sample_period)
+            self._cache[jj] = point_from_reference(self.start_ns + jj * self.dt_ns, ref)
             self._next_j += 1
         return self._cache[j]
 
@@ -155,9 +226,17 @@ class TrajectoryNode(Node):
 
     def run_stats(self) -> dict[str, Any]:
         """Logged by run_node on the way out."""
-        return {"window_start": self._window_start, "rejected_clock": self.rejected_clock}
+        stats: dict[str, Any] = {"window_start": self._window_start, "rejected_clock": self.rejected_clock}
+        if self.anchor_to_vessel:
+            stats["anchored"] = self.anchor is not None
+            stats["rejected_odometry"] = self._rejected_odometry
+        return stats
 
     def _on_time(self, ns: int) -> None:
+        if self.generator is None:
+            self.get_logger().info("waiting for the first odometry on 'odom' to anchor the trajectory; "
+                                   "no reference published yet", throttle_duration_sec=WARN_THROTTLE_S)
+            return
         rel = ns - self.start_ns
         if rel < 0:
             return
@@ -176,8 +255,8 @@ class TrajectoryNode(Node):
             self._publish_from(k)
 
     def _restart(self) -> None:
-        self.generator = ReferenceGenerator(self.generator.trajectory,
-                                            initial_heading=self.get_parameter("initial_heading").value)
+        assert self.generator is not None
+        self.generator = ReferenceGenerator(self.generator.trajectory, initial_heading=self._initial_heading)
         self._cache.clear()
         self._next_j = 0
 
