@@ -19,18 +19,20 @@ PATH = {"type": "linear", "start": [0.0, 0.0], "velocity": [1.0, 0.0]}  # north 
 JOIN = 3.0  # s
 STAMP_NS = 1_000_000_000  # the odometry's stamp: sample 10
 X, Y, PSI, U, V = -5.0, 7.0, 1.0, 0.5, 0.1  # NED pose and body velocity, off the path
+START_S = 0.5  # s, the trajectory's t = 0: samples at 0.5 + j DT
 
 
-def odometry(x: float) -> Odometry:
+def odometry(x: float, stamp_ns: int = STAMP_NS) -> Odometry:
     msg = conv.new_odometry("odom", "base_link")  # ENU on the wire: the node must convert
-    return conv.fill_odometry(msg, STAMP_NS, "enu", x, Y, PSI, U, V, 0.0)
+    return conv.fill_odometry(msg, stamp_ns, "enu", x, Y, PSI, U, V, 0.0)
 
 
 def test_the_first_window_starts_at_the_vessel_and_joins_the_path(tmp_path):
     domain = fresh_domain()
     proc = start("trajectory", {"use_sim_time": True, "sample_period": DT, "preview_samples": 80,
                                 "publish_every": 40, "back_samples": 2, "trajectory": str(PATH).replace("'", ""),
-                                "anchor_to_vessel": True, "join_duration": JOIN}, tmp_path, domain)
+                                "anchor_to_vessel": True, "join_duration": JOIN,
+                                "start_time": START_S}, tmp_path, domain)
     probe = Probe(domain)
     try:
         refs = probe.listen("reference", MultiDOFJointTrajectory,
@@ -45,6 +47,9 @@ def test_the_first_window_starts_at_the_vessel_and_joins_the_path(tmp_path):
         odom.publish(odometry(float("nan")))  # ignored and counted
         time.sleep(0.3)
         assert refs == [], "published on non-finite odometry"
+        odom.publish(odometry(X + 1.0, 200_000_000))  # before the trajectory's t = 0: passed over
+        time.sleep(0.3)
+        assert refs == [], "anchored before the trajectory's t = 0"
         odom.publish(odometry(X))
         wait_for(lambda: refs, 10.0, "the first anchored window")
         window = conv.ReferenceWindow(refs[0])
@@ -63,7 +68,7 @@ def test_the_first_window_starts_at_the_vessel_and_joins_the_path(tmp_path):
         # from the end of the join on: the path itself (and in between neither the vessel nor the path)
         path = trajectory_from_config(PATH, "trajectory")
         for i, ns in enumerate(window.stamps):
-            p = path.sample(ns * 1e-9)
+            p = path.sample(ns * 1e-9 - START_S)
             pt = window.point(i)
             gap = math.hypot(pt.x - p.x, pt.y - p.y)
             if ns >= STAMP_NS + JOIN * 1e9:
@@ -77,5 +82,5 @@ def test_the_first_window_starts_at_the_vessel_and_joins_the_path(tmp_path):
         code = stop(proc)
     text = log_text(proc)
     assert code == 0, text
-    assert "ignored odometry for anchoring" in text, text
+    assert "ignored odometry for anchoring" in text and "before the trajectory's t = 0" in text, text
     assert "anchored True" in text and "rejected_odometry 1" in text, text

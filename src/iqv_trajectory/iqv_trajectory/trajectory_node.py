@@ -26,7 +26,8 @@ first usable odometry message; from then on it publishes the
 earth-frame velocity at its stamp, over ``join_duration`` seconds, with the
 vessel's heading as the held heading. Later odometry is not read (the
 subscription is dropped); odometry with a non-finite value or mixed frames is
-ignored and counted (``rejected_odometry``). With ``anchor_to_vessel: false``
+ignored and counted (``rejected_odometry``), odometry stamped before
+``start_time`` is passed over (the node waits for one from its t = 0 on). With ``anchor_to_vessel: false``
 (the default) nothing subscribes to ``odom`` and the windows are the path's.
 
 No message stops the node: a /clock message with an invalid stamp (sec < 0,
@@ -176,6 +177,12 @@ class TrajectoryNode(Node):
             self._rejected_odometry += 1
             self.get_logger().warning(
                 f"ignored odometry for anchoring: {exc}; {self._rejected_odometry} rejected so far",
+                throttle_duration_sec=WARN_THROTTLE_S)
+            return
+        if odom.stamp_ns < self.start_ns:
+            self.get_logger().info(
+                f"odometry stamped {odom.stamp_ns * 1e-9:.6f} s, before the trajectory's t = 0 "
+                f"({self.start_ns * 1e-9:.6f} s): anchoring at the first one from then on",
                 throttle_duration_sec=WARN_THROTTLE_S)
             return
         self.anchor = anchor
