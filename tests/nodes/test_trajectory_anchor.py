@@ -12,7 +12,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from iqv_trajectory.trajectories import trajectory_from_config
 from iqv_vessel_sim.ros import conversions as conv
 
-from node_harness import Probe, fresh_domain, log_text, start, stop, wait_for
+from node_harness import Probe, fresh_domain, log_text, start, stop, wait_exit, wait_for
 
 DT = 0.1  # s, sample period
 PATH = {"type": "linear", "start": [0.0, 0.0], "velocity": [1.0, 0.0]}  # north at 1 m/s along y = 0
@@ -84,3 +84,11 @@ def test_the_first_window_starts_at_the_vessel_and_joins_the_path(tmp_path):
     assert code == 0, text
     assert "ignored odometry for anchoring" in text and "before the trajectory's t = 0" in text, text
     assert "anchored True" in text and "rejected_odometry 1" in text, text
+
+
+def test_a_join_duration_out_of_range_stops_the_start_naming_it(tmp_path):
+    proc = start("trajectory", {"anchor_to_vessel": True, "join_duration": 0.0}, tmp_path, fresh_domain())
+    code = wait_exit(proc, 60.0)
+    text = log_text(proc)
+    assert code == 1, text
+    assert "cannot start: parameter 'join_duration'" in text and "Traceback" not in text, text
