@@ -171,16 +171,8 @@ def test_gamma_55_what_if_with_bounds_w_times_nominal_gives_the_addendum_score(m
     """Why the Gamma_2-by-(55) what-if differs from the addendum (report notes): its bounds W x nominal."""
     from iqv_controller.iqv import IqvController
 
-    original = IqvController._robust_gains
-
-    def w_times_nominal(self, u, v, r, e):
-        ratio, self._w_ratio = self._w_ratio, 0.2  # W instead of W/(1-W), W = 0.2
-        try:
-            return original(self, u, v, r, e)
-        finally:
-            self._w_ratio = ratio
-
-    monkeypatch.setattr(IqvController, "_robust_gains", w_times_nominal)
+    # the law takes W/(1 - W) (the exact error of the (1 - W) model) from _ratio: give it W instead
+    monkeypatch.setattr(IqvController, "_ratio", lambda self: 0.2)
     sets = ["coupling=continuous"] + reproduce.WHAT_IFS["Gamma_2 by (55), Gamma_1 = 0.1"]
     runs = {f"sirene_{c}": run(load_scenario(f"sirene_{c}.yaml", sets)) for c in reproduce.COLUMNS}
     assert f"{reproduce.score(('sirene',), runs):.3f}" == "0.210"
