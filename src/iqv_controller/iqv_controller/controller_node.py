@@ -42,75 +42,127 @@ that had to wait for their reference are counted as ``queued`` instead) is kept
 in a fixed log-binned histogram and reported in /diagnostics and in the log at
 shutdown (p50, p99, max). docs/controller.md documents parameters and keys.
 """
+
 from __future__ import annotations
 
 import math
 import time
 from typing import Any
 
-from rclpy.exceptions import InvalidHandle
-
-from rcl_interfaces.msg import SetParametersResult
-from rclpy.clock import Clock, ClockType
-from rclpy.event_handler import PublisherEventCallbacks
-from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
-from rclpy.parameter import Parameter
-from rclpy.subscription import Subscription
-from rclpy.timer import Timer
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.impl.rcutils_logger import RcutilsLogger
-
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks
+from rclpy.exceptions import InvalidHandle
+from rclpy.impl.rcutils_logger import RcutilsLogger
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
+from rclpy.timer import Timer
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from iqv_vessel_sim.ros import conversions as conv
-from iqv_vessel_sim.ros.cdr import stamp_ns_from_cdr
-from iqv_vessel_sim.current import OceanCurrent
-from iqv_vessel_sim.validation import require_vector
-from iqv_vessel_sim.ros.node_support import (
-    DIAGNOSTICS_QOS, ODOMETRY_RELIABILITY, data_qos, declare, declare_field, declare_frame_parameters,
-    declare_vessel_parameters,
-    guard_clock_subscription, load_vessel_parameters, lock_time_base, odometry_qos, parameter_error, run_node,
-)
-
 from iqv_controller.factory import CONTROLLER_OPTIONS, controller_from_config, gains_block
 from iqv_controller.runtime import (  # noqa: F401 - COMMON_INTERNALS, internal_values re-exported
-    COMMON_INTERNALS, Answer, ControllerRuntime, RuntimeConfig, internal_values, plausibility_defaults,
+    COMMON_INTERNALS,
+    Answer,
+    ControllerRuntime,
+    RuntimeConfig,
+    internal_values,
+    plausibility_defaults,
 )
+from iqv_vessel_sim.current import OceanCurrent
+from iqv_vessel_sim.ros import conversions as conv
+from iqv_vessel_sim.ros.cdr import stamp_ns_from_cdr
+from iqv_vessel_sim.ros.node_support import (
+    DIAGNOSTICS_QOS,
+    ODOMETRY_RELIABILITY,
+    data_qos,
+    declare,
+    declare_field,
+    declare_frame_parameters,
+    declare_vessel_parameters,
+    guard_clock_subscription,
+    load_vessel_parameters,
+    lock_time_base,
+    odometry_qos,
+    parameter_error,
+    run_node,
+)
+from iqv_vessel_sim.validation import require_vector
 
 WARN_THROTTLE_S = 2.0
 
 #: Runtime limits a parameter update may change (validated by RuntimeConfig, applied after the set):
 #: name -> (default, unit, description); 0.0 for max_speed/max_yaw_rate means "from the vessel file".
 RUNTIME_LIMITS: dict[str, tuple[Any, str, str]] = {
-    "odom_timeout": (0.5, "s", "Odometry older than this (node clock: sim time with use_sim_time) gives a zero "
-                     "wrench, or is dropped when stamped before the last answer; no odometry for this long "
-                     "after a non-zero command gives a zero wrench."),
-    "reference_timeout": (0.5, "s", "An odometry stamp this far past the end of the newest reference window "
-                          "(or waiting this long for a first reference) gives a zero wrench."),
-    "max_speed": (0.0, "m/s", "Odometry with |(u, v)| above this is rejected; 0: plausibility_margin x "
-                  "|(u_max, v_max)| of the vessel file."),
-    "max_yaw_rate": (0.0, "rad/s", "Odometry with |r| above this is rejected; 0: plausibility_margin x the "
-                     "vessel's steady turn rate at tau_r_max."),
+    "odom_timeout": (
+        0.5,
+        "s",
+        "Odometry older than this (node clock: sim time with use_sim_time) gives a zero "
+        "wrench, or is dropped when stamped before the last answer; no odometry for this long "
+        "after a non-zero command gives a zero wrench.",
+    ),
+    "reference_timeout": (
+        0.5,
+        "s",
+        "An odometry stamp this far past the end of the newest reference window "
+        "(or waiting this long for a first reference) gives a zero wrench.",
+    ),
+    "max_speed": (
+        0.0,
+        "m/s",
+        "Odometry with |(u, v)| above this is rejected; 0: plausibility_margin x |(u_max, v_max)| of the vessel file.",
+    ),
+    "max_yaw_rate": (
+        0.0,
+        "rad/s",
+        "Odometry with |r| above this is rejected; 0: plausibility_margin x the "
+        "vessel's steady turn rate at tau_r_max.",
+    ),
     "max_position": (1.0e7, "m", "Odometry or reference with |x| or |y| above this is rejected."),
-    "max_position_jump": (5.0, "m", "A position step beyond max_speed x dt plus this between consecutive "
-                          "odometry samples makes the sample an outlier."),
-    "max_stamp_jump": (1.0, "s", "An odometry stamp this far past the last one (or any earlier stamp) makes the "
-                       "sample an outlier."),
-    "outlier_reset_samples": (3, "samples", "Consecutive outliers consistent with each other that reset the "
-                              "controller states and follow the new stream."),
-    "max_reference_jump": (1.0, "m", "A reference window overlapping the current one must agree with it to "
-                           "this at its first stamp."),
-    "max_command_ratio": (1000.0, "1", "An unsaturated command above this x the vessel's thrust limit is absurd: "
-                          "zero wrench, states reset."),
-    "max_future_stamp": (60.0, "s", "Odometry stamped this far after the node clock is dropped, once the clock "
-                         "runs (use_sim_time off, or a /clock received); raise it with a large clock_every."),
-    "max_clock_offset": (1.0, "s", "Odometry stamps further than this from the node clock are reported as a "
-                         "clock offset."),
+    "max_position_jump": (
+        5.0,
+        "m",
+        "A position step beyond max_speed x dt plus this between consecutive "
+        "odometry samples makes the sample an outlier.",
+    ),
+    "max_stamp_jump": (
+        1.0,
+        "s",
+        "An odometry stamp this far past the last one (or any earlier stamp) makes the sample an outlier.",
+    ),
+    "outlier_reset_samples": (
+        3,
+        "samples",
+        "Consecutive outliers consistent with each other that reset the controller states and follow the new stream.",
+    ),
+    "max_reference_jump": (
+        1.0,
+        "m",
+        "A reference window overlapping the current one must agree with it to this at its first stamp.",
+    ),
+    "max_command_ratio": (
+        1000.0,
+        "1",
+        "An unsaturated command above this x the vessel's thrust limit is absurd: zero wrench, states reset.",
+    ),
+    "max_future_stamp": (
+        60.0,
+        "s",
+        "Odometry stamped this far after the node clock is dropped, once the clock "
+        "runs (use_sim_time off, or a /clock received); raise it with a large clock_every.",
+    ),
+    "max_clock_offset": (
+        1.0,
+        "s",
+        "Odometry stamps further than this from the node clock are reported as a clock offset.",
+    ),
 }
+
 
 class ControllerNode(LifecycleNode):
     def __init__(self, **kwargs: Any) -> None:
@@ -118,9 +170,14 @@ class ControllerNode(LifecycleNode):
         # Declared and checked here, so that a bad parameter file stops the start-up naming the parameter;
         # configure reads the vessel file again and builds everything from these values.
         self.vessel, self.vessel_path = declare_vessel_parameters(self)
-        self.autostart = declare(self, "autostart", True,
-                                 "Configure and activate at start-up (the simulator runs, lockstep); false: wait "
-                                 "for the lifecycle services (change_state configure, activate).", read_only=True)
+        self.autostart = declare(
+            self,
+            "autostart",
+            True,
+            "Configure and activate at start-up (the simulator runs, lockstep); false: wait "
+            "for the lifecycle services (change_state configure, activate).",
+            read_only=True,
+        )
         opts = CONTROLLER_OPTIONS
         self.W = declare_field(self, opts["W"])
         self.controller_type = declare_field(self, opts["type"], "controller_type")
@@ -134,46 +191,109 @@ class ControllerNode(LifecycleNode):
         self.integral_init = declare_field(self, opts["integral_init"])
         self.error_rotation = declare_field(self, opts["error_rotation"])
         self.measured_velocity = declare_field(self, opts["measured_velocity"])
-        current = declare(self, "current", [0.0, 0.0],
-                          "Ocean current [V_x, V_y] (NED) the controller assumes with measured_velocity = water.",
-                          "m/s", read_only=True)
+        current = declare(
+            self,
+            "current",
+            [0.0, 0.0],
+            "Ocean current [V_x, V_y] (NED) the controller assumes with measured_velocity = water.",
+            "m/s",
+            read_only=True,
+        )
         try:
             vc = require_vector(list(current), "current", 2)
         except ValueError as exc:
             raise parameter_error(exc) from None
         self.current = OceanCurrent(vc[0], vc[1])
-        self.sample_period = declare(self, "sample_period", 0.03,
-                                     "Controller sample period dt (the Euler step of its states); equal to the "
-                                     "simulator's dt and the trajectory's sample_period.", "s",
-                                     read_only=True, minimum=1e-6, maximum=10.0)
-        self.margin = declare(self, "plausibility_margin", 3.0,
-                              "Factor on the vessel file's speed limits and steady turn rate for the default "
-                              "max_speed and max_yaw_rate.", "1", read_only=True, minimum=1.0, maximum=1000.0)
+        self.sample_period = declare(
+            self,
+            "sample_period",
+            0.03,
+            "Controller sample period dt (the Euler step of its states); equal to the "
+            "simulator's dt and the trajectory's sample_period.",
+            "s",
+            read_only=True,
+            minimum=1e-6,
+            maximum=10.0,
+        )
+        self.margin = declare(
+            self,
+            "plausibility_margin",
+            3.0,
+            "Factor on the vessel file's speed limits and steady turn rate for the default max_speed and max_yaw_rate.",
+            "1",
+            read_only=True,
+            minimum=1.0,
+            maximum=1000.0,
+        )
         for name, (default, unit, text) in RUNTIME_LIMITS.items():
             if isinstance(default, int):
                 declare(self, name, default, text, unit, minimum=1, maximum=1000)
             else:
-                declare(self, name, default, text, unit,
-                        minimum=0.0 if default == 0.0 or name == "max_position_jump" else 1e-3, maximum=1e12)
-        self.odom_reliability = declare(self, "odom_reliability", "reliable",
-                                        "Reliability of the odometry subscription: 'reliable' (the simulator; "
-                                        "lockstep needs it) or 'best_effort' (many INS/GNSS drivers publish best "
-                                        "effort).", read_only=True, choices=ODOMETRY_RELIABILITY)
-        self.odom_depth = declare(self, "odom_qos_depth", 1000,
-                                  "Keep-last depth of the odom subscription: bounded (~0.8 kB a message), and deep "
-                                  "enough that a burst of flooded messages does not push a real sample out before "
-                                  "the node takes them (docs/controller.md, flooded input).",
-                                  "messages", read_only=True, minimum=1, maximum=100000)
-        depth = declare(self, "qos_depth", 100, "Keep-last depth of wrench_cmd and controller/internals.",
-                        "messages", read_only=True, minimum=1, maximum=100000)
-        self.wait_subscribers = declare(self, "wait_for_subscribers", 0,
-                                        "Answer the first odometry only once controller/internals has this many "
-                                        "matched subscriptions (recorders), so that no sample is lost.",
-                                        "subscriptions", read_only=True, minimum=0, maximum=100)
-        self.publish_internals = declare(self, "publish_internals", True,
-                                         "Publish controller/internals every sample.", read_only=True)
-        diag_period = declare(self, "diagnostics_period", 1.0, "Wall period of /diagnostics.", "s",
-                              read_only=True, minimum=0.01, maximum=3600.0)
+                declare(
+                    self,
+                    name,
+                    default,
+                    text,
+                    unit,
+                    minimum=0.0 if default == 0.0 or name == "max_position_jump" else 1e-3,
+                    maximum=1e12,
+                )
+        self.odom_reliability = declare(
+            self,
+            "odom_reliability",
+            "reliable",
+            "Reliability of the odometry subscription: 'reliable' (the simulator; "
+            "lockstep needs it) or 'best_effort' (many INS/GNSS drivers publish best "
+            "effort).",
+            read_only=True,
+            choices=ODOMETRY_RELIABILITY,
+        )
+        self.odom_depth = declare(
+            self,
+            "odom_qos_depth",
+            1000,
+            "Keep-last depth of the odom subscription: bounded (~0.8 kB a message), and deep "
+            "enough that a burst of flooded messages does not push a real sample out before "
+            "the node takes them (docs/controller.md, flooded input).",
+            "messages",
+            read_only=True,
+            minimum=1,
+            maximum=100000,
+        )
+        depth = declare(
+            self,
+            "qos_depth",
+            100,
+            "Keep-last depth of wrench_cmd and controller/internals.",
+            "messages",
+            read_only=True,
+            minimum=1,
+            maximum=100000,
+        )
+        self.wait_subscribers = declare(
+            self,
+            "wait_for_subscribers",
+            0,
+            "Answer the first odometry only once controller/internals has this many "
+            "matched subscriptions (recorders), so that no sample is lost.",
+            "subscriptions",
+            read_only=True,
+            minimum=0,
+            maximum=100,
+        )
+        self.publish_internals = declare(
+            self, "publish_internals", True, "Publish controller/internals every sample.", read_only=True
+        )
+        diag_period = declare(
+            self,
+            "diagnostics_period",
+            1.0,
+            "Wall period of /diagnostics.",
+            "s",
+            read_only=True,
+            minimum=0.01,
+            maximum=3600.0,
+        )
         self.convention, _, self.body_id = declare_frame_parameters(self)
         self.use_sim_time = lock_time_base(self)  # a run-time change of use_sim_time is refused
         try:
@@ -197,8 +317,9 @@ class ControllerNode(LifecycleNode):
 
         quiet = PublisherEventCallbacks(use_default_callbacks=False)  # fewer waitables per wake-up
         self.pub_cmd = self.create_publisher(WrenchStamped, "wrench_cmd", data_qos(depth), event_callbacks=quiet)
-        self.pub_int = self.create_publisher(JointState, "controller/internals", data_qos(depth, transient_local=True),
-                                             event_callbacks=quiet)
+        self.pub_int = self.create_publisher(
+            JointState, "controller/internals", data_qos(depth, transient_local=True), event_callbacks=quiet
+        )
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS, event_callbacks=quiet)
         self.cmd_msg = conv.new_wrench(self.body_id)
         self.internal_names = COMMON_INTERNALS + tuple(self._build(self.gains).internal_names)
@@ -226,21 +347,28 @@ class ControllerNode(LifecycleNode):
             return TransitionCallbackReturn.FAILURE
         self._failure = ""
         self.runtime = ControllerRuntime(
-            controller, config, self.measured_velocity, self.current,
+            controller,
+            config,
+            self.measured_velocity,
+            self.current,
             ready=lambda: self.pub_int.get_subscription_count() >= self.wait_subscribers,
         )
         self.runtime.stats["rejected_clock"] = self._clock_rejected
-        ref_qos = QoSProfile(depth=2, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+        ref_qos = QoSProfile(
+            depth=2,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+            history=HistoryPolicy.KEEP_LAST,
+        )
         self._odom_sub = self.create_subscription(
-            Odometry, "odom", self._on_odom, odometry_qos(self.odom_reliability, self.odom_depth), raw=True)
+            Odometry, "odom", self._on_odom, odometry_qos(self.odom_reliability, self.odom_depth), raw=True
+        )
         self._subs = [
             self._odom_sub,
             self.create_subscription(MultiDOFJointTrajectory, "reference", self._on_reference, ref_qos),
         ]
         if self.anti_windup:
-            self._subs.append(self.create_subscription(WrenchStamped, "wrench_applied", self._on_applied,
-                                                       data_qos(10)))
+            self._subs.append(self.create_subscription(WrenchStamped, "wrench_applied", self._on_applied, data_qos(10)))
         watch = min(max(min(config.odom_timeout, config.reference_timeout) / 4.0, 0.01), 0.25)
         self._watch_timer = self.create_timer(watch, self._on_watch, clock=self._steady)
         self.get_logger().info(
@@ -328,12 +456,16 @@ class ControllerNode(LifecycleNode):
         return RuntimeConfig(
             sample_period=self.sample_period,
             tau_limits=(self.vessel.limits.tau_u_max, self.vessel.limits.tau_r_max),
-            use_sim_time=self.use_sim_time, **values,
+            use_sim_time=self.use_sim_time,
+            **values,
         )
 
     def _build(self, gains: dict[str, Any]):
         cfg: dict[str, Any] = {
-            "type": self.controller_type, "W": self.W, "gains": dict(gains), "anti_windup": self.anti_windup,
+            "type": self.controller_type,
+            "W": self.W,
+            "gains": dict(gains),
+            "anti_windup": self.anti_windup,
         }
         if self.controller_type == "iqv":
             cfg.update(sampled_order=self.sampled_order, integral_init=self.integral_init)
@@ -460,7 +592,7 @@ class ControllerNode(LifecycleNode):
     def _guarded(self, fn: Any, *args: Any) -> None:
         try:
             fn(*args)
-        except Exception as exc:  # noqa: BLE001 - a bug must not leave the vessel on the last command
+        except Exception as exc:
             if not self.context.ok():
                 raise  # shutting down: run_node's clean stop
             self._fail(exc)
@@ -480,13 +612,15 @@ class ControllerNode(LifecycleNode):
         if rt is None:
             if not ok:
                 self._clock_rejected += 1
-                self.get_logger().warning("rejected a /clock message with a negative time",
-                                          throttle_duration_sec=WARN_THROTTLE_S)
+                self.get_logger().warning(
+                    "rejected a /clock message with a negative time", throttle_duration_sec=WARN_THROTTLE_S
+                )
             return
         rt.on_clock(ok)
         if not ok:
-            rt.events.append(("bad_clock", f"rejected a /clock message with a negative time "
-                              f"({rt.stats['rejected_clock']} so far)"))
+            rt.events.append(
+                ("bad_clock", f"rejected a /clock message with a negative time ({rt.stats['rejected_clock']} so far)")
+            )
             self._log_events()
 
     def _on_watch(self) -> None:
@@ -504,7 +638,7 @@ class ControllerNode(LifecycleNode):
         limits = self._limit_values()
         for p in params:  # use_sim_time: refused by lock_time_base's callback
             if p.name.startswith("gains."):
-                key = p.name[len("gains."):]
+                key = p.name[len("gains.") :]
                 if key not in gains:
                     return SetParametersResult(successful=False, reason=f"{p.name}: not a gain")
                 gains[key] = p.value
@@ -526,7 +660,7 @@ class ControllerNode(LifecycleNode):
         gains = dict(self.gains)
         for p in params:
             if p.name.startswith("gains."):
-                gains[p.name[len("gains."):]] = p.value
+                gains[p.name[len("gains.") :]] = p.value
         if gains != self.gains:
             changed = {k: v for k, v in gains.items() if self.gains[k] != v}
             self.gains = gains
@@ -537,8 +671,10 @@ class ControllerNode(LifecycleNode):
             config = self._runtime_config(self._limit_values())
             if self.runtime is not None:
                 self.runtime.set_config(config)
-            self.get_logger().info("runtime limits changed: " + ", ".join(
-                f"{n} {getattr(config, n)}" for n in sorted(names & RUNTIME_LIMITS.keys())))
+            self.get_logger().info(
+                "runtime limits changed: "
+                + ", ".join(f"{n} {getattr(config, n)}" for n in sorted(names & RUNTIME_LIMITS.keys()))
+            )
 
     # ------------------------------------------------------------- statistics
     def lifecycle_state(self) -> str:
@@ -562,12 +698,27 @@ class ControllerNode(LifecycleNode):
         else:
             s = rt.stats
             doing = ("controlling" if s["samples"] else "waiting") if self.active else state
-            bad = any(s[k] for k in ("rejected_inputs", "zero_wrenches", "implausible_odometry", "outlier_odometry",
-                                     "discontinuous_references", "rejected_clock", "absurd_outputs",
-                                     "late_odometry", "future_odometry", "no_clock_odometry"))
+            bad = any(
+                s[k]
+                for k in (
+                    "rejected_inputs",
+                    "zero_wrenches",
+                    "implausible_odometry",
+                    "outlier_odometry",
+                    "discontinuous_references",
+                    "rejected_clock",
+                    "absurd_outputs",
+                    "late_odometry",
+                    "future_odometry",
+                    "no_clock_odometry",
+                )
+            )
             level, message = (conv.DIAG_WARN if bad else conv.DIAG_OK), doing
-        self.pub_diag.publish(conv.make_diagnostics(
-            self._now_ns(), self.get_fully_qualified_name(), self.vessel.name, level, message, self.run_stats()))
+        self.pub_diag.publish(
+            conv.make_diagnostics(
+                self._now_ns(), self.get_fully_qualified_name(), self.vessel.name, level, message, self.run_stats()
+            )
+        )
 
 
 def main(args: list[str] | None = None) -> int:

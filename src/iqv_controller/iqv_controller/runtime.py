@@ -57,21 +57,22 @@ clock by more than ``max_clock_offset`` (judged on the samples that are
 answered: an ignored outlier does not set or clear it); ``no_clock`` when use_sim_time is on and
 no /clock message arrived ``no_clock_grace`` (wall) after the first odometry.
 """
+
 from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable, NamedTuple
+from typing import Any, NamedTuple
 
+from iqv_controller.factory import Controller, sensed_velocity
+from iqv_controller.iqv import IqvController
 from iqv_trajectory.reference import Reference, derive_reference
 from iqv_trajectory.trajectories import PathSample
 from iqv_vessel_sim.current import OceanCurrent
 from iqv_vessel_sim.model import VesselParams
 from iqv_vessel_sim.ros.conversions import OdometrySample, ReferencePoint, ReferenceWindow, seconds_to_ns
-
-from iqv_controller.factory import Controller, sensed_velocity
-from iqv_controller.iqv import IqvController
 
 #: controller/internals names every controller publishes; the controller's own
 #: ``internal_names`` (IQV: zeta_1 ... tau_r_unsat; CL: zeta1 ... tau_r_unsat) follow.
@@ -79,10 +80,27 @@ COMMON_INTERNALS = ("x_E", "y_E", "psi_e", "x_e", "y_e", "tau_u", "tau_r", "x_d"
 
 #: Counters reported in /diagnostics and at shutdown, all start at 0.
 COUNTERS = (
-    "samples", "rejected_inputs", "implausible_odometry", "outlier_odometry", "queued", "superseded",
-    "stale_odometry", "stale_reference", "zero_wrenches", "repeated_stamps", "resets", "interpolated",
-    "nonfinite_outputs", "absurd_outputs", "discontinuous_references", "rejected_clock", "clock_offset_samples",
-    "applied_limited", "late_odometry", "future_odometry", "no_clock_odometry",
+    "samples",
+    "rejected_inputs",
+    "implausible_odometry",
+    "outlier_odometry",
+    "queued",
+    "superseded",
+    "stale_odometry",
+    "stale_reference",
+    "zero_wrenches",
+    "repeated_stamps",
+    "resets",
+    "interpolated",
+    "nonfinite_outputs",
+    "absurd_outputs",
+    "discontinuous_references",
+    "rejected_clock",
+    "clock_offset_samples",
+    "applied_limited",
+    "late_odometry",
+    "future_odometry",
+    "no_clock_odometry",
 )
 
 
@@ -95,7 +113,18 @@ def internal_values(out: Any, ref: Reference) -> tuple[float, ...]:
     """The controller/internals values of one sample: COMMON_INTERNALS, then out.internals()."""
     e = out.errors
     return (
-        e.x_E, e.y_E, e.psi_e, e.x_e, e.y_e, out.tau_u, out.tau_r, ref.x_d, ref.y_d, ref.psi_d, ref.u_d, ref.r_d,
+        e.x_E,
+        e.y_E,
+        e.psi_e,
+        e.x_e,
+        e.y_e,
+        out.tau_u,
+        out.tau_r,
+        ref.x_d,
+        ref.y_d,
+        ref.psi_d,
+        ref.u_d,
+        ref.r_d,
     ) + tuple(out.internals())
 
 
@@ -118,8 +147,16 @@ def interpolate_points(a: ReferencePoint, b: ReferencePoint, f: float, ns: int) 
         return a
     g = 1.0 - f
     return ReferencePoint(
-        ns, g * a.x + f * b.x, g * a.y + f * b.y, g * a.x1 + f * b.x1, g * a.y1 + f * b.y1,
-        g * a.x2 + f * b.x2, g * a.y2 + f * b.y2, a.psi, g * a.r_d + f * b.r_d, g * a.r_d_dot + f * b.r_d_dot,
+        ns,
+        g * a.x + f * b.x,
+        g * a.y + f * b.y,
+        g * a.x1 + f * b.x1,
+        g * a.y1 + f * b.y1,
+        g * a.x2 + f * b.x2,
+        g * a.y2 + f * b.y2,
+        a.psi,
+        g * a.r_d + f * b.r_d,
+        g * a.r_d_dot + f * b.r_d_dot,
     )
 
 
@@ -162,9 +199,20 @@ class RuntimeConfig:
         self.validate()
 
     def validate(self) -> None:
-        for name in ("sample_period", "max_speed", "max_yaw_rate", "odom_timeout", "reference_timeout",
-                     "max_position", "max_stamp_jump", "max_reference_jump", "max_command_ratio",
-                     "max_clock_offset", "max_future_stamp", "no_clock_grace"):
+        for name in (
+            "sample_period",
+            "max_speed",
+            "max_yaw_rate",
+            "odom_timeout",
+            "reference_timeout",
+            "max_position",
+            "max_stamp_jump",
+            "max_reference_jump",
+            "max_command_ratio",
+            "max_clock_offset",
+            "max_future_stamp",
+            "no_clock_grace",
+        ):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and value > 0.0 and not math.isnan(value)):
                 raise ValueError(f"{name}: expected a number > 0, got {value!r}")
@@ -373,12 +421,16 @@ class ControllerRuntime:
         offset = (stamp_ns - now_ns) * 1e-9
         if abs(offset) > c.max_clock_offset:
             self.stats["clock_offset_samples"] += 1
-            hint = ("use_sim_time is on but no /clock has arrived" if c.use_sim_time and self.clock_messages == 0
-                    else "use_sim_time differs between the odometry source and this node, or the machines' "
-                    "clocks are not synchronised")
+            hint = (
+                "use_sim_time is on but no /clock has arrived"
+                if c.use_sim_time and self.clock_messages == 0
+                else "use_sim_time differs between the odometry source and this node, or the machines' "
+                "clocks are not synchronised"
+            )
             self.problems["clock_offset"] = (
                 f"clock offset: odometry stamps are {offset:+.3f} s from the node clock (> max_clock_offset "
-                f"{c.max_clock_offset} s; {hint})")
+                f"{c.max_clock_offset} s; {hint})"
+            )
         else:
             self.problems.pop("clock_offset", None)
 
@@ -390,29 +442,42 @@ class ControllerRuntime:
         """
         if stamp_ns < 0:
             self.stats["rejected_inputs"] += 1
-            self._warn("bad_odom", f"rejected odometry ({self.stats['rejected_inputs']} inputs so far): stamp "
-                       f"{stamp_ns * 1e-9:.9f} s is negative")
+            self._warn(
+                "bad_odom",
+                f"rejected odometry ({self.stats['rejected_inputs']} inputs so far): stamp "
+                f"{stamp_ns * 1e-9:.9f} s is negative",
+            )
             return False
         if self.config.use_sim_time and self.clock_messages == 0:
             # the node clock does not run yet: its timeouts could not work (no_clock after the grace)
             if self._first_odom_wall is None:
                 self._first_odom_wall = wall_s
             self.stats["no_clock_odometry"] += 1
-            self._warn("no_clock_odom", "odometry not answered: use_sim_time is on and no /clock has arrived "
-                       f"({self.stats['no_clock_odometry']} samples so far)")
+            self._warn(
+                "no_clock_odom",
+                "odometry not answered: use_sim_time is on and no /clock has arrived "
+                f"({self.stats['no_clock_odometry']} samples so far)",
+            )
             return False
         if now_ns - stamp_ns > self._odom_timeout_ns and (
-                (self.last_stamp is not None and stamp_ns < self.last_stamp) or stamp_ns <= self._stale_answered):
+            (self.last_stamp is not None and stamp_ns < self.last_stamp) or stamp_ns <= self._stale_answered
+        ):
             self.stats["late_odometry"] += 1
-            self._warn("late_odom", f"dropped odometry stamped {stamp_ns * 1e-9:.6f} s: older than odom_timeout "
-                       f"{self.config.odom_timeout} s and than the last answer ({self.stats['late_odometry']} so far)")
+            self._warn(
+                "late_odom",
+                f"dropped odometry stamped {stamp_ns * 1e-9:.6f} s: older than odom_timeout "
+                f"{self.config.odom_timeout} s and than the last answer ({self.stats['late_odometry']} so far)",
+            )
             return False
         if stamp_ns - now_ns > self._future_ns:
             self.stats["future_odometry"] += 1
-            self._warn("future_odom", f"dropped odometry stamped {stamp_ns * 1e-9:.6f} s: "
-                       f"{(stamp_ns - now_ns) * 1e-9:.6g} s after the node clock (> max_future_stamp "
-                       f"{self.config.max_future_stamp} s; "
-                       f"{self.stats['future_odometry']} so far)")
+            self._warn(
+                "future_odom",
+                f"dropped odometry stamped {stamp_ns * 1e-9:.6f} s: "
+                f"{(stamp_ns - now_ns) * 1e-9:.6g} s after the node clock (> max_future_stamp "
+                f"{self.config.max_future_stamp} s; "
+                f"{self.stats['future_odometry']} so far)",
+            )
             return False
         return True
 
@@ -424,8 +489,11 @@ class ControllerRuntime:
         reason = self._implausible(odom)
         if reason is not None:
             self.stats["implausible_odometry"] += 1
-            self._warn("implausible_odom", f"rejected odometry at t = {odom.stamp_ns * 1e-9:.6f} s "
-                       f"({self.stats['implausible_odometry']} so far): {reason}")
+            self._warn(
+                "implausible_odom",
+                f"rejected odometry at t = {odom.stamp_ns * 1e-9:.6f} s "
+                f"({self.stats['implausible_odometry']} so far): {reason}",
+            )
             return []
         ns = odom.stamp_ns
         if self.last_stamp is not None and ns == self.last_stamp:
@@ -440,8 +508,14 @@ class ControllerRuntime:
             self._check_clock(ns, now_ns, wall_s)
             self.stats["stale_odometry"] += 1
             self._stale_answered = ns
-            return [self._zero(ns, "stale_odom", f"odometry stamped {ns * 1e-9:.6f} s is {age:.3f} s old "
-                               f"(> odom_timeout {c.odom_timeout} s; use_sim_time set as the odometry source needs?)")]
+            return [
+                self._zero(
+                    ns,
+                    "stale_odom",
+                    f"odometry stamped {ns * 1e-9:.6f} s is {age:.3f} s old "
+                    f"(> odom_timeout {c.odom_timeout} s; use_sim_time set as the odometry source needs?)",
+                )
+            ]
         if self._accepted is not None and not self._consistent(self._accepted, odom, now_ns):
             prev = self._accepted
             self.stats["outlier_odometry"] += 1
@@ -452,12 +526,17 @@ class ControllerRuntime:
                 self._outliers = []
             self._outliers.append(odom)
             if len(self._outliers) < c.outlier_reset_samples:
-                self._warn("outlier_odom", f"outlier odometry ignored: t = {ns * 1e-9:.6f} s at ({odom.x:.6g}, "
-                           f"{odom.y:.6g}) m after t = {prev.stamp_ns * 1e-9:.6f} s at ({prev.x:.6g}, {prev.y:.6g}) m "
-                           f"({len(self._outliers)} of {c.outlier_reset_samples} consistent outliers reset)")
+                self._warn(
+                    "outlier_odom",
+                    f"outlier odometry ignored: t = {ns * 1e-9:.6f} s at ({odom.x:.6g}, "
+                    f"{odom.y:.6g}) m after t = {prev.stamp_ns * 1e-9:.6f} s at ({prev.x:.6g}, {prev.y:.6g}) m "
+                    f"({len(self._outliers)} of {c.outlier_reset_samples} consistent outliers reset)",
+                )
                 return []
-            self._reset(f"{len(self._outliers)} consistent odometry samples from t = "
-                        f"{self._outliers[0].stamp_ns * 1e-9:.6f} s break with t = {prev.stamp_ns * 1e-9:.6f} s")
+            self._reset(
+                f"{len(self._outliers)} consistent odometry samples from t = "
+                f"{self._outliers[0].stamp_ns * 1e-9:.6f} s break with t = {prev.stamp_ns * 1e-9:.6f} s"
+            )
         self._outliers = []
         self._check_clock(ns, now_ns, wall_s)
         return self._process(odom, t_recv)
@@ -499,10 +578,13 @@ class ControllerRuntime:
         if point is None:
             if self.windows and ns > self.windows[-1].last_ns + seconds_to_ns(c.reference_timeout):
                 self.stats["stale_reference"] += 1
-                ans = self._zero(ns, "stale_reference",
-                                 f"no reference for t = {ns * 1e-9:.6f} s: the newest window ended at "
-                                 f"{self.windows[-1].last_ns * 1e-9:.6f} s (> reference_timeout "
-                                 f"{c.reference_timeout} s)")
+                ans = self._zero(
+                    ns,
+                    "stale_reference",
+                    f"no reference for t = {ns * 1e-9:.6f} s: the newest window ended at "
+                    f"{self.windows[-1].last_ns * 1e-9:.6f} s (> reference_timeout "
+                    f"{c.reference_timeout} s)",
+                )
                 self._answered(odom)
                 return [ans]
             self.stats["queued"] += 1
@@ -524,8 +606,9 @@ class ControllerRuntime:
         if saturated is None:
             out = self.controller.sampled_step(odom.x, odom.y, odom.psi, u, v, odom.r, ref, self.states, dt)
         else:
-            out = self.controller.sampled_step(odom.x, odom.y, odom.psi, u, v, odom.r, ref, self.states, dt,
-                                               saturated=saturated)
+            out = self.controller.sampled_step(
+                odom.x, odom.y, odom.psi, u, v, odom.r, ref, self.states, dt, saturated=saturated
+            )
         if self._bumpless and self.states is None:
             out = self._bumpless_start(odom, u, v, ref, out)
         values = internal_values(out, ref)
@@ -540,9 +623,13 @@ class ControllerRuntime:
         if abs(out.tau_u_unsat) > ratio * um or abs(out.tau_r_unsat) > ratio * rm:
             self.stats["absurd_outputs"] += 1
             self.states = None
-            ans = self._zero(ns, "absurd", f"controller output ({out.tau_u_unsat:.6g} N, {out.tau_r_unsat:.6g} N m) "
-                             f"at t = {ns * 1e-9:.6f} s beyond max_command_ratio {ratio:g} x the thrust limits: "
-                             "states reset")
+            ans = self._zero(
+                ns,
+                "absurd",
+                f"controller output ({out.tau_u_unsat:.6g} N, {out.tau_r_unsat:.6g} N m) "
+                f"at t = {ns * 1e-9:.6f} s beyond max_command_ratio {ratio:g} x the thrust limits: "
+                "states reset",
+            )
             self._answered(odom)
             return [ans]
         self.states = out.states
@@ -593,8 +680,7 @@ class ControllerRuntime:
             reason = str(exc)
         if reason is not None:
             self.stats["discontinuous_references"] += 1
-            self._warn("bad_reference", f"rejected reference window from t = {window.first_ns * 1e-9:.6f} s: "
-                       f"{reason}")
+            self._warn("bad_reference", f"rejected reference window from t = {window.first_ns * 1e-9:.6f} s: {reason}")
             return []
         self.windows = (self.windows + [window])[-2:]
         if self.pending is not None:
@@ -610,8 +696,10 @@ class ControllerRuntime:
                 self.windows = []  # nothing answered yet: a restarted trajectory replaces the old one
                 return None
             self._candidate_window = window  # adopted if the odometry resets to its time base
-            return (f"stamped before the current window (from t = {cur.first_ns * 1e-9:.6f} s); "
-                    "kept only if the odometry time base resets")
+            return (
+                f"stamped before the current window (from t = {cur.first_ns * 1e-9:.6f} s); "
+                "kept only if the odometry time base resets"
+            )
         if window.first_ns <= cur.last_ns:
             p = cur.exact(window.first_ns)
             if p is None:
@@ -621,8 +709,10 @@ class ControllerRuntime:
                 p = interpolate_points(br[0], br[1], br[2], window.first_ns)
             jump = math.hypot(first.x - p.x, first.y - p.y)
             if jump > self.config.max_reference_jump:
-                return (f"disagrees with the current window by {jump:.6g} m at t = {window.first_ns * 1e-9:.6f} s "
-                        f"(> max_reference_jump {self.config.max_reference_jump} m)")
+                return (
+                    f"disagrees with the current window by {jump:.6g} m at t = {window.first_ns * 1e-9:.6f} s "
+                    f"(> max_reference_jump {self.config.max_reference_jump} m)"
+                )
         return None
 
     # ------------------------------------------------------------------ clock
@@ -639,11 +729,16 @@ class ControllerRuntime:
         """The periodic check (node's steady timer): the queued sample, a silent odometry source, the clock."""
         c = self.config
         answers: list[Answer] = []
-        if (c.use_sim_time and self.clock_messages == 0 and self._first_odom_wall is not None
-                and wall_s - self._first_odom_wall > c.no_clock_grace):
+        if (
+            c.use_sim_time
+            and self.clock_messages == 0
+            and self._first_odom_wall is not None
+            and wall_s - self._first_odom_wall > c.no_clock_grace
+        ):
             self.problems["no_clock"] = (
                 f"use_sim_time is true but no /clock message arrived in {wall_s - self._first_odom_wall:.1f} s "
-                "of odometry: start the /clock source (the simulator) or set use_sim_time false (a wall-clock vessel)")
+                "of odometry: start the /clock source (the simulator) or set use_sim_time false (a wall-clock vessel)"
+            )
         if self.pending is not None:
             odom, _ = self.pending
             if self.last_stamp is not None and odom.stamp_ns <= self.last_stamp:
@@ -654,9 +749,13 @@ class ControllerRuntime:
             if waited > c.reference_timeout:
                 self.pending = None
                 self.stats["stale_reference"] += 1
-                answers.append(self._zero(odom.stamp_ns, "no_reference",
-                                          f"no reference covering t = {odom.stamp_ns * 1e-9:.6f} s after "
-                                          f"{waited:.3f} s"))
+                answers.append(
+                    self._zero(
+                        odom.stamp_ns,
+                        "no_reference",
+                        f"no reference covering t = {odom.stamp_ns * 1e-9:.6f} s after {waited:.3f} s",
+                    )
+                )
                 self._answered(odom)
             else:
                 self._warn("waiting", f"waiting for a reference covering t = {odom.stamp_ns * 1e-9:.6f} s")
@@ -665,9 +764,14 @@ class ControllerRuntime:
             age = (now_ns - self.last_stamp) * 1e-9
             if age > c.odom_timeout:
                 self.stats["stale_odometry"] += 1
-                answers.append(self._zero(now_ns, "stale_odom_watch",
-                                          f"no odometry since t = {self.last_stamp * 1e-9:.6f} s ({age:.3f} s, > "
-                                          f"odom_timeout {c.odom_timeout} s)"))
+                answers.append(
+                    self._zero(
+                        now_ns,
+                        "stale_odom_watch",
+                        f"no odometry since t = {self.last_stamp * 1e-9:.6f} s ({age:.3f} s, > "
+                        f"odom_timeout {c.odom_timeout} s)",
+                    )
+                )
         return answers
 
     # ------------------------------------------------------------- statistics
@@ -676,8 +780,10 @@ class ControllerRuntime:
         if h.count == 0:
             return {"latency_count": 0}
         return {
-            "latency_count": h.count, "latency_p50_us": f"{h.quantile(0.5) * 1e6:.1f}",
-            "latency_p99_us": f"{h.quantile(0.99) * 1e6:.1f}", "latency_max_us": f"{h.max * 1e6:.1f}",
+            "latency_count": h.count,
+            "latency_p50_us": f"{h.quantile(0.5) * 1e6:.1f}",
+            "latency_p99_us": f"{h.quantile(0.99) * 1e6:.1f}",
+            "latency_max_us": f"{h.max * 1e6:.1f}",
         }
 
     def run_stats(self) -> dict[str, Any]:

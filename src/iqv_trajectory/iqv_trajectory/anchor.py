@@ -43,8 +43,19 @@ class AnchoredTrajectory:
     the path's time.
     """
 
-    __slots__ = ("path", "t_start", "t_end", "join_duration", "position", "velocity", "heading",
-                 "_cx", "_cy", "_ex", "_ey")
+    __slots__ = (
+        "path",
+        "t_start",
+        "t_end",
+        "join_duration",
+        "position",
+        "velocity",
+        "heading",
+        "_cx",
+        "_cy",
+        "_ex",
+        "_ey",
+    )
 
     def __init__(
         self,
@@ -67,8 +78,9 @@ class AnchoredTrajectory:
         self.path = path
         self.t_end = self.t_start + self.join_duration
         if not math.isfinite(self.t_end):
-            raise ValueError(f"join_duration: t_start + join_duration overflows ({self.t_start!r} + "
-                             f"{self.join_duration!r})")
+            raise ValueError(
+                f"join_duration: t_start + join_duration overflows ({self.t_start!r} + {self.join_duration!r})"
+            )
         end = path.sample(self.t_end)
         if not all(math.isfinite(v) for v in end):
             raise ValueError(f"path: non-finite sample at the end of the join t = {self.t_end!r} s: {end!r}")
@@ -81,8 +93,10 @@ class AnchoredTrajectory:
         self._ey = _about_end(self._cy, h, end.y, end.y1, end.y2, end.y3)
 
     def __repr__(self) -> str:
-        return (f"AnchoredTrajectory({self.path!r}, t_start={self.t_start!r}, pose={self.position!r}, "
-                f"velocity={self.velocity!r}, join_duration={self.join_duration!r})")
+        return (
+            f"AnchoredTrajectory({self.path!r}, t_start={self.t_start!r}, pose={self.position!r}, "
+            f"velocity={self.velocity!r}, join_duration={self.join_duration!r})"
+        )
 
     def sample(self, t: float) -> PathSample:
         if t >= self.t_end:

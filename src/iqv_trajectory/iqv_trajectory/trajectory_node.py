@@ -36,6 +36,7 @@ guard_clock_subscription), and a time whose window would end past the
 largest ROS stamp (2^31 - 1 s) is rejected here; both are counted
 (``rejected_clock``) and warned about (throttled).
 """
+
 from __future__ import annotations
 
 from typing import Any
@@ -65,8 +66,12 @@ from iqv_vessel_sim.ros.node_support import (
     yaml_block,
 )
 
-LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+LATCHED_QOS = QoSProfile(
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    history=HistoryPolicy.KEEP_LAST,
+)
 CLOCK_SUB_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
 MAX_STAMP_NS = (2**31 - 1) * conv.NS_PER_S  # builtin_interfaces/Time.sec is an int32
 WARN_THROTTLE_S = 2.0
@@ -82,47 +87,115 @@ class TrajectoryNode(Node):
         super().__init__("trajectory", **kwargs)
         self._rejected_times = 0
         self._rejected_odometry = 0
-        text = declare(self, "trajectory", "{type: cycloid}",
-                       "The trajectory as a YAML mapping string, the scenario's 'trajectory' block: type "
-                       "(linear | cycloid | circle | figure_eight) and its parameters, NED, SI units.",
-                       "YAML, m, m/s, rad/s", read_only=True)
-        self.sample_period = declare(self, "sample_period", 0.03,
-                                     "Spacing of the samples, t_j = j sample_period; equal to the simulator's dt.",
-                                     "s", read_only=True, minimum=1e-6, maximum=10.0)
-        self.preview = declare(self, "preview_samples", 200, "Samples per published window.", "samples",
-                               read_only=True, minimum=2, maximum=100000)
-        self.every = declare(self, "publish_every", 150,
-                             "A new window after the clock moved this many samples past the last one's start "
-                             "(at most preview_samples - back_samples - 1).", "samples",
-                             read_only=True, minimum=1, maximum=100000)
-        self.back = declare(self, "back_samples", 2, "Samples before the current time in each window.",
-                            "samples", read_only=True, minimum=0, maximum=100000)
-        heading = declare(self, "initial_heading", 0.0,
-                          "Heading psi_d held while the desired speed is zero before any defined heading (NED; "
-                          "the experiment passes the start heading).", "rad", read_only=True)
-        self.start_ns = conv.seconds_to_ns(declare(
-            self, "start_time", 0.0, "Stamp of the trajectory's t = 0 (sim time starts at 0). Without "
-            "use_sim_time, 0 means the moment the node starts.", "s", read_only=True, minimum=0.0))
-        self.publish_path = declare(self, "publish_path", True, "Also publish reference_path (nav_msgs/Path).",
-                                    read_only=True)
+        text = declare(
+            self,
+            "trajectory",
+            "{type: cycloid}",
+            "The trajectory as a YAML mapping string, the scenario's 'trajectory' block: type "
+            "(linear | cycloid | circle | figure_eight) and its parameters, NED, SI units.",
+            "YAML, m, m/s, rad/s",
+            read_only=True,
+        )
+        self.sample_period = declare(
+            self,
+            "sample_period",
+            0.03,
+            "Spacing of the samples, t_j = j sample_period; equal to the simulator's dt.",
+            "s",
+            read_only=True,
+            minimum=1e-6,
+            maximum=10.0,
+        )
+        self.preview = declare(
+            self,
+            "preview_samples",
+            200,
+            "Samples per published window.",
+            "samples",
+            read_only=True,
+            minimum=2,
+            maximum=100000,
+        )
+        self.every = declare(
+            self,
+            "publish_every",
+            150,
+            "A new window after the clock moved this many samples past the last one's start "
+            "(at most preview_samples - back_samples - 1).",
+            "samples",
+            read_only=True,
+            minimum=1,
+            maximum=100000,
+        )
+        self.back = declare(
+            self,
+            "back_samples",
+            2,
+            "Samples before the current time in each window.",
+            "samples",
+            read_only=True,
+            minimum=0,
+            maximum=100000,
+        )
+        heading = declare(
+            self,
+            "initial_heading",
+            0.0,
+            "Heading psi_d held while the desired speed is zero before any defined heading (NED; "
+            "the experiment passes the start heading).",
+            "rad",
+            read_only=True,
+        )
+        self.start_ns = conv.seconds_to_ns(
+            declare(
+                self,
+                "start_time",
+                0.0,
+                "Stamp of the trajectory's t = 0 (sim time starts at 0). Without "
+                "use_sim_time, 0 means the moment the node starts.",
+                "s",
+                read_only=True,
+                minimum=0.0,
+            )
+        )
+        self.publish_path = declare(
+            self, "publish_path", True, "Also publish reference_path (nav_msgs/Path).", read_only=True
+        )
         self.anchor_to_vessel = declare(
-            self, "anchor_to_vessel", False,
+            self,
+            "anchor_to_vessel",
+            False,
             "Start the trajectory where the vessel is: wait for the first odometry on 'odom' and join the path "
             "from its position and velocity at its stamp with a C^3 septic over join_duration (publishes "
-            "nothing until then). False: the path from t = 0, odometry not read.", read_only=True)
+            "nothing until then). False: the path from t = 0, odometry not read.",
+            read_only=True,
+        )
         self.join_duration = declare(
-            self, "join_duration", 10.0,
+            self,
+            "join_duration",
+            10.0,
             "Duration of the join from the vessel's state into the path (anchor_to_vessel); long enough for the "
-            "vessel to cover the gap at a speed it can reach.", "s", read_only=True, minimum=1e-6, maximum=1e6)
+            "vessel to cover the gap at a speed it can reach.",
+            "s",
+            read_only=True,
+            minimum=1e-6,
+            maximum=1e6,
+        )
         odom_reliability = declare(
-            self, "odom_reliability", "reliable",
+            self,
+            "odom_reliability",
+            "reliable",
             "Reliability of the odom subscription used by anchor_to_vessel: 'reliable' (the simulator) or "
-            "'best_effort' (many INS/GNSS drivers).", read_only=True, choices=ODOMETRY_RELIABILITY)
+            "'best_effort' (many INS/GNSS drivers).",
+            read_only=True,
+            choices=ODOMETRY_RELIABILITY,
+        )
         self.convention, self.world_id, _ = declare_frame_parameters(self)
         if self.every > self.preview - self.back - 1:
             raise ValueError(
                 f"parameter 'publish_every': {self.every} leaves a gap; expected at most "
-                f"preview_samples - back_samples - 1 = {self.preview - self.back - 1}")
+                f"preview_samples - back_samples - 1 = {self.preview - self.back - 1}"
+            )
         cfg = yaml_block("trajectory", text)
         try:
             trajectory = trajectory_from_config(cfg, "trajectory")
@@ -132,7 +205,8 @@ class TrajectoryNode(Node):
         self._initial_heading = heading
         # None while anchor_to_vessel waits for the vessel's first odometry
         self.generator: ReferenceGenerator | None = (
-            None if self.anchor_to_vessel else ReferenceGenerator(trajectory, initial_heading=heading))
+            None if self.anchor_to_vessel else ReferenceGenerator(trajectory, initial_heading=heading)
+        )
         self.anchor: AnchoredTrajectory | None = None
         self.dt_ns = conv.seconds_to_ns(self.sample_period)
         self._cache: dict[int, conv.ReferencePoint] = {}
@@ -141,8 +215,11 @@ class TrajectoryNode(Node):
 
         self.pub_ref = self.create_publisher(MultiDOFJointTrajectory, "reference", LATCHED_QOS)
         self.pub_path = self.create_publisher(Path, "reference_path", LATCHED_QOS) if self.publish_path else None
-        self._odom_sub = (self.create_subscription(Odometry, "odom", self._on_odometry, odometry_qos(odom_reliability))
-                          if self.anchor_to_vessel else None)
+        self._odom_sub = (
+            self.create_subscription(Odometry, "odom", self._on_odometry, odometry_qos(odom_reliability))
+            if self.anchor_to_vessel
+            else None
+        )
         sim_time = lock_time_base(self)  # a run-time change of use_sim_time is refused
         if not sim_time and self.start_ns == 0:
             self.start_ns = self.get_clock().now().nanoseconds
@@ -150,17 +227,23 @@ class TrajectoryNode(Node):
             guard_clock_subscription(self, self._on_clock_message)
             # Every /clock message moves the node's clock (its TimeSource subscribes): a jump
             # callback on any forward or backward change avoids a second /clock subscription.
-            threshold = JumpThreshold(min_forward=Duration(nanoseconds=1), min_backward=Duration(nanoseconds=-1),
-                                      on_clock_change=True)
+            threshold = JumpThreshold(
+                min_forward=Duration(nanoseconds=1), min_backward=Duration(nanoseconds=-1), on_clock_change=True
+            )
             self._jump = self.get_clock().create_jump_callback(threshold, post_callback=self._on_jump)
         else:
-            self.timer = self.create_timer(self.sample_period, self._on_timer,
-                                           clock=Clock(clock_type=ClockType.STEADY_TIME))
+            self.timer = self.create_timer(
+                self.sample_period, self._on_timer, clock=Clock(clock_type=ClockType.STEADY_TIME)
+            )
         self.get_logger().info(
             f"trajectory {cfg.get('type') if isinstance(cfg, dict) else cfg}: windows of {self.preview} samples "
             f"every {self.every} at {self.sample_period} s, frames {self.convention} ({self.world_id})"
-            + (f"; anchored to the vessel's first odometry, joining the path over {self.join_duration} s"
-               if self.anchor_to_vessel else ""))
+            + (
+                f"; anchored to the vessel's first odometry, joining the path over {self.join_duration} s"
+                if self.anchor_to_vessel
+                else ""
+            )
+        )
         self._on_time(self.start_ns if sim_time else self.get_clock().now().nanoseconds)
 
     def _on_odometry(self, msg: Odometry) -> None:
@@ -177,13 +260,15 @@ class TrajectoryNode(Node):
             self._rejected_odometry += 1
             self.get_logger().warning(
                 f"ignored odometry for anchoring: {exc}; {self._rejected_odometry} rejected so far",
-                throttle_duration_sec=WARN_THROTTLE_S)
+                throttle_duration_sec=WARN_THROTTLE_S,
+            )
             return
         if odom.stamp_ns < self.start_ns:
             self.get_logger().info(
                 f"odometry stamped {odom.stamp_ns * 1e-9:.6f} s, before the trajectory's t = 0 "
                 f"({self.start_ns * 1e-9:.6f} s): anchoring at the first one from then on",
-                throttle_duration_sec=WARN_THROTTLE_S)
+                throttle_duration_sec=WARN_THROTTLE_S,
+            )
             return
         self.anchor = anchor
         self._initial_heading = odom.psi
@@ -194,7 +279,8 @@ class TrajectoryNode(Node):
         self.get_logger().info(
             f"anchored at t = {odom.stamp_ns * 1e-9:.6f} s to the vessel at x = {odom.x:.3f} m, y = {odom.y:.3f} m "
             f"(NED), psi = {odom.psi:.4f} rad, moving at ({vx:.3f}, {vy:.3f}) m/s; on the path from "
-            f"t = {(self.start_ns * 1e-9 + anchor.t_end):.6f} s")
+            f"t = {(self.start_ns * 1e-9 + anchor.t_end):.6f} s"
+        )
         self._on_time(odom.stamp_ns)
 
     def _sample(self, j: int) -> conv.ReferencePoint:
@@ -229,7 +315,9 @@ class TrajectoryNode(Node):
             self._rejected_times += 1
             self.get_logger().warning(
                 f"rejected /clock message with a negative or out-of-range stamp (sec < 0 or nanosec >= 1e9); "
-                f"{self._rejected_times} rejected so far", throttle_duration_sec=WARN_THROTTLE_S)
+                f"{self._rejected_times} rejected so far",
+                throttle_duration_sec=WARN_THROTTLE_S,
+            )
 
     def run_stats(self) -> dict[str, Any]:
         """Logged by run_node on the way out."""
@@ -241,8 +329,10 @@ class TrajectoryNode(Node):
 
     def _on_time(self, ns: int) -> None:
         if self.generator is None:
-            self.get_logger().info("waiting for the first odometry on 'odom' to anchor the trajectory; "
-                                   "no reference published yet", throttle_duration_sec=WARN_THROTTLE_S)
+            self.get_logger().info(
+                "waiting for the first odometry on 'odom' to anchor the trajectory; no reference published yet",
+                throttle_duration_sec=WARN_THROTTLE_S,
+            )
             return
         rel = ns - self.start_ns
         if rel < 0:
@@ -252,7 +342,9 @@ class TrajectoryNode(Node):
             self._rejected_times += 1
             self.get_logger().warning(
                 f"rejected time {ns * 1e-9:.9g} s: its window would end past the largest ROS stamp; "
-                f"{self.rejected_clock} rejected so far", throttle_duration_sec=WARN_THROTTLE_S)
+                f"{self.rejected_clock} rejected so far",
+                throttle_duration_sec=WARN_THROTTLE_S,
+            )
             return
         if self._window_start is None or k >= self._window_start + self.every or k < self._window_start:
             if self._window_start is not None and k < self._window_start:
@@ -270,10 +362,11 @@ class TrajectoryNode(Node):
     def _on_jump(self, _jump: Any) -> None:
         try:
             self._on_time(self.get_clock().now().nanoseconds)
-        except Exception as exc:  # noqa: BLE001 - a bad clock value must not stop the node
+        except Exception as exc:
             self._rejected_times += 1
             self.get_logger().error(
-                f"could not publish the window for the new time: {exc!r}", throttle_duration_sec=WARN_THROTTLE_S)
+                f"could not publish the window for the new time: {exc!r}", throttle_duration_sec=WARN_THROTTLE_S
+            )
 
     def _on_timer(self) -> None:
         self._on_time(self.get_clock().now().nanoseconds)

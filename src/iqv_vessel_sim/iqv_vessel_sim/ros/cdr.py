@@ -13,6 +13,7 @@ aligned to its size counted from the end of that header; a string is a
 uint32 length including the terminating NUL, then the bytes. A truncated or
 malformed message raises ``ValueError``.
 """
+
 from __future__ import annotations
 
 import struct
@@ -53,7 +54,7 @@ def _string(data: bytes, o: int, e: str, what: str) -> tuple[str, int]:
     if n == 0 or start + n > len(data):
         raise ValueError(f"{what}: malformed string")
     try:
-        return data[start:start + n - 1].decode("utf-8"), o + 4 + n
+        return data[start : start + n - 1].decode("utf-8"), o + 4 + n
     except UnicodeDecodeError:
         raise ValueError(f"{what}: a frame id is not UTF-8") from None
 
@@ -92,11 +93,12 @@ def wrench_from_cdr(data: bytes) -> SimpleNamespace:
     end = 16 + n
     if n == 0 or end > len(data):
         raise ValueError("wrench: malformed frame_id")
-    frame_id = data[16:end - 1].decode("utf-8")
+    frame_id = data[16 : end - 1].decode("utf-8")
     o = 4 + ((end - 4 + 7) & ~7)
     if o + 48 > len(data):
         raise ValueError("wrench: truncated message")
     fx, fy, fz, tx, ty, tz = struct.unpack_from(e + "6d", data, o)
-    return SimpleNamespace(header=SimpleNamespace(stamp=SimpleNamespace(sec=sec, nanosec=nanosec), frame_id=frame_id),
-                           wrench=SimpleNamespace(force=SimpleNamespace(x=fx, y=fy, z=fz),
-                                                  torque=SimpleNamespace(x=tx, y=ty, z=tz)))
+    return SimpleNamespace(
+        header=SimpleNamespace(stamp=SimpleNamespace(sec=sec, nanosec=nanosec), frame_id=frame_id),
+        wrench=SimpleNamespace(force=SimpleNamespace(x=fx, y=fy, z=fz), torque=SimpleNamespace(x=tx, y=ty, z=tz)),
+    )

@@ -11,10 +11,13 @@ and drop. Every float64 field is assigned a Python float. Decoders read
 message attributes only, so they also work on messages decoded by
 mcap-ros2-support without a ROS install (the message imports are optional).
 """
+
 from __future__ import annotations
 
+import itertools
 import math
-from typing import Any, Iterable, Mapping, NamedTuple, Sequence
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any, NamedTuple
 
 from iqv_vessel_sim import frames
 from iqv_vessel_sim.ros import cdr
@@ -28,9 +31,9 @@ try:  # the encoders need the message packages; the decoders only read attribute
     from sensor_msgs.msg import JointState
     from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 except ImportError:  # pragma: no cover - decoding recordings without a ROS install (mcap-ros2-support)
-    Duration = Time = DiagnosticArray = DiagnosticStatus = KeyValue = Any  # type: ignore[misc,assignment]
-    PoseStamped = Transform = Twist = WrenchStamped = Odometry = Path = Clock = JointState = Any  # type: ignore[misc,assignment]
-    MultiDOFJointTrajectory = MultiDOFJointTrajectoryPoint = Any  # type: ignore[misc,assignment]
+    Duration = Time = DiagnosticArray = DiagnosticStatus = KeyValue = Any
+    PoseStamped = Transform = Twist = WrenchStamped = Odometry = Path = Clock = JointState = Any
+    MultiDOFJointTrajectory = MultiDOFJointTrajectoryPoint = Any
 
 NS_PER_S = 1_000_000_000
 
@@ -109,11 +112,22 @@ def decode_odometry(msg: Odometry) -> OdometrySample:
     """Odometry -> NED/FRD numerics. ValueError on non-finite values or mixed frames."""
     p = msg.pose.pose
     tw = msg.twist.twist
-    return odometry_from_fields(stamp_ns(msg.header.stamp), msg.header.frame_id, msg.child_frame_id, (
-        p.position.x, p.position.y,
-        p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w,
-        tw.linear.x, tw.linear.y, tw.angular.z,
-    ))
+    return odometry_from_fields(
+        stamp_ns(msg.header.stamp),
+        msg.header.frame_id,
+        msg.child_frame_id,
+        (
+            p.position.x,
+            p.position.y,
+            p.orientation.x,
+            p.orientation.y,
+            p.orientation.z,
+            p.orientation.w,
+            tw.linear.x,
+            tw.linear.y,
+            tw.angular.z,
+        ),
+    )
 
 
 def decode_odometry_cdr(data: bytes) -> OdometrySample:
@@ -264,11 +278,23 @@ class ReferenceWindow:
                 raise ValueError("reference: every point needs transforms, velocities and accelerations")
             tr, vel, acc = pt.transforms[0], pt.velocities[0], pt.accelerations[0]
             q = tr.rotation
-            for value in (tr.translation.x, tr.translation.y, vel.linear.x, vel.linear.y, vel.angular.z,
-                          acc.linear.x, acc.linear.y, acc.angular.z, q.x, q.y, q.z, q.w):
+            for value in (
+                tr.translation.x,
+                tr.translation.y,
+                vel.linear.x,
+                vel.linear.y,
+                vel.angular.z,
+                acc.linear.x,
+                acc.linear.y,
+                acc.angular.z,
+                q.x,
+                q.y,
+                q.z,
+                q.w,
+            ):
                 if not _isfinite(value):
                     raise ValueError(f"reference: non-finite value {value!r} at t = {stamps[-1]} ns (window rejected)")
-        if any(b <= a for a, b in zip(stamps, stamps[1:])):
+        if any(b <= a for a, b in itertools.pairwise(stamps)):
             raise ValueError("reference: sample times must increase")
         self.stamps = stamps
         self._points = msg.points
@@ -291,8 +317,18 @@ class ReferenceWindow:
         tr, vel, acc = pt.transforms[0], pt.velocities[0], pt.accelerations[0]
         q = tr.rotation
         vals = (
-            tr.translation.x, tr.translation.y, vel.linear.x, vel.linear.y, acc.linear.x, acc.linear.y,
-            vel.angular.z, acc.angular.z, q.x, q.y, q.z, q.w,
+            tr.translation.x,
+            tr.translation.y,
+            vel.linear.x,
+            vel.linear.y,
+            acc.linear.x,
+            acc.linear.y,
+            vel.angular.z,
+            acc.angular.z,
+            q.x,
+            q.y,
+            q.z,
+            q.w,
         )
         for value in vals:
             if not _isfinite(value):
@@ -300,10 +336,20 @@ class ReferenceWindow:
         yaw = frames.quaternion_to_yaw(q.x, q.y, q.z, q.w)
         if self.convention == frames.ENU:
             return ReferencePoint(
-                self.stamps[i], vals[1], vals[0], vals[3], vals[2], vals[5], vals[4],
-                frames.yaw_enu_to_ned(yaw), -vals[6], -vals[7],
+                self.stamps[i],
+                vals[1],
+                vals[0],
+                vals[3],
+                vals[2],
+                vals[5],
+                vals[4],
+                frames.yaw_enu_to_ned(yaw),
+                -vals[6],
+                -vals[7],
             )
-        return ReferencePoint(self.stamps[i], vals[0], vals[1], vals[2], vals[3], vals[4], vals[5], yaw, vals[6], vals[7])
+        return ReferencePoint(
+            self.stamps[i], vals[0], vals[1], vals[2], vals[3], vals[4], vals[5], yaw, vals[6], vals[7]
+        )
 
     def exact(self, ns: int) -> ReferencePoint | None:
         """The sample stamped exactly ``ns``, or None."""
@@ -362,7 +408,8 @@ def fill_named_scalars(msg: JointState, ns: int, values: Sequence[float]) -> Joi
 
 
 def decode_named_scalars(msg: JointState) -> dict[str, float]:
-    return {n: float(v) for n, v in zip(msg.name, msg.position)}
+    # a malformed message (names and values of unequal length) keeps the pairs it has
+    return {n: float(v) for n, v in zip(msg.name, msg.position, strict=False)}
 
 
 # ---------------------------------------------------------------------------

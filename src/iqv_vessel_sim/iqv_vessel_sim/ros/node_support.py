@@ -9,16 +9,17 @@ structural. Structured blocks (trajectory, disturbance, vessel overrides) are
 YAML strings, validated by the pure loaders. A parameter file that sets a
 parameter the node does not declare is an error (a typo must not be ignored).
 """
+
 from __future__ import annotations
 
 import os
 import signal
 import sys
-from typing import Any, Callable, Sequence
-
-import yaml
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import rclpy
+import yaml
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -27,8 +28,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from iqv_vessel_sim import frames
 from iqv_vessel_sim.config_paths import resolve_config_file
-from iqv_vessel_sim.schema import Field
 from iqv_vessel_sim.model import DAMPING_MODELS, load_vessel
+from iqv_vessel_sim.schema import Field
 
 
 def declare(
@@ -87,8 +88,14 @@ def declare_field(node: Node, spec: Field, name: str | None = None, *, read_only
         text += f" Must be > {spec.minimum:g}."
     numeric = spec.kind in ("number", "integer")
     value = declare(
-        node, name, default, text, spec.unit if spec.unit not in ("", "1") else "", read_only=read_only,
-        minimum=spec.minimum if numeric else None, maximum=spec.maximum if numeric else None,
+        node,
+        name,
+        default,
+        text,
+        spec.unit if spec.unit not in ("", "1") else "",
+        read_only=read_only,
+        minimum=spec.minimum if numeric else None,
+        maximum=spec.maximum if numeric else None,
         choices=spec.choices or None,
     )
     try:
@@ -113,8 +120,7 @@ def check_no_unknown_parameters(node: Node) -> None:
     unknown = sorted(n for n in overrides if not node.has_parameter(n))
     if unknown:
         raise ValueError(
-            f"parameter '{unknown[0]}': not a parameter of {node.get_name()} "
-            f"(unknown: {', '.join(unknown)})"
+            f"parameter '{unknown[0]}': not a parameter of {node.get_name()} (unknown: {', '.join(unknown)})"
         )
 
 
@@ -155,7 +161,8 @@ def check_parameter_overrides(args: Sequence[str]) -> None:
             if isinstance(value, dict) or (isinstance(value, list) and any(isinstance(v, (dict, list)) for v in value)):
                 raise ValueError(
                     f"parameter '{name}': -p {rule}: a -p value must be a YAML scalar or a list of scalars; pass "
-                    f"a YAML block as a string, quoted once more: -p '{name}:=\"{text}\"' (or in --params-file)")
+                    f"a YAML block as a string, quoted once more: -p '{name}:=\"{text}\"' (or in --params-file)"
+                )
 
 
 def _enclave(argv: Sequence[str]) -> str:
@@ -173,9 +180,11 @@ def _enclave(argv: Sequence[str]) -> str:
 
 def security_settings(argv: Sequence[str]) -> str:
     """The security environment in one phrase, for error messages."""
-    return (f"ROS_SECURITY_ENABLE={os.environ.get('ROS_SECURITY_ENABLE', '')!r}, ROS_SECURITY_STRATEGY="
-            f"{os.environ.get('ROS_SECURITY_STRATEGY', 'Permissive')!r}, ROS_SECURITY_KEYSTORE="
-            f"{os.environ.get('ROS_SECURITY_KEYSTORE', '')!r}, enclave {_enclave(argv)!r}")
+    return (
+        f"ROS_SECURITY_ENABLE={os.environ.get('ROS_SECURITY_ENABLE', '')!r}, ROS_SECURITY_STRATEGY="
+        f"{os.environ.get('ROS_SECURITY_STRATEGY', 'Permissive')!r}, ROS_SECURITY_KEYSTORE="
+        f"{os.environ.get('ROS_SECURITY_KEYSTORE', '')!r}, enclave {_enclave(argv)!r}"
+    )
 
 
 def _init(args: Sequence[str] | None, **kwargs: Any) -> None:
@@ -203,7 +212,8 @@ def _init(args: Sequence[str] | None, **kwargs: Any) -> None:
     if unsecured:
         rclpy.logging.get_logger("security").warning(
             f"ROS_SECURITY_ENABLE is true but {unsecured} does not exist: running WITHOUT security (strategy "
-            "Permissive); set ROS_SECURITY_STRATEGY=Enforce to refuse to start instead")
+            "Permissive); set ROS_SECURITY_STRATEGY=Enforce to refuse to start instead"
+        )
 
 
 def _unsecured_enclave(argv: Sequence[str]) -> str:
@@ -264,11 +274,17 @@ def run_node(make_node: Callable[[], Node], logger_name: str, args: Sequence[str
             check_no_unknown_parameters(node)
         except (KeyboardInterrupt, ExternalShutdownException):
             return 0
-        except Exception as exc:  # noqa: BLE001 - every start-up failure is reported and exits non-zero
+        except Exception as exc:
             unsecured = _unsecured_enclave(list(args) if args is not None else sys.argv)
-            hint = (f" (security is on but {unsecured} does not exist: rcl's fallback to running without "
+            hint = (
+                (
+                    f" (security is on but {unsecured} does not exist: rcl's fallback to running without "
                     "security can leave an unusable context; create the enclave or use ROS_SECURITY_STRATEGY="
-                    "Enforce)") if unsecured and "context" in str(exc) else ""
+                    "Enforce)"
+                )
+                if unsecured and "context" in str(exc)
+                else ""
+            )
             rclpy.logging.get_logger(logger_name).fatal(f"cannot start: {str(exc).split(', at /', 1)[0]}{hint}")
             return 1
         executor = SingleThreadedExecutor()
@@ -277,7 +293,7 @@ def run_node(make_node: Callable[[], Node], logger_name: str, args: Sequence[str
             executor.spin()
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
-        except Exception as exc:  # noqa: BLE001
+        except Exception as exc:
             if rclpy.ok():
                 rclpy.logging.get_logger(logger_name).fatal(f"stopped by an unexpected error: {exc!r}")
                 code = 2
@@ -290,7 +306,7 @@ def run_node(make_node: Callable[[], Node], logger_name: str, args: Sequence[str
                 shutdown_log = rclpy.logging.get_logger(node.get_logger().name + ".shutdown")
                 try:
                     shutdown_log.info("stopping: " + ", ".join(f"{k} {v}" for k, v in run_stats().items()))
-                except Exception as exc:  # noqa: BLE001
+                except Exception as exc:
                     shutdown_log.error(f"shutdown: {exc!r}")
             node.destroy_node()
         rclpy.try_shutdown()
@@ -298,8 +314,9 @@ def run_node(make_node: Callable[[], Node], logger_name: str, args: Sequence[str
 
 
 #: The reason a run-time change of use_sim_time is refused (lock_time_base).
-TIME_BASE_REFUSAL = ("use_sim_time: the node's time base cannot change at run time (restart the node with the "
-                     "other value)")
+TIME_BASE_REFUSAL = (
+    "use_sim_time: the node's time base cannot change at run time (restart the node with the other value)"
+)
 
 
 def lock_time_base(node: Node) -> bool:
@@ -362,8 +379,10 @@ def odometry_qos(reliability: str, depth: int = 10) -> QoSProfile:
     return QoSProfile(
         depth=depth,
         reliability=ReliabilityPolicy.RELIABLE if reliability == "reliable" else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST,
+        durability=DurabilityPolicy.VOLATILE,
+        history=HistoryPolicy.KEEP_LAST,
     )
+
 
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 
@@ -377,7 +396,8 @@ def data_qos(depth: int, transient_local: bool = False) -> QoSProfile:
     history (a restarted controller never sees old odometry).
     """
     return QoSProfile(
-        depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if transient_local else DurabilityPolicy.VOLATILE,
         history=HistoryPolicy.KEEP_LAST,
     )
@@ -389,21 +409,30 @@ DIAGNOSTICS_QOS = data_qos(10)
 def declare_vessel_parameters(node: Node) -> tuple[Any, str]:
     """vessel_file, vessel_overrides, damping_model (shared with the controller node); the loaded vessel."""
     declare(
-        node, "vessel_file", "kambara.yaml",
+        node,
+        "vessel_file",
+        "kambara.yaml",
         "Vessel parameter file (YAML, see config/vessels): an absolute path, a path relative to the "
         "working directory, or a file name in the installed config/vessels.",
-        "path", read_only=True,
+        "path",
+        read_only=True,
     )
     declare(
-        node, "vessel_overrides", "",
+        node,
+        "vessel_overrides",
+        "",
         "Per-parameter overrides of the vessel file as a YAML mapping string, e.g. '{m11: 180.0}' "
         "(SI units of the vessel file); empty for none.",
-        "YAML", read_only=True,
+        "YAML",
+        read_only=True,
     )
     declare(
-        node, "damping_model", "full",
+        node,
+        "damping_model",
+        "full",
         "Damping terms used: 'full' (the vessel file) or 'linear' (quadratic and cross terms zeroed).",
-        read_only=True, choices=DAMPING_MODELS,
+        read_only=True,
+        choices=DAMPING_MODELS,
     )
     return load_vessel_parameters(node)
 
@@ -436,20 +465,29 @@ def load_vessel_parameters(node: Node) -> tuple[Any, str]:
 
 def declare_frame_parameters(node: Node, default_world: str = "", default_body: str = "") -> tuple[str, str, str]:
     convention = declare(
-        node, "frame_convention", frames.ENU,
+        node,
+        "frame_convention",
+        frames.ENU,
         "Frame convention of the published messages: 'enu' (REP-103/105: odom, base_link) or 'ned' "
         "(draft REP-156: odom_ned, base_link_frd). Received messages are read by their frame ids.",
-        read_only=True, choices=frames.CONVENTIONS,
+        read_only=True,
+        choices=frames.CONVENTIONS,
     )
     world_id = declare(
-        node, "world_frame_id", default_world,
+        node,
+        "world_frame_id",
+        default_world,
         "World frame id of published poses; empty for the convention's default (odom / odom_ned). "
-        "An id ending in '_ned' is read as NED.", read_only=True,
+        "An id ending in '_ned' is read as NED.",
+        read_only=True,
     )
     body_id = declare(
-        node, "body_frame_id", default_body,
+        node,
+        "body_frame_id",
+        default_body,
         "Body frame id; empty for the convention's default (base_link / base_link_frd). An id ending in "
-        "'_frd' is read as FRD.", read_only=True,
+        "'_frd' is read as FRD.",
+        read_only=True,
     )
     try:
         world, body = frames.resolve_frame_ids(convention, world_id, body_id)

@@ -43,41 +43,49 @@ until the first command answers it; those waits are not timeouts. With
 ``duration`` > 0 the node stops advancing after t_n, n = round(duration/dt),
 once the command for t_n has arrived (and keeps spinning until SIGINT).
 """
+
 from __future__ import annotations
 
 import struct
 import time
 from typing import Any
 
-from rclpy.clock import Clock, ClockType
-from rcl_interfaces.msg import SetParametersResult
-from rclpy.event_handler import PublisherEventCallbacks
-from rclpy.node import Node
-
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks
+from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from iqv_vessel_sim import frames
+from iqv_vessel_sim.current import current_from_config
+from iqv_vessel_sim.model import clamp_wrench
 from iqv_vessel_sim.ros import conversions as conv
 from iqv_vessel_sim.ros.cdr import wrench_from_cdr
-from iqv_vessel_sim.current import current_from_config
+from iqv_vessel_sim.ros.node_support import (
+    CLOCK_QOS,
+    DIAGNOSTICS_QOS,
+    data_qos,
+    declare,
+    declare_frame_parameters,
+    declare_vessel_parameters,
+    parameter_error,
+    run_node,
+    yaml_block,
+)
 from iqv_vessel_sim.sim.commander import CommanderPolicy, Endpoint
 from iqv_vessel_sim.sim.disturbances import disturbance_from_config
 from iqv_vessel_sim.sim.integrators import INTEGRATORS, get_integrator
-from iqv_vessel_sim.model import clamp_wrench
 from iqv_vessel_sim.sim.plant import Plant, ThrusterPlant, is_state_sane
 from iqv_vessel_sim.thrusters import AllocatorWeights
-from iqv_vessel_sim.ros.node_support import (
-    CLOCK_QOS, DIAGNOSTICS_QOS, data_qos, declare, declare_frame_parameters, declare_vessel_parameters,
-    parameter_error, run_node, yaml_block,
-)
 from iqv_vessel_sim.validation import require_vector
 
 PACING_MODES = ("lockstep", "realtime")
 WARN_THROTTLE_S = 2.0
 NS_PER_S = 1_000_000_000
+
 
 def fully_qualified(namespace: str, name: str) -> str:
     """'/ns/name' from the graph's fields; '' while the graph does not know the node yet."""
@@ -90,89 +98,238 @@ class VesselSimNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("vessel_sim", **kwargs)
         self.vessel, self.vessel_path = declare_vessel_parameters(self)
-        dt = declare(self, "dt", 0.03, "Integration step and sample period (t_k = k dt).", "s",
-                     read_only=True, minimum=1e-6, maximum=10.0)
-        duration = declare(self, "duration", 0.0,
-                           "Run length; the node stops advancing after t_n, n = round(duration/dt). 0 runs forever.",
-                           "s", read_only=True, minimum=0.0)
-        start_pose = declare(self, "start_pose", [0.0, 0.0, 0.0],
-                             "Initial pose [x, y, psi] in the NED earth frame (the paper's convention).",
-                             "m, m, rad", read_only=True)
-        start_velocity = declare(self, "start_velocity", [0.0, 0.0, 0.0],
-                                 "Initial body velocity [u, v, r] in the FRD body frame.", "m/s, m/s, rad/s",
-                                 read_only=True)
-        dist_text = declare(self, "disturbance", "",
-                            "Body-frame disturbance f_E as a YAML string, the scenario's 'disturbance' block "
-                            "(type none | constant with f_u, f_v, f_r | sinusoids); empty for none.",
-                            "YAML, N and N m", read_only=True)
-        current = declare(self, "current", [0.0, 0.0],
-                          "Constant ocean current [V_x, V_y] in the NED earth frame.", "m/s", read_only=True)
-        integrator = declare(self, "integrator", "rk3", "Fixed-step integrator (rk3 = Bogacki-Shampine, ode3).",
-                             read_only=True, choices=tuple(INTEGRATORS))
-        self.saturation = declare(self, "plant_saturation", False,
-                                  "Clip the command to the vessel's thrust limits (tau_u_max, tau_r_max) before "
-                                  "integrating; wrench_applied then shows the clipped wrench.", read_only=True)
-        plant_thrusters = declare(self, "plant_thrusters", False,
-                                  "Run the command through the vessel file's thrusters: allocation (the allocator of "
-                                  "thrust_allocator_node) and each thruster's first-order lag, after the optional "
-                                  "plant_saturation box; wrench_applied then shows the achieved wrench.",
-                                  read_only=True)
-        yaw_weight = declare(self, "thruster_yaw_weight", 1.0,
-                             "plant_thrusters: the allocator's yaw_weight (priority of the yaw moment over surge "
-                             "when a demand is infeasible).", "1", read_only=True, minimum=1e-6, maximum=1e6)
-        sway_weight = declare(self, "thruster_sway_weight", 1.0,
-                              "plant_thrusters: the allocator's sway_weight.", "1", read_only=True,
-                              minimum=1e-6, maximum=1e6)
-        self.pacing = declare(self, "pacing", "lockstep",
-                              "lockstep: advance when the command for the current step has arrived; realtime: "
-                              "one step every dt / real_time_factor wall seconds.",
-                              read_only=True, choices=PACING_MODES)
-        self.rtf = declare(self, "real_time_factor", 1.0, "Sim seconds per wall second in realtime pacing.",
-                           "1", read_only=True, minimum=1e-3, maximum=1e4)
-        deadline = declare(self, "real_time_deadline", "wait",
-                           "Realtime: what a step does when its command has not arrived by its deadline. wait: "
-                           "wait for the command (up to command_timeout wall s), slipping the schedule: the run "
-                           "equals lockstep, the factor is at most the requested one and the achieved factor is "
-                           "reported; hold: step on time with the last command (a real vessel's timing: a "
-                           "deadline miss, and a late command is dropped).", read_only=True,
-                           choices=("wait", "hold"))
+        dt = declare(
+            self,
+            "dt",
+            0.03,
+            "Integration step and sample period (t_k = k dt).",
+            "s",
+            read_only=True,
+            minimum=1e-6,
+            maximum=10.0,
+        )
+        duration = declare(
+            self,
+            "duration",
+            0.0,
+            "Run length; the node stops advancing after t_n, n = round(duration/dt). 0 runs forever.",
+            "s",
+            read_only=True,
+            minimum=0.0,
+        )
+        start_pose = declare(
+            self,
+            "start_pose",
+            [0.0, 0.0, 0.0],
+            "Initial pose [x, y, psi] in the NED earth frame (the paper's convention).",
+            "m, m, rad",
+            read_only=True,
+        )
+        start_velocity = declare(
+            self,
+            "start_velocity",
+            [0.0, 0.0, 0.0],
+            "Initial body velocity [u, v, r] in the FRD body frame.",
+            "m/s, m/s, rad/s",
+            read_only=True,
+        )
+        dist_text = declare(
+            self,
+            "disturbance",
+            "",
+            "Body-frame disturbance f_E as a YAML string, the scenario's 'disturbance' block "
+            "(type none | constant with f_u, f_v, f_r | sinusoids); empty for none.",
+            "YAML, N and N m",
+            read_only=True,
+        )
+        current = declare(
+            self,
+            "current",
+            [0.0, 0.0],
+            "Constant ocean current [V_x, V_y] in the NED earth frame.",
+            "m/s",
+            read_only=True,
+        )
+        integrator = declare(
+            self,
+            "integrator",
+            "rk3",
+            "Fixed-step integrator (rk3 = Bogacki-Shampine, ode3).",
+            read_only=True,
+            choices=tuple(INTEGRATORS),
+        )
+        self.saturation = declare(
+            self,
+            "plant_saturation",
+            False,
+            "Clip the command to the vessel's thrust limits (tau_u_max, tau_r_max) before "
+            "integrating; wrench_applied then shows the clipped wrench.",
+            read_only=True,
+        )
+        plant_thrusters = declare(
+            self,
+            "plant_thrusters",
+            False,
+            "Run the command through the vessel file's thrusters: allocation (the allocator of "
+            "thrust_allocator_node) and each thruster's first-order lag, after the optional "
+            "plant_saturation box; wrench_applied then shows the achieved wrench.",
+            read_only=True,
+        )
+        yaw_weight = declare(
+            self,
+            "thruster_yaw_weight",
+            1.0,
+            "plant_thrusters: the allocator's yaw_weight (priority of the yaw moment over surge "
+            "when a demand is infeasible).",
+            "1",
+            read_only=True,
+            minimum=1e-6,
+            maximum=1e6,
+        )
+        sway_weight = declare(
+            self,
+            "thruster_sway_weight",
+            1.0,
+            "plant_thrusters: the allocator's sway_weight.",
+            "1",
+            read_only=True,
+            minimum=1e-6,
+            maximum=1e6,
+        )
+        self.pacing = declare(
+            self,
+            "pacing",
+            "lockstep",
+            "lockstep: advance when the command for the current step has arrived; realtime: "
+            "one step every dt / real_time_factor wall seconds.",
+            read_only=True,
+            choices=PACING_MODES,
+        )
+        self.rtf = declare(
+            self,
+            "real_time_factor",
+            1.0,
+            "Sim seconds per wall second in realtime pacing.",
+            "1",
+            read_only=True,
+            minimum=1e-3,
+            maximum=1e4,
+        )
+        deadline = declare(
+            self,
+            "real_time_deadline",
+            "wait",
+            "Realtime: what a step does when its command has not arrived by its deadline. wait: "
+            "wait for the command (up to command_timeout wall s), slipping the schedule: the run "
+            "equals lockstep, the factor is at most the requested one and the achieved factor is "
+            "reported; hold: step on time with the last command (a real vessel's timing: a "
+            "deadline miss, and a late command is dropped).",
+            read_only=True,
+            choices=("wait", "hold"),
+        )
         self.rt_wait = deadline == "wait"
         self._miss_counted = False
-        self.command_timeout = declare(self, "command_timeout", 1.0,
-                                       "Failsafe. Lockstep (and realtime with real_time_deadline wait): wall time "
-                                       "to wait for the command of a step before integrating it with zero thrust. "
-                                       "Realtime (hold): once the last accepted command is older than this (sim "
-                                       "time), zero thrust until a fresh one.",
-                                       "s", minimum=1e-3, maximum=3600.0)
-        commander = declare(self, "commander", "",
-                            "Fully qualified name of the only node allowed to publish wrench_cmd (e.g. "
-                            "/iqv_controller); empty: whichever single publisher is on the topic.", read_only=True)
-        self.graph_period = declare(self, "graph_check_period", 0.1,
-                                    "Wall period of reading the publishers of wrench_cmd from the graph (the "
-                                    "matched-publisher count and sequence numbers are checked per message).",
-                                    "s", read_only=True, minimum=0.005, maximum=60.0)
-        self.rtf_tolerance = declare(self, "real_time_tolerance", 0.05,
-                                     "Realtime: warn (log and /diagnostics) when the factor achieved over a "
-                                     "diagnostics period is below real_time_factor * (1 - this).", "1",
-                                     read_only=True, minimum=0.0, maximum=1.0)
-        self.wait_for_controller = declare(self, "wait_for_controller", True,
-                                           "Start-up handshake: re-publish t_0 until a command answers it.",
-                                           read_only=True)
-        self.wait_subscribers = declare(self, "wait_for_subscribers", 0,
-                                        "Start-up handshake: also wait until odom has this many matched "
-                                        "subscriptions (the controller and any recorders), so that no sample is "
-                                        "lost.", "subscriptions", read_only=True, minimum=0, maximum=100)
-        self.republish_period = declare(self, "startup_republish_period", 0.2,
-                                        "Wall period of re-publishing t_0 during the handshake.", "s",
-                                        minimum=1e-3, maximum=60.0)
-        depth = declare(self, "qos_depth", 100, "Keep-last depth of odom and wrench_applied (reliable, transient-local).",
-                        "messages", read_only=True, minimum=1, maximum=100000)
-        self.clock_every = declare(self, "clock_every", 1,
-                                   "Publish /clock every this many steps (1: every step; odometry is always "
-                                   "published every step and carries the exact stamp).", "steps",
-                                   read_only=True, minimum=1, maximum=1000)
-        self.diag_period = declare(self, "diagnostics_period", 1.0, "Wall period of /diagnostics.", "s",
-                                   read_only=True, minimum=0.01, maximum=3600.0)
+        self.command_timeout = declare(
+            self,
+            "command_timeout",
+            1.0,
+            "Failsafe. Lockstep (and realtime with real_time_deadline wait): wall time "
+            "to wait for the command of a step before integrating it with zero thrust. "
+            "Realtime (hold): once the last accepted command is older than this (sim "
+            "time), zero thrust until a fresh one.",
+            "s",
+            minimum=1e-3,
+            maximum=3600.0,
+        )
+        commander = declare(
+            self,
+            "commander",
+            "",
+            "Fully qualified name of the only node allowed to publish wrench_cmd (e.g. "
+            "/iqv_controller); empty: whichever single publisher is on the topic.",
+            read_only=True,
+        )
+        self.graph_period = declare(
+            self,
+            "graph_check_period",
+            0.1,
+            "Wall period of reading the publishers of wrench_cmd from the graph (the "
+            "matched-publisher count and sequence numbers are checked per message).",
+            "s",
+            read_only=True,
+            minimum=0.005,
+            maximum=60.0,
+        )
+        self.rtf_tolerance = declare(
+            self,
+            "real_time_tolerance",
+            0.05,
+            "Realtime: warn (log and /diagnostics) when the factor achieved over a "
+            "diagnostics period is below real_time_factor * (1 - this).",
+            "1",
+            read_only=True,
+            minimum=0.0,
+            maximum=1.0,
+        )
+        self.wait_for_controller = declare(
+            self,
+            "wait_for_controller",
+            True,
+            "Start-up handshake: re-publish t_0 until a command answers it.",
+            read_only=True,
+        )
+        self.wait_subscribers = declare(
+            self,
+            "wait_for_subscribers",
+            0,
+            "Start-up handshake: also wait until odom has this many matched "
+            "subscriptions (the controller and any recorders), so that no sample is "
+            "lost.",
+            "subscriptions",
+            read_only=True,
+            minimum=0,
+            maximum=100,
+        )
+        self.republish_period = declare(
+            self,
+            "startup_republish_period",
+            0.2,
+            "Wall period of re-publishing t_0 during the handshake.",
+            "s",
+            minimum=1e-3,
+            maximum=60.0,
+        )
+        depth = declare(
+            self,
+            "qos_depth",
+            100,
+            "Keep-last depth of odom and wrench_applied (reliable, transient-local).",
+            "messages",
+            read_only=True,
+            minimum=1,
+            maximum=100000,
+        )
+        self.clock_every = declare(
+            self,
+            "clock_every",
+            1,
+            "Publish /clock every this many steps (1: every step; odometry is always "
+            "published every step and carries the exact stamp).",
+            "steps",
+            read_only=True,
+            minimum=1,
+            maximum=1000,
+        )
+        self.diag_period = declare(
+            self,
+            "diagnostics_period",
+            1.0,
+            "Wall period of /diagnostics.",
+            "s",
+            read_only=True,
+            minimum=0.01,
+            maximum=3600.0,
+        )
         self.convention, world_id, body_id = declare_frame_parameters(self)
 
         # --- validate the structured parameters with the pure loaders ---
@@ -194,8 +351,10 @@ class VesselSimNode(Node):
         self.thrusters: ThrusterPlant | None = None
         if plant_thrusters:
             if not self.vessel.thrusters:
-                raise ValueError(f"parameter 'plant_thrusters': {self.vessel_path} has no 'thrusters' layout "
-                                 "(docs/real-vessel.md, Thruster layout)")
+                raise ValueError(
+                    f"parameter 'plant_thrusters': {self.vessel_path} has no 'thrusters' layout "
+                    "(docs/real-vessel.md, Thruster layout)"
+                )
             try:
                 self.thrusters = ThrusterPlant(self.plant, AllocatorWeights(yaw_weight, sway_weight))
             except ValueError as exc:
@@ -218,9 +377,17 @@ class VesselSimNode(Node):
         self.done = False
         self.diverged_at: float | None = None
         self.stats = {
-            "steps": 0, "timeouts": 0, "deadline_misses": 0, "rejected_commands": 0,
-            "late_commands": 0, "unexpected_stamps": 0, "overruns": 0,
-            "refused_commands": 0, "contests": 0, "failsafe_steps": 0, "slipped_s": 0.0,
+            "steps": 0,
+            "timeouts": 0,
+            "deadline_misses": 0,
+            "rejected_commands": 0,
+            "late_commands": 0,
+            "unexpected_stamps": 0,
+            "overruns": 0,
+            "refused_commands": 0,
+            "contests": 0,
+            "failsafe_steps": 0,
+            "slipped_s": 0.0,
         }
         self.failsafe = False  # zero thrust: no fresh command within command_timeout
         self.policy = CommanderPolicy("wrench_cmd", commander)
@@ -236,14 +403,22 @@ class VesselSimNode(Node):
         # re-adds to its wait set on every wake-up (one per step here); subscribers keep theirs.
         quiet = PublisherEventCallbacks(use_default_callbacks=False)
         self.pub_clock = self.create_publisher(ClockMsg, "/clock", CLOCK_QOS, event_callbacks=quiet)
-        self.pub_odom = self.create_publisher(Odometry, "odom", data_qos(depth, transient_local=True),
-                                              event_callbacks=quiet)
-        self.pub_applied = self.create_publisher(WrenchStamped, "wrench_applied", data_qos(depth, transient_local=True),
-                                                 event_callbacks=quiet)
+        self.pub_odom = self.create_publisher(
+            Odometry, "odom", data_qos(depth, transient_local=True), event_callbacks=quiet
+        )
+        self.pub_applied = self.create_publisher(
+            WrenchStamped, "wrench_applied", data_qos(depth, transient_local=True), event_callbacks=quiet
+        )
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS, event_callbacks=quiet)
         # Raw: the cheap checks read the serialised stamp; only a command that passes them is decoded.
-        self.sub_cmd = self.create_subscription(WrenchStamped, "wrench_cmd", self._on_command, data_qos(10),
-                                                raw=True)
+        # rclpy passes the message info too: the callback takes (data, info)
+        self.sub_cmd = self.create_subscription(
+            WrenchStamped,
+            "wrench_cmd",
+            self._on_command,  # type: ignore[arg-type]
+            data_qos(10),
+            raw=True,
+        )
         self.odom_msg = conv.new_odometry(world_id, body_id)
         self.applied_msg = conv.new_wrench(body_id)
         self.clock_msg = ClockMsg()
@@ -256,9 +431,10 @@ class VesselSimNode(Node):
             # A fine timer checked against the ideal schedule t_wall = start + k dt / rtf: a periodic
             # timer of one step's period drifts late by the executor's latency on every tick.
             period = self.dt / self.rtf
-            self.rt_timer = self.create_timer(max(min(period / 4.0, 0.002), 0.00025), self._on_rt_tick,
-                                              clock=self._steady, autostart=self.started)
-            self._rt_next = None
+            self.rt_timer = self.create_timer(
+                max(min(period / 4.0, 0.002), 0.00025), self._on_rt_tick, clock=self._steady, autostart=self.started
+            )
+            self._rt_next: float | None = None
         self.diag_timer = self.create_timer(self.diag_period, self.publish_diagnostics, clock=self._steady)
         self.graph_timer = self.create_timer(self.graph_period, self._check_graph, clock=self._steady)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -364,7 +540,7 @@ class VesselSimNode(Node):
             self.pub_applied.publish(self.applied_msg)
             self._finish_run()
             return
-        if forces is None:
+        if forces is None or self.thrusters is None:
             self.s = self.plant.step(self.t, self.s, tau_u, tau_r, self.dt, self.step_fn)
         else:
             self.s = self.thrusters.step(self.t, self.s, forces, self.dt, self.step_fn)
@@ -390,8 +566,9 @@ class VesselSimNode(Node):
         )
         wall = self._wall_end - (self._wall_start or self._wall_end)
         if self.pacing == "realtime" and wall > 0 and self.t / wall < self.rtf * (1.0 - self.rtf_tolerance):
-            self.get_logger().warning(f"real-time factor not kept: x{self.t / wall:.3g} achieved over the run, "
-                                      f"x{self.rtf:g} requested")
+            self.get_logger().warning(
+                f"real-time factor not kept: x{self.t / wall:.3g} achieved over the run, x{self.rtf:g} requested"
+            )
         self.publish_diagnostics()
 
     # ---------------------------------------------------------------- callbacks
@@ -412,8 +589,12 @@ class VesselSimNode(Node):
         self._after_policy(was)
         if not ok:
             self.stats["refused_commands"] += 1
-            self._warn("refused", f"refused command ({self.stats['refused_commands']} so far): "
-                                  f"{self.policy.reason or 'no commander on wrench_cmd yet'}", error=True)
+            self._warn(
+                "refused",
+                f"refused command ({self.stats['refused_commands']} so far): "
+                f"{self.policy.reason or 'no commander on wrench_cmd yet'}",
+                error=True,
+            )
             return
         # header.stamp right after the 4-byte CDR encapsulation header
         if len(data) < 12:
@@ -430,14 +611,17 @@ class VesselSimNode(Node):
                 self.stats["late_commands"] += 1
             else:
                 self.stats["unexpected_stamps"] += 1
-                self._warn("unexpected", f"command stamped {stamp_ns * 1e-9:.6f} s while at t = {self.t:.6f} s: "
-                                         "ignored (a command answers the odometry stamp)")
+                self._warn(
+                    "unexpected",
+                    f"command stamped {stamp_ns * 1e-9:.6f} s while at t = {self.t:.6f} s: "
+                    "ignored (a command answers the odometry stamp)",
+                )
             return
         if self.have_cmd_k:
             return  # a duplicate answer (e.g. to a re-published t_0)
         try:
             w = conv.decode_wrench(wrench_from_cdr(data))
-        except Exception as exc:  # noqa: BLE001 - any undecodable command is rejected, never fatal
+        except Exception as exc:
             self._reject(str(exc))
             return
         if not self.started and self.pub_odom.get_subscription_count() < self.wait_subscribers:
@@ -472,8 +656,11 @@ class VesselSimNode(Node):
         if self.pacing == "lockstep" and not self.have_cmd_k and now - self._wait_since > self.command_timeout:
             self.stats["timeouts"] += 1
             self._engage_failsafe(f"no command for t = {self.t:.4f} s within {self.command_timeout} s")
-            self._warn("timeout", f"no command for t = {self.t:.4f} s within {self.command_timeout} s: zero thrust; "
-                                  f"{self.stats['timeouts']} timeouts so far")
+            self._warn(
+                "timeout",
+                f"no command for t = {self.t:.4f} s within {self.command_timeout} s: zero thrust; "
+                f"{self.stats['timeouts']} timeouts so far",
+            )
             self._advance()
 
     def _on_rt_tick(self) -> None:
@@ -493,17 +680,22 @@ class VesselSimNode(Node):
                 if late <= self.command_timeout:
                     return  # wait for this step's command: sim time stays with the steps, the factor drops
                 self.stats["timeouts"] += 1
-                self._engage_failsafe(f"no command for t = {self.t:.4f} s within {self.command_timeout} s of its "
-                                      "deadline")
+                self._engage_failsafe(
+                    f"no command for t = {self.t:.4f} s within {self.command_timeout} s of its deadline"
+                )
             else:
                 age_ns = self.stamp - self.cmd_stamp if self.cmd_stamp >= 0 else self.stamp
                 if age_ns > conv.seconds_to_ns(self.command_timeout):
                     self.stats["timeouts"] += 1
-                    self._engage_failsafe(f"no fresh command for {age_ns * 1e-9:.3f} s (command_timeout "
-                                          f"{self.command_timeout} s)")
+                    self._engage_failsafe(
+                        f"no fresh command for {age_ns * 1e-9:.3f} s (command_timeout {self.command_timeout} s)"
+                    )
                 else:
-                    self._warn("deadline", f"no command for t = {self.t:.4f} s by its deadline: holding the last "
-                                           f"one ({self.stats['deadline_misses']} misses so far)")
+                    self._warn(
+                        "deadline",
+                        f"no command for t = {self.t:.4f} s by its deadline: holding the last "
+                        f"one ({self.stats['deadline_misses']} misses so far)",
+                    )
         self._rt_step(now, late)
 
     def _rt_step(self, now: float, late: float) -> None:
@@ -564,9 +756,12 @@ class VesselSimNode(Node):
             if wall > 0:
                 self._recent_rtf = (self.k - self._rtf_mark[1]) * self.dt / wall
                 if self._recent_rtf < self.rtf * (1.0 - self.rtf_tolerance):
-                    self._warn("rtf", f"real-time factor not kept: x{self._recent_rtf:.3g} achieved over the last "
-                                      f"{wall:.2f} s, x{self.rtf:g} requested ({self.stats['deadline_misses']} deadline "
-                                      f"misses, {self.stats['slipped_s']:.3f} s slipped so far)")
+                    self._warn(
+                        "rtf",
+                        f"real-time factor not kept: x{self._recent_rtf:.3g} achieved over the last "
+                        f"{wall:.2f} s, x{self.rtf:g} requested ({self.stats['deadline_misses']} deadline "
+                        f"misses, {self.stats['slipped_s']:.3f} s slipped so far)",
+                    )
         self._rtf_mark = (now, self.k)
 
     def _rtf_kept(self) -> bool:
@@ -585,8 +780,11 @@ class VesselSimNode(Node):
         else:
             level = conv.DIAG_WARN if self.stats["timeouts"] or self.stats["deadline_misses"] else conv.DIAG_OK
             msg = "done" if self.done else ("running" if self.started else "waiting for controller")
-        self.pub_diag.publish(conv.make_diagnostics(
-            self.stamp, f"{self.get_fully_qualified_name()}", self.vessel.name, level, msg, self.run_stats()))
+        self.pub_diag.publish(
+            conv.make_diagnostics(
+                self.stamp, f"{self.get_fully_qualified_name()}", self.vessel.name, level, msg, self.run_stats()
+            )
+        )
 
 
 def main(args: list[str] | None = None) -> int:
