@@ -5,6 +5,7 @@ the source directories go first so that the tests always exercise the files
 in this checkout, and plain ``pytest`` (no ROS environment) works for the
 pure modules too.
 """
+
 from __future__ import annotations
 
 import sys

@@ -12,6 +12,7 @@ and exports it, so that its tests and their node processes use it.
 Valid ids: 1-232. 0 is ROS's default (other software on the host), and Fast DDS maps domain d to
 UDP ports 7400 + 250 d + 10 + 2 participant-id: above 232 the ports pass 65535.
 """
+
 from __future__ import annotations
 
 import fcntl

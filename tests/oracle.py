@@ -5,6 +5,7 @@ Written from the paper's equations in matrix form with numpy (M, C, D as
 project's numerics beyond reading the same YAML files. Slow, but short
 scenarios are enough to check that the engine honours every field.
 """
+
 from __future__ import annotations
 
 import math
@@ -45,11 +46,13 @@ def _C(p, nu):
 
 def _D(p, nu):
     u, v, r = np.abs(nu)
-    return np.array([
-        [p["X_u"] + p["X_abs_u_u"] * u, 0, 0],
-        [0, p["Y_v"] + p["Y_abs_v_v"] * v + p["Y_abs_r_v"] * r, p["Y_r"] + p["Y_abs_v_r"] * v + p["Y_abs_r_r"] * r],
-        [0, p["N_v"] + p["N_abs_v_v"] * v + p["N_abs_r_v"] * r, p["N_r"] + p["N_abs_v_r"] * v + p["N_abs_r_r"] * r],
-    ])
+    return np.array(
+        [
+            [p["X_u"] + p["X_abs_u_u"] * u, 0, 0],
+            [0, p["Y_v"] + p["Y_abs_v_v"] * v + p["Y_abs_r_v"] * r, p["Y_r"] + p["Y_abs_v_r"] * v + p["Y_abs_r_r"] * r],
+            [0, p["N_v"] + p["N_abs_v_v"] * v + p["N_abs_r_v"] * r, p["N_r"] + p["N_abs_v_r"] * v + p["N_abs_r_r"] * r],
+        ]
+    )
 
 
 def _path(tr: dict[str, Any], t: float) -> np.ndarray:
@@ -64,12 +67,14 @@ def _path(tr: dict[str, Any], t: float) -> np.ndarray:
         c0 = np.array(tr.get("center", [0, 10]), float)
         # p = c0 + [a t - R cos wt, -R sin wt]; differentiate by hand
         wt = w * t
-        return np.array([
-            c0 + [a * t - R * math.cos(wt), -R * math.sin(wt)],
-            [a + R * w * math.sin(wt), -R * w * math.cos(wt)],
-            [R * w**2 * math.cos(wt), R * w**2 * math.sin(wt)],
-            [-R * w**3 * math.sin(wt), R * w**3 * math.cos(wt)],
-        ])
+        return np.array(
+            [
+                c0 + [a * t - R * math.cos(wt), -R * math.sin(wt)],
+                [a + R * w * math.sin(wt), -R * w * math.cos(wt)],
+                [R * w**2 * math.cos(wt), R * w**2 * math.sin(wt)],
+                [-R * w**3 * math.sin(wt), R * w**3 * math.cos(wt)],
+            ]
+        )
     raise NotImplementedError(kind)
 
 
@@ -145,8 +150,19 @@ def run_oracle(cfg: dict[str, Any]) -> dict[str, float]:
         ped = r - rd
         vdu_dot = udd * math.cos(pe) - ud * math.sin(pe) * ped - kx * xed
         vdr_dot = rdd - udd * ye - ud * yed - kpsi * math.cos(pe) * ped
-        return dict(xE=eE[0], yE=eE[1], pe=pe, xe=xe, ye=ye, z1d=vdu, z3d=vdr, z1dd=vdu_dot, z3dd=vdr_dot,
-                    z1e=u - vdu, z3e=r - vdr)
+        return dict(
+            xE=eE[0],
+            yE=eE[1],
+            pe=pe,
+            xe=xe,
+            ye=ye,
+            z1d=vdu,
+            z3d=vdr,
+            z1dd=vdu_dot,
+            z3dd=vdr_dot,
+            z1e=u - vdu,
+            z3e=r - vdr,
+        )
 
     def tau(s, k, cs):
         nu = np.array(s[3:6])
@@ -212,9 +228,15 @@ def run_oracle(cfg: dict[str, Any]) -> dict[str, float]:
     u, r = a[:, 4], a[:, 6]
     ke = np.array([0.5 * nu @ Mt @ nu for nu in a[:, 4:7]])
     return {
-        "MIA_xE": mean(np.abs(a[:, 7])), "MIA_yE": mean(np.abs(a[:, 8])), "MIA_psie": mean(np.abs(a[:, 9])),
-        "MIA_xe": mean(np.abs(a[:, 10])), "MIA_ye": mean(np.abs(a[:, 11])),
-        "MIA_ue": mean(np.abs(u - a[:, 12])), "MIA_re": mean(np.abs(r - a[:, 13])),
-        "MIAC_tu": mean(np.abs(a[:, 14])), "MIAC_tr": mean(np.abs(a[:, 15])),
-        "RMS_e": math.sqrt(mean(a[:, 7] ** 2 + a[:, 8] ** 2)), "Km": mean(ke),
+        "MIA_xE": mean(np.abs(a[:, 7])),
+        "MIA_yE": mean(np.abs(a[:, 8])),
+        "MIA_psie": mean(np.abs(a[:, 9])),
+        "MIA_xe": mean(np.abs(a[:, 10])),
+        "MIA_ye": mean(np.abs(a[:, 11])),
+        "MIA_ue": mean(np.abs(u - a[:, 12])),
+        "MIA_re": mean(np.abs(r - a[:, 13])),
+        "MIAC_tu": mean(np.abs(a[:, 14])),
+        "MIAC_tr": mean(np.abs(a[:, 15])),
+        "RMS_e": math.sqrt(mean(a[:, 7] ** 2 + a[:, 8] ** 2)),
+        "Km": mean(ke),
     }

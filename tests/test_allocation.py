@@ -7,6 +7,7 @@ Layouts (body FRD, N = x F_y - y F_x):
 - the same plus a bow tunnel thruster at x_b pushing to starboard:
   f_bow = Y, f_p - f_s = (N - x_b Y) / (b/2), f_p + f_s = X.
 """
+
 from __future__ import annotations
 
 import math
@@ -24,8 +25,10 @@ X_BOW = 0.8  # m
 
 
 def twin(time_constant: float = 0.0) -> list[Thruster]:
-    return [Thruster("port", -0.9, -B / 2, 0.0, FWD, REV, time_constant),
-            Thruster("starboard", -0.9, B / 2, 0.0, FWD, REV, time_constant)]
+    return [
+        Thruster("port", -0.9, -B / 2, 0.0, FWD, REV, time_constant),
+        Thruster("starboard", -0.9, B / 2, 0.0, FWD, REV, time_constant),
+    ]
 
 
 def twin_bow() -> list[Thruster]:
@@ -146,8 +149,15 @@ def base_vessel() -> dict:
 def test_vessel_file_thrusters_round_trip_with_axis_and_angle():
     data = base_vessel()
     data["thrusters"] = [
-        {"name": "port", "x": -0.9, "y": -0.45, "axis": "surge", "max_forward": 239, "max_reverse": 133,
-         "time_constant": 0.3},
+        {
+            "name": "port",
+            "x": -0.9,
+            "y": -0.45,
+            "axis": "surge",
+            "max_forward": 239,
+            "max_reverse": 133,
+            "time_constant": 0.3,
+        },
         {"name": "bow", "x": 0.8, "y": 0.0, "angle": 1.2, "max_forward": 50, "max_reverse": 50},
     ]
     v = vessel_from_dict(data)
@@ -156,15 +166,18 @@ def test_vessel_file_thrusters_round_trip_with_axis_and_angle():
     assert vessel_from_dict(v.to_dict()) == v
 
 
-@pytest.mark.parametrize("change, message", [
-    ({"max_reverse": -1.0}, r"thrusters\[0\]\.max_reverse: expected a number >= 0"),
-    ({"axis": "heave"}, r"thrusters\[0\]\.axis: expected one of surge, sway"),
-    ({"angle": 0.0}, r"thrusters\[0\]\.angle: give exactly one of angle"),
-    ({"name": "1st"}, r"thrusters\[0\]\.name: expected a letter"),
-    ({"time_constant": math.nan}, r"thrusters\[0\]\.time_constant: expected a finite number"),
-    ({"max_forward": 0.0, "max_reverse": 0.0}, r"thrusters\[0\]\.max_forward: max_forward \+ max_reverse"),
-    ({"thrust": 1.0}, r"thrusters\[0\]\.thrust: unknown key"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"max_reverse": -1.0}, r"thrusters\[0\]\.max_reverse: expected a number >= 0"),
+        ({"axis": "heave"}, r"thrusters\[0\]\.axis: expected one of surge, sway"),
+        ({"angle": 0.0}, r"thrusters\[0\]\.angle: give exactly one of angle"),
+        ({"name": "1st"}, r"thrusters\[0\]\.name: expected a letter"),
+        ({"time_constant": math.nan}, r"thrusters\[0\]\.time_constant: expected a finite number"),
+        ({"max_forward": 0.0, "max_reverse": 0.0}, r"thrusters\[0\]\.max_forward: max_forward \+ max_reverse"),
+        ({"thrust": 1.0}, r"thrusters\[0\]\.thrust: unknown key"),
+    ],
+)
 def test_bad_thruster_fields_are_named(change, message):
     data = base_vessel()
     entry = {"name": "port", "x": -0.9, "y": -0.45, "axis": "surge", "max_forward": 239, "max_reverse": 133}

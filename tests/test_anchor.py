@@ -1,4 +1,5 @@
 """AnchoredTrajectory: the C^3 join from the vessel's state at activation into a path."""
+
 from __future__ import annotations
 
 import math
@@ -87,8 +88,9 @@ def test_identity_after_the_join(name: str) -> None:
 def test_before_the_start_the_vessel_moves_at_constant_velocity() -> None:
     a = _anchored("circle")
     s = a.sample(T_START - 0.5)
-    _close(s, PathSample(POSE[0] - 0.5 * VELOCITY[0], POSE[1] - 0.5 * VELOCITY[1], *VELOCITY, 0.0, 0.0, 0.0, 0.0),
-           1e-12)
+    _close(
+        s, PathSample(POSE[0] - 0.5 * VELOCITY[0], POSE[1] - 0.5 * VELOCITY[1], *VELOCITY, 0.0, 0.0, 0.0, 0.0), 1e-12
+    )
 
 
 def test_heading_is_kept_and_optional() -> None:
@@ -102,24 +104,32 @@ class _NanPath:
         return PathSample(float("nan"), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
-@pytest.mark.parametrize(("kwargs", "match"), [
-    ({"path": object()}, r"^path: expected a trajectory"),
-    ({"path": _NanPath()}, r"^path: non-finite sample"),
-    ({"t_start": float("nan")}, r"^t_start: expected a finite number"),
-    ({"t_start": "0"}, r"^t_start: expected a number"),
-    ({"pose": (1.0,)}, r"^pose: expected \(x, y\) or \(x, y, psi\)"),
-    ({"pose": "ab"}, r"^pose: expected"),
-    ({"pose": (1.0, float("inf"))}, r"^pose\[1\]: expected a finite number"),
-    ({"velocity": (1.0, 2.0, 3.0)}, r"^velocity: expected a list of 2 numbers"),
-    ({"velocity": (float("nan"), 0.0)}, r"^velocity\[0\]: expected a finite number"),
-    ({"join_duration": 0.0}, r"^join_duration: expected"),
-    ({"join_duration": -1.0}, r"^join_duration: expected"),
-    ({"join_duration": float("inf")}, r"^join_duration: expected a finite number"),
-    ({"t_start": 1e308, "join_duration": 1e308}, r"^join_duration: t_start \+ join_duration overflows"),
-])
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"path": object()}, r"^path: expected a trajectory"),
+        ({"path": _NanPath()}, r"^path: non-finite sample"),
+        ({"t_start": float("nan")}, r"^t_start: expected a finite number"),
+        ({"t_start": "0"}, r"^t_start: expected a number"),
+        ({"pose": (1.0,)}, r"^pose: expected \(x, y\) or \(x, y, psi\)"),
+        ({"pose": "ab"}, r"^pose: expected"),
+        ({"pose": (1.0, float("inf"))}, r"^pose\[1\]: expected a finite number"),
+        ({"velocity": (1.0, 2.0, 3.0)}, r"^velocity: expected a list of 2 numbers"),
+        ({"velocity": (float("nan"), 0.0)}, r"^velocity\[0\]: expected a finite number"),
+        ({"join_duration": 0.0}, r"^join_duration: expected"),
+        ({"join_duration": -1.0}, r"^join_duration: expected"),
+        ({"join_duration": float("inf")}, r"^join_duration: expected a finite number"),
+        ({"t_start": 1e308, "join_duration": 1e308}, r"^join_duration: t_start \+ join_duration overflows"),
+    ],
+)
 def test_bad_inputs_name_the_field(kwargs: dict[str, Any], match: str) -> None:
-    args: dict[str, Any] = {"path": trajectory_from_config(CONFIGS["linear"], "trajectory"), "t_start": 0.0,
-                            "pose": POSE, "velocity": VELOCITY, "join_duration": JOIN}
+    args: dict[str, Any] = {
+        "path": trajectory_from_config(CONFIGS["linear"], "trajectory"),
+        "t_start": 0.0,
+        "pose": POSE,
+        "velocity": VELOCITY,
+        "join_duration": JOIN,
+    }
     args.update(kwargs)
     with pytest.raises(ValueError, match=match):
         AnchoredTrajectory(**args)

@@ -5,6 +5,7 @@ naming the field or the file, and no Python traceback, from iqv-offline,
 iqv-metrics (--scenario / --vessel) and iqv-experiment. The tools run as
 separate processes (``python -m``) on the files of this checkout.
 """
+
 from __future__ import annotations
 
 import json
@@ -46,6 +47,7 @@ def _scenario(text: str) -> Maker:
         p = d / "scenario.yaml"
         p.write_text(text)
         return p
+
     return make
 
 
@@ -54,6 +56,7 @@ def _scenario_bytes(data: bytes) -> Maker:
         p = d / "scenario.yaml"
         p.write_bytes(data)
         return p
+
     return make
 
 
@@ -63,6 +66,7 @@ def _with_vessel(vessel: bytes) -> Maker:
         p = d / "scenario.yaml"
         p.write_text(_replace(BASE, "file: sirene.yaml", "file: bad_vessel.yaml"))
         return p
+
     return make
 
 
@@ -79,10 +83,11 @@ SCENARIOS: dict[str, tuple[Maker, str]] = {
     "dt_nanosecond": (_scenario(_replace(BASE, "dt: 0.03", "dt: 1e-9")), ".dt:"),
     "steps_over_limit": (_scenario(_replace(BASE, "duration: 200.0", "duration: 1.0e6")), ".dt:"),
     "radius_huge_integer": (_scenario(_replace(BASE, "f_u: 12.0", "f_u: " + "9" * 330)), ".disturbance.f_u"),
-    "nested_lists": (_scenario(_replace(BASE, "start: [0.0, 0.0]", "start: " + _nested(5000, "list"))),
-                     "nested deeper"),
-    "nested_maps": (_scenario(_replace(BASE, "start: [0.0, 0.0]", "start: " + _nested(5000, "map"))),
-                    "nested deeper"),
+    "nested_lists": (
+        _scenario(_replace(BASE, "start: [0.0, 0.0]", "start: " + _nested(5000, "list"))),
+        "nested deeper",
+    ),
+    "nested_maps": (_scenario(_replace(BASE, "start: [0.0, 0.0]", "start: " + _nested(5000, "map"))), "nested deeper"),
     "vessel_file_int": (_scenario(_replace(BASE, "file: sirene.yaml", "file: 42")), ".vessel.file"),
     "vessel_file_list": (_scenario(_replace(BASE, "file: sirene.yaml", "file: [a.yaml, b.yaml]")), ".vessel.file"),
     "vessel_file_null": (_scenario(_replace(BASE, "file: sirene.yaml", "file: null")), ".vessel.file"),
@@ -90,20 +95,20 @@ SCENARIOS: dict[str, tuple[Maker, str]] = {
     "vessel_file_is_directory": (_scenario(_replace(BASE, "file: sirene.yaml", "file: .")), "is a directory"),
     "duplicate_key": (_scenario(_replace(BASE, "dt: 0.03", "dt: 0.03\ndt: 0.3")), "duplicate key 'dt'"),
     "duplicate_nested_key": (_scenario(_replace(BASE, "f_v: -1.5", "f_v: -1.5\n  f_v: 3.0")), "duplicate key 'f_v'"),
-    "billion_laughs": (_scenario(BASE + "".join(
-        f"l{i}: &l{i} [{', '.join([f'*l{i - 1}'] * 10) if i else '1'}]\n" for i in range(9))), "aliases"),
+    "billion_laughs": (
+        _scenario(BASE + "".join(f"l{i}: &l{i} [{', '.join([f'*l{i - 1}'] * 10) if i else '1'}]\n" for i in range(9))),
+        "aliases",
+    ),
     "binary": (_scenario_bytes(b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR" + bytes(range(256))), "scenario.yaml"),
     "latin1": (_scenario_bytes(("# Düsenantrieb, Schiffsmodell\n" + BASE).encode("latin-1")), "scenario.yaml"),
     "directory": (_directory, "is a directory"),
     "vessel_binary": (_with_vessel(b"\x00\x01\x02\xff" * 64), "bad_vessel.yaml"),
     "vessel_latin1": (_with_vessel(("# Schiff für Versuche\n" + VESSEL).encode("latin-1")), "bad_vessel.yaml"),
     "vessel_duplicate_key": (_with_vessel(_replace(VESSEL, "\nm11:", "\nm22: 1.0\nm11:").encode()), "duplicate key"),
-    "vessel_huge_integer": (_with_vessel(re.sub(r"\nm11: *[0-9.]+", "\nm11: " + "9" * 400, VESSEL).encode()),
-                            ".m11"),
+    "vessel_huge_integer": (_with_vessel(re.sub(r"\nm11: *[0-9.]+", "\nm11: " + "9" * 400, VESSEL).encode()), ".m11"),
 }
 
-VESSEL_FILES = {k: v for k, v in SCENARIOS.items() if k.startswith("vessel_") and "file" not in k
-                and "string" not in k}
+VESSEL_FILES = {k: v for k, v in SCENARIOS.items() if k.startswith("vessel_") and "file" not in k and "string" not in k}
 
 
 def _env() -> dict[str, str]:
@@ -147,8 +152,7 @@ print(json.dumps(out))
 
 
 def _cases() -> list[tuple[str, str]]:
-    return [(case, cli) for case in SCENARIOS for cli in CLIS
-            if cli != "iqv-metrics --vessel" or case in VESSEL_FILES]
+    return [(case, cli) for case in SCENARIOS for cli in CLIS if cli != "iqv-metrics --vessel" or case in VESSEL_FILES]
 
 
 def _argv(cli: str, case: str, d: Path) -> list[str]:
@@ -177,8 +181,9 @@ def outcomes(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[str, str], 
 
     def one(job: tuple[list[str], list[tuple[str, str]] | tuple[str, str]]) -> dict[tuple[str, str], tuple[int, str]]:
         cmd, keys = job
-        p = subprocess.run(cmd, cwd=work, env=env, capture_output=True, text=True, timeout=120,
-                           stdin=subprocess.DEVNULL)
+        p = subprocess.run(
+            cmd, cwd=work, env=env, capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL
+        )
         if isinstance(keys, tuple):
             return {(keys[0], keys[1] + " (own process)"): (p.returncode, p.stderr + p.stdout)}
         assert p.returncode == 0, p.stderr[-3000:]
@@ -206,7 +211,15 @@ def test_bad_file_exits_2_naming_the_field(outcomes, case: str, cli: str) -> Non
 
 def test_exponent_without_dot_is_a_number(tmp_path: Path) -> None:
     assert parse_yaml("a: 1e-5\nb: -2E3\nc: 1.5e2\nd: 1e\ne: '1e-5'\nf: .5e1\ng: 1.0e+6\nh: 1_0e1", "t") == {
-        "a": 1e-5, "b": -2000.0, "c": 150.0, "d": "1e", "e": "1e-5", "f": 5.0, "g": 1e6, "h": 100.0}
+        "a": 1e-5,
+        "b": -2000.0,
+        "c": 150.0,
+        "d": "1e",
+        "e": "1e-5",
+        "f": 5.0,
+        "g": 1e6,
+        "h": 100.0,
+    }
     (tmp_path / "sirene.yaml").write_text(VESSEL)
     (tmp_path / "s.yaml").write_text(_replace(BASE, "dt: 0.03", "dt: 3e-2"))
     assert load_scenario(tmp_path / "s.yaml").dt == 0.03
@@ -221,8 +234,9 @@ def test_limits_accept_what_they_promise(tmp_path: Path) -> None:
         node = node[0]
     assert node == 1
     (tmp_path / "sirene.yaml").write_text(VESSEL)
-    (tmp_path / "s.yaml").write_text(_replace(_replace(BASE, "dt: 0.03", "dt: 0.001"),
-                                               "duration: 200.0", f"duration: {MAX_STEPS * 0.001}"))
+    (tmp_path / "s.yaml").write_text(
+        _replace(_replace(BASE, "dt: 0.03", "dt: 0.001"), "duration: 200.0", f"duration: {MAX_STEPS * 0.001}")
+    )
     assert load_scenario(tmp_path / "s.yaml").steps == MAX_STEPS
 
 

@@ -7,6 +7,7 @@ diverging runs; the reference is ``engine.run`` with ``compute_metrics`` and
 does not cover (continuous coupling, other integrators, waypoints) go through the
 engine in ``campaign_run.run_chunk``, checked here too.
 """
+
 from __future__ import annotations
 
 import os
@@ -26,8 +27,13 @@ pytestmark = pytest.mark.skipif(batch.disabled_reason() is not None, reason=f"ba
 
 RELATIVE = 1e-9  # the requirement; the kernel sums in numpy's order, so the rows are in fact equal
 
-BASES = ("kambara_cycloid_var.yaml", "kambara_linear_const.yaml", "sirene_cycloid_var.yaml",
-         "cl_kambara_cycloid_current.yaml", "cl_sirene_linear_strong_current.yaml")
+BASES = (
+    "kambara_cycloid_var.yaml",
+    "kambara_linear_const.yaml",
+    "sirene_cycloid_var.yaml",
+    "cl_kambara_cycloid_current.yaml",
+    "cl_sirene_linear_strong_current.yaml",
+)
 PATHS = (
     "trajectory={type: cycloid}",
     "trajectory={type: linear, velocity: [0.4, 0.2]}",
@@ -39,11 +45,17 @@ PATHS = (
 def random_sets(rng: random.Random, base: str) -> list[str]:
     """--set overrides for one random run of a base scenario (sampled coupling, short)."""
     cl = base.startswith("cl_")
-    sets = ["coupling=sampled", f"duration={rng.choice([15.0, 30.0, 45.0])}", f"dt={rng.choice([0.03, 0.05, 0.1])}",
-            rng.choice(PATHS), f"controller.W={rng.choice([0.0, 0.1, 0.2, 0.4])}",
-            f"start_pose=[{rng.uniform(-6, 2):.3f}, {rng.uniform(6, 14):.3f}, {rng.uniform(-3.1, 3.1):.3f}]",
-            f"plant_saturation={rng.random() < 0.5}", f"controller.anti_windup={rng.random() < 0.5}",
-            f"controller.measured_velocity={rng.choice(['ground', 'water'])}"]
+    sets = [
+        "coupling=sampled",
+        f"duration={rng.choice([15.0, 30.0, 45.0])}",
+        f"dt={rng.choice([0.03, 0.05, 0.1])}",
+        rng.choice(PATHS),
+        f"controller.W={rng.choice([0.0, 0.1, 0.2, 0.4])}",
+        f"start_pose=[{rng.uniform(-6, 2):.3f}, {rng.uniform(6, 14):.3f}, {rng.uniform(-3.1, 3.1):.3f}]",
+        f"plant_saturation={rng.random() < 0.5}",
+        f"controller.anti_windup={rng.random() < 0.5}",
+        f"controller.measured_velocity={rng.choice(['ground', 'water'])}",
+    ]
     if rng.random() < 0.6:
         sets.append(f"current={{V_x: {rng.uniform(-0.3, 0.3):.3f}, V_y: {rng.uniform(-0.3, 0.3):.3f}}}")
     else:
@@ -52,16 +64,22 @@ def random_sets(rng: random.Random, base: str) -> list[str]:
     if kind == "none":
         sets.append("disturbance={type: none}")
     elif kind == "constant":
-        sets.append(f"disturbance={{type: constant, f_u: {rng.uniform(-5, 5):.2f}, f_v: {rng.uniform(-2, 2):.2f}, "
-                    f"f_r: {rng.uniform(-2, 2):.2f}}}")
+        sets.append(
+            f"disturbance={{type: constant, f_u: {rng.uniform(-5, 5):.2f}, f_v: {rng.uniform(-2, 2):.2f}, "
+            f"f_r: {rng.uniform(-2, 2):.2f}}}"
+        )
     elif "var" not in base:
-        sets.append("disturbance={type: sinusoids, f_u: {bias: 1.0, terms: [{amplitude: 2.0, omega: 0.3, "
-                    "phase: 0.4}]}, f_r: {terms: [{amplitude: 0.5, omega: 0.2, function: cos}]}}")
+        sets.append(
+            "disturbance={type: sinusoids, f_u: {bias: 1.0, terms: [{amplitude: 2.0, omega: 0.3, "
+            "phase: 0.4}]}, f_r: {terms: [{amplitude: 0.5, omega: 0.2, function: cos}]}}"
+        )
     if not cl:
-        sets += [f"controller.gains.gamma_mode={rng.choice(['constant', 'bounds', 'bounds_yaw'])}",
-                 f"controller.error_rotation={rng.choice(['heading', 'heading', 'heading_degrees'])}",
-                 f"controller.sampled_order={rng.choice(['update_then_act', 'act_then_update'])}",
-                 f"controller.integral_init={rng.choice(['zero_surface', 'zero'])}"]
+        sets += [
+            f"controller.gains.gamma_mode={rng.choice(['constant', 'bounds', 'bounds_yaw'])}",
+            f"controller.error_rotation={rng.choice(['heading', 'heading', 'heading_degrees'])}",
+            f"controller.sampled_order={rng.choice(['update_then_act', 'act_then_update'])}",
+            f"controller.integral_init={rng.choice(['zero_surface', 'zero'])}",
+        ]
     return sets
 
 
@@ -82,13 +100,15 @@ def assert_rows_equal(expected: dict[str, float | None], got: dict[str, float | 
         if a is None or b is None:
             continue
         assert abs(a - b) <= RELATIVE * abs(a) or (a == 0.0 and abs(b) < 1e-300), (
-            f"{what}: {name} engine {a!r} kernel {b!r} (relative {abs(a - b) / abs(a) if a else b})")
+            f"{what}: {name} engine {a!r} kernel {b!r} (relative {abs(a - b) / abs(a) if a else b})"
+        )
 
 
 def diverging_scenario() -> Scenario:
     # a position gain far beyond what the 0.3 s sample can hold: the discrete loop blows up
-    return load_scenario("kambara_linear_const.yaml", ["coupling=sampled", "dt=0.3", "duration=60.0",
-                                                       "controller.gains.k_x=400.0"])
+    return load_scenario(
+        "kambara_linear_const.yaml", ["coupling=sampled", "dt=0.3", "duration=60.0", "controller.gains.k_x=400.0"]
+    )
 
 
 @pytest.fixture(scope="module")
@@ -140,8 +160,9 @@ def test_unsupported_scenarios_are_named_and_left_to_the_engine() -> None:
     assert "coupling continuous" in (batch.unsupported(load_scenario("cl_kambara_cycloid_current.yaml")) or "")
     assert "integrator rk4" in (batch.unsupported(load_scenario("kambara_cycloid_var.yaml", ["integrator=rk4"])) or "")
     assert batch.unsupported(sampled) is None
-    assert "plant_thrusters" in (batch.unsupported(load_scenario("catamaran_circle.yaml", [
-        "coupling=sampled", "plant_thrusters=true"])) or "")
+    assert "plant_thrusters" in (
+        batch.unsupported(load_scenario("catamaran_circle.yaml", ["coupling=sampled", "plant_thrusters=true"])) or ""
+    )
     with pytest.raises(ValueError, match="coupling continuous"):
         batch.pack([load_scenario("cl_kambara_cycloid_current.yaml", ["duration=5.0"])])
 
@@ -158,17 +179,26 @@ def test_without_numba_compilation_the_same_source_runs_as_python() -> None:
     env = dict(os.environ, NUMBA_DISABLE_JIT="1", IQV_KERNEL_CACHE="off")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120, check=True)
     python_row = eval(out.stdout.strip())
-    sc = load_scenario("kambara_cycloid_var.yaml", ["coupling=sampled", "duration=6.0",
-                                                    "current={V_x: 0.1, V_y: 0.05}", "plant_saturation=true",
-                                                    "controller.anti_windup=true"])
+    sc = load_scenario(
+        "kambara_cycloid_var.yaml",
+        [
+            "coupling=sampled",
+            "duration=6.0",
+            "current={V_x: 0.1, V_y: 0.05}",
+            "plant_saturation=true",
+            "controller.anti_windup=true",
+        ],
+    )
     assert_rows_equal(engine_row(sc), python_row, "pure Python kernel")
     assert_rows_equal(python_row, batch.run_batch([sc])[0], "compiled vs Python kernel")
 
 
 def test_kernel_off_by_environment() -> None:
-    code = ("from iqv_metrics.experiments import batch\n"
-            "from iqv_metrics.experiments.scenario import load_scenario\n"
-            "print(batch.unsupported(load_scenario('kambara_cycloid_var.yaml', ['coupling=sampled'])))\n")
+    code = (
+        "from iqv_metrics.experiments import batch\n"
+        "from iqv_metrics.experiments.scenario import load_scenario\n"
+        "print(batch.unsupported(load_scenario('kambara_cycloid_var.yaml', ['coupling=sampled'])))\n"
+    )
     env = dict(os.environ, IQV_BATCH_KERNEL="off")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60, check=True)
     assert out.stdout.strip() == "IQV_BATCH_KERNEL=off"
@@ -192,17 +222,20 @@ def test_campaign_chunk_mixes_kernel_and_engine_runs(tmp_path: Path) -> None:
     from iqv_metrics.experiments.campaign_run import run_chunk, run_one
 
     path = tmp_path / "mixed.yaml"
-    path.write_text("name: mixed\nbase: kambara_cycloid_var.yaml\nset: {duration: 6.0}\nseed: 3\nruns: 2\n"
-                    "grid:\n  coupling: [sampled, continuous]\n"
-                    "random:\n  plant_scale: {params: all, dist: uniform, low: -0.1, high: 0.1}\n")
+    path.write_text(
+        "name: mixed\nbase: kambara_cycloid_var.yaml\nset: {duration: 6.0}\nseed: 3\nruns: 2\n"
+        "grid:\n  coupling: [sampled, continuous]\n"
+        "random:\n  plant_scale: {params: all, dist: uniform, low: -0.1, high: 0.1}\n"
+    )
     campaign = load_campaign(path)
     kinds = [batch.unsupported(campaign.scenario(i)[0]) for i in range(campaign.total)]
     assert kinds.count(None) == 2 and all("continuous" in k for k in kinds if k)
     rows = run_chunk(campaign, list(range(campaign.total)), threads=1)
     for i, row in enumerate(rows):
         expected = run_one(campaign, i)[0]
-        assert {k: v for k, v in row.items() if k != "wall_time"} == \
-            {k: v for k, v in expected.items() if k != "wall_time"}, i
+        assert {k: v for k, v in row.items() if k != "wall_time"} == {
+            k: v for k, v in expected.items() if k != "wall_time"
+        }, i
 
 
 def test_a_kernel_that_does_not_compile_leaves_the_runs_to_the_engine(
@@ -220,8 +253,9 @@ def test_a_kernel_that_does_not_compile_leaves_the_runs_to_the_engine(
     assert batch.warm_up() == 0.0
     assert "no compiler here" in (batch.disabled_reason() or "")
     path = tmp_path / "c.yaml"
-    path.write_text("name: c\nbase: kambara_cycloid_var.yaml\nset: {duration: 3.0, coupling: sampled}\nseed: 1\n"
-                    "runs: 2\n")
+    path.write_text(
+        "name: c\nbase: kambara_cycloid_var.yaml\nset: {duration: 3.0, coupling: sampled}\nseed: 1\nruns: 2\n"
+    )
     campaign = load_campaign(path)
     rows = run_chunk(campaign, [0, 1])
     assert [r["MIA_xE"] for r in rows] == [run_one(campaign, i)[0]["MIA_xE"] for i in (0, 1)]

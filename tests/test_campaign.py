@@ -2,6 +2,7 @@
 
 Small campaigns with short runs; the full ones belong to docs/campaigns and make bench.
 """
+
 from __future__ import annotations
 
 import json
@@ -81,6 +82,7 @@ def test_expand_is_deterministic_and_paired(tmp_path: Path) -> None:
     # paired over W: run 1 (W = 0.1) and run 5 (W = 0.3) share every draw; replicates differ
     _, cols_1 = c.expand(1)
     _, cols_2 = c.expand(2)
+
     def but_w(cols: dict) -> dict:
         return {k: v for k, v in cols.items() if k != "controller.W"}
 
@@ -158,13 +160,19 @@ def test_unknown_campaign_key_exit_2(tmp_path: Path, capsys: pytest.CaptureFixtu
     [
         ("controller.W: [0.1, 0.3]", "controller.W: [0.1, 2.0]", "controller.W: expected a number"),
         ("dist: uniform, low: -0.2", "dist: gaussian, low: -0.2", "random.plant_scale.dist: expected one of"),
-        ("params: [m11, m33, X_u]", "params: [m11, mass]",
-         "random.plant_scale.params: unknown vessel parameter 'mass'"),
+        (
+            "params: [m11, m33, X_u]",
+            "params: [m11, mass]",
+            "random.plant_scale.params: unknown vessel parameter 'mass'",
+        ),
         ("low: 0, high: 2}", "low: 2, high: 1}", "random.disturbance.scale.high: expected > low"),
         ("runs: 4", "runs: 0", ".runs: expected a positive integer"),
         ("base: kambara_cycloid_var.yaml", "base: nowhere.yaml", ".base: nowhere.yaml: scenarios file not found"),
-        ("box: {x: [-1, 1], y: [-1, 1]", "box: {x: [1, -1], y: [-1, 1]",
-         "random.start_pose.box.x: expected low <= high"),
+        (
+            "box: {x: [-1, 1], y: [-1, 1]",
+            "box: {x: [1, -1], y: [-1, 1]",
+            "random.start_pose.box.x: expected low <= high",
+        ),
         ("paired: [controller.W]", "paired: [controller.type]", ".paired: expected true, false or a list"),
     ],
 )
@@ -255,8 +263,17 @@ def test_out_dir_with_results_needs_resume(tmp_path: Path, capsys: pytest.Captur
 def test_resume_after_sigkill_gives_every_run_once(tmp_path: Path) -> None:
     path = write_campaign(tmp_path, runs=16, duration=30.0)
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "iqv_metrics.experiments.campaign_cli", "run", str(path),
-           "--out", str(out), "--workers", "0"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "iqv_metrics.experiments.campaign_cli",
+        "run",
+        str(path),
+        "--out",
+        str(out),
+        "--workers",
+        "0",
+    ]
     proc = subprocess.Popen(cmd, env=venv_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + 60.0
@@ -306,8 +323,19 @@ def test_scheduler_and_workers_survive_a_killed_worker(tmp_path: Path) -> None:
     try:
         start("scheduler", "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard")
         workers = [
-            start(f"worker{k}", "worker", address, "--nthreads", "1", "--no-nanny", "--no-dashboard",
-                  "--host", "127.0.0.1", "--name", f"w{k}")
+            start(
+                f"worker{k}",
+                "worker",
+                address,
+                "--nthreads",
+                "1",
+                "--no-nanny",
+                "--no-dashboard",
+                "--host",
+                "127.0.0.1",
+                "--name",
+                f"w{k}",
+            )
             for k in range(2)
         ]
         from distributed import Client

@@ -1,4 +1,5 @@
 """The CL comparison controller (docs/cl_controller.md) against independent references."""
+
 from __future__ import annotations
 
 import math
@@ -44,7 +45,8 @@ def test_hand_point_velocity_matches_finite_differences_of_position() -> None:
 
 
 @pytest.mark.parametrize(
-    "gains", [ClGains(), ClGains(5.5, 5.5, 1.0, 1.4, 0.02, 0.02, 1.5)], ids=["kambara79", "sirene78"])
+    "gains", [ClGains(), ClGains(5.5, 5.5, 1.0, 1.4, 0.02, 0.02, 1.5)], ids=["kambara79", "sirene78"]
+)
 def test_closed_loop_poles_are_stable_and_match_the_polynomial(gains: ClGains) -> None:
     for kv, kp, ki in ((gains.k_vx, gains.k_px, gains.k_Ix), (gains.k_vy, gains.k_py, gains.k_Iy)):
         poles = closed_loop_poles(kv, kp, ki)
@@ -58,10 +60,12 @@ def test_closed_loop_poles_are_stable_and_match_the_polynomial(gains: ClGains) -
 
 def test_hand_point_error_obeys_the_third_order_error_dynamics() -> None:
     """Exact model, no current: e''' + k_v e'' + k_p e' + k_I e = 0 with e' etc. by finite differences."""
-    res = run(load_scenario(
-        SC / "cl_kambara_linear_current.yaml",
-        ["current={V_x: 0.0, V_y: 0.0}", "vessel.damping_model=full", "duration=40", "start_pose=[-1.0, 0.5, 0.2]"],
-    ))
+    res = run(
+        load_scenario(
+            SC / "cl_kambara_linear_current.yaml",
+            ["current={V_x: 0.0, V_y: 0.0}", "vessel.damping_model=full", "duration=40", "start_pose=[-1.0, 0.5, 0.2]"],
+        )
+    )
     s, dt = res.series, 0.03
     g = ClGains()
     e = s["zeta1"] - s["zeta1d"]
@@ -120,8 +124,9 @@ def test_iqv_and_cl_overlay_plots(tmp_path) -> None:
 
     cond = "current V = (0.1, -0.1) m/s"
     runs = {
-        ("kambara_linear", cond, "IQV"): run(load_scenario(SC / "kambara_linear_const.yaml",
-                                                            ["duration=5", "current={V_x: 0.1, V_y: -0.1}"])),
+        ("kambara_linear", cond, "IQV"): run(
+            load_scenario(SC / "kambara_linear_const.yaml", ["duration=5", "current={V_x: 0.1, V_y: -0.1}"])
+        ),
         ("kambara_linear", cond, "CL"): run(load_scenario(SC / "cl_kambara_linear_current.yaml", ["duration=5"])),
     }
     folders = plot_comparison(Comparison({}, runs), str(tmp_path), conditions=(cond,))

@@ -1,6 +1,7 @@
 """iqv-offline and iqv-reproduce as a user runs them (in-process entry points); the checks of the
 reproduction report are in the full tier (iqv-reproduce runs every paper scenario in both couplings,
 both readings and Table 4)."""
+
 from __future__ import annotations
 
 import contextlib
@@ -98,7 +99,7 @@ def test_committed_report_is_what_iqv_reproduce_writes(report) -> None:
 def _section(text: str, title: str) -> str:
     start = text.index(title)
     end = text.find("\n## ", start + len(title))
-    return text[start:end if end >= 0 else None]
+    return text[start : end if end >= 0 else None]
 
 
 def _table_rows(section: str) -> list[list[str]]:
@@ -116,8 +117,10 @@ def _table_rows(section: str) -> list[list[str]]:
 def _cell_logs(rows: list[list[str]], vehicle: str, part: int) -> list[float]:
     """|ln(ours/paper)| of the printed cells (part 1: the first 'ours', 2: the second), not-scored ones out."""
     logs = []
-    assert [r[0] for r in rows] == [f"{METRIC_LABELS[k][0]} {METRIC_LABELS[k][1].replace('|', chr(92) + '|')} "
-                                    f"({METRIC_LABELS[k][2]})" for k in METRIC_KEYS]
+    assert [r[0] for r in rows] == [
+        f"{METRIC_LABELS[k][0]} {METRIC_LABELS[k][1].replace('|', chr(92) + '|')} ({METRIC_LABELS[k][2]})"
+        for k in METRIC_KEYS
+    ]
     for key, row in zip(METRIC_KEYS, rows, strict=True):
         for col, cell in zip(reproduce.COLUMNS, row[1:], strict=False):
             parts = cell.split(" / ")
@@ -142,8 +145,11 @@ def test_printed_scores_match_the_table_cells(report) -> None:
         section = _section(text, title)
         rows = _table_rows(section)
         logs[vehicle, "body"], logs[vehicle, "degrees"] = _cell_logs(rows, vehicle, 1), _cell_logs(rows, vehicle, 2)
-        line = re.search(r"Score \(mean \|ln\(ours/paper\)\| over (\d+) cells.*body frame \*\*([\d.]+)\*\*, "
-                         r"degrees reading \*\*([\d.]+)\*\*", section)
+        line = re.search(
+            r"Score \(mean \|ln\(ours/paper\)\| over (\d+) cells.*body frame \*\*([\d.]+)\*\*, "
+            r"degrees reading \*\*([\d.]+)\*\*",
+            section,
+        )
         assert line, section
         assert int(line.group(1)) == len(logs[vehicle, "body"]) == (43 if vehicle == "sirene" else 44)
         assert float(line.group(2)) == pytest.approx(_mean(logs[vehicle, "body"]), abs=1e-3)

@@ -1,4 +1,5 @@
 """The one-commander policy (pure): graph observations, matched counts and sequence numbers."""
+
 from __future__ import annotations
 
 from iqv_vessel_sim.sim.commander import CommanderPolicy, Endpoint

@@ -1,4 +1,5 @@
 """IQV controller: structure checks against closed forms and finite differences."""
+
 from __future__ import annotations
 
 import math
@@ -19,8 +20,15 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @pytest.mark.parametrize(
     "a,expected",
-    [(0.0, 0.0), (math.pi, math.pi), (-math.pi, math.pi), (3 * math.pi, math.pi), (2 * math.pi + 0.1, 0.1),
-     (-2 * math.pi - 0.1, -0.1), (7.0, 7.0 - 2 * math.pi)],
+    [
+        (0.0, 0.0),
+        (math.pi, math.pi),
+        (-math.pi, math.pi),
+        (3 * math.pi, math.pi),
+        (2 * math.pi + 0.1, 0.1),
+        (-2 * math.pi - 0.1, -0.1),
+        (7.0, 7.0 - 2 * math.pi),
+    ],
 )
 def test_wrap_angle_half_open_interval(a: float, expected: float) -> None:
     assert wrap_angle(a) == pytest.approx(expected, abs=1e-12)
@@ -43,10 +51,12 @@ def test_virtual_velocity_derivatives_match_finite_differences() -> None:
 
 def test_exact_model_without_disturbance_keeps_sliding_surfaces_at_zero() -> None:
     """With W = 0 and no disturbance, N S' = -Gamma tanh(gamma S) - f_hat with S(0) = 0: S stays ~0."""
-    result = run(load_scenario(
-        ROOT / "config/scenarios/kambara_linear_const.yaml",
-        ["coupling=continuous", "controller.W=0.0", "disturbance={type: none}", "duration=40"],
-    ))
+    result = run(
+        load_scenario(
+            ROOT / "config/scenarios/kambara_linear_const.yaml",
+            ["coupling=continuous", "controller.W=0.0", "disturbance={type: none}", "duration=40"],
+        )
+    )
     assert np.max(np.abs(result.series["S1"])) < 1e-6
     assert np.max(np.abs(result.series["S2"])) < 1e-6
     # the adaptive estimate stays near zero too
@@ -59,10 +69,12 @@ def test_adaptive_estimate_converges_to_constant_disturbance() -> None:
     With Gamma = 0.1 the loop N S' = f_tilde - Gamma tanh(gamma S), f_hat' = S/beta is a lightly
     damped oscillator (docs/interpretation.md), so the estimate circles 12 N rather than settling fast.
     """
-    result = run(load_scenario(
-        ROOT / "config/scenarios/kambara_linear_const.yaml",
-        ["coupling=continuous", "controller.W=0.0", "duration=1000"],
-    ))
+    result = run(
+        load_scenario(
+            ROOT / "config/scenarios/kambara_linear_const.yaml",
+            ["coupling=continuous", "controller.W=0.0", "duration=1000"],
+        )
+    )
     t, f = result.series["t"], result.series["f_u_hat"]
     late = t > 200.0
     assert np.mean(f[late]) == pytest.approx(12.0, rel=0.05)
@@ -104,10 +116,12 @@ def test_bounds_mode_gamma_is_at_least_the_margin() -> None:
 
 
 def test_bounds_mode_runs_and_tracks() -> None:
-    result = run(load_scenario(
-        ROOT / "config/scenarios/kambara_cycloid_const.yaml",
-        ["controller.gains.gamma_mode=bounds", "duration=100"],
-    ))
+    result = run(
+        load_scenario(
+            ROOT / "config/scenarios/kambara_cycloid_const.yaml",
+            ["controller.gains.gamma_mode=bounds", "duration=100"],
+        )
+    )
     assert result.ok
     assert result.metrics["RMS_e"] < 1.0
 
@@ -143,8 +157,9 @@ def test_virtual_velocity_derivatives_match_central_differences_pointwise(rotati
     h = 1e-5
 
     def at(sign: float):
-        return tracking_errors(gains, x + sign * h * dx, y + sign * h * dy, psi + sign * h * dpsi, u, v, r,
-                               refgen(t + sign * h), rotation)
+        return tracking_errors(
+            gains, x + sign * h * dx, y + sign * h * dy, psi + sign * h * dpsi, u, v, r, refgen(t + sign * h), rotation
+        )
 
     e, ep, em = at(0.0), at(1.0), at(-1.0)
     for name in ("zeta_1d", "zeta_3d"):
@@ -181,11 +196,19 @@ def test_degrees_rotation_has_no_effect_at_zero_heading() -> None:
 @pytest.mark.parametrize("coupling", ["sampled", "continuous"])
 def test_degrees_rotation_leaves_a_run_at_zero_heading_unchanged(coupling: str) -> None:
     """A path along north from a start on it, surge disturbance only: psi, v, r stay 0 and both runs agree."""
-    sets = [f"coupling={coupling}", "duration=30", "trajectory={type: linear, start: [0.0, 0.0], velocity: [0.4, 0.0]}",
-            "start_pose=[-5.0, 0.0, 0.0]", "disturbance={type: constant, f_u: 12.0, f_v: 0.0, f_r: 0.0}"]
+    sets = [
+        f"coupling={coupling}",
+        "duration=30",
+        "trajectory={type: linear, start: [0.0, 0.0], velocity: [0.4, 0.0]}",
+        "start_pose=[-5.0, 0.0, 0.0]",
+        "disturbance={type: constant, f_u: 12.0, f_v: 0.0, f_r: 0.0}",
+    ]
     body = run(load_scenario(ROOT / "config/scenarios/kambara_linear_const.yaml", sets))
-    degrees = run(load_scenario(ROOT / "config/scenarios/kambara_linear_const.yaml",
-                                sets + ["controller.error_rotation=heading_degrees"]))
+    degrees = run(
+        load_scenario(
+            ROOT / "config/scenarios/kambara_linear_const.yaml", sets + ["controller.error_rotation=heading_degrees"]
+        )
+    )
     assert body.ok and degrees.ok
     assert np.all(body.series["psi"] == 0.0)
     for name, values in body.series.items():
@@ -197,8 +220,11 @@ def test_degrees_rotation_changes_a_run_with_heading() -> None:
     """On the paper's linear path (psi ~ 0.46 rad) MIA(x_e) moves towards MIA(x_E)."""
     sets = ["coupling=continuous", "duration=60"]
     body = run(load_scenario(ROOT / "config/scenarios/kambara_linear_const.yaml", sets))
-    degrees = run(load_scenario(ROOT / "config/scenarios/kambara_linear_const.yaml",
-                                sets + ["controller.error_rotation=heading_degrees"]))
+    degrees = run(
+        load_scenario(
+            ROOT / "config/scenarios/kambara_linear_const.yaml", sets + ["controller.error_rotation=heading_degrees"]
+        )
+    )
     m_b, m_d = body.metrics, degrees.metrics
     assert abs(m_d["MIA_xe"] / m_d["MIA_xE"] - 1.0) < 0.01 < abs(m_b["MIA_xe"] / m_b["MIA_xE"] - 1.0)
 
@@ -229,7 +255,10 @@ def test_degrees_rotation_far_from_zero_heading_diverges_on_a_circle() -> None:
     """The degrees reading holds up only near psi = 0 (docs/reproduction.md): on a circle it diverges."""
     sets = ["trajectory={type: circle, radius: 5.0, omega: 0.1}", "start_pose=[5.0, 0.0, 1.5708]", "duration=25"]
     body = run(load_scenario(ROOT / "config/scenarios/kambara_linear_const.yaml", sets))
-    degrees = run(load_scenario(ROOT / "config/scenarios/kambara_linear_const.yaml",
-                                sets + ["controller.error_rotation=heading_degrees"]))
+    degrees = run(
+        load_scenario(
+            ROOT / "config/scenarios/kambara_linear_const.yaml", sets + ["controller.error_rotation=heading_degrees"]
+        )
+    )
     assert body.ok and body.metrics["RMS_e"] < 1.0
     assert not degrees.ok and degrees.diverged_at is not None and degrees.diverged_at < 3.0

@@ -4,6 +4,7 @@ Each guard is driven with decoded samples and compared against an independent
 expectation: the bare controller stepped by hand on the clean sequence, numpy's
 percentiles for the latency histogram, closed-form counts for the rules.
 """
+
 from __future__ import annotations
 
 import math
@@ -44,8 +45,9 @@ def window(k0: int, n: int = 200, x_offset: float = 0.0) -> conv.ReferenceWindow
     return conv.ReferenceWindow(msg)
 
 
-def odom(k: int, x: float | None = None, y: float = 0.3, u: float = 0.4, r: float = 0.0,
-         ns: int | None = None) -> OdometrySample:
+def odom(
+    k: int, x: float | None = None, y: float = 0.3, u: float = 0.4, r: float = 0.0, ns: int | None = None
+) -> OdometrySample:
     stamp = k * DT_NS if ns is None else ns
     return OdometrySample(stamp, SPEED * k * DT - 0.5 if x is None else x, y, 0.05, u, 0.0, r)
 
@@ -56,8 +58,12 @@ def controller(**cfg):
 
 def config(**kw) -> RuntimeConfig:
     speed, yaw_rate = plausibility_defaults(VESSEL, 3.0)
-    values: dict[str, Any] = dict(sample_period=DT, max_speed=speed, max_yaw_rate=yaw_rate,
-                  tau_limits=(VESSEL.limits.tau_u_max, VESSEL.limits.tau_r_max))
+    values: dict[str, Any] = dict(
+        sample_period=DT,
+        max_speed=speed,
+        max_yaw_rate=yaw_rate,
+        tau_limits=(VESSEL.limits.tau_u_max, VESSEL.limits.tau_r_max),
+    )
     values.update(kw)
     return RuntimeConfig(**values)
 

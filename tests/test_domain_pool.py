@@ -1,5 +1,6 @@
 """Concurrent test runs never share a DDS domain: runs (processes) started with the same, different or
 no ROS_DOMAIN_ID each hold a distinct valid id while they live, and free it when they end."""
+
 from __future__ import annotations
 
 import json
@@ -29,8 +30,9 @@ def start_run(domain: str | None, lock_dir: Path) -> subprocess.Popen[str]:
     env.pop("ROS_DOMAIN_ID", None)
     if domain is not None:
         env["ROS_DOMAIN_ID"] = domain
-    return subprocess.Popen([sys.executable, "-c", RUN, str(TESTS)], env=env, text=True,
-                            stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+    return subprocess.Popen(
+        [sys.executable, "-c", RUN, str(TESTS)], env=env, text=True, stdin=subprocess.PIPE, stdout=subprocess.PIPE
+    )
 
 
 def report(proc: subprocess.Popen[str]) -> dict:

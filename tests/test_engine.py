@@ -1,4 +1,5 @@
 """The offline engine against the independent reference values and a second implementation."""
+
 from __future__ import annotations
 
 import json
@@ -45,26 +46,44 @@ def test_paper_scenarios_match_reference_values(coupling: str, vessel: str, traj
 VARIANTS = [
     ("kambara_linear_const", ["start_pose=[-3.0, 4.0, 0.3]", "duration=40"]),
     ("kambara_cycloid_var", ["controller.W=0.1", "duration=40"]),
-    ("kambara_cycloid_const",
-     ["controller.gains.k_x=15", "controller.gains.k_psi=2.0", "controller.gains.beta_2=0.05", "duration=30"]),
+    (
+        "kambara_cycloid_const",
+        ["controller.gains.k_x=15", "controller.gains.k_psi=2.0", "controller.gains.beta_2=0.05", "duration=30"],
+    ),
     ("sirene_linear_var", ["dt=0.02", "duration=30"]),
     ("sirene_cycloid_const", ["vessel.overrides={m23: -500.0, N_r: 1200.0, Y_abs_v_v: 500.0}", "duration=30"]),
-    ("kambara_linear_var",
-     ["coupling=continuous", "controller.gains.lambda_1=0.3", "controller.gains.Gamma_2=0.3", "duration=30"]),
-    ("kambara_linear_const",
-     ["disturbance={type: constant, f_u: -5.0, f_v: 3.0, f_r: -1.0}", "controller.gains.gamma=3.0", "duration=30"]),
-    ("sirene_cycloid_var",
-     ["trajectory={type: cycloid, speed: 0.5, radius: 4.0, omega: 0.03, center: [1.0, 8.0]}", "duration=30",
-      "coupling=continuous"]),
-    ("kambara_linear_const",
-     ["trajectory={type: linear, start: [1.0, -1.0], velocity: [0.3, -0.25]}", "start_velocity=[0.2, 0.0, 0.0]",
-      "duration=30"]),
+    (
+        "kambara_linear_var",
+        ["coupling=continuous", "controller.gains.lambda_1=0.3", "controller.gains.Gamma_2=0.3", "duration=30"],
+    ),
+    (
+        "kambara_linear_const",
+        ["disturbance={type: constant, f_u: -5.0, f_v: 3.0, f_r: -1.0}", "controller.gains.gamma=3.0", "duration=30"],
+    ),
+    (
+        "sirene_cycloid_var",
+        [
+            "trajectory={type: cycloid, speed: 0.5, radius: 4.0, omega: 0.03, center: [1.0, 8.0]}",
+            "duration=30",
+            "coupling=continuous",
+        ],
+    ),
+    (
+        "kambara_linear_const",
+        [
+            "trajectory={type: linear, start: [1.0, -1.0], velocity: [0.3, -0.25]}",
+            "start_velocity=[0.2, 0.0, 0.0]",
+            "duration=30",
+        ],
+    ),
     ("kambara_cycloid_const", ["vessel.damping_model=linear", "disturbance={type: none}", "duration=30"]),
     # the paper-compatibility rotation of (17)-(18), in both couplings
     ("sirene_linear_var", ["controller.error_rotation=heading_degrees", "duration=40"]),
     ("kambara_linear_const", ["controller.error_rotation=heading_degrees", "coupling=continuous", "duration=40"]),
-    ("kambara_cycloid_var",
-     ["controller.error_rotation=heading_degrees", "start_pose=[-3.0, 9.0, 0.4]", "duration=30"]),
+    (
+        "kambara_cycloid_var",
+        ["controller.error_rotation=heading_degrees", "start_pose=[-3.0, 9.0, 0.4]", "duration=30"],
+    ),
 ]
 
 
@@ -116,9 +135,12 @@ def test_plant_saturation_limits_applied_wrench() -> None:
 
 
 def test_anti_windup_controller_never_commands_beyond_limits() -> None:
-    result = run(load_scenario(
-        SCENARIOS / "kambara_linear_const.yaml", ["duration=20", "plant_saturation=true", "controller.anti_windup=true"]
-    ))
+    result = run(
+        load_scenario(
+            SCENARIOS / "kambara_linear_const.yaml",
+            ["duration=20", "plant_saturation=true", "controller.anti_windup=true"],
+        )
+    )
     assert max(abs(result.series["tau_u"])) <= 140.0
     assert max(abs(result.series["tau_r"])) <= 8.0
     # frozen integrators while saturated: f_u_hat stays 0 during the first (saturated) samples
@@ -139,8 +161,10 @@ def test_anti_windup_controller_never_commands_beyond_limits() -> None:
         (["bogus=1"], r"bogus: unknown key"),
         (["disturbance.type=gusts"], r"disturbance\.type: expected one of none, constant, sinusoids"),
         (["controller.W=1.5"], r"controller\.W: expected a number <= 0\.95"),
-        (["controller.error_rotation=degrees"],
-         r"controller\.error_rotation: expected one of heading, heading_degrees"),
+        (
+            ["controller.error_rotation=degrees"],
+            r"controller\.error_rotation: expected one of heading, heading_degrees",
+        ),
     ],
 )
 def test_bad_scenarios_raise_value_errors_naming_the_field(sets: list[str], match: str) -> None:

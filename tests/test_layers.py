@@ -9,6 +9,7 @@ and numerics never import rclpy or message packages. A second check imports the 
 trajectory nodes in a fresh interpreter and lists what they loaded: a user who runs them against a
 real vessel driver loads none of the simulator.
 """
+
 from __future__ import annotations
 
 import ast
@@ -19,9 +20,21 @@ from pathlib import Path
 import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src"
-ROS_PACKAGES = ("rclpy", "rcl_interfaces", "lifecycle_msgs", "nav_msgs", "geometry_msgs", "std_msgs", "sensor_msgs",
-                "trajectory_msgs", "rosgraph_msgs", "diagnostic_msgs", "std_srvs", "builtin_interfaces",
-                "visualization_msgs")
+ROS_PACKAGES = (
+    "rclpy",
+    "rcl_interfaces",
+    "lifecycle_msgs",
+    "nav_msgs",
+    "geometry_msgs",
+    "std_msgs",
+    "sensor_msgs",
+    "trajectory_msgs",
+    "rosgraph_msgs",
+    "diagnostic_msgs",
+    "std_srvs",
+    "builtin_interfaces",
+    "visualization_msgs",
+)
 
 #: Imports that cross a layer on purpose, each with its reason.
 ALLOWED = {
@@ -159,8 +172,10 @@ def test_the_rule_checker_catches_a_violation(tmp_path):
 @pytest.mark.parametrize("node", ["iqv_controller.controller_node", "iqv_trajectory.trajectory_node"])
 def test_nodes_load_no_simulator(node):
     pytest.importorskip("rclpy")
-    code = (f"import sys, {node}\n"
-            "print(' '.join(m for m in sys.modules if m.startswith(('iqv_vessel_sim.sim', 'iqv_metrics'))))")
+    code = (
+        f"import sys, {node}\n"
+        "print(' '.join(m for m in sys.modules if m.startswith(('iqv_vessel_sim.sim', 'iqv_metrics'))))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "", f"importing {node} loads {out.stdout.strip()}"

@@ -1,4 +1,5 @@
 """Metrics of eq. (68) on signals with known integrals, even and uneven stamps."""
+
 from __future__ import annotations
 
 import math
@@ -45,10 +46,19 @@ def test_rms_and_kinetic_energy_closed_forms() -> None:
     t = np.linspace(0.0, 2 * math.pi, 20001)
     n = len(t)
     series = {
-        "t": t, "u": np.full(n, 0.5), "v": np.zeros(n), "r": np.full(n, 0.1),
-        "x_E": np.cos(t), "y_E": np.sin(t), "psi_e": np.full(n, -0.2), "x_e": np.zeros(n), "y_e": np.ones(n),
-        "zeta_1d": np.full(n, 0.25), "zeta_3d": np.zeros(n),
-        "tau_u_applied": np.full(n, -7.0), "tau_r_applied": 2 * np.sin(t),
+        "t": t,
+        "u": np.full(n, 0.5),
+        "v": np.zeros(n),
+        "r": np.full(n, 0.1),
+        "x_E": np.cos(t),
+        "y_E": np.sin(t),
+        "psi_e": np.full(n, -0.2),
+        "x_e": np.zeros(n),
+        "y_e": np.ones(n),
+        "zeta_1d": np.full(n, 0.25),
+        "zeta_3d": np.zeros(n),
+        "tau_u_applied": np.full(n, -7.0),
+        "tau_r_applied": 2 * np.sin(t),
     }
     m = compute_metrics(series, KAMBARA)
     assert m["RMS_e"] == pytest.approx(1.0, rel=1e-12)  # x_E^2 + y_E^2 = 1
@@ -68,8 +78,23 @@ def test_metrics_errors() -> None:
     with pytest.raises(ValueError, match="at least two samples"):
         time_mean(np.array([1.0]), np.array([0.0]))
     t = np.array([0.0, 2.0, 1.0])
-    base = {k: np.zeros(3) for k in ("u", "v", "r", "x_E", "y_E", "psi_e", "x_e", "y_e", "zeta_1d", "zeta_3d",
-                                     "tau_u_applied", "tau_r_applied")}
+    base = {
+        k: np.zeros(3)
+        for k in (
+            "u",
+            "v",
+            "r",
+            "x_E",
+            "y_E",
+            "psi_e",
+            "x_e",
+            "y_e",
+            "zeta_1d",
+            "zeta_3d",
+            "tau_u_applied",
+            "tau_r_applied",
+        )
+    }
     with pytest.raises(ValueError, match="non-decreasing"):
         compute_metrics({"t": t, **base}, KAMBARA)
 

@@ -1,4 +1,5 @@
 """Vessel model, quasi-velocities and integrators against closed forms and identities."""
+
 from __future__ import annotations
 
 import math
@@ -117,6 +118,7 @@ def test_iqv_equations_agree_with_the_original_dynamics(vessel) -> None:
 
 def test_integrator_orders_of_convergence() -> None:
     """Global error of y' = -y + sin(t) (exact solution known) scales as h^p."""
+
     def f(t, y):
         return [-y[0] + math.sin(t)]
 
@@ -162,15 +164,20 @@ def test_current_drifts_a_vessel_at_rest_in_the_water(vessel) -> None:
 def test_paper_disturbances() -> None:
     const = disturbance_from_config({"type": "constant", "f_u": 12.0, "f_v": -1.5, "f_r": 2.0})
     assert const(17.0) == (12.0, -1.5, 2.0)
-    var = disturbance_from_config(yaml.safe_load(
-        (Path(__file__).resolve().parents[1] / "config/scenarios/kambara_linear_var.yaml").read_text()
-    )["disturbance"])
+    var = disturbance_from_config(
+        yaml.safe_load((Path(__file__).resolve().parents[1] / "config/scenarios/kambara_linear_var.yaml").read_text())[
+            "disturbance"
+        ]
+    )
     t = 3.7
-    assert var(t) == pytest.approx((
-        2 + 1.5 * math.sin(0.3 * t) + 0.5 * math.cos(0.2 * t),
-        1 + 0.5 * math.sin(0.1 * t) + 0.3 * math.cos(0.3 * t),
-        1 + math.sin(0.2 * t) + 0.2 * math.cos(0.4 * t),
-    ), rel=1e-15)
+    assert var(t) == pytest.approx(
+        (
+            2 + 1.5 * math.sin(0.3 * t) + 0.5 * math.cos(0.2 * t),
+            1 + 0.5 * math.sin(0.1 * t) + 0.3 * math.cos(0.3 * t),
+            1 + math.sin(0.2 * t) + 0.2 * math.cos(0.4 * t),
+        ),
+        rel=1e-15,
+    )
 
 
 def _vessel_dict() -> dict:
@@ -209,11 +216,13 @@ def test_missing_and_malformed_files(tmp_path) -> None:
 
 
 def test_compiled_disturbance_equals_axis_evaluation() -> None:
-    d = disturbance_from_config({
-        "type": "sinusoids",
-        "f_u": {"bias": 0.5, "terms": [{"amplitude": 1.5, "omega": 0.3, "phase": 0.25, "function": "cos"}]},
-        "f_r": {"terms": [{"amplitude": -2.0, "omega": 1.1}, {"amplitude": 0.1, "omega": 0.0, "function": "cos"}]},
-    })
+    d = disturbance_from_config(
+        {
+            "type": "sinusoids",
+            "f_u": {"bias": 0.5, "terms": [{"amplitude": 1.5, "omega": 0.3, "phase": 0.25, "function": "cos"}]},
+            "f_r": {"terms": [{"amplitude": -2.0, "omega": 1.1}, {"amplitude": 0.1, "omega": 0.0, "function": "cos"}]},
+        }
+    )
     for t in (0.0, 0.37, 12.5, 499.99):
         assert d(t) == (d.f_u(t), d.f_v(t), d.f_r(t))
     assert d(1.0)[1] == 0.0

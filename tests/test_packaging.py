@@ -5,6 +5,7 @@ installation checks need the colcon build and the ROS environment
 (``tools/ros-env``, as ``make test`` does); they are skipped only when
 ``ament_index_python`` cannot be imported at all.
 """
+
 from __future__ import annotations
 
 import configparser
@@ -20,8 +21,10 @@ ROOT = Path(__file__).resolve().parents[1]
 EXECUTABLES: dict[str, dict[str, str]] = {
     "iqv_vessel_sim": {"vessel_sim_node": "iqv_vessel_sim.sim.sim_node:main"},
     "iqv_trajectory": {"trajectory_node": "iqv_trajectory.trajectory_node:main"},
-    "iqv_controller": {"controller_node": "iqv_controller.controller_node:main",
-                       "thrust_allocator_node": "iqv_controller.thrust_allocator_node:main"},
+    "iqv_controller": {
+        "controller_node": "iqv_controller.controller_node:main",
+        "thrust_allocator_node": "iqv_controller.thrust_allocator_node:main",
+    },
     "iqv_metrics": {
         "recorder_node": "iqv_metrics.bag.recorder_node:main",
         "replay_node": "iqv_metrics.bag.replay_node:main",
@@ -43,8 +46,15 @@ SIBLINGS = {
     "iqv_metrics": {"iqv_vessel_sim", "iqv_trajectory", "iqv_controller"},
 }
 COMMON_DEPS = {
-    "rclpy", "std_msgs", "geometry_msgs", "nav_msgs", "sensor_msgs", "trajectory_msgs",
-    "rosgraph_msgs", "python3-numpy", "python3-yaml",
+    "rclpy",
+    "std_msgs",
+    "geometry_msgs",
+    "nav_msgs",
+    "sensor_msgs",
+    "trajectory_msgs",
+    "rosgraph_msgs",
+    "python3-numpy",
+    "python3-yaml",
 }
 
 
@@ -53,6 +63,7 @@ def _config_files() -> list[Path]:
 
 
 # --- declarations (source tree only) -----------------------------------------
+
 
 @pytest.mark.parametrize("pkg", PACKAGES)
 def test_package_xml_declares_format3_ament_python(pkg: str) -> None:
@@ -80,6 +91,7 @@ def test_setup_cfg_installs_scripts_to_lib_pkg(pkg: str) -> None:
 
 # --- installation (needs the colcon build and the ROS environment) ----------------
 
+
 @pytest.fixture(scope="module")
 def ament_index():
     packages = pytest.importorskip(
@@ -95,7 +107,8 @@ def ament_index():
 def test_package_prefix_resolves_to_this_workspace(ament_index, pkg: str) -> None:
     prefix = Path(ament_index.get_package_prefix(pkg))
     assert prefix.resolve() == (ROOT / "install" / pkg).resolve(), (
-        f"{pkg} resolves to {prefix}, not this checkout's install space (stale environment?)")
+        f"{pkg} resolves to {prefix}, not this checkout's install space (stale environment?)"
+    )
 
 
 @pytest.mark.parametrize("pkg", PACKAGES)
@@ -125,7 +138,8 @@ def test_package_xml_installed_and_current(ament_index, pkg: str) -> None:
     installed = share / "package.xml"
     assert installed.is_file()
     assert installed.read_bytes() == (ROOT / "src" / pkg / "package.xml").read_bytes(), (
-        f"{installed} differs from the source: rebuild (tools/bootstrap.sh)")
+        f"{installed} differs from the source: rebuild (tools/bootstrap.sh)"
+    )
 
 
 def test_config_tree_installed_in_vessel_sim_share(ament_index) -> None:

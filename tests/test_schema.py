@@ -1,4 +1,5 @@
 """Configuration blocks: validation, defaults, error messages and the docs table."""
+
 from __future__ import annotations
 
 import math
@@ -7,13 +8,16 @@ import pytest
 
 from iqv_vessel_sim.schema import Block, Field
 
-BLOCK = Block("demo", (
-    Field("k", 2.0, "1/s", "a positive gain", minimum=0.0, exclusive_minimum=True),
-    Field("W", 0.2, "", "model error", minimum=0.0, maximum=0.95),
-    Field("n", 3, "", "a count", kind="integer", minimum=1),
-    Field("mode", "a", "", "a mode", kind="choice", choices=("a", "b")),
-    Field("on", False, "", "a switch", kind="bool"),
-))
+BLOCK = Block(
+    "demo",
+    (
+        Field("k", 2.0, "1/s", "a positive gain", minimum=0.0, exclusive_minimum=True),
+        Field("W", 0.2, "", "model error", minimum=0.0, maximum=0.95),
+        Field("n", 3, "", "a count", kind="integer", minimum=1),
+        Field("mode", "a", "", "a mode", kind="choice", choices=("a", "b")),
+        Field("on", False, "", "a switch", kind="bool"),
+    ),
+)
 
 
 def test_defaults_filled_and_values_checked():
@@ -23,18 +27,21 @@ def test_defaults_filled_and_values_checked():
     assert BLOCK.validate({"mode": "b"}, partial=True) == {"mode": "b"}
 
 
-@pytest.mark.parametrize("cfg, message", [
-    ({"k": 0}, "demo.k: expected a number > 0.0"),
-    ({"k": "fast"}, "demo.k: expected a number"),
-    ({"k": math.inf}, "demo.k: expected a finite number"),
-    ({"W": 1.0}, "demo.W: expected a number <= 0.95"),
-    ({"n": 2.5}, "demo.n: expected an integer"),
-    ({"n": True}, "demo.n: expected an integer"),
-    ({"mode": "c"}, "demo.mode: expected one of a, b"),
-    ({"on": 1}, "demo.on: expected true or false"),
-    ({"kk": 1}, "demo.kk: unknown key; expected one of"),
-    ([1, 2], "demo: expected a mapping"),
-])
+@pytest.mark.parametrize(
+    "cfg, message",
+    [
+        ({"k": 0}, "demo.k: expected a number > 0.0"),
+        ({"k": "fast"}, "demo.k: expected a number"),
+        ({"k": math.inf}, "demo.k: expected a finite number"),
+        ({"W": 1.0}, "demo.W: expected a number <= 0.95"),
+        ({"n": 2.5}, "demo.n: expected an integer"),
+        ({"n": True}, "demo.n: expected an integer"),
+        ({"mode": "c"}, "demo.mode: expected one of a, b"),
+        ({"on": 1}, "demo.on: expected true or false"),
+        ({"kk": 1}, "demo.kk: unknown key; expected one of"),
+        ([1, 2], "demo: expected a mapping"),
+    ],
+)
 def test_errors_name_the_field(cfg, message):
     with pytest.raises(ValueError) as info:
         BLOCK.validate(cfg)
@@ -77,6 +84,10 @@ def test_the_controller_blocks_are_what_the_loaders_and_docs_use():
     for block, cls in ((IQV_GAINS, IqvGains), (CL_GAINS, ClGains)):
         assert dataclasses.asdict(cls()) == block.defaults()
     root = Path(__file__).resolve().parents[1]
-    out = subprocess.run([sys.executable, str(root / "tools" / "config_tables.py"), "--check"],
-                         capture_output=True, text=True, timeout=60)
+    out = subprocess.run(
+        [sys.executable, str(root / "tools" / "config_tables.py"), "--check"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert out.returncode == 0, out.stderr

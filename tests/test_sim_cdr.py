@@ -1,4 +1,5 @@
 """The cheap CDR decoders (iqv_vessel_sim.ros.cdr) against rclpy's own serialisation."""
+
 from __future__ import annotations
 
 import math
@@ -66,9 +67,17 @@ def random_odometry(rng: random.Random, world: str, body: str) -> Odometry:
     return msg
 
 
-@pytest.mark.parametrize("world, body", [("odom", "base_link"), ("odom_ned", "base_link_frd"),
-                                         ("map_ned", "x" * 8 + "_frd"), ("o", "base_link"), ("odom", "é"),
-                                         ("odom_ned", "base_link")])
+@pytest.mark.parametrize(
+    "world, body",
+    [
+        ("odom", "base_link"),
+        ("odom_ned", "base_link_frd"),
+        ("map_ned", "x" * 8 + "_frd"),
+        ("o", "base_link"),
+        ("odom", "é"),
+        ("odom_ned", "base_link"),
+    ],
+)
 def test_odometry_from_bytes_equals_decoding_the_deserialised_message(world, body):
     rng = random.Random(7)
     for _ in range(50):
@@ -109,6 +118,7 @@ def test_odometry_from_bytes_rejects_nonfinite_and_malformed():
 
 def test_big_endian_odometry():
     """A big-endian message written by hand: stamp (3, 4), frames odom/base_link, pose and twist."""
+
     def string(s: bytes, at: int) -> tuple[bytes, int]:
         pad = b"\x00" * (-at % 4)
         return pad + struct.pack(">I", len(s) + 1) + s + b"\x00", at + len(pad) + 4 + len(s) + 1

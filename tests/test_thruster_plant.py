@@ -4,6 +4,7 @@ References: scipy's solve_ivp of the full ODE (hull + T f' = c - f) for the
 step; the twin-propeller closed form X = f_p + f_s, N = (b/2)(f_p - f_s) for
 the achieved wrench; hand-counted saturation times for the report.
 """
+
 from __future__ import annotations
 
 import math
@@ -82,8 +83,9 @@ def test_lag_mean_is_the_integral_of_the_response():
 
 @pytest.mark.parametrize("coupling", ["sampled", "continuous"])
 def test_engine_logs_commands_delivered_thrust_and_the_achieved_wrench(coupling):
-    sc = load_scenario(SCENARIOS / CATAMARAN, ["duration=10", "plant_thrusters=true", "plant_saturation=false",
-                                               f"coupling={coupling}"])
+    sc = load_scenario(
+        SCENARIOS / CATAMARAN, ["duration=10", "plant_thrusters=true", "plant_saturation=false", f"coupling={coupling}"]
+    )
     res = run(sc)
     assert res.ok
     s = res.series
@@ -108,13 +110,18 @@ def test_lag_changes_the_closed_loop():
     assert lagged.metrics["RMS_e"] != pytest.approx(without.metrics["RMS_e"], rel=1e-3)
 
 
-@pytest.mark.parametrize("sets, message", [
-    (["plant_thrusters=fast"], r"plant_thrusters: expected true, false or a mapping"),
-    (["plant_thrusters={yaw_weight: 0}"], r"plant_thrusters\.yaw_weight: expected a number >= 1e-06"),
-    (["plant_thrusters={speed: 1}"], r"plant_thrusters\.speed: unknown key"),
-    (["plant_thrusters=true", "coupling=continuous", "dt=0.5", "duration=5"],
-     r"plant_thrusters: the continuous coupling .* thruster 'port' has 0\.2 s < dt = 0\.5 s"),
-])
+@pytest.mark.parametrize(
+    "sets, message",
+    [
+        (["plant_thrusters=fast"], r"plant_thrusters: expected true, false or a mapping"),
+        (["plant_thrusters={yaw_weight: 0}"], r"plant_thrusters\.yaw_weight: expected a number >= 1e-06"),
+        (["plant_thrusters={speed: 1}"], r"plant_thrusters\.speed: unknown key"),
+        (
+            ["plant_thrusters=true", "coupling=continuous", "dt=0.5", "duration=5"],
+            r"plant_thrusters: the continuous coupling .* thruster 'port' has 0\.2 s < dt = 0\.5 s",
+        ),
+    ],
+)
 def test_bad_plant_thrusters_named(sets, message):
     with pytest.raises(ValueError, match=message):
         load_scenario(SCENARIOS / CATAMARAN, sets)

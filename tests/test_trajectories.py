@@ -1,4 +1,5 @@
 """Trajectories (62), (63), circle, figure eight, waypoints and the derived reference."""
+
 from __future__ import annotations
 
 import math
@@ -19,7 +20,12 @@ from iqv_trajectory.trajectories import (
 from iqv_trajectory.waypoints import Waypoints, septic_hermite
 
 WAYPOINTS = [
-    [0.0, 0.0, 0.0], [20.0, 10.0, 0.0], [40.0, 10.0, 10.0], [55.0, 0.0, 12.0], [80.0, -5.0, 0.0], [100.0, 0.0, 0.0],
+    [0.0, 0.0, 0.0],
+    [20.0, 10.0, 0.0],
+    [40.0, 10.0, 10.0],
+    [55.0, 0.0, 12.0],
+    [80.0, -5.0, 0.0],
+    [100.0, 0.0, 0.0],
 ]
 
 CONFIGS: dict[str, dict[str, Any]] = {
@@ -264,8 +270,9 @@ def test_waypoints_r_d_dot_is_clean_near_rest() -> None:
     t, step = 100.0 - 0.02, 1e-3
     ref = derive_reference(t, traj.sample(t))
     assert SPEED_EPSILON < ref.u_d < 1e-7
-    r_fd = (derive_reference(t + step, traj.sample(t + step)).r_d
-            - derive_reference(t - step, traj.sample(t - step)).r_d) / (2.0 * step)
+    r_fd = (
+        derive_reference(t + step, traj.sample(t + step)).r_d - derive_reference(t - step, traj.sample(t - step)).r_d
+    ) / (2.0 * step)
     assert ref.r_d_dot == pytest.approx(r_fd, rel=0.02, abs=1e-6)
 
 

@@ -297,8 +297,20 @@ def test_a_gains_file_is_usable_as_the_scenario_controller_gains(tmp_path):
 
     gains = {"k_x": 12.0, "k_psi": 1.5}
     params = tmp_path / "gains.yaml"
-    params.write_text(yaml.safe_dump({"iqv_controller": {"ros__parameters": {
-        "vessel_file": "kambara.yaml", "controller_type": "iqv", "W": 0.2, "gains": gains}}}))
+    params.write_text(
+        yaml.safe_dump(
+            {
+                "iqv_controller": {
+                    "ros__parameters": {
+                        "vessel_file": "kambara.yaml",
+                        "controller_type": "iqv",
+                        "W": 0.2,
+                        "gains": gains,
+                    }
+                }
+            }
+        )
+    )
     plain = tmp_path / "plain.yaml"
     plain.write_text(yaml.safe_dump(gains))
     inline = run(load_scenario("kambara_linear_const.yaml", ["duration=3", f"controller.gains={gains}"]))

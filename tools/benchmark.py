@@ -9,6 +9,7 @@ Each section is one function below; it prints its own figures. Timings are
 best-of-N wall-clock on this machine, so compare ratios rather than absolutes
 when the machine is busy.
 """
+
 from __future__ import annotations
 
 import functools
@@ -49,22 +50,30 @@ def offline_figures() -> None:
         steps = scenario.steps
         seconds = best_of(functools.partial(run, scenario), 5)
         note = " (target < 0.3 s)" if coupling == "sampled" else ""
-        print(f"  {coupling:<10} {steps} steps in {seconds:.3f} s  -> {steps / seconds:,.0f} steps/s, "
-              f"run + metrics{note}")
+        print(
+            f"  {coupling:<10} {steps} steps in {seconds:.3f} s  -> {steps / seconds:,.0f} steps/s, run + metrics{note}"
+        )
     data, _ = load_scenario_dict(ROOT / "config/scenarios/kambara_cycloid_var.yaml", ["duration=50"])
-    engine_s = best_of(lambda: run(load_scenario(ROOT / "config/scenarios/kambara_cycloid_var.yaml",
-                                                 ["duration=50"])), 3)
+    engine_s = best_of(
+        lambda: run(load_scenario(ROOT / "config/scenarios/kambara_cycloid_var.yaml", ["duration=50"])), 3
+    )
     oracle_s = best_of(lambda: run_oracle(data), 1)
-    print(f"  50 s sampled run: engine {engine_s:.3f} s, numpy matrix-form oracle (tests/oracle.py) {oracle_s:.3f} s, "
-          f"ratio oracle/engine = {oracle_s / engine_s:.1f}x")
+    print(
+        f"  50 s sampled run: engine {engine_s:.3f} s, numpy matrix-form oracle (tests/oracle.py) {oracle_s:.3f} s, "
+        f"ratio oracle/engine = {oracle_s / engine_s:.1f}x"
+    )
     print("== offline engine: catamaran circle, T = 120 s, dt = 0.05 s, the box vs plant_thrusters ==")
-    for label, sets in (("box (plant_saturation)", []),
-                        ("plant_thrusters", ["plant_thrusters={yaw_weight: 2.0}", "plant_saturation=false"])):
+    for label, sets in (
+        ("box (plant_saturation)", []),
+        ("plant_thrusters", ["plant_thrusters={yaw_weight: 2.0}", "plant_saturation=false"]),
+    ):
         for coupling in ("sampled", "continuous"):
             scenario = load_scenario(ROOT / "config/scenarios/catamaran_circle.yaml", sets + [f"coupling={coupling}"])
             seconds = best_of(functools.partial(run, scenario), 3)
-            print(f"  {label:<24} {coupling:<10} {scenario.steps} steps in {seconds:.3f} s  -> "
-                  f"{scenario.steps / seconds:,.0f} steps/s")
+            print(
+                f"  {label:<24} {coupling:<10} {scenario.steps} steps in {seconds:.3f} s  -> "
+                f"{scenario.steps / seconds:,.0f} steps/s"
+            )
 
 
 # ---------------------------------------------------------------------------
@@ -84,27 +93,40 @@ def node_set_figures() -> None:
     name = "kambara_cycloid_var"
     kwargs = {"record": False} if "record" in inspect.signature(experiment.Experiment.__init__).parameters else {}
     for clock_every in (1, 10):
-        print(f"== node set, lockstep through separate processes: {name}, T = 500 s, dt = 0.03 s, "
-              f"/clock every {clock_every} step(s) ==")
+        print(
+            f"== node set, lockstep through separate processes: {name}, T = 500 s, dt = 0.03 s, "
+            f"/clock every {clock_every} step(s) =="
+        )
         with tempfile.TemporaryDirectory(prefix="iqv-bench-") as tmp:
             t0 = time.perf_counter()
             res = experiment.run_experiment(
-                ROOT / "config" / "scenarios" / f"{name}.yaml", None, Path(tmp), domain_id=experiment.pick_domain_id(),
-                param_overrides={"sim": {"clock_every": clock_every}}, **kwargs)
+                ROOT / "config" / "scenarios" / f"{name}.yaml",
+                None,
+                Path(tmp),
+                domain_id=experiment.pick_domain_id(),
+                param_overrides={"sim": {"clock_every": clock_every}},
+                **kwargs,
+            )
             wall = time.perf_counter() - t0
         s, c = res.sim_stats, res.controller_stats
         if not res.ok:
             print(f"  run failed: error={res.error} problems={res.problems} missing={len(res.missing_samples)}")
             continue
-        print(f"  {s['steps']} steps in {float(s['wall_s']):.2f} s (simulator clock, handshake to t_n) -> "
-              f"{float(s['steps_per_s']):,.0f} steps/s (target >= 1,000), real-time factor "
-              f"{float(s['real_time_factor']):.1f} (target >= 30); timeouts {s['timeouts']}")
+        print(
+            f"  {s['steps']} steps in {float(s['wall_s']):.2f} s (simulator clock, handshake to t_n) -> "
+            f"{float(s['steps_per_s']):,.0f} steps/s (target >= 1,000), real-time factor "
+            f"{float(s['real_time_factor']):.1f} (target >= 30); timeouts {s['timeouts']}"
+        )
         print(f"  whole experiment (start-up, in-process recording, stop, series, metrics): {wall:.1f} s")
-        print(f"  controller latency, odometry receipt -> wrench publish: p50 {c['latency_p50_us']} us, "
-              f"p99 {c['latency_p99_us']} us (target p99 < 1,000 us), max {c['latency_max_us']} us "
-              f"over {c['latency_count']} samples")
-    print("  (figures depend on the machine's load: the node set shares 2 cores with the recorder, and each"
-          " step wakes 3-4 processes)")
+        print(
+            f"  controller latency, odometry receipt -> wrench publish: p50 {c['latency_p50_us']} us, "
+            f"p99 {c['latency_p99_us']} us (target p99 < 1,000 us), max {c['latency_max_us']} us "
+            f"over {c['latency_count']} samples"
+        )
+    print(
+        "  (figures depend on the machine's load: the node set shares 2 cores with the recorder, and each"
+        " step wakes 3-4 processes)"
+    )
 
 
 # ---------------------------------------------------------------------------
@@ -119,8 +141,9 @@ def _bench_publisher(topic: str, count: int, rate: float, depth: int) -> None:
 
     rclpy.init()
     node = rclpy.create_node("iqv_bench_publisher")
-    pub = node.create_publisher(Header, topic, QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
-                                                          history=HistoryPolicy.KEEP_LAST))
+    pub = node.create_publisher(
+        Header, topic, QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+    )
     end = time.monotonic() + 30.0
     while pub.get_subscription_count() == 0 and time.monotonic() < end:
         time.sleep(0.02)
@@ -154,15 +177,40 @@ def _recorder_run(tmp: Path, rate: float, count: int, depth: int, env: dict[str,
 
     out = tmp / f"bench-{int(rate)}.mcap"
     rec = subprocess.Popen(
-        [sys.executable, "-m", "iqv_metrics.bag.recorder_node", "--ros-args", "-p", f"output:={out}",
-         "-p", "topics:=['/iqv_bench']", "-p", f"qos_depth:={depth}"],
-        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        [
+            sys.executable,
+            "-m",
+            "iqv_metrics.bag.recorder_node",
+            "--ros-args",
+            "-p",
+            f"output:={out}",
+            "-p",
+            "topics:=['/iqv_bench']",
+            "-p",
+            f"qos_depth:={depth}",
+        ],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     try:
         pub = subprocess.run(
-            [sys.executable, "-c", "import sys; sys.path.insert(0, sys.argv[1]); import benchmark; "
-             "benchmark._bench_publisher('/iqv_bench', int(sys.argv[2]), float(sys.argv[3]), int(sys.argv[4]))",
-             str(Path(__file__).resolve().parent), str(count), str(rate), str(depth)],
-            env=env, capture_output=True, text=True, timeout=300)
+            [
+                sys.executable,
+                "-c",
+                "import sys; sys.path.insert(0, sys.argv[1]); import benchmark; "
+                "benchmark._bench_publisher('/iqv_bench', int(sys.argv[2]), float(sys.argv[3]), int(sys.argv[4]))",
+                str(Path(__file__).resolve().parent),
+                str(count),
+                str(rate),
+                str(depth),
+            ],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
         rec.send_signal(signal.SIGINT)
         log, _ = rec.communicate(timeout=60)
     finally:
@@ -200,14 +248,17 @@ def recording_figures() -> None:
         return
     sys.path.insert(0, str(ROOT / "tests" / "recording"))
     env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src" / p) for p in
-                                         ("iqv_vessel_sim", "iqv_trajectory", "iqv_controller", "iqv_metrics")]
-                                        + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
+    env["PYTHONPATH"] = os.pathsep.join(
+        [str(ROOT / "src" / p) for p in ("iqv_vessel_sim", "iqv_trajectory", "iqv_controller", "iqv_metrics")]
+        + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else [])
+    )
     env.setdefault("ROS_DOMAIN_ID", str(random.Random().randint(150, 230)))
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     depth = 10000
-    print("== recorder_node throughput: std_msgs/Header (~20 B) on one topic, reliable, keep-last "
-          f"{depth} on both sides; drops = sequence numbers 1..N missing from the file ==")
+    print(
+        "== recorder_node throughput: std_msgs/Header (~20 B) on one topic, reliable, keep-last "
+        f"{depth} on both sides; drops = sequence numbers 1..N missing from the file =="
+    )
     with tempfile.TemporaryDirectory(prefix="iqv-bench-rec-") as tmp:
         for rate, count in ((20000.0, 200_000), (40000.0, 200_000), (0.0, 200_000)):
             try:
@@ -216,9 +267,11 @@ def recording_figures() -> None:
                 print(f"  rate {rate:g}: failed: {exc}")
                 continue
             target = f"{rate:,.0f} msgs/s paced" if rate > 0 else "as fast as the publisher can"
-            print(f"  {target:<24} published {f['published']:,} at {f['publish_rate']:,.0f} msgs/s; recorded "
-                  f"{f['recorded']:,} ({f['recorded_rate']:,.0f} msgs/s by receive time), dropped {f['dropped']:,}"
-                  + ("  (target: 20,000 msgs/s, no drops)" if rate == 20000.0 else ""))
+            print(
+                f"  {target:<24} published {f['published']:,} at {f['publish_rate']:,.0f} msgs/s; recorded "
+                f"{f['recorded']:,} ({f['recorded_rate']:,.0f} msgs/s by receive time), dropped {f['dropped']:,}"
+                + ("  (target: 20,000 msgs/s, no drops)" if rate == 20000.0 else "")
+            )
 
     from iqv_metrics.bag.reader import read_recording
     from iqv_metrics.evaluation.evaluate_cli import evaluate_recording
@@ -226,8 +279,10 @@ def recording_figures() -> None:
     from synth import short_scenario, write_run
 
     duration = 2000.0
-    print(f"== iqv-metrics on a large recording: Kambara cycloid, T = {duration:g} s, dt = 0.03 s "
-          "(odom, controller/internals, wrench_applied, /clock) ==")
+    print(
+        f"== iqv-metrics on a large recording: Kambara cycloid, T = {duration:g} s, dt = 0.03 s "
+        "(odom, controller/internals, wrench_applied, /clock) =="
+    )
     with tempfile.TemporaryDirectory(prefix="iqv-bench-eval-") as tmp:
         path = Path(tmp) / "large.mcap"
         write_run(path, short_scenario("kambara_cycloid_var", duration=duration), chunk_size=768 * 1024)
@@ -236,9 +291,11 @@ def recording_figures() -> None:
         read_s = best_of(lambda: read_recording(path), 3)
         eval_s = best_of(lambda: evaluate_recording(path), 3)
         samples = int(round(duration / 0.03)) + 1
-        print(f"  {mb:.1f} MB, {n_msgs:,} messages: read {read_s:.2f} s ({mb / read_s:.0f} MB/s); "
-              f"read + decode + series + metrics {eval_s:.2f} s -> {mb / eval_s:.1f} MB/s, "
-              f"{samples / eval_s:,.0f} samples/s")
+        print(
+            f"  {mb:.1f} MB, {n_msgs:,} messages: read {read_s:.2f} s ({mb / read_s:.0f} MB/s); "
+            f"read + decode + series + metrics {eval_s:.2f} s -> {mb / eval_s:.1f} MB/s, "
+            f"{samples / eval_s:,.0f} samples/s"
+        )
 
 
 # ---------------------------------------------------------------------------
@@ -269,8 +326,11 @@ def _intruder(mode: str, lead_steps: int, dt: float) -> None:
         if ns <= 0:
             return
         if not pubs:
-            pubs.append(node.create_publisher(WrenchStamped, "wrench_cmd",
-                                              QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)))
+            pubs.append(
+                node.create_publisher(
+                    WrenchStamped, "wrench_cmd", QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+                )
+            )
         pubs[0].publish(conv.fill_wrench(msg, ns + lead, "enu", *INTRUDER_WRENCH))
 
     node.create_subscription(Odometry, "odom", on_odom, QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
@@ -302,15 +362,31 @@ def intruder_figures() -> None:
         domain = experiment.pick_domain_id()
         env = experiment.node_environment(domain)
         child = subprocess.Popen(
-            [sys.executable, "-c", "import sys; sys.path.insert(0, sys.argv[1]); import benchmark; "
-             "benchmark._intruder(sys.argv[2], int(sys.argv[3]), float(sys.argv[4]))",
-             str(Path(__file__).resolve().parent), pacing, str(lead), str(dt)], env=env,
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            [
+                sys.executable,
+                "-c",
+                "import sys; sys.path.insert(0, sys.argv[1]); import benchmark; "
+                "benchmark._intruder(sys.argv[2], int(sys.argv[3]), float(sys.argv[4]))",
+                str(Path(__file__).resolve().parent),
+                pacing,
+                str(lead),
+                str(dt),
+            ],
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         try:
             with tempfile.TemporaryDirectory(prefix="iqv-bench-intruder-") as tmp:
                 res = experiment.run_experiment(
-                    ROOT / "config" / "scenarios" / f"{name}.yaml", [f"duration={duration:g}", "plant_saturation=true"],
-                    Path(tmp), domain_id=domain, pacing=pacing, record=False, command_timeout=dt)
+                    ROOT / "config" / "scenarios" / f"{name}.yaml",
+                    [f"duration={duration:g}", "plant_saturation=true"],
+                    Path(tmp),
+                    domain_id=domain,
+                    pacing=pacing,
+                    record=False,
+                    command_timeout=dt,
+                )
         finally:
             child.send_signal(signal.SIGINT)
             try:
@@ -326,12 +402,20 @@ def intruder_figures() -> None:
         tu, tr = np.asarray(ser["tau_u_applied"]), np.asarray(ser["tau_r_applied"])
         won = int(np.sum((tu == INTRUDER_WRENCH[0]) & (tr == INTRUDER_WRENCH[1])))
         zero = int(np.sum((tu == 0.0) & (tr == 0.0)))
-        print(f"== intruder on wrench_cmd, {pacing}" + (f", stamping {lead} steps ahead" if lead else
-              ", answering each odometry sample") + f": {name}, {duration:g} s ==")
-        print(f"  intruder won {won} of {len(tu)} steps; zero thrust in {zero}; simulator: "
-              + ", ".join(f"{k} {s[k]}" for k in ("steps", "refused_commands", "timeouts", "deadline_misses",
-                                                   "commander") if k in s)
-              + f"; tracking RMS_e {res.metrics.get('RMS_e', float('nan')):.3f} m")
+        print(
+            f"== intruder on wrench_cmd, {pacing}"
+            + (f", stamping {lead} steps ahead" if lead else ", answering each odometry sample")
+            + f": {name}, {duration:g} s =="
+        )
+        print(
+            f"  intruder won {won} of {len(tu)} steps; zero thrust in {zero}; simulator: "
+            + ", ".join(
+                f"{k} {s[k]}"
+                for k in ("steps", "refused_commands", "timeouts", "deadline_misses", "commander")
+                if k in s
+            )
+            + f"; tracking RMS_e {res.metrics.get('RMS_e', float('nan')):.3f} m"
+        )
 
 
 # ---------------------------------------------------------------------------
@@ -363,8 +447,10 @@ def _flooder(topic: str, rate: float, seconds: float) -> None:
             msgs.append(m)
         pub = node.create_publisher(Odometry, topic, qos)
     elif topic == "wrench_cmd":
-        msgs = [conv.fill_wrench(conv.new_wrench("base_link"), ns, "enu", tu, 0.0)
-                for ns, tu in ((0, 1.0), (10**18, 1.0), (30_000_000, math.nan))]
+        msgs = [
+            conv.fill_wrench(conv.new_wrench("base_link"), ns, "enu", tu, 0.0)
+            for ns, tu in ((0, 1.0), (10**18, 1.0), (30_000_000, math.nan))
+        ]
         pub = node.create_publisher(WrenchStamped, topic, qos)
     else:
         m = Clock()
@@ -404,8 +490,9 @@ def flood_figures(inputs: tuple[str, ...] = FLOOD_INPUTS) -> None:
         print(f"== flood: skipped ({exc}; run inside tools/ros-env) ==")
         return
     name, rate = "kambara_cycloid_var", 20000.0
-    print(f"== flood: lockstep through separate processes, {name}, 30 s (1,000 steps), a flooder at "
-          f"{rate:,.0f} msg/s ==")
+    print(
+        f"== flood: lockstep through separate processes, {name}, 30 s (1,000 steps), a flooder at {rate:,.0f} msg/s =="
+    )
     for which in inputs:
         topic = None if which == "none" else which
         domain = int(os.environ["ROS_DOMAIN_ID"]) if os.environ.get("ROS_DOMAIN_ID") else experiment.pick_domain_id()
@@ -413,16 +500,32 @@ def flood_figures(inputs: tuple[str, ...] = FLOOD_INPUTS) -> None:
         child = None
         if topic is not None:
             child = subprocess.Popen(
-                [sys.executable, "-c", "import sys; sys.path.insert(0, sys.argv[1]); import benchmark; "
-                 "benchmark._flooder(sys.argv[2], float(sys.argv[3]), float(sys.argv[4]))",
-                 str(Path(__file__).resolve().parent), topic, str(rate), "120"], env=env,
-                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+                [
+                    sys.executable,
+                    "-c",
+                    "import sys; sys.path.insert(0, sys.argv[1]); import benchmark; "
+                    "benchmark._flooder(sys.argv[2], float(sys.argv[3]), float(sys.argv[4]))",
+                    str(Path(__file__).resolve().parent),
+                    topic,
+                    str(rate),
+                    "120",
+                ],
+                env=env,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.DEVNULL,
+                text=True,
+            )
             time.sleep(1.0)
         try:
             with tempfile.TemporaryDirectory(prefix="iqv-bench-flood-") as tmp:
                 res = experiment.run_experiment(
-                    ROOT / "config" / "scenarios" / f"{name}.yaml", ["duration=30"], Path(tmp), domain_id=domain,
-                    record=False, command_timeout=0.1)
+                    ROOT / "config" / "scenarios" / f"{name}.yaml",
+                    ["duration=30"],
+                    Path(tmp),
+                    domain_id=domain,
+                    record=False,
+                    command_timeout=0.1,
+                )
         finally:
             sent = ""
             if child is not None:
@@ -435,14 +538,31 @@ def flood_figures(inputs: tuple[str, ...] = FLOOD_INPUTS) -> None:
                 sent = out.strip()
         s, c = res.sim_stats, res.controller_stats
         label = "no flood" if topic is None else f"flood on {topic}"
-        print(f"  {label:<20} ok={res.ok}: {s.get('steps_per_s', '?')} steps/s, steps {s.get('steps')}, "
-              f"sim timeouts {s.get('timeouts')}, refused {s.get('refused_commands')}, rejected "
-              f"{s.get('rejected_commands')}; controller " + ", ".join(
-                  f"{k} {c[k]}" for k in ("rejected_inputs", "late_odometry", "future_odometry", "no_clock_odometry",
-                                          "stale_odometry", "outlier_odometry", "resets", "zero_wrenches") if k in c)
-              + f", p99 {c.get('latency_p99_us')} us" + (f" (flooder: sent, seconds: {sent})" if sent else ""))
-    print("  (a flood on wrench_cmd is a second publisher there: the simulator refuses every command and "
-          "steps on its failsafe, one step per command_timeout = 0.1 s)")
+        print(
+            f"  {label:<20} ok={res.ok}: {s.get('steps_per_s', '?')} steps/s, steps {s.get('steps')}, "
+            f"sim timeouts {s.get('timeouts')}, refused {s.get('refused_commands')}, rejected "
+            f"{s.get('rejected_commands')}; controller "
+            + ", ".join(
+                f"{k} {c[k]}"
+                for k in (
+                    "rejected_inputs",
+                    "late_odometry",
+                    "future_odometry",
+                    "no_clock_odometry",
+                    "stale_odometry",
+                    "outlier_odometry",
+                    "resets",
+                    "zero_wrenches",
+                )
+                if k in c
+            )
+            + f", p99 {c.get('latency_p99_us')} us"
+            + (f" (flooder: sent, seconds: {sent})" if sent else "")
+        )
+    print(
+        "  (a flood on wrench_cmd is a second publisher there: the simulator refuses every command and "
+        "steps on its failsafe, one step per command_timeout = 0.1 s)"
+    )
 
 
 # ---------------------------------------------------------------------------
@@ -485,8 +605,10 @@ def kernel_figures() -> None:
     single = batch.pack([scenario])
     one = best_of(lambda: batch.run_packed(single, threads=1), 5)
     plain = best_of(lambda: run(scenario), 2)
-    print(f"  one run after compilation: {one * 1e3:.1f} ms = {steps / one:,.0f} vessel-steps/s "
-          f"(single-run engine, plain Python: {plain * 1e3:.0f} ms = {steps / plain:,.0f}; {plain / one:.0f}x)")
+    print(
+        f"  one run after compilation: {one * 1e3:.1f} ms = {steps / one:,.0f} vessel-steps/s "
+        f"(single-run engine, plain Python: {plain * 1e3:.0f} ms = {steps / plain:,.0f}; {plain / one:.0f}x)"
+    )
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "kernel.yaml"
         path.write_text(
@@ -504,8 +626,11 @@ def kernel_figures() -> None:
     print(f"  per run outside the kernel: campaign expansion {expand * 1e3:.1f} ms, packing {pack_s * 1e3:.2f} ms")
     for n in (1, 10, 100, 1000, 10000):
         reps = -(-n // 1000)
-        sub = batch.PackedBatch(np.tile(packed.floats, (reps, 1))[:n], np.tile(packed.ints, (reps, 1))[:n],
-                                np.tile(packed.terms, (reps, 1, 1, 1))[:n])
+        sub = batch.PackedBatch(
+            np.tile(packed.floats, (reps, 1))[:n],
+            np.tile(packed.ints, (reps, 1))[:n],
+            np.tile(packed.terms, (reps, 1, 1, 1))[:n],
+        )
         cells = []
         done = n * steps
         for threads in (1, 2):
@@ -537,22 +662,30 @@ def campaign_figures() -> None:
     print("== campaign: Kambara cycloid, variable disturbances, dt = 0.03 s (the campaign path) ==")
     scenario = load_scenario(ROOT / "config/scenarios/kambara_cycloid_var.yaml")
     one = best_of(lambda: run(scenario), 3)
-    print(f"  one 500 s run: {one * 1e3:.0f} ms ({scenario.steps / one:,.0f} vessel-steps/s in one process); "
-          f"1,000 runs on 2 workers would take ~{1000 * one / 2:.0f} s")
+    print(
+        f"  one 500 s run: {one * 1e3:.0f} ms ({scenario.steps / one:,.0f} vessel-steps/s in one process); "
+        f"1,000 runs on 2 workers would take ~{1000 * one / 2:.0f} s"
+    )
 
     with tempfile.TemporaryDirectory() as tmp:
         # Dask's cost per task on a 2-process LocalCluster (no-op tasks)
         warnings.filterwarnings("ignore", message="Port 8787 is already in use", category=UserWarning)
         t0 = time.perf_counter()
-        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                          silence_logs=40) as cluster, Client(cluster) as client:
+        with (
+            LocalCluster(
+                n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
+            ) as cluster,
+            Client(cluster) as client,
+        ):
             start_up = time.perf_counter() - t0
             client.gather(client.map(abs, range(-20, 0), pure=False))
             t0 = time.perf_counter()
             client.gather(client.map(abs, range(-400, 0), pure=False))
             per_task = (time.perf_counter() - t0) / 400
-        print(f"  Dask LocalCluster (2 processes): start-up {start_up:.1f} s, {per_task * 1e3:.2f} ms per no-op task "
-              f"= {100 * per_task / one:.2f} % of one 500 s run")
+        print(
+            f"  Dask LocalCluster (2 processes): start-up {start_up:.1f} s, {per_task * 1e3:.2f} ms per no-op task "
+            f"= {100 * per_task / one:.2f} % of one 500 s run"
+        )
 
         path = Path(tmp) / "bench.yaml"
         duration, runs = 100.0, 48
@@ -568,8 +701,10 @@ def campaign_figures() -> None:
         for i in range(runs):
             run_one(c, i)
         kernel_s = time.perf_counter() - t0
-        print(f"  {runs} runs of {duration:.0f} s ({steps:,} vessel-steps), expansion + engine in a loop: "
-              f"{kernel_s:.2f} s -> {steps / kernel_s:,.0f} vessel-steps/s")
+        print(
+            f"  {runs} runs of {duration:.0f} s ({steps:,} vessel-steps), expansion + engine in a loop: "
+            f"{kernel_s:.2f} s -> {steps / kernel_s:,.0f} vessel-steps/s"
+        )
         rates = {}
         for workers in (0, 1, 2):
             t0 = time.perf_counter()
@@ -577,11 +712,15 @@ def campaign_figures() -> None:
             seconds = time.perf_counter() - t0
             rates[workers] = steps / seconds
             what = "serial (no Dask)" if workers == 0 else f"Dask LocalCluster, {workers} worker(s)"
-            print(f"  iqv-campaign run, {what}: {seconds:.2f} s incl. start-up -> "
-                  f"{rates[workers]:,.0f} vessel-steps/s, {summary.chunk_size} runs per task")
-        print(f"  campaign path (serial, batch kernel where it applies) runs at {rates[0] * kernel_s / steps:.1f}x "
-              "the engine loop's rate; "
-              f"speed-up 1 -> 2 Dask workers: {rates[2] / rates[1]:.2f}x (both incl. the cluster's start-up)")
+            print(
+                f"  iqv-campaign run, {what}: {seconds:.2f} s incl. start-up -> "
+                f"{rates[workers]:,.0f} vessel-steps/s, {summary.chunk_size} runs per task"
+            )
+        print(
+            f"  campaign path (serial, batch kernel where it applies) runs at {rates[0] * kernel_s / steps:.1f}x "
+            "the engine loop's rate; "
+            f"speed-up 1 -> 2 Dask workers: {rates[2] / rates[1]:.2f}x (both incl. the cluster's start-up)"
+        )
 
         # the whole campaign path on the kernel: 1,000 runs of 500 s
         full = Path(tmp) / "full.yaml"
@@ -594,9 +733,11 @@ def campaign_figures() -> None:
             t0 = time.perf_counter()
             summary = run_campaign(fc, Path(tmp) / f"full{workers}", workers=workers)
             seconds = time.perf_counter() - t0
-            print(f"  1,000 runs of 500 s, iqv-campaign run --workers {workers}: {seconds:.1f} s incl. start-up = "
-                  f"{1000 / seconds:.0f} runs/s ({summary.diverged} diverged early), "
-                  f"{summary.chunk_size} runs per task")
+            print(
+                f"  1,000 runs of 500 s, iqv-campaign run --workers {workers}: {seconds:.1f} s incl. start-up = "
+                f"{1000 / seconds:.0f} runs/s ({summary.diverged} diverged early), "
+                f"{summary.chunk_size} runs per task"
+            )
 
         big = Path(tmp) / "big.yaml"
         big.write_text(
@@ -607,8 +748,10 @@ def campaign_figures() -> None:
         summary = run_campaign(load_campaign(big), Path(tmp) / "big", workers=2)
         seconds = time.perf_counter() - t0
         rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-        print(f"  10,000-run campaign (0.3 s runs, 2 workers): {seconds:.1f} s, {summary.chunk_size} runs per task; "
-              f"peak RSS driver {rss:.0f} MB, workers {', '.join(f'{m:.0f}' for m in summary.worker_rss_mb)} MB")
+        print(
+            f"  10,000-run campaign (0.3 s runs, 2 workers): {seconds:.1f} s, {summary.chunk_size} runs per task; "
+            f"peak RSS driver {rss:.0f} MB, workers {', '.join(f'{m:.0f}' for m in summary.worker_rss_mb)} MB"
+        )
 
 
 # ---------------------------------------------------------------------------
@@ -623,27 +766,45 @@ def tuning_figures() -> None:
 
     spec = tn.load_tuning(ROOT / "config/tuning/kambara_iqv.yaml")
     steps = sum(s.steps for s in tn.run_set(spec.train).scenarios)
-    print(f"== tuning: {spec.name}, {spec.train.total} runs of {spec.base['duration']:g} s per trial"
-          f" ({steps:,} vessel-steps), batches of {spec.batch} ==")
+    print(
+        f"== tuning: {spec.name}, {spec.train.total} runs of {spec.base['duration']:g} s per trial"
+        f" ({steps:,} vessel-steps), batches of {spec.batch} =="
+    )
     with tempfile.TemporaryDirectory() as tmp:
         with tn.Evaluator(0) as ev:
             serial = tn.optimise(spec, Path(tmp) / "serial", ev, trials=2 * spec.batch)
-        print(f"  in-process: {serial.ran} trials in {serial.seconds:.1f} s -> {serial.ran / serial.seconds:.3f}"
-              f" trials/s ({serial.ran * steps / serial.seconds:,.0f} vessel-steps/s)")
+        print(
+            f"  in-process: {serial.ran} trials in {serial.seconds:.1f} s -> {serial.ran / serial.seconds:.3f}"
+            f" trials/s ({serial.ran * steps / serial.seconds:,.0f} vessel-steps/s)"
+        )
         stamps: dict[int, float] = {}
         with tn.Evaluator(2) as ev:
             t0 = time.perf_counter()
-            first = tn.optimise(spec, Path(tmp) / "dask", ev, trials=serial.ran,
-                                on_batch=lambda b: stamps.__setitem__(b, time.perf_counter() - t0))
-            print(f"  2 Dask workers, the same {first.ran} trials: {first.seconds:.1f} s"
-                  f" -> {first.ran / first.seconds:.3f} trials/s, speed-up {serial.seconds / first.seconds:.2f}x")
+            first = tn.optimise(
+                spec,
+                Path(tmp) / "dask",
+                ev,
+                trials=serial.ran,
+                on_batch=lambda b: stamps.__setitem__(b, time.perf_counter() - t0),
+            )
+            print(
+                f"  2 Dask workers, the same {first.ran} trials: {first.seconds:.1f} s"
+                f" -> {first.ran / first.seconds:.3f} trials/s, speed-up {serial.seconds / first.seconds:.2f}x"
+            )
             n0 = len(stamps)
-            full = tn.optimise(spec, Path(tmp) / "dask", ev, resume=True,
-                               on_batch=lambda b: stamps.__setitem__(n0 + b, time.perf_counter() - t0))
+            full = tn.optimise(
+                spec,
+                Path(tmp) / "dask",
+                ev,
+                resume=True,
+                on_batch=lambda b: stamps.__setitem__(n0 + b, time.perf_counter() - t0),
+            )
             total = first.seconds + full.seconds
-            print(f"  2 Dask workers, the whole study: {full.trials} trials in {total:.1f} s"
-                  f" -> {full.trials / total:.3f} trials/s ({full.trials * steps / total:,.0f} vessel-steps/s;"
-                  " trials whose runs diverge are shorter)")
+            print(
+                f"  2 Dask workers, the whole study: {full.trials} trials in {total:.1f} s"
+                f" -> {full.trials / total:.3f} trials/s ({full.trials * steps / total:,.0f} vessel-steps/s;"
+                " trials whose runs diverge are shorter)"
+            )
             study = tn.load_study(Path(tmp) / "dask", spec.name)
 
             def heldout_objective(gains: dict[str, float]) -> float:
@@ -661,18 +822,27 @@ def tuning_figures() -> None:
                     found = (trial.number, held)
                     break
         if found is None:
-            print(f"  no incumbent of the {full.trials} trials was 10 % better than the paper's gains on the held-out"
-                  f" objective ({paper:.4g})")
+            print(
+                f"  no incumbent of the {full.trials} trials was 10 % better than the paper's gains on the held-out"
+                f" objective ({paper:.4g})"
+            )
         else:
             number, held = found
             when = stamps[number // spec.batch + 1]
-            print(f"  10 % better than the paper's gains on the held-out objective ({held:.4g} vs {paper:.4g}):"
-                  f" trial {number}, after {when:.1f} s of search")
+            print(
+                f"  10 % better than the paper's gains on the held-out objective ({held:.4g} vs {paper:.4g}):"
+                f" trial {number}, after {when:.1f} s of search"
+            )
 
 
-SECTIONS: dict[str, Callable[[], None]] = {"offline": offline_figures, "nodes": node_set_figures,
-                                         "recording": recording_figures, "intruder": intruder_figures,
-                                         "flood": flood_figures, "campaign": campaign_figures}
+SECTIONS: dict[str, Callable[[], None]] = {
+    "offline": offline_figures,
+    "nodes": node_set_figures,
+    "recording": recording_figures,
+    "intruder": intruder_figures,
+    "flood": flood_figures,
+    "campaign": campaign_figures,
+}
 SECTIONS["tuning"] = tuning_figures
 
 

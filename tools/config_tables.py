@@ -6,6 +6,7 @@
 Each table sits between ``<!-- block: NAME -->`` and ``<!-- end block -->``; the text around the
 tables is the file's own. tests/test_schema.py runs the check.
 """
+
 from __future__ import annotations
 
 import re

@@ -1,4 +1,5 @@
 """End-to-end runs of the node set: the helpers of tests/nodes."""
+
 from __future__ import annotations
 
 import sys

@@ -1,4 +1,5 @@
 """Running scenarios through iqv_metrics.experiments.experiment and the offline engine, for comparison."""
+
 from __future__ import annotations
 
 from dataclasses import replace
@@ -51,5 +52,7 @@ def describe(res: experiment.ExperimentResult) -> str:
             logs.append(f"--- {p.key} ---\n" + p.log_path.read_text(errors="replace")[-3000:])
         except FileNotFoundError:
             pass
-    return (f"completed={res.completed} error={res.error} problems={res.problems} missing={len(res.missing_samples)} "
-            f"diverged={res.diverged_at}\nsim={res.sim_stats}\ncontroller={res.controller_stats}\n" + "\n".join(logs))
+    return (
+        f"completed={res.completed} error={res.error} problems={res.problems} missing={len(res.missing_samples)} "
+        f"diverged={res.diverged_at}\nsim={res.sim_stats}\ncontroller={res.controller_stats}\n" + "\n".join(logs)
+    )

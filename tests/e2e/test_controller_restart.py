@@ -5,6 +5,7 @@ Until DDS drops the killed controller's endpoint (its participant lease) the
 restarted one is a second publisher on wrench_cmd, and the simulator refuses
 both (one commander only). The lease is shortened to 2 s here with a Fast DDS
 profile (docs/simulator.md); Fast DDS's default is 20 s."""
+
 from __future__ import annotations
 
 import shutil
@@ -40,8 +41,14 @@ def test_kill_and_restart_the_controller(tmp_path, monkeypatch):
     data, base = load_scenario_dict(SCENARIOS / "kambara_cycloid_var.yaml", ["duration=60"])
     sc = scenario_from_dict(data, base)
     exp = experiment.Experiment(
-        sc, base, tmp_path, domain_id=fresh_domain(), command_timeout=0.25,
-        param_overrides={"sim": {"diagnostics_period": 0.2}, "controller": {"diagnostics_period": 0.2}}, record=False)
+        sc,
+        base,
+        tmp_path,
+        domain_id=fresh_domain(),
+        command_timeout=0.25,
+        param_overrides={"sim": {"diagnostics_period": 0.2}, "controller": {"diagnostics_period": 0.2}},
+        record=False,
+    )
     exp.open()
     rec = exp.recorder
     dt_ns = 30_000_000
@@ -60,7 +67,9 @@ def test_kill_and_restart_the_controller(tmp_path, monkeypatch):
         # DDS may take a moment to notice the dead reader, so poll rather than sleep a fixed time).
         wait_for(
             lambda: (d := rec.diagnostics_of("vessel_sim")) and int(d.get("timeouts", "0")) >= 3 and d,
-            30.0, "three lockstep timeouts in the simulator's /diagnostics")
+            30.0,
+            "three lockstep timeouts in the simulator's /diagnostics",
+        )
         assert "no command for t" in log_text(sim) and "zero thrust" in log_text(sim)
         during = rec.last_ns["odom"]
         elapsed = time.monotonic() - killed_wall
@@ -71,13 +80,25 @@ def test_kill_and_restart_the_controller(tmp_path, monkeypatch):
         # restart: control resumes, at full lockstep speed again
         second = exp.start("controller")
         # one commander again once the killed controller's endpoint is gone (lease 2 s)
-        resumed = wait_for(lambda: (d := rec.diagnostics_of("vessel_sim")) and d.get("commander") == "/iqv_controller"
-                           and d.get("contested") == "False" and d.get("failsafe") == "False"
-                           and rec.last_ns["odom"] > during + 10 * dt_ns and d, 60.0, "the restarted commander")
+        resumed = wait_for(
+            lambda: (d := rec.diagnostics_of("vessel_sim"))
+            and d.get("commander") == "/iqv_controller"
+            and d.get("contested") == "False"
+            and d.get("failsafe") == "False"
+            and rec.last_ns["odom"] > during + 10 * dt_ns
+            and d,
+            60.0,
+            "the restarted commander",
+        )
         end_ns = sc.steps * dt_ns
         wait_for(lambda: rec.last_ns["internals"] >= end_ns, 120.0, "the end of the run after the restart")
-        timeouts_end = int(wait_for(lambda: rec.diagnostics_of("vessel_sim").get("done") == "True"
-                                    and rec.diagnostics_of("vessel_sim"), 10.0, "final statistics")["timeouts"])
+        timeouts_end = int(
+            wait_for(
+                lambda: rec.diagnostics_of("vessel_sim").get("done") == "True" and rec.diagnostics_of("vessel_sim"),
+                10.0,
+                "final statistics",
+            )["timeouts"]
+        )
         # the restarted controller answered every step after it joined (a few timeouts while it started)
         series = rec.series()
         after = [ns for ns in series.stamps_ns if ns > during]

@@ -10,6 +10,7 @@ driver's noiseless state at each odometry stamp against the reference sample
 the controller used at that stamp): it must stay bounded and shrink from the
 1.4 m start offset. No timing is asserted; the figures are printed.
 """
+
 from __future__ import annotations
 
 import json
@@ -44,13 +45,33 @@ def test_scenario_gains_are_the_real_vessel_files():
 def test_wall_clock_run_against_a_20_hz_driver_keeps_tracking(tmp_path: Path):
     domain = fresh_domain()
     truth_file = tmp_path / "truth.jsonl"
-    driver_cmd = [sys.executable, str(ROOT / "tests" / "nodes" / "fake_driver.py"), "--vessel", "catamaran_usv.yaml",
-                  "--start", "9.0", "-1.0", "1.5708", "--rate", "20", "--latency", "0.1", "--noise", "0.05",
-                  "--truth", str(truth_file)]
+    driver_cmd = [
+        sys.executable,
+        str(ROOT / "tests" / "nodes" / "fake_driver.py"),
+        "--vessel",
+        "catamaran_usv.yaml",
+        "--start",
+        "9.0",
+        "-1.0",
+        "1.5708",
+        "--rate",
+        "20",
+        "--latency",
+        "0.1",
+        "--noise",
+        "0.05",
+        "--truth",
+        str(truth_file),
+    ]
     log = open(tmp_path / "driver.log", "wb")
-    driver = experiment.NodeProcess("driver", driver_cmd, tmp_path / "driver.log",
-                                    subprocess.Popen(driver_cmd, env=node_env(domain), stdout=log,
-                                                     stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL))
+    driver = experiment.NodeProcess(
+        "driver",
+        driver_cmd,
+        tmp_path / "driver.log",
+        subprocess.Popen(
+            driver_cmd, env=node_env(domain), stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL
+        ),
+    )
     log.close()
     data, base = load_scenario_dict("catamaran_circle.yaml", ["duration=12"])
     scenario = scenario_from_dict(data, base)
@@ -81,10 +102,12 @@ def test_wall_clock_run_against_a_20_hz_driver_keeps_tracking(tmp_path: Path):
     assert len(e) > 150, f"only {len(e)} controller samples matched the driver's states"
     last = e[t_arr >= t_arr[-1] - 4.0]
     alloc = result.sim_stats  # the allocator's statistics in driver mode
-    print(f"driver mode: {len(e)} samples, true error start {e[0]:.3f} m, max {e.max():.3f} m, "
-          f"RMS {np.sqrt(np.mean(e * e)):.3f} m, RMS of the last 4 s {np.sqrt(np.mean(last * last)):.3f} m; "
-          f"controller {result.controller_stats.get('samples')} samples, zero wrenches "
-          f"{result.controller_stats.get('zero_wrenches')}; allocator {alloc}")
+    print(
+        f"driver mode: {len(e)} samples, true error start {e[0]:.3f} m, max {e.max():.3f} m, "
+        f"RMS {np.sqrt(np.mean(e * e)):.3f} m, RMS of the last 4 s {np.sqrt(np.mean(last * last)):.3f} m; "
+        f"controller {result.controller_stats.get('samples')} samples, zero wrenches "
+        f"{result.controller_stats.get('zero_wrenches')}; allocator {alloc}"
+    )
     assert np.all(np.isfinite(e))
     # Bounded: the vessel starts at rest, 1.4 m off a path moving at 1 m/s, and more when a loaded machine
     # delays the controller's first window (the path moves on meanwhile); it never falls far behind that start.
@@ -94,8 +117,19 @@ def test_wall_clock_run_against_a_20_hz_driver_keeps_tracking(tmp_path: Path):
 
 
 def test_no_sim_without_a_driver_says_so(tmp_path: Path, capsys):
-    code = experiment.main(["catamaran_circle.yaml", "--no-sim", "--driver-timeout", "1", "--no-record",
-                            "--domain-id", str(fresh_domain()), "--out", str(tmp_path)])
+    code = experiment.main(
+        [
+            "catamaran_circle.yaml",
+            "--no-sim",
+            "--driver-timeout",
+            "1",
+            "--no-record",
+            "--domain-id",
+            str(fresh_domain()),
+            "--out",
+            str(tmp_path),
+        ]
+    )
     out = capsys.readouterr().out
     assert code == 1
     assert "no vessel driver: nothing published odom within 1.0 s" in out

@@ -2,6 +2,7 @@
 
 In the full tier: the default tier's lockstep runs already cover both conventions, each equal to
 the offline run (test_lockstep_paper.py)."""
+
 from __future__ import annotations
 
 import pytest

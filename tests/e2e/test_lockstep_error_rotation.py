@@ -1,5 +1,6 @@
 """The paper-compatibility rotation of (17)-(18) through the node set: iqv-experiment passes
 controller.error_rotation to controller_node, and lockstep still equals the offline sampled run."""
+
 from __future__ import annotations
 
 from e2e_util import describe, max_rel_diff, offline_metrics, run_nodes

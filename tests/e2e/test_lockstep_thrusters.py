@@ -1,6 +1,7 @@
 """The simulator with plant_thrusters (allocation + thruster lag in the plant), lockstep over DDS, equals the
 offline sampled run with the option on: the catamaran USV example, 10 s, recorded by recorder_node; iqv-metrics'
 per-thruster report of the recording equals the engine's."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -12,8 +13,13 @@ from iqv_metrics.experiments.scenario import load_scenario
 from e2e_util import SCENARIOS, describe, max_rel_diff, offline_metrics, run_nodes
 
 #: started 20 m off the circle without anti-windup, so that the propellers saturate ahead and astern
-SETS = ["duration=10", "plant_thrusters={yaw_weight: 2.0}", "plant_saturation=false", "controller.anti_windup=false",
-        "start_pose=[20.0, 5.0, 0.0]"]
+SETS = [
+    "duration=10",
+    "plant_thrusters={yaw_weight: 2.0}",
+    "plant_saturation=false",
+    "controller.anti_windup=false",
+    "start_pose=[20.0, 5.0, 0.0]",
+]
 
 
 def test_catamaran_with_thrusters_lockstep_equals_offline_sampled(tmp_path):

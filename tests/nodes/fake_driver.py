@@ -13,6 +13,7 @@ shutdown, so a test scores the real tracking error, not the noisy one.
 
     python fake_driver.py --vessel catamaran_usv.yaml --start 9 -1 1.5708 --truth out.jsonl
 """
+
 from __future__ import annotations
 
 import argparse
@@ -99,6 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     node = rclpy.create_node("fake_driver")
     qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
     for i, t in enumerate(vessel.thrusters):
+
         def on_command(msg: Float64, i: int = i) -> None:
             driver.command(time.monotonic(), i, msg.data)
 
@@ -120,8 +122,19 @@ def main(argv: list[str] | None = None) -> int:
         m = driver.measured(args.noise)
         pub.publish(conv.fill_odometry(odom, stamp, frames.ENU, m[0], m[1], m[2], m[3], m[4], m[5]))
         pub_truth.publish(conv.fill_odometry(truth, stamp, frames.ENU, *s))
-        log.append({"ns": stamp, "t": stamp * 1e-9, "x": s[0], "y": s[1], "psi": s[2], "u": s[3], "v": s[4], "r": s[5],
-                    "f": [float(f) for f in driver.lag.forces]})
+        log.append(
+            {
+                "ns": stamp,
+                "t": stamp * 1e-9,
+                "x": s[0],
+                "y": s[1],
+                "psi": s[2],
+                "u": s[3],
+                "v": s[4],
+                "r": s[5],
+                "f": [float(f) for f in driver.lag.forces],
+            }
+        )
 
     node.create_timer(dt, tick)
     executor = SingleThreadedExecutor()

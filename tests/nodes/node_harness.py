@@ -6,6 +6,7 @@ gets a clean copy of the environment with the run's ROS_DOMAIN_ID (fresh_domain:
 on the host for the run, tests/domain_pool.py), ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and
 ROS_PYTHON_CHECK_FIELDS=1, and is stopped with SIGINT.
 """
+
 from __future__ import annotations
 
 import os
@@ -46,15 +47,15 @@ def node_env(domain: int) -> dict[str, str]:
     return env
 
 
-def start(key: str, params: Mapping[str, Any] | None, tmp: Path, domain: int, tag: str = "",
-          extra_args: tuple[str, ...] = ()) -> experiment.NodeProcess:
+def start(
+    key: str, params: Mapping[str, Any] | None, tmp: Path, domain: int, tag: str = "", extra_args: tuple[str, ...] = ()
+) -> experiment.NodeProcess:
     """Start node ``key`` (sim, trajectory, controller) from the install with a params file."""
     package, exe, node_name = experiment.NODES[key]
     pfile = None
     if params is not None:
         pfile = experiment.write_params_file(tmp / f"{node_name}{tag}.yaml", node_name, params)
-    return experiment.start_node(key, package, exe, pfile, tmp / f"{node_name}{tag}.log", node_env(domain),
-                                 extra_args)
+    return experiment.start_node(key, package, exe, pfile, tmp / f"{node_name}{tag}.log", node_env(domain), extra_args)
 
 
 def log_text(proc: experiment.NodeProcess) -> str:

@@ -4,6 +4,7 @@ Closed form (body FRD, propellers at y = -+b/2, b = 0.79 m): f_port = X/2 + N/b,
 f_starboard = X/2 - N/b within [-133, 239] N. The probe publishes wrench_cmd in
 ENU/FLU (torque.z = -N) and listens to thrusters/<name>/cmd and wrench_applied.
 """
+
 from __future__ import annotations
 
 import math
@@ -38,14 +39,19 @@ def allocator(tmp_path):
     stbd = probe.listen("thrusters/starboard/cmd", Float64)
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-    applied = probe.listen("wrench_applied", WrenchStamped,
-                           QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                                      durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    applied = probe.listen(
+        "wrench_applied",
+        WrenchStamped,
+        QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL),
+    )
     diag = probe.listen("/diagnostics", DiagnosticArray)
     pub = probe.publisher("wrench_cmd", WrenchStamped)
     try:
-        wait_for(lambda: pub.get_subscription_count() > 0 and probe.node.count_publishers("thrusters/port/cmd"),
-                 30.0, f"the allocator's topics\n{log_text(proc)}")
+        wait_for(
+            lambda: pub.get_subscription_count() > 0 and probe.node.count_publishers("thrusters/port/cmd"),
+            30.0,
+            f"the allocator's topics\n{log_text(proc)}",
+        )
         yield proc, pub, port, stbd, applied, diag, WrenchStamped
     finally:
         probe.close()
@@ -101,8 +107,11 @@ def test_watchdog_zeroes_the_thrusters_and_fresh_commands_resume(allocator):
     pub.publish(wrench(W, 2_000_000_000, 200.0, 10.0))
     wait_for(lambda: port and port[-1].data > 0.0, 10.0, "thrust")
     n = len(port)
-    wait_for(lambda: len(port) > n and port[-1].data == 0.0 and stbd[-1].data == 0.0, 10.0,
-             f"the watchdog's zero thrust\n{log_text(proc)}")
+    wait_for(
+        lambda: len(port) > n and port[-1].data == 0.0 and stbd[-1].data == 0.0,
+        10.0,
+        f"the watchdog's zero thrust\n{log_text(proc)}",
+    )
     assert "all thrusters commanded to 0 N" in log_text(proc)
     n = len(port)
     pub.publish(wrench(W, 3_000_000_000, 100.0, 0.0))
@@ -119,14 +128,21 @@ def test_vessel_without_thrusters_is_refused_naming_the_parameter(tmp_path):
 def test_p_with_a_yaml_mapping_names_the_parameter_and_the_quoted_form_works(tmp_path):
     """-p 'trajectory:={...}' made rclpy.init fail with rcl's 'Unknown YAML event'."""
     domain = fresh_domain()
-    bad = start("trajectory", None, tmp_path, domain, "_bad",
-                ("-p", "trajectory:={type: circle, radius: 5.0, omega: 0.1}"))
+    bad = start(
+        "trajectory", None, tmp_path, domain, "_bad", ("-p", "trajectory:={type: circle, radius: 5.0, omega: 0.1}")
+    )
     assert wait_exit(bad, 30.0) == 1
     text = log_text(bad)
     assert "parameter 'trajectory'" in text and "Unknown YAML event" not in text
     assert """-p 'trajectory:="{type: circle, radius: 5.0, omega: 0.1}"'""" in text
-    good = start("trajectory", None, tmp_path, domain, "_good",
-                 ("-p", 'trajectory:="{type: circle, radius: 5.0, omega: 0.1}"', "-p", "use_sim_time:=false"))
+    good = start(
+        "trajectory",
+        None,
+        tmp_path,
+        domain,
+        "_good",
+        ("-p", 'trajectory:="{type: circle, radius: 5.0, omega: 0.1}"', "-p", "use_sim_time:=false"),
+    )
     try:
         wait_for(lambda: "trajectory circle" in log_text(good), 30.0, f"the quoted form\n{log_text(good)}")
         assert good.alive()
@@ -137,8 +153,20 @@ def test_p_with_a_yaml_mapping_names_the_parameter_and_the_quoted_form_works(tmp
 def test_parameter_override_check_accepts_scalars_lists_and_quoted_blocks():
     from iqv_vessel_sim.ros.node_support import check_parameter_overrides
 
-    check_parameter_overrides(["prog", "--ros-args", "-p", "dt:=0.05", "-p", "start_pose:=[1.0, 2.0, 0.0]",
-                               "-p", 'trajectory:="{type: circle}"', "--params-file", "x.yaml"])
+    check_parameter_overrides(
+        [
+            "prog",
+            "--ros-args",
+            "-p",
+            "dt:=0.05",
+            "-p",
+            "start_pose:=[1.0, 2.0, 0.0]",
+            "-p",
+            'trajectory:="{type: circle}"',
+            "--params-file",
+            "x.yaml",
+        ]
+    )
     check_parameter_overrides(["prog", "-p", "x:={a: 1}"])  # not a ROS argument: the program's own
     with pytest.raises(ValueError, match=r"parameter 'disturbance': -p disturbance:=\{type: constant\}"):
         check_parameter_overrides(["prog", "--ros-args", "--param", "disturbance:={type: constant}"])

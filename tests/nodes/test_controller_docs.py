@@ -1,4 +1,5 @@
 """docs/controller.md names every parameter the controller node declares and every diagnostics counter."""
+
 from __future__ import annotations
 
 import re

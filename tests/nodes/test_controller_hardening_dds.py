@@ -5,6 +5,7 @@ as a misconfiguration in /diagnostics; a /clock and an odometry message with
 sec = -1 are rejected and counted and the node goes on; a runtime change of
 use_sim_time is refused with the reason; best-effort odometry is answered.
 """
+
 from __future__ import annotations
 
 import time
@@ -50,22 +51,25 @@ def clock(sec: int) -> Clock:
 @pytest.fixture()
 def setup(tmp_path):
     domain = fresh_domain()
-    params = {"use_sim_time": True, "odom_reliability": "best_effort", "diagnostics_period": 0.2,
-              "sample_period": 0.03}
+    params = {"use_sim_time": True, "odom_reliability": "best_effort", "diagnostics_period": 0.2, "sample_period": 0.03}
     proc = start("controller", params, tmp_path, domain)
     probe = Probe(domain)
     best_effort = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
     latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
     env = {
-        "proc": proc, "probe": probe,
+        "proc": proc,
+        "probe": probe,
         "odom": probe.publisher("odom", Odometry, best_effort),
         "clock": probe.publisher("/clock", Clock),
         "ref": probe.publisher("reference", MultiDOFJointTrajectory, latched),
         "wrench": probe.listen("wrench_cmd", WrenchStamped),
         "diag": probe.listen("/diagnostics", DiagnosticArray),
     }
-    wait_for(lambda: probe.node.count_subscribers("odom") >= 1 and probe.node.count_subscribers("/clock") >= 1,
-             30.0, "the controller's subscriptions")
+    wait_for(
+        lambda: probe.node.count_subscribers("odom") >= 1 and probe.node.count_subscribers("/clock") >= 1,
+        30.0,
+        "the controller's subscriptions",
+    )
     time.sleep(0.3)
     yield env
     alive = proc.popen.poll() is None
@@ -91,8 +95,11 @@ def test_bad_stamps_and_missing_clock_do_not_kill_the_controller(setup):
     env = setup
     # sim time on, no /clock: named once odometry has come for a while
     env["odom"].publish(odometry(300_000_000))
-    diag = wait_for(lambda: "no /clock" in stats(env["diag"]).get("misconfiguration", "") and stats(env["diag"]),
-                    15.0, "the missing /clock named in /diagnostics")
+    diag = wait_for(
+        lambda: "no /clock" in stats(env["diag"]).get("misconfiguration", "") and stats(env["diag"]),
+        15.0,
+        "the missing /clock named in /diagnostics",
+    )
     assert diag["message"].startswith("misconfigured")
     assert "use_sim_time is true but no /clock" in log_text(env["proc"])
     # one odometry with sec = -1: rejected, counted
@@ -104,16 +111,23 @@ def test_bad_stamps_and_missing_clock_do_not_kill_the_controller(setup):
     assert env["proc"].popen.poll() is None, log_text(env["proc"])
     # a good /clock clears the misconfiguration; best-effort odometry is answered
     env["clock"].publish(clock(5))
-    wait_for(lambda: "misconfiguration" not in stats(env["diag"]) and stats(env["diag"]).get("message") == "waiting",
-             10.0, "the misconfiguration cleared")
+    wait_for(
+        lambda: "misconfiguration" not in stats(env["diag"]) and stats(env["diag"]).get("message") == "waiting",
+        10.0,
+        "the misconfiguration cleared",
+    )
     t0 = 5 * 10**9
-    pts = [conv.ReferencePoint(t0 + j * DT_NS, 0.5 * j * 0.03, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-           for j in range(100)]
+    pts = [
+        conv.ReferencePoint(t0 + j * DT_NS, 0.5 * j * 0.03, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0) for j in range(100)
+    ]
     env["ref"].publish(conv.encode_reference_window(pts, "ned", "odom_ned"))
     time.sleep(0.2)
     env["odom"].publish(odometry(t0 + DT_NS))
-    wait_for(lambda: any(conv.stamp_ns(w.header.stamp) == t0 + DT_NS for w in list(env["wrench"])), 10.0,
-             "the answer to best-effort odometry")
+    wait_for(
+        lambda: any(conv.stamp_ns(w.header.stamp) == t0 + DT_NS for w in list(env["wrench"])),
+        10.0,
+        "the answer to best-effort odometry",
+    )
     # the time base cannot be flipped at run time
     ok, reason = set_use_sim_time(env, False)
     assert not ok and "use_sim_time" in reason, reason

@@ -6,6 +6,7 @@ activate -> answers, the first one the idle vessel's zero thrust (bumpless), the
 a gradual command; deactivate -> one zero wrench, then silence; cleanup ->
 unconfigured.
 """
+
 from __future__ import annotations
 
 import math
@@ -46,21 +47,29 @@ def state(probe: Probe) -> int:
 
 
 def transition(probe: Probe, tid: int) -> bool:
-    return call(probe, ChangeState, "/iqv_controller/change_state",
-                ChangeState.Request(transition=Transition(id=tid))).success
+    return call(
+        probe, ChangeState, "/iqv_controller/change_state", ChangeState.Request(transition=Transition(id=tid))
+    ).success
 
 
 def test_lifecycle_transitions_zero_wrench_and_bumpless_activation(tmp_path):
     vessel = tmp_path / "boat.yaml"
     shutil.copy(ROOT / "config" / "vessels" / "kambara.yaml", vessel)
     domain = fresh_domain()
-    params = {"use_sim_time": False, "autostart": False, "vessel_file": str(vessel), "sample_period": 0.03,
-              "odom_timeout": 5.0, "reference_timeout": 5.0}
+    params = {
+        "use_sim_time": False,
+        "autostart": False,
+        "vessel_file": str(vessel),
+        "sample_period": 0.03,
+        "odom_timeout": 5.0,
+        "reference_timeout": 5.0,
+    }
     proc = start("controller", params, tmp_path, domain)
     probe = Probe(domain)
     try:
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        latched = QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+        )
         ref_pub = probe.publisher("reference", MultiDOFJointTrajectory, latched)
         odom_pub = probe.publisher("odom", Odometry)
         wrenches = probe.listen("wrench_cmd", WrenchStamped)
@@ -68,12 +77,18 @@ def test_lifecycle_transitions_zero_wrench_and_bumpless_activation(tmp_path):
 
         def send_odom(ns: int) -> None:
             x = SPEED * (ns - epoch) * 1e-9 - 2.0  # 2 m behind the reference
-            odom_pub.publish(conv.fill_odometry(conv.new_odometry("odom_ned", "base_link_frd"), ns, "ned",
-                                                x, 0.0, 0.0, SPEED, 0.0, 0.0))
+            odom_pub.publish(
+                conv.fill_odometry(
+                    conv.new_odometry("odom_ned", "base_link_frd"), ns, "ned", x, 0.0, 0.0, SPEED, 0.0, 0.0
+                )
+            )
 
         def answer(ns: int, timeout: float = 5.0):
-            return wait_for(lambda: next((w for w in list(wrenches) if conv.stamp_ns(w.header.stamp) == ns), None),
-                            timeout, f"the answer to {ns}")
+            return wait_for(
+                lambda: next((w for w in list(wrenches) if conv.stamp_ns(w.header.stamp) == ns), None),
+                timeout,
+                f"the answer to {ns}",
+            )
 
         wait_for(lambda: probe.node.count_publishers("wrench_cmd") >= 1, 30.0, "the controller")
         assert state(probe) == State.PRIMARY_STATE_UNCONFIGURED
@@ -82,14 +97,17 @@ def test_lifecycle_transitions_zero_wrench_and_bumpless_activation(tmp_path):
         vessel.rename(tmp_path / "away.yaml")
         assert not transition(probe, Transition.TRANSITION_CONFIGURE)
         assert state(probe) == State.PRIMARY_STATE_UNCONFIGURED
-        assert "vessel_file" in wait_for(lambda: "configure failed" in log_text(proc) and log_text(proc), 5.0,
-                                         "the configure failure logged")
+        assert "vessel_file" in wait_for(
+            lambda: "configure failed" in log_text(proc) and log_text(proc), 5.0, "the configure failure logged"
+        )
         (tmp_path / "away.yaml").rename(vessel)
         assert transition(probe, Transition.TRANSITION_CONFIGURE)
         assert state(probe) == State.PRIMARY_STATE_INACTIVE
 
-        pts = [conv.ReferencePoint(epoch + j * DT_NS, SPEED * j * 0.03, 0.0, SPEED, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-               for j in range(2000)]
+        pts = [
+            conv.ReferencePoint(epoch + j * DT_NS, SPEED * j * 0.03, 0.0, SPEED, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+            for j in range(2000)
+        ]
         ref_pub.publish(conv.encode_reference_window(pts, "ned", "odom_ned"))
         time.sleep(0.3)
         inactive = grid_now()
@@ -112,7 +130,7 @@ def test_lifecycle_transitions_zero_wrench_and_bumpless_activation(tmp_path):
 
         assert transition(probe, Transition.TRANSITION_DEACTIVATE)
         assert state(probe) == State.PRIMARY_STATE_INACTIVE
-        zero = wait_for(lambda: [w for w in list(wrenches)[len(answers):]], 5.0, "the zero wrench on deactivate")
+        zero = wait_for(lambda: [w for w in list(wrenches)[len(answers) :]], 5.0, "the zero wrench on deactivate")
         assert (zero[0].wrench.force.x, zero[0].wrench.torque.z) == (0.0, 0.0)
         assert conv.stamp_ns(zero[0].header.stamp) >= stamps[-1]
         count = len(wrenches)
@@ -147,8 +165,11 @@ def test_an_unexpected_error_while_active_goes_through_error_processing(tmp_path
             raise RuntimeError("a bug in the step")
 
         node.runtime.on_odometry = broken
-        node._on_odom(serialize_message(conv.fill_odometry(conv.new_odometry("odom", "base_link"), 0, "enu", 0.0,
-                                                           0.0, 0.0, 0.0, 0.0, 0.0)))  # a raw subscription's bytes
+        node._on_odom(
+            serialize_message(
+                conv.fill_odometry(conv.new_odometry("odom", "base_link"), 0, "enu", 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+            )
+        )  # a raw subscription's bytes
         assert sent == [(0.0, 0.0)]
         assert node.lifecycle_state() == "unconfigured" and node.runtime is None
         node.destroy_node()

@@ -1,4 +1,5 @@
 """Message <-> numerics (ros_conversions), the reference reconstruction and the metric series."""
+
 from __future__ import annotations
 
 import math
@@ -34,8 +35,9 @@ def test_odometry_enu_semantics():
     msg = conv.fill_odometry(conv.new_odometry("odom", "base_link"), 0, "enu", *STATE)
     p = msg.pose.pose
     assert (p.position.x, p.position.y) == (STATE[1], STATE[0])  # east, north
-    assert frames.quaternion_to_yaw(p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w) == \
-        pytest.approx(math.pi / 2 - STATE[2])
+    assert frames.quaternion_to_yaw(
+        p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w
+    ) == pytest.approx(math.pi / 2 - STATE[2])
     tw = msg.twist.twist
     assert (tw.linear.x, tw.linear.y, tw.angular.z) == (STATE[3], -STATE[4], -STATE[5])
 
@@ -100,10 +102,21 @@ def test_reference_window_reconstructs_generator_bit_for_bit(convention, traj):
         assert p is not None
         got = reference_from_point(p, j * 0.03)
         # every number the IQV controller uses is the generator's, exactly (NED and ENU: swaps only)
-        assert (got.x_d, got.y_d, got.psi_d, got.u_d, got.u_d_dot, got.r_d, got.r_d_dot) == \
-            (ref.x_d, ref.y_d, ref.psi_d, ref.u_d, ref.u_d_dot, ref.r_d, ref.r_d_dot)
-        assert (got.path.x1, got.path.y1, got.path.x2, got.path.y2) == \
-            (ref.path.x1, ref.path.y1, ref.path.x2, ref.path.y2)
+        assert (got.x_d, got.y_d, got.psi_d, got.u_d, got.u_d_dot, got.r_d, got.r_d_dot) == (
+            ref.x_d,
+            ref.y_d,
+            ref.psi_d,
+            ref.u_d,
+            ref.u_d_dot,
+            ref.r_d,
+            ref.r_d_dot,
+        )
+        assert (got.path.x1, got.path.y1, got.path.x2, got.path.y2) == (
+            ref.path.x1,
+            ref.path.y1,
+            ref.path.x2,
+            ref.path.y2,
+        )
     assert window.exact(7) is None
     assert not window.covers(40 * 30_000_000)
 
@@ -150,19 +163,33 @@ def test_series_from_plain_attribute_objects():
     for k in range(4):
         ns = k * 30_000_000
         q = frames.yaw_to_quaternion(frames.yaw_ned_to_enu(0.1 * k))
-        odo.append(SimpleNamespace(
-            header=SimpleNamespace(stamp=_ns(ns), frame_id="odom"), child_frame_id="base_link",
-            pose=SimpleNamespace(pose=SimpleNamespace(
-                position=SimpleNamespace(x=2.0 * k, y=1.0 * k, z=0.0),
-                orientation=SimpleNamespace(x=q.x, y=q.y, z=q.z, w=q.w))),
-            twist=SimpleNamespace(twist=SimpleNamespace(
-                linear=SimpleNamespace(x=0.5, y=-0.1, z=0.0), angular=SimpleNamespace(x=0.0, y=0.0, z=0.2)))))
-        ints.append(SimpleNamespace(header=SimpleNamespace(stamp=_ns(ns)), name=names,
-                                    position=[float(k)] * len(names)))
+        odo.append(
+            SimpleNamespace(
+                header=SimpleNamespace(stamp=_ns(ns), frame_id="odom"),
+                child_frame_id="base_link",
+                pose=SimpleNamespace(
+                    pose=SimpleNamespace(
+                        position=SimpleNamespace(x=2.0 * k, y=1.0 * k, z=0.0),
+                        orientation=SimpleNamespace(x=q.x, y=q.y, z=q.z, w=q.w),
+                    )
+                ),
+                twist=SimpleNamespace(
+                    twist=SimpleNamespace(
+                        linear=SimpleNamespace(x=0.5, y=-0.1, z=0.0), angular=SimpleNamespace(x=0.0, y=0.0, z=0.2)
+                    )
+                ),
+            )
+        )
+        ints.append(
+            SimpleNamespace(header=SimpleNamespace(stamp=_ns(ns)), name=names, position=[float(k)] * len(names))
+        )
         if k != 2:
-            app.append(SimpleNamespace(header=SimpleNamespace(stamp=_ns(ns), frame_id="base_link"),
-                                       wrench=SimpleNamespace(force=SimpleNamespace(x=10.0 * k),
-                                                              torque=SimpleNamespace(z=-1.0))))
+            app.append(
+                SimpleNamespace(
+                    header=SimpleNamespace(stamp=_ns(ns), frame_id="base_link"),
+                    wrench=SimpleNamespace(force=SimpleNamespace(x=10.0 * k), torque=SimpleNamespace(z=-1.0)),
+                )
+            )
     ints.append(ints[0])  # a duplicate stamp (re-published t_0) is kept once
     res = build_series(odo, ints, app)
     s = res.series

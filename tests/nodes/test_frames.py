@@ -1,4 +1,5 @@
 """NED/FRD <-> ENU/FLU conversions (pure), against rotation matrices built independently."""
+
 from __future__ import annotations
 
 import math
@@ -20,11 +21,13 @@ def rz(a: float) -> np.ndarray:
 
 
 def quat_matrix(x: float, y: float, z: float, w: float) -> np.ndarray:
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 ANGLES = [0.0, 0.3, -0.3, 1.0, math.pi / 2, -math.pi / 2, 2.5, -2.5, math.pi, 3.1, -3.1] + [
@@ -123,10 +126,15 @@ def test_exact_round_trips(conv):
 @pytest.mark.parametrize(
     "frame_id, world, body",
     [
-        ("odom", frames.ENU, frames.ENU), ("map", frames.ENU, frames.ENU), ("odom_ned", frames.NED, frames.ENU),
-        ("map_ned", frames.NED, frames.ENU), ("/boat1/odom_ned", frames.NED, frames.ENU),
-        ("base_link", frames.ENU, frames.ENU), ("base_link_frd", frames.ENU, frames.NED),
-        ("boat1/base_link_frd", frames.ENU, frames.NED), ("", frames.ENU, frames.ENU),
+        ("odom", frames.ENU, frames.ENU),
+        ("map", frames.ENU, frames.ENU),
+        ("odom_ned", frames.NED, frames.ENU),
+        ("map_ned", frames.NED, frames.ENU),
+        ("/boat1/odom_ned", frames.NED, frames.ENU),
+        ("base_link", frames.ENU, frames.ENU),
+        ("base_link_frd", frames.ENU, frames.NED),
+        ("boat1/base_link_frd", frames.ENU, frames.NED),
+        ("", frames.ENU, frames.ENU),
     ],
 )
 def test_frame_id_detection(frame_id, world, body):

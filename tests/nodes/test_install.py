@@ -1,6 +1,7 @@
 """colcon-build the workspace into a fresh install space, resolve each executable through
 ament_index_python (what ``ros2 run`` does), start it with ``--ros-args --params-file`` and see it
 publish; SIGINT stops each with exit code 0."""
+
 from __future__ import annotations
 
 import os
@@ -45,9 +46,24 @@ def install(tmp_path_factory):
         pytest.skip("colcon is not installed (run inside tools/ros-env)")
     base = tmp_path_factory.mktemp("ws")
     proc = subprocess.run(
-        [colcon, "--log-base", str(base / "log"), "build", "--base-paths", str(ROOT / "src"),
-         "--build-base", str(base / "build"), "--install-base", str(base / "install"), "--event-handlers", "status-"],
-        cwd=base, capture_output=True, text=True, timeout=600,
+        [
+            colcon,
+            "--log-base",
+            str(base / "log"),
+            "build",
+            "--base-paths",
+            str(ROOT / "src"),
+            "--build-base",
+            str(base / "build"),
+            "--install-base",
+            str(base / "install"),
+            "--event-handlers",
+            "status-",
+        ],
+        cwd=base,
+        capture_output=True,
+        text=True,
+        timeout=600,
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     return base / "install"
@@ -55,11 +71,19 @@ def install(tmp_path_factory):
 
 def test_build_resolve_start_and_publish(install, tmp_path):
     env = sourced_env(install)
-    code = ("import sys\nfrom ament_index_python.packages import get_package_prefix\n"
-            "for p in sys.argv[1:]: print(get_package_prefix(p))")
+    code = (
+        "import sys\nfrom ament_index_python.packages import get_package_prefix\n"
+        "for p in sys.argv[1:]: print(get_package_prefix(p))"
+    )
     pkgs = [v[0] for v in EXECUTABLES.values()]
-    prefixes = subprocess.run([env.get("VIRTUAL_ENV", "") + "/bin/python", "-c", code, *pkgs], env=env,
-                              capture_output=True, text=True, check=True, timeout=60).stdout.split()
+    prefixes = subprocess.run(
+        [env.get("VIRTUAL_ENV", "") + "/bin/python", "-c", code, *pkgs],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=60,
+    ).stdout.split()
     assert prefixes == [str(install / p) for p in pkgs]
     domain = fresh_domain()
     env["ROS_DOMAIN_ID"] = str(domain)
@@ -76,9 +100,11 @@ def test_build_resolve_start_and_publish(install, tmp_path):
     got = {
         "/clock": probe.listen("/clock", Clock),
         "odom": probe.listen("odom", Odometry),
-        "reference": probe.listen("reference", MultiDOFJointTrajectory,
-                                  QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE,
-                                             durability=DurabilityPolicy.TRANSIENT_LOCAL)),
+        "reference": probe.listen(
+            "reference",
+            MultiDOFJointTrajectory,
+            QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL),
+        ),
         "wrench_cmd": probe.listen("wrench_cmd", WrenchStamped),
         "controller/internals": probe.listen("controller/internals", JointState),
     }
@@ -90,11 +116,18 @@ def test_build_resolve_start_and_publish(install, tmp_path):
             log = open(tmp_path / f"{exe}.log", "wb")
             procs[key] = subprocess.Popen(
                 [str(path), "--ros-args", "--params-file", str(ROOT / "config" / "nodes" / params)],
-                env=env, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+                env=env,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+            )
             log.close()
         for topic, store in got.items():
-            wait_for(lambda store=store, topic=topic: len(store) >= 3 or (topic == "reference" and store),
-                     60.0, f"messages on {topic}")
+            wait_for(
+                lambda store=store, topic=topic: len(store) >= 3 or (topic == "reference" and store),
+                60.0,
+                f"messages on {topic}",
+            )
         assert got["odom"][-1].header.frame_id == "odom" and got["odom"][-1].child_frame_id == "base_link"
         assert got["wrench_cmd"][-1].header.frame_id == "base_link"
     finally:

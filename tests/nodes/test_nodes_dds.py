@@ -5,6 +5,7 @@ controller rejects and counts NaN inputs (never publishes a NaN), refuses bad
 runtime parameter changes with a reason, answers stale inputs with a zero
 wrench and gives a flood of bad odometry no answers.
 """
+
 from __future__ import annotations
 
 import math
@@ -73,8 +74,18 @@ DT_NS = 30_000_000
 # controller below, once started, would be a second publisher on wrench_cmd (refused by the simulator).
 def test_simulator_rejects_nonfinite_commands_and_steps_on_a_good_one(tmp_path):
     domain = fresh_domain()
-    proc = start("sim", {"vessel_file": "kambara.yaml", "dt": DT, "duration": 0.3, "diagnostics_period": 0.1,
-                         "start_pose": [-5.0, 12.0, 0.0]}, tmp_path, domain)
+    proc = start(
+        "sim",
+        {
+            "vessel_file": "kambara.yaml",
+            "dt": DT,
+            "duration": 0.3,
+            "diagnostics_period": 0.1,
+            "start_pose": [-5.0, 12.0, 0.0],
+        },
+        tmp_path,
+        domain,
+    )
     probe = Probe(domain)
     try:
         odom = probe.listen("odom", Odometry)
@@ -115,14 +126,19 @@ def controller(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("ctrl")
     domain = fresh_domain()
     params = {
-        "use_sim_time": False, "vessel_file": "kambara.yaml", "sample_period": DT,
-        "odom_timeout": 0.4, "reference_timeout": 0.4, "diagnostics_period": 0.2,
+        "use_sim_time": False,
+        "vessel_file": "kambara.yaml",
+        "sample_period": DT,
+        "odom_timeout": 0.4,
+        "reference_timeout": 0.4,
+        "diagnostics_period": 0.2,
     }
     proc = start("controller", params, tmp, domain)
     probe = Probe(domain)
     latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
     env = {
-        "proc": proc, "probe": probe,
+        "proc": proc,
+        "probe": probe,
         "odom": probe.publisher("odom", Odometry),
         "ref": probe.publisher("reference", MultiDOFJointTrajectory, latched),
         "wrench": probe.listen("wrench_cmd", WrenchStamped),
@@ -130,8 +146,11 @@ def controller(tmp_path_factory):
         "diag": probe.listen("/diagnostics", DiagnosticArray),
         "node": probe.node,
     }
-    wait_for(lambda: probe.node.count_subscribers("odom") >= 1 and probe.node.count_publishers("wrench_cmd") >= 1,
-             30.0, "the controller's topics")
+    wait_for(
+        lambda: probe.node.count_subscribers("odom") >= 1 and probe.node.count_publishers("wrench_cmd") >= 1,
+        30.0,
+        "the controller's topics",
+    )
     time.sleep(0.5)
     yield env
     code = stop(proc)
@@ -236,8 +255,11 @@ def test_runtime_parameter_changes_are_validated(controller):
     assert not ok, reason
     ok, reason = _set(controller, "gains.k_x", 30.0)
     assert ok, reason
-    assert "gains changed" in wait_for(lambda: "gains changed" in log_text(controller["proc"]) and
-                                       log_text(controller["proc"]), 5.0, "the change logged")
+    assert "gains changed" in wait_for(
+        lambda: "gains changed" in log_text(controller["proc"]) and log_text(controller["proc"]),
+        5.0,
+        "the change logged",
+    )
     ok, reason = _set(controller, "gains.k_x", 25.0)
     assert ok, reason
 
@@ -252,8 +274,11 @@ def test_stale_odometry_gives_a_zero_wrench(controller):
     assert w.wrench.force.x != 0.0
     before = len(env["wrench"])
     # no more odometry: after odom_timeout (0.4 s) a zero wrench follows
-    zero = wait_for(lambda: [m for m in list(env["wrench"])[before:]
-                             if m.wrench.force.x == 0.0 and m.wrench.torque.z == 0.0], 5.0, "a zero wrench")
+    zero = wait_for(
+        lambda: [m for m in list(env["wrench"])[before:] if m.wrench.force.x == 0.0 and m.wrench.torque.z == 0.0],
+        5.0,
+        "a zero wrench",
+    )
     assert conv.stamp_ns(zero[0].header.stamp) > ns
     wait_for(lambda: int(controller_stats(env).get("stale_odometry", 0)) >= 1, 5.0, "stale_odometry counted")
     assert "odom_timeout" in log_text(env["proc"])
@@ -292,8 +317,11 @@ def test_a_flood_of_bad_odometry_gets_no_answers_and_every_real_sample_is_answer
             send_odom(env, future)
             send_odom(env, nan, x=math.nan)
         wait_for(lambda ns=ns: wrench_at(env, ns), 5.0, f"the answer to real sample {k}")
-    wait_for(lambda: int(controller_stats(env).get("future_odometry", 0)) > int(before.get("future_odometry", 0)),
-             5.0, "future_odometry counted")
+    wait_for(
+        lambda: int(controller_stats(env).get("future_odometry", 0)) > int(before.get("future_odometry", 0)),
+        5.0,
+        "future_odometry counted",
+    )
     after = controller_stats(env)
     for key in ("late_odometry", "rejected_inputs"):
         assert int(after[key]) > int(before.get(key, 0)), (key, before, after)

@@ -1,6 +1,7 @@
 """SROS2 set-up: the shipped permissions (config/security/iqv_policy.xml, explained in docs/security.md)
 match the topics and services each node really uses, read from the graph of a running node set, and
 iqv-experiment passes ROS_SECURITY_* and the enclaves through to the nodes."""
+
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
@@ -49,8 +50,15 @@ def test_documented_permissions_match_the_running_node_set(tmp_path):
     assert set(policy) == {"vessel_sim", "trajectory", "iqv_controller", "recorder", "iqv_experiment"}
     data, base = load_scenario_dict(ROOT / "config" / "scenarios" / "kambara_cycloid_var.yaml", ["duration=600"])
     sc = scenario_from_dict(data, base)
-    exp = experiment.Experiment(sc, base, tmp_path, domain_id=fresh_domain(), record=True, enclave_root=ENCLAVE_ROOT,
-                                param_overrides={"trajectory": {"publish_path": True}})  # its default
+    exp = experiment.Experiment(
+        sc,
+        base,
+        tmp_path,
+        domain_id=fresh_domain(),
+        record=True,
+        enclave_root=ENCLAVE_ROOT,
+        param_overrides={"trajectory": {"publish_path": True}},
+    )  # its default
     exp.open()
     try:
         exp.start("recorder")
@@ -79,9 +87,16 @@ def test_documented_permissions_match_the_running_node_set(tmp_path):
         except AssertionError:
             pass
         seen = graph()
-        diff = {n: {k: {"undocumented": sorted(seen.get(n, {}).get(k, set()) - policy[n][k]),
-                        "unused": sorted(policy[n][k] - seen.get(n, {}).get(k, set()))} for k in policy[n]}
-                for n in policy}
+        diff = {
+            n: {
+                k: {
+                    "undocumented": sorted(seen.get(n, {}).get(k, set()) - policy[n][k]),
+                    "unused": sorted(policy[n][k] - seen.get(n, {}).get(k, set())),
+                }
+                for k in policy[n]
+            }
+            for n in policy
+        }
         diff = {n: {k: v for k, v in d.items() if v["undocumented"] or v["unused"]} for n, d in diff.items()}
         diff = {n: d for n, d in diff.items() if d}
         assert not diff and set(seen) == set(policy), (diff, sorted(seen))
@@ -97,25 +112,49 @@ def test_security_variables_and_the_enclave_reach_the_node(tmp_path):
     keystore.mkdir()
     env.update(ROS_SECURITY_ENABLE="true", ROS_SECURITY_STRATEGY="Enforce", ROS_SECURITY_KEYSTORE=str(keystore))
     package, exe, name = experiment.NODES["trajectory"]
-    proc = experiment.start_node("trajectory", package, exe, None, tmp_path / "trajectory.log", env,
-                                 experiment.enclave_arguments(ENCLAVE_ROOT, name))
+    proc = experiment.start_node(
+        "trajectory",
+        package,
+        exe,
+        None,
+        tmp_path / "trajectory.log",
+        env,
+        experiment.enclave_arguments(ENCLAVE_ROOT, name),
+    )
     assert wait_exit(proc, 30.0) != 0
     assert f"{keystore}/enclaves/iqv/trajectory" in log_text(proc), log_text(proc)
 
 
-@pytest.mark.parametrize("root, env, field", [
-    ("iqv", {}, "--enclave-root"),
-    ("/", {}, "--enclave-root"),
-    (None, {"ROS_SECURITY_ENABLE": "true"}, "ROS_SECURITY_KEYSTORE"),
-    (None, {"ROS_SECURITY_ENABLE": "true", "ROS_SECURITY_KEYSTORE": "/k", "ROS_SECURITY_STRATEGY": "enforce"},
-     "ROS_SECURITY_STRATEGY"),
-])
+@pytest.mark.parametrize(
+    "root, env, field",
+    [
+        ("iqv", {}, "--enclave-root"),
+        ("/", {}, "--enclave-root"),
+        (None, {"ROS_SECURITY_ENABLE": "true"}, "ROS_SECURITY_KEYSTORE"),
+        (
+            None,
+            {"ROS_SECURITY_ENABLE": "true", "ROS_SECURITY_KEYSTORE": "/k", "ROS_SECURITY_STRATEGY": "enforce"},
+            "ROS_SECURITY_STRATEGY",
+        ),
+    ],
+)
 def test_bad_security_settings_are_named(root, env, field):
     with pytest.raises(ValueError, match=field):
         experiment.check_security(root, env)
 
 
 def test_cli_exits_2_on_a_bad_enclave_root(capsys, tmp_path):
-    assert experiment.main([str(ROOT / "config" / "scenarios" / "kambara_cycloid_var.yaml"), "--enclave-root", "iqv",
-                            "--no-record", "--out", str(tmp_path)]) == 2
+    assert (
+        experiment.main(
+            [
+                str(ROOT / "config" / "scenarios" / "kambara_cycloid_var.yaml"),
+                "--enclave-root",
+                "iqv",
+                "--no-record",
+                "--out",
+                str(tmp_path),
+            ]
+        )
+        == 2
+    )
     assert "--enclave-root" in capsys.readouterr().err

@@ -7,6 +7,7 @@ fresh commands), one commander (refuse, zero thrust, ERROR, recover), bad
 stamps and values (rejected and counted, the run goes on), and the warning
 when the requested real-time factor is not kept.
 """
+
 from __future__ import annotations
 
 import math
@@ -42,8 +43,9 @@ class Commander:
         self.applied = probe.listen("wrench_applied", WrenchStamped)
         self.diag = probe.listen("/diagnostics", DiagnosticArray)
         self._msg = conv.new_wrench("base_link")
-        probe.node.create_subscription(Odometry, "odom", self._on_odom,
-                                       QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        probe.node.create_subscription(
+            Odometry, "odom", self._on_odom, QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        )
 
     def _on_odom(self, msg: Odometry) -> None:
         self.odom.append(msg)
@@ -73,8 +75,13 @@ class Commander:
 
 def run_sim(tmp_path, **params):
     domain = fresh_domain()
-    base = {"vessel_file": "kambara.yaml", "dt": DT, "diagnostics_period": 0.1, "start_pose": [-5.0, 12.0, 0.0],
-            "startup_republish_period": 0.05}
+    base = {
+        "vessel_file": "kambara.yaml",
+        "dt": DT,
+        "diagnostics_period": 0.1,
+        "start_pose": [-5.0, 12.0, 0.0],
+        "startup_republish_period": 0.05,
+    }
     base.update(params)
     proc = start("sim", base, tmp_path, domain)
     return proc, domain
@@ -181,8 +188,9 @@ def test_a_second_commander_is_refused_with_an_error_and_the_simulator_recovers(
         def on_odom(msg: Odometry) -> None:
             ipub.publish(conv.fill_wrench(imsg, conv.stamp_ns(msg.header.stamp), "enu", -77.0, -7.0))
 
-        intruder.node.create_subscription(Odometry, "odom", on_odom,
-                                          QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        intruder.node.create_subscription(
+            Odometry, "odom", on_odom, QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        )
         wait_for(lambda: c.sim()[1] == conv.DIAG_ERROR, 10.0, "ERROR in /diagnostics")
         values = c.sim()[0]
         assert values["contested"] == "True" and "refusing commands" in values["message"], values
@@ -196,8 +204,9 @@ def test_a_second_commander_is_refused_with_an_error_and_the_simulator_recovers(
         intruder = None
         gone = c.newest_odom_ns()
         wait_for(lambda: len([w for w in c.applied_after(gone) if is_tau(w)]) >= 10, 30.0, "the commander again")
-        wait_for(lambda: c.sim()[0].get("contested") == "False" and c.sim()[1] != conv.DIAG_ERROR, 5.0,
-                 "the error cleared")
+        wait_for(
+            lambda: c.sim()[0].get("contested") == "False" and c.sim()[1] != conv.DIAG_ERROR, 5.0, "the error cleared"
+        )
         assert all(w[1] != -77.0 for w in c.applied_after(0)), "the intruder never steered"
         assert "accepting commands" in log_text(proc)
     finally:
@@ -213,8 +222,11 @@ def test_a_real_time_factor_the_machine_cannot_keep_is_warned_about(tmp_path):
     probe = Probe(domain)
     try:
         c = Commander(probe)
-        wait_for(lambda: c.sim()[1] == conv.DIAG_WARN and "real-time factor" in c.sim()[0].get("message", ""),
-                 20.0, "the factor warning in /diagnostics")
+        wait_for(
+            lambda: c.sim()[1] == conv.DIAG_WARN and "real-time factor" in c.sim()[0].get("message", ""),
+            20.0,
+            "the factor warning in /diagnostics",
+        )
         s = c.sim()[0]
         assert float(s["recent_real_time_factor"]) < 50.0 * 0.95, s
         assert "real-time factor not kept" in log_text(proc)

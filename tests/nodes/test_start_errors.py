@@ -4,6 +4,7 @@ Security on (Enforce) with a keystore that does not exist: rcl fails inside rclp
 any node exists; the log must name the enclave directory and the security settings in one line.
 With the Permissive strategy rcl runs the node without security: that is said as a warning.
 """
+
 from __future__ import annotations
 
 from iqv_metrics.experiments import experiment
@@ -16,8 +17,9 @@ def start_secured(key: str, tmp_path, strategy: str) -> tuple[experiment.NodePro
     keystore = tmp_path / "no_such_keystore"
     env.update(ROS_SECURITY_ENABLE="true", ROS_SECURITY_STRATEGY=strategy, ROS_SECURITY_KEYSTORE=str(keystore))
     package, exe, name = experiment.NODES[key]
-    proc = experiment.start_node(key, package, exe, None, tmp_path / f"{name}-{strategy}.log", env,
-                                 ("--enclave", f"/iqv/{name}"))
+    proc = experiment.start_node(
+        key, package, exe, None, tmp_path / f"{name}-{strategy}.log", env, ("--enclave", f"/iqv/{name}")
+    )
     return proc, f"{keystore}/enclaves/iqv/{name}"
 
 

@@ -1,5 +1,6 @@
 """trajectory_node with anchor_to_vessel over real DDS: nothing is published before the first odometry, bad
 odometry is ignored and counted, and the windows then start at the vessel and join the path."""
+
 from __future__ import annotations
 
 import math
@@ -29,15 +30,29 @@ def odometry(x: float, stamp_ns: int = STAMP_NS) -> Odometry:
 
 def test_the_first_window_starts_at_the_vessel_and_joins_the_path(tmp_path):
     domain = fresh_domain()
-    proc = start("trajectory", {"use_sim_time": True, "sample_period": DT, "preview_samples": 80,
-                                "publish_every": 40, "back_samples": 2, "trajectory": str(PATH).replace("'", ""),
-                                "anchor_to_vessel": True, "join_duration": JOIN,
-                                "start_time": START_S}, tmp_path, domain)
+    proc = start(
+        "trajectory",
+        {
+            "use_sim_time": True,
+            "sample_period": DT,
+            "preview_samples": 80,
+            "publish_every": 40,
+            "back_samples": 2,
+            "trajectory": str(PATH).replace("'", ""),
+            "anchor_to_vessel": True,
+            "join_duration": JOIN,
+            "start_time": START_S,
+        },
+        tmp_path,
+        domain,
+    )
     probe = Probe(domain)
     try:
-        refs = probe.listen("reference", MultiDOFJointTrajectory,
-                            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                                       durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        refs = probe.listen(
+            "reference",
+            MultiDOFJointTrajectory,
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL),
+        )
         odom = probe.publisher("odom", Odometry)
         wait_for(lambda: odom.get_subscription_count() >= 1, 30.0, "the node's odom subscription")
         wait_for(lambda: probe.node.count_publishers("reference") >= 1, 10.0, "the reference publisher")
@@ -59,8 +74,15 @@ def test_the_first_window_starts_at_the_vessel_and_joins_the_path(tmp_path):
         vx, vy = U * math.cos(PSI) - V * math.sin(PSI), U * math.sin(PSI) + V * math.cos(PSI)
         at = window.exact(STAMP_NS)
         assert at is not None
-        for got, want in ((at.x, X), (at.y, Y), (at.x1, vx), (at.y1, vy), (at.x2, 0.0),
-                          (at.y2, 0.0), (at.psi, math.atan2(vy, vx))):  # (16): the course, psi + beta
+        for got, want in (
+            (at.x, X),
+            (at.y, Y),
+            (at.x1, vx),
+            (at.y1, vy),
+            (at.x2, 0.0),
+            (at.y2, 0.0),
+            (at.psi, math.atan2(vy, vx)),
+        ):  # (16): the course, psi + beta
             assert abs(got - want) < 1e-6, (got, want)
         first = window.point(0)  # before the stamp: the vessel's constant-velocity motion
         assert abs(first.x - (X - 2 * DT * vx)) < 1e-6 and abs(first.y - (Y - 2 * DT * vy)) < 1e-6

@@ -1,5 +1,6 @@
 """trajectory_node over real DDS: no /clock message stops it (negative, out-of-range, far-future), and its
 time base cannot be changed at run time."""
+
 from __future__ import annotations
 
 import time
@@ -17,13 +18,19 @@ DT_NS = 30_000_000
 
 def test_bad_clock_messages_are_rejected_and_the_node_goes_on(tmp_path):
     domain = fresh_domain()
-    proc = start("trajectory", {"use_sim_time": True, "sample_period": 0.03, "preview_samples": 20,
-                                "publish_every": 10, "back_samples": 2}, tmp_path, domain)
+    proc = start(
+        "trajectory",
+        {"use_sim_time": True, "sample_period": 0.03, "preview_samples": 20, "publish_every": 10, "back_samples": 2},
+        tmp_path,
+        domain,
+    )
     probe = Probe(domain)
     try:
-        refs = probe.listen("reference", MultiDOFJointTrajectory,
-                            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                                       durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        refs = probe.listen(
+            "reference",
+            MultiDOFJointTrajectory,
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL),
+        )
         clock = probe.publisher("/clock", Clock)
         wait_for(lambda: refs, 30.0, "the first window")
         wait_for(lambda: probe.node.count_subscribers("/clock") >= 1, 10.0, "the /clock subscription")
@@ -40,8 +47,11 @@ def test_bad_clock_messages_are_rejected_and_the_node_goes_on(tmp_path):
         send(2**31 - 1, 999_999_999)  # its window would end past the largest stamp
         assert proc.alive(), log_text(proc)
         send(1, 0)  # a good time: k = 33, a new window from sample 31
-        w = wait_for(lambda: [m for m in list(refs) if conv.stamp_ns(m.header.stamp) == 31 * DT_NS], 5.0,
-                     "the window for t = 1 s")
+        w = wait_for(
+            lambda: [m for m in list(refs) if conv.stamp_ns(m.header.stamp) == 31 * DT_NS],
+            5.0,
+            "the window for t = 1 s",
+        )
         assert len(w[0].points) == 20
         text = log_text(proc)
         assert "rejected /clock message" in text, text  # the next one is throttled, counted
@@ -70,13 +80,19 @@ def set_use_sim_time(probe: Probe, value: bool) -> tuple[bool, str]:
 def test_a_runtime_change_of_use_sim_time_is_refused(tmp_path):
     """Flipped to the system clock, the node would jump decades ahead of the /clock the others run on."""
     domain = fresh_domain()
-    proc = start("trajectory", {"use_sim_time": True, "sample_period": 0.03, "preview_samples": 20,
-                                "publish_every": 10, "back_samples": 2}, tmp_path, domain)
+    proc = start(
+        "trajectory",
+        {"use_sim_time": True, "sample_period": 0.03, "preview_samples": 20, "publish_every": 10, "back_samples": 2},
+        tmp_path,
+        domain,
+    )
     probe = Probe(domain)
     try:
-        refs = probe.listen("reference", MultiDOFJointTrajectory,
-                            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                                       durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        refs = probe.listen(
+            "reference",
+            MultiDOFJointTrajectory,
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL),
+        )
         clock = probe.publisher("/clock", Clock)
         wait_for(lambda: refs, 30.0, "the first window")
         ok, reason = set_use_sim_time(probe, False)
@@ -89,8 +105,11 @@ def test_a_runtime_change_of_use_sim_time_is_refused(tmp_path):
         msg = Clock()
         msg.clock.sec = 1
         clock.publish(msg)
-        wait_for(lambda: [m for m in list(refs) if conv.stamp_ns(m.header.stamp) == 31 * DT_NS], 5.0,
-                 "the window for t = 1 s")
+        wait_for(
+            lambda: [m for m in list(refs) if conv.stamp_ns(m.header.stamp) == 31 * DT_NS],
+            5.0,
+            "the window for t = 1 s",
+        )
         assert proc.alive(), log_text(proc)
     finally:
         probe.close()

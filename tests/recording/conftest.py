@@ -1,4 +1,5 @@
 """Fixtures for the recording tests: a DDS domain for the session, an rclpy context per test."""
+
 from __future__ import annotations
 
 import sys

@@ -6,6 +6,7 @@ strings, sequences of random length), and ``assert_same`` compares an rclpy
 message with any object that has the same attributes (an mcap-ros2-support
 decoded message, another rclpy message) bit for bit.
 """
+
 from __future__ import annotations
 
 import array
@@ -38,9 +39,14 @@ NODE_SET_TYPES = (
 )
 
 _INT_RANGES = {
-    "int8": (-(2**7), 2**7 - 1), "uint8": (0, 2**8 - 1), "int16": (-(2**15), 2**15 - 1),
-    "uint16": (0, 2**16 - 1), "int32": (-(2**31), 2**31 - 1), "uint32": (0, 2**32 - 1),
-    "int64": (-(2**63), 2**63 - 1), "uint64": (0, 2**64 - 1),
+    "int8": (-(2**7), 2**7 - 1),
+    "uint8": (0, 2**8 - 1),
+    "int16": (-(2**15), 2**15 - 1),
+    "uint16": (0, 2**16 - 1),
+    "int32": (-(2**31), 2**31 - 1),
+    "uint32": (0, 2**32 - 1),
+    "int64": (-(2**63), 2**63 - 1),
+    "uint64": (0, 2**64 - 1),
 }
 
 

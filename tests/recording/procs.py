@@ -6,6 +6,7 @@ with the venv's own interpreter and a copy of this environment (DESIGN.md:
 the wheels' set-up mark is then valid). Every test run uses one DDS domain
 (``ROS_DOMAIN_ID`` from the environment, or a random one) kept on localhost.
 """
+
 from __future__ import annotations
 
 import os
@@ -46,16 +47,29 @@ def child_env(extra: dict[str, str] | None = None) -> dict[str, str]:
 class NodeProcess:
     """A node in its own process; stdout+stderr collected; stop by signal."""
 
-    def __init__(self, module: str, params: dict[str, object] | None = None, args: Sequence[str] = (),
-                 cwd: Path | None = None, extra_env: dict[str, str] | None = None) -> None:
+    def __init__(
+        self,
+        module: str,
+        params: dict[str, object] | None = None,
+        args: Sequence[str] = (),
+        cwd: Path | None = None,
+        extra_env: dict[str, str] | None = None,
+    ) -> None:
         cmd = [sys.executable, "-m", module, *args]
         if params:
             cmd.append("--ros-args")
             for k, v in params.items():
                 cmd += ["-p", f"{k}:={ros_value(v)}"]
         self.cmd = cmd
-        self.proc = subprocess.Popen(cmd, cwd=cwd, env=child_env(extra_env), stdout=subprocess.PIPE,
-                                     stderr=subprocess.STDOUT, text=True, start_new_session=True)
+        self.proc = subprocess.Popen(
+            cmd,
+            cwd=cwd,
+            env=child_env(extra_env),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            start_new_session=True,
+        )
         self._lines: list[str] = []
         self._lock = threading.Lock()
         self._reader = threading.Thread(target=self._read, daemon=True)
@@ -82,7 +96,8 @@ class NodeProcess:
                 if text in self.output:
                     return
                 raise AssertionError(
-                    f"{self.cmd} exited ({self.proc.returncode}) before printing {text!r}:\n{self.output}")
+                    f"{self.cmd} exited ({self.proc.returncode}) before printing {text!r}:\n{self.output}"
+                )
             time.sleep(0.02)
         raise AssertionError(f"{self.cmd}: no {text!r} within {timeout} s:\n{self.output}")
 
@@ -128,8 +143,9 @@ def ros_value(v: object) -> str:
     return repr(v)
 
 
-def wait_until(cond: Callable[[], bool], timeout: float, spin: Callable[[], None] | None = None,
-               what: str = "condition") -> None:
+def wait_until(
+    cond: Callable[[], bool], timeout: float, spin: Callable[[], None] | None = None, what: str = "condition"
+) -> None:
     end = time.monotonic() + timeout
     while time.monotonic() < end:
         if cond():

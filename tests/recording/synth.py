@@ -4,6 +4,7 @@ The messages are built with ``iqv_vessel_sim.ros.conversions`` (the encoders the
 nodes use) and serialized by rclpy, so a file written here has the same
 content as a recording of the node set playing that run in lockstep.
 """
+
 from __future__ import annotations
 
 from collections.abc import Callable
@@ -29,9 +30,18 @@ def short_scenario(name: str = "sirene_linear_const", duration: float = 20.0, **
     return load_scenario(ROOT / "config" / "scenarios" / f"{name}.yaml", items)
 
 
-def write_run(path: Path, scenario: Scenario, result: RunResult | None = None, *, convention: str = frames.ENU,
-              chunk_size: int = 64 * 1024, log_period_ns: int = 1_000_000, with_clock: bool = True,
-              finish: bool = True, extra: Callable[[Rosbag2McapWriter], None] | None = None) -> RunResult:
+def write_run(
+    path: Path,
+    scenario: Scenario,
+    result: RunResult | None = None,
+    *,
+    convention: str = frames.ENU,
+    chunk_size: int = 64 * 1024,
+    log_period_ns: int = 1_000_000,
+    with_clock: bool = True,
+    finish: bool = True,
+    extra: Callable[[Rosbag2McapWriter], None] | None = None,
+) -> RunResult:
     """Write ``result`` (default: run(scenario)) as odom, controller/internals, wrench_applied, /clock.
 
     Per-thruster signals of a plant_thrusters run (``thrust_*``) are not the controller's: left out.

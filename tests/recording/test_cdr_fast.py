@@ -1,4 +1,5 @@
 """The fast decoders give exactly what mcap-ros2-support's generic decoder gives."""
+
 from __future__ import annotations
 
 import random
@@ -45,8 +46,9 @@ def test_big_endian_and_corrupt_input() -> None:
     # a big-endian WrenchStamped written by hand: stamp (1, 2), frame "b", force/torque 1..6
     import struct
 
-    body = (struct.pack(">iI", 1, 2) + struct.pack(">I", 2) + b"b\x00" + b"\x00\x00"
-            + struct.pack(">6d", 1, 2, 3, 4, 5, 6))
+    body = (
+        struct.pack(">iI", 1, 2) + struct.pack(">I", 2) + b"b\x00" + b"\x00\x00" + struct.pack(">6d", 1, 2, 3, 4, 5, 6)
+    )
     data = b"\x00\x00\x00\x00" + body
     m = cdr_fast.decode_wrench_stamped(data)
     assert (m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id) == (1, 2, "b")

@@ -1,4 +1,5 @@
 """iqv-metrics on recordings: equal to the offline engine, truncated files, several runs, errors."""
+
 from __future__ import annotations
 
 import csv
@@ -59,10 +60,20 @@ def test_table_layout(tmp_path: Path, capsys) -> None:
     text = capsys.readouterr().out
     lines = text.splitlines()
     head = next(i for i, ln in enumerate(lines) if ln.startswith("Index"))
-    rows = [ln.split()[:2] for ln in lines[head + 1: head + 12]]
-    assert rows == [["MIA", "x_e^E"], ["MIA", "y_e^E"], ["MIA", "psi_e"], ["MIA", "x_e"], ["MIA", "y_e"],
-                    ["MIA", "u_e"], ["MIA", "r_e"], ["MIAC", "tau_u"], ["MIAC", "tau_r"], ["RMS", "||e||"],
-                    ["KE", "K_m"]]
+    rows = [ln.split()[:2] for ln in lines[head + 1 : head + 12]]
+    assert rows == [
+        ["MIA", "x_e^E"],
+        ["MIA", "y_e^E"],
+        ["MIA", "psi_e"],
+        ["MIA", "x_e"],
+        ["MIA", "y_e"],
+        ["MIA", "u_e"],
+        ["MIA", "r_e"],
+        ["MIAC", "tau_u"],
+        ["MIAC", "tau_r"],
+        ["RMS", "||e||"],
+        ["KE", "K_m"],
+    ]
     assert "Limits" in text and "tau_u" in text and "1/2 N1 zeta1^2" in text
 
 

@@ -4,6 +4,7 @@ Files are written by the project's MCAP writer (the recorder node's) and then
 damaged byte by byte; each damaged file is read with the project's reader and
 with the mcap library, as an independent check of what is and is not intact.
 """
+
 from __future__ import annotations
 
 import io
@@ -77,8 +78,10 @@ def test_gapped_run_lists_its_gaps(tmp_path: Path, capsys, scenario) -> None:
     rc, out = _json(capsys, [str(tmp_path / "gaps.mcap"), "--json"])
     assert rc == 4 and out["complete"] is False
     dt = scenario.dt
-    assert out["coverage"]["gaps"] == [[pytest.approx(99 * dt), pytest.approx(150 * dt)],
-                                       [pytest.approx(299 * dt), pytest.approx(301 * dt)]]
+    assert out["coverage"]["gaps"] == [
+        [pytest.approx(99 * dt), pytest.approx(150 * dt)],
+        [pytest.approx(299 * dt), pytest.approx(301 * dt)],
+    ]
     assert out["coverage"]["missing_samples"] == 51
     # a complete run is complete
     write_run(tmp_path / "whole.mcap", scenario, run(scenario))
@@ -92,9 +95,9 @@ def _chunks(data: bytes) -> list[tuple[int, int, list[Message]]]:
     out = []
     pos = 8
     while pos < len(data) - 8:
-        opcode, length = data[pos], int.from_bytes(data[pos + 1: pos + 9], "little")
+        opcode, length = data[pos], int.from_bytes(data[pos + 1 : pos + 9], "little")
         if opcode == 0x06:  # Chunk
-            chunk = Chunk.read(ReadDataStream(io.BytesIO(data[pos + 9: pos + 9 + length])))
+            chunk = Chunk.read(ReadDataStream(io.BytesIO(data[pos + 9 : pos + 9 + length])))
             msgs = [r for r in breakup_chunk(chunk, validate_crc=True) if isinstance(r, Message)]
             out.append((pos, pos + 9 + length, msgs))
         pos += 9 + length

@@ -4,6 +4,7 @@
 - the use case of replay: the controller re-run open loop against the recorded odometry (and the
   recorded reference and /clock) reproduces the recorded commands.
 """
+
 from __future__ import annotations
 
 import os
@@ -37,8 +38,9 @@ def lockstep_run(tmp_path_factory):
     except (ValueError, ImportError) as exc:
         pytest.skip(f"the workspace is not built (colcon): {exc}")
     out = tmp_path_factory.mktemp("lockstep")
-    result = run_experiment(SCENARIO, [f"duration={DURATION}"], out, domain_id=int(os.environ["ROS_DOMAIN_ID"]),
-                            command_timeout=10.0)  # a loaded machine slows lockstep down, never changes it
+    result = run_experiment(
+        SCENARIO, [f"duration={DURATION}"], out, domain_id=int(os.environ["ROS_DOMAIN_ID"]), command_timeout=10.0
+    )  # a loaded machine slows lockstep down, never changes it
     assert result.ok, (result.error, result.problems, result.recording_error)
     assert result.recording is not None and result.recording.is_file()
     return result
@@ -82,8 +84,12 @@ def test_open_loop_controller_rerun_reproduces_the_recorded_commands(lockstep_ru
         stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
         got.setdefault(stamp, dict(zip(msg.name, msg.position, strict=True)))
 
-    latched = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+    latched = QoSProfile(
+        depth=1000,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        history=HistoryPolicy.KEEP_LAST,
+    )
     ros_node.create_subscription(JointState, "/controller/internals", on_internals, latched)
 
     import subprocess
@@ -91,16 +97,27 @@ def test_open_loop_controller_rerun_reproduces_the_recorded_commands(lockstep_ru
     params = lockstep_run.out_dir / "params" / "iqv_controller.yaml"
     exe = executable_path("iqv_controller", "controller_node")
     # the run's parameters; only the start-up wait for the run's recorders does not apply here
-    ctrl = subprocess.Popen([str(exe), "--ros-args", "--params-file", str(params), "-p", "wait_for_subscribers:=0"],
-                            env=child_env(),
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    ctrl = subprocess.Popen(
+        [str(exe), "--ros-args", "--params-file", str(params), "-p", "wait_for_subscribers:=0"],
+        env=child_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     replay = None
     try:
-        replay = NodeProcess("iqv_metrics.bag.replay_node", {
-            "recording": str(lockstep_run.recording), "rate": 1.0, "timing": "publish_time",
-            "topics": ["/odom", "/reference", "/clock"], "lockstep_reply": "/wrench_cmd",
-            "wait_for_topics": ["/odom", "/reference", "/clock"], "wait_timeout": 20.0,
-        })
+        replay = NodeProcess(
+            "iqv_metrics.bag.replay_node",
+            {
+                "recording": str(lockstep_run.recording),
+                "rate": 1.0,
+                "timing": "publish_time",
+                "topics": ["/odom", "/reference", "/clock"],
+                "lockstep_reply": "/wrench_cmd",
+                "wait_for_topics": ["/odom", "/reference", "/clock"],
+                "wait_timeout": 20.0,
+            },
+        )
         spin = lambda: ros_node.test_executor.spin_once(timeout_sec=0.02)  # noqa: E731
         wait_until(lambda: replay.proc.poll() is not None, 60.0, spin, "the replay to finish")
         assert replay.wait() == 0, replay.output
@@ -117,8 +134,11 @@ def test_open_loop_controller_rerun_reproduces_the_recorded_commands(lockstep_ru
             ctrl.kill()
             out, _ = ctrl.communicate()
     missing = sorted(set(recorded) - set(got))
-    assert not missing, (f"{len(missing)} of {len(recorded)} samples unanswered, first {missing[:5]}",
-                         out[-3000:], replay.output[-2000:] if replay is not None else "")
+    assert not missing, (
+        f"{len(missing)} of {len(recorded)} samples unanswered, first {missing[:5]}",
+        out[-3000:],
+        replay.output[-2000:] if replay is not None else "",
+    )
     worst = 0.0
     for stamp, values in recorded.items():
         for name in ("tau_u", "tau_r", "S1", "S2", "f_u_hat", "f_zeta3_hat"):
@@ -136,21 +156,33 @@ def test_sigkilled_recorder_file_is_evaluated_over_what_it_holds(lockstep_run, r
     from iqv_metrics.evaluation.metrics import compute_metrics
 
     killed = tmp_path / "killed.mcap"
-    recorder = NodeProcess("iqv_metrics.bag.recorder_node", {
-        "output": str(killed), "flush_interval": 0.1,
-        "topics": ["/odom", "/controller/internals", "/wrench_applied"],
-        "manifest_file": str(lockstep_run.out_dir / "manifest.json")})
+    recorder = NodeProcess(
+        "iqv_metrics.bag.recorder_node",
+        {
+            "output": str(killed),
+            "flush_interval": 0.1,
+            "topics": ["/odom", "/controller/internals", "/wrench_applied"],
+            "manifest_file": str(lockstep_run.out_dir / "manifest.json"),
+        },
+    )
     replay = None
     try:
         recorder.wait_for("topics subscribed")
         src = read_recording(lockstep_run.recording)
         first = min(m.publish_time for m in src.messages)
         first_odom = min(m.publish_time for m in src.messages if m.topic == "/odom")
-        replay = NodeProcess("iqv_metrics.bag.replay_node", {
-            "recording": str(lockstep_run.recording), "rate": 0.25, "timing": "publish_time",
-            "start_offset": max(0.0, (first_odom - first) * 1e-9 - 0.001), "clock": "none",
-            "topics": ["/odom", "/controller/internals", "/wrench_applied"],
-            "wait_for_topics": ["/odom", "/controller/internals", "/wrench_applied"]})
+        replay = NodeProcess(
+            "iqv_metrics.bag.replay_node",
+            {
+                "recording": str(lockstep_run.recording),
+                "rate": 0.25,
+                "timing": "publish_time",
+                "start_offset": max(0.0, (first_odom - first) * 1e-9 - 0.001),
+                "clock": "none",
+                "topics": ["/odom", "/controller/internals", "/wrench_applied"],
+                "wait_for_topics": ["/odom", "/controller/internals", "/wrench_applied"],
+            },
+        )
         # kill once a few chunks are on disk, long before the replay ends
         wait_until(lambda: killed.exists() and killed.stat().st_size > 60_000, 30.0, what="chunks on disk")
         os.killpg(recorder.proc.pid, signal.SIGKILL)

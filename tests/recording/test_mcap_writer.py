@@ -15,6 +15,7 @@ line by line rather than with rosbag2's regex, and (2) a literal expected text
 for geometry_msgs/msg/WrenchStamped assembled by hand in the order rosbag2
 produces.
 """
+
 from __future__ import annotations
 
 import os
@@ -34,8 +35,22 @@ rclpy_serialization = pytest.importorskip("rclpy.serialization")
 from mcap.reader import make_reader  # noqa: E402
 from mcap_ros2.decoder import DecoderFactory  # noqa: E402
 
-PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
-              "int32", "uint32", "int64", "uint64", "string"}
+PRIMITIVES = {
+    "bool",
+    "byte",
+    "char",
+    "float32",
+    "float64",
+    "int8",
+    "uint8",
+    "int16",
+    "uint16",
+    "int32",
+    "uint32",
+    "int64",
+    "uint64",
+    "string",
+}
 
 
 def _share() -> list[Path]:
@@ -54,6 +69,7 @@ def _msg_file(type_name: str) -> Path:
 
 def reference_definition(root: str) -> str:
     """rosbag2's algorithm, written independently: line-based parsing, an explicit stack."""
+
     def deps_of(type_name: str) -> list[str]:
         pkg = type_name.split("/")[0]
         found = set()
@@ -102,10 +118,18 @@ def test_wrench_stamped_definition_literal() -> None:
     sep = "\n" + "=" * 80 + "\n"
     expected = (
         body("geometry_msgs/WrenchStamped")
-        + sep + "MSG: geometry_msgs/Wrench\n" + body("geometry_msgs/Wrench")
-        + sep + "MSG: geometry_msgs/Vector3\n" + body("geometry_msgs/Vector3")
-        + sep + "MSG: std_msgs/Header\n" + body("std_msgs/Header")
-        + sep + "MSG: builtin_interfaces/Time\n" + body("builtin_interfaces/Time")
+        + sep
+        + "MSG: geometry_msgs/Wrench\n"
+        + body("geometry_msgs/Wrench")
+        + sep
+        + "MSG: geometry_msgs/Vector3\n"
+        + body("geometry_msgs/Vector3")
+        + sep
+        + "MSG: std_msgs/Header\n"
+        + body("std_msgs/Header")
+        + sep
+        + "MSG: builtin_interfaces/Time\n"
+        + body("builtin_interfaces/Time")
     )
     assert mw.message_definition("geometry_msgs/msg/WrenchStamped") == ("ros2msg", expected)
     # the short form of the name gives the same text
@@ -120,8 +144,18 @@ def test_definition_walk_order_on_a_synthetic_package(tmp_path: Path) -> None:
     for name, text in files.items():
         (d / f"{name}.msg").write_text(text)
     sep = "\n" + "=" * 80 + "\n"
-    expected = (files["A"] + sep + "MSG: pkg/B\n" + files["B"] + sep + "MSG: pkg/D\n" + files["D"]
-                + sep + "MSG: pkg/C\n" + files["C"])
+    expected = (
+        files["A"]
+        + sep
+        + "MSG: pkg/B\n"
+        + files["B"]
+        + sep
+        + "MSG: pkg/D\n"
+        + files["D"]
+        + sep
+        + "MSG: pkg/C\n"
+        + files["C"]
+    )
     assert mw.message_definition("pkg/msg/A", [tmp_path / "share"]) == ("ros2msg", expected)
 
 
@@ -136,7 +170,8 @@ def test_definition_falls_back_to_idl(tmp_path: Path) -> None:
     share = tmp_path / "share" / "demo_pkg" / "msg"
     share.mkdir(parents=True)
     (share / "A.idl").write_text(
-        '#include "demo_pkg/msg/B.idl"\nmodule demo_pkg { module msg { struct A { demo_pkg::msg::B b; }; }; };\n')
+        '#include "demo_pkg/msg/B.idl"\nmodule demo_pkg { module msg { struct A { demo_pkg::msg::B b; }; }; };\n'
+    )
     (share / "B.idl").write_text("module demo_pkg { module msg { struct B { double x; }; }; };\n")
     enc, text = mw.message_definition("demo_pkg/msg/A", [tmp_path / "share"])
     sep = "=" * 80 + "\n"
@@ -153,8 +188,9 @@ def test_type_hash_matches_rclpy_type_description() -> None:
 
 
 def test_qos_yaml_is_rosbag2s() -> None:
-    text = mw.serialize_qos_profiles([QosProfile(history="keep_last", depth=10, durability="transient_local",
-                                                 deadline_ns=1_500_000_000)])
+    text = mw.serialize_qos_profiles(
+        [QosProfile(history="keep_last", depth=10, durability="transient_local", deadline_ns=1_500_000_000)]
+    )
     assert text == (
         "- history: keep_last\n"
         "  depth: 10\n"

@@ -1,4 +1,5 @@
 """The figure set: every panel written as PNG and SVG, one run and several overlaid."""
+
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET

@@ -1,4 +1,5 @@
 """iqv-metrics on recordings of real runs: wall-clock stamps and scoring another odometry topic."""
+
 from __future__ import annotations
 
 import json
@@ -23,8 +24,16 @@ T0_NS = 1_797_406_400_123_456_789  # a wall-clock instant (2026), the trajectory
 QOS = [QosProfile(history="keep_last", depth=100)]
 
 
-def _write(path: Path, scenario, series: dict, stamps_ns: np.ndarray, *, noisy: dict | None = None,
-           ground_truth: tuple[np.ndarray, dict] | None = None, reference_at: int | None = None) -> None:
+def _write(
+    path: Path,
+    scenario,
+    series: dict,
+    stamps_ns: np.ndarray,
+    *,
+    noisy: dict | None = None,
+    ground_truth: tuple[np.ndarray, dict] | None = None,
+    reference_at: int | None = None,
+) -> None:
     """odom and controller/internals at ``stamps_ns`` (internals and odom from ``noisy`` where given),
     optionally /ground_truth/odom at its own stamps and one reference window starting at ``reference_at``."""
     names = [k for k in series if k not in STATE]
@@ -37,8 +46,10 @@ def _write(path: Path, scenario, series: dict, stamps_ns: np.ndarray, *, noisy: 
     seen = noisy or series
     if reference_at is not None:
         ch_ref = w.add_topic("/reference", "trajectory_msgs/msg/MultiDOFJointTrajectory", offered_qos_profiles=QOS)
-        pts = [conv.ReferencePoint(reference_at + j * 30_000_000, 0.0, 0.0, 0.4, 0.2, 0.0, 0.0, 0.46, 0.0, 0.0)
-               for j in range(3)]
+        pts = [
+            conv.ReferencePoint(reference_at + j * 30_000_000, 0.0, 0.0, 0.4, 0.2, 0.0, 0.0, 0.46, 0.0, 0.0)
+            for j in range(3)
+        ]
         w.write(ch_ref, serialize_message(conv.encode_reference_window(pts, frames.ENU, "odom")), reference_at)
     for k, ns in enumerate(stamps_ns):
         ns = int(ns)

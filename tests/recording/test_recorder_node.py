@@ -1,4 +1,5 @@
 """recorder_node over real DDS: round trip, clean finish on SIGINT/SIGTERM, SIGKILL, overwrite, disk errors."""
+
 from __future__ import annotations
 
 import os
@@ -23,8 +24,12 @@ from msgutil import NODE_SET_TYPES, assert_same, message_class, random_message
 from procs import ROOT, NodeProcess, wait_until
 
 RECORDER = "iqv_metrics.bag.recorder_node"
-QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
-                 history=HistoryPolicy.KEEP_LAST)
+QOS = QoSProfile(
+    depth=200,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+    history=HistoryPolicy.KEEP_LAST,
+)
 
 
 def _spin(node, t: float = 0.02) -> None:
@@ -32,8 +37,12 @@ def _spin(node, t: float = 0.02) -> None:
 
 
 def _wait_matched(node, pubs, timeout: float = 15.0) -> None:
-    wait_until(lambda: all(p.get_subscription_count() > 0 for p in pubs), timeout, lambda: _spin(node),
-               "the recorder to subscribe")
+    wait_until(
+        lambda: all(p.get_subscription_count() > 0 for p in pubs),
+        timeout,
+        lambda: _spin(node),
+        "the recorder to subscribe",
+    )
 
 
 def test_round_trip_every_node_set_type(ros_node, tmp_path: Path) -> None:
@@ -43,8 +52,10 @@ def test_round_trip_every_node_set_type(ros_node, tmp_path: Path) -> None:
     scenario = ROOT / "config" / "scenarios" / "sirene_linear_const.yaml"
     rec = NodeProcess(RECORDER, {"output": str(out), "topics": topics, "scenario_file": str(scenario)})
     try:
-        pubs = [ros_node.create_publisher(message_class(t), topic, QOS)
-                for t, topic in zip(NODE_SET_TYPES, topics, strict=True)]
+        pubs = [
+            ros_node.create_publisher(message_class(t), topic, QOS)
+            for t, topic in zip(NODE_SET_TYPES, topics, strict=True)
+        ]
         _wait_matched(ros_node, pubs)
         rng = random.Random(11)
         sent: dict[str, list] = {t: [] for t in topics}
@@ -54,9 +65,10 @@ def test_round_trip_every_node_set_type(ros_node, tmp_path: Path) -> None:
                 pub.publish(msg)
                 sent[topic].append(msg)
             _spin(ros_node, 0.01)
-        expected_qos = {topic: [qos_profile_from_rclpy(e.qos_profile)
-                                for e in ros_node.get_publishers_info_by_topic(topic)]
-                        for topic in topics}
+        expected_qos = {
+            topic: [qos_profile_from_rclpy(e.qos_profile) for e in ros_node.get_publishers_info_by_topic(topic)]
+            for topic in topics
+        }
         time.sleep(0.5)
         assert rec.stop(signal.SIGINT) == 0, rec.output
     finally:
@@ -97,8 +109,12 @@ def test_round_trip_every_node_set_type(ros_node, tmp_path: Path) -> None:
 
 def test_sigterm_finishes_cleanly_and_late_join_gets_latched_history(ros_node, tmp_path: Path) -> None:
     out = tmp_path / "term.mcap"
-    latched = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+    latched = QoSProfile(
+        depth=50,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        history=HistoryPolicy.KEEP_LAST,
+    )
     from rosgraph_msgs.msg import Clock
 
     pub = ros_node.create_publisher(Clock, "/term/c", latched)
@@ -190,10 +206,16 @@ def test_node_set_topics_subscribed_at_start_and_qos_fallback(ros_node, tmp_path
     rec = NodeProcess(RECORDER, {"output": str(out)}, args=["--ros-args", "-r", "__ns:=/ns1"])
     try:
         rec.wait_for("topics subscribed")
-        assert ("subscribed to /ns1/controller/internals [sensor_msgs/msg/JointState] (reliable, transient_local"
-                in rec.output)
-        latched = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+        assert (
+            "subscribed to /ns1/controller/internals [sensor_msgs/msg/JointState] (reliable, transient_local"
+            in rec.output
+        )
+        latched = QoSProfile(
+            depth=100,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+            history=HistoryPolicy.KEEP_LAST,
+        )
         pub_int = ros_node.create_publisher(JointState, "/ns1/controller/internals", latched)
         pub_odom = ros_node.create_publisher(Odometry, "/ns1/odom", QOS)  # volatile: incompatible at first
         for k in range(5):
@@ -227,19 +249,26 @@ def test_second_command_publisher_is_reported_and_best_effort_odom_recorded(ros_
     from iqv_vessel_sim.ros.conversions import decode_diagnostics
 
     out = tmp_path / "two.mcap"
-    rec = NodeProcess(RECORDER, {"output": str(out), "odom_reliability": "best_effort"},
-                      args=["--ros-args", "-r", "__ns:=/cmd2"])
+    rec = NodeProcess(
+        RECORDER, {"output": str(out), "odom_reliability": "best_effort"}, args=["--ros-args", "-r", "__ns:=/cmd2"]
+    )
     statuses: list[dict[str, str]] = []
     ros_node.create_subscription(
-        DiagnosticArray, "/diagnostics",
+        DiagnosticArray,
+        "/diagnostics",
         lambda m: statuses.extend(v for k, v in decode_diagnostics(m).items() if k.endswith("/cmd2/recorder")),
-        QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
+        QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE),
+    )
     intruder = Node("intruder", namespace="/cmd2", context=ros_node.context)
     try:
         rec.wait_for("topics subscribed")
         assert "subscribed to /cmd2/odom [nav_msgs/msg/Odometry] (best_effort, volatile" in rec.output
-        ins = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE,
-                         history=HistoryPolicy.KEEP_LAST)
+        ins = QoSProfile(
+            depth=10,
+            reliability=ReliabilityPolicy.BEST_EFFORT,
+            durability=DurabilityPolicy.VOLATILE,
+            history=HistoryPolicy.KEEP_LAST,
+        )
         pub_odom = ros_node.create_publisher(Odometry, "/cmd2/odom", ins)
         pub_cmd = ros_node.create_publisher(WrenchStamped, "/cmd2/wrench_cmd", QOS)
         _wait_matched(ros_node, [pub_odom, pub_cmd])
@@ -252,12 +281,20 @@ def test_second_command_publisher_is_reported_and_best_effort_odom_recorded(ros_
         rec.wait_for("has 2 publishers")
         line = next(ln for ln in rec.output.splitlines() if "has 2 publishers" in ln)
         assert "/cmd2/intruder" in line and "only one commander" in line
-        wait_until(lambda: any(s["level"] == "2" and "2 publishers" in s["message"] for s in statuses), 10.0,
-                   lambda: _spin(ros_node), "an ERROR status from the recorder")
+        wait_until(
+            lambda: any(s["level"] == "2" and "2 publishers" in s["message"] for s in statuses),
+            10.0,
+            lambda: _spin(ros_node),
+            "an ERROR status from the recorder",
+        )
         intruder.destroy_publisher(second)
         rec.wait_for("has one commander again")
-        wait_until(lambda: bool(statuses) and statuses[-1]["level"] == "0", 10.0, lambda: _spin(ros_node),
-                   "the status back to OK")
+        wait_until(
+            lambda: bool(statuses) and statuses[-1]["level"] == "0",
+            10.0,
+            lambda: _spin(ros_node),
+            "the status back to OK",
+        )
         assert "re-subscribing" not in rec.output
     finally:
         intruder.destroy_node()

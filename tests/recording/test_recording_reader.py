@@ -1,4 +1,5 @@
 """Reading recordings robustly: complete, without summary, truncated anywhere, corrupt, not MCAP."""
+
 from __future__ import annotations
 
 import io
@@ -53,8 +54,9 @@ def test_truncated_anywhere_reads_every_complete_chunk(tmp_path: Path) -> None:
     assert summary is not None and len(summary.chunk_indexes) > 10
     chunk_ends = sorted((ci.chunk_start_offset + ci.chunk_length, ci.message_end_time) for ci in summary.chunk_indexes)
     full = read_recording(p).messages
-    cut_points = (list(range(8, len(data), max(1, len(data) // 97)))
-                  + [e for e, _ in chunk_ends] + [e - 1 for e, _ in chunk_ends])
+    cut_points = (
+        list(range(8, len(data), max(1, len(data) // 97))) + [e for e, _ in chunk_ends] + [e - 1 for e, _ in chunk_ends]
+    )
     for cut in sorted(set(cut_points)):
         q = tmp_path / "cut.mcap"
         q.write_bytes(data[:cut])
@@ -87,7 +89,8 @@ def test_corrupt_chunk_is_skipped_alone(tmp_path: Path) -> None:
     assert not any(ci.message_start_time <= t <= ci.message_end_time for t in times)
     assert times[-1] > ci.message_end_time  # the chunks after the damaged one are read
     assert len(rec.messages) == len(read_recording(p).messages) - sum(
-        1 for m in read_recording(p).messages if ci.message_start_time <= m.log_time <= ci.message_end_time)
+        1 for m in read_recording(p).messages if ci.message_start_time <= m.log_time <= ci.message_end_time
+    )
 
 
 def test_not_mcap_and_empty(tmp_path: Path) -> None:
@@ -114,8 +117,16 @@ def test_file_without_summary_written_by_mcap(tmp_path: Path) -> None:
     from mcap.writer import CompressionType, IndexType, Writer
 
     buf = io.BytesIO()
-    w = Writer(buf, compression=CompressionType.NONE, use_chunking=False, use_summary_offsets=False,
-               repeat_channels=False, repeat_schemas=False, use_statistics=False, index_types=IndexType(0))
+    w = Writer(
+        buf,
+        compression=CompressionType.NONE,
+        use_chunking=False,
+        use_summary_offsets=False,
+        repeat_channels=False,
+        repeat_schemas=False,
+        use_statistics=False,
+        index_types=IndexType(0),
+    )
     w.start(profile="ros2")
     sid = w.register_schema(CLOCK, "ros2msg", b"builtin_interfaces/Time clock\n")
     cid = w.register_channel("/clock", "cdr", sid)

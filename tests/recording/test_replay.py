@@ -1,4 +1,5 @@
 """replay_node: timing with a rate factor, /clock from the log, selection, remapping, offset, loop."""
+
 from __future__ import annotations
 
 import time
@@ -18,8 +19,12 @@ from procs import NodeProcess, wait_until
 from synth import short_scenario, write_run
 
 REPLAY = "iqv_metrics.bag.replay_node"
-RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
-                      history=HistoryPolicy.KEEP_LAST)
+RELIABLE = QoSProfile(
+    depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+    history=HistoryPolicy.KEEP_LAST,
+)
 LOG_PERIOD_NS = 20_000_000  # one sample every 20 ms of log time
 
 
@@ -32,8 +37,9 @@ def recording(tmp_path_factory) -> Path:
 
 def test_plan(recording: Path) -> None:
     rec = read_recording(recording)
-    plan = make_plan(rec, rate=2.0, start_offset=0.0, topics=["/odom"], exclude=[], remap={"/odom": "/x/odom"},
-                     clock="auto")
+    plan = make_plan(
+        rec, rate=2.0, start_offset=0.0, topics=["/odom"], exclude=[], remap={"/odom": "/x/odom"}, clock="auto"
+    )
     assert plan.clock_mode == "recorded" and set(plan.topics) == {"/x/odom", "/clock"}
     odom = [e for e in plan.events if e[1] == "/x/odom"]
     assert len(odom) == 51
@@ -49,8 +55,9 @@ def test_plan(recording: Path) -> None:
     assert parse_remaps(["/a:=/b"]) == {"/a": "/b"}
     odom_msg = next(m for m in rec.messages if m.topic == "/odom" and m.sequence == 3)
     assert header_stamp_ns(odom_msg.data) == 2 * 30_000_000
-    by_publish = make_plan(rec, rate=1.0, start_offset=0.0, topics=[], exclude=[], remap={}, clock="auto",
-                           timing="publish_time")
+    by_publish = make_plan(
+        rec, rate=1.0, start_offset=0.0, topics=[], exclude=[], remap={}, clock="auto", timing="publish_time"
+    )
     assert [e[2].publish_time for e in by_publish.events] == sorted(m.publish_time for m in rec.messages)
     with pytest.raises(ValueError):
         parse_remaps(["/a=/b"])
@@ -64,17 +71,34 @@ def test_replay_rate_clock_selection_and_remap(ros_node, recording: Path) -> Non
     got_odom: list[tuple[float, int]] = []
     got_clock: list[int] = []
     got_internals: list[object] = []
-    ros_node.create_subscription(Odometry, "/rp/odom", lambda m: got_odom.append(
-        (time.monotonic(), m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)), RELIABLE)
-    ros_node.create_subscription(Clock, "/clock", lambda m: got_clock.append(m.clock.sec * 10**9 + m.clock.nanosec),
-                                 RELIABLE)
+    ros_node.create_subscription(
+        Odometry,
+        "/rp/odom",
+        lambda m: got_odom.append((time.monotonic(), m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)),
+        RELIABLE,
+    )
+    ros_node.create_subscription(
+        Clock, "/clock", lambda m: got_clock.append(m.clock.sec * 10**9 + m.clock.nanosec), RELIABLE
+    )
     ros_node.create_subscription(JointState, "/controller/internals", got_internals.append, RELIABLE)
     rate = 2.0
-    proc = NodeProcess(REPLAY, {"recording": str(recording), "rate": rate, "topics": ["/odom", "/clock"],
-                                "remap": ["/odom:=/rp/odom"], "wait_for_topics": ["/rp/odom", "/clock"]})
+    proc = NodeProcess(
+        REPLAY,
+        {
+            "recording": str(recording),
+            "rate": rate,
+            "topics": ["/odom", "/clock"],
+            "remap": ["/odom:=/rp/odom"],
+            "wait_for_topics": ["/rp/odom", "/clock"],
+        },
+    )
     try:
-        wait_until(lambda: proc.proc.poll() is not None, 30.0,
-                   lambda: ros_node.test_executor.spin_once(timeout_sec=0.01), "the replay to finish")
+        wait_until(
+            lambda: proc.proc.poll() is not None,
+            30.0,
+            lambda: ros_node.test_executor.spin_once(timeout_sec=0.01),
+            "the replay to finish",
+        )
         end = time.monotonic() + 0.5
         while time.monotonic() < end:
             ros_node.test_executor.spin_once(timeout_sec=0.01)
@@ -95,16 +119,33 @@ def test_replay_offset_loop_and_clock_from_log_time(ros_node, recording: Path) -
 
     stamps: list[int] = []
     clocks: list[int] = []
-    ros_node.create_subscription(Odometry, "/lp/odom", lambda m: stamps.append(
-        m.header.stamp.sec * 10**9 + m.header.stamp.nanosec), RELIABLE)
-    ros_node.create_subscription(Clock, "/clock", lambda m: clocks.append(m.clock.sec * 10**9 + m.clock.nanosec),
-                                 RELIABLE)
-    proc = NodeProcess(REPLAY, {"recording": str(recording), "rate": 4.0, "start_offset": 0.5, "loop": True,
-                                "topics": ["/odom"], "remap": ["/odom:=/lp/odom"], "clock": "log_time",
-                                "clock_rate": 50.0, "wait_for_topics": ["/lp/odom"]})
+    ros_node.create_subscription(
+        Odometry, "/lp/odom", lambda m: stamps.append(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec), RELIABLE
+    )
+    ros_node.create_subscription(
+        Clock, "/clock", lambda m: clocks.append(m.clock.sec * 10**9 + m.clock.nanosec), RELIABLE
+    )
+    proc = NodeProcess(
+        REPLAY,
+        {
+            "recording": str(recording),
+            "rate": 4.0,
+            "start_offset": 0.5,
+            "loop": True,
+            "topics": ["/odom"],
+            "remap": ["/odom:=/lp/odom"],
+            "clock": "log_time",
+            "clock_rate": 50.0,
+            "wait_for_topics": ["/lp/odom"],
+        },
+    )
     try:
-        wait_until(lambda: len(stamps) >= 60, 30.0, lambda: ros_node.test_executor.spin_once(timeout_sec=0.01),
-                   "two passes of the loop")
+        wait_until(
+            lambda: len(stamps) >= 60,
+            30.0,
+            lambda: ros_node.test_executor.spin_once(timeout_sec=0.01),
+            "two passes of the loop",
+        )
         assert proc.stop() == 0, proc.output
     finally:
         proc.kill()

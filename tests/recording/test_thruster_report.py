@@ -4,6 +4,7 @@ Catamaran closed form: a pure surge demand X gives f_port = f_starboard = X/2, s
 X = 600 N holds both propellers at their 239 N forward limit and X = -300 N at
 their 133 N reverse limit for exactly as long as the demand lasts.
 """
+
 from __future__ import annotations
 
 import json
@@ -103,8 +104,13 @@ def test_no_source_no_per_thruster_report(tmp_path):
 
 
 def test_recording_of_a_saturating_engine_run_reports_what_the_engine_counted(tmp_path):
-    sc = short_scenario("catamaran_circle", 20.0, plant_thrusters="true", plant_saturation="false",
-                        **{"controller.anti_windup": "false", "start_pose": "[20.0, 5.0, 0.0]"})
+    sc = short_scenario(
+        "catamaran_circle",
+        20.0,
+        plant_thrusters="true",
+        plant_saturation="false",
+        **{"controller.anti_windup": "false", "start_pose": "[20.0, 5.0, 0.0]"},
+    )
     res = run(sc)
     assert res.ok and any(e.time_forward > 0 and e.time_reverse > 0 for e in res.thruster_limits)
     path = tmp_path / "saturating.mcap"
@@ -112,5 +118,8 @@ def test_recording_of_a_saturating_engine_run_reports_what_the_engine_counted(tm
     ev = evaluate_cli.evaluate_recording(path)
     assert ev.thruster_source == "reallocated"
     for a, b in zip(ev.thruster_limits, res.thruster_limits, strict=True):
-        assert (a.name, a.time_forward, a.time_reverse) == (b.name, pytest.approx(b.time_forward, abs=1e-9),
-                                                            pytest.approx(b.time_reverse, abs=1e-9))
+        assert (a.name, a.time_forward, a.time_reverse) == (
+            b.name,
+            pytest.approx(b.time_forward, abs=1e-9),
+            pytest.approx(b.time_reverse, abs=1e-9),
+        )
