@@ -123,6 +123,17 @@ def random_scenarios() -> list[tuple[str, Scenario]]:
     return out
 
 
+def test_a_sample_of_the_random_runs_equals_the_engine(random_scenarios: list[tuple[str, Scenario]]) -> None:
+    """The default tier: every 4th random run and the diverging one (make test-full checks all 57)."""
+    sample = random_scenarios[:-1:4] + random_scenarios[-1:]
+    rows = batch.run_batch([sc for _, sc in sample], threads=2)
+    for (what, sc), row in zip(sample, rows, strict=True):
+        assert_rows_equal(engine_row(sc), row, what)
+    assert {sc.controller_type for _, sc in sample} == {"iqv", "cl"}
+    assert rows[-1]["diverged_at"] is not None
+
+
+@pytest.mark.full  # 57 engine runs to compare against: the long tier
 def test_random_runs_equal_the_engine(random_scenarios: list[tuple[str, Scenario]]) -> None:
     scenarios = [sc for _, sc in random_scenarios]
     assert all(batch.unsupported(sc) is None for sc in scenarios)

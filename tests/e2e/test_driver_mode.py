@@ -20,6 +20,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from iqv_metrics.experiments import experiment
 from iqv_metrics.experiments.scenario import load_scenario_dict, scenario_from_dict
@@ -42,6 +43,7 @@ def test_scenario_gains_are_the_real_vessel_files():
     assert {k: float(v) for k, v in data["controller"]["gains"].items()} == real_vessel_gains()
 
 
+@pytest.mark.full  # 12 s of wall clock and a 20 Hz driver process: the long tier
 def test_wall_clock_run_against_a_20_hz_driver_keeps_tracking(tmp_path: Path):
     domain = fresh_domain()
     truth_file = tmp_path / "truth.jsonl"

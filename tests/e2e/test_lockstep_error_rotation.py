@@ -3,11 +3,14 @@ controller.error_rotation to controller_node, and lockstep still equals the offl
 
 from __future__ import annotations
 
+import pytest
+
 from e2e_util import describe, max_rel_diff, offline_metrics, run_nodes
 
 SETS = ["duration=20", "controller.error_rotation=heading_degrees"]
 
 
+@pytest.mark.full  # the default tier proves lockstep == offline on the four families; this option in the long tier
 def test_degrees_rotation_lockstep_equals_offline_sampled(tmp_path):
     # SIRENE on the linear path: psi ~ 0.46 rad, where the two rotations differ
     res = run_nodes("sirene_linear_const", tmp_path, SETS)

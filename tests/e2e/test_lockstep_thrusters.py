@@ -5,6 +5,7 @@ per-thruster report of the recording equals the engine's."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from iqv_metrics.evaluation.evaluate_cli import evaluate_recording
 from iqv_metrics.experiments import engine
@@ -22,6 +23,7 @@ SETS = [
 ]
 
 
+@pytest.mark.full  # lockstep with the thruster plant: the long tier (tests/test_thruster_plant.py covers the plant)
 def test_catamaran_with_thrusters_lockstep_equals_offline_sampled(tmp_path):
     res = run_nodes("catamaran_circle", tmp_path, SETS, record=True)
     assert res.ok, describe(res)

@@ -88,6 +88,7 @@ def _run_realtime(tmp_path) -> tuple[experiment.ExperimentResult, Streams]:
     return res, (odom, cmd, applied)
 
 
+@pytest.mark.full  # 20 s of wall clock; test_fast_real_time_waits_for_commands... stays in the default tier
 @pytest.mark.timeout(240)
 def test_real_time_run_is_the_sampled_loop_with_the_misses_held(tmp_path, record_property):
     res, (odom, cmd, applied) = _run_realtime(tmp_path)

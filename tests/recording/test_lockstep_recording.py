@@ -147,6 +147,7 @@ def test_open_loop_controller_rerun_reproduces_the_recorded_commands(lockstep_ru
     assert worst < 1e-12, worst
 
 
+@pytest.mark.full  # a slow replay into a recorder killed half way; test_recorder_node covers SIGKILL in seconds
 def test_sigkilled_recorder_file_is_evaluated_over_what_it_holds(lockstep_run, ros_node, tmp_path) -> None:
     """Replay the lockstep run into a fresh recorder, SIGKILL the recorder half way, evaluate its file."""
     import signal

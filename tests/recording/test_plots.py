@@ -29,6 +29,7 @@ def _check_files(d: Path) -> None:
         assert root.tag.endswith("svg")
 
 
+@pytest.mark.full  # 36 figures through matplotlib; test_cl.py draws the overlay set in the default tier
 @pytest.mark.timeout(300)  # 36 figures through matplotlib
 def test_plots_one_and_several_runs(tmp_path: Path, capsys) -> None:
     a = short_scenario(duration=12.0)
