@@ -63,11 +63,11 @@ def test_bad_clock_messages_are_rejected_and_the_node_goes_on(tmp_path):
     assert "rejected_clock 3" in log_text(proc)
 
 
-def set_use_sim_time(probe: Probe, value: bool) -> tuple[bool, str]:
+def set_use_sim_time(probe: Probe, value: bool, node: str = "trajectory") -> tuple[bool, str]:
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
     from rcl_interfaces.srv import SetParameters
 
-    client = probe.node.create_client(SetParameters, "/trajectory/set_parameters")
+    client = probe.node.create_client(SetParameters, f"/{node}/set_parameters")
     assert client.wait_for_service(10.0)
     pv = ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=value)
     fut = client.call_async(SetParameters.Request(parameters=[Parameter(name="use_sim_time", value=pv)]))
@@ -111,6 +111,22 @@ def test_a_runtime_change_of_use_sim_time_is_refused(tmp_path):
             "the window for t = 1 s",
         )
         assert proc.alive(), log_text(proc)
+    finally:
+        probe.close()
+        code = stop(proc)
+    assert code == 0, log_text(proc)
+
+
+def test_the_simulator_refuses_a_runtime_change_of_use_sim_time_too(tmp_path):
+    """The /clock source itself: on sim time it would wait for the clock it publishes."""
+    domain = fresh_domain()
+    proc = start("sim", {"dt": 0.03, "duration": 1.0}, tmp_path, domain)
+    probe = Probe(domain)
+    try:
+        ok, reason = set_use_sim_time(probe, True, node="vessel_sim")
+        assert not ok and "use_sim_time" in reason and "time base" in reason, reason
+        ok, reason = set_use_sim_time(probe, False, node="vessel_sim")  # the value it has: fine
+        assert ok, reason
     finally:
         probe.close()
         code = stop(proc)

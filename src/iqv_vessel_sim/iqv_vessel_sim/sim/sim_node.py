@@ -71,6 +71,7 @@ from iqv_vessel_sim.ros.node_support import (
     declare,
     declare_frame_parameters,
     declare_vessel_parameters,
+    lock_time_base,
     parameter_error,
     run_node,
     yaml_block,
@@ -97,6 +98,7 @@ def fully_qualified(namespace: str, name: str) -> str:
 class VesselSimNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("vessel_sim", **kwargs)
+        lock_time_base(self)  # it is the /clock source: a run-time change of use_sim_time is refused
         self.vessel, self.vessel_path = declare_vessel_parameters(self)
         dt = declare(
             self,
