@@ -82,6 +82,7 @@ from iqv_vessel_sim.ros.node_support import (
     ODOMETRY_RELIABILITY,
     data_qos,
     declare,
+    declare_diagnostics_period,
     declare_field,
     declare_frame_parameters,
     declare_vessel_parameters,
@@ -284,16 +285,7 @@ class ControllerNode(LifecycleNode):
         self.publish_internals = declare(
             self, "publish_internals", True, "Publish controller/internals every sample.", read_only=True
         )
-        diag_period = declare(
-            self,
-            "diagnostics_period",
-            1.0,
-            "Wall period of /diagnostics.",
-            "s",
-            read_only=True,
-            minimum=0.01,
-            maximum=3600.0,
-        )
+        diag_period = declare_diagnostics_period(self)
         self.convention, _, self.body_id = declare_frame_parameters(self)
         self.use_sim_time = lock_time_base(self)  # a run-time change of use_sim_time is refused
         try:

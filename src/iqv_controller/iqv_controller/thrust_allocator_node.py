@@ -36,6 +36,7 @@ from iqv_vessel_sim.ros.node_support import (
     DIAGNOSTICS_QOS,
     data_qos,
     declare,
+    declare_diagnostics_period,
     declare_frame_parameters,
     declare_vessel_parameters,
     run_node,
@@ -108,16 +109,7 @@ class ThrustAllocatorNode(Node):
             minimum=1,
             maximum=100000,
         )
-        diag_period = declare(
-            self,
-            "diagnostics_period",
-            1.0,
-            "Wall period of /diagnostics.",
-            "s",
-            read_only=True,
-            minimum=0.01,
-            maximum=3600.0,
-        )
+        diag_period = declare_diagnostics_period(self)
         self.convention, _, body_id = declare_frame_parameters(self)
         if "{name}" not in pattern:
             raise ValueError("parameter 'thruster_topic': must contain {name}, e.g. thrusters/{name}/cmd")

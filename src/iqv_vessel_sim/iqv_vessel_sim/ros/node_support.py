@@ -463,6 +463,22 @@ def load_vessel_parameters(node: Node) -> tuple[Any, str]:
     return vessel, str(path)
 
 
+def declare_diagnostics_period(node: Node) -> float:
+    """diagnostics_period: the wall period (s) of a node's /diagnostics (shared by every node that reports)."""
+    return float(
+        declare(
+            node,
+            "diagnostics_period",
+            1.0,
+            "Wall period of /diagnostics.",
+            "s",
+            read_only=True,
+            minimum=0.01,
+            maximum=3600.0,
+        )
+    )
+
+
 def declare_frame_parameters(node: Node, default_world: str = "", default_body: str = "") -> tuple[str, str, str]:
     convention = declare(
         node,

@@ -69,6 +69,7 @@ from iqv_vessel_sim.ros.node_support import (
     DIAGNOSTICS_QOS,
     data_qos,
     declare,
+    declare_diagnostics_period,
     declare_frame_parameters,
     declare_vessel_parameters,
     lock_time_base,
@@ -322,16 +323,7 @@ class VesselSimNode(Node):
             minimum=1,
             maximum=1000,
         )
-        self.diag_period = declare(
-            self,
-            "diagnostics_period",
-            1.0,
-            "Wall period of /diagnostics.",
-            "s",
-            read_only=True,
-            minimum=0.01,
-            maximum=3600.0,
-        )
+        self.diag_period = declare_diagnostics_period(self)
         self.convention, world_id, body_id = declare_frame_parameters(self)
 
         # --- validate the structured parameters with the pure loaders ---
