@@ -17,6 +17,7 @@ from iqv_controller.cl import CL_GAINS
 from iqv_controller.factory import CONTROLLER_OPTIONS
 from iqv_controller.iqv import IQV_GAINS
 from iqv_vessel_sim.schema import Block
+from iqv_vessel_sim.sim.settings import SIMULATION
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "configuration.md"
 #: marker name -> (block, key prefix shown in the table)
@@ -24,6 +25,7 @@ BLOCKS: dict[str, tuple[Block, str]] = {
     "controller": (CONTROLLER_OPTIONS, "controller."),
     "iqv_gains": (IQV_GAINS, "controller.gains."),
     "cl_gains": (CL_GAINS, "controller.gains."),
+    "simulation": (SIMULATION, ""),
 }
 MARKER = re.compile(r"(<!-- block: (\w+) -->\n)(.*?)(<!-- end block -->)", re.S)
 

@@ -25,7 +25,7 @@ from iqv_vessel_sim.config_paths import resolve_config_file
 from iqv_vessel_sim.current import OceanCurrent, current_from_config
 from iqv_vessel_sim.model import DAMPING_KEYS, DAMPING_MODELS, INERTIA_KEYS, VesselParams, load_vessel
 from iqv_vessel_sim.sim.disturbances import BodyDisturbance, disturbance_from_config
-from iqv_vessel_sim.sim.integrators import INTEGRATORS
+from iqv_vessel_sim.sim.settings import SIMULATION
 from iqv_vessel_sim.thrusters import AllocatorWeights, ThrustAllocator, weights_from_config
 from iqv_vessel_sim.validation import (
     check_keys,
@@ -40,9 +40,6 @@ COUPLINGS = ("sampled", "continuous")
 
 #: Most time steps n = round(duration / dt) a scenario may ask for (e.g. 10,000 s at dt = 0.01 s).
 MAX_STEPS = 1_000_000
-#: Smallest time step (s): stamps are integer nanoseconds, and below a microsecond
-#: the step count limit is reached within a second of simulated time anyway.
-MIN_DT = 1e-6
 
 TOP_KEYS_REQUIRED = ("vessel", "controller", "trajectory", "start_pose", "dt", "duration")
 TOP_KEYS_OPTIONAL = (
@@ -207,7 +204,7 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, wh
             raise ValueError(f"{where}.start_velocity: expected [u, v, r] or 'water', got {raw_velocity!r}")
         u0, v0, r0 = require_vector(raw_velocity, f"{where}.start_velocity", 3)
         start_velocity = (u0, v0, r0)
-    dt = require_number(cfg["dt"], f"{where}.dt", minimum=MIN_DT, maximum=10.0)
+    dt = SIMULATION["dt"].validate(cfg["dt"], f"{where}.dt")
     duration = require_number(cfg["duration"], f"{where}.duration", minimum=0.0, exclusive=True)
     if duration < dt:
         raise ValueError(f"{where}.duration: expected at least one step (>= dt = {dt}), got {duration}")
@@ -218,10 +215,8 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, wh
             f"{MAX_STEPS:,}-step limit; use a larger dt or a shorter duration"
         )
     coupling = require_choice(cfg.get("coupling", "sampled"), f"{where}.coupling", COUPLINGS)
-    integrator = require_choice(cfg.get("integrator", "rk3"), f"{where}.integrator", tuple(INTEGRATORS))
-    sat = cfg.get("plant_saturation", False)
-    if not isinstance(sat, bool):
-        raise ValueError(f"{where}.plant_saturation: expected true or false, got {sat!r}")
+    integrator = SIMULATION["integrator"].validate(cfg.get("integrator", "rk3"), f"{where}.integrator")
+    sat = SIMULATION["plant_saturation"].validate(cfg.get("plant_saturation", False), f"{where}.plant_saturation")
 
     plant_thrusters = plant_thrusters_from_config(
         cfg.get("plant_thrusters", False), vessel, coupling, dt, f"{where}.plant_thrusters"

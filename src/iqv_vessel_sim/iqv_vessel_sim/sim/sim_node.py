@@ -70,6 +70,7 @@ from iqv_vessel_sim.ros.node_support import (
     data_qos,
     declare,
     declare_diagnostics_period,
+    declare_field,
     declare_frame_parameters,
     declare_vessel_parameters,
     lock_time_base,
@@ -79,8 +80,9 @@ from iqv_vessel_sim.ros.node_support import (
 )
 from iqv_vessel_sim.sim.commander import CommanderPolicy, Endpoint
 from iqv_vessel_sim.sim.disturbances import disturbance_from_config
-from iqv_vessel_sim.sim.integrators import INTEGRATORS, get_integrator
+from iqv_vessel_sim.sim.integrators import get_integrator
 from iqv_vessel_sim.sim.plant import Plant, ThrusterPlant, is_state_sane
+from iqv_vessel_sim.sim.settings import SIMULATION
 from iqv_vessel_sim.thrusters import AllocatorWeights
 from iqv_vessel_sim.validation import require_vector
 
@@ -101,16 +103,7 @@ class VesselSimNode(Node):
         super().__init__("vessel_sim", **kwargs)
         lock_time_base(self)  # it is the /clock source: a run-time change of use_sim_time is refused
         self.vessel, self.vessel_path = declare_vessel_parameters(self)
-        dt = declare(
-            self,
-            "dt",
-            0.03,
-            "Integration step and sample period (t_k = k dt).",
-            "s",
-            read_only=True,
-            minimum=1e-6,
-            maximum=10.0,
-        )
+        dt = declare_field(self, SIMULATION["dt"])
         duration = declare(
             self,
             "duration",
@@ -153,22 +146,8 @@ class VesselSimNode(Node):
             "m/s",
             read_only=True,
         )
-        integrator = declare(
-            self,
-            "integrator",
-            "rk3",
-            "Fixed-step integrator (rk3 = Bogacki-Shampine, ode3).",
-            read_only=True,
-            choices=tuple(INTEGRATORS),
-        )
-        self.saturation = declare(
-            self,
-            "plant_saturation",
-            False,
-            "Clip the command to the vessel's thrust limits (tau_u_max, tau_r_max) before "
-            "integrating; wrench_applied then shows the clipped wrench.",
-            read_only=True,
-        )
+        integrator = declare_field(self, SIMULATION["integrator"])
+        self.saturation = declare_field(self, SIMULATION["plant_saturation"])
         plant_thrusters = declare(
             self,
             "plant_thrusters",

@@ -1,0 +1,37 @@
+"""The simulation settings a scenario file and the simulator node share, declared once.
+
+The scenario keys ``dt``, ``integrator`` and ``plant_saturation`` and the
+simulator node's parameters of the same names read these fields (default,
+unit, range, description): the scenario loader validates with them, the node
+declares its parameters from them, and docs/configuration.md is written from
+them (tools/config_tables.py).
+"""
+
+from __future__ import annotations
+
+from iqv_vessel_sim.schema import Block, Field
+from iqv_vessel_sim.sim.integrators import INTEGRATORS
+
+SIMULATION = Block(
+    "scenario",
+    (
+        # stamps are integer nanoseconds; below a microsecond the step limit is reached within a second anyway
+        Field("dt", 0.03, "s", "Integration step and sample period (t_k = k dt).", minimum=1e-6, maximum=10.0),
+        Field(
+            "integrator",
+            "rk3",
+            "",
+            "Fixed-step integrator of the plant (rk3 = Bogacki-Shampine, ode3; rk4; euler).",
+            kind="choice",
+            choices=tuple(INTEGRATORS),
+        ),
+        Field(
+            "plant_saturation",
+            False,
+            "",
+            "Clip the command to the vessel's thrust limits (tau_u_max, tau_r_max) before integrating; "
+            "wrench_applied then shows the clipped wrench.",
+            kind="bool",
+        ),
+    ),
+)
