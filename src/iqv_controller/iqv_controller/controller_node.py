@@ -306,6 +306,7 @@ class ControllerNode(LifecycleNode):
         self._odom_sub: Subscription | None = None
         self._watch_timer: Timer | None = None
         self._clock_rejected = 0
+        self._before_clock: bytes | None = None  # the newest odometry that arrived before the first /clock
 
         quiet = PublisherEventCallbacks(use_default_callbacks=False)  # fewer waitables per wake-up
         self.pub_cmd = self.create_publisher(WrenchStamped, "wrench_cmd", data_qos(depth), event_callbacks=quiet)
@@ -572,6 +573,9 @@ class ControllerNode(LifecycleNode):
             self._reject("bad_odom", "odometry", exc)
             return
         if not rt.screen(stamp, now_ns, wall_s):  # no clock yet, old, far-future or negative: nothing decoded
+            if rt.config.use_sim_time and rt.clock_messages == 0 and stamp >= 0:
+                # DDS does not order /clock and odom: the newest is answered once the first /clock arrives
+                self._before_clock = data
             return
         try:
             odom = conv.decode_odometry_cdr(data)
@@ -609,6 +613,13 @@ class ControllerNode(LifecycleNode):
                 )
             return
         rt.on_clock(ok)
+        if ok and rt.clock_messages == 1 and self._before_clock is not None:
+            data, self._before_clock = self._before_clock, None
+            now_ns = self._now_ns()
+            # only a sample of the clock's own moment (a handshake's t_0), not one long overtaken by it
+            if now_ns - stamp_ns_from_cdr(data) <= rt.config.odom_timeout * 1e9:
+                self._odom(data, now_ns, time.monotonic())
+                self._log_events()
         if not ok:
             rt.events.append(
                 ("bad_clock", f"rejected a /clock message with a negative time ({rt.stats['rejected_clock']} so far)")

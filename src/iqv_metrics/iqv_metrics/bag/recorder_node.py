@@ -424,7 +424,11 @@ def main(args: list[str] | None = None) -> int:
     """Console entry point (``ros2 run iqv_metrics recorder_node``); returns the exit code."""
     import rclpy
 
-    from iqv_vessel_sim.ros.node_support import check_no_unknown_parameters, init_collecting_stop_signals
+    from iqv_vessel_sim.ros.node_support import (
+        check_no_unknown_parameters,
+        init_collecting_stop_signals,
+        try_shutdown_quietly,
+    )
 
     stop_reasons = init_collecting_stop_signals(args)
     log = rclpy.logging.get_logger("recorder")
@@ -443,7 +447,7 @@ def main(args: list[str] | None = None) -> int:
     finally:
         if node is not None:
             node.destroy_node()
-        rclpy.try_shutdown()
+        try_shutdown_quietly()
     return status
 
 

@@ -309,8 +309,22 @@ def run_node(make_node: Callable[[], Node], logger_name: str, args: Sequence[str
                 except Exception as exc:
                     shutdown_log.error(f"shutdown: {exc!r}")
             node.destroy_node()
-        rclpy.try_shutdown()
+        try_shutdown_quietly()
     return code
+
+
+def try_shutdown_quietly() -> None:
+    """rclpy.try_shutdown, tolerating a SIGINT that shut the context down in between.
+
+    rclpy checks that the context is still up and then shuts it down; its signal
+    handler can do the same between the two, and rcl then raises "rcl_shutdown
+    already called". That is a clean stop, not an error (exit 0, no traceback).
+    """
+    try:
+        rclpy.try_shutdown()
+    except Exception as exc:  # rclpy's RCLError
+        if "already called" not in str(exc):
+            raise
 
 
 #: The reason a run-time change of use_sim_time is refused (lock_time_base).
