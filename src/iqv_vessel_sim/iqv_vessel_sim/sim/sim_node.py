@@ -626,6 +626,16 @@ class VesselSimNode(Node):
                 self._publish_state()
                 self._warn("handshake", "waiting for the first command (re-publishing t_0)")
             return
+        if (
+            self.pacing == "lockstep"
+            and not self.have_cmd_k
+            and now - self._wait_since >= self.republish_period
+            and now - self._last_republish >= self.republish_period
+        ):
+            # /clock is best effort: one lost on the way would leave a sim-time node (the trajectory,
+            # whose next window the controller waits for) behind while this step waits for its command
+            self._last_republish = now
+            self.pub_clock.publish(self.clock_msg)
         if self.pacing == "lockstep" and not self.have_cmd_k and now - self._wait_since > self.command_timeout:
             self.stats["timeouts"] += 1
             self._engage_failsafe(f"no command for t = {self.t:.4f} s within {self.command_timeout} s")
