@@ -1001,18 +1001,8 @@ def run_driver_experiment(
     out_dir: Path | None = None,
     **kwargs: Any,
 ) -> ExperimentResult:
-    data, base = load_scenario_dict(scenario_path, sets)
-    scenario = scenario_from_dict(data, base, where=str(scenario_path))
-    if out_dir is None:
-        out_dir = Path("out") / "driver" / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}"
-    out_dir.mkdir(parents=True, exist_ok=True)
-    kwargs.setdefault("scenario_file", str(scenario_path))
-    exp = DriverExperiment(scenario, base, out_dir, **kwargs)
-    exp.open()
-    try:
-        return exp.run()
-    finally:
-        exp.close()
+    """The node set but the simulator against an external driver (no up-front node check: no simulator)."""
+    return _load_and_run(DriverExperiment, "driver", scenario_path, sets, out_dir, validate=False, **kwargs)
 
 
 def _driver_report(result: ExperimentResult) -> str:
@@ -1068,17 +1058,32 @@ def run_experiment(
     out_dir: Path | None = None,
     **kwargs: Any,
 ) -> ExperimentResult:
+    return _load_and_run(Experiment, "experiments", scenario_path, sets, out_dir, validate=True, **kwargs)
+
+
+def _load_and_run(
+    kind: Any,
+    out_root: str,
+    scenario_path: str | Path,
+    sets: list[str] | None,
+    out_dir: Path | None,
+    validate: bool,
+    **kwargs: Any,
+) -> ExperimentResult:
+    """Load the scenario, make the output folder (default out/<out_root>/...), run ``kind`` and close it."""
     data, base = load_scenario_dict(scenario_path, sets)
     scenario = scenario_from_dict(data, base, where=str(scenario_path))
     if out_dir is None:
-        out_dir = Path("out") / "experiments" / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}"
+        out_dir = Path("out") / out_root / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}"
     out_dir.mkdir(parents=True, exist_ok=True)
     kwargs.setdefault("scenario_file", str(scenario_path))  # --- recording: for the manifest
-    exp = Experiment(scenario, base, out_dir, **kwargs)
-    exp.validate()  # the nodes' own checks: a scenario a node would refuse starts nothing
+    exp = kind(scenario, base, out_dir, **kwargs)
+    if validate:
+        exp.validate()  # the nodes' own checks: a scenario a node would refuse starts nothing
     exp.open()
     try:
-        return exp.run()
+        result: ExperimentResult = exp.run()
+        return result
     finally:
         exp.close()
 
