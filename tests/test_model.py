@@ -215,6 +215,33 @@ def test_missing_and_malformed_files(tmp_path) -> None:
         model.load_vessel(bad)
 
 
+def test_an_unchanged_vessel_file_is_parsed_once_and_an_edited_one_again(tmp_path, monkeypatch) -> None:
+    path = tmp_path / "boat.yaml"
+    path.write_text(yaml.safe_dump(_vessel_dict()))
+    parses: list[Path] = []
+    real = model.load_yaml_mapping
+
+    def counting(p: Path) -> dict:
+        parses.append(p)
+        return real(p)
+
+    monkeypatch.setattr(model, "load_yaml_mapping", counting)
+    first = model.load_vessel(path)
+    assert model.load_vessel(path) is first and len(parses) == 1
+    assert model.load_vessel(path, {"m11": 2 * first.m11}).m11 == 2 * first.m11  # overrides still apply
+    assert model.load_vessel(path).m11 == first.m11  # ... to a copy: the cached vessel is unchanged
+    # an edit (here: another size) is seen at once, as is a broken file
+    data = _vessel_dict()
+    data["m11"] = first.m11 + 1000.0
+    path.write_text(yaml.safe_dump(data) + "# edited\n")
+    assert model.load_vessel(path).m11 == first.m11 + 1000.0 and len(parses) == 2
+    path.write_text("m11: [1, 2\n")
+    with pytest.raises(ValueError, match="not valid YAML"):
+        model.load_vessel(path)
+    with pytest.raises(ValueError, match="not valid YAML"):  # an error is never cached as a vessel
+        model.load_vessel(path)
+
+
 def test_compiled_disturbance_equals_axis_evaluation() -> None:
     d = disturbance_from_config(
         {

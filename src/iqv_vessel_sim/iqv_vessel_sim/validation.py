@@ -152,6 +152,19 @@ def read_text_file(path: str | Path, what: str = "file") -> str:
         ) from None
 
 
+def file_identity(path: str | Path) -> tuple[str, int, int, int, int] | None:
+    """(resolved path, device, inode, size, mtime in ns) of a regular file, or None when it cannot be
+    stat'ed: a cache key that changes whenever the file is edited or replaced."""
+    try:
+        p = Path(path).resolve()
+        st = p.stat()
+    except (OSError, RuntimeError):
+        return None
+    if not p.is_file():
+        return None
+    return (str(p), st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
+
+
 def load_yaml_mapping(path: str | Path) -> dict[str, Any]:
     """Read a YAML file whose top level is a mapping (limits: see MAX_CONFIG_BYTES, MAX_YAML_*)."""
     p = Path(path)
