@@ -646,16 +646,27 @@ def kernel_figures() -> None:
         print(f"  batch of {n:>5} runs ({done:,} vessel-steps): " + "; ".join(cells))
 
 
+def _campaign_file(path: Path, name: str, runs: int, seed: int, duration: float | None = None) -> Path:
+    """A campaign of ``runs`` Kambara cycloid runs with the plant perturbed by +-10 % (the kernel covers it)."""
+    sets = f"set: {{duration: {duration}}}\n" if duration is not None else ""
+    path.write_text(
+        f"name: {name}\nbase: kambara_cycloid_var.yaml\n{sets}seed: {seed}\nruns: {runs}\n"
+        "random:\n  plant_scale: {params: all, dist: uniform, low: -0.1, high: 0.1}\n"
+    )
+    return path
+
+
 def campaign_figures() -> None:
     kernel_figures()
-    import resource
     import tempfile
     import warnings
 
+    import numpy as np
     from distributed import Client, LocalCluster
 
+    from iqv_metrics.experiments import batch
     from iqv_metrics.experiments.campaign import load_campaign
-    from iqv_metrics.experiments.campaign_run import run_campaign, run_one
+    from iqv_metrics.experiments.campaign_run import run_campaign
     from iqv_metrics.experiments.engine import run
     from iqv_metrics.experiments.scenario import load_scenario
 
@@ -663,20 +674,21 @@ def campaign_figures() -> None:
     scenario = load_scenario(ROOT / "config/scenarios/kambara_cycloid_var.yaml")
     one = best_of(lambda: run(scenario), 3)
     print(
-        f"  one 500 s run: {one * 1e3:.0f} ms ({scenario.steps / one:,.0f} vessel-steps/s in one process); "
-        f"1,000 runs on 2 workers would take ~{1000 * one / 2:.0f} s"
+        f"  one 500 s run, single-run engine: {one * 1e3:.0f} ms ({scenario.steps / one:,.0f} vessel-steps/s); "
+        "the runs below go through the batch kernel"
     )
+    warnings.filterwarnings("ignore", message="Port 8787 is already in use", category=UserWarning)
 
-    with tempfile.TemporaryDirectory() as tmp:
-        # Dask's cost per task on a 2-process LocalCluster (no-op tasks)
-        warnings.filterwarnings("ignore", message="Port 8787 is already in use", category=UserWarning)
+    def cluster(workers: int) -> LocalCluster:
+        return LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
+        )
+
+    with tempfile.TemporaryDirectory() as tmp_name:
+        tmp = Path(tmp_name)
+        # Dask's own cost per task on a 2-process LocalCluster (no-op tasks)
         t0 = time.perf_counter()
-        with (
-            LocalCluster(
-                n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
-            ) as cluster,
-            Client(cluster) as client,
-        ):
+        with cluster(2) as lc, Client(lc) as client:
             start_up = time.perf_counter() - t0
             client.gather(client.map(abs, range(-20, 0), pure=False))
             t0 = time.perf_counter()
@@ -684,73 +696,64 @@ def campaign_figures() -> None:
             per_task = (time.perf_counter() - t0) / 400
         print(
             f"  Dask LocalCluster (2 processes): start-up {start_up:.1f} s, {per_task * 1e3:.2f} ms per no-op task "
-            f"= {100 * per_task / one:.2f} % of one 500 s run"
+            f"= {100 * per_task / one:.2f} % of one 500 s engine run"
         )
 
-        path = Path(tmp) / "bench.yaml"
-        duration, runs = 100.0, 48
-        path.write_text(
-            "name: bench\nbase: kambara_cycloid_var.yaml\n"
-            f"set: {{duration: {duration}}}\nseed: 1\nruns: {runs}\n"
-            "random:\n  plant_scale: {params: all, dist: uniform, low: -0.1, high: 0.1}\n"
-            "  disturbance: {scale: {dist: uniform, low: 0.5, high: 1.5}, random_phases: true}\n"
-        )
-        c = load_campaign(path)
-        steps = c.scenario(0)[0].steps * runs
+        # 1 -> 2 workers: the same 1,000 runs of 500 s on clusters already up and warm
+        # (each worker has loaded the kernel), so the figure is the work's, not the start-up's
+        c1000 = load_campaign(_campaign_file(tmp / "speedup.yaml", "speedup", 1000, 4))
+        warm = load_campaign(_campaign_file(tmp / "warm.yaml", "warm", 8, 5, duration=1.0))
+        seconds: dict[int, float] = {}
+        for workers in (1, 2):
+            with cluster(workers) as lc:
+                run_campaign(warm, tmp / f"warm{workers}", scheduler=lc.scheduler_address)
+                t0 = time.perf_counter()
+                summary = run_campaign(c1000, tmp / f"speedup{workers}", scheduler=lc.scheduler_address)
+                seconds[workers] = time.perf_counter() - t0
+            print(
+                f"  1,000 runs of 500 s, a warm LocalCluster of {workers} worker(s): {seconds[workers]:.1f} s = "
+                f"{1000 / seconds[workers]:.0f} runs/s ({summary.diverged} diverged early, "
+                f"{summary.chunk_size} runs per task)"
+            )
+        print(f"  speed-up from 1 to 2 Dask workers: {seconds[1] / seconds[2]:.2f}x")
+
+        # the campaign path against the bare kernel on a 10,000-run campaign of 500 s runs: the campaign
+        # through the CLI in its own process (so that its peak RSS is its own), then the bare kernel
+        big_file = _campaign_file(tmp / "big.yaml", "big", 10000, 2)
+        big = load_campaign(big_file)
+        cli = [
+            sys.executable,
+            "-c",
+            "import sys; from iqv_metrics.experiments.campaign_cli import main; sys.exit(main())",
+        ]
         t0 = time.perf_counter()
-        for i in range(runs):
-            run_one(c, i)
+        proc = subprocess.run(
+            [*cli, "run", str(big_file), "--out", str(tmp / "big"), "--workers", "2"],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        whole = time.perf_counter() - t0
+        cli_summary = "; ".join(line.strip() for line in proc.stdout.splitlines()[-3:])
+        t0 = time.perf_counter()
+        scenarios = [big.scenario(i)[0] for i in range(big.total)]
+        expand = time.perf_counter() - t0
+        packed = batch.pack(scenarios)
+        del scenarios
+        t0 = time.perf_counter()
+        out = batch.run_packed(packed, threads=2)
         kernel_s = time.perf_counter() - t0
+        div = out[:, -1]
+        done = int(np.sum(np.where(np.isnan(div), scenario.steps, np.round(np.nan_to_num(div) / scenario.dt))))
         print(
-            f"  {runs} runs of {duration:.0f} s ({steps:,} vessel-steps), expansion + engine in a loop: "
-            f"{kernel_s:.2f} s -> {steps / kernel_s:,.0f} vessel-steps/s"
+            f"  10,000 runs of 500 s ({done:,} vessel-steps), the bare kernel on 2 threads (expanded and packed "
+            f"beforehand): {kernel_s:.1f} s = {done / kernel_s / 1e6:.2f} M vessel-steps/s; expansion alone "
+            f"{expand / big.total * 1e3:.2f} ms per run"
         )
-        rates = {}
-        for workers in (0, 1, 2):
-            t0 = time.perf_counter()
-            summary = run_campaign(c, Path(tmp) / f"w{workers}", workers=workers)
-            seconds = time.perf_counter() - t0
-            rates[workers] = steps / seconds
-            what = "serial (no Dask)" if workers == 0 else f"Dask LocalCluster, {workers} worker(s)"
-            print(
-                f"  iqv-campaign run, {what}: {seconds:.2f} s incl. start-up -> "
-                f"{rates[workers]:,.0f} vessel-steps/s, {summary.chunk_size} runs per task"
-            )
         print(
-            f"  campaign path (serial, batch kernel where it applies) runs at {rates[0] * kernel_s / steps:.1f}x "
-            "the engine loop's rate; "
-            f"speed-up 1 -> 2 Dask workers: {rates[2] / rates[1]:.2f}x (both incl. the cluster's start-up)"
-        )
-
-        # the whole campaign path on the kernel: 1,000 runs of 500 s
-        full = Path(tmp) / "full.yaml"
-        full.write_text(
-            "name: full\nbase: kambara_cycloid_var.yaml\nseed: 4\nruns: 1000\n"
-            "random:\n  plant_scale: {params: all, dist: uniform, low: -0.1, high: 0.1}\n"
-        )
-        fc = load_campaign(full)
-        for workers in (0, 2):
-            t0 = time.perf_counter()
-            summary = run_campaign(fc, Path(tmp) / f"full{workers}", workers=workers)
-            seconds = time.perf_counter() - t0
-            print(
-                f"  1,000 runs of 500 s, iqv-campaign run --workers {workers}: {seconds:.1f} s incl. start-up = "
-                f"{1000 / seconds:.0f} runs/s ({summary.diverged} diverged early), "
-                f"{summary.chunk_size} runs per task"
-            )
-
-        big = Path(tmp) / "big.yaml"
-        big.write_text(
-            "name: big\nbase: kambara_cycloid_var.yaml\nset: {duration: 0.3}\nseed: 2\nruns: 10000\n"
-            "random:\n  plant_scale: {params: all, dist: uniform, low: -0.1, high: 0.1}\n"
-        )
-        t0 = time.perf_counter()
-        summary = run_campaign(load_campaign(big), Path(tmp) / "big", workers=2)
-        seconds = time.perf_counter() - t0
-        rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-        print(
-            f"  10,000-run campaign (0.3 s runs, 2 workers): {seconds:.1f} s, {summary.chunk_size} runs per task; "
-            f"peak RSS driver {rss:.0f} MB, workers {', '.join(f'{m:.0f}' for m in summary.worker_rss_mb)} MB"
+            f"  the same campaign, iqv-campaign run --workers 2 (expansion, Dask, Parquet; process and cluster "
+            f"start-up included): {whole:.1f} s = {done / whole / 1e6:.2f} M vessel-steps/s = "
+            f"{100 * kernel_s / whole:.0f} % of the bare kernel's rate\n  its summary: {cli_summary}"
         )
 
 
