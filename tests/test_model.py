@@ -218,23 +218,24 @@ def test_missing_and_malformed_files(tmp_path) -> None:
 def test_an_unchanged_vessel_file_is_parsed_once_and_an_edited_one_again(tmp_path, monkeypatch) -> None:
     path = tmp_path / "boat.yaml"
     path.write_text(yaml.safe_dump(_vessel_dict()))
-    parses: list[Path] = []
-    real = model.load_yaml_mapping
+    parses: list[str] = []
+    real = model.parse_yaml_mapping
 
-    def counting(p: Path) -> dict:
-        parses.append(p)
-        return real(p)
+    def counting(text: str, where: str) -> dict:
+        parses.append(where)
+        return real(text, where)
 
-    monkeypatch.setattr(model, "load_yaml_mapping", counting)
+    monkeypatch.setattr(model, "parse_yaml_mapping", counting)
     first = model.load_vessel(path)
     assert model.load_vessel(path) is first and len(parses) == 1
     assert model.load_vessel(path, {"m11": 2 * first.m11}).m11 == 2 * first.m11  # overrides still apply
     assert model.load_vessel(path).m11 == first.m11  # ... to a copy: the cached vessel is unchanged
-    # an edit (here: another size) is seen at once, as is a broken file
-    data = _vessel_dict()
-    data["m11"] = first.m11 + 1000.0
-    path.write_text(yaml.safe_dump(data) + "# edited\n")
-    assert model.load_vessel(path).m11 == first.m11 + 1000.0 and len(parses) == 2
+    # an edit is seen at once, even one of the same size within the same mtime tick, as is a broken file
+    text = path.read_text()
+    edited = text.replace(f"m11: {first.m11!r}", f"m11: {first.m11 + 1.0!r}", 1)
+    assert edited != text and len(edited) == len(text)
+    path.write_text(edited)
+    assert model.load_vessel(path).m11 == first.m11 + 1.0 and len(parses) == 2
     path.write_text("m11: [1, 2\n")
     with pytest.raises(ValueError, match="not valid YAML"):
         model.load_vessel(path)

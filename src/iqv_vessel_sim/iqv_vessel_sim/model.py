@@ -25,7 +25,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from iqv_vessel_sim.scalar import scalar
-from iqv_vessel_sim.validation import check_keys, file_identity, load_yaml_mapping, require_choice, require_number
+from iqv_vessel_sim.validation import (
+    check_keys,
+    parse_yaml_mapping,
+    read_text_file,
+    require_choice,
+    require_number,
+)
 
 #: A float, or a float64 array that the same formula evaluates elementwise (one type per call).
 FloatOrArray = TypeVar("FloatOrArray", float, NDArray[np.float64])
@@ -282,24 +288,25 @@ def vessel_from_dict(data: Mapping[str, Any], where: str = "vessel") -> VesselPa
     return VesselParams(name=name, limits=limits, thrusters=thrusters, **values)
 
 
-#: Parsed vessel files by file identity (path, inode, size, mtime): a campaign expands thousands of
-#: scenarios on one vessel file, and parsing its YAML costs ~2 ms each time. VesselParams is frozen.
-_VESSEL_FILES: dict[tuple[str, int, int, int, int], VesselParams] = {}
+#: Parsed vessel files by (resolved path, text): a campaign expands thousands of scenarios on one
+#: vessel file, and parsing its YAML costs ~2 ms, reading it ~20 us. VesselParams is frozen.
+_VESSEL_FILES: dict[tuple[str, str], VesselParams] = {}
 _VESSEL_FILES_MAX = 64
 
 
 def load_vessel(path: str | Path, overrides: Mapping[str, Any] | None = None) -> VesselParams:
     """Load a vessel YAML file (see config/vessels) and apply optional overrides.
 
-    A file read before and unchanged since (same identity, size and mtime) is not parsed again."""
-    key = file_identity(path)
-    params = _VESSEL_FILES.get(key) if key is not None else None
+    The file is read on every call; text seen before (at the same path) is not parsed again."""
+    p = Path(path)
+    text = read_text_file(p)
+    key = (str(p.resolve()), text)
+    params = _VESSEL_FILES.get(key)
     if params is None:
-        params = vessel_from_dict(load_yaml_mapping(path), where=str(path))
-        if key is not None:
-            if len(_VESSEL_FILES) >= _VESSEL_FILES_MAX:
-                _VESSEL_FILES.pop(next(iter(_VESSEL_FILES)))  # the oldest entry
-            _VESSEL_FILES[key] = params
+        params = vessel_from_dict(parse_yaml_mapping(text, str(p)), where=str(p))
+        if len(_VESSEL_FILES) >= _VESSEL_FILES_MAX:
+            _VESSEL_FILES.pop(next(iter(_VESSEL_FILES)))  # the oldest entry
+        _VESSEL_FILES[key] = params
     if overrides:
         params = params.with_overrides(overrides, where=f"{path} overrides")
     return params

@@ -152,26 +152,18 @@ def read_text_file(path: str | Path, what: str = "file") -> str:
         ) from None
 
 
-def file_identity(path: str | Path) -> tuple[str, int, int, int, int] | None:
-    """(resolved path, device, inode, size, mtime in ns) of a regular file, or None when it cannot be
-    stat'ed: a cache key that changes whenever the file is edited or replaced."""
-    try:
-        p = Path(path).resolve()
-        st = p.stat()
-    except (OSError, RuntimeError):
-        return None
-    if not p.is_file():
-        return None
-    return (str(p), st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
+def parse_yaml_mapping(text: str, where: str) -> dict[str, Any]:
+    """YAML text whose top level is a mapping -> that mapping; ValueError naming ``where``."""
+    data = parse_yaml(text, where)
+    if not isinstance(data, dict):
+        raise ValueError(f"{where}: expected a mapping at the top level, got {type(data).__name__}")
+    return data
 
 
 def load_yaml_mapping(path: str | Path) -> dict[str, Any]:
     """Read a YAML file whose top level is a mapping (limits: see MAX_CONFIG_BYTES, MAX_YAML_*)."""
     p = Path(path)
-    data = parse_yaml(read_text_file(p), str(p))
-    if not isinstance(data, dict):
-        raise ValueError(f"{p}: expected a mapping at the top level, got {type(data).__name__}")
-    return data
+    return parse_yaml_mapping(read_text_file(p), str(p))
 
 
 def check_keys(
