@@ -23,13 +23,13 @@ for _pkg in reversed(PACKAGES):
         sys.path.insert(0, _src)
 
 # This run's DDS domain, claimed for the whole run before any test reads ROS_DOMAIN_ID (a concurrent
-# run on this host holding it makes this one move to a free id); tests/domain_pool.py.
-import domain_pool  # noqa: E402
+# run on this host holding it makes this one move to a free id); iqv_metrics.experiments.domains.
+from iqv_metrics.experiments import domains  # noqa: E402
 
-domain_pool.run_domain()
+domains.run_domain()
 
 
 def pytest_report_header(config: object) -> str:
-    note = domain_pool.moved()
-    text = f"ROS_DOMAIN_ID {domain_pool.run_domain()}, claimed in {domain_pool.LOCK_DIR}"
+    note = domains.moved()
+    text = f"ROS_DOMAIN_ID {domains.run_domain()}, claimed in {domains.LOCK_DIR}"
     return text + (f" ({note})" if note else "")

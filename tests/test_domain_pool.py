@@ -1,5 +1,6 @@
-"""Concurrent test runs never share a DDS domain: runs (processes) started with the same, different or
-no ROS_DOMAIN_ID each hold a distinct valid id while they live, and free it when they end."""
+"""Concurrent runs never share a DDS domain: test runs (processes) started with the same, different or
+no ROS_DOMAIN_ID, and `iqv-experiment --domain-id auto`, each hold a distinct valid id while they
+live, and free it when they end."""
 
 from __future__ import annotations
 
@@ -10,17 +11,18 @@ import sys
 from pathlib import Path
 
 TESTS = Path(__file__).resolve().parent
+SRC = TESTS.parent / "src" / "iqv_metrics"
 
 # A "run": takes its tests' domain through the node harness, as the tests do, reports it and the
 # environment its nodes get, and holds it until told to stop (stdin closed).
 RUN = """
 import json, os, sys
-sys.path[:0] = [sys.argv[1], sys.argv[1] + "/nodes"]
-import domain_pool
+sys.path[:0] = [sys.argv[2], sys.argv[1], sys.argv[1] + "/nodes"]
+from iqv_metrics.experiments import domains
 from node_harness import fresh_domain, node_env
 d = fresh_domain()
 print(json.dumps({"domain": d, "again": fresh_domain(), "env": node_env(d)["ROS_DOMAIN_ID"],
-                  "exported": os.environ["ROS_DOMAIN_ID"], "moved": domain_pool.moved()}), flush=True)
+                  "exported": os.environ["ROS_DOMAIN_ID"], "moved": domains.moved()}), flush=True)
 sys.stdin.read()
 """
 
@@ -31,7 +33,11 @@ def start_run(domain: str | None, lock_dir: Path) -> subprocess.Popen[str]:
     if domain is not None:
         env["ROS_DOMAIN_ID"] = domain
     return subprocess.Popen(
-        [sys.executable, "-c", RUN, str(TESTS)], env=env, text=True, stdin=subprocess.PIPE, stdout=subprocess.PIPE
+        [sys.executable, "-c", RUN, str(TESTS), str(SRC)],
+        env=env,
+        text=True,
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
     )
 
 
@@ -80,3 +86,39 @@ def test_a_domain_is_free_again_when_its_run_ends(tmp_path):
     finally:
         finish([second])
     assert a["domain"] == b["domain"] == 150 and not b["moved"]  # the lock died with the first process
+
+
+# An experiment's `--domain-id auto`: free_domain(pid) in a process that holds it while it lives.
+AUTO = """
+import sys
+sys.path.insert(0, sys.argv[1])
+from iqv_metrics.experiments import domains
+print(domains.free_domain(int(sys.argv[2])), flush=True)
+sys.stdin.read()
+"""
+
+
+def test_auto_domains_skip_the_ids_that_live_runs_hold(tmp_path):
+    env = dict(os.environ, IQV_DOMAIN_LOCK_DIR=str(tmp_path))
+    env.pop("ROS_DOMAIN_ID", None)
+    test_run = start_run("150", tmp_path)  # a test run on 150
+    experiments: list[subprocess.Popen[str]] = []
+    try:
+        assert report(test_run)["domain"] == 150
+        # seed 4: the scan starts at 1 + (4 x 37) mod 232 = 149, so the first free ids are 149, 151, 152
+        for _ in range(3):
+            p = subprocess.Popen(
+                [sys.executable, "-c", AUTO, str(SRC), "4"],
+                env=env,
+                text=True,
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+            )
+            experiments.append(p)
+        got = []
+        for p in experiments:
+            assert p.stdout is not None
+            got.append(int(p.stdout.readline()))
+    finally:
+        finish([test_run, *experiments])
+    assert sorted(got) == [149, 151, 152], got

@@ -86,7 +86,7 @@ def node_set_figures() -> None:
     import tempfile
 
     try:
-        from iqv_metrics.experiments import experiment
+        from iqv_metrics.experiments import domains, experiment
     except ImportError as exc:  # pragma: no cover - outside tools/ros-env
         print(f"== node set: skipped ({exc}; run inside tools/ros-env) ==")
         return
@@ -103,7 +103,7 @@ def node_set_figures() -> None:
                 ROOT / "config" / "scenarios" / f"{name}.yaml",
                 None,
                 Path(tmp),
-                domain_id=experiment.pick_domain_id(),
+                domain_id=domains.free_domain(os.getpid()),
                 param_overrides={"sim": {"clock_every": clock_every}},
                 **kwargs,
             )
@@ -353,13 +353,13 @@ def intruder_figures() -> None:
     import numpy as np
 
     try:
-        from iqv_metrics.experiments import experiment
+        from iqv_metrics.experiments import domains, experiment
     except ImportError as exc:  # pragma: no cover - outside tools/ros-env
         print(f"== intruder: skipped ({exc}; run inside tools/ros-env) ==")
         return
     name, duration, dt = "kambara_cycloid_var", 9.0, 0.03
     for pacing, lead in (("lockstep", 0), ("realtime", 10)):
-        domain = experiment.pick_domain_id()
+        domain = domains.free_domain(os.getpid())
         env = experiment.node_environment(domain)
         child = subprocess.Popen(
             [
@@ -485,7 +485,7 @@ def flood_figures(inputs: tuple[str, ...] = FLOOD_INPUTS) -> None:
     import tempfile
 
     try:
-        from iqv_metrics.experiments import experiment
+        from iqv_metrics.experiments import domains, experiment
     except ImportError as exc:  # pragma: no cover - outside tools/ros-env
         print(f"== flood: skipped ({exc}; run inside tools/ros-env) ==")
         return
@@ -495,7 +495,9 @@ def flood_figures(inputs: tuple[str, ...] = FLOOD_INPUTS) -> None:
     )
     for which in inputs:
         topic = None if which == "none" else which
-        domain = int(os.environ["ROS_DOMAIN_ID"]) if os.environ.get("ROS_DOMAIN_ID") else experiment.pick_domain_id()
+        domain = (
+            int(os.environ["ROS_DOMAIN_ID"]) if os.environ.get("ROS_DOMAIN_ID") else domains.free_domain(os.getpid())
+        )
         env = experiment.node_environment(domain)
         child = None
         if topic is not None:

@@ -3,7 +3,7 @@
 Executables are the colcon install's, found through ament_index_python exactly
 as ``ros2 run`` does (iqv_metrics.experiments.experiment.executable_path); each process
 gets a clean copy of the environment with the run's ROS_DOMAIN_ID (fresh_domain: claimed
-on the host for the run, tests/domain_pool.py), ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and
+on the host for the run, iqv_metrics.experiments.domains), ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and
 ROS_PYTHON_CHECK_FIELDS=1, and is stopped with SIGINT.
 """
 
@@ -23,11 +23,9 @@ ROOT = Path(__file__).resolve().parents[2]
 if str(ROOT / "tests") not in sys.path:
     sys.path.insert(0, str(ROOT / "tests"))
 
-import domain_pool  # noqa: E402
-
 rclpy = pytest.importorskip("rclpy")
 
-from iqv_metrics.experiments import experiment  # noqa: E402
+from iqv_metrics.experiments import domains, experiment  # noqa: E402
 
 
 def fresh_domain() -> int:
@@ -35,9 +33,9 @@ def fresh_domain() -> int:
 
     Every test stops its nodes before the next starts, so one domain per run is enough; what
     isolates the run from any other on the host is that no two live runs hold the same id
-    (tests/domain_pool.py: a run whose ROS_DOMAIN_ID another holds moves to a free one).
+    (iqv_metrics.experiments.domains: a run whose ROS_DOMAIN_ID another holds moves to a free one).
     """
-    return domain_pool.run_domain()
+    return domains.run_domain()
 
 
 def node_env(domain: int) -> dict[str, str]:

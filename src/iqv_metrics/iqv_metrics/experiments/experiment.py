@@ -43,7 +43,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import random
 import signal
 import struct
 import subprocess
@@ -59,6 +58,7 @@ import yaml
 
 from iqv_metrics.evaluation.metrics import compute_metrics, format_metrics_table
 from iqv_metrics.evaluation.series import SeriesResult, build_series
+from iqv_metrics.experiments import domains
 from iqv_metrics.experiments.scenario import Scenario, load_scenario_dict, scenario_from_dict
 from iqv_vessel_sim.config_paths import resolve_config_file
 from iqv_vessel_sim.thrusters import AllocatorWeights
@@ -145,11 +145,6 @@ def check_security(enclave_root: str | None, env: Mapping[str, str]) -> None:
     strategy = env.get("ROS_SECURITY_STRATEGY", "")
     if strategy and strategy not in ("Enforce", "Permissive"):
         raise ValueError(f"ROS_SECURITY_STRATEGY: expected Enforce or Permissive, got {strategy!r}")
-
-
-def pick_domain_id() -> int:
-    """A domain id unlikely to collide with other runs on this host (1..100, pid-seeded)."""
-    return random.Random(os.getpid() ^ time.monotonic_ns()).randint(1, 100)
 
 
 @dataclass
@@ -1179,7 +1174,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--pacing", choices=("lockstep", "realtime"), default="lockstep")
     ap.add_argument("--real-time-factor", type=float, default=1.0)
     ap.add_argument("--frames", choices=("enu", "ned"), default="enu", help="frame convention of the topics")
-    ap.add_argument("--domain-id", default=None, help="ROS_DOMAIN_ID for the run: a number or 'auto'")
+    ap.add_argument(
+        "--domain-id",
+        default=None,
+        help="ROS_DOMAIN_ID for the run: a number, or 'auto' (a free id, locked on this host while the run lives)",
+    )
     ap.add_argument("--command-timeout", type=float, default=1.0, help="simulator's command timeout (s)")
     ap.add_argument(
         "--clock-every",
@@ -1222,7 +1221,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.domain_id is None:
         domain = None
     elif args.domain_id == "auto":
-        domain = pick_domain_id()
+        domain = domains.free_domain(os.getpid())  # held (flock) until this process ends
     else:
         try:
             domain = int(args.domain_id)

@@ -1,13 +1,15 @@
-"""The DDS domain of a test run, unique on the host even when several runs go at once.
+"""DDS domain ids claimed on this host, so that concurrent runs never share one.
 
-Every test of a run uses the run's domain (``ROS_DOMAIN_ID``; each test stops its nodes before
-the next starts), so two runs on one host must never have the same one: ``make test`` derives
-it from its process id (two runs can still draw the same), engineers and CI give their own.
-The run *claims* its domain with an exclusive lock on a file in ``<tmp>/iqv-ros-domains/``
-(``flock``: the kernel drops it when the process ends, even on SIGKILL). A run whose
-``ROS_DOMAIN_ID`` another live run holds, or that has none, takes the first free id of the
-valid ones, scanning from an offset derived from its ``ROS_DOMAIN_ID`` (or its process id),
-and exports it, so that its tests and their node processes use it.
+A run (a test session, or ``iqv-experiment --domain-id auto``) *claims* its domain with an
+exclusive lock on a file in ``<tmp>/iqv-ros-domains/`` (``flock``: the kernel drops it when the
+process ends, even on SIGKILL). Test runs and experiments use the same locks, so an experiment
+started beside ``make test`` never lands on the tests' domain, nor two experiments on one.
+
+- ``free_domain(seed)``: the first free valid id, scanning from an offset derived from ``seed``;
+  claimed until the process ends.
+- ``run_domain()``: a test run's domain: ``ROS_DOMAIN_ID`` when it is valid and no other live run
+  holds it, else a free one (``moved()`` says why); exported to the environment so that the
+  run's node processes use it.
 
 Valid ids: 1-232. 0 is ROS's default (other software on the host), and Fast DDS maps domain d to
 UDP ports 7400 + 250 d + 10 + 2 participant-id: above 232 the ports pass 65535.
@@ -48,6 +50,17 @@ def claim(domain: int) -> bool:
     return True
 
 
+def free_domain(seed: int) -> int:
+    """The first id that no live process holds, scanning from (seed x STRIDE) mod POOL; claimed
+    by this process until it ends. RuntimeError when every valid id is held."""
+    first = (seed * STRIDE) % POOL
+    for i in range(POOL):
+        domain = LOWEST + (first + i) % POOL
+        if claim(domain):
+            return domain
+    raise RuntimeError(f"no free DDS domain id in {LOWEST}-{HIGHEST}: every one is claimed in {LOCK_DIR}")
+
+
 def run_domain() -> int:
     """This run's domain: ROS_DOMAIN_ID when it is valid and no other run holds it, else a free one;
     claimed until the run ends and exported to the environment."""
@@ -58,12 +71,7 @@ def run_domain() -> int:
     if wanted is not None and LOWEST <= wanted <= HIGHEST and claim(wanted):
         domain = wanted
     else:
-        seed = wanted if wanted is not None else os.getpid()
-        first = (seed * STRIDE) % POOL
-        free = next((d for d in (LOWEST + (first + i) % POOL for i in range(POOL)) if claim(d)), None)
-        if free is None:
-            raise RuntimeError(f"no free DDS domain id in {LOWEST}-{HIGHEST}: every one is claimed in {LOCK_DIR}")
-        domain = free
+        domain = free_domain(wanted if wanted is not None else os.getpid())
         if wanted is not None:
             why = "held by another run on this host" if LOWEST <= wanted <= HIGHEST else "not a valid id"
             _moved.append(f"ROS_DOMAIN_ID {wanted} {why}: this run uses {domain}")
