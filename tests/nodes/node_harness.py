@@ -124,6 +124,23 @@ def wait_for(cond: Callable[[], Any], timeout: float, what: str = "condition", p
     raise AssertionError(f"timed out after {timeout} s waiting for {what}")
 
 
+def publish_until(
+    publish: Callable[[], None], cond: Callable[[], Any], timeout: float, what: str = "condition", every: float = 0.25
+) -> Any:
+    """publish() now and again every ``every`` s until cond() holds (its value), else AssertionError.
+
+    For best-effort topics and a writer that may not have matched the reader yet: DDS drops a
+    sample sent before the match, so a test that sends one message must send it again."""
+    end = time.monotonic() + timeout
+    while True:
+        publish()
+        try:
+            return wait_for(cond, min(every, max(end - time.monotonic(), 0.0)), what)
+        except AssertionError:
+            if time.monotonic() >= end:
+                raise AssertionError(f"timed out after {timeout} s waiting for {what}") from None
+
+
 def wait_exit(proc: experiment.NodeProcess, timeout: float) -> int:
     try:
         return proc.popen.wait(timeout)

@@ -22,7 +22,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from iqv_vessel_sim.ros import conversions as conv
 
-from node_harness import Probe, fresh_domain, log_text, start, stop, wait_for
+from node_harness import Probe, fresh_domain, log_text, publish_until, start, stop, wait_for
 
 DT_NS = 30_000_000
 
@@ -93,9 +93,10 @@ def set_use_sim_time(env, value: bool) -> tuple[bool, str]:
 
 def test_bad_stamps_and_missing_clock_do_not_kill_the_controller(setup):
     env = setup
-    # sim time on, no /clock: named once odometry has come for a while
-    env["odom"].publish(odometry(300_000_000))
-    diag = wait_for(
+    # sim time on, no /clock: named once odometry has come for a while (best effort: each message
+    # is sent until its effect shows, since one sent before the DDS match is lost)
+    diag = publish_until(
+        lambda: env["odom"].publish(odometry(300_000_000)),
         lambda: "no /clock" in stats(env["diag"]).get("misconfiguration", "") and stats(env["diag"]),
         15.0,
         "the missing /clock named in /diagnostics",
@@ -103,15 +104,23 @@ def test_bad_stamps_and_missing_clock_do_not_kill_the_controller(setup):
     assert diag["message"].startswith("misconfigured")
     assert "use_sim_time is true but no /clock" in log_text(env["proc"])
     # one odometry with sec = -1: rejected, counted
-    env["odom"].publish(odometry(0, sec=-1))
-    wait_for(lambda: int(stats(env["diag"]).get("rejected_inputs", 0)) >= 1, 10.0, "the negative odometry counted")
+    publish_until(
+        lambda: env["odom"].publish(odometry(0, sec=-1)),
+        lambda: int(stats(env["diag"]).get("rejected_inputs", 0)) >= 1,
+        10.0,
+        "the negative odometry counted",
+    )
     # one /clock with sec = -1: rejected, counted; the node lives on
-    env["clock"].publish(clock(-1))
-    wait_for(lambda: int(stats(env["diag"]).get("rejected_clock", 0)) >= 1, 10.0, "the negative /clock counted")
+    publish_until(
+        lambda: env["clock"].publish(clock(-1)),
+        lambda: int(stats(env["diag"]).get("rejected_clock", 0)) >= 1,
+        10.0,
+        "the negative /clock counted",
+    )
     assert env["proc"].popen.poll() is None, log_text(env["proc"])
     # a good /clock clears the misconfiguration; best-effort odometry is answered
-    env["clock"].publish(clock(5))
-    wait_for(
+    publish_until(
+        lambda: env["clock"].publish(clock(5)),
         lambda: "misconfiguration" not in stats(env["diag"]) and stats(env["diag"]).get("message") == "waiting",
         10.0,
         "the misconfiguration cleared",
@@ -122,8 +131,8 @@ def test_bad_stamps_and_missing_clock_do_not_kill_the_controller(setup):
     ]
     env["ref"].publish(conv.encode_reference_window(pts, "ned", "odom_ned"))
     time.sleep(0.2)
-    env["odom"].publish(odometry(t0 + DT_NS))
-    wait_for(
+    publish_until(
+        lambda: env["odom"].publish(odometry(t0 + DT_NS)),
         lambda: any(conv.stamp_ns(w.header.stamp) == t0 + DT_NS for w in list(env["wrench"])),
         10.0,
         "the answer to best-effort odometry",
