@@ -1,4 +1,4 @@
-"""Write the configuration tables of docs/configuration.md from the blocks' declarations.
+"""Write the configuration tables of docs/configuration.md from the blocks' declarations (iqv_vessel_sim.schema).
 
     tools/ros-env python tools/config_tables.py           # rewrite the tables in place
     tools/ros-env python tools/config_tables.py --check   # exit 1 if the file is out of date
@@ -16,8 +16,19 @@ from pathlib import Path
 from iqv_controller.cl import CL_GAINS
 from iqv_controller.factory import CONTROLLER_OPTIONS
 from iqv_controller.iqv import IQV_GAINS
+from iqv_metrics.experiments.scenario import SCENARIO
+from iqv_trajectory.trajectories import TRAJECTORY_BLOCKS
+from iqv_vessel_sim.current import CURRENT
+from iqv_vessel_sim.model import THRUSTER, VESSEL, VESSEL_FILE, VESSEL_LIMITS
 from iqv_vessel_sim.schema import Block
+from iqv_vessel_sim.sim.disturbances import (
+    DISTURBANCE_CONSTANT,
+    DISTURBANCE_SINUSOIDS,
+    SINUSOID_AXIS,
+    SINUSOID_TERM,
+)
 from iqv_vessel_sim.sim.settings import SIMULATION
+from iqv_vessel_sim.thrusters import ALLOCATOR_WEIGHTS
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "configuration.md"
 #: marker name -> (block, key prefix shown in the table)
@@ -26,6 +37,18 @@ BLOCKS: dict[str, tuple[Block, str]] = {
     "iqv_gains": (IQV_GAINS, "controller.gains."),
     "cl_gains": (CL_GAINS, "controller.gains."),
     "simulation": (SIMULATION, ""),
+    "scenario": (SCENARIO, ""),
+    "vessel": (VESSEL, "vessel."),
+    "vessel_file": (VESSEL_FILE, ""),
+    "vessel_limits": (VESSEL_LIMITS, "limits."),
+    "thruster": (THRUSTER, "thrusters[i]."),
+    **{f"trajectory_{kind}": (block, "trajectory.") for kind, block in TRAJECTORY_BLOCKS.items()},
+    "disturbance_constant": (DISTURBANCE_CONSTANT, "disturbance."),
+    "disturbance_sinusoids": (DISTURBANCE_SINUSOIDS, "disturbance."),
+    "sinusoid_axis": (SINUSOID_AXIS, "disturbance.AXIS."),
+    "sinusoid_term": (SINUSOID_TERM, "disturbance.AXIS.terms[i]."),
+    "current": (CURRENT, "current."),
+    "plant_thrusters": (ALLOCATOR_WEIGHTS, "plant_thrusters."),
 }
 MARKER = re.compile(r"(<!-- block: (\w+) -->\n)(.*?)(<!-- end block -->)", re.S)
 

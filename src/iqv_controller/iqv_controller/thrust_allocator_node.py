@@ -37,11 +37,12 @@ from iqv_vessel_sim.ros.node_support import (
     data_qos,
     declare,
     declare_diagnostics_period,
+    declare_field,
     declare_frame_parameters,
     declare_vessel_parameters,
     run_node,
 )
-from iqv_vessel_sim.thrusters import ThrustAllocator
+from iqv_vessel_sim.thrusters import ALLOCATOR_WEIGHTS, ThrustAllocator
 
 WARN_THROTTLE_S = 2.0
 
@@ -60,28 +61,8 @@ class ThrustAllocatorNode(Node):
                 f"parameter 'vessel_file': {self.vessel_path} has no 'thrusters' layout "
                 "(docs/real-vessel.md, Thruster layout)"
             )
-        yaw_weight = declare(
-            self,
-            "yaw_weight",
-            1.0,
-            "Priority of the yaw moment over surge when a demand is infeasible: > 1 keeps "
-            "heading first, < 1 surge first (weight of the yaw error per lever arm).",
-            "1",
-            read_only=True,
-            minimum=1e-6,
-            maximum=1e6,
-        )
-        sway_weight = declare(
-            self,
-            "sway_weight",
-            1.0,
-            "Weight of the sway error against surge (layouts with sway authority only); "
-            "small values let a tunnel thruster help yaw at the cost of sway.",
-            "1",
-            read_only=True,
-            minimum=1e-6,
-            maximum=1e6,
-        )
+        yaw_weight = declare_field(self, ALLOCATOR_WEIGHTS["yaw_weight"])
+        sway_weight = declare_field(self, ALLOCATOR_WEIGHTS["sway_weight"])
         self.command_timeout = declare(
             self,
             "command_timeout",

@@ -17,19 +17,71 @@ from dataclasses import dataclass
 from typing import Any
 
 from iqv_trajectory.path import PathSample, Trajectory
-from iqv_trajectory.waypoints import waypoints_from_config
+from iqv_trajectory.waypoints import WAYPOINTS, type_field, waypoints_from_config
 from iqv_vessel_sim.scalar import scalar
-from iqv_vessel_sim.validation import check_keys, require_choice, require_number, require_vector
+from iqv_vessel_sim.schema import Block, Field
+from iqv_vessel_sim.validation import require_choice
 
 __all__ = ["PathSample", "Trajectory", "TRAJECTORY_TYPES", "register_trajectory", "trajectory_from_config"]
+
+
+def _center(default: tuple[float, float], meaning: str = "Centre (x0, y0), NED.") -> Field:
+    return Field("center", default, "m", meaning, kind="vector", length=2)
+
+
+def _omega(default: float, meaning: str = "Angular rate w.") -> Field:
+    return Field("omega", default, "rad/s", meaning)
+
+
+#: The ``trajectory`` block per type: the parameters, their defaults (the classes below take theirs from here).
+LINEAR = Block(
+    "trajectory (type: linear)",
+    (
+        type_field("linear", "Straight line p_d = start + velocity t, eq. (62)."),
+        Field("start", (0.0, 0.0), "m", "Position at t = 0 (x, y), NED.", kind="vector", length=2),
+        Field("velocity", (0.4, 0.2), "m/s", "Constant velocity (x, y), NED.", kind="vector", length=2),
+    ),
+)
+CYCLOID = Block(
+    "trajectory (type: cycloid)",
+    (
+        type_field("cycloid", "p_d = [x0 + a t - R cos(w t), y0 - R sin(w t)], eq. (63)."),
+        Field("speed", 0.6, "m/s", "Drift speed a along x."),
+        Field("radius", 3.0, "m", "Radius R of the rolling circle.", minimum=0.0),
+        _omega(0.02, "Angular rate w of the rolling circle."),
+        _center((0.0, 10.0), "(x0, y0), NED."),
+    ),
+)
+CIRCLE = Block(
+    "trajectory (type: circle)",
+    (
+        type_field("circle", "p_d = center + R [cos(w t + phase), sin(w t + phase)]; w > 0 is clockwise from above."),
+        Field("radius", 10.0, "m", "Radius R.", minimum=0.0, exclusive_minimum=True),
+        _omega(0.05),
+        _center((0.0, 0.0)),
+        Field("phase", 0.0, "rad", "Angle on the circle at t = 0."),
+    ),
+)
+FIGURE_EIGHT = Block(
+    "trajectory (type: figure_eight)",
+    (
+        type_field("figure_eight", "Lemniscate of Gerono p_d = center + [A sin(w t), B sin(2 w t) / 2]."),
+        Field("amplitude_x", 10.0, "m", "A, the half-width along x.", minimum=0.0, exclusive_minimum=True),
+        Field(
+            "amplitude_y", 10.0, "m", "B (the path spans B/2 either side along y).", minimum=0.0, exclusive_minimum=True
+        ),
+        _omega(0.03),
+        _center((0.0, 0.0)),
+    ),
+)
 
 
 @dataclass(frozen=True)
 class Linear:
     """p_d = start + velocity t, eq. (62) with start (0, 0), velocity (0.4, 0.2)."""
 
-    start: tuple[float, float] = (0.0, 0.0)  # m
-    velocity: tuple[float, float] = (0.4, 0.2)  # m/s
+    start: tuple[float, float] = LINEAR["start"].default  # m
+    velocity: tuple[float, float] = LINEAR["velocity"].default  # m/s
 
     def sample(self, t: float) -> PathSample:
         return PathSample(*linear_path(t, self.start[0], self.start[1], self.velocity[0], self.velocity[1]))
@@ -51,10 +103,10 @@ def linear_path(t: float, x0: float, y0: float, vx: float, vy: float) -> PathVal
 class Cycloid:
     """p_d = [x0 + a t - R cos(w t), y0 - R sin(w t)], eq. (63): a=0.6, R=3, w=0.02, y0=10."""
 
-    speed: float = 0.6  # a, m/s
-    radius: float = 3.0  # R, m
-    omega: float = 0.02  # w, rad/s
-    center: tuple[float, float] = (0.0, 10.0)  # (x0, y0), m
+    speed: float = CYCLOID["speed"].default  # a, m/s
+    radius: float = CYCLOID["radius"].default  # R, m
+    omega: float = CYCLOID["omega"].default  # w, rad/s
+    center: tuple[float, float] = CYCLOID["center"].default  # (x0, y0), m
 
     def sample(self, t: float) -> PathSample:
         return PathSample(*cycloid_path(t, self.speed, self.radius, self.omega, self.center[0], self.center[1]))
@@ -75,10 +127,10 @@ def cycloid_path(t: float, a: float, R: float, w: float, x0: float, y0: float) -
 class Circle:
     """p_d = center + R [cos(w t + phase), sin(w t + phase)]; w > 0 is clockwise seen from above in NED."""
 
-    radius: float = 10.0  # m
-    omega: float = 0.05  # rad/s
-    center: tuple[float, float] = (0.0, 0.0)  # m
-    phase: float = 0.0  # rad
+    radius: float = CIRCLE["radius"].default  # m
+    omega: float = CIRCLE["omega"].default  # rad/s
+    center: tuple[float, float] = CIRCLE["center"].default  # m
+    phase: float = CIRCLE["phase"].default  # rad
 
     def sample(self, t: float) -> PathSample:
         return PathSample(*circle_path(t, self.radius, self.omega, self.center[0], self.center[1], self.phase))
@@ -100,10 +152,10 @@ def circle_path(t: float, R: float, w: float, x0: float, y0: float, phase: float
 class FigureEight:
     """Lemniscate of Gerono: p_d = center + [A sin(w t), B sin(2 w t) / 2]."""
 
-    amplitude_x: float = 10.0  # A, m
-    amplitude_y: float = 10.0  # B, m
-    omega: float = 0.03  # rad/s
-    center: tuple[float, float] = (0.0, 0.0)  # m
+    amplitude_x: float = FIGURE_EIGHT["amplitude_x"].default  # A, m
+    amplitude_y: float = FIGURE_EIGHT["amplitude_y"].default  # B, m
+    omega: float = FIGURE_EIGHT["omega"].default  # rad/s
+    center: tuple[float, float] = FIGURE_EIGHT["center"].default  # m
 
     def sample(self, t: float) -> PathSample:
         return PathSample(
@@ -145,49 +197,32 @@ ANALYTIC_PATHS = {
 TrajectoryFactory = Callable[[Mapping[str, Any], str], Trajectory]
 
 
-def _linear(cfg: Mapping[str, Any], where: str) -> Trajectory:
-    check_keys(cfg, required=("type",), optional=("start", "velocity"), where=where)
-    return Linear(
-        start=require_vector(cfg.get("start", [0.0, 0.0]), f"{where}.start", 2),  # type: ignore[arg-type]
-        velocity=require_vector(cfg.get("velocity", [0.4, 0.2]), f"{where}.velocity", 2),  # type: ignore[arg-type]
-    )
+def _from_block(block: Block, cls: type) -> TrajectoryFactory:
+    """A factory validating the type's block and building ``cls`` from its fields (``type`` aside)."""
+
+    def make(cfg: Mapping[str, Any], where: str) -> Trajectory:
+        values = block.validate(cfg, where)
+        del values["type"]
+        return cls(**values)  # type: ignore[no-any-return]
+
+    return make
 
 
-def _cycloid(cfg: Mapping[str, Any], where: str) -> Trajectory:
-    check_keys(cfg, required=("type",), optional=("speed", "radius", "omega", "center"), where=where)
-    return Cycloid(
-        speed=require_number(cfg.get("speed", 0.6), f"{where}.speed"),
-        radius=require_number(cfg.get("radius", 3.0), f"{where}.radius", minimum=0.0),
-        omega=require_number(cfg.get("omega", 0.02), f"{where}.omega"),
-        center=require_vector(cfg.get("center", [0.0, 10.0]), f"{where}.center", 2),  # type: ignore[arg-type]
-    )
-
-
-def _circle(cfg: Mapping[str, Any], where: str) -> Trajectory:
-    check_keys(cfg, required=("type",), optional=("radius", "omega", "center", "phase"), where=where)
-    return Circle(
-        radius=require_number(cfg.get("radius", 10.0), f"{where}.radius", minimum=0.0, exclusive=True),
-        omega=require_number(cfg.get("omega", 0.05), f"{where}.omega"),
-        center=require_vector(cfg.get("center", [0.0, 0.0]), f"{where}.center", 2),  # type: ignore[arg-type]
-        phase=require_number(cfg.get("phase", 0.0), f"{where}.phase"),
-    )
-
-
-def _figure_eight(cfg: Mapping[str, Any], where: str) -> Trajectory:
-    check_keys(cfg, required=("type",), optional=("amplitude_x", "amplitude_y", "omega", "center"), where=where)
-    return FigureEight(
-        amplitude_x=require_number(cfg.get("amplitude_x", 10.0), f"{where}.amplitude_x", minimum=0.0, exclusive=True),
-        amplitude_y=require_number(cfg.get("amplitude_y", 10.0), f"{where}.amplitude_y", minimum=0.0, exclusive=True),
-        omega=require_number(cfg.get("omega", 0.03), f"{where}.omega"),
-        center=require_vector(cfg.get("center", [0.0, 0.0]), f"{where}.center", 2),  # type: ignore[arg-type]
-    )
+#: The blocks of the built-in types, for the docs tables.
+TRAJECTORY_BLOCKS: dict[str, Block] = {
+    "linear": LINEAR,
+    "cycloid": CYCLOID,
+    "circle": CIRCLE,
+    "figure_eight": FIGURE_EIGHT,
+    "waypoints": WAYPOINTS,
+}
 
 
 TRAJECTORY_TYPES: dict[str, TrajectoryFactory] = {
-    "linear": _linear,
-    "cycloid": _cycloid,
-    "circle": _circle,
-    "figure_eight": _figure_eight,
+    "linear": _from_block(LINEAR, Linear),
+    "cycloid": _from_block(CYCLOID, Cycloid),
+    "circle": _from_block(CIRCLE, Circle),
+    "figure_eight": _from_block(FIGURE_EIGHT, FigureEight),
     "waypoints": waypoints_from_config,
 }
 

@@ -63,7 +63,8 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from iqv_trajectory.path import PathSample, Trajectory
-from iqv_vessel_sim.validation import check_keys, require_vector
+from iqv_vessel_sim.schema import Block, Field
+from iqv_vessel_sim.validation import require_vector
 
 #: Inverse of the septic Hermite end-condition matrix: rows give c4..c7 from
 #: the residuals (P, V, A, J) of position, h*velocity, h^2*acceleration and
@@ -207,6 +208,29 @@ class Waypoints:
         return PathSample(x, y, x1 * k1, y1 * k1, x2 * k2, y2 * k2, x3 * k3, y3 * k3)
 
 
+def type_field(name: str, meaning: str) -> Field:
+    """The ``type`` key of a trajectory block (required; the registry of types lives in trajectories.py)."""
+    return Field("type", name, "", meaning, kind="choice", choices=(name,), required=True)
+
+
+#: trajectory.type: waypoints.
+WAYPOINTS = Block(
+    "trajectory (type: waypoints)",
+    (
+        type_field("waypoints", "C^3 piecewise septic path through timed waypoints, at rest at both ends."),
+        Field(
+            "points",
+            None,
+            "s, m, m",
+            "Waypoints [[t, x, y], ...] (NED), times strictly increasing.",
+            kind="custom",
+            check=validate_points,
+            allowed="list of >= 2 [t, x, y]",
+            required=True,
+        ),
+    ),
+)
+
+
 def waypoints_from_config(cfg: Mapping[str, Any], where: str) -> Trajectory:
-    check_keys(cfg, required=("type", "points"), where=where)
-    return Waypoints(cfg["points"], where=f"{where}.points")
+    return Waypoints(WAYPOINTS.validate(cfg, where)["points"], where=f"{where}.points")

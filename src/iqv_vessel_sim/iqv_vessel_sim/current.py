@@ -17,7 +17,16 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .scalar import scalar
-from .validation import check_keys, require_number
+from .schema import Block, Field
+
+#: The ``current`` block of a scenario.
+CURRENT = Block(
+    "current",
+    (
+        Field("V_x", 0.0, "m/s", "Current velocity towards north (NED x), constant and irrotational."),
+        Field("V_y", 0.0, "m/s", "Current velocity towards east (NED y)."),
+    ),
+)
 
 
 @dataclass(frozen=True)
@@ -51,8 +60,5 @@ def current_from_config(cfg: Mapping[str, Any] | None, where: str = "current") -
         return OceanCurrent()
     if not isinstance(cfg, Mapping):
         raise ValueError(f"{where}: expected a mapping with V_x, V_y (m/s)")
-    check_keys(cfg, optional=("V_x", "V_y"), where=where)
-    return OceanCurrent(
-        require_number(cfg.get("V_x", 0.0), f"{where}.V_x"),
-        require_number(cfg.get("V_y", 0.0), f"{where}.V_y"),
-    )
+    values = CURRENT.validate(cfg, where)
+    return OceanCurrent(values["V_x"], values["V_y"])

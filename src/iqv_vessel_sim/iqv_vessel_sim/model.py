@@ -25,13 +25,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from iqv_vessel_sim.scalar import scalar
-from iqv_vessel_sim.validation import (
-    check_keys,
-    parse_yaml_mapping,
-    read_text_file,
-    require_choice,
-    require_number,
-)
+from iqv_vessel_sim.schema import Block, Field
+from iqv_vessel_sim.validation import parse_yaml_mapping, read_text_file, require_number
 
 #: A float, or a float64 array that the same formula evaluates elementwise (one type per call).
 FloatOrArray = TypeVar("FloatOrArray", float, NDArray[np.float64])
@@ -58,11 +53,242 @@ DAMPING_MODELS = ("full", "linear")
 #: Order of ``VesselParams.packed`` (indices 0-3 inertia, 4-17 damping).
 PACKED_KEYS = INERTIA_KEYS + DAMPING_KEYS
 LIMIT_KEYS = ("tau_u_max", "tau_r_max", "u_max", "v_max")
-#: thrusters[i]: required and optional keys (docs/real-vessel.md, "Thruster layout").
-THRUSTER_REQUIRED = ("name", "x", "y", "max_forward", "max_reverse")
-THRUSTER_OPTIONAL = ("angle", "axis", "time_constant")
 #: thrusters[i].axis: a fixed axis instead of an angle (surge: +x forward; sway: +y starboard).
 THRUSTER_AXES = {"surge": 0.0, "sway": 0.5 * math.pi}
+
+#: SI unit of each inertia and damping parameter of eq. (3) (the damping terms multiply |u|, |v|, |r|).
+PARAMETER_UNITS = {
+    "m11": "kg",
+    "m22": "kg",
+    "m23": "kg m",
+    "m33": "kg m^2",
+    "X_u": "kg/s",
+    "X_abs_u_u": "kg/m",
+    "Y_v": "kg/s",
+    "Y_abs_v_v": "kg/m",
+    "Y_abs_r_v": "kg",
+    "Y_r": "kg m/s",
+    "Y_abs_v_r": "kg",
+    "Y_abs_r_r": "kg m",
+    "N_v": "kg m/s",
+    "N_abs_v_v": "kg",
+    "N_abs_r_v": "kg m",
+    "N_r": "kg m^2/s",
+    "N_abs_v_r": "kg m",
+    "N_abs_r_r": "kg m^2",
+}
+
+
+def _inertia(key: str) -> Field:
+    if key == "m23":
+        return Field(key, None, "kg m", "Sway-yaw inertia coupling of M; m22 m33 - m23^2 > 0.", required=True)
+    meaning = {"m11": "surge mass (m - X_udot)", "m22": "sway mass (m - Y_vdot)", "m33": "yaw inertia (J_z - N_rdot)"}
+    return Field(
+        key,
+        None,
+        PARAMETER_UNITS[key],
+        f"M, eq. (3): {meaning[key]}.",
+        minimum=0.0,
+        exclusive_minimum=True,
+        required=True,
+    )
+
+
+def _damping(key: str) -> Field:
+    term = re.sub(r"_abs_([uvr])_([uvr])", r"_|\1|\2", key)  # X_abs_u_u is X_|u|u
+    return Field(key, None, PARAMETER_UNITS[key], f"D(nu), eq. (3): {term}.", minimum=0.0, required=True)
+
+
+VESSEL_LIMITS = Block(
+    "limits",
+    (
+        Field(
+            "tau_u_max",
+            None,
+            "N",
+            "Largest surge force |tau_u| the thrusters give.",
+            minimum=0.0,
+            exclusive_minimum=True,
+            required=True,
+        ),
+        Field(
+            "tau_r_max",
+            None,
+            "N m",
+            "Largest yaw moment |tau_r| the thrusters give.",
+            minimum=0.0,
+            exclusive_minimum=True,
+            required=True,
+        ),
+        Field(
+            "u_max",
+            None,
+            "m/s",
+            "Largest surge speed |u| (reported by the limit report).",
+            minimum=0.0,
+            exclusive_minimum=True,
+            required=True,
+        ),
+        Field(
+            "v_max",
+            None,
+            "m/s",
+            "Largest sway speed |v| (reported by the limit report).",
+            minimum=0.0,
+            exclusive_minimum=True,
+            required=True,
+        ),
+    ),
+)
+THRUSTER = Block(
+    "thrusters[i]",
+    (
+        Field(
+            "name",
+            None,
+            "",
+            "A letter then letters, digits or '_'; it becomes a topic name (unique in the layout).",
+            kind="string",
+            required=True,
+        ),
+        Field("x", None, "m", "Position forward of the body origin (FRD).", required=True),
+        Field("y", None, "m", "Position to starboard of the body origin (FRD).", required=True),
+        Field(
+            "angle",
+            None,
+            "rad",
+            "Thrust direction from +x towards +y (FRD, 0 = forward); give angle or axis.",
+            minimum=-2.0 * math.pi,
+            maximum=2.0 * math.pi,
+        ),
+        Field(
+            "axis",
+            None,
+            "",
+            "A fixed axis instead of an angle: surge (+x) or sway (+y).",
+            kind="choice",
+            choices=tuple(THRUSTER_AXES),
+        ),
+        Field(
+            "max_forward",
+            None,
+            "N",
+            "Largest forward thrust; max_forward + max_reverse > 0.",
+            minimum=0.0,
+            required=True,
+        ),
+        Field("max_reverse", None, "N", "Largest reverse thrust (a magnitude).", minimum=0.0, required=True),
+        Field(
+            "time_constant", 0.0, "s", "First-order lag of the delivered thrust (0: none).", minimum=0.0, maximum=60.0
+        ),
+    ),
+)
+#: A vessel file (config/vessels/*.yaml).
+VESSEL_FILE = Block(
+    "vessel file",
+    (
+        Field("name", None, "", "The vessel's name (non-empty).", kind="string", required=True),
+        *(_inertia(k) for k in INERTIA_KEYS),
+        *(_damping(k) for k in DAMPING_KEYS),
+        Field(
+            "limits",
+            None,
+            "",
+            "Actuator and velocity limits (Section 5.1.1 / 5.1.2).",
+            kind="block",
+            block=VESSEL_LIMITS,
+            required=True,
+        ),
+        Field(
+            "thrusters",
+            None,
+            "",
+            "Optional thruster layout (docs/real-vessel.md); without it only the limits box describes the actuators.",
+            kind="list",
+            block=THRUSTER,
+            min_items=1,
+        ),
+    ),
+)
+
+
+def _file_name(value: Any, where: str) -> str:
+    if not isinstance(value, str) or not value.strip():
+        raise ValueError(
+            f"{where}: expected a vessel file name (a string), got {type(value).__name__}"
+            f"{'' if value is None else ' ' + repr(value)[:60]}"
+        )
+    return value
+
+
+def _overrides(value: Any, where: str) -> dict[str, Any]:
+    """vessel.overrides: a mapping (its keys and values are checked as the vessel file's fields)."""
+    if value is None or value == {}:
+        return {}
+    if not isinstance(value, Mapping):
+        raise ValueError(f"{where}: expected a mapping of parameter: value")
+    return dict(value)
+
+
+def _plant_scale(value: Any, where: str) -> dict[str, float]:
+    """vessel.plant_scale: {inertia or damping parameter: factor > 0}."""
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise ValueError(f"{where}: expected a mapping of parameter: factor (> 0)")
+    out: dict[str, float] = {}
+    for key, factor in value.items():
+        if key not in PACKED_KEYS:
+            raise ValueError(f"{where}.{key}: unknown vessel parameter; expected one of {', '.join(PACKED_KEYS)}")
+        out[key] = require_number(factor, f"{where}.{key}", minimum=0.0, exclusive=True)
+    return out
+
+
+#: The ``vessel`` block of a scenario (``vessel: NAME`` is short for ``vessel: {file: NAME}``); vessel_file and
+#: damping_model of the simulator and controller nodes are its file and damping_model.
+VESSEL = Block(
+    "vessel",
+    (
+        Field(
+            "file",
+            "kambara.yaml",
+            "path",
+            "Vessel file (YAML, the table below): relative to the scenario, or a name in config/vessels.",
+            kind="custom",
+            check=_file_name,
+            allowed="file name",
+            required=True,
+        ),
+        Field(
+            "overrides",
+            None,
+            "SI",
+            "Per-parameter overrides of the vessel file, e.g. {m23: -500.0, tau_u_max: 300.0}: any inertia, "
+            "damping or limit key, checked as in the file.",
+            kind="custom",
+            check=_overrides,
+            allowed="mapping",
+        ),
+        Field(
+            "damping_model",
+            "full",
+            "",
+            "Damping terms used: full (the vessel file) or linear (every quadratic and cross-drag term zeroed).",
+            kind="choice",
+            choices=DAMPING_MODELS,
+        ),
+        Field(
+            "plant_scale",
+            None,
+            "1",
+            "Factors (> 0) of inertia or damping parameters of the simulated plant only, e.g. {m11: 1.2}; the "
+            "controller's nominal model stays (1 - W) x the file with its overrides.",
+            kind="custom",
+            check=_plant_scale,
+            allowed="mapping of factors > 0",
+        ),
+    ),
+)
 
 
 @dataclass(frozen=True)
@@ -202,46 +428,43 @@ class VesselParams:
 def thruster_from_dict(data: Any, where: str) -> Thruster:
     """One thrusters[i] entry, validated; errors name the field (``where.field``)."""
     if not isinstance(data, Mapping):
-        raise ValueError(f"{where}: expected a mapping with {', '.join(THRUSTER_REQUIRED)} and angle or axis")
-    check_keys(data, required=THRUSTER_REQUIRED, optional=THRUSTER_OPTIONAL, where=where)
-    name = data["name"]
-    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", name):
+        raise ValueError(f"{where}: expected a mapping with {', '.join(THRUSTER.required)} and angle or axis")
+    return _thruster(THRUSTER.validate(data, where), where)
+
+
+def _thruster(d: Mapping[str, Any], where: str) -> Thruster:
+    """A Thruster from a THRUSTER-validated mapping, with the rules between its fields."""
+    name = d["name"]
+    if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", name):
         raise ValueError(
             f"{where}.name: expected a letter then letters, digits or '_' (it becomes a topic name), got {name!r}"
         )
-    if ("angle" in data) == ("axis" in data):
+    if (d["angle"] is None) == (d["axis"] is None):
         raise ValueError(
             f"{where}.angle: give exactly one of angle (rad, FRD, 0 = forward) or axis ({' | '.join(THRUSTER_AXES)})"
         )
-    if "axis" in data:
-        axis = require_choice(data["axis"], f"{where}.axis", tuple(THRUSTER_AXES))
-        angle = THRUSTER_AXES[axis]
-    else:
-        angle = require_number(data["angle"], f"{where}.angle", minimum=-2.0 * math.pi, maximum=2.0 * math.pi)
-    max_forward = require_number(data["max_forward"], f"{where}.max_forward", minimum=0.0)
-    max_reverse = require_number(data["max_reverse"], f"{where}.max_reverse", minimum=0.0)
-    if max_forward + max_reverse <= 0.0:
+    if d["max_forward"] + d["max_reverse"] <= 0.0:
         raise ValueError(
             f"{where}.max_forward: max_forward + max_reverse must be > 0 N (a thruster that can give no force)"
         )
     return Thruster(
         name=name,
-        x=require_number(data["x"], f"{where}.x"),
-        y=require_number(data["y"], f"{where}.y"),
-        angle=angle,
-        max_forward=max_forward,
-        max_reverse=max_reverse,
-        time_constant=require_number(
-            data.get("time_constant", 0.0), f"{where}.time_constant", minimum=0.0, maximum=60.0
-        ),
+        x=d["x"],
+        y=d["y"],
+        angle=THRUSTER_AXES[d["axis"]] if d["angle"] is None else d["angle"],
+        max_forward=d["max_forward"],
+        max_reverse=d["max_reverse"],
+        time_constant=d["time_constant"],
     )
 
 
 def thrusters_from_list(data: Any, where: str) -> tuple[Thruster, ...]:
     """The vessel file's ``thrusters`` list (at least one entry, unique names)."""
-    if not isinstance(data, (list, tuple)) or not data:
-        raise ValueError(f"{where}: expected a non-empty list of thrusters")
-    out = tuple(thruster_from_dict(item, f"{where}[{i}]") for i, item in enumerate(data))
+    entries = VESSEL_FILE["thrusters"].validate(data, where)
+    return _unique(tuple(_thruster(d, f"{where}[{i}]") for i, d in enumerate(entries)), where)
+
+
+def _unique(out: tuple[Thruster, ...], where: str) -> tuple[Thruster, ...]:
     seen: set[str] = set()
     for i, t in enumerate(out):
         if t.name in seen:
@@ -251,7 +474,7 @@ def thrusters_from_list(data: Any, where: str) -> tuple[Thruster, ...]:
 
 
 def vessel_from_dict(data: Mapping[str, Any], where: str = "vessel") -> VesselParams:
-    """Build and validate vessel parameters from a flat mapping.
+    """Build and validate vessel parameters from a flat mapping (the fields of ``VESSEL_FILE``).
 
     Accepted layout: ``name``, the inertia keys, the damping keys and a
     ``limits`` mapping (all keys required, no unknown keys), and an optional
@@ -259,32 +482,23 @@ def vessel_from_dict(data: Mapping[str, Any], where: str = "vessel") -> VesselPa
     """
     if not isinstance(data, Mapping):
         raise ValueError(f"{where}: expected a mapping, got {type(data).__name__}")
-    check_keys(
-        data, required=("name",) + INERTIA_KEYS + DAMPING_KEYS + ("limits",), optional=("thrusters",), where=where
-    )
-    name = data["name"]
-    if not isinstance(name, str) or not name:
+    v = VESSEL_FILE.validate(data, where)
+    name = v["name"]
+    if not name:
         raise ValueError(f"{where}.name: expected a non-empty string")
-    values: dict[str, float] = {}
-    for k in ("m11", "m22", "m33"):
-        values[k] = require_number(data[k], f"{where}.{k}", minimum=0.0, exclusive=True)
-    values["m23"] = require_number(data["m23"], f"{where}.m23")
-    for k in DAMPING_KEYS:
-        values[k] = require_number(data[k], f"{where}.{k}", minimum=0.0)
-    lim = data["limits"]
-    if not isinstance(lim, Mapping):
-        raise ValueError(f"{where}.limits: expected a mapping with {', '.join(LIMIT_KEYS)}")
-    check_keys(lim, required=LIMIT_KEYS, where=f"{where}.limits")
-    limits = VesselLimits(
-        **{k: require_number(lim[k], f"{where}.limits.{k}", minimum=0.0, exclusive=True) for k in LIMIT_KEYS}
-    )
+    values = {k: v[k] for k in PACKED_KEYS}
+    limits = VesselLimits(**v["limits"])
     delta = values["m22"] * values["m33"] - values["m23"] ** 2
     if not delta > 0.0:
         raise ValueError(
             f"{where}.m23: M must be positive definite, need m22*m33 - m23^2 > 0 "
             f"(got {values['m22']}*{values['m33']} - ({values['m23']})^2 = {delta})"
         )
-    thrusters = thrusters_from_list(data["thrusters"], f"{where}.thrusters") if "thrusters" in data else ()
+    entries = v["thrusters"]
+    thrusters: tuple[Thruster, ...] = ()
+    if entries is not None:
+        w = f"{where}.thrusters"
+        thrusters = _unique(tuple(_thruster(d, f"{w}[{i}]") for i, d in enumerate(entries)), w)
     return VesselParams(name=name, limits=limits, thrusters=thrusters, **values)
 
 

@@ -51,7 +51,7 @@ from numpy.typing import NDArray
 from scipy.optimize import linprog, lsq_linear
 
 from iqv_vessel_sim.model import Thruster
-from iqv_vessel_sim.validation import check_keys, require_number
+from iqv_vessel_sim.schema import Block, Field
 
 #: relative feasibility tolerance of the closed form against the bounds
 BOUND_TOL = 1e-9
@@ -69,12 +69,39 @@ def configuration_matrix(thrusters: Sequence[Thruster]) -> NDArray[np.float64]:
     return np.array(cols, dtype=float).T.reshape(3, len(thrusters))
 
 
+#: The allocation's priorities (module doc): the scenario's ``plant_thrusters`` mapping and the parameters
+#: yaw_weight, sway_weight of thrust_allocator_node (thruster_yaw_weight, thruster_sway_weight of the simulator).
+ALLOCATOR_WEIGHTS = Block(
+    "plant_thrusters",
+    (
+        Field(
+            "yaw_weight",
+            1.0,
+            "1",
+            "Priority of the yaw moment over surge when a demand is infeasible: > 1 keeps heading first, "
+            "< 1 surge first (weight of the yaw error per lever arm).",
+            minimum=1e-6,
+            maximum=1e6,
+        ),
+        Field(
+            "sway_weight",
+            1.0,
+            "1",
+            "Weight of the sway error against surge (layouts with sway authority only); small values let a "
+            "tunnel thruster help yaw at the cost of sway.",
+            minimum=1e-6,
+            maximum=1e6,
+        ),
+    ),
+)
+
+
 @dataclass(frozen=True)
 class AllocatorWeights:
     """The priorities of an infeasible demand (module doc): yaw_weight, sway_weight (both > 0)."""
 
-    yaw_weight: float = 1.0
-    sway_weight: float = 1.0
+    yaw_weight: float = ALLOCATOR_WEIGHTS["yaw_weight"].default
+    sway_weight: float = ALLOCATOR_WEIGHTS["sway_weight"].default
 
     def to_dict(self) -> dict[str, float]:
         return {"yaw_weight": self.yaw_weight, "sway_weight": self.sway_weight}
@@ -84,12 +111,7 @@ def weights_from_config(data: Any, where: str) -> AllocatorWeights:
     """A ``{yaw_weight, sway_weight}`` mapping (either optional, default 1), validated."""
     if not isinstance(data, dict):
         raise ValueError(f"{where}: expected true, false or a mapping with yaw_weight, sway_weight, got {data!r}")
-    check_keys(data, required=(), optional=("yaw_weight", "sway_weight"), where=where)
-    values = {
-        k: require_number(data.get(k, 1.0), f"{where}.{k}", minimum=1e-6, maximum=1e6)
-        for k in ("yaw_weight", "sway_weight")
-    }
-    return AllocatorWeights(**values)
+    return AllocatorWeights(**ALLOCATOR_WEIGHTS.validate(data, where))
 
 
 @dataclass(frozen=True)

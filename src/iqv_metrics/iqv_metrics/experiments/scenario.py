@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -23,36 +23,125 @@ from iqv_controller.factory import CONTROLLER_OPTIONS, Controller, controller_fr
 from iqv_trajectory.trajectories import Trajectory, trajectory_from_config
 from iqv_vessel_sim.config_paths import resolve_config_file
 from iqv_vessel_sim.current import OceanCurrent, current_from_config
-from iqv_vessel_sim.model import DAMPING_KEYS, DAMPING_MODELS, INERTIA_KEYS, VesselParams, load_vessel
+from iqv_vessel_sim.model import VESSEL, VesselParams, load_vessel
+from iqv_vessel_sim.schema import Block, Field
 from iqv_vessel_sim.sim.disturbances import BodyDisturbance, disturbance_from_config
 from iqv_vessel_sim.sim.settings import SIMULATION
-from iqv_vessel_sim.thrusters import AllocatorWeights, ThrustAllocator, weights_from_config
-from iqv_vessel_sim.validation import (
-    check_keys,
-    load_yaml_mapping,
-    parse_yaml,
-    require_choice,
-    require_number,
-    require_vector,
-)
+from iqv_vessel_sim.thrusters import ALLOCATOR_WEIGHTS, AllocatorWeights, ThrustAllocator
+from iqv_vessel_sim.validation import load_yaml_mapping, parse_yaml
 
 COUPLINGS = ("sampled", "continuous")
 
 #: Most time steps n = round(duration / dt) a scenario may ask for (e.g. 10,000 s at dt = 0.01 s).
 MAX_STEPS = 1_000_000
 
-TOP_KEYS_REQUIRED = ("vessel", "controller", "trajectory", "start_pose", "dt", "duration")
-TOP_KEYS_OPTIONAL = (
-    "name",
-    "description",
-    "disturbance",
-    "current",
-    "coupling",
-    "integrator",
-    "start_velocity",
-    "plant_saturation",
-    "plant_thrusters",
+
+def _label(value: Any, where: str) -> Any:
+    return value  # any value; the run's name is str(value)
+
+
+def _mapping_or_name(value: Any, where: str) -> Any:
+    if not isinstance(value, (str, Mapping)):
+        raise ValueError(f"{where}: expected a mapping with file (and optional overrides, damping_model)")
+    return value
+
+
+def _mapping(what: str, required: bool) -> Any:
+    def check(value: Any, where: str) -> Any:
+        if (required or value is not None) and not isinstance(value, Mapping):
+            raise ValueError(f"{where}: expected a mapping with {what}")
+        return value
+
+    return check
+
+
+def _block_ref(name: str, meaning: str, what: str, required: bool = False) -> Field:
+    """A nested block whose keys its own loader checks (tables in docs/configuration.md)."""
+    return Field(
+        name,
+        None,
+        "",
+        meaning,
+        kind="custom",
+        check=_mapping(what, required),
+        allowed=f"mapping (`{name}`)",
+        required=required,
+    )
+
+
+#: The top-level keys of a scenario file. The nested blocks (vessel, controller, trajectory, disturbance,
+#: current) are validated by their own loaders; dt, integrator, plant_saturation, start_pose and
+#: start_velocity are the simulator node's fields (SIMULATION).
+SCENARIO = Block(
+    "scenario",
+    (
+        Field(
+            "name",
+            "scenario",
+            "",
+            "Label of the run (recordings, reports).",
+            kind="custom",
+            check=_label,
+            allowed="text",
+        ),
+        Field("description", None, "", "Free text.", kind="custom", check=_label, allowed="text"),
+        Field(
+            "vessel",
+            None,
+            "",
+            "The vessel: a file name, or a mapping with file and optional overrides, damping_model, plant_scale.",
+            kind="custom",
+            check=_mapping_or_name,
+            allowed="file name \\| mapping (`vessel`)",
+            required=True,
+        ),
+        _block_ref(
+            "controller",
+            "The controller: type, W, gains (a mapping or a gains file) and options.",
+            "type, W and gains",
+            True,
+        ),
+        _block_ref("trajectory", "The desired path: type and its parameters.", "a type", True),
+        replace(SIMULATION["start_pose"], required=True),
+        SIMULATION["start_velocity"],
+        _block_ref("disturbance", "Body-frame disturbance f_E (absent: none).", "a type"),
+        _block_ref("current", "Constant earth-frame ocean current (absent: none).", "V_x, V_y (m/s)"),
+        replace(SIMULATION["dt"], required=True),
+        Field(
+            "duration",
+            None,
+            "s",
+            "Run length T; samples k = 0..round(T/dt), at most 1,000,000 steps.",
+            minimum=0.0,
+            exclusive_minimum=True,
+            required=True,
+        ),
+        Field(
+            "coupling",
+            "sampled",
+            "",
+            "sampled: a digital controller, tau_k held over each step (what the node set does); continuous: "
+            "plant and controller integrated together (the paper's Simulink semantics).",
+            kind="choice",
+            choices=COUPLINGS,
+        ),
+        SIMULATION["integrator"],
+        SIMULATION["plant_saturation"],
+        Field(
+            "plant_thrusters",
+            False,
+            "",
+            "Run the wrench through the vessel file's thrusters (allocation with these weights, and each "
+            "thruster's lag); true: weights 1. Needs a thrusters layout; continuous coupling: dt <= every "
+            "time_constant.",
+            kind="block",
+            block=ALLOCATOR_WEIGHTS,
+            switch=True,
+        ),
+    ),
 )
+TOP_KEYS_REQUIRED = SCENARIO.required
+TOP_KEYS_OPTIONAL = tuple(k for k in SCENARIO.names if k not in SCENARIO.required)
 
 
 @dataclass(frozen=True)
@@ -157,55 +246,34 @@ def gains_from_file(name: str, controller_type: str, base_dir: Path | None, wher
 
 def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, where: str = "scenario") -> Scenario:
     cfg: dict[str, Any] = copy.deepcopy(dict(data))  # a copy: defaults are filled in below
-    check_keys(cfg, required=TOP_KEYS_REQUIRED, optional=TOP_KEYS_OPTIONAL, where=where)
+    top = SCENARIO.validate(cfg, where)  # keys and the top-level values (cfg stays the manifest)
 
     vcfg = cfg["vessel"]
     if isinstance(vcfg, str):
         vcfg = {"file": vcfg}
-    if not isinstance(vcfg, dict):
-        raise ValueError(f"{where}.vessel: expected a mapping with file (and optional overrides, damping_model)")
-    check_keys(
-        vcfg, required=("file",), optional=("overrides", "damping_model", "plant_scale"), where=f"{where}.vessel"
-    )
-    if not isinstance(vcfg["file"], str) or not vcfg["file"].strip():
-        raise ValueError(
-            f"{where}.vessel.file: expected a vessel file name (a string), got {type(vcfg['file']).__name__}"
-            f"{'' if vcfg['file'] is None else ' ' + repr(vcfg['file'])[:60]}"
-        )
-    overrides = vcfg.get("overrides") or {}
-    if not isinstance(overrides, dict):
-        raise ValueError(f"{where}.vessel.overrides: expected a mapping of parameter: value")
-    vessel = load_vessel(resolve_config_file(vcfg["file"], "vessels", base_dir), overrides)
-    damping_model = require_choice(vcfg.get("damping_model", "full"), f"{where}.vessel.damping_model", DAMPING_MODELS)
-    if damping_model == "linear":
+    v = VESSEL.validate(vcfg, f"{where}.vessel")
+    vessel = load_vessel(resolve_config_file(v["file"], "vessels", base_dir), v["overrides"])
+    if v["damping_model"] == "linear":
         vessel = vessel.without_nonlinear_damping()
-    vcfg["damping_model"] = damping_model
-    plant = _plant_scaled(vessel, vcfg.get("plant_scale"), f"{where}.vessel.plant_scale")
+    vcfg["damping_model"] = v["damping_model"]
+    plant = _plant_scaled(vessel, v["plant_scale"], f"{where}.vessel.plant_scale")
     model_vessel = vessel if plant is not vessel else None  # the controller keeps the unscaled vessel
     vessel = plant
 
     ccfg = cfg["controller"]
-    if not isinstance(ccfg, dict):
-        raise ValueError(f"{where}.controller: expected a mapping with type, W and gains")
     ctype = CONTROLLER_OPTIONS["type"].validate(ccfg.get("type", "iqv"), f"{where}.controller.type")
     if isinstance(ccfg.get("gains"), str):  # a gains file, e.g. iqv-tune's gains.yaml
         ccfg["gains"] = gains_from_file(ccfg["gains"], ctype, base_dir, f"{where}.controller.gains")
     W = CONTROLLER_OPTIONS["W"].validate(ccfg.get("W", CONTROLLER_OPTIONS["W"].default), f"{where}.controller.W")
 
-    x0, y0, psi0 = require_vector(cfg["start_pose"], f"{where}.start_pose", 3)
-    start_pose = (x0, y0, psi0)
+    start_pose = top["start_pose"]
     current = current_from_config(cfg.get("current"), f"{where}.current")
-    raw_velocity = cfg.get("start_velocity", [0.0, 0.0, 0.0])
-    if raw_velocity == "water":
+    start_velocity = top["start_velocity"]
+    if start_velocity == "water":
         # at rest relative to the water: nu(0) = R(psi0)^T [V_x, V_y, 0]
         start_velocity = (*current.in_body(start_pose[2]), 0.0)
-    else:
-        if isinstance(raw_velocity, str):
-            raise ValueError(f"{where}.start_velocity: expected [u, v, r] or 'water', got {raw_velocity!r}")
-        u0, v0, r0 = require_vector(raw_velocity, f"{where}.start_velocity", 3)
-        start_velocity = (u0, v0, r0)
-    dt = SIMULATION["dt"].validate(cfg["dt"], f"{where}.dt")
-    duration = require_number(cfg["duration"], f"{where}.duration", minimum=0.0, exclusive=True)
+    dt = top["dt"]
+    duration = top["duration"]
     if duration < dt:
         raise ValueError(f"{where}.duration: expected at least one step (>= dt = {dt}), got {duration}")
     steps = duration / dt
@@ -214,18 +282,17 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, wh
             f"{where}.dt: duration / dt = {duration:g} / {dt:g} = {steps:.4g} steps, more than the "
             f"{MAX_STEPS:,}-step limit; use a larger dt or a shorter duration"
         )
-    coupling = require_choice(cfg.get("coupling", "sampled"), f"{where}.coupling", COUPLINGS)
-    integrator = SIMULATION["integrator"].validate(cfg.get("integrator", "rk3"), f"{where}.integrator")
-    sat = SIMULATION["plant_saturation"].validate(cfg.get("plant_saturation", False), f"{where}.plant_saturation")
+    coupling = top["coupling"]
+    integrator = top["integrator"]
 
     plant_thrusters = plant_thrusters_from_config(
-        cfg.get("plant_thrusters", False), vessel, coupling, dt, f"{where}.plant_thrusters"
+        top["plant_thrusters"], vessel, coupling, dt, f"{where}.plant_thrusters"
     )
     if plant_thrusters is not None:
         cfg["plant_thrusters"] = plant_thrusters.to_dict()  # the manifest records the weights
 
     scenario = Scenario(
-        name=str(cfg.get("name", "scenario")),
+        name=str(top["name"]),
         raw={},
         vessel=vessel,
         controller_type=ctype,
@@ -240,7 +307,7 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, wh
         duration=duration,
         coupling=coupling,
         integrator=integrator,
-        plant_saturation=sat,
+        plant_saturation=top["plant_saturation"],
         model_vessel=model_vessel,
         plant_thrusters=plant_thrusters,
     )
@@ -253,21 +320,11 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, wh
     return scenario
 
 
-def _plant_scaled(vessel: VesselParams, scale: Any, where: str) -> VesselParams:
-    """The plant with some inertia/damping parameters multiplied by positive factors (limits kept)."""
-    if scale is None:
+def _plant_scaled(vessel: VesselParams, factors: Mapping[str, float], where: str) -> VesselParams:
+    """The plant with some inertia/damping parameters multiplied by factors (VESSEL's plant_scale; limits kept)."""
+    if not factors:
         return vessel
-    if not isinstance(scale, dict):
-        raise ValueError(f"{where}: expected a mapping of parameter: factor (> 0)")
-    values: dict[str, Any] = {}
-    for key, factor in scale.items():
-        if key not in INERTIA_KEYS + DAMPING_KEYS:
-            raise ValueError(
-                f"{where}.{key}: unknown vessel parameter; expected one of {', '.join(INERTIA_KEYS + DAMPING_KEYS)}"
-            )
-        f = require_number(factor, f"{where}.{key}", minimum=0.0, exclusive=True)
-        values[key] = getattr(vessel, key) * f
-    return vessel.with_overrides(values, where=where) if values else vessel
+    return vessel.with_overrides({k: getattr(vessel, k) * f for k, f in factors.items()}, where=where)
 
 
 def plant_thrusters_from_config(
@@ -282,7 +339,7 @@ def plant_thrusters_from_config(
     """
     if value is False or value is None:
         return None
-    weights = AllocatorWeights() if value is True else weights_from_config(value, where)
+    weights = AllocatorWeights() if value is True else AllocatorWeights(**ALLOCATOR_WEIGHTS.validate(value, where))
     if not vessel.thrusters:
         raise ValueError(
             f"{where}: the vessel file ({vessel.name}) has no thruster layout "

@@ -23,9 +23,64 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..scalar import scalar
-from ..validation import check_keys, require_choice, require_number
+from ..schema import Block, Field
 
 AXES = ("f_u", "f_v", "f_r")
+#: Unit of each axis of f_E (body frame).
+AXIS_UNITS = {"f_u": "N", "f_v": "N", "f_r": "N m"}
+AXIS_MEANING = {"f_u": "surge force", "f_v": "sway force", "f_r": "yaw moment"}
+DISTURBANCE_TYPES = ("none", "constant", "sinusoids")
+
+_TYPE = Field(
+    "type",
+    None,
+    "",
+    "none; constant: f_E = [f_u, f_v, f_r], eq. (64); sinusoids: each axis bias + sum of sinusoids, (65)-(67).",
+    kind="choice",
+    choices=DISTURBANCE_TYPES,
+    required=True,
+)
+#: disturbance.type: constant.
+DISTURBANCE_CONSTANT = Block(
+    "disturbance (type: constant)",
+    (_TYPE, *(Field(a, 0.0, AXIS_UNITS[a], f"Constant body-frame {AXIS_MEANING[a]}.") for a in AXES)),
+)
+#: One term of a sinusoids axis: amplitude * function(omega t + phase).
+SINUSOID_TERM = Block(
+    "terms[i]",
+    (
+        Field("amplitude", None, "N or N m", "Amplitude (the axis's unit).", required=True),
+        Field("omega", None, "rad/s", "Angular frequency.", minimum=0.0, required=True),
+        Field("phase", 0.0, "rad", "Phase at t = 0."),
+        Field("function", "sin", "", "sin or cos.", kind="choice", choices=("sin", "cos")),
+    ),
+)
+#: One axis of disturbance.type: sinusoids.
+SINUSOID_AXIS = Block(
+    "f_u, f_v, f_r",
+    (
+        Field("bias", 0.0, "N or N m", "Constant part (the axis's unit)."),
+        Field("terms", (), "", "Sinusoid terms added to the bias.", kind="list", block=SINUSOID_TERM),
+    ),
+)
+#: disturbance.type: sinusoids.
+DISTURBANCE_SINUSOIDS = Block(
+    "disturbance (type: sinusoids)",
+    (
+        _TYPE,
+        *(
+            Field(
+                a,
+                None,
+                AXIS_UNITS[a],
+                f"Body-frame {AXIS_MEANING[a]}: bias + sum of terms (absent: 0).",
+                kind="block",
+                block=SINUSOID_AXIS,
+            )
+            for a in AXES
+        ),
+    ),
+)
 
 
 @dataclass(frozen=True)
@@ -100,29 +155,12 @@ def _compile(d: BodyDisturbance) -> Callable[[float], tuple[float, float, float]
 NO_DISTURBANCE = BodyDisturbance("none", AxisSignal(0.0), AxisSignal(0.0), AxisSignal(0.0))
 
 
-def _axis_from_config(value: Any, where: str) -> AxisSignal:
-    if not isinstance(value, Mapping):
-        raise ValueError(f"{where}: expected a mapping with bias and terms")
-    check_keys(value, optional=("bias", "terms"), where=where)
-    bias = require_number(value.get("bias", 0.0), f"{where}.bias")
-    raw_terms = value.get("terms", [])
-    if not isinstance(raw_terms, list):
-        raise ValueError(f"{where}.terms: expected a list of sinusoid terms")
-    terms = []
-    for i, term in enumerate(raw_terms):
-        w = f"{where}.terms[{i}]"
-        if not isinstance(term, Mapping):
-            raise ValueError(f"{w}: expected a mapping with amplitude, omega, phase, function")
-        check_keys(term, required=("amplitude", "omega"), optional=("phase", "function"), where=w)
-        terms.append(
-            SinusoidTerm(
-                amplitude=require_number(term["amplitude"], f"{w}.amplitude"),
-                omega=require_number(term["omega"], f"{w}.omega", minimum=0.0),
-                phase=require_number(term.get("phase", 0.0), f"{w}.phase"),
-                function=require_choice(term.get("function", "sin"), f"{w}.function", ("sin", "cos")),
-            )
-        )
-    return AxisSignal(bias, tuple(terms))
+def _axis(values: Mapping[str, Any] | None) -> AxisSignal:
+    """An AxisSignal from a SINUSOID_AXIS-validated mapping (None: zero)."""
+    if values is None:
+        return AxisSignal(0.0)
+    terms = tuple(SinusoidTerm(t["amplitude"], t["omega"], t["phase"], t["function"]) for t in values["terms"])
+    return AxisSignal(values["bias"], terms)
 
 
 def disturbance_from_config(cfg: Mapping[str, Any] | None, where: str = "disturbance") -> BodyDisturbance:
@@ -131,13 +169,14 @@ def disturbance_from_config(cfg: Mapping[str, Any] | None, where: str = "disturb
         return NO_DISTURBANCE
     if not isinstance(cfg, Mapping):
         raise ValueError(f"{where}: expected a mapping with a type")
-    kind = require_choice(cfg.get("type"), f"{where}.type", ("none", "constant", "sinusoids"))
+    kind = _TYPE.validate(cfg.get("type"), f"{where}.type")
     if kind == "none":
-        check_keys(cfg, required=("type",), where=where)
+        if len(cfg) > 1:
+            extra = sorted(str(k) for k in cfg if k != "type")[0]
+            raise ValueError(f"{where}.{extra}: unknown key; expected one of type")
         return NO_DISTURBANCE
-    check_keys(cfg, required=("type",), optional=AXES, where=where)
     if kind == "constant":
-        axes = [AxisSignal(require_number(cfg.get(a, 0.0), f"{where}.{a}")) for a in AXES]
-    else:
-        axes = [_axis_from_config(cfg.get(a, {"bias": 0.0}), f"{where}.{a}") for a in AXES]
-    return BodyDisturbance(kind, *axes)
+        values = DISTURBANCE_CONSTANT.validate(cfg, where)
+        return BodyDisturbance(kind, *(AxisSignal(values[a]) for a in AXES))
+    values = DISTURBANCE_SINUSOIDS.validate(cfg, where)
+    return BodyDisturbance(kind, *(_axis(values[a]) for a in AXES))

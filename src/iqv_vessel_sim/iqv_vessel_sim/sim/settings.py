@@ -1,7 +1,7 @@
 """The simulation settings a scenario file and the simulator node share, declared once.
 
-The scenario keys ``dt``, ``integrator`` and ``plant_saturation`` and the
-simulator node's parameters of the same names read these fields (default,
+The scenario keys ``dt``, ``integrator``, ``plant_saturation``, ``start_pose`` and
+``start_velocity`` and the simulator node's parameters of the same names read these fields (default,
 unit, range, description): the scenario loader validates with them, the node
 declares its parameters from them, and docs/configuration.md is written from
 them (tools/config_tables.py).
@@ -32,6 +32,24 @@ SIMULATION = Block(
             "Clip the command to the vessel's thrust limits (tau_u_max, tau_r_max) before integrating; "
             "wrench_applied then shows the clipped wrench.",
             kind="bool",
+        ),
+        Field(
+            "start_pose",
+            (0.0, 0.0, 0.0),
+            "m, m, rad",
+            "Initial pose [x, y, psi] in the NED earth frame (the paper's convention).",
+            kind="vector",
+            length=3,
+        ),
+        Field(
+            "start_velocity",
+            (0.0, 0.0, 0.0),
+            "m/s, m/s, rad/s",
+            "Initial body velocity [u, v, r] over ground in the FRD body frame; in a scenario also water: "
+            "at rest in the water, R(psi0)^T [V_x, V_y] (the simulator node takes the three numbers).",
+            kind="vector",
+            length=3,
+            choices=("water",),
         ),
     ),
 )
