@@ -253,7 +253,9 @@ VESSEL = Block(
             "file",
             "kambara.yaml",
             "path",
-            "Vessel file (YAML, the table below): relative to the scenario, or a name in config/vessels.",
+            "Vessel parameter file (YAML, see config/vessels): an absolute path, a path relative to the "
+            "scenario file (for a node's vessel_file: to the working directory), or a file name in the "
+            "installed config/vessels.",
             kind="custom",
             check=_file_name,
             allowed="file name",

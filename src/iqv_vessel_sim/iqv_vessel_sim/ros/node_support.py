@@ -28,7 +28,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from iqv_vessel_sim import frames
 from iqv_vessel_sim.config_paths import resolve_config_file
-from iqv_vessel_sim.model import DAMPING_MODELS, load_vessel
+from iqv_vessel_sim.model import VESSEL, load_vessel
 from iqv_vessel_sim.schema import Field
 
 
@@ -82,7 +82,13 @@ def declare_field(node: Node, spec: Field, name: str | None = None, *, read_only
     field itself, so a parameter file and a scenario file obey one rule (an exclusive minimum included).
     """
     name = name or spec.name
-    default = float(spec.default) if spec.kind == "number" else spec.default
+    if spec.kind in ("block", "list"):
+        raise TypeError(f"{name}: a {spec.kind} field is not one parameter")
+    default: Any = spec.default
+    if spec.kind == "number":
+        default = float(default)
+    elif spec.kind == "vector":  # a double-array parameter (a vector's word alternatives are not offered)
+        default = [float(v) for v in default]
     text = spec.description
     if spec.exclusive_minimum and spec.minimum is not None:
         text += f" Must be > {spec.minimum:g}."
@@ -96,7 +102,7 @@ def declare_field(node: Node, spec: Field, name: str | None = None, *, read_only
         read_only=read_only,
         minimum=spec.minimum if numeric else None,
         maximum=spec.maximum if numeric else None,
-        choices=spec.choices or None,
+        choices=spec.choices if spec.kind == "choice" else None,
     )
     try:
         return spec.validate(value, name)
@@ -422,15 +428,7 @@ DIAGNOSTICS_QOS = data_qos(10)
 
 def declare_vessel_parameters(node: Node) -> tuple[Any, str]:
     """vessel_file, vessel_overrides, damping_model (shared with the controller node); the loaded vessel."""
-    declare(
-        node,
-        "vessel_file",
-        "kambara.yaml",
-        "Vessel parameter file (YAML, see config/vessels): an absolute path, a path relative to the "
-        "working directory, or a file name in the installed config/vessels.",
-        "path",
-        read_only=True,
-    )
+    declare_field(node, VESSEL["file"], "vessel_file")
     declare(
         node,
         "vessel_overrides",
@@ -440,14 +438,7 @@ def declare_vessel_parameters(node: Node) -> tuple[Any, str]:
         "YAML",
         read_only=True,
     )
-    declare(
-        node,
-        "damping_model",
-        "full",
-        "Damping terms used: 'full' (the vessel file) or 'linear' (quadratic and cross terms zeroed).",
-        read_only=True,
-        choices=DAMPING_MODELS,
-    )
+    declare_field(node, VESSEL["damping_model"])
     return load_vessel_parameters(node)
 
 

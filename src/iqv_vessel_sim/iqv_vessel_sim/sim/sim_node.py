@@ -83,7 +83,7 @@ from iqv_vessel_sim.sim.disturbances import disturbance_from_config
 from iqv_vessel_sim.sim.integrators import get_integrator
 from iqv_vessel_sim.sim.plant import Plant, ThrusterPlant, is_state_sane
 from iqv_vessel_sim.sim.settings import SIMULATION
-from iqv_vessel_sim.thrusters import AllocatorWeights
+from iqv_vessel_sim.thrusters import ALLOCATOR_WEIGHTS, AllocatorWeights
 from iqv_vessel_sim.validation import require_vector
 
 PACING_MODES = ("lockstep", "realtime")
@@ -113,22 +113,8 @@ class VesselSimNode(Node):
             read_only=True,
             minimum=0.0,
         )
-        start_pose = declare(
-            self,
-            "start_pose",
-            [0.0, 0.0, 0.0],
-            "Initial pose [x, y, psi] in the NED earth frame (the paper's convention).",
-            "m, m, rad",
-            read_only=True,
-        )
-        start_velocity = declare(
-            self,
-            "start_velocity",
-            [0.0, 0.0, 0.0],
-            "Initial body velocity [u, v, r] in the FRD body frame.",
-            "m/s, m/s, rad/s",
-            read_only=True,
-        )
+        start_pose = declare_field(self, SIMULATION["start_pose"])
+        start_velocity = declare_field(self, SIMULATION["start_velocity"])
         dist_text = declare(
             self,
             "disturbance",
@@ -157,27 +143,8 @@ class VesselSimNode(Node):
             "plant_saturation box; wrench_applied then shows the achieved wrench.",
             read_only=True,
         )
-        yaw_weight = declare(
-            self,
-            "thruster_yaw_weight",
-            1.0,
-            "plant_thrusters: the allocator's yaw_weight (priority of the yaw moment over surge "
-            "when a demand is infeasible).",
-            "1",
-            read_only=True,
-            minimum=1e-6,
-            maximum=1e6,
-        )
-        sway_weight = declare(
-            self,
-            "thruster_sway_weight",
-            1.0,
-            "plant_thrusters: the allocator's sway_weight.",
-            "1",
-            read_only=True,
-            minimum=1e-6,
-            maximum=1e6,
-        )
+        yaw_weight = declare_field(self, ALLOCATOR_WEIGHTS["yaw_weight"], "thruster_yaw_weight")
+        sway_weight = declare_field(self, ALLOCATOR_WEIGHTS["sway_weight"], "thruster_sway_weight")
         self.pacing = declare(
             self,
             "pacing",
@@ -306,11 +273,7 @@ class VesselSimNode(Node):
         self.convention, world_id, body_id = declare_frame_parameters(self)
 
         # --- validate the structured parameters with the pure loaders ---
-        try:
-            sp = require_vector(list(start_pose), "start_pose", 3)
-            sv = require_vector(list(start_velocity), "start_velocity", 3)
-        except ValueError as exc:
-            raise parameter_error(exc) from None
+        sp, sv = start_pose, start_velocity  # checked by their fields (SIMULATION)
         try:
             disturbance = disturbance_from_config(yaml_block("disturbance", dist_text), "disturbance")
         except ValueError as exc:
