@@ -240,16 +240,20 @@ def _project_blocks():
     return found
 
 
-def test_every_block_of_the_project_has_a_table_with_every_field():
-    import sys
-    from pathlib import Path
+def _config_tables():
+    """tools/config_tables.py as a module (the docs generator)."""
+    import importlib.util
 
-    root = Path(__file__).resolve().parents[1]
-    sys.path.insert(0, str(root / "tools"))
-    try:
-        import config_tables
-    finally:
-        sys.path.remove(str(root / "tools"))
+    path = Path(__file__).resolve().parents[1] / "tools" / "config_tables.py"
+    spec = importlib.util.spec_from_file_location("config_tables", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_every_block_of_the_project_has_a_table_with_every_field():
+    config_tables = _config_tables()
     tabled = {id(block) for block, _ in config_tables.BLOCKS.values()}
     missing = [where for key, (where, _) in _project_blocks().items() if key not in tabled]
     assert not missing, f"blocks without a table in docs/configuration.md: {missing}"
@@ -260,15 +264,7 @@ def test_every_block_of_the_project_has_a_table_with_every_field():
 
 
 def test_the_docs_check_fails_on_a_stale_table(tmp_path, monkeypatch):
-    import sys
-    from pathlib import Path
-
-    root = Path(__file__).resolve().parents[1]
-    sys.path.insert(0, str(root / "tools"))
-    try:
-        import config_tables
-    finally:
-        sys.path.remove(str(root / "tools"))
+    config_tables = _config_tables()
     stale = config_tables.DOC.read_text(encoding="utf-8").replace("| `current.V_y` | m/s |", "| `current.V_y` | km/h |")
     doc = tmp_path / "configuration.md"
     doc.write_text(stale, encoding="utf-8")

@@ -203,7 +203,7 @@ def _from_block(block: Block, cls: type) -> TrajectoryFactory:
     def make(cfg: Mapping[str, Any], where: str) -> Trajectory:
         values = block.validate(cfg, where)
         del values["type"]
-        return cls(**values)  # type: ignore[no-any-return]
+        return cls(**values)
 
     return make
 
