@@ -147,17 +147,17 @@ THRUSTER = Block(
             "name",
             None,
             "",
-            "A letter then letters, digits or '_'; it becomes a topic name (unique in the layout).",
+            "A letter, then letters, digits or '_'; unique in the layout; the allocator's topic thrusters/<name>/cmd.",
             kind="string",
             required=True,
         ),
-        Field("x", None, "m", "Position forward of the body origin (FRD).", required=True),
-        Field("y", None, "m", "Position to starboard of the body origin (FRD).", required=True),
+        Field("x", None, "m", "Where the thrust acts: forward of the body origin (FRD).", required=True),
+        Field("y", None, "m", "Where the thrust acts: to starboard of the body origin (FRD).", required=True),
         Field(
             "angle",
             None,
             "rad",
-            "Thrust direction from +x towards +y (FRD, 0 = forward); give angle or axis.",
+            "Direction of positive thrust, from +x towards +y (FRD, 0 = forward); give exactly one of angle and axis.",
             minimum=-2.0 * math.pi,
             maximum=2.0 * math.pi,
         ),
@@ -165,7 +165,8 @@ THRUSTER = Block(
             "axis",
             None,
             "",
-            "A fixed axis instead of an angle: surge (+x) or sway (+y).",
+            "Instead of an angle: surge (angle 0, a fixed propeller) or sway (angle pi/2, a tunnel thruster pushing "
+            "to starboard).",
             kind="choice",
             choices=tuple(THRUSTER_AXES),
         ),
@@ -173,11 +174,13 @@ THRUSTER = Block(
             "max_forward",
             None,
             "N",
-            "Largest forward thrust; max_forward + max_reverse > 0.",
+            "Largest force along the direction; max_forward + max_reverse > 0.",
             minimum=0.0,
             required=True,
         ),
-        Field("max_reverse", None, "N", "Largest reverse thrust (a magnitude).", minimum=0.0, required=True),
+        Field(
+            "max_reverse", None, "N", "Largest force against the direction (a magnitude).", minimum=0.0, required=True
+        ),
         Field(
             "time_constant", 0.0, "s", "First-order lag of the delivered thrust (0: none).", minimum=0.0, maximum=60.0
         ),

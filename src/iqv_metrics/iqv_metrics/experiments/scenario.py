@@ -1,4 +1,4 @@
-"""Scenario files: one experiment, fully specified (schema in docs/scenarios.md).
+"""Scenario files: one experiment, fully specified (keys in docs/configuration.md, the SCENARIO block).
 
 A scenario names the vessel (a file plus optional per-parameter overrides),
 the controller (type, W, gains, options), the trajectory, the start pose,
