@@ -111,7 +111,7 @@ SCENARIO = Block(
             "duration",
             None,
             "s",
-            "Run length T; samples k = 0..round(T/dt), at most 1,000,000 steps.",
+            "Run length T, at least dt; samples k = 0..round(T/dt), at most 1,000,000 steps.",
             minimum=0.0,
             exclusive_minimum=True,
             required=True,
