@@ -1,11 +1,11 @@
 """The campaigns' batch kernel equals the single-run engine, run by run, on every column.
 
-Random scenarios over both controllers and every option, plant saturation with and
-without anti-windup, currents, both disturbance kinds, the four analytic paths and
-diverging runs; the reference is ``engine.run`` with ``compute_metrics`` and
-``limit_report`` (independent of the kernel's running sums). Scenarios the kernel
-does not cover (continuous coupling, other integrators, waypoints) go through the
-engine in ``campaign_run.run_chunk``, checked here too.
+Random scenarios over both controllers, both couplings and every option, plant
+saturation with and without anti-windup, currents, both disturbance kinds, the four
+analytic paths and diverging runs; the reference is ``engine.run`` with
+``compute_metrics`` and ``limit_report`` (independent of the kernel's running sums).
+Scenarios the kernel does not cover (other integrators, waypoints, plant_thrusters)
+go through the engine in ``campaign_run.run_chunk``, checked here too.
 """
 
 from __future__ import annotations
@@ -43,10 +43,10 @@ PATHS = (
 
 
 def random_sets(rng: random.Random, base: str) -> list[str]:
-    """--set overrides for one random run of a base scenario (sampled coupling, short)."""
+    """--set overrides for one random run of a base scenario (either coupling, short)."""
     cl = base.startswith("cl_")
     sets = [
-        "coupling=sampled",
+        f"coupling={rng.choice(['sampled', 'continuous'])}",
         f"duration={rng.choice([15.0, 30.0, 45.0])}",
         f"dt={rng.choice([0.03, 0.05, 0.1])}",
         rng.choice(PATHS),
@@ -104,10 +104,11 @@ def assert_rows_equal(expected: dict[str, float | None], got: dict[str, float | 
         )
 
 
-def diverging_scenario() -> Scenario:
-    # a position gain far beyond what the 0.3 s sample can hold: the discrete loop blows up
+def diverging_scenario(coupling: str = "sampled") -> Scenario:
+    # a position gain far beyond what the 0.3 s step can hold: the discrete loop (sampled), or the
+    # explicit integration of the stiff closed loop (continuous), blows up
     return load_scenario(
-        "kambara_linear_const.yaml", ["coupling=sampled", "dt=0.3", "duration=60.0", "controller.gains.k_x=400.0"]
+        "kambara_linear_const.yaml", [f"coupling={coupling}", "dt=0.3", "duration=60.0", "controller.gains.k_x=400.0"]
     )
 
 
@@ -119,47 +120,52 @@ def random_scenarios() -> list[tuple[str, Scenario]]:
         base = BASES[i % len(BASES)]
         sets = random_sets(rng, base)
         out.append((f"run {i}: {base} {' '.join(sets)}", load_scenario(base, sets)))
+    out.append(("diverging, continuous", diverging_scenario("continuous")))
     out.append(("diverging", diverging_scenario()))
     return out
 
 
 def test_a_sample_of_the_random_runs_equals_the_engine(random_scenarios: list[tuple[str, Scenario]]) -> None:
-    """The default tier: every 4th random run and the diverging one (make test-full checks all 57)."""
-    sample = random_scenarios[:-1:4] + random_scenarios[-1:]
+    """The default tier: every 4th random run and the diverging ones (make test-full checks all 58)."""
+    sample = random_scenarios[:-2:4] + random_scenarios[-2:]
     rows = batch.run_batch([sc for _, sc in sample], threads=2)
     for (what, sc), row in zip(sample, rows, strict=True):
         assert_rows_equal(engine_row(sc), row, what)
     assert {sc.controller_type for _, sc in sample} == {"iqv", "cl"}
-    assert rows[-1]["diverged_at"] is not None
+    assert {sc.coupling for _, sc in sample} == {"sampled", "continuous"}
+    assert rows[-1]["diverged_at"] is not None and rows[-2]["diverged_at"] is not None
 
 
-@pytest.mark.full  # 57 engine runs to compare against: the long tier
+@pytest.mark.full  # 58 engine runs to compare against: the long tier
 def test_random_runs_equal_the_engine(random_scenarios: list[tuple[str, Scenario]]) -> None:
     scenarios = [sc for _, sc in random_scenarios]
     assert all(batch.unsupported(sc) is None for sc in scenarios)
     rows = batch.run_batch(scenarios, threads=2)  # the parallel loop
     serial = batch.run_batch(scenarios[:5], threads=1)  # and the serial one
     diverged = 0
-    cover = {"cl": 0, "iqv": 0, "sat_aw": 0, "sat_no_aw": 0, "current": 0, "sinusoids": 0}
+    cover = {"cl": 0, "iqv": 0, "sampled": 0, "continuous": 0, "sat_aw": 0, "sat_no_aw": 0, "current": 0}
+    cover["sinusoids"] = 0
     for (what, sc), row in zip(random_scenarios, rows, strict=True):
         expected = engine_row(sc)
         assert_rows_equal(expected, row, what)
         diverged += expected["diverged_at"] is not None
         aw = bool(sc.controller_cfg.get("anti_windup"))
         cover[sc.controller_type] += 1
+        cover[sc.coupling] += 1
         cover["sat_aw"] += sc.plant_saturation and aw
         cover["sat_no_aw"] += sc.plant_saturation and not aw
         cover["current"] += (sc.current.V_x, sc.current.V_y) != (0.0, 0.0)
         cover["sinusoids"] += sc.disturbance.kind == "sinusoids"
     for (what, _), a, b in zip(random_scenarios[:5], rows[:5], serial, strict=True):
         assert a == b, f"{what}: the parallel and the serial loop differ"
-    assert diverged >= 1 and all(n >= 5 for n in cover.values()), (diverged, cover)
+    assert diverged >= 2 and all(n >= 5 for n in cover.values()), (diverged, cover)
     # the saturation actually bites in some runs (time above the thrust limit > 0)
     assert any((r.get("time_above_tau_u") or 0.0) > 0.0 for r in rows)
 
 
-def test_diverging_run_reports_where() -> None:
-    sc = diverging_scenario()
+@pytest.mark.parametrize("coupling", ["sampled", "continuous"])
+def test_diverging_run_reports_where(coupling: str) -> None:
+    sc = diverging_scenario(coupling)
     (row,) = batch.run_batch([sc])
     expected = run(sc)
     assert expected.diverged_at is not None and row["diverged_at"] == expected.diverged_at
@@ -168,14 +174,16 @@ def test_diverging_run_reports_where() -> None:
 
 def test_unsupported_scenarios_are_named_and_left_to_the_engine() -> None:
     sampled = load_scenario("kambara_cycloid_var.yaml", ["duration=5.0"])
-    assert "coupling continuous" in (batch.unsupported(load_scenario("cl_kambara_cycloid_current.yaml")) or "")
+    assert batch.unsupported(load_scenario("cl_kambara_cycloid_current.yaml")) is None  # continuous
     assert "integrator rk4" in (batch.unsupported(load_scenario("kambara_cycloid_var.yaml", ["integrator=rk4"])) or "")
     assert batch.unsupported(sampled) is None
-    assert "plant_thrusters" in (
-        batch.unsupported(load_scenario("catamaran_circle.yaml", ["coupling=sampled", "plant_thrusters=true"])) or ""
-    )
-    with pytest.raises(ValueError, match="coupling continuous"):
-        batch.pack([load_scenario("cl_kambara_cycloid_current.yaml", ["duration=5.0"])])
+    for coupling in ("sampled", "continuous"):
+        assert "plant_thrusters" in (
+            batch.unsupported(load_scenario("catamaran_circle.yaml", [f"coupling={coupling}", "plant_thrusters=true"]))
+            or ""
+        )
+    with pytest.raises(ValueError, match="integrator euler"):
+        batch.pack([load_scenario("cl_kambara_cycloid_current.yaml", ["duration=5.0", "integrator=euler"])])
 
 
 def test_without_numba_compilation_the_same_source_runs_as_python() -> None:
@@ -228,19 +236,19 @@ def test_pairwise_sum_is_numpys_order() -> None:
 
 
 def test_campaign_chunk_mixes_kernel_and_engine_runs(tmp_path: Path) -> None:
-    """run_chunk: sampled runs through the kernel, continuous ones through the engine, rows equal the engine's."""
+    """run_chunk: rk3 runs through the kernel, rk4 ones through the engine, rows equal the engine's."""
     from iqv_metrics.experiments.campaign import load_campaign
     from iqv_metrics.experiments.campaign_run import run_chunk, run_one
 
     path = tmp_path / "mixed.yaml"
     path.write_text(
         "name: mixed\nbase: kambara_cycloid_var.yaml\nset: {duration: 6.0}\nseed: 3\nruns: 2\n"
-        "grid:\n  coupling: [sampled, continuous]\n"
+        "grid:\n  integrator: [rk3, rk4]\n"
         "random:\n  plant_scale: {params: all, dist: uniform, low: -0.1, high: 0.1}\n"
     )
     campaign = load_campaign(path)
     kinds = [batch.unsupported(campaign.scenario(i)[0]) for i in range(campaign.total)]
-    assert kinds.count(None) == 2 and all("continuous" in k for k in kinds if k)
+    assert kinds.count(None) == 2 and all("integrator rk4" in k for k in kinds if k)
     rows = run_chunk(campaign, list(range(campaign.total)), threads=1)
     for i, row in enumerate(rows):
         expected = run_one(campaign, i)[0]

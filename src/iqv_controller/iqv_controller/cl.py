@@ -16,8 +16,8 @@ know the current V (so its nu_r is the measured nu). Controller states: (I1, I2)
 I' = zeta_pos - zeta_pos_d, I(0) = 0.
 
 The equations are ``@scalar`` functions over floats (iqv_vessel_sim.scalar):
-``hand_point_values``, ``desired_hand_point_values``, ``cl_law`` (71)-(77) and
-``cl_sampled`` (one digital sample); ``ClController`` calls them, and the campaigns'
+``hand_point_values``, ``desired_hand_point_values``, ``cl_law`` (71)-(77),
+``cl_state_derivative`` and ``cl_sampled`` (one digital sample); ``ClController`` calls them, and the campaigns'
 batch kernel compiles the same functions.
 """
 
@@ -244,6 +244,16 @@ def cl_sampled(
     return law, (su, sr), (I1, I2)
 
 
+@scalar
+def cl_state_derivative(
+    zeta1: float, zeta1d: float, zeta2: float, zeta2d: float, sat_u: bool, sat_r: bool
+) -> tuple[float, float]:
+    """d/dt (I1, I2) = zeta_pos - zeta_pos_d (m); both frozen while either command saturates (anti-windup)."""
+    if sat_u or sat_r:
+        return 0.0, 0.0
+    return zeta1 - zeta1d, zeta2 - zeta2d
+
+
 CL_INTERNALS = (
     "zeta1",
     "zeta2",
@@ -380,9 +390,7 @@ class ClController:
 
     def rates(self, out: ClOutput, sat_u: bool, sat_r: bool) -> tuple[float, float]:
         """I' = zeta_pos - zeta_pos_d; both frozen while either command saturates (anti-windup)."""
-        if sat_u or sat_r:
-            return 0.0, 0.0
-        return out.hand.zeta1 - out.desired[0], out.hand.zeta2 - out.desired[1]
+        return cl_state_derivative(out.hand.zeta1, out.desired[0], out.hand.zeta2, out.desired[1], sat_u, sat_r)
 
     def sampled_step(
         self,

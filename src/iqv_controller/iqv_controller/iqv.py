@@ -11,8 +11,8 @@ analytic zeta_d_dot, integral states started so that S(0) = 0).
 Controller states: (int_zeta1e, int_zeta3e, f_u_hat, f_zeta3_hat).
 
 The equations are ``@scalar`` functions over floats (iqv_vessel_sim.scalar):
-``iqv_errors`` (17)-(25), ``iqv_law`` (40)-(57), ``iqv_state_derivative`` and
-``iqv_sampled`` (one digital sample). ``IqvController`` packs its gains
+``iqv_errors`` (17)-(25), ``iqv_law`` (40)-(57), ``iqv_state_derivative``,
+``iqv_initial_states`` and ``iqv_sampled`` (one digital sample). ``IqvController`` packs its gains
 (``IqvGains.packed``, order ``IQV_GAIN_ORDER``) and nominal model
 (``VesselParams.packed``) and calls them; the campaigns' batch kernel compiles the
 same functions, so the node, the offline engine and the kernel share one source.
@@ -386,6 +386,16 @@ def iqv_state_derivative(
 
 
 @scalar
+def iqv_initial_states(
+    G: tuple[float, ...], zero_init: bool, zeta_1e: float, zeta_3e: float
+) -> tuple[float, float, float, float]:
+    """The states at the first sample: int(zeta_e)(0) = -zeta_e(0)/lambda (S(0) = 0), or 0; f_hat(0) = 0."""
+    if zero_init:
+        return 0.0, 0.0, 0.0, 0.0
+    return -zeta_1e / G[2], -zeta_3e / G[3], 0.0, 0.0
+
+
+@scalar
 def iqv_sampled(
     G: tuple[float, ...],
     mode: int,
@@ -432,10 +442,7 @@ def iqv_sampled(
     e = iqv_errors(G[0], G[1], degrees, x, y, psi, u, v, r, x_d, y_d, psi_d, u_d, u_d_dot, r_d, r_d_dot, x1_d, y1_d)
     zeta_1d_dot, zeta_3d_dot, zeta_1e, zeta_3e = e[7], e[8], e[9], e[10]
     if first:
-        if zero_init:
-            s0, s1, s2, s3 = 0.0, 0.0, 0.0, 0.0
-        else:  # int(zeta_e)(0) = -zeta_e(0)/lambda (S(0) = 0), f_hat(0) = 0
-            s0, s1, s2, s3 = -zeta_1e / G[2], -zeta_3e / G[3], 0.0, 0.0
+        s0, s1, s2, s3 = iqv_initial_states(G, zero_init, zeta_1e, zeta_3e)
     if not act_first:
         S1 = zeta_1e + G[2] * s0
         S2 = zeta_3e + G[3] * s1
@@ -539,11 +546,8 @@ class IqvController:
 
     # -- initial controller states ------------------------------------------------
     def initial_states(self, errors: TrackingErrors) -> list[float]:
-        """int(zeta_e)(0) = -zeta_e(0)/lambda (S(0) = 0), or 0; f_hat(0) = 0."""
-        if self.integral_init == "zero":
-            return [0.0, 0.0, 0.0, 0.0]
-        g = self.gains
-        return [-errors.zeta_1e / g.lambda_1, -errors.zeta_3e / g.lambda_2, 0.0, 0.0]
+        """int(zeta_e)(0) = -zeta_e(0)/lambda (S(0) = 0), or 0; f_hat(0) = 0 (``iqv_initial_states``)."""
+        return list(iqv_initial_states(self._G, self.integral_init == "zero", errors.zeta_1e, errors.zeta_3e))
 
     def start_states(self, x: float, y: float, psi: float, u: float, v: float, r: float, ref: Reference) -> list[float]:
         """Controller states at the first sample (continuous coupling)."""

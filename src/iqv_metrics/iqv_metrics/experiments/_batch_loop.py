@@ -1,8 +1,14 @@
 """The batch kernel's loop (compiled by ``batch._compile``; see the batch module's docstring).
 
-Only sequencing lives here, in the order of ``engine._run_sampled``; each equation
-is the ``@scalar`` function of the package that owns it. Imported (with numba) only
-when a batch is first run.
+Only sequencing lives here, in the order of ``engine._run_sampled`` and
+``engine._run_continuous``; each equation is the ``@scalar`` function of the package
+that owns it. Imported (with numba) only when a batch is first run.
+
+The run's parameters are read out of the packed rows once, before the time loop, into
+scalars and tuples (the vessel models and the gains as float tuples, which the scalar
+functions index like ``VesselParams.packed``): inside the loop nothing touches an array
+but the trapezoid buffer, so the compiler keeps the parameters in registers and no
+array reference is counted per call.
 """
 
 from __future__ import annotations
@@ -12,12 +18,13 @@ import math
 import numpy as np
 from numba import prange
 
-from iqv_controller.cl import cl_sampled
+from iqv_controller.cl import cl_law, cl_sampled, cl_state_derivative
 from iqv_controller.errors import pose_error_values
 from iqv_controller.factory import sensed_velocity_values
-from iqv_controller.iqv import iqv_sampled
+from iqv_controller.iqv import iqv_errors, iqv_initial_states, iqv_law, iqv_sampled, iqv_state_derivative, saturate
 from iqv_metrics.evaluation.metrics import metric_integrands, pairwise_sum, trapezoid_increment
 from iqv_metrics.experiments.batch import (
+    COUPLING_CONTINUOUS,
     CTRL_IQV,
     DIVERGENCE_LIMIT,
     F_BIAS,
@@ -43,6 +50,7 @@ from iqv_metrics.experiments.batch import (
     F_W_RATIO,
     F_Y23,
     I_ACT_FIRST,
+    I_COUPLING,
     I_CTRL,
     I_DEGREES,
     I_LIMITS,
@@ -66,15 +74,44 @@ N_METRICS = 13  # len(METRIC_LABELS)
 MIA_UE, MIA_RE, MIAC_TU_NORM, MIAC_TR_NORM, RMS_E = 5, 6, 11, 12, 9
 
 
-def _force(fl, it, terms, axis, t):
+def _model(a, o):
+    """The 18 packed model parameters at a[o:] as a tuple (VesselParams.packed)."""
+    return (
+        a[o],
+        a[o + 1],
+        a[o + 2],
+        a[o + 3],
+        a[o + 4],
+        a[o + 5],
+        a[o + 6],
+        a[o + 7],
+        a[o + 8],
+        a[o + 9],
+        a[o + 10],
+        a[o + 11],
+        a[o + 12],
+        a[o + 13],
+        a[o + 14],
+        a[o + 15],
+        a[o + 16],
+        a[o + 17],
+    )
+
+
+def _gains(a, o):
+    """The 11 packed gains at a[o:] as a tuple (IqvGains.packed; ClGains.packed is the first 7)."""
+    return (a[o], a[o + 1], a[o + 2], a[o + 3], a[o + 4], a[o + 5], a[o + 6], a[o + 7], a[o + 8], a[o + 9], a[o + 10])
+
+
+def _force(bias, terms, axis, count, t):
     """f_E on one axis at t: bias + the sinusoid terms, in the order of BodyDisturbance."""
-    total = fl[F_BIAS + axis]
-    for j in range(it[I_TERMS + axis]):
+    total = bias
+    for j in range(count):
         total += sinusoid(terms[axis, j, 0], terms[axis, j, 1], terms[axis, j, 2], terms[axis, j, 3] != 0.0, t)
     return total
 
 
-def _derivative(fl, it, terms, P, t, psi, u, v, r, tau_u, tau_r):
+def _derivative(P, bias, counts, terms, V_x, V_y, t, psi, u, v, r, tau_u, tau_r):
     """Plant.derivative: the plant's d/dt (x, y, psi, u, v, r) with tau held."""
     return plant_derivative(
         P,
@@ -82,143 +119,201 @@ def _derivative(fl, it, terms, P, t, psi, u, v, r, tau_u, tau_r):
         u,
         v,
         r,
-        tau_u + _force(fl, it, terms, 0, t),
-        _force(fl, it, terms, 1, t),
-        tau_r + _force(fl, it, terms, 2, t),
-        fl[F_VX],
-        fl[F_VY],
+        tau_u + _force(bias[0], terms, 0, counts[0], t),
+        _force(bias[1], terms, 1, counts[1], t),
+        tau_r + _force(bias[2], terms, 2, counts[2], t),
+        V_x,
+        V_y,
     )
 
 
-def _path(code, fl, t):
-    p = F_PATH
+def _path(code, pp, t):
     if code == 0:
-        return linear_path(t, fl[p], fl[p + 1], fl[p + 2], fl[p + 3])
+        return linear_path(t, pp[0], pp[1], pp[2], pp[3])
     if code == 1:
-        return cycloid_path(t, fl[p], fl[p + 1], fl[p + 2], fl[p + 3], fl[p + 4])
+        return cycloid_path(t, pp[0], pp[1], pp[2], pp[3], pp[4])
     if code == 2:
-        return circle_path(t, fl[p], fl[p + 1], fl[p + 2], fl[p + 3], fl[p + 4])
-    return figure_eight_path(t, fl[p], fl[p + 1], fl[p + 2], fl[p + 3], fl[p + 4])
+        return circle_path(t, pp[0], pp[1], pp[2], pp[3], pp[4])
+    return figure_eight_path(t, pp[0], pp[1], pp[2], pp[3], pp[4])
+
+
+def _output(iqv, law, held, t, x, y, psi, u, v, r, c0, c1, c2, c3):
+    """controller.output at a state with given controller states (the continuous coupling's evaluate).
+
+    law: the controller's fixed arguments (run_one). Returns the held heading, the command (after the
+    controller's saturation), the errors (x_E, y_E, psi_e, x_e, y_e), the virtual velocities
+    (zeta_1d, zeta_3d; 0 for CL), CL's normalised command (0 for IQV) and the controller states' rates."""
+    G, mode, Pn, Y23, N1, N3, w_ratio, l_e, has_limits, tu_max, tr_max, degrees, water, V_x, V_y, code, pp = law
+    px, py, px1, py1, px2, py2, px3, py3 = _path(code, pp, t)
+    psi_d, u_d, u_d_dot, r_d, r_d_dot = reference_values(px1, py1, px2, py2, px3, py3, held)
+    um, vm = sensed_velocity_values(water, V_x, V_y, psi, u, v)
+    if iqv:
+        e = iqv_errors(G[0], G[1], degrees, x, y, psi, um, vm, r, px, py, psi_d, u_d, u_d_dot, r_d, r_d_dot, px1, py1)
+        tau_u, tau_r, S1, S2 = iqv_law(
+            G, mode, Pn, Y23, N1, N3, w_ratio, um, vm, r, e[7], e[8], e[9], e[10], c0, c1, c2, c3
+        )
+        su, sr, sat_u, sat_r = saturate(tau_u, tau_r, has_limits, tu_max, tr_max)
+        d0, d1, d2, d3 = iqv_state_derivative(G, e[9], e[10], S1, S2, sat_u, sat_r)
+        return psi_d, su, sr, e[0], e[1], e[2], e[3], e[4], e[5], e[6], 0.0, 0.0, d0, d1, d2, d3
+    lv = cl_law(G, Pn, N3, l_e, x, y, psi, um, vm, r, px, py, px1, py1, px2, py2, psi_d, r_d, r_d_dot, c0, c1)
+    su, sr, sat_u, sat_r = saturate(lv[0], lv[1], has_limits, tu_max, tr_max)
+    h, d = lv[4], lv[5]
+    d0, d1 = cl_state_derivative(h[0], d[0], h[1], d[1], sat_u, sat_r)
+    x_E, y_E, psi_e, x_e, y_e = pose_error_values(x, y, psi, px, py, psi_d, False)
+    return psi_d, su, sr, x_E, y_E, psi_e, x_e, y_e, 0.0, 0.0, lv[2], lv[3], d0, d1, 0.0, 0.0
 
 
 def run_one(fl, it, terms, out):
     """One run: out[:] = metrics (METRIC_LABELS order), limit columns, diverged_at (NaN: none)."""
-    P = fl[F_PLANT : F_PLANT + 18]
-    Pn = fl[F_NOMINAL : F_NOMINAL + 18]
-    G = fl[F_GAINS : F_GAINS + 11]
+    P = _model(fl, F_PLANT)
+    Pn = _model(fl, F_NOMINAL)
+    G = _gains(fl, F_GAINS)
+    pp = (fl[F_PATH], fl[F_PATH + 1], fl[F_PATH + 2], fl[F_PATH + 3], fl[F_PATH + 4], fl[F_PATH + 5])
+    code = it[I_PATH]
+    bias = (fl[F_BIAS], fl[F_BIAS + 1], fl[F_BIAS + 2])
+    counts = (it[I_TERMS], it[I_TERMS + 1], it[I_TERMS + 2])
     dt = fl[F_DT]
     n = it[I_STEPS]
+    continuous = it[I_COUPLING] == COUPLING_CONTINUOUS
     iqv = it[I_CTRL] == CTRL_IQV
+    mode = it[I_MODE]
     has_limits = it[I_LIMITS] != 0
+    act_first = it[I_ACT_FIRST] != 0
+    zero_init = it[I_ZERO_INIT] != 0
+    degrees = it[I_DEGREES] != 0
     plant_sat = it[I_PLANT_SAT] != 0
     water = it[I_WATER] != 0
+    Y23, N1, N3, w_ratio, l_e = fl[F_Y23], fl[F_N1], fl[F_N3], fl[F_W_RATIO], fl[F_L_E]
+    tu_max, tr_max = fl[F_CTRL_TU], fl[F_CTRL_TR]
+    tu_plant, tr_plant = fl[F_TAU_U_PLANT], fl[F_TAU_R_PLANT]
     V_x, V_y = fl[F_VX], fl[F_VY]
+    still = V_x == 0.0 and V_y == 0.0
+    law = (G, mode, Pn, Y23, N1, N3, w_ratio, l_e, has_limits, tu_max, tr_max, degrees, water, V_x, V_y, code, pp)
+    limits = (fl[F_U_MAX], fl[F_V_MAX], fl[F_TAU_U_MAX], fl[F_TAU_R_MAX])
     x, y, psi = fl[F_START], fl[F_START + 1], fl[F_START + 2]
     u, v, r = fl[F_START + 3], fl[F_START + 4], fl[F_START + 5]
+    h2, h3 = BS3_C2 * dt, BS3_C3 * dt
     held = psi  # ReferenceGenerator(initial_heading = start psi)
     first = True
-    s0 = s1 = s2 = s3 = 0.0  # IQV states
-    I1 = I2 = 0.0  # CL states
+    # controller states: IQV (int zeta_1e, int zeta_3e, f_u_hat, f_zeta3_hat), CL (I1, I2, -, -)
+    c0 = c1 = c2 = c3 = 0.0
+    if continuous:
+        # controller.start_states at refgen(0.0) (which sets the held heading, as in the engine)
+        px, py, px1, py1, px2, py2, px3, py3 = _path(code, pp, 0.0)
+        psi_d, u_d, u_d_dot, r_d, r_d_dot = reference_values(px1, py1, px2, py2, px3, py3, held)
+        held = psi_d
+        if iqv:
+            um, vm = sensed_velocity_values(water, V_x, V_y, psi, u, v)
+            e = iqv_errors(
+                G[0], G[1], degrees, x, y, psi, um, vm, r, px, py, psi_d, u_d, u_d_dot, r_d, r_d_dot, px1, py1
+            )
+            c0, c1, c2, c3 = iqv_initial_states(G, zero_init, e[9], e[10])
     # the trapezoids of every metric (rows 0-12) and the times above each limit (13-16), summed at
     # the end in numpy's pairwise order: the kernel's metrics are then the engine's bit for bit
     parts = np.empty((N_METRICS + 4, max(n, 1)))
     prev = [0.0] * N_METRICS
-    limits = (fl[F_U_MAX], fl[F_V_MAX], fl[F_TAU_U_MAX], fl[F_TAU_R_MAX])
     peaks = [0.0, 0.0, 0.0, 0.0]
     prev_over = [False, False, False, False]
     t_prev = 0.0
     for k in range(n + 1):
         t = k * dt
-        px, py, px1, py1, px2, py2, px3, py3 = _path(it[I_PATH], fl, t)
-        psi_d, u_d, u_d_dot, r_d, r_d_dot = reference_values(px1, py1, px2, py2, px3, py3, held)
-        held = psi_d
-        um, vm = sensed_velocity_values(water, V_x, V_y, psi, u, v)
-        if iqv:
-            e, o, st = iqv_sampled(
-                G,
-                it[I_MODE],
-                Pn,
-                fl[F_Y23],
-                fl[F_N1],
-                fl[F_N3],
-                fl[F_W_RATIO],
-                has_limits,
-                fl[F_CTRL_TU],
-                fl[F_CTRL_TR],
-                it[I_ACT_FIRST] != 0,
-                it[I_ZERO_INIT] != 0,
-                first,
-                s0,
-                s1,
-                s2,
-                s3,
-                x,
-                y,
-                psi,
-                um,
-                vm,
-                r,
-                px,
-                py,
-                psi_d,
-                u_d,
-                u_d_dot,
-                r_d,
-                r_d_dot,
-                px1,
-                py1,
-                it[I_DEGREES] != 0,
-                dt,
-                False,
-                False,
-            )
-            s0, s1, s2, s3 = st
-            x_E, y_E, psi_e, x_e, y_e = e[0], e[1], e[2], e[3], e[4]
-            zeta_1d, zeta_3d = e[5], e[6]
-            tau_u, tau_r = o[0], o[1]
-            norm_u = norm_r = 0.0
+        if continuous:
+            o = _output(iqv, law, held, t, x, y, psi, u, v, r, c0, c1, c2, c3)
+            held = o[0]
+            tau_u, tau_r = o[1], o[2]
+            x_E, y_E, psi_e, x_e, y_e = o[3], o[4], o[5], o[6], o[7]
+            zeta_1d, zeta_3d, norm_u, norm_r = o[8], o[9], o[10], o[11]
         else:
-            law, cmd, ist = cl_sampled(
-                G,
-                Pn,
-                fl[F_N3],
-                fl[F_L_E],
-                has_limits,
-                fl[F_CTRL_TU],
-                fl[F_CTRL_TR],
-                I1,
-                I2,
-                x,
-                y,
-                psi,
-                um,
-                vm,
-                r,
-                px,
-                py,
-                px1,
-                py1,
-                px2,
-                py2,
-                psi_d,
-                r_d,
-                r_d_dot,
-                dt,
-                False,
-                False,
-            )
-            I1, I2 = ist
-            x_E, y_E, psi_e, x_e, y_e = pose_error_values(x, y, psi, px, py, psi_d, False)
-            zeta_1d = zeta_3d = 0.0
-            tau_u, tau_r = cmd[0], cmd[1]
-            norm_u, norm_r = law[2], law[3]
-        first = False
+            px, py, px1, py1, px2, py2, px3, py3 = _path(code, pp, t)
+            psi_d, u_d, u_d_dot, r_d, r_d_dot = reference_values(px1, py1, px2, py2, px3, py3, held)
+            held = psi_d
+            um, vm = sensed_velocity_values(water, V_x, V_y, psi, u, v)
+            if iqv:
+                e, ov, st = iqv_sampled(
+                    G,
+                    mode,
+                    Pn,
+                    Y23,
+                    N1,
+                    N3,
+                    w_ratio,
+                    has_limits,
+                    tu_max,
+                    tr_max,
+                    act_first,
+                    zero_init,
+                    first,
+                    c0,
+                    c1,
+                    c2,
+                    c3,
+                    x,
+                    y,
+                    psi,
+                    um,
+                    vm,
+                    r,
+                    px,
+                    py,
+                    psi_d,
+                    u_d,
+                    u_d_dot,
+                    r_d,
+                    r_d_dot,
+                    px1,
+                    py1,
+                    degrees,
+                    dt,
+                    False,
+                    False,
+                )
+                c0, c1, c2, c3 = st
+                x_E, y_E, psi_e, x_e, y_e = e[0], e[1], e[2], e[3], e[4]
+                zeta_1d, zeta_3d = e[5], e[6]
+                tau_u, tau_r = ov[0], ov[1]
+                norm_u = norm_r = 0.0
+            else:
+                lv, cmd, ist = cl_sampled(
+                    G,
+                    Pn,
+                    N3,
+                    l_e,
+                    has_limits,
+                    tu_max,
+                    tr_max,
+                    c0,
+                    c1,
+                    x,
+                    y,
+                    psi,
+                    um,
+                    vm,
+                    r,
+                    px,
+                    py,
+                    px1,
+                    py1,
+                    px2,
+                    py2,
+                    psi_d,
+                    r_d,
+                    r_d_dot,
+                    dt,
+                    False,
+                    False,
+                )
+                c0, c1 = ist
+                x_E, y_E, psi_e, x_e, y_e = pose_error_values(x, y, psi, px, py, psi_d, False)
+                zeta_1d = zeta_3d = 0.0
+                tau_u, tau_r = cmd[0], cmd[1]
+                norm_u, norm_r = lv[2], lv[3]
+            first = False
         if plant_sat:
-            ap_u, ap_r = clamp_wrench(tau_u, tau_r, fl[F_TAU_U_PLANT], fl[F_TAU_R_PLANT])
+            ap_u, ap_r = clamp_wrench(tau_u, tau_r, tu_plant, tr_plant)
         else:
             ap_u, ap_r = tau_u, tau_r
         # metrics of eq. (68): running trapezoids over t_k = k dt
-        if V_x == 0.0 and V_y == 0.0:
+        if still:
             u_r, v_r = u, v
         else:
             vc_u, vc_v = current_in_body(math.cos(psi), math.sin(psi), V_x, V_y)
@@ -252,22 +347,81 @@ def run_one(fl, it, terms, out):
         t_prev = t
         if k == n:
             break
-        # one Bogacki-Shampine step with the wrench held (integrators.rk3_step)
-        h2, h3 = BS3_C2 * dt, BS3_C3 * dt
-        a = _derivative(fl, it, terms, P, t, psi, u, v, r, ap_u, ap_r)
-        b = _derivative(
-            fl, it, terms, P, t + h2, psi + h2 * a[2], u + h2 * a[3], v + h2 * a[4], r + h2 * a[5], ap_u, ap_r
-        )
-        c = _derivative(
-            fl, it, terms, P, t + h3, psi + h3 * b[2], u + h3 * b[3], v + h3 * b[4], r + h3 * b[5], ap_u, ap_r
-        )
+        # one Bogacki-Shampine step (integrators.rk3_step)
+        a = _derivative(P, bias, counts, terms, V_x, V_y, t, psi, u, v, r, ap_u, ap_r)
+        if continuous:
+            # plant and controller states together; the controller evaluated at every stage. The first
+            # stage's evaluation at (t_k, y_k) is the sample's above (the same inputs, the same held heading).
+            a0, a1, a2, a3 = o[12], o[13], o[14], o[15]
+            ob = _output(
+                iqv,
+                law,
+                held,
+                t + h2,
+                x + h2 * a[0],
+                y + h2 * a[1],
+                psi + h2 * a[2],
+                u + h2 * a[3],
+                v + h2 * a[4],
+                r + h2 * a[5],
+                c0 + h2 * a0,
+                c1 + h2 * a1,
+                c2 + h2 * a2,
+                c3 + h2 * a3,
+            )
+            held = ob[0]
+            bu, br = clamp_wrench(ob[1], ob[2], tu_plant, tr_plant) if plant_sat else (ob[1], ob[2])
+            b = _derivative(
+                P, bias, counts, terms, V_x, V_y, t + h2, psi + h2 * a[2], u + h2 * a[3], v + h2 * a[4],
+                r + h2 * a[5], bu, br,
+            )  # fmt: skip
+            b0, b1, b2, b3 = ob[12], ob[13], ob[14], ob[15]
+            oc = _output(
+                iqv,
+                law,
+                held,
+                t + h3,
+                x + h3 * b[0],
+                y + h3 * b[1],
+                psi + h3 * b[2],
+                u + h3 * b[3],
+                v + h3 * b[4],
+                r + h3 * b[5],
+                c0 + h3 * b0,
+                c1 + h3 * b1,
+                c2 + h3 * b2,
+                c3 + h3 * b3,
+            )
+            held = oc[0]
+            cu, cr = clamp_wrench(oc[1], oc[2], tu_plant, tr_plant) if plant_sat else (oc[1], oc[2])
+            c = _derivative(
+                P, bias, counts, terms, V_x, V_y, t + h3, psi + h3 * b[2], u + h3 * b[3], v + h3 * b[4],
+                r + h3 * b[5], cu, cr,
+            )  # fmt: skip
+            c0 = bs3_update(c0, dt, a0, b0, oc[12])
+            c1 = bs3_update(c1, dt, a1, b1, oc[13])
+            c2 = bs3_update(c2, dt, a2, b2, oc[14])
+            c3 = bs3_update(c3, dt, a3, b3, oc[15])
+        else:
+            b = _derivative(
+                P, bias, counts, terms, V_x, V_y, t + h2, psi + h2 * a[2], u + h2 * a[3], v + h2 * a[4],
+                r + h2 * a[5], ap_u, ap_r,
+            )  # fmt: skip
+            c = _derivative(
+                P, bias, counts, terms, V_x, V_y, t + h3, psi + h3 * b[2], u + h3 * b[3], v + h3 * b[4],
+                r + h3 * b[5], ap_u, ap_r,
+            )  # fmt: skip
         x = bs3_update(x, dt, a[0], b[0], c[0])
         y = bs3_update(y, dt, a[1], b[1], c[1])
         psi = bs3_update(psi, dt, a[2], b[2], c[2])
         u = bs3_update(u, dt, a[3], b[3], c[3])
         v = bs3_update(v, dt, a[4], b[4], c[4])
         r = bs3_update(r, dt, a[5], b[5], c[5])
-        if not state_sane(x, y, psi, u, v, r, DIVERGENCE_LIMIT):
+        # is_state_sane over every integrated state (the continuous coupling's include the controller's)
+        sane = state_sane(x, y, psi, u, v, r, DIVERGENCE_LIMIT)
+        if continuous and sane:
+            sane = state_sane(c0, c1, c2, c3, 0.0, 0.0, DIVERGENCE_LIMIT)
+        if not sane:
             out[:] = math.nan
             out[out.shape[0] - 1] = (k + 1) * dt
             return

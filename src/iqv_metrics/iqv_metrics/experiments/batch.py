@@ -1,18 +1,26 @@
-"""The campaigns' batch kernel: many sampled-coupling runs compiled with numba, metrics on the fly.
+"""The campaigns' batch kernel: many runs compiled with numba, metrics on the fly.
 
-Each batched run is the offline engine's ``sampled`` run of the same scenario
-(``engine._run_sampled`` then ``compute_metrics`` and ``limit_report``), step for
-step: the reference at t_k, the controller's digital sample, the plant's wrench
-(clipped when ``plant_saturation``), one Bogacki-Shampine step, the divergence
-check. Instead of logging the series it keeps running trapezoid sums of the metric
-integrands, the peaks and the times above the limits, so a run needs no memory.
+Each batched run is the offline engine's run of the same scenario (``engine.run``,
+then ``compute_metrics`` and ``limit_report``), step for step and bit for bit, in
+either coupling. ``sampled`` (``engine._run_sampled``): the reference at t_k, the
+controller's digital sample, the plant's wrench (clipped when ``plant_saturation``),
+one Bogacki-Shampine step with the wrench held, the divergence check.
+``continuous`` (``engine._run_continuous``): plant and controller states in one
+Bogacki-Shampine step, the controller's output (and with it the reference and the
+plant's wrench) evaluated at every stage, the held heading of the reference carried
+through the stages as the engine's ``ReferenceGenerator`` carries it; the first
+stage reuses the sample's evaluation (the same inputs give the same numbers).
+Instead of logging the series the kernel keeps the trapezoids of the metric
+integrands, the peaks and the times above the limits, so a run needs no series.
 
 One home per formula. The loop below holds only the sequencing; every equation is
 an ``@scalar`` function of the package that owns it (iqv_vessel_sim.scalar):
 ``plant_derivative`` and ``state_sane`` (plant), ``bs3_update`` and the nodes
 ``BS3_C2``/``BS3_C3`` (integrators), ``sinusoid`` (disturbances), the analytic
 paths (``ANALYTIC_PATHS``) and ``reference_values`` (trajectory), ``iqv_sampled`` and
-``cl_sampled`` (controllers), ``sensed_velocity_values`` (factory),
+``cl_sampled``, and for the continuous coupling ``iqv_errors``, ``iqv_law``, ``saturate``,
+``iqv_state_derivative``, ``iqv_initial_states``, ``cl_law``, ``cl_state_derivative``
+(controllers), ``sensed_velocity_values`` (factory),
 ``clamp_wrench``/``kinetic_energy_of`` (model), ``metric_integrands`` and
 ``trapezoid_increment`` (metrics). The nodes and the engine call those same functions
 as plain Python. On first use this module registers every ``@scalar`` function with
@@ -23,11 +31,11 @@ not notice edits to called functions in other files). Without numba, or with
 engine; an unwritable cache directory only costs the compile time.
 
 What the kernel covers (``unsupported`` says why a scenario is left to the engine):
-the sampled coupling, the rk3 integrator, both controllers with every option,
-plant saturation, anti-windup, currents, ground or water velocity, constant and
+both couplings, the rk3 integrator, both controllers with every option, plant
+saturation, anti-windup, currents, ground or water velocity, constant and
 sinusoidal disturbances (up to MAX_TERMS terms per axis), the analytic
-trajectories (linear, cycloid, circle, figure-eight). Not: the continuous coupling,
-the euler/rk4 integrators, waypoint paths, plant_thrusters.
+trajectories (linear, cycloid, circle, figure-eight). Not: the euler/rk4
+integrators, waypoint paths, plant_thrusters (allocation and thruster lag).
 """
 
 from __future__ import annotations
@@ -91,8 +99,10 @@ N_FLOAT = 78
 (I_CTRL, I_MODE, I_LIMITS, I_ACT_FIRST, I_ZERO_INIT, I_DEGREES, I_PLANT_SAT, I_PATH, I_STEPS, I_WATER, I_TERMS) = range(
     11
 )  # I_TERMS: 3 counts
+I_COUPLING = 13
 N_INT = 14
 CTRL_IQV, CTRL_CL = 0, 1
+COUPLING_SAMPLED, COUPLING_CONTINUOUS = 0, 1
 
 
 def disabled_reason() -> str | None:
@@ -120,8 +130,6 @@ def unsupported(scenario: Scenario) -> str | None:
     reason = disabled_reason()
     if reason:
         return reason
-    if scenario.coupling != "sampled":
-        return f"coupling {scenario.coupling} (the kernel has the sampled coupling only)"
     if scenario.integrator != "rk3":
         return f"integrator {scenario.integrator} (the kernel has rk3 only)"
     if scenario.plant_thrusters is not None:
@@ -171,6 +179,7 @@ def pack(scenarios: Sequence[Scenario]) -> PackedBatch:
         k[I_PATH] = _path_code(sc.trajectory)
         k[I_STEPS] = sc.steps
         k[I_WATER] = ctrl.measured_velocity == "water"
+        k[I_COUPLING] = COUPLING_CONTINUOUS if sc.coupling == "continuous" else COUPLING_SAMPLED
         if isinstance(ctrl, IqvController):
             k[I_CTRL] = CTRL_IQV
             k[I_MODE], k[I_ACT_FIRST], k[I_ZERO_INIT], k[I_DEGREES] = (
@@ -204,7 +213,8 @@ COMPILE_INFO: dict[str, float] = {}
 def _source_hash() -> str:
     from iqv_vessel_sim.scalar import SCALAR_FUNCTIONS
 
-    files = sorted({fn.__code__.co_filename for fn in SCALAR_FUNCTIONS} | {__file__})
+    loop = str(Path(__file__).with_name("_batch_loop.py"))
+    files = sorted({fn.__code__.co_filename for fn in SCALAR_FUNCTIONS} | {__file__, loop})
     h = hashlib.sha256()
     for name in files:
         h.update(Path(name).read_bytes())
@@ -257,7 +267,7 @@ def _compile_now() -> dict[str, Any]:
         numba.config.CACHE_DIR = str(where)  # type: ignore[attr-defined]
     cache = where is not None
 
-    for fn in (loop._force, loop._derivative, loop._path, loop.run_one):
+    for fn in (loop._model, loop._gains, loop._force, loop._derivative, loop._path, loop._output, loop.run_one):
         register_jitable(fn)  # so that run_many's compiled body can call them
     start = time.perf_counter()
     one = numba.njit(cache=cache)(loop.run_one)
