@@ -144,7 +144,7 @@ def circle_path(t: float, R: float, w: float, x0: float, y0: float, phase: float
     """(x0, y0) + R (cos(w t + phase), sin(w t + phase)) and its derivatives."""
     th = w * t + phase
     c, s = math.cos(th), math.sin(th)
-    w3 = w**3
+    w3 = w**3.0  # pow(w, 3.0) in numba too (w**3 compiles to w*w*w, which can differ by an ulp)
     return x0 + R * c, y0 + R * s, -R * w * s, R * w * c, -R * w * w * c, -R * w * w * s, R * w3 * s, -R * w3 * c
 
 
@@ -172,7 +172,7 @@ def figure_eight_path(t: float, A: float, B: float, w: float, x0: float, y0: flo
     s1, c1 = math.sin(w * t), math.cos(w * t)
     s2, c2 = math.sin(2.0 * w * t), math.cos(2.0 * w * t)
     hb = 0.5 * B
-    w3 = w**3
+    w3 = w**3.0  # pow(w, 3.0) in numba too (w**3 compiles to w*w*w, which can differ by an ulp)
     return (
         x0 + A * s1,
         y0 + hb * s2,
