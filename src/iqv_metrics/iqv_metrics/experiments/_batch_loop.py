@@ -189,7 +189,6 @@ def run_one(fl, it, terms, out):
     V_x, V_y = fl[F_VX], fl[F_VY]
     still = V_x == 0.0 and V_y == 0.0
     law = (G, mode, Pn, Y23, N1, N3, w_ratio, l_e, has_limits, tu_max, tr_max, degrees, water, V_x, V_y, code, pp)
-    limits = (fl[F_U_MAX], fl[F_V_MAX], fl[F_TAU_U_MAX], fl[F_TAU_R_MAX])
     x, y, psi = fl[F_START], fl[F_START + 1], fl[F_START + 2]
     u, v, r = fl[F_START + 3], fl[F_START + 4], fl[F_START + 5]
     h2, h3 = BS3_C2 * dt, BS3_C3 * dt
@@ -211,9 +210,10 @@ def run_one(fl, it, terms, out):
     # the trapezoids of every metric (rows 0-12) and the times above each limit (13-16), summed at
     # the end in numpy's pairwise order: the kernel's metrics are then the engine's bit for bit
     parts = np.empty((N_METRICS + 4, max(n, 1)))
-    prev = [0.0] * N_METRICS
-    peaks = [0.0, 0.0, 0.0, 0.0]
-    prev_over = [False, False, False, False]
+    u_max, v_max, tau_u_max, tau_r_max = fl[F_U_MAX], fl[F_V_MAX], fl[F_TAU_U_MAX], fl[F_TAU_R_MAX]
+    prev = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # the integrands at t_{k-1}
+    peak_u = peak_v = peak_tu = peak_tr = 0.0
+    over_u = over_v = over_tu = over_tr = False  # |s_{k-1}| above its limit
     t_prev = 0.0
     for k in range(n + 1):
         t = k * dt
@@ -332,18 +332,22 @@ def run_one(fl, it, terms, out):
             norm_u,
             norm_r,
         )
-        signals = (u, v, tau_u, tau_r)  # the limit report: velocities and the commanded wrench
-        for j in range(N_METRICS):
-            if k > 0:
+        if k > 0:
+            for j in range(N_METRICS):
                 parts[j, k - 1] = trapezoid_increment(prev[j], cur[j], t_prev, t)
-            prev[j] = cur[j]
-        for j in range(4):
-            a = abs(signals[j])
-            if k > 0:  # limits.time_above: diff(t) * (|s_k| > limit)
-                parts[N_METRICS + j, k - 1] = (t - t_prev) * (1.0 if prev_over[j] else 0.0)
-            prev_over[j] = a > limits[j]
-            if a > peaks[j]:
-                peaks[j] = a
+            # the limit report (velocities and the commanded wrench), limits.time_above: diff(t) * (|s_k| > limit)
+            step = t - t_prev
+            parts[N_METRICS, k - 1] = step * (1.0 if over_u else 0.0)
+            parts[N_METRICS + 1, k - 1] = step * (1.0 if over_v else 0.0)
+            parts[N_METRICS + 2, k - 1] = step * (1.0 if over_tu else 0.0)
+            parts[N_METRICS + 3, k - 1] = step * (1.0 if over_tr else 0.0)
+        prev = cur
+        a_u, a_v, a_tu, a_tr = abs(u), abs(v), abs(tau_u), abs(tau_r)
+        over_u, over_v, over_tu, over_tr = a_u > u_max, a_v > v_max, a_tu > tau_u_max, a_tr > tau_r_max
+        peak_u = a_u if a_u > peak_u else peak_u
+        peak_v = a_v if a_v > peak_v else peak_v
+        peak_tu = a_tu if a_tu > peak_tu else peak_tu
+        peak_tr = a_tr if a_tr > peak_tr else peak_tr
         t_prev = t
         if k == n:
             break
@@ -435,8 +439,8 @@ def run_one(fl, it, terms, out):
     else:
         out[MIAC_TU_NORM] = math.nan
         out[MIAC_TR_NORM] = math.nan
+    out[N_METRICS], out[N_METRICS + 2], out[N_METRICS + 4], out[N_METRICS + 6] = peak_u, peak_v, peak_tu, peak_tr
     for j in range(4):
-        out[N_METRICS + 2 * j] = peaks[j]
         out[N_METRICS + 2 * j + 1] = pairwise_sum(parts[N_METRICS + j], n)
     out[out.shape[0] - 1] = math.nan
 

@@ -204,6 +204,12 @@ def pack(scenarios: Sequence[Scenario]) -> PackedBatch:
 
 
 # --- compilation ----------------------------------------------------------------------------
+#: numba options of the loop and of every shared function it calls. error_model="numpy": a float
+#: division is the bare IEEE division, without numba's zero test that raises like Python; every
+#: divisor in these equations is a validated non-zero model parameter, gain or span, and a NaN or
+#: infinity that reaches the state is a diverged run. No fastmath: the engine's operations and
+#: their order are kept, so the numbers are its numbers.
+JIT_OPTIONS: dict[str, Any] = {"error_model": "numpy"}
 _KERNELS: dict[str, Any] = {}
 _FAILED: list[str] = []  # why the compilation failed in this process (then the engine runs everything)
 #: compile time (s) of the last compilation in this process, and whether the cache held it
@@ -261,17 +267,21 @@ def _compile_now() -> dict[str, Any]:
     from iqv_vessel_sim.scalar import SCALAR_FUNCTIONS
 
     for fn in SCALAR_FUNCTIONS:
-        register_jitable(fn)
+        register_jitable(inline="never", **JIT_OPTIONS)(fn)
     where = cache_dir()
     if where is not None:
         numba.config.CACHE_DIR = str(where)  # type: ignore[attr-defined]
     cache = where is not None
 
-    for fn in (loop._model, loop._gains, loop._force, loop._derivative, loop._path, loop._output, loop.run_one):
-        register_jitable(fn)  # so that run_many's compiled body can call them
+    # the loop's own helpers without a loop of their own are inlined into it by numba (LLVM leaves
+    # calls with many tuple arguments as calls: inlined, one run takes ~10 % less time)
+    for fn in (loop._model, loop._gains, loop._derivative, loop._path, loop._output):
+        register_jitable(inline="always", **JIT_OPTIONS)(fn)
+    for fn in (loop._force, loop.run_one):
+        register_jitable(inline="never", **JIT_OPTIONS)(fn)  # so that run_many's compiled body can call them
     start = time.perf_counter()
-    one = numba.njit(cache=cache)(loop.run_one)
-    many = numba.njit(cache=cache, parallel=True)(loop.run_many)
+    one = numba.njit(cache=cache, **JIT_OPTIONS)(loop.run_one)
+    many = numba.njit(cache=cache, parallel=True, **JIT_OPTIONS)(loop.run_many)
     # compile (or load) now, on a one-sample dummy run, so that the first real call is pure run time
     dummy = _dummy_batch()
     out = np.empty((1, len(OUTPUT_COLUMNS)))
