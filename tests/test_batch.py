@@ -235,6 +235,30 @@ def test_pairwise_sum_is_numpys_order() -> None:
         assert pairwise_sum(a, n) == float(np.sum(a)), n
 
 
+def test_pairwise_plan_summed_leaf_by_leaf_is_numpys_sum() -> None:
+    """The kernel's running sums (a leaf at a time, then the pair sums the plan says) equal np.sum."""
+    import numpy as np
+
+    from iqv_metrics.evaluation.metrics import PAIRWISE_BLOCK, block_sum, pairwise_plan
+
+    rng = np.random.default_rng(6)
+    for n in list(range(1, 400)) + [1023, 8191, 8192, 8193, 16667, 50001]:
+        a = rng.standard_normal(n) * 10.0 ** rng.uniform(-4, 4, n)
+        leaves = np.zeros(n // 32 + 2, dtype=np.int64)
+        merges = np.zeros_like(leaves)
+        stack: list[float] = []
+        pos = 0
+        for i in range(pairwise_plan(n, leaves, merges)):
+            assert 0 < leaves[i] <= PAIRWISE_BLOCK
+            stack.append(block_sum(a[pos : pos + leaves[i]], int(leaves[i])))
+            pos += int(leaves[i])
+            for _ in range(merges[i]):
+                right = stack.pop()
+                stack.append(stack.pop() + right)
+        assert pos == n and len(stack) == 1, n
+        assert 0.0 + stack[0] == float(np.sum(a)), n
+
+
 def test_campaign_chunk_mixes_kernel_and_engine_runs(tmp_path: Path) -> None:
     """run_chunk: rk3 runs through the kernel, rk4 ones through the engine, rows equal the engine's."""
     from iqv_metrics.experiments.campaign import load_campaign

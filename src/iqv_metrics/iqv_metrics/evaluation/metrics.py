@@ -189,6 +189,40 @@ def pairwise_sum(a: FloatArray, n: int) -> float:
             value = left[top] + value
 
 
+@scalar
+def block_sum(a: FloatArray, n: int) -> float:
+    """numpy's sum of one leaf of the pairwise tree, a[:n] (n <= PAIRWISE_BLOCK)."""
+    return _block_sum(a, 0, n)
+
+
+@scalar
+def pairwise_plan(n: int, leaves: NDArray[np.int64], merges: NDArray[np.int64]) -> int:
+    """pairwise_sum's tree over n values, leaf by leaf, for a sum taken while the values arrive.
+
+    leaves[i]: the length of the i-th leaf (a block summed by ``_block_sum``); merges[i]: how many
+    pair sums (left + right, the two partial sums on top of a stack) complete after that leaf.
+    Returns the number of leaves (the arrays need n // 32 + 2 entries). Summing leaf by leaf in
+    this plan gives pairwise_sum's value bit for bit (then 0.0 + the last partial sum)."""
+    span = np.zeros(128, dtype=np.int64)
+    right = np.zeros(128, dtype=np.int64)  # right links at the end of the path to this span
+    top = 0
+    span[0], right[0] = n, 0
+    count = 0
+    while top >= 0:
+        m, r = span[top], right[top]
+        top -= 1
+        if m > PAIRWISE_BLOCK:
+            half = m // 2
+            half -= half % 8
+            span[top + 1], right[top + 1] = m - half, r + 1  # the right half, after the left
+            span[top + 2], right[top + 2] = half, 0
+            top += 2
+        else:
+            leaves[count], merges[count] = m, r
+            count += 1
+    return count
+
+
 def trapezoid(y: FloatArray, t: FloatArray) -> float:
     y = np.asarray(y, dtype=float)
     t = np.asarray(t, dtype=float)

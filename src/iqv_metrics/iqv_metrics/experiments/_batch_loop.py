@@ -22,7 +22,13 @@ from iqv_controller.cl import cl_law, cl_sampled, cl_state_derivative
 from iqv_controller.errors import pose_error_values
 from iqv_controller.factory import sensed_velocity_values
 from iqv_controller.iqv import iqv_errors, iqv_initial_states, iqv_law, iqv_sampled, iqv_state_derivative, saturate
-from iqv_metrics.evaluation.metrics import metric_integrands, pairwise_sum, trapezoid_increment
+from iqv_metrics.evaluation.metrics import (
+    PAIRWISE_BLOCK,
+    block_sum,
+    metric_integrands,
+    pairwise_plan,
+    trapezoid_increment,
+)
 from iqv_metrics.experiments.batch import (
     COUPLING_CONTINUOUS,
     CTRL_IQV,
@@ -71,6 +77,7 @@ from iqv_vessel_sim.sim.integrators import BS3_C2, BS3_C3, bs3_update
 from iqv_vessel_sim.sim.plant import plant_derivative, state_sane
 
 N_METRICS = 13  # len(METRIC_LABELS)
+N_SUMS = N_METRICS + 4  # and the times above the four limits
 MIA_UE, MIA_RE, MIAC_TU_NORM, MIAC_TR_NORM, RMS_E = 5, 6, 11, 12, 9
 
 
@@ -207,9 +214,18 @@ def run_one(fl, it, terms, out):
                 G[0], G[1], degrees, x, y, psi, um, vm, r, px, py, psi_d, u_d, u_d_dot, r_d, r_d_dot, px1, py1
             )
             c0, c1, c2, c3 = iqv_initial_states(G, zero_init, e[9], e[10])
-    # the trapezoids of every metric (rows 0-12) and the times above each limit (13-16), summed at
-    # the end in numpy's pairwise order: the kernel's metrics are then the engine's bit for bit
-    parts = np.empty((N_METRICS + 4, max(n, 1)))
+    # the trapezoids of every metric (rows 0-12) and the times above each limit (13-16), summed
+    # while the run goes in numpy's pairwise order (the plan of metrics.pairwise_plan: a leaf of up
+    # to PAIRWISE_BLOCK values at a time, then the pair sums it completes): the kernel's metrics
+    # are then the engine's np.sum of its trapezoids bit for bit, without a series in memory
+    leaves = np.zeros(n // 32 + 2, dtype=np.int64)
+    merges = np.zeros(n // 32 + 2, dtype=np.int64)
+    pairwise_plan(n, leaves, merges)
+    leaf = np.empty((N_SUMS, PAIRWISE_BLOCK))  # the values of the current leaf
+    partial = np.zeros((N_SUMS, 128))  # the stack of partial sums
+    top = 0
+    li = 0  # the current leaf
+    pos = 0  # values in it so far
     u_max, v_max, tau_u_max, tau_r_max = fl[F_U_MAX], fl[F_V_MAX], fl[F_TAU_U_MAX], fl[F_TAU_R_MAX]
     prev = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # the integrands at t_{k-1}
     peak_u = peak_v = peak_tu = peak_tr = 0.0
@@ -334,13 +350,24 @@ def run_one(fl, it, terms, out):
         )
         if k > 0:
             for j in range(N_METRICS):
-                parts[j, k - 1] = trapezoid_increment(prev[j], cur[j], t_prev, t)
+                leaf[j, pos] = trapezoid_increment(prev[j], cur[j], t_prev, t)
             # the limit report (velocities and the commanded wrench), limits.time_above: diff(t) * (|s_k| > limit)
             step = t - t_prev
-            parts[N_METRICS, k - 1] = step * (1.0 if over_u else 0.0)
-            parts[N_METRICS + 1, k - 1] = step * (1.0 if over_v else 0.0)
-            parts[N_METRICS + 2, k - 1] = step * (1.0 if over_tu else 0.0)
-            parts[N_METRICS + 3, k - 1] = step * (1.0 if over_tr else 0.0)
+            leaf[N_METRICS, pos] = step * (1.0 if over_u else 0.0)
+            leaf[N_METRICS + 1, pos] = step * (1.0 if over_v else 0.0)
+            leaf[N_METRICS + 2, pos] = step * (1.0 if over_tu else 0.0)
+            leaf[N_METRICS + 3, pos] = step * (1.0 if over_tr else 0.0)
+            pos += 1
+            if pos == leaves[li]:
+                for j in range(N_SUMS):
+                    partial[j, top] = block_sum(leaf[j], pos)
+                top += 1
+                for _ in range(merges[li]):
+                    for j in range(N_SUMS):
+                        partial[j, top - 2] = partial[j, top - 2] + partial[j, top - 1]
+                    top -= 1
+                li += 1
+                pos = 0
         prev = cur
         a_u, a_v, a_tu, a_tr = abs(u), abs(v), abs(tau_u), abs(tau_r)
         over_u, over_v, over_tu, over_tr = a_u > u_max, a_v > v_max, a_tu > tau_u_max, a_tr > tau_r_max
@@ -431,7 +458,7 @@ def run_one(fl, it, terms, out):
             return
     span = n * dt - 0.0  # t_n - t_0
     for j in range(N_METRICS):
-        out[j] = pairwise_sum(parts[j], n) / span
+        out[j] = (0.0 + partial[j, 0]) / span  # pairwise_sum's value (0.0 + the tree's sum)
     out[RMS_E] = math.sqrt(out[RMS_E])
     if not iqv:
         out[MIA_UE] = math.nan
@@ -441,7 +468,7 @@ def run_one(fl, it, terms, out):
         out[MIAC_TR_NORM] = math.nan
     out[N_METRICS], out[N_METRICS + 2], out[N_METRICS + 4], out[N_METRICS + 6] = peak_u, peak_v, peak_tu, peak_tr
     for j in range(4):
-        out[N_METRICS + 2 * j + 1] = pairwise_sum(parts[N_METRICS + j], n)
+        out[N_METRICS + 2 * j + 1] = 0.0 + partial[N_METRICS + j, 0]
     out[out.shape[0] - 1] = math.nan
 
 
