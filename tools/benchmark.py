@@ -646,6 +646,16 @@ def kernel_figures() -> None:
             done = int(np.sum(np.where(np.isnan(div), steps, np.round(np.nan_to_num(div) / scenario.dt))))
             cells.append(f"{threads} thread(s) {seconds:.3f} s = {done / seconds / 1e6:.2f} M vessel-steps/s")
         print(f"  batch of {n:>5} runs ({done:,} vessel-steps): " + "; ".join(cells))
+    # the continuous coupling: the controller evaluated at every rk3 stage (three outputs per step)
+    cont = load_scenario(ROOT / "config/scenarios/kambara_cycloid_var.yaml", ["coupling=continuous"])
+    single_c = batch.pack([cont])
+    one_c = best_of(lambda: batch.run_packed(single_c, threads=1), 5)
+    many_c = batch.pack([cont] * 1000)
+    two_c = best_of(lambda: batch.run_packed(many_c, threads=2), 3)
+    print(
+        f"  continuous coupling: one run {one_c * 1e3:.1f} ms = {steps / one_c / 1e6:.2f} M vessel-steps/s; "
+        f"1,000 identical runs on 2 threads {two_c:.2f} s = {1000 * steps / two_c / 1e6:.2f} M vessel-steps/s"
+    )
 
 
 def _campaign_file(path: Path, name: str, runs: int, seed: int, duration: float | None = None) -> Path:
