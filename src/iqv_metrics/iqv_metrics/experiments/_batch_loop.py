@@ -6,9 +6,9 @@ that owns it. Imported (with numba) only when a batch is first run.
 
 The run's parameters are read out of the packed rows once, before the time loop, into
 scalars and tuples (the vessel models and the gains as float tuples, which the scalar
-functions index like ``VesselParams.packed``): inside the loop nothing touches an array
-but the trapezoid buffer, so the compiler keeps the parameters in registers and no
-array reference is counted per call.
+functions index like ``VesselParams.packed``): inside the loop the only arrays are the
+disturbance terms and the small buffers of the running sums, so the compiler keeps the
+parameters in registers and no array reference is counted per call.
 """
 
 from __future__ import annotations
