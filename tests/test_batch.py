@@ -163,6 +163,52 @@ def test_random_runs_equal_the_engine(random_scenarios: list[tuple[str, Scenario
     assert any((r.get("time_above_tau_u") or 0.0) > 0.0 for r in rows)
 
 
+def test_runs_sharing_a_disturbance_read_one_table_and_equal_the_engine() -> None:
+    """Runs with the same sinusoids and time grid share a table of f_E at every rk3 stage; a run's row
+    is the same as when it runs alone (no table) and as the engine's."""
+    base = "kambara_cycloid_var.yaml"
+    shared = [
+        load_scenario(base, ["duration=30.0", *sets])
+        for sets in (
+            ["controller.W=0.1"],
+            ["controller.W=0.3", "coupling=continuous"],
+            ["plant_saturation=true", "controller.type=cl", "controller.gains={}"],
+        )
+    ]
+    other_phase = load_scenario(
+        base,
+        [
+            "duration=30.0",
+            "disturbance.f_u.terms=[{amplitude: 1.5, omega: 0.3, function: sin, phase: 0.5}]",
+        ],
+    )
+    plain = load_scenario("kambara_linear_const.yaml", ["duration=30.0"])  # a constant disturbance: no table
+    scenarios = [*shared, other_phase, plain, shared[0]]
+    group, first = batch.force_groups(batch.pack(scenarios))
+    assert list(group) == [0, 0, 0, -1, -1, 0] and list(first) == [0]
+    for threads in (1, 2):
+        rows = batch.run_batch(scenarios, threads=threads)
+        for k, (sc, row) in enumerate(zip(scenarios, rows, strict=True)):
+            (alone,) = batch.run_batch([sc])
+            assert row == alone, f"run {k}, {threads} thread(s): the table changed the row"
+            assert_rows_equal(engine_row(sc), row, f"run {k}")
+
+
+def test_force_tables_stay_within_their_memory_budget(monkeypatch: pytest.MonkeyPatch) -> None:
+    sc = load_scenario("kambara_cycloid_var.yaml", ["duration=3.0"])  # 100 steps: 7,200 bytes a table
+    other = load_scenario(
+        "kambara_cycloid_var.yaml",
+        ["duration=3.0", "disturbance.f_v.terms=[{amplitude: 0.5, omega: 0.1, function: sin, phase: 1.0}]"],
+    )
+    packed = batch.pack([sc, other, sc, other])
+    assert list(batch.force_groups(packed)[0]) == [0, 1, 0, 1]
+    monkeypatch.setattr(batch, "FORCE_TABLES_MAX_BYTES", 7200)  # room for one table
+    group, first = batch.force_groups(packed)
+    assert list(group) == [0, -1, 0, -1] and list(first) == [0]
+    rows = batch.run_batch([sc, other, sc, other], threads=2)
+    assert rows[0] == rows[2] and rows[1] == rows[3]
+
+
 @pytest.mark.parametrize("coupling", ["sampled", "continuous"])
 def test_diverging_run_reports_where(coupling: str) -> None:
     sc = diverging_scenario(coupling)

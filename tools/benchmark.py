@@ -646,6 +646,24 @@ def kernel_figures() -> None:
             done = int(np.sum(np.where(np.isnan(div), steps, np.round(np.nan_to_num(div) / scenario.dt))))
             cells.append(f"{threads} thread(s) {seconds:.3f} s = {done / seconds / 1e6:.2f} M vessel-steps/s")
         print(f"  batch of {n:>5} runs ({done:,} vessel-steps): " + "; ".join(cells))
+    print(
+        "  (these batches draw each run's disturbance phases and scale: no two runs share a disturbance, so "
+        "each evaluates its own)"
+    )
+    # runs that share the disturbance (the paper's (65)-(67)) share one table of it (batch.force_groups)
+    with tempfile.TemporaryDirectory() as tmp:
+        c = load_campaign(_campaign_file(Path(tmp) / "shared.yaml", "shared", 1000, 3))
+        shared = batch.pack([c.scenario(i)[0] for i in range(1000)])
+    same = batch.pack([scenario] * 1000)
+    for what, p in (("the plant perturbed by +-10 %", shared), ("1,000 copies of the scenario", same)):
+        seconds = best_of(functools.partial(batch.run_packed, p, threads=2), 3)
+        out = batch.run_packed(p, threads=2)
+        div = out[:, -1]
+        done = int(np.sum(np.where(np.isnan(div), steps, np.round(np.nan_to_num(div) / scenario.dt))))
+        print(
+            f"  1,000 runs sharing the paper's disturbance, {what} ({done:,} vessel-steps), 2 threads: "
+            f"{seconds:.2f} s = {done / seconds / 1e6:.2f} M vessel-steps/s"
+        )
     # the continuous coupling: the controller evaluated at every rk3 stage (three outputs per step)
     cont = load_scenario(ROOT / "config/scenarios/kambara_cycloid_var.yaml", ["coupling=continuous"])
     single_c = batch.pack([cont])
@@ -654,7 +672,8 @@ def kernel_figures() -> None:
     two_c = best_of(lambda: batch.run_packed(many_c, threads=2), 3)
     print(
         f"  continuous coupling: one run {one_c * 1e3:.1f} ms = {steps / one_c / 1e6:.2f} M vessel-steps/s; "
-        f"1,000 identical runs on 2 threads {two_c:.2f} s = {1000 * steps / two_c / 1e6:.2f} M vessel-steps/s"
+        f"1,000 identical runs (one disturbance table) on 2 threads {two_c:.2f} s = "
+        f"{1000 * steps / two_c / 1e6:.2f} M vessel-steps/s"
     )
 
 

@@ -118,20 +118,39 @@ def _force(bias, terms, axis, count, t):
     return total
 
 
-def _derivative(P, bias, counts, terms, V_x, V_y, t, psi, u, v, r, tau_u, tau_r):
-    """Plant.derivative: the plant's d/dt (x, y, psi, u, v, r) with tau held."""
-    return plant_derivative(
-        P,
-        psi,
-        u,
-        v,
-        r,
-        tau_u + _force(bias[0], terms, 0, counts[0], t),
+def _forces(bias, counts, terms, t):
+    """f_E = (f_u, f_v, f_r) at t (BodyDisturbance)."""
+    return (
+        _force(bias[0], terms, 0, counts[0], t),
         _force(bias[1], terms, 1, counts[1], t),
-        tau_r + _force(bias[2], terms, 2, counts[2], t),
-        V_x,
-        V_y,
+        _force(bias[2], terms, 2, counts[2], t),
     )
+
+
+def _stage_forces(tabled, table, k, stage, bias, counts, terms, t):
+    """f_E at rk3 stage ``stage`` of step k (time t): from the batch's table of this disturbance, or
+    evaluated now when the run has none (``tabled`` False)."""
+    if tabled:
+        return (table[k, stage, 0], table[k, stage, 1], table[k, stage, 2])
+    return _forces(bias, counts, terms, t)
+
+
+def fill_forces(fl, it, terms, table):
+    """table[k, s] = f_E at stage s (t_k, t_k + h2, t_k + h3) of step k = 0..n-1, as run_one's times."""
+    bias = (fl[F_BIAS], fl[F_BIAS + 1], fl[F_BIAS + 2])
+    counts = (it[I_TERMS], it[I_TERMS + 1], it[I_TERMS + 2])
+    dt = fl[F_DT]
+    h2, h3 = BS3_C2 * dt, BS3_C3 * dt
+    for k in range(it[I_STEPS]):
+        t = k * dt
+        table[k, 0, 0], table[k, 0, 1], table[k, 0, 2] = _forces(bias, counts, terms, t)
+        table[k, 1, 0], table[k, 1, 1], table[k, 1, 2] = _forces(bias, counts, terms, t + h2)
+        table[k, 2, 0], table[k, 2, 1], table[k, 2, 2] = _forces(bias, counts, terms, t + h3)
+
+
+def _derivative(P, f, V_x, V_y, psi, u, v, r, tau_u, tau_r):
+    """Plant.derivative: the plant's d/dt (x, y, psi, u, v, r) with tau held and f_E = f."""
+    return plant_derivative(P, psi, u, v, r, tau_u + f[0], f[1], tau_r + f[2], V_x, V_y)
 
 
 def _path(code, pp, t):
@@ -170,8 +189,11 @@ def _output(iqv, law, held, t, x, y, psi, u, v, r, c0, c1, c2, c3):
     return psi_d, su, sr, x_E, y_E, psi_e, x_e, y_e, 0.0, 0.0, lv[2], lv[3], d0, d1, 0.0, 0.0
 
 
-def run_one(fl, it, terms, out):
-    """One run: out[:] = metrics (METRIC_LABELS order), limit columns, diverged_at (NaN: none)."""
+def run_one(fl, it, terms, table, out):
+    """One run: out[:] = metrics (METRIC_LABELS order), limit columns, diverged_at (NaN: none).
+
+    table: the disturbance at every stage (fill_forces), shared by the batch's runs with the same
+    disturbance and time grid, or an empty array (the run evaluates its own)."""
     P = _model(fl, F_PLANT)
     Pn = _model(fl, F_NOMINAL)
     G = _gains(fl, F_GAINS)
@@ -199,6 +221,7 @@ def run_one(fl, it, terms, out):
     x, y, psi = fl[F_START], fl[F_START + 1], fl[F_START + 2]
     u, v, r = fl[F_START + 3], fl[F_START + 4], fl[F_START + 5]
     h2, h3 = BS3_C2 * dt, BS3_C3 * dt
+    tabled = table.shape[0] > 0
     held = psi  # ReferenceGenerator(initial_heading = start psi)
     first = True
     # controller states: IQV (int zeta_1e, int zeta_3e, f_u_hat, f_zeta3_hat), CL (I1, I2, -, -)
@@ -379,7 +402,10 @@ def run_one(fl, it, terms, out):
         if k == n:
             break
         # one Bogacki-Shampine step (integrators.rk3_step)
-        a = _derivative(P, bias, counts, terms, V_x, V_y, t, psi, u, v, r, ap_u, ap_r)
+        fa = _stage_forces(tabled, table, k, 0, bias, counts, terms, t)
+        fb = _stage_forces(tabled, table, k, 1, bias, counts, terms, t + h2)
+        fc = _stage_forces(tabled, table, k, 2, bias, counts, terms, t + h3)
+        a = _derivative(P, fa, V_x, V_y, psi, u, v, r, ap_u, ap_r)
         if continuous:
             # plant and controller states together; the controller evaluated at every stage. The first
             # stage's evaluation at (t_k, y_k) is the sample's above (the same inputs, the same held heading).
@@ -402,10 +428,7 @@ def run_one(fl, it, terms, out):
             )
             held = ob[0]
             bu, br = clamp_wrench(ob[1], ob[2], tu_plant, tr_plant) if plant_sat else (ob[1], ob[2])
-            b = _derivative(
-                P, bias, counts, terms, V_x, V_y, t + h2, psi + h2 * a[2], u + h2 * a[3], v + h2 * a[4],
-                r + h2 * a[5], bu, br,
-            )  # fmt: skip
+            b = _derivative(P, fb, V_x, V_y, psi + h2 * a[2], u + h2 * a[3], v + h2 * a[4], r + h2 * a[5], bu, br)
             b0, b1, b2, b3 = ob[12], ob[13], ob[14], ob[15]
             oc = _output(
                 iqv,
@@ -425,23 +448,14 @@ def run_one(fl, it, terms, out):
             )
             held = oc[0]
             cu, cr = clamp_wrench(oc[1], oc[2], tu_plant, tr_plant) if plant_sat else (oc[1], oc[2])
-            c = _derivative(
-                P, bias, counts, terms, V_x, V_y, t + h3, psi + h3 * b[2], u + h3 * b[3], v + h3 * b[4],
-                r + h3 * b[5], cu, cr,
-            )  # fmt: skip
+            c = _derivative(P, fc, V_x, V_y, psi + h3 * b[2], u + h3 * b[3], v + h3 * b[4], r + h3 * b[5], cu, cr)
             c0 = bs3_update(c0, dt, a0, b0, oc[12])
             c1 = bs3_update(c1, dt, a1, b1, oc[13])
             c2 = bs3_update(c2, dt, a2, b2, oc[14])
             c3 = bs3_update(c3, dt, a3, b3, oc[15])
         else:
-            b = _derivative(
-                P, bias, counts, terms, V_x, V_y, t + h2, psi + h2 * a[2], u + h2 * a[3], v + h2 * a[4],
-                r + h2 * a[5], ap_u, ap_r,
-            )  # fmt: skip
-            c = _derivative(
-                P, bias, counts, terms, V_x, V_y, t + h3, psi + h3 * b[2], u + h3 * b[3], v + h3 * b[4],
-                r + h3 * b[5], ap_u, ap_r,
-            )  # fmt: skip
+            b = _derivative(P, fb, V_x, V_y, psi + h2 * a[2], u + h2 * a[3], v + h2 * a[4], r + h2 * a[5], ap_u, ap_r)
+            c = _derivative(P, fc, V_x, V_y, psi + h3 * b[2], u + h3 * b[3], v + h3 * b[4], r + h3 * b[5], ap_u, ap_r)
         x = bs3_update(x, dt, a[0], b[0], c[0])
         y = bs3_update(y, dt, a[1], b[1], c[1])
         psi = bs3_update(psi, dt, a[2], b[2], c[2])
@@ -472,7 +486,18 @@ def run_one(fl, it, terms, out):
     out[out.shape[0] - 1] = math.nan
 
 
-def run_many(fl, it, terms, out):
-    """run_one over the rows, in parallel (numba.prange)."""
+def run_many(fl, it, terms, group, tables, out):
+    """run_one over the rows, in parallel (numba.prange); row i reads tables[group[i]] (-1: none)."""
+    none = np.empty((0, 3, 3))
     for i in prange(fl.shape[0]):
-        run_one(fl[i], it[i], terms[i], out[i])
+        g = group[i]
+        if g >= 0:
+            run_one(fl[i], it[i], terms[i], tables[g], out[i])
+        else:
+            run_one(fl[i], it[i], terms[i], none, out[i])
+
+
+def fill_many(fl, it, terms, rows, tables):
+    """tables[g] = fill_forces of row rows[g], in parallel."""
+    for g in prange(rows.shape[0]):
+        fill_forces(fl[rows[g]], it[rows[g]], terms[rows[g]], tables[g])

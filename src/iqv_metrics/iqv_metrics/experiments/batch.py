@@ -13,6 +13,13 @@ stage reuses the sample's evaluation (the same inputs give the same numbers).
 Instead of logging the series the kernel keeps the trapezoids of the metric
 integrands, the peaks and the times above the limits, so a run needs no series.
 
+Runs of one batch that have the same sinusoidal disturbance and time grid (most
+campaigns: the paper's (65)-(67) under varied W, plant, gains or start pose) share a
+table of f_E at every rk3 stage (``force_groups``, ``_batch_loop.fill_forces``),
+filled once by the same ``sinusoid`` calls at the same times, so its values are the
+ones each run would compute; the 18 sin/cos a step needs for it (~40 % of a step)
+are then paid once per batch. A lone disturbance is evaluated in its run.
+
 One home per formula. The loop below holds only the sequencing; every equation is
 an ``@scalar`` function of the package that owns it (iqv_vessel_sim.scalar):
 ``plant_derivative`` and ``state_sane`` (plant), ``bs3_update`` and the nodes
@@ -275,21 +282,25 @@ def _compile_now() -> dict[str, Any]:
 
     # the loop's own helpers without a loop of their own are inlined into it by numba (LLVM leaves
     # calls with many tuple arguments as calls: inlined, one run takes ~10 % less time)
-    for fn in (loop._model, loop._gains, loop._derivative, loop._path, loop._output):
+    for fn in (loop._model, loop._gains, loop._derivative, loop._path, loop._output, loop._forces, loop._stage_forces):
         register_jitable(inline="always", **JIT_OPTIONS)(fn)
-    for fn in (loop._force, loop.run_one):
+    for fn in (loop._force, loop.fill_forces, loop.run_one):
         register_jitable(inline="never", **JIT_OPTIONS)(fn)  # so that run_many's compiled body can call them
     start = time.perf_counter()
     one = numba.njit(cache=cache, **JIT_OPTIONS)(loop.run_one)
     many = numba.njit(cache=cache, parallel=True, **JIT_OPTIONS)(loop.run_many)
+    fill = numba.njit(cache=cache, parallel=True, **JIT_OPTIONS)(loop.fill_many)
     # compile (or load) now, on a one-sample dummy run, so that the first real call is pure run time
     dummy = _dummy_batch()
     out = np.empty((1, len(OUTPUT_COLUMNS)))
-    one(dummy.floats[0], dummy.ints[0], dummy.terms[0], out[0])
-    many(dummy.floats, dummy.ints, dummy.terms, out)
+    tables = np.zeros((1, 1, 3, 3))
+    one(dummy.floats[0], dummy.ints[0], dummy.terms[0], np.empty((0, 3, 3)), out[0])
+    one(dummy.floats[0], dummy.ints[0], dummy.terms[0], tables[0], out[0])
+    fill(dummy.floats, dummy.ints, dummy.terms, np.zeros(1, dtype=np.int64), tables)
+    many(dummy.floats, dummy.ints, dummy.terms, np.zeros(1, dtype=np.int64), tables, out)
     COMPILE_INFO["seconds"] = time.perf_counter() - start
     COMPILE_INFO["cached"] = float(cache)
-    _KERNELS.update(one=one, many=many)
+    _KERNELS.update(one=one, many=many, fill=fill)
     return _KERNELS
 
 
@@ -315,6 +326,41 @@ def _dummy_batch() -> PackedBatch:
     return PackedBatch(fl, it, np.zeros((1, 3, MAX_TERMS, 4)))
 
 
+#: Most memory (bytes) the shared disturbance tables of one batch may take (each: steps x 9 floats).
+FORCE_TABLES_MAX_BYTES = 256 * 2**20
+
+
+def force_groups(batch: PackedBatch) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """(group of each row, -1 for none; the first row of each group).
+
+    Rows with the same sinusoidal disturbance (biases, terms) and time grid (dt, steps) share one
+    table of f_E at every rk3 stage: the disturbance's sin/cos calls, ~40 % of a step, are then made
+    once per batch instead of once per run, with the same arguments, so the values are the same.
+    A disturbance of one run only, or one without sinusoids, gets no table."""
+    n = batch.floats.shape[0]
+    group = np.full(n, -1, dtype=np.int64)
+    members: dict[bytes, list[int]] = {}
+    for i in range(n):
+        counts = batch.ints[i, I_TERMS : I_TERMS + 3]
+        if not counts.any():
+            continue
+        key = b"".join(
+            (
+                batch.floats[i, [F_DT, F_BIAS, F_BIAS + 1, F_BIAS + 2]].tobytes(),
+                batch.ints[i, [I_STEPS, I_TERMS, I_TERMS + 1, I_TERMS + 2]].tobytes(),
+                batch.terms[i].tobytes(),
+            )
+        )
+        members.setdefault(key, []).append(i)
+    shared = [rows for rows in members.values() if len(rows) >= 2]
+    if shared:  # every table has the rows of the longest (run_packed allocates them as one array)
+        longest = max(int(batch.ints[rows[0], I_STEPS]) for rows in shared)
+        shared = shared[: FORCE_TABLES_MAX_BYTES // (72 * max(longest, 1))]
+    for g, rows in enumerate(shared):
+        group[rows] = g
+    return group, np.asarray([rows[0] for rows in shared], dtype=np.int64)
+
+
 def run_packed(batch: PackedBatch, threads: int | None = None) -> NDArray[np.float64]:
     """One row of OUTPUT_COLUMNS per run (NaN where a metric does not apply or the run diverged).
 
@@ -322,9 +368,12 @@ def run_packed(batch: PackedBatch, threads: int | None = None) -> NDArray[np.flo
     k = _compile()
     n = batch.floats.shape[0]
     out = np.full((n, len(OUTPUT_COLUMNS)), np.nan)
-    if threads == 1 or n == 1:
+    group, first = force_groups(batch)
+    steps = int(max((batch.ints[r, I_STEPS] for r in first), default=0))
+    tables = np.empty((len(first), steps, 3, 3))
+    if n == 1 or (threads == 1 and not len(first)):  # no numba threads to set (which costs ~1 ms)
         for i in range(n):
-            k["one"](batch.floats[i], batch.ints[i], batch.terms[i], out[i])
+            k["one"](batch.floats[i], batch.ints[i], batch.terms[i], np.empty((0, 3, 3)), out[i])
         return out
     import numba
 
@@ -332,7 +381,15 @@ def run_packed(batch: PackedBatch, threads: int | None = None) -> NDArray[np.flo
     if threads is not None:
         numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
     try:
-        k["many"](batch.floats, batch.ints, batch.terms, out)
+        if len(first):
+            k["fill"](batch.floats, batch.ints, batch.terms, first, tables)
+        if threads == 1:
+            none = np.empty((0, 3, 3))
+            for i in range(n):
+                table = tables[group[i]] if group[i] >= 0 else none
+                k["one"](batch.floats[i], batch.ints[i], batch.terms[i], table, out[i])
+        else:
+            k["many"](batch.floats, batch.ints, batch.terms, group, tables, out)
     finally:
         numba.set_num_threads(previous)
     return out
