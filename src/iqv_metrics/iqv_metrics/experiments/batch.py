@@ -287,20 +287,19 @@ def _compile_now() -> dict[str, Any]:
     for fn in (loop._force, loop.fill_forces, loop.run_one):
         register_jitable(inline="never", **JIT_OPTIONS)(fn)  # so that run_many's compiled body can call them
     start = time.perf_counter()
-    one = numba.njit(cache=cache, **JIT_OPTIONS)(loop.run_one)
+    # one entry point for every batch, a single run included (compiling run_one on its own as well
+    # doubled the cold compile time, ~14 s -> ~24 s, for no speed: a one-row prange runs inline)
     many = numba.njit(cache=cache, parallel=True, **JIT_OPTIONS)(loop.run_many)
     fill = numba.njit(cache=cache, parallel=True, **JIT_OPTIONS)(loop.fill_many)
     # compile (or load) now, on a one-sample dummy run, so that the first real call is pure run time
     dummy = _dummy_batch()
     out = np.empty((1, len(OUTPUT_COLUMNS)))
     tables = np.zeros((1, 1, 3, 3))
-    one(dummy.floats[0], dummy.ints[0], dummy.terms[0], np.empty((0, 3, 3)), out[0])
-    one(dummy.floats[0], dummy.ints[0], dummy.terms[0], tables[0], out[0])
     fill(dummy.floats, dummy.ints, dummy.terms, np.zeros(1, dtype=np.int64), tables)
     many(dummy.floats, dummy.ints, dummy.terms, np.zeros(1, dtype=np.int64), tables, out)
     COMPILE_INFO["seconds"] = time.perf_counter() - start
     COMPILE_INFO["cached"] = float(cache)
-    _KERNELS.update(one=one, many=many, fill=fill)
+    _KERNELS.update(many=many, fill=fill)
     return _KERNELS
 
 
@@ -371,9 +370,8 @@ def run_packed(batch: PackedBatch, threads: int | None = None) -> NDArray[np.flo
     group, first = force_groups(batch)
     steps = int(max((batch.ints[r, I_STEPS] for r in first), default=0))
     tables = np.empty((len(first), steps, 3, 3))
-    if n == 1 or (threads == 1 and not len(first)):  # no numba threads to set (which costs ~1 ms)
-        for i in range(n):
-            k["one"](batch.floats[i], batch.ints[i], batch.terms[i], np.empty((0, 3, 3)), out[i])
+    if n == 1:  # one run, in this thread: no thread count to set
+        k["many"](batch.floats, batch.ints, batch.terms, group, tables, out)
         return out
     import numba
 
@@ -383,13 +381,7 @@ def run_packed(batch: PackedBatch, threads: int | None = None) -> NDArray[np.flo
     try:
         if len(first):
             k["fill"](batch.floats, batch.ints, batch.terms, first, tables)
-        if threads == 1:
-            none = np.empty((0, 3, 3))
-            for i in range(n):
-                table = tables[group[i]] if group[i] >= 0 else none
-                k["one"](batch.floats[i], batch.ints[i], batch.terms[i], table, out[i])
-        else:
-            k["many"](batch.floats, batch.ints, batch.terms, group, tables, out)
+        k["many"](batch.floats, batch.ints, batch.terms, group, tables, out)
     finally:
         numba.set_num_threads(previous)
     return out
