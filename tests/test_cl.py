@@ -119,6 +119,7 @@ def test_start_velocity_water_means_at_rest_in_the_water() -> None:
 
 
 @pytest.mark.timeout(300)  # a full figure set through matplotlib
+@pytest.mark.full  # ~7 s of matplotlib (png and svg of every figure): the long tier
 def test_iqv_and_cl_overlay_plots(tmp_path) -> None:
     from iqv_metrics.experiments.comparison import Comparison, plot_comparison
 

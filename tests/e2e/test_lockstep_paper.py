@@ -1,9 +1,10 @@
 """Acceptance: a lockstep run through separate processes equals the offline sampled run to 1e-9
 relative in every metric.
 
-The default tier runs 20 s of one scenario per family (each vessel on each trajectory, both
-disturbance types among them), half of them with the topics in ENU/FLU and half in NED/FRD; the
-full tier (make test-full) runs all 8 paper scenarios at full length (200 s / 500 s).
+The default tier runs 20 s of two scenarios that between them cover both vessels, both
+trajectories, both disturbance types and both frame conventions of the topics (ENU/FLU and
+NED/FRD); the full tier (make test-full) adds the other vessel x trajectory families at 20 s and
+runs all 8 paper scenarios at full length (200 s / 500 s).
 """
 
 from __future__ import annotations
@@ -15,10 +16,13 @@ import pytest
 from e2e_util import PAPER_SCENARIOS, describe, max_rel_diff, offline_metrics, run_nodes
 
 SHORT = ["duration=20"]
-#: one scenario per vessel x trajectory family (const and var disturbances both appear), and the
-#: frame convention of its topics
+#: two scenarios that differ in vessel, trajectory, disturbance and frame convention (default tier)
 FAMILIES = [
     ("sirene_linear_const", "enu"),
+    ("kambara_cycloid_var", "ned"),
+]
+#: the other vessel x trajectory families (full tier)
+MORE_FAMILIES = [
     ("sirene_cycloid_var", "ned"),
     ("kambara_linear_var", "ned"),
     ("kambara_cycloid_const", "enu"),
@@ -54,6 +58,12 @@ def _check_lockstep_equals_offline(name, tmp_path, record_property, sets=None, c
 
 @pytest.mark.parametrize("name,convention", FAMILIES)
 def test_lockstep_run_equals_offline_sampled(name, convention, tmp_path, record_property):
+    _check_lockstep_equals_offline(name, tmp_path, record_property, SHORT, convention)
+
+
+@pytest.mark.full
+@pytest.mark.parametrize("name,convention", MORE_FAMILIES)
+def test_more_families_lockstep_equals_offline_sampled(name, convention, tmp_path, record_property):
     _check_lockstep_equals_offline(name, tmp_path, record_property, SHORT, convention)
 
 
