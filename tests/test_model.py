@@ -254,3 +254,15 @@ def test_compiled_disturbance_equals_axis_evaluation() -> None:
     for t in (0.0, 0.37, 12.5, 499.99):
         assert d(t) == (d.f_u(t), d.f_v(t), d.f_r(t))
     assert d(1.0)[1] == 0.0
+
+
+def test_copy_plain_is_a_deep_copy_of_yaml_data() -> None:
+    from iqv_vessel_sim.validation import copy_plain
+
+    data = {"a": [1, {"b": 2.5}], "c": (3, [4]), "d": None, "e": np.array([1.0])}
+    out = copy_plain(data)
+    assert out["a"] == data["a"] and out["c"] == data["c"] and out["d"] is None
+    out["a"][1]["b"] = 0.0
+    out["c"][1].append(5)
+    out["e"][0] = 9.0  # not YAML-shaped: copied by copy.deepcopy
+    assert data == {"a": [1, {"b": 2.5}], "c": (3, [4]), "d": None, "e": data["e"]} and data["e"][0] == 1.0

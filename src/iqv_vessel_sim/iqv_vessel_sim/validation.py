@@ -6,6 +6,7 @@ the offending field and says what was expected.
 
 from __future__ import annotations
 
+import copy
 import math
 import re
 from collections.abc import Iterable, Mapping
@@ -150,6 +151,23 @@ def read_text_file(path: str | Path, what: str = "file") -> str:
         raise ValueError(
             f"{p}: not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset {exc.start}); save the {what} as UTF-8"
         ) from None
+
+
+_IMMUTABLE = (str, int, float, bool, type(None))
+
+
+def copy_plain(data: Any) -> Any:
+    """A deep copy of YAML-shaped data (mappings, lists, scalars), ~5x faster than copy.deepcopy on a
+    scenario (which a campaign copies for every run); anything else goes through copy.deepcopy."""
+    if isinstance(data, _IMMUTABLE):
+        return data
+    if isinstance(data, dict):
+        return {k: copy_plain(v) for k, v in data.items()}
+    if isinstance(data, list):
+        return [copy_plain(v) for v in data]
+    if isinstance(data, tuple):
+        return tuple(copy_plain(v) for v in data)
+    return copy.deepcopy(data)
 
 
 def parse_yaml_mapping(text: str, where: str) -> dict[str, Any]:

@@ -43,7 +43,7 @@ import yaml
 from iqv_metrics.experiments.scenario import Scenario, load_scenario_dict, scenario_from_dict, set_dotted
 from iqv_vessel_sim.config_paths import resolve_config_file
 from iqv_vessel_sim.model import DAMPING_KEYS, INERTIA_KEYS
-from iqv_vessel_sim.validation import check_keys, load_yaml_mapping, require_number
+from iqv_vessel_sim.validation import check_keys, copy_plain, load_yaml_mapping, require_number
 
 TOP_KEYS_REQUIRED = ("name",)
 TOP_KEYS_OPTIONAL = ("description", "base", "set", "seed", "runs", "paired", "grid", "random")
@@ -183,7 +183,7 @@ class RandomFactor:
 
 def _scale_disturbance(data: dict[str, Any], s: Mapping[str, Any], rng: np.random.Generator) -> dict[str, float]:
     """Bias and amplitudes of every axis times a drawn scale; optionally a uniform random phase per term."""
-    dist = copy.deepcopy(data.get("disturbance") or {"type": "none"})
+    dist = copy_plain(data.get("disturbance") or {"type": "none"})
     scale = s["scale"].draw(rng) if "scale" in s else 1.0
     kind = dist.get("type")
     if kind == "constant":
@@ -329,7 +329,7 @@ class Campaign:
             raise ValueError(f"--index: expected 0 <= index < {self.total} (runs in {self.path.name}), got {index}")
         cell, replicate = divmod(index, self.runs)
         pos = self.cell_indices(cell)
-        data = copy.deepcopy(self.base_of(index)[0])
+        data = copy_plain(self.base_of(index)[0])
         columns: dict[str, Any] = {}
         for g, j in zip(self.grid, pos, strict=True):
             if g.key != SCENARIO_FACTOR:

@@ -13,7 +13,6 @@ overrides), so a campaign can perturb the plant independently of W.
 
 from __future__ import annotations
 
-import copy
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -28,7 +27,7 @@ from iqv_vessel_sim.schema import Block, Field
 from iqv_vessel_sim.sim.disturbances import BodyDisturbance, disturbance_from_config
 from iqv_vessel_sim.sim.settings import SIMULATION
 from iqv_vessel_sim.thrusters import ALLOCATOR_WEIGHTS, AllocatorWeights, ThrustAllocator
-from iqv_vessel_sim.validation import load_yaml_mapping, parse_yaml
+from iqv_vessel_sim.validation import copy_plain, load_yaml_mapping, parse_yaml
 
 COUPLINGS = ("sampled", "continuous")
 
@@ -245,7 +244,7 @@ def gains_from_file(name: str, controller_type: str, base_dir: Path | None, wher
 
 
 def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, where: str = "scenario") -> Scenario:
-    cfg: dict[str, Any] = copy.deepcopy(dict(data))  # a copy: defaults are filled in below
+    cfg: dict[str, Any] = copy_plain(dict(data))  # a copy: defaults are filled in below
     top = SCENARIO.validate(cfg, where)  # keys and the top-level values (cfg stays the manifest)
 
     vcfg = cfg["vessel"]
