@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import random
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -259,7 +260,7 @@ def test_compiled_disturbance_equals_axis_evaluation() -> None:
 def test_copy_plain_is_a_deep_copy_of_yaml_data() -> None:
     from iqv_vessel_sim.validation import copy_plain
 
-    data = {"a": [1, {"b": 2.5}], "c": (3, [4]), "d": None, "e": np.array([1.0])}
+    data: dict[str, Any] = {"a": [1, {"b": 2.5}], "c": (3, [4]), "d": None, "e": np.array([1.0])}
     out = copy_plain(data)
     assert out["a"] == data["a"] and out["c"] == data["c"] and out["d"] is None
     out["a"][1]["b"] = 0.0
