@@ -80,6 +80,7 @@ class Probe:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.received: dict[str, list[Any]] = {}
+        self._subscriptions: dict[str, Any] = {}
         self.lock = threading.Lock()
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
@@ -97,8 +98,12 @@ class Probe:
         self.received[topic] = store
         if qos is None:
             qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-        self.node.create_subscription(msg_type, topic, store.append, qos)
+        self._subscriptions[topic] = self.node.create_subscription(msg_type, topic, store.append, qos)
         return store
+
+    def matched(self, *topics: str) -> bool:
+        """Every listened topic named has a matched publisher (a sample sent before the match is lost)."""
+        return all(self._subscriptions[t].get_publisher_count() > 0 for t in topics)
 
     def publisher(self, topic: str, msg_type: Any, qos: Any = None) -> Any:
         from rclpy.qos import QoSProfile, ReliabilityPolicy

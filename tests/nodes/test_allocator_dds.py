@@ -48,7 +48,8 @@ def allocator(tmp_path):
     pub = probe.publisher("wrench_cmd", WrenchStamped)
     try:
         wait_for(
-            lambda: pub.get_subscription_count() > 0 and probe.node.count_publishers("thrusters/port/cmd"),
+            lambda: pub.get_subscription_count() > 0
+            and probe.matched("thrusters/port/cmd", "thrusters/starboard/cmd", "wrench_applied"),
             30.0,
             f"the allocator's topics\n{log_text(proc)}",
         )

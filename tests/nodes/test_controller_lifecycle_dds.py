@@ -90,7 +90,7 @@ def test_lifecycle_transitions_zero_wrench_and_bumpless_activation(tmp_path):
                 f"the answer to {ns}",
             )
 
-        wait_for(lambda: probe.node.count_publishers("wrench_cmd") >= 1, 30.0, "the controller")
+        wait_for(lambda: probe.matched("wrench_cmd"), 30.0, "the controller")
         assert state(probe) == State.PRIMARY_STATE_UNCONFIGURED
 
         # configure fails while the vessel file is missing, naming it

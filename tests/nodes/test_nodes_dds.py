@@ -147,7 +147,7 @@ def controller(tmp_path_factory):
         "node": probe.node,
     }
     wait_for(
-        lambda: probe.node.count_subscribers("odom") >= 1 and probe.node.count_publishers("wrench_cmd") >= 1,
+        lambda: env["odom"].get_subscription_count() >= 1 and probe.matched("wrench_cmd"),
         30.0,
         "the controller's topics",
     )
