@@ -64,20 +64,33 @@ def test_commands_are_allocated_and_bad_ones_rejected(allocator):
 
     proc, pub, port, stbd, applied, diag, W = allocator
     cases = [(1_000_000_000, 100.0, 20.0), (1_050_000_000, 500.0, 0.0), (1_100_000_000, -80.0, -30.0)]
-    for ns, X, N in cases:
-        n = len(port)
-        pub.publish(wrench(W, ns, X, N))
-        wait_for(lambda n=n: len(port) > n and len(stbd) > n, 10.0, f"thrust for {X}, {N}\n{log_text(proc)}")
     expected = [(X / 2 + N / B, X / 2 - N / B) for _, X, N in cases]
     expected[1] = (239.0, 239.0)  # 500 N ahead: both propellers at their forward limit
-    got = list(zip((m.data for m in port), (m.data for m in stbd), strict=False))[-3:]
-    for g, e in zip(got, expected, strict=True):
-        assert g == pytest.approx(e, abs=1e-6)
-    wait_for(lambda: len(applied) >= 3, 10.0, "wrench_applied")
-    achieved = [decode_wrench(m) for m in applied[-3:]]
-    assert [a.stamp_ns for a in achieved] == [c[0] for c in cases]
-    assert (achieved[1].tau_u, achieved[1].tau_r) == pytest.approx((478.0, 0.0), abs=1e-6)
-    assert (achieved[2].tau_u, achieved[2].tau_r) == pytest.approx((-80.0, -30.0), abs=1e-6)
+
+    def arrived(values: list, n: int, value: float) -> bool:
+        # the watchdog's zeros (command_timeout 0.3 s, wall) may come in between on a loaded machine
+        return any(m.data == pytest.approx(value, abs=1e-6) for m in list(values)[n:])
+
+    for (ns, X, N), (e_port, e_stbd) in zip(cases, expected, strict=True):
+        n_port, n_stbd = len(port), len(stbd)
+        pub.publish(wrench(W, ns, X, N))
+        wait_for(
+            lambda n_port=n_port, n_stbd=n_stbd, e_port=e_port, e_stbd=e_stbd: arrived(port, n_port, e_port)
+            and arrived(stbd, n_stbd, e_stbd),
+            10.0,
+            f"thrust ({e_port}, {e_stbd}) for {X}, {N}\n{log_text(proc)}",
+        )
+    # every command thrust the propellers saw is one of the expected ones, or a watchdog zero
+    allowed = {0.0} | {v for pair in expected for v in pair}
+    assert all(any(m.data == pytest.approx(a, abs=1e-6) for a in allowed) for m in list(port) + list(stbd))
+
+    def achieved() -> dict[int, object]:
+        return {w.stamp_ns: w for w in (decode_wrench(m) for m in list(applied))}
+
+    wait_for(lambda: all(c[0] in achieved() for c in cases), 10.0, "wrench_applied of the three commands")
+    got = achieved()
+    assert (got[cases[1][0]].tau_u, got[cases[1][0]].tau_r) == pytest.approx((478.0, 0.0), abs=1e-6)
+    assert (got[cases[2][0]].tau_u, got[cases[2][0]].tau_r) == pytest.approx((-80.0, -30.0), abs=1e-6)
 
     n = len(port)
     bad_nan = wrench(W, 1_200_000_000, math.nan, 0.0)
@@ -87,8 +100,11 @@ def test_commands_are_allocated_and_bad_ones_rejected(allocator):
     for msg in (bad_nan, bad_stamp, old):
         pub.publish(msg)
     pub.publish(wrench(W, 1_300_000_000, 50.0, 0.0))  # still serving after the bad ones
-    wait_for(lambda: len(port) > n, 10.0, f"thrust after the bad commands\n{log_text(proc)}")
-    assert port[-1].data == pytest.approx(25.0) and len(port) == n + 1
+    wait_for(lambda: arrived(port, n, 25.0), 10.0, f"thrust after the bad commands\n{log_text(proc)}")
+    # none of the bad commands reached the propellers (10 N would be 5 N each; NaN never): only the
+    # good command's 25 N, and watchdog zeros
+    after = [m.data for m in list(port)[n:]]
+    assert all(v == pytest.approx(25.0, abs=1e-6) or v == 0.0 for v in after), after
 
     def stats():
         for msg in reversed(diag):

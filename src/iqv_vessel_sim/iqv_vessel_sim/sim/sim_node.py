@@ -590,13 +590,14 @@ class VesselSimNode(Node):
                 self._warn("handshake", "waiting for the first command (re-publishing t_0)")
             return
         if (
-            self.pacing == "lockstep"
+            (self.pacing == "lockstep" or self.rt_wait)
             and not self.have_cmd_k
             and now - self._wait_since >= self.republish_period
             and now - self._last_republish >= self.republish_period
         ):
-            # /clock is best effort: one lost on the way would leave a sim-time node (the trajectory,
-            # whose next window the controller waits for) behind while this step waits for its command
+            # /clock is best effort, and a subscriber may match it late (discovery under load): a
+            # sim-time node that missed it (the trajectory, whose next window the controller waits
+            # for) would stay behind while this step waits for its command
             self._last_republish = now
             self.pub_clock.publish(self.clock_msg)
         if self.pacing == "lockstep" and not self.have_cmd_k and now - self._wait_since > self.command_timeout:
