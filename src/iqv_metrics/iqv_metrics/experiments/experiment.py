@@ -147,6 +147,13 @@ def check_security(enclave_root: str | None, env: Mapping[str, str]) -> None:
         raise ValueError(f"ROS_SECURITY_STRATEGY: expected Enforce or Permissive, got {strategy!r}")
 
 
+def records_applied(scenario: Scenario, pacing: str) -> bool:
+    """Whether the in-process recorder subscribes wrench_applied: it differs from the command under
+    saturation, through the thrusters, and in real time wherever a late command made the simulator
+    hold the previous one (otherwise it is the command, which the internals carry)."""
+    return scenario.plant_saturation or pacing == "realtime" or scenario.plant_thrusters is not None
+
+
 @dataclass
 class NodeProcess:
     key: str
@@ -563,6 +570,13 @@ class Experiment:
         if getattr(self, "record", False):  # recorder_node listens too: hold the start for both recorders
             self.params["sim"]["wait_for_subscribers"] = 3
             self.params["controller"]["wait_for_subscribers"] = 2
+        # wrench_applied's subscribers to hold the start for: the in-process recorder when it records
+        # the topic, recorder_node, and the controller when it uses the applied wrench (anti_windup)
+        self.params["sim"]["wait_for_applied_subscribers"] = (
+            int(records_applied(scenario, pacing))
+            + int(bool(getattr(self, "record", False)))
+            + int(bool(self.params["controller"].get("anti_windup", False)))
+        )
         for key, extra in (param_overrides or {}).items():
             self.params[key].update(extra)
         self.env = node_environment(domain_id)  # ROS_SECURITY_* included, unchanged
@@ -618,15 +632,7 @@ class Experiment:
             signal_handler_options=SignalHandlerOptions.NO,
         )
         self._ros_node = rclpy.create_node(EXPERIMENT_NODE, context=self._context)
-        # wrench_applied equals the command unless the plant saturates: one stream less to carry
-        # The applied wrench differs from the command under saturation, through the thrusters, and in real
-        # time wherever a late command made the simulator hold the previous one.
-        self.recorder = Recorder(
-            self._ros_node,
-            applied=self.scenario.plant_saturation
-            or self.pacing == "realtime"
-            or self.scenario.plant_thrusters is not None,
-        )
+        self.recorder = Recorder(self._ros_node, applied=records_applied(self.scenario, self.pacing))
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self._ros_node)
         self._thread = threading.Thread(target=self._spin, daemon=True)

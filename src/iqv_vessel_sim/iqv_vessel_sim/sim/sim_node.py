@@ -239,6 +239,18 @@ class VesselSimNode(Node):
             minimum=0,
             maximum=100,
         )
+        self.wait_applied_subscribers = declare(
+            self,
+            "wait_for_applied_subscribers",
+            0,
+            "Start-up handshake: also wait until wrench_applied has this many matched subscriptions "
+            "(the recorders, and the controller with anti_windup): a subscription that matches after "
+            "qos_depth steps would miss the first samples.",
+            "subscriptions",
+            read_only=True,
+            minimum=0,
+            maximum=100,
+        )
         self.republish_period = declare(
             self,
             "startup_republish_period",
@@ -560,8 +572,15 @@ class VesselSimNode(Node):
         except Exception as exc:
             self._reject(str(exc))
             return
-        if not self.started and self.pub_odom.get_subscription_count() < self.wait_subscribers:
-            self._warn("subscribers", f"waiting for {self.wait_subscribers} subscriber(s) of odom")
+        if not self.started and (
+            self.pub_odom.get_subscription_count() < self.wait_subscribers
+            or self.pub_applied.get_subscription_count() < self.wait_applied_subscribers
+        ):
+            self._warn(
+                "subscribers",
+                f"waiting for {self.wait_subscribers} subscriber(s) of odom and "
+                f"{self.wait_applied_subscribers} of wrench_applied",
+            )
             return  # answered again when t_0 is re-published
         self.cmd = (w.tau_u, w.tau_r)
         self.cmd_stamp = w.stamp_ns
