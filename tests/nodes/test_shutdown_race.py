@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 import rclpy
+import rclpy.node
 
 from iqv_vessel_sim.ros import node_support
 
@@ -29,3 +30,24 @@ def test_other_shutdown_errors_are_not_hidden(monkeypatch: pytest.MonkeyPatch) -
     monkeypatch.setattr(rclpy, "try_shutdown", broken)
     with pytest.raises(RuntimeError, match="something else"):
         node_support.try_shutdown_quietly()
+
+
+def test_a_sigint_between_construction_and_spin_is_a_clean_stop(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The node is built and has logged its start-up, and SIGINT lands while the executor is made."""
+    destroyed: list[str] = []
+
+    class Built(rclpy.node.Node):
+        def __init__(self) -> None:
+            super().__init__("built_then_interrupted")
+
+        def destroy_node(self) -> None:
+            destroyed.append(self.get_name())
+            super().destroy_node()
+
+    def interrupted(*_args: object, **_kwargs: object) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(node_support, "SingleThreadedExecutor", interrupted)
+    assert node_support.run_node(Built, "built_then_interrupted", []) == 0
+    assert destroyed == ["built_then_interrupted"]
+    assert not rclpy.ok()

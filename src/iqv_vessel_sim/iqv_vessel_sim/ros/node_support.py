@@ -272,6 +272,9 @@ def run_node(make_node: Callable[[], Node], logger_name: str, args: Sequence[str
     except ValueError as exc:
         rclpy.logging.get_logger(logger_name).fatal(f"cannot start: {exc}")
         return 1
+    except KeyboardInterrupt:
+        try_shutdown_quietly()
+        return 0
     node = None
     code = 0
     try:
@@ -293,9 +296,10 @@ def run_node(make_node: Callable[[], Node], logger_name: str, args: Sequence[str
             )
             rclpy.logging.get_logger(logger_name).fatal(f"cannot start: {str(exc).split(', at /', 1)[0]}{hint}")
             return 1
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
         try:
+            # SIGINT can arrive between the node's construction and the spin: a clean stop too.
+            executor = SingleThreadedExecutor()
+            executor.add_node(node)
             executor.spin()
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
