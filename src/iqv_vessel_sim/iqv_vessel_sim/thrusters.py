@@ -41,6 +41,7 @@ c_i + (f_i(t_k) - c_i) (T_i / h) (1 - exp(-h / T_i)) (``lag_mean``).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -48,10 +49,19 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import linprog, lsq_linear
 
 from iqv_vessel_sim.model import Thruster
 from iqv_vessel_sim.schema import Block, Field
+
+
+@functools.cache
+def _optimize() -> Any:
+    """scipy.optimize, imported by the first allocator built (0.6 s: not at import of this module,
+    which campaigns and nodes without thrusters load too; not at the first saturated demand either)."""
+    import scipy.optimize
+
+    return scipy.optimize
+
 
 #: relative feasibility tolerance of the closed form against the bounds
 BOUND_TOL = 1e-9
@@ -133,6 +143,7 @@ class ThrustAllocator:
         for name, w in (("yaw_weight", yaw_weight), ("sway_weight", sway_weight)):
             if not (isinstance(w, (int, float)) and math.isfinite(w) and w > 0.0):
                 raise ValueError(f"{name}: expected a number > 0, got {w!r}")
+        _optimize()  # here, so that a saturated demand on a running node does not wait for the import
         self.thrusters = tuple(thrusters)
         self.names = tuple(t.name for t in self.thrusters)
         self.B = configuration_matrix(self.thrusters)
@@ -174,7 +185,7 @@ class ThrustAllocator:
         span = self.upper - self.lower
         if not (np.all(f >= self.lower - BOUND_TOL * span) and np.all(f <= self.upper + BOUND_TOL * span)):
             b = np.concatenate([self.w * tau, np.zeros(len(self.thrusters))])
-            f = lsq_linear(self._A, b, bounds=(self.lower, self.upper), method="bvls", tol=1e-12).x
+            f = _optimize().lsq_linear(self._A, b, bounds=(self.lower, self.upper), method="bvls", tol=1e-12).x
         f = np.clip(f, self.lower, self.upper)
         achieved = self.B @ f
         err = np.abs(achieved[self.rows] - tau)
@@ -197,7 +208,7 @@ class ThrustAllocator:
         bounds = list(zip(self.lower, self.upper, strict=True))
         for key, row, sign in (("surge_ahead", 0, -1.0), ("surge_astern", 0, 1.0), ("yaw", 2, -1.0)):
             others = [i for i in self.rows if i != row]
-            res = linprog(
+            res = _optimize().linprog(
                 sign * self.B[row], A_eq=self.B[others], b_eq=np.zeros(len(others)), bounds=bounds, method="highs"
             )
             out[key] = abs(float(res.fun)) if res.status == 0 else 0.0
