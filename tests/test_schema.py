@@ -61,6 +61,14 @@ def test_bad_declarations_are_refused():
         Field("n", 0, "", "", kind="integer", minimum=1)
     with pytest.raises(ValueError, match="declared twice"):
         Block("b", (Field("a", 1.0, "", ""), Field("a", 2.0, "", "")))
+    with pytest.raises(ValueError, match="a default must be immutable"):  # validate shares the defaults
+        Field("v", [1.0, 2.0], "m", "", kind="vector", length=2)
+
+
+def test_validated_mappings_do_not_share_state():
+    first = BLOCK.validate({"k": 5})
+    first["W"] = 0.9
+    assert BLOCK.validate({"k": 5})["W"] == 0.2 and BLOCK.defaults()["W"] == 0.2
 
 
 def test_markdown_table_has_one_row_per_field():

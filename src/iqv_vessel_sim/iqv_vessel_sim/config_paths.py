@@ -6,6 +6,7 @@ the installed copy in ``share/iqv_vessel_sim/config`` (colcon / ros2 run).
 
 from __future__ import annotations
 
+import functools
 import os
 from pathlib import Path
 
@@ -14,6 +15,12 @@ def config_dir() -> Path:
     env = os.environ.get("IQV_CONFIG_DIR")
     if env:
         return Path(env)
+    return _installed_config_dir()
+
+
+@functools.cache
+def _installed_config_dir() -> Path:
+    """The checkout's or the installation's config/ (looked up once per process: it does not move)."""
     here = Path(__file__).resolve()
     for parent in here.parents:
         candidate = parent / "config" / "vessels"

@@ -66,6 +66,8 @@ class Field:
             raise ValueError(f"field {self.name}: a {self.kind} field needs its block")
         if self.kind == "custom" and (self.check is None or not self.allowed):
             raise ValueError(f"field {self.name}: a custom field needs check and allowed")
+        if isinstance(self.default, (list, dict, set)):
+            raise ValueError(f"field {self.name}: a default must be immutable (a tuple, not a list)")
         if self.default is not None:
             self.validate(self.default, self.name)  # a default outside its own range is a programming error
 
@@ -171,6 +173,7 @@ class Block:
     _index: dict[str, Field] = field(default_factory=dict, init=False, repr=False, compare=False)
     _required: tuple[str, ...] = field(default=(), init=False, repr=False, compare=False)
     _names: tuple[str, ...] = field(default=(), init=False, repr=False, compare=False)
+    _defaults: dict[str, Any] = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         names = [f.name for f in self.fields]
@@ -179,6 +182,8 @@ class Block:
         self._index.update((f.name, f) for f in self.fields)
         object.__setattr__(self, "_names", tuple(names))
         object.__setattr__(self, "_required", tuple(f.name for f in self.fields if f.required))
+        # defaults are immutable (numbers, strings, tuples, None): a shallow copy per validation is enough
+        self._defaults.update((f.name, f.default) for f in self.fields if not f.required)
 
     def __getitem__(self, name: str) -> Field:
         return self._index[name]
@@ -196,7 +201,7 @@ class Block:
 
     def defaults(self) -> dict[str, Any]:
         """The optional fields' defaults (a required field has none in a file)."""
-        return {f.name: f.default for f in self.fields if not f.required}
+        return dict(self._defaults)
 
     def validate(
         self, cfg: Mapping[str, Any] | None, where: str | None = None, partial: bool = False
@@ -207,7 +212,9 @@ class Block:
             cfg = {}
         if not isinstance(cfg, Mapping):
             raise ValueError(f"{where}: expected a mapping with keys among {', '.join(self.names)}, got {cfg!r}")
-        check_keys(cfg, required=() if partial else self._required, optional=self.names, where=where)
+        required = () if partial else self._required
+        if not (cfg.keys() <= self._index.keys() and all(k in cfg for k in required)):
+            check_keys(cfg, required=required, optional=self.names, where=where)  # raises, naming the key
         out = {} if partial else self.defaults()
         for key, value in cfg.items():
             out[key] = self._index[key].validate(value, f"{where}.{key}")

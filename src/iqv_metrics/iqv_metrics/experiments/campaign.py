@@ -354,7 +354,7 @@ class Campaign:
 
     def scenario(self, index: int) -> tuple[Scenario, dict[str, Any]]:
         data, columns = self.expand(index)
-        return scenario_from_dict(data, self.base_of(index)[1], where=f"run {index}"), columns
+        return scenario_from_dict(data, self.base_of(index)[1], where=f"run {index}", owned=True), columns
 
     def scenario_yaml(self, index: int) -> str:
         """Run ``index`` as a standalone scenario file (floats written to round-trip exactly)."""

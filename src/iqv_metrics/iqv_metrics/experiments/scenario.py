@@ -243,8 +243,40 @@ def gains_from_file(name: str, controller_type: str, base_dir: Path | None, wher
     return data
 
 
-def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, where: str = "scenario") -> Scenario:
-    cfg: dict[str, Any] = copy_plain(dict(data))  # a copy: defaults are filled in below
+#: Blocks already validated, by their content (repr of the YAML data): a campaign builds thousands of
+#: scenarios that share most blocks. The disturbance is a frozen object; of a controller block only
+#: the fact that it is valid for that design vessel is kept (each run builds its own controller).
+_DISTURBANCES: dict[str, BodyDisturbance] = {}
+_VALID_CONTROLLER_BLOCKS: set[tuple[str, VesselParams]] = set()
+_MEMO_ENTRIES = 1024
+
+
+def _disturbance(cfg: Any, where: str) -> BodyDisturbance:
+    key = repr(cfg)
+    found = _DISTURBANCES.get(key)
+    if found is None:
+        found = disturbance_from_config(cfg, where)  # an invalid block raises: nothing kept
+        if len(_DISTURBANCES) >= _MEMO_ENTRIES:
+            _DISTURBANCES.clear()
+        _DISTURBANCES[key] = found
+    return found
+
+
+def _check_controller_block(scenario: Scenario) -> None:
+    key = (repr(scenario.controller_cfg), scenario.design_vessel)
+    if key not in _VALID_CONTROLLER_BLOCKS:
+        scenario.make_controller()  # validates the controller block (raises naming the field)
+        if len(_VALID_CONTROLLER_BLOCKS) >= _MEMO_ENTRIES:
+            _VALID_CONTROLLER_BLOCKS.clear()
+        _VALID_CONTROLLER_BLOCKS.add(key)
+
+
+def scenario_from_dict(
+    data: Mapping[str, Any], base_dir: Path | None = None, where: str = "scenario", *, owned: bool = False
+) -> Scenario:
+    """The scenario of a mapping; ``owned``: the caller gives the mapping away (it becomes the manifest,
+    ``raw``, with the defaults filled in), else it is copied first."""
+    cfg: dict[str, Any] = data if owned and isinstance(data, dict) else copy_plain(dict(data))
     top = SCENARIO.validate(cfg, where)  # keys and the top-level values (cfg stays the manifest)
 
     vcfg = cfg["vessel"]
@@ -300,7 +332,7 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, wh
         trajectory=trajectory_from_config(cfg["trajectory"], f"{where}.trajectory"),
         start_pose=start_pose,
         start_velocity=start_velocity,
-        disturbance=disturbance_from_config(cfg.get("disturbance"), f"{where}.disturbance"),
+        disturbance=_disturbance(cfg.get("disturbance"), f"{where}.disturbance"),
         current=current,
         dt=dt,
         duration=duration,
@@ -310,7 +342,7 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None, wh
         model_vessel=model_vessel,
         plant_thrusters=plant_thrusters,
     )
-    scenario.make_controller()  # validates the controller block before anything runs
+    _check_controller_block(scenario)  # before anything runs
     if ctype == "iqv":
         ccfg.setdefault("error_rotation", "heading")  # the manifest records the rotation of (17)-(18)
     cfg.setdefault("coupling", coupling)
