@@ -180,6 +180,12 @@ def run_chunk(campaign: Campaign, indices: Sequence[int], threads: int | None = 
     return [rows[i] for i in indices]
 
 
+def chunk_table(campaign: Campaign, indices: Sequence[int], schema: pa.Schema) -> pa.Table:
+    """``run_chunk``'s rows as a table (what a Dask task returns: the worker builds the columns,
+    the driver only writes them)."""
+    return rows_to_table(run_chunk(campaign, indices), schema)
+
+
 def _cast(value: Any, kind: pa.DataType) -> Any:
     if value is None:
         return None
@@ -207,7 +213,11 @@ def read_parts(out_dir: Path, schema: pa.Schema | None = None) -> pa.Table | Non
     parts = sorted((out_dir / "parts").glob("part-*.parquet"))
     if not parts:
         return None
-    tables = [pq.read_table(p, schema=schema) if schema is not None else pq.read_table(p) for p in parts]
+    return merge_parts([pq.read_table(p, schema=schema) if schema is not None else pq.read_table(p) for p in parts])
+
+
+def merge_parts(tables: Sequence[pa.Table]) -> pa.Table:
+    """Parts concatenated, sorted by index, one row per index (a part re-run after a kill may repeat rows)."""
     table = pa.concat_tables(tables).sort_by("index")
     idx = table.column("index").to_numpy()
     if len(idx) > 1 and np.any(idx[1:] == idx[:-1]):
@@ -328,12 +338,16 @@ def run_campaign(
     parts_written = 0
     progress = _progress(campaign.total, len(done))
 
-    def write_rows(rows: list[dict[str, Any]]) -> None:
+    tables = [existing] if existing is not None else []
+
+    def write_part(part: pa.Table) -> None:
         nonlocal parts_written
-        first, last = rows[0]["index"], rows[-1]["index"]
-        _write_atomic(rows_to_table(rows, schema), out / "parts" / f"part-{first:07d}-{last:07d}.parquet")
+        index = part.column("index")
+        first, last = index[0].as_py(), index[-1].as_py()
+        _write_atomic(part, out / "parts" / f"part-{first:07d}-{last:07d}.parquet")
+        tables.append(part)
         parts_written += 1
-        progress.update(len(rows))
+        progress.update(part.num_rows)
         if on_part is not None:
             on_part(parts_written)
 
@@ -345,7 +359,7 @@ def run_campaign(
                 batch.warm_up()  # compile (or load) the kernel here first: the workers then load it from the cache
             # the first pending run, in this process: its wall time sizes the chunks
             first_rows = run_chunk(campaign, pending[:1])
-            write_rows(first_rows)
+            write_part(rows_to_table(first_rows, schema))
             rest = pending[1:]
 
             def split(n_workers: int) -> list[list[int]]:
@@ -355,15 +369,18 @@ def run_campaign(
 
             if scheduler is None and workers == 0:
                 for c in split(1):
-                    write_rows(run_chunk(campaign, c, threads=None))
+                    write_part(rows_to_table(run_chunk(campaign, c, threads=None), schema))
             elif rest:
-                worker_rss = _run_on_dask(campaign, split, workers, scheduler, write_rows)
+                connection = _connect(workers, scheduler)
+                try:
+                    worker_rss = _run_on_dask(campaign, schema, split, connection[0], write_part)
+                finally:
+                    _disconnect(connection)
     finally:
         progress.close()
     elapsed = time.perf_counter() - start
 
-    table = read_parts(out, schema)
-    assert table is not None
+    table = merge_parts(tables)  # = read_parts(out, schema): every part written is in `tables` too
     if table.num_rows == campaign.total:
         _write_atomic(table, out / "results.parquet")
     if keep_series > 0:
@@ -383,20 +400,20 @@ def run_campaign(
     )
 
 
-def _run_on_dask(
-    campaign: Campaign,
-    split: Callable[[int], list[list[int]]],
-    workers: int,
-    scheduler: str | None,
-    write_rows: Callable[[list[dict[str, Any]]], None],
-) -> list[float]:
-    """Submit the chunks to a Dask cluster, write each chunk's rows as it finishes; the workers' peak RSS (MB)."""
-    from distributed import Client, LocalCluster, as_completed
+def _connect(workers: int, scheduler: str | None) -> tuple[Any, Any]:
+    """(Client, its LocalCluster or None): a LocalCluster of ``workers`` processes, or the cluster at ``scheduler``."""
+    import dask
+    from distributed import Client, LocalCluster
 
-    cluster = None
-    if scheduler is None:
-        # the scheduler's HTTP endpoint moves to a free port when 8787 is taken: nothing to report
-        warnings.filterwarnings("ignore", message="Port 8787 is already in use", category=UserWarning)
+    if scheduler is not None:
+        try:
+            return Client(scheduler, timeout="30s"), None
+        except OSError as exc:
+            raise ValueError(f"--scheduler {scheduler}: cannot connect ({exc})") from exc
+    # the scheduler's HTTP endpoint moves to a free port when 8787 is taken: nothing to report
+    warnings.filterwarnings("ignore", message="Port 8787 is already in use", category=UserWarning)
+    # no dashboard, so no use for the workers' statistical profiler (a thread sampling every 10 ms)
+    with dask.config.set({"distributed.worker.profile.enabled": False}):
         cluster = LocalCluster(
             n_workers=workers,
             threads_per_worker=1,
@@ -404,29 +421,42 @@ def _run_on_dask(
             dashboard_address=None,
             silence_logs=40,  # logging.ERROR
         )
-        client = Client(cluster)
-    else:
-        try:
-            client = Client(scheduler, timeout="30s")
-        except OSError as exc:
-            raise ValueError(f"--scheduler {scheduler}: cannot connect ({exc})") from exc
     try:
-        n_workers = max(1, sum(client.nthreads().values()))
-        shared = client.scatter(campaign, broadcast=True)
-        # retries: a chunk whose worker died is re-run elsewhere (each run is deterministic)
-        futures = [client.submit(run_chunk, shared, c, pure=False, retries=2) for c in split(n_workers)]
-        for fut in as_completed(futures):
-            write_rows(fut.result())
-            fut.release()
-        try:
-            rss = client.run(_worker_peak_rss)
-            return [float(v) for v in rss.values()]
-        except Exception:  # the figure is informative only
-            return []
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        return Client(cluster), cluster
+    except BaseException:
+        cluster.close()
+        raise
+
+
+def _disconnect(connection: tuple[Any, Any]) -> None:
+    client, cluster = connection
+    client.close()
+    if cluster is not None:
+        cluster.close()
+
+
+def _run_on_dask(
+    campaign: Campaign,
+    schema: pa.Schema,
+    split: Callable[[int], list[list[int]]],
+    client: Any,
+    write_part: Callable[[pa.Table], None],
+) -> list[float]:
+    """Submit the chunks to the cluster, write each chunk's table as it finishes; the workers' peak RSS (MB)."""
+    from distributed import as_completed
+
+    n_workers = max(1, sum(client.nthreads().values()))
+    shared = client.scatter(campaign, broadcast=True)
+    # retries: a chunk whose worker died is re-run elsewhere (each run is deterministic)
+    futures = [client.submit(chunk_table, shared, c, schema, pure=False, retries=2) for c in split(n_workers)]
+    for fut in as_completed(futures):
+        write_part(fut.result())
+        fut.release()
+    try:
+        rss = client.run(_worker_peak_rss)
+        return [float(v) for v in rss.values()]
+    except Exception:  # the figure is informative only
+        return []
 
 
 def series_selection(table: pa.Table, k: int, seed: int) -> list[int]:
