@@ -2,6 +2,7 @@
 """Benchmarks: prints figures, asserts nothing (run with `make bench`).
 
     python tools/benchmark.py [SECTION ...]     # sections: offline, nodes, recording, intruder, flood, campaign, tuning
+                                                # (campaign-path: the last part of campaign alone)
     python tools/benchmark.py flood:odom,none   # the flood section for some inputs only
                                                 # (none, odom, /clock, wrench_cmd)
 
@@ -692,10 +693,8 @@ def campaign_figures() -> None:
     import tempfile
     import warnings
 
-    import numpy as np
     from distributed import Client, LocalCluster
 
-    from iqv_metrics.experiments import batch
     from iqv_metrics.experiments.campaign import load_campaign
     from iqv_metrics.experiments.campaign_run import run_campaign
     from iqv_metrics.experiments.engine import run
@@ -748,43 +747,73 @@ def campaign_figures() -> None:
             )
         print(f"  speed-up from 1 to 2 Dask workers: {seconds[1] / seconds[2]:.2f}x")
 
-        # the campaign path against the bare kernel on a 10,000-run campaign of 500 s runs: the campaign
-        # through the CLI in its own process (so that its peak RSS is its own), then the bare kernel
+    campaign_path_figures()
+
+
+#: pairs of (campaign through the CLI, bare kernel) measured, alternating: this VM's timings vary by
+#: 10-30 % from one minute to the next, so one pair can say 62 % or 75 % for the same code
+CAMPAIGN_PATH_PAIRS = 3
+
+
+def campaign_path_figures() -> None:
+    """The campaign path against the bare kernel on a 10,000-run campaign of 500 s runs.
+
+    The campaign runs through the CLI in its own process (so that its start-up is counted and its
+    peak RSS is its own); the bare kernel is the same 10,000 runs, expanded and packed beforehand,
+    on 2 numba threads in this process."""
+    import statistics
+    import tempfile
+
+    import numpy as np
+
+    from iqv_metrics.experiments import batch
+    from iqv_metrics.experiments.campaign import load_campaign
+
+    print("== campaign path: 10,000 runs of the 500 s Kambara cycloid, plant +-10 % ==")
+    cli = [
+        sys.executable,
+        "-c",
+        "import sys; from iqv_metrics.experiments.campaign_cli import main; sys.exit(main())",
+    ]
+    with tempfile.TemporaryDirectory() as tmp_name:
+        tmp = Path(tmp_name)
         big_file = _campaign_file(tmp / "big.yaml", "big", 10000, 2)
         big = load_campaign(big_file)
-        cli = [
-            sys.executable,
-            "-c",
-            "import sys; from iqv_metrics.experiments.campaign_cli import main; sys.exit(main())",
-        ]
-        t0 = time.perf_counter()
-        proc = subprocess.run(
-            [*cli, "run", str(big_file), "--out", str(tmp / "big"), "--workers", "2"],
-            capture_output=True,
-            text=True,
-            check=True,
-        )
-        whole = time.perf_counter() - t0
-        cli_summary = "; ".join(line.strip() for line in proc.stdout.splitlines()[-3:])
         t0 = time.perf_counter()
         scenarios = [big.scenario(i)[0] for i in range(big.total)]
         expand = time.perf_counter() - t0
+        steps = scenarios[0].steps
+        dt = scenarios[0].dt
         packed = batch.pack(scenarios)
         del scenarios
-        t0 = time.perf_counter()
-        out = batch.run_packed(packed, threads=2)
-        kernel_s = time.perf_counter() - t0
-        div = out[:, -1]
-        done = int(np.sum(np.where(np.isnan(div), scenario.steps, np.round(np.nan_to_num(div) / scenario.dt))))
+        print(f"  expansion alone (Campaign.scenario): {expand / big.total * 1e3:.2f} ms per run")
+        ratios = []
+        cli_summary = ""
+        for pair in range(CAMPAIGN_PATH_PAIRS):
+            t0 = time.perf_counter()
+            proc = subprocess.run(
+                [*cli, "run", str(big_file), "--out", str(tmp / f"big{pair}"), "--workers", "2"],
+                capture_output=True,
+                text=True,
+                check=True,
+            )
+            whole = time.perf_counter() - t0
+            cli_summary = "; ".join(line.strip() for line in proc.stdout.splitlines()[-3:])
+            t0 = time.perf_counter()
+            out = batch.run_packed(packed, threads=2)
+            kernel_s = time.perf_counter() - t0
+            div = out[:, -1]
+            done = int(np.sum(np.where(np.isnan(div), steps, np.round(np.nan_to_num(div) / dt))))
+            ratios.append(kernel_s / whole)
+            print(
+                f"  pair {pair + 1}: iqv-campaign run --workers 2 (process and cluster start-up, expansion, Dask, "
+                f"Parquet) {whole:.1f} s = {done / whole / 1e6:.2f} M vessel-steps/s; the bare kernel on 2 "
+                f"threads {kernel_s:.1f} s = {done / kernel_s / 1e6:.2f} M vessel-steps/s; "
+                f"campaign path = {100 * kernel_s / whole:.0f} % of the kernel's rate"
+            )
         print(
-            f"  10,000 runs of 500 s ({done:,} vessel-steps), the bare kernel on 2 threads (expanded and packed "
-            f"beforehand): {kernel_s:.1f} s = {done / kernel_s / 1e6:.2f} M vessel-steps/s; expansion alone "
-            f"{expand / big.total * 1e3:.2f} ms per run"
-        )
-        print(
-            f"  the same campaign, iqv-campaign run --workers 2 (expansion, Dask, Parquet; process and cluster "
-            f"start-up included): {whole:.1f} s = {done / whole / 1e6:.2f} M vessel-steps/s = "
-            f"{100 * kernel_s / whole:.0f} % of the bare kernel's rate\n  its summary: {cli_summary}"
+            f"  campaign path / bare kernel, median of {CAMPAIGN_PATH_PAIRS} pairs: "
+            f"{100 * statistics.median(ratios):.0f} % (target >= 70 %)\n  the last campaign's summary: {cli_summary}"
         )
 
 
@@ -876,6 +905,7 @@ SECTIONS: dict[str, Callable[[], None]] = {
     "intruder": intruder_figures,
     "flood": flood_figures,
     "campaign": campaign_figures,
+    "campaign-path": campaign_path_figures,
 }
 SECTIONS["tuning"] = tuning_figures
 
