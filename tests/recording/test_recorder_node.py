@@ -36,6 +36,10 @@ def _spin(node, t: float = 0.02) -> None:
     node.test_executor.spin_once(timeout_sec=t)
 
 
+#: stamp (s) of the probe messages that wait for a best-effort match, above the test's own stamps
+PROBE = 1000
+
+
 def _wait_matched(node, pubs, timeout: float = 15.0) -> None:
     wait_until(
         lambda: all(p.get_subscription_count() > 0 for p in pubs),
@@ -272,6 +276,23 @@ def test_second_command_publisher_is_reported_and_best_effort_odom_recorded(ros_
         pub_odom = ros_node.create_publisher(Odometry, "/cmd2/odom", ins)
         pub_cmd = ros_node.create_publisher(WrenchStamped, "/cmd2/wrench_cmd", QOS)
         _wait_matched(ros_node, [pub_odom, pub_cmd])
+        # Our writer has matched the recorder's reader; the reader may not have matched our writer yet
+        # and then drops best-effort samples: probe (stamps from PROBE on) until the recorder counts one.
+        probe = [PROBE]
+
+        def send_probe() -> None:
+            m = Odometry()
+            m.header.stamp.sec = probe[0]
+            probe[0] += 1
+            pub_odom.publish(m)
+            _spin(ros_node, 0.25)
+
+        wait_until(
+            lambda: any(int(s.get("/cmd2/odom.received", "0")) >= 1 for s in statuses),
+            15.0,
+            send_probe,
+            "the recorder to receive a best-effort odom",
+        )
         for k in range(5):
             m = Odometry()
             m.header.stamp.sec = k
@@ -301,5 +322,7 @@ def test_second_command_publisher_is_reported_and_best_effort_odom_recorded(ros_
         assert rec.stop() == 0
     r = read_recording(out)
     odom = [deserialize_message(m.data, Odometry) for m in r.messages if m.topic == "/cmd2/odom"]
-    stamps = [m.header.stamp.sec for m in odom]  # best effort: the first may go before the match settles
+    stamps = [m.header.stamp.sec for m in odom if m.header.stamp.sec < PROBE]
+    assert any(m.header.stamp.sec >= PROBE for m in odom)
+    # best effort once both sides have matched: in order, none twice; one may still be lost
     assert stamps == sorted(set(stamps)) and set(stamps) <= set(range(5)) and len(stamps) >= 3, stamps
