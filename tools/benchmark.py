@@ -761,6 +761,8 @@ def campaign_path_figures() -> None:
     The campaign runs through the CLI in its own process (so that its start-up is counted and its
     peak RSS is its own); the bare kernel is the same 10,000 runs, expanded and packed beforehand,
     on 2 numba threads in this process."""
+    import math
+    import re
     import statistics
     import tempfile
 
@@ -787,7 +789,8 @@ def campaign_path_figures() -> None:
         packed = batch.pack(scenarios)
         del scenarios
         print(f"  expansion alone (Campaign.scenario): {expand / big.total * 1e3:.2f} ms per run")
-        ratios = []
+        ratios: list[float] = []
+        own_ratios: list[float] = []
         cli_summary = ""
         for pair in range(CAMPAIGN_PATH_PAIRS):
             t0 = time.perf_counter()
@@ -805,15 +808,22 @@ def campaign_path_figures() -> None:
             div = out[:, -1]
             done = int(np.sum(np.where(np.isnan(div), steps, np.round(np.nan_to_num(div) / dt))))
             ratios.append(kernel_s / whole)
+            # the campaign's own time (its summary line): from reading the output directory to the last
+            # part written and the cluster closed, without the interpreter's start and imports
+            own = re.search(r"this invocation: \d+ runs in ([0-9.]+) s", proc.stdout)
+            own_s = float(own.group(1)) if own else math.nan
+            own_ratios.append(kernel_s / own_s)
             print(
-                f"  pair {pair + 1}: iqv-campaign run --workers 2 (process and cluster start-up, expansion, Dask, "
-                f"Parquet) {whole:.1f} s = {done / whole / 1e6:.2f} M vessel-steps/s; the bare kernel on 2 "
-                f"threads {kernel_s:.1f} s = {done / kernel_s / 1e6:.2f} M vessel-steps/s; "
-                f"campaign path = {100 * kernel_s / whole:.0f} % of the kernel's rate"
+                f"  pair {pair + 1}: iqv-campaign run --workers 2 {whole:.1f} s as a process, {own_s:.1f} s by its "
+                f"own clock = {done / whole / 1e6:.2f} / {done / own_s / 1e6:.2f} M vessel-steps/s; the bare kernel "
+                f"on 2 threads {kernel_s:.1f} s = {done / kernel_s / 1e6:.2f} M vessel-steps/s; campaign path = "
+                f"{100 * kernel_s / whole:.0f} % / {100 * kernel_s / own_s:.0f} % of the kernel's rate"
             )
         print(
-            f"  campaign path / bare kernel, median of {CAMPAIGN_PATH_PAIRS} pairs: "
-            f"{100 * statistics.median(ratios):.0f} % (target >= 70 %)\n  the last campaign's summary: {cli_summary}"
+            f"  campaign path / bare kernel, median of {CAMPAIGN_PATH_PAIRS} pairs (target >= 70 %): "
+            f"{100 * statistics.median(ratios):.0f} % as a process (interpreter, imports, cluster start-up, "
+            f"expansion, Dask, Parquet), {100 * statistics.median(own_ratios):.0f} % by the campaign's own clock "
+            f"(cluster start-up, expansion, Dask, Parquet)\n  the last campaign's summary: {cli_summary}"
         )
 
 
