@@ -219,6 +219,22 @@ def test_a_run_that_raises_is_a_row_with_the_command(tmp_path: Path, capsys: pyt
     assert offline_cli.main([str(tmp_path / "bad.yaml")]) == 2
 
 
+def test_the_command_names_the_file_relative_to_the_working_directory(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A committed report must not show the absolute path of the machine that ran it."""
+    (tmp_path / "sub").mkdir()
+    campaign = load_campaign(write_campaign(tmp_path / "sub", runs=1, duration=3.0))
+    monkeypatch.chdir(tmp_path)
+    assert campaign.reproduce_command(1).startswith(f"iqv-campaign expand sub/{campaign.path.name} --index 1 ")
+    monkeypatch.chdir(tmp_path / "sub")
+    assert f"expand {campaign.path.name} --index" in campaign.reproduce_command(1)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    assert f"expand {campaign.path.resolve()} --index" in campaign.reproduce_command(1)
+
+
 def test_diverging_run_is_a_row(tmp_path: Path) -> None:
     extra = "  controller.gains.k_x: {dist: loguniform, low: 1000, high: 100000}\n"
     path = write_campaign(tmp_path, runs=2, duration=20.0, extra=extra)

@@ -362,10 +362,13 @@ class Campaign:
         return yaml.safe_dump(_portable(data, self.base_of(index)[1]), sort_keys=False)
 
     def reproduce_command(self, index: int) -> str:
-        return (
-            f"iqv-campaign expand {self.path} --index {index} > run_{index:05d}.yaml"
-            f" && iqv-offline run_{index:05d}.yaml"
-        )
+        """The shell command that reproduces run ``index`` (the campaign file relative to the working
+        directory when it lies below it, so that a report shows no machine's absolute path)."""
+        try:
+            shown = str(self.path.resolve().relative_to(Path.cwd().resolve()))
+        except ValueError:  # elsewhere
+            shown = str(self.path)
+        return f"iqv-campaign expand {shown} --index {index} > run_{index:05d}.yaml && iqv-offline run_{index:05d}.yaml"
 
 
 def _portable(data: dict[str, Any], base_dir: Path) -> dict[str, Any]:
