@@ -17,7 +17,6 @@ Each axis of ``sinusoids`` is bias + sum(amplitude * function(omega t + phase)).
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -149,12 +148,7 @@ def _compile(d: BodyDisturbance) -> Callable[[float], tuple[float, float, float]
     if not (d.f_u.terms or d.f_v.terms or d.f_r.terms):
         constant = (d.f_u.bias, d.f_v.bias, d.f_r.bias)
         return lambda t: constant
-    return _evaluator(f"lambda t: ({parts[0]}, {parts[1]}, {parts[2]})")
-
-
-@functools.lru_cache(maxsize=1024)
-def _evaluator(code: str) -> Callable[[float], tuple[float, float, float]]:
-    """The compiled expression (cached: a campaign builds the same disturbance for many runs)."""
+    code = f"lambda t: ({parts[0]}, {parts[1]}, {parts[2]})"
     return eval(code, {"_sin": math.sin, "_cos": math.cos})  # built from validated floats only
 
 
