@@ -153,27 +153,6 @@ def _derivative(P, f, V_x, V_y, psi, u, v, r, tau_u, tau_r):
     return plant_derivative(P, psi, u, v, r, tau_u + f[0], f[1], tau_r + f[2], V_x, V_y)
 
 
-def _continuous_stage(fixed, held, ts, h, s, c, d, e, f):
-    """A later rk3 stage of the continuous coupling (time ts, f_E = f): the controller evaluated at the
-    plant state s + h d (x, y, psi, u, v, r) and its states c + h e, its command clamped by the plant
-    when plant_sat; returns that evaluation and the plant's derivative at the stage.
-    fixed: (iqv, law, P, V_x, V_y, plant_sat, tu_plant, tr_plant) of the run."""
-    iqv, law, P, V_x, V_y, plant_sat, tu_plant, tr_plant = fixed
-    x, y, psi, u, v, r = (
-        s[0] + h * d[0],
-        s[1] + h * d[1],
-        s[2] + h * d[2],
-        s[3] + h * d[3],
-        s[4] + h * d[4],
-        s[5] + h * d[5],
-    )
-    o = _output(
-        iqv, law, held, ts, x, y, psi, u, v, r, c[0] + h * e[0], c[1] + h * e[1], c[2] + h * e[2], c[3] + h * e[3]
-    )
-    wu, wr = clamp_wrench(o[1], o[2], tu_plant, tr_plant) if plant_sat else (o[1], o[2])
-    return o, _derivative(P, f, V_x, V_y, psi, u, v, r, wu, wr)
-
-
 def _path(code, pp, t):
     if code == 0:
         return linear_path(t, pp[0], pp[1], pp[2], pp[3])
@@ -431,13 +410,45 @@ def run_one(fl, it, terms, table, out):
             # plant and controller states together; the controller evaluated at every stage. The first
             # stage's evaluation at (t_k, y_k) is the sample's above (the same inputs, the same held heading).
             a0, a1, a2, a3 = o[12], o[13], o[14], o[15]
-            fixed = (iqv, law, P, V_x, V_y, plant_sat, tu_plant, tr_plant)
-            state, cstate = (x, y, psi, u, v, r), (c0, c1, c2, c3)
-            ob, b = _continuous_stage(fixed, held, t + h2, h2, state, cstate, a, (a0, a1, a2, a3), fb)
+            ob = _output(
+                iqv,
+                law,
+                held,
+                t + h2,
+                x + h2 * a[0],
+                y + h2 * a[1],
+                psi + h2 * a[2],
+                u + h2 * a[3],
+                v + h2 * a[4],
+                r + h2 * a[5],
+                c0 + h2 * a0,
+                c1 + h2 * a1,
+                c2 + h2 * a2,
+                c3 + h2 * a3,
+            )
             held = ob[0]
+            bu, br = clamp_wrench(ob[1], ob[2], tu_plant, tr_plant) if plant_sat else (ob[1], ob[2])
+            b = _derivative(P, fb, V_x, V_y, psi + h2 * a[2], u + h2 * a[3], v + h2 * a[4], r + h2 * a[5], bu, br)
             b0, b1, b2, b3 = ob[12], ob[13], ob[14], ob[15]
-            oc, c = _continuous_stage(fixed, held, t + h3, h3, state, cstate, b, (b0, b1, b2, b3), fc)
+            oc = _output(
+                iqv,
+                law,
+                held,
+                t + h3,
+                x + h3 * b[0],
+                y + h3 * b[1],
+                psi + h3 * b[2],
+                u + h3 * b[3],
+                v + h3 * b[4],
+                r + h3 * b[5],
+                c0 + h3 * b0,
+                c1 + h3 * b1,
+                c2 + h3 * b2,
+                c3 + h3 * b3,
+            )
             held = oc[0]
+            cu, cr = clamp_wrench(oc[1], oc[2], tu_plant, tr_plant) if plant_sat else (oc[1], oc[2])
+            c = _derivative(P, fc, V_x, V_y, psi + h3 * b[2], u + h3 * b[3], v + h3 * b[4], r + h3 * b[5], cu, cr)
             c0 = bs3_update(c0, dt, a0, b0, oc[12])
             c1 = bs3_update(c1, dt, a1, b1, oc[13])
             c2 = bs3_update(c2, dt, a2, b2, oc[14])

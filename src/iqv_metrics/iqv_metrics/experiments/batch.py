@@ -282,16 +282,7 @@ def _compile_now() -> dict[str, Any]:
 
     # the loop's own helpers without a loop of their own are inlined into it by numba (LLVM leaves
     # calls with many tuple arguments as calls: inlined, one run takes ~10 % less time)
-    for fn in (
-        loop._model,
-        loop._gains,
-        loop._derivative,
-        loop._path,
-        loop._output,
-        loop._continuous_stage,
-        loop._forces,
-        loop._stage_forces,
-    ):
+    for fn in (loop._model, loop._gains, loop._derivative, loop._path, loop._output, loop._forces, loop._stage_forces):
         register_jitable(inline="always", **JIT_OPTIONS)(fn)
     for fn in (loop._force, loop.fill_forces, loop.run_one):
         register_jitable(inline="never", **JIT_OPTIONS)(fn)  # so that run_many's compiled body can call them
