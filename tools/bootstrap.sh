@@ -88,3 +88,61 @@ if [[ "${IQV_BOOTSTRAP_FORCE:-0}" == 1 || "$installed" == 0 || ! -f "$build_stam
     )
     printf '%s\n' "$build_hash" >"$build_stamp"
 fi
+
+# --- 4. the real ROS 2 command line and launch (the launch tier) -------------
+# ros2cli, launch, launch_ros and launch_testing, with composition_interfaces
+# (which launch_ros.actions imports) and tf2_msgs (the simulator's /tf) built
+# by colcon from the pip wheels. A stock ROS 2 install has them all: a `ros2`
+# on PATH is used as it is. Otherwise they come from ../shared/ros2-tools
+# (IQV_ROS2_TOOLS to point elsewhere), installed into .venv/ros2-tools, which
+# tools/ros-env puts on the paths. Only the build is kept there; the sources
+# are copied in, never into the repository.
+ros2_tools_src="${IQV_ROS2_TOOLS:-$root/../shared/ros2-tools}"
+ros2_tools="$venv/ros2-tools"
+ros2_tools_stamp="$ros2_tools/.iqv-ros2-tools.sha256"
+if command -v ros2 >/dev/null 2>&1 && [[ "$(command -v ros2)" != "$ros2_tools"/* ]]; then
+    log "ros2 found at $(command -v ros2): the launch tier uses that ROS installation"
+elif [[ ! -d "$ros2_tools_src/wheels" ]]; then
+    log "no ros2 on PATH and no $ros2_tools_src: ros2 launch/run and launch_testing are not installed; the launch tier (tests/launch) skips, and fails under CI"
+else
+    tools_hash="$(
+        {
+            printf '%s\n' "$req_hash" "ros2-tools recipe 1"
+            (cd "$ros2_tools_src" && find . -type f -print0 | LC_ALL=C sort -z | xargs -0 sha256sum)
+        } | sha256sum | cut -d' ' -f1
+    )"
+    if [[ "${IQV_BOOTSTRAP_FORCE:-0}" == 1 || ! -f "$ros2_tools_stamp" || "$(cat "$ros2_tools_stamp")" != "$tools_hash" ]]; then
+        log "installing ros2 command line and launch from $ros2_tools_src into .venv/ros2-tools"
+        rm -rf "$ros2_tools"
+        mkdir -p "$ros2_tools/src"
+        # the cmake and rosidl generator wheels an interface package build needs (pins from that folder)
+        grep -E '^ros-jazzy-' "$ros2_tools_src/requirements-rosidl.txt" | sed 's/[[:space:]]*#.*//' >"$ros2_tools/requirements-rosidl.txt"
+        "$venv/bin/python" -m pip install --progress-bar off -r "$ros2_tools/requirements-rosidl.txt"
+        "$venv/bin/python" -m pip install --progress-bar off --no-index --no-deps --target "$ros2_tools/site" \
+            "$ros2_tools_src"/wheels/*.whl
+        # launch_testing's pytest plugin would break every pytest >= 9 run once importable
+        "$venv/bin/python" "$ros2_tools_src/patch_launch_testing_pytest9.py" "$ros2_tools/site" >&2
+        for pkg in composition_interfaces tf2_msgs; do
+            cp -R "$ros2_tools_src/$pkg" "$ros2_tools/src/$pkg"
+        done
+        chmod -R u+w "$ros2_tools/src"
+        # tf2_msgs installs the ros1_bridge mapping rule, which that copy leaves out (unused here)
+        [[ -f "$ros2_tools/src/tf2_msgs/tfmessage_bridge_mapping_rule.yaml" ]] \
+            || : >"$ros2_tools/src/tf2_msgs/tfmessage_bridge_mapping_rule.yaml"
+        touch "$ros2_tools/COLCON_IGNORE"
+        log "colcon build composition_interfaces tf2_msgs (about a minute, once)"
+        (
+            # shellcheck disable=SC1091
+            source "$venv/bin/activate"
+            export AMENT_PREFIX_PATH="$VIRTUAL_ENV"
+            cd "$ros2_tools"
+            colcon --log-base log build \
+                --base-paths src \
+                --build-base build \
+                --install-base install \
+                --event-handlers status- console_cohesion- \
+                --cmake-args "-DCMAKE_PROJECT_INCLUDE=$ros2_tools_src/pip_wheel_fix.cmake" -DBUILD_TESTING=OFF
+        )
+        printf '%s\n' "$tools_hash" >"$ros2_tools_stamp"
+    fi
+fi
