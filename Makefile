@@ -8,7 +8,7 @@ ROS_ENV := tools/ros-env
 # Test isolation: DDS traffic stays on this host, and each run gets its own
 # domain unless the caller chose one (valid ids are 0-232). The tests claim it with
 # a lock in $TMPDIR/iqv-ros-domains and move to a free id when another live run
-# holds it (iqv_metrics/experiments/domains.py), so concurrent runs on one host never share one.
+# holds it (iqv_metrics/nodeset/domains.py), so concurrent runs on one host never share one.
 ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 100 + 100 )))
 TEST_ENV := ROS_PYTHON_CHECK_FIELDS=1 ROS_DOMAIN_ID=$(ROS_DOMAIN_ID) ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 

@@ -23,8 +23,8 @@ for _pkg in reversed(PACKAGES):
         sys.path.insert(0, _src)
 
 # This run's DDS domain, claimed for the whole run before any test reads ROS_DOMAIN_ID (a concurrent
-# run on this host holding it makes this one move to a free id); iqv_metrics.experiments.domains.
-from iqv_metrics.experiments import domains  # noqa: E402
+# run on this host holding it makes this one move to a free id); iqv_metrics.nodeset.domains.
+from iqv_metrics.nodeset import domains  # noqa: E402
 
 domains.run_domain()
 

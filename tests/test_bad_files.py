@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from iqv_metrics.experiments.scenario import MAX_STEPS, load_scenario
+from iqv_metrics.scenario import MAX_STEPS, load_scenario
 from iqv_vessel_sim.validation import MAX_YAML_DEPTH, load_yaml_mapping, parse_yaml
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -120,10 +120,10 @@ def _env() -> dict[str, str]:
 
 #: CLI -> (module whose main() is the entry point, arguments before/after the file)
 CLIS: dict[str, tuple[str, list[str], list[str]]] = {
-    "iqv-offline": ("iqv_metrics.experiments.offline_cli", [], []),
+    "iqv-offline": ("iqv_metrics.offline.cli", [], []),
     "iqv-metrics --scenario": ("iqv_metrics.evaluation.evaluate_cli", ["never_read.mcap", "--scenario"], []),
     "iqv-metrics --vessel": ("iqv_metrics.evaluation.evaluate_cli", ["never_read.mcap", "--vessel"], []),
-    "iqv-experiment": ("iqv_metrics.experiments.experiment", [], ["--no-record", "--out", "out"]),
+    "iqv-experiment": ("iqv_metrics.nodeset.experiment", [], ["--no-record", "--out", "out"]),
 }
 #: Cases also run as one process per file (the entry point exactly as a user starts it).
 SEPARATE = ("dt_huge_integer", "nested_maps", "vessel_file_null")
@@ -241,7 +241,7 @@ def test_limits_accept_what_they_promise(tmp_path: Path) -> None:
 
 
 def test_offline_refuses_a_run_that_does_not_fit_in_memory(tmp_path: Path) -> None:
-    from iqv_metrics.experiments.offline_cli import check_memory, run_memory_bytes
+    from iqv_metrics.offline.cli import check_memory, run_memory_bytes
 
     sc = load_scenario(ROOT / "config" / "scenarios" / "sirene_linear_const.yaml")
     need = run_memory_bytes(sc)

@@ -18,10 +18,10 @@ from pathlib import Path
 
 import pytest
 
-from iqv_metrics.experiments import batch
-from iqv_metrics.experiments.batch import OUTPUT_COLUMNS
-from iqv_metrics.experiments.engine import run
-from iqv_metrics.experiments.scenario import Scenario, load_scenario
+from iqv_metrics.offline import batch
+from iqv_metrics.offline.batch import OUTPUT_COLUMNS
+from iqv_metrics.offline.engine import run
+from iqv_metrics.scenario import Scenario, load_scenario
 
 pytestmark = pytest.mark.skipif(batch.disabled_reason() is not None, reason=f"batch kernel: {batch.disabled_reason()}")
 
@@ -235,8 +235,8 @@ def test_unsupported_scenarios_are_named_and_left_to_the_engine() -> None:
 def test_without_numba_compilation_the_same_source_runs_as_python() -> None:
     """NUMBA_DISABLE_JIT=1: the loop and every shared function run as plain Python, same numbers."""
     code = (
-        "from iqv_metrics.experiments import batch\n"
-        "from iqv_metrics.experiments.scenario import load_scenario\n"
+        "from iqv_metrics.offline import batch\n"
+        "from iqv_metrics.scenario import load_scenario\n"
         "sc = load_scenario('kambara_cycloid_var.yaml', ['coupling=sampled', 'duration=6.0', "
         "'current={V_x: 0.1, V_y: 0.05}', 'plant_saturation=true', 'controller.anti_windup=true'])\n"
         "print(repr(batch.run_batch([sc])[0]))\n"
@@ -260,8 +260,8 @@ def test_without_numba_compilation_the_same_source_runs_as_python() -> None:
 
 def test_kernel_off_by_environment() -> None:
     code = (
-        "from iqv_metrics.experiments import batch\n"
-        "from iqv_metrics.experiments.scenario import load_scenario\n"
+        "from iqv_metrics.offline import batch\n"
+        "from iqv_metrics.scenario import load_scenario\n"
         "print(batch.unsupported(load_scenario('kambara_cycloid_var.yaml', ['coupling=sampled'])))\n"
     )
     env = dict(os.environ, IQV_BATCH_KERNEL="off")
@@ -307,8 +307,8 @@ def test_pairwise_plan_summed_leaf_by_leaf_is_numpys_sum() -> None:
 
 def test_campaign_chunk_mixes_kernel_and_engine_runs(tmp_path: Path) -> None:
     """run_chunk: rk3 runs through the kernel, rk4 ones through the engine, rows equal the engine's."""
-    from iqv_metrics.experiments.campaign import load_campaign
-    from iqv_metrics.experiments.campaign_run import run_chunk, run_one
+    from iqv_metrics.campaigns.run import run_chunk, run_one
+    from iqv_metrics.campaigns.spec import load_campaign
 
     path = tmp_path / "mixed.yaml"
     path.write_text(
@@ -330,8 +330,8 @@ def test_campaign_chunk_mixes_kernel_and_engine_runs(tmp_path: Path) -> None:
 def test_a_kernel_that_does_not_compile_leaves_the_runs_to_the_engine(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from iqv_metrics.experiments.campaign import load_campaign
-    from iqv_metrics.experiments.campaign_run import run_chunk, run_one
+    from iqv_metrics.campaigns.run import run_chunk, run_one
+    from iqv_metrics.campaigns.spec import load_campaign
 
     def broken() -> dict[str, object]:
         raise RuntimeError("no compiler here")

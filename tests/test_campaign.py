@@ -20,11 +20,12 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from iqv_metrics.experiments import campaign_cli, offline_cli
-from iqv_metrics.experiments.campaign import Distribution, load_campaign
-from iqv_metrics.experiments.campaign_run import load_results, run_campaign
-from iqv_metrics.experiments.experiment import node_parameters
-from iqv_metrics.experiments.scenario import load_scenario
+from iqv_metrics.campaigns import cli as campaign_cli
+from iqv_metrics.campaigns.run import load_results, run_campaign
+from iqv_metrics.campaigns.spec import Distribution, load_campaign
+from iqv_metrics.nodeset.experiment import node_parameters
+from iqv_metrics.offline import cli as offline_cli
+from iqv_metrics.scenario import load_scenario
 from iqv_vessel_sim.config_paths import config_dir
 from iqv_vessel_sim.model import load_vessel
 
@@ -282,7 +283,7 @@ def test_resume_after_sigkill_gives_every_run_once(tmp_path: Path) -> None:
     cmd = [
         sys.executable,
         "-m",
-        "iqv_metrics.experiments.campaign_cli",
+        "iqv_metrics.campaigns.cli",
         "run",
         str(path),
         "--out",
@@ -413,7 +414,7 @@ random:
 
 
 def test_report_per_cell_statistics_and_paired_differences(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    from iqv_metrics.experiments.campaign_report import bootstrap_median_ci, spearman
+    from iqv_metrics.campaigns.report import bootstrap_median_ci, spearman
 
     path = tmp_path / "p.yaml"
     path.write_text(PAIRED)

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from iqv_controller.cl import ClGains, cl_gains_from_config, closed_loop_poles, hand_point
-from iqv_metrics.experiments.engine import run
-from iqv_metrics.experiments.scenario import load_scenario
+from iqv_metrics.offline.engine import run
+from iqv_metrics.scenario import load_scenario
 from iqv_vessel_sim.model import body_acceleration, load_vessel
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -121,7 +121,7 @@ def test_start_velocity_water_means_at_rest_in_the_water() -> None:
 @pytest.mark.timeout(300)  # a full figure set through matplotlib
 @pytest.mark.full  # ~7 s of matplotlib (png and svg of every figure): the long tier
 def test_iqv_and_cl_overlay_plots(tmp_path) -> None:
-    from iqv_metrics.experiments.comparison import Comparison, plot_comparison
+    from iqv_metrics.reproduction.comparison import Comparison, plot_comparison
 
     cond = "current V = (0.1, -0.1) m/s"
     runs = {

@@ -14,10 +14,11 @@ from pathlib import Path
 import pytest
 
 from iqv_metrics.evaluation.metrics import METRIC_KEYS, METRIC_LABELS
-from iqv_metrics.experiments import offline_cli, reproduce
-from iqv_metrics.experiments.engine import run
-from iqv_metrics.experiments.paper_tables import IQV_TABLES
-from iqv_metrics.experiments.scenario import load_scenario
+from iqv_metrics.offline import cli as offline_cli
+from iqv_metrics.offline.engine import run
+from iqv_metrics.reproduction import reproduce
+from iqv_metrics.reproduction.paper_tables import IQV_TABLES
+from iqv_metrics.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -42,7 +43,7 @@ def test_offline_bad_value_exit_2_names_field(capsys) -> None:
 
 
 def test_bad_error_rotation_exit_2_names_field(capsys) -> None:
-    from iqv_metrics.experiments import experiment
+    from iqv_metrics.nodeset import experiment
 
     bad = ["kambara_linear_const.yaml", "--set", "controller.error_rotation=degrees"]
     assert offline_cli.main(bad) == 2

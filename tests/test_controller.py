@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from iqv_controller.iqv import IqvController, IqvGains, gains_from_config, tracking_errors, wrap_angle
-from iqv_metrics.experiments.engine import run
-from iqv_metrics.experiments.scenario import load_scenario
+from iqv_metrics.offline.engine import run
+from iqv_metrics.scenario import load_scenario
 from iqv_trajectory.reference import ReferenceGenerator
 from iqv_trajectory.trajectories import Cycloid
 from iqv_vessel_sim.model import load_vessel

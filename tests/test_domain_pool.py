@@ -18,7 +18,7 @@ SRC = TESTS.parent / "src" / "iqv_metrics"
 RUN = """
 import json, os, sys
 sys.path[:0] = [sys.argv[2], sys.argv[1], sys.argv[1] + "/nodes"]
-from iqv_metrics.experiments import domains
+from iqv_metrics.nodeset import domains
 from node_harness import fresh_domain, node_env
 d = fresh_domain()
 print(json.dumps({"domain": d, "again": fresh_domain(), "env": node_env(d)["ROS_DOMAIN_ID"],
@@ -92,7 +92,7 @@ def test_a_domain_is_free_again_when_its_run_ends(tmp_path):
 AUTO = """
 import sys
 sys.path.insert(0, sys.argv[1])
-from iqv_metrics.experiments import domains
+from iqv_metrics.nodeset import domains
 print(domains.free_domain(int(sys.argv[2])), flush=True)
 sys.stdin.read()
 """

@@ -1,13 +1,15 @@
-"""The layer rules of the packages, checked on every import statement (function-level ones too).
+"""The layer rules of the packages and of the lab's rooms, checked on every import statement.
 
     iqv_vessel_sim (core, pure) <- iqv_vessel_sim.ros <- the nodes
-    iqv_vessel_sim (core) <- iqv_vessel_sim.sim <- iqv_metrics.experiments   (nothing else imports sim)
-    core <- iqv_trajectory <- iqv_controller <- iqv_metrics.experiments
-    iqv_metrics.bag <- iqv_metrics.evaluation <- iqv_metrics.experiments
+    core <- iqv_vessel_sim.sim <- {scenario, offline, nodeset, analysis}   (nothing else imports sim)
+    core <- iqv_trajectory <- iqv_controller <- scenario
+    scenario <- bag <- evaluation <- offline <- {nodeset, campaigns, reproduction, analysis} <- tuning
 
-and numerics never import rclpy or message packages. A second check imports the controller and
-trajectory nodes in a fresh interpreter and lists what they loaded: a user who runs them against a
-real vessel driver loads none of the simulator.
+An arrow means "may be imported by". Function-level imports count as much as module-level ones,
+there is no list of exceptions, no import circle between modules, and numerics never import
+rclpy or message packages. A second check imports the controller and trajectory nodes in a
+fresh interpreter and lists what they loaded: a user who runs them against a real vessel driver
+loads none of the simulator. docs/architecture.md explains the rooms.
 """
 
 from __future__ import annotations
@@ -35,17 +37,6 @@ ROS_PACKAGES = (
     "builtin_interfaces",
     "visualization_msgs",
 )
-
-#: Imports that cross a layer on purpose, each with its reason.
-ALLOWED = {
-    # the recorder's scenario_file parameter and iqv-metrics --scenario validate a scenario file,
-    # which only the scenario schema (experiments) can do; both import it lazily, on that path only
-    ("iqv_metrics.bag.recorder_node", "iqv_metrics.experiments.scenario"),
-    ("iqv_metrics.evaluation.evaluate_cli", "iqv_metrics.experiments.scenario"),
-    # iqv-metrics --odom-topic recomputes the tracking errors from another odometry track with the
-    # controllers' own formula (one home); imported lazily, on that path only
-    ("iqv_metrics.evaluation.evaluate_cli", "iqv_controller.errors"),
-}
 
 
 def module_name(path: Path) -> str:
@@ -88,6 +79,10 @@ def all_modules() -> dict[str, set[str]]:
 MODULES = all_modules()
 
 
+#: The lab's rooms in iqv_metrics, each a sub-package (or, for scenario, one module).
+ROOMS = ("scenario", "bag", "evaluation", "offline", "nodeset", "campaigns", "tuning", "reproduction", "analysis")
+
+
 def layer(module: str) -> str:
     if "." not in module:
         return "package"  # a package's own __init__
@@ -101,12 +96,13 @@ def layer(module: str) -> str:
         return "trajectory"
     if module.startswith("iqv_controller"):
         return "controller"
-    for sub in ("bag", "evaluation", "experiments"):
-        if module.startswith(f"iqv_metrics.{sub}"):
-            return sub
+    room = module.split(".")[1]
+    if module.startswith("iqv_metrics.") and room in ROOMS:
+        return room
     return "other"
 
 
+_LAB_BASE = {"core", "ros", "trajectory", "controller"}
 #: layer -> the layers it may import (its own always).
 MAY_IMPORT = {
     "package": set(),
@@ -115,15 +111,21 @@ MAY_IMPORT = {
     "sim": {"core", "ros"},
     "trajectory": {"core", "ros"},
     "controller": {"core", "ros", "trajectory"},
-    "bag": {"core", "ros"},
-    "evaluation": {"core", "ros", "bag"},
-    "experiments": {"core", "ros", "sim", "trajectory", "controller", "bag", "evaluation"},
+    "scenario": _LAB_BASE | {"sim"},  # the scenario names the simulation: its settings and disturbances
+    "bag": _LAB_BASE | {"scenario"},
+    "evaluation": _LAB_BASE | {"scenario", "bag"},
+    "offline": _LAB_BASE | {"sim", "scenario", "bag", "evaluation"},
+    "nodeset": _LAB_BASE | {"sim", "scenario", "bag", "evaluation", "offline"},
+    "campaigns": _LAB_BASE | {"scenario", "bag", "evaluation", "offline"},
+    "reproduction": _LAB_BASE | {"scenario", "bag", "evaluation", "offline"},
+    "analysis": _LAB_BASE | {"sim", "scenario", "evaluation", "offline"},
+    "tuning": _LAB_BASE | {"scenario", "bag", "evaluation", "offline", "campaigns", "analysis"},
 }
 
 
 def is_node_adapter(module: str) -> bool:
     leaf = module.rpartition(".")[2]
-    return layer(module) == "ros" or leaf.endswith("_node") or module == "iqv_metrics.experiments.experiment"
+    return layer(module) == "ros" or leaf.endswith("_node") or module == "iqv_metrics.nodeset.experiment"
 
 
 def test_the_tree_is_found():
@@ -137,7 +139,7 @@ def test_layer_rules(module):
     assert mine in MAY_IMPORT, f"{module}: outside every layer"
     bad = []
     for target in MODULES[module]:
-        if not target.startswith("iqv_") or any(module == m and target.startswith(t) for m, t in ALLOWED):
+        if not target.startswith("iqv_"):
             continue
         theirs = layer(target)
         if theirs == "package":
@@ -145,6 +147,49 @@ def test_layer_rules(module):
         if theirs != mine and theirs not in MAY_IMPORT[mine]:
             bad.append(f"{target} ({theirs})")
     assert not bad, f"{module} ({mine}) imports {bad}"
+
+
+def import_graph() -> dict[str, set[str]]:
+    """module -> the project modules it imports (a "from pkg import module" counted as the module)."""
+    return {m: {t for t in MODULES[m] if t in MODULES and t != m and "." in t} for m in MODULES}
+
+
+def find_circle(graph: dict[str, set[str]]) -> list[str]:
+    """One import circle of ``graph`` (depth-first), or [] when there is none."""
+    state: dict[str, int] = {}  # 1: on the current path, 2: done
+    path: list[str] = []
+
+    def visit(node: str) -> list[str]:
+        state[node] = 1
+        path.append(node)
+        for nxt in sorted(graph.get(node, ())):
+            if state.get(nxt) == 1:
+                return path[path.index(nxt) :] + [nxt]
+            if nxt not in state and (found := visit(nxt)):
+                return found
+        path.pop()
+        state[node] = 2
+        return []
+
+    for start in sorted(graph):
+        if start not in state and (found := visit(start)):
+            return found
+    return []
+
+
+def test_no_import_circle():
+    circle = find_circle(import_graph())
+    assert not circle, "import circle: " + " -> ".join(circle)
+
+
+def test_the_circle_finder_finds_one():
+    assert find_circle({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": set()}) == ["a", "b", "c", "a"]
+    assert find_circle({"a": {"b"}, "b": set()}) == []
+
+
+def test_every_lab_module_is_in_a_room():
+    strays = sorted(m for m in MODULES if m.startswith("iqv_metrics.") and layer(m) == "other")
+    assert not strays, f"modules of iqv_metrics outside every room: {strays}"
 
 
 @pytest.mark.parametrize("module", sorted(m for m in MODULES if not is_node_adapter(m)))

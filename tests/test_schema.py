@@ -230,7 +230,7 @@ def _project_blocks():
         "iqv_controller.cl",
         "iqv_controller.factory",
         "iqv_controller.iqv",
-        "iqv_metrics.experiments.scenario",
+        "iqv_metrics.scenario",
         "iqv_trajectory.trajectories",
         "iqv_trajectory.waypoints",
         "iqv_vessel_sim.current",
@@ -302,7 +302,7 @@ def _scenario_with(edit):
     """kambara_cycloid_var with one edit (a function of the mapping) through the scenario loader."""
     import copy
 
-    from iqv_metrics.experiments.scenario import load_scenario_dict, scenario_from_dict
+    from iqv_metrics.scenario import load_scenario_dict, scenario_from_dict
 
     data, base = load_scenario_dict("kambara_cycloid_var.yaml")
     data = copy.deepcopy(data)

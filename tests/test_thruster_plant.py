@@ -16,8 +16,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from iqv_metrics.evaluation.metrics import thruster_report
-from iqv_metrics.experiments.engine import run
-from iqv_metrics.experiments.scenario import load_scenario
+from iqv_metrics.offline.engine import run
+from iqv_metrics.scenario import load_scenario
 from iqv_vessel_sim.config_paths import config_dir
 from iqv_vessel_sim.model import Thruster, load_vessel
 from iqv_vessel_sim.sim.disturbances import disturbance_from_config

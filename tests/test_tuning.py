@@ -16,9 +16,11 @@ from typing import Any
 import pytest
 import yaml
 
-from iqv_metrics.experiments import offline_cli, tuning, tuning_cli
-from iqv_metrics.experiments.engine import run
-from iqv_metrics.experiments.scenario import load_scenario
+from iqv_metrics.offline import cli as offline_cli
+from iqv_metrics.offline.engine import run
+from iqv_metrics.scenario import load_scenario
+from iqv_metrics.tuning import cli as tuning_cli
+from iqv_metrics.tuning import study as tuning
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC_PATHS = [str(ROOT / "src" / p) for p in ("iqv_vessel_sim", "iqv_trajectory", "iqv_controller", "iqv_metrics")]
@@ -102,7 +104,7 @@ def test_resume_after_sigkill_continues_without_repeating(tmp_path: Path) -> Non
     path = write_tuning(tmp_path, search={**TUNING["search"], "trials": 24, "batch": 2})
     out = tmp_path / "killed"
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(SRC_PATHS + [os.environ.get("PYTHONPATH", "")]))
-    cmd = [sys.executable, "-m", "iqv_metrics.experiments.tuning_cli", str(path), "--workers", "0", "--out", str(out)]
+    cmd = [sys.executable, "-m", "iqv_metrics.tuning.cli", str(path), "--workers", "0", "--out", str(out)]
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + 60.0
@@ -292,8 +294,8 @@ def test_a_gains_file_is_usable_as_the_scenario_controller_gains(tmp_path):
     """controller.gains: PATH reads a tuned gains.yaml (a node parameter file) or a plain mapping."""
     import yaml
 
-    from iqv_metrics.experiments.engine import run
-    from iqv_metrics.experiments.scenario import load_scenario
+    from iqv_metrics.offline.engine import run
+    from iqv_metrics.scenario import load_scenario
 
     gains = {"k_x": 12.0, "k_psi": 1.5}
     params = tmp_path / "gains.yaml"

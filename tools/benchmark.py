@@ -40,8 +40,8 @@ def best_of(fn: Callable[[], object], repeats: int) -> float:
 # Offline engine
 # ---------------------------------------------------------------------------
 def offline_figures() -> None:
-    from iqv_metrics.experiments.engine import run
-    from iqv_metrics.experiments.scenario import load_scenario, load_scenario_dict
+    from iqv_metrics.offline.engine import run
+    from iqv_metrics.scenario import load_scenario, load_scenario_dict
 
     from oracle import run_oracle
 
@@ -87,7 +87,7 @@ def node_set_figures() -> None:
     import tempfile
 
     try:
-        from iqv_metrics.experiments import domains, experiment
+        from iqv_metrics.nodeset import domains, experiment
     except ImportError as exc:  # pragma: no cover - outside tools/ros-env
         print(f"== node set: skipped ({exc}; run inside tools/ros-env) ==")
         return
@@ -354,7 +354,7 @@ def intruder_figures() -> None:
     import numpy as np
 
     try:
-        from iqv_metrics.experiments import domains, experiment
+        from iqv_metrics.nodeset import domains, experiment
     except ImportError as exc:  # pragma: no cover - outside tools/ros-env
         print(f"== intruder: skipped ({exc}; run inside tools/ros-env) ==")
         return
@@ -486,7 +486,7 @@ def flood_figures(inputs: tuple[str, ...] = FLOOD_INPUTS) -> None:
     import tempfile
 
     try:
-        from iqv_metrics.experiments import domains, experiment
+        from iqv_metrics.nodeset import domains, experiment
     except ImportError as exc:  # pragma: no cover - outside tools/ros-env
         print(f"== flood: skipped ({exc}; run inside tools/ros-env) ==")
         return
@@ -576,7 +576,7 @@ def _kernel_compile_seconds(cache: str | None) -> float:
 
     The process imports the install space, as Dask workers do (this script imports src/): numba's cache
     is keyed by the source path, so ``cache=None`` (the default directory) fills the workers' cache."""
-    code = "from iqv_metrics.experiments import batch; print(batch.warm_up())"
+    code = "from iqv_metrics.offline import batch; print(batch.warm_up())"
     env = dict(os.environ) if cache is None else dict(os.environ, NUMBA_CACHE_DIR=cache)
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     return float(out.stdout.strip().splitlines()[-1])
@@ -587,10 +587,10 @@ def kernel_figures() -> None:
 
     import numpy as np
 
-    from iqv_metrics.experiments import batch
-    from iqv_metrics.experiments.campaign import load_campaign
-    from iqv_metrics.experiments.engine import run
-    from iqv_metrics.experiments.scenario import load_scenario
+    from iqv_metrics.campaigns.spec import load_campaign
+    from iqv_metrics.offline import batch
+    from iqv_metrics.offline.engine import run
+    from iqv_metrics.scenario import load_scenario
 
     print("== campaign: the batch kernel (numba), 500 s Kambara cycloid, variable disturbances, dt = 0.03 s ==")
     reason = batch.disabled_reason()
@@ -695,10 +695,10 @@ def campaign_figures() -> None:
 
     from distributed import Client, LocalCluster
 
-    from iqv_metrics.experiments.campaign import load_campaign
-    from iqv_metrics.experiments.campaign_run import run_campaign
-    from iqv_metrics.experiments.engine import run
-    from iqv_metrics.experiments.scenario import load_scenario
+    from iqv_metrics.campaigns.run import run_campaign
+    from iqv_metrics.campaigns.spec import load_campaign
+    from iqv_metrics.offline.engine import run
+    from iqv_metrics.scenario import load_scenario
 
     print("== campaign: Kambara cycloid, variable disturbances, dt = 0.03 s (the campaign path) ==")
     scenario = load_scenario(ROOT / "config/scenarios/kambara_cycloid_var.yaml")
@@ -768,14 +768,14 @@ def campaign_path_figures() -> None:
 
     import numpy as np
 
-    from iqv_metrics.experiments import batch
-    from iqv_metrics.experiments.campaign import load_campaign
+    from iqv_metrics.campaigns.spec import load_campaign
+    from iqv_metrics.offline import batch
 
     print("== campaign path: 10,000 runs of the 500 s Kambara cycloid, plant +-10 % ==")
     cli = [
         sys.executable,
         "-c",
-        "import sys; from iqv_metrics.experiments.campaign_cli import main; sys.exit(main())",
+        "import sys; from iqv_metrics.campaigns.cli import main; sys.exit(main())",
     ]
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
@@ -835,7 +835,7 @@ def tuning_figures() -> None:
     than the paper's gains (70) on the held-out objective."""
     import tempfile
 
-    from iqv_metrics.experiments import tuning as tn
+    from iqv_metrics.tuning import study as tn
 
     spec = tn.load_tuning(ROOT / "config/tuning/kambara_iqv.yaml")
     steps = sum(s.steps for s in tn.run_set(spec.train).scenarios)

@@ -16,7 +16,7 @@ from pathlib import Path
 from iqv_controller.cl import CL_GAINS
 from iqv_controller.factory import CONTROLLER_OPTIONS
 from iqv_controller.iqv import IQV_GAINS
-from iqv_metrics.experiments.scenario import SCENARIO
+from iqv_metrics.scenario import SCENARIO
 from iqv_trajectory.trajectories import TRAJECTORY_BLOCKS
 from iqv_vessel_sim.current import CURRENT
 from iqv_vessel_sim.model import THRUSTER, VESSEL, VESSEL_FILE, VESSEL_LIMITS

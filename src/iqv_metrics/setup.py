@@ -22,12 +22,12 @@ setup(
         "console_scripts": [
             "recorder_node = iqv_metrics.bag.recorder_node:main",
             "replay_node = iqv_metrics.bag.replay_node:main",
-            "iqv-offline = iqv_metrics.experiments.offline_cli:main",
-            "iqv-reproduce = iqv_metrics.experiments.reproduce:main",
-            "iqv-experiment = iqv_metrics.experiments.experiment:main",
+            "iqv-offline = iqv_metrics.offline.cli:main",
+            "iqv-reproduce = iqv_metrics.reproduction.reproduce:main",
+            "iqv-experiment = iqv_metrics.nodeset.experiment:main",
             "iqv-metrics = iqv_metrics.evaluation.evaluate_cli:main",
-            "iqv-campaign = iqv_metrics.experiments.campaign_cli:main",
-            "iqv-tune = iqv_metrics.experiments.tuning_cli:main",
+            "iqv-campaign = iqv_metrics.campaigns.cli:main",
+            "iqv-tune = iqv_metrics.tuning.cli:main",
         ],
     },
 )

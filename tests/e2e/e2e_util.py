@@ -1,4 +1,4 @@
-"""Running scenarios through iqv_metrics.experiments.experiment and the offline engine, for comparison."""
+"""Running scenarios through iqv_metrics.nodeset.experiment and the offline engine, for comparison."""
 
 from __future__ import annotations
 
@@ -6,8 +6,9 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from iqv_metrics.experiments import engine, experiment
-from iqv_metrics.experiments.scenario import load_scenario
+from iqv_metrics.nodeset import experiment
+from iqv_metrics.offline import engine
+from iqv_metrics.scenario import load_scenario
 
 from node_harness import fresh_domain
 

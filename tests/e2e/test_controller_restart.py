@@ -15,8 +15,8 @@ import time
 
 import pytest
 
-from iqv_metrics.experiments import experiment
-from iqv_metrics.experiments.scenario import load_scenario_dict, scenario_from_dict
+from iqv_metrics.nodeset import experiment
+from iqv_metrics.scenario import load_scenario_dict, scenario_from_dict
 
 from e2e_util import SCENARIOS
 from node_harness import fresh_domain, log_text, wait_for

@@ -22,8 +22,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from iqv_metrics.experiments import experiment
-from iqv_metrics.experiments.scenario import load_scenario_dict, scenario_from_dict
+from iqv_metrics.nodeset import experiment
+from iqv_metrics.scenario import load_scenario_dict, scenario_from_dict
 from iqv_vessel_sim.ros.conversions import decode_named_scalars, stamp_ns
 
 from node_harness import ROOT, fresh_domain, node_env

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from iqv_metrics.evaluation.evaluate_cli import evaluate_recording
-from iqv_metrics.experiments import engine
-from iqv_metrics.experiments.scenario import load_scenario
+from iqv_metrics.offline import engine
+from iqv_metrics.scenario import load_scenario
 
 from e2e_util import SCENARIOS, describe, max_rel_diff, offline_metrics, run_nodes
 

@@ -29,8 +29,8 @@ import math
 import pytest
 
 from iqv_controller.factory import sensed_velocity
-from iqv_metrics.experiments import experiment
-from iqv_metrics.experiments.scenario import load_scenario_dict, scenario_from_dict
+from iqv_metrics.nodeset import experiment
+from iqv_metrics.scenario import load_scenario_dict, scenario_from_dict
 from iqv_trajectory.reference import ReferenceGenerator
 from iqv_vessel_sim.frames import wrap_angle
 from iqv_vessel_sim.ros.conversions import decode_odometry, decode_wrench, stamp_ns

@@ -1,9 +1,9 @@
 """Helpers for the node-set tests: real DDS, nodes as separate processes.
 
 Executables are the colcon install's, found through ament_index_python exactly
-as ``ros2 run`` does (iqv_metrics.experiments.experiment.executable_path); each process
+as ``ros2 run`` does (iqv_metrics.nodeset.experiment.executable_path); each process
 gets a clean copy of the environment with the run's ROS_DOMAIN_ID (fresh_domain: claimed
-on the host for the run, iqv_metrics.experiments.domains), ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and
+on the host for the run, iqv_metrics.nodeset.domains), ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and
 ROS_PYTHON_CHECK_FIELDS=1, and is stopped with SIGINT.
 """
 
@@ -25,7 +25,7 @@ if str(ROOT / "tests") not in sys.path:
 
 rclpy = pytest.importorskip("rclpy")
 
-from iqv_metrics.experiments import domains, experiment  # noqa: E402
+from iqv_metrics.nodeset import domains, experiment  # noqa: E402
 
 
 def fresh_domain() -> int:
@@ -33,7 +33,7 @@ def fresh_domain() -> int:
 
     Every test stops its nodes before the next starts, so one domain per run is enough; what
     isolates the run from any other on the host is that no two live runs hold the same id
-    (iqv_metrics.experiments.domains: a run whose ROS_DOMAIN_ID another holds moves to a free one).
+    (iqv_metrics.nodeset.domains: a run whose ROS_DOMAIN_ID another holds moves to a free one).
     """
     return domains.run_domain()
 

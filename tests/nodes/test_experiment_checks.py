@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from iqv_metrics.experiments import experiment
-from iqv_metrics.experiments.scenario import load_scenario_dict, scenario_from_dict
+from iqv_metrics.nodeset import experiment
+from iqv_metrics.scenario import load_scenario_dict, scenario_from_dict
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = ROOT / "config" / "scenarios" / "sirene_linear_const.yaml"

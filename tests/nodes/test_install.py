@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from iqv_metrics.experiments import experiment
+from iqv_metrics.nodeset import experiment
 
 from node_harness import ROOT, Probe, fresh_domain, wait_for
 

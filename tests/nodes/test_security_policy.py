@@ -8,8 +8,8 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
-from iqv_metrics.experiments import experiment
-from iqv_metrics.experiments.scenario import load_scenario_dict, scenario_from_dict
+from iqv_metrics.nodeset import experiment
+from iqv_metrics.scenario import load_scenario_dict, scenario_from_dict
 
 from node_harness import ROOT, fresh_domain, log_text, node_env, wait_exit, wait_for
 

@@ -7,7 +7,7 @@ With the Permissive strategy rcl runs the node without security: that is said as
 
 from __future__ import annotations
 
-from iqv_metrics.experiments import experiment
+from iqv_metrics.nodeset import experiment
 
 from node_harness import fresh_domain, log_text, node_env, stop, wait_exit, wait_for
 

@@ -15,8 +15,8 @@ from rclpy.serialization import serialize_message
 
 from iqv_metrics.bag.reader import build_manifest
 from iqv_metrics.bag.writer import QosProfile, Rosbag2McapWriter
-from iqv_metrics.experiments.engine import RunResult, run
-from iqv_metrics.experiments.scenario import Scenario, load_scenario
+from iqv_metrics.offline.engine import RunResult, run
+from iqv_metrics.scenario import Scenario, load_scenario
 from iqv_vessel_sim import frames
 from iqv_vessel_sim.ros import conversions as conv
 

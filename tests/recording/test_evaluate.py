@@ -15,7 +15,7 @@ pytest.importorskip("rclpy")
 from iqv_metrics.evaluation import evaluate_cli
 from iqv_metrics.evaluation.energy import energy_split
 from iqv_metrics.evaluation.metrics import METRIC_KEYS, compute_metrics
-from iqv_metrics.experiments.engine import run
+from iqv_metrics.offline.engine import run
 from iqv_vessel_sim import frames
 
 from synth import short_scenario, write_run

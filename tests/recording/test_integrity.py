@@ -21,7 +21,7 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 from iqv_metrics.bag.reader import read_recording
 from iqv_metrics.evaluation import evaluate_cli
 from iqv_metrics.evaluation.metrics import METRIC_KEYS, compute_metrics
-from iqv_metrics.experiments.engine import run
+from iqv_metrics.offline.engine import run
 
 from synth import short_scenario, write_run
 

@@ -19,7 +19,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from iqv_metrics.bag.reader import read_recording
 from iqv_metrics.evaluation.evaluate_cli import evaluate_recording
 from iqv_metrics.evaluation.metrics import METRIC_KEYS
-from iqv_metrics.experiments import engine
+from iqv_metrics.offline import engine
 
 from procs import ROOT, NodeProcess, child_env, wait_until
 
@@ -29,10 +29,10 @@ DURATION = 6.0  # s: 200 steps of 0.03 s
 
 @pytest.fixture(scope="module")
 def lockstep_run(tmp_path_factory):
-    from iqv_metrics.experiments.experiment import run_experiment
+    from iqv_metrics.nodeset.experiment import run_experiment
 
     try:
-        from iqv_metrics.experiments.experiment import executable_path
+        from iqv_metrics.nodeset.experiment import executable_path
 
         executable_path("iqv_metrics", "recorder_node")
     except (ValueError, ImportError) as exc:
@@ -71,7 +71,7 @@ def test_open_loop_controller_rerun_reproduces_the_recorded_commands(lockstep_ru
     (lockstep_reply), so no sample is lost however loaded the machine is."""
     from sensor_msgs.msg import JointState
 
-    from iqv_metrics.experiments.experiment import executable_path
+    from iqv_metrics.nodeset.experiment import executable_path
 
     rec = read_recording(lockstep_run.recording)
     recorded: dict[int, dict[str, float]] = {}

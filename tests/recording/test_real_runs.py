@@ -14,7 +14,7 @@ from iqv_metrics.bag.reader import build_manifest
 from iqv_metrics.bag.writer import QosProfile, Rosbag2McapWriter
 from iqv_metrics.evaluation import evaluate_cli
 from iqv_metrics.evaluation.metrics import METRIC_KEYS, compute_metrics
-from iqv_metrics.experiments.engine import run
+from iqv_metrics.offline.engine import run
 from iqv_vessel_sim import frames
 from iqv_vessel_sim.ros import conversions as conv
 

@@ -20,7 +20,7 @@ from std_msgs.msg import Float64
 
 from iqv_metrics.bag.writer import QosProfile
 from iqv_metrics.evaluation import evaluate_cli
-from iqv_metrics.experiments.engine import run
+from iqv_metrics.offline.engine import run
 
 from synth import short_scenario, write_run
 

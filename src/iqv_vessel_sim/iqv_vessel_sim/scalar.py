@@ -8,7 +8,7 @@ callers use exactly that source:
 * the nodes' per-sample step and the offline engine, through the existing classes
   (``Plant``, ``IqvController``, ``ClController``, the trajectories,
   ``ReferenceGenerator``), which call these functions as ordinary Python;
-* the campaigns' batch kernel (``iqv_metrics.experiments.batch``), which compiles the
+* the campaigns' batch kernel (``iqv_metrics.offline.batch``), which compiles the
   same functions with numba when numba is installed.
 
 ``@scalar`` only records a function in ``SCALAR_FUNCTIONS``; it imports nothing, so

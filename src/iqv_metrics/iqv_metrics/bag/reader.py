@@ -570,7 +570,7 @@ def build_manifest(
 ) -> dict[str, Any]:
     """The manifest of a run: everything needed to evaluate it without the config files.
 
-    ``scenario`` is an :class:`iqv_metrics.experiments.scenario.Scenario`. Keys: scenario
+    ``scenario`` is an :class:`iqv_metrics.scenario.Scenario`. Keys: scenario
     (name), scenario_file, vessel (the true parameters and limits, resolved),
     controller (type, W, gains and options as configured), W, trajectory,
     start_pose, start_velocity, disturbance, current, dt, duration, coupling,

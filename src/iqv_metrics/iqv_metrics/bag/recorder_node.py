@@ -156,7 +156,7 @@ def manifest_from_config(cfg: RecorderConfig) -> tuple[dict[str, Any] | None, st
         return doc["manifest"], text if isinstance(text, str) else None
     if cfg.scenario_file:
         from iqv_metrics.bag.reader import build_manifest
-        from iqv_metrics.experiments.scenario import load_scenario
+        from iqv_metrics.scenario import load_scenario
 
         scenario = load_scenario(cfg.scenario_file, cfg.scenario_set)
         text = (

@@ -614,7 +614,7 @@ def main(argv: list[str] | None = None) -> int:
             vessel = load_vessel(resolve_config_file(args.vessel, "vessels"))
         if args.scenario:
             from iqv_metrics.bag.reader import build_manifest
-            from iqv_metrics.experiments.scenario import load_scenario
+            from iqv_metrics.scenario import load_scenario
 
             manifest_override = build_manifest(load_scenario(args.scenario, args.sets), args.scenario)
         elif args.sets:

@@ -58,8 +58,8 @@ import yaml
 
 from iqv_metrics.evaluation.metrics import compute_metrics, format_metrics_table
 from iqv_metrics.evaluation.series import SeriesResult, build_series
-from iqv_metrics.experiments import domains
-from iqv_metrics.experiments.scenario import Scenario, load_scenario_dict, scenario_from_dict
+from iqv_metrics.nodeset import domains
+from iqv_metrics.scenario import Scenario, load_scenario_dict, scenario_from_dict
 from iqv_vessel_sim.config_paths import resolve_config_file
 from iqv_vessel_sim.thrusters import AllocatorWeights
 
@@ -1277,7 +1277,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     offline = None
     if args.compare_offline and result.metrics:
-        from iqv_metrics.experiments import engine
+        from iqv_metrics.offline import engine
 
         sc = result.scenario
         if sc.coupling != "sampled":

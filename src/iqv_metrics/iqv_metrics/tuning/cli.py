@@ -21,7 +21,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from iqv_metrics.experiments import tuning as tn
+from iqv_metrics.tuning import study as tn
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -151,7 +151,7 @@ def tune(args: argparse.Namespace) -> Path:
     tn.write_json(out / "heldout.json", held)
     tn.write_json(out / "scenarios.json", scen)
     tn.write_json(out / "summary.json", summary)
-    from iqv_metrics.experiments.tuning_report import write_report
+    from iqv_metrics.tuning.report import write_report
 
     report = write_report(out)
     rate = run.ran / run.seconds if run.ran and run.seconds > 0 else float("nan")
@@ -174,7 +174,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.compare:
             if args.tuning is not None:
                 raise ValueError("--compare: takes two tuning directories and no tuning file")
-            from iqv_metrics.experiments.tuning_report import compare_heldout
+            from iqv_metrics.tuning.report import compare_heldout
 
             text = compare_heldout(Path(args.compare[0]), Path(args.compare[1]))
             if args.out:

@@ -29,7 +29,7 @@ from iqv_metrics.evaluation.metrics import (
     pairwise_plan,
     trapezoid_increment,
 )
-from iqv_metrics.experiments.batch import (
+from iqv_metrics.offline.layout import (
     COUPLING_CONTINUOUS,
     CTRL_IQV,
     DIVERGENCE_LIMIT,

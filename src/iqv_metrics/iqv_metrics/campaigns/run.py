@@ -44,10 +44,10 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from iqv_metrics.campaigns.spec import Campaign
 from iqv_metrics.evaluation.metrics import METRIC_LABELS
-from iqv_metrics.experiments import batch
-from iqv_metrics.experiments.campaign import Campaign
-from iqv_metrics.experiments.engine import RunResult, run
+from iqv_metrics.offline import batch
+from iqv_metrics.offline.engine import RunResult, run
 
 #: Every metric a run can have (IQV-only and CL-only ones are null for the other controller).
 METRIC_COLUMNS = tuple(METRIC_LABELS)

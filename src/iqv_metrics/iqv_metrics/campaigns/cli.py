@@ -17,7 +17,7 @@ import os
 import sys
 from pathlib import Path
 
-from iqv_metrics.experiments.campaign import cell_label, load_campaign
+from iqv_metrics.campaigns.spec import cell_label, load_campaign
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -70,7 +70,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         if args.command == "report":
-            from iqv_metrics.experiments.campaign_report import write_report
+            from iqv_metrics.campaigns.report import write_report
 
             paths = write_report(
                 Path(args.dir), Path(args.out) if args.out else None, html=args.html, max_random_plots=args.factor_plots
@@ -98,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--keep-series: expected >= 0, got {args.keep_series}")
         if args.scheduler is not None and not args.scheduler.strip():
             raise ValueError("--scheduler: expected an address such as tcp://HOST:8786")
-        from iqv_metrics.experiments.campaign_run import run_campaign
+        from iqv_metrics.campaigns.run import run_campaign
 
         out = Path(args.out) if args.out else Path("out") / "campaigns" / campaign.name
         summary = run_campaign(
@@ -115,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
     for line in summary.lines():
         print(line)
     if args.report:
-        from iqv_metrics.experiments.campaign_report import write_report
+        from iqv_metrics.campaigns.report import write_report
 
         for path in write_report(out, Path(args.report), html=args.html):
             print(path)

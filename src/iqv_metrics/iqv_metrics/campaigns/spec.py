@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from iqv_metrics.experiments.scenario import Scenario, load_scenario_dict, scenario_from_dict, set_dotted
+from iqv_metrics.scenario import Scenario, load_scenario_dict, scenario_from_dict, set_dotted
 from iqv_vessel_sim.config_paths import resolve_config_file
 from iqv_vessel_sim.model import DAMPING_KEYS, INERTIA_KEYS
 from iqv_vessel_sim.validation import check_keys, copy_plain, load_yaml_mapping, require_number

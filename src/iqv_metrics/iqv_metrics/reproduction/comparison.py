@@ -13,9 +13,9 @@ import sys
 from dataclasses import dataclass
 
 from iqv_metrics.evaluation.metrics import METRIC_LABELS
-from iqv_metrics.experiments.engine import RunResult, run
-from iqv_metrics.experiments.paper_tables import CL_TABLE_4
-from iqv_metrics.experiments.scenario import load_scenario
+from iqv_metrics.offline.engine import RunResult, run
+from iqv_metrics.reproduction.paper_tables import CL_TABLE_4
+from iqv_metrics.scenario import load_scenario
 
 TABLE_4_SCENARIOS = ("cl_sirene_linear_current", "cl_kambara_linear_current", "cl_kambara_cycloid_current")
 TABLE_4_KEYS = ("MIA_xE", "MIA_yE", "MIA_psie", "MIAC_tu", "MIAC_tr", "RMS_e", "Km")

@@ -211,7 +211,7 @@ def importances(study: Any) -> dict[str, float]:
 
 def write_report(out_dir: Path) -> Path:
     """DIR/report.md and DIR/plots/*.png from a finished tuning directory."""
-    from iqv_metrics.experiments.tuning import iter_trials, load_study
+    from iqv_metrics.tuning.study import iter_trials, load_study
 
     summary = _load(out_dir / "summary.json")
     held = _load(out_dir / "heldout.json")

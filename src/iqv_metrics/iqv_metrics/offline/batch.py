@@ -15,7 +15,7 @@ integrands, the peaks and the times above the limits, so a run needs no series.
 
 Runs of one batch that have the same sinusoidal disturbance and time grid (most
 campaigns: the paper's (65)-(67) under varied W, plant, gains or start pose) share a
-table of f_E at every rk3 stage (``force_groups``, ``_batch_loop.fill_forces``),
+table of f_E at every rk3 stage (``force_groups``, ``batch_loop.fill_forces``),
 filled once by the same ``sinusoid`` calls at the same times, so its values are the
 ones each run would compute; the 18 sin/cos a step needs for it (~40 % of a step)
 are then paid once per batch. A lone disturbance is evaluated in its run.
@@ -61,55 +61,53 @@ from numpy.typing import NDArray
 
 from iqv_controller.cl import ClController
 from iqv_controller.iqv import IqvController
-from iqv_metrics.evaluation.metrics import METRIC_LABELS
-from iqv_metrics.experiments.scenario import Scenario
-from iqv_trajectory.trajectories import ANALYTIC_PATHS
-from iqv_vessel_sim.sim.disturbances import BodyDisturbance
-
-#: Sinusoid terms per disturbance axis the kernel takes (more: the engine runs it).
-MAX_TERMS = 8
-#: Output columns of one run, in order.
-METRIC_COLUMNS = tuple(METRIC_LABELS)
-LIMIT_SIGNALS = ("u", "v", "tau_u", "tau_r")
-LIMIT_COLUMNS = tuple(f"{kind}_{s}" for s in LIMIT_SIGNALS for kind in ("peak", "time_above"))
-OUTPUT_COLUMNS = METRIC_COLUMNS + LIMIT_COLUMNS + ("diverged_at",)
-#: |state| beyond this is a diverged run (plant.is_state_sane's default).
-DIVERGENCE_LIMIT = 1e6
-
-# --- the packed layout of one run: floats -------------------------------------------------
-F_PLANT = 0  # 18: the plant's VesselParams.packed
-F_NOMINAL = 18  # 18: the controller's nominal model, packed
-F_GAINS = 36  # 11: IqvGains.packed, or ClGains.packed (7)
-F_PATH = 47  # 6: the path's parameters
-F_BIAS = 53  # 3: disturbance biases f_u, f_v, f_r
-(
-    F_TAU_U_PLANT,
-    F_TAU_R_PLANT,
-    F_U_MAX,
-    F_V_MAX,
-    F_TAU_U_MAX,
-    F_TAU_R_MAX,
-    F_VX,
-    F_VY,
+from iqv_metrics.offline.layout import (
+    COUPLING_CONTINUOUS,
+    COUPLING_SAMPLED,
+    CTRL_CL,
+    CTRL_IQV,
+    F_BIAS,
+    F_CTRL_TR,
+    F_CTRL_TU,
     F_DT,
-    F_Y23,
+    F_GAINS,
+    F_L_E,
     F_N1,
     F_N3,
+    F_NOMINAL,
+    F_PATH,
+    F_PLANT,
+    F_START,
+    F_TAU_R_MAX,
+    F_TAU_R_PLANT,
+    F_TAU_U_MAX,
+    F_TAU_U_PLANT,
+    F_U_MAX,
+    F_V_MAX,
+    F_VX,
+    F_VY,
     F_W_RATIO,
-    F_CTRL_TU,
-    F_CTRL_TR,
-    F_L_E,
-) = range(56, 72)
-F_START = 72  # 6: x, y, psi, u, v, r
-N_FLOAT = 78
-# --- ints -----------------------------------------------------------------------------------
-(I_CTRL, I_MODE, I_LIMITS, I_ACT_FIRST, I_ZERO_INIT, I_DEGREES, I_PLANT_SAT, I_PATH, I_STEPS, I_WATER, I_TERMS) = range(
-    11
-)  # I_TERMS: 3 counts
-I_COUPLING = 13
-N_INT = 14
-CTRL_IQV, CTRL_CL = 0, 1
-COUPLING_SAMPLED, COUPLING_CONTINUOUS = 0, 1
+    F_Y23,
+    I_ACT_FIRST,
+    I_COUPLING,
+    I_CTRL,
+    I_DEGREES,
+    I_LIMITS,
+    I_MODE,
+    I_PATH,
+    I_PLANT_SAT,
+    I_STEPS,
+    I_TERMS,
+    I_WATER,
+    I_ZERO_INIT,
+    MAX_TERMS,
+    N_FLOAT,
+    N_INT,
+    OUTPUT_COLUMNS,
+)
+from iqv_metrics.scenario import Scenario
+from iqv_trajectory.trajectories import ANALYTIC_PATHS
+from iqv_vessel_sim.sim.disturbances import BodyDisturbance
 
 
 def disabled_reason() -> str | None:
@@ -226,8 +224,8 @@ COMPILE_INFO: dict[str, float] = {}
 def _source_hash() -> str:
     from iqv_vessel_sim.scalar import SCALAR_FUNCTIONS
 
-    loop = str(Path(__file__).with_name("_batch_loop.py"))
-    files = sorted({fn.__code__.co_filename for fn in SCALAR_FUNCTIONS} | {__file__, loop})
+    ours = {__file__, str(Path(__file__).with_name("batch_loop.py")), str(Path(__file__).with_name("layout.py"))}
+    files = sorted({fn.__code__.co_filename for fn in SCALAR_FUNCTIONS} | ours)
     h = hashlib.sha256()
     for name in files:
         h.update(Path(name).read_bytes())
@@ -270,7 +268,7 @@ def _compile_now() -> dict[str, Any]:
     import numba
     from numba.extending import register_jitable
 
-    from iqv_metrics.experiments import _batch_loop as loop  # imports every module the loop calls
+    from iqv_metrics.offline import batch_loop as loop  # imports every module the loop calls
     from iqv_vessel_sim.scalar import SCALAR_FUNCTIONS
 
     for fn in SCALAR_FUNCTIONS:

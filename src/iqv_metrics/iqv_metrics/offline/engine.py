@@ -36,7 +36,7 @@ from iqv_metrics.evaluation.metrics import (
     thruster_report,
 )
 from iqv_metrics.evaluation.series import COMMON_SIGNALS
-from iqv_metrics.experiments.scenario import Scenario
+from iqv_metrics.scenario import Scenario
 from iqv_trajectory.reference import Reference, ReferenceGenerator
 from iqv_vessel_sim.model import clamp_wrench
 from iqv_vessel_sim.sim.integrators import get_integrator

@@ -20,7 +20,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from iqv_metrics.evaluation.metrics import METRIC_KEYS, METRIC_LABELS
-from iqv_metrics.experiments.comparison import (
+from iqv_metrics.offline.engine import RunResult, run
+from iqv_metrics.reproduction.comparison import (
     Comparison,
     comparison_markdown,
     plot_comparison,
@@ -28,9 +29,8 @@ from iqv_metrics.experiments.comparison import (
     table4_markdown,
     winners,
 )
-from iqv_metrics.experiments.engine import RunResult, run
-from iqv_metrics.experiments.paper_tables import IQV_TABLES
-from iqv_metrics.experiments.scenario import load_scenario
+from iqv_metrics.reproduction.paper_tables import IQV_TABLES
+from iqv_metrics.scenario import load_scenario
 
 VEHICLES = ("sirene", "kambara")
 COLUMNS = ("linear_const", "linear_var", "cycloid_const", "cycloid_var")

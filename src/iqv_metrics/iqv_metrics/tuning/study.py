@@ -48,9 +48,9 @@ import yaml
 
 from iqv_controller.factory import CONTROLLER_OPTIONS as FACTORY_OPTIONS
 from iqv_controller.factory import CONTROLLER_TYPES, IQV_ONLY_OPTIONS, controller_from_config, gains_block
-from iqv_metrics.experiments.campaign import Campaign, load_campaign
-from iqv_metrics.experiments.engine import run
-from iqv_metrics.experiments.scenario import Scenario, scenario_from_dict
+from iqv_metrics.campaigns.spec import Campaign, load_campaign
+from iqv_metrics.offline.engine import run
+from iqv_metrics.scenario import Scenario, scenario_from_dict
 from iqv_vessel_sim.config_paths import config_dir, resolve_config_file
 from iqv_vessel_sim.model import load_vessel
 from iqv_vessel_sim.validation import check_keys, load_yaml_mapping, require_choice, require_number
@@ -876,7 +876,7 @@ def evaluate_heldout(
 
 def evaluate_scenarios(spec: TuningSpec, gains: Mapping[str, Mapping[str, float]]) -> list[dict[str, Any]]:
     """Each named gain set on each of the tuning's scenarios (the paper's), full duration, in this process."""
-    from iqv_metrics.experiments.scenario import load_scenario_dict
+    from iqv_metrics.scenario import load_scenario_dict
 
     rows = []
     for path in spec.scenarios:

@@ -16,8 +16,8 @@ import sys
 import time
 
 from iqv_metrics.evaluation.metrics import format_limit_report, format_metrics_table, format_thruster_report
-from iqv_metrics.experiments.engine import run, signal_names
-from iqv_metrics.experiments.scenario import Scenario, load_scenario
+from iqv_metrics.offline.engine import run, signal_names
+from iqv_metrics.scenario import Scenario, load_scenario
 
 #: Bytes one logged sample costs in the engine, per signal: the row tuple's slot (8)
 #: and its float object (24) while running, then the array and its column copies (16).

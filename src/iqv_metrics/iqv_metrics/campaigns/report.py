@@ -25,8 +25,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from iqv_metrics.campaigns.run import LIMIT_COLUMNS, METRIC_COLUMNS, load_results
 from iqv_metrics.evaluation.metrics import METRIC_LABELS
-from iqv_metrics.experiments.campaign_run import LIMIT_COLUMNS, METRIC_COLUMNS, load_results
 
 PLOT_METRICS = ("RMS_e", "MIAC_tu", "MIAC_tr", "Km")
 STAT_NAMES = ("mean", "std", "p5", "p50", "p95", "max")

@@ -1,0 +1,54 @@
+"""The batch kernel's packed layout: what one run's float and int rows hold, and the output columns.
+
+Shared by the packer (``batch.pack``) and the compiled loop (``batch_loop``), which read the
+same offsets; it imports nothing of either, so neither imports the other.
+"""
+
+from __future__ import annotations
+
+from iqv_metrics.evaluation.metrics import METRIC_LABELS
+
+#: Sinusoid terms per disturbance axis the kernel takes (more: the engine runs it).
+MAX_TERMS = 8
+#: Output columns of one run, in order.
+METRIC_COLUMNS = tuple(METRIC_LABELS)
+LIMIT_SIGNALS = ("u", "v", "tau_u", "tau_r")
+LIMIT_COLUMNS = tuple(f"{kind}_{s}" for s in LIMIT_SIGNALS for kind in ("peak", "time_above"))
+OUTPUT_COLUMNS = METRIC_COLUMNS + LIMIT_COLUMNS + ("diverged_at",)
+#: |state| beyond this is a diverged run (plant.is_state_sane's default).
+DIVERGENCE_LIMIT = 1e6
+
+# --- the packed layout of one run: floats -------------------------------------------------
+F_PLANT = 0  # 18: the plant's VesselParams.packed
+F_NOMINAL = 18  # 18: the controller's nominal model, packed
+F_GAINS = 36  # 11: IqvGains.packed, or ClGains.packed (7)
+F_PATH = 47  # 6: the path's parameters
+F_BIAS = 53  # 3: disturbance biases f_u, f_v, f_r
+(
+    F_TAU_U_PLANT,
+    F_TAU_R_PLANT,
+    F_U_MAX,
+    F_V_MAX,
+    F_TAU_U_MAX,
+    F_TAU_R_MAX,
+    F_VX,
+    F_VY,
+    F_DT,
+    F_Y23,
+    F_N1,
+    F_N3,
+    F_W_RATIO,
+    F_CTRL_TU,
+    F_CTRL_TR,
+    F_L_E,
+) = range(56, 72)
+F_START = 72  # 6: x, y, psi, u, v, r
+N_FLOAT = 78
+# --- ints -----------------------------------------------------------------------------------
+(I_CTRL, I_MODE, I_LIMITS, I_ACT_FIRST, I_ZERO_INIT, I_DEGREES, I_PLANT_SAT, I_PATH, I_STEPS, I_WATER, I_TERMS) = range(
+    11
+)  # I_TERMS: 3 counts
+I_COUPLING = 13
+N_INT = 14
+CTRL_IQV, CTRL_CL = 0, 1
+COUPLING_SAMPLED, COUPLING_CONTINUOUS = 0, 1
