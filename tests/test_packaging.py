@@ -34,6 +34,7 @@ EXECUTABLES: dict[str, dict[str, str]] = {
         "iqv-metrics": "iqv_metrics.evaluation.evaluate_cli:main",
         "iqv-campaign": "iqv_metrics.campaigns.cli:main",
         "iqv-tune": "iqv_metrics.tuning.cli:main",
+        "iqv-analyze": "iqv_metrics.analysis.cli:main",
     },
 }
 PACKAGES = tuple(EXECUTABLES)

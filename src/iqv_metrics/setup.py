@@ -28,6 +28,7 @@ setup(
             "iqv-metrics = iqv_metrics.evaluation.evaluate_cli:main",
             "iqv-campaign = iqv_metrics.campaigns.cli:main",
             "iqv-tune = iqv_metrics.tuning.cli:main",
+            "iqv-analyze = iqv_metrics.analysis.cli:main",
         ],
     },
 )
