@@ -16,8 +16,11 @@ states start at the first sample; after a managed activation the first command
 is the zero thrust the idle vessel has, see ControllerRuntime.restart); deactivate
 publishes a zero wrench, then stops answering; cleanup drops the subscriptions;
 an unexpected error while active goes to error processing (a zero wrench, then
-unconfigured). ``autostart`` (default true) configures and activates at start-up,
-as the simulator runs need, with the paper's first step.
+unconfigured). A change_state request the current state has no transition for (activate
+before configure, configure twice, anything once finalized) is answered success = false
+with a warning naming it, and the node stays where it was (iqv_controller.lifecycle).
+``autostart`` (default true) configures and activates at start-up, as the simulator
+runs need, with the paper's first step.
 
 Odometry is taken raw (serialised bytes): the stamp is read first and the
 runtime's stamp rules (``ControllerRuntime.screen``) run before anything is
@@ -66,6 +69,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from iqv_controller.factory import CONTROLLER_OPTIONS, controller_from_config, gains_block
+from iqv_controller.lifecycle import guard_change_state
 from iqv_controller.runtime import (  # noqa: F401 - COMMON_INTERNALS, internal_values re-exported
     COMMON_INTERNALS,
     Answer,
@@ -168,6 +172,7 @@ RUNTIME_LIMITS: dict[str, tuple[Any, str, str]] = {
 class ControllerNode(LifecycleNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("iqv_controller", **kwargs)
+        guard_change_state(self)  # a request the current state has no transition for: refused, not raised
         # Declared and checked here, so that a bad parameter file stops the start-up naming the parameter;
         # configure reads the vessel file again and builds everything from these values.
         self.vessel, self.vessel_path = declare_vessel_parameters(self)
