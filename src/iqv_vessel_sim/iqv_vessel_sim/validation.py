@@ -14,49 +14,113 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from yaml.composer import ComposerError
-from yaml.constructor import ConstructorError
-from yaml.events import MappingStartEvent, SequenceStartEvent
-from yaml.nodes import MappingNode, Node, SequenceNode
+from yaml.composer import Composer, ComposerError
+from yaml.constructor import ConstructorError, SafeConstructor
+from yaml.events import AliasEvent, MappingStartEvent, SequenceStartEvent
+from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
+from yaml.resolver import Resolver
 
-#: Largest configuration file read (bytes); vessel and scenario files are a few kB.
-MAX_CONFIG_BYTES = 1024 * 1024
-#: Deepest nesting of lists and mappings accepted in a configuration file.
+#: Largest configuration file read (bytes); the committed files are at most a few kB.
+MAX_CONFIG_BYTES = 256 * 1024
+#: Deepest nesting of lists and mappings accepted in a configuration file, aliases expanded.
 MAX_YAML_DEPTH = 32
 #: Most YAML nodes (scalars, lists, mappings) in one document, counting every use of an alias.
-MAX_YAML_NODES = 100_000
+MAX_YAML_NODES = 10_000
+#: Longest number accepted, in characters (a float has 17 significant digits).
+MAX_NUMBER_CHARS = 1000
+#: Most characters of scalar text in one document, counting every use of an alias.
+MAX_YAML_CHARS = 1024 * 1024
 
 # YAML 1.1 (PyYAML) resolves an exponent only after a dot and with a sign ("1.0e-5",
 # "1.0e+6"): "1e-5" and "1.0e6" would be strings. YAML 1.2's core schema reads them
 # as numbers, which is what a user means.
 _FLOAT_EXPONENT = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$")
 
+try:  # libyaml scans and parses in C: a 256 kB file in ms instead of ~0.3 s
+    from yaml._yaml import CParser as _Parser
 
-class ConfigLoader(yaml.SafeLoader):
-    """PyYAML's SafeLoader, stricter: duplicate keys are errors, nesting and size are
-    bounded (``MAX_YAML_DEPTH``, ``MAX_YAML_NODES``), and ``1e-5`` is a number."""
+    class _SafeBase(Composer, _Parser, SafeConstructor, Resolver):
+        """CSafeLoader with the composer in Python (ConfigLoader's checks are made while composing)."""
 
-    _depth = 0
+        def __init__(self, stream: str) -> None:
+            _Parser.__init__(self, stream)
+            Composer.__init__(self)
+            SafeConstructor.__init__(self)
+            Resolver.__init__(self)
+
+except ImportError:  # PyYAML built without libyaml
+    _SafeBase = yaml.SafeLoader  # type: ignore[misc,assignment]
+
+
+class ConfigLoader(_SafeBase):
+    """PyYAML's safe loader, stricter: duplicate keys are errors, an alias inside the list or
+    mapping it names (``a: &a [*a]``, ``a: &a {<<: *a}``) is refused, and the document's size is
+    bounded *as it is composed*, aliases and merge keys counted at their expanded size
+    (``MAX_YAML_DEPTH``, ``MAX_YAML_NODES``, ``MAX_YAML_CHARS``), so nothing is expanded beyond
+    the limits; ``1e-5`` is a number."""
+
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self._depth = 0  # lists and mappings open around the node being composed
+        self._open: set[str] = set()  # anchors of the lists and mappings being composed
+        self._measure: dict[int, tuple[int, int, int]] = {}  # id(node) -> (nodes, chars, height), expanded
+        self._nodes = 0  # running totals of the document, expanded
+        self._chars = 0
+
+    def _refuse(self, problem: str, mark: Any) -> None:
+        raise ComposerError(None, None, problem, mark)
+
+    def _add(self, nodes: int, chars: int, mark: Any) -> None:
+        self._nodes += nodes
+        self._chars += chars
+        if self._nodes > MAX_YAML_NODES:
+            self._refuse(f"more than {MAX_YAML_NODES} values once aliases are expanded", mark)
+        if self._chars > MAX_YAML_CHARS:
+            self._refuse(f"more than {MAX_YAML_CHARS} characters of values once aliases are expanded", mark)
 
     def compose_node(self, parent: Node | None, index: Any) -> Node | None:
-        nested = isinstance(self.peek_event(), (SequenceStartEvent, MappingStartEvent))
-        self._depth += nested
-        try:
-            if self._depth > MAX_YAML_DEPTH:
-                raise ComposerError(
-                    None,
-                    None,
-                    f"lists and mappings nested deeper than {MAX_YAML_DEPTH} levels",
-                    self.peek_event().start_mark,
+        event: Any = self.peek_event()  # an Event with .anchor and .start_mark
+        if isinstance(event, AliasEvent):
+            if event.anchor in self._open:
+                self._refuse(
+                    f"alias *{event.anchor} inside the list or mapping &{event.anchor} it names (a recursive alias)",
+                    event.start_mark,
                 )
-            return super().compose_node(parent, index)
+            target: Any = super().compose_node(parent, index)  # an undefined alias is refused here
+            nodes, chars, height = self._measure[id(target)]
+            if self._depth + height > MAX_YAML_DEPTH:
+                self._refuse(
+                    f"lists and mappings nested deeper than {MAX_YAML_DEPTH} levels once alias "
+                    f"*{event.anchor} is expanded",
+                    event.start_mark,
+                )
+            self._add(nodes, chars, event.start_mark)
+            return target
+        nested = isinstance(event, (SequenceStartEvent, MappingStartEvent))
+        if nested:
+            self._depth += 1
+            if self._depth > MAX_YAML_DEPTH:
+                self._refuse(f"lists and mappings nested deeper than {MAX_YAML_DEPTH} levels", event.start_mark)
+            if event.anchor is not None:
+                self._open.add(event.anchor)
+        try:
+            node: Any = super().compose_node(parent, index)
         finally:
-            self._depth -= nested
-
-    def get_single_node(self) -> Node | None:
-        node = super().get_single_node()
-        if node is not None:
-            _check_expanded_size(node)
+            if nested:
+                self._depth -= 1
+                self._open.discard(event.anchor)
+        if isinstance(node, ScalarNode):
+            self._measure[id(node)] = (1, len(node.value), 0)
+            self._add(1, len(node.value), event.start_mark)
+        else:
+            children = node.value if isinstance(node, SequenceNode) else [n for pair in node.value for n in pair]
+            parts = [self._measure[id(c)] for c in children]
+            self._measure[id(node)] = (
+                1 + sum(p[0] for p in parts),
+                sum(p[1] for p in parts),
+                1 + max((p[2] for p in parts), default=0),
+            )
+            self._add(1, 0, event.start_mark)  # its children were counted as they were composed
         return node
 
     def construct_mapping(self, node: MappingNode, deep: bool = False) -> dict[Any, Any]:
@@ -84,45 +148,47 @@ class ConfigLoader(yaml.SafeLoader):
 ConfigLoader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_EXPONENT, list("-+.0123456789"))
 
 
-def _check_expanded_size(root: Node) -> None:
-    """Refuse documents whose aliases expand to more than MAX_YAML_NODES nodes (a "billion laughs")."""
-    sizes: dict[int, int] = {}
-    stack: list[tuple[Node, bool]] = [(root, False)]
-    while stack:
-        node, children_done = stack.pop()
-        if id(node) in sizes:
-            continue
-        if isinstance(node, SequenceNode):
-            children = list(node.value)
-        elif isinstance(node, MappingNode):
-            children = [n for pair in node.value for n in pair]
-        else:
-            sizes[id(node)] = 1
-            continue
-        if children_done:
-            total = 1 + sum(sizes[id(c)] for c in children)
-            if total > MAX_YAML_NODES:
-                raise ComposerError(
-                    None,
-                    None,
-                    f"more than {MAX_YAML_NODES} values once aliases are expanded",
-                    node.start_mark,
-                )
-            sizes[id(node)] = total
-        else:
-            stack.append((node, True))
-            stack.extend((c, False) for c in children if id(c) not in sizes)
+def _bounded_number(construct: Any) -> Any:
+    """A number constructor that refuses numbers written with more than MAX_NUMBER_CHARS characters
+    (YAML 1.1's base-60 ``1:2:3:...`` costs quadratic time in its length)."""
+
+    def construct_number(loader: ConfigLoader, node: ScalarNode) -> Any:
+        if len(node.value) > MAX_NUMBER_CHARS:
+            raise ConstructorError(
+                None, None, f"a number of {len(node.value)} characters (at most {MAX_NUMBER_CHARS})", node.start_mark
+            )
+        return construct(loader, node)
+
+    return construct_number
+
+
+for _tag in ("tag:yaml.org,2002:int", "tag:yaml.org,2002:float"):
+    ConfigLoader.add_constructor(_tag, _bounded_number(ConfigLoader.yaml_constructors[_tag]))
 
 
 def parse_yaml(text: str, where: str) -> Any:
     """YAML text -> Python data with :class:`ConfigLoader`; ValueError naming ``where``."""
+    if len(text) > MAX_CONFIG_BYTES:
+        raise ValueError(f"{where}: {len(text)} characters, more than the {MAX_CONFIG_BYTES} accepted as YAML")
     try:
-        return yaml.load(text, Loader=ConfigLoader)  # ConfigLoader is a SafeLoader
-    except yaml.YAMLError as exc:
-        raise ValueError(f"{where}: not valid YAML: {exc}") from None
+        loader = ConfigLoader(text)  # SafeConstructor: plain data only
+        try:
+            return loader.get_single_data()
+        finally:
+            loader.dispose()
+    except yaml.MarkedYAMLError as exc:  # one line: the problem, where it is and in what
+        mark = exc.problem_mark or exc.context_mark
+        at = f" (line {mark.line + 1}, column {mark.column + 1})" if mark is not None else ""
+        context = f"{exc.context}: " if exc.context and exc.problem else ""
+        problem = exc.problem or exc.context
+        if "maximum nesting depth" in str(problem):  # libyaml's own limit (1000), met while it looks ahead
+            context, problem = "", f"lists and mappings nested deeper than {MAX_YAML_DEPTH} levels"
+        raise ValueError(f"{where}: not valid YAML: {context}{problem}{at}") from None
+    except yaml.YAMLError as exc:  # e.g. a control character (the reader's error)
+        raise ValueError(f"{where}: not valid YAML: {' '.join(str(exc).split())}") from None
     except RecursionError:
         raise ValueError(f"{where}: not valid YAML: nested too deeply") from None
-    except ValueError as exc:  # e.g. an integer of more than 4300 digits (int() refuses it)
+    except (ValueError, OverflowError) as exc:  # e.g. 4300 digits (int() refuses them), 60**500 as a float
         raise ValueError(f"{where}: not a usable YAML value: {exc}") from None
 
 
@@ -139,7 +205,10 @@ def read_text_file(path: str | Path, what: str = "file") -> str:
         size = p.stat().st_size
         if size > MAX_CONFIG_BYTES:
             raise ValueError(f"{p}: {size} bytes, larger than the {MAX_CONFIG_BYTES}-byte limit for a {what}")
-        raw = p.read_bytes()
+        with p.open("rb") as f:  # no more than the limit, should the file grow after stat()
+            raw = f.read(MAX_CONFIG_BYTES + 1)
+        if len(raw) > MAX_CONFIG_BYTES:
+            raise ValueError(f"{p}: more than the {MAX_CONFIG_BYTES}-byte limit for a {what}")
     except OSError as exc:
         raise ValueError(f"{p}: cannot read: {exc.strerror or exc}") from None
     nul = raw.find(b"\x00")

@@ -50,11 +50,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import yaml
 from rclpy.node import Node
 
 from iqv_metrics.bag.reader import RawMessage, Recording, RecordingReadError, read_recording
 from iqv_metrics.bag.recorder_node import import_message_type
+from iqv_vessel_sim.validation import parse_yaml
 
 CLOCK_TOPIC = "/clock"
 CLOCK_MODES = ("auto", "recorded", "log_time", "none")
@@ -136,9 +136,11 @@ def offered_qos(rec: Recording, topic: str, depth: int) -> Any:
     profiles: list[dict[str, Any]] = []
     for ch in rec.channels.values():
         if ch.topic == topic:
-            try:
-                loaded = yaml.safe_load(ch.metadata.get("offered_qos_profiles", "") or "[]")
-            except yaml.YAMLError:
+            try:  # the configuration files' loader: a hostile recording's metadata is bounded too
+                loaded = parse_yaml(
+                    ch.metadata.get("offered_qos_profiles", "") or "[]", f"{topic}: offered_qos_profiles"
+                )
+            except ValueError:
                 loaded = []
             if isinstance(loaded, list):
                 profiles = [p for p in loaded if isinstance(p, dict)]

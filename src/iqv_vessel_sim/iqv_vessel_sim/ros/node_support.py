@@ -16,10 +16,10 @@ import os
 import signal
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 import rclpy
-import yaml
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -30,6 +30,7 @@ from iqv_vessel_sim import frames
 from iqv_vessel_sim.config_paths import resolve_config_file
 from iqv_vessel_sim.model import VESSEL, load_vessel
 from iqv_vessel_sim.schema import Field
+from iqv_vessel_sim.validation import load_yaml_mapping, parse_yaml
 
 
 def declare(
@@ -111,13 +112,49 @@ def declare_field(node: Node, spec: Field, name: str | None = None, *, read_only
 
 
 def yaml_block(name: str, text: str) -> Any:
-    """Parse a YAML-string parameter ('' is None)."""
+    """Parse a YAML-string parameter ('' is None) with the configuration files' loader and limits."""
     if not text.strip():
         return None
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ValueError(f"parameter '{name}': not valid YAML: {exc}") from exc
+    return parse_yaml(text, f"parameter '{name}'")
+
+
+def read_params_file(path: str | Path) -> dict[str, Any]:
+    """A ``--params-file`` read by the configuration files' loader (its size, nesting and alias
+    limits; no recursive alias, no duplicate key), before rcl parses it: a hostile file is refused
+    in milliseconds, naming the file. The layout is rcl's: node name (or namespace levels) ->
+    ``ros__parameters`` -> a mapping of parameters."""
+    data = load_yaml_mapping(path)
+    found = _check_params_layout(data, str(path))
+    if not found:
+        raise ValueError(f"{path}: no ros__parameters mapping (expected <node>: {{ros__parameters: {{...}}}})")
+    return data
+
+
+def _check_params_layout(data: dict[Any, Any], where: str) -> int:
+    """The number of ros__parameters blocks under ``data``; ValueError for a node level that is not a mapping."""
+    found = 0
+    for key, value in data.items():
+        name = f"{where}: {key}"
+        if not isinstance(key, str):
+            raise ValueError(f"{name}: expected a node name or namespace (a string), got {type(key).__name__}")
+        if not isinstance(value, dict):
+            what = "the parameters" if key == "ros__parameters" else "a node's or namespace's entries"
+            raise ValueError(f"{name}: expected a mapping of {what}, got {type(value).__name__}")
+        found += 1 if key == "ros__parameters" else _check_params_layout(value, name)
+    return found
+
+
+def params_files(argv: Sequence[str]) -> list[str]:
+    """The ``--params-file`` arguments among the ROS arguments of ``argv``."""
+    files, in_ros_args = [], False
+    for i, arg in enumerate(argv):
+        if arg == "--ros-args":
+            in_ros_args = True
+        elif arg == "--":
+            in_ros_args = False
+        elif in_ros_args and arg == "--params-file" and i + 1 < len(argv):
+            files.append(argv[i + 1])
+    return files
 
 
 def check_no_unknown_parameters(node: Node) -> None:
@@ -161,8 +198,8 @@ def check_parameter_overrides(args: Sequence[str]) -> None:
             if not sep:
                 raise ValueError(f"-p {rule}: expected name:=value")
             try:
-                value = yaml.safe_load(text)
-            except yaml.YAMLError:
+                value = parse_yaml(text, f"-p {name}")
+            except ValueError:
                 continue  # rcl reports it
             if isinstance(value, dict) or (isinstance(value, list) and any(isinstance(v, (dict, list)) for v in value)):
                 raise ValueError(
@@ -204,6 +241,8 @@ def _init(args: Sequence[str] | None, **kwargs: Any) -> None:
 
     argv = list(args) if args is not None else list(sys.argv)
     check_parameter_overrides(argv)
+    for path in params_files(argv):
+        read_params_file(path)
     try:
         rclpy.init(args=argv, **kwargs)
     except RCLError as exc:
