@@ -47,6 +47,7 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from trajectory_msgs.msg import MultiDOFJointTrajectory
+from visualization_msgs.msg import Marker
 
 from iqv_trajectory.anchor import AnchoredTrajectory
 from iqv_trajectory.path import Trajectory
@@ -65,6 +66,7 @@ from iqv_vessel_sim.ros.node_support import (
     run_node,
     yaml_block,
 )
+from iqv_vessel_sim.ros.viz import MARKER_QOS, REFERENCE_MARKER_TOPIC, reference_marker
 
 LATCHED_QOS = QoSProfile(
     depth=1,
@@ -159,7 +161,11 @@ class TrajectoryNode(Node):
             )
         )
         self.publish_path = declare(
-            self, "publish_path", True, "Also publish reference_path (nav_msgs/Path).", read_only=True
+            self,
+            "publish_path",
+            True,
+            "Also publish reference_path (nav_msgs/Path) and reference_marker (visualization_msgs/Marker).",
+            read_only=True,
         )
         self.anchor_to_vessel = declare(
             self,
@@ -215,6 +221,9 @@ class TrajectoryNode(Node):
 
         self.pub_ref = self.create_publisher(MultiDOFJointTrajectory, "reference", LATCHED_QOS)
         self.pub_path = self.create_publisher(Path, "reference_path", LATCHED_QOS) if self.publish_path else None
+        self.pub_marker = (
+            self.create_publisher(Marker, REFERENCE_MARKER_TOPIC, MARKER_QOS) if self.publish_path else None
+        )
         self._odom_sub = (
             self.create_subscription(Odometry, "odom", self._on_odometry, odometry_qos(odom_reliability))
             if self.anchor_to_vessel
@@ -302,7 +311,11 @@ class TrajectoryNode(Node):
             del self._cache[old]
         self.pub_ref.publish(conv.encode_reference_window(points, self.convention, self.world_id))
         if self.pub_path is not None:
-            self.pub_path.publish(conv.encode_path(points, self.convention, self.world_id))
+            path = conv.encode_path(points, self.convention, self.world_id)
+            self.pub_path.publish(path)
+        if self.pub_marker is not None:  # the same window as a line strip (viewers)
+            xy = [(ps.pose.position.x, ps.pose.position.y) for ps in path.poses]
+            self.pub_marker.publish(reference_marker(self.world_id, xy))
         self._window_start = k
 
     @property

@@ -1,0 +1,155 @@
+"""What viewers (RViz, Foxglove) need: ``/tf`` and ``visualization_msgs`` markers.
+
+- ``/tf`` (tf2_msgs/TFMessage): the odometry's world -> body transform, one per
+  odometry message (REP-105 ``odom -> base_link`` by default; the frame ids are
+  the odometry's, so ``odom_ned -> base_link_frd`` under the NED convention and
+  any configured ``world_frame_id``/``body_frame_id``). tf2_msgs is part of every
+  ROS 2 install but not of the pip wheels; without it (``tf_message_class()`` is
+  None) nothing is published on ``/tf`` and the node says so once.
+- ``vessel_marker`` (visualization_msgs/Marker): the hull's outline in the body
+  frame, a closed line strip (stern corners, bow shoulders at L/4, bow point),
+  symmetric about the x axis and so the same in FLU and FRD; ``frame_locked``,
+  so a viewer moves it with ``/tf``. Latched (transient local), published once.
+- ``reference_marker``: a reference window as a line strip in the world frame.
+
+QoS of ``/tf`` as tf2_ros' TransformBroadcaster offers it: reliable, volatile,
+keep last 100.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from typing import TYPE_CHECKING, Any
+
+from geometry_msgs.msg import Point, TransformStamped
+from nav_msgs.msg import Odometry
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from visualization_msgs.msg import Marker
+
+if TYPE_CHECKING:
+    from rclpy.node import Node
+
+TF_TOPIC = "/tf"
+VESSEL_MARKER_TOPIC = "vessel_marker"
+REFERENCE_MARKER_TOPIC = "reference_marker"
+TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+MARKER_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def tf_message_class() -> Any | None:
+    """tf2_msgs/TFMessage, or None where tf2_msgs is not installed."""
+    try:
+        from tf2_msgs.msg import TFMessage
+    except ImportError:
+        return None
+    return TFMessage
+
+
+def fill_transform(out: TransformStamped, odom: Odometry) -> TransformStamped:
+    """``out`` := the odometry's pose as the transform header.frame_id -> child_frame_id (same stamp)."""
+    out.header.stamp = odom.header.stamp
+    out.header.frame_id = odom.header.frame_id
+    out.child_frame_id = odom.child_frame_id
+    p = odom.pose.pose.position
+    t = out.transform.translation
+    t.x, t.y, t.z = float(p.x), float(p.y), float(p.z)
+    q = odom.pose.pose.orientation
+    r = out.transform.rotation
+    r.x, r.y, r.z, r.w = float(q.x), float(q.y), float(q.z), float(q.w)
+    return out
+
+
+def outline_points(length: float, beam: float) -> list[tuple[float, float]]:
+    """The closed hull outline in the body frame (m): stern corners, bow shoulders at x = L/4, bow."""
+    if not (length > 0.0 and beam > 0.0):
+        raise ValueError(f"vessel outline: expected length > 0 and beam > 0 (m), got {length!r} x {beam!r}")
+    h, b = 0.5 * length, 0.5 * beam
+    pts = [(-h, -b), (0.5 * h, -b), (h, 0.0), (0.5 * h, b), (-h, b)]
+    return pts + [pts[0]]
+
+
+def line_strip_marker(
+    frame_id: str,
+    ns: str,
+    points: Iterable[tuple[float, float]],
+    rgba: Sequence[float],
+    width: float = 0.05,
+    frame_locked: bool = False,
+) -> Marker:
+    """A LINE_STRIP marker (id 0 of ``ns``) through ``points`` (x, y in m, z = 0) in ``frame_id``."""
+    m = Marker()
+    m.header.frame_id = frame_id
+    m.ns = ns
+    m.id = 0
+    m.type = Marker.LINE_STRIP
+    m.action = Marker.ADD
+    m.pose.orientation.w = 1.0
+    m.scale.x = float(width)  # line width, m
+    m.color.r, m.color.g, m.color.b, m.color.a = (float(c) for c in rgba)
+    m.frame_locked = frame_locked
+    m.points = [Point(x=float(x), y=float(y), z=0.0) for x, y in points]
+    return m
+
+
+def vessel_outline_marker(body_frame_id: str, length: float, beam: float) -> Marker:
+    return line_strip_marker(
+        body_frame_id, "vessel", outline_points(length, beam), (0.1, 0.4, 0.9, 1.0), 0.04, frame_locked=True
+    )
+
+
+def reference_marker(world_frame_id: str, points: Iterable[tuple[float, float]]) -> Marker:
+    return line_strip_marker(world_frame_id, "reference", points, (0.9, 0.5, 0.1, 1.0), 0.03)
+
+
+class OdomTfPublisher:
+    """Publishes each odometry message's pose on ``/tf`` (when ``enabled`` and tf2_msgs is installed)."""
+
+    def __init__(self, node: Node, enabled: bool = True) -> None:
+        cls = tf_message_class() if enabled else None
+        self._msg: Any = None
+        self._pub: Any = None
+        if cls is not None:
+            self._pub = node.create_publisher(cls, TF_TOPIC, TF_QOS)
+            self._msg = cls(transforms=[TransformStamped()])
+        elif enabled:
+            node.get_logger().info("tf2_msgs is not installed: no /tf (install ROS 2, or see docs/launch.md)")
+
+    @property
+    def active(self) -> bool:
+        return self._pub is not None
+
+    def publish(self, odom: Odometry) -> None:
+        if self._pub is None:
+            return
+        fill_transform(self._msg.transforms[0], odom)
+        self._pub.publish(self._msg)
+
+
+class VesselViz:
+    """The simulator's viewer topics: ``/tf`` from each odometry message and the latched hull outline.
+
+    Declares ``publish_tf``, ``outline_length`` and ``outline_beam`` (read-only parameters).
+    """
+
+    def __init__(self, node: Node, body_frame_id: str) -> None:
+        from iqv_vessel_sim.ros.node_support import declare
+
+        publish_tf = declare(
+            node,
+            "publish_tf",
+            True,
+            "Publish each odometry pose on /tf (world -> body frame) when tf2_msgs is installed.",
+            read_only=True,
+        )
+        length = declare(
+            node, "outline_length", 1.5, "Hull length of the vessel_marker outline.", "m", read_only=True, minimum=0.01
+        )
+        beam = declare(
+            node, "outline_beam", 0.8, "Hull beam of the vessel_marker outline.", "m", read_only=True, minimum=0.01
+        )
+        self.tf = OdomTfPublisher(node, publish_tf)
+        self.marker_pub = node.create_publisher(Marker, VESSEL_MARKER_TOPIC, MARKER_QOS)
+        self.marker_pub.publish(vessel_outline_marker(body_frame_id, length, beam))
+
+    def publish(self, odom: Odometry) -> None:
+        self.tf.publish(odom)
