@@ -16,7 +16,7 @@ from pathlib import Path
 from iqv_controller.cl import CL_GAINS
 from iqv_controller.factory import CONTROLLER_OPTIONS
 from iqv_controller.iqv import IQV_GAINS
-from iqv_metrics.scenario import SCENARIO
+from iqv_metrics.scenario import METRICS, SCENARIO
 from iqv_trajectory.trajectories import TRAJECTORY_BLOCKS
 from iqv_vessel_sim.current import CURRENT
 from iqv_vessel_sim.model import THRUSTER, VESSEL, VESSEL_FILE, VESSEL_LIMITS
@@ -49,6 +49,7 @@ BLOCKS: dict[str, tuple[Block, str]] = {
     "sinusoid_term": (SINUSOID_TERM, "disturbance.AXIS.terms[i]."),
     "current": (CURRENT, "current."),
     "plant_thrusters": (ALLOCATOR_WEIGHTS, "plant_thrusters."),
+    "metrics": (METRICS, "metrics."),
 }
 MARKER = re.compile(r"(<!-- block: (\w+) -->\n)(.*?)(<!-- end block -->)", re.S)
 

@@ -68,6 +68,23 @@ def _block_ref(name: str, meaning: str, what: str, required: bool = False) -> Fi
     )
 
 
+#: The ``metrics`` block: how the engine, the kernel and the node set average the indices
+#: (iqv_metrics.evaluation.metrics.METRIC_MEANS; docs/interpretation.md, addendum of 2026-12-20).
+METRICS = Block(
+    "metrics",
+    (
+        Field(
+            "mean",
+            "trapezoid",
+            "",
+            "trapezoid: each index a trapezoid over time / (t_f - t_0) (the pinned reading); sample: the plain "
+            "mean over the logged samples, as the paper's K_m = mean(KE) suggests (paper-compatibility).",
+            kind="choice",
+            choices=("trapezoid", "sample"),
+        ),
+    ),
+)
+
 #: The top-level keys of a scenario file. The nested blocks (vessel, controller, trajectory, disturbance,
 #: current) are validated by their own loaders; dt, integrator, plant_saturation, start_pose and
 #: start_velocity are the simulator node's fields (SIMULATION).
@@ -137,6 +154,14 @@ SCENARIO = Block(
             block=ALLOCATOR_WEIGHTS,
             switch=True,
         ),
+        Field(
+            "metrics",
+            None,
+            "",
+            "How the indices of eq. (68) are computed (absent: trapezoid means).",
+            kind="block",
+            block=METRICS,
+        ),
     ),
 )
 TOP_KEYS_REQUIRED = SCENARIO.required
@@ -164,6 +189,7 @@ class Scenario:
     model_vessel: VesselParams | None = None  # the controller's basis before W (None: the plant)
     #: run the wrench through the vessel's thrusters (allocation with these weights, lag); None: off
     plant_thrusters: AllocatorWeights | None = None
+    metrics_mean: str = "trapezoid"  # the ``metrics.mean`` key: trapezoid or sample
 
     @property
     def design_vessel(self) -> VesselParams:
@@ -341,6 +367,7 @@ def scenario_from_dict(
         plant_saturation=top["plant_saturation"],
         model_vessel=model_vessel,
         plant_thrusters=plant_thrusters,
+        metrics_mean=(top["metrics"] or {}).get("mean", "trapezoid"),
     )
     _check_controller_block(scenario)  # before anything runs
     if ctype == "iqv":

@@ -6,6 +6,9 @@ All integrals are trapezoids over the given (possibly uneven) stamps t_0..t_f:
     RMS     = sqrt(int (x_E^2 + y_E^2) dt / (t_f - t_0))
     K_m     = int KE dt / (t_f - t_0),  KE = 1/2 nu^T M nu with the true M
 with u_e = u - zeta_1d and r_e = r - zeta_3d (docs/interpretation.md).
+``mean="sample"`` (the scenario's ``metrics.mean``, a paper-compatibility option)
+takes each mean as the plain sample mean over the logged samples instead, as the
+paper's "K_m = mean(KE)" (MATLAB's mean) suggests; RMS = sqrt(mean(x_E^2 + y_E^2)).
 
 The integrands are one ``@scalar`` function (iqv_vessel_sim.scalar),
 ``metric_integrands``, applied here to whole arrays and by the campaigns' batch
@@ -241,6 +244,19 @@ def time_mean(y: FloatArray, t: FloatArray) -> float:
     return trapezoid(y, t) / float(t[-1] - t[0])
 
 
+#: How compute_metrics averages over time: trapezoid over the stamps (the default), or the plain
+#: sample mean (scenario ``metrics.mean``; docs/interpretation.md, addendum of 2026-12-20).
+METRIC_MEANS = ("trapezoid", "sample")
+
+
+def sample_mean(y: FloatArray, t: FloatArray) -> float:
+    """sum(y_k) / (n + 1) over the samples (the stamps only checked: at least two, spanning time)."""
+    t = np.asarray(t, dtype=float)
+    if len(t) < 2 or not t[-1] > t[0]:
+        raise ValueError("metrics: need at least two samples spanning a positive time")
+    return float(np.mean(np.asarray(y, dtype=float)))
+
+
 def mia(e: FloatArray, t: FloatArray) -> float:
     return time_mean(np.abs(e), t)
 
@@ -264,14 +280,19 @@ def water_relative(series: Mapping[str, FloatArray], current: OceanCurrent | Non
 
 
 def compute_metrics(
-    series: Mapping[str, FloatArray], vessel: VesselParams, current: OceanCurrent | None = None
+    series: Mapping[str, FloatArray],
+    vessel: VesselParams,
+    current: OceanCurrent | None = None,
+    mean: str = "trapezoid",
 ) -> dict[str, float]:
-    """The indices of eq. (68) from a time series holding REQUIRED_SIGNALS.
+    """The indices of eq. (68) from a time series holding REQUIRED_SIGNALS (``mean``: METRIC_MEANS).
 
     K_m uses the velocity relative to the water (nu - R^T V; the ground velocity
     when there is no current). MIA_ue/MIA_re need zeta_1d/zeta_3d (IQV);
     MIAC_tu_norm/MIAC_tr_norm need tau_u_norm/tau_r_norm (CL).
     """
+    if mean not in METRIC_MEANS:
+        raise ValueError(f"metrics.mean: expected one of {', '.join(METRIC_MEANS)}, got {mean!r}")
     missing = [k for k in REQUIRED_SIGNALS if k not in series]
     if missing:
         raise ValueError(f"metrics: the time series lacks {', '.join(missing)}")
@@ -302,7 +323,8 @@ def compute_metrics(
         signal("tau_u_norm", has_norm),
         signal("tau_r_norm", has_norm),
     )
-    means = dict(zip(METRIC_LABELS, (time_mean(y, t) for y in integrands), strict=True))
+    average = time_mean if mean == "trapezoid" else sample_mean
+    means = dict(zip(METRIC_LABELS, (average(y, t) for y in integrands), strict=True))
     out = {k: means[k] for k in ("MIA_xE", "MIA_yE", "MIA_psie", "MIA_xe", "MIA_ye")}
     if has_ue:
         out["MIA_ue"], out["MIA_re"] = means["MIA_ue"], means["MIA_re"]

@@ -42,7 +42,7 @@ both couplings, the rk3 integrator, both controllers with every option, plant
 saturation, anti-windup, currents, ground or water velocity, constant and
 sinusoidal disturbances (up to MAX_TERMS terms per axis), the analytic
 trajectories (linear, cycloid, circle, figure-eight). Not: the euler/rk4
-integrators, waypoint paths, plant_thrusters (allocation and thruster lag).
+integrators, waypoint paths, plant_thrusters (allocation and thruster lag), ``metrics.mean: sample``.
 """
 
 from __future__ import annotations
@@ -139,6 +139,8 @@ def unsupported(scenario: Scenario) -> str | None:
         return f"integrator {scenario.integrator} (the kernel has rk3 only)"
     if scenario.plant_thrusters is not None:
         return "plant_thrusters (the kernel drives the hull with the wrench box only)"
+    if scenario.metrics_mean != "trapezoid":
+        return f"metrics.mean: {scenario.metrics_mean} (the kernel sums trapezoids while the run goes)"
     if _path_code(scenario.trajectory) is None:
         return f"trajectory {type(scenario.trajectory).__name__} (the kernel has the analytic paths only)"
     d: BodyDisturbance = scenario.disturbance
