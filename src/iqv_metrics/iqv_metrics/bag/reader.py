@@ -59,6 +59,7 @@ from mcap.records import (
 )
 from mcap.stream_reader import StreamReader, breakup_chunk
 
+from iqv_metrics.bag.channel_table import CHANNEL_RECORD, parse_channel_record
 from iqv_metrics.bag.writer import MANIFEST_CRC_KEY, MANIFEST_RECORD, SCENARIO_ATTACHMENT, manifest_crc32
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -283,7 +284,8 @@ def read_recording(path: str | os.PathLike[str], topics: Sequence[str] | None = 
         raise RecordingReadError(f"cannot read recording {p}: {exc.strerror or exc}") from exc
     with f:
         head = f.read(len(MAGIC))
-        if len(head) < len(MAGIC) or head != MAGIC:
+        magic_ok = head == MAGIC
+        if not magic_ok and not _header_follows(f, size):
             what = "empty" if size == 0 else "not an MCAP file (bad magic)"
             raise RecordingReadError(f"recording {p} is {what}")
         complete = False
@@ -292,47 +294,69 @@ def read_recording(path: str | os.PathLike[str], topics: Sequence[str] | None = 
             complete = f.read(len(MAGIC)) == MAGIC
         want = set(topics) if topics is not None else None
         problem = None
-        if complete:
+        if complete and magic_ok:
             f.seek(0)
             try:
                 return _scan_stream(p, size, f, want)
             except (McapError, struct.error, ValueError, EOFError, KeyError) as exc:
                 problem = f"mcap StreamReader failed ({type(exc).__name__}: {exc}); read tolerantly"
-        chunks = _chunk_index(f, size) if complete else []
+        chunks, spares = (_read_summary(f, size) if complete else None) or ([], [])
         f.seek(0)
-        rec = _scan_tolerant(p, size, f, want, chunks)
+        rec = _scan_tolerant(p, size, f, want, chunks, spares, magic_ok=magic_ok)
         if problem:
             rec.problems.insert(0, problem)
         return rec
 
 
-def _chunk_index(f: io.BufferedReader, size: int) -> list[ChunkIndex]:
-    """The summary's chunk index records (where every chunk starts), [] if the summary is unreadable."""
+def _header_follows(f: io.BufferedReader, size: int) -> bool:
+    """Whether a Header record follows the 8 bytes where the magic should be (a damaged magic)."""
+    f.seek(len(MAGIC))
+    head = f.read(9)
+    if len(head) < 9 or head[0] != Opcode.HEADER:
+        return False
+    length = int.from_bytes(head[1:], "little")
+    if length > min(size - len(MAGIC) - 9, 1 << 16):
+        return False
+    try:
+        Header.read(ReadDataStream(io.BytesIO(f.read(length))))
+    except (McapError, struct.error, ValueError, UnicodeDecodeError, EOFError):
+        return False
+    return True
+
+
+def _read_summary(f: io.BufferedReader, size: int) -> tuple[list[ChunkIndex], list[Schema | Channel]] | None:
+    """The summary's chunk index (where every chunk starts) and its schemas and channels
+    (both empty for a file without summary); None when the footer or the summary CRC fails."""
     footer_len = 9 + 20
     try:
         f.seek(size - len(MAGIC) - footer_len)
         raw = f.read(footer_len)
         opcode, length = struct.unpack("<BQ", raw[:9])
         if opcode != Opcode.FOOTER or length != 20:
-            return []
+            return None
         footer = Footer.read(ReadDataStream(io.BytesIO(raw[9:])))
         footer_pos = size - len(MAGIC) - footer_len
-        if not len(MAGIC) <= footer.summary_start < footer_pos:
-            return []
+        if footer.summary_start == 0:
+            return [], []
+        if not len(MAGIC) <= footer.summary_start <= footer_pos:
+            return None
         f.seek(footer.summary_start)
         summary = f.read(footer_pos - footer.summary_start)
         if footer.summary_crc and zlib.crc32(raw[: 9 + 16], zlib.crc32(summary)) != footer.summary_crc:
-            return []
-        out: list[ChunkIndex] = []
+            return None
+        chunks: list[ChunkIndex] = []
+        spares: list[Schema | Channel] = []
         pos = 0
         while pos + 9 <= len(summary):
             opcode, length = struct.unpack_from("<BQ", summary, pos)
-            if opcode == Opcode.CHUNK_INDEX:
-                out.append(ChunkIndex.read(ReadDataStream(io.BytesIO(summary[pos + 9 : pos + 9 + length]))))
+            parse = {Opcode.CHUNK_INDEX: ChunkIndex.read, Opcode.SCHEMA: Schema.read, Opcode.CHANNEL: Channel.read}
+            if opcode in parse:
+                r = parse[opcode](ReadDataStream(io.BytesIO(summary[pos + 9 : pos + 9 + length])))
+                (chunks if isinstance(r, ChunkIndex) else spares).append(r)
             pos += 9 + length
-        return sorted(out, key=lambda c: c.chunk_start_offset)
-    except (McapError, struct.error, ValueError, EOFError, OSError):
-        return []
+        return sorted(chunks, key=lambda c: c.chunk_start_offset), spares
+    except (McapError, struct.error, ValueError, UnicodeDecodeError, EOFError, OSError):
+        return None
 
 
 class _Collector:
@@ -352,12 +376,30 @@ class _Collector:
         self.data_section_crc = 0
         self.problems: list[str] = []
         self._keep: dict[int, bool] = {}
+        # second copies of the definitions (the summary's, the iqv_channel records), used for the ids
+        # no readable chunk or record of the data section defines: id -> (record, where it comes from)
+        self._spare_schemas: dict[int, tuple[Schema, str]] = {}
+        self._spare_channels: dict[int, tuple[Channel, str]] = {}
+        self._unresolved: list[int] = []  # indices in messages of those on a channel not (yet) defined
+
+    def add_spares(self, records: Sequence[Schema | Channel], source: str) -> None:
+        """Definitions to fall back on (first source wins) for ids the data section leaves undefined."""
+        for r in records:
+            if isinstance(r, Schema):
+                self._spare_schemas.setdefault(r.id, (r, source))
+            else:
+                self._spare_channels.setdefault(r.id, (r, source))
 
     def add(self, record: Any) -> None:
         if isinstance(record, Message):
             ch = self.channels.get(record.channel_id)
-            if ch is None:
-                self.problems.append(f"message on unknown channel {record.channel_id} skipped")
+            if ch is None:  # its definition was in a damaged chunk, or comes later: resolved in result()
+                self._unresolved.append(len(self.messages))
+                self.messages.append(
+                    RawMessage(
+                        record.channel_id, "", record.log_time, record.publish_time, record.sequence, record.data
+                    )
+                )
                 return
             keep = self._keep.get(record.channel_id)
             if keep is None:
@@ -375,6 +417,11 @@ class _Collector:
                 self.schemas.setdefault(record.id, record)
         elif isinstance(record, Metadata):
             self.metadata.append(record)
+            if record.name == CHANNEL_RECORD:
+                try:
+                    self.add_spares(parse_channel_record(record.metadata), f"an {CHANNEL_RECORD} record")
+                except ValueError as exc:
+                    self.problems.append(f"an {CHANNEL_RECORD} record is damaged ({exc}): not used")
         elif isinstance(record, Attachment):
             self.attachments.append(record)
         elif isinstance(record, Header):
@@ -385,7 +432,42 @@ class _Collector:
         elif isinstance(record, Footer):
             self.saw_footer = True
 
+    def _resolve(self) -> None:
+        """Define from the spares what the data section left undefined; place the messages held back."""
+        taken: dict[int, str] = {}  # channel or schema id -> the source it was taken from
+        for cid, (spare_channel, source) in self._spare_channels.items():
+            if cid not in self.channels:
+                self.channels[cid] = spare_channel
+                taken[cid] = source
+        for sid in {c.schema_id for c in self.channels.values()} - self.schemas.keys():
+            spare = self._spare_schemas.get(sid)
+            if spare is not None:
+                self.schemas[sid] = spare[0]
+        placed: dict[int, int] = {}  # channel id -> messages placed on it here
+        drop: set[int] = set()
+        for i in self._unresolved:
+            m = self.messages[i]
+            found = self.channels.get(m.channel_id)
+            if found is None or (self.want is not None and found.topic not in self.want):
+                drop.add(i)
+            else:
+                self.messages[i] = RawMessage(m.channel_id, found.topic, m.log_time, m.publish_time, m.sequence, m.data)
+            placed[m.channel_id] = placed.get(m.channel_id, 0) + 1
+        if drop:
+            self.messages = [m for i, m in enumerate(self.messages) if i not in drop]
+        for cid, n in sorted(placed.items()):
+            found = self.channels.get(cid)
+            if found is None:
+                self.problems.append(f"{n} messages on channel {cid} skipped: no readable record defines the channel")
+            elif cid in taken:
+                self.problems.append(
+                    f"channel {cid} ({found.topic}) is defined in no readable chunk: its Channel and Schema records "
+                    f"taken from {taken[cid]}, {n} messages on it recovered"
+                )
+        self._unresolved = []
+
     def result(self, truncated: bool, reader: str) -> Recording:
+        self._resolve()
         return Recording(
             path=self.path,
             size_bytes=self.size,
@@ -409,6 +491,8 @@ def _scan_stream(path: Path, size: int, f: io.BufferedReader, want: set[str] | N
         col.add(record)
     if not col.saw_footer:
         raise ValueError("no footer")
+    if _read_summary(f, size) is None:  # StreamReader does not check the summary CRC
+        raise ValueError("the summary fails its CRC")
     rec = col.result(truncated=False, reader="stream")
     rec.data_crc_ok = True if col.data_section_crc else None  # StreamReader checked it
     return rec
@@ -429,23 +513,40 @@ _PARSERS: dict[int, Callable[[ReadDataStream, int], Any]] = {
 
 
 def _scan_tolerant(
-    path: Path, size: int, f: io.BufferedReader, want: set[str] | None, chunks: Sequence[ChunkIndex] = ()
+    path: Path,
+    size: int,
+    f: io.BufferedReader,
+    want: set[str] | None,
+    chunks: Sequence[ChunkIndex] = (),
+    spares: Sequence[Schema | Channel] = (),
+    *,
+    magic_ok: bool = True,
 ) -> Recording:
     """Record-by-record scan that never reads past the file and skips only what is damaged.
 
     A chunk failing its CRC (or decompression) is skipped and the scan goes on at the
     next record. A record that cannot be parsed is skipped up to the next chunk the
     chunk index lists; without one, the scan stops there. The data-section CRC is
-    computed on the way and compared with DataEnd's.
+    computed on the way and compared with DataEnd's, the summary's with the footer's.
+    Schemas and channels that no readable chunk defines are taken from ``spares`` (the
+    summary as :func:`_read_summary` read it), the summary the scan reaches (when its CRC
+    matches) or the ``iqv_channel`` records. ``magic_ok=False``: the leading magic is damaged.
     """
     col = _Collector(path, size, want)
+    col.add_spares(spares, "the summary")
     skipped: list[SkippedRegion] = []
+    if not magic_ok:
+        skipped.append(SkippedRegion(0, len(MAGIC), "leading magic damaged"))
+        col.problems.append("the leading magic is damaged (a Header record follows it): read as MCAP")
     by_offset = {c.chunk_start_offset: c for c in chunks}
     f.seek(len(MAGIC))
     pos = len(MAGIC)
     truncated = False
     crc: int | None = zlib.crc32(MAGIC)  # None once bytes were skipped by offset (not computable)
     data_crc_ok: bool | None = None
+    summary_crc: int | None = 0  # of the bytes after DataEnd; None once some were skipped
+    summary_at = 0
+    summary_defs: list[Schema | Channel] = []  # the summary's, used once its CRC is checked
 
     def resync(reason: str) -> int | None:
         """Byte offset of the next chunk after pos (the chunk index), recording the skipped bytes."""
@@ -456,9 +557,12 @@ def _scan_tolerant(
     while not col.saw_footer:
         head = f.read(9)
         if len(head) == 0:
-            truncated = not col.saw_data_end
-            if truncated:
-                col.problems.append(f"file ends at byte {pos} without a summary (writer did not finish)")
+            truncated = True
+            col.problems.append(
+                f"file ends at byte {pos} after its data section, without the footer (the writer did not finish)"
+                if col.saw_data_end
+                else f"file ends at byte {pos} without a summary (writer did not finish)"
+            )
             break
         if len(head) < 9:
             truncated = True
@@ -487,10 +591,12 @@ def _scan_tolerant(
                 break
             col.problems.append(f"{problem}; skipped to the next chunk at byte {nxt}")
             crc = None
+            summary_crc = None if col.saw_data_end else summary_crc
             pos = nxt
             f.seek(pos)
             continue
         if isinstance(record, DataEnd):
+            summary_at = pos + 9 + length
             if crc is not None and record.data_section_crc != 0:
                 data_crc_ok = record.data_section_crc == crc
                 if not data_crc_ok:
@@ -498,36 +604,76 @@ def _scan_tolerant(
                         f"data-section CRC mismatch (DataEnd says {record.data_section_crc:08x}, the bytes give "
                         f"{crc:08x})"
                     )
+        elif col.saw_data_end:
+            if isinstance(record, Footer):
+                summary_crc = None if summary_crc is None else zlib.crc32(head + body[:16], summary_crc)
+                if record.summary_crc == 0 or summary_crc == record.summary_crc:
+                    col.add_spares(summary_defs, "the summary")
+                else:
+                    skipped.append(SkippedRegion(summary_at, pos, "the summary fails its CRC"))
+                    col.problems.append(f"the summary (bytes {summary_at} .. {pos}) fails its CRC: not used")
+            elif summary_crc is not None:
+                summary_crc = zlib.crc32(body, zlib.crc32(head, summary_crc))
         elif crc is not None:
             crc = zlib.crc32(body, zlib.crc32(head, crc))
         if isinstance(record, Chunk):
-            try:
-                inner = breakup_chunk(record, validate_crc=True)
-            except Exception as exc:  # CRC, decompression or parse error: the chunk is damaged
-                idx = by_offset.get(pos)
-                skipped.append(
-                    SkippedRegion(
-                        pos,
-                        pos + 9 + length,
-                        f"chunk fails its CRC ({type(exc).__name__}: {exc})",
-                        record.message_start_time if idx is None else idx.message_start_time,
-                        record.message_end_time if idx is None else idx.message_end_time,
-                    )
-                )
-                col.problems.append(
-                    f"chunk at byte {pos} ({length} bytes, log time {record.message_start_time} .. "
-                    f"{record.message_end_time} ns) fails its CRC: skipped, the chunks after it are read"
-                )
-            else:
-                for r in inner:
-                    col.add(r)
+            _add_chunk(col, record, pos, length, by_offset.get(pos), skipped)
+        elif col.saw_data_end and isinstance(record, (Schema, Channel)):
+            summary_defs.append(record)
         elif record is not None:
             col.add(record)
         pos += 9 + length
+    if col.saw_footer:
+        truncated = _check_closing_magic(f, pos, size, col.problems, skipped)
     rec = col.result(truncated=truncated, reader="tolerant")
     rec.skipped = skipped
     rec.data_crc_ok = data_crc_ok
     return rec
+
+
+def _add_chunk(
+    col: _Collector, chunk: Chunk, pos: int, length: int, index: ChunkIndex | None, skipped: list[SkippedRegion]
+) -> None:
+    """The records of the chunk at byte ``pos``, or, when it fails its CRC, a skipped region."""
+    try:
+        inner = breakup_chunk(chunk, validate_crc=True)
+    except Exception as exc:  # CRC, decompression or parse error: the chunk is damaged
+        skipped.append(
+            SkippedRegion(
+                pos,
+                pos + 9 + length,
+                f"chunk fails its CRC ({type(exc).__name__}: {exc})",
+                chunk.message_start_time if index is None else index.message_start_time,
+                chunk.message_end_time if index is None else index.message_end_time,
+            )
+        )
+        col.problems.append(
+            f"chunk at byte {pos} ({length} bytes, log time {chunk.message_start_time} .. "
+            f"{chunk.message_end_time} ns) fails its CRC: skipped, the chunks after it are read"
+        )
+        return
+    for r in inner:
+        col.add(r)
+
+
+def _check_closing_magic(
+    f: io.BufferedReader, pos: int, size: int, problems: list[str], skipped: list[SkippedRegion]
+) -> bool:
+    """After the footer (ending at byte ``pos``): the closing magic and nothing else. True if cut short."""
+    tail = f.read(len(MAGIC))
+    if len(tail) < len(MAGIC):
+        problems.append(
+            f"file ends {len(MAGIC) - len(tail)} byte(s) short of its closing magic (cut after the footer at byte "
+            f"{pos}): the records before it are read"
+        )
+        return True
+    if tail != MAGIC:
+        skipped.append(SkippedRegion(pos, pos + len(MAGIC), "closing magic damaged"))
+        problems.append(f"the closing magic (bytes {pos} .. {pos + len(MAGIC)}) is damaged")
+    if size > pos + len(MAGIC):
+        skipped.append(SkippedRegion(pos + len(MAGIC), size, "bytes after the closing magic"))
+        problems.append(f"{size - pos - len(MAGIC)} bytes after the closing magic not read")
+    return False
 
 
 _KNOWN_OPCODES = frozenset(int(o) for o in Opcode)

@@ -22,6 +22,10 @@ the mcap libraries open it:
 - the scenario manifest as a Metadata record named ``iqv_manifest`` (with its
   own CRC, key ``manifest_crc32``) and the scenario YAML text as an attachment
   ``scenario.yaml``;
+- for each topic, a Metadata record named ``iqv_channel`` repeating its Channel
+  and Schema records outside the chunks, with a CRC of its own
+  (:mod:`iqv_metrics.bag.channel_table`): a file without summary then survives
+  a damaged first chunk;
 - CRCs everywhere MCAP has them: each chunk, each attachment, the summary and
   the data section (DataEnd), so that a damaged byte anywhere is detected.
 
@@ -39,14 +43,17 @@ import os
 import re
 import sys
 import time
-import zlib
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
+from mcap.records import Channel, Schema
 from mcap.writer import CompressionType
 from mcap.writer import Writer as _McapWriter
+
+from iqv_metrics.bag.channel_table import CHANNEL_RECORD, channel_record, record_crc32
+from iqv_metrics.bag.yaml_cpp import yaml_cpp_dump
 
 __all__ = [
     "DEFINITION_SEPARATOR",
@@ -80,8 +87,7 @@ DURATION_INFINITE_NS = 9223372036854775807
 # ---------------------------------------------------------------------------
 def manifest_crc32(record: Mapping[str, str]) -> int:
     """CRC-32 of a manifest record's keys and values except ``manifest_crc32`` (sorted, as UTF-8 JSON)."""
-    body = {k: v for k, v in record.items() if k != MANIFEST_CRC_KEY}
-    return zlib.crc32(json.dumps(body, sort_keys=True, ensure_ascii=False).encode("utf-8"))
+    return record_crc32(record, MANIFEST_CRC_KEY)
 
 
 class RecordingError(RuntimeError):
@@ -261,98 +267,6 @@ def normalize_type_name(type_name: str) -> str:
     """'nav_msgs/Odometry' or 'nav_msgs/msg/Odometry' -> 'nav_msgs/msg/Odometry'."""
     package, namespace, name = _split_type(type_name)
     return f"{package}/{namespace}/{name}"
-
-
-# ---------------------------------------------------------------------------
-# A YAML emitter with yaml-cpp's block layout (what YAML::Dump prints)
-# ---------------------------------------------------------------------------
-_PLAIN_FORBIDDEN_START = frozenset(",[]{}#&*!|>'\"%@`")
-_NULL_WORDS = frozenset({"~", "null", "Null", "NULL"})
-
-
-def _yaml_scalar(value: Any) -> str:
-    """A scalar as yaml-cpp's emitter writes it: plain when IsValidPlainScalar, else double-quoted."""
-    if value is None:
-        return "~"
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        return repr(value)
-    s = str(value)
-    if _is_valid_plain_scalar(s):
-        return s
-    escaped = s.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n").replace("\t", "\\t")
-    return f'"{escaped}"'
-
-
-def _is_valid_plain_scalar(s: str) -> bool:
-    # yaml-cpp emitterutils.cpp IsValidPlainScalar (block context).
-    if s == "" or s in _NULL_WORDS:
-        return False
-    if s[0] in " \t\r\n" or s[0] in _PLAIN_FORBIDDEN_START:
-        return False
-    if s[0] in "-?:" and (len(s) == 1 or s[1] in " \t\r\n"):
-        return False
-    if s.endswith(" ") or s.endswith(":"):
-        return False
-    if ": " in s or " #" in s or "\t" in s or "\n" in s or "\r" in s:
-        return False
-    return all(0x20 <= ord(c) != 0x7F for c in s)
-
-
-def _emit(value: Any, indent: int, lines: list[str], prefix: str) -> None:
-    """Append the block form of ``value`` whose first line starts with ``prefix``."""
-    pad = " " * indent
-    if isinstance(value, Mapping):
-        if not value:
-            lines.append(prefix + "{}")
-            return
-        first = True
-        for k, v in value.items():
-            lead = prefix if first else pad
-            first = False
-            key = _yaml_scalar(k)
-            if isinstance(v, Mapping) and v:
-                lines.append(f"{lead}{key}:")
-                _emit(v, indent + 2, lines, " " * (indent + 2))
-            elif isinstance(v, (list, tuple)) and v:
-                lines.append(f"{lead}{key}:")
-                _emit(v, indent + 2, lines, " " * (indent + 2))
-            else:
-                lines.append(f"{lead}{key}: {_inline(v)}")
-        return
-    if isinstance(value, (list, tuple)):
-        if not value:
-            lines.append(prefix + "[]")
-            return
-        first = True
-        for item in value:
-            lead = prefix if first else pad
-            first = False
-            if isinstance(item, (Mapping, list, tuple)) and item:
-                _emit(item, indent + 2, lines, lead + "- ")
-            else:
-                lines.append(f"{lead}- {_inline(item)}")
-        return
-    lines.append(prefix + _yaml_scalar(value))
-
-
-def _inline(v: Any) -> str:
-    if isinstance(v, Mapping):
-        return "{}"
-    if isinstance(v, (list, tuple)):
-        return "[]"
-    return _yaml_scalar(v)
-
-
-def yaml_cpp_dump(value: Any) -> str:
-    """YAML text in yaml-cpp's ``YAML::Dump`` block style (2-space indent,
-    sequences indented under their key, no trailing newline, ``~`` for null)."""
-    lines: list[str] = []
-    _emit(value, 0, lines, "")
-    return "\n".join(lines)
 
 
 # ---------------------------------------------------------------------------
@@ -569,7 +483,7 @@ class Rosbag2McapWriter:
         self._failed: RecordingError | None = None
         self._topics: dict[str, TopicInfo] = {}
         self._by_channel: dict[int, TopicInfo] = {}
-        self._schemas: dict[str, int] = {}
+        self._schemas: dict[str, Schema] = {}  # type name -> its schema as registered
         self.message_count = 0
         self._start_ns: int | None = None
         self._end_ns: int | None = None
@@ -637,19 +551,22 @@ class Rosbag2McapWriter:
                 raise ValueError(f"topic {topic} already registered with type {existing.type}, not {type_name}")
             return existing.channel_id
         try:
-            schema_id = self._schemas.get(type_name)
-            if schema_id is None:
+            schema = self._schemas.get(type_name)
+            if schema is None:
                 encoding, text = definition if definition is not None else message_definition(type_name, self._search)
-                schema_id = self._writer.register_schema(type_name, encoding, text.encode("utf-8"))
-                self._schemas[type_name] = schema_id
+                data = text.encode("utf-8")
+                schema_id = self._writer.register_schema(type_name, encoding, data)
+                schema = self._schemas[type_name] = Schema(id=schema_id, name=type_name, encoding=encoding, data=data)
+            schema_id = schema.id
             qos = list(offered_qos_profiles)
             tht = type_hash if type_hash is not None else type_description_hash(type_name, self._search)
-            channel_id = self._writer.register_channel(
-                topic=topic,
-                message_encoding="cdr",
-                schema_id=schema_id,
-                metadata={"offered_qos_profiles": serialize_qos_profiles(qos), "topic_type_hash": tht},
+            metadata = {"offered_qos_profiles": serialize_qos_profiles(qos), "topic_type_hash": tht}
+            channel_id = self._writer.register_channel(topic, "cdr", schema_id, metadata)
+            # the definitions once more outside the chunks (channel_table): they outlive a damaged chunk
+            channel = Channel(
+                id=channel_id, topic=topic, message_encoding="cdr", metadata=metadata, schema_id=schema_id
             )
+            self._writer.add_metadata(CHANNEL_RECORD, channel_record(schema, channel))
         except RecordingError as exc:
             self._fail(exc)
             raise
