@@ -7,6 +7,15 @@ from setuptools import find_packages, setup
 package_name = "iqv_vessel_sim"
 
 
+#: params files of other packages' nodes (config/{nodes,real_vessel}/*_<suffix>.yaml): each installs its own
+OTHER_NODES_SUFFIXES = ("_controller.yaml", "_allocator.yaml", "_trajectory.yaml")
+
+
+def _belongs_elsewhere(path: str) -> bool:
+    folder = os.path.basename(os.path.dirname(path))
+    return folder in ("nodes", "real_vessel") and path.endswith(OTHER_NODES_SUFFIXES)
+
+
 def _config_data_files() -> list[tuple[str, list[str]]]:
     """The workspace's config/ tree, installed to share/<package>/config/.
 
@@ -20,6 +29,8 @@ def _config_data_files() -> list[tuple[str, list[str]]]:
     entries: dict[str, list[str]] = {}
     for path in sorted(glob(str(config / "**" / "*"), recursive=True)):
         if not os.path.isfile(path):
+            continue
+        if _belongs_elsewhere(path):
             continue
         rel_dir = os.path.relpath(os.path.dirname(path), config)
         dest = os.path.normpath(os.path.join("share", package_name, "config", rel_dir))
