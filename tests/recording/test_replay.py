@@ -162,3 +162,63 @@ def test_bad_recording_exits_nonzero(tmp_path: Path) -> None:
     assert proc.wait() == 1 and "cannot read recording" in proc.output
     proc = NodeProcess(REPLAY, {})
     assert proc.wait() == 1 and "recording: the path" in proc.output
+
+
+def test_replay_of_a_recording_whose_first_chunk_is_damaged(ros_node, tmp_path: Path) -> None:
+    """The replay publishes every /odom message outside the damaged chunk (before: none, exit 1)."""
+    import io
+
+    from mcap.data_stream import ReadDataStream
+    from mcap.reader import make_reader
+    from mcap.records import Chunk, Message
+    from mcap.stream_reader import breakup_chunk
+    from nav_msgs.msg import Odometry
+
+    path = tmp_path / "run.mcap"
+    write_run(path, short_scenario(duration=1.5), log_period_ns=LOG_PERIOD_NS, chunk_size=16384)
+    data = path.read_bytes()
+    summary = make_reader(io.BytesIO(data)).get_summary()
+    assert summary is not None and len(summary.chunk_indexes) >= 3
+    odom_id = next(c.id for c in summary.channels.values() if c.topic == "/odom")
+    first, *rest = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+    expected = []  # /odom stamps of the intact chunks, by the mcap library (write_run numbers sample k as k+1)
+    for ci in rest:
+        body = data[ci.chunk_start_offset + 9 : ci.chunk_start_offset + ci.chunk_length]
+        for r in breakup_chunk(Chunk.read(ReadDataStream(io.BytesIO(body)))):
+            if isinstance(r, Message) and r.channel_id == odom_id:
+                expected.append((r.sequence - 1) * 30_000_000)
+    assert 0 < len(expected) < 51
+    damaged = bytearray(data)
+    damaged[first.chunk_start_offset + first.chunk_length // 2] ^= 0x20
+    bad = tmp_path / "first_chunk_damaged.mcap"
+    bad.write_bytes(bytes(damaged))
+    stamps: list[int] = []
+    ros_node.create_subscription(
+        Odometry, "/dp/odom", lambda m: stamps.append(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec), RELIABLE
+    )
+    proc = NodeProcess(
+        REPLAY,
+        {
+            "recording": str(bad),
+            "rate": 4.0,
+            "topics": ["/odom"],
+            "remap": ["/odom:=/dp/odom"],
+            "clock": "none",
+            "wait_for_topics": ["/dp/odom"],
+        },
+    )
+    try:
+        wait_until(
+            lambda: proc.proc.poll() is not None,
+            30.0,
+            lambda: ros_node.test_executor.spin_once(timeout_sec=0.01),
+            "the replay to finish",
+        )
+        end = time.monotonic() + 0.5
+        while time.monotonic() < end:
+            ros_node.test_executor.spin_once(timeout_sec=0.01)
+        assert proc.wait() == 0, proc.output
+    finally:
+        proc.kill()
+    assert stamps == expected, proc.output
+    assert "fails its CRC" in proc.output and "taken from the summary" in proc.output
