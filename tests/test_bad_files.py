@@ -123,7 +123,7 @@ CLIS: dict[str, tuple[str, list[str], list[str]]] = {
     "iqv-offline": ("iqv_metrics.offline.cli", [], []),
     "iqv-metrics --scenario": ("iqv_metrics.evaluation.evaluate_cli", ["never_read.mcap", "--scenario"], []),
     "iqv-metrics --vessel": ("iqv_metrics.evaluation.evaluate_cli", ["never_read.mcap", "--vessel"], []),
-    "iqv-experiment": ("iqv_metrics.nodeset.experiment", [], ["--no-record", "--out", "out"]),
+    "iqv-experiment": ("iqv_metrics.nodeset.cli", [], ["--no-record", "--out", "out"]),
 }
 #: Cases also run as one process per file (the entry point exactly as a user starts it).
 SEPARATE = ("dt_huge_integer", "nested_maps", "vessel_file_null")

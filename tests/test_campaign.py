@@ -23,7 +23,7 @@ import pytest
 from iqv_metrics.campaigns import cli as campaign_cli
 from iqv_metrics.campaigns.run import load_results, run_campaign
 from iqv_metrics.campaigns.spec import Distribution, load_campaign
-from iqv_metrics.nodeset.experiment import node_parameters
+from iqv_metrics.nodeset.parameters import node_parameters
 from iqv_metrics.offline import cli as offline_cli
 from iqv_metrics.scenario import load_scenario
 from iqv_vessel_sim.config_paths import config_dir

@@ -43,12 +43,12 @@ def test_offline_bad_value_exit_2_names_field(capsys) -> None:
 
 
 def test_bad_error_rotation_exit_2_names_field(capsys) -> None:
-    from iqv_metrics.nodeset import experiment
+    from iqv_metrics.nodeset import cli as nodeset_cli
 
     bad = ["kambara_linear_const.yaml", "--set", "controller.error_rotation=degrees"]
     assert offline_cli.main(bad) == 2
     assert "controller.error_rotation: expected one of heading, heading_degrees" in capsys.readouterr().err
-    assert experiment.main(bad) == 2  # refused before any node starts
+    assert nodeset_cli.main(bad) == 2  # refused before any node starts
     assert "controller.error_rotation: expected one of heading, heading_degrees" in capsys.readouterr().err
 
 

@@ -189,7 +189,7 @@ def test_error_rotation_is_refused_for_the_cl_controller() -> None:
 def test_manifest_and_node_parameters_carry_the_error_rotation() -> None:
     """The scenario's mapping (the manifest) records the rotation, default included; the node set gets it."""
     from iqv_metrics.bag.reader import build_manifest
-    from iqv_metrics.nodeset.experiment import node_parameters
+    from iqv_metrics.nodeset.parameters import node_parameters
 
     default = load_scenario(SCENARIOS / "kambara_linear_const.yaml")
     assert build_manifest(default)["controller"]["error_rotation"] == "heading"

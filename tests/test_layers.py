@@ -4,6 +4,7 @@
     core <- iqv_vessel_sim.sim <- {scenario, offline, nodeset, analysis}   (nothing else imports sim)
     core <- iqv_trajectory <- iqv_controller <- scenario
     scenario <- bag <- evaluation <- offline <- {nodeset, campaigns, reproduction, analysis} <- tuning
+    analysis <- reproduction   (the report explains cells by the linearised loop)
 
 An arrow means "may be imported by". Function-level imports count as much as module-level ones,
 there is no list of exceptions, no import circle between modules, and numerics never import
@@ -117,7 +118,7 @@ MAY_IMPORT = {
     "offline": _LAB_BASE | {"sim", "scenario", "bag", "evaluation"},
     "nodeset": _LAB_BASE | {"sim", "scenario", "bag", "evaluation", "offline"},
     "campaigns": _LAB_BASE | {"scenario", "bag", "evaluation", "offline"},
-    "reproduction": _LAB_BASE | {"scenario", "bag", "evaluation", "offline"},
+    "reproduction": _LAB_BASE | {"scenario", "bag", "evaluation", "offline", "analysis"},
     "analysis": _LAB_BASE | {"sim", "scenario", "evaluation", "offline"},
     "tuning": _LAB_BASE | {"scenario", "bag", "evaluation", "offline", "campaigns", "analysis"},
 }
@@ -125,7 +126,7 @@ MAY_IMPORT = {
 
 def is_node_adapter(module: str) -> bool:
     leaf = module.rpartition(".")[2]
-    return layer(module) == "ros" or leaf.endswith("_node") or module == "iqv_metrics.nodeset.experiment"
+    return layer(module) in ("ros", "nodeset") or leaf.endswith("_node")  # nodeset: runs the nodes from a process
 
 
 def test_the_tree_is_found():

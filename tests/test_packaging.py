@@ -30,7 +30,7 @@ EXECUTABLES: dict[str, dict[str, str]] = {
         "replay_node": "iqv_metrics.bag.replay_node:main",
         "iqv-offline": "iqv_metrics.offline.cli:main",
         "iqv-reproduce": "iqv_metrics.reproduction.reproduce:main",
-        "iqv-experiment": "iqv_metrics.nodeset.experiment:main",
+        "iqv-experiment": "iqv_metrics.nodeset.cli:main",
         "iqv-metrics": "iqv_metrics.evaluation.evaluate_cli:main",
         "iqv-campaign": "iqv_metrics.campaigns.cli:main",
         "iqv-tune": "iqv_metrics.tuning.cli:main",

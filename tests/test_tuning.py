@@ -20,7 +20,9 @@ from iqv_metrics.offline import cli as offline_cli
 from iqv_metrics.offline.engine import run
 from iqv_metrics.scenario import load_scenario
 from iqv_metrics.tuning import cli as tuning_cli
-from iqv_metrics.tuning import study as tuning
+from iqv_metrics.tuning import objective as tuning_objective
+from iqv_metrics.tuning import spec as tuning_spec
+from iqv_metrics.tuning import study as tuning_study
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC_PATHS = [str(ROOT / "src" / p) for p in ("iqv_vessel_sim", "iqv_trajectory", "iqv_controller", "iqv_metrics")]
@@ -68,17 +70,17 @@ def write_tuning(tmp: Path, **changes) -> Path:
 
 
 def trial_table(out_dir: Path, name: str = "tiny") -> list[tuple[int, dict, float]]:
-    study = tuning.load_study(out_dir, name)
-    return [(t.number, dict(t.params), t.value) for t in tuning.iter_trials(study)]
+    study = tuning_study.load_study(out_dir, name)
+    return [(t.number, dict(t.params), t.value) for t in tuning_study.iter_trials(study)]
 
 
 def test_seeded_study_is_reproducible_serial_and_on_dask(tmp_path: Path) -> None:
-    spec = tuning.load_tuning(write_tuning(tmp_path))
-    with tuning.Evaluator(workers=0) as ev:
-        tuning.optimise(spec, tmp_path / "a", ev)
-        tuning.optimise(spec, tmp_path / "b", ev)
-    with tuning.Evaluator(workers=2) as ev:  # a real LocalCluster of two worker processes
-        tuning.optimise(spec, tmp_path / "c", ev)
+    spec = tuning_spec.load_tuning(write_tuning(tmp_path))
+    with tuning_objective.Evaluator(workers=0) as ev:
+        tuning_study.optimise(spec, tmp_path / "a", ev)
+        tuning_study.optimise(spec, tmp_path / "b", ev)
+    with tuning_objective.Evaluator(workers=2) as ev:  # a real LocalCluster of two worker processes
+        tuning_study.optimise(spec, tmp_path / "c", ev)
     a, b, c = (trial_table(tmp_path / d) for d in "abc")
     assert len(a) == 7 and [n for n, _, _ in a] == list(range(7))
     assert a == b == c  # same params and objective values, bit for bit
@@ -86,9 +88,9 @@ def test_seeded_study_is_reproducible_serial_and_on_dask(tmp_path: Path) -> None
     assert a[0][1] == {k: spec.baseline[k] for k in ("k_x", "k_psi", "beta_1")}
     assert len({json.dumps(p, sort_keys=True) for _, p, _ in a}) == 7
     # another seed gives another study
-    other = tuning.load_tuning(write_tuning(tmp_path, search={**TUNING["search"], "seed": 4}))
-    with tuning.Evaluator(workers=0) as ev:
-        tuning.optimise(other, tmp_path / "d", ev)
+    other = tuning_spec.load_tuning(write_tuning(tmp_path, search={**TUNING["search"], "seed": 4}))
+    with tuning_objective.Evaluator(workers=0) as ev:
+        tuning_study.optimise(other, tmp_path / "d", ev)
     assert trial_table(tmp_path / "d")[1:] != a[1:]
 
 
@@ -108,7 +110,7 @@ def test_resume_after_sigkill_continues_without_repeating(tmp_path: Path) -> Non
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + 60.0
-        while _count_complete(out / tuning.STUDY_FILE) < 3:
+        while _count_complete(out / tuning_spec.STUDY_FILE) < 3:
             assert proc.poll() is None, proc.stderr.read().decode() if proc.stderr else ""
             assert time.monotonic() < deadline, "no trials completed"
             time.sleep(0.02)
@@ -118,21 +120,21 @@ def test_resume_after_sigkill_continues_without_repeating(tmp_path: Path) -> Non
     before = trial_table(out)
     assert 3 <= len(before) < 24
     assert not (out / "gains.yaml").exists()
-    with open(out / tuning.STUDY_FILE, "ab") as f:  # as if the kill had cut an append short
+    with open(out / tuning_spec.STUDY_FILE, "ab") as f:  # as if the kill had cut an append short
         f.write(b'{"op_code":6,"worker_id":"x","trial_id":')
 
     rc = tuning_cli.main([str(path), "--workers", "0", "--out", str(out)])
     assert rc == 2  # a study is there: --resume is required
-    spec = tuning.load_tuning(path)
-    with tuning.Evaluator(workers=0) as ev:
-        tuning.optimise(spec, out, ev, resume=True)
+    spec = tuning_spec.load_tuning(path)
+    with tuning_objective.Evaluator(workers=0) as ev:
+        tuning_study.optimise(spec, out, ev, resume=True)
     after = trial_table(out)
     assert [n for n, _, _ in after] == list(range(24))  # every trial once
     assert after[: len(before)] == before  # the trials done before the kill were kept, not repeated
-    with tuning.Evaluator(workers=0) as ev:
-        tuning.optimise(spec, tmp_path / "straight", ev)
+    with tuning_objective.Evaluator(workers=0) as ev:
+        tuning_study.optimise(spec, tmp_path / "straight", ev)
     assert after == trial_table(tmp_path / "straight")  # the same study as an uninterrupted run
-    study = tuning.load_study(out, "tiny")
+    study = tuning_study.load_study(out, "tiny")
     assert all(t.state.name == "COMPLETE" for t in study.get_trials())
 
 
@@ -220,18 +222,21 @@ def test_diverging_trial_scores_the_penalty(tmp_path: Path) -> None:
         objective={"diverged_penalty": 7.5},
         search={**TUNING["search"], "trials": 3},
     )
-    spec = tuning.load_tuning(path)
-    with tuning.Evaluator(workers=0) as ev:
-        result = tuning.optimise(spec, tmp_path / "o", ev)
+    spec = tuning_spec.load_tuning(path)
+    with tuning_objective.Evaluator(workers=0) as ev:
+        result = tuning_study.optimise(spec, tmp_path / "o", ev)
     values = [v for _, _, v in trial_table(tmp_path / "o")]
     assert values == [7.5, 7.5, 7.5]
     assert result.best_value == 7.5
-    study = tuning.load_study(tmp_path / "o", "tiny")
+    study = tuning_study.load_study(tmp_path / "o", "tiny")
     assert all(t.user_attrs["diverged"] == 2 for t in study.trials)
     # a single diverged run among finite ones adds penalty / N to the mean
-    rs = tuning.run_set(spec.train)
-    ok = tuning.evaluate_runs(rs, spec.controller_block(spec.baseline), [0, 1], spec.objective)
-    bad = tuning.evaluate_runs(rs, spec.controller_block({**spec.baseline, "k_x": 1000.0}), [0], spec.objective)
+    rs = tuning_spec.run_set(spec.train)
+    baseline = spec.controller_block(spec.baseline)
+    ok = tuning_objective.evaluate_runs(rs, baseline, [0, 1], spec.objective)
+    bad = tuning_objective.evaluate_runs(
+        rs, spec.controller_block({**spec.baseline, "k_x": 1000.0}), [0], spec.objective
+    )
     assert bad[0].diverged and bad[0].cost == 7.5 and not ok[0].diverged
     assert spec.objective.aggregate([ok[1].cost, bad[0].cost]) == (ok[1].cost + 7.5) / 2
 
@@ -245,23 +250,25 @@ def test_cl_gains_outside_routh_hurwitz_cost_the_penalty(tmp_path: Path) -> None
         fixed={k: v for k, v in cl.items() if k != "k_Ix"},
         baseline=cl,
     )
-    spec = tuning.load_tuning(path)
-    rs = tuning.run_set(spec.train)
-    recs = tuning.evaluate_runs(rs, spec.controller_block({**cl, "k_Ix": 80.0}), [0, 1], spec.objective)
+    spec = tuning_spec.load_tuning(path)
+    rs = tuning_spec.run_set(spec.train)
+    recs = tuning_objective.evaluate_runs(rs, spec.controller_block({**cl, "k_Ix": 80.0}), [0, 1], spec.objective)
     assert all(r.cost == spec.objective.diverged_penalty and "Routh-Hurwitz" in (r.rejected or "") for r in recs)
 
 
 def test_robust_percentile_objective(tmp_path: Path) -> None:
-    spec = tuning.load_tuning(write_tuning(tmp_path, objective={"statistic": "percentile", "percentile": 90}))
+    spec = tuning_spec.load_tuning(write_tuning(tmp_path, objective={"statistic": "percentile", "percentile": 90}))
     assert spec.objective.aggregate([1.0, 2.0, 3.0, 4.0, 11.0]) == pytest.approx(8.2)  # linear: 4 + 0.6 (11 - 4)
     assert "p90" in spec.objective.describe()
 
 
 def test_cmaes_study_is_reproducible(tmp_path: Path) -> None:
-    spec = tuning.load_tuning(write_tuning(tmp_path, search={"sampler": "cmaes", "seed": 5, "trials": 6, "batch": 3}))
-    with tuning.Evaluator(workers=0) as ev:
-        tuning.optimise(spec, tmp_path / "a", ev)
-        tuning.optimise(spec, tmp_path / "b", ev)
+    spec = tuning_spec.load_tuning(
+        write_tuning(tmp_path, search={"sampler": "cmaes", "seed": 5, "trials": 6, "batch": 3})
+    )
+    with tuning_objective.Evaluator(workers=0) as ev:
+        tuning_study.optimise(spec, tmp_path / "a", ev)
+        tuning_study.optimise(spec, tmp_path / "b", ev)
     a, b = trial_table(tmp_path / "a"), trial_table(tmp_path / "b")
     assert a == b and len(a) == 6
     assert len({json.dumps(p, sort_keys=True) for _, p, _ in a}) == 6
@@ -272,10 +279,10 @@ def test_resume_after_a_kill_inside_an_ask(tmp_path: Path, trial: int, after_par
     """A journal cut between the parameter writes of an ask (trial 0 is the enqueued paper's gains)."""
     import shutil
 
-    spec = tuning.load_tuning(write_tuning(tmp_path, search={**TUNING["search"], "trials": 8}))
-    with tuning.Evaluator(workers=0) as ev:
-        tuning.optimise(spec, tmp_path / "straight", ev)
-    lines = (tmp_path / "straight" / tuning.STUDY_FILE).read_text().splitlines(keepends=True)
+    spec = tuning_spec.load_tuning(write_tuning(tmp_path, search={**TUNING["search"], "trials": 8}))
+    with tuning_objective.Evaluator(workers=0) as ev:
+        tuning_study.optimise(spec, tmp_path / "straight", ev)
+    lines = (tmp_path / "straight" / tuning_spec.STUDY_FILE).read_text().splitlines(keepends=True)
     params = [
         k
         for k, line in enumerate(lines)
@@ -284,9 +291,9 @@ def test_resume_after_a_kill_inside_an_ask(tmp_path: Path, trial: int, after_par
     cut = tmp_path / "cut"
     cut.mkdir()
     shutil.copy(tmp_path / "straight" / "tuning.yaml", cut / "tuning.yaml")
-    (cut / tuning.STUDY_FILE).write_text("".join(lines[: params[after_params - 1] + 1]))
-    with tuning.Evaluator(workers=0) as ev:
-        tuning.optimise(spec, cut, ev, resume=True)
+    (cut / tuning_spec.STUDY_FILE).write_text("".join(lines[: params[after_params - 1] + 1]))
+    with tuning_objective.Evaluator(workers=0) as ev:
+        tuning_study.optimise(spec, cut, ev, resume=True)
     assert trial_table(cut) == trial_table(tmp_path / "straight")
 
 

@@ -354,14 +354,14 @@ def intruder_figures() -> None:
     import numpy as np
 
     try:
-        from iqv_metrics.nodeset import domains, experiment
+        from iqv_metrics.nodeset import domains, experiment, processes
     except ImportError as exc:  # pragma: no cover - outside tools/ros-env
         print(f"== intruder: skipped ({exc}; run inside tools/ros-env) ==")
         return
     name, duration, dt = "kambara_cycloid_var", 9.0, 0.03
     for pacing, lead in (("lockstep", 0), ("realtime", 10)):
         domain = domains.free_domain(os.getpid())
-        env = experiment.node_environment(domain)
+        env = processes.node_environment(domain)
         child = subprocess.Popen(
             [
                 sys.executable,
@@ -486,7 +486,7 @@ def flood_figures(inputs: tuple[str, ...] = FLOOD_INPUTS) -> None:
     import tempfile
 
     try:
-        from iqv_metrics.nodeset import domains, experiment
+        from iqv_metrics.nodeset import domains, experiment, processes
     except ImportError as exc:  # pragma: no cover - outside tools/ros-env
         print(f"== flood: skipped ({exc}; run inside tools/ros-env) ==")
         return
@@ -499,7 +499,7 @@ def flood_figures(inputs: tuple[str, ...] = FLOOD_INPUTS) -> None:
         domain = (
             int(os.environ["ROS_DOMAIN_ID"]) if os.environ.get("ROS_DOMAIN_ID") else domains.free_domain(os.getpid())
         )
-        env = experiment.node_environment(domain)
+        env = processes.node_environment(domain)
         child = None
         if topic is not None:
             child = subprocess.Popen(
@@ -835,25 +835,27 @@ def tuning_figures() -> None:
     than the paper's gains (70) on the held-out objective."""
     import tempfile
 
-    from iqv_metrics.tuning import study as tn
+    from iqv_metrics.tuning import objective as tuning_objective
+    from iqv_metrics.tuning import spec as tuning_spec
+    from iqv_metrics.tuning import study as tuning_study
 
-    spec = tn.load_tuning(ROOT / "config/tuning/kambara_iqv.yaml")
-    steps = sum(s.steps for s in tn.run_set(spec.train).scenarios)
+    spec = tuning_spec.load_tuning(ROOT / "config/tuning/kambara_iqv.yaml")
+    steps = sum(s.steps for s in tuning_spec.run_set(spec.train).scenarios)
     print(
         f"== tuning: {spec.name}, {spec.train.total} runs of {spec.base['duration']:g} s per trial"
         f" ({steps:,} vessel-steps), batches of {spec.batch} =="
     )
     with tempfile.TemporaryDirectory() as tmp:
-        with tn.Evaluator(0) as ev:
-            serial = tn.optimise(spec, Path(tmp) / "serial", ev, trials=2 * spec.batch)
+        with tuning_objective.Evaluator(0) as ev:
+            serial = tuning_study.optimise(spec, Path(tmp) / "serial", ev, trials=2 * spec.batch)
         print(
             f"  in-process: {serial.ran} trials in {serial.seconds:.1f} s -> {serial.ran / serial.seconds:.3f}"
             f" trials/s ({serial.ran * steps / serial.seconds:,.0f} vessel-steps/s)"
         )
         stamps: dict[int, float] = {}
-        with tn.Evaluator(2) as ev:
+        with tuning_objective.Evaluator(2) as ev:
             t0 = time.perf_counter()
-            first = tn.optimise(
+            first = tuning_study.optimise(
                 spec,
                 Path(tmp) / "dask",
                 ev,
@@ -865,7 +867,7 @@ def tuning_figures() -> None:
                 f" -> {first.ran / first.seconds:.3f} trials/s, speed-up {serial.seconds / first.seconds:.2f}x"
             )
             n0 = len(stamps)
-            full = tn.optimise(
+            full = tuning_study.optimise(
                 spec,
                 Path(tmp) / "dask",
                 ev,
@@ -878,15 +880,15 @@ def tuning_figures() -> None:
                 f" -> {full.trials / total:.3f} trials/s ({full.trials * steps / total:,.0f} vessel-steps/s;"
                 " trials whose runs diverge are shorter)"
             )
-            study = tn.load_study(Path(tmp) / "dask", spec.name)
+            study = tuning_study.load_study(Path(tmp) / "dask", spec.name)
 
             def heldout_objective(gains: dict[str, float]) -> float:
-                records = tn.evaluate_heldout(spec, ev, {"g": gains})["g"]
+                records = tuning_study.evaluate_heldout(spec, ev, {"g": gains})["g"]
                 return spec.objective.aggregate([r["cost"] for r in records])
 
             paper = heldout_objective(spec.baseline)
             best, found = float("inf"), None
-            for trial in tn.iter_trials(study):  # each new incumbent, in the order the search found it
+            for trial in tuning_study.iter_trials(study):  # each new incumbent, in the order the search found it
                 if trial.value >= best:
                     continue
                 best = trial.value

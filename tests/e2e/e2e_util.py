@@ -1,4 +1,4 @@
-"""Running scenarios through iqv_metrics.nodeset.experiment and the offline engine, for comparison."""
+"""Running scenarios through iqv_metrics.nodeset and the offline engine, for comparison."""
 
 from __future__ import annotations
 

@@ -15,7 +15,7 @@ import time
 
 import pytest
 
-from iqv_metrics.nodeset import experiment
+from iqv_metrics.nodeset import experiment, processes
 from iqv_metrics.scenario import load_scenario_dict, scenario_from_dict
 
 from e2e_util import SCENARIOS
@@ -110,7 +110,7 @@ def test_kill_and_restart_the_controller(tmp_path, monkeypatch):
         codes = {}
         for key in ("controller", "trajectory", "sim"):
             if key in exp.processes:
-                codes[key] = experiment.stop_process(exp.processes[key])
+                codes[key] = processes.stop_process(exp.processes[key])
         exp.close()
         if shutil.which("fastdds"):  # the killed process left its shared-memory files
             subprocess.run(["fastdds", "shm", "clean"], capture_output=True, timeout=30)

@@ -22,7 +22,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from iqv_metrics.nodeset import experiment
+from iqv_metrics.nodeset import cli as nodeset_cli
+from iqv_metrics.nodeset import processes
+from iqv_metrics.nodeset.driver import DriverExperiment
 from iqv_metrics.scenario import load_scenario_dict, scenario_from_dict
 from iqv_vessel_sim.ros.conversions import decode_named_scalars, stamp_ns
 
@@ -66,7 +68,7 @@ def test_wall_clock_run_against_a_20_hz_driver_keeps_tracking(tmp_path: Path):
         str(truth_file),
     ]
     log = open(tmp_path / "driver.log", "wb")
-    driver = experiment.NodeProcess(
+    driver = processes.NodeProcess(
         "driver",
         driver_cmd,
         tmp_path / "driver.log",
@@ -77,7 +79,7 @@ def test_wall_clock_run_against_a_20_hz_driver_keeps_tracking(tmp_path: Path):
     log.close()
     data, base = load_scenario_dict("catamaran_circle.yaml", ["duration=12"])
     scenario = scenario_from_dict(data, base)
-    exp = experiment.DriverExperiment(scenario, base, tmp_path / "run", domain_id=domain, record=False)
+    exp = DriverExperiment(scenario, base, tmp_path / "run", domain_id=domain, record=False)
     try:
         exp.open()
         result = exp.run()
@@ -85,7 +87,7 @@ def test_wall_clock_run_against_a_20_hz_driver_keeps_tracking(tmp_path: Path):
         internals = exp.recorder.messages("internals")
     finally:
         exp.close()
-        experiment.stop_process(driver)
+        processes.stop_process(driver)
     logs = "\n".join(p.log_path.read_text(errors="replace")[-2000:] for p in result.processes)
     assert result.error is None and result.completed and not result.problems, (result.error, result.problems, logs)
     assert driver.exit_code == 0, (tmp_path / "driver.log").read_text()
@@ -119,7 +121,7 @@ def test_wall_clock_run_against_a_20_hz_driver_keeps_tracking(tmp_path: Path):
 
 
 def test_no_sim_without_a_driver_says_so(tmp_path: Path, capsys):
-    code = experiment.main(
+    code = nodeset_cli.main(
         [
             "catamaran_circle.yaml",
             "--no-sim",

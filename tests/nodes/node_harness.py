@@ -1,7 +1,7 @@
 """Helpers for the node-set tests: real DDS, nodes as separate processes.
 
 Executables are the colcon install's, found through ament_index_python exactly
-as ``ros2 run`` does (iqv_metrics.nodeset.experiment.executable_path); each process
+as ``ros2 run`` does (iqv_metrics.nodeset.processes.executable_path); each process
 gets a clean copy of the environment with the run's ROS_DOMAIN_ID (fresh_domain: claimed
 on the host for the run, iqv_metrics.nodeset.domains), ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and
 ROS_PYTHON_CHECK_FIELDS=1, and is stopped with SIGINT.
@@ -25,7 +25,7 @@ if str(ROOT / "tests") not in sys.path:
 
 rclpy = pytest.importorskip("rclpy")
 
-from iqv_metrics.nodeset import domains, experiment  # noqa: E402
+from iqv_metrics.nodeset import domains, parameters, processes  # noqa: E402
 
 
 def fresh_domain() -> int:
@@ -39,7 +39,7 @@ def fresh_domain() -> int:
 
 
 def node_env(domain: int) -> dict[str, str]:
-    env = experiment.node_environment(domain)
+    env = processes.node_environment(domain)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["ROS_PYTHON_CHECK_FIELDS"] = "1"
     return env
@@ -47,24 +47,24 @@ def node_env(domain: int) -> dict[str, str]:
 
 def start(
     key: str, params: Mapping[str, Any] | None, tmp: Path, domain: int, tag: str = "", extra_args: tuple[str, ...] = ()
-) -> experiment.NodeProcess:
+) -> processes.NodeProcess:
     """Start node ``key`` (sim, trajectory, controller) from the install with a params file."""
-    package, exe, node_name = experiment.NODES[key]
+    package, exe, node_name = processes.NODES[key]
     pfile = None
     if params is not None:
-        pfile = experiment.write_params_file(tmp / f"{node_name}{tag}.yaml", node_name, params)
-    return experiment.start_node(key, package, exe, pfile, tmp / f"{node_name}{tag}.log", node_env(domain), extra_args)
+        pfile = parameters.write_params_file(tmp / f"{node_name}{tag}.yaml", node_name, params)
+    return processes.start_node(key, package, exe, pfile, tmp / f"{node_name}{tag}.log", node_env(domain), extra_args)
 
 
-def log_text(proc: experiment.NodeProcess) -> str:
+def log_text(proc: processes.NodeProcess) -> str:
     try:
         return proc.log_path.read_text(errors="replace")
     except FileNotFoundError:
         return ""
 
 
-def stop(proc: experiment.NodeProcess) -> int | None:
-    return experiment.stop_process(proc)
+def stop(proc: processes.NodeProcess) -> int | None:
+    return processes.stop_process(proc)
 
 
 class Probe:
@@ -146,7 +146,7 @@ def publish_until(
                 raise AssertionError(f"timed out after {timeout} s waiting for {what}") from None
 
 
-def wait_exit(proc: experiment.NodeProcess, timeout: float) -> int:
+def wait_exit(proc: processes.NodeProcess, timeout: float) -> int:
     try:
         return proc.popen.wait(timeout)
     except Exception:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from iqv_metrics.nodeset import cli as nodeset_cli
 from iqv_metrics.nodeset import experiment
 from iqv_metrics.scenario import load_scenario_dict, scenario_from_dict
 
@@ -21,7 +22,7 @@ def _domain() -> int:
 
 def test_a_setting_a_node_refuses_is_refused_up_front(tmp_path: Path, capsys) -> None:
     # the scenario is valid; the simulator node's own range for real_time_factor ends below 1e9
-    rc = experiment.main(
+    rc = nodeset_cli.main(
         [
             str(SCENARIO),
             "--set",
@@ -44,7 +45,7 @@ def test_a_setting_a_node_refuses_is_refused_up_front(tmp_path: Path, capsys) ->
 
 def test_an_absurd_gain_is_refused_by_the_scenario_and_the_node_alike(tmp_path: Path, capsys) -> None:
     # one declaration of the gains serves both: no gain the scenario takes is one the node refuses
-    rc = experiment.main(
+    rc = nodeset_cli.main(
         [
             str(SCENARIO),
             "--set",

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from iqv_metrics.nodeset import experiment
+from iqv_metrics.nodeset import processes
 
 from node_harness import ROOT, Probe, fresh_domain, wait_for
 
@@ -133,8 +133,8 @@ def test_build_resolve_start_and_publish(install, tmp_path):
     finally:
         codes = {}
         for key, p in procs.items():
-            nodeproc = experiment.NodeProcess(key, [], tmp_path / f"{key}.log", p)
-            codes[key] = experiment.stop_process(nodeproc)
+            nodeproc = processes.NodeProcess(key, [], tmp_path / f"{key}.log", p)
+            codes[key] = processes.stop_process(nodeproc)
         probe.close()
     logs = {k: (tmp_path / f"{EXECUTABLES[k][1]}.log").read_text() for k in procs}
     assert codes == {"sim": 0, "trajectory": 0, "controller": 0}, (codes, logs)

@@ -8,7 +8,8 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
-from iqv_metrics.nodeset import experiment
+from iqv_metrics.nodeset import cli as nodeset_cli
+from iqv_metrics.nodeset import experiment, processes
 from iqv_metrics.scenario import load_scenario_dict, scenario_from_dict
 
 from node_harness import ROOT, fresh_domain, log_text, node_env, wait_exit, wait_for
@@ -66,7 +67,7 @@ def test_documented_permissions_match_the_running_node_set(tmp_path):
         for key in ("sim", "trajectory", "controller"):
             exp.start(key)
         for key, proc in exp.processes.items():
-            name = experiment.NODES[key][2]
+            name = processes.NODES[key][2]
             i = proc.command.index("--enclave")
             assert proc.command[i + 1] == f"{ENCLAVE_ROOT}/{name}", proc.command
         wait_for(lambda: exp.recorder.last_ns["internals"] > 0, 60.0, "the run under way")
@@ -111,15 +112,15 @@ def test_security_variables_and_the_enclave_reach_the_node(tmp_path):
     keystore = tmp_path / "keystore"
     keystore.mkdir()
     env.update(ROS_SECURITY_ENABLE="true", ROS_SECURITY_STRATEGY="Enforce", ROS_SECURITY_KEYSTORE=str(keystore))
-    package, exe, name = experiment.NODES["trajectory"]
-    proc = experiment.start_node(
+    package, exe, name = processes.NODES["trajectory"]
+    proc = processes.start_node(
         "trajectory",
         package,
         exe,
         None,
         tmp_path / "trajectory.log",
         env,
-        experiment.enclave_arguments(ENCLAVE_ROOT, name),
+        processes.enclave_arguments(ENCLAVE_ROOT, name),
     )
     assert wait_exit(proc, 30.0) != 0
     assert f"{keystore}/enclaves/iqv/trajectory" in log_text(proc), log_text(proc)
@@ -140,12 +141,12 @@ def test_security_variables_and_the_enclave_reach_the_node(tmp_path):
 )
 def test_bad_security_settings_are_named(root, env, field):
     with pytest.raises(ValueError, match=field):
-        experiment.check_security(root, env)
+        processes.check_security(root, env)
 
 
 def test_cli_exits_2_on_a_bad_enclave_root(capsys, tmp_path):
     assert (
-        experiment.main(
+        nodeset_cli.main(
             [
                 str(ROOT / "config" / "scenarios" / "kambara_cycloid_var.yaml"),
                 "--enclave-root",

@@ -7,17 +7,17 @@ With the Permissive strategy rcl runs the node without security: that is said as
 
 from __future__ import annotations
 
-from iqv_metrics.nodeset import experiment
+from iqv_metrics.nodeset import processes
 
 from node_harness import fresh_domain, log_text, node_env, stop, wait_exit, wait_for
 
 
-def start_secured(key: str, tmp_path, strategy: str) -> tuple[experiment.NodeProcess, str]:
+def start_secured(key: str, tmp_path, strategy: str) -> tuple[processes.NodeProcess, str]:
     env = node_env(fresh_domain())
     keystore = tmp_path / "no_such_keystore"
     env.update(ROS_SECURITY_ENABLE="true", ROS_SECURITY_STRATEGY=strategy, ROS_SECURITY_KEYSTORE=str(keystore))
-    package, exe, name = experiment.NODES[key]
-    proc = experiment.start_node(
+    package, exe, name = processes.NODES[key]
+    proc = processes.start_node(
         key, package, exe, None, tmp_path / f"{name}-{strategy}.log", env, ("--enclave", f"/iqv/{name}")
     )
     return proc, f"{keystore}/enclaves/iqv/{name}"

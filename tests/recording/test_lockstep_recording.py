@@ -32,7 +32,7 @@ def lockstep_run(tmp_path_factory):
     from iqv_metrics.nodeset.experiment import run_experiment
 
     try:
-        from iqv_metrics.nodeset.experiment import executable_path
+        from iqv_metrics.nodeset.processes import executable_path
 
         executable_path("iqv_metrics", "recorder_node")
     except (ValueError, ImportError) as exc:
@@ -71,7 +71,7 @@ def test_open_loop_controller_rerun_reproduces_the_recorded_commands(lockstep_ru
     (lockstep_reply), so no sample is lost however loaded the machine is."""
     from sensor_msgs.msg import JointState
 
-    from iqv_metrics.nodeset.experiment import executable_path
+    from iqv_metrics.nodeset.processes import executable_path
 
     rec = read_recording(lockstep_run.recording)
     recorded: dict[int, dict[str, float]] = {}

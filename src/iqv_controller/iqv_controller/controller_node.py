@@ -18,7 +18,7 @@ publishes a zero wrench, then stops answering; cleanup drops the subscriptions;
 an unexpected error while active goes to error processing (a zero wrench, then
 unconfigured). A change_state request the current state has no transition for (activate
 before configure, configure twice, anything once finalized) is answered success = false
-with a warning naming it, and the node stays where it was (iqv_controller.lifecycle).
+with a warning naming it, and the node stays where it was (iqv_vessel_sim.ros.lifecycle).
 ``autostart`` (default true) configures and activates at start-up, as the simulator
 runs need, with the paper's first step.
 
@@ -69,7 +69,6 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from iqv_controller.factory import CONTROLLER_OPTIONS, controller_from_config, gains_block
-from iqv_controller.lifecycle import guard_change_state
 from iqv_controller.runtime import (  # noqa: F401 - COMMON_INTERNALS, internal_values re-exported
     COMMON_INTERNALS,
     Answer,
@@ -81,6 +80,7 @@ from iqv_controller.runtime import (  # noqa: F401 - COMMON_INTERNALS, internal_
 from iqv_vessel_sim.current import OceanCurrent
 from iqv_vessel_sim.ros import conversions as conv
 from iqv_vessel_sim.ros.cdr import stamp_ns_from_cdr
+from iqv_vessel_sim.ros.lifecycle import guard_change_state
 from iqv_vessel_sim.ros.node_support import (
     DIAGNOSTICS_QOS,
     ODOMETRY_RELIABILITY,

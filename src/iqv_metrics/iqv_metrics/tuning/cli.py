@@ -21,7 +21,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from iqv_metrics.tuning import study as tn
+from iqv_metrics.tuning import gains_file as tuning_gains_file
+from iqv_metrics.tuning import objective as tuning_objective
+from iqv_metrics.tuning import spec as tuning_spec
+from iqv_metrics.tuning import study as tuning_study
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -49,15 +52,15 @@ def _command(args: argparse.Namespace, out: Path) -> str:
 
 
 def summarise(
-    spec: tn.TuningSpec,
+    spec: tuning_spec.TuningSpec,
     study: Any,
-    run: tn.StudyRun,
+    run: tuning_study.StudyRun,
     held: dict[str, list[dict[str, Any]]],
     workers: str,
     command: str,
     out_dir: Path,
 ) -> dict[str, Any]:
-    trials = list(tn.iter_trials(study))
+    trials = list(tuning_study.iter_trials(study))
     baseline_value = None
     if (
         spec.start_from_baseline
@@ -118,7 +121,7 @@ def summarise(
 
 
 def tune(args: argparse.Namespace) -> Path:
-    spec = tn.load_tuning(args.tuning)
+    spec = tuning_spec.load_tuning(args.tuning)
     if args.trials is not None and args.trials < 1:
         raise ValueError(f"--trials: expected >= 1, got {args.trials}")
     if args.workers < 0:
@@ -133,12 +136,12 @@ def tune(args: argparse.Namespace) -> Path:
         if args.workers == 0
         else f"{args.workers} Dask worker processes"
     )
-    with tn.Evaluator(args.workers, args.scheduler) as evaluator:
-        run = tn.optimise(spec, out, evaluator, trials=args.trials, resume=args.resume)
+    with tuning_objective.Evaluator(args.workers, args.scheduler) as evaluator:
+        run = tuning_study.optimise(spec, out, evaluator, trials=args.trials, resume=args.resume)
         gains = {"paper": spec.baseline, "tuned": run.best_gains}
-        held = tn.evaluate_heldout(spec, evaluator, gains)
-    scen = tn.evaluate_scenarios(spec, gains)
-    study = tn.load_study(out, spec.name)
+        held = tuning_study.evaluate_heldout(spec, evaluator, gains)
+    scen = tuning_study.evaluate_scenarios(spec, gains)
+    study = tuning_study.load_study(out, spec.name)
     summary = summarise(spec, study, run, held, workers, _command(args, out), out)
     header = [
         f"iqv-tune {spec.name}: {spec.controller_type.upper()} gains for {summary['vessel']}"
@@ -147,10 +150,10 @@ def tune(args: argparse.Namespace) -> Path:
         f"held-out objective {summary['heldout_objective']['tuned']:.6g} (paper's gains "
         f"{summary['heldout_objective']['paper']:.6g}); {spec.objective.describe()}",
     ]
-    (out / "gains.yaml").write_text(tn.gains_file_text(spec, run.best_gains, header), encoding="utf-8")
-    tn.write_json(out / "heldout.json", held)
-    tn.write_json(out / "scenarios.json", scen)
-    tn.write_json(out / "summary.json", summary)
+    (out / "gains.yaml").write_text(tuning_gains_file.gains_file_text(spec, run.best_gains, header), encoding="utf-8")
+    tuning_study.write_json(out / "heldout.json", held)
+    tuning_study.write_json(out / "scenarios.json", scen)
+    tuning_study.write_json(out / "summary.json", summary)
     from iqv_metrics.tuning.report import write_report
 
     report = write_report(out)

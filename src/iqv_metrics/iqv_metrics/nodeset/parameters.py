@@ -1,0 +1,156 @@
+"""Each node's parameters for a scenario, and the ros__parameters files they are written to."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import yaml
+
+from iqv_metrics.scenario import Scenario
+from iqv_vessel_sim.config_paths import resolve_config_file
+from iqv_vessel_sim.thrusters import AllocatorWeights
+
+if TYPE_CHECKING:  # rclpy is imported where the nodes start (open), not with the module
+    pass
+
+
+def records_applied(scenario: Scenario, pacing: str) -> bool:
+    """Whether the in-process recorder subscribes wrench_applied: it differs from the command under
+    saturation, through the thrusters, and in real time wherever a late command made the simulator
+    hold the previous one (otherwise it is the command, which the internals carry)."""
+    return scenario.plant_saturation or pacing == "realtime" or scenario.plant_thrusters is not None
+
+
+# ---------------------------------------------------------------------------
+# Parameters of each node for a scenario
+# ---------------------------------------------------------------------------
+def _flow(block: Any) -> str:
+    """A YAML block as a one-line YAML string parameter ('' for none)."""
+    if block is None:
+        return ""
+    return yaml.safe_dump(block, default_flow_style=True, sort_keys=False).strip()
+
+
+def _floats(values: Sequence[Any]) -> list[float]:
+    return [float(v) for v in values]
+
+
+def node_parameters(
+    scenario: Scenario,
+    base_dir: Path | None = None,
+    pacing: str = "lockstep",
+    real_time_factor: float = 1.0,
+    convention: str = "enu",
+    command_timeout: float = 1.0,
+    qos_depth: int = 1000,
+    clock_every: int = 1,
+) -> dict[str, dict[str, Any]]:
+    """{node key: ros__parameters} for the scenario (every accepted scenario key honoured)."""
+    raw = scenario.raw
+    vcfg = raw["vessel"] if isinstance(raw["vessel"], dict) else {"file": raw["vessel"]}
+    vessel_file = str(resolve_config_file(vcfg["file"], "vessels", base_dir))
+    vessel = {
+        "vessel_file": vessel_file,
+        "vessel_overrides": _flow(vcfg.get("overrides")) if vcfg.get("overrides") else "",
+        "damping_model": str(vcfg.get("damping_model", "full")),
+    }
+    frames = {"frame_convention": convention}
+    current = raw.get("current") or {}
+    # vessel.plant_scale changes the simulated plant only: the simulator gets the scaled values
+    plant_values = {k: float(getattr(scenario.vessel, k)) for k in (vcfg.get("plant_scale") or {})}
+    plant_overrides = {**(vcfg.get("overrides") or {}), **plant_values}
+    sim = {
+        **vessel,
+        "vessel_overrides": _flow(plant_overrides) if plant_overrides else "",
+        "dt": float(scenario.dt),
+        "duration": float(scenario.duration),
+        "start_pose": _floats(scenario.start_pose),
+        "start_velocity": _floats(scenario.start_velocity),
+        "disturbance": _flow(raw.get("disturbance")),
+        "current": [float(current.get("V_x", 0.0)), float(current.get("V_y", 0.0))],
+        "integrator": scenario.integrator,
+        "plant_saturation": bool(scenario.plant_saturation),
+        "plant_thrusters": scenario.plant_thrusters is not None,
+        "thruster_yaw_weight": float((scenario.plant_thrusters or AllocatorWeights()).yaw_weight),
+        "thruster_sway_weight": float((scenario.plant_thrusters or AllocatorWeights()).sway_weight),
+        "pacing": pacing,
+        "real_time_factor": float(real_time_factor),
+        "command_timeout": float(command_timeout),
+        "qos_depth": int(qos_depth),
+        "wait_for_subscribers": 2,  # odom: the controller and the experiment's recorder
+        "clock_every": int(clock_every),
+        **frames,
+    }
+    trajectory = {
+        "use_sim_time": True,
+        "trajectory": _flow(raw["trajectory"]),
+        "sample_period": float(scenario.dt),
+        "initial_heading": float(scenario.start_pose[2]),
+        "publish_path": False,
+        **frames,
+    }
+    ccfg = scenario.controller_cfg
+    ctype = str(ccfg.get("type", "iqv"))
+    controller: dict[str, Any] = {
+        "use_sim_time": True,
+        **vessel,
+        "controller_type": ctype,
+        "W": float(ccfg.get("W", 0.2)),
+        "anti_windup": bool(ccfg.get("anti_windup", False)),
+        "sample_period": float(scenario.dt),
+        "qos_depth": int(qos_depth),
+        "wait_for_subscribers": 1,  # the experiment's recorder
+        **frames,
+    }
+    if ccfg.get("measured_velocity", "ground") != "ground":
+        controller["measured_velocity"] = str(ccfg["measured_velocity"])
+        controller["current"] = [float(current.get("V_x", 0.0)), float(current.get("V_y", 0.0))]
+    for k, v in (ccfg.get("gains") or {}).items():
+        controller[f"gains.{k}"] = v if isinstance(v, str) else float(v)
+    if ctype == "iqv":
+        controller["sampled_order"] = str(ccfg.get("sampled_order", "update_then_act"))
+        controller["integral_init"] = str(ccfg.get("integral_init", "zero_surface"))
+        controller["error_rotation"] = str(ccfg.get("error_rotation", "heading"))
+    return {"sim": sim, "trajectory": trajectory, "controller": controller}
+
+
+def _nest(flat: Mapping[str, Any]) -> dict[str, Any]:
+    """{'gains.k_x': 1} -> {'gains': {'k_x': 1}} (the params-file layout of dotted names)."""
+    out: dict[str, Any] = {}
+    for key, value in flat.items():
+        node = out
+        parts = key.split(".")
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+        node[parts[-1]] = value
+    return out
+
+
+def write_params_file(path: Path, node_name: str, params: Mapping[str, Any]) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    doc = {node_name: {"ros__parameters": _nest(params)}}
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return path
+
+
+# ---------------------------------------------------------------------------
+# Driver mode (--no-sim): the node set without the simulator, on the wall clock
+# ---------------------------------------------------------------------------
+def driver_node_parameters(params: Mapping[str, Mapping[str, Any]], scenario: Scenario) -> dict[str, dict[str, Any]]:
+    """The sim-mode parameters turned into driver mode: no simulator, wall clock, the allocator if any."""
+    out = {k: dict(v) for k, v in params.items() if k != "sim"}
+    sim = params["sim"]
+    out["trajectory"].update(use_sim_time=False, start_time=0.0)  # t = 0 when trajectory_node starts
+    out["controller"].update(use_sim_time=False, wait_for_subscribers=0)
+    if scenario.vessel.thrusters:
+        out["allocator"] = {
+            "use_sim_time": False,
+            "vessel_file": sim["vessel_file"],
+            "vessel_overrides": sim["vessel_overrides"],
+            "frame_convention": sim["frame_convention"],
+        }
+    if "recorder" in out:
+        out["recorder"]["all_topics"] = True  # the driver's topics too (thruster commands, its own odometry)
+    return out

@@ -1,0 +1,68 @@
+"""The tuned gains as a controller_node params file, and reading one back."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from iqv_metrics.tuning.spec import TuningSpec
+from iqv_vessel_sim.validation import load_yaml_mapping
+
+# --------------------------------------------------------------------------- the gains file
+NODE_NAME = "iqv_controller"
+#: Controller-block keys that are controller_node parameters of the same name.
+NODE_OPTION_PARAMS = ("W", "anti_windup", "sampled_order", "integral_init", "measured_velocity", "error_rotation")
+
+
+def _flow(gains: Mapping[str, float]) -> str:
+    return "{" + ", ".join(f"{k}: {float(v)!r}" for k, v in gains.items()) + "}"
+
+
+def gains_file_text(spec: TuningSpec, gains: Mapping[str, float], header: Sequence[str] = ()) -> str:
+    """DIR/gains.yaml: the controller node's params file, whose gains line is a scenario's controller.gains."""
+    base = spec.base
+    vessel = base["vessel"] if isinstance(base["vessel"], dict) else {"file": base["vessel"]}
+    params: list[tuple[str, Any]] = [
+        ("vessel_file", Path(str(vessel["file"])).name),
+        ("controller_type", spec.controller_type),
+    ]
+    for key in NODE_OPTION_PARAMS:
+        if key in spec.options:
+            params.append((key, spec.options[key]))
+    if vessel.get("overrides"):
+        params.append(("vessel_overrides", yaml.safe_dump(vessel["overrides"], default_flow_style=True).strip()))
+    if vessel.get("damping_model", "full") != "full":
+        params.append(("damping_model", vessel["damping_model"]))
+    params.append(("sample_period", float(base["dt"])))
+    lines = [f"# {h}" for h in header]
+    lines += [
+        "# As the controller node's parameters:",
+        "#   controller_node --ros-args --params-file gains.yaml",
+        "# As a scenario's controller.gains (the path of this file, or the gains line below), e.g.",
+        "#   iqv-offline SCENARIO.yaml --set controller.type="
+        + spec.controller_type
+        + " --set controller.gains=gains.yaml",
+        f"{NODE_NAME}:",
+        "  ros__parameters:",
+    ]
+    for key, value in params:
+        lines.append(
+            f"    {key}: {yaml.safe_dump(value, default_flow_style=True).strip().removesuffix(chr(10) + '...').strip()}"
+        )
+    lines.append(f"    gains: {_flow(gains)}")
+    return "\n".join(lines) + "\n"
+
+
+def read_gains_file(path: str | Path) -> tuple[str, dict[str, float]]:
+    """(controller type, gains) of a gains file written by iqv-tune."""
+    data = load_yaml_mapping(Path(path))
+    try:
+        params = data[NODE_NAME]["ros__parameters"]
+        return str(params["controller_type"]), {str(k): float(v) for k, v in params["gains"].items()}
+    except (KeyError, TypeError) as exc:
+        raise ValueError(
+            f"{path}: expected {NODE_NAME}.ros__parameters with controller_type and gains ({exc})"
+        ) from None
