@@ -24,6 +24,9 @@ bunch up whenever the recorder fell behind for a moment.
 - ``wait_for_topics`` / ``wait_timeout``: before starting, wait until these
   (output) topics have a subscriber;
 - ``start_delay``: wall seconds to wait before the first message (discovery);
+- ``publish_tf`` (default true): each replayed ``odom`` message's pose also
+  goes out on ``/tf`` (world -> body frame, as the simulator publishes it) when
+  tf2_msgs is installed and the recording has no ``/tf`` of its own;
 - ``lockstep_reply`` (e.g. ``/wrench_cmd``): after each message on
   ``lockstep_trigger`` (default ``/odom``) wait, at most ``lockstep_timeout``
   s, until a message on the reply topic is stamped at least as late as the
@@ -50,13 +53,17 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from nav_msgs.msg import Odometry
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 
 from iqv_metrics.bag.reader import RawMessage, Recording, RecordingReadError, read_recording
 from iqv_metrics.bag.recorder_node import import_message_type
+from iqv_vessel_sim.ros.viz import TF_TOPIC, OdomTfPublisher
 from iqv_vessel_sim.validation import parse_yaml
 
 CLOCK_TOPIC = "/clock"
+ODOMETRY_TYPE = "nav_msgs/msg/Odometry"
 CLOCK_MODES = ("auto", "recorded", "log_time", "none")
 TIMINGS = ("log_time", "publish_time")
 
@@ -209,6 +216,7 @@ class ReplayNode(Node):
         self.start_delay = float(
             opt("start_delay", 0.5, "Wall time before the first message (discovery).", "s", minimum=0.0, maximum=3600.0)
         )
+        publish_tf = bool(opt("publish_tf", True, "Publish each replayed odometry pose on /tf (tf2_msgs installed)."))
         self.lockstep_reply = str(opt("lockstep_reply", "", "Topic whose reply each trigger waits for ('' = off)."))
         self.lockstep_trigger = str(opt("lockstep_trigger", "/odom", "Output topic whose messages wait for a reply."))
         self.lockstep_timeout = float(
@@ -242,6 +250,9 @@ class ReplayNode(Node):
             self.pubs[out] = self.create_publisher(
                 import_message_type(type_name), out, offered_qos(rec, recorded, qos_depth)
             )
+        # /tf from the replayed odometry (a recording of the node set holds no /tf of its own)
+        self.tf_topics = {o for o, (_, t) in self.plan.topics.items() if t == ODOMETRY_TYPE and o.endswith("odom")}
+        self.tf = OdomTfPublisher(self, publish_tf and bool(self.tf_topics) and TF_TOPIC not in self.plan.topics)
         self.newest_reply = -1  # stamp (ns) of the newest reply
         if self.lockstep_reply:
             if self.lockstep_trigger not in self.plan.topics:
@@ -328,6 +339,8 @@ class ReplayNode(Node):
                 self._publish_clock(int(offset * self.rate * 1e9))
             self.pubs[topic].publish(m.data)
             self.published += 1
+            if topic in self.tf_topics and self.tf.active:
+                self.tf.publish(deserialize_message(m.data, Odometry))
             if self.lockstep_reply and topic == self.lockstep_trigger and self.newest_reply >= 0:
                 start += self._wait_for_reply(header_stamp_ns(m.data), stop)  # keep the original spacing after it
 
