@@ -52,6 +52,9 @@ DAMPING_KEYS = (
 DAMPING_MODELS = ("full", "linear")
 #: Order of ``VesselParams.packed`` (indices 0-3 inertia, 4-17 damping).
 PACKED_KEYS = INERTIA_KEYS + DAMPING_KEYS
+#: |x|, |y| (m), |psi| (rad), |u|, |v| (m/s), |r| (rad/s) or a controller state beyond this, or any
+#: non-finite value, is a diverged run: the engine, the batch kernel, the simulator and iqv-metrics stop there.
+DIVERGENCE_LIMIT = 1e6
 LIMIT_KEYS = ("tau_u_max", "tau_r_max", "u_max", "v_max")
 #: thrusters[i].axis: a fixed axis instead of an angle (surge: +x forward; sway: +y starboard).
 THRUSTER_AXES = {"surge": 0.0, "sway": 0.5 * math.pi}

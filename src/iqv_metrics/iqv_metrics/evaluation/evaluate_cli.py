@@ -80,7 +80,7 @@ from iqv_metrics.evaluation.series import (
 )
 from iqv_metrics.evaluation.thrusters import recorded_thruster_use
 from iqv_vessel_sim.current import OceanCurrent, current_from_config
-from iqv_vessel_sim.model import VesselParams, load_vessel, vessel_from_dict
+from iqv_vessel_sim.model import DIVERGENCE_LIMIT, VesselParams, load_vessel, vessel_from_dict
 
 FloatArray = NDArray[np.float64]
 
@@ -216,7 +216,7 @@ def _current_from(manifest: Mapping[str, Any] | None) -> OceanCurrent | None:
         return None
 
 
-def _first_bad(series: Mapping[str, FloatArray], limit: float = 1e6) -> int | None:
+def _first_bad(series: Mapping[str, FloatArray], limit: float = DIVERGENCE_LIMIT) -> int | None:
     """Index of the first sample with a non-finite or absurd state (a diverged run), else None."""
     bad = np.zeros(len(series["t"]), dtype=bool)
     for k in ("x", "y", "psi", "u", "v", "r", "tau_u_applied", "tau_r_applied"):
@@ -668,7 +668,10 @@ def main(argv: list[str] | None = None) -> int:
     ok = [e for e in evals if e.ok]
     for e in evals:
         if not e.ok:
-            print(f"{e.label}: diverged at t = {e.diverged_at:.6g} s (state non-finite or beyond 1e6): no metrics")
+            print(
+                f"{e.label}: diverged at t = {e.diverged_at:.6g} s "
+                f"(state non-finite or beyond {DIVERGENCE_LIMIT:.0e}): no metrics"
+            )
     if ok:
         print("Performance indices, eq. (68) (layout of the paper's Table 2)")
         print(format_metrics_table({e.label: e.metrics for e in ok}))

@@ -32,7 +32,6 @@ from iqv_metrics.evaluation.metrics import (
 from iqv_metrics.offline.layout import (
     COUPLING_CONTINUOUS,
     CTRL_IQV,
-    DIVERGENCE_LIMIT,
     F_BIAS,
     F_CTRL_TR,
     F_CTRL_TU,
@@ -71,7 +70,7 @@ from iqv_metrics.offline.layout import (
 from iqv_trajectory.reference import reference_values
 from iqv_trajectory.trajectories import circle_path, cycloid_path, figure_eight_path, linear_path
 from iqv_vessel_sim.current import current_in_body
-from iqv_vessel_sim.model import clamp_wrench, kinetic_energy_of
+from iqv_vessel_sim.model import DIVERGENCE_LIMIT, clamp_wrench, kinetic_energy_of
 from iqv_vessel_sim.sim.disturbances import sinusoid
 from iqv_vessel_sim.sim.integrators import BS3_C2, BS3_C3, bs3_update
 from iqv_vessel_sim.sim.plant import plant_derivative, state_sane

@@ -18,6 +18,7 @@ import time
 from iqv_metrics.evaluation.metrics import format_limit_report, format_metrics_table, format_thruster_report
 from iqv_metrics.offline.engine import run, signal_names
 from iqv_metrics.scenario import Scenario, load_scenario
+from iqv_vessel_sim.model import DIVERGENCE_LIMIT
 
 #: Bytes one logged sample costs in the engine, per signal: the row tuple's slot (8)
 #: and its float object (24) while running, then the array and its column copies (16).
@@ -109,7 +110,10 @@ def main(argv: list[str] | None = None) -> int:
         f"dt = {scenario.dt} s, T = {scenario.duration} s, {scenario.steps} steps ({elapsed:.2f} s)"
     )
     if not result.ok:
-        print(f"diverged at t = {result.diverged_at:.2f} s (state non-finite or beyond 1e6): no metrics")
+        print(
+            f"diverged at t = {result.diverged_at:.2f} s "
+            f"(state non-finite or beyond {DIVERGENCE_LIMIT:.0e}): no metrics"
+        )
         return 3
     print(format_metrics_table({scenario.name: result.metrics}))
     print()

@@ -15,8 +15,6 @@ METRIC_COLUMNS = tuple(METRIC_LABELS)
 LIMIT_SIGNALS = ("u", "v", "tau_u", "tau_r")
 LIMIT_COLUMNS = tuple(f"{kind}_{s}" for s in LIMIT_SIGNALS for kind in ("peak", "time_above"))
 OUTPUT_COLUMNS = METRIC_COLUMNS + LIMIT_COLUMNS + ("diverged_at",)
-#: |state| beyond this is a diverged run (plant.is_state_sane's default).
-DIVERGENCE_LIMIT = 1e6
 
 # --- the packed layout of one run: floats -------------------------------------------------
 F_PLANT = 0  # 18: the plant's VesselParams.packed

@@ -40,7 +40,7 @@ from iqv_vessel_sim.sim.disturbances import NO_DISTURBANCE, BodyDisturbance
 from iqv_vessel_sim.sim.integrators import Integrator, get_integrator
 
 from ..current import OceanCurrent, current_in_body
-from ..model import VesselParams, body_acceleration_of
+from ..model import DIVERGENCE_LIMIT, VesselParams, body_acceleration_of
 from ..scalar import scalar
 from ..thrusters import Allocation, AllocatorWeights, ThrustAllocator, lag_mean, lag_response
 
@@ -170,7 +170,7 @@ def state_sane(x: float, y: float, psi: float, u: float, v: float, r: float, lim
     return True
 
 
-def is_state_sane(s: Sequence[float], limit: float = 1e6) -> bool:
+def is_state_sane(s: Sequence[float], limit: float = DIVERGENCE_LIMIT) -> bool:
     """False when a state is non-finite or absurdly large (a diverged run)."""
     for value in s:
         if not (-limit < value < limit):  # also False for NaN
