@@ -14,6 +14,11 @@ and attachment of an MCAP file, whatever state it is in:
   lists (when the file has a readable summary), else the scan stops there,
   keeping everything before it. ``Recording.truncated``,
   ``Recording.skipped`` and ``Recording.problems`` say what was dropped.
+  Schemas and channels that only a skipped chunk defined (the first chunk
+  defines most) come from the summary, its CRC checked, or from the writer's
+  ``iqv_channel`` records (:mod:`iqv_metrics.bag.channel_table`), so the
+  messages of the other chunks are kept. A file short of its closing magic or
+  footer is truncated; a damaged magic or summary is a skipped region.
 
 Integrity rules (docs/recording.md): the data-section CRC in DataEnd covers
 every byte before it; the manifest record carries its own CRC
