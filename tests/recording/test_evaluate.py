@@ -172,3 +172,15 @@ def test_vessel_from_option_when_the_file_has_no_manifest(tmp_path: Path, capsys
     assert "pass --vessel FILE" in capsys.readouterr().err
     rc, out = _json(capsys, [str(tmp_path / "bare.mcap"), "--vessel", "sirene.yaml", "--json"])
     assert rc == 0 and _rel(out["Km"], res.metrics["Km"]) < 1e-9
+
+
+def test_recorded_scenario_with_the_sample_mean_is_evaluated_with_it(tmp_path: Path, capsys) -> None:
+    """metrics.mean: sample in the recorded manifest: iqv-metrics takes the plain sample mean, as the engine."""
+    sc = short_scenario(duration=20.0, **{"metrics.mean": "sample"})
+    res = write_run(tmp_path / "run.mcap", sc)
+    rc, out = _json(capsys, [str(tmp_path / "run.mcap"), "--json"])
+    assert rc == 0
+    for k in METRIC_KEYS:
+        assert _rel(out[k], res.metrics[k]) < 1e-9, (k, out[k], res.metrics[k])
+    trapezoid = run(short_scenario(duration=20.0))
+    assert out["MIAC_tu"] > 1.05 * trapezoid.metrics["MIAC_tu"]  # the 32 kN command at t = 0 weighs a full sample

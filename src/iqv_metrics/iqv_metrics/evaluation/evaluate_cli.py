@@ -61,6 +61,7 @@ from numpy.typing import NDArray
 from iqv_metrics.bag.reader import Recording, RecordingReadError, read_recording, reference_key
 from iqv_metrics.evaluation.energy import EnergySplit, energy_split, format_energy_table
 from iqv_metrics.evaluation.metrics import (
+    METRIC_MEANS,
     LimitEntry,
     ThrusterLimitEntry,
     compute_metrics,
@@ -214,6 +215,14 @@ def _current_from(manifest: Mapping[str, Any] | None) -> OceanCurrent | None:
         return current_from_config(cfg)
     except ValueError:
         return None
+
+
+def _mean_from(manifest: Mapping[str, Any] | None) -> str:
+    """The recorded scenario's ``metrics.mean`` (the manifest's scenario_config; trapezoid when absent)."""
+    config = manifest.get("scenario_config") if manifest else None
+    block = config.get("metrics") if isinstance(config, Mapping) else None
+    mean = block.get("mean") if isinstance(block, Mapping) else None
+    return mean if mean in METRIC_MEANS else "trapezoid"
 
 
 def _first_bad(series: Mapping[str, FloatArray], limit: float = DIVERGENCE_LIMIT) -> int | None:
@@ -376,7 +385,7 @@ def evaluate_recording(
         ev.diverged_at = min(candidates)
         return ev
     try:
-        ev.metrics = compute_metrics(series, v, cur)
+        ev.metrics = compute_metrics(series, v, cur, _mean_from(manifest))
     except ValueError as exc:
         raise EvaluationError(f"{rec.path}: {exc}") from exc
     if "tau_u" in series and "tau_r" in series:
