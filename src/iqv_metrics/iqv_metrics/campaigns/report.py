@@ -23,10 +23,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from iqv_metrics.campaigns.run import LIMIT_COLUMNS, METRIC_COLUMNS, load_results
 from iqv_metrics.evaluation.metrics import METRIC_LABELS
+from iqv_vessel_sim.validation import load_yaml_mapping
 
 PLOT_METRICS = ("RMS_e", "MIAC_tu", "MIAC_tr", "Km")
 STAT_NAMES = ("mean", "std", "p5", "p50", "p95", "max")
@@ -121,7 +121,7 @@ class Results:
                 self.cols[name] = np.array(["" if v is None else str(v) for v in col], dtype=object)
             else:
                 self.cols[name] = np.array([np.nan if v is None else v for v in col], dtype=float)
-        self.spec = yaml.safe_load((out_dir / "campaign.yaml").read_text(encoding="utf-8"))
+        self.spec = load_yaml_mapping(out_dir / "campaign.yaml")  # the configuration files' loader and limits
         meta_path = out_dir / "meta.json"
         self.meta = json.loads(meta_path.read_text(encoding="utf-8")) if meta_path.is_file() else {}
         self.grid = [k for k in (self.spec.get("grid") or {}) if k in self.cols]

@@ -53,6 +53,14 @@ DISTRIBUTIONS = ("uniform", "normal", "truncnormal", "loguniform")
 #: Random factors with a meaning of their own (every other name is a dotted scenario key).
 SPECIAL_FACTORS = ("plant_scale", "start_pose", "disturbance", "current")
 PLANT_PARAMETERS = INERTIA_KEYS + DAMPING_KEYS
+#: Most runs in one campaign (grid cells x runs), checked when the file is loaded: about two hours of
+#: the batch kernel at 7 ms a run on 2 cores, and the part files' 7-digit run numbers.
+MAX_RUNS = 1_000_000
+#: Most grid cells: every cell is validated as a scenario when the file is loaded (~0.3 ms each).
+MAX_CELLS = 10_000
+#: A truncated normal's interval must hold at least this probability: below it the inverse CDF cannot
+#: place a draw inside the interval (doubles end near 1e-308).
+MIN_TRUNCATED_MASS = 1e-300
 
 
 @dataclass(frozen=True)
@@ -73,10 +81,33 @@ class Distribution:
         if self.kind == "loguniform":
             return float(math.exp(rng.uniform(math.log(self.low), math.log(self.high))))
         # truncated normal by the inverse CDF (one uniform draw, no rejection loop)
-        nd = NormalDist(self.mean, self.std)
-        lo, hi = nd.cdf(self.low), nd.cdf(self.high)
+        z_low, z_high, mirrored = self._lower_side()
+        lo, hi = _phi(z_low), _phi(z_high)
         p = lo + (hi - lo) * float(rng.uniform())
-        return float(min(max(nd.inv_cdf(min(max(p, 1e-300), 1.0 - 1e-16)), self.low), self.high))
+        z = min(max(_STANDARD_NORMAL.inv_cdf(min(max(p, 1e-300), 1.0 - 1e-16)), z_low), z_high)
+        x = self.mean - self.std * z if mirrored else self.mean + self.std * z
+        return float(min(max(x, self.low), self.high))
+
+    def _lower_side(self) -> tuple[float, float, bool]:
+        """(z_low, z_high, mirrored): [low, high] in std from the mean; an interval above the mean
+        is drawn as its mirror image below it, where the CDF keeps its precision (above the mean
+        it rounds to 1.0 8.3 std out, and every draw would be the interval's low end)."""
+        z_low, z_high = (self.low - self.mean) / self.std, (self.high - self.mean) / self.std
+        return (-z_high, -z_low, True) if z_low > 0.0 else (z_low, z_high, False)
+
+    def truncated_mass(self) -> float:
+        """The probability the untruncated normal puts on [low, high]."""
+        z_low, z_high, _ = self._lower_side()
+        return _phi(z_high) - _phi(z_low)
+
+
+_STANDARD_NORMAL = NormalDist()
+
+
+def _phi(z: float) -> float:
+    """The standard normal CDF by erfc: relative precision kept in the lower tail down to
+    1e-308 (z = -37.5); NormalDist.cdf goes through erf and is 0.0 below z = -8.3."""
+    return 0.5 * math.erfc(-z / math.sqrt(2.0))
 
 
 def distribution_from_config(cfg: Any, where: str) -> Distribution:
@@ -92,14 +123,19 @@ def distribution_from_config(cfg: Any, where: str) -> Distribution:
         high = require_number(cfg["high"], f"{where}.high")
         if not high > low:
             raise ValueError(f"{where}.high: expected > low = {low}, got {high}")
+        if not math.isfinite(high - low):  # rng.uniform(low, high) would draw inf or nan
+            raise ValueError(f"{where}: high - low = {high} - {low} is beyond float range; no draw can span it")
         return Distribution(kind, low=low, high=high)
     if kind == "normal":
         check_keys(cfg, required=("dist", "mean", "std"), where=where)
-        return Distribution(
+        d = Distribution(
             kind,
             mean=require_number(cfg["mean"], f"{where}.mean"),
             std=require_number(cfg["std"], f"{where}.std", minimum=0.0, exclusive=True),
         )
+        if not math.isfinite(abs(d.mean) + 40.0 * d.std):  # a draw could overflow to inf
+            raise ValueError(f"{where}.std: {d.std} with mean {d.mean} gives draws beyond float range")
+        return d
     check_keys(cfg, required=("dist", "mean", "std", "low", "high"), where=where)
     d = Distribution(
         kind,
@@ -110,6 +146,16 @@ def distribution_from_config(cfg: Any, where: str) -> Distribution:
     )
     if not d.high > d.low:
         raise ValueError(f"{where}.high: expected > low = {d.low}, got {d.high}")
+    if not all(math.isfinite((b - d.mean) / d.std) for b in (d.low, d.high)):
+        raise ValueError(f"{where}: (low - mean) / std and (high - mean) / std must be finite")
+    mass = d.truncated_mass()
+    if not mass >= MIN_TRUNCATED_MASS:
+        far = min(abs(d.low - d.mean), abs(d.high - d.mean)) / d.std
+        raise ValueError(
+            f"{where}: a normal of mean {d.mean:g} and std {d.std:g} puts probability {mass:.3g} on "
+            f"[{d.low:g}, {d.high:g}] ({far:.1f} std from the mean), below {MIN_TRUNCATED_MASS:g}: its draws "
+            "cannot be placed inside the interval; move the mean toward it or widen std"
+        )
     return d
 
 
@@ -423,9 +469,16 @@ def load_campaign(path: str | Path) -> Campaign:
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ValueError(f"{where}.seed: expected a non-negative integer, got {seed!r}")
     runs = data.get("runs", 1)
-    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
-        raise ValueError(f"{where}.runs: expected a positive integer (runs per grid cell), got {runs!r}")
+    if isinstance(runs, bool) or not isinstance(runs, int) or not 1 <= runs <= MAX_RUNS:
+        raise ValueError(f"{where}.runs: expected an integer in [1, {MAX_RUNS}] (runs per grid cell), got {runs!r}")
 
+    cells = math.prod(len(v) if isinstance(v, (list, dict)) else 1 for v in grid_cfg.values())
+    if cells > MAX_CELLS:
+        raise ValueError(f"{where}.grid: {cells} cells (the product of the factors' lengths), more than {MAX_CELLS}")
+    if cells * runs > MAX_RUNS:
+        raise ValueError(
+            f"{where}.runs: {cells} cells x {runs} runs = {cells * runs} runs, more than {MAX_RUNS} in one campaign"
+        )
     grid = []
     for key, values in grid_cfg.items():
         w = f"{where}.grid.{key}"
