@@ -314,3 +314,30 @@ def test_two_parameter_sweep_and_its_cli(tmp_path: Path, capsys: pytest.CaptureF
     assert plot.stat().st_size > 10_000
     assert analyze_main([argv[0], "--sweep", "controller.W=0.1,0.2", "--sweep", "controller.W=0.3,0.4"]) == 2
     assert "the same key twice" in capsys.readouterr().err
+
+
+# -- the reproduction report's stability section ----------------------------------------------------
+
+
+def test_stability_section_claims_hold(monkeypatch: pytest.MonkeyPatch) -> None:
+    """What docs/reproduction.md says in words about SIRENE's yaw mode, checked on its own figures."""
+    from iqv_metrics.reproduction import reproduce, stability
+
+    monkeypatch.setattr(stability, "CYCLE_DURATION", 200.0)  # the paper's run length (the report: 1000 s)
+    st = stability.run_stability(reproduce.WHAT_IFS, progress=False)
+    for reading in stability.READINGS:
+        sirene, kambara = st.modes["sirene", reading], st.modes["kambara", reading]
+        assert sirene.slowest.label == "yaw" and 0.0013 < sirene.slowest.growth < 0.0018
+        assert kambara.stable
+    assert stability._yaw_pair(st.n_r_exact).growth < 0.0  # N_r exact: the pair decays
+    growth = [stability._yaw_pair(p.analysis).growth for p in st.w_sweep.points if p.analysis is not None]
+    assert growth == sorted(growth)  # rises with W
+    (cross,) = st.w_sweep.crossings
+    assert 0.0 < cross.value < 0.1
+    beta, gamma55 = (stability._yaw_pair(st.what_ifs[k]) for k in ("beta_2 = 0.5", "Gamma_2 by (55), Gamma_1 = 0.1"))
+    assert beta.growth < 0.0 < gamma55.growth < sirene.slowest.growth  # (55) leaves the pair unstable
+    const, none = (stability._window_stats(st.cycles[k], 100.0, 200.0) for k in ("constant", "none"))
+    assert const[0] == pytest.approx(none[0], rel=0.05) and const[1] == pytest.approx(none[1], rel=0.05)
+    assert 14.0 < const[1] < 19.0  # f_zeta3_hat swings by about +-15 to 17 N m over the paper's 200 s
+    text = stability.stability_markdown(st)
+    assert "| 100-200 |" in text and f"W = {cross.value:.3f}" in text

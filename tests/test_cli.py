@@ -85,7 +85,12 @@ def test_reproduce_writes_report(report) -> None:
     assert "## Table 2: SIRENE" in text and "## Table 3: Kambara" in text
     assert "S(0) = 0" in text  # the documented departure from the text
     # Kambara MIAC tau_u reproduces to 1% in both readings (docs/interpretation.md)
-    assert "| MIAC tau_u (N) | 64.65 / 64.67 (1.00) / 64.53 (1.00) |" in text
+    assert "| MIAC tau_u (N) | 64.65 / 64.67 (1.00) / 64.53 (1.00) / 64.77 (1.00) |" in text
+    # the linearised loop: SIRENE's unstable yaw pair, Kambara's stable modes
+    section = _section(text, "## Why SIRENE's cross-track and yaw cells")
+    sirene, kambara = (r for r in _table_rows(section)[:2])
+    assert sirene[0] == "SIRENE" and all(cell.startswith("+0.001") and "(yaw" in cell for cell in sirene[1:])
+    assert kambara[0] == "Kambara" and all(cell.startswith("-0.00") for cell in kambara[1:])
     assert "## Table 4: the CL comparison controller" in text and "## IQV and CL side by side" in text
     assert "Table 3: Kambara" in printed
 
@@ -146,20 +151,23 @@ def test_printed_scores_match_the_table_cells(report) -> None:
         section = _section(text, title)
         rows = _table_rows(section)
         logs[vehicle, "body"], logs[vehicle, "degrees"] = _cell_logs(rows, vehicle, 1), _cell_logs(rows, vehicle, 2)
+        logs[vehicle, "sample"] = _cell_logs(rows, vehicle, 3)
         line = re.search(
             r"Score \(mean \|ln\(ours/paper\)\| over (\d+) cells.*body frame \*\*([\d.]+)\*\*, "
-            r"degrees reading \*\*([\d.]+)\*\*",
+            r"degrees reading \*\*([\d.]+)\*\*, degrees \+ sample mean \*\*([\d.]+)\*\*",
             section,
         )
         assert line, section
         assert int(line.group(1)) == len(logs[vehicle, "body"]) == (43 if vehicle == "sirene" else 44)
         assert float(line.group(2)) == pytest.approx(_mean(logs[vehicle, "body"]), abs=1e-3)
         assert float(line.group(3)) == pytest.approx(_mean(logs[vehicle, "degrees"]), abs=1e-3)
+        assert float(line.group(4)) == pytest.approx(_mean(logs[vehicle, "sample"]), abs=1e-3)
         assert line.group(0) in printed  # stdout shows the same line
     what_if = _table_rows(_section(text, "## What-if: the SIRENE yaw loop"))
     expected = {
         "body frame (the default)": (logs["sirene", "body"], logs["kambara", "body"]),
         "degrees in (17)-(18)": (logs["sirene", "degrees"], logs["kambara", "degrees"]),
+        "degrees + sample mean": (logs["sirene", "sample"], logs["kambara", "sample"]),
     }
     for i, label in enumerate(reproduce.WHAT_IFS, start=1):
         expected[f"what-if: degrees + SIRENE {label}"] = (_cell_logs(what_if, "sirene", i), logs["kambara", "degrees"])
@@ -171,7 +179,11 @@ def test_printed_scores_match_the_table_cells(report) -> None:
         assert float(row[2]) == pytest.approx(_mean(kambara), abs=1e-3), label
         assert float(row[3]) == pytest.approx(_mean(sirene + kambara), abs=1e-3), label
     # the pinned reading and the degrees reading give the addendum's figures (docs/interpretation.md)
-    assert [row[1:4] for row in rows[:2]] == [["0.389", "0.126", "0.256"], ["0.351", "0.113", "0.231"]]
+    assert [row[1:4] for row in rows[:3]] == [
+        ["0.389", "0.126", "0.256"],
+        ["0.351", "0.113", "0.231"],
+        ["0.341", "0.113", "0.226"],
+    ]
 
 
 def test_gamma_55_what_if_with_bounds_w_times_nominal_gives_the_addendum_score(monkeypatch) -> None:

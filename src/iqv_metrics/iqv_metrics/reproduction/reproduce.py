@@ -30,6 +30,7 @@ from iqv_metrics.reproduction.comparison import (
     winners,
 )
 from iqv_metrics.reproduction.paper_tables import IQV_TABLES
+from iqv_metrics.reproduction.stability import Stability, run_stability, stability_markdown
 from iqv_metrics.scenario import load_scenario
 
 VEHICLES = ("sirene", "kambara")
@@ -46,6 +47,9 @@ VEHICLE_NAMES = {"sirene": "SIRENE", "kambara": "Kambara"}
 
 #: The paper-compatibility reading of (17)-(18): the heading in degrees (docs/interpretation.md, addendum).
 DEGREES = ["controller.error_rotation=heading_degrees"]
+#: The paper-compatibility reading of the indices: the plain sample mean (docs/interpretation.md, addendum
+#: of 2026-12-20), on top of the degrees reading.
+SAMPLE_MEAN = ["metrics.mean=sample"]
 #: SIRENE yaw-loop sensitivity on top of the degrees reading: what-ifs, never the default.
 WHAT_IFS: dict[str, list[str]] = {
     "Gamma_2 by (55), Gamma_1 = 0.1": DEGREES + ["controller.gains.gamma_mode=bounds_yaw"],
@@ -61,6 +65,7 @@ SCORE_LEFT_OUT = {
 ADDENDUM_SCORES = {
     "body": (0.389, 0.126, 0.256),
     "degrees": (0.351, 0.113, 0.231),
+    "degrees + sample mean": (0.341, 0.113, 0.226),
     "Gamma_2 by (55), Gamma_1 = 0.1": (0.210, 0.113, 0.161),
     "beta_2 = 0.5": (0.200, 0.113, 0.156),
 }
@@ -74,6 +79,8 @@ class Runs:
     anti_windup: dict[str, RunResult]
     degrees: dict[str, RunResult] = field(default_factory=dict)  # continuous, heading in degrees
     what_if: dict[str, dict[str, RunResult]] = field(default_factory=dict)  # WHAT_IFS label -> SIRENE runs
+    sample: dict[str, RunResult] = field(default_factory=dict)  # degrees reading + metrics.mean: sample
+    stability: Stability | None = None  # the linearised loops (reproduction.stability)
 
 
 def run_all(progress: bool = True) -> Runs:
@@ -81,6 +88,7 @@ def run_all(progress: bool = True) -> Runs:
     variants = {
         "continuous": ["coupling=continuous"],
         "degrees": ["coupling=continuous"] + DEGREES,
+        "sample": ["coupling=continuous"] + DEGREES + SAMPLE_MEAN,
         "sampled": ["coupling=sampled"],
         "saturated": ["coupling=continuous", "plant_saturation=true"],
         "anti_windup": ["coupling=continuous", "plant_saturation=true", "controller.anti_windup=true"],
@@ -99,6 +107,7 @@ def run_all(progress: bool = True) -> Runs:
             if progress:
                 print(f"  running {name} (what-if: degrees + {label})", file=sys.stderr)
             runs.what_if[label][name] = run(load_scenario(f"{name}.yaml", ["coupling=continuous"] + sets))
+    runs.stability = run_stability(WHAT_IFS, progress)
     return runs
 
 
@@ -146,7 +155,8 @@ def score_line(vehicle: str, runs: Runs) -> str:
     return (
         f"Score (mean |ln(ours/paper)| over {n} cells; left out: {left_out_text(vehicle)}): "
         f"body frame **{_score_text(score((vehicle,), runs.continuous))}**, "
-        f"degrees reading **{_score_text(score((vehicle,), runs.degrees))}**."
+        f"degrees reading **{_score_text(score((vehicle,), runs.degrees))}**, "
+        f"degrees + sample mean **{_score_text(score((vehicle,), runs.sample))}**."
     )
 
 
@@ -175,9 +185,11 @@ def _ours_cell(res: RunResult, key: str, paper: float) -> str:
 
 
 def table_markdown(vehicle: str, runs: Runs) -> str:
-    """Table 2 or 3: paper / ours, body frame (ratio) / ours, degrees reading (ratio), per column."""
+    """Table 2 or 3: paper / ours: body frame (ratio) / degrees reading (ratio) / degrees + sample mean (ratio)."""
     head = (
-        "| index | " + " | ".join(f"{COLUMN_TITLES[c]}: paper / body (ratio) / degrees (ratio)" for c in COLUMNS) + " |"
+        "| index | "
+        + " | ".join(f"{COLUMN_TITLES[c]}: paper / body (ratio) / degrees (ratio) / sample (ratio)" for c in COLUMNS)
+        + " |"
     )
     sep = "|---|" + "---|" * len(COLUMNS)
     lines = [head, sep]
@@ -190,7 +202,7 @@ def table_markdown(vehicle: str, runs: Runs) -> str:
             mark = " (not scored)" if (name, key) in SCORE_LEFT_OUT else ""
             cells.append(
                 f"{_fmt(paper)}{mark} / {_ours_cell(runs.continuous[name], key, paper)} / "
-                f"{_ours_cell(runs.degrees[name], key, paper)}"
+                f"{_ours_cell(runs.degrees[name], key, paper)} / {_ours_cell(runs.sample[name], key, paper)}"
             )
         lines.append(f"| {group} {_md(label)} ({unit}) | " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -247,6 +259,7 @@ def scores_markdown(runs: Runs) -> str:
     rows = [
         ("body frame (the default)", "body", runs.continuous),
         ("degrees in (17)-(18) (`error_rotation: heading_degrees`)", "degrees", runs.degrees),
+        ("degrees + sample mean of the indices (`metrics.mean: sample`)", "degrees + sample mean", runs.sample),
     ]
     for label in WHAT_IFS:
         rows.append(
@@ -333,6 +346,23 @@ The what-if rows change SIRENE only; their Kambara cells are the degrees reading
 """
 
 
+def sample_moves(runs: Runs, threshold: float = 0.01) -> str:
+    """The cells the sample mean moves by more than ``threshold`` (relative) against the trapezoid."""
+    moved = []
+    for name, res in runs.degrees.items():
+        other = runs.sample.get(name)
+        if not (res.ok and other is not None and other.ok):
+            continue
+        for key in METRIC_KEYS:
+            a, b = res.metrics[key], other.metrics[key]
+            if abs(b / a - 1.0) > threshold:
+                group, label, _ = METRIC_LABELS[key]
+                moved.append(
+                    f"{name} {group} {label} {_fmt(a)} -> {_fmt(b)} ({b / IQV_TABLES[name][key]:.2f}x the paper's)"
+                )
+    return ("only " + ", ".join(moved)) if moved else "no cell by more than 1 %"
+
+
 def score_notes(runs: Runs) -> str:
     """The notes under the score table (the what-if figure computed, not copied)."""
     gamma_55_runs = {**runs.degrees, **runs.what_if["Gamma_2 by (55), Gamma_1 = 0.1"]}
@@ -347,6 +377,9 @@ def score_notes(runs: Runs) -> str:
   tolerate there; on a circle the laws act on the wrong components, and the Kambara closed
   loop on a 5 m circle diverges within 3 s with it (tests/test_controller.py).
 - Both readings give the addendum's scores to the 3 decimals shown.
+- The sample mean (`metrics.mean: sample`, MATLAB's mean as in the paper's K_m = mean(KE))
+  weights the first and the last sample fully where the trapezoid halves them. It moves
+  {sample_moves(runs)}; every other cell by under 1 %.
 - The what-if "Gamma_2 by (55)" gives {gamma_55} for SIRENE here against the addendum's 0.210.
   The bounds in (55) are not printed: this project's `bounds` modes take the parameter errors
   as W/(1-W) x the nominal parameters, i.e. W x the true ones, the exact errors of the (1 - W)
@@ -479,7 +512,10 @@ def report_markdown(runs: Runs, comparison: Comparison | None = None) -> str:
         "Generated by `iqv-reproduce` (`tools/ros-env iqv-reproduce`); do not edit by hand.",
         "Ours = the continuous coupling (the paper's Simulink semantics), with (17)-(18) in the body",
         "frame (`body`, the default) and with the heading read in degrees (`degrees`,",
-        "`controller.error_rotation: heading_degrees`, a paper-compatibility option). Ratio = ours / paper;",
+        "`controller.error_rotation: heading_degrees`, a paper-compatibility option), and with the degrees",
+        "reading and every index as the plain sample mean over the logged samples (`sample`,",
+        "`metrics.mean: sample`, as the paper's K_m = mean(KE) suggests; the default is the trapezoid).",
+        "Ratio = ours / paper;",
         f"`*` marks a ratio outside [{RATIO_BAND[0]}, {RATIO_BAND[1]}].",
         "",
         "## Table 2: SIRENE",
@@ -510,6 +546,9 @@ def report_markdown(runs: Runs, comparison: Comparison | None = None) -> str:
         WHAT_IF_INTRO,
         what_if_markdown(runs),
         "",
+        "## Why SIRENE's cross-track and yaw cells: the linearised loop",
+        "",
+        stability_markdown(runs.stability) if runs.stability is not None else "(not computed)",
         "## Sampled coupling (the ROS node set) against the continuous one",
         "",
         coupling_markdown(runs),
