@@ -212,6 +212,8 @@ def test_file_cut_short_of_its_closing_magic_is_not_complete(tmp_path: Path, cap
     out = json.loads(capsys.readouterr().out)
     assert rc == evaluate_cli.EXIT_PARTIAL and out["complete"] is False and out["recording"]["complete"] is False
     assert out["recording"]["truncated"] is True and out["coverage"]["missing_samples"] == 0
+    assert evaluate_cli.main([str(short)]) == evaluate_cli.EXIT_PARTIAL
+    assert "0 samples missing; file cut short" in capsys.readouterr().out
 
 
 def test_missing_footer_damaged_magic_or_summary_is_not_complete(tmp_path: Path, finished) -> None:

@@ -544,7 +544,8 @@ def describe(e: Evaluation) -> str:
             line += "; gaps " + ", ".join(f"{a:.6g}..{b:.6g} s" for a, b in cov.gaps[:5])
             line += " ..." if len(cov.gaps) > 5 else ""
         if not rec.intact:
-            line += "; file " + ("damaged" if rec.skipped or rec.data_crc_ok is False else "unfinished")
+            state = "cut short" if rec.truncated and rec.has_summary else "unfinished"  # summary read, end missing
+            line += "; file " + ("damaged" if rec.skipped or rec.data_crc_ok is False else state)
         parts.append(line)
     return "\n".join(parts)
 
