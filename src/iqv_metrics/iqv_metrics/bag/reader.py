@@ -97,7 +97,7 @@ class RawMessage:
 
 @dataclass(frozen=True)
 class SkippedRegion:
-    """Bytes of the file that were not used (a chunk failing its CRC, an unparsable record)."""
+    """Bytes of the file not used: a chunk or summary failing its CRC, an unparsable record, a bad magic."""
 
     start: int  # byte offset
     end: int  # byte offset (exclusive)
