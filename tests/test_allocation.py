@@ -199,3 +199,67 @@ def test_missing_field_empty_list_and_duplicate_names_are_named():
     data["thrusters"] = [t, dict(t)]
     with pytest.raises(ValueError, match=r"thrusters\[1\]\.name: duplicate"):
         vessel_from_dict(data)
+
+
+#: magnitudes from the smallest normal number to the largest double (N and N m)
+EXTREME_MAGNITUDES = [2.3e-308, 1e-300, 1e-6, 1.0, 1e3, 1e6, 1e9, 1e12, 1e50, 1e100, 1e200, 1e300, 1e307, 1e308]
+EXTREME_MAGNITUDES.append(np.finfo(float).max)
+
+
+def demand_directions(rng: np.random.Generator) -> list[tuple[float, ...]]:
+    """(X, Y, N) unit directions: each axis alone both ways, every sign combination, random ones."""
+    axes = [tuple(float(s) if i == j else 0.0 for i in range(3)) for j in range(3) for s in (1.0, -1.0)]
+    corners = [(sx, sy, sn) for sx in (1.0, -1.0) for sy in (1.0, -1.0) for sn in (1.0, -1.0)]
+    randoms = [tuple(float(v) for v in d / np.max(np.abs(d))) for d in rng.normal(size=(20, 3))]
+    return axes + corners + randoms
+
+
+@pytest.mark.parametrize("layout", ["twin", "twin_bow"])
+@pytest.mark.parametrize("weights", [(1.0, 1.0), (3.0, 0.3), (1e6, 1e-6), (1e-6, 1e6)])
+def test_every_finite_demand_gives_finite_forces_within_the_bounds(layout, weights):
+    """Property over extreme magnitudes, every axis and sign, both solvers (closed form, bounded least
+    squares): the forces are finite and within the limits, achieved is B f, and from 1e12 (a billion times
+    any thruster's limit) the answer no longer depends on the magnitude and is saturated (for weights
+    within 1e3 of each other: with weights 1e12 apart the regularisation, scaled to the larger one,
+    outweighs the smaller one's error and keeps a thruster that only that axis wants near zero).
+    Before: torque.z = 1e308 made `w * tau` overflow, scipy returned NaN and np.clip passed it on."""
+    alloc = ThrustAllocator(twin() if layout == "twin" else twin_bow(), yaw_weight=weights[0], sway_weight=weights[1])
+    Bm = configuration_matrix(alloc.thrusters)
+    span = alloc.upper - alloc.lower
+    solvers = set()
+    for d in demand_directions(np.random.default_rng(11)):
+        far = None
+        for mag in EXTREME_MAGNITUDES:
+            X, Y, N = (mag * c for c in d)
+            a = alloc.allocate(X, N, Y)
+            f = np.array(a.forces)
+            where = f"{layout} {weights}: demand {mag:g} x {d} -> {a.forces}"
+            assert np.all(np.isfinite(f)) and np.all(np.isfinite(a.achieved)), where
+            assert np.all(f <= alloc.upper) and np.all(f >= alloc.lower), where
+            assert np.allclose(Bm @ f, a.achieved, rtol=0.0, atol=1e-9), where
+            solvers.add(a.exact)
+            if mag >= 1e12:
+                if far is None:
+                    far = f
+                    wanted = any(d[i] for i in alloc.rows)
+                    assert any(a.saturated) or not wanted or max(weights) / min(weights) > 1e3, where
+                assert np.all(np.abs(f - far) <= 1e-6 * span), f"{where}, at 1e12 x: {far}"
+    assert solvers == {True, False}  # both the closed form and the bounded solver were exercised
+
+
+@pytest.mark.parametrize(
+    "demand, expected",
+    [
+        ((1e308, 0.0, 0.0), (FWD, FWD)),  # surge ahead: both propellers at their forward limit
+        ((-1e308, 0.0, 0.0), (-REV, -REV)),
+        ((0.0, 0.0, 1e308), (FWD, -REV)),  # yaw to starboard: f_p - f_s as large as the limits allow
+        ((0.0, 0.0, -1e308), (-REV, FWD)),
+        ((0.0, 1e308, 0.0), (0.0, 0.0)),  # sway: not allocated by a twin layout
+    ],
+)
+def test_an_extreme_demand_on_one_axis_saturates_towards_it(demand, expected):
+    """The linear term dominates an unbounded demand: min |W (c d - B f)|^2 tends to max d^T W^2 B f
+    over the box, a vertex per axis (closed forms above)."""
+    X, Y, N = demand
+    a = ThrustAllocator(twin()).allocate(X, N, Y)
+    assert a.forces == pytest.approx(expected, abs=1e-6)

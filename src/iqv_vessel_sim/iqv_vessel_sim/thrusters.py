@@ -30,6 +30,13 @@ default weights 1 an error of 1 N in surge costs as much as the moment error of
 over surge when the demand is infeasible; < 1 prioritises surge.
 eps (1e-9 of the weighted scale) only makes the solution unique.
 
+Every finite demand gives finite forces within the limits. A demand beyond
+``DEMAND_CAP`` (1e6) times what the layout can reach on some axis (R_j = sum_i
+|B_ji| max(max_forward_i, max_reverse_i)) is scaled down to that, its direction
+kept: the answer is the saturated one of a demand a million times out of reach,
+and the least-squares problem stays far inside the range of doubles (at
+1e308, ``w * tau`` overflowed and the solver returned NaN).
+
 Lag: the delivered force f_i follows the commanded c_i through the first-order
 lag T_i f_i' = c_i - f_i. With c held from t_k (zero-order hold) it is, exactly,
 
@@ -68,6 +75,8 @@ BOUND_TOL = 1e-9
 REGULARISATION = 1e-9
 #: a force within this fraction of the thruster's range (max_forward + max_reverse) of a limit is at it
 SATURATION_TOL = 1e-9
+#: a demand beyond this multiple of the layout's reach on an axis is scaled down to it (module doc)
+DEMAND_CAP = 1e6
 
 
 def configuration_matrix(thrusters: Sequence[Thruster]) -> NDArray[np.float64]:
@@ -169,6 +178,9 @@ class ThrustAllocator:
         n = len(self.thrusters)
         self._reg = math.sqrt(REGULARISATION) * self.scale * np.eye(n)
         self._A = np.vstack([self.Bw, self._reg])
+        # R_j: the largest |X| (N), |Y| (N), |N| (N m) the thrusters could give on each allocated axis
+        reach = np.abs(self.B[self.rows]) @ np.maximum(self.upper, -self.lower)
+        self._cap = DEMAND_CAP * np.maximum(reach, 1e-300)
 
     @property
     def dofs(self) -> tuple[str, ...]:
@@ -181,6 +193,9 @@ class ThrustAllocator:
             raise ValueError(f"wrench: non-finite demand X={X!r} Y={Y!r} N={N!r}")
         full = np.array([X, Y, N])
         tau = full[self.rows]
+        beyond = float(np.max(np.abs(tau) / self._cap))
+        if beyond > 1.0:
+            tau = tau / beyond  # out of reach by more than DEMAND_CAP: the direction kept (module doc)
         f = self.pinv @ tau  # closed form: exact (minimum-norm) where the bounds allow
         span = self.upper - self.lower
         if not (np.all(f >= self.lower - BOUND_TOL * span) and np.all(f <= self.upper + BOUND_TOL * span)):
