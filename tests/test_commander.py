@@ -1,12 +1,18 @@
-"""The one-commander policy (pure): graph observations, matched counts and sequence numbers."""
+"""The one-commander policy (pure): graph observations, sequence numbers, matched counts.
+
+Rule under test (iqv_vessel_sim.commander): commands are accepted while they come as one increasing
+sequence of publication numbers; a publisher that is on the topic but silent changes nothing; two
+interleaved sequences are refused until the graph shows one publisher again.
+"""
 
 from __future__ import annotations
 
-from iqv_vessel_sim.sim.commander import CommanderPolicy, Endpoint
+from iqv_vessel_sim.commander import CommanderPolicy, Endpoint, fully_qualified
 
 CTRL = Endpoint("/iqv_controller", bytes.fromhex("01" * 16))
 CTRL2 = Endpoint("/iqv_controller", bytes.fromhex("02" * 16))  # the same node restarted: a new GID
 INTRUDER = Endpoint("/intruder", bytes.fromhex("03" * 16))
+OTHER = Endpoint("/other", bytes.fromhex("04" * 16))
 
 
 def commanded() -> CommanderPolicy:
@@ -15,10 +21,12 @@ def commanded() -> CommanderPolicy:
     return p
 
 
-def test_no_commander_before_the_graph_names_one():
+def test_commands_before_the_graph_shows_their_publisher():
     p = CommanderPolicy()
-    assert p.admit(1, 1) == (False, None)
-    assert not p.contested
+    assert p.admit(1, 1) == (True, None) and p.admit(2, 1)[0]  # the graph lags the match: one sequence
+    assert not p.contested and p.commander is None
+    q = CommanderPolicy(expected_node="/iqv_controller")
+    assert q.admit(1, 1) == (False, None) and not q.contested  # the expected node not yet seen
 
 
 def test_one_publisher_with_increasing_sequence_numbers_is_accepted():
@@ -27,39 +35,61 @@ def test_one_publisher_with_increasing_sequence_numbers_is_accepted():
     assert not p.contested and p.commander == CTRL
 
 
-def test_a_second_publisher_in_the_graph_refuses_everything_until_it_is_gone():
+def test_a_silent_second_publisher_changes_nothing():
+    """Before, its mere presence refused every command: the lockstep run never started."""
     p = commanded()
     assert p.admit(1, 1)[0]
     events = p.observe_graph([CTRL, INTRUDER])
-    assert p.contested and "2 publishers on wrench_cmd" in events[0] and "/intruder" in events[0]
+    assert not p.contested and "2 publishers on wrench_cmd" in events[0] and "/intruder" in events[0]
     assert p.observe_graph([CTRL, INTRUDER]) == []  # reported once
-    assert p.admit(2, 2) == (False, None) and p.admit(3, 1) == (False, None)
+    assert [p.admit(s, 2)[0] for s in range(2, 50)] == [True] * 48
+    assert p.commander == CTRL and p.contests == 0
+
+
+def test_a_silent_publisher_there_from_the_start_changes_nothing():
+    p = CommanderPolicy()
+    p.observe_graph([INTRUDER, CTRL])  # which one commands is not known: the sequence decides
+    assert p.commander is None and not p.contested
+    assert [p.admit(s, 2)[0] for s in range(1, 30)] == [True] * 29
+
+
+def test_two_interleaved_sequences_are_refused_until_one_publisher_is_left():
+    p = commanded()
+    assert p.admit(100, 1)[0]
+    p.observe_graph([CTRL, INTRUDER])
+    assert p.admit(101, 2)[0]
+    ok, reason = p.admit(1, 2)  # the intruder's first command: its writer numbers from 1
+    assert not ok and reason is not None and "from 101 to 1" in reason and "two interleaved" in reason
+    assert not p.admit(102, 2)[0] and not p.admit(2, 2)[0]  # nobody can tell the two apart: both refused
+    assert p.observe_graph([CTRL, INTRUDER]) == [] and p.contested  # both still there: still refused
     events = p.observe_graph([CTRL])
     assert not p.contested and "accepting commands" in events[-1]
-    assert p.admit(1, 1)[0]  # a fresh baseline after the contest
+    assert p.admit(5, 1)[0]  # a fresh baseline after the contest
     assert p.contests == 1
 
 
-def test_a_second_matched_publisher_is_seen_before_the_graph_poll():
+def test_an_intruder_numbering_ahead_wins_at_most_one_command():
     p = commanded()
-    assert p.admit(5, 1)[0]
-    ok, reason = p.admit(6, 2)
-    assert not ok and "2 publishers matched" in reason
-    assert not p.admit(7, 1)[0]  # stays contested until a graph observation clears it
-    p.observe_graph([CTRL])
-    assert p.admit(8, 1)[0]
+    assert p.admit(100, 2)[0]
+    assert p.admit(5000, 2)[0]  # a writer that published 5000 messages before it matched: not yet visible
+    ok, reason = p.admit(101, 2)  # the commander's next one shows the second sequence
+    assert not ok and reason is not None and "from 5000 to 101" in reason
+    assert not p.admit(5001, 2)[0]
 
 
-def test_a_sequence_number_that_does_not_increase_is_a_second_stream():
+def test_a_repeated_number_is_a_second_sequence():
     p = commanded()
-    assert p.admit(100, 1)[0]
-    ok, reason = p.admit(3, 1)  # an intruder's stream (it started at 1)
-    assert not ok and "from 100 to 3" in reason
-    assert not p.admit(101, 1)[0]  # the commander's next one too: nobody can tell them apart
+    assert p.admit(7, 1)[0]
+    assert not p.admit(7, 1)[0] and p.contested
+
+
+def test_without_sequence_numbers_a_second_matched_publisher_is_refused():
+    p = commanded()
+    assert p.admit(0, 1)[0] and p.admit(None, 1)[0] and p.admit(0, 1)[0]
+    ok, reason = p.admit(None, 2)
+    assert not ok and reason is not None and "no sequence numbers" in reason
     p.observe_graph([CTRL])
-    assert p.admit(102, 1)[0]
-    ok, _ = p.admit(102, 1)  # a repeated number is not one writer's stream either
-    assert not ok
+    assert p.admit(None, 1)[0]
 
 
 def test_a_restarted_controller_becomes_the_commander():
@@ -71,25 +101,30 @@ def test_a_restarted_controller_becomes_the_commander():
     assert p.admit(2, 1)[0]
 
 
-def test_expected_node_refuses_any_other_sole_publisher():
+def test_expected_node_must_be_on_the_topic():
     p = CommanderPolicy(expected_node="/iqv_controller")
     events = p.observe_graph([INTRUDER])
-    assert p.contested and "not the commander /iqv_controller" in events[0]
+    assert p.contested and "no publisher on wrench_cmd is the commander /iqv_controller" in events[0]
     assert not p.admit(1, 1)[0]
     p.observe_graph([CTRL])
     assert p.admit(1, 1)[0] and p.commander == CTRL
+    q = CommanderPolicy(expected_node="/iqv_controller")
+    q.observe_graph([CTRL, INTRUDER])  # the commander and a silent other node: its one sequence accepted
+    assert not q.contested and q.admit(1, 2)[0] and q.admit(2, 2)[0]
+    r = CommanderPolicy(expected_node="/iqv_controller")
+    r.observe_graph([INTRUDER, OTHER])
+    assert r.contested and not r.admit(1, 2)[0]
 
 
 def test_commander_leaving_resets():
     p = commanded()
     assert p.admit(9, 1)[0]
     assert "left" in p.observe_graph([])[0]
-    assert p.commander is None and not p.admit(10, 1)[0]
-
-
-def test_no_sequence_numbers_skips_the_stream_check():
+    assert p.commander is None and p.admit(1, 1)[0]  # a fresh baseline: the next publisher numbers from 1
     p = commanded()
-    assert p.admit(0, 1)[0] and p.admit(None, 1)[0] and p.admit(0, 1)[0]
+    p.observe_graph([CTRL, INTRUDER])
+    assert any("left" in e for e in p.observe_graph([CTRL2, INTRUDER]))  # the known commander gone
+    assert p.commander is None
 
 
 def test_a_node_name_not_yet_in_the_graph():
@@ -101,5 +136,12 @@ def test_a_node_name_not_yet_in_the_graph():
     assert p.commander == CTRL and p.admit(2, 1)[0]  # same endpoint: no new baseline, name filled in
     q = CommanderPolicy(expected_node="/iqv_controller")
     assert q.observe_graph([unnamed]) == [] and not q.contested and q.commander is None
+    assert not q.admit(1, 1)[0]
     q.observe_graph([CTRL])
     assert q.admit(1, 1)[0]
+
+
+def test_fully_qualified_names_from_the_graph():
+    assert fully_qualified("/", "iqv_controller") == "/iqv_controller"
+    assert fully_qualified("/boat/", "ctrl") == "/boat/ctrl"
+    assert fully_qualified("_NODE_NAMESPACE_UNKNOWN_", "x") == "" == fully_qualified("/", "_NODE_NAME_UNKNOWN_")

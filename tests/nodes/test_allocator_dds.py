@@ -8,13 +8,20 @@ ENU/FLU (torque.z = -N) and listens to thrusters/<name>/cmd and wrench_applied.
 from __future__ import annotations
 
 import math
+import time
 
 import pytest
 
-from node_harness import Probe, fresh_domain, log_text, start, stop, wait_exit, wait_for
+from node_harness import Probe, fresh_domain, log_text, publish_until, start, stop, wait_exit, wait_for
 
 B = 0.79  # m
-PARAMS = {"vessel_file": "catamaran_usv.yaml", "command_timeout": 0.3, "diagnostics_period": 0.2}
+PARAMS = {
+    "vessel_file": "catamaran_usv.yaml",
+    "command_timeout": 0.3,
+    "diagnostics_period": 0.2,
+}
+FWD, REV = 239.0, 133.0  # N, the catamaran's limits
+TEN_YEARS_NS = 10 * 365 * 86_400 * 1_000_000_000
 
 
 def wrench(msg_type, ns: int, X: float, N_frd: float, frame: str = "base_link"):
@@ -57,6 +64,21 @@ def allocator(tmp_path):
     finally:
         probe.close()
         stop(proc)
+
+
+def allocator_stats(diag) -> dict[str, str]:
+    from iqv_vessel_sim.ros.conversions import decode_diagnostics
+
+    for msg in reversed(list(diag)):
+        for name, values in decode_diagnostics(msg).items():
+            if name.endswith("thrust_allocator"):
+                return values
+    return {}
+
+
+def seen(values: list, value: float, since: int = 0) -> int:
+    """How many of values[since:] carry ``value`` (N)."""
+    return sum(1 for m in list(values)[since:] if m.data == pytest.approx(value, abs=1e-6))
 
 
 def test_commands_are_allocated_and_bad_ones_rejected(allocator):
@@ -189,3 +211,89 @@ def test_parameter_override_check_accepts_scalars_lists_and_quoted_blocks():
         check_parameter_overrides(["prog", "--ros-args", "--param", "disturbance:={type: constant}"])
     with pytest.raises(ValueError, match="parameter 'points'"):
         check_parameter_overrides(["prog", "--ros-args", "-p", "points:=[{x: 1}]"])
+
+
+def test_a_second_publisher_interleaving_commands_is_refused_and_the_commander_recovers(allocator):
+    """Before the one-commander rule, an intruder's 20 commands, interleaved with the commander's, were
+    all applied (20 of 20)."""
+    from geometry_msgs.msg import WrenchStamped
+
+    proc, pub, port, stbd, applied, diag, W = allocator
+    mine, theirs = (100.0, 0.0), (-60.0, 0.0)  # port thrust 50 N (commander) and -30 N (intruder)
+    t0 = time.time_ns()
+    for i in range(5):
+        pub.publish(wrench(W, t0 + i * 10_000_000, *mine))
+    wait_for(lambda: seen(port, 50.0) >= 1, 10.0, f"the commander's thrust\n{log_text(proc)}")
+    intruder = Probe(fresh_domain())  # the run's domain: a second participant
+    try:
+        ipub = intruder.publisher("wrench_cmd", WrenchStamped)
+        wait_for(lambda: ipub.get_subscription_count() > 0, 10.0, "the intruder matched")
+        n = len(port)
+        for _ in range(20):
+            ns = time.time_ns()
+            pub.publish(wrench(W, ns, *mine))
+            ipub.publish(wrench(W, ns + 1_000_000, *theirs))  # newer stamps: only the commander rule can refuse
+            time.sleep(0.02)
+        wait_for(
+            lambda: int(allocator_stats(diag).get("refused_commands", 0)) >= 20 or seen(port, -30.0, n) >= 20,
+            10.0,
+            "20 refusals counted (or 20 intruder commands applied)",
+        )
+        assert seen(port, -30.0, n) == 0, f"intruder commands applied: {seen(port, -30.0, n)} of 20"
+        stats = allocator_stats(diag)
+        assert stats["contested"] == "True" and stats["level"] == "2", stats
+        assert "refusing every command" in log_text(proc)
+    finally:
+        intruder.close()
+    n = len(port)
+    publish_until(
+        lambda: pub.publish(wrench(W, time.time_ns(), *mine)),
+        lambda: seen(port, 50.0, n) >= 1,
+        30.0,
+        f"the commander's thrust after the intruder left\n{log_text(proc)}",
+    )
+    wait_for(lambda: allocator_stats(diag).get("contested") == "False", 10.0, "the contest over")
+
+
+def test_a_future_stamped_command_is_dropped_and_cannot_lock_out_the_commander(allocator):
+    """Before: a command stamped ten years ahead was accepted and every later command dropped as out of
+    order (the thrusters at 0 N on the watchdog)."""
+    proc, pub, port, stbd, applied, diag, W = allocator
+    t0 = time.time_ns()
+    pub.publish(wrench(W, t0 + TEN_YEARS_NS, 200.0, 0.0))  # 100 N a side if it were applied
+    n = len(port)
+    for i in range(20):
+        pub.publish(wrench(W, t0 + i * 10_000_000, 2.0 * (10 + i), 0.0))  # port thrust 10 + i N
+        time.sleep(0.01)
+    try:
+        wait_for(lambda: seen(port, 29.0, n) >= 1, 10.0, "the 20th command")
+    except AssertionError:
+        pass  # counted below
+    got = [i for i in range(20) if seen(port, 10.0 + i, n)]
+    assert got == list(range(20)), f"applied {len(got)} of 20: {got}"
+    assert seen(port, 100.0) == 0
+    wait_for(lambda: allocator_stats(diag).get("future_commands") == "1", 10.0, "the future command counted")
+    assert "after the node clock" in log_text(proc)
+
+
+@pytest.mark.parametrize(
+    "X, N_frd, expected",
+    [
+        (0.0, -1e308, (-REV, FWD)),  # torque.z = 1e308 in ENU/FLU: sent NaN to both thrusters
+        (0.0, 1e308, (FWD, -REV)),
+        (1.7976931348623157e308, 0.0, (FWD, FWD)),
+        (-1e308, 1e308, (FWD, -REV)),  # yaw outweighs surge: max (f_p - f_s) / a - (f_p + f_s)
+    ],
+)
+def test_an_extreme_wrench_gives_finite_saturated_thrust(allocator, X, N_frd, expected):
+    from iqv_vessel_sim.ros.conversions import decode_wrench
+
+    proc, pub, port, stbd, applied, diag, W = allocator
+    pub.publish(wrench(W, time.time_ns(), X, N_frd))
+    wait_for(lambda: len(port) and len(stbd) and len(applied), 10.0, f"thrust\n{log_text(proc)}")
+    values = [m.data for m in list(port) + list(stbd)]
+    assert all(math.isfinite(v) for v in values), values
+    assert (port[0].data, stbd[0].data) == pytest.approx(expected, abs=1e-6)
+    w = decode_wrench(applied[0])
+    assert math.isfinite(w.tau_u) and math.isfinite(w.tau_r)
+    assert proc.alive()

@@ -216,6 +216,31 @@ def test_a_second_commander_is_refused_with_an_error_and_the_simulator_recovers(
         stopped(proc)
 
 
+@pytest.mark.parametrize("pacing", ["lockstep", "realtime"])
+def test_a_silent_second_publisher_does_not_stop_the_run(tmp_path, pacing):
+    """A matched publisher on wrench_cmd that never publishes: before, every command was refused for its
+    mere presence (lockstep: no step in 91 s; real time: one step per command_timeout on zero thrust)."""
+    params = {"pacing": pacing, "command_timeout": 1.0} if pacing == "realtime" else {}
+    proc, domain = run_sim(tmp_path, **params)
+    silent = Probe(domain)
+    probe = None
+    try:
+        spub = silent.publisher("wrench_cmd", WrenchStamped)
+        wait_for(lambda: spub.get_subscription_count() > 0, 30.0, "the silent publisher matched")
+        probe = Probe(domain)
+        c = Commander(probe)
+        wait_for(lambda: len([w for w in c.applied_after(0) if is_tau(w)]) >= 30, 30.0, f"30 steps\n{log_text(proc)}")
+        wait_for(lambda: int(c.sim()[0].get("publishers", 0)) == 2, 5.0, "two publishers in /diagnostics")
+        values, level = c.sim()
+        assert values["contested"] == "False" and int(values["refused_commands"]) == 0, values
+        assert level != conv.DIAG_ERROR, values
+    finally:
+        if probe is not None:
+            probe.close()
+        silent.close()
+        stopped(proc)
+
+
 def test_a_real_time_factor_the_machine_cannot_keep_is_warned_about(tmp_path):
     # 1 ms steps at x50: a step every 20 us, far beyond one Python process and a DDS round trip
     proc, domain = run_sim(tmp_path, pacing="realtime", dt=0.001, real_time_factor=50.0, command_timeout=10.0)

@@ -9,10 +9,23 @@ std_msgs/Float64, positive along the thruster's direction) on
 ``wrench_applied`` (stamped like the command it answers).
 
 Guards:
-- a command with a non-finite component, a negative stamp, an unknown frame
-  or a stamp older than the last accepted one (out of order) is rejected,
-  counted and warned about (throttled); the thrusters keep the last good
-  command until the watchdog;
+- one commander (``iqv_vessel_sim.commander``, the simulator's rule): the
+  graph of ``wrench_cmd`` (read every ``graph_check_period``) and the
+  publication sequence numbers. Commands are accepted while they come as one
+  sequence (a silent second publisher changes nothing); once two interleaved
+  sequences are seen every command is refused (``refused_commands``), the
+  thrusters are commanded to 0 N at once and /diagnostics is at ERROR until the
+  graph shows one publisher again;
+- a command with a non-finite component, a negative stamp or an unknown frame
+  is rejected; a stamp more than ``max_future_stamp`` after the node clock, or
+  older than the last accepted one (out of order), is dropped
+  (``iqv_controller.command_stamps``: ``stamp_reset_commands`` consecutive
+  out-of-order commands going forward are a new time base, so no stamp can
+  lock the commander out). Each is counted and warned about (throttled); the
+  thrusters keep the last good command until the watchdog;
+- every finite wrench gives finite forces within the limits (the allocator
+  scales a demand far out of reach down first); a non-finite force is never
+  published (``nonfinite_outputs``);
 - watchdog: no accepted command for ``command_timeout`` (steady wall clock, so
   a clock offset or a paused /clock cannot keep stale thrust on) -> every
   thruster commanded to 0 N, logged once; a fresh command resumes, logged.
@@ -30,7 +43,9 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Float64
 
+from iqv_controller.command_stamps import CommandStamps
 from iqv_vessel_sim import frames
+from iqv_vessel_sim.commander import CommanderPolicy, Endpoint, fully_qualified
 from iqv_vessel_sim.ros import conversions as conv
 from iqv_vessel_sim.ros.node_support import (
     DIAGNOSTICS_QOS,
@@ -90,6 +105,46 @@ class ThrustAllocatorNode(Node):
             minimum=1,
             maximum=100000,
         )
+        commander = declare(
+            self,
+            "commander",
+            "",
+            "Fully qualified name of the node that must be on wrench_cmd for its commands to be "
+            "accepted (e.g. /iqv_controller); empty: any, while the commands come as one sequence.",
+            read_only=True,
+        )
+        graph_period = declare(
+            self,
+            "graph_check_period",
+            0.1,
+            "Wall period of reading the publishers of wrench_cmd from the graph (the sequence "
+            "numbers are checked per message).",
+            "s",
+            read_only=True,
+            minimum=0.005,
+            maximum=60.0,
+        )
+        max_future = declare(
+            self,
+            "max_future_stamp",
+            60.0,
+            "A wrench_cmd stamped further ahead of the node clock is dropped (not judged while "
+            "the clock reads 0: use_sim_time without /clock).",
+            "s",
+            minimum=1e-3,
+            maximum=1e9,
+        )
+        reset_after = declare(
+            self,
+            "stamp_reset_commands",
+            3,
+            "Consecutive out-of-order commands, going forward among themselves, that are followed "
+            "as a new time base (so that no stamp can lock the commander out).",
+            "commands",
+            read_only=True,
+            minimum=1,
+            maximum=1000,
+        )
         diag_period = declare_diagnostics_period(self)
         self.convention, _, body_id = declare_frame_parameters(self)
         if "{name}" not in pattern:
@@ -102,20 +157,29 @@ class ThrustAllocatorNode(Node):
         ]
         self.pub_applied = self.create_publisher(WrenchStamped, "wrench_applied", data_qos(depth, transient_local=True))
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
-        self.sub_cmd = self.create_subscription(WrenchStamped, "wrench_cmd", self._on_command, data_qos(depth))
+        # the callback takes (msg, info): rclpy passes the message info (publication sequence number)
+        self.sub_cmd = self.create_subscription(
+            WrenchStamped,
+            "wrench_cmd",
+            self._on_command,  # type: ignore[arg-type]
+            data_qos(depth),
+        )
         self.applied_msg = conv.new_wrench(body_id)
         self.thrust_msg = Float64()
 
-        self.last_stamp: int | None = None
+        self.policy = CommanderPolicy("wrench_cmd", commander)
+        self.stamps = CommandStamps(max_future, reset_after)
         self.last_accept = -math.inf  # time.monotonic() of the last accepted command
         self.zeroed = True  # thrusters at 0 N by the watchdog (or not yet commanded)
         n = len(self.vessel.thrusters)
         self.stats: dict[str, Any] = {
             "commands": 0,
             "rejected_commands": 0,
-            "out_of_order": 0,
+            "refused_commands": 0,
+            "contests": 0,
             "watchdog_stops": 0,
             "infeasible": 0,
+            "nonfinite_outputs": 0,
         }
         self.saturated_counts = [0] * n
         self._last_warn: dict[str, float] = {}
@@ -124,6 +188,7 @@ class ThrustAllocatorNode(Node):
             min(max(self.command_timeout / 4.0, 0.005), 0.1), self._on_watch, clock=steady
         )
         self.diag_timer = self.create_timer(diag_period, self.publish_diagnostics, clock=steady)
+        self.graph_timer = self.create_timer(graph_period, self._check_graph, clock=steady)
         env = self.allocator.envelope()
         self.get_logger().info(
             f"{self.vessel.name}: {n} thrusters ({', '.join(self.allocator.names)}), allocating "
@@ -151,8 +216,55 @@ class ThrustAllocatorNode(Node):
         self.applied_msg.wrench.force.y = float(frames.body_lateral_to_frd(self.convention, achieved[1]))
         self.pub_applied.publish(self.applied_msg)
 
+    def _zero(self) -> None:
+        """Every thruster commanded to 0 N now (watchdog, contest)."""
+        self.zeroed = True
+        self._publish(max(self.get_clock().now().nanoseconds, 0), (0.0,) * len(self.pub_thrust), (0.0, 0.0, 0.0))
+
+    # -------------------------------------------------------------- commander
+    def _check_graph(self) -> None:
+        was = self.policy.contested
+        endpoints = [
+            Endpoint(fully_qualified(i.node_namespace, i.node_name), bytes(i.endpoint_gid))
+            for i in self.get_publishers_info_by_topic(self.sub_cmd.topic_name)
+        ]
+        for event in self.policy.observe_graph(endpoints):
+            if event != self.policy.reason:
+                self.get_logger().info(event)
+        self._after_policy(was)
+
+    def _after_policy(self, was_contested: bool) -> None:
+        if self.policy.contested and not was_contested:
+            self.stats["contests"] = self.policy.contests
+            self.get_logger().error(
+                f"refusing every command on wrench_cmd, all thrusters commanded to 0 N: {self.policy.reason}"
+            )
+            self._zero()
+        elif was_contested and not self.policy.contested:
+            self.get_logger().info("one commander again: accepting commands")
+
+    def _admitted(self, info: dict[str, Any]) -> bool:
+        """The one-commander check of a message (its publication sequence number, the matched count)."""
+        seq = info.get("publication_sequence_number")
+        was = self.policy.contested
+        ok, _ = self.policy.admit(seq, self.sub_cmd.get_publisher_count())
+        if not ok and not self.policy.ready and not self.policy.contested:
+            self._check_graph()  # the first command came before the first look at the graph
+            ok, _ = self.policy.admit(seq, self.sub_cmd.get_publisher_count())
+        self._after_policy(was)
+        if not ok:
+            self.stats["refused_commands"] += 1
+            self._warn(
+                "refused",
+                f"refused wrench_cmd ({self.stats['refused_commands']} so far): "
+                f"{self.policy.reason or 'no commander on wrench_cmd yet'}",
+            )
+        return ok
+
     # -------------------------------------------------------------- callbacks
-    def _on_command(self, msg: WrenchStamped) -> None:
+    def _on_command(self, msg: WrenchStamped, info: dict[str, Any]) -> None:
+        if not self._admitted(info):
+            return
         try:
             cmd = conv.decode_wrench(msg)
             fy = msg.wrench.force.y
@@ -164,15 +276,17 @@ class ThrustAllocatorNode(Node):
         except ValueError as exc:
             self._reject(str(exc))
             return
-        if self.last_stamp is not None and cmd.stamp_ns < self.last_stamp:
-            self.stats["out_of_order"] += 1
-            self._reject(
-                f"stamp {cmd.stamp_ns * 1e-9:.6f} s is older than the last command's "
-                f"{self.last_stamp * 1e-9:.6f} s (out of order): dropped"
-            )
+        ok, note = self.stamps.admit(cmd.stamp_ns, self.get_clock().now().nanoseconds)
+        if not ok:
+            self._reject(note or "implausible stamp")
             return
+        if note:
+            self.get_logger().warning(note)
         alloc = self.allocator.allocate(cmd.tau_u, cmd.tau_r, sway)
-        self.last_stamp = cmd.stamp_ns
+        if not all(math.isfinite(f) for f in alloc.forces + alloc.achieved):
+            self.stats["nonfinite_outputs"] += 1  # never published; the allocator guarantees it does not happen
+            self._reject(f"allocation of ({cmd.tau_u!r} N, {cmd.tau_r!r} N m) gave {alloc.forces}: dropped")
+            return
         self.last_accept = time.monotonic()
         if self.zeroed and self.stats["commands"]:
             self.get_logger().info(f"wrench_cmd resumed at t = {cmd.stamp_ns * 1e-9:.6f} s: thrusters active")
@@ -194,21 +308,24 @@ class ThrustAllocatorNode(Node):
             return
         silent = time.monotonic() - self.last_accept
         if silent > self.command_timeout:
-            self.zeroed = True
             self.stats["watchdog_stops"] += 1
             self.get_logger().warning(
                 f"no wrench_cmd for {silent:.3f} s (> command_timeout {self.command_timeout} s): all thrusters "
                 "commanded to 0 N until a fresh command arrives"
             )
-            self._publish(max(self.get_clock().now().nanoseconds, 0), (0.0,) * len(self.pub_thrust), (0.0, 0.0, 0.0))
+            self._zero()
 
     # ------------------------------------------------------------- statistics
     def run_stats(self) -> dict[str, Any]:
         out: dict[str, Any] = dict(self.stats)
+        out.update(self.stamps.stats)
         for name, count in zip(self.allocator.names, self.saturated_counts, strict=True):
             out[f"saturated_{name}"] = count
-        if self.last_stamp is not None:
-            out["last_stamp_s"] = f"{self.last_stamp * 1e-9:.9f}"
+        if self.stamps.last is not None:
+            out["last_stamp_s"] = f"{self.stamps.last * 1e-9:.9f}"
+        out["contested"] = self.policy.contested
+        out["commander"] = self.policy.commander.node if self.policy.commander is not None else ""
+        out["publishers"] = len(self.policy.publishers)  # on wrench_cmd at the last look at the graph
         return out
 
     def publish_diagnostics(self) -> None:
@@ -219,6 +336,8 @@ class ThrustAllocatorNode(Node):
             if (self.zeroed and s["commands"])
             else ("waiting for wrench_cmd" if self.zeroed else "allocating")
         )
+        if self.policy.contested:
+            level, state = conv.DIAG_ERROR, f"refusing commands: {self.policy.reason}"
         self.pub_diag.publish(
             conv.make_diagnostics(
                 max(self.get_clock().now().nanoseconds, 0),

@@ -32,11 +32,12 @@ step (RK3 by default) with the command held. Pacing:
 
 Commands: the cheap checks (one commander, valid stamp on the grid) run on
 the serialised message before it is decoded; NaN/inf values are rejected and
-counted. Only one commander may act (``CommanderPolicy``: the graph of
-``wrench_cmd``, the matched-publisher count, the publication sequence
-numbers): while a second publisher or a second stream is seen, every command
-is refused, the thrust is zero and /diagnostics is at ERROR; the node
-recovers when one publisher is left. See docs/simulator.md.
+counted. Only one commander may act (``iqv_vessel_sim.commander``: the graph
+of ``wrench_cmd``, the publication sequence numbers): commands are accepted
+while they come as one sequence, a silent second publisher changes nothing;
+once two interleaved sequences are seen, every command is refused, the thrust
+is zero and /diagnostics is at ERROR; the node recovers when one publisher is
+left. See docs/simulator.md.
 
 Both start with a handshake (``wait_for_controller``): t_0 is re-published
 until the first command answers it; those waits are not timeouts. With
@@ -60,6 +61,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from iqv_vessel_sim import frames
+from iqv_vessel_sim.commander import CommanderPolicy, Endpoint, fully_qualified
 from iqv_vessel_sim.current import current_from_config
 from iqv_vessel_sim.model import clamp_wrench
 from iqv_vessel_sim.ros import conversions as conv
@@ -78,7 +80,6 @@ from iqv_vessel_sim.ros.node_support import (
     run_node,
     yaml_block,
 )
-from iqv_vessel_sim.sim.commander import CommanderPolicy, Endpoint
 from iqv_vessel_sim.sim.disturbances import disturbance_from_config
 from iqv_vessel_sim.sim.integrators import get_integrator
 from iqv_vessel_sim.sim.plant import Plant, ThrusterPlant, is_state_sane
@@ -89,13 +90,6 @@ from iqv_vessel_sim.validation import require_vector
 PACING_MODES = ("lockstep", "realtime")
 WARN_THROTTLE_S = 2.0
 NS_PER_S = 1_000_000_000
-
-
-def fully_qualified(namespace: str, name: str) -> str:
-    """'/ns/name' from the graph's fields; '' while the graph does not know the node yet."""
-    if name.startswith("_NODE_NAME_UNKNOWN_") or namespace.startswith("_NODE_NAMESPACE_UNKNOWN_"):
-        return ""
-    return ("" if namespace in ("", "/") else namespace.rstrip("/")) + "/" + name
 
 
 class VesselSimNode(Node):
@@ -194,8 +188,8 @@ class VesselSimNode(Node):
             self,
             "commander",
             "",
-            "Fully qualified name of the only node allowed to publish wrench_cmd (e.g. "
-            "/iqv_controller); empty: whichever single publisher is on the topic.",
+            "Fully qualified name of the node that must be on wrench_cmd for its commands to be "
+            "accepted (e.g. /iqv_controller); empty: any, while the commands come as one sequence.",
             read_only=True,
         )
         self.graph_period = declare(
@@ -700,6 +694,7 @@ class VesselSimNode(Node):
                 out[f"saturated_{name}"] = count  # steps with the thruster at a limit
         out["contested"] = self.policy.contested
         out["commander"] = self.policy.commander.node if self.policy.commander is not None else ""
+        out["publishers"] = len(self.policy.publishers)  # on wrench_cmd at the last look at the graph
         if self._recent_rtf is not None:
             out["recent_real_time_factor"] = f"{self._recent_rtf:.4f}"
         if self.diverged_at is not None:
