@@ -11,7 +11,7 @@ import pytest
 
 from iqv_metrics.analysis.cli import main as analyze_main
 from iqv_metrics.analysis.linearize import Analysis, analyze, jacobian, modes_of
-from iqv_metrics.analysis.step_map import AnalysisError, EngineStep, PathFrame, relative_map
+from iqv_metrics.analysis.step_map import AnalysisError, EngineStep, PathFrame, relative_map, straight_path_variant
 from iqv_metrics.analysis.sweep import parse_sweep, sweep
 from iqv_metrics.offline.engine import run
 from iqv_metrics.scenario import Scenario, load_scenario, load_scenario_dict, scenario_from_dict
@@ -341,3 +341,19 @@ def test_stability_section_claims_hold(monkeypatch: pytest.MonkeyPatch) -> None:
     assert 14.0 < const[1] < 19.0  # f_zeta3_hat swings by about +-15 to 17 N m over the paper's 200 s
     text = stability.stability_markdown(st)
     assert "| 100-200 |" in text and f"W = {cross.value:.3f}" in text
+
+
+def test_straight_path_variant_of_a_cycloid_run_is_the_linear_scenario() -> None:
+    """A cycloid run with a plant error, moved to the straight path (nominal: without the error)."""
+    from iqv_trajectory.trajectories import Linear
+
+    sc = _scenario("sirene_cycloid_var.yaml", ["vessel.plant_scale={N_r: 1.1}", "current={V_x: 0.05, V_y: 0.0}"])
+    with pytest.raises(AnalysisError):
+        analyze(sc)
+    path = Linear(start=(0.0, 0.0), velocity=(0.4, 0.2))
+    nominal = analyze(straight_path_variant(sc, path, nominal=True)).slowest
+    linear = analyze(_scenario("sirene_linear_const.yaml", ["disturbance=null"])).slowest
+    assert nominal.lam == pytest.approx(linear.lam, abs=1e-9)
+    drawn = analyze(straight_path_variant(sc, path)).slowest  # N_r 10 % larger: further from the model's
+    exact = analyze(_scenario("sirene_linear_const.yaml", ["disturbance=null", "vessel.plant_scale={N_r: 1.1}"]))
+    assert drawn.lam == pytest.approx(exact.slowest.lam, abs=1e-9) and drawn.growth > nominal.growth

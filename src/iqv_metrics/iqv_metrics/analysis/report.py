@@ -94,7 +94,7 @@ def plot_eigenvalues(a: Analysis, path: str | Path) -> None:
         ax.set_title(title)
         ax.grid(alpha=0.3)
     for m in a.modes:
-        if abs(m.lam) <= 1.0:
+        if abs(m.lam) <= 1.0 and (m.pair or m is a.slowest):  # the real modes crowd near -lambda
             axes[1].annotate(
                 f"{m.label} {m.growth:+.4f}",
                 (m.lam.real, m.lam.imag),
@@ -124,6 +124,11 @@ def plot_sweep(sw: Sweep, path: str | Path) -> None:
             if any(not math.isnan(y) for y in ys):
                 ax.plot(xs, ys, marker="o", ms=3, label=f"slowest {label} mode")
         ax.axhline(0.0, color="0.3", lw=0.8)
+        top = [p.slowest.growth for p in sw.points if p.slowest is not None]
+        if top:  # frame the slowest mode (faster-decaying parts fall below the frame)
+            lo, hi = min(top), max(top)
+            span = max(hi - lo, abs(hi), abs(lo), 1e-6)
+            ax.set_ylim(min(lo, 0.0) - 0.5 * span, max(hi, 0.0) + 0.5 * span)
         for c in sw.crossings:
             ax.axvline(c.value, color="tab:red", ls="--", lw=0.8)
             ax.annotate(f"{c.value:.4g}", (c.value, 0.0), fontsize=8, xytext=(3, 6), textcoords="offset points")
@@ -137,7 +142,9 @@ def plot_sweep(sw: Sweep, path: str | Path) -> None:
         for p in sw.points:
             if p.slowest is not None:
                 grid[y.index(p.values[1])][x.index(p.values[0])] = p.slowest.growth
-        mesh = ax.pcolormesh(x, y, grid, shading="nearest", cmap="coolwarm")
+        finite = [g for row in grid for g in row if not math.isnan(g)]
+        bound = max((abs(g) for g in finite), default=1.0) or 1.0
+        mesh = ax.pcolormesh(x, y, grid, shading="nearest", cmap="coolwarm", vmin=-bound, vmax=bound)  # 0: white
         if len(x) > 1 and len(y) > 1:
             ax.contour(x, y, grid, levels=[0.0], colors="k", linewidths=1.2)
         fig.colorbar(mesh, ax=ax, label="largest growth rate (1/s)")

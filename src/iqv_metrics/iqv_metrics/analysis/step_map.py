@@ -18,6 +18,7 @@ so a steady operating point is a fixed point of it.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -30,6 +31,8 @@ from iqv_metrics.offline.engine import make_thruster_plant, plant_input
 from iqv_metrics.scenario import Scenario
 from iqv_trajectory.reference import Reference, ReferenceGenerator
 from iqv_trajectory.trajectories import Circle, Linear
+from iqv_vessel_sim.current import OceanCurrent
+from iqv_vessel_sim.sim.disturbances import NO_DISTURBANCE
 from iqv_vessel_sim.sim.integrators import get_integrator
 from iqv_vessel_sim.sim.plant import Plant
 
@@ -134,6 +137,22 @@ def _wrap(a: float) -> float:
     """a wrapped to (-pi, pi] (rad)."""
     w = math.remainder(a, 2.0 * math.pi)
     return math.pi if w == -math.pi else w
+
+
+def straight_path_variant(scenario: Scenario, path: Linear, nominal: bool = False) -> Scenario:
+    """The scenario on a straight path, without disturbance or current: its plant, controller, coupling
+    and dt only (``nominal``: the plant is the design vessel, without plant_scale)."""
+    out = dataclasses.replace(
+        scenario,
+        trajectory=path,
+        disturbance=NO_DISTURBANCE,
+        current=OceanCurrent(),
+        start_pose=(path.start[0], path.start[1], math.atan2(path.velocity[1], path.velocity[0])),
+        start_velocity=(0.0, 0.0, 0.0),
+    )
+    if nominal:
+        out = dataclasses.replace(out, vessel=scenario.design_vessel, model_vessel=None)
+    return out
 
 
 def check_stationary(scenario: Scenario) -> str:
