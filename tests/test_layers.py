@@ -1,9 +1,10 @@
 """The layer rules of the packages and of the lab's rooms, checked on every import statement.
 
     iqv_vessel_sim (core, pure) <- iqv_vessel_sim.ros <- the nodes
-    core <- iqv_vessel_sim.sim <- {scenario, offline, nodeset, analysis}   (nothing else imports sim)
+    core <- iqv_vessel_sim.sim <- {scenario, offline, nodeset, analysis, identification}   (nothing else)
     core <- iqv_trajectory <- iqv_controller <- scenario
     scenario <- bag <- evaluation <- offline <- {nodeset, campaigns, reproduction, analysis} <- tuning
+    {sim, bag, evaluation, offline} <- identification   (vessel files fitted to recordings)
     analysis <- reproduction   (the report explains cells by the linearised loop)
 
 An arrow means "may be imported by". Function-level imports count as much as module-level ones,
@@ -81,7 +82,18 @@ MODULES = all_modules()
 
 
 #: The lab's rooms in iqv_metrics, each a sub-package (or, for scenario, one module).
-ROOMS = ("scenario", "bag", "evaluation", "offline", "nodeset", "campaigns", "tuning", "reproduction", "analysis")
+ROOMS = (
+    "scenario",
+    "bag",
+    "evaluation",
+    "offline",
+    "nodeset",
+    "campaigns",
+    "tuning",
+    "reproduction",
+    "analysis",
+    "identification",
+)
 
 
 def layer(module: str) -> str:
@@ -121,6 +133,8 @@ MAY_IMPORT = {
     "reproduction": _LAB_BASE | {"scenario", "bag", "evaluation", "offline", "analysis"},
     "analysis": _LAB_BASE | {"sim", "scenario", "evaluation", "offline"},
     "tuning": _LAB_BASE | {"scenario", "bag", "evaluation", "offline", "campaigns", "analysis"},
+    # the fit, its validation on the plant, the manoeuvres' recordings (read and written through bag/)
+    "identification": _LAB_BASE | {"sim", "scenario", "bag", "evaluation", "offline"},
 }
 
 
