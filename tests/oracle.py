@@ -107,6 +107,8 @@ def run_oracle(cfg: dict[str, Any]) -> dict[str, float]:
     W = float(c.get("W", 0.2))
     ph = {k: (val * (1 - W) if not k.endswith("_max") else val) for k, val in p.items()}
     g = c["gains"]
+    if isinstance(g, str):  # a gains file of config/gains
+        g = yaml.safe_load((CONFIG / "gains" / g).read_text())
     kx, kpsi, l1, l2 = g["k_x"], g["k_psi"], g["lambda_1"], g["lambda_2"]
     G1, G2, b1, b2 = g["Gamma_1"], g["Gamma_2"], g["beta_1"], g["beta_2"]
     gam = g.get("gamma", 10.0)

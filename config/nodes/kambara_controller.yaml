@@ -8,16 +8,7 @@ iqv_controller:
     controller_type: iqv               # iqv | cl
     W: 0.2                             # model uncertainty
     sample_period: 0.03                # s, = the simulator's dt
-    gains:                             # eq. (70); changeable at run time (validated)
-      k_x: 25.0
-      k_psi: 1.2
-      lambda_1: 0.1
-      lambda_2: 0.1
-      Gamma_1: 0.1
-      Gamma_2: 0.1
-      beta_1: 0.2
-      beta_2: 0.01
-      gamma: 10.0
+    gains_file: kambara_iqv_eq70.yaml  # eq. (70), config/gains; a gains.* parameter overrides one gain
     odom_timeout: 0.5                  # s (sim time)
     reference_timeout: 0.5             # s
     frame_convention: enu              # frame of the published wrench

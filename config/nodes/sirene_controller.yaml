@@ -5,4 +5,4 @@ iqv_controller:
     vessel_file: sirene.yaml
     W: 0.2
     sample_period: 0.03
-    gains: {k_x: 20.0, k_psi: 2.0, lambda_1: 0.1, lambda_2: 0.1, Gamma_1: 0.1, Gamma_2: 0.1, beta_1: 0.1, beta_2: 0.1, gamma: 10.0}
+    gains_file: sirene_iqv_eq69.yaml    # eq. (69), config/gains; a gains.* parameter overrides one gain

@@ -10,7 +10,7 @@ controller:
   type: cl
   W: 0.0
   measured_velocity: water
-  gains: {k_vx: 20.0, k_vy: 20.0, k_px: 2.5, k_py: 2.5, k_Ix: 0.1, k_Iy: 0.1, hand_offset: 1.2}   # eq. (79), l = 1.2 m
+  gains: kambara_cl_eq79.yaml         # eq. (79), l = 1.2 m, config/gains
 trajectory:
   type: linear          # eq. (62)
 start_pose: [-5.0, 2.0, 0.0]   # x (m), y (m), psi (rad), NED

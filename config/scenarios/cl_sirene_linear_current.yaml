@@ -10,7 +10,7 @@ controller:
   type: cl
   W: 0.0
   measured_velocity: water
-  gains: {k_vx: 5.5, k_vy: 5.5, k_px: 1.0, k_py: 1.4, k_Ix: 0.02, k_Iy: 0.02, hand_offset: 1.5}   # eq. (78), l = 1.5 m
+  gains: sirene_cl_eq78.yaml          # eq. (78), l = 1.5 m, config/gains
 trajectory:
   type: linear          # eq. (62)
 start_pose: [-5.0, 2.0, 0.0]   # x (m), y (m), psi (rad), NED

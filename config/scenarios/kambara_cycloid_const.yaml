@@ -5,7 +5,7 @@ vessel:
 controller:
   type: iqv
   W: 0.2                # nominal model = (1 - W) x true parameters
-  gains: {k_x: 25.0, k_psi: 1.2, lambda_1: 0.1, lambda_2: 0.1, Gamma_1: 0.1, Gamma_2: 0.1, beta_1: 0.2, beta_2: 0.01, gamma: 10.0}   # eq. (70)
+  gains: kambara_iqv_eq70.yaml        # eq. (70), config/gains
 trajectory:
   type: cycloid         # eq. (63): p_d = [0.6 t - 3 cos(0.02 t), 10 - 3 sin(0.02 t)]
   speed: 0.6            # m/s

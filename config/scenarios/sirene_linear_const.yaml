@@ -5,7 +5,7 @@ vessel:
 controller:
   type: iqv
   W: 0.2                # nominal model = (1 - W) x true parameters
-  gains: {k_x: 20.0, k_psi: 2.0, lambda_1: 0.1, lambda_2: 0.1, Gamma_1: 0.1, Gamma_2: 0.1, beta_1: 0.1, beta_2: 0.1, gamma: 10.0}   # eq. (69)
+  gains: sirene_iqv_eq69.yaml         # eq. (69), config/gains
 trajectory:
   type: linear          # eq. (62): p_d = [0.4 t, 0.2 t]
   start: [0.0, 0.0]     # m

@@ -1,0 +1,239 @@
+"""A controller block is validated once between the YAML and each consumer.
+
+Every validation of a gains block goes through ``Block.validate`` of ``controller.gains``
+(IQV_GAINS or CL_GAINS); the tests count those calls while a scenario is loaded and then
+handed to the engine, the batch kernel's packing, the node parameters, the tuning
+objective and the controller node (built in-process from the params file the node set
+writes, as iqv-experiment's start-up check builds it).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from iqv_controller.factory import ControllerSpec, build_controller, controller_spec
+from iqv_controller.iqv import IqvGains
+from iqv_metrics.nodeset.parameters import node_parameters, write_params_file
+from iqv_metrics.offline import batch, engine
+from iqv_metrics.scenario import load_scenario
+from iqv_vessel_sim.schema import Block
+
+GAINS_BLOCK = "controller.gains"
+
+
+class Counter:
+    def __init__(self) -> None:
+        self.calls = 0
+
+
+@pytest.fixture
+def gain_validations(monkeypatch: pytest.MonkeyPatch) -> Iterator[Counter]:
+    counter = Counter()
+    original = Block.validate
+
+    def counting(self: Block, value: Any, where: str) -> Any:
+        if self.name == GAINS_BLOCK:
+            counter.calls += 1
+        return original(self, value, where)
+
+    monkeypatch.setattr(Block, "validate", counting)
+    yield counter
+
+
+def test_the_counter_sees_a_validation(gain_validations: Counter) -> None:
+    controller_spec({"type": "iqv", "gains": {"k_x": 2.0}})
+    assert gain_validations.calls == 1
+    with pytest.raises(ValueError, match="controller.gains.k_x"):
+        controller_spec({"type": "iqv", "gains": {"k_x": -1.0}})
+
+
+def test_a_scenario_validates_its_gains_once_for_every_consumer(gain_validations: Counter, tmp_path: Path) -> None:
+    scenario = load_scenario("kambara_cycloid_var.yaml", ["duration=1.5"])
+    assert gain_validations.calls == 1
+    assert isinstance(scenario.controller, ControllerSpec) and isinstance(scenario.controller.gains, IqvGains)
+    assert scenario.controller.gains.k_x == scenario.controller_cfg["gains"]["k_x"]
+
+    result = engine.run(scenario)  # builds its controller from the spec
+    assert result.ok
+    batch.pack([scenario])  # the kernel's arguments from the same spec
+    params = node_parameters(scenario)
+    write_params_file(tmp_path / "controller.yaml", "iqv_controller", params["controller"])
+    assert gain_validations.calls == 1, "a consumer validated the gains again"
+    # the node parameters carry every gain of the spec
+    assert params["controller"]["gains.k_x"] == scenario.controller.gains.k_x
+    assert params["controller"]["gains.gamma_mode"] == scenario.controller.gains.gamma_mode
+
+
+def test_build_from_a_spec_validates_nothing(gain_validations: Counter) -> None:
+    scenario = load_scenario("sirene_linear_const.yaml")
+    before = gain_validations.calls
+    for _ in range(3):
+        build_controller(scenario.design_vessel, scenario.controller)
+        scenario.make_controller()
+    assert gain_validations.calls == before
+
+
+def test_the_tuning_objective_validates_a_trial_once_per_chunk(gain_validations: Counter) -> None:
+    from iqv_metrics.tuning import objective, spec
+
+    scenarios = tuple(load_scenario("kambara_linear_const.yaml", ["duration=0.6"]) for _ in range(3))
+    runs = spec.RunSet("three", scenarios)
+    obj = spec.Objective()
+    start = gain_validations.calls
+    block = {"type": "iqv", "W": 0.2, "gains": {"k_x": 20.0}}
+    records = objective.evaluate_runs(runs, block, [0, 1, 2], obj)
+    assert [r.index for r in records] == [0, 1, 2] and not any(r.rejected for r in records)
+    assert gain_validations.calls == start + 1
+    bad = objective.evaluate_runs(runs, {"type": "iqv", "gains": {"k_x": -3.0}}, [0, 2], obj)
+    assert [r.rejected is not None and "k_x" in r.rejected for r in bad] == [True, True]
+    assert gain_validations.calls == start + 2
+
+
+def test_the_controller_node_validates_its_gains_once_at_start_up(gain_validations: Counter, tmp_path: Path) -> None:
+    pytest.importorskip("rclpy")
+    import rclpy
+    from rclpy.parameter import Parameter
+    from rclpy.signals import SignalHandlerOptions
+
+    from iqv_controller.controller_node import ControllerNode
+
+    scenario = load_scenario("kambara_cycloid_var.yaml")
+    params = node_parameters(scenario)["controller"]
+    path = write_params_file(tmp_path / "controller.yaml", "iqv_controller", params)
+    start = gain_validations.calls
+    context = rclpy.Context()
+    rclpy.init(context=context, args=[], signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = ControllerNode(
+            context=context,
+            cli_args=["--ros-args", "--params-file", str(path)],
+            use_global_arguments=False,
+            start_parameter_services=False,
+            enable_rosout=False,
+        )
+        try:
+            assert node.lifecycle_state() == "active"  # autostart: configured and activated
+            assert gain_validations.calls == start + 1, "start-up validated the gains more than once"
+            result = node.set_parameters([Parameter("gains.k_x", Parameter.Type.DOUBLE, 30.0)])
+            assert result[0].successful
+            assert node.spec.gains.k_x == 30.0
+            assert gain_validations.calls == start + 2, "a gain change validated more than once"
+            refused = node.set_parameters([Parameter("gains.k_x", Parameter.Type.DOUBLE, -1.0)])
+            assert not refused[0].successful and "k_x" in refused[0].reason
+            assert node.spec.gains.k_x == 30.0
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+# --- the paper's gains have one home: config/gains ---------------------------------------------
+
+CONFIG = Path(__file__).resolve().parents[1] / "config"
+
+
+def _file_gains(name: str) -> dict[str, float]:
+    import yaml
+
+    return yaml.safe_load((CONFIG / "gains" / name).read_text(encoding="utf-8"))
+
+
+def test_scenarios_name_the_paper_gains_and_a_set_overrides_one_gain() -> None:
+    eq70 = _file_gains("kambara_iqv_eq70.yaml")
+    assert eq70 == {"k_x": 25.0, "k_psi": 1.2, "lambda_1": 0.1, "lambda_2": 0.1, "Gamma_1": 0.1, "Gamma_2": 0.1} | {
+        "beta_1": 0.2,
+        "beta_2": 0.01,
+        "gamma": 10.0,
+    }
+    sc = load_scenario("kambara_cycloid_var.yaml")
+    assert {k: getattr(sc.controller.gains, k) for k in eq70} == eq70
+    assert sc.raw["controller"]["gains"] == eq70  # the manifest holds the values, not the file name
+    tuned = load_scenario("kambara_cycloid_var.yaml", ["controller.gains.k_x=30"])
+    assert tuned.controller.gains.k_x == 30.0 and tuned.controller.gains.k_psi == eq70["k_psi"]
+    cl = load_scenario("cl_sirene_linear_current.yaml")
+    assert cl.controller.gains.hand_offset == _file_gains("sirene_cl_eq78.yaml")["hand_offset"] == 1.5
+    with pytest.raises(ValueError, match="controller.gains: .*controller_type"):
+        load_scenario("kambara_cycloid_var.yaml", ["controller.gains=kambara_cl_eq79.yaml"])
+    with pytest.raises(ValueError, match="controller.gains.*not found"):
+        load_scenario("kambara_cycloid_var.yaml", ["controller.gains=no_such_gains.yaml"])
+
+
+def test_a_tuning_baseline_may_name_a_gains_file(tmp_path: Path) -> None:
+    from iqv_metrics.tuning.spec import load_tuning
+
+    text = (CONFIG / "tuning" / "kambara_iqv.yaml").read_text(encoding="utf-8")
+    inline = load_tuning(CONFIG / "tuning" / "kambara_iqv.yaml")
+    lines = ["baseline: kambara_iqv_eq70.yaml" if line.startswith("baseline:") else line for line in text.splitlines()]
+    path = tmp_path / "kambara_iqv.yaml"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    for name in ("kambara_conditions.yaml",):
+        (tmp_path / name).write_text((CONFIG / "tuning" / name).read_text(encoding="utf-8"), encoding="utf-8")
+    named = load_tuning(path)
+    assert named.baseline == inline.baseline == _file_gains("kambara_iqv_eq70.yaml")
+
+
+def _controller_node(path: Path) -> Any:
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    from iqv_controller.controller_node import ControllerNode
+
+    context = rclpy.Context()
+    rclpy.init(context=context, args=[], signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        return ControllerNode(
+            context=context,
+            cli_args=["--ros-args", "--params-file", str(path)],
+            use_global_arguments=False,
+            start_parameter_services=False,
+            enable_rosout=False,
+        ), context
+    except BaseException:
+        rclpy.try_shutdown(context=context)
+        raise
+
+
+def test_the_controller_node_takes_a_gains_file_and_a_gain_overrides_it(tmp_path: Path) -> None:
+    pytest.importorskip("rclpy")
+    import rclpy
+
+    sirene = (CONFIG / "nodes" / "sirene_controller.yaml").read_text(encoding="utf-8")
+    assert "gains_file: sirene_iqv_eq69.yaml" in sirene
+    path = tmp_path / "controller.yaml"
+    path.write_text(sirene.rstrip("\n") + "\n    gains:\n      k_x: 7.0\n    autostart: false\n", encoding="utf-8")
+    node, context = _controller_node(path)
+    try:
+        eq69 = _file_gains("sirene_iqv_eq69.yaml")
+        assert node.spec.gains.k_x == 7.0
+        assert {k: getattr(node.spec.gains, k) for k in eq69 if k != "k_x"} == {
+            k: v for k, v in eq69.items() if k != "k_x"
+        }
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        ("gains_file: no_such_file.yaml", "gains_file.*not found"),
+        ("gains_file: kambara_cl_eq79.yaml", "gains_file.*controller_type"),
+        ("gains_file: BAD", "gains_file .*k_z: unknown key"),
+    ],
+)
+def test_a_bad_gains_file_stops_the_node_naming_it(tmp_path: Path, content: str, message: str) -> None:
+    pytest.importorskip("rclpy")
+    bad = tmp_path / "bad_gains.yaml"
+    bad.write_text("k_x: 2.0\nk_z: 1.0\n", encoding="utf-8")
+    content = content.replace("BAD", str(bad))
+    path = tmp_path / "controller.yaml"
+    path.write_text(
+        f"iqv_controller:\n  ros__parameters:\n    vessel_file: kambara.yaml\n    autostart: false\n    {content}\n",
+        encoding="utf-8",
+    )
+    with pytest.raises(Exception, match=message):
+        _controller_node(path)
