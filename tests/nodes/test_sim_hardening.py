@@ -216,27 +216,38 @@ def test_a_second_commander_is_refused_with_an_error_and_the_simulator_recovers(
         stopped(proc)
 
 
-@pytest.mark.parametrize("pacing", ["lockstep", "realtime"])
-def test_a_silent_second_publisher_does_not_stop_the_run(tmp_path, pacing):
+@pytest.mark.parametrize("pacing, joins", [("lockstep", "first"), ("realtime", "first"), ("realtime", "later")])
+def test_a_silent_second_publisher_does_not_stop_the_run(tmp_path, pacing, joins):
     """A matched publisher on wrench_cmd that never publishes: before, every command was refused for its
-    mere presence (lockstep: no step in 91 s; real time: one step per command_timeout on zero thrust)."""
+    mere presence (there before the controller: the run never started; joining a real-time run: one step
+    per command_timeout on zero thrust)."""
     params = {"pacing": pacing, "command_timeout": 1.0} if pacing == "realtime" else {}
     proc, domain = run_sim(tmp_path, **params)
     silent = Probe(domain)
-    probe = None
+    probe = Probe(domain)
     try:
+        c = None
+        if joins == "later":
+            c = Commander(probe)
+            wait_for(lambda: len([w for w in c.applied_after(0) if is_tau(w)]) >= 10, 30.0, "ten steps")
         spub = silent.publisher("wrench_cmd", WrenchStamped)
         wait_for(lambda: spub.get_subscription_count() > 0, 30.0, "the silent publisher matched")
-        probe = Probe(domain)
-        c = Commander(probe)
-        wait_for(lambda: len([w for w in c.applied_after(0) if is_tau(w)]) >= 30, 30.0, f"30 steps\n{log_text(proc)}")
-        wait_for(lambda: int(c.sim()[0].get("publishers", 0)) == 2, 5.0, "two publishers in /diagnostics")
+        if c is None:
+            c = Commander(probe)
+        joined = c.newest_odom_ns()
+        wait_for(
+            lambda: len([w for w in c.applied_after(joined) if is_tau(w)]) >= 30,
+            30.0,
+            f"30 steps with the commander's wrench after the silent publisher matched\n{log_text(proc)}",
+        )
+        wait_for(lambda: int(c.sim()[0].get("publishers", 0)) == 2, 10.0, "two publishers in /diagnostics")
+        seen_at = c.newest_odom_ns()  # the simulator has seen both publishers in the graph by now
+        wait_for(lambda: len([w for w in c.applied_after(seen_at) if is_tau(w)]) >= 10, 30.0, "ten steps more")
         values, level = c.sim()
         assert values["contested"] == "False" and int(values["refused_commands"]) == 0, values
         assert level != conv.DIAG_ERROR, values
     finally:
-        if probe is not None:
-            probe.close()
+        probe.close()
         silent.close()
         stopped(proc)
 
