@@ -143,11 +143,32 @@ def test_package_xml_installed_and_current(ament_index, pkg: str) -> None:
     )
 
 
-def test_config_tree_installed_in_vessel_sim_share(ament_index) -> None:
-    share = Path(ament_index.get_package_share_directory("iqv_vessel_sim")) / "config"
-    vessels = sorted(p.name for p in (share / "vessels").glob("*.yaml"))
+#: a node params file's owner, by the file name's end (config/nodes, config/real_vessel)
+PARAMS_OWNERS = {
+    "_controller.yaml": "iqv_controller",
+    "_allocator.yaml": "iqv_controller",
+    "_trajectory.yaml": "iqv_trajectory",
+}
+
+
+def _owner(rel: Path) -> str:
+    if rel.parts[0] in ("nodes", "real_vessel"):
+        for suffix, pkg in PARAMS_OWNERS.items():
+            if rel.name.endswith(suffix):
+                return pkg
+    return "iqv_vessel_sim"
+
+
+def test_config_tree_installed_each_params_file_in_its_package_share(ament_index) -> None:
+    shares = {pkg: Path(ament_index.get_package_share_directory(pkg)) / "config" for pkg in PACKAGES}
+    vessels = sorted(p.name for p in (shares["iqv_vessel_sim"] / "vessels").glob("*.yaml"))
     assert vessels == sorted(p.name for p in (ROOT / "config" / "vessels").glob("*.yaml"))
     assert vessels, "no vessel files installed"
+    owners = {_owner(rel) for rel in _config_files()}
+    assert owners == {"iqv_vessel_sim", "iqv_controller", "iqv_trajectory"}, owners
     for rel in _config_files():
-        assert (share / rel).is_file(), f"config/{rel} not installed"
+        share = shares[_owner(rel)]
+        assert (share / rel).is_file(), f"config/{rel} not installed in {share}"
         assert (share / rel).read_bytes() == (ROOT / "config" / rel).read_bytes(), f"config/{rel} stale"
+        for other, elsewhere in shares.items():  # one copy: in its own package's share only
+            assert other == _owner(rel) or not (elsewhere / rel).exists(), f"config/{rel} also in {other}'s share"

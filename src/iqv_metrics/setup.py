@@ -1,6 +1,15 @@
+import os
+from glob import glob
+
 from setuptools import find_packages, setup
 
 package_name = "iqv_metrics"
+
+
+def _here(pattern: str) -> list[str]:
+    """Files next to this setup.py matching ``pattern``, relative to the working directory (as setuptools expects)."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    return sorted(os.path.relpath(p, os.getcwd()) for p in glob(os.path.join(here, pattern)))
 
 
 setup(
@@ -10,6 +19,9 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
+        # the node sets' launch files and the viewers' configurations (docs/launch.md)
+        ("share/" + package_name + "/launch", _here("launch/*.launch.py")),
+        ("share/" + package_name + "/viewers", _here("viewers/*.rviz") + _here("viewers/*.json")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
