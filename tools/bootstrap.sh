@@ -103,7 +103,7 @@ ros2_tools_stamp="$ros2_tools/.iqv-ros2-tools.sha256"
 if command -v ros2 >/dev/null 2>&1 && [[ "$(command -v ros2)" != "$ros2_tools"/* ]]; then
     log "ros2 found at $(command -v ros2): the launch tier uses that ROS installation"
 elif [[ ! -d "$ros2_tools_src/wheels" ]]; then
-    log "no ros2 on PATH and no $ros2_tools_src: ros2 launch/run and launch_testing are not installed; the launch tier (tests/launch) skips, and fails under CI"
+    log "no ros2 on PATH and no $ros2_tools_src: ros2 launch/run and launch_testing are not installed; the launch tier (tests/nodes/test_launch_tools.py) skips, and fails under CI"
 else
     tools_hash="$(
         {
