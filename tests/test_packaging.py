@@ -65,6 +65,57 @@ def _config_files() -> list[Path]:
 
 # --- declarations (source tree only) -----------------------------------------
 
+#: Python module -> the rosdep key that provides it (ROS packages: the module's own name).
+ROSDEP_KEYS = {
+    "numpy": "python3-numpy",
+    "scipy": "python3-scipy",
+    "yaml": "python3-yaml",
+    "matplotlib": "python3-matplotlib",
+    "numba": "python3-numba",
+    "tqdm": "python3-tqdm",
+    "mcap": "mcap-ros2-support",  # the pip package that the key installs brings mcap
+    "mcap_ros2": "mcap-ros2-support",
+}
+#: Modules with no rosdep key: named in a comment of the package.xml (and in the README's pip line).
+PIP_ONLY = {"dask", "distributed", "pyarrow", "optuna", "cmaes"}
+
+
+def _third_party_imports(pkg: str) -> set[str]:
+    import ast
+    import sys
+
+    found: set[str] = set()
+    for path in (ROOT / "src" / pkg / pkg).rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                found.update(a.name.split(".")[0] for a in node.names)
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                found.add(node.module.split(".")[0])
+    return {m for m in found if m not in sys.stdlib_module_names and not m.startswith("iqv_") and m != "__future__"}
+
+
+@pytest.mark.parametrize("pkg", PACKAGES)
+def test_package_xml_declares_every_runtime_dependency(pkg: str) -> None:
+    """What the package's code imports is declared (rosdep key) or, pip-only, named in a comment."""
+    text = (ROOT / "src" / pkg / "package.xml").read_text(encoding="utf-8")
+    root = ET.fromstring(text)
+    deps = {e.text or "" for tag in ("depend", "exec_depend") for e in root.iter(tag)}
+    missing = []
+    for module in sorted(_third_party_imports(pkg)):
+        if module in PIP_ONLY:
+            if module not in text.split("<test_depend>")[0]:
+                missing.append(f"{module} (pip-only: name it in a comment)")
+        elif ROSDEP_KEYS.get(module, module) not in deps:
+            missing.append(f"{module} -> <exec_depend>{ROSDEP_KEYS.get(module, module)}</exec_depend>")
+    assert not missing, f"{pkg}/package.xml: {missing}"
+
+
+def test_the_dependency_check_sees_imports() -> None:
+    assert {"numpy", "rclpy", "yaml"} <= _third_party_imports("iqv_vessel_sim")
+    assert {"dask", "optuna", "mcap"} <= _third_party_imports("iqv_metrics")
+
+
+
 
 @pytest.mark.parametrize("pkg", PACKAGES)
 def test_package_xml_declares_format3_ament_python(pkg: str) -> None:

@@ -21,16 +21,25 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
+  <!-- the node sets' launch files and iqv-experiment's shared description of them -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-
-  <!-- MCAP I/O: the pip packages "mcap" and "mcap-ros2-support" (pinned in the
-       workspace requirements.txt). They have no rosdep key, so the dependency is
-       documented here rather than declared; install them with pip:
-  <exec_depend>mcap</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <!-- MCAP I/O (the rosdep key installs the pip package, which brings "mcap") -->
   <exec_depend>mcap-ros2-support</exec_depend>
-  -->
+  <!-- iqv-offline's and the campaigns' batch kernel (numba compiles the shared equations) -->
+  <exec_depend>python3-numba</exec_depend>
+  <!-- progress of iqv-campaign and iqv-tune -->
+  <exec_depend>python3-tqdm</exec_depend>
+
+  <!-- pip-only, no rosdep key (pinned in the workspace requirements.txt; README, "On a stock
+       ROS 2 install"): iqv-campaign needs dask, distributed and pyarrow, iqv-tune needs
+       optuna and cmaes as well:
+         pip install dask==2026.8.0 distributed==2026.8.0 pyarrow==26.0.1 optuna==5.1.0 cmaes==0.13.1
+       Every other command and node runs without them. -->
 
   <test_depend>python3-pytest</test_depend>
 
