@@ -4,7 +4,7 @@ Run by tests/nodes/test_launch_tools.py as ``launch_test launch_sim_nodeset.py``
 launch_testing; a stock ROS 2 install or tools/bootstrap.sh's .venv/ros2-tools). Checks: odom,
 wrench_cmd, /tf and the markers flow; every /tf transform is the odometry's pose of the same
 stamp (odom -> base_link); every topic the installed RViz configuration and Foxglove layout
-name is in the running graph; every node exits with 0 when the launch shuts down.
+name has a publisher in the running graph; every node exits with 0 when the launch shuts down.
 """
 
 from __future__ import annotations
@@ -114,10 +114,10 @@ class TestNodeSetRunning(unittest.TestCase):
         wanted = viewer_topics()
         self.assertIn("/odom", wanted)
 
-        def present() -> bool:
-            return wanted <= {name for name, _ in self.node.get_topic_names_and_types()}
+        def published() -> bool:  # a publisher each (this probe's own subscriptions put topics in the graph too)
+            return all(self.node.count_publishers(topic) > 0 for topic in wanted)
 
-        self._spin_until(present, 30.0, f"every viewer topic in the graph: {sorted(wanted)}")
+        self._spin_until(published, 30.0, f"a publisher on every viewer topic: {sorted(wanted)}")
 
 
 @launch_testing.post_shutdown_test()
