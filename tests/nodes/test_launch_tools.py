@@ -18,6 +18,7 @@ them on PATH). Without either every test here skips, saying so; under CI a skip 
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -113,8 +114,8 @@ def test_launch_testing_sim_node_set(env: dict[str, str], tmp_path: Path) -> Non
     )
     out = proc.stdout + proc.stderr
     assert proc.returncode == 0, out[-6000:]
-    passed = [line for line in out.splitlines() if line.endswith("... ok")]
-    assert len(passed) == 3, out[-6000:]  # two tests on the running set, one on the exit codes
+    ran = [int(n) for n in re.findall(r"^Ran (\d+) tests? in", out, flags=re.MULTILINE)]
+    assert ran == [2, 1] and "FAILED" not in out, out[-6000:]  # two tests on the running set, one on the exits
 
 
 @pytest.mark.timeout(150)
