@@ -20,6 +20,7 @@ from iqv_controller.runtime import (
     ControllerRuntime,
     LatencyHistogram,
     RuntimeConfig,
+    clock_offset_cause,
     plausibility_defaults,
     reference_from_point,
     steady_yaw_rate,
@@ -414,3 +415,43 @@ def test_bumpless_restart_starts_from_zero_thrust_and_stays_continuous():
     assert steps.max() < 0.2 * abs(first_start.tau_u)  # no jump: the command moves away from zero gradually
     names = ("x_E", "y_E", "psi_e", "x_e", "y_e", "tau_u", "tau_r")
     assert dict(zip(names, a0.internals, strict=False))["tau_u"] == a0.tau_u
+
+
+@pytest.mark.parametrize(
+    ("use_sim_time", "offset_s", "kind", "words"),
+    [
+        (True, 1.02, "clock_lag", "ahead of the best-effort /clock"),
+        (True, 1.7e9, "time_base", "set use_sim_time alike"),
+        (False, -1.7e9, "time_base", "stamped on sim time"),
+        (False, 1.02, "unsynchronised", "not synchronised"),
+        (True, -3.0, "behind", "replaying old stamps"),
+    ],
+)
+def test_each_clock_offset_cause_has_its_own_message(use_sim_time, offset_s, kind, words):
+    got, text = clock_offset_cause(offset_s, use_sim_time, clock_messages=5)
+    assert got == kind and words in text
+    assert clock_offset_cause(offset_s, True, clock_messages=0)[0] == "no_clock"
+
+
+def test_lockstep_running_ahead_of_clock_is_no_misconfiguration():
+    """Sim time, /clock arriving, odometry 1.02 s ahead of the node clock: counted, not an error."""
+    rt = runtime(use_sim_time=True, max_clock_offset=1.0)
+    rt.on_clock(True)
+    step(rt, odom(40), now_ns=40 * DT_NS - int(1.02e9))
+    assert "clock_offset" not in rt.problems
+    assert rt.stats["clock_lag_samples"] == 1 and rt.stats["clock_offset_samples"] == 0
+    assert rt.max_clock_lag == pytest.approx(1.02)
+    # odometry on the wall clock with this node on sim time is dropped, the warning naming the cause
+    rt.drain_events()
+    step(rt, odom(41, ns=1_700_000_000 * 10**9), now_ns=41 * DT_NS)
+    assert rt.stats["future_odometry"] == 1
+    assert "use_sim_time alike" in " ".join(text for _, text in rt.drain_events())
+
+
+def test_stale_odometry_names_a_stall_not_use_sim_time_on_the_wall_clock():
+    rt = runtime(use_sim_time=False, odom_timeout=0.5)
+    step(rt, odom(0))
+    rt.drain_events()
+    step(rt, odom(20), now_ns=20 * DT_NS + int(0.583e9))
+    text = " ".join(t for _, t in rt.drain_events())
+    assert "0.583 s old" in text and "stalled" in text and "use_sim_time" not in text

@@ -97,11 +97,54 @@ COUNTERS = (
     "discontinuous_references",
     "rejected_clock",
     "clock_offset_samples",
+    "clock_lag_samples",
     "applied_limited",
     "late_odometry",
     "future_odometry",
     "no_clock_odometry",
 )
+
+
+#: |odometry stamp - node clock| beyond this (s) means two time bases, not a drifting clock: one side on
+#: sim time (seconds since the run began), the other on the wall clock (seconds since 1970).
+TIME_BASE_GAP_S = 1.0e6
+
+
+def clock_offset_cause(offset_s: float, use_sim_time: bool, clock_messages: int) -> tuple[str, str]:
+    """What an offset (odometry stamp - node clock, s) beyond max_clock_offset means: (kind, explanation).
+
+    - ``clock_lag``: sim time with /clock arriving and the odometry ahead by less than TIME_BASE_GAP_S:
+      a simulator in lockstep runs ahead of its best-effort /clock (expected; not a misconfiguration);
+    - ``no_clock``: sim time and no /clock received yet;
+    - ``time_base``: one side on sim time, the other on the wall clock (use_sim_time differs);
+    - ``behind``: sim time, the odometry behind /clock (a source replaying old stamps, or two simulators);
+    - ``unsynchronised``: both on the wall clock, whose machines' clocks differ.
+    """
+    if use_sim_time and clock_messages == 0:
+        return "no_clock", "use_sim_time is on but no /clock has arrived"
+    if abs(offset_s) >= TIME_BASE_GAP_S:
+        mine = "sim time" if use_sim_time else "the wall clock"
+        theirs = "the wall clock" if use_sim_time else "sim time"
+        return "time_base", (
+            f"this node runs on {mine} and the odometry is stamped on {theirs}: set use_sim_time alike on the "
+            "odometry source and this node"
+        )
+    if use_sim_time:
+        if offset_s > 0.0:
+            return "clock_lag", "the simulator's clock runs ahead of the best-effort /clock this node receives"
+        return "behind", "the odometry is stamped behind /clock: a source replaying old stamps, or a second simulator"
+    return "unsynchronised", (
+        "the machines' wall clocks are not synchronised (or the source stamps late): synchronise them (chrony, PTP)"
+    )
+
+
+def stale_cause(age_s: float, use_sim_time: bool) -> str:
+    """Why odometry is older than odom_timeout, as far as its age tells."""
+    if age_s >= TIME_BASE_GAP_S:
+        return "another time base: use_sim_time set as the odometry source needs?"
+    if use_sim_time:
+        return "the source stopped or fell behind /clock"
+    return "the source or this machine stalled, or the machines' clocks are not synchronised"
 
 
 #: Wall seconds between two answers to copies of the last answered stamp (a simulator re-sends its t_0
@@ -314,6 +357,7 @@ class ControllerRuntime:
         #: misconfigurations detected now (key -> text), for the log and /diagnostics
         self.problems: dict[str, str] = {}
         self.clock_messages = 0
+        self.max_clock_lag = 0.0  # s, the largest lead of odometry stamps over the sim clock (clock_lag)
         self._accepted: OdometrySample | None = None  # last sample that passed the continuity rule
         self._stale_answered = -1  # stamp (ns) of the last stale sample answered with a zero wrench
         self._repeat_answered = -math.inf  # wall s of the last answer to a repeated stamp
@@ -420,16 +464,16 @@ class ControllerRuntime:
             self._first_odom_wall = wall_s
         offset = (stamp_ns - now_ns) * 1e-9
         if abs(offset) > c.max_clock_offset:
+            kind, why = clock_offset_cause(offset, c.use_sim_time, self.clock_messages)
+            if kind == "clock_lag":  # lockstep outpacing /clock: counted and reported, not a misconfiguration
+                self.stats["clock_lag_samples"] += 1
+                self.max_clock_lag = max(self.max_clock_lag, offset)
+                self.problems.pop("clock_offset", None)
+                return
             self.stats["clock_offset_samples"] += 1
-            hint = (
-                "use_sim_time is on but no /clock has arrived"
-                if c.use_sim_time and self.clock_messages == 0
-                else "use_sim_time differs between the odometry source and this node, or the machines' "
-                "clocks are not synchronised"
-            )
             self.problems["clock_offset"] = (
                 f"clock offset: odometry stamps are {offset:+.3f} s from the node clock (> max_clock_offset "
-                f"{c.max_clock_offset} s; {hint})"
+                f"{c.max_clock_offset} s): {why}"
             )
         else:
             self.problems.pop("clock_offset", None)
@@ -471,12 +515,14 @@ class ControllerRuntime:
             return False
         if stamp_ns - now_ns > self._future_ns:
             self.stats["future_odometry"] += 1
+            ahead = (stamp_ns - now_ns) * 1e-9
+            kind, why = clock_offset_cause(ahead, self.config.use_sim_time, self.clock_messages)
             self._warn(
                 "future_odom",
                 f"dropped odometry stamped {stamp_ns * 1e-9:.6f} s: "
-                f"{(stamp_ns - now_ns) * 1e-9:.6g} s after the node clock (> max_future_stamp "
+                f"{ahead:.6g} s after the node clock (> max_future_stamp "
                 f"{self.config.max_future_stamp} s; "
-                f"{self.stats['future_odometry']} so far)",
+                f"{self.stats['future_odometry']} so far)" + (f"; {why}" if kind == "time_base" else ""),
             )
             return False
         return True
@@ -513,7 +559,7 @@ class ControllerRuntime:
                     ns,
                     "stale_odom",
                     f"odometry stamped {ns * 1e-9:.6f} s is {age:.3f} s old "
-                    f"(> odom_timeout {c.odom_timeout} s; use_sim_time set as the odometry source needs?)",
+                    f"(> odom_timeout {c.odom_timeout} s; {stale_cause(age, c.use_sim_time)})",
                 )
             ]
         if self._accepted is not None and not self._consistent(self._accepted, odom, now_ns):
