@@ -5,6 +5,7 @@
     core <- iqv_trajectory <- iqv_controller <- scenario
     scenario <- bag <- evaluation <- offline <- {nodeset, campaigns, reproduction, analysis} <- tuning
     {sim, bag, evaluation, offline} <- identification   (vessel files fitted to recordings)
+    nodeset <- the launch files (src/iqv_metrics/launch/*.launch.py)
     analysis <- reproduction   (the report explains cells by the linearised loop)
 
 An arrow means "may be imported by". Function-level imports count as much as module-level ones,
@@ -97,6 +98,8 @@ ROOMS = (
 
 
 def layer(module: str) -> str:
+    if module.startswith("launch."):
+        return "launch"  # src/<pkg>/launch/*.launch.py, the launch files
     if "." not in module:
         return "package"  # a package's own __init__
     if module.startswith("iqv_vessel_sim.sim"):
@@ -135,6 +138,8 @@ MAY_IMPORT = {
     "tuning": _LAB_BASE | {"scenario", "bag", "evaluation", "offline", "campaigns", "analysis"},
     # the fit, its validation on the plant, the manoeuvres' recordings (read and written through bag/)
     "identification": _LAB_BASE | {"sim", "scenario", "bag", "evaluation", "offline"},
+    # the launch files start a node set as nodeset/ describes it, and nothing else
+    "launch": {"nodeset"},
 }
 
 
