@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 from iqv_metrics.analysis.linearize import analyze
 from iqv_metrics.analysis.step_map import AnalysisError, straight_path_variant
@@ -32,8 +32,18 @@ from iqv_metrics.scenario import Scenario
 from iqv_trajectory.trajectories import Linear, trajectory_from_config
 from iqv_vessel_sim.validation import check_keys, require_choice, require_number
 
-if TYPE_CHECKING:  # spec imports this module for the guard
-    from iqv_metrics.tuning.spec import RunSet
+
+class RunSet(Protocol):
+    """What the check needs of tuning.spec.RunSet (which imports this module for the guard)."""
+
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def scenarios(self) -> tuple[Scenario, ...]: ...
+
+    def scenario(self, i: int, controller: Any) -> Scenario: ...
+
 
 STABILITY_KEYS = ("max_growth", "action", "penalty_weight", "trajectory", "draws")
 ACTIONS = ("report", "reject", "penalise")
