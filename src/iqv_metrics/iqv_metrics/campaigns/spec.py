@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import copy
 import math
+import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -84,7 +85,7 @@ class Distribution:
         z_low, z_high, mirrored = self._lower_side()
         lo, hi = _phi(z_low), _phi(z_high)
         p = lo + (hi - lo) * float(rng.uniform())
-        z = min(max(_STANDARD_NORMAL.inv_cdf(min(max(p, 1e-300), 1.0 - 1e-16)), z_low), z_high)
+        z = min(max(_STANDARD_NORMAL.inv_cdf(min(max(p, sys.float_info.min), 1.0 - 1e-16)), z_low), z_high)
         x = self.mean - self.std * z if mirrored else self.mean + self.std * z
         return float(min(max(x, self.low), self.high))
 

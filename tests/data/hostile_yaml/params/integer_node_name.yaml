@@ -1,0 +1,2 @@
+7:
+  ros__parameters: {W: 0.2}

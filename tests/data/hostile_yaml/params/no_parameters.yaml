@@ -1,0 +1,2 @@
+iqv_controller:
+  parameters: {}

@@ -1,0 +1,1 @@
+iqv_controller: 5

@@ -1,0 +1,2 @@
+iqv_controller:
+  W: 0.2

@@ -1,0 +1,2 @@
+iqv_controller:
+  ros__parameters: [1, 2]

@@ -1,0 +1,9 @@
+# controller_node parameters: the IQV controller with the SIRENE gains (69).
+iqv_controller:
+  ros__parameters:
+    use_sim_time: true
+    vessel_file: sirene.yaml
+    W: {[a, b]: 1}
+    sample_period: 0.03
+    gains: {k_x: 20.0, k_psi: 2.0, lambda_1: 0.1, lambda_2: 0.1, Gamma_1: 0.1, Gamma_2: 0.1,
+            beta_1: 0.1, beta_2: 0.1, gamma: 10.0}
