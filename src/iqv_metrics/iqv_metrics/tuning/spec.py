@@ -40,6 +40,14 @@ CONTROLLER_OPTIONS = {
     "cl": tuple(f.name for f in FACTORY_OPTIONS.fields if f.name != "type" and f.name not in IQV_ONLY_OPTIONS),
 }
 SAMPLERS = ("tpe", "cmaes")
+#: Most trials in one tuning (search.trials): a trial of the shipped files costs about 3 s of CPU, so
+#: 10,000 are some 8 hours on 2 cores, and the sampler's work grows with the history it keeps.
+MAX_TRIALS = 10_000
+#: Most trials asked at once (search.batch).
+MAX_BATCH = 1_000
+#: Most runs in the training or the held-out campaign (cells x runs): every trial runs all of the
+#: training runs, and both sets are built as scenarios in memory when the study starts.
+MAX_TUNING_RUNS = 10_000
 #: The paper's eight scenarios (Tables 2/3).
 PAPER_SCENARIOS = tuple(
     f"{v}_{t}_{d}.yaml" for v in ("sirene", "kambara") for t in ("linear", "cycloid") for d in ("const", "var")
@@ -218,13 +226,17 @@ def _campaign_ref(cfg: Any, where: str, tuning_dir: Path) -> tuple[Campaign, dic
     for key in ("seed", "runs"):
         if key in cfg:
             v = cfg[key]
-            if isinstance(v, bool) or not isinstance(v, int) or v < (0 if key == "seed" else 1):
-                raise ValueError(
-                    f"{where}.{key}: expected a {'non-negative' if key == 'seed' else 'positive'} integer, got {v!r}"
-                )
+            if key == "runs" and (isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= MAX_TUNING_RUNS):
+                raise ValueError(f"{where}.runs: expected an integer in [1, {MAX_TUNING_RUNS}], got {v!r}")
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise ValueError(f"{where}.seed: expected a non-negative integer, got {v!r}")
             changes[key] = v
     if changes:
         campaign = dataclasses.replace(campaign, **changes)
+    if campaign.total > MAX_TUNING_RUNS:
+        raise ValueError(
+            f"{where}: campaign {campaign.name} has {campaign.total} runs, more than the {MAX_TUNING_RUNS} of a tuning"
+        )
     for factor in campaign.random:
         if factor.name.startswith("controller.gains") or factor.name == "controller.type":
             raise ValueError(f"{where}: campaign {campaign.name} randomises {factor.name}, which the tuning sets")
@@ -326,10 +338,11 @@ def load_tuning(path: str | Path) -> TuningSpec:
     check_keys(scfg, optional=("sampler", "seed", "trials", "batch", "start_from_baseline"), where=f"{where}.search")
     sampler = require_choice(scfg.get("sampler", "tpe"), f"{where}.search.sampler", SAMPLERS)
     ints = {}
-    for key, default, low in (("seed", 0, 0), ("trials", 50, 1), ("batch", 4, 1)):
+    for key, default, low, high in (("seed", 0, 0, None), ("trials", 50, 1, MAX_TRIALS), ("batch", 4, 1, MAX_BATCH)):
         v = scfg.get(key, default)
-        if isinstance(v, bool) or not isinstance(v, int) or v < low:
-            raise ValueError(f"{where}.search.{key}: expected an integer >= {low}, got {v!r}")
+        if isinstance(v, bool) or not isinstance(v, int) or v < low or (high is not None and v > high):
+            expected = f"an integer >= {low}" if high is None else f"an integer in [{low}, {high}]"
+            raise ValueError(f"{where}.search.{key}: expected {expected}, got {v!r}")
         ints[key] = v
     start = scfg.get("start_from_baseline", True)
     if not isinstance(start, bool):
