@@ -229,17 +229,19 @@ def test_a_second_publisher_interleaving_commands_is_refused_and_the_commander_r
         ipub = intruder.publisher("wrench_cmd", WrenchStamped)
         wait_for(lambda: ipub.get_subscription_count() > 0, 10.0, "the intruder matched")
         n = len(port)
-        for _ in range(20):
+
+        def handled() -> int:  # commands the allocator has counted, whatever it did with them
+            st = allocator_stats(diag)
+            return sum(int(st.get(k, 0)) for k in ("commands", "refused_commands", "rejected_commands"))
+
+        for i in range(20):  # one round at a time: a burst could overflow the keep-last 10 reader
+            before = handled()
             ns = time.time_ns()
             pub.publish(wrench(W, ns, *mine))
             ipub.publish(wrench(W, ns + 1_000_000, *theirs))  # newer stamps: only the commander rule can refuse
-            time.sleep(0.02)
-        wait_for(
-            lambda: int(allocator_stats(diag).get("refused_commands", 0)) >= 20 or seen(port, -30.0, n) >= 20,
-            10.0,
-            "20 refusals counted (or 20 intruder commands applied)",
-        )
+            wait_for(lambda before=before: handled() >= before + 2, 10.0, f"round {i} counted\n{log_text(proc)}")
         assert seen(port, -30.0, n) == 0, f"intruder commands applied: {seen(port, -30.0, n)} of 20"
+        assert int(allocator_stats(diag)["refused_commands"]) >= 20
         stats = allocator_stats(diag)
         assert stats["contested"] == "True" and stats["level"] == "2", stats
         assert "refusing every command" in log_text(proc)
@@ -262,38 +264,41 @@ def test_a_future_stamped_command_is_dropped_and_cannot_lock_out_the_commander(a
     t0 = time.time_ns()
     pub.publish(wrench(W, t0 + TEN_YEARS_NS, 200.0, 0.0))  # 100 N a side if it were applied
     n = len(port)
-    for i in range(20):
+    for i in range(20):  # one at a time: a burst could overflow the keep-last 10 reader
         pub.publish(wrench(W, t0 + i * 10_000_000, 2.0 * (10 + i), 0.0))  # port thrust 10 + i N
-        time.sleep(0.01)
-    try:
-        wait_for(lambda: seen(port, 29.0, n) >= 1, 10.0, "the 20th command")
-    except AssertionError:
-        pass  # counted below
-    got = [i for i in range(20) if seen(port, 10.0 + i, n)]
-    assert got == list(range(20)), f"applied {len(got)} of 20: {got}"
+        try:
+            wait_for(lambda i=i: seen(port, 10.0 + i, n) >= 1, 5.0, f"command {i}")
+        except AssertionError:
+            raise AssertionError(f"command {i} of 20 not applied\n{log_text(proc)}") from None
     assert seen(port, 100.0) == 0
     wait_for(lambda: allocator_stats(diag).get("future_commands") == "1", 10.0, "the future command counted")
     assert "after the node clock" in log_text(proc)
 
 
-@pytest.mark.parametrize(
-    "X, N_frd, expected",
-    [
-        (0.0, -1e308, (-REV, FWD)),  # torque.z = 1e308 in ENU/FLU: sent NaN to both thrusters
-        (0.0, 1e308, (FWD, -REV)),
-        (1.7976931348623157e308, 0.0, (FWD, FWD)),
-        (-1e308, 1e308, (FWD, -REV)),  # yaw outweighs surge: max (f_p - f_s) / a - (f_p + f_s)
-    ],
-)
-def test_an_extreme_wrench_gives_finite_saturated_thrust(allocator, X, N_frd, expected):
+#: (X N, N N m FRD, expected (port, starboard) N): torque.z = 1e308 in ENU/FLU (the first) sent NaN to both
+EXTREME_WRENCHES = [
+    (0.0, -1e308, (-REV, FWD)),
+    (-1e308, 1e308, (FWD, -REV)),  # yaw outweighs surge: max (f_p - f_s) / a - (f_p + f_s)
+    (1.7976931348623157e308, 0.0, (FWD, FWD)),
+    (0.0, 1e308, (FWD, -REV)),
+]
+
+
+def test_an_extreme_wrench_gives_finite_saturated_thrust(allocator):
     from iqv_vessel_sim.ros.conversions import decode_wrench
 
     proc, pub, port, stbd, applied, diag, W = allocator
-    pub.publish(wrench(W, time.time_ns(), X, N_frd))
-    wait_for(lambda: len(port) and len(stbd) and len(applied), 10.0, f"thrust\n{log_text(proc)}")
-    values = [m.data for m in list(port) + list(stbd)]
-    assert all(math.isfinite(v) for v in values), values
-    assert (port[0].data, stbd[0].data) == pytest.approx(expected, abs=1e-6)
-    w = decode_wrench(applied[0])
-    assert math.isfinite(w.tau_u) and math.isfinite(w.tau_r)
+    for X, N_frd, (e_port, e_stbd) in EXTREME_WRENCHES:
+        n_port, n_stbd = len(port), len(stbd)
+        pub.publish(wrench(W, time.time_ns(), X, N_frd))
+        wait_for(
+            lambda n_port=n_port, n_stbd=n_stbd, e_port=e_port, e_stbd=e_stbd: len(port) > n_port
+            and len(stbd) > n_stbd
+            and (seen(port, e_port, n_port) and seen(stbd, e_stbd, n_stbd) or not math.isfinite(port[-1].data)),
+            10.0,
+            f"thrust ({e_port}, {e_stbd}) N for ({X}, {N_frd})\n{log_text(proc)}",
+        )
+        values = [m.data for m in list(port)[n_port:] + list(stbd)[n_stbd:]]
+        assert all(math.isfinite(v) for v in values), (X, N_frd, values)
+    assert all(math.isfinite(w.tau_u) and math.isfinite(w.tau_r) for w in map(decode_wrench, list(applied)))
     assert proc.alive()

@@ -105,6 +105,50 @@ class ThrustAllocatorNode(Node):
             minimum=1,
             maximum=100000,
         )
+        commander, graph_period, max_future, reset_after = self._declare_command_guards()
+        diag_period = declare_diagnostics_period(self)
+        self.convention, _, body_id = declare_frame_parameters(self)
+        if "{name}" not in pattern:
+            raise ValueError("parameter 'thruster_topic': must contain {name}, e.g. thrusters/{name}/cmd")
+        self.allocator = ThrustAllocator(self.vessel.thrusters, yaw_weight=yaw_weight, sway_weight=sway_weight)
+
+        self.pub_thrust = [
+            self.create_publisher(Float64, thruster_topic(pattern, t.name), data_qos(depth))
+            for t in self.vessel.thrusters
+        ]
+        self.pub_applied = self.create_publisher(WrenchStamped, "wrench_applied", data_qos(depth, transient_local=True))
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
+        on_command: Any = self._on_command  # takes (msg, info): rclpy passes the message info too
+        self.sub_cmd = self.create_subscription(WrenchStamped, "wrench_cmd", on_command, data_qos(depth))
+        self.applied_msg = conv.new_wrench(body_id)
+        self.thrust_msg = Float64()
+
+        self.policy = CommanderPolicy("wrench_cmd", commander)
+        self.stamps = CommandStamps(max_future, reset_after)
+        self.last_accept = -math.inf  # time.monotonic() of the last accepted command
+        self.zeroed = True  # thrusters at 0 N by the watchdog (or not yet commanded)
+        n = len(self.vessel.thrusters)
+        counters = ("commands", "rejected_commands", "refused_commands", "contests", "watchdog_stops", "infeasible")
+        self.stats: dict[str, Any] = dict.fromkeys((*counters, "nonfinite_outputs"), 0)
+        self.saturated_counts = [0] * n
+        self._last_warn: dict[str, float] = {}
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.watch_timer = self.create_timer(
+            min(max(self.command_timeout / 4.0, 0.005), 0.1), self._on_watch, clock=steady
+        )
+        self.diag_timer = self.create_timer(diag_period, self.publish_diagnostics, clock=steady)
+        self.graph_timer = self.create_timer(graph_period, self._check_graph, clock=steady)
+        env = self.allocator.envelope()
+        self.get_logger().info(
+            f"{self.vessel.name}: {n} thrusters ({', '.join(self.allocator.names)}), allocating "
+            f"{'/'.join(self.allocator.dofs)}; pure surge {env['surge_ahead']:.1f} N ahead / "
+            f"{env['surge_astern']:.1f} N astern, pure yaw {env['yaw']:.1f} N m; command_timeout "
+            f"{self.command_timeout} s"
+        )
+
+    def _declare_command_guards(self) -> tuple[str, float, float, int]:
+        """The one-commander and stamp parameters: commander, graph_check_period (s), max_future_stamp (s),
+        stamp_reset_commands."""
         commander = declare(
             self,
             "commander",
@@ -145,57 +189,7 @@ class ThrustAllocatorNode(Node):
             minimum=1,
             maximum=1000,
         )
-        diag_period = declare_diagnostics_period(self)
-        self.convention, _, body_id = declare_frame_parameters(self)
-        if "{name}" not in pattern:
-            raise ValueError("parameter 'thruster_topic': must contain {name}, e.g. thrusters/{name}/cmd")
-        self.allocator = ThrustAllocator(self.vessel.thrusters, yaw_weight=yaw_weight, sway_weight=sway_weight)
-
-        self.pub_thrust = [
-            self.create_publisher(Float64, thruster_topic(pattern, t.name), data_qos(depth))
-            for t in self.vessel.thrusters
-        ]
-        self.pub_applied = self.create_publisher(WrenchStamped, "wrench_applied", data_qos(depth, transient_local=True))
-        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
-        # the callback takes (msg, info): rclpy passes the message info (publication sequence number)
-        self.sub_cmd = self.create_subscription(
-            WrenchStamped,
-            "wrench_cmd",
-            self._on_command,  # type: ignore[arg-type]
-            data_qos(depth),
-        )
-        self.applied_msg = conv.new_wrench(body_id)
-        self.thrust_msg = Float64()
-
-        self.policy = CommanderPolicy("wrench_cmd", commander)
-        self.stamps = CommandStamps(max_future, reset_after)
-        self.last_accept = -math.inf  # time.monotonic() of the last accepted command
-        self.zeroed = True  # thrusters at 0 N by the watchdog (or not yet commanded)
-        n = len(self.vessel.thrusters)
-        self.stats: dict[str, Any] = {
-            "commands": 0,
-            "rejected_commands": 0,
-            "refused_commands": 0,
-            "contests": 0,
-            "watchdog_stops": 0,
-            "infeasible": 0,
-            "nonfinite_outputs": 0,
-        }
-        self.saturated_counts = [0] * n
-        self._last_warn: dict[str, float] = {}
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.watch_timer = self.create_timer(
-            min(max(self.command_timeout / 4.0, 0.005), 0.1), self._on_watch, clock=steady
-        )
-        self.diag_timer = self.create_timer(diag_period, self.publish_diagnostics, clock=steady)
-        self.graph_timer = self.create_timer(graph_period, self._check_graph, clock=steady)
-        env = self.allocator.envelope()
-        self.get_logger().info(
-            f"{self.vessel.name}: {n} thrusters ({', '.join(self.allocator.names)}), allocating "
-            f"{'/'.join(self.allocator.dofs)}; pure surge {env['surge_ahead']:.1f} N ahead / "
-            f"{env['surge_astern']:.1f} N astern, pure yaw {env['yaw']:.1f} N m; command_timeout "
-            f"{self.command_timeout} s"
-        )
+        return commander, graph_period, max_future, reset_after
 
     # ---------------------------------------------------------------- helpers
     def _warn(self, key: str, text: str) -> None:
