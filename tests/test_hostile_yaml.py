@@ -150,6 +150,7 @@ CLI_CASES: tuple[tuple[str, str, str, Callable[[str], list[str]], int], ...] = (
     ("campaign", "recursive_alias_list", "iqv_metrics.campaigns.cli", lambda f: ["run", f, "--workers", "0"], 2),
     ("campaign", "runs_one_billion", "iqv_metrics.campaigns.cli", lambda f: ["run", f, "--workers", "0"], 2),
     ("tuning", "recursive_alias_list", "iqv_metrics.tuning.cli", lambda f: [f, "--workers", "0"], 2),
+    ("tuning", "trials_one_billion", "iqv_metrics.tuning.cli", lambda f: [f, "--workers", "0"], 2),
     # a node that cannot start exits 1 (node_support.run_node); the file is read before rclpy.init
     ("params", "self_merge", "iqv_controller.controller_node", lambda f: ["--ros-args", "--params-file", f], 1),
 )

@@ -360,6 +360,22 @@ def field_cases(kind: str, base: str) -> dict[str, Case]:
         }
     elif kind == "tuning":
         cases = {
+            "trials_one_billion": (
+                r("trials: 48", "trials: 1000000000"),
+                ".search.trials: expected an integer in [1, 10000]",
+            ),
+            "batch_one_billion": (
+                r("batch: 4", "batch: 1000000000"),
+                ".search.batch: expected an integer in [1, 1000]",
+            ),
+            "heldout_runs_one_billion": (
+                r("runs: 10}", "runs: 1000000000}"),
+                ".heldout.runs: expected an integer in [1, 10000]",
+            ),
+            "train_runs_times_cells": (
+                r("train: sirene_conditions.yaml", "train: {campaign: sirene_conditions.yaml, runs: 9000}"),
+                ".train: campaign sirene_conditions has 18000 runs, more than the 10000 of a tuning",
+            ),
             "sampler_unknown": (r("sampler: tpe", "sampler: magic"), ".search.sampler"),
             "gain_range_nan": (
                 r("k_x: {low: 2.0, high: 100.0, log: true}", "k_x: {low: .nan, high: 100.0, log: true}"),
