@@ -252,7 +252,8 @@ class ReplayNode(Node):
             )
         # /tf from the replayed odometry (a recording of the node set holds no /tf of its own)
         self.tf_topics = {o for o, (_, t) in self.plan.topics.items() if t == ODOMETRY_TYPE and o.endswith("odom")}
-        self.tf = OdomTfPublisher(self, publish_tf and bool(self.tf_topics) and TF_TOPIC not in self.plan.topics)
+        tf_on = publish_tf and bool(self.tf_topics) and TF_TOPIC not in self.plan.topics
+        self.tf = OdomTfPublisher(self, tf_on, max_rate=0.0)  # one per replayed message, at the replay's pace
         self.newest_reply = -1  # stamp (ns) of the newest reply
         if self.lockstep_reply:
             if self.lockstep_trigger not in self.plan.topics:

@@ -13,11 +13,15 @@
 - ``reference_marker``: a reference window as a line strip in the world frame.
 
 QoS of ``/tf`` as tf2_ros' TransformBroadcaster offers it: reliable, volatile,
-keep last 100.
+keep last 100. At most ``max_rate`` transforms per wall-clock second go out
+(default 60 Hz: more than a viewer draws), so a lockstep run at a thousand
+steps per second does not pay a second publication per step; 0 publishes one
+per odometry message.
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterable, Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -32,6 +36,7 @@ if TYPE_CHECKING:
 TF_TOPIC = "/tf"
 VESSEL_MARKER_TOPIC = "vessel_marker"
 REFERENCE_MARKER_TOPIC = "reference_marker"
+TF_MAX_RATE = 60.0  # Hz of the wall clock
 TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 MARKER_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
@@ -102,12 +107,15 @@ def reference_marker(world_frame_id: str, points: Iterable[tuple[float, float]])
 
 
 class OdomTfPublisher:
-    """Publishes each odometry message's pose on ``/tf`` (when ``enabled`` and tf2_msgs is installed)."""
+    """Publishes the odometry's pose on ``/tf`` (when ``enabled`` and tf2_msgs is installed), at most
+    ``max_rate`` times per wall-clock second (0: every message)."""
 
-    def __init__(self, node: Node, enabled: bool = True) -> None:
+    def __init__(self, node: Node, enabled: bool = True, max_rate: float = TF_MAX_RATE) -> None:
         cls = tf_message_class() if enabled else None
         self._msg: Any = None
         self._pub: Any = None
+        self._interval = 1.0 / max_rate if max_rate > 0.0 else 0.0  # s
+        self._last = -float("inf")  # monotonic s of the last transform sent
         if cls is not None:
             self._pub = node.create_publisher(cls, TF_TOPIC, TF_QOS)
             self._msg = cls(transforms=[TransformStamped()])
@@ -121,6 +129,10 @@ class OdomTfPublisher:
     def publish(self, odom: Odometry) -> None:
         if self._pub is None:
             return
+        now = time.monotonic()
+        if now - self._last < self._interval:
+            return
+        self._last = now
         fill_transform(self._msg.transforms[0], odom)
         self._pub.publish(self._msg)
 
@@ -128,7 +140,7 @@ class OdomTfPublisher:
 class VesselViz:
     """The simulator's viewer topics: ``/tf`` from each odometry message and the latched hull outline.
 
-    Declares ``publish_tf``, ``outline_length`` and ``outline_beam`` (read-only parameters).
+    Declares ``publish_tf``, ``tf_max_rate``, ``outline_length`` and ``outline_beam`` (read-only parameters).
     """
 
     def __init__(self, node: Node, body_frame_id: str) -> None:
@@ -147,7 +159,16 @@ class VesselViz:
         beam = declare(
             node, "outline_beam", 0.8, "Hull beam of the vessel_marker outline.", "m", read_only=True, minimum=0.01
         )
-        self.tf = OdomTfPublisher(node, publish_tf)
+        max_rate = declare(
+            node,
+            "tf_max_rate",
+            TF_MAX_RATE,
+            "Most /tf transforms per wall-clock second (0: one per odometry message).",
+            "Hz",
+            read_only=True,
+            minimum=0.0,
+        )
+        self.tf = OdomTfPublisher(node, publish_tf, max_rate)
         self.marker_pub = node.create_publisher(Marker, VESSEL_MARKER_TOPIC, MARKER_QOS)
         self.marker_pub.publish(vessel_outline_marker(body_frame_id, length, beam))
 
