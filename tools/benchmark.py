@@ -303,11 +303,16 @@ def recording_figures() -> None:
 # Who commands the vessel: a second process competing on wrench_cmd
 # ---------------------------------------------------------------------------
 INTRUDER_WRENCH = (77.0, -7.0)  # (tau_u N, tau_r N m) FRD: a value the controller never sends exactly
+#: (label, first step the intruder answers; -1: a silent publisher that never publishes)
+INTRUDER_CASES = (("silent publisher", -1), ("intruder from the start", 0), ("intruder from step 100", 100))
 
 
-def _intruder(mode: str, lead_steps: int, dt: float) -> None:
-    """Child process of intruder_figures: once the run is under way (odometry past t_0), answer every
-    odometry sample with INTRUDER_WRENCH, stamped as the sample (lockstep) or ``lead_steps`` ahead."""
+def _intruder(start_step: int, dt: float) -> None:
+    """Child process of intruder_figures: a second publisher on wrench_cmd, there before the run starts.
+
+    ``start_step`` < 0: it never publishes. Else, once the controller's publisher is on the topic too,
+    it answers every odometry sample from t = start_step dt on with INTRUDER_WRENCH at the sample's
+    stamp, as the controller does (so in lockstep the two race for each step)."""
     import rclpy
     import rclpy.executors
     from geometry_msgs.msg import WrenchStamped
@@ -318,23 +323,18 @@ def _intruder(mode: str, lead_steps: int, dt: float) -> None:
 
     rclpy.init()
     node = rclpy.create_node("intruder")
-    pubs: list = []  # created once the run is under way: the intruder joins a running node set
+    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    pub = node.create_publisher(WrenchStamped, "wrench_cmd", qos)
     msg = conv.new_wrench("base_link")
-    lead = lead_steps * conv.seconds_to_ns(dt)
+    first_ns = start_step * conv.seconds_to_ns(dt)
 
     def on_odom(odom: Odometry) -> None:
         ns = conv.stamp_ns(odom.header.stamp)
-        if ns <= 0:
+        if start_step < 0 or ns < first_ns or node.count_publishers("wrench_cmd") < 2:
             return
-        if not pubs:
-            pubs.append(
-                node.create_publisher(
-                    WrenchStamped, "wrench_cmd", QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-                )
-            )
-        pubs[0].publish(conv.fill_wrench(msg, ns + lead, "enu", *INTRUDER_WRENCH))
+        pub.publish(conv.fill_wrench(msg, ns, "enu", *INTRUDER_WRENCH))
 
-    node.create_subscription(Odometry, "odom", on_odom, QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    node.create_subscription(Odometry, "odom", on_odom, qos)
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
@@ -344,11 +344,22 @@ def _intruder(mode: str, lead_steps: int, dt: float) -> None:
         rclpy.try_shutdown()
 
 
+def _offline_metrics(path: Path, sets: list[str]) -> dict[str, float]:
+    from dataclasses import replace
+
+    from iqv_metrics.offline.engine import run
+    from iqv_metrics.scenario import load_scenario
+
+    sc = load_scenario(path, sets)
+    return run(sc if sc.coupling == "sampled" else replace(sc, coupling="sampled")).metrics
+
+
 def intruder_figures() -> None:
-    """Steps whose applied wrench was the intruder's, in lockstep (answering each odometry sample) and in
-    real time (stamping 10 steps ahead), Kambara cycloid, 9 s."""
+    """A second publisher on wrench_cmd, there before the run starts (INTRUDER_CASES), in lockstep and in
+    real time (x1, waiting for late commands), Kambara cycloid, 9 s: the steps run, the steps whose
+    applied wrench was the intruder's, the steps at the fail-safe (zero thrust), and for the silent
+    publisher the largest relative difference of the run's metrics from the offline sampled run."""
     import signal
-    import subprocess
     import tempfile
 
     import numpy as np
@@ -359,64 +370,63 @@ def intruder_figures() -> None:
         print(f"== intruder: skipped ({exc}; run inside tools/ros-env) ==")
         return
     name, duration, dt = "kambara_cycloid_var", 9.0, 0.03
-    for pacing, lead in (("lockstep", 0), ("realtime", 10)):
-        domain = domains.free_domain(os.getpid())
-        env = processes.node_environment(domain)
-        child = subprocess.Popen(
-            [
-                sys.executable,
-                "-c",
-                "import sys; sys.path.insert(0, sys.argv[1]); import benchmark; "
-                "benchmark._intruder(sys.argv[2], int(sys.argv[3]), float(sys.argv[4]))",
-                str(Path(__file__).resolve().parent),
-                pacing,
-                str(lead),
-                str(dt),
-            ],
-            env=env,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-        )
-        try:
-            with tempfile.TemporaryDirectory(prefix="iqv-bench-intruder-") as tmp:
-                res = experiment.run_experiment(
-                    ROOT / "config" / "scenarios" / f"{name}.yaml",
-                    [f"duration={duration:g}", "plant_saturation=true"],
-                    Path(tmp),
-                    domain_id=domain,
-                    pacing=pacing,
-                    record=False,
-                    command_timeout=dt,
-                )
-        finally:
-            child.send_signal(signal.SIGINT)
-            try:
-                child.wait(10.0)
-            except subprocess.TimeoutExpired:
-                child.kill()
-                child.wait()
-        s = res.sim_stats
-        if res.series is None:
-            print(f"  {pacing}: no series (error={res.error}, problems={res.problems})")
-            continue
-        ser = res.series.series
-        tu, tr = np.asarray(ser["tau_u_applied"]), np.asarray(ser["tau_r_applied"])
-        won = int(np.sum((tu == INTRUDER_WRENCH[0]) & (tr == INTRUDER_WRENCH[1])))
-        zero = int(np.sum((tu == 0.0) & (tr == 0.0)))
-        print(
-            f"== intruder on wrench_cmd, {pacing}"
-            + (f", stamping {lead} steps ahead" if lead else ", answering each odometry sample")
-            + f": {name}, {duration:g} s =="
-        )
-        print(
-            f"  intruder won {won} of {len(tu)} steps; zero thrust in {zero}; simulator: "
-            + ", ".join(
-                f"{k} {s[k]}"
-                for k in ("steps", "refused_commands", "timeouts", "deadline_misses", "commander")
-                if k in s
+    path, sets = ROOT / "config" / "scenarios" / f"{name}.yaml", [f"duration={duration:g}", "plant_saturation=true"]
+    offline = _offline_metrics(path, sets)
+    for pacing in ("lockstep", "realtime"):
+        print(f"== who commands wrench_cmd, {pacing}: {name}, {duration:g} s, {round(duration / dt) + 1} samples ==")
+        for label, start_step in INTRUDER_CASES:
+            domain = domains.free_domain(os.getpid())
+            child = subprocess.Popen(
+                [
+                    sys.executable,
+                    "-c",
+                    "import sys; sys.path.insert(0, sys.argv[1]); import benchmark; "
+                    "benchmark._intruder(int(sys.argv[2]), float(sys.argv[3]))",
+                    str(Path(__file__).resolve().parent),
+                    str(start_step),
+                    str(dt),
+                ],
+                env=processes.node_environment(domain),
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
             )
-            + f"; tracking RMS_e {res.metrics.get('RMS_e', float('nan')):.3f} m"
-        )
+            t0 = time.monotonic()
+            try:
+                with tempfile.TemporaryDirectory(prefix="iqv-bench-intruder-") as tmp:
+                    res = experiment.run_experiment(
+                        path,
+                        sets,
+                        Path(tmp),
+                        domain_id=domain,
+                        pacing=pacing,
+                        record=False,
+                        # the silent case must equal offline: no step may time out on a loaded machine
+                        command_timeout=10.0 if start_step < 0 else 0.1,
+                        stall_timeout=20.0,
+                    )
+            finally:
+                child.send_signal(signal.SIGINT)
+                try:
+                    child.wait(10.0)
+                except subprocess.TimeoutExpired:
+                    child.kill()
+                    child.wait()
+            wall = time.monotonic() - t0
+            s = res.sim_stats
+            keys = ("steps", "failsafe_steps", "refused_commands", "contests", "publishers", "commander")
+            sim = ", ".join(f"{k} {s[k]}" for k in keys if k in s)
+            if res.series is None:
+                print(f"  {label}: run not completed in {wall:.0f} s ({res.error}); simulator: {sim}")
+                continue
+            ser = res.series.series
+            tu, tr = np.asarray(ser["tau_u_applied"]), np.asarray(ser["tau_r_applied"])
+            won = int(np.sum((tu == INTRUDER_WRENCH[0]) & (tr == INTRUDER_WRENCH[1])))
+            line = f"  {label}: intruder won {won} of {len(tu)} steps; simulator: {sim}; wall {wall:.1f} s"
+            if res.metrics:
+                common = sorted(set(offline) & set(res.metrics))
+                diff = max(abs(res.metrics[k] - offline[k]) / max(abs(offline[k]), 1e-300) for k in common)
+                line += f"; metrics vs offline: max rel diff {diff:.1e}"
+            print(line)
 
 
 # ---------------------------------------------------------------------------
