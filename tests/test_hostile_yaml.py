@@ -120,8 +120,8 @@ def test_every_hostile_file_is_refused_in_milliseconds_naming_the_problem(kind: 
             continue
         except ValueError as exc:
             text = str(exc)
-        except CpuAlarm as exc:
-            failures.append(f"{case}: {exc}")
+        except (CpuAlarm, Exception) as exc:  # a hang, or a crash instead of a message
+            failures.append(f"{case}: {type(exc).__name__}: {str(exc)[:200]}")
             continue
         slowest = max(slowest, (time.process_time() - t0, case))
         if fragment not in text:
