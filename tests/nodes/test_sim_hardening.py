@@ -216,7 +216,10 @@ def test_a_second_commander_is_refused_with_an_error_and_the_simulator_recovers(
         stopped(proc)
 
 
-@pytest.mark.parametrize("pacing, joins", [("lockstep", "first"), ("realtime", "first"), ("realtime", "later")])
+@pytest.mark.parametrize(
+    "pacing, joins",
+    [("lockstep", "first"), pytest.param("realtime", "first", marks=pytest.mark.full), ("realtime", "later")],
+)
 def test_a_silent_second_publisher_does_not_stop_the_run(tmp_path, pacing, joins):
     """A matched publisher on wrench_cmd that never publishes: before, every command was refused for its
     mere presence (there before the controller: the run never started; joining a real-time run: one step
