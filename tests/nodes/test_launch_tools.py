@@ -10,9 +10,10 @@ them on PATH). Without either every test here skips, saying so; under CI a skip 
 - ``ros2 launch`` of each launch file: sim.launch.py in lockstep with recorder_node (the run
   completes and is recorded with its manifest), replay.launch.py of that recording (/tf from
   the replayed odometry, the launch ends by itself), real_vessel.launch.py against the test
-  driver (tests/nodes/fake_driver.py: commands flow through the allocator); each exits 0;
-- ``ros2 run`` of the controller with its installed params file, driven by ``ros2 lifecycle``
-  and ``ros2 param set`` (a bad gain refused with the node's reason).
+  driver (tests/nodes/fake_driver.py: commands flow through the allocator) with ``ros2 param
+  set`` on its controller (a gain changed; a bad one refused with the node's reason); each
+  stopped with Ctrl-C as a terminal sends it and exiting 0;
+- ``ros2 run`` of the controller with its installed params file, driven by ``ros2 lifecycle``.
 """
 
 from __future__ import annotations
@@ -166,23 +167,13 @@ def test_ros2_launch_sim_recorded_then_replay(env: dict[str, str], tmp_path: Pat
 
 
 @pytest.mark.timeout(120)
-def test_ros2_launch_real_vessel_against_a_driver(env: dict[str, str], tmp_path: Path) -> None:
+def test_ros2_launch_real_vessel_then_param_set(env: dict[str, str], tmp_path: Path) -> None:
     ros2 = tool("ros2")
     from geometry_msgs.msg import WrenchStamped
     from std_msgs.msg import Float64
 
-    driver_args = [
-        "--vessel",
-        "catamaran_usv.yaml",
-        "--start",
-        "9.0",
-        "-1.0",
-        "1.5708",
-        "--rate",
-        "20",
-        "--truth",
-        str(tmp_path / "truth.jsonl"),
-    ]
+    driver_args = ["--vessel", "catamaran_usv.yaml", "--start", "9.0", "-1.0", "1.5708", "--rate", "20"]
+    driver_args += ["--truth", str(tmp_path / "truth.jsonl")]
     driver = Command([sys.executable, str(HERE / "fake_driver.py"), *driver_args], env, tmp_path / "driver.log")
     probe = Probe(int(env["ROS_DOMAIN_ID"]))
     launched = None
@@ -197,6 +188,14 @@ def test_ros2_launch_real_vessel_against_a_driver(env: dict[str, str], tmp_path:
         for exe in ("thrust_allocator_node", "controller_node", "trajectory_node"):
             assert f"[{exe}-" in text, text[-4000:]
         assert "vessel_sim_node" not in text
+        # ros2 param against the running controller: a gain changed, a bad one refused with the reason
+        name = "/iqv_controller"
+        got = run_cli(ros2, env, "param", "set", name, "gains.k_x", "0.6", "--no-daemon")
+        assert "Set parameter successful" in got.stdout, got
+        got = run_cli(ros2, env, "param", "set", name, "gains.k_x", "-5.0", "--no-daemon")
+        assert "Setting parameter failed" in got.stderr and "gains.k_x" in got.stderr, got  # (ros2 param exits 0)
+        got = run_cli(ros2, env, "param", "get", name, "gains.k_x", "--no-daemon")
+        assert got.stdout.split()[-1] == "0.6", got  # the first landed, the refused one did not
         code = launched.interrupt()
     finally:
         probe.close()
@@ -207,7 +206,7 @@ def test_ros2_launch_real_vessel_against_a_driver(env: dict[str, str], tmp_path:
 
 
 @pytest.mark.timeout(120)
-def test_ros2_run_then_lifecycle_and_param_set(env: dict[str, str], tmp_path: Path) -> None:
+def test_ros2_run_then_ros2_lifecycle(env: dict[str, str], tmp_path: Path) -> None:
     ros2 = tool("ros2")
     from ament_index_python.packages import get_package_share_directory
 
@@ -221,20 +220,12 @@ def test_ros2_run_then_lifecycle_and_param_set(env: dict[str, str], tmp_path: Pa
     )  # fmt: skip
     try:
         name = "/iqv_controller"
-        got = run_cli(ros2, env, "lifecycle", "get", name, patience=30.0)
+        got = run_cli(ros2, env, "lifecycle", "get", name, "--no-daemon", patience=30.0)
         assert got.stdout.startswith("unconfigured"), (got, node.text())
-        got = run_cli(ros2, env, "lifecycle", "set", name, "configure")
+        got = run_cli(ros2, env, "lifecycle", "set", name, "configure", "--no-daemon")
         assert "Transitioning successful" in got.stdout, got
-        got = run_cli(ros2, env, "param", "set", name, "gains.k_x", "30.0")
-        assert "Set parameter successful" in got.stdout, got
-        got = run_cli(ros2, env, "param", "get", name, "gains.k_x")
-        assert got.stdout.split()[-1] == "30.0", got
-        got = run_cli(ros2, env, "param", "set", name, "gains.k_x", "-5.0")
-        assert "Setting parameter failed" in got.stderr and "gains.k_x" in got.stderr, got  # (ros2 param exits 0)
-        got = run_cli(ros2, env, "param", "get", name, "gains.k_x")
-        assert got.stdout.split()[-1] == "30.0", got  # the refused value did not land
+        node.wait_text("configured: IQV controller", 10.0)  # the node's own word: its vessel and gains loaded
     finally:
         code = node.interrupt()
-        run_cli(ros2, env, "daemon", "stop")  # the CLI's graph cache of this domain, started by the first call
     assert code == 0, node.text()[-4000:]
     assert "Traceback" not in node.text(), node.text()[-4000:]
