@@ -23,6 +23,8 @@ from iqv_metrics.tuning import cli as tuning_cli
 from iqv_metrics.tuning import objective as tuning_objective
 from iqv_metrics.tuning import spec as tuning_spec
 from iqv_metrics.tuning import study as tuning_study
+from iqv_vessel_sim.config_paths import resolve_config_file
+from iqv_vessel_sim.model import load_vessel
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC_PATHS = [str(ROOT / "src" / p) for p in ("iqv_vessel_sim", "iqv_trajectory", "iqv_controller", "iqv_metrics")]
@@ -179,7 +181,9 @@ def test_gains_file_round_trips_into_offline_and_the_controller_node(tmp_path: P
             assert node.get_parameter("controller_type").value == "iqv"
             assert node.get_parameter("W").value == 0.2
             assert node.get_parameter("sample_period").value == 0.03
-            assert node.get_parameter("vessel_file").value == "kambara.yaml"
+            # the shipped vessel by its package URL: the params file works from any directory
+            assert node.get_parameter("vessel_file").value == "package://iqv_vessel_sim/config/vessels/kambara.yaml"
+            assert node.vessel == load_vessel(resolve_config_file("kambara.yaml", "vessels"))
             assert {k: node.get_parameter(f"gains.{k}").value for k in tuned} == tuned
             built = controller_from_config(
                 node.vessel, {"type": node.controller_type, "W": node.W, "gains": node.gains}

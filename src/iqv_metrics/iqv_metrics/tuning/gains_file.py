@@ -8,17 +8,48 @@ from typing import Any
 
 import yaml
 
+from iqv_controller.factory import gains_block
 from iqv_metrics.tuning.spec import TuningSpec
+from iqv_vessel_sim.config_paths import portable_name, resolve_config_file
 from iqv_vessel_sim.validation import load_yaml_mapping
 
 # --------------------------------------------------------------------------- the gains file
 NODE_NAME = "iqv_controller"
 #: Controller-block keys that are controller_node parameters of the same name.
-NODE_OPTION_PARAMS = ("W", "anti_windup", "sampled_order", "integral_init", "measured_velocity", "error_rotation")
+NODE_OPTION_PARAMS = (
+    "W",
+    "anti_windup",
+    "saturation",
+    "sampled_order",
+    "integral_init",
+    "measured_velocity",
+    "error_rotation",
+)
 
 
 def _flow(gains: Mapping[str, float]) -> str:
     return "{" + ", ".join(f"{k}: {float(v)!r}" for k, v in gains.items()) + "}"
+
+
+def baseline_label(controller_type: str, gains: Mapping[str, Any]) -> str:
+    """ "the paper's gains" when the baseline is exactly the paper's (the gain block's defaults), else
+    "the baseline gains" (a tuning may compare with any gain set)."""
+    defaults = {f.name: f.default for f in gains_block(controller_type).fields if f.kind == "number"}
+    same = all(
+        k in defaults and isinstance(v, (int, float)) and float(v) == float(defaults[k])
+        for k, v in gains.items()
+        if not isinstance(v, str)
+    )
+    return "the paper's gains" if same else "the baseline gains"
+
+
+def _vessel_name(spec: TuningSpec, name: str) -> str:
+    """The vessel file as a params file can name it from anywhere: package://... for a shipped vessel,
+    else its absolute path (``config_paths.portable_name``); the name as given if it cannot be found."""
+    try:
+        return portable_name(resolve_config_file(name, "vessels", spec.path.parent), "vessels")
+    except ValueError:
+        return name
 
 
 def gains_file_text(spec: TuningSpec, gains: Mapping[str, float], header: Sequence[str] = ()) -> str:
@@ -26,7 +57,7 @@ def gains_file_text(spec: TuningSpec, gains: Mapping[str, float], header: Sequen
     base = spec.base
     vessel = base["vessel"] if isinstance(base["vessel"], dict) else {"file": base["vessel"]}
     params: list[tuple[str, Any]] = [
-        ("vessel_file", Path(str(vessel["file"])).name),
+        ("vessel_file", _vessel_name(spec, str(vessel["file"]))),
         ("controller_type", spec.controller_type),
     ]
     for key in NODE_OPTION_PARAMS:
