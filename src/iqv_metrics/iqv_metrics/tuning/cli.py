@@ -122,8 +122,8 @@ def summarise(
 
 def tune(args: argparse.Namespace) -> Path:
     spec = tuning_spec.load_tuning(args.tuning)
-    if args.trials is not None and args.trials < 1:
-        raise ValueError(f"--trials: expected >= 1, got {args.trials}")
+    if args.trials is not None and not 1 <= args.trials <= tuning_spec.MAX_TRIALS:
+        raise ValueError(f"--trials: expected an integer in [1, {tuning_spec.MAX_TRIALS}], got {args.trials}")
     if args.workers < 0:
         raise ValueError(f"--workers: expected >= 0, got {args.workers}")
     if args.scheduler is not None and not args.scheduler.strip():
