@@ -283,3 +283,13 @@ def test_truncated_normal_without_mass_on_its_interval_is_refused_with_the_reaso
     d = distribution_from_config({"dist": "truncnormal", "mean": 0, "std": 1, "low": -37.4, "high": -37.0}, "r")
     x = [d.draw(np.random.default_rng(s)) for s in range(50)]
     assert -37.4 <= min(x) < max(x) <= -37.0
+
+
+def test_tune_refuses_a_billion_trials_on_the_command_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from iqv_metrics.tuning import cli as tuning_cli
+
+    argv = ["sirene_iqv.yaml", "--trials", "1000000000", "--workers", "0", "--out", str(tmp_path / "o")]
+    with cpu_alarm(5.0):  # it used to start the study and run until killed
+        assert tuning_cli.main(argv) == 2
+    assert "--trials: expected an integer in [1, 10000], got 1000000000" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
