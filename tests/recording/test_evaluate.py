@@ -184,3 +184,22 @@ def test_recorded_scenario_with_the_sample_mean_is_evaluated_with_it(tmp_path: P
         assert _rel(out[k], res.metrics[k]) < 1e-9, (k, out[k], res.metrics[k])
     trapezoid = run(short_scenario(duration=20.0))
     assert out["MIAC_tu"] > 1.05 * trapezoid.metrics["MIAC_tu"]  # the 32 kN command at t = 0 weighs a full sample
+
+
+def test_after_scores_the_run_from_that_time_on(tmp_path: Path, capsys) -> None:
+    """metrics.after in the recorded manifest, and --after: iqv-metrics scores as the engine does from t = after."""
+    sc = short_scenario(duration=20.0, **{"metrics.after": 8.0})
+    res = write_run(tmp_path / "run.mcap", sc)
+    whole = run(short_scenario(duration=20.0))
+    t, s = whole.series["t"], whole.series
+    keep = t >= 8.0
+    e2 = s["x_E"][keep] ** 2 + s["y_E"][keep] ** 2
+    by_hand = math.sqrt(np.trapezoid(e2, t[keep]) / (t[keep][-1] - t[keep][0]))
+    assert res.metrics["RMS_e"] == pytest.approx(by_hand, rel=1e-12)
+    assert by_hand < 0.9 * whole.metrics["RMS_e"]  # the start from rest is left out
+    rc, out = _json(capsys, [str(tmp_path / "run.mcap"), "--json"])
+    assert rc == 0 and _rel(out["RMS_e"], by_hand) < 1e-9
+    rc, out = _json(capsys, [str(tmp_path / "run.mcap"), "--json", "--after", "0"])
+    assert rc == 0 and _rel(out["RMS_e"], whole.metrics["RMS_e"]) < 1e-9
+    rc = evaluate_cli.main([str(tmp_path / "run.mcap"), "--after", "25"])
+    assert rc == 2 and "metrics.after: 25 s leaves fewer than two samples" in capsys.readouterr().err

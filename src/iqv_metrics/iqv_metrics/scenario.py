@@ -82,6 +82,15 @@ METRICS = Block(
             kind="choice",
             choices=("trapezoid", "sample"),
         ),
+        Field(
+            "after",
+            0.0,
+            "s",
+            "The indices from this time on (the start from rest skipped, as the docs' 'RMS after 20 s'); "
+            "0: the whole run. Must leave at least two samples.",
+            minimum=0.0,
+            maximum=1.0e9,
+        ),
     ),
 )
 
@@ -190,6 +199,7 @@ class Scenario:
     #: run the wrench through the vessel's thrusters (allocation with these weights, lag); None: off
     plant_thrusters: AllocatorWeights | None = None
     metrics_mean: str = "trapezoid"  # the ``metrics.mean`` key: trapezoid or sample
+    metrics_after: float = 0.0  # s, the ``metrics.after`` key: the indices from this time on
 
     @property
     def design_vessel(self) -> VesselParams:
@@ -333,6 +343,11 @@ def scenario_from_dict(
     duration = top["duration"]
     if duration < dt:
         raise ValueError(f"{where}.duration: expected at least one step (>= dt = {dt}), got {duration}")
+    after = float((top["metrics"] or {}).get("after", 0.0))
+    if after > duration - dt:
+        raise ValueError(
+            f"{where}.metrics.after: expected a time before the last step ({duration - dt:g} s), got {after:g} s"
+        )
     steps = duration / dt
     if steps > MAX_STEPS:
         raise ValueError(
@@ -368,6 +383,7 @@ def scenario_from_dict(
         model_vessel=model_vessel,
         plant_thrusters=plant_thrusters,
         metrics_mean=(top["metrics"] or {}).get("mean", "trapezoid"),
+        metrics_after=float((top["metrics"] or {}).get("after", 0.0)),
     )
     _check_controller_block(scenario)  # before anything runs
     if ctype == "iqv":

@@ -1,6 +1,7 @@
 """iqv-metrics: evaluate recordings offline (eq. (68) metrics, limit report, energy split, plots).
 
-    iqv-metrics RUN.mcap [MORE.mcap ...] [--json] [--csv FILE] [--plot DIR]
+    iqv-metrics RUN.mcap [MORE.mcap ...] [--json] [--csv FILE] [--plot DIR [--no-title] [--equal-aspect]]
+                [--after SECONDS]
                 [--vessel FILE | --scenario FILE [--set KEY=VALUE ...]] [--allow-partial]
                 [--odom-topic TOPIC]
 
@@ -225,6 +226,14 @@ def _mean_from(manifest: Mapping[str, Any] | None) -> str:
     return mean if mean in METRIC_MEANS else "trapezoid"
 
 
+def _after_from(manifest: Mapping[str, Any] | None) -> float:
+    """The recorded scenario's ``metrics.after`` (s; 0 when absent)."""
+    config = manifest.get("scenario_config") if manifest else None
+    block = config.get("metrics") if isinstance(config, Mapping) else None
+    after = block.get("after") if isinstance(block, Mapping) else None
+    return float(after) if isinstance(after, (int, float)) and not isinstance(after, bool) and after >= 0 else 0.0
+
+
 def _first_bad(series: Mapping[str, FloatArray], limit: float = DIVERGENCE_LIMIT) -> int | None:
     """Index of the first sample with a non-finite or absurd state (a diverged run), else None."""
     bad = np.zeros(len(series["t"]), dtype=bool)
@@ -276,8 +285,11 @@ def evaluate_recording(
     current: OceanCurrent | None = None,
     manifest_override: Mapping[str, Any] | None = None,
     odom_topic: str = "odom",
+    after: float | None = None,
 ) -> Evaluation:
-    """Read one recording, rebuild its series and compute everything (raises EvaluationError)."""
+    """Read one recording, rebuild its series and compute everything (raises EvaluationError).
+
+    ``after`` (s): the indices from the first sample + after on (None: the recorded ``metrics.after``)."""
     try:
         rec = read_recording(path)
     except RecordingReadError as exc:
@@ -385,7 +397,8 @@ def evaluate_recording(
         ev.diverged_at = min(candidates)
         return ev
     try:
-        ev.metrics = compute_metrics(series, v, cur, _mean_from(manifest))
+        after_s = _after_from(manifest) if after is None else after
+        ev.metrics = compute_metrics(series, v, cur, _mean_from(manifest), after_s)
     except ValueError as exc:
         raise EvaluationError(f"{rec.path}: {exc}") from exc
     if "tau_u" in series and "tau_r" in series:
@@ -586,6 +599,16 @@ def build_parser() -> argparse.ArgumentParser:
         help="write the time series (one row per sample) to FILE (several recordings: FILE-<n>-<label>.csv)",
     )
     p.add_argument("--plot", metavar="DIR", help="write the figure set (a)-(g) and the energy view as PNG and SVG")
+    p.add_argument(
+        "--no-title",
+        action="store_true",
+        help="with --plot: no provenance line above the figures (for a paper whose caption says it)",
+    )
+    p.add_argument(
+        "--equal-aspect",
+        action="store_true",
+        help="with --plot: the path (a) at true scale even when long and narrow (default: true scale up to 4:1)",
+    )
     p.add_argument("--vessel", metavar="FILE", help="vessel YAML to use instead of the manifest's parameters")
     p.add_argument("--scenario", metavar="FILE", help="scenario YAML whose manifest replaces the recorded one")
     p.add_argument(
@@ -609,6 +632,13 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"exit 0 for an incomplete run too (default: exit {EXIT_PARTIAL}; the metrics cover "
         "the part recorded either way)",
     )
+    p.add_argument(
+        "--after",
+        type=float,
+        metavar="SECONDS",
+        help="the indices from this many seconds after the first sample on, e.g. 20 for 'RMS after 20 s' "
+        "(default: the recorded scenario's metrics.after, else the whole run)",
+    )
     p.add_argument("--quiet", action="store_true", help="no warnings on stderr")
     return p
 
@@ -629,6 +659,9 @@ def main(argv: list[str] | None = None) -> int:
             manifest_override = build_manifest(load_scenario(args.scenario, args.sets), args.scenario)
         elif args.sets:
             raise ValueError("--set needs --scenario")
+        for flag, given in (("--no-title", args.no_title), ("--equal-aspect", args.equal_aspect)):
+            if given and not args.plot:
+                raise ValueError(f"{flag} shapes the figures: it needs --plot DIR")
     except (ValueError, OSError) as exc:
         print(f"iqv-metrics: error: {exc}", file=sys.stderr)
         return 2
@@ -638,7 +671,13 @@ def main(argv: list[str] | None = None) -> int:
     for path in args.recordings:
         try:
             evals.append(
-                evaluate_recording(path, vessel=vessel, manifest_override=manifest_override, odom_topic=args.odom_topic)
+                evaluate_recording(
+                    path,
+                    vessel=vessel,
+                    manifest_override=manifest_override,
+                    odom_topic=args.odom_topic,
+                    after=args.after,
+                )
             )
         except EvaluationError as exc:
             print(f"iqv-metrics: error: {exc}", file=sys.stderr)
@@ -662,7 +701,7 @@ def main(argv: list[str] | None = None) -> int:
 
         runs = [PlotRun(e.label, e.series, e.vessel.limits, e.energy) for e in evals]
         title = " vs ".join(e.label for e in evals) if len(evals) > 1 else describe(evals[0]).splitlines()[0]
-        plot_files = plot_runs(runs, args.plot, title=title)
+        plot_files = plot_runs(runs, args.plot, title=None if args.no_title else title, equal_aspect=args.equal_aspect)
 
     if args.json:
         if len(evals) == 1:

@@ -17,6 +17,7 @@ kernel sample by sample (with running trapezoid sums, ``trapezoid_increment``).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -284,8 +285,13 @@ def compute_metrics(
     vessel: VesselParams,
     current: OceanCurrent | None = None,
     mean: str = "trapezoid",
+    after: float = 0.0,
 ) -> dict[str, float]:
     """The indices of eq. (68) from a time series holding REQUIRED_SIGNALS (``mean``: METRIC_MEANS).
+
+    ``after`` (s): only the samples from t_0 + after on count (t_0 the first sample's time: the start
+    from rest skipped; the scenario's ``metrics.after``, ``--after`` of iqv-metrics and iqv-offline);
+    0: the whole run.
 
     K_m uses the velocity relative to the water (nu - R^T V; the ground velocity
     when there is no current). MIA_ue/MIA_re need zeta_1d/zeta_3d (IQV);
@@ -299,6 +305,15 @@ def compute_metrics(
     t = np.asarray(series["t"], dtype=float)
     if np.any(np.diff(t) < 0):
         raise ValueError("metrics: time stamps must be non-decreasing")
+    if not (math.isfinite(after) and after >= 0.0):
+        raise ValueError(f"metrics.after: expected a time >= 0 s, got {after!r}")
+    if after > 0.0:
+        keep = t >= t[0] + after if t.size else np.zeros(0, dtype=bool)
+        if np.count_nonzero(keep) < 2:
+            end = float(t[-1]) if t.size else 0.0
+            raise ValueError(f"metrics.after: {after:g} s leaves fewer than two samples (the series ends at {end:g} s)")
+        series = {k: (np.asarray(v)[keep] if np.shape(v) == t.shape else v) for k, v in series.items()}
+        t = t[keep]
     u, r = np.asarray(series["u"], dtype=float), np.asarray(series["r"], dtype=float)
     x_E, y_E = np.asarray(series["x_E"], dtype=float), np.asarray(series["y_E"], dtype=float)
     u_r, v_r = water_relative(series, current)

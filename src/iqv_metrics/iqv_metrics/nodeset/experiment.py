@@ -331,7 +331,7 @@ class Experiment:
             if completed:
                 missing = series.check_grid(sc.dt, n)
                 if not missing:
-                    metrics = compute_metrics(series.series, sc.vessel, sc.current, sc.metrics_mean)
+                    metrics = compute_metrics(series.series, sc.vessel, sc.current, sc.metrics_mean, sc.metrics_after)
         return ExperimentResult(
             sc,
             self.out_dir,

@@ -141,6 +141,8 @@ def unsupported(scenario: Scenario) -> str | None:
         return "plant_thrusters (the kernel drives the hull with the wrench box only)"
     if scenario.metrics_mean != "trapezoid":
         return f"metrics.mean: {scenario.metrics_mean} (the kernel sums trapezoids while the run goes)"
+    if scenario.metrics_after > 0.0:
+        return f"metrics.after: {scenario.metrics_after:g} s (the kernel sums from the start)"
     if _path_code(scenario.trajectory) is None:
         return f"trajectory {type(scenario.trajectory).__name__} (the kernel has the analytic paths only)"
     d: BodyDisturbance = scenario.disturbance

@@ -1,6 +1,6 @@
 """iqv-offline: run one scenario in-process and print its metrics.
 
-    iqv-offline SCENARIO.yaml [--set dotted.key=value ...] [--json]
+    iqv-offline SCENARIO.yaml [--set dotted.key=value ...] [--after SECONDS] [--json]
 
 Exit status: 0 on success, 2 on a bad scenario (the message names the
 field) or one whose run would not fit in the available memory, 3 when the
@@ -72,6 +72,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="override a scenario key, value parsed as YAML (repeatable), e.g. --set controller.gains.k_x=15",
     )
     p.add_argument(
+        "--after",
+        type=float,
+        metavar="SECONDS",
+        help="the indices from this time on (the scenario's metrics.after), e.g. --after 20 for 'RMS after 20 s'",
+    )
+    p.add_argument(
         "--json", action="store_true", help="print one JSON object (keys of tests/data/reference_values.json)"
     )
     return p
@@ -80,7 +86,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        scenario = load_scenario(args.scenario, args.sets)
+        after = [] if args.after is None else [f"metrics.after={args.after!r}"]
+        scenario = load_scenario(args.scenario, [*args.sets, *after])
         check_memory(scenario)
     except ValueError as exc:
         print(f"iqv-offline: error: {exc}", file=sys.stderr)

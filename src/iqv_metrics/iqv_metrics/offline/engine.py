@@ -123,7 +123,9 @@ def run(scenario: Scenario) -> RunResult:
     series = {name: table[:, i].copy() for i, name in enumerate(names)}
     result = RunResult(scenario, series, diverged)
     if diverged is None:
-        result.metrics = compute_metrics(series, scenario.vessel, scenario.current, scenario.metrics_mean)
+        result.metrics = compute_metrics(
+            series, scenario.vessel, scenario.current, scenario.metrics_mean, scenario.metrics_after
+        )
         result.limits = limit_report(series, scenario.vessel.limits)
         if scenario.plant_thrusters is not None:
             result.thruster_limits = thruster_report(
