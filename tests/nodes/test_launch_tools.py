@@ -12,7 +12,7 @@ them on PATH). Without either every test here skips, saying so; under CI a skip 
   the replayed odometry, the launch ends by itself), real_vessel.launch.py against the test
   driver (tests/nodes/fake_driver.py: commands flow through the allocator) with ``ros2 param
   set`` on its controller (a gain changed; a bad one refused with the node's reason); each
-  stopped with Ctrl-C as a terminal sends it and exiting 0;
+  stopped with SIGINT and exiting 0 with no traceback;
 - ``ros2 run`` of the controller with its installed params file, driven by ``ros2 lifecycle``.
 """
 
@@ -62,11 +62,15 @@ class Command:
             raise AssertionError(f"{needle!r} not seen within {timeout} s:\n{self.text()[-4000:]}") from None
         assert needle in self.text(), f"exited ({self.popen.returncode}) before {needle!r}:\n{self.text()[-4000:]}"
 
-    def interrupt(self, timeout: float = 30.0) -> int:
-        """Ctrl-C as a terminal sends it (SIGINT to the whole process group: ros2 launch and its nodes,
-        ros2 run and its node) and the exit code; killed (and the test failed) if it does not stop."""
+    def interrupt(self, timeout: float = 30.0, group: bool = False) -> int:
+        """SIGINT and the exit code; killed (and the test failed) if it does not stop. ``group``: to the
+        whole process group, as a terminal's Ctrl-C (``ros2 run`` leaves it to its node to get it so);
+        else to the tool alone (``ros2 launch`` sends it on to each node)."""
         if self.popen.poll() is None:
-            os.killpg(self.popen.pid, signal.SIGINT)
+            if group:
+                os.killpg(self.popen.pid, signal.SIGINT)
+            else:
+                self.popen.send_signal(signal.SIGINT)
         return self.wait(timeout)
 
     def wait(self, timeout: float) -> int:
@@ -201,7 +205,7 @@ def test_ros2_launch_real_vessel_then_param_set(env: dict[str, str], tmp_path: P
         probe.close()
         if launched is not None and launched.popen.poll() is None:
             launched.interrupt()
-        driver.interrupt()
+        driver.interrupt(group=True)
     assert_clean(launched, code)
 
 
@@ -226,6 +230,6 @@ def test_ros2_run_then_ros2_lifecycle(env: dict[str, str], tmp_path: Path) -> No
         assert "Transitioning successful" in got.stdout, got
         node.wait_text("configured: IQV controller", 10.0)  # the node's own word: its vessel and gains loaded
     finally:
-        code = node.interrupt()
+        code = node.interrupt(group=True)
     assert code == 0, node.text()[-4000:]
     assert "Traceback" not in node.text(), node.text()[-4000:]
