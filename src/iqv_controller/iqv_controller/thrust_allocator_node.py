@@ -142,7 +142,8 @@ class ThrustAllocatorNode(Node):
         self.get_logger().info(
             f"{self.vessel.name}: {n} thrusters ({', '.join(self.allocator.names)}), allocating "
             f"{'/'.join(self.allocator.dofs)}; pure surge {env['surge_ahead']:.1f} N ahead / "
-            f"{env['surge_astern']:.1f} N astern, pure yaw {env['yaw']:.1f} N m; command_timeout "
+            f"{env['surge_astern']:.1f} N astern, pure yaw {env['yaw']:.1f} N m; weights yaw "
+            f"{self.allocator.yaw_weight:g}, sway {self.allocator.sway_weight:g}; command_timeout "
             f"{self.command_timeout} s"
         )
 

@@ -145,11 +145,14 @@ def driver_node_parameters(params: Mapping[str, Mapping[str, Any]], scenario: Sc
     out["trajectory"].update(use_sim_time=False, start_time=0.0)  # t = 0 when trajectory_node starts
     out["controller"].update(use_sim_time=False, wait_for_subscribers=0)
     if scenario.vessel.thrusters:
+        weights = scenario.plant_thrusters or AllocatorWeights()  # the scenario's allocation priorities
         out["allocator"] = {
             "use_sim_time": False,
             "vessel_file": sim["vessel_file"],
             "vessel_overrides": sim["vessel_overrides"],
             "frame_convention": sim["frame_convention"],
+            "yaw_weight": float(weights.yaw_weight),
+            "sway_weight": float(weights.sway_weight),
         }
     if "recorder" in out:
         out["recorder"]["all_topics"] = True  # the driver's topics too (thruster commands, its own odometry)
