@@ -104,16 +104,29 @@ def test_a_restarted_controller_becomes_the_commander():
 def test_expected_node_must_be_on_the_topic():
     p = CommanderPolicy(expected_node="/iqv_controller")
     events = p.observe_graph([INTRUDER])
-    assert p.contested and "no publisher on wrench_cmd is the commander /iqv_controller" in events[0]
-    assert not p.admit(1, 1)[0]
+    assert not p.contested and "the commander /iqv_controller is not on wrench_cmd" in events[0]
+    ok, reason = p.admit(1, 1)  # the other node commands: a contest
+    assert not ok and reason is not None and "while the commander /iqv_controller is not on it" in reason
     p.observe_graph([CTRL])
-    assert p.admit(1, 1)[0] and p.commander == CTRL
+    assert not p.contested and p.admit(1, 1)[0] and p.commander == CTRL
     q = CommanderPolicy(expected_node="/iqv_controller")
     q.observe_graph([CTRL, INTRUDER])  # the commander and a silent other node: its one sequence accepted
     assert not q.contested and q.admit(1, 2)[0] and q.admit(2, 2)[0]
     r = CommanderPolicy(expected_node="/iqv_controller")
     r.observe_graph([INTRUDER, OTHER])
-    assert r.contested and not r.admit(1, 2)[0]
+    assert not r.contested and not r.admit(1, 2)[0] and r.contested
+
+
+def test_expected_node_after_a_silent_other_node():
+    """A silent other node on the topic before the commander is no contest: the commander's commands
+    are accepted once it is there."""
+    p = CommanderPolicy(expected_node="/iqv_controller")
+    p.observe_graph([INTRUDER])
+    assert not p.contested
+    p.observe_graph([INTRUDER, CTRL])
+    assert [p.admit(s, 2)[0] for s in range(1, 10)] == [True] * 9 and not p.contested
+    p.observe_graph([INTRUDER])  # the commander gone: refused again, no contest while nobody commands
+    assert not p.contested and not p.admit(None, 1)[0] and p.contested
 
 
 def test_commander_leaving_resets():

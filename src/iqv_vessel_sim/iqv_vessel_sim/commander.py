@@ -28,8 +28,9 @@ sole publisher (a restarted controller: a new GID) becomes the commander. The
 rule needs no graph observation to accept (a command that comes before the
 graph shows its publisher is not refused for that); with ``expected_node``
 set, commands are accepted only once the graph shows a publisher of that node
-on the topic, and while it is there (names are not authenticated: see
-docs/security.md).
+on the topic, and while it is there; a command while it is not is a contest
+(a silent other node is not). Names are not authenticated: see
+docs/security.md.
 """
 
 from __future__ import annotations
@@ -100,17 +101,14 @@ class CommanderPolicy:
                 events.append("no publisher left: contest over")
             self.reason = ""
             return events
-        if self.expected_node:
-            mine = [p for p in publishers if p.node == self.expected_node]
-            if not mine:
-                if all(p.node for p in publishers):  # else: decide once the graph knows every node's name
-                    self.ready = False
-                    entered = self._contest(
-                        f"no publisher on {self.topic} is the commander {self.expected_node}: {self._names(publishers)}"
-                    )
-                    if entered:
-                        events.append(entered)
-                return events
+        if self.expected_node and not any(p.node == self.expected_node for p in publishers):
+            if all(p.node for p in publishers) and (self.ready or set(publishers) != before):
+                events.append(
+                    f"the commander {self.expected_node} is not on {self.topic} ({self._names(publishers)}): "
+                    "commands refused until it is"
+                )
+            self.ready = False  # a silent other node is no contest; one that commands is (admit)
+            return events
         if len(publishers) > 1:
             self.ready = True
             if set(publishers) != before:
@@ -145,8 +143,13 @@ class CommanderPolicy:
         """
         if self.reason:
             return False, None
-        if not self.ready:
-            return False, None  # no graph observation has shown the expected node on the topic yet
+        if not self.ready:  # the expected node is not on the topic (or not yet seen there)
+            if self.publishers and all(p.node for p in self.publishers):
+                return False, self._contest(
+                    f"a command on {self.topic} while the commander {self.expected_node} is not on it: "
+                    f"{self._names(self.publishers)}"
+                )
+            return False, None  # the graph does not show who is there yet: no judgement
         if not sequence_number:
             if matched_publishers > 1:  # no sequence to tell the writers apart: presence is all there is
                 return False, self._contest(
