@@ -70,8 +70,10 @@ def nodeset_parameters(
     params = node_parameters(scenario, base_dir, pacing, real_time_factor, convention, command_timeout)
     if recorder is not None:
         params["recorder"] = dict(recorder)
-    # odom: the controller, the observers and recorder_node; the internals: the observers and recorder_node
-    params["sim"]["wait_for_subscribers"] = 1 + observers + int(record)
+    # odom: the controller, the observers and recorder_node (which with a sensor model subscribes odom_true
+    # too: the simulator counts both topics); the internals: the observers and recorder_node
+    recorder_odom = 1 + int(bool(params["sim"].get("sensors")))
+    params["sim"]["wait_for_subscribers"] = 1 + observers + int(record) * recorder_odom
     params["controller"]["wait_for_subscribers"] = observers + int(record)
     # wrench_applied: an observer that records it, recorder_node, and the controller when it uses the
     # applied wrench (anti_windup)
