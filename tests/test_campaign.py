@@ -462,3 +462,47 @@ def test_scenario_grid_factor_sets_the_base_per_cell(tmp_path: Path, capsys: pyt
     path.write_text(path.read_text() + "base: kambara_linear_const.yaml\n")
     assert campaign_cli.main(["list", str(path)]) == 2
     assert "or a grid factor scenario (not both)" in capsys.readouterr().err
+
+
+# --- a long command interrupted ---------------------------------------------------------------------------
+
+
+def test_ctrl_c_keeps_the_finished_runs_and_names_the_resume_command(tmp_path: Path) -> None:
+    """SIGINT while the runs go (the serial path, the engine: metrics.mean sample is the engine's alone): exit
+    130, one line with the runs kept and the command that finishes the campaign, no traceback."""
+    path = write_campaign(tmp_path, runs=100, duration=30.0, extra="", name="long.yaml")
+    text = path.read_text().replace("set: {duration: 30.0}", "set: {duration: 30.0, metrics: {mean: sample}}")
+    path.write_text(text)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "iqv_metrics.campaigns.cli", "run", str(path), "--out", str(out), "--workers", "0"]
+    proc = subprocess.Popen(cmd, env=venv_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 90.0
+        while not list((out / "parts").glob("part-*.parquet")) and time.monotonic() < deadline:
+            assert proc.poll() is None, proc.communicate()
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, stderr
+    (line,) = [ln for ln in stderr.splitlines() if "interrupted" in ln]
+    parts = pq.read_table(out / "parts")
+    assert f"{parts.num_rows} of 200 runs kept" in line, line
+    assert 0 < parts.num_rows < 200
+    assert f"--out {out} --workers 0 --resume" in line and not (out / "results.parquet").exists()
+
+
+def test_progress_without_a_terminal_is_plain_lines() -> None:
+    import io
+
+    from iqv_metrics.campaigns.run import PlainProgress
+
+    stream = io.StringIO()
+    p = PlainProgress(total=10, initial=4, every=0.0, stream=stream)
+    p.update(3)
+    p.close()
+    lines = stream.getvalue().splitlines()
+    assert lines[0].startswith("7/10 runs (") and "left)" in lines[0] and len(lines) == 2

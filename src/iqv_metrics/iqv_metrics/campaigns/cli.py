@@ -14,10 +14,11 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 from pathlib import Path
 
-from iqv_metrics.campaigns.spec import cell_label, load_campaign
+from iqv_metrics.campaigns.spec import Campaign, cell_label, load_campaign
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -66,8 +67,28 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def interrupted_line(campaign: Campaign, out: Path, args: argparse.Namespace) -> str:
+    """What a Ctrl-C left: the runs kept on disk and the command that finishes the campaign."""
+    from iqv_metrics.campaigns.run import read_parts
+
+    try:
+        kept = read_parts(out)
+        n = kept.num_rows if kept is not None else 0
+    except Exception:  # a part being renamed as the signal came: the count is only informative
+        n = -1
+    where = "" if args.scheduler is None else f" --scheduler {args.scheduler}"
+    workers = "" if args.scheduler is not None else f" --workers {args.workers}"
+    count = f"{n} of {campaign.total} runs" if n >= 0 else "the finished runs"
+    return (
+        f"iqv-campaign: interrupted: {count} kept in {out / 'parts'}; finish with: "
+        f"iqv-campaign run {args.campaign} --out {out}{workers}{where} --resume"
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    # a shell starting this in the background hands SIGINT over ignored: take Ctrl-C (and SIGINT) back
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         if args.command == "report":
             from iqv_metrics.campaigns.report import write_report
@@ -101,14 +122,18 @@ def main(argv: list[str] | None = None) -> int:
         from iqv_metrics.campaigns.run import run_campaign
 
         out = Path(args.out) if args.out else Path("out") / "campaigns" / campaign.name
-        summary = run_campaign(
-            campaign,
-            out,
-            workers=args.workers,
-            scheduler=args.scheduler,
-            resume=args.resume,
-            keep_series=args.keep_series,
-        )
+        try:
+            summary = run_campaign(
+                campaign,
+                out,
+                workers=args.workers,
+                scheduler=args.scheduler,
+                resume=args.resume,
+                keep_series=args.keep_series,
+            )
+        except KeyboardInterrupt:
+            print(interrupted_line(campaign, out, args), file=sys.stderr)
+            return 130
     except ValueError as exc:
         print(f"iqv-campaign: error: {exc}", file=sys.stderr)
         return 2

@@ -31,6 +31,7 @@ import json
 import math
 import os
 import resource
+import signal
 import sys
 import time
 import traceback
@@ -262,11 +263,15 @@ class CampaignSummary:
     out_dir: Path
 
     def lines(self) -> list[str]:
-        rate = self.ran / self.seconds if self.seconds > 0 else float("nan")
+        this = (
+            f"this invocation: {self.ran} runs in {self.seconds:.1f} s ({self.ran / self.seconds:.1f} runs/s), "
+            f"{self.chunk_size} runs per task"
+            if self.ran and self.seconds > 0
+            else f"this invocation: nothing left to run (all {self.total} runs were in {self.out_dir / 'parts'})"
+        )
         out = [
             f"{self.total} runs in {self.out_dir / 'results.parquet'}: {self.diverged} diverged, {self.errors} raised",
-            f"this invocation: {self.ran} runs in {self.seconds:.1f} s ({rate:.1f} runs/s), "
-            f"{self.chunk_size} runs per task",
+            this,
             f"peak RSS: driver {self.driver_rss_mb:.0f} MB"
             + (f", workers {', '.join(f'{m:.0f}' for m in self.worker_rss_mb)} MB" if self.worker_rss_mb else ""),
         ]
@@ -302,11 +307,40 @@ def prepare_out_dir(campaign: Campaign, out_dir: Path, resume: bool) -> None:
     (out_dir / "meta.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
 
 
+class PlainProgress:
+    """Progress as a plain line every ``every`` seconds (and at the end), for a stderr that is not a terminal."""
+
+    def __init__(self, total: int, initial: int, unit: str = "run", every: float = 10.0, stream: Any = None) -> None:
+        self.total, self.n, self.unit, self.every = total, initial, unit, every
+        self.stream = stream if stream is not None else sys.stderr
+        self._start_n, self._start = initial, time.perf_counter()
+        self._last = self._start
+
+    def update(self, k: int) -> None:
+        self.n += k
+        now = time.perf_counter()
+        if now - self._last >= self.every:
+            self._last = now
+            self._say(now)
+
+    def _say(self, now: float) -> None:
+        done = self.n - self._start_n
+        rate = done / (now - self._start) if now > self._start else 0.0
+        eta = f", about {(self.total - self.n) / rate:.0f} s left" if rate > 0 and self.n < self.total else ""
+        print(f"{self.n}/{self.total} {self.unit}s ({rate:.1f} {self.unit}s/s{eta})", file=self.stream, flush=True)
+
+    def close(self) -> None:
+        if self.n > self._start_n:
+            self._say(time.perf_counter())
+
+
 def _progress(total: int, initial: int) -> Any:
+    """A tqdm bar on a terminal, plain periodic lines otherwise (CI logs, a redirected stderr)."""
+    if not sys.stderr.isatty():
+        return PlainProgress(total, initial)
     from tqdm import tqdm
 
-    # disable=None: quiet when stderr is not a terminal
-    return tqdm(total=total, initial=initial, unit="run", disable=None, dynamic_ncols=True, smoothing=0.1)
+    return tqdm(total=total, initial=initial, unit="run", dynamic_ncols=True, smoothing=0.1)
 
 
 def _worker_peak_rss() -> float:
@@ -336,6 +370,12 @@ def run_campaign(
     pending = [i for i in range(campaign.total) if i not in done]
     start = time.perf_counter()
     parts_written = 0
+    if pending and batch.disabled_reason() is None:
+        # compile (or load) the kernel here first, before the progress starts (its ETA is the runs' alone);
+        # the workers then load it from the cache
+        seconds = batch.warm_up()
+        if seconds > 1.0:
+            print(f"batch kernel compiled (or loaded from its cache) in {seconds:.1f} s", file=sys.stderr, flush=True)
     progress = _progress(campaign.total, len(done))
 
     tables = [existing] if existing is not None else []
@@ -355,8 +395,6 @@ def run_campaign(
     worker_rss: list[float] = []
     try:
         if pending:
-            if batch.disabled_reason() is None:
-                batch.warm_up()  # compile (or load) the kernel here first: the workers then load it from the cache
             # the first pending run, in this process: its wall time sizes the chunks
             first_rows = run_chunk(campaign, pending[:1])
             write_part(rows_to_table(first_rows, schema))
@@ -413,14 +451,20 @@ def _connect(workers: int, scheduler: str | None) -> tuple[Any, Any]:
     # the scheduler's HTTP endpoint moves to a free port when 8787 is taken: nothing to report
     warnings.filterwarnings("ignore", message="Port 8787 is already in use", category=UserWarning)
     # no dashboard, so no use for the workers' statistical profiler (a thread sampling every 10 ms)
-    with dask.config.set({"distributed.worker.profile.enabled": False}):
-        cluster = LocalCluster(
-            n_workers=workers,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            silence_logs=40,  # logging.ERROR
-        )
+    # the worker processes start with Ctrl-C ignored (children keep an ignored SIGINT): a Ctrl-C in the
+    # terminal reaches the whole process group, and only this process should answer it, closing the cluster
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with dask.config.set({"distributed.worker.profile.enabled": False}):
+            cluster = LocalCluster(
+                n_workers=workers,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                silence_logs=40,  # logging.ERROR
+            )
+    finally:
+        signal.signal(signal.SIGINT, previous)
     try:
         return Client(cluster), cluster
     except BaseException:
