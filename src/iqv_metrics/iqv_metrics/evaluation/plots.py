@@ -158,7 +158,18 @@ def _desired_once(runs: Sequence[PlotRun], key: str) -> list[int]:
 # ---------------------------------------------------------------------------
 # Panels
 # ---------------------------------------------------------------------------
-def panel_a(ax: Axes, runs: Sequence[PlotRun]) -> None:
+def path_spans(runs: Sequence[PlotRun]) -> tuple[float, float]:
+    """The largest x and y extents (m) of the realised and desired paths."""
+    spans = []
+    for r in runs:
+        for kx, ky in (("x", "y"), ("x_d", "y_d")):
+            if kx in r.series and len(r.series[kx]):
+                spans.append((float(np.ptp(r.series[kx])), float(np.ptp(r.series[ky]))))
+    return max((a for a, _ in spans), default=1.0), max((b for _, b in spans), default=1.0)
+
+
+def panel_a(ax: Axes, runs: Sequence[PlotRun], equal_aspect: bool = False) -> None:
+    """The path in the plane: true scale when it is at most 4:1 or ``equal_aspect`` asks, else stated not to be."""
     for j in _desired_once(runs, "x_d"):
         s = runs[j].series
         ax.plot(s["x_d"], s["y_d"], **DESIRED_STYLE, label="desired" if j == 0 else f"desired ({runs[j].label})")
@@ -168,14 +179,8 @@ def panel_a(ax: Axes, runs: Sequence[PlotRun]) -> None:
         ax.plot(s["x"][:1], s["y"][:1], "o", color=_color(i), ms=5, label="start" if i == 0 else None)
     ax.set_xlabel("x [m] (north)")
     ax.set_ylabel("y [m] (east)")
-    spans = []
-    for r in runs:
-        for kx, ky in (("x", "y"), ("x_d", "y_d")):
-            if kx in r.series and len(r.series[kx]):
-                spans.append((float(np.ptp(r.series[kx])), float(np.ptp(r.series[ky]))))
-    sx = max((a for a, _ in spans), default=1.0)
-    sy = max((b for _, b in spans), default=1.0)
-    if max(sx, sy) <= 4.0 * max(min(sx, sy), 1e-9):
+    sx, sy = path_spans(runs)
+    if equal_aspect or max(sx, sy) <= 4.0 * max(min(sx, sy), 1e-9):
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_title("(a) desired and realised path")
     else:  # a long, narrow path: true scale would flatten it into a line
@@ -418,10 +423,23 @@ PANELS: tuple[tuple[str, PanelFn, int], ...] = (
 )
 
 
+def _path_figsize(runs: Sequence[PlotRun], equal_aspect: bool) -> tuple[float, float]:
+    """(width, height) in inches of the path figure: at true scale, as tall as the path is (within 2.6-9 in)."""
+    if not equal_aspect:
+        return 7.0, 6.0
+    sx, sy = path_spans(runs)
+    width = 9.0
+    return width, float(np.clip(width * sy / max(sx, 1e-9) + 1.6, 2.6, 9.0))  # + 1.6 in: labels, legend
+
+
+def path_figure(runs: Sequence[PlotRun], equal_aspect: bool = False) -> Figure:
+    """The figure of panel (a) alone (see ``plot_runs`` for ``equal_aspect``)."""
+    fig, ax = plt.subplots(figsize=_path_figsize(runs, equal_aspect), layout="constrained")
+    panel_a(ax, runs, equal_aspect)
+    return fig
+
+
 def _new_figure(rows: int, name: str) -> tuple[Figure, Any]:
-    if name == "fig_a_path":
-        fig, ax = plt.subplots(figsize=(7.0, 6.0), layout="constrained")
-        return fig, ax
     if rows == 1:
         fig, ax = plt.subplots(figsize=(9.0, 4.2), layout="constrained")
         return fig, ax
@@ -443,8 +461,13 @@ def plot_runs(
     out_dir: str | os.PathLike[str],
     title: str | None = None,
     formats: Sequence[str] = ("png", "svg"),
+    equal_aspect: bool = False,
 ) -> list[Path]:
-    """Write every panel and the overview as PNG and SVG into ``out_dir``; return the files."""
+    """Write every panel and the overview as PNG and SVG into ``out_dir``; return the files.
+
+    ``title``: the line above every figure (None: none, e.g. for a paper whose caption says it);
+    ``equal_aspect``: the path (a) at true scale however long and narrow it is, its figure as tall
+    as the path (else true scale up to 4:1, and a path beyond that is said not to be)."""
     if not runs:
         raise ValueError("plot_runs: no runs to plot")
     _style()
@@ -452,21 +475,24 @@ def plot_runs(
     out.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
     for name, fn, rows in PANELS:
-        fig, ax = _new_figure(rows, name)
-        fn(ax, runs)
+        if fn is panel_a:
+            fig = path_figure(runs, equal_aspect)
+        else:
+            fig, ax = _new_figure(rows, name)
+            fn(ax, runs)
         _suptitle(fig, title)
         written += _save(fig, out / name, formats)
-    fig = overview(runs, title)
+    fig = overview(runs, title, equal_aspect)
     written += _save(fig, out / "overview", formats)
     return written
 
 
-def overview(runs: Sequence[PlotRun], title: str | None = None) -> Figure:
+def overview(runs: Sequence[PlotRun], title: str | None = None, equal_aspect: bool = False) -> Figure:
     """All panels (a)-(g) and the energy split on one page."""
     _style()
     fig = plt.figure(figsize=(16.0, 19.0), layout="constrained")
     grid = fig.add_gridspec(4, 2)
-    panel_a(fig.add_subplot(grid[0, 0]), runs)
+    panel_a(fig.add_subplot(grid[0, 0]), runs, equal_aspect)
     panel_b(fig.add_subplot(grid[0, 1]), runs)
     sub = grid[1, 0].subgridspec(2, 1, height_ratios=(1.4, 1.0))
     a1 = fig.add_subplot(sub[0])
