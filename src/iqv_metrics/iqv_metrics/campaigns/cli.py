@@ -3,8 +3,8 @@
     iqv-campaign expand CAMPAIGN --index I        # run I as a scenario YAML (iqv-offline reproduces it)
     iqv-campaign list CAMPAIGN                    # how many runs, cells and factor columns
     iqv-campaign run CAMPAIGN [--out DIR] [--workers N | --scheduler tcp://HOST:PORT]
-                              [--resume] [--keep-series K] [--report REPORT_DIR [--html]]
-    iqv-campaign report DIR [--html]
+                              [--resume] [--keep-series K] [--report REPORT_DIR [--html [--link-images]]]
+    iqv-campaign report DIR [--html [--link-images]] [--out REPORT_DIR] [--factor-plots N]
 
 Exit status: 0 on success, 2 on a bad campaign file or option (the message
 names the field). See docs/campaigns.md.
@@ -19,6 +19,11 @@ import sys
 from pathlib import Path
 
 from iqv_metrics.campaigns.spec import Campaign, cell_label, load_campaign
+
+LINK_HELP = (
+    "with --html: report.html refers to the PNG files beside it instead of embedding them "
+    "(no second copy of the images; how docs/campaigns holds them)"
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -52,10 +57,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     r.add_argument("--report", metavar="REPORT_DIR", help="when done, write the report there (as iqv-campaign report)")
     r.add_argument("--html", action="store_true", help="with --report: also a self-contained report.html")
+    r.add_argument("--link-images", action="store_true", help=LINK_HELP)
 
     rep = sub.add_parser("report", help="Markdown (and HTML) report of a campaign directory")
     rep.add_argument("dir")
     rep.add_argument("--html", action="store_true", help="also write a self-contained report.html")
+    rep.add_argument("--link-images", action="store_true", help=LINK_HELP)
     rep.add_argument("--out", help="where to write the report (default DIR/report)")
     rep.add_argument(
         "--factor-plots",
@@ -93,8 +100,14 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "report":
             from iqv_metrics.campaigns.report import write_report
 
+            if args.link_images and not args.html:
+                raise ValueError("--link-images: only with --html")
             paths = write_report(
-                Path(args.dir), Path(args.out) if args.out else None, html=args.html, max_random_plots=args.factor_plots
+                Path(args.dir),
+                Path(args.out) if args.out else None,
+                html=args.html,
+                max_random_plots=args.factor_plots,
+                link_images=args.link_images,
             )
             for path in paths:
                 print(path)
@@ -113,6 +126,8 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"  cell {cell}: runs {first}..{last}: {cell_label(campaign, cell)}")
             print("factor columns: " + ", ".join(campaign.factor_columns()))
             return 0
+        if args.link_images and not args.html:
+            raise ValueError("--link-images: only with --html")
         if args.workers < 0:
             raise ValueError(f"--workers: expected >= 0, got {args.workers}")
         if args.keep_series < 0:
@@ -142,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.report:
         from iqv_metrics.campaigns.report import write_report
 
-        for path in write_report(out, Path(args.report), html=args.html):
+        for path in write_report(out, Path(args.report), html=args.html, link_images=args.link_images):
             print(path)
     return 0
 
