@@ -19,20 +19,24 @@ Two stages (docs/identification.md):
    >= 0), each row weighted by the inverse RMS of its own residual (two passes). Noise on
    nu' enters the regressors, so this estimate is biased: it is only the start.
 2. Simulation (output) error: the model integrated (classical RK4, the wrench held over each
-   step) from the measured velocity at the start of each ``horizon`` s window of the record,
-   against the measured velocities of that window; scipy.optimize.least_squares (trf,
-   bounded) over the free parameters, each velocity weighted by the inverse RMS of its
-   residual (re-weighted once). Short windows keep an unstable or drifting fit from running
-   away while long enough windows see the steady speeds that separate linear from quadratic
-   damping. All windows, and the finite-difference Jacobian's perturbed parameter sets, are
-   integrated at once as numpy arrays.
+   step) from the start of each ``horizon`` s window of the record, against the measured
+   velocities of that window; scipy.optimize.least_squares (trf, bounded) over the free
+   parameters and each window's start velocity (estimated too: a noisy measured start would
+   bias the parameters), each velocity weighted by the inverse RMS of its residual
+   (re-weighted once, after a first solve). Short windows keep an unstable or drifting fit
+   from running away while long enough windows see the steady speeds that separate linear
+   from quadratic damping. All windows, and the finite-difference Jacobian's perturbed
+   parameter sets, are integrated at once as numpy arrays.
 
-Confidence intervals: cov = s^2 (J^T J)^-1 at the optimum, s^2 = |r|^2 / (m - p), 95 %
-half-widths 1.96 sqrt(diag cov). They assume independent residuals; the residuals of a
-recording are correlated in time, so the intervals are optimistic (docs/identification.md).
-A parameter whose half-width exceeds ``max_relative_ci`` of its magnitude is not identifiable
-from this recording: it is fixed (at the prior's value when a prior is given, else at its
-estimate) and the rest refitted, worst first, until every free parameter is identifiable.
+Confidence intervals: cov = s^2 (J^T J)^-1 at the optimum (the start velocities marginalised
+out), s^2 = |r|^2 / (m - n), 95 % half-widths 1.96 sqrt(diag cov). They assume independent
+residuals; the residuals of a recording are correlated in time, so the intervals are
+optimistic (docs/identification.md). A parameter the records do not excite at all (inverse
+information ``BLIND`` times the best-determined one's) gets an infinite interval. A parameter
+whose half-width exceeds ``max_relative_ci`` of its magnitude is not identifiable from these
+records: it is fixed (at the prior's value when a prior is given, else at its estimate) and
+the rest refitted (the unexcited at once, else the worst half first) until every free
+parameter is identifiable.
 """
 
 from __future__ import annotations
@@ -44,7 +48,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import least_squares, lsq_linear
-from scipy.signal import savgol_filter
+from scipy.signal import savgol_coeffs, savgol_filter
 
 from iqv_metrics.identification.data import Record, lagged_input
 from iqv_vessel_sim.model import INERTIA_KEYS, PACKED_KEYS, body_acceleration_of
@@ -57,8 +61,12 @@ M23_INDEX = 2  # free sign
 Z95 = 1.959963984540054
 #: clip of simulated velocities (m/s, rad/s): a diverging trial gives large, finite residuals
 CLIP = 1e3
-#: s, the Savitzky-Golay window of the windows' start velocities
+#: s, the one-sided Savitzky-Golay window of the windows' start velocities (``start_velocity``)
 START_WINDOW = 1.0
+#: inverse information of a parameter, relative to the best-determined one's, beyond which the records hold none
+BLIND = 1e8
+#: m/s, m/s, rad/s: the unit of the estimated start-velocity offsets (``_Problem``)
+START_UNIT = np.array([0.01, 0.01, 0.01])
 
 
 @dataclass(frozen=True)
@@ -94,6 +102,18 @@ def smooth(rec: Record, window: float) -> tuple[FloatArray, FloatArray]:
     nu_s = savgol_filter(rec.nu, n, 3, axis=0, mode="interp")
     nu_dot = savgol_filter(rec.nu, n, 3, deriv=1, delta=rec.dt, axis=0, mode="interp")
     return nu_s, nu_dot
+
+
+def start_velocity(rec: Record, k: int, window: float = START_WINDOW) -> FloatArray:
+    """nu at sample k from a quadratic fitted to the samples k .. k + window/dt (one-sided Savitzky-Golay).
+
+    Looking forward only: a manoeuvre's level changes where a window starts are kinks of nu, which a
+    centred filter rounds off; the samples after the kink lie on one smooth arc."""
+    n = max(5, min(int(round(window / rec.dt)) + 1, len(rec) - k))
+    if n < 3:
+        return np.asarray(rec.nu[k], dtype=float)
+    c = savgol_coeffs(n, min(2, n - 1), pos=0, use="dot")
+    return np.asarray(c @ rec.nu[k : k + n], dtype=float)
 
 
 def regressors(nu: FloatArray, nu_dot: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -161,10 +181,9 @@ def make_windows(records: Sequence[Record], opts: FitOptions) -> Windows:
     length = max(2, int(round(opts.horizon / dt)))
     nu0, tau, meas = [], [], []
     for rec in records:
-        nu_s, _ = smooth(rec, START_WINDOW)
         lagged = lagged_input(rec.tau, dt, opts.input_lag)
         for s in range(0, len(rec) - length, length):
-            nu0.append(nu_s[s])
+            nu0.append(start_velocity(rec, s))
             tau.append(lagged[s : s + length])
             meas.append(rec.nu[s + 1 : s + length + 1])
     if not nu0:
@@ -172,11 +191,14 @@ def make_windows(records: Sequence[Record], opts: FitOptions) -> Windows:
     return Windows(np.array(nu0), np.array(tau), np.array(meas), dt)
 
 
-def simulate_windows(theta: FloatArray, w: Windows) -> FloatArray:
-    """nu over every window for each parameter set: theta (B, 18) -> (B, K, L, 3), RK4, wrench held."""
+def simulate_windows(theta: FloatArray, w: Windows, nu0: FloatArray | None = None) -> FloatArray:
+    """nu over every window for each parameter set: theta (B, 18) -> (B, K, L, 3), RK4, wrench held.
+
+    ``nu0`` (B, K, 3): each set's start velocities (default: the windows' own, for every set)."""
     P = tuple(theta[:, i : i + 1] for i in range(N_PARAMS))  # each (B, 1), broadcast over the K windows
     B, (K, L, _) = theta.shape[0], w.tau.shape
-    u, v, r = (np.broadcast_to(w.nu0[:, j], (B, K)).copy() for j in range(3))
+    start = np.broadcast_to(w.nu0, (B, K, 3)) if nu0 is None else nu0
+    u, v, r = (start[:, :, j].copy() for j in range(3))
     out = np.empty((B, K, L, 3))
     h = w.dt
 
@@ -198,34 +220,60 @@ def simulate_windows(theta: FloatArray, w: Windows) -> FloatArray:
 
 
 class _Problem:
-    """The weighted simulation-error residuals over the free parameters z = theta_free / scale."""
+    """The weighted simulation-error residuals over z = (theta_free / scale, start-velocity offsets).
+
+    Each window's start velocity is estimated with the parameters (nu0 = the smoothed measurement
+    + an offset in units of ``START_UNIT``): a noisy start otherwise biases the parameters, which
+    then bend the window's first seconds towards it. The windows are independent, so one
+    perturbation of a start component in every window at once gives that block of the Jacobian."""
 
     def __init__(self, w: Windows, free: Sequence[int], base: FloatArray, scale: FloatArray) -> None:
         self.w, self.free, self.base, self.scale = w, list(free), base, scale
-        self.sigma = np.maximum(np.sqrt(np.mean(w.measured**2, axis=(0, 1))), 1e-6)
+        scale = np.sqrt(np.mean(w.measured**2, axis=(0, 1)))
+        #: no DOF's weight beyond 1000 x the best excited one's (an unexcited sway or yaw: v = r = 0)
+        self.floor = 1e-3 * float(np.max(scale)) + 1e-12
+        self.sigma = np.maximum(scale, self.floor)
+        self.p, self.K = len(self.free), len(w.nu0)
         self.nfev = 0
 
-    def thetas(self, zs: FloatArray) -> FloatArray:
+    def split(self, zs: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """(theta (B, 18), nu0 (B, K, 3)) of parameter vectors zs (B, p + 3K)."""
         th = np.repeat(self.base[None, :], len(zs), axis=0)
-        th[:, self.free] = zs * self.scale
-        return th
+        th[:, self.free] = zs[:, : self.p] * self.scale
+        nu0 = self.w.nu0[None] + zs[:, self.p :].reshape(len(zs), self.K, 3) * START_UNIT
+        return th, nu0
 
     def residual_sets(self, zs: FloatArray) -> FloatArray:
         self.nfev += len(zs)
-        sim = simulate_windows(self.thetas(zs), self.w)
+        th, nu0 = self.split(zs)
+        sim = simulate_windows(th, self.w, nu0)
         return ((sim - self.w.measured[None]) / self.sigma).reshape(len(zs), -1)
 
     def fun(self, z: FloatArray) -> FloatArray:
         return self.residual_sets(z[None, :])[0]
 
     def jac(self, z: FloatArray) -> FloatArray:
-        h = 1e-6 * np.maximum(np.abs(z), 1.0)
-        zs = np.vstack([z, z + np.diag(h)])
-        rs = self.residual_sets(zs)
-        return ((rs[1:] - rs[0]) / h[:, None]).T
+        p, K = self.p, self.K
+        h = 1e-6 * np.maximum(np.abs(z[:p]), 1.0)
+        hs = 1e-6
+        sets = [z] + [z + np.eye(len(z))[i] * h[i] for i in range(p)]
+        for j in range(3):  # start component j of every window at once
+            dz = np.zeros(len(z))
+            dz[p + j :: 3] = hs
+            sets.append(z + dz)
+        rs = self.residual_sets(np.array(sets))
+        J = np.zeros((len(rs[0]), p + 3 * K))
+        J[:, :p] = ((rs[1 : p + 1] - rs[0]) / h[:, None]).T
+        rows = len(rs[0]) // K  # each window's residuals are one contiguous block
+        for j in range(3):
+            d = (rs[p + 1 + j] - rs[0]) / hs
+            for k in range(K):
+                J[k * rows : (k + 1) * rows, p + 3 * k + j] = d[k * rows : (k + 1) * rows]
+        return J
 
     def rms(self, z: FloatArray) -> FloatArray:
-        sim = simulate_windows(self.thetas(z[None, :]), self.w)[0]
+        th, nu0 = self.split(z[None, :])
+        sim = simulate_windows(th, self.w, nu0)[0]
         return np.sqrt(np.mean((sim - self.w.measured) ** 2, axis=(0, 1)))
 
 
@@ -237,26 +285,27 @@ def _scale(theta: FloatArray, prior: FloatArray | None) -> FloatArray:
 
 def _solve(problem: _Problem, theta0: FloatArray, opts: FitOptions) -> tuple[FloatArray, FloatArray, FloatArray]:
     """(theta at the optimum, 95 % half-widths of the free parameters, residual RMS per DOF)."""
-    free = problem.free
+    free, n0 = problem.free, 3 * problem.K
     lo, hi = _bounds(free)
-    z0 = theta0[free] / problem.scale
-    lo_z, hi_z = lo / problem.scale, hi / problem.scale
-    z0 = np.clip(z0, lo_z + 1e-12, hi_z)
-    for _ in range(2):  # re-weight each velocity by the RMS of its own residual, once
-        sol = least_squares(
-            problem.fun, z0, jac=problem.jac, bounds=(lo_z, hi_z), method="trf", x_scale=1.0, max_nfev=opts.max_nfev
-        )
-        z0 = sol.x
-        problem.sigma = np.maximum(problem.rms(z0), 1e-9)
-    sol = least_squares(
-        problem.fun, z0, jac=problem.jac, bounds=(lo_z, hi_z), method="trf", x_scale=1.0, max_nfev=opts.max_nfev
-    )
+    lo_z = np.concatenate([lo / problem.scale, np.full(n0, -np.inf)])
+    hi_z = np.concatenate([hi / problem.scale, np.full(n0, np.inf)])
+    z0 = np.clip(np.concatenate([theta0[free] / problem.scale, np.zeros(n0)]), lo_z + 1e-12, hi_z)
+    tol = {"ftol": 1e-7, "xtol": 1e-7, "gtol": 1e-8}
+    sol = least_squares(problem.fun, z0, problem.jac, (lo_z, hi_z), "trf", max_nfev=opts.max_nfev, **tol)
+    problem.sigma = np.maximum(problem.rms(sol.x), problem.floor)  # re-weight each by its own residual's RMS
+    sol = least_squares(problem.fun, sol.x, problem.jac, (lo_z, hi_z), "trf", max_nfev=opts.max_nfev, **tol)
     J, r = problem.jac(sol.x), problem.fun(sol.x)
-    dof = max(len(r) - len(free), 1)
+    dof = max(len(r) - len(sol.x), 1)
     s2 = float(r @ r) / dof
-    cov = s2 * np.linalg.pinv(J.T @ J)
-    half = Z95 * np.sqrt(np.maximum(np.diag(cov), 0.0)) * problem.scale
-    theta = problem.thetas(sol.x[None, :])[0]
+    jtj = J.T @ J
+    # a direction the data do not see (a zero column: no excitation) gets a huge variance, not pinv's zero
+    ridge = 1e-12 * max(float(np.max(np.diag(jtj)[: len(free)])), 1e-300)
+    inv = np.linalg.inv(jtj + ridge * np.eye(len(sol.x)))  # the start offsets marginalised out
+    half = Z95 * np.sqrt(np.maximum(s2 * np.diag(inv)[: len(free)], 0.0)) * problem.scale
+    # no information at all (a parameter the records never excite), whatever the noise: an infinite interval
+    blind = np.diag(inv)[: len(free)] * float(np.max(np.diag(jtj)[: len(free)])) > BLIND
+    half[blind] = np.inf
+    theta = problem.split(sol.x[None, :])[0][0]
     return theta, half, problem.rms(sol.x)
 
 
@@ -284,7 +333,10 @@ def identify(
     theta, messages = theta_ee.copy(), []
     if p_vec is not None:  # start from the prior where it simulates the records better than the estimate
         start = _Problem(windows, free, base, _scale(base, p_vec)[free])
-        costs = [float(np.sum(start.fun(th[free] / start.scale) ** 2)) for th in (theta_ee, base)]
+        zero = np.zeros(3 * start.K)
+        costs = [
+            float(np.sum(start.fun(np.concatenate([th[free] / start.scale, zero])) ** 2)) for th in (theta_ee, base)
+        ]
         if costs[1] < costs[0]:
             theta = base.copy()
             messages.append("the simulation error starts from the prior (it fits better than the equation error)")
@@ -297,7 +349,8 @@ def identify(
         bad = [free[j] for j in np.argsort(-rel) if rel[j] > opts.max_relative_ci]
         if not bad:
             break
-        drop = bad[: max(1, len(bad) // 2)]  # the worst half first: a correlated partner may recover
+        # the unseen at once, else the worst half first: a correlated partner may recover
+        drop = [i for i in bad if not math.isfinite(half[free.index(i)])] or bad[: max(1, len(bad) // 2)]
         for i in drop:
             key, estimate = PACKED_KEYS[i], theta[i]
             if p_vec is not None:

@@ -1,6 +1,6 @@
 """Validation on the held-out part of a recording: the model run open loop against the recorded inputs.
 
-From the held-out part's first measured pose and (smoothed) velocity, the plant
+From the held-out part's first measured pose and velocity (smoothed, ``fit.start_velocity``), the plant
 (``iqv_vessel_sim.sim.plant.Plant``, rk4 at the recording's period, each recorded wrench
 held over its step, through the same input lag as the fit) is integrated over the whole
 held-out part with no correction from the measurements. The errors against the recorded
@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from iqv_metrics.identification.data import Record, lagged_input
-from iqv_metrics.identification.fit import START_WINDOW, smooth
+from iqv_metrics.identification.fit import start_velocity
 from iqv_vessel_sim.model import VesselParams
 from iqv_vessel_sim.sim.plant import Plant
 
@@ -54,10 +54,9 @@ class Validation:
 
 def open_loop(vessel: VesselParams, rec: Record, input_lag: float = 0.0) -> tuple[FloatArray, FloatArray]:
     """(eta, nu) simulated over ``rec`` from its first sample, driven by its recorded wrench."""
-    nu_s, _ = smooth(rec, START_WINDOW)
     tau = lagged_input(rec.tau, rec.dt, input_lag)
     plant = Plant(vessel)
-    s = [*map(float, rec.eta[0]), *map(float, nu_s[0])]
+    s = [*map(float, rec.eta[0]), *map(float, start_velocity(rec, 0))]
     out = np.empty((len(rec), 6))
     out[0] = s
     for k in range(len(rec) - 1):
