@@ -165,8 +165,14 @@ def node_set(mode: str, values: dict[str, str]) -> list[tuple[str, dict[str, Any
 def _actions(context: LaunchContext, mode: str) -> list[Any]:
     values = {name: LaunchConfiguration(name).perform(context) for name in argument_names(mode)}
     actions: list[Any] = []
-    # each node's parameters as the ros__parameters file iqv-experiment writes (its nodes read the same file)
-    params_dir = Path(tempfile.mkdtemp(prefix="iqv_launch_params_"))
+    # each node's parameters as the ros__parameters file iqv-experiment writes (its nodes read the same file),
+    # beside the launch's own logs (~/.ros/log/<date-time>/params/)
+    try:
+        from launch.logging import launch_config
+
+        params_dir = Path(launch_config.log_dir) / "params"
+    except (ImportError, AttributeError, TypeError):
+        params_dir = Path(tempfile.mkdtemp(prefix="iqv_launch_params_"))
     for key, params, files in node_set(mode, values):
         package, executable, name = NODES[key]
         own = write_params_file(params_dir / f"{name}.yaml", name, params)
