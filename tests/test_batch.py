@@ -349,3 +349,52 @@ def test_a_kernel_that_does_not_compile_leaves_the_runs_to_the_engine(
     rows = run_chunk(campaign, [0, 1])
     assert [r["MIA_xE"] for r in rows] == [run_one(campaign, i)[0]["MIA_xE"] for i in (0, 1)]
     assert all(r.get("error") is None for r in rows)
+
+
+#: The loop's imperfections (iqv_vessel_sim.sim.sensors), one at a time and together, over both controllers.
+NOISE = "position_noise: 0.3, heading_noise: 0.0087, velocity_noise: 0.05, yaw_rate_noise: 0.01"
+IMPERFECT = [
+    ("kambara_cycloid_var.yaml", [f"sensors={{seed: 3, {NOISE}}}"]),
+    ("kambara_cycloid_var.yaml", ["sensors={seed: 4, position_drift: 0.5, position_drift_tau: 5.0}"]),
+    ("kambara_cycloid_var.yaml", ["dt=0.05", "sensors={seed: 5, position_noise: 0.1, latency: 0.1}"]),
+    ("kambara_cycloid_var.yaml", ["sensors={seed: 6, position_noise: 0.1, dropout: 0.2}"]),
+    ("kambara_cycloid_var.yaml", ["dt=0.01", "control_period=0.05", "plant_saturation=true"]),
+    ("kambara_linear_const.yaml", ["actuators={deadband_tau_u: 5.0, deadband_tau_r: 1.0}", "plant_saturation=true"]),
+    (
+        "sirene_cycloid_var.yaml",
+        [
+            "dt=0.01",
+            "control_period=0.05",
+            f"sensors={{seed: 7, {NOISE}, position_drift: 0.2, latency: 0.1, dropout: 0.05}}",
+            "actuators={deadband_tau_u: 1.0, deadband_tau_r: 0.2}",
+            "controller.error_rotation=heading_degrees",
+            "plant_saturation=true",
+        ],
+    ),
+    (
+        "cl_kambara_cycloid_current.yaml",
+        [
+            "dt=0.02",
+            "control_period=0.06",
+            f"sensors={{seed: 8, {NOISE}, latency: 0.04}}",
+            "controller.measured_velocity=water",
+        ],
+    ),
+]
+
+
+@pytest.mark.parametrize("base, sets", IMPERFECT)
+def test_runs_with_the_loops_imperfections_equal_the_engine(base: str, sets: list[str]) -> None:
+    sc = load_scenario(base, ["coupling=sampled", "duration=15.0", *sets])
+    assert batch.unsupported(sc) is None
+    row = batch.run_batch([sc], threads=1)[0]
+    assert row["diverged_at"] is None
+    assert_rows_equal(engine_row(sc), row, f"{base} {' '.join(sets)}")
+    # the imperfection acted: the kernel's run is not the ideal one
+    ideal = batch.run_batch([load_scenario(base, ["coupling=sampled", "duration=15.0"])], threads=1)[0]
+    assert row["RMS_e"] != ideal["RMS_e"]
+
+
+def test_a_dead_zone_in_the_continuous_coupling_is_left_to_the_engine() -> None:
+    sc = load_scenario("kambara_linear_const.yaml", ["coupling=continuous", "actuators={deadband_tau_u: 5.0}"])
+    assert "dead zone" in (batch.unsupported(sc) or "")

@@ -27,7 +27,8 @@ from iqv_vessel_sim.sim.disturbances import (
     SINUSOID_AXIS,
     SINUSOID_TERM,
 )
-from iqv_vessel_sim.sim.settings import SIMULATION
+from iqv_vessel_sim.sim.sensors import SENSORS
+from iqv_vessel_sim.sim.settings import ACTUATORS, SIMULATION
 from iqv_vessel_sim.thrusters import ALLOCATOR_WEIGHTS
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "configuration.md"
@@ -50,6 +51,8 @@ BLOCKS: dict[str, tuple[Block, str]] = {
     "current": (CURRENT, "current."),
     "plant_thrusters": (ALLOCATOR_WEIGHTS, "plant_thrusters."),
     "metrics": (METRICS, "metrics."),
+    "sensors": (SENSORS, "sensors."),
+    "actuators": (ACTUATORS, "actuators."),
 }
 MARKER = re.compile(r"(<!-- block: (\w+) -->\n)(.*?)(<!-- end block -->)", re.S)
 

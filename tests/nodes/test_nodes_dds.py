@@ -36,6 +36,11 @@ BAD_PARAMETERS = [
     ("sim", {"start_pose": [0.0, 1.0]}, "start_pose"),
     ("sim", {"pacing": "fast"}, "pacing"),
     ("sim", {"dtt": 0.03}, "dtt"),  # not a parameter of the node
+    ("sim", {"dt": 0.01, "control_period": 0.015}, "control_period"),  # not a whole number of steps
+    ("sim", {"dt": 0.01, "control_period": 0.05, "duration": 1.02}, "duration"),
+    ("sim", {"sensors": "{position_noise: -0.3}"}, "sensors.position_noise"),
+    ("sim", {"dt": 0.01, "sensors": "{latency: 0.015}"}, "sensors.latency"),
+    ("sim", {"deadband_tau_u": -1.0}, "deadband_tau_u"),
     ("controller", {"gains": {"k_x": -1.0}}, "gains.k_x"),
     ("controller", {"W": 0.99}, "W"),
     ("controller", {"vessel_overrides": "{m11: -5.0}"}, "vessel_overrides"),

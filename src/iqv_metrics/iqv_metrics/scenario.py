@@ -25,7 +25,8 @@ from iqv_vessel_sim.current import OceanCurrent, current_from_config
 from iqv_vessel_sim.model import VESSEL, VesselParams, load_vessel
 from iqv_vessel_sim.schema import Block, Field
 from iqv_vessel_sim.sim.disturbances import BodyDisturbance, disturbance_from_config
-from iqv_vessel_sim.sim.settings import SIMULATION
+from iqv_vessel_sim.sim.sensors import SENSORS, SensorSpec, control_steps, sensor_spec
+from iqv_vessel_sim.sim.settings import ACTUATORS, SIMULATION
 from iqv_vessel_sim.thrusters import ALLOCATOR_WEIGHTS, AllocatorWeights, ThrustAllocator
 from iqv_vessel_sim.validation import copy_plain, load_yaml_mapping, parse_yaml
 
@@ -132,6 +133,7 @@ SCENARIO = Block(
         _block_ref("disturbance", "Body-frame disturbance f_E (absent: none).", "a type"),
         _block_ref("current", "Constant earth-frame ocean current (absent: none).", "V_x, V_y (m/s)"),
         replace(SIMULATION["dt"], required=True),
+        SIMULATION["control_period"],
         Field(
             "duration",
             None,
@@ -162,6 +164,23 @@ SCENARIO = Block(
             kind="block",
             block=ALLOCATOR_WEIGHTS,
             switch=True,
+        ),
+        Field(
+            "sensors",
+            None,
+            "",
+            "What the controller measures: noise, drift, latency, dropped samples (absent: the true state at "
+            "once). Needs coupling: sampled.",
+            kind="block",
+            block=SENSORS,
+        ),
+        Field(
+            "actuators",
+            None,
+            "",
+            "The wrench's dead zone (absent: none).",
+            kind="block",
+            block=ACTUATORS,
         ),
         Field(
             "metrics",
@@ -199,6 +218,15 @@ class Scenario:
     #: run the wrench through the vessel's thrusters (allocation with these weights, lag); None: off
     plant_thrusters: AllocatorWeights | None = None
     metrics_mean: str = "trapezoid"  # the ``metrics.mean`` key: trapezoid or sample
+    #: what the controller measures (iqv_vessel_sim.sim.sensors); None: the true state, at once
+    sensors: SensorSpec | None = None
+    control_steps: int = 1  # m: the controller samples every m plant steps (control_period / dt)
+    deadband: tuple[float, float] = (0.0, 0.0)  # the wrench's dead zone (N, N m), the ``actuators`` block
+
+    @property
+    def control_period(self) -> float:
+        """The controller's sample period m dt (s)."""
+        return self.control_steps * self.dt
     metrics_after: float = 0.0  # s, the ``metrics.after`` key: the indices from this time on
 
     @property
@@ -383,6 +411,7 @@ def scenario_from_dict(
         model_vessel=model_vessel,
         plant_thrusters=plant_thrusters,
         metrics_mean=(top["metrics"] or {}).get("mean", "trapezoid"),
+        **_loop_imperfections(top, cfg, coupling, dt, where),
         metrics_after=float((top["metrics"] or {}).get("after", 0.0)),
     )
     _check_controller_block(scenario)  # before anything runs
@@ -392,6 +421,28 @@ def scenario_from_dict(
     cfg.setdefault("integrator", integrator)
     object.__setattr__(scenario, "raw", cfg)
     return scenario
+
+
+def _loop_imperfections(top: Mapping[str, Any], cfg: dict[str, Any], coupling: str, dt: float, where: str) -> Any:
+    """The ``sensors``, ``control_period`` and ``actuators`` keys (iqv_vessel_sim.sim.sensors): a sampled loop."""
+    m = control_steps(top["control_period"], dt, f"{where}.control_period")
+    sensors = sensor_spec(top["sensors"], dt, f"{where}.sensors")
+    if coupling == "continuous" and (sensors is not None or m > 1):
+        key = "sensors" if sensors is not None else "control_period"
+        raise ValueError(f"{where}.{key}: needs coupling: sampled (a digital controller samples a measurement)")
+    steps = int(round(top["duration"] / dt))
+    if steps % m:
+        raise ValueError(
+            f"{where}.duration: expected a whole number of control periods ({m * dt:g} s), got {top['duration']:g} s"
+        )
+    if sensors is not None:
+        cfg["sensors"] = sensors.to_dict()  # the manifest records every field
+    act = top["actuators"] or {}
+    return {
+        "sensors": sensors,
+        "control_steps": m,
+        "deadband": (act.get("deadband_tau_u", 0.0), act.get("deadband_tau_r", 0.0)),
+    }
 
 
 def _plant_scaled(vessel: VesselParams, factors: Mapping[str, float], where: str) -> VesselParams:

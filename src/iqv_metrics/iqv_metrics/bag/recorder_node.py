@@ -45,6 +45,7 @@ from iqv_metrics.bag.writer import QosProfile, RecordingError, Rosbag2McapWriter
 NODE_SET_TOPICS: dict[str, tuple[str, str]] = {
     "/clock": ("rosgraph_msgs/msg/Clock", "volatile"),
     "odom": ("nav_msgs/msg/Odometry", "transient_local"),
+    "odom_true": ("nav_msgs/msg/Odometry", "transient_local"),  # the simulator's state, with a sensor model
     "wrench_cmd": ("geometry_msgs/msg/WrenchStamped", "volatile"),
     "wrench_applied": ("geometry_msgs/msg/WrenchStamped", "transient_local"),
     "reference": ("trajectory_msgs/msg/MultiDOFJointTrajectory", "transient_local"),

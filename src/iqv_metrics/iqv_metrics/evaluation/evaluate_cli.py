@@ -415,8 +415,9 @@ def evaluate_recording(
     return ev
 
 
-def recompute_pose_errors(series: dict[str, FloatArray]) -> None:
-    """x_E, y_E, psi_e, x_e, y_e from the series' pose and the desired pose (the controllers' formula)."""
+def recompute_pose_errors(series: dict[str, FloatArray], error_rotation: str = "heading") -> None:
+    """x_E, y_E, psi_e, x_e, y_e from the series' pose and the desired pose (the controllers' formula,
+    rotated as ``error_rotation`` says)."""
     from iqv_controller.errors import pose_errors
 
     missing = [k for k in ("x_d", "y_d", "psi_d") if k not in series]
@@ -433,6 +434,7 @@ def recompute_pose_errors(series: dict[str, FloatArray]) -> None:
                 float(series["y_d"][i]),  # type: ignore[arg-type]
                 float(series["psi_d"][i]),
             ),
+            error_rotation,
         )
         for i in range(n)
     ]

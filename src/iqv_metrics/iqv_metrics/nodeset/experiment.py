@@ -118,7 +118,8 @@ class Experiment:
             "real_time_factor": float(real_time_factor),
         }
         if getattr(self, "record", False):  # recorder_node listens too: hold the start for both recorders
-            self.params["sim"]["wait_for_subscribers"] = 3
+            # with a sensor model recorder_node subscribes odom_true too (the simulator counts both topics)
+            self.params["sim"]["wait_for_subscribers"] = 3 + int(scenario.sensors is not None)
             self.params["controller"]["wait_for_subscribers"] = 2
         # wrench_applied's subscribers to hold the start for: the in-process recorder when it records
         # the topic, recorder_node, and the controller when it uses the applied wrench (anti_windup)
@@ -182,7 +183,12 @@ class Experiment:
             signal_handler_options=SignalHandlerOptions.NO,
         )
         self._ros_node = rclpy.create_node(EXPERIMENT_NODE, context=self._context)
-        self.recorder = Recorder(self._ros_node, applied=records_applied(self.scenario, self.pacing))
+        self.recorder = Recorder(
+            self._ros_node,
+            applied=records_applied(self.scenario, self.pacing),
+            truth=self.scenario.sensors is not None,  # the metrics score odom_true, the plant's state
+            error_rotation=str(self.scenario.controller_cfg.get("error_rotation", "heading")),
+        )
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self._ros_node)
         self._thread = threading.Thread(target=self._spin, daemon=True)
@@ -329,7 +335,7 @@ class Experiment:
         if completed or diverged is not None:
             series = rec.series()
             if completed:
-                missing = series.check_grid(sc.dt, n)
+                missing = [k for k in series.check_grid(sc.dt, n) if k % sc.control_steps == 0]
                 if not missing:
                     metrics = compute_metrics(series.series, sc.vessel, sc.current, sc.metrics_mean, sc.metrics_after)
         return ExperimentResult(

@@ -20,7 +20,12 @@ def records_applied(scenario: Scenario, pacing: str) -> bool:
     """Whether the in-process recorder subscribes wrench_applied: it differs from the command under
     saturation, through the thrusters, and in real time wherever a late command made the simulator
     hold the previous one (otherwise it is the command, which the internals carry)."""
-    return scenario.plant_saturation or pacing == "realtime" or scenario.plant_thrusters is not None
+    return (
+        scenario.plant_saturation
+        or pacing == "realtime"
+        or scenario.plant_thrusters is not None
+        or scenario.deadband != (0.0, 0.0)
+    )
 
 
 # ---------------------------------------------------------------------------
@@ -72,6 +77,11 @@ def node_parameters(
         "current": [float(current.get("V_x", 0.0)), float(current.get("V_y", 0.0))],
         "integrator": scenario.integrator,
         "plant_saturation": bool(scenario.plant_saturation),
+        # the loop's imperfections: odom the measurement (odom_true the state), a command every m steps
+        "control_period": float(scenario.control_period),
+        "sensors": _flow(scenario.sensors.to_dict()) if scenario.sensors is not None else "",
+        "deadband_tau_u": float(scenario.deadband[0]),
+        "deadband_tau_r": float(scenario.deadband[1]),
         "plant_thrusters": scenario.plant_thrusters is not None,
         "thruster_yaw_weight": float((scenario.plant_thrusters or AllocatorWeights()).yaw_weight),
         "thruster_sway_weight": float((scenario.plant_thrusters or AllocatorWeights()).sway_weight),
@@ -99,7 +109,7 @@ def node_parameters(
         "controller_type": ctype,
         "W": float(ccfg.get("W", 0.2)),
         "anti_windup": bool(ccfg.get("anti_windup", False)),
-        "sample_period": float(scenario.dt),
+        "sample_period": float(scenario.control_period),
         "qos_depth": int(qos_depth),
         "wait_for_subscribers": 1,  # the experiment's recorder
         **frames,

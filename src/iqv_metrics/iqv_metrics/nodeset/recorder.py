@@ -26,7 +26,9 @@ def cdr_stamp_ns(data: bytes) -> int:
 class Recorder:
     """Subscribes (raw, so the callbacks are cheap) and keeps every message of the run."""
 
-    def __init__(self, node: Any, applied: bool = True) -> None:
+    def __init__(self, node: Any, applied: bool = True, truth: bool = False, error_rotation: str = "heading") -> None:
+        """``truth``: the series' state is odom_true's (the plant's, with a sensor model) and the pose errors
+        are recomputed from it (``error_rotation``: the controller's), so the metrics score the vessel."""
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import WrenchStamped
         from nav_msgs.msg import Odometry
@@ -46,7 +48,12 @@ class Recorder:
         self.raw: dict[str, list[bytes]] = {"odom": [], "internals": [], "applied": []}
         self.last_ns: dict[str, int] = {"odom": -1, "internals": -1, "applied": -1}
         self.types = {"odom": Odometry, "internals": JointState, "applied": WrenchStamped}
-        topics = {"odom": "odom", "internals": "controller/internals", "applied": "wrench_applied"}
+        topics = {
+            "odom": "odom_true" if truth else "odom",
+            "internals": "controller/internals",
+            "applied": "wrench_applied",
+        }
+        self.truth, self.error_rotation = truth, error_rotation
         if not applied:  # lockstep without saturation: the applied wrench is the command (in internals)
             del topics["applied"]
         self.topics = topics
@@ -98,4 +105,9 @@ class Recorder:
 
     def series(self) -> SeriesResult:
         applied = self.messages("applied") if "applied" in self.topics else None
-        return build_series(self.messages("odom"), self.messages("internals"), applied)
+        result = build_series(self.messages("odom"), self.messages("internals"), applied)
+        if self.truth and result.series.get("t") is not None and len(result.series["t"]):
+            from iqv_metrics.evaluation.evaluate_cli import recompute_pose_errors
+
+            recompute_pose_errors(result.series, self.error_rotation)
+        return result

@@ -42,7 +42,14 @@ both couplings, the rk3 integrator, both controllers with every option, plant
 saturation, anti-windup, currents, ground or water velocity, constant and
 sinusoidal disturbances (up to MAX_TERMS terms per axis), the analytic
 trajectories (linear, cycloid, circle, figure-eight). Not: the euler/rk4
-integrators, waypoint paths, plant_thrusters (allocation and thruster lag), ``metrics.mean: sample``.
+integrators, waypoint paths, plant_thrusters (allocation and thruster lag), ``metrics.mean: sample``,
+the actuators' dead zone in the continuous coupling.
+
+The loop's imperfections of the sampled coupling (``sensors``, ``control_period``, ``actuators``) run as
+in the engine: the measurement of the same ``@scalar`` functions (``iqv_vessel_sim.sim.sensors``: the
+counter-based noise, the Gauss-Markov drift, ``sample_dropped``), the true state of the last L + 1 steps
+in a ring, the controller every m plant steps with its command held, the metrics summed at the
+controller's samples from the pose errors of the true pose.
 """
 
 from __future__ import annotations
@@ -69,6 +76,7 @@ from iqv_metrics.offline.layout import (
     F_BIAS,
     F_CTRL_TR,
     F_CTRL_TU,
+    F_DEADBAND,
     F_DT,
     F_GAINS,
     F_L_E,
@@ -77,6 +85,7 @@ from iqv_metrics.offline.layout import (
     F_NOMINAL,
     F_PATH,
     F_PLANT,
+    F_SENSORS,
     F_START,
     F_TAU_R_MAX,
     F_TAU_R_PLANT,
@@ -91,11 +100,15 @@ from iqv_metrics.offline.layout import (
     I_ACT_FIRST,
     I_COUPLING,
     I_CTRL,
+    I_CTRL_STEPS,
     I_DEGREES,
+    I_LATENCY,
     I_LIMITS,
     I_MODE,
     I_PATH,
     I_PLANT_SAT,
+    I_SEED,
+    I_SENSING,
     I_STEPS,
     I_TERMS,
     I_WATER,
@@ -139,6 +152,8 @@ def unsupported(scenario: Scenario) -> str | None:
         return f"integrator {scenario.integrator} (the kernel has rk3 only)"
     if scenario.plant_thrusters is not None:
         return "plant_thrusters (the kernel drives the hull with the wrench box only)"
+    if scenario.coupling == "continuous" and scenario.deadband != (0.0, 0.0):
+        return "actuators dead zone in the continuous coupling (the kernel clips the stages' wrench only)"
     if scenario.metrics_mean != "trapezoid":
         return f"metrics.mean: {scenario.metrics_mean} (the kernel sums trapezoids while the run goes)"
     if scenario.metrics_after > 0.0:
@@ -189,6 +204,7 @@ def pack(scenarios: Sequence[Scenario]) -> PackedBatch:
         k[I_STEPS] = sc.steps
         k[I_WATER] = ctrl.measured_velocity == "water"
         k[I_COUPLING] = COUPLING_CONTINUOUS if sc.coupling == "continuous" else COUPLING_SAMPLED
+        _pack_loop(sc, f, k)
         if isinstance(ctrl, IqvController):
             k[I_CTRL] = CTRL_IQV
             k[I_MODE], k[I_ACT_FIRST], k[I_ZERO_INIT], k[I_DEGREES] = (
@@ -210,6 +226,26 @@ def pack(scenarios: Sequence[Scenario]) -> PackedBatch:
             for j, term in enumerate(axis.terms):
                 terms[i, a, j] = (term.amplitude, term.omega, term.phase, 1.0 if term.function == "sin" else 0.0)
     return PackedBatch(fl, it, terms)
+
+
+def _pack_loop(sc: Scenario, f: NDArray[np.float64], k: NDArray[np.int64]) -> None:
+    """The loop's imperfections of one run into its rows (layout: F_SENSORS, F_DEADBAND, I_SENSING..)."""
+    k[I_CTRL_STEPS] = sc.control_steps
+    f[F_DEADBAND], f[F_DEADBAND + 1] = sc.deadband
+    sp = sc.sensors
+    if sp is None:
+        return
+    k[I_SENSING], k[I_SEED], k[I_LATENCY] = 1, sp.seed, sp.latency_steps
+    f[F_SENSORS : F_SENSORS + 8] = (
+        sp.position_noise,
+        sp.position_drift,
+        sp.drift_a,
+        sp.drift_q,
+        sp.heading_noise,
+        sp.velocity_noise,
+        sp.yaw_rate_noise,
+        sp.dropout,
+    )
 
 
 # --- compilation ----------------------------------------------------------------------------
@@ -284,7 +320,8 @@ def _compile_now() -> dict[str, Any]:
 
     # the loop's own helpers without a loop of their own are inlined into it by numba (LLVM leaves
     # calls with many tuple arguments as calls: inlined, one run takes ~10 % less time)
-    for fn in (loop._model, loop._gains, loop._derivative, loop._path, loop._output, loop._forces, loop._stage_forces):
+    inline = (loop._model, loop._gains, loop._derivative, loop._path, loop._output, loop._forces, loop._stage_forces)
+    for fn in (*inline, loop._held_step):
         register_jitable(inline="always", **JIT_OPTIONS)(fn)
     for fn in (loop._force, loop.fill_forces, loop.run_one):
         register_jitable(inline="never", **JIT_OPTIONS)(fn)  # so that run_many's compiled body can call them
@@ -324,6 +361,7 @@ def _dummy_batch() -> PackedBatch:
     fl[0, F_GAINS : F_GAINS + 11] = 1.0
     fl[0, F_N1] = fl[0, F_N3] = fl[0, F_L_E] = fl[0, F_DT] = 1.0
     it[0, I_STEPS] = 1
+    it[0, I_CTRL_STEPS] = 1
     return PackedBatch(fl, it, np.zeros((1, 3, MAX_TERMS, 4)))
 
 

@@ -35,6 +35,7 @@ from iqv_metrics.offline.layout import (
     F_BIAS,
     F_CTRL_TR,
     F_CTRL_TU,
+    F_DEADBAND,
     F_DT,
     F_GAINS,
     F_L_E,
@@ -43,6 +44,7 @@ from iqv_metrics.offline.layout import (
     F_NOMINAL,
     F_PATH,
     F_PLANT,
+    F_SENSORS,
     F_START,
     F_TAU_R_MAX,
     F_TAU_R_PLANT,
@@ -57,11 +59,15 @@ from iqv_metrics.offline.layout import (
     I_ACT_FIRST,
     I_COUPLING,
     I_CTRL,
+    I_CTRL_STEPS,
     I_DEGREES,
+    I_LATENCY,
     I_LIMITS,
     I_MODE,
     I_PATH,
     I_PLANT_SAT,
+    I_SEED,
+    I_SENSING,
     I_STEPS,
     I_TERMS,
     I_WATER,
@@ -73,7 +79,8 @@ from iqv_vessel_sim.current import current_in_body
 from iqv_vessel_sim.model import DIVERGENCE_LIMIT, clamp_wrench, kinetic_energy_of
 from iqv_vessel_sim.sim.disturbances import sinusoid
 from iqv_vessel_sim.sim.integrators import BS3_C2, BS3_C3, bs3_update
-from iqv_vessel_sim.sim.plant import plant_derivative, state_sane
+from iqv_vessel_sim.sim.plant import deadband, plant_derivative, state_sane
+from iqv_vessel_sim.sim.sensors import CH_DRIFT_X, CH_DRIFT_Y, gauss_markov, measurement, sample_dropped
 
 N_METRICS = 13  # len(METRIC_LABELS)
 N_SUMS = N_METRICS + 4  # and the times above the four limits
@@ -152,6 +159,22 @@ def _derivative(P, f, V_x, V_y, psi, u, v, r, tau_u, tau_r):
     return plant_derivative(P, psi, u, v, r, tau_u + f[0], f[1], tau_r + f[2], V_x, V_y)
 
 
+def _held_step(P, V_x, V_y, dt, h2, h3, fa, fb, fc, x, y, psi, u, v, r, ap_u, ap_r):
+    """One Bogacki-Shampine plant step with the wrench held (a step between two controller samples):
+    the sampled coupling's step of run_one, expression for expression."""
+    a = _derivative(P, fa, V_x, V_y, psi, u, v, r, ap_u, ap_r)
+    b = _derivative(P, fb, V_x, V_y, psi + h2 * a[2], u + h2 * a[3], v + h2 * a[4], r + h2 * a[5], ap_u, ap_r)
+    c = _derivative(P, fc, V_x, V_y, psi + h3 * b[2], u + h3 * b[3], v + h3 * b[4], r + h3 * b[5], ap_u, ap_r)
+    return (
+        bs3_update(x, dt, a[0], b[0], c[0]),
+        bs3_update(y, dt, a[1], b[1], c[1]),
+        bs3_update(psi, dt, a[2], b[2], c[2]),
+        bs3_update(u, dt, a[3], b[3], c[3]),
+        bs3_update(v, dt, a[4], b[4], c[4]),
+        bs3_update(r, dt, a[5], b[5], c[5]),
+    )
+
+
 def _path(code, pp, t):
     if code == 0:
         return linear_path(t, pp[0], pp[1], pp[2], pp[3])
@@ -222,6 +245,19 @@ def run_one(fl, it, terms, table, out):
     h2, h3 = BS3_C2 * dt, BS3_C3 * dt
     tabled = table.shape[0] > 0
     held = psi  # ReferenceGenerator(initial_heading = start psi)
+    # the loop's imperfections (engine._run_sampled): the controller every m steps, from a measurement
+    m = it[I_CTRL_STEPS]
+    dt_c = m * dt
+    sensing = it[I_SENSING] != 0
+    seed, lat = it[I_SEED], it[I_LATENCY]
+    s_pos, s_b, d_a, d_q = fl[F_SENSORS], fl[F_SENSORS + 1], fl[F_SENSORS + 2], fl[F_SENSORS + 3]
+    s_psi, s_vel, s_r, dropout = fl[F_SENSORS + 4], fl[F_SENSORS + 5], fl[F_SENSORS + 6], fl[F_SENSORS + 7]
+    db_u, db_r = fl[F_DEADBAND], fl[F_DEADBAND + 1]
+    dead = db_u > 0.0 or db_r > 0.0
+    ring = np.empty((lat + 1 if sensing else 1, 8))  # (x, y, psi, u, v, r, b_x, b_y) of the last L + 1 steps
+    bx = by = 0.0  # the position drift (m)
+    xm, ym, psim, umt, vmt, rm = x, y, psi, u, v, r  # the controller's measurement
+    ap_u = ap_r = 0.0
     first = True
     # controller states: IQV (int zeta_1e, int zeta_3e, f_u_hat, f_zeta3_hat), CL (I1, I2, -, -)
     c0 = c1 = c2 = c3 = 0.0
@@ -242,7 +278,7 @@ def run_one(fl, it, terms, table, out):
     # are then the engine's np.sum of its trapezoids bit for bit, without a series in memory
     leaves = np.zeros(n // 32 + 2, dtype=np.int64)
     merges = np.zeros(n // 32 + 2, dtype=np.int64)
-    pairwise_plan(n, leaves, merges)
+    pairwise_plan(n // m, leaves, merges)
     leaf = np.empty((N_SUMS, PAIRWISE_BLOCK))  # the values of the current leaf
     partial = np.zeros((N_SUMS, 128))  # the stack of partial sums
     top = 0
@@ -255,6 +291,22 @@ def run_one(fl, it, terms, table, out):
     t_prev = 0.0
     for k in range(n + 1):
         t = k * dt
+        if sensing:
+            bx = gauss_markov(seed, k, CH_DRIFT_X, bx, s_b, d_a, d_q)
+            by = gauss_markov(seed, k, CH_DRIFT_Y, by, s_b, d_a, d_q)
+            slot = k % (lat + 1)
+            ring[slot, 0], ring[slot, 1], ring[slot, 2], ring[slot, 3] = x, y, psi, u
+            ring[slot, 4], ring[slot, 5], ring[slot, 6], ring[slot, 7] = v, r, bx, by
+        if k % m != 0:  # between the controller's samples: the wrench held, nothing logged
+            fa = _stage_forces(tabled, table, k, 0, bias, counts, terms, t)
+            fb = _stage_forces(tabled, table, k, 1, bias, counts, terms, t + h2)
+            fc = _stage_forces(tabled, table, k, 2, bias, counts, terms, t + h3)
+            x, y, psi, u, v, r = _held_step(P, V_x, V_y, dt, h2, h3, fa, fb, fc, x, y, psi, u, v, r, ap_u, ap_r)
+            if not state_sane(x, y, psi, u, v, r, DIVERGENCE_LIMIT):
+                out[:] = math.nan
+                out[out.shape[0] - 1] = (k + 1) * dt
+                return
+            continue
         if continuous:
             o = _output(iqv, law, held, t, x, y, psi, u, v, r, c0, c1, c2, c3)
             held = o[0]
@@ -265,7 +317,16 @@ def run_one(fl, it, terms, table, out):
             px, py, px1, py1, px2, py2, px3, py3 = _path(code, pp, t)
             psi_d, u_d, u_d_dot, r_d, r_d_dot = reference_values(px1, py1, px2, py2, px3, py3, held)
             held = psi_d
-            um, vm = sensed_velocity_values(water, V_x, V_y, psi, u, v)
+            if sensing:
+                if not sample_dropped(seed, k, dropout):
+                    sl = max(k - lat, 0) % (lat + 1)
+                    xm, ym, psim, umt, vmt, rm = measurement(
+                        seed, max(k - lat, 0), ring[sl, 0], ring[sl, 1], ring[sl, 2], ring[sl, 3], ring[sl, 4],
+                        ring[sl, 5], ring[sl, 6], ring[sl, 7], s_pos, s_psi, s_vel, s_r,
+                    )  # fmt: skip
+            else:
+                xm, ym, psim, umt, vmt, rm = x, y, psi, u, v, r
+            um, vm = sensed_velocity_values(water, V_x, V_y, psim, umt, vmt)
             if iqv:
                 e, ov, st = iqv_sampled(
                     G,
@@ -285,12 +346,12 @@ def run_one(fl, it, terms, table, out):
                     c1,
                     c2,
                     c3,
-                    x,
-                    y,
-                    psi,
+                    xm,
+                    ym,
+                    psim,
                     um,
                     vm,
-                    r,
+                    rm,
                     px,
                     py,
                     psi_d,
@@ -301,7 +362,7 @@ def run_one(fl, it, terms, table, out):
                     px1,
                     py1,
                     degrees,
-                    dt,
+                    dt_c,
                     False,
                     False,
                 )
@@ -321,12 +382,12 @@ def run_one(fl, it, terms, table, out):
                     tr_max,
                     c0,
                     c1,
-                    x,
-                    y,
-                    psi,
+                    xm,
+                    ym,
+                    psim,
                     um,
                     vm,
-                    r,
+                    rm,
                     px,
                     py,
                     px1,
@@ -336,7 +397,7 @@ def run_one(fl, it, terms, table, out):
                     psi_d,
                     r_d,
                     r_d_dot,
-                    dt,
+                    dt_c,
                     False,
                     False,
                 )
@@ -345,11 +406,15 @@ def run_one(fl, it, terms, table, out):
                 zeta_1d = zeta_3d = 0.0
                 tau_u, tau_r = cmd[0], cmd[1]
                 norm_u, norm_r = lv[2], lv[3]
+            if sensing:  # the metrics score the true pose (engine.true_errors)
+                x_E, y_E, psi_e, x_e, y_e = pose_error_values(x, y, psi, px, py, psi_d, degrees)
             first = False
         if plant_sat:
             ap_u, ap_r = clamp_wrench(tau_u, tau_r, tu_plant, tr_plant)
         else:
             ap_u, ap_r = tau_u, tau_r
+        if dead:
+            ap_u, ap_r = deadband(ap_u, db_u), deadband(ap_r, db_r)
         # metrics of eq. (68): running trapezoids over t_k = k dt
         if still:
             u_r, v_r = u, v

@@ -16,6 +16,17 @@ states). The applied wrench logged is the allocation's achieved wrench B c
 (what thrust_allocator_node publishes on ``wrench_applied``), and per thruster
 ``thrust_<name>_cmd`` (the allocated command c, N) and ``thrust_<name>`` (the
 force delivered at t_k, N) follow the controller's signals.
+
+The loop's imperfections (``sensors``, ``control_period``, ``actuators``; sampled
+coupling only) sit between the plant and the controller: the controller samples
+every m = control_period / dt plant steps, from the measurement of
+``iqv_vessel_sim.sim.sensors.SensorStream`` (noise, drift, latency, dropped
+samples), and its command, after the saturation box and the dead zone, is held
+for the m steps. The rows are then the controller's samples (t = k dt, k a
+multiple of m), and x..r in them are the true state; with a sensor model the
+pose errors x_E..y_e of the rows (and so every metric) are recomputed from the
+true pose and the reference, so the metrics score the vessel, not what its
+sensors said.
 """
 
 from __future__ import annotations
@@ -27,6 +38,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from iqv_controller.errors import PoseErrors, pose_error_values
 from iqv_controller.factory import Controller, sensed_velocity
 from iqv_metrics.evaluation.metrics import (
     LimitEntry,
@@ -40,7 +52,8 @@ from iqv_metrics.scenario import Scenario
 from iqv_trajectory.reference import Reference, ReferenceGenerator
 from iqv_vessel_sim.model import clamp_wrench
 from iqv_vessel_sim.sim.integrators import get_integrator
-from iqv_vessel_sim.sim.plant import Plant, ThrusterPlant, is_state_sane
+from iqv_vessel_sim.sim.plant import Plant, ThrusterPlant, deadband, is_state_sane
+from iqv_vessel_sim.sim.sensors import SensorStream
 
 
 @dataclass
@@ -104,11 +117,31 @@ def sample_row(
 
 
 def plant_input(scenario: Scenario, tau_u: float, tau_r: float) -> tuple[float, float]:
-    """The wrench the plant applies: the command, clipped to the thrust limits if enabled."""
-    if not scenario.plant_saturation:
-        return tau_u, tau_r
-    lim = scenario.vessel.limits
-    return clamp_wrench(tau_u, tau_r, lim.tau_u_max, lim.tau_r_max)
+    """The wrench the plant applies: the command, clipped to the thrust limits if enabled, then the dead zone."""
+    if scenario.plant_saturation:
+        lim = scenario.vessel.limits
+        tau_u, tau_r = clamp_wrench(tau_u, tau_r, lim.tau_u_max, lim.tau_r_max)
+    db_u, db_r = scenario.deadband
+    if db_u > 0.0 or db_r > 0.0:
+        return deadband(tau_u, db_u), deadband(tau_r, db_r)
+    return tau_u, tau_r
+
+
+class _TrueErrors:
+    """A controller output with the pose errors of the true pose (the rows of a run with sensors)."""
+
+    def __init__(self, out: Any, errors: PoseErrors) -> None:
+        self._out, self.errors = out, errors
+        self.tau_u, self.tau_r = out.tau_u, out.tau_r
+
+    def internals(self) -> tuple[float, ...]:
+        return self._out.internals()
+
+
+def true_errors(scenario: Scenario, s: Sequence[float], ref: Reference) -> PoseErrors:
+    """(x_E, y_E, psi_e, x_e, y_e) of the true pose s (the controller's own rotation of (17)-(18))."""
+    degrees = scenario.controller_cfg.get("error_rotation") == "heading_degrees"
+    return PoseErrors(*pose_error_values(s[0], s[1], s[2], ref.x_d, ref.y_d, ref.psi_d, degrees))
 
 
 def run(scenario: Scenario) -> RunResult:
@@ -146,25 +179,38 @@ def _run_sampled(scenario: Scenario, controller: Controller) -> tuple[list[tuple
     refgen = ReferenceGenerator(scenario.trajectory, initial_heading=scenario.start_pose[2])
     step = get_integrator(scenario.integrator)
     dt, n = scenario.dt, scenario.steps
+    m = scenario.control_steps  # the controller samples every m plant steps
+    sensors = SensorStream(scenario.sensors) if scenario.sensors is not None else None
     s = _initial_state(scenario)
     if thrusters is not None:
         s += thrusters.initial_forces()
     states = None
-    rows = []
+    applied: tuple[float, float] = (0.0, 0.0)  # the held command (set at k = 0, a sample)
+    alloc: Any = None
+    rows: list[tuple[float, ...]] = []
     for k in range(n + 1):
         t = k * dt
+        if sensors is not None:
+            sensors.observe(k, s)
+        if k % m:  # between samples: the command held
+            s = _held_step(plant, thrusters, step, t, s, dt, applied, alloc)
+            if not is_state_sane(s):
+                return rows, (k + 1) * dt
+            continue
         ref = refgen(t)
-        um, vm = sensed_velocity(controller.measured_velocity, scenario.current, s[2], s[3], s[4])
-        out = controller.sampled_step(s[0], s[1], s[2], um, vm, s[5], ref, states, dt)
+        xm = s if sensors is None else sensors.measure(k)
+        um, vm = sensed_velocity(controller.measured_velocity, scenario.current, xm[2], xm[3], xm[4])
+        out = controller.sampled_step(xm[0], xm[1], xm[2], um, vm, xm[5], ref, states, m * dt)
         states = out.states
         applied = plant_input(scenario, out.tau_u, out.tau_r)
+        logged: Any = out if sensors is None else _TrueErrors(out, true_errors(scenario, s, ref))
         if thrusters is None:
-            rows.append(sample_row(t, s, ref, out, applied))
+            rows.append(sample_row(t, s, ref, logged, applied))
         else:
             alloc = thrusters.command(*applied)
             applied = (alloc.achieved[0], alloc.achieved[2])
             delivered = tuple(thrusters.delivered(s, alloc.forces))
-            rows.append(sample_row(t, s, ref, out, applied) + alloc.forces + delivered)
+            rows.append(sample_row(t, s, ref, logged, applied) + alloc.forces + delivered)
         if k == n:
             break
         if thrusters is None:
@@ -174,6 +220,16 @@ def _run_sampled(scenario: Scenario, controller: Controller) -> tuple[list[tuple
         if not is_state_sane(s):
             return rows, (k + 1) * dt
     return rows, None
+
+
+def _held_step(
+    plant: Plant, thrusters: ThrusterPlant | None, step: Any, t: float, s: list[float], dt: float,
+    applied: tuple[float, float], alloc: Any,
+) -> list[float]:  # fmt: skip
+    """One plant step between two controller samples, with the last sample's command held."""
+    if thrusters is None:
+        return step(plant.derivative, t, s, dt, applied[0], applied[1])
+    return thrusters.step(t, s, alloc.forces, dt, step)
 
 
 def _run_continuous(scenario: Scenario, controller: Controller) -> tuple[list[tuple[float, ...]], float | None]:

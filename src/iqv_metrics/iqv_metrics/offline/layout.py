@@ -47,6 +47,15 @@ N_FLOAT = 78
     11
 )  # I_TERMS: 3 counts
 I_COUPLING = 13
-N_INT = 14
+# the loop's imperfections (iqv_vessel_sim.sim.sensors): a sensor model (0/1), its seed, the latency L and
+# the control period m, in plant steps
+I_SENSING, I_SEED, I_LATENCY, I_CTRL_STEPS = 14, 15, 16, 17
+N_INT = 18
 CTRL_IQV, CTRL_CL = 0, 1
 COUPLING_SAMPLED, COUPLING_CONTINUOUS = 0, 1
+# --- the loop's imperfections, after the rest of the floats --------------------------------
+#: 8: sigma position (m), drift sigma (m), drift a, drift q (m), sigma heading (rad), sigma velocity (m/s),
+#: sigma yaw rate (rad/s), dropout probability
+F_SENSORS = N_FLOAT
+F_DEADBAND = F_SENSORS + 8  # 2: the wrench's dead zone (N, N m)
+N_FLOAT = F_DEADBAND + 2

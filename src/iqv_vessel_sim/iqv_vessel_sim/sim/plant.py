@@ -162,6 +162,14 @@ def plant_derivative(
 
 
 @scalar
+def deadband(value: float, width: float) -> float:
+    """An actuator's dead zone: 0 where |value| < width (a command too small to move it), else value."""
+    if width > 0.0 and abs(value) < width:
+        return 0.0
+    return value
+
+
+@scalar
 def state_sane(x: float, y: float, psi: float, u: float, v: float, r: float, limit: float) -> bool:
     """False when a state is non-finite or beyond +-limit (a diverged run)."""
     for value in (x, y, psi, u, v, r):

@@ -1,8 +1,8 @@
 """The simulation settings a scenario file and the simulator node share, declared once.
 
-The scenario keys ``dt``, ``integrator``, ``plant_saturation``, ``start_pose`` and
-``start_velocity`` and the simulator node's parameters of the same names read these fields (default,
-unit, range, description): the scenario loader validates with them, the node
+The scenario keys ``dt``, ``control_period``, ``integrator``, ``plant_saturation``, ``start_pose``,
+``start_velocity`` and the ``actuators`` block, and the simulator node's parameters of the same
+names read these fields (default, unit, range, description): the scenario loader validates with them, the node
 declares its parameters from them, and docs/configuration.md is written from
 them (tools/config_tables.py).
 """
@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from iqv_vessel_sim.schema import Block, Field
 from iqv_vessel_sim.sim.integrators import INTEGRATORS
+from iqv_vessel_sim.sim.sensors import CONTROL_PERIOD
 
 SIMULATION = Block(
     "scenario",
@@ -33,6 +34,7 @@ SIMULATION = Block(
             "wrench_applied then shows the clipped wrench.",
             kind="bool",
         ),
+        CONTROL_PERIOD,
         Field(
             "start_pose",
             (0.0, 0.0, 0.0),
@@ -52,4 +54,28 @@ SIMULATION = Block(
             choices=("water",),
         ),
     ),
+)
+
+#: The ``actuators`` block: the wrench's dead zone, after the plant_saturation box (absent: none).
+ACTUATORS = Block(
+    "actuators",
+    (
+        Field(
+            "deadband_tau_u",
+            0.0,
+            "N",
+            "Surge force commands with |tau_u| below this give no force (after plant_saturation).",
+            minimum=0.0,
+            maximum=1e9,
+        ),
+        Field(
+            "deadband_tau_r",
+            0.0,
+            "N m",
+            "Yaw moment commands with |tau_r| below this give no moment (after plant_saturation).",
+            minimum=0.0,
+            maximum=1e9,
+        ),
+    ),
+    "The actuators' dead zone on the wrench (the thrusters' lag: plant_thrusters).",
 )

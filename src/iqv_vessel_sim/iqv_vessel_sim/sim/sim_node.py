@@ -9,7 +9,12 @@ thrusters and drives the hull through their first-order lag
 (``iqv_vessel_sim.sim.plant.ThrusterPlant``, the allocator of
 thrust_allocator_node; the delivered forces are plant states), and
 ``wrench_applied`` carries the allocation's achieved wrench, as the allocator
-node publishes it on a real vessel.
+node publishes it on a real vessel. With a ``sensors`` model (YAML, the scenario's
+block, ``iqv_vessel_sim.sim.sensors``) ``odom`` carries the measurement (noise,
+drift, latency, dropped samples) and ``odom_true`` the plant's state at every step;
+with ``control_period`` = m dt, ``odom`` goes out, and a command is awaited, at
+every m-th step only (the command held in between); commands pass the
+``actuators`` dead zone after the saturation box.
 
 Sim time: t_k = k dt, stamped k * round(dt * 1e9) ns; the plant integrates one
 step (RK3 by default) with the command held. Pacing:
@@ -82,8 +87,9 @@ from iqv_vessel_sim.ros.node_support import (
 )
 from iqv_vessel_sim.sim.disturbances import disturbance_from_config
 from iqv_vessel_sim.sim.integrators import get_integrator
-from iqv_vessel_sim.sim.plant import Plant, ThrusterPlant, is_state_sane
-from iqv_vessel_sim.sim.settings import SIMULATION
+from iqv_vessel_sim.sim.plant import Plant, ThrusterPlant, deadband, is_state_sane
+from iqv_vessel_sim.sim.sensors import SensorStream, control_steps, sensor_spec
+from iqv_vessel_sim.sim.settings import ACTUATORS, SIMULATION
 from iqv_vessel_sim.thrusters import ALLOCATOR_WEIGHTS, AllocatorWeights
 from iqv_vessel_sim.validation import require_vector
 
@@ -128,6 +134,12 @@ class VesselSimNode(Node):
         )
         integrator = declare_field(self, SIMULATION["integrator"])
         self.saturation = declare_field(self, SIMULATION["plant_saturation"])
+        control_period = declare_field(self, SIMULATION["control_period"])
+        self.deadband = tuple(declare_field(self, f) for f in ACTUATORS.fields)  # (tau_u N, tau_r N m)
+        sensors_text = declare(
+            self, "sensors", "", "The scenario's sensors block as a YAML string (noise, drift, latency, "
+            "dropout, seed); empty: odom is the true state.", "YAML, SI units", read_only=True,
+        )  # fmt: skip
         plant_thrusters = declare(
             self,
             "plant_thrusters",
@@ -225,9 +237,8 @@ class VesselSimNode(Node):
             self,
             "wait_for_subscribers",
             0,
-            "Start-up handshake: also wait until odom has this many matched "
-            "subscriptions (the controller and any recorders), so that no sample is "
-            "lost.",
+            "Start-up handshake: also wait until odom (and odom_true, counted together) has this many "
+            "matched subscriptions (the controller and any recorders), so that no sample is lost.",
             "subscriptions",
             read_only=True,
             minimum=0,
@@ -307,6 +318,14 @@ class VesselSimNode(Node):
         if self.dt_ns <= 0:
             raise ValueError("parameter 'dt': below 1 ns")
         self.n_steps = int(round(duration / self.dt)) if duration > 0.0 else None
+        try:
+            self.m = control_steps(control_period, self.dt)  # a command every m steps, held in between
+            spec = sensor_spec(yaml_block("sensors", sensors_text), self.dt)
+        except ValueError as exc:
+            raise parameter_error(exc) from None
+        if self.n_steps is not None and self.n_steps % self.m:
+            raise ValueError(f"parameter 'duration': expected a whole number of control periods, got {duration:g} s")
+        self.sensors = SensorStream(spec) if spec is not None else None
 
         # --- state ---
         self.k = 0
@@ -362,6 +381,10 @@ class VesselSimNode(Node):
             raw=True,
         )
         self.odom_msg = conv.new_odometry(world_id, body_id)
+        self.true_msg = self.odom_msg if self.sensors is None else conv.new_odometry(world_id, body_id)
+        self.pub_true = None if self.sensors is None else self.create_publisher(
+            Odometry, "odom_true", data_qos(depth, transient_local=True), event_callbacks=quiet
+        )  # fmt: skip
         self.applied_msg = conv.new_wrench(body_id)
         self.clock_msg = ClockMsg()
 
@@ -440,9 +463,15 @@ class VesselSimNode(Node):
         step just integrated, then /clock."""
         ns = self.stamp
         conv.set_stamp(self.clock_msg.clock, ns)
-        s = self.s
-        conv.fill_odometry(self.odom_msg, ns, self.convention, s[0], s[1], s[2], s[3], s[4], s[5])
-        self.pub_odom.publish(self.odom_msg)
+        s, sample = self.s, self.k % self.m == 0
+        conv.fill_odometry(self.true_msg, ns, self.convention, s[0], s[1], s[2], s[3], s[4], s[5])
+        if self.sensors is not None and self.pub_true is not None:
+            self.sensors.observe(self.k, s)
+            self.pub_true.publish(self.true_msg)
+            if sample:
+                conv.fill_odometry(self.odom_msg, ns, self.convention, *self.sensors.measure(self.k))
+        if sample:
+            self.pub_odom.publish(self.odom_msg)
         if applied is not None:
             self.pub_applied.publish(applied)
         if self.k % self.clock_every == 0 or not self.started or self.done:
@@ -457,12 +486,18 @@ class VesselSimNode(Node):
             self.rt_timer.reset()
 
     def _applied(self, tau_u: float, tau_r: float) -> tuple[float, float]:
-        if not self.saturation:
-            return tau_u, tau_r
-        lim = self.vessel.limits
-        return clamp_wrench(tau_u, tau_r, lim.tau_u_max, lim.tau_r_max)
+        if self.saturation:
+            lim = self.vessel.limits
+            tau_u, tau_r = clamp_wrench(tau_u, tau_r, lim.tau_u_max, lim.tau_r_max)
+        return deadband(tau_u, self.deadband[0]), deadband(tau_r, self.deadband[1])
 
     def _advance(self) -> None:
+        """Integrate the step; in lockstep, on through the steps before the next controller sample."""
+        self._advance_one()
+        while self.pacing == "lockstep" and self.have_cmd_k and not self.done:
+            self._advance_one()
+
+    def _advance_one(self) -> None:
         """Apply the held command over [t_k, t_k+1), integrate, publish t_k+1."""
         if self.failsafe or self.policy.contested:
             self.cmd = (0.0, 0.0)
@@ -488,7 +523,7 @@ class VesselSimNode(Node):
             self.s = self.thrusters.step(self.t, self.s, forces, self.dt, self.step_fn)
         self.k += 1
         self.stats["steps"] = self.k
-        self.have_cmd_k = False
+        self.have_cmd_k = self.k % self.m != 0  # between the controller's samples the command is held
         if not is_state_sane(self.s):
             self.pub_applied.publish(self.applied_msg)
             self.diverged_at = self.t
@@ -567,7 +602,8 @@ class VesselSimNode(Node):
             self._reject(str(exc))
             return
         if not self.started and (
-            self.pub_odom.get_subscription_count() < self.wait_subscribers
+            self.pub_odom.get_subscription_count() + (self.pub_true.get_subscription_count() if self.pub_true else 0)
+            < self.wait_subscribers
             or self.pub_applied.get_subscription_count() < self.wait_applied_subscribers
         ):
             self._warn(

@@ -1,0 +1,54 @@
+"""The loop's imperfections through the node set: a noisy, drifting, latent 20 Hz controller on a 100 Hz
+plant with dropped samples, a dead zone and the thrust box, lockstep over DDS, equals the offline sampled
+run of the same seed (metrics to 1e-12 relative, the true state sample for sample), and the metrics score
+the true state.
+
+The simulator publishes the measurement on odom every fifth step and the plant's state on odom_true every
+step; the experiment's series is odom_true's, its pose errors recomputed from it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from iqv_metrics.offline import engine
+from iqv_metrics.scenario import load_scenario
+
+from e2e_util import SCENARIOS, describe, max_rel_diff, offline_metrics, run_nodes
+
+SENSORS = (
+    "sensors={seed: 11, position_noise: 0.3, position_drift: 0.2, position_drift_tau: 20.0, "
+    "heading_noise: 0.0087, velocity_noise: 0.05, yaw_rate_noise: 0.01, latency: 0.1, dropout: 0.05}"
+)
+SETS = [
+    "duration=12",
+    "dt=0.01",
+    "control_period=0.05",
+    SENSORS,
+    "actuators={deadband_tau_u: 1.0, deadband_tau_r: 0.2}",
+    # the thrust box keeps the latent loop plausible (without it Kambara's paper gains reach 14 m/s here,
+    # and the controller node rejects such odometry where the engine has no such guard)
+    "plant_saturation=true",
+]
+
+
+def test_noisy_latent_20hz_loop_lockstep_equals_offline(tmp_path):
+    res = run_nodes("kambara_cycloid_var", tmp_path, SETS)
+    assert res.ok, describe(res)
+    assert int(res.sim_stats["timeouts"]) == 0, describe(res)
+    sc = res.scenario
+    assert sc.control_steps == 5 and sc.sensors is not None and sc.sensors.latency_steps == 10
+    assert int(res.sim_stats["steps"]) == sc.steps == 1200
+    offline = offline_metrics("kambara_cycloid_var", SETS)
+    worst, key = max_rel_diff(res.metrics, offline)
+    print(f"noisy 20 Hz loop on a 100 Hz plant: max relative difference {worst:.3g} ({key})")
+    assert worst <= 1e-12, f"{key}: node set {res.metrics[key]!r} vs offline {offline[key]!r}"
+    # the series: the controller's 241 samples, of the true state (odom_true), as the engine logs them
+    run = engine.run(load_scenario(SCENARIOS / "kambara_cycloid_var.yaml", SETS))
+    got, off = res.series.series, run.series
+    assert len(got["t"]) == len(off["t"]) == 241
+    for name in ("t", "x", "y", "psi", "u", "r", "x_E", "y_e", "tau_u", "tau_r"):
+        assert np.max(np.abs(got[name] - off[name])) <= 1e-12 * max(1.0, float(np.max(np.abs(off[name])))), name
+    # the noise acted: the same run without sensors tracks differently
+    ideal = offline_metrics("kambara_cycloid_var", [s for s in SETS if not s.startswith("sensors")])
+    assert abs(ideal["RMS_e"] - offline["RMS_e"]) > 1e-3 * ideal["RMS_e"]
