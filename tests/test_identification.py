@@ -14,16 +14,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from iqv_metrics.identification import cli
-from iqv_metrics.identification.data import lagged_input, load_record, record_from_arrays
-from iqv_metrics.identification.fit import FitOptions, identify, regressors
-from iqv_metrics.identification.manoeuvres import (
+from iqv_controller.manoeuvres import (
     PROGRAMMES,
     Manoeuvre,
     Programme,
     manoeuvre_from_dict,
     plan_from_config,
 )
+from iqv_metrics.identification import cli
+from iqv_metrics.identification.data import lagged_input, load_record, record_from_arrays
+from iqv_metrics.identification.fit import FitOptions, identify, regressors
 from iqv_metrics.identification.record import SensorModel, run_manoeuvres, write_recording
 from iqv_metrics.identification.validate import validate
 from iqv_vessel_sim.model import PACKED_KEYS, VesselParams, body_acceleration, load_vessel

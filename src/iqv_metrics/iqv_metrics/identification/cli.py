@@ -14,9 +14,9 @@ import sys
 import time
 from pathlib import Path
 
+from iqv_controller.manoeuvres import DEFAULT_PLAN, Programme, plan_from_config
 from iqv_metrics.identification.data import Record, load_record
 from iqv_metrics.identification.fit import FitOptions, identify
-from iqv_metrics.identification.manoeuvres import DEFAULT_PLAN, Programme, plan_from_config
 from iqv_metrics.identification.record import SensorModel, run_manoeuvres, write_recording
 from iqv_metrics.identification.report import write_report
 from iqv_metrics.identification.validate import validate

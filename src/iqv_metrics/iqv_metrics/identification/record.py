@@ -25,8 +25,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from iqv_controller.manoeuvres import Programme
 from iqv_metrics.bag.writer import QosProfile, Rosbag2McapWriter, message_definition
-from iqv_metrics.identification.manoeuvres import Programme
 from iqv_vessel_sim import frames
 from iqv_vessel_sim.model import VesselParams
 from iqv_vessel_sim.sim.plant import Plant

@@ -1,4 +1,5 @@
-"""Open-loop manoeuvres for identification: wrench programmes bounded by the vessel's limits.
+"""Open-loop manoeuvres for identification (docs/identification.md): wrench programmes bounded by the
+vessel's limits, pure, beside the control laws, so that whatever drives a real boat's thrusters can run them.
 
 Each programme gives the body wrench (tau_u N, tau_r N m) as a function of the time since
 its start (s) and, for the zig-zag, of the measured heading; nothing tracks a reference.
