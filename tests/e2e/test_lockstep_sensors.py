@@ -10,6 +10,7 @@ step; the experiment's series is odom_true's, its pose errors recomputed from it
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from iqv_metrics.offline import engine
 from iqv_metrics.scenario import load_scenario
@@ -21,7 +22,6 @@ SENSORS = (
     "heading_noise: 0.0087, velocity_noise: 0.05, yaw_rate_noise: 0.01, latency: 0.1, dropout: 0.05}"
 )
 SETS = [
-    "duration=12",
     "dt=0.01",
     "control_period=0.05",
     SENSORS,
@@ -32,23 +32,33 @@ SETS = [
 ]
 
 
-def test_noisy_latent_20hz_loop_lockstep_equals_offline(tmp_path):
-    res = run_nodes("kambara_cycloid_var", tmp_path, SETS)
+def _check(tmp_path, duration: float) -> None:
+    sets = [f"duration={duration}", *SETS]
+    res = run_nodes("kambara_cycloid_var", tmp_path, sets)
     assert res.ok, describe(res)
     assert int(res.sim_stats["timeouts"]) == 0, describe(res)
     sc = res.scenario
     assert sc.control_steps == 5 and sc.sensors is not None and sc.sensors.latency_steps == 10
-    assert int(res.sim_stats["steps"]) == sc.steps == 1200
-    offline = offline_metrics("kambara_cycloid_var", SETS)
+    assert int(res.sim_stats["steps"]) == sc.steps == round(duration * 100)
+    offline = offline_metrics("kambara_cycloid_var", sets)
     worst, key = max_rel_diff(res.metrics, offline)
     print(f"noisy 20 Hz loop on a 100 Hz plant: max relative difference {worst:.3g} ({key})")
     assert worst <= 1e-12, f"{key}: node set {res.metrics[key]!r} vs offline {offline[key]!r}"
-    # the series: the controller's 241 samples, of the true state (odom_true), as the engine logs them
-    run = engine.run(load_scenario(SCENARIOS / "kambara_cycloid_var.yaml", SETS))
+    # the series: the controller's samples (every fifth step), of the true state (odom_true), as the engine logs them
+    run = engine.run(load_scenario(SCENARIOS / "kambara_cycloid_var.yaml", sets))
     got, off = res.series.series, run.series
-    assert len(got["t"]) == len(off["t"]) == 241
+    assert len(got["t"]) == len(off["t"]) == round(duration * 20) + 1
     for name in ("t", "x", "y", "psi", "u", "r", "x_E", "y_e", "tau_u", "tau_r"):
         assert np.max(np.abs(got[name] - off[name])) <= 1e-12 * max(1.0, float(np.max(np.abs(off[name])))), name
     # the noise acted: the same run without sensors tracks differently
-    ideal = offline_metrics("kambara_cycloid_var", [s for s in SETS if not s.startswith("sensors")])
+    ideal = offline_metrics("kambara_cycloid_var", [s for s in sets if not s.startswith("sensors")])
     assert abs(ideal["RMS_e"] - offline["RMS_e"]) > 1e-3 * ideal["RMS_e"]
+
+
+def test_noisy_latent_20hz_loop_lockstep_equals_offline(tmp_path):
+    _check(tmp_path, 5.0)
+
+
+@pytest.mark.full  # 20 s of the loop (2,000 plant steps, 400 round trips): the long tier
+def test_noisy_latent_20hz_loop_lockstep_equals_offline_over_20_s(tmp_path):
+    _check(tmp_path, 20.0)
