@@ -167,7 +167,7 @@ def test_unknown_campaign_key_exit_2(tmp_path: Path, capsys: pytest.CaptureFixtu
             "random.plant_scale.params: unknown vessel parameter 'mass'",
         ),
         ("low: 0, high: 2}", "low: 2, high: 1}", "random.disturbance.scale.high: expected > low"),
-        ("runs: 4", "runs: 0", ".runs: expected an integer in [1, 1000000]"),
+        ("runs: 4", "runs: 0", ".runs: expected an integer >= 1"),
         ("base: kambara_cycloid_var.yaml", "base: nowhere.yaml", ".base: nowhere.yaml: scenarios file not found"),
         (
             "box: {x: [-1, 1], y: [-1, 1]",

@@ -57,7 +57,7 @@ def test_where_prefix_is_used():
 def test_bad_declarations_are_refused():
     with pytest.raises(ValueError, match="default 'z' is not among its choices"):
         Field("m", "z", "", "", kind="choice", choices=("a",))
-    with pytest.raises(ValueError, match="expected a number >= 1"):
+    with pytest.raises(ValueError, match="expected an integer >= 1"):
         Field("n", 0, "", "", kind="integer", minimum=1)
     with pytest.raises(ValueError, match="declared twice"):
         Block("b", (Field("a", 1.0, "", ""), Field("a", 2.0, "", "")))

@@ -16,6 +16,7 @@ from pathlib import Path
 from iqv_controller.cl import CL_GAINS
 from iqv_controller.factory import CONTROLLER_OPTIONS
 from iqv_controller.iqv import IQV_GAINS
+from iqv_metrics.campaigns.spec import CAMPAIGN, DISTRIBUTION_BLOCKS
 from iqv_metrics.scenario import METRICS, SCENARIO
 from iqv_trajectory.trajectories import TRAJECTORY_BLOCKS
 from iqv_vessel_sim.current import CURRENT
@@ -51,6 +52,8 @@ BLOCKS: dict[str, tuple[Block, str]] = {
     "current": (CURRENT, "current."),
     "plant_thrusters": (ALLOCATOR_WEIGHTS, "plant_thrusters."),
     "metrics": (METRICS, "metrics."),
+    "campaign": (CAMPAIGN, ""),
+    **{f"distribution_{kind}": (block, "random.FACTOR.") for kind, block in DISTRIBUTION_BLOCKS.items()},
     "sensors": (SENSORS, "sensors."),
     "actuators": (ACTUATORS, "actuators."),
 }

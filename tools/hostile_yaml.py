@@ -318,8 +318,8 @@ def field_cases(kind: str, base: str) -> dict[str, Case]:
         }
     elif kind == "campaign":
         cases = {
-            "runs_one_billion": (r("runs: 120", "runs: 1000000000"), ".runs: expected an integer in [1, 1000000]"),
-            "runs_zero": (r("runs: 120", "runs: 0"), ".runs: expected an integer in [1, 1000000]"),
+            "runs_one_billion": (r("runs: 120", "runs: 1000000000"), ".runs: expected an integer <= 1000000"),
+            "runs_zero": (r("runs: 120", "runs: 0"), ".runs: expected an integer >= 1"),
             "runs_times_cells": (
                 r(
                     "grid:\n",

@@ -79,7 +79,10 @@ class Field:
         if kind == "integer":
             if isinstance(value, bool) or not isinstance(value, int):
                 raise ValueError(f"{where}: expected an integer, got {value!r}")
-            require_number(value, where, self.minimum, self.maximum, self.exclusive_minimum)
+            try:
+                require_number(value, where, self.minimum, self.maximum, self.exclusive_minimum)
+            except ValueError as exc:
+                raise ValueError(str(exc).replace(": expected a number", ": expected an integer", 1)) from None
             return int(value)
         if kind == "choice":
             return require_choice(value, where, self.choices)

@@ -32,7 +32,7 @@ from __future__ import annotations
 import copy
 import math
 import sys
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from statistics import NormalDist
@@ -44,10 +44,9 @@ import yaml
 from iqv_metrics.scenario import Scenario, load_scenario_dict, scenario_from_dict, set_dotted
 from iqv_vessel_sim.config_paths import resolve_config_file
 from iqv_vessel_sim.model import DAMPING_KEYS, INERTIA_KEYS
+from iqv_vessel_sim.schema import Block, Field
 from iqv_vessel_sim.validation import check_keys, copy_plain, load_yaml_mapping, require_number
 
-TOP_KEYS_REQUIRED = ("name",)
-TOP_KEYS_OPTIONAL = ("description", "base", "set", "seed", "runs", "paired", "grid", "random")
 #: The grid factor whose values are base scenario files (it replaces ``base``).
 SCENARIO_FACTOR = "scenario"
 DISTRIBUTIONS = ("uniform", "normal", "truncnormal", "loguniform")
@@ -62,6 +61,139 @@ MAX_CELLS = 10_000
 #: A truncated normal's interval must hold at least this probability: below it the inverse CDF cannot
 #: place a draw inside the interval (doubles end near 1e-308).
 MIN_TRUNCATED_MASS = 1e-300
+
+
+def _name(value: Any, where: str) -> str:
+    if not isinstance(value, str) or not value or any(c in value for c in "/\\ "):
+        raise ValueError(f"{where}: expected a non-empty name without spaces or slashes, got {value!r}")
+    return value
+
+
+def _text(value: Any, where: str) -> str:
+    if not isinstance(value, str):
+        raise ValueError(f"{where}: expected text, got {value!r}")
+    return value
+
+
+def _mapping_of(what: str) -> Callable[[Any, str], dict[str, Any]]:
+    def check(value: Any, where: str) -> dict[str, Any]:
+        if value is None:
+            return {}
+        if not isinstance(value, dict):
+            raise ValueError(f"{where}: expected a mapping of {what}")
+        return value
+
+    return check
+
+
+def _paired(value: Any, where: str) -> bool | list[Any]:
+    if isinstance(value, bool) or (isinstance(value, list) and all(isinstance(k, str) for k in value)):
+        return value
+    raise ValueError(f"{where}: expected true, false or a list of grid factor keys")
+
+
+#: A campaign file (config/campaigns/*.yaml); grid and random are read by load_campaign, the
+#: distributions by the DISTRIBUTION_BLOCKS below.
+CAMPAIGN = Block(
+    "campaign",
+    (
+        Field(
+            "name",
+            None,
+            "",
+            "The campaign's name: the default output directory out/campaigns/NAME and the report's title.",
+            kind="custom",
+            check=_name,
+            allowed="text without spaces or slashes",
+            required=True,
+        ),
+        Field("description", None, "", "Free text, shown in the report.", kind="custom", check=_text, allowed="text"),
+        Field(
+            "base",
+            None,
+            "",
+            "The base scenario file (next to this file, or in config/scenarios); or give a grid factor "
+            "`scenario` (a list of scenario files) instead.",
+            kind="custom",
+            check=_text,
+            allowed="scenario file name",
+        ),
+        Field(
+            "set",
+            None,
+            "",
+            "Overrides of the base scenario, as --set takes them (dotted.key: value).",
+            kind="custom",
+            check=_mapping_of("dotted.key: value"),
+            allowed="mapping dotted.key: value",
+        ),
+        Field("seed", 0, "", "Root seed of every random factor's stream.", kind="integer", minimum=0),
+        Field(
+            "runs",
+            1,
+            "",
+            f"Runs per grid cell (cells x runs at most {MAX_RUNS:,}).",
+            kind="integer",
+            minimum=1,
+            maximum=MAX_RUNS,
+        ),
+        Field(
+            "paired",
+            False,
+            "",
+            "Runs that differ only in these grid factors share every random draw (true: all grid factors).",
+            kind="custom",
+            check=_paired,
+            allowed="`true` \\| `false` \\| list of grid factor keys",
+        ),
+        Field(
+            "grid",
+            None,
+            "",
+            f"Factors whose cartesian product is the set of cells (at most {MAX_CELLS:,}): dotted.key: [values], "
+            "or {label: value} for labelled values; `scenario`: base scenario files.",
+            kind="custom",
+            check=_mapping_of("dotted.key: [values] or {label: value}"),
+            allowed="mapping dotted.key: list \\| mapping",
+        ),
+        Field(
+            "random",
+            None,
+            "",
+            "Factors drawn per run: dotted.key: distribution, or plant_scale, start_pose, disturbance, current "
+            "(docs/campaigns.md).",
+            kind="custom",
+            check=_mapping_of("factor: distribution"),
+            allowed="mapping factor: distribution",
+        ),
+    ),
+)
+
+_DIST = Field("dist", None, "", "The distribution.", kind="choice", choices=DISTRIBUTIONS, required=True)
+_LOW = Field("low", None, "", "Lower end of the support (the factor's unit).", required=True)
+_HIGH = Field("high", None, "", "Upper end of the support, > low.", required=True)
+_MEAN = Field("mean", None, "", "Mean of the normal (the factor's unit).", required=True)
+_STD = Field("std", None, "", "Standard deviation, > 0.", minimum=0.0, exclusive_minimum=True, required=True)
+#: The keys of each distribution of a random factor: {dist: KIND, ...}.
+DISTRIBUTION_BLOCKS = {
+    "uniform": Block("uniform", (_DIST, _LOW, _HIGH), "Uniform on [low, high)."),
+    "loguniform": Block(
+        "loguniform",
+        (
+            _DIST,
+            Field("low", None, "", "Lower end, > 0.", minimum=0.0, exclusive_minimum=True, required=True),
+            _HIGH,
+        ),
+        "exp of a uniform on [ln low, ln high): for gains spanning decades.",
+    ),
+    "normal": Block("normal", (_DIST, _MEAN, _STD), "Normal."),
+    "truncnormal": Block(
+        "truncnormal",
+        (_DIST, _MEAN, _STD, _LOW, _HIGH),
+        "Normal truncated to [low, high] (drawn by the inverse CDF; refused when the interval holds almost "
+        "no probability).",
+    ),
+}
 
 
 @dataclass(frozen=True)
@@ -114,37 +246,21 @@ def _phi(z: float) -> float:
 def distribution_from_config(cfg: Any, where: str) -> Distribution:
     if not isinstance(cfg, Mapping):
         raise ValueError(f"{where}: expected a mapping with dist ({', '.join(DISTRIBUTIONS)}) and its parameters")
-    kind = cfg.get("dist")
-    if kind not in DISTRIBUTIONS:
-        raise ValueError(f"{where}.dist: expected one of {', '.join(DISTRIBUTIONS)}, got {kind!r}")
+    kind = _DIST.validate(cfg.get("dist"), f"{where}.dist")
+    v = DISTRIBUTION_BLOCKS[kind].validate(cfg, where)
     if kind in ("uniform", "loguniform"):
-        check_keys(cfg, required=("dist", "low", "high"), where=where)
-        positive = kind == "loguniform"
-        low = require_number(cfg["low"], f"{where}.low", minimum=0.0 if positive else None, exclusive=positive)
-        high = require_number(cfg["high"], f"{where}.high")
+        low, high = v["low"], v["high"]
         if not high > low:
             raise ValueError(f"{where}.high: expected > low = {low}, got {high}")
         if not math.isfinite(high - low):  # rng.uniform(low, high) would draw inf or nan
             raise ValueError(f"{where}: high - low = {high} - {low} is beyond float range; no draw can span it")
         return Distribution(kind, low=low, high=high)
     if kind == "normal":
-        check_keys(cfg, required=("dist", "mean", "std"), where=where)
-        d = Distribution(
-            kind,
-            mean=require_number(cfg["mean"], f"{where}.mean"),
-            std=require_number(cfg["std"], f"{where}.std", minimum=0.0, exclusive=True),
-        )
+        d = Distribution(kind, mean=v["mean"], std=v["std"])
         if not math.isfinite(abs(d.mean) + 40.0 * d.std):  # a draw could overflow to inf
             raise ValueError(f"{where}.std: {d.std} with mean {d.mean} gives draws beyond float range")
         return d
-    check_keys(cfg, required=("dist", "mean", "std", "low", "high"), where=where)
-    d = Distribution(
-        kind,
-        mean=require_number(cfg["mean"], f"{where}.mean"),
-        std=require_number(cfg["std"], f"{where}.std", minimum=0.0, exclusive=True),
-        low=require_number(cfg["low"], f"{where}.low"),
-        high=require_number(cfg["high"], f"{where}.high"),
-    )
+    d = Distribution(kind, mean=v["mean"], std=v["std"], low=v["low"], high=v["high"])
     if not d.high > d.low:
         raise ValueError(f"{where}.high: expected > low = {d.low}, got {d.high}")
     if not all(math.isfinite((b - d.mean) / d.std) for b in (d.low, d.high)):
@@ -438,16 +554,10 @@ def load_campaign(path: str | Path) -> Campaign:
     p = resolve_config_file(path, "campaigns")
     where = str(path)
     data = load_yaml_mapping(p)
-    check_keys(data, required=TOP_KEYS_REQUIRED, optional=TOP_KEYS_OPTIONAL, where=where)
-    name = data["name"]
-    if not isinstance(name, str) or not name or any(c in name for c in "/\\ "):
-        raise ValueError(f"{where}.name: expected a non-empty name without spaces or slashes, got {name!r}")
-    sets = data.get("set") or {}
-    if not isinstance(sets, dict):
-        raise ValueError(f"{where}.set: expected a mapping of dotted.key: value")
-    grid_cfg = data.get("grid") or {}
-    if not isinstance(grid_cfg, dict):
-        raise ValueError(f"{where}.grid: expected a mapping of dotted.key: [values] or {{label: value}}")
+    top = CAMPAIGN.validate(data, where)  # the keys and their values (grid and random read below)
+    name = top["name"]
+    sets = top["set"] or {}
+    grid_cfg = top["grid"] or {}
     if ("base" in data) == (SCENARIO_FACTOR in grid_cfg):
         raise ValueError(f"{where}.base: expected a base scenario file, or a grid factor {SCENARIO_FACTOR} (not both)")
 
@@ -466,12 +576,7 @@ def load_campaign(path: str | Path) -> Campaign:
     bases: dict[str, tuple[dict[str, Any], Path]] = {}
     if "base" in data:
         bases[""] = load_base(data["base"], f"{where}.base")
-    seed = data.get("seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ValueError(f"{where}.seed: expected a non-negative integer, got {seed!r}")
-    runs = data.get("runs", 1)
-    if isinstance(runs, bool) or not isinstance(runs, int) or not 1 <= runs <= MAX_RUNS:
-        raise ValueError(f"{where}.runs: expected an integer in [1, {MAX_RUNS}] (runs per grid cell), got {runs!r}")
+    seed, runs = top["seed"], top["runs"]
 
     cells = math.prod(len(v) if isinstance(v, (list, dict)) else 1 for v in grid_cfg.values())
     if cells > MAX_CELLS:
@@ -503,19 +608,17 @@ def load_campaign(path: str | Path) -> Campaign:
                 bases[str(label)] = load_base(v, f"{w}[{label}]")
         grid.append(GridFactor(str(key), vals, labels))
 
-    paired_cfg = data.get("paired", False)
+    paired_cfg = top["paired"]
     if paired_cfg is True:
         paired = tuple(g.key for g in grid)
     elif paired_cfg is False:
         paired = ()
-    elif isinstance(paired_cfg, list) and all(k in grid_cfg for k in paired_cfg):
+    elif all(k in grid_cfg for k in paired_cfg):
         paired = tuple(paired_cfg)
     else:
         raise ValueError(f"{where}.paired: expected true, false or a list of grid factor keys ({', '.join(grid_cfg)})")
 
-    random_cfg = data.get("random") or {}
-    if not isinstance(random_cfg, dict):
-        raise ValueError(f"{where}.random: expected a mapping of factor: distribution")
+    random_cfg = top["random"] or {}
     random = tuple(random_factor_from_config(str(k), v, f"{where}.random.{k}") for k, v in random_cfg.items())
     clash = set(grid_cfg) & {k for k in random_cfg if k not in SPECIAL_FACTORS}
     if clash:
