@@ -41,6 +41,8 @@ setup(
             "iqv-campaign = iqv_metrics.campaigns.cli:main",
             "iqv-tune = iqv_metrics.tuning.cli:main",
             "iqv-analyze = iqv_metrics.analysis.cli:main",
+            "iqv-identify = iqv_metrics.identification.cli:main",
+            "iqv-manoeuvre = iqv_metrics.identification.cli:manoeuvre_main",
         ],
     },
 )
