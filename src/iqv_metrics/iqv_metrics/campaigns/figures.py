@@ -39,6 +39,8 @@ from iqv_metrics.campaigns.table import (
 from iqv_metrics.campaigns.units import factor_label, metric_label
 
 DPI = 110
+#: A panel of positive values gets a log axis when its largest value exceeds the smallest this many times.
+LOG_SPAN = 30.0
 #: Boxes, whiskers and fliers of every box plot (whiskers at the p5 and p95 of the tables).
 WHISKERS = (5, 95)
 #: A paired panel switches to a symmetric log axis when its largest |difference| exceeds this many
@@ -68,8 +70,14 @@ def _metrics(res: Results) -> list[str]:
 
 def _log_if_decades(ax: Any, values: np.ndarray) -> None:
     finite = values[np.isfinite(values)]
-    if len(finite) and finite.min() > 0 and finite.max() > 100 * finite.min():
-        ax.set_yscale("log")  # spans decades (e.g. a sweep into divergence)
+    if len(finite) and finite.min() > 0 and finite.max() > LOG_SPAN * finite.min():
+        from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+        ax.set_yscale("log")  # spans decades (e.g. a sweep into divergence, one far run)
+        if finite.max() < 1e3 * finite.min():  # a few decades: 1-2-5 ticks as plain numbers
+            ax.yaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+            ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:g}"))
+        ax.yaxis.set_minor_formatter(NullFormatter())
 
 
 def _box_style(color: str) -> dict[str, Any]:
@@ -292,7 +300,7 @@ def paired(diffs: Sequence[PairedDiff], cis: Sequence[tuple[float, float] | None
             if ci is not None:
                 ax.plot(ci, [y, y], color="k", linewidth=3.0, solid_capstyle="butt")
             ax.plot([med], [y], "D", color="k", ms=5)
-            ax.text(med, y - 0.33, f"{fmt(float(med))}", ha="center", va="bottom", fontsize=7)
+            ax.text(med, y - 0.33, f"{fmt(float(med))}", ha="center", va="bottom", fontsize=8)
         ax.axvline(0.0, color="C3", linestyle="--", linewidth=1.0)
         if linthresh is not None:
             ax.set_xscale("symlog", linthresh=linthresh)
@@ -300,10 +308,10 @@ def paired(diffs: Sequence[PairedDiff], cis: Sequence[tuple[float, float] | None
         ax.set_ylim(len(rows) - 0.5, -0.6)
         a, b = pairs[0] if len(pairs) == 1 else ("a", "b")
         scale = ", symmetric log beyond \u00b1" + fmt(linthresh) if linthresh is not None else ""
-        ax.set_xlabel(f"{a} - {b}: {metric_label(m)}{scale}", fontsize=8)
+        ax.set_xlabel(f"{a} - {b}: {metric_label(m)}{scale}", fontsize=9)
         word = "better" if lower_is_better(m) else "lower"
-        ax.set_title(f"< 0: {a} {word}    > 0: {b} {word}", fontsize=8)
+        ax.set_title(f"< 0: {a} {word}    > 0: {b} {word}", fontsize=9)
         ax.grid(alpha=0.3, axis="x")
     labels = [s if len(pairs) == 1 else f"{a} - {b}, {s}" for a, b, s in rows]
-    axes[0][0].set_yticks(range(len(rows)), labels, fontsize=8)
+    axes[0][0].set_yticks(range(len(rows)), labels, fontsize=9)
     return fig
