@@ -124,11 +124,7 @@ def build_report(out_dir: Path, report_dir: Path, max_random_plots: int = MAX_RA
 
     blocks.append(Block("h2", "Plots"))
     blocks += _factor_plots(res, [g for g in res.grid if len(np.unique(res.cols[g])) > 1] + varying, report_dir)
-    if len(res.cells()) > 1 and all(int(mask.sum()) > 1 for _, _, mask in res.cells()):
-        path = figures.save(figures.cell_boxes(res), report_dir / "boxes.png")
-        blocks.append(Block("image", (f"the main metrics per grid cell ({BOX_CAPTION})", path)))
-    elif len(res.cells()) > 1:
-        blocks.append(Block("p", "One run per grid cell: no box plots per cell (the tables give each cell's values)."))
+    blocks += _cell_boxes(res, report_dir)
     factors = divergence_factors(res)
     if div and len(factors) == 2:
         path = figures.save(figures.divergence_map(res, factors[0], factors[1]), report_dir / "divergence_map.png")
@@ -221,6 +217,19 @@ def build_report(out_dir: Path, report_dir: Path, max_random_plots: int = MAX_RA
             rows.append([str(int(res.cols["index"][i])), res.cols["error"][i], f"`{res.cols['command'][i]}`"])
         blocks.append(Block("table", rows))
     return blocks
+
+
+def _cell_boxes(res: Results, report_dir: Path) -> list[Block]:
+    """Box plots per grid cell, unless the factor plots show the same boxes or a cell holds one run."""
+    cells = res.cells()
+    if len(cells) < 2:
+        return []
+    if len(res.grid) == 1 and not is_numeric(res.cols[res.grid[0]]):
+        return []  # one categorical grid factor: its plot above has a box per cell
+    if any(int(mask.sum()) < 2 for _, _, mask in cells):
+        return [Block("p", "One run per grid cell: no box plots per cell (the tables give each cell's values).")]
+    path = figures.save(figures.cell_boxes(res), report_dir / "boxes.png")
+    return [Block("image", (f"the main metrics per grid cell ({BOX_CAPTION})", path))]
 
 
 def _factor_plots(res: Results, factors: list[str], report_dir: Path) -> list[Block]:
