@@ -29,7 +29,7 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 from iqv_controller.errors import PoseErrors, pose_errors
-from iqv_controller.iqv import saturate
+from iqv_controller.iqv import controller_set, saturate
 from iqv_trajectory.reference import Reference
 from iqv_vessel_sim.model import VesselParams, body_acceleration_of
 from iqv_vessel_sim.scalar import scalar
@@ -203,8 +203,7 @@ def cl_sampled(
     N3: float,
     l_e: float,
     has_limits: bool,
-    tau_u_max: float,
-    tau_r_max: float,
+    E: tuple[float, ...],
     I1: float,
     I2: float,
     x: float,
@@ -235,12 +234,12 @@ def cl_sampled(
     sat_u = sat_r = False
     if has_limits:
         law0 = cl_law(G, P, N3, l_e, x, y, psi, u, v, r, px, py, px1, py1, px2, py2, psi_d, r_d, r_dd, I1, I2)
-        _, _, sat_u, sat_r = saturate(law0[0], law0[1], True, tau_u_max, tau_r_max)
+        _, _, sat_u, sat_r = saturate(law0[0], law0[1], True, E)
         sat_u, sat_r = sat_u or fed_back_u, sat_r or fed_back_r
     if not (sat_u or sat_r):
         I1, I2 = I1 + dt * (h[0] - d[0]), I2 + dt * (h[1] - d[1])
     law = cl_law(G, P, N3, l_e, x, y, psi, u, v, r, px, py, px1, py1, px2, py2, psi_d, r_d, r_dd, I1, I2)
-    su, sr, _, _ = saturate(law[0], law[1], has_limits, tau_u_max, tau_r_max)
+    su, sr, _, _ = saturate(law[0], law[1], has_limits, E)
     return law, (su, sr), (I1, I2)
 
 
@@ -310,13 +309,22 @@ class ClOutput(NamedTuple):
 
 
 class ClController:
-    """CL controller with nominal model ``nominal``; optional thrust limits with anti-windup."""
+    """CL controller with nominal model ``nominal``; optional thrust limits with anti-windup.
+
+    ``envelope`` (a packed ``iqv_vessel_sim.envelope`` polygon, with ``limits`` given): saturate onto
+    the thrusters' achievable set instead of the box."""
 
     internal_names = CL_INTERNALS
     #: "ground" (odometry twist) or "water" (velocity relative to the water); set by the factory
     measured_velocity = "ground"
 
-    def __init__(self, nominal: VesselParams, gains: ClGains, limits: tuple[float, float] | None = None) -> None:
+    def __init__(
+        self,
+        nominal: VesselParams,
+        gains: ClGains,
+        limits: tuple[float, float] | None = None,
+        envelope: tuple[float, ...] | None = None,
+    ) -> None:
         self.nominal = nominal
         self.gains = gains
         self.limits = limits
@@ -331,7 +339,7 @@ class ClController:
         self._G = gains.packed
         self._P = nominal.packed
         self._has_limits = limits is not None
-        self._tau_max = (float(limits[0]), float(limits[1])) if limits is not None else (0.0, 0.0)
+        self._E = controller_set(limits, envelope)
 
     def kernel_arguments(self) -> dict[str, Any]:
         """The leading arguments of ``cl_sampled`` for this controller (the batch kernel packs them)."""
@@ -341,8 +349,7 @@ class ClController:
             "N3": self.nominal.N3,
             "l_e": self.l_e,
             "has_limits": self._has_limits,
-            "tau_u_max": self._tau_max[0],
-            "tau_r_max": self._tau_max[1],
+            "E": self._E,
         }
 
     def start_states(self, *_: Any) -> list[float]:
@@ -378,7 +385,7 @@ class ClController:
         return tau_u, tau_r, acc_u, acc_r, HandPoint(*h), d, (mu1, mu2)
 
     def _saturate(self, tau_u: float, tau_r: float) -> tuple[float, float, bool, bool]:
-        return saturate(tau_u, tau_r, self._has_limits, self._tau_max[0], self._tau_max[1])
+        return saturate(tau_u, tau_r, self._has_limits, self._E)
 
     def output(
         self, x: float, y: float, psi: float, u: float, v: float, r: float, ref: Reference, states: Sequence[float]
@@ -417,8 +424,7 @@ class ClController:
             self.nominal.N3,
             self.l_e,
             self._has_limits,
-            self._tau_max[0],
-            self._tau_max[1],
+            self._E,
             I1,
             I2,
             x,

@@ -193,6 +193,7 @@ class ControllerNode(LifecycleNode):
             for spec in gains_block(self.controller_type).fields
         }
         self.anti_windup = declare_field(self, opts["anti_windup"])
+        self.saturation = declare_field(self, opts["saturation"])
         self.sampled_order = declare_field(self, opts["sampled_order"])
         self.integral_init = declare_field(self, opts["integral_init"])
         self.error_rotation = declare_field(self, opts["error_rotation"])
@@ -464,6 +465,7 @@ class ControllerNode(LifecycleNode):
             "W": self.W,
             "gains": dict(gains),
             "anti_windup": self.anti_windup,
+            "saturation": self.saturation,
         }
         if self.controller_type == "iqv":
             cfg.update(sampled_order=self.sampled_order, integral_init=self.integral_init)

@@ -5,6 +5,7 @@ controller:
   W: 0.2                    # nominal model = (1 - W) x the vessel file
   gains: {k_x: 25, k_psi: 1.2, ...}
   anti_windup: false        # the controller knows the vessel's thrust limits
+  saturation: box           # or envelope: the thrusters' achievable (tau_u, tau_r) set
   sampled_order: update_then_act
   integral_init: zero_surface
   error_rotation: heading   # (17)-(18) by psi; heading_degrees: by psi pi/180 (paper-compatibility)
@@ -18,6 +19,7 @@ controller:
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from typing import Any
@@ -26,12 +28,15 @@ from iqv_controller.cl import CL_GAINS, ClController, cl_gains_from_config
 from iqv_controller.errors import ERROR_ROTATIONS
 from iqv_controller.iqv import INTEGRAL_INITS, IQV_GAINS, SAMPLED_ORDERS, IqvController, gains_from_config
 from iqv_vessel_sim.current import OceanCurrent, current_in_body
-from iqv_vessel_sim.model import VesselParams
+from iqv_vessel_sim.envelope import thrust_envelope
+from iqv_vessel_sim.model import Thruster, VesselParams
 from iqv_vessel_sim.scalar import scalar
 from iqv_vessel_sim.schema import Block, Field
 from iqv_vessel_sim.validation import check_keys
 
 CONTROLLER_TYPES = ("iqv", "cl")
+#: The set the controller saturates onto with anti-windup (docs/controller.md, "Saturation").
+SATURATION_SETS = ("box", "envelope")
 #: Which velocity the controller is given: over ground (odometry) or through the
 #: water (a DVL water track; the CL design of ref. [42] assumes this).
 MEASURED_VELOCITIES = ("ground", "water")
@@ -66,6 +71,16 @@ CONTROLLER_OPTIONS = Block(
             "(conditional integration; also frozen while wrench_applied shows the last command was not achieved). "
             "Off in the paper.",
             kind="bool",
+        ),
+        Field(
+            "saturation",
+            "box",
+            "",
+            "With anti_windup, the set the command is saturated onto: box (the vessel file's tau_u_max, "
+            "tau_r_max) or envelope (what the vessel file's thrusters can give, an asymmetric polygon "
+            "coupling surge and yaw; yaw first, then surge; a vessel without thrusters keeps the box).",
+            kind="choice",
+            choices=SATURATION_SETS,
         ),
         Field(
             "measured_velocity",
@@ -135,6 +150,12 @@ def sensed_velocity_values(water: bool, V_x: float, V_y: float, psi: float, u: f
     return u, v
 
 
+@functools.lru_cache(maxsize=64)
+def packed_envelope(thrusters: tuple[Thruster, ...]) -> tuple[float, ...]:
+    """The thrusters' achievable (tau_u, tau_r) polygon, packed (``iqv_vessel_sim.envelope``; kept per layout)."""
+    return thrust_envelope(thrusters).packed
+
+
 def controller_from_config(vessel: VesselParams, cfg: Mapping[str, Any], where: str = "controller") -> Controller:
     """The controller for a vessel file's parameters and a configuration block."""
     if not isinstance(cfg, Mapping):
@@ -148,11 +169,14 @@ def controller_from_config(vessel: VesselParams, cfg: Mapping[str, Any], where: 
     opts = CONTROLLER_OPTIONS.validate({k: v for k, v in cfg.items() if k != "gains"}, where)
     W = opts["W"]
     limits = (vessel.limits.tau_u_max, vessel.limits.tau_r_max) if opts["anti_windup"] else None
+    envelope = None
+    if opts["anti_windup"] and opts["saturation"] == "envelope" and vessel.thrusters:
+        envelope = packed_envelope(vessel.thrusters)
     measured = opts["measured_velocity"]
     ctrl: Controller
     if kind == "cl":
         ctrl = ClController(
-            vessel.scaled(1.0 - W), cl_gains_from_config(cfg.get("gains", {}), f"{where}.gains"), limits
+            vessel.scaled(1.0 - W), cl_gains_from_config(cfg.get("gains", {}), f"{where}.gains"), limits, envelope
         )
         ctrl.measured_velocity = measured
         return ctrl
@@ -166,6 +190,7 @@ def controller_from_config(vessel: VesselParams, cfg: Mapping[str, Any], where: 
             integral_init=opts["integral_init"],
             uncertainty=W,
             error_rotation=opts["error_rotation"],
+            envelope=envelope,
         )
         ctrl.measured_velocity = measured
         return ctrl

@@ -27,7 +27,8 @@ from typing import Any, NamedTuple
 
 from iqv_controller.errors import DEG, ERROR_ROTATIONS, pose_error_values, wrap_angle
 from iqv_trajectory.reference import Reference
-from iqv_vessel_sim.model import VesselParams, clamp_wrench, damping_of
+from iqv_vessel_sim.envelope import box_envelope, saturate_onto
+from iqv_vessel_sim.model import VesselParams, damping_of
 from iqv_vessel_sim.quasi_velocity import quasi_forces_of, zeta_from_nu
 from iqv_vessel_sim.scalar import scalar
 from iqv_vessel_sim.schema import GAIN_MAX, Block, Field
@@ -365,14 +366,21 @@ def iqv_law(
 
 
 @scalar
-def saturate(
-    tau_u: float, tau_r: float, has_limits: bool, tau_u_max: float, tau_r_max: float
-) -> tuple[float, float, bool, bool]:
-    """(tau_u, tau_r) clamped to the thrust box when ``has_limits``, and whether each axis was clamped."""
+def saturate(tau_u: float, tau_r: float, has_limits: bool, E: tuple[float, ...]) -> tuple[float, float, bool, bool]:
+    """(tau_u, tau_r) saturated onto the packed thrust set ``E`` when ``has_limits``, and whether each axis moved.
+
+    ``E``: the box (``box_envelope``: the per-axis clamp) or the thrusters' envelope, yaw first
+    (``iqv_vessel_sim.envelope.saturate_onto``)."""
     if not has_limits:
         return tau_u, tau_r, False, False
-    su, sr = clamp_wrench(tau_u, tau_r, tau_u_max, tau_r_max)
-    return su, sr, su != tau_u, sr != tau_r
+    return saturate_onto(tau_u, tau_r, E)
+
+
+def controller_set(limits: tuple[float, float] | None, envelope: tuple[float, ...] | None) -> tuple[float, ...]:
+    """The packed set a controller saturates onto: the envelope when given, else the limits' box."""
+    if envelope is not None:
+        return tuple(float(v) for v in envelope)
+    return box_envelope(*(limits if limits is not None else (0.0, 0.0)))
 
 
 @scalar
@@ -405,8 +413,7 @@ def iqv_sampled(
     N3: float,
     w_ratio: float,
     has_limits: bool,
-    tau_u_max: float,
-    tau_r_max: float,
+    E: tuple[float, ...],
     act_first: bool,
     zero_init: bool,
     first: bool,
@@ -452,19 +459,19 @@ def iqv_sampled(
             tu0, tr0, _, _ = iqv_law(
                 G, mode, P, Y23, N1, N3, w_ratio, u, v, r, zeta_1d_dot, zeta_3d_dot, zeta_1e, zeta_3e, s0, s1, s2, s3
             )
-            _, _, sat_u, sat_r = saturate(tu0, tr0, True, tau_u_max, tau_r_max)
+            _, _, sat_u, sat_r = saturate(tu0, tr0, True, E)
             sat_u, sat_r = sat_u or fed_back_u, sat_r or fed_back_r
         d = iqv_state_derivative(G, zeta_1e, zeta_3e, S1, S2, sat_u, sat_r)
         s0, s1, s2, s3 = s0 + dt * d[0], s1 + dt * d[1], s2 + dt * d[2], s3 + dt * d[3]
         tau_u, tau_r, S1, S2 = iqv_law(
             G, mode, P, Y23, N1, N3, w_ratio, u, v, r, zeta_1d_dot, zeta_3d_dot, zeta_1e, zeta_3e, s0, s1, s2, s3
         )
-        su, sr, _, _ = saturate(tau_u, tau_r, has_limits, tau_u_max, tau_r_max)
+        su, sr, _, _ = saturate(tau_u, tau_r, has_limits, E)
     else:
         tau_u, tau_r, S1, S2 = iqv_law(
             G, mode, P, Y23, N1, N3, w_ratio, u, v, r, zeta_1d_dot, zeta_3d_dot, zeta_1e, zeta_3e, s0, s1, s2, s3
         )
-        su, sr, sat_u, sat_r = saturate(tau_u, tau_r, has_limits, tau_u_max, tau_r_max)
+        su, sr, sat_u, sat_r = saturate(tau_u, tau_r, has_limits, E)
         if has_limits:
             sat_u, sat_r = sat_u or fed_back_u, sat_r or fed_back_r
         d = iqv_state_derivative(G, zeta_1e, zeta_3e, S1, S2, sat_u, sat_r)
@@ -479,6 +486,8 @@ class IqvController:
     ``limits`` (tau_u_max, tau_r_max) enables the controller-side saturation
     with anti-windup (conditional integration: int(zeta_e) and f_hat are frozen
     while the corresponding command saturates). Off by default (the paper's).
+    ``envelope`` (a packed ``iqv_vessel_sim.envelope`` polygon, with ``limits``
+    given) saturates onto the thrusters' achievable set instead of the box.
     ``error_rotation`` is the rotation of (17)-(18): "heading" (the body frame,
     default) or "heading_degrees" (the paper-compatibility reading).
     """
@@ -496,6 +505,7 @@ class IqvController:
         integral_init: str = "zero_surface",
         uncertainty: float | None = None,
         error_rotation: str = "heading",
+        envelope: tuple[float, ...] | None = None,
     ) -> None:
         require_choice(sampled_order, "controller.sampled_order", SAMPLED_ORDERS)
         require_choice(integral_init, "controller.integral_init", INTEGRAL_INITS)
@@ -517,7 +527,7 @@ class IqvController:
         self._P = nominal.packed
         self._degrees = error_rotation == "heading_degrees"
         self._has_limits = limits is not None
-        self._tau_max = (float(limits[0]), float(limits[1])) if limits is not None else (0.0, 0.0)
+        self._E = controller_set(limits, envelope)
 
     def kernel_arguments(self) -> dict[str, Any]:
         """The leading arguments of ``iqv_sampled`` for this controller (the batch kernel packs them)."""
@@ -530,8 +540,7 @@ class IqvController:
             "N3": self.N3,
             "w_ratio": self._ratio(),
             "has_limits": self._has_limits,
-            "tau_u_max": self._tau_max[0],
-            "tau_r_max": self._tau_max[1],
+            "E": self._E,
             "act_first": self.sampled_order == "act_then_update",
             "zero_init": self.integral_init == "zero",
             "degrees": self._degrees,
@@ -592,7 +601,7 @@ class IqvController:
         )
 
     def _saturate(self, tau_u: float, tau_r: float) -> tuple[float, float, bool, bool]:
-        return saturate(tau_u, tau_r, self._has_limits, self._tau_max[0], self._tau_max[1])
+        return saturate(tau_u, tau_r, self._has_limits, self._E)
 
     def state_derivative(
         self, e: TrackingErrors, S1: float, S2: float, sat_u: bool = False, sat_r: bool = False
@@ -648,8 +657,7 @@ class IqvController:
             self.N3,
             self._ratio(),
             self._has_limits,
-            self._tau_max[0],
-            self._tau_max[1],
+            self._E,
             self.sampled_order == "act_then_update",
             self.integral_init == "zero",
             first,

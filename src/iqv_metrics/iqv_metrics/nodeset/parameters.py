@@ -109,6 +109,7 @@ def node_parameters(
         "controller_type": ctype,
         "W": float(ccfg.get("W", 0.2)),
         "anti_windup": bool(ccfg.get("anti_windup", False)),
+        "saturation": str(ccfg.get("saturation", "box")),
         "sample_period": float(scenario.control_period),
         "qos_depth": int(qos_depth),
         "wait_for_subscribers": 1,  # the experiment's recorder

@@ -74,10 +74,9 @@ from iqv_metrics.offline.layout import (
     CTRL_CL,
     CTRL_IQV,
     F_BIAS,
-    F_CTRL_TR,
-    F_CTRL_TU,
     F_DEADBAND,
     F_DT,
+    F_ENVELOPE,
     F_GAINS,
     F_L_E,
     F_N1,
@@ -196,7 +195,7 @@ def pack(scenarios: Sequence[Scenario]) -> PackedBatch:
         f[F_U_MAX], f[F_V_MAX], f[F_TAU_U_MAX], f[F_TAU_R_MAX] = lim.u_max, lim.v_max, lim.tau_u_max, lim.tau_r_max
         f[F_VX], f[F_VY] = sc.current.V_x, sc.current.V_y
         f[F_DT] = sc.dt
-        f[F_CTRL_TU], f[F_CTRL_TR] = args["tau_u_max"], args["tau_r_max"]
+        f[F_ENVELOPE : F_ENVELOPE + len(args["E"])] = args["E"]
         f[F_START : F_START + 6] = tuple(sc.start_pose) + tuple(sc.start_velocity)
         k[I_LIMITS] = args["has_limits"]
         k[I_PLANT_SAT] = sc.plant_saturation

@@ -33,10 +33,9 @@ from iqv_metrics.offline.layout import (
     COUPLING_CONTINUOUS,
     CTRL_IQV,
     F_BIAS,
-    F_CTRL_TR,
-    F_CTRL_TU,
     F_DEADBAND,
     F_DT,
+    F_ENVELOPE,
     F_GAINS,
     F_L_E,
     F_N1,
@@ -76,6 +75,7 @@ from iqv_metrics.offline.layout import (
 from iqv_trajectory.reference import reference_values
 from iqv_trajectory.trajectories import circle_path, cycloid_path, figure_eight_path, linear_path
 from iqv_vessel_sim.current import current_in_body
+from iqv_vessel_sim.envelope import ENVELOPE_FLOATS
 from iqv_vessel_sim.model import DIVERGENCE_LIMIT, clamp_wrench, kinetic_energy_of
 from iqv_vessel_sim.sim.disturbances import sinusoid
 from iqv_vessel_sim.sim.integrators import BS3_C2, BS3_C3, bs3_update
@@ -191,7 +191,7 @@ def _output(iqv, law, held, t, x, y, psi, u, v, r, c0, c1, c2, c3):
     law: the controller's fixed arguments (run_one). Returns the held heading, the command (after the
     controller's saturation), the errors (x_E, y_E, psi_e, x_e, y_e), the virtual velocities
     (zeta_1d, zeta_3d; 0 for CL), CL's normalised command (0 for IQV) and the controller states' rates."""
-    G, mode, Pn, Y23, N1, N3, w_ratio, l_e, has_limits, tu_max, tr_max, degrees, water, V_x, V_y, code, pp = law
+    G, mode, Pn, Y23, N1, N3, w_ratio, l_e, has_limits, E, degrees, water, V_x, V_y, code, pp = law
     px, py, px1, py1, px2, py2, px3, py3 = _path(code, pp, t)
     psi_d, u_d, u_d_dot, r_d, r_d_dot = reference_values(px1, py1, px2, py2, px3, py3, held)
     um, vm = sensed_velocity_values(water, V_x, V_y, psi, u, v)
@@ -200,11 +200,11 @@ def _output(iqv, law, held, t, x, y, psi, u, v, r, c0, c1, c2, c3):
         tau_u, tau_r, S1, S2 = iqv_law(
             G, mode, Pn, Y23, N1, N3, w_ratio, um, vm, r, e[7], e[8], e[9], e[10], c0, c1, c2, c3
         )
-        su, sr, sat_u, sat_r = saturate(tau_u, tau_r, has_limits, tu_max, tr_max)
+        su, sr, sat_u, sat_r = saturate(tau_u, tau_r, has_limits, E)
         d0, d1, d2, d3 = iqv_state_derivative(G, e[9], e[10], S1, S2, sat_u, sat_r)
         return psi_d, su, sr, e[0], e[1], e[2], e[3], e[4], e[5], e[6], 0.0, 0.0, d0, d1, d2, d3
     lv = cl_law(G, Pn, N3, l_e, x, y, psi, um, vm, r, px, py, px1, py1, px2, py2, psi_d, r_d, r_d_dot, c0, c1)
-    su, sr, sat_u, sat_r = saturate(lv[0], lv[1], has_limits, tu_max, tr_max)
+    su, sr, sat_u, sat_r = saturate(lv[0], lv[1], has_limits, E)
     h, d = lv[4], lv[5]
     d0, d1 = cl_state_derivative(h[0], d[0], h[1], d[1], sat_u, sat_r)
     x_E, y_E, psi_e, x_e, y_e = pose_error_values(x, y, psi, px, py, psi_d, False)
@@ -235,11 +235,11 @@ def run_one(fl, it, terms, table, out):
     plant_sat = it[I_PLANT_SAT] != 0
     water = it[I_WATER] != 0
     Y23, N1, N3, w_ratio, l_e = fl[F_Y23], fl[F_N1], fl[F_N3], fl[F_W_RATIO], fl[F_L_E]
-    tu_max, tr_max = fl[F_CTRL_TU], fl[F_CTRL_TR]
+    E = fl[F_ENVELOPE : F_ENVELOPE + ENVELOPE_FLOATS]  # the controller's thrust set, packed
     tu_plant, tr_plant = fl[F_TAU_U_PLANT], fl[F_TAU_R_PLANT]
     V_x, V_y = fl[F_VX], fl[F_VY]
     still = V_x == 0.0 and V_y == 0.0
-    law = (G, mode, Pn, Y23, N1, N3, w_ratio, l_e, has_limits, tu_max, tr_max, degrees, water, V_x, V_y, code, pp)
+    law = (G, mode, Pn, Y23, N1, N3, w_ratio, l_e, has_limits, E, degrees, water, V_x, V_y, code, pp)
     x, y, psi = fl[F_START], fl[F_START + 1], fl[F_START + 2]
     u, v, r = fl[F_START + 3], fl[F_START + 4], fl[F_START + 5]
     h2, h3 = BS3_C2 * dt, BS3_C3 * dt
@@ -337,8 +337,7 @@ def run_one(fl, it, terms, table, out):
                     N3,
                     w_ratio,
                     has_limits,
-                    tu_max,
-                    tr_max,
+                    E,
                     act_first,
                     zero_init,
                     first,
@@ -378,8 +377,7 @@ def run_one(fl, it, terms, table, out):
                     N3,
                     l_e,
                     has_limits,
-                    tu_max,
-                    tr_max,
+                    E,
                     c0,
                     c1,
                     xm,

@@ -7,6 +7,7 @@ same offsets; it imports nothing of either, so neither imports the other.
 from __future__ import annotations
 
 from iqv_metrics.evaluation.metrics import METRIC_LABELS
+from iqv_vessel_sim.envelope import ENVELOPE_FLOATS
 
 #: Sinusoid terms per disturbance axis the kernel takes (more: the engine runs it).
 MAX_TERMS = 8
@@ -36,12 +37,11 @@ F_BIAS = 53  # 3: disturbance biases f_u, f_v, f_r
     F_N1,
     F_N3,
     F_W_RATIO,
-    F_CTRL_TU,
-    F_CTRL_TR,
     F_L_E,
-) = range(56, 72)
-F_START = 72  # 6: x, y, psi, u, v, r
-N_FLOAT = 78
+) = range(56, 70)
+F_START = 70  # 6: x, y, psi, u, v, r
+F_ENVELOPE = 76  # ENVELOPE_FLOATS: the set the controller saturates onto (iqv_vessel_sim.envelope, packed)
+N_FLOAT = F_ENVELOPE + ENVELOPE_FLOATS
 # --- ints -----------------------------------------------------------------------------------
 (I_CTRL, I_MODE, I_LIMITS, I_ACT_FIRST, I_ZERO_INIT, I_DEGREES, I_PLANT_SAT, I_PATH, I_STEPS, I_WATER, I_TERMS) = range(
     11
