@@ -270,3 +270,16 @@ def test_html_links_or_embeds_its_images(tmp_path: Path, capsys: pytest.CaptureF
     assert 'src="data:image/png;base64,iVBORw0KGgotbm90LXJlYWxseS0="' in embedded
     assert cli.main(["report", str(tmp_path), "--link-images"]) == 2
     assert "--link-images: only with --html" in capsys.readouterr().err
+
+
+def test_one_categorical_grid_factor_has_no_second_box_figure(tmp_path: Path) -> None:
+    """With the scenario the only grid factor, its plot already holds a box per cell: no boxes.png."""
+    out = tmp_path / "out"
+    write_table(out)
+    spec = (out / "campaign.yaml").read_text()
+    (out / "campaign.yaml").write_text(spec.replace("paired: [controller]\n", "").replace("  controller:\n", "  _x:\n"))
+    res = Results(out)
+    assert res.grid == ["scenario"] and not res.paired
+    from iqv_metrics.campaigns.report import _cell_boxes
+
+    assert _cell_boxes(res, tmp_path / "rep") == []
