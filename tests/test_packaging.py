@@ -24,6 +24,7 @@ EXECUTABLES: dict[str, dict[str, str]] = {
     "iqv_controller": {
         "controller_node": "iqv_controller.controller_node:main",
         "thrust_allocator_node": "iqv_controller.thrust_allocator_node:main",
+        "manoeuvre_node": "iqv_controller.manoeuvre_node:main",
     },
     "iqv_metrics": {
         "recorder_node": "iqv_metrics.bag.recorder_node:main",

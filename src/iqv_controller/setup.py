@@ -38,6 +38,7 @@ setup(
         "console_scripts": [
             "controller_node = iqv_controller.controller_node:main",
             "thrust_allocator_node = iqv_controller.thrust_allocator_node:main",
+            "manoeuvre_node = iqv_controller.manoeuvre_node:main",
         ],
     },
 )
