@@ -118,8 +118,6 @@ def test_the_dependency_check_sees_imports() -> None:
     assert {"dask", "optuna", "mcap"} <= _third_party_imports("iqv_metrics")
 
 
-
-
 @pytest.mark.parametrize("pkg", PACKAGES)
 def test_package_xml_declares_format3_ament_python(pkg: str) -> None:
     root = ET.parse(ROOT / "src" / pkg / "package.xml").getroot()
