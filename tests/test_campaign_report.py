@@ -283,3 +283,16 @@ def test_one_categorical_grid_factor_has_no_second_box_figure(tmp_path: Path) ->
     from iqv_metrics.campaigns.report import _cell_boxes
 
     assert _cell_boxes(res, tmp_path / "rep") == []
+
+
+def test_paired_figure_names_numeric_values_by_their_factor() -> None:
+    from iqv_metrics.campaigns.table import PairedDiff
+
+    d = PairedDiff("controller.W", "0.1", "0.3", "all runs", "RMS_e", np.array([-0.02, -0.01, -0.015]), 3, 0, 0)
+    fig = figures.paired([d], [(-0.02, -0.01)])
+    try:
+        ax = fig.axes[0]
+        assert ax.get_title() == "< 0: controller.W=0.1 better    > 0: controller.W=0.3 better"
+        assert ax.get_xlabel() == "controller.W=0.1 - controller.W=0.3: RMS ||e|| (m)"
+    finally:
+        figures._plt().close(fig)

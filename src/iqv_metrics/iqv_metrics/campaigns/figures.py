@@ -275,7 +275,8 @@ def paired(diffs: Sequence[PairedDiff], cis: Sequence[tuple[float, float] | None
     plt = _plt()
     metrics = list(dict.fromkeys(d.metric for d in diffs))
     rows = list(dict.fromkeys((d.a, d.b, d.stratum) for d in diffs))
-    pairs = list(dict.fromkeys((d.a, d.b) for d in diffs))
+    # a value that is a name (iqv, cl) stands alone; a number is named by its factor (controller.W=0.1)
+    pairs = list(dict.fromkeys(tuple(v if v.isidentifier() else f"{d.factor}={v}" for v in (d.a, d.b)) for d in diffs))
     fig, axes = plt.subplots(
         1,
         len(metrics),
