@@ -68,6 +68,7 @@ from rclpy.timer import Timer
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from iqv_controller.bounds import gain_bound_warnings
 from iqv_controller.factory import CONTROLLER_OPTIONS, controller_from_config, gains_block
 from iqv_controller.runtime import (  # noqa: F401 - COMMON_INTERNALS, internal_values re-exported
     COMMON_INTERNALS,
@@ -299,6 +300,9 @@ class ControllerNode(LifecycleNode):
             self._build(self.gains)
         except ValueError as exc:
             raise parameter_error(exc) from None
+        # docs/tuning.md's bounds, with the node's period and the vessel file's thruster lag
+        for text in gain_bound_warnings(self.vessel, self.controller_type, self.W, self.gains, self.sample_period):
+            self.get_logger().warning(f"gains: {text}")
 
         self.runtime: ControllerRuntime | None = None
         self.active = False

@@ -17,6 +17,7 @@ import time
 
 from iqv_metrics.evaluation.metrics import format_limit_report, format_metrics_table, format_thruster_report
 from iqv_metrics.offline.engine import run, signal_names
+from iqv_metrics.offline.gain_bounds import scenario_bound_warnings
 from iqv_metrics.scenario import Scenario, load_scenario
 from iqv_vessel_sim.model import DIVERGENCE_LIMIT
 
@@ -92,6 +93,8 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         print(f"iqv-offline: error: {exc}", file=sys.stderr)
         return 2
+    for text in scenario_bound_warnings(scenario):  # docs/tuning.md's bounds, in the scenario's loop
+        print(f"iqv-offline: warning: gains: {text}", file=sys.stderr)
     start = time.perf_counter()
     result = run(scenario)
     elapsed = time.perf_counter() - start

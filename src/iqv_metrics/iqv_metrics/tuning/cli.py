@@ -25,6 +25,7 @@ from iqv_metrics.tuning import gains_file as tuning_gains_file
 from iqv_metrics.tuning import objective as tuning_objective
 from iqv_metrics.tuning import spec as tuning_spec
 from iqv_metrics.tuning import study as tuning_study
+from iqv_metrics.tuning.bounds import tuning_bound_warnings
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -70,6 +71,7 @@ def summarise(
     ):
         baseline_value = float(trials[0].value)
     best = study.best_trial
+    train = tuning_spec.run_set(spec.train)
     seconds, ran = run.seconds, run.ran
     previous = out_dir / "summary.json"
     if previous.is_file():  # a resumed study: the search time of the earlier invocations counts too
@@ -102,6 +104,8 @@ def summarise(
             "above_limit_weight": spec.objective.above_limit_weight,
             "diverged_penalty": spec.objective.diverged_penalty,
             "percentile": spec.objective.percentile,
+            "after": spec.objective.after,
+            "saturated_weight": spec.objective.saturated_weight,
         },
         "objective_text": spec.objective.describe(),
         "space": [{"name": g.name, "low": g.low, "high": g.high, "log": g.log} for g in spec.space],
@@ -109,6 +113,10 @@ def summarise(
         "paper_gains": spec.baseline,
         "tuned_gains": run.best_gains,
         "best_trial": best.number,
+        "bound_warnings": {
+            "tuned": tuning_bound_warnings(spec, train, run.best_gains),
+            "paper": tuning_bound_warnings(spec, train, spec.baseline),
+        },
         "best_train_objective": float(best.value),
         "baseline_train_objective": baseline_value,
         "heldout_objective": {k: spec.objective.aggregate([r["cost"] for r in v]) for k, v in held.items()},
@@ -159,14 +167,17 @@ def tune(args: argparse.Namespace) -> Path:
     report = write_report(out)
     rate = run.ran / run.seconds if run.ran and run.seconds > 0 else float("nan")
     print(f"{spec.name}: {summary['trials']} trials ({run.ran} run now in {run.seconds:.1f} s, {rate:.3g} trials/s)")
+    label = tuning_gains_file.baseline_label(spec.controller_type, spec.baseline)
     print(
-        f"held-out objective: paper's gains {summary['heldout_objective']['paper']:.5g},"
+        f"held-out objective: {label.removeprefix('the ')} {summary['heldout_objective']['paper']:.5g},"
         f" tuned {summary['heldout_objective']['tuned']:.5g}"
         f" (diverged {summary['heldout_diverged']['paper']} vs {summary['heldout_diverged']['tuned']}"
         f" of {spec.heldout.total})"
     )
     print(f"gains: {out / 'gains.yaml'}")
     print(f"report: {report}")
+    for text in summary["bound_warnings"]["tuned"]:
+        print(f"iqv-tune: warning: tuned gains break a documented bound: {text}", file=sys.stderr)
     return out
 
 

@@ -6,6 +6,10 @@ Objective. Each run ``i`` of the training campaign, run by the offline engine
     c_i = w_rms RMS(||e||)                                      eq. (68), m
         + w_miac (MIAC(tau_u)/tau_u_max + MIAC(tau_r)/tau_r_max)   dimensionless, normalised by the thrust limits
         + w_sat  (t_above(tau_u) + t_above(tau_r))                s with |tau| above its limit (RunResult.limits)
+        + w_cs   fraction of the scored samples whose command the controller saturated (either axis)
+
+every term over the run from ``objective.after`` seconds on (the scenario's ``metrics.after``; the
+time above a limit too), so the start from rest need not dominate the score.
 
 or, if the closed loop diverged (or the gains are rejected by the controller,
 e.g. CL's Routh-Hurwitz condition), the divergence penalty ``P`` alone. The
@@ -15,6 +19,7 @@ robust form). A trial whose every run diverges scores exactly ``P``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 from collections.abc import Mapping, Sequence
@@ -23,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from iqv_metrics.evaluation.metrics import limit_report
 from iqv_metrics.offline.engine import run
 from iqv_metrics.tuning.spec import RUN_METRICS, Objective, RunSet
 
@@ -48,21 +54,36 @@ class RunRecord:
         }
 
 
+def saturated_fraction(series: Mapping[str, Any]) -> float:
+    """Fraction of the samples whose command the controller's saturation moved (tau != tau_unsat, either axis)."""
+    if "tau_u_unsat" not in series or len(series["t"]) == 0:
+        return 0.0
+    moved = (np.asarray(series["tau_u"]) != np.asarray(series["tau_u_unsat"])) | (
+        np.asarray(series["tau_r"]) != np.asarray(series["tau_r_unsat"])
+    )
+    return float(np.mean(moved))
+
+
 def run_cost(result: Any, objective: Objective) -> tuple[float, dict[str, float]]:
     """(cost, metrics) of one engine result (module docstring); the penalty when it diverged."""
     if result.diverged_at is not None:
         return objective.diverged_penalty, {"diverged_at": float(result.diverged_at)}
     m = result.metrics
     lim = result.scenario.vessel.limits
-    above = {f"time_above_{e.signal}": float(e.time_above) for e in result.limits}
+    keep = result.series["t"] >= result.series["t"][0] + objective.after
+    scored = {k: np.asarray(v)[keep] for k, v in result.series.items()}
+    above = {f"time_above_{e.signal}": float(e.time_above) for e in limit_report(scored, lim)}
     t_sat = above.get("time_above_tau_u", 0.0) + above.get("time_above_tau_r", 0.0)
+    saturated = saturated_fraction(scored)
     cost = (
         objective.rms_weight * m["RMS_e"]
         + objective.miac_weight * (m["MIAC_tu"] / lim.tau_u_max + m["MIAC_tr"] / lim.tau_r_max)
         + objective.above_limit_weight * t_sat
+        + objective.saturated_weight * saturated
     )
     metrics = {k: float(m[k]) for k in RUN_METRICS if k in m}
     metrics.update(above)
+    metrics["saturated_fraction"] = saturated
     if not math.isfinite(cost):
         return objective.diverged_penalty, metrics
     return float(cost), metrics
@@ -79,6 +100,8 @@ def evaluate_runs(
         except ValueError as exc:
             out.append(RunRecord(i, objective.diverged_penalty, True, rejected=str(exc)))
             continue
+        if objective.after:  # every run scored from objective.after on (the metrics and the limits)
+            scenario = dataclasses.replace(scenario, metrics_after=objective.after)
         result = run(scenario)
         cost, metrics = run_cost(result, objective)
         out.append(RunRecord(i, cost, result.diverged_at is not None, metrics=metrics))

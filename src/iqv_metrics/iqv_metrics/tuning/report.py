@@ -19,6 +19,9 @@ from typing import Any
 
 import numpy as np
 
+from iqv_metrics.tuning.bounds import bound_lines
+from iqv_metrics.tuning.gains_file import baseline_label
+
 #: Held-out columns reported, with their label and unit.
 HELDOUT_COLUMNS = (
     ("cost", "run cost (objective term)", "-"),
@@ -101,7 +104,9 @@ def verdict(records: Mapping[str, Sequence[Mapping[str, Any]]], a: str, b: str) 
     return text
 
 
-def _plot_history(trials: list[dict[str, Any]], baseline: float | None, path: Path) -> None:
+def _plot_history(
+    trials: list[dict[str, Any]], baseline: float | None, path: Path, label: str = "the paper's gains"
+) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -113,7 +118,7 @@ def _plot_history(trials: list[dict[str, Any]], baseline: float | None, path: Pa
     ax.scatter(n, v, s=14, color="tab:blue", alpha=0.6, label="trial")
     ax.step(n, np.minimum.accumulate(v), where="post", color="tab:red", label="best so far")
     if baseline is not None:
-        ax.axhline(baseline, color="k", ls="--", lw=1, label="paper's gains")
+        ax.axhline(baseline, color="k", ls="--", lw=1, label=label.removeprefix("the "))
     ax.set_yscale("log")
     ax.set_xlabel("trial")
     ax.set_ylabel("training objective")
@@ -220,7 +225,9 @@ def write_report(out_dir: Path) -> Path:
     plots = out_dir / "plots"
     plots.mkdir(exist_ok=True)
     trials = [{"number": t.number, "value": float(t.value), **t.user_attrs} for t in iter_trials(study)]
-    _plot_history(trials, summary.get("baseline_train_objective"), plots / "objective_history.png")
+    name = baseline_label(summary["controller_type"], summary["paper_gains"])  # the paper's, or another baseline
+    short = "paper" if name == "the paper's gains" else "baseline"
+    _plot_history(trials, summary.get("baseline_train_objective"), plots / "objective_history.png", name)
     imp = importances(study)
     if imp:
         _plot_importances(imp, plots / "importances.png")
@@ -246,14 +253,14 @@ def write_report(out_dir: Path) -> Path:
         "",
         "## Result",
         "",
-        f"Held-out objective: paper's gains **{_fmt(hp)}**, tuned **{_fmt(ht)}**"
+        f"Held-out objective: {name.removeprefix('the ')} **{_fmt(hp)}**, tuned **{_fmt(ht)}**"
         f" ({_fmt(100.0 * (hp - ht) / hp, 3)} % lower); training objective:"
-        f" paper's {_fmt(s.get('baseline_train_objective'))},"
+        f" {short} {_fmt(s.get('baseline_train_objective'))},"
         f" tuned {_fmt(s['best_train_objective'])} (trial {s['best_trial']}).",
         "",
         verdict(held, "paper", "tuned"),
         "",
-        "| gain | range | scale | paper | tuned |",
+        f"| gain | range | scale | {short} | tuned |",
         "|---|---|---|---:|---:|",
     ]
     for g in s["space"]:
@@ -268,10 +275,11 @@ def write_report(out_dir: Path) -> Path:
         "The tuned gains are in `gains.yaml` (the controller node's params file; its `gains:` line is a"
         " scenario's `controller.gains`).",
         "",
-        "## Held-out campaign: tuned vs paper's gains, paired run by run",
+        *bound_lines(s, name),
+        f"## Held-out campaign: tuned vs {name.removeprefix('the ')}, paired run by run",
         "",
         "Means and 95th percentiles over the runs that did not diverge (the run cost over all runs, a diverged run"
-        " costing the penalty); the paired difference is tuned minus paper over runs where both are defined, with a"
+        f" costing the penalty); the paired difference is tuned minus {short} over runs where both are defined, with a"
         " bootstrap 95 % interval of its median.",
         "",
         *heldout_table(held, "paper", "tuned"),

@@ -24,13 +24,13 @@ import numpy as np
 from iqv_controller.factory import CONTROLLER_OPTIONS as FACTORY_OPTIONS
 from iqv_controller.factory import CONTROLLER_TYPES, IQV_ONLY_OPTIONS, controller_from_config, gains_block
 from iqv_metrics.campaigns.spec import Campaign, load_campaign
-from iqv_metrics.scenario import Scenario
+from iqv_metrics.scenario import Scenario, scenario_from_dict, set_dotted
 from iqv_vessel_sim.config_paths import resolve_config_file
 from iqv_vessel_sim.model import load_vessel
 from iqv_vessel_sim.validation import check_keys, load_yaml_mapping, require_choice, require_number
 
 TOP_KEYS_REQUIRED = ("name", "controller", "gains", "train", "heldout")
-TOP_KEYS_OPTIONAL = ("description", "fixed", "baseline", "objective", "search", "scenarios")
+TOP_KEYS_OPTIONAL = ("description", "fixed", "baseline", "objective", "search", "scenarios", "conditions")
 #: Gains a tuning may search or fix, per controller type (gamma_mode/delta_* stay at their defaults unless fixed).
 GAIN_BLOCKS = {kind: gains_block(kind) for kind in CONTROLLER_TYPES}
 TUNABLE_GAINS = {kind: tuple(f.name for f in block.fields if f.kind == "number") for kind, block in GAIN_BLOCKS.items()}
@@ -72,12 +72,17 @@ class Objective:
     above_limit_weight: float = 0.01  # per s with |tau_u| or |tau_r| above its limit
     diverged_penalty: float = 10.0  # the cost of a diverged (or rejected) run
     percentile: float | None = None  # None: the mean over runs; else this percentile (robust form)
+    after: float = 0.0  # s: every run scored from this time on (the start from rest skipped)
+    saturated_weight: float = 0.0  # per unit fraction of the scored time with the command saturated (any axis)
 
     def describe(self) -> str:
         stat = "mean" if self.percentile is None else f"p{self.percentile:g}"
         return (
             f"{stat} over runs of {self.rms_weight:g} RMS||e|| + {self.miac_weight:g} (MIAC_tu/tau_u_max + "
-            f"MIAC_tr/tau_r_max) + {self.above_limit_weight:g}/s above a thrust limit; "
+            f"MIAC_tr/tau_r_max) + {self.above_limit_weight:g}/s above a thrust limit"
+            + (f" + {self.saturated_weight:g} x the fraction of time saturated" if self.saturated_weight else "")
+            + (f", from t = {self.after:g} s on" if self.after else "")
+            + "; "
             f"a diverged run costs {self.diverged_penalty:g}"
         )
 
@@ -204,6 +209,28 @@ def _float_gains(cfg: Any, where: str) -> dict[str, float]:
     return {str(k): require_number(v, f"{where}.{k}") for k, v in cfg.items()}
 
 
+def with_conditions(campaign: Campaign, conditions: Any, where: str) -> Campaign:
+    """The campaign with scenario keys (``dotted.key: value``, e.g. ``sensors: {...}``) set on every base
+    (after the campaign's own ``set``); each base is checked as a scenario, errors naming the key."""
+    if conditions is None:
+        return campaign
+    if not isinstance(conditions, Mapping) or not conditions:
+        raise ValueError(
+            f"{where}: expected a mapping of scenario keys (e.g. sensors, control_period), got {conditions!r}"
+        )
+    bases = {}
+    for label, (base, base_dir) in campaign.bases.items():
+        data = copy.deepcopy(base)
+        for key, value in conditions.items():
+            set_dotted(data, str(key), copy.deepcopy(value))
+        try:
+            scenario_from_dict(copy.deepcopy(data), base_dir, where=where)
+        except ValueError as exc:
+            raise ValueError(f"{where}: {exc}") from None
+        bases[label] = (data, base_dir)
+    return dataclasses.replace(campaign, bases=bases)
+
+
 def _campaign_ref(cfg: Any, where: str, tuning_dir: Path) -> tuple[Campaign, dict[str, Any]]:
     """A campaign given as a file name, or {campaign: FILE, seed: N, runs: N} (seed/runs override the file's)."""
     if isinstance(cfg, str):
@@ -250,7 +277,16 @@ def _objective(cfg: Any, where: str) -> Objective:
         raise ValueError(f"{where}: expected a mapping")
     check_keys(
         cfg,
-        optional=("statistic", "percentile", "rms_weight", "miac_weight", "above_limit_weight", "diverged_penalty"),
+        optional=(
+            "statistic",
+            "percentile",
+            "rms_weight",
+            "miac_weight",
+            "above_limit_weight",
+            "saturated_weight",
+            "diverged_penalty",
+            "after",
+        ),
         where=where,
     )
     stat = require_choice(cfg.get("statistic", "mean"), f"{where}.statistic", ("mean", "percentile"))
@@ -270,6 +306,10 @@ def _objective(cfg: Any, where: str) -> Objective:
             cfg.get("diverged_penalty", d.diverged_penalty), f"{where}.diverged_penalty", minimum=0.0, exclusive=True
         ),
         percentile=pct,
+        after=require_number(cfg.get("after", d.after), f"{where}.after", minimum=0.0),
+        saturated_weight=require_number(
+            cfg.get("saturated_weight", d.saturated_weight), f"{where}.saturated_weight", minimum=0.0
+        ),
     )
 
 
@@ -308,6 +348,18 @@ def load_tuning(path: str | Path) -> TuningSpec:
 
     train, _ = _campaign_ref(data["train"], f"{where}.train", p.parent)
     heldout, _ = _campaign_ref(data["heldout"], f"{where}.heldout", p.parent)
+    # the boat's loop (sensors, latency, control period, actuators): every training and held-out run
+    train = with_conditions(train, data.get("conditions"), f"{where}.conditions")
+    heldout = with_conditions(heldout, data.get("conditions"), f"{where}.conditions")
+    objective = _objective(data.get("objective"), f"{where}.objective")
+    for campaign in (train, heldout):  # objective.after must leave part of every run to score
+        for base, _ in campaign.bases.values():
+            end = float(base["duration"]) - float(base["dt"])
+            if objective.after > end:
+                raise ValueError(
+                    f"{where}.objective.after: {objective.after:g} s is not before the last step of campaign "
+                    f"{campaign.name}'s runs ({end:g} s)"
+                )
     if heldout.path == train.path and heldout.seed == train.seed:
         raise ValueError(f"{where}.heldout.seed: expected a seed different from the training campaign's ({train.seed})")
 
@@ -375,7 +427,7 @@ def load_tuning(path: str | Path) -> TuningSpec:
         baseline=baseline,
         train=train,
         heldout=heldout,
-        objective=_objective(data.get("objective"), f"{where}.objective"),
+        objective=objective,
         sampler=sampler,
         seed=ints["seed"],
         trials=ints["trials"],

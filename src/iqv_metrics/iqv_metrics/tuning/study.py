@@ -16,6 +16,7 @@ import fcntl
 import json
 import math
 import os
+import sys
 import time
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
@@ -193,11 +194,43 @@ def _tell(study: Any, spec: TuningSpec, trial: Any, records: list[RunRecord]) ->
     return value
 
 
+class LineProgress:
+    """Progress as plain lines on a stream that is not a terminal (a log file, CI): one line per
+    ``every`` trials and at the end, ``trial N/TOTAL, best B, S s``, flushed at once."""
+
+    def __init__(self, total: int, initial: int, stream: Any, every: int | None = None) -> None:
+        self.total, self.n, self.stream = total, initial, stream
+        self.every = every or max(1, total // 20)
+        self.best = ""
+        self.start = time.perf_counter()
+        self._last = initial
+
+    def set_postfix(self, best: str) -> None:
+        self.best = best
+
+    def update(self, k: int) -> None:
+        self.n += k
+        if self.n - self._last >= self.every or self.n >= self.total:
+            self._line()
+
+    def _line(self) -> None:
+        self._last = self.n
+        best = f", best {self.best}" if self.best else ""
+        elapsed = time.perf_counter() - self.start
+        print(f"iqv-tune: trial {self.n}/{self.total}{best}, {elapsed:.0f} s", file=self.stream, flush=True)
+
+    def close(self) -> None:
+        if self.n != self._last:
+            self._line()
+
+
 def _progress(total: int, initial: int) -> Any:
+    """tqdm's bar on a terminal (stderr); plain lines otherwise (``LineProgress``)."""
+    if not sys.stderr.isatty():
+        return LineProgress(total, initial, sys.stderr)
     from tqdm import tqdm
 
-    # disable=None: quiet when stderr is not a terminal
-    return tqdm(total=total, initial=initial, unit="trial", disable=None, dynamic_ncols=True, smoothing=0.1)
+    return tqdm(total=total, initial=initial, unit="trial", dynamic_ncols=True, smoothing=0.1)
 
 
 @dataclass
