@@ -134,71 +134,7 @@ def build_report(out_dir: Path, report_dir: Path, max_random_plots: int = MAX_RA
     elif not div:
         blocks.append(Block("p", "No run diverged: no divergence map."))
 
-    diffs = paired_differences(res)
-    if diffs:
-        blocks.append(Block("h2", "Paired differences"))
-        blocks.append(
-            Block(
-                "p",
-                (
-                    "Each pair: two runs with identical random draws that differ only in the named grid factor. "
-                    "Median of the difference and a percentile bootstrap 95 % interval of the median "
-                    f"({BOOTSTRAP_SAMPLES} resamples); 'a lower' counts the pairs in which a has the smaller value, "
-                    "the better one for the errors (RMS, MIA) and the effort (MIAC); K_m, the mean kinetic "
-                    "energy, is compared, not ranked. Pairs where either run diverged are left out of the "
-                    "statistics and counted."
-                ),
-            )
-        )
-        rows = [
-            [
-                "difference",
-                "stratum",
-                "metric",
-                "pairs used",
-                "median",
-                "95 % CI of median",
-                "a lower",
-                "only a diverged",
-                "only b diverged",
-            ]
-        ]
-        cis = [bootstrap_median_ci(d.diffs, seed=k) if len(d.diffs) else None for k, d in enumerate(diffs)]
-        for d, interval in zip(diffs, cis, strict=True):
-            if interval is not None:
-                lo, hi = interval
-                med, ci, better = (
-                    fmt(float(np.median(d.diffs))),
-                    f"[{fmt(lo)}, {fmt(hi)}]",
-                    f"{100 * np.mean(d.diffs < 0):.0f} %",
-                )
-            else:
-                med, ci, better = "-", "-", "-"
-            rows.append(
-                [
-                    f"{d.a} - {d.b}",
-                    d.stratum,
-                    d.metric,
-                    f"{len(d.diffs)} / {d.pairs}",
-                    med,
-                    ci,
-                    better,
-                    str(d.a_only_diverged),
-                    str(d.b_only_diverged),
-                ]
-            )
-        blocks.append(Block("table", rows))
-        path = figures.save(figures.paired(diffs, cis), report_dir / "paired.png")
-        blocks.append(
-            Block(
-                "image",
-                (
-                    "paired differences a - b, one dot per pair; box p25-p75, diamond the median, black bar its "
-                    "95 % interval, red dashed zero; each panel's title says which sign favours which value",
-                    path,
-                ),
-            )
-        )
+    blocks += _paired_blocks(res, report_dir)
 
     blocks.append(Block("h2", "Appendix: every metric per grid cell"))
     for m in res.metrics:
@@ -216,6 +152,79 @@ def build_report(out_dir: Path, report_dir: Path, max_random_plots: int = MAX_RA
         for i in np.flatnonzero(res.raised)[:20]:
             rows.append([str(int(res.cols["index"][i])), res.cols["error"][i], f"`{res.cols['command'][i]}`"])
         blocks.append(Block("table", rows))
+    return blocks
+
+
+def _paired_blocks(res: Results, report_dir: Path) -> list[Block]:
+    """The paired differences: their table (median, bootstrap interval, who is lower, divergences) and figure."""
+    blocks: list[Block] = []
+    diffs = paired_differences(res)
+    if not diffs:
+        return blocks
+    blocks.append(Block("h2", "Paired differences"))
+    blocks.append(
+        Block(
+            "p",
+            (
+                "Each pair: two runs with identical random draws that differ only in the named grid factor. "
+                "Median of the difference and a percentile bootstrap 95 % interval of the median "
+                f"({BOOTSTRAP_SAMPLES} resamples); 'a lower' counts the pairs in which a has the smaller value, "
+                "the better one for the errors (RMS, MIA) and the effort (MIAC); K_m, the mean kinetic "
+                "energy, is compared, not ranked. Pairs where either run diverged are left out of the "
+                "statistics and counted."
+            ),
+        )
+    )
+    rows = [
+        [
+            "difference",
+            "stratum",
+            "metric",
+            "pairs used",
+            "median",
+            "95 % CI of median",
+            "a lower",
+            "only a diverged",
+            "only b diverged",
+        ]
+    ]
+    cis = [bootstrap_median_ci(d.diffs, seed=k) if len(d.diffs) else None for k, d in enumerate(diffs)]
+    for d, interval in zip(diffs, cis, strict=True):
+        if interval is not None:
+            lo, hi = interval
+            med, ci, better = (
+                fmt(float(np.median(d.diffs))),
+                f"[{fmt(lo)}, {fmt(hi)}]",
+                f"{100 * np.mean(d.diffs < 0):.0f} %",
+            )
+        else:
+            med, ci, better = "-", "-", "-"
+        rows.append(
+            [
+                f"{d.a} - {d.b}",
+                d.stratum,
+                d.metric,
+                f"{len(d.diffs)} / {d.pairs}",
+                med,
+                ci,
+                better,
+                str(d.a_only_diverged),
+                str(d.b_only_diverged),
+            ]
+        )
+    blocks.append(Block("table", rows))
+    path = figures.save(figures.paired(diffs, cis), report_dir / "paired.png")
+    blocks.append(
+        Block(
+            "image",
+            (
+                "paired differences a - b, one dot per pair; box p25-p75, diamond the median, black bar its "
+                "95 % interval, red dashed zero; each panel's title says which sign favours which value",
+                path,
+            ),
+        )
+    )
+
     return blocks
 
 
