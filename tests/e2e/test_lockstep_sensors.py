@@ -4,7 +4,8 @@ run of the same seed (metrics to 1e-12 relative, the true state sample for sampl
 the true state.
 
 The simulator publishes the measurement on odom every fifth step and the plant's state on odom_true every
-step; the experiment's series is odom_true's, its pose errors recomputed from it.
+step; the experiment's series is odom_true's, its pose errors recomputed from it, and iqv-metrics
+scores a recording's odom_true by default.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from iqv_metrics.evaluation.evaluate_cli import evaluate_recording
 from iqv_metrics.offline import engine
 from iqv_metrics.scenario import load_scenario
 
@@ -34,7 +36,7 @@ SETS = [
 
 def _check(tmp_path, duration: float) -> None:
     sets = [f"duration={duration}", *SETS]
-    res = run_nodes("kambara_cycloid_var", tmp_path, sets)
+    res = run_nodes("kambara_cycloid_var", tmp_path, sets, record=True)
     assert res.ok, describe(res)
     assert int(res.sim_stats["timeouts"]) == 0, describe(res)
     sc = res.scenario
@@ -50,6 +52,14 @@ def _check(tmp_path, duration: float) -> None:
     assert len(got["t"]) == len(off["t"]) == round(duration * 20) + 1
     for name in ("t", "x", "y", "psi", "u", "r", "x_E", "y_e", "tau_u", "tau_r"):
         assert np.max(np.abs(got[name] - off[name])) <= 1e-12 * max(1.0, float(np.max(np.abs(off[name])))), name
+    # the recording (recorder_node): iqv-metrics scores its odom_true by default, as the experiment did
+    assert res.recording is not None and res.recording_error is None, res.recording_error
+    ev = evaluate_recording(res.recording)
+    assert ev.odom_topic.lstrip("/") == "odom_true"
+    worst, key = max_rel_diff(ev.metrics, offline)
+    assert worst <= 1e-12, f"{key}: recording {ev.metrics[key]!r} vs offline {offline[key]!r}"
+    measured = evaluate_recording(res.recording, odom_topic="odom")  # what the controller saw: another score
+    assert measured.metrics["RMS_e"] != ev.metrics["RMS_e"]
     # the noise acted: the same run without sensors tracks differently
     ideal = offline_metrics("kambara_cycloid_var", [s for s in sets if not s.startswith("sensors")])
     assert abs(ideal["RMS_e"] - offline["RMS_e"]) > 1e-3 * ideal["RMS_e"]

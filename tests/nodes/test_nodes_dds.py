@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import time
+from typing import Any
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
@@ -36,11 +37,6 @@ BAD_PARAMETERS = [
     ("sim", {"start_pose": [0.0, 1.0]}, "start_pose"),
     ("sim", {"pacing": "fast"}, "pacing"),
     ("sim", {"dtt": 0.03}, "dtt"),  # not a parameter of the node
-    ("sim", {"dt": 0.01, "control_period": 0.015}, "control_period"),  # not a whole number of steps
-    ("sim", {"dt": 0.01, "control_period": 0.05, "duration": 1.02}, "duration"),
-    ("sim", {"sensors": "{position_noise: -0.3}"}, "sensors.position_noise"),
-    ("sim", {"dt": 0.01, "sensors": "{latency: 0.015}"}, "sensors.latency"),
-    ("sim", {"deadband_tau_u": -1.0}, "deadband_tau_u"),
     ("controller", {"gains": {"k_x": -1.0}}, "gains.k_x"),
     ("controller", {"W": 0.99}, "W"),
     ("controller", {"vessel_overrides": "{m11: -5.0}"}, "vessel_overrides"),
@@ -53,13 +49,19 @@ BAD_PARAMETERS = [
 ]
 
 
-@pytest.mark.timeout(300)  # one node start per bad file
-def test_bad_parameter_files_exit_nonzero_naming_the_parameter(tmp_path):
+#: The loop's imperfections (sensors, control_period, actuators): the simulator refuses them by name too.
+BAD_IMPERFECTIONS = [
+    ("sim", {"dt": 0.01, "control_period": 0.015}, "control_period"),  # not a whole number of steps
+    ("sim", {"dt": 0.01, "control_period": 0.05, "duration": 1.02}, "duration"),
+    ("sim", {"sensors": "{position_noise: -0.3}"}, "sensors.position_noise"),
+    ("sim", {"dt": 0.01, "sensors": "{latency: 0.015}"}, "sensors.latency"),
+    ("sim", {"deadband_tau_u": -1.0}, "deadband_tau_u"),
+]
+
+
+def _check_bad_parameters(tmp_path, bad: list[tuple[str, dict[str, Any], str]]) -> None:
     domain = fresh_domain()
-    procs = [
-        (start(key, params, tmp_path, domain, tag=f"_{i}"), name)
-        for i, (key, params, name) in enumerate(BAD_PARAMETERS)
-    ]
+    procs = [(start(key, params, tmp_path, domain, tag=f"_{i}"), name) for i, (key, params, name) in enumerate(bad)]
     failures = []
     for proc, name in procs:
         code = wait_exit(proc, 60.0)
@@ -69,6 +71,16 @@ def test_bad_parameter_files_exit_nonzero_naming_the_parameter(tmp_path):
         if f"'{name}'" not in text:
             failures.append(f"{proc.key}: the message does not quote '{name}':\n{text}")
     assert not failures, "\n".join(failures)
+
+
+@pytest.mark.timeout(300)  # one node start per bad file
+def test_bad_parameter_files_exit_nonzero_naming_the_parameter(tmp_path):
+    _check_bad_parameters(tmp_path, BAD_PARAMETERS)
+
+
+@pytest.mark.timeout(300)  # a batch of its own: every node start of one batch shares the two cores
+def test_bad_imperfection_parameters_exit_nonzero_naming_the_parameter(tmp_path):
+    _check_bad_parameters(tmp_path, BAD_IMPERFECTIONS)
 
 
 DT = 0.03

@@ -29,7 +29,9 @@ sample period and its jitter measured from the stamps. ``--odom-topic``
 scores another odometry topic than the controller's ``odom`` (a ground truth,
 a post-processed track): its states are interpolated at the controller's
 sample stamps and the tracking errors recomputed from them and the desired
-pose the controller logged.
+pose the controller logged. A recording of a simulator with a sensor model
+holds ``odom_true`` (the plant's state; odom is then the noisy, late
+measurement): it is scored by default, so the metrics are the vessel's.
 
 A run is *complete* when the file is intact (finished by its writer, no
 truncated or skipped bytes, CRCs matching) and its series has every sample of
@@ -284,10 +286,13 @@ def evaluate_recording(
     vessel: VesselParams | None = None,
     current: OceanCurrent | None = None,
     manifest_override: Mapping[str, Any] | None = None,
-    odom_topic: str = "odom",
+    odom_topic: str | None = None,
     after: float | None = None,
 ) -> Evaluation:
     """Read one recording, rebuild its series and compute everything (raises EvaluationError).
+
+    ``odom_topic``: the odometry scored (None: odom_true when recorded, the simulator's true state
+    beside a sensor model's measurement, else odom).
 
     ``after`` (s): the indices from the first sample + after on (None: the recorded ``metrics.after``)."""
     try:
@@ -318,6 +323,8 @@ def evaluate_recording(
     elif rec.problems and not rec.skipped:
         warnings.extend(rec.problems)
 
+    if odom_topic is None:
+        odom_topic = "odom_true" if rec.find_topic("odom_true") is not None else "odom"
     topics = {}
     for name in (odom_topic, "controller/internals", "wrench_applied"):
         topics[name] = rec.find_topic(name)
@@ -341,7 +348,7 @@ def evaluate_recording(
     else:  # another track: its states at the controller's sample stamps, the errors recomputed from them
         states, dup, rejected = decode_states(odom)
         info = align_series(interpolate_states(states, internals_stamps(internals)), internals, applied, dup, rejected)
-        recompute_pose_errors(info.series)
+        recompute_pose_errors(info.series, _error_rotation_from(manifest))
     series = info.series
     time_origin = None
     if len(series["t"]) and float(series["t"][0]) > WALL_CLOCK_AFTER_S:
@@ -413,6 +420,14 @@ def evaluate_recording(
         warnings.extend(use.warnings)
     ev.energy = energy_split(series, v, cur)
     return ev
+
+
+def _error_rotation_from(manifest: Mapping[str, Any] | None) -> str:
+    """The recorded controller's error_rotation (heading when absent)."""
+    config = manifest.get("scenario_config") if manifest else None
+    block = config.get("controller") if isinstance(config, Mapping) else None
+    rotation = block.get("error_rotation") if isinstance(block, Mapping) else None
+    return rotation if rotation in ("heading", "heading_degrees") else "heading"
 
 
 def recompute_pose_errors(series: dict[str, FloatArray], error_rotation: str = "heading") -> None:
@@ -623,10 +638,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--odom-topic",
-        default="odom",
+        default=None,
         metavar="TOPIC",
-        help="odometry topic to score (default: the controller's odom), e.g. a ground truth; its "
-        "states are interpolated at the controller's sample stamps",
+        help="odometry topic to score (default: odom_true when recorded, the simulator's true state beside a "
+        "sensor model, else the controller's odom), e.g. a ground truth; its states are interpolated at the "
+        "controller's sample stamps",
     )
     p.add_argument(
         "--allow-partial",
