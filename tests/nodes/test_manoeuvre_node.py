@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import math
 
-import pytest
-
 from iqv_metrics.nodeset import parameters, processes
 from iqv_vessel_sim import frames
 from iqv_vessel_sim.model import load_vessel
@@ -20,7 +18,7 @@ from iqv_vessel_sim.ros import conversions as conv
 from node_harness import ROOT, Probe, fresh_domain, log_text, node_env, stop, wait_exit, wait_for
 
 KAMBARA = load_vessel(ROOT / "config" / "vessels" / "kambara.yaml")
-PLAN = "[{programme: speed_steps, duration: 4.0, surge: 0.5, period: 1.0}]"
+PLAN = "[{programme: speed_steps, duration: 2.0, surge: 0.5, period: 0.4}]"
 
 
 def start_manoeuvre(tmp_path, domain, **params):
@@ -79,11 +77,8 @@ def test_the_plan_runs_from_the_first_odometry_and_stops_without_it(tmp_path):
     assert "plan done" in text or "odometry stale" in text, text
 
 
-@pytest.mark.parametrize(
-    ("params", "needle"),
-    [({"plan": "[{programme: spiral}]"}, "plan[0].programme"), ({"plan": "[{programme: prbs, surge: 2}]"}, "surge")],
-)
-def test_a_bad_plan_stops_the_start_naming_it(tmp_path, params, needle):
-    proc = start_manoeuvre(tmp_path, fresh_domain(), **params)
+def test_a_bad_plan_stops_the_start_naming_it(tmp_path):
+    """(Each key's rule: tests/test_identification.py; here, that the node refuses to start on one.)"""
+    proc = start_manoeuvre(tmp_path, fresh_domain(), plan="[{programme: prbs, surge: 2}]")
     assert wait_exit(proc, 30.0) == 1
-    assert needle in log_text(proc)
+    assert "plan[0].surge" in log_text(proc)
