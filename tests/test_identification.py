@@ -175,7 +175,8 @@ def test_validation_error_is_metres_of_the_open_loop_track():
 def test_the_command_line_writes_a_loadable_vessel_file(tmp_path, capsys):
     """Record -> MCAP (the project's writer and reader) -> iqv-identify -> a vessel file load_vessel reads."""
     truth = perturbed(11)
-    run = run_manoeuvres(truth, Programme(FAST_PLAN, truth.limits), sample_period=0.1)
+    plan = (FAST_PLAN[0], replace(FAST_PLAN[2], duration=50.0))  # 80 s: the command line, not the fit, is tested
+    run = run_manoeuvres(truth, Programme(plan, truth.limits), sample_period=0.1)
     write_recording(tmp_path / "run.mcap", run)
     rec = load_record(tmp_path / "run.mcap")
     np.testing.assert_allclose(rec.nu, run.nu, atol=1e-9)  # ENU on the wire, NED/FRD back
