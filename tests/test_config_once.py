@@ -237,3 +237,19 @@ def test_a_bad_gains_file_stops_the_node_naming_it(tmp_path: Path, content: str,
     )
     with pytest.raises(Exception, match=message):
         _controller_node(path)
+
+
+def test_an_unknown_parameter_is_refused_before_the_controller_activates(
+    tmp_path: Path, capfd: pytest.CaptureFixture[str]
+) -> None:
+    pytest.importorskip("rclpy")
+    path = tmp_path / "controller.yaml"
+    path.write_text(
+        "iqv_controller:\n  ros__parameters:\n    vessel_file: kambara.yaml\n    use_sim_time: false\n"
+        "    no_such_param: 1.0\n",
+        encoding="utf-8",
+    )
+    with pytest.raises(ValueError, match="no_such_param"):
+        _controller_node(path)
+    err = capfd.readouterr().err
+    assert "active: answering" not in err and "configured:" not in err

@@ -69,7 +69,15 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from iqv_controller.bounds import gain_bound_warnings
-from iqv_controller.factory import CONTROLLER_OPTIONS, controller_from_config, gains_block
+from iqv_controller.factory import (
+    CONTROLLER_OPTIONS,
+    ControllerSpec,
+    build_controller,
+    controller_class,
+    controller_spec,
+    gains_block,
+    gains_from_file,
+)
 from iqv_controller.runtime import (  # noqa: F401 - COMMON_INTERNALS, internal_values re-exported
     COMMON_INTERNALS,
     Answer,
@@ -85,6 +93,7 @@ from iqv_vessel_sim.ros.lifecycle import guard_change_state
 from iqv_vessel_sim.ros.node_support import (
     DIAGNOSTICS_QOS,
     ODOMETRY_RELIABILITY,
+    check_no_unknown_parameters,
     data_qos,
     declare,
     declare_diagnostics_period,
@@ -98,7 +107,7 @@ from iqv_vessel_sim.ros.node_support import (
     parameter_error,
     run_node,
 )
-from iqv_vessel_sim.validation import require_vector
+from iqv_vessel_sim.validation import check_keys, require_vector
 
 WARN_THROTTLE_S = 2.0
 
@@ -188,9 +197,20 @@ class ControllerNode(LifecycleNode):
         opts = CONTROLLER_OPTIONS
         self.W = declare_field(self, opts["W"])
         self.controller_type = declare_field(self, opts["type"], "controller_type")
+        gains_file = declare(
+            self,
+            "gains_file",
+            "",
+            "A gains file (config/gains/*.yaml, e.g. kambara_iqv_eq70.yaml, or iqv-tune's gains.yaml): the "
+            "default of every gains.* parameter; a gains.* parameter given as well overrides it. Empty: none.",
+            read_only=True,
+        )
+        file_gains = self._gains_file(gains_file)
         # the gains may change at run time (validated by the factory in on-set); gamma_mode is structural
         self.gains: dict[str, Any] = {
-            spec.name: declare_field(self, spec, f"gains.{spec.name}", read_only=spec.kind != "number")
+            spec.name: declare_field(
+                self, spec, f"gains.{spec.name}", read_only=spec.kind != "number", default=file_gains.get(spec.name)
+            )
             for spec in gains_block(self.controller_type).fields
         }
         self.anti_windup = declare_field(self, opts["anti_windup"])
@@ -297,12 +317,13 @@ class ControllerNode(LifecycleNode):
         self.use_sim_time = lock_time_base(self)  # a run-time change of use_sim_time is refused
         try:
             self._runtime_config(self._limit_values())
-            self._build(self.gains)
+            self.spec = self._spec(self.gains)  # the controller block, validated once
         except ValueError as exc:
             raise parameter_error(exc) from None
         # docs/tuning.md's bounds, with the node's period and the vessel file's thruster lag
         for text in gain_bound_warnings(self.vessel, self.controller_type, self.W, self.gains, self.sample_period):
             self.get_logger().warning(f"gains: {text}")
+        self._pending_spec: tuple[dict[str, Any], ControllerSpec] | None = None  # accepted, not yet applied
 
         self.runtime: ControllerRuntime | None = None
         self.active = False
@@ -312,6 +333,7 @@ class ControllerNode(LifecycleNode):
         self._loggers: dict[str, RcutilsLogger] = {}
         self._last_warn: dict[str, float] = {}  # warning kind -> monotonic s of its last log line
         self._reported_problems: set[str] = set()
+        self._lag_reported = False
         self._subs: list[Subscription] = []
         self._odom_sub: Subscription | None = None
         self._watch_timer: Timer | None = None
@@ -325,13 +347,14 @@ class ControllerNode(LifecycleNode):
         )
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS, event_callbacks=quiet)
         self.cmd_msg = conv.new_wrench(self.body_id)
-        self.internal_names = COMMON_INTERNALS + tuple(self._build(self.gains).internal_names)
+        self.internal_names = COMMON_INTERNALS + tuple(controller_class(self.spec.type).internal_names)
         self.int_msg = conv.new_named_scalars(self.internal_names)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.diag_timer = self.create_timer(diag_period, self.publish_diagnostics, clock=self._steady)
         guard_clock_subscription(self, self._on_clock)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._after_set_parameters)
+        check_no_unknown_parameters(self)  # refused before anything is configured or activated
         if self.autostart:
             if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
                 raise ValueError(self._failure or "configure failed")
@@ -343,7 +366,7 @@ class ControllerNode(LifecycleNode):
         try:
             self.vessel, self.vessel_path = load_vessel_parameters(self)
             config = self._runtime_config(self._limit_values())
-            controller = self._build(self.gains)
+            controller = build_controller(self.vessel, self.spec)
         except ValueError as exc:
             self._failure = f"configure failed: {exc}"
             self.get_logger().error(self._failure)
@@ -463,7 +486,19 @@ class ControllerNode(LifecycleNode):
             **values,
         )
 
-    def _build(self, gains: dict[str, Any]):
+    def _gains_file(self, name: str) -> dict[str, Any]:
+        """The gains of the gains_file parameter (a mapping of gain: value; {} when empty)."""
+        if not name.strip():
+            return {}
+        try:
+            gains = gains_from_file(name, self.controller_type, None, "gains_file")
+            check_keys(gains, optional=gains_block(self.controller_type).names, where=f"gains_file {name}")
+        except ValueError as exc:
+            raise parameter_error(exc) from None
+        return gains
+
+    def _spec(self, gains: dict[str, Any]) -> ControllerSpec:
+        """The controller block of the parameters with these gains, validated (ValueError naming the parameter)."""
         cfg: dict[str, Any] = {
             "type": self.controller_type,
             "W": self.W,
@@ -478,7 +513,7 @@ class ControllerNode(LifecycleNode):
         if self.measured_velocity != "ground":
             cfg["measured_velocity"] = self.measured_velocity
         try:
-            return controller_from_config(self.vessel, cfg, "controller")
+            return controller_spec(cfg, "controller")
         except ValueError as exc:
             text = str(exc).replace("controller.gains.", "gains.").replace("controller.", "")
             raise parameter_error(ValueError(text)) from None
@@ -501,6 +536,12 @@ class ControllerNode(LifecycleNode):
             if logger is None:
                 logger = self._loggers[key] = self.get_logger().get_child(key)
             logger.warning(text)
+        if rt.stats["clock_lag_samples"] and not self._lag_reported:
+            self._lag_reported = True  # once: expected in lockstep, so not a warning
+            self.get_logger().info(
+                f"odometry stamped up to {rt.max_clock_lag:.3f} s ahead of this node's sim clock: the simulator "
+                "runs ahead of the best-effort /clock (lockstep); expected, counted as clock_lag_samples"
+            )
         for key in rt.problems.keys() - self._reported_problems:
             if now - self._last_warn.get("problem." + key, -math.inf) >= WARN_THROTTLE_S:  # also when it flaps
                 self._last_warn["problem." + key] = now
@@ -662,7 +703,7 @@ class ControllerNode(LifecycleNode):
                 limits[p.name] = p.value
         try:
             if gains != self.gains:
-                self._build(gains)
+                self._pending_spec = (gains, self._spec(gains))
             self._runtime_config(limits)
         except ValueError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
@@ -677,9 +718,12 @@ class ControllerNode(LifecycleNode):
                 gains[p.name[len("gains.") :]] = p.value
         if gains != self.gains:
             changed = {k: v for k, v in gains.items() if self.gains[k] != v}
+            pending, self._pending_spec = self._pending_spec, None
+            # the spec _on_set_parameters validated for exactly these gains (else validated here)
+            self.spec = pending[1] if pending is not None and pending[0] == gains else self._spec(gains)
             self.gains = gains
             if self.runtime is not None:
-                self.runtime.set_controller(self._build(gains))
+                self.runtime.set_controller(build_controller(self.vessel, self.spec))
             self.get_logger().info(f"gains changed: {changed}")
         if names & RUNTIME_LIMITS.keys():
             config = self._runtime_config(self._limit_values())

@@ -19,20 +19,24 @@ controller:
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
-from iqv_controller.cl import CL_GAINS, ClController, cl_gains_from_config
+from iqv_controller.cl import CL_GAINS, ClController, ClGains, cl_gains_from_config
 from iqv_controller.errors import ERROR_ROTATIONS
-from iqv_controller.iqv import INTEGRAL_INITS, IQV_GAINS, SAMPLED_ORDERS, IqvController, gains_from_config
+from iqv_controller.iqv import INTEGRAL_INITS, IQV_GAINS, SAMPLED_ORDERS, IqvController, IqvGains, gains_from_config
+from iqv_vessel_sim.config_paths import resolve_config_file
 from iqv_vessel_sim.current import OceanCurrent, current_in_body
 from iqv_vessel_sim.envelope import thrust_envelope
 from iqv_vessel_sim.model import Thruster, VesselParams
 from iqv_vessel_sim.scalar import scalar
 from iqv_vessel_sim.schema import Block, Field
-from iqv_vessel_sim.validation import check_keys
+from iqv_vessel_sim.validation import check_keys, load_yaml_mapping
 
 CONTROLLER_TYPES = ("iqv", "cl")
 #: The set the controller saturates onto with anti-windup (docs/controller.md, "Saturation").
@@ -150,14 +154,76 @@ def sensed_velocity_values(water: bool, V_x: float, V_y: float, psi: float, u: f
     return u, v
 
 
-@functools.lru_cache(maxsize=64)
-def packed_envelope(thrusters: tuple[Thruster, ...]) -> tuple[float, ...]:
-    """The thrusters' achievable (tau_u, tau_r) polygon, packed (``iqv_vessel_sim.envelope``; kept per layout)."""
-    return thrust_envelope(thrusters).packed
+@dataclass(frozen=True)
+class ControllerSpec:
+    """A ``controller`` block validated once: the law, W, its gains and its options (typed).
+
+    Built by ``controller_spec`` from a YAML mapping or node parameters; every consumer (the
+    engine, the batch kernel's packing, the node parameters, the controller node) builds from
+    it without validating again. ``to_config`` gives the block back as a mapping.
+    """
+
+    type: str
+    W: float
+    gains: IqvGains | ClGains
+    anti_windup: bool = CONTROLLER_OPTIONS["anti_windup"].default
+    saturation: str = CONTROLLER_OPTIONS["saturation"].default
+    measured_velocity: str = CONTROLLER_OPTIONS["measured_velocity"].default
+    sampled_order: str = CONTROLLER_OPTIONS["sampled_order"].default
+    integral_init: str = CONTROLLER_OPTIONS["integral_init"].default
+    error_rotation: str = CONTROLLER_OPTIONS["error_rotation"].default
+
+    def to_config(self) -> dict[str, Any]:
+        """The block as a mapping (gains as a mapping), as a scenario file or the node parameters hold it."""
+        out: dict[str, Any] = {"type": self.type, "W": self.W, "gains": dataclasses.asdict(self.gains)}
+        for key in CONTROLLER_OPTIONS.names:
+            if key not in ("type", "W") and (self.type == "iqv" or key not in IQV_ONLY_OPTIONS):
+                out[key] = getattr(self, key)
+        return out
+
+    def with_gains(self, gains: Mapping[str, Any], where: str = "controller.gains") -> ControllerSpec:
+        """This spec with some gains changed (the changed set validated, as at run time)."""
+        merged = {**dataclasses.asdict(self.gains), **gains}
+        return dataclasses.replace(self, gains=_gains_of(self.type, merged, where))
 
 
-def controller_from_config(vessel: VesselParams, cfg: Mapping[str, Any], where: str = "controller") -> Controller:
-    """The controller for a vessel file's parameters and a configuration block."""
+def _gains_of(kind: str, cfg: Any, where: str) -> IqvGains | ClGains:
+    return cl_gains_from_config(cfg, where) if kind == "cl" else gains_from_config(cfg, where)
+
+
+def gains_from_file(name: str, controller_type: str, base_dir: Path | None, where: str) -> dict[str, Any]:
+    """The gains mapping of a file: a plain mapping of gains, or a controller node parameter file
+    (``<node>: {ros__parameters: {controller_type: ..., gains: {...}}}``, what iqv-tune writes)."""
+    try:
+        data = load_yaml_mapping(resolve_config_file(name, "gains", base_dir))
+    except ValueError as exc:
+        raise ValueError(f"{where}: {exc}") from None
+    if len(data) == 1:
+        (node,) = data
+        params = data[node].get("ros__parameters") if isinstance(data[node], dict) else None
+        if isinstance(params, dict):
+            file_type = params.get("controller_type", "iqv")
+            if file_type != controller_type:
+                raise ValueError(
+                    f"{where}: {name} holds gains of controller_type {file_type!r}, "
+                    f"the scenario's controller is {controller_type!r}"
+                )
+            gains = params.get("gains")
+            if not isinstance(gains, dict):
+                raise ValueError(f"{where}: {name} has no gains mapping under {node}.ros__parameters")
+            return dict(gains)
+    other = "cl" if controller_type == "iqv" else "iqv"
+    if data and set(data) <= set(gains_block(other).names) and not set(data) <= set(gains_block(controller_type).names):
+        raise ValueError(
+            f"{where}: {name} holds gains of controller_type {other!r}, the controller is {controller_type!r}"
+        )
+    return data
+
+
+def controller_spec(cfg: Mapping[str, Any], where: str = "controller") -> ControllerSpec:
+    """The typed spec of a ``controller`` block: the one validation of its type, W, options and gains.
+
+    Raises ValueError naming the field and what was expected."""
     if not isinstance(cfg, Mapping):
         raise ValueError(f"{where}: expected a mapping with type, W and gains")
     kind = CONTROLLER_OPTIONS["type"].validate(cfg.get("type", "iqv"), f"{where}.type")
@@ -167,31 +233,50 @@ def controller_from_config(vessel: VesselParams, cfg: Mapping[str, Any], where: 
             raise ValueError(f"{where}.{key}: applies to the IQV controller only (type: iqv), not to cl")
     check_keys(cfg, optional=CONTROLLER_OPTIONS.names + ("gains",), where=where)
     opts = CONTROLLER_OPTIONS.validate({k: v for k, v in cfg.items() if k != "gains"}, where)
-    W = opts["W"]
-    limits = (vessel.limits.tau_u_max, vessel.limits.tau_r_max) if opts["anti_windup"] else None
-    envelope = None
-    if opts["anti_windup"] and opts["saturation"] == "envelope" and vessel.thrusters:
-        envelope = packed_envelope(vessel.thrusters)
-    measured = opts["measured_velocity"]
-    ctrl: Controller
+    opts.pop("type")
+    gains = _gains_of(kind, cfg.get("gains", {}), f"{where}.gains")
     if kind == "cl":
-        ctrl = ClController(
-            vessel.scaled(1.0 - W), cl_gains_from_config(cfg.get("gains", {}), f"{where}.gains"), limits, envelope
-        )
-        ctrl.measured_velocity = measured
-        return ctrl
-    if kind == "iqv":
-        gains = gains_from_config(cfg.get("gains", {}), f"{where}.gains")
+        for key in IQV_ONLY_OPTIONS:
+            opts.pop(key, None)
+    return ControllerSpec(type=kind, gains=gains, **opts)
+
+
+def controller_class(kind: str) -> type[IqvController] | type[ClController]:
+    """The controller class of a controller type (its ``internal_names`` name the published internals)."""
+    return ClController if kind == "cl" else IqvController
+
+
+@functools.lru_cache(maxsize=64)
+def packed_envelope(thrusters: tuple[Thruster, ...]) -> tuple[float, ...]:
+    """The thrusters' achievable (tau_u, tau_r) polygon, packed (``iqv_vessel_sim.envelope``; kept per layout)."""
+    return thrust_envelope(thrusters).packed
+
+
+def build_controller(vessel: VesselParams, spec: ControllerSpec) -> Controller:
+    """A fresh controller for a design vessel (the file's parameters) from a validated spec."""
+    limits = (vessel.limits.tau_u_max, vessel.limits.tau_r_max) if spec.anti_windup else None
+    envelope = None
+    if spec.anti_windup and spec.saturation == "envelope" and vessel.thrusters:
+        envelope = packed_envelope(vessel.thrusters)
+    nominal = vessel.scaled(1.0 - spec.W)  # the controller's model, (1 - W) x the design vessel
+    ctrl: Controller
+    if isinstance(spec.gains, ClGains):
+        ctrl = ClController(nominal, spec.gains, limits, envelope)
+    else:
         ctrl = IqvController(
-            vessel.scaled(1.0 - W),
-            gains,
+            nominal,
+            spec.gains,
             limits=limits,
-            sampled_order=opts["sampled_order"],
-            integral_init=opts["integral_init"],
-            uncertainty=W,
-            error_rotation=opts["error_rotation"],
+            sampled_order=spec.sampled_order,
+            integral_init=spec.integral_init,
+            uncertainty=spec.W,
+            error_rotation=spec.error_rotation,
             envelope=envelope,
         )
-        ctrl.measured_velocity = measured
-        return ctrl
-    raise ValueError(f"{where}.type: unsupported controller {kind!r}")  # pragma: no cover
+    ctrl.measured_velocity = spec.measured_velocity
+    return ctrl
+
+
+def controller_from_config(vessel: VesselParams, cfg: Mapping[str, Any], where: str = "controller") -> Controller:
+    """The controller for a vessel file's parameters and a configuration block (validated here)."""
+    return build_controller(vessel, controller_spec(cfg, where))

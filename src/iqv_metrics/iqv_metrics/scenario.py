@@ -18,7 +18,14 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from iqv_controller.factory import CONTROLLER_OPTIONS, Controller, controller_from_config
+from iqv_controller.factory import (
+    CONTROLLER_OPTIONS,
+    Controller,
+    ControllerSpec,
+    build_controller,
+    controller_spec,
+    gains_from_file,
+)
 from iqv_trajectory.trajectories import Trajectory, trajectory_from_config
 from iqv_vessel_sim.config_paths import resolve_config_file
 from iqv_vessel_sim.current import OceanCurrent, current_from_config
@@ -201,9 +208,8 @@ class Scenario:
     name: str
     raw: dict[str, Any]  # the validated mapping (with defaults filled), the manifest
     vessel: VesselParams  # true plant parameters
-    controller_type: str
-    W: float
-    controller_cfg: dict[str, Any]
+    controller: ControllerSpec  # the controller block, validated once
+    controller_cfg: dict[str, Any]  # the same block as a mapping (the manifest's)
     trajectory: Trajectory
     start_pose: tuple[float, float, float]  # x (m), y (m), psi (rad), NED
     start_velocity: tuple[float, float, float]  # u, v (m/s), r (rad/s)
@@ -218,6 +224,7 @@ class Scenario:
     #: run the wrench through the vessel's thrusters (allocation with these weights, lag); None: off
     plant_thrusters: AllocatorWeights | None = None
     metrics_mean: str = "trapezoid"  # the ``metrics.mean`` key: trapezoid or sample
+    metrics_after: float = 0.0  # s, the ``metrics.after`` key: the indices from this time on
     #: what the controller measures (iqv_vessel_sim.sim.sensors); None: the true state, at once
     sensors: SensorSpec | None = None
     control_steps: int = 1  # m: the controller samples every m plant steps (control_period / dt)
@@ -227,16 +234,25 @@ class Scenario:
     def control_period(self) -> float:
         """The controller's sample period m dt (s)."""
         return self.control_steps * self.dt
-    metrics_after: float = 0.0  # s, the ``metrics.after`` key: the indices from this time on
 
     @property
     def design_vessel(self) -> VesselParams:
         """The vessel the controller is designed for (the file; the plant without plant_scale)."""
         return self.model_vessel if self.model_vessel is not None else self.vessel
 
+    @property
+    def controller_type(self) -> str:
+        """The control law: iqv or cl."""
+        return self.controller.type
+
+    @property
+    def W(self) -> float:
+        """The model uncertainty W of the controller block (1)."""
+        return self.controller.W
+
     def make_controller(self) -> Controller:
-        """A fresh controller for this scenario (the controller package's factory)."""
-        return controller_from_config(self.design_vessel, self.controller_cfg, "controller")
+        """A fresh controller for this scenario, built from the validated spec (no validation again)."""
+        return build_controller(self.design_vessel, self.controller)
 
     @property
     def steps(self) -> int:
@@ -274,44 +290,28 @@ def parse_set_option(item: str) -> tuple[str, Any]:
     return key.strip(), value
 
 
+def _inline_gains_file(data: dict[str, Any], base_dir: Path | None, where: str) -> None:
+    """controller.gains given as a file name (config/gains/*.yaml, iqv-tune's gains.yaml): its mapping instead."""
+    ccfg = data.get("controller")
+    if isinstance(ccfg, dict) and isinstance(ccfg.get("gains"), str):
+        ctype = CONTROLLER_OPTIONS["type"].validate(ccfg.get("type", "iqv"), f"{where}.controller.type")
+        ccfg["gains"] = gains_from_file(ccfg["gains"], ctype, base_dir, f"{where}.controller.gains")
+
+
 def load_scenario_dict(path: str | Path, sets: list[str] | None = None) -> tuple[dict[str, Any], Path]:
     p = resolve_config_file(path, "scenarios")
     data = load_yaml_mapping(p)
+    _inline_gains_file(data, p.parent, str(path))  # so that --set controller.gains.k_x=... sets one gain
     for item in sets or []:
         key, value = parse_set_option(item)
         set_dotted(data, key, value)
     return data, p.parent
 
 
-def gains_from_file(name: str, controller_type: str, base_dir: Path | None, where: str) -> dict[str, Any]:
-    """The gains mapping of a file: a plain mapping of gains, or a controller node parameter file
-    (``<node>: {ros__parameters: {controller_type: ..., gains: {...}}}``, what iqv-tune writes)."""
-    try:
-        data = load_yaml_mapping(resolve_config_file(name, "gains", base_dir))
-    except ValueError as exc:
-        raise ValueError(f"{where}: {exc}") from None
-    if len(data) == 1:
-        (node,) = data
-        params = data[node].get("ros__parameters") if isinstance(data[node], dict) else None
-        if isinstance(params, dict):
-            file_type = params.get("controller_type", "iqv")
-            if file_type != controller_type:
-                raise ValueError(
-                    f"{where}: {name} holds gains of controller_type {file_type!r}, "
-                    f"the scenario's controller is {controller_type!r}"
-                )
-            gains = params.get("gains")
-            if not isinstance(gains, dict):
-                raise ValueError(f"{where}: {name} has no gains mapping under {node}.ros__parameters")
-            return dict(gains)
-    return data
-
-
-#: Blocks already validated, by their content (repr of the YAML data): a campaign builds thousands of
-#: scenarios that share most blocks. The disturbance is a frozen object; of a controller block only
-#: the fact that it is valid for that design vessel is kept (each run builds its own controller).
+#: Disturbances already built, by their block's content (repr of the YAML data): a campaign builds
+#: thousands of scenarios that share one disturbance, a frozen object whose build compiles its
+#: expressions; an invalid block raises and nothing is kept.
 _DISTURBANCES: dict[str, BodyDisturbance] = {}
-_VALID_CONTROLLER_BLOCKS: set[tuple[str, VesselParams]] = set()
 _MEMO_ENTRIES = 1024
 
 
@@ -324,15 +324,6 @@ def _disturbance(cfg: Any, where: str) -> BodyDisturbance:
             _DISTURBANCES.clear()
         _DISTURBANCES[key] = found
     return found
-
-
-def _check_controller_block(scenario: Scenario) -> None:
-    key = (repr(scenario.controller_cfg), scenario.design_vessel)
-    if key not in _VALID_CONTROLLER_BLOCKS:
-        scenario.make_controller()  # validates the controller block (raises naming the field)
-        if len(_VALID_CONTROLLER_BLOCKS) >= _MEMO_ENTRIES:
-            _VALID_CONTROLLER_BLOCKS.clear()
-        _VALID_CONTROLLER_BLOCKS.add(key)
 
 
 def scenario_from_dict(
@@ -356,10 +347,10 @@ def scenario_from_dict(
     vessel = plant
 
     ccfg = cfg["controller"]
-    ctype = CONTROLLER_OPTIONS["type"].validate(ccfg.get("type", "iqv"), f"{where}.controller.type")
-    if isinstance(ccfg.get("gains"), str):  # a gains file, e.g. iqv-tune's gains.yaml
-        ccfg["gains"] = gains_from_file(ccfg["gains"], ctype, base_dir, f"{where}.controller.gains")
-    W = CONTROLLER_OPTIONS["W"].validate(ccfg.get("W", CONTROLLER_OPTIONS["W"].default), f"{where}.controller.W")
+    if not isinstance(ccfg, dict):
+        raise ValueError(f"{where}.controller: expected a mapping with type, W and gains")
+    _inline_gains_file(cfg, base_dir, where)
+    controller = controller_spec(ccfg, f"{where}.controller")  # the one validation of the block
 
     start_pose = top["start_pose"]
     current = current_from_config(cfg.get("current"), f"{where}.current")
@@ -395,8 +386,7 @@ def scenario_from_dict(
         name=str(top["name"]),
         raw={},
         vessel=vessel,
-        controller_type=ctype,
-        W=W,
+        controller=controller,
         controller_cfg=ccfg,
         trajectory=trajectory_from_config(cfg["trajectory"], f"{where}.trajectory"),
         start_pose=start_pose,
@@ -411,11 +401,11 @@ def scenario_from_dict(
         model_vessel=model_vessel,
         plant_thrusters=plant_thrusters,
         metrics_mean=(top["metrics"] or {}).get("mean", "trapezoid"),
-        **_loop_imperfections(top, cfg, coupling, dt, where),
         metrics_after=float((top["metrics"] or {}).get("after", 0.0)),
+        **_loop_imperfections(top, cfg, coupling, dt, where),
     )
-    _check_controller_block(scenario)  # before anything runs
-    if ctype == "iqv":
+    scenario.make_controller()  # what depends on the vessel too (CL: hand point off the pivot) is refused now
+    if controller.type == "iqv":
         ccfg.setdefault("error_rotation", "heading")  # the manifest records the rotation of (17)-(18)
     cfg.setdefault("coupling", coupling)
     cfg.setdefault("integrator", integrator)

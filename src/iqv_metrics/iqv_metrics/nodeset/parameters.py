@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -101,29 +102,28 @@ def node_parameters(
         "publish_path": False,
         **frames,
     }
-    ccfg = scenario.controller_cfg
-    ctype = str(ccfg.get("type", "iqv"))
+    spec = scenario.controller  # validated once, when the scenario was loaded
     controller: dict[str, Any] = {
         "use_sim_time": True,
         **vessel,
-        "controller_type": ctype,
-        "W": float(ccfg.get("W", 0.2)),
-        "anti_windup": bool(ccfg.get("anti_windup", False)),
-        "saturation": str(ccfg.get("saturation", "box")),
+        "controller_type": spec.type,
+        "W": float(spec.W),
+        "anti_windup": bool(spec.anti_windup),
+        "saturation": spec.saturation,
         "sample_period": float(scenario.control_period),
         "qos_depth": int(qos_depth),
         "wait_for_subscribers": 1,  # the experiment's recorder
         **frames,
     }
-    if ccfg.get("measured_velocity", "ground") != "ground":
-        controller["measured_velocity"] = str(ccfg["measured_velocity"])
+    if spec.measured_velocity != "ground":
+        controller["measured_velocity"] = spec.measured_velocity
         controller["current"] = [float(current.get("V_x", 0.0)), float(current.get("V_y", 0.0))]
-    for k, v in (ccfg.get("gains") or {}).items():
+    for k, v in dataclasses.asdict(spec.gains).items():
         controller[f"gains.{k}"] = v if isinstance(v, str) else float(v)
-    if ctype == "iqv":
-        controller["sampled_order"] = str(ccfg.get("sampled_order", "update_then_act"))
-        controller["integral_init"] = str(ccfg.get("integral_init", "zero_surface"))
-        controller["error_rotation"] = str(ccfg.get("error_rotation", "heading"))
+    if spec.type == "iqv":
+        controller["sampled_order"] = spec.sampled_order
+        controller["integral_init"] = spec.integral_init
+        controller["error_rotation"] = spec.error_rotation
     return {"sim": sim, "trajectory": trajectory, "controller": controller}
 
 

@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from iqv_controller.factory import controller_spec
 from iqv_metrics.evaluation.metrics import limit_report
 from iqv_metrics.offline.engine import run
 from iqv_metrics.tuning.spec import RUN_METRICS, Objective, RunSet
@@ -93,13 +94,13 @@ def evaluate_runs(
     runs: RunSet, controller: Mapping[str, Any], indices: Sequence[int], objective: Objective
 ) -> list[RunRecord]:
     """Run the given runs with one controller block (never raises for a bad gain set or a diverged run)."""
+    try:
+        spec = controller_spec(controller, f"{runs.name}: controller")  # once for every run of the chunk
+    except ValueError as exc:
+        return [RunRecord(i, objective.diverged_penalty, True, rejected=str(exc)) for i in indices]
     out = []
     for i in indices:
-        try:
-            scenario = runs.scenario(i, controller)
-        except ValueError as exc:
-            out.append(RunRecord(i, objective.diverged_penalty, True, rejected=str(exc)))
-            continue
+        scenario = runs.scenario(i, spec)
         if objective.after:  # every run scored from objective.after on (the metrics and the limits)
             scenario = dataclasses.replace(scenario, metrics_after=objective.after)
         result = run(scenario)

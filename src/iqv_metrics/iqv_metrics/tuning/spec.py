@@ -22,15 +22,29 @@ from typing import Any
 import numpy as np
 
 from iqv_controller.factory import CONTROLLER_OPTIONS as FACTORY_OPTIONS
-from iqv_controller.factory import CONTROLLER_TYPES, IQV_ONLY_OPTIONS, controller_from_config, gains_block
+from iqv_controller.factory import (
+    CONTROLLER_TYPES,
+    IQV_ONLY_OPTIONS,
+    ControllerSpec,
+    controller_spec,
+    gains_block,
+    gains_from_file,
+)
 from iqv_metrics.campaigns.spec import Campaign, load_campaign
 from iqv_metrics.scenario import Scenario, scenario_from_dict, set_dotted
 from iqv_vessel_sim.config_paths import resolve_config_file
-from iqv_vessel_sim.model import load_vessel
 from iqv_vessel_sim.validation import check_keys, load_yaml_mapping, require_choice, require_number
 
 TOP_KEYS_REQUIRED = ("name", "controller", "gains", "train", "heldout")
-TOP_KEYS_OPTIONAL = ("description", "fixed", "baseline", "objective", "search", "scenarios", "conditions")
+TOP_KEYS_OPTIONAL = (
+    "description",
+    "fixed",
+    "baseline",
+    "objective",
+    "search",
+    "scenarios",
+    "conditions",
+)
 #: Gains a tuning may search or fix, per controller type (gamma_mode/delta_* stay at their defaults unless fixed).
 GAIN_BLOCKS = {kind: gains_block(kind) for kind in CONTROLLER_TYPES}
 TUNABLE_GAINS = {kind: tuple(f.name for f in block.fields if f.kind == "number") for kind, block in GAIN_BLOCKS.items()}
@@ -105,22 +119,15 @@ class RunSet:
     name: str
     scenarios: tuple[Scenario, ...]
 
-    def scenario(self, i: int, controller: Mapping[str, Any]) -> Scenario:
-        """Run ``i`` with this controller block (ValueError, naming the gain, if the block is not admissible)."""
-        base = self.scenarios[i]
-        cfg = copy.deepcopy(dict(controller))
-        where = f"{self.name} run {i}: controller"
-        ctype = require_choice(cfg.get("type", "iqv"), f"{where}.type", CONTROLLER_TYPES)
-        W = require_number(cfg.get("W", 0.2), f"{where}.W", minimum=0.0, maximum=0.95)
-        scenario = dataclasses.replace(
-            base,
-            controller_type=ctype,
-            W=W,
+    def scenario(self, i: int, controller: ControllerSpec) -> Scenario:
+        """Run ``i`` with this (validated) controller."""
+        cfg = controller.to_config()
+        return dataclasses.replace(
+            self.scenarios[i],
+            controller=controller,
             controller_cfg=cfg,
-            raw={**base.raw, "controller": cfg},
+            raw={**self.scenarios[i].raw, "controller": cfg},
         )
-        controller_from_config(scenario.design_vessel, cfg, where)  # the factory's own validation
-        return scenario
 
 
 @dataclass(frozen=True)
@@ -371,11 +378,19 @@ def load_tuning(path: str | Path) -> TuningSpec:
             " a tuning is for one vessel"
         )
     base_ctrl = train_base.get("controller") or {}
+    base_gains = base_ctrl.get("gains")
+    if isinstance(base_gains, str) and base_ctrl.get("type", "iqv") == ctype:  # a gains file (config/gains)
+        base_gains = gains_from_file(
+            base_gains, ctype, train.base_of(0)[1], f"{where}.train: base scenario's controller.gains"
+        )
     if "baseline" in data:
-        baseline = _float_gains(data["baseline"], f"{where}.baseline")
+        cfg = data["baseline"]
+        if isinstance(cfg, str):  # a gains file, e.g. kambara_iqv_eq70.yaml
+            cfg = gains_from_file(cfg, ctype, p.parent, f"{where}.baseline")
+        baseline = _float_gains(cfg, f"{where}.baseline")
         _check_gain_names(list(baseline), ctype, f"{where}.baseline")
-    elif base_ctrl.get("type", "iqv") == ctype and isinstance(base_ctrl.get("gains"), Mapping):
-        baseline = _float_gains(base_ctrl["gains"], f"{where}.train: base scenario's controller.gains")
+    elif base_ctrl.get("type", "iqv") == ctype and isinstance(base_gains, Mapping):
+        baseline = _float_gains(base_gains, f"{where}.train: base scenario's controller.gains")
     else:
         raise ValueError(f"{where}.baseline: required (the base scenario's controller is not {ctype})")
     if "W" not in options:
@@ -435,12 +450,11 @@ def load_tuning(path: str | Path) -> TuningSpec:
         start_from_baseline=start,
         scenarios=tuple(scenarios),
     )
-    # the controller block must build with the baseline and with the centre of every range
-    vessel = load_vessel(resolve_config_file(spec.vessel_file, "vessels", spec.base_dir))
+    # the controller block must be valid with the baseline and with the centre of every range
     centre = {g.name: math.sqrt(g.low * g.high) if g.log else 0.5 * (g.low + g.high) for g in space}
     for label, gains in (("baseline", baseline), ("gains", spec.gains_of(centre))):
         try:
-            controller_from_config(vessel, spec.controller_block(gains), "controller")
+            controller_spec(spec.controller_block(gains), "controller")
         except ValueError as exc:
             raise ValueError(f"{where}.{label}: {str(exc).replace('controller.gains.', '')}") from None
     return spec

@@ -76,16 +76,20 @@ def declare(
     return value
 
 
-def declare_field(node: Node, spec: Field, name: str | None = None, *, read_only: bool = True) -> Any:
+def declare_field(
+    node: Node, spec: Field, name: str | None = None, *, read_only: bool = True, default: Any = None
+) -> Any:
     """Declare one field of a configuration block (iqv_vessel_sim.schema) as a parameter and return its value.
 
     The descriptor takes the field's description, unit, range and choices; the value is then checked by the
     field itself, so a parameter file and a scenario file obey one rule (an exclusive minimum included).
+    ``default``: the parameter's default instead of the field's (e.g. from a gains file; None: the field's).
     """
     name = name or spec.name
     if spec.kind in ("block", "list"):
         raise TypeError(f"{name}: a {spec.kind} field is not one parameter")
-    default: Any = spec.default
+    if default is None:
+        default = spec.default
     if spec.kind == "number":
         default = float(default)
     elif spec.kind == "vector":  # a double-array parameter (a vector's word alternatives are not offered)
