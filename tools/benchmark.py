@@ -920,6 +920,62 @@ def tuning_figures() -> None:
             )
 
 
+#: GNSS-grade sensors (0.3 m, 0.5 deg, 0.05 m/s) with 90 ms of latency, and everything the model has on top
+SENSOR_CASES: dict[str, list[str]] = {
+    "ideal, dt 0.03 s": [],
+    "GNSS noise": ["sensors={seed: 1, position_noise: 0.3, heading_noise: 0.008727, velocity_noise: 0.05}"],
+    "GNSS noise + 90 ms latency": [
+        "sensors={seed: 1, position_noise: 0.3, heading_noise: 0.008727, velocity_noise: 0.05, latency: 0.09}"
+    ],
+    "+ drift, yaw-rate noise, 5 % dropped, dead zone": [
+        "sensors={seed: 1, position_noise: 0.3, position_drift: 0.5, heading_noise: 0.008727, velocity_noise: 0.05, "
+        "yaw_rate_noise: 0.01, latency: 0.09, dropout: 0.05}",
+        "actuators={deadband_tau_u: 1.0, deadband_tau_r: 0.2}",
+    ],
+    "ideal, dt 0.01 s": ["dt=0.01"],
+    "20 Hz control on dt 0.01 s, GNSS + 100 ms": [
+        "dt=0.01",
+        "control_period=0.05",
+        "sensors={seed: 1, position_noise: 0.3, heading_noise: 0.008727, velocity_noise: 0.05, latency: 0.1}",
+    ],
+}
+
+
+def sensor_figures() -> None:
+    """The loop's imperfections: what they cost the engine and the kernel, and what they do to the tracking."""
+    import numpy as np
+
+    from iqv_metrics.offline import batch
+    from iqv_metrics.offline.engine import run
+    from iqv_metrics.scenario import load_scenario
+
+    print("== the loop's imperfections (sensors, control_period, actuators): 500 s Kambara cycloid, variable f_E ==")
+    batch.warm_up()
+    kernel = batch.disabled_reason() is None
+    for name, sets in SENSOR_CASES.items():
+        sc = load_scenario(ROOT / "config/scenarios/kambara_cycloid_var.yaml", sets)
+        result = run(sc)
+        # a diverged run stops there (the engine and the kernel alike): count the steps taken
+        steps = sc.steps if result.ok else int(round((result.diverged_at or 0.0) / sc.dt))
+        engine_s = best_of(functools.partial(run, sc), 2)
+        line = f"  {name}: engine {steps / engine_s:,.0f} steps/s"
+        if kernel:
+            one = batch.pack([sc])
+            many = batch.pack([sc] * 200)
+            one_s = best_of(functools.partial(batch.run_packed, one, threads=1), 3)
+            many_s = best_of(functools.partial(batch.run_packed, many, threads=2), 2)
+            line += f", kernel {steps / one_s / 1e6:.2f} M steps/s"
+            line += f" (200 runs on 2 threads: {200 * steps / many_s / 1e6:.2f})"
+        if not result.ok:
+            print(line + f"; diverged at t = {result.diverged_at:g} s")
+            continue
+        after = result.series["t"] >= 20.0
+        rms = float(np.sqrt(np.mean(result.series["x_E"][after] ** 2 + result.series["y_E"][after] ** 2)))
+        yaw = float(np.mean(np.abs(result.series["tau_r"][after])))
+        line += f"; true RMS after 20 s {rms:.3f} m, mean |tau_r| {yaw:.2f} N m"
+        print(line)
+
+
 SECTIONS: dict[str, Callable[[], None]] = {
     "offline": offline_figures,
     "nodes": node_set_figures,
@@ -930,6 +986,7 @@ SECTIONS: dict[str, Callable[[], None]] = {
     "campaign-path": campaign_path_figures,
 }
 SECTIONS["tuning"] = tuning_figures
+SECTIONS["sensors"] = sensor_figures
 
 
 def main(argv: list[str]) -> int:

@@ -48,6 +48,7 @@ def _check(tmp_path, duration: float) -> None:
     assert worst <= 1e-12, f"{key}: node set {res.metrics[key]!r} vs offline {offline[key]!r}"
     # the series: the controller's samples (every fifth step), of the true state (odom_true), as the engine logs them
     run = engine.run(load_scenario(SCENARIOS / "kambara_cycloid_var.yaml", sets))
+    assert res.series is not None
     got, off = res.series.series, run.series
     assert len(got["t"]) == len(off["t"]) == round(duration * 20) + 1
     for name in ("t", "x", "y", "psi", "u", "r", "x_E", "y_e", "tau_u", "tau_r"):
