@@ -335,3 +335,29 @@ def test_a_gains_file_is_usable_as_the_scenario_controller_gains(tmp_path):
         load_scenario("kambara_linear_const.yaml", ["duration=3", "controller.type=cl", f"controller.gains={params}"])
     with pytest.raises(ValueError, match=r"controller\.gains: .*file not found"):
         load_scenario("kambara_linear_const.yaml", [f"controller.gains={tmp_path / 'none.yaml'}"])
+
+
+def test_ctrl_c_keeps_the_finished_trials_and_names_the_resume_command(tmp_path: Path) -> None:
+    """SIGINT during the search: exit 130, one line with the trials kept and the --resume command, no traceback."""
+    path = write_tuning(tmp_path, search={**TUNING["search"], "trials": 40, "batch": 2})
+    out = tmp_path / "interrupted"
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(SRC_PATHS + [os.environ.get("PYTHONPATH", "")]))
+    cmd = [sys.executable, "-m", "iqv_metrics.tuning.cli", str(path), "--workers", "0", "--out", str(out)]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60.0
+        while _count_complete(out / tuning_spec.STUDY_FILE) < 2:
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline, "no trials completed"
+            time.sleep(0.02)
+        proc.send_signal(signal.SIGINT)
+        _, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, stderr
+    (line,) = [ln for ln in stderr.splitlines() if "interrupted" in ln]
+    kept = len(trial_table(out))
+    assert f"interrupted: {kept} finished trials kept" in line and kept >= 2, line
+    assert f"--out {out} --workers 0 --resume" in line, line

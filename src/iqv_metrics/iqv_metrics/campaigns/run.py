@@ -409,11 +409,11 @@ def run_campaign(
                 for c in split(1):
                     write_part(rows_to_table(run_chunk(campaign, c, threads=None), schema))
             elif rest:
-                connection = _connect(workers, scheduler)
+                connection = connect(workers, scheduler)
                 try:
                     worker_rss = _run_on_dask(campaign, schema, split, connection[0], write_part)
                 finally:
-                    _disconnect(connection)
+                    disconnect(connection)
     finally:
         progress.close()
     elapsed = time.perf_counter() - start
@@ -438,7 +438,7 @@ def run_campaign(
     )
 
 
-def _connect(workers: int, scheduler: str | None) -> tuple[Any, Any]:
+def connect(workers: int, scheduler: str | None) -> tuple[Any, Any]:
     """(Client, its LocalCluster or None): a LocalCluster of ``workers`` processes, or the cluster at ``scheduler``."""
     import dask
     from distributed import Client, LocalCluster
@@ -472,7 +472,7 @@ def _connect(workers: int, scheduler: str | None) -> tuple[Any, Any]:
         raise
 
 
-def _disconnect(connection: tuple[Any, Any]) -> None:
+def disconnect(connection: tuple[Any, Any]) -> None:
     client, cluster = connection
     client.close()
     if cluster is not None:

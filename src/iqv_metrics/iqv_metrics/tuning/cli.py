@@ -17,7 +17,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -147,7 +149,10 @@ def tune(args: argparse.Namespace) -> Path:
     with tuning_objective.Evaluator(args.workers, args.scheduler) as evaluator:
         run = tuning_study.optimise(spec, out, evaluator, trials=args.trials, resume=args.resume)
         gains = {"paper": spec.baseline, "tuned": run.best_gains}
+        started = time.perf_counter()
+        print(f"iqv-tune: held-out check: {spec.heldout.total} runs x 2 gain sets ...", file=sys.stderr, flush=True)
         held = tuning_study.evaluate_heldout(spec, evaluator, gains)
+        print(f"iqv-tune: held-out check done in {time.perf_counter() - started:.1f} s", file=sys.stderr, flush=True)
     scen = tuning_study.evaluate_scenarios(spec, gains)
     study = tuning_study.load_study(out, spec.name)
     summary = summarise(spec, study, run, held, workers, _command(args, out), out)
@@ -165,8 +170,11 @@ def tune(args: argparse.Namespace) -> Path:
     from iqv_metrics.tuning.report import write_report
 
     report = write_report(out)
-    rate = run.ran / run.seconds if run.ran and run.seconds > 0 else float("nan")
-    print(f"{spec.name}: {summary['trials']} trials ({run.ran} run now in {run.seconds:.1f} s, {rate:.3g} trials/s)")
+    if run.ran and run.seconds > 0:
+        now = f"{run.ran} run now in {run.seconds:.1f} s, {run.ran / run.seconds:.3g} trials/s"
+    else:
+        now = "none left to run: the journal held them all"
+    print(f"{spec.name}: {summary['trials']} trials ({now})")
     label = tuning_gains_file.baseline_label(spec.controller_type, spec.baseline)
     print(
         f"held-out objective: {label.removeprefix('the ')} {summary['heldout_objective']['paper']:.5g},"
@@ -181,9 +189,29 @@ def tune(args: argparse.Namespace) -> Path:
     return out
 
 
+def interrupted_line(args: argparse.Namespace) -> str:
+    """What a Ctrl-C left: the trials the journal keeps and the command that continues the study."""
+    spec = tuning_spec.load_tuning(args.tuning)
+    out = Path(args.out) if args.out else Path("out") / "tuning" / spec.name
+    try:
+        kept = len(
+            [t for t in tuning_study.iter_trials(tuning_study.load_study(out, spec.name)) if t.value is not None]
+        )
+    except Exception:  # no journal yet, or one being written as the signal came: the count is informative
+        kept = 0
+    options = "".join(f" {flag} {value}" for flag, value in (("--out", out), ("--trials", args.trials)) if value)
+    where = f" --scheduler {args.scheduler}" if args.scheduler else f" --workers {args.workers}"
+    return (
+        f"iqv-tune: interrupted: {kept} finished trials kept in {out / tuning_spec.STUDY_FILE}; continue with: "
+        f"iqv-tune {args.tuning}{options}{where} --resume"
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    # a shell starting this in the background hands SIGINT over ignored: take Ctrl-C (and SIGINT) back
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         if args.compare:
             if args.tuning is not None:
@@ -198,7 +226,11 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         if args.tuning is None:
             raise ValueError("TUNING: a tuning file is required (or --compare DIR_A DIR_B)")
-        tune(args)
+        try:
+            tune(args)
+        except KeyboardInterrupt:
+            print(interrupted_line(args), file=sys.stderr)
+            return 130
     except (ValueError, FileNotFoundError) as exc:
         print(f"iqv-tune: error: {exc}", file=sys.stderr)
         return 2

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -132,31 +131,16 @@ class Evaluator:
     def __enter__(self) -> Evaluator:
         if self.scheduler is None and self.workers == 0:
             return self
-        from distributed import Client, LocalCluster
+        from iqv_metrics.campaigns.run import connect  # the campaigns' cluster: workers ignore Ctrl-C
 
-        if self.scheduler is None:
-            with warnings.catch_warnings():  # another cluster on this machine holds the default HTTP port
-                warnings.filterwarnings("ignore", message="Port .* is already in use")
-                self._cluster = LocalCluster(
-                    n_workers=self.workers,
-                    threads_per_worker=1,
-                    processes=True,
-                    dashboard_address=None,
-                    silence_logs=40,  # logging.ERROR
-                )
-            self._client = Client(self._cluster)
-        else:
-            try:
-                self._client = Client(self.scheduler, timeout="30s")
-            except OSError as exc:
-                raise ValueError(f"--scheduler {self.scheduler}: cannot connect ({exc})") from exc
+        self._client, self._cluster = connect(self.workers, self.scheduler)
         return self
 
     def __exit__(self, *exc: Any) -> None:
         if self._client is not None:
-            self._client.close()
-        if self._cluster is not None:
-            self._cluster.close()
+            from iqv_metrics.campaigns.run import disconnect
+
+            disconnect((self._client, self._cluster))
         self._client = self._cluster = None
 
     @property
