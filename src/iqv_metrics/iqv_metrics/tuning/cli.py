@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import signal
 import sys
@@ -28,6 +29,7 @@ from iqv_metrics.tuning import objective as tuning_objective
 from iqv_metrics.tuning import spec as tuning_spec
 from iqv_metrics.tuning import study as tuning_study
 from iqv_metrics.tuning.bounds import tuning_bound_warnings
+from iqv_metrics.tuning.stability import trial_modes
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -74,6 +76,18 @@ def summarise(
         baseline_value = float(trials[0].value)
     best = study.best_trial
     train = tuning_spec.run_set(spec.train)
+    incumbents, best_so_far = [], math.inf
+    for t in trials:  # each trial that improved on the best before it, with its slowest mode
+        if t.value < best_so_far:
+            best_so_far = t.value
+            incumbents.append(
+                {
+                    "trial": t.number,
+                    "objective": float(t.value),
+                    "unguarded_objective": t.user_attrs.get("unguarded_objective"),
+                    "slowest_mode": t.user_attrs.get("slowest_mode"),
+                }
+            )
     seconds, ran = run.seconds, run.ran
     previous = out_dir / "summary.json"
     if previous.is_file():  # a resumed study: the search time of the earlier invocations counts too
@@ -115,9 +129,17 @@ def summarise(
         "paper_gains": spec.baseline,
         "tuned_gains": run.best_gains,
         "best_trial": best.number,
+        "best_slowest_mode": best.user_attrs.get("slowest_mode"),
         "bound_warnings": {
             "tuned": tuning_bound_warnings(spec, train, run.best_gains),
             "paper": tuning_bound_warnings(spec, train, spec.baseline),
+        },
+        "stability": spec.stability.as_dict(),
+        "stability_text": spec.stability.describe(),
+        "incumbents": incumbents,
+        "modes": {  # the linearised loops of both gain sets: the nominal model and each training draw
+            label: [m.as_dict() for m in trial_modes(train, spec.controller_block(g), spec.stability)]
+            for label, g in (("paper", spec.baseline), ("tuned", run.best_gains))
         },
         "best_train_objective": float(best.value),
         "baseline_train_objective": baseline_value,

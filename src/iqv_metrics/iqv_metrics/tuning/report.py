@@ -214,6 +214,50 @@ def importances(study: Any) -> dict[str, float]:
         return {}
 
 
+def _mode_cells(m: Mapping[str, Any] | None) -> str:
+    """growth (1/s) | period (s) | part | case, of a slowest-mode record (stability.CaseMode.as_dict)."""
+    if not m:
+        return "- | - | - | -"
+    if m.get("growth_per_s") is None:
+        return f"no operating point | - | - | {m.get('case', '-')}"
+    period = "-" if m.get("period_s") is None else f"{m['period_s']:.1f}"
+    return f"{m['growth_per_s']:+.5f} | {period} | {m.get('label') or '-'} | {m.get('case', '-')}"
+
+
+def stability_lines(s: Mapping[str, Any]) -> list[str]:
+    """The report's section on the linearised loop: both gain sets, then each incumbent of the search."""
+    if "modes" not in s:
+        return []  # a summary written before the stability check existed
+    lines = [
+        "## The linearised loop: slowest mode",
+        "",
+        f"`iqv-analyze`'s linearisation (docs/analysis.md) on a straight path without disturbance or current, for the"
+        f" nominal model and each model-error draw of the training runs; the slowest mode is the one with the"
+        f" largest growth rate Re(lambda) over those cases (> 0 grows). Guard: {s['stability_text']}.",
+        "",
+        "| gains | growth (1/s) | period (s) | part | case | nominal model (1/s) |",
+        "|---|---:|---:|---|---|---:|",
+    ]
+    for label, modes in s["modes"].items():
+        worst = max(modes, key=lambda m: math.inf if m["growth_per_s"] is None else m["growth_per_s"])
+        nominal = next(m for m in modes if m["case"] == "nominal")
+        nom = "-" if nominal["growth_per_s"] is None else f"{nominal['growth_per_s']:+.5f}"
+        lines.append(f"| {label} | {_mode_cells(worst)} | {nom} |")
+    lines += [
+        "",
+        "Each trial that improved on the best before it (its objective after the guard, and before):",
+        "",
+        "| trial | objective | unguarded | growth (1/s) | period (s) | part | case |",
+        "|---:|---:|---:|---:|---:|---|---|",
+    ]
+    for inc in s["incumbents"]:
+        lines.append(
+            f"| {inc['trial']} | {_fmt(inc['objective'])} | {_fmt(inc.get('unguarded_objective'))} |"
+            f" {_mode_cells(inc.get('slowest_mode'))} |"
+        )
+    return lines + [""]
+
+
 def write_report(out_dir: Path) -> Path:
     """DIR/report.md and DIR/plots/*.png from a finished tuning directory."""
     from iqv_metrics.tuning.study import iter_trials, load_study
@@ -232,7 +276,8 @@ def write_report(out_dir: Path) -> Path:
     if imp:
         _plot_importances(imp, plots / "importances.png")
     _plot_paired(held, "paper", "tuned", plots / "heldout_paired.png", summary["objective"]["diverged_penalty"])
-    _plot_scenarios(scen, plots / "paper_scenarios.png")
+    if scen:  # a tuning file may list no scenarios (scenarios: [])
+        _plot_scenarios(scen, plots / "paper_scenarios.png")
 
     s = summary
     hp, ht = s["heldout_objective"]["paper"], s["heldout_objective"]["tuned"]
@@ -275,6 +320,7 @@ def write_report(out_dir: Path) -> Path:
         "The tuned gains are in `gains.yaml` (the controller node's params file; its `gains:` line is a"
         " scenario's `controller.gains`).",
         "",
+        *stability_lines(s),
         *bound_lines(s, name),
         f"## Held-out campaign: tuned vs {name.removeprefix('the ')}, paired run by run",
         "",
@@ -316,7 +362,7 @@ def write_report(out_dir: Path) -> Path:
             f"| {r['scenario']} | {r['gains']} | {_fmt(r['RMS_e'])} | {_fmt(r['MIAC_tu'])} |"
             f" {_fmt(r['MIAC_tr'])} | {_fmt(t_sat)} | {_fmt(r['cost'])} |"
         )
-    lines += ["", "![paper scenarios](plots/paper_scenarios.png)", ""]
+    lines += ["", "![paper scenarios](plots/paper_scenarios.png)" if scen else "(no scenarios listed)", ""]
     path = out_dir / "report.md"
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path

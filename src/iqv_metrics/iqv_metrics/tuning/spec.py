@@ -32,6 +32,7 @@ from iqv_controller.factory import (
 )
 from iqv_metrics.campaigns.spec import Campaign, load_campaign
 from iqv_metrics.scenario import Scenario, scenario_from_dict, set_dotted
+from iqv_metrics.tuning.stability import StabilityGuard, guard_from_config
 from iqv_vessel_sim.config_paths import resolve_config_file
 from iqv_vessel_sim.validation import check_keys, load_yaml_mapping, require_choice, require_number
 
@@ -43,6 +44,7 @@ TOP_KEYS_OPTIONAL = (
     "objective",
     "search",
     "scenarios",
+    "stability",
     "conditions",
 )
 #: Gains a tuning may search or fix, per controller type (gamma_mode/delta_* stay at their defaults unless fixed).
@@ -150,6 +152,7 @@ class TuningSpec:
     batch: int
     start_from_baseline: bool
     scenarios: tuple[Path, ...]
+    stability: StabilityGuard = StabilityGuard()  # the linearised loop's check of every trial (tuning.stability)
 
     def controller_block(self, gains: Mapping[str, float]) -> dict[str, Any]:
         return {"type": self.controller_type, **copy.deepcopy(self.options), "gains": dict(gains)}
@@ -449,6 +452,7 @@ def load_tuning(path: str | Path) -> TuningSpec:
         batch=ints["batch"],
         start_from_baseline=start,
         scenarios=tuple(scenarios),
+        stability=guard_from_config(data.get("stability"), f"{where}.stability"),
     )
     # the controller block must be valid with the baseline and with the centre of every range
     centre = {g.name: math.sqrt(g.low * g.high) if g.log else 0.5 * (g.low + g.high) for g in space}

@@ -28,6 +28,7 @@ import numpy as np
 from iqv_metrics.scenario import scenario_from_dict
 from iqv_metrics.tuning.objective import Evaluator, RunRecord, evaluate_runs
 from iqv_metrics.tuning.spec import STUDY_FILE, RunSet, TuningSpec, run_set
+from iqv_metrics.tuning.stability import CaseMode, guarded_value, trial_modes, worst
 from iqv_vessel_sim.config_paths import config_dir
 
 
@@ -184,8 +185,13 @@ def _ask(study: Any, spec: TuningSpec, dists: Mapping[str, Any]) -> Any:
     return study.ask(dict(dists))
 
 
-def _tell(study: Any, spec: TuningSpec, trial: Any, records: list[RunRecord]) -> float:
-    value = spec.objective.aggregate([r.cost for r in records])
+def _tell(study: Any, spec: TuningSpec, trial: Any, records: list[RunRecord], modes: list[CaseMode]) -> float:
+    """Tell the trial's objective: its runs' aggregate cost, after the stability guard (spec.stability)."""
+    unguarded = spec.objective.aggregate([r.cost for r in records])
+    value = guarded_value(unguarded, modes, spec.stability, spec.objective.diverged_penalty)
+    trial.set_user_attr("unguarded_objective", unguarded)
+    trial.set_user_attr("slowest_mode", worst(modes).as_dict())
+    trial.set_user_attr("modes", [m.as_dict() for m in modes])
     trial.set_user_attr("diverged", sum(r.diverged for r in records))
     trial.set_user_attr("rejected", sum(r.rejected is not None for r in records))
     ok = [r.metrics["RMS_e"] for r in records if not r.diverged and "RMS_e" in r.metrics]
@@ -283,8 +289,9 @@ def optimise(
                 break
             blocks = [spec.controller_block(spec.gains_of(t.params)) for t in asked]
             results = evaluator.evaluate(train, blocks, spec.objective)
-            for trial, records in sorted(zip(asked, results, strict=True), key=lambda tr: tr[0].number):
-                value = _tell(study, spec, trial, records)
+            modes = [trial_modes(train, block, spec.stability) for block in blocks]  # the linearised loops
+            for trial, records, trial_m in sorted(zip(asked, results, modes, strict=True), key=lambda tr: tr[0].number):
+                value = _tell(study, spec, trial, records, trial_m)
                 best = min(best, value)
                 ran += 1
                 progress.update(1)
