@@ -15,9 +15,9 @@ from scipy import stats
 from iqv_metrics.campaigns.run import load_results, run_campaign
 from iqv_metrics.campaigns.spec import load_campaign
 from iqv_metrics.offline import cli as offline_cli
-from iqv_metrics.offline.engine import plant_input, run
+from iqv_metrics.offline.engine import make_thruster_plant, plant_input, run
 from iqv_metrics.scenario import load_scenario
-from iqv_vessel_sim.sim.plant import deadband
+from iqv_vessel_sim.sim.plant import Plant, deadband
 from iqv_vessel_sim.sim.sensors import (
     CH_DROP,
     CH_U,
@@ -243,3 +243,25 @@ def test_campaigns_vary_the_sensor_model_as_factors(tmp_path: Path) -> None:
         assert 0.05 <= sc.sensors.position_noise <= 0.5
         assert row["RMS_e"] == run(sc).metrics["RMS_e"]  # exactly (kernel or engine, either equals the engine)
     assert len({row["RMS_e"] for row in rows}) == 4
+
+
+def test_each_thrusters_dead_zone_drops_its_small_commands() -> None:
+    cat = ROOT / "config" / "scenarios" / "catamaran_circle.yaml"
+    base = ["duration=10", "plant_thrusters={yaw_weight: 2.0}"]
+    sc = load_scenario(cat, [*base, "actuators={thruster_deadband: 40.0}"])
+    plant = make_thruster_plant(sc, Plant(sc.vessel))
+    assert plant is not None
+    free = plant.allocator.allocate(3.0, 0.5, 0.0)  # small forces on both propellers
+    alloc = plant.command(3.0, 0.5)
+    assert all(abs(c) < 40.0 for c in free.forces) and alloc.forces == (0.0,) * len(free.forces)
+    assert alloc.achieved == plant.wrench(alloc.forces) == (0.0, 0.0, 0.0)
+    big = plant.command(150.0, 2.0)
+    assert big.forces == plant.allocator.allocate(150.0, 2.0, 0.0).forces  # above the dead zone: unchanged
+    with_zone, without = run(sc), run(load_scenario(cat, base))
+    names = [f"thrust_{t.name}_cmd" for t in sc.vessel.thrusters]
+    logged = np.concatenate([with_zone.series[n] for n in names])
+    assert not np.any((np.abs(logged) > 0.0) & (np.abs(logged) < 40.0))  # what the thrusters were given
+    assert np.any(np.abs(np.concatenate([without.series[n] for n in names])) < 40.0)
+    assert with_zone.metrics["RMS_e"] != without.metrics["RMS_e"]
+    with pytest.raises(ValueError, match=r"actuators\.thruster_deadband: needs plant_thrusters"):
+        load_scenario(cat, ["actuators={thruster_deadband: 40.0}"])

@@ -73,3 +73,28 @@ def test_noisy_latent_20hz_loop_lockstep_equals_offline(tmp_path):
 @pytest.mark.full  # 20 s of the loop (2,000 plant steps, 400 round trips): the long tier
 def test_noisy_latent_20hz_loop_lockstep_equals_offline_over_20_s(tmp_path):
     _check(tmp_path, 20.0)
+
+
+@pytest.mark.full  # through the thrusters: the long tier
+def test_thrusters_dead_zone_and_sensors_lockstep_equals_offline(tmp_path):
+    """The catamaran through its propellers (allocation, lag) with a 40 N dead zone per propeller, 20 Hz
+    control on a 100 Hz plant and GNSS-grade sensors."""
+    sets = [
+        "duration=10",
+        "dt=0.01",
+        "control_period=0.05",
+        "plant_thrusters={yaw_weight: 2.0}",
+        # the node's anti-windup reads wrench_applied, the engine's its own box (test_lockstep_thrusters.py)
+        "controller.anti_windup=false",
+        "actuators={thruster_deadband: 40.0}",
+        "sensors={seed: 3, position_noise: 0.3, heading_noise: 0.0087, velocity_noise: 0.05, latency: 0.1}",
+    ]
+    res = run_nodes("catamaran_circle", tmp_path, sets)
+    assert res.ok, describe(res)
+    assert int(res.sim_stats["timeouts"]) == 0, describe(res)
+    offline = offline_metrics("catamaran_circle", sets)
+    worst, key = max_rel_diff(res.metrics, offline)
+    print(f"catamaran, thruster dead zone and sensors: max relative difference {worst:.3g} ({key})")
+    assert worst <= 1e-12, f"{key}: node set {res.metrics[key]!r} vs offline {offline[key]!r}"
+    plain = offline_metrics("catamaran_circle", [s for s in sets if not s.startswith("actuators")])
+    assert plain["RMS_e"] != offline["RMS_e"]

@@ -229,6 +229,7 @@ class Scenario:
     sensors: SensorSpec | None = None
     control_steps: int = 1  # m: the controller samples every m plant steps (control_period / dt)
     deadband: tuple[float, float] = (0.0, 0.0)  # the wrench's dead zone (N, N m), the ``actuators`` block
+    thruster_deadband: float = 0.0  # N, each thruster's dead zone (plant_thrusters)
 
     @property
     def control_period(self) -> float:
@@ -428,10 +429,13 @@ def _loop_imperfections(top: Mapping[str, Any], cfg: dict[str, Any], coupling: s
     if sensors is not None:
         cfg["sensors"] = sensors.to_dict()  # the manifest records every field
     act = top["actuators"] or {}
+    if act.get("thruster_deadband", 0.0) > 0.0 and top["plant_thrusters"] in (False, None):
+        raise ValueError(f"{where}.actuators.thruster_deadband: needs plant_thrusters (the thrusters' commands)")
     return {
         "sensors": sensors,
         "control_steps": m,
         "deadband": (act.get("deadband_tau_u", 0.0), act.get("deadband_tau_r", 0.0)),
+        "thruster_deadband": act.get("thruster_deadband", 0.0),
     }
 
 

@@ -83,6 +83,7 @@ def node_parameters(
         "sensors": _flow(scenario.sensors.to_dict()) if scenario.sensors is not None else "",
         "deadband_tau_u": float(scenario.deadband[0]),
         "deadband_tau_r": float(scenario.deadband[1]),
+        "thruster_deadband": float(scenario.thruster_deadband),
         "plant_thrusters": scenario.plant_thrusters is not None,
         "thruster_yaw_weight": float((scenario.plant_thrusters or AllocatorWeights()).yaw_weight),
         "thruster_sway_weight": float((scenario.plant_thrusters or AllocatorWeights()).sway_weight),

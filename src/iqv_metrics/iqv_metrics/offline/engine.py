@@ -83,7 +83,9 @@ def signal_names(controller: Controller, scenario: Scenario | None = None) -> tu
 
 
 def make_thruster_plant(scenario: Scenario, plant: Plant) -> ThrusterPlant | None:
-    return ThrusterPlant(plant, scenario.plant_thrusters) if scenario.plant_thrusters is not None else None
+    if scenario.plant_thrusters is None:
+        return None
+    return ThrusterPlant(plant, scenario.plant_thrusters, scenario.thruster_deadband)
 
 
 def sample_row(

@@ -32,6 +32,7 @@ needs h <= T_i (checked by the scenario loader).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -73,9 +74,11 @@ class Plant:
 class ThrusterPlant:
     """The plant driven through the vessel's thrusters: allocation, lag, hull (module doc)."""
 
-    def __init__(self, plant: Plant, weights: AllocatorWeights | None = None) -> None:
+    def __init__(self, plant: Plant, weights: AllocatorWeights | None = None, deadband: float = 0.0) -> None:
+        """``deadband`` (N): a thruster whose allocated command is smaller in magnitude gives no thrust."""
         w = weights or AllocatorWeights()
         self.plant = plant
+        self.deadband = deadband
         self.allocator = ThrustAllocator(plant.params.thrusters, yaw_weight=w.yaw_weight, sway_weight=w.sway_weight)
         self.names = self.allocator.names
         self.n = len(self.names)
@@ -88,8 +91,14 @@ class ThrusterPlant:
         return [0.0] * self.n
 
     def command(self, tau_u: float, tau_r: float) -> Allocation:
-        """The thruster commands for the wrench command (N, N m; zero sway), and what they achieve."""
-        return self.allocator.allocate(tau_u, tau_r, 0.0)
+        """The thruster commands for the wrench command (N, N m; zero sway), and what they achieve (after the
+        thrusters' dead zone: a command below it is 0, and the achieved wrench B c is without it)."""
+        alloc = self.allocator.allocate(tau_u, tau_r, 0.0)
+        if self.deadband > 0.0:
+            forces = tuple(deadband(c, self.deadband) for c in alloc.forces)
+            if forces != alloc.forces:
+                return dataclasses.replace(alloc, forces=forces, achieved=self.wrench(forces))
+        return alloc
 
     def wrench(self, forces: Sequence[float]) -> tuple[float, float, float]:
         """(X, Y, N) = B f of the forces (N, N, N m), body FRD."""

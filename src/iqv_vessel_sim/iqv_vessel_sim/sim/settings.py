@@ -76,6 +76,15 @@ ACTUATORS = Block(
             minimum=0.0,
             maximum=1e9,
         ),
+        Field(
+            "thruster_deadband",
+            0.0,
+            "N",
+            "With plant_thrusters: a thruster whose allocated command has |c_i| below this gives no thrust "
+            "(the achieved wrench then without it).",
+            minimum=0.0,
+            maximum=1e9,
+        ),
     ),
-    "The actuators' dead zone on the wrench (the thrusters' lag: plant_thrusters).",
+    "The actuators' dead zones, on the wrench and on each thruster (the thrusters' lag: plant_thrusters).",
 )

@@ -135,7 +135,8 @@ class VesselSimNode(Node):
         integrator = declare_field(self, SIMULATION["integrator"])
         self.saturation = declare_field(self, SIMULATION["plant_saturation"])
         control_period = declare_field(self, SIMULATION["control_period"])
-        self.deadband = tuple(declare_field(self, f) for f in ACTUATORS.fields)  # (tau_u N, tau_r N m)
+        db_u, db_r, db_thruster = (declare_field(self, f) for f in ACTUATORS.fields)  # N, N m, N
+        self.deadband = (db_u, db_r)
         sensors_text = declare(
             self, "sensors", "", "The scenario's sensors block as a YAML string (noise, drift, latency, "
             "dropout, seed); empty: odom is the true state.", "YAML, SI units", read_only=True,
@@ -309,7 +310,7 @@ class VesselSimNode(Node):
                     "(docs/real-vessel.md, Thruster layout)"
                 )
             try:
-                self.thrusters = ThrusterPlant(self.plant, AllocatorWeights(yaw_weight, sway_weight))
+                self.thrusters = ThrusterPlant(self.plant, AllocatorWeights(yaw_weight, sway_weight), db_thruster)
             except ValueError as exc:
                 raise ValueError(f"parameter 'plant_thrusters': {exc}") from None
         self.step_fn = get_integrator(integrator)
