@@ -85,6 +85,7 @@ from iqv_vessel_sim.ros.node_support import (
     run_node,
     yaml_block,
 )
+from iqv_vessel_sim.ros.viz import VesselViz
 from iqv_vessel_sim.sim.disturbances import disturbance_from_config
 from iqv_vessel_sim.sim.integrators import get_integrator
 from iqv_vessel_sim.sim.plant import Plant, ThrusterPlant, deadband, is_state_sane
@@ -386,6 +387,7 @@ class VesselSimNode(Node):
         self.pub_true = None if self.sensors is None else self.create_publisher(
             Odometry, "odom_true", data_qos(depth, transient_local=True), event_callbacks=quiet
         )  # fmt: skip
+        self.viz = VesselViz(self, body_id)  # /tf and the hull outline, for viewers
         self.applied_msg = conv.new_wrench(body_id)
         self.clock_msg = ClockMsg()
 
@@ -473,6 +475,7 @@ class VesselSimNode(Node):
                 conv.fill_odometry(self.odom_msg, ns, self.convention, *self.sensors.measure(self.k))
         if sample:
             self.pub_odom.publish(self.odom_msg)
+        self.viz.publish(self.true_msg)
         if applied is not None:
             self.pub_applied.publish(applied)
         if self.k % self.clock_every == 0 or not self.started or self.done:
