@@ -19,7 +19,8 @@ if TYPE_CHECKING:  # rclpy is imported where the nodes start (open), not with th
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
 
-from iqv_metrics.nodeset.parameters import node_parameters, records_applied, write_params_file
+from iqv_metrics.nodeset.description import nodeset_parameters
+from iqv_metrics.nodeset.parameters import records_applied, write_params_file
 from iqv_metrics.nodeset.processes import (
     EXPERIMENT_NODE,
     NODES,
@@ -102,34 +103,33 @@ class Experiment:
         self.domain_id = domain_id
         self.stall_timeout = stall_timeout
         self.pacing = pacing
-        self.params = node_parameters(scenario, base_dir, pacing, real_time_factor, convention, command_timeout)
         # --- recording: every run is recorded unless record=False
         self.record = record
         self.recording_path = (recording or out_dir / "run.mcap").resolve()
-        self.params["recorder"] = {
+        recorder = {
             "output": str(self.recording_path),
             "overwrite": bool(overwrite),
             "manifest_file": str((out_dir / "manifest.json").resolve()),
         }
+        # the node set as the launch files start it too, with this process's recorder as one more subscriber
+        self.params = nodeset_parameters(
+            scenario,
+            base_dir,
+            pacing=pacing,
+            real_time_factor=real_time_factor,
+            convention=convention,
+            command_timeout=command_timeout,
+            record=record,
+            recorder=recorder,
+            observers=1,
+            overrides=param_overrides,
+        )
         self._manifest_extra: dict[str, Any] = {
             "scenario_file": scenario_file,
             "pacing": pacing,
             "frame_convention": convention,
             "real_time_factor": float(real_time_factor),
         }
-        if getattr(self, "record", False):  # recorder_node listens too: hold the start for both recorders
-            # with a sensor model recorder_node subscribes odom_true too (the simulator counts both topics)
-            self.params["sim"]["wait_for_subscribers"] = 3 + int(scenario.sensors is not None)
-            self.params["controller"]["wait_for_subscribers"] = 2
-        # wrench_applied's subscribers to hold the start for: the in-process recorder when it records
-        # the topic, recorder_node, and the controller when it uses the applied wrench (anti_windup)
-        self.params["sim"]["wait_for_applied_subscribers"] = (
-            int(records_applied(scenario, pacing))
-            + int(bool(getattr(self, "record", False)))
-            + int(bool(self.params["controller"].get("anti_windup", False)))
-        )
-        for key, extra in (param_overrides or {}).items():
-            self.params[key].update(extra)
         self.env = node_environment(domain_id)  # ROS_SECURITY_* included, unchanged
         check_security(enclave_root, self.env)
         self.processes: dict[str, NodeProcess] = {}
