@@ -352,6 +352,9 @@ def run_node(make_node: Callable[[], Node], logger_name: str, args: Sequence[str
                 code = 2
             # else: SIGINT shut the context down while a callback was publishing: a clean stop
     finally:
+        # Stopping: a further SIGINT must not break the clean-up with a KeyboardInterrupt (Ctrl-C in a
+        # terminal reaches every process of ros2 launch's group, and ros2 launch then sends one more).
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         if node is not None:
             run_stats = getattr(node, "run_stats", None)
             if run_stats is not None:
