@@ -12,7 +12,9 @@ them on PATH). Without either every test here skips, saying so; under CI a skip 
   the replayed odometry, the launch ends by itself), real_vessel.launch.py against the test
   driver (tests/nodes/fake_driver.py: commands flow through the allocator) with ``ros2 param
   set`` on its controller (a gain changed; a bad one refused with the node's reason); each
-  stopped with SIGINT and exiting 0 with no traceback;
+  stopped with SIGINT (the simulated set with Ctrl-C as a terminal sends it, to the whole
+  group: each node gets it from the terminal and again from ros2 launch) and exiting 0 with
+  no traceback;
 - ``ros2 run`` of the controller with its installed params file, driven by ``ros2 lifecycle``.
 """
 
@@ -139,7 +141,7 @@ def test_ros2_launch_sim_recorded_then_replay(env: dict[str, str], tmp_path: Pat
     )
     sim.wait_text("run complete at t = 1.5", 60.0)
     assert "[recorder_node-1]: process started" in sim.text()  # recorder first: it sees t_0
-    assert_clean(sim, sim.interrupt())
+    assert_clean(sim, sim.interrupt(group=True))  # Ctrl-C in a terminal: every node gets two SIGINTs
     rec = read_recording(recording)
     odom = rec.decoded(rec.find_topic("odom") or "odom")
     stamps = sorted({m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in odom})
