@@ -72,10 +72,17 @@ def test_launch_node_set_is_the_experiments_with_no_observer(launching, tmp_path
     from iqv_metrics.nodeset.experiment import Experiment
 
     sc = load_scenario("kambara_cycloid_var.yaml")
-    exp = Experiment(sc, None, tmp_path, record=False)
-    launched = {k: p for k, p, _ in launching.node_set("sim", _defaults(launching, "sim"))}
-    assert list(launched) == ["sim", "trajectory", "controller"]
-    for key in launched:
+    exp = Experiment(sc, None, tmp_path, record=True)
+    recording = tmp_path / "run.mcap"
+    values = _defaults(launching, "sim", record="true", recording=str(recording))
+    launched = {k: p for k, p, _ in launching.node_set("sim", values)}
+    assert list(launched) == ["recorder", "sim", "trajectory", "controller"]
+    assert {k: v for k, v in launched["recorder"].items() if k != "manifest_file"} == {
+        k: v for k, v in exp.params["recorder"].items() if k != "manifest_file"
+    }  # no use_sim_time or other setting of the launch's own
+    assert Path(launched["recorder"]["manifest_file"]) == tmp_path / "run.manifest.json"
+    assert (tmp_path / "run.manifest.json").is_file()
+    for key in ("sim", "trajectory", "controller"):
         differ = {
             n for n in exp.params[key].keys() | launched[key].keys() if exp.params[key].get(n) != launched[key].get(n)
         }
@@ -91,7 +98,7 @@ def test_launch_arguments_reach_every_node(launching) -> None:
         vessel="sirene.yaml",
         frames="ned",
         world_frame="map_ned",
-        use_sim_time="true",
+        use_sim_time="false",
         duration="0",
         set="controller.W=0.1",
         controller_params_file="sirene_controller.yaml",
@@ -103,6 +110,8 @@ def test_launch_arguments_reach_every_node(launching) -> None:
         assert nodes[key][0]["frame_convention"] == "ned"
         assert nodes[key][0]["world_frame_id"] == "map_ned"
     assert nodes["sim"][0]["duration"] == 0.0  # until stopped
+    assert not nodes["controller"][0]["use_sim_time"] and not nodes["trajectory"][0]["use_sim_time"]
+    assert "use_sim_time" not in nodes["sim"][0]  # the clock itself
     assert nodes["controller"][0]["W"] == 0.1
     assert nodes["controller"][1] == [str(ROOT / "config" / "nodes" / "sirene_controller.yaml")]
     assert nodes["trajectory"][1] == []

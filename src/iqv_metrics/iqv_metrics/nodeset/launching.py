@@ -35,7 +35,7 @@ from iqv_vessel_sim.config_paths import resolve_config_file
 #: (name, default, description) of the arguments every node-set launch file takes
 COMMON_ARGUMENTS = (
     ("namespace", "", "ROS namespace of every node (topics are relative: odom, wrench_cmd, ...)."),
-    ("use_sim_time", "", "true/false for every node; empty: the mode's own (sim and replay true, driver false)."),
+    ("use_sim_time", "", "true/false for every node but the simulator (empty: as the node set has it)."),
     ("frames", "enu", "Frame convention of the topics: enu (REP-105 odom/base_link) or ned (odom_ned/base_link_frd)."),
     ("world_frame", "", "World frame id (empty: the convention's odom / odom_ned)."),
     ("body_frame", "", "Body frame id (empty: the convention's base_link / base_link_frd)."),
@@ -111,7 +111,6 @@ def node_set(mode: str, values: dict[str, str]) -> list[tuple[str, dict[str, Any
         waits = [t.strip() for t in values["wait_for"].split(",") if t.strip()]
         if waits:
             params["replay"]["wait_for_topics"] = waits
-        default_sim_time = True
     else:
         data, base = load_scenario_dict(values["scenario"], [i for i in values["set"].split(";") if i.strip()])
         if values["vessel"]:
@@ -143,16 +142,15 @@ def node_set(mode: str, values: dict[str, str]) -> list[tuple[str, dict[str, Any
             recorder=recorder if record else None,
             observers=0,
         )
-        default_sim_time = mode == "sim"
         if duration == 0.0 and "sim" in params:
             params["sim"]["duration"] = 0.0
         if "trajectory" in params:
             params["trajectory"]["publish_path"] = True  # reference_path and reference_marker, for viewers
-    use_sim_time = _bool("use_sim_time", values["use_sim_time"]) if values["use_sim_time"] else default_sim_time
+    use_sim_time = _bool("use_sim_time", values["use_sim_time"]) if values["use_sim_time"] else None
     out = []
     for key in start_order(mode, params):
         p = params[key]
-        if key != "sim":  # the simulator is the clock
+        if use_sim_time is not None and key != "sim":  # given: every node but the simulator (the clock)
             p["use_sim_time"] = use_sim_time
         for arg, name in (("world_frame", "world_frame_id"), ("body_frame", "body_frame_id")):
             if values[arg] and "frame_convention" in p:
