@@ -31,7 +31,7 @@ from typing import Any, NamedTuple
 from iqv_controller.errors import PoseErrors, pose_errors
 from iqv_controller.iqv import controller_set, saturate
 from iqv_trajectory.reference import Reference
-from iqv_vessel_sim.model import VesselParams, body_acceleration_of
+from iqv_vessel_sim.model import HullValues, VesselParams, body_acceleration_of
 from iqv_vessel_sim.scalar import scalar
 from iqv_vessel_sim.schema import GAIN_MAX, Block, Field
 
@@ -69,12 +69,27 @@ class ClGains:
     hand_offset: float = CL_GAINS["hand_offset"].default
 
     @property
-    def packed(self) -> tuple[float, ...]:
-        """(k_vx, k_vy, k_px, k_py, k_Ix, k_Iy, hand_offset) as floats."""
-        return tuple(float(getattr(self, k)) for k in CL_GAIN_ORDER)
+    def packed(self) -> ClGainValues:
+        """(k_vx, k_vy, k_px, k_py, k_Ix, k_Iy, hand_offset) as one record of floats."""
+        return ClGainValues(*(float(getattr(self, k)) for k in CL_GAIN_ORDER))
 
 
 CL_GAIN_ORDER = ("k_vx", "k_vy", "k_px", "k_py", "k_Ix", "k_Iy", "hand_offset")
+
+
+class ClGainValues(NamedTuple):
+    """The CL gains as one record of floats (ClGains.packed), what the ``@scalar`` law takes (units in CL_GAINS)."""
+
+    k_vx: float
+    k_vy: float
+    k_px: float
+    k_py: float
+    k_Ix: float
+    k_Iy: float
+    hand_offset: float
+
+
+assert ClGainValues._fields == CL_GAIN_ORDER, "ClGainValues must list CL_GAIN_ORDER in order"
 
 
 def cl_gains_from_config(cfg: Mapping[str, Any], where: str = "controller.gains") -> ClGains:
@@ -153,8 +168,8 @@ ClLawValues = tuple[
 
 @scalar
 def cl_law(
-    G: tuple[float, ...],
-    P: tuple[float, ...],
+    G: ClGainValues,
+    P: HullValues,
     N3: float,
     l_e: float,
     x: float,
@@ -178,7 +193,7 @@ def cl_law(
     """(tau_u, tau_r, tau_u/m11, tau_r/N3, hand point, desired hand point, mu1, mu2), eqs. (74)-(77).
 
     G = ClGains.packed, P the nominal model (packed), N3 its N3, l_e = s - x* (m)."""
-    s = G[6]
+    s = G.hand_offset
     h = hand_point_values(x, y, psi, u, v, r, s)
     d = desired_hand_point_values(px, py, px1, py1, px2, py2, psi_d, r_d, r_dd, s)
     # drift accelerations -M^-1 (C + D) nu of the nominal model, with nu_r = measured nu (V unknown)
@@ -188,18 +203,18 @@ def cl_law(
     c, sn = math.cos(psi), math.sin(psi)
     F3 = c * a_u - sn * a_w
     F4 = sn * a_u + c * a_w
-    mu1 = -G[0] * (h[2] - d[2]) - G[2] * (h[0] - d[0]) - G[4] * I1 + d[4]  # (76)
-    mu2 = -G[1] * (h[3] - d[3]) - G[3] * (h[1] - d[1]) - G[5] * I2 + d[5]  # (77)
+    mu1 = -G.k_vx * (h[2] - d[2]) - G.k_px * (h[0] - d[0]) - G.k_Ix * I1 + d[4]  # (76)
+    mu2 = -G.k_vy * (h[3] - d[3]) - G.k_py * (h[1] - d[1]) - G.k_Iy * I2 + d[5]  # (77)
     b1, b2 = mu1 - F3, mu2 - F4
     acc_u = c * b1 + sn * b2  # tau_u/m11, G^-1 row 1 (75)
     acc_r = (-sn * b1 + c * b2) / l_e  # tau_r/N3, G^-1 row 2
-    return acc_u * P[0], acc_r * N3, acc_u, acc_r, h, d, mu1, mu2
+    return acc_u * P.m11, acc_r * N3, acc_u, acc_r, h, d, mu1, mu2
 
 
 @scalar
 def cl_sampled(
-    G: tuple[float, ...],
-    P: tuple[float, ...],
+    G: ClGainValues,
+    P: HullValues,
     N3: float,
     l_e: float,
     has_limits: bool,
@@ -228,7 +243,7 @@ def cl_sampled(
     """Update-then-act: I += dt (zeta_pos - zeta_pos_d) unless saturating (anti-windup), then the law.
 
     Returns (cl_law at the new states, the command after saturation, the new (I1, I2))."""
-    s = G[6]
+    s = G.hand_offset
     h = hand_point_values(x, y, psi, u, v, r, s)
     d = desired_hand_point_values(px, py, px1, py1, px2, py2, psi_d, r_d, r_dd, s)
     sat_u = sat_r = False
@@ -236,8 +251,9 @@ def cl_sampled(
         law0 = cl_law(G, P, N3, l_e, x, y, psi, u, v, r, px, py, px1, py1, px2, py2, psi_d, r_d, r_dd, I1, I2)
         _, _, sat_u, sat_r = saturate(law0[0], law0[1], True, E)
         sat_u, sat_r = sat_u or fed_back_u, sat_r or fed_back_r
-    if not (sat_u or sat_r):
-        I1, I2 = I1 + dt * (h[0] - d[0]), I2 + dt * (h[1] - d[1])
+    if not (sat_u or sat_r):  # the integral's rate, (76)-(77): cl_state_derivative's
+        rate = cl_state_derivative(h[0], d[0], h[1], d[1], sat_u, sat_r)
+        I1, I2 = I1 + dt * rate[0], I2 + dt * rate[1]
     law = cl_law(G, P, N3, l_e, x, y, psi, u, v, r, px, py, px1, py1, px2, py2, psi_d, r_d, r_dd, I1, I2)
     su, sr, _, _ = saturate(law[0], law[1], has_limits, E)
     return law, (su, sr), (I1, I2)

@@ -28,7 +28,7 @@ from typing import Any, NamedTuple
 from iqv_controller.errors import DEG, ERROR_ROTATIONS, pose_error_values, wrap_angle
 from iqv_trajectory.reference import Reference
 from iqv_vessel_sim.envelope import box_envelope, saturate_onto
-from iqv_vessel_sim.model import VesselParams, damping_of
+from iqv_vessel_sim.model import HullValues, VesselParams, damping_of, n3_of
 from iqv_vessel_sim.quasi_velocity import quasi_forces_of, zeta_from_nu
 from iqv_vessel_sim.scalar import scalar
 from iqv_vessel_sim.schema import GAIN_MAX, Block, Field
@@ -100,9 +100,9 @@ class IqvGains:
     delta_2: float = IQV_GAINS["delta_2"].default
 
     @property
-    def packed(self) -> tuple[float, ...]:
-        """The numeric gains as one float tuple, in the order IQV_GAIN_ORDER."""
-        return tuple(float(getattr(self, k)) for k in IQV_GAIN_ORDER)
+    def packed(self) -> IqvGainValues:
+        """The numeric gains as one record of floats, in the order IQV_GAIN_ORDER."""
+        return IqvGainValues(*(float(getattr(self, k)) for k in IQV_GAIN_ORDER))
 
     @property
     def mode_code(self) -> int:
@@ -124,6 +124,26 @@ IQV_GAIN_ORDER = (
     "delta_1",
     "delta_2",
 )
+
+
+class IqvGainValues(NamedTuple):
+    """The numeric IQV gains as one record of floats (IqvGains.packed): what the ``@scalar`` laws take and
+    the batch kernel rebuilds from its packed rows (units in IQV_GAINS)."""
+
+    k_x: float
+    k_psi: float
+    lambda_1: float
+    lambda_2: float
+    Gamma_1: float
+    Gamma_2: float
+    beta_1: float
+    beta_2: float
+    gamma: float
+    delta_1: float
+    delta_2: float
+
+
+assert IqvGainValues._fields == IQV_GAIN_ORDER, "IqvGainValues must list IQV_GAIN_ORDER in order"
 
 
 def gains_from_config(cfg: Mapping[str, Any], where: str = "controller.gains") -> IqvGains:
@@ -291,8 +311,8 @@ def iqv_errors(
 
 @scalar
 def iqv_robust_gains(
-    G: tuple[float, ...],
-    P: tuple[float, ...],
+    G: IqvGainValues,
+    P: HullValues,
     Y23: float,
     w_ratio: float,
     u: float,
@@ -307,11 +327,16 @@ def iqv_robust_gains(
     # Bounds tilde p = W/(1-W) |p_hat| (= W |p| when p_hat = (1-W) p).
     k = w_ratio
     d11, d22, d23, d32, d33 = damping_of(P, u, v, r)
-    tm11, tm22, tm23 = k * abs(P[0]), k * abs(P[1]), k * abs(P[2])
-    tN1, tN3 = k * abs(P[0]), k * abs(P[3] - P[2] * P[2] / P[1])  # N1 = m11, N3 = m33 - m23^2/m22
+    tm11, tm22, tm23 = k * abs(P.m11), k * abs(P.m22), k * abs(P.m23)
+    tN1, tN3 = k * abs(P.m11), k * abs(n3_of(P))  # N1 = m11, N3 of eq. (6)
     aY23 = abs(Y23)
     G1 = (
-        tm22 * abs(v * r) + tm23 * r * r + k * d11 * abs(u) + tN1 * abs(zeta_1d_dot) + G[2] * tN1 * abs(zeta_1e) + G[9]
+        tm22 * abs(v * r)
+        + tm23 * r * r
+        + k * d11 * abs(u)
+        + tN1 * abs(zeta_1d_dot)
+        + G.lambda_1 * tN1 * abs(zeta_1e)
+        + G.delta_1
     )  # (46)
     # (55) as printed, with N3 (not N2) in the lambda term and zeta_3d_dot by
     # analogy with (46); abs() keeps the bound non-negative.
@@ -321,17 +346,23 @@ def iqv_robust_gains(
         + k * (d32 + aY23 * d22) * abs(v)
         + k * (d33 + aY23 * d23) * abs(r)
         + tN3 * abs(zeta_3d_dot)
-        + G[3] * tN3 * abs(zeta_3e)
-        + G[10]
+        + G.lambda_2 * tN3 * abs(zeta_3e)
+        + G.delta_2
     )
     return G1, G2
 
 
 @scalar
+def sliding_surfaces(G: IqvGainValues, zeta_1e: float, zeta_3e: float, s0: float, s1: float) -> tuple[float, float]:
+    """(S1, S2) of eqs. (40) and (49) (rad/s for S2, m/s for S1), from the integral states s0, s1."""
+    return zeta_1e + G.lambda_1 * s0, zeta_3e + G.lambda_2 * s1
+
+
+@scalar
 def iqv_law(
-    G: tuple[float, ...],
+    G: IqvGainValues,
     mode: int,
-    P: tuple[float, ...],
+    P: HullValues,
     Y23: float,
     N1: float,
     N3: float,
@@ -351,17 +382,16 @@ def iqv_law(
     """(tau_u, tau_r, S1, S2) from eqs. (40), (42), (49), (51) with the states (s0..s3).
 
     G = IqvGains.packed, mode = IqvGains.mode_code, P/Y23/N1/N3 the nominal model."""
-    S1 = zeta_1e + G[2] * s0  # (40)
-    S2 = zeta_3e + G[3] * s1  # (49)
+    S1, S2 = sliding_surfaces(G, zeta_1e, zeta_3e, s0, s1)
     F1, _, F3 = quasi_forces_of(P, Y23, u, v, r)  # F_hat, (13)/(15)
     if mode == 0:
-        G1, G2 = G[4], G[5]
+        G1, G2 = G.Gamma_1, G.Gamma_2
     else:
         G1, G2 = iqv_robust_gains(G, P, Y23, w_ratio, u, v, r, zeta_1d_dot, zeta_1e, zeta_3d_dot, zeta_3e)
         if mode == 2:
-            G1 = G[4]  # only the yaw loop by (55)
-    tau_u = -F1 + N1 * zeta_1d_dot - N1 * G[2] * zeta_1e - s2 - G1 * math.tanh(G[8] * S1)  # (42)
-    tau_r = -F3 + N3 * zeta_3d_dot - N3 * G[3] * zeta_3e - s3 - G2 * math.tanh(G[8] * S2)  # (51)
+            G1 = G.Gamma_1  # only the yaw loop by (55)
+    tau_u = -F1 + N1 * zeta_1d_dot - N1 * G.lambda_1 * zeta_1e - s2 - G1 * math.tanh(G.gamma * S1)  # (42)
+    tau_r = -F3 + N3 * zeta_3d_dot - N3 * G.lambda_2 * zeta_3e - s3 - G2 * math.tanh(G.gamma * S2)  # (51)
     return tau_u, tau_r, S1, S2
 
 
@@ -385,29 +415,29 @@ def controller_set(limits: tuple[float, float] | None, envelope: tuple[float, ..
 
 @scalar
 def iqv_state_derivative(
-    G: tuple[float, ...], zeta_1e: float, zeta_3e: float, S1: float, S2: float, sat_u: bool, sat_r: bool
+    G: IqvGainValues, zeta_1e: float, zeta_3e: float, S1: float, S2: float, sat_u: bool, sat_r: bool
 ) -> tuple[float, float, float, float]:
     """(zeta_1e, zeta_3e, S1/beta1, S2/beta2), each axis frozen while it saturates (anti-windup)."""
     du = 0.0 if sat_u else 1.0
     dr = 0.0 if sat_r else 1.0
-    return du * zeta_1e, dr * zeta_3e, du * S1 / G[6], dr * S2 / G[7]
+    return du * zeta_1e, dr * zeta_3e, du * S1 / G.beta_1, dr * S2 / G.beta_2
 
 
 @scalar
 def iqv_initial_states(
-    G: tuple[float, ...], zero_init: bool, zeta_1e: float, zeta_3e: float
+    G: IqvGainValues, zero_init: bool, zeta_1e: float, zeta_3e: float
 ) -> tuple[float, float, float, float]:
     """The states at the first sample: int(zeta_e)(0) = -zeta_e(0)/lambda (S(0) = 0), or 0; f_hat(0) = 0."""
     if zero_init:
         return 0.0, 0.0, 0.0, 0.0
-    return -zeta_1e / G[2], -zeta_3e / G[3], 0.0, 0.0
+    return -zeta_1e / G.lambda_1, -zeta_3e / G.lambda_2, 0.0, 0.0
 
 
 @scalar
 def iqv_sampled(
-    G: tuple[float, ...],
+    G: IqvGainValues,
     mode: int,
-    P: tuple[float, ...],
+    P: HullValues,
     Y23: float,
     N1: float,
     N3: float,
@@ -446,13 +476,12 @@ def iqv_sampled(
     ``first``: the states are initialised from this sample (s0..s3 ignored).
     See IqvController.sampled_step for the order of update and act.
     """
-    e = iqv_errors(G[0], G[1], degrees, x, y, psi, u, v, r, x_d, y_d, psi_d, u_d, u_d_dot, r_d, r_d_dot, x1_d, y1_d)
+    e = iqv_errors(G.k_x, G.k_psi, degrees, x, y, psi, u, v, r, x_d, y_d, psi_d, u_d, u_d_dot, r_d, r_d_dot, x1_d, y1_d)
     zeta_1d_dot, zeta_3d_dot, zeta_1e, zeta_3e = e[7], e[8], e[9], e[10]
     if first:
         s0, s1, s2, s3 = iqv_initial_states(G, zero_init, zeta_1e, zeta_3e)
     if not act_first:
-        S1 = zeta_1e + G[2] * s0
-        S2 = zeta_3e + G[3] * s1
+        S1, S2 = sliding_surfaces(G, zeta_1e, zeta_3e, s0, s1)
         sat_u = sat_r = False
         if has_limits:
             # anti-windup: freeze where the command from the current states saturates

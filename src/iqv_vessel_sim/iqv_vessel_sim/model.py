@@ -19,7 +19,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
 from functools import cached_property
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, NamedTuple, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -52,6 +52,34 @@ DAMPING_KEYS = (
 DAMPING_MODELS = ("full", "linear")
 #: Order of ``VesselParams.packed`` (indices 0-3 inertia, 4-17 damping).
 PACKED_KEYS = INERTIA_KEYS + DAMPING_KEYS
+
+
+class HullValues(NamedTuple):
+    """The inertia (kg, kg m, kg m^2) and damping parameters of eq. (3) as one record of floats, in the order
+    PACKED_KEYS: what the shared ``@scalar`` equations take (``VesselParams.packed``), and what the batch
+    kernel's compiled loop rebuilds from its packed rows (a NamedTuple numba compiles)."""
+
+    m11: float
+    m22: float
+    m23: float
+    m33: float
+    X_u: float
+    X_abs_u_u: float
+    Y_v: float
+    Y_abs_v_v: float
+    Y_abs_r_v: float
+    Y_r: float
+    Y_abs_v_r: float
+    Y_abs_r_r: float
+    N_v: float
+    N_abs_v_v: float
+    N_abs_r_v: float
+    N_r: float
+    N_abs_v_r: float
+    N_abs_r_r: float
+
+
+assert HullValues._fields == PACKED_KEYS, "HullValues must list PACKED_KEYS in order"
 #: |x|, |y| (m), |psi| (rad), |u|, |v| (m/s), |r| (rad/s) or a controller state beyond this, or any
 #: non-finite value, is a diverged run: the engine, the batch kernel, the simulator and iqv-metrics stop there.
 DIVERGENCE_LIMIT = 1e6
@@ -370,9 +398,9 @@ class VesselParams:
     thrusters: tuple[Thruster, ...] = ()
 
     @cached_property
-    def packed(self) -> tuple[float, ...]:
-        """The inertia and damping parameters as one float tuple, in the order PACKED_KEYS."""
-        return tuple(float(getattr(self, k)) for k in PACKED_KEYS)
+    def packed(self) -> HullValues:
+        """The inertia and damping parameters as one record of floats, in the order PACKED_KEYS."""
+        return HullValues(*(float(getattr(self, k)) for k in PACKED_KEYS))
 
     # --- derived quantities (eq. 6) ---
     @cached_property
@@ -396,7 +424,7 @@ class VesselParams:
     @cached_property
     def N3(self) -> float:
         """N3 = m33 - m23^2/m22 (kg m^2), eq. (6)."""
-        return self.m33 - self.m23 * self.m23 / self.m22
+        return n3_of(self.packed)
 
     def scaled(self, factor: float) -> VesselParams:
         """Every inertia and damping parameter times ``factor`` (limits kept)."""
@@ -538,25 +566,31 @@ def load_vessel(path: str | Path, overrides: Mapping[str, Any] | None = None) ->
 # Coefficients of eq. (3). Scalars, so the integrator's hot loop can use them.
 # ---------------------------------------------------------------------------
 @scalar
-def damping_of(P: tuple[float, ...], u: float, v: float, r: float) -> tuple[float, float, float, float, float]:
+def damping_of(P: HullValues, u: float, v: float, r: float) -> tuple[float, float, float, float, float]:
     """(d11, d22, d23, d32, d33) of D(nu), eq. (3) with absolute velocities; P = VesselParams.packed."""
     au, av, ar = abs(u), abs(v), abs(r)
-    d11 = P[4] + P[5] * au  # X_u + X_|u|u |u|
-    d22 = P[6] + P[7] * av + P[8] * ar  # Y_v, Y_|v|v, Y_|r|v
-    d23 = P[9] + P[10] * av + P[11] * ar  # Y_r, Y_|v|r, Y_|r|r
-    d32 = P[12] + P[13] * av + P[14] * ar  # N_v, N_|v|v, N_|r|v
-    d33 = P[15] + P[16] * av + P[17] * ar  # N_r, N_|v|r, N_|r|r
+    d11 = P.X_u + P.X_abs_u_u * au
+    d22 = P.Y_v + P.Y_abs_v_v * av + P.Y_abs_r_v * ar
+    d23 = P.Y_r + P.Y_abs_v_r * av + P.Y_abs_r_r * ar
+    d32 = P.N_v + P.N_abs_v_v * av + P.N_abs_r_v * ar
+    d33 = P.N_r + P.N_abs_v_r * av + P.N_abs_r_r * ar
     return d11, d22, d23, d32, d33
 
 
 @scalar
-def coriolis_of(P: tuple[float, ...], u: float, v: float, r: float) -> tuple[float, float]:
-    """(c13, c23) of C(nu), eq. (3): c13 = -m22 v - m23 r, c23 = m11 u."""
-    return -P[1] * v - P[2] * r, P[0] * u
+def n3_of(P: HullValues) -> float:
+    """N3 = m33 - m23^2/m22 (kg m^2), eq. (6): the yaw quasi-inertia."""
+    return P.m33 - P.m23 * P.m23 / P.m22
 
 
 @scalar
-def drift_forces_of(P: tuple[float, ...], u: float, v: float, r: float) -> tuple[float, float, float]:
+def coriolis_of(P: HullValues, u: float, v: float, r: float) -> tuple[float, float]:
+    """(c13, c23) of C(nu), eq. (3): c13 = -m22 v - m23 r, c23 = m11 u."""
+    return -P.m22 * v - P.m23 * r, P.m11 * u
+
+
+@scalar
+def drift_forces_of(P: HullValues, u: float, v: float, r: float) -> tuple[float, float, float]:
     """n = C(nu) nu + D(nu) nu (N, N, N m)."""
     c13, c23 = coriolis_of(P, u, v, r)
     d11, d22, d23, d32, d33 = damping_of(P, u, v, r)
@@ -568,23 +602,23 @@ def drift_forces_of(P: tuple[float, ...], u: float, v: float, r: float) -> tuple
 
 @scalar
 def body_acceleration_of(
-    P: tuple[float, ...], u: float, v: float, r: float, f1: float, f2: float, f3: float
+    P: HullValues, u: float, v: float, r: float, f1: float, f2: float, f3: float
 ) -> tuple[float, float, float]:
     """nu_dot solving M nu_dot = f - C(nu) nu - D(nu) nu, eq. (2); f = tau + f_E (body frame)."""
     n1, n2, n3 = drift_forces_of(P, u, v, r)
     b2, b3 = f2 - n2, f3 - n3
-    delta = P[1] * P[3] - P[2] * P[2]  # m22 m33 - m23^2
+    delta = P.m22 * P.m33 - P.m23 * P.m23
     return (
-        (f1 - n1) / P[0],
-        (P[3] * b2 - P[2] * b3) / delta,
-        (P[1] * b3 - P[2] * b2) / delta,
+        (f1 - n1) / P.m11,
+        (P.m33 * b2 - P.m23 * b3) / delta,
+        (P.m22 * b3 - P.m23 * b2) / delta,
     )
 
 
 @scalar
-def kinetic_energy_of(P: tuple[float, ...], u: FloatOrArray, v: FloatOrArray, r: FloatOrArray) -> FloatOrArray:
+def kinetic_energy_of(P: HullValues, u: FloatOrArray, v: FloatOrArray, r: FloatOrArray) -> FloatOrArray:
     """KE = 1/2 nu^T M nu (J); floats or numpy arrays alike."""
-    return 0.5 * (P[0] * u * u + P[1] * v * v + 2.0 * P[2] * v * r + P[3] * r * r)
+    return 0.5 * (P.m11 * u * u + P.m22 * v * v + 2.0 * P.m23 * v * r + P.m33 * r * r)
 
 
 @scalar

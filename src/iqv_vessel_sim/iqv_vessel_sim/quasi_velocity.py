@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from iqv_vessel_sim.model import VesselParams, damping_of, kinetic_energy
+from iqv_vessel_sim.model import HullValues, VesselParams, damping_of, kinetic_energy
 from iqv_vessel_sim.scalar import scalar
 
 
@@ -46,13 +46,15 @@ def quasi_forces(p: VesselParams, Y23: float, u: float, v: float, r: float) -> t
 
 
 @scalar
-def quasi_forces_of(P: tuple[float, ...], Y23: float, u: float, v: float, r: float) -> tuple[float, float, float]:
-    """(F1, F2, F3) of eqs. (13)-(15) over VesselParams.packed (m11 = P[0], m22 = P[1], m23 = P[2])."""
+def quasi_forces_of(P: HullValues, Y23: float, u: float, v: float, r: float) -> tuple[float, float, float]:
+    """(F1, F2, F3) of eqs. (13)-(15) over VesselParams.packed."""
     d11, d22, d23, d32, d33 = damping_of(P, u, v, r)
-    sway_momentum = P[1] * v + P[2] * r
+    sway_momentum = P.m22 * v + P.m23 * r
     F1 = sway_momentum * r - d11 * u  # (13)
-    F2 = -P[0] * u * r - (d22 * v + d23 * r)  # (14)
-    F3 = -sway_momentum * u + P[0] * u * v - Y23 * P[0] * u * r - (Y23 * d22 + d32) * v - (Y23 * d23 + d33) * r  # (15)
+    F2 = -P.m11 * u * r - (d22 * v + d23 * r)  # (14)
+    F3 = (
+        -sway_momentum * u + P.m11 * u * v - Y23 * P.m11 * u * r - (Y23 * d22 + d32) * v - (Y23 * d23 + d33) * r
+    )  # (15)
     return F1, F2, F3
 
 

@@ -319,7 +319,16 @@ def _compile_now() -> dict[str, Any]:
 
     # the loop's own helpers without a loop of their own are inlined into it by numba (LLVM leaves
     # calls with many tuple arguments as calls: inlined, one run takes ~10 % less time)
-    inline = (loop._model, loop._gains, loop._derivative, loop._path, loop._output, loop._forces, loop._stage_forces)
+    inline = (
+        loop._model,
+        loop._gains,
+        loop._cl_gains,
+        loop._derivative,
+        loop._path,
+        loop._output,
+        loop._forces,
+        loop._stage_forces,
+    )
     for fn in (*inline, loop._held_step):
         register_jitable(inline="always", **JIT_OPTIONS)(fn)
     for fn in (loop._force, loop.fill_forces, loop.run_one):

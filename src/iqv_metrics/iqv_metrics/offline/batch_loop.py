@@ -18,10 +18,18 @@ import math
 import numpy as np
 from numba import prange
 
-from iqv_controller.cl import cl_law, cl_sampled, cl_state_derivative
+from iqv_controller.cl import ClGainValues, cl_law, cl_sampled, cl_state_derivative
 from iqv_controller.errors import pose_error_values
 from iqv_controller.factory import sensed_velocity_values
-from iqv_controller.iqv import iqv_errors, iqv_initial_states, iqv_law, iqv_sampled, iqv_state_derivative, saturate
+from iqv_controller.iqv import (
+    IqvGainValues,
+    iqv_errors,
+    iqv_initial_states,
+    iqv_law,
+    iqv_sampled,
+    iqv_state_derivative,
+    saturate,
+)
 from iqv_metrics.evaluation.metrics import (
     PAIRWISE_BLOCK,
     block_sum,
@@ -76,7 +84,7 @@ from iqv_trajectory.reference import reference_values
 from iqv_trajectory.trajectories import circle_path, cycloid_path, figure_eight_path, linear_path
 from iqv_vessel_sim.current import current_in_body
 from iqv_vessel_sim.envelope import ENVELOPE_FLOATS
-from iqv_vessel_sim.model import DIVERGENCE_LIMIT, clamp_wrench, kinetic_energy_of
+from iqv_vessel_sim.model import DIVERGENCE_LIMIT, HullValues, clamp_wrench, kinetic_energy_of
 from iqv_vessel_sim.sim.disturbances import sinusoid
 from iqv_vessel_sim.sim.integrators import BS3_C2, BS3_C3, bs3_update
 from iqv_vessel_sim.sim.plant import deadband, plant_derivative, state_sane
@@ -88,8 +96,8 @@ MIA_UE, MIA_RE, MIAC_TU_NORM, MIAC_TR_NORM, RMS_E = 5, 6, 11, 12, 9
 
 
 def _model(a, o):
-    """The 18 packed model parameters at a[o:] as a tuple (VesselParams.packed)."""
-    return (
+    """The 18 packed model parameters at a[o:] as the record the shared equations take (HullValues)."""
+    return HullValues(
         a[o],
         a[o + 1],
         a[o + 2],
@@ -112,8 +120,15 @@ def _model(a, o):
 
 
 def _gains(a, o):
-    """The 11 packed gains at a[o:] as a tuple (IqvGains.packed; ClGains.packed is the first 7)."""
-    return (a[o], a[o + 1], a[o + 2], a[o + 3], a[o + 4], a[o + 5], a[o + 6], a[o + 7], a[o + 8], a[o + 9], a[o + 10])
+    """The 11 packed IQV gains at a[o:] as their record (IqvGainValues)."""
+    return IqvGainValues(
+        a[o], a[o + 1], a[o + 2], a[o + 3], a[o + 4], a[o + 5], a[o + 6], a[o + 7], a[o + 8], a[o + 9], a[o + 10]
+    )
+
+
+def _cl_gains(a, o):
+    """The 7 packed CL gains at a[o:] as their record (ClGainValues)."""
+    return ClGainValues(a[o], a[o + 1], a[o + 2], a[o + 3], a[o + 4], a[o + 5], a[o + 6])
 
 
 def _force(bias, terms, axis, count, t):
@@ -191,19 +206,21 @@ def _output(iqv, law, held, t, x, y, psi, u, v, r, c0, c1, c2, c3):
     law: the controller's fixed arguments (run_one). Returns the held heading, the command (after the
     controller's saturation), the errors (x_E, y_E, psi_e, x_e, y_e), the virtual velocities
     (zeta_1d, zeta_3d; 0 for CL), CL's normalised command (0 for IQV) and the controller states' rates."""
-    G, mode, Pn, Y23, N1, N3, w_ratio, l_e, has_limits, E, degrees, water, V_x, V_y, code, pp = law
+    G, Gc, mode, Pn, Y23, N1, N3, w_ratio, l_e, has_limits, E, degrees, water, V_x, V_y, code, pp = law
     px, py, px1, py1, px2, py2, px3, py3 = _path(code, pp, t)
     psi_d, u_d, u_d_dot, r_d, r_d_dot = reference_values(px1, py1, px2, py2, px3, py3, held)
     um, vm = sensed_velocity_values(water, V_x, V_y, psi, u, v)
     if iqv:
-        e = iqv_errors(G[0], G[1], degrees, x, y, psi, um, vm, r, px, py, psi_d, u_d, u_d_dot, r_d, r_d_dot, px1, py1)
+        e = iqv_errors(
+            G.k_x, G.k_psi, degrees, x, y, psi, um, vm, r, px, py, psi_d, u_d, u_d_dot, r_d, r_d_dot, px1, py1
+        )
         tau_u, tau_r, S1, S2 = iqv_law(
             G, mode, Pn, Y23, N1, N3, w_ratio, um, vm, r, e[7], e[8], e[9], e[10], c0, c1, c2, c3
         )
         su, sr, sat_u, sat_r = saturate(tau_u, tau_r, has_limits, E)
         d0, d1, d2, d3 = iqv_state_derivative(G, e[9], e[10], S1, S2, sat_u, sat_r)
         return psi_d, su, sr, e[0], e[1], e[2], e[3], e[4], e[5], e[6], 0.0, 0.0, d0, d1, d2, d3
-    lv = cl_law(G, Pn, N3, l_e, x, y, psi, um, vm, r, px, py, px1, py1, px2, py2, psi_d, r_d, r_d_dot, c0, c1)
+    lv = cl_law(Gc, Pn, N3, l_e, x, y, psi, um, vm, r, px, py, px1, py1, px2, py2, psi_d, r_d, r_d_dot, c0, c1)
     su, sr, sat_u, sat_r = saturate(lv[0], lv[1], has_limits, E)
     h, d = lv[4], lv[5]
     d0, d1 = cl_state_derivative(h[0], d[0], h[1], d[1], sat_u, sat_r)
@@ -218,7 +235,8 @@ def run_one(fl, it, terms, table, out):
     disturbance and time grid, or an empty array (the run evaluates its own)."""
     P = _model(fl, F_PLANT)
     Pn = _model(fl, F_NOMINAL)
-    G = _gains(fl, F_GAINS)
+    G = _gains(fl, F_GAINS)  # the IQV gains (their record); Gc the same slots as the CL gains
+    Gc = _cl_gains(fl, F_GAINS)
     pp = (fl[F_PATH], fl[F_PATH + 1], fl[F_PATH + 2], fl[F_PATH + 3], fl[F_PATH + 4], fl[F_PATH + 5])
     code = it[I_PATH]
     bias = (fl[F_BIAS], fl[F_BIAS + 1], fl[F_BIAS + 2])
@@ -239,7 +257,7 @@ def run_one(fl, it, terms, table, out):
     tu_plant, tr_plant = fl[F_TAU_U_PLANT], fl[F_TAU_R_PLANT]
     V_x, V_y = fl[F_VX], fl[F_VY]
     still = V_x == 0.0 and V_y == 0.0
-    law = (G, mode, Pn, Y23, N1, N3, w_ratio, l_e, has_limits, E, degrees, water, V_x, V_y, code, pp)
+    law = (G, Gc, mode, Pn, Y23, N1, N3, w_ratio, l_e, has_limits, E, degrees, water, V_x, V_y, code, pp)
     x, y, psi = fl[F_START], fl[F_START + 1], fl[F_START + 2]
     u, v, r = fl[F_START + 3], fl[F_START + 4], fl[F_START + 5]
     h2, h3 = BS3_C2 * dt, BS3_C3 * dt
@@ -269,7 +287,7 @@ def run_one(fl, it, terms, table, out):
         if iqv:
             um, vm = sensed_velocity_values(water, V_x, V_y, psi, u, v)
             e = iqv_errors(
-                G[0], G[1], degrees, x, y, psi, um, vm, r, px, py, psi_d, u_d, u_d_dot, r_d, r_d_dot, px1, py1
+                G.k_x, G.k_psi, degrees, x, y, psi, um, vm, r, px, py, psi_d, u_d, u_d_dot, r_d, r_d_dot, px1, py1
             )
             c0, c1, c2, c3 = iqv_initial_states(G, zero_init, e[9], e[10])
     # the trapezoids of every metric (rows 0-12) and the times above each limit (13-16), summed
@@ -372,7 +390,7 @@ def run_one(fl, it, terms, table, out):
                 norm_u = norm_r = 0.0
             else:
                 lv, cmd, ist = cl_sampled(
-                    G,
+                    Gc,
                     Pn,
                     N3,
                     l_e,

@@ -6,8 +6,11 @@ same offsets; it imports nothing of either, so neither imports the other.
 
 from __future__ import annotations
 
+from iqv_controller.cl import ClGainValues
+from iqv_controller.iqv import IqvGainValues
 from iqv_metrics.evaluation.metrics import METRIC_LABELS
 from iqv_vessel_sim.envelope import ENVELOPE_FLOATS
+from iqv_vessel_sim.model import HullValues
 
 #: Sinusoid terms per disturbance axis the kernel takes (more: the engine runs it).
 MAX_TERMS = 8
@@ -18,11 +21,11 @@ LIMIT_COLUMNS = tuple(f"{kind}_{s}" for s in LIMIT_SIGNALS for kind in ("peak", 
 OUTPUT_COLUMNS = METRIC_COLUMNS + LIMIT_COLUMNS + ("diverged_at",)
 
 # --- the packed layout of one run: floats -------------------------------------------------
-F_PLANT = 0  # 18: the plant's VesselParams.packed
-F_NOMINAL = 18  # 18: the controller's nominal model, packed
-F_GAINS = 36  # 11: IqvGains.packed, or ClGains.packed (7)
-F_PATH = 47  # 6: the path's parameters
-F_BIAS = 53  # 3: disturbance biases f_u, f_v, f_r
+F_PLANT = 0  # the plant's VesselParams.packed (HullValues)
+F_NOMINAL = F_PLANT + len(HullValues._fields)  # the controller's nominal model, packed
+F_GAINS = F_NOMINAL + len(HullValues._fields)  # IqvGains.packed, or ClGains.packed in its first slots
+F_PATH = F_GAINS + max(len(IqvGainValues._fields), len(ClGainValues._fields))  # 6: the path's parameters
+F_BIAS = F_PATH + 6  # 3: disturbance biases f_u, f_v, f_r
 (
     F_TAU_U_PLANT,
     F_TAU_R_PLANT,
@@ -38,9 +41,9 @@ F_BIAS = 53  # 3: disturbance biases f_u, f_v, f_r
     F_N3,
     F_W_RATIO,
     F_L_E,
-) = range(56, 70)
-F_START = 70  # 6: x, y, psi, u, v, r
-F_ENVELOPE = 76  # ENVELOPE_FLOATS: the set the controller saturates onto (iqv_vessel_sim.envelope, packed)
+) = range(F_BIAS + 3, F_BIAS + 17)
+F_START = F_BIAS + 17  # 6: x, y, psi, u, v, r
+F_ENVELOPE = F_START + 6  # ENVELOPE_FLOATS: the set the controller saturates onto (iqv_vessel_sim.envelope, packed)
 N_FLOAT = F_ENVELOPE + ENVELOPE_FLOATS
 # --- ints -----------------------------------------------------------------------------------
 (I_CTRL, I_MODE, I_LIMITS, I_ACT_FIRST, I_ZERO_INIT, I_DEGREES, I_PLANT_SAT, I_PATH, I_STEPS, I_WATER, I_TERMS) = range(

@@ -41,7 +41,7 @@ from iqv_vessel_sim.sim.disturbances import NO_DISTURBANCE, BodyDisturbance
 from iqv_vessel_sim.sim.integrators import Integrator, get_integrator
 
 from ..current import OceanCurrent, current_in_body
-from ..model import DIVERGENCE_LIMIT, VesselParams, body_acceleration_of
+from ..model import DIVERGENCE_LIMIT, HullValues, VesselParams, body_acceleration_of
 from ..scalar import scalar
 from ..thrusters import Allocation, AllocatorWeights, ThrustAllocator, lag_mean, lag_response
 
@@ -144,7 +144,7 @@ class ThrusterPlant:
 
 @scalar
 def plant_derivative(
-    P: tuple[float, ...],
+    P: HullValues,
     psi: float,
     u: float,
     v: float,
