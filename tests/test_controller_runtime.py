@@ -16,9 +16,9 @@ import pytest
 pytest.importorskip("trajectory_msgs")
 
 from iqv_controller.factory import controller_from_config
+from iqv_controller.latency import LatencyHistogram
 from iqv_controller.runtime import (
     ControllerRuntime,
-    LatencyHistogram,
     RuntimeConfig,
     clock_offset_cause,
     plausibility_defaults,

@@ -244,3 +244,51 @@ def test_nodes_load_no_simulator(node):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "", f"importing {node} loads {out.stdout.strip()}"
+
+
+#: The longest a module may be (lines), and a function (lines, decorators excluded).
+MAX_MODULE_LINES = 800
+MAX_FUNCTION_LINES = 120
+#: Functions still longer than MAX_FUNCTION_LINES, with the length they may not exceed: the nodes'
+#: constructors (their parameters are declared inline), the CLIs' main and the kernel's loop (one
+#: compiled body; split, numba leaves the pieces as calls). The list may only shrink.
+LONG_FUNCTIONS = {
+    "iqv_vessel_sim.sim.sim_node.VesselSimNode.__init__": 315,
+    "iqv_trajectory.trajectory_node.TrajectoryNode.__init__": 169,
+    "iqv_controller.controller_node.ControllerNode.__init__": 179,
+    "iqv_metrics.offline.batch_loop.run_one": 336,
+    "iqv_metrics.evaluation.evaluate_cli.evaluate_recording": 141,
+    "iqv_metrics.nodeset.cli.main": 139,
+    "iqv_metrics.tuning.spec.load_tuning": 139,
+}
+
+
+def _functions(path: Path) -> list[tuple[str, int]]:
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    out: list[tuple[str, int]] = []
+
+    def walk(node: ast.AST, prefix: str) -> None:
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                out.append((f"{prefix}{child.name}", (child.end_lineno or child.lineno) - child.lineno + 1))
+                walk(child, f"{prefix}{child.name}.")
+            elif isinstance(child, ast.ClassDef):
+                walk(child, f"{prefix}{child.name}.")
+
+    walk(tree, module_name(path) + ".")
+    return out
+
+
+def test_no_module_or_function_is_too_long():
+    long_modules, long_functions = [], []
+    for path in SRC.glob("*/*/**/*.py"):
+        if path.name == "setup.py":
+            continue
+        lines = len(path.read_text(encoding="utf-8").splitlines())
+        if lines > MAX_MODULE_LINES:
+            long_modules.append(f"{module_name(path)} ({lines} lines)")
+        for name, length in _functions(path):
+            if length > LONG_FUNCTIONS.get(name, MAX_FUNCTION_LINES):
+                long_functions.append(f"{name} ({length} lines)")
+    assert not long_modules, f"modules over {MAX_MODULE_LINES} lines: {long_modules}"
+    assert not long_functions, f"functions over {MAX_FUNCTION_LINES} lines (or longer than listed): {long_functions}"

@@ -66,8 +66,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
+from iqv_controller.clock_checks import clock_offset_cause, stale_cause
 from iqv_controller.factory import Controller, sensed_velocity
 from iqv_controller.iqv import IqvController
+from iqv_controller.latency import LatencyHistogram
 from iqv_trajectory.reference import Reference, derive_reference
 from iqv_trajectory.trajectories import PathSample
 from iqv_vessel_sim.current import OceanCurrent
@@ -103,48 +105,6 @@ COUNTERS = (
     "future_odometry",
     "no_clock_odometry",
 )
-
-
-#: |odometry stamp - node clock| beyond this (s) means two time bases, not a drifting clock: one side on
-#: sim time (seconds since the run began), the other on the wall clock (seconds since 1970).
-TIME_BASE_GAP_S = 1.0e6
-
-
-def clock_offset_cause(offset_s: float, use_sim_time: bool, clock_messages: int) -> tuple[str, str]:
-    """What an offset (odometry stamp - node clock, s) beyond max_clock_offset means: (kind, explanation).
-
-    - ``clock_lag``: sim time with /clock arriving and the odometry ahead by less than TIME_BASE_GAP_S:
-      a simulator in lockstep runs ahead of its best-effort /clock (expected; not a misconfiguration);
-    - ``no_clock``: sim time and no /clock received yet;
-    - ``time_base``: one side on sim time, the other on the wall clock (use_sim_time differs);
-    - ``behind``: sim time, the odometry behind /clock (a source replaying old stamps, or two simulators);
-    - ``unsynchronised``: both on the wall clock, whose machines' clocks differ.
-    """
-    if use_sim_time and clock_messages == 0:
-        return "no_clock", "use_sim_time is on but no /clock has arrived"
-    if abs(offset_s) >= TIME_BASE_GAP_S:
-        mine = "sim time" if use_sim_time else "the wall clock"
-        theirs = "the wall clock" if use_sim_time else "sim time"
-        return "time_base", (
-            f"this node runs on {mine} and the odometry is stamped on {theirs}: set use_sim_time alike on the "
-            "odometry source and this node"
-        )
-    if use_sim_time:
-        if offset_s > 0.0:
-            return "clock_lag", "the simulator's clock runs ahead of the best-effort /clock this node receives"
-        return "behind", "the odometry is stamped behind /clock: a source replaying old stamps, or a second simulator"
-    return "unsynchronised", (
-        "the machines' wall clocks are not synchronised (or the source stamps late): synchronise them (chrony, PTP)"
-    )
-
-
-def stale_cause(age_s: float, use_sim_time: bool) -> str:
-    """Why odometry is older than odom_timeout, as far as its age tells."""
-    if age_s >= TIME_BASE_GAP_S:
-        return "another time base: use_sim_time set as the odometry source needs?"
-    if use_sim_time:
-        return "the source stopped or fell behind /clock"
-    return "the source or this machine stalled, or the machines' clocks are not synchronised"
 
 
 #: Wall seconds between two answers to copies of the last answered stamp (a simulator re-sends its t_0
@@ -273,56 +233,6 @@ class Answer(NamedTuple):
     tau_r: float  # N m
     internals: tuple[float, ...] | None = None
     t_recv: float = -1.0  # receive time of the odometry (perf_counter s) for a latency sample, -1: none
-
-
-class LatencyHistogram:
-    """Streaming quantiles in bounded memory: log-spaced bins, O(1) per sample.
-
-    ``bins_per_octave`` bins per factor 2 between ``lo`` and ``hi`` (s); a
-    quantile is exact to within one bin, a relative error of at most
-    2**(1/bins_per_octave) - 1 (2.2 % at 32), and never outside [min, max].
-    Quantiles follow numpy's default (linear) rank q (n - 1).
-    """
-
-    def __init__(self, lo: float = 1e-7, hi: float = 100.0, bins_per_octave: int = 32) -> None:
-        self.lo, self.k = lo, bins_per_octave
-        self._log_lo = math.log2(lo)
-        self.n_bins = math.ceil(math.log2(hi / lo) * bins_per_octave)
-        self.counts = [0] * (self.n_bins + 2)  # [below lo, bins..., above hi]
-        self.count = 0
-        self.min = math.inf
-        self.max = -math.inf
-
-    def add(self, x: float) -> None:
-        if not x > self.lo:  # also NaN
-            i = 0
-        else:
-            i = min(1 + int((math.log2(x) - self._log_lo) * self.k), self.n_bins + 1)
-        self.counts[i] += 1
-        self.count += 1
-        if x < self.min:
-            self.min = x
-        if x > self.max:
-            self.max = x
-
-    def _edge(self, j: float) -> float:
-        return self.lo * 2.0 ** (j / self.k)
-
-    def quantile(self, q: float) -> float:
-        if self.count == 0:
-            return math.nan
-        rank = q * (self.count - 1)  # 0-based
-        seen = 0
-        for i, c in enumerate(self.counts):
-            if c and seen + c > rank:
-                if i == 0:
-                    return self.min
-                if i == self.n_bins + 1:
-                    return self.max
-                f = (rank - seen + 0.5) / c  # position inside the bin, geometric
-                return min(max(self._edge(i - 1 + f), self.min), self.max)
-            seen += c
-        return self.max
 
 
 class ControllerRuntime:
