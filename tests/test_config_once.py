@@ -15,6 +15,7 @@ from typing import Any
 
 import pytest
 
+from iqv_controller.cl import ClGains
 from iqv_controller.factory import ControllerSpec, build_controller, controller_spec
 from iqv_controller.iqv import IqvGains
 from iqv_metrics.nodeset.parameters import node_parameters, write_params_file
@@ -120,11 +121,11 @@ def test_the_controller_node_validates_its_gains_once_at_start_up(gain_validatio
             assert gain_validations.calls == start + 1, "start-up validated the gains more than once"
             result = node.set_parameters([Parameter("gains.k_x", Parameter.Type.DOUBLE, 30.0)])
             assert result[0].successful
-            assert node.spec.gains.k_x == 30.0
+            assert isinstance(node.spec.gains, IqvGains) and node.spec.gains.k_x == 30.0
             assert gain_validations.calls == start + 2, "a gain change validated more than once"
             refused = node.set_parameters([Parameter("gains.k_x", Parameter.Type.DOUBLE, -1.0)])
             assert not refused[0].successful and "k_x" in refused[0].reason
-            assert node.spec.gains.k_x == 30.0
+            assert isinstance(node.spec.gains, IqvGains) and node.spec.gains.k_x == 30.0
         finally:
             node.destroy_node()
     finally:
@@ -153,8 +154,10 @@ def test_scenarios_name_the_paper_gains_and_a_set_overrides_one_gain() -> None:
     assert {k: getattr(sc.controller.gains, k) for k in eq70} == eq70
     assert sc.raw["controller"]["gains"] == eq70  # the manifest holds the values, not the file name
     tuned = load_scenario("kambara_cycloid_var.yaml", ["controller.gains.k_x=30"])
+    assert isinstance(tuned.controller.gains, IqvGains)
     assert tuned.controller.gains.k_x == 30.0 and tuned.controller.gains.k_psi == eq70["k_psi"]
     cl = load_scenario("cl_sirene_linear_current.yaml")
+    assert isinstance(cl.controller.gains, ClGains)
     assert cl.controller.gains.hand_offset == _file_gains("sirene_cl_eq78.yaml")["hand_offset"] == 1.5
     with pytest.raises(ValueError, match="controller.gains: .*controller_type"):
         load_scenario("kambara_cycloid_var.yaml", ["controller.gains=kambara_cl_eq79.yaml"])
@@ -208,7 +211,7 @@ def test_the_controller_node_takes_a_gains_file_and_a_gain_overrides_it(tmp_path
     node, context = _controller_node(path)
     try:
         eq69 = _file_gains("sirene_iqv_eq69.yaml")
-        assert node.spec.gains.k_x == 7.0
+        assert isinstance(node.spec.gains, IqvGains) and node.spec.gains.k_x == 7.0
         assert {k: getattr(node.spec.gains, k) for k in eq69 if k != "k_x"} == {
             k: v for k, v in eq69.items() if k != "k_x"
         }

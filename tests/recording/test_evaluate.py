@@ -6,6 +6,7 @@ import csv
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -188,7 +189,8 @@ def test_recorded_scenario_with_the_sample_mean_is_evaluated_with_it(tmp_path: P
 
 def test_after_scores_the_run_from_that_time_on(tmp_path: Path, capsys) -> None:
     """metrics.after in the recorded manifest, and --after: iqv-metrics scores as the engine does from t = after."""
-    sc = short_scenario(duration=20.0, **{"metrics.after": 8.0})
+    after: dict[str, Any] = {"metrics.after": 8.0}  # a dotted --set key
+    sc = short_scenario(duration=20.0, **after)
     res = write_run(tmp_path / "run.mcap", sc)
     whole = run(short_scenario(duration=20.0))
     t, s = whole.series["t"], whole.series
