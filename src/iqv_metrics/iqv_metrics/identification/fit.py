@@ -44,7 +44,6 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -52,8 +51,7 @@ from scipy.optimize import least_squares, lsq_linear
 from scipy.signal import savgol_coeffs, savgol_filter
 
 from iqv_metrics.identification.data import Record, lagged_input
-from iqv_vessel_sim import model
-from iqv_vessel_sim.model import INERTIA_KEYS, PACKED_KEYS, body_acceleration_of
+from iqv_vessel_sim.model import INERTIA_KEYS, PACKED_KEYS, HullValues, body_acceleration_of
 
 FloatArray = NDArray[np.float64]
 N_PARAMS = len(PACKED_KEYS)
@@ -69,13 +67,6 @@ START_WINDOW = 1.0
 BLIND = 1e8
 #: m/s, m/s, rad/s: the unit of the estimated start-velocity offsets (``_Problem``)
 START_UNIT = np.array([0.01, 0.01, 0.01])
-
-
-def _hull(values: Any) -> Any:
-    """The parameters in the record the model's equations take (``VesselParams.packed``'s type: a
-    NamedTuple of PACKED_KEYS where the model has one, else a plain tuple), here of numpy arrays."""
-    record = getattr(model, "HullValues", None)
-    return record(*values) if record is not None else tuple(values)
 
 
 @dataclass(frozen=True)
@@ -204,7 +195,8 @@ def simulate_windows(theta: FloatArray, w: Windows, nu0: FloatArray | None = Non
     """nu over every window for each parameter set: theta (B, 18) -> (B, K, L, 3), RK4, wrench held.
 
     ``nu0`` (B, K, 3): each set's start velocities (default: the windows' own, for every set)."""
-    P = _hull(theta[:, i : i + 1] for i in range(N_PARAMS))  # each (B, 1), broadcast over the K windows
+    # the model's parameter record (VesselParams.packed's type), each entry (B, 1): broadcast over the K windows
+    P = HullValues(*(theta[:, i : i + 1] for i in range(N_PARAMS)))  # type: ignore[arg-type]
     B, (K, L, _) = theta.shape[0], w.tau.shape
     start = np.broadcast_to(w.nu0, (B, K, 3)) if nu0 is None else nu0
     u, v, r = (start[:, :, j].copy() for j in range(3))
