@@ -13,8 +13,9 @@ Checked: the dominant parameters (m11, m22, m33, X_u, Y_v, N_r) within 10 % of t
 held-out open-loop track closer than the prior's; the gains tuned on the identified model, run
 on the true plant (its thrusters' envelope and lag) with the identified model in the controller,
 over held-out start poses, within 1.5 x the error of gains searched the same way directly on
-the true plant (measured: 0.0463 m against 0.0464 m after 20 s; eq. (70): 0.353 m). The
-measurement noise and latency are in the recording, not yet in the closed-loop runs.
+the true plant. Every closed-loop run (the searches and the check) has the boat's sensors: the
+recording's noise and latency (the scenario's ``sensors`` block). Measured: 0.144 m against
+0.229 m after 20 s; eq. (70): 8.78 m.
 """
 
 from __future__ import annotations
@@ -44,6 +45,15 @@ THRUSTERS = [
 ]  # fmt: skip
 NOISE = ["--position-noise", "0.3", "--heading-noise", "0.5", "--velocity-noise", "0.05", "--yaw-rate-noise", "0.01"]
 TRIALS = 48
+#: step 3, the sensors described: the recording's noise and latency, in every closed-loop run
+SENSORS = {
+    "seed": 5,
+    "position_noise": 0.3,
+    "heading_noise": 0.00873,
+    "velocity_noise": 0.05,
+    "yaw_rate_noise": 0.01,
+    "latency": 0.1,
+}
 #: held-out conditions on the true plant: start offsets (x, y m, psi rad) never seen by either search
 HELD_OUT = ((-3.6, 10.7, 0.25), (-2.3, 9.4, -0.3), (-3.0, 10.0, 0.0), (-2.5, 10.8, 0.15))
 
@@ -63,6 +73,7 @@ def tuning_files(d: Path, vessel: Path) -> Path:
     scenario.update(name="boat_cycloid", duration=60.0, dt=0.05, plant_thrusters=True, metrics={"after": 20.0})
     scenario["vessel"] = {"file": str(vessel)}
     scenario["start_pose"] = [-3.0, 10.0, 0.0]  # the cycloid's start: the thrusters' envelope bounds the transient
+    scenario["sensors"] = SENSORS  # the boat's odometry, as described in step 3
     scenario["controller"]["gains"] = str(ROOT / "config" / "gains" / "kambara_iqv_eq70.yaml")
     (d / "scenario.yaml").write_text(yaml.safe_dump(scenario, sort_keys=False))
     campaign = {
