@@ -4,6 +4,11 @@ from __future__ import annotations
 
 import pytest
 
+#: The inner runs see only this suite's rules: launch_testing's pytest plugins (installed with the ROS
+#: tools) import every test module while collecting a directory, which reports a module-level skip as
+#: the directory's collection error instead of the module's.
+ISOLATED = ("-p", "no:launch_testing", "-p", "no:launch_pytest", "-p", "no:launch_ros")
+
 SUITE = """
 import pytest
 
@@ -44,7 +49,7 @@ def suite(pytester: pytest.Pytester) -> pytest.Pytester:
 @pytest.mark.parametrize("ci", ["true", "1"])
 def test_in_ci_an_unexpected_skip_fails(suite: pytest.Pytester, monkeypatch: pytest.MonkeyPatch, ci: str) -> None:
     monkeypatch.setenv("CI", ci)
-    result = suite.runpytest("-m", "not full", "-rA")
+    result = suite.runpytest("-m", "not full", "-rA", *ISOLATED)
     result.assert_outcomes(passed=1, failed=2, skipped=2, xfailed=1, deselected=1)
     result.stdout.fnmatch_lines(
         [
@@ -62,7 +67,7 @@ def test_outside_ci_a_skip_is_a_skip(suite: pytest.Pytester, monkeypatch: pytest
         monkeypatch.delenv("CI", raising=False)
     else:
         monkeypatch.setenv("CI", ci)
-    suite.runpytest("-m", "not full").assert_outcomes(passed=1, skipped=4, xfailed=1, deselected=1)
+    suite.runpytest("-m", "not full", *ISOLATED).assert_outcomes(passed=1, skipped=4, xfailed=1, deselected=1)
 
 
 def test_in_ci_a_module_skipped_at_import_fails(pytester: pytest.Pytester, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -72,11 +77,11 @@ def test_in_ci_a_module_skipped_at_import_fails(pytester: pytest.Pytester, monke
         test_a='import pytest\npytest.importorskip("no_such_module_here")\n\ndef test_x():\n    pass\n',
         test_b='import pytest\npytest.skip("expected skip: a platform module", allow_module_level=True)\n',
     )
-    result = pytester.runpytest()
+    result = pytester.runpytest(*ISOLATED)
     result.assert_outcomes(errors=1, skipped=1)
     assert "module skipped in CI" in result.stdout.str()
 
 
 def test_the_full_marker_selects_the_long_tier(suite: pytest.Pytester, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.delenv("CI", raising=False)
-    suite.runpytest("-m", "full").assert_outcomes(passed=1, deselected=6)
+    suite.runpytest("-m", "full", *ISOLATED).assert_outcomes(passed=1, deselected=6)

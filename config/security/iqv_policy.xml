@@ -12,7 +12,10 @@
           <topics publish="ALLOW">
             <topic>clock</topic>
             <topic>odom</topic>
+            <topic>odom_true</topic>
             <topic>wrench_applied</topic>
+            <topic>tf</topic>
+            <topic>vessel_marker</topic>
             <topic>diagnostics</topic>
             <topic>rosout</topic>
             <topic>parameter_events</topic>
@@ -39,6 +42,7 @@
           <topics publish="ALLOW">
             <topic>reference</topic>
             <topic>reference_path</topic>
+            <topic>reference_marker</topic>
             <topic>rosout</topic>
             <topic>parameter_events</topic>
           </topics>
@@ -104,6 +108,7 @@
           <topics subscribe="ALLOW">
             <topic>clock</topic>
             <topic>odom</topic>
+            <topic>odom_true</topic>
             <topic>wrench_cmd</topic>
             <topic>wrench_applied</topic>
             <topic>reference</topic>
@@ -133,6 +138,7 @@
           </topics>
           <topics subscribe="ALLOW">
             <topic>odom</topic>
+            <topic>odom_true</topic>
             <topic>controller/internals</topic>
             <topic>diagnostics</topic>
           </topics>

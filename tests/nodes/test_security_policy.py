@@ -49,7 +49,9 @@ def read_policy() -> dict[str, dict[str, set[str]]]:
 def test_documented_permissions_match_the_running_node_set(tmp_path):
     policy = read_policy()
     assert set(policy) == {"vessel_sim", "trajectory", "iqv_controller", "recorder", "iqv_experiment"}
-    data, base = load_scenario_dict(ROOT / "config" / "scenarios" / "kambara_cycloid_var.yaml", ["duration=600"])
+    # with a sensor model, so that the simulator's odom_true (the state beside the measured odom) is in the graph
+    sets = ["duration=600", "sensors={position_noise: 0.1, seed: 7}"]
+    data, base = load_scenario_dict(ROOT / "config" / "scenarios" / "kambara_cycloid_var.yaml", sets)
     sc = scenario_from_dict(data, base)
     exp = experiment.Experiment(
         sc,
@@ -98,6 +100,11 @@ def test_documented_permissions_match_the_running_node_set(tmp_path):
             }
             for n in policy
         }
+        # the experiment's recorder scores odom, or odom_true when a sensor model is on: one of the two is used
+        either = {"/odom", "/odom_true"}
+        unused = diff["iqv_experiment"]["sub"]["unused"]
+        if len(set(unused) & either) == 1:
+            diff["iqv_experiment"]["sub"]["unused"] = sorted(set(unused) - either)
         diff = {n: {k: v for k, v in d.items() if v["undocumented"] or v["unused"]} for n, d in diff.items()}
         diff = {n: d for n, d in diff.items() if d}
         assert not diff and set(seen) == set(policy), (diff, sorted(seen))
