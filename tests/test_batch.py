@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 
 from iqv_metrics.offline import batch
-from iqv_metrics.offline.batch import OUTPUT_COLUMNS
+from iqv_metrics.offline.layout import OUTPUT_COLUMNS
 from iqv_metrics.offline.engine import run
 from iqv_metrics.scenario import Scenario, load_scenario
 

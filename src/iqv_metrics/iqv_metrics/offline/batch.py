@@ -68,55 +68,7 @@ from numpy.typing import NDArray
 
 from iqv_controller.cl import ClController
 from iqv_controller.iqv import IqvController
-from iqv_metrics.offline.layout import (
-    COUPLING_CONTINUOUS,
-    COUPLING_SAMPLED,
-    CTRL_CL,
-    CTRL_IQV,
-    F_BIAS,
-    F_DEADBAND,
-    F_DT,
-    F_ENVELOPE,
-    F_GAINS,
-    F_L_E,
-    F_N1,
-    F_N3,
-    F_NOMINAL,
-    F_PATH,
-    F_PLANT,
-    F_SENSORS,
-    F_START,
-    F_TAU_R_MAX,
-    F_TAU_R_PLANT,
-    F_TAU_U_MAX,
-    F_TAU_U_PLANT,
-    F_U_MAX,
-    F_V_MAX,
-    F_VX,
-    F_VY,
-    F_W_RATIO,
-    F_Y23,
-    I_ACT_FIRST,
-    I_COUPLING,
-    I_CTRL,
-    I_CTRL_STEPS,
-    I_DEGREES,
-    I_LATENCY,
-    I_LIMITS,
-    I_MODE,
-    I_PATH,
-    I_PLANT_SAT,
-    I_SEED,
-    I_SENSING,
-    I_STEPS,
-    I_TERMS,
-    I_WATER,
-    I_ZERO_INIT,
-    MAX_TERMS,
-    N_FLOAT,
-    N_INT,
-    OUTPUT_COLUMNS,
-)
+from iqv_metrics.offline import layout as L
 from iqv_metrics.scenario import Scenario
 from iqv_trajectory.trajectories import ANALYTIC_PATHS
 from iqv_vessel_sim.sim.disturbances import BodyDisturbance
@@ -160,24 +112,24 @@ def unsupported(scenario: Scenario) -> str | None:
     if _path_code(scenario.trajectory) is None:
         return f"trajectory {type(scenario.trajectory).__name__} (the kernel has the analytic paths only)"
     d: BodyDisturbance = scenario.disturbance
-    if max(len(d.f_u.terms), len(d.f_v.terms), len(d.f_r.terms)) > MAX_TERMS:
-        return f"disturbance with more than {MAX_TERMS} terms per axis"
+    if max(len(d.f_u.terms), len(d.f_v.terms), len(d.f_r.terms)) > L.MAX_TERMS:
+        return f"disturbance with more than {L.MAX_TERMS} terms per axis"
     return None
 
 
 @dataclass
 class PackedBatch:
-    floats: NDArray[np.float64]  # (n, N_FLOAT)
-    ints: NDArray[np.int64]  # (n, N_INT)
-    terms: NDArray[np.float64]  # (n, 3, MAX_TERMS, 4): amplitude, omega, phase, is_sin
+    floats: NDArray[np.float64]  # (n, L.N_FLOAT)
+    ints: NDArray[np.int64]  # (n, L.N_INT)
+    terms: NDArray[np.float64]  # (n, 3, L.MAX_TERMS, 4): amplitude, omega, phase, is_sin
 
 
 def pack(scenarios: Sequence[Scenario]) -> PackedBatch:
     """The kernel's arrays for scenarios that ``unsupported`` accepts (ValueError otherwise)."""
     n = len(scenarios)
-    fl = np.zeros((n, N_FLOAT))
-    it = np.zeros((n, N_INT), dtype=np.int64)
-    terms = np.zeros((n, 3, MAX_TERMS, 4))
+    fl = np.zeros((n, L.N_FLOAT))
+    it = np.zeros((n, L.N_INT), dtype=np.int64)
+    terms = np.zeros((n, 3, L.MAX_TERMS, 4))
     for i, sc in enumerate(scenarios):
         reason = unsupported(sc)
         if reason:
@@ -185,57 +137,62 @@ def pack(scenarios: Sequence[Scenario]) -> PackedBatch:
         ctrl = sc.make_controller()
         args = ctrl.kernel_arguments()
         f, k = fl[i], it[i]
-        f[F_PLANT : F_PLANT + 18] = sc.vessel.packed
-        f[F_NOMINAL : F_NOMINAL + 18] = args["P"]
-        f[F_GAINS : F_GAINS + len(args["G"])] = args["G"]
+        f[L.F_PLANT : L.F_PLANT + 18] = sc.vessel.packed
+        f[L.F_NOMINAL : L.F_NOMINAL + 18] = args["P"]
+        f[L.F_GAINS : L.F_GAINS + len(args["G"])] = args["G"]
         params = sc.trajectory.path_parameters()  # type: ignore[attr-defined]
-        f[F_PATH : F_PATH + len(params)] = params
+        f[L.F_PATH : L.F_PATH + len(params)] = params
         lim = sc.vessel.limits
-        f[F_TAU_U_PLANT], f[F_TAU_R_PLANT] = lim.tau_u_max, lim.tau_r_max
-        f[F_U_MAX], f[F_V_MAX], f[F_TAU_U_MAX], f[F_TAU_R_MAX] = lim.u_max, lim.v_max, lim.tau_u_max, lim.tau_r_max
-        f[F_VX], f[F_VY] = sc.current.V_x, sc.current.V_y
-        f[F_DT] = sc.dt
-        f[F_ENVELOPE : F_ENVELOPE + len(args["E"])] = args["E"]
-        f[F_START : F_START + 6] = tuple(sc.start_pose) + tuple(sc.start_velocity)
-        k[I_LIMITS] = args["has_limits"]
-        k[I_PLANT_SAT] = sc.plant_saturation
-        k[I_PATH] = _path_code(sc.trajectory)
-        k[I_STEPS] = sc.steps
-        k[I_WATER] = ctrl.measured_velocity == "water"
-        k[I_COUPLING] = COUPLING_CONTINUOUS if sc.coupling == "continuous" else COUPLING_SAMPLED
+        f[L.F_TAU_U_PLANT], f[L.F_TAU_R_PLANT] = lim.tau_u_max, lim.tau_r_max
+        f[L.F_U_MAX], f[L.F_V_MAX], f[L.F_TAU_U_MAX], f[L.F_TAU_R_MAX] = (
+            lim.u_max,
+            lim.v_max,
+            lim.tau_u_max,
+            lim.tau_r_max,
+        )
+        f[L.F_VX], f[L.F_VY] = sc.current.V_x, sc.current.V_y
+        f[L.F_DT] = sc.dt
+        f[L.F_ENVELOPE : L.F_ENVELOPE + len(args["E"])] = args["E"]
+        f[L.F_START : L.F_START + 6] = tuple(sc.start_pose) + tuple(sc.start_velocity)
+        k[L.I_LIMITS] = args["has_limits"]
+        k[L.I_PLANT_SAT] = sc.plant_saturation
+        k[L.I_PATH] = _path_code(sc.trajectory)
+        k[L.I_STEPS] = sc.steps
+        k[L.I_WATER] = ctrl.measured_velocity == "water"
+        k[L.I_COUPLING] = L.COUPLING_CONTINUOUS if sc.coupling == "continuous" else L.COUPLING_SAMPLED
         _pack_loop(sc, f, k)
         if isinstance(ctrl, IqvController):
-            k[I_CTRL] = CTRL_IQV
-            k[I_MODE], k[I_ACT_FIRST], k[I_ZERO_INIT], k[I_DEGREES] = (
+            k[L.I_CTRL] = L.CTRL_IQV
+            k[L.I_MODE], k[L.I_ACT_FIRST], k[L.I_ZERO_INIT], k[L.I_DEGREES] = (
                 args["mode"],
                 args["act_first"],
                 args["zero_init"],
                 args["degrees"],
             )
-            f[F_Y23], f[F_N1], f[F_N3], f[F_W_RATIO] = args["Y23"], args["N1"], args["N3"], args["w_ratio"]
+            f[L.F_Y23], f[L.F_N1], f[L.F_N3], f[L.F_W_RATIO] = args["Y23"], args["N1"], args["N3"], args["w_ratio"]
         elif isinstance(ctrl, ClController):
-            k[I_CTRL] = CTRL_CL
-            f[F_N3], f[F_L_E] = args["N3"], args["l_e"]
+            k[L.I_CTRL] = L.CTRL_CL
+            f[L.F_N3], f[L.F_L_E] = args["N3"], args["l_e"]
         else:  # pragma: no cover - the factory makes only these two
             raise ValueError(f"batch kernel: controller {type(ctrl).__name__}")
         d = sc.disturbance
         for a, axis in enumerate((d.f_u, d.f_v, d.f_r)):
-            f[F_BIAS + a] = axis.bias
-            k[I_TERMS + a] = len(axis.terms)
+            f[L.F_BIAS + a] = axis.bias
+            k[L.I_TERMS + a] = len(axis.terms)
             for j, term in enumerate(axis.terms):
                 terms[i, a, j] = (term.amplitude, term.omega, term.phase, 1.0 if term.function == "sin" else 0.0)
     return PackedBatch(fl, it, terms)
 
 
 def _pack_loop(sc: Scenario, f: NDArray[np.float64], k: NDArray[np.int64]) -> None:
-    """The loop's imperfections of one run into its rows (layout: F_SENSORS, F_DEADBAND, I_SENSING..)."""
-    k[I_CTRL_STEPS] = sc.control_steps
-    f[F_DEADBAND], f[F_DEADBAND + 1] = sc.deadband
+    """The loop's imperfections of one run into its rows (layout: L.F_SENSORS, L.F_DEADBAND, L.I_SENSING..)."""
+    k[L.I_CTRL_STEPS] = sc.control_steps
+    f[L.F_DEADBAND], f[L.F_DEADBAND + 1] = sc.deadband
     sp = sc.sensors
     if sp is None:
         return
-    k[I_SENSING], k[I_SEED], k[I_LATENCY] = 1, sp.seed, sp.latency_steps
-    f[F_SENSORS : F_SENSORS + 8] = (
+    k[L.I_SENSING], k[L.I_SEED], k[L.I_LATENCY] = 1, sp.seed, sp.latency_steps
+    f[L.F_SENSORS : L.F_SENSORS + 8] = (
         sp.position_noise,
         sp.position_drift,
         sp.drift_a,
@@ -340,7 +297,7 @@ def _compile_now() -> dict[str, Any]:
     fill = numba.njit(cache=cache, parallel=True, **JIT_OPTIONS)(loop.fill_many)
     # compile (or load) now, on a one-sample dummy run, so that the first real call is pure run time
     dummy = _dummy_batch()
-    out = np.empty((1, len(OUTPUT_COLUMNS)))
+    out = np.empty((1, len(L.OUTPUT_COLUMNS)))
     tables = np.zeros((1, 1, 3, 3))
     fill(dummy.floats, dummy.ints, dummy.terms, np.zeros(1, dtype=np.int64), tables)
     many(dummy.floats, dummy.ints, dummy.terms, np.zeros(1, dtype=np.int64), tables, out)
@@ -362,15 +319,15 @@ def warm_up() -> float:
 
 
 def _dummy_batch() -> PackedBatch:
-    fl = np.zeros((1, N_FLOAT))
-    it = np.zeros((1, N_INT), dtype=np.int64)
-    fl[0, F_PLANT : F_PLANT + 4] = (1.0, 1.0, 0.0, 1.0)
-    fl[0, F_NOMINAL : F_NOMINAL + 4] = (1.0, 1.0, 0.0, 1.0)
-    fl[0, F_GAINS : F_GAINS + 11] = 1.0
-    fl[0, F_N1] = fl[0, F_N3] = fl[0, F_L_E] = fl[0, F_DT] = 1.0
-    it[0, I_STEPS] = 1
-    it[0, I_CTRL_STEPS] = 1
-    return PackedBatch(fl, it, np.zeros((1, 3, MAX_TERMS, 4)))
+    fl = np.zeros((1, L.N_FLOAT))
+    it = np.zeros((1, L.N_INT), dtype=np.int64)
+    fl[0, L.F_PLANT : L.F_PLANT + 4] = (1.0, 1.0, 0.0, 1.0)
+    fl[0, L.F_NOMINAL : L.F_NOMINAL + 4] = (1.0, 1.0, 0.0, 1.0)
+    fl[0, L.F_GAINS : L.F_GAINS + 11] = 1.0
+    fl[0, L.F_N1] = fl[0, L.F_N3] = fl[0, L.F_L_E] = fl[0, L.F_DT] = 1.0
+    it[0, L.I_STEPS] = 1
+    it[0, L.I_CTRL_STEPS] = 1
+    return PackedBatch(fl, it, np.zeros((1, 3, L.MAX_TERMS, 4)))
 
 
 #: Most memory (bytes) the shared disturbance tables of one batch may take (each: steps x 9 floats).
@@ -388,20 +345,20 @@ def force_groups(batch: PackedBatch) -> tuple[NDArray[np.int64], NDArray[np.int6
     group = np.full(n, -1, dtype=np.int64)
     members: dict[bytes, list[int]] = {}
     for i in range(n):
-        counts = batch.ints[i, I_TERMS : I_TERMS + 3]
+        counts = batch.ints[i, L.I_TERMS : L.I_TERMS + 3]
         if not counts.any():
             continue
         key = b"".join(
             (
-                batch.floats[i, [F_DT, F_BIAS, F_BIAS + 1, F_BIAS + 2]].tobytes(),
-                batch.ints[i, [I_STEPS, I_TERMS, I_TERMS + 1, I_TERMS + 2]].tobytes(),
+                batch.floats[i, [L.F_DT, L.F_BIAS, L.F_BIAS + 1, L.F_BIAS + 2]].tobytes(),
+                batch.ints[i, [L.I_STEPS, L.I_TERMS, L.I_TERMS + 1, L.I_TERMS + 2]].tobytes(),
                 batch.terms[i].tobytes(),
             )
         )
         members.setdefault(key, []).append(i)
     shared = [rows for rows in members.values() if len(rows) >= 2]
     if shared:  # every table has the rows of the longest (run_packed allocates them as one array)
-        longest = max(int(batch.ints[rows[0], I_STEPS]) for rows in shared)
+        longest = max(int(batch.ints[rows[0], L.I_STEPS]) for rows in shared)
         shared = shared[: FORCE_TABLES_MAX_BYTES // (72 * max(longest, 1))]
     for g, rows in enumerate(shared):
         group[rows] = g
@@ -409,14 +366,14 @@ def force_groups(batch: PackedBatch) -> tuple[NDArray[np.int64], NDArray[np.int6
 
 
 def run_packed(batch: PackedBatch, threads: int | None = None) -> NDArray[np.float64]:
-    """One row of OUTPUT_COLUMNS per run (NaN where a metric does not apply or the run diverged).
+    """One row of OUTPUT_COLUMNS (layout) per run (NaN where a metric does not apply or the run diverged).
 
     ``threads``: numba threads over runs (None: numba's default, all cores; 1: serial)."""
     k = _compile()
     n = batch.floats.shape[0]
-    out = np.full((n, len(OUTPUT_COLUMNS)), np.nan)
+    out = np.full((n, len(L.OUTPUT_COLUMNS)), np.nan)
     group, first = force_groups(batch)
-    steps = int(max((batch.ints[r, I_STEPS] for r in first), default=0))
+    steps = int(max((batch.ints[r, L.I_STEPS] for r in first), default=0))
     tables = np.empty((len(first), steps, 3, 3))
     if n == 1:  # one run, in this thread: no thread count to set
         k["many"](batch.floats, batch.ints, batch.terms, group, tables, out)
@@ -447,7 +404,7 @@ def run_batch(scenarios: Sequence[Scenario], threads: int | None = None) -> list
         diverged = values[-1]
         row["diverged_at"] = None if math.isnan(diverged) else float(diverged)
         if row["diverged_at"] is None:
-            for name, value in zip(OUTPUT_COLUMNS[:-1], values[:-1], strict=True):
+            for name, value in zip(L.OUTPUT_COLUMNS[:-1], values[:-1], strict=True):
                 if not math.isnan(value):
                     row[name] = float(value)
         rows.append(row)
