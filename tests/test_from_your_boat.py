@@ -14,8 +14,8 @@ held-out open-loop track closer than the prior's; the gains tuned on the identif
 on the true plant (its thrusters' envelope and lag) with the identified model in the controller,
 over held-out start poses, within 1.5 x the error of gains searched the same way directly on
 the true plant. Every closed-loop run (the searches and the check) has the boat's sensors: the
-recording's noise and latency (the scenario's ``sensors`` block). Measured: 0.144 m against
-0.229 m after 20 s; eq. (70): 8.78 m.
+recording's noise and latency (the scenario's ``sensors`` block). Measured: 0.175 m against
+0.351 m after 20 s; eq. (70): 8.78 m (another boat, seed 2027: 0.270 m against 0.253 m).
 """
 
 from __future__ import annotations
@@ -80,7 +80,7 @@ def tuning_files(d: Path, vessel: Path) -> Path:
         "name": "boat_conditions",
         "base": "scenario.yaml",
         "seed": 11,
-        "runs": 3,
+        "runs": 6,
         "random": {
             "start_pose": {"box": {"x": [-0.8, 0.8], "y": [-0.8, 0.8], "psi": [-0.3, 0.3]}},
             # the plant +-10 % around the file: gains robust to what the identification may have missed
@@ -92,6 +92,8 @@ def tuning_files(d: Path, vessel: Path) -> Path:
     spec.update(name="boat_iqv", train="conditions.yaml")
     spec["heldout"] = {"campaign": "conditions.yaml", "seed": 99, "runs": 2}
     spec["search"] = {"sampler": "tpe", "seed": 1, "trials": TRIALS, "batch": 4}
+    # the robust form: a gain set is as good as its worst runs (noise drives fragile gains into limit cycles)
+    spec["objective"] = {**spec["objective"], "statistic": "percentile", "percentile": 90}
     (d / "tuning.yaml").write_text(yaml.safe_dump(spec, sort_keys=False))
     return d / "tuning.yaml"
 
