@@ -19,8 +19,8 @@ from pathlib import Path
 import pytest
 
 from iqv_metrics.offline import batch
-from iqv_metrics.offline.layout import OUTPUT_COLUMNS
 from iqv_metrics.offline.engine import run
+from iqv_metrics.offline.layout import OUTPUT_COLUMNS
 from iqv_metrics.scenario import Scenario, load_scenario
 
 pytestmark = pytest.mark.skipif(batch.disabled_reason() is not None, reason=f"batch kernel: {batch.disabled_reason()}")
