@@ -322,6 +322,7 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
+@pytest.mark.full  # ~13 s: a scheduler, two workers, one killed
 def test_scheduler_and_workers_survive_a_killed_worker(tmp_path: Path) -> None:
     port = _free_port()
     address = f"tcp://127.0.0.1:{port}"

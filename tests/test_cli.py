@@ -186,6 +186,7 @@ def test_printed_scores_match_the_table_cells(report) -> None:
     ]
 
 
+@pytest.mark.full  # ~4 s
 def test_gamma_55_what_if_with_bounds_w_times_nominal_gives_the_addendum_score(monkeypatch) -> None:
     """Why the Gamma_2-by-(55) what-if differs from the addendum (report notes): its bounds W x nominal."""
     from iqv_controller.iqv import IqvController

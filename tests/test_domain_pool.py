@@ -10,6 +10,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 TESTS = Path(__file__).resolve().parent
 SRC = TESTS.parent / "src" / "iqv_metrics"
 
@@ -55,6 +57,7 @@ def finish(runs: list[subprocess.Popen[str]]) -> None:
         p.wait(30)
 
 
+@pytest.mark.full  # ~3 s
 def test_concurrent_runs_hold_distinct_domains(tmp_path):
     runs: list[subprocess.Popen[str]] = []
     got = []

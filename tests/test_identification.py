@@ -172,6 +172,7 @@ def test_validation_error_is_metres_of_the_open_loop_track():
     assert wrong.position_rms > 0.5 and wrong.position_final > exact.position_final
 
 
+@pytest.mark.full  # ~2 s; the fit's tests stay in the default tier
 def test_the_command_line_writes_a_loadable_vessel_file(tmp_path, capsys):
     """Record -> MCAP (the project's writer and reader) -> iqv-identify -> a vessel file load_vessel reads."""
     truth = perturbed(11)

@@ -76,6 +76,7 @@ def trial_table(out_dir: Path, name: str = "tiny") -> list[tuple[int, dict, floa
     return [(t.number, dict(t.params), t.value) for t in tuning_study.iter_trials(study)]
 
 
+@pytest.mark.full  # ~4 s with its LocalCluster; the campaigns' LocalCluster test stays in the default tier
 def test_seeded_study_is_reproducible_serial_and_on_dask(tmp_path: Path) -> None:
     spec = tuning_spec.load_tuning(write_tuning(tmp_path))
     with tuning_objective.Evaluator(workers=0) as ev:
@@ -104,6 +105,7 @@ def _count_complete(journal: Path) -> int:
     return len(re.findall(r'"op_code":6,[^\n]*"state":1', text))
 
 
+@pytest.mark.full  # ~4 s; Ctrl-C and --resume stay in the default tier
 def test_resume_after_sigkill_continues_without_repeating(tmp_path: Path) -> None:
     path = write_tuning(tmp_path, search={**TUNING["search"], "trials": 24, "batch": 2})
     out = tmp_path / "killed"

@@ -33,6 +33,7 @@ LEASE_PROFILE = """<?xml version="1.0" encoding="UTF-8"?>
 """
 
 
+@pytest.mark.full  # ~10 s
 @pytest.mark.timeout(300)  # its own waits add up to 250 s on a stalled machine
 def test_kill_and_restart_the_controller(tmp_path, monkeypatch):
     profile = tmp_path / "short_lease.xml"

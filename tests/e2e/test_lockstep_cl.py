@@ -24,6 +24,7 @@ def _check_cl_lockstep(name: str, tmp_path, sets: list[str] | None = None) -> No
     assert worst <= 1e-9, f"{key}: node set {res.metrics[key]!r} vs offline {offline[key]!r}"
 
 
+@pytest.mark.full  # ~4 s; Table 4 and the CL kernel against the engine stay in the default tier
 def test_cl_lockstep_run_equals_offline_sampled(tmp_path):
     _check_cl_lockstep("cl_kambara_cycloid_current", tmp_path, ["duration=20"])
 

@@ -74,6 +74,7 @@ def test_full_length_lockstep_run_equals_offline_sampled(name, tmp_path, record_
     _check_lockstep_equals_offline(name, tmp_path, record_property)
 
 
+@pytest.mark.full  # ~7 s
 def test_plant_saturation_and_applied_wrench(tmp_path):
     """With thrust saturation the simulator clips, publishes wrench_applied, and MIAC uses it."""
     sets = ["duration=20", "plant_saturation=true"]

@@ -172,6 +172,7 @@ def test_real_time_run_is_the_sampled_loop_with_the_misses_held(tmp_path, record
             assert max_rel_diff(res.metrics, offline)[0] <= REL
 
 
+@pytest.mark.full  # ~7 s; the simulator's real-time fail-safe stays in the default tier
 def test_fast_real_time_waits_for_commands_and_equals_the_offline_run(tmp_path):
     """x10 (a step every 3 ms): a step whose command is late waits for it, so the plant never runs a step
     without its command; the run equals the offline sampled run and the achieved factor is reported."""

@@ -69,6 +69,7 @@ def install(tmp_path_factory):
     return base / "install"
 
 
+@pytest.mark.full  # ~8 s: a second colcon build
 def test_build_resolve_start_and_publish(install, tmp_path):
     env = sourced_env(install)
     code = (

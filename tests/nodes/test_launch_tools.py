@@ -10,12 +10,13 @@ them on PATH). Without either every test here skips, saying so; under CI a skip 
 - ``ros2 launch`` of each launch file: sim.launch.py in lockstep with recorder_node (the run
   completes and is recorded with its manifest), replay.launch.py of that recording (/tf from
   the replayed odometry, the launch ends by itself), real_vessel.launch.py against the test
-  driver (tests/nodes/fake_driver.py: commands flow through the allocator) with ``ros2 param
-  set`` on its controller (a gain changed; a bad one refused with the node's reason); each
+  driver (tests/nodes/fake_driver.py: commands flow through the allocator; the long tier) with
+  ``ros2 param set`` on its controller (a gain changed; a bad one refused with the node's reason); each
   stopped with SIGINT (the simulated set with Ctrl-C as a terminal sends it, to the whole
   group: each node gets it from the terminal and again from ros2 launch) and exiting 0 with
   no traceback;
-- ``ros2 run`` of the controller with its installed params file, driven by ``ros2 lifecycle``.
+- ``ros2 run`` of the controller with its installed params file, driven by ``ros2 lifecycle``, and
+  ``ros2 param set`` on it (a gain changed; a bad one refused with the node's reason).
 """
 
 from __future__ import annotations
@@ -172,6 +173,7 @@ def test_ros2_launch_sim_recorded_then_replay(env: dict[str, str], tmp_path: Pat
         assert (t.transform.translation.x, t.transform.translation.y) == (p.x, p.y)
 
 
+@pytest.mark.full  # ~25 s (a wall-clock driver, three ros2 param calls); the default tier's ros2 param set: below
 @pytest.mark.timeout(120)
 def test_ros2_launch_real_vessel_then_param_set(env: dict[str, str], tmp_path: Path) -> None:
     ros2 = tool("ros2")
@@ -212,7 +214,7 @@ def test_ros2_launch_real_vessel_then_param_set(env: dict[str, str], tmp_path: P
 
 
 @pytest.mark.timeout(120)
-def test_ros2_run_then_ros2_lifecycle(env: dict[str, str], tmp_path: Path) -> None:
+def test_ros2_run_then_ros2_lifecycle_and_param_set(env: dict[str, str], tmp_path: Path) -> None:
     ros2 = tool("ros2")
     from ament_index_python.packages import get_package_share_directory
 
@@ -231,6 +233,11 @@ def test_ros2_run_then_ros2_lifecycle(env: dict[str, str], tmp_path: Path) -> No
         got = run_cli(ros2, env, "lifecycle", "set", name, "configure", "--no-daemon")
         assert "Transitioning successful" in got.stdout, got
         node.wait_text("configured: IQV controller", 10.0)  # the node's own word: its vessel and gains loaded
+        # ros2 param set on the running node: a gain changed, and a bad one refused with the node's reason
+        got = run_cli(ros2, env, "param", "set", name, "gains.k_x", "0.6", "--no-daemon")
+        assert "Set parameter successful" in got.stdout, got
+        got = run_cli(ros2, env, "param", "set", name, "gains.k_x", "-5.0", "--no-daemon")
+        assert "Setting parameter failed" in got.stderr and "gains.k_x" in got.stderr, got  # (ros2 param exits 0)
     finally:
         code = node.interrupt(group=True)
     assert code == 0, node.text()[-4000:]

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import math
 
+import pytest
+
 from iqv_metrics.nodeset import parameters, processes
 from iqv_vessel_sim import frames
 from iqv_vessel_sim.model import load_vessel
@@ -39,6 +41,7 @@ def surge_of(msg) -> float:
     return conv.decode_wrench(msg).tau_u
 
 
+@pytest.mark.full  # ~4 s; the manoeuvre programmes' tests stay in the default tier
 def test_the_plan_runs_from_the_first_odometry_and_stops_without_it(tmp_path):
     from geometry_msgs.msg import WrenchStamped
 

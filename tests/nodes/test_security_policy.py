@@ -46,6 +46,7 @@ def read_policy() -> dict[str, dict[str, set[str]]]:
     return out
 
 
+@pytest.mark.full  # ~20 s: a whole node set and its graph settling
 def test_documented_permissions_match_the_running_node_set(tmp_path):
     policy = read_policy()
     assert set(policy) == {"vessel_sim", "trajectory", "iqv_controller", "recorder", "iqv_experiment"}

@@ -120,7 +120,7 @@ def test_lockstep_failsafe_zero_thrust_then_resumes(tmp_path):
         stopped(proc)
 
 
-@pytest.mark.parametrize("deadline", ["hold", "wait"])
+@pytest.mark.parametrize("deadline", ["hold", pytest.param("wait", marks=pytest.mark.full)])  # wait: ~4 s
 def test_realtime_failsafe_zero_thrust_then_resumes(tmp_path, deadline):
     proc, domain = run_sim(tmp_path, pacing="realtime", command_timeout=0.15, real_time_deadline=deadline)
     probe = Probe(domain)

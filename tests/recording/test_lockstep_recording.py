@@ -46,6 +46,7 @@ def lockstep_run(tmp_path_factory):
     return result
 
 
+@pytest.mark.full  # ~7 s with the run; tests/e2e/test_lockstep_sensors.py evaluates a recorded run in the default tier
 def test_recording_gives_the_offline_sampled_metrics(lockstep_run) -> None:
     offline = engine.run(lockstep_run.scenario)
     assert lockstep_run.scenario.coupling == "sampled" and offline.ok
@@ -64,6 +65,7 @@ def test_recording_gives_the_offline_sampled_metrics(lockstep_run) -> None:
     assert man["pacing"] == "lockstep" and man["scenario_file"].endswith("kambara_cycloid_var.yaml")
 
 
+@pytest.mark.full  # ~7 s
 def test_open_loop_controller_rerun_reproduces_the_recorded_commands(lockstep_run, ros_node) -> None:
     """Replay odom, reference and /clock into a fresh controller_node (same parameters) and compare
     the commands it computes, sample by sample, with the recorded ones. The replay goes by the
