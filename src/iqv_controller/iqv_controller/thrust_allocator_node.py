@@ -45,7 +45,7 @@ from std_msgs.msg import Float64
 
 from iqv_controller.command_stamps import CommandStamps
 from iqv_vessel_sim import frames
-from iqv_vessel_sim.commander import CommanderPolicy, Endpoint, fully_qualified
+from iqv_vessel_sim.commander import CommanderPolicy
 from iqv_vessel_sim.ros import conversions as conv
 from iqv_vessel_sim.ros.node_support import (
     DIAGNOSTICS_QOS,
@@ -55,6 +55,7 @@ from iqv_vessel_sim.ros.node_support import (
     declare_field,
     declare_frame_parameters,
     declare_vessel_parameters,
+    observe_commanders,
     run_node,
 )
 from iqv_vessel_sim.thrusters import ALLOCATOR_WEIGHTS, ThrustAllocator
@@ -219,13 +220,7 @@ class ThrustAllocatorNode(Node):
     # -------------------------------------------------------------- commander
     def _check_graph(self) -> None:
         was = self.policy.contested
-        endpoints = [
-            Endpoint(fully_qualified(i.node_namespace, i.node_name), bytes(i.endpoint_gid))
-            for i in self.get_publishers_info_by_topic(self.sub_cmd.topic_name)
-        ]
-        for event in self.policy.observe_graph(endpoints):
-            if event != self.policy.reason:
-                self.get_logger().info(event)
+        observe_commanders(self, self.policy, self.sub_cmd.topic_name)
         self._after_policy(was)
 
     def _after_policy(self, was_contested: bool) -> None:

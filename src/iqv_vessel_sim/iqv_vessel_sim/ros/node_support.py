@@ -27,6 +27,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from iqv_vessel_sim import frames
+from iqv_vessel_sim.commander import CommanderPolicy, Endpoint, fully_qualified
 from iqv_vessel_sim.config_paths import resolve_config_file
 from iqv_vessel_sim.model import VESSEL, load_vessel
 from iqv_vessel_sim.schema import Field
@@ -565,3 +566,15 @@ def declare_frame_parameters(node: Node, default_world: str = "", default_body: 
     except ValueError as exc:
         raise parameter_error(exc) from None
     return convention, world, body
+
+
+def observe_commanders(node: Node, policy: CommanderPolicy, topic: str) -> None:
+    """Feed the command topic's publishers, as the ROS graph shows them, to the one-commander rule
+    (iqv_vessel_sim.commander); its changes of mind go to the node's log at INFO."""
+    endpoints = [
+        Endpoint(fully_qualified(i.node_namespace, i.node_name), bytes(i.endpoint_gid))
+        for i in node.get_publishers_info_by_topic(topic)
+    ]
+    for event in policy.observe_graph(endpoints):
+        if event != policy.reason:
+            node.get_logger().info(event)

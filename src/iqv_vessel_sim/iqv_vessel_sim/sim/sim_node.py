@@ -66,7 +66,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from iqv_vessel_sim import frames
-from iqv_vessel_sim.commander import CommanderPolicy, Endpoint, fully_qualified
+from iqv_vessel_sim.commander import CommanderPolicy
 from iqv_vessel_sim.current import current_from_config
 from iqv_vessel_sim.model import clamp_wrench
 from iqv_vessel_sim.ros import conversions as conv
@@ -81,6 +81,7 @@ from iqv_vessel_sim.ros.node_support import (
     declare_frame_parameters,
     declare_vessel_parameters,
     lock_time_base,
+    observe_commanders,
     parameter_error,
     run_node,
     yaml_block,
@@ -437,13 +438,7 @@ class VesselSimNode(Node):
     # -------------------------------------------------------------- commander
     def _check_graph(self) -> None:
         was = self.policy.contested
-        endpoints = [
-            Endpoint(fully_qualified(i.node_namespace, i.node_name), bytes(i.endpoint_gid))
-            for i in self.get_publishers_info_by_topic(self.sub_cmd.topic_name)
-        ]
-        for event in self.policy.observe_graph(endpoints):
-            if event != self.policy.reason:
-                self.get_logger().info(event)
+        observe_commanders(self, self.policy, self.sub_cmd.topic_name)
         self._after_policy(was)
 
     def _after_policy(self, was_contested: bool) -> None:
