@@ -55,7 +55,7 @@ if TYPE_CHECKING:  # rclpy is imported where the nodes start (open), not with th
     pass
 
 from iqv_metrics.nodeset.driver import driver_report, run_driver_experiment
-from iqv_metrics.nodeset.experiment import ExperimentResult, run_experiment
+from iqv_metrics.nodeset.experiment import ExperimentResult, run_experiment, stats_line
 
 
 # ---------------------------------------------------------------------------
@@ -78,10 +78,10 @@ def _report(result: ExperimentResult, offline: dict[str, float] | None) -> str:
     s, c = result.sim_stats, result.controller_stats
     if s:
         lines.append(
-            "simulator: "
-            + ", ".join(
-                f"{k} {s[k]}"
-                for k in (
+            stats_line(
+                "simulator",
+                s,
+                (
                     "steps",
                     "steps_per_s",
                     "real_time_factor",
@@ -90,16 +90,15 @@ def _report(result: ExperimentResult, offline: dict[str, float] | None) -> str:
                     "overruns",
                     "rejected_commands",
                     "late_commands",
-                )
-                if k in s
+                ),
             )
         )
     if c:
         lines.append(
-            "controller: "
-            + ", ".join(
-                f"{k} {c[k]}"
-                for k in (
+            stats_line(
+                "controller",
+                c,
+                (
                     "samples",
                     "latency_p50_us",
                     "latency_p99_us",
@@ -108,8 +107,7 @@ def _report(result: ExperimentResult, offline: dict[str, float] | None) -> str:
                     "zero_wrenches",
                     "queued",
                     "interpolated",
-                )
-                if k in c
+                ),
             )
         )
     for key, probs in result.problems.items():

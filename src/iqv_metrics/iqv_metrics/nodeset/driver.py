@@ -13,7 +13,7 @@ from iqv_metrics.scenario import Scenario
 if TYPE_CHECKING:  # rclpy is imported where the nodes start (open), not with the module
     pass
 
-from iqv_metrics.nodeset.experiment import Experiment, ExperimentResult, load_and_run
+from iqv_metrics.nodeset.experiment import Experiment, ExperimentResult, load_and_run, stats_line
 from iqv_metrics.nodeset.parameters import driver_node_parameters, write_params_file
 from iqv_metrics.nodeset.processes import NODES, stop_process
 from iqv_metrics.nodeset.recorder import Recorder
@@ -182,10 +182,10 @@ def driver_report(result: ExperimentResult) -> str:
     c, a = result.controller_stats, result.sim_stats
     if c:
         lines.append(
-            "controller: "
-            + ", ".join(
-                f"{k} {c[k]}"
-                for k in (
+            stats_line(
+                "controller",
+                c,
+                (
                     "samples",
                     "rejected_inputs",
                     "zero_wrenches",
@@ -194,8 +194,7 @@ def driver_report(result: ExperimentResult) -> str:
                     "interpolated",
                     "latency_p50_us",
                     "latency_p99_us",
-                )
-                if k in c
+                ),
             )
         )
     if a:

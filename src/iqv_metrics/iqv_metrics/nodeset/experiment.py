@@ -419,3 +419,8 @@ def load_and_run(
         return result
     finally:
         exp.close()
+
+
+def stats_line(label: str, stats: Mapping[str, Any], keys: Sequence[str]) -> str:
+    """'label: key value, key value' for the keys a node's run statistics hold, in the given order."""
+    return f"{label}: " + ", ".join(f"{k} {stats[k]}" for k in keys if k in stats)
