@@ -18,7 +18,7 @@ TEST_ENV := ROS_PYTHON_CHECK_FIELDS=1 ROS_DOMAIN_ID=$(ROS_DOMAIN_ID) ROS_AUTOMAT
 SRC_PACKAGES := src/iqv_vessel_sim/iqv_vessel_sim src/iqv_trajectory/iqv_trajectory \
 	src/iqv_controller/iqv_controller src/iqv_metrics/iqv_metrics
 LINT_PATHS := src tests tools
-MYPY_GROUPS := "$(SRC_PACKAGES)" "tests/*.py tools/benchmark.py" tests/e2e tests/nodes tests/recording
+MYPY_GROUPS := "$(SRC_PACKAGES)" "tests/*.py tests/unit tools/benchmark.py" tests/e2e tests/nodes tests/recording
 
 .PHONY: all bootstrap demo lint test test-full bench clean
 

@@ -4,7 +4,7 @@
     tools/ros-env python tools/config_tables.py --check   # exit 1 if the file is out of date
 
 Each table sits between ``<!-- block: NAME -->`` and ``<!-- end block -->``; the text around the
-tables is the file's own. tests/test_schema.py runs the check.
+tables is the file's own. tests/unit/test_schema.py runs the check.
 """
 
 from __future__ import annotations

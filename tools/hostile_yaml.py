@@ -10,7 +10,7 @@ alias bombs, deep nesting, oversize and binary files, unsafe tags, numbers that
 cost quadratic time, broken syntax), each placed in a real field of one of the
 committed files of that kind, and a few refusals of its own fields. Each case
 maps to a fragment that the error message must contain (expected.json); the
-test (tests/test_hostile_yaml.py) runs every file through the kind's loader.
+test (tests/unit/test_hostile_yaml.py) runs every file through the kind's loader.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """manoeuvre_node over real DDS in its own process: the plan's wrench on wrench_cmd, zero without odometry.
 
 The expected wrench is the pure programme's (iqv_controller.manoeuvres), whose levels
-tests/test_identification.py checks against the definitions; here the node must publish them
+tests/unit/test_identification.py checks against the definitions; here the node must publish them
 in the body frame of its convention, start the plan at the first odometry, hold zero while
 the odometry is stale, survive a non-finite message, and refuse a bad plan naming it.
 """
@@ -81,7 +81,7 @@ def test_the_plan_runs_from_the_first_odometry_and_stops_without_it(tmp_path):
 
 
 def test_a_bad_plan_stops_the_start_naming_it(tmp_path):
-    """(Each key's rule: tests/test_identification.py; here, that the node refuses to start on one.)"""
+    """(Each key's rule: tests/unit/test_identification.py; here, that the node refuses to start on one.)"""
     proc = start_manoeuvre(tmp_path, fresh_domain(), plan="[{programme: prbs, surge: 2}]")
     assert wait_exit(proc, 30.0) == 1
     assert "plan[0].surge" in log_text(proc)

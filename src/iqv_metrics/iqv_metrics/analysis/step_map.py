@@ -5,7 +5,7 @@ The state is what the engine carries from one sample to the next: the plant
 followed by the controller's own states (IQV: int zeta_1e, int zeta_3e,
 f_u_hat, f_zeta3_hat; CL: I1, I2). ``EngineStep.advance`` is the body of the
 engine's loops (``iqv_metrics.offline.engine``) with the same objects and the
-same calls in the same order; tests/test_analysis.py iterates it against
+same calls in the same order; tests/unit/test_analysis.py iterates it against
 ``engine.run`` and requires the logged states bit for bit, so the analysis
 linearises the engine itself, not a second model of it.
 

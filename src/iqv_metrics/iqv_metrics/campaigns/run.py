@@ -4,7 +4,7 @@ Each run is the offline engine's run of the campaign's scenario ``i``
 (``Campaign.scenario``), or, where the batch kernel covers the scenario
 (``batch.unsupported`` is None: either coupling, rk3, analytic paths, no
 plant_thrusters; numba installed), the kernel's run of it, which equals the
-engine's bit for bit on every column (tests/test_batch.py). Each run becomes one row: the index, the grid cell and
+engine's bit for bit on every column (tests/unit/test_batch.py). Each run becomes one row: the index, the grid cell and
 replicate, every factor's value, every metric of eq. (68), the limit report
 (peak and time above each limit), ``diverged_at`` (s, null when it did not
 diverge), the wall time (s), and for a run that raised, the error and the

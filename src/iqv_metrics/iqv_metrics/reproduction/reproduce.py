@@ -375,7 +375,7 @@ def score_notes(runs: Runs) -> str:
   and the physically correct reading. It only holds up while psi stays small (the paper's
   paths keep |psi| < 0.5 rad): theta is then tiny, x_e ~ x_E and y_e ~ y_E, which (24)-(25)
   tolerate there; on a circle the laws act on the wrong components, and the Kambara closed
-  loop on a 5 m circle diverges within 3 s with it (tests/test_controller.py).
+  loop on a 5 m circle diverges within 3 s with it (tests/unit/test_controller.py).
 - Both readings give the addendum's scores to the 3 decimals shown.
 - The sample mean (`metrics.mean: sample`, MATLAB's mean as in the paper's K_m = mean(KE))
   weights the first and the last sample fully where the trapezoid halves them. It moves
@@ -384,7 +384,7 @@ def score_notes(runs: Runs) -> str:
   The bounds in (55) are not printed: this project's `bounds` modes take the parameter errors
   as W/(1-W) x the nominal parameters, i.e. W x the true ones, the exact errors of the (1 - W)
   model. With W x the nominal parameters (bounds 20 % smaller) the SIRENE score is 0.210, the
-  addendum's figure (tests/test_cli.py checks this). The beta_2 = 0.5 row agrees with the addendum.
+  addendum's figure (tests/unit/test_cli.py checks this). The beta_2 = 0.5 row agrees with the addendum.
 """
 
 
@@ -457,7 +457,7 @@ NOTES = """\
   Kambara cycloid that ruins tracking or diverges (table above). The
   controller-side anti-windup (conditional integration) keeps every run bounded.
 - These numbers are not tuned towards the paper: an independent implementation
-  of the same reading gives the same values to 1e-6 (tests/test_engine.py).
+  of the same reading gives the same values to 1e-6 (tests/unit/test_engine.py).
 """
 
 

@@ -41,7 +41,7 @@ from iqv_metrics.tuning.spec import load_tuning
 from iqv_vessel_sim.model import load_vessel
 from iqv_vessel_sim.validation import MAX_YAML_NODES, parse_yaml
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 CORPUS = ROOT / "tests" / "data" / "hostile_yaml"
 EXPECTED: dict[str, dict[str, str]] = json.loads((CORPUS / "expected.json").read_text())
 KINDS = ("scenario", "vessel", "campaign", "tuning", "gains", "params")

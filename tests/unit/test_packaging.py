@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 #: package -> console scripts it installs to lib/<package>/
 EXECUTABLES: dict[str, dict[str, str]] = {

@@ -31,7 +31,7 @@ from iqv_vessel_sim.sim.sensors import (
     sensor_spec,
 )
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 BASE = ROOT / "config" / "scenarios" / "kambara_cycloid_var.yaml"
 N = 8_000
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-TESTS = Path(__file__).resolve().parent
+TESTS = Path(__file__).resolve().parents[1]
 SRC = TESTS.parent / "src" / "iqv_metrics"
 
 # A "run": takes its tests' domain through the node harness, as the tests do, reports it and the

@@ -20,7 +20,7 @@ from iqv_metrics.reproduction import reproduce
 from iqv_metrics.reproduction.paper_tables import IQV_TABLES
 from iqv_metrics.scenario import load_scenario
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_offline_json_uses_reference_keys(capsys) -> None:

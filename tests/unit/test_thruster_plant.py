@@ -24,7 +24,7 @@ from iqv_vessel_sim.sim.disturbances import disturbance_from_config
 from iqv_vessel_sim.sim.plant import Plant, ThrusterPlant
 from iqv_vessel_sim.thrusters import lag_mean
 
-SCENARIOS = Path(__file__).resolve().parents[1] / "config" / "scenarios"
+SCENARIOS = Path(__file__).resolve().parents[2] / "config" / "scenarios"
 CATAMARAN = "catamaran_circle.yaml"
 HALF_BEAM = 0.395  # m, the catamaran's propellers at y = -+0.395 m
 

@@ -16,7 +16,7 @@ from iqv_metrics.analysis.sweep import parse_sweep, sweep
 from iqv_metrics.offline.engine import run
 from iqv_metrics.scenario import Scenario, load_scenario, load_scenario_dict, scenario_from_dict
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = ROOT / "config" / "scenarios"
 
 

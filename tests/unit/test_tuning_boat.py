@@ -26,7 +26,7 @@ from iqv_metrics.tuning import spec as tuning_spec
 from iqv_vessel_sim.config_paths import package_file, portable_name, resolve_config_file
 from iqv_vessel_sim.model import load_vessel
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 CATAMARAN_GAINS = yaml.safe_load((ROOT / "config/scenarios/catamaran_circle.yaml").read_text())["controller"]["gains"]
 
 

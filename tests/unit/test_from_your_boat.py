@@ -33,7 +33,7 @@ from iqv_metrics.scenario import load_scenario
 from iqv_metrics.tuning import cli as tune_cli
 from iqv_vessel_sim.model import PACKED_KEYS, load_vessel
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 KAMBARA = load_vessel(ROOT / "config" / "vessels" / "kambara.yaml")
 DOMINANT = ("m11", "m22", "m33", "X_u", "Y_v", "N_r")
 LAG = 0.05  # s, each propeller's first-order lag (Kambara's yaw time constant m33 / N_r is ~0.8 s)

@@ -11,7 +11,7 @@ import pytest
 from iqv_metrics.nodeset import description
 from iqv_metrics.scenario import load_scenario
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_start_order_of_each_mode_leaves_out_nodes_without_parameters() -> None:

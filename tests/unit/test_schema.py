@@ -92,7 +92,7 @@ def test_the_controller_blocks_are_what_the_loaders_and_docs_use():
 
     for block, cls in ((IQV_GAINS, IqvGains), (CL_GAINS, ClGains)):
         assert dataclasses.asdict(cls()) == block.defaults()
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     out = subprocess.run(
         [sys.executable, str(root / "tools" / "config_tables.py"), "--check"],
         capture_output=True,
@@ -252,7 +252,7 @@ def _config_tables():
     """tools/config_tables.py as a module (the docs generator)."""
     import importlib.util
 
-    path = Path(__file__).resolve().parents[1] / "tools" / "config_tables.py"
+    path = Path(__file__).resolve().parents[2] / "tools" / "config_tables.py"
     spec = importlib.util.spec_from_file_location("config_tables", path)
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
@@ -423,7 +423,7 @@ def test_vessel_file_errors_name_the_field(edit, message):
     from iqv_vessel_sim.model import vessel_from_dict
     from iqv_vessel_sim.validation import load_yaml_mapping
 
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     data = load_yaml_mapping(root / "config" / "vessels" / "kambara.yaml")
     edit(data)
     with pytest.raises(ValueError, match=r"^kambara" + message):

@@ -18,7 +18,7 @@ from iqv_vessel_sim.sim.disturbances import disturbance_from_config
 from iqv_vessel_sim.sim.integrators import euler_step, rk3_step, rk4_step
 from iqv_vessel_sim.sim.plant import Plant
 
-VESSELS = Path(__file__).resolve().parents[1] / "config" / "vessels"
+VESSELS = Path(__file__).resolve().parents[2] / "config" / "vessels"
 
 
 @pytest.fixture(params=["sirene", "kambara"])
@@ -166,7 +166,7 @@ def test_paper_disturbances() -> None:
     const = disturbance_from_config({"type": "constant", "f_u": 12.0, "f_v": -1.5, "f_r": 2.0})
     assert const(17.0) == (12.0, -1.5, 2.0)
     var = disturbance_from_config(
-        yaml.safe_load((Path(__file__).resolve().parents[1] / "config/scenarios/kambara_linear_var.yaml").read_text())[
+        yaml.safe_load((Path(__file__).resolve().parents[2] / "config/scenarios/kambara_linear_var.yaml").read_text())[
             "disturbance"
         ]
     )

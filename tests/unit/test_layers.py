@@ -24,7 +24,7 @@ from pathlib import Path
 
 import pytest
 
-SRC = Path(__file__).resolve().parents[1] / "src"
+SRC = Path(__file__).resolve().parents[2] / "src"
 ROS_PACKAGES = (
     "rclpy",
     "rcl_interfaces",

@@ -20,7 +20,7 @@ from iqv_metrics.evaluation.metrics import (
 )
 from iqv_vessel_sim.model import load_vessel
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 KAMBARA = load_vessel(ROOT / "config/vessels/kambara.yaml")
 
 

@@ -26,7 +26,7 @@ from iqv_metrics.tuning import study as tuning_study
 from iqv_vessel_sim.config_paths import resolve_config_file
 from iqv_vessel_sim.model import load_vessel
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SRC_PATHS = [str(ROOT / "src" / p) for p in ("iqv_vessel_sim", "iqv_trajectory", "iqv_controller", "iqv_metrics")]
 
 CAMPAIGN: dict[str, Any] = {

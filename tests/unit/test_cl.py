@@ -13,7 +13,7 @@ from iqv_metrics.offline.engine import run
 from iqv_metrics.scenario import load_scenario
 from iqv_vessel_sim.model import body_acceleration, load_vessel
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SC = ROOT / "config" / "scenarios"
 
 

@@ -29,7 +29,7 @@ from iqv_metrics.scenario import load_scenario
 from iqv_vessel_sim.config_paths import config_dir
 from iqv_vessel_sim.model import load_vessel
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 SMALL = """
 name: small

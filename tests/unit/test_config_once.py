@@ -134,7 +134,7 @@ def test_the_controller_node_validates_its_gains_once_at_start_up(gain_validatio
 
 # --- the paper's gains have one home: config/gains ---------------------------------------------
 
-CONFIG = Path(__file__).resolve().parents[1] / "config"
+CONFIG = Path(__file__).resolve().parents[2] / "config"
 
 
 def _file_gains(name: str) -> dict[str, float]:

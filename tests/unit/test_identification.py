@@ -28,7 +28,7 @@ from iqv_metrics.identification.record import SensorModel, run_manoeuvres, write
 from iqv_metrics.identification.validate import validate
 from iqv_vessel_sim.model import PACKED_KEYS, VesselParams, body_acceleration, load_vessel
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 KAMBARA = load_vessel(ROOT / "config" / "vessels" / "kambara.yaml")
 DOMINANT = ("m11", "m22", "m33", "X_u", "Y_v", "N_r")
 #: the quadratic and cross-drag terms, held at the truth in the fast fits (the full tier fits all 18)

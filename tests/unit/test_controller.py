@@ -15,7 +15,7 @@ from iqv_trajectory.reference import ReferenceGenerator
 from iqv_trajectory.trajectories import Cycloid
 from iqv_vessel_sim.model import load_vessel
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.parametrize(

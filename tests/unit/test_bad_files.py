@@ -22,7 +22,7 @@ import pytest
 from iqv_metrics.scenario import MAX_STEPS, load_scenario
 from iqv_vessel_sim.validation import MAX_YAML_DEPTH, load_yaml_mapping, parse_yaml
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = ("iqv_vessel_sim", "iqv_trajectory", "iqv_controller", "iqv_metrics")
 BASE = (ROOT / "config" / "scenarios" / "sirene_linear_const.yaml").read_text()
 VESSEL = (ROOT / "config" / "vessels" / "sirene.yaml").read_text()

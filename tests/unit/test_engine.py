@@ -13,12 +13,12 @@ from iqv_metrics.scenario import load_scenario, load_scenario_dict, scenario_fro
 
 from oracle import run_oracle
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = ROOT / "config" / "scenarios"
 
 #: An independent implementation's figures for the 8 paper scenarios in both couplings
 #: (keys coupling/vehicle/trajectory/disturbance; docs/interpretation.md is what it implements).
-REFERENCE_VALUES = Path(__file__).resolve().parent / "data" / "reference_values.json"
+REFERENCE_VALUES = Path(__file__).resolve().parents[1] / "data" / "reference_values.json"
 
 PAPER_CELLS = [
     (coupling, vessel, traj, dist)

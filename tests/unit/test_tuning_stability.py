@@ -21,7 +21,7 @@ from iqv_metrics.tuning import objective as tuning_objective
 from iqv_metrics.tuning import spec as tuning_spec
 from iqv_metrics.tuning import study as tuning_study
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 CAMPAIGN: dict[str, Any] = {
     "name": "ring_conditions",
     "base": "sirene_linear_const.yaml",
