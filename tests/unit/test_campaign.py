@@ -124,8 +124,11 @@ def test_plant_scale_changes_the_plant_only(tmp_path: Path) -> None:
     assert ctrl.nominal.m11 == pytest.approx(vessel.m11 * 0.75, rel=1e-15)
     assert ctrl.nominal.N_r == pytest.approx(vessel.N_r * 0.75, rel=1e-15)
     params = node_parameters(sc)
-    sim_values = params["sim"]["vessel_overrides"]
-    assert str(vessel.m11 * 1.2) in sim_values and "m11" not in params["controller"]["vessel_overrides"]
+    # the simulator takes the factors (plant_scale.<key>), the controller none; both the same overrides
+    sim = params["sim"]
+    assert sim["plant_scale.m11"] == 1.2 and sim["plant_scale.N_r"] == 0.8
+    assert sim["vessel_overrides"] == params["controller"]["vessel_overrides"]
+    assert not any(k.startswith("plant_scale") for k in params["controller"])
     with pytest.raises(ValueError, match=r"vessel.plant_scale.m99: unknown vessel parameter"):
         load_scenario("kambara_cycloid_var.yaml", ["vessel.plant_scale={m99: 1.1}"])
     with pytest.raises(ValueError, match=r"vessel.plant_scale.m11: expected a number > 0"):

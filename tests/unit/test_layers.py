@@ -253,7 +253,6 @@ MAX_FUNCTION_LINES = 120
 #: constructors (their parameters are declared inline), the CLIs' main and the kernel's loop (one
 #: compiled body; split, numba leaves the pieces as calls). The list may only shrink.
 LONG_FUNCTIONS = {
-    "iqv_vessel_sim.sim.sim_node.VesselSimNode.__init__": 315,
     "iqv_trajectory.trajectory_node.TrajectoryNode.__init__": 169,
     "iqv_controller.controller_node.ControllerNode.__init__": 179,
     "iqv_metrics.offline.batch_loop.run_one": 336,

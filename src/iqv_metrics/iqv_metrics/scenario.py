@@ -29,13 +29,14 @@ from iqv_controller.factory import (
 from iqv_trajectory.trajectories import Trajectory, trajectory_from_config
 from iqv_vessel_sim.config_paths import resolve_config_file
 from iqv_vessel_sim.current import OceanCurrent, current_from_config
-from iqv_vessel_sim.model import VESSEL, VesselParams, load_vessel
+from iqv_vessel_sim.model import VesselParams
 from iqv_vessel_sim.schema import Block, Field
 from iqv_vessel_sim.sim.disturbances import BodyDisturbance, disturbance_from_config
 from iqv_vessel_sim.sim.sensors import SENSORS, SensorSpec, control_steps, sensor_spec
 from iqv_vessel_sim.sim.settings import ACTUATORS, SIMULATION
 from iqv_vessel_sim.thrusters import ALLOCATOR_WEIGHTS, AllocatorWeights, ThrustAllocator
 from iqv_vessel_sim.validation import copy_plain, load_yaml_mapping, parse_yaml
+from iqv_vessel_sim.vessel_setup import vessel_setup
 
 COUPLINGS = ("sampled", "continuous")
 
@@ -338,14 +339,10 @@ def scenario_from_dict(
     vcfg = cfg["vessel"]
     if isinstance(vcfg, str):
         vcfg = {"file": vcfg}
-    v = VESSEL.validate(vcfg, f"{where}.vessel")
-    vessel = load_vessel(resolve_config_file(v["file"], "vessels", base_dir), v["overrides"])
-    if v["damping_model"] == "linear":
-        vessel = vessel.without_nonlinear_damping()
-    vcfg["damping_model"] = v["damping_model"]
-    plant = _plant_scaled(vessel, v["plant_scale"], f"{where}.vessel.plant_scale")
-    model_vessel = vessel if plant is not vessel else None  # the controller keeps the unscaled vessel
-    vessel = plant
+    setup = vessel_setup(vcfg, base_dir, f"{where}.vessel")  # the one vessel pipeline (validated there)
+    vcfg["damping_model"] = vcfg.get("damping_model", "full")
+    vessel = setup.plant
+    model_vessel = setup.design if setup.plant is not setup.design else None  # the controller keeps the design
 
     ccfg = cfg["controller"]
     if not isinstance(ccfg, dict):
@@ -437,13 +434,6 @@ def _loop_imperfections(top: Mapping[str, Any], cfg: dict[str, Any], coupling: s
         "deadband": (act.get("deadband_tau_u", 0.0), act.get("deadband_tau_r", 0.0)),
         "thruster_deadband": act.get("thruster_deadband", 0.0),
     }
-
-
-def _plant_scaled(vessel: VesselParams, factors: Mapping[str, float], where: str) -> VesselParams:
-    """The plant with some inertia/damping parameters multiplied by factors (VESSEL's plant_scale; limits kept)."""
-    if not factors:
-        return vessel
-    return vessel.with_overrides({k: getattr(vessel, k) * f for k, f in factors.items()}, where=where)
 
 
 def plant_thrusters_from_config(

@@ -22,9 +22,10 @@ from typing import Any
 from iqv_vessel_sim.validation import _short, check_keys, require_choice, require_number
 
 #: number, integer, choice, bool, string: one value; vector: a list of ``length`` numbers (or a word among
-#: ``choices``); block: a nested mapping (``block``); list: a list of ``block`` entries; custom: checked by
-#: ``check`` (a rule no kind expresses, e.g. strictly increasing waypoint times), described by ``allowed``.
-KINDS = ("number", "integer", "choice", "bool", "string", "vector", "block", "list", "custom")
+#: ``choices``); strings: a list of strings (a string-array node parameter); block: a nested mapping
+#: (``block``); list: a list of ``block`` entries; custom: checked by ``check`` (a rule no kind expresses,
+#: e.g. strictly increasing waypoint times), described by ``allowed``.
+KINDS = ("number", "integer", "choice", "bool", "string", "vector", "strings", "block", "list", "custom")
 #: The largest controller gain any block accepts: beyond it a value is a typo, not a tuning.
 GAIN_MAX = 1e9
 _SEQUENCES = (list, tuple, array.array)  # array.array: what rclpy gives for a double-array parameter
@@ -36,6 +37,7 @@ class Field:
 
     ``required``: the key must be given (``default`` is then only what a node parameter of the same name
     starts with). ``minimum``/``maximum`` bound a number, an integer or each element of a vector.
+    ``runtime``: as a node parameter, settable while the node runs (every other one is read-only).
     """
 
     name: str
@@ -54,6 +56,7 @@ class Field:
     switch: bool = False  # block: also true (the block's defaults), false or null (off)
     check: Callable[[Any, str], Any] | None = None  # custom: value, where -> checked value (ValueError)
     allowed: str = ""  # custom: the allowed values in words, for the docs
+    runtime: bool = False  # node parameter: settable at run time (else read-only)
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -92,6 +95,10 @@ class Field:
             return value
         if kind == "vector":
             return self._vector(value, where)
+        if kind == "strings":
+            if not isinstance(value, _SEQUENCES) or not all(isinstance(v, str) for v in value):
+                raise ValueError(f"{where}: expected a list of strings, got {_short(value)}")
+            return tuple(value)
         if kind == "block":
             assert self.block is not None
             if self.switch and (value is None or isinstance(value, bool)):
@@ -134,6 +141,8 @@ class Field:
             return "`true` \\| `false`"
         if self.kind == "string":
             return "text"
+        if self.kind == "strings":
+            return "list of text"
         if self.kind == "custom":
             return self.allowed
         if self.kind == "block":
@@ -162,7 +171,7 @@ class Field:
         if isinstance(d, bool):
             return "`true`" if d else "`false`"
         if isinstance(d, tuple):
-            return "`[" + ", ".join(f"{v:g}" for v in d) + "]`"
+            return "`[" + ", ".join(v if isinstance(v, str) else f"{v:g}" for v in d) + "]`"
         return f"`{d}`"
 
 
@@ -231,7 +240,6 @@ class Block:
             return text.replace("|", "\\|")  # a table cell
 
         for f in self.fields:
-            rows.append(
-                f"| `{prefix}{f.name}` | {f.unit or '-'} | {f.default_text} | {f.range_text} | {cell(f.description)} |"
-            )
+            text = f.description + (" Settable at run time." if f.runtime else "")
+            rows.append(f"| `{prefix}{f.name}` | {f.unit or '-'} | {f.default_text} | {f.range_text} | {cell(text)} |")
         return "\n".join(rows)

@@ -11,6 +11,7 @@ import yaml
 
 from iqv_metrics.scenario import Scenario
 from iqv_vessel_sim.config_paths import resolve_config_file
+from iqv_vessel_sim.sim.sim_parameters import PLANT_SCALE_PREFIX
 from iqv_vessel_sim.thrusters import AllocatorWeights
 
 if TYPE_CHECKING:  # rclpy is imported where the nodes start (open), not with the module
@@ -64,12 +65,10 @@ def node_parameters(
     }
     frames = {"frame_convention": convention}
     current = raw.get("current") or {}
-    # vessel.plant_scale changes the simulated plant only: the simulator gets the scaled values
-    plant_values = {k: float(getattr(scenario.vessel, k)) for k in (vcfg.get("plant_scale") or {})}
-    plant_overrides = {**(vcfg.get("overrides") or {}), **plant_values}
     sim = {
         **vessel,
-        "vessel_overrides": _flow(plant_overrides) if plant_overrides else "",
+        # vessel.plant_scale changes the simulated plant only: the simulator takes the factors
+        **{f"{PLANT_SCALE_PREFIX}{k}": float(f) for k, f in (vcfg.get("plant_scale") or {}).items()},
         "dt": float(scenario.dt),
         "duration": float(scenario.duration),
         "start_pose": _floats(scenario.start_pose),

@@ -15,7 +15,7 @@ from __future__ import annotations
 import os
 import signal
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -24,14 +24,21 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from iqv_vessel_sim import frames
 from iqv_vessel_sim.commander import CommanderPolicy, Endpoint, fully_qualified
-from iqv_vessel_sim.config_paths import resolve_config_file
-from iqv_vessel_sim.model import VESSEL, load_vessel
-from iqv_vessel_sim.schema import Field
+from iqv_vessel_sim.model import VesselParams
+from iqv_vessel_sim.node_parameters import (
+    DIAGNOSTICS_PERIOD,
+    FRAME_PARAMETERS,
+    ODOMETRY_RELIABILITY,
+    VESSEL_PARAMETERS,
+)
+from iqv_vessel_sim.schema import Block, Field
 from iqv_vessel_sim.validation import load_yaml_mapping, parse_yaml
+from iqv_vessel_sim.vessel_setup import vessel_setup
 
 
 def declare(
@@ -95,6 +102,8 @@ def declare_field(
         default = float(default)
     elif spec.kind == "vector":  # a double-array parameter (a vector's word alternatives are not offered)
         default = [float(v) for v in default]
+    elif spec.kind == "strings":  # a string-array parameter; empty: its type alone (rclpy has no empty default)
+        default = [str(v) for v in default] or Parameter.Type.STRING_ARRAY
     text = spec.description
     if spec.exclusive_minimum and spec.minimum is not None:
         text += f" Must be > {spec.minimum:g}."
@@ -110,10 +119,21 @@ def declare_field(
         maximum=spec.maximum if numeric else None,
         choices=spec.choices if spec.kind == "choice" else None,
     )
+    if spec.kind == "strings" and value is None:
+        value = ()  # declared by its type alone and not set
     try:
         return spec.validate(value, name)
     except ValueError as exc:
         raise parameter_error(exc) from None
+
+
+def declare_block(node: Node, block: Block, defaults: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Declare every field of a node's parameter block, in its order; {name: checked value}.
+
+    Read-only unless the field is ``runtime``; ``defaults``: a parameter's default instead of its
+    field's (None or absent: the field's)."""
+    defaults = defaults or {}
+    return {f.name: declare_field(node, f, read_only=not f.runtime, default=defaults.get(f.name)) for f in block.fields}
 
 
 def yaml_block(name: str, text: str) -> Any:
@@ -410,10 +430,6 @@ def lock_time_base(node: Node) -> bool:
     return value
 
 
-#: Reliability choices of an odometry subscription (odometry_qos).
-ODOMETRY_RELIABILITY = ("reliable", "best_effort")
-
-
 def guard_clock_subscription(node: Node, on_message: Callable[[bool], None] | None = None) -> bool:
     """Make the node's /clock subscription (use_sim_time) survive a message with a negative time.
 
@@ -459,12 +475,15 @@ CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=
 
 
 def data_qos(depth: int, transient_local: bool = False) -> QoSProfile:
-    """Reliable, keep-last ``depth``: the per-step streams.
+    """Reliable, keep-last ``depth``: the per-step streams, volatile by default.
 
-    The recorded streams (odom, wrench_applied, controller/internals) are
-    published transient-local, so a recorder that matches a moment late still
-    gets the first samples; subscribers that ask for volatile get none of the
-    history (a restarted controller never sees old odometry).
+    Volatile: a subscriber that joins late (``ros2 topic echo``, a viewer, a
+    restarted controller) gets the samples from then on, never a backlog of up
+    to ``depth`` old ones. The recorders get every step through the start-up
+    handshake instead (the simulator and the controller hold their first step
+    until the awaited subscriptions have matched: ``wait_for_subscribers``).
+    ``transient_local`` is for a latched description whose last samples a late
+    joiner needs (the reference windows, the hull outline).
     """
     return QoSProfile(
         depth=depth,
@@ -477,95 +496,67 @@ def data_qos(depth: int, transient_local: bool = False) -> QoSProfile:
 DIAGNOSTICS_QOS = data_qos(10)
 
 
-def declare_vessel_parameters(node: Node) -> tuple[Any, str]:
-    """vessel_file, vessel_overrides, damping_model (shared with the controller node); the loaded vessel."""
-    declare_field(node, VESSEL["file"], "vessel_file")
-    declare(
-        node,
-        "vessel_overrides",
-        "",
-        "Per-parameter overrides of the vessel file as a YAML mapping string, e.g. '{m11: 180.0}' "
-        "(SI units of the vessel file); empty for none.",
-        "YAML",
-        read_only=True,
-    )
-    declare_field(node, VESSEL["damping_model"])
+def declare_vessel_parameters(node: Node) -> tuple[VesselParams, str]:
+    """vessel_file, vessel_overrides, damping_model (VESSEL_PARAMETERS); the loaded vessel and its path."""
+    declare_block(node, VESSEL_PARAMETERS)
     return load_vessel_parameters(node)
 
 
-def load_vessel_parameters(node: Node) -> tuple[Any, str]:
-    """(vessel, path) from the declared vessel_file, vessel_overrides and damping_model (reads the file now)."""
-    vessel_file = node.get_parameter("vessel_file").value
-    overrides_text = node.get_parameter("vessel_overrides").value
-    damping_model = node.get_parameter("damping_model").value
+def load_vessel_parameters(node: Node, plant_scale: Mapping[str, float] | None = None) -> tuple[VesselParams, str]:
+    """(vessel, path) from the declared vessel_file, vessel_overrides and damping_model (reads the file now),
+    through the one vessel pipeline (iqv_vessel_sim.vessel_setup); with ``plant_scale`` factors the plant."""
+    overrides = yaml_block("vessel_overrides", node.get_parameter("vessel_overrides").value)
+    cfg = {
+        "file": node.get_parameter("vessel_file").value,
+        "overrides": overrides,
+        "damping_model": node.get_parameter("damping_model").value,
+        "plant_scale": dict(plant_scale) if plant_scale else None,
+    }
     try:
-        path = resolve_config_file(vessel_file, "vessels")
+        setup = vessel_setup(cfg, where="vessel", overrides_where="vessel_overrides")
     except ValueError as exc:
-        raise ValueError(f"parameter 'vessel_file': {exc}") from None
-    overrides = yaml_block("vessel_overrides", overrides_text)
-    if overrides is not None and not isinstance(overrides, dict):
-        raise ValueError("parameter 'vessel_overrides': expected a YAML mapping of parameter: value")
-    try:
-        vessel = load_vessel(path)
-    except ValueError as exc:
-        raise ValueError(f"parameter 'vessel_file': {exc}") from None
-    if overrides:
-        try:
-            vessel = vessel.with_overrides(overrides, where="vessel_overrides")
-        except ValueError as exc:
-            raise ValueError(f"parameter 'vessel_overrides': {exc}") from None
-    if damping_model == "linear":
-        vessel = vessel.without_nonlinear_damping()
-    return vessel, str(path)
+        raise _vessel_parameter_error(exc) from None
+    return setup.plant, str(setup.path)
+
+
+#: vessel_setup's field names -> the node parameters they come from
+_VESSEL_PARAMETER_NAMES = (
+    ("vessel.file", "vessel_file"),
+    ("vessel.overrides", "vessel_overrides"),
+    ("vessel.damping_model", "damping_model"),
+    ("vessel.plant_scale.", "plant_scale."),
+)
+
+
+def _vessel_parameter_error(exc: ValueError) -> ValueError:
+    """A vessel_setup error naming the node parameter (a file's own errors: vessel_file's)."""
+    text = str(exc)
+    if text.startswith("vessel_overrides"):
+        return ValueError(f"parameter 'vessel_overrides': {text}")
+    for field, name in _VESSEL_PARAMETER_NAMES:
+        if text.startswith(field):
+            key, _, rest = text.partition(": ")
+            return ValueError(f"parameter '{name}{key[len(field) :]}': {rest}")
+    return ValueError(f"parameter 'vessel_file': {text}")
 
 
 def declare_diagnostics_period(node: Node) -> float:
     """diagnostics_period: the wall period (s) of a node's /diagnostics (shared by every node that reports)."""
-    return float(
-        declare(
-            node,
-            "diagnostics_period",
-            1.0,
-            "Wall period of /diagnostics.",
-            "s",
-            read_only=True,
-            minimum=0.01,
-            maximum=3600.0,
-        )
-    )
+    return float(declare_field(node, DIAGNOSTICS_PERIOD))
 
 
-def declare_frame_parameters(node: Node, default_world: str = "", default_body: str = "") -> tuple[str, str, str]:
-    convention = declare(
-        node,
-        "frame_convention",
-        frames.ENU,
-        "Frame convention of the published messages: 'enu' (REP-103/105: odom, base_link) or 'ned' "
-        "(draft REP-156: odom_ned, base_link_frd). Received messages are read by their frame ids.",
-        read_only=True,
-        choices=frames.CONVENTIONS,
-    )
-    world_id = declare(
-        node,
-        "world_frame_id",
-        default_world,
-        "World frame id of published poses; empty for the convention's default (odom / odom_ned). "
-        "An id ending in '_ned' is read as NED.",
-        read_only=True,
-    )
-    body_id = declare(
-        node,
-        "body_frame_id",
-        default_body,
-        "Body frame id; empty for the convention's default (base_link / base_link_frd). An id ending in "
-        "'_frd' is read as FRD.",
-        read_only=True,
-    )
+def declare_frame_parameters(node: Node) -> tuple[str, str, str]:
+    """frame_convention, world_frame_id, body_frame_id (FRAME_PARAMETERS): (convention, world id, body id)."""
+    return frame_ids(declare_block(node, FRAME_PARAMETERS))
+
+
+def frame_ids(p: Mapping[str, Any]) -> tuple[str, str, str]:
+    """(convention, world id, body id) of declared FRAME_PARAMETERS values (ids defaulted by the convention)."""
     try:
-        world, body = frames.resolve_frame_ids(convention, world_id, body_id)
+        world, body = frames.resolve_frame_ids(p["frame_convention"], p["world_frame_id"], p["body_frame_id"])
     except ValueError as exc:
         raise parameter_error(exc) from None
-    return convention, world, body
+    return p["frame_convention"], world, body
 
 
 def observe_commanders(node: Node, policy: CommanderPolicy, topic: str) -> None:

@@ -22,7 +22,7 @@ per odometry message.
 from __future__ import annotations
 
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 from geometry_msgs.msg import Point, TransformStamped
@@ -30,13 +30,14 @@ from nav_msgs.msg import Odometry
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from visualization_msgs.msg import Marker
 
+from iqv_vessel_sim.node_parameters import TF_MAX_RATE
+
 if TYPE_CHECKING:
     from rclpy.node import Node
 
 TF_TOPIC = "/tf"
 VESSEL_MARKER_TOPIC = "vessel_marker"
 REFERENCE_MARKER_TOPIC = "reference_marker"
-TF_MAX_RATE = 60.0  # Hz of the wall clock
 TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 MARKER_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
@@ -140,34 +141,13 @@ class OdomTfPublisher:
 class VesselViz:
     """The simulator's viewer topics: ``/tf`` from each odometry message and the latched hull outline.
 
-    Declares ``publish_tf``, ``tf_max_rate``, ``outline_length`` and ``outline_beam`` (read-only parameters).
+    ``settings``: the values of VIEWER_PARAMETERS (publish_tf, tf_max_rate, outline_length,
+    outline_beam), declared by the node with its other parameters.
     """
 
-    def __init__(self, node: Node, body_frame_id: str) -> None:
-        from iqv_vessel_sim.ros.node_support import declare
-
-        publish_tf = declare(
-            node,
-            "publish_tf",
-            True,
-            "Publish each odometry pose on /tf (world -> body frame) when tf2_msgs is installed.",
-            read_only=True,
-        )
-        length = declare(
-            node, "outline_length", 1.5, "Hull length of the vessel_marker outline.", "m", read_only=True, minimum=0.01
-        )
-        beam = declare(
-            node, "outline_beam", 0.8, "Hull beam of the vessel_marker outline.", "m", read_only=True, minimum=0.01
-        )
-        max_rate = declare(
-            node,
-            "tf_max_rate",
-            TF_MAX_RATE,
-            "Most /tf transforms per wall-clock second (0: one per odometry message).",
-            "Hz",
-            read_only=True,
-            minimum=0.0,
-        )
+    def __init__(self, node: Node, body_frame_id: str, settings: Mapping[str, Any]) -> None:
+        publish_tf, max_rate = bool(settings["publish_tf"]), float(settings["tf_max_rate"])
+        length, beam = float(settings["outline_length"]), float(settings["outline_beam"])
         self.tf = OdomTfPublisher(node, publish_tf, max_rate)
         self.marker_pub = node.create_publisher(Marker, VESSEL_MARKER_TOPIC, MARKER_QOS)
         self.marker_pub.publish(vessel_outline_marker(body_frame_id, length, beam))

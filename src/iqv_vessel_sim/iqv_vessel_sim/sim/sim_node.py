@@ -48,12 +48,16 @@ Both start with a handshake (``wait_for_controller``): t_0 is re-published
 until the first command answers it; those waits are not timeouts. With
 ``duration`` > 0 the node stops advancing after t_n, n = round(duration/dt),
 once the command for t_n has arrived (and keeps spinning until SIGINT).
+
+Parameters: ``SIM_NODE`` (iqv_vessel_sim.sim.sim_parameters, docs/configuration.md), resolved by
+``iqv_vessel_sim.sim.sim_setup``; ``plant_scale.<key>`` factors scale the simulated plant only.
 """
 
 from __future__ import annotations
 
 import struct
 import time
+from collections.abc import Mapping
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -67,7 +71,6 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 
 from iqv_vessel_sim import frames
 from iqv_vessel_sim.commander import CommanderPolicy
-from iqv_vessel_sim.current import current_from_config
 from iqv_vessel_sim.model import clamp_wrench
 from iqv_vessel_sim.ros import conversions as conv
 from iqv_vessel_sim.ros.cdr import wrench_from_cdr
@@ -75,27 +78,20 @@ from iqv_vessel_sim.ros.node_support import (
     CLOCK_QOS,
     DIAGNOSTICS_QOS,
     data_qos,
-    declare,
-    declare_diagnostics_period,
-    declare_field,
-    declare_frame_parameters,
-    declare_vessel_parameters,
+    declare_block,
+    frame_ids,
+    load_vessel_parameters,
     lock_time_base,
     observe_commanders,
     parameter_error,
     run_node,
-    yaml_block,
 )
 from iqv_vessel_sim.ros.viz import VesselViz
-from iqv_vessel_sim.sim.disturbances import disturbance_from_config
-from iqv_vessel_sim.sim.integrators import get_integrator
-from iqv_vessel_sim.sim.plant import Plant, ThrusterPlant, deadband, is_state_sane
-from iqv_vessel_sim.sim.sensors import SensorStream, control_steps, sensor_spec
-from iqv_vessel_sim.sim.settings import ACTUATORS, SIMULATION
-from iqv_vessel_sim.thrusters import ALLOCATOR_WEIGHTS, AllocatorWeights
-from iqv_vessel_sim.validation import require_vector
+from iqv_vessel_sim.sim.plant import deadband, is_state_sane
+from iqv_vessel_sim.sim.sensors import SensorStream
+from iqv_vessel_sim.sim.sim_parameters import SIM_NODE, plant_scale_factors
+from iqv_vessel_sim.sim.sim_setup import sim_setup
 
-PACING_MODES = ("lockstep", "realtime")
 WARN_THROTTLE_S = 2.0
 NS_PER_S = 1_000_000_000
 
@@ -104,235 +100,47 @@ class VesselSimNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("vessel_sim", **kwargs)
         lock_time_base(self)  # it is the /clock source: a run-time change of use_sim_time is refused
-        self.vessel, self.vessel_path = declare_vessel_parameters(self)
-        dt = declare_field(self, SIMULATION["dt"])
-        duration = declare(
-            self,
-            "duration",
-            0.0,
-            "Run length; the node stops advancing after t_n, n = round(duration/dt). 0 runs forever.",
-            "s",
-            read_only=True,
-            minimum=0.0,
-        )
-        start_pose = declare_field(self, SIMULATION["start_pose"])
-        start_velocity = declare_field(self, SIMULATION["start_velocity"])
-        dist_text = declare(
-            self,
-            "disturbance",
-            "",
-            "Body-frame disturbance f_E as a YAML string, the scenario's 'disturbance' block "
-            "(type none | constant with f_u, f_v, f_r | sinusoids); empty for none.",
-            "YAML, N and N m",
-            read_only=True,
-        )
-        current = declare(
-            self,
-            "current",
-            [0.0, 0.0],
-            "Constant ocean current [V_x, V_y] in the NED earth frame.",
-            "m/s",
-            read_only=True,
-        )
-        integrator = declare_field(self, SIMULATION["integrator"])
-        self.saturation = declare_field(self, SIMULATION["plant_saturation"])
-        control_period = declare_field(self, SIMULATION["control_period"])
-        db_u, db_r, db_thruster = (declare_field(self, f) for f in ACTUATORS.fields)  # N, N m, N
-        self.deadband = (db_u, db_r)
-        sensors_text = declare(
-            self, "sensors", "", "The scenario's sensors block as a YAML string (noise, drift, latency, "
-            "dropout, seed); empty: odom is the true state.", "YAML, SI units", read_only=True,
-        )  # fmt: skip
-        plant_thrusters = declare(
-            self,
-            "plant_thrusters",
-            False,
-            "Run the command through the vessel file's thrusters: allocation (the allocator of "
-            "thrust_allocator_node) and each thruster's first-order lag, after the optional "
-            "plant_saturation box; wrench_applied then shows the achieved wrench.",
-            read_only=True,
-        )
-        yaw_weight = declare_field(self, ALLOCATOR_WEIGHTS["yaw_weight"], "thruster_yaw_weight")
-        sway_weight = declare_field(self, ALLOCATOR_WEIGHTS["sway_weight"], "thruster_sway_weight")
-        self.pacing = declare(
-            self,
-            "pacing",
-            "lockstep",
-            "lockstep: advance when the command for the current step has arrived; realtime: "
-            "one step every dt / real_time_factor wall seconds.",
-            read_only=True,
-            choices=PACING_MODES,
-        )
-        self.rtf = declare(
-            self,
-            "real_time_factor",
-            1.0,
-            "Sim seconds per wall second in realtime pacing.",
-            "1",
-            read_only=True,
-            minimum=1e-3,
-            maximum=1e4,
-        )
-        deadline = declare(
-            self,
-            "real_time_deadline",
-            "wait",
-            "Realtime: what a step does when its command has not arrived by its deadline. wait: "
-            "wait for the command (up to command_timeout wall s), slipping the schedule: the run "
-            "equals lockstep, the factor is at most the requested one and the achieved factor is "
-            "reported; hold: step on time with the last command (a real vessel's timing: a "
-            "deadline miss, and a late command is dropped).",
-            read_only=True,
-            choices=("wait", "hold"),
-        )
-        self.rt_wait = deadline == "wait"
+        p = declare_block(self, SIM_NODE)  # every parameter, checked by its field (sim_parameters)
+        self.convention, world_id, body_id = frame_ids(p)
+        self.vessel, self.vessel_path = load_vessel_parameters(self, plant_scale_factors(p))
+        try:
+            setup = sim_setup(p, self.vessel, self.vessel_path)
+        except ValueError as exc:
+            raise (exc if str(exc).startswith("parameter '") else parameter_error(exc)) from None
+        self.plant, self.thrusters, self.step_fn = setup.plant, setup.thrusters, setup.step_fn
+        self.dt, self.dt_ns, self.n_steps, self.m = setup.dt, setup.dt_ns, setup.n_steps, setup.m
+        self.saturation, self.deadband = setup.saturation, setup.deadband  # the box; N, N m
+        self.sensors = SensorStream(setup.sensors) if setup.sensors is not None else None
+        self.pacing: str = p["pacing"]
+        self.rtf: float = p["real_time_factor"]
+        self.rt_wait = p["real_time_deadline"] == "wait"
+        self.command_timeout: float = p["command_timeout"]
+        self.graph_period: float = p["graph_check_period"]
+        self.rtf_tolerance: float = p["real_time_tolerance"]
+        self.wait_for_controller: bool = p["wait_for_controller"]
+        self.wait_subscribers: int = p["wait_for_subscribers"]
+        self.wait_applied_subscribers: int = p["wait_for_applied_subscribers"]
+        self.republish_period: float = p["startup_republish_period"]
+        self.clock_every: int = p["clock_every"]
+        self.diag_period: float = p["diagnostics_period"]
         self._miss_counted = False
-        self.command_timeout = declare(
-            self,
-            "command_timeout",
-            1.0,
-            "Failsafe. Lockstep (and realtime with real_time_deadline wait): wall time "
-            "to wait for the command of a step before integrating it with zero thrust. "
-            "Realtime (hold): once the last accepted command is older than this (sim "
-            "time), zero thrust until a fresh one.",
-            "s",
-            minimum=1e-3,
-            maximum=3600.0,
+        self._init_state(list(setup.state0), p["commander"])
+        self._create_interfaces(p["qos_depth"], world_id, body_id, p)
+        self._start_timers()
+        self.get_logger().info(
+            f"vessel {self.vessel.name} from {self.vessel_path}, dt = {self.dt} s, pacing {self.pacing}"
+            + (f" x{self.rtf}" if self.pacing == "realtime" else "")
+            + f", frames {self.convention} ({world_id}/{body_id}), "
+            + (f"{self.n_steps} steps" if self.n_steps is not None else "no end")
         )
-        commander = declare(
-            self,
-            "commander",
-            "",
-            "Fully qualified name of the node that must be on wrench_cmd for its commands to be "
-            "accepted (e.g. /iqv_controller); empty: any, while the commands come as one sequence.",
-            read_only=True,
-        )
-        self.graph_period = declare(
-            self,
-            "graph_check_period",
-            0.1,
-            "Wall period of reading the publishers of wrench_cmd from the graph (the "
-            "matched-publisher count and sequence numbers are checked per message).",
-            "s",
-            read_only=True,
-            minimum=0.005,
-            maximum=60.0,
-        )
-        self.rtf_tolerance = declare(
-            self,
-            "real_time_tolerance",
-            0.05,
-            "Realtime: warn (log and /diagnostics) when the factor achieved over a "
-            "diagnostics period is below real_time_factor * (1 - this).",
-            "1",
-            read_only=True,
-            minimum=0.0,
-            maximum=1.0,
-        )
-        self.wait_for_controller = declare(
-            self,
-            "wait_for_controller",
-            True,
-            "Start-up handshake: re-publish t_0 until a command answers it.",
-            read_only=True,
-        )
-        self.wait_subscribers = declare(
-            self,
-            "wait_for_subscribers",
-            0,
-            "Start-up handshake: also wait until odom (and odom_true, counted together) has this many "
-            "matched subscriptions (the controller and any recorders), so that no sample is lost.",
-            "subscriptions",
-            read_only=True,
-            minimum=0,
-            maximum=100,
-        )
-        self.wait_applied_subscribers = declare(
-            self,
-            "wait_for_applied_subscribers",
-            0,
-            "Start-up handshake: also wait until wrench_applied has this many matched subscriptions "
-            "(the recorders, and the controller with anti_windup): a subscription that matches after "
-            "qos_depth steps would miss the first samples.",
-            "subscriptions",
-            read_only=True,
-            minimum=0,
-            maximum=100,
-        )
-        self.republish_period = declare(
-            self,
-            "startup_republish_period",
-            0.2,
-            "Wall period of re-publishing t_0 during the handshake.",
-            "s",
-            minimum=1e-3,
-            maximum=60.0,
-        )
-        depth = declare(
-            self,
-            "qos_depth",
-            100,
-            "Keep-last depth of odom and wrench_applied (reliable, transient-local).",
-            "messages",
-            read_only=True,
-            minimum=1,
-            maximum=100000,
-        )
-        self.clock_every = declare(
-            self,
-            "clock_every",
-            1,
-            "Publish /clock every this many steps (1: every step; odometry is always "
-            "published every step and carries the exact stamp).",
-            "steps",
-            read_only=True,
-            minimum=1,
-            maximum=1000,
-        )
-        self.diag_period = declare_diagnostics_period(self)
-        self.convention, world_id, body_id = declare_frame_parameters(self)
+        self._publish_state()
+        if self.started:
+            self._begin()
 
-        # --- validate the structured parameters with the pure loaders ---
-        sp, sv = start_pose, start_velocity  # checked by their fields (SIMULATION)
-        try:
-            disturbance = disturbance_from_config(yaml_block("disturbance", dist_text), "disturbance")
-        except ValueError as exc:
-            raise parameter_error(exc) from None
-        try:
-            vc = require_vector(list(current), "current", 2)
-            ocean = current_from_config({"V_x": vc[0], "V_y": vc[1]}, "current")
-        except ValueError as exc:
-            raise parameter_error(exc) from None
-        self.plant = Plant(self.vessel, disturbance, ocean)
-        self.thrusters: ThrusterPlant | None = None
-        if plant_thrusters:
-            if not self.vessel.thrusters:
-                raise ValueError(
-                    f"parameter 'plant_thrusters': {self.vessel_path} has no 'thrusters' layout "
-                    "(docs/real-vessel.md, Thruster layout)"
-                )
-            try:
-                self.thrusters = ThrusterPlant(self.plant, AllocatorWeights(yaw_weight, sway_weight), db_thruster)
-            except ValueError as exc:
-                raise ValueError(f"parameter 'plant_thrusters': {exc}") from None
-        self.step_fn = get_integrator(integrator)
-        self.dt = float(dt)
-        self.dt_ns = conv.seconds_to_ns(self.dt)
-        if self.dt_ns <= 0:
-            raise ValueError("parameter 'dt': below 1 ns")
-        self.n_steps = int(round(duration / self.dt)) if duration > 0.0 else None
-        try:
-            self.m = control_steps(control_period, self.dt)  # a command every m steps, held in between
-            spec = sensor_spec(yaml_block("sensors", sensors_text), self.dt)
-        except ValueError as exc:
-            raise parameter_error(exc) from None
-        if self.n_steps is not None and self.n_steps % self.m:
-            raise ValueError(f"parameter 'duration': expected a whole number of control periods, got {duration:g} s")
-        self.sensors = SensorStream(spec) if spec is not None else None
-
-        # --- state ---
+    def _init_state(self, state0: list[float], commander: str) -> None:
+        """The plant state at t_0, the command held, the run's counters and the one-commander rule."""
         self.k = 0
-        self.s = list(sp) + list(sv) + (self.thrusters.initial_forces() if self.thrusters is not None else [])
+        self.s = state0
         self.saturated_counts = [0] * (self.thrusters.n if self.thrusters is not None else 0)
         self.cmd = (0.0, 0.0)  # last command (tau_u, tau_r), FRD
         self.cmd_stamp = -1  # stamp (ns) of the last accepted command
@@ -362,16 +170,18 @@ class VesselSimNode(Node):
         self._wall_start: float | None = None
         self._wall_end: float | None = None
 
-        # --- interfaces ---
+    def _create_interfaces(self, depth: int, world_id: str, body_id: str, viewer: Mapping[str, Any]) -> None:
+        """Publishers (odom, wrench_applied, /clock, /diagnostics, odom_true), the wrench_cmd subscription and
+        the messages reused every step; ``depth``: qos_depth, ``viewer``: the viewer parameters (VesselViz)."""
         # Publishers without the default QoS-event handlers: each is a waitable that the executor
         # re-adds to its wait set on every wake-up (one per step here); subscribers keep theirs.
         quiet = PublisherEventCallbacks(use_default_callbacks=False)
         self.pub_clock = self.create_publisher(ClockMsg, "/clock", CLOCK_QOS, event_callbacks=quiet)
         self.pub_odom = self.create_publisher(
-            Odometry, "odom", data_qos(depth, transient_local=True), event_callbacks=quiet
+            Odometry, "odom", data_qos(depth), event_callbacks=quiet
         )
         self.pub_applied = self.create_publisher(
-            WrenchStamped, "wrench_applied", data_qos(depth, transient_local=True), event_callbacks=quiet
+            WrenchStamped, "wrench_applied", data_qos(depth), event_callbacks=quiet
         )
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS, event_callbacks=quiet)
         # Raw: the cheap checks read the serialised stamp; only a command that passes them is decoded.
@@ -386,12 +196,14 @@ class VesselSimNode(Node):
         self.odom_msg = conv.new_odometry(world_id, body_id)
         self.true_msg = self.odom_msg if self.sensors is None else conv.new_odometry(world_id, body_id)
         self.pub_true = None if self.sensors is None else self.create_publisher(
-            Odometry, "odom_true", data_qos(depth, transient_local=True), event_callbacks=quiet
+            Odometry, "odom_true", data_qos(depth), event_callbacks=quiet
         )  # fmt: skip
-        self.viz = VesselViz(self, body_id)  # /tf and the hull outline, for viewers
+        self.viz = VesselViz(self, body_id, viewer)  # /tf and the hull outline, for viewers
         self.applied_msg = conv.new_wrench(body_id)
         self.clock_msg = ClockMsg()
 
+    def _start_timers(self) -> None:
+        """The handshake/timeout watch, the real-time tick (realtime pacing), diagnostics and the graph."""
         self._wait_since = time.monotonic()
         self._last_republish = self._wait_since
         self.watch_timer = self.create_timer(0.02, self._on_watch, clock=self._steady)
@@ -407,15 +219,6 @@ class VesselSimNode(Node):
         self.diag_timer = self.create_timer(self.diag_period, self.publish_diagnostics, clock=self._steady)
         self.graph_timer = self.create_timer(self.graph_period, self._check_graph, clock=self._steady)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.get_logger().info(
-            f"vessel {self.vessel.name} from {self.vessel_path}, dt = {self.dt} s, pacing {self.pacing}"
-            + (f" x{self.rtf}" if self.pacing == "realtime" else "")
-            + f", frames {self.convention} ({world_id}/{body_id}), "
-            + (f"{self.n_steps} steps" if self.n_steps is not None else "no end")
-        )
-        self._publish_state()
-        if self.started:
-            self._begin()
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -456,10 +259,24 @@ class VesselSimNode(Node):
             self.get_logger().warning(f"failsafe: {why}: zero thrust until a fresh command")
         self.cmd = (0.0, 0.0)
 
+    #: t_0 was published while every awaited subscriber was matched (the streams are volatile: a
+    #: subscription matched later never gets the samples published before)
+    _t0_matched = False
+
+    def _subscribers_matched(self) -> bool:
+        """odom (with odom_true) and wrench_applied have the matched subscriptions the start waits for."""
+        odom = self.pub_odom.get_subscription_count()
+        odom += self.pub_true.get_subscription_count() if self.pub_true is not None else 0
+        return odom >= self.wait_subscribers and self.pub_applied.get_subscription_count() >= (
+            self.wait_applied_subscribers
+        )
+
     def _publish_state(self, applied: WrenchStamped | None = None) -> None:
         """Odometry of t_k first (it starts the controller's work), then the wrench applied over the
         step just integrated, then /clock."""
         ns = self.stamp
+        if not self.started and not self._t0_matched:
+            self._t0_matched = self._subscribers_matched()
         conv.set_stamp(self.clock_msg.clock, ns)
         s, sample = self.s, self.k % self.m == 0
         conv.fill_odometry(self.true_msg, ns, self.convention, s[0], s[1], s[2], s[3], s[4], s[5])
@@ -600,17 +417,15 @@ class VesselSimNode(Node):
         except Exception as exc:
             self._reject(str(exc))
             return
-        if not self.started and (
-            self.pub_odom.get_subscription_count() + (self.pub_true.get_subscription_count() if self.pub_true else 0)
-            < self.wait_subscribers
-            or self.pub_applied.get_subscription_count() < self.wait_applied_subscribers
-        ):
+        if not self.started and not self._subscribers_matched():
             self._warn(
                 "subscribers",
                 f"waiting for {self.wait_subscribers} subscriber(s) of odom and "
                 f"{self.wait_applied_subscribers} of wrench_applied",
             )
             return  # answered again when t_0 is re-published
+        if not self.started and not self._t0_matched:
+            self._publish_state()  # the streams are volatile: t_0 once more, now that every subscriber is matched
         self.cmd = (w.tau_u, w.tau_r)
         self.cmd_stamp = w.stamp_ns
         self.have_cmd_k = True
@@ -703,7 +518,7 @@ class VesselSimNode(Node):
             self.stats["overruns"] += 1
             self.stats["slipped_s"] += late
             self._rt_next = now
-        self._rt_next += period
+        self._rt_next = (now if self._rt_next is None else self._rt_next) + period  # set by then: a tick ran
         self._miss_counted = False
         self._advance()
 
