@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from iqv_controller.manoeuvres import (
     PROGRAMMES,
@@ -25,8 +26,9 @@ from iqv_metrics.identification import cli
 from iqv_metrics.identification.data import lagged_input, load_record, record_from_arrays
 from iqv_metrics.identification.fit import FitOptions, identify, regressors
 from iqv_metrics.identification.record import SensorModel, run_manoeuvres, write_recording
+from iqv_metrics.identification.thrust import delivered_forces, delivered_wrench
 from iqv_metrics.identification.validate import validate
-from iqv_vessel_sim.model import PACKED_KEYS, VesselParams, body_acceleration, load_vessel
+from iqv_vessel_sim.model import PACKED_KEYS, Thruster, VesselParams, body_acceleration, load_vessel
 
 ROOT = Path(__file__).resolve().parents[2]
 KAMBARA = load_vessel(ROOT / "config" / "vessels" / "kambara.yaml")
@@ -233,3 +235,81 @@ def test_iqv_manoeuvre_records_a_plan(tmp_path, capsys):
     plan.write_text("manoeuvres: [{programme: loop}]\n")
     assert cli.manoeuvre_main(["kambara.yaml", "--out", str(tmp_path / "n.mcap"), "--plan", str(plan)]) == 2
     assert "manoeuvres[0].programme" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------
+# From the per-thruster commands, through the thruster model
+# ---------------------------------------------------------------------------
+#: two stern propellers with different lags: each thruster's own lag must be in the rebuilt wrench
+LAYOUT = (
+    Thruster("port", -0.6, -0.3, 0.0, 120.0, 120.0, 0.3),
+    Thruster("starboard", -0.6, 0.3, 0.0, 120.0, 100.0, 0.15),
+)
+
+
+def test_delivered_force_is_the_mean_of_the_lagged_held_commands():
+    """Commands off the grid, one beyond the thruster's range: against an Euler integration of T f' = c - f."""
+    th = LAYOUT[0]
+    times, cmds = np.array([0.03, 0.47, 0.61]), np.array([50.0, 500.0, -20.0])  # 500 N: clipped to 120 N
+    grid = np.arange(0.0, 1.01, 0.1)
+    got = delivered_forces(th, grid, times, cmds)
+    h = 1e-5
+    ts = np.arange(0.0, 1.0, h)
+    c = np.where(ts < 0.03, 0.0, np.where(ts < 0.47, 50.0, np.where(ts < 0.61, 120.0, -20.0)))
+    f = np.zeros_like(ts)
+    for i in range(1, len(ts)):
+        f[i] = f[i - 1] + h * (c[i - 1] - f[i - 1]) / th.time_constant
+    want = [f[(ts >= a) & (ts < b)].mean() for a, b in zip(grid[:-1], grid[1:], strict=True)]
+    np.testing.assert_allclose(got[:-1], want, atol=0.02)
+    # through the geometry: surge the sum, yaw the lever arms (FRD: the port thruster turns to starboard)
+    w = delivered_wrench(LAYOUT, grid, [times, times], [cmds, cmds])
+    f2 = delivered_forces(LAYOUT[1], grid, times, cmds)
+    np.testing.assert_allclose(w[:, 0], got + f2)
+    np.testing.assert_allclose(w[:, 1], 0.3 * got - 0.3 * f2)
+
+
+def test_fit_from_the_per_thruster_commands_recovers_the_dominant_parameters(tmp_path):
+    """A boat driven through its thrusters (the simulator's allocation and per-thruster lag), recorded with
+    the commands and no wrench: rebuilt through the same layout, the dominant parameters within 10 %."""
+    truth = replace(perturbed(7), thrusters=LAYOUT)
+    sensors = SensorModel(0.3, math.radians(0.5), 0.05, 0.01, seed=2)
+    run = run_manoeuvres(truth, Programme(FAST_PLAN, truth.limits), sample_period=0.1, sensors=sensors, thrusters=True)
+    assert run.thrust is not None and run.thruster_names == ("port", "starboard")
+    write_recording(tmp_path / "run.mcap", run, wrench=False)
+    rec = load_record(tmp_path / "run.mcap", thrusters=LAYOUT)
+    assert rec.delivered and len(rec) == len(run.t) - 1  # the first command came 2 us after the first odometry
+    prior = {k: getattr(KAMBARA, k) for k in PACKED_KEYS}
+    fixed = {k: getattr(truth, k) for k in HELD}
+    res = identify([rec], prior, FitOptions(input_lag=0.5), fixed=fixed)  # a delivered wrench takes no input lag
+    errors = {k: res.theta[k] / getattr(truth, k) - 1.0 for k in DOMINANT}
+    print("per-thruster fit, error %: " + ", ".join(f"{k} {100 * e:+.2f}" for k, e in errors.items()))
+    for k in DOMINANT:
+        assert abs(errors[k]) < 0.10, (k, errors[k])
+        assert res.identifiable[k], k
+
+
+def test_per_thruster_recording_errors_name_what_is_expected(tmp_path, capsys):
+    truth = replace(perturbed(12), thrusters=LAYOUT)
+    plan = Programme([Manoeuvre("prbs", duration=10.0)], truth.limits)
+    run = run_manoeuvres(truth, plan, sample_period=0.1, thrusters=True)
+    write_recording(tmp_path / "cmds.mcap", run, wrench=False)
+    write_recording(tmp_path / "wrench.mcap", run_manoeuvres(truth, plan, sample_period=0.1))
+    layout = tmp_path / "boat.yaml"
+    layout.write_text(yaml.safe_dump(truth.to_dict(), sort_keys=False))
+    other = tmp_path / "other.yaml"
+    renamed = replace(truth, thrusters=(LAYOUT[0], replace(LAYOUT[1], name="stbd")))
+    other.write_text(yaml.safe_dump(renamed.to_dict(), sort_keys=False))
+    cases = [
+        (["cmds.mcap"], "it has /thrusters/port/cmd, /thrusters/starboard/cmd: --thrusters VESSEL"),
+        (["wrench.mcap", "--thrusters", "boat.yaml"], "no per-thruster command topics; expected thrusters/port/cmd"),
+        (["cmds.mcap", "--thrusters", "other.yaml"], "(missing thrusters/stbd/cmd)"),
+        (["cmds.mcap", "--thrusters", "kambara.yaml"], "--thrusters kambara.yaml: the vessel file has no thrusters"),
+        (["cmds.mcap", "--thrusters", "missing.yaml"], "--thrusters: "),
+        (["cmds.mcap", "--thrusters", "boat.yaml", "--input-lag", "0.1"], "--input-lag: not with --thrusters"),
+    ]
+    for args, needle in cases:
+        argv = [str(tmp_path / a) if a.endswith((".mcap", "boat.yaml", "other.yaml")) else a for a in args]
+        assert cli.main(argv + ["--out", str(tmp_path / "o.yaml")]) == 2, args
+        err = capsys.readouterr().err
+        assert needle in err, (args, err)
+    assert not (tmp_path / "o.yaml").exists()

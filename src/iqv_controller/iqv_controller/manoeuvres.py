@@ -31,7 +31,7 @@ import numpy as np
 
 from iqv_vessel_sim.model import VesselLimits
 from iqv_vessel_sim.schema import Block, Field
-from iqv_vessel_sim.validation import check_keys
+from iqv_vessel_sim.validation import check_keys, load_yaml_mapping
 
 PROGRAMMES = ("speed_steps", "zigzag", "turning_circle", "prbs")
 SPEED_STEP_LEVELS = (0.25, 0.5, 0.75, 1.0, 0.5, 0.0)
@@ -146,6 +146,20 @@ def plan_from_config(data: Any, where: str = "manoeuvres") -> tuple[Manoeuvre, .
     if not isinstance(data, Sequence) or not data:
         raise ValueError(f"{where}: expected a non-empty list of manoeuvres")
     return tuple(manoeuvre_from_dict(d, f"{where}[{i}]") for i, d in enumerate(data))
+
+
+def plan_from_file(path: str, option: str = "--plan") -> tuple[Manoeuvre, ...]:
+    """The plan of a YAML file ``manoeuvres: [...]``, or the default plan for ``default``; errors name the
+    option, the file and the key."""
+    if path == "default":
+        return DEFAULT_PLAN
+    try:
+        data = load_yaml_mapping(path)
+        if "manoeuvres" not in data:
+            raise ValueError(f"{path}: expected a mapping with manoeuvres: [...]")
+        return plan_from_config(data["manoeuvres"], f"{path}: manoeuvres")
+    except (ValueError, OSError) as exc:
+        raise ValueError(f"{option}: {exc}") from None
 
 
 #: The default plan of ``iqv-manoeuvre``: every programme, about six minutes.

@@ -1,7 +1,8 @@
 """iqv-identify: a vessel file fitted to recordings; iqv-manoeuvre: manoeuvres recorded on the simulated plant.
 
-    iqv-identify RUN.mcap [MORE.mcap] --out my_boat.yaml [--prior VESSEL] [--holdout 0.3] [--report DIR]
-    iqv-manoeuvre VESSEL --out run.mcap [--plan PLAN.yaml] [--lag 0.1] [--noise ...]
+    iqv-identify RUN.mcap [MORE.mcap] --out my_boat.yaml [--prior VESSEL] [--thrusters VESSEL] [--holdout 0.3]
+                 [--report DIR]
+    iqv-manoeuvre VESSEL --out run.mcap [--plan PLAN.yaml] [--lag 0.1 | --thrusters] [--noise ...]
 
 Exit codes: 0 done, 2 bad input (the message names the file or option and what was expected).
 docs/identification.md tells the method, docs/from-your-boat.md the workflow.
@@ -14,7 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-from iqv_controller.manoeuvres import DEFAULT_PLAN, Programme, plan_from_config
+from iqv_controller.manoeuvres import DEFAULT_PLAN, Programme, plan_from_file
 from iqv_metrics.identification.data import Record, load_record
 from iqv_metrics.identification.fit import FitOptions, identify
 from iqv_metrics.identification.record import SensorModel, run_manoeuvres, write_recording
@@ -23,7 +24,7 @@ from iqv_metrics.identification.validate import validate
 from iqv_metrics.identification.vessel_file import identified_vessel, vessel_yaml
 from iqv_vessel_sim.config_paths import resolve_config_file
 from iqv_vessel_sim.model import PACKED_KEYS, VesselParams, load_vessel
-from iqv_vessel_sim.validation import load_yaml_mapping, require_number
+from iqv_vessel_sim.validation import require_number
 
 
 def _fraction(text: str) -> float:
@@ -66,19 +67,40 @@ def build_parser() -> argparse.ArgumentParser:
         help="s, first-order lag between the recorded wrench and the thrust (default: the prior's thrusters' mean "
         "time constant, else 0)",
     )
+    p.add_argument(
+        "--thrusters",
+        metavar="VESSEL",
+        help="fit from the per-thruster commands thrusters/<name>/cmd instead of the recorded wrench: the wrench "
+        "rebuilt through this vessel file's thruster layout (limits, lag, geometry)",
+    )
     p.add_argument("--horizon", type=float, default=FitOptions.horizon, help="s, simulation-error window")
     p.add_argument("--fix", action="append", default=[], metavar="KEY=VALUE", help="hold a parameter (repeatable)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     return p
 
 
-def _prior(name: str | None) -> VesselParams | None:
+def _prior(name: str | None, option: str = "--prior") -> VesselParams | None:
     if name is None:
         return None
     try:
         return load_vessel(resolve_config_file(name, "vessels"))
     except ValueError as exc:
-        raise ValueError(f"--prior: {exc}") from None
+        raise ValueError(f"{option}: {exc}") from None
+
+
+def _layout(name: str | None, input_lag: float | None) -> VesselParams | None:
+    """The --thrusters vessel file, which must hold a thruster layout."""
+    vessel = _prior(name, "--thrusters")
+    if vessel is None:
+        return None
+    if not vessel.thrusters:
+        raise ValueError(
+            f"--thrusters {name}: the vessel file has no thrusters block (expected the boat's layout: name, x, y, "
+            "angle or axis, max_forward, max_reverse, time_constant per thruster; docs/real-vessel.md)"
+        )
+    if input_lag is not None:
+        raise ValueError("--input-lag: not with --thrusters (each thruster's time_constant is its lag)")
+    return vessel
 
 
 def _fixed(items: list[str]) -> dict[str, float]:
@@ -105,12 +127,15 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--out {out}: no directory {out.parent}")
         require_number(args.horizon, "--horizon", minimum=0.5)
         prior = _prior(args.prior)
+        layout = _layout(args.thrusters, args.input_lag)
         fixed = _fixed(args.fix)
         lag = args.input_lag
-        if lag is None:  # the prior's thrusters' mean time constant
-            lags = [t.time_constant for t in prior.thrusters] if prior is not None else []
+        if lag is None:  # the prior's thrusters' mean time constant (not used on a delivered wrench)
+            lags = [t.time_constant for t in prior.thrusters] if prior is not None and layout is None else []
             lag = sum(lags) / len(lags) if lags else 0.0
-        records = [load_record(r, latency=args.latency) for r in args.recordings]
+        thrusters = layout.thrusters if layout is not None else ()
+        where = f"--thrusters {args.thrusters}"
+        records = [load_record(r, args.latency, thrusters, where) for r in args.recordings]
     except ValueError as exc:
         print(f"iqv-identify: error: {exc}", file=sys.stderr)
         return 2
@@ -122,11 +147,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         result = identify(fitted, {k: getattr(prior, k) for k in PACKED_KEYS} if prior else None, opts, fixed)
         name = args.name or out.stem
-        vessel = identified_vessel(result, name, records, prior)
+        vessel = identified_vessel(result, name, records, prior or layout)  # limits, layout: the prior's
     except ValueError as exc:
         print(f"iqv-identify: error: {exc}", file=sys.stderr)
         return 2
-    text = vessel_yaml(vessel, result, [Path(r).name for r in args.recordings], args.prior)
+    text = vessel_yaml(vessel, result, [Path(r).name for r in args.recordings], args.prior or args.thrusters)
     out.write_text(text, encoding="utf-8")
     print(f"iqv-identify: {name} from {len(records)} recording(s), {time.perf_counter() - start:.1f} s -> {out}")
     for key in PACKED_KEYS:
@@ -161,6 +186,12 @@ def build_manoeuvre_parser() -> argparse.ArgumentParser:
     p.add_argument("--plan", help="a YAML file with manoeuvres: [...] (default: every programme, 360 s)")
     p.add_argument("--sample-period", type=float, default=0.05, help="s between odometry samples and commands")
     p.add_argument("--lag", type=_seconds, default=0.0, help="s, first-order thrust lag of the plant")
+    p.add_argument(
+        "--thrusters",
+        action="store_true",
+        help="drive the plant through the vessel file's thrusters (allocation, each one's lag) and record each "
+        "thruster's command on thrusters/<name>/cmd",
+    )
     p.add_argument("--position-noise", type=_seconds, default=0.0, help="m, white noise on x and y")
     p.add_argument("--heading-noise", type=_seconds, default=0.0, help="deg, white noise on the heading")
     p.add_argument("--velocity-noise", type=_seconds, default=0.0, help="m/s, white noise on u and v")
@@ -177,13 +208,12 @@ def manoeuvre_main(argv: list[str] | None = None) -> int:
     args = build_manoeuvre_parser().parse_args(argv)
     try:
         vessel = load_vessel(resolve_config_file(args.vessel, "vessels"))
-        plan = DEFAULT_PLAN
-        if args.plan:
-            data = load_yaml_mapping(Path(args.plan))
-            if "manoeuvres" not in data:
-                raise ValueError(f"{args.plan}: expected a mapping with manoeuvres: [...]")
-            plan = plan_from_config(data["manoeuvres"], f"{args.plan}: manoeuvres")
+        plan = plan_from_file(args.plan) if args.plan else DEFAULT_PLAN
         require_number(args.sample_period, "--sample-period", minimum=0.001, maximum=1.0)
+        if args.thrusters and not vessel.thrusters:
+            raise ValueError(f"--thrusters: {args.vessel} has no thrusters block (docs/real-vessel.md)")
+        if args.thrusters and args.lag > 0.0:
+            raise ValueError("--lag: not with --thrusters (each thruster's time_constant is its lag)")
         out = Path(args.out)
         if out.exists() and not args.overwrite:
             raise ValueError(f"--out {out}: exists; choose another path or give --overwrite")
@@ -199,7 +229,9 @@ def manoeuvre_main(argv: list[str] | None = None) -> int:
         seed=args.seed,
     )
     programme = Programme(plan, vessel.limits)
-    run = run_manoeuvres(vessel, programme, sample_period=args.sample_period, lag=args.lag, sensors=sensors)
+    run = run_manoeuvres(
+        vessel, programme, sample_period=args.sample_period, lag=args.lag, sensors=sensors, thrusters=args.thrusters
+    )
     meta = {"vessel": vessel.name, "plan": repr([m.to_dict() for m in plan])}
     write_recording(out, run, metadata=meta, overwrite=args.overwrite)
     print(f"iqv-manoeuvre: {vessel.name}, {programme.duration:.0f} s of {len(plan)} manoeuvre(s) -> {out}")

@@ -50,7 +50,7 @@ from numpy.typing import NDArray
 from scipy.optimize import least_squares, lsq_linear
 from scipy.signal import savgol_coeffs, savgol_filter
 
-from iqv_metrics.identification.data import Record, lagged_input
+from iqv_metrics.identification.data import Record, acting_wrench
 from iqv_vessel_sim.model import INERTIA_KEYS, PACKED_KEYS, HullValues, body_acceleration_of
 
 FloatArray = NDArray[np.float64]
@@ -74,7 +74,7 @@ class FitOptions:
     window: float = 2.0  # s, Savitzky-Golay window of the equation-error start
     horizon: float = 8.0  # s, simulation-error window
     max_relative_ci: float = 0.5  # half-width / |value| above which a parameter is not identifiable
-    input_lag: float = 0.0  # s, first-order thruster lag applied to the recorded wrench
+    input_lag: float = 0.0  # s, first-order thruster lag applied to a recorded wrench (not to a delivered one)
     max_nfev: int = 60
 
 
@@ -138,7 +138,7 @@ def equation_error(records: Sequence[Record], free: Sequence[int], fixed: FloatA
     blocks = []
     for rec in records:
         nu, nu_dot = smooth(rec, opts.window)
-        tau = lagged_input(rec.tau, rec.dt, opts.input_lag)
+        tau = acting_wrench(rec, opts.input_lag)
         a_s, a_w, a_y = regressors(nu, nu_dot)
         blocks.append(((a_s, tau[:, 0]), (a_w, np.zeros(len(rec))), (a_y, tau[:, 1])))
     rows = [np.vstack([b[j][0] for b in blocks]) for j in range(3)]
@@ -181,7 +181,7 @@ def make_windows(records: Sequence[Record], opts: FitOptions) -> Windows:
     length = max(2, int(round(opts.horizon / dt)))
     nu0, tau, meas = [], [], []
     for rec in records:
-        lagged = lagged_input(rec.tau, dt, opts.input_lag)
+        lagged = acting_wrench(rec, opts.input_lag)
         for s in range(0, len(rec) - length, length):
             nu0.append(start_velocity(rec, s))
             tau.append(lagged[s : s + length])

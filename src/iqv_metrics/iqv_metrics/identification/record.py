@@ -9,6 +9,12 @@ state of t_k - latency, as a driver that stamps on arrival sends it. What is rec
 a boat's recorder has: ``odom`` (the measured pose and twist) and ``wrench_applied`` (the
 commanded wrench, which the limits box already bounds), both stamped t_k.
 
+With ``thrusters`` the plan's wrench goes through the vessel file's thrusters as in the simulator's
+``plant_thrusters`` (``iqv_vessel_sim.sim.plant.ThrusterPlant``: the allocator of thrust_allocator_node,
+each thruster's own lag integrated with the hull): the run then also holds each thruster's command
+(``thrusters/<name>/cmd``, what the allocator publishes) and ``wrench_applied`` is the wrench the
+allocated forces give.
+
 ``write_recording`` writes such a run as MCAP with the project's writer
 (``iqv_metrics.bag.writer``), the messages serialised by mcap-ros2-support from the same
 definitions, so ``iqv-identify`` reads it through the same reader as a recording of the nodes.
@@ -27,9 +33,10 @@ from numpy.typing import NDArray
 
 from iqv_controller.manoeuvres import Programme
 from iqv_metrics.bag.writer import QosProfile, Rosbag2McapWriter, message_definition
+from iqv_metrics.identification.thrust import THRUSTER_TYPE, thruster_topic
 from iqv_vessel_sim import frames
 from iqv_vessel_sim.model import VesselParams
-from iqv_vessel_sim.sim.plant import Plant
+from iqv_vessel_sim.sim.plant import Plant, ThrusterPlant
 
 FloatArray = NDArray[np.float64]
 
@@ -56,6 +63,8 @@ class SimulatedRun:
     tau: FloatArray
     eta_true: FloatArray
     nu_true: FloatArray
+    thrust: FloatArray | None = None  # (N, n) each thruster's command (N) over [t_k, t_k+1), with ``thrusters``
+    thruster_names: tuple[str, ...] = ()
 
 
 def run_manoeuvres(
@@ -66,24 +75,28 @@ def run_manoeuvres(
     plant_dt: float = 0.01,
     lag: float = 0.0,
     sensors: SensorModel | None = None,
+    thrusters: bool = False,
 ) -> SimulatedRun:
     """The plan on the plant (module doc); the true state starts at rest at the origin."""
     sensors = sensors or SensorModel()
+    if thrusters and lag > 0.0:
+        raise ValueError("lag: with thrusters each thruster's time_constant is the lag; expected 0")
     sub = max(1, int(round(sample_period / plant_dt)))
     h = sample_period / sub
     delay = int(round(sensors.latency / h))
     n = int(round(programme.duration / sample_period))
     plant = Plant(vessel)
+    through = ThrusterPlant(plant) if thrusters else None
     rng = np.random.default_rng(sensors.seed)
-    s = [0.0] * 6
+    s = [0.0] * 6 + (through.initial_forces() if through is not None else [])
     f = [0.0, 0.0]  # delivered thrust (N, N m)
     decay = math.exp(-h / lag) if lag > 0.0 else 0.0
     mean = lag / h * (1.0 - decay) if lag > 0.0 else 0.0
     history: list[list[float]] = [s]  # the true state at every plant step (latency)
-    t_out, meas, tau_out, truth = [], [], [], []
+    t_out, meas, tau_out, truth, thrust = [], [], [], [], []
     for k in range(n + 1):
         t = k * sample_period
-        seen = history[max(0, len(history) - 1 - delay)]
+        seen = history[max(0, len(history) - 1 - delay)][:6]
         noisy = np.array(seen) + rng.standard_normal(6) * (
             sensors.position,
             sensors.position,
@@ -93,12 +106,23 @@ def run_manoeuvres(
             sensors.yaw_rate,
         )
         tau = programme.wrench(t, float(noisy[2]))
+        forces: tuple[float, ...] = ()
+        if through is not None:  # the allocator's forces and the wrench they give
+            alloc = through.command(*tau)
+            forces, tau = alloc.forces, (alloc.achieved[0], alloc.achieved[2])
+            thrust.append(forces)
         t_out.append(t)
         meas.append(noisy)
         tau_out.append(tau)
-        truth.append(list(s))
+        truth.append(list(s[:6]))
         if k == n:
             break
+        if through is not None:
+            for j in range(sub):
+                s = through.step(t + j * h, s, forces, h, "rk3")
+                history.append(s)
+            del history[: max(0, len(history) - delay - 2)]
+            continue
         for j in range(sub):
             # the lag's mean force over the substep drives the hull; then its exact end value
             acting = [c + (fi - c) * mean if lag > 0.0 else c for c, fi in zip(tau, f, strict=True)]
@@ -107,7 +131,9 @@ def run_manoeuvres(
             history.append(s)
         del history[: max(0, len(history) - delay - 2)]
     m, tr = np.array(meas), np.array(truth)
-    return SimulatedRun(np.array(t_out), m[:, :3], m[:, 3:], np.array(tau_out), tr[:, :3], tr[:, 3:])
+    names = through.names if through is not None else ()
+    thrust_arr = np.array(thrust) if through is not None else None
+    return SimulatedRun(np.array(t_out), m[:, :3], m[:, 3:], np.array(tau_out), tr[:, :3], tr[:, 3:], thrust_arr, names)
 
 
 def _ns(msg_t: float) -> dict[str, int]:
@@ -148,18 +174,26 @@ def write_recording(
     convention: str = frames.ENU,
     metadata: dict[str, str] | None = None,
     overwrite: bool = False,
+    wrench: bool = True,
 ) -> Path:
-    """The run as MCAP: ``/odom`` and ``/wrench_applied`` at t_k (log time = stamp)."""
+    """The run as MCAP: ``/odom`` and (``wrench``) ``/wrench_applied`` at t_k (log time = stamp), and a run
+    through the thrusters' commands on ``/thrusters/<name>/cmd`` (std_msgs/Float64, log time t_k + 2 us)."""
     from mcap_ros2._dynamic import serialize_dynamic
 
-    types = {"/odom": "nav_msgs/msg/Odometry", "/wrench_applied": "geometry_msgs/msg/WrenchStamped"}
+    types = {"/odom": "nav_msgs/msg/Odometry"}
+    if wrench:
+        types["/wrench_applied"] = "geometry_msgs/msg/WrenchStamped"
+    thruster_topics = ["/" + thruster_topic(name) for name in run.thruster_names]
+    types.update({topic: THRUSTER_TYPE for topic in thruster_topics})
     encoders = {}
     for topic, type_name in types.items():
         _, text = message_definition(type_name)
         short = type_name.replace("/msg/", "/")
         encoders[topic] = serialize_dynamic(short, text)[short]
     qos = [QosProfile(history="keep_last", depth=100, durability="volatile")]
-    base = 1_700_000_000_000_000_000  # log times: a wall clock, the stamps stay the run's
+    # log times: a wall clock, the stamps stay the run's; but a thruster command's only time is its log time,
+    # which a recorder on the boat's clock shares with the odometry's stamps: then the stamps' clock
+    base = 0 if thruster_topics else 1_700_000_000_000_000_000
     out = Path(path)
     with Rosbag2McapWriter(out, overwrite=overwrite) as w:
         if metadata:
@@ -169,6 +203,11 @@ def write_recording(
             log = base + int(round(t * 1e9))
             odom = odometry_message(float(t), convention, run.eta[k], run.nu[k])
             w.write(ch["/odom"], encoders["/odom"](odom), log, log, k + 1)
-            wrench = wrench_message(float(t), convention, run.tau[k, 0], run.tau[k, 1])
-            w.write(ch["/wrench_applied"], encoders["/wrench_applied"](wrench), log + 1000, log, k + 1)
+            if wrench:
+                msg = wrench_message(float(t), convention, run.tau[k, 0], run.tau[k, 1])
+                w.write(ch["/wrench_applied"], encoders["/wrench_applied"](msg), log + 1000, log, k + 1)
+            for i, topic in enumerate(thruster_topics):
+                assert run.thrust is not None
+                data = encoders[topic](SimpleNamespace(data=float(run.thrust[k, i])))
+                w.write(ch[topic], data, log + 2000, log + 2000, k + 1)
     return out

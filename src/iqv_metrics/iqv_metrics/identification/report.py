@@ -91,7 +91,12 @@ def write_report(
         "",
         f"Records: {', '.join(r.name for r in fitted)}; fitted {sum(len(r) for r in fitted)} samples "
         f"in {result.windows} windows of {result.horizon:g} s ({result.nfev} simulations); "
-        f"input lag {opts.input_lag:g} s. Method: docs/identification.md.",
+        + (
+            "the wrench rebuilt from the per-thruster commands through the thruster model (each one's lag)"
+            if any(r.delivered for r in fitted)
+            else f"input lag {opts.input_lag:g} s"
+        )
+        + ". Method: docs/identification.md.",
         "",
         "| parameter | unit | identified | 95 % CI | " + ("prior | " if prior else "") + "status |",
         "|---|---|---|---|" + ("---|" if prior else "") + "---|",

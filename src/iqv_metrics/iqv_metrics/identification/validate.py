@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from iqv_metrics.identification.data import Record, lagged_input
+from iqv_metrics.identification.data import Record, acting_wrench
 from iqv_metrics.identification.fit import start_velocity
 from iqv_vessel_sim.model import VesselParams
 from iqv_vessel_sim.sim.plant import Plant
@@ -54,7 +54,7 @@ class Validation:
 
 def open_loop(vessel: VesselParams, rec: Record, input_lag: float = 0.0) -> tuple[FloatArray, FloatArray]:
     """(eta, nu) simulated over ``rec`` from its first sample, driven by its recorded wrench."""
-    tau = lagged_input(rec.tau, rec.dt, input_lag)
+    tau = acting_wrench(rec, input_lag)
     plant = Plant(vessel)
     s = [*map(float, rec.eta[0]), *map(float, start_velocity(rec, 0))]
     out = np.empty((len(rec), 6))
