@@ -18,6 +18,8 @@ from iqv_controller.factory import CONTROLLER_OPTIONS
 from iqv_controller.iqv import IQV_GAINS
 from iqv_metrics.campaigns.spec import CAMPAIGN, DISTRIBUTION_BLOCKS
 from iqv_metrics.scenario import METRICS, SCENARIO
+from iqv_metrics.tuning.spec import CAMPAIGN_REF, GAIN_RANGE, OBJECTIVE, SEARCH, TUNING
+from iqv_metrics.tuning.stability import STABILITY
 from iqv_trajectory.trajectories import TRAJECTORY_BLOCKS
 from iqv_vessel_sim.current import CURRENT
 from iqv_vessel_sim.model import THRUSTER, VESSEL, VESSEL_FILE, VESSEL_LIMITS
@@ -56,6 +58,12 @@ BLOCKS: dict[str, tuple[Block, str]] = {
     **{f"distribution_{kind}": (block, "random.FACTOR.") for kind, block in DISTRIBUTION_BLOCKS.items()},
     "sensors": (SENSORS, "sensors."),
     "actuators": (ACTUATORS, "actuators."),
+    "tuning": (TUNING, ""),
+    "tuning_gain_range": (GAIN_RANGE, "gains.GAIN."),
+    "tuning_campaign_ref": (CAMPAIGN_REF, "train."),
+    "tuning_objective": (OBJECTIVE, "objective."),
+    "tuning_search": (SEARCH, "search."),
+    "tuning_stability": (STABILITY, "stability."),
 }
 MARKER = re.compile(r"(<!-- block: (\w+) -->\n)(.*?)(<!-- end block -->)", re.S)
 

@@ -362,15 +362,15 @@ def field_cases(kind: str, base: str) -> dict[str, Case]:
         cases = {
             "trials_one_billion": (
                 r("trials: 48", "trials: 1000000000"),
-                ".search.trials: expected an integer in [1, 10000]",
+                ".search.trials: expected an integer <= 10000",
             ),
             "batch_one_billion": (
                 r("batch: 4", "batch: 1000000000"),
-                ".search.batch: expected an integer in [1, 1000]",
+                ".search.batch: expected an integer <= 1000",
             ),
             "heldout_runs_one_billion": (
                 r("runs: 10}", "runs: 1000000000}"),
-                ".heldout.runs: expected an integer in [1, 10000]",
+                ".heldout.runs: expected an integer <= 10000",
             ),
             "train_runs_times_cells": (
                 r("train: sirene_conditions.yaml", "train: {campaign: sirene_conditions.yaml, runs: 9000}"),

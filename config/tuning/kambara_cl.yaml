@@ -14,7 +14,7 @@ gains:                              # searched around the paper's (79); k_v k_p 
   k_Ix: {low: 0.001, high: 2.0, log: true}
   k_Iy: {low: 0.001, high: 2.0, log: true}
   hand_offset: {low: 0.3, high: 3.0}   # m
-baseline: {k_vx: 20.0, k_vy: 20.0, k_px: 2.5, k_py: 2.5, k_Ix: 0.1, k_Iy: 0.1, hand_offset: 1.2}   # eq. (79)
+baseline: kambara_cl_eq79.yaml   # the paper's gains, eq. (79) (config/gains)
 train: kambara_conditions.yaml
 heldout: {campaign: kambara_conditions.yaml, seed: 777001, runs: 10}   # the IQV tuning's held-out runs
 objective:

@@ -14,7 +14,7 @@ gains:                              # searched: ranges around the paper's (70), 
   beta_1: {low: 0.01, high: 10.0, log: true}
   beta_2: {low: 0.001, high: 1.0, log: true}
 fixed: {gamma: 10.0}                # tanh slope, kept at the paper's value
-baseline: {k_x: 25.0, k_psi: 1.2, lambda_1: 0.1, lambda_2: 0.1, Gamma_1: 0.1, Gamma_2: 0.1, beta_1: 0.2, beta_2: 0.01, gamma: 10.0}   # eq. (70)
+baseline: kambara_iqv_eq70.yaml   # the paper's gains, eq. (70) (config/gains)
 train: kambara_conditions.yaml
 heldout: {campaign: kambara_conditions.yaml, seed: 777001, runs: 10}   # 20 runs never seen by the search
 objective:

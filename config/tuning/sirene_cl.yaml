@@ -14,7 +14,7 @@ gains:                              # searched around the paper's (78); k_v k_p 
   k_Ix: {low: 0.001, high: 2.0, log: true}
   k_Iy: {low: 0.001, high: 2.0, log: true}
   hand_offset: {low: 0.3, high: 3.0}   # m
-baseline: {k_vx: 5.5, k_vy: 5.5, k_px: 1.0, k_py: 1.4, k_Ix: 0.02, k_Iy: 0.02, hand_offset: 1.5}   # eq. (78)
+baseline: sirene_cl_eq78.yaml   # the paper's gains, eq. (78) (config/gains)
 train: sirene_conditions.yaml
 heldout: {campaign: sirene_conditions.yaml, seed: 777002, runs: 10}   # the IQV tuning's held-out runs
 objective:

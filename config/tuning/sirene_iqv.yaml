@@ -14,7 +14,7 @@ gains:                              # searched: ranges around the paper's (69), 
   beta_1: {low: 0.01, high: 10.0, log: true}
   beta_2: {low: 0.01, high: 10.0, log: true}
 fixed: {gamma: 10.0}                # tanh slope, kept at the paper's value
-baseline: {k_x: 20.0, k_psi: 2.0, lambda_1: 0.1, lambda_2: 0.1, Gamma_1: 0.1, Gamma_2: 0.1, beta_1: 0.1, beta_2: 0.1, gamma: 10.0}   # eq. (69)
+baseline: sirene_iqv_eq69.yaml   # the paper's gains, eq. (69) (config/gains)
 train: sirene_conditions.yaml
 heldout: {campaign: sirene_conditions.yaml, seed: 777002, runs: 10}   # 20 runs never seen by the search
 objective:

@@ -210,6 +210,14 @@ def test_gains_file_round_trips_into_offline_and_the_controller_node(tmp_path: P
         ({"search": {"sampler": "grid"}}, "search.sampler"),
         ({"objective": {"statistic": "median"}}, "objective.statistic"),
         ({"colour": "red"}, "colour: unknown key"),
+        ({"name": "two words"}, "name: expected a non-empty name without spaces or slashes"),
+        ({"controller": {"type": "cl", "integral_init": 0.0}}, "controller.integral_init: unknown key"),
+        ({"objective": {"percentile": 80.0}}, "objective.percentile: only with statistic: percentile"),
+        ({"objective": {"diverged_penalty": 0.0}}, "objective.diverged_penalty: expected a number > 0"),
+        ({"search": {"batch": 0}}, "search.batch: expected an integer >= 1"),
+        ({"train": {"campaign": "tiny_conditions.yaml", "seed": -1}}, "train.seed: expected an integer >= 0"),
+        ({"heldout": {"seed": 12}}, "heldout.campaign: required key is missing"),
+        ({"baseline": "sirene_cl_eq78.yaml"}, "baseline: "),
     ],
 )
 def test_bad_tuning_file_is_exit_2_naming_the_field(tmp_path: Path, capsys, change: dict, field: str) -> None:
@@ -218,6 +226,33 @@ def test_bad_tuning_file_is_exit_2_naming_the_field(tmp_path: Path, capsys, chan
     err = capsys.readouterr().err
     assert field in err, err
     assert not (tmp_path / "o").exists()
+
+
+def test_resume_takes_the_same_study_written_otherwise_and_refuses_another(tmp_path: Path) -> None:
+    """DIR/tuning.yaml is compared with the tuning file by what decides the trials, not by text: the paper's
+    gains inline and as their gains file (config/gains), a comment and a larger trial count resume; a moved
+    range or another held-out seed is refused, naming the part."""
+    paper = yaml.safe_load((ROOT / "config/gains/kambara_iqv_eq70.yaml").read_text())
+    path = write_tuning(tmp_path, baseline=paper, search={**TUNING["search"], "trials": 3})
+    out = tmp_path / "o"
+    with tuning_objective.Evaluator(workers=0) as ev:
+        tuning_study.optimise(tuning_spec.load_tuning(path), out, ev)
+        first = trial_table(out)
+        data = yaml.safe_load(path.read_text())
+        data.update(baseline="kambara_iqv_eq70.yaml", search={**TUNING["search"], "trials": 4})
+        path.write_text("# the same tuning, its baseline by name\n" + yaml.safe_dump(data, sort_keys=False))
+        again = tuning_spec.load_tuning(path)
+        assert again.baseline == paper and again.text != (out / "tuning.yaml").read_text()
+        run = tuning_study.optimise(again, out, ev, resume=True)
+    assert run.ran == 1 and trial_table(out)[:3] == first
+    assert (out / "tuning.yaml").read_text() == again.text
+    for change, part in (
+        ({"gains": {**TUNING["gains"], "k_psi": [0.5, 4.0]}}, "gains"),
+        ({"heldout": {**TUNING["heldout"], "seed": 13}}, "heldout"),
+    ):
+        other = tuning_spec.load_tuning(write_tuning(tmp_path, baseline="kambara_iqv_eq70.yaml", **change))
+        with pytest.raises(ValueError, match=rf"holds the study of a different tuning file \({part} differ"):
+            tuning_study.open_study(other, out, resume=True)
 
 
 def test_diverging_trial_scores_the_penalty(tmp_path: Path) -> None:

@@ -320,3 +320,10 @@ def require_vector(value: Any, name: str, length: int) -> tuple[float, ...]:
     if not isinstance(value, (list, tuple)) or len(value) != length:
         raise ValueError(f"{name}: expected a list of {length} numbers, got {_short(value)}")
     return tuple(require_number(v, f"{name}[{i}]") for i, v in enumerate(value))
+
+
+def require_name(value: Any, name: str) -> str:
+    """A name that can be a directory and a study name: non-empty text without spaces or slashes."""
+    if not isinstance(value, str) or not value or any(c in value for c in "/\\ "):
+        raise ValueError(f"{name}: expected a non-empty name without spaces or slashes, got {_short(value)}")
+    return value

@@ -32,21 +32,18 @@ from iqv_controller.factory import (
 )
 from iqv_metrics.campaigns.spec import Campaign, load_campaign
 from iqv_metrics.scenario import Scenario, scenario_from_dict, set_dotted
-from iqv_metrics.tuning.stability import StabilityGuard, guard_from_config
+from iqv_metrics.tuning.stability import STABILITY, StabilityGuard, guard_from_values
 from iqv_vessel_sim.config_paths import resolve_config_file
-from iqv_vessel_sim.validation import check_keys, load_yaml_mapping, require_choice, require_number
-
-TOP_KEYS_REQUIRED = ("name", "controller", "gains", "train", "heldout")
-TOP_KEYS_OPTIONAL = (
-    "description",
-    "fixed",
-    "baseline",
-    "objective",
-    "search",
-    "scenarios",
-    "stability",
-    "conditions",
+from iqv_vessel_sim.schema import Block, Field
+from iqv_vessel_sim.validation import (
+    check_keys,
+    parse_yaml_mapping,
+    read_text_file,
+    require_choice,
+    require_name,
+    require_number,
 )
+
 #: Gains a tuning may search or fix, per controller type (gamma_mode/delta_* stay at their defaults unless fixed).
 GAIN_BLOCKS = {kind: gains_block(kind) for kind in CONTROLLER_TYPES}
 TUNABLE_GAINS = {kind: tuple(f.name for f in block.fields if f.kind == "number") for kind, block in GAIN_BLOCKS.items()}
@@ -73,6 +70,313 @@ RUN_METRICS = ("RMS_e", "MIAC_tu", "MIAC_tr", "MIA_xE", "MIA_yE", "MIA_psie", "K
 STUDY_FILE = "study.journal"
 
 
+# --------------------------------------------------------------------------- the schema
+#: A searched gain's range (``gains.GAIN``): ``[low, high]`` or this mapping.
+GAIN_RANGE = Block(
+    "gain_range",
+    (
+        Field(
+            "low",
+            None,
+            "the gain's",
+            "Lower end: > 0 for a gain that must be positive and on a log scale, else >= 0.",
+            required=True,
+        ),
+        Field("high", None, "the gain's", "Upper end, > low.", required=True),
+        Field("log", False, "", "Sample log-uniformly (gains spanning decades).", kind="bool"),
+    ),
+    "A searched gain's range.",
+)
+#: A campaign of the tuning (``train``, ``heldout``): a file name or this mapping.
+CAMPAIGN_REF = Block(
+    "campaign_ref",
+    (
+        Field(
+            "campaign",
+            None,
+            "",
+            "The campaign file (docs/campaigns.md): next to the tuning file, in config/tuning or in config/campaigns.",
+            kind="string",
+            required=True,
+        ),
+        Field("seed", None, "", "Overrides the campaign's root seed.", kind="integer", minimum=0),
+        Field(
+            "runs",
+            None,
+            "",
+            f"Overrides the campaign's runs per grid cell; cells x runs at most {MAX_TUNING_RUNS:,}.",
+            kind="integer",
+            minimum=1,
+            maximum=MAX_TUNING_RUNS,
+        ),
+    ),
+    "A training or held-out campaign.",
+)
+STATISTICS = ("mean", "percentile")
+#: statistic: percentile without a percentile.
+DEFAULT_PERCENTILE = 90.0
+OBJECTIVE = Block(
+    "objective",
+    (
+        Field(
+            "statistic",
+            "mean",
+            "",
+            "The trial's objective from its runs' costs: their mean, or a percentile (the robust form).",
+            kind="choice",
+            choices=STATISTICS,
+        ),
+        Field(
+            "percentile",
+            None,
+            "%",
+            f"With statistic: percentile, which one (default {DEFAULT_PERCENTILE:g}); only with that statistic.",
+            minimum=0.0,
+            maximum=100.0,
+        ),
+        Field("rms_weight", 1.0, "1/m", "Per m of RMS ||e||.", minimum=0.0),
+        Field("miac_weight", 0.1, "", "Per unit of MIAC_tu/tau_u_max + MIAC_tr/tau_r_max.", minimum=0.0),
+        Field("above_limit_weight", 0.01, "1/s", "Per s with |tau_u| or |tau_r| above its limit.", minimum=0.0),
+        Field(
+            "saturated_weight",
+            0.0,
+            "",
+            "Per unit fraction of the scored time with the command saturated (any axis).",
+            minimum=0.0,
+        ),
+        Field(
+            "diverged_penalty",
+            10.0,
+            "",
+            "The cost of a run that diverged or whose gains the controller rejects.",
+            minimum=0.0,
+            exclusive_minimum=True,
+        ),
+        Field(
+            "after",
+            0.0,
+            "s",
+            "Every run scored from this time on (the start from rest skipped); before the runs' last step.",
+            minimum=0.0,
+        ),
+    ),
+    "What a trial costs.",
+)
+SEARCH = Block(
+    "search",
+    (
+        Field(
+            "sampler",
+            "tpe",
+            "",
+            "Optuna's sampler (TPE with the constant liar, or CMA-ES).",
+            kind="choice",
+            choices=SAMPLERS,
+        ),
+        Field("seed", 0, "", "Root of the sampler's per-trial seeds.", kind="integer", minimum=0),
+        Field(
+            "trials",
+            50,
+            "",
+            f"Complete trials to reach (--trials overrides), at most {MAX_TRIALS:,}.",
+            kind="integer",
+            minimum=1,
+            maximum=MAX_TRIALS,
+        ),
+        Field(
+            "batch",
+            4,
+            "",
+            f"Trials asked at once and evaluated in parallel (a property of the file, not of --workers), "
+            f"at most {MAX_BATCH:,}.",
+            kind="integer",
+            minimum=1,
+            maximum=MAX_BATCH,
+        ),
+        Field(
+            "start_from_baseline",
+            True,
+            "",
+            "Trial 0 is the baseline (when it lies inside every range).",
+            kind="bool",
+        ),
+    ),
+    "The search.",
+)
+
+
+def _controller(value: Any, where: str) -> dict[str, Any]:
+    """The controller type, or {type, OPTION: value}; the options' values are checked with the gains."""
+    cfg = {"type": value} if isinstance(value, str) else value
+    if not isinstance(cfg, Mapping):
+        raise ValueError(f"{where}: expected a type (iqv, cl) or a mapping with type and options")
+    ctype = require_choice(cfg.get("type"), f"{where}.type", CONTROLLER_TYPES)
+    check_keys(cfg, required=("type",), optional=CONTROLLER_OPTIONS[ctype], where=where)
+    return copy.deepcopy(dict(cfg))
+
+
+def _gain_ranges(value: Any, where: str) -> dict[str, dict[str, Any]]:
+    if not isinstance(value, Mapping) or not value:
+        raise ValueError(f"{where}: expected a non-empty mapping of gain: {{low, high, log}}")
+    out = {}
+    for name, cfg in value.items():
+        w = f"{where}.{name}"
+        if isinstance(cfg, list):
+            if len(cfg) != 2:
+                raise ValueError(f"{w}: expected [low, high] or {{low, high, log}}")
+            cfg = {"low": cfg[0], "high": cfg[1]}
+        if not isinstance(cfg, Mapping):
+            raise ValueError(f"{w}: expected [low, high] or {{low, high, log}}")
+        out[str(name)] = GAIN_RANGE.validate(cfg, w)
+    return out
+
+
+def _float_gains(cfg: Any, where: str) -> dict[str, float]:
+    if cfg is None:
+        return {}
+    if not isinstance(cfg, Mapping):
+        raise ValueError(f"{where}: expected a mapping of gain: value")
+    return {str(k): require_number(v, f"{where}.{k}") for k, v in cfg.items()}
+
+
+def _baseline(value: Any, where: str) -> str | dict[str, float]:
+    if isinstance(value, str):
+        return value  # a gains file, read once the controller type is known
+    if not isinstance(value, Mapping):
+        raise ValueError(f"{where}: expected a gains file name (config/gains) or a mapping of gain: value")
+    return _float_gains(value, where)
+
+
+def _campaign_ref_cfg(value: Any, where: str) -> dict[str, Any]:
+    if isinstance(value, str):
+        value = {"campaign": value}
+    if not isinstance(value, Mapping):
+        raise ValueError(f"{where}: expected a campaign file name or {{campaign: FILE, seed: N, runs: N}}")
+    return CAMPAIGN_REF.validate(value, where)
+
+
+def _file_list(value: Any, where: str) -> list[str] | None:
+    if value is None:
+        return None  # the default
+    if not isinstance(value, list) or not all(isinstance(s, str) for s in value):
+        raise ValueError(f"{where}: expected a list of scenario files")
+    return list(value)
+
+
+def _conditions(value: Any, where: str) -> dict[str, Any] | None:
+    if value is not None and (not isinstance(value, Mapping) or not value):
+        raise ValueError(f"{where}: expected a mapping of scenario keys (e.g. sensors, control_period), got {value!r}")
+    return None if value is None else dict(value)
+
+
+#: A tuning file (config/tuning/*.yaml); the gain names, the baseline file and the campaigns are read
+#: by load_tuning once the controller type is known.
+TUNING = Block(
+    "tuning",
+    (
+        Field(
+            "name",
+            None,
+            "",
+            "The tuning's name: the study's and the default output directory out/tuning/NAME.",
+            kind="custom",
+            check=require_name,
+            allowed="text without spaces or slashes",
+            required=True,
+        ),
+        Field("description", None, "", "Free text, shown in the report.", kind="string"),
+        Field(
+            "controller",
+            None,
+            "",
+            "The controller type, or a mapping with type and any option of the `controller` block but gains "
+            "(IQV-only options for iqv).",
+            kind="custom",
+            check=_controller,
+            allowed="`iqv` \\| `cl` \\| mapping",
+            required=True,
+        ),
+        Field(
+            "gains",
+            None,
+            "",
+            "The searched gains, GAIN: `gain_range` or [low, high]; the names of the controller's gain block.",
+            kind="custom",
+            check=_gain_ranges,
+            allowed="non-empty mapping gain: `gain_range`",
+            required=True,
+        ),
+        Field(
+            "fixed",
+            None,
+            "",
+            "Gains held at these values (the gains neither searched nor fixed keep the controller's defaults).",
+            kind="custom",
+            check=_float_gains,
+            allowed="mapping gain: number",
+        ),
+        Field(
+            "baseline",
+            None,
+            "",
+            "The gains to compare with: a gains file (config/gains, e.g. kambara_iqv_eq70.yaml) or gain: value; "
+            "default: the training base scenario's controller.gains when its type is the tuned one.",
+            kind="custom",
+            check=_baseline,
+            allowed="gains file name \\| mapping gain: number",
+        ),
+        Field(
+            "train",
+            None,
+            "",
+            "The training campaign.",
+            kind="custom",
+            check=_campaign_ref_cfg,
+            allowed="campaign file name \\| mapping (`campaign_ref`)",
+            required=True,
+        ),
+        Field(
+            "heldout",
+            None,
+            "",
+            "The held-out campaign, never seen by the search: another file, or the training one with another seed.",
+            kind="custom",
+            check=_campaign_ref_cfg,
+            allowed="campaign file name \\| mapping (`campaign_ref`)",
+            required=True,
+        ),
+        Field("objective", None, "", "What a trial costs.", kind="block", block=OBJECTIVE),
+        Field("search", None, "", "The sampler, its seed and the trial counts.", kind="block", block=SEARCH),
+        Field(
+            "scenarios",
+            None,
+            "",
+            "The scenarios both gain sets run on at the end (default: the paper's scenarios of the vessel).",
+            kind="custom",
+            check=_file_list,
+            allowed="list of scenario file names",
+        ),
+        Field(
+            "stability",
+            None,
+            "",
+            "The linearised loop's check of every trial (absent: report only).",
+            kind="block",
+            block=STABILITY,
+        ),
+        Field(
+            "conditions",
+            None,
+            "",
+            "Scenario keys (dotted keys too) set on every training and held-out run: the boat's loop.",
+            kind="custom",
+            check=_conditions,
+            allowed="mapping scenario key: value",
+        ),
+    ),
+)
+
+
 @dataclass(frozen=True)
 class GainRange:
     name: str
@@ -83,13 +387,15 @@ class GainRange:
 
 @dataclass(frozen=True)
 class Objective:
-    rms_weight: float = 1.0  # per m of RMS ||e||
-    miac_weight: float = 0.1  # per unit of MIAC / thrust limit, summed over tau_u and tau_r
-    above_limit_weight: float = 0.01  # per s with |tau_u| or |tau_r| above its limit
-    diverged_penalty: float = 10.0  # the cost of a diverged (or rejected) run
+    """The ``objective`` block validated (the defaults are the block's, OBJECTIVE)."""
+
+    rms_weight: float = OBJECTIVE["rms_weight"].default  # per m of RMS ||e||
+    miac_weight: float = OBJECTIVE["miac_weight"].default  # per unit of MIAC / thrust limit, tau_u and tau_r summed
+    above_limit_weight: float = OBJECTIVE["above_limit_weight"].default  # per s with |tau_u| or |tau_r| above limit
+    diverged_penalty: float = OBJECTIVE["diverged_penalty"].default  # the cost of a diverged (or rejected) run
     percentile: float | None = None  # None: the mean over runs; else this percentile (robust form)
-    after: float = 0.0  # s: every run scored from this time on (the start from rest skipped)
-    saturated_weight: float = 0.0  # per unit fraction of the scored time with the command saturated (any axis)
+    after: float = OBJECTIVE["after"].default  # s: every run scored from this time on (the start from rest skipped)
+    saturated_weight: float = OBJECTIVE["saturated_weight"].default  # per unit fraction of scored time saturated
 
     def describe(self) -> str:
         stat = "mean" if self.percentile is None else f"p{self.percentile:g}"
@@ -165,6 +471,29 @@ class TuningSpec:
         order = TUNABLE_GAINS[self.controller_type]
         return {k: values[k] for k in sorted(values, key=lambda k: order.index(k) if k in order else len(order))}
 
+    def study_identity(self) -> dict[str, Any]:
+        """What decides a study's trials, part by part (plain data): the controller, the space, the
+        fixed and baseline gains, each campaign's runs (its base scenarios with the conditions, grid,
+        random factors, seed, runs), the objective, the search but its trial count, and the guard.
+        Not the file's text: its comments, description, the trial count and the final scenarios may
+        change, and a gains file may stand for the same baseline written inline."""
+
+        def runs(c: Campaign) -> str:
+            bases = {label: base for label, (base, _) in c.bases.items()}
+            return repr((bases, c.seed, c.runs, c.paired, c.grid, c.random))
+
+        return {
+            "controller": repr((self.controller_type, sorted(self.options.items()))),
+            "gains": repr(self.space),
+            "fixed": repr(sorted(self.fixed.items())),
+            "baseline": repr(sorted(self.baseline.items())),
+            "train": runs(self.train),
+            "heldout": runs(self.heldout),
+            "objective": repr(self.objective),
+            "search": repr((self.sampler, self.seed, self.batch, self.start_from_baseline)),
+            "stability": repr(self.stability),
+        }
+
     @property
     def base(self) -> dict[str, Any]:
         """The training campaign's base scenario (of its first run; every base has the same vessel)."""
@@ -180,19 +509,9 @@ class TuningSpec:
 
 
 # --------------------------------------------------------------------------- loading
-def _gain_range(name: str, cfg: Any, where: str, positive: bool) -> GainRange:
-    if isinstance(cfg, list):
-        if len(cfg) != 2:
-            raise ValueError(f"{where}: expected [low, high] or {{low, high, log}}")
-        cfg = {"low": cfg[0], "high": cfg[1]}
-    if not isinstance(cfg, Mapping):
-        raise ValueError(f"{where}: expected [low, high] or {{low, high, log}}")
-    check_keys(cfg, required=("low", "high"), optional=("log",), where=where)
-    low = require_number(cfg["low"], f"{where}.low")
-    high = require_number(cfg["high"], f"{where}.high")
-    log = cfg.get("log", False)
-    if not isinstance(log, bool):
-        raise ValueError(f"{where}.log: expected true or false, got {log!r}")
+def _gain_range(name: str, cfg: Mapping[str, Any], where: str, positive: bool) -> GainRange:
+    """A range validated by GAIN_RANGE, checked against the gain's own bound (``positive``: > 0)."""
+    low, high, log = cfg["low"], cfg["high"], cfg["log"]
     if positive and not low > 0.0:
         raise ValueError(f"{where}.low: expected > 0 ({name} must be positive), got {low}")
     if low < 0.0:
@@ -213,21 +532,12 @@ def _check_gain_names(names: Sequence[str], ctype: str, where: str) -> None:
             )
 
 
-def _float_gains(cfg: Any, where: str) -> dict[str, float]:
-    if not isinstance(cfg, Mapping):
-        raise ValueError(f"{where}: expected a mapping of gain: value")
-    return {str(k): require_number(v, f"{where}.{k}") for k, v in cfg.items()}
-
-
 def with_conditions(campaign: Campaign, conditions: Any, where: str) -> Campaign:
     """The campaign with scenario keys (``dotted.key: value``, e.g. ``sensors: {...}``) set on every base
     (after the campaign's own ``set``); each base is checked as a scenario, errors naming the key."""
+    conditions = _conditions(conditions, where)
     if conditions is None:
         return campaign
-    if not isinstance(conditions, Mapping) or not conditions:
-        raise ValueError(
-            f"{where}: expected a mapping of scenario keys (e.g. sensors, control_period), got {conditions!r}"
-        )
     bases = {}
     for label, (base, base_dir) in campaign.bases.items():
         data = copy.deepcopy(base)
@@ -241,33 +551,20 @@ def with_conditions(campaign: Campaign, conditions: Any, where: str) -> Campaign
     return dataclasses.replace(campaign, bases=bases)
 
 
-def _campaign_ref(cfg: Any, where: str, tuning_dir: Path) -> tuple[Campaign, dict[str, Any]]:
-    """A campaign given as a file name, or {campaign: FILE, seed: N, runs: N} (seed/runs override the file's)."""
-    if isinstance(cfg, str):
-        cfg = {"campaign": cfg}
-    if not isinstance(cfg, Mapping):
-        raise ValueError(f"{where}: expected a campaign file name or {{campaign: FILE, seed: N, runs: N}}")
-    check_keys(cfg, required=("campaign",), optional=("seed", "runs"), where=where)
+def _campaign_ref(ref: Mapping[str, Any], where: str, tuning_dir: Path) -> Campaign:
+    """The campaign of a validated CAMPAIGN_REF (its seed and runs, when given, override the file's)."""
     try:
-        path = resolve_config_file(str(cfg["campaign"]), "tuning", tuning_dir)
+        path = resolve_config_file(ref["campaign"], "tuning", tuning_dir)
     except ValueError:
         try:
-            path = resolve_config_file(str(cfg["campaign"]), "campaigns")
+            path = resolve_config_file(ref["campaign"], "campaigns")
         except ValueError as exc:
             raise ValueError(f"{where}.campaign: {exc}") from None
     try:
         campaign = load_campaign(path)
     except ValueError as exc:
         raise ValueError(f"{where}.campaign ({path.name}): {exc}") from None
-    changes: dict[str, Any] = {}
-    for key in ("seed", "runs"):
-        if key in cfg:
-            v = cfg[key]
-            if key == "runs" and (isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= MAX_TUNING_RUNS):
-                raise ValueError(f"{where}.runs: expected an integer in [1, {MAX_TUNING_RUNS}], got {v!r}")
-            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-                raise ValueError(f"{where}.seed: expected a non-negative integer, got {v!r}")
-            changes[key] = v
+    changes = {key: ref[key] for key in ("seed", "runs") if ref[key] is not None}
     if changes:
         campaign = dataclasses.replace(campaign, **changes)
     if campaign.total > MAX_TUNING_RUNS:
@@ -277,91 +574,62 @@ def _campaign_ref(cfg: Any, where: str, tuning_dir: Path) -> tuple[Campaign, dic
     for factor in campaign.random:
         if factor.name.startswith("controller.gains") or factor.name == "controller.type":
             raise ValueError(f"{where}: campaign {campaign.name} randomises {factor.name}, which the tuning sets")
-    return campaign, dict(cfg)
+    return campaign
 
 
 def _objective(cfg: Any, where: str) -> Objective:
-    if cfg is None:
-        return Objective()
-    if not isinstance(cfg, Mapping):
-        raise ValueError(f"{where}: expected a mapping")
-    check_keys(
-        cfg,
-        optional=(
-            "statistic",
-            "percentile",
-            "rms_weight",
-            "miac_weight",
-            "above_limit_weight",
-            "saturated_weight",
-            "diverged_penalty",
-            "after",
-        ),
-        where=where,
-    )
-    stat = require_choice(cfg.get("statistic", "mean"), f"{where}.statistic", ("mean", "percentile"))
-    pct = None
-    if stat == "percentile":
-        pct = require_number(cfg.get("percentile", 90.0), f"{where}.percentile", minimum=0.0, maximum=100.0)
-    elif "percentile" in cfg:
+    """The ``objective`` block (OBJECTIVE) as an Objective."""
+    return _objective_from(OBJECTIVE.validate(cfg, where), where)
+
+
+def _objective_from(v: Mapping[str, Any], where: str) -> Objective:
+    """The Objective of a block OBJECTIVE has validated; ``percentile`` only with that statistic."""
+    if v["statistic"] == "percentile":
+        pct = DEFAULT_PERCENTILE if v["percentile"] is None else v["percentile"]
+    elif v["percentile"] is not None:
         raise ValueError(f"{where}.percentile: only with statistic: percentile")
-    d = Objective()
-    return Objective(
-        rms_weight=require_number(cfg.get("rms_weight", d.rms_weight), f"{where}.rms_weight", minimum=0.0),
-        miac_weight=require_number(cfg.get("miac_weight", d.miac_weight), f"{where}.miac_weight", minimum=0.0),
-        above_limit_weight=require_number(
-            cfg.get("above_limit_weight", d.above_limit_weight), f"{where}.above_limit_weight", minimum=0.0
-        ),
-        diverged_penalty=require_number(
-            cfg.get("diverged_penalty", d.diverged_penalty), f"{where}.diverged_penalty", minimum=0.0, exclusive=True
-        ),
-        percentile=pct,
-        after=require_number(cfg.get("after", d.after), f"{where}.after", minimum=0.0),
-        saturated_weight=require_number(
-            cfg.get("saturated_weight", d.saturated_weight), f"{where}.saturated_weight", minimum=0.0
-        ),
-    )
+    else:
+        pct = None
+    return Objective(**{k: v[k] for k in v if k not in ("statistic", "percentile")}, percentile=pct)
 
 
-def load_tuning(path: str | Path) -> TuningSpec:
-    """Read and validate a tuning file (every error names its field)."""
-    p = resolve_config_file(path, "tuning")
-    where = str(path)
-    data = load_yaml_mapping(p)
-    check_keys(data, required=TOP_KEYS_REQUIRED, optional=TOP_KEYS_OPTIONAL, where=where)
-    name = data["name"]
-    if not isinstance(name, str) or not name or any(c in name for c in "/\\ "):
-        raise ValueError(f"{where}.name: expected a non-empty name without spaces or slashes, got {name!r}")
+def _baseline_gains(
+    top: Mapping[str, Any], ctype: str, train: Campaign, tuning_dir: Path, where: str
+) -> tuple[dict[str, float], dict[str, Any]]:
+    """(the baseline gains, the training base scenario's controller block): the file's ``baseline`` (a gains
+    file or gain: value), else the base scenario's controller.gains when its type is the tuned one."""
+    base_ctrl = train.base_of(0)[0].get("controller") or {}
+    cfg = top["baseline"]
+    if cfg is not None:
+        where = f"{where}.baseline"
+    elif base_ctrl.get("type", "iqv") == ctype and base_ctrl.get("gains") is not None:
+        cfg, tuning_dir = base_ctrl["gains"], train.base_of(0)[1]
+        where = f"{where}.train: base scenario's controller.gains"
+    else:
+        raise ValueError(f"{where}.baseline: required (the base scenario's controller has no {ctype} gains)")
+    if isinstance(cfg, str):  # a gains file (config/gains), e.g. kambara_iqv_eq70.yaml
+        cfg = gains_from_file(cfg, ctype, tuning_dir, where)
+    baseline = _float_gains(cfg, where)
+    _check_gain_names(list(baseline), ctype, where)
+    return baseline, base_ctrl
 
-    ccfg = data["controller"]
-    if isinstance(ccfg, str):
-        ccfg = {"type": ccfg}
-    if not isinstance(ccfg, Mapping):
-        raise ValueError(f"{where}.controller: expected a type (iqv, cl) or a mapping with type and options")
-    ctype = require_choice(ccfg.get("type"), f"{where}.controller.type", CONTROLLER_TYPES)
-    check_keys(ccfg, required=("type",), optional=CONTROLLER_OPTIONS[ctype], where=f"{where}.controller")
-    options = {k: copy.deepcopy(v) for k, v in ccfg.items() if k != "type"}
 
-    gcfg = data["gains"]
-    if not isinstance(gcfg, Mapping) or not gcfg:
-        raise ValueError(f"{where}.gains: expected a non-empty mapping of gain: {{low, high, log}}")
-    _check_gain_names(list(gcfg), ctype, f"{where}.gains")
-    space = tuple(
-        _gain_range(str(k), v, f"{where}.gains.{k}", positive=GAIN_BLOCKS[ctype][str(k)].exclusive_minimum)
-        for k, v in gcfg.items()
-    )
-    fixed = _float_gains(data.get("fixed") or {}, f"{where}.fixed")
-    _check_gain_names(list(fixed), ctype, f"{where}.fixed")
-    both = sorted(set(fixed) & set(gcfg))
-    if both:
-        raise ValueError(f"{where}.fixed.{both[0]}: also a tuned gain (in gains)")
+def _scenario_files(names: list[str] | None, vessel: str, tuning_dir: Path, where: str) -> tuple[Path, ...]:
+    """The scenarios of the final check: the listed files, or the paper's of the vessel."""
+    if names is None:
+        stem = Path(vessel).stem
+        names = [s for s in PAPER_SCENARIOS if s.startswith(stem + "_")] or list(PAPER_SCENARIOS)
+    out = []
+    for position, scenario_name in enumerate(names):
+        try:
+            out.append(resolve_config_file(scenario_name, "scenarios", tuning_dir))
+        except ValueError as exc:
+            raise ValueError(f"{where}[{position}]: {exc}") from None
+    return tuple(out)
 
-    train, _ = _campaign_ref(data["train"], f"{where}.train", p.parent)
-    heldout, _ = _campaign_ref(data["heldout"], f"{where}.heldout", p.parent)
-    # the boat's loop (sensors, latency, control period, actuators): every training and held-out run
-    train = with_conditions(train, data.get("conditions"), f"{where}.conditions")
-    heldout = with_conditions(heldout, data.get("conditions"), f"{where}.conditions")
-    objective = _objective(data.get("objective"), f"{where}.objective")
+
+def _check_campaigns(train: Campaign, heldout: Campaign, objective: Objective, where: str) -> None:
+    """One vessel, a held-out set the search never sees, and part of every run left to score."""
     for campaign in (train, heldout):  # objective.after must leave part of every run to score
         for base, _ in campaign.bases.values():
             end = float(base["duration"]) - float(base["dt"])
@@ -372,72 +640,59 @@ def load_tuning(path: str | Path) -> TuningSpec:
                 )
     if heldout.path == train.path and heldout.seed == train.seed:
         raise ValueError(f"{where}.heldout.seed: expected a seed different from the training campaign's ({train.seed})")
-
-    train_base = train.base_of(0)[0]
-    vessels = {_vessel_name(b) for b, _ in train.bases.values()} | {_vessel_name(b) for b, _ in heldout.bases.values()}
+    vessels = {_vessel_name(b) for c in (train, heldout) for b, _ in c.bases.values()}
     if len(vessels) != 1:
         raise ValueError(
             f"{where}.train: the campaigns' base scenarios name several vessels ({', '.join(sorted(vessels))});"
             " a tuning is for one vessel"
         )
-    base_ctrl = train_base.get("controller") or {}
-    base_gains = base_ctrl.get("gains")
-    if isinstance(base_gains, str) and base_ctrl.get("type", "iqv") == ctype:  # a gains file (config/gains)
-        base_gains = gains_from_file(
-            base_gains, ctype, train.base_of(0)[1], f"{where}.train: base scenario's controller.gains"
-        )
-    if "baseline" in data:
-        cfg = data["baseline"]
-        if isinstance(cfg, str):  # a gains file, e.g. kambara_iqv_eq70.yaml
-            cfg = gains_from_file(cfg, ctype, p.parent, f"{where}.baseline")
-        baseline = _float_gains(cfg, f"{where}.baseline")
-        _check_gain_names(list(baseline), ctype, f"{where}.baseline")
-    elif base_ctrl.get("type", "iqv") == ctype and isinstance(base_gains, Mapping):
-        baseline = _float_gains(base_gains, f"{where}.train: base scenario's controller.gains")
-    else:
-        raise ValueError(f"{where}.baseline: required (the base scenario's controller is not {ctype})")
+
+
+def load_tuning(path: str | Path) -> TuningSpec:
+    """Read and validate a tuning file (TUNING and its blocks; every error names its field)."""
+    p = resolve_config_file(path, "tuning")
+    return tuning_from_text(read_text_file(p), p, str(path))
+
+
+def tuning_from_text(text: str, p: Path, where: str) -> TuningSpec:
+    """The tuning of ``text`` as if it were the file ``p`` (its campaigns, gains and scenario files are
+    looked up next to ``p``); ``where`` names it in errors."""
+    top = TUNING.validate(parse_yaml_mapping(text, where), where)
+    options = dict(top["controller"])
+    ctype = options.pop("type")
+
+    ranges = top["gains"]
+    _check_gain_names(list(ranges), ctype, f"{where}.gains")
+    space = tuple(
+        _gain_range(k, v, f"{where}.gains.{k}", positive=GAIN_BLOCKS[ctype][k].exclusive_minimum)
+        for k, v in ranges.items()
+    )
+    fixed = top["fixed"] or {}
+    _check_gain_names(list(fixed), ctype, f"{where}.fixed")
+    both = sorted(set(fixed) & set(ranges))
+    if both:
+        raise ValueError(f"{where}.fixed.{both[0]}: also a tuned gain (in gains)")
+
+    # the boat's loop (sensors, latency, control period, actuators): every training and held-out run
+    train, heldout = (
+        with_conditions(_campaign_ref(top[key], f"{where}.{key}", p.parent), top["conditions"], f"{where}.conditions")
+        for key in ("train", "heldout")
+    )
+    objective = _objective_from(top["objective"] or OBJECTIVE.defaults(), f"{where}.objective")
+    _check_campaigns(train, heldout, objective, where)
+    baseline, base_ctrl = _baseline_gains(top, ctype, train, p.parent, where)
     if "W" not in options:
         options["W"] = base_ctrl.get("W", 0.2)
     for k in CONTROLLER_OPTIONS[ctype]:
         if k not in options and k in base_ctrl:
             options[k] = copy.deepcopy(base_ctrl[k])
-
-    scfg = data.get("search") or {}
-    if not isinstance(scfg, Mapping):
-        raise ValueError(f"{where}.search: expected a mapping with sampler, seed, trials, batch")
-    check_keys(scfg, optional=("sampler", "seed", "trials", "batch", "start_from_baseline"), where=f"{where}.search")
-    sampler = require_choice(scfg.get("sampler", "tpe"), f"{where}.search.sampler", SAMPLERS)
-    ints = {}
-    for key, default, low, high in (("seed", 0, 0, None), ("trials", 50, 1, MAX_TRIALS), ("batch", 4, 1, MAX_BATCH)):
-        v = scfg.get(key, default)
-        if isinstance(v, bool) or not isinstance(v, int) or v < low or (high is not None and v > high):
-            expected = f"an integer >= {low}" if high is None else f"an integer in [{low}, {high}]"
-            raise ValueError(f"{where}.search.{key}: expected {expected}, got {v!r}")
-        ints[key] = v
-    start = scfg.get("start_from_baseline", True)
-    if not isinstance(start, bool):
-        raise ValueError(f"{where}.search.start_from_baseline: expected true or false, got {start!r}")
-
-    scen_cfg = data.get("scenarios")
-    if scen_cfg is None:
-        vessel_stem = Path(_vessel_name(train_base)).stem
-        names = [s for s in PAPER_SCENARIOS if s.startswith(vessel_stem + "_")] or list(PAPER_SCENARIOS)
-    elif isinstance(scen_cfg, list) and all(isinstance(s, str) for s in scen_cfg):
-        names = list(scen_cfg)
-    else:
-        raise ValueError(f"{where}.scenarios: expected a list of scenario files")
-    scenarios = []
-    for position, scenario_name in enumerate(names):
-        try:
-            scenarios.append(resolve_config_file(scenario_name, "scenarios", p.parent))
-        except ValueError as exc:
-            raise ValueError(f"{where}.scenarios[{position}]: {exc}") from None
+    search = top["search"] or SEARCH.defaults()
 
     spec = TuningSpec(
-        name=name,
+        name=top["name"],
         path=p,
-        text=p.read_text(encoding="utf-8"),
-        description=str(data.get("description", "")),
+        text=text,
+        description=top["description"] or "",
         controller_type=ctype,
         options=options,
         space=space,
@@ -446,13 +701,13 @@ def load_tuning(path: str | Path) -> TuningSpec:
         train=train,
         heldout=heldout,
         objective=objective,
-        sampler=sampler,
-        seed=ints["seed"],
-        trials=ints["trials"],
-        batch=ints["batch"],
-        start_from_baseline=start,
-        scenarios=tuple(scenarios),
-        stability=guard_from_config(data.get("stability"), f"{where}.stability"),
+        sampler=search["sampler"],
+        seed=search["seed"],
+        trials=search["trials"],
+        batch=search["batch"],
+        start_from_baseline=search["start_from_baseline"],
+        scenarios=_scenario_files(top["scenarios"], _vessel_name(train.base_of(0)[0]), p.parent, f"{where}.scenarios"),
+        stability=guard_from_values(top["stability"]),
     )
     # the controller block must be valid with the baseline and with the centre of every range
     centre = {g.name: math.sqrt(g.low * g.high) if g.log else 0.5 * (g.low + g.high) for g in space}

@@ -30,7 +30,7 @@ from iqv_metrics.analysis.linearize import analyze
 from iqv_metrics.analysis.step_map import AnalysisError, straight_path_variant
 from iqv_metrics.scenario import Scenario
 from iqv_trajectory.trajectories import Linear, trajectory_from_config
-from iqv_vessel_sim.validation import check_keys, require_choice, require_number
+from iqv_vessel_sim.schema import Block, Field
 
 
 class RunSet(Protocol):
@@ -45,19 +45,73 @@ class RunSet(Protocol):
     def scenario(self, i: int, controller: Any) -> Scenario: ...
 
 
-STABILITY_KEYS = ("max_growth", "action", "penalty_weight", "trajectory", "draws")
 ACTIONS = ("report", "reject", "penalise")
 #: The straight path of the analysis by default: eq. (62), p_d = [0.4 t, 0.2 t].
 DEFAULT_PATH = Linear(start=(0.0, 0.0), velocity=(0.4, 0.2))
 
 
+def _straight_path(cfg: Any, where: str) -> Linear:
+    """A linear trajectory block (``type: linear`` may be left out) with a moving reference."""
+    if not isinstance(cfg, Mapping) or cfg.get("type", "linear") != "linear":
+        raise ValueError(f"{where}: expected a linear trajectory block (type: linear, start, velocity)")
+    built = trajectory_from_config({"type": "linear", **cfg}, where)
+    assert isinstance(built, Linear)
+    if math.hypot(*built.velocity) < 1e-6:
+        raise ValueError(f"{where}.velocity: expected a moving reference (non-zero velocity)")
+    return built
+
+
+#: The tuning file's ``stability`` block.
+STABILITY = Block(
+    "stability",
+    (
+        Field(
+            "max_growth",
+            0.0,
+            "1/s",
+            "The largest growth rate Re(lambda) a trial's slowest mode may have (negative: a margin).",
+        ),
+        Field(
+            "action",
+            "report",
+            "",
+            "What a slowest mode above max_growth costs: nothing (`report`), the divergence penalty (`reject`), "
+            "or penalty_weight per 1/s above it (`penalise`).",
+            kind="choice",
+            choices=ACTIONS,
+        ),
+        Field("penalty_weight", 1000.0, "s", "penalise: objective units added per 1/s above max_growth.", minimum=0.0),
+        Field(
+            "trajectory",
+            None,
+            "",
+            "The straight path the loop is linearised on (start, velocity); default eq. (62), "
+            "start [0, 0], velocity [0.4, 0.2].",
+            kind="custom",
+            check=_straight_path,
+            allowed="mapping (`trajectory` of type `linear`, moving)",
+        ),
+        Field(
+            "draws",
+            True,
+            "",
+            "Also each distinct model-error draw of the training runs, not only the nominal model.",
+            kind="bool",
+        ),
+    ),
+    "The linearised loop's check of every trial.",
+)
+
+
 @dataclass(frozen=True)
 class StabilityGuard:
-    max_growth: float = 0.0  # 1/s: the largest growth rate Re(lambda) a trial's slowest mode may have
-    action: str = "report"  # report | reject | penalise
-    penalty_weight: float = 1000.0  # penalise: objective units per 1/s above max_growth
+    """The ``stability`` block validated (the defaults are the block's, STABILITY)."""
+
+    max_growth: float = STABILITY["max_growth"].default  # 1/s
+    action: str = STABILITY["action"].default  # report | reject | penalise
+    penalty_weight: float = STABILITY["penalty_weight"].default  # penalise: objective units per 1/s above max_growth
     trajectory: Linear = DEFAULT_PATH  # the straight path the loop is linearised on
-    draws: bool = True  # also every model-error draw of the training runs, not only the nominal model
+    draws: bool = STABILITY["draws"].default  # also every model-error draw of the training runs
 
     def describe(self) -> str:
         what = "nominal model" + (" and each training draw" if self.draws else "")
@@ -82,33 +136,19 @@ class StabilityGuard:
 
 def guard_from_config(cfg: Any, where: str) -> StabilityGuard:
     """The tuning file's ``stability`` block (absent: report only)."""
-    if cfg is None:
+    return guard_from_values(STABILITY.validate(cfg, where))
+
+
+def guard_from_values(v: Mapping[str, Any] | None) -> StabilityGuard:
+    """The guard of a block STABILITY has validated (None: the block absent, report only)."""
+    if v is None:
         return StabilityGuard()
-    if not isinstance(cfg, Mapping):
-        raise ValueError(f"{where}: expected a mapping with keys among {', '.join(STABILITY_KEYS)}")
-    check_keys(cfg, optional=STABILITY_KEYS, where=where)
-    d = StabilityGuard()
-    path = d.trajectory
-    if "trajectory" in cfg:
-        path_cfg = cfg["trajectory"]
-        if not isinstance(path_cfg, Mapping) or path_cfg.get("type", "linear") != "linear":
-            raise ValueError(f"{where}.trajectory: expected a linear trajectory block (type: linear, start, velocity)")
-        built = trajectory_from_config({"type": "linear", **path_cfg}, f"{where}.trajectory")
-        assert isinstance(built, Linear)
-        if math.hypot(*built.velocity) < 1e-6:
-            raise ValueError(f"{where}.trajectory.velocity: expected a moving reference (non-zero velocity)")
-        path = built
-    draws = cfg.get("draws", d.draws)
-    if not isinstance(draws, bool):
-        raise ValueError(f"{where}.draws: expected true or false, got {draws!r}")
     return StabilityGuard(
-        max_growth=require_number(cfg.get("max_growth", d.max_growth), f"{where}.max_growth"),
-        action=require_choice(cfg.get("action", d.action), f"{where}.action", ACTIONS),
-        penalty_weight=require_number(
-            cfg.get("penalty_weight", d.penalty_weight), f"{where}.penalty_weight", minimum=0.0
-        ),
-        trajectory=path,
-        draws=draws,
+        max_growth=v["max_growth"],
+        action=v["action"],
+        penalty_weight=v["penalty_weight"],
+        trajectory=v["trajectory"] or DEFAULT_PATH,
+        draws=v["draws"],
     )
 
 

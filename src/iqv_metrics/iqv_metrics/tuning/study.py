@@ -27,9 +27,10 @@ import numpy as np
 
 from iqv_metrics.scenario import scenario_from_dict
 from iqv_metrics.tuning.objective import Evaluator, RunRecord, evaluate_runs
-from iqv_metrics.tuning.spec import STUDY_FILE, RunSet, TuningSpec, run_set
+from iqv_metrics.tuning.spec import STUDY_FILE, RunSet, TuningSpec, run_set, tuning_from_text
 from iqv_metrics.tuning.stability import CaseMode, guarded_value, trial_modes, worst
 from iqv_vessel_sim.config_paths import config_dir
+from iqv_vessel_sim.validation import read_text_file
 
 
 # --------------------------------------------------------------------------- the study
@@ -139,6 +140,28 @@ def _storage(out_dir: Path) -> Any:
     return JournalStorage(JournalFileBackend(str(journal), lock_obj=lock))  # type: ignore[arg-type]  # duck-typed
 
 
+def _check_same_study(spec: TuningSpec, saved: Path, out_dir: Path) -> None:
+    """Resume only the study of this tuning: DIR/tuning.yaml (the file the study was started with) read
+    next to the tuning file must give the same ``TuningSpec.study_identity``; a comment, the trial count
+    or a baseline moved to its gains file may differ from the text, a range or a campaign may not."""
+    text = read_text_file(saved, "tuning file")
+    if text == spec.text:
+        return
+    try:
+        started = tuning_from_text(text, spec.path, str(saved))
+    except ValueError as exc:
+        raise ValueError(
+            f"--out {out_dir}: holds the study of a tuning file that no longer loads ({exc}); choose another --out"
+        ) from None
+    before, now = started.study_identity(), spec.study_identity()
+    changed = [part for part in now if before.get(part) != now[part]]
+    if changed:
+        raise ValueError(
+            f"--out {out_dir}: holds the study of a different tuning file ({', '.join(changed)} differ from"
+            f" {saved.name}); choose another --out"
+        )
+
+
 def open_study(spec: TuningSpec, out_dir: Path, resume: bool) -> Any:
     """The study in DIR/study.journal: new, or (with resume) the one there for the same tuning file."""
     import optuna
@@ -152,8 +175,8 @@ def open_study(spec: TuningSpec, out_dir: Path, resume: bool) -> Any:
             raise ValueError(
                 f"--out {out_dir}: holds a study already; pass --resume to continue it, or choose another --out"
             )
-        if saved.is_file() and saved.read_text(encoding="utf-8") != spec.text:
-            raise ValueError(f"--out {out_dir}: holds the study of a different tuning file; choose another --out")
+        if saved.is_file():
+            _check_same_study(spec, saved, out_dir)
         _repair_journal(journal, len(spec.space))
     saved.write_text(spec.text, encoding="utf-8")
     optuna.logging.set_verbosity(optuna.logging.WARNING)
