@@ -1,4 +1,5 @@
-"""manoeuvre_node over real DDS in its own process: the plan's wrench on wrench_cmd, zero without odometry.
+"""manoeuvre_node over real DDS in its own process: the plan's wrench on wrench_cmd, zero without odometry;
+and ``iqv-experiment --no-sim --manoeuvre``: the plan against a driver (tests/nodes/fake_driver.py), recorded.
 
 The expected wrench is the pure programme's (iqv_controller.manoeuvres), whose levels
 tests/unit/test_identification.py checks against the definitions; here the node must publish them
@@ -9,10 +10,21 @@ the odometry is stale, survive a non-finite message, and refuse a bad plan namin
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
+from dataclasses import replace
 
+import numpy as np
 import pytest
+import yaml
 
+from iqv_controller.manoeuvres import Manoeuvre, plan_from_config
+from iqv_metrics.bag.reader import read_recording
+from iqv_metrics.identification.data import load_record
+from iqv_metrics.nodeset import cli as nodeset_cli
 from iqv_metrics.nodeset import parameters, processes
+from iqv_metrics.nodeset.driver import DriverExperiment, driver_report
+from iqv_metrics.scenario import load_scenario_dict, scenario_from_dict
 from iqv_vessel_sim import frames
 from iqv_vessel_sim.model import load_vessel
 from iqv_vessel_sim.ros import conversions as conv
@@ -85,3 +97,90 @@ def test_a_bad_plan_stops_the_start_naming_it(tmp_path):
     proc = start_manoeuvre(tmp_path, fresh_domain(), plan="[{programme: prbs, surge: 2}]")
     assert wait_exit(proc, 30.0) == 1
     assert "plan[0].surge" in log_text(proc)
+
+
+# ---------------------------------------------------------------------------
+# iqv-experiment --no-sim --manoeuvre: the plan against a driver, recorded for iqv-identify
+# ---------------------------------------------------------------------------
+CATAMARAN = load_vessel(ROOT / "config" / "vessels" / "catamaran_usv.yaml")
+DRIVER_PLAN = (
+    Manoeuvre("speed_steps", duration=3.0, surge=0.8, period=0.5),
+    Manoeuvre("prbs", duration=3.0, surge=0.8, yaw=0.8, period=0.5, seed=2),
+)
+
+
+def start_driver(tmp_path, domain: int) -> processes.NodeProcess:
+    """tests/nodes/fake_driver.py: the catamaran's plant at 20 Hz of the wall clock, 0.1 s command latency."""
+    cmd = [sys.executable, str(ROOT / "tests" / "nodes" / "fake_driver.py"), "--vessel", "catamaran_usv.yaml"]
+    cmd += ["--rate", "20", "--latency", "0.1", "--noise", "0.05", "--truth", str(tmp_path / "truth.jsonl")]
+    log = open(tmp_path / "driver.log", "wb")
+    popen = subprocess.Popen(cmd, env=node_env(domain), stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+    log.close()
+    return processes.NodeProcess("driver", cmd, tmp_path / "driver.log", popen)
+
+
+def test_manoeuvre_mode_puts_manoeuvre_node_in_place_of_the_controller(tmp_path):
+    """The node set of --no-sim --manoeuvre: recorder, allocator and manoeuvre_node with the plan and the vessel."""
+    data, base = load_scenario_dict("catamaran_circle.yaml")
+    scenario = scenario_from_dict(data, base)
+    exp = DriverExperiment(scenario, base, tmp_path, record=True, manoeuvres=DRIVER_PLAN)
+    assert set(exp.params) == {"recorder", "allocator", "manoeuvre"}
+    m = exp.params["manoeuvre"]
+    assert m["use_sim_time"] is False and m["vessel_file"].endswith("catamaran_usv.yaml")
+    assert plan_from_config(yaml.safe_load(m["plan"]), "plan") == DRIVER_PLAN
+    assert m["sample_period"] == scenario.control_period
+    assert exp.params["recorder"]["all_topics"] is True  # the thruster commands too
+    assert set(DriverExperiment(scenario, base, tmp_path).params) >= {"controller", "trajectory"}
+
+
+def test_manoeuvre_option_errors_name_it(tmp_path, capsys):
+    bad = tmp_path / "plan.yaml"
+    bad.write_text("manoeuvres: [{programme: loop}]\n")
+    common = ["catamaran_circle.yaml", "--no-record", "--out", str(tmp_path / "o")]
+    assert nodeset_cli.main([*common, "--manoeuvre", str(bad)]) == 2  # without --no-sim
+    assert "--manoeuvre: only with --no-sim" in capsys.readouterr().err
+    assert nodeset_cli.main([*common, "--no-sim", "--manoeuvre", str(bad)]) == 2
+    assert "--manoeuvre: " in (err := capsys.readouterr().err) and "manoeuvres[0].programme" in err
+    assert nodeset_cli.main([*common, "--no-sim", "--manoeuvre", str(tmp_path / "none.yaml")]) == 2
+    assert "--manoeuvre: " in capsys.readouterr().err
+    assert not (tmp_path / "o" / "logs").exists() or not list((tmp_path / "o" / "logs").glob("*.log"))
+
+
+@pytest.mark.full  # a 6 s plan against a 20 Hz driver process, ~25 s with the nodes' start and stop
+def test_no_sim_manoeuvres_against_a_driver_record_what_iqv_identify_reads(tmp_path):
+    domain = fresh_domain()
+    driver = start_driver(tmp_path, domain)
+    data, base = load_scenario_dict("catamaran_circle.yaml")
+    scenario = scenario_from_dict(data, base)
+    exp = DriverExperiment(scenario, base, tmp_path / "run", domain_id=domain, manoeuvres=DRIVER_PLAN)
+    try:
+        exp.open()
+        result = exp.run()
+    finally:
+        exp.close()
+        processes.stop_process(driver)
+    logs = "\n".join(p.log_path.read_text(errors="replace")[-2000:] for p in result.processes)
+    assert result.error is None and result.completed and not result.problems, (result.error, result.problems, logs)
+    stats = result.controller_stats  # manoeuvre_node's
+    assert stats["done"] == "True" and float(stats["plan_s"]) == pytest.approx(6.0)
+    report = driver_report(result)
+    assert "a 6 s manoeuvre plan" in report and "iqv-identify" in report, report
+    assert result.recording is not None
+    rec = read_recording(result.recording)
+    counts = rec.message_counts()
+    for topic in ("odom", "wrench_cmd", "wrench_applied", "thrusters/port/cmd", "thrusters/starboard/cmd"):
+        found = rec.find_topic(topic)
+        assert found is not None and counts[found] > 30, (topic, counts)  # 6 s at 20 Hz, on a loaded machine less
+    # the commands: the plan's wrench, inside the limits box, nonzero while the plan ran
+    lim = CATAMARAN.limits
+    cmds = [conv.decode_wrench(m) for _, m in rec.decoded(rec.find_topic("wrench_cmd") or "")]
+    assert all(abs(w.tau_u) <= lim.tau_u_max + 1e-9 and abs(w.tau_r) <= lim.tau_r_max + 1e-9 for w in cmds)
+    assert sum(1 for w in cmds if w.tau_u != 0.0) > 30  # 5.5 s of nonzero surge at 20 Hz, fewer when loaded
+    # ready for iqv-identify: from the recorded wrench, and from the per-thruster commands
+    applied = load_record(result.recording)
+    rebuilt = load_record(result.recording, thrusters=tuple(replace(t, time_constant=0.0) for t in CATAMARAN.thrusters))
+    assert len(applied) > 100 and rebuilt.delivered
+    n = min(len(applied), len(rebuilt))
+    # without the lag the rebuilt wrench is the allocated one: the same but where a level changes (a grid step)
+    diff = np.abs(applied.tau[-n:] - rebuilt.tau[-n:])
+    assert np.median(diff[:, 0]) < 1e-6 * lim.tau_u_max and np.median(diff[:, 1]) < 1e-6 * lim.tau_r_max

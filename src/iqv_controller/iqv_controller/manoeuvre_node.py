@@ -10,6 +10,9 @@ zig-zag reads the newest heading. After the plan, and whenever the odometry is o
 tells the programmes, docs/from-your-boat.md the recording.
 
 Nothing stops the node: odometry with a non-finite value or mixed frames is dropped and counted.
+Every ``diagnostics_period`` s (wall clock) it reports on ``/diagnostics``: its counters, the plan's
+time so far and length (``plan_s``, ``plan_duration_s``) and ``done``, so a supervisor
+(``iqv-experiment --no-sim --manoeuvre``) knows when the plan is over.
 """
 
 from __future__ import annotations
@@ -17,16 +20,20 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from iqv_controller.manoeuvres import DEFAULT_PLAN, Programme, plan_from_config
 from iqv_vessel_sim.ros import conversions as conv
 from iqv_vessel_sim.ros.node_support import (
+    DIAGNOSTICS_QOS,
     ODOMETRY_RELIABILITY,
     data_qos,
     declare,
+    declare_diagnostics_period,
     declare_frame_parameters,
     declare_vessel_parameters,
     odometry_qos,
@@ -71,6 +78,7 @@ class ManoeuvreNode(Node):
             read_only=True,
             choices=ODOMETRY_RELIABILITY,
         )
+        diag_period = declare_diagnostics_period(self)
         try:
             plan = plan_from_config(yaml_block("plan", plan_text), "plan") if plan_text.strip() else DEFAULT_PLAN
         except ValueError as exc:
@@ -85,6 +93,11 @@ class ManoeuvreNode(Node):
         self.last_odom_ns: int | None = None
         self.stats = {"samples": 0, "zero_wrenches": 0, "rejected_odometry": 0}
         self.done = False
+        self.plan_s = 0.0  # s of the plan run so far
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
+        self.diag_timer = self.create_timer(
+            diag_period, self.publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
         self.get_logger().info(
             f"{len(plan)} manoeuvre(s), {self.programme.duration:g} s, on {self.vessel.name}'s limits "
             f"({self.vessel.limits.tau_u_max:g} N, {self.vessel.limits.tau_r_max:g} N m); waiting for odom"
@@ -112,6 +125,7 @@ class ManoeuvreNode(Node):
         stale = self.last_odom_ns is None or (now - self.last_odom_ns) * 1e-9 > self.odom_timeout
         if self.start_ns is not None:
             t = (now - self.start_ns) * 1e-9
+            self.plan_s = min(t, self.programme.duration)
             if t >= self.programme.duration and not self.done:
                 self.done = True
                 self.get_logger().info(f"plan done after {t:.1f} s: zero wrench from now on")
@@ -129,6 +143,20 @@ class ManoeuvreNode(Node):
 
     def run_stats(self) -> dict[str, int]:
         return dict(self.stats)
+
+    def publish_diagnostics(self) -> None:
+        state = "plan done" if self.done else ("waiting for odom" if self.start_ns is None else "running the plan")
+        values = {
+            **self.stats,
+            "plan_s": f"{self.plan_s:.2f}",
+            "plan_duration_s": f"{self.programme.duration:g}",
+            "done": self.done,
+        }
+        level = conv.DIAG_WARN if self.stats["rejected_odometry"] else conv.DIAG_OK
+        ns = max(self._now_ns(), 0)
+        self.pub_diag.publish(
+            conv.make_diagnostics(ns, self.get_fully_qualified_name(), self.vessel.name, level, state, values)
+        )
 
 
 def main(args: list[str] | None = None) -> int:

@@ -23,6 +23,8 @@ this off, ``--record FILE`` chooses the file).
 simulator, on the wall clock, against an external vessel driver that
 publishes ``odom`` (and, for a vessel file with thrusters, reads
 ``thrusters/<name>/cmd`` from thrust_allocator_node): see DriverExperiment.
+``--no-sim --manoeuvre PLAN`` runs an open-loop manoeuvre plan there instead
+of the controller and the trajectory, recorded for iqv-identify.
 
 Before anything starts, each node's parameters are checked by the node's own
 constructor (built in-process, discovery off, then destroyed), so a scenario
@@ -54,6 +56,7 @@ from iqv_metrics.nodeset import domains
 if TYPE_CHECKING:  # rclpy is imported where the nodes start (open), not with the module
     pass
 
+from iqv_controller.manoeuvres import plan_from_file
 from iqv_metrics.nodeset.driver import driver_report, run_driver_experiment
 from iqv_metrics.nodeset.experiment import ExperimentResult, run_experiment, stats_line
 
@@ -134,6 +137,30 @@ def _report(result: ExperimentResult, offline: dict[str, float] | None) -> str:
     return "\n".join(lines)
 
 
+def _driver_options(ap: argparse.ArgumentParser) -> None:
+    """--no-sim and its options (driver mode, docs/real-vessel.md)."""
+    ap.add_argument(
+        "--no-sim",
+        action="store_true",
+        help="driver mode: start everything but the simulator, on the wall clock, against an external "
+        "vessel driver publishing odom (docs/real-vessel.md)",
+    )
+    ap.add_argument(
+        "--driver-timeout",
+        type=float,
+        default=30.0,
+        metavar="S",
+        help="--no-sim: how long to wait for the driver's odom publisher (s)",
+    )
+    ap.add_argument(
+        "--manoeuvre",
+        metavar="PLAN",
+        help="--no-sim: run an open-loop manoeuvre plan (a YAML file with manoeuvres: [...], or 'default': every "
+        "programme, 360 s) with manoeuvre_node in place of the controller and the trajectory, recorded for "
+        "iqv-identify (docs/from-your-boat.md)",
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="iqv-experiment", description=__doc__.split("\n\n")[0])
     ap.add_argument("scenario", help="scenario YAML (a path or a name in config/scenarios)")
@@ -168,19 +195,7 @@ def main(argv: list[str] | None = None) -> int:
         "--record", type=Path, default=None, metavar="FILE", help="record to FILE instead of <out>/run.mcap"
     )
     ap.add_argument("--overwrite", action="store_true", help="replace an existing recording file")
-    ap.add_argument(
-        "--no-sim",
-        action="store_true",
-        help="driver mode: start everything but the simulator, on the wall clock, against an external "
-        "vessel driver publishing odom (docs/real-vessel.md)",
-    )
-    ap.add_argument(
-        "--driver-timeout",
-        type=float,
-        default=30.0,
-        metavar="S",
-        help="--no-sim: how long to wait for the driver's odom publisher (s)",
-    )
+    _driver_options(ap)
     ap.add_argument(
         "--enclave-root",
         default=None,
@@ -204,6 +219,11 @@ def main(argv: list[str] | None = None) -> int:
     if not args.real_time_factor > 0:
         print("iqv-experiment: --real-time-factor: expected a number > 0", file=sys.stderr)
         return 2
+    if args.manoeuvre and not args.no_sim:
+        print(
+            "iqv-experiment: --manoeuvre: only with --no-sim (on the simulated plant: iqv-manoeuvre)", file=sys.stderr
+        )
+        return 2
     if args.no_sim:
         try:
             result = run_driver_experiment(
@@ -217,6 +237,7 @@ def main(argv: list[str] | None = None) -> int:
                 overwrite=args.overwrite,
                 driver_timeout=args.driver_timeout,
                 enclave_root=args.enclave_root,
+                manoeuvres=plan_from_file(args.manoeuvre, "--manoeuvre") if args.manoeuvre else None,
             )
         except ValueError as exc:
             print(f"iqv-experiment: {exc}", file=sys.stderr)

@@ -1,13 +1,18 @@
 """Driver mode: the node set without the simulator, against a real vessel's driver on the wall clock
-(docs/real-vessel.md).
+(docs/real-vessel.md); with a manoeuvre plan, manoeuvre_node in place of the controller and the trajectory
+(docs/from-your-boat.md, step 1).
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import yaml
+
+from iqv_controller.manoeuvres import Manoeuvre, Programme
 from iqv_metrics.scenario import Scenario
 
 if TYPE_CHECKING:  # rclpy is imported where the nodes start (open), not with the module
@@ -20,6 +25,8 @@ from iqv_metrics.nodeset.recorder import Recorder
 
 #: s between starting trajectory_node and its t = 0 in driver mode (discovery of the new publisher)
 DRIVER_START_LEAD_S = 3.0
+#: s beyond the plan's length that a manoeuvre run may take (manoeuvre_node's start and first odometry)
+MANOEUVRE_SLACK_S = 30.0
 
 
 class DriverExperiment(Experiment):
@@ -33,6 +40,11 @@ class DriverExperiment(Experiment):
     the controller, let the allocator's watchdog command 0 N to every thruster,
     stop the allocator and the recorder. The scenario's start_pose, disturbance and
     current describe a simulation and are not used.
+
+    With ``manoeuvres`` (a plan, ``iqv_controller.manoeuvres``) manoeuvre_node runs it open loop in
+    place of the controller and the trajectory, bounded by the scenario's vessel's limits box; the
+    run lasts until the node reports the plan done, and the recording (every topic: odom,
+    wrench_cmd, wrench_applied, thrusters/<name>/cmd) is what ``iqv-identify`` reads.
     """
 
     def __init__(
@@ -42,11 +54,15 @@ class DriverExperiment(Experiment):
         out_dir: Path,
         driver_timeout: float = 30.0,
         start_lead: float = DRIVER_START_LEAD_S,
+        manoeuvres: Sequence[Manoeuvre] | None = None,
         **kwargs: Any,
     ) -> None:
         overrides = kwargs.pop("param_overrides", None)
         super().__init__(scenario, base_dir, out_dir, **kwargs)
         self.params = driver_node_parameters(self.params, scenario)
+        self.plan = tuple(manoeuvres or ())
+        if self.plan:
+            self.params = manoeuvre_node_parameters(self.params, scenario, self.plan)
         for key, extra in (overrides or {}).items():
             self.params[key].update(extra)
         self.driver_timeout = driver_timeout
@@ -62,26 +78,49 @@ class DriverExperiment(Experiment):
             self._ros_node.destroy_subscription(sub)
             rec.subs.remove(sub)
 
+    def _start_vessel_side(self) -> None:
+        """Wait for the driver's odom, then start the recorder and the allocator (RuntimeError naming what failed)."""
+        if not self.wait_for_publishers("odom", 1, self.driver_timeout):
+            raise RuntimeError(
+                f"no vessel driver: nothing published odom within {self.driver_timeout} s (start the driver "
+                "first, in the same ROS_DOMAIN_ID; docs/real-vessel.md)"
+            )
+        if self.record:
+            self.start("recorder")
+            if not self.wait_for_subscribers("controller/internals", 2):  # recorder_node and this process
+                raise RuntimeError("recorder_node did not subscribe within 30 s (see logs/recorder.log)")
+        if "allocator" in self.params:
+            self.start("allocator")
+            if not self.wait_for_publishers("wrench_applied"):
+                raise RuntimeError("thrust_allocator_node's topics did not appear within 30 s")
+
+    def _stop(self, commanders: Sequence[str]) -> None:
+        """Stop the commanders, let the allocator's watchdog command 0 N, stop the allocator and the recorder."""
+        for key in commanders:
+            if key in self.processes:
+                stop_process(self.processes[key])
+        if "allocator" in self.processes:
+            time.sleep(self.command_timeout + 0.3)  # the watchdog commands 0 N to every thruster first
+            stop_process(self.processes["allocator"])
+        if "recorder" in self.processes:
+            stop_process(self.processes["recorder"])
+
+    def _died(self) -> bool:
+        for proc in self.processes.values():
+            if not proc.alive():
+                proc.died_early = True
+        return any(p.died_early for p in self.processes.values())
+
     def run(self) -> ExperimentResult:
+        if self.plan:
+            return self.run_manoeuvres()
         t_wall = time.monotonic()
         rec = self.recorder
         assert rec is not None
         error = None
         completed = False
         try:
-            if not self.wait_for_publishers("odom", 1, self.driver_timeout):
-                raise RuntimeError(
-                    f"no vessel driver: nothing published odom within {self.driver_timeout} s (start the driver "
-                    "first, in the same ROS_DOMAIN_ID; docs/real-vessel.md)"
-                )
-            if self.record:
-                self.start("recorder")
-                if not self.wait_for_subscribers("controller/internals", 2):  # recorder_node and this process
-                    raise RuntimeError("recorder_node did not subscribe within 30 s (see logs/recorder.log)")
-            if "allocator" in self.params:
-                self.start("allocator")
-                if not self.wait_for_publishers("wrench_applied"):
-                    raise RuntimeError("thrust_allocator_node's topics did not appear within 30 s")
+            self._start_vessel_side()
             self.start("controller")
             if not self.wait_for_publishers("wrench_cmd"):
                 raise RuntimeError("the controller's topics did not appear within 30 s")
@@ -95,10 +134,7 @@ class DriverExperiment(Experiment):
                 raise RuntimeError("the trajectory's topics did not appear within 30 s")
             while time.time() < start_time + self.scenario.duration:
                 time.sleep(0.05)
-                for proc in self.processes.values():
-                    if not proc.alive():
-                        proc.died_early = True
-                if any(p.died_early for p in self.processes.values()):
+                if self._died():
                     error = "a node exited before the run ended"
                     break
             else:
@@ -109,34 +145,85 @@ class DriverExperiment(Experiment):
             error = str(exc)
         ctrl_stats = dict(rec.diagnostics_of(NODES["controller"][2]) or {})
         alloc_stats = dict(rec.diagnostics_of(NODES["allocator"][2]) or {})
-        for key in ("trajectory", "controller"):
-            if key in self.processes:
-                stop_process(self.processes[key])
-        if "allocator" in self.processes:
-            time.sleep(self.command_timeout + 0.3)  # the watchdog commands 0 N to every thruster first
-            stop_process(self.processes["allocator"])
-        rec_metrics: dict[str, float] = {}
-        rec_error: str | None = None
-        if "recorder" in self.processes:
-            stop_process(self.processes["recorder"])
-        result = ExperimentResult(
+        self._stop(("trajectory", "controller"))
+        return self._result(completed, driver_tracking(rec), alloc_stats, ctrl_stats, t_wall, error)
+
+    def _result(
+        self,
+        completed: bool,
+        metrics: dict[str, float],
+        alloc_stats: dict[str, str],
+        commander_stats: dict[str, str],
+        t_wall: float,
+        error: str | None,
+    ) -> ExperimentResult:
+        return ExperimentResult(
             self.scenario,
             self.out_dir,
             completed,
             None,
-            driver_tracking(rec),
+            metrics,
             list(self.processes.values()),
             alloc_stats,
-            ctrl_stats,
+            commander_stats,
             [],
             time.monotonic() - t_wall,
             None,
             error,
             self.recording_path if self.record else None,
-            rec_metrics,
-            rec_error,
+            {},
+            None,
         )
-        return result
+
+    def run_manoeuvres(self) -> ExperimentResult:
+        """The plan through manoeuvre_node until it reports the plan done (class doc)."""
+        t_wall = time.monotonic()
+        rec = self.recorder
+        assert rec is not None
+        error, completed = None, False
+        name = NODES["manoeuvre"][2]
+        duration = Programme(self.plan, self.scenario.vessel.limits).duration
+        try:
+            self._start_vessel_side()
+            self.start("manoeuvre")
+            if not self.wait_for_publishers("wrench_cmd"):
+                raise RuntimeError("manoeuvre_node's topics did not appear within 30 s")
+            end = time.monotonic() + duration + MANOEUVRE_SLACK_S
+            while not completed:
+                time.sleep(0.05)
+                completed = (rec.diagnostics_of(name) or {}).get("done") == "True"
+                if self._died():
+                    error = "a node exited before the plan ended"
+                    break
+                if time.monotonic() > end:
+                    plan_s = (rec.diagnostics_of(name) or {}).get("plan_s", "0")
+                    error = f"the plan ({duration:g} s) was not done within {duration + MANOEUVRE_SLACK_S:g} s "
+                    error += f"(manoeuvre_node had run {plan_s} s of it; see logs/manoeuvre.log)"
+                    break
+        except KeyboardInterrupt:
+            error = "interrupted"
+        except RuntimeError as exc:
+            error = str(exc)
+        stats = dict(rec.diagnostics_of(name) or {})
+        alloc_stats = dict(rec.diagnostics_of(NODES["allocator"][2]) or {})
+        self._stop(("manoeuvre",))
+        return self._result(completed, {}, alloc_stats, stats, t_wall, error)
+
+
+def manoeuvre_node_parameters(
+    params: dict[str, dict[str, Any]], scenario: Scenario, plan: Sequence[Manoeuvre]
+) -> dict[str, dict[str, Any]]:
+    """Driver-mode parameters with manoeuvre_node (the plan, the controller's vessel and frames, the scenario's
+    control period) in place of the controller and the trajectory."""
+    out = {k: v for k, v in params.items() if k not in ("controller", "trajectory")}
+    ctrl = params["controller"]
+    out["manoeuvre"] = {
+        "use_sim_time": False,
+        **{k: ctrl[k] for k in ("vessel_file", "vessel_overrides", "damping_model", "frame_convention")},
+        "plan": yaml.safe_dump([m.to_dict() for m in plan], default_flow_style=True, sort_keys=False).strip(),
+        "sample_period": float(scenario.control_period),
+    }
+    return out
 
 
 def driver_tracking(rec: Recorder) -> dict[str, float]:
@@ -176,11 +263,16 @@ def run_driver_experiment(
 
 def driver_report(result: ExperimentResult) -> str:
     sc = result.scenario
-    lines = [f"scenario {sc.name} against an external driver, {sc.duration} s of wall time ({result.out_dir})"]
+    c, a = result.controller_stats, result.sim_stats
+    plan = "plan_duration_s" in c  # manoeuvre_node's statistics
+    span = f"a {c['plan_duration_s']} s manoeuvre plan" if plan else f"{sc.duration} s of wall time"
+    lines = [f"scenario {sc.name} against an external driver, {span} ({result.out_dir})"]
     if result.error:
         lines.append(f"error: {result.error}")
-    c, a = result.controller_stats, result.sim_stats
-    if c:
+    if plan:
+        keys = ("plan_s", "samples", "zero_wrenches", "rejected_odometry")
+        lines.append(stats_line("manoeuvre", c, keys))
+    elif c:
         lines.append(
             stats_line(
                 "controller",
@@ -217,4 +309,8 @@ def driver_report(result: ExperimentResult) -> str:
         )
     if result.recording is not None:
         lines.append(f"recording: {result.recording}")
+        if plan:
+            lines.append(
+                f"identify: iqv-identify {result.recording} --out my_boat.yaml --prior VESSEL (docs/identification.md)"
+            )
     return "\n".join(lines)

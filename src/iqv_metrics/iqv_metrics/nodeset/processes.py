@@ -26,6 +26,8 @@ NODES: dict[str, tuple[str, str, str]] = {
     "recorder": ("iqv_metrics", "recorder_node", "recorder"),
     # --- driver mode (--no-sim): between the controller and a real vessel's thrusters
     "allocator": ("iqv_controller", "thrust_allocator_node", "thrust_allocator"),
+    # --- driver mode with --manoeuvre: an open-loop plan in place of the controller and the trajectory
+    "manoeuvre": ("iqv_controller", "manoeuvre_node", "manoeuvre"),
     # --- replay (the replay launch file): a recording back onto the topics
     "replay": ("iqv_metrics", "replay_node", "replay"),
 }
