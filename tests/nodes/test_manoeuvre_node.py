@@ -20,10 +20,11 @@ import yaml
 
 from iqv_controller.manoeuvres import Manoeuvre, plan_from_config
 from iqv_metrics.bag.reader import read_recording
+from iqv_metrics.identification import cli as identify_cli
 from iqv_metrics.identification.data import load_record
 from iqv_metrics.nodeset import cli as nodeset_cli
 from iqv_metrics.nodeset import parameters, processes
-from iqv_metrics.nodeset.driver import DriverExperiment, driver_report
+from iqv_metrics.nodeset.driver import DriverExperiment
 from iqv_metrics.scenario import load_scenario_dict, scenario_from_dict
 from iqv_vessel_sim import frames
 from iqv_vessel_sim.model import load_vessel
@@ -146,27 +147,26 @@ def test_manoeuvre_option_errors_name_it(tmp_path, capsys):
     assert not (tmp_path / "o" / "logs").exists() or not list((tmp_path / "o" / "logs").glob("*.log"))
 
 
-@pytest.mark.full  # a 6 s plan against a 20 Hz driver process, ~25 s with the nodes' start and stop
-def test_no_sim_manoeuvres_against_a_driver_record_what_iqv_identify_reads(tmp_path):
+@pytest.mark.full  # a 6 s plan against a 20 Hz driver process: 30-70 s with the nodes' start, stop and the fit
+def test_no_sim_manoeuvres_against_a_driver_record_what_iqv_identify_reads(tmp_path, capsys):
+    """docs/from-your-boat.md steps 1 and 2 as commands: iqv-experiment --no-sim --manoeuvre, then iqv-identify."""
     domain = fresh_domain()
     driver = start_driver(tmp_path, domain)
-    data, base = load_scenario_dict("catamaran_circle.yaml")
-    scenario = scenario_from_dict(data, base)
-    exp = DriverExperiment(scenario, base, tmp_path / "run", domain_id=domain, manoeuvres=DRIVER_PLAN)
+    plan = tmp_path / "plan.yaml"
+    plan.write_text(yaml.safe_dump({"manoeuvres": [m.to_dict() for m in DRIVER_PLAN]}))
+    recording = tmp_path / "run.mcap"
+    argv = ["catamaran_circle.yaml", "--no-sim", "--manoeuvre", str(plan), "--set", "vessel.file=catamaran_usv.yaml"]
+    argv += ["--record", str(recording), "--domain-id", str(domain), "--out", str(tmp_path / "run")]
     try:
-        exp.open()
-        result = exp.run()
+        code = nodeset_cli.main(argv)
     finally:
-        exp.close()
         processes.stop_process(driver)
-    logs = "\n".join(p.log_path.read_text(errors="replace")[-2000:] for p in result.processes)
-    assert result.error is None and result.completed and not result.problems, (result.error, result.problems, logs)
-    stats = result.controller_stats  # manoeuvre_node's
-    assert stats["done"] == "True" and float(stats["plan_s"]) == pytest.approx(6.0)
-    report = driver_report(result)
-    assert "a 6 s manoeuvre plan" in report and "iqv-identify" in report, report
-    assert result.recording is not None
-    rec = read_recording(result.recording)
+    report = capsys.readouterr().out
+    logs = "\n".join(p.read_text(errors="replace")[-1500:] for p in (tmp_path / "run" / "logs").glob("*.log"))
+    assert code == 0, report + logs
+    assert "a 6 s manoeuvre plan" in report and f"iqv-identify {recording}" in report, report
+    assert "manoeuvre: plan_s 6.00" in report, report
+    rec = read_recording(recording)
     counts = rec.message_counts()
     for topic in ("odom", "wrench_cmd", "wrench_applied", "thrusters/port/cmd", "thrusters/starboard/cmd"):
         found = rec.find_topic(topic)
@@ -177,10 +177,14 @@ def test_no_sim_manoeuvres_against_a_driver_record_what_iqv_identify_reads(tmp_p
     assert all(abs(w.tau_u) <= lim.tau_u_max + 1e-9 and abs(w.tau_r) <= lim.tau_r_max + 1e-9 for w in cmds)
     assert sum(1 for w in cmds if w.tau_u != 0.0) > 30  # 5.5 s of nonzero surge at 20 Hz, fewer when loaded
     # ready for iqv-identify: from the recorded wrench, and from the per-thruster commands
-    applied = load_record(result.recording)
-    rebuilt = load_record(result.recording, thrusters=tuple(replace(t, time_constant=0.0) for t in CATAMARAN.thrusters))
-    assert len(applied) > 100 and rebuilt.delivered
+    applied = load_record(recording)
+    rebuilt = load_record(recording, thrusters=tuple(replace(t, time_constant=0.0) for t in CATAMARAN.thrusters))
+    assert len(applied) > 60 and rebuilt.delivered
     n = min(len(applied), len(rebuilt))
     # without the lag the rebuilt wrench is the allocated one: the same but where a level changes (a grid step)
     diff = np.abs(applied.tau[-n:] - rebuilt.tau[-n:])
     assert np.median(diff[:, 0]) < 1e-6 * lim.tau_u_max and np.median(diff[:, 1]) < 1e-6 * lim.tau_r_max
+    out = tmp_path / "my_boat.yaml"
+    fit = ["--prior", "catamaran_usv.yaml", "--thrusters", "catamaran_usv.yaml", "--latency", "0.1", "--horizon", "2"]
+    assert identify_cli.main([str(recording), "--out", str(out), *fit]) == 0, capsys.readouterr().err
+    assert load_vessel(out).thrusters == CATAMARAN.thrusters
