@@ -257,7 +257,6 @@ LONG_FUNCTIONS = {
     "iqv_controller.controller_node.ControllerNode.__init__": 179,
     "iqv_metrics.offline.batch_loop.run_one": 336,
     "iqv_metrics.evaluation.evaluate_cli.evaluate_recording": 141,
-    "iqv_metrics.nodeset.cli.main": 139,
     "iqv_metrics.tuning.spec.load_tuning": 139,
 }
 

@@ -1,7 +1,7 @@
 """iqv-experiment: run a scenario through the ROS 2 node set, as separate processes.
 
     iqv-experiment SCENARIO.yaml [--set key=value ...] [--pacing lockstep|realtime]
-                   [--real-time-factor F] [--frames enu|ned] [--domain-id N|auto]
+                   [--real-time-factor F] [--real-time-deadline wait|hold] [--frames enu|ned] [--domain-id N|auto]
                    [--enclave-root /ENCLAVES] [--out DIR] [--compare-offline] [--json]
 
 Writes each node's parameters to ``<out>/params/<node>.yaml`` (ros__parameters
@@ -137,6 +137,16 @@ def _report(result: ExperimentResult, offline: dict[str, float] | None) -> str:
     return "\n".join(lines)
 
 
+def _sim_overrides(args: argparse.Namespace) -> dict[str, dict[str, object]] | None:
+    """The simulator's parameters the options set beyond the scenario's (None: none)."""
+    sim: dict[str, object] = {}
+    if args.clock_every != 1:
+        sim["clock_every"] = args.clock_every
+    if args.real_time_deadline != "wait":
+        sim["real_time_deadline"] = args.real_time_deadline
+    return {"sim": sim} if sim else None
+
+
 def _driver_options(ap: argparse.ArgumentParser) -> None:
     """--no-sim and its options (driver mode, docs/real-vessel.md)."""
     ap.add_argument(
@@ -161,7 +171,7 @@ def _driver_options(ap: argparse.ArgumentParser) -> None:
     )
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="iqv-experiment", description=__doc__.split("\n\n")[0])
     ap.add_argument("scenario", help="scenario YAML (a path or a name in config/scenarios)")
     ap.add_argument(
@@ -173,6 +183,13 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--pacing", choices=("lockstep", "realtime"), default="lockstep")
     ap.add_argument("--real-time-factor", type=float, default=1.0)
+    ap.add_argument(
+        "--real-time-deadline",
+        choices=("wait", "hold"),
+        default="wait",
+        help="realtime: a step whose command is late waits for it (the run equals lockstep) or holds the last "
+        "command (a real vessel's timing; docs/simulator.md)",
+    )
     ap.add_argument("--frames", choices=("enu", "ned"), default="enu", help="frame convention of the topics")
     ap.add_argument(
         "--domain-id",
@@ -203,6 +220,11 @@ def main(argv: list[str] | None = None) -> int:
         help="SROS2: start each node with --enclave PATH/<node name> (see docs/security.md); the "
         "ROS_SECURITY_* variables are passed to the nodes as they are",
     )
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = build_parser()
     args = ap.parse_args(argv)
     signal.signal(signal.SIGINT, signal.default_int_handler)  # even when started in a shell's background
     domain: int | None
@@ -254,7 +276,7 @@ def main(argv: list[str] | None = None) -> int:
             convention=args.frames,
             domain_id=domain,
             command_timeout=args.command_timeout,
-            param_overrides={"sim": {"clock_every": args.clock_every}} if args.clock_every != 1 else None,
+            param_overrides=_sim_overrides(args),
             record=not args.no_record,
             recording=args.record,
             overwrite=args.overwrite,
