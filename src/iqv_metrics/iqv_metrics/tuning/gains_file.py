@@ -67,7 +67,8 @@ def gains_file_text(spec: TuningSpec, gains: Mapping[str, float], header: Sequen
         params.append(("vessel_overrides", yaml.safe_dump(vessel["overrides"], default_flow_style=True).strip()))
     if vessel.get("damping_model", "full") != "full":
         params.append(("damping_model", vessel["damping_model"]))
-    params.append(("sample_period", float(base["dt"])))
+    # the controller's period: the boat's control_period (the tuning's conditions) when it has one, else dt
+    params.append(("sample_period", float(base.get("control_period") or base["dt"])))
     lines = [f"# {h}" for h in header]
     lines += [
         "# As the controller node's parameters:",
