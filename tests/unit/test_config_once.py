@@ -169,14 +169,17 @@ def test_a_tuning_baseline_may_name_a_gains_file(tmp_path: Path) -> None:
     from iqv_metrics.tuning.spec import load_tuning
 
     text = (CONFIG / "tuning" / "kambara_iqv.yaml").read_text(encoding="utf-8")
-    inline = load_tuning(CONFIG / "tuning" / "kambara_iqv.yaml")
-    lines = ["baseline: kambara_iqv_eq70.yaml" if line.startswith("baseline:") else line for line in text.splitlines()]
+    assert "\nbaseline: kambara_iqv_eq70.yaml" in text  # the shipped tuning names the paper's gains file
+    named = load_tuning(CONFIG / "tuning" / "kambara_iqv.yaml")
+    mapping = ", ".join(f"{k}: {v}" for k, v in _file_gains("kambara_iqv_eq70.yaml").items())
+    lines = [f"baseline: {{{mapping}}}" if line.startswith("baseline:") else line for line in text.splitlines()]
     path = tmp_path / "kambara_iqv.yaml"
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     for name in ("kambara_conditions.yaml",):
         (tmp_path / name).write_text((CONFIG / "tuning" / name).read_text(encoding="utf-8"), encoding="utf-8")
-    named = load_tuning(path)
+    inline = load_tuning(path)
     assert named.baseline == inline.baseline == _file_gains("kambara_iqv_eq70.yaml")
+    assert named.study_identity() == inline.study_identity()  # the same study: --resume takes either
 
 
 def _controller_node(path: Path) -> Any:

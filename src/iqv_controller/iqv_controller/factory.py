@@ -31,7 +31,7 @@ from iqv_controller.cl import CL_GAINS, ClController, ClGains, cl_gains_from_con
 from iqv_controller.errors import ERROR_ROTATIONS
 from iqv_controller.iqv import INTEGRAL_INITS, IQV_GAINS, SAMPLED_ORDERS, IqvController, IqvGains, gains_from_config
 from iqv_vessel_sim.config_paths import resolve_config_file
-from iqv_vessel_sim.current import OceanCurrent, current_in_body
+from iqv_vessel_sim.current import OceanCurrent, water_relative_velocity
 from iqv_vessel_sim.envelope import thrust_envelope
 from iqv_vessel_sim.model import Thruster, VesselParams
 from iqv_vessel_sim.scalar import scalar
@@ -149,8 +149,7 @@ def sensed_velocity(
 def sensed_velocity_values(water: bool, V_x: float, V_y: float, psi: float, u: float, v: float) -> tuple[float, float]:
     """(u, v) over ground, or through the water (nu - R^T V) when ``water`` and there is a current (m/s)."""
     if water and not (V_x == 0.0 and V_y == 0.0):
-        vc_u, vc_v = current_in_body(math.cos(psi), math.sin(psi), V_x, V_y)
-        return u - vc_u, v - vc_v
+        return water_relative_velocity(math.cos(psi), math.sin(psi), u, v, V_x, V_y)
     return u, v
 
 

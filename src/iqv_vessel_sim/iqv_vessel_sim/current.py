@@ -55,6 +55,14 @@ def current_in_body(c: Any, s: Any, V_x: float, V_y: float) -> tuple[Any, Any]:
     return c * V_x + s * V_y, -s * V_x + c * V_y
 
 
+@scalar
+def water_relative_velocity(c: Any, s: Any, u: Any, v: Any, V_x: float, V_y: float) -> tuple[Any, Any]:
+    """(u_r, v_r) = (u, v) - R(psi)^T [V_x, V_y]: the velocity relative to the water (m/s), from
+    c = cos(psi), s = sin(psi); floats or numpy arrays alike. Without a current it is (u, v)."""
+    vc_u, vc_v = current_in_body(c, s, V_x, V_y)
+    return u - vc_u, v - vc_v
+
+
 def current_from_config(cfg: Mapping[str, Any] | None, where: str = "current") -> OceanCurrent:
     if cfg is None:
         return OceanCurrent()

@@ -22,6 +22,7 @@ from iqv_metrics.analysis.linearize import analyze
 from iqv_metrics.analysis.report import format_analysis, format_sweep, plot_eigenvalues, plot_sweep
 from iqv_metrics.analysis.step_map import AnalysisError
 from iqv_metrics.analysis.sweep import parse_sweep, sweep
+from iqv_metrics.evaluation.cli_options import add_set_option
 from iqv_metrics.scenario import load_scenario
 
 
@@ -31,7 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Eigenvalues and modes of a scenario's closed loop about its steady operating point.",
     )
     p.add_argument("scenario", help="scenario YAML (a file, or a name under config/scenarios)")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scenario key")
+    add_set_option(p)
     p.add_argument(
         "--sweep",
         action="append",
@@ -50,12 +51,12 @@ def main(argv: list[str] | None = None) -> int:
         if args.sweep:
             if len(args.sweep) > 2:
                 raise ValueError("--sweep: expected one or two parameters")
-            sw = sweep(args.scenario, args.set, [parse_sweep(s) for s in args.sweep])
+            sw = sweep(args.scenario, args.sets, [parse_sweep(s) for s in args.sweep])
             print(json.dumps(sw.to_json(), indent=2) if args.json else format_sweep(sw))
             if args.plot:
                 plot_sweep(sw, args.plot)
             return 0
-        result = analyze(load_scenario(args.scenario, args.set))
+        result = analyze(load_scenario(args.scenario, args.sets))
     except AnalysisError as exc:
         print(f"iqv-analyze: no steady operating point: {exc}", file=sys.stderr)
         return 2

@@ -13,12 +13,12 @@ names the field). See docs/campaigns.md.
 from __future__ import annotations
 
 import argparse
-import os
 import signal
 import sys
 from pathlib import Path
 
 from iqv_metrics.campaigns.spec import Campaign, cell_label, load_campaign
+from iqv_metrics.evaluation.cli_options import add_cluster_options, check_cluster_options
 
 LINK_HELP = (
     "with --html: report.html refers to the PNG files beside it instead of embedding them "
@@ -40,13 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", help="run a campaign into DIR (Parquet)")
     r.add_argument("campaign")
     r.add_argument("--out", help="output directory (default out/campaigns/<name>)")
-    r.add_argument(
-        "--workers",
-        type=int,
-        default=os.cpu_count() or 1,
-        help="worker processes of the local Dask cluster (0: in this process, no Dask); default: cores",
-    )
-    r.add_argument("--scheduler", help="address of an existing Dask scheduler, e.g. tcp://10.0.0.5:8786")
+    add_cluster_options(r)
     r.add_argument("--resume", action="store_true", help="finish an interrupted campaign in DIR")
     r.add_argument(
         "--keep-series",
@@ -128,12 +122,9 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         if args.link_images and not args.html:
             raise ValueError("--link-images: only with --html")
-        if args.workers < 0:
-            raise ValueError(f"--workers: expected >= 0, got {args.workers}")
+        check_cluster_options(args)
         if args.keep_series < 0:
             raise ValueError(f"--keep-series: expected >= 0, got {args.keep_series}")
-        if args.scheduler is not None and not args.scheduler.strip():
-            raise ValueError("--scheduler: expected an address such as tcp://HOST:8786")
         from iqv_metrics.campaigns.run import run_campaign
 
         out = Path(args.out) if args.out else Path("out") / "campaigns" / campaign.name

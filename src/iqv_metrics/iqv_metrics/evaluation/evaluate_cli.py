@@ -62,6 +62,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from iqv_metrics.bag.reader import Recording, RecordingReadError, read_recording, reference_key
+from iqv_metrics.evaluation.cli_options import add_set_option
 from iqv_metrics.evaluation.energy import EnergySplit, energy_split, format_energy_table
 from iqv_metrics.evaluation.metrics import (
     METRIC_MEANS,
@@ -628,14 +629,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--vessel", metavar="FILE", help="vessel YAML to use instead of the manifest's parameters")
     p.add_argument("--scenario", metavar="FILE", help="scenario YAML whose manifest replaces the recorded one")
-    p.add_argument(
-        "--set",
-        dest="sets",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a key of --scenario (repeatable)",
-    )
+    add_set_option(p, help="override a key of --scenario (repeatable)")
     p.add_argument(
         "--odom-topic",
         default=None,

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from iqv_vessel_sim.current import OceanCurrent
+from iqv_vessel_sim.current import OceanCurrent, water_relative_velocity
 from iqv_vessel_sim.model import FloatOrArray, Thruster, VesselLimits, VesselParams, kinetic_energy
 from iqv_vessel_sim.scalar import scalar
 from iqv_vessel_sim.thrusters import saturated_mask
@@ -276,8 +276,7 @@ def water_relative(series: Mapping[str, FloatArray], current: OceanCurrent | Non
     if "psi" not in series:
         raise ValueError("metrics: with a current, the time series needs psi (for the relative velocity)")
     psi = np.asarray(series["psi"], dtype=float)
-    vc_u, vc_v = current.in_body_cs(np.cos(psi), np.sin(psi))
-    return u - vc_u, v - vc_v
+    return water_relative_velocity(np.cos(psi), np.sin(psi), u, v, current.V_x, current.V_y)
 
 
 def compute_metrics(

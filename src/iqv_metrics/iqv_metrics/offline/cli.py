@@ -15,6 +15,7 @@ import os
 import sys
 import time
 
+from iqv_metrics.evaluation.cli_options import add_set_option
 from iqv_metrics.evaluation.metrics import format_limit_report, format_metrics_table, format_thruster_report
 from iqv_metrics.offline.engine import run, signal_names
 from iqv_metrics.offline.gain_bounds import scenario_bound_warnings
@@ -64,13 +65,8 @@ def check_memory(scenario: Scenario, available: int | None = None) -> None:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="iqv-offline", description="Run a scenario in-process and print eq. (68) metrics.")
     p.add_argument("scenario", help="scenario YAML file (a path, or a name in config/scenarios)")
-    p.add_argument(
-        "--set",
-        dest="sets",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a scenario key, value parsed as YAML (repeatable), e.g. --set controller.gains.k_x=15",
+    add_set_option(
+        p, help="override a scenario key, value parsed as YAML (repeatable), e.g. --set controller.gains.k_x=15"
     )
     p.add_argument(
         "--after",

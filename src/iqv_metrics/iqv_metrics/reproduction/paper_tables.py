@@ -6,19 +6,10 @@ Keys follow iqv_metrics.evaluation.metrics.METRIC_KEYS; scenario keys are
 
 from __future__ import annotations
 
-_T2_T3_ROWS = (
-    "MIA_xE",
-    "MIA_yE",
-    "MIA_psie",
-    "MIA_xe",
-    "MIA_ye",
-    "MIA_ue",
-    "MIA_re",
-    "MIAC_tu",
-    "MIAC_tr",
-    "RMS_e",
-    "Km",
-)
+from iqv_metrics.evaluation.metrics import METRIC_KEYS
+
+#: The rows of Tables 2 and 3: METRIC_KEYS is their order.
+_T2_T3_ROWS = METRIC_KEYS
 _COLUMNS = ("linear_const", "linear_var", "cycloid_const", "cycloid_var")
 
 # Table 2, SIRENE (rows as _T2_T3_ROWS, columns as _COLUMNS)
