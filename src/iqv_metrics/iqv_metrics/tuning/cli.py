@@ -2,11 +2,15 @@
 
     iqv-tune TUNING.yaml [--trials N] [--workers N | --scheduler ADDRESS] [--out DIR] [--resume]
     iqv-tune --compare DIR_A DIR_B [--out FILE]
+    iqv-tune TUNING.yaml --check-wall-clock GAINS [GAINS ...] [--check-runs N] [--check-duration S] [--out DIR]
 
 Writes DIR/gains.yaml (the controller node's params file; its gains line is a
 scenario's controller.gains), DIR/study.journal (the Optuna study, continued
 by --resume), DIR/summary.json, heldout.json, scenarios.json, and the report
-DIR/report.md with DIR/plots/*.png. See docs/tuning-command.md.
+DIR/report.md with DIR/plots/*.png. --check-wall-clock runs gain sets on the
+tuning's held-out conditions both offline and through the node set on the wall
+clock and reports how well the tools' ranking predicts the wall clock's
+(tuning/wall_clock.py). See docs/tuning-command.md.
 
 Exit status: 0 on success, 2 on a bad tuning file or option (the message
 names the field).
@@ -46,7 +50,44 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="output directory (default out/tuning/<name>); with --compare, the Markdown file")
     p.add_argument("--resume", action="store_true", help="continue the study in DIR")
     p.add_argument("--compare", nargs=2, metavar="DIR", help="paired held-out comparison of two tuning directories")
+    p.add_argument(
+        "--check-wall-clock",
+        nargs="+",
+        metavar="GAINS",
+        help="gains files to score offline and through the node set on the wall clock (rank correlation)",
+    )
+    p.add_argument("--check-runs", type=int, default=3, help="--check-wall-clock: held-out runs per gain set (3)")
+    p.add_argument("--check-duration", type=float, help="--check-wall-clock: run length (s; default: the campaign's)")
+    p.add_argument("--check-runs-dir", help="--check-wall-clock: where the runs go (default out/wall_clock/<name>)")
     return p
+
+
+def check(args: argparse.Namespace) -> Path:
+    """--check-wall-clock: the tools' ranking of gain sets against the node set's on the wall clock."""
+    from iqv_metrics.tuning import wall_clock, wall_clock_report
+    from iqv_metrics.tuning.ranking import RankAgreement
+
+    spec = tuning_spec.load_tuning(args.tuning)
+    out = Path(args.out) if args.out else Path("out") / "tuning" / f"{spec.name}_wall_clock"
+    runs_dir = Path(args.check_runs_dir) if args.check_runs_dir else None
+
+    def progress(line: str) -> None:
+        print(f"iqv-tune: {line}", file=sys.stderr, flush=True)
+
+    result = wall_clock.check_wall_clock(
+        spec, args.check_wall_clock, args.check_runs, args.check_duration, runs_dir, progress
+    )
+    parts = ["iqv-tune", str(args.tuning), "--check-wall-clock", *args.check_wall_clock]
+    parts += ["--check-runs", str(args.check_runs), "--out", str(out)]
+    if args.check_duration is not None:
+        parts += ["--check-duration", f"{args.check_duration:g}"]
+    report = wall_clock_report.write(result, out, " ".join(parts))
+    for key, label in wall_clock_report.AGREEMENT_LABELS.items():
+        a = result["agreement"][key]
+        text = "not enough scored gain sets" if a is None else RankAgreement(**a).describe()
+        print(f"{label}: {text}")
+    print(f"report: {report}")
+    return out
 
 
 def _command(args: argparse.Namespace, out: Path) -> str:
@@ -248,6 +289,9 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         if args.tuning is None:
             raise ValueError("TUNING: a tuning file is required (or --compare DIR_A DIR_B)")
+        if args.check_wall_clock:
+            check(args)
+            return 0
         try:
             tune(args)
         except KeyboardInterrupt:
