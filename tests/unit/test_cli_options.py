@@ -11,11 +11,14 @@ from iqv_metrics.analysis import cli as analysis_cli
 from iqv_metrics.campaigns import cli as campaign_cli
 from iqv_metrics.evaluation import evaluate_cli
 from iqv_metrics.evaluation.cli_options import check_cluster_options
+from iqv_metrics.nodeset import cli as nodeset_cli
 from iqv_metrics.offline import cli as offline_cli
 from iqv_metrics.tuning import cli as tuning_cli
 
 
-@pytest.mark.parametrize("parser", [analysis_cli.build_parser, evaluate_cli.build_parser, offline_cli.build_parser])
+@pytest.mark.parametrize(
+    "parser", [analysis_cli.build_parser, evaluate_cli.build_parser, offline_cli.build_parser, nodeset_cli.build_parser]
+)
 def test_set_is_repeatable_in_command_line_order(parser) -> None:
     args = parser().parse_args(["x.yaml", "--set", "duration=5", "--set", "dt=0.1"])
     assert args.sets == ["duration=5", "dt=0.1"]

@@ -180,6 +180,15 @@ def test_the_report_says_the_papers_gains_only_for_the_papers() -> None:
     assert gains_file.baseline_label("iqv", paper) == "the paper's gains"
     assert gains_file.baseline_label("iqv", {"k_x": 25.0}) == "the paper's gains"
     assert gains_file.baseline_label("iqv", CATAMARAN_GAINS) == "the baseline gains"
+    # SIRENE's set, eq. (69), is the paper's too (the gain block's defaults are Kambara's, eq. (70))
+    sirene = {"k_x": 20.0, "k_psi": 2.0, "lambda_1": 0.1, "lambda_2": 0.1, "Gamma_1": 0.1, "Gamma_2": 0.1}
+    sirene |= {"beta_1": 0.1, "beta_2": 0.1, "gamma": 10.0}
+    assert gains_file.baseline_label("iqv", sirene) == "the paper's gains"
+    assert gains_file.baseline_label("iqv", {**sirene, "k_x": 20.5}) == "the baseline gains"
+    assert gains_file.baseline_label("iqv", {"k_x": 20.0}) == "the baseline gains"  # Kambara's but k_x
+    cl_sirene = {"k_vx": 5.5, "k_vy": 5.5, "k_px": 1.0, "k_py": 1.4, "k_Ix": 0.02, "k_Iy": 0.02, "hand_offset": 1.5}
+    assert gains_file.baseline_label("cl", cl_sirene) == "the paper's gains"
+    assert gains_file.baseline_label("cl", {"k_vx": 20.0}) == "the paper's gains"  # eq. (79)
     assert dataclasses.is_dataclass(tuning_spec.Objective())
 
 

@@ -50,6 +50,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from iqv_metrics.evaluation.cli_options import add_set_option
 from iqv_metrics.evaluation.metrics import format_metrics_table
 from iqv_metrics.nodeset import domains
 
@@ -174,13 +175,7 @@ def _driver_options(ap: argparse.ArgumentParser) -> None:
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="iqv-experiment", description=__doc__.split("\n\n")[0])
     ap.add_argument("scenario", help="scenario YAML (a path or a name in config/scenarios)")
-    ap.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a scenario key, e.g. --set duration=20",
-    )
+    add_set_option(ap, help="override a scenario key (repeatable), e.g. --set duration=20")
     ap.add_argument("--pacing", choices=("lockstep", "realtime"), default="lockstep")
     ap.add_argument("--real-time-factor", type=float, default=1.0)
     ap.add_argument(
@@ -250,7 +245,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             result = run_driver_experiment(
                 args.scenario,
-                args.set,
+                args.sets,
                 args.out,
                 convention=args.frames,
                 domain_id=domain,
@@ -269,7 +264,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         result = run_experiment(
             args.scenario,
-            args.set,
+            args.sets,
             args.out,
             pacing=args.pacing,
             real_time_factor=args.real_time_factor,

@@ -8,7 +8,7 @@ from typing import Any
 
 import yaml
 
-from iqv_controller.factory import gains_block
+from iqv_controller.factory import gains_block, gains_from_file
 from iqv_metrics.tuning.spec import TuningSpec
 from iqv_vessel_sim.config_paths import portable_name, resolve_config_file
 from iqv_vessel_sim.validation import load_yaml_mapping
@@ -31,16 +31,26 @@ def _flow(gains: Mapping[str, float]) -> str:
     return "{" + ", ".join(f"{k}: {float(v)!r}" for k, v in gains.items()) + "}"
 
 
+#: The paper's gain sets, in config/gains (their one home): IQV eqs. (69) SIRENE and (70) Kambara, CL eqs.
+#: (78) SIRENE and (79) Kambara.
+PAPER_GAINS_FILES = ("sirene_iqv_eq69.yaml", "kambara_iqv_eq70.yaml", "sirene_cl_eq78.yaml", "kambara_cl_eq79.yaml")
+
+
 def baseline_label(controller_type: str, gains: Mapping[str, Any]) -> str:
-    """ "the paper's gains" when the baseline is exactly the paper's (the gain block's defaults), else
-    "the baseline gains" (a tuning may compare with any gain set)."""
-    defaults = {f.name: f.default for f in gains_block(controller_type).fields if f.kind == "number"}
-    same = all(
-        k in defaults and isinstance(v, (int, float)) and float(v) == float(defaults[k])
-        for k, v in gains.items()
-        if not isinstance(v, str)
-    )
-    return "the paper's gains" if same else "the baseline gains"
+    """ "the paper's gains" when the baseline is one of the paper's gain sets (PAPER_GAINS_FILES; a gain
+    not given is the gain block's default), else "the baseline gains" (a tuning may compare with any set)."""
+    defaults = {f.name: float(f.default) for f in gains_block(controller_type).fields if f.kind == "number"}
+    if not all(k in defaults and isinstance(v, (int, float)) for k, v in gains.items()):
+        return "the baseline gains"
+    given = {**defaults, **{k: float(v) for k, v in gains.items()}}
+    for name in PAPER_GAINS_FILES:
+        try:
+            paper = gains_from_file(name, controller_type, None, "the paper's gains")
+        except ValueError:  # the other controller type's (or a copy without config/gains)
+            continue
+        if {**defaults, **{k: float(v) for k, v in paper.items()}} == given:
+            return "the paper's gains"
+    return "the baseline gains"
 
 
 def _vessel_name(spec: TuningSpec, name: str) -> str:
