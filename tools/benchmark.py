@@ -133,6 +133,13 @@ def node_set_figures() -> None:
 # ---------------------------------------------------------------------------
 # Recording and evaluation
 # ---------------------------------------------------------------------------
+def _child(call: str, *args: object) -> list[str]:
+    """The argv of a fresh interpreter that runs ``benchmark.<call>`` (a DDS participant of its own);
+    ``call`` reads ``args`` as sys.argv[2:], as text."""
+    setup = "import sys; sys.path.insert(0, sys.argv[1]); import benchmark; "
+    return [sys.executable, "-c", setup + "benchmark." + call, str(Path(__file__).resolve().parent), *map(str, args)]
+
+
 def _bench_publisher(topic: str, count: int, rate: float, depth: int) -> None:
     """Child process of recording_figures: publish ``count`` std_msgs/Header at ``rate`` msgs/s
     (0 = as fast as possible), reliable keep-last ``depth``, once the recorder has matched."""
@@ -197,16 +204,12 @@ def _recorder_run(tmp: Path, rate: float, count: int, depth: int, env: dict[str,
     )
     try:
         pub = subprocess.run(
-            [
-                sys.executable,
-                "-c",
-                "import sys; sys.path.insert(0, sys.argv[1]); import benchmark; "
-                "benchmark._bench_publisher('/iqv_bench', int(sys.argv[2]), float(sys.argv[3]), int(sys.argv[4]))",
-                str(Path(__file__).resolve().parent),
-                str(count),
-                str(rate),
-                str(depth),
-            ],
+            _child(
+                "_bench_publisher('/iqv_bench', int(sys.argv[2]), float(sys.argv[3]), int(sys.argv[4]))",
+                count,
+                rate,
+                depth,
+            ),
             env=env,
             capture_output=True,
             text=True,
@@ -377,15 +380,7 @@ def intruder_figures() -> None:
         for label, start_step in INTRUDER_CASES:
             domain = domains.free_domain(os.getpid())
             child = subprocess.Popen(
-                [
-                    sys.executable,
-                    "-c",
-                    "import sys; sys.path.insert(0, sys.argv[1]); import benchmark; "
-                    "benchmark._intruder(int(sys.argv[2]), float(sys.argv[3]))",
-                    str(Path(__file__).resolve().parent),
-                    str(start_step),
-                    str(dt),
-                ],
+                _child("_intruder(int(sys.argv[2]), float(sys.argv[3]))", start_step, dt),
                 env=processes.node_environment(domain),
                 stdout=subprocess.DEVNULL,
                 stderr=subprocess.DEVNULL,
@@ -513,16 +508,7 @@ def flood_figures(inputs: tuple[str, ...] = FLOOD_INPUTS) -> None:
         child = None
         if topic is not None:
             child = subprocess.Popen(
-                [
-                    sys.executable,
-                    "-c",
-                    "import sys; sys.path.insert(0, sys.argv[1]); import benchmark; "
-                    "benchmark._flooder(sys.argv[2], float(sys.argv[3]), float(sys.argv[4]))",
-                    str(Path(__file__).resolve().parent),
-                    topic,
-                    str(rate),
-                    "120",
-                ],
+                _child("_flooder(sys.argv[2], float(sys.argv[3]), float(sys.argv[4]))", topic, rate, 120),
                 env=env,
                 stdout=subprocess.PIPE,
                 stderr=subprocess.DEVNULL,
