@@ -105,6 +105,16 @@ def test_the_ideal_loop_drops_the_imperfections_only() -> None:
     assert ideal["vessel"]["plant_scale"] == data["vessel"]["plant_scale"]  # the same plant draw
 
 
+def test_the_late_loop_adds_one_control_period_of_latency() -> None:
+    spec = tuning_spec.load_tuning(TUNING)
+    data, base = wall_clock.heldout_data(spec, 20.0)[0]
+    late = wall_clock.late_loop(data)
+    assert late["sensors"] == {**data["sensors"], "latency": pytest.approx(0.15)}
+    assert data["sensors"]["latency"] == 0.1  # the original untouched
+    (sc,) = wall_clock.run_set("late", [(late, base)]).scenarios
+    assert sc.sensors is not None and sc.sensors.latency_steps == 6  # 0.15 s of 0.025 s steps
+
+
 def test_water_runs_are_spread_over_the_held_out_campaign() -> None:
     assert wall_clock.water_indices(6, 3) == [0, 2, 4]  # one per noise seed of the grid
     assert wall_clock.water_indices(6, 6) == [0, 1, 2, 3, 4, 5]

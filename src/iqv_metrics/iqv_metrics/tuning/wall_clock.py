@@ -9,6 +9,8 @@ like a scenario's ``controller.gains``, config/gains included):
   iqv-tune's held-out check computes it (``objective.evaluate_runs`` on the held-out
   runs with the tuning's ``conditions``: its sensors' noise and latency, control
   period, thrusters), and the same objective on the runs that go through the node set;
+- **the late loop's score**: the boat's loop with one more control period of latency, what a
+  controller that missed every deadline would get (a held command answers an older measurement);
 - **the ideal loop's score**: the same runs without the sensor model and the thrusters
   (the true state at once, the box-clipped plant), what a search that ignores the
   boat's loop would predict;
@@ -134,6 +136,16 @@ def ideal_loop(data: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
+def late_loop(data: Mapping[str, Any]) -> dict[str, Any]:
+    """The boat's loop with every deadline missed: one more control period of latency (a held command
+    answers the measurement a period older), the bound of what a loaded machine adds."""
+    out = copy.deepcopy(dict(data))
+    period = float(out.get("control_period") or out["dt"])
+    sensors = out.get("sensors") or {}
+    out["sensors"] = {**sensors, "latency": float(sensors.get("latency", 0.0)) + period}
+    return out
+
+
 def run_set(name: str, runs: Sequence[tuple[Mapping[str, Any], Path]]) -> RunSet:
     return RunSet(
         name,
@@ -224,12 +236,14 @@ def check_wall_clock(
     held = heldout_data(spec, duration)
     chosen = water_indices(len(held), runs)
     boat, ideal = run_set(spec.heldout.name, held), run_set(spec.heldout.name, [(ideal_loop(d), b) for d, b in held])
+    late = run_set(spec.heldout.name, [(late_loop(d), b) for d, b in held])
     runs_dir = runs_dir or Path("out") / "wall_clock" / spec.name
     rows: list[dict[str, Any]] = []
     for g in sets:
         block = spec.controller_block(g.gains)
         tools = evaluate_runs(boat, block, range(len(held)), spec.objective)
         ideal_recs = evaluate_runs(ideal, block, range(len(held)), spec.objective)
+        late_recs = evaluate_runs(late, block, range(len(held)), spec.objective)
         water = []
         for i in chosen:
             progress(f"{g.label}: held-out run {i} through the node set on the wall clock ...")
@@ -249,6 +263,7 @@ def check_wall_clock(
                 "tools": spec.objective.aggregate([r.cost for r in tools]),
                 "tools_same_runs": spec.objective.aggregate([tools[i].cost for i in chosen]),
                 "ideal": spec.objective.aggregate([r.cost for r in ideal_recs]),
+                "late": spec.objective.aggregate([r.cost for r in late_recs]),
                 "water": spec.objective.aggregate(scored) if scored else math.nan,
                 "tools_runs": [r.as_dict() for r in tools],
                 "ideal_runs": [r.as_dict() for r in ideal_recs],
@@ -261,7 +276,7 @@ def check_wall_clock(
             r[f"rank_{key}"] = k
     agreements = {
         key: _agreement([r[key] for r in rows], water_scores, f"{key} vs water")
-        for key in ("tools", "tools_same_runs", "ideal")
+        for key in ("tools", "tools_same_runs", "late", "ideal")
     }
     return {
         "tuning": spec.name,

@@ -10,7 +10,8 @@ from typing import Any
 
 AGREEMENT_LABELS = {
     "tools": "the tools (held-out objective, the boat's loop)",
-    "tools_same_runs": "the tools on the same runs as the water",
+    "tools_same_runs": "the tools on the same runs as the wall clock",
+    "late": "the tools with one more control period of latency",
     "ideal": "the ideal loop (no sensor model, no thrusters)",
 }
 
@@ -60,9 +61,9 @@ def markdown(result: Mapping[str, Any], command: str) -> str:
         "`iqv-experiment --pacing realtime --real-time-deadline hold`, recorded to MCAP, scored from the file",
         f"with the same cost (true error against odom_true, from t = {result['after']:g} s on). Lower is better.",
         "",
-        "| gain set | tools: held-out objective | tools: same runs | ideal loop | wall clock | rank tools "
-        "| rank wall clock | RMS after (wall clock, m) | deadline misses per sample |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| gain set | tools: held-out objective | tools: same runs | tools: +1 period | ideal loop | wall clock "
+        "| rank tools | rank wall clock | RMS after (wall clock, m) | deadline misses per sample |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
         ok = [w for w in r["water_runs"] if w["cost"] is not None]
@@ -75,7 +76,8 @@ def markdown(result: Mapping[str, Any], command: str) -> str:
             ]
         )
         lines.append(
-            f"| {r['label']} | {_num(r['tools'])} | {_num(r['tools_same_runs'])} | {_num(r['ideal'])} | "
+            f"| {r['label']} | {_num(r['tools'])} | {_num(r['tools_same_runs'])} | {_num(r.get('late'))} | "
+            f"{_num(r['ideal'])} | "
             f"{_num(r['water'])} | {r['rank_tools']:g} | {r['rank_water']:g} | {_num(rms, 3)} | {_num(frac, 2)} |"
         )
     lines += ["", "Rank correlation with the wall clock (two-sided p-values):", ""]
