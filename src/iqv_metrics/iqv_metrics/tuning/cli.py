@@ -21,13 +21,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import signal
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
+from iqv_metrics.evaluation.cli_options import add_cluster_options, check_cluster_options
 from iqv_metrics.tuning import gains_file as tuning_gains_file
 from iqv_metrics.tuning import objective as tuning_objective
 from iqv_metrics.tuning import spec as tuning_spec
@@ -40,13 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="iqv-tune", description="Tune controller gains with Optuna over a campaign.")
     p.add_argument("tuning", nargs="?", help="tuning YAML (a path, or a name in config/tuning)")
     p.add_argument("--trials", type=int, help="complete trials to reach (default: the file's search.trials)")
-    p.add_argument(
-        "--workers",
-        type=int,
-        default=os.cpu_count() or 1,
-        help="worker processes of the local Dask cluster (0: in this process); default: cores",
-    )
-    p.add_argument("--scheduler", help="address of an existing Dask scheduler, e.g. tcp://10.0.0.5:8786")
+    add_cluster_options(p)
     p.add_argument("--out", help="output directory (default out/tuning/<name>); with --compare, the Markdown file")
     p.add_argument("--resume", action="store_true", help="continue the study in DIR")
     p.add_argument("--compare", nargs=2, metavar="DIR", help="paired held-out comparison of two tuning directories")
@@ -197,18 +191,8 @@ def tune(args: argparse.Namespace) -> Path:
     spec = tuning_spec.load_tuning(args.tuning)
     if args.trials is not None and not 1 <= args.trials <= tuning_spec.MAX_TRIALS:
         raise ValueError(f"--trials: expected an integer in [1, {tuning_spec.MAX_TRIALS}], got {args.trials}")
-    if args.workers < 0:
-        raise ValueError(f"--workers: expected >= 0, got {args.workers}")
-    if args.scheduler is not None and not args.scheduler.strip():
-        raise ValueError("--scheduler: expected an address such as tcp://HOST:8786")
+    workers = check_cluster_options(args)
     out = Path(args.out) if args.out else Path("out") / "tuning" / spec.name
-    workers = (
-        f"the Dask scheduler {args.scheduler}"
-        if args.scheduler
-        else "1 process (no Dask)"
-        if args.workers == 0
-        else f"{args.workers} Dask worker processes"
-    )
     with tuning_objective.Evaluator(args.workers, args.scheduler) as evaluator:
         run = tuning_study.optimise(spec, out, evaluator, trials=args.trials, resume=args.resume)
         gains = {"paper": spec.baseline, "tuned": run.best_gains}
