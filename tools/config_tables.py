@@ -16,10 +16,13 @@ from pathlib import Path
 from iqv_controller.cl import CL_GAINS
 from iqv_controller.factory import CONTROLLER_OPTIONS
 from iqv_controller.iqv import IQV_GAINS
+from iqv_controller.node_parameters import ALLOCATOR_NODE, CONTROLLER_NODE, MANOEUVRE_NODE
+from iqv_metrics.bag.node_parameters import REPLAY_NODE
 from iqv_metrics.campaigns.spec import CAMPAIGN, DISTRIBUTION_BLOCKS
 from iqv_metrics.scenario import METRICS, SCENARIO
 from iqv_metrics.tuning.spec import CAMPAIGN_REF, GAIN_RANGE, OBJECTIVE, SEARCH, TUNING
 from iqv_metrics.tuning.stability import STABILITY
+from iqv_trajectory.node_parameters import TRAJECTORY_NODE
 from iqv_trajectory.trajectories import TRAJECTORY_BLOCKS
 from iqv_vessel_sim.current import CURRENT
 from iqv_vessel_sim.model import THRUSTER, VESSEL, VESSEL_FILE, VESSEL_LIMITS
@@ -32,6 +35,7 @@ from iqv_vessel_sim.sim.disturbances import (
 )
 from iqv_vessel_sim.sim.sensors import SENSORS
 from iqv_vessel_sim.sim.settings import ACTUATORS, SIMULATION
+from iqv_vessel_sim.sim.sim_parameters import SIM_NODE
 from iqv_vessel_sim.thrusters import ALLOCATOR_WEIGHTS
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "configuration.md"
@@ -64,6 +68,13 @@ BLOCKS: dict[str, tuple[Block, str]] = {
     "tuning_objective": (OBJECTIVE, "objective."),
     "tuning_search": (SEARCH, "search."),
     "tuning_stability": (STABILITY, "stability."),
+    # each node's parameters (the names are the parameters'; gains.*: the gains tables)
+    "node_vessel_sim": (SIM_NODE, ""),
+    "node_trajectory": (TRAJECTORY_NODE, ""),
+    "node_controller": (CONTROLLER_NODE, ""),
+    "node_thrust_allocator": (ALLOCATOR_NODE, ""),
+    "node_manoeuvre": (MANOEUVRE_NODE, ""),
+    "node_replay": (REPLAY_NODE, ""),
 }
 MARKER = re.compile(r"(<!-- block: (\w+) -->\n)(.*?)(<!-- end block -->)", re.S)
 

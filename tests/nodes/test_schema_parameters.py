@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 import rclpy
 from rclpy.parameter import Parameter
@@ -61,3 +63,55 @@ def test_a_bad_field_parameter_is_refused_naming_it(cls, overrides, message):
     with pytest.raises(ValueError) as info:
         _build(cls, overrides)
     assert str(info.value).startswith(message), str(info.value)
+
+
+# ---------------------------------------------------------------------------
+# Every declared parameter has one home: its node's block, and a row in docs/configuration.md
+# ---------------------------------------------------------------------------
+#: rclpy's own parameters (every node has them)
+RCLPY_PARAMETERS = {"use_sim_time", "start_type_description_service"}
+DOC = Path(__file__).resolve().parents[2] / "docs" / "configuration.md"
+
+
+def _node_cases():
+    from iqv_controller.controller_node import ControllerNode
+    from iqv_controller.manoeuvre_node import ManoeuvreNode
+    from iqv_controller.node_parameters import ALLOCATOR_NODE, CONTROLLER_NODE, MANOEUVRE_NODE
+    from iqv_trajectory.node_parameters import TRAJECTORY_NODE
+    from iqv_trajectory.trajectory_node import TrajectoryNode
+    from iqv_vessel_sim.sim.sim_parameters import SIM_NODE
+
+    return [
+        (VesselSimNode, {}, SIM_NODE),
+        (TrajectoryNode, {}, TRAJECTORY_NODE),
+        (ControllerNode, {"autostart": False}, CONTROLLER_NODE),
+        (ControllerNode, {"autostart": False, "controller_type": "cl"}, CONTROLLER_NODE),
+        (ThrustAllocatorNode, {"vessel_file": "catamaran_usv.yaml"}, ALLOCATOR_NODE),
+        (ManoeuvreNode, {}, MANOEUVRE_NODE),
+    ]
+
+
+@pytest.mark.parametrize("case", range(6))
+def test_every_declared_parameter_is_a_field_of_its_node_block_and_documented(case):
+    """The parameters a node really declares (rclpy's list, descriptors as ros2 param describe shows them)
+    are exactly its block's fields (gains.*: the controller type's gains block), each with the field's
+    read-only flag and description, and each has a row in docs/configuration.md."""
+    from iqv_controller.factory import gains_block
+    from iqv_controller.node_parameters import GAINS_PREFIX
+
+    cls, overrides, block = _node_cases()[case]
+    desc, values = _build(cls, overrides)
+    declared = set(desc) - RCLPY_PARAMETERS
+    docs = DOC.read_text(encoding="utf-8")
+    gains = {n for n in declared if n.startswith(GAINS_PREFIX)}
+    if gains:
+        gblock = gains_block(values["controller_type"])
+        assert gains == {GAINS_PREFIX + n for n in gblock.names}
+        for name in gains:
+            assert f"| `controller.gains.{name[len(GAINS_PREFIX) :]}` |" in docs, name
+    assert declared - gains == set(block.names), (sorted(declared - gains - set(block.names)), block.name)
+    for name in declared - gains:
+        field = block[name]
+        assert desc[name].read_only == (not field.runtime), name
+        assert desc[name].description.startswith(field.description), name
+        assert f"| `{name}` | {field.unit or '-'} | {field.default_text} |" in docs, (block.name, name)

@@ -139,3 +139,21 @@ def test_every_launch_file_names_its_mode() -> None:
     assert 'generate_nodeset_launch_description("sim")' in modes["sim.launch.py"]
     assert 'generate_nodeset_launch_description("driver")' in modes["real_vessel.launch.py"]
     assert 'generate_nodeset_launch_description("replay")' in modes["replay.launch.py"]
+
+
+def test_node_parameters_are_checked_against_the_nodes_blocks() -> None:
+    """What the node set writes is what the nodes declare: every scenario's parameters pass their node's
+    block, and a name no node declares or a value its field refuses is an error naming it, before any
+    process starts (the node would exit with code 1 later)."""
+    for path in sorted((ROOT / "config" / "scenarios").glob("*.yaml")):
+        sc = load_scenario(path)
+        for mode in ("sim", "driver"):
+            description.nodeset_parameters(sc, mode=mode, recorder={"output": "x.mcap"})
+    sc = load_scenario("kambara_cycloid_var.yaml", ["vessel.plant_scale={m11: 1.2}"])
+    assert description.nodeset_parameters(sc)["sim"]["plant_scale.m11"] == 1.2
+    with pytest.raises(ValueError, match=r"^sim parameters\.comand_timeout: unknown key"):
+        description.nodeset_parameters(sc, overrides={"sim": {"comand_timeout": 2.0}})
+    with pytest.raises(ValueError, match=r"^controller parameters\.qos_depth: expected an integer"):
+        description.nodeset_parameters(sc, overrides={"controller": {"qos_depth": 10.5}})
+    with pytest.raises(ValueError, match=r"^replay parameters\.clock: expected one of auto"):
+        description.replay_parameters("run.mcap", clock="wall")

@@ -230,20 +230,26 @@ def _project_blocks():
         "iqv_controller.cl",
         "iqv_controller.factory",
         "iqv_controller.iqv",
+        "iqv_controller.node_parameters",
+        "iqv_metrics.bag.node_parameters",
         "iqv_metrics.scenario",
+        "iqv_trajectory.node_parameters",
         "iqv_trajectory.trajectories",
         "iqv_trajectory.waypoints",
         "iqv_vessel_sim.current",
         "iqv_vessel_sim.model",
         "iqv_vessel_sim.sim.disturbances",
         "iqv_vessel_sim.sim.settings",
+        "iqv_vessel_sim.sim.sim_parameters",
         "iqv_vessel_sim.thrusters",
     )
+    # the parameters several nodes share are parts of each node's block (and table), not tables of their own
+    shared = {id(v) for v in vars(importlib.import_module("iqv_vessel_sim.node_parameters")).values()}
     found = {}
     for name in modules:
         module = importlib.import_module(name)
         for attr, value in vars(module).items():
-            if isinstance(value, Block):
+            if isinstance(value, Block) and id(value) not in shared:
                 found[id(value)] = (f"{name}.{attr}", value)
     return found
 

@@ -70,7 +70,6 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from iqv_controller.bounds import gain_bound_warnings
 from iqv_controller.factory import (
-    CONTROLLER_OPTIONS,
     ControllerSpec,
     build_controller,
     controller_class,
@@ -78,6 +77,7 @@ from iqv_controller.factory import (
     gains_block,
     gains_from_file,
 )
+from iqv_controller.node_parameters import CONTROLLER_NODE, GAINS_PREFIX, RUNTIME_LIMIT_FIELDS
 from iqv_controller.runtime import (  # noqa: F401 - COMMON_INTERNALS, internal_values re-exported
     COMMON_INTERNALS,
     Answer,
@@ -92,14 +92,11 @@ from iqv_vessel_sim.ros.cdr import stamp_ns_from_cdr
 from iqv_vessel_sim.ros.lifecycle import guard_change_state
 from iqv_vessel_sim.ros.node_support import (
     DIAGNOSTICS_QOS,
-    ODOMETRY_RELIABILITY,
     check_no_unknown_parameters,
     data_qos,
-    declare,
-    declare_diagnostics_period,
+    declare_block,
     declare_field,
-    declare_frame_parameters,
-    declare_vessel_parameters,
+    frame_ids,
     guard_clock_subscription,
     load_vessel_parameters,
     lock_time_base,
@@ -107,76 +104,12 @@ from iqv_vessel_sim.ros.node_support import (
     parameter_error,
     run_node,
 )
-from iqv_vessel_sim.validation import check_keys, require_vector
+from iqv_vessel_sim.validation import check_keys
 
 WARN_THROTTLE_S = 2.0
 
-#: Runtime limits a parameter update may change (validated by RuntimeConfig, applied after the set):
-#: name -> (default, unit, description); 0.0 for max_speed/max_yaw_rate means "from the vessel file".
-RUNTIME_LIMITS: dict[str, tuple[Any, str, str]] = {
-    "odom_timeout": (
-        0.5,
-        "s",
-        "Odometry older than this (node clock: sim time with use_sim_time) gives a zero "
-        "wrench, or is dropped when stamped before the last answer; no odometry for this long "
-        "after a non-zero command gives a zero wrench.",
-    ),
-    "reference_timeout": (
-        0.5,
-        "s",
-        "An odometry stamp this far past the end of the newest reference window "
-        "(or waiting this long for a first reference) gives a zero wrench.",
-    ),
-    "max_speed": (
-        0.0,
-        "m/s",
-        "Odometry with |(u, v)| above this is rejected; 0: plausibility_margin x |(u_max, v_max)| of the vessel file.",
-    ),
-    "max_yaw_rate": (
-        0.0,
-        "rad/s",
-        "Odometry with |r| above this is rejected; 0: plausibility_margin x the "
-        "vessel's steady turn rate at tau_r_max.",
-    ),
-    "max_position": (1.0e7, "m", "Odometry or reference with |x| or |y| above this is rejected."),
-    "max_position_jump": (
-        5.0,
-        "m",
-        "A position step beyond max_speed x dt plus this between consecutive "
-        "odometry samples makes the sample an outlier.",
-    ),
-    "max_stamp_jump": (
-        1.0,
-        "s",
-        "An odometry stamp this far past the last one (or any earlier stamp) makes the sample an outlier.",
-    ),
-    "outlier_reset_samples": (
-        3,
-        "samples",
-        "Consecutive outliers consistent with each other that reset the controller states and follow the new stream.",
-    ),
-    "max_reference_jump": (
-        1.0,
-        "m",
-        "A reference window overlapping the current one must agree with it to this at its first stamp.",
-    ),
-    "max_command_ratio": (
-        1000.0,
-        "1",
-        "An unsaturated command above this x the vessel's thrust limit is absurd: zero wrench, states reset.",
-    ),
-    "max_future_stamp": (
-        60.0,
-        "s",
-        "Odometry stamped this far after the node clock is dropped, once the clock "
-        "runs (use_sim_time off, or a /clock received); raise it with a large clock_every.",
-    ),
-    "max_clock_offset": (
-        1.0,
-        "s",
-        "Odometry stamps further than this from the node clock are reported as a clock offset.",
-    ),
-}
+#: Runtime limits a parameter update may change (validated by RuntimeConfig, applied after the set).
+RUNTIME_LIMITS = {f.name: f for f in RUNTIME_LIMIT_FIELDS}
 
 
 class ControllerNode(LifecycleNode):
@@ -185,135 +118,39 @@ class ControllerNode(LifecycleNode):
         guard_change_state(self)  # a request the current state has no transition for: refused, not raised
         # Declared and checked here, so that a bad parameter file stops the start-up naming the parameter;
         # configure reads the vessel file again and builds everything from these values.
-        self.vessel, self.vessel_path = declare_vessel_parameters(self)
-        self.autostart = declare(
-            self,
-            "autostart",
-            True,
-            "Configure and activate at start-up (the simulator runs, lockstep); false: wait "
-            "for the lifecycle services (change_state configure, activate).",
-            read_only=True,
-        )
-        opts = CONTROLLER_OPTIONS
-        self.W = declare_field(self, opts["W"])
-        self.controller_type = declare_field(self, opts["type"], "controller_type")
-        gains_file = declare(
-            self,
-            "gains_file",
-            "",
-            "A gains file (config/gains/*.yaml, e.g. kambara_iqv_eq70.yaml, or iqv-tune's gains.yaml): the "
-            "default of every gains.* parameter; a gains.* parameter given as well overrides it. Empty: none.",
-            read_only=True,
-        )
-        file_gains = self._gains_file(gains_file)
+        p = declare_block(self, CONTROLLER_NODE)  # every parameter but the gains, checked by its field
+        self.vessel, self.vessel_path = load_vessel_parameters(self)
+        self.autostart: bool = p["autostart"]
+        self.W: float = p["W"]
+        self.controller_type: str = p["controller_type"]
+        file_gains = self._gains_file(p["gains_file"])
         # the gains may change at run time (validated by the factory in on-set); gamma_mode is structural
         self.gains: dict[str, Any] = {
             spec.name: declare_field(
-                self, spec, f"gains.{spec.name}", read_only=spec.kind != "number", default=file_gains.get(spec.name)
+                self,
+                spec,
+                f"{GAINS_PREFIX}{spec.name}",
+                read_only=spec.kind != "number",
+                default=file_gains.get(spec.name),
             )
             for spec in gains_block(self.controller_type).fields
         }
-        self.anti_windup = declare_field(self, opts["anti_windup"])
-        self.saturation = declare_field(self, opts["saturation"])
-        self.sampled_order = declare_field(self, opts["sampled_order"])
-        self.integral_init = declare_field(self, opts["integral_init"])
-        self.error_rotation = declare_field(self, opts["error_rotation"])
-        self.measured_velocity = declare_field(self, opts["measured_velocity"])
-        current = declare(
-            self,
-            "current",
-            [0.0, 0.0],
-            "Ocean current [V_x, V_y] (NED) the controller assumes with measured_velocity = water.",
-            "m/s",
-            read_only=True,
-        )
-        try:
-            vc = require_vector(list(current), "current", 2)
-        except ValueError as exc:
-            raise parameter_error(exc) from None
-        self.current = OceanCurrent(vc[0], vc[1])
-        self.sample_period = declare(
-            self,
-            "sample_period",
-            0.03,
-            "Controller sample period dt (the Euler step of its states); equal to the "
-            "simulator's dt and the trajectory's sample_period.",
-            "s",
-            read_only=True,
-            minimum=1e-6,
-            maximum=10.0,
-        )
-        self.margin = declare(
-            self,
-            "plausibility_margin",
-            3.0,
-            "Factor on the vessel file's speed limits and steady turn rate for the default max_speed and max_yaw_rate.",
-            "1",
-            read_only=True,
-            minimum=1.0,
-            maximum=1000.0,
-        )
-        for name, (default, unit, text) in RUNTIME_LIMITS.items():
-            if isinstance(default, int):
-                declare(self, name, default, text, unit, minimum=1, maximum=1000)
-            else:
-                declare(
-                    self,
-                    name,
-                    default,
-                    text,
-                    unit,
-                    minimum=0.0 if default == 0.0 or name == "max_position_jump" else 1e-3,
-                    maximum=1e12,
-                )
-        self.odom_reliability = declare(
-            self,
-            "odom_reliability",
-            "reliable",
-            "Reliability of the odometry subscription: 'reliable' (the simulator; "
-            "lockstep needs it) or 'best_effort' (many INS/GNSS drivers publish best "
-            "effort).",
-            read_only=True,
-            choices=ODOMETRY_RELIABILITY,
-        )
-        self.odom_depth = declare(
-            self,
-            "odom_qos_depth",
-            1000,
-            "Keep-last depth of the odom subscription: bounded (~0.8 kB a message), and deep "
-            "enough that a burst of flooded messages does not push a real sample out before "
-            "the node takes them (docs/controller.md, flooded input).",
-            "messages",
-            read_only=True,
-            minimum=1,
-            maximum=100000,
-        )
-        depth = declare(
-            self,
-            "qos_depth",
-            100,
-            "Keep-last depth of wrench_cmd and controller/internals.",
-            "messages",
-            read_only=True,
-            minimum=1,
-            maximum=100000,
-        )
-        self.wait_subscribers = declare(
-            self,
-            "wait_for_subscribers",
-            0,
-            "Answer the first odometry only once controller/internals has this many "
-            "matched subscriptions (recorders), so that no sample is lost.",
-            "subscriptions",
-            read_only=True,
-            minimum=0,
-            maximum=100,
-        )
-        self.publish_internals = declare(
-            self, "publish_internals", True, "Publish controller/internals every sample.", read_only=True
-        )
-        diag_period = declare_diagnostics_period(self)
-        self.convention, _, self.body_id = declare_frame_parameters(self)
+        self.anti_windup = p["anti_windup"]
+        self.saturation = p["saturation"]
+        self.sampled_order = p["sampled_order"]
+        self.integral_init = p["integral_init"]
+        self.error_rotation = p["error_rotation"]
+        self.measured_velocity = p["measured_velocity"]
+        self.current = OceanCurrent(*p["current"])
+        self.sample_period: float = p["sample_period"]
+        self.margin: float = p["plausibility_margin"]
+        self.odom_reliability: str = p["odom_reliability"]
+        self.odom_depth: int = p["odom_qos_depth"]
+        depth: int = p["qos_depth"]
+        self.wait_subscribers: int = p["wait_for_subscribers"]
+        self.publish_internals: bool = p["publish_internals"]
+        diag_period: float = p["diagnostics_period"]
+        self.convention, _, self.body_id = frame_ids(p)
         self.use_sim_time = lock_time_base(self)  # a run-time change of use_sim_time is refused
         try:
             self._runtime_config(self._limit_values())

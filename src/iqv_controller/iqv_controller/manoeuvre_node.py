@@ -27,15 +27,14 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from iqv_controller.manoeuvres import DEFAULT_PLAN, Programme, plan_from_config
+from iqv_controller.node_parameters import MANOEUVRE_NODE
 from iqv_vessel_sim.ros import conversions as conv
 from iqv_vessel_sim.ros.node_support import (
     DIAGNOSTICS_QOS,
-    ODOMETRY_RELIABILITY,
     data_qos,
-    declare,
-    declare_diagnostics_period,
-    declare_frame_parameters,
-    declare_vessel_parameters,
+    declare_block,
+    frame_ids,
+    load_vessel_parameters,
     odometry_qos,
     parameter_error,
     run_node,
@@ -46,39 +45,14 @@ from iqv_vessel_sim.ros.node_support import (
 class ManoeuvreNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("manoeuvre", **kwargs)
-        self.vessel, _ = declare_vessel_parameters(self)
-        self.convention, _, self.body_frame = declare_frame_parameters(self)
-        plan_text = declare(
-            self,
-            "plan",
-            "",
-            "The manoeuvres as a YAML list, e.g. '[{programme: prbs, duration: 120, period: 4}]' (keys in "
-            "docs/identification.md); empty: every programme, 360 s.",
-            "YAML",
-            read_only=True,
-        )
-        self.sample_period = declare(
-            self, "sample_period", 0.05, "Period of wrench_cmd.", "s", read_only=True, minimum=0.001, maximum=1.0
-        )
-        self.odom_timeout = declare(
-            self,
-            "odom_timeout",
-            0.5,
-            "Odometry older than this (or none yet) gives zero wrench.",
-            "s",
-            read_only=True,
-            minimum=0.01,
-            maximum=60.0,
-        )
-        reliability = declare(
-            self,
-            "odom_reliability",
-            "reliable",
-            "QoS reliability of the odom subscription.",
-            read_only=True,
-            choices=ODOMETRY_RELIABILITY,
-        )
-        diag_period = declare_diagnostics_period(self)
+        p = declare_block(self, MANOEUVRE_NODE)  # every parameter, checked by its field (node_parameters)
+        self.vessel, _ = load_vessel_parameters(self)
+        self.convention, _, self.body_frame = frame_ids(p)
+        plan_text: str = p["plan"]
+        self.sample_period: float = p["sample_period"]
+        self.odom_timeout: float = p["odom_timeout"]
+        reliability: str = p["odom_reliability"]
+        diag_period: float = p["diagnostics_period"]
         try:
             plan = plan_from_config(yaml_block("plan", plan_text), "plan") if plan_text.strip() else DEFAULT_PLAN
         except ValueError as exc:

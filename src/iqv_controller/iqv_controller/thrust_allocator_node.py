@@ -44,21 +44,20 @@ from rclpy.node import Node
 from std_msgs.msg import Float64
 
 from iqv_controller.command_stamps import CommandStamps
+from iqv_controller.node_parameters import ALLOCATOR_NODE
 from iqv_vessel_sim import frames
 from iqv_vessel_sim.commander import CommanderPolicy
 from iqv_vessel_sim.ros import conversions as conv
 from iqv_vessel_sim.ros.node_support import (
     DIAGNOSTICS_QOS,
     data_qos,
-    declare,
-    declare_diagnostics_period,
-    declare_field,
-    declare_frame_parameters,
-    declare_vessel_parameters,
+    declare_block,
+    frame_ids,
+    load_vessel_parameters,
     observe_commanders,
     run_node,
 )
-from iqv_vessel_sim.thrusters import ALLOCATOR_WEIGHTS, ThrustAllocator
+from iqv_vessel_sim.thrusters import ThrustAllocator
 
 WARN_THROTTLE_S = 2.0
 
@@ -71,44 +70,21 @@ def thruster_topic(pattern: str, name: str) -> str:
 class ThrustAllocatorNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("thrust_allocator", **kwargs)
-        self.vessel, self.vessel_path = declare_vessel_parameters(self)
+        p = declare_block(self, ALLOCATOR_NODE)  # every parameter, checked by its field (node_parameters)
+        self.vessel, self.vessel_path = load_vessel_parameters(self)
         if not self.vessel.thrusters:
             raise ValueError(
                 f"parameter 'vessel_file': {self.vessel_path} has no 'thrusters' layout "
                 "(docs/real-vessel.md, Thruster layout)"
             )
-        yaw_weight = declare_field(self, ALLOCATOR_WEIGHTS["yaw_weight"])
-        sway_weight = declare_field(self, ALLOCATOR_WEIGHTS["sway_weight"])
-        self.command_timeout = declare(
-            self,
-            "command_timeout",
-            0.5,
-            "No accepted wrench_cmd for this long (steady wall clock) -> every "
-            "thruster commanded to 0 N until a fresh command arrives.",
-            "s",
-            minimum=1e-3,
-            maximum=3600.0,
-        )
-        pattern = declare(
-            self,
-            "thruster_topic",
-            "thrusters/{name}/cmd",
-            "Command topic of each thruster; {name} is the thruster's name in the vessel file.",
-            read_only=True,
-        )
-        depth = declare(
-            self,
-            "qos_depth",
-            10,
-            "Keep-last depth of the thruster and wrench topics.",
-            "messages",
-            read_only=True,
-            minimum=1,
-            maximum=100000,
-        )
-        commander, graph_period, max_future, reset_after = self._declare_command_guards()
-        diag_period = declare_diagnostics_period(self)
-        self.convention, _, body_id = declare_frame_parameters(self)
+        yaw_weight, sway_weight = p["yaw_weight"], p["sway_weight"]
+        self.command_timeout: float = p["command_timeout"]
+        pattern: str = p["thruster_topic"]
+        depth: int = p["qos_depth"]
+        commander, graph_period = p["commander"], p["graph_check_period"]
+        max_future, reset_after = p["max_future_stamp"], p["stamp_reset_commands"]
+        diag_period: float = p["diagnostics_period"]
+        self.convention, _, body_id = frame_ids(p)
         if "{name}" not in pattern:
             raise ValueError("parameter 'thruster_topic': must contain {name}, e.g. thrusters/{name}/cmd")
         self.allocator = ThrustAllocator(self.vessel.thrusters, yaw_weight=yaw_weight, sway_weight=sway_weight)
@@ -147,51 +123,6 @@ class ThrustAllocatorNode(Node):
             f"{self.allocator.yaw_weight:g}, sway {self.allocator.sway_weight:g}; command_timeout "
             f"{self.command_timeout} s"
         )
-
-    def _declare_command_guards(self) -> tuple[str, float, float, int]:
-        """The one-commander and stamp parameters: commander, graph_check_period (s), max_future_stamp (s),
-        stamp_reset_commands."""
-        commander = declare(
-            self,
-            "commander",
-            "",
-            "Fully qualified name of the node that must be on wrench_cmd for its commands to be "
-            "accepted (e.g. /iqv_controller); empty: any, while the commands come as one sequence.",
-            read_only=True,
-        )
-        graph_period = declare(
-            self,
-            "graph_check_period",
-            0.1,
-            "Wall period of reading the publishers of wrench_cmd from the graph (the sequence "
-            "numbers are checked per message).",
-            "s",
-            read_only=True,
-            minimum=0.005,
-            maximum=60.0,
-        )
-        max_future = declare(
-            self,
-            "max_future_stamp",
-            60.0,
-            "A wrench_cmd stamped further ahead of the node clock is dropped (not judged while "
-            "the clock reads 0: use_sim_time without /clock).",
-            "s",
-            minimum=1e-3,
-            maximum=1e9,
-        )
-        reset_after = declare(
-            self,
-            "stamp_reset_commands",
-            3,
-            "Consecutive out-of-order commands, going forward among themselves, that are followed "
-            "as a new time base (so that no stamp can lock the commander out).",
-            "commands",
-            read_only=True,
-            minimum=1,
-            maximum=1000,
-        )
-        return commander, graph_period, max_future, reset_after
 
     # ---------------------------------------------------------------- helpers
     def _warn(self, key: str, text: str) -> None:

@@ -50,15 +50,15 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import Marker
 
 from iqv_trajectory.anchor import AnchoredTrajectory
+from iqv_trajectory.node_parameters import TRAJECTORY_NODE
 from iqv_trajectory.path import Trajectory
 from iqv_trajectory.reference import Reference, ReferenceGenerator
 from iqv_trajectory.trajectories import trajectory_from_config
 from iqv_vessel_sim.model import rotation
 from iqv_vessel_sim.ros import conversions as conv
 from iqv_vessel_sim.ros.node_support import (
-    ODOMETRY_RELIABILITY,
-    declare,
-    declare_frame_parameters,
+    declare_block,
+    frame_ids,
     guard_clock_subscription,
     lock_time_base,
     odometry_qos,
@@ -89,114 +89,19 @@ class TrajectoryNode(Node):
         super().__init__("trajectory", **kwargs)
         self._rejected_times = 0
         self._rejected_odometry = 0
-        text = declare(
-            self,
-            "trajectory",
-            "{type: cycloid}",
-            "The trajectory as a YAML mapping string, the scenario's 'trajectory' block: type "
-            "(linear | cycloid | circle | figure_eight) and its parameters, NED, SI units.",
-            "YAML, m, m/s, rad/s",
-            read_only=True,
-        )
-        self.sample_period = declare(
-            self,
-            "sample_period",
-            0.03,
-            "Spacing of the samples, t_j = j sample_period; equal to the simulator's dt.",
-            "s",
-            read_only=True,
-            minimum=1e-6,
-            maximum=10.0,
-        )
-        self.preview = declare(
-            self,
-            "preview_samples",
-            200,
-            "Samples per published window.",
-            "samples",
-            read_only=True,
-            minimum=2,
-            maximum=100000,
-        )
-        self.every = declare(
-            self,
-            "publish_every",
-            150,
-            "A new window after the clock moved this many samples past the last one's start "
-            "(at most preview_samples - back_samples - 1).",
-            "samples",
-            read_only=True,
-            minimum=1,
-            maximum=100000,
-        )
-        self.back = declare(
-            self,
-            "back_samples",
-            2,
-            "Samples before the current time in each window.",
-            "samples",
-            read_only=True,
-            minimum=0,
-            maximum=100000,
-        )
-        heading = declare(
-            self,
-            "initial_heading",
-            0.0,
-            "Heading psi_d held while the desired speed is zero before any defined heading (NED; "
-            "the experiment passes the start heading).",
-            "rad",
-            read_only=True,
-        )
-        self.start_ns = conv.seconds_to_ns(
-            declare(
-                self,
-                "start_time",
-                0.0,
-                "Stamp of the trajectory's t = 0 (sim time starts at 0). Without "
-                "use_sim_time, 0 means the moment the node starts.",
-                "s",
-                read_only=True,
-                minimum=0.0,
-            )
-        )
-        self.publish_path = declare(
-            self,
-            "publish_path",
-            True,
-            "Also publish reference_path (nav_msgs/Path) and reference_marker (visualization_msgs/Marker).",
-            read_only=True,
-        )
-        self.anchor_to_vessel = declare(
-            self,
-            "anchor_to_vessel",
-            False,
-            "Start the trajectory where the vessel is: wait for the first odometry on 'odom' and join the path "
-            "from its position and velocity at its stamp with a C^3 septic over join_duration (publishes "
-            "nothing until then). False: the path from t = 0, odometry not read.",
-            read_only=True,
-        )
-        self.join_duration = declare(
-            self,
-            "join_duration",
-            10.0,
-            "Duration of the join from the vessel's state into the path (anchor_to_vessel); long enough for the "
-            "vessel to cover the gap at a speed it can reach.",
-            "s",
-            read_only=True,
-            minimum=1e-6,
-            maximum=1e6,
-        )
-        odom_reliability = declare(
-            self,
-            "odom_reliability",
-            "reliable",
-            "Reliability of the odom subscription used by anchor_to_vessel: 'reliable' (the simulator) or "
-            "'best_effort' (many INS/GNSS drivers).",
-            read_only=True,
-            choices=ODOMETRY_RELIABILITY,
-        )
-        self.convention, self.world_id, _ = declare_frame_parameters(self)
+        p = declare_block(self, TRAJECTORY_NODE)  # every parameter, checked by its field (node_parameters)
+        text: str = p["trajectory"]
+        self.sample_period: float = p["sample_period"]
+        self.preview: int = p["preview_samples"]
+        self.every: int = p["publish_every"]
+        self.back: int = p["back_samples"]
+        heading: float = p["initial_heading"]
+        self.start_ns = conv.seconds_to_ns(p["start_time"])
+        self.publish_path: bool = p["publish_path"]
+        self.anchor_to_vessel: bool = p["anchor_to_vessel"]
+        self.join_duration: float = p["join_duration"]
+        odom_reliability: str = p["odom_reliability"]
+        self.convention, self.world_id, _ = frame_ids(p)
         if self.every > self.preview - self.back - 1:
             raise ValueError(
                 f"parameter 'publish_every': {self.every} leaves a gap; expected at most "

@@ -57,6 +57,7 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
+from iqv_metrics.bag.node_parameters import CLOCK_MODES, REPLAY_NODE, TIMINGS
 from iqv_metrics.bag.reader import RawMessage, Recording, RecordingReadError, read_recording
 from iqv_metrics.bag.recorder_node import import_message_type
 from iqv_vessel_sim.ros.viz import TF_TOPIC, OdomTfPublisher
@@ -64,8 +65,6 @@ from iqv_vessel_sim.validation import parse_yaml
 
 CLOCK_TOPIC = "/clock"
 ODOMETRY_TYPE = "nav_msgs/msg/Odometry"
-CLOCK_MODES = ("auto", "recorded", "log_time", "none")
-TIMINGS = ("log_time", "publish_time")
 
 
 @dataclass(frozen=True)
@@ -170,65 +169,29 @@ class ReplayNode(Node):
     """
 
     def __init__(self, **kwargs: Any) -> None:
-        from rclpy.parameter import Parameter
         from rclpy.qos import QoSProfile, QoSReliabilityPolicy
         from rosgraph_msgs.msg import Clock
 
-        from iqv_vessel_sim.ros.node_support import declare
+        from iqv_vessel_sim.ros.node_support import declare_block
 
         super().__init__("replay", **kwargs)
-        strings = Parameter.Type.STRING_ARRAY
-
-        def opt(name: str, default: Any, description: str, unit: str = "", **kw: Any) -> Any:
-            return declare(self, name, default, description, unit, read_only=True, **kw)
-
-        self.path = str(opt("recording", "", "MCAP file to replay (required).", "path"))
-        self.rate = float(opt("rate", 1.0, "Rate factor: 2.0 plays twice as fast.", "1", minimum=1e-6, maximum=1e6))
-        start_offset = float(
-            opt("start_offset", 0.0, "Seconds of the recording to skip at the start.", "s", minimum=0.0)
-        )
-        self.loop = bool(opt("loop", False, "Start over when the end is reached."))
-        topics = list(opt("topics", strings, "Recorded topics to replay (default: all).") or [])
-        exclude = list(opt("exclude_topics", strings, "Recorded topics not to replay.") or [])
-        remap = parse_remaps(list(opt("remap", strings, "Output renames, e.g. ['/odom:=/replay/odom'].") or []))
-        clock = str(opt("clock", "auto", "Clock source (see the module doc).", choices=CLOCK_MODES))
-        timing = str(
-            opt(
-                "timing",
-                "log_time",
-                "Schedule by receive times (log_time, as rosbag2) or by the "
-                "publishers' source timestamps (publish_time).",
-                choices=TIMINGS,
-            )
-        )
-        clock_rate = float(
-            opt("clock_rate", 100.0, "Rate of /clock when clock is log_time.", "Hz", minimum=1e-3, maximum=1e6)
-        )
-        qos_depth = int(
-            opt("qos_depth", 1000, "Keep-last depth of the publishers.", "messages", minimum=1, maximum=100000)
-        )
-        self.wait_topics = list(
-            opt("wait_for_topics", strings, "Output topics that need a subscriber before playing.") or []
-        )
-        self.wait_timeout = float(
-            opt("wait_timeout", 10.0, "Time to wait for wait_for_topics.", "s", minimum=1e-3, maximum=3600.0)
-        )
-        self.start_delay = float(
-            opt("start_delay", 0.5, "Wall time before the first message (discovery).", "s", minimum=0.0, maximum=3600.0)
-        )
-        publish_tf = bool(opt("publish_tf", True, "Publish each replayed odometry pose on /tf (tf2_msgs installed)."))
-        self.lockstep_reply = str(opt("lockstep_reply", "", "Topic whose reply each trigger waits for ('' = off)."))
-        self.lockstep_trigger = str(opt("lockstep_trigger", "/odom", "Output topic whose messages wait for a reply."))
-        self.lockstep_timeout = float(
-            opt("lockstep_timeout", 2.0, "Longest wait for a reply.", "s", minimum=1e-3, maximum=3600.0)
-        )
-        lockstep_type = str(
-            opt(
-                "lockstep_reply_type",
-                "geometry_msgs/msg/WrenchStamped",
-                "Message type of lockstep_reply when the recording has no such topic.",
-            )
-        )
+        p = declare_block(self, REPLAY_NODE)  # every parameter, checked by its field (bag.node_parameters)
+        self.path = str(p["recording"])
+        self.rate = float(p["rate"])
+        start_offset = float(p["start_offset"])
+        self.loop = bool(p["loop"])
+        topics, exclude = list(p["topics"]), list(p["exclude_topics"])
+        remap = parse_remaps(list(p["remap"]))
+        clock, timing, clock_rate = str(p["clock"]), str(p["timing"]), float(p["clock_rate"])
+        qos_depth = int(p["qos_depth"])
+        self.wait_topics = list(p["wait_for_topics"])
+        self.wait_timeout = float(p["wait_timeout"])
+        self.start_delay = float(p["start_delay"])
+        publish_tf = bool(p["publish_tf"])
+        self.lockstep_reply = str(p["lockstep_reply"])
+        self.lockstep_trigger = str(p["lockstep_trigger"])
+        self.lockstep_timeout = float(p["lockstep_timeout"])
+        lockstep_type = str(p["lockstep_reply_type"])
         if not self.path:
             raise ValueError("recording: the path of the MCAP file to replay is required")
         log = self.get_logger()

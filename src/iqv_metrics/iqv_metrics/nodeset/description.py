@@ -25,11 +25,42 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from iqv_controller.node_parameters import ALLOCATOR_NODE, CONTROLLER_NODE, GAINS_PREFIX
+from iqv_metrics.bag.node_parameters import REPLAY_NODE
 from iqv_metrics.nodeset.parameters import driver_node_parameters, node_parameters, records_applied
 from iqv_metrics.nodeset.processes import NODES
 from iqv_metrics.scenario import Scenario
+from iqv_trajectory.node_parameters import TRAJECTORY_NODE
+from iqv_vessel_sim.schema import Block
+from iqv_vessel_sim.sim.sim_parameters import SIM_NODE
 
 MODES = ("sim", "driver", "replay")
+#: node key -> the block of the node's parameters (what the node declares)
+NODE_BLOCKS: dict[str, Block] = {
+    "sim": SIM_NODE,
+    "trajectory": TRAJECTORY_NODE,
+    "controller": CONTROLLER_NODE,
+    "allocator": ALLOCATOR_NODE,
+    "replay": REPLAY_NODE,
+}
+#: rclpy's own parameters, which every node has
+RCLPY_PARAMETERS = ("use_sim_time",)
+
+
+def check_node_parameters(params: Mapping[str, Mapping[str, Any]]) -> None:
+    """Each node's parameters checked against its block (names and values, as the node will check them),
+    so that a name the node does not declare is refused here, naming it, before any process starts.
+    The controller's gains.* come from the scenario's validated controller block."""
+    for key, values in params.items():
+        block = NODE_BLOCKS.get(key)
+        if block is None:
+            continue
+        own = {
+            k: v
+            for k, v in values.items()
+            if k not in RCLPY_PARAMETERS and not (key == "controller" and k.startswith(GAINS_PREFIX))
+        }
+        block.validate(own, f"{key} parameters", partial=True)
 
 
 def start_order(mode: str, params: Mapping[str, Any]) -> tuple[str, ...]:
@@ -86,6 +117,7 @@ def nodeset_parameters(
         params = driver_node_parameters(params, scenario)
     for key, extra in (overrides or {}).items():
         params[key].update(extra)
+    check_node_parameters(params)
     return params
 
 
@@ -93,7 +125,9 @@ def replay_parameters(recording: str, rate: float = 1.0, loop: bool = False, clo
     """replay_node's parameters: a recording back onto its topics (``clock: auto`` republishes /clock)."""
     if not recording:
         raise ValueError("recording: expected the path of an MCAP recording (recorder_node's run.mcap)")
-    return {"recording": str(recording), "rate": float(rate), "loop": bool(loop), "clock": clock}
+    params = {"recording": str(recording), "rate": float(rate), "loop": bool(loop), "clock": clock}
+    check_node_parameters({"replay": params})
+    return params
 
 
 def node_identity(key: str) -> tuple[str, str, str]:
