@@ -165,6 +165,20 @@ def test_scenarios_name_the_paper_gains_and_a_set_overrides_one_gain() -> None:
         load_scenario("kambara_cycloid_var.yaml", ["controller.gains=no_such_gains.yaml"])
 
 
+def test_the_gain_blocks_defaults_mirror_kambaras_paper_gains() -> None:
+    """A controller block without gains runs Kambara's gains of the paper: the defaults of IQV_GAINS and
+    CL_GAINS are a copy of config/gains/kambara_iqv_eq70.yaml and kambara_cl_eq79.yaml (the numerics do
+    not read configuration files), held to them here."""
+    from iqv_controller.cl import CL_GAINS
+    from iqv_controller.iqv import IQV_GAINS
+
+    for block, name in ((IQV_GAINS, "kambara_iqv_eq70.yaml"), (CL_GAINS, "kambara_cl_eq79.yaml")):
+        defaults = {f.name: f.default for f in block.fields if f.kind == "number"}
+        paper = _file_gains(name)
+        assert {k: defaults[k] for k in paper} == paper, name
+        assert set(defaults) - set(paper) <= {"delta_1", "delta_2"}  # the bounds mode's margins: not the paper's
+
+
 def test_a_tuning_baseline_may_name_a_gains_file(tmp_path: Path) -> None:
     from iqv_metrics.tuning.spec import load_tuning
 
