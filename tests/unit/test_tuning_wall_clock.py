@@ -6,17 +6,19 @@ The measurement itself (nodes on the wall clock): tests/e2e/test_wall_clock_rank
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import re
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 import yaml
 
 from iqv_metrics.nodeset import cli as experiment_cli
 from iqv_metrics.tuning import cli as tuning_cli
-from iqv_metrics.tuning import gains_file, objective, wall_clock
+from iqv_metrics.tuning import gains_file, objective, wall_clock, wall_clock_report
 from iqv_metrics.tuning import spec as tuning_spec
 from iqv_metrics.tuning.ranking import exact_spearman_p, rank_agreement, ranks
 
@@ -183,3 +185,30 @@ def test_experiment_real_time_deadline_option_reaches_the_simulator(capsys: pyte
     with pytest.raises(SystemExit) as exc:
         experiment_cli.main(["x.yaml", "--pacing", "realtime", "--real-time-deadline", "never"])
     assert exc.value.code == 2 and "invalid choice: 'never'" in capsys.readouterr().err
+
+
+def test_the_report_tells_the_ranks_the_correlations_and_the_misses(tmp_path: Path) -> None:
+    def row(label: str, tools: float, water: float, misses: float) -> dict[str, Any]:
+        stats = {"sim_deadline_misses": misses, "ctrl_samples": 100.0, "sim_real_time_factor": 0.9}
+        stats["ctrl_latency_p99_us"] = 4000.0
+        run = {"cost": water, "metrics": {"RMS_e": water / 2}, "stats": stats, "load": [1.0, 3.0], "error": None}
+        out: dict[str, Any] = {"label": label, "tools": tools, "tools_same_runs": tools, "late": 2 * tools}
+        return out | {"ideal": 1.0, "water": water, "water_runs": [run]}
+
+    rows = [row("a", 0.2, 0.25, 10.0), row("b", 0.4, 0.3, 30.0), row("c", 0.9, 1.2, 20.0)]
+    for key in ("tools", "water"):
+        for r, k in zip(rows, ranks([r[key] for r in rows]), strict=True):
+            r[f"rank_{key}"] = k
+    agreement = rank_agreement([0.2, 0.4, 0.9], [0.25, 0.3, 1.2]).as_dict()
+    result = {"tuning": "t", "tuning_file": "t.yaml", "objective_text": "mean", "heldout_runs": 6}
+    result |= {"water_indices": [0], "duration": 40.0, "after": 15.0, "cpu_count": 2, "rows": rows}
+    result |= {"agreement": {"tools": agreement, "tools_same_runs": agreement, "late": None, "ideal": None}}
+    report = wall_clock_report.write(result, tmp_path, "iqv-tune t.yaml --check-wall-clock a b c")
+    text = report.read_text()
+    assert "| b | 0.4 | 0.4 | 0.8 | 1 | 0.3 | 2 | 2 | 0.15 | 0.3 |" in text
+    assert "| the tools (held-out objective, the boat's loop) | 1.000 | 0.333 | 1.000 | 0.333 | 3 |" in text
+    assert "| the ideal loop (no sensor model, no thrusters) | - | - | - | - | - |" in text
+    assert "20.0 % of the controller's samples on\naverage, 30.0 % at most" in text
+    assert "load average 2 on average, 3 at most, on 2 cores" in text
+    assert (tmp_path / "plots" / "ranking.png").stat().st_size > 10_000
+    assert json.loads((tmp_path / "wall_clock.json").read_text())["rows"][1]["label"] == "b"

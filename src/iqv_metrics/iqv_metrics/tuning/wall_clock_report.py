@@ -113,10 +113,10 @@ def plot(result: Mapping[str, Any], path: Path) -> Path:
     from matplotlib.ticker import FormatStrFormatter, NullFormatter
 
     rows = [r for r in result["rows"] if math.isfinite(r["water"])]
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.6), constrained_layout=True)
-    for ax, key in zip(axes, ("tools", "ideal"), strict=True):
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.8), constrained_layout=True)
+    for ax, key in zip(axes, ("tools", "late", "ideal"), strict=True):
         xs, ys = [r[key] for r in rows], [r["water"] for r in rows]
-        ax.scatter(xs, ys, color="C0" if key == "tools" else "C3", zorder=3)
+        ax.scatter(xs, ys, color={"tools": "C0", "late": "C1"}.get(key, "C3"), zorder=3)
         for r, x, y in zip(rows, xs, ys, strict=True):
             ax.annotate(r["label"], (x, y), textcoords="offset points", xytext=(4, 4), fontsize=8)
         lo, hi = min(xs + ys) * 0.8, max(xs + ys) * 1.25
