@@ -269,14 +269,16 @@ def test_delivered_force_is_the_mean_of_the_lagged_held_commands():
 
 
 def test_fit_from_the_per_thruster_commands_recovers_the_dominant_parameters(tmp_path):
-    """A boat driven through its thrusters (the simulator's allocation and per-thruster lag), recorded with
-    the commands and no wrench: rebuilt through the same layout, the dominant parameters within 10 %."""
+    """A boat driven through its thrusters (the simulator's allocation, per-thruster lag and a 10 N dead zone),
+    recorded with the commands and no wrench: rebuilt through the same model, the dominant parameters within 10 %."""
     truth = replace(perturbed(7), thrusters=LAYOUT)
     sensors = SensorModel(0.3, math.radians(0.5), 0.05, 0.01, seed=2)
-    run = run_manoeuvres(truth, Programme(FAST_PLAN, truth.limits), sample_period=0.1, sensors=sensors, thrusters=True)
+    plan = Programme(FAST_PLAN, truth.limits)
+    run = run_manoeuvres(truth, plan, sample_period=0.1, sensors=sensors, thrusters=True, deadband=10.0)
     assert run.thrust is not None and run.thruster_names == ("port", "starboard")
+    assert np.mean((np.abs(run.thrust) > 0.0) & (np.abs(run.thrust) < 10.0)) > 0.02  # the dead zone acts
     write_recording(tmp_path / "run.mcap", run, wrench=False)
-    rec = load_record(tmp_path / "run.mcap", thrusters=LAYOUT)
+    rec = load_record(tmp_path / "run.mcap", thrusters=LAYOUT, deadband=10.0)
     assert rec.delivered and len(rec) == len(run.t) - 1  # the first command came 2 us after the first odometry
     prior = {k: getattr(KAMBARA, k) for k in PACKED_KEYS}
     fixed = {k: getattr(truth, k) for k in HELD}
@@ -306,6 +308,7 @@ def test_per_thruster_recording_errors_name_what_is_expected(tmp_path, capsys):
         (["cmds.mcap", "--thrusters", "kambara.yaml"], "--thrusters kambara.yaml: the vessel file has no thrusters"),
         (["cmds.mcap", "--thrusters", "missing.yaml"], "--thrusters: "),
         (["cmds.mcap", "--thrusters", "boat.yaml", "--input-lag", "0.1"], "--input-lag: not with --thrusters"),
+        (["wrench.mcap", "--thruster-deadband", "5"], "--thruster-deadband: only with --thrusters"),
     ]
     for args, needle in cases:
         argv = [str(tmp_path / a) if a.endswith((".mcap", "boat.yaml", "other.yaml")) else a for a in args]

@@ -22,9 +22,9 @@ from iqv_metrics.identification.record import SensorModel, run_manoeuvres, write
 from iqv_metrics.identification.report import write_report
 from iqv_metrics.identification.validate import validate
 from iqv_metrics.identification.vessel_file import identified_vessel, vessel_yaml
-from iqv_vessel_sim.config_paths import resolve_config_file
-from iqv_vessel_sim.model import PACKED_KEYS, VesselParams, load_vessel
+from iqv_vessel_sim.model import PACKED_KEYS, VesselParams
 from iqv_vessel_sim.validation import require_number
+from iqv_vessel_sim.vessel_setup import vessel_setup
 
 
 def _fraction(text: str) -> float:
@@ -73,6 +73,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="fit from the per-thruster commands thrusters/<name>/cmd instead of the recorded wrench: the wrench "
         "rebuilt through this vessel file's thruster layout (limits, lag, geometry)",
     )
+    p.add_argument(
+        "--thruster-deadband",
+        type=_seconds,
+        default=0.0,
+        metavar="N",
+        help="--thrusters: a command smaller than this gives no thrust (the thrusters' dead zone, N)",
+    )
     p.add_argument("--horizon", type=float, default=FitOptions.horizon, help="s, simulation-error window")
     p.add_argument("--fix", action="append", default=[], metavar="KEY=VALUE", help="hold a parameter (repeatable)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
@@ -83,7 +90,7 @@ def _prior(name: str | None, option: str = "--prior") -> VesselParams | None:
     if name is None:
         return None
     try:
-        return load_vessel(resolve_config_file(name, "vessels"))
+        return vessel_setup(name, where=option).design
     except ValueError as exc:
         raise ValueError(f"{option}: {exc}") from None
 
@@ -134,8 +141,10 @@ def main(argv: list[str] | None = None) -> int:
             lags = [t.time_constant for t in prior.thrusters] if prior is not None and layout is None else []
             lag = sum(lags) / len(lags) if lags else 0.0
         thrusters = layout.thrusters if layout is not None else ()
+        if args.thruster_deadband > 0.0 and not thrusters:
+            raise ValueError("--thruster-deadband: only with --thrusters (it acts on the per-thruster commands)")
         where = f"--thrusters {args.thrusters}"
-        records = [load_record(r, args.latency, thrusters, where) for r in args.recordings]
+        records = [load_record(r, args.latency, thrusters, where, args.thruster_deadband) for r in args.recordings]
     except ValueError as exc:
         print(f"iqv-identify: error: {exc}", file=sys.stderr)
         return 2
@@ -207,7 +216,7 @@ def manoeuvre_main(argv: list[str] | None = None) -> int:
 
     args = build_manoeuvre_parser().parse_args(argv)
     try:
-        vessel = load_vessel(resolve_config_file(args.vessel, "vessels"))
+        vessel = vessel_setup(args.vessel, where="VESSEL").design
         plan = plan_from_file(args.plan) if args.plan else DEFAULT_PLAN
         require_number(args.sample_period, "--sample-period", minimum=0.001, maximum=1.0)
         if args.thrusters and not vessel.thrusters:

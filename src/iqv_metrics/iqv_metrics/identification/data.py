@@ -115,6 +115,7 @@ def record_from_thrusters(
     nu: FloatArray,
     thrusters: tuple[Thruster, ...],
     commands: list[FloatArray],
+    deadband: float = 0.0,
 ) -> Record:
     """A Record whose wrench is what the thrusters delivered (``thrust.delivered_wrench``); ``commands``: per
     thruster (k, 2) rows of (time s, force N). The grid starts once every thruster has had a command."""
@@ -124,7 +125,7 @@ def record_from_thrusters(
     if first >= len(grid) - MIN_SAMPLES:
         raise ValueError(f"{name}: thrusters: fewer than {MIN_SAMPLES} odometry samples after the first commands")
     grid, eta_g, nu_g = grid[first:], eta_g[first:], nu_g[first:]
-    tau = delivered_wrench(thrusters, grid, [c[:, 0] for c in commands], [c[:, 1] for c in commands])
+    tau = delivered_wrench(thrusters, grid, [c[:, 0] for c in commands], [c[:, 1] for c in commands], deadband)
     return Record(name, grid - grid[0], eta_g, nu_g, tau, delivered=True)
 
 
@@ -147,14 +148,18 @@ def _odometry(rec: Recording, p: Path, latency: float) -> FloatArray:
 
 
 def load_record(
-    path: str | Path, latency: float = 0.0, thrusters: tuple[Thruster, ...] = (), layout: str = "the layout"
+    path: str | Path,
+    latency: float = 0.0,
+    thrusters: tuple[Thruster, ...] = (),
+    layout: str = "the layout",
+    deadband: float = 0.0,
 ) -> Record:
     """The Record of one recording; ValueError naming the file and what it lacks.
 
     ``latency`` (s): how late the odometry is stamped (a driver that stamps on arrival); its stamps are
     moved back by it, so the pose and twist line up with the wrench that caused them. ``thrusters``: rebuild
     the wrench from the per-thruster commands of this layout (``layout``: where it came from, for the
-    messages) instead of reading a recorded wrench."""
+    messages; ``deadband`` N, the thrusters' dead zone) instead of reading a recorded wrench."""
     p = Path(path)
     if not p.is_file():
         raise ValueError(f"{p}: no such recording")
@@ -165,7 +170,7 @@ def load_record(
     odom = _odometry(rec, p, latency)
     if thrusters:
         commands = thruster_commands(rec, p, thrusters, layout)
-        return record_from_thrusters(p.name, odom[:, 0], odom[:, 1:4], odom[:, 4:7], thrusters, commands)
+        return record_from_thrusters(p.name, odom[:, 0], odom[:, 1:4], odom[:, 4:7], thrusters, commands, deadband)
     wrench_topic = next((w for w in (rec.find_topic(n) for n in WRENCH_TOPICS) if w is not None), None)
     if wrench_topic is None:
         cmds = recorded_thruster_topics(rec)

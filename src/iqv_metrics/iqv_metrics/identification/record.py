@@ -11,9 +11,9 @@ commanded wrench, which the limits box already bounds), both stamped t_k.
 
 With ``thrusters`` the plan's wrench goes through the vessel file's thrusters as in the simulator's
 ``plant_thrusters`` (``iqv_vessel_sim.sim.plant.ThrusterPlant``: the allocator of thrust_allocator_node,
-each thruster's own lag integrated with the hull): the run then also holds each thruster's command
-(``thrusters/<name>/cmd``, what the allocator publishes) and ``wrench_applied`` is the wrench the
-allocated forces give.
+each thruster's own lag integrated with the hull, and with ``deadband`` N its dead zone): the run
+then also holds each thruster's command (``thrusters/<name>/cmd``, what the allocator publishes,
+before the dead zone) and ``wrench_applied`` is the wrench the allocated forces give.
 
 ``write_recording`` writes such a run as MCAP with the project's writer
 (``iqv_metrics.bag.writer``), the messages serialised by mcap-ros2-support from the same
@@ -76,6 +76,7 @@ def run_manoeuvres(
     lag: float = 0.0,
     sensors: SensorModel | None = None,
     thrusters: bool = False,
+    deadband: float = 0.0,
 ) -> SimulatedRun:
     """The plan on the plant (module doc); the true state starts at rest at the origin."""
     sensors = sensors or SensorModel()
@@ -86,7 +87,7 @@ def run_manoeuvres(
     delay = int(round(sensors.latency / h))
     n = int(round(programme.duration / sample_period))
     plant = Plant(vessel)
-    through = ThrusterPlant(plant) if thrusters else None
+    through = ThrusterPlant(plant, deadband=deadband) if thrusters else None
     rng = np.random.default_rng(sensors.seed)
     s = [0.0] * 6 + (through.initial_forces() if through is not None else [])
     f = [0.0, 0.0]  # delivered thrust (N, N m)
@@ -107,10 +108,10 @@ def run_manoeuvres(
         )
         tau = programme.wrench(t, float(noisy[2]))
         forces: tuple[float, ...] = ()
-        if through is not None:  # the allocator's forces and the wrench they give
-            alloc = through.command(*tau)
-            forces, tau = alloc.forces, (alloc.achieved[0], alloc.achieved[2])
-            thrust.append(forces)
+        if through is not None:  # the allocator's forces and the wrench they give; the thrusters' (dead zone)
+            alloc = through.allocator.allocate(tau[0], tau[1], 0.0)
+            thrust.append(alloc.forces)
+            forces, tau = through.command(*tau).forces, (alloc.achieved[0], alloc.achieved[2])
         t_out.append(t)
         meas.append(noisy)
         tau_out.append(tau)

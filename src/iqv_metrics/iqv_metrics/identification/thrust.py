@@ -7,7 +7,9 @@ until the next, as a driver applies them. Through the thruster model of the vess
 (``iqv_vessel_sim.thrusters``, the one the allocator and the simulator use):
 
 - the force curve: the command is the force, bounded by the thruster's range
-  [-max_reverse, max_forward] (a driver clips a command beyond it);
+  [-max_reverse, max_forward] (a driver clips a command beyond it), and, with a dead zone
+  (``deadband`` N, the simulator's ``thruster_deadband``: ``iqv_vessel_sim.sim.plant.deadband``),
+  none where the command is smaller than it;
 - the lag: the delivered force follows the held command through T_i f_i' = c_i - f_i, from
   idle (0 N) at the first command; its exact value and mean over each piece
   (``lag_response``, ``lag_mean``) between the command changes and the odometry's grid points;
@@ -28,6 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from iqv_vessel_sim.model import Thruster
+from iqv_vessel_sim.sim.plant import deadband as dead_zone
 from iqv_vessel_sim.thrusters import configuration_matrix, lag_mean, lag_response
 
 FloatArray = NDArray[np.float64]
@@ -43,10 +46,13 @@ def thruster_topic(name: str) -> str:
 class _HeldLag:
     """One thruster's delivered force f (N) from time t (s), the command c in effect, the next command j."""
 
-    def __init__(self, thruster: Thruster, times: FloatArray, commands: FloatArray, t0: float) -> None:
+    def __init__(
+        self, thruster: Thruster, times: FloatArray, commands: FloatArray, t0: float, deadband: float = 0.0
+    ) -> None:
         self.T = thruster.time_constant
         self.times = np.asarray(times, dtype=float)
-        self.cmd = np.clip(np.asarray(commands, dtype=float), -thruster.max_reverse, thruster.max_forward)
+        cmd = np.array([dead_zone(float(c), deadband) for c in np.asarray(commands, dtype=float)])
+        self.cmd = np.clip(cmd, -thruster.max_reverse, thruster.max_forward)
         self.t = min(t0, float(self.times[0])) if len(self.times) else t0
         self.f, self.c, self.j = 0.0, 0.0, 0  # idle before the first command
 
@@ -67,12 +73,14 @@ class _HeldLag:
                 return area
 
 
-def delivered_forces(thruster: Thruster, grid: FloatArray, times: FloatArray, commands: FloatArray) -> FloatArray:
+def delivered_forces(
+    thruster: Thruster, grid: FloatArray, times: FloatArray, commands: FloatArray, deadband: float = 0.0
+) -> FloatArray:
     """Mean delivered force (N) of one thruster over each [grid_k, grid_k+1) (the last entry: 0).
 
     ``times`` (s, increasing): when each command (N) took effect; before the first the thruster
     is idle. Exact for commands held between their times (module doc)."""
-    lag = _HeldLag(thruster, times, commands, float(grid[0]))
+    lag = _HeldLag(thruster, times, commands, float(grid[0]), deadband)
     lag.advance(float(grid[0]))  # the commands before the grid: their lag up to grid_0
     out = np.zeros(len(grid))
     for k in range(len(grid) - 1):
@@ -82,11 +90,17 @@ def delivered_forces(thruster: Thruster, grid: FloatArray, times: FloatArray, co
 
 
 def delivered_wrench(
-    thrusters: Sequence[Thruster], grid: FloatArray, times: Sequence[FloatArray], commands: Sequence[FloatArray]
+    thrusters: Sequence[Thruster],
+    grid: FloatArray,
+    times: Sequence[FloatArray],
+    commands: Sequence[FloatArray],
+    deadband: float = 0.0,
 ) -> FloatArray:
     """(N, 2): the mean (tau_u N, tau_r N m) the thrusters delivered over each grid step (module doc)."""
     rows = zip(thrusters, times, commands, strict=True)
-    forces = np.column_stack([delivered_forces(th, grid, np.asarray(ti), np.asarray(ci)) for th, ti, ci in rows])
+    forces = np.column_stack(
+        [delivered_forces(th, grid, np.asarray(ti), np.asarray(ci), deadband) for th, ti, ci in rows]
+    )
     B = configuration_matrix(thrusters)
     return np.column_stack([forces @ B[0], forces @ B[2]])
 
