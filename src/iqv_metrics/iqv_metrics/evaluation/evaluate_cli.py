@@ -85,7 +85,7 @@ from iqv_metrics.evaluation.series import (
 )
 from iqv_metrics.evaluation.thrusters import recorded_thruster_use
 from iqv_vessel_sim.current import OceanCurrent, current_from_config
-from iqv_vessel_sim.model import DIVERGENCE_LIMIT, VesselParams, load_vessel, vessel_from_dict
+from iqv_vessel_sim.model import DIVERGENCE_LIMIT, VesselParams, vessel_from_dict
 
 FloatArray = NDArray[np.float64]
 
@@ -661,9 +661,9 @@ def main(argv: list[str] | None = None) -> int:
     manifest_override = None
     try:
         if args.vessel:
-            from iqv_vessel_sim.config_paths import resolve_config_file
+            from iqv_vessel_sim.vessel_setup import vessel_setup
 
-            vessel = load_vessel(resolve_config_file(args.vessel, "vessels"))
+            vessel = vessel_setup(args.vessel, where="--vessel").design
         if args.scenario:
             from iqv_metrics.bag.reader import build_manifest
             from iqv_metrics.scenario import load_scenario
