@@ -20,7 +20,7 @@ import pytest
 
 from iqv_metrics.offline import batch
 from iqv_metrics.offline.engine import run
-from iqv_metrics.offline.layout import OUTPUT_COLUMNS
+from iqv_metrics.offline.layout import LIMIT_COLUMNS, OUTPUT_COLUMNS
 from iqv_metrics.scenario import Scenario, load_scenario
 
 pytestmark = pytest.mark.skipif(batch.disabled_reason() is not None, reason=f"batch kernel: {batch.disabled_reason()}")
@@ -398,3 +398,93 @@ def test_runs_with_the_loops_imperfections_equal_the_engine(base: str, sets: lis
 def test_a_dead_zone_in_the_continuous_coupling_is_left_to_the_engine() -> None:
     sc = load_scenario("kambara_linear_const.yaml", ["coupling=continuous", "actuators={deadband_tau_u: 5.0}"])
     assert "dead zone" in (batch.unsupported(sc) or "")
+
+
+def test_runs_sharing_a_trajectory_read_one_reference_table_and_equal_the_engine() -> None:
+    """Runs with the same path, time grid and start heading share a table of the reference at every sample
+    (and rk3 stage). Mixed in one batch with other groups and runs of their own, each row is the row of
+    the run alone (no table), whatever the threads, and the engine's."""
+
+    def scenario(*sets: str) -> Scenario:
+        return load_scenario("kambara_cycloid_var.yaml", ["duration=20.0", *sets])
+
+    scenarios = [
+        scenario("controller.W=0.1"),  # 0: group 0, the sampled cycloid
+        scenario("controller.W=0.3", "disturbance={type: none}"),  # 1: 0, another disturbance
+        scenario("controller.type=cl", "controller.gains={}"),  # 2: 0, CL reads x_d'' and y_d'' too
+        scenario("coupling=continuous"),  # 3: group 1, the rk3 stages
+        scenario("coupling=continuous", "controller.W=0.4", "plant_saturation=true"),  # 4: 1
+        scenario("start_pose=[-5.0, 12.0, 1.0]"),  # 5: alone, another heading to hold
+        scenario("dt=0.01", "control_period=0.05"),  # 6: group 2, a sample every 5th step
+        scenario("dt=0.01", "control_period=0.05", "plant_saturation=true"),  # 7: 2
+        scenario("dt=0.01"),  # 8: alone, another grid
+        scenario("trajectory={type: circle, radius: 12.0, omega: 0.04, center: [0.0, 0.0]}"),  # 9: alone
+    ]
+    group, first = batch.reference_groups(batch.pack(scenarios))
+    assert list(group) == [0, 0, 0, 1, 1, -1, 2, 2, -1, -1] and list(first) == [0, 3, 6]
+    alone = [batch.run_batch([sc])[0] for sc in scenarios]
+    for threads in (1, 2):
+        rows = batch.run_batch(scenarios, threads=threads)
+        assert rows == alone, f"{threads} thread(s): a shared table changed a row"
+    for k, (sc, row) in enumerate(zip(scenarios, alone, strict=True)):
+        assert_rows_equal(engine_row(sc), row, f"run {k}")
+
+
+def test_a_held_heading_is_part_of_the_shared_reference() -> None:
+    """A path at rest holds the start heading (ReferenceGenerator): runs that start at other headings get
+    tables of their own, and each row is the engine's."""
+    sets = ["duration=10.0", "trajectory={type: linear, velocity: [0.0, 0.0]}", "disturbance={type: none}"]
+    scenarios = [
+        load_scenario("kambara_linear_const.yaml", [*sets, f"start_pose=[0.5, -0.5, {psi}]", f"coupling={c}"])
+        for psi in (0.0, 0.8)
+        for c in ("sampled", "continuous", "sampled")
+    ]
+    group, _ = batch.reference_groups(batch.pack(scenarios))
+    assert list(group) == [0, -1, 0, 1, -1, 1]
+    rows = batch.run_batch(scenarios, threads=2)
+    assert rows == [batch.run_batch([sc])[0] for sc in scenarios]
+    for k, (sc, row) in enumerate(zip(scenarios, rows, strict=True)):
+        assert_rows_equal(engine_row(sc), row, f"run {k}")
+    assert rows[0]["MIA_xe"] != rows[3]["MIA_xe"]  # the errors rotated by the held heading
+
+
+def test_reference_tables_stay_within_their_memory_budget(monkeypatch: pytest.MonkeyPatch) -> None:
+    sc = load_scenario("kambara_cycloid_var.yaml", ["duration=3.0"])  # 100 steps: 101 x 264 bytes a table
+    other = load_scenario("kambara_cycloid_var.yaml", ["duration=3.0", "start_pose=[-5.0, 12.0, 0.5]"])
+    packed = batch.pack([sc, other, sc, other])
+    assert list(batch.reference_groups(packed)[0]) == [0, 1, 0, 1]
+    monkeypatch.setattr(batch, "REFERENCE_TABLES_MAX_BYTES", 101 * 264)  # room for one table
+    group, first = batch.reference_groups(packed)
+    assert list(group) == [0, -1, 0, -1] and list(first) == [0]
+    rows = batch.run_batch([sc, other, sc, other], threads=2)
+    assert rows[0] == rows[2] and rows[1] == rows[3]
+
+
+AFTER = [
+    ("kambara_cycloid_var.yaml", ["metrics.after=7.5"]),
+    ("kambara_cycloid_var.yaml", ["metrics.after=7.5", "coupling=continuous"]),
+    ("kambara_cycloid_var.yaml", ["metrics.after=7.51", "dt=0.01", "control_period=0.05", "sensors={seed: 3}"]),
+    ("cl_kambara_cycloid_current.yaml", ["metrics.after=3.0", "coupling=sampled"]),
+]
+
+
+@pytest.mark.parametrize("base, sets", AFTER)
+def test_metrics_after_a_time_are_the_kernels_own_and_equal_the_engine(base: str, sets: list[str]) -> None:
+    """metrics.after: the kernel scores the samples from that time on (the engine's compute_metrics keeps
+    t_k >= t_0 + after); the limit report stays the whole run's."""
+    sc = load_scenario(base, ["duration=15.0", *sets])
+    assert batch.unsupported(sc) is None
+    rows = batch.run_batch([sc, sc], threads=2)  # with the shared tables
+    assert rows[0] == rows[1] == batch.run_batch([sc])[0]
+    assert_rows_equal(engine_row(sc), rows[0], f"{base} {' '.join(sets)}")
+    whole = batch.run_batch([load_scenario(base, ["duration=15.0", *sets[1:]])])[0]
+    assert rows[0]["RMS_e"] != whole["RMS_e"] and rows[0]["MIAC_tu"] != whole["MIAC_tu"]
+    for name in LIMIT_COLUMNS:
+        assert rows[0][name] == whole[name], name
+
+
+def test_metrics_after_that_leaves_one_sample_is_left_to_the_engine() -> None:
+    sc = load_scenario("kambara_cycloid_var.yaml", ["duration=15.0", "control_period=0.6", "metrics.after=14.5"])
+    assert "fewer than two samples" in (batch.unsupported(sc) or "")
+    with pytest.raises(ValueError, match="fewer than two samples"):
+        run(sc)

@@ -108,7 +108,9 @@ def unsupported(scenario: Scenario) -> str | None:
     if scenario.metrics_mean != "trapezoid":
         return f"metrics.mean: {scenario.metrics_mean} (the kernel sums trapezoids while the run goes)"
     if scenario.metrics_after > 0.0:
-        return f"metrics.after: {scenario.metrics_after:g} s (the kernel sums from the start)"
+        samples = np.arange(0, scenario.steps + 1, scenario.control_steps) * scenario.dt  # the engine's t_k
+        if np.count_nonzero(samples >= samples[0] + scenario.metrics_after) < 2:
+            return f"metrics.after: {scenario.metrics_after:g} s leaves fewer than two samples (the engine says so)"
     if _path_code(scenario.trajectory) is None:
         return f"trajectory {type(scenario.trajectory).__name__} (the kernel has the analytic paths only)"
     d: BodyDisturbance = scenario.disturbance
@@ -188,6 +190,7 @@ def _pack_loop(sc: Scenario, f: NDArray[np.float64], k: NDArray[np.int64]) -> No
     """The loop's imperfections of one run into its rows (layout: L.F_SENSORS, L.F_DEADBAND, L.I_SENSING..)."""
     k[L.I_CTRL_STEPS] = sc.control_steps
     f[L.F_DEADBAND], f[L.F_DEADBAND + 1] = sc.deadband
+    f[L.F_AFTER] = sc.metrics_after
     sp = sc.sensors
     if sp is None:
         return
@@ -282,13 +285,18 @@ def _compile_now() -> dict[str, Any]:
         loop._cl_gains,
         loop._derivative,
         loop._path,
+        loop._reference,
+        loop._stage_reference,
+        loop._put,
+        loop._count_in,
+        loop._sample,
         loop._output,
         loop._forces,
         loop._stage_forces,
     )
     for fn in (*inline, loop._held_step):
         register_jitable(inline="always", **JIT_OPTIONS)(fn)
-    for fn in (loop._force, loop.fill_forces, loop.run_one):
+    for fn in (loop._force, loop.fill_forces, loop.fill_reference, loop.run_one):
         register_jitable(inline="never", **JIT_OPTIONS)(fn)  # so that run_many's compiled body can call them
     start = time.perf_counter()
     # one entry point for every batch, a single run included (compiling run_one on its own as well
@@ -298,9 +306,11 @@ def _compile_now() -> dict[str, Any]:
     # compile (or load) now, on a one-sample dummy run, so that the first real call is pure run time
     dummy = _dummy_batch()
     out = np.empty((1, len(L.OUTPUT_COLUMNS)))
-    tables = np.zeros((1, 1, 3, 3))
-    fill(dummy.floats, dummy.ints, dummy.terms, np.zeros(1, dtype=np.int64), tables)
-    many(dummy.floats, dummy.ints, dummy.terms, np.zeros(1, dtype=np.int64), tables, out)
+    tables = np.zeros((1, 2, 3, 3))
+    refs = np.zeros((1, 2, 3, L.N_REFERENCE))
+    zero = np.zeros(1, dtype=np.int64)
+    fill(dummy.floats, dummy.ints, dummy.terms, zero, tables, zero, refs)
+    many(dummy.floats, dummy.ints, dummy.terms, zero, tables, zero, refs, out)
     COMPILE_INFO["seconds"] = time.perf_counter() - start
     COMPILE_INFO["cached"] = float(cache)
     _KERNELS.update(many=many, fill=fill)
@@ -332,6 +342,28 @@ def _dummy_batch() -> PackedBatch:
 
 #: Most memory (bytes) the shared disturbance tables of one batch may take (each: steps x 9 floats).
 FORCE_TABLES_MAX_BYTES = 256 * 2**20
+#: Most memory (bytes) the shared reference tables of one batch may take (each: steps x 3 x 11 floats).
+REFERENCE_TABLES_MAX_BYTES = 256 * 2**20
+
+
+def _groups(
+    keys: Sequence[bytes | None], rows_of: NDArray[np.int64], row_bytes: int, budget: int
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """(group of each row, -1 for none; the first row of each group) of the rows with equal keys (None:
+    no table); a key of one row only gets no table, nor do the groups beyond ``budget`` bytes, each
+    table taking ``row_bytes`` per row of the longest (one array holds them all)."""
+    group = np.full(len(keys), -1, dtype=np.int64)
+    members: dict[bytes, list[int]] = {}
+    for i, key in enumerate(keys):
+        if key is not None:
+            members.setdefault(key, []).append(i)
+    shared = [rows for rows in members.values() if len(rows) >= 2]
+    if shared:
+        longest = max(int(rows_of[rows[0]]) for rows in shared)
+        shared = shared[: budget // (row_bytes * max(longest, 1))]
+    for g, rows in enumerate(shared):
+        group[rows] = g
+    return group, np.asarray([rows[0] for rows in shared], dtype=np.int64)
 
 
 def force_groups(batch: PackedBatch) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
@@ -341,28 +373,40 @@ def force_groups(batch: PackedBatch) -> tuple[NDArray[np.int64], NDArray[np.int6
     table of f_E at every rk3 stage: the disturbance's sin/cos calls, ~40 % of a step, are then made
     once per batch instead of once per run, with the same arguments, so the values are the same.
     A disturbance of one run only, or one without sinusoids, gets no table."""
-    n = batch.floats.shape[0]
-    group = np.full(n, -1, dtype=np.int64)
-    members: dict[bytes, list[int]] = {}
-    for i in range(n):
-        counts = batch.ints[i, L.I_TERMS : L.I_TERMS + 3]
-        if not counts.any():
+    keys: list[bytes | None] = []
+    for i in range(batch.floats.shape[0]):
+        if not batch.ints[i, L.I_TERMS : L.I_TERMS + 3].any():
+            keys.append(None)
             continue
-        key = b"".join(
-            (
-                batch.floats[i, [L.F_DT, L.F_BIAS, L.F_BIAS + 1, L.F_BIAS + 2]].tobytes(),
-                batch.ints[i, [L.I_STEPS, L.I_TERMS, L.I_TERMS + 1, L.I_TERMS + 2]].tobytes(),
-                batch.terms[i].tobytes(),
+        keys.append(
+            b"".join(
+                (
+                    batch.floats[i, [L.F_DT, L.F_BIAS, L.F_BIAS + 1, L.F_BIAS + 2]].tobytes(),
+                    batch.ints[i, [L.I_STEPS, L.I_TERMS, L.I_TERMS + 1, L.I_TERMS + 2]].tobytes(),
+                    batch.terms[i].tobytes(),
+                )
             )
         )
-        members.setdefault(key, []).append(i)
-    shared = [rows for rows in members.values() if len(rows) >= 2]
-    if shared:  # every table has the rows of the longest (run_packed allocates them as one array)
-        longest = max(int(batch.ints[rows[0], L.I_STEPS]) for rows in shared)
-        shared = shared[: FORCE_TABLES_MAX_BYTES // (72 * max(longest, 1))]
-    for g, rows in enumerate(shared):
-        group[rows] = g
-    return group, np.asarray([rows[0] for rows in shared], dtype=np.int64)
+    return _groups(keys, batch.ints[:, L.I_STEPS], 72, FORCE_TABLES_MAX_BYTES)
+
+
+#: what a run's reference depends on: the path (its code and parameters), the time grid (dt, steps,
+#: the control period m, the coupling's stages) and the heading held where the path stops (start psi)
+_REFERENCE_FLOATS = [*range(L.F_PATH, L.F_PATH + 6), L.F_DT, L.F_START + 2]
+_REFERENCE_INTS = [L.I_PATH, L.I_STEPS, L.I_CTRL_STEPS, L.I_COUPLING]
+
+
+def reference_groups(batch: PackedBatch) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """(group of each row, -1 for none; the first row of each group) for the reference tables.
+
+    Rows with the same trajectory, time grid and start heading read the same reference at every sample
+    (and rk3 stage): the path's sin/cos, eq. (16)'s atan2, sqrt and divisions, computed once per batch
+    by the same calls (``batch_loop.fill_reference``), so the values are each run's own."""
+    keys: list[bytes | None] = [
+        batch.floats[i, _REFERENCE_FLOATS].tobytes() + batch.ints[i, _REFERENCE_INTS].tobytes()
+        for i in range(batch.floats.shape[0])
+    ]
+    return _groups(keys, batch.ints[:, L.I_STEPS] + 1, 3 * L.N_REFERENCE * 8, REFERENCE_TABLES_MAX_BYTES)
 
 
 def run_packed(batch: PackedBatch, threads: int | None = None) -> NDArray[np.float64]:
@@ -375,8 +419,11 @@ def run_packed(batch: PackedBatch, threads: int | None = None) -> NDArray[np.flo
     group, first = force_groups(batch)
     steps = int(max((batch.ints[r, L.I_STEPS] for r in first), default=0))
     tables = np.empty((len(first), steps, 3, 3))
+    rgroup, rfirst = reference_groups(batch)
+    rsteps = int(max((batch.ints[r, L.I_STEPS] + 1 for r in rfirst), default=0))
+    refs = np.empty((len(rfirst), rsteps, 3, L.N_REFERENCE))
     if n == 1:  # one run, in this thread: no thread count to set
-        k["many"](batch.floats, batch.ints, batch.terms, group, tables, out)
+        k["many"](batch.floats, batch.ints, batch.terms, group, tables, rgroup, refs, out)
         return out
     import numba
 
@@ -384,9 +431,9 @@ def run_packed(batch: PackedBatch, threads: int | None = None) -> NDArray[np.flo
     if threads is not None:
         numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
     try:
-        if len(first):
-            k["fill"](batch.floats, batch.ints, batch.terms, first, tables)
-        k["many"](batch.floats, batch.ints, batch.terms, group, tables, out)
+        if len(first) or len(rfirst):
+            k["fill"](batch.floats, batch.ints, batch.terms, first, tables, rfirst, refs)
+        k["many"](batch.floats, batch.ints, batch.terms, group, tables, rgroup, refs, out)
     finally:
         numba.set_num_threads(previous)
     return out

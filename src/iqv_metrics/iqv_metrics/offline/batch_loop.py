@@ -40,6 +40,7 @@ from iqv_metrics.evaluation.metrics import (
 from iqv_metrics.offline.layout import (
     COUPLING_CONTINUOUS,
     CTRL_IQV,
+    F_AFTER,
     F_BIAS,
     F_DEADBAND,
     F_DT,
@@ -79,6 +80,8 @@ from iqv_metrics.offline.layout import (
     I_TERMS,
     I_WATER,
     I_ZERO_INIT,
+    N_REFERENCE,
+    R_PSI_D,
 )
 from iqv_trajectory.reference import reference_values
 from iqv_trajectory.trajectories import circle_path, cycloid_path, figure_eight_path, linear_path
@@ -200,15 +203,86 @@ def _path(code, pp, t):
     return figure_eight_path(t, pp[0], pp[1], pp[2], pp[3], pp[4])
 
 
-def _output(iqv, law, held, t, x, y, psi, u, v, r, c0, c1, c2, c3):
-    """controller.output at a state with given controller states (the continuous coupling's evaluate).
-
-    law: the controller's fixed arguments (run_one). Returns the held heading, the command (after the
-    controller's saturation), the errors (x_E, y_E, psi_e, x_e, y_e), the virtual velocities
-    (zeta_1d, zeta_3d; 0 for CL), CL's normalised command (0 for IQV) and the controller states' rates."""
-    G, Gc, mode, Pn, Y23, N1, N3, w_ratio, l_e, has_limits, E, degrees, water, V_x, V_y, code, pp = law
+def _reference(code, pp, t, held):
+    """The reference at t from the held heading (ReferenceGenerator), as layout.REFERENCE_COLUMNS."""
     px, py, px1, py1, px2, py2, px3, py3 = _path(code, pp, t)
     psi_d, u_d, u_d_dot, r_d, r_d_dot = reference_values(px1, py1, px2, py2, px3, py3, held)
+    return px, py, px1, py1, px2, py2, psi_d, u_d, u_d_dot, r_d, r_d_dot
+
+
+def _stage_reference(reffed, ref, j, stage, code, pp, t, held):
+    """The reference at sample j, rk3 stage ``stage`` (time t): from the batch's table of this trajectory
+    and time grid (fill_reference), or evaluated now when the run has none (``reffed`` False)."""
+    if reffed:  # element by element: a row view would count a reference on the shared table each step
+        return (
+            ref[j, stage, 0], ref[j, stage, 1], ref[j, stage, 2], ref[j, stage, 3], ref[j, stage, 4],
+            ref[j, stage, 5], ref[j, stage, 6], ref[j, stage, 7], ref[j, stage, 8], ref[j, stage, 9],
+            ref[j, stage, 10],
+        )  # fmt: skip
+    return _reference(code, pp, t, held)
+
+
+def _put(table, j, stage, w):
+    for c in range(N_REFERENCE):
+        table[j, stage, c] = w[c]
+
+
+def fill_reference(fl, it, table):
+    """table[j, s] = the reference run_one reads at its j-th sample (s = 0) and, in the continuous coupling,
+    at the stages t_j + h2, t_j + h3 (s = 1, 2): the same calls at the same times in the same order, the
+    held heading carried through them as run_one carries it, so the values are the run's own."""
+    code = it[I_PATH]
+    pp = (fl[F_PATH], fl[F_PATH + 1], fl[F_PATH + 2], fl[F_PATH + 3], fl[F_PATH + 4], fl[F_PATH + 5])
+    dt, n, m = fl[F_DT], it[I_STEPS], it[I_CTRL_STEPS]
+    h2, h3 = BS3_C2 * dt, BS3_C3 * dt
+    held = fl[F_START + 2]  # ReferenceGenerator(initial_heading = start psi)
+    if it[I_COUPLING] != COUPLING_CONTINUOUS:
+        for j in range(n // m + 1):
+            w = _reference(code, pp, (j * m) * dt, held)
+            held = w[R_PSI_D]
+            _put(table, j, 0, w)
+        return
+    held = _reference(code, pp, 0.0, held)[R_PSI_D]  # controller.start_states at refgen(0.0)
+    for k in range(n + 1):
+        t = k * dt
+        w = _reference(code, pp, t, held)
+        held = w[R_PSI_D]
+        _put(table, k, 0, w)
+        if k < n:
+            w = _reference(code, pp, t + h2, held)
+            held = w[R_PSI_D]
+            _put(table, k, 1, w)
+            w = _reference(code, pp, t + h3, held)
+            held = w[R_PSI_D]
+            _put(table, k, 2, w)
+
+
+def _count_in(leaf, partial, leaves, merges, c, lo, hi):
+    """One more value in rows lo..hi-1 of the current leaf; c = (top of the stack of partial sums, the
+    leaf, values in it). A full leaf is summed onto the stack and the pair sums it completes are made
+    (the plan of metrics.pairwise_plan), so the sum is numpy's np.sum of the values bit for bit."""
+    c[2] += 1
+    if c[2] == leaves[c[1]]:
+        for j in range(lo, hi):
+            partial[j, c[0]] = block_sum(leaf[j], c[2])
+        c[0] += 1
+        for _ in range(merges[c[1]]):
+            for j in range(lo, hi):
+                partial[j, c[0] - 2] = partial[j, c[0] - 2] + partial[j, c[0] - 1]
+            c[0] -= 1
+        c[1] += 1
+        c[2] = 0
+
+
+def _output(iqv, law, w, x, y, psi, u, v, r, c0, c1, c2, c3):
+    """controller.output at a state with given controller states (the continuous coupling's evaluate).
+
+    law: the controller's fixed arguments (run_one); w: the reference (_reference). Returns the reference's
+    heading (held on), the command (after the controller's saturation), the errors (x_E, y_E, psi_e, x_e,
+    y_e), the virtual velocities (zeta_1d, zeta_3d; 0 for CL), CL's normalised command (0 for IQV) and the
+    controller states' rates."""
+    G, Gc, mode, Pn, Y23, N1, N3, w_ratio, l_e, has_limits, E, degrees, water, V_x, V_y = law
+    px, py, px1, py1, px2, py2, psi_d, u_d, u_d_dot, r_d, r_d_dot = w
     um, vm = sensed_velocity_values(water, V_x, V_y, psi, u, v)
     if iqv:
         e = iqv_errors(
@@ -228,11 +302,33 @@ def _output(iqv, law, held, t, x, y, psi, u, v, r, c0, c1, c2, c3):
     return psi_d, su, sr, x_E, y_E, psi_e, x_e, y_e, 0.0, 0.0, lv[2], lv[3], d0, d1, 0.0, 0.0
 
 
-def run_one(fl, it, terms, table, out):
+def _sample(iqv, law, act_first, zero_init, first, dt_c, c0, c1, c2, c3, xm, ym, psim, um, vm, rm, x, y, psi, w):
+    """One sample of the digital controller from the measurement (xm, ym, psim, um, vm, rm) and the
+    reference w (_reference): the new controller states, the pose errors (x_E, y_E, psi_e, x_e, y_e), the
+    virtual velocities (0 for CL), the command and CL's normalised command (0 for IQV)."""
+    G, Gc, mode, Pn, Y23, N1, N3, w_ratio, l_e, has_limits, E, degrees, water, V_x, V_y = law
+    px, py, px1, py1, px2, py2, psi_d, u_d, u_d_dot, r_d, r_d_dot = w
+    if iqv:
+        e, ov, st = iqv_sampled(
+            G, mode, Pn, Y23, N1, N3, w_ratio, has_limits, E, act_first, zero_init, first, c0, c1, c2, c3,
+            xm, ym, psim, um, vm, rm, px, py, psi_d, u_d, u_d_dot, r_d, r_d_dot, px1, py1, degrees, dt_c,
+            False, False,
+        )  # fmt: skip
+        return st[0], st[1], st[2], st[3], e[0], e[1], e[2], e[3], e[4], e[5], e[6], ov[0], ov[1], 0.0, 0.0
+    lv, cmd, ist = cl_sampled(
+        Gc, Pn, N3, l_e, has_limits, E, c0, c1, xm, ym, psim, um, vm, rm, px, py, px1, py1, px2, py2, psi_d,
+        r_d, r_d_dot, dt_c, False, False,
+    )  # fmt: skip
+    x_E, y_E, psi_e, x_e, y_e = pose_error_values(x, y, psi, px, py, psi_d, False)
+    return ist[0], ist[1], 0.0, 0.0, x_E, y_E, psi_e, x_e, y_e, 0.0, 0.0, cmd[0], cmd[1], lv[2], lv[3]
+
+
+def run_one(fl, it, terms, table, ref, out):
     """One run: out[:] = metrics (METRIC_LABELS order), limit columns, diverged_at (NaN: none).
 
     table: the disturbance at every stage (fill_forces), shared by the batch's runs with the same
-    disturbance and time grid, or an empty array (the run evaluates its own)."""
+    disturbance and time grid, or an empty array (the run evaluates its own); ref: the reference at
+    every sample (and stage), shared likewise (fill_reference), or empty."""
     P = _model(fl, F_PLANT)
     Pn = _model(fl, F_NOMINAL)
     G = _gains(fl, F_GAINS)  # the IQV gains (their record); Gc the same slots as the CL gains
@@ -257,11 +353,12 @@ def run_one(fl, it, terms, table, out):
     tu_plant, tr_plant = fl[F_TAU_U_PLANT], fl[F_TAU_R_PLANT]
     V_x, V_y = fl[F_VX], fl[F_VY]
     still = V_x == 0.0 and V_y == 0.0
-    law = (G, Gc, mode, Pn, Y23, N1, N3, w_ratio, l_e, has_limits, E, degrees, water, V_x, V_y, code, pp)
+    law = (G, Gc, mode, Pn, Y23, N1, N3, w_ratio, l_e, has_limits, E, degrees, water, V_x, V_y)
     x, y, psi = fl[F_START], fl[F_START + 1], fl[F_START + 2]
     u, v, r = fl[F_START + 3], fl[F_START + 4], fl[F_START + 5]
     h2, h3 = BS3_C2 * dt, BS3_C3 * dt
     tabled = table.shape[0] > 0
+    reffed = ref.shape[0] > 0
     held = psi  # ReferenceGenerator(initial_heading = start psi)
     # the loop's imperfections (engine._run_sampled): the controller every m steps, from a measurement
     m = it[I_CTRL_STEPS]
@@ -293,15 +390,24 @@ def run_one(fl, it, terms, table, out):
     # the trapezoids of every metric (rows 0-12) and the times above each limit (13-16), summed
     # while the run goes in numpy's pairwise order (the plan of metrics.pairwise_plan: a leaf of up
     # to PAIRWISE_BLOCK values at a time, then the pair sums it completes): the kernel's metrics
-    # are then the engine's np.sum of its trapezoids bit for bit, without a series in memory
+    # are then the engine's np.sum of its trapezoids bit for bit, without a series in memory. The metrics
+    # score the samples from metrics.after on (compute_metrics keeps t_k >= t_0 + after): their own plan.
+    after = fl[F_AFTER]
+    kept = 0  # the first sample scored
+    while kept < n // m and (kept * m) * dt < after:
+        kept += 1
+    t_first = (kept * m) * dt
     leaves = np.zeros(n // 32 + 2, dtype=np.int64)
     merges = np.zeros(n // 32 + 2, dtype=np.int64)
     pairwise_plan(n // m, leaves, merges)
-    leaf = np.empty((N_SUMS, PAIRWISE_BLOCK))  # the values of the current leaf
-    partial = np.zeros((N_SUMS, 128))  # the stack of partial sums
-    top = 0
-    li = 0  # the current leaf
-    pos = 0  # values in it so far
+    leaves_m = np.zeros(n // 32 + 2, dtype=np.int64)
+    merges_m = np.zeros(n // 32 + 2, dtype=np.int64)
+    pairwise_plan(n // m - kept, leaves_m, merges_m)
+    leaf = np.empty((N_SUMS, PAIRWISE_BLOCK))  # the values of the current leaves
+    partial = np.zeros((N_SUMS, 128))  # the stacks of partial sums
+    cm = np.zeros(3, dtype=np.int64)  # the metrics' stack top, leaf and values in it (_count_in)
+    cl = np.zeros(3, dtype=np.int64)  # the times above the limits'
+    ks = 0  # the controller's samples so far
     u_max, v_max, tau_u_max, tau_r_max = fl[F_U_MAX], fl[F_V_MAX], fl[F_TAU_U_MAX], fl[F_TAU_R_MAX]
     prev = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # the integrands at t_{k-1}
     peak_u = peak_v = peak_tu = peak_tr = 0.0
@@ -326,15 +432,18 @@ def run_one(fl, it, terms, table, out):
                 return
             continue
         if continuous:
-            o = _output(iqv, law, held, t, x, y, psi, u, v, r, c0, c1, c2, c3)
+            o = _output(
+                iqv, law, _stage_reference(reffed, ref, k, 0, code, pp, t, held), x, y, psi, u, v, r, c0, c1, c2, c3
+            )
             held = o[0]
             tau_u, tau_r = o[1], o[2]
             x_E, y_E, psi_e, x_e, y_e = o[3], o[4], o[5], o[6], o[7]
             zeta_1d, zeta_3d, norm_u, norm_r = o[8], o[9], o[10], o[11]
         else:
-            px, py, px1, py1, px2, py2, px3, py3 = _path(code, pp, t)
-            psi_d, u_d, u_d_dot, r_d, r_d_dot = reference_values(px1, py1, px2, py2, px3, py3, held)
+            w = _stage_reference(reffed, ref, ks, 0, code, pp, t, held)
+            px, py, px1, py1, px2, py2, psi_d, u_d, u_d_dot, r_d, r_d_dot = w
             held = psi_d
+            ks += 1
             if sensing:
                 if not sample_dropped(seed, k, dropout):
                     sl = max(k - lat, 0) % (lat + 1)
@@ -345,83 +454,9 @@ def run_one(fl, it, terms, table, out):
             else:
                 xm, ym, psim, umt, vmt, rm = x, y, psi, u, v, r
             um, vm = sensed_velocity_values(water, V_x, V_y, psim, umt, vmt)
-            if iqv:
-                e, ov, st = iqv_sampled(
-                    G,
-                    mode,
-                    Pn,
-                    Y23,
-                    N1,
-                    N3,
-                    w_ratio,
-                    has_limits,
-                    E,
-                    act_first,
-                    zero_init,
-                    first,
-                    c0,
-                    c1,
-                    c2,
-                    c3,
-                    xm,
-                    ym,
-                    psim,
-                    um,
-                    vm,
-                    rm,
-                    px,
-                    py,
-                    psi_d,
-                    u_d,
-                    u_d_dot,
-                    r_d,
-                    r_d_dot,
-                    px1,
-                    py1,
-                    degrees,
-                    dt_c,
-                    False,
-                    False,
-                )
-                c0, c1, c2, c3 = st
-                x_E, y_E, psi_e, x_e, y_e = e[0], e[1], e[2], e[3], e[4]
-                zeta_1d, zeta_3d = e[5], e[6]
-                tau_u, tau_r = ov[0], ov[1]
-                norm_u = norm_r = 0.0
-            else:
-                lv, cmd, ist = cl_sampled(
-                    Gc,
-                    Pn,
-                    N3,
-                    l_e,
-                    has_limits,
-                    E,
-                    c0,
-                    c1,
-                    xm,
-                    ym,
-                    psim,
-                    um,
-                    vm,
-                    rm,
-                    px,
-                    py,
-                    px1,
-                    py1,
-                    px2,
-                    py2,
-                    psi_d,
-                    r_d,
-                    r_d_dot,
-                    dt_c,
-                    False,
-                    False,
-                )
-                c0, c1 = ist
-                x_E, y_E, psi_e, x_e, y_e = pose_error_values(x, y, psi, px, py, psi_d, False)
-                zeta_1d = zeta_3d = 0.0
-                tau_u, tau_r = cmd[0], cmd[1]
-                norm_u, norm_r = lv[2], lv[3]
+            c0, c1, c2, c3, x_E, y_E, psi_e, x_e, y_e, zeta_1d, zeta_3d, tau_u, tau_r, norm_u, norm_r = _sample(
+                iqv, law, act_first, zero_init, first, dt_c, c0, c1, c2, c3, xm, ym, psim, um, vm, rm, x, y, psi, w
+            )
             if sensing:  # the metrics score the true pose (engine.true_errors)
                 x_E, y_E, psi_e, x_e, y_e = pose_error_values(x, y, psi, px, py, psi_d, degrees)
             first = False
@@ -452,25 +487,18 @@ def run_one(fl, it, terms, table, out):
             norm_r,
         )
         if k > 0:
-            for j in range(N_METRICS):
-                leaf[j, pos] = trapezoid_increment(prev[j], cur[j], t_prev, t)
+            if t_prev >= after:  # the pair of samples scored
+                for j in range(N_METRICS):
+                    leaf[j, cm[2]] = trapezoid_increment(prev[j], cur[j], t_prev, t)
+                _count_in(leaf, partial, leaves_m, merges_m, cm, 0, N_METRICS)
             # the limit report (velocities and the commanded wrench), limits.time_above: diff(t) * (|s_k| > limit)
             step = t - t_prev
+            pos = cl[2]
             leaf[N_METRICS, pos] = step * (1.0 if over_u else 0.0)
             leaf[N_METRICS + 1, pos] = step * (1.0 if over_v else 0.0)
             leaf[N_METRICS + 2, pos] = step * (1.0 if over_tu else 0.0)
             leaf[N_METRICS + 3, pos] = step * (1.0 if over_tr else 0.0)
-            pos += 1
-            if pos == leaves[li]:
-                for j in range(N_SUMS):
-                    partial[j, top] = block_sum(leaf[j], pos)
-                top += 1
-                for _ in range(merges[li]):
-                    for j in range(N_SUMS):
-                        partial[j, top - 2] = partial[j, top - 2] + partial[j, top - 1]
-                    top -= 1
-                li += 1
-                pos = 0
+            _count_in(leaf, partial, leaves, merges, cl, N_METRICS, N_SUMS)
         prev = cur
         a_u, a_v, a_tu, a_tr = abs(u), abs(v), abs(tau_u), abs(tau_r)
         over_u, over_v, over_tu, over_tr = a_u > u_max, a_v > v_max, a_tu > tau_u_max, a_tr > tau_r_max
@@ -493,8 +521,7 @@ def run_one(fl, it, terms, table, out):
             ob = _output(
                 iqv,
                 law,
-                held,
-                t + h2,
+                _stage_reference(reffed, ref, k, 1, code, pp, t + h2, held),
                 x + h2 * a[0],
                 y + h2 * a[1],
                 psi + h2 * a[2],
@@ -513,8 +540,7 @@ def run_one(fl, it, terms, table, out):
             oc = _output(
                 iqv,
                 law,
-                held,
-                t + h3,
+                _stage_reference(reffed, ref, k, 2, code, pp, t + h3, held),
                 x + h3 * b[0],
                 y + h3 * b[1],
                 psi + h3 * b[2],
@@ -550,7 +576,7 @@ def run_one(fl, it, terms, table, out):
             out[:] = math.nan
             out[out.shape[0] - 1] = (k + 1) * dt
             return
-    span = n * dt - 0.0  # t_n - t_0
+    span = t_prev - t_first  # the last sample's time - the first scored one's
     for j in range(N_METRICS):
         out[j] = (0.0 + partial[j, 0]) / span  # pairwise_sum's value (0.0 + the tree's sum)
     out[RMS_E] = math.sqrt(out[RMS_E])
@@ -566,18 +592,23 @@ def run_one(fl, it, terms, table, out):
     out[out.shape[0] - 1] = math.nan
 
 
-def run_many(fl, it, terms, group, tables, out):
-    """run_one over the rows, in parallel (numba.prange); row i reads tables[group[i]] (-1: none)."""
-    none = np.empty((0, 3, 3))
+def run_many(fl, it, terms, group, tables, rgroup, refs, out):
+    """run_one over the rows, in parallel (numba.prange); row i reads tables[group[i]] and refs[rgroup[i]]
+    (-1: none, the run evaluates its own)."""
+    no_forces = np.empty((0, 3, 3))
+    no_reference = np.empty((0, 3, N_REFERENCE))
     for i in prange(fl.shape[0]):
-        g = group[i]
-        if g >= 0:
-            run_one(fl[i], it[i], terms[i], tables[g], out[i])
+        g, gr = group[i], rgroup[i]
+        table = tables[g] if g >= 0 else no_forces
+        ref = refs[gr] if gr >= 0 else no_reference
+        run_one(fl[i], it[i], terms[i], table, ref, out[i])
+
+
+def fill_many(fl, it, terms, rows, tables, ref_rows, refs):
+    """tables[g] = fill_forces of row rows[g], refs[g] = fill_reference of row ref_rows[g], in parallel."""
+    for g in prange(rows.shape[0] + ref_rows.shape[0]):
+        if g < rows.shape[0]:
+            fill_forces(fl[rows[g]], it[rows[g]], terms[rows[g]], tables[g])
         else:
-            run_one(fl[i], it[i], terms[i], none, out[i])
-
-
-def fill_many(fl, it, terms, rows, tables):
-    """tables[g] = fill_forces of row rows[g], in parallel."""
-    for g in prange(rows.shape[0]):
-        fill_forces(fl[rows[g]], it[rows[g]], terms[rows[g]], tables[g])
+            j = g - rows.shape[0]
+            fill_reference(fl[ref_rows[j]], it[ref_rows[j]], refs[j])

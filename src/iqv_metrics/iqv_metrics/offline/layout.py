@@ -61,4 +61,11 @@ COUPLING_SAMPLED, COUPLING_CONTINUOUS = 0, 1
 #: sigma yaw rate (rad/s), dropout probability
 F_SENSORS = N_FLOAT
 F_DEADBAND = F_SENSORS + 8  # 2: the wrench's dead zone (N, N m)
-N_FLOAT = F_DEADBAND + 2
+F_AFTER = F_DEADBAND + 2  # metrics.after (s): the metrics score the samples from this time on
+N_FLOAT = F_AFTER + 1
+# --- the batch's tables of time-only signals (batch.time_tables) ---------------------------
+#: The reference at one instant as the laws read it: the path's position and first two derivatives
+#: (x_d, y_d, x_d', y_d', x_d'', y_d'') and eq. (16)'s psi_d, u_d, u_d', r_d, r_d' (reference_values).
+REFERENCE_COLUMNS = ("x_d", "y_d", "x1_d", "y1_d", "x2_d", "y2_d", "psi_d", "u_d", "u_d_dot", "r_d", "r_d_dot")
+R_PSI_D = REFERENCE_COLUMNS.index("psi_d")
+N_REFERENCE = len(REFERENCE_COLUMNS)
