@@ -203,6 +203,7 @@ def test_the_report_tells_the_ranks_the_correlations_and_the_misses(tmp_path: Pa
     result = {"tuning": "t", "tuning_file": "t.yaml", "objective_text": "mean", "heldout_runs": 6}
     result |= {"water_indices": [0], "duration": 40.0, "after": 15.0, "cpu_count": 2, "rows": rows}
     result |= {"agreement": {"tools": agreement, "tools_same_runs": agreement, "late": None, "ideal": None}}
+    result["lockstep_control"] = {"label": "a", "index": 0, "cost": 0.2 * (1 + 4e-15), "tools": 0.2, "error": None}
     report = wall_clock_report.write(result, tmp_path, "iqv-tune t.yaml --check-wall-clock a b c")
     text = report.read_text()
     assert "| b | 0.4 | 0.4 | 0.8 | 1 | 0.3 | 2 | 2 | 0.15 | 0.3 |" in text
@@ -210,5 +211,6 @@ def test_the_report_tells_the_ranks_the_correlations_and_the_misses(tmp_path: Pa
     assert "| the ideal loop (no sensor model, no thrusters) | - | - | - | - | - |" in text
     assert "20.0 % of the controller's samples on\naverage, 30.0 % at most" in text
     assert "load average 2 on average, 3 at most, on 2 cores" in text
+    assert "costs 0.2 from its recording, the tools\n0.2 (relative difference 4.0e-15)" in text
     assert (tmp_path / "plots" / "ranking.png").stat().st_size > 10_000
     assert json.loads((tmp_path / "wall_clock.json").read_text())["rows"][1]["label"] == "b"

@@ -176,9 +176,16 @@ def _number(value: Any) -> float:
 
 
 def water_run(
-    spec: TuningSpec, gains: GainSet, index: int, data: Mapping[str, Any], base_dir: Path, run_dir: Path
+    spec: TuningSpec,
+    gains: GainSet,
+    index: int,
+    data: Mapping[str, Any],
+    base_dir: Path,
+    run_dir: Path,
+    lockstep: bool = False,
 ) -> WaterRun:
-    """Run ``data`` with the gain set through iqv-experiment in real time, then score its recording."""
+    """Run ``data`` with the gain set through iqv-experiment in real time (``lockstep``: the control run,
+    each step waiting for its command), then score its recording."""
     from iqv_metrics.evaluation.evaluate_cli import EvaluationError, evaluate_recording
 
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -186,8 +193,9 @@ def water_run(
     scenario_file = run_dir / "scenario.yaml"
     scenario_file.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
     scenario = scenario_from_dict(copy.deepcopy(doc), base_dir, where=str(scenario_file))
-    cmd = [*_experiment_command(), str(scenario_file), "--pacing", "realtime", "--real-time-deadline", "hold"]
-    cmd += ["--domain-id", "auto", "--out", str(run_dir), "--overwrite"]
+    pacing = ["--pacing", "lockstep"] if lockstep else ["--pacing", "realtime", "--real-time-deadline", "hold"]
+    cmd = [*_experiment_command(), str(scenario_file), *pacing, "--domain-id", "auto", "--out", str(run_dir)]
+    cmd.append("--overwrite")
     load_before = os.getloadavg()[0]
     started = time.monotonic()
     try:
@@ -270,6 +278,11 @@ def check_wall_clock(
                 "water_runs": [w.as_dict() for w in water],
             }
         )
+    # the control: the first gain set's first run in lockstep, which must give the tools' cost (the loop
+    # modelled exactly); whatever the wall clock changes beyond it is timing
+    progress(f"{sets[0].label}: held-out run {chosen[0]} through the node set in lockstep (the control) ...")
+    control = water_run(spec, sets[0], chosen[0], *held[chosen[0]], runs_dir / f"{sets[0].label}_lockstep", True)
+    control_tools = rows[0]["tools_runs"][chosen[0]]["cost"]
     water_scores = [r["water"] for r in rows]
     for key in ("tools", "water"):
         for r, k in zip(rows, ranks([x[key] if math.isfinite(x[key]) else math.inf for x in rows]), strict=True):
@@ -288,5 +301,6 @@ def check_wall_clock(
         "after": spec.objective.after,
         "cpu_count": os.cpu_count(),
         "rows": rows,
+        "lockstep_control": {"label": sets[0].label, "tools": control_tools, **control.as_dict()},
         "agreement": {k: (a.as_dict() if a else None) for k, a in agreements.items()},
     }

@@ -46,6 +46,22 @@ def run_statistics(rows: Sequence[Mapping[str, Any]]) -> dict[str, float]:
     }
 
 
+def _control_lines(control: Mapping[str, Any] | None) -> list[str]:
+    """The lockstep control run: the node set waiting for every command gives the tools' cost."""
+    if not control:
+        return []
+    if control["cost"] is None:
+        return [f"Lockstep control ({control['label']}, run {control['index']}): failed, {control['error']}.", ""]
+    rel = abs(control["cost"] - control["tools"]) / abs(control["tools"])
+    return [
+        f"Lockstep control: {control['label']}'s run {control['index']} through the same node set in lockstep",
+        f"(each step waits for its command) costs {control['cost']:.6g} from its recording, the tools",
+        f"{control['tools']:.6g} (relative difference {rel:.1e}): the loop is modelled exactly, and what the",
+        "wall clock changes beyond that is timing.",
+        "",
+    ]
+
+
 def markdown(result: Mapping[str, Any], command: str) -> str:
     rows = result["rows"]
     st = run_statistics(rows)
@@ -99,6 +115,7 @@ def markdown(result: Mapping[str, Any], command: str) -> str:
         f"p99 latency at most {_num(st['latency_p99_us_max'] / 1000.0, 3)} ms; 1-minute load average "
         f"{_num(st['load_mean'], 3)} on average, {_num(st['load_max'], 3)} at most, on {result['cpu_count']} cores.",
         "",
+        *_control_lines(result.get("lockstep_control")),
         "![tools against the wall clock](plots/ranking.png)",
         "",
     ]
