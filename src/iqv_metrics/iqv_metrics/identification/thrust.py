@@ -106,8 +106,9 @@ def delivered_wrench(
 
 
 def recorded_thruster_topics(rec: Any) -> list[str]:
-    """The recording's topics named like the allocator's thruster commands (``thrusters/<name>/cmd``)."""
-    return sorted(t for t in rec.topic_types() if t.strip("/").startswith("thrusters/") and t.endswith("/cmd"))
+    """The recording's topics named like the allocator's thruster commands (``thrusters/<name>/cmd``, in any
+    namespace)."""
+    return sorted(t for t in rec.topic_types() if "/thrusters/" in "/" + t.strip("/") and t.endswith("/cmd"))
 
 
 def thruster_commands(rec: Any, path: Path, thrusters: Sequence[Thruster], where: str) -> list[FloatArray]:
