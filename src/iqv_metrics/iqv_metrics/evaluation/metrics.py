@@ -61,6 +61,14 @@ METRIC_LABELS = {
     "MIAC_tr_norm": ("MIAC", "tau_r/N3", "rad/s^2"),
 }
 
+#: Each index's position in METRIC_LABELS: the order of metric_integrands and of the batch kernel's
+#: output columns (offline.layout.METRIC_COLUMNS).
+METRIC_INDEX = {key: i for i, key in enumerate(METRIC_LABELS)}
+N_METRICS = len(METRIC_LABELS)
+RMS_E, MIA_UE, MIA_RE, MIAC_TU_NORM, MIAC_TR_NORM = (
+    METRIC_INDEX[k] for k in ("RMS_e", "MIA_ue", "MIA_re", "MIAC_tu_norm", "MIAC_tr_norm")
+)
+
 #: The signals the metrics need (names used by the engine, the recorder and the evaluator).
 REQUIRED_SIGNALS = (
     "t",
@@ -114,6 +122,20 @@ def metric_integrands(
         abs(tau_u_norm),
         abs(tau_r_norm),
     )
+
+
+@scalar
+def finish_metrics(means: FloatArray, has_ue: bool, has_norm: bool) -> None:
+    """Eq. (68)'s indices from the time means of metric_integrands, in place (METRIC_LABELS order):
+    RMS_e is the root of its mean; MIA_ue and MIA_re are NaN without the desired velocities (CL), the
+    normalised MIAC NaN without the normalised commands (IQV). NaN: the index does not apply."""
+    means[RMS_E] = math.sqrt(means[RMS_E])
+    if not has_ue:
+        means[MIA_UE] = math.nan
+        means[MIA_RE] = math.nan
+    if not has_norm:
+        means[MIAC_TU_NORM] = math.nan
+        means[MIAC_TR_NORM] = math.nan
 
 
 @scalar
@@ -279,6 +301,10 @@ def water_relative(series: Mapping[str, FloatArray], current: OceanCurrent | Non
     return water_relative_velocity(np.cos(psi), np.sin(psi), u, v, current.V_x, current.V_y)
 
 
+#: The order of compute_metrics' keys.
+_RESULT_ORDER = METRIC_KEYS[:9] + ("MIAC_tu_norm", "MIAC_tr_norm") + METRIC_KEYS[9:]
+
+
 def compute_metrics(
     series: Mapping[str, FloatArray],
     vessel: VesselParams,
@@ -338,16 +364,10 @@ def compute_metrics(
         signal("tau_r_norm", has_norm),
     )
     average = time_mean if mean == "trapezoid" else sample_mean
-    means = dict(zip(METRIC_LABELS, (average(y, t) for y in integrands), strict=True))
-    out = {k: means[k] for k in ("MIA_xE", "MIA_yE", "MIA_psie", "MIA_xe", "MIA_ye")}
-    if has_ue:
-        out["MIA_ue"], out["MIA_re"] = means["MIA_ue"], means["MIA_re"]
-    out["MIAC_tu"], out["MIAC_tr"] = means["MIAC_tu"], means["MIAC_tr"]
-    if has_norm:
-        out["MIAC_tu_norm"], out["MIAC_tr_norm"] = means["MIAC_tu_norm"], means["MIAC_tr_norm"]
-    out["RMS_e"] = float(np.sqrt(means["RMS_e"]))
-    out["Km"] = means["Km"]
-    return out
+    means = np.array([average(y, t) for y in integrands], dtype=float)
+    finish_metrics(means, has_ue, has_norm)
+    absent = (() if has_ue else ("MIA_ue", "MIA_re")) + (() if has_norm else ("MIAC_tu_norm", "MIAC_tr_norm"))
+    return {k: float(means[METRIC_INDEX[k]]) for k in _RESULT_ORDER if k not in absent}
 
 
 @dataclass(frozen=True)
