@@ -316,3 +316,23 @@ def test_per_thruster_recording_errors_name_what_is_expected(tmp_path, capsys):
         err = capsys.readouterr().err
         assert needle in err, (args, err)
     assert not (tmp_path / "o.yaml").exists()
+
+
+def test_iqv_manoeuvre_through_the_thrusters_records_their_commands(tmp_path, capsys):
+    plan = tmp_path / "plan.yaml"
+    plan.write_text("manoeuvres:\n  - {programme: prbs, duration: 10, period: 2}\n")
+    out = tmp_path / "t.mcap"
+    argv = ["catamaran_usv.yaml", "--out", str(out), "--plan", str(plan)]
+    assert cli.manoeuvre_main([*argv, "--thrusters"]) == 0, capsys.readouterr().err
+    cat = load_vessel(ROOT / "config" / "vessels" / "catamaran_usv.yaml")
+    rebuilt, applied = load_record(out, thrusters=cat.thrusters), load_record(out)
+    assert rebuilt.delivered and not applied.delivered
+    # the allocated commands give the recorded wrench_applied; through the thrusters' 0.2 s lag it lags behind
+    no_lag = load_record(out, thrusters=tuple(replace(t, time_constant=0.0) for t in cat.thrusters))
+    # (each command lands 2 us after its odometry: the step before keeps 2 us of the previous one, 4e-5 of it)
+    np.testing.assert_allclose(no_lag.tau[:-1], applied.tau[1:-1], atol=0.01)
+    assert np.max(np.abs(rebuilt.tau - no_lag.tau)) > 1.0
+    assert cli.manoeuvre_main(["kambara.yaml", "--out", str(tmp_path / "k.mcap"), "--thrusters"]) == 2
+    assert "--thrusters: kambara.yaml has no thrusters block" in capsys.readouterr().err
+    assert cli.manoeuvre_main([*argv[:2], str(tmp_path / "l.mcap"), "--thrusters", "--lag", "0.1"]) == 2
+    assert "--lag: not with --thrusters" in capsys.readouterr().err
