@@ -148,6 +148,7 @@ def test_manoeuvre_option_errors_name_it(tmp_path, capsys):
 
 
 @pytest.mark.full  # a 6 s plan against a 20 Hz driver process: 30-70 s with the nodes' start, stop and the fit
+@pytest.mark.timeout(300)
 def test_no_sim_manoeuvres_against_a_driver_record_what_iqv_identify_reads(tmp_path, capsys):
     """docs/from-your-boat.md steps 1 and 2 as commands: iqv-experiment --no-sim --manoeuvre, then iqv-identify."""
     domain = fresh_domain()
