@@ -39,3 +39,16 @@ def test_the_kernels_row_follows_the_same_positions() -> None:
     assert batch_loop.N_METRICS == metrics.N_METRICS
     for name in ("RMS_E", "MIA_UE", "MIA_RE", "MIAC_TU_NORM", "MIAC_TR_NORM"):
         assert getattr(batch_loop, name) == getattr(metrics, name), name
+
+
+def test_the_kernels_limit_columns_are_the_limit_reports_signals() -> None:
+    """limit_report's rows (peak and time above, per signal) in the order of the kernel's limit columns."""
+    from iqv_metrics.offline import layout
+    from iqv_vessel_sim.model import VesselLimits
+
+    t = np.array([0.0, 1.0, 2.0])
+    series = {"t": t, "u": np.array([0.0, 3.0, 0.0]), "v": np.zeros(3), "tau_u": np.zeros(3), "tau_r": np.zeros(3)}
+    limits = VesselLimits(u_max=2.0, v_max=1.0, tau_u_max=10.0, tau_r_max=5.0)
+    entries = metrics.limit_report(series, limits)
+    assert tuple(e.signal for e in entries) == layout.LIMIT_SIGNALS
+    assert (entries[0].peak, entries[0].time_above) == (3.0, 1.0)  # |u| = 3 > 2 held over [1, 2)
