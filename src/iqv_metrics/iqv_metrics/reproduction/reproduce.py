@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -184,6 +185,22 @@ def _ours_cell(res: RunResult, key: str, paper: float) -> str:
     return f"{_fmt(ours)} ({_ratio_cell(ours, paper)})"
 
 
+def _rows_against_paper(vehicle: str, ours: Callable[[str, str, float], str]) -> list[str]:
+    """One row per index of Tables 2/3; per column the paper's value (marked when not scored), then
+    ``ours(run name, index, paper's value)``."""
+    lines = []
+    for key in METRIC_KEYS:
+        group, label, unit = METRIC_LABELS[key]
+        cells = []
+        for col in COLUMNS:
+            name = f"{vehicle}_{col}"
+            paper = IQV_TABLES[name][key]
+            mark = " (not scored)" if (name, key) in SCORE_LEFT_OUT else ""
+            cells.append(f"{_fmt(paper)}{mark} / {ours(name, key, paper)}")
+        lines.append(f"| {group} {_md(label)} ({unit}) | " + " | ".join(cells) + " |")
+    return lines
+
+
 def table_markdown(vehicle: str, runs: Runs) -> str:
     """Table 2 or 3: paper / ours: body frame (ratio) / degrees reading (ratio) / degrees + sample mean (ratio)."""
     head = (
@@ -192,20 +209,11 @@ def table_markdown(vehicle: str, runs: Runs) -> str:
         + " |"
     )
     sep = "|---|" + "---|" * len(COLUMNS)
-    lines = [head, sep]
-    for key in METRIC_KEYS:
-        group, label, unit = METRIC_LABELS[key]
-        cells = []
-        for col in COLUMNS:
-            name = f"{vehicle}_{col}"
-            paper = IQV_TABLES[name][key]
-            mark = " (not scored)" if (name, key) in SCORE_LEFT_OUT else ""
-            cells.append(
-                f"{_fmt(paper)}{mark} / {_ours_cell(runs.continuous[name], key, paper)} / "
-                f"{_ours_cell(runs.degrees[name], key, paper)} / {_ours_cell(runs.sample[name], key, paper)}"
-            )
-        lines.append(f"| {group} {_md(label)} ({unit}) | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+
+    def ours(name: str, key: str, paper: float) -> str:
+        return " / ".join(_ours_cell(r[name], key, paper) for r in (runs.continuous, runs.degrees, runs.sample))
+
+    return "\n".join([head, sep, *_rows_against_paper(vehicle, ours)])
 
 
 def what_if_markdown(runs: Runs) -> str:
@@ -213,19 +221,11 @@ def what_if_markdown(runs: Runs) -> str:
     vehicle = WHAT_IF_VEHICLE
     labels = list(WHAT_IFS)
     head = "| index | " + " | ".join(f"{COLUMN_TITLES[c]}: paper / " + " / ".join(labels) for c in COLUMNS) + " |"
-    lines = [head, "|---|" + "---|" * len(COLUMNS)]
-    for key in METRIC_KEYS:
-        group, label, unit = METRIC_LABELS[key]
-        cells = []
-        for col in COLUMNS:
-            name = f"{vehicle}_{col}"
-            paper = IQV_TABLES[name][key]
-            mark = " (not scored)" if (name, key) in SCORE_LEFT_OUT else ""
-            cells.append(
-                f"{_fmt(paper)}{mark} / " + " / ".join(_ours_cell(runs.what_if[w][name], key, paper) for w in labels)
-            )
-        lines.append(f"| {group} {_md(label)} ({unit}) | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+
+    def ours(name: str, key: str, paper: float) -> str:
+        return " / ".join(_ours_cell(runs.what_if[w][name], key, paper) for w in labels)
+
+    return "\n".join([head, "|---|" + "---|" * len(COLUMNS), *_rows_against_paper(vehicle, ours)])
 
 
 def consistency_markdown(runs: Runs) -> str:
