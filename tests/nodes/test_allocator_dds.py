@@ -49,8 +49,8 @@ def allocator(tmp_path):
     applied = probe.listen(
         "wrench_applied",
         WrenchStamped,
-        QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL),
-    )
+        QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE),
+    )  # volatile, as offered: matched below before the first command
     diag = probe.listen("/diagnostics", DiagnosticArray)
     pub = probe.publisher("wrench_cmd", WrenchStamped)
     try:

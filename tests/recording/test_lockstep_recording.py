@@ -86,21 +86,21 @@ def test_open_loop_controller_rerun_reproduces_the_recorded_commands(lockstep_ru
         stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
         got.setdefault(stamp, dict(zip(msg.name, msg.position, strict=True)))
 
-    latched = QoSProfile(
+    qos = QoSProfile(  # the internals are volatile: the controller waits for this subscription (below)
         depth=1000,
         reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        durability=DurabilityPolicy.VOLATILE,
         history=HistoryPolicy.KEEP_LAST,
     )
-    ros_node.create_subscription(JointState, "/controller/internals", on_internals, latched)
+    ros_node.create_subscription(JointState, "/controller/internals", on_internals, qos)
 
     import subprocess
 
     params = lockstep_run.out_dir / "params" / "iqv_controller.yaml"
     exe = executable_path("iqv_controller", "controller_node")
-    # the run's parameters; only the start-up wait for the run's recorders does not apply here
+    # the run's parameters; the start-up wait is for this test's subscription instead of the run's recorders
     ctrl = subprocess.Popen(
-        [str(exe), "--ros-args", "--params-file", str(params), "-p", "wait_for_subscribers:=0"],
+        [str(exe), "--ros-args", "--params-file", str(params), "-p", "wait_for_subscribers:=1"],
         env=child_env(),
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,

@@ -201,17 +201,21 @@ def test_bad_parameter_is_reported(tmp_path: Path) -> None:
 
 
 def test_node_set_topics_subscribed_at_start_and_qos_fallback(ros_node, tmp_path: Path) -> None:
-    """Node-set topics are subscribed before their publishers exist (transient-local where the node set
-    offers it); a publisher offering something incompatible (volatile odom) makes the recorder re-subscribe."""
-    from nav_msgs.msg import Odometry
+    """Node-set topics are subscribed before their publishers exist: the per-step streams volatile (their
+    samples from the match on; a transient-local offer matches too), the reference transient-local (a
+    latched description); a publisher offering something incompatible (a volatile reference) makes the
+    recorder re-subscribe."""
     from sensor_msgs.msg import JointState
+    from trajectory_msgs.msg import MultiDOFJointTrajectory
 
     out = tmp_path / "ns.mcap"
     rec = NodeProcess(RECORDER, {"output": str(out)}, args=["--ros-args", "-r", "__ns:=/ns1"])
     try:
         rec.wait_for("topics subscribed")
+        assert "subscribed to /ns1/controller/internals [sensor_msgs/msg/JointState] (reliable, volatile" in rec.output
+        assert "subscribed to /ns1/odom [nav_msgs/msg/Odometry] (reliable, volatile" in rec.output
         assert (
-            "subscribed to /ns1/controller/internals [sensor_msgs/msg/JointState] (reliable, transient_local"
+            "subscribed to /ns1/reference [trajectory_msgs/msg/MultiDOFJointTrajectory] (reliable, transient_local"
             in rec.output
         )
         latched = QoSProfile(
@@ -220,25 +224,26 @@ def test_node_set_topics_subscribed_at_start_and_qos_fallback(ros_node, tmp_path
             durability=DurabilityPolicy.TRANSIENT_LOCAL,
             history=HistoryPolicy.KEEP_LAST,
         )
-        pub_int = ros_node.create_publisher(JointState, "/ns1/controller/internals", latched)
-        pub_odom = ros_node.create_publisher(Odometry, "/ns1/odom", QOS)  # volatile: incompatible at first
+        pub_int = ros_node.create_publisher(JointState, "/ns1/controller/internals", latched)  # an older offer
+        pub_ref = ros_node.create_publisher(MultiDOFJointTrajectory, "/ns1/reference", QOS)  # volatile: incompatible
+        wait_until(lambda: pub_int.get_subscription_count() > 0, 10.0, lambda: _spin(ros_node), "internals match")
         for k in range(5):
             m = JointState()
             m.header.stamp.sec = k
             pub_int.publish(m)
         rec.wait_for("re-subscribing reliable/volatile")
-        wait_until(lambda: pub_odom.get_subscription_count() > 0, 10.0, lambda: _spin(ros_node), "odom match")
+        wait_until(lambda: pub_ref.get_subscription_count() > 0, 10.0, lambda: _spin(ros_node), "reference match")
         for k in range(5):
-            m = Odometry()
-            m.header.stamp.sec = k
-            pub_odom.publish(m)
+            r = MultiDOFJointTrajectory()
+            r.header.stamp.sec = k
+            pub_ref.publish(r)
         time.sleep(0.5)
         assert rec.stop(signal.SIGINT) == 0, rec.output
     finally:
         rec.kill()
     r = read_recording(out)
     counts = r.message_counts()
-    assert counts["/ns1/controller/internals"] == 5 and counts["/ns1/odom"] == 5, (counts, rec.output)
+    assert counts["/ns1/controller/internals"] == 5 and counts["/ns1/reference"] == 5, (counts, rec.output)
 
 
 def test_second_command_publisher_is_reported_and_best_effort_odom_recorded(ros_node, tmp_path: Path) -> None:

@@ -93,7 +93,7 @@ class ThrustAllocatorNode(Node):
             self.create_publisher(Float64, thruster_topic(pattern, t.name), data_qos(depth))
             for t in self.vessel.thrusters
         ]
-        self.pub_applied = self.create_publisher(WrenchStamped, "wrench_applied", data_qos(depth, transient_local=True))
+        self.pub_applied = self.create_publisher(WrenchStamped, "wrench_applied", data_qos(depth))
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
         on_command: Any = self._on_command  # takes (msg, info): rclpy passes the message info too
         self.sub_cmd = self.create_subscription(WrenchStamped, "wrench_cmd", on_command, data_qos(depth))

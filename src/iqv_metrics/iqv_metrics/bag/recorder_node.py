@@ -37,20 +37,22 @@ from rclpy.node import Node
 
 from iqv_metrics.bag.writer import QosProfile, RecordingError, Rosbag2McapWriter, normalize_type_name
 
-#: The node set's topics (docs/interfaces.md): type and the durability its publisher offers.
+#: The node set's topics (docs/interfaces.md): type and the durability the recorder asks for.
 #: Relative names resolve in the recorder's namespace. These are subscribed at start-up
-#: (before the publishers exist), so nothing published after the match is missed and the
-#: transient-local streams deliver their history; a publisher that turns out to offer
-#: something incompatible makes the recorder re-subscribe with the QoS adapted to it.
+#: (before the publishers exist), so nothing published after the match is missed: the
+#: per-step streams are volatile (the node set's start-up handshake holds the first step
+#: until the recorders have matched), the latched descriptions deliver their last samples.
+#: A volatile request matches a transient-local offer too; a publisher that turns out to
+#: offer something incompatible makes the recorder re-subscribe with the QoS adapted to it.
 NODE_SET_TOPICS: dict[str, tuple[str, str]] = {
     "/clock": ("rosgraph_msgs/msg/Clock", "volatile"),
-    "odom": ("nav_msgs/msg/Odometry", "transient_local"),
-    "odom_true": ("nav_msgs/msg/Odometry", "transient_local"),  # the simulator's state, with a sensor model
+    "odom": ("nav_msgs/msg/Odometry", "volatile"),
+    "odom_true": ("nav_msgs/msg/Odometry", "volatile"),  # the simulator's state, with a sensor model
     "wrench_cmd": ("geometry_msgs/msg/WrenchStamped", "volatile"),
-    "wrench_applied": ("geometry_msgs/msg/WrenchStamped", "transient_local"),
+    "wrench_applied": ("geometry_msgs/msg/WrenchStamped", "volatile"),
     "reference": ("trajectory_msgs/msg/MultiDOFJointTrajectory", "transient_local"),
     "reference_path": ("nav_msgs/msg/Path", "transient_local"),
-    "controller/internals": ("sensor_msgs/msg/JointState", "transient_local"),
+    "controller/internals": ("sensor_msgs/msg/JointState", "volatile"),
     "/diagnostics": ("diagnostic_msgs/msg/DiagnosticArray", "volatile"),
 }
 #: Never recorded by ``all_topics`` (rosbag2 -a records them; they are noise here).

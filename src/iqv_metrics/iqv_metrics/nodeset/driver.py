@@ -73,7 +73,7 @@ class DriverExperiment(Experiment):
         super().open()
         rec = self.recorder
         assert rec is not None and self._ros_node is not None
-        # the driver's odometry need not be transient-local: this process reads controller/internals only
+        # this process reads controller/internals only: a driver's odometry is not its business
         for sub in [s for s in rec.subs if s.topic_name.endswith("odom")]:
             self._ros_node.destroy_subscription(sub)
             rec.subs.remove(sub)

@@ -24,7 +24,11 @@ def cdr_stamp_ns(data: bytes) -> int:
 
 
 class Recorder:
-    """Subscribes (raw, so the callbacks are cheap) and keeps every message of the run."""
+    """Subscribes (raw, so the callbacks are cheap) and keeps every message of the run.
+
+    The streams are volatile: the simulator and the controller hold their first step until this
+    recorder has matched (wait_for_subscribers), so it gets every step.
+    """
 
     def __init__(self, node: Any, applied: bool = True, truth: bool = False, error_rotation: str = "heading") -> None:
         """``truth``: the series' state is odom_true's (the plant's, with a sensor model) and the pose errors
@@ -42,7 +46,7 @@ class Recorder:
         qos = QoSProfile(
             depth=5000,
             reliability=ReliabilityPolicy.RELIABLE,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+            durability=DurabilityPolicy.VOLATILE,
             history=HistoryPolicy.KEEP_LAST,
         )
         self.raw: dict[str, list[bytes]] = {"odom": [], "internals": [], "applied": []}
