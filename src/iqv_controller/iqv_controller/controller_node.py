@@ -179,9 +179,7 @@ class ControllerNode(LifecycleNode):
 
         quiet = PublisherEventCallbacks(use_default_callbacks=False)  # fewer waitables per wake-up
         self.pub_cmd = self.create_publisher(WrenchStamped, "wrench_cmd", data_qos(depth), event_callbacks=quiet)
-        self.pub_int = self.create_publisher(
-            JointState, "controller/internals", data_qos(depth, transient_local=True), event_callbacks=quiet
-        )
+        self.pub_int = self.create_publisher(JointState, "controller/internals", data_qos(depth), event_callbacks=quiet)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS, event_callbacks=quiet)
         self.cmd_msg = conv.new_wrench(self.body_id)
         self.internal_names = COMMON_INTERNALS + tuple(controller_class(self.spec.type).internal_names)
