@@ -134,3 +134,84 @@ def test_big_endian_odometry():
     stamp, world, child, vals = odometry_fields_from_cdr(b"\x00\x00\x00\x00" + body)
     assert (stamp, world, child) == (3 * 10**9 + 4, "odom", "base_link")
     assert vals == (1.0, 2.0, 0.0, 0.0, 0.0, 1.0, 0.5, 0.25, 0.125)
+
+
+# ---------------------------------------------------------------------------
+# The encoders: publish(bytes) must carry what publish(msg) carries
+# ---------------------------------------------------------------------------
+def _random_text(rng: random.Random) -> str:
+    return "".join(rng.choice("ab_/é") for _ in range(rng.randrange(0, 11)))
+
+
+def _check_encoded(data: bytes, msg: object, msg_type: type) -> None:
+    """Equal content (padding bytes are unspecified: rclpy leaves them uninitialised), little-endian CDR,
+    and no longer than rclpy's serialisation (which may carry trailing padding)."""
+    assert data[:4] == b"\x00\x01\x00\x00"
+    assert serialization.deserialize_message(data, msg_type) == msg
+    assert len(data) <= len(serialization.serialize_message(msg)) and len(data) % 4 == 0
+
+
+def test_odometry_and_wrench_encoders_equal_rclpy_for_random_messages():
+    from iqv_vessel_sim.ros.cdr import odometry_to_cdr, wrench_to_cdr
+
+    rng = random.Random(7)
+    for _ in range(200):
+        odom = Odometry()
+        odom.header.frame_id, odom.child_frame_id = _random_text(rng), _random_text(rng)
+        odom.header.stamp.sec, odom.header.stamp.nanosec = rng.randrange(-(2**31), 2**31), rng.randrange(10**9)
+        p, q = odom.pose.pose.position, odom.pose.pose.orientation
+        p.x, p.y, p.z = (rng.uniform(-1e6, 1e6) for _ in range(3))
+        q.x, q.y, q.z, q.w = (rng.uniform(-1, 1) for _ in range(4))
+        t = odom.twist.twist
+        t.linear.x, t.linear.y, t.linear.z = (rng.uniform(-9, 9) for _ in range(3))
+        t.angular.x, t.angular.y, t.angular.z = (rng.uniform(-9, 9) for _ in range(3))
+        odom.pose.covariance[rng.randrange(36)] = rng.random()
+        odom.twist.covariance[rng.randrange(36)] = -rng.random()
+        _check_encoded(odometry_to_cdr(odom), odom, Odometry)
+        w = WrenchStamped()
+        w.header.frame_id = _random_text(rng)
+        w.header.stamp.sec, w.header.stamp.nanosec = rng.randrange(2**31), rng.randrange(10**9)
+        f, tq = w.wrench.force, w.wrench.torque
+        f.x, f.y, f.z, tq.x, tq.y, tq.z = (rng.uniform(-1e3, 1e3) for _ in range(6))
+        _check_encoded(wrench_to_cdr(w), w, WrenchStamped)
+
+
+def test_named_scalars_encoder_equals_rclpy_for_random_messages():
+    from sensor_msgs.msg import JointState
+
+    from iqv_vessel_sim.ros.cdr import joint_state_to_cdr
+
+    rng = random.Random(11)
+    for _ in range(200):
+        msg = JointState()
+        msg.header.frame_id = _random_text(rng)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = rng.randrange(2**31), rng.randrange(10**9)
+        msg.name = [_random_text(rng) for _ in range(rng.randrange(0, 25))]
+        msg.position = [rng.uniform(-1e9, 1e9) for _ in range(rng.randrange(0, 25))]
+        msg.velocity = [rng.random() for _ in range(rng.randrange(0, 3))]
+        msg.effort = [rng.random() for _ in range(rng.randrange(0, 3))]
+        _check_encoded(joint_state_to_cdr(msg), msg, JointState)
+    # the controller's internals as it publishes them: the names packed once, the values each time
+    msg = conv.fill_named_scalars(conv.new_named_scalars(["x_E", "y_E", "tau_u"]), 90_000_000, [1.0, -2.0, 3.5])
+    decoded = serialization.deserialize_message(joint_state_to_cdr(msg), JointState)
+    assert conv.decode_named_scalars(decoded) == {"x_E": 1.0, "y_E": -2.0, "tau_u": 3.5}
+    assert conv.stamp_ns(decoded.header.stamp) == 90_000_000
+
+
+def test_encoded_odometry_reads_back_with_the_decoder():
+    """The simulator's message, encoded, is what the controller's byte decoder reads (ENU and NED)."""
+    from iqv_vessel_sim.ros.cdr import odometry_to_cdr
+
+    for convention, world, body in (("enu", "odom", "base_link"), ("ned", "odom_ned", "base_link_frd")):
+        msg = conv.fill_odometry(
+            conv.new_odometry(world, body), 3_030_000_000, convention, 1.0, -2.0, 0.5, 1.2, 0.1, -0.3
+        )
+        sample = conv.decode_odometry_cdr(odometry_to_cdr(msg))
+        assert sample == conv.decode_odometry(msg)
+
+
+def test_encoders_refuse_a_covariance_of_the_wrong_size():
+    from iqv_vessel_sim.ros.cdr import _doubles
+
+    with pytest.raises(ValueError, match="36"):
+        _doubles([0.0] * 35, 36)

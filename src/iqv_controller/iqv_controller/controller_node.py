@@ -88,7 +88,7 @@ from iqv_controller.runtime import (  # noqa: F401 - COMMON_INTERNALS, internal_
 )
 from iqv_vessel_sim.current import OceanCurrent
 from iqv_vessel_sim.ros import conversions as conv
-from iqv_vessel_sim.ros.cdr import stamp_ns_from_cdr
+from iqv_vessel_sim.ros.cdr import joint_state_to_cdr, stamp_ns_from_cdr, wrench_to_cdr
 from iqv_vessel_sim.ros.lifecycle import guard_change_state
 from iqv_vessel_sim.ros.node_support import (
     DIAGNOSTICS_QOS,
@@ -391,13 +391,13 @@ class ControllerNode(LifecycleNode):
         assert rt is not None
         for a in answers:
             conv.fill_wrench(self.cmd_msg, a.stamp_ns, self.convention, a.tau_u, a.tau_r)
-            self.pub_cmd.publish(self.cmd_msg)
+            self.pub_cmd.publish(wrench_to_cdr(self.cmd_msg))  # bytes: rclpy's message conversion skipped
             if a.internals is not None:
                 if a.t_recv >= 0.0:
                     rt.latency.add(time.perf_counter() - a.t_recv)
                 if self.publish_internals:
                     conv.fill_named_scalars(self.int_msg, a.stamp_ns, a.internals)
-                    self.pub_int.publish(self.int_msg)
+                    self.pub_int.publish(joint_state_to_cdr(self.int_msg))
         if rt.events or rt.problems or self._reported_problems:
             self._log_events()
 

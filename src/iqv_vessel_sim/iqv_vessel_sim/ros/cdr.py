@@ -1,4 +1,5 @@
-"""Cheap reads of the node set's input messages straight from their serialised (CDR) bytes.
+"""Cheap reads of the node set's input messages straight from their serialised (CDR) bytes, and
+cheap writes of its per-step output messages (the encoders at the end).
 
 A node that subscribes with ``raw=True`` gets the message as bytes and can
 run its cheap checks (a valid stamp, finite values) before paying for
@@ -16,8 +17,13 @@ malformed message raises ``ValueError``.
 
 from __future__ import annotations
 
+import array
 import struct
+import sys
 from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
 
 NS_PER_S = 1_000_000_000
 
@@ -102,3 +108,136 @@ def wrench_from_cdr(data: bytes) -> SimpleNamespace:
         header=SimpleNamespace(stamp=SimpleNamespace(sec=sec, nanosec=nanosec), frame_id=frame_id),
         wrench=SimpleNamespace(force=SimpleNamespace(x=fx, y=fy, z=fz), torque=SimpleNamespace(x=tx, y=ty, z=tz)),
     )
+
+
+# ---------------------------------------------------------------------------
+# Writing: the node set's per-step messages as CDR bytes, for Publisher.publish(bytes)
+# ---------------------------------------------------------------------------
+# rclpy's publish(msg) converts the Python message to its C struct and serialises that:
+# ~40 us for an Odometry (its two covariances) and ~25 us for the internals' JointState
+# (20 names), on every step. The encoders below pack the same bytes from the message's
+# fields in a few microseconds: the frame ids and names are packed once per value (cached),
+# the numbers with one struct call per block. Little-endian CDR (XCDR1), as rmw_fastrtps
+# writes on this machine; tests/unit/test_cdr_write.py checks them byte for byte against
+# rclpy's serialize_message.
+_ENCAP_LE = b"\x00\x01\x00\x00"
+_STAMP_LE = struct.Struct("<iI")
+_POSE_LE = struct.Struct("<7d")  # position (3), orientation (4)
+_TWIST_LE = struct.Struct("<6d")  # linear (3), angular (3)
+_UINT_LE = struct.Struct("<I")
+
+
+def _cdr_string(text: str, offset: int) -> tuple[bytes, int]:
+    """A string at payload ``offset``: padding to 4, uint32 length with the NUL, the bytes; the next offset."""
+    data = text.encode("utf-8") + b"\0"
+    pad = (-offset) & 3
+    return b"\0" * pad + _UINT_LE.pack(len(data)) + data, offset + pad + 4 + len(data)
+
+
+_FRAMES_CACHE: dict[tuple[str, ...], bytes] = {}
+
+
+def _strings_then_align8(strings: tuple[str, ...]) -> bytes:
+    """The strings after a header stamp (payload offset 8), then padding to 8 (the doubles that follow)."""
+    packed = _FRAMES_CACHE.get(strings)
+    if packed is None:
+        parts, o = [], 8
+        for text in strings:
+            part, o = _cdr_string(text, o)
+            parts.append(part)
+        packed = b"".join(parts) + b"\0" * ((-o) & 7)
+        if len(_FRAMES_CACHE) < 64:  # a node has a few frame ids; never grow without bound
+            _FRAMES_CACHE[strings] = packed
+    return packed
+
+
+_LITTLE = sys.byteorder == "little"
+
+
+def _doubles(values: Any, count: int) -> bytes:
+    """A fixed float64[count] array (a numpy array in rclpy's messages) as little-endian bytes."""
+    if _LITTLE and isinstance(values, np.ndarray) and values.dtype == np.float64 and values.shape == (count,):
+        return values.tobytes()
+    data = np.asarray(values, dtype="<f8")
+    if data.shape != (count,):
+        raise ValueError(f"expected {count} float64 values, got shape {data.shape}")
+    return data.tobytes()
+
+
+def odometry_to_cdr(msg: Any) -> bytes:
+    """The CDR bytes of a nav_msgs/Odometry, equal to ``rclpy.serialization.serialize_message(msg)``."""
+    st = msg.header.stamp
+    pose, twist = msg.pose, msg.twist
+    p, q = pose.pose.position, pose.pose.orientation
+    lin, ang = twist.twist.linear, twist.twist.angular
+    return b"".join(
+        (
+            _ENCAP_LE,
+            _STAMP_LE.pack(st.sec, st.nanosec),
+            _strings_then_align8((msg.header.frame_id, msg.child_frame_id)),
+            _POSE_LE.pack(p.x, p.y, p.z, q.x, q.y, q.z, q.w),
+            _doubles(pose.covariance, 36),
+            _TWIST_LE.pack(lin.x, lin.y, lin.z, ang.x, ang.y, ang.z),
+            _doubles(twist.covariance, 36),
+        )
+    )
+
+
+def wrench_to_cdr(msg: Any) -> bytes:
+    """The CDR bytes of a geometry_msgs/WrenchStamped, equal to ``serialize_message(msg)``."""
+    st = msg.header.stamp
+    f, t = msg.wrench.force, msg.wrench.torque
+    return b"".join(
+        (
+            _ENCAP_LE,
+            _STAMP_LE.pack(st.sec, st.nanosec),
+            _strings_then_align8((msg.header.frame_id,)),
+            _TWIST_LE.pack(f.x, f.y, f.z, t.x, t.y, t.z),
+        )
+    )
+
+
+_NAMES_CACHE: dict[tuple[str, tuple[str, ...]], tuple[bytes, int]] = {}
+
+
+def _double_sequence(values: Any, offset: int) -> tuple[bytes, int]:
+    """A float64 sequence at payload ``offset``: padding to 4, uint32 count, (padding to 8, values)."""
+    if _LITTLE and isinstance(values, array.array) and values.typecode == "d":  # rclpy's float64[]
+        data = values.tobytes()
+    else:
+        data = np.asarray(values, dtype="<f8").tobytes()
+    pad = (-offset) & 3
+    out = b"\0" * pad + _UINT_LE.pack(len(data) // 8)
+    offset += pad + 4
+    if data:  # an empty sequence has no element to align
+        pad8 = (-offset) & 7
+        out += b"\0" * pad8 + data
+        offset += pad8 + len(data)
+    return out, offset
+
+
+def joint_state_to_cdr(msg: Any) -> bytes:
+    """The CDR bytes of a sensor_msgs/JointState (the controller's internals: named scalars), equal to
+    ``serialize_message(msg)``; the header's frame id and the names are packed once (cached)."""
+    st = msg.header.stamp
+    key = (msg.header.frame_id, tuple(msg.name))
+    cached = _NAMES_CACHE.get(key)
+    if cached is None:
+        parts, o = [], 8
+        part, o = _cdr_string(key[0], o)
+        parts.append(part)
+        pad = (-o) & 3
+        parts.append(b"\0" * pad + _UINT_LE.pack(len(key[1])))
+        o += pad + 4
+        for name in key[1]:
+            part, o = _cdr_string(name, o)
+            parts.append(part)
+        cached = (b"".join(parts), o)
+        if len(_NAMES_CACHE) < 16:
+            _NAMES_CACHE[key] = cached
+    prefix, o = cached
+    parts = [_ENCAP_LE, _STAMP_LE.pack(st.sec, st.nanosec), prefix]
+    for values in (msg.position, msg.velocity, msg.effort):
+        part, o = _double_sequence(values, o)
+        parts.append(part)
+    return b"".join(parts)

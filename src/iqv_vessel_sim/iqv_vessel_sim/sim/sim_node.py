@@ -73,7 +73,7 @@ from iqv_vessel_sim import frames
 from iqv_vessel_sim.commander import CommanderPolicy
 from iqv_vessel_sim.model import clamp_wrench
 from iqv_vessel_sim.ros import conversions as conv
-from iqv_vessel_sim.ros.cdr import wrench_from_cdr
+from iqv_vessel_sim.ros.cdr import odometry_to_cdr, wrench_from_cdr, wrench_to_cdr
 from iqv_vessel_sim.ros.node_support import (
     CLOCK_QOS,
     DIAGNOSTICS_QOS,
@@ -177,9 +177,7 @@ class VesselSimNode(Node):
         # re-adds to its wait set on every wake-up (one per step here); subscribers keep theirs.
         quiet = PublisherEventCallbacks(use_default_callbacks=False)
         self.pub_clock = self.create_publisher(ClockMsg, "/clock", CLOCK_QOS, event_callbacks=quiet)
-        self.pub_odom = self.create_publisher(
-            Odometry, "odom", data_qos(depth), event_callbacks=quiet
-        )
+        self.pub_odom = self.create_publisher(Odometry, "odom", data_qos(depth), event_callbacks=quiet)
         self.pub_applied = self.create_publisher(
             WrenchStamped, "wrench_applied", data_qos(depth), event_callbacks=quiet
         )
@@ -282,14 +280,14 @@ class VesselSimNode(Node):
         conv.fill_odometry(self.true_msg, ns, self.convention, s[0], s[1], s[2], s[3], s[4], s[5])
         if self.sensors is not None and self.pub_true is not None:
             self.sensors.observe(self.k, s)
-            self.pub_true.publish(self.true_msg)
+            self.pub_true.publish(odometry_to_cdr(self.true_msg))
             if sample:
                 conv.fill_odometry(self.odom_msg, ns, self.convention, *self.sensors.measure(self.k))
         if sample:
-            self.pub_odom.publish(self.odom_msg)
+            self.pub_odom.publish(odometry_to_cdr(self.odom_msg))  # bytes: rclpy's conversion skipped
         self.viz.publish(self.true_msg)
         if applied is not None:
-            self.pub_applied.publish(applied)
+            self.pub_applied.publish(wrench_to_cdr(applied))
         if self.k % self.clock_every == 0 or not self.started or self.done:
             self.pub_clock.publish(self.clock_msg)
 
@@ -330,7 +328,7 @@ class VesselSimNode(Node):
                 self.saturated_counts[i] += int(sat)
         conv.fill_wrench(self.applied_msg, ns, self.convention, tau_u, tau_r)
         if self.n_steps is not None and self.k >= self.n_steps:
-            self.pub_applied.publish(self.applied_msg)
+            self.pub_applied.publish(wrench_to_cdr(self.applied_msg))
             self._finish_run()
             return
         if forces is None or self.thrusters is None:
@@ -341,7 +339,7 @@ class VesselSimNode(Node):
         self.stats["steps"] = self.k
         self.have_cmd_k = self.k % self.m != 0  # between the controller's samples the command is held
         if not is_state_sane(self.s):
-            self.pub_applied.publish(self.applied_msg)
+            self.pub_applied.publish(wrench_to_cdr(self.applied_msg))
             self.diverged_at = self.t
             self.get_logger().error(f"diverged at t = {self.t:.6g} s (state {self.s}); stopped advancing")
             self._finish_run()
