@@ -45,7 +45,7 @@ def test_scenario_metrics_after_scores_from_that_time_on(capsys: pytest.CaptureF
     assert late.metrics["RMS_e"] < 0.5 * whole.metrics["RMS_e"]  # the start 1.4 m off is left out
     direct = compute_metrics(whole.series, whole.scenario.vessel, after=20.0)
     assert direct == late.metrics
-    assert batch.unsupported(late.scenario) == "metrics.after: 20 s (the kernel sums from the start)"
+    assert batch.unsupported(late.scenario) is None  # the kernel scores from metrics.after too (test_batch.py)
     assert offline_cli.main(["catamaran_circle.yaml", "--set", "duration=40", "--after", "20", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["RMS_e"] == late.metrics["RMS_e"]
 
