@@ -17,7 +17,7 @@ from iqv_controller.cl import CL_GAINS
 from iqv_controller.factory import CONTROLLER_OPTIONS
 from iqv_controller.iqv import IQV_GAINS
 from iqv_controller.node_parameters import ALLOCATOR_NODE, CONTROLLER_NODE, MANOEUVRE_NODE
-from iqv_metrics.bag.node_parameters import REPLAY_NODE
+from iqv_metrics.bag.node_parameters import RECORDER_NODE, REPLAY_NODE
 from iqv_metrics.campaigns.spec import CAMPAIGN, DISTRIBUTION_BLOCKS
 from iqv_metrics.scenario import METRICS, SCENARIO
 from iqv_metrics.tuning.spec import CAMPAIGN_REF, GAIN_RANGE, OBJECTIVE, SEARCH, TUNING
@@ -74,6 +74,7 @@ BLOCKS: dict[str, tuple[Block, str]] = {
     "node_controller": (CONTROLLER_NODE, ""),
     "node_thrust_allocator": (ALLOCATOR_NODE, ""),
     "node_manoeuvre": (MANOEUVRE_NODE, ""),
+    "node_recorder": (RECORDER_NODE, ""),
     "node_replay": (REPLAY_NODE, ""),
 }
 MARKER = re.compile(r"(<!-- block: (\w+) -->\n)(.*?)(<!-- end block -->)", re.S)

@@ -24,7 +24,9 @@ def _build(cls, overrides: dict):
         params = [Parameter(k, value=v) for k, v in overrides.items()]
         node = cls(context=context, parameter_overrides=params)
         descriptors = {n: node.describe_parameters([n])[0] for n in node._parameters}
-        values = {n: node.get_parameter(n).value for n in node._parameters}
+        values = {n: p.value for n, p in node._parameters.items()}
+        if hasattr(node, "writer"):  # recorder_node: close its file
+            node.finish("test")
         node.destroy_node()
         return descriptors, values
     finally:
@@ -77,6 +79,8 @@ def _node_cases():
     from iqv_controller.controller_node import ControllerNode
     from iqv_controller.manoeuvre_node import ManoeuvreNode
     from iqv_controller.node_parameters import ALLOCATOR_NODE, CONTROLLER_NODE, MANOEUVRE_NODE
+    from iqv_metrics.bag.node_parameters import RECORDER_NODE
+    from iqv_metrics.bag.recorder_node import RecorderNode
     from iqv_trajectory.node_parameters import TRAJECTORY_NODE
     from iqv_trajectory.trajectory_node import TrajectoryNode
     from iqv_vessel_sim.sim.sim_parameters import SIM_NODE
@@ -88,11 +92,12 @@ def _node_cases():
         (ControllerNode, {"autostart": False, "controller_type": "cl"}, CONTROLLER_NODE),
         (ThrustAllocatorNode, {"vessel_file": "catamaran_usv.yaml"}, ALLOCATOR_NODE),
         (ManoeuvreNode, {}, MANOEUVRE_NODE),
+        (RecorderNode, {"output": "OUT"}, RECORDER_NODE),
     ]
 
 
-@pytest.mark.parametrize("case", range(6))
-def test_every_declared_parameter_is_a_field_of_its_node_block_and_documented(case):
+@pytest.mark.parametrize("case", range(7))
+def test_every_declared_parameter_is_a_field_of_its_node_block_and_documented(case, tmp_path):
     """The parameters a node really declares (rclpy's list, descriptors as ros2 param describe shows them)
     are exactly its block's fields (gains.*: the controller type's gains block), each with the field's
     read-only flag and description, and each has a row in docs/configuration.md."""
@@ -100,6 +105,7 @@ def test_every_declared_parameter_is_a_field_of_its_node_block_and_documented(ca
     from iqv_controller.node_parameters import GAINS_PREFIX
 
     cls, overrides, block = _node_cases()[case]
+    overrides = {k: str(tmp_path / "run.mcap") if v == "OUT" else v for k, v in overrides.items()}
     desc, values = _build(cls, overrides)
     declared = set(desc) - RCLPY_PARAMETERS
     docs = DOC.read_text(encoding="utf-8")

@@ -1,4 +1,5 @@
-"""The bag nodes' parameters, declared once (iqv_vessel_sim.schema): ``REPLAY_NODE`` (replay_node).
+"""The bag nodes' parameters, declared once (iqv_vessel_sim.schema): ``RECORDER_NODE`` (recorder_node)
+and ``REPLAY_NODE`` (replay_node).
 
 The node declares every field (iqv_vessel_sim.ros.node_support.declare_block), docs/configuration.md
 lists them (tools/config_tables.py). Pure: no rclpy.
@@ -6,8 +7,84 @@ lists them (tools/config_tables.py). Pure: no rclpy.
 
 from __future__ import annotations
 
-from iqv_vessel_sim.node_parameters import node_block
+from iqv_vessel_sim.node_parameters import node_block, odom_reliability
 from iqv_vessel_sim.schema import Field
+
+#: Values of recorder_node's qos_reliability, qos_durability and compression.
+RELIABILITIES = ("auto", "reliable", "best_effort")
+DURABILITIES = ("auto", "volatile", "transient_local")
+COMPRESSIONS = ("none", "zstd", "lz4")
+
+RECORDER_NODE = node_block(
+    "recorder_node",
+    "recorder_node (iqv_metrics): the node set's topics into one MCAP file.",
+    Field(
+        "output",
+        "",
+        "path",
+        "MCAP file to write (default iqv_<date-time>.mcap in the working directory).",
+        kind="string",
+    ),
+    Field("topics", (), "", "Topics to record (default: every topic of the node set).", kind="strings"),
+    Field(
+        "all_topics",
+        False,
+        "",
+        "Also record every other topic discovered (except /rosout, /parameter_events).",
+        kind="bool",
+    ),
+    Field("overwrite", False, "", "Replace an existing output file (default: refuse).", kind="bool"),
+    Field(
+        "chunk_size",
+        768 * 1024,
+        "bytes",
+        "MCAP chunk size; a chunk is written when full.",
+        kind="integer",
+        minimum=1,
+        maximum=2**31,
+    ),
+    Field(
+        "flush_interval", 1.0, "s", "At the latest, write the open chunk after this long.", minimum=1e-3, maximum=3600.0
+    ),
+    Field("compression", "none", "", "Chunk compression.", kind="choice", choices=COMPRESSIONS),
+    Field("fsync", False, "", "Also fsync the file at every flush (survives power loss; slower).", kind="bool"),
+    Field("qos_depth", 1000, "messages", "Subscription queue depth.", kind="integer", minimum=1, maximum=100000),
+    Field(
+        "qos_reliability",
+        "auto",
+        "",
+        "Subscription reliability for every topic: auto adapts to the publishers, as rosbag2.",
+        kind="choice",
+        choices=RELIABILITIES,
+    ),
+    Field(
+        "qos_durability",
+        "auto",
+        "",
+        "Subscription durability for every topic: auto adapts to the publishers.",
+        kind="choice",
+        choices=DURABILITIES,
+    ),
+    Field("scenario_file", "", "path", "Scenario YAML whose manifest goes into the file (optional).", kind="string"),
+    Field("scenario_set", (), "", "dotted.key=value overrides applied to scenario_file.", kind="strings"),
+    Field(
+        "vessel_file", "", "path", "Vessel YAML for the manifest when there is no scenario (optional).", kind="string"
+    ),
+    Field(
+        "manifest_file",
+        "",
+        "path",
+        "JSON {manifest: {...}, scenario_yaml: text} to store (written by iqv-experiment; takes precedence over "
+        "scenario_file).",
+        kind="string",
+    ),
+    Field("discovery_period", 0.1, "s", "How often to look for new publishers.", minimum=1e-3, maximum=60.0),
+    odom_reliability(
+        "Reliability of the odom subscription: reliable (the node set) or best_effort "
+        "(matches any publisher, e.g. an INS driver; volatile durability then), as the "
+        "controller's. qos_reliability other than auto takes precedence."
+    ),
+)
 
 #: Values of replay_node's clock and timing (see replay_node's module doc).
 CLOCK_MODES = ("auto", "recorded", "log_time", "none")

@@ -27,7 +27,7 @@ from __future__ import annotations
 import importlib
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +35,7 @@ import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 
+from iqv_metrics.bag.node_parameters import RECORDER_NODE
 from iqv_metrics.bag.writer import QosProfile, RecordingError, Rosbag2McapWriter, normalize_type_name
 
 #: The node set's topics (docs/interfaces.md): type and the durability the recorder asks for.
@@ -120,6 +121,8 @@ class TopicStats:
 
 @dataclass
 class RecorderConfig:
+    """recorder_node's parameters: the values of RECORDER_NODE's fields (their one home)."""
+
     output: str
     topics: list[str]
     all_topics: bool
@@ -132,11 +135,11 @@ class RecorderConfig:
     qos_reliability: str
     qos_durability: str
     scenario_file: str
-    scenario_set: list[str] = field(default_factory=list)
-    vessel_file: str = ""
-    manifest_file: str = ""
-    discovery_period: float = 0.1
-    odom_reliability: str = "reliable"
+    scenario_set: list[str]
+    vessel_file: str
+    manifest_file: str
+    discovery_period: float
+    odom_reliability: str
 
 
 def default_output_name() -> str:
@@ -171,18 +174,13 @@ def manifest_from_config(cfg: RecorderConfig) -> tuple[dict[str, Any] | None, st
         return build_manifest(scenario, cfg.scenario_file, {"scenario_set": list(cfg.scenario_set)}), text
     if cfg.vessel_file:
         from iqv_metrics.bag.reader import software_version
-        from iqv_vessel_sim.config_paths import resolve_config_file
-        from iqv_vessel_sim.model import load_vessel
+        from iqv_vessel_sim.vessel_setup import vessel_setup
 
-        vessel = load_vessel(resolve_config_file(cfg.vessel_file, "vessels"))
+        vessel = vessel_setup(cfg.vessel_file, where="vessel_file").design
         return {"format": "iqv_manifest/1", "vessel": vessel.to_dict(), "software": software_version()}, None
     return None, None
 
 
-#: Values of qos_reliability / qos_durability / compression (odom_reliability: node_support's).
-RELIABILITIES = ("auto", "reliable", "best_effort")
-DURABILITIES = ("auto", "volatile", "transient_local")
-COMPRESSIONS = ("none", "zstd", "lz4")
 #: The command topic: more than one publisher on it means more than one commander.
 COMMAND_TOPIC = "wrench_cmd"
 
@@ -197,84 +195,12 @@ class RecorderNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         from rclpy.clock import Clock, ClockType
-        from rclpy.parameter import Parameter
 
-        from iqv_vessel_sim.ros.node_support import DIAGNOSTICS_QOS, ODOMETRY_RELIABILITY, declare
+        from iqv_vessel_sim.ros.node_support import DIAGNOSTICS_QOS, declare_block
 
         super().__init__("recorder", **kwargs)
-        strings = Parameter.Type.STRING_ARRAY
-
-        def opt(name: str, default: Any, description: str, unit: str = "", **kw: Any) -> Any:
-            return declare(self, name, default, description, unit, read_only=True, **kw)
-
-        self.cfg = RecorderConfig(
-            output=opt(
-                "output", "", "MCAP file to write (default iqv_<date-time>.mcap in the working directory).", "path"
-            ),
-            topics=list(opt("topics", strings, "Topics to record (default: every topic of the node set).") or []),
-            all_topics=opt(
-                "all_topics", False, "Also record every other topic discovered (except /rosout, /parameter_events)."
-            ),
-            overwrite=opt("overwrite", False, "Replace an existing output file (default: refuse)."),
-            chunk_size=opt(
-                "chunk_size",
-                768 * 1024,
-                "MCAP chunk size; a chunk is written when full.",
-                "bytes",
-                minimum=1,
-                maximum=2**31,
-            ),
-            flush_interval=opt(
-                "flush_interval",
-                1.0,
-                "At the latest, write the open chunk after this long.",
-                "s",
-                minimum=1e-3,
-                maximum=3600.0,
-            ),
-            compression=opt("compression", "none", "Chunk compression.", choices=COMPRESSIONS),
-            fsync=opt("fsync", False, "Also fsync the file at every flush (survives power loss; slower)."),
-            qos_depth=opt("qos_depth", 1000, "Subscription queue depth.", "messages", minimum=1, maximum=100000),
-            qos_reliability=opt(
-                "qos_reliability",
-                "auto",
-                "Subscription reliability for every topic: auto adapts to the publishers, as rosbag2.",
-                choices=RELIABILITIES,
-            ),
-            qos_durability=opt(
-                "qos_durability",
-                "auto",
-                "Subscription durability for every topic: auto adapts to the publishers.",
-                choices=DURABILITIES,
-            ),
-            scenario_file=opt(
-                "scenario_file", "", "Scenario YAML whose manifest goes into the file (optional).", "path"
-            ),
-            scenario_set=list(
-                opt("scenario_set", strings, "dotted.key=value overrides applied to scenario_file.") or []
-            ),
-            vessel_file=opt(
-                "vessel_file", "", "Vessel YAML for the manifest when there is no scenario (optional).", "path"
-            ),
-            manifest_file=opt(
-                "manifest_file",
-                "",
-                "JSON {manifest: {...}, scenario_yaml: text} to store (written "
-                "by iqv-experiment; takes precedence over scenario_file).",
-                "path",
-            ),
-            discovery_period=opt(
-                "discovery_period", 0.1, "How often to look for new publishers.", "s", minimum=1e-3, maximum=60.0
-            ),
-            odom_reliability=opt(
-                "odom_reliability",
-                "reliable",
-                "Reliability of the odom subscription: reliable (the node set) or best_effort "
-                "(matches any publisher, e.g. an INS driver; volatile durability then), as the "
-                "controller's. qos_reliability other than auto takes precedence.",
-                choices=ODOMETRY_RELIABILITY,
-            ),
-        )
+        p = declare_block(self, RECORDER_NODE)  # every parameter, checked by its field (bag.node_parameters)
+        self.cfg = RecorderConfig(**{k: list(v) if isinstance(v, tuple) else v for k, v in p.items()})
         manifest, scenario_text = manifest_from_config(self.cfg)
         self.output = self.cfg.output or default_output_name()
         self.writer = Rosbag2McapWriter(

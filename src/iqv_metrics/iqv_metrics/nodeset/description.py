@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from iqv_controller.node_parameters import ALLOCATOR_NODE, CONTROLLER_NODE, GAINS_PREFIX
-from iqv_metrics.bag.node_parameters import REPLAY_NODE
+from iqv_metrics.bag.node_parameters import RECORDER_NODE, REPLAY_NODE
 from iqv_metrics.nodeset.parameters import driver_node_parameters, node_parameters, records_applied
 from iqv_metrics.nodeset.processes import NODES
 from iqv_metrics.scenario import Scenario
@@ -41,6 +41,7 @@ NODE_BLOCKS: dict[str, Block] = {
     "trajectory": TRAJECTORY_NODE,
     "controller": CONTROLLER_NODE,
     "allocator": ALLOCATOR_NODE,
+    "recorder": RECORDER_NODE,
     "replay": REPLAY_NODE,
 }
 #: rclpy's own parameters, which every node has
