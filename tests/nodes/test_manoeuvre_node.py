@@ -168,6 +168,7 @@ def test_no_sim_manoeuvres_against_a_driver_record_what_iqv_identify_reads(tmp_p
     assert "a 6 s manoeuvre plan" in report and f"iqv-identify {recording}" in report, report
     assert "manoeuvre: plan_s 6.00" in report, report
     rec = read_recording(recording)
+    assert (rec.manifest() or {}).get("manoeuvres") == [m.to_dict() for m in DRIVER_PLAN]
     counts = rec.message_counts()
     for topic in ("odom", "wrench_cmd", "wrench_applied", "thrusters/port/cmd", "thrusters/starboard/cmd"):
         found = rec.find_topic(topic)

@@ -63,6 +63,7 @@ class DriverExperiment(Experiment):
         self.plan = tuple(manoeuvres or ())
         if self.plan:
             self.params = manoeuvre_node_parameters(self.params, scenario, self.plan)
+            self._manifest_extra["manoeuvres"] = [m.to_dict() for m in self.plan]  # the recording names its plan
         for key, extra in (overrides or {}).items():
             self.params[key].update(extra)
         self.driver_timeout = driver_timeout
