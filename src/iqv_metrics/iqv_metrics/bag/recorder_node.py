@@ -200,7 +200,8 @@ class RecorderNode(Node):
 
         super().__init__("recorder", **kwargs)
         p = declare_block(self, RECORDER_NODE)  # every parameter, checked by its field (bag.node_parameters)
-        self.cfg = RecorderConfig(**{k: list(v) if isinstance(v, tuple) else v for k, v in p.items()})
+        values: dict[str, Any] = {k: list(v) if isinstance(v, tuple) else v for k, v in p.items()}
+        self.cfg = RecorderConfig(**values)
         manifest, scenario_text = manifest_from_config(self.cfg)
         self.output = self.cfg.output or default_output_name()
         self.writer = Rosbag2McapWriter(

@@ -1,13 +1,15 @@
-"""Shared helpers of the node set: QoS profiles, parameter declaration with descriptors (the common
-vessel and frame parameters among them), the node main loop (run_node) and, for nodes that must
+"""Shared helpers of the node set: QoS profiles, parameter declaration from schema blocks, the vessel
+and frames of the declared parameters, the node main loop (run_node) and, for nodes that must
 close a file first, SIGINT/SIGTERM collection.
 
-Every parameter is declared with a ``ParameterDescriptor`` whose description
-ends with its unit, with a range where one applies (rclpy then refuses
-out-of-range values, at start-up and at run time) and read-only where it is
-structural. Structured blocks (trajectory, disturbance, vessel overrides) are
-YAML strings, validated by the pure loaders. A parameter file that sets a
-parameter the node does not declare is an error (a typo must not be ignored).
+Every parameter is a field of its node's block (iqv_vessel_sim.schema; the blocks: the
+``node_parameters`` modules and ``sim.sim_parameters``), declared by ``declare_block`` with a
+``ParameterDescriptor`` whose description ends with its unit, with a range where one applies
+(rclpy then refuses out-of-range values, at start-up and at run time) and read-only unless the
+field is ``runtime``; the field then checks the value as it checks a file's. Structured blocks
+(trajectory, disturbance, vessel overrides) are YAML strings, validated by the pure loaders. A
+parameter file that sets a parameter the node does not declare is an error (a typo must not be
+ignored).
 """
 
 from __future__ import annotations
@@ -30,18 +32,13 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from iqv_vessel_sim import frames
 from iqv_vessel_sim.commander import CommanderPolicy, Endpoint, fully_qualified
 from iqv_vessel_sim.model import VesselParams
-from iqv_vessel_sim.node_parameters import (
-    DIAGNOSTICS_PERIOD,
-    FRAME_PARAMETERS,
-    ODOMETRY_RELIABILITY,
-    VESSEL_PARAMETERS,
-)
+from iqv_vessel_sim.node_parameters import ODOMETRY_RELIABILITY
 from iqv_vessel_sim.schema import Block, Field
 from iqv_vessel_sim.validation import load_yaml_mapping, parse_yaml
 from iqv_vessel_sim.vessel_setup import vessel_setup
 
 
-def declare(
+def _declare(
     node: Node,
     name: str,
     default: Any,
@@ -108,7 +105,7 @@ def declare_field(
     if spec.exclusive_minimum and spec.minimum is not None:
         text += f" Must be > {spec.minimum:g}."
     numeric = spec.kind in ("number", "integer")
-    value = declare(
+    value = _declare(
         node,
         name,
         default,
@@ -496,12 +493,6 @@ def data_qos(depth: int, transient_local: bool = False) -> QoSProfile:
 DIAGNOSTICS_QOS = data_qos(10)
 
 
-def declare_vessel_parameters(node: Node) -> tuple[VesselParams, str]:
-    """vessel_file, vessel_overrides, damping_model (VESSEL_PARAMETERS); the loaded vessel and its path."""
-    declare_block(node, VESSEL_PARAMETERS)
-    return load_vessel_parameters(node)
-
-
 def load_vessel_parameters(node: Node, plant_scale: Mapping[str, float] | None = None) -> tuple[VesselParams, str]:
     """(vessel, path) from the declared vessel_file, vessel_overrides and damping_model (reads the file now),
     through the one vessel pipeline (iqv_vessel_sim.vessel_setup); with ``plant_scale`` factors the plant."""
@@ -538,16 +529,6 @@ def _vessel_parameter_error(exc: ValueError) -> ValueError:
             key, _, rest = text.partition(": ")
             return ValueError(f"parameter '{name}{key[len(field) :]}': {rest}")
     return ValueError(f"parameter 'vessel_file': {text}")
-
-
-def declare_diagnostics_period(node: Node) -> float:
-    """diagnostics_period: the wall period (s) of a node's /diagnostics (shared by every node that reports)."""
-    return float(declare_field(node, DIAGNOSTICS_PERIOD))
-
-
-def declare_frame_parameters(node: Node) -> tuple[str, str, str]:
-    """frame_convention, world_frame_id, body_frame_id (FRAME_PARAMETERS): (convention, world id, body id)."""
-    return frame_ids(declare_block(node, FRAME_PARAMETERS))
 
 
 def frame_ids(p: Mapping[str, Any]) -> tuple[str, str, str]:
