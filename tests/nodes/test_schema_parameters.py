@@ -54,6 +54,9 @@ def test_the_simulator_declares_its_config_fields_from_the_blocks():
         (VesselSimNode, {"start_pose": [1.0, 2.0]}, "parameter 'start_pose': expected a list of 3 numbers"),
         (VesselSimNode, {"damping_model": "cubic"}, "parameter 'damping_model': expected one of full, linear"),
         (VesselSimNode, {"vessel_file": " "}, "parameter 'vessel_file': expected a vessel file name"),
+        (VesselSimNode, {"plant_scale.m11": 0.0}, "parameter 'plant_scale.m11': expected a number > 0"),
+        (VesselSimNode, {"plant_scale.m23": 1e6}, "parameter 'plant_scale.m23': M must be positive definite"),
+        (VesselSimNode, {"vessel_overrides": "{m11: -5.0}"}, "parameter 'vessel_overrides': vessel_overrides.m11"),
         (
             ThrustAllocatorNode,
             {"vessel_file": "catamaran_usv.yaml", "yaw_weight": 0.0},
@@ -121,3 +124,23 @@ def test_every_declared_parameter_is_a_field_of_its_node_block_and_documented(ca
         assert desc[name].read_only == (not field.runtime), name
         assert desc[name].description.startswith(field.description), name
         assert f"| `{name}` | {field.unit or '-'} | {field.default_text} |" in docs, (block.name, name)
+
+
+def test_the_simulator_scales_its_plant_by_the_plant_scale_factors():
+    """plant_scale.<key> multiplies the plant's parameter after the overrides (the vessel file by hand)."""
+    from iqv_vessel_sim.config_paths import config_dir
+    from iqv_vessel_sim.model import load_vessel
+
+    file = load_vessel(config_dir() / "vessels" / "kambara.yaml")
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=fresh_domain())
+    try:
+        overrides = {"vessel_overrides": "{m11: 200.0}", "plant_scale.m11": 1.5, "plant_scale.N_r": 0.8}
+        node = VesselSimNode(context=context, parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
+        try:
+            assert node.vessel.m11 == 200.0 * 1.5 and node.vessel.N_r == file.N_r * 0.8
+            assert node.vessel.m22 == file.m22 and node.plant.params == node.vessel
+        finally:
+            node.destroy_node()
+    finally:
+        context.try_shutdown()
