@@ -204,7 +204,7 @@ _HANDSHAKE = (
         "qos_depth",
         100,
         "messages",
-        "Keep-last depth of odom and wrench_applied (reliable, transient-local).",
+        "Keep-last depth of odom, odom_true and wrench_applied (reliable, volatile).",
         kind="integer",
         minimum=1,
         maximum=100000,
