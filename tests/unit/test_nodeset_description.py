@@ -157,3 +157,40 @@ def test_node_parameters_are_checked_against_the_nodes_blocks() -> None:
         description.nodeset_parameters(sc, overrides={"controller": {"qos_depth": 10.5}})
     with pytest.raises(ValueError, match=r"^replay parameters\.clock: expected one of auto"):
         description.replay_parameters("run.mcap", clock="wall")
+
+
+def _flat(params: dict, prefix: str = "") -> dict:
+    """A ros__parameters mapping with nested namespaces as dotted names (gains: {k_x: 1} -> gains.k_x)."""
+    out = {}
+    for key, value in params.items():
+        if isinstance(value, dict):
+            out.update(_flat(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def test_the_shipped_parameter_files_are_the_nodes_parameters() -> None:
+    """config/nodes and config/real_vessel: every file's parameters are its node's block's fields with
+    values the fields accept (a renamed or retyped parameter would make the example file fail)."""
+    import yaml
+
+    from iqv_controller.factory import gains_block
+
+    owners = {
+        "vessel_sim": "sim",
+        "trajectory": "trajectory",
+        "iqv_controller": "controller",
+        "thrust_allocator": "allocator",
+    }
+    files = sorted((ROOT / "config" / "nodes").glob("*.yaml")) + sorted(
+        (ROOT / "config" / "real_vessel").glob("*.yaml")
+    )
+    assert len(files) >= 8
+    for path in files:
+        ((node, doc),) = yaml.safe_load(path.read_text(encoding="utf-8")).items()
+        params = _flat(doc["ros__parameters"])
+        description.check_node_parameters({owners[node]: params})
+        for name, value in params.items():
+            if name.startswith("gains."):
+                gains_block(params.get("controller_type", "iqv"))[name[len("gains.") :]].validate(value, name)
