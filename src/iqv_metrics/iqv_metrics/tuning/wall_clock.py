@@ -246,23 +246,29 @@ def check_wall_clock(
     boat, ideal = run_set(spec.heldout.name, held), run_set(spec.heldout.name, [(ideal_loop(d), b) for d, b in held])
     late = run_set(spec.heldout.name, [(late_loop(d), b) for d, b in held])
     runs_dir = runs_dir or Path("out") / "wall_clock" / spec.name
-    rows: list[dict[str, Any]] = []
+    offline = {}
     for g in sets:
         block = spec.controller_block(g.gains)
-        tools = evaluate_runs(boat, block, range(len(held)), spec.objective)
-        ideal_recs = evaluate_runs(ideal, block, range(len(held)), spec.objective)
-        late_recs = evaluate_runs(late, block, range(len(held)), spec.objective)
-        water = []
-        for i in chosen:
+        offline[g.label] = tuple(
+            evaluate_runs(rs, block, range(len(held)), spec.objective) for rs in (boat, ideal, late)
+        )
+    # the wall-clock runs interleaved (run i of every gain set, then run i + 1): a load that drifts during the
+    # measurement then falls on every gain set alike instead of on whichever ran at the time
+    water: dict[str, list[WaterRun]] = {g.label: [] for g in sets}
+    for i in chosen:
+        for g in sets:
             progress(f"{g.label}: held-out run {i} through the node set on the wall clock ...")
             w = water_run(spec, g, i, held[i][0], held[i][1], runs_dir / f"{g.label}_run{i:03d}")
             progress(
-                f"  cost {w.cost if w.cost is None else round(w.cost, 4)}, tools {tools[i].cost:.4f}; "
-                f"deadline misses {w.stats.get('sim_deadline_misses')}, load {w.load[0]:.1f}"
+                f"  cost {w.cost if w.cost is None else round(w.cost, 4)}, tools {offline[g.label][0][i].cost:.4f};"
+                f" deadline misses {w.stats.get('sim_deadline_misses')}, load {w.load[0]:.1f}"
                 + (f"; {w.error}" if w.error else "")
             )
-            water.append(w)
-        scored = [w.cost for w in water if w.cost is not None]
+            water[g.label].append(w)
+    rows: list[dict[str, Any]] = []
+    for g in sets:
+        tools, ideal_recs, late_recs = offline[g.label]
+        scored = [w.cost for w in water[g.label] if w.cost is not None]
         rows.append(
             {
                 "label": g.label,
@@ -275,7 +281,8 @@ def check_wall_clock(
                 "water": spec.objective.aggregate(scored) if scored else math.nan,
                 "tools_runs": [r.as_dict() for r in tools],
                 "ideal_runs": [r.as_dict() for r in ideal_recs],
-                "water_runs": [w.as_dict() for w in water],
+                "late_runs": [r.as_dict() for r in late_recs],
+                "water_runs": [w.as_dict() for w in water[g.label]],
             }
         )
     # the control: the first gain set's first run in lockstep, which must give the tools' cost (the loop

@@ -115,6 +115,13 @@ def markdown(result: Mapping[str, Any], command: str) -> str:
         f"p99 latency at most {_num(st['latency_p99_us_max'] / 1000.0, 3)} ms; 1-minute load average "
         f"{_num(st['load_mean'], 3)} on average, {_num(st['load_max'], 3)} at most, on {result['cpu_count']} cores.",
         "",
+        *[
+            f"- failed: {r['label']} run {w['index']}: {w['error']}"
+            for r in rows
+            for w in r["water_runs"]
+            if w["cost"] is None
+        ],
+        "",
         *_control_lines(result.get("lockstep_control")),
         "![tools against the wall clock](plots/ranking.png)",
         "",
@@ -132,6 +139,9 @@ def plot(result: Mapping[str, Any], path: Path) -> Path:
     rows = [r for r in result["rows"] if math.isfinite(r["water"])]
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.8), constrained_layout=True)
     for ax, key in zip(axes, ("tools", "late", "ideal"), strict=True):
+        if not rows:  # every wall-clock run failed: the report's table says why
+            ax.text(0.5, 0.5, "no wall-clock run scored", ha="center", va="center", transform=ax.transAxes)
+            continue
         xs, ys = [r[key] for r in rows], [r["water"] for r in rows]
         ax.scatter(xs, ys, color={"tools": "C0", "late": "C1"}.get(key, "C3"), zorder=3)
         for r, x, y in zip(rows, xs, ys, strict=True):
