@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import signal
+import time
+
 import pytest
 import rclpy
 import rclpy.node
@@ -51,3 +55,46 @@ def test_a_sigint_between_construction_and_spin_is_a_clean_stop(monkeypatch: pyt
     assert node_support.run_node(Built, "built_then_interrupted", []) == 0
     assert destroyed == ["built_then_interrupted"]
     assert not rclpy.ok()
+
+
+def test_a_sigint_turned_into_a_pybind_error_in_a_callback_is_a_clean_stop(monkeypatch: pytest.MonkeyPatch) -> None:
+    """SIGINT landing while a callback is inside rclpy: pybind turns the KeyboardInterrupt raised there into
+    RuntimeError("Unable to convert call argument ..."), and the context can still be up. Exit 0, not 2."""
+    previous = signal.getsignal(signal.SIGINT)
+    monkeypatch.setattr(node_support, "_INTERRUPTED", [])
+
+    class Publishing(rclpy.node.Node):
+        def __init__(self) -> None:
+            super().__init__("interrupted_while_publishing")
+            self.create_timer(0.01, self.tick)
+
+        def tick(self) -> None:
+            try:
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(1.0)  # the handler runs here, in this thread
+            except KeyboardInterrupt:
+                raise RuntimeError("Unable to convert call argument '0' of type 'object' to Python object") from None
+
+    try:
+        assert node_support.run_node(Publishing, "interrupted_while_publishing", []) == 0
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert not rclpy.ok()
+
+
+def test_an_error_without_a_sigint_is_still_exit_2(monkeypatch: pytest.MonkeyPatch) -> None:
+    previous = signal.getsignal(signal.SIGINT)
+    monkeypatch.setattr(node_support, "_INTERRUPTED", [])
+
+    class Failing(rclpy.node.Node):
+        def __init__(self) -> None:
+            super().__init__("fails_in_a_callback")
+            self.create_timer(0.01, self.tick)
+
+        def tick(self) -> None:
+            raise RuntimeError("a real bug")
+
+    try:
+        assert node_support.run_node(Failing, "fails_in_a_callback", []) == 2
+    finally:
+        signal.signal(signal.SIGINT, previous)

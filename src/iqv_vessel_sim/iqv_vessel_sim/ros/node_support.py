@@ -316,6 +316,15 @@ def init_collecting_stop_signals(args: Sequence[str] | None = None) -> list[str]
     return stop_reasons
 
 
+_INTERRUPTED: list[int] = []  # the SIGINTs this process has received (run_node's handler)
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    """SIGINT: remembered, then the usual KeyboardInterrupt."""
+    _INTERRUPTED.append(signum)
+    raise KeyboardInterrupt
+
+
 def run_node(make_node: Callable[[], Node], logger_name: str, args: Sequence[str] | None = None) -> int:
     """Init rclpy, build the node, spin a SingleThreadedExecutor until SIGINT; exit code.
 
@@ -327,7 +336,7 @@ def run_node(make_node: Callable[[], Node], logger_name: str, args: Sequence[str
     """
     # A process started in the background of a non-interactive shell inherits SIGINT ignored;
     # the node set is stopped with SIGINT, so take it back before rclpy installs its handler.
-    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGINT, _interrupt)
     try:
         _init(args)
     except ValueError as exc:
@@ -365,10 +374,12 @@ def run_node(make_node: Callable[[], Node], logger_name: str, args: Sequence[str
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         except Exception as exc:
-            if rclpy.ok():
+            if rclpy.ok() and not _INTERRUPTED:
                 rclpy.logging.get_logger(logger_name).fatal(f"stopped by an unexpected error: {exc!r}")
                 code = 2
-            # else: SIGINT shut the context down while a callback was publishing: a clean stop
+            # else: SIGINT arrived while a callback was inside rclpy (pybind turns the KeyboardInterrupt
+            # raised there into "Unable to convert call argument", and the context may still be up),
+            # or shut the context down while a callback was publishing: a clean stop either way
     finally:
         # Stopping: a further SIGINT must not break the clean-up with a KeyboardInterrupt (Ctrl-C in a
         # terminal reaches every process of ros2 launch's group, and ros2 launch then sends one more).
