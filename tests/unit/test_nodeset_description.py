@@ -142,21 +142,21 @@ def test_every_launch_file_names_its_mode() -> None:
 
 
 def test_node_parameters_are_checked_against_the_nodes_blocks() -> None:
-    """What the node set writes is what the nodes declare: every scenario's parameters pass their node's
-    block, and a name no node declares or a value its field refuses is an error naming it, before any
-    process starts (the node would exit with code 1 later)."""
+    """What the node set writes is what the nodes declare: every scenario's parameter names are its node's
+    block's, and a name no node declares is an error naming it, before any process starts (the node
+    would exit with code 1 later)."""
     for path in sorted((ROOT / "config" / "scenarios").glob("*.yaml")):
         sc = load_scenario(path)
         for mode in ("sim", "driver"):
             description.nodeset_parameters(sc, mode=mode, recorder={"output": "x.mcap"})
     sc = load_scenario("kambara_cycloid_var.yaml", ["vessel.plant_scale={m11: 1.2}"])
     assert description.nodeset_parameters(sc)["sim"]["plant_scale.m11"] == 1.2
-    with pytest.raises(ValueError, match=r"^sim parameters\.comand_timeout: unknown key"):
+    with pytest.raises(ValueError, match=r"^sim parameters\.comand_timeout: not a parameter of vessel_sim_node"):
         description.nodeset_parameters(sc, overrides={"sim": {"comand_timeout": 2.0}})
-    with pytest.raises(ValueError, match=r"^controller parameters\.qos_depth: expected an integer"):
-        description.nodeset_parameters(sc, overrides={"controller": {"qos_depth": 10.5}})
-    with pytest.raises(ValueError, match=r"^replay parameters\.clock: expected one of auto"):
-        description.replay_parameters("run.mcap", clock="wall")
+    with pytest.raises(ValueError, match=r"^controller parameters\.gains\.k_vx: not a parameter of controller_node"):
+        description.nodeset_parameters(sc, overrides={"controller": {"gains.k_vx": 1.0}})  # a CL gain on IQV
+    with pytest.raises(ValueError, match=r"^recorder parameters\.outptu: not a parameter of recorder_node"):
+        description.nodeset_parameters(sc, recorder={"outptu": "x.mcap"})
 
 
 def _flat(params: dict, prefix: str = "") -> dict:
@@ -190,7 +190,10 @@ def test_the_shipped_parameter_files_are_the_nodes_parameters() -> None:
     for path in files:
         ((node, doc),) = yaml.safe_load(path.read_text(encoding="utf-8")).items()
         params = _flat(doc["ros__parameters"])
-        description.check_node_parameters({owners[node]: params})
-        for name, value in params.items():
+        description.check_node_parameters({owners[node]: params})  # the names
+        block = description.NODE_BLOCKS[owners[node]]
+        for name, value in params.items():  # and the values, as the node's fields check them
             if name.startswith("gains."):
                 gains_block(params.get("controller_type", "iqv"))[name[len("gains.") :]].validate(value, name)
+            elif name != "use_sim_time":
+                block[name].validate(value, name)

@@ -49,19 +49,26 @@ RCLPY_PARAMETERS = ("use_sim_time",)
 
 
 def check_node_parameters(params: Mapping[str, Mapping[str, Any]]) -> None:
-    """Each node's parameters checked against its block (names and values, as the node will check them),
-    so that a name the node does not declare is refused here, naming it, before any process starts.
-    The controller's gains.* come from the scenario's validated controller block."""
+    """Each node's parameter names checked against its block, so that a name the node does not declare is
+    refused here, naming it, before any process starts (the values are the nodes' own to check:
+    ``Experiment.validate`` builds each node on its parameter file). The controller's gains.* are the
+    fields of its gains block."""
+    from iqv_controller.factory import gains_block
+
     for key, values in params.items():
         block = NODE_BLOCKS.get(key)
         if block is None:
             continue
-        own = {
-            k: v
-            for k, v in values.items()
-            if k not in RCLPY_PARAMETERS and not (key == "controller" and k.startswith(GAINS_PREFIX))
-        }
-        block.validate(own, f"{key} parameters", partial=True)
+        gains = gains_block(str(values.get("controller_type", "iqv"))) if key == "controller" else None
+        for name in values:
+            if name in block or name in RCLPY_PARAMETERS:
+                continue
+            if gains is not None and name.startswith(GAINS_PREFIX) and name[len(GAINS_PREFIX) :] in gains:
+                continue
+            raise ValueError(
+                f"{key} parameters.{name}: not a parameter of {block.name} (its parameters: docs/configuration.md, "
+                "Node parameters)"
+            )
 
 
 def start_order(mode: str, params: Mapping[str, Any]) -> tuple[str, ...]:
