@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import functools
 import os
+import struct
 import subprocess
 import sys
 import time
@@ -81,9 +82,10 @@ def offline_figures() -> None:
 # The node set through separate processes
 # ---------------------------------------------------------------------------
 def node_set_figures() -> None:
-    """Lockstep steps/s and real-time factor of the 500 s Kambara cycloid through three processes,
-    and the controller's latency (odometry callback entry -> wrench published, perf_counter, p50/p99)."""
-    import inspect
+    """Lockstep steps/s and real-time factor of the 500 s Kambara cycloid through the node set's processes
+    as iqv-experiment runs it (recorder_node and the experiment's own recorder included), the controller's
+    latency (odometry callback entry -> wrench published, perf_counter, p50/p99), and beside it the floor:
+    one rclpy round trip Odometry -> WrenchStamped between two bare processes."""
     import tempfile
 
     try:
@@ -92,11 +94,12 @@ def node_set_figures() -> None:
         print(f"== node set: skipped ({exc}; run inside tools/ros-env) ==")
         return
     name = "kambara_cycloid_var"
-    kwargs = {"record": False} if "record" in inspect.signature(experiment.Experiment.__init__).parameters else {}
+    print(f"== load before: {_load()} ==")
+    _floor_figures(domains.free_domain(os.getpid()))
     for clock_every in (1, 10):
         print(
             f"== node set, lockstep through separate processes: {name}, T = 500 s, dt = 0.03 s, "
-            f"/clock every {clock_every} step(s) =="
+            f"/clock every {clock_every} step(s), recorded (recorder_node) =="
         )
         with tempfile.TemporaryDirectory(prefix="iqv-bench-") as tmp:
             t0 = time.perf_counter()
@@ -106,7 +109,6 @@ def node_set_figures() -> None:
                 Path(tmp),
                 domain_id=domains.free_domain(os.getpid()),
                 param_overrides={"sim": {"clock_every": clock_every}},
-                **kwargs,
             )
             wall = time.perf_counter() - t0
         s, c = res.sim_stats, res.controller_stats
@@ -118,15 +120,126 @@ def node_set_figures() -> None:
             f"{float(s['steps_per_s']):,.0f} steps/s (target >= 1,000), real-time factor "
             f"{float(s['real_time_factor']):.1f} (target >= 30); timeouts {s['timeouts']}"
         )
-        print(f"  whole experiment (start-up, in-process recording, stop, series, metrics): {wall:.1f} s")
+        print(f"  whole experiment (start-up, recording, stop, series, metrics, the MCAP's evaluation): {wall:.1f} s")
         print(
             f"  controller latency, odometry receipt -> wrench publish: p50 {c['latency_p50_us']} us, "
             f"p99 {c['latency_p99_us']} us (target p99 < 1,000 us), max {c['latency_max_us']} us "
             f"over {c['latency_count']} samples"
         )
+    _floor_figures(domains.free_domain(os.getpid()))
+    print(f"== load after: {_load()} ==")
     print(
-        "  (figures depend on the machine's load: the node set shares 2 cores with the recorder, and each"
-        " step wakes 3-4 processes)"
+        "  (figures depend on the machine's load: a step wakes the simulator, the controller (odometry and"
+        " /clock), the trajectory (/clock), recorder_node and the experiment's recorder, on 2 cores)"
+    )
+
+
+def _load() -> str:
+    try:
+        return "load average " + " ".join(Path("/proc/loadavg").read_text().split()[:3])
+    except OSError:
+        return "load average unknown"
+
+
+FLOOR_ROUND_TRIPS = 3000
+
+
+def _floor_echo() -> None:
+    """Child of _floor_figures: answer every odometry message with a WrenchStamped of its stamp (raw bytes in
+    and out, the SingleThreadedExecutor), until SIGINT."""
+    import rclpy
+    from geometry_msgs.msg import WrenchStamped
+    from nav_msgs.msg import Odometry
+    from rclpy.executors import ExternalShutdownException
+
+    from iqv_vessel_sim.ros.cdr import wrench_to_cdr
+    from iqv_vessel_sim.ros.node_support import data_qos
+
+    rclpy.init()
+    node = rclpy.create_node("iqv_bench_echo")
+    pub = node.create_publisher(WrenchStamped, "bench_wrench", data_qos(10))
+    msg = WrenchStamped()
+
+    def on_odom(data: bytes) -> None:
+        msg.header.stamp.sec, msg.header.stamp.nanosec = struct.unpack_from("<iI", data, 4)
+        pub.publish(wrench_to_cdr(msg))
+
+    node.create_subscription(Odometry, "bench_odom", on_odom, data_qos(10), raw=True)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def _floor_ping(count: int) -> None:
+    """Child of _floor_figures: publish odometry, wait for its answer, ``count`` times; print the rate."""
+    import rclpy
+    from geometry_msgs.msg import WrenchStamped
+    from nav_msgs.msg import Odometry
+    from rclpy.executors import SingleThreadedExecutor
+
+    from iqv_vessel_sim.ros.cdr import odometry_to_cdr
+    from iqv_vessel_sim.ros.node_support import data_qos
+
+    rclpy.init()
+    node = rclpy.create_node("iqv_bench_ping")
+    pub = node.create_publisher(Odometry, "bench_odom", data_qos(10))
+    answered = [-1]
+
+    def on_wrench(data: bytes) -> None:
+        answered[0] = struct.unpack_from("<i", data, 4)[0]
+
+    node.create_subscription(WrenchStamped, "bench_wrench", on_wrench, data_qos(10), raw=True)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    msg = Odometry()
+    msg.header.frame_id, msg.child_frame_id = "odom", "base_link"
+    end = time.monotonic() + 30.0
+    while answered[0] < 0 and time.monotonic() < end:  # until the echo answers (both sides matched)
+        pub.publish(odometry_to_cdr(msg))
+        executor.spin_once(timeout_sec=0.05)
+    t0 = time.perf_counter()
+    for k in range(1, count + 1):
+        msg.header.stamp.sec = k
+        pub.publish(odometry_to_cdr(msg))
+        while answered[0] != k:
+            executor.spin_once(timeout_sec=1.0)
+    print(f"round_trips {count} {time.perf_counter() - t0:.6f}", flush=True)
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def _floor_figures(domain: int) -> None:
+    """The floor of a lockstep step: one Odometry -> WrenchStamped round trip between two bare processes."""
+    import signal
+
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    echo = subprocess.Popen(_child("_floor_echo()"), env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        ping = subprocess.run(
+            _child("_floor_ping(int(sys.argv[2]))", FLOOR_ROUND_TRIPS),
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+    finally:
+        echo.send_signal(signal.SIGINT)
+        try:
+            echo.wait(10)
+        except subprocess.TimeoutExpired:
+            echo.kill()
+    line = next((ln for ln in ping.stdout.splitlines() if ln.startswith("round_trips")), None)
+    if line is None:
+        print(f"  floor: failed\n{ping.stdout}{ping.stderr}")
+        return
+    n, seconds = int(line.split()[1]), float(line.split()[2])
+    print(
+        f"  floor, bare rclpy round trip Odometry -> WrenchStamped between two processes (SingleThreadedExecutor): "
+        f"{n / seconds:,.0f} round trips/s, {seconds / n * 1e6:.0f} us each (the node set's ceiling)"
     )
 
 
