@@ -48,3 +48,46 @@ def test_the_kernel_layout_follows_from_the_records() -> None:
     for (start, size), (nxt, _) in zip(floats, floats[1:], strict=False):
         assert start + size == nxt, "the packed blocks must follow one another without a gap or an overlap"
     assert layout.F_L_E == layout.F_TAU_U_PLANT + 13 and layout.F_ENVELOPE == layout.F_START + 6
+
+
+def test_an_iqv_sample_reads_named_records() -> None:
+    """iqv_sampled takes its options, states, measurement and reference as records: the controller's
+    options are its kernel arguments by name, Desired names the reference it reads, and one sample from
+    records is the controller's sampled_step."""
+    from iqv_controller.iqv import Desired, IqvController, IqvOptions, IqvStates, Measured, iqv_sampled
+    from iqv_trajectory.reference import derive_reference
+    from iqv_trajectory.trajectories import Cycloid
+
+    vessel = load_vessel(resolve_config_file("kambara.yaml", "vessels"))
+    ctrl = IqvController(
+        vessel.scaled(0.8),
+        IqvGains(gamma_mode="bounds"),
+        limits=(40.0, 8.0),
+        sampled_order="act_then_update",
+        uncertainty=0.2,
+    )
+    options = ctrl.options(0.05)
+    assert isinstance(options, IqvOptions) and options is ctrl.options(0.05) and options.dt == 0.05
+    args = ctrl.kernel_arguments()
+    assert {k: getattr(options, k) for k in IqvOptions._fields if k != "dt"} == {
+        k: args[k] for k in IqvOptions._fields if k != "dt"
+    }
+    assert (options.w_ratio, options.act_first, options.zero_init) == (0.2 / 0.8, True, False)
+    ref = derive_reference(12.0, Cycloid().sample(12.0))
+    d = Desired.of(ref)
+    assert (d.x_d, d.y_d, d.psi_d, d.u_d, d.r_d_dot, d.x1_d, d.y1_d) == (
+        ref.x_d,
+        ref.y_d,
+        ref.psi_d,
+        ref.u_d,
+        ref.r_d_dot,
+        ref.path.x1,
+        ref.path.y1,
+    )
+    states = IqvStates(0.3, -0.1, 2.0, 0.5)
+    m = Measured(0.5, 9.0, 0.2, 0.4, 0.05, 0.01)
+    out = ctrl.sampled_step(*m, ref, states, 0.05)
+    e, cmd, new = iqv_sampled(ctrl._G, ctrl._P, options, False, states, m, d, False, False)
+    assert (cmd[0], cmd[1], cmd[4], cmd[5]) == (out.tau_u, out.tau_r, out.S1, out.S2)
+    assert new == out.states and e[5] == out.errors.zeta_1d
+    assert new != tuple(states)  # the states moved

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 from iqv_controller.errors import PoseErrors, pose_errors
-from iqv_controller.iqv import controller_set, saturate
+from iqv_controller.iqv import Measured, controller_set, saturate
 from iqv_trajectory.reference import Reference
 from iqv_vessel_sim.model import HullValues, VesselParams, body_acceleration_of
 from iqv_vessel_sim.scalar import scalar
@@ -211,38 +211,62 @@ def cl_law(
     return acc_u * P.m11, acc_r * N3, acc_u, acc_r, h, d, mu1, mu2
 
 
+class ClOptions(NamedTuple):
+    """What one CL controller's sample reads besides its gains and nominal model (``ClController.options``)."""
+
+    N3: float  # the nominal N3_hat, eq. (6)
+    l_e: float  # m, the hand point's lever of (75)
+    has_limits: bool  # the controller saturates onto E, with anti-windup
+    E: tuple[float, ...]  # the packed thrust set (iqv_vessel_sim.envelope)
+    dt: float  # s, the sample period
+
+
+class ClStates(NamedTuple):
+    """The CL controller's integral states (m s), of (76)-(77)."""
+
+    I1: float
+    I2: float
+
+
+class ClDesired(NamedTuple):
+    """The reference at one sample as the CL law reads it: the path's position and first two derivatives,
+    and eq. (16)'s heading, yaw rate and its rate."""
+
+    x_d: float  # m
+    y_d: float  # m
+    x1_d: float  # m/s
+    y1_d: float  # m/s
+    x2_d: float  # m/s^2
+    y2_d: float  # m/s^2
+    psi_d: float  # rad
+    r_d: float  # rad/s
+    r_d_dot: float  # rad/s^2
+
+    @classmethod
+    def of(cls, ref: Reference) -> ClDesired:
+        p = ref.path
+        return cls(p.x, p.y, p.x1, p.y1, p.x2, p.y2, ref.psi_d, ref.r_d, ref.r_d_dot)
+
+
 @scalar
 def cl_sampled(
     G: ClGainValues,
     P: HullValues,
-    N3: float,
-    l_e: float,
-    has_limits: bool,
-    E: tuple[float, ...],
-    I1: float,
-    I2: float,
-    x: float,
-    y: float,
-    psi: float,
-    u: float,
-    v: float,
-    r: float,
-    px: float,
-    py: float,
-    px1: float,
-    py1: float,
-    px2: float,
-    py2: float,
-    psi_d: float,
-    r_d: float,
-    r_dd: float,
-    dt: float,
+    o: ClOptions,
+    st: ClStates,
+    m: Measured,
+    w: ClDesired,
     fed_back_u: bool,
     fed_back_r: bool,
 ) -> tuple[ClLawValues, tuple[float, float], tuple[float, float]]:
     """Update-then-act: I += dt (zeta_pos - zeta_pos_d) unless saturating (anti-windup), then the law.
 
     Returns (cl_law at the new states, the command after saturation, the new (I1, I2))."""
+    N3, l_e, has_limits, E, dt = o.N3, o.l_e, o.has_limits, o.E, o.dt
+    I1, I2 = st
+    x, y, psi, u, v, r = m.x, m.y, m.psi, m.u, m.v, m.r
+    px, py, px1, py1, px2, py2 = w.x_d, w.y_d, w.x1_d, w.y1_d, w.x2_d, w.y2_d
+    psi_d, r_d, r_dd = w.psi_d, w.r_d, w.r_d_dot
     s = G.hand_offset
     h = hand_point_values(x, y, psi, u, v, r, s)
     d = desired_hand_point_values(px, py, px1, py1, px2, py2, psi_d, r_d, r_dd, s)
@@ -356,6 +380,7 @@ class ClController:
         self._P = nominal.packed
         self._has_limits = limits is not None
         self._E = controller_set(limits, envelope)
+        self._options: dict[float, ClOptions] = {}
 
     def kernel_arguments(self) -> dict[str, Any]:
         """The leading arguments of ``cl_sampled`` for this controller (the batch kernel packs them)."""
@@ -367,6 +392,13 @@ class ClController:
             "has_limits": self._has_limits,
             "E": self._E,
         }
+
+    def options(self, dt: float) -> ClOptions:
+        """The record ``cl_sampled`` reads, for samples dt apart (built once per period)."""
+        options = self._options.get(dt)
+        if options is None:
+            options = self._options[dt] = ClOptions(self.nominal.N3, self.l_e, self._has_limits, self._E, dt)
+        return options
 
     def start_states(self, *_: Any) -> list[float]:
         return [0.0, 0.0]
@@ -433,32 +465,13 @@ class ClController:
         ``saturated``: the actuators did not achieve the last command (surge, yaw); with anti-windup
         the integrals freeze then too."""
         I1, I2 = (0.0, 0.0) if states is None else states
-        p = ref.path
         law, cmd, st = cl_sampled(
             self._G,
             self._P,
-            self.nominal.N3,
-            self.l_e,
-            self._has_limits,
-            self._E,
-            I1,
-            I2,
-            x,
-            y,
-            psi,
-            u,
-            v,
-            r,
-            p.x,
-            p.y,
-            p.x1,
-            p.y1,
-            p.x2,
-            p.y2,
-            ref.psi_d,
-            ref.r_d,
-            ref.r_d_dot,
-            dt,
+            self.options(dt),
+            ClStates(I1, I2),
+            Measured(x, y, psi, u, v, r),
+            ClDesired.of(ref),
             bool(saturated[0]),
             bool(saturated[1]),
         )

@@ -12,7 +12,8 @@ Controller states: (int_zeta1e, int_zeta3e, f_u_hat, f_zeta3_hat).
 
 The equations are ``@scalar`` functions over floats (iqv_vessel_sim.scalar):
 ``iqv_errors`` (17)-(25), ``iqv_law`` (40)-(57), ``iqv_state_derivative``,
-``iqv_initial_states`` and ``iqv_sampled`` (one digital sample). ``IqvController`` packs its gains
+``iqv_initial_states`` and ``iqv_sampled`` (one digital sample, from the records ``IqvOptions``,
+``IqvStates``, ``Measured`` and ``Desired``, numba NamedTuples like the gains). ``IqvController`` packs its gains
 (``IqvGains.packed``, order ``IQV_GAIN_ORDER``) and nominal model
 (``VesselParams.packed``) and calls them; the campaigns' batch kernel compiles the
 same functions, so the node, the offline engine and the kernel share one source.
@@ -433,54 +434,90 @@ def iqv_initial_states(
     return -zeta_1e / G.lambda_1, -zeta_3e / G.lambda_2, 0.0, 0.0
 
 
+class IqvOptions(NamedTuple):
+    """What one IQV controller's sample reads besides its gains and nominal model, fixed at construction
+    (``IqvController.options``; the batch kernel builds it from its packed rows)."""
+
+    mode: int  # IqvGains.mode_code
+    Y23: float  # the nominal model's Y23_hat = -m23_hat/m22_hat, eq. (6)
+    N1: float  # N1_hat, eq. (6)
+    N3: float  # N3_hat, eq. (6)
+    w_ratio: float  # W/(1-W) for Gamma by (46)/(55); NaN without the model uncertainty
+    has_limits: bool  # the controller saturates onto E, with anti-windup
+    E: tuple[float, ...]  # the packed thrust set (iqv_vessel_sim.envelope)
+    act_first: bool  # sampled_order act_then_update
+    zero_init: bool  # integral_init zero
+    degrees: bool  # error_rotation heading_degrees
+    dt: float  # s, the sample period
+
+
+class Measured(NamedTuple):
+    """The vessel's state as the controller receives it (odometry: pose in the earth frame, body velocity)."""
+
+    x: float  # m
+    y: float  # m
+    psi: float  # rad
+    u: float  # m/s, ground or water-relative (IqvController.measured_velocity)
+    v: float  # m/s
+    r: float  # rad/s
+
+
+class Desired(NamedTuple):
+    """The reference at one sample as the IQV law reads it: the desired position, eq. (16)'s heading,
+    speed and yaw rate with their rates, and the path's velocity (for the degrees reading's rotation)."""
+
+    x_d: float  # m
+    y_d: float  # m
+    psi_d: float  # rad
+    u_d: float  # m/s
+    u_d_dot: float  # m/s^2
+    r_d: float  # rad/s
+    r_d_dot: float  # rad/s^2
+    x1_d: float  # m/s, x_d'
+    y1_d: float  # m/s, y_d'
+
+    @classmethod
+    def of(cls, ref: Reference) -> Desired:
+        return cls(ref.x_d, ref.y_d, ref.psi_d, ref.u_d, ref.u_d_dot, ref.r_d, ref.r_d_dot, ref.path.x1, ref.path.y1)
+
+
+class IqvStates(NamedTuple):
+    """The controller's states before (or after) a sample."""
+
+    int_zeta_1e: float  # m, int zeta_1e dt
+    int_zeta_3e: float  # rad, int zeta_3e dt
+    f_u_hat: float  # N, the surge disturbance's estimate
+    f_zeta3_hat: float  # N m, the yaw one
+
+
 @scalar
 def iqv_sampled(
     G: IqvGainValues,
-    mode: int,
     P: HullValues,
-    Y23: float,
-    N1: float,
-    N3: float,
-    w_ratio: float,
-    has_limits: bool,
-    E: tuple[float, ...],
-    act_first: bool,
-    zero_init: bool,
+    o: IqvOptions,
     first: bool,
-    s0: float,
-    s1: float,
-    s2: float,
-    s3: float,
-    x: float,
-    y: float,
-    psi: float,
-    u: float,
-    v: float,
-    r: float,
-    x_d: float,
-    y_d: float,
-    psi_d: float,
-    u_d: float,
-    u_d_dot: float,
-    r_d: float,
-    r_d_dot: float,
-    x1_d: float,
-    y1_d: float,
-    degrees: bool,
-    dt: float,
+    s: IqvStates,
+    m: Measured,
+    d: Desired,
     fed_back_u: bool,
     fed_back_r: bool,
 ) -> tuple[ErrorValues, tuple[float, float, float, float, float, float], tuple[float, float, float, float]]:
     """One sample of the digital controller: (errors, (tau_u, tau_r, unsat u, unsat r, S1, S2), new states).
 
-    ``first``: the states are initialised from this sample (s0..s3 ignored).
-    See IqvController.sampled_step for the order of update and act.
+    G: the gains, P: the nominal model (packed), o: the controller's options; ``first``: the states are
+    initialised from this sample (s ignored). See IqvController.sampled_step for the order of update and act.
     """
-    e = iqv_errors(G.k_x, G.k_psi, degrees, x, y, psi, u, v, r, x_d, y_d, psi_d, u_d, u_d_dot, r_d, r_d_dot, x1_d, y1_d)
+    u, v, r = m.u, m.v, m.r
+    e = iqv_errors(
+        G.k_x, G.k_psi, o.degrees, m.x, m.y, m.psi, u, v, r, d.x_d, d.y_d, d.psi_d, d.u_d, d.u_d_dot, d.r_d,
+        d.r_d_dot, d.x1_d, d.y1_d,
+    )  # fmt: skip
+    mode, Y23, N1, N3, w_ratio, has_limits, E, dt = o.mode, o.Y23, o.N1, o.N3, o.w_ratio, o.has_limits, o.E, o.dt
+    s0, s1, s2, s3 = s
     zeta_1d_dot, zeta_3d_dot, zeta_1e, zeta_3e = e[7], e[8], e[9], e[10]
     if first:
-        s0, s1, s2, s3 = iqv_initial_states(G, zero_init, zeta_1e, zeta_3e)
-    if not act_first:
+        s0, s1, s2, s3 = iqv_initial_states(G, o.zero_init, zeta_1e, zeta_3e)
+    if not o.act_first:
         S1, S2 = sliding_surfaces(G, zeta_1e, zeta_3e, s0, s1)
         sat_u = sat_r = False
         if has_limits:
@@ -490,8 +527,8 @@ def iqv_sampled(
             )
             _, _, sat_u, sat_r = saturate(tu0, tr0, True, E)
             sat_u, sat_r = sat_u or fed_back_u, sat_r or fed_back_r
-        d = iqv_state_derivative(G, zeta_1e, zeta_3e, S1, S2, sat_u, sat_r)
-        s0, s1, s2, s3 = s0 + dt * d[0], s1 + dt * d[1], s2 + dt * d[2], s3 + dt * d[3]
+        rate = iqv_state_derivative(G, zeta_1e, zeta_3e, S1, S2, sat_u, sat_r)
+        s0, s1, s2, s3 = s0 + dt * rate[0], s1 + dt * rate[1], s2 + dt * rate[2], s3 + dt * rate[3]
         tau_u, tau_r, S1, S2 = iqv_law(
             G, mode, P, Y23, N1, N3, w_ratio, u, v, r, zeta_1d_dot, zeta_3d_dot, zeta_1e, zeta_3e, s0, s1, s2, s3
         )
@@ -503,8 +540,8 @@ def iqv_sampled(
         su, sr, sat_u, sat_r = saturate(tau_u, tau_r, has_limits, E)
         if has_limits:
             sat_u, sat_r = sat_u or fed_back_u, sat_r or fed_back_r
-        d = iqv_state_derivative(G, zeta_1e, zeta_3e, S1, S2, sat_u, sat_r)
-        s0, s1, s2, s3 = s0 + dt * d[0], s1 + dt * d[1], s2 + dt * d[2], s3 + dt * d[3]
+        rate = iqv_state_derivative(G, zeta_1e, zeta_3e, S1, S2, sat_u, sat_r)
+        s0, s1, s2, s3 = s0 + dt * rate[0], s1 + dt * rate[1], s2 + dt * rate[2], s3 + dt * rate[3]
     return e, (su, sr, tau_u, tau_r, S1, S2), (s0, s1, s2, s3)
 
 
@@ -557,6 +594,7 @@ class IqvController:
         self._degrees = error_rotation == "heading_degrees"
         self._has_limits = limits is not None
         self._E = controller_set(limits, envelope)
+        self._options: dict[float, IqvOptions] = {}
 
     def kernel_arguments(self) -> dict[str, Any]:
         """The leading arguments of ``iqv_sampled`` for this controller (the batch kernel packs them)."""
@@ -574,6 +612,25 @@ class IqvController:
             "zero_init": self.integral_init == "zero",
             "degrees": self._degrees,
         }
+
+    def options(self, dt: float) -> IqvOptions:
+        """The record ``iqv_sampled`` reads, for samples dt apart (built once per period)."""
+        options = self._options.get(dt)
+        if options is None:
+            options = self._options[dt] = IqvOptions(
+                self._mode,
+                self.Y23,
+                self.N1,
+                self.N3,
+                self._ratio(),
+                self._has_limits,
+                self._E,
+                self.sampled_order == "act_then_update",
+                self.integral_init == "zero",
+                self._degrees,
+                dt,
+            )
+        return options
 
     def _ratio(self) -> float:
         if self._w_ratio is None:
@@ -679,38 +736,12 @@ class IqvController:
         s0, s1, s2, s3 = (0.0, 0.0, 0.0, 0.0) if states is None else states
         e, out, st = iqv_sampled(
             self._G,
-            self._mode,
             self._P,
-            self.Y23,
-            self.N1,
-            self.N3,
-            self._ratio(),
-            self._has_limits,
-            self._E,
-            self.sampled_order == "act_then_update",
-            self.integral_init == "zero",
+            self.options(dt),
             first,
-            s0,
-            s1,
-            s2,
-            s3,
-            x,
-            y,
-            psi,
-            u,
-            v,
-            r,
-            ref.x_d,
-            ref.y_d,
-            ref.psi_d,
-            ref.u_d,
-            ref.u_d_dot,
-            ref.r_d,
-            ref.r_d_dot,
-            ref.path.x1,
-            ref.path.y1,
-            self._degrees,
-            dt,
+            IqvStates(s0, s1, s2, s3),
+            Measured(x, y, psi, u, v, r),
+            Desired.of(ref),
             bool(saturated[0]),
             bool(saturated[1]),
         )

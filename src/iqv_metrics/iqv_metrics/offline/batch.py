@@ -18,7 +18,12 @@ campaigns: the paper's (65)-(67) under varied W, plant, gains or start pose) sha
 table of f_E at every rk3 stage (``force_groups``, ``batch_loop.fill_forces``),
 filled once by the same ``sinusoid`` calls at the same times, so its values are the
 ones each run would compute; the 18 sin/cos a step needs for it (~40 % of a step)
-are then paid once per batch. A lone disturbance is evaluated in its run.
+are then paid once per batch. A lone disturbance is evaluated in its run. Runs with the
+same trajectory, time grid (dt, steps, control period, coupling) and start heading (the
+heading held where the path stops) likewise share a table of the reference at every
+sample and, in the continuous coupling, every rk3 stage (``reference_groups``,
+``batch_loop.fill_reference``): the path's sin/cos, eq. (16)'s atan2, sqrt and divisions,
+with the held heading carried through the same calls in the same order.
 
 One home per formula. The loop below holds only the sequencing; every equation is
 an ``@scalar`` function of the package that owns it (iqv_vessel_sim.scalar):
@@ -41,7 +46,9 @@ What the kernel covers (``unsupported`` says why a scenario is left to the engin
 both couplings, the rk3 integrator, both controllers with every option, plant
 saturation, anti-windup, currents, ground or water velocity, constant and
 sinusoidal disturbances (up to MAX_TERMS terms per axis), the analytic
-trajectories (linear, cycloid, circle, figure-eight). Not: the euler/rk4
+trajectories (linear, cycloid, circle, figure-eight), ``metrics.after`` (the metrics'
+own pairwise plan from the first sample at or after that time; the limit report stays
+the whole run's). Not: the euler/rk4
 integrators, waypoint paths, plant_thrusters (allocation and thruster lag), ``metrics.mean: sample``,
 the actuators' dead zone in the continuous coupling.
 
@@ -290,6 +297,7 @@ def _compile_now() -> dict[str, Any]:
         loop._put,
         loop._count_in,
         loop._sample,
+        loop._finish,
         loop._output,
         loop._forces,
         loop._stage_forces,

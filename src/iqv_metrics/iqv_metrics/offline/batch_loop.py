@@ -18,11 +18,15 @@ import math
 import numpy as np
 from numba import prange
 
-from iqv_controller.cl import ClGainValues, cl_law, cl_sampled, cl_state_derivative
+from iqv_controller.cl import ClDesired, ClGainValues, ClOptions, ClStates, cl_law, cl_sampled, cl_state_derivative
 from iqv_controller.errors import pose_error_values
 from iqv_controller.factory import sensed_velocity_values
 from iqv_controller.iqv import (
+    Desired,
     IqvGainValues,
+    IqvOptions,
+    IqvStates,
+    Measured,
     iqv_errors,
     iqv_initial_states,
     iqv_law,
@@ -302,23 +306,35 @@ def _output(iqv, law, w, x, y, psi, u, v, r, c0, c1, c2, c3):
     return psi_d, su, sr, x_E, y_E, psi_e, x_e, y_e, 0.0, 0.0, lv[2], lv[3], d0, d1, 0.0, 0.0
 
 
-def _sample(iqv, law, act_first, zero_init, first, dt_c, c0, c1, c2, c3, xm, ym, psim, um, vm, rm, x, y, psi, w):
-    """One sample of the digital controller from the measurement (xm, ym, psim, um, vm, rm) and the
-    reference w (_reference): the new controller states, the pose errors (x_E, y_E, psi_e, x_e, y_e), the
-    virtual velocities (0 for CL), the command and CL's normalised command (0 for IQV)."""
+def _sample(iqv, law, opts, first, c0, c1, c2, c3, xm, ym, psim, um, vm, rm, x, y, psi, w):
+    """One sample of the digital controller (options opts: IqvOptions) from the measurement (xm, ym, psim,
+    um, vm, rm) and the reference w (_reference): the new controller states, the pose errors (x_E, y_E,
+    psi_e, x_e, y_e), the virtual velocities (0 for CL), the command and CL's normalised command (0 for IQV)."""
     G, Gc, mode, Pn, Y23, N1, N3, w_ratio, l_e, has_limits, E, degrees, water, V_x, V_y = law
     px, py, px1, py1, px2, py2, psi_d, u_d, u_d_dot, r_d, r_d_dot = w
     if iqv:
         e, ov, st = iqv_sampled(
-            G, mode, Pn, Y23, N1, N3, w_ratio, has_limits, E, act_first, zero_init, first, c0, c1, c2, c3,
-            xm, ym, psim, um, vm, rm, px, py, psi_d, u_d, u_d_dot, r_d, r_d_dot, px1, py1, degrees, dt_c,
-            False, False,
-        )  # fmt: skip
+            G,
+            Pn,
+            opts,
+            first,
+            IqvStates(c0, c1, c2, c3),
+            Measured(xm, ym, psim, um, vm, rm),
+            Desired(px, py, psi_d, u_d, u_d_dot, r_d, r_d_dot, px1, py1),
+            False,
+            False,
+        )
         return st[0], st[1], st[2], st[3], e[0], e[1], e[2], e[3], e[4], e[5], e[6], ov[0], ov[1], 0.0, 0.0
     lv, cmd, ist = cl_sampled(
-        Gc, Pn, N3, l_e, has_limits, E, c0, c1, xm, ym, psim, um, vm, rm, px, py, px1, py1, px2, py2, psi_d,
-        r_d, r_d_dot, dt_c, False, False,
-    )  # fmt: skip
+        Gc,
+        Pn,
+        ClOptions(N3, l_e, has_limits, E, opts.dt),
+        ClStates(c0, c1),
+        Measured(xm, ym, psim, um, vm, rm),
+        ClDesired(px, py, px1, py1, px2, py2, psi_d, r_d, r_d_dot),
+        False,
+        False,
+    )
     x_E, y_E, psi_e, x_e, y_e = pose_error_values(x, y, psi, px, py, psi_d, False)
     return ist[0], ist[1], 0.0, 0.0, x_E, y_E, psi_e, x_e, y_e, 0.0, 0.0, cmd[0], cmd[1], lv[2], lv[3]
 
@@ -349,7 +365,7 @@ def run_one(fl, it, terms, table, ref, out):
     plant_sat = it[I_PLANT_SAT] != 0
     water = it[I_WATER] != 0
     Y23, N1, N3, w_ratio, l_e = fl[F_Y23], fl[F_N1], fl[F_N3], fl[F_W_RATIO], fl[F_L_E]
-    E = fl[F_ENVELOPE : F_ENVELOPE + ENVELOPE_FLOATS]  # the controller's thrust set, packed
+    E = fl[F_ENVELOPE : F_ENVELOPE + ENVELOPE_FLOATS].copy()  # the thrust set, packed (the run's own array)
     tu_plant, tr_plant = fl[F_TAU_U_PLANT], fl[F_TAU_R_PLANT]
     V_x, V_y = fl[F_VX], fl[F_VY]
     still = V_x == 0.0 and V_y == 0.0
@@ -363,6 +379,7 @@ def run_one(fl, it, terms, table, ref, out):
     # the loop's imperfections (engine._run_sampled): the controller every m steps, from a measurement
     m = it[I_CTRL_STEPS]
     dt_c = m * dt
+    opts = IqvOptions(mode, Y23, N1, N3, w_ratio, has_limits, E, act_first, zero_init, degrees, dt_c)
     sensing = it[I_SENSING] != 0
     seed, lat = it[I_SEED], it[I_LATENCY]
     s_pos, s_b, d_a, d_q = fl[F_SENSORS], fl[F_SENSORS + 1], fl[F_SENSORS + 2], fl[F_SENSORS + 3]
@@ -413,15 +430,18 @@ def run_one(fl, it, terms, table, ref, out):
     peak_u = peak_v = peak_tu = peak_tr = 0.0
     over_u = over_v = over_tu = over_tr = False  # |s_{k-1}| above its limit
     t_prev = 0.0
+    phase = 0  # k % m, counted (a division per step otherwise)
     for k in range(n + 1):
         t = k * dt
+        between = phase != 0
+        phase = phase + 1 if phase + 1 < m else 0
         if sensing:
             bx = gauss_markov(seed, k, CH_DRIFT_X, bx, s_b, d_a, d_q)
             by = gauss_markov(seed, k, CH_DRIFT_Y, by, s_b, d_a, d_q)
             slot = k % (lat + 1)
             ring[slot, 0], ring[slot, 1], ring[slot, 2], ring[slot, 3] = x, y, psi, u
             ring[slot, 4], ring[slot, 5], ring[slot, 6], ring[slot, 7] = v, r, bx, by
-        if k % m != 0:  # between the controller's samples: the wrench held, nothing logged
+        if between:  # between the controller's samples: the wrench held, nothing logged
             fa = _stage_forces(tabled, table, k, 0, bias, counts, terms, t)
             fb = _stage_forces(tabled, table, k, 1, bias, counts, terms, t + h2)
             fc = _stage_forces(tabled, table, k, 2, bias, counts, terms, t + h3)
@@ -455,7 +475,7 @@ def run_one(fl, it, terms, table, ref, out):
                 xm, ym, psim, umt, vmt, rm = x, y, psi, u, v, r
             um, vm = sensed_velocity_values(water, V_x, V_y, psim, umt, vmt)
             c0, c1, c2, c3, x_E, y_E, psi_e, x_e, y_e, zeta_1d, zeta_3d, tau_u, tau_r, norm_u, norm_r = _sample(
-                iqv, law, act_first, zero_init, first, dt_c, c0, c1, c2, c3, xm, ym, psim, um, vm, rm, x, y, psi, w
+                iqv, law, opts, first, c0, c1, c2, c3, xm, ym, psim, um, vm, rm, x, y, psi, w
             )
             if sensing:  # the metrics score the true pose (engine.true_errors)
                 x_E, y_E, psi_e, x_e, y_e = pose_error_values(x, y, psi, px, py, psi_d, degrees)
@@ -576,7 +596,12 @@ def run_one(fl, it, terms, table, ref, out):
             out[:] = math.nan
             out[out.shape[0] - 1] = (k + 1) * dt
             return
-    span = t_prev - t_first  # the last sample's time - the first scored one's
+    _finish(out, partial, t_prev - t_first, iqv, peak_u, peak_v, peak_tu, peak_tr)
+
+
+def _finish(out, partial, span, iqv, peak_u, peak_v, peak_tu, peak_tr):
+    """out[:] of a run that did not diverge: the metrics (the sums over span = the last sample's time -
+    the first scored one's; NaN where they do not apply to the controller), the limit columns, no diverged_at."""
     for j in range(N_METRICS):
         out[j] = (0.0 + partial[j, 0]) / span  # pairwise_sum's value (0.0 + the tree's sum)
     out[RMS_E] = math.sqrt(out[RMS_E])
