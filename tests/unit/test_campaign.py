@@ -21,7 +21,13 @@ import pyarrow.parquet as pq
 import pytest
 
 from iqv_metrics.campaigns import cli as campaign_cli
-from iqv_metrics.campaigns.run import load_results, run_campaign
+from iqv_metrics.campaigns.run import (
+    PROBE_RUNS,
+    TARGET_TASK_SECONDS,
+    load_results,
+    next_chunk_size,
+    run_campaign,
+)
 from iqv_metrics.campaigns.spec import Distribution, load_campaign
 from iqv_metrics.nodeset.parameters import node_parameters
 from iqv_metrics.offline import cli as offline_cli
@@ -151,6 +157,25 @@ def test_distributions_against_closed_forms() -> None:
     assert abs(np.mean(lu < 10.0) - 0.5) < 0.02  # half the mass per decade
 
 
+@pytest.mark.parametrize(
+    "dist",
+    [
+        Distribution("uniform", low=-0.1, high=0.1),
+        Distribution("normal", mean=0.3, std=0.2),
+        Distribution("loguniform", low=0.5, high=50.0),
+        Distribution("truncnormal", low=0.0, high=0.1, mean=0.05, std=0.05),
+    ],
+)
+def test_draws_equal_one_draw_at_a_time(dist: Distribution) -> None:
+    """A plant_scale factor draws its parameters in one call: the numbers (bit for bit, in order) and the
+    stream left behind are those of one draw per parameter."""
+    one, many = np.random.default_rng(9), np.random.default_rng(9)
+    singly = [dist.draw(one) for _ in range(18)]
+    together = dist.draws(many, 18)
+    assert together == singly and all(type(x) is float for x in together)
+    assert dist.draw(many) == dist.draw(one)
+
+
 def test_unknown_campaign_key_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert campaign_cli.main(["list", str(write_campaign(tmp_path))]) == 0
     capsys.readouterr()
@@ -253,6 +278,21 @@ def test_diverging_run_is_a_row(tmp_path: Path) -> None:
     assert f"run_{diverged[0]['index']:05d}.npz" in kept or any(
         f"run_{r['index']:05d}.npz" in kept for r in diverged
     )  # the worst runs (diverged first) are kept
+
+
+def test_task_sizes_probe_then_time_then_shrink() -> None:
+    """A cluster's tasks: PROBE_RUNS runs before any is timed, then ~TARGET_TASK_SECONDS of runs, never more than
+    the runs not yet sent / (2 per worker): the last tasks shrink to one run, so the workers finish together."""
+    assert next_chunk_size(None, 10_000, 2) == PROBE_RUNS
+    assert next_chunk_size(None, 5, 2) == 2  # 5 runs for 2 workers x 2 tasks
+    assert next_chunk_size(0.004, 10_000, 2) == math.ceil(TARGET_TASK_SECONDS / 0.004)
+    assert next_chunk_size(0.004, 600, 2) == 150
+    assert next_chunk_size(10.0, 600, 2) == 1  # a run longer than the target: one per task
+    remaining, sizes = 10_000, []
+    while remaining:
+        sizes.append(next_chunk_size(0.004, remaining, 2))
+        remaining -= sizes[-1]
+    assert sizes[0] == 250 and sizes[-4:] == [1, 1, 1, 1] and sizes == sorted(sizes, reverse=True)
 
 
 def test_local_cluster_equals_serial_bit_for_bit(tmp_path: Path) -> None:

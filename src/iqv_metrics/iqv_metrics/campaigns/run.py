@@ -58,6 +58,10 @@ LIMIT_COLUMNS = tuple(f"{kind}_{s}" for s in LIMIT_SIGNALS for kind in ("peak", 
 TARGET_TASK_SECONDS = 1.0
 #: Chunks per worker at least, so that the load balances and a resume loses little.
 MIN_CHUNKS_PER_WORKER = 4
+#: Runs in each of a cluster's first tasks, sent before any finished task has timed the runs.
+PROBE_RUNS = 4
+#: Tasks kept submitted per worker (one running, the next waiting), so a worker never waits for the driver.
+TASKS_PER_WORKER = 2
 
 
 def project_version() -> str:
@@ -148,6 +152,7 @@ def run_chunk(campaign: Campaign, indices: Sequence[int], threads: int | None = 
     """
     if batch.disabled_reason() is not None:
         return [run_one(campaign, i)[0] for i in indices]
+    batch.warm_up()  # a worker's first chunk loads the kernel here, outside the runs' wall times
     rows: dict[int, dict[str, Any]] = {}
     kernel: list[tuple[int, dict[str, Any], Any]] = []
     for i in indices:
@@ -200,7 +205,16 @@ def _cast(value: Any, kind: pa.DataType) -> Any:
 
 
 def rows_to_table(rows: list[dict[str, Any]], schema: pa.Schema) -> pa.Table:
-    return pa.Table.from_pylist([{f.name: _cast(r.get(f.name), f.type) for f in schema} for r in rows], schema=schema)
+    """The rows as a table of ``schema``, a column at a time: pyarrow converts a column of the field's
+    own Python type (and None) itself; a column holding other types goes through ``_cast``."""
+    columns = []
+    for f in schema:
+        values = [r.get(f.name) for r in rows]
+        try:
+            columns.append(pa.array(values, type=f.type, from_pandas=False))
+        except (pa.ArrowInvalid, pa.ArrowTypeError):
+            columns.append(pa.array([_cast(v, f.type) for v in values], type=f.type))
+    return pa.Table.from_arrays(columns, schema=schema)
 
 
 def _write_atomic(table: pa.Table, path: Path) -> None:
@@ -243,6 +257,23 @@ def chunk_size_for(run_seconds: float, pending: int, workers: int) -> int:
     by_time = max(1, math.ceil(TARGET_TASK_SECONDS / max(run_seconds, 1e-6)))
     by_balance = max(1, math.ceil(pending / (MIN_CHUNKS_PER_WORKER * max(workers, 1))))
     return min(by_time, by_balance)
+
+
+def next_chunk_size(run_seconds: float | None, remaining: int, workers: int) -> int:
+    """Runs in a cluster's next task, ``remaining`` runs not yet sent: PROBE_RUNS while no task has
+    timed the runs (``run_seconds`` None), then about TARGET_TASK_SECONDS of runs, but at most
+    remaining / (TASKS_PER_WORKER workers): the last tasks shrink, so the workers finish together."""
+    guided = max(1, math.ceil(remaining / (TASKS_PER_WORKER * max(workers, 1))))
+    if run_seconds is None:
+        return max(1, min(PROBE_RUNS, guided))
+    return max(1, min(math.ceil(TARGET_TASK_SECONDS / max(run_seconds, 1e-6)), guided))
+
+
+def _kernel_cached() -> bool:
+    """Whether the kernel's cache holds a compiled kernel (numba's index files), so that workers load
+    it instead of each compiling it (True without a cache: then every process compiles anyway)."""
+    where = batch.cache_dir()
+    return where is None or any(where.glob("*/*.nbi"))
 
 
 def peak_rss_mb() -> float:
@@ -370,9 +401,11 @@ def run_campaign(
     pending = [i for i in range(campaign.total) if i not in done]
     start = time.perf_counter()
     parts_written = 0
-    if pending and batch.disabled_reason() is None:
-        # compile (or load) the kernel here first, before the progress starts (its ETA is the runs' alone);
-        # the workers then load it from the cache
+    serial = scheduler is None and workers == 0
+    if pending and (serial or not _kernel_cached()) and batch.disabled_reason() is None:
+        # compile (or load) the kernel first, before the progress starts (its ETA is the runs' alone);
+        # on a cluster the driver runs nothing when the cache holds the kernel (each worker loads it in
+        # its first task), else it compiles it once here for them
         seconds = batch.warm_up()
         if seconds > 1.0:
             print(f"batch kernel compiled (or loaded from its cache) in {seconds:.1f} s", file=sys.stderr, flush=True)
@@ -394,26 +427,20 @@ def run_campaign(
     chunk = 1
     worker_rss: list[float] = []
     try:
-        if pending:
-            # the first pending run, in this process: its wall time sizes the chunks
+        if pending and serial:
+            # the first pending run alone: its wall time sizes the chunks
             first_rows = run_chunk(campaign, pending[:1])
             write_part(rows_to_table(first_rows, schema))
             rest = pending[1:]
-
-            def split(n_workers: int) -> list[list[int]]:
-                nonlocal chunk
-                chunk = chunk_size_for(first_rows[0]["wall_time"], len(rest), n_workers)
-                return [rest[k : k + chunk] for k in range(0, len(rest), chunk)]
-
-            if scheduler is None and workers == 0:
-                for c in split(1):
-                    write_part(rows_to_table(run_chunk(campaign, c, threads=None), schema))
-            elif rest:
-                connection = connect(workers, scheduler)
-                try:
-                    worker_rss = _run_on_dask(campaign, schema, split, connection[0], write_part)
-                finally:
-                    disconnect(connection)
+            chunk = chunk_size_for(first_rows[0]["wall_time"], len(rest), 1)
+            for k in range(0, len(rest), chunk):
+                write_part(rows_to_table(run_chunk(campaign, rest[k : k + chunk], threads=None), schema))
+        elif pending:
+            connection = connect(workers, scheduler)
+            try:
+                chunk, worker_rss = _run_on_dask(campaign, schema, pending, connection[0], write_part)
+            finally:
+                disconnect(connection)
     finally:
         progress.close()
     elapsed = time.perf_counter() - start
@@ -473,34 +500,71 @@ def connect(workers: int, scheduler: str | None) -> tuple[Any, Any]:
 
 
 def disconnect(connection: tuple[Any, Any]) -> None:
+    """Close the client; a LocalCluster of ours is closed with its worker processes killed first.
+
+    Its workers hold nothing once the results are in (or the run was interrupted), and a process that
+    has loaded numba and LLVM takes 0.5-5 s to exit gracefully (interpreter finalisation), each; killed,
+    the cluster closes in ~0.1-0.4 s. The nannies are told first, so they do not restart the workers."""
     client, cluster = connection
     client.close()
-    if cluster is not None:
-        cluster.close()
+    if cluster is None:
+        return
+    for nanny in list(getattr(cluster, "workers", {}).values()):
+        pid = getattr(nanny, "pid", None)
+        if pid is None or not hasattr(nanny, "close_gracefully"):
+            continue
+        nanny.close_gracefully(reason="campaign-done")
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except OSError:  # exited already
+            pass
+    cluster.close()
 
 
 def _run_on_dask(
     campaign: Campaign,
     schema: pa.Schema,
-    split: Callable[[int], list[list[int]]],
+    pending: Sequence[int],
     client: Any,
     write_part: Callable[[pa.Table], None],
-) -> list[float]:
-    """Submit the chunks to the cluster, write each chunk's table as it finishes; the workers' peak RSS (MB)."""
+) -> tuple[int, list[float]]:
+    """Run the pending runs on the cluster, writing each task's table as it finishes; (the most runs
+    in one task, the workers' peak RSS in MB).
+
+    Tasks are consecutive runs, sized as they are sent (``next_chunk_size``) from the wall time of
+    the runs finished so far; TASKS_PER_WORKER of them are out per worker at any time."""
     from distributed import as_completed
 
     n_workers = max(1, sum(client.nthreads().values()))
     shared = client.scatter(campaign, broadcast=True)
-    # retries: a chunk whose worker died is re-run elsewhere (each run is deterministic)
-    futures = [client.submit(chunk_table, shared, c, schema, pure=False, retries=2) for c in split(n_workers)]
-    for fut in as_completed(futures):
-        write_part(fut.result())
+    sent, largest = 0, 0
+    timed_runs, timed_seconds = 0, 0.0
+
+    def submit() -> Any:
+        nonlocal sent, largest
+        size = next_chunk_size(timed_seconds / timed_runs if timed_runs else None, len(pending) - sent, n_workers)
+        chunk = list(pending[sent : sent + size])
+        sent += len(chunk)
+        largest = max(largest, len(chunk))
+        # retries: a chunk whose worker died is re-run elsewhere (each run is deterministic)
+        return client.submit(chunk_table, shared, chunk, schema, pure=False, retries=2)
+
+    futures = as_completed()
+    while sent < len(pending) and futures.count() < TASKS_PER_WORKER * n_workers:
+        futures.add(submit())
+    for fut in futures:
+        part = fut.result()
         fut.release()
+        timed_runs += part.num_rows
+        timed_seconds += float(sum(part.column("wall_time").to_pylist()))
+        if sent < len(pending):
+            futures.add(submit())
+        write_part(part)
     try:
         rss = client.run(_worker_peak_rss)
-        return [float(v) for v in rss.values()]
+        return largest, [float(v) for v in rss.values()]
     except Exception:  # the figure is informative only
-        return []
+        return largest, []
 
 
 def series_selection(table: pa.Table, k: int, seed: int) -> list[int]:

@@ -221,6 +221,17 @@ class Distribution:
         x = self.mean - self.std * z if mirrored else self.mean + self.std * z
         return float(min(max(x, self.low), self.high))
 
+    def draws(self, rng: np.random.Generator, n: int) -> list[float]:
+        """``n`` successive draws, the numbers ``n`` calls of ``draw`` give: numpy's uniform and normal
+        of size n take the same stream in the same order (one call instead of n: ~2 us each)."""
+        if self.kind == "uniform":
+            return list(rng.uniform(self.low, self.high, size=n).tolist())
+        if self.kind == "normal":
+            return list(rng.normal(self.mean, self.std, size=n).tolist())
+        if self.kind == "loguniform":
+            return [math.exp(x) for x in rng.uniform(math.log(self.low), math.log(self.high), size=n).tolist()]
+        return [self.draw(rng) for _ in range(n)]
+
     def _lower_side(self) -> tuple[float, float, bool]:
         """(z_low, z_high, mirrored): [low, high] in std from the mean; an interval above the mean
         is drawn as its mirror image below it, where the CDF keeps its precision (above the mean
@@ -316,8 +327,8 @@ class RandomFactor:
             data["vessel"] = vessel
             scale = dict(vessel.get("plant_scale") or {})
             out = {}
-            for p in s["params"]:
-                factor = 1.0 + s["dist"].draw(rng)  # relative perturbation of the plant only
+            for p, draw in zip(s["params"], s["dist"].draws(rng, len(s["params"])), strict=True):
+                factor = 1.0 + draw  # relative perturbation of the plant only
                 scale[p] = scale.get(p, 1.0) * factor
                 out[f"plant_scale.{p}"] = factor
             vessel["plant_scale"] = scale
