@@ -33,7 +33,7 @@ GAIN_SETS = [
 ]
 
 
-@pytest.mark.full  # five wall-clock runs of 25 s with the node set's start-up: ~4 minutes
+@pytest.mark.full  # five wall-clock runs of 25 s and a lockstep control, with start-ups: 6 min at load 18
 @pytest.mark.timeout(1200)
 def test_wall_clock_ranks_gain_sets_as_the_tools_predict(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "check"

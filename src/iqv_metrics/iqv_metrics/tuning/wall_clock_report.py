@@ -143,9 +143,8 @@ def plot(result: Mapping[str, Any], path: Path) -> Path:
             ax.text(0.5, 0.5, "no wall-clock run scored", ha="center", va="center", transform=ax.transAxes)
             continue
         xs, ys = [r[key] for r in rows], [r["water"] for r in rows]
-        ax.scatter(xs, ys, color={"tools": "C0", "late": "C1"}.get(key, "C3"), zorder=3)
-        for r, x, y in zip(rows, xs, ys, strict=True):
-            ax.annotate(r["label"], (x, y), textcoords="offset points", xytext=(4, 4), fontsize=8)
+        for k, (r, x, y) in enumerate(zip(rows, xs, ys, strict=True)):  # one colour and marker per gain set
+            ax.scatter([x], [y], color=f"C{k % 10}", marker="osD^vP*X"[k % 8], s=40, zorder=3, label=r["label"])
         lo, hi = min(xs + ys) * 0.8, max(xs + ys) * 1.25
         ax.plot([lo, hi], [lo, hi], color="0.7", lw=1, ls="--", zorder=1)
         ax.set_xscale("log")
@@ -159,6 +158,8 @@ def plot(result: Mapping[str, Any], path: Path) -> Path:
         ax.set_xlabel("predicted objective (offline)")
         ax.set_ylabel("objective on the wall clock (node set, MCAP)")
         ax.grid(True, which="both", alpha=0.3)
+    if rows:
+        axes[0].legend(fontsize=7, loc="lower right")
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
