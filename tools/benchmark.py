@@ -862,6 +862,8 @@ def campaign_figures() -> None:
 #: pairs of (campaign through the CLI, bare kernel) measured, alternating: this VM's timings vary by
 #: 10-30 % from one minute to the next, so one pair can say 62 % or 75 % for the same code
 CAMPAIGN_PATH_PAIRS = 3
+#: the share of the bare kernel's rate the campaign path is to keep (the median of the pairs, as a process)
+CAMPAIGN_PATH_TARGET = 0.85
 
 
 def campaign_path_figures() -> None:
@@ -880,7 +882,13 @@ def campaign_path_figures() -> None:
     from iqv_metrics.campaigns.spec import load_campaign
     from iqv_metrics.offline import batch
 
-    print("== campaign path: 10,000 runs of the 500 s Kambara cycloid, plant +-10 % ==")
+    def load_average() -> str:
+        return "load average " + " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+    print(f"== campaign path: 10,000 runs of the 500 s Kambara cycloid, plant +-10 % ({load_average()}) ==")
+    # the install space's kernel in the default cache, which the CLI's workers load: after an edit of the
+    # kernel's sources the first pair would otherwise time a compilation
+    _kernel_compile_seconds(None)
     cli = [
         sys.executable,
         "-c",
@@ -902,6 +910,7 @@ def campaign_path_figures() -> None:
         own_ratios: list[float] = []
         cli_summary = ""
         for pair in range(CAMPAIGN_PATH_PAIRS):
+            load = load_average()
             t0 = time.perf_counter()
             proc = subprocess.run(
                 [*cli, "run", str(big_file), "--out", str(tmp / f"big{pair}"), "--workers", "2"],
@@ -926,13 +935,16 @@ def campaign_path_figures() -> None:
                 f"  pair {pair + 1}: iqv-campaign run --workers 2 {whole:.1f} s as a process, {own_s:.1f} s by its "
                 f"own clock = {done / whole / 1e6:.2f} / {done / own_s / 1e6:.2f} M vessel-steps/s; the bare kernel "
                 f"on 2 threads {kernel_s:.1f} s = {done / kernel_s / 1e6:.2f} M vessel-steps/s; campaign path = "
-                f"{100 * kernel_s / whole:.0f} % / {100 * kernel_s / own_s:.0f} % of the kernel's rate"
+                f"{100 * kernel_s / whole:.0f} % / {100 * kernel_s / own_s:.0f} % of the kernel's rate ({load})"
             )
+        median = statistics.median(ratios)
+        verdict = "met" if median >= CAMPAIGN_PATH_TARGET else "not met"
         print(
-            f"  campaign path / bare kernel, median of {CAMPAIGN_PATH_PAIRS} pairs (target >= 70 %): "
-            f"{100 * statistics.median(ratios):.0f} % as a process (interpreter, imports, cluster start-up, "
-            f"expansion, Dask, Parquet), {100 * statistics.median(own_ratios):.0f} % by the campaign's own clock "
-            f"(cluster start-up, expansion, Dask, Parquet)\n  the last campaign's summary: {cli_summary}"
+            f"  campaign path / bare kernel, median of {CAMPAIGN_PATH_PAIRS} pairs: {100 * median:.0f} % "
+            f"(target >= {100 * CAMPAIGN_PATH_TARGET:.0f} %: {verdict}) as a process (interpreter, imports, "
+            f"cluster start-up, expansion, Dask, Parquet), {100 * statistics.median(own_ratios):.0f} % by the "
+            f"campaign's own clock (cluster start-up, expansion, Dask, Parquet)\n"
+            f"  the last campaign's summary: {cli_summary}"
         )
 
 
