@@ -66,14 +66,15 @@ def test_documented_permissions_match_the_running_node_set(tmp_path):
     exp.open()
     try:
         exp.start("recorder")
-        assert exp.wait_for_subscribers("controller/internals", 2)
+        assert exp.wait_for_subscribers("controller/internals", 1)  # recorder_node: the run's one recorder
         for key in ("sim", "trajectory", "controller"):
             exp.start(key)
         for key, proc in exp.processes.items():
             name = processes.NODES[key][2]
             i = proc.command.index("--enclave")
             assert proc.command[i + 1] == f"{ENCLAVE_ROOT}/{name}", proc.command
-        wait_for(lambda: exp.recorder.last_ns["internals"] > 0, 60.0, "the run under way")
+        sim = processes.NODES["sim"][2]
+        wait_for(lambda: float((exp._watch().diagnostics_of(sim) or {}).get("t", 0)) > 0, 60.0, "the run under way")
         node = exp._ros_node
 
         def graph() -> dict[str, dict[str, set[str]]]:
@@ -101,11 +102,11 @@ def test_documented_permissions_match_the_running_node_set(tmp_path):
             }
             for n in policy
         }
-        # the experiment's recorder scores odom, or odom_true when a sensor model is on: one of the two is used
-        either = {"/odom", "/odom_true"}
+        # a recorded run reads its series from recorder_node's file: the experiment's process subscribes
+        # /diagnostics only; the streams are permitted for a run without recorder_node (--no-record)
+        in_process = {"/odom", "/odom_true", "/controller/internals"}
         unused = diff["iqv_experiment"]["sub"]["unused"]
-        if len(set(unused) & either) == 1:
-            diff["iqv_experiment"]["sub"]["unused"] = sorted(set(unused) - either)
+        diff["iqv_experiment"]["sub"]["unused"] = sorted(set(unused) - in_process)
         diff = {n: {k: v for k, v in d.items() if v["undocumented"] or v["unused"]} for n, d in diff.items()}
         diff = {n: d for n, d in diff.items() if d}
         assert not diff and set(seen) == set(policy), (diff, sorted(seen))

@@ -75,7 +75,7 @@ def test_a_late_subscriber_is_handed_no_old_samples(tmp_path):
 
 
 def test_a_recorded_lockstep_run_has_every_step(tmp_path):
-    """recorder_node and the experiment's own recorder match before the first step: the recording holds
+    """recorder_node matches before the first step: the recording holds
     odometry and internals for every t_k, k = 0..n, and the applied wrench for every step."""
     from iqv_metrics.bag.reader import read_recording
     from iqv_metrics.nodeset.experiment import run_experiment
@@ -90,7 +90,7 @@ def test_a_recorded_lockstep_run_has_every_step(tmp_path):
     )
     assert res.ok, (res.error, res.problems, res.recording_error, res.missing_samples)
     n = res.scenario.steps
-    assert res.series is not None and len(res.series.series["t"]) == n + 1  # the in-process recorder's
+    assert res.series is not None and len(res.series.series["t"]) == n + 1  # read from the recording
     assert res.recording is not None
     rec = read_recording(res.recording)
     assert rec.has_summary and not rec.truncated

@@ -86,9 +86,14 @@ def test_launch_node_set_is_the_experiments_with_no_observer(launching, tmp_path
         differ = {
             n for n in exp.params[key].keys() | launched[key].keys() if exp.params[key].get(n) != launched[key].get(n)
         }
-        # the experiment's own subscriber is the only difference, and the viewers' reference path
-        assert differ <= {"wait_for_subscribers", "wait_for_applied_subscribers", "publish_path"}, (key, differ)
-    assert launched["sim"]["wait_for_subscribers"] == exp.params["sim"]["wait_for_subscribers"] - 1
+        # a recorded experiment reads its series from recorder_node's file: the launch's node set but the
+        # viewers' reference path
+        assert differ <= {"publish_path"}, (key, differ)
+    # without recorder_node the experiment's process is one more subscriber of odom and the internals
+    bare = Experiment(sc, None, tmp_path, record=False)
+    unrecorded = {k: p for k, p, _ in launching.node_set("sim", _defaults(launching, "sim", record="false"))}
+    for key in ("sim", "controller"):
+        assert bare.params[key]["wait_for_subscribers"] == unrecorded[key]["wait_for_subscribers"] + 1, key
 
 
 def test_launch_arguments_reach_every_node(launching) -> None:

@@ -8,16 +8,19 @@ Writes each node's parameters to ``<out>/params/<node>.yaml`` (ros__parameters
 format), resolves each executable through the ament index exactly as
 ``ros2 run`` does (``get_package_prefix(pkg)/lib/<pkg>/<exe>``), starts
 vessel_sim_node, trajectory_node and controller_node with
-``--ros-args --params-file``, records odom, controller/internals,
-wrench_applied and /diagnostics with an in-process subscriber, waits for the
-scenario's last sample t_n, stops every process with SIGINT and reports any
-that misbehaved (exit code != 0, died early, had to be killed), then prints
-the metrics of eq. (68) computed from the recorded series.
+``--ros-args --params-file``, follows the run on /diagnostics (the nodes'
+statistics, the simulator's progress and its end), waits for the scenario's
+last sample t_n, stops every process with SIGINT and reports any that
+misbehaved (exit code != 0, died early, had to be killed), then prints the
+metrics of eq. (68) computed from the run's series.
 
-Every run is also recorded by recorder_node (started first, stopped last)
-into ``<out>/run.mcap`` with the scenario manifest; the report adds the
-metrics that iqv-metrics computes from that file (``--no-record`` turns
-this off, ``--record FILE`` chooses the file).
+Every run is recorded by recorder_node (started first, stopped last) into
+``<out>/run.mcap`` with the scenario manifest: the series is read from that
+file (odom, or odom_true with a sensor model, controller/internals and, where
+it differs from the command, wrench_applied), and the report adds the metrics
+that iqv-metrics computes from it. ``--record FILE`` chooses the file;
+``--no-record`` turns recorder_node off, and this process then subscribes
+those streams itself.
 
 ``--no-sim`` (driver mode, docs/real-vessel.md) starts everything but the
 simulator, on the wall clock, against an external vessel driver that

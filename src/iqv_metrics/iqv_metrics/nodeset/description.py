@@ -10,9 +10,10 @@ returns, so a node, an order or a default lives in one place:
     replay   replay (recorder_node's recording back onto the topics)
 
 ``observers`` counts the subscribers that are not nodes of the set: the
-in-process recorder of ``iqv-experiment`` (1) subscribes odom,
-controller/internals and, where it differs from the command, wrench_applied;
-a launch file has none (0). The simulator and the controller hold their start
+in-process recorder of ``iqv-experiment`` without recorder_node (1) subscribes
+odom, controller/internals and, where it differs from the command,
+wrench_applied; a recorded run reads its series from recorder_node's file and a
+launch file has none (0). The simulator and the controller hold their start
 until every subscriber that will listen has matched (``wait_for_subscribers``),
 so the counts must be right or the run never starts.
 

@@ -47,6 +47,8 @@ class DriverExperiment(Experiment):
     wrench_cmd, wrench_applied, thrusters/<name>/cmd) is what ``iqv-identify`` reads.
     """
 
+    SERIES_FROM_RECORDING = False  # the tracking figures come from the internals received here (driver_tracking)
+
     def __init__(
         self,
         scenario: Scenario,

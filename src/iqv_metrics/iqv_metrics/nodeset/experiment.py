@@ -19,6 +19,8 @@ if TYPE_CHECKING:  # rclpy is imported where the nodes start (open), not with th
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
 
+    from iqv_metrics.evaluation.evaluate_cli import Evaluation
+
 from iqv_metrics.nodeset.description import nodeset_parameters
 from iqv_metrics.nodeset.parameters import records_applied, write_params_file
 from iqv_metrics.nodeset.processes import (
@@ -36,7 +38,7 @@ from iqv_metrics.nodeset.processes import (
     stop_process,
     validate_node_parameters,
 )
-from iqv_metrics.nodeset.recorder import Recorder
+from iqv_metrics.nodeset.recorder import DiagnosticsWatch, RecordedStreams, Recorder
 
 
 # ---------------------------------------------------------------------------
@@ -77,7 +79,15 @@ class ExperimentResult:
 
 
 class Experiment:
-    """Start the node set for a scenario, record, stop; reusable pieces for tests."""
+    """Start the node set for a scenario, record, stop; reusable pieces for tests.
+
+    When recorder_node records the run, this process subscribes /diagnostics only (the nodes'
+    statistics, the simulator's progress and its end) and reads the run's series from the file
+    after the run; without recorder_node its in-process Recorder keeps the streams.
+    """
+
+    #: False keeps the in-process recorder beside recorder_node (driver mode reads the internals live)
+    SERIES_FROM_RECORDING = True
 
     def __init__(
         self,
@@ -105,13 +115,15 @@ class Experiment:
         self.pacing = pacing
         # --- recording: every run is recorded unless record=False
         self.record = record
+        #: this process subscribes the streams itself (no recorder_node to read them from)
+        self.streams_in_process = not (record and self.SERIES_FROM_RECORDING)
         self.recording_path = (recording or out_dir / "run.mcap").resolve()
         recorder = {
             "output": str(self.recording_path),
             "overwrite": bool(overwrite),
             "manifest_file": str((out_dir / "manifest.json").resolve()),
         }
-        # the node set as the launch files start it too, with this process's recorder as one more subscriber
+        # the node set as the launch files start it too, with this process's recorder (if any) as one more subscriber
         self.params = nodeset_parameters(
             scenario,
             base_dir,
@@ -121,7 +133,7 @@ class Experiment:
             command_timeout=command_timeout,
             record=record,
             recorder=recorder,
-            observers=1,
+            observers=int(self.streams_in_process),
             overrides=param_overrides,
         )
         self._manifest_extra: dict[str, Any] = {
@@ -137,7 +149,8 @@ class Experiment:
         self._ros_node: Node | None = None
         self._executor: SingleThreadedExecutor | None = None
         self._thread: threading.Thread | None = None
-        self.recorder: Recorder | None = None
+        self.recorder: Recorder | None = None  # the in-process streams (streams_in_process)
+        self.diagnostics: DiagnosticsWatch | None = None  # /diagnostics (the recorder's own when there is one)
         self._context: Context | None = None
 
     # -- ROS side ----------------------------------------------------------------
@@ -183,16 +196,28 @@ class Experiment:
             signal_handler_options=SignalHandlerOptions.NO,
         )
         self._ros_node = rclpy.create_node(EXPERIMENT_NODE, context=self._context)
-        self.recorder = Recorder(
-            self._ros_node,
-            applied=records_applied(self.scenario, self.pacing),
-            truth=self.scenario.sensors is not None,  # the metrics score odom_true, the plant's state
-            error_rotation=str(self.scenario.controller_cfg.get("error_rotation", "heading")),
-        )
+        if self.streams_in_process:
+            self.recorder = Recorder(self._ros_node, **self._stream_options())
+            self.diagnostics = self.recorder
+        else:
+            self.diagnostics = DiagnosticsWatch(self._ros_node)
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self._ros_node)
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
+
+    def _stream_options(self) -> dict[str, Any]:
+        """Which streams make the series, for the in-process Recorder and RecordedStreams alike."""
+        return {
+            "applied": records_applied(self.scenario, self.pacing),
+            "truth": self.scenario.sensors is not None,  # the metrics score odom_true, the plant's state
+            "error_rotation": str(self.scenario.controller_cfg.get("error_rotation", "heading")),
+        }
+
+    def _watch(self) -> DiagnosticsWatch:
+        if self.diagnostics is None:
+            raise RuntimeError("the experiment's ROS node does not exist before open()")
+        return self.diagnostics
 
     def _spin(self) -> None:
         from rclpy.executors import ExternalShutdownException
@@ -259,85 +284,41 @@ class Experiment:
     def run(self) -> ExperimentResult:
         t_wall = time.monotonic()
         sc = self.scenario
-        dt_ns = int(round(sc.dt * 1e9))
         n = sc.steps
-        end_ns = n * dt_ns
-        error = None
-        completed = False
-        diverged = None
-        rec = self.recorder
-        assert rec is not None
+        end_ns = n * int(round(sc.dt * 1e9))
+        diag = self._watch()
+        error: str | None = None
+        ended, diverged = False, None
         try:
-            if self.record:  # --- recording: subscribed before any publisher exists
-                self.start("recorder")
-                if not self.wait_for_subscribers("controller/internals", 2):
-                    raise RuntimeError("recorder_node did not subscribe within 30 s (see logs/recorder.log)")
-            self.start("sim")
-            self.start("trajectory")
-            # the recorder must see the simulator's streams before the controller can start the run
-            if not (self.wait_for_publishers("odom") and self.wait_for_publishers("wrench_applied")):
-                raise RuntimeError("the simulator's topics did not appear within 30 s")
-            # ... and receive t_0 (re-published until the controller answers): then it is matched
-            end = time.monotonic() + 30.0
-            while rec.last_ns["odom"] < 0 and time.monotonic() < end:
-                self.check_started()
-                time.sleep(0.02)
-            self.start("controller")
-            if not self.wait_for_publishers("controller/internals"):
-                raise RuntimeError("the controller's topics did not appear within 30 s")
-            last_progress = (time.monotonic(), -1)
-            while True:
-                time.sleep(0.05)
-                now = time.monotonic()
-                applied_done = rec.last_ns["applied"] >= end_ns or "applied" not in rec.topics
-                if applied_done and rec.last_ns["internals"] >= end_ns and rec.last_ns["odom"] >= end_ns:
-                    completed = True
-                    break
-                sim_diag = rec.diagnostics_of(NODES["sim"][2])
-                if sim_diag and "diverged_at" in sim_diag:
-                    diverged = float(sim_diag["diverged_at"])
-                    break
-                for proc in self.processes.values():
-                    if not proc.alive():
-                        proc.died_early = True
-                dead = [p for p in self.processes.values() if p.died_early]
-                if dead:
-                    error = "a node exited before the run ended: " + "; ".join(
-                        f"{p.key} (code {p.popen.returncode}), last lines of {p.log_path}:\n{log_tail(p.log_path)}"
-                        for p in dead
-                    )
-                    break
-                progress = rec.last_ns["odom"]
-                if progress != last_progress[1]:
-                    last_progress = (now, progress)
-                elif now - last_progress[0] > self.stall_timeout:
-                    error = f"no progress for {self.stall_timeout} s at t = {max(progress, 0) * 1e-9:.3f} s"
-                    break
+            self._start_run()
+            ended, diverged, error = self._wait_for_end(end_ns)
             # final statistics: the simulator publishes them when done; wait for the controller's next ones
             t_end = time.monotonic()
             ctrl_name = NODES["controller"][2]
-            while time.monotonic() - t_end < 3.0 and rec.diag_time_of(ctrl_name) < t_end:
+            while time.monotonic() - t_end < 3.0 and diag.diag_time_of(ctrl_name) < t_end:
                 time.sleep(0.05)
         except KeyboardInterrupt:
             error = "interrupted"
         except RuntimeError as exc:
             error = str(exc)
-        sim_stats = dict(rec.diagnostics_of(NODES["sim"][2]) or {})
-        ctrl_stats = dict(rec.diagnostics_of(NODES["controller"][2]) or {})
+        sim_stats = dict(diag.diagnostics_of(NODES["sim"][2]) or {})
+        ctrl_stats = dict(diag.diagnostics_of(NODES["controller"][2]) or {})
         for key in ("controller", "trajectory", "sim"):
             if key in self.processes:
                 stop_process(self.processes[key])
-        rec_metrics, rec_error = self._stop_and_evaluate_recording()  # --- recording
+        evaluation, rec_metrics, rec_error = self._stop_and_evaluate_recording()  # --- recording
         wall = time.monotonic() - t_wall
-        series = None
+        series: SeriesResult | None = None
+        completed = False
+        if ended or diverged is not None:
+            series, completed, problem = self.series_of_run(ended, end_ns, evaluation)
+            error = error or problem
         metrics: dict[str, float] = {}
         missing: list[int] = []
-        if completed or diverged is not None:
-            series = rec.series()
-            if completed:
-                missing = [k for k in series.check_grid(sc.dt, n) if k % sc.control_steps == 0]
-                if not missing:
-                    metrics = compute_metrics(series.series, sc.vessel, sc.current, sc.metrics_mean, sc.metrics_after)
+        if series is not None and completed:
+            missing = [k for k in series.check_grid(sc.dt, n) if k % sc.control_steps == 0]
+            if not missing:
+                metrics = compute_metrics(series.series, sc.vessel, sc.current, sc.metrics_mean, sc.metrics_after)
         return ExperimentResult(
             sc,
             self.out_dir,
@@ -356,6 +337,97 @@ class Experiment:
             rec_error,
         )
 
+    def _start_run(self) -> None:
+        """Start recorder_node, the simulator, the trajectory and the controller, each once what it needs is
+        there (RuntimeError naming what did not come)."""
+        rec = self.recorder
+        if self.record:  # --- recording: subscribed before any publisher exists
+            self.start("recorder")
+            # recorder_node, and this process when it keeps the streams too
+            if not self.wait_for_subscribers("controller/internals", 1 + int(rec is not None)):
+                raise RuntimeError("recorder_node did not subscribe within 30 s (see logs/recorder.log)")
+        self.start("sim")
+        self.start("trajectory")
+        if not (self.wait_for_publishers("odom") and self.wait_for_publishers("wrench_applied")):
+            raise RuntimeError("the simulator's topics did not appear within 30 s")
+        if rec is not None:
+            # the in-process recorder must see the simulator's streams before the controller can start the
+            # run: it receives t_0 (re-published until the controller answers), then it is matched. The
+            # simulator itself holds its first step until recorder_node's subscriptions have matched.
+            end = time.monotonic() + 30.0
+            while rec.last_ns["odom"] < 0 and time.monotonic() < end:
+                self.check_started()
+                time.sleep(0.02)
+        self.start("controller")
+        if not self.wait_for_publishers("controller/internals"):
+            raise RuntimeError("the controller's topics did not appear within 30 s")
+
+    def _progress(self, sim_diag: Mapping[str, str]) -> float:
+        """Sim time reached (s; -1 before any): the in-process odometry's last stamp, else the simulator's
+        own count in /diagnostics (once a second)."""
+        if self.recorder is not None:
+            last = self.recorder.last_ns["odom"]
+            return last * 1e-9 if last >= 0 else -1.0
+        try:
+            return float(sim_diag["t"])
+        except (KeyError, ValueError):
+            return -1.0
+
+    def _wait_for_end(self, end_ns: int) -> tuple[bool, float | None, str | None]:
+        """(ended, diverged_at, error) once the run ended, diverged, lost a node or stalled. It ended when the
+        in-process streams hold t_n, or, read from the file afterwards, when the simulator reports done."""
+        rec, diag = self.recorder, self._watch()
+        last_progress = (time.monotonic(), -1.0)
+        while True:
+            time.sleep(0.05)
+            now = time.monotonic()
+            if rec is not None and all(rec.last_ns[k] >= end_ns for k in rec.topics):
+                return True, None, None
+            sim_diag = diag.diagnostics_of(NODES["sim"][2]) or {}
+            if "diverged_at" in sim_diag:
+                return False, float(sim_diag["diverged_at"]), None
+            if rec is None and sim_diag.get("done") == "True":
+                return True, None, None
+            for proc in self.processes.values():
+                if not proc.alive():
+                    proc.died_early = True
+            dead = [p for p in self.processes.values() if p.died_early]
+            if dead:
+                return (
+                    False,
+                    None,
+                    "a node exited before the run ended: "
+                    + "; ".join(
+                        f"{p.key} (code {p.popen.returncode}), last lines of {p.log_path}:\n{log_tail(p.log_path)}"
+                        for p in dead
+                    ),
+                )
+            progress = self._progress(sim_diag)
+            if progress != last_progress[1]:
+                last_progress = (now, progress)
+            elif now - last_progress[0] > self.stall_timeout:
+                return False, None, f"no progress for {self.stall_timeout} s at t = {max(progress, 0.0):.3f} s"
+
+    def series_of_run(
+        self, ended: bool, end_ns: int, evaluation: Evaluation | None = None
+    ) -> tuple[SeriesResult | None, bool, str | None]:
+        """(series, completed, problem) of a run that ended or diverged: the in-process streams', or those
+        recorder_node's file holds, which must reach t_n on every stream for the run to be complete."""
+        if self.recorder is not None:
+            return self.recorder.series(), ended, None
+        from iqv_metrics.bag.reader import read_recording
+
+        try:  # the file evaluate_recording read, or (when it refused it) the file once more
+            recording = evaluation.recording if evaluation is not None else read_recording(self.recording_path)
+            streams = RecordedStreams(recording, **self._stream_options())
+        except Exception as exc:  # an unreadable file, undecodable messages
+            return None, False, f"no series: {self.recording_path} cannot be read ({type(exc).__name__}: {exc})"
+        short = streams.short_of(end_ns) if ended else []
+        if short:
+            problem = f"the simulator reached t_n but {self.recording_path} holds " + ", ".join(short)
+            return streams.series(), False, problem
+        return streams.series(), ended, None
+
     # --- recording --------------------------------------------------------
     def wait_for_subscribers(self, topic: str, count: int = 1, timeout: float = 30.0) -> bool:
         end = time.monotonic() + timeout
@@ -366,23 +438,25 @@ class Experiment:
             time.sleep(0.02)
         return False
 
-    def _stop_and_evaluate_recording(self) -> tuple[dict[str, float], str | None]:
-        """Stop recorder_node (it finishes the file) and evaluate the MCAP with iqv-metrics' evaluator."""
+    def _stop_and_evaluate_recording(self) -> tuple[Evaluation | None, dict[str, float], str | None]:
+        """Stop recorder_node (it finishes the file) and evaluate the MCAP with iqv-metrics' evaluator:
+        (the evaluation, its metrics, why they are not the run's)."""
         proc = self.processes.get("recorder")
         if proc is None:
-            return {}, None
+            return None, {}, None
         stop_process(proc)
         from iqv_metrics.evaluation.evaluate_cli import EvaluationError, evaluate_recording
 
         try:
             ev = evaluate_recording(self.recording_path)
         except EvaluationError as exc:
-            return {}, str(exc)
+            return None, {}, str(exc)
         if ev.diverged_at is not None:
-            return {}, f"the recording diverged at t = {ev.diverged_at:.6g} s"
+            return ev, {}, f"the recording diverged at t = {ev.diverged_at:.6g} s"
         if not ev.recording.intact:  # the recorder lost data: the file is truncated, damaged or unfinished
-            return ev.metrics, "the recording is not intact: " + "; ".join(ev.recording.problems or ["no summary"])
-        return ev.metrics, None
+            problems = "; ".join(ev.recording.problems or ["no summary"])
+            return ev, ev.metrics, "the recording is not intact: " + problems
+        return ev, ev.metrics, None
 
 
 def run_experiment(
