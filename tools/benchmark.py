@@ -83,10 +83,16 @@ def offline_figures() -> None:
 # ---------------------------------------------------------------------------
 def node_set_figures() -> None:
     """Lockstep steps/s and real-time factor of the 500 s Kambara cycloid through the node set's processes
-    as iqv-experiment runs it (recorder_node and the experiment's own recorder included), the controller's
-    latency (odometry callback entry -> wrench published, perf_counter, p50/p99), and beside it the floor:
-    one rclpy round trip Odometry -> WrenchStamped between two bare processes."""
+    as iqv-experiment runs it (recorded by recorder_node; the series read from its file), the controller's
+    latency (odometry callback entry -> wrench published, perf_counter, p50/p99), the CPU a step (getrusage:
+    this process, which runs the experiment, and its children, the nodes; less load-bound than the rates),
+    and beside it the floor: one rclpy round trip Odometry -> WrenchStamped between two bare processes."""
+    import resource
     import tempfile
+
+    def cpu_s(who: int) -> float:
+        r = resource.getrusage(who)
+        return r.ru_utime + r.ru_stime
 
     try:
         from iqv_metrics.nodeset import domains, experiment
@@ -102,6 +108,7 @@ def node_set_figures() -> None:
             f"/clock every {clock_every} step(s), recorded (recorder_node) =="
         )
         with tempfile.TemporaryDirectory(prefix="iqv-bench-") as tmp:
+            own0, nodes0 = cpu_s(resource.RUSAGE_SELF), cpu_s(resource.RUSAGE_CHILDREN)
             t0 = time.perf_counter()
             res = experiment.run_experiment(
                 ROOT / "config" / "scenarios" / f"{name}.yaml",
@@ -111,6 +118,7 @@ def node_set_figures() -> None:
                 param_overrides={"sim": {"clock_every": clock_every}},
             )
             wall = time.perf_counter() - t0
+            own, nodes = cpu_s(resource.RUSAGE_SELF) - own0, cpu_s(resource.RUSAGE_CHILDREN) - nodes0
         s, c = res.sim_stats, res.controller_stats
         if not res.ok:
             print(f"  run failed: error={res.error} problems={res.problems} missing={len(res.missing_samples)}")
@@ -121,6 +129,11 @@ def node_set_figures() -> None:
             f"{float(s['real_time_factor']):.1f} (target >= 30); timeouts {s['timeouts']}"
         )
         print(f"  whole experiment (start-up, recording, stop, series, metrics, the MCAP's evaluation): {wall:.1f} s")
+        steps = max(int(s["steps"]), 1)
+        print(
+            f"  CPU a step, start-up to result: {(own + nodes) / steps * 1e3:.2f} ms (the experiment's process "
+            f"{own / steps * 1e3:.2f} ms, the nodes {nodes / steps * 1e3:.2f} ms)"
+        )
         print(
             f"  controller latency, odometry receipt -> wrench publish: p50 {c['latency_p50_us']} us, "
             f"p99 {c['latency_p99_us']} us (target p99 < 1,000 us), max {c['latency_max_us']} us "
@@ -130,7 +143,7 @@ def node_set_figures() -> None:
     print(f"== load after: {_load()} ==")
     print(
         "  (figures depend on the machine's load: a step wakes the simulator, the controller (odometry and"
-        " /clock), the trajectory (/clock), recorder_node and the experiment's recorder, on 2 cores)"
+        " /clock), the trajectory (/clock) and recorder_node, on 2 cores)"
     )
 
 
