@@ -295,16 +295,15 @@ def _compile_now() -> dict[str, Any]:
         loop._reference,
         loop._stage_reference,
         loop._put,
-        loop._count_in,
         loop._sample,
         loop._finish,
         loop._output,
         loop._forces,
-        loop._stage_forces,
+        loop._step_forces,
     )
     for fn in (*inline, loop._held_step):
         register_jitable(inline="always", **JIT_OPTIONS)(fn)
-    for fn in (loop._force, loop.fill_forces, loop.fill_reference, loop.run_one):
+    for fn in (loop._force, loop._leaf_full, loop.fill_forces, loop.fill_reference, loop.run_one):
         register_jitable(inline="never", **JIT_OPTIONS)(fn)  # so that run_many's compiled body can call them
     start = time.perf_counter()
     # one entry point for every batch, a single run included (compiling run_one on its own as well

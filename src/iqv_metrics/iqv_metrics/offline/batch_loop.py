@@ -155,12 +155,13 @@ def _forces(bias, counts, terms, t):
     )
 
 
-def _stage_forces(tabled, table, k, stage, bias, counts, terms, t):
-    """f_E at rk3 stage ``stage`` of step k (time t): from the batch's table of this disturbance, or
-    evaluated now when the run has none (``tabled`` False)."""
-    if tabled:
-        return (table[k, stage, 0], table[k, stage, 1], table[k, stage, 2])
-    return _forces(bias, counts, terms, t)
+def _step_forces(bias, counts, terms, t, h2, h3):
+    """f_E at the three rk3 stages t, t + h2, t + h3 of a step, evaluated now (a run without a table).
+
+    A run with a table reads it in run_one itself: a helper taking the table (an inlined one binds its
+    array arguments) counted a reference on it at every stage of every step, since LLVM merges the
+    branches' decrements and the reference-count pruning no longer pairs them."""
+    return _forces(bias, counts, terms, t), _forces(bias, counts, terms, t + h2), _forces(bias, counts, terms, t + h3)
 
 
 def fill_forces(fl, it, terms, table):
@@ -261,21 +262,22 @@ def fill_reference(fl, it, table):
             _put(table, k, 2, w)
 
 
-def _count_in(leaf, partial, leaves, merges, c, lo, hi):
-    """One more value in rows lo..hi-1 of the current leaf; c = (top of the stack of partial sums, the
-    leaf, values in it). A full leaf is summed onto the stack and the pair sums it completes are made
-    (the plan of metrics.pairwise_plan), so the sum is numpy's np.sum of the values bit for bit."""
-    c[2] += 1
-    if c[2] == leaves[c[1]]:
+def _leaf_full(leaf, partial, merges, top, li, count, lo, hi):
+    """Leaf li full (count values in rows lo..hi-1 of leaf): summed onto the stacks of partial sums at top,
+    and the pair sums it completes made (the plan of metrics.pairwise_plan), so the sums are numpy's np.sum
+    of the values bit for bit. Returns the new (top, li).
+
+    run_one counts the values in scalars and calls this only when a leaf is full (once every
+    PAIRWISE_BLOCK values): passing the arrays to a helper at every value counted a reference on each of
+    them twice a step."""
+    for j in range(lo, hi):
+        partial[j, top] = block_sum(leaf[j], count)
+    top += 1
+    for _ in range(merges[li]):
         for j in range(lo, hi):
-            partial[j, c[0]] = block_sum(leaf[j], c[2])
-        c[0] += 1
-        for _ in range(merges[c[1]]):
-            for j in range(lo, hi):
-                partial[j, c[0] - 2] = partial[j, c[0] - 2] + partial[j, c[0] - 1]
-            c[0] -= 1
-        c[1] += 1
-        c[2] = 0
+            partial[j, top - 2] = partial[j, top - 2] + partial[j, top - 1]
+        top -= 1
+    return top, li + 1
 
 
 def _output(iqv, law, w, x, y, psi, u, v, r, c0, c1, c2, c3):
@@ -422,8 +424,8 @@ def run_one(fl, it, terms, table, ref, out):
     pairwise_plan(n // m - kept, leaves_m, merges_m)
     leaf = np.empty((N_SUMS, PAIRWISE_BLOCK))  # the values of the current leaves
     partial = np.zeros((N_SUMS, 128))  # the stacks of partial sums
-    cm = np.zeros(3, dtype=np.int64)  # the metrics' stack top, leaf and values in it (_count_in)
-    cl = np.zeros(3, dtype=np.int64)  # the times above the limits'
+    top_m = leaf_m = in_m = 0  # the metrics' stack top, leaf and values in it (_leaf_full)
+    top_l = leaf_l = in_l = 0  # the times above the limits'
     ks = 0  # the controller's samples so far
     u_max, v_max, tau_u_max, tau_r_max = fl[F_U_MAX], fl[F_V_MAX], fl[F_TAU_U_MAX], fl[F_TAU_R_MAX]
     prev = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # the integrands at t_{k-1}
@@ -442,9 +444,12 @@ def run_one(fl, it, terms, table, ref, out):
             ring[slot, 0], ring[slot, 1], ring[slot, 2], ring[slot, 3] = x, y, psi, u
             ring[slot, 4], ring[slot, 5], ring[slot, 6], ring[slot, 7] = v, r, bx, by
         if between:  # between the controller's samples: the wrench held, nothing logged
-            fa = _stage_forces(tabled, table, k, 0, bias, counts, terms, t)
-            fb = _stage_forces(tabled, table, k, 1, bias, counts, terms, t + h2)
-            fc = _stage_forces(tabled, table, k, 2, bias, counts, terms, t + h3)
+            if tabled:  # the table read here, not in a helper: no reference counted per step
+                fa = (table[k, 0, 0], table[k, 0, 1], table[k, 0, 2])
+                fb = (table[k, 1, 0], table[k, 1, 1], table[k, 1, 2])
+                fc = (table[k, 2, 0], table[k, 2, 1], table[k, 2, 2])
+            else:
+                fa, fb, fc = _step_forces(bias, counts, terms, t, h2, h3)
             x, y, psi, u, v, r = _held_step(P, V_x, V_y, dt, h2, h3, fa, fb, fc, x, y, psi, u, v, r, ap_u, ap_r)
             if not state_sane(x, y, psi, u, v, r, DIVERGENCE_LIMIT):
                 out[:] = math.nan
@@ -492,33 +497,26 @@ def run_one(fl, it, terms, table, ref, out):
         else:
             vc_u, vc_v = current_in_body(math.cos(psi), math.sin(psi), V_x, V_y)
             u_r, v_r = u - vc_u, v - vc_v
-        cur = metric_integrands(
-            x_E,
-            y_E,
-            psi_e,
-            x_e,
-            y_e,
-            u - zeta_1d,
-            r - zeta_3d,
-            ap_u,
-            ap_r,
-            kinetic_energy_of(P, u_r, v_r, r),
-            norm_u,
-            norm_r,
-        )
+        ke = kinetic_energy_of(P, u_r, v_r, r)
+        cur = metric_integrands(x_E, y_E, psi_e, x_e, y_e, u - zeta_1d, r - zeta_3d, ap_u, ap_r, ke, norm_u, norm_r)
         if k > 0:
             if t_prev >= after:  # the pair of samples scored
                 for j in range(N_METRICS):
-                    leaf[j, cm[2]] = trapezoid_increment(prev[j], cur[j], t_prev, t)
-                _count_in(leaf, partial, leaves_m, merges_m, cm, 0, N_METRICS)
+                    leaf[j, in_m] = trapezoid_increment(prev[j], cur[j], t_prev, t)
+                in_m += 1
+                if in_m == leaves_m[leaf_m]:
+                    top_m, leaf_m = _leaf_full(leaf, partial, merges_m, top_m, leaf_m, in_m, 0, N_METRICS)
+                    in_m = 0
             # the limit report (velocities and the commanded wrench), limits.time_above: diff(t) * (|s_k| > limit)
             step = t - t_prev
-            pos = cl[2]
-            leaf[N_METRICS, pos] = step * (1.0 if over_u else 0.0)
-            leaf[N_METRICS + 1, pos] = step * (1.0 if over_v else 0.0)
-            leaf[N_METRICS + 2, pos] = step * (1.0 if over_tu else 0.0)
-            leaf[N_METRICS + 3, pos] = step * (1.0 if over_tr else 0.0)
-            _count_in(leaf, partial, leaves, merges, cl, N_METRICS, N_SUMS)
+            leaf[N_METRICS, in_l] = step * (1.0 if over_u else 0.0)
+            leaf[N_METRICS + 1, in_l] = step * (1.0 if over_v else 0.0)
+            leaf[N_METRICS + 2, in_l] = step * (1.0 if over_tu else 0.0)
+            leaf[N_METRICS + 3, in_l] = step * (1.0 if over_tr else 0.0)
+            in_l += 1
+            if in_l == leaves[leaf_l]:
+                top_l, leaf_l = _leaf_full(leaf, partial, merges, top_l, leaf_l, in_l, N_METRICS, N_SUMS)
+                in_l = 0
         prev = cur
         a_u, a_v, a_tu, a_tr = abs(u), abs(v), abs(tau_u), abs(tau_r)
         over_u, over_v, over_tu, over_tr = a_u > u_max, a_v > v_max, a_tu > tau_u_max, a_tr > tau_r_max
@@ -530,9 +528,12 @@ def run_one(fl, it, terms, table, ref, out):
         if k == n:
             break
         # one Bogacki-Shampine step (integrators.rk3_step)
-        fa = _stage_forces(tabled, table, k, 0, bias, counts, terms, t)
-        fb = _stage_forces(tabled, table, k, 1, bias, counts, terms, t + h2)
-        fc = _stage_forces(tabled, table, k, 2, bias, counts, terms, t + h3)
+        if tabled:  # the table read here, not in a helper: no reference counted per step
+            fa = (table[k, 0, 0], table[k, 0, 1], table[k, 0, 2])
+            fb = (table[k, 1, 0], table[k, 1, 1], table[k, 1, 2])
+            fc = (table[k, 2, 0], table[k, 2, 1], table[k, 2, 2])
+        else:
+            fa, fb, fc = _step_forces(bias, counts, terms, t, h2, h3)
         a = _derivative(P, fa, V_x, V_y, psi, u, v, r, ap_u, ap_r)
         if continuous:
             # plant and controller states together; the controller evaluated at every stage. The first
