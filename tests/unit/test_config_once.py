@@ -132,6 +132,66 @@ def test_the_controller_node_validates_its_gains_once_at_start_up(gain_validatio
         rclpy.try_shutdown(context=context)
 
 
+# --- a vessel file is validated once per process ----------------------------------------------
+
+VESSEL_FILE_BLOCK = "vessel file"
+
+
+@pytest.fixture
+def vessel_file_validations(monkeypatch: pytest.MonkeyPatch) -> Iterator[dict[str, int]]:
+    """Validations of a vessel file's mapping (model.VESSEL_FILE) by where they name, from cold caches."""
+    from iqv_vessel_sim import model, vessel_setup
+
+    monkeypatch.setattr(vessel_setup, "_FILES", {})
+    monkeypatch.setattr(model, "_VESSEL_FILES", {})
+    counts: dict[str, int] = {}
+    original = Block.validate
+
+    def counting(self: Block, value: Any, where: str | None = None, partial: bool = False) -> Any:
+        if self.name == VESSEL_FILE_BLOCK:
+            counts[str(where)] = counts.get(str(where), 0) + 1
+        return original(self, value, where, partial)
+
+    monkeypatch.setattr(Block, "validate", counting)
+    yield counts
+
+
+CAMPAIGN_1000 = """
+name: thousand
+seed: 7
+runs: 500
+grid:
+  scenario: [sirene_cycloid_var.yaml, kambara_cycloid_var.yaml]
+random:
+  plant_scale: {params: [m11, m22, N_r, X_abs_u_u], dist: uniform, low: -0.2, high: 0.2}
+"""
+
+
+def test_a_1000_run_campaign_validates_each_vessel_file_once(
+    vessel_file_validations: dict[str, int], tmp_path: Path
+) -> None:
+    from iqv_metrics.campaigns.spec import load_campaign
+    from iqv_vessel_sim.model import load_vessel
+
+    path = tmp_path / "thousand.yaml"
+    path.write_text(CAMPAIGN_1000, encoding="utf-8")
+    campaign = load_campaign(path)
+    assert campaign.total == 1000
+    plants = [campaign.scenario(i) for i in range(campaign.total)]
+    files = {str((CONFIG / "vessels" / name).resolve()): name for name in ("sirene.yaml", "kambara.yaml")}
+    assert {files.get(where, where): n for where, n in vessel_file_validations.items()} == {
+        "sirene.yaml": 1,
+        "kambara.yaml": 1,
+    }, "a vessel file was validated again (per run, or the plant after its factors)"
+    # each run's plant is still its file's parameters times the run's factors, the rest the file's own
+    kambara = load_vessel(CONFIG / "vessels" / "kambara.yaml")
+    for scenario, columns in plants[500::97]:
+        assert scenario.design_vessel == kambara
+        for key in ("m11", "m22", "N_r", "X_abs_u_u"):
+            assert getattr(scenario.vessel, key) == getattr(kambara, key) * columns[f"plant_scale.{key}"]
+        assert scenario.vessel.m33 == kambara.m33 and scenario.vessel.limits == kambara.limits
+
+
 # --- the paper's gains have one home: config/gains ---------------------------------------------
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"

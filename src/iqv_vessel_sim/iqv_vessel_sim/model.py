@@ -246,6 +246,13 @@ VESSEL_FILE = Block(
 )
 
 
+#: The inertia and damping fields of a vessel file, by key (VesselParams.with_factors checks products by them).
+_PACKED_FIELDS = {k: VESSEL_FILE[k] for k in PACKED_KEYS}
+assert all(f.kind == "number" and f.maximum is None and f.minimum in (None, 0.0) for f in _PACKED_FIELDS.values()), (
+    "with_factors relies on every inertia and damping bound being a minimum of 0, which a factor > 0 keeps"
+)
+
+
 def _file_name(value: Any, where: str) -> str:
     if not isinstance(value, str) or not value.strip():
         raise ValueError(
@@ -436,6 +443,27 @@ class VesselParams:
         values: dict[str, Any] = {k: 0.0 for k in DAMPING_KEYS if "abs" in k}
         return replace(self, **values)
 
+    def with_factors(self, factors: Mapping[str, float], where: str) -> VesselParams:
+        """A copy with some inertia and damping parameters multiplied by factors (limits kept), for factors
+        that VESSEL's plant_scale validated (known parameters, finite, > 0) on a validated vessel.
+
+        A positive factor keeps every bound of those fields (each is a minimum of 0, open or closed: checked
+        below), so only what the product itself can break is checked: overflow to inf and a positive value
+        rounded to 0 (the field's own check then names ``where.KEY``), and M positive definite, which
+        factors on m22, m33, m23 can break. The rest of the vessel is not validated again."""
+        values: dict[str, Any] = {}
+        for key, factor in factors.items():
+            if key not in _PACKED_FIELDS:
+                raise ValueError(f"{where}.{key}: unknown vessel parameter; expected one of {', '.join(PACKED_KEYS)}")
+            x = getattr(self, key) * factor
+            if not (x != 0.0 and math.isfinite(x)):  # the rare case: the field's rule decides (0 is valid damping)
+                x = _PACKED_FIELDS[key].validate(x, f"{where}.{key}")
+            values[key] = x
+        if "m22" in values or "m33" in values or "m23" in values:
+            m = values.get
+            _require_positive_definite(m("m22", self.m22), m("m33", self.m33), m("m23", self.m23), where)
+        return replace(self, **values)
+
     def with_overrides(self, overrides: Mapping[str, Any], where: str = "overrides") -> VesselParams:
         """A copy with some parameters replaced; validated like a file."""
         data = self.to_dict()
@@ -509,6 +537,16 @@ def _unique(out: tuple[Thruster, ...], where: str) -> tuple[Thruster, ...]:
     return out
 
 
+def _require_positive_definite(m22: float, m33: float, m23: float, where: str) -> None:
+    """M of eq. (3) positive definite: m22 m33 - m23^2 > 0 (m11 > 0 is its field's minimum)."""
+    delta = m22 * m33 - m23**2
+    if not delta > 0.0:
+        raise ValueError(
+            f"{where}.m23: M must be positive definite, need m22*m33 - m23^2 > 0 "
+            f"(got {m22}*{m33} - ({m23})^2 = {delta})"
+        )
+
+
 def vessel_from_dict(data: Mapping[str, Any], where: str = "vessel") -> VesselParams:
     """Build and validate vessel parameters from a flat mapping (the fields of ``VESSEL_FILE``).
 
@@ -524,12 +562,7 @@ def vessel_from_dict(data: Mapping[str, Any], where: str = "vessel") -> VesselPa
         raise ValueError(f"{where}.name: expected a non-empty string")
     values = {k: v[k] for k in PACKED_KEYS}
     limits = VesselLimits(**v["limits"])
-    delta = values["m22"] * values["m33"] - values["m23"] ** 2
-    if not delta > 0.0:
-        raise ValueError(
-            f"{where}.m23: M must be positive definite, need m22*m33 - m23^2 > 0 "
-            f"(got {values['m22']}*{values['m33']} - ({values['m23']})^2 = {delta})"
-        )
+    _require_positive_definite(values["m22"], values["m33"], values["m23"], where)
     entries = v["thrusters"]
     thrusters: tuple[Thruster, ...] = ()
     if entries is not None:
