@@ -192,6 +192,36 @@ def test_a_1000_run_campaign_validates_each_vessel_file_once(
         assert scenario.vessel.m33 == kambara.m33 and scenario.vessel.limits == kambara.limits
 
 
+def test_a_controller_is_built_to_check_it_once_per_design_and_spec(monkeypatch: pytest.MonkeyPatch) -> None:
+    """scenario_from_dict builds the controller to refuse a bad one at load; runs that differ only in the
+    plant share the design and the spec, so the build is done once for them; a refused pair is refused
+    every time."""
+    from iqv_metrics import scenario as module
+
+    monkeypatch.setattr(module, "_BUILT", set())
+    builds: list[str] = []
+    original = module.Scenario.make_controller
+
+    def counting(self: Any) -> Any:
+        builds.append(self.name)
+        return original(self)
+
+    monkeypatch.setattr(module.Scenario, "make_controller", counting)
+    for factor in (0.9, 1.0, 1.1):
+        sc = load_scenario("kambara_cycloid_var.yaml", [f"vessel.plant_scale={{m11: {factor}}}", f"name=m11_{factor}"])
+        assert sc.vessel.m11 == sc.design_vessel.m11 * factor
+    assert builds == ["m11_0.9"]
+    load_scenario("kambara_cycloid_var.yaml", ["controller.gains.k_x=30", "name=k_x"])  # another spec
+    load_scenario("kambara_cycloid_var.yaml", ["vessel.overrides={m11: 180.0}", "name=m11"])  # another design
+    assert builds == ["m11_0.9", "k_x", "m11"]
+    pivot = 35.0 / 140.8  # CL's hand point on the pivot x* = m23/m22 (tests/unit/test_cl.py)
+    sets = ["vessel.overrides={m23: 35.0}", f"controller.gains.hand_offset={pivot!r}"]
+    for _ in range(2):
+        with pytest.raises(ValueError, match="hand_offset: must differ from the pivot point"):
+            load_scenario("cl_kambara_linear_current.yaml", sets)
+    assert len(builds) == 5
+
+
 # --- the paper's gains have one home: config/gains ---------------------------------------------
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"

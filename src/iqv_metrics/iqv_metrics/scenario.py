@@ -402,13 +402,29 @@ def scenario_from_dict(
         metrics_after=float((top["metrics"] or {}).get("after", 0.0)),
         **_loop_imperfections(top, cfg, coupling, dt, where),
     )
-    scenario.make_controller()  # what depends on the vessel too (CL: hand point off the pivot) is refused now
+    _check_controller(scenario)  # what depends on the vessel too (CL: hand point off the pivot) is refused now
     if controller.type == "iqv":
         ccfg.setdefault("error_rotation", "heading")  # the manifest records the rotation of (17)-(18)
     cfg.setdefault("coupling", coupling)
     cfg.setdefault("integrator", integrator)
     object.__setattr__(scenario, "raw", cfg)
     return scenario
+
+
+#: (design vessel, controller spec) pairs whose controller was built: a campaign's runs share both (the
+#: plant varies, the design is the vessel file's one object), and a build is a function of the two
+#: (frozen, compared by value); a pair that raises is not kept, so it raises again.
+_BUILT: set[tuple[VesselParams, ControllerSpec]] = set()
+
+
+def _check_controller(scenario: Scenario) -> None:
+    """The scenario's controller built once to refuse it now rather than at the run (each pair once)."""
+    key = (scenario.design_vessel, scenario.controller)
+    if key not in _BUILT:
+        scenario.make_controller()
+        if len(_BUILT) >= _MEMO_ENTRIES:
+            _BUILT.clear()
+        _BUILT.add(key)
 
 
 def _loop_imperfections(top: Mapping[str, Any], cfg: dict[str, Any], coupling: str, dt: float, where: str) -> Any:
