@@ -704,6 +704,9 @@ def _kernel_compile_seconds(cache: str | None) -> float:
     return float(out.stdout.strip().splitlines()[-1])
 
 
+KERNEL_SHARED_TARGET = 11.0  # M vessel-steps/s, 1,000 runs sharing their time-only signals, 2 threads (quiet machine)
+
+
 def kernel_figures() -> None:
     import tempfile
 
@@ -783,9 +786,11 @@ def kernel_figures() -> None:
         out = batch.run_packed(p, threads=2)
         div = out[:, -1]
         done = int(np.sum(np.where(np.isnan(div), steps, np.round(np.nan_to_num(div) / scenario.dt))))
+        rate = done / seconds / 1e6
+        verdict = "met" if rate >= KERNEL_SHARED_TARGET else "not met"
         print(
             f"  1,000 runs sharing the paper's disturbance, {what} ({done:,} vessel-steps), 2 threads: "
-            f"{seconds:.2f} s = {done / seconds / 1e6:.2f} M vessel-steps/s"
+            f"{seconds:.2f} s = {rate:.2f} M vessel-steps/s (target >= {KERNEL_SHARED_TARGET:.0f} M: {verdict})"
         )
     # the continuous coupling: the controller evaluated at every rk3 stage (three outputs per step)
     cont = load_scenario(ROOT / "config/scenarios/kambara_cycloid_var.yaml", ["coupling=continuous"])
