@@ -13,9 +13,11 @@ from dataclasses import replace
 
 from iqv_controller.factory import CONTROLLER_OPTIONS
 from iqv_vessel_sim.node_parameters import (
+    COMMANDER,
     DIAGNOSTICS_PERIOD,
     FRAME_PARAMETERS,
     VESSEL_PARAMETERS,
+    graph_check_period,
     node_block,
     odom_reliability,
 )
@@ -272,23 +274,8 @@ ALLOCATOR_NODE = node_block(
         minimum=1,
         maximum=100000,
     ),
-    Field(
-        "commander",
-        "",
-        "",
-        "Fully qualified name of the node that must be on wrench_cmd for its commands to be "
-        "accepted (e.g. /iqv_controller); empty: any, while the commands come as one sequence.",
-        kind="string",
-    ),
-    Field(
-        "graph_check_period",
-        0.1,
-        "s",
-        "Wall period of reading the publishers of wrench_cmd from the graph (the sequence "
-        "numbers are checked per message).",
-        minimum=0.005,
-        maximum=60.0,
-    ),
+    COMMANDER,
+    graph_check_period("sequence numbers are"),
     Field(
         "max_future_stamp",
         60.0,

@@ -98,6 +98,28 @@ VIEWER_PARAMETERS = Block(
 #: Reliability choices of an odometry subscription (node_support.odometry_qos).
 ODOMETRY_RELIABILITY = ("reliable", "best_effort")
 
+# The one-commander rule's parameters (iqv_vessel_sim.commander), in the simulator and the allocator.
+COMMANDER = Field(
+    "commander",
+    "",
+    "",
+    "Fully qualified name of the node that must be on wrench_cmd for its commands to be "
+    "accepted (e.g. /iqv_controller); empty: any, while the commands come as one sequence.",
+    kind="string",
+)
+
+
+def graph_check_period(checked: str) -> Field:
+    """How often the node reads wrench_cmd's publishers from the graph; ``checked``: what it checks per message."""
+    return Field(
+        "graph_check_period",
+        0.1,
+        "s",
+        f"Wall period of reading the publishers of wrench_cmd from the graph (the {checked} checked per message).",
+        minimum=0.005,
+        maximum=60.0,
+    )
+
 
 def odom_reliability(description: str) -> Field:
     """The ``odom_reliability`` parameter of a node that subscribes odometry."""

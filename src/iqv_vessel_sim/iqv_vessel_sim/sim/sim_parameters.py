@@ -14,10 +14,12 @@ from dataclasses import replace
 
 from iqv_vessel_sim.model import PACKED_KEYS
 from iqv_vessel_sim.node_parameters import (
+    COMMANDER,
     DIAGNOSTICS_PERIOD,
     FRAME_PARAMETERS,
     VESSEL_PARAMETERS,
     VIEWER_PARAMETERS,
+    graph_check_period,
     node_block,
 )
 from iqv_vessel_sim.schema import Field
@@ -134,23 +136,8 @@ _PACING = (
         maximum=3600.0,
         runtime=True,
     ),
-    Field(
-        "commander",
-        "",
-        "",
-        "Fully qualified name of the node that must be on wrench_cmd for its commands to be "
-        "accepted (e.g. /iqv_controller); empty: any, while the commands come as one sequence.",
-        kind="string",
-    ),
-    Field(
-        "graph_check_period",
-        0.1,
-        "s",
-        "Wall period of reading the publishers of wrench_cmd from the graph (the "
-        "matched-publisher count and sequence numbers are checked per message).",
-        minimum=0.005,
-        maximum=60.0,
-    ),
+    COMMANDER,
+    graph_check_period("matched-publisher count and sequence numbers are"),
     Field(
         "real_time_tolerance",
         0.05,
