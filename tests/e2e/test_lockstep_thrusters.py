@@ -23,7 +23,7 @@ SETS = [
 ]
 
 
-@pytest.mark.full  # lockstep with the thruster plant: the long tier (tests/unit/test_thruster_plant.py covers the plant)
+@pytest.mark.full  # lockstep with the thruster plant: the long tier (tests/unit/test_thruster_plant.py: the plant)
 def test_catamaran_with_thrusters_lockstep_equals_offline_sampled(tmp_path):
     res = run_nodes("catamaran_circle", tmp_path, SETS, record=True)
     assert res.ok, describe(res)
