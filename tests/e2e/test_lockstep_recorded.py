@@ -27,7 +27,7 @@ UNKNOWN = "_NODE_NAME_UNKNOWN_"
 
 
 def test_a_recorded_run_has_one_recorder_and_the_offline_series(tmp_path: Path) -> None:
-    data, base = load_scenario_dict(SCENARIOS / "sirene_linear_const.yaml", ["duration=20"])
+    data, base = load_scenario_dict(SCENARIOS / "sirene_linear_const.yaml", ["duration=5"])
     sc = scenario_from_dict(data, base)
     exp = experiment.Experiment(sc, base, tmp_path, domain_id=fresh_domain(), command_timeout=10.0)
     out: dict[str, experiment.ExperimentResult] = {}

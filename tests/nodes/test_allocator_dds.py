@@ -213,6 +213,7 @@ def test_parameter_override_check_accepts_scalars_lists_and_quoted_blocks():
         check_parameter_overrides(["prog", "--ros-args", "-p", "points:=[{x: 1}]"])
 
 
+@pytest.mark.full  # long tier; default tier: the simulator's second-commander test, tests/unit/test_commander.py
 def test_a_second_publisher_interleaving_commands_is_refused_and_the_commander_recovers(allocator):
     """Before the one-commander rule, an intruder's 20 commands, interleaved with the commander's, were
     all applied (20 of 20)."""

@@ -73,7 +73,8 @@ def _check_bad_parameters(tmp_path, bad: list[tuple[str, dict[str, Any], str]]) 
     assert not failures, "\n".join(failures)
 
 
-@pytest.mark.timeout(300)  # one node start per bad file
+@pytest.mark.full  # one node start per bad file: the long tier; the default tier: the imperfection files below
+@pytest.mark.timeout(300)
 def test_bad_parameter_files_exit_nonzero_naming_the_parameter(tmp_path):
     _check_bad_parameters(tmp_path, BAD_PARAMETERS)
 

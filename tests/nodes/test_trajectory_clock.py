@@ -71,7 +71,7 @@ def set_use_sim_time(probe: Probe, value: bool, node: str = "trajectory") -> tup
     assert client.wait_for_service(10.0)
     pv = ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=value)
     fut = client.call_async(SetParameters.Request(parameters=[Parameter(name="use_sim_time", value=pv)]))
-    wait_for(fut.done, 10.0, "the set_parameters answer")
+    wait_for(fut.done, 60.0, "the set_parameters answer")  # a cold kernel cache can hold a fresh node's start-up
     probe.node.destroy_client(client)
     res = fut.result().results[0]
     return res.successful, res.reason

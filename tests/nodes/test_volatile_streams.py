@@ -74,6 +74,7 @@ def test_a_late_subscriber_is_handed_no_old_samples(tmp_path):
     assert code == 0, log_text(sim)
 
 
+@pytest.mark.full  # long tier; default tier: tests/recording/test_lockstep_recording.py, the late subscriber
 def test_a_recorded_lockstep_run_has_every_step(tmp_path):
     """recorder_node matches before the first step: the recording holds
     odometry and internals for every t_k, k = 0..n, and the applied wrench for every step."""
