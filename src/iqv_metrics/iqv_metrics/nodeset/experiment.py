@@ -78,6 +78,10 @@ class ExperimentResult:
         )
 
 
+#: s: the longest wait, after the run, for recorder_node to take what the nodes published
+RECORDER_SETTLE_TIMEOUT = 30.0
+
+
 class Experiment:
     """Start the node set for a scenario, record, stop; reusable pieces for tests.
 
@@ -297,6 +301,8 @@ class Experiment:
             ctrl_name = NODES["controller"][2]
             while time.monotonic() - t_end < 3.0 and diag.diag_time_of(ctrl_name) < t_end:
                 time.sleep(0.05)
+            if self.recorder is None and "recorder" in self.processes:
+                self._wait_for_the_recorder(diag, t_end)
         except KeyboardInterrupt:
             error = "interrupted"
         except RuntimeError as exc:
@@ -372,6 +378,27 @@ class Experiment:
             return float(sim_diag["t"])
         except (KeyError, ValueError):
             return -1.0
+
+    def _wait_for_the_recorder(self, diag: DiagnosticsWatch, since: float) -> None:
+        """Keep the nodes up until recorder_node has taken what they published: its received counts (its
+        /diagnostics, once a second) the same in two reports after ``since``. A reliable, volatile stream
+        loses what its publisher had not delivered when that process exits, and a busy recorder can be
+        hundreds of messages behind a fast lockstep run. At most RECORDER_SETTLE_TIMEOUT s."""
+        name = NODES["recorder"][2]
+        seen, last = since, None
+        deadline = time.monotonic() + RECORDER_SETTLE_TIMEOUT
+        while time.monotonic() < deadline:
+            t = diag.diag_time_of(name)
+            if t > seen:
+                seen = t
+                values = diag.diagnostics_of(name) or {}
+                counts = sorted(
+                    (k, v) for k, v in values.items() if k.endswith(".received") and "/diagnostics" not in k
+                )
+                if counts == last:
+                    return
+                last = counts
+            time.sleep(0.05)
 
     def _wait_for_end(self, end_ns: int) -> tuple[bool, float | None, str | None]:
         """(ended, diverged_at, error) once the run ended, diverged, lost a node or stalled. It ended when the
