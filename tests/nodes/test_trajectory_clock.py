@@ -3,10 +3,9 @@ time base cannot be changed at run time."""
 
 from __future__ import annotations
 
-import pytest
-
 import time
 
+import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import MultiDOFJointTrajectory
