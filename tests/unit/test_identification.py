@@ -128,7 +128,10 @@ def test_manoeuvre_config_errors_name_the_field():
     assert plan_from_config("zigzag")[0].programme == "zigzag"
 
 
-@pytest.mark.parametrize("noisy", [False, True], ids=["noise-free", "noisy"])
+# the noisy fit takes ~15 s: the long tier; the noise-free one, the default tier's sibling, checks the same fit
+@pytest.mark.parametrize(
+    "noisy", [pytest.param(False, id="noise-free"), pytest.param(True, id="noisy", marks=pytest.mark.full)]
+)
 def test_fit_recovers_the_dominant_parameters(noisy):
     """Within 10 % of the truth, from 130 s of manoeuvres at 10 Hz (0.3 m, 0.5 deg, 0.05 m/s, 0.01 rad/s noise)."""
     truth = perturbed(7)
@@ -268,6 +271,7 @@ def test_delivered_force_is_the_mean_of_the_lagged_held_commands():
     np.testing.assert_allclose(w[:, 1], 0.3 * got - 0.3 * f2)
 
 
+@pytest.mark.full  # ~15 s (the fit); its default-tier siblings: the delivered wrench and the recording's errors
 def test_fit_from_the_per_thruster_commands_recovers_the_dominant_parameters(tmp_path):
     """A boat driven through its thrusters (the simulator's allocation, per-thruster lag and a 10 N dead zone),
     recorded with the commands and no wrench: rebuilt through the same model, the dominant parameters within 10 %."""
