@@ -29,29 +29,24 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 from iqv_controller.errors import PoseErrors, pose_errors
-from iqv_controller.iqv import Measured, controller_set, saturate
+from iqv_controller.iqv import Measured, SampledController, saturate
 from iqv_trajectory.reference import Reference
 from iqv_vessel_sim.model import HullValues, VesselParams, body_acceleration_of
 from iqv_vessel_sim.scalar import scalar
-from iqv_vessel_sim.schema import GAIN_MAX, Block, Field
-
-
-def _gain(name: str, default: float, unit: str, text: str) -> Field:
-    return Field(name, default, unit, text, minimum=0.0, exclusive_minimum=True, maximum=GAIN_MAX)
-
+from iqv_vessel_sim.schema import Block, positive_gain
 
 #: The ``controller.gains`` block of the CL controller (scenario files, the node's ``gains.*``
 #: parameters and the docs tables); defaults are the Kambara set (79).
 CL_GAINS = Block(
     "controller.gains",
     (
-        _gain("k_vx", 20.0, "1/s", "Velocity gain, x axis (76)."),
-        _gain("k_vy", 20.0, "1/s", "Velocity gain, y axis (77)."),
-        _gain("k_px", 2.5, "1/s^2", "Position gain, x axis (76)."),
-        _gain("k_py", 2.5, "1/s^2", "Position gain, y axis (77)."),
-        _gain("k_Ix", 0.1, "1/s^3", "Integral gain, x axis (76); k_vx k_px > k_Ix."),
-        _gain("k_Iy", 0.1, "1/s^3", "Integral gain, y axis (77); k_vy k_py > k_Iy."),
-        _gain("hand_offset", 1.2, "m", "Hand-point offset s ahead of the body origin."),
+        positive_gain("k_vx", 20.0, "1/s", "Velocity gain, x axis (76)."),
+        positive_gain("k_vy", 20.0, "1/s", "Velocity gain, y axis (77)."),
+        positive_gain("k_px", 2.5, "1/s^2", "Position gain, x axis (76)."),
+        positive_gain("k_py", 2.5, "1/s^2", "Position gain, y axis (77)."),
+        positive_gain("k_Ix", 0.1, "1/s^3", "Integral gain, x axis (76); k_vx k_px > k_Ix."),
+        positive_gain("k_Iy", 0.1, "1/s^3", "Integral gain, y axis (77); k_vy k_py > k_Iy."),
+        positive_gain("hand_offset", 1.2, "m", "Hand-point offset s ahead of the body origin."),
     ),
 )
 
@@ -134,8 +129,7 @@ def hand_point_values(
 
 def desired_hand_point(ref: Reference, s: float) -> tuple[float, float, float, float, float, float]:
     """(zeta1d, zeta2d, zeta3d, zeta4d, zeta3d', zeta4d') from the reference (docs/cl_controller.md)."""
-    p = ref.path
-    return desired_hand_point_values(p.x, p.y, p.x1, p.y1, p.x2, p.y2, ref.psi_d, ref.r_d, ref.r_d_dot, s)
+    return desired_hand_point_values(*ClDesired.of(ref), s)
 
 
 @scalar
@@ -348,15 +342,13 @@ class ClOutput(NamedTuple):
         )
 
 
-class ClController:
+class ClController(SampledController[ClGains, ClOptions, ClOutput]):
     """CL controller with nominal model ``nominal``; optional thrust limits with anti-windup.
 
     ``envelope`` (a packed ``iqv_vessel_sim.envelope`` polygon, with ``limits`` given): saturate onto
     the thrusters' achievable set instead of the box."""
 
     internal_names = CL_INTERNALS
-    #: "ground" (odometry twist) or "water" (velocity relative to the water); set by the factory
-    measured_velocity = "ground"
 
     def __init__(
         self,
@@ -365,9 +357,7 @@ class ClController:
         limits: tuple[float, float] | None = None,
         envelope: tuple[float, ...] | None = None,
     ) -> None:
-        self.nominal = nominal
-        self.gains = gains
-        self.limits = limits
+        super().__init__(nominal, gains, limits, envelope)
         self.pivot = nominal.m23 / nominal.m22  # x* (m)
         self.l_e = gains.hand_offset - self.pivot  # m
         if abs(self.l_e) < 1e-6:
@@ -377,10 +367,6 @@ class ClController:
             )
 
         self._G = gains.packed
-        self._P = nominal.packed
-        self._has_limits = limits is not None
-        self._E = controller_set(limits, envelope)
-        self._options: dict[float, ClOptions] = {}
 
     def kernel_arguments(self) -> dict[str, Any]:
         """The leading arguments of ``cl_sampled`` for this controller (the batch kernel packs them)."""
@@ -393,12 +379,9 @@ class ClController:
             "E": self._E,
         }
 
-    def options(self, dt: float) -> ClOptions:
-        """The record ``cl_sampled`` reads, for samples dt apart (built once per period)."""
-        options = self._options.get(dt)
-        if options is None:
-            options = self._options[dt] = ClOptions(self.nominal.N3, self.l_e, self._has_limits, self._E, dt)
-        return options
+    def _make_options(self, dt: float) -> ClOptions:
+        """The record ``cl_sampled`` reads (``options``: once per period)."""
+        return ClOptions(self.nominal.N3, self.l_e, self._has_limits, self._E, dt)
 
     def start_states(self, *_: Any) -> list[float]:
         return [0.0, 0.0]
@@ -406,34 +389,10 @@ class ClController:
     def _law(
         self, x: float, y: float, psi: float, u: float, v: float, r: float, ref: Reference, states: Sequence[float]
     ) -> tuple[float, float, float, float, HandPoint, tuple[float, ...], tuple[float, float]]:
-        p = ref.path
         tau_u, tau_r, acc_u, acc_r, h, d, mu1, mu2 = cl_law(
-            self._G,
-            self._P,
-            self.nominal.N3,
-            self.l_e,
-            x,
-            y,
-            psi,
-            u,
-            v,
-            r,
-            p.x,
-            p.y,
-            p.x1,
-            p.y1,
-            p.x2,
-            p.y2,
-            ref.psi_d,
-            ref.r_d,
-            ref.r_d_dot,
-            states[0],
-            states[1],
+            self._G, self._P, self.nominal.N3, self.l_e, x, y, psi, u, v, r, *ClDesired.of(ref), states[0], states[1]
         )
         return tau_u, tau_r, acc_u, acc_r, HandPoint(*h), d, (mu1, mu2)
-
-    def _saturate(self, tau_u: float, tau_r: float) -> tuple[float, float, bool, bool]:
-        return saturate(tau_u, tau_r, self._has_limits, self._E)
 
     def output(
         self, x: float, y: float, psi: float, u: float, v: float, r: float, ref: Reference, states: Sequence[float]
@@ -447,34 +406,13 @@ class ClController:
         """I' = zeta_pos - zeta_pos_d; both frozen while either command saturates (anti-windup)."""
         return cl_state_derivative(out.hand.zeta1, out.desired[0], out.hand.zeta2, out.desired[1], sat_u, sat_r)
 
-    def sampled_step(
-        self,
-        x: float,
-        y: float,
-        psi: float,
-        u: float,
-        v: float,
-        r: float,
-        ref: Reference,
-        states: Sequence[float] | None,
-        dt: float,
-        saturated: tuple[bool, bool] = (False, False),
+    def _sample(
+        self, m: Measured, ref: Reference, states: Sequence[float] | None, dt: float, fed_back: tuple[bool, bool]
     ) -> ClOutput:
-        """Update-then-act, like the IQV controller: I += dt (zeta_pos - zeta_pos_d), then the law (``cl_sampled``).
-
-        ``saturated``: the actuators did not achieve the last command (surge, yaw); with anti-windup
-        the integrals freeze then too."""
+        """Update-then-act, like the IQV controller: I += dt (zeta_pos - zeta_pos_d), then the law (``cl_sampled``);
+        with anti-windup the integrals freeze while a command saturates or ``fed_back`` says one did."""
         I1, I2 = (0.0, 0.0) if states is None else states
-        law, cmd, st = cl_sampled(
-            self._G,
-            self._P,
-            self.options(dt),
-            ClStates(I1, I2),
-            Measured(x, y, psi, u, v, r),
-            ClDesired.of(ref),
-            bool(saturated[0]),
-            bool(saturated[1]),
-        )
+        law, cmd, st = cl_sampled(self._G, self._P, self.options(dt), ClStates(I1, I2), m, ClDesired.of(ref), *fed_back)
         return ClOutput(
             cmd[0],
             cmd[1],
@@ -484,6 +422,6 @@ class ClController:
             law[5],
             (law[6], law[7]),
             (law[2], law[3]),
-            pose_errors(x, y, psi, ref),
+            pose_errors(m.x, m.y, m.psi, ref),
             st,
         )

@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any, Generic, NamedTuple, TypeVar
 
 from iqv_controller.errors import DEG, ERROR_ROTATIONS, pose_error_values, wrap_angle
 from iqv_trajectory.reference import Reference
@@ -32,7 +32,7 @@ from iqv_vessel_sim.envelope import box_envelope, saturate_onto
 from iqv_vessel_sim.model import HullValues, VesselParams, damping_of, n3_of
 from iqv_vessel_sim.quasi_velocity import quasi_forces_of, zeta_from_nu
 from iqv_vessel_sim.scalar import scalar
-from iqv_vessel_sim.schema import GAIN_MAX, Block, Field
+from iqv_vessel_sim.schema import Block, Field, nonnegative_gain, positive_gain
 from iqv_vessel_sim.validation import require_choice
 
 #: constant Gamma (69)/(70); both by (46)/(55); or Gamma_1 constant and Gamma_2 by (55)
@@ -41,33 +41,25 @@ SAMPLED_ORDERS = ("update_then_act", "act_then_update")
 INTEGRAL_INITS = ("zero_surface", "zero")
 
 
-def _positive(name: str, default: float, unit: str, text: str) -> Field:
-    return Field(name, default, unit, text, minimum=0.0, exclusive_minimum=True, maximum=GAIN_MAX)
-
-
-def _nonnegative(name: str, default: float, unit: str, text: str) -> Field:
-    return Field(name, default, unit, text, minimum=0.0, maximum=GAIN_MAX)
-
-
 #: The ``controller.gains`` block of an IQV controller (scenario files, the node's ``gains.*``
 #: parameters and the docs tables); defaults are the Kambara set (70).
 IQV_GAINS = Block(
     "controller.gains",
     (
-        _positive("k_x", 25.0, "1/s", "Surge position gain of the virtual velocity (24)."),
-        _positive("k_psi", 1.2, "rad/s", "Heading gain of the virtual velocity (25)."),
-        _positive("lambda_1", 0.1, "1/s", "Integral weight of the surge sliding surface S1 (40)."),
-        _positive("lambda_2", 0.1, "1/s", "Integral weight of the yaw sliding surface S2 (49)."),
-        _nonnegative("Gamma_1", 0.1, "N", "Robust gain of the surge law (42), constant mode."),
-        _nonnegative("Gamma_2", 0.1, "N m", "Robust gain of the yaw law (51), constant mode."),
-        _positive("beta_1", 0.2, "m/N", "Adaptation gain: f_u_hat' = S1/beta_1 (S1 in m/s, f_u_hat' in N/s)."),
-        _positive(
+        positive_gain("k_x", 25.0, "1/s", "Surge position gain of the virtual velocity (24)."),
+        positive_gain("k_psi", 1.2, "rad/s", "Heading gain of the virtual velocity (25)."),
+        positive_gain("lambda_1", 0.1, "1/s", "Integral weight of the surge sliding surface S1 (40)."),
+        positive_gain("lambda_2", 0.1, "1/s", "Integral weight of the yaw sliding surface S2 (49)."),
+        nonnegative_gain("Gamma_1", 0.1, "N", "Robust gain of the surge law (42), constant mode."),
+        nonnegative_gain("Gamma_2", 0.1, "N m", "Robust gain of the yaw law (51), constant mode."),
+        positive_gain("beta_1", 0.2, "m/N", "Adaptation gain: f_u_hat' = S1/beta_1 (S1 in m/s, f_u_hat' in N/s)."),
+        positive_gain(
             "beta_2",
             0.01,
             "rad/(N m)",
             "Adaptation gain: f_zeta3_hat' = S2/beta_2 (S2 in rad/s, f_zeta3_hat' in N m/s).",
         ),
-        _positive("gamma", 10.0, "s/m", "Slope of tanh(gamma S), the smooth sgn(S)."),
+        positive_gain("gamma", 10.0, "s/m", "Slope of tanh(gamma S), the smooth sgn(S)."),
         Field(
             "gamma_mode",
             "constant",
@@ -77,8 +69,8 @@ IQV_GAINS = Block(
             kind="choice",
             choices=GAMMA_MODES,
         ),
-        _nonnegative("delta_1", 0.1, "N", "Margin of the bounds mode (46)."),
-        _nonnegative("delta_2", 0.1, "N m", "Margin of the bounds mode (55)."),
+        nonnegative_gain("delta_1", 0.1, "N", "Margin of the bounds mode (46)."),
+        nonnegative_gain("delta_2", 0.1, "N m", "Margin of the bounds mode (55)."),
     ),
 )
 
@@ -236,28 +228,8 @@ def tracking_errors(
     ``error_rotation`` = "heading_degrees" rotates (17)-(18) by theta = psi pi/180
     (errors.rotation_angle) and differentiates that rotation instead of (19)-(20).
     """
-    return TrackingErrors(
-        *iqv_errors(
-            gains.k_x,
-            gains.k_psi,
-            error_rotation == "heading_degrees",
-            x,
-            y,
-            psi,
-            u,
-            v,
-            r,
-            ref.x_d,
-            ref.y_d,
-            ref.psi_d,
-            ref.u_d,
-            ref.u_d_dot,
-            ref.r_d,
-            ref.r_d_dot,
-            ref.path.x1,
-            ref.path.y1,
-        )
-    )
+    degrees = error_rotation == "heading_degrees"
+    return TrackingErrors(*iqv_errors(gains.k_x, gains.k_psi, degrees, x, y, psi, u, v, r, *Desired.of(ref)))
 
 
 ErrorValues = tuple[float, float, float, float, float, float, float, float, float, float, float]
@@ -545,7 +517,74 @@ def iqv_sampled(
     return e, (su, sr, tau_u, tau_r, S1, S2), (s0, s1, s2, s3)
 
 
-class IqvController:
+GainsT = TypeVar("GainsT")
+OptionsT = TypeVar("OptionsT")
+OutputT = TypeVar("OutputT")
+
+
+class SampledController(Generic[GainsT, OptionsT, OutputT]):
+    """What the IQV and the CL controller share: the nominal model and gains, the thrust set they saturate
+    onto (``controller_set``), the per-period record their ``@scalar`` sample reads, and the digital sample's
+    interface (``sampled_step``), which hands the measured state on as ``Measured``."""
+
+    #: "ground" (odometry twist) or "water" (velocity relative to the water); set by the factory
+    measured_velocity = "ground"
+
+    def __init__(
+        self,
+        nominal: VesselParams,
+        gains: GainsT,
+        limits: tuple[float, float] | None,
+        envelope: tuple[float, ...] | None,
+    ) -> None:
+        self.nominal = nominal
+        self.gains = gains
+        self.limits = limits
+        self._P = nominal.packed
+        self._has_limits = limits is not None
+        self._E = controller_set(limits, envelope)
+        self._options: dict[float, OptionsT] = {}
+
+    def _make_options(self, dt: float) -> OptionsT:
+        raise NotImplementedError
+
+    def options(self, dt: float) -> OptionsT:
+        """The record the controller's ``@scalar`` sample reads, for samples dt apart (built once per period)."""
+        options = self._options.get(dt)
+        if options is None:
+            options = self._options[dt] = self._make_options(dt)
+        return options
+
+    def _saturate(self, tau_u: float, tau_r: float) -> tuple[float, float, bool, bool]:
+        return saturate(tau_u, tau_r, self._has_limits, self._E)
+
+    def _sample(
+        self, m: Measured, ref: Reference, states: Sequence[float] | None, dt: float, fed_back: tuple[bool, bool]
+    ) -> OutputT:
+        raise NotImplementedError
+
+    def sampled_step(
+        self,
+        x: float,
+        y: float,
+        psi: float,
+        u: float,
+        v: float,
+        r: float,
+        ref: Reference,
+        states: Sequence[float] | None,
+        dt: float,
+        saturated: tuple[bool, bool] = (False, False),
+    ) -> OutputT:
+        """One sample of the digital controller at the measured pose (m, m, rad) and body velocity (m/s, m/s,
+        rad/s), with the controller ``states`` before it (None at the first sample), dt (s) after the last.
+
+        ``saturated`` (surge, yaw): the actuators did not achieve the last command (from the achieved
+        wrench); with anti-windup those axes' states freeze too. The order of update and act: ``_sample``."""
+        return self._sample(Measured(x, y, psi, u, v, r), ref, states, dt, (bool(saturated[0]), bool(saturated[1])))
+
+
+class IqvController(SampledController[IqvGains, IqvOptions, IqvOutput]):
     """IQV controller with nominal model ``nominal`` (already (1 - W) scaled).
 
     ``uncertainty`` is W, used only by the bounds modes of Gamma (46)/(55).
@@ -559,8 +598,6 @@ class IqvController:
     """
 
     internal_names = IQV_INTERNALS
-    #: "ground" (odometry twist) or "water" (velocity relative to the water); set by the factory
-    measured_velocity = "ground"
 
     def __init__(
         self,
@@ -576,9 +613,7 @@ class IqvController:
         require_choice(sampled_order, "controller.sampled_order", SAMPLED_ORDERS)
         require_choice(integral_init, "controller.integral_init", INTEGRAL_INITS)
         require_choice(error_rotation, "controller.error_rotation", ERROR_ROTATIONS)
-        self.nominal = nominal
-        self.gains = gains
-        self.limits = limits
+        super().__init__(nominal, gains, limits, envelope)
         self.sampled_order = sampled_order
         self.integral_init = integral_init
         self.error_rotation = error_rotation
@@ -590,11 +625,7 @@ class IqvController:
         # the scalar functions' arguments, fixed at construction
         self._G = gains.packed
         self._mode = gains.mode_code
-        self._P = nominal.packed
         self._degrees = error_rotation == "heading_degrees"
-        self._has_limits = limits is not None
-        self._E = controller_set(limits, envelope)
-        self._options: dict[float, IqvOptions] = {}
 
     def kernel_arguments(self) -> dict[str, Any]:
         """The leading arguments of ``iqv_sampled`` for this controller (the batch kernel packs them)."""
@@ -613,24 +644,21 @@ class IqvController:
             "degrees": self._degrees,
         }
 
-    def options(self, dt: float) -> IqvOptions:
-        """The record ``iqv_sampled`` reads, for samples dt apart (built once per period)."""
-        options = self._options.get(dt)
-        if options is None:
-            options = self._options[dt] = IqvOptions(
-                self._mode,
-                self.Y23,
-                self.N1,
-                self.N3,
-                self._ratio(),
-                self._has_limits,
-                self._E,
-                self.sampled_order == "act_then_update",
-                self.integral_init == "zero",
-                self._degrees,
-                dt,
-            )
-        return options
+    def _make_options(self, dt: float) -> IqvOptions:
+        """The record ``iqv_sampled`` reads (``options``: once per period)."""
+        return IqvOptions(
+            self._mode,
+            self.Y23,
+            self.N1,
+            self.N3,
+            self._ratio(),
+            self._has_limits,
+            self._E,
+            self.sampled_order == "act_then_update",
+            self.integral_init == "zero",
+            self._degrees,
+            dt,
+        )
 
     def _ratio(self) -> float:
         if self._w_ratio is None:
@@ -686,9 +714,6 @@ class IqvController:
             states[3],
         )
 
-    def _saturate(self, tau_u: float, tau_r: float) -> tuple[float, float, bool, bool]:
-        return saturate(tau_u, tau_r, self._has_limits, self._E)
-
     def state_derivative(
         self, e: TrackingErrors, S1: float, S2: float, sat_u: bool = False, sat_r: bool = False
     ) -> tuple[float, float, float, float]:
@@ -708,18 +733,8 @@ class IqvController:
         out = IqvOutput(su, sr, tau_u, tau_r, S1, S2, zeta, e, tuple(states))  # type: ignore[arg-type]
         return out, sat_u, sat_r
 
-    def sampled_step(
-        self,
-        x: float,
-        y: float,
-        psi: float,
-        u: float,
-        v: float,
-        r: float,
-        ref: Reference,
-        states: Sequence[float] | None,
-        dt: float,
-        saturated: tuple[bool, bool] = (False, False),
+    def _sample(
+        self, m: Measured, ref: Reference, states: Sequence[float] | None, dt: float, fed_back: tuple[bool, bool]
     ) -> IqvOutput:
         """One sample of the digital controller (docs/interpretation.md, 'sampled'; ``iqv_sampled``).
 
@@ -728,22 +743,12 @@ class IqvController:
         (default): the states first take one Euler step with this sample's
         zeta_e and S (from the states before the update), then tau is computed
         from the updated states. ``act_then_update`` computes tau first.
-        The returned ``states`` are those after the update. ``saturated``
-        (surge, yaw): the actuators did not achieve the last command (from the
-        achieved wrench); with anti-windup those axes freeze too.
+        The returned ``states`` are those after the update.
         """
         first = states is None
         s0, s1, s2, s3 = (0.0, 0.0, 0.0, 0.0) if states is None else states
         e, out, st = iqv_sampled(
-            self._G,
-            self._P,
-            self.options(dt),
-            first,
-            IqvStates(s0, s1, s2, s3),
-            Measured(x, y, psi, u, v, r),
-            Desired.of(ref),
-            bool(saturated[0]),
-            bool(saturated[1]),
+            self._G, self._P, self.options(dt), first, IqvStates(s0, s1, s2, s3), m, Desired.of(ref), *fed_back
         )
-        zeta = zeta_from_nu(u, v, r, self.Y23)  # (7)-(9)
+        zeta = zeta_from_nu(m.u, m.v, m.r, self.Y23)  # (7)-(9)
         return IqvOutput(out[0], out[1], out[2], out[3], out[4], out[5], zeta, TrackingErrors(*e), st)

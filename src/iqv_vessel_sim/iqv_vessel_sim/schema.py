@@ -175,6 +175,16 @@ class Field:
         return f"`{d}`"
 
 
+def positive_gain(name: str, default: float, unit: str, text: str) -> Field:
+    """A controller gain in (0, GAIN_MAX] (the controllers' ``controller.gains`` blocks)."""
+    return Field(name, default, unit, text, minimum=0.0, exclusive_minimum=True, maximum=GAIN_MAX)
+
+
+def nonnegative_gain(name: str, default: float, unit: str, text: str) -> Field:
+    """A controller gain in [0, GAIN_MAX] (a robust gain or a margin that may be off)."""
+    return Field(name, default, unit, text, minimum=0.0, maximum=GAIN_MAX)
+
+
 @dataclass(frozen=True)
 class Block:
     """A named group of fields (a YAML mapping such as ``controller.gains``)."""
