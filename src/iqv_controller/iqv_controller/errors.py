@@ -12,13 +12,24 @@ engine agree; theta then jumps by 2 pi^2/180 rad where psi crosses +-pi.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 from iqv_trajectory.reference import Reference
 from iqv_vessel_sim.frames import wrap_angle
 from iqv_vessel_sim.scalar import scalar
 
-__all__ = ["DEG", "ERROR_ROTATIONS", "PoseErrors", "pose_errors", "rotation_angle", "wrap_angle"]
+__all__ = [
+    "DEG",
+    "ERROR_ROTATIONS",
+    "REFERENCE_SIGNALS",
+    "TRACKING_SIGNALS",
+    "PoseErrors",
+    "pose_errors",
+    "reference_values",
+    "rotation_angle",
+    "tracking_values",
+    "wrap_angle",
+]
 
 #: Values of controller.error_rotation (node parameter error_rotation).
 ERROR_ROTATIONS = ("heading", "heading_degrees")
@@ -61,3 +72,21 @@ def pose_error_values(
     theta = rotation_theta(psi, degrees)
     c, s = math.cos(theta), math.sin(theta)
     return x_E, y_E, wrap_angle(psi - psi_d), c * x_E + s * y_E, -s * x_E + c * y_E
+
+
+#: What every controller sample records of its tracking, in order: the pose errors (17)-(18) (m, m, rad,
+#: m, m) and the command (N, N m); controller/internals and the offline series both carry them.
+TRACKING_SIGNALS = ("x_E", "y_E", "psi_e", "x_e", "y_e", "tau_u", "tau_r")
+#: What every controller sample records of its reference, in order (m, m, rad, m/s, rad/s).
+REFERENCE_SIGNALS = ("x_d", "y_d", "psi_d", "u_d", "r_d")
+
+
+def tracking_values(out: Any) -> tuple[float, float, float, float, float, float, float]:
+    """The TRACKING_SIGNALS of a controller's output (its ``errors`` start with the PoseErrors fields)."""
+    e = out.errors
+    return (e.x_E, e.y_E, e.psi_e, e.x_e, e.y_e, out.tau_u, out.tau_r)
+
+
+def reference_values(ref: Reference) -> tuple[float, float, float, float, float]:
+    """The REFERENCE_SIGNALS of a reference sample."""
+    return (ref.x_d, ref.y_d, ref.psi_d, ref.u_d, ref.r_d)

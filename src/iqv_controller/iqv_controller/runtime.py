@@ -67,6 +67,7 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 from iqv_controller.clock_checks import clock_offset_cause, stale_cause
+from iqv_controller.errors import REFERENCE_SIGNALS, TRACKING_SIGNALS, reference_values, tracking_values
 from iqv_controller.factory import Controller, sensed_velocity
 from iqv_controller.iqv import IqvController
 from iqv_controller.latency import LatencyHistogram
@@ -78,7 +79,7 @@ from iqv_vessel_sim.ros.conversions import OdometrySample, ReferencePoint, Refer
 
 #: controller/internals names every controller publishes; the controller's own
 #: ``internal_names`` (IQV: zeta_1 ... tau_r_unsat; CL: zeta1 ... tau_r_unsat) follow.
-COMMON_INTERNALS = ("x_E", "y_E", "psi_e", "x_e", "y_e", "tau_u", "tau_r", "x_d", "y_d", "psi_d", "u_d", "r_d")
+COMMON_INTERNALS = TRACKING_SIGNALS + REFERENCE_SIGNALS
 
 #: Counters reported in /diagnostics and at shutdown, all start at 0.
 COUNTERS = (
@@ -114,21 +115,7 @@ REPEAT_ANSWER_S = 0.01
 
 def internal_values(out: Any, ref: Reference) -> tuple[float, ...]:
     """The controller/internals values of one sample: COMMON_INTERNALS, then out.internals()."""
-    e = out.errors
-    return (
-        e.x_E,
-        e.y_E,
-        e.psi_e,
-        e.x_e,
-        e.y_e,
-        out.tau_u,
-        out.tau_r,
-        ref.x_d,
-        ref.y_d,
-        ref.psi_d,
-        ref.u_d,
-        ref.r_d,
-    ) + tuple(out.internals())
+    return tracking_values(out) + reference_values(ref) + tuple(out.internals())
 
 
 def reference_from_point(p: ReferencePoint, t: float) -> Reference:

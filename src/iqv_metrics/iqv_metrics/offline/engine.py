@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from iqv_controller.errors import PoseErrors, pose_error_values
+from iqv_controller.errors import PoseErrors, pose_error_values, reference_values, tracking_values
 from iqv_controller.factory import Controller, sensed_velocity
 from iqv_metrics.evaluation.metrics import (
     LimitEntry,
@@ -92,30 +92,8 @@ def sample_row(
     t: float, s: Sequence[float], ref: Reference, out: Any, applied: tuple[float, float]
 ) -> tuple[float, ...]:
     """One logged row (order of signal_names(controller))."""
-    e = out.errors
-    return (
-        t,
-        s[0],
-        s[1],
-        s[2],
-        s[3],
-        s[4],
-        s[5],
-        ref.x_d,
-        ref.y_d,
-        ref.psi_d,
-        ref.u_d,
-        ref.r_d,
-        e.x_E,
-        e.y_E,
-        e.psi_e,
-        e.x_e,
-        e.y_e,
-        out.tau_u,
-        out.tau_r,
-        applied[0],
-        applied[1],
-    ) + out.internals()
+    row = (t, s[0], s[1], s[2], s[3], s[4], s[5], *reference_values(ref), *tracking_values(out), applied[0], applied[1])
+    return row + out.internals()
 
 
 def plant_input(scenario: Scenario, tau_u: float, tau_r: float) -> tuple[float, float]:
