@@ -101,6 +101,16 @@ class Probe:
         self._subscriptions[topic] = self.node.create_subscription(msg_type, topic, store.append, qos)
         return store
 
+    def listen_reference(self, depth: int = 10) -> list[Any]:
+        """trajectory_node's ``reference`` windows as a late joiner gets them (reliable, transient local)."""
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+        from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+        latched = QoSProfile(
+            depth=depth, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+        )
+        return self.listen("reference", MultiDOFJointTrajectory, latched)
+
     def matched(self, *topics: str) -> bool:
         """Every listened topic named has a matched publisher (a sample sent before the match is lost)."""
         return all(self._subscriptions[t].get_publisher_count() > 0 for t in topics)

@@ -7,8 +7,6 @@ import math
 import time
 
 from nav_msgs.msg import Odometry
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from iqv_trajectory.trajectories import trajectory_from_config
 from iqv_vessel_sim.ros import conversions as conv
@@ -48,11 +46,7 @@ def test_the_first_window_starts_at_the_vessel_and_joins_the_path(tmp_path):
     )
     probe = Probe(domain)
     try:
-        refs = probe.listen(
-            "reference",
-            MultiDOFJointTrajectory,
-            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL),
-        )
+        refs = probe.listen_reference()
         odom = probe.publisher("odom", Odometry)
         wait_for(lambda: odom.get_subscription_count() >= 1, 30.0, "the node's odom subscription")
         wait_for(lambda: probe.node.count_publishers("reference") >= 1, 10.0, "the reference publisher")

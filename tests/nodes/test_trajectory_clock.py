@@ -4,38 +4,56 @@ time base cannot be changed at run time."""
 from __future__ import annotations
 
 import time
+from pathlib import Path
+from typing import Any
 
 import pytest
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
-from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from iqv_metrics.nodeset.processes import NodeProcess
 from iqv_vessel_sim.ros import conversions as conv
 
 from node_harness import Probe, fresh_domain, log_text, start, stop, wait_for
 
 DT_NS = 30_000_000
+#: on sim time, 0.03 s samples, 20-sample windows every 10 samples from 2 before the sample
+PARAMS = {"use_sim_time": True, "sample_period": 0.03, "preview_samples": 20, "publish_every": 10, "back_samples": 2}
+
+
+def clocked_node(tmp_path: Path) -> tuple[NodeProcess, Probe, list[Any], Any]:
+    """trajectory_node on sim time and a probe that listens to its windows and publishes /clock, once the
+    first window (at the node's start, before any /clock) is in: (process, probe, windows, /clock publisher)."""
+    domain = fresh_domain()
+    proc = start("trajectory", PARAMS, tmp_path, domain)
+    probe = Probe(domain)
+    try:
+        refs = probe.listen_reference()
+        clock = probe.publisher("/clock", Clock)
+        wait_for(lambda: refs, 30.0, "the first window")
+    except BaseException:
+        probe.close()
+        stop(proc)
+        raise
+    return proc, probe, refs, clock
+
+
+def clock_subscribed(probe: Probe) -> None:
+    """Wait until the node subscribes /clock (a message sent before the match is lost), then a moment more."""
+    wait_for(lambda: probe.node.count_subscribers("/clock") >= 1, 10.0, "the /clock subscription")
+    time.sleep(0.3)
+
+
+def window_at_one_second(refs: list[Any]) -> list[Any]:
+    """The windows published for /clock at t = 1 s: k = 33, from sample 31 (back_samples 2)."""
+    return wait_for(
+        lambda: [m for m in list(refs) if conv.stamp_ns(m.header.stamp) == 31 * DT_NS], 5.0, "the window for t = 1 s"
+    )
 
 
 def test_bad_clock_messages_are_rejected_and_the_node_goes_on(tmp_path):
-    domain = fresh_domain()
-    proc = start(
-        "trajectory",
-        {"use_sim_time": True, "sample_period": 0.03, "preview_samples": 20, "publish_every": 10, "back_samples": 2},
-        tmp_path,
-        domain,
-    )
-    probe = Probe(domain)
+    proc, probe, refs, clock = clocked_node(tmp_path)
     try:
-        refs = probe.listen(
-            "reference",
-            MultiDOFJointTrajectory,
-            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL),
-        )
-        clock = probe.publisher("/clock", Clock)
-        wait_for(lambda: refs, 30.0, "the first window")
-        wait_for(lambda: probe.node.count_subscribers("/clock") >= 1, 10.0, "the /clock subscription")
-        time.sleep(0.3)
+        clock_subscribed(probe)
 
         def send(sec: int, nanosec: int) -> None:
             msg = Clock()
@@ -48,11 +66,7 @@ def test_bad_clock_messages_are_rejected_and_the_node_goes_on(tmp_path):
         send(2**31 - 1, 999_999_999)  # its window would end past the largest stamp
         assert proc.alive(), log_text(proc)
         send(1, 0)  # a good time: k = 33, a new window from sample 31
-        w = wait_for(
-            lambda: [m for m in list(refs) if conv.stamp_ns(m.header.stamp) == 31 * DT_NS],
-            5.0,
-            "the window for t = 1 s",
-        )
+        w = window_at_one_second(refs)
         assert len(w[0].points) == 20
         text = log_text(proc)
         assert "rejected /clock message" in text, text  # the next one is throttled, counted
@@ -80,37 +94,18 @@ def set_use_sim_time(probe: Probe, value: bool, node: str = "trajectory") -> tup
 
 def test_a_runtime_change_of_use_sim_time_is_refused(tmp_path):
     """Flipped to the system clock, the node would jump decades ahead of the /clock the others run on."""
-    domain = fresh_domain()
-    proc = start(
-        "trajectory",
-        {"use_sim_time": True, "sample_period": 0.03, "preview_samples": 20, "publish_every": 10, "back_samples": 2},
-        tmp_path,
-        domain,
-    )
-    probe = Probe(domain)
+    proc, probe, refs, clock = clocked_node(tmp_path)
     try:
-        refs = probe.listen(
-            "reference",
-            MultiDOFJointTrajectory,
-            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL),
-        )
-        clock = probe.publisher("/clock", Clock)
-        wait_for(lambda: refs, 30.0, "the first window")
         ok, reason = set_use_sim_time(probe, False)
         assert not ok and "use_sim_time" in reason and "time base" in reason, reason
         ok, reason = set_use_sim_time(probe, True)  # the value it has: fine
         assert ok, reason
         # still on sim time: /clock at t = 1 s gives the window from sample 31
-        wait_for(lambda: probe.node.count_subscribers("/clock") >= 1, 10.0, "the /clock subscription")
-        time.sleep(0.3)
+        clock_subscribed(probe)
         msg = Clock()
         msg.clock.sec = 1
         clock.publish(msg)
-        wait_for(
-            lambda: [m for m in list(refs) if conv.stamp_ns(m.header.stamp) == 31 * DT_NS],
-            5.0,
-            "the window for t = 1 s",
-        )
+        window_at_one_second(refs)
         assert proc.alive(), log_text(proc)
     finally:
         probe.close()
