@@ -28,6 +28,23 @@ RELIABLE = QoSProfile(
 LOG_PERIOD_NS = 20_000_000  # one sample every 20 ms of log time
 
 
+def replay_to_end(ros_node: Any, proc: NodeProcess) -> None:
+    """Spin the test's node until the replay exits, then 0.5 s more for its last messages; it must exit 0."""
+    try:
+        wait_until(
+            lambda: proc.proc.poll() is not None,
+            30.0,
+            lambda: ros_node.test_executor.spin_once(timeout_sec=0.01),
+            "the replay to finish",
+        )
+        end = time.monotonic() + 0.5
+        while time.monotonic() < end:
+            ros_node.test_executor.spin_once(timeout_sec=0.01)
+        assert proc.wait() == 0, proc.output
+    finally:
+        proc.kill()
+
+
 @pytest.fixture(scope="module")
 def recording(tmp_path_factory) -> Path:
     p = tmp_path_factory.mktemp("replay") / "run.mcap"
@@ -92,19 +109,7 @@ def test_replay_rate_clock_selection_and_remap(ros_node, recording: Path) -> Non
             "wait_for_topics": ["/rp/odom", "/clock"],
         },
     )
-    try:
-        wait_until(
-            lambda: proc.proc.poll() is not None,
-            30.0,
-            lambda: ros_node.test_executor.spin_once(timeout_sec=0.01),
-            "the replay to finish",
-        )
-        end = time.monotonic() + 0.5
-        while time.monotonic() < end:
-            ros_node.test_executor.spin_once(timeout_sec=0.01)
-        assert proc.wait() == 0, proc.output
-    finally:
-        proc.kill()
+    replay_to_end(ros_node, proc)
     dt_ns = 30_000_000
     assert [s for _, s in got_odom] == [k * dt_ns for k in range(51)], proc.output
     assert got_clock == [k * dt_ns for k in range(51)]  # the recorded /clock, in order
@@ -207,18 +212,6 @@ def test_replay_of_a_recording_whose_first_chunk_is_damaged(ros_node, tmp_path: 
             "wait_for_topics": ["/dp/odom"],
         },
     )
-    try:
-        wait_until(
-            lambda: proc.proc.poll() is not None,
-            30.0,
-            lambda: ros_node.test_executor.spin_once(timeout_sec=0.01),
-            "the replay to finish",
-        )
-        end = time.monotonic() + 0.5
-        while time.monotonic() < end:
-            ros_node.test_executor.spin_once(timeout_sec=0.01)
-        assert proc.wait() == 0, proc.output
-    finally:
-        proc.kill()
+    replay_to_end(ros_node, proc)
     assert stamps == expected, proc.output
     assert "fails its CRC" in proc.output and "taken from the summary" in proc.output
