@@ -10,6 +10,8 @@ import pytest
 
 from iqv_metrics.evaluation.metrics import (
     METRIC_KEYS,
+    REQUIRED_SIGNALS,
+    VELOCITY_ERROR_SIGNALS,
     compute_metrics,
     format_metrics_table,
     limit_report,
@@ -78,23 +80,7 @@ def test_metrics_errors() -> None:
     with pytest.raises(ValueError, match="at least two samples"):
         time_mean(np.array([1.0]), np.array([0.0]))
     t = np.array([0.0, 2.0, 1.0])
-    base = {
-        k: np.zeros(3)
-        for k in (
-            "u",
-            "v",
-            "r",
-            "x_E",
-            "y_E",
-            "psi_e",
-            "x_e",
-            "y_e",
-            "zeta_1d",
-            "zeta_3d",
-            "tau_u_applied",
-            "tau_r_applied",
-        )
-    }
+    base = {k: np.zeros(3) for k in (*REQUIRED_SIGNALS, *VELOCITY_ERROR_SIGNALS) if k != "t"}  # a complete series
     with pytest.raises(ValueError, match="non-decreasing"):
         compute_metrics({"t": t, **base}, KAMBARA)
 
