@@ -19,6 +19,7 @@ from statistics import NormalDist
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+from interrupts import interrupted_line
 
 from iqv_metrics.campaigns import cli as campaign_cli
 from iqv_metrics.campaigns.run import (
@@ -519,20 +520,7 @@ def test_ctrl_c_keeps_the_finished_runs_and_names_the_resume_command(tmp_path: P
     path.write_text(text)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "iqv_metrics.campaigns.cli", "run", str(path), "--out", str(out), "--workers", "0"]
-    proc = subprocess.Popen(cmd, env=venv_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        deadline = time.monotonic() + 90.0
-        while not list((out / "parts").glob("part-*.parquet")) and time.monotonic() < deadline:
-            assert proc.poll() is None, proc.communicate()
-            time.sleep(0.05)
-        proc.send_signal(signal.SIGINT)
-        stdout, stderr = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 130, stderr
-    assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, stderr
-    (line,) = [ln for ln in stderr.splitlines() if "interrupted" in ln]
+    line = interrupted_line(cmd, venv_env(), lambda: any((out / "parts").glob("part-*.parquet")), 90.0, "runs kept")
     parts = pq.read_table(out / "parts")
     assert f"{parts.num_rows} of 200 runs kept" in line, line
     assert 0 < parts.num_rows < 200

@@ -15,6 +15,7 @@ from typing import Any
 
 import pytest
 import yaml
+from interrupts import interrupted_line
 
 from iqv_metrics.offline import cli as offline_cli
 from iqv_metrics.offline.engine import run
@@ -380,21 +381,9 @@ def test_ctrl_c_keeps_the_finished_trials_and_names_the_resume_command(tmp_path:
     out = tmp_path / "interrupted"
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(SRC_PATHS + [os.environ.get("PYTHONPATH", "")]))
     cmd = [sys.executable, "-m", "iqv_metrics.tuning.cli", str(path), "--workers", "0", "--out", str(out)]
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        deadline = time.monotonic() + 60.0
-        while _count_complete(out / tuning_spec.STUDY_FILE) < 2:
-            assert proc.poll() is None, proc.communicate()
-            assert time.monotonic() < deadline, "no trials completed"
-            time.sleep(0.02)
-        proc.send_signal(signal.SIGINT)
-        _, stderr = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 130, stderr
-    assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, stderr
-    (line,) = [ln for ln in stderr.splitlines() if "interrupted" in ln]
+    line = interrupted_line(
+        cmd, env, lambda: _count_complete(out / tuning_spec.STUDY_FILE) >= 2, 60.0, "two completed trials"
+    )
     kept = len(trial_table(out))
     assert f"interrupted: {kept} finished trials kept" in line and kept >= 2, line
     assert f"--out {out} --workers 0 --resume" in line, line
