@@ -15,11 +15,10 @@ import time
 
 import pytest
 
-from iqv_metrics.nodeset import experiment, processes
-from iqv_metrics.scenario import load_scenario_dict, scenario_from_dict
+from iqv_metrics.nodeset import processes
 
 from e2e_util import SCENARIOS
-from node_harness import fresh_domain, log_text, wait_for
+from node_harness import experiment_on, log_text, wait_for
 
 LEASE_PROFILE = """<?xml version="1.0" encoding="UTF-8"?>
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
@@ -39,13 +38,10 @@ def test_kill_and_restart_the_controller(tmp_path, monkeypatch):
     profile = tmp_path / "short_lease.xml"
     profile.write_text(LEASE_PROFILE)
     monkeypatch.setenv("FASTRTPS_DEFAULT_PROFILES_FILE", str(profile))
-    data, base = load_scenario_dict(SCENARIOS / "kambara_cycloid_var.yaml", ["duration=60"])
-    sc = scenario_from_dict(data, base)
-    exp = experiment.Experiment(
-        sc,
-        base,
+    exp = experiment_on(
+        SCENARIOS / "kambara_cycloid_var.yaml",
+        ["duration=60"],
         tmp_path,
-        domain_id=fresh_domain(),
         command_timeout=0.25,
         param_overrides={"sim": {"diagnostics_period": 0.2}, "controller": {"diagnostics_period": 0.2}},
         record=False,
@@ -91,7 +87,7 @@ def test_kill_and_restart_the_controller(tmp_path, monkeypatch):
             60.0,
             "the restarted commander",
         )
-        end_ns = sc.steps * dt_ns
+        end_ns = exp.scenario.steps * dt_ns
         wait_for(lambda: rec.last_ns["internals"] >= end_ns, 120.0, "the end of the run after the restart")
         timeouts_end = int(
             wait_for(

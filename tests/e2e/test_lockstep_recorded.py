@@ -16,10 +16,9 @@ import numpy as np
 
 from iqv_metrics.nodeset import experiment
 from iqv_metrics.offline import engine
-from iqv_metrics.scenario import load_scenario_dict, scenario_from_dict
 
 from e2e_util import SCENARIOS, describe, max_rel_diff
-from node_harness import fresh_domain
+from node_harness import experiment_on
 
 STREAMS = ("/odom", "/controller/internals", "/wrench_applied")
 #: the name of an endpoint whose participant is not yet (or no longer) known to the graph
@@ -27,9 +26,8 @@ UNKNOWN = "_NODE_NAME_UNKNOWN_"
 
 
 def test_a_recorded_run_has_one_recorder_and_the_offline_series(tmp_path: Path) -> None:
-    data, base = load_scenario_dict(SCENARIOS / "sirene_linear_const.yaml", ["duration=5"])
-    sc = scenario_from_dict(data, base)
-    exp = experiment.Experiment(sc, base, tmp_path, domain_id=fresh_domain(), command_timeout=10.0)
+    exp = experiment_on(SCENARIOS / "sirene_linear_const.yaml", ["duration=5"], tmp_path, command_timeout=10.0)
+    sc = exp.scenario
     out: dict[str, experiment.ExperimentResult] = {}
     readers: dict[str, set[str]] = {t: set() for t in (*STREAMS, "/diagnostics")}
     exp.open()

@@ -30,7 +30,6 @@ import pytest
 
 from iqv_controller.factory import sensed_velocity
 from iqv_metrics.nodeset import experiment
-from iqv_metrics.scenario import load_scenario_dict, scenario_from_dict
 from iqv_trajectory.reference import ReferenceGenerator
 from iqv_vessel_sim.frames import wrap_angle
 from iqv_vessel_sim.ros.conversions import decode_odometry, decode_wrench, stamp_ns
@@ -38,7 +37,7 @@ from iqv_vessel_sim.sim.integrators import get_integrator
 from iqv_vessel_sim.sim.plant import Plant
 
 from e2e_util import SCENARIOS, describe, max_rel_diff, offline_metrics, run_nodes
-from node_harness import fresh_domain
+from node_harness import experiment_on
 
 SETS = ["duration=20"]
 TRACKING = ("MIA_xE", "MIA_yE", "MIA_psie", "MIA_xe", "MIA_ye", "RMS_e")
@@ -54,13 +53,10 @@ Streams = tuple[dict[int, tuple[float, ...]], dict[int, tuple[float, float]], di
 
 def _run_realtime(tmp_path) -> tuple[experiment.ExperimentResult, Streams]:
     """The run, and every recorded sample by stamp: odometry, commands (internals), applied wrench."""
-    data, base = load_scenario_dict(SCENARIOS / "kambara_cycloid_var.yaml", SETS)
-    sc = scenario_from_dict(data, base)
-    exp = experiment.Experiment(
-        sc,
-        base,
+    exp = experiment_on(
+        SCENARIOS / "kambara_cycloid_var.yaml",
+        SETS,
         tmp_path,
-        domain_id=fresh_domain(),
         pacing="realtime",
         real_time_factor=1.0,
         record=False,

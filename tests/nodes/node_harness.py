@@ -15,7 +15,7 @@ import threading
 import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pytest
 
@@ -26,6 +26,9 @@ if str(ROOT / "tests") not in sys.path:
 rclpy = pytest.importorskip("rclpy")
 
 from iqv_metrics.nodeset import domains, parameters, processes  # noqa: E402
+
+if TYPE_CHECKING:
+    from iqv_metrics.nodeset.experiment import Experiment
 
 
 def fresh_domain() -> int:
@@ -54,6 +57,15 @@ def start(
     if params is not None:
         pfile = parameters.write_params_file(tmp / f"{node_name}{tag}.yaml", node_name, params)
     return processes.start_node(key, package, exe, pfile, tmp / f"{node_name}{tag}.log", node_env(domain), extra_args)
+
+
+def experiment_on(scenario_file: str | Path, sets: list[str], out: Path, **options: Any) -> Experiment:
+    """iqv-experiment's Experiment of a scenario file with ``--set`` items, on this run's DDS domain."""
+    from iqv_metrics.nodeset.experiment import Experiment
+    from iqv_metrics.scenario import load_scenario_dict, scenario_from_dict
+
+    data, base = load_scenario_dict(scenario_file, sets)
+    return Experiment(scenario_from_dict(data, base), base, out, domain_id=fresh_domain(), **options)
 
 
 def log_text(proc: processes.NodeProcess) -> str:

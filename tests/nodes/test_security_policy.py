@@ -9,10 +9,9 @@ import xml.etree.ElementTree as ET
 import pytest
 
 from iqv_metrics.nodeset import cli as nodeset_cli
-from iqv_metrics.nodeset import experiment, processes
-from iqv_metrics.scenario import load_scenario_dict, scenario_from_dict
+from iqv_metrics.nodeset import processes
 
-from node_harness import ROOT, fresh_domain, log_text, node_env, wait_exit, wait_for
+from node_harness import ROOT, experiment_on, fresh_domain, log_text, node_env, wait_exit, wait_for
 
 POLICY = ROOT / "config" / "security" / "iqv_policy.xml"
 ENCLAVE_ROOT = "/iqv"
@@ -52,13 +51,10 @@ def test_documented_permissions_match_the_running_node_set(tmp_path):
     assert set(policy) == {"vessel_sim", "trajectory", "iqv_controller", "recorder", "iqv_experiment"}
     # with a sensor model, so that the simulator's odom_true (the state beside the measured odom) is in the graph
     sets = ["duration=600", "sensors={position_noise: 0.1, seed: 7}"]
-    data, base = load_scenario_dict(ROOT / "config" / "scenarios" / "kambara_cycloid_var.yaml", sets)
-    sc = scenario_from_dict(data, base)
-    exp = experiment.Experiment(
-        sc,
-        base,
+    exp = experiment_on(
+        ROOT / "config" / "scenarios" / "kambara_cycloid_var.yaml",
+        sets,
         tmp_path,
-        domain_id=fresh_domain(),
         record=True,
         enclave_root=ENCLAVE_ROOT,
         param_overrides={"trajectory": {"publish_path": True}},
