@@ -37,6 +37,9 @@ publishes what it returns. Here only: the parameters (validated in the on-set
 callback, applied in the post-set callback; a change of use_sim_time is refused),
 the QoS, the /clock guard, throttled logging (per warning kind, checked here before
 rclpy's logger is called: a suppressed rclpy call costs ~0.3 ms) and /diagnostics.
+On sim time /clock never wakes the node: its newest message is taken when an odometry
+message arrives and on the timers (node_support.poll_clock), so the clock that screens a
+sample is the one a /clock callback would have set by then, without an executor round a step.
 With ``anti_windup`` it also subscribes ``wrench_applied`` (the wrench the vessel
 achieved) so that the integrators freeze on the real envelope.
 
@@ -97,11 +100,11 @@ from iqv_vessel_sim.ros.node_support import (
     declare_block,
     declare_field,
     frame_ids,
-    guard_clock_subscription,
     load_vessel_parameters,
     lock_time_base,
     odometry_qos,
     parameter_error,
+    poll_clock,
     run_node,
 )
 from iqv_vessel_sim.validation import check_keys
@@ -186,7 +189,9 @@ class ControllerNode(LifecycleNode):
         self.int_msg = conv.new_named_scalars(self.internal_names)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.diag_timer = self.create_timer(diag_period, self.publish_diagnostics, clock=self._steady)
-        guard_clock_subscription(self, self._on_clock)
+        # /clock (sim time) is taken where the clock is read (each odometry, the timers), never by a
+        # wake-up of its own: in lockstep it comes every step, right behind the odometry
+        self._take_clock = poll_clock(self, self._on_clock)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._after_set_parameters)
         check_no_unknown_parameters(self)  # refused before anything is configured or activated
@@ -431,6 +436,8 @@ class ControllerNode(LifecycleNode):
         /clock on sim time, and by microseconds here on wall time), again for each one answered.
         """
         sub = self._odom_sub
+        if self._take_clock is not None:
+            self._take_clock()
         now_ns, wall_s = self._now_ns(), time.monotonic()
         try:
             self._odom(data, now_ns, wall_s)
@@ -514,6 +521,8 @@ class ControllerNode(LifecycleNode):
             self._log_events()
 
     def _on_watch(self) -> None:
+        if self._take_clock is not None:
+            self._take_clock()
         if self.runtime is None:
             return
         answers = self.runtime.on_watch(self._now_ns(), time.monotonic())
@@ -582,6 +591,8 @@ class ControllerNode(LifecycleNode):
         return out
 
     def publish_diagnostics(self) -> None:
+        if self._take_clock is not None:
+            self._take_clock()
         rt = self.runtime
         state = self.lifecycle_state()
         if rt is None:

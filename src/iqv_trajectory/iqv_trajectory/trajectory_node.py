@@ -13,8 +13,10 @@ offline engine's.
 A window holds ``preview_samples`` samples starting ``back_samples`` before
 the current time; a new one is sent when the clock has moved
 ``publish_every`` samples past the previous window's start (and at start-up,
-and when time jumps back). The clock is /clock under use_sim_time (read
-directly, every message), else the system clock checked every sample period.
+and when time jumps back). The clock is /clock under use_sim_time, its newest
+message taken every 10 ms of wall time (``CLOCK_POLL_S``; the executor never
+wakes for /clock, which comes every step in lockstep), else the system clock
+checked every sample period.
 
 The time base is fixed at start-up: a run-time change of ``use_sim_time`` is
 refused (set_parameters answers with the reason), as the controller does.
@@ -32,7 +34,7 @@ ignored and counted (``rejected_odometry``), odometry stamped before
 
 No message stops the node: a /clock message with an invalid stamp (sec < 0,
 nanosec >= 1e9) is dropped before rclpy's time source sees it (the shared
-guard_clock_subscription), and a time whose window would end past the
+poll_clock), and a time whose window would end past the
 largest ROS stamp (2^31 - 1 s) is rejected here; both are counted
 (``rejected_clock``) and warned about (throttled).
 """
@@ -59,10 +61,10 @@ from iqv_vessel_sim.ros import conversions as conv
 from iqv_vessel_sim.ros.node_support import (
     declare_block,
     frame_ids,
-    guard_clock_subscription,
     lock_time_base,
     odometry_qos,
     parameter_error,
+    poll_clock,
     run_node,
     yaml_block,
 )
@@ -77,6 +79,8 @@ LATCHED_QOS = QoSProfile(
 CLOCK_SUB_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST)
 MAX_STAMP_NS = (2**31 - 1) * conv.NS_PER_S  # builtin_interfaces/Time.sec is an int32
 WARN_THROTTLE_S = 2.0
+#: wall s between two takes of /clock (sim time): the newest message, the others are not looked at
+CLOCK_POLL_S = 0.01
 
 
 def point_from_reference(stamp_ns: int, ref: Reference) -> conv.ReferencePoint:
@@ -138,7 +142,15 @@ class TrajectoryNode(Node):
         if not sim_time and self.start_ns == 0:
             self.start_ns = self.get_clock().now().nanoseconds
         if sim_time:
-            guard_clock_subscription(self, self._on_clock_message)
+            # /clock taken every CLOCK_POLL_S of wall time, not at every message: in lockstep it comes
+            # every step, and a wake-up per step cost this node ~0.3-0.5 ms of CPU a step for a new
+            # window every publish_every samples (the controller needs it back_samples + preview_samples
+            # - publish_every samples later)
+            take_clock = poll_clock(self, self._on_clock_message)
+            assert take_clock is not None  # use_sim_time: rclpy's TimeSource subscribes /clock
+            self._clock_timer = self.create_timer(
+                CLOCK_POLL_S, take_clock, clock=Clock(clock_type=ClockType.STEADY_TIME)
+            )
             # Every /clock message moves the node's clock (its TimeSource subscribes): a jump
             # callback on any forward or backward change avoids a second /clock subscription.
             threshold = JumpThreshold(

@@ -23,7 +23,8 @@ from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
-from rclpy.exceptions import ParameterException
+from rclpy.callback_groups import CallbackGroup
+from rclpy.exceptions import InvalidHandle, ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -465,6 +466,54 @@ def guard_clock_subscription(node: Node, on_message: Callable[[bool], None] | No
 
     sub.callback = guarded
     return True
+
+
+class _TakenByHand(CallbackGroup):
+    """A callback group the executor never waits on: its entities' messages are taken by the node itself."""
+
+    def can_execute(self, entity: Any) -> bool:
+        return False
+
+    def beginning_execution(self, entity: Any) -> bool:
+        return False
+
+    def ending_execution(self, entity: Any) -> None:
+        pass
+
+
+def poll_clock(node: Node, on_message: Callable[[bool], None] | None = None) -> Callable[[], bool] | None:
+    """The node's /clock subscription (use_sim_time) taken by hand, never by the executor; the take function.
+
+    A wake-up of the executor costs a wait-set round of Python (~100-300 us of CPU) whatever its
+    callback does, and in lockstep /clock comes every step. The subscription stays rclpy's
+    TimeSource's own (keep-last 1, best effort, guarded as guard_clock_subscription does), but the
+    executor leaves it out of its wait set; the returned function takes the newest message, if one
+    came since the last take, and hands it to the TimeSource (the node's clock moves, jump callbacks
+    run) and to ``on_message``. It returns whether a message was taken. The node calls it where it
+    reads the clock (on an input, on a timer), so the clock is as new there as a callback would have
+    made it. None when the node has no /clock subscription (use_sim_time off).
+    """
+    if not guard_clock_subscription(node, on_message):
+        return None
+    sub: Any = node._time_source._clock_sub  # set: guard_clock_subscription found it
+    # the subscription's QoS-event handlers too: left in the wait set, an event of a subscription that is
+    # not there wakes the executor for nothing, at once and again (a busy loop of wait-set rounds)
+    sub.callback_group = _TakenByHand()
+    for handler in sub.event_handlers:
+        handler.callback_group = sub.callback_group
+
+    def take() -> bool:
+        try:
+            with sub.handle:
+                taken = sub.handle.take_message(sub.msg_type, False)
+        except InvalidHandle:  # destroyed on the way out
+            return False
+        if taken is None:
+            return False
+        sub.callback(taken[0])
+        return True
+
+    return take
 
 
 def odometry_qos(reliability: str, depth: int = 10) -> QoSProfile:
