@@ -31,14 +31,14 @@ def test_finish_takes_the_root_of_the_rms_mean_and_marks_what_does_not_apply() -
 
 
 def test_the_kernels_row_follows_the_same_positions() -> None:
-    """The batch kernel writes its metrics by these positions (offline.layout.METRIC_COLUMNS)."""
+    """The batch kernel finishes its metrics with finish_metrics on the first METRIC_LABELS columns of its
+    row (offline.layout.OUTPUT_COLUMNS), and sums the times above the limits after them."""
     pytest.importorskip("numba")
     from iqv_metrics.offline import batch_loop, layout
 
-    assert layout.METRIC_COLUMNS == tuple(metrics.METRIC_LABELS)
-    assert batch_loop.N_METRICS == metrics.N_METRICS
-    for name in ("RMS_E", "MIA_UE", "MIA_RE", "MIAC_TU_NORM", "MIAC_TR_NORM"):
-        assert getattr(batch_loop, name) == getattr(metrics, name), name
+    assert layout.OUTPUT_COLUMNS[: metrics.N_METRICS] == tuple(metrics.METRIC_LABELS)
+    assert batch_loop.finish_metrics is metrics.finish_metrics and batch_loop.N_METRICS == metrics.N_METRICS
+    assert batch_loop.N_SUMS == metrics.N_METRICS + len(metrics.LIMIT_SIGNALS)
 
 
 def test_the_kernels_limit_columns_are_the_limit_reports_signals() -> None:
@@ -52,3 +52,16 @@ def test_the_kernels_limit_columns_are_the_limit_reports_signals() -> None:
     entries = metrics.limit_report(series, limits)
     assert tuple(e.signal for e in entries) == layout.LIMIT_SIGNALS
     assert (entries[0].peak, entries[0].time_above) == (3.0, 1.0)  # |u| = 3 > 2 held over [1, 2)
+    assert layout.LIMIT_COLUMNS == tuple(f"{kind}_{s}" for s in layout.LIMIT_SIGNALS for kind in ("peak", "time_above"))
+    assert [e.unit for e in entries] == ["m/s", "m/s", "N", "N m"]
+
+
+def test_the_time_above_a_limit_is_the_held_samples_above_it() -> None:
+    """time_above_increment (the kernel's per-step term) summed over uneven stamps is limit_report's time above:
+    each sample holds until the next stamp, and counts only when its |value| is strictly above the limit."""
+    t = np.array([0.0, 0.5, 2.0, 2.25, 4.0])
+    s = np.array([-3.0, 2.0, 2.5, -1.0, 9.0])  # above 2: t in [0, 0.5) and [2, 2.25); the last sample holds nothing
+    assert metrics.time_above(s, t, 2.0) == 0.75
+    steps = [metrics.time_above_increment(t[i], t[i + 1], float(s[i]), 2.0) for i in range(4)]
+    assert steps == [0.5, 0.0, 0.25, 0.0]
+    assert metrics.time_above(s, t, 10.0) == 0.0 and metrics.time_above(s[:1], t[:1], 0.0) == 0.0

@@ -9,10 +9,14 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
+import pytest
+
 from iqv_controller.cl import CL_GAIN_ORDER, ClGains, ClGainValues
 from iqv_controller.iqv import IQV_GAIN_ORDER, IqvGains, IqvGainValues, sliding_surfaces
 from iqv_metrics.offline import layout
 from iqv_vessel_sim.config_paths import resolve_config_file
+from iqv_vessel_sim.envelope import ENVELOPE_FLOATS
 from iqv_vessel_sim.model import PACKED_KEYS, HullValues, load_vessel, n3_of
 
 
@@ -36,18 +40,44 @@ def test_the_kernel_layout_follows_from_the_records() -> None:
     n_hull, n_gains = len(HullValues._fields), max(len(IqvGainValues._fields), len(ClGainValues._fields))
     assert (layout.F_PLANT, layout.F_NOMINAL, layout.F_GAINS) == (0, n_hull, 2 * n_hull)
     assert layout.F_PATH == 2 * n_hull + n_gains
-    floats = [
-        (layout.F_PLANT, n_hull),
-        (layout.F_NOMINAL, n_hull),
-        (layout.F_GAINS, n_gains),
-        (layout.F_PATH, 6),
-        (layout.F_BIAS, 3),
-        (layout.F_TAU_U_PLANT, 14),
-        (layout.F_START, 6),
-    ]
-    for (start, size), (nxt, _) in zip(floats, floats[1:], strict=False):
-        assert start + size == nxt, "the packed blocks must follow one another without a gap or an overlap"
-    assert layout.F_L_E == layout.F_TAU_U_PLANT + 13 and layout.F_ENVELOPE == layout.F_START + 6
+    widths = {
+        layout.F_PLANT: n_hull,
+        layout.F_NOMINAL: n_hull,
+        layout.F_GAINS: n_gains,
+        layout.F_SENSORS: len(layout.SensorValues._fields),
+        layout.F_ENVELOPE: ENVELOPE_FLOATS,
+        layout.F_START: 6,
+        layout.I_TERMS: 3,
+    }
+    for row, size in ((layout.FLOATS, layout.N_FLOAT), (layout.INTS, layout.N_INT)):
+        blocks = sorted(row.widths.items())
+        assert blocks[0][0] == 0 and row.size == size
+        for (start, width), (nxt, _) in zip(blocks, blocks[1:], strict=False):
+            assert start + width == nxt, f"{row.names[start]}: the blocks must follow one another without a gap"
+        assert blocks[-1][0] + blocks[-1][1] == size
+    for offset, width in widths.items():
+        row = layout.INTS if offset == layout.I_TERMS else layout.FLOATS
+        assert row.widths[offset] == width, row.names[offset]
+    # every offset the loop and the packer name is a block of its own row
+    names = [k for k in vars(layout) if k[:2] in ("F_", "I_") and k[2:].isupper()]
+    starts = {getattr(layout, k) for k in names if k.startswith("F_")}
+    assert starts == set(layout.FLOATS.widths) and {getattr(layout, k) for k in names if k.startswith("I_")} == set(
+        layout.INTS.widths
+    )
+
+
+def test_a_block_is_written_within_its_width_and_by_its_start() -> None:
+    row = np.zeros(layout.N_FLOAT)
+    layout.FLOATS.put(row, layout.F_DT, 0.05)
+    layout.FLOATS.put(row, layout.F_GAINS, (1.0,) * len(ClGainValues._fields))  # CL's gains in the first slots
+    assert row[layout.F_DT] == 0.05 and row[layout.F_GAINS : layout.F_GAINS + 7].tolist() == [1.0] * 7
+    assert row[layout.F_GAINS + 7 : layout.F_PATH].tolist() == [0.0] * (layout.F_PATH - layout.F_GAINS - 7)
+    with pytest.raises(ValueError, match="block start holds 6 values, got 7"):
+        layout.FLOATS.put(row, layout.F_START, (0.0,) * 7)
+    with pytest.raises(ValueError, match="no block starts at"):
+        layout.FLOATS.put(row, layout.F_START + 1, 0.0)
+    with pytest.raises(ValueError, match="block dt holds 1 values, got 2"):
+        layout.FLOATS.put(row, layout.F_DT, (0.05, 0.1))
 
 
 def test_an_iqv_sample_reads_named_records() -> None:
@@ -91,3 +121,38 @@ def test_an_iqv_sample_reads_named_records() -> None:
     assert (cmd[0], cmd[1], cmd[4], cmd[5]) == (out.tau_u, out.tau_r, out.S1, out.S2)
     assert new == out.states and e[5] == out.errors.zeta_1d
     assert new != tuple(states)  # the states moved
+
+
+def test_the_packer_writes_each_block_by_its_name() -> None:
+    """A packed run holds, at each named block, the scenario's own values (read here from the scenario)."""
+    from iqv_metrics.offline import batch
+    from iqv_metrics.scenario import load_scenario
+
+    sets = ["dt=0.01", "control_period=0.05", "sensors={seed: 7, position_noise: 0.1, position_drift: 0.2}"]
+    sc = load_scenario("sirene_cycloid_var.yaml", ["coupling=sampled", "duration=2.0", *sets])
+    packed = batch.pack([sc])
+    f, k = packed.floats[0], packed.ints[0]
+
+    def block(offset: int) -> list[float]:
+        return f[layout.FLOATS.span(offset)].tolist()
+
+    assert block(layout.F_PLANT) == list(sc.vessel.packed)
+    assert block(layout.F_START) == [*sc.start_pose, *sc.start_velocity]
+    lim = sc.vessel.limits
+    assert [f[layout.F_U_MAX], f[layout.F_V_MAX], f[layout.F_TAU_U_MAX], f[layout.F_TAU_R_MAX]] == [
+        lim.u_max,
+        lim.v_max,
+        lim.tau_u_max,
+        lim.tau_r_max,
+    ]
+    assert (f[layout.F_DT], k[layout.I_STEPS], k[layout.I_CTRL_STEPS]) == (0.01, sc.steps, 5)
+    sp = sc.sensors
+    assert sp is not None and block(layout.F_SENSORS) == [getattr(sp, n) for n in layout.SensorValues._fields]
+    assert (sp.position_noise, sp.position_drift) == (0.1, 0.2) and 0.0 < sp.drift_a < 1.0
+    assert (k[layout.I_SENSING], k[layout.I_SEED]) == (1, 7)
+    assert block(layout.F_BIAS) == [sc.disturbance.f_u.bias, sc.disturbance.f_v.bias, sc.disturbance.f_r.bias]
+    assert k[layout.INTS.span(layout.I_TERMS)].tolist() == [
+        len(sc.disturbance.f_u.terms),
+        len(sc.disturbance.f_v.terms),
+        len(sc.disturbance.f_r.terms),
+    ]

@@ -96,15 +96,18 @@ def metric_integrands(
     psi_e: FloatOrArray,
     x_e: FloatOrArray,
     y_e: FloatOrArray,
-    u_e: FloatOrArray,
-    r_e: FloatOrArray,
+    u: FloatOrArray,
+    zeta_1d: FloatOrArray,
+    r: FloatOrArray,
+    zeta_3d: FloatOrArray,
     tau_u: FloatOrArray,
     tau_r: FloatOrArray,
     ke: FloatOrArray,
     tau_u_norm: FloatOrArray,
     tau_r_norm: FloatOrArray,
 ) -> tuple[FloatOrArray, ...]:  # 13 integrands
-    """The integrands of eq. (68) in METRIC_LABELS order (RMS_e: x_E^2 + y_E^2, its time mean's root).
+    """The integrands of eq. (68) in METRIC_LABELS order (RMS_e: x_E^2 + y_E^2, its time mean's root), with
+    u_e = u - zeta_1d and r_e = r - zeta_3d (zeta_1d = zeta_3d = 0 for a controller without them).
 
     Floats or numpy arrays alike (abs of an array is np.abs)."""
     return (
@@ -113,8 +116,8 @@ def metric_integrands(
         abs(psi_e),
         abs(x_e),
         abs(y_e),
-        abs(u_e),
-        abs(r_e),
+        abs(u - zeta_1d),
+        abs(r - zeta_3d),
         abs(tau_u),
         abs(tau_r),
         x_E * x_E + y_E * y_E,
@@ -355,8 +358,10 @@ def compute_metrics(
         signal("psi_e"),
         signal("x_e"),
         signal("y_e"),
-        u - signal("zeta_1d", has_ue),
-        r - signal("zeta_3d", has_ue),
+        u,
+        signal("zeta_1d", has_ue),
+        r,
+        signal("zeta_3d", has_ue),
         signal("tau_u_applied"),
         signal("tau_r_applied"),
         kinetic_energy_series(vessel, u_r, v_r, r),
@@ -379,28 +384,38 @@ class LimitEntry:
     time_above: float  # s with |signal| > limit (piecewise-constant on the stamps)
 
 
+#: The limit report's signals (the velocities and the commanded wrench), in its order (and the batch
+#: kernel's limit columns'), with their units and the VesselLimits field of each one's limit.
+LIMIT_SIGNALS = ("u", "v", "tau_u", "tau_r")
+LIMIT_UNITS = {"u": "m/s", "v": "m/s", "tau_u": "N", "tau_r": "N m"}
+LIMIT_OF = {"u": "u_max", "v": "v_max", "tau_u": "tau_u_max", "tau_r": "tau_r_max"}
+
+
+@scalar
+def time_above_increment(t0: FloatOrArray, t1: FloatOrArray, s0: FloatOrArray, limit: float) -> FloatOrArray:
+    """The time (s) of [t0, t1) above the limit: t1 - t0 when |s0| > limit (the sample holding until
+    the next stamp), else 0; floats or numpy arrays alike (the bool counts as 1 or 0)."""
+    return (t1 - t0) * (abs(s0) > limit)
+
+
 def time_above(signal: FloatArray, t: FloatArray, limit: float) -> float:
     """Total time (s) during which |signal| > limit, each sample holding until the next stamp."""
-    s = np.abs(np.asarray(signal, dtype=float))
+    s = np.asarray(signal, dtype=float)
     t = np.asarray(t, dtype=float)
     if len(t) < 2:
         return 0.0
-    return float(np.sum(np.diff(t) * (s[:-1] > limit)))
+    return float(np.sum(time_above_increment(t[:-1], t[1:], s[:-1], limit)))
 
 
 def limit_report(series: Mapping[str, FloatArray], limits: VesselLimits) -> list[LimitEntry]:
-    """Peak |u|, |v|, |tau_u|, |tau_r| (commanded) and time above each limit."""
+    """Peak |u|, |v|, |tau_u|, |tau_r| (commanded) and time above each limit (LIMIT_SIGNALS)."""
     t = np.asarray(series["t"], dtype=float)
-    rows = [
-        ("u", "m/s", limits.u_max, series["u"]),
-        ("v", "m/s", limits.v_max, series["v"]),
-        ("tau_u", "N", limits.tau_u_max, series["tau_u"]),
-        ("tau_r", "N m", limits.tau_r_max, series["tau_r"]),
-    ]
-    return [
-        LimitEntry(name, unit, lim, float(np.max(np.abs(sig))) if len(sig) else 0.0, time_above(sig, t, lim))
-        for name, unit, lim, sig in rows
-    ]
+    entries = []
+    for name in LIMIT_SIGNALS:
+        sig, lim = series[name], getattr(limits, LIMIT_OF[name])
+        peak = float(np.max(np.abs(sig))) if len(sig) else 0.0
+        entries.append(LimitEntry(name, LIMIT_UNITS[name], lim, peak, time_above(sig, t, lim)))
+    return entries
 
 
 @dataclass(frozen=True)

@@ -33,9 +33,12 @@ paths (``ANALYTIC_PATHS``) and ``reference_values`` (trajectory), ``iqv_sampled`
 ``cl_sampled``, and for the continuous coupling ``iqv_errors``, ``iqv_law``, ``saturate``,
 ``iqv_state_derivative``, ``iqv_initial_states``, ``cl_law``, ``cl_state_derivative``
 (controllers), ``sensed_velocity_values`` (factory),
-``clamp_wrench``/``kinetic_energy_of`` (model), ``metric_integrands`` and
-``trapezoid_increment`` (metrics). The nodes and the engine call those same functions
-as plain Python. On first use this module registers every ``@scalar`` function with
+``clamp_wrench``/``kinetic_energy_of`` (model), ``water_relative_velocity`` (current),
+``metric_integrands``, ``trapezoid_increment``, ``finish_metrics`` and ``time_above_increment``
+(metrics). The nodes and the engine call those same functions as plain Python. The packed rows
+are declared once, block by block, in ``layout`` (offsets summed from the records' widths);
+``pack`` writes each block by its name and the loop reads the same offsets. On first use
+this module registers every ``@scalar`` function with
 ``numba.extending.register_jitable`` and compiles the loop (``cache=True``, in a
 cache directory keyed by a hash of the source files, because numba's own cache does
 not notice edits to called functions in other files). Without numba, or with
@@ -144,74 +147,83 @@ def pack(scenarios: Sequence[Scenario]) -> PackedBatch:
         if reason:
             raise ValueError(f"batch kernel: scenario {sc.name}: {reason}")
         ctrl = sc.make_controller()
-        args = ctrl.kernel_arguments()
-        f, k = fl[i], it[i]
-        f[L.F_PLANT : L.F_PLANT + 18] = sc.vessel.packed
-        f[L.F_NOMINAL : L.F_NOMINAL + 18] = args["P"]
-        f[L.F_GAINS : L.F_GAINS + len(args["G"])] = args["G"]
-        params = sc.trajectory.path_parameters()  # type: ignore[attr-defined]
-        f[L.F_PATH : L.F_PATH + len(params)] = params
-        lim = sc.vessel.limits
-        f[L.F_TAU_U_PLANT], f[L.F_TAU_R_PLANT] = lim.tau_u_max, lim.tau_r_max
-        f[L.F_U_MAX], f[L.F_V_MAX], f[L.F_TAU_U_MAX], f[L.F_TAU_R_MAX] = (
-            lim.u_max,
-            lim.v_max,
-            lim.tau_u_max,
-            lim.tau_r_max,
-        )
-        f[L.F_VX], f[L.F_VY] = sc.current.V_x, sc.current.V_y
-        f[L.F_DT] = sc.dt
-        f[L.F_ENVELOPE : L.F_ENVELOPE + len(args["E"])] = args["E"]
-        f[L.F_START : L.F_START + 6] = tuple(sc.start_pose) + tuple(sc.start_velocity)
-        k[L.I_LIMITS] = args["has_limits"]
-        k[L.I_PLANT_SAT] = sc.plant_saturation
-        k[L.I_PATH] = _path_code(sc.trajectory)
-        k[L.I_STEPS] = sc.steps
-        k[L.I_WATER] = ctrl.measured_velocity == "water"
-        k[L.I_COUPLING] = L.COUPLING_CONTINUOUS if sc.coupling == "continuous" else L.COUPLING_SAMPLED
-        _pack_loop(sc, f, k)
-        if isinstance(ctrl, IqvController):
-            k[L.I_CTRL] = L.CTRL_IQV
-            k[L.I_MODE], k[L.I_ACT_FIRST], k[L.I_ZERO_INIT], k[L.I_DEGREES] = (
-                args["mode"],
-                args["act_first"],
-                args["zero_init"],
-                args["degrees"],
-            )
-            f[L.F_Y23], f[L.F_N1], f[L.F_N3], f[L.F_W_RATIO] = args["Y23"], args["N1"], args["N3"], args["w_ratio"]
-        elif isinstance(ctrl, ClController):
-            k[L.I_CTRL] = L.CTRL_CL
-            f[L.F_N3], f[L.F_L_E] = args["N3"], args["l_e"]
-        else:  # pragma: no cover - the factory makes only these two
-            raise ValueError(f"batch kernel: controller {type(ctrl).__name__}")
+        _pack_run(sc, ctrl, fl[i], it[i])
         d = sc.disturbance
+        L.FLOATS.put(fl[i], L.F_BIAS, (d.f_u.bias, d.f_v.bias, d.f_r.bias))
+        L.INTS.put(it[i], L.I_TERMS, (len(d.f_u.terms), len(d.f_v.terms), len(d.f_r.terms)))
         for a, axis in enumerate((d.f_u, d.f_v, d.f_r)):
-            f[L.F_BIAS + a] = axis.bias
-            k[L.I_TERMS + a] = len(axis.terms)
             for j, term in enumerate(axis.terms):
                 terms[i, a, j] = (term.amplitude, term.omega, term.phase, 1.0 if term.function == "sin" else 0.0)
     return PackedBatch(fl, it, terms)
 
 
+def _pack_run(sc: Scenario, ctrl: Any, f: NDArray[np.float64], k: NDArray[np.int64]) -> None:
+    """One run's plant, controller, path, limits and start into its rows, each block by its name (layout)."""
+    F, I = L.FLOATS, L.INTS
+    args = ctrl.kernel_arguments()
+    lim = sc.vessel.limits
+    path = _path_code(sc.trajectory)
+    if path is None:  # pragma: no cover - unsupported() refused it
+        raise ValueError(f"batch kernel: trajectory {type(sc.trajectory).__name__}")
+    for offset, values in (
+        (L.F_PLANT, sc.vessel.packed),
+        (L.F_NOMINAL, args["P"]),
+        (L.F_GAINS, args["G"]),
+        (L.F_PATH, sc.trajectory.path_parameters()),  # type: ignore[attr-defined]
+        (L.F_TAU_U_PLANT, lim.tau_u_max),
+        (L.F_TAU_R_PLANT, lim.tau_r_max),
+        (L.F_U_MAX, lim.u_max),
+        (L.F_V_MAX, lim.v_max),
+        (L.F_TAU_U_MAX, lim.tau_u_max),
+        (L.F_TAU_R_MAX, lim.tau_r_max),
+        (L.F_VX, sc.current.V_x),
+        (L.F_VY, sc.current.V_y),
+        (L.F_DT, sc.dt),
+        (L.F_ENVELOPE, args["E"]),
+        (L.F_START, tuple(sc.start_pose) + tuple(sc.start_velocity)),
+    ):
+        F.put(f, offset, values)
+    for offset, value in (
+        (L.I_LIMITS, args["has_limits"]),
+        (L.I_PLANT_SAT, sc.plant_saturation),
+        (L.I_PATH, path),
+        (L.I_STEPS, sc.steps),
+        (L.I_WATER, ctrl.measured_velocity == "water"),
+        (L.I_COUPLING, L.COUPLING_CONTINUOUS if sc.coupling == "continuous" else L.COUPLING_SAMPLED),
+    ):
+        I.put(k, offset, value)
+    _pack_loop(sc, f, k)
+    if isinstance(ctrl, IqvController):
+        I.put(k, L.I_CTRL, L.CTRL_IQV)
+        for offset, key in (
+            (L.I_MODE, "mode"),
+            (L.I_ACT_FIRST, "act_first"),
+            (L.I_ZERO_INIT, "zero_init"),
+            (L.I_DEGREES, "degrees"),
+        ):
+            I.put(k, offset, args[key])
+        for offset, key in ((L.F_Y23, "Y23"), (L.F_N1, "N1"), (L.F_N3, "N3"), (L.F_W_RATIO, "w_ratio")):
+            F.put(f, offset, args[key])
+    elif isinstance(ctrl, ClController):
+        I.put(k, L.I_CTRL, L.CTRL_CL)
+        F.put(f, L.F_N3, args["N3"])
+        F.put(f, L.F_L_E, args["l_e"])
+    else:  # pragma: no cover - the factory makes only these two
+        raise ValueError(f"batch kernel: controller {type(ctrl).__name__}")
+
+
 def _pack_loop(sc: Scenario, f: NDArray[np.float64], k: NDArray[np.int64]) -> None:
     """The loop's imperfections of one run into its rows (layout: L.F_SENSORS, L.F_DEADBAND, L.I_SENSING..)."""
-    k[L.I_CTRL_STEPS] = sc.control_steps
-    f[L.F_DEADBAND], f[L.F_DEADBAND + 1] = sc.deadband
-    f[L.F_AFTER] = sc.metrics_after
+    L.INTS.put(k, L.I_CTRL_STEPS, sc.control_steps)
+    L.FLOATS.put(f, L.F_DEADBAND, sc.deadband)
+    L.FLOATS.put(f, L.F_AFTER, sc.metrics_after)
     sp = sc.sensors
     if sp is None:
         return
-    k[L.I_SENSING], k[L.I_SEED], k[L.I_LATENCY] = 1, sp.seed, sp.latency_steps
-    f[L.F_SENSORS : L.F_SENSORS + 8] = (
-        sp.position_noise,
-        sp.position_drift,
-        sp.drift_a,
-        sp.drift_q,
-        sp.heading_noise,
-        sp.velocity_noise,
-        sp.yaw_rate_noise,
-        sp.dropout,
-    )
+    L.INTS.put(k, L.I_SENSING, 1)
+    L.INTS.put(k, L.I_SEED, sp.seed)
+    L.INTS.put(k, L.I_LATENCY, sp.latency_steps)
+    L.FLOATS.put(f, L.F_SENSORS, L.SensorValues(*(getattr(sp, name) for name in L.SensorValues._fields)))
 
 
 # --- compilation ----------------------------------------------------------------------------
@@ -290,6 +302,7 @@ def _compile_now() -> dict[str, Any]:
         loop._model,
         loop._gains,
         loop._cl_gains,
+        loop._sensors,
         loop._derivative,
         loop._path,
         loop._reference,
@@ -338,12 +351,13 @@ def warm_up() -> float:
 def _dummy_batch() -> PackedBatch:
     fl = np.zeros((1, L.N_FLOAT))
     it = np.zeros((1, L.N_INT), dtype=np.int64)
-    fl[0, L.F_PLANT : L.F_PLANT + 4] = (1.0, 1.0, 0.0, 1.0)
-    fl[0, L.F_NOMINAL : L.F_NOMINAL + 4] = (1.0, 1.0, 0.0, 1.0)
-    fl[0, L.F_GAINS : L.F_GAINS + 11] = 1.0
-    fl[0, L.F_N1] = fl[0, L.F_N3] = fl[0, L.F_L_E] = fl[0, L.F_DT] = 1.0
-    it[0, L.I_STEPS] = 1
-    it[0, L.I_CTRL_STEPS] = 1
+    for offset in (L.F_PLANT, L.F_NOMINAL):
+        L.FLOATS.put(fl[0], offset, (1.0, 1.0, 0.0, 1.0))  # m11, m22, m23, m33
+    L.FLOATS.put(fl[0], L.F_GAINS, (1.0,) * L.FLOATS.widths[L.F_GAINS])
+    for offset in (L.F_N1, L.F_N3, L.F_L_E, L.F_DT):
+        L.FLOATS.put(fl[0], offset, 1.0)
+    L.INTS.put(it[0], L.I_STEPS, 1)
+    L.INTS.put(it[0], L.I_CTRL_STEPS, 1)
     return PackedBatch(fl, it, np.zeros((1, 3, L.MAX_TERMS, 4)))
 
 
@@ -382,14 +396,14 @@ def force_groups(batch: PackedBatch) -> tuple[NDArray[np.int64], NDArray[np.int6
     A disturbance of one run only, or one without sinusoids, gets no table."""
     keys: list[bytes | None] = []
     for i in range(batch.floats.shape[0]):
-        if not batch.ints[i, L.I_TERMS : L.I_TERMS + 3].any():
+        if not batch.ints[i, L.INTS.span(L.I_TERMS)].any():
             keys.append(None)
             continue
         keys.append(
             b"".join(
                 (
-                    batch.floats[i, [L.F_DT, L.F_BIAS, L.F_BIAS + 1, L.F_BIAS + 2]].tobytes(),
-                    batch.ints[i, [L.I_STEPS, L.I_TERMS, L.I_TERMS + 1, L.I_TERMS + 2]].tobytes(),
+                    batch.floats[i, [L.F_DT, *L.FLOATS.span(L.F_BIAS)]].tobytes(),
+                    batch.ints[i, [L.I_STEPS, *L.INTS.span(L.I_TERMS)]].tobytes(),
                     batch.terms[i].tobytes(),
                 )
             )
@@ -399,7 +413,7 @@ def force_groups(batch: PackedBatch) -> tuple[NDArray[np.int64], NDArray[np.int6
 
 #: what a run's reference depends on: the path (its code and parameters), the time grid (dt, steps,
 #: the control period m, the coupling's stages) and the heading held where the path stops (start psi)
-_REFERENCE_FLOATS = [*range(L.F_PATH, L.F_PATH + 6), L.F_DT, L.F_START + 2]
+_REFERENCE_FLOATS = [*L.FLOATS.span(L.F_PATH), L.F_DT, L.F_START + 2]
 _REFERENCE_INTS = [L.I_PATH, L.I_STEPS, L.I_CTRL_STEPS, L.I_COUPLING]
 
 

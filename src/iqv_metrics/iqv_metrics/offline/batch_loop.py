@@ -5,9 +5,10 @@ Only sequencing lives here, in the order of ``engine._run_sampled`` and
 that owns it. Imported (with numba) only when a batch is first run.
 
 The run's parameters are read out of the packed rows once, before the time loop, into
-scalars and tuples (the vessel models and the gains as float tuples, which the scalar
-functions index like ``VesselParams.packed``): inside the loop the only arrays are the
-disturbance terms and the small buffers of the running sums, so the compiler keeps the
+scalars and records (the vessel models, the gains and the sensor model as the NamedTuples
+the scalar functions take, read by ``record_reader``'s functions generated from the records'
+fields; the other values at the layout's named offsets): inside the loop the only arrays are
+the disturbance terms and the small buffers of the running sums, so the compiler keeps the
 parameters in registers and no array reference is counted per call.
 """
 
@@ -35,10 +36,14 @@ from iqv_controller.iqv import (
     saturate,
 )
 from iqv_metrics.evaluation.metrics import (
+    LIMIT_SIGNALS,
+    N_METRICS,
     PAIRWISE_BLOCK,
     block_sum,
+    finish_metrics,
     metric_integrands,
     pairwise_plan,
+    time_above_increment,
     trapezoid_increment,
 )
 from iqv_metrics.offline.layout import (
@@ -86,10 +91,11 @@ from iqv_metrics.offline.layout import (
     I_ZERO_INIT,
     N_REFERENCE,
     R_PSI_D,
+    SensorValues,
 )
 from iqv_trajectory.reference import reference_values
 from iqv_trajectory.trajectories import circle_path, cycloid_path, figure_eight_path, linear_path
-from iqv_vessel_sim.current import current_in_body
+from iqv_vessel_sim.current import water_relative_velocity
 from iqv_vessel_sim.envelope import ENVELOPE_FLOATS
 from iqv_vessel_sim.model import DIVERGENCE_LIMIT, HullValues, clamp_wrench, kinetic_energy_of
 from iqv_vessel_sim.sim.disturbances import sinusoid
@@ -97,45 +103,27 @@ from iqv_vessel_sim.sim.integrators import BS3_C2, BS3_C3, bs3_update
 from iqv_vessel_sim.sim.plant import deadband, plant_derivative, state_sane
 from iqv_vessel_sim.sim.sensors import CH_DRIFT_X, CH_DRIFT_Y, gauss_markov, measurement, sample_dropped
 
-N_METRICS = 13  # len(METRIC_LABELS)
-N_SUMS = N_METRICS + 4  # and the times above the four limits
-MIA_UE, MIA_RE, MIAC_TU_NORM, MIAC_TR_NORM, RMS_E = 5, 6, 11, 12, 9
+N_SUMS = N_METRICS + len(LIMIT_SIGNALS)  # the metrics' trapezoids and the times above the limits
 
 
-def _model(a, o):
-    """The 18 packed model parameters at a[o:] as the record the shared equations take (HullValues)."""
-    return HullValues(
-        a[o],
-        a[o + 1],
-        a[o + 2],
-        a[o + 3],
-        a[o + 4],
-        a[o + 5],
-        a[o + 6],
-        a[o + 7],
-        a[o + 8],
-        a[o + 9],
-        a[o + 10],
-        a[o + 11],
-        a[o + 12],
-        a[o + 13],
-        a[o + 14],
-        a[o + 15],
-        a[o + 16],
-        a[o + 17],
-    )
+def record_reader(record):
+    """A function (a, o) -> record(a[o], a[o + 1], ...): a record block of a packed row (layout) read back
+    as its record, one value per field. Generated from the record's fields (numba needs the values named
+    one by one: a slice unpacked into the record does not compile), so no count or index is kept here."""
+    values = ", ".join(f"a[o + {i}]" for i in range(len(record._fields)))
+    name = f"_read_{record.__name__}"
+    source = f"def {name}(a, o):\n    return record({values})\n"
+    namespace = {"record": record, "__name__": __name__}
+    exec(compile(source, f"<{name}>", "exec"), namespace)
+    reader = namespace[name]
+    reader.__doc__ = f"The {len(record._fields)} values at a[o:] as {record.__name__} (generated: record_reader)."
+    return reader
 
 
-def _gains(a, o):
-    """The 11 packed IQV gains at a[o:] as their record (IqvGainValues)."""
-    return IqvGainValues(
-        a[o], a[o + 1], a[o + 2], a[o + 3], a[o + 4], a[o + 5], a[o + 6], a[o + 7], a[o + 8], a[o + 9], a[o + 10]
-    )
-
-
-def _cl_gains(a, o):
-    """The 7 packed CL gains at a[o:] as their record (ClGainValues)."""
-    return ClGainValues(a[o], a[o + 1], a[o + 2], a[o + 3], a[o + 4], a[o + 5], a[o + 6])
+_model = record_reader(HullValues)  # the packed model parameters (VesselParams.packed)
+_gains = record_reader(IqvGainValues)  # the packed IQV gains
+_cl_gains = record_reader(ClGainValues)  # the packed CL gains, in the same block
+_sensors = record_reader(SensorValues)  # the sensor model
 
 
 def _force(bias, terms, axis, count, t):
@@ -384,8 +372,9 @@ def run_one(fl, it, terms, table, ref, out):
     opts = IqvOptions(mode, Y23, N1, N3, w_ratio, has_limits, E, act_first, zero_init, degrees, dt_c)
     sensing = it[I_SENSING] != 0
     seed, lat = it[I_SEED], it[I_LATENCY]
-    s_pos, s_b, d_a, d_q = fl[F_SENSORS], fl[F_SENSORS + 1], fl[F_SENSORS + 2], fl[F_SENSORS + 3]
-    s_psi, s_vel, s_r, dropout = fl[F_SENSORS + 4], fl[F_SENSORS + 5], fl[F_SENSORS + 6], fl[F_SENSORS + 7]
+    S = _sensors(fl, F_SENSORS)
+    s_pos, s_b, d_a, d_q = S.position_noise, S.position_drift, S.drift_a, S.drift_q
+    s_psi, s_vel, s_r, dropout = S.heading_noise, S.velocity_noise, S.yaw_rate_noise, S.dropout
     db_u, db_r = fl[F_DEADBAND], fl[F_DEADBAND + 1]
     dead = db_u > 0.0 or db_r > 0.0
     ring = np.empty((lat + 1 if sensing else 1, 8))  # (x, y, psi, u, v, r, b_x, b_y) of the last L + 1 steps
@@ -430,7 +419,7 @@ def run_one(fl, it, terms, table, ref, out):
     u_max, v_max, tau_u_max, tau_r_max = fl[F_U_MAX], fl[F_V_MAX], fl[F_TAU_U_MAX], fl[F_TAU_R_MAX]
     prev = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # the integrands at t_{k-1}
     peak_u = peak_v = peak_tu = peak_tr = 0.0
-    over_u = over_v = over_tu = over_tr = False  # |s_{k-1}| above its limit
+    was_u = was_v = was_tu = was_tr = 0.0  # the limit report's signals at t_{k-1}
     t_prev = 0.0
     phase = 0  # k % m, counted (a division per step otherwise)
     for k in range(n + 1):
@@ -492,13 +481,12 @@ def run_one(fl, it, terms, table, ref, out):
         if dead:
             ap_u, ap_r = deadband(ap_u, db_u), deadband(ap_r, db_r)
         # metrics of eq. (68): running trapezoids over t_k = k dt
-        if still:
+        if still:  # compute_metrics' water_relative: the ground velocity without a current
             u_r, v_r = u, v
         else:
-            vc_u, vc_v = current_in_body(math.cos(psi), math.sin(psi), V_x, V_y)
-            u_r, v_r = u - vc_u, v - vc_v
+            u_r, v_r = water_relative_velocity(math.cos(psi), math.sin(psi), u, v, V_x, V_y)
         ke = kinetic_energy_of(P, u_r, v_r, r)
-        cur = metric_integrands(x_E, y_E, psi_e, x_e, y_e, u - zeta_1d, r - zeta_3d, ap_u, ap_r, ke, norm_u, norm_r)
+        cur = metric_integrands(x_E, y_E, psi_e, x_e, y_e, u, zeta_1d, r, zeta_3d, ap_u, ap_r, ke, norm_u, norm_r)
         if k > 0:
             if t_prev >= after:  # the pair of samples scored
                 for j in range(N_METRICS):
@@ -507,19 +495,18 @@ def run_one(fl, it, terms, table, ref, out):
                 if in_m == leaves_m[leaf_m]:
                     top_m, leaf_m = _leaf_full(leaf, partial, merges_m, top_m, leaf_m, in_m, 0, N_METRICS)
                     in_m = 0
-            # the limit report (velocities and the commanded wrench), limits.time_above: diff(t) * (|s_k| > limit)
-            step = t - t_prev
-            leaf[N_METRICS, in_l] = step * (1.0 if over_u else 0.0)
-            leaf[N_METRICS + 1, in_l] = step * (1.0 if over_v else 0.0)
-            leaf[N_METRICS + 2, in_l] = step * (1.0 if over_tu else 0.0)
-            leaf[N_METRICS + 3, in_l] = step * (1.0 if over_tr else 0.0)
+            # the limit report (velocities and the commanded wrench; LIMIT_SIGNALS), as metrics.time_above
+            leaf[N_METRICS, in_l] = time_above_increment(t_prev, t, was_u, u_max)
+            leaf[N_METRICS + 1, in_l] = time_above_increment(t_prev, t, was_v, v_max)
+            leaf[N_METRICS + 2, in_l] = time_above_increment(t_prev, t, was_tu, tau_u_max)
+            leaf[N_METRICS + 3, in_l] = time_above_increment(t_prev, t, was_tr, tau_r_max)
             in_l += 1
             if in_l == leaves[leaf_l]:
                 top_l, leaf_l = _leaf_full(leaf, partial, merges, top_l, leaf_l, in_l, N_METRICS, N_SUMS)
                 in_l = 0
         prev = cur
+        was_u, was_v, was_tu, was_tr = u, v, tau_u, tau_r
         a_u, a_v, a_tu, a_tr = abs(u), abs(v), abs(tau_u), abs(tau_r)
-        over_u, over_v, over_tu, over_tr = a_u > u_max, a_v > v_max, a_tu > tau_u_max, a_tr > tau_r_max
         peak_u = a_u if a_u > peak_u else peak_u
         peak_v = a_v if a_v > peak_v else peak_v
         peak_tu = a_tu if a_tu > peak_tu else peak_tu
@@ -534,8 +521,10 @@ def run_one(fl, it, terms, table, ref, out):
             fc = (table[k, 2, 0], table[k, 2, 1], table[k, 2, 2])
         else:
             fa, fb, fc = _step_forces(bias, counts, terms, t, h2, h3)
-        a = _derivative(P, fa, V_x, V_y, psi, u, v, r, ap_u, ap_r)
-        if continuous:
+        if not continuous:  # the wrench held over the step, as between the samples
+            x, y, psi, u, v, r = _held_step(P, V_x, V_y, dt, h2, h3, fa, fb, fc, x, y, psi, u, v, r, ap_u, ap_r)
+        else:
+            a = _derivative(P, fa, V_x, V_y, psi, u, v, r, ap_u, ap_r)
             # plant and controller states together; the controller evaluated at every stage. The first
             # stage's evaluation at (t_k, y_k) is the sample's above (the same inputs, the same held heading).
             a0, a1, a2, a3 = o[12], o[13], o[14], o[15]
@@ -580,15 +569,12 @@ def run_one(fl, it, terms, table, ref, out):
             c1 = bs3_update(c1, dt, a1, b1, oc[13])
             c2 = bs3_update(c2, dt, a2, b2, oc[14])
             c3 = bs3_update(c3, dt, a3, b3, oc[15])
-        else:
-            b = _derivative(P, fb, V_x, V_y, psi + h2 * a[2], u + h2 * a[3], v + h2 * a[4], r + h2 * a[5], ap_u, ap_r)
-            c = _derivative(P, fc, V_x, V_y, psi + h3 * b[2], u + h3 * b[3], v + h3 * b[4], r + h3 * b[5], ap_u, ap_r)
-        x = bs3_update(x, dt, a[0], b[0], c[0])
-        y = bs3_update(y, dt, a[1], b[1], c[1])
-        psi = bs3_update(psi, dt, a[2], b[2], c[2])
-        u = bs3_update(u, dt, a[3], b[3], c[3])
-        v = bs3_update(v, dt, a[4], b[4], c[4])
-        r = bs3_update(r, dt, a[5], b[5], c[5])
+            x = bs3_update(x, dt, a[0], b[0], c[0])
+            y = bs3_update(y, dt, a[1], b[1], c[1])
+            psi = bs3_update(psi, dt, a[2], b[2], c[2])
+            u = bs3_update(u, dt, a[3], b[3], c[3])
+            v = bs3_update(v, dt, a[4], b[4], c[4])
+            r = bs3_update(r, dt, a[5], b[5], c[5])
         # is_state_sane over every integrated state (the continuous coupling's include the controller's)
         sane = state_sane(x, y, psi, u, v, r, DIVERGENCE_LIMIT)
         if continuous and sane:
@@ -601,17 +587,12 @@ def run_one(fl, it, terms, table, ref, out):
 
 
 def _finish(out, partial, span, iqv, peak_u, peak_v, peak_tu, peak_tr):
-    """out[:] of a run that did not diverge: the metrics (the sums over span = the last sample's time -
-    the first scored one's; NaN where they do not apply to the controller), the limit columns, no diverged_at."""
+    """out[:] of a run that did not diverge: the metrics (the means over span = the last sample's time -
+    the first scored one's, finished by compute_metrics' finish_metrics: IQV has the desired velocities,
+    CL the normalised commands), the limit columns, no diverged_at."""
     for j in range(N_METRICS):
         out[j] = (0.0 + partial[j, 0]) / span  # pairwise_sum's value (0.0 + the tree's sum)
-    out[RMS_E] = math.sqrt(out[RMS_E])
-    if not iqv:
-        out[MIA_UE] = math.nan
-        out[MIA_RE] = math.nan
-    else:
-        out[MIAC_TU_NORM] = math.nan
-        out[MIAC_TR_NORM] = math.nan
+    finish_metrics(out, iqv, not iqv)  # out[:N_METRICS] in METRIC_LABELS order (layout.OUTPUT_COLUMNS)
     out[N_METRICS], out[N_METRICS + 2], out[N_METRICS + 4], out[N_METRICS + 6] = peak_u, peak_v, peak_tu, peak_tr
     for j in range(4):
         out[N_METRICS + 2 * j + 1] = 0.0 + partial[N_METRICS + j, 0]
