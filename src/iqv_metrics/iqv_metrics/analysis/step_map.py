@@ -5,7 +5,8 @@ The state is what the engine carries from one sample to the next: the plant
 followed by the controller's own states (IQV: int zeta_1e, int zeta_3e,
 f_u_hat, f_zeta3_hat; CL: I1, I2). ``EngineStep.advance`` is the body of the
 engine's loops (``iqv_metrics.offline.engine``) with the same objects and the
-same calls in the same order; tests/unit/test_analysis.py iterates it against
+same calls in the same order (in the continuous coupling the engine's own
+derivative, ``engine.continuous_loop``); tests/unit/test_analysis.py iterates it against
 ``engine.run`` and requires the logged states bit for bit, so the analysis
 linearises the engine itself, not a second model of it.
 
@@ -27,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from iqv_controller.factory import sensed_velocity
-from iqv_metrics.offline.engine import make_thruster_plant, plant_input
+from iqv_metrics.offline.engine import continuous_loop, make_thruster_plant, plant_input
 from iqv_metrics.scenario import Scenario
 from iqv_trajectory.reference import Reference, ReferenceGenerator
 from iqv_trajectory.trajectories import Circle, Linear
@@ -67,7 +68,11 @@ class EngineStep:
         self.controller_states = CONTROLLER_STATES[scenario.controller_type]
         thruster_names = tuple(f"thrust_{n}" for n in self.thrusters.names) if self.thrusters is not None else ()
         self.state_names = PATH_STATES + thruster_names + self.controller_states
-        self._derivative = self._continuous_derivative() if scenario.coupling == "continuous" else None
+        self._derivative = None
+        if scenario.coupling == "continuous":
+            _, self._derivative = continuous_loop(
+                scenario, self.controller, self.plant, self.thrusters, self.refgen, self.n_plant
+            )
 
     @property
     def size(self) -> int:
@@ -114,23 +119,6 @@ class EngineStep:
         else:
             out, _, _ = ctrl.output(s[0], s[1], s[2], um, vm, s[5], ref, c)
         return float(out.tau_u), float(out.tau_r)
-
-    def _continuous_derivative(self) -> Callable[[float, Sequence[float]], list[float]]:
-        sc, ctrl, plant, thrusters, m = self.scenario, self.controller, self.plant, self.thrusters, self.n_plant
-
-        def derivative(t: float, y: Sequence[float]) -> list[float]:
-            ref = self.refgen(t)
-            um, vm = sensed_velocity(ctrl.measured_velocity, sc.current, y[2], y[3], y[4])
-            out: Any
-            out, sat_u, sat_r = ctrl.output(y[0], y[1], y[2], um, vm, y[5], ref, y[m:])
-            tu, tr = plant_input(sc, out.tau_u, out.tau_r)
-            if thrusters is None:
-                d_plant = plant.derivative(t, y, tu, tr)
-            else:
-                d_plant = thrusters.continuous_derivative(t, y[:m], thrusters.command(tu, tr).forces)
-            return d_plant + list(ctrl.rates(out, sat_u, sat_r))
-
-        return derivative
 
 
 def _wrap(a: float) -> float:

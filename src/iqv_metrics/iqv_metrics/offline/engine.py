@@ -31,7 +31,7 @@ sensors said.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -212,13 +212,21 @@ def _held_step(
     return thrusters.step(t, s, alloc.forces, dt, step)
 
 
-def _run_continuous(scenario: Scenario, controller: Controller) -> tuple[list[tuple[float, ...]], float | None]:
-    plant = Plant(scenario.vessel, scenario.disturbance, scenario.current)
-    thrusters = make_thruster_plant(scenario, plant)
-    refgen = ReferenceGenerator(scenario.trajectory, initial_heading=scenario.start_pose[2])
-    step = get_integrator(scenario.integrator)
-    dt, n = scenario.dt, scenario.steps
-    m = 6 + (thrusters.n if thrusters is not None else 0)  # plant states (hull, delivered thrust), then controller
+def continuous_loop(
+    scenario: Scenario,
+    controller: Controller,
+    plant: Plant,
+    thrusters: ThrusterPlant | None,
+    refgen: ReferenceGenerator,
+    m: int,
+) -> tuple[
+    Callable[[float, Sequence[float]], tuple[Reference, Any, bool, bool]],
+    Callable[[float, Sequence[float]], list[float]],
+]:
+    """The continuous coupling's closed loop over y = the m plant states (hull, delivered thrust), then the
+    controller's: (evaluate, derivative). evaluate(t, y) = (reference, the law's output at y, whether it
+    saturates in surge, yaw); derivative(t, y) = dy/dt, the plant driven by that output, then the
+    controller's rates (the engine integrates it, and analysis.step_map steps it)."""
 
     def evaluate(t: float, y: Sequence[float]) -> tuple[Reference, Any, bool, bool]:
         ref = refgen(t)
@@ -235,6 +243,17 @@ def _run_continuous(scenario: Scenario, controller: Controller) -> tuple[list[tu
             d_plant = thrusters.continuous_derivative(t, y[:m], thrusters.command(tu, tr).forces)
         return d_plant + list(controller.rates(out, sat_u, sat_r))
 
+    return evaluate, derivative
+
+
+def _run_continuous(scenario: Scenario, controller: Controller) -> tuple[list[tuple[float, ...]], float | None]:
+    plant = Plant(scenario.vessel, scenario.disturbance, scenario.current)
+    thrusters = make_thruster_plant(scenario, plant)
+    refgen = ReferenceGenerator(scenario.trajectory, initial_heading=scenario.start_pose[2])
+    step = get_integrator(scenario.integrator)
+    dt, n = scenario.dt, scenario.steps
+    m = 6 + (thrusters.n if thrusters is not None else 0)  # plant states (hull, delivered thrust), then controller
+    evaluate, derivative = continuous_loop(scenario, controller, plant, thrusters, refgen, m)
     s0 = _initial_state(scenario)
     if thrusters is not None:
         s0 += thrusters.initial_forces()
