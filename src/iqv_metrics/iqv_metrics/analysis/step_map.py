@@ -28,14 +28,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from iqv_controller.factory import sensed_velocity
-from iqv_metrics.offline.engine import continuous_loop, make_thruster_plant, plant_input
+from iqv_metrics.offline.engine import continuous_loop, loop_parts, plant_input
 from iqv_metrics.scenario import Scenario
-from iqv_trajectory.reference import Reference, ReferenceGenerator
+from iqv_trajectory.reference import Reference
 from iqv_trajectory.trajectories import Circle, Linear
 from iqv_vessel_sim.current import OceanCurrent
 from iqv_vessel_sim.sim.disturbances import NO_DISTURBANCE
-from iqv_vessel_sim.sim.integrators import get_integrator
-from iqv_vessel_sim.sim.plant import Plant
 
 #: The controller's own states, by controller type (order of IqvOutput.states / ClOutput.states).
 CONTROLLER_STATES = {
@@ -59,10 +57,7 @@ class EngineStep:
     def __init__(self, scenario: Scenario) -> None:
         self.scenario = scenario
         self.controller = scenario.make_controller()
-        self.plant = Plant(scenario.vessel, scenario.disturbance, scenario.current)
-        self.thrusters = make_thruster_plant(scenario, self.plant)
-        self.refgen = ReferenceGenerator(scenario.trajectory, initial_heading=scenario.start_pose[2])
-        self.integrator = get_integrator(scenario.integrator)
+        self.plant, self.thrusters, self.refgen, self.integrator = loop_parts(scenario)
         self.dt = scenario.dt
         self.n_plant = 6 + (self.thrusters.n if self.thrusters is not None else 0)
         self.controller_states = CONTROLLER_STATES[scenario.controller_type]

@@ -51,7 +51,7 @@ from iqv_metrics.evaluation.series import COMMON_SIGNALS
 from iqv_metrics.scenario import Scenario
 from iqv_trajectory.reference import Reference, ReferenceGenerator
 from iqv_vessel_sim.model import clamp_wrench
-from iqv_vessel_sim.sim.integrators import get_integrator
+from iqv_vessel_sim.sim.integrators import Integrator, get_integrator
 from iqv_vessel_sim.sim.plant import Plant, ThrusterPlant, deadband, is_state_sane
 from iqv_vessel_sim.sim.sensors import SensorStream
 
@@ -153,11 +153,17 @@ def _initial_state(scenario: Scenario) -> list[float]:
     return list(scenario.start_pose) + list(scenario.start_velocity)
 
 
-def _run_sampled(scenario: Scenario, controller: Controller) -> tuple[list[tuple[float, ...]], float | None]:
+def loop_parts(scenario: Scenario) -> tuple[Plant, ThrusterPlant | None, ReferenceGenerator, Integrator]:
+    """What a run of the scenario steps: the plant, its thrusters (None unless plant_thrusters), the
+    reference and the integrator (the engine's loops and analysis.step_map build them here)."""
     plant = Plant(scenario.vessel, scenario.disturbance, scenario.current)
     thrusters = make_thruster_plant(scenario, plant)
     refgen = ReferenceGenerator(scenario.trajectory, initial_heading=scenario.start_pose[2])
-    step = get_integrator(scenario.integrator)
+    return plant, thrusters, refgen, get_integrator(scenario.integrator)
+
+
+def _run_sampled(scenario: Scenario, controller: Controller) -> tuple[list[tuple[float, ...]], float | None]:
+    plant, thrusters, refgen, step = loop_parts(scenario)
     dt, n = scenario.dt, scenario.steps
     m = scenario.control_steps  # the controller samples every m plant steps
     sensors = SensorStream(scenario.sensors) if scenario.sensors is not None else None
@@ -247,10 +253,7 @@ def continuous_loop(
 
 
 def _run_continuous(scenario: Scenario, controller: Controller) -> tuple[list[tuple[float, ...]], float | None]:
-    plant = Plant(scenario.vessel, scenario.disturbance, scenario.current)
-    thrusters = make_thruster_plant(scenario, plant)
-    refgen = ReferenceGenerator(scenario.trajectory, initial_heading=scenario.start_pose[2])
-    step = get_integrator(scenario.integrator)
+    plant, thrusters, refgen, step = loop_parts(scenario)
     dt, n = scenario.dt, scenario.steps
     m = 6 + (thrusters.n if thrusters is not None else 0)  # plant states (hull, delivered thrust), then controller
     evaluate, derivative = continuous_loop(scenario, controller, plant, thrusters, refgen, m)
