@@ -20,15 +20,17 @@ reported, never filled.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from itertools import pairwise
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
 
 from iqv_vessel_sim.ros.conversions import NS_PER_S, decode_odometry, decode_wrench
+
+V = TypeVar("V")
 
 #: Signals every run logs per sample, in this order (units in docs/nodes.md); the
 #: controller's own signals (``controller.internal_names``) follow them.
@@ -63,6 +65,39 @@ SIGNAL_ORDER: tuple[str, ...] = COMMON_SIGNALS
 def _stamp(msg: Any) -> int:
     s = msg.header.stamp
     return int(s.sec) * NS_PER_S + int(s.nanosec)
+
+
+def by_stamp(messages: Iterable[Any], decode: Callable[[Any], tuple[int, V]]) -> tuple[dict[int, V], int, int]:
+    """({stamp ns: value}, duplicates, rejected) of messages that ``decode`` reads as (stamp ns, value): a
+    stamp received twice is kept once (the first), a message decode refuses (ValueError) is counted."""
+    out: dict[int, V] = {}
+    dup = rejected = 0
+    for msg in messages:
+        try:
+            ns, value = decode(msg)
+        except ValueError:
+            rejected += 1
+            continue
+        if ns in out:
+            dup += 1
+            continue
+        out[ns] = value
+    return out, dup, rejected
+
+
+def _state(msg: Any) -> tuple[int, tuple[float, ...]]:
+    o = decode_odometry(msg)
+    return o.stamp_ns, (o.x, o.y, o.psi, o.u, o.v, o.r)
+
+
+def _internals(msg: Any) -> tuple[int, dict[str, float]]:
+    # a malformed message's name and position lists may differ in length: pair what is there
+    return _stamp(msg), {str(n): float(v) for n, v in zip(msg.name, msg.position, strict=False)}
+
+
+def _applied(msg: Any) -> tuple[int, tuple[float, float]]:
+    w = decode_wrench(msg)
+    return w.stamp_ns, (w.tau_u, w.tau_r)
 
 
 @dataclass
@@ -162,20 +197,7 @@ def find_coverage(
 
 def decode_states(odometry: Iterable[Any]) -> tuple[dict[int, tuple[float, ...]], int, int]:
     """{stamp ns: (x, y, psi, u, v, r)} (NED/FRD) of odometry messages, duplicates, rejected."""
-    odo: dict[int, tuple[float, ...]] = {}
-    dup = 0
-    rejected = 0
-    for msg in odometry:
-        try:
-            o = decode_odometry(msg)
-        except ValueError:
-            rejected += 1
-            continue
-        if o.stamp_ns in odo:
-            dup += 1
-            continue
-        odo[o.stamp_ns] = (o.x, o.y, o.psi, o.u, o.v, o.r)
-    return odo, dup, rejected
+    return by_stamp(odometry, _state)
 
 
 def internals_stamps(internals: Iterable[Any]) -> list[int]:
@@ -231,27 +253,12 @@ def align_series(
     rejected: int = 0,
 ) -> SeriesResult:
     """Align states {stamp: (x, y, psi, u, v, r)} with the internals (and applied wrench) by stamp."""
-    ints: dict[int, dict[str, float]] = {}
-    for msg in internals:
-        ns = _stamp(msg)
-        if ns in ints:
-            dup += 1
-            continue
-        # a malformed message's name and position lists may differ in length: pair what is there
-        ints[ns] = {str(n): float(v) for n, v in zip(msg.name, msg.position, strict=False)}
+    ints, dup_i, rejected_i = by_stamp(internals, _internals)
+    dup, rejected = dup + dup_i, rejected + rejected_i
     app: dict[int, tuple[float, float]] | None = None
     if applied is not None:
-        app = {}
-        for msg in applied:
-            try:
-                w = decode_wrench(msg)
-            except ValueError:
-                rejected += 1
-                continue
-            if w.stamp_ns in app:
-                dup += 1
-                continue
-            app[w.stamp_ns] = (w.tau_u, w.tau_r)
+        app, dup_a, rejected_a = by_stamp(applied, _applied)
+        dup, rejected = dup + dup_a, rejected + rejected_a
         if not app:
             app = None
 
