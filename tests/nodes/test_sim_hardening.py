@@ -72,6 +72,19 @@ class Commander:
     def newest_odom_ns(self) -> int:
         return max((conv.stamp_ns(m.header.stamp) for m in list(self.odom)), default=-1)
 
+    def stall(self, steps: int, what: str) -> int:
+        """Stop answering and wait for ``steps`` more steps; the newest odometry stamp (ns) when it stopped."""
+        self.answering.clear()
+        stalled_at = self.newest_odom_ns()
+        wait_for(lambda: self.newest_odom_ns() >= stalled_at + steps * DT_NS, 10.0, what)
+        return stalled_at
+
+    def resume(self) -> None:
+        """Answer again, until five steps have applied TAU."""
+        self.answering.set()
+        resumed_from = self.newest_odom_ns()
+        wait_for(lambda: len([w for w in self.applied_after(resumed_from) if is_tau(w)]) >= 5, 10.0, "commands again")
+
 
 def run_sim(tmp_path, **params):
     domain = fresh_domain()
@@ -102,16 +115,12 @@ def test_lockstep_failsafe_zero_thrust_then_resumes(tmp_path):
     try:
         c = Commander(probe)
         wait_for(lambda: c.newest_odom_ns() >= 10 * DT_NS, 30.0, "ten lockstep steps")
-        c.answering.clear()
-        stalled_at = c.newest_odom_ns()
-        wait_for(lambda: c.newest_odom_ns() >= stalled_at + 4 * DT_NS, 10.0, "steps on the watchdog")
+        stalled_at = c.stall(4, "steps on the watchdog")
         lost = [w for w in c.applied_after(stalled_at + DT_NS)]
         assert lost and all(w[1:] == (0.0, 0.0) for w in lost), lost  # today: the last command held
         wait_for(lambda: c.sim()[0].get("failsafe") == "True", 5.0, "failsafe in /diagnostics")
         assert c.sim()[1] == conv.DIAG_WARN
-        c.answering.set()
-        resumed_from = c.newest_odom_ns()
-        wait_for(lambda: len([w for w in c.applied_after(resumed_from) if is_tau(w)]) >= 5, 10.0, "commands again")
+        c.resume()
         wait_for(lambda: c.sim()[0].get("failsafe") == "False", 5.0, "failsafe off")
         assert int(c.sim()[0]["failsafe_steps"]) >= 3
         assert "failsafe" in log_text(proc) and "failsafe off" in log_text(proc)
@@ -127,14 +136,10 @@ def test_realtime_failsafe_zero_thrust_then_resumes(tmp_path, deadline):
     try:
         c = Commander(probe)
         wait_for(lambda: c.newest_odom_ns() >= 15 * DT_NS, 30.0, "real-time steps")
-        c.answering.clear()
-        stalled_at = c.newest_odom_ns()
-        wait_for(lambda: c.newest_odom_ns() >= stalled_at + 15 * DT_NS, 10.0, "steps without commands")
+        stalled_at = c.stall(15, "steps without commands")
         late = c.applied_after(stalled_at + 8 * DT_NS)  # 0.15 s = 5 steps after the last command
         assert late and all(w[1:] == (0.0, 0.0) for w in late), late  # today: held for good
-        c.answering.set()
-        resumed_from = c.newest_odom_ns()
-        wait_for(lambda: len([w for w in c.applied_after(resumed_from) if is_tau(w)]) >= 5, 10.0, "commands again")
+        c.resume()
     finally:
         probe.close()
         stopped(proc)
