@@ -12,6 +12,14 @@ message arrives, from the publishers then discovered, as rosbag2 does.
 ``odom_reliability: best_effort`` subscribes odom best-effort (an INS
 driver's usual offer) instead of reliable.
 
+The executor never wakes for a message: every 10 ms (``TAKE_PERIOD_S``) one
+timer takes what each subscription has queued (keep-last ``qos_depth``, up to
+that many a topic at a time), in a lockstep run a handful of steps' messages
+for one wait-set round instead of one round for each. A publisher whose QoS
+the subscription cannot match (seen in the graph but not matched, checked
+every ``discovery_period``) makes the recorder re-subscribe with the QoS
+adapted to the offers.
+
 While the command topic (``wrench_cmd``) has more than one publisher, the
 recorder logs an error naming them (node and endpoint GID) and publishes an
 ERROR status on /diagnostics; both clear when one commander is left.
@@ -58,8 +66,8 @@ NODE_SET_TOPICS: dict[str, tuple[str, str]] = {
 }
 #: Never recorded by ``all_topics`` (rosbag2 -a records them; they are noise here).
 EXCLUDED_BY_DEFAULT = ("/rosout", "/parameter_events")
-#: At most this many queued messages are taken per executor callback.
-BATCH_LIMIT = 256
+#: s of wall time between two takes of every subscription's queue (the executor never wakes for a message)
+TAKE_PERIOD_S = 0.01
 
 
 def import_message_type(type_name: str) -> Any:
@@ -231,6 +239,7 @@ class RecorderNode(Node):
             f"waiting for publishers on: {waiting}"
         )
         steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(TAKE_PERIOD_S, self.recorder.take_all, clock=steady)
         self.create_timer(min(0.25, float(self.cfg.flush_interval) / 2.0), self.recorder.on_idle, clock=steady)
         self.create_timer(float(self.cfg.discovery_period), self._on_discovery, clock=steady)
         self.create_timer(1.0, self.publish_diagnostics, clock=steady)
@@ -342,6 +351,10 @@ class RecorderNode(Node):
             self.get_logger().error(str(exc))
 
 
+def _never_called(_data: bytes, _info: dict[str, Any]) -> None:
+    """The subscriptions' callback: never called (their group is taken by hand, _Recorder.take_all)."""
+
+
 def _gid(gid: Any) -> str:
     """An endpoint GID as short hex (its first 8 bytes identify the participant)."""
     try:
@@ -394,6 +407,8 @@ class _Recorder:
     """
 
     def __init__(self, node: Any, writer: Rosbag2McapWriter, cfg: RecorderConfig) -> None:
+        from iqv_vessel_sim.ros.node_support import TakenByHand
+
         self.node = node
         self.writer = writer
         self.cfg = cfg
@@ -403,6 +418,7 @@ class _Recorder:
         self.channels: dict[str, int] = {}
         self.stats: dict[str, TopicStats] = {}
         self.incompatible: set[str] = set()
+        self.by_hand = TakenByHand()  # the subscriptions' group: take_all takes their messages
         #: topics wanted but not yet subscribed: resolved name -> expected type (None: any)
         self.wanted: dict[str, str | None] = {}
         known_topics = {self._resolve(k): v for k, v in NODE_SET_TOPICS.items()}
@@ -448,23 +464,15 @@ class _Recorder:
 
         msg_type = import_message_type(type_name)
         type_name = normalize_type_name(type_name)
-        stats = self.stats.setdefault(full, TopicStats())
-        holder: list[Any] = []
-
-        def callback(
-            data: bytes, info: dict[str, Any], _topic: str = full, _type: str = type_name, _stats: TopicStats = stats
-        ) -> None:
-            self._on_message(_topic, _type, _stats, data, info)
-            # The executor hands over one message per wait; take what else is queued now
-            # (bounded), so that bursts cost one executor round trip, not one each.
-            self._take_queued(holder[0], _topic, _type, _stats, BATCH_LIMIT)
-
-        def on_incompatible(_status: Any, _topic: str = full) -> None:
-            self.incompatible.add(_topic)
-
-        events = SubscriptionEventCallbacks(incompatible_qos=on_incompatible, use_default_callbacks=False)
-        sub = self.node.create_subscription(msg_type, full, callback, qos, raw=True, event_callbacks=events)
-        holder.append(sub)
+        self.stats.setdefault(full, TopicStats())
+        # Taken by hand (take_all, every TAKE_PERIOD_S), never by the executor: a wake-up per message
+        # was a wait-set round of Python each, five or six a lockstep step. No QoS-event handlers
+        # either (one in the wait set for a subscription that is not wakes the executor in a busy
+        # loop): an incompatible offer shows as a publisher the subscription has not matched (discover).
+        events = SubscriptionEventCallbacks(use_default_callbacks=False)
+        sub = self.node.create_subscription(
+            msg_type, full, _never_called, qos, raw=True, event_callbacks=events, callback_group=self.by_hand
+        )
         self.subscriptions[full] = sub
         self.sub_types[full] = type_name
         self.wanted.pop(full, None)
@@ -476,6 +484,7 @@ class _Recorder:
     def discover(self) -> None:
         """Subscribe to wanted topics (and, with all_topics, any topic) that now have publishers;
         re-subscribe, adapted to the offers, where a publisher's QoS was incompatible."""
+        self._find_unmatched()
         for topic in sorted(self.incompatible):
             self.incompatible.discard(topic)
             sub = self.subscriptions.get(topic)
@@ -536,6 +545,23 @@ class _Recorder:
         channel = self.writer.add_topic(topic, type_name, offered_qos_profiles=qos, type_hash=type_hash)
         self.channels[topic] = channel
         return channel
+
+    def _find_unmatched(self) -> None:
+        """Topics with a publisher in the graph that the subscription has not matched: an incompatible offer
+        (or one discovered a moment before its match; adapting then changes nothing and is skipped)."""
+        for topic, sub in self.subscriptions.items():
+            try:
+                if self.node.count_publishers(topic) > sub.get_publisher_count():
+                    self.incompatible.add(topic)
+            except Exception:  # graph queries can fail during shutdown
+                return
+
+    def take_all(self) -> None:
+        """Every subscription's queue (each up to its depth a call, so that a flood cannot hold the node)."""
+        for topic, sub in list(self.subscriptions.items()):
+            if self.error is not None:
+                return
+            self._take_queued(sub, topic, self.sub_types[topic], self.stats[topic], int(self.cfg.qos_depth))
 
     def on_idle(self) -> None:
         if self.error is not None:

@@ -468,7 +468,7 @@ def guard_clock_subscription(node: Node, on_message: Callable[[bool], None] | No
     return True
 
 
-class _TakenByHand(CallbackGroup):
+class TakenByHand(CallbackGroup):
     """A callback group the executor never waits on: its entities' messages are taken by the node itself."""
 
     def can_execute(self, entity: Any) -> bool:
@@ -498,7 +498,7 @@ def poll_clock(node: Node, on_message: Callable[[bool], None] | None = None) -> 
     sub: Any = node._time_source._clock_sub  # set: guard_clock_subscription found it
     # the subscription's QoS-event handlers too: left in the wait set, an event of a subscription that is
     # not there wakes the executor for nothing, at once and again (a busy loop of wait-set rounds)
-    sub.callback_group = _TakenByHand()
+    sub.callback_group = TakenByHand()
     for handler in sub.event_handlers:
         handler.callback_group = sub.callback_group
 
