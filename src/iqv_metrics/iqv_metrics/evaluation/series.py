@@ -28,34 +28,16 @@ from typing import Any, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
+from iqv_controller.errors import REFERENCE_SIGNALS, TRACKING_SIGNALS
 from iqv_vessel_sim.ros.conversions import NS_PER_S, decode_odometry, decode_wrench
 
 V = TypeVar("V")
 
-#: Signals every run logs per sample, in this order (units in docs/nodes.md); the
-#: controller's own signals (``controller.internal_names``) follow them.
+#: Signals every run logs per sample, in this order (units in docs/nodes.md): t, the state, the reference's
+#: and the tracking's signals (iqv_controller.errors), the applied wrench; the controller's own signals
+#: (``controller.internal_names``) follow them.
 COMMON_SIGNALS = (
-    "t",
-    "x",
-    "y",
-    "psi",
-    "u",
-    "v",
-    "r",
-    "x_d",
-    "y_d",
-    "psi_d",
-    "u_d",
-    "r_d",
-    "x_E",
-    "y_E",
-    "psi_e",
-    "x_e",
-    "y_e",
-    "tau_u",
-    "tau_r",
-    "tau_u_applied",
-    "tau_r_applied",
+    ("t", "x", "y", "psi", "u", "v", "r") + REFERENCE_SIGNALS + TRACKING_SIGNALS + ("tau_u_applied", "tau_r_applied")
 )
 
 #: The common signal names come first, in this order; the controller's own follow.
