@@ -167,17 +167,23 @@ def _check_params_layout(data: dict[Any, Any], where: str) -> int:
     return found
 
 
-def params_files(argv: Sequence[str]) -> list[str]:
-    """The ``--params-file`` arguments among the ROS arguments of ``argv``."""
-    files, in_ros_args = [], False
+def ros_argument_values(argv: Sequence[str], flags: tuple[str, ...]) -> list[str]:
+    """The value after each of ``flags`` among the ROS arguments of ``argv`` (from ``--ros-args`` to ``--`` or
+    the end), in order."""
+    values, in_ros_args = [], False
     for i, arg in enumerate(argv):
         if arg == "--ros-args":
             in_ros_args = True
         elif arg == "--":
             in_ros_args = False
-        elif in_ros_args and arg == "--params-file" and i + 1 < len(argv):
-            files.append(argv[i + 1])
-    return files
+        elif in_ros_args and arg in flags and i + 1 < len(argv):
+            values.append(argv[i + 1])
+    return values
+
+
+def params_files(argv: Sequence[str]) -> list[str]:
+    """The ``--params-file`` arguments among the ROS arguments of ``argv``."""
+    return ros_argument_values(argv, ("--params-file",))
 
 
 def check_no_unknown_parameters(node: Node) -> None:
@@ -208,40 +214,25 @@ def check_parameter_overrides(args: Sequence[str]) -> None:
     mapping once more, ``-p 'trajectory:="{type: circle, radius: 5.0}"'``, or use
     ``--params-file``.
     """
-    args = list(args)
-    in_ros_args = False
-    for i, arg in enumerate(args):
-        if arg == "--ros-args":
-            in_ros_args = True
-        elif arg == "--":
-            in_ros_args = False
-        elif in_ros_args and arg in ("-p", "--param") and i + 1 < len(args):
-            rule = args[i + 1]
-            name, sep, text = rule.partition(":=")
-            if not sep:
-                raise ValueError(f"-p {rule}: expected name:=value")
-            try:
-                value = parse_yaml(text, f"-p {name}")
-            except ValueError:
-                continue  # rcl reports it
-            if isinstance(value, dict) or (isinstance(value, list) and any(isinstance(v, (dict, list)) for v in value)):
-                raise ValueError(
-                    f"parameter '{name}': -p {rule}: a -p value must be a YAML scalar or a list of scalars; pass "
-                    f"a YAML block as a string, quoted once more: -p '{name}:=\"{text}\"' (or in --params-file)"
-                )
+    for rule in ros_argument_values(args, ("-p", "--param")):
+        name, sep, text = rule.partition(":=")
+        if not sep:
+            raise ValueError(f"-p {rule}: expected name:=value")
+        try:
+            value = parse_yaml(text, f"-p {name}")
+        except ValueError:
+            continue  # rcl reports it
+        if isinstance(value, dict) or (isinstance(value, list) and any(isinstance(v, (dict, list)) for v in value)):
+            raise ValueError(
+                f"parameter '{name}': -p {rule}: a -p value must be a YAML scalar or a list of scalars; pass "
+                f"a YAML block as a string, quoted once more: -p '{name}:=\"{text}\"' (or in --params-file)"
+            )
 
 
 def _enclave(argv: Sequence[str]) -> str:
     """The enclave rcl will look up: ``--enclave``/``-e`` of the ROS arguments, else the override, else '/'."""
-    in_ros_args = False
-    for i, arg in enumerate(argv):
-        if arg == "--ros-args":
-            in_ros_args = True
-        elif arg == "--":
-            in_ros_args = False
-        elif in_ros_args and arg in ("--enclave", "-e") and i + 1 < len(argv):
-            return argv[i + 1]
-    return os.environ.get("ROS_SECURITY_ENCLAVE_OVERRIDE") or "/"
+    given = ros_argument_values(argv, ("--enclave", "-e"))
+    return given[0] if given else os.environ.get("ROS_SECURITY_ENCLAVE_OVERRIDE") or "/"
 
 
 def security_settings(argv: Sequence[str]) -> str:
