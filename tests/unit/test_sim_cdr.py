@@ -176,6 +176,20 @@ def test_odometry_and_wrench_encoders_equal_rclpy_for_random_messages():
         _check_encoded(wrench_to_cdr(w), w, WrenchStamped)
 
 
+def test_clock_encoder_equals_rclpy():
+    from rosgraph_msgs.msg import Clock
+
+    from iqv_vessel_sim.ros.cdr import clock_to_cdr
+
+    rng = random.Random(11)
+    for ns in [0, 1, 10**9 - 1, 10**9, 500 * 10**9 + 30_000_000, (2**31 - 1) * 10**9 + 999_999_999] + [
+        rng.randrange(2**31 * 10**9) for _ in range(200)
+    ]:
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = divmod(ns, 10**9)
+        assert clock_to_cdr(ns) == serialization.serialize_message(msg)
+
+
 def test_named_scalars_encoder_equals_rclpy_for_random_messages():
     from sensor_msgs.msg import JointState
 

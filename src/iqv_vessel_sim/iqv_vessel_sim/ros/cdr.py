@@ -197,6 +197,12 @@ def wrench_to_cdr(msg: Any) -> bytes:
     )
 
 
+def clock_to_cdr(stamp_ns: int) -> bytes:
+    """The CDR bytes of a rosgraph_msgs/Clock at ``stamp_ns`` (>= 0), equal to ``serialize_message``'s."""
+    sec, nanosec = divmod(stamp_ns, NS_PER_S)
+    return _ENCAP_LE + _STAMP_LE.pack(sec, nanosec)
+
+
 _NAMES_CACHE: dict[tuple[str, tuple[str, ...]], tuple[bytes, int]] = {}
 
 

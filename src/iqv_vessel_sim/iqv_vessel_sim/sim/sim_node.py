@@ -73,7 +73,7 @@ from iqv_vessel_sim import frames
 from iqv_vessel_sim.commander import CommanderPolicy
 from iqv_vessel_sim.model import clamp_wrench
 from iqv_vessel_sim.ros import conversions as conv
-from iqv_vessel_sim.ros.cdr import odometry_to_cdr, wrench_from_cdr, wrench_to_cdr
+from iqv_vessel_sim.ros.cdr import clock_to_cdr, odometry_to_cdr, wrench_from_cdr, wrench_to_cdr
 from iqv_vessel_sim.ros.node_support import (
     CLOCK_QOS,
     DIAGNOSTICS_QOS,
@@ -289,7 +289,7 @@ class VesselSimNode(Node):
         if applied is not None:
             self.pub_applied.publish(wrench_to_cdr(applied))
         if self.k % self.clock_every == 0 or not self.started or self.done:
-            self.pub_clock.publish(self.clock_msg)
+            self.pub_clock.publish(clock_to_cdr(ns))  # bytes, as the odometry
 
     def _begin(self) -> None:
         self.started = True
