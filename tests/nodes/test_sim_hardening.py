@@ -13,6 +13,8 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from itertools import pairwise
 
 import pytest
@@ -21,6 +23,7 @@ from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
+from iqv_metrics.nodeset.processes import NodeProcess
 from iqv_vessel_sim.ros import conversions as conv
 
 from node_harness import Probe, fresh_domain, log_text, start, stop, wait_exit, wait_for
@@ -79,11 +82,14 @@ class Commander:
         wait_for(lambda: self.newest_odom_ns() >= stalled_at + steps * DT_NS, 10.0, what)
         return stalled_at
 
+    def wait_tau_steps(self, after_ns: int, n: int, timeout: float, what: str) -> None:
+        """Wait for ``n`` steps after ``after_ns`` to have applied TAU (the commander steering)."""
+        wait_for(lambda: len([w for w in self.applied_after(after_ns) if is_tau(w)]) >= n, timeout, what)
+
     def resume(self) -> None:
         """Answer again, until five steps have applied TAU."""
         self.answering.set()
-        resumed_from = self.newest_odom_ns()
-        wait_for(lambda: len([w for w in self.applied_after(resumed_from) if is_tau(w)]) >= 5, 10.0, "commands again")
+        self.wait_tau_steps(self.newest_odom_ns(), 5, 10.0, "commands again")
 
 
 def run_sim(tmp_path, **params):
@@ -105,15 +111,25 @@ def stopped(proc) -> None:
     assert code == 0, log_text(proc)
 
 
+@contextmanager
+def commanded_sim(tmp_path, **params) -> Iterator[tuple[NodeProcess, int, Commander]]:
+    """The simulator with these parameters and a Commander answering it: (process, DDS domain, commander);
+    afterwards the simulator must stop with exit code 0."""
+    proc, domain = run_sim(tmp_path, **params)
+    probe = Probe(domain)
+    try:
+        yield proc, domain, Commander(probe)
+    finally:
+        probe.close()
+        stopped(proc)
+
+
 def is_tau(w) -> bool:
     return abs(w[1] - TAU[0]) < 1e-9 and abs(w[2] - TAU[1]) < 1e-9
 
 
 def test_lockstep_failsafe_zero_thrust_then_resumes(tmp_path):
-    proc, domain = run_sim(tmp_path, command_timeout=0.1)
-    probe = Probe(domain)
-    try:
-        c = Commander(probe)
+    with commanded_sim(tmp_path, command_timeout=0.1) as (proc, _, c):
         wait_for(lambda: c.newest_odom_ns() >= 10 * DT_NS, 30.0, "ten lockstep steps")
         stalled_at = c.stall(4, "steps on the watchdog")
         lost = [w for w in c.applied_after(stalled_at + DT_NS)]
@@ -124,32 +140,20 @@ def test_lockstep_failsafe_zero_thrust_then_resumes(tmp_path):
         wait_for(lambda: c.sim()[0].get("failsafe") == "False", 5.0, "failsafe off")
         assert int(c.sim()[0]["failsafe_steps"]) >= 3
         assert "failsafe" in log_text(proc) and "failsafe off" in log_text(proc)
-    finally:
-        probe.close()
-        stopped(proc)
 
 
 @pytest.mark.parametrize("deadline", ["hold", pytest.param("wait", marks=pytest.mark.full)])  # wait: ~4 s
 def test_realtime_failsafe_zero_thrust_then_resumes(tmp_path, deadline):
-    proc, domain = run_sim(tmp_path, pacing="realtime", command_timeout=0.15, real_time_deadline=deadline)
-    probe = Probe(domain)
-    try:
-        c = Commander(probe)
+    with commanded_sim(tmp_path, pacing="realtime", command_timeout=0.15, real_time_deadline=deadline) as (_, _, c):
         wait_for(lambda: c.newest_odom_ns() >= 15 * DT_NS, 30.0, "real-time steps")
         stalled_at = c.stall(15, "steps without commands")
         late = c.applied_after(stalled_at + 8 * DT_NS)  # 0.15 s = 5 steps after the last command
         assert late and all(w[1:] == (0.0, 0.0) for w in late), late  # today: held for good
         c.resume()
-    finally:
-        probe.close()
-        stopped(proc)
 
 
 def test_bad_stamps_and_values_are_rejected_and_the_run_goes_on(tmp_path):
-    proc, domain = run_sim(tmp_path, command_timeout=5.0)
-    probe = Probe(domain)
-    try:
-        c = Commander(probe)
+    with commanded_sim(tmp_path, command_timeout=5.0) as (proc, _, c):
         wait_for(lambda: c.newest_odom_ns() >= 5 * DT_NS, 30.0, "steps")
         c.answering.clear()
         time.sleep(0.2)
@@ -172,53 +176,48 @@ def test_bad_stamps_and_values_are_rejected_and_the_run_goes_on(tmp_path):
         wait_for(lambda: c.newest_odom_ns() > k_ns, 5.0, "the good command steps")
         assert proc.alive()
         assert "rejected command" in log_text(proc)
-    finally:
-        probe.close()
-        stopped(proc)
 
 
 def test_a_second_commander_is_refused_with_an_error_and_the_simulator_recovers(tmp_path):
-    proc, domain = run_sim(tmp_path, command_timeout=0.1, graph_check_period=0.05)
-    probe = Probe(domain)
-    intruder = None
-    try:
-        c = Commander(probe)
-        wait_for(lambda: c.newest_odom_ns() >= 10 * DT_NS, 30.0, "lockstep steps")
-        wait_for(lambda: c.sim()[0].get("commander", "").startswith("/probe_"), 5.0, "the commander named")
-        intruder = Probe(domain)  # a second participant, publishing competing commands
-        ipub = intruder.publisher("wrench_cmd", WrenchStamped)
-        imsg = conv.new_wrench("base_link")
-        joined = c.newest_odom_ns()
-
-        def on_odom(msg: Odometry) -> None:
-            ipub.publish(conv.fill_wrench(imsg, conv.stamp_ns(msg.header.stamp), "enu", -77.0, -7.0))
-
-        intruder.node.create_subscription(
-            Odometry, "odom", on_odom, QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-        )
-        wait_for(lambda: c.sim()[1] == conv.DIAG_ERROR, 10.0, "ERROR in /diagnostics")
-        values = c.sim()[0]
-        assert values["contested"] == "True" and "refusing commands" in values["message"], values
-        refused_from = c.newest_odom_ns()  # the step in flight may still be the commander's
-        wait_for(lambda: c.newest_odom_ns() >= refused_from + 5 * DT_NS, 10.0, "steps on the watchdog, contested")
-        contested = c.applied_after(refused_from)
-        assert contested and all(w[1:] == (0.0, 0.0) for w in contested), contested  # nobody steers
-        assert c.newest_odom_ns() > joined
-        assert "refusing every command" in log_text(proc)
-        intruder.close()
+    with commanded_sim(tmp_path, command_timeout=0.1, graph_check_period=0.05) as (proc, domain, c):
         intruder = None
-        gone = c.newest_odom_ns()
-        wait_for(lambda: len([w for w in c.applied_after(gone) if is_tau(w)]) >= 10, 30.0, "the commander again")
-        wait_for(
-            lambda: c.sim()[0].get("contested") == "False" and c.sim()[1] != conv.DIAG_ERROR, 5.0, "the error cleared"
-        )
-        assert all(w[1] != -77.0 for w in c.applied_after(0)), "the intruder never steered"
-        assert "accepting commands" in log_text(proc)
-    finally:
-        if intruder is not None:
+        try:
+            wait_for(lambda: c.newest_odom_ns() >= 10 * DT_NS, 30.0, "lockstep steps")
+            wait_for(lambda: c.sim()[0].get("commander", "").startswith("/probe_"), 5.0, "the commander named")
+            intruder = Probe(domain)  # a second participant, publishing competing commands
+            ipub = intruder.publisher("wrench_cmd", WrenchStamped)
+            imsg = conv.new_wrench("base_link")
+            joined = c.newest_odom_ns()
+
+            def on_odom(msg: Odometry) -> None:
+                ipub.publish(conv.fill_wrench(imsg, conv.stamp_ns(msg.header.stamp), "enu", -77.0, -7.0))
+
+            intruder.node.create_subscription(
+                Odometry, "odom", on_odom, QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+            )
+            wait_for(lambda: c.sim()[1] == conv.DIAG_ERROR, 10.0, "ERROR in /diagnostics")
+            values = c.sim()[0]
+            assert values["contested"] == "True" and "refusing commands" in values["message"], values
+            refused_from = c.newest_odom_ns()  # the step in flight may still be the commander's
+            wait_for(lambda: c.newest_odom_ns() >= refused_from + 5 * DT_NS, 10.0, "steps on the watchdog, contested")
+            contested = c.applied_after(refused_from)
+            assert contested and all(w[1:] == (0.0, 0.0) for w in contested), contested  # nobody steers
+            assert c.newest_odom_ns() > joined
+            assert "refusing every command" in log_text(proc)
             intruder.close()
-        probe.close()
-        stopped(proc)
+            intruder = None
+            gone = c.newest_odom_ns()
+            c.wait_tau_steps(gone, 10, 30.0, "the commander again")
+            wait_for(
+                lambda: c.sim()[0].get("contested") == "False" and c.sim()[1] != conv.DIAG_ERROR,
+                5.0,
+                "the error cleared",
+            )
+            assert all(w[1] != -77.0 for w in c.applied_after(0)), "the intruder never steered"
+            assert "accepting commands" in log_text(proc)
+        finally:
+            if intruder is not None:
+                intruder.close()
 
 
 @pytest.mark.parametrize(
@@ -237,20 +236,16 @@ def test_a_silent_second_publisher_does_not_stop_the_run(tmp_path, pacing, joins
         c = None
         if joins == "later":
             c = Commander(probe)
-            wait_for(lambda: len([w for w in c.applied_after(0) if is_tau(w)]) >= 10, 30.0, "ten steps")
+            c.wait_tau_steps(0, 10, 30.0, "ten steps")
         spub = silent.publisher("wrench_cmd", WrenchStamped)
         wait_for(lambda: spub.get_subscription_count() > 0, 30.0, "the silent publisher matched")
         if c is None:
             c = Commander(probe)
         joined = c.newest_odom_ns()
-        wait_for(
-            lambda: len([w for w in c.applied_after(joined) if is_tau(w)]) >= 30,
-            30.0,
-            f"30 steps with the commander's wrench after the silent publisher matched\n{log_text(proc)}",
-        )
+        c.wait_tau_steps(joined, 30, 30.0, f"30 steps with TAU after the silent publisher matched\n{log_text(proc)}")
         wait_for(lambda: int(c.sim()[0].get("publishers", 0)) == 2, 10.0, "two publishers in /diagnostics")
         seen_at = c.newest_odom_ns()  # the simulator has seen both publishers in the graph by now
-        wait_for(lambda: len([w for w in c.applied_after(seen_at) if is_tau(w)]) >= 10, 30.0, "ten steps more")
+        c.wait_tau_steps(seen_at, 10, 30.0, "ten steps more")
         values, level = c.sim()
         assert values["contested"] == "False" and int(values["refused_commands"]) == 0, values
         assert level != conv.DIAG_ERROR, values
@@ -262,10 +257,8 @@ def test_a_silent_second_publisher_does_not_stop_the_run(tmp_path, pacing, joins
 
 def test_a_real_time_factor_the_machine_cannot_keep_is_warned_about(tmp_path):
     # 1 ms steps at x50: a step every 20 us, far beyond one Python process and a DDS round trip
-    proc, domain = run_sim(tmp_path, pacing="realtime", dt=0.001, real_time_factor=50.0, command_timeout=10.0)
-    probe = Probe(domain)
-    try:
-        c = Commander(probe)
+    params = {"pacing": "realtime", "dt": 0.001, "real_time_factor": 50.0, "command_timeout": 10.0}
+    with commanded_sim(tmp_path, **params) as (proc, _, c):
         wait_for(
             lambda: c.sim()[1] == conv.DIAG_WARN and "real-time factor" in c.sim()[0].get("message", ""),
             20.0,
@@ -278,9 +271,6 @@ def test_a_real_time_factor_the_machine_cannot_keep_is_warned_about(tmp_path):
         stamps = sorted({conv.stamp_ns(m.header.stamp) for m in list(c.odom)})
         assert stamps and all(ns % 1_000_000 == 0 for ns in stamps)
         assert all(b - a == 1_000_000 for a, b in pairwise(stamps)), "a step longer than dt"
-    finally:
-        probe.close()
-        stopped(proc)
 
 
 def test_plant_thrusters_without_a_thruster_layout_is_refused_naming_the_parameter(tmp_path):
