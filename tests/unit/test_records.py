@@ -78,6 +78,13 @@ def test_a_block_is_written_within_its_width_and_by_its_start() -> None:
         layout.FLOATS.put(row, layout.F_START + 1, 0.0)
     with pytest.raises(ValueError, match="block dt holds 1 values, got 2"):
         layout.FLOATS.put(row, layout.F_DT, (0.05, 0.1))
+    with pytest.raises(ValueError, match="block start holds 6 values, got one"):
+        layout.FLOATS.put(row, layout.F_START, 1.0)
+    ints = np.zeros(layout.N_INT, dtype=np.int64)
+    layout.INTS.put_values(ints, {layout.I_STEPS: 100, layout.I_WATER: True})
+    assert (ints[layout.I_STEPS], ints[layout.I_WATER]) == (100, 1) and ints.sum() == 101
+    with pytest.raises(ValueError, match=r"not blocks of one value: terms \(3 values\)"):
+        layout.INTS.put_values(ints, {layout.I_STEPS: 1, layout.I_TERMS: 2})
 
 
 def test_an_iqv_sample_reads_named_records() -> None:

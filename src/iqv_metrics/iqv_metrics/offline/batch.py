@@ -165,51 +165,44 @@ def _pack_run(sc: Scenario, ctrl: Any, f: NDArray[np.float64], k: NDArray[np.int
     path = _path_code(sc.trajectory)
     if path is None:  # pragma: no cover - unsupported() refused it
         raise ValueError(f"batch kernel: trajectory {type(sc.trajectory).__name__}")
-    for offset, values in (
-        (L.F_PLANT, sc.vessel.packed),
-        (L.F_NOMINAL, args["P"]),
-        (L.F_GAINS, args["G"]),
-        (L.F_PATH, sc.trajectory.path_parameters()),  # type: ignore[attr-defined]
-        (L.F_TAU_U_PLANT, lim.tau_u_max),
-        (L.F_TAU_R_PLANT, lim.tau_r_max),
-        (L.F_U_MAX, lim.u_max),
-        (L.F_V_MAX, lim.v_max),
-        (L.F_TAU_U_MAX, lim.tau_u_max),
-        (L.F_TAU_R_MAX, lim.tau_r_max),
-        (L.F_VX, sc.current.V_x),
-        (L.F_VY, sc.current.V_y),
-        (L.F_DT, sc.dt),
-        (L.F_ENVELOPE, args["E"]),
-        (L.F_START, tuple(sc.start_pose) + tuple(sc.start_velocity)),
-    ):
-        F.put(f, offset, values)
-    for offset, value in (
-        (L.I_LIMITS, args["has_limits"]),
-        (L.I_PLANT_SAT, sc.plant_saturation),
-        (L.I_PATH, path),
-        (L.I_STEPS, sc.steps),
-        (L.I_WATER, ctrl.measured_velocity == "water"),
-        (L.I_COUPLING, L.COUPLING_CONTINUOUS if sc.coupling == "continuous" else L.COUPLING_SAMPLED),
-    ):
-        I.put(k, offset, value)
-    _pack_loop(sc, f, k)
+    F.put(f, L.F_PLANT, sc.vessel.packed)
+    F.put(f, L.F_NOMINAL, args["P"])
+    F.put(f, L.F_GAINS, args["G"])
+    F.put(f, L.F_PATH, sc.trajectory.path_parameters())  # type: ignore[attr-defined]
+    F.put(f, L.F_ENVELOPE, args["E"])
+    F.put(f, L.F_START, tuple(sc.start_pose) + tuple(sc.start_velocity))
+    floats = {
+        L.F_TAU_U_PLANT: lim.tau_u_max,
+        L.F_TAU_R_PLANT: lim.tau_r_max,
+        L.F_U_MAX: lim.u_max,
+        L.F_V_MAX: lim.v_max,
+        L.F_TAU_U_MAX: lim.tau_u_max,
+        L.F_TAU_R_MAX: lim.tau_r_max,
+        L.F_VX: sc.current.V_x,
+        L.F_VY: sc.current.V_y,
+        L.F_DT: sc.dt,
+    }
+    ints = {
+        L.I_LIMITS: args["has_limits"],
+        L.I_PLANT_SAT: sc.plant_saturation,
+        L.I_PATH: path,
+        L.I_STEPS: sc.steps,
+        L.I_WATER: ctrl.measured_velocity == "water",
+        L.I_COUPLING: L.COUPLING_CONTINUOUS if sc.coupling == "continuous" else L.COUPLING_SAMPLED,
+    }
     if isinstance(ctrl, IqvController):
-        I.put(k, L.I_CTRL, L.CTRL_IQV)
-        for offset, key in (
-            (L.I_MODE, "mode"),
-            (L.I_ACT_FIRST, "act_first"),
-            (L.I_ZERO_INIT, "zero_init"),
-            (L.I_DEGREES, "degrees"),
-        ):
-            I.put(k, offset, args[key])
-        for offset, key in ((L.F_Y23, "Y23"), (L.F_N1, "N1"), (L.F_N3, "N3"), (L.F_W_RATIO, "w_ratio")):
-            F.put(f, offset, args[key])
+        ints[L.I_CTRL] = L.CTRL_IQV
+        ints.update({L.I_MODE: args["mode"], L.I_ACT_FIRST: args["act_first"], L.I_ZERO_INIT: args["zero_init"]})
+        ints[L.I_DEGREES] = args["degrees"]
+        floats.update({L.F_Y23: args["Y23"], L.F_N1: args["N1"], L.F_N3: args["N3"], L.F_W_RATIO: args["w_ratio"]})
     elif isinstance(ctrl, ClController):
-        I.put(k, L.I_CTRL, L.CTRL_CL)
-        F.put(f, L.F_N3, args["N3"])
-        F.put(f, L.F_L_E, args["l_e"])
+        ints[L.I_CTRL] = L.CTRL_CL
+        floats.update({L.F_N3: args["N3"], L.F_L_E: args["l_e"]})
     else:  # pragma: no cover - the factory makes only these two
         raise ValueError(f"batch kernel: controller {type(ctrl).__name__}")
+    F.put_values(f, floats)
+    I.put_values(k, ints)
+    _pack_loop(sc, f, k)
 
 
 def _pack_loop(sc: Scenario, f: NDArray[np.float64], k: NDArray[np.int64]) -> None:

@@ -8,13 +8,14 @@ field count (``HullValues``, ``IqvGainValues``/``ClGainValues``, ``SensorValues`
 envelope's ``ENVELOPE_FLOATS``) or a stated count, and its offset the sum of the widths
 declared before it, so no offset is written by hand. The offsets are module-level ints,
 which numba compiles as constants. The packer writes each block by its offset's name
-(``Row.put``, which checks the width); the loop reads a record block back as its record
-(``batch_loop``'s readers, generated from the record's fields).
+(``Row.put``, which checks the width; ``Row.put_values`` for many one-value blocks); the loop
+reads a record block back as its record (``batch_loop.record_reader``, generated from the
+record's fields).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -56,6 +57,7 @@ class Row:
         self.size = 0
         self.widths: dict[int, int] = {}  # offset -> width, in declaration order
         self.names: dict[int, str] = {}
+        self.ones: set[int] = set()  # the offsets of the blocks of one value
 
     def block(self, name: str, width: int = 1) -> int:
         """Declare the next block (``width`` values); its offset."""
@@ -63,6 +65,8 @@ class Row:
             raise ValueError(f"{self.what} row: block {name} needs a width >= 1, got {width}")
         offset = self.size
         self.widths[offset], self.names[offset] = width, name
+        if width == 1:
+            self.ones.add(offset)
         self.size += width
         return offset
 
@@ -72,11 +76,22 @@ class Row:
         width = self.widths.get(offset)
         if width is None:
             raise ValueError(f"{self.what} row: no block starts at {offset}")
-        if isinstance(values, (int, float, np.integer, np.floating)):
-            values = (values,)
+        if not isinstance(values, tuple | list | np.ndarray):  # one value (a float, an int, a bool)
+            if width != 1:
+                raise ValueError(f"{self.what} row: block {self.names[offset]} holds {width} values, got one")
+            row[offset] = values
+            return
         if len(values) > width:
             raise ValueError(f"{self.what} row: block {self.names[offset]} holds {width} values, got {len(values)}")
         row[offset : offset + len(values)] = values
+
+    def put_values(self, row: NDArray[np.float64] | NDArray[np.int64], values: Mapping[int, float]) -> None:
+        """row[offset] = value for each item, each offset a block of one value (the packer's scalars at once)."""
+        if not self.ones.issuperset(values):
+            wrong = [f"{self.names.get(o, o)} ({self.widths.get(o, 0)} values)" for o in values if o not in self.ones]
+            raise ValueError(f"{self.what} row: not blocks of one value: {', '.join(wrong)}")
+        for offset, value in values.items():
+            row[offset] = value
 
     def span(self, offset: int) -> list[int]:
         """The positions of the block declared at ``offset``."""
