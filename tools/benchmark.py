@@ -693,13 +693,22 @@ def flood_figures(inputs: tuple[str, ...] = FLOOD_INPUTS) -> None:
 # ---------------------------------------------------------------------------
 # Campaigns: the engine's rate per run, and how much of it the campaign path keeps
 # ---------------------------------------------------------------------------
+def _src_env() -> dict[str, str]:
+    """The environment of a child process that imports this checkout's src/, as this script does (not the
+    install space, which lags the sources until the next build): the campaign path's processes, its Dask
+    workers included, then run the same code as the bare kernel timed in this process."""
+    paths = [str(ROOT / "src" / pkg) for pkg in ("iqv_vessel_sim", "iqv_trajectory", "iqv_controller", "iqv_metrics")]
+    inherited = os.environ.get("PYTHONPATH")
+    return dict(os.environ, PYTHONPATH=os.pathsep.join(paths + ([inherited] if inherited else [])))
+
+
 def _kernel_compile_seconds(cache: str | None) -> float:
     """warm_up() in a fresh process with the kernel cache in ``cache`` (the first call compiles, later ones load).
 
-    The process imports the install space, as Dask workers do (this script imports src/): numba's cache
-    is keyed by the source path, so ``cache=None`` (the default directory) fills the workers' cache."""
+    The process imports src/ (``_src_env``), as the campaign path's Dask workers do: numba's cache is
+    keyed by the source path, so ``cache=None`` (the default directory) fills the workers' cache."""
     code = "from iqv_metrics.offline import batch; print(batch.warm_up())"
-    env = dict(os.environ) if cache is None else dict(os.environ, NUMBA_CACHE_DIR=cache)
+    env = _src_env() if cache is None else dict(_src_env(), NUMBA_CACHE_DIR=cache)
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     return float(out.stdout.strip().splitlines()[-1])
 
@@ -726,7 +735,7 @@ def kernel_figures() -> None:
         cold = _kernel_compile_seconds(cache)
         cached = _kernel_compile_seconds(cache)
     print(f"  compile time in a fresh process: cold (empty cache) {cold:.1f} s, from the cache {cached:.2f} s")
-    _kernel_compile_seconds(None)  # the install space's kernel in the default cache, for the Dask workers below
+    _kernel_compile_seconds(None)  # src/'s kernel in the default cache, for the Dask workers below
     batch.warm_up()
     scenario = load_scenario(ROOT / "config/scenarios/kambara_cycloid_var.yaml")
     steps = scenario.steps
@@ -820,9 +829,7 @@ def campaign_figures() -> None:
     import tempfile
     import warnings
 
-    from distributed import Client, LocalCluster
-
-    from iqv_metrics.campaigns.run import run_campaign
+    from iqv_metrics.campaigns.run import connect, disconnect, run_campaign
     from iqv_metrics.campaigns.spec import load_campaign
     from iqv_metrics.offline.engine import run
     from iqv_metrics.scenario import load_scenario
@@ -836,21 +843,23 @@ def campaign_figures() -> None:
     )
     warnings.filterwarnings("ignore", message="Port 8787 is already in use", category=UserWarning)
 
-    def cluster(workers: int) -> LocalCluster:
-        return LocalCluster(
-            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
-        )
-
+    # the clusters below are the campaign's own (run.connect) and close as a campaign's does (run.disconnect:
+    # the client, then the worker processes killed, then the cluster): closed gracefully, a worker still
+    # exiting (numba and LLVM) after the scheduler had gone logged a heartbeat's CommClosedError traceback
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
         # Dask's own cost per task on a 2-process LocalCluster (no-op tasks)
         t0 = time.perf_counter()
-        with cluster(2) as lc, Client(lc) as client:
+        connection = connect(2, None)
+        try:
+            client = connection[0]
             start_up = time.perf_counter() - t0
             client.gather(client.map(abs, range(-20, 0), pure=False))
             t0 = time.perf_counter()
             client.gather(client.map(abs, range(-400, 0), pure=False))
             per_task = (time.perf_counter() - t0) / 400
+        finally:
+            disconnect(connection)
         print(
             f"  Dask LocalCluster (2 processes): start-up {start_up:.1f} s, {per_task * 1e3:.2f} ms per no-op task "
             f"= {100 * per_task / one:.2f} % of one 500 s engine run"
@@ -862,11 +871,15 @@ def campaign_figures() -> None:
         warm = load_campaign(_campaign_file(tmp / "warm.yaml", "warm", 8, 5, duration=1.0))
         seconds: dict[int, float] = {}
         for workers in (1, 2):
-            with cluster(workers) as lc:
-                run_campaign(warm, tmp / f"warm{workers}", scheduler=lc.scheduler_address)
+            connection = connect(workers, None)
+            try:
+                address = connection[1].scheduler_address
+                run_campaign(warm, tmp / f"warm{workers}", scheduler=address)
                 t0 = time.perf_counter()
-                summary = run_campaign(c1000, tmp / f"speedup{workers}", scheduler=lc.scheduler_address)
+                summary = run_campaign(c1000, tmp / f"speedup{workers}", scheduler=address)
                 seconds[workers] = time.perf_counter() - t0
+            finally:
+                disconnect(connection)
             print(
                 f"  1,000 runs of 500 s, a warm LocalCluster of {workers} worker(s): {seconds[workers]:.1f} s = "
                 f"{1000 / seconds[workers]:.0f} runs/s ({summary.diverged} diverged early, "
@@ -904,8 +917,8 @@ def campaign_path_figures() -> None:
         return "load average " + " ".join(f"{x:.2f}" for x in os.getloadavg())
 
     print(f"== campaign path: 10,000 runs of the 500 s Kambara cycloid, plant +-10 % ({load_average()}) ==")
-    # the install space's kernel in the default cache, which the CLI's workers load: after an edit of the
-    # kernel's sources the first pair would otherwise time a compilation
+    # the kernel in the default cache, which the CLI's workers load: after an edit of the kernel's sources
+    # the first pair would otherwise time a compilation
     _kernel_compile_seconds(None)
     cli = [
         sys.executable,
@@ -935,6 +948,7 @@ def campaign_path_figures() -> None:
                 capture_output=True,
                 text=True,
                 check=True,
+                env=_src_env(),  # the sources this process times the bare kernel of
             )
             whole = time.perf_counter() - t0
             cli_summary = "; ".join(line.strip() for line in proc.stdout.splitlines()[-3:])
@@ -1105,6 +1119,31 @@ def sensor_figures() -> None:
         print(line)
 
 
+def kernel_reference_figures() -> None:
+    """The batch kernel beside a reference kernel of the same closed loop (tools/kernel_reference.py: written
+    from the paper's equations, not from the project's functions), on the same 1,000 runs at the same time."""
+    import tempfile
+
+    from iqv_metrics.campaigns.spec import load_campaign
+    from iqv_metrics.offline import batch
+
+    print(
+        "== kernel-reference: the batch kernel beside a reference kernel of the same closed loop, 1,000 runs of the "
+        "500 s Kambara cycloid, the paper's disturbance, plant +-10 %, 2 threads, alternating =="
+    )
+    reason = batch.disabled_reason()
+    if reason:
+        print(f"  batch kernel unavailable here: {reason}")
+        return
+    sys.path.insert(0, str(ROOT / "tools"))
+    import kernel_reference
+
+    with tempfile.TemporaryDirectory() as tmp:
+        c = load_campaign(_campaign_file(Path(tmp) / "shared.yaml", "shared", 1000, 3))
+        scenarios = [c.scenario(i)[0] for i in range(1000)]
+    kernel_reference.figures(scenarios, _load)
+
+
 SECTIONS: dict[str, Callable[[], None]] = {
     "offline": offline_figures,
     "nodes": node_set_figures,
@@ -1116,6 +1155,7 @@ SECTIONS: dict[str, Callable[[], None]] = {
 }
 SECTIONS["tuning"] = tuning_figures
 SECTIONS["sensors"] = sensor_figures
+SECTIONS["kernel-reference"] = kernel_reference_figures
 
 
 def main(argv: list[str]) -> int:
