@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Benchmarks: prints figures, asserts nothing (run with `make bench`).
 
-    python tools/benchmark.py [SECTION ...]     # sections: offline, nodes, recording, intruder, flood, campaign, tuning
+    python tools/benchmark.py [SECTION ...]     # sections: offline, nodes, recording, intruder, flood,
+                                                # campaign, tuning, sensors, kernel-reference
                                                 # (campaign-path: the last part of campaign alone)
     python tools/benchmark.py flood:odom,none   # the flood section for some inputs only
                                                 # (none, odom, /clock, wrench_cmd)
