@@ -143,8 +143,8 @@ def node_set_figures() -> None:
     _floor_figures(domains.free_domain(os.getpid()))
     print(f"== load after: {_load()} ==")
     print(
-        "  (figures depend on the machine's load: a step wakes the simulator, the controller (odometry and"
-        " /clock), the trajectory (/clock) and recorder_node, on 2 cores)"
+        "  (figures depend on the machine's load: a step wakes the simulator and the controller (the odometry;"
+        " /clock is taken at it), the trajectory and recorder_node take theirs every 10 ms; 2 cores)"
     )
 
 
