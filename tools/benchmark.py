@@ -228,7 +228,6 @@ def _floor_ping(count: int) -> None:
 
 def _floor_figures(domain: int) -> None:
     """The floor of a lockstep step: one Odometry -> WrenchStamped round trip between two bare processes."""
-    import signal
 
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     echo = subprocess.Popen(_child("_floor_echo()"), env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -241,11 +240,7 @@ def _floor_figures(domain: int) -> None:
             timeout=120,
         )
     finally:
-        echo.send_signal(signal.SIGINT)
-        try:
-            echo.wait(10)
-        except subprocess.TimeoutExpired:
-            echo.kill()
+        _stop_child(echo)
     line = next((ln for ln in ping.stdout.splitlines() if ln.startswith("round_trips")), None)
     if line is None:
         print(f"  floor: failed\n{ping.stdout}{ping.stderr}")
@@ -265,6 +260,20 @@ def _child(call: str, *args: object) -> list[str]:
     ``call`` reads ``args`` as sys.argv[2:], as text."""
     setup = "import sys; sys.path.insert(0, sys.argv[1]); import benchmark; "
     return [sys.executable, "-c", setup + "benchmark." + call, str(Path(__file__).resolve().parent), *map(str, args)]
+
+
+def _stop_child(child: subprocess.Popen[str] | subprocess.Popen[bytes], timeout: float = 10.0) -> str:
+    """SIGINT ``child`` (a _child participant) and wait ``timeout`` s for it to stop, else kill it; its
+    stdout ("" when not piped)."""
+    import signal
+
+    child.send_signal(signal.SIGINT)
+    try:
+        out, _ = child.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        child.kill()
+        out, _ = child.communicate()
+    return out.decode() if isinstance(out, bytes) else out or ""
 
 
 def _bench_publisher(topic: str, count: int, rate: float, depth: int) -> None:
@@ -489,7 +498,6 @@ def intruder_figures() -> None:
     real time (x1, waiting for late commands), Kambara cycloid, 9 s: the steps run, the steps whose
     applied wrench was the intruder's, the steps at the fail-safe (zero thrust), and for the silent
     publisher the largest relative difference of the run's metrics from the offline sampled run."""
-    import signal
     import tempfile
 
     import numpy as np
@@ -527,12 +535,7 @@ def intruder_figures() -> None:
                         stall_timeout=20.0,
                     )
             finally:
-                child.send_signal(signal.SIGINT)
-                try:
-                    child.wait(10.0)
-                except subprocess.TimeoutExpired:
-                    child.kill()
-                    child.wait()
+                _stop_child(child)
             wall = time.monotonic() - t0
             s = res.sim_stats
             keys = ("steps", "failsafe_steps", "refused_commands", "contests", "publishers", "commander")
@@ -613,7 +616,6 @@ def flood_figures(inputs: tuple[str, ...] = FLOOD_INPUTS) -> None:
     second process flooding one input at ~20 k msg/s with bad messages; printed, not asserted.
     The domain is ROS_DOMAIN_ID when set (isolation from other runs on the host), else a picked one."""
     import os
-    import signal
     import subprocess
     import tempfile
 
@@ -655,13 +657,7 @@ def flood_figures(inputs: tuple[str, ...] = FLOOD_INPUTS) -> None:
         finally:
             sent = ""
             if child is not None:
-                child.send_signal(signal.SIGINT)
-                try:
-                    out, _ = child.communicate(timeout=10.0)
-                except subprocess.TimeoutExpired:
-                    child.kill()
-                    out, _ = child.communicate()
-                sent = out.strip()
+                sent = _stop_child(child).strip()
         s, c = res.sim_stats, res.controller_stats
         label = "no flood" if topic is None else f"flood on {topic}"
         print(
