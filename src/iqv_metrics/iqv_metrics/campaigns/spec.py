@@ -33,7 +33,7 @@ import copy
 import math
 import sys
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from statistics import NormalDist
 from typing import Any
@@ -46,6 +46,7 @@ from iqv_vessel_sim.config_paths import resolve_config_file
 from iqv_vessel_sim.model import DAMPING_KEYS, INERTIA_KEYS
 from iqv_vessel_sim.schema import Block, Field
 from iqv_vessel_sim.validation import check_keys, copy_plain, load_yaml_mapping, require_number
+from iqv_vessel_sim.vessel_setup import vessel_setup
 
 #: The grid factor whose values are base scenario files (it replaces ``base``).
 SCENARIO_FACTOR = "scenario"
@@ -58,6 +59,8 @@ PLANT_PARAMETERS = INERTIA_KEYS + DAMPING_KEYS
 MAX_RUNS = 1_000_000
 #: Most grid cells: every cell is validated as a scenario when the file is loaded (~0.3 ms each).
 MAX_CELLS = 10_000
+#: Cells whose scenario a process keeps (Campaign._cell): a chunk of runs lies in one or two cells.
+CELLS_KEPT = 16
 #: A truncated normal's interval must hold at least this probability: below it the inverse CDF cannot
 #: place a draw inside the interval (doubles end near 1e-308).
 MIN_TRUNCATED_MASS = 1e-300
@@ -499,6 +502,10 @@ class Campaign:
 
     def expand(self, index: int) -> tuple[dict[str, Any], dict[str, Any]]:
         """(scenario mapping, factor columns) of run ``index``."""
+        return self._mapping(index, draws=True)
+
+    def _mapping(self, index: int, draws: bool) -> tuple[dict[str, Any], dict[str, Any]]:
+        """``expand``; without ``draws``, the run's cell before its random factors (and no columns of theirs)."""
         if not 0 <= index < self.total:
             raise ValueError(f"--index: expected 0 <= index < {self.total} (runs in {self.path.name}), got {index}")
         cell, replicate = divmod(index, self.runs)
@@ -509,15 +516,25 @@ class Campaign:
             if g.key != SCENARIO_FACTOR:
                 set_dotted(data, g.key, copy.deepcopy(g.values[j]))
             columns[g.key] = g.labels[j]
-        unpaired = tuple(j for g, j in zip(self.grid, pos, strict=True) if g.key not in self.paired)
-        for position, factor in enumerate(self.random):
-            seq = np.random.SeedSequence(self.seed, spawn_key=(replicate, *unpaired, position))
-            columns.update(factor.draw_and_apply(np.random.default_rng(seq), data))
-        data["name"] = f"{self.name}_{index:05d}"
-        data["description"] = (
-            f"run {index} of campaign {self.name} ({self.path.name}): cell {cell}, replicate {replicate}"
-        )
+        for position, factor in enumerate(self.random if draws else ()):
+            columns.update(factor.draw_and_apply(self._stream(index, position), data))
+        data["name"], data["description"] = self._title(index)
         return data, columns
+
+    def _stream(self, index: int, position: int) -> np.random.Generator:
+        """The stream of random factor ``position`` in run ``index`` (the module doc's spawn key)."""
+        cell, replicate = divmod(index, self.runs)
+        pos = self.cell_indices(cell)
+        unpaired = tuple(j for g, j in zip(self.grid, pos, strict=True) if g.key not in self.paired)
+        return np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(replicate, *unpaired, position)))
+
+    def _title(self, index: int) -> tuple[str, str]:
+        """The name and description of run ``index``."""
+        cell, replicate = divmod(index, self.runs)
+        return (
+            f"{self.name}_{index:05d}",
+            f"run {index} of campaign {self.name} ({self.path.name}): cell {cell}, replicate {replicate}",
+        )
 
     def base_of(self, index: int) -> tuple[dict[str, Any], Path]:
         """The base scenario (mapping, directory) of run ``index``."""
@@ -527,8 +544,71 @@ class Campaign:
         return self.bases[""]
 
     def scenario(self, index: int) -> tuple[Scenario, dict[str, Any]]:
+        """Run ``index``'s scenario and factor columns: ``scenario_from_dict`` of ``expand(index)``, or, when
+        plant_scale is the only random factor, the run's cell validated once and its plant scaled."""
+        derived = self._scaled_cell(index)
+        if derived is not None:
+            return derived
         data, columns = self.expand(index)
         return scenario_from_dict(data, self.base_of(index)[1], where=f"run {index}", owned=True), columns
+
+    def _scaled_cell(self, index: int) -> tuple[Scenario, dict[str, Any]] | None:
+        """Run ``index`` as its cell's scenario with the run's plant (None: not a campaign of that kind).
+
+        The runs of a cell differ only in the vessel block's plant_scale (and name and description), and
+        in a scenario only the plant depends on it (but plant_thrusters: then not here): the plant is
+        ``vessel_setup`` of the run's block, the manifest the cell's with the run's block, name and
+        description (its other blocks are the cell's own mappings, shared by the cell's runs: read them,
+        never write them); the scenario equals ``scenario_from_dict`` of ``expand(index)`` field for
+        field (tests/unit/test_campaign_derived.py). A cell that does not build leaves its runs to it."""
+        if not 0 <= index < self.total or any(f.kind != "plant_scale" for f in self.random):
+            return None
+        cell = self._cell(index // self.runs)
+        if cell is None:
+            return None
+        scenario, vessel_cfg, columns = cell
+        part = {"vessel": copy_plain(vessel_cfg)}
+        columns = dict(columns)
+        for position, factor in enumerate(self.random):
+            columns.update(factor.draw_and_apply(self._stream(index, position), part))
+        vcfg = part["vessel"]
+        block = {"file": vcfg} if isinstance(vcfg, str) else vcfg  # as scenario_from_dict reads it
+        setup = vessel_setup(block, self.base_of(index)[1], f"run {index}.vessel")
+        block["damping_model"] = block.get("damping_model", "full")
+        raw = dict(scenario.raw)  # the cell's blocks shared, read-only (a deep copy was ~40 % of a run's build)
+        raw["name"], raw["description"] = self._title(index)
+        raw["vessel"] = vcfg
+        run = replace(
+            scenario,
+            name=raw["name"],
+            raw=raw,
+            controller_cfg=raw["controller"],
+            vessel=setup.plant,
+            model_vessel=setup.design if setup.plant is not setup.design else None,
+        )
+        return run, columns
+
+    def _cell(self, cell: int) -> tuple[Scenario, Any, dict[str, Any]] | None:
+        """(scenario, vessel block, grid columns) of a cell before its random factors, built once per
+        process (the last CELLS_KEPT cells); None when it does not build or has plant_thrusters."""
+        kept: dict[int, Any] = self.__dict__.setdefault("_cells", {})
+        if cell not in kept:
+            index = cell * self.runs
+            data, columns = self._mapping(index, draws=False)
+            vessel_cfg = copy_plain(data["vessel"])
+            try:
+                scenario = scenario_from_dict(data, self.base_of(index)[1], where=f"cell {cell}", owned=True)
+            except Exception:  # each run then builds (and is refused) on its own, as before
+                scenario = None
+            if len(kept) >= CELLS_KEPT:
+                kept.clear()
+            usable = scenario is not None and scenario.plant_thrusters is None
+            kept[cell] = (scenario, vessel_cfg, columns) if usable else None
+        return kept[cell]
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The fields alone: the cells built are this process's (a Dask worker builds its own)."""
+        return {k: v for k, v in self.__dict__.items() if k != "_cells"}
 
     def scenario_yaml(self, index: int) -> str:
         """Run ``index`` as a standalone scenario file (floats written to round-trip exactly)."""
