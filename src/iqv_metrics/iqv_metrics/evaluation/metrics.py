@@ -142,8 +142,8 @@ def finish_metrics(means: FloatArray, has_ue: bool, has_norm: bool) -> None:
 
 
 @scalar
-def trapezoid_increment(y0: float, y1: float, t0: float, t1: float) -> float:
-    """One trapezoid of ``trapezoid``: 1/2 (y1 + y0) (t1 - t0)."""
+def trapezoid_increment(y0: FloatOrArray, y1: FloatOrArray, t0: FloatOrArray, t1: FloatOrArray) -> FloatOrArray:
+    """One trapezoid of ``trapezoid``: 1/2 (y1 + y0) (t1 - t0); floats or numpy arrays alike."""
     return 0.5 * (y1 + y0) * (t1 - t0)
 
 
@@ -259,7 +259,7 @@ def trapezoid(y: FloatArray, t: FloatArray) -> float:
         raise ValueError(f"trapezoid: samples and stamps must be 1-D of equal length, got {y.shape} and {t.shape}")
     if len(t) < 2:
         return 0.0
-    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
+    return float(np.sum(trapezoid_increment(y[:-1], y[1:], t[:-1], t[1:])))
 
 
 def time_mean(y: FloatArray, t: FloatArray) -> float:
