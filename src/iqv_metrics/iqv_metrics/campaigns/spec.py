@@ -592,7 +592,8 @@ class Campaign:
         """(scenario, vessel block, grid columns) of a cell before its random factors, built once per
         process (the last CELLS_KEPT cells); None when it does not build or has plant_thrusters."""
         kept: dict[int, Any] = self.__dict__.setdefault("_cells", {})
-        if cell not in kept:
+        entry = kept.get(cell, kept)  # the dict itself for "not built" (a worker's threads may clear it meanwhile)
+        if entry is kept:
             index = cell * self.runs
             data, columns = self._mapping(index, draws=False)
             vessel_cfg = copy_plain(data["vessel"])
@@ -600,11 +601,12 @@ class Campaign:
                 scenario = scenario_from_dict(data, self.base_of(index)[1], where=f"cell {cell}", owned=True)
             except Exception:  # each run then builds (and is refused) on its own, as before
                 scenario = None
+            usable = scenario is not None and scenario.plant_thrusters is None
+            entry = (scenario, vessel_cfg, columns) if usable else None
             if len(kept) >= CELLS_KEPT:
                 kept.clear()
-            usable = scenario is not None and scenario.plant_thrusters is None
-            kept[cell] = (scenario, vessel_cfg, columns) if usable else None
-        return kept[cell]
+            kept[cell] = entry
+        return entry
 
     def __getstate__(self) -> dict[str, Any]:
         """The fields alone: the cells built are this process's (a Dask worker builds its own)."""
