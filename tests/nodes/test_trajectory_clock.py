@@ -7,7 +7,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import pytest
 from rosgraph_msgs.msg import Clock
 
 from iqv_metrics.nodeset.processes import NodeProcess
@@ -78,15 +77,29 @@ def test_bad_clock_messages_are_rejected_and_the_node_goes_on(tmp_path):
     assert "rejected_clock 3" in log_text(proc)
 
 
-def set_use_sim_time(probe: Probe, value: bool, node: str = "trajectory") -> tuple[bool, str]:
+def set_use_sim_time(probe: Probe, proc: NodeProcess, value: bool, node: str = "trajectory") -> tuple[bool, str]:
+    """set_parameters use_sim_time := ``value`` on ``node`` (the process ``proc``): (successful, reason).
+
+    No answer is a failure that says what the domain held: a request goes only to the servers the
+    client has matched when it is sent, so a second ``node`` on the domain, or a process that died,
+    shows there instead of as a bare time-out (waiting longer does not bring a lost answer)."""
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
     from rcl_interfaces.srv import SetParameters
 
-    client = probe.node.create_client(SetParameters, f"/{node}/set_parameters")
-    assert client.wait_for_service(10.0)
+    service = f"/{node}/set_parameters"
+    client = probe.node.create_client(SetParameters, service)
+    assert client.wait_for_service(10.0), f"no {service} within 10 s:\n{log_text(proc)}"
     pv = ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=value)
     fut = client.call_async(SetParameters.Request(parameters=[Parameter(name="use_sim_time", value=pv)]))
-    wait_for(fut.done, 60.0, "the set_parameters answer")  # a cold kernel cache can hold a fresh node's start-up
+    try:
+        wait_for(fut.done, 20.0, f"the {service} answer")
+    except AssertionError as exc:
+        raise AssertionError(
+            f"{exc}: {probe.node.count_services(service)} server(s) of it on the domain, nodes "
+            f"{sorted(probe.node.get_node_names())}, {node} {'alive' if proc.alive() else 'exited'}:\n{log_text(proc)}"
+        ) from None
+    servers = probe.node.count_services(service)
+    assert servers == 1, f"{servers} servers of {service} on the domain: another {node} answers there too"
     probe.node.destroy_client(client)
     res = fut.result().results[0]
     return res.successful, res.reason
@@ -96,9 +109,9 @@ def test_a_runtime_change_of_use_sim_time_is_refused(tmp_path):
     """Flipped to the system clock, the node would jump decades ahead of the /clock the others run on."""
     proc, probe, refs, clock = clocked_node(tmp_path)
     try:
-        ok, reason = set_use_sim_time(probe, False)
+        ok, reason = set_use_sim_time(probe, proc, False)
         assert not ok and "use_sim_time" in reason and "time base" in reason, reason
-        ok, reason = set_use_sim_time(probe, True)  # the value it has: fine
+        ok, reason = set_use_sim_time(probe, proc, True)  # the value it has: fine
         assert ok, reason
         # still on sim time: /clock at t = 1 s gives the window from sample 31
         clock_subscribed(probe)
@@ -113,16 +126,15 @@ def test_a_runtime_change_of_use_sim_time_is_refused(tmp_path):
     assert code == 0, log_text(proc)
 
 
-@pytest.mark.full  # long tier: in a fresh clone's first run the simulator has not answered within 60 s (unexplained)
 def test_the_simulator_refuses_a_runtime_change_of_use_sim_time_too(tmp_path):
     """The /clock source itself: on sim time it would wait for the clock it publishes."""
     domain = fresh_domain()
     proc = start("sim", {"dt": 0.03, "duration": 1.0}, tmp_path, domain)
     probe = Probe(domain)
     try:
-        ok, reason = set_use_sim_time(probe, True, node="vessel_sim")
+        ok, reason = set_use_sim_time(probe, proc, True, node="vessel_sim")
         assert not ok and "use_sim_time" in reason and "time base" in reason, reason
-        ok, reason = set_use_sim_time(probe, False, node="vessel_sim")  # the value it has: fine
+        ok, reason = set_use_sim_time(probe, proc, False, node="vessel_sim")  # the value it has: fine
         assert ok, reason
     finally:
         probe.close()
