@@ -25,9 +25,9 @@ __all__ = [
     "TRACKING_SIGNALS",
     "PoseErrors",
     "pose_errors",
-    "reference_values",
+    "reference_signal_values",
     "rotation_angle",
-    "tracking_values",
+    "tracking_signal_values",
     "wrap_angle",
 ]
 
@@ -81,12 +81,12 @@ TRACKING_SIGNALS = ("x_E", "y_E", "psi_e", "x_e", "y_e", "tau_u", "tau_r")
 REFERENCE_SIGNALS = ("x_d", "y_d", "psi_d", "u_d", "r_d")
 
 
-def tracking_values(out: Any) -> tuple[float, float, float, float, float, float, float]:
+def tracking_signal_values(out: Any) -> tuple[float, float, float, float, float, float, float]:
     """The TRACKING_SIGNALS of a controller's output (its ``errors`` start with the PoseErrors fields)."""
     e = out.errors
     return (e.x_E, e.y_E, e.psi_e, e.x_e, e.y_e, out.tau_u, out.tau_r)
 
 
-def reference_values(ref: Reference) -> tuple[float, float, float, float, float]:
+def reference_signal_values(ref: Reference) -> tuple[float, float, float, float, float]:
     """The REFERENCE_SIGNALS of a reference sample."""
     return (ref.x_d, ref.y_d, ref.psi_d, ref.u_d, ref.r_d)

@@ -67,7 +67,7 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 from iqv_controller.clock_checks import clock_offset_cause, stale_cause
-from iqv_controller.errors import REFERENCE_SIGNALS, TRACKING_SIGNALS, reference_values, tracking_values
+from iqv_controller.errors import REFERENCE_SIGNALS, TRACKING_SIGNALS, reference_signal_values, tracking_signal_values
 from iqv_controller.factory import Controller, sensed_velocity
 from iqv_controller.iqv import IqvController
 from iqv_controller.latency import LatencyHistogram
@@ -115,7 +115,7 @@ REPEAT_ANSWER_S = 0.01
 
 def internal_values(out: Any, ref: Reference) -> tuple[float, ...]:
     """The controller/internals values of one sample: COMMON_INTERNALS, then out.internals()."""
-    return tracking_values(out) + reference_values(ref) + tuple(out.internals())
+    return tracking_signal_values(out) + reference_signal_values(ref) + tuple(out.internals())
 
 
 def reference_from_point(p: ReferencePoint, t: float) -> Reference:

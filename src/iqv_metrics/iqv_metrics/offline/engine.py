@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from iqv_controller.errors import PoseErrors, pose_error_values, reference_values, tracking_values
+from iqv_controller.errors import PoseErrors, pose_error_values, reference_signal_values, tracking_signal_values
 from iqv_controller.factory import Controller, sensed_velocity
 from iqv_metrics.evaluation.metrics import (
     LimitEntry,
@@ -92,7 +92,19 @@ def sample_row(
     t: float, s: Sequence[float], ref: Reference, out: Any, applied: tuple[float, float]
 ) -> tuple[float, ...]:
     """One logged row (order of signal_names(controller))."""
-    row = (t, s[0], s[1], s[2], s[3], s[4], s[5], *reference_values(ref), *tracking_values(out), applied[0], applied[1])
+    row = (
+        t,
+        s[0],
+        s[1],
+        s[2],
+        s[3],
+        s[4],
+        s[5],
+        *reference_signal_values(ref),
+        *tracking_signal_values(out),
+        applied[0],
+        applied[1],
+    )
     return row + out.internals()
 
 
