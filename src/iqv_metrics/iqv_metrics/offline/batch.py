@@ -281,9 +281,13 @@ def _compile_now() -> dict[str, Any]:
 
     from iqv_metrics.offline import batch_loop as loop  # imports every module the loop calls
     from iqv_vessel_sim.scalar import SCALAR_FUNCTIONS
+    from iqv_vessel_sim.sim.plant import plant_derivative
 
+    # plant_derivative (three calls a step, each passing the 18-float model) is inlined into the loop:
+    # 4-14 % more vessel-steps per CPU second against the bench's reference kernel (docs/performance.md),
+    # ~14 % more compile time; the rest stay calls (inlining every one took a cold compile of minutes)
     for fn in SCALAR_FUNCTIONS:
-        register_jitable(inline="never", **JIT_OPTIONS)(fn)
+        register_jitable(inline="always" if fn is plant_derivative else "never", **JIT_OPTIONS)(fn)
     where = cache_dir()
     if where is not None:
         numba.config.CACHE_DIR = str(where)  # type: ignore[attr-defined]
