@@ -70,6 +70,28 @@ def test_a_bad_field_parameter_is_refused_naming_it(cls, overrides, message):
     assert str(info.value).startswith(message), str(info.value)
 
 
+def test_a_simulator_that_refuses_its_parameters_leaves_no_node_on_the_domain():
+    """Its parameter services are up before the refusal. Left there (the half-built node lives on in the
+    refusal's traceback), a /vessel_sim that no executor spins takes the set_parameters requests meant for
+    the simulator started next on the domain, and never answers them."""
+    from node_harness import Probe, wait_for
+
+    with pytest.raises(ValueError) as info:
+        _build(VesselSimNode, {"damping_model": "cubic"})
+    control = rclpy.Context()
+    rclpy.init(context=control, domain_id=fresh_domain())
+    node = rclpy.create_node("schema_control", context=control)  # seen within the wait: discovery works
+    probe = Probe(fresh_domain())
+    try:
+        wait_for(lambda: probe.node.count_services("/schema_control/set_parameters") == 1, 30.0, "the control")
+        assert probe.node.count_services("/vessel_sim/set_parameters") == 0, probe.node.get_node_names()
+    finally:
+        probe.close()
+        node.destroy_node()
+        control.try_shutdown()
+    assert "damping_model" in str(info.value)
+
+
 # ---------------------------------------------------------------------------
 # Every declared parameter has one home: its node's block, and a row in docs/configuration.md
 # ---------------------------------------------------------------------------

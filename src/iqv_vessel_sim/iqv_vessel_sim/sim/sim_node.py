@@ -99,6 +99,16 @@ NS_PER_S = 1_000_000_000
 class VesselSimNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("vessel_sim", **kwargs)
+        try:
+            self._set_up()
+        except BaseException:
+            # A node that refuses to start leaves nothing on the graph: its parameter services are up
+            # already, and a /vessel_sim that no executor spins would take requests and never answer.
+            self.destroy_node()
+            raise
+
+    def _set_up(self) -> None:
+        """Parameters, plant, interfaces and timers; the start-up report and the state at t_0."""
         lock_time_base(self)  # it is the /clock source: a run-time change of use_sim_time is refused
         p = declare_block(self, SIM_NODE)  # every parameter, checked by its field (sim_parameters)
         self.convention, world_id, body_id = frame_ids(p)
