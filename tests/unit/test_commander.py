@@ -158,3 +158,23 @@ def test_fully_qualified_names_from_the_graph():
     assert fully_qualified("/", "iqv_controller") == "/iqv_controller"
     assert fully_qualified("/boat/", "ctrl") == "/boat/ctrl"
     assert fully_qualified("_NODE_NAMESPACE_UNKNOWN_", "x") == "" == fully_qualified("/", "_NODE_NAME_UNKNOWN_")
+
+
+def test_a_command_before_the_first_look_is_judged_after_one_look():
+    """admit_or_look: no judgement yet -> one look at the graph, then the verdict on what it showed."""
+    looks: list[int] = []
+    q = CommanderPolicy(expected_node="/iqv_controller")
+    assert q.admit_or_look(1, lambda: 1, lambda: looks.append(len(q.observe_graph([CTRL])))) and looks == [1]
+    assert q.commander == CTRL
+    r = CommanderPolicy(expected_node="/iqv_controller")  # the look shows another node commanding: refused
+    assert not r.admit_or_look(1, lambda: 1, lambda: looks.append(len(r.observe_graph([INTRUDER]))))
+    assert len(looks) == 2 and r.admit_or_look(2, lambda: 1, lambda: looks.append(0)) is False
+    assert r.contested and len(looks) == 2  # a contest is a verdict: no further look
+
+
+def test_a_judged_command_takes_no_look():
+    p = commanded()
+    assert p.admit_or_look(1, lambda: 1, lambda: (_ for _ in ()).throw(AssertionError("looked")))
+    p.admit(5, 1)
+    assert not p.admit_or_look(3, lambda: 1, lambda: (_ for _ in ()).throw(AssertionError("looked")))
+    assert p.contested

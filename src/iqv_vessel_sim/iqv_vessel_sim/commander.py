@@ -35,7 +35,7 @@ docs/security.md.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 
@@ -133,6 +133,20 @@ class CommanderPolicy:
             self._last_seq = None
             events.append(f"one publisher on {self.topic} again ({sole.describe()}): accepting commands")
         return events
+
+    def admit_or_look(
+        self, sequence_number: int | None, matched_publishers: Callable[[], int], look: Callable[[], None]
+    ) -> bool:
+        """admit(); when it could not judge (the commander not yet seen: the first command came before the
+        first look at the graph), ``look`` at the graph once (it calls observe_graph) and admit() again.
+
+        ``matched_publishers``: the subscription's matched count now (asked again after the look).
+        """
+        ok, _ = self.admit(sequence_number, matched_publishers())
+        if not ok and not self.contested:
+            look()
+            ok, _ = self.admit(sequence_number, matched_publishers())
+        return ok
 
     def admit(self, sequence_number: int | None, matched_publishers: int) -> tuple[bool, str | None]:
         """(accept?, the reason if a contest began with this message).
