@@ -8,7 +8,12 @@ import pytest
 import rclpy
 from rclpy.parameter import Parameter
 
+from iqv_controller.controller_node import ControllerNode
+from iqv_controller.manoeuvre_node import ManoeuvreNode
 from iqv_controller.thrust_allocator_node import ThrustAllocatorNode
+from iqv_metrics.bag.recorder_node import RecorderNode
+from iqv_metrics.bag.replay_node import ReplayNode
+from iqv_trajectory.trajectory_node import TrajectoryNode
 from iqv_vessel_sim.model import VESSEL
 from iqv_vessel_sim.sim.settings import SIMULATION
 from iqv_vessel_sim.sim.sim_node import VesselSimNode
@@ -70,26 +75,49 @@ def test_a_bad_field_parameter_is_refused_naming_it(cls, overrides, message):
     assert str(info.value).startswith(message), str(info.value)
 
 
-def test_a_simulator_that_refuses_its_parameters_leaves_no_node_on_the_domain():
+@pytest.mark.parametrize(
+    "cls, node_name, overrides, field",
+    [
+        (VesselSimNode, "vessel_sim", {"damping_model": "cubic"}, "damping_model"),
+        (
+            ThrustAllocatorNode,
+            "thrust_allocator",
+            {"vessel_file": "catamaran_usv.yaml", "yaw_weight": 0.0},
+            "yaw_weight",
+        ),
+        (TrajectoryNode, "trajectory", {"publish_every": 1000}, "publish_every"),
+        (ControllerNode, "iqv_controller", {"controller_type": "pid"}, "controller_type"),
+        (ManoeuvreNode, "manoeuvre", {"plan": "[1, 2"}, "plan"),
+        (RecorderNode, "recorder", {"compression": "zip"}, "compression"),
+        (ReplayNode, "replay", {}, "recording"),
+    ],
+)
+def test_a_node_that_refuses_its_parameters_leaves_nothing_on_the_domain(cls, node_name, overrides, field):
     """Its parameter services are up before the refusal. Left there (the half-built node lives on in the
-    refusal's traceback), a /vessel_sim that no executor spins takes the set_parameters requests meant for
-    the simulator started next on the domain, and never answers them."""
+    refusal's traceback, here pytest's), a node that no executor spins takes the set_parameters requests
+    meant for the node of its name started next on the domain, and never answers them."""
     from node_harness import Probe, wait_for
 
-    with pytest.raises(ValueError) as info:
-        _build(VesselSimNode, {"damping_model": "cubic"})
-    control = rclpy.Context()
-    rclpy.init(context=control, domain_id=fresh_domain())
-    node = rclpy.create_node("schema_control", context=control)  # seen within the wait: discovery works
-    probe = Probe(fresh_domain())
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=fresh_domain())
+    probe = None
     try:
-        wait_for(lambda: probe.node.count_services("/schema_control/set_parameters") == 1, 30.0, "the control")
-        assert probe.node.count_services("/vessel_sim/set_parameters") == 0, probe.node.get_node_names()
+        with pytest.raises(ValueError) as info:
+            cls(context=context, parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
+        # A node of the same participant, made after the refusal: the graph news that brings it to the
+        # probe lists every node of the participant, the refused one too if it is still there.
+        control = rclpy.create_node("schema_control", context=context)
+        probe = Probe(fresh_domain())
+        names = probe.node.get_node_names
+        wait_for(lambda: "schema_control" in names(), 30.0, "the control")
+        assert node_name not in names(), names()
+        assert probe.node.count_services(f"/{node_name}/set_parameters") == 0
+        control.destroy_node()
     finally:
-        probe.close()
-        node.destroy_node()
-        control.try_shutdown()
-    assert "damping_model" in str(info.value)
+        if probe is not None:
+            probe.close()
+        context.try_shutdown()
+    assert field in str(info.value), str(info.value)
 
 
 # ---------------------------------------------------------------------------

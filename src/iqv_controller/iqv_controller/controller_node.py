@@ -106,6 +106,7 @@ from iqv_vessel_sim.ros.node_support import (
     parameter_error,
     poll_clock,
     run_node,
+    set_up_or_destroy,
 )
 from iqv_vessel_sim.validation import check_keys
 
@@ -118,6 +119,10 @@ RUNTIME_LIMITS = {f.name: f for f in RUNTIME_LIMIT_FIELDS}
 class ControllerNode(LifecycleNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("iqv_controller", **kwargs)
+        set_up_or_destroy(self, self._set_up)  # a node that refuses to start leaves nothing on the domain
+
+    def _set_up(self) -> None:
+        """Parameters, gains and limits, interfaces; with autostart, configure and activate."""
         guard_change_state(self)  # a request the current state has no transition for: refused, not raised
         # Declared and checked here, so that a bad parameter file stops the start-up naming the parameter;
         # configure reads the vessel file again and builds everything from these values.

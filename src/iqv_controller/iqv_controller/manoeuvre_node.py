@@ -38,6 +38,7 @@ from iqv_vessel_sim.ros.node_support import (
     odometry_qos,
     parameter_error,
     run_node,
+    set_up_or_destroy,
     yaml_block,
 )
 
@@ -45,6 +46,10 @@ from iqv_vessel_sim.ros.node_support import (
 class ManoeuvreNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("manoeuvre", **kwargs)
+        set_up_or_destroy(self, self._set_up)  # a node that refuses to start leaves nothing on the domain
+
+    def _set_up(self) -> None:
+        """Parameters and plan, interfaces and timers."""
         p = declare_block(self, MANOEUVRE_NODE)  # every parameter, checked by its field (node_parameters)
         self.vessel, _ = load_vessel_parameters(self)
         self.convention, _, self.body_frame = frame_ids(p)

@@ -56,6 +56,7 @@ from iqv_vessel_sim.ros.node_support import (
     load_vessel_parameters,
     observe_commanders,
     run_node,
+    set_up_or_destroy,
 )
 from iqv_vessel_sim.thrusters import ThrustAllocator
 
@@ -70,6 +71,10 @@ def thruster_topic(pattern: str, name: str) -> str:
 class ThrustAllocatorNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("thrust_allocator", **kwargs)
+        set_up_or_destroy(self, self._set_up)  # a node that refuses to start leaves nothing on the domain
+
+    def _set_up(self) -> None:
+        """Parameters, vessel file and allocator, interfaces and timers."""
         p = declare_block(self, ALLOCATOR_NODE)  # every parameter, checked by its field (node_parameters)
         self.vessel, self.vessel_path = load_vessel_parameters(self)
         if not self.vessel.thrusters:

@@ -66,6 +66,7 @@ from iqv_vessel_sim.ros.node_support import (
     parameter_error,
     poll_clock,
     run_node,
+    set_up_or_destroy,
     yaml_block,
 )
 from iqv_vessel_sim.ros.viz import MARKER_QOS, REFERENCE_MARKER_TOPIC, reference_marker
@@ -91,6 +92,10 @@ def point_from_reference(stamp_ns: int, ref: Reference) -> conv.ReferencePoint:
 class TrajectoryNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("trajectory", **kwargs)
+        set_up_or_destroy(self, self._set_up)  # a node that refuses to start leaves nothing on the domain
+
+    def _set_up(self) -> None:
+        """Parameters and trajectory, interfaces, the time base and the first window."""
         self._rejected_times = 0
         self._rejected_odometry = 0
         p = declare_block(self, TRAJECTORY_NODE)  # every parameter, checked by its field (node_parameters)

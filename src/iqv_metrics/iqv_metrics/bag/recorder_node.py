@@ -202,11 +202,17 @@ class RecorderNode(Node):
     """
 
     def __init__(self, **kwargs: Any) -> None:
+        from iqv_vessel_sim.ros.node_support import set_up_or_destroy
+
+        super().__init__("recorder", **kwargs)
+        set_up_or_destroy(self, self._set_up)  # a node that refuses to start leaves nothing on the domain
+
+    def _set_up(self) -> None:
+        """Parameters, the output file and its manifest, the subscriptions and timers."""
         from rclpy.clock import Clock, ClockType
 
         from iqv_vessel_sim.ros.node_support import DIAGNOSTICS_QOS, declare_block
 
-        super().__init__("recorder", **kwargs)
         p = declare_block(self, RECORDER_NODE)  # every parameter, checked by its field (bag.node_parameters)
         values: dict[str, Any] = {k: list(v) if isinstance(v, tuple) else v for k, v in p.items()}
         self.cfg = RecorderConfig(**values)

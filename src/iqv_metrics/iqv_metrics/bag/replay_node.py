@@ -169,12 +169,18 @@ class ReplayNode(Node):
     """
 
     def __init__(self, **kwargs: Any) -> None:
+        from iqv_vessel_sim.ros.node_support import set_up_or_destroy
+
+        super().__init__("replay", **kwargs)
+        set_up_or_destroy(self, self._set_up)  # a node that refuses to start leaves nothing on the domain
+
+    def _set_up(self) -> None:
+        """Parameters, the recording and its plan, the publishers."""
         from rclpy.qos import QoSProfile, QoSReliabilityPolicy
         from rosgraph_msgs.msg import Clock
 
         from iqv_vessel_sim.ros.node_support import declare_block
 
-        super().__init__("replay", **kwargs)
         p = declare_block(self, REPLAY_NODE)  # every parameter, checked by its field (bag.node_parameters)
         self.path = str(p["recording"])
         self.rate = float(p["rate"])

@@ -1,6 +1,7 @@
 """Shared helpers of the node set: QoS profiles, parameter declaration from schema blocks, the vessel
-and frames of the declared parameters, the node main loop (run_node) and, for nodes that must
-close a file first, SIGINT/SIGTERM collection.
+and frames of the declared parameters, the node main loop (run_node), the destruction of a node that
+refuses to start (set_up_or_destroy) and, for nodes that must close a file first, SIGINT/SIGTERM
+collection.
 
 Every parameter is a field of its node's block (iqv_vessel_sim.schema; the blocks: the
 ``node_parameters`` modules and ``sim.sim_parameters``), declared by ``declare_block`` with a
@@ -194,6 +195,26 @@ def check_no_unknown_parameters(node: Node) -> None:
         raise ValueError(
             f"parameter '{unknown[0]}': not a parameter of {node.get_name()} (unknown: {', '.join(unknown)})"
         )
+
+
+def set_up_or_destroy(node: Node, set_up: Callable[[], None]) -> None:
+    """Run a node constructor's body (``set_up``, after ``Node.__init__``); if it raises, destroy the node
+    and re-raise.
+
+    ``Node.__init__`` has started the parameter services before the parameters are checked. A node that
+    refuses them and stays, kept alive by the refusal's traceback, is a participant that no executor spins:
+    a ``set_parameters`` call meant for the node of that name started next on the domain goes to it, and is
+    never answered.
+    """
+    try:
+        set_up()
+    except BaseException:
+        node.destroy_node()
+        # a lifecycle node's state machine holds the node's handle: the node leaves the graph with it
+        machine = getattr(node, "_state_machine", None)
+        if machine is not None:
+            machine.destroy_when_not_in_use()
+        raise
 
 
 def parameter_error(exc: Exception) -> ValueError:

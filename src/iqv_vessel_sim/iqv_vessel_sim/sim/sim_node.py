@@ -85,6 +85,7 @@ from iqv_vessel_sim.ros.node_support import (
     observe_commanders,
     parameter_error,
     run_node,
+    set_up_or_destroy,
 )
 from iqv_vessel_sim.ros.viz import VesselViz
 from iqv_vessel_sim.sim.plant import deadband, is_state_sane
@@ -99,13 +100,7 @@ NS_PER_S = 1_000_000_000
 class VesselSimNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("vessel_sim", **kwargs)
-        try:
-            self._set_up()
-        except BaseException:
-            # A node that refuses to start leaves nothing on the graph: its parameter services are up
-            # already, and a /vessel_sim that no executor spins would take requests and never answer.
-            self.destroy_node()
-            raise
+        set_up_or_destroy(self, self._set_up)  # a simulator that refuses to start leaves nothing on the domain
 
     def _set_up(self) -> None:
         """Parameters, plant, interfaces and timers; the start-up report and the state at t_0."""
