@@ -173,10 +173,7 @@ class ThrustAllocatorNode(Node):
         """The one-commander check of a message (its publication sequence number, the matched count)."""
         seq = info.get("publication_sequence_number")
         was = self.policy.contested
-        ok, _ = self.policy.admit(seq, self.sub_cmd.get_publisher_count())
-        if not ok and not self.policy.ready and not self.policy.contested:
-            self._check_graph()  # the first command came before the first look at the graph
-            ok, _ = self.policy.admit(seq, self.sub_cmd.get_publisher_count())
+        ok = self.policy.admit_or_look(seq, self.sub_cmd.get_publisher_count, self._check_graph)
         self._after_policy(was)
         if not ok:
             self.stats["refused_commands"] += 1
