@@ -140,6 +140,27 @@ def test_sigterm_finishes_cleanly_and_late_join_gets_latched_history(ros_node, t
     assert [deserialize_message(m.data, Clock).clock.sec for m in r.messages] == list(range(20))
 
 
+def test_stop_signals_after_the_first_leave_the_exit_clean(tmp_path: Path) -> None:
+    """Ctrl-C in a terminal under ros2 launch: one SIGINT from the terminal, more from ros2 launch.
+
+    A SIGINT every millisecond from the first until the process is gone: before, one arriving while
+    the interpreter finalised (its Python handler reset to the default) killed the recorder after it
+    had closed its file (exit -2)."""
+    out = tmp_path / "twice.mcap"
+    rec = NodeProcess(RECORDER, {"output": str(out), "topics": ["/twice/c"]})
+    try:
+        rec.wait_for("waiting for publishers on: /twice/c")
+        deadline = time.monotonic() + 15.0
+        while rec.proc.poll() is None and time.monotonic() < deadline:
+            rec.proc.send_signal(signal.SIGINT)
+            time.sleep(0.001)
+        assert rec.wait(5.0) == 0, rec.output
+    finally:
+        rec.kill()
+    assert "finished" in rec.output and "SIGINT" in rec.output
+    assert read_recording(out).has_summary
+
+
 def test_sigkill_leaves_a_readable_file_up_to_the_last_chunk(ros_node, tmp_path: Path) -> None:
     out = tmp_path / "killed.mcap"
     from rosgraph_msgs.msg import Clock

@@ -375,6 +375,7 @@ def main(args: list[str] | None = None) -> int:
 
     from iqv_vessel_sim.ros.node_support import (
         check_no_unknown_parameters,
+        ignore_further_stop_signals,
         init_collecting_stop_signals,
         try_shutdown_quietly,
     )
@@ -394,6 +395,7 @@ def main(args: list[str] | None = None) -> int:
         if node is not None:
             node.abandon()
     finally:
+        ignore_further_stop_signals()  # the file is closed (or abandoned): nothing left for a signal to stop
         if node is not None:
             node.destroy_node()
         try_shutdown_quietly()

@@ -342,6 +342,7 @@ def main(args: list[str] | None = None) -> int:
 
     from iqv_vessel_sim.ros.node_support import (
         check_no_unknown_parameters,
+        ignore_further_stop_signals,
         init_collecting_stop_signals,
         try_shutdown_quietly,
     )
@@ -359,6 +360,7 @@ def main(args: list[str] | None = None) -> int:
         status = 1
         (node.get_logger() if node is not None else log).error(str(exc))
     finally:
+        ignore_further_stop_signals()  # the play is over: nothing left for a signal to stop
         if node is not None:
             node.destroy_node()
         try_shutdown_quietly()

@@ -329,6 +329,18 @@ def init_collecting_stop_signals(args: Sequence[str] | None = None) -> list[str]
     return stop_reasons
 
 
+def ignore_further_stop_signals() -> None:
+    """After the spin of a node that collects its stop signals: SIGINT and SIGTERM ignored to the end.
+
+    Its handler is a Python function, which the interpreter resets to the default (terminate) while it
+    finalises; Ctrl-C in a terminal reaches every process of ros2 launch's group and ros2 launch sends
+    one more, and that second SIGINT, arriving then, killed a recorder that had closed its file cleanly
+    (exit -2, "process has died"). An ignored signal stays ignored through finalisation.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+
+
 _INTERRUPTED: list[int] = []  # the SIGINTs this process has received (run_node's handler)
 
 
