@@ -16,10 +16,11 @@ import pytest
 from e2e_util import PAPER_SCENARIOS, describe, max_rel_diff, offline_metrics, run_nodes
 
 SHORT = ["duration=20"]
-#: two scenarios that differ in vessel, trajectory, disturbance and frame convention (default tier)
+#: two scenarios that differ in vessel, trajectory, disturbance and frame convention; the first in the long
+#: tier, since tests/e2e/test_lockstep_recorded.py runs SIRENE's linear path in enu against offline by default
 FAMILIES = [
-    ("sirene_linear_const", "enu"),
-    ("kambara_cycloid_var", "ned"),
+    pytest.param("sirene_linear_const", "enu", marks=pytest.mark.full, id="sirene_linear_const-enu"),
+    pytest.param("kambara_cycloid_var", "ned", id="kambara_cycloid_var-ned"),
 ]
 #: the other vessel x trajectory families (full tier)
 MORE_FAMILIES = [

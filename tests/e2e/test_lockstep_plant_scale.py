@@ -7,6 +7,8 @@ Independent check that the factors acted: the unperturbed scenario's offline met
 
 from __future__ import annotations
 
+import pytest
+
 from e2e_util import describe, max_rel_diff, offline_metrics, run_nodes
 
 #: inertia, linear and quadratic damping, on a nonlinear-damping vessel (Kambara)
@@ -14,6 +16,7 @@ SCALE = "vessel.plant_scale={m11: 1.3, m33: 0.85, N_r: 0.8, X_abs_u_u: 1.2}"
 SETS = ["duration=5", SCALE]
 
 
+@pytest.mark.full  # ~7 s; its default-tier sibling: the vessel pipeline's factors (tests/unit/test_vessel_setup.py)
 def test_plant_scale_lockstep_equals_offline(tmp_path):
     res = run_nodes("kambara_cycloid_var", tmp_path, SETS)
     assert res.ok, describe(res)
