@@ -46,14 +46,13 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from iqv_metrics.campaigns.spec import Campaign
-from iqv_metrics.evaluation.metrics import METRIC_LABELS
 from iqv_metrics.offline import batch
 from iqv_metrics.offline.engine import RunResult, run
 
-#: Every metric a run can have (IQV-only and CL-only ones are null for the other controller).
-METRIC_COLUMNS = tuple(METRIC_LABELS)
-LIMIT_SIGNALS = ("u", "v", "tau_u", "tau_r")
-LIMIT_COLUMNS = tuple(f"{kind}_{s}" for s in LIMIT_SIGNALS for kind in ("peak", "time_above"))
+# Every metric a run can have (IQV-only and CL-only ones are null for the other controller) and the limit
+# report's columns: the batch kernel's output columns, whose home is the kernel's layout
+from iqv_metrics.offline.layout import LIMIT_COLUMNS, METRIC_COLUMNS
+
 #: Target task length (s): Dask's per-task cost (3-6 ms measured, tools/benchmark.py) stays < 1 %.
 TARGET_TASK_SECONDS = 1.0
 #: Chunks per worker at least, so that the load balances and a resume loses little.
