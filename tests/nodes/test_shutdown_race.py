@@ -4,13 +4,18 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import pytest
 import rclpy
 import rclpy.node
 
 from iqv_vessel_sim.ros import node_support
+
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_a_context_shut_down_in_between_is_tolerated(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -98,3 +103,47 @@ def test_an_error_without_a_sigint_is_still_exit_2(monkeypatch: pytest.MonkeyPat
         assert node_support.run_node(Failing, "fails_in_a_callback", []) == 2
     finally:
         signal.signal(signal.SIGINT, previous)
+
+
+STUCK_NODE = """
+import sys, time
+import rclpy.node
+from iqv_vessel_sim.ros import node_support
+
+node_support.CLEANUP_WATCHDOG_S = 1.0
+
+
+class Stuck(rclpy.node.Node):
+    def __init__(self):
+        super().__init__("stuck_in_clean_up")
+        self.create_timer(0.05, lambda: print("spinning", flush=True))
+
+    def destroy_node(self):
+        time.sleep(60.0)  # a clean-up that does not end
+
+
+sys.exit(node_support.run_node(Stuck, "stuck", []))
+"""
+
+
+def test_a_clean_up_that_hangs_dumps_the_stacks_and_exits_1(tmp_path: Path) -> None:
+    """A node process whose clean-up hangs after SIGINT says where and ends, instead of waiting for a SIGKILL."""
+    from node_harness import fresh_domain, node_env
+
+    env = node_env(fresh_domain())
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src" / "iqv_vessel_sim"), env.get("PYTHONPATH", "")])
+    script = tmp_path / "stuck_node.py"
+    script.write_text(STUCK_NODE)
+    proc = subprocess.Popen(
+        [sys.executable, str(script)], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    try:
+        assert proc.stdout is not None and proc.stdout.readline().strip() == "spinning"
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=40.0)  # the clean-up alone would take 60 s
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 1, err
+    assert "Timeout (0:00:01)!" in err and "in destroy_node" in err, err

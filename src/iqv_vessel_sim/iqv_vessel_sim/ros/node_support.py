@@ -15,6 +15,8 @@ ignored).
 
 from __future__ import annotations
 
+import faulthandler
+import gc
 import os
 import signal
 import sys
@@ -341,6 +343,12 @@ def ignore_further_stop_signals() -> None:
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
 
+#: Seconds a stopping node's clean-up (destroy, rclpy shutdown, the DDS participant's end) may take before it
+#: counts as hung: then every thread's stack goes to stderr and the process exits 1. Under ros2 launch
+#: a hung clean-up otherwise waits for the SIGKILL (SIGINT, SIGTERM 5 s later, SIGKILL 5 s after
+#: that), since rclpy's SIGTERM handler only shuts a context down, and leaves no trace of where it hung.
+CLEANUP_WATCHDOG_S = 8.0
+
 _INTERRUPTED: list[int] = []  # the SIGINTs this process has received (run_node's handler)
 
 
@@ -357,7 +365,8 @@ def run_node(make_node: Callable[[], Node], logger_name: str, args: Sequence[str
     (bad parameter: the message names it; rcl refused to initialise, e.g. a
     security enclave missing from the keystore: one line naming it), 2 on an
     unexpected error. A node
-    with a ``run_stats()`` method (name -> value) has them logged on the way out.
+    with a ``run_stats()`` method (name -> value) has them logged on the way out. A clean-up that
+    has not ended CLEANUP_WATCHDOG_S after the stop dumps every thread's stack and exits 1.
     """
     # A process started in the background of a non-interactive shell inherits SIGINT ignored;
     # the node set is stopped with SIGINT, so take it back before rclpy installs its handler.
@@ -370,7 +379,8 @@ def run_node(make_node: Callable[[], Node], logger_name: str, args: Sequence[str
     except KeyboardInterrupt:
         try_shutdown_quietly()
         return 0
-    node = None
+    node: Node | None = None
+    executor: SingleThreadedExecutor | None = None
     code = 0
     try:
         try:
@@ -409,6 +419,7 @@ def run_node(make_node: Callable[[], Node], logger_name: str, args: Sequence[str
         # Stopping: a further SIGINT must not break the clean-up with a KeyboardInterrupt (Ctrl-C in a
         # terminal reaches every process of ros2 launch's group, and ros2 launch then sends one more).
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+        faulthandler.dump_traceback_later(CLEANUP_WATCHDOG_S, exit=True)  # a C thread: fires without the GIL
         if node is not None:
             run_stats = getattr(node, "run_stats", None)
             if run_stats is not None:
@@ -420,6 +431,11 @@ def run_node(make_node: Callable[[], Node], logger_name: str, args: Sequence[str
                     shutdown_log.error(f"shutdown: {exc!r}")
             node.destroy_node()
         try_shutdown_quietly()
+        # The DDS participant goes with the last reference to the context: drop the node's and the
+        # executor's here, inside the watched clean-up, rather than at the interpreter's exit.
+        node = executor = None
+        gc.collect()
+        faulthandler.cancel_dump_traceback_later()
     return code
 
 
