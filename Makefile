@@ -12,6 +12,12 @@ ROS_ENV := tools/ros-env
 ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 100 + 100 )))
 TEST_ENV := ROS_PYTHON_CHECK_FIELDS=1 ROS_DOMAIN_ID=$(ROS_DOMAIN_ID) ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 
+# The suite runs in parallel (pytest-xdist): one more worker than cores, since the node tests wait on
+# their processes more than they compute. Each worker claims a DDS domain of its own (the lock above).
+# TEST_WORKERS=0 runs it in one process.
+TEST_WORKERS ?= $(shell echo $$(( $$(nproc) + 1 )))
+PYTEST := python -m pytest tests -q -n $(TEST_WORKERS) --dist worksteal
+
 # Lint and type gates (configuration: pyproject.toml), all failing the build:
 # ruff check and ruff format on src, tests and tools; mypy on the four
 # packages in one run and on each test directory (each has its own conftest).
@@ -38,11 +44,11 @@ lint: bootstrap
 
 # The default tier (CI): every test except those marked `full`.
 test: lint
-	$(TEST_ENV) $(ROS_ENV) python -m pytest tests -q
+	$(TEST_ENV) $(ROS_ENV) $(PYTEST)
 
 # Both tiers: adds the full-length scenario runs and the reproduction report.
 test-full: lint
-	$(TEST_ENV) $(ROS_ENV) python -m pytest tests -q -m "full or not full"
+	$(TEST_ENV) $(ROS_ENV) $(PYTEST) -m "full or not full"
 
 bench: bootstrap
 	$(ROS_ENV) python tools/benchmark.py

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -101,9 +102,15 @@ def test_a_node_that_refuses_its_parameters_leaves_nothing_on_the_domain(cls, no
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=fresh_domain())
     probe = None
+    # A name of its own: another test's node of the class's name, still on this run's domain, is not this one.
+    node_name = f"refused_{node_name}_{os.getpid()}"
     try:
         with pytest.raises(ValueError) as info:
-            cls(context=context, parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
+            cls(
+                context=context,
+                cli_args=["--ros-args", "-r", f"__node:={node_name}"],
+                parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()],
+            )
         # A node of the same participant, made after the refusal: the graph news that brings it to the
         # probe lists every node of the participant, the refused one too if it is still there.
         control = rclpy.create_node("schema_control", context=context)
