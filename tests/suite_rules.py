@@ -8,17 +8,26 @@
   is expected: the test carries ``@pytest.mark.expected_skip("why")``, or the
   skip reason starts with ``EXPECTED_SKIP_PREFIX`` (for module-level skips,
   which no marker reaches).
+- A test module leaves no ROS node process behind: once its last test is torn down
+  (its module-scoped fixtures too), a child process of the test run whose argv holds
+  ``--ros-args`` that is still alive ``LEFTOVER_GRACE_S`` later is killed, and that
+  teardown fails naming it. The workers of a parallel run each keep one DDS domain
+  for all their tests, so a node left running would meet the next module's nodes.
 """
 
 from __future__ import annotations
 
 import os
+import signal
+import time
 from collections.abc import Generator
 from typing import Any
 
 import pytest
 
 EXPECTED_SKIP_PREFIX = "expected skip:"
+#: Seconds a test module's node processes may take to end after its last teardown (a stop under load).
+LEFTOVER_GRACE_S = 10.0
 
 
 def in_ci() -> bool:
@@ -75,3 +84,47 @@ def pytest_make_collect_report(collector: pytest.Collector) -> Generator[None, A
     if _unexpected(reason, None):
         report.outcome = "failed"
         report.longrepr = f"module skipped in CI: {reason}"
+
+
+def node_children() -> dict[int, str]:
+    """This process's live child processes that are ROS nodes (``--ros-args`` in their argv): pid -> argv."""
+    me, found = os.getpid(), {}
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+            if int(fields[1]) != me or fields[0] == "Z":  # field 4 is the parent; a zombie has ended
+                continue
+            with open(f"/proc/{entry}/cmdline", "rb") as f:
+                argv = f.read().split(b"\0")
+        except (OSError, IndexError, ValueError):
+            continue  # gone in between, or not ours to read
+        if b"--ros-args" in argv:
+            found[int(entry)] = " ".join(a.decode(errors="replace") for a in argv if a)
+    return found
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_teardown(item: pytest.Item, nextitem: pytest.Item | None) -> Generator[None, Any, None]:
+    yield
+    module = getattr(item, "module", None)  # a pytest.Function's; other items have none
+    if nextitem is not None and getattr(nextitem, "module", None) is module:
+        return
+    if not os.path.isdir("/proc"):
+        return  # no process table to read (not Linux)
+    left = node_children()
+    end = time.monotonic() + LEFTOVER_GRACE_S
+    while left and time.monotonic() < end:
+        time.sleep(0.1)
+        left = node_children()
+    for pid in left:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    if left:
+        names = "; ".join(f"pid {pid}: {argv[:200]}" for pid, argv in sorted(left.items()))
+        where = module.__name__ if module is not None else item.nodeid
+        raise AssertionError(f"{where} left node processes running: {names}")

@@ -85,3 +85,38 @@ def test_in_ci_a_module_skipped_at_import_fails(pytester: pytest.Pytester, monke
 def test_the_full_marker_selects_the_long_tier(suite: pytest.Pytester, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.delenv("CI", raising=False)
     suite.runpytest("-m", "full", *ISOLATED).assert_outcomes(passed=1, deselected=6)
+
+
+LEAKS = """
+import subprocess, sys
+
+def test_leaves_a_node_running():
+    subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)", "--ros-args", "-r", "__node:=leaked"])
+"""
+
+STOPS = """
+import subprocess, sys
+
+def test_stops_its_node():
+    p = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)", "--ros-args", "-r", "__node:=stopped"])
+    p.kill()
+    p.wait()
+
+def test_starts_nothing():
+    pass
+"""
+
+
+def test_a_module_that_leaves_a_node_running_fails_and_the_node_is_killed(
+    pytester: pytest.Pytester, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import suite_rules
+
+    monkeypatch.setattr(suite_rules, "LEFTOVER_GRACE_S", 0.5)
+    pytester.makeconftest('pytest_plugins = ("suite_rules",)\n')
+    pytester.makepyfile(test_leaks=LEAKS, test_stops=STOPS)
+    result = pytester.runpytest("-p", "no:cacheprovider", *ISOLATED)
+    result.assert_outcomes(passed=3, errors=1)
+    result.stdout.fnmatch_lines(["*test_leaks left node processes running: pid *__node:=leaked*"])
+    assert "__node:=stopped" not in result.stdout.str()
+    assert not any("__node:=leaked" in argv for argv in suite_rules.node_children().values())  # killed
