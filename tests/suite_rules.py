@@ -8,8 +8,10 @@
   is expected: the test carries ``@pytest.mark.expected_skip("why")``, or the
   skip reason starts with ``EXPECTED_SKIP_PREFIX`` (for module-level skips,
   which no marker reaches).
-- A test module leaves no ROS node process behind: once its last test is torn down
-  (its module-scoped fixtures too), a child process of the test run whose argv holds
+- A test module leaves no ROS node behind. Once its last test and its module-scoped
+  fixtures are torn down, the garbage collector runs (an in-process node kept by a
+  reference cycle stays on the DDS domain after destroy_node and its context's
+  shutdown until collected), and a child process of the test run whose argv holds
   ``--ros-args`` that is still alive ``LEFTOVER_GRACE_S`` later is killed, and that
   teardown fails naming it. The workers of a parallel run each keep one DDS domain
   for all their tests, so a node left running would meet the next module's nodes.
@@ -17,6 +19,7 @@
 
 from __future__ import annotations
 
+import gc
 import os
 import signal
 import time
@@ -112,6 +115,9 @@ def pytest_runtest_teardown(item: pytest.Item, nextitem: pytest.Item | None) -> 
     module = getattr(item, "module", None)  # a pytest.Function's; other items have none
     if nextitem is not None and getattr(nextitem, "module", None) is module:
         return
+    # An in-process node that a reference cycle keeps (ControllerNode does) stays on the domain, its DDS
+    # participant with it, after destroy_node and the context's shutdown, until the cycle is collected.
+    gc.collect()
     if not os.path.isdir("/proc"):
         return  # no process table to read (not Linux)
     left = node_children()
