@@ -46,9 +46,11 @@ lint: bootstrap
 test: lint
 	$(TEST_ENV) $(ROS_ENV) $(PYTEST)
 
-# Both tiers: adds the full-length scenario runs and the reproduction report.
+# Both tiers: adds the full-length scenario runs and the reproduction report. In one process: in
+# parallel workers, 2 of 3 runs failed a node test that met another test's in-process node still
+# on the worker's domain (a ghost the module-end garbage collection did not always clear).
 test-full: lint
-	$(TEST_ENV) $(ROS_ENV) $(PYTEST) -m "full or not full"
+	$(TEST_ENV) $(ROS_ENV) python -m pytest tests -q -m "full or not full"
 
 bench: bootstrap
 	$(ROS_ENV) python tools/benchmark.py
