@@ -309,6 +309,46 @@ def test_local_cluster_equals_serial_bit_for_bit(tmp_path: Path) -> None:
     assert "iqv_metrics" in json.loads((tmp_path / "dask" / "meta.json").read_text())["version"]
 
 
+def test_a_cluster_that_does_not_close_loses_no_run(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The cluster's close timing out once every run is in (a machine too loaded for the scheduler's
+    deadline): a warning, the results written, the summary returned, not a traceback."""
+    from iqv_metrics.campaigns import run as campaign_run
+
+    real_connect = campaign_run.connect
+
+    def connect(workers: int, scheduler: str | None) -> tuple[object, object]:
+        client, cluster = real_connect(workers, scheduler)
+        real_close = cluster.close
+
+        def close(timeout: float | None = None) -> None:
+            real_close(timeout=timeout)  # the processes still end: only the error is made up
+            raise TimeoutError("close past its deadline")
+
+        cluster.close = close
+        return client, cluster
+
+    monkeypatch.setattr(campaign_run, "connect", connect)
+    summary = run_campaign(load_campaign(write_campaign(tmp_path, runs=2)), tmp_path / "out", workers=1)
+    assert summary.total == 4 and summary.errors == 0
+    assert pq.read_table(tmp_path / "out" / "results.parquet").num_rows == 4
+    assert "the local Dask cluster did not close cleanly (TimeoutError: close past its deadline)" in (
+        capsys.readouterr().err
+    )
+
+
+def test_a_client_that_fails_to_close_is_a_warning(capsys: pytest.CaptureFixture[str]) -> None:
+    from iqv_metrics.campaigns.run import disconnect
+
+    class Client:
+        def close(self) -> None:
+            raise OSError("stream closed")
+
+    disconnect((Client(), None))
+    assert "the Dask client did not close cleanly (OSError: stream closed)" in capsys.readouterr().err
+
+
 def test_out_dir_with_results_needs_resume(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     path = write_campaign(tmp_path, runs=1, duration=2.0)
     out = tmp_path / "o"

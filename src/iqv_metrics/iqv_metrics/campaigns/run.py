@@ -28,6 +28,7 @@ worker processes, or an existing scheduler.
 from __future__ import annotations
 
 import json
+import logging
 import math
 import os
 import resource
@@ -61,6 +62,9 @@ MIN_CHUNKS_PER_WORKER = 4
 PROBE_RUNS = 4
 #: Tasks kept submitted per worker (one running, the next waiting), so a worker never waits for the driver.
 TASKS_PER_WORKER = 2
+#: s, how long closing a local cluster may take before the campaign goes on without it (its worker
+#: processes are killed first; a close beyond this is a machine too loaded to answer, not lost work)
+CLUSTER_CLOSE_TIMEOUT_S = 20.0
 
 
 def project_version() -> str:
@@ -505,7 +509,10 @@ def disconnect(connection: tuple[Any, Any]) -> None:
     has loaded numba and LLVM takes 0.5-5 s to exit gracefully (interpreter finalisation), each; killed,
     the cluster closes in ~0.1-0.4 s. The nannies are told first, so they do not restart the workers."""
     client, cluster = connection
-    client.close()
+    try:
+        client.close()
+    except Exception as exc:
+        _not_closed("the Dask client", exc)
     if cluster is None:
         return
     for nanny in list(getattr(cluster, "workers", {}).values()):
@@ -517,7 +524,27 @@ def disconnect(connection: tuple[Any, Any]) -> None:
             os.kill(pid, signal.SIGKILL)
         except OSError:  # exited already
             pass
-    cluster.close()
+    # A close that times out (a machine so loaded that the scheduler misses its deadline) must not turn
+    # finished work into a traceback: the parts are on disk, the results are merged after this. Tornado
+    # logs the timed-out task's traceback on its own; kept out of the terminal, the warning says it.
+    tornado_log = logging.getLogger("tornado.application")
+    level = tornado_log.level
+    tornado_log.setLevel(logging.CRITICAL)
+    try:
+        cluster.close(timeout=CLUSTER_CLOSE_TIMEOUT_S)
+    except Exception as exc:
+        _not_closed("the local Dask cluster", exc)
+    finally:
+        tornado_log.setLevel(level)
+
+
+def _not_closed(what: str, exc: BaseException) -> None:
+    print(
+        f"campaign: warning: {what} did not close cleanly ({type(exc).__name__}: {exc or 'no message'}); "
+        "every finished run is on disk, and its processes end with this one",
+        file=sys.stderr,
+        flush=True,
+    )
 
 
 def _run_on_dask(
