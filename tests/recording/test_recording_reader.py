@@ -137,3 +137,49 @@ def test_file_without_summary_written_by_mcap(tmp_path: Path) -> None:
     p.write_bytes(buf.getvalue())
     rec = read_recording(p)
     assert len(rec.messages) == 7 and not rec.truncated
+
+
+def test_no_collection_while_reading_and_the_collector_left_as_found(tmp_path: Path) -> None:
+    """Reading pauses the garbage collector (every record read stays alive, so a collection would free
+    nothing and rescan what was read): no collection while a file is read and decoded. Afterwards it is
+    on again, the frozen objects are those frozen before (a node's start-up objects stay frozen), a
+    collector that was off stays off, and the messages decode as before."""
+    import gc
+
+    p = tmp_path / "full.mcap"
+    _write(p, n=6000)
+    collections: list[int] = []
+
+    def count(phase: str, info: dict[str, int]) -> None:
+        if phase == "start":
+            collections.append(info["generation"])
+
+    assert gc.isenabled()
+    gc.callbacks.append(count)
+    try:
+        rec = read_recording(p)
+        decoded = rec.decoded("/clock")
+    finally:
+        gc.callbacks.remove(count)
+    # without the pause the collector runs dozens of times here (37), each over what was read so far
+    assert collections == [], f"{len(collections)} collections while reading"
+    assert gc.isenabled() and gc.get_freeze_count() == 0
+    assert [msg.clock.sec for _, msg in decoded] == [k for k in range(6000) if k % 3]
+    rec = read_recording(tmp_path / "full.mcap")
+    assert len(rec.decoded("/other")) == 2000 and gc.isenabled()
+    gc.freeze()
+    try:
+        frozen = gc.get_freeze_count()
+        read_recording(p).decoded("/other")
+        assert gc.isenabled() and gc.get_freeze_count() == frozen  # not given back by the reader
+    finally:
+        gc.unfreeze()
+    gc.disable()
+    try:
+        read_recording(p)
+        assert not gc.isenabled()
+    finally:
+        gc.enable()
+    with pytest.raises(RecordingReadError):
+        read_recording(tmp_path / "missing.mcap")
+    assert gc.isenabled()

@@ -35,13 +35,15 @@ ROS installation needed).
 
 from __future__ import annotations
 
+import gc
 import io
 import json
 import os
 import struct
 import subprocess
 import zlib
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -174,23 +176,24 @@ class Recording:
         factory = DecoderFactory()
         out: list[tuple[RawMessage, Any]] = []
         decoders: dict[int, Callable[[bytes], Any]] = {}
-        for m in self.messages:
-            if m.topic != topic:
-                continue
-            dec = decoders.get(m.channel_id)
-            if dec is None:
-                ch = self.channels[m.channel_id]
-                schema = self.schemas.get(ch.schema_id)
-                d = factory.decoder_for(ch.message_encoding, schema)
-                if d is None:
-                    raise RecordingReadError(
-                        f"{self.path}: cannot decode topic {topic}: message encoding "
-                        f"{ch.message_encoding!r}, schema encoding {schema.encoding if schema else None!r} "
-                        "(need cdr / ros2msg)"
-                    )
-                f = fast_decoder(schema.name, schema.data) if fast and schema is not None else None
-                dec = decoders[m.channel_id] = f(d) if f is not None else d
-            out.append((m, dec(m.data)))
+        with collector_paused():  # every decoded message stays alive in ``out``
+            for m in self.messages:
+                if m.topic != topic:
+                    continue
+                dec = decoders.get(m.channel_id)
+                if dec is None:
+                    ch = self.channels[m.channel_id]
+                    schema = self.schemas.get(ch.schema_id)
+                    d = factory.decoder_for(ch.message_encoding, schema)
+                    if d is None:
+                        raise RecordingReadError(
+                            f"{self.path}: cannot decode topic {topic}: message encoding "
+                            f"{ch.message_encoding!r}, schema encoding {schema.encoding if schema else None!r} "
+                            "(need cdr / ros2msg)"
+                        )
+                    f = fast_decoder(schema.name, schema.data) if fast and schema is not None else None
+                    dec = decoders[m.channel_id] = f(d) if f is not None else d
+                out.append((m, dec(m.data)))
         return out
 
     # -- manifest ------------------------------------------------------------
@@ -268,6 +271,26 @@ class Recording:
 # ---------------------------------------------------------------------------
 # Reading
 # ---------------------------------------------------------------------------
+@contextmanager
+def collector_paused() -> Iterator[None]:
+    """The cyclic garbage collector off while a file's records or messages are read into objects that all
+    stay alive: a collection then frees nothing and only scans the growing heap again. Reading a 500 s
+    run's series from its 32 MB file (50,021 messages): 5.3-5.5 s with the collector, 2.6-2.8 s without it.
+    Nested uses leave it as the outermost found it."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            if gc.get_freeze_count() == 0:
+                # what was read, to the oldest generation without a scan (freeze, then unfreeze: two list
+                # splices); else the first collections after this one would each scan all of it again
+                gc.freeze()
+                gc.unfreeze()
+            gc.enable()
+
+
 def read_recording(path: str | os.PathLike[str], topics: Sequence[str] | None = None) -> Recording:
     """Read a recording; keep only ``topics`` (exact names) if given.
 
@@ -287,7 +310,7 @@ def read_recording(path: str | os.PathLike[str], topics: Sequence[str] | None = 
         f = open(p, "rb")
     except OSError as exc:
         raise RecordingReadError(f"cannot read recording {p}: {exc.strerror or exc}") from exc
-    with f:
+    with f, collector_paused():  # every record read stays alive in the Recording
         head = f.read(len(MAGIC))
         magic_ok = head == MAGIC
         if not magic_ok and not _header_follows(f, size):
