@@ -15,6 +15,7 @@ import sys
 import time
 from pathlib import Path
 from statistics import NormalDist
+from typing import Any
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -336,6 +337,28 @@ def test_a_cluster_that_does_not_close_loses_no_run(
     assert "the local Dask cluster did not close cleanly (TimeoutError: close past its deadline)" in (
         capsys.readouterr().err
     )
+
+
+def test_the_local_cluster_runs_dask_s_periodic_work_slowed() -> None:
+    """connect's LocalCluster: its scheduler's and each worker's periodic callbacks at the slowed intervals
+    (the settings reach the worker processes, not only this one), and no profiler in the workers."""
+    from iqv_metrics.campaigns.run import LOCAL_CLUSTER_CONFIG, connect, disconnect
+
+    connection = connect(1, None)
+    client, cluster = connection
+    try:
+
+        def periodic(dask_worker: Any) -> dict[str, float]:  # client.run hands the worker in by this name
+            return {name: pc.callback_time for name, pc in dask_worker.periodic_callbacks.items()}
+
+        (worker,) = client.run(periodic).values()
+        scheduler = {name: pc.callback_time for name, pc in cluster.scheduler.periodic_callbacks.items()}
+    finally:
+        disconnect(connection)
+    assert scheduler["monitor"] == worker["monitor"] == 5000.0  # ms
+    assert "profile" not in worker and "profile-cycle" not in worker
+    assert LOCAL_CLUSTER_CONFIG["distributed.admin.tick.interval"] == "200ms"
+    assert scheduler["tick"] == worker["tick"] == 200.0
 
 
 def test_a_client_that_fails_to_close_is_a_warning(capsys: pytest.CaptureFixture[str]) -> None:

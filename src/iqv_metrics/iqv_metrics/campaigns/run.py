@@ -62,6 +62,16 @@ MIN_CHUNKS_PER_WORKER = 4
 PROBE_RUNS = 4
 #: Tasks kept submitted per worker (one running, the next waiting), so a worker never waits for the driver.
 TASKS_PER_WORKER = 2
+#: Dask's periodic work in a local cluster of ours, slowed or off: with no dashboard nobody reads it, and the
+#: driver (scheduler, nannies, client) and each worker wake for it whatever the tasks do, on the cores the
+#: runs need (Dask's defaults in brackets)
+LOCAL_CLUSTER_CONFIG: dict[str, Any] = {
+    "distributed.worker.profile.enabled": False,  # (on) the workers' statistical profiler, a 10 ms sampler
+    "distributed.admin.system-monitor.interval": "5s",  # (500ms) each server's CPU, memory and network figures
+    "distributed.admin.system-monitor.disk": False,  # (on) and the host's disk counters with them
+    "distributed.admin.tick.interval": "200ms",  # (20ms) each event loop's health check
+    "distributed.worker.memory.monitor-interval": "1s",  # (100ms) the nannies' look at their worker's memory
+}
 #: s, how long closing a local cluster may take before the campaign goes on without it (its worker
 #: processes are killed first; a close beyond this is a machine too loaded to answer, not lost work)
 CLUSTER_CLOSE_TIMEOUT_S = 20.0
@@ -480,12 +490,11 @@ def connect(workers: int, scheduler: str | None) -> tuple[Any, Any]:
             raise ValueError(f"--scheduler {scheduler}: cannot connect ({exc})") from exc
     # the scheduler's HTTP endpoint moves to a free port when 8787 is taken: nothing to report
     warnings.filterwarnings("ignore", message="Port 8787 is already in use", category=UserWarning)
-    # no dashboard, so no use for the workers' statistical profiler (a thread sampling every 10 ms)
     # the worker processes start with Ctrl-C ignored (children keep an ignored SIGINT): a Ctrl-C in the
     # terminal reaches the whole process group, and only this process should answer it, closing the cluster
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
-        with dask.config.set({"distributed.worker.profile.enabled": False}):
+        with dask.config.set(LOCAL_CLUSTER_CONFIG):
             cluster = LocalCluster(
                 n_workers=workers,
                 threads_per_worker=1,
