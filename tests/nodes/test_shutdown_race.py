@@ -105,6 +105,40 @@ def test_an_error_without_a_sigint_is_still_exit_2(monkeypatch: pytest.MonkeyPat
         signal.signal(signal.SIGINT, previous)
 
 
+def test_start_up_objects_are_frozen_for_the_spin_and_given_back_at_the_clean_up(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """run_node freezes what start-up built (gc.freeze: no later collection scans it) just before the spin,
+    and gives it back at the clean-up, where the node, a reference cycle (its timer holds its method), is
+    then collected: its DDS participant ends inside the watched clean-up, not at the interpreter's exit."""
+    import gc
+    import weakref
+
+    previous = signal.getsignal(signal.SIGINT)
+    monkeypatch.setattr(node_support, "_INTERRUPTED", [])
+    frozen_in_spin: list[int] = []
+    made: list[weakref.ref[rclpy.node.Node]] = []
+
+    class Spinning(rclpy.node.Node):
+        def __init__(self) -> None:
+            super().__init__("frozen_while_spinning")
+            made.append(weakref.ref(self))
+            self.create_timer(0.01, self.tick)
+
+        def tick(self) -> None:
+            if not frozen_in_spin:
+                frozen_in_spin.append(gc.get_freeze_count())
+                os.kill(os.getpid(), signal.SIGINT)  # rclpy's handler: the spin ends, a clean stop
+
+    try:
+        assert node_support.run_node(Spinning, "frozen_while_spinning", []) == 0
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert frozen_in_spin and frozen_in_spin[0] > 1000, frozen_in_spin  # the interpreter's objects, at least
+    assert gc.get_freeze_count() == 0
+    assert made and made[0]() is None, "the node outlived run_node's clean-up"
+
+
 STUCK_NODE = """
 import sys, time
 import rclpy.node
