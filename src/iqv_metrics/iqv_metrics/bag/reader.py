@@ -35,15 +35,13 @@ ROS installation needed).
 
 from __future__ import annotations
 
-import gc
 import io
 import json
 import os
 import struct
 import subprocess
 import zlib
-from collections.abc import Callable, Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -67,6 +65,7 @@ from mcap.records import (
 from mcap.stream_reader import StreamReader, breakup_chunk
 
 from iqv_metrics.bag.channel_table import CHANNEL_RECORD, parse_channel_record
+from iqv_metrics.bag.collector import collector_paused
 from iqv_metrics.bag.writer import MANIFEST_CRC_KEY, MANIFEST_RECORD, SCENARIO_ATTACHMENT, manifest_crc32
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -271,26 +270,6 @@ class Recording:
 # ---------------------------------------------------------------------------
 # Reading
 # ---------------------------------------------------------------------------
-@contextmanager
-def collector_paused() -> Iterator[None]:
-    """The cyclic garbage collector off while a file's records or messages are read into objects that all
-    stay alive: a collection then frees nothing and only scans the growing heap again. Reading a 500 s
-    run's series from its 32 MB file (50,021 messages): 5.3-5.5 s with the collector, 2.6-2.8 s without it.
-    Nested uses leave it as the outermost found it."""
-    was = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if was:
-            if gc.get_freeze_count() == 0:
-                # what was read, to the oldest generation without a scan (freeze, then unfreeze: two list
-                # splices); else the first collections after this one would each scan all of it again
-                gc.freeze()
-                gc.unfreeze()
-            gc.enable()
-
-
 def read_recording(path: str | os.PathLike[str], topics: Sequence[str] | None = None) -> Recording:
     """Read a recording; keep only ``topics`` (exact names) if given.
 
