@@ -279,15 +279,19 @@ def _compile_now() -> dict[str, Any]:
     import numba
     from numba.extending import register_jitable
 
+    from iqv_controller.iqv import iqv_sampled
     from iqv_metrics.offline import batch_loop as loop  # imports every module the loop calls
     from iqv_vessel_sim.scalar import SCALAR_FUNCTIONS
     from iqv_vessel_sim.sim.plant import plant_derivative
 
-    # plant_derivative (three calls a step, each passing the 18-float model) is inlined into the loop:
-    # 4-14 % more vessel-steps per CPU second against the bench's reference kernel (docs/performance.md),
-    # ~14 % more compile time; the rest stay calls (inlining every one took a cold compile of minutes)
+    # Inlined into the loop: plant_derivative (three calls a step, each passing the 18-float model; 4-14 %
+    # more vessel-steps per CPU second against the bench's reference kernel) and iqv_sampled (its records
+    # in, three tuples out, each sample: 0.65-0.66 -> 0.80-0.83 of the reference, the cold compile no
+    # longer; docs/performance.md). The rest stay calls: inlining iqv_errors and iqv_law as well gave no
+    # gain the pairs resolved at a 40 % longer cold compile, and inlining every one took minutes.
+    inlined = (plant_derivative, iqv_sampled)
     for fn in SCALAR_FUNCTIONS:
-        register_jitable(inline="always" if fn is plant_derivative else "never", **JIT_OPTIONS)(fn)
+        register_jitable(inline="always" if fn in inlined else "never", **JIT_OPTIONS)(fn)
     where = cache_dir()
     if where is not None:
         numba.config.CACHE_DIR = str(where)  # type: ignore[attr-defined]
