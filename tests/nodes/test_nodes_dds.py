@@ -163,6 +163,7 @@ def controller(tmp_path_factory):
         "internals": probe.listen("controller/internals", JointState),
         "diag": probe.listen("/diagnostics", DiagnosticArray),
         "node": probe.node,
+        "epoch_ns": grid_now() - 1000 * DT_NS,  # the probe's trajectory started 30 s ago
     }
     wait_for(
         lambda: env["odom"].get_subscription_count() >= 1 and probe.matched("wrench_cmd"),
@@ -180,14 +181,13 @@ def grid_now() -> int:
     return (time.time_ns() // DT_NS) * DT_NS
 
 
-#: The probe's trajectory starts here: every window samples the one trajectory (the controller refuses
-#: a window that disagrees with the current one where they overlap).
-EPOCH_NS = grid_now() - 1000 * DT_NS
-
-
 def send_reference(env, t0_ns: int, n: int = 400) -> None:
+    """A window of the probe's trajectory from t0 on: every window samples the one trajectory, started at
+    the fixture's epoch (the controller refuses a window that disagrees with the current one where they
+    overlap). An epoch taken at the module's import instead put the reference thousands of metres away once
+    a long suite reached these tests 20 minutes later, and the command past max_command_ratio (a zero wrench)."""
     gen = ReferenceGenerator(Cycloid())
-    k0 = (t0_ns - EPOCH_NS) // DT_NS
+    k0 = (t0_ns - env["epoch_ns"]) // DT_NS
     pts = [point_from_reference(t0_ns + j * DT_NS, gen((k0 + j) * DT)) for j in range(n)]
     env["ref"].publish(conv.encode_reference_window(pts, "enu", "odom"))
 
