@@ -286,8 +286,8 @@ def _compile_now() -> dict[str, Any]:
 
     # Inlined into the loop: plant_derivative (three calls a step, each passing the 18-float model; 4-14 %
     # more vessel-steps per CPU second against the bench's reference kernel) and iqv_sampled (its records
-    # in, three tuples out, each sample: 0.65-0.66 -> 0.80-0.83 of the reference, the cold compile no
-    # longer; docs/performance.md). The rest stay calls: inlining iqv_errors and iqv_law as well gave no
+    # in, three tuples out, each sample: 0.65-0.66 -> 0.80-0.83 of the reference, a cold compile no
+    # slower; docs/performance.md). The rest stay calls: inlining iqv_errors and iqv_law as well gave no
     # gain the pairs resolved at a 40 % longer cold compile, and inlining every one took minutes.
     inlined = (plant_derivative, iqv_sampled)
     for fn in SCALAR_FUNCTIONS:
