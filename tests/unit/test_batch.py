@@ -449,15 +449,28 @@ def test_a_held_heading_is_part_of_the_shared_reference() -> None:
 
 
 def test_reference_tables_stay_within_their_memory_budget(monkeypatch: pytest.MonkeyPatch) -> None:
-    sc = load_scenario("kambara_cycloid_var.yaml", ["duration=3.0"])  # 100 steps: 101 x 264 bytes a table
+    sc = load_scenario("kambara_cycloid_var.yaml", ["duration=3.0"])  # 100 steps: 101 samples x 88 bytes a table
     other = load_scenario("kambara_cycloid_var.yaml", ["duration=3.0", "start_pose=[-5.0, 12.0, 0.5]"])
     packed = batch.pack([sc, other, sc, other])
+    assert batch.reference_stages(packed) == 1  # the sampled coupling reads its samples only
     assert list(batch.reference_groups(packed)[0]) == [0, 1, 0, 1]
-    monkeypatch.setattr(batch, "REFERENCE_TABLES_MAX_BYTES", 101 * 264)  # room for one table
+    monkeypatch.setattr(batch, "REFERENCE_TABLES_MAX_BYTES", 101 * 88)  # room for one table
     group, first = batch.reference_groups(packed)
     assert list(group) == [0, -1, 0, -1] and list(first) == [0]
     rows = batch.run_batch([sc, other, sc, other], threads=2)
     assert rows[0] == rows[2] and rows[1] == rows[3]
+    # with a continuous run in the batch, every table holds the three rk3 stages: 101 x 264 bytes
+    continuous = load_scenario("kambara_cycloid_var.yaml", ["duration=3.0", "coupling=continuous"])
+    mixed = [sc, sc, continuous, continuous]
+    packed = batch.pack(mixed)
+    assert batch.reference_stages(packed) == 3
+    assert list(batch.reference_groups(packed)[0]) == [-1, -1, -1, -1]  # no room for a table of 3 stages
+    monkeypatch.setattr(batch, "REFERENCE_TABLES_MAX_BYTES", 2 * 101 * 264)
+    assert list(batch.reference_groups(packed)[0]) == [0, 0, 1, 1]
+    rows = batch.run_batch(mixed, threads=2)
+    assert rows == [batch.run_batch([one])[0] for one in mixed]
+    for k, (one, row) in enumerate(zip(mixed, rows, strict=True)):
+        assert_rows_equal(engine_row(one), row, f"run {k}")
 
 
 AFTER = [

@@ -364,7 +364,7 @@ def _dummy_batch() -> PackedBatch:
 
 #: Most memory (bytes) the shared disturbance tables of one batch may take (each: steps x 9 floats).
 FORCE_TABLES_MAX_BYTES = 256 * 2**20
-#: Most memory (bytes) the shared reference tables of one batch may take (each: steps x 3 x 11 floats).
+#: Most memory (bytes) the shared reference tables of one batch may take (each: samples x stages x 11 floats).
 REFERENCE_TABLES_MAX_BYTES = 256 * 2**20
 
 
@@ -428,7 +428,16 @@ def reference_groups(batch: PackedBatch) -> tuple[NDArray[np.int64], NDArray[np.
         batch.floats[i, _REFERENCE_FLOATS].tobytes() + batch.ints[i, _REFERENCE_INTS].tobytes()
         for i in range(batch.floats.shape[0])
     ]
-    return _groups(keys, batch.ints[:, L.I_STEPS] + 1, 3 * L.N_REFERENCE * 8, REFERENCE_TABLES_MAX_BYTES)
+    row_bytes = reference_stages(batch) * L.N_REFERENCE * 8
+    return _groups(keys, batch.ints[:, L.I_STEPS] + 1, row_bytes, REFERENCE_TABLES_MAX_BYTES)
+
+
+def reference_stages(batch: PackedBatch) -> int:
+    """The rk3 stages a reference table holds per sample: 3 when a run of the batch is continuous (its
+    controller is evaluated at every stage), else 1 (the sampled coupling reads the samples only). One
+    stage keeps a table's rows contiguous and a third of the size: a 500 s run at dt = 0.03 s reads 1.5 MB
+    instead of 4.4 MB, streamed once per run."""
+    return 3 if bool(np.any(batch.ints[:, L.I_COUPLING] == L.COUPLING_CONTINUOUS)) else 1
 
 
 def run_packed(batch: PackedBatch, threads: int | None = None) -> NDArray[np.float64]:
@@ -443,7 +452,7 @@ def run_packed(batch: PackedBatch, threads: int | None = None) -> NDArray[np.flo
     tables = np.empty((len(first), steps, 3, 3))
     rgroup, rfirst = reference_groups(batch)
     rsteps = int(max((batch.ints[r, L.I_STEPS] + 1 for r in rfirst), default=0))
-    refs = np.empty((len(rfirst), rsteps, 3, L.N_REFERENCE))
+    refs = np.empty((len(rfirst), rsteps, reference_stages(batch), L.N_REFERENCE))
     if n == 1:  # one run, in this thread: no thread count to set
         k["many"](batch.floats, batch.ints, batch.terms, group, tables, rgroup, refs, out)
         return out

@@ -222,7 +222,8 @@ def _put(table, j, stage, w):
 
 def fill_reference(fl, it, table):
     """table[j, s] = the reference run_one reads at its j-th sample (s = 0) and, in the continuous coupling,
-    at the stages t_j + h2, t_j + h3 (s = 1, 2): the same calls at the same times in the same order, the
+    at the stages t_j + h2, t_j + h3 (s = 1, 2; a batch without a continuous run has stage 0 only,
+    batch.reference_stages): the same calls at the same times in the same order, the
     held heading carried through them as run_one carries it, so the values are the run's own."""
     code = it[I_PATH]
     pp = (fl[F_PATH], fl[F_PATH + 1], fl[F_PATH + 2], fl[F_PATH + 3], fl[F_PATH + 4], fl[F_PATH + 5])
