@@ -68,6 +68,7 @@ import hashlib
 import math
 import os
 import time
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -279,17 +280,18 @@ def _compile_now() -> dict[str, Any]:
     import numba
     from numba.extending import register_jitable
 
-    from iqv_controller.iqv import iqv_sampled
+    from iqv_controller.iqv import iqv_errors, iqv_law, iqv_sampled
     from iqv_metrics.offline import batch_loop as loop  # imports every module the loop calls
     from iqv_vessel_sim.scalar import SCALAR_FUNCTIONS
     from iqv_vessel_sim.sim.plant import plant_derivative
 
     # Inlined into the loop: plant_derivative (three calls a step, each passing the 18-float model; 4-14 %
-    # more vessel-steps per CPU second against the bench's reference kernel) and iqv_sampled (its records
-    # in, three tuples out, each sample: 0.65-0.66 -> 0.80-0.83 of the reference, a cold compile no
-    # slower; docs/performance.md). The rest stay calls: inlining iqv_errors and iqv_law as well gave no
-    # gain the pairs resolved at a 40 % longer cold compile, and inlining every one took minutes.
-    inlined = (plant_derivative, iqv_sampled)
+    # more vessel-steps per CPU second against the bench's reference kernel), iqv_sampled (its records
+    # in, three tuples out, each sample: 0.65-0.66 -> 0.80-0.83 of the reference), and iqv_errors and
+    # iqv_law, the two calls each sample still made (18 and 18 arguments, the errors' 11-tuple back
+    # through memory: 0.75-0.79 -> 0.83-0.85, a cold compile 47 -> 54 s; docs/performance.md). The rest
+    # stay calls: inlining every one took minutes to compile.
+    inlined = (plant_derivative, iqv_sampled, iqv_errors, iqv_law)
     for fn in SCALAR_FUNCTIONS:
         register_jitable(inline="always" if fn in inlined else "never", **JIT_OPTIONS)(fn)
     where = cache_dir()
@@ -330,8 +332,15 @@ def _compile_now() -> dict[str, Any]:
     tables = np.zeros((1, 2, 3, 3))
     refs = np.zeros((1, 2, 3, L.N_REFERENCE))
     zero = np.zeros(1, dtype=np.int64)
-    fill(dummy.floats, dummy.ints, dummy.terms, zero, tables, zero, refs)
-    many(dummy.floats, dummy.ints, dummy.terms, zero, tables, zero, refs, out)
+    with warnings.catch_warnings():
+        # numba's inliner versions the variables that an inlined function assigns in branches (iqv_law's
+        # Gamma, iqv_errors' rates) without entering them in the caller's scope when the function is
+        # inlined at more than one site, and its SSA pass then warns of its own IR (a "pedantic check";
+        # numba issues 7802 and 9489, Python 3.11). The code is sound: the kernel's rows equal the
+        # engine's bit for bit (tests/unit/test_batch.py), so the warning is not passed on to users.
+        warnings.simplefilter("ignore", numba.core.errors.NumbaIRAssumptionWarning)
+        fill(dummy.floats, dummy.ints, dummy.terms, zero, tables, zero, refs)
+        many(dummy.floats, dummy.ints, dummy.terms, zero, tables, zero, refs, out)
     COMPILE_INFO["seconds"] = time.perf_counter() - start
     COMPILE_INFO["cached"] = float(cache)
     _KERNELS.update(many=many, fill=fill)
