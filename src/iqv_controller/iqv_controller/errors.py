@@ -67,10 +67,30 @@ def pose_error_values(
     x: float, y: float, psi: float, x_d: float, y_d: float, psi_d: float, degrees: bool
 ) -> tuple[float, float, float, float, float]:
     """(x_E, y_E, psi_e, x_e, y_e) of (17)-(18); ``degrees``: rotated by wrap(psi) pi/180."""
+    return pose_error_values_at(x, y, psi, math.cos(psi), math.sin(psi), x_d, y_d, psi_d, degrees)
+
+
+@scalar
+def pose_error_values_at(
+    x: float,
+    y: float,
+    psi: float,
+    cos_psi: float,
+    sin_psi: float,
+    x_d: float,
+    y_d: float,
+    psi_d: float,
+    degrees: bool,
+) -> tuple[float, float, float, float, float]:
+    """pose_error_values with cos(psi) and sin(psi) given, for a caller that has them already (the batch
+    kernel shares them with the plant's first rk3 stage); the degrees reading makes its own of theta."""
     x_E = x - x_d
     y_E = y - y_d
-    theta = rotation_theta(psi, degrees)
-    c, s = math.cos(theta), math.sin(theta)
+    if degrees:
+        theta = rotation_theta(psi, True)
+        c, s = math.cos(theta), math.sin(theta)
+    else:
+        c, s = cos_psi, sin_psi
     return x_E, y_E, wrap_angle(psi - psi_d), c * x_E + s * y_E, -s * x_E + c * y_E
 
 

@@ -26,7 +26,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Generic, NamedTuple, TypeVar
 
-from iqv_controller.errors import DEG, ERROR_ROTATIONS, pose_error_values, wrap_angle
+from iqv_controller.errors import DEG, ERROR_ROTATIONS, pose_error_values_at, wrap_angle
 from iqv_trajectory.reference import Reference
 from iqv_vessel_sim.envelope import box_envelope, saturate_onto
 from iqv_vessel_sim.model import HullValues, VesselParams, damping_of, n3_of
@@ -257,18 +257,45 @@ def iqv_errors(
     y1_d: float,
 ) -> ErrorValues:
     """The fields of TrackingErrors: errors (17)-(21), virtual velocities (24)-(25) and their derivatives.
+    (x1_d, y1_d): the path's velocity (m/s), for the degrees reading's rotation rate."""
+    return iqv_errors_at(
+        k_x, k_psi, degrees, x, y, psi, math.cos(psi), math.sin(psi), u, v, r, x_d, y_d, psi_d, u_d, u_d_dot, r_d,
+        r_d_dot, x1_d, y1_d,
+    )  # fmt: skip
 
-    (x1_d, y1_d): the path's velocity (m/s), for the degrees reading's rotation rate.
-    """
-    x_E, y_E, psi_e, x_e, y_e = pose_error_values(x, y, psi, x_d, y_d, psi_d, degrees)  # (17)-(18)
+
+@scalar
+def iqv_errors_at(
+    k_x: float,
+    k_psi: float,
+    degrees: bool,
+    x: float,
+    y: float,
+    psi: float,
+    cos_psi: float,
+    sin_psi: float,
+    u: float,
+    v: float,
+    r: float,
+    x_d: float,
+    y_d: float,
+    psi_d: float,
+    u_d: float,
+    u_d_dot: float,
+    r_d: float,
+    r_d_dot: float,
+    x1_d: float,
+    y1_d: float,
+) -> ErrorValues:
+    """iqv_errors with cos(psi) and sin(psi) given (the batch kernel shares them with its plant's stage)."""
+    x_E, y_E, psi_e, x_e, y_e = pose_error_values_at(x, y, psi, cos_psi, sin_psi, x_d, y_d, psi_d, degrees)  # (17)-(18)
     cpe, spe = math.cos(psi_e), math.sin(psi_e)
     if degrees:
         theta = wrap_angle(psi) * DEG  # rad
         theta_dot = r * DEG  # rad/s
         ct, st = math.cos(theta), math.sin(theta)
-        cp, sp = math.cos(psi), math.sin(psi)
-        x_E_dot = u * cp - v * sp - x1_d  # m/s, earth frame
-        y_E_dot = u * sp + v * cp - y1_d
+        x_E_dot = u * cos_psi - v * sin_psi - x1_d  # m/s, earth frame
+        y_E_dot = u * sin_psi + v * cos_psi - y1_d
         x_e_dot = theta_dot * y_e + ct * x_E_dot + st * y_E_dot  # d/dt of (17)
         y_e_dot = -theta_dot * x_e - st * x_E_dot + ct * y_E_dot  # d/dt of (18)
     else:
@@ -479,10 +506,28 @@ def iqv_sampled(
     G: the gains, P: the nominal model (packed), o: the controller's options; ``first``: the states are
     initialised from this sample (s ignored). See IqvController.sampled_step for the order of update and act.
     """
+    return iqv_sampled_at(G, P, o, first, s, m, math.cos(m.psi), math.sin(m.psi), d, fed_back_u, fed_back_r)
+
+
+@scalar
+def iqv_sampled_at(
+    G: IqvGainValues,
+    P: HullValues,
+    o: IqvOptions,
+    first: bool,
+    s: IqvStates,
+    m: Measured,
+    cos_psi: float,
+    sin_psi: float,
+    d: Desired,
+    fed_back_u: bool,
+    fed_back_r: bool,
+) -> tuple[ErrorValues, tuple[float, float, float, float, float, float], tuple[float, float, float, float]]:
+    """iqv_sampled with cos(m.psi) and sin(m.psi) given (the batch kernel shares them with its plant)."""
     u, v, r = m.u, m.v, m.r
-    e = iqv_errors(
-        G.k_x, G.k_psi, o.degrees, m.x, m.y, m.psi, u, v, r, d.x_d, d.y_d, d.psi_d, d.u_d, d.u_d_dot, d.r_d,
-        d.r_d_dot, d.x1_d, d.y1_d,
+    e = iqv_errors_at(
+        G.k_x, G.k_psi, o.degrees, m.x, m.y, m.psi, cos_psi, sin_psi, u, v, r, d.x_d, d.y_d, d.psi_d, d.u_d,
+        d.u_d_dot, d.r_d, d.r_d_dot, d.x1_d, d.y1_d,
     )  # fmt: skip
     mode, Y23, N1, N3, w_ratio, has_limits, E, dt = o.mode, o.Y23, o.N1, o.N3, o.w_ratio, o.has_limits, o.E, o.dt
     s0, s1, s2, s3 = s

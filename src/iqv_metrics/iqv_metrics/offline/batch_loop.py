@@ -20,7 +20,7 @@ import numpy as np
 from numba import prange
 
 from iqv_controller.cl import ClDesired, ClGainValues, ClOptions, ClStates, cl_law, cl_sampled, cl_state_derivative
-from iqv_controller.errors import pose_error_values
+from iqv_controller.errors import pose_error_values_at
 from iqv_controller.factory import sensed_velocity_values
 from iqv_controller.iqv import (
     Desired,
@@ -29,9 +29,10 @@ from iqv_controller.iqv import (
     IqvStates,
     Measured,
     iqv_errors,
+    iqv_errors_at,
     iqv_initial_states,
     iqv_law,
-    iqv_sampled,
+    iqv_sampled_at,
     iqv_state_derivative,
     saturate,
 )
@@ -100,7 +101,7 @@ from iqv_vessel_sim.envelope import ENVELOPE_FLOATS
 from iqv_vessel_sim.model import DIVERGENCE_LIMIT, HullValues, clamp_wrench, kinetic_energy_of
 from iqv_vessel_sim.sim.disturbances import sinusoid
 from iqv_vessel_sim.sim.integrators import BS3_C2, BS3_C3, bs3_update
-from iqv_vessel_sim.sim.plant import deadband, plant_derivative, state_sane
+from iqv_vessel_sim.sim.plant import deadband, plant_rates, state_sane
 from iqv_vessel_sim.sim.sensors import CH_DRIFT_X, CH_DRIFT_Y, gauss_markov, measurement, sample_dropped
 
 N_SUMS = N_METRICS + len(LIMIT_SIGNALS)  # the metrics' trapezoids and the times above the limits
@@ -165,17 +166,24 @@ def fill_forces(fl, it, terms, table):
         table[k, 2, 0], table[k, 2, 1], table[k, 2, 2] = _forces(bias, counts, terms, t + h3)
 
 
-def _derivative(P, f, V_x, V_y, psi, u, v, r, tau_u, tau_r):
-    """Plant.derivative: the plant's d/dt (x, y, psi, u, v, r) with tau held and f_E = f."""
-    return plant_derivative(P, psi, u, v, r, tau_u + f[0], f[1], tau_r + f[2], V_x, V_y)
+def _derivative(P, f, V_x, V_y, c, sn, u, v, r, tau_u, tau_r):
+    """Plant.derivative: the plant's d/dt (x, y, psi, u, v, r) with tau held and f_E = f, at the heading
+    whose cosine and sine are (c, sn)."""
+    return plant_rates(P, c, sn, u, v, r, tau_u + f[0], f[1], tau_r + f[2], V_x, V_y)
 
 
-def _held_step(P, V_x, V_y, dt, h2, h3, fa, fb, fc, x, y, psi, u, v, r, ap_u, ap_r):
-    """One Bogacki-Shampine plant step with the wrench held (a step between two controller samples):
-    the sampled coupling's step of run_one, expression for expression."""
-    a = _derivative(P, fa, V_x, V_y, psi, u, v, r, ap_u, ap_r)
-    b = _derivative(P, fb, V_x, V_y, psi + h2 * a[2], u + h2 * a[3], v + h2 * a[4], r + h2 * a[5], ap_u, ap_r)
-    c = _derivative(P, fc, V_x, V_y, psi + h3 * b[2], u + h3 * b[3], v + h3 * b[4], r + h3 * b[5], ap_u, ap_r)
+def _held_step(P, V_x, V_y, dt, h2, h3, fa, fb, fc, x, y, psi, cos_psi, sin_psi, u, v, r, ap_u, ap_r):
+    """One Bogacki-Shampine plant step with the wrench held, (cos_psi, sin_psi) the cosine and sine of psi: the
+    sampled coupling's step of run_one, expression for expression."""
+    a = _derivative(P, fa, V_x, V_y, cos_psi, sin_psi, u, v, r, ap_u, ap_r)
+    pb = psi + h2 * a[2]
+    b = _derivative(
+        P, fb, V_x, V_y, math.cos(pb), math.sin(pb), u + h2 * a[3], v + h2 * a[4], r + h2 * a[5], ap_u, ap_r
+    )
+    pc = psi + h3 * b[2]
+    c = _derivative(
+        P, fc, V_x, V_y, math.cos(pc), math.sin(pc), u + h3 * b[3], v + h3 * b[4], r + h3 * b[5], ap_u, ap_r
+    )
     return (
         bs3_update(x, dt, a[0], b[0], c[0]),
         bs3_update(y, dt, a[1], b[1], c[1]),
@@ -269,8 +277,9 @@ def _leaf_full(leaf, partial, merges, top, li, count, lo, hi):
     return top, li + 1
 
 
-def _output(iqv, law, w, x, y, psi, u, v, r, c0, c1, c2, c3):
-    """controller.output at a state with given controller states (the continuous coupling's evaluate).
+def _output(iqv, law, w, x, y, psi, cos_psi, sin_psi, u, v, r, c0, c1, c2, c3):
+    """controller.output at a state with given controller states (the continuous coupling's evaluate);
+    (cos_psi, sin_psi) the cosine and sine of psi, which the plant's derivative at the same stage shares.
 
     law: the controller's fixed arguments (run_one); w: the reference (_reference). Returns the reference's
     heading (held on), the command (after the controller's saturation), the errors (x_E, y_E, psi_e, x_e,
@@ -280,9 +289,10 @@ def _output(iqv, law, w, x, y, psi, u, v, r, c0, c1, c2, c3):
     px, py, px1, py1, px2, py2, psi_d, u_d, u_d_dot, r_d, r_d_dot = w
     um, vm = sensed_velocity_values(water, V_x, V_y, psi, u, v)
     if iqv:
-        e = iqv_errors(
-            G.k_x, G.k_psi, degrees, x, y, psi, um, vm, r, px, py, psi_d, u_d, u_d_dot, r_d, r_d_dot, px1, py1
-        )
+        e = iqv_errors_at(
+            G.k_x, G.k_psi, degrees, x, y, psi, cos_psi, sin_psi, um, vm, r, px, py, psi_d, u_d, u_d_dot, r_d,
+            r_d_dot, px1, py1,
+        )  # fmt: skip
         tau_u, tau_r, S1, S2 = iqv_law(
             G, mode, Pn, Y23, N1, N3, w_ratio, um, vm, r, e[7], e[8], e[9], e[10], c0, c1, c2, c3
         )
@@ -293,24 +303,27 @@ def _output(iqv, law, w, x, y, psi, u, v, r, c0, c1, c2, c3):
     su, sr, sat_u, sat_r = saturate(lv[0], lv[1], has_limits, E)
     h, d = lv[4], lv[5]
     d0, d1 = cl_state_derivative(h[0], d[0], h[1], d[1], sat_u, sat_r)
-    x_E, y_E, psi_e, x_e, y_e = pose_error_values(x, y, psi, px, py, psi_d, False)
+    x_E, y_E, psi_e, x_e, y_e = pose_error_values_at(x, y, psi, cos_psi, sin_psi, px, py, psi_d, False)
     return psi_d, su, sr, x_E, y_E, psi_e, x_e, y_e, 0.0, 0.0, lv[2], lv[3], d0, d1, 0.0, 0.0
 
 
-def _sample(iqv, law, opts, first, c0, c1, c2, c3, xm, ym, psim, um, vm, rm, x, y, psi, w):
+def _sample(iqv, law, opts, first, c0, c1, c2, c3, xm, ym, psim, cm, sm, um, vm, rm, x, y, psi, cos_psi, sin_psi, w):
     """One sample of the digital controller (options opts: IqvOptions) from the measurement (xm, ym, psim,
-    um, vm, rm) and the reference w (_reference): the new controller states, the pose errors (x_E, y_E,
-    psi_e, x_e, y_e), the virtual velocities (0 for CL), the command and CL's normalised command (0 for IQV)."""
+    um, vm, rm; (cm, sm) the cosine and sine of psim) and the reference w (_reference): the new controller
+    states, the pose errors (x_E, y_E, psi_e, x_e, y_e), the virtual velocities (0 for CL), the command and
+    CL's normalised command (0 for IQV). (cos_psi, sin_psi): the cosine and sine of the true psi."""
     G, Gc, mode, Pn, Y23, N1, N3, w_ratio, l_e, has_limits, E, degrees, water, V_x, V_y = law
     px, py, px1, py1, px2, py2, psi_d, u_d, u_d_dot, r_d, r_d_dot = w
     if iqv:
-        e, ov, st = iqv_sampled(
+        e, ov, st = iqv_sampled_at(
             G,
             Pn,
             opts,
             first,
             IqvStates(c0, c1, c2, c3),
             Measured(xm, ym, psim, um, vm, rm),
+            cm,
+            sm,
             Desired(px, py, psi_d, u_d, u_d_dot, r_d, r_d_dot, px1, py1),
             False,
             False,
@@ -326,7 +339,7 @@ def _sample(iqv, law, opts, first, c0, c1, c2, c3, xm, ym, psim, um, vm, rm, x, 
         False,
         False,
     )
-    x_E, y_E, psi_e, x_e, y_e = pose_error_values(x, y, psi, px, py, psi_d, False)
+    x_E, y_E, psi_e, x_e, y_e = pose_error_values_at(x, y, psi, cos_psi, sin_psi, px, py, psi_d, False)
     return ist[0], ist[1], 0.0, 0.0, x_E, y_E, psi_e, x_e, y_e, 0.0, 0.0, cmd[0], cmd[1], lv[2], lv[3]
 
 
@@ -427,6 +440,9 @@ def run_one(fl, it, terms, table, ref, out):
         t = k * dt
         between = phase != 0
         phase = phase + 1 if phase + 1 < m else 0
+        # the heading's cosine and sine: the controller's errors, the metrics and the plant's first rk3
+        # stage read the same psi, so one sincos serves them all
+        cos_psi, sin_psi = math.cos(psi), math.sin(psi)
         if sensing:
             bx = gauss_markov(seed, k, CH_DRIFT_X, bx, s_b, d_a, d_q)
             by = gauss_markov(seed, k, CH_DRIFT_Y, by, s_b, d_a, d_q)
@@ -440,7 +456,9 @@ def run_one(fl, it, terms, table, ref, out):
                 fc = (table[k, 2, 0], table[k, 2, 1], table[k, 2, 2])
             else:
                 fa, fb, fc = _step_forces(bias, counts, terms, t, h2, h3)
-            x, y, psi, u, v, r = _held_step(P, V_x, V_y, dt, h2, h3, fa, fb, fc, x, y, psi, u, v, r, ap_u, ap_r)
+            x, y, psi, u, v, r = _held_step(
+                P, V_x, V_y, dt, h2, h3, fa, fb, fc, x, y, psi, cos_psi, sin_psi, u, v, r, ap_u, ap_r
+            )
             if not state_sane(x, y, psi, u, v, r, DIVERGENCE_LIMIT):
                 out[:] = math.nan
                 out[out.shape[0] - 1] = (k + 1) * dt
@@ -448,7 +466,21 @@ def run_one(fl, it, terms, table, ref, out):
             continue
         if continuous:
             o = _output(
-                iqv, law, _stage_reference(reffed, ref, k, 0, code, pp, t, held), x, y, psi, u, v, r, c0, c1, c2, c3
+                iqv,
+                law,
+                _stage_reference(reffed, ref, k, 0, code, pp, t, held),
+                x,
+                y,
+                psi,
+                cos_psi,
+                sin_psi,
+                u,
+                v,
+                r,
+                c0,
+                c1,
+                c2,
+                c3,
             )
             held = o[0]
             tau_u, tau_r = o[1], o[2]
@@ -466,14 +498,16 @@ def run_one(fl, it, terms, table, ref, out):
                         seed, max(k - lat, 0), ring[sl, 0], ring[sl, 1], ring[sl, 2], ring[sl, 3], ring[sl, 4],
                         ring[sl, 5], ring[sl, 6], ring[sl, 7], s_pos, s_psi, s_vel, s_r,
                     )  # fmt: skip
+                cm, sm = math.cos(psim), math.sin(psim)
             else:
                 xm, ym, psim, umt, vmt, rm = x, y, psi, u, v, r
+                cm, sm = cos_psi, sin_psi
             um, vm = sensed_velocity_values(water, V_x, V_y, psim, umt, vmt)
             c0, c1, c2, c3, x_E, y_E, psi_e, x_e, y_e, zeta_1d, zeta_3d, tau_u, tau_r, norm_u, norm_r = _sample(
-                iqv, law, opts, first, c0, c1, c2, c3, xm, ym, psim, um, vm, rm, x, y, psi, w
+                iqv, law, opts, first, c0, c1, c2, c3, xm, ym, psim, cm, sm, um, vm, rm, x, y, psi, cos_psi, sin_psi, w
             )
             if sensing:  # the metrics score the true pose (engine.true_errors)
-                x_E, y_E, psi_e, x_e, y_e = pose_error_values(x, y, psi, px, py, psi_d, degrees)
+                x_E, y_E, psi_e, x_e, y_e = pose_error_values_at(x, y, psi, cos_psi, sin_psi, px, py, psi_d, degrees)
             first = False
         if plant_sat:
             ap_u, ap_r = clamp_wrench(tau_u, tau_r, tu_plant, tr_plant)
@@ -485,7 +519,7 @@ def run_one(fl, it, terms, table, ref, out):
         if still:  # compute_metrics' water_relative: the ground velocity without a current
             u_r, v_r = u, v
         else:
-            u_r, v_r = water_relative_velocity(math.cos(psi), math.sin(psi), u, v, V_x, V_y)
+            u_r, v_r = water_relative_velocity(cos_psi, sin_psi, u, v, V_x, V_y)
         ke = kinetic_energy_of(P, u_r, v_r, r)
         cur = metric_integrands(x_E, y_E, psi_e, x_e, y_e, u, zeta_1d, r, zeta_3d, ap_u, ap_r, ke, norm_u, norm_r)
         if k > 0:
@@ -523,19 +557,25 @@ def run_one(fl, it, terms, table, ref, out):
         else:
             fa, fb, fc = _step_forces(bias, counts, terms, t, h2, h3)
         if not continuous:  # the wrench held over the step, as between the samples
-            x, y, psi, u, v, r = _held_step(P, V_x, V_y, dt, h2, h3, fa, fb, fc, x, y, psi, u, v, r, ap_u, ap_r)
+            x, y, psi, u, v, r = _held_step(
+                P, V_x, V_y, dt, h2, h3, fa, fb, fc, x, y, psi, cos_psi, sin_psi, u, v, r, ap_u, ap_r
+            )
         else:
-            a = _derivative(P, fa, V_x, V_y, psi, u, v, r, ap_u, ap_r)
+            a = _derivative(P, fa, V_x, V_y, cos_psi, sin_psi, u, v, r, ap_u, ap_r)
             # plant and controller states together; the controller evaluated at every stage. The first
             # stage's evaluation at (t_k, y_k) is the sample's above (the same inputs, the same held heading).
             a0, a1, a2, a3 = o[12], o[13], o[14], o[15]
+            pb = psi + h2 * a[2]
+            cb, sb = math.cos(pb), math.sin(pb)  # shared by the controller and the plant at this stage
             ob = _output(
                 iqv,
                 law,
                 _stage_reference(reffed, ref, k, 1, code, pp, t + h2, held),
                 x + h2 * a[0],
                 y + h2 * a[1],
-                psi + h2 * a[2],
+                pb,
+                cb,
+                sb,
                 u + h2 * a[3],
                 v + h2 * a[4],
                 r + h2 * a[5],
@@ -546,15 +586,19 @@ def run_one(fl, it, terms, table, ref, out):
             )
             held = ob[0]
             bu, br = clamp_wrench(ob[1], ob[2], tu_plant, tr_plant) if plant_sat else (ob[1], ob[2])
-            b = _derivative(P, fb, V_x, V_y, psi + h2 * a[2], u + h2 * a[3], v + h2 * a[4], r + h2 * a[5], bu, br)
+            b = _derivative(P, fb, V_x, V_y, cb, sb, u + h2 * a[3], v + h2 * a[4], r + h2 * a[5], bu, br)
             b0, b1, b2, b3 = ob[12], ob[13], ob[14], ob[15]
+            pc = psi + h3 * b[2]
+            cc, sc = math.cos(pc), math.sin(pc)
             oc = _output(
                 iqv,
                 law,
                 _stage_reference(reffed, ref, k, 2, code, pp, t + h3, held),
                 x + h3 * b[0],
                 y + h3 * b[1],
-                psi + h3 * b[2],
+                pc,
+                cc,
+                sc,
                 u + h3 * b[3],
                 v + h3 * b[4],
                 r + h3 * b[5],
@@ -565,7 +609,7 @@ def run_one(fl, it, terms, table, ref, out):
             )
             held = oc[0]
             cu, cr = clamp_wrench(oc[1], oc[2], tu_plant, tr_plant) if plant_sat else (oc[1], oc[2])
-            c = _derivative(P, fc, V_x, V_y, psi + h3 * b[2], u + h3 * b[3], v + h3 * b[4], r + h3 * b[5], cu, cr)
+            c = _derivative(P, fc, V_x, V_y, cc, sc, u + h3 * b[3], v + h3 * b[4], r + h3 * b[5], cu, cr)
             c0 = bs3_update(c0, dt, a0, b0, oc[12])
             c1 = bs3_update(c1, dt, a1, b1, oc[13])
             c2 = bs3_update(c2, dt, a2, b2, oc[14])

@@ -159,7 +159,25 @@ def plant_derivative(
 
     P = VesselParams.packed. Kinematics (1); kinetics (2) on nu_r = nu - R^T V, with no current exactly (2).
     """
-    c, sn = math.cos(psi), math.sin(psi)
+    return plant_rates(P, math.cos(psi), math.sin(psi), u, v, r, f1, f2, f3, V_x, V_y)
+
+
+@scalar
+def plant_rates(
+    P: HullValues,
+    c: float,
+    sn: float,
+    u: float,
+    v: float,
+    r: float,
+    f1: float,
+    f2: float,
+    f3: float,
+    V_x: float,
+    V_y: float,
+) -> tuple[float, float, float, float, float, float]:
+    """plant_derivative with c = cos(psi) and sn = sin(psi) given, for a caller that has them already (the
+    batch kernel's first rk3 stage shares the controller's)."""
     if V_x == 0.0 and V_y == 0.0:
         du, dv, dr = body_acceleration_of(P, u, v, r, f1, f2, f3)
     else:
