@@ -280,7 +280,6 @@ def _compile_now() -> dict[str, Any]:
     import numba
     from numba.extending import register_jitable
 
-    from iqv_controller.errors import pose_error_values_at
     from iqv_controller.iqv import iqv_errors_at, iqv_law, iqv_sampled_at
     from iqv_metrics.offline import batch_loop as loop  # imports every module the loop calls
     from iqv_vessel_sim.scalar import SCALAR_FUNCTIONS
@@ -290,10 +289,11 @@ def _compile_now() -> dict[str, Any]:
     # 4-14 % more vessel-steps per CPU second against the bench's reference kernel), the IQV sample (its
     # records in, three tuples out: 0.65-0.66 -> 0.80-0.83 of the reference), and the errors and the law
     # it called (18 arguments each, the errors' 11-tuple back through memory: 0.75-0.79 -> 0.83-0.85, a
-    # cold compile 47 -> 54 s; docs/performance.md). The loop calls their forms that take the heading's
-    # cosine and sine (``_at``), one sincos for the errors and the plant's first stage. The rest stay
-    # calls: inlining every one took minutes to compile.
-    inlined = (plant_rates, iqv_sampled_at, iqv_errors_at, pose_error_values_at, iqv_law)
+    # cold compile 43 -> 63 s of CPU; docs/performance.md). The loop calls their forms that take the
+    # heading's cosine and sine (``_at``), one sincos for the errors and the plant's first stage. The rest
+    # stay calls: pose_error_values_at inlined too gave no gain the pairs resolved for 13 s more compile,
+    # and inlining every one took minutes.
+    inlined = (plant_rates, iqv_sampled_at, iqv_errors_at, iqv_law)
     for fn in SCALAR_FUNCTIONS:
         register_jitable(inline="always" if fn in inlined else "never", **JIT_OPTIONS)(fn)
     where = cache_dir()
@@ -308,6 +308,7 @@ def _compile_now() -> dict[str, Any]:
         loop._gains,
         loop._cl_gains,
         loop._sensors,
+        loop._envelope,
         loop._derivative,
         loop._path,
         loop._reference,

@@ -121,10 +121,25 @@ def record_reader(record):
     return reader
 
 
+def floats_reader(width, name):
+    """A function (a, o) -> (a[o], ..., a[o + width - 1]): a block of a packed row read back as a tuple of
+    floats (generated as record_reader's are)."""
+    values = "".join(f"a[o + {i}], " for i in range(width))
+    source = f"def {name}(a, o):\n    return ({values})\n"
+    namespace = {"__name__": __name__}
+    exec(compile(source, f"<{name}>", "exec"), namespace)
+    reader = namespace[name]
+    reader.__doc__ = f"The {width} values at a[o:] as a tuple (generated: floats_reader)."
+    return reader
+
+
 _model = record_reader(HullValues)  # the packed model parameters (VesselParams.packed)
 _gains = record_reader(IqvGainValues)  # the packed IQV gains
 _cl_gains = record_reader(ClGainValues)  # the packed CL gains, in the same block
 _sensors = record_reader(SensorValues)  # the sensor model
+# the packed thrust set (iqv_vessel_sim.envelope), a tuple as the controllers hold it: as an array (a copy of
+# the row's block), every sample counted a reference on it where the options and the law's arguments pass it
+_envelope = floats_reader(ENVELOPE_FLOATS, "_read_envelope")
 
 
 def _force(bias, terms, axis, count, t):
@@ -369,7 +384,7 @@ def run_one(fl, it, terms, table, ref, out):
     plant_sat = it[I_PLANT_SAT] != 0
     water = it[I_WATER] != 0
     Y23, N1, N3, w_ratio, l_e = fl[F_Y23], fl[F_N1], fl[F_N3], fl[F_W_RATIO], fl[F_L_E]
-    E = fl[F_ENVELOPE : F_ENVELOPE + ENVELOPE_FLOATS].copy()  # the thrust set, packed (the run's own array)
+    E = _envelope(fl, F_ENVELOPE)  # the thrust set, packed
     tu_plant, tr_plant = fl[F_TAU_U_PLANT], fl[F_TAU_R_PLANT]
     V_x, V_y = fl[F_VX], fl[F_VY]
     still = V_x == 0.0 and V_y == 0.0
