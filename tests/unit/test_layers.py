@@ -253,7 +253,7 @@ MAX_FUNCTION_LINES = 120
 #: constructors (their parameters are declared inline), the CLIs' main and the kernel's loop (one
 #: compiled body; split, numba leaves the pieces as calls). The list may only shrink.
 LONG_FUNCTIONS = {
-    "iqv_metrics.offline.batch_loop.run_one": 258,
+    "iqv_metrics.offline.batch_loop.run_one": 249,
     "iqv_metrics.evaluation.evaluate_cli.evaluate_recording": 141,
     "iqv_metrics.tuning.spec.load_tuning": 139,
 }

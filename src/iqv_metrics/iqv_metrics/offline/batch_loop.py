@@ -481,22 +481,9 @@ def run_one(fl, it, terms, table, ref, out):
             continue
         if continuous:
             o = _output(
-                iqv,
-                law,
-                _stage_reference(reffed, ref, k, 0, code, pp, t, held),
-                x,
-                y,
-                psi,
-                cos_psi,
-                sin_psi,
-                u,
-                v,
-                r,
-                c0,
-                c1,
-                c2,
-                c3,
-            )
+                iqv, law, _stage_reference(reffed, ref, k, 0, code, pp, t, held), x, y, psi, cos_psi, sin_psi, u, v,
+                r, c0, c1, c2, c3,
+            )  # fmt: skip
             held = o[0]
             tau_u, tau_r = o[1], o[2]
             x_E, y_E, psi_e, x_e, y_e = o[3], o[4], o[5], o[6], o[7]
@@ -583,22 +570,10 @@ def run_one(fl, it, terms, table, ref, out):
             pb = psi + h2 * a[2]
             cb, sb = math.cos(pb), math.sin(pb)  # shared by the controller and the plant at this stage
             ob = _output(
-                iqv,
-                law,
-                _stage_reference(reffed, ref, k, 1, code, pp, t + h2, held),
-                x + h2 * a[0],
-                y + h2 * a[1],
-                pb,
-                cb,
-                sb,
-                u + h2 * a[3],
-                v + h2 * a[4],
-                r + h2 * a[5],
-                c0 + h2 * a0,
-                c1 + h2 * a1,
-                c2 + h2 * a2,
+                iqv, law, _stage_reference(reffed, ref, k, 1, code, pp, t + h2, held), x + h2 * a[0], y + h2 * a[1],
+                pb, cb, sb, u + h2 * a[3], v + h2 * a[4], r + h2 * a[5], c0 + h2 * a0, c1 + h2 * a1, c2 + h2 * a2,
                 c3 + h2 * a3,
-            )
+            )  # fmt: skip
             held = ob[0]
             bu, br = clamp_wrench(ob[1], ob[2], tu_plant, tr_plant) if plant_sat else (ob[1], ob[2])
             b = _derivative(P, fb, V_x, V_y, cb, sb, u + h2 * a[3], v + h2 * a[4], r + h2 * a[5], bu, br)
@@ -606,22 +581,10 @@ def run_one(fl, it, terms, table, ref, out):
             pc = psi + h3 * b[2]
             cc, sc = math.cos(pc), math.sin(pc)
             oc = _output(
-                iqv,
-                law,
-                _stage_reference(reffed, ref, k, 2, code, pp, t + h3, held),
-                x + h3 * b[0],
-                y + h3 * b[1],
-                pc,
-                cc,
-                sc,
-                u + h3 * b[3],
-                v + h3 * b[4],
-                r + h3 * b[5],
-                c0 + h3 * b0,
-                c1 + h3 * b1,
-                c2 + h3 * b2,
+                iqv, law, _stage_reference(reffed, ref, k, 2, code, pp, t + h3, held), x + h3 * b[0], y + h3 * b[1],
+                pc, cc, sc, u + h3 * b[3], v + h3 * b[4], r + h3 * b[5], c0 + h3 * b0, c1 + h3 * b1, c2 + h3 * b2,
                 c3 + h3 * b3,
-            )
+            )  # fmt: skip
             held = oc[0]
             cu, cr = clamp_wrench(oc[1], oc[2], tu_plant, tr_plant) if plant_sat else (oc[1], oc[2])
             c = _derivative(P, fc, V_x, V_y, cc, sc, u + h3 * b[3], v + h3 * b[4], r + h3 * b[5], cu, cr)
