@@ -152,3 +152,18 @@ def test_resolve_frame_ids():
         frames.resolve_frame_ids("ned", "", "base_link")
     with pytest.raises(ValueError, match="frame_convention"):
         frames.resolve_frame_ids("nwu")
+
+
+def test_the_hull_outline_is_closed_symmetric_and_spans_length_and_beam() -> None:
+    pts = frames.outline_points(2.0, 0.8)
+    assert pts[0] == pts[-1] and len(pts) == 6  # a closed line strip: 5 corners and the first again
+    xs, ys = [p[0] for p in pts], [p[1] for p in pts]
+    assert (min(xs), max(xs), min(ys), max(ys)) == (-1.0, 1.0, -0.4, 0.4)
+    assert (1.0, 0.0) in pts  # the bow on the x axis
+    assert sorted(pts[:-1]) == sorted((x, -y) for x, y in pts[:-1])  # mirrored in y: the same in FLU and FRD
+
+
+@pytest.mark.parametrize("length, beam", [(0.0, 0.8), (2.0, -0.1), (math.nan, 0.8), (2.0, math.nan)])
+def test_a_hull_outline_without_a_positive_size_is_refused(length: float, beam: float) -> None:
+    with pytest.raises(ValueError, match="length > 0 and beam > 0"):
+        frames.outline_points(length, beam)

@@ -204,3 +204,13 @@ def body_wrench_to_frd(convention: str, fx: float, tz: float) -> tuple[float, fl
 def body_lateral_to_frd(convention: str, value: float) -> float:
     """A body y (sway) or z component: negated between FLU and FRD."""
     return -value if convention == ENU else value
+
+
+def outline_points(length: float, beam: float) -> list[tuple[float, float]]:
+    """The closed hull outline in the body frame (m): stern corners, bow shoulders at x = L/4, bow. Symmetric
+    about the x axis, so the same points in FLU and FRD (the viewers' vessel marker)."""
+    if not (length > 0.0 and beam > 0.0):
+        raise ValueError(f"vessel outline: expected length > 0 and beam > 0 (m), got {length!r} x {beam!r}")
+    h, b = 0.5 * length, 0.5 * beam
+    pts = [(-h, -b), (0.5 * h, -b), (h, 0.0), (0.5 * h, b), (-h, b)]
+    return pts + [pts[0]]

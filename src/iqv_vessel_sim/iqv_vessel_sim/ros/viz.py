@@ -30,6 +30,7 @@ from nav_msgs.msg import Odometry
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from visualization_msgs.msg import Marker
 
+from iqv_vessel_sim.frames import outline_points
 from iqv_vessel_sim.node_parameters import TF_MAX_RATE
 
 if TYPE_CHECKING:
@@ -63,15 +64,6 @@ def fill_transform(out: TransformStamped, odom: Odometry) -> TransformStamped:
     r = out.transform.rotation
     r.x, r.y, r.z, r.w = float(q.x), float(q.y), float(q.z), float(q.w)
     return out
-
-
-def outline_points(length: float, beam: float) -> list[tuple[float, float]]:
-    """The closed hull outline in the body frame (m): stern corners, bow shoulders at x = L/4, bow."""
-    if not (length > 0.0 and beam > 0.0):
-        raise ValueError(f"vessel outline: expected length > 0 and beam > 0 (m), got {length!r} x {beam!r}")
-    h, b = 0.5 * length, 0.5 * beam
-    pts = [(-h, -b), (0.5 * h, -b), (h, 0.0), (0.5 * h, b), (-h, b)]
-    return pts + [pts[0]]
 
 
 def line_strip_marker(
