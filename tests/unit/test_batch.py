@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import random
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -230,6 +231,25 @@ def test_unsupported_scenarios_are_named_and_left_to_the_engine() -> None:
         )
     with pytest.raises(ValueError, match="integrator euler"):
         batch.pack([load_scenario("cl_kambara_cycloid_current.yaml", ["duration=5.0", "integrator=euler"])])
+
+
+def test_the_same_sources_at_another_path_get_a_kernel_cache_of_their_own(tmp_path: Path) -> None:
+    """numba keys its cache entries by the source's directory: the checkout's src/ and its install space
+    compile to two entries. Each gets a cache directory of its own, so a directory that holds an entry
+    holds this path's (a campaign's driver then knows that its workers can load the kernel)."""
+    src = Path(batch.__file__).resolve().parents[3]  # the tests import src/<package>/<package>
+    for name in ("iqv_vessel_sim", "iqv_trajectory", "iqv_controller", "iqv_metrics"):
+        shutil.copytree(src / name / name, tmp_path / name, ignore=shutil.ignore_patterns("__pycache__"))
+    code = "from iqv_metrics.offline import batch; print(batch.__file__, batch._source_hash())"
+    inherited = os.environ.get("PYTHONPATH")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(tmp_path), *([inherited] if inherited else [])]))
+    runs = [
+        subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120, check=True)
+        for _ in range(2)
+    ]
+    (where, copied), (_, again) = (run.stdout.split() for run in runs)
+    assert Path(where).is_relative_to(tmp_path)  # the copy was imported
+    assert copied == again != batch._source_hash()  # stable, and not this path's
 
 
 def test_without_numba_compilation_the_same_source_runs_as_python() -> None:

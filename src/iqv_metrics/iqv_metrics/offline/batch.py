@@ -234,12 +234,18 @@ COMPILE_INFO: dict[str, float] = {}
 
 
 def _source_hash() -> str:
+    """The name of the kernel's cache directory: a hash of the loop's source files and where they are.
+
+    numba keys its cache entries by the source file's directory, so the same sources at two paths (the
+    checkout's src/ and its install space) compile to two entries; with the paths in the hash each has a
+    directory of its own, and a directory that holds an entry holds this process's (run._kernel_cached)."""
     from iqv_vessel_sim.scalar import SCALAR_FUNCTIONS
 
     ours = {__file__, str(Path(__file__).with_name("batch_loop.py")), str(Path(__file__).with_name("layout.py"))}
     files = sorted({fn.__code__.co_filename for fn in SCALAR_FUNCTIONS} | ours)
     h = hashlib.sha256()
     for name in files:
+        h.update(str(Path(name).resolve()).encode())
         h.update(Path(name).read_bytes())
     return h.hexdigest()[:16]
 
