@@ -252,6 +252,23 @@ def test_the_same_sources_at_another_path_get_a_kernel_cache_of_their_own(tmp_pa
     assert copied == again != batch._source_hash()  # stable, and not this path's
 
 
+@pytest.mark.full  # two processes on an empty cache: one cold compilation (~1 min)
+def test_processes_that_start_together_on_an_empty_cache_compile_the_kernel_once(tmp_path: Path) -> None:
+    code = (
+        "from iqv_metrics.offline import batch; batch.warm_up(); "
+        "print(batch.COMPILE_INFO['loaded'], round(batch.COMPILE_INFO['seconds'], 1))"
+    )
+    src = Path(batch.__file__).resolve().parents[3]  # the sources under test, not the install space
+    paths = [str(src / name) for name in ("iqv_vessel_sim", "iqv_trajectory", "iqv_controller", "iqv_metrics")]
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path), PYTHONPATH=os.pathsep.join(paths))
+    procs = [
+        subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE, text=True) for _ in range(2)
+    ]
+    outs = [p.communicate(timeout=600)[0].split() for p in procs]
+    assert all(p.returncode == 0 for p in procs), outs
+    assert sorted(float(out[0]) for out in outs) == [0.0, 1.0], outs  # one compiled, the other loaded its kernel
+
+
 def test_without_numba_compilation_the_same_source_runs_as_python() -> None:
     """NUMBA_DISABLE_JIT=1: the loop and every shared function run as plain Python, same numbers."""
     code = (

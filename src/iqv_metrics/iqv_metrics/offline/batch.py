@@ -64,12 +64,14 @@ controller's samples from the pose errors of the true pose.
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import hashlib
 import math
 import os
 import time
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -229,7 +231,8 @@ def _pack_loop(sc: Scenario, f: NDArray[np.float64], k: NDArray[np.int64]) -> No
 JIT_OPTIONS: dict[str, Any] = {"error_model": "numpy"}
 _KERNELS: dict[str, Any] = {}
 _FAILED: list[str] = []  # why the compilation failed in this process (then the engine runs everything)
-#: compile time (s) of the last compilation in this process, and whether the cache held it
+#: the last compilation in this process: its seconds, whether a cache was used ("cached") and whether
+#: the kernel came from it ("loaded", else it was compiled)
 COMPILE_INFO: dict[str, float] = {}
 
 
@@ -266,6 +269,19 @@ def cache_dir() -> Path | None:
     except OSError:
         return None
     return path
+
+
+@contextlib.contextmanager
+def _one_compiler_at_a_time(where: Path | None) -> Iterator[None]:
+    """Hold the cache directory's lock while the kernel is compiled or loaded: of processes that start at
+    once on an empty cache (a test run's workers, two campaigns), one compiles and the others wait and load
+    what it wrote, instead of each compiling the same kernel (~1 min of CPU) on the same cores."""
+    if where is None:
+        yield
+        return
+    with open(where / ".compiling", "a", encoding="utf-8") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        yield
 
 
 def _compile() -> dict[str, Any]:
@@ -341,7 +357,7 @@ def _compile_now() -> dict[str, Any]:
     tables = np.zeros((1, 2, 3, 3))
     refs = np.zeros((1, 2, 3, L.N_REFERENCE))
     zero = np.zeros(1, dtype=np.int64)
-    with warnings.catch_warnings():
+    with warnings.catch_warnings(), _one_compiler_at_a_time(where):
         # numba's inliner versions the variables that an inlined function assigns in branches (iqv_law's
         # Gamma, iqv_errors' rates) without entering them in the caller's scope when the function is
         # inlined at more than one site, and its SSA pass then warns of its own IR (a "pedantic check";
@@ -352,6 +368,7 @@ def _compile_now() -> dict[str, Any]:
         many(dummy.floats, dummy.ints, dummy.terms, zero, tables, zero, refs, out)
     COMPILE_INFO["seconds"] = time.perf_counter() - start
     COMPILE_INFO["cached"] = float(cache)
+    COMPILE_INFO["loaded"] = float(sum(many.stats.cache_hits.values()) > 0)  # from the cache, not compiled
     _KERNELS.update(many=many, fill=fill)
     return _KERNELS
 
