@@ -368,7 +368,8 @@ def _compile_now() -> dict[str, Any]:
         many(dummy.floats, dummy.ints, dummy.terms, zero, tables, zero, refs, out)
     COMPILE_INFO["seconds"] = time.perf_counter() - start
     COMPILE_INFO["cached"] = float(cache)
-    COMPILE_INFO["loaded"] = float(sum(many.stats.cache_hits.values()) > 0)  # from the cache, not compiled
+    stats = getattr(many, "stats", None)  # None under NUMBA_DISABLE_JIT: the loop runs as Python
+    COMPILE_INFO["loaded"] = float(stats is not None and sum(stats.cache_hits.values()) > 0)  # not compiled
     _KERNELS.update(many=many, fill=fill)
     return _KERNELS
 
