@@ -107,30 +107,30 @@ from iqv_vessel_sim.sim.sensors import CH_DRIFT_X, CH_DRIFT_Y, gauss_markov, mea
 N_SUMS = N_METRICS + len(LIMIT_SIGNALS)  # the metrics' trapezoids and the times above the limits
 
 
-def record_reader(record):
-    """A function (a, o) -> record(a[o], a[o + 1], ...): a record block of a packed row (layout) read back
-    as its record, one value per field. Generated from the record's fields (numba needs the values named
-    one by one: a slice unpacked into the record does not compile), so no count or index is kept here."""
-    values = ", ".join(f"a[o + {i}]" for i in range(len(record._fields)))
-    name = f"_read_{record.__name__}"
-    source = f"def {name}(a, o):\n    return record({values})\n"
-    namespace = {"record": record, "__name__": __name__}
+def _block_reader(name, width, callee, namespace, doc):
+    """A function name(a, o) -> callee(a[o], ..., a[o + width - 1]) (callee "" for a plain tuple), generated:
+    numba needs the values named one by one (a slice unpacked into a record does not compile)."""
+    values = "".join(f"a[o + {i}], " for i in range(width))
+    source = f"def {name}(a, o):\n    return {callee}({values})\n"
+    namespace = {**namespace, "__name__": __name__}
     exec(compile(source, f"<{name}>", "exec"), namespace)
     reader = namespace[name]
-    reader.__doc__ = f"The {len(record._fields)} values at a[o:] as {record.__name__} (generated: record_reader)."
+    reader.__doc__ = doc
     return reader
+
+
+def record_reader(record):
+    """A function (a, o) -> record(a[o], a[o + 1], ...): a record block of a packed row (layout) read back
+    as its record, one value per field. Generated from the record's fields, so no count or index is kept here."""
+    width = len(record._fields)
+    doc = f"The {width} values at a[o:] as {record.__name__} (generated: record_reader)."
+    return _block_reader(f"_read_{record.__name__}", width, "record", {"record": record}, doc)
 
 
 def floats_reader(width, name):
     """A function (a, o) -> (a[o], ..., a[o + width - 1]): a block of a packed row read back as a tuple of
-    floats (generated as record_reader's are)."""
-    values = "".join(f"a[o + {i}], " for i in range(width))
-    source = f"def {name}(a, o):\n    return ({values})\n"
-    namespace = {"__name__": __name__}
-    exec(compile(source, f"<{name}>", "exec"), namespace)
-    reader = namespace[name]
-    reader.__doc__ = f"The {width} values at a[o:] as a tuple (generated: floats_reader)."
-    return reader
+    floats."""
+    return _block_reader(name, width, "", {}, f"The {width} values at a[o:] as a tuple (generated: floats_reader).")
 
 
 _model = record_reader(HullValues)  # the packed model parameters (VesselParams.packed)
