@@ -68,6 +68,35 @@ def test_two_interleaved_sequences_are_refused_until_one_publisher_is_left():
     assert p.contests == 1
 
 
+def test_commands_received_during_a_contest_are_refused_after_it_ends():
+    """In lockstep the intruder and the commander answer the same odometry stamp: when the contest ends
+    with the intruder's answer still queued, it was read first and applied, once in a while (a flaky
+    node test caught it). The reception timestamps fence off what came before the contest's end."""
+    ms = 1_000_000
+    p = commanded()
+    assert p.admit(100, 1, 1 * ms)[0]
+    p.observe_graph([CTRL, INTRUDER], 2 * ms)
+    assert not p.admit(1, 2, 3 * ms)[0] and p.contested
+    assert not p.admit(101, 2, 4 * ms)[0]
+    p.observe_graph([CTRL], 10 * ms)  # the intruder has left: contest over at 10 ms
+    assert not p.contested
+    assert not p.admit(7, 1, 9 * ms)[0]  # the intruder's queued answer, received at 9 ms
+    assert not p.contested and p.fenced == 1 and "was contested" in p.refusal()
+    assert not p.admit(102, 1, 10 * ms)[0]  # the commander's answer from the same moment: refused too
+    assert p.admit(103, 1, 11 * ms)[0]  # the next one, from after the contest
+    assert p.admit(104, 1, 10 * ms)[0]  # the fence has done its work (a clock step back refuses nothing)
+    assert p.fenced == 2 and p.contests == 1
+
+
+def test_without_reception_timestamps_there_is_no_fence():
+    p = commanded()
+    assert p.admit(100, 1)[0]
+    p.observe_graph([CTRL, INTRUDER], 2)
+    assert not p.admit(1, 2, 0)[0]
+    p.observe_graph([CTRL], 10)
+    assert p.admit(5, 1, 0)[0] and p.admit(6, 1, None)[0] and p.fenced == 0
+
+
 def test_an_intruder_numbering_ahead_wins_at_most_one_command():
     p = commanded()
     assert p.admit(100, 2)[0]

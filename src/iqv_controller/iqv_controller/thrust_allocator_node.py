@@ -173,14 +173,15 @@ class ThrustAllocatorNode(Node):
         """The one-commander check of a message (its publication sequence number, the matched count)."""
         seq = info.get("publication_sequence_number")
         was = self.policy.contested
-        ok = self.policy.admit_or_look(seq, self.sub_cmd.get_publisher_count, self._check_graph)
+        ok = self.policy.admit_or_look(
+            seq, self.sub_cmd.get_publisher_count, self._check_graph, info.get("received_timestamp")
+        )
         self._after_policy(was)
         if not ok:
             self.stats["refused_commands"] += 1
             self._warn(
                 "refused",
-                f"refused wrench_cmd ({self.stats['refused_commands']} so far): "
-                f"{self.policy.reason or 'no commander on wrench_cmd yet'}",
+                f"refused wrench_cmd ({self.stats['refused_commands']} so far): {self.policy.refusal()}",
             )
         return ok
 

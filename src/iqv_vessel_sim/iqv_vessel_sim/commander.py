@@ -31,6 +31,13 @@ set, commands are accepted only once the graph shows a publisher of that node
 on the topic, and while it is there; a command while it is not is a contest
 (a silent other node is not). Names are not authenticated: see
 docs/security.md.
+
+A contest's end fences off what came during it: a command received (the
+middleware's reception timestamp, system clock, ns) no later than the graph
+observation that ended the contest is refused. Such a command may be the
+departed publisher's, still queued (in lockstep both answer the same odometry
+stamp, and whichever is read first would be applied); the commander's next one
+is accepted. A middleware without reception timestamps (0) gets no fence.
 """
 
 from __future__ import annotations
@@ -68,7 +75,10 @@ class CommanderPolicy:
         self.publishers: tuple[Endpoint, ...] = ()
         self.ready = not expected_node  # may accept: no node is required, or the graph showed it on the topic
         self._last_seq: int | None = None
+        self._fence_ns: int | None = None  # commands received no later than this (ns) came during a contest
         self.contests = 0  # times a contest began
+        self._refused_because = f"no commander on {topic} yet"
+        self.fenced = 0  # commands refused as received during a contest that had ended when they were read
 
     @property
     def contested(self) -> bool:
@@ -86,8 +96,15 @@ class CommanderPolicy:
     def _names(self, publishers: Sequence[Endpoint]) -> str:
         return ", ".join(p.describe() for p in publishers)
 
-    def observe_graph(self, publishers: Sequence[Endpoint]) -> list[str]:
-        """A fresh look at the command topic's publishers; returns what changed (for the log)."""
+    def refusal(self) -> str:
+        """Why the last command refused was refused (for the node's warning)."""
+        return self.reason or self._refused_because
+
+    def observe_graph(self, publishers: Sequence[Endpoint], now_ns: int | None = None) -> list[str]:
+        """A fresh look at the command topic's publishers; returns what changed (for the log).
+
+        ``now_ns``: the time of the look on the clock of the messages' reception timestamps (system
+        time, ns); a contest that ends here fences off the commands received until then."""
         events: list[str] = []
         before = set(self.publishers)
         self.publishers = tuple(publishers)
@@ -99,6 +116,7 @@ class CommanderPolicy:
             self._last_seq = None
             if self.reason:
                 events.append("no publisher left: contest over")
+                self._fence_ns = now_ns
             self.reason = ""
             return events
         if self.expected_node and not any(p.node == self.expected_node for p in publishers):
@@ -131,32 +149,49 @@ class CommanderPolicy:
         if self.reason:
             self.reason = ""
             self._last_seq = None
+            self._fence_ns = now_ns
             events.append(f"one publisher on {self.topic} again ({sole.describe()}): accepting commands")
         return events
 
     def admit_or_look(
-        self, sequence_number: int | None, matched_publishers: Callable[[], int], look: Callable[[], None]
+        self,
+        sequence_number: int | None,
+        matched_publishers: Callable[[], int],
+        look: Callable[[], None],
+        received_ns: int | None = None,
     ) -> bool:
         """admit(); when it could not judge (the commander not yet seen: the first command came before the
         first look at the graph), ``look`` at the graph once (it calls observe_graph) and admit() again.
 
         ``matched_publishers``: the subscription's matched count now (asked again after the look).
         """
-        ok, _ = self.admit(sequence_number, matched_publishers())
-        if not ok and not self.contested:
+        ok, _ = self.admit(sequence_number, matched_publishers(), received_ns)
+        if not ok and not self.contested and not self._fenced(received_ns):
             look()
-            ok, _ = self.admit(sequence_number, matched_publishers())
+            ok, _ = self.admit(sequence_number, matched_publishers(), received_ns)
         return ok
 
-    def admit(self, sequence_number: int | None, matched_publishers: int) -> tuple[bool, str | None]:
+    def _fenced(self, received_ns: int | None) -> bool:
+        return self._fence_ns is not None and bool(received_ns) and received_ns <= self._fence_ns  # type: ignore[operator]
+
+    def admit(
+        self, sequence_number: int | None, matched_publishers: int, received_ns: int | None = None
+    ) -> tuple[bool, str | None]:
         """(accept?, the reason if a contest began with this message).
 
         ``sequence_number``: the message's publication sequence number (None or 0
         when the middleware does not provide it); ``matched_publishers``:
-        publishers matched to the subscription now.
+        publishers matched to the subscription now; ``received_ns``: the
+        message's reception timestamp (system time, ns; None or 0 when unknown).
         """
         if self.reason:
             return False, None
+        if self._fenced(received_ns):
+            self.fenced += 1
+            self._refused_because = f"received while {self.topic} was contested (the contest has ended since)"
+            return False, None
+        self._refused_because = f"no commander on {self.topic} yet"
+        self._fence_ns = None  # the first command from after the contest: the fence has done its work
         if not self.ready:  # the expected node is not on the topic (or not yet seen there)
             if self.publishers and all(p.node for p in self.publishers):
                 return False, self._contest(

@@ -20,6 +20,7 @@ import gc
 import os
 import signal
 import sys
+import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -661,6 +662,7 @@ def observe_commanders(node: Node, policy: CommanderPolicy, topic: str) -> None:
         Endpoint(fully_qualified(i.node_namespace, i.node_name), bytes(i.endpoint_gid))
         for i in node.get_publishers_info_by_topic(topic)
     ]
-    for event in policy.observe_graph(endpoints):
+    # the look's time on the clock of the messages' reception timestamps (system time)
+    for event in policy.observe_graph(endpoints, time.time_ns()):
         if event != policy.reason:
             node.get_logger().info(event)
