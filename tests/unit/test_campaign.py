@@ -298,16 +298,52 @@ def test_task_sizes_probe_then_time_then_shrink() -> None:
 
 
 def test_local_cluster_equals_serial_bit_for_bit(tmp_path: Path) -> None:
+    """Both shapes of the local cluster: two threads of this process (every run in the kernel) and, asked
+    for, two worker processes."""
     path = write_campaign(tmp_path, runs=6, duration=10.0)
     c = load_campaign(path)
     run_campaign(c, tmp_path / "serial", workers=0)
-    summary = run_campaign(c, tmp_path / "dask", workers=2)
     serial = without_wall_time(pq.read_table(tmp_path / "serial" / "results.parquet"))
-    dask = without_wall_time(pq.read_table(tmp_path / "dask" / "results.parquet"))
-    assert serial.num_rows == 12 and serial.equals(dask)
-    assert len(summary.worker_rss_mb) == 2
-    assert (tmp_path / "dask" / "campaign.yaml").read_text() == path.read_text()
-    assert "iqv_metrics" in json.loads((tmp_path / "dask" / "meta.json").read_text())["version"]
+    assert serial.num_rows == 12
+    threads = run_campaign(c, tmp_path / "threads", workers=2)
+    assert threads.workers == "2 worker thread(s) of this process" and threads.worker_rss_mb == []
+    processes = run_campaign(c, tmp_path / "processes", workers=2, processes=True)
+    assert processes.workers == "2 worker processes (processes=True)" and len(processes.worker_rss_mb) == 2
+    for name in ("threads", "processes"):
+        assert serial.equals(without_wall_time(pq.read_table(tmp_path / name / "results.parquet"))), name
+        assert (tmp_path / name / "campaign.yaml").read_text() == path.read_text()
+        assert "iqv_metrics" in json.loads((tmp_path / name / "meta.json").read_text())["version"]
+
+
+def test_a_run_the_engine_takes_makes_the_local_workers_processes(tmp_path: Path) -> None:
+    """The engine (plain Python) holds the GIL: threads would take turns. A grid cell on the euler
+    integrator (the kernel has rk3 only) sends the campaign to worker processes, and says why."""
+    from iqv_metrics.campaigns.run import in_process_reason
+
+    path = write_campaign(tmp_path, runs=2, duration=2.0)
+    c = load_campaign(path)
+    assert in_process_reason(c, range(c.total)) is None
+    mixed_file = tmp_path / "mixed.yaml"
+    mixed_file.write_text(path.read_text().replace("grid:\n", "grid:\n  integrator: [rk3, euler]\n", 1))
+    mixed = load_campaign(mixed_file)  # cells (rk3, W = 0.1), (rk3, 0.3), (euler, 0.1), (euler, 0.3)
+    why = in_process_reason(mixed, range(mixed.total))
+    assert why is not None and "run 4 goes through the engine" in why and "integrator euler" in why, why
+    assert in_process_reason(mixed, [0, 1, 2, 3]) is None  # only the pending runs count (a resume's)
+
+
+def test_a_threading_layer_that_aborts_on_concurrent_calls_makes_the_local_workers_processes(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """numba's workqueue layer (its fallback without OpenMP or TBB) aborts the process when two threads
+    enter a parallel kernel at once: then the workers are processes."""
+    import numba
+
+    from iqv_metrics.campaigns.run import in_process_reason
+
+    c = load_campaign(write_campaign(tmp_path, runs=2, duration=2.0))
+    monkeypatch.setattr(numba, "threading_layer", lambda: "workqueue")
+    why = in_process_reason(c, range(c.total))
+    assert why == "numba's threading layer workqueue does not take calls from several threads", why
 
 
 def test_a_cluster_that_does_not_close_loses_no_run(
@@ -319,8 +355,8 @@ def test_a_cluster_that_does_not_close_loses_no_run(
 
     real_connect = campaign_run.connect
 
-    def connect(workers: int, scheduler: str | None) -> tuple[object, object]:
-        client, cluster = real_connect(workers, scheduler)
+    def connect(workers: int, scheduler: str | None, in_process: bool = False) -> tuple[object, object]:
+        client, cluster = real_connect(workers, scheduler, in_process)
         real_close = cluster.close
 
         def close(timeout: float | None = None) -> None:

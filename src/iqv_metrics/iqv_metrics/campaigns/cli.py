@@ -2,7 +2,7 @@
 
     iqv-campaign expand CAMPAIGN --index I        # run I as a scenario YAML (iqv-offline reproduces it)
     iqv-campaign list CAMPAIGN                    # how many runs, cells and factor columns
-    iqv-campaign run CAMPAIGN [--out DIR] [--workers N | --scheduler tcp://HOST:PORT]
+    iqv-campaign run CAMPAIGN [--out DIR] [--workers N [--processes] | --scheduler tcp://HOST:PORT]
                               [--resume] [--keep-series K] [--report REPORT_DIR [--html [--link-images]]]
     iqv-campaign report DIR [--html [--link-images]] [--out REPORT_DIR] [--factor-plots N]
 
@@ -41,6 +41,12 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("campaign")
     r.add_argument("--out", help="output directory (default out/campaigns/<name>)")
     add_cluster_options(r)
+    r.add_argument(
+        "--processes",
+        action="store_true",
+        help="the local cluster's workers as processes even when every run goes through the batch kernel "
+        "(by default they are then threads of this process: no worker start-up, one copy of the kernel)",
+    )
     r.add_argument("--resume", action="store_true", help="finish an interrupted campaign in DIR")
     r.add_argument(
         "--keep-series",
@@ -79,6 +85,7 @@ def interrupted_line(campaign: Campaign, out: Path, args: argparse.Namespace) ->
         n = -1
     where = "" if args.scheduler is None else f" --scheduler {args.scheduler}"
     workers = "" if args.scheduler is not None else f" --workers {args.workers}"
+    workers += " --processes" if getattr(args, "processes", False) and args.scheduler is None else ""
     count = f"{n} of {campaign.total} runs" if n >= 0 else "the finished runs"
     return (
         f"iqv-campaign: interrupted: {count} kept in {out / 'parts'}; finish with: "
@@ -136,6 +143,7 @@ def main(argv: list[str] | None = None) -> int:
                 scheduler=args.scheduler,
                 resume=args.resume,
                 keep_series=args.keep_series,
+                processes=args.processes,
             )
         except KeyboardInterrupt:
             print(interrupted_line(campaign, out, args), file=sys.stderr)

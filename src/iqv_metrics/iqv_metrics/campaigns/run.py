@@ -21,8 +21,13 @@ Layout of the output directory:
 
 ``--resume`` reads the parts, skips the runs they hold and runs the rest; the
 consolidated table is sorted by index, so it equals an uninterrupted run's
-(wall times aside). Parallel execution is Dask distributed: a LocalCluster of
-worker processes, or an existing scheduler.
+(wall times aside). Parallel execution is Dask distributed: a LocalCluster, or
+an existing scheduler. The LocalCluster's workers are threads of this process
+when every run goes through the batch kernel (it runs without the GIL; the
+first pending run of each grid cell is checked) and numba's threading layer
+takes calls from several threads; else, or with ``processes=True``, worker
+processes. Threads share the one kernel loaded and the campaign object: no
+worker start, imports or copy of the campaign per worker.
 """
 
 from __future__ import annotations
@@ -160,7 +165,7 @@ def run_chunk(campaign: Campaign, indices: Sequence[int], threads: int | None = 
     """The rows of a chunk of runs (the unit of work sent to a Dask worker).
 
     The runs the batch kernel covers go through it together (``threads`` numba threads;
-    1 on a Dask worker, which is one process per core), the others through the engine.
+    1 on a Dask worker, which is one process or one thread per core), the others through the engine.
     A kernel run's wall time is its share of the batch's (the batch's time / its runs).
     """
     if batch.disabled_reason() is not None:
@@ -289,6 +294,32 @@ def _kernel_cached() -> bool:
     return where is None or any(where.glob("*/*.nbi"))
 
 
+def in_process_reason(campaign: Campaign, pending: Sequence[int]) -> str | None:
+    """Why a local cluster's workers must be processes (None: threads of this process will do).
+
+    Threads run in parallel only where the runs release the GIL: the batch kernel does, the engine (plain
+    Python) does not. The first pending run of every grid cell is expanded and checked (the grid decides
+    the integrator, the path, the thrusters); a random factor that sends a few runs to the engine leaves
+    them slower in threads, never wrong."""
+    reason = batch.thread_unsafe_reason()
+    if reason is not None:
+        return reason
+    cells: set[int] = set()
+    for i in pending:
+        cell = i // campaign.runs
+        if cell in cells:
+            continue
+        cells.add(cell)
+        try:
+            scenario = campaign.scenario(i)[0]
+        except Exception:  # an error row, made by the engine path in no time
+            continue
+        why = batch.unsupported(scenario)
+        if why is not None:
+            return f"run {i} goes through the engine, which holds the GIL ({why})"
+    return None
+
+
 def peak_rss_mb() -> float:
     """Peak resident set size of this process (MB; ru_maxrss is in kB on Linux)."""
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
@@ -303,13 +334,14 @@ class CampaignSummary:
     seconds: float
     chunk_size: int
     driver_rss_mb: float
-    worker_rss_mb: list[float]
+    worker_rss_mb: list[float]  # each worker process's (none for a local cluster of threads)
     out_dir: Path
+    workers: str = ""  # where the runs went, in words (e.g. "2 worker threads of this process")
 
     def lines(self) -> list[str]:
         this = (
             f"this invocation: {self.ran} runs in {self.seconds:.1f} s ({self.ran / self.seconds:.1f} runs/s), "
-            f"{self.chunk_size} runs per task"
+            f"{self.chunk_size} runs per task" + (f", on {self.workers}" if self.workers else "")
             if self.ran and self.seconds > 0
             else f"this invocation: nothing left to run (all {self.total} runs were in {self.out_dir / 'parts'})"
         )
@@ -399,11 +431,13 @@ def run_campaign(
     resume: bool = False,
     keep_series: int = 0,
     on_part: Callable[[int], None] | None = None,
+    processes: bool = False,
 ) -> CampaignSummary:
     """Run every pending run of the campaign into ``out_dir`` (see the module docstring).
 
     ``workers = 0`` runs in this process without Dask (the serial path);
-    ``scheduler`` connects to an existing Dask cluster instead of starting one.
+    ``scheduler`` connects to an existing Dask cluster instead of starting one;
+    ``processes``: a local cluster of worker processes even where threads would do.
     ``on_part(n_parts_written)`` is called after each part is on disk.
     """
     out = Path(out_dir)
@@ -415,13 +449,22 @@ def run_campaign(
     start = time.perf_counter()
     parts_written = 0
     serial = scheduler is None and workers == 0
-    if pending and (serial or not _kernel_cached()) and batch.disabled_reason() is None:
+    threads = bool(pending) and scheduler is None and workers > 0 and not processes
+    threads = threads and batch.disabled_reason() is None
+    if pending and (serial or threads or not _kernel_cached()) and batch.disabled_reason() is None:
         # compile (or load) the kernel first, before the progress starts (its ETA is the runs' alone);
-        # on a cluster the driver runs nothing when the cache holds the kernel (each worker loads it in
-        # its first task), else it compiles it once here for them
+        # on a cluster of processes the driver runs nothing when the cache holds the kernel (each worker
+        # loads it in its first task), else it compiles it once here for them
         seconds = batch.warm_up()
         if seconds > 1.0:
             print(f"batch kernel compiled (or loaded from its cache) in {seconds:.1f} s", file=sys.stderr, flush=True)
+    where = ""
+    if threads:
+        why = in_process_reason(campaign, pending)
+        threads = why is None
+        where = f"{workers} worker thread(s) of this process" if threads else f"{workers} worker processes ({why})"
+    elif pending and scheduler is None and workers > 0:
+        where = f"{workers} worker processes" + (" (processes=True)" if processes else "")
     progress = _progress(campaign.total, len(done))
 
     tables = [existing] if existing is not None else []
@@ -449,9 +492,9 @@ def run_campaign(
             for k in range(0, len(rest), chunk):
                 write_part(rows_to_table(run_chunk(campaign, rest[k : k + chunk], threads=None), schema))
         elif pending:
-            connection = connect(workers, scheduler)
+            connection = connect(workers, scheduler, in_process=threads)
             try:
-                chunk, worker_rss = _run_on_dask(campaign, schema, pending, connection[0], write_part)
+                chunk, worker_rss = _run_on_dask(campaign, schema, pending, connection[0], write_part, threads)
             finally:
                 disconnect(connection)
     finally:
@@ -475,11 +518,14 @@ def run_campaign(
         driver_rss_mb=peak_rss_mb(),
         worker_rss_mb=worker_rss,
         out_dir=out,
+        workers=where,
     )
 
 
-def connect(workers: int, scheduler: str | None) -> tuple[Any, Any]:
-    """(Client, its LocalCluster or None): a LocalCluster of ``workers`` processes, or the cluster at ``scheduler``."""
+def connect(workers: int, scheduler: str | None, in_process: bool = False) -> tuple[Any, Any]:
+    """(Client, its LocalCluster or None): a LocalCluster of ``workers`` processes (``in_process``: one
+    worker of ``workers`` threads in this process, for work that releases the GIL), or the cluster at
+    ``scheduler``."""
     import dask
     from distributed import Client, LocalCluster
 
@@ -496,9 +542,9 @@ def connect(workers: int, scheduler: str | None) -> tuple[Any, Any]:
     try:
         with dask.config.set(LOCAL_CLUSTER_CONFIG):
             cluster = LocalCluster(
-                n_workers=workers,
-                threads_per_worker=1,
-                processes=True,
+                n_workers=1 if in_process else workers,
+                threads_per_worker=workers if in_process else 1,
+                processes=not in_process,
                 dashboard_address=None,
                 silence_logs=40,  # logging.ERROR
             )
@@ -562,6 +608,7 @@ def _run_on_dask(
     pending: Sequence[int],
     client: Any,
     write_part: Callable[[pa.Table], None],
+    in_process: bool = False,
 ) -> tuple[int, list[float]]:
     """Run the pending runs on the cluster, writing each task's table as it finishes; (the most runs
     in one task, the workers' peak RSS in MB).
@@ -595,6 +642,8 @@ def _run_on_dask(
         if sent < len(pending):
             futures.add(submit())
         write_part(part)
+    if in_process:  # the workers are threads of this process: its peak is theirs
+        return largest, []
     try:
         rss = client.run(_worker_peak_rss)
         return largest, [float(v) for v in rss.values()]

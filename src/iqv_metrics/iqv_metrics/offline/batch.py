@@ -69,6 +69,7 @@ import fcntl
 import hashlib
 import math
 import os
+import threading
 import time
 import warnings
 from collections.abc import Iterator, Sequence
@@ -284,18 +285,25 @@ def _one_compiler_at_a_time(where: Path | None) -> Iterator[None]:
         yield
 
 
+#: the threads of one process (an in-process cluster's workers) compile or load the kernel once, one at a time
+_COMPILE_LOCK = threading.Lock()
+
+
 def _compile() -> dict[str, Any]:
     if _KERNELS:
         return _KERNELS
-    reason = disabled_reason()
-    if reason:
-        raise RuntimeError(f"batch kernel: {reason}")
-    try:
-        return _compile_now()
-    except Exception as exc:
-        # remembered: this process leaves every later run to the engine instead of compiling again
-        _FAILED.append(f"the kernel did not compile ({type(exc).__name__}: {str(exc).splitlines()[0][:200]})")
-        raise
+    with _COMPILE_LOCK:
+        if _KERNELS:  # another thread did it while this one waited
+            return _KERNELS
+        reason = disabled_reason()
+        if reason:
+            raise RuntimeError(f"batch kernel: {reason}")
+        try:
+            return _compile_now()
+        except Exception as exc:
+            # remembered: this process leaves every later run to the engine instead of compiling again
+            _FAILED.append(f"the kernel did not compile ({type(exc).__name__}: {str(exc).splitlines()[0][:200]})")
+            raise
 
 
 def _compile_now() -> dict[str, Any]:
@@ -348,9 +356,11 @@ def _compile_now() -> dict[str, Any]:
         register_jitable(inline="never", **JIT_OPTIONS)(fn)  # so that run_many's compiled body can call them
     start = time.perf_counter()
     # one entry point for every batch, a single run included (compiling run_one on its own as well
-    # doubled the cold compile time, ~14 s -> ~24 s, for no speed: a one-row prange runs inline)
-    many = numba.njit(cache=cache, parallel=True, **JIT_OPTIONS)(loop.run_many)
-    fill = numba.njit(cache=cache, parallel=True, **JIT_OPTIONS)(loop.fill_many)
+    # doubled the cold compile time, ~14 s -> ~24 s, for no speed: a one-row prange runs inline);
+    # without the GIL (nogil), so that threads of one process run batches side by side (a campaign's
+    # in-process cluster, thread_unsafe_reason)
+    many = numba.njit(cache=cache, parallel=True, nogil=True, **JIT_OPTIONS)(loop.run_many)
+    fill = numba.njit(cache=cache, parallel=True, nogil=True, **JIT_OPTIONS)(loop.fill_many)
     # compile (or load) now, on a one-sample dummy run, so that the first real call is pure run time
     dummy = _dummy_batch()
     out = np.empty((1, len(L.OUTPUT_COLUMNS)))
@@ -372,6 +382,30 @@ def _compile_now() -> dict[str, Any]:
     COMPILE_INFO["loaded"] = float(stats is not None and sum(stats.cache_hits.values()) > 0)  # not compiled
     _KERNELS.update(many=many, fill=fill)
     return _KERNELS
+
+
+#: numba's threading layers that take parallel calls from several threads at once (its "workqueue"
+#: layer, the fallback without OpenMP or TBB, aborts the process on a concurrent call)
+THREAD_SAFE_LAYERS = ("omp", "tbb")
+
+
+def thread_unsafe_reason() -> str | None:
+    """Why threads of this process cannot run batches side by side (None: they can). Compiles (or loads)
+    the kernel first: its dummy run starts numba's threading layer, which is then known."""
+    warm_up()
+    if not _KERNELS:
+        return disabled_reason() or "the batch kernel is not available"
+    import numba
+
+    if getattr(_KERNELS["many"], "stats", None) is None:  # NUMBA_DISABLE_JIT: the loop runs as Python
+        return "the kernel runs as Python (NUMBA_DISABLE_JIT), under the GIL"
+    try:
+        layer = numba.threading_layer()
+    except ValueError:  # no parallel call has started a layer (cannot happen after the dummy run)
+        return "numba's threading layer is not known"
+    if layer not in THREAD_SAFE_LAYERS:
+        return f"numba's threading layer {layer} does not take calls from several threads"
+    return None
 
 
 def warm_up() -> float:
