@@ -295,6 +295,26 @@ def test_without_numba_compilation_the_same_source_runs_as_python() -> None:
     assert_rows_equal(python_row, batch.run_batch([sc])[0], "compiled vs Python kernel")
 
 
+def test_the_kernel_loads_without_scipy_linalg_and_leaves_it_importable() -> None:
+    """numba's BLAS check imports scipy.linalg (0.3 s a process) for linear algebra the kernel does not
+    use: answered "none" while the kernel loads. Afterwards scipy.linalg imports as ever, and a process
+    that had it loaded first keeps numba's BLAS."""
+    code = (
+        "import sys\n"
+        "from iqv_metrics.offline import batch\n"
+        "batch.warm_up()\n"
+        "import numba.np.arraymath as m\n"
+        "print(m._HAVE_BLAS, 'scipy.linalg' in sys.modules)\n"
+        "import scipy.linalg\n"
+        "print(float(scipy.linalg.det([[2.0, 0.0], [0.0, 3.0]])))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True)
+    assert out.stdout.split() == ["False", "False", "6.0"], out.stdout
+    first = "import scipy.linalg\n" + code
+    out = subprocess.run([sys.executable, "-c", first], capture_output=True, text=True, timeout=300, check=True)
+    assert out.stdout.split() == ["True", "True", "6.0"], out.stdout
+
+
 def test_kernel_off_by_environment() -> None:
     code = (
         "from iqv_metrics.offline import batch\n"

@@ -289,6 +289,32 @@ def _one_compiler_at_a_time(where: Path | None) -> Iterator[None]:
 _COMPILE_LOCK = threading.Lock()
 
 
+#: the module whose import numba's BLAS check makes (numba.np.linalg.ensure_blas, at its first compile or
+#: load): it imports scipy.linalg, 0.3 s of each process's start, for np.dot and the linear algebra the
+#: kernel does not use
+_NUMBA_BLAS_PROBE = "scipy.linalg.cython_blas"
+
+
+@contextlib.contextmanager
+def _no_blas_probe() -> Iterator[None]:
+    """numba's BLAS check answered "none" (its ImportError path) while the kernel is compiled or loaded.
+
+    The kernel calls no BLAS; numba then falls back to its own loops for np.dot in this process. Nothing
+    changes when numba has made the check already or scipy.linalg is loaded. The entry is removed after,
+    so that an ``import scipy.linalg`` later in the process works as ever."""
+    import sys
+
+    if "numba.np.arraymath" in sys.modules or _NUMBA_BLAS_PROBE in sys.modules:
+        yield
+        return
+    sys.modules[_NUMBA_BLAS_PROBE] = None  # type: ignore[assignment]  # import raises ModuleNotFoundError
+    try:
+        yield
+    finally:
+        if sys.modules.get(_NUMBA_BLAS_PROBE, 0) is None:
+            del sys.modules[_NUMBA_BLAS_PROBE]
+
+
 def _compile() -> dict[str, Any]:
     if _KERNELS:
         return _KERNELS
@@ -367,7 +393,7 @@ def _compile_now() -> dict[str, Any]:
     tables = np.zeros((1, 2, 3, 3))
     refs = np.zeros((1, 2, 3, L.N_REFERENCE))
     zero = np.zeros(1, dtype=np.int64)
-    with warnings.catch_warnings(), _one_compiler_at_a_time(where):
+    with warnings.catch_warnings(), _one_compiler_at_a_time(where), _no_blas_probe():
         # numba's inliner versions the variables that an inlined function assigns in branches (iqv_law's
         # Gamma, iqv_errors' rates) without entering them in the caller's scope when the function is
         # inlined at more than one site, and its SSA pass then warns of its own IR (a "pedantic check";
