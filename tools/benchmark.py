@@ -920,7 +920,7 @@ def campaign_path_figures() -> None:
     cli = [
         sys.executable,
         "-c",
-        "import sys; from iqv_metrics.campaigns.cli import main; sys.exit(main())",
+        "import sys; from iqv_metrics.campaigns.cli import command; sys.exit(command())",
     ]
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)

@@ -55,3 +55,27 @@ def test_where_the_runs_go_in_words() -> None:
     assert check_cluster_options(parser.parse_args(["t.yaml", "--workers", "3"])) == "3 Dask worker processes"
     words = check_cluster_options(parser.parse_args(["t.yaml", "--scheduler", "tcp://h:8786"]))
     assert words == "the Dask scheduler tcp://h:8786"
+
+
+@pytest.mark.parametrize("module", ["iqv_metrics.campaigns.cli", "iqv_metrics.tuning.cli"])
+def test_the_programs_exit_with_the_collector_frozen_and_their_status(module: str) -> None:
+    """The entry points (command) hand main's status on, with the objects alive moved out of the
+    collector's reach (the interpreter's collections at exit then skip numba's and Dask's); main itself,
+    called by a caller that goes on, leaves the collector as it was."""
+    import subprocess
+    import sys
+
+    code = (
+        "import gc, sys\n"
+        f"from {module} import command, main\n"
+        "sys.argv = ['prog', '--help-not-an-option']\n"
+        "try:\n"
+        "    main(['--help-not-an-option'])\n"
+        "except SystemExit as exc:\n"
+        "    print('main', exc.code, gc.get_freeze_count())\n"
+        "import unittest.mock as mock\n"
+        f"with mock.patch('{module}.main', return_value=3):\n"
+        "    print('command', command(), gc.get_freeze_count() > 0)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
+    assert out.stdout.split() == ["main", "2", "0", "command", "3", "True"], out.stdout + out.stderr

@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 
 from iqv_metrics.campaigns.spec import Campaign, cell_label, load_campaign
-from iqv_metrics.evaluation.cli_options import add_cluster_options, check_cluster_options
+from iqv_metrics.evaluation.cli_options import add_cluster_options, check_cluster_options, exit_code
 
 LINK_HELP = (
     "with --html: report.html refers to the PNG files beside it instead of embedding them "
@@ -161,5 +161,10 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def command() -> int:
+    """The iqv-campaign program (its entry point): main() on the command line, then a quick exit."""
+    return exit_code(main())
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(command())

@@ -2,13 +2,16 @@
 
 - ``--set KEY=VALUE`` (repeatable): a scenario override, as ``iqv_metrics.scenario.load_scenario``
   takes it (iqv-offline, iqv-metrics, iqv-analyze, iqv-experiment);
-- ``--workers N`` / ``--scheduler ADDRESS``: where the runs go, a local Dask cluster of N worker
-  processes (0: this process, no Dask) or an existing scheduler (iqv-campaign run, iqv-tune).
+- ``--workers N`` / ``--scheduler ADDRESS``: where the runs go, a local Dask cluster of N workers
+  (0: this process, no Dask) or an existing scheduler (iqv-campaign run, iqv-tune).
+
+And the exit of a command that loaded the batch kernel (``exit_code``).
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 
 SCHEDULER_HELP = "address of an existing Dask scheduler, e.g. tcp://10.0.0.5:8786"
@@ -39,3 +42,13 @@ def check_cluster_options(args: argparse.Namespace) -> str:
     if args.scheduler:
         return f"the Dask scheduler {args.scheduler}"
     return "1 process (no Dask)" if args.workers == 0 else f"{args.workers} Dask worker processes"
+
+
+def exit_code(code: int) -> int:
+    """``code``, with every object alive now moved out of the garbage collector's reach (gc.freeze), for a
+    command about to exit: the interpreter's collections at exit then skip the objects of numba, LLVM
+    and Dask (0.3-1 s of a campaign's exit on this machine; 0.04 s frozen). They are still freed by
+    their reference counts, and every file the command wrote is closed by then. Only for the programs'
+    entry points: a caller that goes on (a test calling main) keeps its collector as it was."""
+    gc.freeze()
+    return code

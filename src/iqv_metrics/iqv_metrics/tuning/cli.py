@@ -27,7 +27,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from iqv_metrics.evaluation.cli_options import add_cluster_options, check_cluster_options
+from iqv_metrics.evaluation.cli_options import add_cluster_options, check_cluster_options, exit_code
 from iqv_metrics.tuning import gains_file as tuning_gains_file
 from iqv_metrics.tuning import objective as tuning_objective
 from iqv_metrics.tuning import spec as tuning_spec
@@ -287,5 +287,10 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def command() -> int:
+    """The iqv-tune program (its entry point): main() on the command line, then a quick exit."""
+    return exit_code(main())
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(command())
