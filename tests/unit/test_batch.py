@@ -17,6 +17,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from iqv_metrics.offline import batch
@@ -208,6 +209,58 @@ def test_force_tables_stay_within_their_memory_budget(monkeypatch: pytest.Monkey
     assert list(group) == [0, -1, 0, -1] and list(first) == [0]
     rows = batch.run_batch([sc, other, sc, other], threads=2)
     assert rows[0] == rows[2] and rows[1] == rows[3]
+
+
+@pytest.mark.parametrize("coupling", ["sampled", "continuous"])
+def test_tables_kept_from_one_batch_serve_the_next(monkeypatch: pytest.MonkeyPatch, coupling: str) -> None:
+    """A campaign's chunks share their runs' disturbance and reference: the second batch copies the
+    tables the first computed (kept by their inputs), and its rows are the rows of a batch that computes
+    them, which are the engine's."""
+    monkeypatch.setattr(batch, "_TABLES_KEPT", type(batch._TABLES_KEPT)())
+    plant = [f"controller.gains.k_x={k}" for k in (4.0, 5.0, 6.0, 7.0)]  # the tables do not depend on gains
+    runs = [load_scenario("kambara_cycloid_var.yaml", ["duration=6.0", f"coupling={coupling}", p]) for p in plant]
+    counts = dict(batch.TABLE_COUNTS)
+    first = batch.run_batch(runs[:2], threads=2)
+    assert batch.TABLE_COUNTS["computed"] - counts["computed"] == 2  # the forces and the reference
+    assert batch.TABLE_COUNTS["kept"] == counts["kept"]
+    second = batch.run_batch(runs[2:], threads=2)
+    assert batch.TABLE_COUNTS["computed"] - counts["computed"] == 2 and batch.TABLE_COUNTS["kept"] - counts["kept"] == 2
+    monkeypatch.setattr(batch, "TABLES_KEPT_MAX_BYTES", 0)  # nothing kept: every batch computes its tables
+    monkeypatch.setattr(batch, "_TABLES_KEPT", type(batch._TABLES_KEPT)())
+    assert batch.run_batch(runs[2:], threads=2) == second and batch.run_batch(runs[:2], threads=1) == first
+    assert batch.TABLE_COUNTS["kept"] - counts["kept"] == 2
+    for sc, row in zip(runs, first + second, strict=True):
+        assert_rows_equal(engine_row(sc), row, sc.name)
+    # another disturbance (a phase moved) is another table, not the kept one
+    moved = [
+        load_scenario(
+            "kambara_cycloid_var.yaml",
+            [
+                "duration=6.0",
+                f"coupling={coupling}",
+                "disturbance.f_u.terms=[{amplitude: 1.5, omega: 0.3, function: sin, phase: 0.5}]",
+                p,
+            ],
+        )
+        for p in plant[:2]
+    ]
+    monkeypatch.setattr(batch, "TABLES_KEPT_MAX_BYTES", 64 * 2**20)
+    batch.run_batch(runs[:2])
+    rows = batch.run_batch(moved)
+    assert_rows_equal(engine_row(moved[0]), rows[0], "moved phase")
+
+
+def test_the_tables_kept_stay_within_their_budget(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(batch, "_TABLES_KEPT", type(batch._TABLES_KEPT)())
+    monkeypatch.setattr(batch, "TABLES_KEPT_MAX_BYTES", 2500)
+    for k in range(5):
+        batch._keep(b"t%d" % k, np.full((100, 3), float(k)))  # 2,400 bytes each: one fits
+    assert list(batch._TABLES_KEPT) == [b"t4"]
+    into = np.zeros((120, 3))
+    assert batch._take_kept(b"t4", into) and (into[:100] == 4.0).all() and (into[100:] == 0.0).all()
+    assert not batch._take_kept(b"t3", into)
+    batch._keep(b"big", np.zeros((200, 3)))  # beyond the budget alone: not kept, the others stay
+    assert list(batch._TABLES_KEPT) == [b"t4"]
 
 
 @pytest.mark.parametrize("coupling", ["sampled", "continuous"])

@@ -64,6 +64,7 @@ controller's samples from the pose errors of the true pose.
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import fcntl
 import hashlib
@@ -491,6 +492,11 @@ def force_groups(batch: PackedBatch) -> tuple[NDArray[np.int64], NDArray[np.int6
     table of f_E at every rk3 stage: the disturbance's sin/cos calls, ~40 % of a step, are then made
     once per batch instead of once per run, with the same arguments, so the values are the same.
     A disturbance of one run only, or one without sinusoids, gets no table."""
+    return _groups(_force_keys(batch), batch.ints[:, L.I_STEPS], 72, FORCE_TABLES_MAX_BYTES)
+
+
+def _force_keys(batch: PackedBatch) -> list[bytes | None]:
+    """What each row's disturbance table depends on (None: the row has no sinusoid)."""
     keys: list[bytes | None] = []
     for i in range(batch.floats.shape[0]):
         if not batch.ints[i, L.INTS.span(L.I_TERMS)].any():
@@ -505,7 +511,7 @@ def force_groups(batch: PackedBatch) -> tuple[NDArray[np.int64], NDArray[np.int6
                 )
             )
         )
-    return _groups(keys, batch.ints[:, L.I_STEPS], 72, FORCE_TABLES_MAX_BYTES)
+    return keys
 
 
 #: what a run's reference depends on: the path (its code and parameters), the time grid (dt, steps,
@@ -520,12 +526,71 @@ def reference_groups(batch: PackedBatch) -> tuple[NDArray[np.int64], NDArray[np.
     Rows with the same trajectory, time grid and start heading read the same reference at every sample
     (and rk3 stage): the path's sin/cos, eq. (16)'s atan2, sqrt and divisions, computed once per batch
     by the same calls (``batch_loop.fill_reference``), so the values are each run's own."""
-    keys: list[bytes | None] = [
+    row_bytes = reference_stages(batch) * L.N_REFERENCE * 8
+    return _groups(_reference_keys(batch), batch.ints[:, L.I_STEPS] + 1, row_bytes, REFERENCE_TABLES_MAX_BYTES)
+
+
+def _reference_keys(batch: PackedBatch) -> list[bytes | None]:
+    """What each row's reference table depends on."""
+    return [
         batch.floats[i, _REFERENCE_FLOATS].tobytes() + batch.ints[i, _REFERENCE_INTS].tobytes()
         for i in range(batch.floats.shape[0])
     ]
-    row_bytes = reference_stages(batch) * L.N_REFERENCE * 8
-    return _groups(keys, batch.ints[:, L.I_STEPS] + 1, row_bytes, REFERENCE_TABLES_MAX_BYTES)
+
+
+#: Most memory (bytes) the tables kept from one batch for the next take in one process: a campaign's
+#: chunks are batches whose runs share the same disturbance and reference, so each table is computed
+#: once per process instead of once per chunk (a 500 s run's: 1.2 MB of forces, 10 ms on one thread)
+TABLES_KEPT_MAX_BYTES = 64 * 2**20
+_TABLES_KEPT: collections.OrderedDict[bytes, NDArray[np.float64]] = collections.OrderedDict()
+_TABLES_LOCK = threading.Lock()
+#: tables taken from the kept ones ("kept") and computed ("computed") by this process
+TABLE_COUNTS: dict[str, int] = {"kept": 0, "computed": 0}
+
+
+def _take_kept(key: bytes, into: NDArray[np.float64]) -> bool:
+    """Copy the table kept under ``key`` into ``into`` (its first rows); False when none is kept."""
+    with _TABLES_LOCK:
+        kept = _TABLES_KEPT.get(key)
+        if kept is None:
+            return False
+        _TABLES_KEPT.move_to_end(key)
+    into[: kept.shape[0]] = kept
+    TABLE_COUNTS["kept"] += 1
+    return True
+
+
+def _keep(key: bytes, table: NDArray[np.float64]) -> None:
+    """Keep a copy of a computed table, the least recently used ones given up beyond the budget."""
+    TABLE_COUNTS["computed"] += 1
+    if table.nbytes > TABLES_KEPT_MAX_BYTES:
+        return
+    copy = table.copy()
+    with _TABLES_LOCK:
+        _TABLES_KEPT[key] = copy
+        total = sum(t.nbytes for t in _TABLES_KEPT.values())
+        while total > TABLES_KEPT_MAX_BYTES:
+            total -= _TABLES_KEPT.popitem(last=False)[1].nbytes
+
+
+def _tables_for(
+    keys: list[bytes | None],
+    first: NDArray[np.int64],
+    lengths: NDArray[np.int64],
+    tables: NDArray[np.float64],
+    kind: bytes,
+) -> tuple[NDArray[np.int64], list[bytes]]:
+    """Fill the groups' tables that are kept; (the first rows of the others, their keys) to compute."""
+    todo: list[int] = []
+    todo_keys: list[bytes] = []
+    for g, row in enumerate(first):
+        key = keys[int(row)]
+        assert key is not None  # a group's rows have a key
+        key = kind + key
+        if not _take_kept(key, tables[g, : int(lengths[row])]):
+            todo.append(g)
+            todo_keys.append(key)
+    return np.asarray(todo, dtype=np.int64), todo_keys
 
 
 def reference_stages(batch: PackedBatch) -> int:
@@ -543,27 +608,48 @@ def run_packed(batch: PackedBatch, threads: int | None = None) -> NDArray[np.flo
     k = _compile()
     n = batch.floats.shape[0]
     out = np.full((n, len(L.OUTPUT_COLUMNS)), np.nan)
-    group, first = force_groups(batch)
-    steps = int(max((batch.ints[r, L.I_STEPS] for r in first), default=0))
-    tables = np.empty((len(first), steps, 3, 3))
-    rgroup, rfirst = reference_groups(batch)
-    rsteps = int(max((batch.ints[r, L.I_STEPS] + 1 for r in rfirst), default=0))
-    refs = np.empty((len(rfirst), rsteps, reference_stages(batch), L.N_REFERENCE))
-    if n == 1:  # one run, in this thread: no thread count to set
-        k["many"](batch.floats, batch.ints, batch.terms, group, tables, rgroup, refs, out)
+    if n == 1:  # one run, in this thread: no table (a group has two rows or more), no thread count to set
+        none = np.full(1, -1, dtype=np.int64)
+        k["many"](batch.floats, batch.ints, batch.terms, none, np.empty((0, 0, 3, 3)), none, _NO_REFS, out)
         return out
+    fkeys = _force_keys(batch)
+    steps_of = batch.ints[:, L.I_STEPS]
+    group, first = _groups(fkeys, steps_of, 72, FORCE_TABLES_MAX_BYTES)
+    steps = int(max((steps_of[r] for r in first), default=0))
+    tables = np.empty((len(first), steps, 3, 3))
+    stages = reference_stages(batch)
+    rkeys = _reference_keys(batch)
+    rgroup, rfirst = _groups(rkeys, steps_of + 1, stages * L.N_REFERENCE * 8, REFERENCE_TABLES_MAX_BYTES)
+    rsteps = int(max((steps_of[r] + 1 for r in rfirst), default=0))
+    refs = np.empty((len(rfirst), rsteps, stages, L.N_REFERENCE))
+    # the tables an earlier batch of this process computed are copied; the others computed, then kept
+    ftodo, ftodo_keys = _tables_for(fkeys, first, steps_of, tables, b"forces")
+    rtodo, rtodo_keys = _tables_for(rkeys, rfirst, steps_of + 1, refs, b"reference %d" % stages)
+    new_tables = np.empty((len(ftodo), steps, 3, 3))
+    new_refs = np.empty((len(rtodo), rsteps, stages, L.N_REFERENCE))
     import numba
 
     previous = numba.get_num_threads()
     if threads is not None:
         numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
     try:
-        if len(first) or len(rfirst):
-            k["fill"](batch.floats, batch.ints, batch.terms, first, tables, rfirst, refs)
+        if len(ftodo) or len(rtodo):
+            k["fill"](batch.floats, batch.ints, batch.terms, first[ftodo], new_tables, rfirst[rtodo], new_refs)
+            for todo, keys, lengths, new, into in (
+                (ftodo, ftodo_keys, steps_of, new_tables, tables),
+                (rtodo, rtodo_keys, steps_of + 1, new_refs, refs),
+            ):
+                for j, g in enumerate(todo):
+                    length = int(lengths[first[g] if into is tables else rfirst[g]])
+                    into[g] = new[j]
+                    _keep(keys[j], new[j, :length])
         k["many"](batch.floats, batch.ints, batch.terms, group, tables, rgroup, refs, out)
     finally:
         numba.set_num_threads(previous)
     return out
+
+
+_NO_REFS = np.empty((0, 0, 1, L.N_REFERENCE))
 
 
 def run_batch(scenarios: Sequence[Scenario], threads: int | None = None) -> list[dict[str, float | None]]:
