@@ -626,6 +626,20 @@ def test_ctrl_c_keeps_the_finished_runs_and_names_the_resume_command(tmp_path: P
     assert f"--out {out} --workers 0 --resume" in line and not (out / "results.parquet").exists()
 
 
+@pytest.mark.full  # ~5 s; the serial path's Ctrl-C stays in the default tier
+def test_ctrl_c_on_the_worker_threads_keeps_the_finished_runs(tmp_path: Path) -> None:
+    """SIGINT while a local cluster of worker threads runs the kernel (without the GIL, not interruptible
+    mid-batch): the same exit as the serial path's, the runs on disk kept, no traceback."""
+    path = write_campaign(tmp_path, runs=1500, duration=500.0, extra="", name="long.yaml")
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "iqv_metrics.campaigns.cli", "run", str(path), "--out", str(out), "--workers", "2"]
+    line = interrupted_line(cmd, venv_env(), lambda: any((out / "parts").glob("part-*.parquet")), 120.0, "runs kept")
+    parts = pq.read_table(out / "parts")
+    assert f"{parts.num_rows} of 3000 runs kept" in line, line
+    assert 0 < parts.num_rows < 3000
+    assert f"--out {out} --workers 2 --resume" in line and not (out / "results.parquet").exists()
+
+
 def test_progress_without_a_terminal_is_plain_lines() -> None:
     import io
 
