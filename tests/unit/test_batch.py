@@ -250,6 +250,22 @@ def test_tables_kept_from_one_batch_serve_the_next(monkeypatch: pytest.MonkeyPat
     assert_rows_equal(engine_row(moved[0]), rows[0], "moved phase")
 
 
+def test_a_batch_packs_each_run_as_it_packs_alone() -> None:
+    """pack builds one controller per design vessel and controller spec of the batch (a campaign cell's
+    runs share both): every run's rows are still the rows it has packed alone, the other cell's too."""
+    from iqv_metrics.campaigns.spec import load_campaign
+
+    c = load_campaign(Path(__file__).resolve().parents[2] / "config/campaigns/plant_perturbation.yaml")
+    runs = [c.scenario(i)[0] for i in (0, 1, 2, c.runs, c.runs + 1)]
+    runs.append(load_scenario("sirene_cycloid_const.yaml", ["duration=6.0"]))
+    assert len({id(sc.controller) for sc in runs[:3]}) == 1  # the memo is exercised
+    together = batch.pack(runs)
+    for i, sc in enumerate(runs):
+        alone = batch.pack([sc])
+        for name in ("floats", "ints", "terms"):
+            assert np.array_equal(getattr(together, name)[i], getattr(alone, name)[0]), (i, name)
+
+
 def test_the_tables_kept_stay_within_their_budget(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(batch, "_TABLES_KEPT", type(batch._TABLES_KEPT)())
     monkeypatch.setattr(batch, "TABLES_KEPT_MAX_BYTES", 2500)

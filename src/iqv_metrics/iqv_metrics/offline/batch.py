@@ -147,12 +147,20 @@ def pack(scenarios: Sequence[Scenario]) -> PackedBatch:
     fl = np.zeros((n, L.N_FLOAT))
     it = np.zeros((n, L.N_INT), dtype=np.int64)
     terms = np.zeros((n, 3, L.MAX_TERMS, 4))
+    # one controller (and its kernel arguments) per design vessel and controller spec of the batch: the
+    # runs of a campaign's cell share both (objects the scenarios hold while this runs), and building
+    # the controller was half of a run's packing
+    controllers: dict[tuple[int, int], tuple[Any, dict[str, Any]]] = {}
     for i, sc in enumerate(scenarios):
         reason = unsupported(sc)
         if reason:
             raise ValueError(f"batch kernel: scenario {sc.name}: {reason}")
-        ctrl = sc.make_controller()
-        _pack_run(sc, ctrl, fl[i], it[i])
+        key = (id(sc.design_vessel), id(sc.controller))
+        built = controllers.get(key)
+        if built is None:
+            ctrl = sc.make_controller()
+            built = controllers[key] = (ctrl, ctrl.kernel_arguments())
+        _pack_run(sc, built[0], built[1], fl[i], it[i])
         d = sc.disturbance
         L.FLOATS.put(fl[i], L.F_BIAS, (d.f_u.bias, d.f_v.bias, d.f_r.bias))
         L.INTS.put(it[i], L.I_TERMS, (len(d.f_u.terms), len(d.f_v.terms), len(d.f_r.terms)))
@@ -162,10 +170,10 @@ def pack(scenarios: Sequence[Scenario]) -> PackedBatch:
     return PackedBatch(fl, it, terms)
 
 
-def _pack_run(sc: Scenario, ctrl: Any, f: NDArray[np.float64], k: NDArray[np.int64]) -> None:
-    """One run's plant, controller, path, limits and start into its rows, each block by its name (layout)."""
+def _pack_run(sc: Scenario, ctrl: Any, args: dict[str, Any], f: NDArray[np.float64], k: NDArray[np.int64]) -> None:
+    """One run's plant, controller (``args``: its kernel_arguments), path, limits and start into its rows,
+    each block by its name (layout)."""
     F, I = L.FLOATS, L.INTS
-    args = ctrl.kernel_arguments()
     lim = sc.vessel.limits
     path = _path_code(sc.trajectory)
     if path is None:  # pragma: no cover - unsupported() refused it
