@@ -500,7 +500,13 @@ def force_groups(batch: PackedBatch) -> tuple[NDArray[np.int64], NDArray[np.int6
     table of f_E at every rk3 stage: the disturbance's sin/cos calls, ~40 % of a step, are then made
     once per batch instead of once per run, with the same arguments, so the values are the same.
     A disturbance of one run only, or one without sinusoids, gets no table."""
-    return _groups(_force_keys(batch), batch.ints[:, L.I_STEPS], 72, FORCE_TABLES_MAX_BYTES)
+    return _force_grouping(batch)[1:]
+
+
+def _force_grouping(batch: PackedBatch) -> tuple[list[bytes | None], NDArray[np.int64], NDArray[np.int64]]:
+    """(each row's key, the group of each row, the first row of each group): force_groups with the keys."""
+    keys = _force_keys(batch)
+    return (keys, *_groups(keys, batch.ints[:, L.I_STEPS], 72, FORCE_TABLES_MAX_BYTES))
 
 
 def _force_keys(batch: PackedBatch) -> list[bytes | None]:
@@ -534,8 +540,14 @@ def reference_groups(batch: PackedBatch) -> tuple[NDArray[np.int64], NDArray[np.
     Rows with the same trajectory, time grid and start heading read the same reference at every sample
     (and rk3 stage): the path's sin/cos, eq. (16)'s atan2, sqrt and divisions, computed once per batch
     by the same calls (``batch_loop.fill_reference``), so the values are each run's own."""
+    return _reference_grouping(batch)[1:]
+
+
+def _reference_grouping(batch: PackedBatch) -> tuple[list[bytes | None], NDArray[np.int64], NDArray[np.int64]]:
+    """(each row's key, the group of each row, the first row of each group): reference_groups with the keys."""
+    keys = _reference_keys(batch)
     row_bytes = reference_stages(batch) * L.N_REFERENCE * 8
-    return _groups(_reference_keys(batch), batch.ints[:, L.I_STEPS] + 1, row_bytes, REFERENCE_TABLES_MAX_BYTES)
+    return (keys, *_groups(keys, batch.ints[:, L.I_STEPS] + 1, row_bytes, REFERENCE_TABLES_MAX_BYTES))
 
 
 def _reference_keys(batch: PackedBatch) -> list[bytes | None]:
@@ -620,14 +632,12 @@ def run_packed(batch: PackedBatch, threads: int | None = None) -> NDArray[np.flo
         none = np.full(1, -1, dtype=np.int64)
         k["many"](batch.floats, batch.ints, batch.terms, none, np.empty((0, 0, 3, 3)), none, _NO_REFS, out)
         return out
-    fkeys = _force_keys(batch)
     steps_of = batch.ints[:, L.I_STEPS]
-    group, first = _groups(fkeys, steps_of, 72, FORCE_TABLES_MAX_BYTES)
+    fkeys, group, first = _force_grouping(batch)
     steps = int(max((steps_of[r] for r in first), default=0))
     tables = np.empty((len(first), steps, 3, 3))
     stages = reference_stages(batch)
-    rkeys = _reference_keys(batch)
-    rgroup, rfirst = _groups(rkeys, steps_of + 1, stages * L.N_REFERENCE * 8, REFERENCE_TABLES_MAX_BYTES)
+    rkeys, rgroup, rfirst = _reference_grouping(batch)
     rsteps = int(max((steps_of[r] + 1 for r in rfirst), default=0))
     refs = np.empty((len(rfirst), rsteps, stages, L.N_REFERENCE))
     # the tables an earlier batch of this process computed are copied; the others computed, then kept
@@ -643,14 +653,13 @@ def run_packed(batch: PackedBatch, threads: int | None = None) -> NDArray[np.flo
     try:
         if len(ftodo) or len(rtodo):
             k["fill"](batch.floats, batch.ints, batch.terms, first[ftodo], new_tables, rfirst[rtodo], new_refs)
-            for todo, keys, lengths, new, into in (
-                (ftodo, ftodo_keys, steps_of, new_tables, tables),
-                (rtodo, rtodo_keys, steps_of + 1, new_refs, refs),
+            for todo, keys, firsts, lengths, new, into in (
+                (ftodo, ftodo_keys, first, steps_of, new_tables, tables),
+                (rtodo, rtodo_keys, rfirst, steps_of + 1, new_refs, refs),
             ):
                 for j, g in enumerate(todo):
-                    length = int(lengths[first[g] if into is tables else rfirst[g]])
                     into[g] = new[j]
-                    _keep(keys[j], new[j, :length])
+                    _keep(keys[j], new[j, : int(lengths[firsts[g]])])
         k["many"](batch.floats, batch.ints, batch.terms, group, tables, rgroup, refs, out)
     finally:
         numba.set_num_threads(previous)
