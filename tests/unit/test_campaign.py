@@ -611,19 +611,25 @@ def test_scenario_grid_factor_sets_the_base_per_cell(tmp_path: Path, capsys: pyt
 # --- a long command interrupted ---------------------------------------------------------------------------
 
 
+def assert_interrupted_keeps_the_runs(path: Path, out: Path, workers: int, total: int, timeout: float) -> None:
+    """iqv-campaign run PATH --workers N, SIGINT once a part is on disk: exit 130, one line with the runs
+    kept and the command that finishes the campaign, no traceback, no results.parquet."""
+    cmd = [sys.executable, "-m", "iqv_metrics.campaigns.cli", "run", str(path), "--out", str(out)]
+    cmd += ["--workers", str(workers)]
+    line = interrupted_line(cmd, venv_env(), lambda: any((out / "parts").glob("part-*.parquet")), timeout, "runs kept")
+    parts = pq.read_table(out / "parts")
+    assert f"{parts.num_rows} of {total} runs kept" in line, line
+    assert 0 < parts.num_rows < total
+    assert f"--out {out} --workers {workers} --resume" in line and not (out / "results.parquet").exists()
+
+
 def test_ctrl_c_keeps_the_finished_runs_and_names_the_resume_command(tmp_path: Path) -> None:
     """SIGINT while the runs go (the serial path, the engine: metrics.mean sample is the engine's alone): exit
     130, one line with the runs kept and the command that finishes the campaign, no traceback."""
     path = write_campaign(tmp_path, runs=100, duration=30.0, extra="", name="long.yaml")
     text = path.read_text().replace("set: {duration: 30.0}", "set: {duration: 30.0, metrics: {mean: sample}}")
     path.write_text(text)
-    out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "iqv_metrics.campaigns.cli", "run", str(path), "--out", str(out), "--workers", "0"]
-    line = interrupted_line(cmd, venv_env(), lambda: any((out / "parts").glob("part-*.parquet")), 90.0, "runs kept")
-    parts = pq.read_table(out / "parts")
-    assert f"{parts.num_rows} of 200 runs kept" in line, line
-    assert 0 < parts.num_rows < 200
-    assert f"--out {out} --workers 0 --resume" in line and not (out / "results.parquet").exists()
+    assert_interrupted_keeps_the_runs(path, tmp_path / "out", workers=0, total=200, timeout=90.0)
 
 
 @pytest.mark.full  # ~5 s; the serial path's Ctrl-C stays in the default tier
@@ -631,13 +637,7 @@ def test_ctrl_c_on_the_worker_threads_keeps_the_finished_runs(tmp_path: Path) ->
     """SIGINT while a local cluster of worker threads runs the kernel (without the GIL, not interruptible
     mid-batch): the same exit as the serial path's, the runs on disk kept, no traceback."""
     path = write_campaign(tmp_path, runs=1500, duration=500.0, extra="", name="long.yaml")
-    out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "iqv_metrics.campaigns.cli", "run", str(path), "--out", str(out), "--workers", "2"]
-    line = interrupted_line(cmd, venv_env(), lambda: any((out / "parts").glob("part-*.parquet")), 120.0, "runs kept")
-    parts = pq.read_table(out / "parts")
-    assert f"{parts.num_rows} of 3000 runs kept" in line, line
-    assert 0 < parts.num_rows < 3000
-    assert f"--out {out} --workers 2 --resume" in line and not (out / "results.parquet").exists()
+    assert_interrupted_keeps_the_runs(path, tmp_path / "out", workers=2, total=3000, timeout=120.0)
 
 
 def test_progress_without_a_terminal_is_plain_lines() -> None:
