@@ -355,8 +355,8 @@ def test_a_cluster_that_does_not_close_loses_no_run(
 
     real_connect = campaign_run.connect
 
-    def connect(workers: int, scheduler: str | None, in_process: bool = False) -> tuple[object, object]:
-        client, cluster = real_connect(workers, scheduler, in_process)
+    def connect(workers: int, scheduler: str | None) -> tuple[object, object]:
+        client, cluster = real_connect(workers, scheduler)
         real_close = cluster.close
 
         def close(timeout: float | None = None) -> None:
@@ -367,7 +367,7 @@ def test_a_cluster_that_does_not_close_loses_no_run(
         return client, cluster
 
     monkeypatch.setattr(campaign_run, "connect", connect)
-    summary = run_campaign(load_campaign(write_campaign(tmp_path, runs=2)), tmp_path / "out", workers=1)
+    summary = run_campaign(load_campaign(write_campaign(tmp_path, runs=2)), tmp_path / "out", workers=1, processes=True)
     assert summary.total == 4 and summary.errors == 0
     assert pq.read_table(tmp_path / "out" / "results.parquet").num_rows == 4
     assert "the local Dask cluster did not close cleanly (TimeoutError: close past its deadline)" in (
@@ -634,7 +634,7 @@ def test_ctrl_c_keeps_the_finished_runs_and_names_the_resume_command(tmp_path: P
 
 @pytest.mark.full  # ~5 s; the serial path's Ctrl-C stays in the default tier
 def test_ctrl_c_on_the_worker_threads_keeps_the_finished_runs(tmp_path: Path) -> None:
-    """SIGINT while a local cluster of worker threads runs the kernel (without the GIL, not interruptible
+    """SIGINT while the worker threads of the campaign's process run the kernel (without the GIL, not interruptible
     mid-batch): the same exit as the serial path's, the runs on disk kept, no traceback."""
     path = write_campaign(tmp_path, runs=1500, duration=500.0, extra="", name="long.yaml")
     assert_interrupted_keeps_the_runs(path, tmp_path / "out", workers=2, total=3000, timeout=120.0)

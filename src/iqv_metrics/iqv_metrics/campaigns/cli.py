@@ -40,12 +40,16 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", help="run a campaign into DIR (Parquet)")
     r.add_argument("campaign")
     r.add_argument("--out", help="output directory (default out/campaigns/<name>)")
-    add_cluster_options(r)
+    add_cluster_options(
+        r,
+        "local workers: threads of this process when every run goes through the batch kernel, else the "
+        "worker processes of a Dask LocalCluster (0: in this process, one batch on every core); default: cores",
+    )
     r.add_argument(
         "--processes",
         action="store_true",
-        help="the local cluster's workers as processes even when every run goes through the batch kernel "
-        "(by default they are then threads of this process: no worker start-up, one copy of the kernel)",
+        help="the local workers as the processes of a Dask LocalCluster even when every run goes through the "
+        "batch kernel (by default they are then threads of this process: no worker start-up, one copy of the kernel)",
     )
     r.add_argument("--resume", action="store_true", help="finish an interrupted campaign in DIR")
     r.add_argument(

@@ -1,4 +1,4 @@
-"""Running a campaign: one row per run, chunks of runs on Dask, Parquet parts, resume.
+"""Running a campaign: one row per run, chunks of runs on worker threads or Dask, Parquet parts, resume.
 
 Each run is the offline engine's run of the campaign's scenario ``i``
 (``Campaign.scenario``), or, where the batch kernel covers the scenario
@@ -21,13 +21,13 @@ Layout of the output directory:
 
 ``--resume`` reads the parts, skips the runs they hold and runs the rest; the
 consolidated table is sorted by index, so it equals an uninterrupted run's
-(wall times aside). Parallel execution is Dask distributed: a LocalCluster, or
-an existing scheduler. The LocalCluster's workers are threads of this process
-when every run goes through the batch kernel (it runs without the GIL; the
-first pending run of each grid cell is checked) and numba's threading layer
-takes calls from several threads; else, or with ``processes=True``, worker
-processes. Threads share the one kernel loaded and the campaign object: no
-worker start, imports or copy of the campaign per worker.
+(wall times aside). Local workers are threads of this process when every run
+goes through the batch kernel (it runs without the GIL; the first pending run of
+each grid cell is checked) and numba's threading layer takes calls from several
+threads: they share the one kernel loaded and the campaign object, with no
+worker start, imports or copy of the campaign per worker, and no cluster to
+start. Else, or with ``processes=True``, they are the worker processes of a Dask
+LocalCluster; ``scheduler`` sends the runs to an existing Dask cluster.
 """
 
 from __future__ import annotations
@@ -162,10 +162,10 @@ def run_one(campaign: Campaign, index: int) -> tuple[dict[str, Any], RunResult |
 
 
 def run_chunk(campaign: Campaign, indices: Sequence[int], threads: int | None = 1) -> list[dict[str, Any]]:
-    """The rows of a chunk of runs (the unit of work sent to a Dask worker).
+    """The rows of a chunk of runs (the unit of work sent to a worker thread or a Dask worker).
 
     The runs the batch kernel covers go through it together (``threads`` numba threads;
-    1 on a Dask worker, which is one process or one thread per core), the others through the engine.
+    1 on a worker, which is one thread or one process per core), the others through the engine.
     A kernel run's wall time is its share of the batch's (the batch's time / its runs).
     """
     if batch.disabled_reason() is not None:
@@ -205,7 +205,7 @@ def run_chunk(campaign: Campaign, indices: Sequence[int], threads: int | None = 
 
 
 def chunk_table(campaign: Campaign, indices: Sequence[int], schema: pa.Schema) -> pa.Table:
-    """``run_chunk``'s rows as a table (what a Dask task returns: the worker builds the columns,
+    """``run_chunk``'s rows as a table (what a task returns: the worker builds the columns,
     the driver only writes them)."""
     return rows_to_table(run_chunk(campaign, indices), schema)
 
@@ -491,10 +491,12 @@ def run_campaign(
             chunk = chunk_size_for(first_rows[0]["wall_time"], len(rest), 1)
             for k in range(0, len(rest), chunk):
                 write_part(rows_to_table(run_chunk(campaign, rest[k : k + chunk], threads=None), schema))
+        elif pending and threads:
+            chunk = _run_on_threads(campaign, schema, pending, workers, write_part)
         elif pending:
-            connection = connect(workers, scheduler, in_process=threads)
+            connection = connect(workers, scheduler)
             try:
-                chunk, worker_rss = _run_on_dask(campaign, schema, pending, connection[0], write_part, threads)
+                chunk, worker_rss = _run_on_dask(campaign, schema, pending, connection[0], write_part)
             finally:
                 disconnect(connection)
     finally:
@@ -522,9 +524,8 @@ def run_campaign(
     )
 
 
-def connect(workers: int, scheduler: str | None, in_process: bool = False) -> tuple[Any, Any]:
-    """(Client, its LocalCluster or None): a LocalCluster of ``workers`` processes (``in_process``: one
-    worker of ``workers`` threads in this process, for work that releases the GIL), or the cluster at
+def connect(workers: int, scheduler: str | None) -> tuple[Any, Any]:
+    """(Client, its LocalCluster or None): a LocalCluster of ``workers`` processes, or the cluster at
     ``scheduler``."""
     import dask
     from distributed import Client, LocalCluster
@@ -542,9 +543,9 @@ def connect(workers: int, scheduler: str | None, in_process: bool = False) -> tu
     try:
         with dask.config.set(LOCAL_CLUSTER_CONFIG):
             cluster = LocalCluster(
-                n_workers=1 if in_process else workers,
-                threads_per_worker=workers if in_process else 1,
-                processes=not in_process,
+                n_workers=workers,
+                threads_per_worker=1,
+                processes=True,
                 dashboard_address=None,
                 silence_logs=40,  # logging.ERROR
             )
@@ -608,47 +609,93 @@ def _run_on_dask(
     pending: Sequence[int],
     client: Any,
     write_part: Callable[[pa.Table], None],
-    in_process: bool = False,
 ) -> tuple[int, list[float]]:
-    """Run the pending runs on the cluster, writing each task's table as it finishes; (the most runs
-    in one task, the workers' peak RSS in MB).
-
-    Tasks are consecutive runs, sized as they are sent (``next_chunk_size``) from the wall time of
-    the runs finished so far; TASKS_PER_WORKER of them are out per worker at any time."""
-    from distributed import as_completed
+    """Run the pending runs on the Dask cluster, writing each task's table as it finishes; (the most runs
+    in one task, the workers' peak RSS in MB)."""
+    from distributed import wait
 
     n_workers = max(1, sum(client.nthreads().values()))
     shared = client.scatter(campaign, broadcast=True)
-    sent, largest = 0, 0
-    timed_runs, timed_seconds = 0, 0.0
 
-    def submit() -> Any:
-        nonlocal sent, largest
-        size = next_chunk_size(timed_seconds / timed_runs if timed_runs else None, len(pending) - sent, n_workers)
-        chunk = list(pending[sent : sent + size])
-        sent += len(chunk)
-        largest = max(largest, len(chunk))
+    def submit(chunk: list[int]) -> Any:
         # retries: a chunk whose worker died is re-run elsewhere (each run is deterministic)
         return client.submit(chunk_table, shared, chunk, schema, pure=False, retries=2)
 
-    futures = as_completed()
-    while sent < len(pending) and futures.count() < TASKS_PER_WORKER * n_workers:
-        futures.add(submit())
-    for fut in futures:
-        part = fut.result()
-        fut.release()
-        timed_runs += part.num_rows
-        timed_seconds += float(sum(part.column("wall_time").to_pylist()))
-        if sent < len(pending):
-            futures.add(submit())
-        write_part(part)
-    if in_process:  # the workers are threads of this process: its peak is theirs
-        return largest, []
+    largest = _run_tasks(pending, n_workers, submit, lambda fs: wait(fs, return_when="FIRST_COMPLETED"), write_part)
     try:
         rss = client.run(_worker_peak_rss)
         return largest, [float(v) for v in rss.values()]
     except Exception:  # the figure is informative only
         return largest, []
+
+
+def _run_on_threads(
+    campaign: Campaign,
+    schema: pa.Schema,
+    pending: Sequence[int],
+    workers: int,
+    write_part: Callable[[pa.Table], None],
+) -> int:
+    """Run the pending runs on ``workers`` threads of this process (every run in the batch kernel, which
+    releases the GIL), writing each task's table as it finishes; the most runs in one task.
+
+    A thread pool, not Dask: in one process Dask's cluster adds its start (0.4 s, the cores idle but one)
+    and its scheduler's hops per task to the same threads, and has no worker to lose. On Ctrl-C the
+    tasks not started are dropped; those running end with their batch (a kernel call is not interruptible)."""
+    from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+
+    pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="campaign-worker")
+    try:
+        return _run_tasks(
+            pending,
+            workers,
+            lambda chunk: pool.submit(chunk_table, campaign, chunk, schema),
+            lambda fs: wait(fs, return_when=FIRST_COMPLETED),
+            write_part,
+        )
+    finally:
+        pool.shutdown(wait=False, cancel_futures=True)
+
+
+def _run_tasks(
+    pending: Sequence[int],
+    n_workers: int,
+    submit: Callable[[list[int]], Any],
+    wait_first: Callable[[set[Any]], tuple[set[Any], set[Any]]],
+    write_part: Callable[[pa.Table], None],
+) -> int:
+    """Send the pending runs as tasks of consecutive runs and write each task's table as it finishes; the
+    most runs in one task. ``submit(chunk)`` is a future of ``chunk_table``'s; ``wait_first(futures)`` is
+    (done, not done) once one is done (Dask's and concurrent.futures' ``wait``, FIRST_COMPLETED).
+
+    Tasks are sized as they are sent (``next_chunk_size``) from the wall time of the runs finished so
+    far; TASKS_PER_WORKER of them are out per worker at any time, so a worker never waits for this loop."""
+    sent, largest = 0, 0
+    timed_runs, timed_seconds = 0, 0.0
+    outstanding: set[Any] = set()
+
+    def send() -> None:
+        nonlocal sent, largest
+        size = next_chunk_size(timed_seconds / timed_runs if timed_runs else None, len(pending) - sent, n_workers)
+        chunk = list(pending[sent : sent + size])
+        sent += len(chunk)
+        largest = max(largest, len(chunk))
+        outstanding.add(submit(chunk))
+
+    while sent < len(pending) and len(outstanding) < TASKS_PER_WORKER * n_workers:
+        send()
+    while outstanding:
+        done, waiting = wait_first(outstanding)
+        outstanding.clear()
+        outstanding.update(waiting)
+        for fut in done:
+            part = fut.result()
+            timed_runs += part.num_rows
+            timed_seconds += float(sum(part.column("wall_time").to_pylist()))
+            if sent < len(pending):
+                send()
+            write_part(part)
+    return largest
 
 
 def series_selection(table: pa.Table, k: int, seed: int) -> list[int]:

@@ -22,14 +22,13 @@ def add_set_option(parser: argparse.ArgumentParser, help: str = "override a scen
     parser.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE", help=help)
 
 
-def add_cluster_options(parser: argparse.ArgumentParser) -> None:
+#: ``--workers``' help where the workers are always processes
+WORKERS_HELP = "worker processes of the local Dask cluster (0: in this process, no Dask); default: cores"
+
+
+def add_cluster_options(parser: argparse.ArgumentParser, workers_help: str = WORKERS_HELP) -> None:
     """``--workers`` (default: the machine's cores) and ``--scheduler``."""
-    parser.add_argument(
-        "--workers",
-        type=int,
-        default=os.cpu_count() or 1,
-        help="worker processes of the local Dask cluster (0: in this process, no Dask); default: cores",
-    )
+    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1, help=workers_help)
     parser.add_argument("--scheduler", help=SCHEDULER_HELP)
 
 
