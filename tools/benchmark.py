@@ -888,8 +888,9 @@ def campaign_figures() -> None:
 
 
 #: pairs of (campaign through the CLI, bare kernel) measured, alternating: this VM's timings vary by
-#: 10-30 % from one minute to the next, so one pair can say 62 % or 75 % for the same code
-CAMPAIGN_PATH_PAIRS = 3
+#: 10-30 % from one minute to the next, so one pair can say 74 % or 94 % for the same code (three pairs
+#: gave medians of 77-90 % for one code; five take the median past two such pairs)
+CAMPAIGN_PATH_PAIRS = 5
 #: the share of the bare kernel's rate the campaign path is to keep (the median of the pairs, as a process)
 CAMPAIGN_PATH_TARGET = 0.85
 
@@ -971,8 +972,8 @@ def campaign_path_figures() -> None:
         print(
             f"  campaign path / bare kernel, median of {CAMPAIGN_PATH_PAIRS} pairs: {100 * median:.0f} % "
             f"(target >= {100 * CAMPAIGN_PATH_TARGET:.0f} %: {verdict}) as a process (interpreter, imports, "
-            f"cluster start-up, expansion, Dask, Parquet), {100 * statistics.median(own_ratios):.0f} % by the "
-            f"campaign's own clock (cluster start-up, expansion, Dask, Parquet)\n"
+            f"kernel load, expansion, the workers, Parquet), {100 * statistics.median(own_ratios):.0f} % by the "
+            f"campaign's own clock (kernel load, expansion, the workers, Parquet)\n"
             f"  the last campaign's summary: {cli_summary}"
         )
 
