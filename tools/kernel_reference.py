@@ -326,8 +326,9 @@ def from_scenarios(scenarios) -> Batch:
 #: the largest relative difference allowed between this loop's columns and the project kernel's (the
 #: offline engine's own tolerance against its oracle); the two differ by rounding only
 AGREEMENT = 1e-9
-#: alternating rounds of (this loop, the project's kernel) timed in one process
-ROUNDS = 3
+#: alternating rounds of (this loop, the project's kernel) timed in one process, the order swapped
+#: every round (the machine's speed moves within seconds: the second of a pair is not always the slower)
+ROUNDS = 5
 
 
 def _agreement(ours: np.ndarray, theirs: np.ndarray) -> tuple[bool, int, float]:
@@ -378,11 +379,12 @@ def figures(scenarios, load) -> None:
                 batch.FORCE_TABLES_MAX_BYTES = batch.REFERENCE_TABLES_MAX_BYTES = 0
             rates: dict[str, list[tuple[float, float]]] = {"reference": [], "kernel": []}
             try:
-                for _ in range(ROUNDS):
-                    for name, call in (
-                        ("reference", lambda shared=shared: run(ours, shared)),
-                        ("kernel", lambda: batch.run_packed(packed, threads=2)),
-                    ):
+                calls = (
+                    ("reference", lambda shared=shared: run(ours, shared)),
+                    ("kernel", lambda: batch.run_packed(packed, threads=2)),
+                )
+                for round_ in range(ROUNDS):
+                    for name, call in calls if round_ % 2 == 0 else calls[::-1]:
                         c0, t0 = time.process_time(), time.perf_counter()
                         call()
                         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
