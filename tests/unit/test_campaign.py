@@ -315,6 +315,41 @@ def test_local_cluster_equals_serial_bit_for_bit(tmp_path: Path) -> None:
         assert "iqv_metrics" in json.loads((tmp_path / name / "meta.json").read_text())["version"]
 
 
+def test_a_task_that_raises_on_the_worker_threads_loses_no_finished_run(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A fault in a task (not a run's own error, which is its row's): the tasks already out are still
+    written, no task is sent after it, the fault is raised; --resume then runs exactly the rest."""
+    from iqv_metrics.campaigns import run as campaign_run
+
+    c = load_campaign(write_campaign(tmp_path, runs=40, duration=2.0))
+    serial = run_campaign(c, tmp_path / "serial", workers=0)
+    assert serial.total == 80
+    real_chunk_table = campaign_run.chunk_table
+    calls: list[list[int]] = []
+
+    def chunk_table(campaign: Any, indices: Any, schema: Any) -> Any:
+        calls.append(list(indices))
+        if len(calls) == 3:
+            raise RuntimeError("a fault in task 3")
+        return real_chunk_table(campaign, indices, schema)
+
+    monkeypatch.setattr(campaign_run, "chunk_table", chunk_table)
+    with pytest.raises(RuntimeError, match="a fault in task 3"):
+        run_campaign(c, tmp_path / "threads", workers=2)
+    kept = pq.read_table(tmp_path / "threads" / "parts").column("index").to_pylist()
+    ran = [i for chunk in calls for i in chunk]
+    assert sorted(kept) == sorted(set(ran) - set(calls[2])) and len(kept) > 0
+    # four out at first; each task read before the fault sends one more (runs 0-15 in four probes of 4,
+    # then 16 and 12 runs): the sending stopped well before the end
+    assert len(calls) <= 6 and len(ran) < 80
+    monkeypatch.setattr(campaign_run, "chunk_table", real_chunk_table)
+    resumed = run_campaign(c, tmp_path / "threads", workers=2, resume=True)
+    assert resumed.ran == 80 - len(kept)
+    expected = without_wall_time(pq.read_table(tmp_path / "serial" / "results.parquet"))
+    assert expected.equals(without_wall_time(pq.read_table(tmp_path / "threads" / "results.parquet")))
+
+
 def test_a_run_the_engine_takes_makes_the_local_workers_processes(tmp_path: Path) -> None:
     """The engine (plain Python) holds the GIL: threads would take turns. A grid cell on the euler
     integrator (the kernel has rk3 only) sends the campaign to worker processes, and says why."""

@@ -669,10 +669,13 @@ def _run_tasks(
     (done, not done) once one is done (Dask's and concurrent.futures' ``wait``, FIRST_COMPLETED).
 
     Tasks are sized as they are sent (``next_chunk_size``) from the wall time of the runs finished so
-    far; TASKS_PER_WORKER of them are out per worker at any time, so a worker never waits for this loop."""
+    far; TASKS_PER_WORKER of them are out per worker at any time, so a worker never waits for this loop.
+    A task that raises (a fault of this code: a run's own error is its row's) stops the sending; the tasks
+    already out are waited for and written, then its exception is raised: no finished run is lost."""
     sent, largest = 0, 0
     timed_runs, timed_seconds = 0, 0.0
     outstanding: set[Any] = set()
+    failure: Exception | None = None
 
     def send() -> None:
         nonlocal sent, largest
@@ -689,12 +692,18 @@ def _run_tasks(
         outstanding.clear()
         outstanding.update(waiting)
         for fut in done:
-            part = fut.result()
+            try:
+                part = fut.result()
+            except Exception as exc:
+                failure = exc if failure is None else failure
+                continue
             timed_runs += part.num_rows
             timed_seconds += float(sum(part.column("wall_time").to_pylist()))
-            if sent < len(pending):
+            if sent < len(pending) and failure is None:
                 send()
             write_part(part)
+    if failure is not None:
+        raise failure
     return largest
 
 
