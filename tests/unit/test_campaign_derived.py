@@ -72,15 +72,19 @@ def test_grid_cells_vessel_blocks_and_no_random_factor(tmp_path: Path) -> None:
     assert_same(bare, range(bare.total))
 
 
-def test_a_refused_run_is_refused_as_the_full_path_refuses_it(tmp_path: Path) -> None:
+@pytest.mark.parametrize("kind", ["overflow", "not positive"])
+def test_a_refused_run_is_refused_as_the_full_path_refuses_it(tmp_path: Path, kind: str) -> None:
     m11 = load_vessel(ROOT / "config/vessels/kambara.yaml").m11
-    # the cell's m11 just inside float range (1.7e308): a run drawing a factor above ~1.057 overflows it
-    c = load_campaign(
+    if kind == "overflow":  # the cell's m11 just inside float range (1.7e308): a factor above ~1.057 overflows it
+        seed, sets, dist = 4, f"vessel.plant_scale.m11: {1.7e308 / m11!r}", "uniform, low: -0.1, high: 0.1"
+    else:  # a factor 1 + draw <= 0 (draw <= -1: a sixth of the draws): plant_scale's own rule refuses it
+        seed, sets, dist = 6, "vessel.damping_model: linear", "normal, mean: -0.5, std: 0.5"
+    c = load_campaign(  # (load_campaign builds run 0: these seeds draw a valid one)
         write(
             tmp_path,
-            "name: o\nbase: kambara_cycloid_var.yaml\nseed: 4\nruns: 12\n"
-            f"set: {{duration: 2.0, vessel.plant_scale.m11: {1.7e308 / m11!r}}}\n"
-            "random:\n  plant_scale: {params: [m11], dist: uniform, low: -0.1, high: 0.1}\n",
+            f"name: o\nbase: kambara_cycloid_var.yaml\nseed: {seed}\nruns: 12\n"
+            f"set: {{duration: 2.0, {sets}}}\n"
+            f"random:\n  plant_scale: {{params: [m11], dist: {dist}}}\n",
         )
     )
     refused = 0

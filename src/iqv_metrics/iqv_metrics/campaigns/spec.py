@@ -43,10 +43,10 @@ import yaml
 
 from iqv_metrics.scenario import Scenario, load_scenario_dict, scenario_from_dict, set_dotted
 from iqv_vessel_sim.config_paths import resolve_config_file
-from iqv_vessel_sim.model import DAMPING_KEYS, INERTIA_KEYS
+from iqv_vessel_sim.model import DAMPING_KEYS, INERTIA_KEYS, VESSEL, VesselParams
 from iqv_vessel_sim.schema import Block, Field
 from iqv_vessel_sim.validation import check_keys, copy_plain, load_yaml_mapping, require_number
-from iqv_vessel_sim.vessel_setup import vessel_setup
+from iqv_vessel_sim.vessel_setup import plant_scaled, vessel_setup
 
 #: The grid factor whose values are base scenario files (it replaces ``base``).
 SCENARIO_FACTOR = "scenario"
@@ -556,8 +556,9 @@ class Campaign:
         """Run ``index`` as its cell's scenario with the run's plant (None: not a campaign of that kind).
 
         The runs of a cell differ only in the vessel block's plant_scale (and name and description), and
-        in a scenario only the plant depends on it (but plant_thrusters: then not here): the plant is
-        ``vessel_setup`` of the run's block, the manifest the cell's with the run's block, name and
+        in a scenario only the plant depends on it (but plant_thrusters: then not here): the plant is the
+        cell's design (``vessel_setup`` of the cell's block, once) scaled by the run's factors, validated
+        and scaled as ``vessel_setup`` does them, the manifest the cell's with the run's block, name and
         description (its other blocks are the cell's own mappings, shared by the cell's runs: read them,
         never write them); the scenario equals ``scenario_from_dict`` of ``expand(index)`` field for
         field (tests/unit/test_campaign_derived.py). A cell that does not build leaves its runs to it."""
@@ -566,14 +567,17 @@ class Campaign:
         cell = self._cell(index // self.runs)
         if cell is None:
             return None
-        scenario, vessel_cfg, columns = cell
+        scenario, vessel_cfg, columns, design = cell
         part = {"vessel": copy_plain(vessel_cfg)}
         columns = dict(columns)
         for position, factor in enumerate(self.random):
             columns.update(factor.draw_and_apply(self._stream(index, position), part))
         vcfg = part["vessel"]
         block = {"file": vcfg} if isinstance(vcfg, str) else vcfg  # as scenario_from_dict reads it
-        setup = vessel_setup(block, self.base_of(index)[1], f"run {index}.vessel")
+        # the block's file, overrides and damping model are the cell's, validated with it (``design``): only
+        # the factors are the run's, checked by VESSEL's own plant_scale rule, then as vessel_setup scales
+        where = f"run {index}.vessel.plant_scale"
+        plant = plant_scaled(design, VESSEL["plant_scale"].validate(block.get("plant_scale"), where), where)
         block["damping_model"] = block.get("damping_model", "full")
         raw = dict(scenario.raw)  # the cell's blocks shared, read-only (a deep copy was ~40 % of a run's build)
         raw["name"], raw["description"] = self._title(index)
@@ -583,26 +587,28 @@ class Campaign:
             name=raw["name"],
             raw=raw,
             controller_cfg=raw["controller"],
-            vessel=setup.plant,
-            model_vessel=setup.design if setup.plant is not setup.design else None,
+            vessel=plant,
+            model_vessel=design if plant is not design else None,
         )
         return run, columns
 
-    def _cell(self, cell: int) -> tuple[Scenario, Any, dict[str, Any]] | None:
-        """(scenario, vessel block, grid columns) of a cell before its random factors, built once per
-        process (the last CELLS_KEPT cells); None when it does not build or has plant_thrusters."""
+    def _cell(self, cell: int) -> tuple[Scenario, Any, dict[str, Any], VesselParams] | None:
+        """(scenario, vessel block, grid columns, design vessel) of a cell before its random factors, built
+        once per process (the last CELLS_KEPT cells); None when it does not build or has plant_thrusters."""
         kept: dict[int, Any] = self.__dict__.setdefault("_cells", {})
         entry = kept.get(cell, kept)  # the dict itself for "not built" (a worker's threads may clear it meanwhile)
         if entry is kept:
             index = cell * self.runs
             data, columns = self._mapping(index, draws=False)
             vessel_cfg = copy_plain(data["vessel"])
+            base_dir = self.base_of(index)[1]
             try:
-                scenario = scenario_from_dict(data, self.base_of(index)[1], where=f"cell {cell}", owned=True)
+                scenario = scenario_from_dict(data, base_dir, where=f"cell {cell}", owned=True)
+                design = vessel_setup(vessel_cfg, base_dir, f"cell {cell}.vessel").design
             except Exception:  # each run then builds (and is refused) on its own, as before
                 scenario = None
             usable = scenario is not None and scenario.plant_thrusters is None
-            entry = (scenario, vessel_cfg, columns) if usable else None
+            entry = (scenario, vessel_cfg, columns, design) if usable else None
             if len(kept) >= CELLS_KEPT:
                 kept.clear()
             kept[cell] = entry
