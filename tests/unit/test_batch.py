@@ -252,18 +252,29 @@ def test_tables_kept_from_one_batch_serve_the_next(monkeypatch: pytest.MonkeyPat
 
 def test_a_batch_packs_each_run_as_it_packs_alone() -> None:
     """pack builds one controller per design vessel and controller spec of the batch (a campaign cell's
-    runs share both): every run's rows are still the rows it has packed alone, the other cell's too."""
+    runs share both), and a run that differs from the one before only in its plant takes that run's rows
+    with its own plant values: every run's rows are still, bit for bit, the rows it has packed alone,
+    the other cell's too, and a run that shares all but one field (a new start pose, a plant's other
+    limits) is packed in full."""
+    import dataclasses
+
     from iqv_metrics.campaigns.spec import load_campaign
 
     c = load_campaign(Path(__file__).resolve().parents[2] / "config/campaigns/plant_perturbation.yaml")
     runs = [c.scenario(i)[0] for i in (0, 1, 2, c.runs, c.runs + 1)]
+    moved = dataclasses.replace(runs[4], start_pose=(1.0, 2.0, 0.3))
+    limits = dataclasses.replace(runs[4].vessel.limits, tau_u_max=runs[4].vessel.limits.tau_u_max / 2)
+    runs += [moved, dataclasses.replace(moved, vessel=dataclasses.replace(moved.vessel, limits=limits))]
     runs.append(load_scenario("sirene_cycloid_const.yaml", ["duration=6.0"]))
     assert len({id(sc.controller) for sc in runs[:3]}) == 1  # the memo is exercised
+    shortcut = [batch._only_the_plant_differs(runs[i], runs[i - 1]) for i in range(1, len(runs))]
+    assert shortcut == [True, True, False, True, False, False, False], shortcut
+    assert runs[1].vessel.packed != runs[0].vessel.packed  # the plants differ, so the copy's values are tested
     together = batch.pack(runs)
     for i, sc in enumerate(runs):
         alone = batch.pack([sc])
         for name in ("floats", "ints", "terms"):
-            assert np.array_equal(getattr(together, name)[i], getattr(alone, name)[0]), (i, name)
+            assert getattr(together, name)[i].tobytes() == getattr(alone, name)[0].tobytes(), (i, name)
 
 
 def test_the_tables_kept_stay_within_their_budget(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -74,7 +74,7 @@ import threading
 import time
 import warnings
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -155,6 +155,10 @@ def pack(scenarios: Sequence[Scenario]) -> PackedBatch:
         reason = unsupported(sc)
         if reason:
             raise ValueError(f"batch kernel: scenario {sc.name}: {reason}")
+        if i and _only_the_plant_differs(sc, scenarios[i - 1]):  # a campaign cell's next run: its plant
+            fl[i], it[i], terms[i] = fl[i - 1], it[i - 1], terms[i - 1]
+            L.FLOATS.put(fl[i], L.F_PLANT, sc.vessel.packed)
+            continue
         key = (id(sc.design_vessel), id(sc.controller))
         built = controllers.get(key)
         if built is None:
@@ -168,6 +172,20 @@ def pack(scenarios: Sequence[Scenario]) -> PackedBatch:
             for j, term in enumerate(axis.terms):
                 terms[i, a, j] = (term.amplitude, term.omega, term.phase, 1.0 if term.function == "sin" else 0.0)
     return PackedBatch(fl, it, terms)
+
+
+#: the fields of a Scenario its packed row reads nothing of (name, manifest) or only the plant's values and
+#: limits of (vessel; model_vessel through design_vessel): ``_only_the_plant_differs`` compares the rest
+_ROW_FIELDS = tuple(f.name for f in fields(Scenario) if f.name not in ("name", "raw", "vessel", "model_vessel"))
+
+
+def _only_the_plant_differs(sc: Scenario, prev: Scenario) -> bool:
+    """Whether ``sc``'s packed row is ``prev``'s with ``sc``'s plant values (L.F_PLANT): every other field
+    the same object (the runs of a campaign's cell share them), the same design vessel (the controller's
+    model) and the same limits (``_pack_run`` reads the plant's values and limits alone)."""
+    if sc.design_vessel is not prev.design_vessel or sc.vessel.limits is not prev.vessel.limits:
+        return False
+    return all(getattr(sc, name) is getattr(prev, name) for name in _ROW_FIELDS)
 
 
 def _pack_run(sc: Scenario, ctrl: Any, args: dict[str, Any], f: NDArray[np.float64], k: NDArray[np.int64]) -> None:
