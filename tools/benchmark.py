@@ -900,7 +900,7 @@ def campaign_path_figures() -> None:
 
     The campaign runs through the CLI in its own process (so that its start-up is counted and its
     peak RSS is its own); the bare kernel is the same 10,000 runs, expanded and packed beforehand,
-    on 2 numba threads in this process."""
+    on 2 numba threads in this process; the pairs alternate which goes first."""
     import math
     import re
     import statistics
@@ -938,8 +938,8 @@ def campaign_path_figures() -> None:
         ratios: list[float] = []
         own_ratios: list[float] = []
         cli_summary = ""
-        for pair in range(CAMPAIGN_PATH_PAIRS):
-            load = load_average()
+
+        def campaign(pair: int) -> tuple[float, subprocess.CompletedProcess[str]]:
             t0 = time.perf_counter()
             proc = subprocess.run(
                 [*cli, "run", str(big_file), "--out", str(tmp / f"big{pair}"), "--workers", "2"],
@@ -948,11 +948,24 @@ def campaign_path_figures() -> None:
                 check=True,
                 env=_src_env(),  # the sources this process times the bare kernel of
             )
-            whole = time.perf_counter() - t0
-            cli_summary = "; ".join(line.strip() for line in proc.stdout.splitlines()[-3:])
+            return time.perf_counter() - t0, proc
+
+        def bare() -> tuple[float, np.ndarray]:
             t0 = time.perf_counter()
             out = batch.run_packed(packed, threads=2)
-            kernel_s = time.perf_counter() - t0
+            return time.perf_counter() - t0, out
+
+        for pair in range(CAMPAIGN_PATH_PAIRS):
+            load = load_average()
+            # the order swapped every pair: the machine's speed drifts within a minute, and the side timed
+            # second is not to be the one the drift always favours or slows
+            if pair % 2 == 0:
+                whole, proc = campaign(pair)
+                kernel_s, out = bare()
+            else:
+                kernel_s, out = bare()
+                whole, proc = campaign(pair)
+            cli_summary = "; ".join(line.strip() for line in proc.stdout.splitlines()[-3:])
             div = out[:, -1]
             done = int(np.sum(np.where(np.isnan(div), steps, np.round(np.nan_to_num(div) / dt))))
             ratios.append(kernel_s / whole)
