@@ -18,6 +18,7 @@ from statistics import NormalDist
 from typing import Any
 
 import numpy as np
+import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 from interrupts import interrupted_line
@@ -340,14 +341,45 @@ def test_a_task_that_raises_on_the_worker_threads_loses_no_finished_run(
     kept = pq.read_table(tmp_path / "threads" / "parts").column("index").to_pylist()
     ran = [i for chunk in calls for i in chunk]
     assert sorted(kept) == sorted(set(ran) - set(calls[2])) and len(kept) > 0
-    # four out at first; each task read before the fault sends one more (runs 0-15 in four probes of 4,
-    # then 16 and 12 runs): the sending stopped well before the end
-    assert len(calls) <= 6 and len(ran) < 80
     monkeypatch.setattr(campaign_run, "chunk_table", real_chunk_table)
     resumed = run_campaign(c, tmp_path / "threads", workers=2, resume=True)
     assert resumed.ran == 80 - len(kept)
     expected = without_wall_time(pq.read_table(tmp_path / "serial" / "results.parquet"))
     assert expected.equals(without_wall_time(pq.read_table(tmp_path / "threads" / "results.parquet")))
+
+
+def test_the_chunk_loop_sends_nothing_after_a_fault_and_writes_what_was_out() -> None:
+    """The loop both kinds of worker share, its futures finished in a set order: four tasks out for two
+    workers; the first result sends the fifth; the fault sends nothing; the three still out are written."""
+    from concurrent.futures import Future
+
+    from iqv_metrics.campaigns.run import _run_tasks
+
+    sent: list[tuple[list[int], Future[pa.Table]]] = []
+    written: list[list[int]] = []
+
+    def submit(chunk: list[int]) -> Future[pa.Table]:
+        sent.append((chunk, Future()))
+        return sent[-1][1]
+
+    def finish(k: int) -> None:  # task k done: its runs as a part, task 2 (the third) a fault
+        chunk, fut = sent[k]
+        if k == 2:
+            fut.set_exception(RuntimeError("fault"))
+        else:
+            fut.set_result(pa.table({"index": chunk, "wall_time": [0.001] * len(chunk)}))
+
+    order = iter([0, 2, 1, 3, 4])
+
+    def wait_first(futures: set[Future[pa.Table]]) -> tuple[set[Future[pa.Table]], set[Future[pa.Table]]]:
+        finish(next(order))
+        done = {f for f in futures if f.done()}
+        return done, futures - done
+
+    with pytest.raises(RuntimeError, match="fault"):
+        _run_tasks(list(range(100)), 2, submit, wait_first, lambda part: written.append(part["index"].to_pylist()))
+    assert len(sent) == 5  # four at first, one for the first result, none after the fault
+    assert written == [sent[k][0] for k in (0, 1, 3, 4)]
 
 
 def test_a_run_the_engine_takes_makes_the_local_workers_processes(tmp_path: Path) -> None:
