@@ -46,7 +46,7 @@ from iqv_vessel_sim.config_paths import resolve_config_file
 from iqv_vessel_sim.model import DAMPING_KEYS, INERTIA_KEYS, VESSEL, VesselParams
 from iqv_vessel_sim.schema import Block, Field
 from iqv_vessel_sim.validation import check_keys, copy_plain, load_yaml_mapping, require_number
-from iqv_vessel_sim.vessel_setup import plant_scaled, vessel_setup
+from iqv_vessel_sim.vessel_setup import plant_scaled
 
 #: The grid factor whose values are base scenario files (it replaces ``base``).
 SCENARIO_FACTOR = "scenario"
@@ -557,7 +557,7 @@ class Campaign:
 
         The runs of a cell differ only in the vessel block's plant_scale (and name and description), and
         in a scenario only the plant depends on it (but plant_thrusters: then not here): the plant is the
-        cell's design (``vessel_setup`` of the cell's block, once) scaled by the run's factors, validated
+        cell's design (``vessel_setup``'s of the cell's block, once) scaled by the run's factors, validated
         and scaled as ``vessel_setup`` does them, the manifest the cell's with the run's block, name and
         description (its other blocks are the cell's own mappings, shared by the cell's runs: read them,
         never write them); the scenario equals ``scenario_from_dict`` of ``expand(index)`` field for
@@ -601,14 +601,13 @@ class Campaign:
             index = cell * self.runs
             data, columns = self._mapping(index, draws=False)
             vessel_cfg = copy_plain(data["vessel"])
-            base_dir = self.base_of(index)[1]
             try:
-                scenario = scenario_from_dict(data, base_dir, where=f"cell {cell}", owned=True)
-                design = vessel_setup(vessel_cfg, base_dir, f"cell {cell}.vessel").design
+                scenario = scenario_from_dict(data, self.base_of(index)[1], where=f"cell {cell}", owned=True)
             except Exception:  # each run then builds (and is refused) on its own, as before
                 scenario = None
             usable = scenario is not None and scenario.plant_thrusters is None
-            entry = (scenario, vessel_cfg, columns, design) if usable else None
+            # the design: vessel_setup's of the cell's block (scenario_from_dict keeps it as design_vessel)
+            entry = (scenario, vessel_cfg, columns, scenario.design_vessel) if usable else None
             if len(kept) >= CELLS_KEPT:
                 kept.clear()
             kept[cell] = entry
