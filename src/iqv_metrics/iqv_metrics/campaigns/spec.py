@@ -605,9 +605,9 @@ class Campaign:
                 scenario = scenario_from_dict(data, self.base_of(index)[1], where=f"cell {cell}", owned=True)
             except Exception:  # each run then builds (and is refused) on its own, as before
                 scenario = None
-            usable = scenario is not None and scenario.plant_thrusters is None
             # the design: vessel_setup's of the cell's block (scenario_from_dict keeps it as design_vessel)
-            entry = (scenario, vessel_cfg, columns, scenario.design_vessel) if usable else None
+            usable = scenario is not None and scenario.plant_thrusters is None
+            entry = (scenario, vessel_cfg, columns, scenario.design_vessel) if usable and scenario else None
             if len(kept) >= CELLS_KEPT:
                 kept.clear()
             kept[cell] = entry
